@@ -1,0 +1,45 @@
+"""Expert controllers: each paper's analytic controller as a policy.
+
+``make_expert(env, **options)`` returns the expert of the env's task for a
+PettingZoo parallel env or any Gymnasium face; it reads only observations and the
+task's public parameters (``env.public``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from mrenvs.core.parallel import PublicInfo
+
+from ._adapter import ExpertPolicy
+from .target_enclosing import TargetEnclosingExpert
+
+#: task name -> batched expert class ``(public, agent_ids, num_envs, **options)``
+EXPERTS: dict[str, Callable[..., Any]] = {
+    "target_enclosing": TargetEnclosingExpert,
+}
+
+
+def make_expert_core(public: PublicInfo, agent_ids: np.ndarray | None = None, num_envs: int = 1,
+                     **options: Any) -> Any:
+    """The batched array expert of ``public.task`` for the agents ``agent_ids``."""
+    try:
+        cls = EXPERTS[public.task]
+    except KeyError:
+        raise ValueError(f"no expert for task {public.task!r}; experts: {sorted(EXPERTS)}") from None
+    return cls(public, agent_ids=agent_ids, num_envs=num_envs, **options)
+
+
+def make_expert(env: Any, **options: Any) -> ExpertPolicy:
+    """The task's expert for ``env`` (parallel, team, ego or vector face)."""
+
+    def factory(public: PublicInfo, ids: np.ndarray | None, num_envs: int) -> Any:
+        return make_expert_core(public, ids, num_envs, **options)
+
+    return ExpertPolicy(env, factory)
+
+
+__all__ = ["EXPERTS", "ExpertPolicy", "make_expert", "make_expert_core"]

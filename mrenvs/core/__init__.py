@@ -1,0 +1,1 @@
+"""Batched simulation core: integrator, robot models, task interface and the API faces."""

@@ -1,0 +1,42 @@
+"""Fixed-step RK4 over a dictionary of batched state arrays.
+
+The state of a task is a ``dict[str, np.ndarray]`` whose arrays all lead with
+``(num_envs, ...)``. The action is held constant over the control period
+(zero-order hold); the period is split into ``substeps`` RK4 steps.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+State = dict[str, np.ndarray]
+Derivative = Callable[[float | np.ndarray, State], State]
+
+
+def _axpy(x: State, a: float, k: State) -> State:
+    return {name: x[name] + a * k[name] for name in k} | {n: v for n, v in x.items() if n not in k}
+
+
+def rk4_step(f: Derivative, t: np.ndarray, x: State, h: float) -> State:
+    """One classical RK4 step of size ``h`` for ``x' = f(t, x)``.
+
+    Keys of ``x`` that ``f`` does not return are treated as constants over the step.
+    """
+    k1 = f(t, x)
+    k2 = f(t + 0.5 * h, _axpy(x, 0.5 * h, k1))
+    k3 = f(t + 0.5 * h, _axpy(x, 0.5 * h, k2))
+    k4 = f(t + h, _axpy(x, h, k3))
+    out = dict(x)
+    for name in k1:
+        out[name] = x[name] + (h / 6.0) * (k1[name] + 2.0 * k2[name] + 2.0 * k3[name] + k4[name])
+    return out
+
+
+def integrate(f: Derivative, t: np.ndarray, x: State, dt: float, substeps: int = 1) -> State:
+    """Advance ``x`` by one control period ``dt`` with ``substeps`` RK4 steps."""
+    h = dt / substeps
+    for j in range(substeps):
+        x = rk4_step(f, t + j * h, x, h)
+    return x

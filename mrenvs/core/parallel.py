@@ -1,0 +1,222 @@
+"""The PettingZoo faces: a parallel env over a batch of one, and its AEC view."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+from pettingzoo.utils.conversions import parallel_to_aec_wrapper
+from pettingzoo.utils.wrappers import OrderEnforcingWrapper
+
+from .render import FrameRenderer
+from .sim import BatchedSim
+from .task import Task
+from .validation import ActionError, as_action_array
+
+RENDER_MODES = ("human", "rgb_array")
+
+
+@dataclass(frozen=True)
+class PublicInfo:
+    """What any policy may know about a task besides its observations.
+
+    ``params`` is the task's public parameter set (gains, radii, exosystem
+    matrices, reference trajectories); ``act_low``/``act_high`` are the physical
+    bounds onto which the normalised ``[-1, 1]`` actions are mapped.
+    """
+
+    task: str
+    agents: tuple[str, ...]
+    dt: float
+    act_low: np.ndarray
+    act_high: np.ndarray
+    obs_dim: int
+    params: Any
+
+
+def public_info(task: Task) -> PublicInfo:
+    return PublicInfo(
+        task=task.name,
+        agents=tuple(task.agents),
+        dt=task.dt,
+        act_low=task.act_low.copy(),
+        act_high=task.act_high.copy(),
+        obs_dim=int(task.obs_low.shape[0]),
+        params=task.params,
+    )
+
+
+def check_render_mode(render_mode: str | None) -> str | None:
+    if render_mode is not None and render_mode not in RENDER_MODES:
+        raise ValueError(f"render_mode must be one of {RENDER_MODES} or None, got {render_mode!r}")
+    return render_mode
+
+
+def per_agent_infos(task: Task, env_id: int, agents: list[str]) -> list[dict[str, Any]]:
+    """Per-step info dicts of one env: metrics (and cost) per agent."""
+    metrics = {k: v[env_id] for k, v in task.metrics().items()}
+    cost = task.cost()
+    infos = []
+    for j, _agent in enumerate(agents):
+        info: dict[str, Any] = {"metrics": {k: float(v[j]) for k, v in metrics.items()}}
+        if cost is not None:
+            info["cost"] = float(cost[env_id, j])
+        infos.append(info)
+    return infos
+
+
+class MultiRobotParallelEnv(ParallelEnv):
+    """PettingZoo parallel env over a :class:`BatchedSim` with one env.
+
+    Subclasses set ``task_cls`` and ``metadata`` (see :func:`make_task_module`).
+    """
+
+    task_cls: type[Task]
+    metadata: dict[str, Any] = {"render_modes": list(RENDER_MODES), "is_parallelizable": True}
+
+    def __init__(self, render_mode: str | None = None, **config: Any) -> None:
+        self.render_mode = check_render_mode(render_mode)
+        cfg = self.task_cls.Config.from_kwargs(**config)
+        self.sim = BatchedSim(self.task_cls, cfg, num_envs=1)
+        task = self.sim.task
+        self.task_config = cfg
+        self.possible_agents = list(task.agents)
+        self.agents: list[str] = []
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        obs_space = spaces.Box(task.obs_low, task.obs_high, dtype=np.float32)
+        act_dim = task.act_high.shape[0]
+        self._obs_spaces = {
+            a: spaces.Box(obs_space.low, obs_space.high, dtype=np.float32)
+            for a in self.possible_agents
+        }
+        self._act_spaces = {
+            a: spaces.Box(-1.0, 1.0, shape=(act_dim,), dtype=np.float32)
+            for a in self.possible_agents
+        }
+        self.state_space = spaces.Box(task.state_low, task.state_high, dtype=np.float32)
+        self._act_shape = (act_dim,)
+        self._needs_reset = True
+        self._renderer = FrameRenderer(task) if render_mode is not None else None
+        self._action_buf = np.zeros((1, len(self.possible_agents), act_dim))
+
+    # ---- spaces and public information ---------------------------------------
+    def observation_space(self, agent: str) -> spaces.Box:
+        return self._obs_spaces[self._check_agent(agent)]
+
+    def action_space(self, agent: str) -> spaces.Box:
+        return self._act_spaces[self._check_agent(agent)]
+
+    def _check_agent(self, agent: str) -> str:
+        if agent not in self._index:
+            raise KeyError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
+        return agent
+
+    @property
+    def public(self) -> PublicInfo:
+        """Observations aside, everything a policy may use (see :class:`PublicInfo`)."""
+        return public_info(self.sim.task)
+
+    @property
+    def max_cycles(self) -> int:
+        return self.sim.max_cycles
+
+    @max_cycles.setter
+    def max_cycles(self, value: int) -> None:
+        if not isinstance(value, int) or value < 1:
+            raise ValueError(f"max_cycles must be an integer >= 1, got {value!r}")
+        self.sim.max_cycles = value
+
+    # ---- API --------------------------------------------------------------
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        obs = self.sim.reset(seed=seed)[0]
+        self.agents = list(self.possible_agents)
+        self._needs_reset = False
+        if self._renderer is not None:
+            self._renderer.clear()
+            self._renderer.record()
+        observations = dict(zip(self.agents, obs))
+        infos = dict(zip(self.agents, per_agent_infos(self.sim.task, 0, self.agents)))
+        return observations, infos
+
+    def step(self, actions: dict[str, Any]):
+        if self._needs_reset:
+            raise RuntimeError("step() called before reset()")
+        if not self.agents:
+            raise RuntimeError("step() called after every agent is done; call reset()")
+        if not isinstance(actions, dict):
+            raise ActionError(f"actions must be a dict keyed by agent, got {type(actions).__name__}")
+        index = self._index
+        live = self.agents
+        for agent in actions:
+            if agent not in index:
+                raise KeyError(f"unknown agent {agent!r} in actions; agents are {live}")
+        if len(actions) != len(live):
+            missing = [a for a in live if a not in actions]
+            raise ActionError(f"missing action for agent(s) {missing}" if missing else
+                              f"actions given for finished agents {sorted(set(actions) - set(live))}")
+        buf = self._action_buf
+        for agent, action in actions.items():
+            buf[0, index[agent]] = as_action_array(action, self._act_shape, f"agent {agent!r}")
+        obs, rew, term, trunc = self.sim.step(buf)
+        agents = live
+        task = self.sim.task
+        observations = dict(zip(agents, obs[0]))
+        rewards = dict(zip(agents, rew[0].tolist()))
+        terminations = dict(zip(agents, term[0].tolist()))
+        truncations = dict(zip(agents, trunc[0].tolist()))
+        infos = dict(zip(agents, per_agent_infos(task, 0, agents)))
+        if term[0].any() or trunc[0].any():
+            summary = task.summary(0)
+            for agent in agents:
+                infos[agent]["episode"] = summary
+            self.agents = []
+        if self._renderer is not None:
+            self._renderer.record()
+            if self.render_mode == "human":
+                self.render()
+        return observations, rewards, terminations, truncations, infos
+
+    def state(self) -> np.ndarray:
+        if self._needs_reset:
+            raise RuntimeError("state() called before reset()")
+        return self.sim.state()[0]
+
+    def render(self) -> np.ndarray | None:
+        if self._renderer is None:
+            return None
+        if self.render_mode == "rgb_array":
+            return self._renderer.rgb_array()
+        self._renderer.show(self.metadata.get("render_fps", 20))
+        return None
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+
+
+def make_aec(parallel: ParallelEnv, ordered: bool = True):
+    """The AEC view of a parallel env (PettingZoo's own conversion)."""
+    aec = parallel_to_aec_wrapper(parallel)
+    return OrderEnforcingWrapper(aec) if ordered else aec
+
+
+def parallel_class(task_cls: type[Task]) -> type[MultiRobotParallelEnv]:
+    """A parallel env class for ``task_cls`` with its PettingZoo metadata."""
+    name = f"{task_cls.name}_v{task_cls.version}"
+    return type(
+        f"{''.join(p.title() for p in task_cls.name.split('_'))}ParallelEnv",
+        (MultiRobotParallelEnv,),
+        {
+            "task_cls": task_cls,
+            "metadata": {
+                "name": name,
+                "render_modes": list(RENDER_MODES),
+                "render_fps": task_cls.render_fps,
+                "is_parallelizable": True,
+            },
+            "__doc__": task_cls.__doc__,
+        },
+    )

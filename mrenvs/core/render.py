@@ -1,0 +1,85 @@
+"""Frames for ``rgb_array``/``human`` rendering, drawn by each task's ``draw`` hook.
+
+matplotlib is imported lazily (it is only needed when something is drawn) and
+always through the non-interactive Agg canvas, so rendering works headless.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections import deque
+from typing import Any
+
+import numpy as np
+
+
+def _has_display() -> bool:
+    if sys.platform.startswith("linux"):
+        return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    return True
+
+
+class FrameRenderer:
+    """Draws env ``env_id`` of a task into a uint8 RGB frame; keeps short trails."""
+
+    def __init__(self, task: Any, env_id: int = 0, size_px: int = 480, trail_len: int = 60):
+        self.task = task
+        self.env_id = env_id
+        self.size_px = size_px
+        self.trail: deque[np.ndarray] = deque(maxlen=trail_len)
+        self._fig = None
+        self._window = None
+
+    def record(self) -> None:
+        pos = self.task.positions()
+        if pos is not None:
+            self.trail.append(np.array(pos[self.env_id]))
+
+    def clear(self) -> None:
+        self.trail.clear()
+
+    def _figure(self):
+        if self._fig is None:
+            from matplotlib.backends.backend_agg import FigureCanvasAgg
+            from matplotlib.figure import Figure
+
+            dpi = 100
+            self._fig = Figure(figsize=(self.size_px / dpi, self.size_px / dpi), dpi=dpi)
+            FigureCanvasAgg(self._fig)
+        return self._fig
+
+    def rgb_array(self) -> np.ndarray:
+        fig = self._figure()
+        fig.clear()
+        ax = fig.add_axes((0.08, 0.06, 0.9, 0.9))
+        trail = np.stack(self.trail, axis=0) if self.trail else None
+        self.task.draw(ax, self.env_id, trail)
+        fig.canvas.draw()
+        frame = np.asarray(fig.canvas.buffer_rgba())[..., :3]
+        return np.ascontiguousarray(frame, dtype=np.uint8)
+
+    def show(self, fps: float) -> None:
+        """Show the frame in a window where a display exists; headless, draw nothing."""
+        if not _has_display():
+            return
+        import matplotlib.pyplot as plt
+
+        frame = self.rgb_array()
+        if self._window is None or not plt.fignum_exists(self._window[0].number):
+            fig, ax = plt.subplots()
+            ax.axis("off")
+            self._window = (fig, ax.imshow(frame))
+            plt.show(block=False)
+        else:
+            self._window[1].set_data(frame)
+        self._window[0].canvas.draw_idle()
+        plt.pause(1.0 / fps)
+
+    def close(self) -> None:
+        if self._window is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._window[0])
+            self._window = None
+        self._fig = None

@@ -1,0 +1,117 @@
+"""The batched simulator: one task, ``num_envs`` copies, one step path.
+
+Every face (PettingZoo parallel/AEC, Gymnasium team/ego, vector envs) is a
+view over a :class:`BatchedSim`. The action arrives normalised to ``[-1, 1]``,
+is clipped there (documented behaviour: out-of-range actions saturate at the
+bound), mapped affinely onto the task's physical bounds, handed to the task's
+network layer and held over the control period while RK4 integrates.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from .integrator import integrate
+from .task import Task
+
+
+def make_rngs(seed: int | Sequence[int | None] | None, num_envs: int) -> list[np.random.Generator]:
+    """Per-env generators: env ``i`` of a batch reset with ``seed=s`` gets ``s + i``.
+
+    This matches Gymnasium's vector convention, so row ``i`` of a batch behaves as
+    a single env reset with ``seed + i``.
+    """
+    if seed is None or isinstance(seed, (int, np.integer)):
+        if seed is None:
+            base = np.random.SeedSequence()
+            return [np.random.default_rng(s) for s in base.spawn(num_envs)]
+        if isinstance(seed, bool) or int(seed) < 0:
+            raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
+        return [np.random.default_rng(int(seed) + i) for i in range(num_envs)]
+    seeds = list(seed)
+    if len(seeds) != num_envs:
+        raise ValueError(f"expected {num_envs} seeds, got {len(seeds)}")
+    return [np.random.default_rng(s) for s in seeds]
+
+
+class BatchedSim:
+    """Owns a task instance, its per-env generators, clocks and step counters."""
+
+    def __init__(self, task_cls: type[Task], config: Any, num_envs: int = 1) -> None:
+        if not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        self.task = task_cls(config, num_envs)
+        self.config = config
+        self.num_envs = num_envs
+        self.rngs = make_rngs(None, num_envs)
+        self.steps = np.zeros(num_envs, dtype=np.int64)
+        self.max_cycles = self._horizon(config)
+        task = self.task
+        self._act_mid = 0.5 * (task.act_high + task.act_low)
+        self._act_half = 0.5 * (task.act_high - task.act_low)
+        self.last_action = np.zeros((num_envs, task.n_agents, task.act_high.shape[0]))
+
+    def _horizon(self, config: Any) -> int:
+        if config.max_cycles is not None:
+            return int(config.max_cycles)
+        episode_time = config.episode_time or self.task.default_episode_time
+        return max(1, int(round(episode_time / config.dt)))
+
+    # ------------------------------------------------------------------
+    def reset(
+        self,
+        seed: int | Sequence[int | None] | None = None,
+        env_ids: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """Reset ``env_ids`` (all by default); new generators only when ``seed`` is given."""
+        if env_ids is None:
+            env_ids = np.arange(self.num_envs)
+        env_ids = np.asarray(env_ids, dtype=np.int64)
+        if seed is not None or not hasattr(self, "_seeded"):
+            new = make_rngs(seed, len(env_ids))
+            for k, i in enumerate(env_ids):
+                self.rngs[i] = new[k]
+            self._seeded = True
+        self.steps[env_ids] = 0
+        self.last_action[env_ids] = 0.0
+        self.task.t[env_ids] = 0.0
+        self.task.reset(env_ids, [self.rngs[i] for i in env_ids])
+        return self.observe()
+
+    def observe(self) -> np.ndarray:
+        """The task's observation, saturated into its (finite) bounds, as float32."""
+        task = self.task
+        return np.clip(task.observe(), task.obs_low, task.obs_high).astype(np.float32)
+
+    def state(self) -> np.ndarray:
+        """The task's global state, saturated into its bounds, as float32."""
+        task = self.task
+        return np.clip(task.global_state(), task.state_low, task.state_high).astype(np.float32)
+
+    def to_physical(self, action: np.ndarray) -> np.ndarray:
+        """Clip a normalised action to ``[-1, 1]`` and map it onto the physical bounds."""
+        return self._act_mid + np.clip(action, -1.0, 1.0) * self._act_half
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Advance every env one control period under the normalised ``action`` (E, N, A).
+
+        Returns ``(obs, reward, terminated, truncated)``, per agent. Metrics are
+        read afterwards with ``task.metrics()``.
+        """
+        task = self.task
+        physical = self.to_physical(action)
+        self.last_action = physical
+        task.apply_action(physical)
+        task.x = integrate(task.derivative, task.t, task.x, task.dt, self.config.substeps)
+        self.steps += 1
+        task.t = self.steps * task.dt  # no drift from repeated addition
+        task.post_step()
+        obs = self.observe()
+        reward = task.reward()
+        terminated = task.terminated()
+        truncated = np.repeat((self.steps >= self.max_cycles)[:, None], task.n_agents, axis=1)
+        truncated &= ~terminated
+        return obs, reward, terminated, truncated

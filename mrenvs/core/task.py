@@ -1,0 +1,132 @@
+"""The task interface: a handful of documented hooks over batched arrays.
+
+A task is one small module that subclasses :class:`Task`. Every array leads with
+``(num_envs, n_agents)`` (or ``(num_envs,)`` for per-env quantities); nothing in
+the step path loops over envs or agents in Python. The simulator
+(:class:`mrenvs.core.sim.BatchedSim`) calls the hooks in this order::
+
+    reset(env_ids, rngs)                        # on reset, for a subset of envs
+    apply_action(action)                        # physical, clipped; network layer here
+    x <- RK4(derivative, x, dt, substeps)       # action held over the period
+    post_step()                                 # buffers, triggers, accumulators
+    observe(), reward(), metrics(), terminated()
+
+and, on demand, ``summary(env_id)``, ``global_state()`` and ``draw(ax, env_id)``.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import Any, ClassVar
+
+import numpy as np
+
+from .config import TaskConfig
+from .integrator import State
+
+
+class Task(ABC):
+    """Base class of a batched multi-robot task.
+
+    Class attributes a task sets: ``name`` (e.g. ``"target_enclosing"``),
+    ``version`` (the ``_vN`` suffix), ``Config`` (its frozen config dataclass),
+    ``default_episode_time`` (seconds) and ``render_fps``.
+
+    Instance attributes a task sets in ``__init__``: ``agents`` (names),
+    ``obs_low``/``obs_high`` (per agent, float32), ``act_low``/``act_high``
+    (physical action bounds per agent; the faces expose a ``[-1, 1]`` Box mapped
+    affinely onto them), ``state_low``/``state_high`` (finite bounds of
+    :meth:`global_state`; observations and states are saturated into their bounds),
+    ``params`` (the public parameters an expert may read) and ``x`` (the state
+    dict integrated by RK4).
+    """
+
+    name: ClassVar[str]
+    version: ClassVar[int] = 0
+    Config: ClassVar[type[TaskConfig]]
+    default_episode_time: ClassVar[float]
+    render_fps: ClassVar[int] = 20
+    #: Configurations the shared checker tests run (kwargs for ``parallel_env``).
+    test_configs: ClassVar[tuple[dict[str, Any], ...]] = ({},)
+    #: Gymnasium ids registered for this task: ``{id: face}`` with face in
+    #: ``{"team", "ego"}``.
+    gym_ids: ClassVar[dict[str, str]] = {}
+
+    agents: list[str]
+    obs_low: np.ndarray
+    obs_high: np.ndarray
+    act_low: np.ndarray
+    act_high: np.ndarray
+    state_low: np.ndarray
+    state_high: np.ndarray
+    params: Any
+    x: State
+
+    def __init__(self, config: TaskConfig, num_envs: int) -> None:
+        self.config = config
+        self.num_envs = num_envs
+        self.dt = float(config.dt)
+        self.t = np.zeros(num_envs)
+
+    @property
+    def n_agents(self) -> int:
+        return len(self.agents)
+
+    # ---- hooks ---------------------------------------------------------------
+    @abstractmethod
+    def reset(self, env_ids: np.ndarray, rngs: list[np.random.Generator]) -> None:
+        """Initialise the rows ``env_ids`` of every state array (and ``t``)."""
+
+    def apply_action(self, action: np.ndarray) -> None:
+        """Receive the physical, clipped action ``(E, N, act_dim)`` for this period.
+
+        The default holds it as ``self.u``; tasks with a network (sampling,
+        quantizers, event triggers) transform it here.
+        """
+        self.u = action
+
+    @abstractmethod
+    def derivative(self, t: np.ndarray, x: State) -> State:
+        """Right-hand side of the closed plant, used by RK4 with ``self.u`` held."""
+
+    def post_step(self) -> None:
+        """Update buffers and accumulators after integration (``t`` already advanced)."""
+
+    @abstractmethod
+    def observe(self) -> np.ndarray:
+        """Per-agent observations ``(E, N, obs_dim)``."""
+
+    @abstractmethod
+    def reward(self) -> np.ndarray:
+        """Per-agent rewards ``(E, N)`` for the step just taken."""
+
+    @abstractmethod
+    def metrics(self) -> dict[str, np.ndarray]:
+        """Per-step metrics, each ``(E, N)``, reported in ``infos[agent]["metrics"]``."""
+
+    def terminated(self) -> np.ndarray:
+        """Per-agent terminal failures ``(E, N)``; by default the state turned non-finite."""
+        finite = np.ones(self.num_envs, dtype=bool)
+        for value in self.x.values():
+            finite &= np.isfinite(value.reshape(self.num_envs, -1)).all(axis=1)
+        return np.repeat(~finite[:, None], self.n_agents, axis=1)
+
+    def cost(self) -> np.ndarray | None:
+        """Per-agent constraint cost ``(E, N)`` (Safety-Gymnasium style), or ``None``."""
+        return None
+
+    @abstractmethod
+    def summary(self, env_id: int) -> dict[str, Any]:
+        """The episode summary of one env (reported at the last step)."""
+
+    @abstractmethod
+    def global_state(self) -> np.ndarray:
+        """Global state ``(E, state_dim)`` for centralised critics (``state()``)."""
+
+    def draw(self, ax: Any, env_id: int, trail: np.ndarray | None = None) -> None:
+        """Draw env ``env_id`` on a matplotlib axes (for ``rgb_array`` frames)."""
+        raise NotImplementedError
+
+    def positions(self) -> np.ndarray | None:
+        """Planar positions ``(E, K, 2)`` recorded as trails for drawing, or ``None``."""
+        return None

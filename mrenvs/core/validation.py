@@ -1,0 +1,32 @@
+"""Checks on what users pass in. Real checks, not ``assert`` (``python -O`` removes those)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+
+class ActionError(ValueError):
+    """An action of the wrong shape or dtype, or with NaN/inf entries."""
+
+
+def as_action_array(action: Any, shape: tuple[int, ...], where: str) -> np.ndarray:
+    """Convert ``action`` to a float64 array of ``shape`` or raise :class:`ActionError`.
+
+    Integer and float dtypes are accepted (PettingZoo's checkers pass float32 and
+    float64); booleans, complex numbers, strings and objects are rejected.
+    """
+    if action is None:
+        raise ActionError(f"{where}: action is None")
+    arr = np.asarray(action)
+    if arr.dtype == bool or not (
+        np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)
+    ):
+        raise ActionError(f"{where}: action dtype must be a real number type, got {arr.dtype}")
+    if arr.shape != shape:
+        raise ActionError(f"{where}: action shape must be {shape}, got {arr.shape}")
+    arr = arr.astype(np.float64, copy=False)
+    if not np.isfinite(arr).all():
+        raise ActionError(f"{where}: action contains NaN or inf: {arr!r}")
+    return arr

@@ -1,0 +1,32 @@
+"""Kinematic unicycle: state ``(x, y, theta)``, inputs ``(v, omega)``."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import RobotModel
+
+
+class Unicycle(RobotModel):
+    """``x' = v cos(theta)``, ``y' = v sin(theta)``, ``theta' = omega``.
+
+    ``theta`` is integrated unwrapped and is only ever used through cos/sin.
+    """
+
+    state_dim = 3
+    input_dim = 2
+    state_names = ("x", "y", "theta")
+    input_names = ("v", "omega")
+
+    def derivative(self, state: np.ndarray, inputs: np.ndarray) -> np.ndarray:
+        theta = state[..., 2]
+        v = inputs[..., 0]
+        out = np.empty_like(state)
+        out[..., 0] = v * np.cos(theta)
+        out[..., 1] = v * np.sin(theta)
+        out[..., 2] = inputs[..., 1]
+        return out
+
+    @staticmethod
+    def heading(state: np.ndarray) -> np.ndarray:
+        return state[..., 2]

@@ -1,0 +1,8 @@
+import os
+import warnings
+
+import matplotlib
+
+matplotlib.use("Agg")
+os.environ.pop("DISPLAY", None)  # render tests run headless
+warnings.simplefilter("default")
