@@ -1,0 +1,182 @@
+"""Planar n-link arm (revolute joints, relative angles) in Euler-Lagrange form.
+
+The model is written in the lumped inertial parameters of a planar chain, which
+is what the papers give (eq. 53/Table 1 of the manipulator-consensus paper, the
+(M1) mapping of Table I in the delayed-sync spec). With absolute link angles
+``phi_k = q_1 + ... + q_k`` (``phi = S q``, ``S`` lower-triangular ones) the
+kinetic energy is::
+
+    T = 1/2 sum_k a_k phi_k'^2 + sum_{k<l} b_kl cos(phi_l - phi_k) phi_k' phi_l'
+
+so ``M(q) = S^T M_phi S`` with ``M_phi[k, k] = a_k`` and
+``M_phi[k, l] = b_kl cos(phi_l - phi_k)``. The potential is
+``g sum_k c_k sin(phi_k)`` (``c_k``: lumped mass x length; zero for a horizontal
+arm), giving ``G(q) = S^T [g c_k cos(phi_k)]``. ``C(q, q')`` is the Christoffel
+form, so ``M' - 2C`` is skew-symmetric. Viscous friction ``F_d q'``.
+
+Two-link arm of eq. 53: ``a_1 = J1 + m2 l1^2``, ``a_2 = J2 + m2 l2^2 / 4``,
+``b_12 = m2 l1 l2 / 2``, ``c_1 = (m1/2 + m2)``, ``c_2 = m2 l2 / 2`` (see
+:func:`two_link_arm`). Three-link arm of Table I: ``a = theta``,
+``b_12 = rho_1``, ``b_13 = rho_2``, ``b_23 = rho_3``, no gravity.
+
+State ``(q_1..q_n, q_1'..q_n')``, input joint torques ``(tau_1..tau_n)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import RobotModel
+
+
+class PlanarArm(RobotModel):
+    """A planar n-link arm; all methods are batched over leading dimensions."""
+
+    def __init__(
+        self,
+        inertia: np.ndarray,
+        coupling: np.ndarray,
+        link_lengths: np.ndarray,
+        gravity: np.ndarray | None = None,
+        friction: np.ndarray | None = None,
+        g: float = 9.81,
+        base: np.ndarray | None = None,
+    ) -> None:
+        a = np.asarray(inertia, dtype=float)
+        n = a.shape[-1]
+        b = np.asarray(coupling, dtype=float)
+        if b.shape[-2:] != (n, n):
+            raise ValueError(f"coupling must be (..., {n}, {n}), got {b.shape}")
+        self.n = n
+        self.state_dim = 2 * n
+        self.input_dim = n
+        self.state_names = tuple(f"q{k + 1}" for k in range(n)) + tuple(
+            f"dq{k + 1}" for k in range(n))
+        self.input_names = tuple(f"tau{k + 1}" for k in range(n))
+        self.a = a
+        self.b = np.triu(b, 1)  # only k < l is used
+        self.lengths = np.asarray(link_lengths, dtype=float)
+        self.c = np.zeros_like(a) if gravity is None else np.asarray(gravity, dtype=float)
+        self.fd = np.zeros_like(a) if friction is None else np.asarray(friction, dtype=float)
+        self.g = float(g)
+        self.base = np.zeros(2) if base is None else np.asarray(base, dtype=float)
+        self.S = np.tril(np.ones((n, n)))
+
+    # ---- dynamics ----------------------------------------------------------
+    def _phi(self, q: np.ndarray) -> np.ndarray:
+        return np.cumsum(q, axis=-1)
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """``M(q)``, shape ``(..., n, n)``."""
+        phi = self._phi(q)
+        rel = phi[..., None, :] - phi[..., :, None]  # phi_l - phi_k
+        upper = self.b * np.cos(rel)
+        m_phi = upper + np.swapaxes(upper, -1, -2)
+        idx = np.arange(self.n)
+        m_phi[..., idx, idx] = self.a
+        return self.S.T @ m_phi @ self.S
+
+    def mass_matrix_gradient(self, q: np.ndarray) -> np.ndarray:
+        """``dM/dq_m`` for every joint ``m``, shape ``(..., n, n, n)`` (index ``m`` first)."""
+        phi = self._phi(q)
+        rel = phi[..., None, :] - phi[..., :, None]  # phi_l - phi_k
+        ds = -self.b * np.sin(rel)  # d M_phi[k, l] / d(phi_l - phi_k), k < l
+        # d(phi_l - phi_k)/dq_m = S[l, m] - S[k, m]
+        dphase = self.S[None, :, :] - self.S[:, None, :]  # [k, l, m]
+        d_upper = ds[..., None] * dphase  # (..., k, l, m)
+        d_mphi = d_upper + np.swapaxes(d_upper, -2, -3)
+        d_mphi = np.moveaxis(d_mphi, -1, -3)  # (..., m, k, l)
+        return self.S.T @ d_mphi @ self.S
+
+    def coriolis(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """Christoffel-form ``C(q, q')``, shape ``(..., n, n)``:
+        ``C_ij = 1/2 sum_m (dM_ij/dq_m + dM_im/dq_j - dM_jm/dq_i) q'_m``."""
+        d = self.mass_matrix_gradient(q)
+        t1 = np.einsum("...mij,...m->...ij", d, dq)
+        t2 = np.einsum("...jim,...m->...ij", d, dq)
+        t3 = np.einsum("...ijm,...m->...ij", d, dq)
+        return 0.5 * (t1 + t2 - t3)
+
+    def gravity_torque(self, q: np.ndarray) -> np.ndarray:
+        """``G(q)``, shape ``(..., n)``."""
+        return (self.g * self.c * np.cos(self._phi(q))) @ self.S
+
+    def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+        """``M(q) ddq + C(q, dq) dq + F_d dq + G(q)``."""
+        m = self.mass_matrix(q)
+        c = self.coriolis(q, dq)
+        return ((m @ ddq[..., None]) + (c @ dq[..., None]))[..., 0] + self.fd * dq \
+            + self.gravity_torque(q)
+
+    def derivative(self, state: np.ndarray, inputs: np.ndarray) -> np.ndarray:
+        n = self.n
+        q, dq = state[..., :n], state[..., n:]
+        m = self.mass_matrix(q)
+        bias = (self.coriolis(q, dq) @ dq[..., None])[..., 0] + self.fd * dq + self.gravity_torque(q)
+        ddq = np.linalg.solve(m, (inputs - bias)[..., None])[..., 0]
+        return np.concatenate([dq, ddq], axis=-1)
+
+    # ---- kinematics ----------------------------------------------------------
+    def joint_positions(self, q: np.ndarray) -> np.ndarray:
+        """Base, every joint and the end-effector, shape ``(..., n + 1, 2)``."""
+        phi = self._phi(q)
+        seg = self.lengths * np.stack([np.cos(phi), np.sin(phi)], axis=-1).swapaxes(-1, -2)
+        pts = np.cumsum(seg.swapaxes(-1, -2), axis=-2) + self.base
+        base = np.broadcast_to(self.base, pts[..., :1, :].shape)
+        return np.concatenate([base, pts], axis=-2)
+
+    def forward_kinematics(self, q: np.ndarray) -> np.ndarray:
+        """End-effector position ``(..., 2)``."""
+        phi = self._phi(q)
+        return self.base + np.stack(
+            [(self.lengths * np.cos(phi)).sum(-1), (self.lengths * np.sin(phi)).sum(-1)], axis=-1)
+
+    def position(self, state: np.ndarray) -> np.ndarray:
+        return self.forward_kinematics(state[..., : self.n])
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """End-effector Jacobian ``(..., 2, n)``: column j sums links j..n."""
+        phi = self._phi(q)
+        lx = -self.lengths * np.sin(phi)
+        ly = self.lengths * np.cos(phi)
+        # reverse cumulative sums: d x / d q_j = sum_{k >= j} d x / d phi_k
+        jx = np.flip(np.cumsum(np.flip(lx, -1), -1), -1)
+        jy = np.flip(np.cumsum(np.flip(ly, -1), -1), -1)
+        return np.stack([jx, jy], axis=-2)
+
+    def jacobian_dot(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """``J'(q, q')``, shape ``(..., 2, n)``."""
+        phi = self._phi(q)
+        dphi = self._phi(dq)
+        lx = -self.lengths * np.cos(phi) * dphi
+        ly = -self.lengths * np.sin(phi) * dphi
+        jx = np.flip(np.cumsum(np.flip(lx, -1), -1), -1)
+        jy = np.flip(np.cumsum(np.flip(ly, -1), -1), -1)
+        return np.stack([jx, jy], axis=-2)
+
+
+def pseudo_inverse(jac: np.ndarray) -> np.ndarray:
+    """Right pseudo-inverse ``J^+ = J^T (J J^T)^-1`` (full row rank), ``(..., n, 2)``."""
+    jt = np.swapaxes(jac, -1, -2)
+    return jt @ np.linalg.inv(jac @ jt)
+
+
+def null_space_projector(jac: np.ndarray) -> np.ndarray:
+    """``N = I - J^+ J``, shape ``(..., n, n)``; ``J N = 0``."""
+    n = jac.shape[-1]
+    return np.eye(n) - pseudo_inverse(jac) @ jac
+
+
+def two_link_arm(m1: float = 0.96, m2: float = 1.15, l1: float = 1.0, l2: float = 0.95,
+                 J1: float = 0.21, J2: float = 0.4, g: float = 9.81) -> PlanarArm:
+    """The two-link arm of eq. 53 with Table 1's values (manipulator-consensus paper).
+
+    ``G1`` is used as printed, ``(m1/2 + m2) g cos q1`` (the missing ``l1`` is 1 m).
+    """
+    return PlanarArm(
+        inertia=np.array([J1 + m2 * l1**2, J2 + 0.25 * m2 * l2**2]),
+        coupling=np.array([[0.0, 0.5 * m2 * l1 * l2], [0.0, 0.0]]),
+        link_lengths=np.array([l1, l2]),
+        gravity=np.array([0.5 * m1 + m2, 0.5 * m2 * l2]),
+        g=g,
+    )
