@@ -1,7 +1,7 @@
 """Shared robot models (plug-ins used by the tasks)."""
 
-from .base import RobotModel
 from .arm import PlanarArm, two_link_arm
+from .base import RobotModel
 from .unicycle import Unicycle
 
 __all__ = ["PlanarArm", "RobotModel", "Unicycle", "two_link_arm"]
