@@ -156,7 +156,8 @@ class EgoEnv(_SingleFace):
     def step(self, action):
         self._check_can_step()
         self._action[0, 0] = as_action_array(action, self.action_space.shape, "ego action")
-        self._action[0, 1:] = np.asarray(self.teammates.act(self._obs[:, 1:]))
+        # teammates' commands pass through the float32 action space like any policy's
+        self._action[0, 1:] = np.asarray(self.teammates.act(self._obs[:, 1:]), dtype=np.float32)
         obs, rew, term, trunc = self.sim.step(self._action)
         self._obs = obs
         info = _info_arrays(self.sim.task, 0)

@@ -464,3 +464,75 @@ def random_poses(rng: np.random.Generator, n: int, half_width: float = 5.0,
         placed += 1
     poses[:, 2] = rng.uniform(-np.pi, np.pi, size=n)
     return poses
+
+
+def draw_paper_figures(out_dir: str, **config: Any) -> list:
+    """Run the expert on the paper scenario and draw the paper's figures as PNG.
+
+    Page 1: distances to the target (Fig. 2), to the next robot (Fig. 3),
+    separation angles (Fig. 6), inputs ``v``, ``omega`` (Figs. 4-5).
+    Page 2: positions at ``t = 0, 5, 10, 15, 30, 60, 90, 120, 150`` s (Fig. 7).
+    """
+    from pathlib import Path
+
+    from baselines import make_expert
+
+    from ..plotting import color, draw_unicycles, figure_page
+    from ..recording import rollout
+    from ..target_enclosing_v0 import parallel_env
+
+    env = parallel_env(scenario="paper", **config)
+    ep = rollout(env, make_expert(env), seed=0)
+    t, m = ep.times, ep.metrics
+    r = env.sim.task.config.radius
+    dist = m["radius_error"]  # |d - r|; the figure shows d itself
+    d = np.linalg.norm(ep.positions, axis=-1)
+    n = dist.shape[1]
+
+    def series(values: np.ndarray, ylabel: str, title: str, ref: float | None = None):
+        def panel(ax):
+            for k in range(n):
+                ax.plot(t[: len(values)], values[:, k], color=color(k), lw=1, label=f"robot {k + 1}")
+            if ref is not None:
+                ax.axhline(ref, color="k", ls="--", lw=0.8)
+            ax.set_xlabel("t [s]")
+            ax.set_ylabel(ylabel)
+            ax.set_title(title)
+            ax.legend(fontsize=6, ncol=3)
+        return panel
+
+    out = Path(out_dir)
+    pages = [
+        figure_page(
+            [
+                series(d, "||p_i - p_0|| [m]", "distance to the target (Fig. 2)", r),
+                series(m["next_distance"], "||p_i - p_i+|| [m]", "distance to the next robot (Fig. 3)",
+                       2 * r * np.sin(np.pi / n)),
+                series(np.rad2deg(m["separation_angle"]), "phi_(i+)i [deg]",
+                       "separation angles (Fig. 6)", 360.0 / n),
+                series(ep.actions[..., 0], "v_i [m/s]", "linear velocity input (Fig. 4)"),
+                series(ep.actions[..., 1], "omega_i [rad/s]", "angular velocity input (Fig. 5)"),
+            ],
+            out / "target_enclosing_signals.png",
+        )
+    ]
+    snapshots = [0, 5, 10, 15, 30, 60, 90, 120, 150]
+
+    def snapshot(ts: float):
+        def panel(ax):
+            from matplotlib.patches import Circle
+
+            i = int(np.argmin(np.abs(t - ts)))
+            j = int(np.argmin(np.abs(t - max(0.0, ts - 5.0))))
+            ax.add_patch(Circle((0, 0), r, fill=False, ls="--", color="0.5"))
+            ax.plot(0, 0, "k*", ms=10)
+            draw_unicycles(ax, ep.states["pose"][i], ep.positions[j: i + 1], size=0.35)
+            ax.set_xlim(-5.5, 5.5)
+            ax.set_ylim(-5.5, 5.5)
+            ax.set_aspect("equal")
+            ax.set_title(f"t = {ts:g} s (last 5 s of trail)", fontsize=9)
+        return panel
+
+    pages.append(figure_page([snapshot(ts) for ts in snapshots],
+                             out / "target_enclosing_positions.png", ncols=3, panel_size=(3.4, 3.4)))
+    return pages

@@ -1,0 +1,1 @@
+"""What crosses between robots and actuators: graphs, delays, sampling/hold, quantizers, event triggers."""

@@ -1,0 +1,214 @@
+"""target_enclosing: the paper's result (spec §9), its guard, the faces and the geometry."""
+
+from __future__ import annotations
+
+import gymnasium
+import numpy as np
+import pytest
+
+import mrenvs
+from baselines import make_expert
+from mrenvs import ConfigError
+from mrenvs.recording import rollout
+from mrenvs.target_enclosing_v0 import parallel_env
+from mrenvs.tasks.target_enclosing import TWO_PI, separation_angles
+
+
+@pytest.fixture(scope="module")
+def paper_episode():
+    env = parallel_env(scenario="paper")
+    return rollout(env, make_expert(env), seed=0)
+
+
+def test_paper_reproduction(paper_episode):
+    """Spec §9: robots 1-5 within [0.015, 0.035] m, robot 6 within [0.25, 0.40] m at 150 s;
+    every separation angle within 1.5 deg of 60 deg, within 1 deg for t >= 145 s; no switch."""
+    ep = paper_episode
+    s = ep.summary
+    assert s["time"] == pytest.approx(150.0)
+    radius = np.array(s["radius_error"])
+    assert np.all((radius[:5] >= 0.015) & (radius[:5] <= 0.035)), radius
+    assert 0.25 <= radius[5] <= 0.40, radius
+    sep = np.rad2deg(ep.metrics["separation_angle"])
+    assert np.all(np.abs(sep[-1] - 60.0) < 1.5)
+    assert np.all(np.abs(sep[ep.times >= 145.0] - 60.0) < 1.0)
+    assert s["neighbour_switches"] == 0
+    assert s["min_distance"] == pytest.approx(np.sqrt(2), abs=1e-9)  # robots 1-2 at t = 0
+    # the invariant sum_i phi_(i+)i = 2 pi at every step (spec §10)
+    np.testing.assert_allclose(ep.metrics["separation_angle"].sum(axis=1), TWO_PI, atol=1e-12)
+    # the expert is never clipped on the paper scenario
+    assert s["peak_v"] < 6.0 and s["peak_omega"] < 10.0
+
+
+def test_printed_sign_of_eq20_fails():
+    """Guard against the typo of eq. 20 (spec §4.1): the printed sign must visibly fail."""
+    env = parallel_env(scenario="paper")
+    ep = rollout(env, make_expert(env, eq20_sign="printed"), seed=0, record_states=False)
+    assert ep.summary["radius_error_max"] > 0.5
+
+
+def test_uncompensated_law_keeps_spacing_error():
+    """Eq. 49 without disturbance compensation leaves a spacing error of several degrees."""
+    env = parallel_env(scenario="paper")
+    ep = rollout(env, make_expert(env, compensate=False), seed=0, record_states=False)
+    assert ep.summary["spacing_error_deg_max"] > 3.0
+
+
+def test_separation_angles_match_body_frame_formula():
+    """The gap formulation equals each robot's own body-frame computation (spec §2, §4.2)."""
+    rng = np.random.default_rng(3)
+    pos = rng.uniform(-5, 5, size=(4, 7, 2))
+    theta = rng.uniform(-np.pi, np.pi, size=(4, 7))
+    geo = separation_angles(pos, np.zeros(2))
+    for e in range(4):
+        for i in range(7):
+            c, s = np.cos(theta[e, i]), np.sin(theta[e, i])
+            rot = np.array([[c, s], [-s, c]])
+            p0 = rot @ (0 - pos[e, i])
+
+            def phi(j):
+                a, b = -p0, rot @ (pos[e, j] - pos[e, i]) - p0
+                return np.mod(np.arctan2(a[0] * b[1] - a[1] * b[0], a @ b), TWO_PI)
+
+            succ = geo["successor"][e, i]
+            succ2 = geo["successor"][e, succ]
+            pred = int(np.flatnonzero(geo["successor"][e] == i)[0])
+            pred2 = int(np.flatnonzero(geo["successor"][e] == pred)[0])
+            assert geo["phi_p"][e, i] == pytest.approx(phi(succ), abs=1e-12)
+            assert geo["phi_pp"][e, i] == pytest.approx(phi(succ2), abs=1e-12)
+            assert geo["phi_m"][e, i] == pytest.approx(np.mod(-phi(pred), TWO_PI), abs=1e-12)
+            assert geo["phi_mm"][e, i] == pytest.approx(np.mod(-phi(pred2), TWO_PI), abs=1e-12)
+    np.testing.assert_allclose(geo["phi_p"].sum(axis=1), TWO_PI)
+
+
+def test_seeding():
+    a, b = parallel_env(scenario="random"), parallel_env(scenario="random")
+    obs_a, _ = a.reset(seed=7)
+    obs_b, _ = b.reset(seed=7)
+    assert all(np.array_equal(obs_a[k], obs_b[k]) for k in obs_a)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        act = {k: rng.uniform(-1, 1, 2).astype(np.float32) for k in a.agents}
+        a.step(act)
+        b.step(act)
+    np.testing.assert_array_equal(a.state(), b.state())
+    a.reset(seed=8)
+    b.reset(seed=7)
+    assert not np.array_equal(a.state(), b.state())
+    # the paper scenario is deterministic whatever the seed
+    p = parallel_env(scenario="paper")
+    p.reset(seed=1)
+    s1 = p.state()
+    p.reset(seed=2)
+    np.testing.assert_array_equal(s1, p.state())
+
+
+def test_random_scenario_respects_assumption_2():
+    env = parallel_env(scenario="random", n_agents=9)
+    for seed in range(10):
+        env.reset(seed=seed)
+        pos = env.sim.task.x["pose"][0, :, :2]
+        d = np.linalg.norm(pos[:, None] - pos[None], axis=-1) + np.eye(9) * 1e9
+        assert d.min() >= 0.5 and np.linalg.norm(pos, axis=1).min() >= 0.5
+        assert np.abs(pos).max() <= 5.0
+
+
+def test_faces_agree_with_parallel_env():
+    """The expert through the team, ego and vector faces drives the same trajectories."""
+    steps = 200
+    par = parallel_env(scenario="paper", max_cycles=steps)
+    ep = rollout(par, make_expert(par), seed=0)
+    final = ep.states["pose"][-1]
+
+    team = gymnasium.make("mrenvs/TargetEnclosing-v0", max_cycles=steps)
+    expert = make_expert(team)
+    obs, _ = team.reset(seed=0)
+    done = False
+    while not done:
+        obs, _, term, trunc, _ = team.step(expert.act(obs))
+        done = term or trunc
+    np.testing.assert_allclose(team.unwrapped.sim.task.x["pose"][0], final, atol=1e-12)
+
+    ego = gymnasium.make("mrenvs/TargetEnclosingEgo-v0", max_cycles=steps)
+    expert = make_expert(ego)
+    obs, _ = ego.reset(seed=0)
+    done = False
+    while not done:
+        obs, _, term, trunc, _ = ego.step(expert.act(obs))
+        done = term or trunc
+    np.testing.assert_allclose(ego.unwrapped.sim.task.x["pose"][0], final, atol=1e-12)
+
+    venv = gymnasium.make_vec("mrenvs/TargetEnclosing-v0", num_envs=3, max_cycles=steps)
+    expert = make_expert(venv)
+    obs, _ = venv.reset(seed=0)
+    for _ in range(steps):
+        obs, *_ = venv.step(expert.act(obs))
+    # after the last step the envs have finished, next-step autoreset has not happened yet
+    for e in range(3):
+        np.testing.assert_allclose(venv.sim.task.x["pose"][e], final, atol=1e-12)
+
+
+def test_vector_rows_match_single_envs():
+    """Row i of a batch reset with seed s is the single env reset with seed s + i."""
+    venv = gymnasium.make_vec("mrenvs/TargetEnclosing-v0", num_envs=4, scenario="random")
+    venv.reset(seed=10)
+    rng = np.random.default_rng(5)
+    actions = rng.uniform(-1, 1, size=(30,) + venv.action_space.shape).astype(np.float32)
+    for a in actions:
+        venv.step(a)
+    for i in range(4):
+        env = gymnasium.make("mrenvs/TargetEnclosing-v0", scenario="random").unwrapped
+        env.reset(seed=10 + i)
+        for a in actions:
+            env.step(a[i])
+        np.testing.assert_array_equal(env.sim.task.x["pose"][0], venv.sim.task.x["pose"][i])
+
+
+def test_vector_autoreset_next_step():
+    venv = gymnasium.make_vec("mrenvs/TargetEnclosing-v0", num_envs=2, max_cycles=3)
+    obs0, _ = venv.reset(seed=0)
+    for _ in range(2):
+        venv.step(venv.action_space.sample())
+    _, _, term, trunc, info = venv.step(venv.action_space.sample())
+    assert trunc.all() and info["_episode"].all() and info["episode"][0]["time"] == pytest.approx(0.15)
+    obs, rew, term, trunc, _ = venv.step(venv.action_space.sample())
+    np.testing.assert_array_equal(obs, obs0)  # paper scenario: reset obs is the initial obs
+    assert not trunc.any() and np.all(rew == 0)
+
+
+@pytest.mark.parametrize("kwargs, key", [
+    ({"n_agents": 1}, "n_agents"), ({"radius": 0.0}, "radius"), ({"radius": -2.0}, "radius"),
+    ({"scenario": "moon"}, "scenario"), ({"dt": 0.0}, "dt"), ({"z0_reading": "x"}, "z0_reading"),
+    ({"disturbance": "yes"}, "disturbance"), ({"k_v": float("inf")}, "k_v"),
+])
+def test_invalid_config(kwargs, key):
+    with pytest.raises(ConfigError, match=key):
+        parallel_env(**kwargs)
+
+
+def test_expert_rejects_bad_options():
+    env = parallel_env()
+    with pytest.raises(ValueError, match="eq20_sign"):
+        make_expert(env, eq20_sign="maybe")
+    with pytest.raises(TypeError):
+        make_expert(object())
+
+
+def test_episode_time_and_max_cycles():
+    assert parallel_env().max_cycles == 3000  # 150 s at dt = 0.05
+    assert parallel_env(episode_time=10.0, dt=0.1).max_cycles == 100
+    assert parallel_env(episode_time=10.0, max_cycles=7).max_cycles == 7
+
+
+def test_rgb_frames_and_pictures(tmp_path):
+    from mrenvs.plotting import write_animation
+
+    env = parallel_env(render_mode="rgb_array", max_cycles=10)
+    ep = rollout(env, make_expert(env), seed=0, frame_every=2)
+    assert len(ep.frames) == 6
+    frame = ep.frames[-1]
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    assert frame.std() > 5  # something is drawn
+    path = write_animation(ep.frames, tmp_path / "ep.gif")
+    assert path.stat().st_size > 1000
+    assert "target_enclosing" in mrenvs.TASKS
