@@ -1,0 +1,63 @@
+"""SB3 learns on the Gymnasium faces and, parameter-shared, over the parallel env.
+
+A learning check, not a benchmark: a few thousand steps must run and move the
+policy (its parameters change and the evaluation return is finite).
+"""
+
+from __future__ import annotations
+
+import gymnasium
+import numpy as np
+import pytest
+
+import mrenvs  # noqa: F401  (registers the Gymnasium ids)
+
+sb3 = pytest.importorskip("stable_baselines3")
+torch = pytest.importorskip("torch")
+
+
+def _params(model):
+    return torch.cat([p.detach().flatten().clone() for p in model.policy.parameters()])
+
+
+@pytest.mark.parametrize("gym_id", ["mrenvs/TargetEnclosing-v0", "mrenvs/TargetEnclosingEgo-v0"])
+def test_ppo_learns_on_gymnasium_ids(gym_id):
+    torch.set_num_threads(1)
+    env = gymnasium.make(gym_id, max_cycles=200)
+    model = sb3.PPO("MlpPolicy", env, n_steps=512, batch_size=128, n_epochs=2, seed=0, verbose=0)
+    before = _params(model)
+    model.learn(total_timesteps=2048)
+    assert model.num_timesteps >= 2048
+    assert not torch.allclose(before, _params(model))
+    obs, _ = env.reset(seed=0)
+    action, _ = model.predict(obs, deterministic=True)
+    assert env.action_space.contains(action.astype(np.float32))
+
+
+def test_parameter_shared_ppo_over_parallel_env():
+    from agents.vec_env import SharedPolicyVecEnv
+
+    torch.set_num_threads(1)
+    venv = SharedPolicyVecEnv("target_enclosing", num_envs=4, max_cycles=100)
+    assert venv.num_envs == 4 * 6
+    model = sb3.PPO("MlpPolicy", venv, n_steps=128, batch_size=256, n_epochs=2, seed=0, verbose=0)
+    before = _params(model)
+    model.learn(total_timesteps=4 * 6 * 128 * 2)
+    assert model.num_timesteps >= 6144
+    assert not torch.allclose(before, _params(model))
+
+
+def test_shared_vec_env_matches_parallel_env_rows():
+    """Rows of the shared-policy vec env are the parallel env's agents, env by env."""
+    from agents.vec_env import SharedPolicyVecEnv
+
+    venv = SharedPolicyVecEnv("target_enclosing", num_envs=2, scenario="random", max_cycles=5)
+    venv.seed(3)
+    obs = venv.reset()
+    for e in range(2):
+        par = mrenvs.parallel_env("target_enclosing", scenario="random", max_cycles=5)
+        pobs, _ = par.reset(seed=3 + e * 6)
+        np.testing.assert_array_equal(obs[e * 6:(e + 1) * 6], np.stack(list(pobs.values())))
+    for _ in range(5):
+        obs, rew, dones, infos = venv.step(np.zeros((12, 2), np.float32))
+    assert dones.all() and "terminal_observation" in infos[0] and "episode_summary" in infos[-1]
