@@ -7,6 +7,9 @@ from typing import Any
 import numpy as np
 
 
+_FAST_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
+
+
 class ActionError(ValueError):
     """An action of the wrong shape or dtype, or with NaN/inf entries."""
 
@@ -20,9 +23,9 @@ def as_action_array(action: Any, shape: tuple[int, ...], where: str) -> np.ndarr
     if action is None:
         raise ActionError(f"{where}: action is None")
     arr = np.asarray(action)
-    if arr.dtype == bool or not (
+    if arr.dtype not in _FAST_DTYPES and (arr.dtype == bool or not (
         np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)
-    ):
+    )):
         raise ActionError(f"{where}: action dtype must be a real number type, got {arr.dtype}")
     if arr.shape != shape:
         raise ActionError(f"{where}: action shape must be {shape}, got {arr.shape}")

@@ -21,11 +21,7 @@ class Unicycle(RobotModel):
     def derivative(self, state: np.ndarray, inputs: np.ndarray) -> np.ndarray:
         theta = state[..., 2]
         v = inputs[..., 0]
-        out = np.empty_like(state)
-        out[..., 0] = v * np.cos(theta)
-        out[..., 1] = v * np.sin(theta)
-        out[..., 2] = inputs[..., 1]
-        return out
+        return np.stack([v * np.cos(theta), v * np.sin(theta), inputs[..., 1]], axis=-1)
 
     @staticmethod
     def heading(state: np.ndarray) -> np.ndarray:

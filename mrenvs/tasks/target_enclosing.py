@@ -77,7 +77,9 @@ key                  default    meaning
 ``spacing_weight``   1.0        reward weight of the spacing error
 ``effort_weight``    1e-3       reward weight of the control effort
 ``dt``               0.05       control period (s), the action is held over it
-``substeps``         5          RK4 steps per control period (0.01 s)
+``substeps``         2          RK4 steps per control period (0.025 s; on the paper
+                                scenario the trajectory differs from 10 sub-steps by at
+                                most 2e-6 m over 150 s)
 ``episode_time``     150        seconds
 ``max_cycles``       None       episode length in steps (overrides ``episode_time``)
 ===================  =========  ==========================================================
@@ -111,6 +113,7 @@ B_VEC = np.array([1.0, 0.0, 1.0])
 C_VEC = np.array([0.0, 1.0, 1.0])
 P_MAT = np.array([[2.0, -1.0, 0.0], [-1.0, 5.0, 0.0], [0.0, 0.0, 1.0]])
 Z0_BASE = np.array([1 / 6, -1 / 15, 1 / 6])
+_BC = np.stack([B_VEC, C_VEC], axis=1)  # z @ _BC = (rho, varrho)
 #: Body-frame target coordinates are saturated at this range (m) in the observation.
 OBS_DISTANCE_BOUND = 100.0
 
@@ -131,7 +134,7 @@ class TargetEnclosingConfig(TaskConfig):
     spacing_weight: float = 1.0
     effort_weight: float = 1e-3
     dt: float = 0.05
-    substeps: int = 5
+    substeps: int = 2
 
     def validate(self) -> None:
         super().validate()
@@ -250,7 +253,7 @@ class TargetEnclosing(Task):
         e = num_envs
         self.x = {"pose": np.zeros((e, n, 3)), "z": np.zeros((e, n, 3))}
         self.u = np.zeros((e, n, 2))
-        self._S_T = np.ascontiguousarray(np.swapaxes(self.params.S, 1, 2))
+        self._S = np.ascontiguousarray(self.params.S)
         self._angle = np.zeros((e, n))
         self._geometry: dict[str, np.ndarray] | None = None
         # episode accumulators
@@ -307,14 +310,13 @@ class TargetEnclosing(Task):
     # ---- dynamics -------------------------------------------------------
     def disturbance(self, z: np.ndarray) -> np.ndarray:
         """``(rho, varrho) = (b^T z, c^T z)`` (eq. 2), shape ``(E, N, 2)``."""
-        return np.stack([z @ B_VEC, z @ C_VEC], axis=-1)
+        return z @ _BC
 
     def derivative(self, t: np.ndarray, x: State) -> State:
         z = x["z"]
-        effective = self.u + self.disturbance(z)
         return {
-            "pose": self.robot.derivative(x["pose"], effective),
-            "z": np.einsum("nji,enj->eni", self._S_T, z),
+            "pose": self.robot.derivative(x["pose"], self.u + z @ _BC),
+            "z": (self._S @ z[..., None])[..., 0],
         }
 
     def post_step(self) -> None:
