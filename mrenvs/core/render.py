@@ -52,7 +52,7 @@ class FrameRenderer:
     def rgb_array(self) -> np.ndarray:
         fig = self._figure()
         fig.clear()
-        ax = fig.add_axes((0.08, 0.06, 0.9, 0.9))
+        ax = fig.add_axes((0.09, 0.06, 0.87, 0.86))
         trail = np.stack(self.trail, axis=0) if self.trail else None
         self.task.draw(ax, self.env_id, trail)
         fig.canvas.draw()

@@ -51,6 +51,12 @@ class Task(ABC):
     #: Gymnasium ids registered for this task: ``{id: face}`` with face in
     #: ``{"team", "ego"}``.
     gym_ids: ClassVar[dict[str, str]] = {}
+    #: Configuration of the benchmark's episodes (``agents.benchmark``).
+    benchmark_config: ClassVar[dict[str, Any]] = {}
+    #: Episode-summary keys tabulated by the benchmark (lower is better unless noted).
+    main_metrics: ClassVar[tuple[str, ...]] = ()
+    #: Per-step metric whose max over agents is plotted over time by the benchmark.
+    main_series: ClassVar[str] = ""
 
     agents: list[str]
     obs_low: np.ndarray

@@ -47,6 +47,13 @@ def draw_interval_steps(rng: np.random.Generator, size: tuple[int, ...], max_ste
     return np.clip(np.ceil(u * max_steps), 1, max_steps).astype(np.int64)
 
 
+def _child(rng: np.random.Generator) -> np.random.Generator:
+    """An independent generator derived from ``rng`` (``Generator.spawn`` where available)."""
+    if hasattr(rng, "spawn"):
+        return rng.spawn(1)[0]
+    return np.random.default_rng(int(rng.integers(2**62)))  # pragma: no cover - numpy < 1.25
+
+
 class SamplingClock:
     """Sampling instants of ``(num_envs, channels)`` sampled-data links on a step grid.
 
@@ -96,23 +103,25 @@ class SamplingClock:
         for k, e in enumerate(env_ids):
             # a child generator: the sampling sequence is independent of what else the
             # env draws from its own generator (initial poses), yet fixed by its seed
-            self._rngs[e] = rngs[k].spawn(1)[0]
+            self._rngs[e] = _child(rngs[k])
             self._fill(int(e))
         self.since[env_ids] = 0
         self.count[env_ids] = 0
         self.sum_interval[env_ids] = 0
         self.min_interval[env_ids] = np.iinfo(np.int64).max
         self.max_interval[env_ids] = 0
-        self.fresh[env_ids] = False
         mask = np.zeros(self.shape, dtype=bool)
         mask[env_ids] = True
         self._sample(mask)
+        self.fresh[env_ids] = True  # the other rows keep their flags (partial resets)
 
     def advance(self) -> np.ndarray:
         """One base step elapsed: returns (and stores) the ``fresh`` mask ``(E, C)``."""
         self.since += 1
-        self._sample(self.since >= self.interval)
-        return self.fresh
+        mask = self.since >= self.interval
+        self._sample(mask)
+        self.fresh = mask
+        return mask
 
     @property
     def age(self) -> np.ndarray:
@@ -125,7 +134,6 @@ class SamplingClock:
 
     # ------------------------------------------------------------------
     def _sample(self, mask: np.ndarray) -> None:
-        self.fresh = mask.copy()
         if not mask.any():
             return
         if self.mode == "periodic":

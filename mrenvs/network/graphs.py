@@ -1,0 +1,218 @@
+"""Directed communication graphs of a leader-follower network, fixed or switching, batched.
+
+Conventions (follower indices ``0..N-1``, the leader is separate):
+
+* ``a_ij > 0`` iff follower ``i`` receives follower ``j``'s data (``a_ii = 0``);
+* ``b_i > 0`` iff follower ``i`` receives the leader's data (it is "pinned");
+* ``d_i = sum_j a_ij`` (in-degree), ``L = D - A`` (Laplacian), ``B = diag(b)``,
+  ``H = L + B``.
+
+A network can track the leader only if every follower is reachable from the leader
+along directed edges (leader -> pinned follower -> ... ), i.e. the augmented graph
+contains a directed spanning tree rooted at the leader. :class:`LeaderGraph` checks
+the shapes and signs; :func:`check_spanning_tree` rejects graphs without such a tree
+with the followers that cannot be reached. :class:`SwitchingGraph` is a periodic
+sequence of such graphs (graph ``k`` is in force on ``[k P, (k+1) P)`` modulo the
+sequence), evaluated batched over envs.
+
+The batched helpers take ``A (E, N, N)``, ``b (E, N)`` and signals ``x (E, N, d)``:
+:func:`neighbour_sum` is ``sum_j a_ij x_j``, :func:`disagreement` the local
+neighbourhood error ``sum_j a_ij (x_i - x_j) + b_i (x_i - x0)`` (= ``(H x)_i - b_i x0``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+
+class GraphError(ValueError):
+    """An invalid graph: wrong shape, negative or non-finite weights, self-loops, or no
+    spanning tree rooted at the leader."""
+
+
+@dataclasses.dataclass(frozen=True)
+class LeaderGraph:
+    """One directed leader-follower graph: ``adjacency (N, N)`` and ``pinning (N,)``."""
+
+    adjacency: np.ndarray
+    pinning: np.ndarray
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        a = np.array(self.adjacency, dtype=float)
+        b = np.array(self.pinning, dtype=float).reshape(-1)
+        label = f"graph {self.name!r}" if self.name else "graph"
+        if a.ndim != 2 or a.shape[0] != a.shape[1] or a.shape[0] < 1:
+            raise GraphError(f"{label}: adjacency must be a square (N, N) matrix, got shape {a.shape}")
+        if b.shape != (a.shape[0],):
+            raise GraphError(f"{label}: pinning vector must have {a.shape[0]} entries, got {b.shape}")
+        if not (np.isfinite(a).all() and np.isfinite(b).all()):
+            raise GraphError(f"{label}: weights must be finite")
+        if (a < 0).any() or (b < 0).any():
+            raise GraphError(f"{label}: weights must be >= 0")
+        if np.any(np.diag(a) != 0):
+            raise GraphError(f"{label}: self-loops are not allowed (a_ii must be 0)")
+        a.setflags(write=False)
+        b.setflags(write=False)
+        object.__setattr__(self, "adjacency", a)
+        object.__setattr__(self, "pinning", b)
+
+    @property
+    def n(self) -> int:
+        return self.adjacency.shape[0]
+
+    @property
+    def in_degree(self) -> np.ndarray:
+        """``d_i = sum_j a_ij``, shape ``(N,)``."""
+        return self.adjacency.sum(axis=1)
+
+    @property
+    def laplacian(self) -> np.ndarray:
+        """``L = D - A``."""
+        return np.diag(self.in_degree) - self.adjacency
+
+    @property
+    def H(self) -> np.ndarray:
+        """``H = L + B`` (the leader-follower matrix)."""
+        return self.laplacian + np.diag(self.pinning)
+
+    def reachable(self) -> np.ndarray:
+        """Boolean ``(N,)``: followers reachable from the leader along directed edges."""
+        return reachable_from_leader(self.adjacency, self.pinning)
+
+    def has_spanning_tree(self) -> bool:
+        """Whether the graph contains a directed spanning tree rooted at the leader."""
+        return bool(self.reachable().all())
+
+    def edges(self) -> list[tuple[str, str]]:
+        """``(sender, receiver)`` pairs, the leader as ``"0"``, followers as ``"1".."N"``."""
+        out = [("0", str(i + 1)) for i in np.flatnonzero(self.pinning)]
+        rows, cols = np.nonzero(self.adjacency)
+        out += [(str(j + 1), str(i + 1)) for i, j in zip(rows, cols)]
+        return out
+
+
+def reachable_from_leader(adjacency: np.ndarray, pinning: np.ndarray) -> np.ndarray:
+    """Followers reachable from the leader: ``(..., N)`` booleans for ``A (..., N, N)``, ``b (..., N)``.
+
+    Breadth-first over the edges ``leader -> i`` (``b_i > 0``) and ``j -> i`` (``a_ij > 0``),
+    as ``N`` boolean matrix-vector products.
+    """
+    edge = np.asarray(adjacency) > 0
+    reach = np.asarray(pinning) > 0
+    for _ in range(edge.shape[-1]):
+        reach = reach | (edge & reach[..., None, :]).any(axis=-1)
+    return reach
+
+
+def check_spanning_tree(graph: LeaderGraph, where: str = "graph") -> None:
+    """Raise :class:`GraphError` unless ``graph`` has a spanning tree rooted at the leader."""
+    reach = graph.reachable()
+    if not reach.all():
+        lost = [int(i) + 1 for i in np.flatnonzero(~reach)]
+        raise GraphError(
+            f"{where}: no directed spanning tree rooted at the leader; follower(s) {lost} "
+            f"(1-based) cannot be reached from the leader (edges: {graph.edges()})"
+        )
+
+
+def as_leader_graph(graph: Any, name: str = "") -> LeaderGraph:
+    """A :class:`LeaderGraph` from itself, a pair ``(A, b)`` or a dict ``{"A": .., "b": ..}``."""
+    if isinstance(graph, LeaderGraph):
+        return graph
+    if isinstance(graph, dict):
+        try:
+            return LeaderGraph(graph["A"], graph["b"], name=name)
+        except KeyError as exc:
+            raise GraphError(f"graph {name!r}: a dict graph needs keys 'A' and 'b'") from exc
+    try:
+        a, b = graph
+    except (TypeError, ValueError) as exc:
+        raise GraphError(f"graph {name!r}: expected a LeaderGraph, a pair (A, b) or a dict "
+                         f"{{'A': A, 'b': b}}, got {type(graph).__name__}") from exc
+    return LeaderGraph(a, b, name=name)
+
+
+class SwitchingGraph:
+    """A periodic sequence of leader-follower graphs, each held for ``period`` seconds.
+
+    Graph ``k mod K`` is in force on ``[k period, (k+1) period)``; a single graph is a
+    fixed topology. Every graph is checked (:func:`check_spanning_tree`) unless
+    ``require_spanning_tree=False``.
+    """
+
+    def __init__(self, graphs: Sequence[Any], period: float = 10.0,
+                 require_spanning_tree: bool = True) -> None:
+        if isinstance(graphs, (LeaderGraph, dict)):
+            graphs = [graphs]
+        graphs = list(graphs)
+        if not graphs:
+            raise GraphError("a switching graph needs at least one graph")
+        if not (isinstance(period, (int, float)) and np.isfinite(period) and period > 0):
+            raise GraphError(f"switching period must be a finite number > 0, got {period!r}")
+        self.graphs = [as_leader_graph(g, name=str(k)) for k, g in enumerate(graphs)]
+        n = self.graphs[0].n
+        for k, g in enumerate(self.graphs):
+            if g.n != n:
+                raise GraphError(f"graph {k} has {g.n} followers, graph 0 has {n}")
+            if require_spanning_tree:
+                check_spanning_tree(g, where=f"graph {k} of the sequence")
+        self.n = n
+        self.period = float(period)
+        self.A = np.stack([g.adjacency for g in self.graphs])  # (K, N, N)
+        self.b = np.stack([g.pinning for g in self.graphs])  # (K, N)
+        self.degree = self.A.sum(axis=2)  # (K, N)
+
+    def __len__(self) -> int:
+        return len(self.graphs)
+
+    def index_at(self, t: np.ndarray | float) -> np.ndarray:
+        """Index of the graph in force at ``t`` (batched; a switching instant belongs to the
+        new graph, with a 1e-9 relative tolerance for times on the step grid)."""
+        k = np.floor(np.asarray(t, dtype=float) / self.period + 1e-9).astype(np.int64)
+        return np.mod(k, len(self.graphs))
+
+    def at(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """``(A (..., N, N), b (..., N))`` in force at ``t``."""
+        k = self.index_at(t)
+        return self.A[k], self.b[k]
+
+
+# ---- batched helpers --------------------------------------------------------
+def neighbour_sum(adjacency: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``sum_j a_ij x_j`` for ``A (E, N, N)`` and ``x (E, N, d)``."""
+    return np.matmul(adjacency, x)
+
+
+def disagreement(adjacency: np.ndarray, pinning: np.ndarray, x: np.ndarray,
+                 x0: np.ndarray) -> np.ndarray:
+    """``sum_j a_ij (x_i - x_j) + b_i (x_i - x0)`` for ``A (E, N, N)``, ``b (E, N)``,
+    ``x (E, N, d)``, leader ``x0 (E, d)``; equals ``(H x)_i - b_i x0``."""
+    degree = adjacency.sum(axis=-1)
+    return ((degree + pinning)[..., None] * x - np.matmul(adjacency, x)
+            - pinning[..., None] * x0[..., None, :])
+
+
+def consensus_innovation(adjacency: np.ndarray, pinning: np.ndarray, y: np.ndarray,
+                         y0: np.ndarray) -> np.ndarray:
+    """``sum_j a_ij (y_j - y_i) + b_i (y0 - y_i)``: minus :func:`disagreement`."""
+    return -disagreement(adjacency, pinning, y, y0)
+
+
+def chain_graph(n: int) -> LeaderGraph:
+    """The directed chain ``0 -> 1 -> 2 -> ... -> n``."""
+    a = np.eye(n, k=-1)
+    b = np.zeros(n)
+    b[0] = 1.0
+    return LeaderGraph(a, b, name="chain")
+
+
+__all__ = [
+    "GraphError", "LeaderGraph", "SwitchingGraph", "as_leader_graph", "chain_graph",
+    "check_spanning_tree", "consensus_innovation", "disagreement", "neighbour_sum",
+    "reachable_from_leader",
+]

@@ -1,0 +1,804 @@
+"""Dislodging: a torque-driven wheeled robot keeps an enemy inside asymmetric distance/bearing bands.
+
+Paper: "Fixed-Time Adaptive Event-Triggered Guaranteed Performance Tracking Control of
+Nonholonomic Mobile Robots under Asymmetric State Constraints"
+(``shared/papers/004_5ed16ae6574e6cd2.txt``); cleaned-up equations in
+``shared/papers/dislodging.md`` (the "spec"; equation numbers below are the paper's).
+
+A nonholonomic mobile robot (the ``pursuer``) with wheel-torque dynamics (eq. 3,
+:class:`mrenvs.robots.DynamicUnicycle`, Table 1) must hold a moving enemy at distance
+``e_v in (0.95, 1.2)`` m and bearing ``e_w in (-0.05, 0.1)`` rad (the *hard band*
+``H``, eqs. 12-13) while staying inside the shrinking *prescribed-performance funnel*
+``F(t): -B_2i(t) < z_i < B_1i(t)`` (eqs. 14-15, spec R6), ``z_v = e_v - 1``, ``z_w = e_w``
+(eq. 11). Every paper initial condition starts outside ``H`` (spec §3.1, §4.4): ``F`` is the
+envelope that must never be left (terminal constraint), ``H`` must hold after a grace period
+(per-step cost). Actuation is over a network: the environment counts a transmission on a
+torque channel whenever the submitted value changes (the paper's event-triggered
+mechanism, eq. 36, lives in the expert and in :class:`baselines.dislodging.EventTriggerWrapper`).
+
+Agents: ``["pursuer"]`` with a scripted enemy (default), or ``["pursuer", "enemy"]`` with
+``enemy="agent"``: the enemy is then a second, adversarial agent choosing ``(v_d, w_d)``
+(eq. 4) with reward equal to minus the pursuer's.
+
+Geometry (eqs. 5-7, 28)::
+
+    x~ = cos(phi)(x_d - x) + sin(phi)(y_d - y),   y~ = -sin(phi)(x_d - x) + cos(phi)(y_d - y)
+    e_v = ||(x, y) - (x_d, y_d)||,   e_w = atan2(y~, x~),   theta = e_w + phi - phi_d
+
+Observation (float32, 23 values, the same vector for both agents; it carries everything the
+paper's controller measures, spec §8.2):
+
+=====  ======================  =======================================================
+index  quantity                meaning
+=====  ======================  =======================================================
+0      ``t``                   episode time (s); the funnels ``l(t)``, ``B(t)`` need it
+1, 2   ``e_v, e_w``            relative distance (m) and bearing (rad), eqs. 6-7
+3, 4   ``z_v, z_w``            tracking errors ``e - E_bar`` (eq. 11)
+5, 6   ``sin, cos theta``      auxiliary angle of eq. 28
+7, 8   ``v, w``                robot linear / angular velocity (m/s, rad/s)
+9, 10  ``v_d, w_d``            enemy velocity command in force (m/s, rad/s)
+11-14  ``B_1v, B_2v, B_1w,     current PPF funnel envelopes (eq. 14)
+       B_2w``
+15, 16 ``u_v, u_w``            channel torques received over the last period (N·m)
+17, 18 ``sin, cos phi``        robot heading
+19, 20 ``sin, cos phi_d``      enemy heading
+21, 22 ``x_d - x, y_d - y``    enemy position relative to the robot, earth frame (m)
+=====  ======================  =======================================================
+
+Action of the pursuer: the channel torques ``(u_v, u_w)`` normalised to ``[-1, 1]``, mapped
+onto ``[-U_c, U_c]^2`` with ``U_c = 2 torque_limit`` (``1e7`` N·m without a limit). The
+actuator applies ``u1 = (u_v + u_w)/2``, ``u2 = (u_v - u_w)/2`` (eq. 61, spec R10) and clips
+each wheel to ``[-torque_limit, torque_limit]`` (spec §9.1: the paper's gains diverge in the
+first sample without it; the expert pre-clips at the wheels, so what it sends is applied).
+Action of the enemy (``enemy="agent"``): ``a in [-1, 1]^2`` mapped to
+``v_d = v_min + (a_0 + 1)(v_max - v_min)/2``, ``w_d = a_1 w_max`` (defaults ``[0, 5]`` m/s,
+``0.5`` rad/s). Both agents share one action box (the faces need one ``act_low/high``); the
+task maps the enemy's row from the pursuer's units back to ``[-1, 1]`` and onto its own
+bounds (``params.enemy_act_low/high``).
+
+Reward of the pursuer per step (spec §8.6 suggestion, not from the paper)::
+
+    -[(z_v/0.125)^2 + (z_w/0.075)^2 + effort_weight (u1^2 + u2^2)/U^2] dt
+    - comm_weight * (transmissions this step) - failure_penalty * [failure]
+
+(``U`` = ``torque_limit`` or 1000 N·m without a limit). The enemy's reward is its negative.
+
+Cost (``infos[agent]["cost"]``, Safety-Gymnasium style, spec §8.4):
+``1[z(t_k) not in H]`` for ``t_k >= grace_time`` (2 s), else 0.
+
+Termination (failure, spec §8.4): ``z`` leaves the PPF funnel (strict inequalities), the
+enemy leaves the forward half-plane (``|e_w| >= pi/2``) or the state is non-finite.
+Truncation: ``episode_time`` (60 s Example 1, 50 s Example 2, spec R17) or ``max_cycles``.
+
+Per-step metrics (``infos[agent]["metrics"]``): ``e_v``, ``e_omega``, ``z_v``, ``z_omega``,
+``funnel_margin`` / ``band_margin`` (smallest distance of ``z`` to the funnel / band
+bounds, negative outside), ``outside_band``, ``transmit_v``, ``transmit_omega``, ``u1``,
+``u2`` (applied wheel torques), ``at_limit``, ``wheel_radius``.
+
+Episode summary (``infos[agent]["episode"]``, spec §8.6): ``failure`` (bool),
+``failure_time``, ``failure_reason``; ``safety_cost`` (cost sum), ``steps_outside_band``
+(unrestricted, from t = 0), ``time_outside_band``, ``steps_outside_funnel``; ``min_e_v``,
+``max_e_v``, ``max_abs_e_omega``; ``convergence_time_v`` / ``_omega`` (enter-and-stay time in
+``H_i``, ``None`` when not in ``H_i`` at the end) and ``convergence_time`` (their max);
+``rms_z_v``, ``rms_z_omega``, ``max_abs_z_v``, ``max_abs_z_omega`` (after the grace period);
+``final_e_v``, ``mean_e_v`` (after the grace period); ``transmissions_v``,
+``transmissions_omega`` (alias ``transmissions_w``), ``transmissions_tt`` (time-triggered
+count per channel = steps), ``saving_v``, ``saving_omega``, ``saving`` (total fraction saved),
+``max_interval_v/_omega``, ``min_interval_v/_omega`` (s); ``effort`` (integral of
+``u1^2 + u2^2``), ``max_abs_torque``, ``torque_variation``, ``fraction_at_limit``; the settings
+``torque_limit``, ``dt``, ``r_hold``.
+
+Configuration (keywords of ``parallel_env``/``env``/``gymnasium.make``):
+
+============================  =========  ======================================================
+key                           default    meaning
+============================  =========  ======================================================
+``example``                   1          1: circle R = 20 m (eq. 90, Table 2-3); 2: two-section
+                                         path (eqs. 91-92, Tables 5-6, spec R14, switch at 5 pi)
+``case``                      "I"        initial condition "I", "II", "III" (Tables 2, 5) or
+                                         "random" (spec §8.5, seeded)
+``enemy``                     "paper"    "paper" (the example's generator), off-paper "line"
+                                         (v_d = 2, w_d = 0), "fast_circle" (4, 0.2), "weave"
+                                         (2.5, 0.4 sin 0.5t) from the example's enemy start
+                                         (spec §2.3), or "agent" (second, adversarial agent)
+``torque_limit``              1000.0     per-wheel limit (N·m, > 0) or ``None`` (no limit; the
+                                         paper-exact gains then diverge, spec §9.1)
+``wheel_radius_disturbance``  False      ``r(t) ~ U[0.12, 0.18]`` redrawn every ``r_hold`` s
+``r_hold``                    0.01       redraw period of the disturbed radius (s)
+``include_Iw``                False      add ``I_w`` to ``m1`` (spec R16)
+``ppf_rate``                  None       PPF decay ``mu`` (None: 0.25 / 0.33 of Tables 3 / 6, R15)
+``grace_time``                2.0        start of the safety cost (s)
+``enemy_v_min, enemy_v_max``  0, 5       bounds of the adversarial ``v_d`` (m/s)
+``enemy_w_max``               0.5        bound of the adversarial ``|w_d|`` (rad/s)
+``effort_weight``             0.01       reward weights (see above)
+``comm_weight``               0.0
+``failure_penalty``           100.0
+``dt``                        0.01       control / communication sample (s), ZOH
+``substeps``                  10         RK4 steps per sample (1 ms)
+``episode_time``              None       seconds (None: 60 / 50 s)
+``max_cycles``                None       episode length in steps (overrides ``episode_time``)
+============================  =========  ======================================================
+
+``render_mode`` ("rgb_array" / "human") is accepted by every face. :func:`draw_paper_figures`
+writes the paper's Figure 3 panels.
+
+Spec deviations: none in the equations (R1-R20 as the spec states them). The environment adds
+the per-wheel torque limit (spec §9.1) and counts transmissions on the channel values it
+receives; the expert clips at the wheels before sending, so during torque saturation one
+transmission of the expert can change both received channels (the env's count may then exceed
+the expert's own count by the number of saturated transmissions, a few dozen at most).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..core.config import ConfigError, TaskConfig, check_choice, check_positive
+from ..core.integrator import State
+from ..core.task import Task
+from ..network.triggers import ChangeDetector
+from ..robots.dynamic_unicycle import DynamicUnicycle, WheelRadiusDisturbance
+
+HALF_PI = 0.5 * np.pi
+CASES = ("I", "II", "III")
+ENEMIES = ("paper", "line", "fast_circle", "weave", "agent")
+#: Tables 2 and 5: robot state ``(x, y, phi, v, omega)`` at t = 0.
+INITIAL_STATES = {
+    1: {"I": (-0.2, 0.8, -np.pi / 4, 1.0, 0.0), "II": (-1.4, -0.6, -np.pi / 6, 3.0, 0.8),
+        "III": (-1.6, 0.2, 0.0, 1.8, 2.4)},
+    2: {"I": (0.2, -23.1, -np.pi / 3, 2.3, 1.0), "II": (-0.7, -23.8, -np.pi / 6, 3.0, 1.5),
+        "III": (-0.4, -24.6, np.pi / 2, 3.5, 2.0)},
+}
+#: Enemy posture at t = 0 (spec §6.1).
+ENEMY_START = {1: (0.0, 0.0, 0.0), 2: (0.0, -24.0, 0.0)}
+#: Example 2 switching time (spec §2.2, R14).
+T_SWITCH = 5 * np.pi
+#: Hard band of eqs. 8-13 (first line of Tables 3 and 6): E1v, E2v, E1w, E2w, E_bar_v, E_bar_w.
+BAND = {"E1v": 1.2, "E2v": 0.95, "E1w": 0.1, "E2w": -0.05, "Ebar_v": 1.0, "Ebar_w": 0.0}
+#: PPF (eq. 14): B_ji(0), B_ji(inf) as (B1v, B2v, B1w, B2w); decay mu (R15).
+PPF_B0 = np.array([1.0, 1.0, 1.0, 1.0])
+PPF_BINF = np.array([0.2, 0.05, 0.1, 0.05])
+PPF_RATE = {1: 0.25, 2: 0.33}
+EPISODE_TIME = {1: 60.0, 2: 50.0}
+#: Without a torque limit the action box is this wide (N·m per channel).
+UNLIMITED_CHANNEL_BOUND = 1e7
+OBS_DIM = 23
+
+
+@dataclasses.dataclass(frozen=True)
+class DislodgingConfig(TaskConfig):
+    example: int = 1
+    case: str = "I"
+    enemy: str = "paper"
+    torque_limit: float | None = 1000.0
+    wheel_radius_disturbance: bool = False
+    r_hold: float = 0.01
+    include_Iw: bool = False
+    ppf_rate: float | None = None
+    grace_time: float = 2.0
+    enemy_v_min: float = 0.0
+    enemy_v_max: float = 5.0
+    enemy_w_max: float = 0.5
+    effort_weight: float = 0.01
+    comm_weight: float = 0.0
+    failure_penalty: float = 100.0
+    dt: float = 0.01
+    substeps: int = 10
+
+    def validate(self) -> None:
+        super().validate()
+        if self.example not in (1, 2) or isinstance(self.example, bool):
+            raise ConfigError(f"example must be 1 or 2, got {self.example!r}")
+        if self.case not in (*CASES, "random"):
+            raise ConfigError(f"case must be one of {(*CASES, 'random')}, got {self.case!r}")
+        check_choice(self, "enemy", ENEMIES)
+        if self.torque_limit is not None:
+            try:
+                check_positive(self, "torque_limit")
+            except ConfigError:
+                raise ConfigError(
+                    f"torque_limit must be a finite number > 0 (N·m per wheel) or None for no "
+                    f"limit, got {self.torque_limit!r}") from None
+        for name in ("wheel_radius_disturbance", "include_Iw"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"{name} must be True or False, got {getattr(self, name)!r}")
+        check_positive(self, "r_hold", "enemy_v_max", "enemy_w_max")
+        if self.ppf_rate is not None:
+            check_positive(self, "ppf_rate")
+        for name in ("grace_time", "enemy_v_min", "effort_weight", "comm_weight", "failure_penalty"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or isinstance(value, bool) \
+                    or not math.isfinite(value) or value < 0:
+                raise ConfigError(f"{name} must be a finite number >= 0, got {value!r}")
+        if self.enemy_v_min >= self.enemy_v_max:
+            raise ConfigError("enemy_v_min must be < enemy_v_max")
+
+
+@dataclasses.dataclass(frozen=True)
+class DislodgingParams:
+    """Public parameters: what the paper's controller may know besides its measurements.
+
+    Not the plant's mass/damping parameters (the paper's controller adapts to them).
+    """
+
+    example: int
+    E1v: float
+    E2v: float
+    E1w: float
+    E2w: float
+    Ebar_v: float
+    Ebar_w: float
+    ppf_b0: np.ndarray          # (B1v, B2v, B1w, B2w) at t = 0
+    ppf_binf: np.ndarray        # ... as t -> inf
+    ppf_rate: float
+    torque_limit: float | None
+    channel_bound: float
+    dt: float
+    grace_time: float
+    enemy: str
+    enemy_act_low: np.ndarray   # (v_d, w_d) bounds of the adversarial enemy
+    enemy_act_high: np.ndarray
+
+
+def paper_enemy(example: int, t: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Closed-form enemy of Example 1 (eq. 90) or 2 (eqs. 91-92, R14): ``x_d, y_d, phi_d, v_d, w_d``."""
+    t = np.asarray(t, dtype=float)
+    if example == 1:
+        return (20 * np.sin(0.1 * t), 20 * (1 - np.cos(0.1 * t)), 0.1 * t,
+                np.full_like(t, 2.0), np.full_like(t, 0.1))
+    first = t < T_SWITCH
+    x = np.where(first, 24 * np.sin(0.2 * t), 32 * np.sin(0.15 * t + np.pi / 4))
+    y = np.where(first, -24 * np.cos(0.2 * t), 32 * np.cos(0.15 * t + 5 * np.pi / 4) - 8)
+    phi = np.where(first, 0.2 * t, 0.15 * t + np.pi / 4)
+    return x, y, phi, np.full_like(t, 4.8), np.where(first, 0.2, 0.15)
+
+
+def offpaper_velocity(kind: str, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(v_d, w_d)`` of the off-paper generators of spec §2.3 at times ``t``."""
+    t = np.asarray(t, dtype=float)
+    if kind == "line":
+        return np.full_like(t, 2.0), np.zeros_like(t)
+    if kind == "fast_circle":
+        return np.full_like(t, 4.0), np.full_like(t, 0.2)
+    if kind == "weave":
+        return np.full_like(t, 2.5), 0.4 * np.sin(0.5 * t)
+    raise ValueError(f"unknown off-paper enemy {kind!r}")
+
+
+def nominal_enemy_velocity(example: int, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(v_d, w_d)`` of the example's paper generator at ``t`` (the passive enemy policy)."""
+    return paper_enemy(example, t)[3:]
+
+
+def arc_step(pose: np.ndarray, v: np.ndarray, w: np.ndarray, h: float) -> np.ndarray:
+    """Exact unicycle step (eq. 4) with ``(v, w)`` held over ``h``; ``pose`` ``(E, 3)``."""
+    x, y, phi = pose[:, 0], pose[:, 1], pose[:, 2]
+    dphi = w * h
+    small = np.abs(dphi) < 1e-9
+    safe_w = np.where(small, 1.0, w)
+    sx = np.where(small, v * h * np.cos(phi + 0.5 * dphi),
+                  v / safe_w * (np.sin(phi + dphi) - np.sin(phi)))
+    sy = np.where(small, v * h * np.sin(phi + 0.5 * dphi),
+                  -v / safe_w * (np.cos(phi + dphi) - np.cos(phi)))
+    return np.stack([x + sx, y + sy, phi + dphi], axis=-1)
+
+
+def ppf_bounds(t: np.ndarray, rate: float) -> np.ndarray:
+    """``(B1v, B2v, B1w, B2w)(t)`` of eq. 14, shape ``(E, 4)``."""
+    decay = np.exp(-rate * np.asarray(t, dtype=float))[:, None]
+    return (PPF_B0 - PPF_BINF) * decay + PPF_BINF
+
+
+def random_initial_state(rng: np.random.Generator, enemy_pose: np.ndarray) -> np.ndarray:
+    """Spec §8.5: ``e_v ~ U(0.7, 1.7)``, ``e_w ~ U(-0.8, 0.8)``, ``phi ~ U(-pi, pi)``,
+    ``v ~ U(0, 3)``, ``w ~ U(-1, 1)``; robot at ``p_d - e_v (cos, sin)(phi + e_w)``."""
+    e_v = rng.uniform(0.7, 1.7)
+    e_w = rng.uniform(-0.8, 0.8)
+    phi = rng.uniform(-np.pi, np.pi)
+    v = rng.uniform(0.0, 3.0)
+    w = rng.uniform(-1.0, 1.0)
+    x = enemy_pose[0] - e_v * np.cos(phi + e_w)
+    y = enemy_pose[1] - e_v * np.sin(phi + e_w)
+    return np.array([x, y, phi, v, w])
+
+
+class Dislodging(Task):
+    __doc__ = __doc__
+    name = "dislodging"
+    version = 0
+    Config = DislodgingConfig
+    default_episode_time = 60.0
+    render_fps = 20
+    test_configs = ({}, {"enemy": "agent"}, {"example": 2, "case": "random"})
+    gym_ids = {"mrenvs/Dislodging-v0": "team"}
+
+    def __init__(self, config: DislodgingConfig, num_envs: int) -> None:
+        super().__init__(config, num_envs)
+        cfg = config
+        self.example = cfg.example
+        self.default_episode_time = EPISODE_TIME[cfg.example]  # instance value, read by BatchedSim
+        self.robot = DynamicUnicycle(torque_limit=cfg.torque_limit, include_Iw=cfg.include_Iw)
+        self.agents = ["pursuer", "enemy"] if cfg.enemy == "agent" else ["pursuer"]
+        self.ppf_rate = PPF_RATE[cfg.example] if cfg.ppf_rate is None else float(cfg.ppf_rate)
+        self.u_ref = cfg.torque_limit if cfg.torque_limit is not None else 1000.0
+        bound = 2.0 * cfg.torque_limit if cfg.torque_limit is not None else UNLIMITED_CHANNEL_BOUND
+        self.act_high = np.array([bound, bound])
+        self.act_low = -self.act_high
+        self.enemy_low = np.array([cfg.enemy_v_min, -cfg.enemy_w_max])
+        self.enemy_high = np.array([cfg.enemy_v_max, cfg.enemy_w_max])
+        self.params = DislodgingParams(
+            example=cfg.example, E1v=BAND["E1v"], E2v=BAND["E2v"], E1w=BAND["E1w"], E2w=BAND["E2w"],
+            Ebar_v=BAND["Ebar_v"], Ebar_w=BAND["Ebar_w"], ppf_b0=PPF_B0.copy(),
+            ppf_binf=PPF_BINF.copy(), ppf_rate=self.ppf_rate, torque_limit=cfg.torque_limit,
+            channel_bound=bound, dt=cfg.dt, grace_time=cfg.grace_time, enemy=cfg.enemy,
+            enemy_act_low=self.enemy_low.copy(), enemy_act_high=self.enemy_high.copy(),
+        )
+        big = 100.0
+        low = [0.0, 0.0, -np.pi, -big, -2 * np.pi, -1, -1, -big, -big, -big, -big, 0, 0, 0, 0,
+               -bound, -bound, -1, -1, -1, -1, -big, -big]
+        high = [1e5, big, np.pi, big, 2 * np.pi, 1, 1, big, big, big, big, 10, 10, 10, 10,
+                bound, bound, 1, 1, 1, 1, big, big]
+        self.obs_low = np.array(low, np.float32)
+        self.obs_high = np.array(high, np.float32)
+        w = 1e4
+        self.state_high = np.array([1e5, w, w, 1, 1, big, big, w, w, 1, 1, big, big], np.float32)
+        self.state_low = -self.state_high
+        self.state_low[0] = 0.0
+        # band in z coordinates: (lo_v, hi_v, lo_w, hi_w)
+        self.band = np.array([BAND["E2v"] - BAND["Ebar_v"], BAND["E1v"] - BAND["Ebar_v"],
+                              BAND["E2w"] - BAND["Ebar_w"], BAND["E1w"] - BAND["Ebar_w"]])
+        e = num_envs
+        self.x = {"robot": np.zeros((e, 5)), "enemy": np.zeros((e, 3))}
+        self.enemy_vel = np.zeros((e, 2))
+        self.u_channels = np.zeros((e, 2))   # received (u_v, u_w)
+        self.u = np.zeros((e, 2))            # applied wheel torques (u1, u2)
+        self.radius = np.full(e, self.robot.params.r)
+        horizon = (cfg.max_cycles * cfg.dt if cfg.max_cycles is not None
+                   else cfg.episode_time or self.default_episode_time)
+        self.disturbance = (WheelRadiusDisturbance(e, horizon + cfg.dt, cfg.r_hold)
+                            if cfg.wheel_radius_disturbance else None)
+        self.link = ChangeDetector(e, 2)
+        self._geo: dict[str, np.ndarray] = {}
+        self._failed = np.zeros(e, dtype=bool)
+        self._reason = np.zeros(e, dtype=np.int64)  # 0 none, 1 funnel, 2 half-plane, 3 non-finite
+        self._fail_time = np.full(e, np.nan)
+        self._acc: dict[str, np.ndarray] = {}
+        self._init_accumulators()
+
+    # ---- accumulators ---------------------------------------------------------
+    _ACC_ZERO = ("cost", "steps_out_band", "steps_out_funnel", "n_after", "sum_z2_v", "sum_z2_w",
+                 "max_z_v", "max_z_w", "sum_ev_after", "effort", "max_u", "variation",
+                 "steps_at_limit", "steps", "comm_step")
+
+    def _init_accumulators(self) -> None:
+        e = self.num_envs
+        for k in self._ACC_ZERO:
+            self._acc[k] = np.zeros(e)
+        self._acc["min_e_v"] = np.full(e, np.inf)
+        self._acc["max_e_v"] = np.zeros(e)
+        self._acc["max_e_w"] = np.zeros(e)
+        self._acc["last_out"] = np.full((e, 2), np.nan)  # last sample time outside H_i
+        self._acc["out_now"] = np.zeros((e, 2), dtype=bool)
+        self._acc["prev_u"] = np.full((e, 2), np.nan)
+
+    def _reset_accumulators(self, rows: np.ndarray) -> None:
+        for k in self._ACC_ZERO:
+            self._acc[k][rows] = 0.0
+        self._acc["min_e_v"][rows] = np.inf
+        self._acc["max_e_v"][rows] = 0.0
+        self._acc["max_e_w"][rows] = 0.0
+        self._acc["last_out"][rows] = np.nan
+        self._acc["out_now"][rows] = False
+        self._acc["prev_u"][rows] = np.nan
+
+    # ---- reset ------------------------------------------------------------
+    def reset(self, env_ids: np.ndarray, rngs: list[np.random.Generator]) -> None:
+        cfg = self.config
+        start = np.array(ENEMY_START[cfg.example])
+        self.x["enemy"][env_ids] = start
+        if cfg.case == "random":
+            self.x["robot"][env_ids] = np.stack([random_initial_state(r, start) for r in rngs])
+        else:
+            self.x["robot"][env_ids] = INITIAL_STATES[cfg.example][cfg.case]
+        t0 = np.zeros(len(env_ids))
+        if cfg.enemy in ("paper", "agent"):
+            v_d, w_d = nominal_enemy_velocity(cfg.example, t0)
+        else:
+            v_d, w_d = offpaper_velocity(cfg.enemy, t0)
+        self.enemy_vel[env_ids] = np.stack([v_d, w_d], axis=-1)
+        self.u_channels[env_ids] = 0.0
+        self.u[env_ids] = 0.0
+        self.radius[env_ids] = self.robot.params.r
+        if self.disturbance is not None:
+            self.disturbance.reset(env_ids, rngs)
+        self.link.reset(env_ids)
+        self._failed[env_ids] = False
+        self._reason[env_ids] = 0
+        self._fail_time[env_ids] = np.nan
+        self._reset_accumulators(env_ids)
+        self._update_geometry()
+        self._check_failure(env_ids)
+        self._accumulate_state(env_ids)
+
+    # ---- network and dynamics ----------------------------------------------
+    def apply_action(self, action: np.ndarray) -> None:
+        """Channel torques -> link counter -> wheels (eq. 61, R10) -> per-wheel limit (§9.1)."""
+        channels = action[:, 0, :]
+        self.u_channels = channels.copy()
+        self.link.step(channels, self.t)
+        self.u = self.robot.saturate(self.robot.wheels_from_channels(channels[:, 0], channels[:, 1]))
+        if self.disturbance is not None:
+            self.radius = self.disturbance.value(self.t)
+        if self.config.enemy == "agent":
+            a = np.clip(action[:, 1, :] / self.act_high, -1.0, 1.0)
+            self.enemy_vel = self.enemy_low + 0.5 * (a + 1.0) * (self.enemy_high - self.enemy_low)
+        self._t_prev = self.t.copy()
+
+    def derivative(self, t: np.ndarray, x: State) -> State:
+        radius = self.radius if self.disturbance is not None else None
+        return {"robot": self.robot.derivative(x["robot"], self.u, radius)}
+
+    def post_step(self) -> None:
+        cfg = self.config
+        t_prev = self._t_prev
+        if cfg.enemy == "paper":
+            xd, yd, phid, vd, wd = paper_enemy(cfg.example, self.t)
+            self.x["enemy"] = np.stack([xd, yd, phid], axis=-1)
+            self.enemy_vel = np.stack([vd, wd], axis=-1)
+        elif cfg.enemy == "agent":
+            self.x["enemy"] = arc_step(self.x["enemy"], self.enemy_vel[:, 0], self.enemy_vel[:, 1],
+                                       self.dt)
+        else:
+            v_mid, w_mid = offpaper_velocity(cfg.enemy, t_prev + 0.5 * self.dt)
+            self.x["enemy"] = arc_step(self.x["enemy"], v_mid, w_mid, self.dt)
+            self.enemy_vel = np.stack(offpaper_velocity(cfg.enemy, self.t), axis=-1)
+        rows = np.flatnonzero(~self._failed)
+        self._accumulate_action(rows)
+        self._update_geometry()
+        self._check_failure(rows)
+        self._accumulate_state(rows)
+
+    # ---- geometry, failure, accumulators -------------------------------------
+    def _update_geometry(self) -> None:
+        r, d = self.x["robot"], self.x["enemy"]
+        dx, dy = d[:, 0] - r[:, 0], d[:, 1] - r[:, 1]
+        c, s = np.cos(r[:, 2]), np.sin(r[:, 2])
+        xt, yt = c * dx + s * dy, -s * dx + c * dy                         # eq. 5
+        e_v = np.hypot(dx, dy)                                             # eq. 6
+        e_w = np.arctan2(yt, xt)                                           # eq. 7
+        theta = e_w + r[:, 2] - d[:, 2]                                    # eq. 28
+        z = np.stack([e_v - BAND["Ebar_v"], e_w - BAND["Ebar_w"]], axis=-1)  # eq. 11
+        B = ppf_bounds(self.t, self.ppf_rate)
+        f_margin = np.minimum(np.stack([B[:, 0] - z[:, 0], z[:, 0] + B[:, 1]], -1).min(-1),
+                              np.stack([B[:, 2] - z[:, 1], z[:, 1] + B[:, 3]], -1).min(-1))
+        hb = self.band
+        h_margin_i = np.stack([np.minimum(hb[1] - z[:, 0], z[:, 0] - hb[0]),
+                               np.minimum(hb[3] - z[:, 1], z[:, 1] - hb[2])], axis=-1)
+        self._geo = {"dx": dx, "dy": dy, "e_v": e_v, "e_w": e_w, "theta": theta, "z": z, "B": B,
+                     "funnel_margin": f_margin, "band_margin_i": h_margin_i,
+                     "band_margin": h_margin_i.min(-1), "outside_i": ~(h_margin_i > 0)}
+
+    def _check_failure(self, rows: np.ndarray) -> None:
+        g = self._geo
+        finite = np.isfinite(self.x["robot"]).all(-1) & np.isfinite(self.x["enemy"]).all(-1)
+        funnel = ~(g["funnel_margin"] > 0)
+        plane = ~(np.abs(g["e_w"]) < HALF_PI)
+        reason = np.where(~finite, 3, np.where(funnel, 1, np.where(plane, 2, 0)))
+        mask = np.zeros(self.num_envs, dtype=bool)
+        mask[rows] = True
+        new = mask & ~self._failed & (reason > 0)
+        self._reason = np.where(new, reason, self._reason)
+        self._fail_time = np.where(new, self.t, self._fail_time)
+        self._failed |= new
+
+    def _accumulate_action(self, rows: np.ndarray) -> None:
+        a = self._acc
+        u = self.u[rows]
+        a["effort"][rows] += (u**2).sum(-1) * self.dt
+        a["max_u"][rows] = np.maximum(a["max_u"][rows], np.abs(u).max(-1))
+        prev = a["prev_u"][rows]
+        a["variation"][rows] += np.nan_to_num(np.abs(u - prev).sum(-1))
+        a["prev_u"][rows] = u
+        if self.robot.torque_limit is not None:
+            a["steps_at_limit"][rows] += (np.abs(u) >= self.robot.torque_limit * (1 - 1e-12)).any(-1)
+        a["steps"][rows] += 1
+        a["comm_step"] = self.link.transmitted.sum(-1).astype(float)
+
+    def _accumulate_state(self, rows: np.ndarray) -> None:
+        g, a = self._geo, self._acc
+        t = self.t[rows]
+        out_i = g["outside_i"][rows]
+        out = out_i.any(-1)
+        after = t >= self.config.grace_time - 1e-9
+        a["cost"][rows] += out & after
+        a["steps_out_band"][rows] += out
+        a["steps_out_funnel"][rows] += ~(g["funnel_margin"][rows] > 0)
+        a["last_out"][rows] = np.where(out_i, t[:, None], a["last_out"][rows])
+        a["out_now"][rows] = out_i
+        z = g["z"][rows]
+        a["n_after"][rows] += after
+        a["sum_z2_v"][rows] += np.where(after, z[:, 0] ** 2, 0.0)
+        a["sum_z2_w"][rows] += np.where(after, z[:, 1] ** 2, 0.0)
+        a["max_z_v"][rows] = np.where(after, np.fmax(a["max_z_v"][rows], np.abs(z[:, 0])),
+                                      a["max_z_v"][rows])
+        a["max_z_w"][rows] = np.where(after, np.fmax(a["max_z_w"][rows], np.abs(z[:, 1])),
+                                      a["max_z_w"][rows])
+        a["sum_ev_after"][rows] += np.where(after, g["e_v"][rows], 0.0)
+        a["min_e_v"][rows] = np.fmin(a["min_e_v"][rows], g["e_v"][rows])
+        a["max_e_v"][rows] = np.fmax(a["max_e_v"][rows], g["e_v"][rows])
+        a["max_e_w"][rows] = np.fmax(a["max_e_w"][rows], np.abs(g["e_w"][rows]))
+
+    # ---- observation, reward, cost, metrics ------------------------------------
+    def observe(self) -> np.ndarray:
+        g, r, d = self._geo, self.x["robot"], self.x["enemy"]
+        cols = [self.t, g["e_v"], g["e_w"], g["z"][:, 0], g["z"][:, 1], np.sin(g["theta"]),
+                np.cos(g["theta"]), r[:, 3], r[:, 4], self.enemy_vel[:, 0], self.enemy_vel[:, 1],
+                g["B"][:, 0], g["B"][:, 1], g["B"][:, 2], g["B"][:, 3],
+                self.u_channels[:, 0], self.u_channels[:, 1], np.sin(r[:, 2]), np.cos(r[:, 2]),
+                np.sin(d[:, 2]), np.cos(d[:, 2]), g["dx"], g["dy"]]
+        obs = np.nan_to_num(np.stack(cols, axis=-1), nan=0.0, posinf=1e30, neginf=-1e30)
+        return np.repeat(obs[:, None, :], self.n_agents, axis=1)
+
+    def reward(self) -> np.ndarray:
+        cfg = self.config
+        z = self._geo["z"]
+        track = (z[:, 0] / 0.125) ** 2 + (z[:, 1] / 0.075) ** 2
+        effort = (self.u**2).sum(-1) / self.u_ref**2
+        r = -(track + cfg.effort_weight * effort) * self.dt
+        r = r - cfg.comm_weight * self.link.transmitted.sum(-1) - cfg.failure_penalty * self.terminated_env()
+        r = np.nan_to_num(r, nan=-cfg.failure_penalty, neginf=-1e6)
+        r = np.maximum(r, -1e6)
+        if self.n_agents == 2:
+            return np.stack([r, -r], axis=-1)
+        return r[:, None]
+
+    def terminated_env(self) -> np.ndarray:
+        """Per-env terminal failure ``(E,)`` (spec §8.4)."""
+        return self._failed.copy()
+
+    def terminated(self) -> np.ndarray:
+        return np.repeat(self._failed[:, None], self.n_agents, axis=1)
+
+    def cost(self) -> np.ndarray:
+        after = self.t >= self.config.grace_time - 1e-9
+        c = (self._geo["outside_i"].any(-1) & after).astype(float)
+        return np.repeat(c[:, None], self.n_agents, axis=1)
+
+    def metrics(self) -> dict[str, np.ndarray]:
+        g = self._geo
+        lim = self.robot.torque_limit
+        at_limit = (np.abs(self.u) >= lim * (1 - 1e-12)).any(-1) if lim is not None \
+            else np.zeros(self.num_envs, dtype=bool)
+        per_env = {
+            "e_v": g["e_v"], "e_omega": g["e_w"], "z_v": g["z"][:, 0], "z_omega": g["z"][:, 1],
+            "funnel_margin": g["funnel_margin"], "band_margin": g["band_margin"],
+            "outside_band": g["outside_i"].any(-1).astype(float),
+            "transmit_v": self.link.transmitted[:, 0].astype(float),
+            "transmit_omega": self.link.transmitted[:, 1].astype(float),
+            "u1": self.u[:, 0], "u2": self.u[:, 1], "at_limit": at_limit.astype(float),
+            "wheel_radius": self.radius,
+        }
+        return {k: np.repeat(np.nan_to_num(np.asarray(v, float))[:, None], self.n_agents, axis=1)
+                for k, v in per_env.items()}
+
+    def summary(self, env_id: int) -> dict[str, Any]:
+        a, i = self._acc, env_id
+        steps = int(a["steps"][i])
+        n_v, n_w = (int(c) for c in self.link.count[i])
+        n_tt = steps
+
+        def opt(x: float) -> float | None:
+            return None if not np.isfinite(x) else float(x)
+
+        out_now, last_out = a["out_now"][i], a["last_out"][i]
+        tc = [None if out_now[k] else (0.0 if np.isnan(last_out[k]) else float(last_out[k] + self.dt))
+              for k in range(2)]
+        tc_all = None if None in tc else max(tc)
+        n_after = max(int(a["n_after"][i]), 1)
+        reasons = {0: None, 1: "funnel", 2: "half_plane", 3: "non_finite"}
+        return {
+            "time": float(self.t[i]),
+            "failure": bool(self._failed[i]),
+            "failure_time": opt(self._fail_time[i]),
+            "failure_reason": reasons[int(self._reason[i])],
+            "safety_cost": float(a["cost"][i]),
+            "steps_outside_band": int(a["steps_out_band"][i]),
+            "time_outside_band": float(a["steps_out_band"][i] * self.dt),
+            "steps_outside_funnel": int(a["steps_out_funnel"][i]),
+            "min_e_v": opt(a["min_e_v"][i]),
+            "max_e_v": opt(a["max_e_v"][i]),
+            "max_abs_e_omega": opt(a["max_e_w"][i]),
+            "convergence_time_v": tc[0],
+            "convergence_time_omega": tc[1],
+            "convergence_time": tc_all,
+            "rms_z_v": float(np.sqrt(a["sum_z2_v"][i] / n_after)),
+            "rms_z_omega": float(np.sqrt(a["sum_z2_w"][i] / n_after)),
+            "max_abs_z_v": float(a["max_z_v"][i]),
+            "max_abs_z_omega": float(a["max_z_w"][i]),
+            "final_e_v": opt(self._geo["e_v"][i]),
+            "final_e_omega": opt(self._geo["e_w"][i]),
+            "mean_e_v": float(a["sum_ev_after"][i] / n_after),
+            "transmissions_v": n_v,
+            "transmissions_omega": n_w,
+            "transmissions_w": n_w,
+            "transmissions_tt": n_tt,
+            "saving_v": 1 - n_v / n_tt if n_tt else 0.0,
+            "saving_omega": 1 - n_w / n_tt if n_tt else 0.0,
+            "saving": 1 - (n_v + n_w) / (2 * n_tt) if n_tt else 0.0,
+            "max_interval_v": opt(self.link.max_interval[i, 0]),
+            "max_interval_omega": opt(self.link.max_interval[i, 1]),
+            "min_interval_v": opt(self.link.min_interval[i, 0]),
+            "min_interval_omega": opt(self.link.min_interval[i, 1]),
+            "effort": float(a["effort"][i]),
+            "max_abs_torque": float(a["max_u"][i]),
+            "torque_variation": float(a["variation"][i]),
+            "fraction_at_limit": float(a["steps_at_limit"][i] / steps) if steps else 0.0,
+            "torque_limit": self.robot.torque_limit,
+            "dt": self.dt,
+            "r_hold": self.config.r_hold if self.disturbance is not None else None,
+        }
+
+    def global_state(self) -> np.ndarray:
+        r, d = self.x["robot"], self.x["enemy"]
+        s = np.stack([self.t, r[:, 0], r[:, 1], np.cos(r[:, 2]), np.sin(r[:, 2]), r[:, 3], r[:, 4],
+                      d[:, 0], d[:, 1], np.cos(d[:, 2]), np.sin(d[:, 2]), self.enemy_vel[:, 0],
+                      self.enemy_vel[:, 1]], axis=-1)
+        return np.nan_to_num(s, nan=0.0)
+
+    # ---- drawing ------------------------------------------------------------
+    def positions(self) -> np.ndarray:
+        return np.stack([self.x["robot"][:, :2], self.x["enemy"][:, :2]], axis=1)
+
+    def draw(self, ax: Any, env_id: int, trail: np.ndarray | None = None) -> None:
+        from matplotlib.patches import Circle, Wedge
+
+        from ..plotting import draw_unicycles
+
+        r, d = self.x["robot"][env_id], self.x["enemy"][env_id]
+        g = self._geo
+        phi = float(r[2])
+        # admissible robot positions relative to the enemy: distance in (E2v, E1v), bearing in
+        # (E2w, E1w) seen from the robot, i.e. the robot lies at angle phi + e_w + pi from the enemy
+        a0 = np.rad2deg(phi + np.pi + BAND["E2w"])
+        a1 = np.rad2deg(phi + np.pi + BAND["E1w"])
+        ax.add_patch(Circle((d[0], d[1]), BAND["E1v"], fill=False, ls="--", color="0.6", lw=0.8))
+        ax.add_patch(Circle((d[0], d[1]), BAND["E2v"], fill=False, ls="--", color="0.6", lw=0.8))
+        ax.add_patch(Wedge((d[0], d[1]), BAND["E1v"], a0, a1, width=BAND["E1v"] - BAND["E2v"],
+                           color="tab:green", alpha=0.45, label="hard band"))
+        B = g["B"][env_id]
+        ax.add_patch(Wedge((d[0], d[1]), BAND["Ebar_v"] + B[0],
+                           np.rad2deg(phi + np.pi - B[3]), np.rad2deg(phi + np.pi + B[2]),
+                           width=B[0] + B[1], color="tab:blue", alpha=0.12, label="PPF funnel"))
+        poses = np.stack([r[:3], d])
+        draw_unicycles(ax, poses, trail, size=0.3, labels=["pursuer", "enemy"])
+        cx, cy = 0.5 * (r[0] + d[0]), 0.5 * (r[1] + d[1])
+        half = 4.0
+        ax.set_xlim(cx - half, cx + half)
+        ax.set_ylim(cy - half, cy + half)
+        ax.set_aspect("equal")
+        ax.set_title(f"dislodging  t = {self.t[env_id]:.2f} s  e_v = {g['e_v'][env_id]:.3f} m  "
+                     f"e_w = {g['e_w'][env_id]:.3f} rad", fontsize=8)
+
+
+# ---- the paper's Figure 3 -------------------------------------------------------------
+def run_expert(config: dict[str, Any] | None = None, num_envs: int = 1, seed: int = 0,
+               record: bool = False, **expert_options: Any) -> dict[str, Any]:
+    """Run the paper's expert (``baselines.dislodging``) on a batch; return summaries (and traces).
+
+    With ``record=True`` the per-step traces (``t``, ``robot``, ``enemy``, ``z``, ``B``,
+    ``held``, ``omega`` (the continuous law ``Omega``), ``u`` (wheel torques)) are returned too.
+    """
+    from baselines.dislodging import DislodgingExpert
+
+    from ..core.parallel import public_info
+    from ..core.sim import BatchedSim
+
+    cfg = DislodgingConfig.from_kwargs(**(config or {}))
+    sim = BatchedSim(Dislodging, cfg, num_envs=num_envs)
+    obs = sim.reset(seed=seed)
+    task = sim.task
+    expert = DislodgingExpert(public_info(task), num_envs=num_envs, **expert_options)
+    done = np.zeros(num_envs, dtype=bool)
+    summaries: list[dict[str, Any] | None] = [None] * num_envs
+    trace: dict[str, list] = {k: [] for k in ("t", "robot", "enemy", "z", "B", "held", "omega", "u")}
+    while not done.all():
+        act = expert.act(obs)
+        if record:
+            trace["t"].append(task.t.copy())
+            trace["robot"].append(task.x["robot"].copy())
+            trace["enemy"].append(task.x["enemy"].copy())
+            trace["z"].append(task._geo["z"].copy())
+            trace["B"].append(task._geo["B"].copy())
+            trace["held"].append(expert.held.copy())
+            trace["omega"].append(expert.omega.copy())
+        obs, _, term, trunc = sim.step(act)
+        if record:
+            trace["u"].append(task.u.copy())
+        end = (term.any(1) | trunc.any(1)) & ~done
+        for i in np.flatnonzero(end):
+            summaries[i] = task.summary(int(i))
+            summaries[i]["expert_transmissions"] = [int(c) for c in expert.trigger.count[i]]
+        done |= end
+    out: dict[str, Any] = {"summaries": summaries}
+    if record:
+        out["trace"] = {k: np.array(v) for k, v in trace.items()}
+    return out
+
+
+def draw_paper_figures(out_dir: str | Path) -> list[Path]:
+    """Run the expert on Example 1 Case I and write the paper's Figure 3 panels as PNG.
+
+    Panels: (a) trajectories of robot and enemy, (b)/(c) distance and bearing errors inside
+    the PPF funnel and the hard band, (d)/(e) held (event-triggered) vs continuous torques
+    ``u_i`` / ``Omega_i``, (f) inter-event intervals of both channels.
+    """
+    from ..plotting import figure_page
+
+    out_dir = Path(out_dir)
+    res = run_expert({"example": 1, "case": "I"}, record=True)
+    tr = res["trace"]
+    t = tr["t"][:, 0]
+    robot, enemy, z, B = tr["robot"][:, 0], tr["enemy"][:, 0], tr["z"][:, 0], tr["B"][:, 0]
+    held, omega = tr["held"][:, 0], tr["omega"][:, 0]
+
+    def traj(ax: Any) -> None:
+        ax.plot(enemy[:, 0], enemy[:, 1], "r--", label="enemy")
+        ax.plot(robot[:, 0], robot[:, 1], "b-", lw=1, label="robot")
+        ax.plot(robot[0, 0], robot[0, 1], "bo", ms=4)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.set_title("(a) trajectories, Example 1 Case I")
+        ax.legend(fontsize=7)
+
+    def err(k: int, name: str, lo: float, hi: float) -> Any:
+        def panel(ax: Any) -> None:
+            ax.plot(t, z[:, k], "b-", lw=1, label=f"z_{name}")
+            ax.plot(t, B[:, 2 * k], "k--", lw=0.8, label="PPF funnel")
+            ax.plot(t, -B[:, 2 * k + 1], "k--", lw=0.8)
+            ax.axhline(hi, color="g", lw=0.8, label="hard band")
+            ax.axhline(lo, color="g", lw=0.8)
+            ax.set_xlim(0, 5)
+            ax.set_xlabel("t (s)")
+            ax.set_title(f"({'b' if k == 0 else 'c'}) {'distance' if k == 0 else 'bearing'} error "
+                         f"z_{name} (first 5 s)")
+            ax.legend(fontsize=7)
+        return panel
+
+    def torque(k: int, name: str) -> Any:
+        def panel(ax: Any) -> None:
+            ax.plot(t, np.clip(omega[:, k], -3000, 3000), color="0.6", lw=0.8,
+                    label=f"Omega_{name} (continuous)")
+            ax.step(t, np.clip(held[:, k], -3000, 3000), "b-", where="post", lw=0.8,
+                    label=f"u_{name} (held)")
+            ax.set_xlabel("t (s)")
+            ax.set_ylabel("N·m")
+            ax.set_title(f"({'d' if k == 0 else 'e'}) torque u_{name}, clipped to +-3000 for display")
+            ax.legend(fontsize=7)
+        return panel
+
+    def intervals(ax: Any) -> None:
+        for k, (name, c) in enumerate((("v", "tab:blue"), ("omega", "tab:orange"))):
+            changed = np.flatnonzero(np.r_[True, np.diff(held[:, k]) != 0])
+            times = t[changed]
+            ax.plot(times[1:], np.diff(times), ".", ms=2, color=c, label=f"u_{name}")
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("inter-event interval (s)")
+        ax.set_title("(f) inter-event intervals")
+        ax.legend(fontsize=7)
+
+    band = np.array([BAND["E2v"] - 1, BAND["E1v"] - 1, BAND["E2w"], BAND["E1w"]])
+    return [
+        figure_page([traj], out_dir / "dislodging_fig3a_trajectories.png", ncols=1,
+                    panel_size=(6.0, 6.0)),
+        figure_page([err(0, "v", band[0], band[1]), err(1, "omega", band[2], band[3])],
+                    out_dir / "dislodging_fig3bc_errors.png"),
+        figure_page([torque(0, "v"), torque(1, "omega")], out_dir / "dislodging_fig3de_torques.png"),
+        figure_page([intervals], out_dir / "dislodging_fig3f_intervals.png", ncols=1,
+                    panel_size=(7.0, 3.6)),
+    ]
