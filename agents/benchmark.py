@@ -87,14 +87,22 @@ def _literal(text: str) -> Any:
     return {"true": True, "false": False}.get(text.lower(), text)
 
 
-def evaluate(task: str, policy: str, seeds: list[int], config: dict[str, Any] | None = None,
-             render: bool = False) -> Result:
-    """Run ``policy`` on ``len(seeds)`` episodes of ``task`` in one batch."""
+def evaluate(task: str, policy: str | Any, seeds: list[int], config: dict[str, Any] | None = None,
+             render: bool = False, name: str | None = None) -> Result:
+    """Run ``policy`` on ``len(seeds)`` episodes of ``task`` in one batch.
+
+    ``policy`` is a spec string (see :func:`make_batch_policy`) or a factory
+    ``(public, num_envs) -> batched policy``.
+    """
     task_cls = mrenvs.task_module(task).Task
     cfg = task_cls.Config.from_kwargs(**(config if config is not None else task_cls.benchmark_config))
     sim = BatchedSim(task_cls, cfg, num_envs=len(seeds))
     public = public_info(sim.task)
-    pol = make_batch_policy(policy, public, len(seeds), seed=seeds[0])
+    if isinstance(policy, str):
+        pol = make_batch_policy(policy, public, len(seeds), seed=seeds[0])
+    else:
+        pol = policy(public, len(seeds))
+        policy = name or getattr(pol, "name", "policy")
     start = time.perf_counter()
     obs = sim.reset(seed=list(seeds))
     summaries: list[dict[str, Any] | None] = [None] * len(seeds)

@@ -1,0 +1,78 @@
+"""Learned policies (SB3 checkpoints) as batched policies for the benchmark and evaluation.
+
+A run folder written by ``train.py`` holds ``config.json`` (task, algorithm, mode,
+residual settings) and ``checkpoints/latest.zip``; ``load_batch_policy("ppo:runs/X",
+public, num_envs)`` turns it into ``act(obs (E, N, obs_dim)) -> (E, N, act_dim)``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .vec_env import compose_actions, rows_from_batch
+
+ALGOS = ("ppo", "sac")
+
+
+def algo_class(name: str):
+    import stable_baselines3 as sb3
+
+    if name not in ALGOS:
+        raise ValueError(f"algorithm must be one of {ALGOS}, got {name!r}")
+    return {"ppo": sb3.PPO, "sac": sb3.SAC}[name]
+
+
+class LearnedBatchPolicy:
+    """An SB3 model in one of the training modes, acting on batched observations."""
+
+    def __init__(self, model: Any, mode: str, public: Any, num_envs: int,
+                 residual_scale: float | None = None, name: str = "learned") -> None:
+        self.model, self.mode, self.name = model, mode, name
+        self.residual_scale = residual_scale
+        self.shape = (num_envs, len(public.agents), public.act_high.shape[0])
+        self.expert = None
+        if residual_scale is not None or mode == "ego":
+            from baselines import make_expert_core
+
+            self.expert = make_expert_core(public, None, num_envs)
+
+    def reset(self, env_ids: np.ndarray | None = None) -> None:
+        if self.expert is not None:
+            self.expert.reset(env_ids)
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        expert = None if self.expert is None else np.asarray(self.expert.act(obs), np.float64)
+        learner, _ = self.model.predict(rows_from_batch(self.mode, obs), deterministic=True)
+        return compose_actions(self.mode, np.asarray(learner, np.float64), self.shape, expert,
+                               self.residual_scale)
+
+
+def read_run(path: str | Path) -> tuple[dict[str, Any], Path]:
+    """The run's configuration and its latest checkpoint."""
+    run = Path(path)
+    if run.is_file():
+        cfg_path, ckpt = run.parent.parent / "config.json", run
+    else:
+        cfg_path, ckpt = run / "config.json", run / "checkpoints" / "latest.zip"
+    if not cfg_path.exists():
+        raise FileNotFoundError(f"{cfg_path} not found: is {path} a train.py run folder?")
+    if not ckpt.exists():
+        raise FileNotFoundError(f"no checkpoint at {ckpt}")
+    return json.loads(cfg_path.read_text()), ckpt
+
+
+def load_batch_policy(spec: str, public: Any, num_envs: int) -> LearnedBatchPolicy:
+    """``"ppo:runs/X"`` or ``"sac:runs/X"`` -> a batched policy for ``public.task``."""
+    algo, _, path = spec.partition(":")
+    cfg, ckpt = read_run(path)
+    if cfg["algo"] != algo:
+        raise ValueError(f"{path} was trained with {cfg['algo']}, not {algo}")
+    if cfg["task"] != public.task:
+        raise ValueError(f"{path} was trained on {cfg['task']}, not {public.task}")
+    model = algo_class(algo).load(ckpt, device="cpu")
+    scale = cfg["residual_scale"] if cfg["residual"] else None
+    return LearnedBatchPolicy(model, cfg["mode"], public, num_envs, scale, name=spec)

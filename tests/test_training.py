@@ -1,0 +1,83 @@
+"""train.py and the benchmark: checkpoints, resume, residual policies, determinism."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("torch")
+
+from agents import benchmark, train  # noqa: E402
+from agents.vec_env import BatchedVecEnv  # noqa: E402
+
+FAST = ["--task", "target_enclosing", "--num-envs", "2", "--eval-every", "1000",
+        "--checkpoint-every", "1000", "--eval-episodes", "2", "--env", "max_cycles=200"]
+
+
+def test_short_ppo_run_saves_a_checkpoint_that_loads_and_evaluates(tmp_path):
+    run = tmp_path / "ppo"
+    train.main(FAST + ["--timesteps", "2400", "--out", str(run)])
+    cfg = json.loads((run / "config.json").read_text())
+    assert cfg["task"] == "target_enclosing" and cfg["versions"]["numpy"] == np.__version__
+    assert (run / "checkpoints" / "latest.zip").exists()
+    assert (run / "eval.csv").read_text().count("\n") >= 3  # header + evaluations
+    res = benchmark.evaluate("target_enclosing", f"ppo:{run}", seeds=[0, 1],
+                             config={"scenario": "random", "max_cycles": 50})
+    assert len(res.summaries) == 2 and np.isfinite(res.summaries[0]["radius_error_max"])
+
+
+def test_interrupted_run_resumes_at_the_saved_step(tmp_path, monkeypatch):
+    run = tmp_path / "interrupted"
+    original = train.TrainingCallback._on_step
+
+    def interrupt(self):
+        if self.model.num_timesteps >= 1500:
+            raise KeyboardInterrupt
+        return original(self)
+
+    monkeypatch.setattr(train.TrainingCallback, "_on_step", interrupt)
+    train.main(FAST + ["--timesteps", "4000", "--out", str(run)])
+    saved = sorted(int(p.stem.split("_")[1]) for p in (run / "checkpoints").glob("step_*.zip"))
+    interrupted_at = saved[-1]
+    assert 1500 <= interrupted_at < 4000
+    monkeypatch.setattr(train.TrainingCallback, "_on_step", original)
+
+    from stable_baselines3 import PPO
+
+    assert PPO.load(run / "checkpoints" / "latest.zip").num_timesteps == interrupted_at
+    train.main(["--resume", str(run)])
+    final = PPO.load(run / "checkpoints" / "latest.zip")
+    assert final.num_timesteps >= 4000
+
+
+def test_residual_with_zero_correction_is_the_expert():
+    seeds = [0, 1]
+    config = {"scenario": "random", "max_cycles": 300}
+    expert = benchmark.evaluate("target_enclosing", "expert", seeds, config=config)
+    venv = BatchedVecEnv("target_enclosing", num_envs=2, mode="shared", residual=True, **config)
+    venv.seed(0)
+    # SB3 row seeds are seed + row; env e is reset with its first row's seed: give 0 and 1
+    venv._seeds = [0] * 6 + [1] * 6
+    venv.reset()
+    summaries = {}
+    while len(summaries) < 2:
+        _, _, dones, infos = venv.step(np.zeros((12, 2), np.float32))
+        for e in range(2):
+            if dones[e * 6] and e not in summaries:
+                summaries[e] = infos[e * 6]["episode_summary"]
+    for e in range(2):
+        assert summaries[e] == expert.summaries[e]
+
+
+def test_same_seed_same_benchmark_numbers(tmp_path):
+    rows = []
+    for k in range(2):
+        results, _ = benchmark.run(["target_enclosing"], ["random", "expert"], episodes=2, seed=3,
+                                   out=tmp_path / f"b{k}", plots=False)
+        rows.append(benchmark.tabulate(results))
+    strip = [[{k: v for k, v in r.items() if k != "wall_s"} for r in rs] for rs in rows]
+    assert strip[0] == strip[1]
+    assert (tmp_path / "b0" / "benchmark.md").read_text().count("| random |") == 1
