@@ -6,7 +6,6 @@ from typing import Any
 
 import numpy as np
 
-
 _FAST_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
 
 
