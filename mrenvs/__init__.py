@@ -42,6 +42,18 @@ def aec_env(name: str, **kwargs: Any):
     return task_module(name).env(**kwargs)
 
 
+def make_vec(name: str, num_envs: int, mode: str = "shared", **kwargs: Any):
+    """A stable-baselines3 ``VecEnv`` over ``num_envs`` batched copies of a task.
+
+    ``mode="shared"``: every (env, agent) pair is one row (parameter sharing);
+    ``"team"``/``"ego"``: one row per env. Needs stable-baselines3 (the ``rl`` extra).
+    See :class:`mrenvs.core.sb3_vec.BatchedVecEnv`.
+    """
+    from .core.sb3_vec import BatchedVecEnv
+
+    return BatchedVecEnv(name, num_envs, mode=mode, **kwargs)
+
+
 def _register_gymnasium() -> None:
     import gymnasium
 
@@ -75,5 +87,5 @@ def _bind(face_cls, task_cls):
 
 _register_gymnasium()
 
-__all__ = ["TASKS", "TASK_MODULES", "ActionError", "ConfigError", "aec_env", "parallel_env",
-           "task_module"]
+__all__ = ["TASKS", "TASK_MODULES", "ActionError", "ConfigError", "aec_env", "make_vec",
+           "parallel_env", "task_module"]
