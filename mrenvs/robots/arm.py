@@ -116,6 +116,76 @@ class PlanarArm(RobotModel):
         ddq = np.linalg.solve(m, (inputs - bias)[..., None])[..., 0]
         return np.concatenate([dq, ddq], axis=-1)
 
+    def coriolis_vector(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """``C(q, q') q'`` without forming ``C``, shape ``(..., n)`` (equal to
+        ``coriolis(q, dq) @ dq``, several times faster).
+
+        From the lumped chain energy, in absolute angles ``phi = S q`` the velocity
+        product term is ``c_k = sum_l b_kl sin(phi_k - phi_l) phi_l'^2`` (``b`` made
+        symmetric), and joint torques are ``S^T c``.
+        """
+        phi = self._phi(q)
+        dphi = self._phi(dq)
+        b = self.b + np.swapaxes(self.b, -1, -2)
+        rel = phi[..., :, None] - phi[..., None, :]  # phi_k - phi_l
+        c = (b * np.sin(rel) * (dphi**2)[..., None, :]).sum(-1)
+        return c @ self.S
+
+    def forward_dynamics(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """``q'' = M(q)^-1 (tau - C(q, q') q' - F_d q' - G(q))``, shape ``(..., n)``; the
+        fast path of :meth:`derivative` (closed-form inverse for ``n = 2``)."""
+        m = self.mass_matrix(q)
+        rhs = tau - self.coriolis_vector(q, dq) - self.fd * dq - self.gravity_torque(q)
+        if self.n == 2:
+            m11, m12, m21, m22 = m[..., 0, 0], m[..., 0, 1], m[..., 1, 0], m[..., 1, 1]
+            det = m11 * m22 - m12 * m21
+            r1, r2 = rhs[..., 0], rhs[..., 1]
+            return np.stack([(m22 * r1 - m12 * r2) / det, (m11 * r2 - m21 * r1) / det], axis=-1)
+        return np.linalg.solve(m, rhs[..., None])[..., 0]
+
+    # ---- closed forms of the chain (same values as the generic methods) ------------
+    def coriolis_vector(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """``C(q, q') q'`` in closed form, shape ``(..., n)`` (cheaper than :meth:`coriolis`).
+
+        In absolute angles the chain's Lagrangian gives
+        ``c_k = -sum_l b_kl sin(phi_l - phi_k) phi_l'^2`` (``b`` symmetrised) and
+        ``C(q, q') q' = S^T c``.
+        """
+        phi = self._phi(q)
+        dphi = self._phi(dq)
+        rel = phi[..., None, :] - phi[..., :, None]  # [k, l] = phi_l - phi_k
+        sym = self.b + np.swapaxes(self.b, -1, -2)
+        c = -(sym * np.sin(rel) * (dphi**2)[..., None, :]).sum(-1)
+        return c @ self.S
+
+    def parameter_pairs(self) -> tuple[np.ndarray, np.ndarray]:
+        """Index arrays ``(k, l)``, ``k < l``, of the coupling parameters (row-major)."""
+        return np.triu_indices(self.n, 1)
+
+    def parameters(self) -> np.ndarray:
+        """The arm's parameter vector in the order of :meth:`regressor`, ``(..., p)``:
+        ``[a_1..a_n, b_kl (k < l, row-major), fd_1..fd_n, c_1..c_n]``."""
+        k, l = self.parameter_pairs()
+        parts = np.broadcast_arrays(self.a, self.b[..., k, l], self.fd, self.c)
+        return np.concatenate(parts, axis=-1)
+
+    def regressor(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+        """``Y(q, q', q'')`` with ``Y @ parameters() = inverse_dynamics(q, q', q'')``,
+        shape ``(..., n, p)``, ``p = 2n + n(n-1)/2 + n`` (order of :meth:`parameters`;
+        the model is linear in them)."""
+        k, l = self.parameter_pairs()
+        st = self.S  # row k: d phi_k / dq
+        phi, dphi, ddphi = self._phi(q), self._phi(dq), self._phi(ddq)
+        col_a = st * ddphi[..., :, None]                                   # (..., n, n): [k, j]
+        rel = phi[..., l] - phi[..., k]
+        cos, sin = np.cos(rel)[..., None], np.sin(rel)[..., None]
+        col_b = cos * (st[k] * ddphi[..., l, None] + st[l] * ddphi[..., k, None]) \
+            + sin * (st[l] * dphi[..., k, None] ** 2 - st[k] * dphi[..., l, None] ** 2)
+        col_f = dq[..., :, None] * np.eye(self.n)
+        col_c = self.g * np.cos(phi)[..., :, None] * st
+        cols = np.concatenate([col_a, col_b, col_f, col_c], axis=-2)       # (..., p, n)
+        return np.swapaxes(cols, -1, -2)
+
     # ---- kinematics ----------------------------------------------------------
     def joint_positions(self, q: np.ndarray) -> np.ndarray:
         """Base, every joint and the end-effector, shape ``(..., n + 1, 2)``."""
