@@ -143,21 +143,7 @@ class PlanarArm(RobotModel):
             return np.stack([(m22 * r1 - m12 * r2) / det, (m11 * r2 - m21 * r1) / det], axis=-1)
         return np.linalg.solve(m, rhs[..., None])[..., 0]
 
-    # ---- closed forms of the chain (same values as the generic methods) ------------
-    def coriolis_vector(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        """``C(q, q') q'`` in closed form, shape ``(..., n)`` (cheaper than :meth:`coriolis`).
-
-        In absolute angles the chain's Lagrangian gives
-        ``c_k = -sum_l b_kl sin(phi_l - phi_k) phi_l'^2`` (``b`` symmetrised) and
-        ``C(q, q') q' = S^T c``.
-        """
-        phi = self._phi(q)
-        dphi = self._phi(dq)
-        rel = phi[..., None, :] - phi[..., :, None]  # [k, l] = phi_l - phi_k
-        sym = self.b + np.swapaxes(self.b, -1, -2)
-        c = -(sym * np.sin(rel) * (dphi**2)[..., None, :]).sum(-1)
-        return c @ self.S
-
+    # ---- linear parameterization (same values as inverse_dynamics) ------------------
     def parameter_pairs(self) -> tuple[np.ndarray, np.ndarray]:
         """Index arrays ``(k, l)``, ``k < l``, of the coupling parameters (row-major)."""
         return np.triu_indices(self.n, 1)
@@ -166,8 +152,9 @@ class PlanarArm(RobotModel):
         """The arm's parameter vector in the order of :meth:`regressor`, ``(..., p)``:
         ``[a_1..a_n, b_kl (k < l, row-major), fd_1..fd_n, c_1..c_n]``."""
         k, l = self.parameter_pairs()
-        parts = np.broadcast_arrays(self.a, self.b[..., k, l], self.fd, self.c)
-        return np.concatenate(parts, axis=-1)
+        parts = (self.a, self.b[..., k, l], self.fd, self.c)
+        lead = np.broadcast_shapes(*(v.shape[:-1] for v in parts))
+        return np.concatenate([np.broadcast_to(v, lead + v.shape[-1:]) for v in parts], axis=-1)
 
     def regressor(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """``Y(q, q', q'')`` with ``Y @ parameters() = inverse_dynamics(q, q', q'')``,
