@@ -1,0 +1,150 @@
+"""The paper's robust output-feedback (OFB) synchronization controller (spec §7-§8).
+
+Each arm computes its torque from its own observation only - joint angles ``q_i``,
+tracking error ``e_i``, the reference ``x_d, x_d', x_d''``, its filter signals
+``r_fi, e_fi`` (computed by the environment, eqs. 3-5) and the in-neighbour's delayed
+message ``(e_j, r_fj)(t - T_ij(t))`` - plus the public parameters: exact link lengths
+and the published, wrong parameter estimates ``theta_hat`` (spec §9.2: 20 %, 30 %, 15 %
+under-estimated for robots 1-3). It never uses ``q'``, ``x'`` or ``e'``. Per step (spec
+§8.6)::
+
+    J, J+ = J^T (J J^T)^-1, N = I - J+ J, g = -2 s(q) 1, u = r_f + e + x_d'
+    z    = J+ u + N g                                                        (8)
+    zeta = J+'(q, z) u + N'(q, z) g + N (-2 (S^T z) 1)
+           + J+ (x_d'' - (alpha + 1) r_f + (k2 - 1) e - e_f)                 (12)
+    Y    = Y(q, z, zeta)   (3 x 9 regressor, eq. M3)
+    nu   = gamma + Gamma |Y|_F^2                                             (robust gain, chosen)
+    tau_syn = k4 (e - e_j^D) - (k1 + 1) k5 (r_f - r_fj^D)                    (14)
+    tau  = Y theta_hat + J^T [ nu (k2 e - (k1 + 1) r_f) + delta tau_syn ]    (13)
+
+with ``J+' = J'^T A^-1 - J^T A^-1 (J' J^T + J J'^T) A^-1`` (``A = J J^T``) and
+``N' = -(J+' J + J+ J')`` along ``z`` (spec §3.3). Equations (12)-(13) are reconstructed
+(spec §8.1-§8.2; the robust term ``nu`` is the spec's chosen form).
+
+The regressor is :meth:`mrenvs.robots.PlanarArm.regressor` of the shared arm model (the
+lumped chain is linear in its parameters), its columns reordered to eq. M3's
+``[rho1, rho2, rho3, theta1, theta2, theta3, Jd1, Jd2, Jd3]``.
+
+Options:
+
+* ``synchronization`` (default True): ``False`` sets ``delta_ij = 0`` (Fig. 2(a)); a
+  sequence gives one value per env of a batch.
+* ``subtask`` (default True): ``False`` sets ``g = 0`` (Fig. 4(a)); per env as above.
+* ``filter_reading`` (default: the environment's, ``public.params.filter_reading``):
+  ``"literal"`` uses the bracket of spec §6.3, ``J+ (x_d'' - alpha r_f + k2 e)``, which is
+  consistent with the literal filter; a mismatch with the environment's filter is an
+  ablation in itself.
+* ``robust`` (default True): ``False`` drops the ``Gamma |Y|^2`` term (``nu = gamma``).
+* gains ``k4, k5, gamma, Gamma`` (Table I: 35, 60, 3, 0.01) and ``theta_hat``
+  ``(N, 9)`` (default: the published estimates).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from mrenvs.core.parallel import PublicInfo
+from mrenvs.tasks.delayed_sync import REGRESSOR_COLUMNS, make_arm
+
+
+def _per_env(value: bool | Sequence[bool], num_envs: int, name: str) -> np.ndarray:
+    arr = np.asarray(value)
+    if arr.dtype != bool or arr.ndim > 1 or (arr.ndim == 1 and arr.shape[0] != num_envs):
+        raise ValueError(f"{name} must be True/False or a sequence of {num_envs} booleans, "
+                         f"got {value!r}")
+    return np.broadcast_to(arr, (num_envs,)).astype(float)
+
+
+class DelayedSyncExpert:
+    """Batched expert: ``act(obs (E, n, 21)) -> normalised torques (E, n, 3)``."""
+
+    def __init__(self, public: PublicInfo, agent_ids: np.ndarray | None = None, num_envs: int = 1,
+                 synchronization: bool | Sequence[bool] = True,
+                 subtask: bool | Sequence[bool] = True, filter_reading: str | None = None,
+                 robust: bool = True, k4: float = 35.0, k5: float = 60.0, gamma: float = 3.0,
+                 Gamma: float = 0.01, theta_hat: np.ndarray | None = None) -> None:
+        p = public.params
+        ids = np.arange(p.n_agents) if agent_ids is None else np.asarray(agent_ids)
+        reading = p.filter_reading if filter_reading is None else filter_reading
+        if reading not in ("reconstructed", "literal"):
+            raise ValueError(f"filter_reading must be 'reconstructed' or 'literal', got {reading!r}")
+        for name, v in (("k4", k4), ("k5", k5), ("gamma", gamma), ("Gamma", Gamma)):
+            if not (np.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
+        self.num_envs = num_envs
+        self.sync = _per_env(synchronization, num_envs, "synchronization")[:, None, None]
+        self.sub = _per_env(subtask, num_envs, "subtask")[:, None, None]
+        self.literal = reading == "literal"
+        self.k1, self.k2, self.alpha = p.k1, p.k2, p.alpha
+        self.k4, self.k5, self.gamma = k4, k5, gamma
+        self.Gamma = Gamma if robust else 0.0
+        theta = p.theta_hat if theta_hat is None else np.asarray(theta_hat, dtype=float)
+        if theta.shape != (p.n_agents, 9):
+            raise ValueError(f"theta_hat must be ({p.n_agents}, 9), got {theta.shape}")
+        self.theta_hat = theta[ids]
+        lengths = p.link_lengths[ids]
+        self.arm = make_arm(self.theta_hat, lengths, p.bases[ids])  # kinematics (exact)
+        self.S = p.subtask_vector
+        self.ix = p.obs_index
+        self.scale = public.act_high
+
+    def reset(self, env_ids: np.ndarray | None = None) -> None:
+        """The controller is static (the filter runs in the environment): nothing to reset."""
+
+    def torques(self, obs: np.ndarray) -> np.ndarray:
+        """Physical joint torques ``(E, n, 3)`` of eq. 13."""
+        obs = np.asarray(obs, dtype=np.float64)
+        ix = self.ix
+        q, e = obs[..., ix["q"]], obs[..., ix["e"]]
+        xd_dot, xd_ddot = obs[..., ix["xd_dot"]], obs[..., ix["xd_ddot"]]
+        rf, ef = obs[..., ix["r_f"]], obs[..., ix["e_f"]]
+        e_nb, rf_nb = obs[..., ix["neighbour_e"]], obs[..., ix["neighbour_r_f"]]
+        k1, k2, alpha = self.k1, self.k2, self.alpha
+
+        jac = self.arm.jacobian(q)                                   # (E, n, 2, 3)
+        jt = np.swapaxes(jac, -1, -2)
+        a_inv = _inv2(jac @ jt)
+        jp = jt @ a_inv                                              # J+
+        null = np.eye(3) - jp @ jac                                  # N
+        s = q @ self.S
+        g = (-2.0 * s)[..., None] * np.ones(3) * self.sub            # g(q), 0 without sub-task
+        u = rf + e + xd_dot
+        z = _mv(jp, u) + _mv(null, g)                                # eq. 8
+        jd = self.arm.jacobian_dot(q, z)                             # J'(q, z)
+        jdt = np.swapaxes(jd, -1, -2)
+        jpd = jdt @ a_inv - jp @ (jd @ jt + jac @ jdt) @ a_inv       # J+'
+        nd = -(jpd @ jac + jp @ jd)                                  # N'
+        gdot = (-2.0 * (z @ self.S))[..., None] * np.ones(3) * self.sub
+        if self.literal:
+            bracket = xd_ddot - alpha * rf + k2 * e                  # spec §6.3
+        else:
+            bracket = xd_ddot - (alpha + 1.0) * rf + (k2 - 1.0) * e - ef
+        zeta = _mv(jpd, u) + _mv(nd, g) + _mv(null, gdot) + _mv(jp, bracket)   # eq. 12
+        y = self.arm.regressor(q, z, zeta)[..., REGRESSOR_COLUMNS]    # Y (E, n, 3, 9), eq. M3
+        ff = _mv(y, self.theta_hat)                                  # Y theta_hat
+        nu = self.gamma + self.Gamma * (y**2).sum(axis=(-1, -2))     # robust gain
+        force = nu[..., None] * (k2 * e - (k1 + 1.0) * rf)
+        tau_syn = self.k4 * (e - e_nb) - (k1 + 1.0) * self.k5 * (rf - rf_nb)   # eq. 14
+        force = force + self.sync * tau_syn
+        return ff + _mv(jt, force)                                   # eq. 13
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Normalised actions for observations ``(E, n, 21)``."""
+        return self.torques(obs) / self.scale
+
+
+def _mv(mat: np.ndarray, vec: np.ndarray) -> np.ndarray:
+    return (mat @ vec[..., None])[..., 0]
+
+
+def _inv2(a: np.ndarray) -> np.ndarray:
+    """Inverse of symmetric 2 x 2 matrices ``(..., 2, 2)`` in closed form."""
+    det = a[..., 0, 0] * a[..., 1, 1] - a[..., 0, 1] * a[..., 1, 0]
+    out = np.empty_like(a)
+    out[..., 0, 0] = a[..., 1, 1]
+    out[..., 1, 1] = a[..., 0, 0]
+    out[..., 0, 1] = -a[..., 0, 1]
+    out[..., 1, 0] = -a[..., 1, 0]
+    return out / det[..., None, None]

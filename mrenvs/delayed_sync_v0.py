@@ -1,0 +1,58 @@
+"""``delayed_sync_v0``: PettingZoo entry points (module docs: :mod:`mrenvs.tasks.delayed_sync`).
+
+The parallel env adds the privileged signals (joint and EE velocities, the neighbours'
+undelayed messages, the delays, the true parameters) to ``infos[agent]["privileged"]``;
+they are never part of an observation.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pettingzoo.utils.conversions import parallel_to_aec_wrapper
+
+from mrenvs.core.parallel import make_aec, parallel_class
+from mrenvs.tasks.delayed_sync import (
+    DelayedSync,
+    __doc__,  # noqa: F401  (the env's documentation)
+)
+
+Task = DelayedSync
+
+
+class DelayedSyncParallelEnv(parallel_class(DelayedSync)):  # type: ignore[misc]
+    __doc__ = DelayedSync.__doc__
+
+    def _add_privileged(self, infos: dict[str, dict[str, Any]]) -> None:
+        priv = self.sim.task.privileged()
+        for agent in infos:
+            k = self._index[agent]
+            infos[agent]["privileged"] = {name: value[0, k].copy() for name, value in priv.items()}
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        observations, infos = super().reset(seed=seed, options=options)
+        self._add_privileged(infos)
+        return observations, infos
+
+    def step(self, actions: dict[str, Any]):
+        out = super().step(actions)
+        self._add_privileged(out[4])
+        return out
+
+
+def parallel_env(**kwargs: Any) -> DelayedSyncParallelEnv:
+    """The parallel delayed_sync_v0 environment (see module docs)."""
+    return DelayedSyncParallelEnv(**kwargs)
+
+
+def env(**kwargs: Any):
+    """The AEC delayed_sync_v0 environment (see module docs)."""
+    return make_aec(DelayedSyncParallelEnv(**kwargs))
+
+
+def raw_env(**kwargs: Any):
+    """The unwrapped AEC delayed_sync_v0 environment (see module docs)."""
+    return parallel_to_aec_wrapper(DelayedSyncParallelEnv(**kwargs))
+
+
+__all__ = ["parallel_env", "env", "raw_env", "Task"]

@@ -1,0 +1,359 @@
+"""delayed_sync: network, filter, expert and the spec's reference numbers (§12.2, §15).
+
+The 25 s reproduction runs the variants (synchronization on/off, sub-task off, delay
+scale x4) as four envs of one batched simulator (one fixture, about 25 000 steps).
+"""
+
+from __future__ import annotations
+
+import gymnasium
+import numpy as np
+import pytest
+
+import mrenvs
+from baselines import make_expert, make_expert_core
+from mrenvs.core.config import ConfigError
+from mrenvs.core.parallel import public_info
+from mrenvs.core.sim import BatchedSim
+from mrenvs.core.validation import ActionError
+from mrenvs.delayed_sync_v0 import parallel_env
+from mrenvs.network.delays import DelayError, HistoryBuffer, SinusoidalDelays, check_delay_samples
+from mrenvs.tasks.delayed_sync import (
+    REGRESSOR_COLUMNS,
+    TABLE_I,
+    DelayedSync,
+    DelayedSyncConfig,
+    draw_paper_figures,
+    filter_matrices,
+    make_arm,
+    run_expert,
+    zoh,
+)
+
+
+# ---- network ---------------------------------------------------------------------------
+def test_history_buffer_interpolates_with_constant_prehistory():
+    dt = 0.001
+    buf = HistoryBuffer(2, 3, 1, dt, max_delay=0.3)
+    buf.reset(np.arange(2), np.full((2, 3, 1), 7.0))  # m(0) = 7 for every source
+    signal = lambda k: 7.0 + 2.0 * k * dt  # noqa: E731  linear in time: interpolation is exact
+    for k in range(1, 501):
+        buf.push(np.full((2, 3, 1), signal(k)))
+    delay = np.array([[0.1234, 0.0, 0.0004], [0.29, 0.6e-3, 0.2]])
+    out = buf.read(np.array([2, 0, 1]), delay)[..., 0]
+    np.testing.assert_allclose(out, 7.0 + 2.0 * (0.5 - delay), atol=1e-12)
+    # before t = 0 the constant pre-history m(0) is returned
+    buf.reset(np.array([1]), np.full((1, 3, 1), -1.0))  # env 1 restarts, env 0 goes on
+    out = buf.read(np.array([0, 1, 2]), np.array([[0.01, 0.02, 0.03], [0.01, 0.2, 0.0]]))[..., 0]
+    np.testing.assert_allclose(out[1], -1.0)
+    with pytest.raises(DelayError, match="negative"):
+        buf.read(np.array([0, 1, 2]), np.array([[-0.01, 0.0, 0.0], [0.0, 0.0, 0.0]]))
+    with pytest.raises(DelayError, match="exceeds"):
+        buf.read(np.array([0, 1, 2]), np.array([[0.5, 0.0, 0.0], [0.0, 0.0, 0.0]]))
+
+
+def test_delay_laws_are_validated():
+    laws = SinusoidalDelays([0.1, 0.12, 0.15], [0.06, 0.05, 0.14], [1.0, 0.5, 0.3])
+    np.testing.assert_allclose(laws.max_rate, [0.06, 0.025, 0.042])
+    np.testing.assert_allclose(laws.minimum, [0.04, 0.07, 0.01])
+    assert laws.max_delay == pytest.approx(0.29)
+    np.testing.assert_allclose(laws(np.array([np.pi / 2]))[0, 0], 0.16)
+    with pytest.raises(DelayError, match=r"negative delay on edge\(s\) \[1\]"):
+        SinusoidalDelays([0.1, 0.05], [0.06, 0.1], [1.0, 1.0])
+    with pytest.raises(DelayError, match=r"rate too large.*\|dT/dt\| < 1"):
+        SinusoidalDelays([2.0], [1.0], [1.0])  # rate reaches exactly 1
+    with pytest.raises(DelayError, match="rate too large"):
+        check_delay_samples(np.array([0.0, 0.0011]), dt=0.001)
+    with pytest.raises(DelayError, match="negative"):
+        check_delay_samples(np.array([0.1, -0.001]), dt=0.001)
+    check_delay_samples(np.array([0.1, 0.1009]), dt=0.001)
+    # through the environment's configuration (DelayError is a ConfigError)
+    assert issubclass(DelayError, ConfigError)
+    parallel_env(delay_scale=16.0)  # d_12 = 0.96 < 1: accepted (spec §15 stress test)
+    with pytest.raises(ConfigError, match="rate too large"):
+        parallel_env(delay_scale=17.0)  # d_12 = 1.02
+    with pytest.raises(ConfigError, match="negative delay"):
+        parallel_env(delays=((0.1, 0.06, 1.0), (0.02, 0.05, 0.5), (0.15, 0.14, 0.3)))
+    with pytest.raises(ConfigError, match="rate too large"):
+        parallel_env(delays=((0.1, 0.06, 1.0), (2.0, 1.0, 1.0), (0.15, 0.14, 0.3)))
+    with pytest.raises(ConfigError, match="delay_scale"):
+        parallel_env(delay_scale=-1.0)
+    with pytest.raises(ConfigError, match="num_envs"):
+        BatchedSim(DelayedSync, DelayedSyncConfig(delay_scale=(1.0, 4.0)), num_envs=3)
+
+
+# ---- model, filter, regressor ------------------------------------------------------------
+def test_filter_discretization_matches_spec():
+    af, bf, c = filter_matrices(0.5, 2.0, 50.0, 15.0)
+    assert c == 1.5 and bf[0] == pytest.approx(25.25)
+    np.testing.assert_allclose(np.sort(np.linalg.eigvals(af).real), [-49.97, -16.53], atol=5e-3)
+    ad, bd = zoh(af, bf, 0.001)
+    np.testing.assert_allclose(ad, [[0.98363489, -0.00096734], [0.00096734, 0.95122894]], atol=1e-8)
+    np.testing.assert_allclose(bd, [0.02504356, -0.00145077], atol=1e-8)
+    ad, bd = zoh(af, bf, 0.01)
+    np.testing.assert_allclose(ad, [[0.84785567, -0.00720475], [0.00720475, 0.60649664]], atol=1e-8)
+    np.testing.assert_allclose(bd, [0.23282571, -0.01078698], atol=1e-8)
+    _, bf_lit, c_lit = filter_matrices(0.5, 2.0, 50.0, 15.0, "literal")
+    assert c_lit == 2.5 and bf_lit[0] == pytest.approx(41.75)  # spec §6.3
+
+
+def test_regressor_is_eq_m3():
+    """Y(q, v, a) theta = M a + C(q, v) v + F_d v (eq. M3) with the M1 mapping, and the
+    (M1) entries of the spec for robot 1."""
+    arm = make_arm(TABLE_I[:, :9], TABLE_I[:, 9:])
+    rng = np.random.default_rng(3)
+    q, v, a = rng.normal(size=(3, 5, 3, 3))
+    y = arm.regressor(q, v, a)[..., REGRESSOR_COLUMNS]
+    np.testing.assert_allclose((y @ TABLE_I[:, :9, None])[..., 0], arm.inverse_dynamics(q, v, a),
+                               atol=1e-12)
+    th1, th2, th3 = TABLE_I[0, 3:6]
+    r1, r2, r3 = TABLE_I[0, :3]
+    qq = q[0, 0]
+    c2, c3, c23 = np.cos(qq[1]), np.cos(qq[2]), np.cos(qq[1] + qq[2])
+    m = arm.mass_matrix(qq)[0]
+    assert m[0, 0] == pytest.approx(th1 + th2 + th3 + 2 * r1 * c2 + 2 * r2 * c23 + 2 * r3 * c3)
+    assert m[0, 2] == pytest.approx(th3 + r2 * c23 + r3 * c3)
+    assert m[1, 1] == pytest.approx(th2 + th3 + 2 * r3 * c3)
+
+
+def test_spec_initial_state_and_parameters():
+    env = parallel_env()
+    obs, infos = env.reset(seed=0)
+    p = env.public.params
+    np.testing.assert_allclose(p.theta_hat[0], [0.38016, 0.096, 0.0864, 1.01472, 0.31072, 0.036,
+                                                4.24, 1.92, 0.88], rtol=1e-12)
+    np.testing.assert_allclose(p.theta_hat[1, 0], 0.224)
+    np.testing.assert_allclose(p.theta_hat[2, 6], 4.08)
+    ix = p.obs_index
+    x0 = np.stack([obs[a][ix["x"]] for a in env.agents])
+    np.testing.assert_allclose(x0, [[0.4562, 0.8467], [0.9500, 1.0552], [0.5105, 1.0880]], atol=1e-4)
+    e0 = np.linalg.norm(np.stack([obs[a][ix["e"]] for a in env.agents]), axis=1)
+    np.testing.assert_allclose(e0, [0.2495, 0.2943, 0.2670], atol=1e-4)
+    s0 = [infos[a]["metrics"]["subtask_error"] for a in env.agents]
+    np.testing.assert_allclose(s0, [-0.349, 0.175, 0.436], atol=1e-3)
+    for a in env.agents:  # r_f(0) = 0, e_f(0) = 0, pre-history (e_j(0), 0)
+        np.testing.assert_allclose(obs[a][ix["r_f"]], 0.0, atol=1e-6)
+        np.testing.assert_allclose(obs[a][ix["e_f"]], 0.0)
+    np.testing.assert_allclose(obs["arm_1"][ix["neighbour_e"]], obs["arm_2"][ix["e"]])
+    np.testing.assert_allclose(obs["arm_3"][ix["neighbour_e"]], obs["arm_1"][ix["e"]])
+    assert list(p.in_neighbour) == [1, 2, 0]
+    assert list(parallel_env(ring="reverse").public.params.in_neighbour) == [2, 0, 1]
+
+
+# ---- the paper's claims, 25 s, one batch ------------------------------------------------
+@pytest.fixture(scope="module")
+def paper_runs():
+    variants = [{"synchronization": True}, {"synchronization": False},
+                {"synchronization": True, "subtask": False},
+                {"synchronization": True, "delay_scale": 4.0}]
+    res = run_expert(variants, episode_time=25.0, record_every=50)
+    return res["summaries"]
+
+
+def test_sync_on_reference_numbers(paper_runs):
+    """Spec §12.2, synchronization on: UUB band, delayed sync error, meet before track."""
+    on = paper_runs[0]
+    assert not on["failed"]
+    for rms in on["rms_tracking_error_per_arm"]:
+        assert 0.008 <= rms <= 0.016
+    for rms in on["rms_sync_error_per_edge"]:
+        assert rms < 0.006
+    assert on["t_meet"] is not None and on["t_track"] is not None
+    assert on["t_meet"] < on["t_track"] and on["meet_before_track"]
+    assert on["t_meet"] == pytest.approx(0.86, abs=0.05)
+    assert on["t_track"] == pytest.approx(1.28, abs=0.05)
+    np.testing.assert_allclose(on["rms_tracking_error_per_arm"], [0.0125, 0.0130, 0.0104], rtol=0.1)
+    np.testing.assert_allclose(on["rms_sync_error_per_edge"], [0.0022, 0.0044, 0.0022], rtol=0.1)
+    np.testing.assert_allclose(np.max(on["max_torque"], axis=1), [10.8, 9.4, 6.1], rtol=0.1)
+    assert np.max(on["max_torque"]) < 25.0  # never saturates the action bound
+    assert on["max_joint_speed"] <= 1.5 and on["min_sigma_j"] >= 0.18
+
+
+def test_sync_off_loses_meet_before_track(paper_runs):
+    on, off = paper_runs[0], paper_runs[1]
+    assert not off["failed"]
+    assert all(o > s for o, s in zip(off["rms_sync_error_per_edge"], on["rms_sync_error_per_edge"]))
+    assert not off["meet_before_track"]
+    np.testing.assert_allclose(off["rms_sync_error_per_edge"], [0.0086, 0.0111, 0.0055], rtol=0.1)
+
+
+def test_subtask_on_and_off(paper_runs):
+    on, off = paper_runs[0], paper_runs[2]
+    assert on["rms_subtask_error"] < 0.1
+    assert min(off["rms_subtask_error_per_arm"]) > 0.3
+    np.testing.assert_allclose(off["rms_subtask_error_per_arm"], [0.58, 0.61, 0.77], rtol=0.1)
+
+
+def test_delay_scale_4_stays_bounded(paper_runs):
+    big = paper_runs[3]
+    assert not big["failed"]
+    assert big["max_tracking_error"] < 0.05 and big["max_sync_error"] < 0.05
+    assert big["max_joint_speed"] < 5.0
+    assert big["rms_tracking_error"] == pytest.approx(0.010, rel=0.15)  # spec §15
+    assert big["rms_sync_error"] == pytest.approx(0.0075, rel=0.15)
+    assert not big["meet_before_track"]  # spec §15: lost at c = 4
+
+
+# ---- shorter checks -----------------------------------------------------------------------
+def test_five_arm_ring_transient():
+    """Spec §15: five arms in a ring meet (1.08 s) before they track (1.74 s)."""
+    res = run_expert([{}], episode_time=2.5, n_agents=5)
+    s = res["summaries"][0]
+    assert not s["failed"]
+    assert s["t_meet"] == pytest.approx(1.08, abs=0.06)
+    assert s["t_track"] == pytest.approx(1.74, abs=0.06)
+    assert s["meet_before_track"]
+
+
+def test_literal_filter_ablation_and_action_repeat():
+    """Spec §6.3: the literal filter (with its consistent controller) meets at about 1.27 s;
+    spec §11: a 10 ms control period (action_repeat=10) gives the same transient."""
+    lit = run_expert([{}], episode_time=2.0, filter_reading="literal")["summaries"][0]
+    assert lit["t_meet"] == pytest.approx(1.27, abs=0.06) and not lit["failed"]
+    rep = run_expert([{}], episode_time=2.0, action_repeat=10, record_every=1)
+    s = rep["summaries"][0]
+    assert rep["sim"].task.dt == pytest.approx(0.01) and rep["sim"].max_cycles == 200
+    assert s["t_meet"] == pytest.approx(0.86, abs=0.03) and s["t_track"] == pytest.approx(1.28, abs=0.03)
+
+
+def test_no_velocity_in_observations():
+    env = parallel_env()
+    obs, infos = env.reset(seed=0)
+    expert = make_expert(env)
+    task = env.sim.task
+    rows, vel = [], []
+    for _ in range(1000):  # the transient: the arms move fast
+        obs, _, _, _, infos = env.step(expert.act(obs))
+        rows.append(np.stack([obs[a] for a in env.agents]))
+        vel.append(np.stack([np.concatenate([infos[a]["privileged"]["dq"],
+                                             infos[a]["privileged"]["dx"]]) for a in env.agents]))
+    rows, vel = np.array(rows, dtype=float), np.array(vel)
+    assert np.abs(vel).max() > 0.3
+    for k in range(3):  # no observation entry tracks a joint or EE velocity
+        for j in range(rows.shape[2]):
+            for m in range(vel.shape[2]):
+                assert np.abs(rows[:, k, j] - vel[:, k, m]).max() > 0.05, (k, j, m)
+    # the observation is a function of positions, filter and history only
+    before = task.observe().copy()
+    task.s[..., 3:] = np.random.default_rng(0).normal(size=task.s[..., 3:].shape) * 5
+    np.testing.assert_array_equal(task.observe(), before)
+    assert set(infos["arm_1"]["privileged"]) >= {"dq", "dx", "neighbour_e", "neighbour_r_f",
+                                                  "delay", "theta"}
+
+
+def test_expert_reads_only_observations_and_public():
+    """make_expert over the faces; the expert built from ``public`` alone gives the same."""
+    env = parallel_env()
+    obs, _ = env.reset(seed=0)
+    pol = make_expert(env)
+    core = make_expert_core(env.public)
+    for _ in range(5):
+        act = pol.act(obs)
+        batch = np.stack([obs[a] for a in env.agents])[None]
+        np.testing.assert_allclose(np.stack([act[a] for a in env.agents]), core.act(batch)[0],
+                                   rtol=1e-6, atol=1e-7)
+        obs, *_ = env.step(act)
+    genv = gymnasium.make("mrenvs/DelayedSync-v0", max_cycles=300)
+    gobs, _ = genv.reset(seed=0)
+    gpol = make_expert(genv, synchronization=False)
+    for _ in range(300):
+        gobs, rew, term, trunc, info = genv.step(gpol.act(gobs))
+        if term or trunc:
+            break
+    assert trunc and not term and "episode" in info
+    assert info["metrics"]["tracking_error"].shape == (3,)
+    genv.close()
+    with pytest.raises(ValueError, match="synchronization"):
+        make_expert(env, synchronization=[True, False])
+
+
+def test_metrics_and_summary_in_infos():
+    env = parallel_env(max_cycles=5)
+    obs, infos = env.reset(seed=0)
+    keys = {"tracking_error", "sync_error", "ee_distance", "max_pair_distance", "subtask_error",
+            "torque_norm", "delay"}
+    assert keys <= set(infos["arm_1"]["metrics"])
+    pol = make_expert(env)
+    while env.agents:
+        obs, rew, term, trunc, infos = env.step(pol.act(obs))
+    ep = infos["arm_2"]["episode"]
+    for k in ("rms_tracking_error", "rms_sync_error", "rms_subtask_error", "t_meet", "t_track",
+              "meet_before_track", "max_torque", "rms_torque", "torque_energy", "failed",
+              "rms_ee_distance_per_pair", "rms_sync_error_per_edge"):
+        assert k in ep
+    assert ep["edges"] == ["arm_2->arm_1", "arm_3->arm_2", "arm_1->arm_3"]
+    assert infos["arm_1"]["metrics"]["delay"] == pytest.approx(0.1 + 0.06 * np.sin(0.005))
+
+
+def test_bad_input_raises():
+    env = parallel_env()
+    with pytest.raises(RuntimeError, match="before reset"):
+        env.step({a: np.zeros(3) for a in env.possible_agents})
+    env.reset(seed=0)
+    good = {a: np.zeros(3, np.float32) for a in env.agents}
+    with pytest.raises(ActionError, match="NaN"):
+        env.step(good | {"arm_1": np.array([np.nan, 0, 0])})
+    with pytest.raises(ActionError, match="NaN or inf"):
+        env.step(good | {"arm_2": np.array([0, np.inf, 0])})
+    with pytest.raises(ActionError, match="shape"):
+        env.step(good | {"arm_3": np.zeros(4)})
+    with pytest.raises(KeyError, match="unknown agent"):
+        env.step(good | {"arm_9": np.zeros(3)})
+    with pytest.raises(KeyError, match="unknown agent"):
+        env.action_space("arm_0")
+    short = parallel_env(max_cycles=2)
+    short.reset(seed=0)
+    short.step(good)
+    short.step(good)
+    with pytest.raises(RuntimeError, match="after every agent is done"):
+        short.step(good)
+    bad_configs = [{"n_agents": 1}, {"ring": "undirected"}, {"filter_reading": "printed"},
+                   {"estimate": "worse"}, {"torque_limit": 0.0}, {"action_repeat": 0},
+                   {"control_dt": -0.001}, {"dt": 0.01}, {"no_such_key": 1},
+                   {"estimate_error": (0.1, 0.2)}, {"init_noise_deg": -1.0},
+                   {"delays": ((0.1, 0.06),) * 3}, {"center": (0.6,)}, {"n_agents": 2.5}]
+    for cfg in bad_configs:
+        with pytest.raises(ConfigError):
+            parallel_env(**cfg)
+    with pytest.raises(ValueError, match="filter_reading"):
+        make_expert_core(public_info(BatchedSim(DelayedSync, DelayedSyncConfig()).task),
+                         filter_reading="printed")
+
+
+def test_failure_terminates_and_is_flagged():
+    env = parallel_env()
+    obs, _ = env.reset(seed=0)
+    env.sim.task.s[0, 1, 3:] = 60.0  # a joint speed above the 50 rad/s limit
+    obs, rew, term, trunc, infos = env.step({a: np.zeros(3) for a in env.agents})
+    assert all(term.values()) and not env.agents
+    assert infos["arm_1"]["episode"]["failed"] and infos["arm_1"]["episode"]["failure"] == "joint speed"
+
+
+def test_more_arms_and_random_initial_state():
+    for n in (2, 7):
+        res = run_expert([{}], episode_time=1.0, n_agents=n)
+        assert not res["summaries"][0]["failed"]
+    env = parallel_env(init_noise_deg=15.0)
+    a, _ = env.reset(seed=3)
+    b, _ = env.reset(seed=3)
+    c, _ = env.reset(seed=4)
+    np.testing.assert_array_equal(a["arm_1"], b["arm_1"])
+    assert not np.allclose(a["arm_1"][:3], c["arm_1"][:3])
+
+
+def test_frames_and_paper_figures(tmp_path):
+    env = parallel_env(render_mode="rgb_array", max_cycles=30)
+    obs, _ = env.reset(seed=0)
+    pol = make_expert(env)
+    for _ in range(30):
+        obs, *_ = env.step(pol.act(obs))
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    assert frame.std() > 0
+    paths = draw_paper_figures(tmp_path, episode_time=1.0)
+    assert len(paths) == 3 and all(p.exists() and p.stat().st_size > 10_000 for p in paths)
+
+
+def test_registered():
+    assert "delayed_sync" in mrenvs.TASKS
+    assert "mrenvs/DelayedSync-v0" in gymnasium.registry
