@@ -96,6 +96,7 @@ import dataclasses
 from typing import Any
 
 import numpy as np
+from scipy.linalg import expm
 
 from ..core.config import ConfigError, TaskConfig, check_choice, check_int, check_positive
 from ..core.integrator import State
@@ -168,6 +169,19 @@ class TargetEnclosingParams:
     b: np.ndarray
     c: np.ndarray
     P: np.ndarray
+
+
+def _small_matvec(z: np.ndarray, maps: np.ndarray) -> np.ndarray:
+    """``out[e, n] = z[e, n] @ maps[n]`` for a short ``z`` axis, written out term by term.
+
+    Elementwise products keep every row's result independent of the batch size
+    (a BLAS product may round differently for different shapes), which is what
+    makes row ``i`` of a batch equal, bit for bit, to a single env.
+    """
+    out = z[..., 0, None] * maps[:, 0]
+    for i in range(1, z.shape[-1]):
+        out = out + z[..., i, None] * maps[:, i]
+    return out
 
 
 def exosystem_family(n_agents: int) -> np.ndarray:
@@ -256,7 +270,14 @@ class TargetEnclosing(Task):
         e = num_envs
         self.x = {"pose": np.zeros((e, n, 3)), "z": np.zeros((e, n, 3))}
         self.u = np.zeros((e, n, 2))
-        self._S = np.ascontiguousarray(self.params.S)
+        # exact exosystem flow over the RK4 stage offsets k * h / 2 (see apply_action)
+        self._half_substep = 0.5 * self.dt / config.substeps
+        offsets = self._half_substep * np.arange(2 * config.substeps + 1)
+        flows = np.array([[expm(s_i * tau) for s_i in self.params.S] for tau in offsets])
+        maps = np.swapaxes(flows, -1, -2) @ _BC  # (K, N, 3, 2): z -> (rho, varrho) at k h / 2
+        self._stage_maps_n = np.ascontiguousarray(
+            np.transpose(maps, (1, 2, 0, 3)).reshape(n, 3, -1))  # (N, 3, 2K)
+        self._transition_T = np.ascontiguousarray(np.swapaxes(flows[-1], -1, -2))  # expm(S_i dt)^T
         self._angle = np.zeros((e, n))
         self._geometry: dict[str, np.ndarray] | None = None
         # episode accumulators
@@ -315,14 +336,24 @@ class TargetEnclosing(Task):
         """``(rho, varrho) = (b^T z, c^T z)`` (eq. 2), shape ``(E, N, 2)``."""
         return z @ _BC
 
+    def apply_action(self, action: np.ndarray) -> None:
+        """Hold ``action`` and tabulate the effective inputs at every RK4 stage time.
+
+        The exosystem (eq. 2) is linear and autonomous, so ``z`` is propagated exactly,
+        ``z(t + tau) = expm(S_i tau) z(t)``; only the unicycle is integrated by RK4.
+        """
+        self.u = action
+        d = _small_matvec(self.x["z"], self._stage_maps_n)  # (E, N, 2K)
+        d = d.reshape(d.shape[0], d.shape[1], -1, 2)
+        self._stage_inputs = action + np.transpose(d, (2, 0, 1, 3))
+
     def derivative(self, t: np.ndarray, x: State) -> State:
-        z = x["z"]
-        return {
-            "pose": self.robot.derivative(x["pose"], self.u + z @ _BC),
-            "z": (self._S @ z[..., None])[..., 0],
-        }
+        offset = float(np.ravel(t - self.t)[0])  # the same for every env of the batch
+        k = int(round(offset / self._half_substep))
+        return {"pose": self.robot.derivative(x["pose"], self._stage_inputs[k])}
 
     def post_step(self) -> None:
+        self.x["z"] = _small_matvec(self.x["z"], self._transition_T)
         self._effort += (self.u**2).sum(axis=(1, 2)) * self.dt
         self._peak = np.maximum(self._peak, np.abs(self.u).max(axis=1))
         previous = self._successor

@@ -1,0 +1,177 @@
+"""Batched throughput of every task, next to MPE2, VMAS and a bare NumPy floor, in one process.
+
+    python -m benchmarks.throughput [--sizes 1,64,1024,8192] [--seconds 1.0] [--tasks all]
+
+For each task and ``num_envs``: env-steps/s and agent-steps/s of the native vector
+env (``gymnasium.make_vec``) with uniform random actions and with the batched expert
+in the loop, and the peak memory (tracemalloc) of a few steps at the largest size.
+In the same run: MPE2 ``simple_spread_v3`` (N = 6, continuous; it has no batch, so
+``num_envs`` copies are stepped in a loop, up to 64 copies), VMAS ``simple_spread``
+(6 agents, CPU, torch) and the bare NumPy floor: the task's own robot model
+integrated by the same RK4 with the same sub-steps and nothing else. Ratios are
+against VMAS (agent-steps/s) and against the floor (env-steps/s).
+
+MPE2 and VMAS are in the ``bench`` extra (``pip install mpe2 vmas``); a missing one
+is reported and skipped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import tracemalloc
+from collections.abc import Callable
+
+import gymnasium
+import numpy as np
+
+import mrenvs
+from mrenvs.core.integrator import integrate
+
+
+def rate(step: Callable[[], None], seconds: float, min_steps: int = 3) -> float:
+    """Calls of ``step`` per second over a window of about ``seconds``."""
+    step()  # warm-up
+    n, start = 0, time.perf_counter()
+    while n < min_steps or time.perf_counter() - start < seconds:
+        step()
+        n += 1
+    return n / (time.perf_counter() - start)
+
+
+def task_rates(name: str, num_envs: int, seconds: float, expert: bool) -> tuple[float, int]:
+    task_cls = mrenvs.task_module(name).Task
+    gym_id = next(g for g, face in task_cls.gym_ids.items()
+                  if (face if isinstance(face, str) else face[0]) == "team")
+    venv = gymnasium.make_vec(gym_id, num_envs=num_envs, vectorization_mode="vector_entry_point")
+    obs, _ = venv.reset(seed=0)
+    n_agents = venv.sim.task.n_agents
+    rng = np.random.default_rng(0)
+    pool = rng.uniform(-1, 1, size=(8,) + venv.action_space.shape).astype(np.float32)
+    state = {"k": 0, "obs": obs}
+    if expert:
+        from baselines import make_expert
+
+        policy = make_expert(venv)
+
+        def step() -> None:
+            state["obs"], *_ = venv.step(policy.act(state["obs"]))
+    else:
+        def step() -> None:
+            venv.step(pool[state["k"] % 8])
+            state["k"] += 1
+    return rate(step, seconds), n_agents
+
+
+def task_peak_memory(name: str, num_envs: int) -> float:
+    """Peak traced memory (MiB) of building, resetting and stepping ``num_envs`` envs."""
+    task_cls = mrenvs.task_module(name).Task
+    gym_id = next(g for g, f in task_cls.gym_ids.items() if (f if isinstance(f, str) else f[0]) == "team")
+    tracemalloc.start()
+    venv = gymnasium.make_vec(gym_id, num_envs=num_envs, vectorization_mode="vector_entry_point")
+    venv.reset(seed=0)
+    a = np.zeros(venv.action_space.shape, np.float32)
+    for _ in range(3):
+        venv.step(a)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    return peak / 2**20
+
+
+def floor_rate(name: str, num_envs: int, seconds: float) -> float | None:
+    """Env-steps/s of RK4 on the task's robot model alone (same shapes and sub-steps)."""
+    venv = gymnasium.make_vec(next(iter(mrenvs.task_module(name).Task.gym_ids)), num_envs=num_envs,
+                              vectorization_mode="vector_entry_point")
+    task = venv.sim.task
+    robot = getattr(task, "robot", None)
+    if robot is None:
+        return None
+    n = task.n_agents
+    x = {"s": np.zeros((num_envs, n, robot.state_dim)) + 0.1}
+    u = np.zeros((num_envs, n, robot.input_dim)) + 0.1
+
+    def f(t, y):
+        return {"s": robot.derivative(y["s"], u)}
+
+    def step() -> None:
+        x["s"] = integrate(f, 0.0, x, task.dt, task.config.substeps)["s"]
+    return rate(step, seconds)
+
+
+def mpe2_rate(num_envs: int, seconds: float) -> float | None:
+    try:
+        from mpe2 import simple_spread_v3
+    except ImportError:
+        return None
+    envs = [simple_spread_v3.parallel_env(N=6, continuous_actions=True, max_cycles=25)
+            for _ in range(min(num_envs, 64))]
+    rng = np.random.default_rng(0)
+    for e in envs:
+        e.reset(seed=0)
+    agents = envs[0].possible_agents
+    pool = rng.uniform(0, 1, size=(64, len(agents), 5)).astype(np.float32)
+    k = {"i": 0}
+
+    def step() -> None:
+        for e in envs:
+            if not e.agents:
+                e.reset()
+            e.step({a: pool[k["i"] % 64, j] for j, a in enumerate(agents)})
+            k["i"] += 1
+    return rate(step, seconds) * len(envs)
+
+
+def vmas_rate(num_envs: int, seconds: float) -> float | None:
+    try:
+        import torch
+        import vmas
+    except ImportError:
+        return None
+    torch.set_num_threads(1)
+    env = vmas.make_env("simple_spread", num_envs=num_envs, device="cpu", continuous_actions=True,
+                        n_agents=6, seed=0, max_steps=None)
+    env.reset()
+    gen = torch.Generator().manual_seed(0)
+    pool = [[torch.rand(num_envs, 2, generator=gen) * 2 - 1 for _ in range(6)] for _ in range(4)]
+    k = {"i": 0}
+
+    def step() -> None:
+        env.step(pool[k["i"] % 4])
+        k["i"] += 1
+    return rate(step, seconds) * num_envs
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--sizes", default="1,64,1024,8192")
+    p.add_argument("--seconds", type=float, default=1.0)
+    p.add_argument("--tasks", default="all")
+    args = p.parse_args(argv)
+    sizes = [int(s) for s in args.sizes.split(",")]
+    tasks = list(mrenvs.TASKS) if args.tasks == "all" else args.tasks.split(",")
+    print(f"{'env':32s} {'num_envs':>8s} {'env-steps/s':>12s} {'agent-steps/s':>14s} "
+          f"{'w/ expert':>10s} {'vs VMAS':>8s} {'vs floor':>9s}")
+    for size in sizes:
+        mpe = mpe2_rate(size, args.seconds)
+        vm = vmas_rate(size, args.seconds)
+        if mpe is not None:
+            print(f"{'mpe2 simple_spread_v3 (N=6)':32s} {size:8d} {mpe:12.3g} {6 * mpe:14.3g}")
+        if vm is not None:
+            print(f"{'vmas simple_spread (6, cpu)':32s} {size:8d} {vm:12.3g} {6 * vm:14.3g}")
+        for name in tasks:
+            env_rate, n_agents = task_rates(name, size, args.seconds, expert=False)
+            exp_rate, _ = task_rates(name, size, args.seconds, expert=True)
+            floor = floor_rate(name, size, args.seconds)
+            vs_vmas = f"{env_rate * size * n_agents / (6 * vm):8.2f}" if vm else f"{'-':>8s}"
+            vs_floor = f"{floor / env_rate:8.2f}x" if floor else f"{'-':>9s}"
+            print(f"{name:32s} {size:8d} {env_rate * size:12.3g} {env_rate * size * n_agents:14.3g} "
+                  f"{exp_rate * size:10.3g} {vs_vmas} {vs_floor}", flush=True)
+            if floor:
+                print(f"{'  numpy RK4 floor, ' + name:32s} {size:8d} {floor * size:12.3g}")
+    big = max(sizes)
+    for name in tasks:
+        print(f"peak memory {name} at {big} envs: {task_peak_memory(name, big):.1f} MiB")
+
+
+if __name__ == "__main__":
+    main()
