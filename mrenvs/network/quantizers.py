@@ -6,10 +6,10 @@ the manipulator-consensus paper (spec ``manipulator_consensus.md`` §12). Parame
 ``u_n = eps Delta^(1 - n)`` (``n = 1, 2, ...``); output set
 ``{0, +-u_n, +-u_n (1 + lambda)}``. Eq. 6 switches on the sign of ``u'``::
 
-    Q = u_n sgn(u)            if u_n/(1+lambda) < |u| <= u_n, u' < 0  or  u_n < |u| <= u_n/(1-lambda), u' > 0
-    Q = u_n(1+lambda) sgn(u)  if u_n < |u| <= u_n/(1-lambda), u' < 0  or  u_n/(1-lambda) < |u| <= u_(n+1), u' > 0
-    Q = 0                     if |u| < eps/(1+lambda), u' < 0         or  |u| <= eps, u' > 0
-    Q = Q(t-)                 if u' = 0
+    Q = u_n sgn(u)           if u_n/(1+lam) < |u| <= u_n, u' < 0  or  u_n < |u| <= u_n/(1-lam), u' > 0
+    Q = u_n(1+lam) sgn(u)    if u_n < |u| <= u_n/(1-lam), u' < 0  or  u_n/(1-lam) < |u| <= u_(n+1), u' > 0
+    Q = 0                    if |u| < eps/(1+lam), u' < 0         or  |u| <= eps, u' > 0
+    Q = Q(t-)                if u' = 0                            (lam = lambda)
 
 On sampled ``u`` (no ``u'`` needed) it is a ladder of levels ``L_0 = 0``,
 ``L_(2n-1) = u_n``, ``L_(2n) = u_n (1 + lambda)`` with up-thresholds
