@@ -15,11 +15,13 @@ import numpy as np
 from mrenvs.core.parallel import PublicInfo
 
 from ._adapter import ExpertPolicy
+from .leader_following import LeaderFollowingExpert
 from .target_enclosing import TargetEnclosingExpert
 
 #: task name -> batched expert class ``(public, agent_ids, num_envs, **options)``
 EXPERTS: dict[str, Callable[..., Any]] = {
     "target_enclosing": TargetEnclosingExpert,
+    "leader_following": LeaderFollowingExpert,
 }
 
 

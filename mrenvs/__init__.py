@@ -21,6 +21,7 @@ __version__ = "0.1.0"
 #: Every task, by name: the versioned module that implements it.
 TASK_MODULES: dict[str, str] = {
     "target_enclosing": "mrenvs.target_enclosing_v0",
+    "leader_following": "mrenvs.leader_following_v0",
 }
 TASKS: tuple[str, ...] = tuple(TASK_MODULES)
 
@@ -64,15 +65,17 @@ def _register_gymnasium() -> None:
         for gym_id, face in task_cls.gym_ids.items():
             if gym_id in gymnasium.registry:
                 continue
+            face, kwargs = (face, {}) if isinstance(face, str) else face  # (face, default kwargs)
             if face == "team":
                 gymnasium.register(
                     id=gym_id,
                     entry_point=_bind(gym_env.TeamEnv, task_cls),
                     vector_entry_point=_bind(gym_env.TeamVectorEnv, task_cls),
                     disable_env_checker=False,
+                    kwargs=kwargs,
                 )
             elif face == "ego":
-                gymnasium.register(id=gym_id, entry_point=_bind(gym_env.EgoEnv, task_cls))
+                gymnasium.register(id=gym_id, entry_point=_bind(gym_env.EgoEnv, task_cls), kwargs=kwargs)
             else:  # pragma: no cover - a task declared an unknown face
                 raise ValueError(f"{gym_id}: unknown face {face!r}")
 
