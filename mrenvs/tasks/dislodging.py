@@ -16,9 +16,11 @@ envelope that must never be left (terminal constraint), ``H`` must hold after a 
 torque channel whenever the submitted value changes (the paper's event-triggered
 mechanism, eq. 36, lives in the expert and in :class:`baselines.dislodging.EventTriggerWrapper`).
 
-Agents: ``["pursuer"]`` with a scripted enemy (default), or ``["pursuer", "enemy"]`` with
+Agents: ``["pursuer_0"]`` with a scripted enemy (default), or ``["pursuer_0", "enemy_0"]`` with
 ``enemy="agent"``: the enemy is then a second, adversarial agent choosing ``(v_d, w_d)``
-(eq. 4) with reward equal to minus the pursuer's.
+(eq. 4) with reward equal to minus the pursuer's. (The names carry a ``_0`` suffix because
+PettingZoo's ``api_test`` warns on ``pursuer``/``enemy`` and the shared checker tests treat
+warnings as failures; :data:`PURSUER` and :data:`ENEMY` hold them.)
 
 Geometry (eqs. 5-7, 28)::
 
@@ -46,10 +48,13 @@ index  quantity                meaning
 =====  ======================  =======================================================
 
 Action of the pursuer: the channel torques ``(u_v, u_w)`` normalised to ``[-1, 1]``, mapped
-onto ``[-U_c, U_c]^2`` with ``U_c = 2 torque_limit`` (``1e7`` N·m without a limit). The
-actuator applies ``u1 = (u_v + u_w)/2``, ``u2 = (u_v - u_w)/2`` (eq. 61, spec R10) and clips
-each wheel to ``[-torque_limit, torque_limit]`` (spec §9.1: the paper's gains diverge in the
-first sample without it; the expert pre-clips at the wheels, so what it sends is applied).
+onto ``[-U_c, U_c]^2`` with ``U_c = channel_bound`` (default ``2 torque_limit``, spec §8.2;
+``1e7`` N·m without a limit). The actuator applies ``u1 = (u_v + u_w)/2``,
+``u2 = (u_v - u_w)/2`` (eq. 61, spec R10) and clips each wheel to
+``[-torque_limit, torque_limit]`` (spec §9.1: the paper's gains diverge in the first sample
+without it). A command outside the box is clipped channel-wise first; the expert therefore
+sends an out-of-box command as its wheel-clipped equivalent ``(u1c + u2c, u1c - u2c)``, which
+the actuator applies exactly as it would the raw command.
 Action of the enemy (``enemy="agent"``): ``a in [-1, 1]^2`` mapped to
 ``v_d = v_min + (a_0 + 1)(v_max - v_min)/2``, ``w_d = a_1 w_max`` (defaults ``[0, 5]`` m/s,
 ``0.5`` rad/s). Both agents share one action box (the faces need one ``act_low/high``); the
@@ -96,13 +101,16 @@ key                           default    meaning
 ``example``                   1          1: circle R = 20 m (eq. 90, Table 2-3); 2: two-section
                                          path (eqs. 91-92, Tables 5-6, spec R14, switch at 5 pi)
 ``case``                      "I"        initial condition "I", "II", "III" (Tables 2, 5) or
-                                         "random" (spec §8.5, seeded)
+                                         "random" (spec §8.5, seeded); a tuple of these is
+                                         cycled over the envs of a batch (env i: case[i % n])
 ``enemy``                     "paper"    "paper" (the example's generator), off-paper "line"
                                          (v_d = 2, w_d = 0), "fast_circle" (4, 0.2), "weave"
                                          (2.5, 0.4 sin 0.5t) from the example's enemy start
                                          (spec §2.3), or "agent" (second, adversarial agent)
 ``torque_limit``              1000.0     per-wheel limit (N·m, > 0) or ``None`` (no limit; the
                                          paper-exact gains then diverge, spec §9.1)
+``channel_bound``             None       action box half-width (N·m per channel); None:
+                                         ``2 torque_limit`` (``1e7`` without a limit)
 ``wheel_radius_disturbance``  False      ``r(t) ~ U[0.12, 0.18]`` redrawn every ``r_hold`` s
 ``r_hold``                    0.01       redraw period of the disturbed radius (s)
 ``include_Iw``                False      add ``I_w`` to ``m1`` (spec R16)
@@ -122,11 +130,15 @@ key                           default    meaning
 ``render_mode`` ("rgb_array" / "human") is accepted by every face. :func:`draw_paper_figures`
 writes the paper's Figure 3 panels.
 
-Spec deviations: none in the equations (R1-R20 as the spec states them). The environment adds
-the per-wheel torque limit (spec §9.1) and counts transmissions on the channel values it
-receives; the expert clips at the wheels before sending, so during torque saturation one
-transmission of the expert can change both received channels (the env's count may then exceed
-the expert's own count by the number of saturated transmissions, a few dozen at most).
+Spec deviations: none in the equations (R1-R20 as the spec states them); agent names
+``pursuer_0``/``enemy_0`` instead of the issue's ``pursuer``/``enemy`` (see above).
+Transmission counting: the environment counts changes of the channel values it receives
+(spec §8.6). With the default box, during the initial torque saturation an out-of-box command
+arrives wheel-clipped, so one expert transmission may arrive unchanged or change both channels:
+the env's count then differs from the expert's own count by at most the number of samples at
+the wheel limit (0-8 of 5000-6000 in the paper cases). With ``channel_bound`` wide enough for
+the raw commands (e.g. ``1e6``) the two counts agree exactly. The per-wheel torque limit is an
+environment addition (spec §9.1), not in the paper.
 """
 
 from __future__ import annotations
@@ -168,14 +180,19 @@ EPISODE_TIME = {1: 60.0, 2: 50.0}
 #: Without a torque limit the action box is this wide (N·m per channel).
 UNLIMITED_CHANNEL_BOUND = 1e7
 OBS_DIM = 23
+#: Agent names. PettingZoo's ``api_test`` warns on names without a ``_<number>`` suffix and the
+#: shared checker tests turn warnings into failures, hence ``pursuer_0`` / ``enemy_0``.
+PURSUER = "pursuer_0"
+ENEMY = "enemy_0"
 
 
 @dataclasses.dataclass(frozen=True)
 class DislodgingConfig(TaskConfig):
     example: int = 1
-    case: str = "I"
+    case: str | tuple[str, ...] = "I"
     enemy: str = "paper"
     torque_limit: float | None = 1000.0
+    channel_bound: float | None = None
     wheel_radius_disturbance: bool = False
     r_hold: float = 0.01
     include_Iw: bool = False
@@ -194,8 +211,11 @@ class DislodgingConfig(TaskConfig):
         super().validate()
         if self.example not in (1, 2) or isinstance(self.example, bool):
             raise ConfigError(f"example must be 1 or 2, got {self.example!r}")
-        if self.case not in (*CASES, "random"):
-            raise ConfigError(f"case must be one of {(*CASES, 'random')}, got {self.case!r}")
+        cases = self.case if isinstance(self.case, tuple) and self.case else (self.case,)
+        for case in cases:
+            if not isinstance(case, str) or case not in (*CASES, "random"):
+                raise ConfigError(f"case must be one of {(*CASES, 'random')} (or a non-empty tuple "
+                                  f"of them, cycled over the envs of a batch), got {self.case!r}")
         check_choice(self, "enemy", ENEMIES)
         if self.torque_limit is not None:
             try:
@@ -208,6 +228,8 @@ class DislodgingConfig(TaskConfig):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} must be True or False, got {getattr(self, name)!r}")
         check_positive(self, "r_hold", "enemy_v_max", "enemy_w_max")
+        if self.channel_bound is not None:
+            check_positive(self, "channel_bound")
         if self.ppf_rate is not None:
             check_positive(self, "ppf_rate")
         for name in ("grace_time", "enemy_v_min", "effort_weight", "comm_weight", "failure_penalty"):
@@ -323,10 +345,13 @@ class Dislodging(Task):
         self.example = cfg.example
         self.default_episode_time = EPISODE_TIME[cfg.example]  # instance value, read by BatchedSim
         self.robot = DynamicUnicycle(torque_limit=cfg.torque_limit, include_Iw=cfg.include_Iw)
-        self.agents = ["pursuer", "enemy"] if cfg.enemy == "agent" else ["pursuer"]
+        self.agents = [PURSUER, ENEMY] if cfg.enemy == "agent" else [PURSUER]
         self.ppf_rate = PPF_RATE[cfg.example] if cfg.ppf_rate is None else float(cfg.ppf_rate)
         self.u_ref = cfg.torque_limit if cfg.torque_limit is not None else 1000.0
-        bound = 2.0 * cfg.torque_limit if cfg.torque_limit is not None else UNLIMITED_CHANNEL_BOUND
+        if cfg.channel_bound is not None:
+            bound = float(cfg.channel_bound)
+        else:
+            bound = 2.0 * cfg.torque_limit if cfg.torque_limit is not None else UNLIMITED_CHANNEL_BOUND
         self.act_high = np.array([bound, bound])
         self.act_low = -self.act_high
         self.enemy_low = np.array([cfg.enemy_v_min, -cfg.enemy_w_max])
@@ -401,10 +426,11 @@ class Dislodging(Task):
         cfg = self.config
         start = np.array(ENEMY_START[cfg.example])
         self.x["enemy"][env_ids] = start
-        if cfg.case == "random":
-            self.x["robot"][env_ids] = np.stack([random_initial_state(r, start) for r in rngs])
-        else:
-            self.x["robot"][env_ids] = INITIAL_STATES[cfg.example][cfg.case]
+        cases = cfg.case if isinstance(cfg.case, tuple) else (cfg.case,)
+        for k, i in enumerate(env_ids):
+            case = cases[int(i) % len(cases)]
+            self.x["robot"][i] = (random_initial_state(rngs[k], start) if case == "random"
+                                  else INITIAL_STATES[cfg.example][case])
         t0 = np.zeros(len(env_ids))
         if cfg.enemy in ("paper", "agent"):
             v_d, w_d = nominal_enemy_velocity(cfg.example, t0)
@@ -593,10 +619,11 @@ class Dislodging(Task):
         n_tt = steps
 
         def opt(x: float) -> float | None:
-            return None if not np.isfinite(x) else float(x)
+            return None if not np.isfinite(x) else round(float(x), 9)
 
         out_now, last_out = a["out_now"][i], a["last_out"][i]
-        tc = [None if out_now[k] else (0.0 if np.isnan(last_out[k]) else float(last_out[k] + self.dt))
+        tc = [None if out_now[k] else (0.0 if np.isnan(last_out[k])
+                                       else round(float(last_out[k] + self.dt), 9))
               for k in range(2)]
         tc_all = None if None in tc else max(tc)
         n_after = max(int(a["n_after"][i]), 1)
@@ -734,8 +761,9 @@ def draw_paper_figures(out_dir: str | Path) -> list[Path]:
     """Run the expert on Example 1 Case I and write the paper's Figure 3 panels as PNG.
 
     Panels: (a) trajectories of robot and enemy, (b)/(c) distance and bearing errors inside
-    the PPF funnel and the hard band, (d)/(e) held (event-triggered) vs continuous torques
-    ``u_i`` / ``Omega_i``, (f) inter-event intervals of both channels.
+    the PPF funnel and the hard band, (d)/(e) held (event-triggered) vs continuous channel
+    torques ``u_i`` / ``Omega_i`` during the transient (symlog scale) and in steady state,
+    (f) inter-event intervals of both channels. Returns the four PNG paths.
     """
     from ..plotting import figure_page
 
@@ -770,15 +798,16 @@ def draw_paper_figures(out_dir: str | Path) -> list[Path]:
             ax.legend(fontsize=7)
         return panel
 
-    def torque(k: int, name: str) -> Any:
+    def torque(k: int, name: str, window: tuple[float, float], label: str) -> Any:
         def panel(ax: Any) -> None:
-            ax.plot(t, np.clip(omega[:, k], -3000, 3000), color="0.6", lw=0.8,
-                    label=f"Omega_{name} (continuous)")
-            ax.step(t, np.clip(held[:, k], -3000, 3000), "b-", where="post", lw=0.8,
-                    label=f"u_{name} (held)")
+            sel = (t >= window[0]) & (t <= window[1])
+            ax.plot(t[sel], omega[sel, k], color="0.6", lw=0.8, label=f"Omega_{name} (continuous law)")
+            ax.step(t[sel], held[sel, k], "b-", where="post", lw=0.8, label=f"u_{name} (held, sent)")
+            if window[0] == 0:
+                ax.set_yscale("symlog", linthresh=100.0)
             ax.set_xlabel("t (s)")
             ax.set_ylabel("N·m")
-            ax.set_title(f"({'d' if k == 0 else 'e'}) torque u_{name}, clipped to +-3000 for display")
+            ax.set_title(f"({label}) channel torque u_{name}, t in [{window[0]:g}, {window[1]:g}] s")
             ax.legend(fontsize=7)
         return panel
 
@@ -798,7 +827,9 @@ def draw_paper_figures(out_dir: str | Path) -> list[Path]:
                     panel_size=(6.0, 6.0)),
         figure_page([err(0, "v", band[0], band[1]), err(1, "omega", band[2], band[3])],
                     out_dir / "dislodging_fig3bc_errors.png"),
-        figure_page([torque(0, "v"), torque(1, "omega")], out_dir / "dislodging_fig3de_torques.png"),
+        figure_page([torque(0, "v", (0.0, 2.0), "d1"), torque(1, "omega", (0.0, 2.0), "e1"),
+                     torque(0, "v", (30.0, 32.0), "d2"), torque(1, "omega", (30.0, 32.0), "e2")],
+                    out_dir / "dislodging_fig3de_torques.png"),
         figure_page([intervals], out_dir / "dislodging_fig3f_intervals.png", ncols=1,
                     panel_size=(7.0, 3.6)),
     ]

@@ -1,0 +1,297 @@
+"""The paper's fixed-time adaptive event-triggered controller for the dislodging task (spec §5).
+
+Per control sample ``t_k`` (spec §5.7), for each channel ``i in {v, w}``:
+
+* transformation and ABLF (eqs. 16, 25-29, R4, R5): ``l_i = 1/((1 - 1/Q) e^{-chi t} + 1/Q)``,
+  ``s_1i = l_i z_i``, barrier level ``lam*`` = ``lam_up`` if ``s_1i >= 0`` else ``lam_lo``,
+  ``D_i = lam*^2 - s_1i^2``, ``Psi_i = k1 s^3/D + k2 sig^{2 xi - 1}(s) D^{1 - xi}`` (R7),
+  ``sbar_i = s_1i / D_i``;
+* virtual controls (eqs. 32-33, R8, R9)::
+
+      alpha_v = [f_v/l_v Psi_v + l_v'/l_v z_v + v_d cos theta] / cos e_w
+      alpha_w = f_w/l_w Psi_w + l_w'/l_w z_w + v/e_v sin e_w - v_d/e_v sin theta
+
+* velocity errors and intermediate controls (eqs. 26, 40-41, 59-60):
+  ``s_2i = (v, w) - alpha_i``, ``Gamma_v = [w^2, -v, -w, -alpha_v']``,
+  ``Gamma_w = [-w v, -v, -w, -alpha_w']``,
+  ``ubar_i = -eta s_2i^3 - eta sig^{2 xi - 1}(s_2i) - Gamma_i^T Phi_i + sbar_i l_i c_i``;
+* control law and event trigger (eq. 36, R3, R12):
+  ``Omega_i = -(1 + sigma_i)[ubar_i tanh(s_2i ubar_i / vartheta_i) + gbar_i tanh(s_2i gbar_i / vartheta_i)]``,
+  transmitted when ``|Omega_i - u_i| >= sigma_i |u_i| + g_i`` (first sample always);
+* adaptive laws (eqs. 44-45, R18): ``Phi_i' = K_i (Gamma_i s_2i - kappa_i Phi_i - h_i Phi_i^3)``,
+  explicit Euler sub-steps with frozen ``Gamma, s_2``, projection ``Phi_i4 >= 0`` (§5.5 choice);
+* wheel torques (eq. 61, R10): ``u1 = (u_v + u_w)/2``, ``u2 = (u_v - u_w)/2``, clipped by the
+  actuator at the per-wheel limit (spec §9.1). A held command outside the action box is sent as
+  its wheel-clipped equivalent ``(u1c + u2c, u1c - u2c)`` (same applied torques, inside the box).
+
+The expert reads only its observation (``t, e_v, e_w, z, sin/cos theta, v, w, v_d``) and
+``public.params`` (torque limit, channel bound). Options (spec §8.3): ``alpha_dot``
+("backward_difference" | "zero"), ``project_phi4`` (True), ``event_triggered`` (True; False is
+the time-triggered baseline), ``gains`` (1 | 2 | None = the env's example), ``gbar_factor`` (2),
+``adapt_substeps`` (10), ``wheel_clip`` (True). In the two-player mode the ``enemy`` row gets
+the example's own generator velocities (a passive enemy).
+
+:class:`EventTriggerWrapper` applies the paper's threshold rule to any policy's command, so a
+learned policy can be compared at equal communication.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from mrenvs.core.parallel import PublicInfo
+from mrenvs.network.triggers import RelativeThresholdTrigger
+from mrenvs.tasks.dislodging import PURSUER, nominal_enemy_velocity
+
+
+@dataclasses.dataclass(frozen=True)
+class DislodgingGains:
+    """Tables 3 / 6 (spec §6.2); per channel ``(v, w)`` pairs."""
+
+    xi: float
+    k1: tuple[float, float]       # k11i = k21i
+    k2: tuple[float, float]       # k12i = k22i
+    f: tuple[float, float]
+    eta: tuple[float, float]      # eta_i1 = eta_i2
+    kappa: tuple[float, float]    # kappa_i = h_i
+    K_v: tuple[float, ...]
+    K_w: tuple[float, ...]
+    chi: float
+    Q: float
+    lam_up: tuple[float, float]
+    lam_lo: tuple[float, float]
+    vartheta: tuple[float, float]
+    sigma: tuple[float, float]
+    g: tuple[float, float]
+
+
+GAINS = {
+    1: DislodgingGains(xi=74 / 101, k1=(34, 28), k2=(3, 2), f=(2, 4), eta=(2.2, 1.3),
+                       kappa=(0.2, 0.3), K_v=(0.1, 0.1, 0.1, 0.01), K_w=(0.1, 0.1, 0.1, 0.02),
+                       chi=4.0, Q=20.0, lam_up=(4, 2), lam_lo=(1, 1), vartheta=(5, 2.6),
+                       sigma=(0.006, 0.001), g=(0.01, 0.001)),
+    2: DislodgingGains(xi=68 / 101, k1=(60, 42), k2=(4, 3), f=(1.2, 1.4), eta=(0.6, 1.7),
+                       kappa=(0.1, 0.1), K_v=(0.1, 0.1, 0.1, 0.03), K_w=(0.1, 0.1, 0.1, 0.01),
+                       chi=3.0, Q=20.0, lam_up=(4, 2), lam_lo=(1, 1), vartheta=(2, 2),
+                       sigma=(0.005, 0.001), g=(0.015, 0.01)),
+}
+
+
+def sig(s: np.ndarray, p: float) -> np.ndarray:
+    """``sign(s) |s|^p`` (spec §9.2: real odd root, never NaN for s < 0)."""
+    return np.sign(s) * np.abs(s) ** p
+
+
+def transformation(t: np.ndarray, chi: float, Q: float) -> tuple[np.ndarray, np.ndarray]:
+    """``l(t)`` and ``l'/l`` (eq. 16, R4), overflow-free form."""
+    e = np.exp(-chi * np.asarray(t, dtype=float))
+    l = 1.0 / ((1 - 1 / Q) * e + 1 / Q)
+    return l, chi * (1 - l / Q)
+
+
+class DislodgingExpert:
+    """Batched expert: ``act(obs (E, n, 23)) -> normalised actions (E, n, 2)``."""
+
+    def __init__(self, public: PublicInfo, agent_ids: np.ndarray | None = None, num_envs: int = 1,
+                 alpha_dot: str = "backward_difference", project_phi4: bool = True,
+                 event_triggered: bool = True, gains: int | None = None, gbar_factor: float = 2.0,
+                 adapt_substeps: int = 10, wheel_clip: bool = True, eps: float = 1e-6) -> None:
+        if alpha_dot not in ("backward_difference", "zero"):
+            raise ValueError(f"alpha_dot must be 'backward_difference' or 'zero', got {alpha_dot!r}")
+        p = public.params
+        gains = p.example if gains is None else gains
+        if gains not in GAINS:
+            raise ValueError(f"gains must be 1 or 2 (Table 3 / Table 6), got {gains!r}")
+        if not isinstance(adapt_substeps, int) or adapt_substeps < 1:
+            raise ValueError(f"adapt_substeps must be an integer >= 1, got {adapt_substeps!r}")
+        if not gbar_factor > 1:
+            raise ValueError("gbar_factor must be > 1 (gbar > g / (1 - sigma))")
+        self.public = public
+        self.example = p.example
+        agents = list(public.agents)
+        ids = np.arange(len(agents)) if agent_ids is None else np.asarray(agent_ids)
+        self.roles = [agents[k] for k in ids]
+        self.num_envs = num_envs
+        self.dt = public.dt
+        self.alpha_dot = alpha_dot
+        self.project_phi4 = project_phi4
+        self.event_triggered = event_triggered
+        self.wheel_clip = wheel_clip
+        self.eps = eps
+        self.n_sub = adapt_substeps
+        G = GAINS[gains]
+        self.G = G
+        a = np.asarray
+        self.p_exp = 2 * G.xi - 1
+        self.k1, self.k2, self.f, self.eta = a(G.k1, float), a(G.k2, float), a(G.f, float), a(G.eta, float)
+        self.kappa = a(G.kappa, float)
+        self.K = np.stack([a(G.K_v, float), a(G.K_w, float)])            # (2, 4)
+        self.lam_up, self.lam_lo = a(G.lam_up, float), a(G.lam_lo, float)
+        self.vartheta, self.sigma, self.g = a(G.vartheta, float), a(G.sigma, float), a(G.g, float)
+        self.gbar = gbar_factor * self.g
+        self.torque_limit = p.torque_limit
+        self.scale = public.act_high
+        self.enemy_low, self.enemy_high = p.enemy_act_low, p.enemy_act_high
+        e = num_envs
+        self.trigger = RelativeThresholdTrigger(e, self.sigma, self.g, always=not event_triggered)
+        self.Phi = np.zeros((e, 2, 4))
+        self.alpha_prev = np.full((e, 2), np.nan)
+        self.held = np.zeros((e, 2))
+        self.omega = np.zeros((e, 2))
+        self.barrier_clipped = np.zeros((e, 2), dtype=bool)
+
+    def reset(self, env_ids: np.ndarray | None = None) -> None:
+        """Zero ``Phi_hat``; forget ``alpha^-`` and the held inputs (spec §5.1)."""
+        rows = slice(None) if env_ids is None else np.asarray(env_ids)
+        self.Phi[rows] = 0.0
+        self.alpha_prev[rows] = np.nan
+        self.held[rows] = 0.0
+        self.omega[rows] = 0.0
+        self.trigger.reset(rows)
+
+    # ---- the law ------------------------------------------------------------------------
+    def control(self, obs: np.ndarray) -> np.ndarray:
+        """The continuous law ``Omega (E, 2)`` at this sample; advances ``Phi_hat`` and ``alpha^-``."""
+        t, e_v, e_w = obs[:, 0], obs[:, 1], obs[:, 2]
+        z = obs[:, 3:5]
+        sth, cth = obs[:, 5], obs[:, 6]
+        v, w, v_d = obs[:, 7], obs[:, 8], obs[:, 9]
+        G = self.G
+        l, rho = transformation(t, G.chi, G.Q)
+        l, rho = l[:, None], rho[:, None]
+        s1 = l * z                                                          # eq. 25
+        q = s1 >= 0                                                         # eq. 27
+        lam = np.where(q, self.lam_up, self.lam_lo)
+        bound = (1 - self.eps) * lam
+        self.barrier_clipped = np.abs(s1) > bound
+        s1 = np.clip(s1, -bound, bound)                                     # §9.3
+        D = lam**2 - s1**2
+        Psi = self.k1 * s1**3 / D + self.k2 * sig(s1, self.p_exp) * D ** (1 - G.xi)
+        sbar = s1 / D                                                       # eq. 29
+        cos_ew = np.cos(e_w)
+        ce = np.maximum(cos_ew, self.eps)                                   # §9.4
+        ev = np.maximum(e_v, self.eps)                                      # §9.5
+        alpha_v = (self.f[0] / l[:, 0] * Psi[:, 0] + rho[:, 0] * z[:, 0] + v_d * cth) / ce  # eq. 32
+        alpha_w = (self.f[1] / l[:, 0] * Psi[:, 1] + rho[:, 0] * z[:, 1]
+                   + v / ev * np.sin(e_w) - v_d / ev * sth)                 # eq. 33
+        alpha = np.stack([alpha_v, alpha_w], axis=-1)
+        if self.alpha_dot == "zero":
+            alpha_dot = np.zeros_like(alpha)
+        else:
+            alpha_dot = np.nan_to_num((alpha - self.alpha_prev) / self.dt, nan=0.0)
+        self.alpha_prev = alpha
+        s2 = np.stack([v, w], axis=-1) - alpha                               # eq. 26
+        Gamma = np.stack([np.stack([w**2, -v, -w, -alpha_dot[:, 0]], -1),
+                          np.stack([-w * v, -v, -w, -alpha_dot[:, 1]], -1)], axis=1)  # (E, 2, 4)
+        c = np.stack([cos_ew, np.ones_like(cos_ew)], axis=-1)
+        ubar = (-self.eta * s2**3 - self.eta * sig(s2, self.p_exp)
+                - np.einsum("eij,eij->ei", Gamma, self.Phi) + sbar * l * c)  # eqs. 59-60
+        Omega = -(1 + self.sigma) * (ubar * np.tanh(s2 * ubar / self.vartheta)
+                                     + self.gbar * np.tanh(s2 * self.gbar / self.vartheta))  # eq. 36
+        # adaptive laws (44-45), Euler sub-steps with frozen Gamma, s2
+        h = self.dt / self.n_sub
+        drive = Gamma * s2[..., None]
+        kap = self.kappa[None, :, None]
+        for _ in range(self.n_sub):
+            P = self.Phi
+            P = P + h * self.K * (drive - kap * P - kap * P**3)
+            if self.project_phi4:
+                P[..., 3] = np.maximum(P[..., 3], 0.0)
+            self.Phi = P
+        return Omega
+
+    def pursuer_action(self, obs: np.ndarray) -> np.ndarray:
+        """Normalised channel torques of the pursuer from its observations ``(E, 23)``."""
+        obs = np.asarray(obs, dtype=np.float64)
+        first = obs[:, 0] <= 0.5 * self.dt
+        if first.any():
+            self.reset(np.flatnonzero(first))
+        with np.errstate(over="ignore", invalid="ignore"):  # divergence shows up as non-finite
+            self.omega = self.control(obs)
+        self.held = self.trigger.step(self.omega, obs[:, 0]).copy()
+        return self.send(self.held)
+
+    def send(self, channels: np.ndarray) -> np.ndarray:
+        """Held channel torques -> (wheel-clipped) normalised action (spec §9.1, eq. 61)."""
+        u_v, u_w = channels[:, 0], channels[:, 1]
+        outside = (np.abs(channels) > self.scale).any(-1)
+        if self.wheel_clip and self.torque_limit is not None and outside.any():
+            lim = self.torque_limit
+            w1, w2 = 0.5 * (u_v + u_w), 0.5 * (u_v - u_w)
+            u1, u2 = np.clip(w1, -lim, lim), np.clip(w2, -lim, lim)
+            sat = outside & ((u1 != w1) | (u2 != w2))
+            # in-box rows are sent unchanged (the actuator clips the wheels itself)
+            u_v, u_w = np.where(sat, u1 + u2, u_v), np.where(sat, u1 - u2, u_w)
+        return np.stack([u_v, u_w], axis=-1) / self.scale
+
+    def enemy_action(self, obs: np.ndarray) -> np.ndarray:
+        """The passive enemy: the example's generator velocities, in the shared action units."""
+        v_d, w_d = nominal_enemy_velocity(self.example, obs[:, 0])
+        a = 2 * (np.stack([v_d, w_d], -1) - self.enemy_low) / (self.enemy_high - self.enemy_low) - 1
+        return np.clip(a, -1, 1)
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Normalised actions for observations ``(E, n, 23)`` of the agents ``agent_ids``."""
+        obs = np.asarray(obs, dtype=np.float64)
+        out = np.zeros(obs.shape[:2] + (2,))
+        for k, role in enumerate(self.roles):
+            out[:, k] = (self.pursuer_action(obs[:, k]) if role == PURSUER
+                         else self.enemy_action(obs[:, k]))
+        return out
+
+
+class TimeTriggeredExpert(DislodgingExpert):
+    """The same controller transmitting at every sample (the communication baseline)."""
+
+    def __init__(self, public: PublicInfo, agent_ids: np.ndarray | None = None, num_envs: int = 1,
+                 **options: Any) -> None:
+        options["event_triggered"] = False
+        super().__init__(public, agent_ids=agent_ids, num_envs=num_envs, **options)
+
+
+class EventTriggerWrapper:
+    """Apply the paper's threshold rule (eq. 36, R3) to any policy's pursuer command.
+
+    ``policy`` maps observations ``(E, n, 23)`` to normalised actions ``(E, n, 2)`` (an object
+    with ``act`` or a callable). The pursuer's command is converted to channel torques (N·m),
+    passed through :class:`~mrenvs.network.triggers.RelativeThresholdTrigger` with the paper's
+    ``sigma_i, g_i`` (Table 3 / 6 or given), and the held value is sent. ``trigger.count`` holds
+    the transmissions. Rows whose observation time is 0 start afresh (first sample transmits).
+    """
+
+    def __init__(self, policy: Any, public: PublicInfo, num_envs: int = 1,
+                 agent_ids: np.ndarray | None = None, sigma: Any = None, g: Any = None) -> None:
+        p = public.params
+        G = GAINS[p.example]
+        self.policy = policy
+        self.act_fn: Callable[[np.ndarray], np.ndarray] = getattr(policy, "act", policy)
+        self.scale = public.act_high
+        self.dt = public.dt
+        agents = list(public.agents)
+        ids = np.arange(len(agents)) if agent_ids is None else np.asarray(agent_ids)
+        roles = [agents[k] for k in ids]
+        self.pursuer = roles.index(PURSUER) if PURSUER in roles else None
+        self.trigger = RelativeThresholdTrigger(num_envs, G.sigma if sigma is None else sigma,
+                                                G.g if g is None else g, channels=2)
+
+    def reset(self, env_ids: np.ndarray | None = None) -> None:
+        self.trigger.reset(None if env_ids is None else np.asarray(env_ids))
+        if hasattr(self.policy, "reset"):
+            self.policy.reset(env_ids)
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs, dtype=np.float64)
+        out = np.array(self.act_fn(obs), dtype=np.float64, copy=True)
+        if self.pursuer is None:
+            return out
+        t = obs[:, self.pursuer, 0]
+        first = t <= 0.5 * self.dt
+        if first.any():
+            self.trigger.reset(np.flatnonzero(first))
+        command = np.clip(out[:, self.pursuer], -1, 1) * self.scale
+        out[:, self.pursuer] = self.trigger.step(command, t) / self.scale
+        return out

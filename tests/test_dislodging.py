@@ -1,0 +1,442 @@
+"""The dislodging task (issue 4): plant, trigger, expert reference values (spec §7.2), faces.
+
+The six paper runs and the 20 random initial conditions are single batched simulations
+(``case`` may be a tuple cycled over the envs of a batch).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import gymnasium
+import numpy as np
+import pytest
+
+import mrenvs
+from baselines import EXPERTS, make_expert
+from baselines.dislodging import (
+    DislodgingExpert,
+    EventTriggerWrapper,
+    TimeTriggeredExpert,
+    sig,
+    transformation,
+)
+from mrenvs.core.config import ConfigError
+from mrenvs.core.parallel import public_info
+from mrenvs.core.sim import BatchedSim
+from mrenvs.core.validation import ActionError
+from mrenvs.network.triggers import ChangeDetector, RelativeThresholdTrigger
+from mrenvs.robots import DynamicUnicycle
+from mrenvs.robots.dynamic_unicycle import WheelRadiusDisturbance
+from mrenvs.tasks.dislodging import (
+    ENEMY,
+    PURSUER,
+    Dislodging,
+    DislodgingConfig,
+    draw_paper_figures,
+    paper_enemy,
+    ppf_bounds,
+    run_expert,
+)
+
+# ---- plant ---------------------------------------------------------------------------------
+
+
+def test_derived_numbers_spec_1_3():
+    m = DynamicUnicycle()
+    assert m.m_e == pytest.approx(32.0)
+    assert m.inertia == pytest.approx(19.455)
+    assert m.m1 == pytest.approx(0.37455, abs=1e-5)
+    assert m.m2 == pytest.approx(-0.01455, abs=1e-5)
+    assert m.c == pytest.approx(0.135)
+    assert m.m_v == pytest.approx(1 / 4.8)
+    assert m.m_omega == pytest.approx(1 / 3.891)
+    phi_v, phi_w = m.true_parameters()
+    np.testing.assert_allclose(phi_v, [1.35, 66.6667, 0, 4.8], atol=1e-4)
+    np.testing.assert_allclose(phi_w, [1.8, 0, 50, 3.891], atol=1e-4)
+    mi = DynamicUnicycle(include_Iw=True)
+    assert mi.m_v == pytest.approx(0.205479, abs=1e-6)
+    assert mi.m_omega == pytest.approx(0.253743, abs=1e-6)
+
+
+def test_reduced_dynamics_eq3():
+    m = DynamicUnicycle()
+    rng = np.random.default_rng(0)
+    state = rng.normal(size=(4, 3, 5))
+    u = rng.normal(scale=50, size=(4, 3, 2))
+    d = m.derivative(state, u)
+    phi, v, w = state[..., 2], state[..., 3], state[..., 4]
+    np.testing.assert_allclose(d[..., 0] * np.sin(phi) - d[..., 1] * np.cos(phi), 0, atol=1e-12)
+    beta_v = 1.35 * w**2 - 66.66666667 * v
+    beta_w = -1.8 * v * w - 50 * w
+    np.testing.assert_allclose(d[..., 3], (beta_v + u[..., 0] + u[..., 1]) / 4.8, rtol=1e-8)
+    np.testing.assert_allclose(d[..., 4], (beta_w + u[..., 0] - u[..., 1]) / 3.891, rtol=1e-8)
+    # physical reading: m_v = 1/(m_e r), m_omega = b/(I r); nominal radius override is a no-op
+    np.testing.assert_allclose(m.derivative(state, u, radius=np.full((4, 3), 0.15)), d)
+    assert m.m_v == pytest.approx(1 / (32 * 0.15))
+    # holding 2 m/s needs about 133 N·m of u_v (spec §1.3)
+    hold = m.derivative(np.array([0, 0, 0, 2.0, 0]), np.array([66.6667, 66.6667]))
+    assert abs(hold[3]) < 1e-3
+    np.testing.assert_allclose(m.saturate(np.array([2000.0, -3000.0])), [1000, -1000])
+    assert DynamicUnicycle(torque_limit=None).saturate(np.array([5e4]))[0] == 5e4
+    with pytest.raises(ValueError, match="torque_limit"):
+        DynamicUnicycle(torque_limit=0.0)
+
+
+def test_wheel_radius_disturbance_spec_1_4():
+    dist = WheelRadiusDisturbance(num_envs=2, horizon=1.0, r_hold=0.1)
+    dist.reset(np.arange(2), [np.random.default_rng(3), np.random.default_rng(4)])
+    t = np.array([0.0, 0.0])
+    r0 = dist.value(t)
+    assert np.all((r0 >= 0.12) & (r0 <= 0.18)) and r0[0] != r0[1]
+    np.testing.assert_array_equal(dist.value(t + 0.09), r0)         # held within r_hold
+    assert np.all(dist.value(t + 0.1) != r0)                          # redrawn after it
+    again = WheelRadiusDisturbance(2, 1.0, 0.1)
+    again.reset(np.arange(2), [np.random.default_rng(3), np.random.default_rng(4)])
+    np.testing.assert_array_equal(again.table, dist.table)            # seeded
+    m = DynamicUnicycle()
+    co = m.coefficients(np.array([0.12, 0.15, 0.18]))
+    np.testing.assert_allclose(co["c"] / np.array([0.12, 0.15, 0.18]) ** 2, 0.135 / 0.0225)
+
+
+# ---- network ------------------------------------------------------------------------------
+
+
+def test_relative_threshold_trigger_eq36():
+    trig = RelativeThresholdTrigger(2, sigma=[0.1, 0.0], g=[1.0, 0.5])
+    held = trig.step(np.array([[10.0, 1.0], [0.0, 0.0]]), np.zeros(2))
+    assert trig.transmitted.all() and trig.count.tolist() == [[1, 1], [1, 1]]
+    np.testing.assert_array_equal(held, [[10, 1], [0, 0]])
+    # threshold sigma |u_held| + g = 2.0 (ch 0, env 0); 1.9 below, 2.0 fires
+    trig.step(np.array([[11.9, 1.4], [0.9, 0.49]]), np.full(2, 0.01))
+    assert not trig.transmitted.any()
+    held = trig.step(np.array([[12.0, 1.5], [1.0, 0.2]]), np.full(2, 0.03))
+    assert trig.transmitted.tolist() == [[True, True], [True, False]]
+    np.testing.assert_array_equal(held, [[12, 1.5], [1.0, 0.0]])
+    assert trig.max_interval[0, 0] == pytest.approx(0.03)
+    trig.reset(np.array([1]))
+    trig.step(np.array([[12.0, 1.5], [1.0, 0.0]]), np.full(2, 0.04))
+    assert trig.transmitted.tolist() == [[False, False], [True, True]]
+    tt = RelativeThresholdTrigger(1, 0.5, 1.0, channels=2, always=True)
+    for k in range(5):
+        tt.step(np.ones((1, 2)), np.full(1, 0.01 * k))
+    assert tt.count.tolist() == [[5, 5]]
+    with pytest.raises(ValueError):
+        RelativeThresholdTrigger(1, sigma=1.0, g=0.1, channels=1)
+    det = ChangeDetector(1, 2)
+    det.step(np.array([[1.0, 2.0]]), np.zeros(1))
+    det.step(np.array([[1.0, 3.0]]), np.full(1, 0.01))
+    assert det.count.tolist() == [[1, 2]]
+
+
+# ---- expert helpers ------------------------------------------------------------------------
+
+
+def test_signed_power_and_transformation():
+    s = np.array([-8.0, -1e-3, 0.0, 2.0])
+    out = sig(s, 47 / 101)
+    assert np.isfinite(out).all()
+    np.testing.assert_allclose(out, np.sign(s) * np.abs(s) ** (47 / 101))
+    l, rho = transformation(np.array([0.0, 1e4]), chi=4.0, Q=20.0)  # no overflow (§9.7)
+    np.testing.assert_allclose(l, [1.0, 20.0])
+    np.testing.assert_allclose(rho, [4 * (1 - 1 / 20), 0.0], atol=1e-12)
+    B = ppf_bounds(np.array([0.0, 1e3]), 0.25)
+    np.testing.assert_allclose(B, [[1, 1, 1, 1], [0.2, 0.05, 0.1, 0.05]])
+    # Ex. 2 junction: C^1 at 5 pi with the reconstructed heading (R14)
+    a = paper_enemy(2, np.array([5 * np.pi - 1e-9, 5 * np.pi]))
+    np.testing.assert_allclose([a[0][0], a[1][0], a[2][0]], [a[0][1], a[1][1], a[2][1]], atol=1e-6)
+    np.testing.assert_allclose([a[0][1], a[1][1], a[2][1]], [0, 24, np.pi], atol=1e-9)
+
+
+# ---- reference values (spec §7.2) ---------------------------------------------------------
+
+#: spec §7.2 table: Tc_v, Tc_w per case (reference simulation of the spec)
+REFERENCE_TC = {1: [(0.18, 0.63), (0.09, 0.69), (0.10, 0.23)],
+                2: [(1.07, 0.92), (1.07, 0.84), (1.07, 0.16)]}
+
+
+@pytest.mark.parametrize("example", [1, 2])
+def test_paper_cases_reference_values(example):
+    res = run_expert({"example": example, "case": ("I", "II", "III")}, num_envs=3)
+    sums = res["summaries"]
+    band = (-0.05, 0.2, -0.05, 0.1)
+    for k, s in enumerate(sums):
+        case = ("I", "II", "III")[k]
+        assert not s["failure"], (example, case, s["failure_reason"])
+        assert s["steps_outside_funnel"] == 0                       # never left the PPF funnel
+        assert s["safety_cost"] == 0                                # none after the grace period
+        assert s["transmissions_tt"] == (6000 if example == 1 else 5000)
+        z_v, z_w = s["final_e_v"] - 1.0, s["final_e_omega"]
+        assert band[0] < z_v < band[1] and band[2] < z_w < band[3]  # ends inside the hard band
+        assert s["convergence_time"] is not None and s["convergence_time"] < 1.5
+        tc_v, tc_w = REFERENCE_TC[example][k]
+        assert s["convergence_time_v"] == pytest.approx(tc_v, abs=0.06)
+        assert s["convergence_time_omega"] == pytest.approx(tc_w, abs=0.06)
+        assert s["steps_outside_band"] > 0                          # every paper IC starts outside H
+        assert s["max_interval_v"] is not None and s["min_interval_v"] == pytest.approx(0.01)
+        # the env's count equals the expert's up to samples at the wheel limit, where the
+        # clipped value sent may stay equal (or both channels change) on one expert transmission
+        n_exp = s["expert_transmissions"]
+        at_limit = round(s["fraction_at_limit"] * s["transmissions_tt"])
+        assert at_limit <= 20
+        assert abs(s["transmissions_v"] - n_exp[0]) <= at_limit
+        assert abs(s["transmissions_w"] - n_exp[1]) <= at_limit
+    saving_i = sums[0]["saving"]
+    if example == 1:
+        assert 0.70 <= saving_i <= 0.88, saving_i                   # paper 78.408 %
+        for s in sums:                                               # steady distance, not z -> 0
+            assert s["final_e_v"] == pytest.approx(1.107, abs=0.01)
+            assert s["mean_e_v"] == pytest.approx(1.107, abs=0.01)
+            assert s["final_e_v"] - 1.0 > 0.08
+    else:
+        assert 0.60 <= saving_i <= 0.80, saving_i                   # paper 63.020 %
+        for s in sums:
+            assert s["final_e_v"] == pytest.approx(1.13, abs=0.015)
+
+
+def test_random_initial_conditions_no_failure():
+    cfg = DislodgingConfig(case="random")
+    sim = BatchedSim(Dislodging, cfg, num_envs=20)
+    obs = sim.reset(seed=123)
+    # §8.5 draws lie inside F(0) and the forward half-plane
+    assert np.all(np.abs(obs[:, 0, 3:5]) < 1) and np.all(np.abs(obs[:, 0, 2]) < np.pi / 2)
+    res = run_expert({"case": "random"}, num_envs=20, seed=123)
+    for s in res["summaries"]:
+        assert not s["failure"] and s["steps_outside_funnel"] == 0 and s["safety_cost"] == 0
+        assert s["convergence_time"] is not None and s["convergence_time"] < 1.5
+        assert 0.70 <= s["saving"] <= 0.90
+
+
+def test_time_triggered_transmits_every_step():
+    # a box wide enough for the raw commands: the env receives every held value as sent
+    s = run_expert({"episode_time": 3.0, "channel_bound": 1e6}, event_triggered=False)["summaries"][0]
+    assert s["transmissions_tt"] == 300
+    assert s["transmissions_v"] == s["transmissions_w"] == 300
+    assert s["expert_transmissions"] == [300, 300]
+    assert s["saving"] == 0.0 and s["max_interval_v"] == pytest.approx(0.01)
+    # default box (2 U_max): the expert still transmits every sample; the env may see a repeated
+    # wheel-clipped value only on samples at the torque limit
+    s = run_expert({"episode_time": 3.0}, event_triggered=False)["summaries"][0]
+    assert s["expert_transmissions"] == [300, 300]
+    at_limit = round(s["fraction_at_limit"] * 300)
+    assert 300 - at_limit <= s["transmissions_v"] <= 300 and 300 - at_limit <= s["transmissions_w"]
+    env = mrenvs.parallel_env("dislodging", max_cycles=50)
+    assert isinstance(TimeTriggeredExpert(env.public), DislodgingExpert)
+    assert TimeTriggeredExpert(env.public).trigger.always
+
+
+def test_no_torque_limit_paper_gains_diverge():
+    """The per-wheel limit (spec §9.1) is what keeps the paper's gains finite."""
+    for example in (1, 2):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            free = run_expert({"example": example, "torque_limit": None, "max_cycles": 100})
+        s = free["summaries"][0]
+        assert s["failure"] and s["failure_time"] <= 0.05, s
+        assert s["max_abs_torque"] > 1e4
+        limited = run_expert({"example": example, "max_cycles": 100})["summaries"][0]
+        assert not limited["failure"] and limited["max_abs_torque"] <= 1000.0
+
+
+# ---- other enemies, disturbance, two players ----------------------------------------------
+
+
+@pytest.mark.parametrize("enemy", ["line", "fast_circle", "weave"])
+def test_off_paper_enemies_short(enemy):
+    s = run_expert({"enemy": enemy, "episode_time": 8.0})["summaries"][0]
+    assert not s["failure"] and s["safety_cost"] == 0 and s["convergence_time"] is not None
+
+
+def test_wheel_radius_disturbance_runs():
+    cfg = {"example": 2, "wheel_radius_disturbance": True, "r_hold": 0.01, "episode_time": 5.0}
+    s = run_expert(cfg)["summaries"][0]
+    assert not s["failure"] and s["r_hold"] == 0.01
+    env = mrenvs.parallel_env("dislodging", **cfg)
+    obs, _ = env.reset(seed=0)
+    radii = set()
+    for _ in range(5):
+        _, _, _, _, infos = env.step({PURSUER: np.zeros(2, np.float32)})
+        radii.add(infos[PURSUER]["metrics"]["wheel_radius"])
+    assert len(radii) == 5 and all(0.12 <= r <= 0.18 for r in radii)
+
+
+def test_adversarial_enemy_two_player():
+    env = mrenvs.parallel_env("dislodging", enemy="agent", max_cycles=300)
+    assert env.possible_agents == [PURSUER, ENEMY]
+    pol = make_expert(env)
+    obs, _ = env.reset(seed=0)
+    pol.reset()
+    while env.agents:
+        act = pol.act(obs)
+        act[ENEMY] = np.array([1.0, 1.0], np.float32)   # full speed, hardest turn
+        obs, rew, term, trunc, infos = env.step(act)
+        assert rew[ENEMY] == pytest.approx(-rew[PURSUER])
+        assert "cost" in infos[ENEMY]
+    assert obs[PURSUER][9] == pytest.approx(5.0) and obs[PURSUER][10] == pytest.approx(0.5)
+    ep = infos[PURSUER]["episode"]
+    assert set(ep) >= {"failure", "safety_cost", "transmissions_v", "transmissions_w",
+                       "transmissions_tt", "saving", "convergence_time"}
+
+
+# ---- faces, expert, wrapper -----------------------------------------------------------------
+
+
+def test_gym_id_and_make_expert():
+    assert EXPERTS["dislodging"] is DislodgingExpert
+    env = gymnasium.make("mrenvs/Dislodging-v0", max_cycles=200)
+    assert env.observation_space.shape == (23,) and env.action_space.shape == (2,)
+    pol = make_expert(env)
+    obs, info = env.reset(seed=0)
+    pol.reset()
+    total_cost = 0.0
+    for _ in range(200):
+        obs, r, term, trunc, info = env.step(pol.act(obs))
+        total_cost += info["cost"]
+        if term or trunc:
+            break
+    assert trunc and not term and info["episode"]["failure"] is False
+    assert set(info["metrics"]) >= {"e_v", "e_omega", "z_v", "z_omega", "funnel_margin",
+                                    "band_margin", "transmit_v", "transmit_omega", "u1", "u2"}
+    assert total_cost == 0.0                                   # grace period (2 s) not over
+    venv = gymnasium.make_vec("mrenvs/Dislodging-v0", num_envs=2, max_cycles=20)
+    vpol = make_expert(venv)
+    obs, _ = venv.reset(seed=0)
+    vpol.reset()
+    for _ in range(25):                                         # crosses an autoreset
+        obs, r, term, trunc, info = venv.step(vpol.act(obs))
+    assert np.isfinite(obs).all()
+
+
+def test_event_trigger_wrapper_equal_communication():
+    cfg = {"episode_time": 10.0}
+    base = run_expert(cfg)["summaries"][0]
+    sim = BatchedSim(Dislodging, DislodgingConfig.from_kwargs(**cfg), num_envs=1)
+    public = public_info(sim.task)
+    wrapped = EventTriggerWrapper(TimeTriggeredExpert(public), public)
+    obs = sim.reset(seed=0)
+    done = False
+    while not done:
+        obs, _, term, trunc = sim.step(wrapped.act(obs))
+        done = bool(term.any() or trunc.any())
+    s = sim.task.summary(0)
+    assert not s["failure"]
+    assert s["saving"] == pytest.approx(base["saving"], abs=0.03)
+    np.testing.assert_array_equal(wrapped.trigger.count[0], [s["transmissions_v"], s["transmissions_w"]])
+    # a constant command transmits once per channel
+    const = EventTriggerWrapper(lambda o: np.full(o.shape[:2] + (2,), 0.05), public)
+    obs = sim.reset(seed=0)
+    for _ in range(20):
+        obs, *_ = sim.step(const.act(obs))
+    assert const.trigger.count.tolist() == [[1, 1]]
+
+
+def test_render_and_paper_figures(tmp_path):
+    env = mrenvs.parallel_env("dislodging", render_mode="rgb_array", max_cycles=5)
+    env.reset(seed=0)
+    env.step({PURSUER: np.zeros(2, np.float32)})
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.shape[2] == 3 and frame.std() > 0
+    paths = draw_paper_figures(tmp_path)
+    assert len(paths) == 4 and all(p.suffix == ".png" and p.stat().st_size > 10_000 for p in paths)
+
+
+# ---- bad input ----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("bad", [
+    {"torque_limit": 0.0}, {"torque_limit": -5.0}, {"torque_limit": math.inf},
+    {"torque_limit": math.nan}, {"case": "IV"}, {"case": ("I", "V")}, {"case": 1}, {"example": 3},
+    {"example": True}, {"enemy": "shark"}, {"r_hold": 0.0}, {"dt": -0.01}, {"substeps": 0},
+    {"wheel_radius_disturbance": 1}, {"grace_time": -1.0}, {"enemy_v_min": 6.0},
+    {"no_such_key": 1},
+])
+def test_invalid_config_rejected(bad):
+    with pytest.raises(ConfigError):
+        mrenvs.parallel_env("dislodging", **bad)
+    with pytest.raises(ConfigError):
+        gymnasium.make("mrenvs/Dislodging-v0", **bad)
+
+
+def test_torque_limit_and_case_messages():
+    with pytest.raises(ConfigError, match="torque_limit must be a finite number > 0"):
+        DislodgingConfig(torque_limit=0)
+    with pytest.raises(ConfigError, match=r"case must be one of \('I', 'II', 'III', 'random'\)"):
+        DislodgingConfig(case="IV")
+
+
+def test_bad_actions_and_call_order():
+    env = mrenvs.parallel_env("dislodging", max_cycles=3)
+    with pytest.raises(RuntimeError, match="before reset"):
+        env.step({PURSUER: np.zeros(2)})
+    env.reset(seed=0)
+    for bad in (np.array([np.nan, 0.0]), np.array([np.inf, 0.0]), np.zeros(3), np.zeros((2, 1)),
+                None, np.array(["a", "b"])):
+        with pytest.raises(ActionError):
+            env.step({PURSUER: bad})
+    with pytest.raises(KeyError, match="unknown agent"):
+        env.step({PURSUER: np.zeros(2), "ghost": np.zeros(2)})
+    with pytest.raises(KeyError):
+        env.action_space("ghost")
+    for _ in range(3):
+        env.step({PURSUER: np.zeros(2)})
+    with pytest.raises(RuntimeError, match="after every agent is done"):
+        env.step({PURSUER: np.zeros(2)})
+    genv = gymnasium.make("mrenvs/Dislodging-v0", max_cycles=2).unwrapped
+    with pytest.raises(RuntimeError):
+        genv.step(np.zeros(2, np.float32))
+    genv.reset(seed=0)
+    with pytest.raises(ActionError):
+        genv.step(np.array([np.nan, 0], np.float32))
+    genv.step(np.zeros(2, np.float32))
+    genv.step(np.zeros(2, np.float32))
+    with pytest.raises(RuntimeError, match="after the episode ended"):
+        genv.step(np.zeros(2, np.float32))
+    with pytest.raises(ValueError):
+        DislodgingExpert(env.public, alpha_dot="exact_please")
+
+
+def test_funnel_exit_is_terminal_failure():
+    """No torque: the enemy drives away, z_v leaves F(t): failure, episode over."""
+    env = mrenvs.parallel_env("dislodging")
+    env.reset(seed=0)
+    steps = 0
+    while env.agents:
+        _, rew, term, trunc, infos = env.step({PURSUER: np.zeros(2, np.float32)})
+        steps += 1
+    ep = infos[PURSUER]["episode"]
+    assert term[PURSUER] and not trunc[PURSUER]
+    assert ep["failure"] and ep["failure_reason"] == "funnel" and steps < 600
+    assert rew[PURSUER] < -50                                  # failure penalty
+
+
+# ---- slow: the longer reference checks ------------------------------------------------------
+
+
+@pytest.mark.slow
+def test_off_paper_full_runs_slow():
+    for enemy in ("fast_circle", "weave"):
+        s = run_expert({"enemy": enemy})["summaries"][0]
+        assert not s["failure"] and s["safety_cost"] == 0 and s["convergence_time"] is not None
+    line = run_expert({"enemy": "line"})["summaries"][0]
+    assert not line["failure"] and line["saving"] > 0.8
+
+
+@pytest.mark.slow
+def test_disturbed_radius_full_runs_slow():
+    for r_hold in (0.01, 1.0):
+        s = run_expert({"example": 2, "wheel_radius_disturbance": True, "r_hold": r_hold})
+        s = s["summaries"][0]
+        assert not s["failure"] and s["steps_outside_funnel"] == 0 and s["safety_cost"] == 0
+        if r_hold == 0.01:
+            assert s["saving"] < 0.1                            # spec §9.13: ~0.7 %
+
+
+@pytest.mark.slow
+def test_expert_variants_slow():
+    for opts in ({"alpha_dot": "zero"}, {"project_phi4": False}):
+        for ex in (1, 2):
+            s = run_expert({"example": ex, "case": ("I", "II", "III")}, num_envs=3, **opts)
+            assert not any(x["failure"] for x in s["summaries"]), (opts, ex)
+    sums = run_expert({"example": 2, "case": "random"}, num_envs=20, seed=7)["summaries"]
+    assert not any(x["failure"] for x in sums)
