@@ -526,10 +526,11 @@ class DelayedSync(Task):
         """Measure at ``self._clock``: EE position, errors, filter output (eq. 3), Jacobian."""
         q = self.s[..., :3]
         self.xd, self.xd_dot, self.xd_ddot = self.desired(self._clock)
-        self.x_ee = self.arm.forward_kinematics(q)
+        self.jac = jac = self.arm.jacobian(q)
+        # FK from the Jacobian's first column: x - b = (J[1, 0], -J[0, 0]) (spec §3.2)
+        self.x_ee = self.bases + np.stack([jac[..., 1, 0], -jac[..., 0, 0]], axis=-1)
         self.e = self.xd[:, None, :] - self.x_ee
-        self.rf = self.p - self.c_rf * self.e
-        self.jac = self.arm.jacobian(q)
+        self.rf = self.p - self.c_rf * self.e                                  # eq. 3
 
     def _receive(self) -> None:
         """Read the in-neighbours' messages ``(e_j, r_fj)(t - T_ij(t))`` (spec §5.3)."""
@@ -578,32 +579,27 @@ class DelayedSync(Task):
     # ---- accumulators -----------------------------------------------------------
     def _init_accumulators(self) -> None:
         e, n = self.num_envs, self.n_agents
-        self._sq = {k: np.zeros((e, n)) for k in ("e", "sync", "s")}
+        # channels: 0 tracking |e_i|^2, 1 delayed sync |e_i - e_j^D|^2, 2 sub-task s_i^2
+        self._sq = np.zeros((e, n, 3))       # windowed sums
+        self._max_sq = np.zeros((e, n, 3))   # windowed maxima
         self._sq_pair = np.zeros((e, n, n))
-        self._max = {k: np.zeros((e, n)) for k in ("e", "sync", "s")}
         self._count = np.zeros(e)
         self._t_meet = np.full(e, np.nan)
         self._t_track = np.full(e, np.nan)
         self._tau_max = np.zeros((e, n, 3))
         self._tau_sq = np.zeros((e, n))
         self._steps = np.zeros(e)
-        self._dq_max = np.zeros(e)
+        self._dq_max_sq = np.zeros(e)
         self._sigma_min = np.full(e, np.inf)
         self._failed = np.zeros(e, dtype=bool)
         self._fail_reason = np.zeros(e, dtype=np.int64)
 
     def _reset_accumulators(self, env_ids: np.ndarray) -> None:
-        for d in (self._sq, self._max):
-            for v in d.values():
-                v[env_ids] = 0.0
-        self._sq_pair[env_ids] = 0.0
-        self._count[env_ids] = 0.0
+        for arr in (self._sq, self._max_sq, self._sq_pair, self._count, self._tau_max, self._tau_sq,
+                    self._steps, self._dq_max_sq):
+            arr[env_ids] = 0.0
         self._t_meet[env_ids] = np.nan
         self._t_track[env_ids] = np.nan
-        self._tau_max[env_ids] = 0.0
-        self._tau_sq[env_ids] = 0.0
-        self._steps[env_ids] = 0.0
-        self._dq_max[env_ids] = 0.0
         self._sigma_min[env_ids] = np.inf
         self._failed[env_ids] = False
         self._fail_reason[env_ids] = 0
@@ -617,39 +613,46 @@ class DelayedSync(Task):
         return {"track": track, "sync": sync, "pair": pair, "s": self.s[..., :3] @ SUBTASK_S}
 
     def _accumulate(self, rows: Any) -> None:
-        err = self.errors()
-        t = self._clock[rows]
-        track, sync, pair, s = (err[k][rows] for k in ("track", "sync", "pair", "s"))
-        w = (t > self.window_start).astype(float)
-        for key, val in (("e", track), ("sync", sync), ("s", s)):
-            self._sq[key][rows] += w[:, None] * val**2
-            self._max[key][rows] = np.maximum(self._max[key][rows], w[:, None] * np.abs(val))
-        self._sq_pair[rows] += w[:, None, None] * pair**2
-        self._count[rows] += w
-        met = pair.max(axis=(1, 2)) < MEET_DISTANCE
-        self._t_meet[rows] = np.where(np.isnan(self._t_meet[rows]) & met, t, self._t_meet[rows])
-        tracked = track.max(axis=1) < TRACK_DISTANCE
-        self._t_track[rows] = np.where(np.isnan(self._t_track[rows]) & tracked, t, self._t_track[rows])
-        dq = self.s[rows][..., 3:]
-        speed = np.sqrt((dq**2).sum(-1))
-        self._dq_max[rows] = np.maximum(self._dq_max[rows], speed.max(axis=1))
-        smin = sigma_min(self.jac[rows])
-        self._sigma_min[rows] = np.minimum(self._sigma_min[rows], smin.min(axis=1))
+        """Update the episode statistics at the current instant for the envs ``rows``."""
         cfg = self.config
-        finite = np.isfinite(self.s[rows]).all(axis=(1, 2))
-        reason = np.where(~finite, 1, np.where(speed.max(axis=1) > cfg.max_joint_speed, 2,
-                                               np.where(smin.min(axis=1) < cfg.min_singular_value, 3, 0)))
-        new = (reason > 0) & ~self._failed[rows]
-        self._fail_reason[rows] = np.where(new, reason, self._fail_reason[rows])
-        self._failed[rows] |= reason > 0
+        t = self._clock[rows]
+        e, d = self.e[rows], self.e[rows] - self.nbr_e[rows]
+        state = self.s[rows]
+        sub = state[..., :3] @ SUBTASK_S
+        sq = np.stack([(e * e).sum(-1), (d * d).sum(-1), sub * sub], axis=-1)  # (R, N, 3)
+        w = (t > self.window_start).astype(float)
+        self._sq[rows] += w[:, None, None] * sq
+        self._max_sq[rows] = np.maximum(self._max_sq[rows], w[:, None, None] * sq)
+        x = self.x_ee[rows]
+        diff = x[:, :, None, :] - x[:, None, :, :]
+        pair_sq = (diff * diff).sum(-1)
+        self._sq_pair[rows] += w[:, None, None] * pair_sq
+        self._count[rows] += w
+        met = pair_sq.max(axis=(1, 2)) < MEET_DISTANCE**2
+        self._t_meet[rows] = np.where(np.isnan(self._t_meet[rows]) & met, t, self._t_meet[rows])
+        tracked = sq[..., 0].max(axis=1) < TRACK_DISTANCE**2
+        self._t_track[rows] = np.where(np.isnan(self._t_track[rows]) & tracked, t, self._t_track[rows])
+        dq = state[..., 3:]
+        speed_sq = (dq * dq).sum(-1).max(axis=1)
+        self._dq_max_sq[rows] = np.maximum(self._dq_max_sq[rows], speed_sq)
+        smin = sigma_min(self.jac[rows]).min(axis=1)
+        self._sigma_min[rows] = np.minimum(self._sigma_min[rows], smin)
+        finite = np.isfinite(speed_sq)
+        bad = ~finite | (speed_sq > cfg.max_joint_speed**2) | (smin < cfg.min_singular_value)
+        if bad.any():  # rare: record the first reason (1 non-finite, 2 speed, 3 singularity)
+            reason = np.where(~finite, 1, np.where(speed_sq > cfg.max_joint_speed**2, 2,
+                                                   np.where(bad, 3, 0)))
+            new = bad & ~self._failed[rows]
+            self._fail_reason[rows] = np.where(new, reason, self._fail_reason[rows])
+            self._failed[rows] |= bad
         if isinstance(rows, slice):  # a control period under the held torque
             tau = self.u
             self._tau_max = np.maximum(self._tau_max, np.abs(tau))
-            tau_sq = (tau**2).sum(-1)
+            tau_sq = (tau * tau).sum(-1)
             self._tau_sq += tau_sq
             self._steps += 1.0
             a, b, c = REWARD_SCALES
-            self._reward -= cfg.control_dt * ((track / a) ** 2 + (sync / b) ** 2 + (s / c) ** 2
+            self._reward -= cfg.control_dt * (sq[..., 0] / a**2 + sq[..., 1] / b**2 + sq[..., 2] / c**2
                                               + cfg.effort_weight * tau_sq)
             self._ticks += 1
             rec = (self._ticks % self._path_every) == 0
@@ -713,10 +716,8 @@ class DelayedSync(Task):
         i = env_id
         n = self.n_agents
         count = max(self._count[i], 1.0)
-
-        def rms(key: str) -> np.ndarray:
-            return np.sqrt(self._sq[key][i] / count)
-
+        rms = np.sqrt(self._sq[i] / count)     # (N, 3): tracking, sync, sub-task
+        peak = np.sqrt(self._max_sq[i])
         pair_rms = np.sqrt(self._sq_pair[i] / count)
         iu = np.triu_indices(n, 1)
         steps = max(self._steps[i], 1.0)
@@ -730,16 +731,16 @@ class DelayedSync(Task):
         return {
             "time": float(self._clock[i]),
             "window": [float(max(0.0, self.window_start)), float(self.horizon)],
-            "rms_tracking_error": float(rms("e").max()),
-            "rms_tracking_error_per_arm": rms("e").tolist(),
-            "max_tracking_error": float(self._max["e"][i].max()),
-            "rms_sync_error": float(rms("sync").max()),
-            "rms_sync_error_per_edge": rms("sync").tolist(),
+            "rms_tracking_error": float(rms[:, 0].max()),
+            "rms_tracking_error_per_arm": rms[:, 0].tolist(),
+            "max_tracking_error": float(peak[:, 0].max()),
+            "rms_sync_error": float(rms[:, 1].max()),
+            "rms_sync_error_per_edge": rms[:, 1].tolist(),
             "edges": edges,
-            "max_sync_error": float(self._max["sync"][i].max()),
-            "rms_subtask_error": float(rms("s").max()),
-            "rms_subtask_error_per_arm": rms("s").tolist(),
-            "max_subtask_error": float(self._max["s"][i].max()),
+            "max_sync_error": float(peak[:, 1].max()),
+            "rms_subtask_error": float(rms[:, 2].max()),
+            "rms_subtask_error_per_arm": rms[:, 2].tolist(),
+            "max_subtask_error": float(peak[:, 2].max()),
             "rms_ee_distance_per_pair": pair_rms[iu].tolist(),
             "max_torque": self._tau_max[i].tolist(),
             "rms_torque": np.sqrt(self._tau_sq[i] / steps).tolist(),
@@ -747,7 +748,7 @@ class DelayedSync(Task):
             "t_meet": opt(t_meet),
             "t_track": opt(t_track),
             "meet_before_track": bool(not np.isnan(t_meet) and (np.isnan(t_track) or t_meet < t_track)),
-            "max_joint_speed": float(self._dq_max[i]),
+            "max_joint_speed": float(np.sqrt(self._dq_max_sq[i])),
             "min_sigma_j": float(self._sigma_min[i]),
             "failed": bool(self._failed[i]),
             "failure": reasons[int(self._fail_reason[i])],
@@ -786,9 +787,9 @@ class DelayedSync(Task):
             ax.plot(*self.bases[k], marker="s", color="k", ms=6)
         xd = self.xd[env_id]
         ax.plot(*xd, marker="*", color="k", ms=10)
-        reach = self.lengths.sum(axis=1)
-        lo = (self.bases - reach[:, None]).min(axis=0)
-        hi = (self.bases + reach[:, None]).max(axis=0)
+        r = self.config.radius
+        lo = np.minimum(self.bases.min(axis=0), self.center - r) - 0.3
+        hi = np.maximum(self.bases.max(axis=0), self.center + r) + 0.3
         ax.set_xlim(lo[0], hi[0])
         ax.set_ylim(lo[1], hi[1])
         ax.set_aspect("equal")
@@ -922,8 +923,8 @@ def draw_paper_figures(out_dir: str | Path, episode_time: float = 25.0) -> list[
         def panel(ax):
             for k in range(n):
                 for j, ls in enumerate(("-", "--", ":")):
-                    ax.plot(t, res["q"][env, :, k, j], color=color(k), ls=ls,
-                            label=f"{names[k]} q{j + 1}" if k == 0 or j == 0 else None)
+                    label = f"{names[k]}: q1 (-), q2 (--), q3 (:)" if j == 0 else None
+                    ax.plot(t, res["q"][env, :, k, j], color=color(k), ls=ls, label=label)
             ax.set_xlabel("t [s]")
             ax.set_ylabel("q [rad]")
             ax.set_title(title)
