@@ -1,7 +1,8 @@
 """Learned policies (SB3 checkpoints) as batched policies for the benchmark and evaluation.
 
 A run folder written by ``train.py`` holds ``config.json`` (task, algorithm, mode,
-residual settings) and ``checkpoints/latest.zip``; ``load_batch_policy("ppo:runs/X",
+residual settings), ``checkpoints/latest.zip`` and ``checkpoints/best.zip`` (best
+on the evaluation seeds; used by default, a ``.zip`` path picks another); ``load_batch_policy("ppo:runs/X",
 public, num_envs)`` turns it into ``act(obs (E, N, obs_dim)) -> (E, N, act_dim)``.
 """
 
@@ -57,7 +58,10 @@ def read_run(path: str | Path) -> tuple[dict[str, Any], Path]:
     if run.is_file():
         cfg_path, ckpt = run.parent.parent / "config.json", run
     else:
-        cfg_path, ckpt = run / "config.json", run / "checkpoints" / "latest.zip"
+        # the best checkpoint on the evaluation seeds if there is one, else the latest
+        cfg_path, ckpt = run / "config.json", run / "checkpoints" / "best.zip"
+        if not ckpt.exists():
+            ckpt = run / "checkpoints" / "latest.zip"
     if not cfg_path.exists():
         raise FileNotFoundError(f"{cfg_path} not found: is {path} a train.py run folder?")
     if not ckpt.exists():

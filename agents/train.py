@@ -167,7 +167,10 @@ class TrainingCallback(BaseCallback):
             self.next_ckpt += self.cfg["checkpoint_every"]
         if n >= self.next_eval:
             metrics = evaluate_model(self.model, self.cfg, self.run)
+            best = keep_best(self.model, self.run, metrics)
             self.bar.set_postfix({k: f"{v:.3g}" for k, v in list(metrics.items())[:3]})
+            self.bar.write(f"step {n}: " + ", ".join(f"{k} {v:.4g}" for k, v in metrics.items())
+                           + (" (best so far)" if best else ""))
             for k, v in metrics.items():
                 self.logger.record(f"eval/{k}", v)
             self.next_eval += self.cfg["eval_every"]
@@ -175,6 +178,23 @@ class TrainingCallback(BaseCallback):
 
     def _on_training_end(self) -> None:
         self.bar.close()
+
+
+def keep_best(model: Any, run: Path, metrics: dict[str, float]) -> bool:
+    """Save ``checkpoints/best.zip`` when the first main metric (lower is better) improves.
+
+    The evaluation seeds (``--eval-seed``, default 1000..) are disjoint from the
+    benchmark's (0..), so this is model selection on a validation set.
+    """
+    key, value = next(iter(metrics.items()))
+    record = run / "checkpoints" / "best.json"
+    best = json.loads(record.read_text())["value"] if record.exists() else np.inf
+    if not np.isfinite(value) or value >= best:
+        return False
+    record.parent.mkdir(parents=True, exist_ok=True)
+    model.save(run / "checkpoints" / "best.zip")
+    record.write_text(json.dumps({"metric": key, "value": value, "timesteps": model.num_timesteps}))
+    return True
 
 
 def save_checkpoint(model: Any, run: Path) -> Path:

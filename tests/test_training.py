@@ -23,6 +23,7 @@ def test_short_ppo_run_saves_a_checkpoint_that_loads_and_evaluates(tmp_path):
     cfg = json.loads((run / "config.json").read_text())
     assert cfg["task"] == "target_enclosing" and cfg["versions"]["numpy"] == np.__version__
     assert (run / "checkpoints" / "latest.zip").exists()
+    assert json.loads((run / "checkpoints" / "best.json").read_text())["timesteps"] > 0
     assert (run / "eval.csv").read_text().count("\n") >= 3  # header + evaluations
     res = benchmark.evaluate("target_enclosing", f"ppo:{run}", seeds=[0, 1],
                              config={"scenario": "random", "max_cycles": 50})
