@@ -220,7 +220,7 @@ class PDComputedTorqueExpert:
         return np.nan_to_num(u)
 
 
-def ManipulatorConsensusExpert(public: PublicInfo, agent_ids: np.ndarray | None = None,  # noqa: N802
+def ManipulatorConsensusExpert(public: PublicInfo, agent_ids: np.ndarray | None = None,
                                num_envs: int = 1, controller: str = "pth", **options: Any) -> Any:
     """The expert selected by ``controller``: ``"pth"`` (the paper's) or ``"pd_ct"`` (§18.1)."""
     if controller == "pth":

@@ -341,6 +341,7 @@ def test_expert_is_decentralised():
 
 
 def test_make_expert_on_parallel_and_team_faces():
+    assert NAME in mrenvs.TASKS and "mrenvs/ManipulatorConsensus-v0" in gymnasium.registry
     env = mrenvs.parallel_env(NAME, episode_time=0.5)
     policy = make_expert(env)
     obs, _ = env.reset(seed=0)
