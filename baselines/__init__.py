@@ -16,12 +16,14 @@ from mrenvs.core.parallel import PublicInfo
 
 from ._adapter import ExpertPolicy
 from .leader_following import LeaderFollowingExpert
+from .manipulator_consensus import ManipulatorConsensusExpert
 from .target_enclosing import TargetEnclosingExpert
 
 #: task name -> batched expert class ``(public, agent_ids, num_envs, **options)``
 EXPERTS: dict[str, Callable[..., Any]] = {
     "target_enclosing": TargetEnclosingExpert,
     "leader_following": LeaderFollowingExpert,
+    "manipulator_consensus": ManipulatorConsensusExpert,
 }
 
 

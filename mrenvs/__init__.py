@@ -22,6 +22,7 @@ __version__ = "0.1.0"
 TASK_MODULES: dict[str, str] = {
     "target_enclosing": "mrenvs.target_enclosing_v0",
     "leader_following": "mrenvs.leader_following_v0",
+    "manipulator_consensus": "mrenvs.manipulator_consensus_v0",
 }
 TASKS: tuple[str, ...] = tuple(TASK_MODULES)
 
