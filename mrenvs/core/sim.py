@@ -58,7 +58,7 @@ class BatchedSim:
         if config.max_cycles is not None:
             return int(config.max_cycles)
         episode_time = config.episode_time or self.task.default_episode_time
-        return max(1, int(round(episode_time / config.dt)))
+        return max(1, int(round(episode_time / self.task.dt)))  # the task's control period
 
     # ------------------------------------------------------------------
     def reset(

@@ -49,8 +49,8 @@ class Task(ABC):
     #: Configurations the shared checker tests run (kwargs for ``parallel_env``).
     test_configs: ClassVar[tuple[dict[str, Any], ...]] = ({},)
     #: Gymnasium ids registered for this task: ``{id: face}`` with face in
-    #: ``{"team", "ego"}``.
-    gym_ids: ClassVar[dict[str, str]] = {}
+    #: ``{"team", "ego"}``, or ``{id: (face, default_kwargs)}``.
+    gym_ids: ClassVar[dict[str, str | tuple[str, dict[str, Any]]]] = {}
     #: Configuration of the benchmark's episodes (``agents.benchmark``).
     benchmark_config: ClassVar[dict[str, Any]] = {}
     #: Episode-summary keys tabulated by the benchmark (lower is better unless noted).
