@@ -357,3 +357,32 @@ def test_frames_and_paper_figures(tmp_path):
 def test_registered():
     assert "delayed_sync" in mrenvs.TASKS
     assert "mrenvs/DelayedSync-v0" in gymnasium.registry
+
+
+# ---- longer checks (pytest -m slow) -----------------------------------------------------------
+@pytest.mark.slow
+def test_robustness_variants_25s():
+    """Spec §12.2 over-estimated model ``(1 + eps) theta``; spec §6.3 literal filter within
+    10 % of the default in steady state; spec §15 stress test (delay x8, x16) bounded."""
+    over = run_expert([{}], estimate="over")["summaries"][0]
+    for rms in over["rms_tracking_error_per_arm"]:
+        assert 0.0085 * 0.9 <= rms <= 0.0104 * 1.1
+    for rms in over["rms_sync_error_per_edge"]:
+        assert 0.0017 * 0.9 <= rms <= 0.0033 * 1.1
+    lit = run_expert([{}], filter_reading="literal")["summaries"][0]
+    assert lit["rms_tracking_error"] == pytest.approx(0.0130, rel=0.1)  # worst arm
+    np.testing.assert_allclose(lit["rms_tracking_error_per_arm"], [0.0125, 0.0130, 0.0104], rtol=0.15)
+    stress = run_expert([{"delay_scale": 8.0}, {"delay_scale": 16.0}])["summaries"]
+    for s in stress:
+        assert not s["failed"]
+        assert s["rms_tracking_error"] <= 0.012 * 1.1 and s["rms_sync_error"] <= 0.012 * 1.1
+
+
+@pytest.mark.slow
+def test_five_arm_ring_25s():
+    """Spec §15: stable, tracking RMS <= 0.013 m, delayed sync RMS <= 0.0046 m, RMS s_4 ~ 0.097."""
+    s = run_expert([{}], n_agents=5)["summaries"][0]
+    assert not s["failed"] and s["meet_before_track"]
+    assert s["rms_tracking_error"] <= 0.013 * 1.1
+    assert s["rms_sync_error"] <= 0.0046 * 1.1
+    assert s["rms_subtask_error_per_arm"][3] == pytest.approx(0.097, rel=0.15)

@@ -155,6 +155,23 @@ bases, the published (wrong) parameter estimates ``theta_hat`` in the order
 the sub-task vector, the in-neighbour of every arm, the observation layout. The true
 parameters are privileged.
 
+Global state (``state()``, for centralised critics): per arm ``q, q', x, e, r_f, e_f``
+(velocities included: privileged) and ``cos, sin`` of the reference phase.
+
+Deviations from the spec and project choices:
+
+* Control period 1 ms by default (the issue; spec §11 suggests 10 ms, which is
+  ``action_repeat=10`` here and gives the same transient).
+* A failure terminates the episode (spec §11: "truncate and flag"); it is flagged in the
+  summary either way.
+* ``delay_scale`` may be a tuple with one scale per env of a batch (variant sweeps in one
+  simulator); the per-step metrics are instantaneous, the RMS values, maxima and event
+  times are in the episode summary.
+* The literal-filter ablation (spec §6.3) keeps the ``(k1 + 1)`` of the ``nu`` bracket of
+  (13) as the spec prescribes (only ``zeta`` changes). Its steady-state tracking RMS is
+  within 10 % of the default for the worst arm but 12-14 % lower for arms 1 and 3 (the
+  spec says "within 10 %"); its meet time (1.27 s) matches.
+
 Initial state (spec §10): at rest, ``q(0) = (20, 90, 60), (20, 70, 70), (10, 50, 70)`` deg.
 
 More arms (project choice): arms 4 and 5 are those of spec §15 (Table I data of robots 1
