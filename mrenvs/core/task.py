@@ -133,6 +133,17 @@ class Task(ABC):
         """Draw env ``env_id`` on a matplotlib axes (for ``rgb_array`` frames)."""
         raise NotImplementedError
 
+    #: Perturbations :meth:`perturb` supports (the interactive viewer offers these).
+    perturbations: ClassVar[tuple[str, ...]] = ()
+
+    def perturb(self, kind: str, env_id: int, rng: np.random.Generator) -> str:
+        """Perturb env ``env_id`` (``"push"`` a robot, add a ``"disturbance"``, ``"cut_link"``).
+
+        Returns a one-line description of what was done; unsupported kinds raise
+        ``NotImplementedError``.
+        """
+        raise NotImplementedError(f"{self.name} does not support the perturbation {kind!r}")
+
     def positions(self) -> np.ndarray | None:
         """Planar positions ``(E, K, 2)`` recorded as trails for drawing, or ``None``."""
         return None

@@ -460,6 +460,22 @@ class TargetEnclosing(Task):
             [pose[..., :2], np.cos(pose[..., 2:3]), np.sin(pose[..., 2:3])], axis=-1
         ).reshape(self.num_envs, -1)
 
+    perturbations = ("push", "disturbance")
+
+    def perturb(self, kind: str, env_id: int, rng: np.random.Generator) -> str:
+        """``push``: move a random robot 1 m in a random direction; ``disturbance``: add
+        0.5 to the constant mode of a random robot's exosystem (a step in both inputs)."""
+        k = int(rng.integers(self.n_agents))
+        if kind == "push":
+            a = rng.uniform(0, TWO_PI)
+            self.x["pose"][env_id, k, :2] += (np.cos(a), np.sin(a))
+            self._update_geometry()
+            return f"pushed robot_{k} by 1 m"
+        if kind == "disturbance":
+            self.x["z"][env_id, k, 2] += 0.5
+            return f"step disturbance of 0.5 on both inputs of robot_{k}"
+        return super().perturb(kind, env_id, rng)
+
     # ---- drawing --------------------------------------------------------
     def positions(self) -> np.ndarray:
         return self.x["pose"][..., :2]
