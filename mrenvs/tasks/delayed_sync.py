@@ -486,6 +486,7 @@ class DelayedSync(Task):
         self.ef = np.zeros((e, n, 2))
         self.u = np.zeros((e, n, 3))
         self._clock = np.zeros(e)  # time of the current sensing instant
+        self._period = np.zeros(e, dtype=np.int64)  # control periods since reset
         self._reward = np.zeros((e, n))
         horizon = config.max_cycles if config.max_cycles is not None else \
             max(1, int(round((config.episode_time or self.default_episode_time) / config.dt)))
@@ -517,6 +518,7 @@ class DelayedSync(Task):
         self.s[env_ids, :, :3] = q
         self.u[env_ids] = 0.0
         self._clock[env_ids] = 0.0
+        self._period[env_ids] = 0
         self._reward[env_ids] = 0.0
         x = self.arm.forward_kinematics(q)
         e0 = self.desired(np.zeros(len(env_ids)))[0][:, None, :] - x
@@ -566,7 +568,8 @@ class DelayedSync(Task):
         ad, bd = self.Ad, self.Bd
         self.p = ad[0, 0] * p + ad[0, 1] * ef + bd[0] * e_held                # ZOH of eqs. 4-5
         self.ef = ad[1, 0] * p + ad[1, 1] * ef + bd[1] * e_held
-        self._clock = self._clock + h
+        self._period += 1
+        self._clock = self._period * h  # no drift from repeated addition
         self._measure()
         self.history.push(np.concatenate([self.e, self.rf], axis=-1))
         self._receive()
