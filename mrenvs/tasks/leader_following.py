@@ -419,6 +419,9 @@ class LeaderFollowing(Task):
     ) + ({"n_agents": 3, "sampling": "random", "scenario": "random", "leader": "time_varying"},)
     gym_ids = {"mrenvs/LeaderFollowing-v0": "team",
                "mrenvs/LeaderFollowingEgo-v0": ("ego", {"n_agents": 3})}
+    benchmark_config = {"scenario": "random", "n_agents": 3, "sampling": "random", "episode_time": 50.0}
+    main_metrics = ("formation_error_max", "cost_mean", "min_distance")
+    main_series = "formation_error"
 
     def __init__(self, config: LeaderFollowingConfig, num_envs: int) -> None:
         super().__init__(config, num_envs)
