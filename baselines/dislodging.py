@@ -45,7 +45,7 @@ import numpy as np
 
 from mrenvs.core.parallel import PublicInfo
 from mrenvs.network.triggers import RelativeThresholdTrigger
-from mrenvs.tasks.dislodging import PURSUER, nominal_enemy_velocity
+from mrenvs.tasks.dislodging import ENEMY, PURSUER, nominal_enemy_velocity
 
 
 @dataclasses.dataclass(frozen=True)
@@ -115,6 +115,8 @@ class DislodgingExpert:
         agents = list(public.agents)
         ids = np.arange(len(agents)) if agent_ids is None else np.asarray(agent_ids)
         self.roles = [agents[k] for k in ids]
+        self.pursuer_index = self.roles.index(PURSUER) if PURSUER in self.roles else None
+        self.enemy_index = self.roles.index(ENEMY) if ENEMY in self.roles else None
         self.num_envs = num_envs
         self.dt = public.dt
         self.alpha_dot = alpha_dot
@@ -238,9 +240,10 @@ class DislodgingExpert:
         """Normalised actions for observations ``(E, n, 23)`` of the agents ``agent_ids``."""
         obs = np.asarray(obs, dtype=np.float64)
         out = np.zeros(obs.shape[:2] + (2,))
-        for k, role in enumerate(self.roles):
-            out[:, k] = (self.pursuer_action(obs[:, k]) if role == PURSUER
-                         else self.enemy_action(obs[:, k]))
+        if self.pursuer_index is not None:
+            out[:, self.pursuer_index] = self.pursuer_action(obs[:, self.pursuer_index])
+        if self.enemy_index is not None:
+            out[:, self.enemy_index] = self.enemy_action(obs[:, self.enemy_index])
         return out
 
 

@@ -226,6 +226,18 @@ def test_time_triggered_transmits_every_step():
     assert TimeTriggeredExpert(env.public).trigger.always
 
 
+@pytest.mark.parametrize("example,case,alpha_w,torque", [
+    (1, "I", -30.8, 1.9e4), (1, "II", 43.7, 6.0e4), (2, "I", -55.2, 1.5e5)])
+def test_first_sample_matches_spec_9_1(example, case, alpha_w, torque):
+    """Spec §9.1: first virtual control alpha_w(0) and first-sample wheel torque (no limit)."""
+    sim = BatchedSim(Dislodging, DislodgingConfig(example=example, case=case, torque_limit=None), 1)
+    obs = sim.reset(seed=0)
+    expert = DislodgingExpert(public_info(sim.task))
+    sim.step(expert.act(obs))
+    assert expert.alpha_prev[0, 1] == pytest.approx(alpha_w, abs=0.05)
+    assert np.abs(sim.task.u).max() == pytest.approx(torque, rel=0.03)
+
+
 def test_no_torque_limit_paper_gains_diverge():
     """The per-wheel limit (spec §9.1) is what keeps the paper's gains finite."""
     for example in (1, 2):

@@ -77,12 +77,14 @@ Truncation: ``episode_time`` (60 s Example 1, 50 s Example 2, spec R17) or ``max
 
 Per-step metrics (``infos[agent]["metrics"]``): ``e_v``, ``e_omega``, ``z_v``, ``z_omega``,
 ``funnel_margin`` / ``band_margin`` (smallest distance of ``z`` to the funnel / band
-bounds, negative outside), ``outside_band``, ``transmit_v``, ``transmit_omega``, ``u1``,
-``u2`` (applied wheel torques), ``at_limit``, ``wheel_radius``.
+bounds, negative outside), ``band_violation`` (``max(0, -band_margin)``), ``outside_band``,
+``transmit_v``, ``transmit_omega``, ``u1``, ``u2`` (applied wheel torques), ``at_limit``,
+``wheel_radius`` (privileged: the plant's current radius).
 
 Episode summary (``infos[agent]["episode"]``, spec §8.6): ``failure`` (bool),
 ``failure_time``, ``failure_reason``; ``safety_cost`` (cost sum), ``steps_outside_band``
-(unrestricted, from t = 0), ``time_outside_band``, ``steps_outside_funnel``; ``min_e_v``,
+(unrestricted, from t = 0), ``time_outside_band``, ``steps_outside_funnel``,
+``time_outside_funnel``; ``min_e_v``,
 ``max_e_v``, ``max_abs_e_omega``; ``convergence_time_v`` / ``_omega`` (enter-and-stay time in
 ``H_i``, ``None`` when not in ``H_i`` at the end) and ``convergence_time`` (their max);
 ``rms_z_v``, ``rms_z_omega``, ``max_abs_z_v``, ``max_abs_z_omega`` (after the grace period);
@@ -338,6 +340,10 @@ class Dislodging(Task):
     render_fps = 20
     test_configs = ({}, {"enemy": "agent"}, {"example": 2, "case": "random"})
     gym_ids = {"mrenvs/Dislodging-v0": "team"}
+    benchmark_config = {"case": "random"}
+    main_metrics = ("failure", "safety_cost", "steps_outside_band", "convergence_time",
+                    "transmissions_v", "transmissions_omega", "effort")
+    main_series = "band_violation"
 
     def __init__(self, config: DislodgingConfig, num_envs: int) -> None:
         super().__init__(config, num_envs)
@@ -603,6 +609,7 @@ class Dislodging(Task):
         per_env = {
             "e_v": g["e_v"], "e_omega": g["e_w"], "z_v": g["z"][:, 0], "z_omega": g["z"][:, 1],
             "funnel_margin": g["funnel_margin"], "band_margin": g["band_margin"],
+            "band_violation": np.maximum(-g["band_margin"], 0.0),
             "outside_band": g["outside_i"].any(-1).astype(float),
             "transmit_v": self.link.transmitted[:, 0].astype(float),
             "transmit_omega": self.link.transmitted[:, 1].astype(float),
@@ -637,6 +644,7 @@ class Dislodging(Task):
             "steps_outside_band": int(a["steps_out_band"][i]),
             "time_outside_band": float(a["steps_out_band"][i] * self.dt),
             "steps_outside_funnel": int(a["steps_out_funnel"][i]),
+            "time_outside_funnel": float(a["steps_out_funnel"][i] * self.dt),
             "min_e_v": opt(a["min_e_v"][i]),
             "max_e_v": opt(a["max_e_v"][i]),
             "max_abs_e_omega": opt(a["max_e_w"][i]),
