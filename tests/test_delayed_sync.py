@@ -386,3 +386,21 @@ def test_five_arm_ring_25s():
     assert s["rms_tracking_error"] <= 0.013 * 1.1
     assert s["rms_sync_error"] <= 0.0046 * 1.1
     assert s["rms_subtask_error_per_arm"][3] == pytest.approx(0.097, rel=0.15)
+
+
+def test_environment_delivers_delayed_messages():
+    """Zero delay: the neighbour's current message (pushed before it is read); a constant
+    delay of 7 ms: exactly the message of 7 steps earlier (spec §5.3)."""
+    for delay, lag in ((0.0, 0), (0.007, 7)):
+        env = parallel_env(delays=((delay, 0.0, 0.0),) * 3)
+        obs, infos = env.reset(seed=0)
+        pol = make_expert(env)
+        ix = env.public.params.obs_index
+        sent, got = [], []
+        for _ in range(40):
+            obs, _, _, _, infos = env.step(pol.act(obs))
+            priv = infos["arm_1"]["privileged"]
+            sent.append(np.concatenate([priv["neighbour_e"], priv["neighbour_r_f"]]))
+            got.append(np.concatenate([obs["arm_1"][ix["neighbour_e"]], obs["arm_1"][ix["neighbour_r_f"]]]))
+        sent, got = np.array(sent), np.array(got)
+        np.testing.assert_allclose(got[lag:], sent[: len(sent) - lag], atol=1e-6)
