@@ -17,6 +17,7 @@ from mrenvs.core.parallel import PublicInfo
 from ._adapter import ExpertPolicy
 from .leader_following import LeaderFollowingExpert
 from .manipulator_consensus import ManipulatorConsensusExpert
+from .delayed_sync import DelayedSyncExpert
 from .target_enclosing import TargetEnclosingExpert
 
 #: task name -> batched expert class ``(public, agent_ids, num_envs, **options)``
@@ -24,6 +25,7 @@ EXPERTS: dict[str, Callable[..., Any]] = {
     "target_enclosing": TargetEnclosingExpert,
     "leader_following": LeaderFollowingExpert,
     "manipulator_consensus": ManipulatorConsensusExpert,
+    "delayed_sync": DelayedSyncExpert,
 }
 
 
