@@ -18,6 +18,7 @@ from ._adapter import ExpertPolicy
 from .leader_following import LeaderFollowingExpert
 from .manipulator_consensus import ManipulatorConsensusExpert
 from .delayed_sync import DelayedSyncExpert
+from .dislodging import DislodgingExpert
 from .target_enclosing import TargetEnclosingExpert
 
 #: task name -> batched expert class ``(public, agent_ids, num_envs, **options)``
@@ -26,6 +27,7 @@ EXPERTS: dict[str, Callable[..., Any]] = {
     "leader_following": LeaderFollowingExpert,
     "manipulator_consensus": ManipulatorConsensusExpert,
     "delayed_sync": DelayedSyncExpert,
+    "dislodging": DislodgingExpert,
 }
 
 

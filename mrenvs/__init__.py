@@ -24,6 +24,7 @@ TASK_MODULES: dict[str, str] = {
     "leader_following": "mrenvs.leader_following_v0",
     "manipulator_consensus": "mrenvs.manipulator_consensus_v0",
     "delayed_sync": "mrenvs.delayed_sync_v0",
+    "dislodging": "mrenvs.dislodging_v0",
 }
 TASKS: tuple[str, ...] = tuple(TASK_MODULES)
 

@@ -2,6 +2,7 @@
 
 from .arm import PlanarArm, two_link_arm
 from .base import RobotModel
+from .dynamic_unicycle import DynamicUnicycle
 from .unicycle import Unicycle
 
-__all__ = ["PlanarArm", "RobotModel", "Unicycle", "two_link_arm"]
+__all__ = ["DynamicUnicycle", "PlanarArm", "RobotModel", "Unicycle", "two_link_arm"]
