@@ -15,10 +15,10 @@ import numpy as np
 from mrenvs.core.parallel import PublicInfo
 
 from ._adapter import ExpertPolicy
-from .leader_following import LeaderFollowingExpert
-from .manipulator_consensus import ManipulatorConsensusExpert
 from .delayed_sync import DelayedSyncExpert
 from .dislodging import DislodgingExpert
+from .leader_following import LeaderFollowingExpert
+from .manipulator_consensus import ManipulatorConsensusExpert
 from .target_enclosing import TargetEnclosingExpert
 
 #: task name -> batched expert class ``(public, agent_ids, num_envs, **options)``
