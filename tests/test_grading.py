@@ -7,7 +7,11 @@ import pytest
 from mrenvs import grade
 from mrenvs.assignments import EXERCISES, starter_path
 
-EXPERT_CLASSES = {"target_enclosing": "baselines.target_enclosing:TargetEnclosingExpert"}
+EXPERT_CLASSES = {
+    "target_enclosing": "baselines.target_enclosing:TargetEnclosingExpert",
+    "leader_following": "baselines.leader_following:LeaderFollowingExpert",
+    "manipulator_consensus": "baselines.manipulator_consensus:PrescribedTimeHInfExpert",
+}
 
 
 def _write(tmp_path, name, body):
@@ -73,3 +77,14 @@ def test_starter_runs_but_scores_zero(capsys):
     code = grade.main(["target_enclosing", str(starter_path("target_enclosing")),
                        "--exercise", "1_no_disturbance"])
     assert code == 1 and "NotImplementedError" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("task", ["leader_following", "manipulator_consensus"])
+def test_task_starter_scores_zero_with_a_clear_message(task, capsys):
+    results = grade.grade(task, starter_path(task))
+    assert [r.exercise for r in results] == [e.name for e in EXERCISES[task]]
+    assert sum(r.points for r in results) == 0
+    assert all(r.error and "NotImplementedError" in r.error for r in results)
+    code = grade.main([task, str(starter_path(task))])
+    out = capsys.readouterr().out
+    assert code == 1 and "NotImplementedError" in out and "score: 0 /" in out

@@ -81,6 +81,100 @@ EXERCISES: dict[str, list[Exercise]] = {
             ),
         ),
     ],
+    # Sampled-data leader following (eq. 6 with the published gain, eq. 33). The paper's
+    # property: X -> 0 under any sampling with h <= h_max = 0.8 s (spec §3.4, §9.2); the
+    # spec's reference ||X(50)|| ~ 2e-6 from X(0) = (1, 1, 0). Measured with the expert on
+    # these seeds: ||X(50)|| <= 2.1e-5 (exercises 1, 2), <= 1.8e-3 at 60 s with the
+    # time-varying leader (exercise 3); settling (||X|| <= 0.01) <= 25.5 s.
+    "leader_following": [
+        Exercise(
+            "1_periodic_sampling",
+            "One follower from a random start, periodic sampling h = 0.8 s (eq. 6 with the "
+            "gain of eq. 33, held between samples), 50 s.",
+            {"scenario": "random", "sampling": "periodic", "episode_time": 50.0},
+            [HIDDEN + k for k in range(6)],
+            (
+                Check("formation_error_max", "<=", 1e-3, 3, "formation error ||X|| at 50 s"),
+                Check("settling_time_0.01", "<=", 35.0, 1, "settling time to ||X|| <= 0.01 [s]"),
+                Check("cost_mean", "<=", 1.1, 1, "cost J of eq. 14 (x the expert's)",
+                      relative_to_expert=True, slack=0.1),
+            ),
+        ),
+        Exercise(
+            "2_random_sampling",
+            "One follower, random sampling intervals h_k in (0, 0.8] s, 50 s.",
+            {"scenario": "random", "sampling": "random", "episode_time": 50.0},
+            [HIDDEN + 6 + k for k in range(6)],
+            (
+                Check("formation_error_max", "<=", 1e-3, 3, "formation error ||X|| at 50 s"),
+                Check("settling_time_0.01", "<=", 35.0, 1, "settling time to ||X|| <= 0.01 [s]"),
+                Check("cost_mean", "<=", 1.1, 1, "cost J of eq. 14 (x the expert's)",
+                      relative_to_expert=True, slack=0.1),
+            ),
+        ),
+        Exercise(
+            "3_formation",
+            "Three followers with formation offsets (spec §9.3) behind a leader with a "
+            "time-varying w_r(t) = 0.2 + 0.03 sin(0.1 t), random sampling, 60 s.",
+            {"scenario": "random", "n_agents": 3, "sampling": "random",
+             "leader": "time_varying", "episode_time": 60.0},
+            [HIDDEN + 12 + k for k in range(6)],
+            (
+                Check("formation_error_max", "<=", 1e-2, 3, "formation error ||X_i|| at 60 s"),
+                Check("settling_time_0.01", "<=", 40.0, 1,
+                      "settling time to ||X_i|| <= 0.01 [s]"),
+                Check("cost_mean", "<=", 1.1, 2, "cost J of eq. 14 (x the expert's)",
+                      relative_to_expert=True, slack=0.1),
+            ),
+        ),
+    ],
+    # Prescribed-time H-infinity consensus (eqs. 13-14, 22-24, 31, 34, 37). The paper's
+    # properties: the tracking errors are small at the prescribed time T = 0.5 s (Tables 2
+    # and 4: order 1e-3 rad; spec §16: 4.7e-3 for this discretisation) and e_x never leaves
+    # the funnel (eq. 15). Measured with the expert on these seeds: max |q - x0| at T
+    # <= 1.9e-3 (exercise 1), 2.5e-3 (2), 2.3e-3 (3); max |q' - v0| at T <= 0.054 (1),
+    # 0.14 (2); no funnel violation; max |q - x0| on [1, 2] s with post_T="hold" 1.9e-3
+    # (spec §16: 1.3e-3 at 1 s); the zero policy violates the funnel before 1 s.
+    "manipulator_consensus": [
+        Exercise(
+            "1_exact_observer",
+            "Exact leader state (observer='exact'), no quantizer, random initial angles: "
+            "the errors at the prescribed time T = 0.5 s and the funnel, 1 s.",
+            {"scenario": "random", "observer": "exact", "quantizer": False, "episode_time": 1.0},
+            [HIDDEN + k for k in range(6)],
+            (
+                Check("error_at_T", "<=", 1e-2, 3, "max |q_i - x0| at T [rad]"),
+                Check("velocity_error_at_T", "<=", 0.3, 1, "max |q_i' - v0| at T [rad/s]"),
+                Check("funnel_violations", "<=", 0, 1, "control periods with e_x outside the funnel"),
+            ),
+        ),
+        Exercise(
+            "2_observer_and_quantizer",
+            "The paper's setting: the prescribed-time leader observer (eqs. 11-12) and the "
+            "hysteresis quantizer (eq. 6), random initial angles, 1 s.",
+            {"scenario": "random", "episode_time": 1.0},
+            [HIDDEN + 6 + k for k in range(6)],
+            (
+                Check("error_at_T", "<=", 1e-2, 3, "max |q_i - x0| at T [rad]"),
+                Check("velocity_error_at_T", "<=", 0.3, 1, "max |q_i' - v0| at T [rad/s]"),
+                Check("funnel_violations", "<=", 0, 1, "control periods with e_x outside the funnel"),
+                Check("peak_torque", "<=", 1.2, 1, "peak |Q(u)| (x the expert's)",
+                      relative_to_expert=True),
+            ),
+        ),
+        Exercise(
+            "3_hold_and_switching",
+            "r_bar held at r_max after T (post_T='hold'), the graph switching every 0.5 s, "
+            "observer and quantizer on: the error must stay small after T, 2 s.",
+            {"scenario": "random", "post_T": "hold", "switching_period": 0.5, "episode_time": 2.0},
+            [HIDDEN + 12 + k for k in range(6)],
+            (
+                Check("error_at_T", "<=", 1e-2, 1, "max |q_i - x0| at T [rad]"),
+                Check("max_error_after_1s", "<=", 1e-2, 3, "max |q_i - x0| on [1, 2] s [rad]"),
+                Check("funnel_violations", "<=", 0, 1, "control periods with e_x outside the funnel"),
+            ),
+        ),
+    ],
 }
 
 
