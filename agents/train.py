@@ -11,6 +11,10 @@ learned correction). ``--bc-episodes K`` warm-starts the policy by behaviour clo
 from K expert episodes (not for ``residual``, whose zero correction already is the
 expert).
 
+``--backend rllib`` trains multi-agent PPO with RLlib instead (see
+:mod:`agents.rllib_backend`); ``train.py sweep --config sweeps/NAME.yaml`` runs a Ray
+Tune sweep (see :mod:`agents.sweep`).
+
 The run folder keeps ``config.json`` (the full configuration and package
 versions), ``checkpoints/step_N.zip`` and ``checkpoints/latest.zip`` (Ctrl-C saves
 one), ``eval.csv`` (the task's metrics on a fixed seed set at every evaluation) and,
@@ -57,7 +61,7 @@ def build_config(args: argparse.Namespace) -> dict[str, Any]:
     """Merge hyperparams.toml (algorithm, residual, task sections) with the flags."""
     hp = tomllib.loads(HYPERPARAMS.read_text())
     task_hp = hp.get(args.task, {})
-    algo_kw = dict(hp[args.algo])
+    algo_kw = dict(hp["rllib" if args.backend == "rllib" else args.algo])
     algo_kw.update(task_hp.get(args.algo, {}))
     residual = args.mode == "residual"
     scale = None
@@ -66,6 +70,9 @@ def build_config(args: argparse.Namespace) -> dict[str, Any]:
         if args.algo == "ppo":
             algo_kw["policy_kwargs"]["log_std_init"] = hp["residual"]["log_std_init"]
         scale = task_hp.get("residual_scale", hp["residual"]["residual_scale"])
+    for kv in args.hp or []:
+        key, _, value = kv.partition("=")
+        algo_kw[key] = json.loads(value)
     env_cfg = dict(mrenvs.task_module(args.task).Task.benchmark_config)
     env_cfg.update(task_hp.get("env", {}))
     for kv in args.env or []:
@@ -79,6 +86,8 @@ def build_config(args: argparse.Namespace) -> dict[str, Any]:
         "eval_seed": args.eval_seed, "checkpoint_every": args.checkpoint_every,
         "bc_episodes": args.bc_episodes, "bc_epochs": args.bc_epochs,
         "command": " ".join(sys.argv), "versions": package_versions(),
+        "backend": args.backend, "ray_address": args.ray_address, "ray_num_cpus": args.ray_num_cpus,
+        "rllib_policies": args.rllib_policies, "rllib_env_runners": args.rllib_env_runners,
     }
 
 
@@ -279,30 +288,56 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--out", default=None, help="run folder (default runs/TASK_ALGO_MODE_sSEED)")
     p.add_argument("--resume", default=None, help="continue the run in this folder")
     p.add_argument("--env", action="append", help="task configuration KEY=VALUE (repeatable)")
+    p.add_argument("--hp", action="append", help="algorithm hyperparameter KEY=VALUE (repeatable)")
     p.add_argument("--eval-every", type=int, default=50_000)
     p.add_argument("--eval-episodes", type=int, default=4)
     p.add_argument("--eval-seed", type=int, default=1000)
     p.add_argument("--checkpoint-every", type=int, default=50_000)
     p.add_argument("--bc-episodes", type=int, default=0)
     p.add_argument("--bc-epochs", type=int, default=5)
+    p.add_argument("--backend", choices=("sb3", "rllib"), default="sb3")
+    p.add_argument("--ray-address", default=None, help="rllib: an existing Ray cluster (HOST:PORT)")
+    p.add_argument("--ray-num-cpus", type=int, default=None, help="rllib: CPUs of a local Ray instance")
+    p.add_argument("--rllib-policies", choices=("shared", "group"), default="shared",
+                   help="rllib: one shared policy, or one per agent group")
+    p.add_argument("--rllib-env-runners", type=int, default=0)
     args = p.parse_args(argv)
+    if args.backend == "rllib" and args.algo != "ppo":
+        p.error("the rllib backend trains PPO")
+    if args.backend == "rllib" and args.mode != "shared":
+        p.error("the rllib backend trains multi-agent policies (--mode shared)")
     if args.resume is None and args.task is None:
         p.error("--task is required (or --resume RUN)")
     return args
 
 
+def run_training(cfg: dict[str, Any], run: Path, resume: bool = False) -> Any:
+    """Dispatch to the configured backend (stable-baselines3 or RLlib)."""
+    if cfg.get("backend", "sb3") == "rllib":
+        from .rllib_backend import train_rllib
+
+        return train_rllib(cfg, run, resume)
+    return train(cfg, run, resume)
+
+
 def main(argv: list[str] | None = None) -> None:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["sweep"]:
+        from .sweep import main as sweep_main
+
+        sweep_main(argv[1:])
+        return
     args = parse_args(argv)
     if args.resume:
         run = Path(args.resume)
         cfg = json.loads((run / "config.json").read_text())
         if args.timesteps != 200_000:  # an explicit new total
             cfg["timesteps"] = args.timesteps
-        train(cfg, run, resume=True)
+        run_training(cfg, run, resume=True)
     else:
         cfg = build_config(args)
         run = Path(args.out or f"runs/{args.task}_{args.algo}_{args.mode}_s{args.seed}")
-        train(cfg, run)
+        run_training(cfg, run)
     print(f"run folder: {run}")
 
 

@@ -1,0 +1,84 @@
+"""RLlib training and Ray Tune sweeps (the ``ray`` extra); skipped when Ray is not installed.
+
+These start a local Ray instance limited to 2 CPUs; ``.ci/run`` runs them in a
+separate step after installing the extra (they are marked ``ray``).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.ray
+
+
+def test_core_install_is_free_of_ray():
+    code = "import sys, mrenvs, baselines; mrenvs.parallel_env('target_enclosing'); " \
+           "print('ray' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
+    from importlib.metadata import requires
+
+    assert not any(r.startswith("ray") and "extra" not in r for r in requires("mrenvs"))
+
+
+@pytest.fixture(scope="module")
+def ray_local():
+    ray = pytest.importorskip("ray")
+    pytest.importorskip("ray.rllib")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield ray
+    ray.shutdown()
+
+
+def test_rllib_ppo_two_iterations_checkpoint_restore_evaluate(ray_local, tmp_path):
+    from agents import train
+    from agents.benchmark import evaluate
+    from agents.rllib_backend import RLlibBatchPolicy, load_algo
+
+    run = tmp_path / "rllib"
+    train.main(["--backend", "rllib", "--task", "target_enclosing", "--timesteps", "800",
+                "--hp", "train_batch_size=400", "--hp", "minibatch_size=200", "--hp", "num_epochs=2",
+                "--env", "max_cycles=100", "--eval-every", "800", "--checkpoint-every", "400",
+                "--out", str(run)])
+    state = json.loads((run / "rllib_state.json").read_text())
+    assert state["timesteps"] >= 800 and state["iterations"] == 2
+    assert "radius_error_max" in (run / "eval.csv").read_text()
+    cfg = json.loads((run / "config.json").read_text())
+    algo = load_algo(run)
+    res = evaluate("target_enclosing", lambda public, n: RLlibBatchPolicy(algo, cfg, public, n),
+                   seeds=[0, 1], config={"scenario": "random", "max_cycles": 50})
+    algo.stop()
+    assert len(res.summaries) == 2 and np.isfinite(res.summaries[0]["radius_error_max"])
+
+
+def test_sweep_rows_and_failed_trial(ray_local, tmp_path):
+    import yaml
+
+    from agents.sweep import load_sweep, run_sweep
+
+    path = tmp_path / "sweep.yaml"
+    path.write_text(yaml.safe_dump({
+        "tasks": ["target_enclosing"], "seeds": [0, 1], "timesteps": 512, "num_envs": 1,
+        "env": {"max_cycles": 64}, "eval_episodes": 1,
+        "grid": {"learning_rate": [3e-4, 1e-3], "n_steps": [64]}, "out": str(tmp_path / "out"),
+    }))
+    rows = run_sweep(load_sweep(path))
+    assert len(rows) == 4 and all(r["status"] == "ok" for r in rows)
+    assert all(np.isfinite(r["radius_error_max"]) for r in rows)
+    assert (tmp_path / "out" / "sweep.md").read_text().count("| target_enclosing |") == 4
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump({
+        "tasks": ["target_enclosing"], "seeds": [0], "timesteps": 256, "num_envs": 1,
+        "env": {"max_cycles": 64}, "eval_episodes": 1,
+        "grid": {"env.dt": [0.05, -1.0], "n_steps": [64]}, "out": str(tmp_path / "bad"),
+    }))
+    rows = run_sweep(load_sweep(bad))
+    status = {r["env.dt"]: r for r in rows}
+    assert status[0.05]["status"] == "ok"
+    assert status[-1.0]["status"] == "failed" and "dt must be" in status[-1.0]["error"]
