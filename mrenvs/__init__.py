@@ -78,7 +78,9 @@ def _register_gymnasium() -> None:
                     kwargs=kwargs,
                 )
             elif face == "ego":
-                gymnasium.register(id=gym_id, entry_point=_bind(gym_env.EgoEnv, task_cls), kwargs=kwargs)
+                gymnasium.register(id=gym_id, entry_point=_bind(gym_env.EgoEnv, task_cls),
+                                   vector_entry_point=_bind(gym_env.EgoVectorEnv, task_cls),
+                                   kwargs=kwargs)
             else:  # pragma: no cover - a task declared an unknown face
                 raise ValueError(f"{gym_id}: unknown face {face!r}")
 

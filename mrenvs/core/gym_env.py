@@ -195,27 +195,42 @@ class TeamVectorEnv(VectorEnv):
         self._shape = (num_envs, n, act_dim)
         self._autoreset = np.zeros(num_envs, dtype=bool)
         self._started = False
+        self._last_obs = None
         self._renderer = FrameRenderer(task) if render_mode is not None else None
 
     @property
     def public(self):
         return public_info(self.sim.task)
 
+    # ---- what one row of the batch is (the ego face overrides these) ----------------
+    def _view(self, obs: np.ndarray) -> np.ndarray:
+        return obs.reshape(self.num_envs, -1)
+
+    def _command(self, actions: np.ndarray) -> np.ndarray:
+        return actions.reshape(self._shape)
+
+    def _reward(self, rew: np.ndarray) -> np.ndarray:
+        return rew.sum(axis=1)
+
+    def _on_reset(self, obs: np.ndarray, env_ids: np.ndarray | None) -> None:
+        pass
+
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         obs = self.sim.reset(seed=seed)
         self._autoreset[:] = False
         self._started = True
+        self._on_reset(obs, None)
         if self._renderer is not None:
             self._renderer.clear()
             self._renderer.record()
-        return obs.reshape(self.num_envs, -1), self._infos(None)
+        return self._view(obs), self._infos(None)
 
     def step(self, actions):
         if not self._started:
             raise RuntimeError("step() called before reset()")
-        a = as_action_array(actions, self.action_space.shape, "vector action").reshape(self._shape)
-        obs, rew, term, trunc = self.sim.step(a)
-        reward = rew.sum(axis=1)
+        a = as_action_array(actions, self.action_space.shape, "vector action")
+        obs, rew, term, trunc = self.sim.step(self._command(a))
+        reward = self._reward(rew)
         terminated = term.any(axis=1)
         truncated = trunc.all(axis=1) & ~terminated
         done = terminated | truncated
@@ -224,14 +239,16 @@ class TeamVectorEnv(VectorEnv):
             ids = np.flatnonzero(again)
             obs[ids] = self.sim.reset(env_ids=ids)[ids]
             reward[ids] = 0.0
+            self._on_reset(obs, ids)
             terminated[ids] = False
             truncated[ids] = False
             done[ids] = False
         infos = self._infos(np.flatnonzero(done))
         self._autoreset = done
+        self._last_obs = obs
         if self._renderer is not None:
             self._renderer.record()
-        return obs.reshape(self.num_envs, -1), reward, terminated, truncated, infos
+        return self._view(obs), reward, terminated, truncated, infos
 
     def _infos(self, finished: np.ndarray | None) -> dict[str, Any]:
         task = self.sim.task
@@ -260,3 +277,41 @@ class TeamVectorEnv(VectorEnv):
     def close_extras(self, **kwargs: Any) -> None:
         if self._renderer is not None:
             self._renderer.close()
+
+
+class EgoVectorEnv(TeamVectorEnv):
+    """``num_envs`` ego envs in one batch: row ``e`` is the first agent of env ``e``; the
+    teammates of every env run one batched expert (``gymnasium.make_vec`` on the Ego ids)."""
+
+    def __init__(self, task_cls: type[Task], num_envs: int = 1, render_mode: str | None = None,
+                 **config: Any):
+        super().__init__(task_cls, num_envs, render_mode, **config)
+        task = self.sim.task
+        if task.n_agents < 2:
+            raise ValueError("the ego face needs at least two agents")
+        act_dim = task.act_high.shape[0]
+        self.single_observation_space = spaces.Box(task.obs_low, task.obs_high, dtype=np.float32)
+        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(act_dim,), dtype=np.float32)
+        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, num_envs)
+        self.action_space = gym.vector.utils.batch_space(self.single_action_space, num_envs)
+        from baselines import make_expert_core
+
+        self.teammates = make_expert_core(public_info(task), agent_ids=np.arange(1, task.n_agents),
+                                          num_envs=num_envs)
+        self._last_obs = np.zeros((num_envs, task.n_agents, task.obs_low.shape[0]), np.float32)
+
+    def _view(self, obs: np.ndarray) -> np.ndarray:
+        return obs[:, 0]
+
+    def _command(self, actions: np.ndarray) -> np.ndarray:
+        full = np.empty(self._shape)
+        full[:, 0] = actions
+        full[:, 1:] = np.asarray(self.teammates.act(self._last_obs[:, 1:]), dtype=np.float32)
+        return full
+
+    def _reward(self, rew: np.ndarray) -> np.ndarray:
+        return rew[:, 0]
+
+    def _on_reset(self, obs: np.ndarray, env_ids: np.ndarray | None) -> None:
+        self.teammates.reset(env_ids)
+        self._last_obs = obs
