@@ -1,0 +1,94 @@
+"""Every ```python block in docs/**/*.md runs; the pages' links, pictures and commands exist.
+
+How the blocks run: per page, in order, in **one namespace per page** (a page reads
+top to bottom like a script, so a block may use names defined by an earlier block of
+the same page; pages never share names). Each page runs in a fresh temporary folder
+(``os.chdir(tmp_path)``), so files a block writes (``out/...``, ``runs/...``) land
+there. A block that raises fails the test with the page, the block's number and its
+first line in the message.
+
+```bash`` blocks are shell commands (installs, minutes-long benchmarks and trainings);
+they are not executed, but every ``python -m MODULE`` they call must be importable and
+every ``python FILE.py`` must exist in the repository.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+import traceback
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+PAGES = sorted(DOCS.rglob("*.md"))
+FENCE = re.compile(r"^```(\w*)[^\n]*\n(.*?)^```[ \t]*$", re.MULTILINE | re.DOTALL)
+LINK = re.compile(r"\]\(([^)\s]+)\)")
+MAX_PNG_BYTES = 300 * 1024
+
+
+def blocks(page: Path, lang: str) -> list[tuple[int, str]]:
+    """``(line number, code)`` of every fenced block of language ``lang`` on ``page``."""
+    text = page.read_text()
+    return [(text.count("\n", 0, m.start()) + 1, m.group(2))
+            for m in FENCE.finditer(text) if m.group(1) == lang]
+
+
+def page_id(page: Path) -> str:
+    return str(page.relative_to(DOCS))
+
+
+def test_docs_exist():
+    names = {page_id(p) for p in PAGES}
+    import mrenvs
+
+    assert "getting_started.md" in names and "network.md" in names
+    for task in mrenvs.TASKS:
+        assert f"tasks/{task}.md" in names, task
+
+
+@pytest.mark.parametrize("page", [p for p in PAGES if blocks(p, "python")], ids=page_id)
+def test_python_blocks_run(page: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.syspath_prepend(str(ROOT))
+    namespace: dict = {"__name__": f"docs_{page.stem}"}
+    code_blocks = blocks(page, "python")
+    for k, (line, code) in enumerate(code_blocks, 1):
+        try:
+            exec(compile(code, f"{page_id(page)}:block{k}(line {line})", "exec"), namespace)
+        except Exception:
+            pytest.fail(f"{page_id(page)}, block {k} of {len(code_blocks)} (line {line}: "
+                        f"{code.strip().splitlines()[0]!r}) raised:\n{traceback.format_exc()}")
+
+
+@pytest.mark.parametrize("page", PAGES, ids=page_id)
+def test_links_and_pictures_exist(page: Path):
+    """Relative links resolve; pictures are PNGs under 300 KB (committed in docs/img/)."""
+    for target in LINK.findall(page.read_text()):
+        if re.match(r"^[a-z]+://", target) or target.startswith("#"):
+            continue
+        path = (page.parent / target.split("#")[0]).resolve()
+        assert path.exists(), f"{page_id(page)} links to missing {target}"
+        if path.suffix == ".png":
+            assert path.is_relative_to(DOCS / "img"), target
+            assert path.stat().st_size < MAX_PNG_BYTES, (target, path.stat().st_size)
+            assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", target
+
+
+@pytest.mark.parametrize("page", [p for p in PAGES if blocks(p, "bash")], ids=page_id)
+def test_shell_commands_name_existing_modules(page: Path):
+    for line, code in blocks(page, "bash"):
+        for module in re.findall(r"\bpython -m ([\w.]+)", code):
+            assert importlib.util.find_spec(module) is not None, (page_id(page), line, module)
+        for script in re.findall(r"\bpython ([\w/.-]+\.py)\b", code):
+            assert (ROOT / script).exists(), (page_id(page), line, script)
+
+
+def test_png_pictures_are_small():
+    pngs = sorted((DOCS / "img").glob("*.png"))
+    assert pngs, "docs/img/ has no pictures"
+    for png in pngs:
+        assert png.stat().st_size < MAX_PNG_BYTES, (png.name, png.stat().st_size)
