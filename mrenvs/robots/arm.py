@@ -68,6 +68,12 @@ class PlanarArm(RobotModel):
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """``M(q)``, shape ``(..., n, n)``."""
+        if self.n == 2:  # closed form (eq. 53): the general path's small matmuls dominate
+            a1, a2, bc = self.a[..., 0], self.a[..., 1], self.b[..., 0, 1] * np.cos(q[..., 1])
+            m12 = a2 + bc
+            m11 = a1 + m12 + bc
+            m22 = np.broadcast_to(a2, m11.shape)
+            return np.stack([np.stack([m11, m12], -1), np.stack([m12, m22], -1)], -2)
         phi = self._phi(q)
         rel = phi[..., None, :] - phi[..., :, None]  # phi_l - phi_k
         upper = self.b * np.cos(rel)
@@ -99,6 +105,9 @@ class PlanarArm(RobotModel):
 
     def gravity_torque(self, q: np.ndarray) -> np.ndarray:
         """``G(q)``, shape ``(..., n)``."""
+        if self.n == 2:
+            g2 = self.g * self.c[..., 1] * np.cos(q[..., 0] + q[..., 1])
+            return np.stack([self.g * self.c[..., 0] * np.cos(q[..., 0]) + g2, g2], -1)
         return (self.g * self.c * np.cos(self._phi(q))) @ self.S
 
     def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
@@ -124,6 +133,9 @@ class PlanarArm(RobotModel):
         product term is ``c_k = sum_l b_kl sin(phi_k - phi_l) phi_l'^2`` (``b`` made
         symmetric), and joint torques are ``S^T c``.
         """
+        if self.n == 2:  # [-h q2' (2 q1' + q2'), h q1'^2], h = b12 sin q2
+            h = self.b[..., 0, 1] * np.sin(q[..., 1])
+            return np.stack([-h * dq[..., 1] * (2 * dq[..., 0] + dq[..., 1]), h * dq[..., 0] ** 2], -1)
         phi = self._phi(q)
         dphi = self._phi(dq)
         b = self.b + np.swapaxes(self.b, -1, -2)
