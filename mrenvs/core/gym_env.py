@@ -32,6 +32,16 @@ def _info_arrays(task: Task, env_id: int) -> dict[str, Any]:
     return info
 
 
+def render_frame(renderer: FrameRenderer | None, mode: str | None, fps: float) -> np.ndarray | None:
+    """``rgb_array``: the frame; ``human``: show it (where a display exists), return None."""
+    if renderer is None:
+        return None
+    if mode == "rgb_array":
+        return renderer.rgb_array()
+    renderer.show(fps)
+    return None
+
+
 class _SingleFace(gym.Env):
     """Shared plumbing of the single-env Gymnasium faces."""
 
@@ -82,12 +92,7 @@ class _SingleFace(gym.Env):
         return terminated, truncated
 
     def render(self):
-        if self._renderer is None:
-            return None
-        if self.render_mode == "rgb_array":
-            return self._renderer.rgb_array()
-        self._renderer.show(self.metadata["render_fps"])
-        return None
+        return render_frame(self._renderer, self.render_mode, self.metadata["render_fps"])
 
     def close(self) -> None:
         if self._renderer is not None:
@@ -267,12 +272,7 @@ class TeamVectorEnv(VectorEnv):
         return info
 
     def render(self):
-        if self._renderer is None:
-            return None
-        if self.render_mode == "rgb_array":
-            return self._renderer.rgb_array()
-        self._renderer.show(self.metadata["render_fps"])
-        return None
+        return render_frame(self._renderer, self.render_mode, self.metadata["render_fps"])
 
     def close_extras(self, **kwargs: Any) -> None:
         if self._renderer is not None:

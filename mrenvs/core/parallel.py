@@ -185,12 +185,9 @@ class MultiRobotParallelEnv(ParallelEnv):
         return self.sim.state()[0]
 
     def render(self) -> np.ndarray | None:
-        if self._renderer is None:
-            return None
-        if self.render_mode == "rgb_array":
-            return self._renderer.rgb_array()
-        self._renderer.show(self.metadata.get("render_fps", 20))
-        return None
+        from .gym_env import render_frame
+
+        return render_frame(self._renderer, self.render_mode, self.metadata.get("render_fps", 20))
 
     def close(self) -> None:
         if self._renderer is not None:
