@@ -92,3 +92,16 @@ def test_png_pictures_are_small():
     assert pngs, "docs/img/ has no pictures"
     for png in pngs:
         assert png.stat().st_size < MAX_PNG_BYTES, (png.name, png.stat().st_size)
+
+
+@pytest.mark.parametrize("page", sorted((DOCS / "tasks").glob("*.md")), ids=page_id)
+def test_task_pages_have_the_required_parts(page: Path):
+    """Each task page: the sections of the brief, a picture of its own, a measuring command."""
+    text = page.read_text()
+    for heading in ("## The problem", "## State and dynamics", "## Observation, action, reward",
+                    "## Metrics", "## The paper's controller (the expert)", "## What the expert achieves"):
+        assert heading in text, (page_id(page), heading)
+    assert re.search(rf"\]\(\.\./img/{page.stem}_[\w.-]+\.png\)", text), page_id(page)
+    results = text.split("## What the expert achieves", 1)[1].split("\n## ", 1)[0]
+    assert "```bash" in results, f"{page_id(page)}: no command that measures the numbers"
+    assert re.search(r"\(\d+[a-z]?(, \d+)*\)|eqs?\. \d+", text), f"{page_id(page)}: no equation numbers"
