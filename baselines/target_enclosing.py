@@ -26,6 +26,7 @@ import math
 
 import numpy as np
 
+from mrenvs.core.linalg import small_matvec
 from mrenvs.core.parallel import PublicInfo
 
 
@@ -49,6 +50,8 @@ class TargetEnclosingExpert:
         self.K = p.K[ids] if observer_gain is None else np.broadcast_to(
             observer_gain * np.eye(2), (len(ids), 2, 2))
         self.S = p.S[ids]
+        self.S_T = np.ascontiguousarray(np.swapaxes(self.S, 1, 2))  # v @ S^T = (S v)^T
+        self.K_T = np.ascontiguousarray(np.swapaxes(self.K, 1, 2))
         self.b, self.c = p.b, p.c
         p_inv = np.linalg.inv(p.P[ids])
         self.Pinv_b = p_inv @ self.b  # (n, m)
@@ -110,14 +113,14 @@ class TargetEnclosingExpert:
             varrho_hat = zh @ self.c
             s = np.sqrt(1.0 + eh[..., 0] ** 2)
             rot = (omega + varrho_hat)[..., None] * np.stack([eh[..., 1], -eh[..., 0]], -1)
-            innov = np.einsum("nij,enj->eni", self.K, e - eh)
+            innov = small_matvec(e - eh, self.K_T)
             de = rot + innov
             de[..., 0] += self.k_omega * (e_x - eh[..., 0]) / s                # eq. 19
             cross = (eh[..., 0] - e_x) * e_y - (eh[..., 1] - e_y) * e_x      # (e_hat - e)^T A e
-            dz = (np.einsum("nij,enj->eni", self.S, zh)
+            dz = (small_matvec(zh, self.S_T)
                   - self.Pinv_brc * (self.sign20 * (2 * e_x - eh[..., 0]))[..., None]
                   - self.Pinv_c * cross[..., None])                           # eq. 20
-            dz_u = np.einsum("nij,enj->eni", self.S, uh) + du                 # eq. 21
+            dz_u = small_matvec(uh, self.S_T) + du                            # eq. 21
             self.e_hat = np.where(keep[..., None], eh + self.h * de, eh)
             self.z_hat = np.where(keep[..., None], zh + self.h * dz, zh)
             self.u_hat = np.where(keep[..., None], uh + self.h * dz_u, uh)

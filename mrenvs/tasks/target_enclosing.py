@@ -100,6 +100,7 @@ from scipy.linalg import expm
 
 from ..core.config import ConfigError, TaskConfig, check_choice, check_int, check_positive
 from ..core.integrator import State
+from ..core.linalg import small_matvec
 from ..core.metrics import SettlingTime
 from ..core.task import Task
 from ..robots import Unicycle
@@ -169,19 +170,6 @@ class TargetEnclosingParams:
     b: np.ndarray
     c: np.ndarray
     P: np.ndarray
-
-
-def _small_matvec(z: np.ndarray, maps: np.ndarray) -> np.ndarray:
-    """``out[e, n] = z[e, n] @ maps[n]`` for a short ``z`` axis, written out term by term.
-
-    Elementwise products keep every row's result independent of the batch size
-    (a BLAS product may round differently for different shapes), which is what
-    makes row ``i`` of a batch equal, bit for bit, to a single env.
-    """
-    out = z[..., 0, None] * maps[:, 0]
-    for i in range(1, z.shape[-1]):
-        out = out + z[..., i, None] * maps[:, i]
-    return out
 
 
 def exosystem_family(n_agents: int) -> np.ndarray:
@@ -343,7 +331,7 @@ class TargetEnclosing(Task):
         ``z(t + tau) = expm(S_i tau) z(t)``; only the unicycle is integrated by RK4.
         """
         self.u = action
-        d = _small_matvec(self.x["z"], self._stage_maps_n)  # (E, N, 2K)
+        d = small_matvec(self.x["z"], self._stage_maps_n)  # (E, N, 2K)
         d = d.reshape(d.shape[0], d.shape[1], -1, 2)
         self._stage_inputs = action + np.transpose(d, (2, 0, 1, 3))
 
@@ -353,7 +341,7 @@ class TargetEnclosing(Task):
         return {"pose": self.robot.derivative(x["pose"], self._stage_inputs[k])}
 
     def post_step(self) -> None:
-        self.x["z"] = _small_matvec(self.x["z"], self._transition_T)
+        self.x["z"] = small_matvec(self.x["z"], self._transition_T)
         self._effort += (self.u**2).sum(axis=(1, 2)) * self.dt
         self._peak = np.maximum(self._peak, np.abs(self.u).max(axis=1))
         previous = self._successor
