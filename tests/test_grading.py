@@ -11,6 +11,8 @@ EXPERT_CLASSES = {
     "target_enclosing": "baselines.target_enclosing:TargetEnclosingExpert",
     "leader_following": "baselines.leader_following:LeaderFollowingExpert",
     "manipulator_consensus": "baselines.manipulator_consensus:PrescribedTimeHInfExpert",
+    "dislodging": "baselines.dislodging:DislodgingExpert",
+    "delayed_sync": "baselines.delayed_sync:DelayedSyncExpert",
 }
 
 
@@ -79,7 +81,8 @@ def test_starter_runs_but_scores_zero(capsys):
     assert code == 1 and "NotImplementedError" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("task", ["leader_following", "manipulator_consensus"])
+@pytest.mark.parametrize("task", ["leader_following", "manipulator_consensus", "dislodging",
+                                  "delayed_sync"])
 def test_task_starter_scores_zero_with_a_clear_message(task, capsys):
     results = grade.grade(task, starter_path(task))
     assert [r.exercise for r in results] == [e.name for e in EXERCISES[task]]

@@ -175,6 +175,111 @@ EXERCISES: dict[str, list[Exercise]] = {
             ),
         ),
     ],
+    # Fixed-time adaptive event-triggered tracking (eqs. 29, 32-33, 36, 44-45, 59-60). The
+    # paper's properties: z never leaves the PPF funnel (eqs. 14-15), it enters the hard band
+    # H in fixed time (Example 1: about 0.52 s / 0.66 s; Example 2: within 1 s / 0.8 s) and
+    # stays there, and the event trigger saves most transmissions (Table 4: 78 %; Table 7:
+    # 63 %). Measured with the expert on these seeds: no failure, convergence time <= 0.89 s
+    # (exercises 1, 2) and <= 1.09 s (3), saving >= 0.69 over 20 s (2). Entering the band by
+    # 1.5 s (2 s) and staying implies the safety cost (band after 2 s) is 0; it is not a check
+    # of its own because an episode that fails before 2 s has zero cost too.
+    "dislodging": [
+        Exercise(
+            "1_example1_random_starts",
+            "Example 1 (enemy on the R = 20 m circle) from random initial conditions (spec "
+            "§8.5), 5 s: stay in the funnel, reach the hard band in fixed time and stay there.",
+            {"example": 1, "case": "random", "episode_time": 5.0},
+            [HIDDEN + k for k in range(6)],
+            (
+                Check("failure", "<=", 0, 2, "failure (funnel left or enemy behind)"),
+                Check("convergence_time", "<=", 1.5, 3,
+                      "time to enter and stay in the hard band [s]"),
+            ),
+        ),
+        Exercise(
+            "2_event_triggered_saving",
+            "Example 1 from random initial conditions, 20 s: the same guarantees, and the "
+            "event trigger (eq. 36) must save most transmissions.",
+            {"example": 1, "case": "random", "episode_time": 20.0},
+            [HIDDEN + 6 + k for k in range(6)],
+            (
+                Check("failure", "<=", 0, 2, "failure (funnel left or enemy behind)"),
+                Check("convergence_time", "<=", 1.5, 2,
+                      "time to enter and stay in the hard band [s]"),
+                Check("saving", ">=", 0.6, 1, "fraction of transmissions saved", worst="min"),
+            ),
+        ),
+        Exercise(
+            "3_example2_wheel_radius",
+            "Example 2 (two-section path, switch at 5 pi s) with the wheel radius redrawn "
+            "from U[0.12, 0.18] m every second (Fig. 8), random initial conditions, 18 s.",
+            {"example": 2, "case": "random", "wheel_radius_disturbance": True, "r_hold": 1.0,
+             "episode_time": 18.0},
+            [HIDDEN + 12 + k for k in range(6)],
+            (
+                Check("failure", "<=", 0, 2, "failure (funnel left or enemy behind)"),
+                Check("convergence_time", "<=", 2.0, 3,
+                      "time to enter and stay in the hard band [s]"),
+            ),
+        ),
+    ],
+    # Robust output-feedback synchronization over delayed links (eqs. 7-8, 12-14). The
+    # paper's properties (spec §12): tracking and delayed synchronization errors are UUB
+    # (reference RMS over the last 10 s: 1.0-1.3 cm and 2.2-4.4 mm with the wrong model),
+    # the end-effectors meet before they track (t_meet 0.86 s < t_track 1.28 s), and the
+    # sub-task s = q3 - q2 + 0.5 q1 settles to a band of +-0.07 rad within about 5 s.
+    # Episodes are shortened (4-6 s, RMS over the last 2 s) and the policy acts every 10 ms
+    # (action_repeat = 10; spec §11: the same results as 1 ms). Measured with the expert on
+    # these seeds: RMS tracking <= 2.7e-3 m with the exact model (exercise 1), <= 1.2e-2 m
+    # with the published one (2, 3); RMS delayed sync <= 6.2e-3 m; meet before track in every
+    # episode (t_track <= 1.75 s); five arms: RMS s <= 0.071 rad on [4, 6] s.
+    "delayed_sync": [
+        Exercise(
+            "1_exact_model_tracking",
+            "Exact parameter estimates (estimate='exact'), joint angles perturbed by up to "
+            "10 deg: track the circle with the filter-based output feedback, 5 s.",
+            {"estimate": "exact", "init_noise_deg": 10.0, "action_repeat": 10,
+             "episode_time": 5.0, "metric_window": 2.0},
+            [HIDDEN + k for k in range(6)],
+            (
+                Check("rms_tracking_error", "<=", 5e-3, 3, "RMS tracking error on [3, 5] s [m]"),
+                Check("t_track", "<=", 2.0, 1, "first time max |e_i| < 0.05 m [s]"),
+                Check("failed", "<=", 0, 1, "failure (joint speed, singularity, non-finite)"),
+            ),
+        ),
+        Exercise(
+            "2_delayed_synchronization",
+            "The paper's setting: under-estimated parameters (20, 30, 15 %) and the "
+            "time-varying delays T_ij(t) on the ring; synchronize before tracking, 4 s.",
+            {"init_noise_deg": 10.0, "action_repeat": 10, "episode_time": 4.0,
+             "metric_window": 2.0},
+            [HIDDEN + 6 + k for k in range(6)],
+            (
+                Check("rms_tracking_error", "<=", 0.02, 1, "RMS tracking error on [2, 4] s [m]"),
+                Check("rms_sync_error", "<=", 0.01, 2,
+                      "RMS delayed synchronization error on [2, 4] s [m]"),
+                Check("meet_before_track", ">=", 1, 2,
+                      "end-effectors meet (< 0.05 m) before they track", worst="min"),
+            ),
+        ),
+        Exercise(
+            "3_five_arms_subtask",
+            "Five arms in a ring (spec §15), joint angles perturbed by up to 15 deg: the "
+            "sub-task must settle as well, 6 s.",
+            {"n_agents": 5, "init_noise_deg": 15.0, "action_repeat": 10, "episode_time": 6.0,
+             "metric_window": 2.0},
+            [HIDDEN + 12 + k for k in range(6)],
+            (
+                Check("rms_subtask_error", "<=", 0.15, 2, "RMS sub-task error s_i on [4, 6] s [rad]"),
+                Check("rms_tracking_error", "<=", 0.02, 1, "RMS tracking error on [4, 6] s [m]"),
+                Check("rms_sync_error", "<=", 0.01, 1,
+                      "RMS delayed synchronization error on [4, 6] s [m]"),
+                Check("meet_before_track", ">=", 1, 1,
+                      "end-effectors meet (< 0.05 m) before they track", worst="min"),
+                Check("failed", "<=", 0, 1, "failure (joint speed, singularity, non-finite)"),
+            ),
+        ),
+    ],
 }
 
 
