@@ -82,3 +82,48 @@ def test_same_seed_same_benchmark_numbers(tmp_path):
     strip = [[{k: v for k, v in r.items() if k != "wall_s"} for r in rs] for rs in rows]
     assert strip[0] == strip[1]
     assert (tmp_path / "b0" / "benchmark.md").read_text().count("| random |") == 1
+
+
+def test_sac_team_mode_trains_and_saves(tmp_path):
+    run = tmp_path / "sac"
+    train.main(["--task", "target_enclosing", "--algo", "sac", "--mode", "team", "--num-envs", "2",
+                "--timesteps", "600", "--eval-every", "600", "--checkpoint-every", "600",
+                "--eval-episodes", "1", "--env", "max_cycles=100", "--hp", "learning_starts=100",
+                "--out", str(run)])
+    from stable_baselines3 import SAC
+
+    assert SAC.load(run / "checkpoints" / "latest.zip").num_timesteps >= 600
+    res = benchmark.evaluate("target_enclosing", f"sac:{run}", seeds=[0], config={"max_cycles": 20})
+    assert np.isfinite(res.summaries[0]["radius_error_max"])
+
+
+def test_behaviour_cloning_moves_the_policy_to_the_expert():
+    import torch
+    from stable_baselines3 import PPO
+
+    from baselines import make_expert_core
+
+    venv = BatchedVecEnv("target_enclosing", num_envs=2, mode="shared", scenario="random",
+                         max_cycles=200)
+    model = PPO("MlpPolicy", venv, seed=0, device="cpu", n_steps=64, batch_size=64)
+    # held-out expert rollout (other seeds) to measure the imitation error on
+    held = BatchedVecEnv("target_enclosing", num_envs=2, mode="shared", scenario="random",
+                         max_cycles=200)
+    expert = make_expert_core(held.public, None, 2)
+    obs = held.sim.reset(seed=[50, 51])
+    xs, ys = [], []
+    for _ in range(200):
+        a = np.clip(expert.act(obs), -1, 1)
+        xs.append(obs.reshape(12, -1))
+        ys.append(a.reshape(12, 2))
+        obs, *_ = held.sim.step(a)
+    x_held, y_held = np.concatenate(xs), np.concatenate(ys)
+
+    def mse():
+        with torch.no_grad():
+            pred = model.policy.get_distribution(torch.as_tensor(x_held)).distribution.mean.numpy()
+        return float(np.mean((pred - y_held) ** 2))
+
+    before = mse()
+    train.behaviour_cloning(model, venv, episodes=2, epochs=5, seed=0)
+    assert mse() < 0.5 * before
