@@ -29,3 +29,4 @@ for task in "${tasks[@]}"; do
   python -m agents.benchmark --tasks "$task" --policies "${policies//TASK/$task}" \
     --episodes 20 --out "docs/results/$task"
 done
+python -m agents.results_doc
