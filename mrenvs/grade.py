@@ -121,7 +121,11 @@ def _value(summaries: list[dict[str, Any]], check: Check) -> float:
         if check.index is not None:
             v = np.asarray(v, dtype=float)[check.index]
         v = np.asarray(v, dtype=float)
-        values.append(float(np.nanmax(v)) if v.size else np.nan)
+        finite = v[~np.isnan(v)]
+        # a missing value (None: e.g. a settling time never reached) fails the check
+        values.append(float(finite.max()) if finite.size == v.size and v.size else np.nan)
+    if np.isnan(values).any():
+        return np.nan
     return float(np.max(values)) if check.worst == "max" else float(np.min(values))
 
 
@@ -196,7 +200,8 @@ def main(argv: list[str] | None = None) -> int:
             for e in exercises:
                 print(f"{task} / {e.name}: {e.description}")
                 for c in e.checks:
-                    print(f"    {c.description} ({c.points:g} pt)")
+                    limit = f"{c.limit:g} x expert + {c.slack:g}" if c.relative_to_expert else f"{c.limit:g}"
+                    print(f"    {c.description}: {c.op} {limit} ({c.points:g} pt)")
         return 0
     if not args.task or not args.controller:
         p.error("give TASK and the path of the controller file")

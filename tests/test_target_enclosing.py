@@ -212,3 +212,12 @@ def test_rgb_frames_and_pictures(tmp_path):
     path = write_animation(ep.frames, tmp_path / "ep.gif")
     assert path.stat().st_size > 1000
     assert "target_enclosing" in mrenvs.TASKS
+
+
+def test_default_substeps_are_accurate():
+    """One RK4 step per 0.05 s period (the default) stays within 1e-4 m of 10 sub-steps."""
+    poses = []
+    for substeps in (None, 10):
+        env = parallel_env(max_cycles=600, **({} if substeps is None else {"substeps": substeps}))
+        poses.append(rollout(env, make_expert(env), seed=0).states["pose"][..., :2])
+    assert np.abs(poses[0] - poses[1]).max() < 1e-4

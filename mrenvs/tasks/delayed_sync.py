@@ -739,9 +739,11 @@ class DelayedSync(Task):
         i = env_id
         n = self.n_agents
         count = max(self._count[i], 1.0)
-        rms = np.sqrt(self._sq[i] / count)     # (N, 3): tracking, sync, sub-task
-        peak = np.sqrt(self._max_sq[i])
-        pair_rms = np.sqrt(self._sq_pair[i] / count)
+        # an episode that ended before the metric window has no window statistics: nan -> None
+        empty = np.nan if self._count[i] == 0 else 1.0
+        rms = np.sqrt(self._sq[i] / count) * empty     # (N, 3): tracking, sync, sub-task
+        peak = np.sqrt(self._max_sq[i]) * empty
+        pair_rms = np.sqrt(self._sq_pair[i] / count) * empty
         iu = np.triu_indices(n, 1)
         steps = max(self._steps[i], 1.0)
         t_meet, t_track = self._t_meet[i], self._t_track[i]
@@ -754,17 +756,17 @@ class DelayedSync(Task):
         return {
             "time": float(self._clock[i]),
             "window": [float(max(0.0, self.window_start)), float(self.horizon)],
-            "rms_tracking_error": float(rms[:, 0].max()),
-            "rms_tracking_error_per_arm": rms[:, 0].tolist(),
-            "max_tracking_error": float(peak[:, 0].max()),
-            "rms_sync_error": float(rms[:, 1].max()),
-            "rms_sync_error_per_edge": rms[:, 1].tolist(),
+            "rms_tracking_error": opt(rms[:, 0].max()),
+            "rms_tracking_error_per_arm": [opt(v) for v in rms[:, 0]],
+            "max_tracking_error": opt(peak[:, 0].max()),
+            "rms_sync_error": opt(rms[:, 1].max()),
+            "rms_sync_error_per_edge": [opt(v) for v in rms[:, 1]],
             "edges": edges,
-            "max_sync_error": float(peak[:, 1].max()),
-            "rms_subtask_error": float(rms[:, 2].max()),
-            "rms_subtask_error_per_arm": rms[:, 2].tolist(),
-            "max_subtask_error": float(peak[:, 2].max()),
-            "rms_ee_distance_per_pair": pair_rms[iu].tolist(),
+            "max_sync_error": opt(peak[:, 1].max()),
+            "rms_subtask_error": opt(rms[:, 2].max()),
+            "rms_subtask_error_per_arm": [opt(v) for v in rms[:, 2]],
+            "max_subtask_error": opt(peak[:, 2].max()),
+            "rms_ee_distance_per_pair": [opt(v) for v in pair_rms[iu]],
             "max_torque": self._tau_max[i].tolist(),
             "rms_torque": np.sqrt(self._tau_sq[i] / steps).tolist(),
             "torque_energy": (self._tau_sq[i] * self.config.control_dt).tolist(),

@@ -634,6 +634,10 @@ class Dislodging(Task):
               for k in range(2)]
         tc_all = None if None in tc else max(tc)
         n_after = max(int(a["n_after"][i]), 1)
+        after = a["n_after"][i] > 0  # statistics after the grace period exist
+
+        def after_only(v: float) -> float | None:
+            return float(v) if after else None  # an episode that ended in its grace period
         reasons = {0: None, 1: "funnel", 2: "half_plane", 3: "non_finite"}
         return {
             "time": float(self.t[i]),
@@ -651,13 +655,13 @@ class Dislodging(Task):
             "convergence_time_v": tc[0],
             "convergence_time_omega": tc[1],
             "convergence_time": tc_all,
-            "rms_z_v": float(np.sqrt(a["sum_z2_v"][i] / n_after)),
-            "rms_z_omega": float(np.sqrt(a["sum_z2_w"][i] / n_after)),
-            "max_abs_z_v": float(a["max_z_v"][i]),
-            "max_abs_z_omega": float(a["max_z_w"][i]),
+            "rms_z_v": after_only(np.sqrt(a["sum_z2_v"][i] / n_after)),
+            "rms_z_omega": after_only(np.sqrt(a["sum_z2_w"][i] / n_after)),
+            "max_abs_z_v": after_only(a["max_z_v"][i]),
+            "max_abs_z_omega": after_only(a["max_z_w"][i]),
             "final_e_v": opt(self._geo["e_v"][i]),
             "final_e_omega": opt(self._geo["e_w"][i]),
-            "mean_e_v": float(a["sum_ev_after"][i] / n_after),
+            "mean_e_v": after_only(a["sum_ev_after"][i] / n_after),
             "transmissions_v": n_v,
             "transmissions_omega": n_w,
             "transmissions_w": n_w,

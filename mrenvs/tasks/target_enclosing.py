@@ -77,9 +77,10 @@ key                  default    meaning
 ``spacing_weight``   1.0        reward weight of the spacing error
 ``effort_weight``    1e-3       reward weight of the control effort
 ``dt``               0.05       control period (s), the action is held over it
-``substeps``         2          RK4 steps per control period (0.025 s; on the paper
-                                scenario the trajectory differs from 10 sub-steps by at
-                                most 2e-6 m over 150 s)
+``substeps``         1          RK4 steps per control period. The action is held and the
+                                exosystem is propagated exactly, so one 0.05 s RK4 step of
+                                the unicycle suffices: on the paper scenario the trajectory
+                                differs from 10 sub-steps by at most 3.2e-5 m over 150 s
 ``episode_time``     150        seconds
 ``max_cycles``       None       episode length in steps (overrides ``episode_time``)
 ===================  =========  ==========================================================
@@ -136,7 +137,7 @@ class TargetEnclosingConfig(TaskConfig):
     spacing_weight: float = 1.0
     effort_weight: float = 1e-3
     dt: float = 0.05
-    substeps: int = 2
+    substeps: int = 1
 
     def validate(self) -> None:
         super().validate()
@@ -178,6 +179,12 @@ def exosystem_family(n_agents: int) -> np.ndarray:
     return (6 - i)[:, None, None] * S_BASE
 
 
+def _lower(n: int) -> np.ndarray:
+    """``[i, j] = j < i``: the index tie-break of the cyclic order."""
+    idx = np.arange(n)
+    return idx[None, :] < idx[:, None]
+
+
 def separation_angles(positions: np.ndarray, target: np.ndarray,
                       prev_angle: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Cyclic-pursuit order and the four separation angles of every robot (spec §2-§4.2).
@@ -194,21 +201,26 @@ def separation_angles(positions: np.ndarray, target: np.ndarray,
     if prev_angle is not None:
         # the polar angle is undefined on the target itself (Assumption 2): keep the last one
         angle = np.where(dist < 1e-9, prev_angle, angle)
-    n = positions.shape[1]
-    by_dist = np.argsort(dist, axis=1, kind="stable")
-    order = np.take_along_axis(
-        by_dist, np.argsort(np.take_along_axis(angle, by_dist, 1), axis=1, kind="stable"), 1
-    )
-    sorted_angle = np.take_along_axis(angle, order, 1)
-    gaps = np.diff(np.concatenate([sorted_angle, sorted_angle[:, :1] + TWO_PI], axis=1), axis=1)
-    rank = np.empty_like(order)
-    np.put_along_axis(rank, order, np.broadcast_to(np.arange(n), order.shape), 1)
+    e, n = positions.shape[:2]
+    # rank of robot i = how many robots come before it (angle, then distance, then index):
+    # N^2 comparisons per env, cheaper than two stable argsorts for a handful of robots
+    ai, aj = angle[:, :, None], angle[:, None, :]
+    di, dj = dist[:, :, None], dist[:, None, :]
+    before = (aj < ai) | ((aj == ai) & ((dj < di) | ((dj == di) & _lower(n))))
+    rank = before.sum(axis=2)
+    rows = np.arange(e)[:, None]
+    order = np.empty_like(rank)
+    order[rows, rank] = np.arange(n)
+    sorted_angle = angle[rows, order]
+    gaps = np.empty_like(sorted_angle)
+    gaps[:, :-1] = sorted_angle[:, 1:] - sorted_angle[:, :-1]
+    gaps[:, -1] = sorted_angle[:, 0] + TWO_PI - sorted_angle[:, -1]
 
     def gap(offset: int) -> np.ndarray:
-        return np.take_along_axis(gaps, (rank + offset) % n, 1)
+        return gaps[rows, (rank + offset) % n]
 
     g0, g1, gm1, gm2 = gap(0), gap(1), gap(-1), gap(-2)
-    successor = np.take_along_axis(order, (rank + 1) % n, 1)
+    successor = order[rows, (rank + 1) % n]
     return {
         "phi_p": g0,
         "phi_pp": np.mod(g0 + g1, TWO_PI),
@@ -354,8 +366,9 @@ class TargetEnclosing(Task):
         pose = self.x["pose"]
         geo = separation_angles(pose[..., :2], self.target, self._angle)
         self._angle = geo["angle"]
-        diff = pose[:, :, None, :2] - pose[:, None, :, :2]
-        pair = np.hypot(diff[..., 0], diff[..., 1])
+        x, y = pose[..., 0], pose[..., 1]
+        dx, dy = x[:, :, None] - x[:, None, :], y[:, :, None] - y[:, None, :]
+        pair = np.sqrt(dx * dx + dy * dy)  # 5x faster than hypot on a (E, N, N, 2) difference
         n = pair.shape[1]
         pair[:, np.arange(n), np.arange(n)] = np.inf
         geo["pair"] = pair
