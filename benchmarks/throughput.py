@@ -83,10 +83,13 @@ def floor_rate(name: str, num_envs: int, seconds: float) -> float | None:
     venv = gymnasium.make_vec(next(iter(mrenvs.task_module(name).Task.gym_ids)), num_envs=num_envs,
                               vectorization_mode="vector_entry_point")
     task = venv.sim.task
-    robot = getattr(task, "robot", None)
+    robot = getattr(task, "robot", None) or getattr(task, "arm", None)
     if robot is None:
         return None
     n = task.n_agents
+    # the arm tasks integrate their own control periods (action_repeat) at control_dt
+    dt = getattr(task, "control_dt", None) or getattr(task.config, "control_dt", None) or task.dt
+    substeps = task.config.substeps
     x = {"s": np.zeros((num_envs, n, robot.state_dim)) + 0.1}
     u = np.zeros((num_envs, n, robot.input_dim)) + 0.1
 
@@ -94,7 +97,7 @@ def floor_rate(name: str, num_envs: int, seconds: float) -> float | None:
         return {"s": robot.derivative(y["s"], u)}
 
     def step() -> None:
-        x["s"] = integrate(f, 0.0, x, task.dt, task.config.substeps)["s"]
+        x["s"] = integrate(f, 0.0, x, dt, substeps)["s"]
     return rate(step, seconds)
 
 
