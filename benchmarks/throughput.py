@@ -28,6 +28,17 @@ import numpy as np
 import mrenvs
 from mrenvs.core.integrator import integrate
 
+#: Tasks whose team size is configurable run with 6 agents, like the MPE2/VMAS references.
+SIX_AGENTS = {"target_enclosing": {"n_agents": 6}, "leader_following": {"n_agents": 6}}
+
+
+def _make_vec(name: str, num_envs: int):
+    task_cls = mrenvs.task_module(name).Task
+    gym_id = next(g for g, face in task_cls.gym_ids.items()
+                  if (face if isinstance(face, str) else face[0]) == "team")
+    return gymnasium.make_vec(gym_id, num_envs=num_envs, vectorization_mode="vector_entry_point",
+                              **SIX_AGENTS.get(name, {}))
+
 
 def rate(step: Callable[[], None], seconds: float, min_steps: int = 3) -> float:
     """Calls of ``step`` per second over a window of about ``seconds``."""
@@ -40,10 +51,7 @@ def rate(step: Callable[[], None], seconds: float, min_steps: int = 3) -> float:
 
 
 def task_rates(name: str, num_envs: int, seconds: float, expert: bool) -> tuple[float, int]:
-    task_cls = mrenvs.task_module(name).Task
-    gym_id = next(g for g, face in task_cls.gym_ids.items()
-                  if (face if isinstance(face, str) else face[0]) == "team")
-    venv = gymnasium.make_vec(gym_id, num_envs=num_envs, vectorization_mode="vector_entry_point")
+    venv = _make_vec(name, num_envs)
     obs, _ = venv.reset(seed=0)
     n_agents = venv.sim.task.n_agents
     rng = np.random.default_rng(0)
@@ -65,10 +73,8 @@ def task_rates(name: str, num_envs: int, seconds: float, expert: bool) -> tuple[
 
 def task_peak_memory(name: str, num_envs: int) -> float:
     """Peak traced memory (MiB) of building, resetting and stepping ``num_envs`` envs."""
-    task_cls = mrenvs.task_module(name).Task
-    gym_id = next(g for g, f in task_cls.gym_ids.items() if (f if isinstance(f, str) else f[0]) == "team")
     tracemalloc.start()
-    venv = gymnasium.make_vec(gym_id, num_envs=num_envs, vectorization_mode="vector_entry_point")
+    venv = _make_vec(name, num_envs)
     venv.reset(seed=0)
     a = np.zeros(venv.action_space.shape, np.float32)
     for _ in range(3):
@@ -80,9 +86,7 @@ def task_peak_memory(name: str, num_envs: int) -> float:
 
 def floor_rate(name: str, num_envs: int, seconds: float) -> float | None:
     """Env-steps/s of RK4 on the task's robot model alone (same shapes and sub-steps)."""
-    venv = gymnasium.make_vec(next(iter(mrenvs.task_module(name).Task.gym_ids)), num_envs=num_envs,
-                              vectorization_mode="vector_entry_point")
-    task = venv.sim.task
+    task = _make_vec(name, num_envs).sim.task
     robot = getattr(task, "robot", None) or getattr(task, "arm", None)
     if robot is None:
         return None

@@ -148,6 +148,7 @@ from typing import Any
 import numpy as np
 
 from ..core.config import ConfigError, TaskConfig, check_choice, check_int, check_positive
+from ..core.geometry import pairwise_distances
 from ..core.integrator import State
 from ..core.task import Task
 from ..network.sampling import SamplingClock, ZeroOrderHold, grid_steps
@@ -576,12 +577,7 @@ class LeaderFollowing(Task):
 
     def _update_error(self) -> None:
         self.X = formation_error(relative_pose(self.x["leader"], self.x["pose"]), self.offsets)
-        pts = self.positions()
-        diff = pts[:, :, None, :] - pts[:, None, :, :]
-        pair = np.hypot(diff[..., 0], diff[..., 1])
-        k = pair.shape[1]
-        pair[:, np.arange(k), np.arange(k)] = np.inf
-        self._pair = pair
+        self._pair = pairwise_distances(self.positions())
 
     def _accumulate(self, rows: Any, first: bool = False) -> None:
         dt = self.dt

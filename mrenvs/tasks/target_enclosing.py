@@ -100,6 +100,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from ..core.config import ConfigError, TaskConfig, check_choice, check_int, check_positive
+from ..core.geometry import pairwise_distances
 from ..core.integrator import State
 from ..core.linalg import small_matvec
 from ..core.metrics import SettlingTime
@@ -366,12 +367,8 @@ class TargetEnclosing(Task):
         pose = self.x["pose"]
         geo = separation_angles(pose[..., :2], self.target, self._angle)
         self._angle = geo["angle"]
-        x, y = pose[..., 0], pose[..., 1]
-        dx, dy = x[:, :, None] - x[:, None, :], y[:, :, None] - y[:, None, :]
-        pair = np.sqrt(dx * dx + dy * dy)  # 5x faster than hypot on a (E, N, N, 2) difference
-        n = pair.shape[1]
-        pair[:, np.arange(n), np.arange(n)] = np.inf
-        geo["pair"] = pair
+        geo["pair"] = pairwise_distances(pose[..., :2])
+        n = pose.shape[1]
         geo["radius_error"] = np.abs(geo["dist"] - self.config.radius)
         geo["spacing_error"] = np.abs(geo["phi_p"] - TWO_PI / n)
         self._geometry = geo
