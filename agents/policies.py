@@ -79,4 +79,5 @@ def load_batch_policy(spec: str, public: Any, num_envs: int) -> LearnedBatchPoli
         raise ValueError(f"{path} was trained on {cfg['task']}, not {public.task}")
     model = algo_class(algo).load(ckpt, device="cpu")
     scale = cfg["residual_scale"] if cfg["residual"] else None
-    return LearnedBatchPolicy(model, cfg["mode"], public, num_envs, scale, name=spec)
+    mode = "shared" if cfg["mode"] == "residual" else cfg["mode"]  # residual rows are shared rows
+    return LearnedBatchPolicy(model, mode, public, num_envs, scale, name=spec)

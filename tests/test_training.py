@@ -127,3 +127,15 @@ def test_behaviour_cloning_moves_the_policy_to_the_expert():
     before = mse()
     train.behaviour_cloning(model, venv, episodes=2, epochs=5, seed=0)
     assert mse() < 0.5 * before
+
+
+def test_residual_run_evaluates_through_the_benchmark(tmp_path):
+    run = tmp_path / "res"
+    train.main(FAST + ["--mode", "residual", "--timesteps", "1200", "--out", str(run)])
+    res = benchmark.evaluate("target_enclosing", f"ppo:{run}", seeds=[0, 1],
+                             config={"scenario": "random", "max_cycles": 30})
+    expert = benchmark.evaluate("target_enclosing", "expert", seeds=[0, 1],
+                                config={"scenario": "random", "max_cycles": 30})
+    # a fresh residual policy stays close to the expert it corrects
+    for a, b in zip(res.summaries, expert.summaries):
+        assert abs(a["radius_error_max"] - b["radius_error_max"]) < 0.5
