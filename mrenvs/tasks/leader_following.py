@@ -112,7 +112,8 @@ key                     default       meaning
 ``u_max``               (0.3, 0.3)    input box ``|v - v_hat| <= u_1``, ``|w - w_hat| <= u_2``
 ``collision_distance``  0.2           threshold of the collision count [m]
 ``dt``                  0.05          base step [s] (sampling instants lie on it)
-``substeps``            2             RK4 steps per base step
+``substeps``            1             RK4 steps per base step (inputs are held; on the paper
+                                      scenario 1 and 10 sub-steps agree to 1e-10 in ||X(10)||)
 ``episode_time``        100           seconds
 ``max_cycles``          None          episode length in steps (overrides ``episode_time``)
 ======================  ============  ======================================================
@@ -286,7 +287,7 @@ class LeaderFollowingConfig(TaskConfig):
     u_max: Any = (0.3, 0.3)
     collision_distance: float = 0.2
     dt: float = 0.05
-    substeps: int = 2
+    substeps: int = 1
 
     def __post_init__(self) -> None:
         if self.offsets is not None:
