@@ -616,8 +616,10 @@ class Dislodging(Task):
             "u1": self.u[:, 0], "u2": self.u[:, 1], "at_limit": at_limit.astype(float),
             "wheel_radius": self.radius,
         }
-        return {k: np.repeat(np.nan_to_num(np.asarray(v, float))[:, None], self.n_agents, axis=1)
-                for k, v in per_env.items()}
+        # one nan_to_num and one repeat for all metrics (this runs every step)
+        stacked = np.nan_to_num(np.stack([np.asarray(v, float) for v in per_env.values()]))
+        stacked = np.repeat(stacked[:, :, None], self.n_agents, axis=2)
+        return dict(zip(per_env, stacked))
 
     def summary(self, env_id: int) -> dict[str, Any]:
         a, i = self._acc, env_id
