@@ -180,12 +180,6 @@ def exosystem_family(n_agents: int) -> np.ndarray:
     return (6 - i)[:, None, None] * S_BASE
 
 
-def _lower(n: int) -> np.ndarray:
-    """``[i, j] = j < i``: the index tie-break of the cyclic order."""
-    idx = np.arange(n)
-    return idx[None, :] < idx[:, None]
-
-
 def separation_angles(positions: np.ndarray, target: np.ndarray,
                       prev_angle: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Cyclic-pursuit order and the four separation angles of every robot (spec §2-§4.2).
@@ -203,15 +197,11 @@ def separation_angles(positions: np.ndarray, target: np.ndarray,
         # the polar angle is undefined on the target itself (Assumption 2): keep the last one
         angle = np.where(dist < 1e-9, prev_angle, angle)
     e, n = positions.shape[:2]
-    # rank of robot i = how many robots come before it (angle, then distance, then index):
-    # N^2 comparisons per env, cheaper than two stable argsorts for a handful of robots
-    ai, aj = angle[:, :, None], angle[:, None, :]
-    di, dj = dist[:, :, None], dist[:, None, :]
-    before = (aj < ai) | ((aj == ai) & ((dj < di) | ((dj == di) & _lower(n))))
-    rank = before.sum(axis=2)
+    # counter-clockwise order: by angle, ties by distance, then by index (lexsort is stable)
+    order = np.lexsort((dist, angle), axis=-1)
     rows = np.arange(e)[:, None]
-    order = np.empty_like(rank)
-    order[rows, rank] = np.arange(n)
+    rank = np.empty_like(order)
+    rank[rows, order] = np.arange(n)
     sorted_angle = angle[rows, order]
     gaps = np.empty_like(sorted_angle)
     gaps[:, :-1] = sorted_angle[:, 1:] - sorted_angle[:, :-1]
@@ -367,10 +357,14 @@ class TargetEnclosing(Task):
         pose = self.x["pose"]
         geo = separation_angles(pose[..., :2], self.target, self._angle)
         self._angle = geo["angle"]
-        geo["pair"] = pairwise_distances(pose[..., :2])
-        n = pose.shape[1]
+        pair = pairwise_distances(pose[..., :2])
+        e, n = pose.shape[:2]
+        geo["pair"] = pair
+        geo["nearest"] = pair.min(axis=2)
+        geo["next_distance"] = pair[np.arange(e)[:, None], np.arange(n), geo["successor"]]
         geo["radius_error"] = np.abs(geo["dist"] - self.config.radius)
         geo["spacing_error"] = np.abs(geo["phi_p"] - TWO_PI / n)
+        geo["cos"], geo["sin"] = np.cos(pose[..., 2]), np.sin(pose[..., 2])
         self._geometry = geo
 
     def _accumulate(self, rows: Any) -> None:
@@ -379,16 +373,15 @@ class TargetEnclosing(Task):
         self._settle5.update(geo["radius_error"][rows], t, rows)
         self._settle1.update(geo["radius_error"][rows], t, rows)
         self._settle_deg.update(geo["spacing_error"][rows].max(axis=1), t, rows)
-        self._min_dist[rows] = np.minimum(self._min_dist[rows], geo["pair"][rows].min(axis=(1, 2)))
+        self._min_dist[rows] = np.minimum(self._min_dist[rows], geo["nearest"][rows].min(axis=1))
         self._close[rows] |= geo["pair"][rows] < 0.2
         self._min_phi[rows] = np.minimum(self._min_phi[rows], geo["phi_p"][rows].min(axis=1))
 
     # ---- observation, reward, metrics -----------------------------------
     def body_frame_target(self) -> np.ndarray:
         """``p_0^i = R(theta_i)(p_0 - p_i)`` (eq. 3), shape ``(E, N, 2)``."""
-        pose = self.x["pose"]
-        d = self.target - pose[..., :2]
-        c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
+        d = self.target - self.x["pose"][..., :2]
+        c, s = self._geometry["cos"], self._geometry["sin"]  # of the current headings
         return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
 
     def observe(self) -> np.ndarray:
@@ -409,14 +402,12 @@ class TargetEnclosing(Task):
 
     def metrics(self) -> dict[str, np.ndarray]:
         geo = self._geometry
-        pose = self.x["pose"]
-        nxt = np.take_along_axis(pose[..., :2], geo["successor"][..., None], 1)
         return {
             "radius_error": geo["radius_error"],
             "spacing_error": geo["spacing_error"],
             "separation_angle": geo["phi_p"],
-            "next_distance": np.linalg.norm(pose[..., :2] - nxt, axis=-1),
-            "min_distance": geo["pair"].min(axis=2),
+            "next_distance": geo["next_distance"],
+            "min_distance": geo["nearest"],
         }
 
     def summary(self, env_id: int) -> dict[str, Any]:
