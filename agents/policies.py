@@ -31,9 +31,17 @@ class LearnedBatchPolicy:
     """An SB3 model in one of the training modes, acting on batched observations."""
 
     def __init__(self, model: Any, mode: str, public: Any, num_envs: int,
-                 residual_scale: float | None = None, name: str = "learned") -> None:
+                 residual_scale: float | None = None, name: str = "learned",
+                 trained_act_high: Any = None) -> None:
         self.model, self.mode, self.name = model, mode, name
         self.residual_scale = residual_scale
+        # a policy trained in a smaller action box keeps commanding the same physical
+        # actions in a wider one: rescale its normalised output (residuals stay as trained)
+        self.rescale = None
+        if trained_act_high is not None and residual_scale is None:
+            ratio = np.asarray(trained_act_high, float) / public.act_high
+            if not np.allclose(ratio, 1.0):
+                self.rescale = ratio
         self.shape = (num_envs, len(public.agents), public.act_high.shape[0])
         self.expert = None
         if residual_scale is not None or mode == "ego":
@@ -48,8 +56,12 @@ class LearnedBatchPolicy:
     def act(self, obs: np.ndarray) -> np.ndarray:
         expert = None if self.expert is None else np.asarray(self.expert.act(obs), np.float64)
         learner, _ = self.model.predict(rows_from_batch(self.mode, obs), deterministic=True)
-        return compose_actions(self.mode, np.asarray(learner, np.float64), self.shape, expert,
-                               self.residual_scale)
+        action = compose_actions(self.mode, np.asarray(learner, np.float64), self.shape, expert,
+                                 self.residual_scale)
+        if self.rescale is not None:
+            own = slice(0, 1) if self.mode == "ego" else slice(None)
+            action[:, own] = action[:, own] * self.rescale
+        return action
 
 
 def read_run(path: str | Path) -> tuple[dict[str, Any], Path]:
@@ -80,4 +92,5 @@ def load_batch_policy(spec: str, public: Any, num_envs: int) -> LearnedBatchPoli
     model = algo_class(algo).load(ckpt, device="cpu")
     scale = cfg["residual_scale"] if cfg["residual"] else None
     mode = "shared" if cfg["mode"] == "residual" else cfg["mode"]  # residual rows are shared rows
-    return LearnedBatchPolicy(model, mode, public, num_envs, scale, name=spec)
+    return LearnedBatchPolicy(model, mode, public, num_envs, scale, name=spec,
+                              trained_act_high=cfg.get("act_high"))

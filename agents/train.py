@@ -103,7 +103,7 @@ def policy_factory(model: Any, cfg: dict[str, Any]):
     def make(public: Any, num_envs: int) -> LearnedBatchPolicy:
         return LearnedBatchPolicy(model, mode, public, num_envs,
                                   cfg["residual_scale"] if cfg["residual"] else None,
-                                  name=f"{cfg['algo']}-{cfg['mode']}")
+                                  name=f"{cfg['algo']}-{cfg['mode']}", trained_act_high=cfg.get("act_high"))
     return make
 
 
@@ -147,7 +147,7 @@ def behaviour_cloning(model: Any, venv: BatchedVecEnv, episodes: int, epochs: in
             opt.zero_grad()
             loss.backward()
             opt.step()
-    return float(loss)
+    return float(loss.detach())
 
 
 class TrainingCallback(BaseCallback):
@@ -250,6 +250,7 @@ def train(cfg: dict[str, Any], run: Path, resume: bool = False) -> Any:
         tb = str(run / "tb")
     except ImportError:
         pass
+    cfg["act_high"] = venv.public.act_high.tolist()  # the box the policy was trained in
     if resume:
         model = algo.load(run / "checkpoints" / "latest.zip", env=venv, device="cpu",
                           tensorboard_log=tb)
