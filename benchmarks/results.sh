@@ -13,10 +13,8 @@ declare -A STEPS_RESIDUAL=([target_enclosing]=300000 [leader_following]=300000
                            [manipulator_consensus]=500000 [dislodging]=300000 [delayed_sync]=500000)
 # Extra flags of the shared-PPO runs, where the defaults did not learn within the budget:
 # manipulator_consensus trains in a 100 N m box at 10 ms (the policy's actions are rescaled
-# to the same torques in the benchmark's 2000 N m box at 1 ms); dislodging starts from a
-# behaviour-cloned copy of the expert.
-declare -A EXTRA_SHARED=([manipulator_consensus]="--env torque_limit=100 --env action_repeat=10"
-                         [dislodging]="--bc-episodes 16 --bc-epochs 10")
+# to the same torques in the benchmark's 2000 N m box at 1 ms).
+declare -A EXTRA_SHARED=([manipulator_consensus]="--env torque_limit=100 --env action_repeat=10")
 declare -A EXTRA_EXPERTS=([manipulator_consensus]="expert:post_T=hold,expert:controller=pd_ct,")
 mkdir -p runs
 for task in "${tasks[@]}"; do
