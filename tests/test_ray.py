@@ -54,6 +54,10 @@ def test_rllib_ppo_two_iterations_checkpoint_restore_evaluate(ray_local, tmp_pat
                    seeds=[0, 1], config={"scenario": "random", "max_cycles": 50})
     algo.stop()
     assert len(res.summaries) == 2 and np.isfinite(res.summaries[0]["radius_error_max"])
+    # resume continues from the saved step count to the new total
+    train.main(["--resume", str(run), "--timesteps", "1200"])
+    state = json.loads((run / "rllib_state.json").read_text())
+    assert state["timesteps"] >= 1200 and state["iterations"] == 3
 
 
 def test_sweep_rows_and_failed_trial(ray_local, tmp_path):
