@@ -42,6 +42,22 @@ def render_frame(renderer: FrameRenderer | None, mode: str | None, fps: float) -
     return None
 
 
+def ego_spaces(task: Task) -> tuple[spaces.Box, spaces.Box]:
+    """Observation and action space of the ego agent (the first); raises for a one-agent task."""
+    if task.n_agents < 2:
+        raise ValueError("the ego face needs at least two agents")
+    return (spaces.Box(task.obs_low, task.obs_high, dtype=np.float32),
+            spaces.Box(-1.0, 1.0, shape=task.act_high.shape, dtype=np.float32))
+
+
+def teammate_expert(task: Task, num_envs: int) -> Any:
+    """The batched expert for every agent but the first (the ego faces' teammates)."""
+    from baselines import make_expert_core
+
+    return make_expert_core(public_info(task), agent_ids=np.arange(1, task.n_agents),
+                            num_envs=num_envs)
+
+
 class _SingleFace(gym.Env):
     """Shared plumbing of the single-env Gymnasium faces."""
 
@@ -137,17 +153,10 @@ class EgoEnv(_SingleFace):
                  teammate_policy: Any = "expert", **config: Any):
         super().__init__(task_cls, render_mode, **config)
         task = self.sim.task
-        if task.n_agents < 2:
-            raise ValueError("the ego face needs at least two agents")
-        act_dim = task.act_high.shape[0]
-        self.observation_space = spaces.Box(task.obs_low, task.obs_high, dtype=np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(act_dim,), dtype=np.float32)
-        self._action = np.zeros((1, task.n_agents, act_dim))
+        self.observation_space, self.action_space = ego_spaces(task)
+        self._action = np.zeros((1, task.n_agents, task.act_high.shape[0]))
         if teammate_policy == "expert":
-            from baselines import make_expert_core
-
-            teammate_policy = make_expert_core(public_info(task), agent_ids=np.arange(1, task.n_agents),
-                                               num_envs=1)
+            teammate_policy = teammate_expert(task, num_envs=1)
         self.teammates = teammate_policy
         self._obs = None
 
@@ -287,17 +296,10 @@ class EgoVectorEnv(TeamVectorEnv):
                  **config: Any):
         super().__init__(task_cls, num_envs, render_mode, **config)
         task = self.sim.task
-        if task.n_agents < 2:
-            raise ValueError("the ego face needs at least two agents")
-        act_dim = task.act_high.shape[0]
-        self.single_observation_space = spaces.Box(task.obs_low, task.obs_high, dtype=np.float32)
-        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(act_dim,), dtype=np.float32)
+        self.single_observation_space, self.single_action_space = ego_spaces(task)
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, num_envs)
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, num_envs)
-        from baselines import make_expert_core
-
-        self.teammates = make_expert_core(public_info(task), agent_ids=np.arange(1, task.n_agents),
-                                          num_envs=num_envs)
+        self.teammates = teammate_expert(task, num_envs)
         self._last_obs = np.zeros((num_envs, task.n_agents, task.obs_low.shape[0]), np.float32)
 
     def _view(self, obs: np.ndarray) -> np.ndarray:
