@@ -120,23 +120,15 @@ def test_faces_agree_with_parallel_env():
     ep = rollout(par, make_expert(par), seed=0)
     final = ep.states["pose"][-1]
 
-    team = gymnasium.make("mrenvs/TargetEnclosing-v0", max_cycles=steps)
-    expert = make_expert(team)
-    obs, _ = team.reset(seed=0)
-    done = False
-    while not done:
-        obs, _, term, trunc, _ = team.step(expert.act(obs))
-        done = term or trunc
-    np.testing.assert_allclose(team.unwrapped.sim.task.x["pose"][0], final, atol=1e-12)
-
-    ego = gymnasium.make("mrenvs/TargetEnclosingEgo-v0", max_cycles=steps)
-    expert = make_expert(ego)
-    obs, _ = ego.reset(seed=0)
-    done = False
-    while not done:
-        obs, _, term, trunc, _ = ego.step(expert.act(obs))
-        done = term or trunc
-    np.testing.assert_allclose(ego.unwrapped.sim.task.x["pose"][0], final, atol=1e-12)
+    for gym_id in ("mrenvs/TargetEnclosing-v0", "mrenvs/TargetEnclosingEgo-v0"):
+        env = gymnasium.make(gym_id, max_cycles=steps)
+        expert = make_expert(env)
+        obs, _ = env.reset(seed=0)
+        done = False
+        while not done:
+            obs, _, term, trunc, _ = env.step(expert.act(obs))
+            done = term or trunc
+        np.testing.assert_allclose(env.unwrapped.sim.task.x["pose"][0], final, atol=1e-12)
 
     venv = gymnasium.make_vec("mrenvs/TargetEnclosing-v0", num_envs=3, max_cycles=steps)
     expert = make_expert(venv)
