@@ -4,10 +4,13 @@ A run folder written by ``train.py`` holds ``config.json`` (task, algorithm, mod
 residual settings), ``checkpoints/latest.zip`` and ``checkpoints/best.zip`` (best
 on the evaluation seeds; used by default, a ``.zip`` path picks another); ``load_batch_policy("ppo:runs/X",
 public, num_envs)`` turns it into ``act(obs (E, N, obs_dim)) -> (E, N, act_dim)``.
+A run trained with ``--normalize-obs`` keeps the observation statistics beside each
+checkpoint (``step_N.obs_norm.npz``); the loaded policy normalises with them.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 from typing import Any
@@ -27,13 +30,50 @@ def algo_class(name: str):
     return {"ppo": sb3.PPO, "sac": sb3.SAC}[name]
 
 
+@dataclasses.dataclass(frozen=True)
+class ObsNormalizer:
+    """A frozen copy of SB3 ``VecNormalize``'s observation statistics."""
+
+    mean: np.ndarray
+    var: np.ndarray
+    clip: float
+    epsilon: float
+
+    def __call__(self, rows: np.ndarray) -> np.ndarray:
+        z = (rows - self.mean) / np.sqrt(self.var + self.epsilon)
+        return np.clip(z, -self.clip, self.clip).astype(np.float32)
+
+    @classmethod
+    def from_vec_normalize(cls, venv: Any) -> ObsNormalizer:
+        return cls(venv.obs_rms.mean.copy(), venv.obs_rms.var.copy(), float(venv.clip_obs),
+                   float(venv.epsilon))
+
+    @staticmethod
+    def path_for(checkpoint: Path) -> Path:
+        return checkpoint.with_suffix(".obs_norm.npz")
+
+    def save(self, checkpoint: Path) -> None:
+        np.savez(self.path_for(checkpoint), mean=self.mean, var=self.var, clip=self.clip,
+                 epsilon=self.epsilon)
+
+    @classmethod
+    def load(cls, checkpoint: Path) -> ObsNormalizer | None:
+        """The statistics saved with ``checkpoint``; None for a run without normalisation."""
+        path = cls.path_for(checkpoint)
+        if not path.exists():
+            return None
+        with np.load(path) as f:
+            return cls(f["mean"], f["var"], float(f["clip"]), float(f["epsilon"]))
+
+
 class LearnedBatchPolicy:
     """An SB3 model in one of the training modes, acting on batched observations."""
 
     def __init__(self, model: Any, mode: str, public: Any, num_envs: int,
                  residual_scale: float | None = None, name: str = "learned",
-                 trained_act_high: Any = None) -> None:
+                 trained_act_high: Any = None, obs_norm: ObsNormalizer | None = None) -> None:
         self.model, self.mode, self.name = model, mode, name
+        self.obs_norm = obs_norm
         self.residual_scale = residual_scale
         # a policy trained in a smaller action box keeps commanding the same physical
         # actions in a wider one: rescale its normalised output (residuals stay as trained)
@@ -55,7 +95,10 @@ class LearnedBatchPolicy:
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         expert = None if self.expert is None else np.asarray(self.expert.act(obs), np.float64)
-        learner, _ = self.model.predict(rows_from_batch(self.mode, obs), deterministic=True)
+        rows = rows_from_batch(self.mode, obs)
+        if self.obs_norm is not None:
+            rows = self.obs_norm(rows)
+        learner, _ = self.model.predict(rows, deterministic=True)
         action = compose_actions(self.mode, np.asarray(learner, np.float64), self.shape, expert,
                                  self.residual_scale)
         if self.rescale is not None:
@@ -93,4 +136,4 @@ def load_batch_policy(spec: str, public: Any, num_envs: int) -> LearnedBatchPoli
     scale = cfg["residual_scale"] if cfg["residual"] else None
     mode = "shared" if cfg["mode"] == "residual" else cfg["mode"]  # residual rows are shared rows
     return LearnedBatchPolicy(model, mode, public, num_envs, scale, name=spec,
-                              trained_act_high=cfg.get("act_high"))
+                              trained_act_high=cfg.get("act_high"), obs_norm=ObsNormalizer.load(ckpt))

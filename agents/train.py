@@ -9,7 +9,9 @@ Modes: ``shared`` (one policy for every agent, every (env, agent) pair a row),
 teammates run the expert), ``residual`` (shared rows; action = expert + bounded
 learned correction). ``--bc-episodes K`` warm-starts the policy by behaviour cloning
 from K expert episodes (not for ``residual``, whose zero correction already is the
-expert).
+expert). ``--normalize-obs`` trains behind SB3's ``VecNormalize`` (running observation
+mean and variance; rewards stay the task's); the statistics are saved beside every
+checkpoint and the loaded policy applies them.
 
 ``--backend rllib`` trains multi-agent PPO with RLlib instead (see
 :mod:`agents.rllib_backend`); ``train.py sweep --config sweeps/NAME.yaml`` runs a Ray
@@ -40,7 +42,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 import mrenvs
 
-from .policies import LearnedBatchPolicy, algo_class
+from .policies import LearnedBatchPolicy, ObsNormalizer, algo_class
 from .vec_env import BatchedVecEnv
 
 MODES = ("shared", "team", "ego", "residual")
@@ -85,6 +87,7 @@ def build_config(args: argparse.Namespace) -> dict[str, Any]:
         "algo_kwargs": algo_kw, "eval_every": args.eval_every, "eval_episodes": args.eval_episodes,
         "eval_seed": args.eval_seed, "checkpoint_every": args.checkpoint_every,
         "bc_episodes": args.bc_episodes, "bc_epochs": args.bc_epochs,
+        "normalize_obs": bool(args.normalize_obs or task_hp.get("normalize_obs", False)),
         "command": " ".join(sys.argv), "versions": package_versions(),
         "backend": args.backend, "ray_address": args.ray_address, "ray_num_cpus": args.ray_num_cpus,
         "rllib_policies": args.rllib_policies, "rllib_env_runners": args.rllib_env_runners,
@@ -99,16 +102,28 @@ def make_vec_env(cfg: dict[str, Any]) -> BatchedVecEnv:
 
 def policy_factory(model: Any, cfg: dict[str, Any]):
     mode = "shared" if cfg["mode"] == "residual" else cfg["mode"]
+    norm = obs_normalizer(model)
 
     def make(public: Any, num_envs: int) -> LearnedBatchPolicy:
         return LearnedBatchPolicy(model, mode, public, num_envs,
                                   cfg["residual_scale"] if cfg["residual"] else None,
-                                  name=f"{cfg['algo']}-{cfg['mode']}", trained_act_high=cfg.get("act_high"))
+                                  name=f"{cfg['algo']}-{cfg['mode']}", trained_act_high=cfg.get("act_high"),
+                                  obs_norm=norm)
     return make
 
 
+def obs_normalizer(model: Any) -> ObsNormalizer | None:
+    """A snapshot of the training env's observation statistics (None without ``VecNormalize``)."""
+    vn = model.get_vec_normalize_env()
+    return None if vn is None else ObsNormalizer.from_vec_normalize(vn)
+
+
 def behaviour_cloning(model: Any, venv: BatchedVecEnv, episodes: int, epochs: int, seed: int) -> float:
-    """Fit the policy's deterministic action to the expert's on ``episodes`` expert rollouts."""
+    """Fit the policy's deterministic action to the expert's on ``episodes`` expert rollouts.
+
+    Behind ``VecNormalize`` the observation statistics are first fitted to the expert's
+    rollouts, so the cloned policy sees the inputs it will see in training.
+    """
     import torch
 
     from baselines import make_expert_core
@@ -127,7 +142,12 @@ def behaviour_cloning(model: Any, venv: BatchedVecEnv, episodes: int, epochs: in
             obs_rows.append(venv.rows_from_batch(batch_obs))
             act_rows.append(venv.rows_from_batch(a) if venv.mode != "ego" else a[:, 0])
             batch_obs, *_ = venv.sim.step(a)
-    x = torch.as_tensor(np.concatenate(obs_rows), dtype=torch.float32)
+    x_raw = np.concatenate(obs_rows)
+    vn = model.get_vec_normalize_env()
+    if vn is not None:
+        vn.obs_rms.update(x_raw)
+        x_raw = vn.normalize_obs(x_raw)
+    x = torch.as_tensor(x_raw, dtype=torch.float32)
     y = torch.as_tensor(np.concatenate(act_rows).reshape(len(x), -1), dtype=torch.float32)
     policy = model.policy
     params = policy.actor.parameters() if hasattr(policy, "actor") and policy.actor is not None \
@@ -190,28 +210,45 @@ class TrainingCallback(BaseCallback):
 
 
 def keep_best(model: Any, run: Path, metrics: dict[str, float]) -> bool:
-    """Save ``checkpoints/best.zip`` when the first main metric (lower is better) improves.
+    """Save ``checkpoints/best.zip`` when the main metrics improve (lower is better).
 
-    The evaluation seeds (``--eval-seed``, default 1000..) are disjoint from the
-    benchmark's (0..), so this is model selection on a validation set.
+    Compared in the task's ``main_metrics`` order, lexicographically: a binary first
+    metric (dislodging's failure rate) is tied by every surviving policy, and the next
+    one (its safety cost) then decides. Not-a-number counts as worst. The evaluation
+    seeds (``--eval-seed``, default 1000..) are disjoint from the benchmark's (0..), so
+    this is model selection on a validation set.
     """
-    key, value = next(iter(metrics.items()))
-    record = run / "checkpoints" / "best.json"
-    best = json.loads(record.read_text())["value"] if record.exists() else np.inf
-    if not np.isfinite(value) or value >= best:
+    values = [v if np.isfinite(v) else np.inf for v in metrics.values()]
+    if not np.isfinite(values[0]):
         return False
+    record = run / "checkpoints" / "best.json"
+    if record.exists():
+        saved = json.loads(record.read_text())
+        best = saved.get("values", [saved["value"]])
+        if values[:len(best)] >= best:
+            return False
     record.parent.mkdir(parents=True, exist_ok=True)
-    model.save(run / "checkpoints" / "best.zip")
-    record.write_text(json.dumps({"metric": key, "value": value, "timesteps": model.num_timesteps}))
+    save_model(model, run / "checkpoints" / "best.zip")
+    key = next(iter(metrics))
+    record.write_text(json.dumps({"metric": key, "value": values[0], "metrics": list(metrics),
+                                  "values": values, "timesteps": model.num_timesteps}))
     return True
+
+
+def save_model(model: Any, path: Path) -> None:
+    """The SB3 checkpoint and, behind ``VecNormalize``, its observation statistics."""
+    model.save(path)
+    norm = obs_normalizer(model)
+    if norm is not None:
+        norm.save(path)
 
 
 def save_checkpoint(model: Any, run: Path) -> Path:
     ckpt = run / "checkpoints"
     ckpt.mkdir(parents=True, exist_ok=True)
     path = ckpt / f"step_{model.num_timesteps}.zip"
-    model.save(path)
-    model.save(ckpt / "latest.zip")
+    save_model(model, path)
+    save_model(model, ckpt / "latest.zip")
     if hasattr(model, "replay_buffer") and model.replay_buffer is not None:
         model.save_replay_buffer(ckpt / "replay_buffer.pkl")
     return path
@@ -241,7 +278,15 @@ def train(cfg: dict[str, Any], run: Path, resume: bool = False) -> Any:
     import torch
 
     torch.set_num_threads(1)
-    venv = make_vec_env(cfg)
+    venv = train_env = make_vec_env(cfg)
+    if cfg.get("normalize_obs"):
+        from stable_baselines3.common.vec_env import VecNormalize
+
+        train_env = VecNormalize(venv, norm_obs=True, norm_reward=False)
+        norm = ObsNormalizer.load(run / "checkpoints" / "latest.zip") if resume else None
+        if norm is not None:
+            train_env.obs_rms.mean, train_env.obs_rms.var = norm.mean.copy(), norm.var.copy()
+            train_env.obs_rms.count = 1e6  # a resumed run continues from settled statistics
     algo = algo_class(cfg["algo"])
     tb = None
     try:
@@ -252,7 +297,7 @@ def train(cfg: dict[str, Any], run: Path, resume: bool = False) -> Any:
         pass
     cfg["act_high"] = venv.public.act_high.tolist()  # the box the policy was trained in
     if resume:
-        model = algo.load(run / "checkpoints" / "latest.zip", env=venv, device="cpu",
+        model = algo.load(run / "checkpoints" / "latest.zip", env=train_env, device="cpu",
                           tensorboard_log=tb)
         buf = run / "checkpoints" / "replay_buffer.pkl"
         if buf.exists() and hasattr(model, "load_replay_buffer"):
@@ -260,7 +305,7 @@ def train(cfg: dict[str, Any], run: Path, resume: bool = False) -> Any:
     else:
         run.mkdir(parents=True, exist_ok=True)
         (run / "config.json").write_text(json.dumps(cfg, indent=2))
-        model = algo("MlpPolicy", venv, seed=cfg["seed"], device="cpu", tensorboard_log=tb,
+        model = algo("MlpPolicy", train_env, seed=cfg["seed"], device="cpu", tensorboard_log=tb,
                      verbose=0, **cfg["algo_kwargs"])
         if cfg["bc_episodes"] and not cfg["residual"]:
             loss = behaviour_cloning(model, venv, cfg["bc_episodes"], cfg["bc_epochs"], cfg["seed"])
@@ -296,6 +341,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--checkpoint-every", type=int, default=50_000)
     p.add_argument("--bc-episodes", type=int, default=0)
     p.add_argument("--bc-epochs", type=int, default=5)
+    p.add_argument("--normalize-obs", action="store_true",
+                   help="train behind VecNormalize (observation statistics saved with checkpoints)")
     p.add_argument("--backend", choices=("sb3", "rllib"), default="sb3")
     p.add_argument("--ray-address", default=None, help="rllib: an existing Ray cluster (HOST:PORT)")
     p.add_argument("--ray-num-cpus", type=int, default=None, help="rllib: CPUs of a local Ray instance")

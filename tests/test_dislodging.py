@@ -195,6 +195,26 @@ def test_paper_cases_reference_values(example):
             assert s["final_e_v"] == pytest.approx(1.13, abs=0.015)
 
 
+def test_default_substeps_are_accurate():
+    """The default 2 RK4 sub-steps per 10 ms sample against the spec's 10 x 1 ms, open loop:
+    the same held torques (the expert's, recorded at 10 sub-steps) over a whole episode."""
+    assert DislodgingConfig().substeps == 2
+    cfg = {"example": 2, "case": "III"}
+    fine = BatchedSim(Dislodging, DislodgingConfig(**cfg, substeps=10), 1)
+    coarse = BatchedSim(Dislodging, DislodgingConfig(**cfg), 1)
+    obs = fine.reset(seed=0)
+    coarse.reset(seed=0)
+    expert = DislodgingExpert(public_info(fine.task))
+    worst = np.zeros(5)
+    for _ in range(fine.max_cycles):
+        a = expert.act(obs)
+        obs, *_ = fine.step(a)
+        coarse.step(a)
+        worst = np.maximum(worst, np.abs(fine.task.x["robot"][0] - coarse.task.x["robot"][0]))
+    assert worst[0] < 1e-4 and worst[1] < 1e-4      # position (m)
+    assert worst[3] < 5e-5 and worst[4] < 2e-5      # v (m/s), omega (rad/s)
+
+
 def test_random_initial_conditions_no_failure():
     cfg = DislodgingConfig(case="random")
     sim = BatchedSim(Dislodging, cfg, num_envs=20)

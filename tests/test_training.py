@@ -139,3 +139,48 @@ def test_residual_run_evaluates_through_the_benchmark(tmp_path):
     # a fresh residual policy stays close to the expert it corrects
     for a, b in zip(res.summaries, expert.summaries):
         assert abs(a["radius_error_max"] - b["radius_error_max"]) < 0.5
+
+
+def test_normalized_run_saves_statistics_the_loaded_policy_applies(tmp_path):
+    from stable_baselines3 import PPO
+
+    from agents.policies import ObsNormalizer, load_batch_policy
+    from mrenvs.core.parallel import public_info
+
+    run = tmp_path / "norm"
+    train.main(FAST + ["--timesteps", "1200", "--normalize-obs", "--out", str(run)])
+    latest = run / "checkpoints" / "latest.zip"
+    norm = ObsNormalizer.load(latest)
+    assert norm is not None and ObsNormalizer.load(run / "checkpoints" / "best.zip") is not None
+    assert np.all(norm.var > 0) and not np.allclose(norm.mean, 0)   # fitted, not the initial stats
+    venv = BatchedVecEnv("target_enclosing", num_envs=1, mode="shared", scenario="random")
+    policy = load_batch_policy(f"ppo:{latest}", public_info(venv.sim.task), 1)
+    assert policy.obs_norm is not None
+    obs = venv.sim.reset(seed=0)
+    model = PPO.load(latest, device="cpu")
+    expected, _ = model.predict(norm(obs.reshape(6, -1)), deterministic=True)
+    assert np.allclose(policy.act(obs).reshape(6, -1), expected)
+    # resuming continues from the saved statistics
+    train.main(["--resume", str(run), "--timesteps", "2400"])
+    assert PPO.load(latest).num_timesteps >= 2400 and ObsNormalizer.load(latest) is not None
+
+
+def test_best_checkpoint_is_chosen_lexicographically(tmp_path):
+    class Model:
+        num_timesteps = 0
+
+        def save(self, path):
+            path.write_text(str(self.num_timesteps))
+
+        def get_vec_normalize_env(self):
+            return None
+
+    model = Model()
+    picked = []
+    for step, (failure, cost) in enumerate([(1.0, 5.0), (0.0, 250.0), (0.0, 300.0), (0.0, 180.0),
+                                            (np.nan, 1.0), (0.0, np.nan)]):
+        model.num_timesteps = step
+        picked.append(train.keep_best(model, tmp_path, {"failure": failure, "safety_cost": cost}))
+    # a tie on the binary failure rate is broken by the safety cost; NaN never wins
+    assert picked == [True, True, False, True, False, False]
+    assert (tmp_path / "checkpoints" / "best.zip").read_text() == "3"

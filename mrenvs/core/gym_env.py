@@ -274,9 +274,8 @@ class TeamVectorEnv(VectorEnv):
         if finished is not None and len(finished):
             episode = np.full(self.num_envs, None, dtype=object)
             mask = np.zeros(self.num_envs, dtype=bool)
-            for i in finished:
-                episode[i] = task.summary(int(i))
-                mask[i] = True
+            episode[finished] = task.summaries(finished)
+            mask[finished] = True
             info["episode"], info["_episode"] = episode, mask
         return info
 

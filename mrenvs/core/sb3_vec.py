@@ -139,8 +139,7 @@ class BatchedVecEnv(VecEnv):
         if done_env.any():
             per_env = self.n_agents if self.mode == "shared" else 1
             ids = np.flatnonzero(done_env)
-            for e in ids:
-                summary = self.sim.task.summary(int(e))
+            for e, summary in zip(ids, self.sim.task.summaries(ids)):
                 truncated = bool(trunc[e].all() and not term[e].any())
                 for r in range(e * per_env, (e + 1) * per_env):
                     infos[r] = {"terminal_observation": rows[r].copy(), "episode_summary": summary,

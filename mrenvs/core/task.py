@@ -125,6 +125,14 @@ class Task(ABC):
     def summary(self, env_id: int) -> dict[str, Any]:
         """The episode summary of one env (reported at the last step)."""
 
+    def summaries(self, env_ids: np.ndarray) -> list[dict[str, Any]]:
+        """The summaries of several envs that finished on the same step.
+
+        A task whose episodes end often (many envs per step) may override this with
+        column-wise array work; the default asks :meth:`summary` once per env.
+        """
+        return [self.summary(int(i)) for i in env_ids]
+
     @abstractmethod
     def global_state(self) -> np.ndarray:
         """Global state ``(E, state_dim)`` for centralised critics (``state()``)."""

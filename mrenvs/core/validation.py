@@ -13,6 +13,18 @@ class ActionError(ValueError):
     """An action of the wrong shape or dtype, or with NaN/inf entries."""
 
 
+def finite_or_replaced(x: np.ndarray, nan: float = 0.0, posinf: float | None = None,
+                       neginf: float | None = None) -> np.ndarray:
+    """``np.nan_to_num(x, nan, posinf, neginf)``, returning ``x`` itself when it is all finite.
+
+    Observations, rewards and metrics are finite on almost every step; one ``isfinite``
+    reduction is several times cheaper than ``nan_to_num``'s four masks on small arrays.
+    """
+    if np.isfinite(x).all():
+        return x
+    return np.nan_to_num(x, nan=nan, posinf=posinf, neginf=neginf)
+
+
 def as_action_array(action: Any, shape: tuple[int, ...], where: str) -> np.ndarray:
     """Convert ``action`` to a float64 array of ``shape`` or raise :class:`ActionError`.
 

@@ -73,6 +73,7 @@ class DynamicUnicycle(RobotModel):
         c = self.coefficients(p.r)
         self.m1, self.m2, self.c = c["m1"], c["m2"], c["c"]
         self.m_v, self.m_omega = c["m_v"], c["m_omega"]
+        self._gains = tuple(float(g) for g in self._velocity_gains(p.r))
 
     def coefficients(self, r: float | np.ndarray) -> dict[str, np.ndarray]:
         """``m1, m2, c, m_v, m_omega`` (eqs. 3, 88-89) for wheel radius ``r`` (scalar or array)."""
@@ -113,24 +114,27 @@ class DynamicUnicycle(RobotModel):
         ``radius`` (broadcastable to ``state[..., 0]``) overrides the nominal wheel radius
         (the disturbance of spec §1.4); ``None`` uses the nominal coefficients.
         """
-        p = self.params
         phi, v, w = state[..., 2], state[..., 3], state[..., 4]
-        u_v = inputs[..., 0] + inputs[..., 1]
-        u_w = inputs[..., 0] - inputs[..., 1]
-        if radius is None:
-            r, c, m_v, m_w = p.r, self.c, self.m_v, self.m_omega
-        else:
-            co = self.coefficients(radius)
-            r, c, m_v, m_w = radius, co["c"], co["m_v"], co["m_omega"]
-        beta_v = (2 * p.b * c * w**2 - (p.d1 + p.d2) * v - p.b * (p.d1 - p.d2) * w) / r
-        beta_w = (-2 * c * v * w - (p.d1 - p.d2) * v - p.b * (p.d1 + p.d2) * w) / r
+        u1, u2 = inputs[..., 0], inputs[..., 1]
+        g = self._gains if radius is None else self._velocity_gains(radius)
         out = np.empty_like(state)
         out[..., 0] = v * np.cos(phi)
         out[..., 1] = v * np.sin(phi)
         out[..., 2] = w
-        out[..., 3] = m_v * (beta_v + u_v)
-        out[..., 4] = m_w * (beta_w + u_w)
+        # m_v (beta_v + u_v) and m_w (beta_w + u_w), beta of eq. 3 expanded into gains
+        out[..., 3] = (g[0] * w - g[1]) * w - g[2] * v + g[3] * (u1 + u2)
+        out[..., 4] = -(g[4] * w + g[5]) * v - g[6] * w + g[7] * (u1 - u2)
         return out
+
+    def _velocity_gains(self, r: float | np.ndarray) -> tuple:
+        """The coefficients of ``v'``, ``omega'`` in eq. 3 for wheel radius ``r``:
+        ``v' = m_v [(2 b c w^2 - (d1 + d2) v - b (d1 - d2) w) / r + u_v]``,
+        ``w' = m_w [(-2 c v w - (d1 - d2) v - b (d1 + d2) w) / r + u_w]``."""
+        p = self.params
+        co = self.coefficients(r)
+        c, kv, kw = co["c"], co["m_v"] / r, co["m_omega"] / r
+        return (kv * 2 * p.b * c, kv * p.b * (p.d1 - p.d2), kv * (p.d1 + p.d2), co["m_v"],
+                kw * 2 * c, kw * (p.d1 - p.d2), kw * p.b * (p.d1 + p.d2), co["m_omega"])
 
     def wheel_speeds(self, state: np.ndarray) -> np.ndarray:
         """``omega_{1,2} = (v +- b omega) / r`` (eq. 2)."""

@@ -196,6 +196,7 @@ import numpy as np
 from ..core.config import ConfigError, TaskConfig, check_choice, check_int, check_positive
 from ..core.integrator import State, integrate
 from ..core.task import Task
+from ..core.validation import finite_or_replaced
 from ..network.delays import HistoryBuffer, SinusoidalDelays
 from ..robots.arm import PlanarArm
 
@@ -698,7 +699,7 @@ class DelayedSync(Task):
             np.broadcast_to(self.xd_dot[:, None], rep), np.broadcast_to(self.xd_ddot[:, None], rep),
             self.rf, self.ef, self.nbr_e, self.nbr_rf,
         ], axis=-1)
-        return np.nan_to_num(obs, nan=0.0)
+        return finite_or_replaced(obs, nan=0.0)
 
     def reward(self) -> np.ndarray:
         return self._reward.copy()
@@ -782,7 +783,7 @@ class DelayedSync(Task):
     def global_state(self) -> np.ndarray:
         per = np.concatenate([self.s, self.x_ee, self.e, self.rf, self.ef], axis=-1)
         t = self._clock * self.config.omega
-        return np.nan_to_num(np.concatenate(
+        return finite_or_replaced(np.concatenate(
             [per.reshape(self.num_envs, -1), np.cos(t)[:, None], np.sin(t)[:, None]], axis=-1))
 
     # ---- drawing ----------------------------------------------------------------

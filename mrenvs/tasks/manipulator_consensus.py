@@ -196,6 +196,7 @@ import numpy as np
 from ..core.config import ConfigError, TaskConfig, check_choice, check_int, check_positive
 from ..core.integrator import State, integrate
 from ..core.task import Task
+from ..core.validation import finite_or_replaced
 from ..network.graphs import GraphError, LeaderGraph, SwitchingGraph, disagreement
 from ..network.quantizers import HysteresisQuantizer
 from ..robots import PlanarArm, two_link_arm
@@ -701,10 +702,10 @@ class ManipulatorConsensus(Task):
             np.broadcast_to(time, (e, n, 2)), np.broadcast_to(s["funnel"][:, None], (e, n, 4)),
             self.u,
         ], axis=-1)
-        return np.nan_to_num(obs, nan=0.0, posinf=TIME_BOUND, neginf=-TIME_BOUND)
+        return finite_or_replaced(obs, nan=0.0, posinf=TIME_BOUND, neginf=-TIME_BOUND)
 
     def reward(self) -> np.ndarray:
-        return np.nan_to_num(self._reward, nan=-1e6, neginf=-1e6)
+        return finite_or_replaced(self._reward.copy(), nan=-1e6, neginf=-1e6)
 
     def cost(self) -> np.ndarray:
         return self._cost.copy()
@@ -793,7 +794,7 @@ class ManipulatorConsensus(Task):
         e = self.num_envs
         state = np.concatenate([self.x["q"].reshape(e, -1), self.x["dq"].reshape(e, -1), s["x0"],
                                 s["v0"], s["t"][:, None]], axis=-1)
-        return np.nan_to_num(state, nan=0.0, posinf=TIME_BOUND, neginf=-TIME_BOUND)
+        return finite_or_replaced(state, nan=0.0, posinf=TIME_BOUND, neginf=-TIME_BOUND)
 
     # ---- drawing ---------------------------------------------------------------
     def _arm_points(self, env_id: int) -> np.ndarray:
