@@ -5,16 +5,23 @@ from __future__ import annotations
 import numpy as np
 
 
-def pairwise_distances(points: np.ndarray) -> np.ndarray:
-    """Distances between every pair of points ``(E, K, 2) -> (E, K, K)``, ``inf`` on the diagonal.
+def pairwise_squared_distances(points: np.ndarray) -> np.ndarray:
+    """Squared distances between every pair of points ``(E, K, 2) -> (E, K, K)``, ``inf`` on
+    the diagonal; exactly symmetric.
 
     Written on the coordinate planes: several times faster than ``hypot`` of a strided
-    ``(E, K, K, 2)`` difference.
+    ``(E, K, K, 2)`` difference. Callers that need only the nearest neighbour take the
+    square root of the minimum instead of the whole matrix.
     """
     x, y = points[..., 0], points[..., 1]
     dx = x[:, :, None] - x[:, None, :]
     dy = y[:, :, None] - y[:, None, :]
-    pair = np.sqrt(dx * dx + dy * dy)
+    pair = dx * dx + dy * dy
     k = points.shape[1]
     pair[:, np.arange(k), np.arange(k)] = np.inf
     return pair
+
+
+def pairwise_distances(points: np.ndarray) -> np.ndarray:
+    """Distances between every pair of points ``(E, K, 2) -> (E, K, K)``, ``inf`` on the diagonal."""
+    return np.sqrt(pairwise_squared_distances(points))

@@ -17,6 +17,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
+from .linalg import reduce_short_axis
 from .parallel import RENDER_MODES, check_render_mode, public_info
 from .render import FrameRenderer
 from .sim import BatchedSim
@@ -224,7 +225,7 @@ class TeamVectorEnv(VectorEnv):
         return actions.reshape(self._shape)
 
     def _reward(self, rew: np.ndarray) -> np.ndarray:
-        return rew.sum(axis=1)
+        return reduce_short_axis(np.add, rew, 1)
 
     def _on_reset(self, obs: np.ndarray, env_ids: np.ndarray | None) -> None:
         pass
@@ -245,8 +246,8 @@ class TeamVectorEnv(VectorEnv):
         a = as_action_array(actions, self.action_space.shape, "vector action")
         obs, rew, term, trunc = self.sim.step(self._command(a))
         reward = self._reward(rew)
-        terminated = term.any(axis=1)
-        truncated = trunc.all(axis=1) & ~terminated
+        terminated = reduce_short_axis(np.logical_or, term, 1)
+        truncated = reduce_short_axis(np.logical_and, trunc, 1) & ~terminated
         done = terminated | truncated
         again = self._autoreset
         if again.any():
@@ -269,7 +270,7 @@ class TeamVectorEnv(VectorEnv):
         info: dict[str, Any] = {"metrics": task.metrics()}
         cost = task.cost()
         if cost is not None:
-            info["cost"] = cost.sum(axis=1)
+            info["cost"] = reduce_short_axis(np.add, cost, 1)
             info["_cost"] = np.ones(self.num_envs, dtype=bool)
         if finished is not None and len(finished):
             episode = np.full(self.num_envs, None, dtype=object)

@@ -18,3 +18,25 @@ def small_matvec(v: np.ndarray, maps: np.ndarray) -> np.ndarray:
     for i in range(1, v.shape[-1]):
         out = out + v[..., i, None] * maps[:, i]
     return out
+
+
+def reduce_short_axis(ufunc: np.ufunc, x: np.ndarray, axis: int | tuple[int, ...] = -1) -> np.ndarray:
+    """``ufunc.reduce(x, axis)`` for a short ``axis`` (a handful of agents or coordinates).
+
+    NumPy reduces a short innermost axis one row at a time, which on a large batch is
+    5-10x slower than the same reduction written as ``len(axis) - 1`` elementwise
+    calls over the whole batch. Elements are combined in index order, row by row,
+    so the result does not depend on the batch size. A tuple of adjacent axes is
+    reduced as one.
+    """
+    if isinstance(axis, tuple):
+        first = min(a % x.ndim for a in axis)
+        x = x.reshape(x.shape[:first] + (-1,) + x.shape[first + len(axis):])
+        axis = first
+    x = np.moveaxis(x, axis, 0)
+    if len(x) == 1:
+        return x[0].copy()
+    out = ufunc(x[0], x[1])
+    for k in range(2, len(x)):
+        ufunc(out, x[k], out=out)
+    return out

@@ -84,7 +84,10 @@ class BatchedSim:
     def observe(self) -> np.ndarray:
         """The task's observation, saturated into its (finite) bounds, as float32."""
         task = self.task
-        return np.clip(task.observe(), task.obs_low, task.obs_high).astype(np.float32)
+        if getattr(self, "_obs_bounds32", None) is None:
+            self._obs_bounds32 = (np.asarray(task.obs_low, np.float32), np.asarray(task.obs_high, np.float32))
+        # float32 rounding is monotone, so clipping after the cast is the same, on half the bytes
+        return np.clip(task.observe().astype(np.float32), *self._obs_bounds32)
 
     def state(self) -> np.ndarray:
         """The task's global state, saturated into its bounds, as float32."""

@@ -114,7 +114,9 @@ class Task(ABC):
         """Per-agent terminal failures ``(E, N)``; by default the state turned non-finite."""
         finite = np.ones(self.num_envs, dtype=bool)
         for value in self.x.values():
-            finite &= np.isfinite(value.reshape(self.num_envs, -1)).all(axis=1)
+            ok = np.isfinite(value)
+            if not ok.all():  # the common case needs no per-env reduction
+                finite &= ok.reshape(self.num_envs, -1).all(axis=1)
         return np.repeat(~finite[:, None], self.n_agents, axis=1)
 
     def cost(self) -> np.ndarray | None:

@@ -18,10 +18,12 @@ class Unicycle(RobotModel):
     state_names = ("x", "y", "theta")
     input_names = ("v", "omega")
 
-    def derivative(self, state: np.ndarray, inputs: np.ndarray) -> np.ndarray:
-        theta = state[..., 2]
+    def derivative(self, state: np.ndarray, inputs: np.ndarray,
+                   trig: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+        """The state derivative; ``trig = (cos theta, sin theta)`` when the caller has them."""
+        c, s = (np.cos(state[..., 2]), np.sin(state[..., 2])) if trig is None else trig
         v = inputs[..., 0]
-        return np.stack([v * np.cos(theta), v * np.sin(theta), inputs[..., 1]], axis=-1)
+        return np.stack([v * c, v * s, inputs[..., 1]], axis=-1)
 
     @staticmethod
     def heading(state: np.ndarray) -> np.ndarray:

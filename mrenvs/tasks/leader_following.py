@@ -151,6 +151,7 @@ import numpy as np
 from ..core.config import ConfigError, TaskConfig, check_choice, check_int, check_positive
 from ..core.geometry import pairwise_distances
 from ..core.integrator import State
+from ..core.linalg import reduce_short_axis
 from ..core.task import Task
 from ..network.sampling import SamplingClock, ZeroOrderHold, grid_steps
 from ..robots import Unicycle
@@ -192,13 +193,15 @@ def polytope(v_r: float, w_r: float, w_tilde: float = W_TILDE) -> tuple[np.ndarr
     return lpv_matrix(v_r, w_r - w_tilde), lpv_matrix(v_r, w_r + w_tilde)
 
 
-def relative_pose(leader: np.ndarray, followers: np.ndarray) -> np.ndarray:
+def relative_pose(leader: np.ndarray, followers: np.ndarray,
+                  trig: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """``e_i`` of eq. 2: leader pose in each follower's frame, ``(E, N, 3)``, angle unwrapped.
 
-    ``leader`` ``(E, 3)``, ``followers`` ``(E, N, 3)``.
+    ``leader`` ``(E, 3)``, ``followers`` ``(E, N, 3)``; ``trig`` the followers'
+    ``(cos, sin)`` of their headings, when already computed.
     """
     d = leader[:, None, :2] - followers[..., :2]
-    c, s = np.cos(followers[..., 2]), np.sin(followers[..., 2])
+    c, s = (np.cos(followers[..., 2]), np.sin(followers[..., 2])) if trig is None else trig
     return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1],
                      leader[:, None, 2] - followers[..., 2]], axis=-1)
 
@@ -555,6 +558,7 @@ class LeaderFollowing(Task):
         """Zero-order hold: the deviation sent at a sampling instant is latched and held."""
         U = self.hold.update(action, self.clock.fresh)
         self.u = self.op + U
+        self._u_cost = U[..., 0] ** 2 + U[..., 1] ** 2   # held over the step: U^T R U, R = I
         self.x["cost"] = np.zeros_like(self.x["cost"])
 
     def derivative(self, t: np.ndarray, x: State) -> State:
@@ -563,12 +567,14 @@ class LeaderFollowing(Task):
         th = lead[:, 2]
         v_r = self.config.v_r
         d_lead = np.stack([v_r * np.cos(th), v_r * np.sin(th), np.broadcast_to(w_r, th.shape)], axis=-1)
-        X = formation_error(relative_pose(lead, x["pose"]), self.offsets)
-        U = self.hold.value
+        heading = x["pose"][..., 2]
+        trig = (np.cos(heading), np.sin(heading))  # shared by eq. 2 and the unicycle
+        X = formation_error(relative_pose(lead, x["pose"], trig), self.offsets)
         return {
             "leader": d_lead,
-            "pose": self.robot.derivative(x["pose"], self.u),
-            "cost": (X**2).sum(axis=-1) + (U**2).sum(axis=-1),   # eq. 14 stage cost, Q = R = I
+            "pose": self.robot.derivative(x["pose"], self.u, trig),
+            # eq. 14 stage cost, Q = R = I
+            "cost": X[..., 0] ** 2 + X[..., 1] ** 2 + X[..., 2] ** 2 + self._u_cost,
         }
 
     def post_step(self) -> None:
@@ -577,18 +583,25 @@ class LeaderFollowing(Task):
         self._accumulate(slice(None))
 
     def _update_error(self) -> None:
-        self.X = formation_error(relative_pose(self.x["leader"], self.x["pose"]), self.offsets)
+        X = self.X = formation_error(relative_pose(self.x["leader"], self.x["pose"]), self.offsets)
+        planar = X[..., 0] ** 2 + X[..., 1] ** 2
+        self._position_error = np.sqrt(planar)
+        self._norm = np.sqrt(planar + X[..., 2] ** 2)
         self._pair = pairwise_distances(self.positions())
+        # nearest robot (leader included) of every follower; the matrix is symmetric, so
+        # the smallest pair distance of an env is the smallest of these
+        self._nearest = reduce_short_axis(np.minimum, self._pair[:, 1:, :], -1)
 
     def _accumulate(self, rows: Any, first: bool = False) -> None:
         dt = self.dt
         t = self.t[rows]
-        norm = np.linalg.norm(self.X[rows], axis=-1)
+        norm = self._norm[rows]
         U = self.hold.value[rows]
         if not first:  # integrals over the step just taken (U held over it)
             self._J[rows] += self.x["cost"][rows]
-            self._effort[rows] += (U**2).sum(axis=-1) * dt
-            self._sat_time[rows] += (np.abs(U) >= self.u_max * (1 - 1e-9)).any(axis=-1) * dt
+            self._effort[rows] += self._u_cost[rows] * dt
+            saturated = np.abs(U) >= self.u_max * (1 - 1e-9)
+            self._sat_time[rows] += (saturated[..., 0] | saturated[..., 1]) * dt
             self._max_u[rows] = np.maximum(self._max_u[rows], np.abs(U))
             self._err_int[rows] += norm * dt
             slot = np.round(t / dt).astype(np.int64) % self._window
@@ -606,9 +619,9 @@ class LeaderFollowing(Task):
         self._now_rel[rows] = above_rel
         hit = np.abs(t[:, None] - np.array(REPORT_TIMES)) < 0.5 * dt
         self._at[rows] = np.where(hit[:, None, :], norm[..., None], self._at[rows])
-        pair = self._pair[rows]
-        self._min_dist[rows] = np.minimum(self._min_dist[rows], pair.min(axis=(1, 2)))
-        self._close[rows] |= pair < self.config.collision_distance
+        nearest = reduce_short_axis(np.minimum, self._nearest[rows], 1)
+        self._min_dist[rows] = np.minimum(self._min_dist[rows], nearest)
+        self._close[rows] |= self._pair[rows] < self.config.collision_distance
 
     # ---- observation, reward, metrics -----------------------------------
     def observe(self) -> np.ndarray:
@@ -622,10 +635,10 @@ class LeaderFollowing(Task):
     def metrics(self) -> dict[str, np.ndarray]:
         X = self.X
         return {
-            "formation_error": np.linalg.norm(X, axis=-1),
-            "position_error": np.linalg.norm(X[..., :2], axis=-1),
+            "formation_error": self._norm,
+            "position_error": self._position_error,
             "heading_error": np.abs(X[..., 2]),
-            "min_distance": self._pair[:, 1:, :].min(axis=-1),
+            "min_distance": self._nearest,
             "fresh": self.clock.fresh.astype(float),
         }
 

@@ -100,9 +100,9 @@ import numpy as np
 from scipy.linalg import expm
 
 from ..core.config import ConfigError, TaskConfig, check_choice, check_int, check_positive
-from ..core.geometry import pairwise_distances
+from ..core.geometry import pairwise_squared_distances
 from ..core.integrator import State
-from ..core.linalg import small_matvec
+from ..core.linalg import reduce_short_axis, small_matvec
 from ..core.metrics import SettlingTime
 from ..core.task import Task
 from ..robots import Unicycle
@@ -118,6 +118,8 @@ C_VEC = np.array([0.0, 1.0, 1.0])
 P_MAT = np.array([[2.0, -1.0, 0.0], [-1.0, 5.0, 0.0], [0.0, 0.0, 1.0]])
 Z0_BASE = np.array([1 / 6, -1 / 15, 1 / 6])
 _BC = np.stack([B_VEC, C_VEC], axis=1)  # z @ _BC = (rho, varrho)
+#: Two robots closer than this (m) count as a close pair in the summary (``close_pairs``).
+CLOSE_DISTANCE = 0.2
 #: Body-frame target coordinates are saturated at this range (m) in the observation.
 OBS_DISTANCE_BOUND = 100.0
 
@@ -180,6 +182,13 @@ def exosystem_family(n_agents: int) -> np.ndarray:
     return (6 - i)[:, None, None] * S_BASE
 
 
+def _wrap_sum(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.mod(a + b, 2 pi)`` for ``a, b`` in ``[0, 2 pi]``, bit for bit (the subtraction is
+    exact there, Sterbenz), without the division ``np.mod`` performs."""
+    s = a + b
+    return np.where(s >= TWO_PI, s - TWO_PI, s)
+
+
 def separation_angles(positions: np.ndarray, target: np.ndarray,
                       prev_angle: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Cyclic-pursuit order and the four separation angles of every robot (spec §2-§4.2).
@@ -191,35 +200,41 @@ def separation_angles(positions: np.ndarray, target: np.ndarray,
     ``successor`` index of each robot and the sort ``order``.
     """
     rel = positions - target
-    dist = np.hypot(rel[..., 0], rel[..., 1])
-    angle = np.mod(np.arctan2(rel[..., 1], rel[..., 0]), TWO_PI)
+    rx, ry = rel[..., 0], rel[..., 1]
+    dist = np.sqrt(rx * rx + ry * ry)
+    angle = np.arctan2(ry, rx)
+    angle = np.where(angle < 0.0, angle + TWO_PI, angle)  # = np.mod(angle, 2 pi), bit for bit
     if prev_angle is not None:
         # the polar angle is undefined on the target itself (Assumption 2): keep the last one
         angle = np.where(dist < 1e-9, prev_angle, angle)
     e, n = positions.shape[:2]
-    # counter-clockwise order: by angle, ties by distance, then by index (lexsort is stable)
-    order = np.lexsort((dist, angle), axis=-1)
-    rows = np.arange(e)[:, None]
-    rank = np.empty_like(order)
-    rank[rows, order] = np.arange(n)
-    sorted_angle = angle[rows, order]
-    gaps = np.empty_like(sorted_angle)
-    gaps[:, :-1] = sorted_angle[:, 1:] - sorted_angle[:, :-1]
-    gaps[:, -1] = sorted_angle[:, 0] + TWO_PI - sorted_angle[:, -1]
-
-    def gap(offset: int) -> np.ndarray:
-        return gaps[rows, (rank + offset) % n]
-
-    g0, g1, gm1, gm2 = gap(0), gap(1), gap(-1), gap(-2)
-    successor = order[rows, (rank + 1) % n]
+    # counter-clockwise order: by angle, ties by distance, then by index. A stable argsort
+    # of the angle is that order unless two angles are equal; lexsort only then.
+    order = np.argsort(angle, axis=-1, kind="stable")
+    sorted_angle = np.take_along_axis(angle, order, axis=-1)
+    if n > 1 and (sorted_angle[:, 1:] == sorted_angle[:, :-1]).any():
+        order = np.lexsort((dist, angle), axis=-1)
+        sorted_angle = np.take_along_axis(angle, order, axis=-1)
+    # gaps to the next robot counter-clockwise, in sorted order; they sum to 2 pi
+    gaps = np.empty((e, n + 3))
+    gaps[:, 2:n + 1] = sorted_angle[:, 1:] - sorted_angle[:, :-1]
+    gaps[:, n + 1] = sorted_angle[:, 0] + TWO_PI - sorted_angle[:, -1]
+    gaps[:, :2] = gaps[:, n:n + 2]       # wrap: the two gaps before the first robot's
+    gaps[:, n + 2] = gaps[:, 2]          # and the one after the last robot's
+    g0, g1, gm1, gm2 = gaps[:, 2:n + 2], gaps[:, 3:n + 3], gaps[:, 1:n + 1], gaps[:, :n]
+    sorted_values = np.stack([g0, _wrap_sum(g0, g1), gm1, _wrap_sum(gm1, gm2),
+                              np.roll(order, -1, axis=-1)], axis=-1)
+    # back to robot order with one scatter: robot order[j] takes sorted slot j
+    values = np.empty_like(sorted_values)
+    values[np.arange(e)[:, None], order] = sorted_values
     return {
-        "phi_p": g0,
-        "phi_pp": np.mod(g0 + g1, TWO_PI),
-        "phi_m": gm1,
-        "phi_mm": np.mod(gm1 + gm2, TWO_PI),
+        "phi_p": values[..., 0],
+        "phi_pp": values[..., 1],
+        "phi_m": values[..., 2],
+        "phi_mm": values[..., 3],
         "angle": angle,
         "dist": dist,
-        "successor": successor,
+        "successor": values[..., 4].astype(order.dtype),
         "order": order,
     }
 
@@ -266,9 +281,11 @@ class TargetEnclosing(Task):
         offsets = self._half_substep * np.arange(2 * config.substeps + 1)
         flows = np.array([[expm(s_i * tau) for s_i in self.params.S] for tau in offsets])
         maps = np.swapaxes(flows, -1, -2) @ _BC  # (K, N, 3, 2): z -> (rho, varrho) at k h / 2
-        self._stage_maps_n = np.ascontiguousarray(
-            np.transpose(maps, (1, 2, 0, 3)).reshape(n, 3, -1))  # (N, 3, 2K)
-        self._transition_T = np.ascontiguousarray(np.swapaxes(flows[-1], -1, -2))  # expm(S_i dt)^T
+        stage_maps = np.transpose(maps, (1, 2, 0, 3)).reshape(n, 3, -1)  # (N, 3, 2K)
+        transition = np.swapaxes(flows[-1], -1, -2)  # expm(S_i dt)^T, (N, 3, 3)
+        # both act on z at the start of the step: one product gives the stage inputs and z(t + dt)
+        self._step_maps = np.ascontiguousarray(np.concatenate([stage_maps, transition], axis=-1))
+        self._n_stage = stage_maps.shape[-1]
         self._angle = np.zeros((e, n))
         self._geometry: dict[str, np.ndarray] | None = None
         # episode accumulators
@@ -334,9 +351,10 @@ class TargetEnclosing(Task):
         ``z(t + tau) = expm(S_i tau) z(t)``; only the unicycle is integrated by RK4.
         """
         self.u = action
-        d = small_matvec(self.x["z"], self._stage_maps_n)  # (E, N, 2K)
-        d = d.reshape(d.shape[0], d.shape[1], -1, 2)
+        mapped = small_matvec(self.x["z"], self._step_maps)  # (E, N, 2K + 3)
+        d = mapped[..., :self._n_stage].reshape(mapped.shape[0], mapped.shape[1], -1, 2)
         self._stage_inputs = action + np.transpose(d, (2, 0, 1, 3))
+        self._z_next = mapped[..., self._n_stage:]
 
     def derivative(self, t: np.ndarray, x: State) -> State:
         offset = float(np.ravel(t - self.t)[0])  # the same for every env of the batch
@@ -344,12 +362,12 @@ class TargetEnclosing(Task):
         return {"pose": self.robot.derivative(x["pose"], self._stage_inputs[k])}
 
     def post_step(self) -> None:
-        self.x["z"] = small_matvec(self.x["z"], self._transition_T)
-        self._effort += (self.u**2).sum(axis=(1, 2)) * self.dt
-        self._peak = np.maximum(self._peak, np.abs(self.u).max(axis=1))
+        self.x["z"] = np.ascontiguousarray(self._z_next)
+        self._effort += reduce_short_axis(np.add, self.u * self.u, (1, 2)) * self.dt
+        self._peak = np.maximum(self._peak, reduce_short_axis(np.maximum, np.abs(self.u), 1))
         previous = self._successor
         self._update_geometry()
-        self._switches += (self._geometry["successor"] != previous).any(axis=1)
+        self._switches += reduce_short_axis(np.logical_or, self._geometry["successor"] != previous, 1)
         self._successor = self._geometry["successor"]
         self._accumulate(slice(None))
 
@@ -357,11 +375,12 @@ class TargetEnclosing(Task):
         pose = self.x["pose"]
         geo = separation_angles(pose[..., :2], self.target, self._angle)
         self._angle = geo["angle"]
-        pair = pairwise_distances(pose[..., :2])
+        pair2 = pairwise_squared_distances(pose[..., :2])
         e, n = pose.shape[:2]
-        geo["pair"] = pair
-        geo["nearest"] = pair.min(axis=2)
-        geo["next_distance"] = pair[np.arange(e)[:, None], np.arange(n), geo["successor"]]
+        geo["pair_squared"] = pair2
+        # sqrt is monotone and correctly rounded: sqrt(min) = min(sqrt), bit for bit
+        geo["nearest"] = np.sqrt(reduce_short_axis(np.minimum, pair2, 2))
+        geo["next_distance"] = np.sqrt(pair2[np.arange(e)[:, None], np.arange(n), geo["successor"]])
         geo["radius_error"] = np.abs(geo["dist"] - self.config.radius)
         geo["spacing_error"] = np.abs(geo["phi_p"] - TWO_PI / n)
         geo["cos"], geo["sin"] = np.cos(pose[..., 2]), np.sin(pose[..., 2])
@@ -372,10 +391,12 @@ class TargetEnclosing(Task):
         t = self.t[rows]
         self._settle5.update(geo["radius_error"][rows], t, rows)
         self._settle1.update(geo["radius_error"][rows], t, rows)
-        self._settle_deg.update(geo["spacing_error"][rows].max(axis=1), t, rows)
-        self._min_dist[rows] = np.minimum(self._min_dist[rows], geo["nearest"][rows].min(axis=1))
-        self._close[rows] |= geo["pair"][rows] < 0.2
-        self._min_phi[rows] = np.minimum(self._min_phi[rows], geo["phi_p"][rows].min(axis=1))
+        self._settle_deg.update(reduce_short_axis(np.maximum, geo["spacing_error"][rows], 1), t, rows)
+        self._min_dist[rows] = np.minimum(self._min_dist[rows],
+                                          reduce_short_axis(np.minimum, geo["nearest"][rows], 1))
+        self._close[rows] |= geo["pair_squared"][rows] < CLOSE_DISTANCE**2
+        self._min_phi[rows] = np.minimum(self._min_phi[rows],
+                                         reduce_short_axis(np.minimum, geo["phi_p"][rows], 1))
 
     # ---- observation, reward, metrics -----------------------------------
     def body_frame_target(self) -> np.ndarray:
@@ -396,7 +417,7 @@ class TargetEnclosing(Task):
     def reward(self) -> np.ndarray:
         geo = self._geometry
         cfg = self.config
-        effort = (self.u**2).sum(axis=-1)
+        effort = self.u[..., 0] ** 2 + self.u[..., 1] ** 2
         return -(geo["radius_error"] ** 2 + cfg.spacing_weight * geo["spacing_error"] ** 2
                  + cfg.effort_weight * effort) * self.dt
 
