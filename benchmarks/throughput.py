@@ -8,7 +8,8 @@ in the loop, and the peak memory (tracemalloc) of a few steps at the largest siz
 In the same run: MPE2 ``simple_spread_v3`` (N = 6, continuous; it has no batch, so
 ``num_envs`` copies are stepped in a loop, up to 64 copies), VMAS ``simple_spread``
 (6 agents, CPU, torch) and the bare NumPy floor: the task's own robot model
-integrated by the same RK4 with the same sub-steps and nothing else. Ratios are
+integrated by the same RK4 with the same sub-steps and nothing else, on random states
+(components uniform in [-pi, pi]) and random inputs. Ratios are
 against VMAS (agent-steps/s) and against the floor (env-steps/s).
 
 MPE2 and VMAS are in the ``bench`` extra (``pip install mpe2 vmas``); a missing one
@@ -94,8 +95,12 @@ def floor_rate(name: str, num_envs: int, seconds: float) -> float | None:
     # the arm tasks integrate their own control periods (action_repeat) at control_dt
     dt = getattr(task, "control_dt", None) or getattr(task.config, "control_dt", None) or task.dt
     substeps = task.config.substeps
-    x = {"s": np.zeros((num_envs, n, robot.state_dim)) + 0.1}
-    u = np.zeros((num_envs, n, robot.input_dim)) + 0.1
+    # representative data: every state component uniform in [-pi, pi] (headings, joint angles),
+    # inputs in [-1, 1]. A constant state (all headings 0.1) takes sin/cos's fastest path and
+    # overstates the floor by ~1.5x (1.6e6 instead of 1.0e6 env-steps/s at 1024 unicycle envs).
+    rng = np.random.default_rng(0)
+    x = {"s": rng.uniform(-np.pi, np.pi, (num_envs, n, robot.state_dim))}
+    u = rng.uniform(-1.0, 1.0, (num_envs, n, robot.input_dim))
 
     def f(t, y):
         return {"s": robot.derivative(y["s"], u)}

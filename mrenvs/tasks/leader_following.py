@@ -149,7 +149,7 @@ from typing import Any
 import numpy as np
 
 from ..core.config import ConfigError, TaskConfig, check_choice, check_int, check_positive
-from ..core.geometry import pairwise_distances
+from ..core.geometry import pairwise_squared_distances
 from ..core.integrator import State
 from ..core.linalg import reduce_short_axis
 from ..core.task import Task
@@ -477,11 +477,11 @@ class LeaderFollowing(Task):
         self._now_rel = np.zeros((e, n), dtype=bool)
         self._at = np.full((e, n, len(REPORT_TIMES)), np.nan)
         self._window = max(1, int(round(STEADY_WINDOW / cfg.dt)))
-        self._ring = np.zeros((e, n, self._window))
+        self._ring = np.zeros((e, self._window, n))  # per env: one row of errors per slot
         self._ring_count = np.zeros(e, dtype=np.int64)
         self._min_dist = np.full(e, np.inf)
         self._close = np.zeros((e, n + 1, n + 1), dtype=bool)
-        self._pair = np.full((e, n + 1, n + 1), np.inf)
+        self._pair2 = np.full((e, n + 1, n + 1), np.inf)
 
     # ---- reset ----------------------------------------------------------
     def initial_poses(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -587,10 +587,11 @@ class LeaderFollowing(Task):
         planar = X[..., 0] ** 2 + X[..., 1] ** 2
         self._position_error = np.sqrt(planar)
         self._norm = np.sqrt(planar + X[..., 2] ** 2)
-        self._pair = pairwise_distances(self.positions())
+        self._pair2 = pairwise_squared_distances(self.positions())
         # nearest robot (leader included) of every follower; the matrix is symmetric, so
-        # the smallest pair distance of an env is the smallest of these
-        self._nearest = reduce_short_axis(np.minimum, self._pair[:, 1:, :], -1)
+        # the smallest pair distance of an env is the smallest of these. sqrt is monotone and
+        # correctly rounded: the root of the smallest square is the smallest distance, exactly
+        self._nearest = np.sqrt(reduce_short_axis(np.minimum, self._pair2[:, 1:, :], -1))
 
     def _accumulate(self, rows: Any, first: bool = False) -> None:
         dt = self.dt
@@ -605,10 +606,8 @@ class LeaderFollowing(Task):
             self._max_u[rows] = np.maximum(self._max_u[rows], np.abs(U))
             self._err_int[rows] += norm * dt
             slot = np.round(t / dt).astype(np.int64) % self._window
-            ring = self._ring[rows]
-            np.put_along_axis(ring, np.broadcast_to(slot[:, None, None], ring.shape[:2] + (1,)),
-                              norm[..., None], axis=-1)
-            self._ring[rows] = ring
+            env = np.arange(self.num_envs)[rows]
+            self._ring[env, slot] = norm
             self._ring_count[rows] += 1
         tb = t[:, None]
         above_abs = norm > 0.01
@@ -621,7 +620,7 @@ class LeaderFollowing(Task):
         self._at[rows] = np.where(hit[:, None, :], norm[..., None], self._at[rows])
         nearest = reduce_short_axis(np.minimum, self._nearest[rows], 1)
         self._min_dist[rows] = np.minimum(self._min_dist[rows], nearest)
-        self._close[rows] |= self._pair[rows] < self.config.collision_distance
+        self._close[rows] |= self._pair2[rows] < self.config.collision_distance**2
 
     # ---- observation, reward, metrics -----------------------------------
     def observe(self) -> np.ndarray:
@@ -648,7 +647,8 @@ class LeaderFollowing(Task):
         t = float(self.t[e])
         filled = min(int(self._ring_count[e]), self._window)
         # the ring is zeroed on reset: its sum over the filled slots / their number
-        steady = self._ring[e].sum(axis=-1) / filled if filled else norm
+        # summed along contiguous rows, as NumPy's pairwise sum did before the ring's layout changed
+        steady = np.ascontiguousarray(self._ring[e].T).sum(axis=-1) / filled if filled else norm
 
         def settle(last: np.ndarray, now: np.ndarray) -> list[float | None]:
             return [None if now[e, k] else float(last[e, k]) for k in range(self.n_agents)]

@@ -222,18 +222,19 @@ def separation_angles(positions: np.ndarray, target: np.ndarray,
     gaps[:, :2] = gaps[:, n:n + 2]       # wrap: the two gaps before the first robot's
     gaps[:, n + 2] = gaps[:, 2]          # and the one after the last robot's
     g0, g1, gm1, gm2 = gaps[:, 2:n + 2], gaps[:, 3:n + 3], gaps[:, 1:n + 1], gaps[:, :n]
-    sorted_values = np.stack([g0, _wrap_sum(g0, g1), gm1, _wrap_sum(gm1, gm2),
+    sorted_values = np.stack([_wrap_sum(g0, g1), g0, gm1, _wrap_sum(gm1, gm2),
                               np.roll(order, -1, axis=-1)], axis=-1)
     # back to robot order with one scatter: robot order[j] takes sorted slot j
     values = np.empty_like(sorted_values)
     values[np.arange(e)[:, None], order] = sorted_values
     return {
-        "phi_p": values[..., 0],
-        "phi_pp": values[..., 1],
+        "phi_pp": values[..., 0],
+        "phi_p": values[..., 1],
         "phi_m": values[..., 2],
         "phi_mm": values[..., 3],
         "angle": angle,
         "dist": dist,
+        "angles": values[..., :4],   # (phi_pp, phi_p, phi_m, phi_mm), the observation's order
         "successor": values[..., 4].astype(order.dtype),
         "order": order,
     }
@@ -353,13 +354,13 @@ class TargetEnclosing(Task):
         self.u = action
         mapped = small_matvec(self.x["z"], self._step_maps)  # (E, N, 2K + 3)
         d = mapped[..., :self._n_stage].reshape(mapped.shape[0], mapped.shape[1], -1, 2)
-        self._stage_inputs = action + np.transpose(d, (2, 0, 1, 3))
+        self._stage_inputs = action[:, :, None, :] + d  # (E, N, K, 2); stage k: [:, :, k]
         self._z_next = mapped[..., self._n_stage:]
 
     def derivative(self, t: np.ndarray, x: State) -> State:
         offset = float(np.ravel(t - self.t)[0])  # the same for every env of the batch
         k = int(round(offset / self._half_substep))
-        return {"pose": self.robot.derivative(x["pose"], self._stage_inputs[k])}
+        return {"pose": self.robot.derivative(x["pose"], self._stage_inputs[:, :, k])}
 
     def post_step(self) -> None:
         self.x["z"] = np.ascontiguousarray(self._z_next)
@@ -399,20 +400,25 @@ class TargetEnclosing(Task):
                                          reduce_short_axis(np.minimum, geo["phi_p"][rows], 1))
 
     # ---- observation, reward, metrics -----------------------------------
-    def body_frame_target(self) -> np.ndarray:
-        """``p_0^i = R(theta_i)(p_0 - p_i)`` (eq. 3), shape ``(E, N, 2)``."""
+    def body_frame_target(self, out: np.ndarray | None = None) -> np.ndarray:
+        """``p_0^i = R(theta_i)(p_0 - p_i)`` (eq. 3), shape ``(E, N, 2)``; written into ``out``
+        when given (the observation's first two columns)."""
         d = self.target - self.x["pose"][..., :2]
         c, s = self._geometry["cos"], self._geometry["sin"]  # of the current headings
-        return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
+        out = np.empty(d.shape) if out is None else out
+        out[..., 0] = c * d[..., 0] + s * d[..., 1]
+        out[..., 1] = -s * d[..., 0] + c * d[..., 1]
+        return out
 
     def observe(self) -> np.ndarray:
         geo = self._geometry
-        e = self.body_frame_target()
-        e[..., 1] -= self.config.radius
-        return np.concatenate(
-            [e, np.stack([geo["phi_pp"], geo["phi_p"], geo["phi_m"], geo["phi_mm"]], -1), self.u],
-            axis=-1,
-        )
+        e, n = self.u.shape[:2]
+        obs = np.empty((e, n, 8))  # written in place: no per-block temporaries
+        self.body_frame_target(out=obs[..., :2])
+        obs[..., 1] -= self.config.radius
+        obs[..., 2:6] = geo["angles"]
+        obs[..., 6:] = self.u
+        return obs
 
     def reward(self) -> np.ndarray:
         geo = self._geometry
