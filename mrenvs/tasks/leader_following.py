@@ -200,10 +200,17 @@ def relative_pose(leader: np.ndarray, followers: np.ndarray,
     ``leader`` ``(E, 3)``, ``followers`` ``(E, N, 3)``; ``trig`` the followers'
     ``(cos, sin)`` of their headings, when already computed.
     """
-    d = leader[:, None, :2] - followers[..., :2]
+    return np.stack(relative_pose_components(leader, followers, trig), axis=-1)
+
+
+def relative_pose_components(leader: np.ndarray, followers: np.ndarray,
+                             trig: tuple[np.ndarray, np.ndarray] | None = None
+                             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The three planes ``(x_e, y_e, theta_e)`` of :func:`relative_pose`, each ``(E, N)``."""
+    dx = leader[:, None, 0] - followers[..., 0]
+    dy = leader[:, None, 1] - followers[..., 1]
     c, s = (np.cos(followers[..., 2]), np.sin(followers[..., 2])) if trig is None else trig
-    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1],
-                     leader[:, None, 2] - followers[..., 2]], axis=-1)
+    return c * dx + s * dy, -s * dx + c * dy, leader[:, None, 2] - followers[..., 2]
 
 
 def formation_error(e: np.ndarray, offsets: np.ndarray) -> np.ndarray:
@@ -569,12 +576,14 @@ class LeaderFollowing(Task):
         d_lead = np.stack([v_r * np.cos(th), v_r * np.sin(th), np.broadcast_to(w_r, th.shape)], axis=-1)
         heading = x["pose"][..., 2]
         trig = (np.cos(heading), np.sin(heading))  # shared by eq. 2 and the unicycle
-        X = formation_error(relative_pose(lead, x["pose"], trig), self.offsets)
+        # X of eq. 9 plane by plane (no stacked temporaries), as formation_error computes it
+        ex, ey, eth = relative_pose_components(lead, x["pose"], trig)
+        l = self.offsets
+        X0, X1, X2 = ex - l[:, 0], ey - l[:, 1], wrap_angle(eth - l[:, 2])
         return {
             "leader": d_lead,
             "pose": self.robot.derivative(x["pose"], self.u, trig),
-            # eq. 14 stage cost, Q = R = I
-            "cost": X[..., 0] ** 2 + X[..., 1] ** 2 + X[..., 2] ** 2 + self._u_cost,
+            "cost": X0**2 + X1**2 + X2**2 + self._u_cost,   # eq. 14 stage cost, Q = R = I
         }
 
     def post_step(self) -> None:
@@ -617,7 +626,8 @@ class LeaderFollowing(Task):
         self._now_abs[rows] = above_abs
         self._now_rel[rows] = above_rel
         hit = np.abs(t[:, None] - np.array(REPORT_TIMES)) < 0.5 * dt
-        self._at[rows] = np.where(hit[:, None, :], norm[..., None], self._at[rows])
+        if hit.any():  # only on the steps at the report times
+            self._at[rows] = np.where(hit[:, None, :], norm[..., None], self._at[rows])
         nearest = reduce_short_axis(np.minimum, self._nearest[rows], 1)
         self._min_dist[rows] = np.minimum(self._min_dist[rows], nearest)
         self._close[rows] |= self._pair2[rows] < self.config.collision_distance**2
