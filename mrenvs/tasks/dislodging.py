@@ -517,16 +517,17 @@ class Dislodging(Task):
         e_v = np.hypot(dx, dy)                                             # eq. 6
         e_w = np.arctan2(yt, xt)                                           # eq. 7
         theta = e_w + r[:, 2] - d[:, 2]                                    # eq. 28
-        z = np.stack([e_v - BAND["Ebar_v"], e_w - BAND["Ebar_w"]], axis=-1)  # eq. 11
+        z_v, z_w = e_v - BAND["Ebar_v"], e_w - BAND["Ebar_w"]                 # eq. 11
+        z = np.stack([z_v, z_w], axis=-1)
         B = ppf_bounds(self.t, self.ppf_rate)
-        f_margin = np.minimum(np.stack([B[:, 0] - z[:, 0], z[:, 0] + B[:, 1]], -1).min(-1),
-                              np.stack([B[:, 2] - z[:, 1], z[:, 1] + B[:, 3]], -1).min(-1))
+        f_margin = np.minimum(np.minimum(B[:, 0] - z_v, z_v + B[:, 1]),
+                              np.minimum(B[:, 2] - z_w, z_w + B[:, 3]))
         hb = self.band
-        h_margin_i = np.stack([np.minimum(hb[1] - z[:, 0], z[:, 0] - hb[0]),
-                               np.minimum(hb[3] - z[:, 1], z[:, 1] - hb[2])], axis=-1)
+        h_v, h_w = np.minimum(hb[1] - z_v, z_v - hb[0]), np.minimum(hb[3] - z_w, z_w - hb[2])
+        h_margin_i = np.stack([h_v, h_w], axis=-1)
         self._geo = {"dx": dx, "dy": dy, "e_v": e_v, "e_w": e_w, "theta": theta, "z": z, "B": B,
                      "funnel_margin": f_margin, "band_margin_i": h_margin_i,
-                     "band_margin": h_margin_i.min(-1), "outside_i": ~(h_margin_i > 0)}
+                     "band_margin": np.minimum(h_v, h_w), "outside_i": ~(h_margin_i > 0)}
 
     def _check_failure(self, rows: np.ndarray | slice) -> None:
         g = self._geo
