@@ -28,6 +28,8 @@ from typing import Any
 
 import numpy as np
 
+from ..core.linalg import reduce_short_axis
+
 
 class GraphError(ValueError):
     """An invalid graph: wrong shape, negative or non-finite weights, self-loops, or no
@@ -188,13 +190,37 @@ def neighbour_sum(adjacency: np.ndarray, x: np.ndarray) -> np.ndarray:
     return np.matmul(adjacency, x)
 
 
+class DisagreementOperator:
+    """``x -> sum_j a_ij (x_i - x_j) + b_i (x_i - x0)`` for a graph ``(A, b)`` held fixed.
+
+    ``A (E, N, N)`` (or ``(N, N)``), ``b (E, N)``. The degrees and the neighbour columns
+    are prepared once, so an observer that applies the same graph at every RK4 stage
+    pays for them once per control period. The neighbour sum is written term by term:
+    a batched ``(N, N)`` matmul and a reduction over a short axis both run row by row
+    in NumPy and dominate a large batch otherwise.
+    """
+
+    def __init__(self, adjacency: np.ndarray, pinning: np.ndarray) -> None:
+        n = adjacency.shape[-1]
+        degree = reduce_short_axis(np.add, adjacency, -1)
+        self._diagonal = (degree + pinning)[..., None]
+        self._pinning = pinning[..., None]
+        self._columns = [np.ascontiguousarray(adjacency[..., j, None]) for j in range(n)]
+
+    def __call__(self, x: np.ndarray, x0: np.ndarray) -> np.ndarray:
+        """``x (E, N, d)``, leader ``x0 (E, d)`` -> ``(E, N, d)``; equals ``(H x)_i - b_i x0``."""
+        out = self._diagonal * x - self._pinning * x0[..., None, :]
+        for j, column in enumerate(self._columns):
+            out -= column * x[..., j, None, :]
+        return out
+
+
 def disagreement(adjacency: np.ndarray, pinning: np.ndarray, x: np.ndarray,
                  x0: np.ndarray) -> np.ndarray:
     """``sum_j a_ij (x_i - x_j) + b_i (x_i - x0)`` for ``A (E, N, N)``, ``b (E, N)``,
-    ``x (E, N, d)``, leader ``x0 (E, d)``; equals ``(H x)_i - b_i x0``."""
-    degree = adjacency.sum(axis=-1)
-    return ((degree + pinning)[..., None] * x - np.matmul(adjacency, x)
-            - pinning[..., None] * x0[..., None, :])
+    ``x (E, N, d)``, leader ``x0 (E, d)``; equals ``(H x)_i - b_i x0``. For repeated use
+    of one graph, build a :class:`DisagreementOperator` once."""
+    return DisagreementOperator(adjacency, pinning)(x, x0)
 
 
 def consensus_innovation(adjacency: np.ndarray, pinning: np.ndarray, y: np.ndarray,
@@ -212,7 +238,7 @@ def chain_graph(n: int) -> LeaderGraph:
 
 
 __all__ = [
-    "GraphError", "LeaderGraph", "SwitchingGraph", "as_leader_graph", "chain_graph",
+    "DisagreementOperator", "GraphError", "LeaderGraph", "SwitchingGraph", "as_leader_graph", "chain_graph",
     "check_spanning_tree", "consensus_innovation", "disagreement", "neighbour_sum",
     "reachable_from_leader",
 ]

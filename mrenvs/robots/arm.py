@@ -120,10 +120,7 @@ class PlanarArm(RobotModel):
     def derivative(self, state: np.ndarray, inputs: np.ndarray) -> np.ndarray:
         n = self.n
         q, dq = state[..., :n], state[..., n:]
-        m = self.mass_matrix(q)
-        bias = (self.coriolis(q, dq) @ dq[..., None])[..., 0] + self.fd * dq + self.gravity_torque(q)
-        ddq = np.linalg.solve(m, (inputs - bias)[..., None])[..., 0]
-        return np.concatenate([dq, ddq], axis=-1)
+        return np.concatenate([dq, self.forward_dynamics(q, dq, inputs)], axis=-1)
 
     def coriolis_vector(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """``C(q, q') q'`` without forming ``C``, shape ``(..., n)`` (equal to
@@ -146,6 +143,10 @@ class PlanarArm(RobotModel):
     def forward_dynamics(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """``q'' = M(q)^-1 (tau - C(q, q') q' - F_d q' - G(q))``, shape ``(..., n)``; the
         fast path of :meth:`derivative` (closed-form inverse for ``n = 2``)."""
+        if self.n == 2:
+            return self._forward_dynamics_two_link(q, dq, tau)
+        if self.n > 2:
+            return self._forward_dynamics_planes(q, dq, tau)
         m = self.mass_matrix(q)
         rhs = tau - self.coriolis_vector(q, dq) - self.fd * dq - self.gravity_torque(q)
         if self.n == 2:
@@ -154,6 +155,90 @@ class PlanarArm(RobotModel):
             r1, r2 = rhs[..., 0], rhs[..., 1]
             return np.stack([(m22 * r1 - m12 * r2) / det, (m11 * r2 - m21 * r1) / det], axis=-1)
         return np.linalg.solve(m, rhs[..., None])[..., 0]
+
+    def _forward_dynamics_two_link(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """The closed forms of :meth:`mass_matrix`, :meth:`coriolis_vector` and
+        :meth:`gravity_torque` for two links (eq. 53) and the 2 x 2 inverse, on scalar planes
+        (the same operations in the same order, without stacking and re-slicing)."""
+        q1, q2, dq1, dq2 = q[..., 0], q[..., 1], dq[..., 0], dq[..., 1]
+        a1, a2, b12 = self.a[..., 0], self.a[..., 1], self.b[..., 0, 1]
+        bc = b12 * np.cos(q2)
+        m12 = a2 + bc
+        m11 = a1 + m12 + bc
+        h = b12 * np.sin(q2)
+        g2 = self.g * self.c[..., 1] * np.cos(q1 + q2)
+        g1 = self.g * self.c[..., 0] * np.cos(q1) + g2
+        r1 = tau[..., 0] - (-h * dq2 * (2 * dq1 + dq2)) - self.fd[..., 0] * dq1 - g1
+        r2 = tau[..., 1] - h * dq1**2 - self.fd[..., 1] * dq2 - g2
+        det = m11 * a2 - m12 * m12
+        out = np.empty(np.broadcast_shapes(r1.shape, det.shape) + (2,))
+        out[..., 0] = (a2 * r1 - m12 * r2) / det
+        out[..., 1] = (m11 * r2 - m12 * r1) / det
+        return out
+
+    def _forward_dynamics_planes(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """:meth:`forward_dynamics` on scalar planes ``(...,)`` of the batch: ``M``, the bias
+        and a Cholesky solve written entry by entry (``n`` is small). Batched LAPACK ``solve``
+        and ``(n, n)`` matmuls run matrix by matrix in NumPy; this runs batch-wide."""
+        n, a, b, c, fd, g = self.n, self.a, self.b, self.c, self.fd, self.g
+        phi, dphi = np.cumsum(q, axis=-1), np.cumsum(dq, axis=-1)
+        ph = [phi[..., k] for k in range(n)]
+        dph2 = [dphi[..., k] ** 2 for k in range(n)]
+        # M_phi (absolute angles) and the velocity-product term c_k of coriolis_vector
+        x = [[None] * n for _ in range(n)]
+        cor = [0.0] * n
+        for k in range(n):
+            x[k][k] = a[..., k]
+            for l in range(k + 1, n):
+                rel = ph[l] - ph[k]
+                bkl = b[..., k, l]
+                x[k][l] = x[l][k] = bkl * np.cos(rel)
+                bs = bkl * np.sin(rel)
+                cor[k] = cor[k] - bs * dph2[l]          # b_kl sin(phi_k - phi_l) phi_l'^2
+                cor[l] = cor[l] + bs * dph2[k]
+        # M = S^T M_phi S: M_ij = sum_{k >= i, l >= j} M_phi[k, l] (suffix sums)
+        col = [[None] * n for _ in range(n)]
+        for k in range(n):
+            acc = x[k][n - 1]
+            col[k][n - 1] = acc
+            for j in range(n - 2, -1, -1):
+                acc = acc + x[k][j]
+                col[k][j] = acc
+        m = [[None] * n for _ in range(n)]
+        for j in range(n):
+            acc = col[n - 1][j]
+            m[n - 1][j] = acc
+            for i in range(n - 2, -1, -1):
+                acc = acc + col[i][j]
+                m[i][j] = acc
+        # joint torques of the velocity products and gravity: suffix sums (c S)_j, (G_phi S)_j
+        rhs = [None] * n
+        cor_acc = grav_acc = 0.0
+        for j in range(n - 1, -1, -1):
+            cor_acc = cor_acc + cor[j]
+            grav_acc = grav_acc + g * c[..., j] * np.cos(ph[j])
+            rhs[j] = tau[..., j] - cor_acc - fd[..., j] * dq[..., j] - grav_acc
+        # Cholesky M = L L^T (M is symmetric positive definite), then two substitutions
+        low = [[None] * n for _ in range(n)]
+        for i in range(n):
+            for j in range(i + 1):
+                acc = m[i][j]
+                for k in range(j):
+                    acc = acc - low[i][k] * low[j][k]
+                low[i][j] = np.sqrt(acc) if i == j else acc / low[j][j]
+        y = [None] * n
+        for i in range(n):
+            acc = rhs[i]
+            for k in range(i):
+                acc = acc - low[i][k] * y[k]
+            y[i] = acc / low[i][i]
+        out = [None] * n
+        for i in range(n - 1, -1, -1):
+            acc = y[i]
+            for k in range(i + 1, n):
+                acc = acc - low[k][i] * out[k]
+            out[i] = acc / low[i][i]
+        return np.stack(np.broadcast_arrays(*out), axis=-1)
 
     # ---- linear parameterization (same values as inverse_dynamics) ------------------
     def parameter_pairs(self) -> tuple[np.ndarray, np.ndarray]:

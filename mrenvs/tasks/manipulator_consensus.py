@@ -195,9 +195,10 @@ import numpy as np
 
 from ..core.config import ConfigError, TaskConfig, check_choice, check_int, check_positive
 from ..core.integrator import State, integrate
+from ..core.linalg import reduce_short_axis
 from ..core.task import Task
 from ..core.validation import finite_or_replaced
-from ..network.graphs import GraphError, LeaderGraph, SwitchingGraph, disagreement
+from ..network.graphs import DisagreementOperator, GraphError, LeaderGraph, SwitchingGraph
 from ..network.quantizers import HysteresisQuantizer
 from ..robots import PlanarArm, two_link_arm
 
@@ -557,7 +558,7 @@ class ManipulatorConsensus(Task):
         out = {"q": dq, "dq": self.arm.forward_dynamics(q, dq, tau)}
         if self.exact:
             return out
-        a, b, r = hold["A"], hold["b"], hold["r"][:, None]
+        laplacian, r = hold["laplacian"], hold["r"][:, None]
         x0, v0, _ = leader_state(t)
         g, dc = OBSERVER_GAINS, DIFFERENTIATOR
         e1 = x["z_x"] - x0  # eq. 12, one shared copy fed by the leader angle
@@ -566,9 +567,9 @@ class ManipulatorConsensus(Task):
         out["z_a"] = -dc["partial"] * np.sign(e1)
         r3 = r[..., None]
         # eq. 11: innovation sum_j a_ij (y_j - y_i) + b_i (y0 - y_i) = -disagreement
-        out["x_hat"] = x["v_hat"] - (g["kx"] + g["rx"] * r3) * disagreement(a, b, x["x_hat"], x0)
-        out["v_hat"] = x["a_hat"] - (g["kv"] + g["rv"] * r3) * disagreement(a, b, x["v_hat"], v0)
-        out["a_hat"] = -(g["ka"] + g["ra"] * r3) * disagreement(a, b, x["a_hat"], x["z_a"])
+        out["x_hat"] = x["v_hat"] - (g["kx"] + g["rx"] * r3) * laplacian(x["x_hat"], x0)
+        out["v_hat"] = x["a_hat"] - (g["kv"] + g["rv"] * r3) * laplacian(x["v_hat"], v0)
+        out["a_hat"] = -(g["ka"] + g["ra"] * r3) * laplacian(x["a_hat"], x["z_a"])
         return out
 
     @property
@@ -601,18 +602,21 @@ class ManipulatorConsensus(Task):
         acc["switches_after_1"] += changed & after1[:, None, None]
         self.u = torque
         self.command = command
-        self._hold = {"torque": torque, "A": a, "b": b, "r": self.env_ratio(t)}
+        self._hold = {"torque": torque, "A": a, "b": b, "laplacian": DisagreementOperator(a, b),
+                      "r": self.env_ratio(t)}
         self.x = integrate(self.dynamics, t, self.x, dt, self.config.substeps)
         self.steps_done += 1
         # effort over the period just held
-        sq = (torque**2).sum(-1)
+        sq = reduce_short_axis(np.add, torque**2, -1)
         acc["effort"] += sq * dt
         acc["effort_after_1"] += sq * dt * after1[:, None]
-        peak = np.abs(torque).max(axis=(1, 2))
+        peak = reduce_short_axis(np.maximum, np.abs(torque), (1, 2))
         acc["peak_torque"] = np.maximum(acc["peak_torque"], peak)
         acc["peak_torque_after_1"] = np.maximum(acc["peak_torque_after_1"], np.where(after1, peak, 0))
-        acc["peak_command"] = np.maximum(acc["peak_command"], np.abs(command).max(axis=(1, 2)))
-        acc["clipped"] += (np.abs(command) >= self.act_high * (1 - 1e-12)).any(axis=(1, 2))
+        acc["peak_command"] = np.maximum(acc["peak_command"],
+                                         reduce_short_axis(np.maximum, np.abs(command), (1, 2)))
+        at_bound = np.abs(command) >= self.act_high * (1 - 1e-12)
+        acc["clipped"] += reduce_short_axis(np.logical_or, at_bound, (1, 2))
         acc["periods"] += 1
         prev = self.network.index_at(t - dt)  # a switch between the last period and this one
         acc["graph_switches"] += (self.network.index_at(t) != prev) & (t > 0)
@@ -622,8 +626,9 @@ class ManipulatorConsensus(Task):
         self._measure(None)
         cfg = self.config
         s = self._sample
-        outside = s["outside"].any(-1)
-        self._reward -= ((s["ex"] ** 2).sum(-1) + cfg.velocity_weight * (s["ev"] ** 2).sum(-1)
+        outside = reduce_short_axis(np.logical_or, s["outside"], -1)
+        self._reward -= (reduce_short_axis(np.add, s["ex"] ** 2, -1)
+                         + cfg.velocity_weight * reduce_short_axis(np.add, s["ev"] ** 2, -1)
                          + cfg.effort_weight * sq + cfg.funnel_penalty * outside) * dt
         self._cost += outside / self.repeat
 
@@ -637,16 +642,19 @@ class ManipulatorConsensus(Task):
         a, b = self.network.at(t)
         e = q - x0[:, None]
         ev = dq - v0[:, None]
-        ex = disagreement(a, b, q, x0)
-        evx = disagreement(a, b, dq, v0)
+        laplacian = DisagreementOperator(a, b)
+        ex = laplacian(q, x0)
+        evx = laplacian(dq, v0)
         eta_l, deta_l = funnel_bound(t, cfg.eta_l0, cfg.eta_linf, cfg.upsilon, cfg.t_f)
         eta_u, deta_u = funnel_bound(t, cfg.eta_u0, cfg.eta_uinf, cfg.upsilon, cfg.t_f)
         eta = np.where(ex > 0, eta_u[:, None, None], eta_l[:, None, None])
         margin = 1.0 - np.abs(ex) / eta
         outside = ~(margin > 0)  # NaN counts as outside
         est = self.estimates(t)
-        finite = np.isfinite(q).all(axis=(1, 2)) & np.isfinite(dq).all(axis=(1, 2))
-        blown = ~finite | (np.abs(np.nan_to_num(dq, nan=np.inf)) > BLOW_UP_VELOCITY).any(axis=(1, 2))
+        finite = (reduce_short_axis(np.logical_and, np.isfinite(q), (1, 2))
+                  & reduce_short_axis(np.logical_and, np.isfinite(dq), (1, 2)))
+        too_fast = np.abs(np.nan_to_num(dq, nan=np.inf)) > BLOW_UP_VELOCITY
+        blown = ~finite | reduce_short_axis(np.logical_or, too_fast, (1, 2))
         self._sample = {"t": t, "A": a, "b": b, "x0": x0, "v0": v0, "a0": a0, "e": e, "ev": ev,
                         "ex": ex, "evx": evx, "margin": margin, "outside": outside,
                         "funnel": np.stack([eta_l, eta_u, deta_l, deta_u], -1), "est": est}
@@ -665,10 +673,11 @@ class ManipulatorConsensus(Task):
         acc["max_e_after_1"] = np.where(w1, np.maximum(acc["max_e_after_1"], np.abs(e)),
                                         acc["max_e_after_1"])
         acc["samples"] += rows
-        acc["violations"] += rows & outside.any(axis=(1, 2))
-        acc["min_margin"] = np.where(rows, np.minimum(acc["min_margin"], margin.min(axis=(1, 2))),
-                                     acc["min_margin"])
-        acc["sum_acc_err2"] += np.where(rows, ((est[2] - a0[:, None]) ** 2).mean(axis=(1, 2)), 0.0)
+        acc["violations"] += rows & reduce_short_axis(np.logical_or, outside, (1, 2))
+        least = reduce_short_axis(np.minimum, margin, (1, 2))
+        acc["min_margin"] = np.where(rows, np.minimum(acc["min_margin"], least), acc["min_margin"])
+        acc_err2 = reduce_short_axis(np.add, (est[2] - a0[:, None]) ** 2, (1, 2)) / np.prod(e.shape[1:])
+        acc["sum_acc_err2"] += np.where(rows, acc_err2, 0.0)
         acc["blow_up"] |= rows & blown
         for name, step in self._snap_steps.items():
             hit = (rows & (self.steps_done == step))[:, None, None]
@@ -716,12 +725,12 @@ class ManipulatorConsensus(Task):
     def metrics(self) -> dict[str, np.ndarray]:
         s = self._sample
         return {
-            "tracking_error": np.abs(s["e"]).max(-1),
-            "velocity_error": np.abs(s["ev"]).max(-1),
-            "consensus_error": np.abs(s["ex"]).max(-1),
-            "funnel_margin": s["margin"].min(-1),
-            "torque": np.linalg.norm(self.u, axis=-1),
-            "observer_error": np.abs(s["est"][0] - s["x0"][:, None]).max(-1),
+            "tracking_error": reduce_short_axis(np.maximum, np.abs(s["e"]), -1),
+            "velocity_error": reduce_short_axis(np.maximum, np.abs(s["ev"]), -1),
+            "consensus_error": reduce_short_axis(np.maximum, np.abs(s["ex"]), -1),
+            "funnel_margin": reduce_short_axis(np.minimum, s["margin"], -1),
+            "torque": np.sqrt(reduce_short_axis(np.add, self.u * self.u, -1)),
+            "observer_error": reduce_short_axis(np.maximum, np.abs(s["est"][0] - s["x0"][:, None]), -1),
         }
 
     def summary(self, env_id: int) -> dict[str, Any]:
