@@ -24,7 +24,8 @@ Every policy runs on the same 20 seeded episodes per task (seeds 0-19, the task'
 Learned rows: PPO (stable-baselines3) trained by `train.py` with the defaults of
 `agents/hyperparams.toml`, seed 0, on this project's 2-core CPU machine (shared with
 other jobs while these ran), each capped at 30 minutes of wall-clock; the checkpoint
-used is the best on the evaluation seeds 1000-1003 (disjoint from the benchmark's).
+used is the best on the evaluation seeds 1000-1003 (disjoint from the benchmark's; the
+task's main metrics compared in order, so a tie on the first is broken by the next).
 
 Regenerate everything (training, benchmark, plots under `docs/results/<task>/`, this
 file):
