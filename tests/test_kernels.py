@@ -1,0 +1,75 @@
+"""The batch-wide kernels of the step path against the NumPy/LAPACK operations they replace."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mrenvs.core.geometry import pairwise_distances, pairwise_squared_distances
+from mrenvs.core.linalg import reduce_short_axis
+from mrenvs.network.graphs import DisagreementOperator
+from mrenvs.robots.arm import PlanarArm, two_link_arm
+
+RNG = np.random.default_rng(7)
+
+
+@pytest.mark.parametrize("ufunc, reduce", [(np.maximum, np.max), (np.minimum, np.min),
+                                           (np.logical_or, np.any), (np.logical_and, np.all)])
+@pytest.mark.parametrize("axis", [1, -1, (1, 2)])
+def test_reduce_short_axis_equals_numpy(ufunc, reduce, axis):
+    x = RNG.normal(size=(33, 6, 3))
+    if ufunc in (np.logical_or, np.logical_and):
+        x = x > 0.8
+    np.testing.assert_array_equal(reduce_short_axis(ufunc, x, axis), reduce(x, axis=axis))
+
+
+def test_reduce_short_axis_sum_is_row_independent():
+    x = RNG.normal(size=(64, 6, 2))
+    total = reduce_short_axis(np.add, x, (1, 2))
+    np.testing.assert_allclose(total, x.sum(axis=(1, 2)), rtol=0, atol=1e-13)
+    # a row gives the same bits alone as inside any batch
+    assert all(reduce_short_axis(np.add, x[i:i + 1], (1, 2))[0] == total[i] for i in range(64))
+
+
+def test_squared_pair_distances():
+    p = RNG.normal(size=(5, 7, 2))
+    d2 = pairwise_squared_distances(p)
+    ref = ((p[:, :, None] - p[:, None]) ** 2).sum(-1)
+    off = ~np.eye(7, dtype=bool)
+    np.testing.assert_allclose(d2[:, off], ref[:, off], rtol=1e-14)
+    assert np.all(np.isinf(d2[:, ~off])) and np.array_equal(d2, np.swapaxes(d2, 1, 2))
+    # the root of the smallest square is the smallest distance, bit for bit
+    np.testing.assert_array_equal(np.sqrt(d2.min(-1)), pairwise_distances(p).min(-1))
+
+
+def test_disagreement_operator_is_the_graph_laplacian():
+    a = (RNG.random((4, 5, 5)) > 0.5) * RNG.random((4, 5, 5))
+    b = (RNG.random((4, 5)) > 0.5) * 1.0
+    x, x0 = RNG.normal(size=(4, 5, 2)), RNG.normal(size=(4, 2))
+    h = (a.sum(-1) + b)[..., None] * np.eye(5) - a       # H = L + B
+    ref = h @ x - b[..., None] * x0[:, None, :]
+    np.testing.assert_allclose(DisagreementOperator(a, b)(x, x0), ref, atol=1e-14)
+
+
+def _solve_reference(arm: PlanarArm, q, dq, tau):
+    """M^-1 (tau - C(q, q') q' - F q' - G) with the Christoffel C and a LAPACK solve."""
+    bias = (arm.coriolis(q, dq) @ dq[..., None])[..., 0] + arm.fd * dq + arm.gravity_torque(q)
+    return np.linalg.solve(arm.mass_matrix(q), (tau - bias)[..., None])[..., 0]
+
+
+def test_three_link_forward_dynamics_on_planes():
+    arm = PlanarArm(inertia=[2.0, 1.5, 0.7], coupling=np.triu(RNG.uniform(0.1, 0.4, (3, 3)), 1),
+                    link_lengths=[1.0, 0.8, 0.6], gravity=[1.0, 0.5, 0.2], friction=[0.1, 0.2, 0.3])
+    q, dq, tau = (RNG.uniform(-3, 3, (40, 3, 3)) for _ in range(3))
+    np.testing.assert_allclose(arm.forward_dynamics(q, dq, tau), _solve_reference(arm, q, dq, tau),
+                               rtol=1e-10, atol=1e-10)
+    state = np.concatenate([q, dq], -1)
+    np.testing.assert_array_equal(arm.derivative(state, tau)[..., 3:], arm.forward_dynamics(q, dq, tau))
+
+
+def test_two_link_forward_dynamics_closed_form():
+    arm = two_link_arm()
+    q, dq = RNG.uniform(-3, 3, (40, 4, 2)), RNG.uniform(-3, 3, (40, 4, 2))
+    tau = RNG.uniform(-50, 50, (40, 4, 2))
+    np.testing.assert_allclose(arm.forward_dynamics(q, dq, tau), _solve_reference(arm, q, dq, tau),
+                               rtol=1e-10, atol=1e-10)
