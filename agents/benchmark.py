@@ -171,28 +171,64 @@ def write_tables(rows: list[dict[str, Any]], out: Path) -> str:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
+    text = render_markdown(rows)
+    (out / "benchmark.md").write_text(
+        "# Benchmark\n\nMean over episodes, 95 % bootstrap CI in brackets.\n\n" + text)
+    return text
+
+
+def read_rows(path: Path) -> list[dict[str, Any]]:
+    """The rows of a ``benchmark.csv`` (as :func:`tabulate` made them)."""
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    for r in rows:
+        for key in ("mean", "ci_low", "ci_high", "wall_s"):
+            r[key] = float(r[key])
+        r["episodes"], r["finite"] = int(r["episodes"]), int(r["finite"])
+    return rows
+
+
+def versus_expert(mean: float, expert: float) -> str:
+    """How far a policy's main metric is from the expert's: a ratio, or a difference when
+    the expert's value is 0 (a failure rate, a safety cost)."""
+    if not (np.isfinite(mean) and np.isfinite(expert)):
+        return "n/a"
+    if expert == 0:
+        return f"{mean - expert:+.3g}"
+    return f"{mean / expert:.3g}x"
+
+
+def render_markdown(rows: list[dict[str, Any]]) -> str:
+    """One table per task: mean [95 % CI] per main metric, the first main metric relative
+    to the expert's (a ratio, or a difference where the expert's is 0), wall seconds."""
     lines = []
     for task in dict.fromkeys(r["task"] for r in rows):
         metrics = list(dict.fromkeys(r["metric"] for r in rows if r["task"] == task))
-        lines += [f"### {task}", "", "| policy | " + " | ".join(metrics) + " | wall s |",
-                  "|---|" + "---|" * (len(metrics) + 1)]
-        for pol in dict.fromkeys(r["policy"] for r in rows if r["task"] == task):
+        policies = list(dict.fromkeys(r["policy"] for r in rows if r["task"] == task))
+
+        def row(pol: str, metric: str) -> dict[str, Any]:
+            return next(x for x in rows if x["task"] == task and x["policy"] == pol and x["metric"] == metric)
+        expert = "expert" if "expert" in policies else None
+        lines += [f"### {task}", "",
+                  "| policy | " + " | ".join(metrics) + (f" | {metrics[0]} vs expert" if expert else "")
+                  + " | wall s |",
+                  "|---|" + "---|" * (len(metrics) + 1 + bool(expert))]
+        for pol in policies:
             cells = []
             for m in metrics:
-                r = next(x for x in rows if x["task"] == task and x["policy"] == pol and x["metric"] == m)
+                r = row(pol, m)
                 cell = f"{r['mean']:.4g}"
                 if np.isfinite(r["ci_low"]) and r["ci_low"] != r["ci_high"]:
                     cell += f" [{r['ci_low']:.3g}, {r['ci_high']:.3g}]"
                 if r["finite"] < r["episodes"]:
                     cell += f" ({r['finite']}/{r['episodes']} finite)"
                 cells.append(cell)
-            wall = next(x["wall_s"] for x in rows if x["task"] == task and x["policy"] == pol)
-            lines.append(f"| {pol} | " + " | ".join(cells) + f" | {wall} |")
+            if expert:
+                cells.append("—" if pol == expert else
+                             versus_expert(row(pol, metrics[0])["mean"], row(expert, metrics[0])["mean"]))
+            lines.append(f"| {pol} | " + " | ".join(cells) + f" | {row(pol, metrics[0])['wall_s']} |")
         lines.append("")
-    text = "\n".join(lines)
-    (out / "benchmark.md").write_text(
-        "# Benchmark\n\nMean over episodes, 95 % bootstrap CI in brackets.\n\n" + text)
-    return text
+    return "\n".join(lines)
 
 
 def write_plots(results: list[Result], out: Path) -> list[Path]:

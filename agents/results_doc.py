@@ -2,7 +2,7 @@
 
     python -m agents.results_doc
 
-Reads ``docs/results/<task>/benchmark.md`` (tables), ``runs/walltime.txt`` (training
+Reads ``docs/results/<task>/benchmark.csv`` (the measured rows), ``runs/walltime.txt`` (training
 wall-clock), ``runs/*/config.json`` (training budgets) and the hand-written reading
 in ``docs/results/reading.md``.
 """
@@ -15,6 +15,8 @@ import platform
 from pathlib import Path
 
 import mrenvs
+
+from .benchmark import read_rows, render_markdown
 
 HEADER = """# Expert vs learned: results
 
@@ -50,12 +52,12 @@ def main() -> None:
     machine = f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
     parts = [HEADER.format(machine=machine)]
     for task in mrenvs.TASKS:
-        table = root / "docs" / "results" / task / "benchmark.md"
+        table = root / "docs" / "results" / task / "benchmark.csv"
         if not table.exists():
             parts.append(f"## {task}\n\nNot run yet.\n")
             continue
-        body = table.read_text().split("\n", 4)[-1]  # drop the file's own header
-        body = body.replace(f"### {task}\n", "")
+        # rendered from the measured rows (the same renderer as the benchmark's own table)
+        body = render_markdown(read_rows(table)).replace(f"### {task}\n", "")
         runs = []
         for mode in ("shared", "residual"):
             name = f"{task}_ppo_{mode}"

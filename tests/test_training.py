@@ -184,3 +184,15 @@ def test_best_checkpoint_is_chosen_lexicographically(tmp_path):
     # a tie on the binary failure rate is broken by the safety cost; NaN never wins
     assert picked == [True, True, False, True, False, False]
     assert (tmp_path / "checkpoints" / "best.zip").read_text() == "3"
+
+
+def test_tables_state_the_distance_to_the_expert(tmp_path):
+    results, text = benchmark.run(["target_enclosing"], ["expert", "zero"], episodes=2, seed=0,
+                                  out=tmp_path, plots=False)
+    rows = benchmark.read_rows(tmp_path / "benchmark.csv")
+    assert benchmark.render_markdown(rows) == text           # the csv carries the whole table
+    mean = {r["policy"]: r["mean"] for r in rows if r["metric"] == "radius_error_max"}
+    zero_line = next(line for line in text.splitlines() if line.startswith("| zero |"))
+    assert "radius_error_max vs expert" in text
+    assert f"{mean['zero'] / mean['expert']:.3g}x" in zero_line
+    assert benchmark.versus_expert(0.25, 0.0) == "+0.25" and benchmark.versus_expert(np.nan, 1) == "n/a"
