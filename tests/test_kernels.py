@@ -16,8 +16,9 @@ RNG = np.random.default_rng(7)
 @pytest.mark.parametrize("ufunc, reduce", [(np.maximum, np.max), (np.minimum, np.min),
                                            (np.logical_or, np.any), (np.logical_and, np.all)])
 @pytest.mark.parametrize("axis", [1, -1, (1, 2)])
-def test_reduce_short_axis_equals_numpy(ufunc, reduce, axis):
-    x = RNG.normal(size=(33, 6, 3))
+@pytest.mark.parametrize("rows", [33, 400])  # NumPy's reduction below SMALL_REDUCTION, the loop above
+def test_reduce_short_axis_equals_numpy(ufunc, reduce, axis, rows):
+    x = RNG.normal(size=(rows, 6, 3))
     if ufunc in (np.logical_or, np.logical_and):
         x = x > 0.8
     np.testing.assert_array_equal(reduce_short_axis(ufunc, x, axis), reduce(x, axis=axis))

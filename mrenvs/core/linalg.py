@@ -20,23 +20,32 @@ def small_matvec(v: np.ndarray, maps: np.ndarray) -> np.ndarray:
     return out
 
 
+#: Below this many elements NumPy's own reduction is cheaper than the elementwise loop.
+SMALL_REDUCTION = 4096
+
+
 def reduce_short_axis(ufunc: np.ufunc, x: np.ndarray, axis: int | tuple[int, ...] = -1) -> np.ndarray:
     """``ufunc.reduce(x, axis)`` for a short ``axis`` (a handful of agents or coordinates).
 
     NumPy reduces a short innermost axis one row at a time, which on a large batch is
     5-10x slower than the same reduction written as ``len(axis) - 1`` elementwise
-    calls over the whole batch. Elements are combined in index order, row by row,
-    so the result does not depend on the batch size. A tuple of adjacent axes is
-    reduced as one.
+    calls over the whole batch. Sums combine the elements in index order, row by row,
+    so they do not depend on the batch size (NumPy's own sum associates differently);
+    min, max, and, or are exact either way and use NumPy's reduction on small arrays,
+    where its single call is cheaper. A tuple of adjacent axes is reduced as one.
     """
     if isinstance(axis, tuple):
         first = min(a % x.ndim for a in axis)
         x = x.reshape(x.shape[:first] + (-1,) + x.shape[first + len(axis):])
         axis = first
-    x = np.moveaxis(x, axis, 0)
-    if len(x) == 1:
-        return x[0].copy()
-    out = ufunc(x[0], x[1])
-    for k in range(2, len(x)):
-        ufunc(out, x[k], out=out)
+    axis = axis % x.ndim
+    if ufunc is not np.add and x.size <= SMALL_REDUCTION:
+        return ufunc.reduce(x, axis=axis)
+    lead = (slice(None),) * axis
+    n = x.shape[axis]
+    if n == 1:
+        return x[lead + (0,)].copy()
+    out = ufunc(x[lead + (0,)], x[lead + (1,)])
+    for k in range(2, n):
+        ufunc(out, x[lead + (k,)], out=out)
     return out

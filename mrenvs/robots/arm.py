@@ -61,6 +61,9 @@ class PlanarArm(RobotModel):
         self.g = float(g)
         self.base = np.zeros(2) if base is None else np.asarray(base, dtype=float)
         self.S = np.tril(np.ones((n, n)))
+        # terms the plane-wise dynamics can leave out (a horizontal arm, no friction)
+        self._gravity = bool(np.any(self.c != 0))
+        self._friction = bool(np.any(self.fd != 0))
 
     # ---- dynamics ----------------------------------------------------------
     def _phi(self, q: np.ndarray) -> np.ndarray:
@@ -181,9 +184,15 @@ class PlanarArm(RobotModel):
         and a Cholesky solve written entry by entry (``n`` is small). Batched LAPACK ``solve``
         and ``(n, n)`` matmuls run matrix by matrix in NumPy; this runs batch-wide."""
         n, a, b, c, fd, g = self.n, self.a, self.b, self.c, self.fd, self.g
-        phi, dphi = np.cumsum(q, axis=-1), np.cumsum(dq, axis=-1)
-        ph = [phi[..., k] for k in range(n)]
-        dph2 = [dphi[..., k] ** 2 for k in range(n)]
+        # absolute angles and rates (running sums, the order np.cumsum adds in)
+        ph, dph2 = [q[..., 0]], []
+        dph = dq[..., 0]
+        for k in range(1, n):
+            ph.append(ph[-1] + q[..., k])
+        for k in range(n):
+            if k:
+                dph = dph + dq[..., k]
+            dph2.append(dph * dph)
         # M_phi (absolute angles) and the velocity-product term c_k of coriolis_vector
         x = [[None] * n for _ in range(n)]
         cor = [0.0] * n
@@ -196,7 +205,8 @@ class PlanarArm(RobotModel):
                 bs = bkl * np.sin(rel)
                 cor[k] = cor[k] - bs * dph2[l]          # b_kl sin(phi_k - phi_l) phi_l'^2
                 cor[l] = cor[l] + bs * dph2[k]
-        # M = S^T M_phi S: M_ij = sum_{k >= i, l >= j} M_phi[k, l] (suffix sums)
+        # M = S^T M_phi S: M_ij = sum_{k >= i, l >= j} M_phi[k, l] (suffix sums); the
+        # Cholesky below reads the lower triangle (i >= j) only
         col = [[None] * n for _ in range(n)]
         for k in range(n):
             acc = x[k][n - 1]
@@ -208,7 +218,7 @@ class PlanarArm(RobotModel):
         for j in range(n):
             acc = col[n - 1][j]
             m[n - 1][j] = acc
-            for i in range(n - 2, -1, -1):
+            for i in range(n - 2, j - 1, -1):
                 acc = acc + col[i][j]
                 m[i][j] = acc
         # joint torques of the velocity products and gravity: suffix sums (c S)_j, (G_phi S)_j
@@ -216,8 +226,13 @@ class PlanarArm(RobotModel):
         cor_acc = grav_acc = 0.0
         for j in range(n - 1, -1, -1):
             cor_acc = cor_acc + cor[j]
-            grav_acc = grav_acc + g * c[..., j] * np.cos(ph[j])
-            rhs[j] = tau[..., j] - cor_acc - fd[..., j] * dq[..., j] - grav_acc
+            r = tau[..., j] - cor_acc
+            if self._friction:
+                r = r - fd[..., j] * dq[..., j]
+            if self._gravity:
+                grav_acc = grav_acc + g * c[..., j] * np.cos(ph[j])
+                r = r - grav_acc
+            rhs[j] = r
         # Cholesky M = L L^T (M is symmetric positive definite), then two substitutions
         low = [[None] * n for _ in range(n)]
         for i in range(n):
