@@ -195,6 +195,7 @@ import numpy as np
 
 from ..core.config import ConfigError, TaskConfig, check_choice, check_int, check_positive
 from ..core.integrator import State, integrate
+from ..core.linalg import reduce_short_axis
 from ..core.task import Task
 from ..core.validation import finite_or_replaced
 from ..network.delays import HistoryBuffer, SinusoidalDelays
@@ -630,11 +631,9 @@ class DelayedSync(Task):
 
     def errors(self) -> dict[str, np.ndarray]:
         """Current error signals (spec §13): norms ``(E, N)``, pair distances ``(E, N, N)``."""
-        track = np.linalg.norm(self.e, axis=-1)
-        sync = np.linalg.norm(self.e - self.nbr_e, axis=-1)
-        diff = self.x_ee[:, :, None, :] - self.x_ee[:, None, :, :]
-        pair = np.sqrt((diff**2).sum(-1))
-        return {"track": track, "sync": sync, "pair": pair, "s": self.s[..., :3] @ SUBTASK_S}
+        d = self.e - self.nbr_e
+        return {"track": np.sqrt(planar_norm_sq(self.e)), "sync": np.sqrt(planar_norm_sq(d)),
+                "pair": np.sqrt(ee_pair_sq(self.x_ee)), "s": subtask_error(self.s)}
 
     def _accumulate(self, rows: Any) -> None:
         """Update the episode statistics at the current instant for the envs ``rows``."""
@@ -642,24 +641,22 @@ class DelayedSync(Task):
         t = self._clock[rows]
         e, d = self.e[rows], self.e[rows] - self.nbr_e[rows]
         state = self.s[rows]
-        sub = state[..., :3] @ SUBTASK_S
-        sq = np.stack([(e * e).sum(-1), (d * d).sum(-1), sub * sub], axis=-1)  # (R, N, 3)
+        sub = subtask_error(state)
+        sq = np.stack([planar_norm_sq(e), planar_norm_sq(d), sub * sub], axis=-1)  # (R, N, 3)
         w = (t > self.window_start).astype(float)
         self._sq[rows] += w[:, None, None] * sq
         self._max_sq[rows] = np.maximum(self._max_sq[rows], w[:, None, None] * sq)
-        x = self.x_ee[rows]
-        diff = x[:, :, None, :] - x[:, None, :, :]
-        pair_sq = (diff * diff).sum(-1)
+        pair_sq = ee_pair_sq(self.x_ee[rows])
         self._sq_pair[rows] += w[:, None, None] * pair_sq
         self._count[rows] += w
-        met = pair_sq.max(axis=(1, 2)) < MEET_DISTANCE**2
+        met = reduce_short_axis(np.maximum, pair_sq, (1, 2)) < MEET_DISTANCE**2
         self._t_meet[rows] = np.where(np.isnan(self._t_meet[rows]) & met, t, self._t_meet[rows])
-        tracked = sq[..., 0].max(axis=1) < TRACK_DISTANCE**2
+        tracked = reduce_short_axis(np.maximum, sq[..., 0], 1) < TRACK_DISTANCE**2
         self._t_track[rows] = np.where(np.isnan(self._t_track[rows]) & tracked, t, self._t_track[rows])
         dq = state[..., 3:]
-        speed_sq = (dq * dq).sum(-1).max(axis=1)
+        speed_sq = reduce_short_axis(np.maximum, reduce_short_axis(np.add, dq * dq, -1), 1)
         self._dq_max_sq[rows] = np.maximum(self._dq_max_sq[rows], speed_sq)
-        smin = sigma_min(self.jac[rows]).min(axis=1)
+        smin = reduce_short_axis(np.minimum, sigma_min(self.jac[rows]), 1)
         self._sigma_min[rows] = np.minimum(self._sigma_min[rows], smin)
         finite = np.isfinite(speed_sq)
         bad = ~finite | (speed_sq > cfg.max_joint_speed**2) | (smin < cfg.min_singular_value)
@@ -672,7 +669,7 @@ class DelayedSync(Task):
         if isinstance(rows, slice):  # a control period under the held torque
             tau = self.u
             self._tau_max = np.maximum(self._tau_max, np.abs(tau))
-            tau_sq = (tau * tau).sum(-1)
+            tau_sq = reduce_short_axis(np.add, tau * tau, -1)
             self._tau_sq += tau_sq
             self._steps += 1.0
             a, b, c = REWARD_SCALES
@@ -715,9 +712,10 @@ class DelayedSync(Task):
             "tracking_error": err["track"],
             "sync_error": err["sync"],
             "ee_distance": pair[:, np.arange(self.n_agents), nbr],
-            "max_pair_distance": np.repeat(pair.max(axis=(1, 2))[:, None], self.n_agents, axis=1),
+            "max_pair_distance": np.repeat(reduce_short_axis(np.maximum, pair, (1, 2))[:, None],
+                                           self.n_agents, axis=1),
             "subtask_error": err["s"],
-            "torque_norm": np.linalg.norm(self.u, axis=-1),
+            "torque_norm": np.sqrt(reduce_short_axis(np.add, self.u * self.u, -1)),
             "delay": self.delay_now.copy(),
         }
 
@@ -822,11 +820,33 @@ class DelayedSync(Task):
         ax.set_title(f"delayed sync  t = {self._clock[env_id]:.2f} s")
 
 
+def planar_norm_sq(v: np.ndarray) -> np.ndarray:
+    """``|v|^2`` of planar vectors ``(..., 2)``."""
+    return v[..., 0] * v[..., 0] + v[..., 1] * v[..., 1]
+
+
+def ee_pair_sq(x: np.ndarray) -> np.ndarray:
+    """Squared distances between the end-effectors ``(E, N, 2) -> (E, N, N)`` (0 on the diagonal)."""
+    dx = x[:, :, None, 0] - x[:, None, :, 0]
+    dy = x[:, :, None, 1] - x[:, None, :, 1]
+    return dx * dx + dy * dy
+
+
+def subtask_error(state: np.ndarray) -> np.ndarray:
+    """``s_i = S^T q_i`` (the sub-task of spec §4, ``S = (0.5, -1, 1)``), ``(E, N)``."""
+    q = state[..., :3]
+    return SUBTASK_S[0] * q[..., 0] + SUBTASK_S[1] * q[..., 1] + SUBTASK_S[2] * q[..., 2]
+
+
 def sigma_min(jac: np.ndarray) -> np.ndarray:
-    """Smallest singular value of ``2 x n`` Jacobians ``(..., 2, n)`` (closed form)."""
-    a = jac @ np.swapaxes(jac, -1, -2)
-    tr = a[..., 0, 0] + a[..., 1, 1]
-    det = a[..., 0, 0] * a[..., 1, 1] - a[..., 0, 1] * a[..., 1, 0]
+    """Smallest singular value of ``2 x n`` Jacobians ``(..., 2, n)`` (closed form from the
+    eigenvalues of ``J J^T``, its entries summed column by column)."""
+    r0, r1 = jac[..., 0, :], jac[..., 1, :]
+    a00 = reduce_short_axis(np.add, r0 * r0, -1)
+    a11 = reduce_short_axis(np.add, r1 * r1, -1)
+    a01 = reduce_short_axis(np.add, r0 * r1, -1)
+    tr = a00 + a11
+    det = a00 * a11 - a01 * a01
     lam = 0.5 * (tr - np.sqrt(np.maximum(tr * tr - 4 * det, 0.0)))
     return np.sqrt(np.maximum(lam, 0.0))
 
