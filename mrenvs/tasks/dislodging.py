@@ -329,17 +329,26 @@ def ppf_bounds(t: np.ndarray, rate: float) -> np.ndarray:
     return (PPF_B0 - PPF_BINF) * decay + PPF_BINF
 
 
+#: Spec §8.5 ranges of ``(e_v, e_w, phi, v, w)``.
+RANDOM_LOW = np.array([0.7, -0.8, -np.pi, 0.0, -1.0])
+RANDOM_HIGH = np.array([1.7, 0.8, np.pi, 3.0, 1.0])
+
+
 def random_initial_state(rng: np.random.Generator, enemy_pose: np.ndarray) -> np.ndarray:
     """Spec §8.5: ``e_v ~ U(0.7, 1.7)``, ``e_w ~ U(-0.8, 0.8)``, ``phi ~ U(-pi, pi)``,
     ``v ~ U(0, 3)``, ``w ~ U(-1, 1)``; robot at ``p_d - e_v (cos, sin)(phi + e_w)``."""
-    e_v = rng.uniform(0.7, 1.7)
-    e_w = rng.uniform(-0.8, 0.8)
-    phi = rng.uniform(-np.pi, np.pi)
-    v = rng.uniform(0.0, 3.0)
-    w = rng.uniform(-1.0, 1.0)
+    return random_initial_states([rng], enemy_pose)[0]
+
+
+def random_initial_states(rngs: list[np.random.Generator], enemy_pose: np.ndarray) -> np.ndarray:
+    """:func:`random_initial_state` for several envs, one generator each, ``(len(rngs), 5)``:
+    one draw of the five numbers per generator (the same stream as five scalar draws), the
+    geometry for all envs at once."""
+    draw = np.array([rng.uniform(RANDOM_LOW, RANDOM_HIGH) for rng in rngs]).reshape(-1, 5)
+    e_v, e_w, phi, v, w = draw.T
     x = enemy_pose[0] - e_v * np.cos(phi + e_w)
     y = enemy_pose[1] - e_v * np.sin(phi + e_w)
-    return np.array([x, y, phi, v, w])
+    return np.stack([x, y, phi, v, w], axis=-1)
 
 
 class Dislodging(Task):
@@ -444,10 +453,13 @@ class Dislodging(Task):
         start = np.array(ENEMY_START[cfg.example])
         self.x["enemy"][env_ids] = start
         cases = cfg.case if isinstance(cfg.case, tuple) else (cfg.case,)
-        for k, i in enumerate(env_ids):
-            case = cases[int(i) % len(cases)]
-            self.x["robot"][i] = (random_initial_state(rngs[k], start) if case == "random"
-                                  else INITIAL_STATES[cfg.example][case])
+        case_of = [cases[int(i) % len(cases)] for i in env_ids]
+        drawn = [k for k, case in enumerate(case_of) if case == "random"]
+        if drawn:
+            self.x["robot"][env_ids[drawn]] = random_initial_states([rngs[k] for k in drawn], start)
+        for k, case in enumerate(case_of):
+            if case != "random":
+                self.x["robot"][env_ids[k]] = INITIAL_STATES[cfg.example][case]
         t0 = np.zeros(len(env_ids))
         if cfg.enemy in ("paper", "agent"):
             v_d, w_d = nominal_enemy_velocity(cfg.example, t0)
