@@ -149,7 +149,7 @@ from typing import Any
 import numpy as np
 
 from ..core.config import ConfigError, TaskConfig, check_choice, check_int, check_positive
-from ..core.geometry import pairwise_squared_distances
+from ..core.geometry import pairwise_squared_distance_planes
 from ..core.integrator import State
 from ..core.linalg import reduce_short_axis
 from ..core.task import Task
@@ -487,8 +487,9 @@ class LeaderFollowing(Task):
         self._ring = np.zeros((e, self._window, n))  # per env: one row of errors per slot
         self._ring_count = np.zeros(e, dtype=np.int64)
         self._min_dist = np.full(e, np.inf)
-        self._close = np.zeros((e, n + 1, n + 1), dtype=bool)
-        self._pair2 = np.full((e, n + 1, n + 1), np.inf)
+        # pair planes and close pairs with the batch axis last (see pairwise_squared_distance_planes)
+        self._close = np.zeros((n + 1, n + 1, e), dtype=bool)
+        self._pair2 = np.full((n + 1, n + 1, e), np.inf)
 
     # ---- reset ----------------------------------------------------------
     def initial_poses(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -538,7 +539,7 @@ class LeaderFollowing(Task):
         self._at[env_ids] = np.nan
         self._ring_count[env_ids] = 0
         self._min_dist[env_ids] = np.inf
-        self._close[env_ids] = False
+        self._close[:, :, env_ids] = False
         self._accumulate(env_ids, first=True)
 
     # ---- the leader, the network and the dynamics -------------------------
@@ -596,11 +597,11 @@ class LeaderFollowing(Task):
         planar = X[..., 0] ** 2 + X[..., 1] ** 2
         self._position_error = np.sqrt(planar)
         self._norm = np.sqrt(planar + X[..., 2] ** 2)
-        self._pair2 = pairwise_squared_distances(self.positions())
+        self._pair2 = pairwise_squared_distance_planes(self.positions())  # (N + 1, N + 1, E)
         # nearest robot (leader included) of every follower; the matrix is symmetric, so
         # the smallest pair distance of an env is the smallest of these. sqrt is monotone and
         # correctly rounded: the root of the smallest square is the smallest distance, exactly
-        self._nearest = np.sqrt(reduce_short_axis(np.minimum, self._pair2[:, 1:, :], -1))
+        self._nearest = np.sqrt(reduce_short_axis(np.minimum, self._pair2[1:], 1)).T
 
     def _accumulate(self, rows: Any, first: bool = False) -> None:
         dt = self.dt
@@ -630,7 +631,7 @@ class LeaderFollowing(Task):
             self._at[rows] = np.where(hit[:, None, :], norm[..., None], self._at[rows])
         nearest = reduce_short_axis(np.minimum, self._nearest[rows], 1)
         self._min_dist[rows] = np.minimum(self._min_dist[rows], nearest)
-        self._close[rows] |= self._pair2[rows] < self.config.collision_distance**2
+        self._close[:, :, rows] |= self._pair2[:, :, rows] < self.config.collision_distance**2
 
     # ---- observation, reward, metrics -----------------------------------
     def observe(self) -> np.ndarray:
@@ -686,7 +687,7 @@ class LeaderFollowing(Task):
             "saturated_fraction": (self._sat_time[e] / max(t, 1e-12)).tolist(),
             "max_abs_u": self._max_u[e].tolist(),
             "min_distance": float(self._min_dist[e]),
-            "collisions": int(np.triu(self._close[e], 1).sum()),
+            "collisions": int(np.triu(self._close[:, :, e], 1).sum()),
             "samples": clock.count[e].tolist(),
             "mean_interval": clock.mean_interval()[e].tolist(),
             "min_interval": (clock.min_interval[e] * self.dt).tolist(),

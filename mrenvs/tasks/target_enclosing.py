@@ -100,7 +100,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from ..core.config import ConfigError, TaskConfig, check_choice, check_int, check_positive
-from ..core.geometry import pairwise_squared_distances
+from ..core.geometry import pairwise_squared_distance_planes
 from ..core.integrator import State
 from ..core.linalg import reduce_short_axis, small_matvec
 from ..core.metrics import SettlingTime
@@ -297,7 +297,7 @@ class TargetEnclosing(Task):
         self._effort = np.zeros(e)
         self._peak = np.zeros((e, 2))
         self._min_dist = np.full(e, np.inf)
-        self._close = np.zeros((e, n, n), dtype=bool)
+        self._close = np.zeros((n, n, e), dtype=bool)  # batch axis last, like the pair planes
         self._min_phi = np.full(e, np.inf)
         self._switches = np.zeros(e, dtype=np.int64)
         self._successor = np.zeros((e, n), dtype=np.int64)
@@ -333,7 +333,7 @@ class TargetEnclosing(Task):
         self._effort[env_ids] = 0.0
         self._peak[env_ids] = 0.0
         self._min_dist[env_ids] = np.inf
-        self._close[env_ids] = False
+        self._close[:, :, env_ids] = False
         self._min_phi[env_ids] = np.inf
         self._switches[env_ids] = 0
         self._update_geometry()
@@ -376,12 +376,12 @@ class TargetEnclosing(Task):
         pose = self.x["pose"]
         geo = separation_angles(pose[..., :2], self.target, self._angle)
         self._angle = geo["angle"]
-        pair2 = pairwise_squared_distances(pose[..., :2])
+        pair2 = pairwise_squared_distance_planes(pose[..., :2])  # (N, N, E)
         e, n = pose.shape[:2]
         geo["pair_squared"] = pair2
         # sqrt is monotone and correctly rounded: sqrt(min) = min(sqrt), bit for bit
-        geo["nearest"] = np.sqrt(reduce_short_axis(np.minimum, pair2, 2))
-        geo["next_distance"] = np.sqrt(pair2[np.arange(e)[:, None], np.arange(n), geo["successor"]])
+        geo["nearest"] = np.sqrt(reduce_short_axis(np.minimum, pair2, 1)).T
+        geo["next_distance"] = np.sqrt(pair2[np.arange(n), geo["successor"], np.arange(e)[:, None]])
         geo["radius_error"] = np.abs(geo["dist"] - self.config.radius)
         geo["spacing_error"] = np.abs(geo["phi_p"] - TWO_PI / n)
         geo["cos"], geo["sin"] = np.cos(pose[..., 2]), np.sin(pose[..., 2])
@@ -395,7 +395,7 @@ class TargetEnclosing(Task):
         self._settle_deg.update(reduce_short_axis(np.maximum, geo["spacing_error"][rows], 1), t, rows)
         self._min_dist[rows] = np.minimum(self._min_dist[rows],
                                           reduce_short_axis(np.minimum, geo["nearest"][rows], 1))
-        self._close[rows] |= geo["pair_squared"][rows] < CLOSE_DISTANCE**2
+        self._close[:, :, rows] |= geo["pair_squared"][:, :, rows] < CLOSE_DISTANCE**2
         self._min_phi[rows] = np.minimum(self._min_phi[rows],
                                          reduce_short_axis(np.minimum, geo["phi_p"][rows], 1))
 
@@ -463,7 +463,7 @@ class TargetEnclosing(Task):
             "peak_v": float(self._peak[env_id, 0]),
             "peak_omega": float(self._peak[env_id, 1]),
             "min_distance": float(self._min_dist[env_id]),
-            "close_pairs": int(np.triu(self._close[env_id], 1).sum()),
+            "close_pairs": int(np.triu(self._close[:, :, env_id], 1).sum()),
             "min_separation_angle_deg": float(np.rad2deg(self._min_phi[env_id])),
             "neighbour_switches": int(self._switches[env_id]),
             "orbit_rate_mean": float(orbit.mean()),
