@@ -557,10 +557,11 @@ class LeaderFollowing(Task):
         w = np.broadcast_to(self.w_ref(self.t)[:, None], mask.shape)
         v = np.full(mask.shape, float(cfg.v_r))
         m = mask[..., None]
-        self.X_k = np.where(m, self.X, self.X_k)
-        self.ref_k = np.where(m, np.stack([v, w], axis=-1), self.ref_k)
+        # in place: these buffers are only read through copies (observe concatenates them)
+        np.copyto(self.X_k, self.X, where=m)
+        np.copyto(self.ref_k, np.stack([v, w], axis=-1), where=m)
         v_hat = steady_speed(self.offsets, cfg.v_r, w) if cfg.feedforward else v
-        self.op = np.where(m, np.stack([v_hat, w], axis=-1), self.op)
+        np.copyto(self.op, np.stack([v_hat, w], axis=-1), where=m)
 
     def apply_action(self, action: np.ndarray) -> None:
         """Zero-order hold: the deviation sent at a sampling instant is latched and held."""
