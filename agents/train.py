@@ -352,6 +352,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     args = p.parse_args(argv)
     if args.backend == "rllib" and args.algo != "ppo":
         p.error("the rllib backend trains PPO")
+    if args.backend == "rllib" and args.normalize_obs:
+        p.error("--normalize-obs wraps the stable-baselines3 VecEnv (use RLlib's own connectors)")
     if args.backend == "rllib" and args.mode != "shared":
         p.error("the rllib backend trains multi-agent policies (--mode shared)")
     if args.resume is None and args.task is None:
