@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mrenvs.core.geometry import pairwise_distances, pairwise_squared_distances
+from mrenvs.core.geometry import pairwise_squared_distance_planes
 from mrenvs.core.linalg import reduce_short_axis
 from mrenvs.network.graphs import DisagreementOperator
 from mrenvs.robots.arm import PlanarArm, two_link_arm
@@ -32,15 +32,16 @@ def test_reduce_short_axis_sum_is_row_independent():
     assert all(reduce_short_axis(np.add, x[i:i + 1], (1, 2))[0] == total[i] for i in range(64))
 
 
-def test_squared_pair_distances():
+def test_squared_pair_distance_planes():
     p = RNG.normal(size=(5, 7, 2))
-    d2 = pairwise_squared_distances(p)
-    ref = ((p[:, :, None] - p[:, None]) ** 2).sum(-1)
+    d2 = pairwise_squared_distance_planes(p)                  # (K, K, E)
+    ref = np.transpose(((p[:, :, None] - p[:, None]) ** 2).sum(-1), (1, 2, 0))
     off = ~np.eye(7, dtype=bool)
-    np.testing.assert_allclose(d2[:, off], ref[:, off], rtol=1e-14)
-    assert np.all(np.isinf(d2[:, ~off])) and np.array_equal(d2, np.swapaxes(d2, 1, 2))
+    np.testing.assert_allclose(d2[off], ref[off], rtol=1e-14)
+    assert np.all(np.isinf(d2[~off])) and np.array_equal(d2, np.swapaxes(d2, 0, 1))
     # the root of the smallest square is the smallest distance, bit for bit
-    np.testing.assert_array_equal(np.sqrt(d2.min(-1)), pairwise_distances(p).min(-1))
+    dist = np.where(off[..., None], np.sqrt(ref), np.inf)
+    np.testing.assert_array_equal(np.sqrt(d2.min(1)), dist.min(1))
 
 
 def test_disagreement_operator_is_the_graph_laplacian():

@@ -44,6 +44,8 @@ class BatchedSim:
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         self.task = task_cls(config, num_envs)
+        self._obs_bounds32 = (np.asarray(self.task.obs_low, np.float32),
+                              np.asarray(self.task.obs_high, np.float32))
         self.config = config
         self.num_envs = num_envs
         self.rngs = make_rngs(None, num_envs)
@@ -84,8 +86,6 @@ class BatchedSim:
     def observe(self) -> np.ndarray:
         """The task's observation, saturated into its (finite) bounds, as float32."""
         task = self.task
-        if getattr(self, "_obs_bounds32", None) is None:
-            self._obs_bounds32 = (np.asarray(task.obs_low, np.float32), np.asarray(task.obs_high, np.float32))
         # float32 rounding is monotone, so clipping after the cast is the same, on half the bytes
         return np.clip(task.observe().astype(np.float32), *self._obs_bounds32)
 
