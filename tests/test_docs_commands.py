@@ -6,7 +6,9 @@ folder that links ``train.py``, ``sweeps`` and ``examples`` from the repository,
 (CI runs exactly those installs before the tests) and the test command itself
 (``python -m pytest``: it is what is running). A block passes when it exits 0 and
 prints no traceback; the grader may exit 1 on an unfinished starter, which is its
-documented behaviour, as long as it prints its report.
+documented behaviour, as long as it prints its report. The one block of RESULTS.md
+retrains every learned row (about two hours on the reference machine): it is listed
+in ``BY_HAND`` and skipped with that reason.
 """
 
 from __future__ import annotations
@@ -21,6 +23,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 BLOCK = re.compile(r"```(?:bash|sh)\n(.*?)```", re.S)
+#: Pages whose blocks are run by hand, with the reason.
+BY_HAND = {"RESULTS.md": "retrains every learned row (about two hours): run it by hand"}
 
 
 def _blocks():
@@ -49,6 +53,8 @@ def scratch(tmp_path_factory):
 @pytest.mark.slow
 @pytest.mark.parametrize("page, block", list(_blocks()))
 def test_shell_block_runs(page, block, scratch):
+    if page.name in BY_HAND:
+        pytest.skip(BY_HAND[page.name])
     script = _runnable(block)
     if not script.strip():
         pytest.skip("only installs or the test command itself")
