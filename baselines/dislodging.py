@@ -45,7 +45,7 @@ import numpy as np
 
 from mrenvs.core.parallel import PublicInfo
 from mrenvs.network.triggers import RelativeThresholdTrigger
-from mrenvs.tasks.dislodging import ENEMY, PURSUER, nominal_enemy_velocity
+from mrenvs.tasks.dislodging import ENEMY, PURSUER, channel_action, nominal_enemy_velocity
 
 
 @dataclasses.dataclass(frozen=True)
@@ -219,16 +219,7 @@ class DislodgingExpert:
 
     def send(self, channels: np.ndarray) -> np.ndarray:
         """Held channel torques -> (wheel-clipped) normalised action (spec §9.1, eq. 61)."""
-        u_v, u_w = channels[:, 0], channels[:, 1]
-        outside = (np.abs(channels) > self.scale).any(-1)
-        if self.wheel_clip and self.torque_limit is not None and outside.any():
-            lim = self.torque_limit
-            w1, w2 = 0.5 * (u_v + u_w), 0.5 * (u_v - u_w)
-            u1, u2 = np.clip(w1, -lim, lim), np.clip(w2, -lim, lim)
-            sat = outside & ((u1 != w1) | (u2 != w2))
-            # in-box rows are sent unchanged (the actuator clips the wheels itself)
-            u_v, u_w = np.where(sat, u1 + u2, u_v), np.where(sat, u1 - u2, u_w)
-        return np.stack([u_v, u_w], axis=-1) / self.scale
+        return channel_action(channels, self.scale, self.torque_limit if self.wheel_clip else None)
 
     def enemy_action(self, obs: np.ndarray) -> np.ndarray:
         """The passive enemy: the example's generator velocities, in the shared action units."""

@@ -39,7 +39,7 @@ import numpy as np
 
 from baselines.dislodging import GAINS, sig, transformation
 from mrenvs.network.triggers import RelativeThresholdTrigger
-from mrenvs.tasks.dislodging import ENEMY, PURSUER, nominal_enemy_velocity
+from mrenvs.tasks.dislodging import ENEMY, PURSUER, channel_action, nominal_enemy_velocity
 
 __all__ = ["Controller", "sig", "transformation"]
 
@@ -144,15 +144,7 @@ class Controller:
     def send(self, channels: np.ndarray) -> np.ndarray:
         """Held channel torques -> normalised action; out-of-box commands as their wheel-clipped
         equivalent (eq. 61, spec §9.1)."""
-        u_v, u_w = channels[:, 0], channels[:, 1]
-        outside = (np.abs(channels) > self.scale).any(-1)
-        if self.torque_limit is not None and outside.any():
-            lim = self.torque_limit
-            w1, w2 = 0.5 * (u_v + u_w), 0.5 * (u_v - u_w)
-            u1, u2 = np.clip(w1, -lim, lim), np.clip(w2, -lim, lim)
-            sat = outside & ((u1 != w1) | (u2 != w2))
-            u_v, u_w = np.where(sat, u1 + u2, u_v), np.where(sat, u1 - u2, u_w)
-        return np.stack([u_v, u_w], axis=-1) / self.scale
+        return channel_action(channels, self.scale, self.torque_limit)
 
     def pursuer_action(self, obs: np.ndarray) -> np.ndarray:
         first = obs[:, 0] <= 0.5 * self.dt  # a new episode: start afresh

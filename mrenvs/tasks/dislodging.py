@@ -323,6 +323,24 @@ def arc_step(pose: np.ndarray, v: np.ndarray, w: np.ndarray, h: float) -> np.nda
     return np.stack([x + sx, y + sy, phi + dphi], axis=-1)
 
 
+def channel_action(channels: np.ndarray, scale: float, torque_limit: float | None) -> np.ndarray:
+    """Channel torques ``(E, 2)`` -> the normalised pursuer action, ``(u_v, u_w) / scale``.
+
+    A command outside the action box (``|u| > scale``) would be clipped channel-wise by the
+    env; it is sent instead as its wheel-clipped equivalent ``(u1c + u2c, u1c - u2c)``
+    (eq. 61, spec §9.1), which the actuator applies exactly as it would the raw command.
+    In-box rows are sent unchanged (the actuator clips the wheels itself).
+    """
+    u_v, u_w = channels[:, 0], channels[:, 1]
+    outside = (np.abs(channels) > scale).any(-1)
+    if torque_limit is not None and outside.any():
+        w1, w2 = 0.5 * (u_v + u_w), 0.5 * (u_v - u_w)
+        u1, u2 = np.clip(w1, -torque_limit, torque_limit), np.clip(w2, -torque_limit, torque_limit)
+        sat = outside & ((u1 != w1) | (u2 != w2))
+        u_v, u_w = np.where(sat, u1 + u2, u_v), np.where(sat, u1 - u2, u_w)
+    return np.stack([u_v, u_w], axis=-1) / scale
+
+
 def ppf_bounds(t: np.ndarray, rate: float) -> np.ndarray:
     """``(B1v, B2v, B1w, B2w)(t)`` of eq. 14, shape ``(E, 4)``."""
     decay = np.exp(-rate * np.asarray(t, dtype=float))[:, None]
