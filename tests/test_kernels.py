@@ -7,7 +7,9 @@ import pytest
 
 from mrenvs.core.geometry import pairwise_squared_distance_planes
 from mrenvs.core.linalg import reduce_short_axis
-from mrenvs.network.graphs import DisagreementOperator
+from mrenvs.core.trig import cos_sin
+from mrenvs.network.graphs import DisagreementOperator, SwitchingGraph, chain_graph
+from mrenvs.network.quantizers import HysteresisQuantizer, LogBuckets
 from mrenvs.robots.arm import PlanarArm, two_link_arm
 
 RNG = np.random.default_rng(7)
@@ -51,6 +53,41 @@ def test_disagreement_operator_is_the_graph_laplacian():
     h = (a.sum(-1) + b)[..., None] * np.eye(5) - a       # H = L + B
     ref = h @ x - b[..., None] * x0[:, None, :]
     np.testing.assert_allclose(DisagreementOperator(a, b)(x, x0), ref, atol=1e-14)
+
+
+@pytest.mark.parametrize("lockstep", [True, False])
+def test_indexed_disagreement_equals_per_env_graphs(lockstep):
+    star = ((np.zeros((4, 4)), np.ones(4)))
+    ring = (np.roll(np.eye(4), 1, axis=1), np.array([1.0, 0, 0, 0]))
+    network = SwitchingGraph([chain_graph(4), star, ring], period=1.0)
+    t = np.full(50, 1.5) if lockstep else RNG.uniform(0, 6, 50)
+    a, b = network.at(t)
+    x, x0 = RNG.normal(size=(50, 4, 3)), RNG.normal(size=(50, 3))
+    np.testing.assert_allclose(network.disagreement_at(t)(x, x0), DisagreementOperator(a, b)(x, x0),
+                               rtol=0, atol=1e-14)
+
+
+def test_cos_sin_from_one_tangent():
+    x = np.concatenate([RNG.uniform(-1e6, 1e6, 20000), RNG.uniform(-4, 4, 20000),
+                        np.pi * np.arange(-8, 9) / 4, [0.0, 1e-300, -0.0]])
+    cos, sin = cos_sin(x)
+    np.testing.assert_allclose(cos, np.cos(x), rtol=0, atol=3e-16)
+    np.testing.assert_allclose(sin, np.sin(x), rtol=0, atol=3e-16)
+    with np.errstate(invalid="ignore"):
+        assert np.isnan(cos_sin(np.array([np.inf, -np.inf, np.nan]))).all()
+
+
+@pytest.mark.parametrize("delta, eps", [(0.8, 0.1), (0.5, 1e-3), (0.95, 2.0)])
+def test_log_buckets_equal_binary_search(delta, eps):
+    quantizer = HysteresisQuantizer((1,), delta, eps)
+    for table in (quantizer.up, quantizer.down):
+        x = np.concatenate([RNG.uniform(0, 3000, 20000), np.exp(RNG.uniform(-15, 25, 20000)), table,
+                            np.nextafter(table, 0), np.nextafter(table, np.inf),
+                            [0.0, 5e-324, 1e300, np.inf]])
+        search = LogBuckets(table)
+        np.testing.assert_array_equal(search(x), np.searchsorted(table, x, side="left"))
+        with_nan = np.array([np.nan, 1.0])  # NaN sorts above every threshold
+        np.testing.assert_array_equal(search(with_nan), np.searchsorted(table, with_nan))
 
 
 def _solve_reference(arm: PlanarArm, q, dq, tau):

@@ -168,6 +168,7 @@ class SwitchingGraph:
         self.A = np.stack([g.adjacency for g in self.graphs])  # (K, N, N)
         self.b = np.stack([g.pinning for g in self.graphs])  # (K, N)
         self.degree = self.A.sum(axis=2)  # (K, N)
+        self._kron: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
     def __len__(self) -> int:
         return len(self.graphs)
@@ -182,6 +183,22 @@ class SwitchingGraph:
         """``(A (..., N, N), b (..., N))`` in force at ``t``."""
         k = self.index_at(t)
         return self.A[k], self.b[k]
+
+    def disagreement_at(self, t: np.ndarray) -> DisagreementOperator:
+        """The :class:`DisagreementOperator` of the graphs in force at ``t (E,)``."""
+        return DisagreementOperator.indexed(self, self.index_at(t))
+
+    def kron_weights(self, d: int) -> tuple[np.ndarray, np.ndarray]:
+        """Per graph, the disagreement of ``d``-dimensional signals as right factors of
+        flattened rows: ``W (K, N d, N d) = (H_k kron I_d)^T``, ``P (K, d, N d) =
+        b_k^T kron I_d``, so that ``disagreement = x.reshape(E, N d) @ W_k - x0 @ P_k``."""
+        if d not in self._kron:
+            eye = np.eye(d)
+            h = np.stack([np.diag(deg + b) - a for a, b, deg in zip(self.A, self.b, self.degree)])
+            w = np.stack([np.kron(hk, eye).T for hk in h])
+            pin = np.stack([np.kron(bk[None, :], eye) for bk in self.b])
+            self._kron[d] = (np.ascontiguousarray(w), np.ascontiguousarray(pin))
+        return self._kron[d]
 
 
 # ---- batched helpers --------------------------------------------------------
@@ -198,6 +215,11 @@ class DisagreementOperator:
     pays for them once per control period. The neighbour sum is written term by term:
     a batched ``(N, N)`` matmul and a reduction over a short axis both run row by row
     in NumPy and dominate a large batch otherwise.
+
+    :meth:`indexed` (graph ``index[e]`` of a :class:`SwitchingGraph` in env ``e``) is
+    faster still: each graph is one ``(E, N d) @ (N d, N d)`` BLAS product over the
+    flattened rows (:meth:`SwitchingGraph.kron_weights`), one product in all when every
+    env is under the same graph.
     """
 
     def __init__(self, adjacency: np.ndarray, pinning: np.ndarray) -> None:
@@ -206,13 +228,43 @@ class DisagreementOperator:
         self._diagonal = (degree + pinning)[..., None]
         self._pinning = pinning[..., None]
         self._columns = [np.ascontiguousarray(adjacency[..., j, None]) for j in range(n)]
+        self._network: SwitchingGraph | None = None
+
+    @classmethod
+    def indexed(cls, network: SwitchingGraph, index: np.ndarray) -> DisagreementOperator:
+        """Graph ``index[e]`` of ``network`` in env ``e`` (``index (E,)`` integers)."""
+        op = cls.__new__(cls)
+        op._network = network
+        index = np.asarray(index)
+        first = int(index.flat[0])
+        # the usual case: envs stepped in lock-step share the graph in force
+        op._groups = ([(first, slice(None))] if np.all(index == first)
+                      else [(int(k), index == k) for k in np.unique(index)])
+        return op
 
     def __call__(self, x: np.ndarray, x0: np.ndarray) -> np.ndarray:
         """``x (E, N, d)``, leader ``x0 (E, d)`` -> ``(E, N, d)``; equals ``(H x)_i - b_i x0``."""
+        if self._network is not None:
+            return self._by_products(x, x0)
         out = self._diagonal * x - self._pinning * x0[..., None, :]
         for j, column in enumerate(self._columns):
             out -= column * x[..., j, None, :]
         return out
+
+    def _by_products(self, x: np.ndarray, x0: np.ndarray) -> np.ndarray:
+        e, n, d = x.shape
+        w, pin = self._network.kron_weights(d)
+        flat = x.reshape(e, n * d)
+        x0 = np.broadcast_to(x0, (e, d))
+        if len(self._groups) == 1:
+            k = self._groups[0][0]
+            out = flat @ w[k]
+            out -= x0 @ pin[k]
+        else:
+            out = np.empty((e, n * d), dtype=np.result_type(x, x0))
+            for k, rows in self._groups:
+                out[rows] = flat[rows] @ w[k] - x0[rows] @ pin[k]
+        return out.reshape(e, n, d)
 
 
 def disagreement(adjacency: np.ndarray, pinning: np.ndarray, x: np.ndarray,

@@ -24,7 +24,7 @@ On sampled ``u`` (no ``u'`` needed) it is a ladder of levels ``L_0 = 0``,
 
 Both thresholds increase with ``m``, so the two loops are, vectorised,
 ``m = max(m, #{k: U_k < |u|})`` then ``m = min(m, #{k: D_k < |u|})``
-(two ``searchsorted`` calls). The ladder is "unbounded": it is tabulated up to the
+(two sorted-table searches, :class:`LogBuckets`). The ladder is "unbounded": it is tabulated up to the
 first level above ``max_abs`` and saturates there. Property (5):
 ``|Q(u) - u| <= lambda |u| + (1 - lambda) eps``.
 """
@@ -59,6 +59,70 @@ def hysteresis_ladder(delta: float, eps: float, max_abs: float = 1e9
     return levels, up, down
 
 
+class LogBuckets:
+    """``np.searchsorted(table, x, side="left")`` (the number of thresholds ``< x``) for a
+    sorted table of positive, roughly log-spaced thresholds, by bucketing ``log x``.
+
+    A binary search costs ~30 ns per element here; a ladder's thresholds are geometric,
+    so ``b(x) = floor(R (log x - log t_0))`` (clipped to the table's range) puts at most
+    one threshold in each bucket once ``R`` is fine enough, and the count is
+    ``base[b] + (x > inside[b])``: two gathers and a comparison. It is exact, not an
+    approximation, because ``b`` is a monotone function of ``x`` applied alike to the
+    thresholds and to ``x``: a threshold in a lower bucket is below ``x``, one in a higher
+    bucket above it, and the one threshold sharing ``x``'s bucket is compared directly.
+    NaN inputs take the binary search (they count as above every threshold).
+    """
+
+    def __init__(self, table: np.ndarray, max_buckets: int = 1 << 16) -> None:
+        table = np.asarray(table, dtype=float)
+        if table.ndim != 1 or table.size == 0 or not np.all(table > 0) or \
+                not np.all(np.isfinite(table)) or np.any(np.diff(table) < 0):
+            raise ValueError("LogBuckets needs a non-empty sorted table of finite thresholds > 0")
+        self.table = table
+        logs = np.log(table)
+        self._origin = float(logs[0])
+        span = float(logs[-1] - logs[0])
+        gaps = np.diff(logs)
+        resolution = 1.0 / max(float(gaps[gaps > 0].min()) if np.any(gaps > 0) else 1.0, 1e-12)
+        while True:
+            self._resolution = resolution
+            raw = self._raw_bucket(table)
+            if np.all(np.diff(raw) > 0) or span * resolution > max_buckets:
+                break
+            resolution *= 2.0
+        if not np.all(np.diff(raw) > 0):
+            raise ValueError("LogBuckets: thresholds too close to separate into buckets "
+                             f"(coinciding values or more than {max_buckets} buckets)")
+        # bucket index: raw in [lo - 1, hi + 1] -> [0, hi - lo + 2]; the end buckets hold
+        # everything below the first and above the last threshold
+        self._lo, self._hi = int(raw[0]) - 1, int(raw[-1]) + 1
+        nb = self._hi - self._lo + 1
+        index = raw.astype(np.int64) - self._lo
+        self._base = np.searchsorted(index, np.arange(nb), side="left").astype(np.int64)
+        self._inside = np.full(nb, np.inf)
+        self._inside[index] = table
+
+    def _raw_bucket(self, x: np.ndarray) -> np.ndarray:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            z = np.log(x)
+        z -= self._origin
+        z *= self._resolution
+        return np.floor(z, out=z)
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        """Number of thresholds strictly below each ``x >= 0`` (same shape, int64)."""
+        x = np.asarray(x, dtype=float)
+        raw = self._raw_bucket(x)
+        if np.isnan(raw).any():  # NaN (or a negative x): the reference search
+            return np.searchsorted(self.table, x, side="left")
+        np.clip(raw, self._lo, self._hi, out=raw)
+        raw -= self._lo
+        b = raw.astype(np.int64)
+        count = self._base.take(b)
+        count += x > self._inside.take(b)
+        return count
+
+
 class HysteresisQuantizer:
     """Batched hysteresis quantizer (eq. 6) over channels of shape ``shape``.
 
@@ -75,6 +139,7 @@ class HysteresisQuantizer:
         self.eps = float(eps)
         self.lam = (1.0 - self.delta) / (1.0 + self.delta)
         self.levels, self.up, self.down = hysteresis_ladder(self.delta, self.eps, max_abs)
+        self._count_up, self._count_down = LogBuckets(self.up), LogBuckets(self.down)
         self.m = np.zeros(self.shape, dtype=np.int64)
         self.s = np.zeros(self.shape)
         self.output = np.zeros(self.shape)
@@ -94,8 +159,8 @@ class HysteresisQuantizer:
         mag = np.abs(u)
         sgn = np.sign(u)
         m = np.where((self.m > 0) & (sgn != self.s), 0, self.m)
-        m = np.maximum(m, np.searchsorted(self.up, mag, side="left"))
-        m = np.minimum(m, np.searchsorted(self.down, mag, side="left"))
+        m = np.maximum(m, self._count_up(mag))
+        m = np.minimum(m, self._count_down(mag))
         s = np.where(m > 0, sgn, 0.0)
         q = s * self.levels[m]
         self.switches += q != self.output
@@ -103,4 +168,4 @@ class HysteresisQuantizer:
         return q
 
 
-__all__ = ["HysteresisQuantizer", "hysteresis_ladder"]
+__all__ = ["HysteresisQuantizer", "LogBuckets", "hysteresis_ladder"]

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..core.trig import cos_sin
 from .base import RobotModel
 
 
@@ -162,21 +163,29 @@ class PlanarArm(RobotModel):
     def _forward_dynamics_two_link(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """The closed forms of :meth:`mass_matrix`, :meth:`coriolis_vector` and
         :meth:`gravity_torque` for two links (eq. 53) and the 2 x 2 inverse, on scalar planes
-        (the same operations in the same order, without stacking and re-slicing)."""
+        (without stacking and re-slicing); the four trigonometric values from two
+        :func:`~mrenvs.core.trig.cos_sin` calls and ``cos(q1 + q2)`` by addition."""
         q1, q2, dq1, dq2 = q[..., 0], q[..., 1], dq[..., 0], dq[..., 1]
         a1, a2, b12 = self.a[..., 0], self.a[..., 1], self.b[..., 0, 1]
-        bc = b12 * np.cos(q2)
+        cos2, sin2 = cos_sin(q2)
+        bc = b12 * cos2
         m12 = a2 + bc
         m11 = a1 + m12 + bc
-        h = b12 * np.sin(q2)
-        g2 = self.g * self.c[..., 1] * np.cos(q1 + q2)
-        g1 = self.g * self.c[..., 0] * np.cos(q1) + g2
-        r1 = tau[..., 0] - (-h * dq2 * (2 * dq1 + dq2)) - self.fd[..., 0] * dq1 - g1
-        r2 = tau[..., 1] - h * dq1**2 - self.fd[..., 1] * dq2 - g2
+        h = b12 * sin2
+        r1 = tau[..., 0] + h * dq2 * (2 * dq1 + dq2)
+        r2 = tau[..., 1] - h * dq1**2
+        if self._friction:
+            r1 = r1 - self.fd[..., 0] * dq1
+            r2 = r2 - self.fd[..., 1] * dq2
+        if self._gravity:
+            cos1, sin1 = cos_sin(q1)
+            g2 = self.g * self.c[..., 1] * (cos1 * cos2 - sin1 * sin2)
+            r1 = r1 - (self.g * self.c[..., 0] * cos1 + g2)
+            r2 = r2 - g2
         det = m11 * a2 - m12 * m12
         out = np.empty(np.broadcast_shapes(r1.shape, det.shape) + (2,))
-        out[..., 0] = (a2 * r1 - m12 * r2) / det
-        out[..., 1] = (m11 * r2 - m12 * r1) / det
+        np.divide(a2 * r1 - m12 * r2, det, out=out[..., 0])
+        np.divide(m11 * r2 - m12 * r1, det, out=out[..., 1])
         return out
 
     def _forward_dynamics_planes(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
@@ -194,15 +203,18 @@ class PlanarArm(RobotModel):
                 dph = dph + dq[..., k]
             dph2.append(dph * dph)
         # M_phi (absolute angles) and the velocity-product term c_k of coriolis_vector
+        # (cos, sin) of the absolute angles; of phi_l - phi_k by the addition theorems
+        trig = [cos_sin(p) for p in ph]
         x = [[None] * n for _ in range(n)]
         cor = [0.0] * n
         for k in range(n):
             x[k][k] = a[..., k]
+            ck, sk = trig[k]
             for l in range(k + 1, n):
-                rel = ph[l] - ph[k]
+                cl, sl = trig[l]
                 bkl = b[..., k, l]
-                x[k][l] = x[l][k] = bkl * np.cos(rel)
-                bs = bkl * np.sin(rel)
+                x[k][l] = x[l][k] = bkl * (cl * ck + sl * sk)
+                bs = bkl * (sl * ck - cl * sk)
                 cor[k] = cor[k] - bs * dph2[l]          # b_kl sin(phi_k - phi_l) phi_l'^2
                 cor[l] = cor[l] + bs * dph2[k]
         # M = S^T M_phi S: M_ij = sum_{k >= i, l >= j} M_phi[k, l] (suffix sums); the
@@ -230,7 +242,7 @@ class PlanarArm(RobotModel):
             if self._friction:
                 r = r - fd[..., j] * dq[..., j]
             if self._gravity:
-                grav_acc = grav_acc + g * c[..., j] * np.cos(ph[j])
+                grav_acc = grav_acc + g * c[..., j] * trig[j][0]
                 r = r - grav_acc
             rhs[j] = r
         # Cholesky M = L L^T (M is symmetric positive definite), then two substitutions

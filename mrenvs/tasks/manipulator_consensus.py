@@ -197,8 +197,9 @@ from ..core.config import ConfigError, TaskConfig, check_choice, check_int, chec
 from ..core.integrator import State, integrate
 from ..core.linalg import reduce_short_axis
 from ..core.task import Task
+from ..core.trig import cos_sin
 from ..core.validation import finite_or_replaced
-from ..network.graphs import DisagreementOperator, GraphError, LeaderGraph, SwitchingGraph
+from ..network.graphs import GraphError, LeaderGraph, SwitchingGraph
 from ..network.quantizers import HysteresisQuantizer
 from ..robots import PlanarArm, two_link_arm
 
@@ -225,18 +226,20 @@ DRAW_SPACING = 4.5
 
 
 # ---- leader, disturbance, time scale, funnel ---------------------------------
-def leader_state(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``x0, v0, a0`` of eq. 54 at times ``t (E,)``, each ``(E, 2)``."""
-    t = np.asarray(t, dtype=float)
-    s, c = np.sin(0.5 * t), np.cos(0.5 * t)
+def leader_state(t: np.ndarray, trig: tuple[np.ndarray, np.ndarray] | None = None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``x0, v0, a0`` of eq. 54 at times ``t (E,)``, each ``(E, 2)``; ``trig`` is
+    ``(cos, sin)`` of ``t/2`` when the caller has it."""
+    c, s = cos_sin(0.5 * np.asarray(t, dtype=float)) if trig is None else trig
     return (np.stack([s, 2.0 * c], -1), np.stack([0.5 * c, -s], -1),
             np.stack([-0.25 * s, -0.5 * c], -1))
 
 
-def disturbance(t: np.ndarray) -> np.ndarray:
-    """``tau_d(t)`` of eq. 55, ``(E, 2)`` (the same for every follower, spec §4)."""
-    t = np.asarray(t, dtype=float)
-    return np.stack([1.0 + 0.5 * np.sin(0.5 * t), 0.5 + 0.5 * np.cos(0.5 * t)], -1)
+def disturbance(t: np.ndarray, trig: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """``tau_d(t)`` of eq. 55, ``(E, 2)`` (the same for every follower, spec §4); ``trig``
+    as in :func:`leader_state`."""
+    c, s = cos_sin(0.5 * np.asarray(t, dtype=float)) if trig is None else trig
+    return np.stack([1.0 + 0.5 * s, 0.5 + 0.5 * c], -1)
 
 
 def time_scale_ratio(t: np.ndarray, T: Any = 0.5, h: Any = 3.0, r_max: Any = 100.0,
@@ -553,13 +556,14 @@ class ManipulatorConsensus(Task):
         hold = self.hold
         q, dq = x["q"], x["dq"]
         tau = hold["torque"]
+        trig = cos_sin(0.5 * t)  # eqs. 54-55 share them
         if self.config.disturbance:
-            tau = tau + disturbance(t)[:, None, :]
+            tau = tau + disturbance(t, trig)[:, None, :]
         out = {"q": dq, "dq": self.arm.forward_dynamics(q, dq, tau)}
         if self.exact:
             return out
         laplacian, r = hold["laplacian"], hold["r"][:, None]
-        x0, v0, _ = leader_state(t)
+        x0, v0, _ = leader_state(t, trig)
         g, dc = OBSERVER_GAINS, DIFFERENTIATOR
         e1 = x["z_x"] - x0  # eq. 12, one shared copy fed by the leader angle
         out["z_x"] = x["z_v"] - (dc["delta1"] + dc["delta2"] * r) * e1
@@ -602,7 +606,7 @@ class ManipulatorConsensus(Task):
         acc["switches_after_1"] += changed & after1[:, None, None]
         self.u = torque
         self.command = command
-        self._hold = {"torque": torque, "A": a, "b": b, "laplacian": DisagreementOperator(a, b),
+        self._hold = {"torque": torque, "A": a, "b": b, "laplacian": self.network.disagreement_at(t),
                       "r": self.env_ratio(t)}
         self.x = integrate(self.dynamics, t, self.x, dt, self.config.substeps)
         self.steps_done += 1
@@ -642,7 +646,7 @@ class ManipulatorConsensus(Task):
         a, b = self.network.at(t)
         e = q - x0[:, None]
         ev = dq - v0[:, None]
-        laplacian = DisagreementOperator(a, b)
+        laplacian = self.network.disagreement_at(t)
         ex = laplacian(q, x0)
         evx = laplacian(dq, v0)
         eta_l, deta_l = funnel_bound(t, cfg.eta_l0, cfg.eta_linf, cfg.upsilon, cfg.t_f)

@@ -1,0 +1,32 @@
+"""Cosine and sine of one angle array from one tangent.
+
+NumPy evaluates float64 ``sin`` and ``cos`` with the C library one element at a time
+(10-17 ns per element on the 2-core machine of docs/PERFORMANCE.md) but ``tan`` with
+SIMD kernels where the CPU has them (about 2 ns). The half-angle identities
+
+    cos x = (1 - t^2) / (1 + t^2),    sin x = 2 t / (1 + t^2),    t = tan(x / 2)
+
+give both from one ``tan``; they agree with ``np.cos``/``np.sin`` to within an ulp of 1
+(absolute 2.3e-16 over |x| <= 1e6, tests/test_kernels.py). ``t`` stays finite for every
+finite float ``x`` (no float is an odd multiple of pi exactly), and a non-finite ``x``
+gives NaN like ``np.cos``. Sums of angles then come from the addition theorems (a few
+products instead of another transcendental call).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def cos_sin(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(cos x, sin x)`` elementwise, from ``t = tan(x/2)``."""
+    t = np.tan(0.5 * x)
+    t2 = t * t
+    scale = 1.0 / (1.0 + t2)
+    cos = (1.0 - t2) * scale
+    t *= 2.0
+    t *= scale
+    return cos, t
+
+
+__all__ = ["cos_sin"]
