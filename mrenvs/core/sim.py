@@ -85,9 +85,12 @@ class BatchedSim:
 
     def observe(self) -> np.ndarray:
         """The task's observation, saturated into its (finite) bounds, as float32."""
-        task = self.task
-        # float32 rounding is monotone, so clipping after the cast is the same, on half the bytes
-        return np.clip(task.observe().astype(np.float32), *self._obs_bounds32)
+        # float32 rounding is monotone, so clipping after the cast is the same, on half the
+        # bytes; maximum/minimum in place are several times faster than np.clip (same NaNs)
+        obs = self.task.observe().astype(np.float32)
+        low, high = self._obs_bounds32
+        np.maximum(obs, low, out=obs)
+        return np.minimum(obs, high, out=obs)
 
     def state(self) -> np.ndarray:
         """The task's global state, saturated into its bounds, as float32."""

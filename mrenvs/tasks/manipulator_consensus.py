@@ -199,7 +199,7 @@ from ..core.linalg import reduce_short_axis
 from ..core.task import Task
 from ..core.trig import cos_sin
 from ..core.validation import finite_or_replaced
-from ..network.graphs import GraphError, LeaderGraph, SwitchingGraph
+from ..network.graphs import DisagreementOperator, GraphError, LeaderGraph, SwitchingGraph
 from ..network.quantizers import HysteresisQuantizer
 from ..robots import PlanarArm, two_link_arm
 
@@ -462,6 +462,13 @@ class ManipulatorConsensus(Task):
         self._reward = np.zeros((e, n))
         self._cost = np.zeros((e, n))
         self._sample: dict[str, np.ndarray] = {}
+        # the observation is assembled slot by slot in one buffer (BatchedSim copies it)
+        self._obs = np.zeros((e, n, self.layout["torque"].stop))
+        self._obs_views = {name: self._obs[..., sl] for name, sl in self.layout.items()}
+        # per graph, which neighbour slot values (q_j, q_j') and leader values a follower gets
+        net = self.network
+        self._neighbour_masks = np.repeat((net.A > 0).astype(float), 4, axis=-1)  # (K, N, 4N)
+        self._leader_masks = np.repeat((net.b > 0).astype(float)[..., None], 4, axis=-1)
         self._snap_steps = {name: int(round(t / self.control_dt)) for name, t in
                             (("T", config.prescribed_time), ("1s", 1.0), ("5s", 5.0))}
         self._init_accumulators()
@@ -599,14 +606,13 @@ class ManipulatorConsensus(Task):
         dt = self.control_dt
         acc = self.acc
         t = self.steps_done * dt
-        a, b = self.network.at(t)
         torque = self.quant(command) if self.quant is not None else command
         after1 = t >= 1.0 - 1e-9
         changed = torque != self.u
         acc["switches_after_1"] += changed & after1[:, None, None]
         self.u = torque
         self.command = command
-        self._hold = {"torque": torque, "A": a, "b": b, "laplacian": self.network.disagreement_at(t),
+        self._hold = {"torque": torque, "laplacian": self.network.disagreement_at(t),
                       "r": self.env_ratio(t)}
         self.x = integrate(self.dynamics, t, self.x, dt, self.config.substeps)
         self.steps_done += 1
@@ -643,10 +649,11 @@ class ManipulatorConsensus(Task):
         cfg = self.config
         q, dq = self.x["q"], self.x["dq"]
         x0, v0, a0 = leader_state(t)
-        a, b = self.network.at(t)
+        graph = self.network.index_at(t)
+        a, b = self.network.A[graph], self.network.b[graph]
         e = q - x0[:, None]
         ev = dq - v0[:, None]
-        laplacian = self.network.disagreement_at(t)
+        laplacian = DisagreementOperator.indexed(self.network, graph)
         ex = laplacian(q, x0)
         evx = laplacian(dq, v0)
         eta_l, deta_l = funnel_bound(t, cfg.eta_l0, cfg.eta_linf, cfg.upsilon, cfg.t_f)
@@ -659,7 +666,7 @@ class ManipulatorConsensus(Task):
                   & reduce_short_axis(np.logical_and, np.isfinite(dq), (1, 2)))
         too_fast = np.abs(np.nan_to_num(dq, nan=np.inf)) > BLOW_UP_VELOCITY
         blown = ~finite | reduce_short_axis(np.logical_or, too_fast, (1, 2))
-        self._sample = {"t": t, "A": a, "b": b, "x0": x0, "v0": v0, "a0": a0, "e": e, "ev": ev,
+        self._sample = {"t": t, "graph": graph, "A": a, "b": b, "x0": x0, "v0": v0, "a0": a0, "e": e, "ev": ev,
                         "ex": ex, "evx": evx, "margin": margin, "outside": outside,
                         "funnel": np.stack([eta_l, eta_u, deta_l, deta_u], -1), "est": est}
         rows = np.ones(self.num_envs, dtype=bool) if mask is None else mask
@@ -700,22 +707,31 @@ class ManipulatorConsensus(Task):
     # ---- observation, reward, metrics ----------------------------------------
     def observe(self) -> np.ndarray:
         s = self._sample
-        e, n = self.num_envs, self.n_agents
+        v = self._obs_views
         q, dq = self.x["q"], self.x["dq"]
-        own = np.concatenate([q, dq], -1)  # (E, N, 4)
+        v["q"][...] = q
+        v["dq"][...] = dq
         a, b = s["A"], s["b"]
-        link = (a > 0)[..., None]
-        neighbours = np.where(link, own[:, None, :, :], 0.0).reshape(e, n, 4 * n)
-        leader = np.concatenate([s["x0"], s["v0"]], -1)[:, None, :] * (b > 0)[..., None]
-        est = np.concatenate(s["est"], -1)
+        v["a_row"][...] = a
+        v["b"][..., 0] = b
+        # zeros unless a_ij > 0; a product, so a non-finite neighbour state still reaches
+        # finite_or_replaced below as a non-finite value (NaN -> 0)
+        graph = s["graph"]
+        np.multiply(np.concatenate([q, dq], -1).reshape(len(q), 1, -1),
+                    self._neighbour_masks[graph], out=v["neighbours"])
+        leader = v["leader"]
+        leader[..., :2] = s["x0"][:, None]
+        leader[..., 2:] = s["v0"][:, None]
+        leader *= self._leader_masks[graph]
+        estimate = v["estimate"]
+        for k, part in enumerate(s["est"]):
+            estimate[..., 2 * k:2 * k + 2] = part
         t = s["t"]
-        time = np.stack([t, self.env_ratio(t)], -1)[:, None, :]
-        obs = np.concatenate([
-            own, a, b[..., None], neighbours, leader, est,
-            np.broadcast_to(time, (e, n, 2)), np.broadcast_to(s["funnel"][:, None], (e, n, 4)),
-            self.u,
-        ], axis=-1)
-        return finite_or_replaced(obs, nan=0.0, posinf=TIME_BOUND, neginf=-TIME_BOUND)
+        v["t"][...] = t[:, None, None]
+        v["r_bar"][...] = self.env_ratio(t)[:, None, None]
+        v["funnel"][...] = s["funnel"][:, None]
+        v["torque"][...] = self.u
+        return finite_or_replaced(self._obs, nan=0.0, posinf=TIME_BOUND, neginf=-TIME_BOUND)
 
     def reward(self) -> np.ndarray:
         return finite_or_replaced(self._reward.copy(), nan=-1e6, neginf=-1e6)
