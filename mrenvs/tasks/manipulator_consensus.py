@@ -666,8 +666,8 @@ class ManipulatorConsensus(Task):
                   & reduce_short_axis(np.logical_and, np.isfinite(dq), (1, 2)))
         too_fast = np.abs(np.nan_to_num(dq, nan=np.inf)) > BLOW_UP_VELOCITY
         blown = ~finite | reduce_short_axis(np.logical_or, too_fast, (1, 2))
-        self._sample = {"t": t, "graph": graph, "A": a, "b": b, "x0": x0, "v0": v0, "a0": a0, "e": e, "ev": ev,
-                        "ex": ex, "evx": evx, "margin": margin, "outside": outside,
+        self._sample = {"t": t, "graph": graph, "A": a, "b": b, "x0": x0, "v0": v0, "a0": a0,
+                        "e": e, "ev": ev, "ex": ex, "evx": evx, "margin": margin, "outside": outside,
                         "funnel": np.stack([eta_l, eta_u, deta_l, deta_u], -1), "est": est}
         rows = np.ones(self.num_envs, dtype=bool) if mask is None else mask
         acc = self.acc
