@@ -140,20 +140,27 @@ class HistoryBuffer:
         self.dt = float(dt)
         self.max_delay = float(max_delay)
         self.capacity = int(math.ceil(max_delay / dt - 1e-9)) + 2
-        self.data = np.zeros((num_envs, self.capacity, n_sources, dim))
+        # time-major ring (slot, env, source, dim): envs stepped in lock-step write and read
+        # one contiguous block per instant instead of one cache line per env
+        self.data = np.zeros((self.capacity, num_envs, n_sources, dim))
         self.step = np.zeros(num_envs, dtype=np.int64)
-        self._envs = np.arange(num_envs)[:, None]
+        self._envs = np.arange(num_envs)
+        self._rows = self.data.reshape(-1, dim)  # flat (slot, env, source) -> message
 
     def reset(self, env_ids: np.ndarray, initial: np.ndarray) -> None:
         """Start the rows ``env_ids`` at ``t = 0`` with the constant pre-history ``initial``
         ``(len(env_ids), n_sources, dim)``."""
         self.step[env_ids] = 0
-        self.data[env_ids] = np.asarray(initial)[:, None]
+        self.data[:, env_ids] = np.asarray(initial)[None]
 
     def push(self, values: np.ndarray) -> None:
         """Append the messages of the next instant ``t_(k+1)`` for every env."""
         self.step += 1
-        self.data[self._envs[:, 0], self.step % self.capacity] = values
+        slot = self.step % self.capacity
+        if np.all(slot == slot[0]):
+            self.data[slot[0]] = values
+        else:
+            self.data[slot, self._envs] = values
 
     def read(self, sources: np.ndarray, delay: np.ndarray) -> np.ndarray:
         """``m_source(t_k - T)`` for every edge: linear interpolation, constant pre-history."""
@@ -170,7 +177,9 @@ class HistoryBuffer:
         a = np.where(before, 0, a).astype(np.int64)
         w = np.where(before, 0.0, w)
         b = np.minimum(a + 1, self.step[:, None])
-        cap = self.capacity
-        lo = self.data[self._envs, a % cap, sources]
-        hi = self.data[self._envs, b % cap, sources]
+        cap, (_, num_envs, n_sources, _) = self.capacity, self.data.shape
+        # flat row of (slot, env, source)
+        offset = self._envs[:, None] * n_sources + sources
+        lo = self._rows.take((a % cap) * (num_envs * n_sources) + offset, axis=0)
+        hi = self._rows.take((b % cap) * (num_envs * n_sources) + offset, axis=0)
         return lo + w[..., None] * (hi - lo)

@@ -68,7 +68,12 @@ class PlanarArm(RobotModel):
 
     # ---- dynamics ----------------------------------------------------------
     def _phi(self, q: np.ndarray) -> np.ndarray:
-        return np.cumsum(q, axis=-1)
+        """Absolute link angles ``phi_k = q_1 + ... + q_k`` (the additions of ``np.cumsum``,
+        written out: NumPy scans a short last axis row by row)."""
+        phi = np.array(q, dtype=float)
+        for k in range(1, phi.shape[-1]):
+            phi[..., k] += phi[..., k - 1]
+        return phi
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """``M(q)``, shape ``(..., n, n)``."""
@@ -317,13 +322,14 @@ class PlanarArm(RobotModel):
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """End-effector Jacobian ``(..., 2, n)``: column j sums links j..n."""
-        phi = self._phi(q)
-        lx = -self.lengths * np.sin(phi)
-        ly = self.lengths * np.cos(phi)
-        # reverse cumulative sums: d x / d q_j = sum_{k >= j} d x / d phi_k
-        jx = np.flip(np.cumsum(np.flip(lx, -1), -1), -1)
-        jy = np.flip(np.cumsum(np.flip(ly, -1), -1), -1)
-        return np.stack([jx, jy], axis=-2)
+        cos, sin = cos_sin(self._phi(q))
+        jac = np.empty(q.shape[:-1] + (2, self.n))
+        np.multiply(sin, -self.lengths, out=jac[..., 0, :])
+        np.multiply(cos, self.lengths, out=jac[..., 1, :])
+        # suffix sums, last link first: d x / d q_j = sum_{k >= j} d x / d phi_k
+        for j in range(self.n - 2, -1, -1):
+            jac[..., j] += jac[..., j + 1]
+        return jac
 
     def jacobian_dot(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """``J'(q, q')``, shape ``(..., 2, n)``."""

@@ -197,6 +197,7 @@ from ..core.config import ConfigError, TaskConfig, check_choice, check_int, chec
 from ..core.integrator import State, integrate
 from ..core.linalg import reduce_short_axis
 from ..core.task import Task
+from ..core.trig import cos_sin
 from ..core.validation import finite_or_replaced
 from ..network.delays import HistoryBuffer, SinusoidalDelays
 from ..robots.arm import PlanarArm
@@ -542,7 +543,7 @@ class DelayedSync(Task):
         """``x_d, x_d', x_d''`` at times ``t`` ``(E,)``, each ``(E, 2)`` (spec §4)."""
         cfg = self.config
         w, r = cfg.omega, cfg.radius
-        c, s = np.cos(w * t), np.sin(w * t)
+        c, s = cos_sin(w * t)
         xd = self.center + r * np.stack([c, -s], -1)
         return xd, r * w * np.stack([-s, -c], -1), r * w * w * np.stack([-c, s], -1)
 
