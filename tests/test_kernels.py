@@ -96,14 +96,18 @@ def _solve_reference(arm: PlanarArm, q, dq, tau):
     return np.linalg.solve(arm.mass_matrix(q), (tau - bias)[..., None])[..., 0]
 
 
-def test_three_link_forward_dynamics_on_planes():
-    arm = PlanarArm(inertia=[2.0, 1.5, 0.7], coupling=np.triu(RNG.uniform(0.1, 0.4, (3, 3)), 1),
-                    link_lengths=[1.0, 0.8, 0.6], gravity=[1.0, 0.5, 0.2], friction=[0.1, 0.2, 0.3])
-    q, dq, tau = (RNG.uniform(-3, 3, (40, 3, 3)) for _ in range(3))
+@pytest.mark.parametrize("n", [3, 4])
+@pytest.mark.parametrize("gravity", [True, False])  # absolute or relative-angle trigonometry
+def test_forward_dynamics_on_planes(n, gravity):
+    arm = PlanarArm(inertia=RNG.uniform(0.7, 2.0, n), coupling=np.triu(RNG.uniform(0.1, 0.4, (n, n)), 1),
+                    link_lengths=RNG.uniform(0.5, 1.0, n),
+                    gravity=RNG.uniform(0.2, 1.0, n) if gravity else np.zeros(n),
+                    friction=RNG.uniform(0.1, 0.3, n) if gravity else np.zeros(n))
+    q, dq, tau = (RNG.uniform(-3, 3, (40, 3, n)) for _ in range(3))
     np.testing.assert_allclose(arm.forward_dynamics(q, dq, tau), _solve_reference(arm, q, dq, tau),
                                rtol=1e-10, atol=1e-10)
     state = np.concatenate([q, dq], -1)
-    np.testing.assert_array_equal(arm.derivative(state, tau)[..., 3:], arm.forward_dynamics(q, dq, tau))
+    np.testing.assert_array_equal(arm.derivative(state, tau)[..., n:], arm.forward_dynamics(q, dq, tau))
 
 
 def test_two_link_forward_dynamics_closed_form():

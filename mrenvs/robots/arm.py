@@ -194,67 +194,49 @@ class PlanarArm(RobotModel):
         return out
 
     def _forward_dynamics_planes(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """:meth:`forward_dynamics` on scalar planes ``(...,)`` of the batch: ``M``, the bias
-        and a Cholesky solve written entry by entry (``n`` is small). Batched LAPACK ``solve``
-        and ``(n, n)`` matmuls run matrix by matrix in NumPy; this runs batch-wide."""
+        """:meth:`forward_dynamics` on scalar planes ``(...,)`` of the batch, solved in
+        absolute link angles ``phi = S q`` (``n`` is small; batched LAPACK ``solve`` and
+        ``(n, n)`` matmuls run matrix by matrix in NumPy, this runs batch-wide).
+
+        With ``M = S^T M_phi S``, and the velocity products and gravity ``S^T (c + G_phi)``
+        (:meth:`coriolis_vector`), ``M q'' = tau - F_d q' - S^T (c + G_phi)`` reads
+        ``M_phi phi'' = S^-T (tau - F_d q') - c - G_phi``: ``S^-T`` is a difference of
+        neighbours, ``M_phi`` has the constant diagonal ``a`` and ``b_kl cos(phi_l - phi_k)``
+        off it, and ``q''`` is the difference of the ``phi''``. ``M_phi`` is symmetric
+        positive definite (a kinetic energy); a Cholesky solve written entry by entry.
+        """
         n, a, b, c, fd, g = self.n, self.a, self.b, self.c, self.fd, self.g
-        # absolute angles and rates (running sums, the order np.cumsum adds in)
-        ph, dph2 = [q[..., 0]], []
-        dph = dq[..., 0]
-        for k in range(1, n):
-            ph.append(ph[-1] + q[..., k])
+        dph2, dph = [], dq[..., 0]
         for k in range(n):
             if k:
                 dph = dph + dq[..., k]
             dph2.append(dph * dph)
-        # M_phi (absolute angles) and the velocity-product term c_k of coriolis_vector
-        # (cos, sin) of the absolute angles; of phi_l - phi_k by the addition theorems
-        trig = [cos_sin(p) for p in ph]
+        rel = self._relative_trig(q)  # rel[k][l] = (cos, sin) of phi_l - phi_k, k < l
         x = [[None] * n for _ in range(n)]
         cor = [0.0] * n
         for k in range(n):
             x[k][k] = a[..., k]
-            ck, sk = trig[k]
             for l in range(k + 1, n):
-                cl, sl = trig[l]
+                cos, sin = rel[k][l]
                 bkl = b[..., k, l]
-                x[k][l] = x[l][k] = bkl * (cl * ck + sl * sk)
-                bs = bkl * (sl * ck - cl * sk)
+                x[l][k] = bkl * cos
+                bs = bkl * sin
                 cor[k] = cor[k] - bs * dph2[l]          # b_kl sin(phi_k - phi_l) phi_l'^2
                 cor[l] = cor[l] + bs * dph2[k]
-        # M = S^T M_phi S: M_ij = sum_{k >= i, l >= j} M_phi[k, l] (suffix sums); the
-        # Cholesky below reads the lower triangle (i >= j) only
-        col = [[None] * n for _ in range(n)]
-        for k in range(n):
-            acc = x[k][n - 1]
-            col[k][n - 1] = acc
-            for j in range(n - 2, -1, -1):
-                acc = acc + x[k][j]
-                col[k][j] = acc
-        m = [[None] * n for _ in range(n)]
-        for j in range(n):
-            acc = col[n - 1][j]
-            m[n - 1][j] = acc
-            for i in range(n - 2, j - 1, -1):
-                acc = acc + col[i][j]
-                m[i][j] = acc
-        # joint torques of the velocity products and gravity: suffix sums (c S)_j, (G_phi S)_j
+        force = [tau[..., j] - fd[..., j] * dq[..., j] if self._friction else tau[..., j]
+                 for j in range(n)]
         rhs = [None] * n
-        cor_acc = grav_acc = 0.0
-        for j in range(n - 1, -1, -1):
-            cor_acc = cor_acc + cor[j]
-            r = tau[..., j] - cor_acc
-            if self._friction:
-                r = r - fd[..., j] * dq[..., j]
+        for k in range(n):
+            r = force[k] - force[k + 1] if k + 1 < n else force[k]
+            r = r - cor[k]
             if self._gravity:
-                grav_acc = grav_acc + g * c[..., j] * trig[j][0]
-                r = r - grav_acc
-            rhs[j] = r
-        # Cholesky M = L L^T (M is symmetric positive definite), then two substitutions
+                r = r - g * c[..., k] * rel["abs"][k][0]
+            rhs[k] = r
+        # Cholesky M_phi = L L^T (lower triangle), then two substitutions
         low = [[None] * n for _ in range(n)]
         for i in range(n):
             for j in range(i + 1):
-                acc = m[i][j]
+                acc = x[i][j]
                 for k in range(j):
                     acc = acc - low[i][k] * low[j][k]
                 low[i][j] = np.sqrt(acc) if i == j else acc / low[j][j]
@@ -264,13 +246,44 @@ class PlanarArm(RobotModel):
             for k in range(i):
                 acc = acc - low[i][k] * y[k]
             y[i] = acc / low[i][i]
-        out = [None] * n
+        ddphi = [None] * n
         for i in range(n - 1, -1, -1):
             acc = y[i]
             for k in range(i + 1, n):
-                acc = acc - low[k][i] * out[k]
-            out[i] = acc / low[i][i]
-        return np.stack(np.broadcast_arrays(*out), axis=-1)
+                acc = acc - low[k][i] * ddphi[k]
+            ddphi[i] = acc / low[i][i]
+        out = np.empty(np.broadcast_shapes(*(v.shape for v in ddphi)) + (n,))
+        out[..., 0] = ddphi[0]
+        for k in range(1, n):
+            np.subtract(ddphi[k], ddphi[k - 1], out=out[..., k])
+        return out
+
+    def _relative_trig(self, q: np.ndarray) -> dict:
+        """``(cos, sin)`` of ``phi_l - phi_k = q_(k+1) + ... + q_l`` for ``k < l`` as
+        ``out[k][l]`` (and of the absolute ``phi_k`` as ``out["abs"][k]`` when gravity
+        needs them): one :func:`~mrenvs.core.trig.cos_sin` per joint, the rest by the
+        addition theorems."""
+        n = self.n
+        out: dict = {k: {} for k in range(n)}
+        if self._gravity:
+            phi = self._phi(q)
+            absolute = [cos_sin(phi[..., k]) for k in range(n)]
+            out["abs"] = absolute
+            for k in range(n):
+                ck, sk = absolute[k]
+                for l in range(k + 1, n):
+                    cl, sl = absolute[l]
+                    out[k][l] = (cl * ck + sl * sk, sl * ck - cl * sk)
+            return out
+        joint = [None] + [cos_sin(q[..., k]) for k in range(1, n)]
+        for k in range(n - 1):
+            cos, sin = joint[k + 1]
+            out[k][k + 1] = (cos, sin)
+            for l in range(k + 2, n):
+                cj, sj = joint[l]
+                cos, sin = cos * cj - sin * sj, sin * cj + cos * sj
+                out[k][l] = (cos, sin)
+        return out
 
     # ---- linear parameterization (same values as inverse_dynamics) ------------------
     def parameter_pairs(self) -> tuple[np.ndarray, np.ndarray]:

@@ -504,6 +504,7 @@ class DelayedSync(Task):
         self._paths = np.zeros((e, self._path_len, n, 2))
         self._path_count = np.zeros(e, dtype=np.int64)
         self._ticks = np.zeros(e, dtype=np.int64)
+        self._obs = np.zeros((e, n, OBS_DIM))  # assembled in place (BatchedSim copies it)
         self._init_accumulators()
 
     # ---- reset -------------------------------------------------------------
@@ -655,7 +656,7 @@ class DelayedSync(Task):
         tracked = reduce_short_axis(np.maximum, sq[..., 0], 1) < TRACK_DISTANCE**2
         self._t_track[rows] = np.where(np.isnan(self._t_track[rows]) & tracked, t, self._t_track[rows])
         dq = state[..., 3:]
-        speed_sq = reduce_short_axis(np.maximum, reduce_short_axis(np.add, dq * dq, -1), 1)
+        speed_sq = reduce_short_axis(np.maximum, joint_speed_sq(dq), 1)
         self._dq_max_sq[rows] = np.maximum(self._dq_max_sq[rows], speed_sq)
         smin = reduce_short_axis(np.minimum, sigma_min(self.jac[rows]), 1)
         self._sigma_min[rows] = np.minimum(self._sigma_min[rows], smin)
@@ -690,13 +691,13 @@ class DelayedSync(Task):
 
     # ---- observation, reward, metrics ------------------------------------------
     def observe(self) -> np.ndarray:
-        n = self.n_agents
-        rep = (self.num_envs, n, 2)
-        obs = np.concatenate([
-            self.s[..., :3], self.x_ee, self.e, np.broadcast_to(self.xd[:, None], rep),
-            np.broadcast_to(self.xd_dot[:, None], rep), np.broadcast_to(self.xd_ddot[:, None], rep),
-            self.rf, self.ef, self.nbr_e, self.nbr_rf,
-        ], axis=-1)
+        obs, at = self._obs, OBS_INDEX
+        for name, value in (("q", self.s[..., :3]), ("x", self.x_ee), ("e", self.e), ("r_f", self.rf),
+                            ("e_f", self.ef), ("neighbour_e", self.nbr_e),
+                            ("neighbour_r_f", self.nbr_rf)):
+            obs[..., at[name]] = value
+        for name, value in (("xd", self.xd), ("xd_dot", self.xd_dot), ("xd_ddot", self.xd_ddot)):
+            obs[..., at[name]] = value[:, None]
         return finite_or_replaced(obs, nan=0.0)
 
     def reward(self) -> np.ndarray:
@@ -839,17 +840,29 @@ def subtask_error(state: np.ndarray) -> np.ndarray:
     return SUBTASK_S[0] * q[..., 0] + SUBTASK_S[1] * q[..., 1] + SUBTASK_S[2] * q[..., 2]
 
 
+def joint_speed_sq(dq: np.ndarray) -> np.ndarray:
+    """``|q'|^2`` per arm, ``(..., n) -> (...)``, summed joint by joint on scalar planes."""
+    out = dq[..., 0] * dq[..., 0]
+    for k in range(1, dq.shape[-1]):
+        out += dq[..., k] * dq[..., k]
+    return out
+
+
 def sigma_min(jac: np.ndarray) -> np.ndarray:
     """Smallest singular value of ``2 x n`` Jacobians ``(..., 2, n)`` (closed form from the
     eigenvalues of ``J J^T``, its entries summed column by column)."""
     r0, r1 = jac[..., 0, :], jac[..., 1, :]
-    a00 = reduce_short_axis(np.add, r0 * r0, -1)
-    a11 = reduce_short_axis(np.add, r1 * r1, -1)
-    a01 = reduce_short_axis(np.add, r0 * r1, -1)
+    a00, a11, a01 = r0[..., 0] * r0[..., 0], r1[..., 0] * r1[..., 0], r0[..., 0] * r1[..., 0]
+    for k in range(1, jac.shape[-1]):
+        x, y = r0[..., k], r1[..., k]
+        a00 += x * x
+        a11 += y * y
+        a01 += x * y
     tr = a00 + a11
     det = a00 * a11 - a01 * a01
-    lam = 0.5 * (tr - np.sqrt(np.maximum(tr * tr - 4 * det, 0.0)))
-    return np.sqrt(np.maximum(lam, 0.0))
+    disc = np.maximum(tr * tr - 4 * det, 0.0)
+    lam = np.maximum(0.5 * (tr - np.sqrt(disc)), 0.0)
+    return np.sqrt(lam, out=lam)
 
 
 def draw_circle(ax: Any, center: np.ndarray, radius: float) -> None:
