@@ -18,7 +18,7 @@ RNG = np.random.default_rng(7)
 @pytest.mark.parametrize("ufunc, reduce", [(np.maximum, np.max), (np.minimum, np.min),
                                            (np.logical_or, np.any), (np.logical_and, np.all)])
 @pytest.mark.parametrize("axis", [1, -1, (1, 2)])
-@pytest.mark.parametrize("rows", [33, 400])  # NumPy's reduction below SMALL_REDUCTION, the loop above
+@pytest.mark.parametrize("rows", [1, 2, 400])  # NumPy's reduction up to SMALL_REDUCTION rows, the loop above
 def test_reduce_short_axis_equals_numpy(ufunc, reduce, axis, rows):
     x = RNG.normal(size=(rows, 6, 3))
     if ufunc in (np.logical_or, np.logical_and):

@@ -20,8 +20,8 @@ def small_matvec(v: np.ndarray, maps: np.ndarray) -> np.ndarray:
     return out
 
 
-#: Below this many elements NumPy's own reduction is cheaper than the elementwise loop.
-SMALL_REDUCTION = 4096
+#: Up to this many rows (outputs) NumPy's own reduction is cheaper than the elementwise loop.
+SMALL_REDUCTION = 16
 
 
 def reduce_short_axis(ufunc: np.ufunc, x: np.ndarray, axis: int | tuple[int, ...] = -1) -> np.ndarray:
@@ -31,18 +31,19 @@ def reduce_short_axis(ufunc: np.ufunc, x: np.ndarray, axis: int | tuple[int, ...
     5-10x slower than the same reduction written as ``len(axis) - 1`` elementwise
     calls over the whole batch. Sums combine the elements in index order, row by row,
     so they do not depend on the batch size (NumPy's own sum associates differently);
-    min, max, and, or are exact either way and use NumPy's reduction on small arrays,
-    where its single call is cheaper. A tuple of adjacent axes is reduced as one.
+    min, max, and, or are exact either way and use NumPy's reduction when there are only
+    a few rows (a single env), where its single call is cheaper. A tuple of adjacent axes
+    is reduced as one.
     """
     if isinstance(axis, tuple):
         first = min(a % x.ndim for a in axis)
         x = x.reshape(x.shape[:first] + (-1,) + x.shape[first + len(axis):])
         axis = first
     axis = axis % x.ndim
-    if ufunc is not np.add and x.size <= SMALL_REDUCTION:
+    n = x.shape[axis]
+    if ufunc is not np.add and n > 2 and x.size <= SMALL_REDUCTION * n:
         return ufunc.reduce(x, axis=axis)
     lead = (slice(None),) * axis
-    n = x.shape[axis]
     if n == 1:
         return x[lead + (0,)].copy()
     out = ufunc(x[lead + (0,)], x[lead + (1,)])

@@ -162,7 +162,9 @@ import numpy as np
 
 from ..core.config import ConfigError, TaskConfig, check_choice, check_positive
 from ..core.integrator import State
+from ..core.linalg import reduce_short_axis
 from ..core.task import Task
+from ..core.trig import cos_sin
 from ..core.validation import finite_or_replaced
 from ..network.triggers import ChangeDetector
 from ..robots.dynamic_unicycle import DynamicUnicycle, WheelRadiusDisturbance
@@ -332,7 +334,7 @@ def channel_action(channels: np.ndarray, scale: float, torque_limit: float | Non
     In-box rows are sent unchanged (the actuator clips the wheels itself).
     """
     u_v, u_w = channels[:, 0], channels[:, 1]
-    outside = (np.abs(channels) > scale).any(-1)
+    outside = reduce_short_axis(np.logical_or, np.abs(channels) > scale, -1)
     if torque_limit is not None and outside.any():
         w1, w2 = 0.5 * (u_v + u_w), 0.5 * (u_v - u_w)
         u1, u2 = np.clip(w1, -torque_limit, torque_limit), np.clip(w2, -torque_limit, torque_limit)
@@ -542,7 +544,7 @@ class Dislodging(Task):
     def _update_geometry(self) -> None:
         r, d = self.x["robot"], self.x["enemy"]
         dx, dy = d[:, 0] - r[:, 0], d[:, 1] - r[:, 1]
-        c, s = np.cos(r[:, 2]), np.sin(r[:, 2])
+        c, s = cos_sin(r[:, 2])
         xt, yt = c * dx + s * dy, -s * dx + c * dy                         # eq. 5
         e_v = np.hypot(dx, dy)                                             # eq. 6
         e_w = np.arctan2(yt, xt)                                           # eq. 7
@@ -556,12 +558,14 @@ class Dislodging(Task):
         h_v, h_w = np.minimum(hb[1] - z_v, z_v - hb[0]), np.minimum(hb[3] - z_w, z_w - hb[2])
         h_margin_i = np.stack([h_v, h_w], axis=-1)
         self._geo = {"dx": dx, "dy": dy, "e_v": e_v, "e_w": e_w, "theta": theta, "z": z, "B": B,
+                     "heading": (c, s),
                      "funnel_margin": f_margin, "band_margin_i": h_margin_i,
                      "band_margin": np.minimum(h_v, h_w), "outside_i": ~(h_margin_i > 0)}
 
     def _check_failure(self, rows: np.ndarray | slice) -> None:
         g = self._geo
-        finite = np.isfinite(self.x["robot"]).all(-1) & np.isfinite(self.x["enemy"]).all(-1)
+        finite = (reduce_short_axis(np.logical_and, np.isfinite(self.x["robot"]), -1)
+                  & reduce_short_axis(np.logical_and, np.isfinite(self.x["enemy"]), -1))
         funnel = ~(g["funnel_margin"] > 0)
         plane = ~(np.abs(g["e_w"]) < HALF_PI)
         reason = np.where(~finite, 3, np.where(funnel, 1, np.where(plane, 2, 0)))
@@ -575,21 +579,22 @@ class Dislodging(Task):
     def _accumulate_action(self, rows: np.ndarray | slice) -> None:
         a = self._acc
         u = self.u[rows]
-        a["effort"][rows] += (u**2).sum(-1) * self.dt
-        a["max_u"][rows] = np.maximum(a["max_u"][rows], np.abs(u).max(-1))
+        a["effort"][rows] += reduce_short_axis(np.add, u**2, -1) * self.dt
+        a["max_u"][rows] = np.maximum(a["max_u"][rows], reduce_short_axis(np.maximum, np.abs(u), -1))
         prev = a["prev_u"][rows]
-        a["variation"][rows] += finite_or_replaced(np.abs(u - prev).sum(-1))
+        a["variation"][rows] += finite_or_replaced(reduce_short_axis(np.add, np.abs(u - prev), -1))
         a["prev_u"][rows] = u
         if self.robot.torque_limit is not None:
-            a["steps_at_limit"][rows] += (np.abs(u) >= self.robot.torque_limit * (1 - 1e-12)).any(-1)
+            a["steps_at_limit"][rows] += reduce_short_axis(np.logical_or,
+                                                       np.abs(u) >= self.robot.torque_limit * (1 - 1e-12), -1)
         a["steps"][rows] += 1
-        a["comm_step"] = self.link.transmitted.sum(-1).astype(float)
+        a["comm_step"] = reduce_short_axis(np.add, self.link.transmitted.astype(float), -1)
 
     def _accumulate_state(self, rows: np.ndarray | slice) -> None:
         g, a = self._geo, self._acc
         t = self.t[rows]
         out_i = g["outside_i"][rows]
-        out = out_i.any(-1)
+        out = reduce_short_axis(np.logical_or, out_i, -1)
         after = t >= self.config.grace_time - 1e-9
         a["cost"][rows] += out & after
         a["steps_out_band"][rows] += out
@@ -612,11 +617,14 @@ class Dislodging(Task):
     # ---- observation, reward, cost, metrics ------------------------------------
     def observe(self) -> np.ndarray:
         g, r, d = self._geo, self.x["robot"], self.x["enemy"]
-        cols = [self.t, g["e_v"], g["e_w"], g["z"][:, 0], g["z"][:, 1], np.sin(g["theta"]),
-                np.cos(g["theta"]), r[:, 3], r[:, 4], self.enemy_vel[:, 0], self.enemy_vel[:, 1],
+        cos_t, sin_t = cos_sin(g["theta"])
+        cos_r, sin_r = g["heading"]
+        cos_d, sin_d = cos_sin(d[:, 2])
+        cols = [self.t, g["e_v"], g["e_w"], g["z"][:, 0], g["z"][:, 1], sin_t, cos_t,
+                r[:, 3], r[:, 4], self.enemy_vel[:, 0], self.enemy_vel[:, 1],
                 g["B"][:, 0], g["B"][:, 1], g["B"][:, 2], g["B"][:, 3],
-                self.u_channels[:, 0], self.u_channels[:, 1], np.sin(r[:, 2]), np.cos(r[:, 2]),
-                np.sin(d[:, 2]), np.cos(d[:, 2]), g["dx"], g["dy"]]
+                self.u_channels[:, 0], self.u_channels[:, 1], sin_r, cos_r, sin_d, cos_d,
+                g["dx"], g["dy"]]
         obs = finite_or_replaced(np.stack(cols, axis=-1), nan=0.0, posinf=1e30, neginf=-1e30)
         return np.repeat(obs[:, None, :], self.n_agents, axis=1)
 
@@ -624,9 +632,10 @@ class Dislodging(Task):
         cfg = self.config
         z = self._geo["z"]
         track = (z[:, 0] / 0.125) ** 2 + (z[:, 1] / 0.075) ** 2
-        effort = (self.u**2).sum(-1) / self.u_ref**2
+        effort = reduce_short_axis(np.add, self.u**2, -1) / self.u_ref**2
         r = -(track + cfg.effort_weight * effort) * self.dt
-        r = r - cfg.comm_weight * self.link.transmitted.sum(-1) - cfg.failure_penalty * self.terminated_env()
+        sent = reduce_short_axis(np.add, self.link.transmitted.astype(float), -1)
+        r = r - cfg.comm_weight * sent - cfg.failure_penalty * self._failed
         r = finite_or_replaced(r, nan=-cfg.failure_penalty, neginf=-1e6)
         r = np.maximum(r, -1e6)
         if self.n_agents == 2:
@@ -642,19 +651,19 @@ class Dislodging(Task):
 
     def cost(self) -> np.ndarray:
         after = self.t >= self.config.grace_time - 1e-9
-        c = (self._geo["outside_i"].any(-1) & after).astype(float)
+        c = (reduce_short_axis(np.logical_or, self._geo["outside_i"], -1) & after).astype(float)
         return np.repeat(c[:, None], self.n_agents, axis=1)
 
     def metrics(self) -> dict[str, np.ndarray]:
         g = self._geo
         lim = self.robot.torque_limit
-        at_limit = (np.abs(self.u) >= lim * (1 - 1e-12)).any(-1) if lim is not None \
-            else np.zeros(self.num_envs, dtype=bool)
+        at_limit = (reduce_short_axis(np.logical_or, np.abs(self.u) >= lim * (1 - 1e-12), -1)
+                    if lim is not None else np.zeros(self.num_envs, dtype=bool))
         per_env = {
             "e_v": g["e_v"], "e_omega": g["e_w"], "z_v": g["z"][:, 0], "z_omega": g["z"][:, 1],
             "funnel_margin": g["funnel_margin"], "band_margin": g["band_margin"],
             "band_violation": np.maximum(-g["band_margin"], 0.0),
-            "outside_band": g["outside_i"].any(-1).astype(float),
+            "outside_band": reduce_short_axis(np.logical_or, g["outside_i"], -1).astype(float),
             "transmit_v": self.link.transmitted[:, 0].astype(float),
             "transmit_omega": self.link.transmitted[:, 1].astype(float),
             "u1": self.u[:, 0], "u2": self.u[:, 1], "at_limit": at_limit.astype(float),
@@ -673,7 +682,11 @@ class Dislodging(Task):
         a, ids = self._acc, np.asarray(env_ids, dtype=int)
 
         def opt(x: np.ndarray) -> list[float | None]:
-            return [round(v, 9) if math.isfinite(v) else None for v in np.asarray(x, float).tolist()]
+            # rounded to 1e-9, None where not finite; as an object array to stay column-wise
+            x = np.round(np.asarray(x, float), 9)
+            out = x.astype(object)
+            out[~np.isfinite(x)] = None
+            return out.tolist()
 
         def after_only(x: np.ndarray) -> list[float | None]:
             # None for an episode that ended inside its grace period (no statistics after it)
