@@ -28,6 +28,7 @@ import math
 
 import numpy as np
 
+from ..core.trig import cos_sin
 from .base import RobotModel
 
 
@@ -118,8 +119,9 @@ class DynamicUnicycle(RobotModel):
         u1, u2 = inputs[..., 0], inputs[..., 1]
         g = self._gains if radius is None else self._velocity_gains(radius)
         out = np.empty_like(state)
-        out[..., 0] = v * np.cos(phi)
-        out[..., 1] = v * np.sin(phi)
+        cos, sin = cos_sin(phi)
+        np.multiply(v, cos, out=out[..., 0])
+        np.multiply(v, sin, out=out[..., 1])
         out[..., 2] = w
         # m_v (beta_v + u_v) and m_w (beta_w + u_w), beta of eq. 3 expanded into gains
         out[..., 3] = (g[0] * w - g[1]) * w - g[2] * v + g[3] * (u1 + u2)

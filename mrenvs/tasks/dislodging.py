@@ -532,13 +532,16 @@ class Dislodging(Task):
             v_mid, w_mid = offpaper_velocity(cfg.enemy, t_prev + 0.5 * self.dt)
             self.x["enemy"] = arc_step(self.x["enemy"], v_mid, w_mid, self.dt)
             self.enemy_vel = np.stack(offpaper_velocity(cfg.enemy, self.t), axis=-1)
-        rows = np.flatnonzero(~self._failed)
-        if len(rows) == self.num_envs:
-            rows = slice(None)  # views instead of fancy-index copies: the common case
-        self._accumulate_action(rows)
+        # an env that failed earlier keeps its episode statistics until its reset: update
+        # every row (views, no fancy-index copies) and put the few failed rows back
+        frozen = np.flatnonzero(self._failed)
+        kept = {k: v[frozen] for k, v in self._acc.items() if k != "comm_step"} if len(frozen) else {}
+        self._accumulate_action(slice(None))
         self._update_geometry()
-        self._check_failure(rows)
-        self._accumulate_state(rows)
+        self._check_failure(slice(None))
+        self._accumulate_state(slice(None))
+        for k, v in kept.items():
+            self._acc[k][frozen] = v
 
     # ---- geometry, failure, accumulators -------------------------------------
     def _update_geometry(self) -> None:
