@@ -442,6 +442,27 @@ def test_funnel_exit_is_terminal_failure():
     assert rew[PURSUER] < -50                                  # failure penalty
 
 
+def test_failed_env_statistics_frozen_until_reset():
+    """A batch steps on past one env's failure: that env's episode statistics stay as they
+    were at the failure, the other envs' keep accumulating."""
+    sim = BatchedSim(Dislodging, DislodgingConfig(), num_envs=3)
+    sim.reset(seed=0)
+    push = np.zeros((3, 1, 2))
+    push[0] = -1.0  # full reverse torque: env 0 leaves its funnel quickly
+    while not sim.task.terminated_env()[0]:
+        sim.step(push)
+    at_failure = sim.task.summary(0)
+    others = sim.task.summaries(np.array([1, 2]))
+    for _ in range(5):
+        sim.step(push)
+    live = {"time", "final_e_v", "final_e_omega"}  # the plant itself runs on until the reset
+    after = sim.task.summary(0)
+    assert {k: v for k, v in after.items() if k not in live} == \
+        {k: v for k, v in at_failure.items() if k not in live}
+    assert all(a["time"] > b["time"] and a["transmissions_tt"] == b["transmissions_tt"] + 5
+               for a, b in zip(sim.task.summaries(np.array([1, 2])), others))
+
+
 # ---- slow: the longer reference checks ------------------------------------------------------
 
 
