@@ -440,6 +440,12 @@ class Dislodging(Task):
         self._fail_time = np.full(e, np.nan)
         self._acc: dict[str, np.ndarray] = {}
         self._init_accumulators()
+        # the case of env i is cases[i % len(cases)]: its start row, or a fresh draw
+        cases = cfg.case if isinstance(cfg.case, tuple) else (cfg.case,)
+        case_of = [cases[i % len(cases)] for i in range(e)]
+        self._drawn_start = np.array([case == "random" for case in case_of])
+        self._fixed_start = np.array([np.zeros(5) if case == "random" else INITIAL_STATES[cfg.example][case]
+                                      for case in case_of], dtype=float).reshape(e, 5)
 
     # ---- accumulators ---------------------------------------------------------
     _ACC_ZERO = ("cost", "steps_out_band", "steps_out_funnel", "n_after", "sum_z2_v", "sum_z2_w",
@@ -472,14 +478,10 @@ class Dislodging(Task):
         cfg = self.config
         start = np.array(ENEMY_START[cfg.example])
         self.x["enemy"][env_ids] = start
-        cases = cfg.case if isinstance(cfg.case, tuple) else (cfg.case,)
-        case_of = [cases[int(i) % len(cases)] for i in env_ids]
-        drawn = [k for k, case in enumerate(case_of) if case == "random"]
-        if drawn:
+        self.x["robot"][env_ids] = self._fixed_start[env_ids]
+        drawn = np.flatnonzero(self._drawn_start[env_ids])
+        if len(drawn):
             self.x["robot"][env_ids[drawn]] = random_initial_states([rngs[k] for k in drawn], start)
-        for k, case in enumerate(case_of):
-            if case != "random":
-                self.x["robot"][env_ids[k]] = INITIAL_STATES[cfg.example][case]
         t0 = np.zeros(len(env_ids))
         if cfg.enemy in ("paper", "agent"):
             v_d, w_d = nominal_enemy_velocity(cfg.example, t0)
@@ -629,7 +631,8 @@ class Dislodging(Task):
                 self.u_channels[:, 0], self.u_channels[:, 1], sin_r, cos_r, sin_d, cos_d,
                 g["dx"], g["dy"]]
         obs = finite_or_replaced(np.stack(cols, axis=-1), nan=0.0, posinf=1e30, neginf=-1e30)
-        return np.repeat(obs[:, None, :], self.n_agents, axis=1)
+        # every agent observes the same row (BatchedSim copies it out)
+        return np.broadcast_to(obs[:, None, :], (self.num_envs, self.n_agents, obs.shape[-1]))
 
     def reward(self) -> np.ndarray:
         cfg = self.config
@@ -674,7 +677,10 @@ class Dislodging(Task):
         }
         # one nan_to_num and one repeat for all metrics (this runs every step)
         stacked = finite_or_replaced(np.stack([np.asarray(v, float) for v in per_env.values()]))
-        stacked = np.repeat(stacked[:, :, None], self.n_agents, axis=2)
+        if self.n_agents > 1:
+            stacked = np.repeat(stacked[:, :, None], self.n_agents, axis=2)
+        else:
+            stacked = stacked[:, :, None]
         return dict(zip(per_env, stacked))
 
     def summary(self, env_id: int) -> dict[str, Any]:
@@ -684,53 +690,62 @@ class Dislodging(Task):
         """Column-wise: under random actions a large batch ends ~10 % of its envs per step."""
         a, ids = self._acc, np.asarray(env_ids, dtype=int)
 
-        def opt(x: np.ndarray) -> list[float | None]:
-            # rounded to 1e-9, None where not finite; as an object array to stay column-wise
-            x = np.round(np.asarray(x, float), 9)
-            out = x.astype(object)
-            out[~np.isfinite(x)] = None
-            return out.tolist()
+        def rows_or_none(block: list[np.ndarray], keep: np.ndarray) -> list[list[float | None]]:
+            # one conversion for a block of columns: None where ``keep`` is False
+            block = np.stack(block).astype(object)
+            block[~keep] = None
+            return block.tolist()
 
-        def after_only(x: np.ndarray) -> list[float | None]:
-            # None for an episode that ended inside its grace period (no statistics after it)
-            return [v if ok else None for v, ok in zip(np.asarray(x, float).tolist(), has_after)]
+        def opt(names: list[str], block: list[np.ndarray]) -> dict[str, list[float | None]]:
+            # rounded to 1e-9, None where not finite
+            x = np.round(np.stack(block).astype(float), 9)
+            return dict(zip(names, rows_or_none([x], np.isfinite(x)[None])[0]))
 
         steps = a["steps"][ids]
         n_tt = steps.astype(int)
         n_v, n_w = self.link.count[ids, 0].astype(int), self.link.count[ids, 1].astype(int)
-        has_after = (a["n_after"][ids] > 0).tolist()
+        has_after = a["n_after"][ids] > 0
         n_after = np.maximum(a["n_after"][ids], 1)
         # convergence time: 0 if never outside H_i, None if outside at the end
         last_out = a["last_out"][ids]
         tc = np.where(np.isnan(last_out), 0.0, np.round(last_out + self.dt, 9))
         tc = np.where(a["out_now"][ids], np.nan, tc)
-        tc_all = tc.max(-1)  # nan (None) as soon as one channel is still outside
+        tc_all = np.maximum(tc[:, 0], tc[:, 1])  # nan (None) as soon as one channel is still outside
+
         def saved(n: np.ndarray) -> np.ndarray:  # fraction of the time-triggered count saved
             return np.where(n_tt > 0, 1 - n / np.maximum(n_tt, 1), 0.0)
 
+        link = self.link
+        optional = opt(
+            ["failure_time", "min_e_v", "max_e_v", "max_abs_e_omega", "convergence_time_v",
+             "convergence_time_omega", "convergence_time", "final_e_v", "final_e_omega",
+             "max_interval_v", "max_interval_omega", "min_interval_v", "min_interval_omega"],
+            [self._fail_time[ids], a["min_e_v"][ids], a["max_e_v"][ids], a["max_e_w"][ids],
+             tc[:, 0], tc[:, 1], tc_all, self._geo["e_v"][ids], self._geo["e_w"][ids],
+             link.max_interval[ids, 0], link.max_interval[ids, 1], link.min_interval[ids, 0],
+             link.min_interval[ids, 1]])
+        # None for an episode that ended inside its grace period (no statistics after it)
+        after_names = ["rms_z_v", "rms_z_omega", "max_abs_z_v", "max_abs_z_omega", "mean_e_v"]
+        after_only = dict(zip(after_names, rows_or_none(
+            [np.sqrt(a["sum_z2_v"][ids] / n_after), np.sqrt(a["sum_z2_w"][ids] / n_after),
+             a["max_z_v"][ids], a["max_z_w"][ids], a["sum_ev_after"][ids] / n_after],
+            np.broadcast_to(has_after, (len(after_names), len(ids))))))
         columns = {
             "time": self.t[ids].astype(float).tolist(),
             "failure": self._failed[ids].tolist(),
-            "failure_time": opt(self._fail_time[ids]),
+            "failure_time": optional["failure_time"],
             "failure_reason": [FAILURE_REASONS[r] for r in self._reason[ids].astype(int).tolist()],
             "safety_cost": a["cost"][ids].astype(float).tolist(),
             "steps_outside_band": a["steps_out_band"][ids].astype(int).tolist(),
             "time_outside_band": (a["steps_out_band"][ids] * self.dt).tolist(),
             "steps_outside_funnel": a["steps_out_funnel"][ids].astype(int).tolist(),
             "time_outside_funnel": (a["steps_out_funnel"][ids] * self.dt).tolist(),
-            "min_e_v": opt(a["min_e_v"][ids]),
-            "max_e_v": opt(a["max_e_v"][ids]),
-            "max_abs_e_omega": opt(a["max_e_w"][ids]),
-            "convergence_time_v": opt(tc[:, 0]),
-            "convergence_time_omega": opt(tc[:, 1]),
-            "convergence_time": opt(tc_all),
-            "rms_z_v": after_only(np.sqrt(a["sum_z2_v"][ids] / n_after)),
-            "rms_z_omega": after_only(np.sqrt(a["sum_z2_w"][ids] / n_after)),
-            "max_abs_z_v": after_only(a["max_z_v"][ids]),
-            "max_abs_z_omega": after_only(a["max_z_w"][ids]),
-            "final_e_v": opt(self._geo["e_v"][ids]),
-            "final_e_omega": opt(self._geo["e_w"][ids]),
-            "mean_e_v": after_only(a["sum_ev_after"][ids] / n_after),
+            **{k: optional[k] for k in ("min_e_v", "max_e_v", "max_abs_e_omega", "convergence_time_v",
+                                        "convergence_time_omega", "convergence_time")},
+            **{k: after_only[k] for k in after_names[:4]},
+            "final_e_v": optional["final_e_v"],
+            "final_e_omega": optional["final_e_omega"],
+            "mean_e_v": after_only["mean_e_v"],
             "transmissions_v": n_v.tolist(),
             "transmissions_omega": n_w.tolist(),
             "transmissions_w": n_w.tolist(),
@@ -738,10 +753,8 @@ class Dislodging(Task):
             "saving_v": saved(n_v).tolist(),
             "saving_omega": saved(n_w).tolist(),
             "saving": saved(0.5 * (n_v + n_w)).tolist(),
-            "max_interval_v": opt(self.link.max_interval[ids, 0]),
-            "max_interval_omega": opt(self.link.max_interval[ids, 1]),
-            "min_interval_v": opt(self.link.min_interval[ids, 0]),
-            "min_interval_omega": opt(self.link.min_interval[ids, 1]),
+            **{k: optional[k] for k in ("max_interval_v", "max_interval_omega", "min_interval_v",
+                                        "min_interval_omega")},
             "effort": a["effort"][ids].astype(float).tolist(),
             "max_abs_torque": a["max_u"][ids].astype(float).tolist(),
             "torque_variation": a["variation"][ids].astype(float).tolist(),
@@ -751,7 +764,14 @@ class Dislodging(Task):
         settings = {"torque_limit": self.robot.torque_limit, "dt": self.dt,
                     "r_hold": self.config.r_hold if self.disturbance is not None else None}
         keys = list(columns)
-        return [dict(zip(keys, row), **settings) for row in zip(*columns.values())]
+        template = dict.fromkeys(keys)
+        template.update(settings)
+        out = []
+        for row in zip(*columns.values()):
+            summary = template.copy()  # a copy of a prepared dict is cheaper than building one
+            summary.update(zip(keys, row))
+            out.append(summary)
+        return out
 
     def global_state(self) -> np.ndarray:
         r, d = self.x["robot"], self.x["enemy"]
