@@ -63,8 +63,10 @@ def test_indexed_disagreement_equals_per_env_graphs(lockstep):
     t = np.full(50, 1.5) if lockstep else RNG.uniform(0, 6, 50)
     a, b = network.at(t)
     x, x0 = RNG.normal(size=(50, 4, 3)), RNG.normal(size=(50, 3))
-    np.testing.assert_allclose(network.disagreement_at(t)(x, x0), DisagreementOperator(a, b)(x, x0),
-                               rtol=0, atol=1e-14)
+    by_edges = network.disagreement_at(t)(x, x0)
+    np.testing.assert_array_equal(by_edges, DisagreementOperator(a, b)(x, x0))   # bit for bit
+    # and a row does not depend on the batch it is in
+    np.testing.assert_array_equal(network.disagreement_at(t[3:4])(x[3:4], x0[3:4])[0], by_edges[3])
 
 
 def test_cos_sin_from_one_tangent():

@@ -168,7 +168,7 @@ class SwitchingGraph:
         self.A = np.stack([g.adjacency for g in self.graphs])  # (K, N, N)
         self.b = np.stack([g.pinning for g in self.graphs])  # (K, N)
         self.degree = self.A.sum(axis=2)  # (K, N)
-        self._kron: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._slots: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, list]] = {}
 
     def __len__(self) -> int:
         return len(self.graphs)
@@ -188,17 +188,27 @@ class SwitchingGraph:
         """The :class:`DisagreementOperator` of the graphs in force at ``t (E,)``."""
         return DisagreementOperator.indexed(self, self.index_at(t))
 
-    def kron_weights(self, d: int) -> tuple[np.ndarray, np.ndarray]:
-        """Per graph, the disagreement of ``d``-dimensional signals as right factors of
-        flattened rows: ``W (K, N d, N d) = (H_k kron I_d)^T``, ``P (K, d, N d) =
-        b_k^T kron I_d``, so that ``disagreement = x.reshape(E, N d) @ W_k - x0 @ P_k``."""
-        if d not in self._kron:
+    def neighbour_slots(self, k: int, d: int) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+        """Graph ``k`` as right factors of flattened ``(E, N d)`` signals: ``(D, P, [W_s])`` with
+        ``x D = (d_i + b_i) x_i``, ``x0 P = b_i x0`` and ``x W_s = a_ij x_j`` for the ``s``-th
+        in-neighbour ``j`` of ``i`` (ascending ``j``; zero when ``i`` has fewer). Every column
+        of every factor has at most one non-zero, so a product with it is exact: one rounded
+        multiplication, whatever the BLAS kernel, the batch size or the summation order."""
+        if (k, d) not in self._slots:
+            n, a = self.n, self.A[k]
             eye = np.eye(d)
-            h = np.stack([np.diag(deg + b) - a for a, b, deg in zip(self.A, self.b, self.degree)])
-            w = np.stack([np.kron(hk, eye).T for hk in h])
-            pin = np.stack([np.kron(bk[None, :], eye) for bk in self.b])
-            self._kron[d] = (np.ascontiguousarray(w), np.ascontiguousarray(pin))
-        return self._kron[d]
+            diagonal = np.kron(np.diag(self.degree[k] + self.b[k]), eye)
+            pinning = np.kron(self.b[k][None, :], eye)
+            columns = [np.flatnonzero(a[i] > 0) for i in range(n)]
+            factors = []
+            for s in range(max((len(c) for c in columns), default=0)):
+                w = np.zeros((n, n))  # w[j, i] = a_ij for the s-th neighbour j of i
+                for i, c in enumerate(columns):
+                    if len(c) > s:
+                        w[c[s], i] = a[i, c[s]]
+                factors.append(np.kron(w, eye))
+            self._slots[(k, d)] = (diagonal, pinning, factors)
+        return self._slots[(k, d)]
 
 
 # ---- batched helpers --------------------------------------------------------
@@ -217,9 +227,12 @@ class DisagreementOperator:
     in NumPy and dominate a large batch otherwise.
 
     :meth:`indexed` (graph ``index[e]`` of a :class:`SwitchingGraph` in env ``e``) is
-    faster still: each graph is one ``(E, N d) @ (N d, N d)`` BLAS product over the
-    flattened rows (:meth:`SwitchingGraph.kron_weights`), one product in all when every
-    env is under the same graph.
+    faster still: each term is a BLAS product of the flattened ``(E, N d)`` rows with a
+    factor that has one non-zero per column (:meth:`SwitchingGraph.neighbour_slots`), so
+    every product is exact, and the terms are subtracted in the same order as here:
+    ``(d_i + b_i) x_i - b_i x0``, then the neighbours in ascending ``j``. Both agree bit for
+    bit (up to the sign of a zero), and a row never depends on the batch size (a general
+    BLAS product sums in a kernel-dependent order).
     """
 
     def __init__(self, adjacency: np.ndarray, pinning: np.ndarray) -> None:
@@ -245,25 +258,29 @@ class DisagreementOperator:
     def __call__(self, x: np.ndarray, x0: np.ndarray) -> np.ndarray:
         """``x (E, N, d)``, leader ``x0 (E, d)`` -> ``(E, N, d)``; equals ``(H x)_i - b_i x0``."""
         if self._network is not None:
-            return self._by_products(x, x0)
+            return self._by_edges(x, x0)
         out = self._diagonal * x - self._pinning * x0[..., None, :]
         for j, column in enumerate(self._columns):
             out -= column * x[..., j, None, :]
         return out
 
-    def _by_products(self, x: np.ndarray, x0: np.ndarray) -> np.ndarray:
-        e, n, d = x.shape
-        w, pin = self._network.kron_weights(d)
-        flat = x.reshape(e, n * d)
-        x0 = np.broadcast_to(x0, (e, d))
+    def _by_edges(self, x: np.ndarray, x0: np.ndarray) -> np.ndarray:
+        x0 = np.broadcast_to(x0, (x.shape[0], x.shape[-1]))
         if len(self._groups) == 1:
-            k = self._groups[0][0]
-            out = flat @ w[k]
-            out -= x0 @ pin[k]
-        else:
-            out = np.empty((e, n * d), dtype=np.result_type(x, x0))
-            for k, rows in self._groups:
-                out[rows] = flat[rows] @ w[k] - x0[rows] @ pin[k]
+            return self._graph(self._groups[0][0], x, x0)
+        out = np.empty(x.shape, dtype=np.result_type(x, x0))
+        for k, rows in self._groups:
+            out[rows] = self._graph(k, x[rows], x0[rows])
+        return out
+
+    def _graph(self, k: int, x: np.ndarray, x0: np.ndarray) -> np.ndarray:
+        e, n, d = x.shape
+        diagonal, pinning, factors = self._network.neighbour_slots(k, d)
+        flat = x.reshape(e, n * d)
+        out = flat @ diagonal
+        out -= x0 @ pinning
+        for w in factors:
+            out -= flat @ w
         return out.reshape(e, n, d)
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..core.trig import cos_sin
 from .base import RobotModel
 
 
@@ -21,9 +22,13 @@ class Unicycle(RobotModel):
     def derivative(self, state: np.ndarray, inputs: np.ndarray,
                    trig: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         """The state derivative; ``trig = (cos theta, sin theta)`` when the caller has them."""
-        c, s = (np.cos(state[..., 2]), np.sin(state[..., 2])) if trig is None else trig
+        c, s = cos_sin(state[..., 2]) if trig is None else trig
         v = inputs[..., 0]
-        return np.stack([v * c, v * s, inputs[..., 1]], axis=-1)
+        out = np.empty(np.broadcast_shapes(c.shape, v.shape) + (3,))
+        np.multiply(v, c, out=out[..., 0])
+        np.multiply(v, s, out=out[..., 1])
+        out[..., 2] = inputs[..., 1]
+        return out
 
     @staticmethod
     def heading(state: np.ndarray) -> np.ndarray:

@@ -153,6 +153,7 @@ from ..core.geometry import pairwise_squared_distance_planes
 from ..core.integrator import State
 from ..core.linalg import reduce_short_axis
 from ..core.task import Task
+from ..core.trig import cos_sin
 from ..network.sampling import SamplingClock, ZeroOrderHold, grid_steps
 from ..robots import Unicycle
 
@@ -179,8 +180,13 @@ STEADY_WINDOW = 20.0
 
 # ---- the model (eqs. 2-5, 9) --------------------------------------------------------
 def wrap_angle(a: np.ndarray) -> np.ndarray:
-    """Wrap to ``(-pi, pi]``."""
-    return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
+    """Wrap to ``(-pi, pi]`` (angles already there are returned as they are; ``np.mod``
+    costs ~15 ns per element and most angles need no wrapping)."""
+    a = np.asarray(a, dtype=float)
+    inside = (a > -np.pi) & (a <= np.pi)
+    if inside.all():
+        return a.copy()
+    return np.where(inside, a, np.pi - np.mod(np.pi - a, 2.0 * np.pi))
 
 
 def lpv_matrix(v_r: float, w_hat: float) -> np.ndarray:
@@ -209,7 +215,7 @@ def relative_pose_components(leader: np.ndarray, followers: np.ndarray,
     """The three planes ``(x_e, y_e, theta_e)`` of :func:`relative_pose`, each ``(E, N)``."""
     dx = leader[:, None, 0] - followers[..., 0]
     dy = leader[:, None, 1] - followers[..., 1]
-    c, s = (np.cos(followers[..., 2]), np.sin(followers[..., 2])) if trig is None else trig
+    c, s = cos_sin(followers[..., 2]) if trig is None else trig
     return c * dx + s * dy, -s * dx + c * dy, leader[:, None, 2] - followers[..., 2]
 
 
@@ -575,9 +581,12 @@ class LeaderFollowing(Task):
         w_r = self.w_ref(t)
         th = lead[:, 2]
         v_r = self.config.v_r
-        d_lead = np.stack([v_r * np.cos(th), v_r * np.sin(th), np.broadcast_to(w_r, th.shape)], axis=-1)
-        heading = x["pose"][..., 2]
-        trig = (np.cos(heading), np.sin(heading))  # shared by eq. 2 and the unicycle
+        cos_l, sin_l = cos_sin(th)
+        d_lead = np.empty_like(lead)
+        np.multiply(v_r, cos_l, out=d_lead[:, 0])
+        np.multiply(v_r, sin_l, out=d_lead[:, 1])
+        d_lead[:, 2] = w_r
+        trig = cos_sin(x["pose"][..., 2])  # shared by eq. 2 and the unicycle
         # X of eq. 9 plane by plane (no stacked temporaries), as formation_error computes it
         ex, ey, eth = relative_pose_components(lead, x["pose"], trig)
         l = self.offsets

@@ -105,6 +105,7 @@ from ..core.integrator import State
 from ..core.linalg import reduce_short_axis, small_matvec
 from ..core.metrics import SettlingTime
 from ..core.task import Task
+from ..core.trig import cos_sin
 from ..robots import Unicycle
 
 TWO_PI = 2.0 * np.pi
@@ -384,7 +385,7 @@ class TargetEnclosing(Task):
         geo["next_distance"] = np.sqrt(pair2[np.arange(n), geo["successor"], np.arange(e)[:, None]])
         geo["radius_error"] = np.abs(geo["dist"] - self.config.radius)
         geo["spacing_error"] = np.abs(geo["phi_p"] - TWO_PI / n)
-        geo["cos"], geo["sin"] = np.cos(pose[..., 2]), np.sin(pose[..., 2])
+        geo["cos"], geo["sin"] = cos_sin(pose[..., 2])
         self._geometry = geo
 
     def _accumulate(self, rows: Any) -> None:
