@@ -1,6 +1,6 @@
 """Batched throughput of every task, next to MPE2, VMAS and a bare NumPy floor, in one process.
 
-    python -m benchmarks.throughput [--sizes 1,64,1024,8192] [--seconds 1.0] [--tasks all]
+    python -m benchmarks.throughput [--sizes 1,64,1024,8192] [--seconds 1.0] [--rounds 3] [--tasks all]
 
 For each task and ``num_envs``: env-steps/s and agent-steps/s of the native vector
 env (``gymnasium.make_vec``) with uniform random actions and with the batched expert
@@ -10,7 +10,15 @@ In the same run: MPE2 ``simple_spread_v3`` (N = 6, continuous; it has no batch, 
 (6 agents, CPU, torch) and the bare NumPy floor: the task's own robot model
 integrated by the same RK4 with the same sub-steps and nothing else, on random states
 (components uniform in [-pi, pi]) and random inputs. Ratios are
-against VMAS (agent-steps/s) and against the floor (env-steps/s).
+against VMAS (agent-steps/s) and against the floor (env-steps/s). For the unicycle tasks
+a second floor is printed: the textbook NumPy unicycle (``np.cos``/``np.sin``, one
+``np.stack``), the "bare NumPy RK4 unicycle step" that issue 8 quotes at 1.1e6 env-steps/s;
+mrenvs's own unicycle model is ~3x faster than it (:func:`mrenvs.core.trig.cos_sin`).
+
+The machine's speed drifts by 10-30 % within minutes, so every figure is the median of
+``--rounds`` interleaved rounds (VMAS, then each task and its floor, then again), and
+each rate is the median of five timing windows; a ratio is the median of the per-round
+ratios, each measured a few seconds apart.
 
 MPE2 and VMAS are in the ``bench`` extra (``pip install mpe2 vmas``); a missing one
 is reported and skipped.
@@ -28,6 +36,7 @@ import numpy as np
 
 import mrenvs
 from mrenvs.core.integrator import integrate
+from mrenvs.robots import Unicycle
 
 #: Tasks whose team size is configurable run with 6 agents, like the MPE2/VMAS references.
 SIX_AGENTS = {"target_enclosing": {"n_agents": 6}, "leader_following": {"n_agents": 6}}
@@ -41,14 +50,18 @@ def _make_vec(name: str, num_envs: int):
                               **SIX_AGENTS.get(name, {}))
 
 
-def rate(step: Callable[[], None], seconds: float, min_steps: int = 3) -> float:
-    """Calls of ``step`` per second over a window of about ``seconds``."""
+def rate(step: Callable[[], None], seconds: float, min_steps: int = 3, windows: int = 5) -> float:
+    """Calls of ``step`` per second: the median of ``windows`` windows of ``seconds / windows``
+    (a short stall of the machine spoils one window, not the figure)."""
     step()  # warm-up
-    n, start = 0, time.perf_counter()
-    while n < min_steps or time.perf_counter() - start < seconds:
-        step()
-        n += 1
-    return n / (time.perf_counter() - start)
+    rates = []
+    for _ in range(windows):
+        n, start = 0, time.perf_counter()
+        while n < min_steps or time.perf_counter() - start < seconds / windows:
+            step()
+            n += 1
+        rates.append(n / (time.perf_counter() - start))
+    return float(np.median(rates))
 
 
 def task_rates(name: str, num_envs: int, seconds: float, expert: bool) -> tuple[float, int]:
@@ -110,6 +123,27 @@ def floor_rate(name: str, num_envs: int, seconds: float) -> float | None:
     return rate(step, seconds)
 
 
+def plain_unicycle(state: np.ndarray, inputs: np.ndarray) -> np.ndarray:
+    """The unicycle ``(v cos theta, v sin theta, omega)`` written the textbook way."""
+    theta, v = state[..., 2], inputs[..., 0]
+    return np.stack([v * np.cos(theta), v * np.sin(theta), inputs[..., 1]], axis=-1)
+
+
+def plain_floor_rate(name: str, num_envs: int, seconds: float) -> float | None:
+    """Env-steps/s of RK4 on :func:`plain_unicycle` (unicycle tasks only, else None)."""
+    task = _make_vec(name, num_envs).sim.task
+    if not isinstance(getattr(task, "robot", None), Unicycle):
+        return None
+    rng = np.random.default_rng(0)
+    x = {"s": rng.uniform(-np.pi, np.pi, (num_envs, task.n_agents, 3))}
+    u = rng.uniform(-1.0, 1.0, (num_envs, task.n_agents, 2))
+
+    def step() -> None:
+        x["s"] = integrate(lambda t, y: {"s": plain_unicycle(y["s"], u)}, 0.0, x, task.dt,
+                           task.config.substeps)["s"]
+    return rate(step, seconds)
+
+
 def mpe2_rate(num_envs: int, seconds: float) -> float | None:
     try:
         from mpe2 import simple_spread_v3
@@ -157,29 +191,56 @@ def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--sizes", default="1,64,1024,8192")
     p.add_argument("--seconds", type=float, default=1.0)
+    p.add_argument("--rounds", type=int, default=3, help="interleaved rounds (medians kept)")
     p.add_argument("--tasks", default="all")
     args = p.parse_args(argv)
     sizes = [int(s) for s in args.sizes.split(",")]
     tasks = list(mrenvs.TASKS) if args.tasks == "all" else args.tasks.split(",")
+    med = lambda values: float(np.median(values)) if values else None  # noqa: E731
     print(f"{'env':32s} {'num_envs':>8s} {'env-steps/s':>12s} {'agent-steps/s':>14s} "
           f"{'w/ expert':>10s} {'vs VMAS':>8s} {'vs floor':>9s}")
     for size in sizes:
         mpe = mpe2_rate(size, args.seconds)
-        vm = vmas_rate(size, args.seconds)
+        vm_rounds: list[float] = []
+        runs = {name: {"env": [], "vmas": [], "floor": [], "floor_ratio": [], "plain": [],
+                       "plain_ratio": []} for name in tasks}
+        agents = {}
+        for _ in range(args.rounds):
+            vm = vmas_rate(size, args.seconds)
+            if vm is not None:
+                vm_rounds.append(vm)
+            for name in tasks:
+                env_rate, agents[name] = task_rates(name, size, args.seconds, expert=False)
+                floor = floor_rate(name, size, args.seconds)
+                run = runs[name]
+                run["env"].append(env_rate)
+                if vm is not None:
+                    run["vmas"].append(env_rate * size * agents[name] / (6 * vm))
+                if floor:
+                    run["floor"].append(floor)
+                    run["floor_ratio"].append(floor / env_rate)
+                plain = plain_floor_rate(name, size, args.seconds)
+                if plain:
+                    run["plain"].append(plain)
+                    run["plain_ratio"].append(plain / env_rate)
         if mpe is not None:
             print(f"{'mpe2 simple_spread_v3 (N=6)':32s} {size:8d} {mpe:12.3g} {6 * mpe:14.3g}")
+        vm = med(vm_rounds)
         if vm is not None:
             print(f"{'vmas simple_spread (6, cpu)':32s} {size:8d} {vm:12.3g} {6 * vm:14.3g}")
         for name in tasks:
-            env_rate, n_agents = task_rates(name, size, args.seconds, expert=False)
+            run, n_agents = runs[name], agents[name]
+            env_rate = med(run["env"])
             exp_rate, _ = task_rates(name, size, args.seconds, expert=True)
-            floor = floor_rate(name, size, args.seconds)
-            vs_vmas = f"{env_rate * size * n_agents / (6 * vm):8.2f}" if vm else f"{'-':>8s}"
-            vs_floor = f"{floor / env_rate:8.2f}x" if floor else f"{'-':>9s}"
+            vs_vmas = f"{med(run['vmas']):8.2f}" if run["vmas"] else f"{'-':>8s}"
+            vs_floor = f"{med(run['floor_ratio']):8.2f}x" if run["floor"] else f"{'-':>9s}"
             print(f"{name:32s} {size:8d} {env_rate * size:12.3g} {env_rate * size * n_agents:14.3g} "
                   f"{exp_rate * size:10.3g} {vs_vmas} {vs_floor}", flush=True)
-            if floor:
-                print(f"{'  numpy RK4 floor, ' + name:32s} {size:8d} {floor * size:12.3g}")
+            if run["floor"]:
+                print(f"{'  numpy RK4 floor, ' + name:32s} {size:8d} {med(run['floor']) * size:12.3g}")
+            if run["plain"]:
+                print(f"{'  plain NumPy unicycle RK4':32s} {size:8d} {med(run['plain']) * size:12.3g}"
+                      f"{'':35s} {med(run['plain_ratio']):8.2f}x")
     big = max(sizes)
     for name in tasks:
         print(f"peak memory {name} at {big} envs: {task_peak_memory(name, big):.1f} MiB")
