@@ -50,3 +50,10 @@ def reduce_short_axis(ufunc: np.ufunc, x: np.ndarray, axis: int | tuple[int, ...
     for k in range(2, n):
         ufunc(out, x[lead + (k,)], out=out)
     return out
+
+
+def stack_last(arrays: list[np.ndarray]) -> np.ndarray:
+    """``np.stack(arrays, axis=-1)`` for equal-shape 1-D arrays, as one C-level copy and a
+    transposed copy (np.stack does per-array Python work: 9 us for 13 single values here,
+    2 us this way; 24 vs 11 us for 13 columns of 1024)."""
+    return np.ascontiguousarray(np.array(arrays, dtype=float).T)

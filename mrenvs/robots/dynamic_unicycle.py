@@ -108,24 +108,34 @@ class DynamicUnicycle(RobotModel):
         """``u1 = (u_v + u_w) / 2``, ``u2 = (u_v - u_w) / 2`` (eq. 61, spec R10), ``(..., 2)``."""
         return np.stack([0.5 * (u_v + u_omega), 0.5 * (u_v - u_omega)], axis=-1)
 
-    def derivative(self, state: np.ndarray, inputs: np.ndarray,
-                   radius: np.ndarray | None = None) -> np.ndarray:
+    def drive(self, inputs: np.ndarray, radius: np.ndarray | None = None
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """The input terms ``(m_v u_v, m_w u_w)`` of eq. 3 for wheel torques ``inputs``: held
+        over a control period, so an integrator can form them once (``derivative(drive=)``)."""
+        u1, u2 = inputs[..., 0], inputs[..., 1]
+        g = self._gains if radius is None else self._velocity_gains(radius)
+        return g[3] * (u1 + u2), g[7] * (u1 - u2)
+
+    def derivative(self, state: np.ndarray, inputs: np.ndarray | None,
+                   radius: np.ndarray | None = None,
+                   drive: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         """``X'`` of eq. 3 under wheel torques ``inputs`` (used as given, not saturated).
 
         ``radius`` (broadcastable to ``state[..., 0]``) overrides the nominal wheel radius
-        (the disturbance of spec §1.4); ``None`` uses the nominal coefficients.
+        (the disturbance of spec §1.4); ``None`` uses the nominal coefficients. ``drive``
+        (from :meth:`drive`, same ``radius``) replaces ``inputs``.
         """
         phi, v, w = state[..., 2], state[..., 3], state[..., 4]
-        u1, u2 = inputs[..., 0], inputs[..., 1]
         g = self._gains if radius is None else self._velocity_gains(radius)
+        drive_v, drive_w = self.drive(inputs, radius) if drive is None else drive
         out = np.empty_like(state)
         cos, sin = cos_sin(phi)
         np.multiply(v, cos, out=out[..., 0])
         np.multiply(v, sin, out=out[..., 1])
         out[..., 2] = w
         # m_v (beta_v + u_v) and m_w (beta_w + u_w), beta of eq. 3 expanded into gains
-        out[..., 3] = (g[0] * w - g[1]) * w - g[2] * v + g[3] * (u1 + u2)
-        out[..., 4] = -(g[4] * w + g[5]) * v - g[6] * w + g[7] * (u1 - u2)
+        out[..., 3] = (g[0] * w - g[1]) * w - g[2] * v + drive_v
+        out[..., 4] = -(g[4] * w + g[5]) * v - g[6] * w + drive_w
         return out
 
     def _velocity_gains(self, r: float | np.ndarray) -> tuple:

@@ -162,7 +162,7 @@ import numpy as np
 
 from ..core.config import ConfigError, TaskConfig, check_choice, check_positive
 from ..core.integrator import State
-from ..core.linalg import reduce_short_axis
+from ..core.linalg import reduce_short_axis, stack_last
 from ..core.task import Task
 from ..core.trig import cos_sin
 from ..core.validation import finite_or_replaced
@@ -429,6 +429,7 @@ class Dislodging(Task):
         self.u_channels = np.zeros((e, 2))   # received (u_v, u_w)
         self.u = np.zeros((e, 2))            # applied wheel torques (u1, u2)
         self.radius = np.full(e, self.robot.params.r)
+        self._radius, self._drive = None, self.robot.drive(self.u)  # set by apply_action
         horizon = (cfg.max_cycles * cfg.dt if cfg.max_cycles is not None
                    else cfg.episode_time or self.default_episode_time)
         self.disturbance = (WheelRadiusDisturbance(e, horizon + cfg.dt, cfg.r_hold)
@@ -511,22 +512,24 @@ class Dislodging(Task):
         self.u = self.robot.saturate(self.robot.wheels_from_channels(channels[:, 0], channels[:, 1]))
         if self.disturbance is not None:
             self.radius = self.disturbance.value(self.t)
+        # held over the period: the wheel radius and the input terms of eq. 3
+        self._radius = self.radius if self.disturbance is not None else None
+        self._drive = self.robot.drive(self.u, self._radius)
         if self.config.enemy == "agent":
             a = np.clip(action[:, 1, :] / self.act_high, -1.0, 1.0)
             self.enemy_vel = self.enemy_low + 0.5 * (a + 1.0) * (self.enemy_high - self.enemy_low)
         self._t_prev = self.t.copy()
 
     def derivative(self, t: np.ndarray, x: State) -> State:
-        radius = self.radius if self.disturbance is not None else None
-        return {"robot": self.robot.derivative(x["robot"], self.u, radius)}
+        return {"robot": self.robot.derivative(x["robot"], None, self._radius, self._drive)}
 
     def post_step(self) -> None:
         cfg = self.config
         t_prev = self._t_prev
         if cfg.enemy == "paper":
             xd, yd, phid, vd, wd = paper_enemy(cfg.example, self.t)
-            self.x["enemy"] = np.stack([xd, yd, phid], axis=-1)
-            self.enemy_vel = np.stack([vd, wd], axis=-1)
+            self.x["enemy"] = stack_last([xd, yd, phid])
+            self.enemy_vel = stack_last([vd, wd])
         elif cfg.enemy == "agent":
             self.x["enemy"] = arc_step(self.x["enemy"], self.enemy_vel[:, 0], self.enemy_vel[:, 1],
                                        self.dt)
@@ -555,13 +558,13 @@ class Dislodging(Task):
         e_w = np.arctan2(yt, xt)                                           # eq. 7
         theta = e_w + r[:, 2] - d[:, 2]                                    # eq. 28
         z_v, z_w = e_v - BAND["Ebar_v"], e_w - BAND["Ebar_w"]                 # eq. 11
-        z = np.stack([z_v, z_w], axis=-1)
+        z = stack_last([z_v, z_w])
         B = ppf_bounds(self.t, self.ppf_rate)
         f_margin = np.minimum(np.minimum(B[:, 0] - z_v, z_v + B[:, 1]),
                               np.minimum(B[:, 2] - z_w, z_w + B[:, 3]))
         hb = self.band
         h_v, h_w = np.minimum(hb[1] - z_v, z_v - hb[0]), np.minimum(hb[3] - z_w, z_w - hb[2])
-        h_margin_i = np.stack([h_v, h_w], axis=-1)
+        h_margin_i = stack_last([h_v, h_w])
         self._geo = {"dx": dx, "dy": dy, "e_v": e_v, "e_w": e_w, "theta": theta, "z": z, "B": B,
                      "heading": (c, s),
                      "funnel_margin": f_margin, "band_margin_i": h_margin_i,
@@ -630,7 +633,7 @@ class Dislodging(Task):
                 g["B"][:, 0], g["B"][:, 1], g["B"][:, 2], g["B"][:, 3],
                 self.u_channels[:, 0], self.u_channels[:, 1], sin_r, cos_r, sin_d, cos_d,
                 g["dx"], g["dy"]]
-        obs = finite_or_replaced(np.stack(cols, axis=-1), nan=0.0, posinf=1e30, neginf=-1e30)
+        obs = finite_or_replaced(stack_last(cols), nan=0.0, posinf=1e30, neginf=-1e30)
         # every agent observes the same row (BatchedSim copies it out)
         return np.broadcast_to(obs[:, None, :], (self.num_envs, self.n_agents, obs.shape[-1]))
 
@@ -676,7 +679,7 @@ class Dislodging(Task):
             "wheel_radius": self.radius,
         }
         # one nan_to_num and one repeat for all metrics (this runs every step)
-        stacked = finite_or_replaced(np.stack([np.asarray(v, float) for v in per_env.values()]))
+        stacked = finite_or_replaced(np.array(list(per_env.values()), dtype=float))
         if self.n_agents > 1:
             stacked = np.repeat(stacked[:, :, None], self.n_agents, axis=2)
         else:
