@@ -11,6 +11,12 @@ give both from one ``tan``; they agree with ``np.cos``/``np.sin`` to within an u
 finite float ``x`` (no float is an odd multiple of pi exactly), and a non-finite ``x``
 gives NaN like ``np.cos``. Sums of angles then come from the addition theorems (a few
 products instead of another transcendental call).
+
+Its nine ufunc calls cost more than ``np.cos`` + ``np.sin`` below ~500 elements (4.5 vs
+0.9 us for one value), so it is used where a step evaluates many angles at once (a team
+of six unicycles, the joints of several arms), and the single-robot dislodging task keeps
+``np.cos``/``np.sin``. Each task uses one or the other at every batch size: a row of a
+batch stays bit-identical to the same env alone.
 """
 
 from __future__ import annotations

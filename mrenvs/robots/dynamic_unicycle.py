@@ -28,7 +28,6 @@ import math
 
 import numpy as np
 
-from ..core.trig import cos_sin
 from .base import RobotModel
 
 
@@ -129,7 +128,7 @@ class DynamicUnicycle(RobotModel):
         g = self._gains if radius is None else self._velocity_gains(radius)
         drive_v, drive_w = self.drive(inputs, radius) if drive is None else drive
         out = np.empty_like(state)
-        cos, sin = cos_sin(phi)
+        cos, sin = np.cos(phi), np.sin(phi)
         np.multiply(v, cos, out=out[..., 0])
         np.multiply(v, sin, out=out[..., 1])
         out[..., 2] = w

@@ -164,7 +164,6 @@ from ..core.config import ConfigError, TaskConfig, check_choice, check_positive
 from ..core.integrator import State
 from ..core.linalg import reduce_short_axis, stack_last
 from ..core.task import Task
-from ..core.trig import cos_sin
 from ..core.validation import finite_or_replaced
 from ..network.triggers import ChangeDetector
 from ..robots.dynamic_unicycle import DynamicUnicycle, WheelRadiusDisturbance
@@ -552,7 +551,7 @@ class Dislodging(Task):
     def _update_geometry(self) -> None:
         r, d = self.x["robot"], self.x["enemy"]
         dx, dy = d[:, 0] - r[:, 0], d[:, 1] - r[:, 1]
-        c, s = cos_sin(r[:, 2])
+        c, s = np.cos(r[:, 2]), np.sin(r[:, 2])
         xt, yt = c * dx + s * dy, -s * dx + c * dy                         # eq. 5
         e_v = np.hypot(dx, dy)                                             # eq. 6
         e_w = np.arctan2(yt, xt)                                           # eq. 7
@@ -625,9 +624,9 @@ class Dislodging(Task):
     # ---- observation, reward, cost, metrics ------------------------------------
     def observe(self) -> np.ndarray:
         g, r, d = self._geo, self.x["robot"], self.x["enemy"]
-        cos_t, sin_t = cos_sin(g["theta"])
+        cos_t, sin_t = np.cos(g["theta"]), np.sin(g["theta"])
         cos_r, sin_r = g["heading"]
-        cos_d, sin_d = cos_sin(d[:, 2])
+        cos_d, sin_d = np.cos(d[:, 2]), np.sin(d[:, 2])
         cols = [self.t, g["e_v"], g["e_w"], g["z"][:, 0], g["z"][:, 1], sin_t, cos_t,
                 r[:, 3], r[:, 4], self.enemy_vel[:, 0], self.enemy_vel[:, 1],
                 g["B"][:, 0], g["B"][:, 1], g["B"][:, 2], g["B"][:, 3],
