@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 from mrenvs.core.geometry import pairwise_squared_distance_planes
-from mrenvs.core.linalg import reduce_short_axis
+from mrenvs.core.linalg import reduce_short_axis, stack_last
 from mrenvs.core.trig import cos_sin
 from mrenvs.network.graphs import DisagreementOperator, SwitchingGraph, chain_graph
 from mrenvs.network.quantizers import HysteresisQuantizer, LogBuckets
+from mrenvs.robots import DynamicUnicycle
 from mrenvs.robots.arm import PlanarArm, two_link_arm
 
 RNG = np.random.default_rng(7)
@@ -118,3 +119,19 @@ def test_two_link_forward_dynamics_closed_form():
     tau = RNG.uniform(-50, 50, (40, 4, 2))
     np.testing.assert_allclose(arm.forward_dynamics(q, dq, tau), _solve_reference(arm, q, dq, tau),
                                rtol=1e-10, atol=1e-10)
+
+
+def test_stack_last_equals_np_stack():
+    columns = [RNG.normal(size=37) for _ in range(5)]
+    out = stack_last(columns)
+    np.testing.assert_array_equal(out, np.stack(columns, axis=-1))
+    assert out.flags.c_contiguous
+
+
+@pytest.mark.parametrize("radius", [None, 0.15])
+def test_wheel_drive_terms_held_over_a_period(radius):
+    robot = DynamicUnicycle()
+    state, torque = RNG.normal(size=(9, 5)), RNG.uniform(-50, 50, (9, 2))
+    radius = None if radius is None else np.full(9, radius)
+    np.testing.assert_array_equal(robot.derivative(state, None, radius, robot.drive(torque, radius)),
+                                  robot.derivative(state, torque, radius))
