@@ -129,7 +129,10 @@ class PlanarArm(RobotModel):
     def derivative(self, state: np.ndarray, inputs: np.ndarray) -> np.ndarray:
         n = self.n
         q, dq = state[..., :n], state[..., n:]
-        return np.concatenate([dq, self.forward_dynamics(q, dq, inputs)], axis=-1)
+        out = np.empty(np.broadcast_shapes(state.shape, inputs.shape[:-1] + (2 * n,)))
+        out[..., :n] = dq
+        self.forward_dynamics(q, dq, inputs, out=out[..., n:])
+        return out
 
     def coriolis_vector(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """``C(q, q') q'`` without forming ``C``, shape ``(..., n)`` (equal to
@@ -149,21 +152,22 @@ class PlanarArm(RobotModel):
         c = (b * np.sin(rel) * (dphi**2)[..., None, :]).sum(-1)
         return c @ self.S
 
-    def forward_dynamics(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    def forward_dynamics(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray,
+                         out: np.ndarray | None = None) -> np.ndarray:
         """``q'' = M(q)^-1 (tau - C(q, q') q' - F_d q' - G(q))``, shape ``(..., n)``; the
-        fast path of :meth:`derivative` (closed-form inverse for ``n = 2``)."""
-        if self.n == 2:
-            return self._forward_dynamics_two_link(q, dq, tau)
+        fast path of :meth:`derivative` (closed-form inverse for ``n = 2``). ``out``: an
+        array of that shape to write into (e.g. the acceleration half of a state derivative)."""
         if self.n > 2:
-            return self._forward_dynamics_planes(q, dq, tau)
-        m = self.mass_matrix(q)
-        rhs = tau - self.coriolis_vector(q, dq) - self.fd * dq - self.gravity_torque(q)
+            return self._forward_dynamics_planes(q, dq, tau, out)
         if self.n == 2:
-            m11, m12, m21, m22 = m[..., 0, 0], m[..., 0, 1], m[..., 1, 0], m[..., 1, 1]
-            det = m11 * m22 - m12 * m21
-            r1, r2 = rhs[..., 0], rhs[..., 1]
-            return np.stack([(m22 * r1 - m12 * r2) / det, (m11 * r2 - m21 * r1) / det], axis=-1)
-        return np.linalg.solve(m, rhs[..., None])[..., 0]
+            result = self._forward_dynamics_two_link(q, dq, tau)
+        else:  # a single link
+            rhs = tau - self.coriolis_vector(q, dq) - self.fd * dq - self.gravity_torque(q)
+            result = np.linalg.solve(self.mass_matrix(q), rhs[..., None])[..., 0]
+        if out is None:
+            return result
+        out[...] = result
+        return out
 
     def _forward_dynamics_two_link(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """The closed forms of :meth:`mass_matrix`, :meth:`coriolis_vector` and
@@ -193,7 +197,8 @@ class PlanarArm(RobotModel):
         np.divide(m11 * r2 - m12 * r1, det, out=out[..., 1])
         return out
 
-    def _forward_dynamics_planes(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    def _forward_dynamics_planes(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray,
+                                 out: np.ndarray | None = None) -> np.ndarray:
         """:meth:`forward_dynamics` on scalar planes ``(...,)`` of the batch, solved in
         absolute link angles ``phi = S q`` (``n`` is small; batched LAPACK ``solve`` and
         ``(n, n)`` matmuls run matrix by matrix in NumPy, this runs batch-wide).
@@ -252,7 +257,8 @@ class PlanarArm(RobotModel):
             for k in range(i + 1, n):
                 acc = acc - low[k][i] * ddphi[k]
             ddphi[i] = acc / low[i][i]
-        out = np.empty(np.broadcast_shapes(*(v.shape for v in ddphi)) + (n,))
+        if out is None:
+            out = np.empty(np.broadcast_shapes(*(v.shape for v in ddphi)) + (n,))
         out[..., 0] = ddphi[0]
         for k in range(1, n):
             np.subtract(ddphi[k], ddphi[k - 1], out=out[..., k])

@@ -582,9 +582,7 @@ class DelayedSync(Task):
         self._receive()
 
     def _rhs(self, t: np.ndarray, x: State) -> State:
-        s = x["s"]
-        ddq = self.arm.forward_dynamics(s[..., :3], s[..., 3:], self.u)          # eq. 1
-        return {"s": np.concatenate([s[..., 3:], ddq], axis=-1)}
+        return {"s": self.arm.derivative(x["s"], self.u)}                         # eq. 1
 
     # ---- hooks ---------------------------------------------------------------
     def apply_action(self, action: np.ndarray) -> None:
@@ -644,7 +642,10 @@ class DelayedSync(Task):
         e, d = self.e[rows], self.e[rows] - self.nbr_e[rows]
         state = self.s[rows]
         sub = subtask_error(state)
-        sq = np.stack([planar_norm_sq(e), planar_norm_sq(d), sub * sub], axis=-1)  # (R, N, 3)
+        sq = np.empty(sub.shape + (3,))                                             # (R, N, 3)
+        sq[..., 0] = planar_norm_sq(e)
+        sq[..., 1] = planar_norm_sq(d)
+        np.multiply(sub, sub, out=sq[..., 2])
         w = (t > self.window_start).astype(float)
         self._sq[rows] += w[:, None, None] * sq
         self._max_sq[rows] = np.maximum(self._max_sq[rows], w[:, None, None] * sq)
@@ -828,10 +829,20 @@ def planar_norm_sq(v: np.ndarray) -> np.ndarray:
 
 
 def ee_pair_sq(x: np.ndarray) -> np.ndarray:
-    """Squared distances between the end-effectors ``(E, N, 2) -> (E, N, N)`` (0 on the diagonal)."""
-    dx = x[:, :, None, 0] - x[:, None, :, 0]
-    dy = x[:, :, None, 1] - x[:, None, :, 1]
-    return dx * dx + dy * dy
+    """Squared distances between the end-effectors ``(E, N, 2) -> (E, N, N)`` (0 on the
+    diagonal), pair by pair on scalar planes (a broadcast over two short axes runs row by
+    row); ``(x_j - x_i)^2 = (x_i - x_j)^2`` exactly, so each pair is computed once."""
+    e, n = x.shape[:2]
+    out = np.zeros((e, n, n))
+    for i in range(n):
+        for j in range(i + 1, n):
+            dx = x[:, i, 0] - x[:, j, 0]
+            dy = x[:, i, 1] - x[:, j, 1]
+            d2 = dx * dx
+            d2 += dy * dy
+            out[:, i, j] = d2
+            out[:, j, i] = d2
+    return out
 
 
 def subtask_error(state: np.ndarray) -> np.ndarray:
