@@ -462,8 +462,9 @@ class ManipulatorConsensus(Task):
         self._reward = np.zeros((e, n))
         self._cost = np.zeros((e, n))
         self._sample: dict[str, np.ndarray] = {}
-        # the observation is assembled slot by slot in one buffer (BatchedSim copies it)
-        self._obs = np.zeros((e, n, self.layout["torque"].stop))
+        # the observation is assembled slot by slot in one float32 buffer (BatchedSim copies
+        # it out; the cast rounds as astype would)
+        self._obs = np.zeros((e, n, self.layout["torque"].stop), dtype=np.float32)
         self._obs_views = {name: self._obs[..., sl] for name, sl in self.layout.items()}
         # per graph, which neighbour slot values (q_j, q_j') and leader values a follower gets
         net = self.network
@@ -664,7 +665,7 @@ class ManipulatorConsensus(Task):
         est = self.estimates(t)
         finite = (reduce_short_axis(np.logical_and, np.isfinite(q), (1, 2))
                   & reduce_short_axis(np.logical_and, np.isfinite(dq), (1, 2)))
-        too_fast = np.abs(np.nan_to_num(dq, nan=np.inf)) > BLOW_UP_VELOCITY
+        too_fast = np.abs(dq) > BLOW_UP_VELOCITY  # NaN compares False; ~finite catches it
         blown = ~finite | reduce_short_axis(np.logical_or, too_fast, (1, 2))
         self._sample = {"t": t, "graph": graph, "A": a, "b": b, "x0": x0, "v0": v0, "a0": a0,
                         "e": e, "ev": ev, "ex": ex, "evx": evx, "margin": margin, "outside": outside,
