@@ -504,7 +504,8 @@ class DelayedSync(Task):
         self._paths = np.zeros((e, self._path_len, n, 2))
         self._path_count = np.zeros(e, dtype=np.int64)
         self._ticks = np.zeros(e, dtype=np.int64)
-        self._obs = np.zeros((e, n, OBS_DIM))  # assembled in place (BatchedSim copies it)
+        # assembled in place, in float32 (BatchedSim copies it out; the cast rounds as astype)
+        self._obs = np.zeros((e, n, OBS_DIM), dtype=np.float32)
         self._init_accumulators()
 
     # ---- reset -------------------------------------------------------------
