@@ -55,3 +55,27 @@ def test_sb3_vec_env_rows_are_single_envs(task):
         env = gymnasium.make(gym_id, max_cycles=5).unwrapped
         single, _ = env.reset(seed=4 + e)
         np.testing.assert_array_equal(obs[e], single)
+
+
+@pytest.mark.parametrize("gym_id", GYM_IDS)
+def test_batch_rows_are_bit_identical_to_single_envs(gym_id):
+    """No kernel may round differently for different batch sizes: a native batch of 3 gives
+    exactly the floats of 3 single envs (``sync``), observations and rewards, through
+    autoresets; manipulator_consensus switches its graph every 3 ms here, so both of its
+    graphs (one with a two-neighbour row) are in force."""
+    kwargs = {"max_cycles": 12}
+    if gym_id.startswith("mrenvs/ManipulatorConsensus"):
+        kwargs["switching_period"] = 0.003
+    native = gymnasium.make_vec(gym_id, num_envs=3, vectorization_mode="vector_entry_point", **kwargs)
+    sync = gymnasium.make_vec(gym_id, num_envs=3, vectorization_mode="sync", **kwargs)
+    o1, _ = native.reset(seed=5)
+    o2, _ = sync.reset(seed=5)
+    np.testing.assert_array_equal(o1, o2)
+    rng = np.random.default_rng(1)
+    for _ in range(30):
+        a = rng.uniform(-1, 1, native.action_space.shape).astype(np.float32)
+        r1, r2 = native.step(a), sync.step(a)
+        np.testing.assert_array_equal(r1[0], r2[0])
+        np.testing.assert_array_equal(r1[1], r2[1])
+    native.close()
+    sync.close()
