@@ -498,10 +498,11 @@ class DelayedSync(Task):
             max(1, int(round((config.episode_time or self.default_episode_time) / config.dt)))
         self.horizon = horizon * config.dt
         self.window_start = max(0.0, self.horizon - config.metric_window) - 1e-9
-        # drawing: EE paths every 10 ms
+        # drawing: EE paths every 10 ms, in float32 (a picture needs no more; at 8192 envs
+        # and 20 s the float64 paths alone took 790 MiB)
         self._path_every = max(1, int(round(0.01 / config.control_dt)))
         self._path_len = int(math.ceil(self.horizon / (self._path_every * config.control_dt))) + 2
-        self._paths = np.zeros((e, self._path_len, n, 2))
+        self._paths = np.zeros((e, self._path_len, n, 2), dtype=np.float32)
         self._path_count = np.zeros(e, dtype=np.int64)
         self._ticks = np.zeros(e, dtype=np.int64)
         # assembled in place, in float32 (BatchedSim copies it out; the cast rounds as astype)
