@@ -52,6 +52,27 @@ def test_history_buffer_interpolates_with_constant_prehistory():
         buf.read(np.array([0, 1, 2]), np.array([[0.5, 0.0, 0.0], [0.0, 0.0, 0.0]]))
 
 
+def test_history_buffer_pushes_message_parts_in_place():
+    """Parts along the last axis are the concatenated message, in lock-step and after one
+    env restarted (its slot then differs from the others'); a wrong size is refused before
+    anything is written."""
+    rng = np.random.default_rng(3)
+    whole, parts = (HistoryBuffer(3, 2, 4, 0.001, max_delay=0.01) for _ in range(2))
+    for buf in (whole, parts):
+        buf.reset(np.arange(3), np.zeros((3, 2, 4)))
+    for k in range(25):
+        if k == 6:
+            for buf in (whole, parts):
+                buf.reset(np.array([1]), np.ones((1, 2, 4)))
+        e, r = rng.normal(size=(3, 2, 2)), rng.normal(size=(3, 2, 2))
+        whole.push(np.concatenate([e, r], axis=-1))
+        parts.push((e, r))
+    np.testing.assert_array_equal(parts.data, whole.data)
+    with pytest.raises(DelayError, match="size 2"):
+        parts.push((e,))
+    np.testing.assert_array_equal(parts.step, whole.step)
+
+
 def test_delay_laws_are_validated():
     laws = SinusoidalDelays([0.1, 0.12, 0.15], [0.06, 0.05, 0.14], [1.0, 0.5, 0.3])
     np.testing.assert_allclose(laws.max_rate, [0.06, 0.025, 0.042])

@@ -34,6 +34,7 @@ Everything is vectorised over ``(num_envs, edges)``; nothing loops over envs or 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -153,14 +154,25 @@ class HistoryBuffer:
         self.step[env_ids] = 0
         self.data[:, env_ids] = np.asarray(initial)[None]
 
-    def push(self, values: np.ndarray) -> None:
-        """Append the messages of the next instant ``t_(k+1)`` for every env."""
+    def push(self, values: np.ndarray | Sequence[np.ndarray]) -> None:
+        """Append the messages of the next instant ``t_(k+1)`` for every env: one
+        ``(E, n_sources, dim)`` array, or parts that concatenate to it along the last axis
+        (written into the slot in place)."""
+        parts = [values] if isinstance(values, np.ndarray) else list(values)
+        size = sum(part.shape[-1] for part in parts)
+        if size != self.data.shape[-1]:
+            raise DelayError(f"pushed messages of size {size}, the buffer holds {self.data.shape[-1]}")
         self.step += 1
         slot = self.step % self.capacity
-        if np.all(slot == slot[0]):
-            self.data[slot[0]] = values
-        else:
-            self.data[slot, self._envs] = values
+        lockstep = np.all(slot == slot[0])
+        start = 0
+        for part in parts:
+            stop = start + part.shape[-1]
+            if lockstep:
+                self.data[slot[0], ..., start:stop] = part
+            else:
+                self.data[slot, self._envs, ..., start:stop] = part
+            start = stop
 
     def read(self, sources: np.ndarray, delay: np.ndarray) -> np.ndarray:
         """``m_source(t_k - T)`` for every edge: linear interpolation, constant pre-history."""

@@ -580,7 +580,7 @@ class DelayedSync(Task):
         self._period += 1
         self._clock = self._period * h  # no drift from repeated addition
         self._measure()
-        self.history.push(np.concatenate([self.e, self.rf], axis=-1))
+        self.history.push((self.e, self.rf))
         self._receive()
 
     def _rhs(self, t: np.ndarray, x: State) -> State:
