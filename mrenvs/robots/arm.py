@@ -216,7 +216,7 @@ class PlanarArm(RobotModel):
             if k:
                 dph = dph + dq[..., k]
             dph2.append(dph * dph)
-        rel = self._relative_trig(q)  # rel[k][l] = (cos, sin) of phi_l - phi_k, k < l
+        rel, absolute = self._relative_trig(q)  # rel[k][l]: (cos, sin) of phi_l - phi_k, k < l
         x = [[None] * n for _ in range(n)]
         cor = [0.0] * n
         for k in range(n):
@@ -235,7 +235,7 @@ class PlanarArm(RobotModel):
             r = force[k] - force[k + 1] if k + 1 < n else force[k]
             r = r - cor[k]
             if self._gravity:
-                r = r - g * c[..., k] * rel["abs"][k][0]
+                r = r - g * c[..., k] * absolute[k][0]
             rhs[k] = r
         # Cholesky M_phi = L L^T (lower triangle), then two substitutions
         low = [[None] * n for _ in range(n)]
@@ -264,32 +264,31 @@ class PlanarArm(RobotModel):
             np.subtract(ddphi[k], ddphi[k - 1], out=out[..., k])
         return out
 
-    def _relative_trig(self, q: np.ndarray) -> dict:
-        """``(cos, sin)`` of ``phi_l - phi_k = q_(k+1) + ... + q_l`` for ``k < l`` as
-        ``out[k][l]`` (and of the absolute ``phi_k`` as ``out["abs"][k]`` when gravity
-        needs them): one :func:`~mrenvs.core.trig.cos_sin` per joint, the rest by the
-        addition theorems."""
+    def _relative_trig(self, q: np.ndarray) -> tuple[list[dict], list | None]:
+        """``(rel, absolute)``: ``rel[k][l]`` is ``(cos, sin)`` of ``phi_l - phi_k =
+        q_(k+1) + ... + q_l`` for ``k < l``; ``absolute[k]`` that of ``phi_k`` when gravity
+        needs them (else None). One :func:`~mrenvs.core.trig.cos_sin` per angle, the rest
+        by the addition theorems."""
         n = self.n
-        out: dict = {k: {} for k in range(n)}
+        rel: list[dict] = [{} for _ in range(n)]
         if self._gravity:
             phi = self._phi(q)
             absolute = [cos_sin(phi[..., k]) for k in range(n)]
-            out["abs"] = absolute
             for k in range(n):
                 ck, sk = absolute[k]
                 for l in range(k + 1, n):
                     cl, sl = absolute[l]
-                    out[k][l] = (cl * ck + sl * sk, sl * ck - cl * sk)
-            return out
+                    rel[k][l] = (cl * ck + sl * sk, sl * ck - cl * sk)
+            return rel, absolute
         joint = [None] + [cos_sin(q[..., k]) for k in range(1, n)]
         for k in range(n - 1):
             cos, sin = joint[k + 1]
-            out[k][k + 1] = (cos, sin)
+            rel[k][k + 1] = (cos, sin)
             for l in range(k + 2, n):
                 cj, sj = joint[l]
                 cos, sin = cos * cj - sin * sj, sin * cj + cos * sj
-                out[k][l] = (cos, sin)
-        return out
+                rel[k][l] = (cos, sin)
+        return rel, None
 
     # ---- linear parameterization (same values as inverse_dynamics) ------------------
     def parameter_pairs(self) -> tuple[np.ndarray, np.ndarray]:
