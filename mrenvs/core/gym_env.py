@@ -244,20 +244,24 @@ class TeamVectorEnv(VectorEnv):
         if not self._started:
             raise RuntimeError("step() called before reset()")
         a = as_action_array(actions, self.action_space.shape, "vector action")
-        obs, rew, term, trunc = self.sim.step(self._command(a))
+        rew, term, trunc = self.sim.advance(self._command(a))
         reward = self._reward(rew)
         terminated = reduce_short_axis(np.logical_or, term, 1)
         truncated = reduce_short_axis(np.logical_and, trunc, 1) & ~terminated
         done = terminated | truncated
         again = self._autoreset
-        if again.any():
-            ids = np.flatnonzero(again)
-            obs[ids] = self.sim.reset(env_ids=ids)[ids]
+        ids = np.flatnonzero(again) if again.any() else None
+        if ids is not None:
+            # the rows stepped after their episode ended start again; the batch is then
+            # observed once (the stepped rows' values are the same either way)
+            self.sim.reset(env_ids=ids, observe=False)
             reward[ids] = 0.0
-            self._on_reset(obs, ids)
             terminated[ids] = False
             truncated[ids] = False
             done[ids] = False
+        obs = self.sim.observe()
+        if ids is not None:
+            self._on_reset(obs, ids)
         infos = self._infos(np.flatnonzero(done))
         self._autoreset = done
         self._last_obs = obs

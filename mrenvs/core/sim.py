@@ -67,8 +67,13 @@ class BatchedSim:
         self,
         seed: int | Sequence[int | None] | None = None,
         env_ids: np.ndarray | None = None,
-    ) -> np.ndarray:
-        """Reset ``env_ids`` (all by default); new generators only when ``seed`` is given."""
+        observe: bool = True,
+    ) -> np.ndarray | None:
+        """Reset ``env_ids`` (all by default); new generators only when ``seed`` is given.
+
+        Returns the observation of every env, or None with ``observe=False`` (a vector env
+        that resets a few rows after a step observes the whole batch once, afterwards).
+        """
         if env_ids is None:
             env_ids = np.arange(self.num_envs)
         env_ids = np.asarray(env_ids, dtype=np.int64)
@@ -81,7 +86,7 @@ class BatchedSim:
         self.last_action[env_ids] = 0.0
         self.task.t[env_ids] = 0.0
         self.task.reset(env_ids, [self.rngs[i] for i in env_ids])
-        return self.observe()
+        return self.observe() if observe else None
 
     def observe(self) -> np.ndarray:
         """The task's observation, saturated into its (finite) bounds, as float32."""
@@ -107,6 +112,16 @@ class BatchedSim:
         Returns ``(obs, reward, terminated, truncated)``, per agent. Metrics are
         read afterwards with ``task.metrics()``.
         """
+        reward, terminated, truncated = self.advance(action)
+        return self.observe(), reward, terminated, truncated
+
+    def advance(self, action: np.ndarray) -> tuple[np.ndarray, ...]:
+        """:meth:`step` without the observation: ``(reward, terminated, truncated)``.
+
+        A task's ``observe`` reads the state and changes nothing, so it may come after the
+        reward (and after a reset of some rows: :meth:`step` is ``advance`` then
+        :meth:`observe`).
+        """
         task = self.task
         physical = self.to_physical(action)
         self.last_action = physical
@@ -115,9 +130,8 @@ class BatchedSim:
         self.steps += 1
         task.t = self.steps * task.dt  # no drift from repeated addition
         task.post_step()
-        obs = self.observe()
         reward = task.reward()
         terminated = task.terminated()
         truncated = np.repeat((self.steps >= self.max_cycles)[:, None], task.n_agents, axis=1)
         truncated &= ~terminated
-        return obs, reward, terminated, truncated
+        return reward, terminated, truncated

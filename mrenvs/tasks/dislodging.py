@@ -423,7 +423,9 @@ class Dislodging(Task):
         self.band = np.array([BAND["E2v"] - BAND["Ebar_v"], BAND["E1v"] - BAND["Ebar_v"],
                               BAND["E2w"] - BAND["Ebar_w"], BAND["E1w"] - BAND["Ebar_w"]])
         e = num_envs
-        self.x = {"robot": np.zeros((e, 5)), "enemy": np.zeros((e, 3))}
+        # column-major robot state: each of x, y, phi, v, omega is contiguous over the envs, so
+        # the derivative and RK4's updates (which keep the layout) run on unit strides
+        self.x = {"robot": np.zeros((e, 5), order="F"), "enemy": np.zeros((e, 3))}
         self.enemy_vel = np.zeros((e, 2))
         self.u_channels = np.zeros((e, 2))   # received (u_v, u_w)
         self.u = np.zeros((e, 2))            # applied wheel torques (u1, u2)
@@ -448,30 +450,34 @@ class Dislodging(Task):
                                       for case in case_of], dtype=float).reshape(e, 5)
 
     # ---- accumulators ---------------------------------------------------------
-    _ACC_ZERO = ("cost", "steps_out_band", "steps_out_funnel", "n_after", "sum_z2_v", "sum_z2_w",
-                 "max_z_v", "max_z_w", "sum_ev_after", "effort", "max_u", "variation",
-                 "steps_at_limit", "steps", "comm_step")
+    #: Per-env episode statistics and their values at reset: rows of one ``(K, E)`` matrix,
+    #: so that resetting, freezing and summarising a set of envs is one indexing each.
+    _ACC_START = {
+        **dict.fromkeys(("cost", "steps_out_band", "steps_out_funnel", "n_after", "sum_z2_v",
+                         "sum_z2_w", "max_z_v", "max_z_w", "sum_ev_after", "effort", "max_u",
+                         "variation", "steps_at_limit", "steps", "max_e_v", "max_e_w"), 0.0),
+        "min_e_v": np.inf,
+        "last_out": (np.nan, np.nan),   # last sample time outside H_v, H_w
+        "prev_u": (np.nan, np.nan),     # wheel torques of the previous sample
+    }
 
     def _init_accumulators(self) -> None:
-        e = self.num_envs
-        for k in self._ACC_ZERO:
-            self._acc[k] = np.zeros(e)
-        self._acc["min_e_v"] = np.full(e, np.inf)
-        self._acc["max_e_v"] = np.zeros(e)
-        self._acc["max_e_w"] = np.zeros(e)
-        self._acc["last_out"] = np.full((e, 2), np.nan)  # last sample time outside H_i
-        self._acc["out_now"] = np.zeros((e, 2), dtype=bool)
-        self._acc["prev_u"] = np.full((e, 2), np.nan)
+        start: list[float] = []
+        slots: dict[str, slice | int] = {}
+        for name, value in self._ACC_START.items():
+            width = len(value) if isinstance(value, tuple) else 0
+            slots[name] = slice(len(start), len(start) + width) if width else len(start)
+            start.extend(value if width else [value])
+        self._acc_start = np.array(start)[:, None]
+        self._acc_matrix = np.repeat(self._acc_start, self.num_envs, axis=1)
+        # named views: scalars (E,), pairs (E, 2) (transposed rows of the matrix)
+        self._acc = {name: self._acc_matrix[slot] if isinstance(slot, int) else self._acc_matrix[slot].T
+                     for name, slot in slots.items()}
+        self._acc["out_now"] = np.zeros((self.num_envs, 2), dtype=bool)  # outside H_i now
 
     def _reset_accumulators(self, rows: np.ndarray) -> None:
-        for k in self._ACC_ZERO:
-            self._acc[k][rows] = 0.0
-        self._acc["min_e_v"][rows] = np.inf
-        self._acc["max_e_v"][rows] = 0.0
-        self._acc["max_e_w"][rows] = 0.0
-        self._acc["last_out"][rows] = np.nan
+        self._acc_matrix[:, rows] = self._acc_start
         self._acc["out_now"][rows] = False
-        self._acc["prev_u"][rows] = np.nan
 
     # ---- reset ------------------------------------------------------------
     def reset(self, env_ids: np.ndarray, rngs: list[np.random.Generator]) -> None:
@@ -498,7 +504,7 @@ class Dislodging(Task):
         self._reason[env_ids] = 0
         self._fail_time[env_ids] = np.nan
         self._reset_accumulators(env_ids)
-        self._update_geometry()
+        self._update_geometry(env_ids)
         self._check_failure(env_ids)
         self._accumulate_state(env_ids)
 
@@ -539,17 +545,31 @@ class Dislodging(Task):
         # an env that failed earlier keeps its episode statistics until its reset: update
         # every row (views, no fancy-index copies) and put the few failed rows back
         frozen = np.flatnonzero(self._failed)
-        kept = {k: v[frozen] for k, v in self._acc.items() if k != "comm_step"} if len(frozen) else {}
+        if len(frozen):
+            kept, kept_out = self._acc_matrix[:, frozen], self._acc["out_now"][frozen]
         self._accumulate_action(slice(None))
         self._update_geometry()
-        self._check_failure(slice(None))
+        self._check_failure()
         self._accumulate_state(slice(None))
-        for k, v in kept.items():
-            self._acc[k][frozen] = v
+        if len(frozen):
+            self._acc_matrix[:, frozen] = kept
+            self._acc["out_now"][frozen] = kept_out
 
     # ---- geometry, failure, accumulators -------------------------------------
-    def _update_geometry(self) -> None:
-        r, d = self.x["robot"], self.x["enemy"]
+    def _update_geometry(self, rows: np.ndarray | None = None) -> None:
+        """The relative geometry of every env, or only of ``rows`` (a reset) written in place."""
+        r, d, t = self.x["robot"], self.x["enemy"], self.t
+        if rows is None or not self._geo:
+            self._geo = self._geometry(r, d, t)
+            return
+        for key, value in self._geometry(r[rows], d[rows], t[rows]).items():
+            if key == "heading":
+                for full, part in zip(self._geo[key], value):
+                    full[rows] = part
+            else:
+                self._geo[key][rows] = value
+
+    def _geometry(self, r: np.ndarray, d: np.ndarray, t: np.ndarray) -> dict[str, Any]:
         dx, dy = d[:, 0] - r[:, 0], d[:, 1] - r[:, 1]
         c, s = np.cos(r[:, 2]), np.sin(r[:, 2])
         xt, yt = c * dx + s * dy, -s * dx + c * dy                         # eq. 5
@@ -558,30 +578,29 @@ class Dislodging(Task):
         theta = e_w + r[:, 2] - d[:, 2]                                    # eq. 28
         z_v, z_w = e_v - BAND["Ebar_v"], e_w - BAND["Ebar_w"]                 # eq. 11
         z = stack_last([z_v, z_w])
-        B = ppf_bounds(self.t, self.ppf_rate)
+        B = ppf_bounds(t, self.ppf_rate)
         f_margin = np.minimum(np.minimum(B[:, 0] - z_v, z_v + B[:, 1]),
                               np.minimum(B[:, 2] - z_w, z_w + B[:, 3]))
         hb = self.band
         h_v, h_w = np.minimum(hb[1] - z_v, z_v - hb[0]), np.minimum(hb[3] - z_w, z_w - hb[2])
         h_margin_i = stack_last([h_v, h_w])
-        self._geo = {"dx": dx, "dy": dy, "e_v": e_v, "e_w": e_w, "theta": theta, "z": z, "B": B,
-                     "heading": (c, s),
-                     "funnel_margin": f_margin, "band_margin_i": h_margin_i,
-                     "band_margin": np.minimum(h_v, h_w), "outside_i": ~(h_margin_i > 0)}
+        return {"dx": dx, "dy": dy, "e_v": e_v, "e_w": e_w, "theta": theta, "z": z, "B": B,
+                "heading": (c, s),
+                "funnel_margin": f_margin, "band_margin_i": h_margin_i,
+                "band_margin": np.minimum(h_v, h_w), "outside_i": ~(h_margin_i > 0)}
 
-    def _check_failure(self, rows: np.ndarray | slice) -> None:
-        g = self._geo
-        finite = (reduce_short_axis(np.logical_and, np.isfinite(self.x["robot"]), -1)
-                  & reduce_short_axis(np.logical_and, np.isfinite(self.x["enemy"]), -1))
-        funnel = ~(g["funnel_margin"] > 0)
-        plane = ~(np.abs(g["e_w"]) < HALF_PI)
+    def _check_failure(self, rows: np.ndarray | None = None) -> None:
+        """Mark the envs (all, or ``rows``) whose state just left the admissible set."""
+        g, sel = self._geo, slice(None) if rows is None else rows
+        finite = (reduce_short_axis(np.logical_and, np.isfinite(self.x["robot"][sel]), -1)
+                  & reduce_short_axis(np.logical_and, np.isfinite(self.x["enemy"][sel]), -1))
+        funnel = ~(g["funnel_margin"][sel] > 0)
+        plane = ~(np.abs(g["e_w"][sel]) < HALF_PI)
         reason = np.where(~finite, 3, np.where(funnel, 1, np.where(plane, 2, 0)))
-        mask = np.zeros(self.num_envs, dtype=bool)
-        mask[rows] = True
-        new = mask & ~self._failed & (reason > 0)
-        self._reason = np.where(new, reason, self._reason)
-        self._fail_time = np.where(new, self.t, self._fail_time)
-        self._failed |= new
+        new = ~self._failed[sel] & (reason > 0)
+        self._reason[sel] = np.where(new, reason, self._reason[sel])
+        self._fail_time[sel] = np.where(new, self.t[sel], self._fail_time[sel])
+        self._failed[sel] |= new
 
     def _accumulate_action(self, rows: np.ndarray | slice) -> None:
         a = self._acc
@@ -595,7 +614,6 @@ class Dislodging(Task):
             a["steps_at_limit"][rows] += reduce_short_axis(np.logical_or,
                                                        np.abs(u) >= self.robot.torque_limit * (1 - 1e-12), -1)
         a["steps"][rows] += 1
-        a["comm_step"] = reduce_short_axis(np.add, self.link.transmitted.astype(float), -1)
 
     def _accumulate_state(self, rows: np.ndarray | slice) -> None:
         g, a = self._geo, self._acc
