@@ -92,7 +92,7 @@ class BatchedSim:
         """The task's observation, saturated into its (finite) bounds, as float32."""
         # float32 rounding is monotone, so clipping after the cast is the same, on half the
         # bytes; maximum/minimum in place are several times faster than np.clip (same NaNs)
-        obs = self.task.observe().astype(np.float32)
+        obs = self.task.observe().astype(np.float32, order="C")
         low, high = self._obs_bounds32
         np.maximum(obs, low, out=obs)
         return np.minimum(obs, high, out=obs)

@@ -49,13 +49,14 @@ class _TransmissionLog:
         self.transmitted[rows] = False
 
     def _record(self, fire: np.ndarray, value: np.ndarray, t: np.ndarray) -> np.ndarray:
-        t_b = np.broadcast_to(np.asarray(t, dtype=float).reshape(-1, 1), fire.shape)
-        interval = t_b - self.last_time
+        # in place: a reset of some rows writes into the same arrays
+        t_col = np.asarray(t, dtype=float).reshape(-1, 1)
+        interval = t_col - self.last_time
         has = fire & np.isfinite(interval)
-        self.max_interval = np.where(has, np.fmax(self.max_interval, interval), self.max_interval)
-        self.min_interval = np.where(has, np.fmin(self.min_interval, interval), self.min_interval)
-        self.last_time = np.where(fire, t_b, self.last_time)
-        self.held = np.where(fire, value, self.held)
+        np.copyto(self.max_interval, np.fmax(self.max_interval, interval), where=has)
+        np.copyto(self.min_interval, np.fmin(self.min_interval, interval), where=has)
+        np.copyto(self.last_time, t_col, where=fire)
+        np.copyto(self.held, value, where=fire)
         self.count += fire
         self.started[:] = True
         self.transmitted = fire
@@ -97,7 +98,7 @@ class RelativeThresholdTrigger(_TransmissionLog):
     def step(self, command: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Apply the rule at sample times ``t`` (E,) to ``command`` (E, C); return held values."""
         command = np.asarray(command, dtype=float)
-        return self._record(self.fires(command), command, t)
+        return self._record(self.fires(command), command, t).copy()
 
 
 class ChangeDetector(_TransmissionLog):

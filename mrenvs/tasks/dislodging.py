@@ -189,11 +189,18 @@ PPF_B0 = np.array([1.0, 1.0, 1.0, 1.0])
 PPF_BINF = np.array([0.2, 0.05, 0.1, 0.05])
 PPF_RATE = {1: 0.25, 2: 0.33}
 EPISODE_TIME = {1: 60.0, 2: 50.0}
-#: ``failure_reason`` of the episode summary, by the code ``_check_failure`` stores.
+#: ``failure_reason`` of the episode summary, by the code ``_failure_reason`` returns.
 FAILURE_REASONS = {0: None, 1: "funnel", 2: "half_plane", 3: "non_finite"}
 #: Without a torque limit the action box is this wide (N·m per channel).
 UNLIMITED_CHANNEL_BOUND = 1e7
 OBS_DIM = 23
+#: Rows of the per-env record ``Dislodging._plane`` (one row per quantity, one column per
+#: env): the observation in its order (the table above), then what only the task uses.
+PLANE = ("t", "e_v", "e_w", "z_v", "z_w", "sin_theta", "cos_theta", "v", "omega", "v_d", "w_d",
+         "B1v", "B2v", "B1w", "B2w", "u_v", "u_w", "sin_phi", "cos_phi", "sin_phi_d", "cos_phi_d",
+         "dx", "dy",
+         "theta", "funnel_margin", "h_v", "h_w", "band_margin")
+ROW = {name: k for k, name in enumerate(PLANE)}
 #: Agent names. PettingZoo's ``api_test`` warns on names without a ``_<number>`` suffix and the
 #: shared checker tests turn warnings into failures, hence ``pursuer_0`` / ``enemy_0``.
 PURSUER = "pursuer_0"
@@ -281,17 +288,24 @@ class DislodgingParams:
     enemy_act_high: np.ndarray
 
 
-def paper_enemy(example: int, t: np.ndarray) -> tuple[np.ndarray, ...]:
-    """Closed-form enemy of Example 1 (eq. 90) or 2 (eqs. 91-92, R14): ``x_d, y_d, phi_d, v_d, w_d``."""
+def paper_enemy(example: int, t: np.ndarray, heading_trig: bool = False) -> tuple[np.ndarray, ...]:
+    """Closed-form enemy of Example 1 (eq. 90) or 2 (eqs. 91-92, R14): ``x_d, y_d, phi_d, v_d, w_d``.
+
+    With ``heading_trig`` also ``cos phi_d, sin phi_d`` (equal to ``np.cos(phi_d)``,
+    ``np.sin(phi_d)``; Example 1's position already evaluates them).
+    """
     t = np.asarray(t, dtype=float)
     if example == 1:
-        return (20 * np.sin(0.1 * t), 20 * (1 - np.cos(0.1 * t)), 0.1 * t,
-                np.full_like(t, 2.0), np.full_like(t, 0.1))
+        phi = 0.1 * t
+        cos, sin = np.cos(phi), np.sin(phi)
+        out = (20 * sin, 20 * (1 - cos), phi, np.full_like(t, 2.0), np.full_like(t, 0.1))
+        return out + (cos, sin) if heading_trig else out
     first = t < T_SWITCH
     x = np.where(first, 24 * np.sin(0.2 * t), 32 * np.sin(0.15 * t + np.pi / 4))
     y = np.where(first, -24 * np.cos(0.2 * t), 32 * np.cos(0.15 * t + 5 * np.pi / 4) - 8)
     phi = np.where(first, 0.2 * t, 0.15 * t + np.pi / 4)
-    return x, y, phi, np.full_like(t, 4.8), np.where(first, 0.2, 0.15)
+    out = (x, y, phi, np.full_like(t, 4.8), np.where(first, 0.2, 0.15))
+    return out + (np.cos(phi), np.sin(phi)) if heading_trig else out
 
 
 def offpaper_velocity(kind: str, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -342,10 +356,13 @@ def channel_action(channels: np.ndarray, scale: float, torque_limit: float | Non
     return np.stack([u_v, u_w], axis=-1) / scale
 
 
-def ppf_bounds(t: np.ndarray, rate: float) -> np.ndarray:
-    """``(B1v, B2v, B1w, B2w)(t)`` of eq. 14, shape ``(E, 4)``."""
-    decay = np.exp(-rate * np.asarray(t, dtype=float))[:, None]
-    return (PPF_B0 - PPF_BINF) * decay + PPF_BINF
+def ppf_bounds(t: np.ndarray, rate: float, out: np.ndarray | None = None) -> np.ndarray:
+    """``(B1v, B2v, B1w, B2w)(t)`` of eq. 14, shape ``(E, 4)``: the transpose of ``out``
+    ``(4, E)`` (row-wise, contiguous), which receives the bounds when given."""
+    decay = np.exp(-rate * np.asarray(t, dtype=float))
+    rows = np.multiply((PPF_B0 - PPF_BINF)[:, None], decay, out=out)
+    rows += PPF_BINF[:, None]
+    return rows.T
 
 
 #: Spec §8.5 ranges of ``(e_v, e_w, phi, v, w)``.
@@ -436,7 +453,17 @@ class Dislodging(Task):
         self.disturbance = (WheelRadiusDisturbance(e, horizon + cfg.dt, cfg.r_hold)
                             if cfg.wheel_radius_disturbance else None)
         self.link = ChangeDetector(e, 2)
-        self._geo: dict[str, np.ndarray] = {}
+        # the observed quantities and the relative geometry, one row each (PLANE); ``_geo``
+        # names views of it
+        self._plane = np.zeros((len(PLANE), e))
+        self._outside = np.zeros((2, e), dtype=bool)  # z_v, z_w outside the hard band H
+        self._enemy_trig = np.zeros((2, e))           # cos, sin phi_d
+        P, R = self._plane, ROW
+        self._geo: dict[str, Any] = {
+            **{k: P[R[k]] for k in ("dx", "dy", "e_v", "e_w", "theta", "funnel_margin", "band_margin")},
+            "z": P[R["z_v"]:R["z_w"] + 1].T, "B": P[R["B1v"]:R["B2w"] + 1].T,
+            "heading": (P[R["cos_phi"]], P[R["sin_phi"]]), "band_margin_i": P[R["h_v"]:R["h_w"] + 1].T,
+            "outside_i": self._outside.T}
         self._failed = np.zeros(e, dtype=bool)
         self._reason = np.zeros(e, dtype=np.int64)  # 0 none, 1 funnel, 2 half-plane, 3 non-finite
         self._fail_time = np.full(e, np.nan)
@@ -448,65 +475,89 @@ class Dislodging(Task):
         self._drawn_start = np.array([case == "random" for case in case_of])
         self._fixed_start = np.array([np.zeros(5) if case == "random" else INITIAL_STATES[cfg.example][case]
                                       for case in case_of], dtype=float).reshape(e, 5)
+        # what every reset starts from: the enemy's posture and velocity command at t = 0, and
+        # the whole first-sample record of the fixed starts (a drawn start computes its own)
+        self._enemy_start = np.array(ENEMY_START[cfg.example])
+        t0 = np.zeros(1)
+        v0 = (nominal_enemy_velocity(cfg.example, t0) if cfg.enemy in ("paper", "agent")
+              else offpaper_velocity(cfg.enemy, t0))
+        self._enemy_vel0 = np.concatenate(v0)
+        self._enemy_trig0 = np.array([[np.cos(self._enemy_start[2])], [np.sin(self._enemy_start[2])]])
+        self._start_record = self._first_sample(self._fixed_start)
 
     # ---- accumulators ---------------------------------------------------------
     #: Per-env episode statistics and their values at reset: rows of one ``(K, E)`` matrix,
-    #: so that resetting, freezing and summarising a set of envs is one indexing each.
+    #: so that resetting, freezing and summarising a set of envs is one indexing each. A pair
+    #: (``(v, omega)`` channels, or the two wheels) is a ``(2, E)`` block.
     _ACC_START = {
-        **dict.fromkeys(("cost", "steps_out_band", "steps_out_funnel", "n_after", "sum_z2_v",
-                         "sum_z2_w", "max_z_v", "max_z_w", "sum_ev_after", "effort", "max_u",
-                         "variation", "steps_at_limit", "steps", "max_e_v", "max_e_w"), 0.0),
+        **dict.fromkeys(("cost", "steps_out_band", "steps_out_funnel", "n_after", "sum_ev_after",
+                         "effort", "max_u", "variation", "steps_at_limit", "steps", "max_e_v",
+                         "max_e_w"), 0.0),
         "min_e_v": np.inf,
+        "sum_z2": (0.0, 0.0),           # sums of z_v^2, z_w^2 after the grace period
+        "max_z": (0.0, 0.0),            # max |z_v|, |z_w| after the grace period
         "last_out": (np.nan, np.nan),   # last sample time outside H_v, H_w
         "prev_u": (np.nan, np.nan),     # wheel torques of the previous sample
     }
 
     def _init_accumulators(self) -> None:
         start: list[float] = []
-        slots: dict[str, slice | int] = {}
+        self._acc_slots: dict[str, slice | int] = {}
         for name, value in self._ACC_START.items():
             width = len(value) if isinstance(value, tuple) else 0
-            slots[name] = slice(len(start), len(start) + width) if width else len(start)
+            self._acc_slots[name] = slice(len(start), len(start) + width) if width else len(start)
             start.extend(value if width else [value])
         self._acc_start = np.array(start)[:, None]
         self._acc_matrix = np.repeat(self._acc_start, self.num_envs, axis=1)
-        # named views: scalars (E,), pairs (E, 2) (transposed rows of the matrix)
-        self._acc = {name: self._acc_matrix[slot] if isinstance(slot, int) else self._acc_matrix[slot].T
-                     for name, slot in slots.items()}
-        self._acc["out_now"] = np.zeros((self.num_envs, 2), dtype=bool)  # outside H_i now
+        self._out_now = np.zeros((2, self.num_envs), dtype=bool)  # z_i outside H_i now
+        self._acc = self._acc_views(self._acc_matrix, self._out_now)
 
-    def _reset_accumulators(self, rows: np.ndarray) -> None:
-        self._acc_matrix[:, rows] = self._acc_start
-        self._acc["out_now"][rows] = False
+    def _acc_views(self, matrix: np.ndarray, out_now: np.ndarray) -> dict[str, np.ndarray]:
+        """Named views of an accumulator matrix (all envs, or a gathered set of columns)."""
+        return {name: matrix[slot] for name, slot in self._acc_slots.items()} | {"out_now": out_now}
 
     # ---- reset ------------------------------------------------------------
     def reset(self, env_ids: np.ndarray, rngs: list[np.random.Generator]) -> None:
-        cfg = self.config
-        start = np.array(ENEMY_START[cfg.example])
-        self.x["enemy"][env_ids] = start
+        self.x["enemy"][env_ids] = self._enemy_start
         self.x["robot"][env_ids] = self._fixed_start[env_ids]
+        # a drawn start takes the first numbers of its env's generator (then the radius sequence)
         drawn = np.flatnonzero(self._drawn_start[env_ids])
         if len(drawn):
-            self.x["robot"][env_ids[drawn]] = random_initial_states([rngs[k] for k in drawn], start)
-        t0 = np.zeros(len(env_ids))
-        if cfg.enemy in ("paper", "agent"):
-            v_d, w_d = nominal_enemy_velocity(cfg.example, t0)
-        else:
-            v_d, w_d = offpaper_velocity(cfg.enemy, t0)
-        self.enemy_vel[env_ids] = np.stack([v_d, w_d], axis=-1)
+            self.x["robot"][env_ids[drawn]] = random_initial_states([rngs[k] for k in drawn],
+                                                                    self._enemy_start)
+        self.enemy_vel[env_ids] = self._enemy_vel0
+        self._enemy_trig[:, env_ids] = self._enemy_trig0
         self.u_channels[env_ids] = 0.0
         self.u[env_ids] = 0.0
         self.radius[env_ids] = self.robot.params.r
         if self.disturbance is not None:
             self.disturbance.reset(env_ids, rngs)
         self.link.reset(env_ids)
-        self._failed[env_ids] = False
-        self._reason[env_ids] = 0
-        self._fail_time[env_ids] = np.nan
-        self._reset_accumulators(env_ids)
-        self._update_geometry(env_ids)
-        self._check_failure(env_ids)
-        self._accumulate_state(env_ids)
+        self._write_first_sample(env_ids, {k: v[..., env_ids] for k, v in self._start_record.items()})
+        if len(drawn):
+            rows = env_ids[drawn]
+            self._write_first_sample(rows, self._first_sample(self.x["robot"][rows]))
+
+    def _first_sample(self, robot: np.ndarray) -> dict[str, np.ndarray]:
+        """The record at t = 0 of envs whose robots start at ``robot`` ``(n, 5)`` (the enemy at
+        its start, nothing received yet): geometry, failure code, statistics of the sample."""
+        n = len(robot)
+        t0, enemy = np.zeros(n), np.broadcast_to(self._enemy_start, (n, 3))
+        plane, outside = np.empty((len(PLANE), n)), np.empty((2, n), dtype=bool)
+        self._write_geometry(plane, outside, robot, enemy, t0, np.broadcast_to(self._enemy_vel0, (n, 2)),
+                             np.zeros((n, 2)), np.broadcast_to(self._enemy_trig0, (2, n)))
+        acc, out_now = np.repeat(self._acc_start, n, axis=1), np.zeros((2, n), dtype=bool)
+        self._accumulate_state(self._acc_views(acc, out_now), plane, outside, t0)
+        return {"plane": plane, "outside": outside, "reason": self._failure_reason(robot, enemy, plane),
+                "acc": acc, "out_now": out_now}
+
+    def _write_first_sample(self, rows: np.ndarray, record: dict[str, np.ndarray]) -> None:
+        self._plane[:, rows], self._outside[:, rows] = record["plane"], record["outside"]
+        reason = record["reason"]
+        self._reason[rows] = reason
+        self._failed[rows] = reason > 0
+        self._fail_time[rows] = np.where(reason > 0, 0.0, np.nan)
+        self._acc_matrix[:, rows], self._out_now[:, rows] = record["acc"], record["out_now"]
 
     # ---- network and dynamics ----------------------------------------------
     def apply_action(self, action: np.ndarray) -> None:
@@ -532,127 +583,122 @@ class Dislodging(Task):
         cfg = self.config
         t_prev = self._t_prev
         if cfg.enemy == "paper":
-            xd, yd, phid, vd, wd = paper_enemy(cfg.example, self.t)
+            xd, yd, phid, vd, wd, *trig = paper_enemy(cfg.example, self.t, heading_trig=True)
             self.x["enemy"] = stack_last([xd, yd, phid])
             self.enemy_vel = stack_last([vd, wd])
-        elif cfg.enemy == "agent":
-            self.x["enemy"] = arc_step(self.x["enemy"], self.enemy_vel[:, 0], self.enemy_vel[:, 1],
-                                       self.dt)
+            self._enemy_trig[0], self._enemy_trig[1] = trig
         else:
-            v_mid, w_mid = offpaper_velocity(cfg.enemy, t_prev + 0.5 * self.dt)
+            if cfg.enemy == "agent":
+                v_mid, w_mid = self.enemy_vel[:, 0], self.enemy_vel[:, 1]
+            else:
+                v_mid, w_mid = offpaper_velocity(cfg.enemy, t_prev + 0.5 * self.dt)
             self.x["enemy"] = arc_step(self.x["enemy"], v_mid, w_mid, self.dt)
-            self.enemy_vel = np.stack(offpaper_velocity(cfg.enemy, self.t), axis=-1)
+            if cfg.enemy != "agent":
+                self.enemy_vel = np.stack(offpaper_velocity(cfg.enemy, self.t), axis=-1)
+            phid = self.x["enemy"][:, 2]
+            np.cos(phid, out=self._enemy_trig[0])
+            np.sin(phid, out=self._enemy_trig[1])
         # an env that failed earlier keeps its episode statistics until its reset: update
         # every row (views, no fancy-index copies) and put the few failed rows back
         frozen = np.flatnonzero(self._failed)
         if len(frozen):
-            kept, kept_out = self._acc_matrix[:, frozen], self._acc["out_now"][frozen]
-        self._accumulate_action(slice(None))
-        self._update_geometry()
-        self._check_failure()
-        self._accumulate_state(slice(None))
+            kept, kept_out = self._acc_matrix[:, frozen], self._out_now[:, frozen]
+        self._accumulate_action()
+        self._write_geometry(self._plane, self._outside, self.x["robot"], self.x["enemy"], self.t,
+                             self.enemy_vel, self.u_channels, self._enemy_trig)
+        reason = self._failure_reason(self.x["robot"], self.x["enemy"], self._plane)
+        new = ~self._failed & (reason > 0)
+        np.copyto(self._reason, reason, where=new)
+        np.copyto(self._fail_time, self.t, where=new)
+        self._failed |= new
+        self._accumulate_state(self._acc, self._plane, self._outside, self.t)
         if len(frozen):
             self._acc_matrix[:, frozen] = kept
-            self._acc["out_now"][frozen] = kept_out
+            self._out_now[:, frozen] = kept_out
 
     # ---- geometry, failure, accumulators -------------------------------------
-    def _update_geometry(self, rows: np.ndarray | None = None) -> None:
-        """The relative geometry of every env, or only of ``rows`` (a reset) written in place."""
-        r, d, t = self.x["robot"], self.x["enemy"], self.t
-        if rows is None or not self._geo:
-            self._geo = self._geometry(r, d, t)
-            return
-        for key, value in self._geometry(r[rows], d[rows], t[rows]).items():
-            if key == "heading":
-                for full, part in zip(self._geo[key], value):
-                    full[rows] = part
-            else:
-                self._geo[key][rows] = value
-
-    def _geometry(self, r: np.ndarray, d: np.ndarray, t: np.ndarray) -> dict[str, Any]:
-        dx, dy = d[:, 0] - r[:, 0], d[:, 1] - r[:, 1]
-        c, s = np.cos(r[:, 2]), np.sin(r[:, 2])
-        xt, yt = c * dx + s * dy, -s * dx + c * dy                         # eq. 5
-        e_v = np.hypot(dx, dy)                                             # eq. 6
-        e_w = np.arctan2(yt, xt)                                           # eq. 7
-        theta = e_w + r[:, 2] - d[:, 2]                                    # eq. 28
-        z_v, z_w = e_v - BAND["Ebar_v"], e_w - BAND["Ebar_w"]                 # eq. 11
-        z = stack_last([z_v, z_w])
-        B = ppf_bounds(t, self.ppf_rate)
-        f_margin = np.minimum(np.minimum(B[:, 0] - z_v, z_v + B[:, 1]),
-                              np.minimum(B[:, 2] - z_w, z_w + B[:, 3]))
+    def _write_geometry(self, P: np.ndarray, outside: np.ndarray, r: np.ndarray, d: np.ndarray,
+                        t: np.ndarray, enemy_vel: np.ndarray, channels: np.ndarray,
+                        enemy_trig: np.ndarray) -> None:
+        """Eqs. 5-7, 11, 14, 28 and the band margins of robots ``r`` and enemies ``d`` into the
+        rows of ``P`` (:data:`PLANE`) and ``outside`` (``z_i`` not in ``H_i``)."""
+        R = ROW
+        P[R["t"]] = t
+        dx = np.subtract(d[:, 0], r[:, 0], out=P[R["dx"]])
+        dy = np.subtract(d[:, 1], r[:, 1], out=P[R["dy"]])
+        phi = r[:, 2]
+        c, s = np.cos(phi, out=P[R["cos_phi"]]), np.sin(phi, out=P[R["sin_phi"]])
+        xt, yt = c * dx + s * dy, c * dy - s * dx                         # eq. 5
+        e_v = np.hypot(dx, dy, out=P[R["e_v"]])                            # eq. 6
+        e_w = np.arctan2(yt, xt, out=P[R["e_w"]])                          # eq. 7
+        theta = np.subtract(e_w + phi, d[:, 2], out=P[R["theta"]])        # eq. 28
+        np.sin(theta, out=P[R["sin_theta"]])
+        np.cos(theta, out=P[R["cos_theta"]])
+        z_v = np.subtract(e_v, BAND["Ebar_v"], out=P[R["z_v"]])            # eq. 11
+        z_w = np.subtract(e_w, BAND["Ebar_w"], out=P[R["z_w"]])
+        B1v, B2v, B1w, B2w = ppf_bounds(t, self.ppf_rate, out=P[R["B1v"]:R["B2w"] + 1]).T
+        np.minimum(np.minimum(B1v - z_v, z_v + B2v), np.minimum(B1w - z_w, z_w + B2w),
+                   out=P[R["funnel_margin"]])
         hb = self.band
-        h_v, h_w = np.minimum(hb[1] - z_v, z_v - hb[0]), np.minimum(hb[3] - z_w, z_w - hb[2])
-        h_margin_i = stack_last([h_v, h_w])
-        return {"dx": dx, "dy": dy, "e_v": e_v, "e_w": e_w, "theta": theta, "z": z, "B": B,
-                "heading": (c, s),
-                "funnel_margin": f_margin, "band_margin_i": h_margin_i,
-                "band_margin": np.minimum(h_v, h_w), "outside_i": ~(h_margin_i > 0)}
+        h_v = np.minimum(hb[1] - z_v, z_v - hb[0], out=P[R["h_v"]])
+        h_w = np.minimum(hb[3] - z_w, z_w - hb[2], out=P[R["h_w"]])
+        np.minimum(h_v, h_w, out=P[R["band_margin"]])
+        np.logical_not(P[R["h_v"]:R["h_w"] + 1] > 0, out=outside)
+        # measured quantities observed as they are
+        P[R["v"]], P[R["omega"]] = r[:, 3], r[:, 4]
+        P[R["v_d"]], P[R["w_d"]] = enemy_vel[:, 0], enemy_vel[:, 1]
+        P[R["u_v"]], P[R["u_w"]] = channels[:, 0], channels[:, 1]
+        P[R["cos_phi_d"]], P[R["sin_phi_d"]] = enemy_trig
 
-    def _check_failure(self, rows: np.ndarray | None = None) -> None:
-        """Mark the envs (all, or ``rows``) whose state just left the admissible set."""
-        g, sel = self._geo, slice(None) if rows is None else rows
-        finite = (reduce_short_axis(np.logical_and, np.isfinite(self.x["robot"][sel]), -1)
-                  & reduce_short_axis(np.logical_and, np.isfinite(self.x["enemy"][sel]), -1))
-        funnel = ~(g["funnel_margin"][sel] > 0)
-        plane = ~(np.abs(g["e_w"][sel]) < HALF_PI)
-        reason = np.where(~finite, 3, np.where(funnel, 1, np.where(plane, 2, 0)))
-        new = ~self._failed[sel] & (reason > 0)
-        self._reason[sel] = np.where(new, reason, self._reason[sel])
-        self._fail_time[sel] = np.where(new, self.t[sel], self._fail_time[sel])
-        self._failed[sel] |= new
+    @staticmethod
+    def _failure_reason(r: np.ndarray, d: np.ndarray, P: np.ndarray) -> np.ndarray:
+        """Per env: 0 admissible, 1 outside the PPF funnel, 2 enemy behind (|e_w| >= pi/2),
+        3 non-finite state (spec §8.4); ``P`` is the record of these envs."""
+        finite = (reduce_short_axis(np.logical_and, np.isfinite(r), -1)
+                  & reduce_short_axis(np.logical_and, np.isfinite(d), -1))
+        funnel = ~(P[ROW["funnel_margin"]] > 0)
+        plane = ~(np.abs(P[ROW["e_w"]]) < HALF_PI)
+        return np.where(~finite, 3, np.where(funnel, 1, np.where(plane, 2, 0)))
 
-    def _accumulate_action(self, rows: np.ndarray | slice) -> None:
+    def _accumulate_action(self) -> None:
         a = self._acc
-        u = self.u[rows]
-        a["effort"][rows] += reduce_short_axis(np.add, u**2, -1) * self.dt
-        a["max_u"][rows] = np.maximum(a["max_u"][rows], reduce_short_axis(np.maximum, np.abs(u), -1))
-        prev = a["prev_u"][rows]
-        a["variation"][rows] += finite_or_replaced(reduce_short_axis(np.add, np.abs(u - prev), -1))
-        a["prev_u"][rows] = u
+        u1, u2 = self.u[:, 0], self.u[:, 1]
+        a["effort"] += (u1**2 + u2**2) * self.dt
+        np.maximum(a["max_u"], np.maximum(np.abs(u1), np.abs(u2)), out=a["max_u"])
+        prev = a["prev_u"]
+        # the first sample has no previous torques (NaN): it adds 0 (fmax(NaN, 0) = 0)
+        a["variation"] += np.fmax(np.abs(u1 - prev[0]) + np.abs(u2 - prev[1]), 0.0)
+        prev[0], prev[1] = u1, u2
         if self.robot.torque_limit is not None:
-            a["steps_at_limit"][rows] += reduce_short_axis(np.logical_or,
-                                                       np.abs(u) >= self.robot.torque_limit * (1 - 1e-12), -1)
-        a["steps"][rows] += 1
+            at_limit = self.robot.torque_limit * (1 - 1e-12)
+            a["steps_at_limit"] += (np.abs(u1) >= at_limit) | (np.abs(u2) >= at_limit)
+        a["steps"] += 1
 
-    def _accumulate_state(self, rows: np.ndarray | slice) -> None:
-        g, a = self._geo, self._acc
-        t = self.t[rows]
-        out_i = g["outside_i"][rows]
-        out = reduce_short_axis(np.logical_or, out_i, -1)
+    def _accumulate_state(self, a: dict[str, np.ndarray], P: np.ndarray, outside: np.ndarray,
+                          t: np.ndarray) -> None:
+        """Add the sample at times ``t`` (record ``P``, ``outside``) to the statistics ``a``."""
+        out = outside[0] | outside[1]
         after = t >= self.config.grace_time - 1e-9
-        a["cost"][rows] += out & after
-        a["steps_out_band"][rows] += out
-        a["steps_out_funnel"][rows] += ~(g["funnel_margin"][rows] > 0)
-        a["last_out"][rows] = np.where(out_i, t[:, None], a["last_out"][rows])
-        a["out_now"][rows] = out_i
-        z = g["z"][rows]
-        a["n_after"][rows] += after
-        a["sum_z2_v"][rows] += np.where(after, z[:, 0] ** 2, 0.0)
-        a["sum_z2_w"][rows] += np.where(after, z[:, 1] ** 2, 0.0)
-        a["max_z_v"][rows] = np.where(after, np.fmax(a["max_z_v"][rows], np.abs(z[:, 0])),
-                                      a["max_z_v"][rows])
-        a["max_z_w"][rows] = np.where(after, np.fmax(a["max_z_w"][rows], np.abs(z[:, 1])),
-                                      a["max_z_w"][rows])
-        a["sum_ev_after"][rows] += np.where(after, g["e_v"][rows], 0.0)
-        a["min_e_v"][rows] = np.fmin(a["min_e_v"][rows], g["e_v"][rows])
-        a["max_e_v"][rows] = np.fmax(a["max_e_v"][rows], g["e_v"][rows])
-        a["max_e_w"][rows] = np.fmax(a["max_e_w"][rows], np.abs(g["e_w"][rows]))
+        a["cost"] += out & after
+        a["steps_out_band"] += out
+        a["steps_out_funnel"] += ~(P[ROW["funnel_margin"]] > 0)
+        np.copyto(a["last_out"], t, where=outside)
+        a["out_now"][...] = outside
+        a["n_after"] += after
+        z = P[ROW["z_v"]:ROW["z_w"] + 1]
+        a["sum_z2"] += np.where(after, z**2, 0.0)
+        np.copyto(a["max_z"], np.fmax(a["max_z"], np.abs(z)), where=after)
+        e_v = P[ROW["e_v"]]
+        a["sum_ev_after"] += np.where(after, e_v, 0.0)
+        np.fmin(a["min_e_v"], e_v, out=a["min_e_v"])
+        np.fmax(a["max_e_v"], e_v, out=a["max_e_v"])
+        np.fmax(a["max_e_w"], np.abs(P[ROW["e_w"]]), out=a["max_e_w"])
 
     # ---- observation, reward, cost, metrics ------------------------------------
     def observe(self) -> np.ndarray:
-        g, r, d = self._geo, self.x["robot"], self.x["enemy"]
-        cos_t, sin_t = np.cos(g["theta"]), np.sin(g["theta"])
-        cos_r, sin_r = g["heading"]
-        cos_d, sin_d = np.cos(d[:, 2]), np.sin(d[:, 2])
-        cols = [self.t, g["e_v"], g["e_w"], g["z"][:, 0], g["z"][:, 1], sin_t, cos_t,
-                r[:, 3], r[:, 4], self.enemy_vel[:, 0], self.enemy_vel[:, 1],
-                g["B"][:, 0], g["B"][:, 1], g["B"][:, 2], g["B"][:, 3],
-                self.u_channels[:, 0], self.u_channels[:, 1], sin_r, cos_r, sin_d, cos_d,
-                g["dx"], g["dy"]]
-        obs = finite_or_replaced(stack_last(cols), nan=0.0, posinf=1e30, neginf=-1e30)
+        obs = finite_or_replaced(self._plane[:OBS_DIM].T, nan=0.0, posinf=1e30, neginf=-1e30)
         # every agent observes the same row (BatchedSim copies it out)
-        return np.broadcast_to(obs[:, None, :], (self.num_envs, self.n_agents, obs.shape[-1]))
+        return np.broadcast_to(obs[:, None, :], (self.num_envs, self.n_agents, OBS_DIM))
 
     def reward(self) -> np.ndarray:
         cfg = self.config
@@ -706,90 +752,68 @@ class Dislodging(Task):
     def summary(self, env_id: int) -> dict[str, Any]:
         return self.summaries(np.array([env_id]))[0]
 
+    #: Episode-summary keys in their order, and the blocks :meth:`summaries` builds them in.
+    SUMMARY_KEYS = (
+        "time", "failure", "failure_time", "failure_reason", "safety_cost", "steps_outside_band",
+        "time_outside_band", "steps_outside_funnel", "time_outside_funnel", "min_e_v", "max_e_v",
+        "max_abs_e_omega", "convergence_time_v", "convergence_time_omega", "convergence_time",
+        "rms_z_v", "rms_z_omega", "max_abs_z_v", "max_abs_z_omega", "final_e_v", "final_e_omega",
+        "mean_e_v", "transmissions_v", "transmissions_omega", "transmissions_w", "transmissions_tt",
+        "saving_v", "saving_omega", "saving", "max_interval_v", "max_interval_omega",
+        "min_interval_v", "min_interval_omega", "effort", "max_abs_torque", "torque_variation",
+        "fraction_at_limit", "torque_limit", "dt", "r_hold")
+    # rounded to 1e-9, None where not finite
+    _OPTIONAL = ("failure_time", "min_e_v", "max_e_v", "max_abs_e_omega", "convergence_time_v",
+                 "convergence_time_omega", "convergence_time", "final_e_v", "final_e_omega",
+                 "max_interval_v", "max_interval_omega", "min_interval_v", "min_interval_omega")
+    # None for an episode that ended inside its grace period (no statistics after it)
+    _AFTER_GRACE = ("rms_z_v", "rms_z_omega", "max_abs_z_v", "max_abs_z_omega", "mean_e_v")
+    _FLOATS = ("time", "safety_cost", "time_outside_band", "time_outside_funnel", "saving_v",
+               "saving_omega", "saving", "effort", "max_abs_torque", "torque_variation",
+               "fraction_at_limit")
+    _COUNTS = ("steps_outside_band", "steps_outside_funnel", "transmissions_v",
+               "transmissions_omega", "transmissions_w", "transmissions_tt")
+
     def summaries(self, env_ids: np.ndarray) -> list[dict[str, Any]]:
-        """Column-wise: under random actions a large batch ends ~10 % of its envs per step."""
-        a, ids = self._acc, np.asarray(env_ids, dtype=int)
-
-        def rows_or_none(block: list[np.ndarray], keep: np.ndarray) -> list[list[float | None]]:
-            # one conversion for a block of columns: None where ``keep`` is False
-            block = np.stack(block).astype(object)
-            block[~keep] = None
-            return block.tolist()
-
-        def opt(names: list[str], block: list[np.ndarray]) -> dict[str, list[float | None]]:
-            # rounded to 1e-9, None where not finite
-            x = np.round(np.stack(block).astype(float), 9)
-            return dict(zip(names, rows_or_none([x], np.isfinite(x)[None])[0]))
-
-        steps = a["steps"][ids]
-        n_tt = steps.astype(int)
-        n_v, n_w = self.link.count[ids, 0].astype(int), self.link.count[ids, 1].astype(int)
-        has_after = a["n_after"][ids] > 0
-        n_after = np.maximum(a["n_after"][ids], 1)
+        """Block-wise (under random actions a large batch ends ~5 % of its envs per step): the
+        statistics of the envs as a few matrices, each converted to Python numbers at once."""
+        ids = np.asarray(env_ids, dtype=int)
+        a = self._acc_views(self._acc_matrix[:, ids], self._out_now[:, ids])
+        link, steps = self.link, a["steps"]
+        count = link.count[ids].T                      # transmissions per channel, (2, n)
         # convergence time: 0 if never outside H_i, None if outside at the end
-        last_out = a["last_out"][ids]
+        last_out = a["last_out"]
         tc = np.where(np.isnan(last_out), 0.0, np.round(last_out + self.dt, 9))
-        tc = np.where(a["out_now"][ids], np.nan, tc)
-        tc_all = np.maximum(tc[:, 0], tc[:, 1])  # nan (None) as soon as one channel is still outside
-
-        def saved(n: np.ndarray) -> np.ndarray:  # fraction of the time-triggered count saved
-            return np.where(n_tt > 0, 1 - n / np.maximum(n_tt, 1), 0.0)
-
-        link = self.link
-        optional = opt(
-            ["failure_time", "min_e_v", "max_e_v", "max_abs_e_omega", "convergence_time_v",
-             "convergence_time_omega", "convergence_time", "final_e_v", "final_e_omega",
-             "max_interval_v", "max_interval_omega", "min_interval_v", "min_interval_omega"],
-            [self._fail_time[ids], a["min_e_v"][ids], a["max_e_v"][ids], a["max_e_w"][ids],
-             tc[:, 0], tc[:, 1], tc_all, self._geo["e_v"][ids], self._geo["e_w"][ids],
-             link.max_interval[ids, 0], link.max_interval[ids, 1], link.min_interval[ids, 0],
-             link.min_interval[ids, 1]])
-        # None for an episode that ended inside its grace period (no statistics after it)
-        after_names = ["rms_z_v", "rms_z_omega", "max_abs_z_v", "max_abs_z_omega", "mean_e_v"]
-        after_only = dict(zip(after_names, rows_or_none(
-            [np.sqrt(a["sum_z2_v"][ids] / n_after), np.sqrt(a["sum_z2_w"][ids] / n_after),
-             a["max_z_v"][ids], a["max_z_w"][ids], a["sum_ev_after"][ids] / n_after],
-            np.broadcast_to(has_after, (len(after_names), len(ids))))))
-        columns = {
-            "time": self.t[ids].astype(float).tolist(),
-            "failure": self._failed[ids].tolist(),
-            "failure_time": optional["failure_time"],
-            "failure_reason": [FAILURE_REASONS[r] for r in self._reason[ids].astype(int).tolist()],
-            "safety_cost": a["cost"][ids].astype(float).tolist(),
-            "steps_outside_band": a["steps_out_band"][ids].astype(int).tolist(),
-            "time_outside_band": (a["steps_out_band"][ids] * self.dt).tolist(),
-            "steps_outside_funnel": a["steps_out_funnel"][ids].astype(int).tolist(),
-            "time_outside_funnel": (a["steps_out_funnel"][ids] * self.dt).tolist(),
-            **{k: optional[k] for k in ("min_e_v", "max_e_v", "max_abs_e_omega", "convergence_time_v",
-                                        "convergence_time_omega", "convergence_time")},
-            **{k: after_only[k] for k in after_names[:4]},
-            "final_e_v": optional["final_e_v"],
-            "final_e_omega": optional["final_e_omega"],
-            "mean_e_v": after_only["mean_e_v"],
-            "transmissions_v": n_v.tolist(),
-            "transmissions_omega": n_w.tolist(),
-            "transmissions_w": n_w.tolist(),
-            "transmissions_tt": n_tt.tolist(),
-            "saving_v": saved(n_v).tolist(),
-            "saving_omega": saved(n_w).tolist(),
-            "saving": saved(0.5 * (n_v + n_w)).tolist(),
-            **{k: optional[k] for k in ("max_interval_v", "max_interval_omega", "min_interval_v",
-                                        "min_interval_omega")},
-            "effort": a["effort"][ids].astype(float).tolist(),
-            "max_abs_torque": a["max_u"][ids].astype(float).tolist(),
-            "torque_variation": a["variation"][ids].astype(float).tolist(),
-            "fraction_at_limit": np.where(steps > 0, a["steps_at_limit"][ids] / np.maximum(steps, 1),
-                                          0.0).tolist(),
-        }
-        settings = {"torque_limit": self.robot.torque_limit, "dt": self.dt,
-                    "r_hold": self.config.r_hold if self.disturbance is not None else None}
-        keys = list(columns)
-        template = dict.fromkeys(keys)
-        template.update(settings)
+        tc = np.where(a["out_now"], np.nan, tc)
+        optional = np.round(np.vstack([
+            self._fail_time[ids], a["min_e_v"], a["max_e_v"], a["max_e_w"], tc,
+            np.maximum(tc[0], tc[1]),  # nan (None) as soon as one channel is still outside
+            self._plane[ROW["e_v"]:ROW["e_w"] + 1, ids], link.max_interval[ids].T,
+            link.min_interval[ids].T]), 9)
+        n_after = np.maximum(a["n_after"], 1)
+        after = np.vstack([np.sqrt(a["sum_z2"] / n_after), a["max_z"], a["sum_ev_after"] / n_after])
+        n_tt = steps.astype(int)
+        sent = np.vstack([count, 0.5 * (count[0] + count[1])])
+        saving = np.where(n_tt > 0, 1 - sent / np.maximum(n_tt, 1), 0.0)  # of the time-triggered count
+        floats = np.vstack([self.t[ids], a["cost"], a["steps_out_band"] * self.dt,
+                            a["steps_out_funnel"] * self.dt, saving, a["effort"], a["max_u"],
+                            a["variation"],
+                            np.where(steps > 0, a["steps_at_limit"] / np.maximum(steps, 1), 0.0)])
+        values = np.vstack([optional, after, floats]).astype(object)
+        values[:len(self._OPTIONAL)][~np.isfinite(optional)] = None
+        values[len(self._OPTIONAL):len(self._OPTIONAL) + len(self._AFTER_GRACE), ~(a["n_after"] > 0)] = None
+        counts = np.vstack([a["steps_out_band"], a["steps_out_funnel"], count, count[1], n_tt]).astype(int)
+        reasons = [FAILURE_REASONS[r] for r in self._reason[ids].tolist()]
+        keys = (*self._OPTIONAL, *self._AFTER_GRACE, *self._FLOATS, *self._COUNTS, "failure",
+                "failure_reason")
+        template = dict.fromkeys(self.SUMMARY_KEYS)  # fixes the order; update keeps it
+        template.update(torque_limit=self.robot.torque_limit, dt=self.dt,
+                        r_hold=self.config.r_hold if self.disturbance is not None else None)
         out = []
-        for row in zip(*columns.values()):
+        for value, n, failed, reason in zip(values.T.tolist(), counts.T.tolist(),
+                                            self._failed[ids].tolist(), reasons):
             summary = template.copy()  # a copy of a prepared dict is cheaper than building one
-            summary.update(zip(keys, row))
+            summary.update(zip(keys, value + n + [failed, reason]))
             out.append(summary)
         return out
 
