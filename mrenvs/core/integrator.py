@@ -30,7 +30,15 @@ def rk4_step(f: Derivative, t: np.ndarray, x: State, h: float) -> State:
     k4 = f(t + h, _axpy(x, h, k3))
     out = dict(x)
     for name in k1:
-        out[name] = x[name] + (h / 6.0) * (k1[name] + 2.0 * k2[name] + 2.0 * k3[name] + k4[name])
+        # x + h/6 (k1 + 2 k2 + 2 k3 + k4), summed in that order, in one buffer (each step
+        # below swaps only the operands of a commutative operation: the same floats)
+        acc = 2.0 * k2[name]
+        acc += k1[name]
+        acc += 2.0 * k3[name]
+        acc += k4[name]
+        acc *= h / 6.0
+        acc += x[name]
+        out[name] = acc
     return out
 
 

@@ -133,8 +133,8 @@ class DynamicUnicycle(RobotModel):
         np.multiply(v, sin, out=out[..., 1])
         out[..., 2] = w
         # m_v (beta_v + u_v) and m_w (beta_w + u_w), beta of eq. 3 expanded into gains
-        out[..., 3] = (g[0] * w - g[1]) * w - g[2] * v + drive_v
-        out[..., 4] = -(g[4] * w + g[5]) * v - g[6] * w + drive_w
+        np.add((g[0] * w - g[1]) * w - g[2] * v, drive_v, out=out[..., 3])
+        np.add(-(g[4] * w + g[5]) * v - g[6] * w, drive_w, out=out[..., 4])
         return out
 
     def _velocity_gains(self, r: float | np.ndarray) -> tuple:

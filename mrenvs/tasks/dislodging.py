@@ -585,7 +585,8 @@ class Dislodging(Task):
         if cfg.enemy == "paper":
             xd, yd, phid, vd, wd, *trig = paper_enemy(cfg.example, self.t, heading_trig=True)
             self.x["enemy"] = stack_last([xd, yd, phid])
-            self.enemy_vel = stack_last([vd, wd])
+            if cfg.example == 2:  # Example 1's command (2 m/s, 0.1 rad/s) never changes
+                self.enemy_vel = stack_last([vd, wd])
             self._enemy_trig[0], self._enemy_trig[1] = trig
         else:
             if cfg.enemy == "agent":
@@ -701,13 +702,13 @@ class Dislodging(Task):
         return np.broadcast_to(obs[:, None, :], (self.num_envs, self.n_agents, OBS_DIM))
 
     def reward(self) -> np.ndarray:
-        cfg = self.config
-        z = self._geo["z"]
-        track = (z[:, 0] / 0.125) ** 2 + (z[:, 1] / 0.075) ** 2
-        effort = reduce_short_axis(np.add, self.u**2, -1) / self.u_ref**2
-        r = -(track + cfg.effort_weight * effort) * self.dt
-        sent = reduce_short_axis(np.add, self.link.transmitted.astype(float), -1)
-        r = r - cfg.comm_weight * sent - cfg.failure_penalty * self._failed
+        cfg, P = self.config, self._plane
+        track = (P[ROW["z_v"]] / 0.125) ** 2 + (P[ROW["z_w"]] / 0.075) ** 2
+        u1, u2 = self.u[:, 0], self.u[:, 1]
+        r = -(track + cfg.effort_weight * ((u1**2 + u2**2) / self.u_ref**2)) * self.dt
+        if cfg.comm_weight:  # (r - 0 * sent is r)
+            r = r - cfg.comm_weight * reduce_short_axis(np.add, self.link.transmitted.astype(float), -1)
+        r = r - cfg.failure_penalty * self._failed
         r = finite_or_replaced(r, nan=-cfg.failure_penalty, neginf=-1e6)
         r = np.maximum(r, -1e6)
         if self.n_agents == 2:
@@ -723,7 +724,7 @@ class Dislodging(Task):
 
     def cost(self) -> np.ndarray:
         after = self.t >= self.config.grace_time - 1e-9
-        c = (reduce_short_axis(np.logical_or, self._geo["outside_i"], -1) & after).astype(float)
+        c = ((self._outside[0] | self._outside[1]) & after).astype(float)
         return np.repeat(c[:, None], self.n_agents, axis=1)
 
     def metrics(self) -> dict[str, np.ndarray]:
