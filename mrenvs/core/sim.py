@@ -85,7 +85,8 @@ class BatchedSim:
         self.steps[env_ids] = 0
         self.last_action[env_ids] = 0.0
         self.task.t[env_ids] = 0.0
-        self.task.reset(env_ids, [self.rngs[i] for i in env_ids])
+        rngs = self.rngs
+        self.task.reset(env_ids, [rngs[i] for i in env_ids.tolist()])
         return self.observe() if observe else None
 
     def observe(self) -> np.ndarray:

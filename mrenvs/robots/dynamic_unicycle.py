@@ -96,16 +96,25 @@ class DynamicUnicycle(RobotModel):
                           2 * p.b * (self.m1 - self.m2) / r])
         return phi_v, phi_w
 
-    def saturate(self, inputs: np.ndarray) -> np.ndarray:
+    def saturate(self, inputs: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """Clip each wheel torque to ``[-torque_limit, torque_limit]`` (no-op when unlimited)."""
-        if self.torque_limit is None:
-            return inputs
-        return np.clip(inputs, -self.torque_limit, self.torque_limit)
+        if self.torque_limit is not None:
+            return np.clip(inputs, -self.torque_limit, self.torque_limit, out=out)
+        if out is not None and out is not inputs:
+            out[...] = inputs
+            return out
+        return inputs
 
     @staticmethod
-    def wheels_from_channels(u_v: np.ndarray, u_omega: np.ndarray) -> np.ndarray:
-        """``u1 = (u_v + u_w) / 2``, ``u2 = (u_v - u_w) / 2`` (eq. 61, spec R10), ``(..., 2)``."""
-        return np.stack([0.5 * (u_v + u_omega), 0.5 * (u_v - u_omega)], axis=-1)
+    def wheels_from_channels(u_v: np.ndarray, u_omega: np.ndarray,
+                             out: np.ndarray | None = None) -> np.ndarray:
+        """``u1 = (u_v + u_w) / 2``, ``u2 = (u_v - u_w) / 2`` (eq. 61, spec R10), ``(..., 2)``
+        (written into ``out`` when given)."""
+        if out is None:
+            out = np.empty(np.broadcast(u_v, u_omega).shape + (2,))
+        np.multiply(u_v + u_omega, 0.5, out=out[..., 0])
+        np.multiply(u_v - u_omega, 0.5, out=out[..., 1])
+        return out
 
     def drive(self, inputs: np.ndarray, radius: np.ndarray | None = None
               ) -> tuple[np.ndarray, np.ndarray]:
@@ -134,7 +143,8 @@ class DynamicUnicycle(RobotModel):
         out[..., 2] = w
         # m_v (beta_v + u_v) and m_w (beta_w + u_w), beta of eq. 3 expanded into gains
         np.add((g[0] * w - g[1]) * w - g[2] * v, drive_v, out=out[..., 3])
-        np.add(-(g[4] * w + g[5]) * v - g[6] * w, drive_w, out=out[..., 4])
+        # -(a v) - b + d written as d - (a v + b): the same floats (rounding is sign-symmetric)
+        np.subtract(drive_w, (g[4] * w + g[5]) * v + g[6] * w, out=out[..., 4])
         return out
 
     def _velocity_gains(self, r: float | np.ndarray) -> tuple:

@@ -484,6 +484,8 @@ class Dislodging(Task):
         self._enemy_vel0 = np.concatenate(v0)
         self._enemy_trig0 = np.array([[np.cos(self._enemy_start[2])], [np.sin(self._enemy_start[2])]])
         self._start_record = self._first_sample(self._fixed_start)
+        if len(set(case_of)) == 1:  # one start for every env: one column, broadcast at reset
+            self._start_record = {k: v[..., :1] for k, v in self._start_record.items()}
 
     # ---- accumulators ---------------------------------------------------------
     #: Per-env episode statistics and their values at reset: rows of one ``(K, E)`` matrix,
@@ -533,7 +535,10 @@ class Dislodging(Task):
         if self.disturbance is not None:
             self.disturbance.reset(env_ids, rngs)
         self.link.reset(env_ids)
-        self._write_first_sample(env_ids, {k: v[..., env_ids] for k, v in self._start_record.items()})
+        record = self._start_record
+        if record["reason"].shape[-1] > 1:
+            record = {k: v[..., env_ids] for k, v in record.items()}
+        self._write_first_sample(env_ids, record)
         if len(drawn):
             rows = env_ids[drawn]
             self._write_first_sample(rows, self._first_sample(self.x["robot"][rows]))
@@ -565,7 +570,8 @@ class Dislodging(Task):
         channels = action[:, 0, :]
         self.u_channels = channels.copy()
         self.link.step(channels, self.t)
-        self.u = self.robot.saturate(self.robot.wheels_from_channels(channels[:, 0], channels[:, 1]))
+        u = self.robot.wheels_from_channels(channels[:, 0], channels[:, 1], out=self.u)
+        self.robot.saturate(u, out=u)
         if self.disturbance is not None:
             self.radius = self.disturbance.value(self.t)
         # held over the period: the wheel radius and the input terms of eq. 3
@@ -574,14 +580,14 @@ class Dislodging(Task):
         if self.config.enemy == "agent":
             a = np.clip(action[:, 1, :] / self.act_high, -1.0, 1.0)
             self.enemy_vel = self.enemy_low + 0.5 * (a + 1.0) * (self.enemy_high - self.enemy_low)
-        self._t_prev = self.t.copy()
+        if self.config.enemy not in ("paper", "agent"):
+            self._t_prev = self.t.copy()  # the off-paper enemies integrate over the period
 
     def derivative(self, t: np.ndarray, x: State) -> State:
         return {"robot": self.robot.derivative(x["robot"], None, self._radius, self._drive)}
 
     def post_step(self) -> None:
         cfg = self.config
-        t_prev = self._t_prev
         if cfg.enemy == "paper":
             xd, yd, phid, vd, wd, *trig = paper_enemy(cfg.example, self.t, heading_trig=True)
             self.x["enemy"] = stack_last([xd, yd, phid])
@@ -592,7 +598,7 @@ class Dislodging(Task):
             if cfg.enemy == "agent":
                 v_mid, w_mid = self.enemy_vel[:, 0], self.enemy_vel[:, 1]
             else:
-                v_mid, w_mid = offpaper_velocity(cfg.enemy, t_prev + 0.5 * self.dt)
+                v_mid, w_mid = offpaper_velocity(cfg.enemy, self._t_prev + 0.5 * self.dt)
             self.x["enemy"] = arc_step(self.x["enemy"], v_mid, w_mid, self.dt)
             if cfg.enemy != "agent":
                 self.enemy_vel = np.stack(offpaper_velocity(cfg.enemy, self.t), axis=-1)
@@ -732,17 +738,16 @@ class Dislodging(Task):
         lim = self.robot.torque_limit
         at_limit = (reduce_short_axis(np.logical_or, np.abs(self.u) >= lim * (1 - 1e-12), -1)
                     if lim is not None else np.zeros(self.num_envs, dtype=bool))
-        per_env = {
+        per_env = {  # flags as booleans: the float conversion below makes them 0.0 / 1.0
             "e_v": g["e_v"], "e_omega": g["e_w"], "z_v": g["z"][:, 0], "z_omega": g["z"][:, 1],
             "funnel_margin": g["funnel_margin"], "band_margin": g["band_margin"],
             "band_violation": np.maximum(-g["band_margin"], 0.0),
-            "outside_band": reduce_short_axis(np.logical_or, g["outside_i"], -1).astype(float),
-            "transmit_v": self.link.transmitted[:, 0].astype(float),
-            "transmit_omega": self.link.transmitted[:, 1].astype(float),
-            "u1": self.u[:, 0], "u2": self.u[:, 1], "at_limit": at_limit.astype(float),
+            "outside_band": self._outside[0] | self._outside[1],
+            "transmit_v": self.link.transmitted[:, 0], "transmit_omega": self.link.transmitted[:, 1],
+            "u1": self.u[:, 0], "u2": self.u[:, 1], "at_limit": at_limit,
             "wheel_radius": self.radius,
         }
-        # one nan_to_num and one repeat for all metrics (this runs every step)
+        # one conversion, one nan_to_num and one repeat for all metrics (this runs every step)
         stacked = finite_or_replaced(np.array(list(per_env.values()), dtype=float))
         if self.n_agents > 1:
             stacked = np.repeat(stacked[:, :, None], self.n_agents, axis=2)
@@ -786,24 +791,32 @@ class Dislodging(Task):
         last_out = a["last_out"]
         tc = np.where(np.isnan(last_out), 0.0, np.round(last_out + self.dt, 9))
         tc = np.where(a["out_now"], np.nan, tc)
-        optional = np.round(np.vstack([
-            self._fail_time[ids], a["min_e_v"], a["max_e_v"], a["max_e_w"], tc,
-            np.maximum(tc[0], tc[1]),  # nan (None) as soon as one channel is still outside
-            self._plane[ROW["e_v"]:ROW["e_w"] + 1, ids], link.max_interval[ids].T,
-            link.min_interval[ids].T]), 9)
         n_after = np.maximum(a["n_after"], 1)
-        after = np.vstack([np.sqrt(a["sum_z2"] / n_after), a["max_z"], a["sum_ev_after"] / n_after])
+        rms = np.sqrt(a["sum_z2"] / n_after)
         n_tt = steps.astype(int)
-        sent = np.vstack([count, 0.5 * (count[0] + count[1])])
+        sent = np.array([count[0], count[1], 0.5 * (count[0] + count[1])])
         saving = np.where(n_tt > 0, 1 - sent / np.maximum(n_tt, 1), 0.0)  # of the time-triggered count
-        floats = np.vstack([self.t[ids], a["cost"], a["steps_out_band"] * self.dt,
-                            a["steps_out_funnel"] * self.dt, saving, a["effort"], a["max_u"],
-                            a["variation"],
-                            np.where(steps > 0, a["steps_at_limit"] / np.maximum(steps, 1), 0.0)])
-        values = np.vstack([optional, after, floats]).astype(object)
-        values[:len(self._OPTIONAL)][~np.isfinite(optional)] = None
-        values[len(self._OPTIONAL):len(self._OPTIONAL) + len(self._AFTER_GRACE), ~(a["n_after"] > 0)] = None
-        counts = np.vstack([a["steps_out_band"], a["steps_out_funnel"], count, count[1], n_tt]).astype(int)
+        e_v, e_w = self._plane[ROW["e_v"]:ROW["e_w"] + 1, ids]
+        longest, shortest = link.max_interval[ids].T, link.min_interval[ids].T
+        # one float matrix, rows in the order _OPTIONAL, _AFTER_GRACE, _FLOATS (np.array of 1-D
+        # rows is one C-level copy; np.vstack would call atleast_2d on each)
+        values = np.array([
+            self._fail_time[ids], a["min_e_v"], a["max_e_v"], a["max_e_w"], tc[0], tc[1],
+            np.maximum(tc[0], tc[1]),  # nan (None) as soon as one channel is still outside
+            e_v, e_w, longest[0], longest[1], shortest[0], shortest[1],
+            rms[0], rms[1], a["max_z"][0], a["max_z"][1], a["sum_ev_after"] / n_after,
+            self.t[ids], a["cost"], a["steps_out_band"] * self.dt, a["steps_out_funnel"] * self.dt,
+            saving[0], saving[1], saving[2], a["effort"], a["max_u"], a["variation"],
+            np.where(steps > 0, a["steps_at_limit"] / np.maximum(steps, 1), 0.0)], dtype=float)
+        n_opt, n_after_rows = len(self._OPTIONAL), len(self._AFTER_GRACE)
+        optional = values[:n_opt]
+        np.round(optional, 9, out=optional)
+        missing = ~np.isfinite(optional)
+        values = values.astype(object)
+        values[:n_opt][missing] = None
+        values[n_opt:n_opt + n_after_rows, ~(a["n_after"] > 0)] = None
+        counts = np.array([a["steps_out_band"], a["steps_out_funnel"], count[0], count[1], count[1],
+                           n_tt], dtype=np.int64)
         reasons = [FAILURE_REASONS[r] for r in self._reason[ids].tolist()]
         keys = (*self._OPTIONAL, *self._AFTER_GRACE, *self._FLOATS, *self._COUNTS, "failure",
                 "failure_reason")
