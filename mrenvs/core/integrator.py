@@ -16,7 +16,10 @@ Derivative = Callable[[float | np.ndarray, State], State]
 
 
 def _axpy(x: State, a: float, k: State) -> State:
-    return {name: x[name] + a * k[name] for name in k} | {n: v for n, v in x.items() if n not in k}
+    out = dict(x)  # keys f does not return stay as they are
+    for name, slope in k.items():
+        out[name] = x[name] + a * slope
+    return out
 
 
 def rk4_step(f: Derivative, t: np.ndarray, x: State, h: float) -> State:

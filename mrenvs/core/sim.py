@@ -105,7 +105,12 @@ class BatchedSim:
 
     def to_physical(self, action: np.ndarray) -> np.ndarray:
         """Clip a normalised action to ``[-1, 1]`` and map it onto the physical bounds."""
-        return self._act_mid + np.clip(action, -1.0, 1.0) * self._act_half
+        # maximum/minimum: np.clip's Python wrapper costs more than the clipping (same NaNs)
+        clipped = np.maximum(action, -1.0, dtype=np.float64)  # float64 whatever arrives
+        np.minimum(clipped, 1.0, out=clipped)
+        clipped *= self._act_half
+        clipped += self._act_mid
+        return clipped
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, ...]:
         """Advance every env one control period under the normalised ``action`` (E, N, A).

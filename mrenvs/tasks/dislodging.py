@@ -705,6 +705,8 @@ class Dislodging(Task):
     def observe(self) -> np.ndarray:
         obs = finite_or_replaced(self._plane[:OBS_DIM].T, nan=0.0, posinf=1e30, neginf=-1e30)
         # every agent observes the same row (BatchedSim copies it out)
+        if self.n_agents == 1:
+            return obs[:, None, :]
         return np.broadcast_to(obs[:, None, :], (self.num_envs, self.n_agents, OBS_DIM))
 
     def reward(self) -> np.ndarray:
