@@ -277,9 +277,10 @@ class TeamVectorEnv(VectorEnv):
             info["cost"] = reduce_short_axis(np.add, cost, 1)
             info["_cost"] = np.ones(self.num_envs, dtype=bool)
         if finished is not None and len(finished):
-            episode = np.full(self.num_envs, None, dtype=object)
+            episode = np.empty(self.num_envs, dtype=object)  # None everywhere
+            for i, summary in zip(finished.tolist(), task.summaries(finished)):
+                episode[i] = summary  # item by item: no array built from the list of dicts
             mask = np.zeros(self.num_envs, dtype=bool)
-            episode[finished] = task.summaries(finished)
             mask[finished] = True
             info["episode"], info["_episode"] = episode, mask
         return info

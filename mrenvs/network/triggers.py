@@ -29,22 +29,20 @@ class _TransmissionLog:
 
     def __init__(self, num_envs: int, channels: int) -> None:
         shape = (num_envs, channels)
-        self.held = np.zeros(shape)
+        # held value, last transmission time, longest and shortest interval: one block, so that
+        # a reset of some rows is one assignment
+        self._start = np.array([0.0, np.nan, np.nan, np.nan])[:, None, None]
+        self._floats = np.repeat(np.broadcast_to(self._start, (4, 1, channels)), num_envs, axis=1)
+        self.held, self.last_time, self.max_interval, self.min_interval = self._floats
         self.count = np.zeros(shape, dtype=np.int64)
-        self.last_time = np.full(shape, np.nan)
-        self.max_interval = np.full(shape, np.nan)
-        self.min_interval = np.full(shape, np.nan)
         self.started = np.zeros(num_envs, dtype=bool)
         self.transmitted = np.zeros(shape, dtype=bool)
 
     def reset(self, env_ids: np.ndarray | slice | None = None) -> None:
         """Forget the rows ``env_ids`` (all by default): the next sample transmits."""
         rows = slice(None) if env_ids is None else env_ids
-        self.held[rows] = 0.0
+        self._floats[:, rows] = self._start
         self.count[rows] = 0
-        self.last_time[rows] = np.nan
-        self.max_interval[rows] = np.nan
-        self.min_interval[rows] = np.nan
         self.started[rows] = False
         self.transmitted[rows] = False
 

@@ -473,6 +473,7 @@ class Dislodging(Task):
         cases = cfg.case if isinstance(cfg.case, tuple) else (cfg.case,)
         case_of = [cases[i % len(cases)] for i in range(e)]
         self._drawn_start = np.array([case == "random" for case in case_of])
+        self._any_drawn = bool(self._drawn_start.any())
         self._fixed_start = np.array([np.zeros(5) if case == "random" else INITIAL_STATES[cfg.example][case]
                                       for case in case_of], dtype=float).reshape(e, 5)
         # what every reset starts from: the enemy's posture and velocity command at t = 0, and
@@ -491,7 +492,7 @@ class Dislodging(Task):
     #: Per-env episode statistics and their values at reset: rows of one ``(K, E)`` matrix,
     #: so that resetting, freezing and summarising a set of envs is one indexing each. A pair
     #: (``(v, omega)`` channels, or the two wheels) is a ``(2, E)`` block.
-    _ACC_START = {
+    _ACC_START = {  # the first four are counted together (``sample_counts``)
         **dict.fromkeys(("cost", "steps_out_band", "steps_out_funnel", "n_after", "sum_ev_after",
                          "effort", "max_u", "variation", "steps_at_limit", "steps", "max_e_v",
                          "max_e_w"), 0.0),
@@ -516,14 +517,16 @@ class Dislodging(Task):
 
     def _acc_views(self, matrix: np.ndarray, out_now: np.ndarray) -> dict[str, np.ndarray]:
         """Named views of an accumulator matrix (all envs, or a gathered set of columns)."""
-        return {name: matrix[slot] for name, slot in self._acc_slots.items()} | {"out_now": out_now}
+        views = {name: matrix[slot] for name, slot in self._acc_slots.items()}
+        views["sample_counts"] = matrix[:4]  # cost, steps_out_band, steps_out_funnel, n_after
+        return views | {"out_now": out_now}
 
     # ---- reset ------------------------------------------------------------
     def reset(self, env_ids: np.ndarray, rngs: list[np.random.Generator]) -> None:
         self.x["enemy"][env_ids] = self._enemy_start
         self.x["robot"][env_ids] = self._fixed_start[env_ids]
         # a drawn start takes the first numbers of its env's generator (then the radius sequence)
-        drawn = np.flatnonzero(self._drawn_start[env_ids])
+        drawn = np.flatnonzero(self._drawn_start[env_ids]) if self._any_drawn else ()
         if len(drawn):
             self.x["robot"][env_ids[drawn]] = random_initial_states([rngs[k] for k in drawn],
                                                                     self._enemy_start)
@@ -553,15 +556,14 @@ class Dislodging(Task):
                              np.zeros((n, 2)), np.broadcast_to(self._enemy_trig0, (2, n)))
         acc, out_now = np.repeat(self._acc_start, n, axis=1), np.zeros((2, n), dtype=bool)
         self._accumulate_state(self._acc_views(acc, out_now), plane, outside, t0)
-        return {"plane": plane, "outside": outside, "reason": self._failure_reason(robot, enemy, plane),
-                "acc": acc, "out_now": out_now}
+        reason = self._failure_reason(robot, enemy, plane)
+        return {"plane": plane, "outside": outside, "reason": reason, "failed": reason > 0,
+                "fail_time": np.where(reason > 0, 0.0, np.nan), "acc": acc, "out_now": out_now}
 
     def _write_first_sample(self, rows: np.ndarray, record: dict[str, np.ndarray]) -> None:
         self._plane[:, rows], self._outside[:, rows] = record["plane"], record["outside"]
-        reason = record["reason"]
-        self._reason[rows] = reason
-        self._failed[rows] = reason > 0
-        self._fail_time[rows] = np.where(reason > 0, 0.0, np.nan)
+        self._reason[rows], self._failed[rows] = record["reason"], record["failed"]
+        self._fail_time[rows] = record["fail_time"]
         self._acc_matrix[:, rows], self._out_now[:, rows] = record["acc"], record["out_now"]
 
     # ---- network and dynamics ----------------------------------------------
@@ -686,12 +688,10 @@ class Dislodging(Task):
         """Add the sample at times ``t`` (record ``P``, ``outside``) to the statistics ``a``."""
         out = outside[0] | outside[1]
         after = t >= self.config.grace_time - 1e-9
-        a["cost"] += out & after
-        a["steps_out_band"] += out
-        a["steps_out_funnel"] += ~(P[ROW["funnel_margin"]] > 0)
+        # cost, steps_out_band, steps_out_funnel, n_after: one addition of the four flags
+        a["sample_counts"] += np.array([out & after, out, ~(P[ROW["funnel_margin"]] > 0), after])
         np.copyto(a["last_out"], t, where=outside)
         a["out_now"][...] = outside
-        a["n_after"] += after
         z = P[ROW["z_v"]:ROW["z_w"] + 1]
         a["sum_z2"] += np.where(after, z**2, 0.0)
         np.copyto(a["max_z"], np.fmax(a["max_z"], np.abs(z)), where=after)
