@@ -51,8 +51,8 @@ class _TransmissionLog:
         t_col = np.asarray(t, dtype=float).reshape(-1, 1)
         interval = t_col - self.last_time
         has = fire & np.isfinite(interval)
-        np.copyto(self.max_interval, np.fmax(self.max_interval, interval), where=has)
-        np.copyto(self.min_interval, np.fmin(self.min_interval, interval), where=has)
+        np.fmax(self.max_interval, interval, out=self.max_interval, where=has)
+        np.fmin(self.min_interval, interval, out=self.min_interval, where=has)
         np.copyto(self.last_time, t_col, where=fire)
         np.copyto(self.held, value, where=fire)
         self.count += fire

@@ -446,6 +446,7 @@ class Dislodging(Task):
         self.enemy_vel = np.zeros((e, 2))
         self.u_channels = np.zeros((e, 2))   # received (u_v, u_w)
         self.u = np.zeros((e, 2))            # applied wheel torques (u1, u2)
+        self._u_sq = np.zeros(e)             # u1^2 + u2^2 of the last sample
         self.radius = np.full(e, self.robot.params.r)
         self._radius, self._drive = None, self.robot.drive(self.u)  # set by apply_action
         horizon = (cfg.max_cycles * cfg.dt if cfg.max_cycles is not None
@@ -534,6 +535,7 @@ class Dislodging(Task):
         self._enemy_trig[:, env_ids] = self._enemy_trig0
         self.u_channels[env_ids] = 0.0
         self.u[env_ids] = 0.0
+        self._u_sq[env_ids] = 0.0
         self.radius[env_ids] = self.robot.params.r
         if self.disturbance is not None:
             self.disturbance.reset(env_ids, rngs)
@@ -672,7 +674,8 @@ class Dislodging(Task):
     def _accumulate_action(self) -> None:
         a = self._acc
         u1, u2 = self.u[:, 0], self.u[:, 1]
-        a["effort"] += (u1**2 + u2**2) * self.dt
+        self._u_sq = u1**2 + u2**2  # the reward's effort term too
+        a["effort"] += self._u_sq * self.dt
         np.maximum(a["max_u"], np.maximum(np.abs(u1), np.abs(u2)), out=a["max_u"])
         prev = a["prev_u"]
         # the first sample has no previous torques (NaN): it adds 0 (fmax(NaN, 0) = 0)
@@ -692,11 +695,12 @@ class Dislodging(Task):
         a["sample_counts"] += np.array([out & after, out, ~(P[ROW["funnel_margin"]] > 0), after])
         np.copyto(a["last_out"], t, where=outside)
         a["out_now"][...] = outside
+        # the statistics after the grace period: updated where ``after`` holds
         z = P[ROW["z_v"]:ROW["z_w"] + 1]
-        a["sum_z2"] += np.where(after, z**2, 0.0)
-        np.copyto(a["max_z"], np.fmax(a["max_z"], np.abs(z)), where=after)
+        np.add(a["sum_z2"], z**2, out=a["sum_z2"], where=after)
+        np.fmax(a["max_z"], np.abs(z), out=a["max_z"], where=after)
         e_v = P[ROW["e_v"]]
-        a["sum_ev_after"] += np.where(after, e_v, 0.0)
+        np.add(a["sum_ev_after"], e_v, out=a["sum_ev_after"], where=after)
         np.fmin(a["min_e_v"], e_v, out=a["min_e_v"])
         np.fmax(a["max_e_v"], e_v, out=a["max_e_v"])
         np.fmax(a["max_e_w"], np.abs(P[ROW["e_w"]]), out=a["max_e_w"])
@@ -712,8 +716,7 @@ class Dislodging(Task):
     def reward(self) -> np.ndarray:
         cfg, P = self.config, self._plane
         track = (P[ROW["z_v"]] / 0.125) ** 2 + (P[ROW["z_w"]] / 0.075) ** 2
-        u1, u2 = self.u[:, 0], self.u[:, 1]
-        r = -(track + cfg.effort_weight * ((u1**2 + u2**2) / self.u_ref**2)) * self.dt
+        r = -(track + cfg.effort_weight * (self._u_sq / self.u_ref**2)) * self.dt
         if cfg.comm_weight:  # (r - 0 * sent is r)
             r = r - cfg.comm_weight * reduce_short_axis(np.add, self.link.transmitted.astype(float), -1)
         r = r - cfg.failure_penalty * self._failed
