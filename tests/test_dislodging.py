@@ -118,6 +118,13 @@ def test_relative_threshold_trigger_eq36():
     trig.reset(np.array([1]))
     trig.step(np.array([[12.0, 1.5], [1.0, 0.0]]), np.full(2, 0.04))
     assert trig.transmitted.tolist() == [[False, False], [True, True]]
+    # the log is updated in place; a returned held value is the caller's own copy
+    np.testing.assert_array_equal(held, [[12, 1.5], [1.0, 0.0]])
+    assert trig.last_time[1].tolist() == [0.04, 0.04] and np.isnan(trig.max_interval[1]).all()
+    assert trig.max_interval[0, 0] == pytest.approx(0.03)
+    trig.reset(np.array([0]))
+    assert np.isnan(trig.last_time[0]).all() and np.isnan(trig.min_interval[0]).all()
+    assert trig.held[0].tolist() == [0.0, 0.0] and trig.count[0].tolist() == [0, 0]
     tt = RelativeThresholdTrigger(1, 0.5, 1.0, channels=2, always=True)
     for k in range(5):
         tt.step(np.ones((1, 2)), np.full(1, 0.01 * k))
@@ -461,6 +468,70 @@ def test_failed_env_statistics_frozen_until_reset():
         {k: v for k, v in at_failure.items() if k not in live}
     assert all(a["time"] > b["time"] and a["transmissions_tt"] == b["transmissions_tt"] + 5
                for a, b in zip(sim.task.summaries(np.array([1, 2])), others))
+
+
+@pytest.mark.parametrize("config", [{}, {"example": 2, "case": "random"},
+                                    {"case": ("I", "random", "III"), "wheel_radius_disturbance": True}])
+def test_reset_rows_observe_eqs_5_7_and_funnel_at_t0(config):
+    """Every reset, of the whole batch or of the few envs a vector env restarts after their
+    failure, starts from the geometry of eqs. 5-7, 28 at the new state and the funnel
+    bounds B(0) of eq. 14, with nothing received yet (the first-sample record a reset writes
+    is not a stale or cached copy of another env's)."""
+    venv = gymnasium.make_vec("mrenvs/Dislodging-v0", num_envs=6, vectorization_mode="vector_entry_point",
+                              **config)
+    task = venv.sim.task
+    obs, _ = venv.reset(seed=2)
+    rng = np.random.default_rng(3)
+    restarted = np.ones(6, dtype=bool)
+    checked = 0
+    for _ in range(80):
+        for e in np.flatnonzero(restarted):
+            r, d = task.x["robot"][e], task.x["enemy"][e]
+            dx, dy = d[0] - r[0], d[1] - r[1]
+            e_w = math.atan2(-math.sin(r[2]) * dx + math.cos(r[2]) * dy,
+                             math.cos(r[2]) * dx + math.sin(r[2]) * dy)
+            theta = e_w + r[2] - d[2]
+            expected = {0: 0.0, 1: math.hypot(dx, dy), 2: e_w, 3: math.hypot(dx, dy) - 1.0,
+                        5: math.sin(theta), 6: math.cos(theta), 7: r[3], 8: r[4],
+                        11: 1.0, 12: 1.0, 13: 1.0, 14: 1.0, 15: 0.0, 16: 0.0, 21: dx, 22: dy}
+            for k, v in expected.items():
+                assert obs[e, k] == pytest.approx(v, abs=2e-6), (e, k)
+            summary = task.summary(int(e))
+            assert summary["time"] == 0.0 and summary["transmissions_tt"] == 0
+            checked += 1
+        obs, _, term, trunc, _ = venv.step(rng.uniform(-1, 1, venv.action_space.shape).astype(np.float32))
+        restarted = venv._autoreset.copy()  # ended now: restarted by the next step
+        if restarted.any():
+            obs, *_ = venv.step(rng.uniform(-1, 1, venv.action_space.shape).astype(np.float32))
+    assert checked > 12  # the whole batch once, then the restarts of failed envs
+    venv.close()
+
+
+def test_staggered_autoresets_match_single_envs_bit_for_bit():
+    """Under random torques the envs of a batch fail at different steps; the native vector
+    env restarts those rows and observes the batch once. Row for row it gives exactly the
+    floats of single envs stepped with the same actions (Gymnasium's sync vector env)."""
+    # (one case: a tuple of cases is cycled over the envs of one batch, which sync's
+    # single-env batches cannot mirror)
+    kwargs = {"case": "random", "wheel_radius_disturbance": True}
+    native = gymnasium.make_vec("mrenvs/Dislodging-v0", num_envs=4, vectorization_mode="vector_entry_point",
+                                **kwargs)
+    sync = gymnasium.make_vec("mrenvs/Dislodging-v0", num_envs=4, vectorization_mode="sync", **kwargs)
+    o1, _ = native.reset(seed=7)
+    o2, _ = sync.reset(seed=7)
+    np.testing.assert_array_equal(o1, o2)
+    rng = np.random.default_rng(5)
+    ends = set()
+    for k in range(120):
+        a = rng.uniform(-1, 1, native.action_space.shape).astype(np.float32)
+        r1, r2 = native.step(a), sync.step(a)
+        for x, y in zip(r1[:4], r2[:4]):
+            np.testing.assert_array_equal(x, y)
+        ends.update((int(e), k) for e in np.flatnonzero(r1[2] | r1[3]))
+    # several failures, not all at the same step
+    assert len(ends) >= 6 and len({k for _, k in ends}) >= 4
+    native.close()
+    sync.close()
 
 
 # ---- slow: the longer reference checks ------------------------------------------------------
