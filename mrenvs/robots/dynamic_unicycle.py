@@ -74,6 +74,7 @@ class DynamicUnicycle(RobotModel):
         self.m1, self.m2, self.c = c["m1"], c["m2"], c["c"]
         self.m_v, self.m_omega = c["m_v"], c["m_omega"]
         self._gains = tuple(float(g) for g in self._velocity_gains(p.r))
+        self._pair_cache: dict[int, tuple[np.ndarray, ...]] = {}
 
     def coefficients(self, r: float | np.ndarray) -> dict[str, np.ndarray]:
         """``m1, m2, c, m_v, m_omega`` (eqs. 3, 88-89) for wheel radius ``r`` (scalar or array)."""
@@ -116,17 +117,19 @@ class DynamicUnicycle(RobotModel):
         np.multiply(u_v - u_omega, 0.5, out=out[..., 1])
         return out
 
-    def drive(self, inputs: np.ndarray, radius: np.ndarray | None = None
-              ) -> tuple[np.ndarray, np.ndarray]:
-        """The input terms ``(m_v u_v, m_w u_w)`` of eq. 3 for wheel torques ``inputs``: held
-        over a control period, so an integrator can form them once (``derivative(drive=)``)."""
+    def drive(self, inputs: np.ndarray, radius: np.ndarray | None = None) -> np.ndarray:
+        """The input terms ``(m_v u_v, m_w u_w)`` of eq. 3 for wheel torques ``inputs``, stacked
+        ``(2, ...)``: held over a control period, so an integrator can form them once
+        (``derivative(drive=)``)."""
         u1, u2 = inputs[..., 0], inputs[..., 1]
         g = self._gains if radius is None else self._velocity_gains(radius)
-        return g[3] * (u1 + u2), g[7] * (u1 - u2)
+        out = np.empty((2,) + np.broadcast(u1, g[3]).shape)
+        np.multiply(g[3], u1 + u2, out=out[0, ...])
+        np.multiply(g[7], u1 - u2, out=out[1, ...])
+        return out
 
     def derivative(self, state: np.ndarray, inputs: np.ndarray | None,
-                   radius: np.ndarray | None = None,
-                   drive: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+                   radius: np.ndarray | None = None, drive: np.ndarray | None = None) -> np.ndarray:
         """``X'`` of eq. 3 under wheel torques ``inputs`` (used as given, not saturated).
 
         ``radius`` (broadcastable to ``state[..., 0]``) overrides the nominal wheel radius
@@ -134,18 +137,37 @@ class DynamicUnicycle(RobotModel):
         (from :meth:`drive`, same ``radius``) replaces ``inputs``.
         """
         phi, v, w = state[..., 2], state[..., 3], state[..., 4]
-        g = self._gains if radius is None else self._velocity_gains(radius)
-        drive_v, drive_w = self.drive(inputs, radius) if drive is None else drive
         out = np.empty_like(state)
         cos, sin = np.cos(phi), np.sin(phi)
         np.multiply(v, cos, out=out[..., 0])
         np.multiply(v, sin, out=out[..., 1])
         out[..., 2] = w
-        # m_v (beta_v + u_v) and m_w (beta_w + u_w), beta of eq. 3 expanded into gains
-        np.add((g[0] * w - g[1]) * w - g[2] * v, drive_v, out=out[..., 3])
-        # -(a v) - b + d written as d - (a v + b): the same floats (rounding is sign-symmetric)
-        np.subtract(drive_w, (g[4] * w + g[5]) * v + g[6] * w, out=out[..., 4])
+        # v' and omega' (eq. 3, beta expanded into gains) as one pair of rows:
+        # ((a w + b) m - c n) + drive with (m, n) = (w, v) for v' and (v, w) for omega'
+        lead = (state.ndim - 1,) + tuple(range(state.ndim - 1))
+        vw = state[..., 3:5].transpose(lead)                       # rows v, omega
+        a, b, c = self._pair_gains(radius, state.ndim)
+        rates = a * w
+        rates += b
+        rates *= vw[::-1]
+        rates -= c * vw
+        np.add(rates, self.drive(inputs, radius) if drive is None else drive,
+               out=out[..., 3:5].transpose(lead))
         return out
+
+    def _pair_gains(self, radius: np.ndarray | None, ndim: int) -> tuple[np.ndarray, ...]:
+        """``(a, b, c)`` of the rate pair in :meth:`derivative`, rows ``(v', omega')``:
+        ``v' = (g0 w - g1) w - g2 v``; ``omega' = -(g4 w + g5) v - g6 w``, the same floats as
+        ``((-g4) w + (-g5)) v - g6 w`` (negation is exact)."""
+        if radius is None:
+            key = ndim
+            if key not in self._pair_cache:
+                g, shape = self._gains, (2,) + (1,) * (ndim - 1)
+                self._pair_cache[key] = tuple(np.reshape(x, shape) for x in (
+                    [g[0], -g[4]], [-g[1], -g[5]], [g[2], g[6]]))
+            return self._pair_cache[key]
+        g = self._velocity_gains(radius)
+        return (np.array([g[0], -g[4]]), np.array([-g[1], -g[5]]), np.array([g[2], g[6]]))
 
     def _velocity_gains(self, r: float | np.ndarray) -> tuple:
         """The coefficients of ``v'``, ``omega'`` in eq. 3 for wheel radius ``r``:

@@ -439,6 +439,9 @@ class Dislodging(Task):
         # band in z coordinates: (lo_v, hi_v, lo_w, hi_w)
         self.band = np.array([BAND["E2v"] - BAND["Ebar_v"], BAND["E1v"] - BAND["Ebar_v"],
                               BAND["E2w"] - BAND["Ebar_w"], BAND["E1w"] - BAND["Ebar_w"]])
+        # as (v, omega) columns for the record's row pairs
+        self._ebar = np.array([[BAND["Ebar_v"]], [BAND["Ebar_w"]]])
+        self._band_low, self._band_high = self.band[0::2, None], self.band[1::2, None]
         e = num_envs
         # column-major robot state: each of x, y, phi, v, omega is contiguous over the envs, so
         # the derivative and RK4's updates (which keep the layout) run on unit strides
@@ -640,26 +643,25 @@ class Dislodging(Task):
         phi = r[:, 2]
         c, s = np.cos(phi, out=P[R["cos_phi"]]), np.sin(phi, out=P[R["sin_phi"]])
         xt, yt = c * dx + s * dy, c * dy - s * dx                         # eq. 5
-        e_v = np.hypot(dx, dy, out=P[R["e_v"]])                            # eq. 6
+        np.hypot(dx, dy, out=P[R["e_v"]])                                  # eq. 6
         e_w = np.arctan2(yt, xt, out=P[R["e_w"]])                          # eq. 7
         theta = np.subtract(e_w + phi, d[:, 2], out=P[R["theta"]])        # eq. 28
         np.sin(theta, out=P[R["sin_theta"]])
         np.cos(theta, out=P[R["cos_theta"]])
-        z_v = np.subtract(e_v, BAND["Ebar_v"], out=P[R["z_v"]])            # eq. 11
-        z_w = np.subtract(e_w, BAND["Ebar_w"], out=P[R["z_w"]])
-        B1v, B2v, B1w, B2w = ppf_bounds(t, self.ppf_rate, out=P[R["B1v"]:R["B2w"] + 1]).T
-        np.minimum(np.minimum(B1v - z_v, z_v + B2v), np.minimum(B1w - z_w, z_w + B2w),
-                   out=P[R["funnel_margin"]])
-        hb = self.band
-        h_v = np.minimum(hb[1] - z_v, z_v - hb[0], out=P[R["h_v"]])
-        h_w = np.minimum(hb[3] - z_w, z_w - hb[2], out=P[R["h_w"]])
-        np.minimum(h_v, h_w, out=P[R["band_margin"]])
-        np.logical_not(P[R["h_v"]:R["h_w"] + 1] > 0, out=outside)
+        # the (v, omega) pairs row by row: z, the funnel of eq. 14, the hard band H
+        z = np.subtract(P[R["e_v"]:R["e_w"] + 1], self._ebar, out=P[R["z_v"]:R["z_w"] + 1])  # eq. 11
+        B = P[R["B1v"]:R["B2w"] + 1]
+        ppf_bounds(t, self.ppf_rate, out=B)
+        funnel = np.minimum(B[0::2] - z, z + B[1::2])                     # B1 - z, z + B2
+        np.minimum(funnel[0], funnel[1], out=P[R["funnel_margin"]])
+        h = np.minimum(self._band_high - z, z - self._band_low, out=P[R["h_v"]:R["h_w"] + 1])
+        np.minimum(h[0], h[1], out=P[R["band_margin"]])
+        np.logical_not(h > 0, out=outside)
         # measured quantities observed as they are
-        P[R["v"]], P[R["omega"]] = r[:, 3], r[:, 4]
-        P[R["v_d"]], P[R["w_d"]] = enemy_vel[:, 0], enemy_vel[:, 1]
-        P[R["u_v"]], P[R["u_w"]] = channels[:, 0], channels[:, 1]
-        P[R["cos_phi_d"]], P[R["sin_phi_d"]] = enemy_trig
+        P[R["v"]:R["omega"] + 1] = r[:, 3:5].T
+        P[R["v_d"]:R["w_d"] + 1] = enemy_vel.T
+        P[R["u_v"]:R["u_w"] + 1] = channels.T
+        P[R["sin_phi_d"]:R["cos_phi_d"] + 1] = enemy_trig[::-1]
 
     @staticmethod
     def _failure_reason(r: np.ndarray, d: np.ndarray, P: np.ndarray) -> np.ndarray:
