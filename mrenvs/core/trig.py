@@ -13,10 +13,11 @@ gives NaN like ``np.cos``. Sums of angles then come from the addition theorems (
 products instead of another transcendental call).
 
 Its nine ufunc calls cost more than ``np.cos`` + ``np.sin`` below ~500 elements (4.5 vs
-0.9 us for one value), so it is used where a step evaluates many angles at once (a team
-of six unicycles, the joints of several arms), and the single-robot dislodging task keeps
-``np.cos``/``np.sin``. Each task uses one or the other at every batch size: a row of a
-batch stays bit-identical to the same env alone.
+0.9 us for one value) and less above (7.5 vs 11 us for 1024 headings), so it is used
+everywhere a batched step evaluates angles: a team of six unicycles, the joints of
+several arms, and the one wheeled robot per env of dislodging (there a single env pays
+~15 % of its step for it, a batch of 1024 gains ~6 %). Each task uses one or the other at
+every batch size: a row of a batch stays bit-identical to the same env alone.
 """
 
 from __future__ import annotations

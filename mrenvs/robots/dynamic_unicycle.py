@@ -28,6 +28,7 @@ import math
 
 import numpy as np
 
+from ..core.trig import cos_sin
 from .base import RobotModel
 
 
@@ -138,7 +139,7 @@ class DynamicUnicycle(RobotModel):
         """
         phi, v, w = state[..., 2], state[..., 3], state[..., 4]
         out = np.empty_like(state)
-        cos, sin = np.cos(phi), np.sin(phi)
+        cos, sin = cos_sin(phi)
         np.multiply(v, cos, out=out[..., 0])
         np.multiply(v, sin, out=out[..., 1])
         out[..., 2] = w

@@ -164,6 +164,7 @@ from ..core.config import ConfigError, TaskConfig, check_choice, check_positive
 from ..core.integrator import State
 from ..core.linalg import reduce_short_axis, stack_last
 from ..core.task import Task
+from ..core.trig import cos_sin
 from ..core.validation import finite_or_replaced
 from ..network.triggers import ChangeDetector
 from ..robots.dynamic_unicycle import DynamicUnicycle, WheelRadiusDisturbance
@@ -641,13 +642,13 @@ class Dislodging(Task):
         dx = np.subtract(d[:, 0], r[:, 0], out=P[R["dx"]])
         dy = np.subtract(d[:, 1], r[:, 1], out=P[R["dy"]])
         phi = r[:, 2]
-        c, s = np.cos(phi, out=P[R["cos_phi"]]), np.sin(phi, out=P[R["sin_phi"]])
+        c, s = cos_sin(phi)
+        P[R["cos_phi"]], P[R["sin_phi"]] = c, s
         xt, yt = c * dx + s * dy, c * dy - s * dx                         # eq. 5
         np.hypot(dx, dy, out=P[R["e_v"]])                                  # eq. 6
         e_w = np.arctan2(yt, xt, out=P[R["e_w"]])                          # eq. 7
         theta = np.subtract(e_w + phi, d[:, 2], out=P[R["theta"]])        # eq. 28
-        np.sin(theta, out=P[R["sin_theta"]])
-        np.cos(theta, out=P[R["cos_theta"]])
+        P[R["cos_theta"]], P[R["sin_theta"]] = cos_sin(theta)
         # the (v, omega) pairs row by row: z, the funnel of eq. 14, the hard band H
         z = np.subtract(P[R["e_v"]:R["e_w"] + 1], self._ebar, out=P[R["z_v"]:R["z_w"] + 1])  # eq. 11
         B = P[R["B1v"]:R["B2w"] + 1]
