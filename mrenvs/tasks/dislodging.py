@@ -192,6 +192,7 @@ PPF_RATE = {1: 0.25, 2: 0.33}
 EPISODE_TIME = {1: 60.0, 2: 50.0}
 #: ``failure_reason`` of the episode summary, by the code ``_failure_reason`` returns.
 FAILURE_REASONS = {0: None, 1: "funnel", 2: "half_plane", 3: "non_finite"}
+_REASON_NAMES = np.array([FAILURE_REASONS[k] for k in range(len(FAILURE_REASONS))], dtype=object)
 #: Without a torque limit the action box is this wide (N·m per channel).
 UNLIMITED_CHANNEL_BOUND = 1e7
 OBS_DIM = 23
@@ -820,22 +821,26 @@ class Dislodging(Task):
         optional = values[:n_opt]
         np.round(optional, 9, out=optional)
         missing = ~np.isfinite(optional)
-        values = values.astype(object)
-        values[:n_opt][missing] = None
-        values[n_opt:n_opt + n_after_rows, ~(a["n_after"] > 0)] = None
-        counts = np.array([a["steps_out_band"], a["steps_out_funnel"], count[0], count[1], count[1],
-                           n_tt], dtype=np.int64)
-        reasons = [FAILURE_REASONS[r] for r in self._reason[ids].tolist()]
+        # every value as a Python object in one matrix, one column per env: the floats (None
+        # where missing), the counts as ints, the failure flag and its reason
+        n_float = len(values)
+        table = np.empty((n_float + len(self._COUNTS) + 2, len(ids)), dtype=object)
+        table[:n_float] = values
+        table[:n_opt][missing] = None
+        table[n_opt:n_opt + n_after_rows, ~(a["n_after"] > 0)] = None
+        table[n_float:-2] = np.array([a["steps_out_band"], a["steps_out_funnel"], count[0], count[1],
+                                      count[1], n_tt], dtype=np.int64)
+        table[-2] = self._failed[ids]
+        table[-1] = _REASON_NAMES[self._reason[ids]]
         keys = (*self._OPTIONAL, *self._AFTER_GRACE, *self._FLOATS, *self._COUNTS, "failure",
                 "failure_reason")
         template = dict.fromkeys(self.SUMMARY_KEYS)  # fixes the order; update keeps it
         template.update(torque_limit=self.robot.torque_limit, dt=self.dt,
                         r_hold=self.config.r_hold if self.disturbance is not None else None)
         out = []
-        for value, n, failed, reason in zip(values.T.tolist(), counts.T.tolist(),
-                                            self._failed[ids].tolist(), reasons):
+        for column in table.T.tolist():
             summary = template.copy()  # a copy of a prepared dict is cheaper than building one
-            summary.update(zip(keys, value + n + [failed, reason]))
+            summary.update(zip(keys, column))
             out.append(summary)
         return out
 
