@@ -100,8 +100,9 @@ class DynamicUnicycle(RobotModel):
 
     def saturate(self, inputs: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """Clip each wheel torque to ``[-torque_limit, torque_limit]`` (no-op when unlimited)."""
-        if self.torque_limit is not None:
-            return np.clip(inputs, -self.torque_limit, self.torque_limit, out=out)
+        if self.torque_limit is not None:  # maximum/minimum: np.clip's wrapper costs more
+            out = np.maximum(inputs, -self.torque_limit, out=out)
+            return np.minimum(out, self.torque_limit, out=out)
         if out is not None and out is not inputs:
             out[...] = inputs
             return out
