@@ -9,7 +9,7 @@ the step path loops over envs or agents in Python. The simulator
     apply_action(action)                        # physical, clipped; network layer here
     x <- RK4(derivative, x, dt, substeps)       # action held over the period
     post_step()                                 # buffers, triggers, accumulators
-    observe(), reward(), metrics(), terminated()
+    reward(), terminated(), observe(), metrics()
 
 and, on demand, ``summary(env_id)``, ``global_state()`` and ``draw(ax, env_id)``.
 """
@@ -100,7 +100,11 @@ class Task(ABC):
 
     @abstractmethod
     def observe(self) -> np.ndarray:
-        """Per-agent observations ``(E, N, obs_dim)``."""
+        """Per-agent observations ``(E, N, obs_dim)``.
+
+        Reads the state and changes nothing: the simulator may call it after
+        :meth:`reward` and after resetting some rows (a vector env's autoreset), once.
+        """
 
     @abstractmethod
     def reward(self) -> np.ndarray:
