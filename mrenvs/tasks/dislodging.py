@@ -465,11 +465,9 @@ class Dislodging(Task):
         self._outside = np.zeros((2, e), dtype=bool)  # z_v, z_w outside the hard band H
         self._enemy_trig = np.zeros((2, e))           # cos, sin phi_d
         P, R = self._plane, ROW
-        self._geo: dict[str, Any] = {
-            **{k: P[R[k]] for k in ("dx", "dy", "e_v", "e_w", "theta", "funnel_margin", "band_margin")},
-            "z": P[R["z_v"]:R["z_w"] + 1].T, "B": P[R["B1v"]:R["B2w"] + 1].T,
-            "heading": (P[R["cos_phi"]], P[R["sin_phi"]]), "band_margin_i": P[R["h_v"]:R["h_w"] + 1].T,
-            "outside_i": self._outside.T}
+        self._geo: dict[str, np.ndarray] = {
+            **{k: P[R[k]] for k in ("e_v", "e_w", "funnel_margin", "band_margin")},
+            "z": P[R["z_v"]:R["z_w"] + 1].T, "B": P[R["B1v"]:R["B2w"] + 1].T}
         self._failed = np.zeros(e, dtype=bool)
         self._reason = np.zeros(e, dtype=np.int64)  # 0 none, 1 funnel, 2 half-plane, 3 non-finite
         self._fail_time = np.full(e, np.nan)
