@@ -95,7 +95,8 @@ def evaluate(task: str, policy: str | Any, seeds: list[int], config: dict[str, A
     ``(public, num_envs) -> batched policy``.
     """
     task_cls = mrenvs.task_module(task).Task
-    cfg = task_cls.Config.from_kwargs(**(config if config is not None else task_cls.benchmark_config))
+    entry = mrenvs.task_entry(task)
+    cfg = task_cls.Config.from_kwargs(**(config if config is not None else entry.benchmark_config))
     sim = BatchedSim(task_cls, cfg, num_envs=len(seeds))
     public = public_info(sim.task)
     if isinstance(policy, str):
@@ -106,7 +107,7 @@ def evaluate(task: str, policy: str | Any, seeds: list[int], config: dict[str, A
     start = time.perf_counter()
     obs = sim.reset(seed=list(seeds))
     summaries: list[dict[str, Any] | None] = [None] * len(seeds)
-    main = task_cls.main_series
+    main = entry.main_series
     series, times = [sim.task.metrics()[main][0].max()], [0.0]
     with np.errstate(all="ignore"):  # finished envs keep stepping until the batch is done
         while any(s is None for s in summaries):
@@ -152,7 +153,7 @@ def metric_values(result: Result, key: str) -> np.ndarray:
 def tabulate(results: list[Result]) -> list[dict[str, Any]]:
     rows = []
     for r in results:
-        for key in mrenvs.task_module(r.task).Task.main_metrics:
+        for key in mrenvs.task_entry(r.task).main_metrics:
             vals = metric_values(r, key)
             finite = vals[np.isfinite(vals)]
             lo, hi = bootstrap_ci(vals)
@@ -236,7 +237,7 @@ def write_plots(results: list[Result], out: Path) -> list[Path]:
 
     paths = []
     for task in dict.fromkeys(r.task for r in results):
-        task_cls = mrenvs.task_module(task).Task
+        entry = mrenvs.task_entry(task)
         rs = [r for r in results if r.task == task]
 
         def bars(key):
@@ -253,12 +254,12 @@ def write_plots(results: list[Result], out: Path) -> list[Path]:
                 ax.plot(r.times, r.series, color=color(k), lw=1, label=r.policy)
             ax.set_yscale("log")
             ax.set_xlabel("t [s]")
-            ax.set_ylabel(f"max over agents of {task_cls.main_series}")
+            ax.set_ylabel(f"max over agents of {entry.main_series}")
             ax.legend(fontsize=7)
             ax.set_title(f"{task}: episode 0")
 
-        paths.append(figure_page([bars(k) for k in task_cls.main_metrics], out / f"{task}_bars.png",
-                                 ncols=min(3, len(task_cls.main_metrics)), panel_size=(3.6, 3.0)))
+        paths.append(figure_page([bars(k) for k in entry.main_metrics], out / f"{task}_bars.png",
+                                 ncols=min(3, len(entry.main_metrics)), panel_size=(3.6, 3.0)))
         paths.append(figure_page([timeseries], out / f"{task}_timeseries.png", ncols=1,
                                  panel_size=(7.0, 4.0)))
         frame = next((r.frame for r in rs if r.frame is not None), None)

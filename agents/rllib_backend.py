@@ -127,8 +127,8 @@ def evaluate_algo(algo: Any, cfg: dict[str, Any]) -> dict[str, float]:
     seeds = [cfg["eval_seed"] + k for k in range(cfg["eval_episodes"])]
     res = evaluate(cfg["task"], lambda public, n: RLlibBatchPolicy(algo, cfg, public, n), seeds,
                    config=cfg["env"])
-    task_cls = mrenvs.task_module(cfg["task"]).Task
-    return {k: float(np.nanmean(metric_values(res, k))) for k in task_cls.main_metrics}
+    main_metrics = mrenvs.task_entry(cfg["task"]).main_metrics
+    return {k: float(np.nanmean(metric_values(res, k))) for k in main_metrics}
 
 
 def load_algo(run: str | Path):

@@ -140,8 +140,7 @@ def run_sweep(spec: dict[str, Any], ray_address: str | None = None) -> list[dict
             err = result.error
             row["error"] = "".join(traceback.format_exception_only(type(err), err)).strip()[-300:]
         else:
-            task_cls = mrenvs.task_module(params["task"]).Task
-            for key in task_cls.main_metrics:
+            for key in mrenvs.task_entry(params["task"]).main_metrics:
                 row[key] = result.metrics.get(key, np.nan)
         rows.append(row)
     write_tables(rows, out)

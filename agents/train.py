@@ -75,7 +75,7 @@ def build_config(args: argparse.Namespace) -> dict[str, Any]:
     for kv in args.hp or []:
         key, _, value = kv.partition("=")
         algo_kw[key] = json.loads(value)
-    env_cfg = dict(mrenvs.task_module(args.task).Task.benchmark_config)
+    env_cfg = dict(mrenvs.task_entry(args.task).benchmark_config)
     env_cfg.update(task_hp.get("env", {}))
     for kv in args.env or []:
         key, _, value = kv.partition("=")
@@ -260,8 +260,8 @@ def evaluate_model(model: Any, cfg: dict[str, Any], run: Path | None = None) -> 
 
     seeds = [cfg["eval_seed"] + k for k in range(cfg["eval_episodes"])]
     res = evaluate(cfg["task"], policy_factory(model, cfg), seeds, config=cfg["env"])
-    task_cls = mrenvs.task_module(cfg["task"]).Task
-    metrics = {k: float(np.nanmean(metric_values(res, k))) for k in task_cls.main_metrics}
+    main_metrics = mrenvs.task_entry(cfg["task"]).main_metrics
+    metrics = {k: float(np.nanmean(metric_values(res, k))) for k in main_metrics}
     if run is not None:
         path = run / "eval.csv"
         new = not path.exists()

@@ -43,8 +43,7 @@ SIX_AGENTS = {"target_enclosing": {"n_agents": 6}, "leader_following": {"n_agent
 
 
 def _make_vec(name: str, num_envs: int):
-    task_cls = mrenvs.task_module(name).Task
-    gym_id = next(g for g, face in task_cls.gym_ids.items()
+    gym_id = next(g for g, face in mrenvs.task_entry(name).gym_ids.items()
                   if (face if isinstance(face, str) else face[0]) == "team")
     return gymnasium.make_vec(gym_id, num_envs=num_envs, vectorization_mode="vector_entry_point",
                               **SIX_AGENTS.get(name, {}))

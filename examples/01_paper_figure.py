@@ -41,12 +41,11 @@ PAPER_CONFIG = {
 
 
 def main_error_figure(task: str, episode, path: Path) -> Path:
-    """The task's main error signal (``Task.main_series``) of every agent over time."""
+    """The task's main error signal (its registry entry's ``main_series``) of every agent over time."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    task_cls = mrenvs.task_module(task).Task
-    key = task_cls.main_series or next(iter(episode.metrics))
+    key = mrenvs.task_entry(task).main_series or next(iter(episode.metrics))
     values = episode.metrics[key]
     fig = Figure(figsize=(6.5, 3.8), dpi=100)
     FigureCanvasAgg(fig)
@@ -80,9 +79,8 @@ def main(argv: list[str] | None = None) -> list[Path]:
         config["episode_time"] = args.episode_time
     env = mrenvs.parallel_env(args.task, **config)
     episode = rollout(env, make_expert(env), seed=0, record_states=False)
-    task_cls = mrenvs.task_module(args.task).Task
     print(f"{args.task}: {len(episode.times) - 1} steps, t_end = {episode.times[-1]:g} s")
-    for key in task_cls.main_metrics:
+    for key in mrenvs.task_entry(args.task).main_metrics:
         value = episode.summary.get(key)
         print(f"  {key:28s} {value:.4g}" if isinstance(value, (int, float)) else f"  {key:28s} {value}")
     written = [main_error_figure(args.task, episode, out / f"{args.task}_main_error.png")]

@@ -68,7 +68,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     for row in evals:
         print("  " + ", ".join(f"{k} {float(v):.4g}" for k, v in row.items() if k != "unix_time"))
 
-    config = dict(mrenvs.task_module(args.task).Task.benchmark_config)
+    config = dict(mrenvs.task_entry(args.task).benchmark_config)
     if args.max_cycles:
         config["max_cycles"] = args.max_cycles
     seeds = list(range(args.episodes))

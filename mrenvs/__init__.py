@@ -14,6 +14,7 @@ import importlib
 from typing import Any
 
 from .core.config import ConfigError
+from .core.registry import TaskEntry
 from .core.validation import ActionError
 
 __version__ = "0.1.0"
@@ -34,6 +35,11 @@ def task_module(name: str):
     if name not in TASK_MODULES:
         raise ValueError(f"unknown task {name!r}; tasks are {list(TASKS)}")
     return importlib.import_module(TASK_MODULES[name])
+
+
+def task_entry(name: str) -> TaskEntry:
+    """The registry entry of a task: Gymnasium ids, test and benchmark settings."""
+    return task_module(name).ENTRY
 
 
 def parallel_env(name: str, **kwargs: Any):
@@ -65,7 +71,7 @@ def _register_gymnasium() -> None:
 
     for name in TASKS:
         task_cls = task_module(name).Task
-        for gym_id, face in task_cls.gym_ids.items():
+        for gym_id, face in task_entry(name).gym_ids.items():
             if gym_id in gymnasium.registry:
                 continue
             face, kwargs = (face, {}) if isinstance(face, str) else face  # (face, default kwargs)
@@ -95,5 +101,5 @@ def _bind(face_cls, task_cls):
 
 _register_gymnasium()
 
-__all__ = ["TASKS", "TASK_MODULES", "ActionError", "ConfigError", "aec_env", "make_vec",
-           "parallel_env", "task_module"]
+__all__ = ["TASKS", "TASK_MODULES", "ActionError", "ConfigError", "TaskEntry", "aec_env",
+           "make_vec", "parallel_env", "task_entry", "task_module"]

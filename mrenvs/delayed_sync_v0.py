@@ -12,12 +12,22 @@ from typing import Any
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
 from mrenvs.core.parallel import make_aec, parallel_class
+from mrenvs.core.registry import TaskEntry
 from mrenvs.tasks.delayed_sync import (
     DelayedSync,
     __doc__,  # noqa: F401  (the env's documentation)
 )
 
 Task = DelayedSync
+
+ENTRY = TaskEntry(
+    task=DelayedSync,
+    test_configs=({}, {"n_agents": 5}, {"n_agents": 2, "init_noise_deg": 15.0, "action_repeat": 10}),
+    gym_ids={"mrenvs/DelayedSync-v0": "team"},
+    benchmark_config={"episode_time": 10.0, "init_noise_deg": 5.0, "metric_window": 5.0},
+    main_metrics=("rms_tracking_error", "rms_sync_error", "rms_subtask_error", "max_tracking_error"),
+    main_series="tracking_error",
+)
 
 
 class DelayedSyncParallelEnv(parallel_class(DelayedSync)):  # type: ignore[misc]
@@ -55,4 +65,4 @@ def raw_env(**kwargs: Any):
     return parallel_to_aec_wrapper(DelayedSyncParallelEnv(**kwargs))
 
 
-__all__ = ["parallel_env", "env", "raw_env", "Task"]
+__all__ = ["ENTRY", "parallel_env", "env", "raw_env", "Task"]

@@ -1,4 +1,5 @@
 from mrenvs.core.entry import task_entry_points
+from mrenvs.core.registry import TaskEntry
 from mrenvs.tasks.dislodging import (
     Dislodging,
     __doc__,  # noqa: F401  (the env's documentation)
@@ -8,4 +9,14 @@ from mrenvs.tasks.dislodging import (
 parallel_env, env, raw_env = task_entry_points(Dislodging)
 Task = Dislodging
 
-__all__ = ["parallel_env", "env", "raw_env", "Task", "draw_paper_figures"]
+ENTRY = TaskEntry(
+    task=Dislodging,
+    test_configs=({}, {"enemy": "agent"}, {"example": 2, "case": "random"}),
+    gym_ids={"mrenvs/Dislodging-v0": "team"},
+    benchmark_config={"case": "random"},
+    main_metrics=("failure", "safety_cost", "steps_outside_band", "convergence_time",
+                  "transmissions_v", "transmissions_omega", "effort"),
+    main_series="band_violation",
+)
+
+__all__ = ["ENTRY", "parallel_env", "env", "raw_env", "Task", "draw_paper_figures"]

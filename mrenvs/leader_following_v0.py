@@ -1,4 +1,5 @@
 from mrenvs.core.entry import task_entry_points
+from mrenvs.core.registry import TaskEntry
 from mrenvs.tasks.leader_following import (
     LeaderFollowing,
     __doc__,  # noqa: F401  (the env's documentation)
@@ -8,4 +9,16 @@ from mrenvs.tasks.leader_following import (
 parallel_env, env, raw_env = task_entry_points(LeaderFollowing)
 Task = LeaderFollowing
 
-__all__ = ["parallel_env", "env", "raw_env", "Task", "draw_paper_figures"]
+ENTRY = TaskEntry(
+    task=LeaderFollowing,
+    test_configs=tuple(
+        {"n_agents": n, "sampling": s} for n in (1, 3) for s in ("periodic", "random")
+    ) + ({"n_agents": 3, "sampling": "random", "scenario": "random", "leader": "time_varying"},),
+    gym_ids={"mrenvs/LeaderFollowing-v0": "team",
+             "mrenvs/LeaderFollowingEgo-v0": ("ego", {"n_agents": 3})},
+    benchmark_config={"scenario": "random", "n_agents": 3, "sampling": "random", "episode_time": 50.0},
+    main_metrics=("formation_error_max", "cost_mean", "min_distance"),
+    main_series="formation_error",
+)
+
+__all__ = ["ENTRY", "parallel_env", "env", "raw_env", "Task", "draw_paper_figures"]

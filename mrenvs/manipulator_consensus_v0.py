@@ -1,4 +1,5 @@
 from mrenvs.core.entry import task_entry_points
+from mrenvs.core.registry import TaskEntry
 from mrenvs.tasks.manipulator_consensus import (
     ManipulatorConsensus,
     __doc__,  # noqa: F401  (the env's documentation)
@@ -7,4 +8,19 @@ from mrenvs.tasks.manipulator_consensus import (
 parallel_env, env, raw_env = task_entry_points(ManipulatorConsensus)
 Task = ManipulatorConsensus
 
-__all__ = ["parallel_env", "env", "raw_env", "Task"]
+ENTRY = TaskEntry(
+    task=ManipulatorConsensus,
+    test_configs=(
+        {},
+        {"observer": "exact"},
+        {"quantizer": False},
+        {"observer": "exact", "quantizer": False},
+        {"scenario": "random", "action_repeat": 10},
+    ),
+    gym_ids={"mrenvs/ManipulatorConsensus-v0": "team"},
+    benchmark_config={"scenario": "random", "episode_time": 5.0},
+    main_metrics=("error_at_T", "error_at_5s", "rms_error_after_T", "funnel_violations"),
+    main_series="tracking_error",
+)
+
+__all__ = ["ENTRY", "parallel_env", "env", "raw_env", "Task"]

@@ -1,4 +1,5 @@
 from mrenvs.core.entry import task_entry_points
+from mrenvs.core.registry import TaskEntry
 from mrenvs.tasks.target_enclosing import (
     TargetEnclosing,
     __doc__,  # noqa: F401  (the env's documentation)
@@ -7,4 +8,15 @@ from mrenvs.tasks.target_enclosing import (
 parallel_env, env, raw_env = task_entry_points(TargetEnclosing)
 Task = TargetEnclosing
 
-__all__ = ["parallel_env", "env", "raw_env", "Task"]
+ENTRY = TaskEntry(
+    task=TargetEnclosing,
+    test_configs=tuple(
+        {"scenario": s, "n_agents": n} for s in ("paper", "random") for n in (3, 6, 9)
+    ),
+    gym_ids={"mrenvs/TargetEnclosing-v0": "team", "mrenvs/TargetEnclosingEgo-v0": "ego"},
+    benchmark_config={"scenario": "random", "n_agents": 6},
+    main_metrics=("radius_error_max", "spacing_error_deg_max", "control_effort", "min_distance"),
+    main_series="radius_error",
+)
+
+__all__ = ["ENTRY", "parallel_env", "env", "raw_env", "Task"]

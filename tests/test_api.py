@@ -1,7 +1,7 @@
 """The official PettingZoo and Gymnasium checkers over every registered task.
 
-Each task declares the configurations to check in ``Task.test_configs`` and its
-Gymnasium ids in ``Task.gym_ids``; adding a task to ``mrenvs.TASKS`` covers it.
+Each task declares the configurations to check in ``mrenvs.task_entry(name).test_configs`` and its
+Gymnasium ids in ``.gym_ids``; adding a task to ``mrenvs.TASKS`` covers it.
 Warnings raised by the checkers are failures.
 """
 
@@ -27,9 +27,9 @@ import mrenvs
 CASES = [
     (name, cfg)
     for name in mrenvs.TASKS
-    for cfg in mrenvs.task_module(name).Task.test_configs
+    for cfg in mrenvs.task_entry(name).test_configs
 ]
-GYM_IDS = [gid for name in mrenvs.TASKS for gid in mrenvs.task_module(name).Task.gym_ids]
+GYM_IDS = [gid for name in mrenvs.TASKS for gid in mrenvs.task_entry(name).gym_ids]
 
 
 def _id(case):

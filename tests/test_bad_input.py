@@ -98,7 +98,7 @@ def test_config_errors(name):
 
 
 @pytest.mark.parametrize(
-    "gym_id", [g for n in mrenvs.TASKS for g in mrenvs.task_module(n).Task.gym_ids]
+    "gym_id", [g for n in mrenvs.TASKS for g in mrenvs.task_entry(n).gym_ids]
 )
 def test_gymnasium_faces_reject_bad_actions(gym_id):
     env = gymnasium.make(gym_id).unwrapped

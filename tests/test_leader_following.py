@@ -499,4 +499,4 @@ def test_paper_figures(tmp_path):
 
 def test_registered():
     assert "leader_following" in mrenvs.TASKS
-    assert {"n_agents": 3, "sampling": "random"} in LeaderFollowing.test_configs
+    assert {"n_agents": 3, "sampling": "random"} in mrenvs.task_entry("leader_following").test_configs

@@ -15,7 +15,7 @@ import pytest
 
 import mrenvs
 
-GYM_IDS = [g for n in mrenvs.TASKS for g in mrenvs.task_module(n).Task.gym_ids]
+GYM_IDS = [g for n in mrenvs.TASKS for g in mrenvs.task_entry(n).gym_ids]
 
 
 @pytest.mark.parametrize("gym_id", GYM_IDS)
@@ -49,7 +49,7 @@ def test_sb3_vec_env_rows_are_single_envs(task):
     venv = mrenvs.make_vec(task, num_envs=2, mode="team", max_cycles=5)
     venv.seed(4)
     obs = venv.reset()
-    gym_id = next(g for g, f in mrenvs.task_module(task).Task.gym_ids.items()
+    gym_id = next(g for g, f in mrenvs.task_entry(task).gym_ids.items()
                   if (f if isinstance(f, str) else f[0]) == "team")
     for e in range(2):
         env = gymnasium.make(gym_id, max_cycles=5).unwrapped

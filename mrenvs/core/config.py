@@ -17,13 +17,19 @@ class ConfigError(ValueError):
 class TaskConfig:
     """Fields every task has. Subclasses add their own and extend :meth:`validate`.
 
-    ``dt`` is the control period (the action is held over it), ``substeps`` the
-    number of RK4 steps per period, ``episode_time`` the episode length in seconds
-    (``None``: the task's default), ``max_cycles`` PettingZoo's episode length in
-    steps, which overrides ``episode_time``.
+    Time is configured here, for every task alike (the simulator owns it):
+
+    - ``dt``: the control period, the inner controller's sampling period;
+    - ``action_repeat``: control periods per env step (the policy's action is held over
+      them; one env step lasts ``dt * action_repeat``, the task's ``step_dt``);
+    - ``substeps``: RK4 steps per control period;
+    - ``episode_time``: the episode length in seconds (``None``: the task's default);
+    - ``max_cycles``: PettingZoo's episode length in env steps, which overrides
+      ``episode_time``.
     """
 
     dt: float = 0.05
+    action_repeat: int = 1
     substeps: int = 5
     episode_time: float | None = None
     max_cycles: int | None = None
@@ -44,8 +50,8 @@ class TaskConfig:
 
     def validate(self) -> None:
         _positive(self, "dt")
-        if not isinstance(self.substeps, int) or isinstance(self.substeps, bool) or self.substeps < 1:
-            raise ConfigError(f"substeps must be an integer >= 1, got {self.substeps!r}")
+        check_int(self, "substeps", 1)
+        check_int(self, "action_repeat", 1)
         if self.episode_time is not None:
             _positive(self, "episode_time")
         if self.max_cycles is not None and (
@@ -56,6 +62,11 @@ class TaskConfig:
 
     def replace(self: C, **changes: Any) -> C:
         return dataclasses.replace(self, **changes)
+
+    @property
+    def step_dt(self) -> float:
+        """The length of one env step, ``dt * action_repeat`` (seconds)."""
+        return self.dt * self.action_repeat
 
 
 def _positive(cfg: Any, name: str) -> None:

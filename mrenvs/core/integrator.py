@@ -22,15 +22,26 @@ def _axpy(x: State, a: float, k: State) -> State:
     return out
 
 
-def rk4_step(f: Derivative, t: np.ndarray, x: State, h: float) -> State:
+def rk4_step(f: Derivative, t: np.ndarray, x: State, h: float, stage: int | None = None) -> State:
     """One classical RK4 step of size ``h`` for ``x' = f(t, x)``.
 
     Keys of ``x`` that ``f`` does not return are treated as constants over the step.
+    With ``stage`` (an integer), ``f`` is called as ``f(t, x, stage=k)`` where ``k`` indexes
+    the half-step grid of the control period: ``stage`` at ``t``, ``stage + 1`` at
+    ``t + h/2``, ``stage + 2`` at ``t + h``. A task whose input is known in closed form on
+    that grid (an exactly propagated exosystem) tabulates it once per period and reads it
+    by ``k``.
     """
-    k1 = f(t, x)
-    k2 = f(t + 0.5 * h, _axpy(x, 0.5 * h, k1))
-    k3 = f(t + 0.5 * h, _axpy(x, 0.5 * h, k2))
-    k4 = f(t + h, _axpy(x, h, k3))
+    if stage is None:
+        k1 = f(t, x)
+        k2 = f(t + 0.5 * h, _axpy(x, 0.5 * h, k1))
+        k3 = f(t + 0.5 * h, _axpy(x, 0.5 * h, k2))
+        k4 = f(t + h, _axpy(x, h, k3))
+    else:
+        k1 = f(t, x, stage=stage)
+        k2 = f(t + 0.5 * h, _axpy(x, 0.5 * h, k1), stage=stage + 1)
+        k3 = f(t + 0.5 * h, _axpy(x, 0.5 * h, k2), stage=stage + 1)
+        k4 = f(t + h, _axpy(x, h, k3), stage=stage + 2)
     out = dict(x)
     for name in k1:
         # x + h/6 (k1 + 2 k2 + 2 k3 + k4), summed in that order, in one buffer (each step
@@ -45,9 +56,14 @@ def rk4_step(f: Derivative, t: np.ndarray, x: State, h: float) -> State:
     return out
 
 
-def integrate(f: Derivative, t: np.ndarray, x: State, dt: float, substeps: int = 1) -> State:
-    """Advance ``x`` by one control period ``dt`` with ``substeps`` RK4 steps."""
+def integrate(f: Derivative, t: np.ndarray, x: State, dt: float, substeps: int = 1,
+              staged: bool = False) -> State:
+    """Advance ``x`` by one control period ``dt`` with ``substeps`` RK4 steps.
+
+    ``staged=True`` passes the half-step grid index to ``f`` (see :func:`rk4_step`): the
+    ``2 * substeps + 1`` instants ``j h / 2`` of the period are ``stage = 0 ... 2 substeps``.
+    """
     h = dt / substeps
     for j in range(substeps):
-        x = rk4_step(f, t + j * h, x, h)
+        x = rk4_step(f, t + j * h, x, h, stage=2 * j if staged else None)
     return x

@@ -11,6 +11,7 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
+from .layout import Layout
 from .render import FrameRenderer
 from .sim import BatchedSim
 from .task import Task
@@ -25,7 +26,10 @@ class PublicInfo:
 
     ``params`` is the task's public parameter set (gains, radii, exosystem
     matrices, reference trajectories); ``act_low``/``act_high`` are the physical
-    bounds onto which the normalised ``[-1, 1]`` actions are mapped.
+    bounds onto which the normalised ``[-1, 1]`` actions are mapped; ``obs_layout``
+    names the observation's columns (:class:`mrenvs.core.layout.Layout`): a policy
+    reads ``obs_layout.get(obs, "bearing")``, never a raw column index. ``dt`` is the
+    control period and ``step_dt`` one env step (``dt * action_repeat``).
     """
 
     task: str
@@ -35,6 +39,8 @@ class PublicInfo:
     act_high: np.ndarray
     obs_dim: int
     params: Any
+    obs_layout: Layout | None = None
+    step_dt: float | None = None
 
 
 def public_info(task: Task) -> PublicInfo:
@@ -46,6 +52,8 @@ def public_info(task: Task) -> PublicInfo:
         act_high=task.act_high.copy(),
         obs_dim=int(task.obs_low.shape[0]),
         params=task.params,
+        obs_layout=getattr(task, "obs_layout", None),
+        step_dt=task.step_dt,
     )
 
 

@@ -50,6 +50,8 @@ class BatchedSim:
         self.num_envs = num_envs
         self.rngs = make_rngs(None, num_envs)
         self.steps = np.zeros(num_envs, dtype=np.int64)
+        self.periods = np.zeros(num_envs, dtype=np.int64)  # control periods done
+        self.action_repeat = int(config.action_repeat)
         self.max_cycles = self._horizon(config)
         task = self.task
         self._act_mid = 0.5 * (task.act_high + task.act_low)
@@ -60,7 +62,7 @@ class BatchedSim:
         if config.max_cycles is not None:
             return int(config.max_cycles)
         episode_time = config.episode_time or self.task.default_episode_time
-        return max(1, int(round(episode_time / self.task.dt)))  # the task's control period
+        return max(1, int(round(episode_time / self.task.step_dt)))
 
     # ------------------------------------------------------------------
     def reset(
@@ -83,6 +85,7 @@ class BatchedSim:
                 self.rngs[i] = new[k]
             self._seeded = True
         self.steps[env_ids] = 0
+        self.periods[env_ids] = 0
         self.last_action[env_ids] = 0.0
         self.task.t[env_ids] = 0.0
         rngs = self.rngs
@@ -132,9 +135,14 @@ class BatchedSim:
         physical = self.to_physical(action)
         self.last_action = physical
         task.apply_action(physical)
-        task.x = integrate(task.derivative, task.t, task.x, task.dt, self.config.substeps)
+        substeps, staged = self.config.substeps, task.staged
+        for _ in range(self.action_repeat):
+            task.before_period()
+            task.x = integrate(task.derivative, task.t, task.x, task.dt, substeps, staged)
+            self.periods += 1
+            task.t = self.periods * task.dt  # no drift from repeated addition
+            task.after_period()
         self.steps += 1
-        task.t = self.steps * task.dt  # no drift from repeated addition
         task.post_step()
         reward = task.reward()
         terminated = task.terminated()

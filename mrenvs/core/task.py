@@ -6,12 +6,22 @@ the step path loops over envs or agents in Python. The simulator
 (:class:`mrenvs.core.sim.BatchedSim`) calls the hooks in this order::
 
     reset(env_ids, rngs)                        # on reset, for a subset of envs
-    apply_action(action)                        # physical, clipped; network layer here
-    x <- RK4(derivative, x, dt, substeps)       # action held over the period
-    post_step()                                 # buffers, triggers, accumulators
+    apply_action(action)                        # physical, clipped; once per env step
+    repeat config.action_repeat times:          # the control periods of one env step
+        before_period()                         # inner controller: sample, quantize, hold
+        x <- RK4(derivative, x, dt, substeps)   # input held over the period
+        t <- (periods done) * dt
+        after_period()                          # per-period buffers, filters, statistics
+    post_step()                                 # per-step buffers, triggers, statistics
     reward(), terminated(), observe(), metrics()
 
 and, on demand, ``summary(env_id)``, ``global_state()`` and ``draw(ax, env_id)``.
+
+Time belongs to the simulator: ``self.dt`` is the control period (``config.dt``),
+``self.step_dt`` one env step (``dt * config.action_repeat``) and ``self.t`` the time of
+every env, which the simulator sets; a task never redefines them or runs its own
+integrator loop. A task whose input is tabulated on the RK4 half-step grid sets
+``staged = True`` and receives ``stage=k`` in :meth:`Task.derivative`.
 """
 
 from __future__ import annotations
@@ -23,6 +33,7 @@ import numpy as np
 
 from .config import TaskConfig
 from .integrator import State
+from .layout import Layout
 
 
 class Task(ABC):
@@ -37,8 +48,10 @@ class Task(ABC):
     (physical action bounds per agent; the faces expose a ``[-1, 1]`` Box mapped
     affinely onto them), ``state_low``/``state_high`` (finite bounds of
     :meth:`global_state`; observations and states are saturated into their bounds),
-    ``params`` (the public parameters an expert may read) and ``x`` (the state
-    dict integrated by RK4).
+    ``params`` (the public parameters an expert may read), ``obs_layout`` (the named
+    columns of the observation, :class:`~mrenvs.core.layout.Layout`; the task writes its
+    observation and experts read it by these names) and ``x`` (the state dict integrated
+    by RK4).
     """
 
     name: ClassVar[str]
@@ -46,17 +59,9 @@ class Task(ABC):
     Config: ClassVar[type[TaskConfig]]
     default_episode_time: ClassVar[float]
     render_fps: ClassVar[int] = 20
-    #: Configurations the shared checker tests run (kwargs for ``parallel_env``).
-    test_configs: ClassVar[tuple[dict[str, Any], ...]] = ({},)
-    #: Gymnasium ids registered for this task: ``{id: face}`` with face in
-    #: ``{"team", "ego"}``, or ``{id: (face, default_kwargs)}``.
-    gym_ids: ClassVar[dict[str, str | tuple[str, dict[str, Any]]]] = {}
-    #: Configuration of the benchmark's episodes (``agents.benchmark``).
-    benchmark_config: ClassVar[dict[str, Any]] = {}
-    #: Episode-summary keys tabulated by the benchmark (lower is better unless noted).
-    main_metrics: ClassVar[tuple[str, ...]] = ()
-    #: Per-step metric whose max over agents is plotted over time by the benchmark.
-    main_series: ClassVar[str] = ""
+    # Gymnasium ids, test configurations and benchmark settings are not simulation: they
+    # live in the task's registry entry (``ENTRY`` in its versioned module, see
+    # :mod:`mrenvs.core.registry`).
 
     agents: list[str]
     obs_low: np.ndarray
@@ -66,12 +71,17 @@ class Task(ABC):
     state_low: np.ndarray
     state_high: np.ndarray
     params: Any
+    obs_layout: Layout
     x: State
+
+    #: ``derivative`` takes ``stage=k``, the RK4 half-step grid index (see integrator)
+    staged: ClassVar[bool] = False
 
     def __init__(self, config: TaskConfig, num_envs: int) -> None:
         self.config = config
         self.num_envs = num_envs
-        self.dt = float(config.dt)
+        self.dt = float(config.dt)  # the control period
+        self.step_dt = float(config.dt) * int(config.action_repeat)  # one env step
         self.t = np.zeros(num_envs)
 
     @property
@@ -91,12 +101,20 @@ class Task(ABC):
         """
         self.u = action
 
+    def before_period(self) -> None:
+        """Start one control period (``self.t`` is its start): the inner controller's
+        sampling, quantization or hold. Called ``action_repeat`` times per env step."""
+
     @abstractmethod
     def derivative(self, t: np.ndarray, x: State) -> State:
-        """Right-hand side of the closed plant, used by RK4 with ``self.u`` held."""
+        """Right-hand side of the closed plant, used by RK4 with the period's input held."""
+
+    def after_period(self) -> None:
+        """End one control period (``self.t`` already advanced): per-period buffers,
+        filters and statistics. Called ``action_repeat`` times per env step."""
 
     def post_step(self) -> None:
-        """Update buffers and accumulators after integration (``t`` already advanced)."""
+        """Update buffers and accumulators after the env step (``t`` already advanced)."""
 
     @abstractmethod
     def observe(self) -> np.ndarray:

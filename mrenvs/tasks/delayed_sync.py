@@ -440,11 +440,6 @@ class DelayedSync(Task):
     Config = DelayedSyncConfig
     default_episode_time = 25.0
     render_fps = 25
-    test_configs = ({}, {"n_agents": 5}, {"n_agents": 2, "init_noise_deg": 15.0, "action_repeat": 10})
-    gym_ids = {"mrenvs/DelayedSync-v0": "team"}
-    benchmark_config = {"episode_time": 10.0, "init_noise_deg": 5.0, "metric_window": 5.0}
-    main_metrics = ("rms_tracking_error", "rms_sync_error", "rms_subtask_error", "max_tracking_error")
-    main_series = "tracking_error"
 
     def __init__(self, config: DelayedSyncConfig, num_envs: int) -> None:
         super().__init__(config, num_envs)

@@ -396,12 +396,6 @@ class Dislodging(Task):
     Config = DislodgingConfig
     default_episode_time = 60.0
     render_fps = 20
-    test_configs = ({}, {"enemy": "agent"}, {"example": 2, "case": "random"})
-    gym_ids = {"mrenvs/Dislodging-v0": "team"}
-    benchmark_config = {"case": "random"}
-    main_metrics = ("failure", "safety_cost", "steps_outside_band", "convergence_time",
-                    "transmissions_v", "transmissions_omega", "effort")
-    main_series = "band_violation"
 
     def __init__(self, config: DislodgingConfig, num_envs: int) -> None:
         super().__init__(config, num_envs)

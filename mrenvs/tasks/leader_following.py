@@ -432,14 +432,6 @@ class LeaderFollowing(Task):
     Config = LeaderFollowingConfig
     default_episode_time = 100.0
     render_fps = 20
-    test_configs = tuple(
-        {"n_agents": n, "sampling": s} for n in (1, 3) for s in ("periodic", "random")
-    ) + ({"n_agents": 3, "sampling": "random", "scenario": "random", "leader": "time_varying"},)
-    gym_ids = {"mrenvs/LeaderFollowing-v0": "team",
-               "mrenvs/LeaderFollowingEgo-v0": ("ego", {"n_agents": 3})}
-    benchmark_config = {"scenario": "random", "n_agents": 3, "sampling": "random", "episode_time": 50.0}
-    main_metrics = ("formation_error_max", "cost_mean", "min_distance")
-    main_series = "formation_error"
 
     def __init__(self, config: LeaderFollowingConfig, num_envs: int) -> None:
         super().__init__(config, num_envs)

@@ -410,17 +410,6 @@ class ManipulatorConsensus(Task):
     Config = ManipulatorConsensusConfig
     default_episode_time = 30.0
     render_fps = 20
-    test_configs = (
-        {},
-        {"observer": "exact"},
-        {"quantizer": False},
-        {"observer": "exact", "quantizer": False},
-        {"scenario": "random", "action_repeat": 10},
-    )
-    gym_ids = {"mrenvs/ManipulatorConsensus-v0": "team"}
-    benchmark_config = {"scenario": "random", "episode_time": 5.0}
-    main_metrics = ("error_at_T", "error_at_5s", "rms_error_after_T", "funnel_violations")
-    main_series = "tracking_error"
 
     def __init__(self, config: ManipulatorConsensusConfig, num_envs: int) -> None:
         super().__init__(config, num_envs)

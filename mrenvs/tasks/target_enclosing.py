@@ -248,13 +248,6 @@ class TargetEnclosing(Task):
     Config = TargetEnclosingConfig
     default_episode_time = 150.0
     render_fps = 20
-    test_configs = tuple(
-        {"scenario": s, "n_agents": n} for s in ("paper", "random") for n in (3, 6, 9)
-    )
-    gym_ids = {"mrenvs/TargetEnclosing-v0": "team", "mrenvs/TargetEnclosingEgo-v0": "ego"}
-    benchmark_config = {"scenario": "random", "n_agents": 6}
-    main_metrics = ("radius_error_max", "spacing_error_deg_max", "control_effort", "min_distance")
-    main_series = "radius_error"
 
     def __init__(self, config: TargetEnclosingConfig, num_envs: int) -> None:
         super().__init__(config, num_envs)

@@ -1,0 +1,51 @@
+"""A task's registry entry: how the project around the simulation uses a task.
+
+The :class:`~mrenvs.core.task.Task` subclass holds the simulation hooks only. Everything
+else a task contributes (its Gymnasium ids, the configurations the shared checker tests
+run, the benchmark's episodes and the metrics it tabulates) lives in one
+:class:`TaskEntry`, declared as ``ENTRY`` in the task's versioned module
+(``mrenvs/<task>_v<N>.py``) and found with :func:`mrenvs.task_entry`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from .task import Task
+
+#: a Gymnasium id's face: ``"team"`` (one agent acts for the whole team), ``"ego"`` (one
+#: robot learns, its teammates run the registered expert), or ``(face, default_kwargs)``
+GymFace = str | tuple[str, dict[str, Any]]
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskEntry:
+    """Registry entry of one task (see the module docs).
+
+    ``test_configs``: keyword sets for ``parallel_env`` that the shared checker tests run;
+    ``benchmark_config``: the configuration of the benchmark's (and training's) episodes;
+    ``main_metrics``: episode-summary keys the benchmark tabulates (lower is better);
+    ``main_series``: the per-step metric whose max over agents is plotted over time.
+    """
+
+    task: type[Task]
+    gym_ids: dict[str, GymFace] = dataclasses.field(default_factory=dict)
+    test_configs: tuple[dict[str, Any], ...] = ({},)
+    benchmark_config: dict[str, Any] = dataclasses.field(default_factory=dict)
+    main_metrics: tuple[str, ...] = ()
+    main_series: str = ""
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.task, type) and issubclass(self.task, Task)):
+            raise TypeError(f"TaskEntry.task must be a Task subclass, got {self.task!r}")
+        for gym_id, face in self.gym_ids.items():
+            name = face if isinstance(face, str) else face[0]
+            if name not in ("team", "ego"):
+                raise ValueError(f"{gym_id}: unknown face {name!r} (faces: 'team', 'ego')")
+        for cfg in (*self.test_configs, self.benchmark_config):
+            self.task.Config.from_kwargs(**cfg)  # a typo fails at import, not in a benchmark
+
+    @property
+    def name(self) -> str:
+        return self.task.name

@@ -1,0 +1,115 @@
+"""Reproducing the papers: run a task's expert, record what the figures need, draw them.
+
+This is an application layer on top of :mod:`baselines` (like :mod:`mrenvs.grade` and
+:mod:`mrenvs.play`): the simulation packages never import it. Every task has the same
+two entry points::
+
+    run = run_expert("target_enclosing", {"scenario": "paper"}, num_envs=1, record=True)
+    run.summaries[0]["radius_error_max"], run.trace["t"], run.trace["pose"]
+    paths = draw_paper_figures("target_enclosing", "out/figures")
+
+and a module ``mrenvs.reproduce.<task>`` with the task's ``record(task, expert)`` (the
+per-step arrays its figures and reproduction tests read) and its
+``draw_paper_figures(out_dir, **config)``. From the shell::
+
+    python -m mrenvs.reproduce target_enclosing out/figures
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from baselines import make_expert_core
+from mrenvs.core.parallel import public_info
+from mrenvs.core.sim import BatchedSim
+
+Recorder = Callable[[Any, Any], Mapping[str, Any]]
+
+
+@dataclasses.dataclass
+class ExpertRun:
+    """One batch of expert episodes.
+
+    ``summaries``: the episode summary of every env (at its end: termination or truncation);
+    ``trace``: per recorded instant (the start, then every ``record_every`` steps), the
+    task recorder's arrays stacked along a new first axis, plus ``t`` ``(T, E)``; empty when
+    not recorded. ``sim`` and ``expert`` are left at the end of the run.
+    """
+
+    summaries: list[dict[str, Any]]
+    trace: dict[str, np.ndarray]
+    sim: BatchedSim
+    expert: Any
+
+
+def task_reproduction(task: str):
+    """The module ``mrenvs.reproduce.<task>`` (``record``, ``draw_paper_figures``)."""
+    import mrenvs
+
+    if task not in mrenvs.TASKS:
+        raise ValueError(f"unknown task {task!r}; tasks are {list(mrenvs.TASKS)}")
+    return importlib.import_module(f"mrenvs.reproduce.{task}")
+
+
+def run_expert(task: str, config: Mapping[str, Any] | None = None, *, num_envs: int = 1,
+               seed: int = 0, expert_options: Mapping[str, Any] | None = None,
+               record: bool = False, record_every: int = 1) -> ExpertRun:
+    """Run the expert of ``task`` on ``num_envs`` envs of ``config`` until every env's episode ended.
+
+    The expert reads only observations and the public parameters (as any policy does);
+    the recorder reads the simulator, for diagnostics and figures. Env ``i`` is seeded
+    with ``seed + i``.
+    """
+    import mrenvs
+
+    if not isinstance(record_every, int) or record_every < 1:
+        raise ValueError(f"record_every must be an integer >= 1, got {record_every!r}")
+    task_cls = mrenvs.task_module(task).Task
+    cfg = task_cls.Config.from_kwargs(**dict(config or {}))
+    sim = BatchedSim(task_cls, cfg, num_envs=num_envs)
+    obs = sim.reset(seed=seed)
+    expert = make_expert_core(public_info(sim.task), num_envs=num_envs, **dict(expert_options or {}))
+    expert.reset()
+    recorder: Recorder | None = task_reproduction(task).record if record else None
+    rows: list[Mapping[str, Any]] = []
+
+    def keep() -> None:
+        if recorder is not None:
+            row = {"t": sim.task.t.copy()}
+            row.update({k: np.array(v, copy=True) for k, v in recorder(sim.task, expert).items()})
+            rows.append(row)
+
+    keep()
+    done = np.zeros(num_envs, dtype=bool)
+    summaries: list[dict[str, Any] | None] = [None] * num_envs
+    step = 0
+    while not done.all():
+        obs, _, term, trunc = sim.step(expert.act(obs))
+        step += 1
+        end = (term.any(axis=1) | trunc.any(axis=1)) & ~done
+        if end.any():
+            ids = np.flatnonzero(end)
+            for i, s in zip(ids, sim.task.summaries(ids)):
+                summaries[int(i)] = s
+            done |= end
+        if step % record_every == 0 or done.all():
+            keep()
+    trace = {k: np.stack([r[k] for r in rows]) for k in rows[0]} if rows else {}
+    return ExpertRun(summaries=summaries, trace=trace, sim=sim, expert=expert)  # type: ignore[arg-type]
+
+
+def draw_paper_figures(task: str, out_dir: str | Path, **config: Any) -> list[Path]:
+    """Re-run the expert on the paper's scenario (``config`` overrides it) and write the
+    paper's figures as PNG into ``out_dir``; returns their paths."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    return list(task_reproduction(task).draw_paper_figures(out, **config))
+
+
+__all__ = ["ExpertRun", "draw_paper_figures", "run_expert", "task_reproduction"]
