@@ -15,7 +15,8 @@ checkpoint and the loaded policy applies them.
 
 ``--backend rllib`` trains multi-agent PPO with RLlib instead (see
 :mod:`agents.rllib_backend`); ``train.py sweep --config sweeps/NAME.yaml`` runs a Ray
-Tune sweep (see :mod:`agents.sweep`).
+Tune sweep (see :mod:`agents.sweep`; :mod:`agents.cli` dispatches ``train.py``'s
+command line, so this module does not import the sweep, which imports it).
 
 The run folder keeps ``config.json`` (the full configuration and package
 versions), ``checkpoints/step_N.zip`` and ``checkpoints/latest.zip`` (Ctrl-C saves
@@ -371,13 +372,8 @@ def run_training(cfg: dict[str, Any], run: Path, resume: bool = False) -> Any:
 
 
 def main(argv: list[str] | None = None) -> None:
-    argv = sys.argv[1:] if argv is None else argv
-    if argv[:1] == ["sweep"]:
-        from .sweep import main as sweep_main
-
-        sweep_main(argv[1:])
-        return
-    args = parse_args(argv)
+    """Train (or ``--resume``) one run from the command line (sweeps: :mod:`agents.cli`)."""
+    args = parse_args(sys.argv[1:] if argv is None else argv)
     if args.resume:
         run = Path(args.resume)
         cfg = json.loads((run / "config.json").read_text())

@@ -3,6 +3,11 @@
 ``make_expert(env, **options)`` returns the expert of the env's task for a
 PettingZoo parallel env or any Gymnasium face; it reads only observations and the
 task's public parameters (``env.public``).
+
+The simulation package never imports this one: importing it registers every expert with
+:func:`mrenvs.core.policies.register_expert_factory`, and the entry points of the group
+``mrenvs.experts`` (``pyproject.toml``) name the same classes, so the ego faces find their
+teammates' expert either way.
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from mrenvs.core.parallel import PublicInfo
+from mrenvs.core.policies import register_expert_factory
 
 from ._adapter import ExpertPolicy
 from .delayed_sync import DelayedSyncExpert
@@ -29,6 +35,8 @@ EXPERTS: dict[str, Callable[..., Any]] = {
     "delayed_sync": DelayedSyncExpert,
     "dislodging": DislodgingExpert,
 }
+for _task, _expert in EXPERTS.items():
+    register_expert_factory(_task, _expert)
 
 
 def make_expert_core(public: PublicInfo, agent_ids: np.ndarray | None = None, num_envs: int = 1,

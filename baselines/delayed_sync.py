@@ -1,6 +1,7 @@
 """The paper's robust output-feedback (OFB) synchronization controller (spec §7-§8).
 
-Each arm computes its torque from its own observation only - joint angles ``q_i``,
+Each arm computes its torque from its own observation only (read by name through
+``public.obs_layout``) - joint angles ``q_i``,
 tracking error ``e_i``, the reference ``x_d, x_d', x_d''``, its filter signals
 ``r_fi, e_fi`` (computed by the environment, eqs. 3-5) and the in-neighbour's delayed
 message ``(e_j, r_fj)(t - T_ij(t))`` - plus the public parameters: exact link lengths
@@ -87,7 +88,7 @@ class DelayedSyncExpert:
         lengths = p.link_lengths[ids]
         self.arm = make_arm(self.theta_hat, lengths, p.bases[ids])  # kinematics (exact)
         self.S = p.subtask_vector
-        self.ix = p.obs_index
+        self.obs_layout = public.obs_layout
         self.scale = public.act_high
 
     def reset(self, env_ids: np.ndarray | None = None) -> None:
@@ -96,11 +97,9 @@ class DelayedSyncExpert:
     def torques(self, obs: np.ndarray) -> np.ndarray:
         """Physical joint torques ``(E, n, 3)`` of eq. 13."""
         obs = np.asarray(obs, dtype=np.float64)
-        ix = self.ix
-        q, e = obs[..., ix["q"]], obs[..., ix["e"]]
-        xd_dot, xd_ddot = obs[..., ix["xd_dot"]], obs[..., ix["xd_ddot"]]
-        rf, ef = obs[..., ix["r_f"]], obs[..., ix["e_f"]]
-        e_nb, rf_nb = obs[..., ix["neighbour_e"]], obs[..., ix["neighbour_r_f"]]
+        f = self.obs_layout.bind(obs)                                # the observation, by name
+        q, e, xd_dot, xd_ddot = f.q, f.e, f.xd_dot, f.xd_ddot
+        rf, ef, e_nb, rf_nb = f.r_f, f.e_f, f.neighbour_e, f.neighbour_r_f
         k1, k2, alpha = self.k1, self.k2, self.alpha
 
         jac = self.arm.jacobian(q)                                   # (E, n, 2, 3)

@@ -1,10 +1,11 @@
 """The paper's sampled-data state feedback for leader following (eqs. 6, 9, 33; spec §7, §8).
 
-Each follower runs the law on its own observation only: the sampled error ``X_i(t_k)``
-(eq. 9, offsets already removed by the environment's network), the leader's reference
-``(v_r, w_r)(t_k)`` received with it and the ``fresh`` flag, plus the task's public
-parameters (published gain, input box, ``h_max``, polytope half-width). The environment
-holds the command between samples (zero-order hold), so the law is::
+Each follower runs the law on its own observation only, read by name through
+``public.obs_layout``: the sampled error ``X`` (``X_i(t_k)``, eq. 9, offsets already removed
+by the environment's network), the leader's reference ``v_r``, ``w_r`` received with it and
+the ``fresh`` flag, plus the task's public parameters (published gain, input box,
+``h_max``, polytope half-width). The environment holds the command between samples
+(zero-order hold), so the law is::
 
     U_k = clip(K X_i(t_k), -u_max, u_max)          (eq. 6 with the sign convention of spec §3.4)
 
@@ -34,9 +35,6 @@ import numpy as np
 from scipy.linalg import expm
 
 from mrenvs.core.parallel import PublicInfo
-
-#: observation layout of the leader_following task
-X_SLICE, V_R, W_R, FRESH = slice(0, 3), 3, 4, 7
 
 
 def zoh(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
@@ -189,6 +187,7 @@ class LeaderFollowingExpert:
         p = public.params
         ids = np.arange(p.n_agents) if agent_ids is None else np.asarray(agent_ids)
         self.public = public
+        self.layout = public.obs_layout  # X, v_r, w_r, U, fresh, age
         self.num_envs = num_envs
         self.n = len(ids)
         self.K_fixed = np.asarray(p.K if K is None else K, dtype=float)
@@ -219,11 +218,13 @@ class LeaderFollowingExpert:
         return self.stats["solve_time_total"] / max(self.stats["solves"], 1)
 
     def _update_gains(self, obs: np.ndarray) -> None:
-        fresh = (obs[..., FRESH] > 0.5) | ~self._solved
+        get = self.layout.get
+        X, v_r, w_r = get(obs, "X"), get(obs, "v_r"), get(obs, "w_r")
+        fresh = (get(obs, "fresh") > 0.5) | ~self._solved
         for e, i in zip(*np.nonzero(fresh)):  # solver calls, only at sampling instants
-            self.lmi.set_reference(obs[e, i, V_R], obs[e, i, W_R])
+            self.lmi.set_reference(v_r[e, i], w_r[e, i])
             start = time.perf_counter()
-            out = self.lmi.solve(obs[e, i, X_SLICE])
+            out = self.lmi.solve(X[e, i])
             dt = time.perf_counter() - start
             st = self.stats
             st["solves"] += 1
@@ -241,7 +242,7 @@ class LeaderFollowingExpert:
         obs = np.asarray(obs, dtype=np.float64)
         if self.lmi is not None:
             self._update_gains(obs)
-        X = obs[..., X_SLICE]
+        X = self.layout.get(obs, "X")
         if self.lmi is None:
             U = X @ self.K_fixed.T
         else:

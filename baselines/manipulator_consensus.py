@@ -25,10 +25,12 @@ with ``r = r_bar(t)`` the capped time-scale ratio (eqs. 2-3, spec §7):
 ``r_max`` (``post_T="hold"``, spec §7 [Chosen]). ``beta_d(0) = beta(0)``,
 ``theta_hat(0) = 0``. Gains (spec §14): ``kappa = (10, 3, 3, 10)``, ``c = (2, 2, 2, 2)``,
 ``p0 = 1``, ``partial2 = 1``, ``gamma = 1``, ``sigma = 0.1``, BLF floor ``1e-3``.
-Discretisation (spec §13): the law is evaluated once per control period from the
-sampled observation; ``beta_d`` and ``theta_hat`` advance by forward Euler over
-``public.dt``. The sampled loop needs ``max(c) r_max dt <= 0.2`` (spec §7); a violating
-setting raises ``ValueError`` unless ``check_sampling=False``.
+Discretisation (spec §13): the law is evaluated once per env step from the sampled
+observation (read by the names of ``public.obs_layout``); ``beta_d`` and ``theta_hat``
+advance by forward Euler over one env step, ``public.step_dt`` (the control period
+``public.dt`` at the default ``action_repeat = 1``). The sampled loop needs
+``max(c) r_max step_dt <= 0.2`` (spec §7); a violating setting raises ``ValueError``
+unless ``check_sampling=False``.
 
 ``h``, ``r_max`` and ``post_T`` may be given per env (arrays / sequences of length
 ``num_envs``), so several variants run as rows of one batch.
@@ -43,36 +45,37 @@ PD + computed torque (spec §18.1)::
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
+from mrenvs.core.layout import Layout
 from mrenvs.core.parallel import PublicInfo
-from mrenvs.tasks.manipulator_consensus import time_scale_ratio
+from mrenvs.tasks.manipulator_consensus import NEIGHBOUR_SLOT, time_scale_ratio
 
 CONTROLLERS = ("pth", "pd_ct")
 
 
 class _Observation:
-    """The per-agent observation split into named, float64 arrays."""
+    """The per-agent observation split into named, float64 arrays (read by the names of
+    ``public.obs_layout``)."""
 
-    def __init__(self, obs: np.ndarray, layout: dict[str, slice], n_total: int) -> None:
+    def __init__(self, obs: np.ndarray, layout: Layout, n_total: int) -> None:
         obs = np.asarray(obs, dtype=np.float64)
         e, n = obs.shape[:2]
-        self.q = obs[..., layout["q"]]
-        self.dq = obs[..., layout["dq"]]
-        self.a = obs[..., layout["a_row"]]  # (E, n, N)
-        self.b = obs[..., layout["b"]][..., 0]
-        nb = obs[..., layout["neighbours"]].reshape(e, n, n_total, 4)
-        self.nq, self.ndq = nb[..., :2], nb[..., 2:]
-        leader = obs[..., layout["leader"]]
-        self.x0, self.v0 = leader[..., :2], leader[..., 2:]
-        est = obs[..., layout["estimate"]]
-        self.x_hat, self.v_hat, self.a_hat = est[..., :2], est[..., 2:4], est[..., 4:6]
-        self.t = obs[..., layout["t"]][..., 0]
-        f = obs[..., layout["funnel"]]
-        self.eta_l, self.eta_u, self.deta_l, self.deta_u = (f[..., k] for k in range(4))
+        field = functools.partial(layout.get, obs)
+        self.q, self.dq = field("q"), field("dq")
+        self.a = obs[..., layout.slice("a_row")]  # (E, n, N), also for N = 1
+        self.b = field("b")
+        slots = obs[..., layout.slice("neighbours")].reshape(e, n, n_total, NEIGHBOUR_SLOT.width)
+        self.nq, self.ndq = NEIGHBOUR_SLOT.get(slots, "q"), NEIGHBOUR_SLOT.get(slots, "dq")
+        self.x0, self.v0 = field("x0"), field("v0")  # zeros unless pinned
+        self.x_hat, self.v_hat, self.a_hat = field("x_hat"), field("v_hat"), field("a_hat")
+        self.t = field("t")
+        self.eta_l, self.eta_u = field("eta_l"), field("eta_u")
+        self.deta_l, self.deta_u = field("deta_l"), field("deta_u")
         self.weight = self.a.sum(-1) + self.b  # d_i + b_i
         self.finite = np.isfinite(obs).all(-1)
 
@@ -109,7 +112,7 @@ class PrescribedTimeHInfExpert:
         p = public.params
         self.public = public
         self.num_envs = num_envs
-        self.layout = p.obs_layout
+        self.layout = public.obs_layout
         self.n_total = p.n_agents
         n = p.n_agents if agent_ids is None else len(np.asarray(agent_ids))
         self.arm = p.arm
@@ -129,13 +132,13 @@ class PrescribedTimeHInfExpert:
         self.c = tuple(float(v) for v in c)
         self.p0, self.sigma, self.floor = float(p0), float(sigma), float(barrier_floor)
         self.hinf = 1.0 / (2.0 * gamma**2) + 0.5 * partial2**2
-        self.dt = float(public.dt)
+        self.dt = float(public.step_dt)  # act() runs once per env step
         worst = max(self.c) * float(self.r_max.max()) * self.dt
         if check_sampling and worst > 0.2 + 1e-9:
             raise ValueError(
                 f"sampled PTH loop unstable: max(c) r_max dt = {worst:.3g} > 0.2 (spec §7); lower "
-                f"r_max or the control period (dt = {self.dt:g} s, action_repeat = "
-                f"{p.action_repeat}), or pass check_sampling=False")
+                f"r_max or the env step (step_dt = {self.dt:g} s: control period {public.dt:g} s, "
+                f"action_repeat = {round(self.dt / public.dt)}), or pass check_sampling=False")
         self.scale = public.act_high
         self.beta_d = np.zeros((num_envs, n, 2))
         self.theta = np.zeros((num_envs, n, 2))
@@ -198,7 +201,7 @@ class PDComputedTorqueExpert:
         if not (np.isfinite(kp) and np.isfinite(kd) and kp > 0 and kd > 0):
             raise ValueError(f"kp and kd must be finite numbers > 0, got {kp!r}, {kd!r}")
         self.public = public
-        self.layout = p.obs_layout
+        self.layout = public.obs_layout
         self.n_total = p.n_agents
         self.arm = p.arm
         self.kp, self.kd = float(kp), float(kd)

@@ -1,18 +1,20 @@
 """The paper's disturbance-rejecting cyclic-pursuit controller (eqs. 16-21, spec §4).
 
 Each robot runs the law on its own observation only (body-frame target error
-``e_i``, the four separation angles, the command applied over the last period)
-and the task's public parameters (``r``, gains, ``S_i``, ``b``, ``c``, ``P_i``).
+``e_i``, the four separation angles, the command applied over the last step), read by
+name through ``public.obs_layout`` (fields ``e``, ``phi_pp``, ``phi_p``, ``phi_m``,
+``phi_mm``, ``u_applied``), and the task's public parameters (``r``, gains, ``S_i``,
+``b``, ``c``, ``P_i``).
 Internal states ``e_hat``, ``z_hat``, ``u_hat`` (eq. 15) stay attached to the
 robot id, so neighbour re-sorting is followed automatically: the angles in the
 observation are always those of the current order.
 
-Discretisation: the law is evaluated once per control period with the inputs
-held; the internal states are then advanced over the period by explicit Euler
+Discretisation: the law is evaluated once per env step with the inputs held; the
+internal states are then advanced over the step (``public.step_dt``) by explicit Euler
 sub-steps of at most ``internal_dt`` (default 5 ms) with the measurements frozen
 (spec §7: a single Euler step needs ``dt <= 0.02 s`` with ``K_i = 20 I``).
 The observer is driven by the command the environment actually applied
-(observation entries 6-7), which matters only when actions were clipped.
+(the observation's ``u_applied``), which matters only when actions were clipped.
 
 Options: ``eq20_sign="printed"`` uses the sign of eq. 20 as printed (a guard: the
 closed loop then fails, spec §4.1); ``compensate=False`` is the uncompensated
@@ -44,6 +46,7 @@ class TargetEnclosingExpert:
         p = public.params
         ids = np.arange(p.n_agents) if agent_ids is None else np.asarray(agent_ids)
         self.public = public
+        self.obs_layout = public.obs_layout
         self.num_envs = num_envs
         self.r, self.v0, self.k_v = p.radius, p.v0, p.k_v
         self.k_omega = p.k_omega if k_omega is None else float(k_omega)
@@ -60,8 +63,9 @@ class TargetEnclosingExpert:
         self.Pinv_c = p_inv @ self.c
         self.sign20 = 1.0 if eq20_sign == "reconstructed" else -1.0
         self.compensate = compensate
-        self.n_sub = max(1, math.ceil(public.dt / internal_dt - 1e-9))
-        self.h = public.dt / self.n_sub
+        step_dt = public.dt if public.step_dt is None else public.step_dt  # between observations
+        self.n_sub = max(1, math.ceil(step_dt / internal_dt - 1e-9))
+        self.h = step_dt / self.n_sub
         self.scale = public.act_high
         n, m = len(ids), self.S.shape[-1]
         self.e_hat = np.zeros((num_envs, n, 2))
@@ -81,11 +85,11 @@ class TargetEnclosingExpert:
 
     # ---- the law -----------------------------------------------------------
     def _command(self, obs: np.ndarray) -> np.ndarray:
+        field = self.obs_layout.get
         e_hat_x = self.e_hat[..., 0]
-        phi_p, phi_m = obs[..., 3], obs[..., 4]
-        delta = phi_p - phi_m
+        delta = field(obs, "phi_p") - field(obs, "phi_m")                    # Delta_i
         if not self.compensate:  # eq. 49 and the project's omega (spec §4)
-            e_x = obs[..., 0]
+            e_x = field(obs, "e")[..., 0]
             v = self.v0 + self.k_v * np.tanh(delta)
             w = v / self.r - self.k_omega * e_x / (self.r * np.sqrt(1 + e_x**2))
             return np.stack([v, w], axis=-1)
@@ -99,9 +103,11 @@ class TargetEnclosingExpert:
         return np.stack([v, w], axis=-1)
 
     def _advance(self, obs: np.ndarray, applied: np.ndarray) -> None:
-        """Integrate eqs. 19-21 over one period with frozen measurements ``obs``."""
-        e = obs[..., :2]
-        phi_pp, phi_p, phi_m, phi_mm = (obs[..., k] for k in (2, 3, 4, 5))
+        """Integrate eqs. 19-21 over one step with frozen measurements ``obs``."""
+        field = self.obs_layout.get
+        e = field(obs, "e")
+        phi_pp, phi_p = field(obs, "phi_pp"), field(obs, "phi_p")
+        phi_m, phi_mm = field(obs, "phi_m"), field(obs, "phi_mm")
         delta = phi_p - phi_m
         spacing = 2 * np.tanh(delta) - np.tanh(phi_pp - 2 * phi_p) - np.tanh(2 * phi_m - phi_mm)
         du = -(self.Pinv_b / self.r) * spacing[..., None]                    # eq. 21 input
@@ -129,7 +135,7 @@ class TargetEnclosingExpert:
         """Normalised actions for observations ``(E, n, 8)``."""
         obs = np.asarray(obs, dtype=np.float64)
         if self._pending is not None and self.compensate:
-            # advance over the period just elapsed, driven by the command actually applied
-            self._advance(self._pending, obs[..., 6:8])
+            # advance over the step just elapsed, driven by the command actually applied
+            self._advance(self._pending, self.obs_layout.get(obs, "u_applied"))
         self._pending = obs.copy()
         return self._command(obs) / self.scale

@@ -104,8 +104,7 @@ def floor_rate(name: str, num_envs: int, seconds: float) -> float | None:
     if robot is None:
         return None
     n = task.n_agents
-    # the arm tasks integrate their own control periods (action_repeat) at control_dt
-    dt = getattr(task, "control_dt", None) or getattr(task.config, "control_dt", None) or task.dt
+    dt = task.dt  # the control period: one RK4 integration of the robot model
     substeps = task.config.substeps
     # representative data: every state component uniform in [-pi, pi] (headings, joint angles),
     # inputs in [-1, 1]. A constant state (all headings 0.1) takes sin/cos's fastest path and

@@ -9,24 +9,24 @@ Two steps:
 1. Run one episode of the task's paper scenario under the expert with
    :func:`mrenvs.recording.rollout`, which records every per-step metric, and draw the
    task's main error signal per agent with matplotlib (``<task>_main_error.png``).
-2. Call the task's own ``draw_paper_figures(out_dir)``, which re-runs the expert on the
-   paper's scenario and writes the paper's figures as PNG pages.
+2. Call the reproduction app, ``mrenvs.reproduce.draw_paper_figures(task, out_dir)``,
+   which re-runs the expert on the paper's scenario (keywords override it) and writes the
+   paper's figures as PNG pages (``python -m mrenvs.reproduce TASK OUT_DIR`` from a shell).
 
 ``--quick`` shortens the episode (``--episode-time``, default 10 s) and passes the same
-horizon to ``draw_paper_figures`` where the task accepts it (otherwise step 2 is skipped).
-Prints the episode summary's main metrics and the path and size of every PNG written.
+horizon to ``draw_paper_figures``. Prints the episode summary's main metrics and the path
+and size of every PNG written.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
-import inspect
 from pathlib import Path
 
 import numpy as np
 
 import mrenvs
+import mrenvs.reproduce
 from baselines import make_expert
 from mrenvs.recording import rollout
 
@@ -86,16 +86,8 @@ def main(argv: list[str] | None = None) -> list[Path]:
     written = [main_error_figure(args.task, episode, out / f"{args.task}_main_error.png")]
 
     if not args.no_paper_figures:
-        module = importlib.import_module(f"mrenvs.tasks.{args.task}")
-        params = inspect.signature(module.draw_paper_figures).parameters
-        takes_time = "episode_time" in params or any(
-            q.kind is inspect.Parameter.VAR_KEYWORD for q in params.values())
-        if not args.quick:
-            written += list(module.draw_paper_figures(str(out)))
-        elif takes_time:
-            written += list(module.draw_paper_figures(str(out), episode_time=args.episode_time))
-        else:
-            print(f"  ({args.task}.draw_paper_figures has a fixed horizon: skipped with --quick)")
+        horizon = {"episode_time": args.episode_time} if args.quick else {}
+        written += mrenvs.reproduce.draw_paper_figures(args.task, out, **horizon)
     for path in written:
         print(f"wrote {path} ({Path(path).stat().st_size // 1024} KB)")
     return written

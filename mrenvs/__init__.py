@@ -2,7 +2,10 @@
 
 Each task is a PettingZoo parallel environment (``mrenvs.<task>_v0.parallel_env``)
 with an AEC view (``env``), Gymnasium faces registered under ``mrenvs/...`` and the
-paper's controller as an expert in :mod:`baselines`.
+paper's controller as an expert in :mod:`baselines`. The simulation never imports
+:mod:`baselines` (the ego faces find the expert through :mod:`mrenvs.core.policies`);
+the apps :mod:`mrenvs.grade`, :mod:`mrenvs.play` and :mod:`mrenvs.reproduce` sit on top
+of both (the import contracts are in ``pyproject.toml``).
 
 >>> import mrenvs
 >>> env = mrenvs.parallel_env("target_enclosing", n_agents=6)
@@ -10,36 +13,14 @@ paper's controller as an expert in :mod:`baselines`.
 
 from __future__ import annotations
 
-import importlib
 from typing import Any
 
+from .catalog import TASK_MODULES, TASKS, task_entry, task_module
 from .core.config import ConfigError
 from .core.registry import TaskEntry
 from .core.validation import ActionError
 
 __version__ = "0.1.0"
-
-#: Every task, by name: the versioned module that implements it.
-TASK_MODULES: dict[str, str] = {
-    "target_enclosing": "mrenvs.target_enclosing_v0",
-    "leader_following": "mrenvs.leader_following_v0",
-    "manipulator_consensus": "mrenvs.manipulator_consensus_v0",
-    "delayed_sync": "mrenvs.delayed_sync_v0",
-    "dislodging": "mrenvs.dislodging_v0",
-}
-TASKS: tuple[str, ...] = tuple(TASK_MODULES)
-
-
-def task_module(name: str):
-    """The versioned module of a task (``parallel_env``, ``env``, ``raw_env``, ``Task``)."""
-    if name not in TASK_MODULES:
-        raise ValueError(f"unknown task {name!r}; tasks are {list(TASKS)}")
-    return importlib.import_module(TASK_MODULES[name])
-
-
-def task_entry(name: str) -> TaskEntry:
-    """The registry entry of a task: Gymnasium ids, test and benchmark settings."""
-    return task_module(name).ENTRY
 
 
 def parallel_env(name: str, **kwargs: Any):
@@ -57,9 +38,9 @@ def make_vec(name: str, num_envs: int, mode: str = "shared", **kwargs: Any):
 
     ``mode="shared"``: every (env, agent) pair is one row (parameter sharing);
     ``"team"``/``"ego"``: one row per env. Needs stable-baselines3 (the ``rl`` extra).
-    See :class:`mrenvs.core.sb3_vec.BatchedVecEnv`.
+    See :class:`mrenvs.sb3.BatchedVecEnv`.
     """
-    from .core.sb3_vec import BatchedVecEnv
+    from .sb3 import BatchedVecEnv
 
     return BatchedVecEnv(name, num_envs, mode=mode, **kwargs)
 

@@ -3,7 +3,6 @@ from mrenvs.core.registry import TaskEntry
 from mrenvs.tasks.leader_following import (
     LeaderFollowing,
     __doc__,  # noqa: F401  (the env's documentation)
-    draw_paper_figures,
 )
 
 parallel_env, env, raw_env = task_entry_points(LeaderFollowing)
@@ -21,4 +20,4 @@ ENTRY = TaskEntry(
     main_series="formation_error",
 )
 
-__all__ = ["ENTRY", "parallel_env", "env", "raw_env", "Task", "draw_paper_figures"]
+__all__ = ["ENTRY", "parallel_env", "env", "raw_env", "Task"]

@@ -18,17 +18,23 @@ from mrenvs.core.sim import BatchedSim
 from mrenvs.core.validation import ActionError
 from mrenvs.delayed_sync_v0 import parallel_env
 from mrenvs.network.delays import DelayError, HistoryBuffer, SinusoidalDelays, check_delay_samples
+from mrenvs.reproduce.delayed_sync import draw_paper_figures, run_variants
+from mrenvs.tasks import delayed_sync_signals as signals
 from mrenvs.tasks.delayed_sync import (
+    M3_PARAMETERS,
+    OBS_LAYOUT,
     REGRESSOR_COLUMNS,
     TABLE_I,
+    TABLE_I_ROW,
     DelayedSync,
     DelayedSyncConfig,
-    draw_paper_figures,
     filter_matrices,
     make_arm,
-    run_expert,
     zoh,
 )
+
+#: Table I split into the eq. M3 parameters (N, 9) and the link lengths (N, 3)
+TABLE_I_COLUMNS = (TABLE_I_ROW.get(TABLE_I, "parameters"), TABLE_I_ROW.get(TABLE_I, "link_lengths"))
 
 
 # ---- network ---------------------------------------------------------------------------
@@ -71,6 +77,39 @@ def test_history_buffer_pushes_message_parts_in_place():
     with pytest.raises(DelayError, match="size 2"):
         parts.push((e,))
     np.testing.assert_array_equal(parts.step, whole.step)
+
+
+def test_history_buffer_read_matches_plain_interpolation():
+    """The flat-index read is per-edge linear interpolation with constant pre-history, also
+    for envs that restarted (their ring position differs) and delays across the whole ring."""
+    rng = np.random.default_rng(5)
+    buf = HistoryBuffer(4, 3, 2, 0.001, max_delay=0.02)
+    buf.reset(np.arange(4), rng.normal(size=(4, 3, 2)))
+    sources = np.array([1, 2, 0, 0])
+    for k in range(60):
+        if k == 40:
+            buf.reset(np.array([2]), rng.normal(size=(1, 3, 2)))
+        buf.push(rng.normal(size=(4, 3, 2)))
+        delay = rng.uniform(0.0, 0.02, size=(4, 4))
+        np.testing.assert_allclose(buf.read(sources, delay), buf.reference_read(sources, delay),
+                                   rtol=1e-12, atol=1e-12)
+
+
+def test_error_signal_kernels_match_their_plain_forms():
+    rng = np.random.default_rng(11)
+    x = rng.normal(size=(7, 5, 2))
+    np.testing.assert_allclose(signals.ee_pair_sq(x), signals.reference_ee_pair_sq(x), rtol=1e-13)
+    np.testing.assert_allclose(signals.planar_norm_sq(x), (x**2).sum(-1), rtol=1e-13)
+    q = rng.normal(size=(7, 5, 3))
+    np.testing.assert_allclose(signals.subtask_error(q), signals.reference_subtask_error(q),
+                               rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(signals.joint_speed_sq(q), signals.reference_joint_speed_sq(q),
+                               rtol=1e-13)
+    jac = make_arm(*TABLE_I_COLUMNS).jacobian(rng.normal(size=(7, 3, 3)))
+    np.testing.assert_allclose(signals.sigma_min(jac), signals.reference_sigma_min(jac),
+                               rtol=1e-8, atol=1e-12)
+    straight = make_arm(*TABLE_I_COLUMNS).jacobian(np.zeros((1, 3, 3)))
+    np.testing.assert_allclose(signals.sigma_min(straight), 0.0, atol=1e-7)  # rank 1
 
 
 def test_delay_laws_are_validated():
@@ -121,14 +160,15 @@ def test_filter_discretization_matches_spec():
 def test_regressor_is_eq_m3():
     """Y(q, v, a) theta = M a + C(q, v) v + F_d v (eq. M3) with the M1 mapping, and the
     (M1) entries of the spec for robot 1."""
-    arm = make_arm(TABLE_I[:, :9], TABLE_I[:, 9:])
+    arm = make_arm(*TABLE_I_COLUMNS)
     rng = np.random.default_rng(3)
     q, v, a = rng.normal(size=(3, 5, 3, 3))
     y = arm.regressor(q, v, a)[..., REGRESSOR_COLUMNS]
-    np.testing.assert_allclose((y @ TABLE_I[:, :9, None])[..., 0], arm.inverse_dynamics(q, v, a),
+    np.testing.assert_allclose((y @ TABLE_I_COLUMNS[0][..., None])[..., 0], arm.inverse_dynamics(q, v, a),
                                atol=1e-12)
-    th1, th2, th3 = TABLE_I[0, 3:6]
-    r1, r2, r3 = TABLE_I[0, :3]
+    robot_1 = M3_PARAMETERS.bind(TABLE_I_COLUMNS[0][0])
+    th1, th2, th3 = robot_1.theta
+    r1, r2, r3 = robot_1.rho
     qq = q[0, 0]
     c2, c3, c23 = np.cos(qq[1]), np.cos(qq[2]), np.cos(qq[1] + qq[2])
     m = arm.mass_matrix(qq)[0]
@@ -145,18 +185,23 @@ def test_spec_initial_state_and_parameters():
                                                 4.24, 1.92, 0.88], rtol=1e-12)
     np.testing.assert_allclose(p.theta_hat[1, 0], 0.224)
     np.testing.assert_allclose(p.theta_hat[2, 6], 4.08)
-    ix = p.obs_index
-    x0 = np.stack([obs[a][ix["x"]] for a in env.agents])
+    layout = env.public.obs_layout
+    assert layout == OBS_LAYOUT and layout.width == 21
+
+    def ix(a, name):
+        return layout.get(obs[a], name)
+
+    x0 = np.stack([ix(a, "x") for a in env.agents])
     np.testing.assert_allclose(x0, [[0.4562, 0.8467], [0.9500, 1.0552], [0.5105, 1.0880]], atol=1e-4)
-    e0 = np.linalg.norm(np.stack([obs[a][ix["e"]] for a in env.agents]), axis=1)
+    e0 = np.linalg.norm(np.stack([ix(a, "e") for a in env.agents]), axis=1)
     np.testing.assert_allclose(e0, [0.2495, 0.2943, 0.2670], atol=1e-4)
     s0 = [infos[a]["metrics"]["subtask_error"] for a in env.agents]
     np.testing.assert_allclose(s0, [-0.349, 0.175, 0.436], atol=1e-3)
     for a in env.agents:  # r_f(0) = 0, e_f(0) = 0, pre-history (e_j(0), 0)
-        np.testing.assert_allclose(obs[a][ix["r_f"]], 0.0, atol=1e-6)
-        np.testing.assert_allclose(obs[a][ix["e_f"]], 0.0)
-    np.testing.assert_allclose(obs["arm_1"][ix["neighbour_e"]], obs["arm_2"][ix["e"]])
-    np.testing.assert_allclose(obs["arm_3"][ix["neighbour_e"]], obs["arm_1"][ix["e"]])
+        np.testing.assert_allclose(ix(a, "r_f"), 0.0, atol=1e-6)
+        np.testing.assert_allclose(ix(a, "e_f"), 0.0)
+    np.testing.assert_allclose(ix("arm_1", "neighbour_e"), ix("arm_2", "e"))
+    np.testing.assert_allclose(ix("arm_3", "neighbour_e"), ix("arm_1", "e"))
     assert list(p.in_neighbour) == [1, 2, 0]
     assert list(parallel_env(ring="reverse").public.params.in_neighbour) == [2, 0, 1]
 
@@ -167,8 +212,7 @@ def paper_runs():
     variants = [{"synchronization": True}, {"synchronization": False},
                 {"synchronization": True, "subtask": False},
                 {"synchronization": True, "delay_scale": 4.0}]
-    res = run_expert(variants, episode_time=25.0, record_every=50)
-    return res["summaries"]
+    return run_variants(variants, episode_time=25.0, record_every=50).summaries
 
 
 def test_sync_on_reference_numbers(paper_runs):
@@ -218,8 +262,7 @@ def test_delay_scale_4_stays_bounded(paper_runs):
 # ---- shorter checks -----------------------------------------------------------------------
 def test_five_arm_ring_transient():
     """Spec §15: five arms in a ring meet (1.08 s) before they track (1.74 s)."""
-    res = run_expert([{}], episode_time=2.5, n_agents=5)
-    s = res["summaries"][0]
+    s = run_variants([{}], episode_time=2.5, n_agents=5).summaries[0]
     assert not s["failed"]
     assert s["t_meet"] == pytest.approx(1.08, abs=0.06)
     assert s["t_track"] == pytest.approx(1.74, abs=0.06)
@@ -229,11 +272,16 @@ def test_five_arm_ring_transient():
 def test_literal_filter_ablation_and_action_repeat():
     """Spec §6.3: the literal filter (with its consistent controller) meets at about 1.27 s;
     spec §11: a 10 ms control period (action_repeat=10) gives the same transient."""
-    lit = run_expert([{}], episode_time=2.0, filter_reading="literal")["summaries"][0]
+    lit = run_variants([{}], episode_time=2.0, filter_reading="literal").summaries[0]
     assert lit["t_meet"] == pytest.approx(1.27, abs=0.06) and not lit["failed"]
-    rep = run_expert([{}], episode_time=2.0, action_repeat=10, record_every=1)
-    s = rep["summaries"][0]
-    assert rep["sim"].task.dt == pytest.approx(0.01) and rep["sim"].max_cycles == 200
+    rep = run_variants([{}], episode_time=2.0, action_repeat=10, record_every=1)
+    s = rep.summaries[0]
+    task = rep.sim.task
+    assert task.dt == 0.001 and task.step_dt == pytest.approx(0.01) and rep.sim.max_cycles == 200
+    # the core's clock: t = (control periods) * dt at every recorded env step, as before
+    t = rep.trace["t"][:, 0]
+    np.testing.assert_array_equal(t, np.arange(len(t)) * 10 * 0.001)
+    assert rep.trace["tracking"].shape == (len(t), 1, 3) and rep.trace["q"].shape == (len(t), 1, 3, 3)
     assert s["t_meet"] == pytest.approx(0.86, abs=0.03) and s["t_track"] == pytest.approx(1.28, abs=0.03)
 
 
@@ -256,7 +304,7 @@ def test_no_velocity_in_observations():
                 assert np.abs(rows[:, k, j] - vel[:, k, m]).max() > 0.05, (k, j, m)
     # the observation is a function of positions, filter and history only
     before = task.observe().copy()
-    task.s[..., 3:] = np.random.default_rng(0).normal(size=task.s[..., 3:].shape) * 5
+    task.dq[...] = np.random.default_rng(0).normal(size=task.dq.shape) * 5
     np.testing.assert_array_equal(task.observe(), before)
     assert set(infos["arm_1"]["privileged"]) >= {"dq", "dx", "neighbour_e", "neighbour_r_f",
                                                   "delay", "theta"}
@@ -330,7 +378,7 @@ def test_bad_input_raises():
         short.step(good)
     bad_configs = [{"n_agents": 1}, {"ring": "undirected"}, {"filter_reading": "printed"},
                    {"estimate": "worse"}, {"torque_limit": 0.0}, {"action_repeat": 0},
-                   {"control_dt": -0.001}, {"dt": 0.01}, {"no_such_key": 1},
+                   {"dt": -0.001}, {"dt": 0.0}, {"control_dt": 0.001}, {"no_such_key": 1},
                    {"estimate_error": (0.1, 0.2)}, {"init_noise_deg": -1.0},
                    {"delays": ((0.1, 0.06),) * 3}, {"center": (0.6,)}, {"n_agents": 2.5}]
     for cfg in bad_configs:
@@ -344,16 +392,31 @@ def test_bad_input_raises():
 def test_failure_terminates_and_is_flagged():
     env = parallel_env()
     obs, _ = env.reset(seed=0)
-    env.sim.task.s[0, 1, 3:] = 60.0  # a joint speed above the 50 rad/s limit
+    env.sim.task.dq[0, 1] = 60.0  # a joint speed above the 50 rad/s limit
     obs, rew, term, trunc, infos = env.step({a: np.zeros(3) for a in env.agents})
     assert all(term.values()) and not env.agents
     assert infos["arm_1"]["episode"]["failed"] and infos["arm_1"]["episode"]["failure"] == "joint speed"
 
 
+def test_failure_causes_are_named():
+    """The first cause names the failure: a non-finite state and a stretched arm
+    (sigma_min(J) = 0 at q_2 = q_3 = 0)."""
+    for cause, q in (("non-finite state", None), ("singularity", (0.3, 0.0, 0.0))):
+        env = parallel_env()
+        env.reset(seed=0)
+        task = env.sim.task
+        if q is None:
+            task.dq[0, 2] = np.nan
+        else:
+            task.q[0, 0] = q
+        _, _, term, _, infos = env.step({a: np.zeros(3) for a in env.agents})
+        assert all(term.values())
+        assert infos["arm_1"]["episode"]["failed"] and infos["arm_1"]["episode"]["failure"] == cause
+
+
 def test_more_arms_and_random_initial_state():
     for n in (2, 7):
-        res = run_expert([{}], episode_time=1.0, n_agents=n)
-        assert not res["summaries"][0]["failed"]
+        assert not run_variants([{}], episode_time=1.0, n_agents=n).summaries[0]["failed"]
     env = parallel_env(init_noise_deg=15.0)
     a, _ = env.reset(seed=3)
     b, _ = env.reset(seed=3)
@@ -385,15 +448,15 @@ def test_registered():
 def test_robustness_variants_25s():
     """Spec §12.2 over-estimated model ``(1 + eps) theta``; spec §6.3 literal filter within
     10 % of the default in steady state; spec §15 stress test (delay x8, x16) bounded."""
-    over = run_expert([{}], estimate="over")["summaries"][0]
+    over = run_variants([{}], estimate="over").summaries[0]
     for rms in over["rms_tracking_error_per_arm"]:
         assert 0.0085 * 0.9 <= rms <= 0.0104 * 1.1
     for rms in over["rms_sync_error_per_edge"]:
         assert 0.0017 * 0.9 <= rms <= 0.0033 * 1.1
-    lit = run_expert([{}], filter_reading="literal")["summaries"][0]
+    lit = run_variants([{}], filter_reading="literal").summaries[0]
     assert lit["rms_tracking_error"] == pytest.approx(0.0130, rel=0.1)  # worst arm
     np.testing.assert_allclose(lit["rms_tracking_error_per_arm"], [0.0125, 0.0130, 0.0104], rtol=0.15)
-    stress = run_expert([{"delay_scale": 8.0}, {"delay_scale": 16.0}])["summaries"]
+    stress = run_variants([{"delay_scale": 8.0}, {"delay_scale": 16.0}]).summaries
     for s in stress:
         assert not s["failed"]
         assert s["rms_tracking_error"] <= 0.012 * 1.1 and s["rms_sync_error"] <= 0.012 * 1.1
@@ -402,7 +465,7 @@ def test_robustness_variants_25s():
 @pytest.mark.slow
 def test_five_arm_ring_25s():
     """Spec §15: stable, tracking RMS <= 0.013 m, delayed sync RMS <= 0.0046 m, RMS s_4 ~ 0.097."""
-    s = run_expert([{}], n_agents=5)["summaries"][0]
+    s = run_variants([{}], n_agents=5).summaries[0]
     assert not s["failed"] and s["meet_before_track"]
     assert s["rms_tracking_error"] <= 0.013 * 1.1
     assert s["rms_sync_error"] <= 0.0046 * 1.1
@@ -416,12 +479,13 @@ def test_environment_delivers_delayed_messages():
         env = parallel_env(delays=((delay, 0.0, 0.0),) * 3)
         obs, infos = env.reset(seed=0)
         pol = make_expert(env)
-        ix = env.public.params.obs_index
+        layout = env.public.obs_layout
         sent, got = [], []
         for _ in range(40):
             obs, _, _, _, infos = env.step(pol.act(obs))
             priv = infos["arm_1"]["privileged"]
             sent.append(np.concatenate([priv["neighbour_e"], priv["neighbour_r_f"]]))
-            got.append(np.concatenate([obs["arm_1"][ix["neighbour_e"]], obs["arm_1"][ix["neighbour_r_f"]]]))
+            got.append(np.concatenate([layout.get(obs["arm_1"], "neighbour_e"),
+                                       layout.get(obs["arm_1"], "neighbour_r_f")]))
         sent, got = np.array(sent), np.array(got)
         np.testing.assert_allclose(got[lag:], sent[: len(sent) - lag], atol=1e-6)

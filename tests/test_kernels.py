@@ -1,19 +1,61 @@
-"""The batch-wide kernels of the step path against the NumPy/LAPACK operations they replace."""
+"""The batch-wide kernels of the step path against the plain forms they replace.
+
+Every hand-tuned kernel has its textbook form beside it (``reference_*``); each test here
+checks kernel == reference on random inputs of several batch shapes, a single env
+included. Where a kernel claims bit-identical results the comparison is exact
+(``assert_array_equal``); where it only reorders a floating-point sum the tolerance is a
+few units of rounding of the terms summed (:func:`assert_equal_to_rounding`). Kernels
+that claim rows independent of the batch size are also checked row by row against
+single-row calls. The arm's methods are checked against its Euler-Lagrange reference forms
+in tests/test_robots.py (the forward-dynamics tests here compare with a LAPACK solve).
+"""
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
 
-from mrenvs.core.geometry import pairwise_squared_distance_planes
-from mrenvs.core.linalg import reduce_short_axis, stack_last
-from mrenvs.core.trig import cos_sin
-from mrenvs.network.graphs import DisagreementOperator, SwitchingGraph, chain_graph
+from mrenvs.core.geometry import pairwise_squared_distance_planes, reference_pairwise_squared_distance
+from mrenvs.core.linalg import (
+    reduce_short_axis,
+    reference_reduce_short_axis,
+    reference_small_matvec,
+    reference_stack_last,
+    small_matvec,
+    stack_last,
+)
+from mrenvs.core.trig import cos_sin, reference_cos_sin
+from mrenvs.network.graphs import (
+    DisagreementOperator,
+    SwitchingGraph,
+    chain_graph,
+    disagreement,
+    reference_disagreement,
+)
 from mrenvs.network.quantizers import HysteresisQuantizer, LogBuckets
-from mrenvs.robots import DynamicUnicycle
+from mrenvs.robots import DynamicUnicycle, Unicycle
 from mrenvs.robots.arm import PlanarArm, two_link_arm
 
 RNG = np.random.default_rng(7)
+EPS = np.finfo(float).eps
+#: batch sizes every kernel is checked at: a single env, a few, a large batch
+BATCHES = (1, 3, 257)
+
+
+def assert_equal_to_rounding(actual, desired, scale, ulps: float = 8.0):
+    """``|actual - desired| <= ulps * eps * scale`` elementwise: equal up to the rounding of
+    a reordered sum whose terms have magnitudes summing to ``scale``."""
+    actual, desired = np.asarray(actual), np.asarray(desired)
+    assert actual.shape == desired.shape, (actual.shape, desired.shape)
+    bound = ulps * EPS * np.asarray(scale)
+    excess = np.abs(actual - desired) - bound
+    worst = np.max(excess / np.maximum(bound, 1e-300)) + 1
+    assert np.all(excess <= 0), f"off by up to {worst:.2f}x the bound"
 
 
 @pytest.mark.parametrize("ufunc, reduce", [(np.maximum, np.max), (np.minimum, np.min),
@@ -25,6 +67,8 @@ def test_reduce_short_axis_equals_numpy(ufunc, reduce, axis, rows):
     if ufunc in (np.logical_or, np.logical_and):
         x = x > 0.8
     np.testing.assert_array_equal(reduce_short_axis(ufunc, x, axis), reduce(x, axis=axis))
+    np.testing.assert_array_equal(reduce_short_axis(ufunc, x, axis),
+                                  reference_reduce_short_axis(ufunc, x, axis))
 
 
 def test_reduce_short_axis_sum_is_row_independent():
@@ -33,6 +77,29 @@ def test_reduce_short_axis_sum_is_row_independent():
     np.testing.assert_allclose(total, x.sum(axis=(1, 2)), rtol=0, atol=1e-13)
     # a row gives the same bits alone as inside any batch
     assert all(reduce_short_axis(np.add, x[i:i + 1], (1, 2))[0] == total[i] for i in range(64))
+
+
+@pytest.mark.parametrize("rows", BATCHES)
+@pytest.mark.parametrize("axis", [1, -1, (1, 2)])
+def test_reduce_short_axis_sum_is_the_index_order_sum(rows, axis):
+    """Sums are ``((x_0 + x_1) + x_2) + ...`` bit for bit, and NumPy's sum to rounding."""
+    x = RNG.normal(size=(rows, 5, 3)) * 10.0 ** RNG.integers(-3, 4, size=(rows, 5, 3))
+    flat = x.reshape(rows, 15, 1)[:, :, 0] if isinstance(axis, tuple) else np.moveaxis(x, axis, 0)
+    terms = list(flat.T) if isinstance(axis, tuple) else list(flat)
+    total = reduce_short_axis(np.add, x, axis)
+    np.testing.assert_array_equal(total, functools.reduce(np.add, terms))
+    scale = reference_reduce_short_axis(np.add, np.abs(x), axis)
+    assert_equal_to_rounding(total, reference_reduce_short_axis(np.add, x, axis), scale, ulps=16)
+
+
+@pytest.mark.parametrize("envs", BATCHES)
+@pytest.mark.parametrize("robots", [2, 6])
+def test_squared_pair_distance_planes_equal_the_plain_form(envs, robots):
+    """Same floats as ``||p_i - p_j||^2`` on a strided difference, batch axis moved last."""
+    p = RNG.normal(size=(envs, robots, 2)) * 10.0 ** RNG.integers(-2, 3, size=(envs, 1, 1))
+    d2 = pairwise_squared_distance_planes(p)
+    np.testing.assert_array_equal(d2, np.transpose(reference_pairwise_squared_distance(p), (1, 2, 0)))
+    np.testing.assert_array_equal(pairwise_squared_distance_planes(p[-1:])[..., 0], d2[..., -1])
 
 
 def test_squared_pair_distance_planes():
@@ -45,6 +112,27 @@ def test_squared_pair_distance_planes():
     # the root of the smallest square is the smallest distance, bit for bit
     dist = np.where(off[..., None], np.sqrt(ref), np.inf)
     np.testing.assert_array_equal(np.sqrt(d2.min(1)), dist.min(1))
+
+
+def _random_graph(envs: int, n: int):
+    a = (RNG.random((envs, n, n)) > 0.4) * RNG.uniform(0.1, 2.0, (envs, n, n))
+    a[:, np.arange(n), np.arange(n)] = 0.0
+    b = (RNG.random((envs, n)) > 0.5) * RNG.uniform(0.1, 2.0, (envs, n))
+    return a, b
+
+
+@pytest.mark.parametrize("envs", BATCHES)
+@pytest.mark.parametrize("n, d", [(1, 1), (4, 2), (6, 3)])
+def test_disagreement_operator_equals_the_plain_form(envs, n, d):
+    """``(d_i + b_i) x_i - b_i x0 - sum_j a_ij x_j`` against ``sum_j a_ij (x_i - x_j) + b_i (x_i - x0)``:
+    equal to the rounding of the ``n + 2`` terms, and each row independent of the batch."""
+    a, b = _random_graph(envs, n)
+    x, x0 = RNG.normal(size=(envs, n, d)), RNG.normal(size=(envs, d))
+    fast = DisagreementOperator(a, b)(x, x0)
+    scale = (a.sum(-1) + b)[..., None] * np.abs(x) + b[..., None] * np.abs(x0[:, None]) + a @ np.abs(x)
+    assert_equal_to_rounding(fast, reference_disagreement(a, b, x, x0), scale, ulps=2 * (n + 2))
+    np.testing.assert_array_equal(disagreement(a, b, x, x0), fast)
+    np.testing.assert_array_equal(DisagreementOperator(a[-1:], b[-1:])(x[-1:], x0[-1:])[0], fast[-1])
 
 
 def test_disagreement_operator_is_the_graph_laplacian():
@@ -68,16 +156,33 @@ def test_indexed_disagreement_equals_per_env_graphs(lockstep):
     np.testing.assert_array_equal(by_edges, DisagreementOperator(a, b)(x, x0))   # bit for bit
     # and a row does not depend on the batch it is in
     np.testing.assert_array_equal(network.disagreement_at(t[3:4])(x[3:4], x0[3:4])[0], by_edges[3])
+    scale = (a.sum(-1) + b)[..., None] * np.abs(x) + b[..., None] * np.abs(x0[:, None]) + a @ np.abs(x)
+    assert_equal_to_rounding(by_edges, reference_disagreement(a, b, x, x0), scale, ulps=12)
 
 
 def test_cos_sin_from_one_tangent():
     x = np.concatenate([RNG.uniform(-1e6, 1e6, 20000), RNG.uniform(-4, 4, 20000),
                         np.pi * np.arange(-8, 9) / 4, [0.0, 1e-300, -0.0]])
     cos, sin = cos_sin(x)
-    np.testing.assert_allclose(cos, np.cos(x), rtol=0, atol=3e-16)
-    np.testing.assert_allclose(sin, np.sin(x), rtol=0, atol=3e-16)
+    ref_cos, ref_sin = reference_cos_sin(x)
+    np.testing.assert_allclose(cos, ref_cos, rtol=0, atol=3e-16)
+    np.testing.assert_allclose(sin, ref_sin, rtol=0, atol=3e-16)
     with np.errstate(invalid="ignore"):
         assert np.isnan(cos_sin(np.array([np.inf, -np.inf, np.nan]))).all()
+
+
+@settings(max_examples=60, deadline=None)
+@given(hnp.arrays(np.float64, hnp.array_shapes(min_dims=1, max_dims=3, max_side=40),
+                  elements=st.floats(-1e6, 1e6)))
+def test_cos_sin_equals_the_plain_form(x):
+    """Within 3e-16 of ``np.cos``/``np.sin`` for any shape; an element gives the same bits
+    alone as inside the array (the SIMD and the scalar tail of ``tan`` agree)."""
+    cos, sin = cos_sin(x)
+    ref_cos, ref_sin = reference_cos_sin(x)
+    np.testing.assert_allclose(cos, ref_cos, rtol=0, atol=3e-16)
+    np.testing.assert_allclose(sin, ref_sin, rtol=0, atol=3e-16)
+    last = np.array([x.flat[-1]])
+    np.testing.assert_array_equal(np.stack(cos_sin(last))[:, 0], [cos.flat[-1], sin.flat[-1]])
 
 
 @pytest.mark.parametrize("delta, eps", [(0.8, 0.1), (0.5, 1e-3), (0.95, 2.0)])
@@ -126,6 +231,64 @@ def test_stack_last_equals_np_stack():
     out = stack_last(columns)
     np.testing.assert_array_equal(out, np.stack(columns, axis=-1))
     assert out.flags.c_contiguous
+
+
+@pytest.mark.parametrize("rows", BATCHES)
+@pytest.mark.parametrize("columns", [1, 13])
+def test_stack_last_equals_the_plain_form(rows, columns):
+    arrays = [RNG.normal(size=rows) for _ in range(columns)]
+    out = stack_last(arrays)
+    np.testing.assert_array_equal(out, reference_stack_last(arrays))
+    assert out.flags.c_contiguous and out.dtype == np.float64
+
+
+@pytest.mark.parametrize("lead", [(1,), (3,), (257,), (2, 5)])
+@pytest.mark.parametrize("k, m", [(1, 1), (3, 2), (6, 6)])
+def test_small_matvec_equals_the_plain_form(lead, k, m):
+    """Term by term in index order: equal to ``v @ maps[n]`` to rounding, each row
+    independent of the batch (bit for bit)."""
+    n = 4
+    v, maps = RNG.normal(size=(*lead, n, k)), RNG.normal(size=(n, k, m))
+    out = small_matvec(v, maps)
+    scale = reference_small_matvec(np.abs(v), np.abs(maps))
+    assert_equal_to_rounding(out, reference_small_matvec(v, maps), scale, ulps=2 * k)
+    np.testing.assert_array_equal(small_matvec(v[:1], maps)[0], out[0])
+    in_index_order = functools.reduce(np.add, [v[..., i, None] * maps[:, i] for i in range(k)])
+    np.testing.assert_array_equal(out, in_index_order)
+
+
+@pytest.mark.parametrize("shape", [(5,), (1, 5), (3, 5), (257, 5), (4, 3, 5)])
+def test_dynamic_unicycle_derivative_equals_eq3(shape):
+    """The gain-folded rate pair against eq. 3 with (R1), (R2) written out (``np.cos``/``np.sin``):
+    equal to the rounding of the terms (rates of ~200 m/s^2 from torques of 1000 N m), and a row
+    gives the same bits alone as in the batch."""
+    robot = DynamicUnicycle()
+    state = RNG.normal(size=shape) * np.array([10, 10, 4, 3, 3])
+    torque = RNG.uniform(-1000, 1000, shape[:-1] + (2,))
+    fast = robot.derivative(state, torque)
+    np.testing.assert_allclose(fast, robot.reference_derivative(state, torque), rtol=1e-13, atol=1e-12)
+    if len(shape) > 1:
+        np.testing.assert_array_equal(robot.derivative(state[:1], torque[:1]), fast[:1])
+
+
+@pytest.mark.parametrize("envs", BATCHES)
+def test_dynamic_unicycle_derivative_with_wheel_radius_equals_eq3(envs):
+    robot = DynamicUnicycle()
+    state, torque = RNG.normal(size=(envs, 5)), RNG.uniform(-50, 50, (envs, 2))
+    radius = RNG.uniform(0.12, 0.18, envs)
+    fast = robot.derivative(state, torque, radius)
+    np.testing.assert_allclose(fast, robot.reference_derivative(state, torque, radius),
+                               rtol=1e-13, atol=1e-12)
+    np.testing.assert_array_equal(robot.derivative(state[-1:], torque[-1:], radius[-1:]), fast[-1:])
+
+
+@pytest.mark.parametrize("shape", [(1, 3), (257, 3), (2, 6, 3)])
+def test_unicycle_derivative_equals_the_kinematics(shape):
+    state, inputs = RNG.normal(size=shape) * 5, RNG.normal(size=shape[:-1] + (2,))
+    v, theta = inputs[..., 0], state[..., 2]
+    plain = np.stack([v * np.cos(theta), v * np.sin(theta), inputs[..., 1]], -1)
+    np.testing.assert_allclose(Unicycle().derivative(state, inputs), plain,
+                               rtol=0, atol=3e-16 * np.abs(v).max())
 
 
 @pytest.mark.parametrize("radius", [None, 0.15])

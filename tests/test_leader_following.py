@@ -17,7 +17,9 @@ from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
 from mrenvs.leader_following_v0 import parallel_env
 from mrenvs.network.sampling import SamplingClock, ZeroOrderHold
+from mrenvs.reproduce import run_expert
 from mrenvs.tasks.leader_following import (
+    OBS_LAYOUT,
     LeaderFollowing,
     LeaderFollowingConfig,
     default_offsets,
@@ -25,10 +27,21 @@ from mrenvs.tasks.leader_following import (
     formation_slots,
     lpv_matrix,
     polytope,
+    reference_wrap_angle,
     relative_pose,
-    run_expert,
+    stage_cost,
     wrap_angle,
 )
+
+
+def _field(obs, name):
+    """Field ``name`` of observations (any leading shape), by the task's layout."""
+    return OBS_LAYOUT.get(np.asarray(obs), name)
+
+
+def _summaries(num_envs=1, seed=0, **config):
+    """The expert's episode summaries on ``config`` (the reproduction app's driver)."""
+    return run_expert("leader_following", config, num_envs=num_envs, seed=seed).summaries
 
 
 def _zero(env):
@@ -93,13 +106,117 @@ def test_error_coordinates():
     np.testing.assert_allclose(X, 0.0, atol=1e-12)
 
 
+def test_fast_paths_match_their_textbook_forms():
+    """wrap_angle skips np.mod for angles already in (-pi, pi]; the derivative sums the stage
+    cost of eq. 14 plane by plane: both agree with the plain forms."""
+    rng = np.random.default_rng(0)
+    a = np.concatenate([rng.uniform(-3 * np.pi, 3 * np.pi, 1000), [np.pi, -np.pi, 0.0, 2 * np.pi]])
+    wrapped = wrap_angle(a)
+    assert np.all((wrapped > -np.pi) & (wrapped <= np.pi))
+    np.testing.assert_allclose(wrapped, reference_wrap_angle(a), rtol=0, atol=1e-12)
+    outside = (a <= -np.pi) | (a > np.pi)
+    np.testing.assert_array_equal(wrapped[outside], reference_wrap_angle(a[outside]))
+    sim = BatchedSim(LeaderFollowing, LeaderFollowingConfig(n_agents=3, scenario="random"), 4)
+    sim.reset(seed=1)
+    task = sim.task
+    task.apply_action(rng.uniform(-0.3, 0.3, (4, 3, 2)))
+    cost = task.derivative(task.t, task.x)["cost"]
+    X = formation_error(relative_pose(task.x["leader"], task.x["pose"]), task.offsets)
+    np.testing.assert_allclose(cost, stage_cost(X, task.hold.value), rtol=1e-13)
+
+
+def test_observation_and_state_are_written_by_name():
+    """Every observation field holds what the docs say: X_i(t_k) and (v_r, w_r)(t_k) from the
+    last sample, the held U, fresh and age; the global state's leader and follower columns."""
+    sim = BatchedSim(LeaderFollowing, LeaderFollowingConfig(n_agents=3, sampling="random",
+                                                            leader="time_varying"), 2)
+    sim.reset(seed=5)
+    task = sim.task
+    rng = np.random.default_rng(1)
+    sampled = task.X.copy()
+    w_k = np.broadcast_to(task.w_ref(task.t)[:, None], (2, 3)).copy()
+    for _ in range(40):
+        obs = sim.step(rng.uniform(-1, 1, (2, 3, 2)))[0]
+        fresh = task.clock.fresh
+        sampled[fresh] = task.X[fresh]
+        w_k[fresh] = np.broadcast_to(task.w_ref(task.t)[:, None], (2, 3))[fresh]
+        np.testing.assert_array_equal(_field(obs, "X"), sampled.astype(np.float32))
+        np.testing.assert_array_equal(_field(obs, "v_r"), np.float32(0.2))
+        np.testing.assert_array_equal(_field(obs, "w_r"), w_k.astype(np.float32))
+        np.testing.assert_array_equal(_field(obs, "U"), task.hold.value.astype(np.float32))
+        np.testing.assert_array_equal(_field(obs, "fresh"), fresh.astype(np.float32))
+        np.testing.assert_array_equal(_field(obs, "age"), task.clock.age.astype(np.float32))
+    from mrenvs.tasks.leader_following import FOLLOWER_STATE, LEADER_STATE
+
+    state = task.global_state()
+    lead = LEADER_STATE.bind(state[:, :LEADER_STATE.width])
+    foll = FOLLOWER_STATE.bind(state[:, LEADER_STATE.width:].reshape(2, 3, FOLLOWER_STATE.width))
+    np.testing.assert_array_equal(lead.position, task.x["leader"][:, :2])
+    np.testing.assert_array_equal(lead.sin, np.sin(task.x["leader"][:, 2]))
+    np.testing.assert_array_equal(lead.w_r, task.w_ref(task.t))
+    np.testing.assert_array_equal(foll.cos, np.cos(task.x["pose"][..., 2]))
+    np.testing.assert_array_equal(foll.U, task.hold.value)
+    np.testing.assert_array_equal(foll.age, task.clock.age)
+    assert np.all(state[:, LEADER_STATE.width:].reshape(2, 3, -1)[..., -1] >= 0)
+    assert task.state_low.shape == state.shape[1:] and np.all(task.state_low <= task.state_high)
+
+
+def test_episode_statistics_match_their_definitions():
+    """The summary's statistics recomputed from a recorded trace of every step (3 followers,
+    random sampling, 30 s: the 20 s steady-state window wraps around)."""
+    run = run_expert("leader_following", {"n_agents": 3, "scenario": "random", "sampling": "random",
+                                          "episode_time": 30.0}, seed=3, record=True)
+    s, tr = run.summaries[0], {k: v[:, 0] for k, v in run.trace.items()}
+    dt, t = 0.05, tr["t"]
+    assert t.shape == (601,) and tr["X"].shape == (601, 3, 3) and tr["U"].shape == (601, 3, 2)
+    norm = np.linalg.norm(tr["X"], axis=-1)                              # (T + 1, N)
+    np.testing.assert_allclose(s["formation_error"], norm[-1], rtol=1e-15)
+    np.testing.assert_allclose(s["formation_error_time_avg"], norm[1:].sum(0) * dt / 30.0, rtol=1e-12)
+    np.testing.assert_allclose(s["steady_state_error"], norm[-400:].mean(0), rtol=1e-12)
+    np.testing.assert_allclose(s["formation_error_at"]["10"], norm[200], rtol=1e-15)
+    assert s["formation_error_at"]["100"] == [None] * 3
+    for key, band in (("settling_time_0.01", 0.01), ("settling_time_2pct", 0.02 * norm[0])):
+        for k in range(3):
+            above = np.flatnonzero(norm[:, k] > np.broadcast_to(band, (3,))[k])
+            expected = None if above.size and above[-1] == 600 else (t[above[-1]] if above.size else 0.0)
+            assert s[key][k] == expected, (key, k)
+    U = np.abs(tr["U"][1:])                                              # held over each step
+    np.testing.assert_array_equal(s["max_abs_u"], U.max(0))
+    np.testing.assert_allclose(s["control_effort"], (U**2).sum((0, 2)) * dt, rtol=1e-12)
+    saturated = (U >= 0.3 * (1 - 1e-9)).any(-1)
+    np.testing.assert_allclose(s["saturated_fraction"], saturated.sum(0) * dt / 30.0, rtol=1e-12)
+    points = np.concatenate([tr["leader"][:, None, :2], tr["pose"][..., :2]], axis=1)
+    d = np.linalg.norm(points[:, :, None] - points[:, None], axis=-1) + np.where(np.eye(4), np.inf, 0)
+    assert s["min_distance"] == pytest.approx(d.min(), rel=1e-14)
+    assert s["collisions"] == int(np.triu((d < 0.2).any(0), 1).sum())
+    assert s["samples"] == tr["fresh"].sum(0).tolist()
+    trapezoid = 0.5 * (norm[:-1] ** 2 + norm[1:] ** 2).sum(0) * dt            # J of eq. 14, roughly
+    assert s["cost"] == pytest.approx(trapezoid + (U**2).sum((0, 2)) * dt, rel=1e-2)
+
+
+def test_clock_window_mean_is_the_window_mean():
+    """The clock-indexed ring holds the same window as WindowMean; only the sum order differs."""
+    from mrenvs.core.stats import ClockWindowMean, EpisodeStats, WindowMean
+
+    rng = np.random.default_rng(0)
+    stats = EpisodeStats(3, 0.5, clock=ClockWindowMean(7, (2,)), count=WindowMean(7, (2,)),
+                         rms=ClockWindowMean(7, (2,), square=True))
+    for step in range(1, 20):
+        v = rng.normal(size=(3, 2))
+        stats.update(np.full(3, step * 0.5), clock=v, count=v, rms=v)
+        np.testing.assert_allclose(stats["clock"], stats["count"], rtol=1e-12, atol=1e-15)
+    stats.reset([1])
+    assert np.isnan(stats["clock"][1]).all() and np.isfinite(stats["clock"][[0, 2]]).all()
+    assert np.all(stats["rms"][[0, 2]] >= np.abs(stats["clock"][[0, 2]]))
+
+
 # ---- the paper's scenario (spec §9.3) ---------------------------------------------------
 def test_paper_periodic_sampling_reproduces_reference():
     """One follower, X(0) = (1, 1, 0), published K, +-0.3, periodic 0.8 s, through the
     parallel env and make_expert: ||X(10)|| within 20 % of 4.29e-2, ||X(50)|| < 1e-5."""
     env = parallel_env(episode_time=50.0)
     obs, _ = env.reset(seed=0)
-    np.testing.assert_allclose(obs["follower_0"][:3], [1.0, 1.0, 0.0], atol=1e-7)
+    np.testing.assert_allclose(_field(obs["follower_0"], "X"), [1.0, 1.0, 0.0], atol=1e-7)
     infos, observations = _run_parallel(env, make_expert(env))
     s = infos["follower_0"]["episode"]
     x10, x50 = s["formation_error_at"]["10"][0], s["formation_error_at"]["50"][0]
@@ -112,27 +229,26 @@ def test_paper_periodic_sampling_reproduces_reference():
     assert 2.0 < s["saturated_fraction"][0] * 50.0 < 4.5  # spec: 3.2 s saturated
     assert s["cost"][0] == pytest.approx(4.12, rel=0.05)
     # the observation says when a sample arrived and how old the last one is
-    fresh, age = observations[:, 7], observations[:, 8]
+    fresh, age = _field(observations, "fresh"), _field(observations, "age")
     np.testing.assert_array_equal(np.flatnonzero(fresh), np.arange(0, len(fresh), 16))
     np.testing.assert_allclose(age[:17], np.r_[np.arange(16) * 0.05, 0.0], atol=1e-6)
 
 
 def test_random_sampling_converges_for_ten_seeds():
     """Random intervals in (0, 0.8], seeds 0..9 (batched): ||X(50)|| < 1e-5 for each."""
-    run = run_expert(num_envs=10, seed=0, sampling="random", episode_time=50.0, record=False)
-    x50 = np.array([s["formation_error_at"]["50"][0] for s in run["summary"]])
+    summaries = _summaries(num_envs=10, seed=0, sampling="random", episode_time=50.0)
+    x50 = np.array([s["formation_error_at"]["50"][0] for s in summaries])
     assert np.all(x50 < 1e-5), x50
-    for s in run["summary"]:
+    for s in summaries:
         assert 0.05 - 1e-12 <= s["min_interval"][0] < s["max_interval"][0] <= 0.8 + 1e-12
         assert 0.3 < s["mean_interval"][0] < 0.55
-    samples = [s["samples"][0] for s in run["summary"]]
+    samples = [s["samples"][0] for s in summaries]
     assert len(set(samples)) > 1  # the seeds draw different sequences
 
 
 def test_long_period_breaks_the_loop():
     """Periodic 2.4 s sampling (beyond the ZOH limit ~2.35 s): ||X(50)|| > 0.05 - the hold is real."""
-    run = run_expert(h_max=2.4, episode_time=50.0, record=False)
-    s = run["summary"][0]
+    s = _summaries(h_max=2.4, episode_time=50.0)[0]
     assert s["formation_error_at"]["50"][0] > 0.05
     assert s["samples"] == [int(50 / 2.4) + 1]
 
@@ -140,12 +256,10 @@ def test_long_period_breaks_the_loop():
 def test_three_followers_with_and_without_feedforward():
     """Spec §9.3: consistent offsets + feed-forward converge (||X_i(100)|| < 1e-3); the
     paper's law (no feed-forward) leaves the lateral followers at ~0.18."""
-    ff = run_expert(n_agents=3, sampling="random", feedforward=True, episode_time=100.0,
-                    record=False)["summary"][0]
+    ff = _summaries(n_agents=3, sampling="random", feedforward=True, episode_time=100.0)[0]
     assert max(ff["formation_error_at"]["100"]) < 1e-3, ff["formation_error_at"]
     assert ff["collisions"] == 0
-    no_ff = run_expert(n_agents=3, sampling="random", feedforward=False, episode_time=100.0,
-                       record=False)["summary"][0]
+    no_ff = _summaries(n_agents=3, sampling="random", feedforward=False, episode_time=100.0)[0]
     steady = np.array(no_ff["steady_state_error"])
     assert np.all((steady[:2] > 0.16) & (steady[:2] < 0.20)), steady   # spec: 0.181, 0.183
     assert steady[2] < 1e-3  # the third follower sits on the leader's circle (l_y = 0.1224..)
@@ -155,8 +269,7 @@ def test_time_varying_leader():
     """w_r(t) = 0.2 + 0.03 sin(0.1 t), random h: ||X(10)|| ~ 3.2e-2 (spec §9.3); the error
     stays small but does not vanish: the held w_hat = w_r(t_k) lags the continuously
     varying w_r(t) (deviation (4) of the task docs; the spec's 6.6e-7 holds the leader too)."""
-    s = run_expert(leader="time_varying", sampling="random", episode_time=50.0,
-                   record=False)["summary"][0]
+    s = _summaries(leader="time_varying", sampling="random", episode_time=50.0)[0]
     assert s["formation_error_at"]["10"][0] == pytest.approx(3.2e-2, rel=0.25)
     assert s["formation_error_at"]["50"][0] < 2e-3
 
@@ -202,7 +315,8 @@ def test_lmi_falls_back_to_published_gain_on_solver_failure(monkeypatch):
     policy.reset()
     act = policy.act(obs)["follower_0"]
     K = env.public.params.K
-    np.testing.assert_allclose(act, np.clip(K @ obs["follower_0"][:3], -0.3, 0.3) / 0.3, rtol=1e-6)
+    X = _field(obs["follower_0"], "X")
+    np.testing.assert_allclose(act, np.clip(K @ X, -0.3, 0.3) / 0.3, rtol=1e-6)
     assert policy.core.stats["fallbacks"] == 1
 
 
@@ -223,19 +337,19 @@ def test_command_is_held_between_samples():
     for _ in range(199):
         actions = {a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.agents}
         sent = {a: np.clip(actions[a], -1, 1) * 0.3 for a in env.agents}
-        fresh = {a: obs[a][7] == 1.0 for a in env.agents}
+        fresh = {a: _field(obs[a], "fresh") == 1.0 for a in env.agents}
         for a in env.agents:
             if fresh[a]:
                 held[a] = sent[a]
         obs, _, _, _, _ = env.step(actions)
         for a in env.possible_agents:
-            np.testing.assert_allclose(obs[a][5:7], held[a], atol=1e-6)
+            np.testing.assert_allclose(_field(obs[a], "U"), held[a], atol=1e-6)
     # independent clocks: the followers do not sample at the same instants
     env.reset(seed=3)
     flags = []
     for _ in range(100):
         obs, *_ = env.step(_zero(env))
-        flags.append([obs[a][7] for a in env.possible_agents])
+        flags.append([_field(obs[a], "fresh") for a in env.possible_agents])
     flags = np.array(flags)
     assert not np.array_equal(flags[:, 0], flags[:, 1])
 
@@ -245,7 +359,7 @@ def test_shared_clock_samples_all_followers_together():
     env.reset(seed=1)
     for _ in range(99):
         obs, *_ = env.step(_zero(env))
-        assert len({float(obs[a][7]) for a in env.agents}) == 1
+        assert len({float(_field(obs[a], "fresh")) for a in env.agents}) == 1
 
 
 def test_sampling_clock_unit():
@@ -283,7 +397,7 @@ def test_seeded_sampling_is_reproducible_and_separate_from_poses():
         out = []
         while env.agents:
             obs, *_ = env.step(_zero(env))
-            out.append(obs["follower_0"][7])
+            out.append(_field(obs["follower_0"], "fresh"))
         return np.array(out)
 
     np.testing.assert_array_equal(samples(4, "paper"), samples(4, "paper"))
@@ -336,8 +450,7 @@ def test_inconsistent_offset_is_rejected_with_the_consistent_heading():
 
 
 def test_corrected_offset_converges():
-    s = run_expert(offsets=[(0.5, 0.0, 0.0)], correct_offsets=True, episode_time=100.0,
-                   record=False)["summary"][0]
+    s = _summaries(offsets=[(0.5, 0.0, 0.0)], correct_offsets=True, episode_time=100.0)[0]
     assert s["formation_error_at"]["100"][0] < 1e-5
 
 
@@ -453,8 +566,8 @@ def test_gymnasium_faces_with_the_expert():
     for _ in range(95):
         obs, _, term, trunc, info = venv.step(policy.act(obs, reset=done))
         if done.any():  # these rows were just reset
-            np.testing.assert_allclose(obs[done, :3], np.tile([1.0, 1.0, 0.0], (int(done.sum()), 1)),
-                                       atol=1e-6)
+            np.testing.assert_allclose(_field(obs[done], "X"),
+                                       np.tile([1.0, 1.0, 0.0], (int(done.sum()), 1)), atol=1e-6)
         done = term | trunc
         finished += int(done.sum())
     assert finished == 6
@@ -471,9 +584,10 @@ def test_expert_reads_only_observations_and_public():
     np.testing.assert_allclose(core.act(batch)[0], np.stack([via_face[a] for a in env.agents]),
                                rtol=1e-6)
     p = env.public.params
-    U = np.clip(batch[0, :, :3] @ p.K.T, -0.3, 0.3)
+    U = np.clip(_field(batch[0], "X") @ p.K.T, -0.3, 0.3)
     np.testing.assert_allclose(core.act(batch)[0], U / 0.3, rtol=1e-6)
     assert public_info(env.sim.task).obs_dim == 9
+    assert env.public.obs_layout is OBS_LAYOUT
 
 
 def test_rgb_frames_and_state():
@@ -489,9 +603,9 @@ def test_rgb_frames_and_state():
 
 @pytest.mark.slow
 def test_paper_figures(tmp_path):
-    from mrenvs.leader_following_v0 import draw_paper_figures
+    from mrenvs.reproduce import draw_paper_figures
 
-    paths = draw_paper_figures(tmp_path)
+    paths = draw_paper_figures("leader_following", tmp_path)
     assert len(paths) == 4
     for p in paths:
         assert p.exists() and p.stat().st_size > 10_000

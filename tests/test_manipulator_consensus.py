@@ -25,10 +25,12 @@ from mrenvs.network.graphs import (
     reachable_from_leader,
 )
 from mrenvs.network.quantizers import HysteresisQuantizer, hysteresis_ladder
+from mrenvs.reproduce import draw_paper_figures, run_expert
 from mrenvs.robots import PlanarArm, two_link_arm
 from mrenvs.tasks.manipulator_consensus import (
     GRAPH_A,
     GRAPH_B,
+    NEIGHBOUR_SLOT,
     ManipulatorConsensus,
     ManipulatorConsensusConfig,
     funnel_bound,
@@ -299,22 +301,31 @@ def test_hysteresis_quantizer_matches_the_ladder():
 # ---- observations, decentralisation, faces ------------------------------------------------
 def test_observation_is_local_under_the_current_graph():
     env = mrenvs.parallel_env(NAME, switching_period=0.05)
-    layout = env.public.params.obs_layout
+    layout = env.public.obs_layout
+    assert layout.names == ("q", "dq", "a_row", "b", "neighbours", "x0", "v0", "x_hat", "v_hat",
+                            "a_hat", "t", "r_bar", "eta_l", "eta_u", "deta_l", "deta_u", "torque")
     obs, _ = env.reset(seed=0)
     zero = {a: np.zeros(2, np.float32) for a in env.agents}
 
     def check(obs, graph):
         for i, agent in enumerate(env.possible_agents):
             o = obs[agent]
-            np.testing.assert_array_equal(o[layout["a_row"]], graph.adjacency[i])
-            assert o[layout["b"]][0] == graph.pinning[i]
-            slots = o[layout["neighbours"]].reshape(4, 4)
-            for j in range(4):
-                if graph.adjacency[i, j] > 0:
-                    np.testing.assert_allclose(slots[j], obs[env.possible_agents[j]][:4])
+            np.testing.assert_array_equal(layout.get(o, "a_row"), graph.adjacency[i])
+            assert layout.get(o, "b") == graph.pinning[i]
+            slots = layout.get(o, "neighbours").reshape(4, NEIGHBOUR_SLOT.width)
+            for j, other in enumerate(env.possible_agents):
+                sent = NEIGHBOUR_SLOT.bind(slots[j])
+                if graph.adjacency[i, j] > 0:  # the neighbour's own (q_j, q_j')
+                    np.testing.assert_array_equal(sent.q, layout.get(obs[other], "q"))
+                    np.testing.assert_array_equal(sent.dq, layout.get(obs[other], "dq"))
                 else:
                     assert not slots[j].any()
-            assert o[layout["leader"]].any() == (graph.pinning[i] > 0)
+            pinned = graph.pinning[i] > 0
+            assert layout.get(o, "x0").any() == pinned and layout.get(o, "v0").any() == pinned
+            if pinned:
+                x0, v0, _ = leader_state(np.array([layout.get(o, "t")], dtype=np.float64))
+                np.testing.assert_array_equal(layout.get(o, "x0"), x0[0].astype(np.float32))
+                np.testing.assert_array_equal(layout.get(o, "v0"), v0[0].astype(np.float32))
 
     check(obs, GRAPH_A)
     for _ in range(50):
@@ -366,25 +377,54 @@ def test_make_expert_on_parallel_and_team_faces():
 
 
 def test_action_repeat():
+    """The core owns time: ``dt`` is the 1 ms control period, one env step holds the action over
+    ``action_repeat`` periods, the horizon is ``episode_time / step_dt`` and ``t`` is
+    ``periods * dt``, the old ``steps_done * control_dt`` float for float."""
     env = mrenvs.parallel_env(NAME, action_repeat=10)
-    assert env.public.dt == pytest.approx(0.01) and env.max_cycles == 3000
+    assert env.public.dt == 1e-3 and env.public.step_dt == pytest.approx(0.01)
+    assert env.max_cycles == 3000 and env.sim.task.config.max_cycles is None
     env.reset(seed=0)
-    env.step({a: np.zeros(2, np.float32) for a in env.agents})
+    for _ in range(3):
+        env.step({a: np.zeros(2, np.float32) for a in env.agents})
     task = env.sim.task
-    assert task.t[0] == pytest.approx(0.01) and task.steps_done[0] == 10
+    assert env.sim.periods[0] == 30 and task.t[0] == 30 * 1e-3 and task.t[0] == pytest.approx(0.03)
     with pytest.raises(ValueError, match="unstable"):
         make_expert(env)  # the sampled PTH loop needs a 1 ms period (spec §7)
     assert mrenvs.parallel_env(NAME, action_repeat=10, max_cycles=7).max_cycles == 7
 
 
+def test_action_repeat_sums_the_periods():
+    """An env step of k periods gives the reward and cost of k one-period steps (summed, and
+    the cost as the fraction of periods outside the funnel), the same trajectory, statistics
+    per control period and the same summary."""
+    action = np.random.default_rng(0).uniform(-0.3, 0.3, (1, 4, 2))
+    one = BatchedSim(ManipulatorConsensus, ManipulatorConsensusConfig(scenario="random"), 1)
+    ten = BatchedSim(ManipulatorConsensus, ManipulatorConsensusConfig(scenario="random",
+                                                                      action_repeat=10), 1)
+    one.reset(seed=3)
+    ten.reset(seed=3)
+    reward, cost = np.zeros((1, 4)), np.zeros((1, 4))
+    for _ in range(10):
+        r, *_ = one.advance(action)
+        reward += r
+        cost += one.task.cost() / 10
+    r10, *_ = ten.advance(action)
+    np.testing.assert_allclose(r10, reward, rtol=1e-12)
+    np.testing.assert_allclose(ten.task.cost(), cost, rtol=1e-12)
+    np.testing.assert_array_equal(ten.task.x["q"], one.task.x["q"])
+    assert ten.task.t[0] == one.task.t[0] == 10 * 1e-3
+    assert ten.task.summary(0) == one.task.summary(0)
+    assert ten.task.stats["periods"][0] == 10 and ten.task.stats["samples"][0] == 11  # and t = 0
+
+
 def test_quantized_torque_is_applied_and_observed():
     env = mrenvs.parallel_env(NAME)
     env.reset(seed=0)
-    layout = env.public.params.obs_layout
+    layout = env.public.obs_layout
     action = {a: np.array([0.0123, -0.4], np.float32) for a in env.agents}
     obs, *_ = env.step(action)
     u = np.array([0.0123, -0.4]) * 2000.0
-    q = obs["arm_1"][layout["torque"]]
+    q = layout.get(obs["arm_1"], "torque")
     lam = 1 / 9
     assert np.all(np.abs(q - u) <= lam * np.abs(u) + (1 - lam) * 0.1 + 1e-3)
     assert not np.allclose(q, u)
@@ -393,7 +433,7 @@ def test_quantized_torque_is_applied_and_observed():
     env = mrenvs.parallel_env(NAME, quantizer=False)
     env.reset(seed=0)
     obs, *_ = env.step(action)
-    np.testing.assert_allclose(obs["arm_1"][layout["torque"]], u, rtol=1e-6)
+    np.testing.assert_allclose(layout.get(obs["arm_1"], "torque"), u, rtol=1e-6)
 
 
 # ---- bad input ------------------------------------------------------------------------
@@ -432,16 +472,29 @@ def test_bad_input():
 
 # ---- pictures, arm fast paths -------------------------------------------------------------
 def test_rgb_frame_and_paper_figures(tmp_path):
-    from mrenvs.tasks.manipulator_consensus import draw_paper_figures
-
     env = mrenvs.parallel_env(NAME, render_mode="rgb_array")
     env.reset(seed=0)
     env.step({a: np.zeros(2, np.float32) for a in env.agents})
     frame = env.render()
     assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
     assert frame.std() > 0
-    paths = draw_paper_figures(str(tmp_path), episode_time=0.6)
+    paths = draw_paper_figures(NAME, tmp_path, episode_time=0.6)
     assert len(paths) == 3 and all(p.exists() and p.stat().st_size > 10_000 for p in paths)
+
+
+def test_expert_run_records_what_the_figures_read():
+    """The reproduction app's run: the recorder's arrays every step from t = 0, consistent with
+    the summary (the tracking error at T, the funnel and the quantized torques)."""
+    run = run_expert(NAME, {"episode_time": 0.5}, num_envs=1, record=True)
+    trace, summary = run.trace, run.summaries[0]
+    assert set(trace) == {"t", "q", "dq", "x0", "v0", "ex", "eta_l", "eta_u", "torque"}
+    assert trace["t"].shape == (501, 1) and trace["q"].shape == (501, 1, 4, 2)
+    np.testing.assert_array_equal(trace["t"][:, 0], np.arange(501) * 1e-3)
+    at_T = trace["q"][-1, 0] - trace["x0"][-1, 0]
+    np.testing.assert_array_equal(at_T, summary["tracking_error_at_T"])
+    bound = np.maximum(trace["eta_l"], trace["eta_u"])[:, 0]
+    assert np.all(np.abs(trace["ex"][:, 0]) < bound[:, None, None])
+    assert np.abs(trace["torque"]).max() == summary["peak_torque"]
 
 
 def test_arm_fast_paths_match_the_generic_model():

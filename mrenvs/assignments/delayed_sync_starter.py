@@ -13,20 +13,20 @@ environment. Grade it with::
 
     python -m mrenvs.grade delayed_sync path/to/this_file.py
 
-Observation of arm ``i`` (row ``obs[e, i]``, 21 values; no velocities)::
+Observation of arm ``i`` (row ``obs[e, i]``, 21 values; no velocities), read by name through
+``public.obs_layout`` (``public.obs_layout.get(obs, "r_f")``; :meth:`Controller.torques` does it)::
 
-    0-2 q   3-4 x   5-6 e = x_d - x   7-8 x_d   9-10 x_d'   11-12 x_d''
-    13-14 r_f   15-16 e_f   17-18 e_j(t - T_ij)   19-20 r_fj(t - T_ij)
+    q, x, e = x_d - x, xd (x_d), xd_dot (x_d'), xd_ddot (x_d''),
+    r_f, e_f, neighbour_e (e_j(t - T_ij)), neighbour_r_f (r_fj(t - T_ij))
 
-(``r_f``, ``e_f``: the arm's own filter output and state, eqs. 3-5; entries 17-20: the
+(``r_f``, ``e_f``: the arm's own filter output and state, eqs. 3-5; ``neighbour_*``: the
 in-neighbour's message, delayed by the network.)
 
 Public parameters (``public.params``): ``k1, k2, k3, alpha`` (filter gains, Table I),
 ``theta_hat`` ``(N, 9)`` (the published, wrong parameter estimates), ``link_lengths``,
-``bases``, ``subtask_vector`` ``S`` (``s(q) = S . q``), ``in_neighbour``, ``obs_index``,
-``torque_limit``. The controller gains ``k4, k5, gamma, Gamma`` (Table I) are
-attributes of :class:`Controller`. Every array below is batched ``(E, n, ...)``; use
-:func:`mv` for matrix-vector products.
+``bases``, ``subtask_vector`` ``S`` (``s(q) = S . q``), ``in_neighbour``, ``torque_limit``.
+The controller gains ``k4, k5, gamma, Gamma`` (Table I) are attributes of :class:`Controller`.
+Every array below is batched ``(E, n, ...)``; use :func:`mv` for matrix-vector products.
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ class Controller:
         self.theta_hat = p.theta_hat[ids]                                 # (n, 9)
         self.arm = make_arm(self.theta_hat, p.link_lengths[ids], p.bases[ids])  # exact kinematics
         self.S = p.subtask_vector                                         # (3,)
-        self.ix = p.obs_index
+        self.obs_layout = public.obs_layout                               # observation fields
         self.scale = public.act_high
 
     def reset(self, env_ids=None) -> None:
@@ -95,11 +95,9 @@ class Controller:
     # ---- bookkeeping --------------------------------------------------------------------
     def torques(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float64)
-        ix = self.ix
-        q, e = obs[..., ix["q"]], obs[..., ix["e"]]
-        xd_dot, xd_ddot = obs[..., ix["xd_dot"]], obs[..., ix["xd_ddot"]]
-        rf, ef = obs[..., ix["r_f"]], obs[..., ix["e_f"]]
-        e_nb, rf_nb = obs[..., ix["neighbour_e"]], obs[..., ix["neighbour_r_f"]]
+        f = self.obs_layout.bind(obs)                                 # the observation, by name
+        q, e, xd_dot, xd_ddot = f.q, f.e, f.xd_dot, f.xd_ddot
+        rf, ef, e_nb, rf_nb = f.r_f, f.e_f, f.neighbour_e, f.neighbour_r_f
         jac = self.arm.jacobian(q)                                    # J (E, n, 2, 3)
         jt = np.swapaxes(jac, -1, -2)
         a_inv = np.linalg.inv(jac @ jt)                               # (J J^T)^-1

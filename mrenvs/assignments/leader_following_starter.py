@@ -10,14 +10,15 @@ the normalisation of the actions) is done for you. Grade it with::
 
     python -m mrenvs.grade leader_following path/to/this_file.py
 
-Observation of follower ``i`` (row ``obs[e, i]``, 9 values)::
+Observation of follower ``i`` (row ``obs[e, i]``, 9 values), read by name through
+``public.obs_layout`` (``public.obs_layout.get(obs, "X")``)::
 
-    [X_1, X_2, X_3, v_r, w_r, U_1_held, U_2_held, fresh, age]
+    X (3), v_r, w_r, U (2, held), fresh, age
 
 ``X = (x_e - l_x, y_e - l_y, wrap(theta_e - l_theta))`` is the leader's pose in the
 follower's body frame minus the formation offset (eqs. 2, 9), sampled at the last
 ``t_k`` (the environment removes the offset for you); ``(v_r, w_r)`` the leader's
-reference received with it; ``U_held`` the deviation applied now; ``fresh`` 1 at a
+reference received with it; ``U`` the deviation held now; ``fresh`` 1 at a
 sampling instant (only the action sent then is used, the others are ignored);
 ``age`` the time since the last sample (s).
 
@@ -39,15 +40,13 @@ from __future__ import annotations
 
 import numpy as np
 
-#: observation layout of the leader_following task
-X_SLICE, V_R, W_R, FRESH = slice(0, 3), 3, 4, 7
-
 
 class Controller:
     def __init__(self, public, agent_ids=None, num_envs: int = 1):
         p = public.params
         ids = np.arange(p.n_agents) if agent_ids is None else np.asarray(agent_ids)
         self.n = len(ids)
+        self.layout = public.obs_layout                # the observation's fields, by name
         self.K = np.asarray(p.K, dtype=float)          # (2, 3), eq. 33
         self.u_max = np.asarray(p.u_max, dtype=float)  # (2,), the input box
         self.scale = np.asarray(public.act_high, dtype=float)  # physical bounds of U
@@ -65,5 +64,5 @@ class Controller:
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float64)
-        U = self.deviation(obs[..., X_SLICE])
+        U = self.deviation(self.layout.get(obs, "X"))
         return np.clip(U / self.scale, -1.0, 1.0)

@@ -14,7 +14,7 @@ is done for you. Grade it with::
     python -m mrenvs.grade manipulator_consensus path/to/this_file.py
 
 Observation of arm ``i`` (row ``obs[e, i]``; split for you into the fields of
-:class:`Observation`, slices in ``public.params.obs_layout``): own ``q, dq`` (2 + 2),
+:class:`Observation` by the names of ``public.obs_layout``): own ``q, dq`` (2 + 2),
 the graph row ``a_i.`` in force (N), the pinning ``b_i``, the neighbours' ``(q_j, dq_j)``
 (zeros unless ``a_ij > 0``), the leader's ``(x0, v0)`` if pinned, the environment's
 leader estimate ``(x_hat_i, v_hat_i, a_hat_i)`` (eqs. 11-12: the prescribed-time
@@ -25,8 +25,10 @@ The environment applies the hysteresis quantizer (eq. 6) to your torque, if enab
 Public parameters (``public.params``): ``arm`` (the follower model:
 ``arm.mass_matrix(q)`` gives ``M(q)`` ``(..., 2, 2)``, the only model term the law
 uses), ``prescribed_time`` ``T``, ``h``, ``r_max``, ``post_T`` (the time-scale
-function, eqs. 2-3), the funnel constants, ``control_dt``, ``torque_limit``,
-``obs_layout``. The gains of spec §14 are attributes of :class:`Controller`.
+function, eqs. 2-3), the funnel constants and ``torque_limit``; besides,
+``public.obs_layout`` (the observation's named columns), ``public.dt`` (the control
+period) and ``public.step_dt`` (one env step, the period of ``act``). The gains of
+spec §14 are attributes of :class:`Controller`.
 
 What to write (all elementwise per joint; arrays ``(E, n, 2)`` unless said otherwise):
 :meth:`Controller.errors` (eqs. 13-14), :meth:`Controller.virtual_control` (eq. 34 with
@@ -38,28 +40,31 @@ from __future__ import annotations
 
 import numpy as np
 
-from mrenvs.tasks.manipulator_consensus import time_scale_ratio
+from mrenvs.core.layout import Layout
+from mrenvs.tasks.manipulator_consensus import NEIGHBOUR_SLOT, time_scale_ratio
 
 
 class Observation:
     """The per-agent observation split into named float64 arrays (``E`` envs, ``n`` arms)."""
 
-    def __init__(self, obs: np.ndarray, layout: dict, n_total: int) -> None:
+    def __init__(self, obs: np.ndarray, layout: Layout, n_total: int) -> None:
         obs = np.asarray(obs, dtype=np.float64)
         e, n = obs.shape[:2]
-        self.q = obs[..., layout["q"]]                   # (E, n, 2) own joint angles
-        self.dq = obs[..., layout["dq"]]                 # (E, n, 2) own joint velocities
-        self.a = obs[..., layout["a_row"]]               # (E, n, N) graph row a_i.
-        self.b = obs[..., layout["b"]][..., 0]           # (E, n)    pinning b_i
-        nb = obs[..., layout["neighbours"]].reshape(e, n, n_total, 4)
-        self.nq, self.ndq = nb[..., :2], nb[..., 2:]     # (E, n, N, 2) neighbours' q_j, dq_j
-        leader = obs[..., layout["leader"]]
-        self.x0, self.v0 = leader[..., :2], leader[..., 2:]  # (E, n, 2), zeros unless pinned
-        est = obs[..., layout["estimate"]]
-        self.x_hat, self.v_hat, self.a_hat = est[..., :2], est[..., 2:4], est[..., 4:6]
-        self.t = obs[..., layout["t"]][..., 0]           # (E, n)
-        f = obs[..., layout["funnel"]]
-        self.eta_l, self.eta_u, self.deta_l, self.deta_u = (f[..., k] for k in range(4))  # (E, n)
+        self.q = layout.get(obs, "q")                    # (E, n, 2) own joint angles
+        self.dq = layout.get(obs, "dq")                  # (E, n, 2) own joint velocities
+        self.a = obs[..., layout.slice("a_row")]         # (E, n, N) graph row a_i.
+        self.b = layout.get(obs, "b")                    # (E, n)    pinning b_i
+        slots = obs[..., layout.slice("neighbours")].reshape(e, n, n_total, NEIGHBOUR_SLOT.width)
+        self.nq = NEIGHBOUR_SLOT.get(slots, "q")         # (E, n, N, 2) neighbours' q_j
+        self.ndq = NEIGHBOUR_SLOT.get(slots, "dq")       # (E, n, N, 2) neighbours' dq_j
+        self.x0 = layout.get(obs, "x0")                  # (E, n, 2), zeros unless pinned
+        self.v0 = layout.get(obs, "v0")
+        self.x_hat = layout.get(obs, "x_hat")            # (E, n, 2) the leader estimate
+        self.v_hat = layout.get(obs, "v_hat")
+        self.a_hat = layout.get(obs, "a_hat")
+        self.t = layout.get(obs, "t")                    # (E, n)
+        self.eta_l, self.eta_u = layout.get(obs, "eta_l"), layout.get(obs, "eta_u")      # (E, n)
+        self.deta_l, self.deta_u = layout.get(obs, "deta_l"), layout.get(obs, "deta_u")  # (E, n)
         self.weight = self.a.sum(-1) + self.b            # (E, n)  d_i + b_i
         self.finite = np.isfinite(obs).all(-1)           # (E, n)
 
@@ -68,7 +73,7 @@ class Controller:
     def __init__(self, public, agent_ids=None, num_envs: int = 1):
         p = public.params
         n = p.n_agents if agent_ids is None else len(np.asarray(agent_ids))
-        self.layout, self.n_total, self.arm = p.obs_layout, p.n_agents, p.arm
+        self.layout, self.n_total, self.arm = public.obs_layout, p.n_agents, p.arm
         self.T, self.h, self.r_max = float(p.prescribed_time), float(p.h), float(p.r_max)
         self.hold = p.post_T == "hold"
         # gains (spec §14)
@@ -76,7 +81,7 @@ class Controller:
         self.c = (2.0, 2.0, 2.0, 2.0)         # c1..c4
         self.p0, self.partial2, self.gamma, self.sigma = 1.0, 1.0, 1.0, 0.1
         self.floor = 1e-3                     # BLF guard: s >= floor * eta^2 (spec §10.2)
-        self.dt = float(public.dt)
+        self.dt = float(public.step_dt)      # act() runs once per env step
         self.scale = public.act_high          # torque limit (N m)
         self.beta_d = np.zeros((num_envs, n, 2))   # command-filter state
         self.theta = np.zeros((num_envs, n, 2))    # adaptive filter gain theta_hat
@@ -141,7 +146,7 @@ class Controller:
         self.fresh[:] = False
         dbeta_d, dtheta = self.filter_rates(beta - self.beta_d, self.theta, r)
         u = self.control(o, ex, ev, lam, dbeta_d, r)
-        keep = o.finite[..., None]  # forward Euler over one control period (spec §13)
+        keep = o.finite[..., None]  # forward Euler over one env step (spec §13)
         self.beta_d = np.where(keep, self.beta_d + self.dt * dbeta_d, self.beta_d)
         self.theta = np.where(keep, self.theta + self.dt * dtheta, self.theta)
         return np.where(keep, u, 0.0)

@@ -68,6 +68,13 @@ class TaskConfig:
         """The length of one env step, ``dt * action_repeat`` (seconds)."""
         return self.dt * self.action_repeat
 
+    def horizon_steps(self, default_episode_time: float) -> int:
+        """The episode length in env steps: ``max_cycles``, else ``episode_time`` (or the
+        task's default) over :attr:`step_dt`, rounded, at least 1."""
+        if self.max_cycles is not None:
+            return int(self.max_cycles)
+        return max(1, int(round((self.episode_time or default_episode_time) / self.step_dt)))
+
 
 def _positive(cfg: Any, name: str) -> None:
     value = getattr(cfg, name)

@@ -6,6 +6,15 @@
   policy over their own observations (the task's expert by default).
 * :class:`TeamVectorEnv` - ``gymnasium.make_vec`` natively: ``num_envs`` teams
   stepped as one batch (next-step autoreset, Gymnasium's default).
+* :class:`EgoVectorEnv` - ``num_envs`` ego envs in one batch.
+
+The ego faces take ``teammates=``: ``"expert"`` (default: the expert registered for the
+task, see :mod:`mrenvs.core.policies`; the core never imports the expert package), a
+batched policy with ``act(obs)`` (and optionally ``reset(env_ids=None)``), or a factory
+``teammates(public, agent_ids=..., num_envs=...)`` returning one. The teammates' policy
+sees observations ``(num_envs, N-1, obs_dim)`` and returns normalised actions
+``(num_envs, N-1, act_dim)``; ``gymnasium.make("mrenvs/...Ego-v0", teammates=...)``
+passes it through.
 """
 
 from __future__ import annotations
@@ -19,7 +28,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 
 from .linalg import reduce_short_axis
 from .parallel import RENDER_MODES, check_render_mode, public_info
-from .render import FrameRenderer
+from .policies import make_teammates
+from .render import FrameRenderer, render_frame
 from .sim import BatchedSim
 from .task import Task
 from .validation import as_action_array
@@ -33,16 +43,6 @@ def _info_arrays(task: Task, env_id: int) -> dict[str, Any]:
     return info
 
 
-def render_frame(renderer: FrameRenderer | None, mode: str | None, fps: float) -> np.ndarray | None:
-    """``rgb_array``: the frame; ``human``: show it (where a display exists), return None."""
-    if renderer is None:
-        return None
-    if mode == "rgb_array":
-        return renderer.rgb_array()
-    renderer.show(fps)
-    return None
-
-
 def ego_spaces(task: Task) -> tuple[spaces.Box, spaces.Box]:
     """Observation and action space of the ego agent (the first); raises for a one-agent task."""
     if task.n_agents < 2:
@@ -51,12 +51,9 @@ def ego_spaces(task: Task) -> tuple[spaces.Box, spaces.Box]:
             spaces.Box(-1.0, 1.0, shape=task.act_high.shape, dtype=np.float32))
 
 
-def teammate_expert(task: Task, num_envs: int) -> Any:
-    """The batched expert for every agent but the first (the ego faces' teammates)."""
-    from baselines import make_expert_core
-
-    return make_expert_core(public_info(task), agent_ids=np.arange(1, task.n_agents),
-                            num_envs=num_envs)
+def teammate_policy(task: Task, num_envs: int, teammates: Any = "expert") -> Any:
+    """The batched policy of every agent but the first (the ego faces' teammates)."""
+    return make_teammates(teammates, public_info(task), np.arange(1, task.n_agents), num_envs)
 
 
 class _SingleFace(gym.Env):
@@ -143,22 +140,20 @@ class TeamEnv(_SingleFace):
 
 
 class EgoEnv(_SingleFace):
-    """The learner is the first agent; the teammates run ``teammate_policy``.
+    """The learner is the first agent; the teammates run ``teammates``.
 
-    ``teammate_policy`` is ``"expert"`` (the task's expert from ``baselines``) or a
-    callable mapping the teammates' observations ``(1, N-1, obs_dim)`` to
-    normalised actions of the same leading shape; it is reset with the env.
+    ``teammates`` is ``"expert"`` (the expert registered for the task), a batched policy
+    or a factory (see the module docs); it sees the teammates' observations
+    ``(1, N-1, obs_dim)`` and is reset with the env.
     """
 
     def __init__(self, task_cls: type[Task], render_mode: str | None = None,
-                 teammate_policy: Any = "expert", **config: Any):
+                 teammates: Any = "expert", **config: Any):
         super().__init__(task_cls, render_mode, **config)
         task = self.sim.task
         self.observation_space, self.action_space = ego_spaces(task)
         self._action = np.zeros((1, task.n_agents, task.act_high.shape[0]))
-        if teammate_policy == "expert":
-            teammate_policy = teammate_expert(task, num_envs=1)
-        self.teammates = teammate_policy
+        self.teammates = teammate_policy(task, 1, teammates)
         self._obs = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -295,16 +290,17 @@ class TeamVectorEnv(VectorEnv):
 
 class EgoVectorEnv(TeamVectorEnv):
     """``num_envs`` ego envs in one batch: row ``e`` is the first agent of env ``e``; the
-    teammates of every env run one batched expert (``gymnasium.make_vec`` on the Ego ids)."""
+    teammates of every env run one batched policy, ``teammates`` (the task's registered
+    expert by default, see the module docs; ``gymnasium.make_vec`` on the Ego ids)."""
 
     def __init__(self, task_cls: type[Task], num_envs: int = 1, render_mode: str | None = None,
-                 **config: Any):
+                 teammates: Any = "expert", **config: Any):
         super().__init__(task_cls, num_envs, render_mode, **config)
         task = self.sim.task
         self.single_observation_space, self.single_action_space = ego_spaces(task)
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, num_envs)
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, num_envs)
-        self.teammates = teammate_expert(task, num_envs)
+        self.teammates = teammate_policy(task, num_envs, teammates)
         self._last_obs = np.zeros((num_envs, task.n_agents, task.obs_low.shape[0]), np.float32)
 
     def _view(self, obs: np.ndarray) -> np.ndarray:
@@ -320,5 +316,6 @@ class EgoVectorEnv(TeamVectorEnv):
         return rew[:, 0]
 
     def _on_reset(self, obs: np.ndarray, env_ids: np.ndarray | None) -> None:
-        self.teammates.reset(env_ids)
+        if hasattr(self.teammates, "reset"):
+            self.teammates.reset(env_ids)
         self._last_obs = obs

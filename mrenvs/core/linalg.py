@@ -9,10 +9,11 @@ def small_matvec(v: np.ndarray, maps: np.ndarray) -> np.ndarray:
     """``out[..., n, :] = v[..., n, :] @ maps[n]`` for a short ``v`` axis, term by term.
 
     ``v`` is ``(..., N, k)`` and ``maps`` ``(N, k, m)``. For the tiny matrices of the
-    tasks (k, m <= 6) elementwise products beat ``einsum``/``matmul`` on large
-    batches, and every row's result is independent of the batch size (a BLAS
-    product may round differently for different shapes), which keeps row ``i`` of a
-    batch bit-identical to a single env.
+    tasks (k, m <= 6) ``k`` elementwise products over the whole batch replace a batched
+    ``matmul`` (:func:`reference_small_matvec`) that NumPy runs matrix by matrix, and the
+    terms are summed in index order, so every row's result is independent of the batch size
+    (a BLAS product may round differently for different shapes): row ``i`` of a batch
+    stays bit-identical to a single env.
     """
     out = v[..., 0, None] * maps[:, 0]
     for i in range(1, v.shape[-1]):
@@ -27,13 +28,13 @@ SMALL_REDUCTION = 16
 def reduce_short_axis(ufunc: np.ufunc, x: np.ndarray, axis: int | tuple[int, ...] = -1) -> np.ndarray:
     """``ufunc.reduce(x, axis)`` for a short ``axis`` (a handful of agents or coordinates).
 
-    NumPy reduces a short innermost axis one row at a time, which on a large batch is
-    5-10x slower than the same reduction written as ``len(axis) - 1`` elementwise
-    calls over the whole batch. Sums combine the elements in index order, row by row,
-    so they do not depend on the batch size (NumPy's own sum associates differently);
-    min, max, and, or are exact either way and use NumPy's reduction when there are only
-    a few rows (a single env), where its single call is cheaper. A tuple of adjacent axes
-    is reduced as one.
+    NumPy reduces a short innermost axis one row at a time; written as ``len(axis) - 1``
+    elementwise calls, every call runs over the whole batch instead. Sums combine the
+    elements in index order, ``((x_0 + x_1) + x_2) + ...``, row by row, so they do not
+    depend on the batch size (NumPy's own sum associates differently and agrees to
+    rounding only, :func:`reference_reduce_short_axis`); min, max, and, or are exact
+    either way and use NumPy's reduction when there are only a few rows (a single env),
+    where one call has less fixed cost. A tuple of adjacent axes is reduced as one.
     """
     if isinstance(axis, tuple):
         first = min(a % x.ndim for a in axis)
@@ -53,7 +54,25 @@ def reduce_short_axis(ufunc: np.ufunc, x: np.ndarray, axis: int | tuple[int, ...
 
 
 def stack_last(arrays: list[np.ndarray]) -> np.ndarray:
-    """``np.stack(arrays, axis=-1)`` for equal-shape 1-D arrays, as one C-level copy and a
-    transposed copy (np.stack does per-array Python work: 9 us for 13 single values here,
-    2 us this way; 24 vs 11 us for 13 columns of 1024)."""
+    """``np.stack(arrays, axis=-1)`` (:func:`reference_stack_last`) for equal-shape 1-D float
+    arrays, bit for bit: one C-level copy into ``(k, n)`` and one transposed copy, where
+    ``np.stack`` does Python-level work per array (it matters for many short columns)."""
     return np.ascontiguousarray(np.array(arrays, dtype=float).T)
+
+
+# ---- the plain forms the kernels above replace (tests/test_kernels.py compares them) ----
+def reference_small_matvec(v: np.ndarray, maps: np.ndarray) -> np.ndarray:
+    """:func:`small_matvec` as a batched matrix product, ``out[..., n, :] = v[..., n, :] @ maps[n]``
+    (equal to rounding: BLAS may sum the ``k`` products in another order)."""
+    return (v[..., :, None, :] @ maps)[..., 0, :]
+
+
+def reference_reduce_short_axis(ufunc: np.ufunc, x: np.ndarray,
+                                axis: int | tuple[int, ...] = -1) -> np.ndarray:
+    """:func:`reduce_short_axis` as NumPy's own reduction, ``ufunc.reduce(x, axis)``."""
+    return ufunc.reduce(x, axis=axis)
+
+
+def reference_stack_last(arrays: list[np.ndarray]) -> np.ndarray:
+    """:func:`stack_last` as written in NumPy, ``np.stack(arrays, axis=-1)``."""
+    return np.stack(arrays, axis=-1)

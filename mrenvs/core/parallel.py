@@ -12,7 +12,7 @@ from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
 from .layout import Layout
-from .render import FrameRenderer
+from .render import FrameRenderer, render_frame
 from .sim import BatchedSim
 from .task import Task
 from .validation import ActionError, as_action_array
@@ -193,8 +193,6 @@ class MultiRobotParallelEnv(ParallelEnv):
         return self.sim.state()[0]
 
     def render(self) -> np.ndarray | None:
-        from .gym_env import render_frame
-
         return render_frame(self._renderer, self.render_mode, self.metadata.get("render_fps", 20))
 
     def close(self) -> None:

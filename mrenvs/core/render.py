@@ -20,6 +20,17 @@ def _has_display() -> bool:
     return True
 
 
+def render_frame(renderer: FrameRenderer | None, mode: str | None, fps: float) -> np.ndarray | None:
+    """A face's ``render()``: ``rgb_array`` returns the frame; ``human`` shows it (where a
+    display exists) and returns None; no renderer (``render_mode=None``) returns None."""
+    if renderer is None:
+        return None
+    if mode == "rgb_array":
+        return renderer.rgb_array()
+    renderer.show(fps)
+    return None
+
+
 class FrameRenderer:
     """Draws env ``env_id`` of a task into a uint8 RGB frame; keeps short trails."""
 

@@ -59,10 +59,7 @@ class BatchedSim:
         self.last_action = np.zeros((num_envs, task.n_agents, task.act_high.shape[0]))
 
     def _horizon(self, config: Any) -> int:
-        if config.max_cycles is not None:
-            return int(config.max_cycles)
-        episode_time = config.episode_time or self.task.default_episode_time
-        return max(1, int(round(episode_time / self.task.step_dt)))
+        return config.horizon_steps(self.task.default_episode_time)
 
     # ------------------------------------------------------------------
     def reset(

@@ -65,8 +65,11 @@ class Statistic:
     def value(self) -> np.ndarray:
         return self.state
 
-    def _where(self, where: np.ndarray) -> np.ndarray:
-        """The per-env mask broadcast over the statistic's own axes."""
+    def _where(self, where: np.ndarray | None) -> np.ndarray | bool:
+        """The per-env mask broadcast over the statistic's own axes (``True``: every env,
+        NumPy's unmasked loops)."""
+        if where is None:
+            return True
         return where.reshape(where.shape + (1,) * len(self.shape))
 
     def __repr__(self) -> str:
@@ -95,6 +98,21 @@ class Maximum(Statistic):
 
     def update(self, value, t, where):
         np.maximum(self.state, value, out=self.state, where=self._where(where))
+
+
+class NanMinimum(Minimum):
+    """:class:`Minimum` that skips NaN values (``np.fmin``): the sample at which a state
+    turned non-finite leaves the smallest finite value so far."""
+
+    def update(self, value, t, where):
+        np.fmin(self.state, value, out=self.state, where=self._where(where))
+
+
+class NanMaximum(Maximum):
+    """:class:`Maximum` that skips NaN values (``np.fmax``)."""
+
+    def update(self, value, t, where):
+        np.fmax(self.state, value, out=self.state, where=self._where(where))
 
 
 class Integral(Statistic):
@@ -211,11 +229,17 @@ class ValueAt(Statistic):
         return math.nan
 
     def update(self, value, t, where):
-        hit = np.abs(np.asarray(t)[:, None] - self.times) < 0.5 * self.dt  # (E, K)
-        hit &= where[:, None]
-        if hit.any():  # only on the steps at the report times
-            hit = hit.reshape(hit.shape[0], *(1,) * (len(self.shape) - 1), hit.shape[1])
-            np.copyto(self.state, np.asarray(value)[..., None], where=hit)
+        t = np.asarray(t)
+        half = 0.5 * self.dt
+        low, high = t.min() - self.dt, t.max() + self.dt  # a margin of a whole step
+        for k, report in enumerate(self.times):
+            if not low < report < high:  # the usual step: no env is near a report time
+                continue
+            hit = np.abs(t - report) < half
+            if where is not None:
+                hit &= where
+            hit = hit.reshape(hit.shape + (1,) * (len(self.shape) - 1))
+            np.copyto(self.state[..., k], value, where=hit)
 
 
 class WindowMean(Statistic):
@@ -242,7 +266,7 @@ class WindowMean(Statistic):
         self.count[rows] = 0
 
     def update(self, value, t, where):
-        env = np.flatnonzero(where)
+        env = np.arange(len(self.count)) if where is None else np.flatnonzero(where)
         if env.size == 0:
             return
         v = np.asarray(value)[env]
@@ -253,6 +277,40 @@ class WindowMean(Statistic):
         filled = np.minimum(self.count, self.steps)
         with np.errstate(invalid="ignore", divide="ignore"):
             mean = self.ring.sum(axis=1) / filled.reshape(-1, *(1,) * len(self.shape))
+        return np.sqrt(mean) if self.square else mean
+
+
+class ClockWindowMean(WindowMean):
+    """:class:`WindowMean` over a ring indexed by the clock rather than by the update count.
+
+    The update at time ``t`` fills slot ``round(t / dt) mod steps`` (once per step from
+    ``t = dt`` on: the same window of values as :class:`WindowMean`, one slot further on),
+    and :meth:`value` sums each element's ``steps`` slots as one contiguous row (NumPy's
+    pairwise summation) instead of slot after slot.
+    """
+
+    def allocate(self, num_envs: int, dt: float) -> None:
+        super().allocate(num_envs, dt)
+        self._all_envs = np.arange(num_envs)
+
+    def update(self, value, t, where):
+        slot = np.round(np.asarray(t) / self.dt).astype(np.int64)
+        slot %= self.steps
+        v = np.asarray(value)
+        if where is None or where.all():  # the usual step: every env, no gathers
+            self.ring[self._all_envs, slot] = v * v if self.square else v
+            self.count += 1
+            return
+        env = np.flatnonzero(where)
+        v = v[env]
+        self.ring[env, slot[env]] = v * v if self.square else v
+        self.count[env] += 1
+
+    def value(self) -> np.ndarray:
+        filled = np.minimum(self.count, self.steps)
+        rows = np.ascontiguousarray(np.moveaxis(self.ring, 1, -1))  # (E, *shape, steps)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = rows.sum(axis=-1) / filled.reshape(-1, *(1,) * len(self.shape))
         return np.sqrt(mean) if self.square else mean
 
 
@@ -291,10 +349,19 @@ class EpisodeStats:
     def update(self, t: np.ndarray, rows: np.ndarray | None = None, **values: Any) -> None:
         """Feed the statistics named in ``values`` (full ``(num_envs, *shape)`` arrays).
 
-        ``rows`` (a boolean mask over envs) restricts the update further, e.g. to the
-        envs just reset; frozen envs are never updated.
+        ``rows`` (a boolean mask over envs, or env indices) restricts the update further,
+        e.g. to the envs just reset; frozen envs are never updated.
         """
-        where = self.active if rows is None else self.active & rows
+        if rows is None:
+            # every env active: the statistics take NumPy's unmasked loops (same values)
+            where = None if self.active.all() else self.active
+        else:
+            rows = np.asarray(rows)
+            if rows.dtype != np.bool_:
+                mask = np.zeros(self.num_envs, dtype=bool)
+                mask[rows] = True
+                rows = mask
+            where = self.active & rows
         for name, value in values.items():
             try:
                 stat = self.stats[name]

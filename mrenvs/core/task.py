@@ -145,14 +145,24 @@ class Task(ABC):
         """Per-agent constraint cost ``(E, N)`` (Safety-Gymnasium style), or ``None``."""
         return None
 
-    @abstractmethod
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if cls.summary is Task.summary and cls.summaries is Task.summaries:
+            raise TypeError(f"{cls.__name__} must define summary(env_id) or summaries(env_ids)")
+
     def summary(self, env_id: int) -> dict[str, Any]:
-        """The episode summary of one env (reported at the last step)."""
+        """The episode summary of one env (reported at the last step).
+
+        A task defines this or :meth:`summaries` (the other follows); with
+        :class:`~mrenvs.core.stats.EpisodeStats`, ``self.stats.summaries(env_ids)`` plus the
+        task's derived entries is usually all of it.
+        """
+        return self.summaries(np.array([env_id]))[0]
 
     def summaries(self, env_ids: np.ndarray) -> list[dict[str, Any]]:
         """The summaries of several envs that finished on the same step.
 
-        A task whose episodes end often (many envs per step) may override this with
+        A task whose episodes end often (many envs per step) defines this with
         column-wise array work; the default asks :meth:`summary` once per env.
         """
         return [self.summary(int(i)) for i in env_ids]

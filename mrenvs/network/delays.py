@@ -27,6 +27,8 @@ Pieces:
   its message for ``t_k`` before anyone reads, so ``0 <= T < dt`` (even ``T = 0``) needs
   no extrapolation. The buffer holds ``ceil(T_max / dt) + 2`` samples; a delay beyond
   ``T_max`` or a negative delay raises :class:`DelayError`.
+  :meth:`HistoryBuffer.reference_read` is the same read written plainly, edge by edge
+  with ``np.interp`` (the tests compare the two).
 
 Everything is vectorised over ``(num_envs, edges)``; nothing loops over envs or edges.
 """
@@ -195,3 +197,18 @@ class HistoryBuffer:
         lo = self._rows.take((a % cap) * (num_envs * n_sources) + offset, axis=0)
         hi = self._rows.take((b % cap) * (num_envs * n_sources) + offset, axis=0)
         return lo + w[..., None] * (hi - lo)
+
+    def reference_read(self, sources: np.ndarray, delay: np.ndarray) -> np.ndarray:
+        """:meth:`read` written plainly: per env and edge, ``np.interp`` of the stored samples
+        ``m_j(t_a)`` at ``t_k - T`` (it holds the first sample before it: the pre-history)."""
+        num_envs, n_edges = delay.shape
+        dim = self.data.shape[-1]
+        out = np.empty((num_envs, n_edges, dim))
+        for env in range(num_envs):
+            k = int(self.step[env])
+            kept = np.arange(max(0, k - self.capacity + 1), k + 1)  # samples still in the ring
+            for edge, source in enumerate(sources):
+                samples = self.data[kept % self.capacity, env, source]  # (len(kept), dim)
+                at = (k * self.dt - delay[env, edge]) / self.dt
+                out[env, edge] = [np.interp(at, kept, samples[:, d]) for d in range(dim)]
+        return out

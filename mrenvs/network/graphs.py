@@ -220,16 +220,18 @@ def neighbour_sum(adjacency: np.ndarray, x: np.ndarray) -> np.ndarray:
 class DisagreementOperator:
     """``x -> sum_j a_ij (x_i - x_j) + b_i (x_i - x0)`` for a graph ``(A, b)`` held fixed.
 
-    ``A (E, N, N)`` (or ``(N, N)``), ``b (E, N)``. The degrees and the neighbour columns
-    are prepared once, so an observer that applies the same graph at every RK4 stage
-    pays for them once per control period. The neighbour sum is written term by term:
-    a batched ``(N, N)`` matmul and a reduction over a short axis both run row by row
-    in NumPy and dominate a large batch otherwise.
+    ``A (E, N, N)`` (or ``(N, N)``), ``b (E, N)``. The plain form is
+    :func:`reference_disagreement`; this one computes ``(d_i + b_i) x_i - b_i x0`` and then
+    subtracts ``a_ij x_j`` for ``j = 0..N-1``, in that order. The degrees and the neighbour
+    columns are prepared once, so an observer that applies the same graph at every RK4
+    stage pays for them once per control period. The neighbour sum is written term by
+    term because a batched ``(N, N)`` matmul and a reduction over a short axis both run
+    row by row in NumPy, while each term here is one call over the whole batch.
 
-    :meth:`indexed` (graph ``index[e]`` of a :class:`SwitchingGraph` in env ``e``) is
-    faster still: each term is a BLAS product of the flattened ``(E, N d)`` rows with a
-    factor that has one non-zero per column (:meth:`SwitchingGraph.neighbour_slots`), so
-    every product is exact, and the terms are subtracted in the same order as here:
+    :meth:`indexed` (graph ``index[e]`` of a :class:`SwitchingGraph` in env ``e``) needs
+    no per-env preparation: each term is a BLAS product of the flattened ``(E, N d)`` rows
+    with a factor that has one non-zero per column (:meth:`SwitchingGraph.neighbour_slots`),
+    so every product is exact, and the terms are subtracted in the same order as here:
     ``(d_i + b_i) x_i - b_i x0``, then the neighbours in ascending ``j``. Both agree bit for
     bit (up to the sign of a zero), and a row never depends on the batch size (a general
     BLAS product sums in a kernel-dependent order).
@@ -292,6 +294,18 @@ def disagreement(adjacency: np.ndarray, pinning: np.ndarray, x: np.ndarray,
     return DisagreementOperator(adjacency, pinning)(x, x0)
 
 
+def reference_disagreement(adjacency: np.ndarray, pinning: np.ndarray, x: np.ndarray,
+                           x0: np.ndarray) -> np.ndarray:
+    """The plain form of :class:`DisagreementOperator` and :func:`disagreement`, as the
+    equation reads: ``e_i = sum_j a_ij (x_i - x_j) + b_i (x_i - x0)`` for ``A (..., N, N)``,
+    ``b (..., N)``, ``x (..., N, d)``, ``x0 (..., d)``. It equals the kernels to rounding
+    (they compute ``(d_i + b_i) x_i - b_i x0 - sum_j a_ij x_j``)."""
+    a = np.asarray(adjacency, dtype=float)
+    differences = x[..., :, None, :] - x[..., None, :, :]           # [..., i, j, :] = x_i - x_j
+    to_neighbours = (a[..., None] * differences).sum(axis=-2)
+    return to_neighbours + np.asarray(pinning)[..., None] * (x - x0[..., None, :])
+
+
 def consensus_innovation(adjacency: np.ndarray, pinning: np.ndarray, y: np.ndarray,
                          y0: np.ndarray) -> np.ndarray:
     """``sum_j a_ij (y_j - y_i) + b_i (y0 - y_i)``: minus :func:`disagreement`."""
@@ -309,5 +323,5 @@ def chain_graph(n: int) -> LeaderGraph:
 __all__ = [
     "DisagreementOperator", "GraphError", "LeaderGraph", "SwitchingGraph", "as_leader_graph", "chain_graph",
     "check_spanning_tree", "consensus_innovation", "disagreement", "neighbour_sum",
-    "reachable_from_leader",
+    "reachable_from_leader", "reference_disagreement",
 ]

@@ -95,6 +95,8 @@ class SamplingClock:
         self._rngs: list[np.random.Generator | None] = [None] * num_envs
         self._buf = np.full(shape + (chunk,), self.max_steps, dtype=np.int64)
         self._ptr = np.zeros(shape, dtype=np.int64)
+        #: flat index of every channel's chunk in _buf
+        self._chunk_starts = np.arange(num_envs * channels, dtype=np.int64).reshape(shape) * chunk
 
     # ------------------------------------------------------------------
     def reset(self, env_ids: np.ndarray, rngs: Sequence[np.random.Generator]) -> None:
@@ -134,25 +136,26 @@ class SamplingClock:
 
     # ------------------------------------------------------------------
     def _sample(self, mask: np.ndarray) -> None:
+        """Start a new interval on the channels in ``mask``, in place (masked ufunc calls)."""
         if not mask.any():
             return
         if self.mode == "periodic":
-            new = np.full(self.shape, self.max_steps, dtype=np.int64)
+            np.copyto(self.interval, self.max_steps, where=mask)
         else:
-            rows = np.flatnonzero((self._ptr >= self.chunk).any(axis=1) & mask.any(axis=1))
-            for e in rows:  # rare: an env used up its chunk of pre-drawn intervals
-                self._fill(int(e))
-            new = np.take_along_axis(self._buf, np.minimum(self._ptr, self.chunk - 1)[..., None],
-                                     axis=-1)[..., 0]
+            used_up = self._ptr >= self.chunk
+            if used_up.any():  # rare: an env used up its chunk of pre-drawn intervals
+                for e in np.flatnonzero(used_up.any(axis=1) & mask.any(axis=1)):
+                    self._fill(int(e))
+            # the next pre-drawn interval of every channel: _buf[e, c, min(_ptr, chunk - 1)]
+            pos = np.minimum(self._ptr, self.chunk - 1)
+            pos += self._chunk_starts
+            np.copyto(self.interval, self._buf.reshape(-1)[pos], where=mask)
             self._ptr += mask
-        self.interval = np.where(mask, new, self.interval)
-        self.since = np.where(mask, 0, self.since)
+        np.copyto(self.since, 0, where=mask)
         self.count += mask
-        self.sum_interval += np.where(mask, self.interval, 0)
-        self.min_interval = np.where(mask, np.minimum(self.min_interval, self.interval),
-                                     self.min_interval)
-        self.max_interval = np.where(mask, np.maximum(self.max_interval, self.interval),
-                                     self.max_interval)
+        np.add(self.sum_interval, self.interval, out=self.sum_interval, where=mask)
+        np.minimum(self.min_interval, self.interval, out=self.min_interval, where=mask)
+        np.maximum(self.max_interval, self.interval, out=self.max_interval, where=mask)
 
     def _fill(self, e: int) -> None:
         self._ptr[e] = 0

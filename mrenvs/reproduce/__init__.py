@@ -10,7 +10,9 @@ two entry points::
 
 and a module ``mrenvs.reproduce.<task>`` with the task's ``record(task, expert)`` (the
 per-step arrays its figures and reproduction tests read) and its
-``draw_paper_figures(out_dir, **config)``. From the shell::
+``draw_paper_figures(out_dir, **config)``; optionally ``summary_extras(task, expert, env_ids)``,
+one dict per env of ``env_ids`` that :func:`run_expert` adds to each summary when its episode
+ends (what the expert itself knows of it, e.g. its own transmission counts). From the shell::
 
     python -m mrenvs.reproduce target_enclosing out/figures
 """
@@ -76,7 +78,9 @@ def run_expert(task: str, config: Mapping[str, Any] | None = None, *, num_envs: 
     obs = sim.reset(seed=seed)
     expert = make_expert_core(public_info(sim.task), num_envs=num_envs, **dict(expert_options or {}))
     expert.reset()
-    recorder: Recorder | None = task_reproduction(task).record if record else None
+    reproduction = task_reproduction(task)
+    recorder: Recorder | None = reproduction.record if record else None
+    extras = getattr(reproduction, "summary_extras", None)
     rows: list[Mapping[str, Any]] = []
 
     def keep() -> None:
@@ -97,6 +101,9 @@ def run_expert(task: str, config: Mapping[str, Any] | None = None, *, num_envs: 
             ids = np.flatnonzero(end)
             for i, s in zip(ids, sim.task.summaries(ids)):
                 summaries[int(i)] = s
+            if extras is not None:
+                for i, extra in zip(ids, extras(sim.task, expert, ids)):
+                    summaries[int(i)].update(extra)
             done |= end
         if step % record_every == 0 or done.all():
             keep()

@@ -76,8 +76,8 @@ class PlanarArm(RobotModel):
         return phi
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """``M(q)``, shape ``(..., n, n)``."""
-        if self.n == 2:  # closed form (eq. 53): the general path's small matmuls dominate
+        """``M(q) = S^T M_phi S``, shape ``(..., n, n)`` (textbook form: :func:`reference_mass_matrix`)."""
+        if self.n == 2:  # closed form (eq. 53), without the general path's (n, n) matmuls
             a1, a2, bc = self.a[..., 0], self.a[..., 1], self.b[..., 0, 1] * np.cos(q[..., 1])
             m12 = a2 + bc
             m11 = a1 + m12 + bc
@@ -92,7 +92,8 @@ class PlanarArm(RobotModel):
         return self.S.T @ m_phi @ self.S
 
     def mass_matrix_gradient(self, q: np.ndarray) -> np.ndarray:
-        """``dM/dq_m`` for every joint ``m``, shape ``(..., n, n, n)`` (index ``m`` first)."""
+        """``dM/dq_m`` for every joint ``m``, shape ``(..., n, n, n)`` (index ``m`` first;
+        textbook form: :func:`reference_mass_matrix_gradient`)."""
         phi = self._phi(q)
         rel = phi[..., None, :] - phi[..., :, None]  # phi_l - phi_k
         ds = -self.b * np.sin(rel)  # d M_phi[k, l] / d(phi_l - phi_k), k < l
@@ -105,7 +106,7 @@ class PlanarArm(RobotModel):
 
     def coriolis(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """Christoffel-form ``C(q, q')``, shape ``(..., n, n)``:
-        ``C_ij = 1/2 sum_m (dM_ij/dq_m + dM_im/dq_j - dM_jm/dq_i) q'_m``."""
+        ``C_ij = 1/2 sum_m (dM_ij/dq_m + dM_im/dq_j - dM_jm/dq_i) q'_m`` (:func:`reference_coriolis`)."""
         d = self.mass_matrix_gradient(q)
         t1 = np.einsum("...mij,...m->...ij", d, dq)
         t2 = np.einsum("...jim,...m->...ij", d, dq)
@@ -113,7 +114,7 @@ class PlanarArm(RobotModel):
         return 0.5 * (t1 + t2 - t3)
 
     def gravity_torque(self, q: np.ndarray) -> np.ndarray:
-        """``G(q)``, shape ``(..., n)``."""
+        """``G(q) = S^T [g c_k cos(phi_k)]``, shape ``(..., n)`` (:func:`reference_gravity_torque`)."""
         if self.n == 2:
             g2 = self.g * self.c[..., 1] * np.cos(q[..., 0] + q[..., 1])
             return np.stack([self.g * self.c[..., 0] * np.cos(q[..., 0]) + g2, g2], -1)
@@ -136,7 +137,7 @@ class PlanarArm(RobotModel):
 
     def coriolis_vector(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """``C(q, q') q'`` without forming ``C``, shape ``(..., n)`` (equal to
-        ``coriolis(q, dq) @ dq``, several times faster).
+        ``coriolis(q, dq) @ dq`` to rounding, without the ``(n, n, n)`` gradient).
 
         From the lumped chain energy, in absolute angles ``phi = S q`` the velocity
         product term is ``c_k = sum_l b_kl sin(phi_k - phi_l) phi_l'^2`` (``b`` made
@@ -156,7 +157,8 @@ class PlanarArm(RobotModel):
                          out: np.ndarray | None = None) -> np.ndarray:
         """``q'' = M(q)^-1 (tau - C(q, q') q' - F_d q' - G(q))``, shape ``(..., n)``; the
         fast path of :meth:`derivative` (closed-form inverse for ``n = 2``). ``out``: an
-        array of that shape to write into (e.g. the acceleration half of a state derivative)."""
+        array of that shape to write into (e.g. the acceleration half of a state derivative).
+        Textbook form: :func:`reference_forward_dynamics` (a LAPACK solve of ``M``)."""
         if self.n > 2:
             return self._forward_dynamics_planes(q, dq, tau, out)
         if self.n == 2:
@@ -339,7 +341,8 @@ class PlanarArm(RobotModel):
         return self.forward_kinematics(state[..., : self.n])
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
-        """End-effector Jacobian ``(..., 2, n)``: column j sums links j..n."""
+        """End-effector Jacobian ``(..., 2, n)``: column j sums links j..n
+        (:func:`reference_jacobian`; the trigonometry from one tangent, the sums in place)."""
         cos, sin = cos_sin(self._phi(q))
         jac = np.empty(q.shape[:-1] + (2, self.n))
         np.multiply(sin, -self.lengths, out=jac[..., 0, :])
@@ -350,7 +353,7 @@ class PlanarArm(RobotModel):
         return jac
 
     def jacobian_dot(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        """``J'(q, q')``, shape ``(..., 2, n)``."""
+        """``J'(q, q')``, shape ``(..., 2, n)`` (:func:`reference_jacobian_dot`)."""
         phi = self._phi(q)
         dphi = self._phi(dq)
         lx = -self.lengths * np.cos(phi) * dphi
@@ -358,6 +361,121 @@ class PlanarArm(RobotModel):
         jx = np.flip(np.cumsum(np.flip(lx, -1), -1), -1)
         jy = np.flip(np.cumsum(np.flip(ly, -1), -1), -1)
         return np.stack([jx, jy], axis=-2)
+
+
+# ---- the textbook forms (tests/test_robots.py checks the methods above against them) -------
+# Lagrange's equations of the chain energy of the module docs, written entry by entry with
+# np.cos/np.sin and plain loops over the joint indices (0-based: phi_k depends on q_i iff
+# i <= k). They apply to every PlanarArm; the methods agree with them to rounding.
+def reference_link_angles(q: np.ndarray) -> np.ndarray:
+    """``phi_k = q_1 + ... + q_k`` (absolute link angles), as ``np.cumsum``."""
+    return np.cumsum(q, axis=-1)
+
+
+def _coupling_weight(i: int, j: int, k: int, l: int) -> int:
+    """``d^2 (phi_k' phi_l') / dq_i' dq_j' = [i <= k][j <= l] + [j <= k][i <= l]``."""
+    return int(i <= k and j <= l) + int(j <= k and i <= l)
+
+
+def reference_mass_matrix(arm: PlanarArm, q: np.ndarray) -> np.ndarray:
+    """``M_ij(q) = d^2 T / dq_i' dq_j'`` of ``T = 1/2 sum_k a_k phi_k'^2 + sum_{k<l} b_kl
+    cos(phi_l - phi_k) phi_k' phi_l'``::
+
+        M_ij = sum_{k >= max(i, j)} a_k + sum_{k<l} b_kl cos(phi_l - phi_k) ([i<=k][j<=l] + [j<=k][i<=l])
+    """
+    n, phi = arm.n, reference_link_angles(q)
+    m = np.zeros(np.broadcast_shapes(q.shape[:-1], arm.a.shape[:-1]) + (n, n))
+    for i in range(n):
+        for j in range(n):
+            for k in range(max(i, j), n):
+                m[..., i, j] += arm.a[..., k]
+            for k in range(n):
+                for l in range(k + 1, n):
+                    if weight := _coupling_weight(i, j, k, l):
+                        m[..., i, j] += weight * arm.b[..., k, l] * np.cos(phi[..., l] - phi[..., k])
+    return m
+
+
+def reference_mass_matrix_gradient(arm: PlanarArm, q: np.ndarray) -> np.ndarray:
+    """``dM_ij / dq_m``, shape ``(..., n, n, n)`` (index ``m`` first): only the couplings
+    depend on ``q``, and ``d(phi_l - phi_k) / dq_m = 1`` for ``k < m <= l`` (else 0)::
+
+        dM_ij/dq_m = -sum_{k < m <= l} b_kl sin(phi_l - phi_k) ([i<=k][j<=l] + [j<=k][i<=l])
+    """
+    n, phi = arm.n, reference_link_angles(q)
+    d = np.zeros(np.broadcast_shapes(q.shape[:-1], arm.b.shape[:-2]) + (n, n, n))
+    for m in range(n):
+        for i in range(n):
+            for j in range(n):
+                for k in range(m):
+                    for l in range(m, n):
+                        if weight := _coupling_weight(i, j, k, l):
+                            d[..., m, i, j] -= weight * arm.b[..., k, l] * np.sin(phi[..., l] - phi[..., k])
+    return d
+
+
+def reference_coriolis(arm: PlanarArm, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    """``C_ij = sum_m Gamma_ijm q'_m`` with the Christoffel symbols of the first kind
+    ``Gamma_ijm = 1/2 (dM_ij/dq_m + dM_im/dq_j - dM_jm/dq_i)`` (then ``M' - 2C`` is skew)."""
+    n, d = arm.n, reference_mass_matrix_gradient(arm, q)
+    c = np.zeros(np.broadcast_shapes(d.shape[:-3], dq.shape[:-1]) + (n, n))
+    for i in range(n):
+        for j in range(n):
+            for m in range(n):
+                gamma = 0.5 * (d[..., m, i, j] + d[..., j, i, m] - d[..., i, j, m])
+                c[..., i, j] += gamma * dq[..., m]
+    return c
+
+
+def reference_gravity_torque(arm: PlanarArm, q: np.ndarray) -> np.ndarray:
+    """``G_i = dV/dq_i`` of ``V = g sum_k c_k sin(phi_k)``: ``G_i = g sum_{k >= i} c_k cos(phi_k)``."""
+    n, phi = arm.n, reference_link_angles(q)
+    g = np.zeros(np.broadcast_shapes(q.shape, arm.c.shape))
+    for i in range(n):
+        for k in range(i, n):
+            g[..., i] += arm.g * arm.c[..., k] * np.cos(phi[..., k])
+    return g
+
+
+def reference_forward_dynamics(arm: PlanarArm, q: np.ndarray, dq: np.ndarray,
+                               tau: np.ndarray) -> np.ndarray:
+    """``q'' = M(q)^-1 (tau - C(q, q') q' - F_d q' - G(q))``, the Euler-Lagrange equation
+    ``M q'' + C q' + F_d q' + G = tau`` solved by LAPACK."""
+    bias = (reference_coriolis(arm, q, dq) @ dq[..., None])[..., 0] + arm.fd * dq \
+        + reference_gravity_torque(arm, q)
+    return np.linalg.solve(reference_mass_matrix(arm, q), (tau - bias)[..., None])[..., 0]
+
+
+def reference_forward_kinematics(arm: PlanarArm, q: np.ndarray) -> np.ndarray:
+    """End-effector ``p = base + sum_k l_k (cos phi_k, sin phi_k)``, ``(..., 2)``."""
+    phi = reference_link_angles(q)
+    p = np.zeros(np.broadcast_shapes(q.shape[:-1], arm.lengths.shape[:-1]) + (2,)) + arm.base
+    for k in range(arm.n):
+        p[..., 0] += arm.lengths[..., k] * np.cos(phi[..., k])
+        p[..., 1] += arm.lengths[..., k] * np.sin(phi[..., k])
+    return p
+
+
+def reference_jacobian(arm: PlanarArm, q: np.ndarray) -> np.ndarray:
+    """``J = dp/dq``, ``(..., 2, n)``: ``J[:, j] = sum_{k >= j} l_k (-sin phi_k, cos phi_k)``."""
+    n, phi = arm.n, reference_link_angles(q)
+    jac = np.zeros(np.broadcast_shapes(q.shape[:-1], arm.lengths.shape[:-1]) + (2, n))
+    for j in range(n):
+        for k in range(j, n):
+            jac[..., 0, j] -= arm.lengths[..., k] * np.sin(phi[..., k])
+            jac[..., 1, j] += arm.lengths[..., k] * np.cos(phi[..., k])
+    return jac
+
+
+def reference_jacobian_dot(arm: PlanarArm, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    """``J' = dJ/dt``: ``J'[:, j] = -sum_{k >= j} l_k (cos phi_k, sin phi_k) phi_k'``."""
+    n, phi, dphi = arm.n, reference_link_angles(q), reference_link_angles(dq)
+    jd = np.zeros(np.broadcast_shapes(q.shape[:-1], dq.shape[:-1], arm.lengths.shape[:-1]) + (2, n))
+    for j in range(n):
+        for k in range(j, n):
+            jd[..., 0, j] -= arm.lengths[..., k] * np.cos(phi[..., k]) * dphi[..., k]
+            jd[..., 1, j] -= arm.lengths[..., k] * np.sin(phi[..., k]) * dphi[..., k]
+    return jd
 
 
 def pseudo_inverse(jac: np.ndarray) -> np.ndarray:

@@ -136,7 +136,9 @@ class DynamicUnicycle(RobotModel):
 
         ``radius`` (broadcastable to ``state[..., 0]``) overrides the nominal wheel radius
         (the disturbance of spec §1.4); ``None`` uses the nominal coefficients. ``drive``
-        (from :meth:`drive`, same ``radius``) replaces ``inputs``.
+        (from :meth:`drive`, same ``radius``) replaces ``inputs``. The plain form of eq. 3 is
+        :meth:`reference_derivative`; this one evaluates ``v'`` and ``omega'`` as one pair of rows
+        (half the ufunc calls) with the coefficients folded into gains once per radius.
         """
         phi, v, w = state[..., 2], state[..., 3], state[..., 4]
         out = np.empty_like(state)
@@ -156,6 +158,23 @@ class DynamicUnicycle(RobotModel):
         np.add(rates, self.drive(inputs, radius) if drive is None else drive,
                out=out[..., 3:5].transpose(lead))
         return out
+
+    def reference_derivative(self, state: np.ndarray, inputs: np.ndarray,
+                             radius: np.ndarray | None = None) -> np.ndarray:
+        """The plain form of :meth:`derivative`, eq. 3 with (R1), (R2) as printed in the module
+        docs: ``beta_v``, ``beta_w`` and ``m_v``, ``m_w`` from :meth:`coefficients`, the
+        kinematics from ``np.cos``/``np.sin``. Equal to :meth:`derivative` to rounding (that
+        one folds ``m / r`` into per-term gains and evaluates the rate pair as one array)."""
+        p = self.params
+        r = p.r if radius is None else np.asarray(radius, dtype=float)
+        co = self.coefficients(r)
+        c, m_v, m_w = co["c"], co["m_v"], co["m_omega"]
+        phi, v, w = state[..., 2], state[..., 3], state[..., 4]
+        u_v, u_w = inputs[..., 0] + inputs[..., 1], inputs[..., 0] - inputs[..., 1]
+        beta_v = (2 * p.b * c * w**2 - (p.d1 + p.d2) * v - p.b * (p.d1 - p.d2) * w) / r   # (R2)
+        beta_w = (-2 * c * v * w - (p.d1 - p.d2) * v - p.b * (p.d1 + p.d2) * w) / r
+        return np.stack([v * np.cos(phi), v * np.sin(phi), w,
+                         m_v * (beta_v + u_v), m_w * (beta_w + u_w)], axis=-1)             # eq. 3
 
     def _pair_gains(self, radius: np.ndarray | None, ndim: int) -> tuple[np.ndarray, ...]:
         """``(a, b, c)`` of the rate pair in :meth:`derivative`, rows ``(v', omega')``:

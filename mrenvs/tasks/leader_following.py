@@ -29,31 +29,32 @@ as ``U = K X`` (no minus sign).
 
 Agents ``follower_0 ... follower_{n-1}`` (``follower_k`` is the paper's follower ``k+1``).
 
-**Sampling instants and steps.** The environment steps on a base grid ``dt`` (default
-0.05 s); every follower has its own sampling clock whose instants lie on that grid
-(``mrenvs.network.sampling``): ``h_k = h_max`` (``sampling="periodic"``) or
-``h_k = dt * ceil(u / dt)``, ``u ~ U(0, h_max]`` (``"random"``, i.e. uniform on
-``{dt, 2 dt, ..., h_max}``; ``h_max`` must be a multiple of ``dt``), drawn from a
-generator spawned from the env's seeded generator (``shared_clock=True``: one clock
-for all followers). The first sample is at ``t = 0``. When a sample arrives at the end
-of a step, the observation returned by that step carries it (``fresh = 1``) and the
-action of the *next* step is latched as the follower's command ``U_k``; on the steps in
-between the actions are ignored and ``U_k`` stays applied.
+**Sampling instants and steps.** The environment steps on a grid of env steps
+``dt * action_repeat`` (default 0.05 s); every follower has its own sampling clock whose
+instants lie on that grid (``mrenvs.network.sampling``): ``h_k = h_max``
+(``sampling="periodic"``) or ``h_k = dt * ceil(u / dt)``, ``u ~ U(0, h_max]``
+(``"random"``, i.e. uniform on ``{dt, 2 dt, ..., h_max}``; ``h_max`` must be a multiple of
+the env step), drawn from a generator spawned from the env's seeded generator
+(``shared_clock=True``: one clock for all followers). The first sample is at ``t = 0``.
+When a sample arrives at the end of a step, the observation returned by that step carries
+it (``fresh = 1``) and the action of the *next* step is latched as the follower's command
+``U_k``; on the steps in between the actions are ignored and ``U_k`` stays applied.
 
-Observation of follower ``i`` (float32, 9 values):
+Observation of follower ``i`` (float32, 9 values), named by ``obs_layout``
+(:data:`OBS_LAYOUT`; read ``public.obs_layout.get(obs, "X")``, never a column index):
 
-=====  ==========================  ================================================
-index  quantity                    meaning
-=====  ==========================  ================================================
-0, 1   ``X_i(t_k)`` position part  last sampled ``(x_e - l_x, y_e - l_y)`` [m]
-                                   (leader ahead / to the left: positive); +-100 m
-2      ``X_i(t_k)`` heading part   last sampled ``wrap(theta_e - l_theta)`` [rad]
-3, 4   ``(v_r, w_r)(t_k)``         the leader's reference received with the sample
-5, 6   ``U`` held                  the deviation ``(v - v_hat, w - w_hat)`` applied
-                                   now (at a fresh sample: the previous one, ``U_{k-1}``)
-7      ``fresh``                   1 if a new sample arrived at this instant, else 0
-8      ``age``                     time since the last sample [s], in ``[0, h_max]``
-=====  ==========================  ================================================
+=========  =====  ====================================================================
+field      width  meaning
+=========  =====  ====================================================================
+``X``      3      ``X_i(t_k)``, the last sampled ``(x_e - l_x, y_e - l_y)`` [m] (leader
+                  ahead / to the left: positive; +-100 m) and ``wrap(theta_e - l_theta)``
+``v_r``    1      the leader's ``v_r(t_k)``, received with the sample [m/s]
+``w_r``    1      the leader's ``w_r(t_k)``, received with the sample [rad/s]
+``U``      2      the deviation ``(v - v_hat, w - w_hat)`` held now (at a fresh sample:
+                  the previous one, ``U_{k-1}``)
+``fresh``  1      1 if a new sample arrived at this instant, else 0
+``age``    1      time since the last sample [s], in ``[0, h_max]``
+=========  =====  ====================================================================
 
 Action of follower ``i``: the deviation ``U`` in ``[-1, 1]^2``, mapped linearly onto the
 input box ``[-u_max, u_max]`` (default ``0.3, 0.3``: the paper's saturation, spec §9.1);
@@ -107,13 +108,17 @@ key                     default       meaning
 ``w_frequency``         0.1           its angular frequency (rad/s); 0.2 +- 0.03 stays
                                       inside the paper's polytope
 ``sampling``            "periodic"    "periodic" (``h = h_max``) or "random" in (0, h_max]
-``h_max``               0.8           (maximum) sampling interval [s], a multiple of ``dt``
+``h_max``               0.8           (maximum) sampling interval [s], a multiple of the
+                                      env step ``dt * action_repeat``
 ``shared_clock``        False         one sampling clock for all followers
 ``u_max``               (0.3, 0.3)    input box ``|v - v_hat| <= u_1``, ``|w - w_hat| <= u_2``
 ``collision_distance``  0.2           threshold of the collision count [m]
-``dt``                  0.05          base step [s] (sampling instants lie on it)
-``substeps``            1             RK4 steps per base step (inputs are held; on the paper
-                                      scenario 1 and 10 sub-steps agree to 1e-10 in ||X(10)||)
+``dt``                  0.05          control period [s]
+``action_repeat``       1             control periods per env step (sampling instants lie
+                                      on the env steps)
+``substeps``            1             RK4 steps per control period (inputs are held; on the
+                                      paper scenario 1 and 10 sub-steps agree to 1e-10 in
+                                      ||X(10)||)
 ``episode_time``        100           seconds
 ``max_cycles``          None          episode length in steps (overrides ``episode_time``)
 ======================  ============  ======================================================
@@ -124,38 +129,60 @@ turning leader cannot be held by any controller. Inconsistent offsets raise a
 :class:`~mrenvs.ConfigError` naming the consistent heading
 ``l_theta = arcsin(w_r l_x / v_r)``, or are corrected with ``correct_offsets=True``. For a
 time-varying ``w_r(t)`` the condition must hold at all times: only ``l_x = 0``,
-``l_theta = 0`` (pure lateral offsets) are consistent.
+``l_theta = 0`` (pure lateral offsets) are consistent (:mod:`.leader_following_config`).
 
 **Deviations from the spec.** (1) Random intervals are the spec's ``U(0, h_max]`` rounded
-up to the base grid (the agent can only act at step boundaries, so a sample inside a
+up to the env-step grid (the agent can only act at step boundaries, so a sample inside a
 step could not be answered before the next boundary); with ``dt = 0.05`` that is
-uniform on 16 values. (2) The plant is integrated by RK4 (2 sub-steps of 0.025 s) rather
-than in closed form; ``X = 0`` stays an exact equilibrium of the discretised plant.
-(3) ``feedforward`` defaults to True (the spec's default for formations; for the paper's
-``l = 0`` it is the paper's law). (4) With ``leader="time_varying"`` the leader's ``w_r(t)``
-varies continuously while each follower holds ``w_hat = w_r(t_k)``, so a small residual
-remains (random h: ``||X(50)|| ~ 4e-4``). The spec's reference (``||X(50)|| = 6.6e-7``) holds
-the leader's ``w_r`` piecewise constant on the follower's sampling instants as well (its
-closed-form arcs need piecewise-constant inputs): doing that here gives ``6.8e-7``.
+uniform on 16 values. (2) The plant is integrated by RK4 (``substeps`` steps per control
+period) rather than in closed form; ``X = 0`` stays an exact equilibrium of the
+discretised plant. (3) ``feedforward`` defaults to True (the spec's default for
+formations; for the paper's ``l = 0`` it is the paper's law). (4) With
+``leader="time_varying"`` the leader's ``w_r(t)`` varies continuously while each follower
+holds ``w_hat = w_r(t_k)``, so a small residual remains (random h: ``||X(50)|| ~ 4e-4``).
+The spec's reference (``||X(50)|| = 6.6e-7``) holds the leader's ``w_r`` piecewise constant
+on the follower's sampling instants as well (its closed-form arcs need piecewise-constant
+inputs): doing that here gives ``6.8e-7``.
+
+The paper's figures (Figs. 2-4) and the recorder of expert runs are in
+:mod:`mrenvs.reproduce.leader_following`.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..core.config import ConfigError, TaskConfig, check_choice, check_int, check_positive
 from ..core.geometry import pairwise_squared_distance_planes
 from ..core.integrator import State
+from ..core.layout import Layout
 from ..core.linalg import reduce_short_axis
+from ..core.stats import (
+    ClockWindowMean,
+    EpisodeStats,
+    Ever,
+    Integral,
+    Maximum,
+    Minimum,
+    SettlingTime,
+    Sum,
+    ValueAt,
+    nan_to_none,
+)
 from ..core.task import Task
 from ..core.trig import cos_sin
-from ..network.sampling import SamplingClock, ZeroOrderHold, grid_steps
+from ..network.sampling import SamplingClock, ZeroOrderHold
 from ..robots import Unicycle
+from .leader_following_config import (  # noqa: F401  (re-exported: the task's public names)
+    FORMATION_OFFSETS,
+    OFFSET_TOL,
+    LeaderFollowingConfig,
+    consistent_heading,
+    default_offsets,
+    path_offset,
+)
 
 #: The published gain, eq. 33 (spec §3.3: ``K_13 = -0.0906``).
 K_PAPER = np.array([[0.6775, -0.1771, -0.0906], [-0.0880, 0.3650, 0.7873]])
@@ -163,30 +190,44 @@ K_PAPER = np.array([[0.6775, -0.1771, -0.0906], [-0.0880, 0.3650, 0.7873]])
 B_MATRIX = np.array([[-1.0, 0.0], [0.0, 0.0], [0.0, -1.0]])
 #: Half-width of the ``w_hat`` polytope (spec §3.1).
 W_TILDE = 0.03
-#: Spec §9.3 formation: offsets (as printed, rounded) and start poses of three followers
-#: (leader at the origin). The defaults use the third offset unrounded (``path_offset``).
-FORMATION_OFFSETS = ((0.0, 0.5, 0.0), (0.0, -0.5, 0.0), (0.4794, 0.1224, 0.5))
+#: Spec §9.3 start poses of three followers (leader at the origin), and the paper's one.
 FORMATION_STARTS = ((-0.5, -1.0, 0.0), (-0.5, 1.0, 0.0), (-1.5, 0.0, 0.0))
 PAPER_START = (-1.0, -1.0, 0.0)
-#: Tolerance of the consistency check ``|sin(l_theta) - w_r l_x / v_r|``.
-OFFSET_TOL = 1e-3
 #: Observation saturation of the position error (m) and state bound of positions (m).
 OBS_DISTANCE_BOUND = 100.0
 STATE_POSITION_BOUND = 1000.0
 #: Times at which the summary reports ``||X_i||`` (s), and the steady-state window (s).
 REPORT_TIMES = (10.0, 50.0, 100.0)
 STEADY_WINDOW = 20.0
+#: Settling bands: ``||X|| <= 0.01`` and ``||X|| <= 2 % ||X(0)||``.
+SETTLING_BAND = 0.01
+SETTLING_FRACTION = 0.02
+#: ``|U_j| >= u_max_j (1 - SATURATION_TOL)`` counts as saturated.
+SATURATION_TOL = 1e-9
+
+#: The observation of a follower, by name (see the module docs).
+OBS_LAYOUT = Layout(("X", 3), ("v_r", 1), ("w_r", 1), ("U", 2), ("fresh", 1), ("age", 1))
+#: The operating point ``(v_hat_i, w_hat)`` latched at ``t_k`` (eqs. 4-8).
+OPERATING_POINT = Layout(("v_hat", 1), ("w_hat", 1))
+#: The global state: the leader's columns, then each follower's.
+LEADER_STATE = Layout(("position", 2), ("cos", 1), ("sin", 1), ("w_r", 1))
+FOLLOWER_STATE = Layout(("position", 2), ("cos", 1), ("sin", 1), ("U", 2), ("age", 1))
 
 
 # ---- the model (eqs. 2-5, 9) --------------------------------------------------------
+def reference_wrap_angle(a: np.ndarray) -> np.ndarray:
+    """Wrap to ``(-pi, pi]``, the textbook form of :func:`wrap_angle`."""
+    return np.pi - np.mod(np.pi - np.asarray(a, dtype=float), 2.0 * np.pi)
+
+
 def wrap_angle(a: np.ndarray) -> np.ndarray:
-    """Wrap to ``(-pi, pi]`` (angles already there are returned as they are; ``np.mod``
-    costs ~15 ns per element and most angles need no wrapping)."""
+    """Wrap to ``(-pi, pi]`` (:func:`reference_wrap_angle`); angles already there are returned
+    as they are (most need no wrapping, and ``np.mod`` is the expensive part)."""
     a = np.asarray(a, dtype=float)
     inside = (a > -np.pi) & (a <= np.pi)
     if inside.all():
         return a.copy()
-    return np.where(inside, a, np.pi - np.mod(np.pi - a, 2.0 * np.pi))
+    return np.where(inside, a, reference_wrap_angle(a))
 
 
 def lpv_matrix(v_r: float, w_hat: float) -> np.ndarray:
@@ -226,6 +267,12 @@ def formation_error(e: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     return X
 
 
+def stage_cost(X: np.ndarray, U: np.ndarray) -> np.ndarray:
+    """``X^T Q X + U^T R U`` of eq. 14 with ``Q = I_3``, ``R = I_2``, ``(E, N)`` (the
+    textbook form of the plane-by-plane sum in :meth:`LeaderFollowing.derivative`)."""
+    return np.einsum("...i,...i->...", X, X) + np.einsum("...i,...i->...", U, U)
+
+
 def formation_slots(leader: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     """Desired follower poses ``(..., N, 3)`` for leader poses ``(..., 3)`` (the inverse of eq. 9
     at ``X = 0``): heading ``theta_r - l_theta``, position ``p_r - R(theta) (l_x, l_y)``."""
@@ -239,165 +286,6 @@ def formation_slots(leader: np.ndarray, offsets: np.ndarray) -> np.ndarray:
 def steady_speed(offsets: np.ndarray, v_r: float, w_r: float | np.ndarray) -> np.ndarray:
     """``v_i* = v_r cos(l_theta) + w_r l_y`` (spec §4), the feed-forward ``v_hat_i``."""
     return v_r * np.cos(offsets[..., 2]) + w_r * offsets[..., 1]
-
-
-def consistent_heading(l_x: float, v_r: float, w_r: float) -> float | None:
-    """``l_theta = arcsin(w_r l_x / v_r)`` (spec §4), or None when ``|w_r l_x / v_r| > 1``."""
-    s = w_r * l_x / v_r
-    return None if abs(s) > 1.0 else float(np.arcsin(s))
-
-
-def path_offset(arc: float, v_r: float, w_r: float) -> tuple[float, float, float]:
-    """Offset of a follower on the leader's own path, ``arc`` metres behind it (consistent)."""
-    if abs(w_r) < 1e-12:
-        return (float(arc), 0.0, 0.0)
-    radius = v_r / w_r
-    phi = arc / radius
-    return (float(radius * np.sin(phi)), float(radius * (1.0 - np.cos(phi))), float(phi))
-
-
-def default_offsets(n: int, v_r: float, w_r: float, time_varying: bool) -> tuple:
-    """Default formation: zero for one follower; spec §9.3 for ``n >= 2`` (see module docs)."""
-    if n == 1:
-        return ((0.0, 0.0, 0.0),)
-    out = list(FORMATION_OFFSETS[:2])
-    for k in range(2, n):
-        if time_varying:
-            out.append((0.0, 0.5 * k, 0.0))
-        else:  # k = 2: the spec's (0.4794, 0.1224, 0.5), unrounded, for v_r = w_r = 0.2
-            out.append(path_offset(0.5 * (k - 1), v_r, w_r))
-    return tuple(out[:n])
-
-
-# ---- configuration ----------------------------------------------------------------
-def _as_offsets(value: Any) -> tuple:
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ConfigError(f"offsets must be a sequence of (l_x, l_y, l_theta) triples, "
-                          f"got {value!r}") from None
-    if arr.ndim == 1 and arr.shape == (3,):
-        arr = arr[None]
-    if arr.ndim != 2 or arr.shape[1] != 3:
-        raise ConfigError(f"offsets must have shape (n_agents, 3), got {arr.shape}")
-    if not np.isfinite(arr).all():
-        raise ConfigError(f"offsets must be finite, got {arr.tolist()}")
-    return tuple(tuple(float(v) for v in row) for row in arr)
-
-
-@dataclasses.dataclass(frozen=True)
-class LeaderFollowingConfig(TaskConfig):
-    n_agents: int = 1
-    scenario: str = "paper"
-    offsets: Any = None
-    correct_offsets: bool = False
-    feedforward: bool = True
-    leader: str = "constant"
-    v_r: float = 0.2
-    w_r: float = 0.2
-    w_amplitude: float = 0.03
-    w_frequency: float = 0.1
-    sampling: str = "periodic"
-    h_max: float = 0.8
-    shared_clock: bool = False
-    u_max: Any = (0.3, 0.3)
-    collision_distance: float = 0.2
-    dt: float = 0.05
-    substeps: int = 1
-
-    def __post_init__(self) -> None:
-        if self.offsets is not None:
-            object.__setattr__(self, "offsets", _as_offsets(self.offsets))
-        u = self.u_max
-        if isinstance(u, (int, float)) and not isinstance(u, bool):
-            u = (u, u)
-        try:
-            u = tuple(float(v) for v in u)
-        except (TypeError, ValueError):
-            raise ConfigError(f"u_max must be two numbers > 0, got {self.u_max!r}") from None
-        object.__setattr__(self, "u_max", u)
-        super().__post_init__()
-        if self.correct_offsets and self.offsets is not None:
-            object.__setattr__(self, "offsets", tuple(self._corrected()))
-
-    @property
-    def time_varying(self) -> bool:
-        return self.leader == "time_varying" and self.w_amplitude != 0 and self.w_frequency != 0
-
-    def resolved_offsets(self) -> tuple:
-        """The offsets in use, ``n_agents`` triples (defaults filled in)."""
-        if self.offsets is None:
-            return default_offsets(self.n_agents, self.v_r, self.w_r, self.time_varying)
-        return self.offsets
-
-    def validate(self) -> None:
-        super().validate()
-        check_int(self, "n_agents", 1)
-        check_choice(self, "scenario", ("paper", "random"))
-        check_choice(self, "leader", ("constant", "time_varying"))
-        check_choice(self, "sampling", ("periodic", "random"))
-        for name in ("correct_offsets", "feedforward", "shared_clock"):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"{name} must be True or False, got {getattr(self, name)!r}")
-        check_positive(self, "v_r", "h_max", "collision_distance")
-        for name in ("w_r", "w_amplitude", "w_frequency"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
-                raise ConfigError(f"{name} must be a finite number, got {value!r}")
-        if self.w_amplitude < 0 or self.w_frequency < 0:
-            raise ConfigError("w_amplitude and w_frequency must be >= 0")
-        if len(self.u_max) != 2 or not all(math.isfinite(v) and v > 0 for v in self.u_max):
-            raise ConfigError(f"u_max must be two finite numbers > 0, got {self.u_max!r}")
-        try:
-            grid_steps(self.h_max, self.dt)
-        except ValueError as err:
-            raise ConfigError(str(err)) from None
-        if self.offsets is not None and len(self.offsets) != self.n_agents:
-            raise ConfigError(f"offsets must give one (l_x, l_y, l_theta) per follower: "
-                              f"n_agents = {self.n_agents}, got {len(self.offsets)} offsets")
-        problems = self._offset_problems()
-        if problems and not self.correct_offsets:
-            raise ConfigError("inconsistent formation offsets (spec §4: X = 0 is an equilibrium only "
-                              "if w_r l_x = v_r sin(l_theta)): " + "; ".join(p for _, p, _ in problems)
-                              + ". Pass correct_offsets=True to use the consistent heading.")
-        bad = [p for _, p, h in problems if h is None]
-        if bad:
-            raise ConfigError("formation offsets that cannot be corrected: " + "; ".join(bad))
-
-    def _offset_problems(self) -> list[tuple[int, str, float | None]]:
-        """``(follower, message, consistent heading or None)`` for each inconsistent offset."""
-        out = []
-        for i, (lx, ly, lth) in enumerate(self.resolved_offsets()):
-            if self.time_varying:
-                if abs(lx) <= 1e-12 and abs(np.sin(lth)) <= OFFSET_TOL:
-                    continue
-                if abs(lx) <= 1e-12:
-                    out.append((i, f"follower_{i}: l = ({lx:g}, {ly:g}, {lth:g}) with a time-varying "
-                                   f"w_r(t): the consistent heading is l_theta = 0", 0.0))
-                else:
-                    out.append((i, f"follower_{i}: l = ({lx:g}, {ly:g}, {lth:g}) with a time-varying "
-                                   f"w_r(t): only l_x = 0, l_theta = 0 (lateral offsets) are consistent, "
-                                   f"no heading makes l_x = {lx:g} consistent", None))
-                continue
-            target = self.w_r * lx / self.v_r
-            if abs(np.sin(lth) - target) <= OFFSET_TOL:
-                continue
-            heading = consistent_heading(lx, self.v_r, self.w_r)
-            if heading is None:
-                out.append((i, f"follower_{i}: l = ({lx:g}, {ly:g}, {lth:g}): |w_r l_x / v_r| = "
-                               f"{abs(target):.4g} > 1, no consistent heading exists", None))
-            else:
-                out.append((i, f"follower_{i}: l = ({lx:g}, {ly:g}, {lth:g}) has "
-                               f"w_r l_x - v_r sin(l_theta) = {self.w_r * lx - self.v_r * np.sin(lth):.4g}; "
-                               f"the consistent heading is l_theta = arcsin(w_r l_x / v_r) = {heading:.6f}",
-                            heading))
-        return out
-
-    def _corrected(self) -> list[tuple[float, float, float]]:
-        offsets = [list(row) for row in self.resolved_offsets()]
-        for i, _, heading in self._offset_problems():
-            offsets[i][2] = float(heading)
-        return [tuple(row) for row in offsets]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -435,12 +323,11 @@ class LeaderFollowing(Task):
 
     def __init__(self, config: LeaderFollowingConfig, num_envs: int) -> None:
         super().__init__(config, num_envs)
-        cfg = config
-        n = cfg.n_agents
+        cfg, e, n = config, num_envs, config.n_agents
         self.robot = Unicycle()
         self.agents = [f"follower_{k}" for k in range(n)]
         self.offsets = np.array(cfg.resolved_offsets(), dtype=float)
-        self.u_max = np.array(cfg.u_max, dtype=float)
+        self.u_max = np.array(cfg.input_box, dtype=float)
         self.params = LeaderFollowingParams(
             n_agents=n, K=K_PAPER.copy(), B=B_MATRIX.copy(), w_tilde=W_TILDE, u_max=self.u_max.copy(),
             h_max=float(cfg.h_max), sampling=cfg.sampling, Q=np.eye(3), R=np.eye(2),
@@ -449,45 +336,49 @@ class LeaderFollowing(Task):
         )
         self.act_high = self.u_max.copy()
         self.act_low = -self.act_high
-        b = OBS_DISTANCE_BOUND
+        self.obs_layout = OBS_LAYOUT
+        self._set_bounds(cfg)
+        self.x = {"leader": np.zeros((e, 3)), "pose": np.zeros((e, n, 3)), "cost": np.zeros((e, n))}
+        self.clock = SamplingClock(e, n, self.step_dt, cfg.h_max, cfg.sampling, cfg.shared_clock)
+        self.hold = ZeroOrderHold((e, n, 2))              # U, the held deviation
+        # the observation buffer: X_i(t_k) and (v_r, w_r)(t_k) latched at the samples,
+        # the held U, fresh and age written after every step
+        self.obs = OBS_LAYOUT.zeros(e, n)
+        self.operating_point = OPERATING_POINT.zeros(e, n)  # (v_hat, w_hat) latched at t_k
+        self.u = np.zeros((e, n, 2))                      # physical (v, w) applied
+        self.X = np.zeros((e, n, 3))                      # current error, eq. 9
+        self._u_cost = np.zeros((e, n))                   # U^T R U, held over the step
+        self._settling_margin = np.zeros((e, n))          # 2 % of ||X_i(0)||
+        self._pair2 = np.full((n + 1, n + 1, e), np.inf)  # squared distances, batch axis last
+        self.stats = EpisodeStats(
+            e, self.step_dt,
+            cost=Sum((n,)),                               # J_i of eq. 14 (the reward's RK4 integrals)
+            control_effort=Integral((n,)),                # int U^T U dt
+            saturated_time=Integral((n,)),
+            max_abs_u=Maximum((n, 2), initial=0.0),
+            error_integral=Integral((n,)),                # int ||X_i|| dt
+            settling_abs=SettlingTime(SETTLING_BAND, (n,), strict=True),
+            settling_rel=SettlingTime(0.0, (n,), strict=True),  # fed ||X|| - 2 % ||X(0)||
+            formation_error_at=ValueAt(REPORT_TIMES, (n,)),
+            steady_state_error=ClockWindowMean(max(1, round(STEADY_WINDOW / self.step_dt)), (n,)),
+            min_distance=Minimum(),
+            collisions=Ever((n + 1, n + 1)),          # pairs ever closer than collision_distance
+        )
+
+    def _set_bounds(self, cfg: LeaderFollowingConfig) -> None:
+        """``obs_low/high`` and ``state_low/high`` by field (positions, headings, inputs, ages)."""
+        b, p, n = OBS_DISTANCE_BOUND, STATE_POSITION_BOUND, cfg.n_agents
         vb = abs(cfg.v_r) + 1.0
         wb = abs(cfg.w_r) + abs(cfg.w_amplitude) + 1.0
-        self.obs_low = np.array([-b, -b, -np.pi, -vb, -wb, *self.act_low, 0.0, 0.0], np.float32)
-        self.obs_high = np.array([b, b, np.pi, vb, wb, *self.act_high, 1.0, cfg.h_max], np.float32)
-        p = STATE_POSITION_BOUND
-        lead_hi = [p, p, 1, 1, wb]
-        foll_hi = [p, p, 1, 1, *self.act_high, cfg.h_max]
-        self.state_high = np.array(lead_hi + foll_hi * n, np.float32)
-        self.state_low = -self.state_high
-        self.state_low[5 + 6::7] = 0.0  # ages are >= 0
-        e = num_envs
-        self.x = {"leader": np.zeros((e, 3)), "pose": np.zeros((e, n, 3)), "cost": np.zeros((e, n))}
-        self.clock = SamplingClock(e, n, cfg.dt, cfg.h_max, cfg.sampling, cfg.shared_clock)
-        self.hold = ZeroOrderHold((e, n, 2))          # U, the held deviation
-        self.op = np.zeros((e, n, 2))                 # (v_hat, w_hat) latched at t_k
-        self.X_k = np.zeros((e, n, 3))                # X_i(t_k), the last sample
-        self.ref_k = np.zeros((e, n, 2))              # (v_r, w_r)(t_k)
-        self.u = np.zeros((e, n, 2))                  # physical (v, w) applied
-        self.X = np.zeros((e, n, 3))                  # current error
-        # episode accumulators
-        self._J = np.zeros((e, n))
-        self._effort = np.zeros((e, n))
-        self._sat_time = np.zeros((e, n))
-        self._max_u = np.zeros((e, n, 2))
-        self._err_int = np.zeros((e, n))
-        self._X0 = np.zeros((e, n))
-        self._above_abs = np.zeros((e, n))            # last time ||X|| > 0.01
-        self._above_rel = np.zeros((e, n))            # last time ||X|| > 2 % ||X(0)||
-        self._now_abs = np.zeros((e, n), dtype=bool)
-        self._now_rel = np.zeros((e, n), dtype=bool)
-        self._at = np.full((e, n, len(REPORT_TIMES)), np.nan)
-        self._window = max(1, int(round(STEADY_WINDOW / cfg.dt)))
-        self._ring = np.zeros((e, self._window, n))  # per env: one row of errors per slot
-        self._ring_count = np.zeros(e, dtype=np.int64)
-        self._min_dist = np.full(e, np.inf)
-        # pair planes and close pairs with the batch axis last (see pairwise_squared_distance_planes)
-        self._close = np.zeros((n + 1, n + 1, e), dtype=bool)
-        self._pair2 = np.full((n + 1, n + 1, e), np.inf)
+        box = (self.act_low, self.act_high)
+        low, high = OBS_LAYOUT.bounds(X=((-b, -b, -np.pi), (b, b, np.pi)), v_r=(-vb, vb), w_r=(-wb, wb),
+                                      U=box, fresh=(0.0, 1.0), age=(0.0, cfg.h_max))
+        self.obs_low, self.obs_high = low.astype(np.float32), high.astype(np.float32)
+        unit = (-1.0, 1.0)
+        lead = LEADER_STATE.bounds(position=(-p, p), cos=unit, sin=unit, w_r=(-wb, wb))
+        foll = FOLLOWER_STATE.bounds(position=(-p, p), cos=unit, sin=unit, U=box, age=(0.0, cfg.h_max))
+        self.state_low, self.state_high = (np.concatenate([lo, np.tile(fo, n)]).astype(np.float32)
+                                           for lo, fo in zip(lead, foll))
 
     # ---- reset ----------------------------------------------------------
     def initial_poses(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -525,20 +416,15 @@ class LeaderFollowing(Task):
         self.x["cost"][env_ids] = 0.0
         self.hold.reset(env_ids)
         self.u[env_ids] = 0.0
-        mask = np.zeros((self.num_envs, self.n_agents), dtype=bool)
-        mask[env_ids] = True
+        rows = np.zeros(self.num_envs, dtype=bool)
+        rows[env_ids] = True
         self._update_error()
-        self._take_samples(mask)
-        norm = np.linalg.norm(self.X[env_ids], axis=-1)
-        for arr in (self._J, self._effort, self._sat_time, self._max_u, self._err_int,
-                    self._above_abs, self._above_rel, self._ring):
-            arr[env_ids] = 0.0
-        self._X0[env_ids] = norm
-        self._at[env_ids] = np.nan
-        self._ring_count[env_ids] = 0
-        self._min_dist[env_ids] = np.inf
-        self._close[:, :, env_ids] = False
-        self._accumulate(env_ids, first=True)
+        self._take_samples(np.repeat(rows[:, None], self.n_agents, axis=1))
+        self._observe_network()
+        initial = np.linalg.norm(self.X[env_ids], axis=-1)  # ||X_i(0)||
+        self._settling_margin[env_ids] = SETTLING_FRACTION * initial
+        self.stats.reset(env_ids)
+        self._update_stats(rows)
 
     # ---- the leader, the network and the dynamics -------------------------
     def w_ref(self, t: np.ndarray) -> np.ndarray:
@@ -553,18 +439,24 @@ class LeaderFollowing(Task):
         """Deliver ``X_i(t_k)`` and the reference where ``mask``; latch ``(v_hat, w_hat)``."""
         cfg = self.config
         w = np.broadcast_to(self.w_ref(self.t)[:, None], mask.shape)
-        v = np.full(mask.shape, float(cfg.v_r))
-        m = mask[..., None]
-        # in place: these buffers are only read through copies (observe concatenates them)
-        np.copyto(self.X_k, self.X, where=m)
-        np.copyto(self.ref_k, np.stack([v, w], axis=-1), where=m)
-        v_hat = steady_speed(self.offsets, cfg.v_r, w) if cfg.feedforward else v
-        np.copyto(self.op, np.stack([v_hat, w], axis=-1), where=m)
+        obs, op = self.obs, self.operating_point
+        np.copyto(obs.X, self.X, where=mask[..., None])
+        np.copyto(obs.v_r, cfg.v_r, where=mask)
+        np.copyto(obs.w_r, w, where=mask)
+        np.copyto(op.v_hat, steady_speed(self.offsets, cfg.v_r, w) if cfg.feedforward else cfg.v_r,
+                  where=mask)
+        np.copyto(op.w_hat, w, where=mask)
+
+    def _observe_network(self) -> None:
+        """The observation's network fields: the held ``U``, ``fresh`` and the sample's age."""
+        self.obs.U = self.hold.value
+        self.obs.fresh = self.clock.fresh
+        self.obs.age = self.clock.age
 
     def apply_action(self, action: np.ndarray) -> None:
         """Zero-order hold: the deviation sent at a sampling instant is latched and held."""
         U = self.hold.update(action, self.clock.fresh)
-        self.u = self.op + U
+        self.u = self.operating_point.array + U           # v = v_hat + U_1, w = w_hat + U_2 (eq. 4)
         self._u_cost = U[..., 0] ** 2 + U[..., 1] ** 2   # held over the step: U^T R U, R = I
         self.x["cost"] = np.zeros_like(self.x["cost"])
 
@@ -586,13 +478,14 @@ class LeaderFollowing(Task):
         return {
             "leader": d_lead,
             "pose": self.robot.derivative(x["pose"], self.u, trig),
-            "cost": X0**2 + X1**2 + X2**2 + self._u_cost,   # eq. 14 stage cost, Q = R = I
+            "cost": X0**2 + X1**2 + X2**2 + self._u_cost,   # eq. 14 stage cost (stage_cost)
         }
 
     def post_step(self) -> None:
         self._update_error()
         self._take_samples(self.clock.advance())
-        self._accumulate(slice(None))
+        self._observe_network()
+        self._update_stats()
 
     def _update_error(self) -> None:
         X = self.X = formation_error(relative_pose(self.x["leader"], self.x["pose"]), self.offsets)
@@ -605,105 +498,98 @@ class LeaderFollowing(Task):
         # correctly rounded: the root of the smallest square is the smallest distance, exactly
         self._nearest = np.sqrt(reduce_short_axis(np.minimum, self._pair2[1:], 1)).T
 
-    def _accumulate(self, rows: Any, first: bool = False) -> None:
-        dt = self.dt
-        t = self.t[rows]
-        norm = self._norm[rows]
-        U = self.hold.value[rows]
-        if not first:  # integrals over the step just taken (U held over it)
-            self._J[rows] += self.x["cost"][rows]
-            self._effort[rows] += self._u_cost[rows] * dt
-            saturated = np.abs(U) >= self.u_max * (1 - 1e-9)
-            self._sat_time[rows] += (saturated[..., 0] | saturated[..., 1]) * dt
-            self._max_u[rows] = np.maximum(self._max_u[rows], np.abs(U))
-            self._err_int[rows] += norm * dt
-            slot = np.round(t / dt).astype(np.int64) % self._window
-            env = np.arange(self.num_envs)[rows]
-            self._ring[env, slot] = norm
-            self._ring_count[rows] += 1
-        tb = t[:, None]
-        above_abs = norm > 0.01
-        above_rel = norm > 0.02 * self._X0[rows]
-        self._above_abs[rows] = np.where(above_abs, tb, self._above_abs[rows])
-        self._above_rel[rows] = np.where(above_rel, tb, self._above_rel[rows])
-        self._now_abs[rows] = above_abs
-        self._now_rel[rows] = above_rel
-        hit = np.abs(t[:, None] - np.array(REPORT_TIMES)) < 0.5 * dt
-        if hit.any():  # only on the steps at the report times
-            self._at[rows] = np.where(hit[:, None, :], norm[..., None], self._at[rows])
-        nearest = reduce_short_axis(np.minimum, self._nearest[rows], 1)
-        self._min_dist[rows] = np.minimum(self._min_dist[rows], nearest)
-        self._close[:, :, rows] |= self._pair2[:, :, rows] < self.config.collision_distance**2
+    def _update_stats(self, reset_rows: np.ndarray | None = None) -> None:
+        """Feed the episode statistics: after a step, or at ``t = 0`` for ``reset_rows``
+        (then only the instantaneous ones: nothing has been integrated yet)."""
+        norm = self._norm
+        values: dict[str, np.ndarray] = {
+            "settling_abs": norm,
+            "settling_rel": norm - self._settling_margin,   # > 0 iff ||X|| > 2 % ||X(0)||
+            "formation_error_at": norm,
+            "min_distance": reduce_short_axis(np.minimum, self._nearest, 1),
+            "collisions": self._pair2.transpose(2, 0, 1) < self.config.collision_distance ** 2,
+        }
+        if reset_rows is None:  # the step just taken, U held over it
+            abs_u = np.abs(self.hold.value)
+            saturated = abs_u >= self.u_max * (1 - SATURATION_TOL)
+            values.update(cost=self.x["cost"], control_effort=self._u_cost,
+                          saturated_time=saturated[..., 0] | saturated[..., 1], max_abs_u=abs_u,
+                          error_integral=norm, steady_state_error=norm)
+        self.stats.update(self.t, rows=reset_rows, **values)
 
     # ---- observation, reward, metrics -----------------------------------
     def observe(self) -> np.ndarray:
-        fresh = self.clock.fresh[..., None].astype(float)
-        age = self.clock.age[..., None]
-        return np.concatenate([self.X_k, self.ref_k, self.hold.value, fresh, age], axis=-1)
+        """The observation buffer, laid out by :data:`OBS_LAYOUT` (a view: copy it to keep it)."""
+        return self.obs.array
 
     def reward(self) -> np.ndarray:
         return -self.x["cost"]
 
     def metrics(self) -> dict[str, np.ndarray]:
-        X = self.X
         return {
             "formation_error": self._norm,
             "position_error": self._position_error,
-            "heading_error": np.abs(X[..., 2]),
+            "heading_error": np.abs(self.X[..., 2]),
             "min_distance": self._nearest,
             "fresh": self.clock.fresh.astype(float),
         }
 
     def summary(self, env_id: int) -> dict[str, Any]:
-        e = env_id
-        norm = np.linalg.norm(self.X[e], axis=-1)
-        t = float(self.t[e])
-        filled = min(int(self._ring_count[e]), self._window)
-        # the ring is zeroed on reset: its sum over the filled slots / their number
-        # summed along contiguous rows, as NumPy's pairwise sum did before the ring's layout changed
-        steady = np.ascontiguousarray(self._ring[e].T).sum(axis=-1) / filled if filled else norm
+        return self.summaries(np.array([env_id]))[0]
 
-        def settle(last: np.ndarray, now: np.ndarray) -> list[float | None]:
-            return [None if now[e, k] else float(last[e, k]) for k in range(self.n_agents)]
-
-        def nan_none(a: np.ndarray) -> list[float | None]:
-            return [None if np.isnan(v) else float(v) for v in a]
-
+    def summaries(self, env_ids: np.ndarray) -> list[dict[str, Any]]:
+        """The episode summaries of ``env_ids``, every statistic evaluated once for the batch."""
+        st = {name: self.stats[name] for name in self.stats.names}
         clock = self.clock
-        return {
-            "time": t,
-            "formation_error": norm.tolist(),
-            "formation_error_max": float(norm.max()),
-            "formation_error_mean": float(norm.mean()),
-            "formation_error_at": {f"{tr:g}": nan_none(self._at[e, :, j])
-                                   for j, tr in enumerate(REPORT_TIMES)},
-            "formation_error_time_avg": (self._err_int[e] / max(t, 1e-12)).tolist(),
-            "position_error": np.linalg.norm(self.X[e, :, :2], axis=-1).tolist(),
-            "heading_error": np.abs(self.X[e, :, 2]).tolist(),
-            "settling_time_0.01": settle(self._above_abs, self._now_abs),
-            "settling_time_2pct": settle(self._above_rel, self._now_rel),
-            "steady_state_error": steady.tolist(),
-            "cost": self._J[e].tolist(),
-            "cost_mean": float(self._J[e].mean()),
-            "control_effort": self._effort[e].tolist(),
-            "saturated_fraction": (self._sat_time[e] / max(t, 1e-12)).tolist(),
-            "max_abs_u": self._max_u[e].tolist(),
-            "min_distance": float(self._min_dist[e]),
-            "collisions": int(np.triu(self._close[:, :, e], 1).sum()),
-            "samples": clock.count[e].tolist(),
-            "mean_interval": clock.mean_interval()[e].tolist(),
-            "min_interval": (clock.min_interval[e] * self.dt).tolist(),
-            "max_interval": (clock.max_interval[e] * self.dt).tolist(),
-        }
+        mean_interval = clock.mean_interval()
+        window = self.stats.stats["steady_state_error"]
+        out = []
+        for e in np.asarray(env_ids, dtype=np.int64).tolist():
+            X = self.X[e]
+            norm = np.linalg.norm(X, axis=-1)
+            t = float(self.t[e])
+            steady = st["steady_state_error"][e] if window.count[e] else norm  # no step yet: ||X||
+            out.append({
+                "time": t,
+                "formation_error": norm.tolist(),
+                "formation_error_max": float(norm.max()),
+                "formation_error_mean": float(norm.mean()),
+                "formation_error_at": {f"{tr:g}": nan_to_none(st["formation_error_at"][e, :, j])
+                                       for j, tr in enumerate(REPORT_TIMES)},
+                "formation_error_time_avg": (st["error_integral"][e] / max(t, 1e-12)).tolist(),
+                "position_error": np.linalg.norm(X[:, :2], axis=-1).tolist(),
+                "heading_error": np.abs(X[:, 2]).tolist(),
+                "settling_time_0.01": nan_to_none(st["settling_abs"][e]),
+                "settling_time_2pct": nan_to_none(st["settling_rel"][e]),
+                "steady_state_error": steady.tolist(),
+                "cost": st["cost"][e].tolist(),
+                "cost_mean": float(st["cost"][e].mean()),
+                "control_effort": st["control_effort"][e].tolist(),
+                "saturated_fraction": (st["saturated_time"][e] / max(t, 1e-12)).tolist(),
+                "max_abs_u": st["max_abs_u"][e].tolist(),
+                "min_distance": float(st["min_distance"][e]),
+                "collisions": int(np.triu(st["collisions"][e], 1).sum()),
+                "samples": clock.count[e].tolist(),
+                "mean_interval": mean_interval[e].tolist(),
+                "min_interval": (clock.min_interval[e] * self.step_dt).tolist(),
+                "max_interval": (clock.max_interval[e] * self.step_dt).tolist(),
+            })
+        return out
 
     def global_state(self) -> np.ndarray:
-        lead = self.x["leader"]
-        pose = self.x["pose"]
-        lead_s = np.stack([lead[:, 0], lead[:, 1], np.cos(lead[:, 2]), np.sin(lead[:, 2]),
-                           self.w_ref(self.t)], axis=-1)
-        foll = np.concatenate([pose[..., :2], np.cos(pose[..., 2:3]), np.sin(pose[..., 2:3]),
-                               self.hold.value, self.clock.age[..., None]], axis=-1)
-        return np.concatenate([lead_s, foll.reshape(self.num_envs, -1)], axis=-1)
+        """The leader's ``LEADER_STATE`` columns, then every follower's ``FOLLOWER_STATE``."""
+        lead, pose, e, n = self.x["leader"], self.x["pose"], self.num_envs, self.n_agents
+        state = np.empty((e, LEADER_STATE.width + n * FOLLOWER_STATE.width))
+        leader = LEADER_STATE.bind(state[:, :LEADER_STATE.width])
+        followers = FOLLOWER_STATE.bind(state[:, LEADER_STATE.width:].reshape(e, n, FOLLOWER_STATE.width))
+        leader.position = lead[:, :2]
+        leader.cos, leader.sin = np.cos(lead[:, 2]), np.sin(lead[:, 2])
+        leader.w_r = self.w_ref(self.t)
+        followers.position = pose[..., :2]
+        followers.cos, followers.sin = np.cos(pose[..., 2]), np.sin(pose[..., 2])
+        followers.U = self.hold.value
+        followers.age = self.clock.age
+        return state
 
     # ---- drawing --------------------------------------------------------
     def positions(self) -> np.ndarray:
@@ -731,163 +617,3 @@ class LeaderFollowing(Task):
         ax.set_aspect("equal")
         err = np.linalg.norm(self.X[env_id], axis=-1).max()
         ax.set_title(f"leader following  t = {self.t[env_id]:.1f} s  max ||X|| = {err:.3g}")
-
-
-# ---- recording and the paper's figures -----------------------------------------------
-def run_expert(num_envs: int = 1, seed: int = 0, expert_options: dict | None = None,
-               record: bool = True, **config: Any) -> dict[str, Any]:
-    """Run the expert (``baselines``) on ``num_envs`` batched envs for one episode.
-
-    The expert sees only observations and the public parameters; the recorder reads the
-    simulator for diagnostics. Returns ``t (T+1,)``, ``X (T+1, E, N, 3)`` (current error),
-    ``U (T+1, E, N, 2)`` (held deviation over ``[t_j, t_j+1)``; last row repeated),
-    ``leader (T+1, E, 3)``, ``pose (T+1, E, N, 3)``, ``fresh (T+1, E, N)``, ``reward (T, E, N)``,
-    ``summary`` (one dict per env) and the ``expert``. ``record=False`` keeps only the final
-    instant (one row each).
-    """
-    from baselines import make_expert_core
-
-    from ..core.parallel import public_info
-    from ..core.sim import BatchedSim
-
-    cfg = LeaderFollowingConfig.from_kwargs(**config)
-    sim = BatchedSim(LeaderFollowing, cfg, num_envs=num_envs)
-    task = sim.task
-    expert = make_expert_core(public_info(task), num_envs=num_envs, **(expert_options or {}))
-    obs = sim.reset(seed=seed)
-    expert.reset()
-    hist: dict[str, list] = {"t": [0.0], "X": [task.X.copy()], "U": [], "fresh": [task.clock.fresh.copy()],
-                             "leader": [task.x["leader"].copy()], "pose": [task.x["pose"].copy()],
-                             "reward": []}
-    while True:
-        obs, rew, term, trunc = sim.step(expert.act(obs))
-        if record:
-            hist["U"].append(task.hold.value.copy())
-            for key, value in (("X", task.X), ("fresh", task.clock.fresh), ("leader", task.x["leader"]),
-                               ("pose", task.x["pose"])):
-                hist[key].append(value.copy())
-            hist["t"].append(float(task.t[0]))
-            hist["reward"].append(rew.copy())
-        if (term | trunc).any(axis=1).all():
-            break
-    hist["U"].append(task.hold.value.copy())
-    if not record:  # only the final instant
-        hist = {"t": [float(task.t[0])], "X": [task.X.copy()], "U": [task.hold.value.copy()],
-                "fresh": [task.clock.fresh.copy()], "leader": [task.x["leader"].copy()],
-                "pose": [task.x["pose"].copy()], "reward": [np.zeros((num_envs, task.n_agents))]}
-    out = {k: np.array(v) for k, v in hist.items()}
-    out["summary"] = [task.summary(e) for e in range(num_envs)]
-    out["expert"] = expert
-    return out
-
-
-def draw_paper_figures(out_dir: str | Path, **config: Any) -> list[Path]:
-    """Run the expert on the paper scenario and write the paper's figures as PNG.
-
-    ``leader_following_error.png`` (Fig. 2, error response, with ``||X||`` on a log
-    scale), ``leader_following_inputs.png`` (Fig. 3, held inputs with their bounds),
-    ``leader_following_positions.png`` (Fig. 4, positions at ``t = 0, 10, 50 s``), and
-    ``leader_following_formation.png`` (off-paper: three followers, spec §9.3, with and
-    without feed-forward). ``config`` overrides the paper scenario (one follower,
-    periodic 0.8 s sampling, 60 s).
-    """
-    from ..plotting import color, draw_unicycles, figure_page
-
-    out = Path(out_dir)
-    cfg = {"scenario": "paper", "n_agents": 1, "sampling": "periodic", "episode_time": 60.0} | config
-    run = run_expert(**cfg)
-    t, X, U = run["t"], run["X"][:, 0], run["U"][:, 0]
-    n = X.shape[1]
-    u_max = np.array(LeaderFollowingConfig.from_kwargs(**cfg).u_max)
-    names = ("x_e - l_x [m]", "y_e - l_y [m]", "theta_e - l_theta [rad]")
-
-    def error_panel(j: int):
-        def panel(ax):
-            for k in range(n):
-                ax.plot(t, X[:, k, j], color=color(k + 1), lw=1.2, label=f"follower {k + 1}")
-            ax.axhline(0.0, color="k", lw=0.5)
-            ax.set_xlabel("t [s]")
-            ax.set_ylabel(names[j])
-            ax.set_title(f"error {names[j].split(' [')[0]} (Fig. 2)", fontsize=9)
-        return panel
-
-    def norm_panel(ax):
-        for k in range(n):
-            ax.semilogy(t, np.maximum(np.linalg.norm(X[:, k], axis=-1), 1e-16), color=color(k + 1), lw=1.2)
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel("||X|| ")
-        ax.set_title("||X_1(t)|| (log scale)", fontsize=9)
-
-    def input_panel(j: int):
-        def panel(ax):
-            for k in range(n):
-                ax.step(t, U[:, k, j], where="post", color=color(k + 1), lw=1.2)
-            for s in (-1, 1):
-                ax.axhline(s * u_max[j], color="r", ls="--", lw=0.8)
-            ax.set_xlabel("t [s]")
-            ax.set_ylabel(("v - v_hat [m/s]", "w - w_hat [rad/s]")[j])
-            ax.set_title(f"held input U_{j + 1} with bounds (Fig. 3)", fontsize=9)
-            ax.set_ylim(-1.3 * u_max[j], 1.3 * u_max[j])
-        return panel
-
-    def zoom_panel(ax):
-        sel = t <= 10.0
-        for j in range(2):
-            ax.step(t[sel], U[sel, 0, j], where="post", lw=1.2, label=("U_1", "U_2")[j])
-        ax.axhline(u_max[0], color="r", ls="--", lw=0.8)
-        ax.axhline(-u_max[0], color="r", ls="--", lw=0.8)
-        ax.plot(t[sel][run["fresh"][sel, 0, 0]], np.zeros(int(run["fresh"][sel, 0, 0].sum())), "k|",
-                label="sampling instants")
-        ax.set_xlabel("t [s]")
-        ax.set_title("first 10 s: zero-order hold", fontsize=9)
-        ax.legend(fontsize=7)
-
-    def snapshot(ts: float):
-        def panel(ax):
-            i = int(np.argmin(np.abs(t - ts)))
-            lead, pose = run["leader"][:, 0], run["pose"][:, 0]
-            ax.plot(lead[: i + 1, 0], lead[: i + 1, 1], color="k", lw=0.8)
-            poses = np.vstack([lead[i][None], pose[i]])
-            trail = np.concatenate([lead[: i + 1, None, :2], pose[: i + 1, :, :2]], axis=1)
-            draw_unicycles(ax, poses, trail, size=0.12, labels=["r"] + [str(k + 1) for k in range(n)])
-            ax.set_xlim(-1.6, 1.6)
-            ax.set_ylim(-1.2, 2.2)
-            ax.set_aspect("equal")
-            ax.set_title(f"t = {ts:g} s (Fig. 4)", fontsize=9)
-        return panel
-
-    pages = [
-        figure_page([error_panel(0), error_panel(1), error_panel(2), norm_panel],
-                    out / "leader_following_error.png"),
-        figure_page([input_panel(0), input_panel(1), zoom_panel], out / "leader_following_inputs.png"),
-        figure_page([snapshot(0.0), snapshot(10.0), snapshot(50.0)], out / "leader_following_positions.png",
-                    ncols=3, panel_size=(3.6, 3.6)),
-    ]
-
-    runs = {ff: run_expert(n_agents=3, sampling="random", feedforward=ff, episode_time=150.0)
-            for ff in (True, False)}
-
-    def formation_norm(ff: bool):
-        def panel(ax):
-            r = runs[ff]
-            for k in range(3):
-                ax.semilogy(r["t"], np.maximum(np.linalg.norm(r["X"][:, 0, k], axis=-1), 1e-16),
-                            color=color(k + 1), lw=1.2, label=f"follower {k + 1}")
-            ax.set_xlabel("t [s]")
-            ax.set_ylabel("||X_i||")
-            ax.set_title(f"three followers, random h, feedforward={ff}", fontsize=9)
-            ax.legend(fontsize=7)
-        return panel
-
-    def formation_xy(ax):
-        r = runs[True]
-        lead, pose = r["leader"][:, 0], r["pose"][:, 0]
-        trail = np.concatenate([lead[:, None, :2], pose[..., :2]], axis=1)
-        draw_unicycles(ax, np.vstack([lead[-1][None], pose[-1]]), trail, size=0.12,
-                       labels=["r", "1", "2", "3"])
-        ax.set_aspect("equal")
-        ax.set_title("trajectories, feedforward=True, t = 0..150 s", fontsize=9)
-
-    pages.append(figure_page([formation_norm(True), formation_norm(False), formation_xy],
-                             out / "leader_following_formation.png"))
-    return pages

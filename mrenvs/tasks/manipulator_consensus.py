@@ -61,21 +61,26 @@ constraining the neighbourhood error (eqs. 13-14, spec §9)
 Initial state (spec §5, joint-major reading of the printed vector): ``q_1 = [0.13, -0.13]``,
 ``q_2 = [1.7, -1.7]``, ``q_3 = [0.2, -0.2]``, ``q_4 = [2, -2]`` rad, ``q' = 0``.
 
-Observation of ``arm_i`` (float32, ``9 + 5 N + 14`` values, 43 for ``N = 4``; slices in
-``params.obs_layout``):
+Observation of ``arm_i`` (float32, ``9 + 5 N + 14`` values, 43 for ``N = 4``), by the names
+of ``env.public.obs_layout`` (a :class:`~mrenvs.core.layout.Layout`:
+``layout.get(obs, "x_hat")``; :func:`observation_layout`):
 
 ==============  =====================  ===================================================
-slice (N = 4)   name                   meaning
+columns (N=4)   name                   meaning
 ==============  =====================  ===================================================
 0:2, 2:4        ``q``, ``dq``          own joint angles (rad) and velocities (rad/s)
 4:8             ``a_row``              graph row ``a_i.`` in force now (``a_ii = 0``)
 8               ``b``                  pinning ``b_i`` (1: receives the leader)
-9:25            ``neighbours``         ``(q_j, q_j')`` for ``j = 1..N`` in slot ``j``;
-                                       zeros unless ``a_ij > 0``
-25:29           ``leader``             ``(x0, v0)`` if ``b_i > 0``, else zeros
-29:35           ``estimate``           own leader estimate ``(x_hat_i, v_hat_i, a_hat_i)``
+9:25            ``neighbours``         ``(q_j, q_j')`` for ``j = 1..N`` in slot ``j`` (the
+                                       fields of :data:`NEIGHBOUR_SLOT`); zeros unless
+                                       ``a_ij > 0``
+25:27, 27:29    ``x0``, ``v0``         the leader's ``x0, v0`` if ``b_i > 0``, else zeros
+29:35           ``x_hat``, ``v_hat``,  own leader estimate ``(x_hat_i, v_hat_i, a_hat_i)``
+                ``a_hat``              (eqs. 11-12), 2 columns each
 35, 36          ``t``, ``r_bar``       time (s) and the env's ``r_bar(t)`` (1/s)
-37:41           ``funnel``             ``eta_l, eta_u, eta_l', eta_u'`` at ``t``
+37:41           ``eta_l``, ``eta_u``,  the funnel bounds and their rates at ``t``
+                ``deta_l``,            (eqs. 15-19), one column each
+                ``deta_u``
 41:43           ``torque``             ``Q(u_i)`` applied over the last period (N m)
 ==============  =====================  ===================================================
 
@@ -86,12 +91,14 @@ Action of ``arm_i``: the joint torques ``u_i`` before quantization, normalised t
 expert's 1.5e3 N m peak at ``t = 0``, spec §19); out-of-range actions are clipped, and
 periods with a command at the bound are counted (``clipped_fraction``).
 
-Control period ``dt = 1 ms``. With ``action_repeat = k`` an env step holds the action over
-``k`` control periods; the network layer (graph, quantizer, ``r_bar``) and the metrics
-still run every period. The inner periods are integrated by the task itself in
-:meth:`ManipulatorConsensus.apply_action` (each: quantize, hold, ``substeps`` RK4 steps of
-:meth:`ManipulatorConsensus.dynamics` for plant + estimation layer); the core's RK4 call
-over the env step is a no-op (``derivative`` returns ``{}``).
+Time (the core's, :mod:`mrenvs.core.sim`): the control period is ``dt = 1 ms``; with
+``action_repeat = k`` an env step holds the action over ``k`` control periods. Each
+period, :meth:`ManipulatorConsensus.before_period` samples and holds the network layer at
+its start (``Q(u)``, the graph, ``r_bar``), the core integrates
+:meth:`ManipulatorConsensus.derivative` (plant and estimation layer) over it in
+``substeps`` RK4 steps, and :meth:`ManipulatorConsensus.after_period` measures the errors
+at its end and adds the period's reward, cost and statistics (per control period, from
+``t = 0``).
 
 Reward of ``arm_i`` per env step (spec §19), summed over its control periods::
 
@@ -118,7 +125,10 @@ the same for velocities and ``e_x``; ``rms_error_after_T`` (RMS of ``q - x0`` ov
 ``peak_torque_after_1s``, ``peak_command`` (``|u|`` before quantization),
 ``clipped_fraction``; ``quantizer_switch_rate`` (changes of ``Q`` per channel per second
 over ``[1, t_end]``, mean over channels) and ``dead_zone_fraction``;
-``observer_error_at_T``, ``observer_acc_rms``; ``graph_switches``; ``blow_up``.
+``observer_error_at_T``, ``observer_acc_rms``; ``graph_switches``; ``blow_up``. They are
+computed from one :class:`~mrenvs.core.stats.EpisodeStats` per batch
+(:func:`episode_statistics`, updated every control period), frozen for an env whose
+episode blew up.
 
 Termination: a blow-up (non-finite state or ``|q'| > 1e4`` rad/s, spec §17.8).
 Truncation: ``episode_time`` (30 s) or ``max_cycles`` env steps.
@@ -151,13 +161,12 @@ key                     default            meaning
 ``velocity_weight``     0.1                reward weight of ``e_v^2``
 ``effort_weight``       1e-4               reward weight of ``|Q(u)|^2``
 ``funnel_penalty``      100.0              reward penalty rate outside the funnel
-``action_repeat``       1                  control periods per env step
+``action_repeat``       1                  control periods per env step (the core's)
 ``dt``                  0.001              control period (s)
 ``substeps``            1                  RK4 steps per control period
 ``episode_time``        30.0               seconds
-``max_cycles``          None               episode length in env steps (with
-                                           ``action_repeat > 1`` and no ``max_cycles`` it is
-                                           derived as ``episode_time / (dt action_repeat)``)
+``max_cycles``          None               episode length in env steps (None: the core derives
+                                           ``episode_time / (dt action_repeat)``)
 ======================  =================  ===================================================
 
 Observer constants (spec §8, §14 [Chosen]): ``kx = kv = ka = 10``, ``rx = rv = ra = 2``;
@@ -188,221 +197,113 @@ Notes and choices beyond the spec:
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any
 
 import numpy as np
 
-from ..core.config import ConfigError, TaskConfig, check_choice, check_int, check_positive
-from ..core.integrator import State, integrate
+from ..core.integrator import State
+from ..core.layout import Layout
 from ..core.linalg import reduce_short_axis
+from ..core.stats import Count, EpisodeStats, Ever, Integral, Maximum, Minimum, Sum, ValueAt
 from ..core.task import Task
 from ..core.trig import cos_sin
 from ..core.validation import finite_or_replaced
-from ..network.graphs import DisagreementOperator, GraphError, LeaderGraph, SwitchingGraph
+from ..network.graphs import DisagreementOperator
 from ..network.quantizers import HysteresisQuantizer
-from ..robots import PlanarArm, two_link_arm
-
-#: spec §6 [Chosen]: G_a, the chain 0 -> 1 -> 2 -> 3 -> 4.
-GRAPH_A = LeaderGraph(np.eye(4, k=-1), np.array([1.0, 0, 0, 0]), name="G_a")
-#: spec §6 [Chosen]: G_b, 0 -> 2, 0 -> 3, 2 -> 1, 1 -> 4, 3 -> 4.
-GRAPH_B = LeaderGraph(
-    np.array([[0, 1, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0], [1, 0, 1, 0]], dtype=float),
-    np.array([0.0, 1, 1, 0]), name="G_b",
+from ..robots import two_link_arm
+from .manipulator_consensus_config import ManipulatorConsensusConfig, ManipulatorConsensusParams
+from .manipulator_consensus_paper import (
+    DIFFERENTIATOR,
+    GRAPH_A,
+    GRAPH_B,
+    OBSERVER_GAINS,
+    Q0_FOLLOWER_MAJOR,
+    Q0_JOINT_MAJOR,
+    disturbance,
+    funnel_bound,
+    leader_state,
+    paper_graphs,
+    time_scale_ratio,
 )
-#: spec §5 [Chosen]: joint-major reading of x_d1(0).
-Q0_JOINT_MAJOR = np.array([[0.13, -0.13], [1.7, -1.7], [0.2, -0.2], [2.0, -2.0]])
-#: spec §5, the other reading (off-paper scenario A).
-Q0_FOLLOWER_MAJOR = np.array([[0.13, 1.7], [0.2, 2.0], [-0.13, -1.7], [-0.2, -2.0]])
-#: observer gains (spec §8.2) and differentiator constants (spec §8.1) [Chosen].
-OBSERVER_GAINS = {"kx": 10.0, "kv": 10.0, "ka": 10.0, "rx": 2.0, "rv": 2.0, "ra": 2.0}
-DIFFERENTIATOR = {"delta1": 20.0, "delta2": 2.0, "delta3": 100.0, "delta4": 2.0, "partial": 0.5}
+
 #: saturation bounds of observations and states
 ANGLE_BOUND, VELOCITY_BOUND, ESTIMATE_BOUND, TIME_BOUND = 1e3, 1e4, 1e4, 1e6
 #: a blow-up ends the episode (spec §17.8)
 BLOW_UP_VELOCITY = 1e4
 #: the arms are drawn side by side, this far apart (m)
 DRAW_SPACING = 4.5
+#: "at or after" a report time, robust to the rounding of ``periods * dt``
+TIME_TOLERANCE = 1e-9
+#: the summary's report times (spec §17): the prescribed time T, 1 s and 5 s
+REPORT_LABELS = ("T", "1s", "5s")
+#: what a follower receives in slot ``j`` of its ``neighbours`` field
+NEIGHBOUR_SLOT = Layout(("q", 2), ("dq", 2))
 
 
-# ---- leader, disturbance, time scale, funnel ---------------------------------
-def leader_state(t: np.ndarray, trig: tuple[np.ndarray, np.ndarray] | None = None
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``x0, v0, a0`` of eq. 54 at times ``t (E,)``, each ``(E, 2)``; ``trig`` is
-    ``(cos, sin)`` of ``t/2`` when the caller has it."""
-    c, s = cos_sin(0.5 * np.asarray(t, dtype=float)) if trig is None else trig
-    return (np.stack([s, 2.0 * c], -1), np.stack([0.5 * c, -s], -1),
-            np.stack([-0.25 * s, -0.5 * c], -1))
+def observation_layout(n: int) -> Layout:
+    """The named columns of one follower's observation for ``n`` followers (module table)."""
+    return Layout(("q", 2), ("dq", 2), ("a_row", n), ("b", 1), ("neighbours", NEIGHBOUR_SLOT.width * n),
+                  ("x0", 2), ("v0", 2), ("x_hat", 2), ("v_hat", 2), ("a_hat", 2), ("t", 1),
+                  ("r_bar", 1), ("eta_l", 1), ("eta_u", 1), ("deta_l", 1), ("deta_u", 1), ("torque", 2))
 
 
-def disturbance(t: np.ndarray, trig: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
-    """``tau_d(t)`` of eq. 55, ``(E, 2)`` (the same for every follower, spec §4); ``trig``
-    as in :func:`leader_state`."""
-    c, s = cos_sin(0.5 * np.asarray(t, dtype=float)) if trig is None else trig
-    return np.stack([1.0 + 0.5 * s, 0.5 + 0.5 * c], -1)
+@dataclasses.dataclass(slots=True)
+class PeriodInput:
+    """What is held over one control period (sampled at its start ``t_k``)."""
+
+    torque: np.ndarray  # Q(u) (eq. 6), (E, N, 2)
+    effort: np.ndarray  # |Q(u)|^2, (E, N)
+    laplacian: DisagreementOperator  # the graph (A, b) in force at t_k
+    r: np.ndarray  # r_bar(t_k) of the env (eqs. 2-3), (E,)
 
 
-def time_scale_ratio(t: np.ndarray, T: Any = 0.5, h: Any = 3.0, r_max: Any = 100.0,
-                     hold: Any = False) -> np.ndarray:
-    """The capped ratio ``r_bar = mu'/mu`` of eqs. 2-3 (spec §7), batched over ``t``.
+@dataclasses.dataclass(slots=True)
+class Sample:
+    """The errors at one sample instant (a control period's end, or a reset), per env."""
 
-    ``min(h / (T - t), r_max)`` for ``t < T``; afterwards 0 (eq. 3) or ``r_max`` where
-    ``hold``. ``h / (T - t)`` is never evaluated at or after ``T``. ``T``, ``h``,
-    ``r_max``, ``hold`` broadcast against ``t``.
-    """
-    t = np.asarray(t, dtype=float)
-    T = np.asarray(T, dtype=float)
-    r_max = np.asarray(r_max, dtype=float)
-    before = t < T
-    gap = np.where(before, T - t, 1.0)
-    r = np.minimum(np.asarray(h, dtype=float) / gap, r_max)
-    return np.where(before, r, np.where(hold, r_max, 0.0))
-
-
-def funnel_bound(t: np.ndarray, eta0: float, eta_inf: float, upsilon: float, t_f: float
-                 ) -> tuple[np.ndarray, np.ndarray]:
-    """``eta(t)`` and ``eta'(t)`` of the reconstructed performance function (spec §10.1)."""
-    t = np.asarray(t, dtype=float)
-    d = eta0 - eta_inf
-    if d == 0:
-        return np.full(t.shape, float(eta0)), np.zeros(t.shape)
-    slope = upsilon * d
-    eta_tf = eta0 - slope * 2.0 * t_f / math.pi
-    t_s = t_f + (eta_tf - eta_inf) / slope
-    w = math.pi / (2.0 * t_f)
-    eta = np.where(t < t_f, eta0 - slope / w * (1.0 - np.cos(w * t)),
-                   np.where(t < t_s, eta_tf - slope * (t - t_f), eta_inf))
-    deta = np.where(t < t_f, -slope * np.sin(w * t), np.where(t < t_s, -slope, 0.0))
-    return eta, deta
+    t: np.ndarray  # (E,)
+    graph: np.ndarray  # index of the graph in force, (E,)
+    A: np.ndarray  # (E, N, N)
+    b: np.ndarray  # (E, N)
+    x0: np.ndarray  # leader, eq. 54, (E, 2) each
+    v0: np.ndarray
+    a0: np.ndarray
+    e: np.ndarray  # q - x0, (E, N, 2)
+    ev: np.ndarray  # q' - v0
+    ex: np.ndarray  # neighbourhood error, eq. 13
+    margin: np.ndarray  # 1 - |e_x| / eta, eta the active bound
+    outside: np.ndarray  # e_x outside the funnel (NaN counts as outside)
+    eta_l: np.ndarray  # funnel bounds and rates, eqs. 15-19, (E,) each
+    eta_u: np.ndarray
+    deta_l: np.ndarray
+    deta_u: np.ndarray
+    x_hat: np.ndarray  # each follower's leader estimate, eqs. 11-12, (E, N, 2) each
+    v_hat: np.ndarray
+    a_hat: np.ndarray
 
 
-def observation_layout(n: int) -> dict[str, slice]:
-    """Slices of the per-agent observation for ``n`` followers (see the module table)."""
-    sizes = [("q", 2), ("dq", 2), ("a_row", n), ("b", 1), ("neighbours", 4 * n), ("leader", 4),
-             ("estimate", 6), ("t", 1), ("r_bar", 1), ("funnel", 4), ("torque", 2)]
-    out, k = {}, 0
-    for name, size in sizes:
-        out[name] = slice(k, k + size)
-        k += size
-    return out
+def episode_statistics(num_envs: int, n: int, dt: float, report_times: tuple[float, ...]) -> EpisodeStats:
+    """The statistics behind the episode summary (spec §17), per control period ``dt``."""
+    ch = (n, 2)  # per follower and joint
+    return EpisodeStats(
+        num_envs, dt,
+        # at every sample instant from t = 0
+        samples=Count(), funnel_violations=Count(), min_funnel_margin=Minimum(),
+        observer_acc_error_sq=Sum(), blow_up=Ever(),
+        error_at=ValueAt(report_times, ch), velocity_error_at=ValueAt(report_times, ch),
+        neighbourhood_error_at=ValueAt(report_times, ch), observer_error_at=ValueAt(report_times, ch),
+        samples_after_T=Count(), error_sq_after_T=Sum(ch),
+        samples_after_1s=Count(), error_sq_after_1s=Sum(ch), velocity_error_sq_after_1s=Sum(ch),
+        consensus_error_sq_after_1s=Sum(ch), max_error_after_1s=Maximum(ch, initial=0.0),
+        # over the control periods (the input held over each)
+        periods=Count(), clipped=Count(), graph_switches=Count(), control_effort=Integral(n),
+        peak_torque=Maximum(initial=0.0), peak_command=Maximum(initial=0.0),
+        periods_after_1s=Count(), control_effort_after_1s=Integral(n),
+        peak_torque_after_1s=Maximum(initial=0.0), switches_after_1s=Count(ch),
+        dead_zone_after_1s=Count(ch),
+    )
 
 
-def paper_graphs() -> tuple[LeaderGraph, LeaderGraph]:
-    """``(G_a, G_b)`` of spec §6."""
-    return GRAPH_A, GRAPH_B
-
-
-# ---- configuration -------------------------------------------------------------
-@dataclasses.dataclass(frozen=True)
-class ManipulatorConsensusConfig(TaskConfig):
-    observer: str = "prescribed_time"
-    quantizer: bool = True
-    quantizer_delta: float = 0.8
-    quantizer_eps: float = 0.1
-    disturbance: bool = True
-    gravity: bool = True
-    graphs: Any = None
-    switching_period: float = 10.0
-    scenario: str = "paper"
-    torque_limit: float = 2000.0
-    prescribed_time: float = 0.5
-    h: float = 3.0
-    r_max: float = 100.0
-    post_T: str = "paper"
-    eta_l0: float = 3.0
-    eta_u0: float = 3.0
-    eta_linf: float = 1.5
-    eta_uinf: float = 1.5
-    upsilon: float = 0.8
-    t_f: float = 1.5
-    velocity_weight: float = 0.1
-    effort_weight: float = 1e-4
-    funnel_penalty: float = 100.0
-    action_repeat: int = 1
-    dt: float = 1e-3
-    substeps: int = 1
-    episode_time: float | None = 30.0
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.action_repeat > 1 and self.max_cycles is None:
-            # the core counts the horizon in config.dt; one env step is action_repeat periods
-            episode = self.episode_time or ManipulatorConsensus.default_episode_time
-            object.__setattr__(self, "max_cycles",
-                               max(1, int(round(episode / (self.dt * self.action_repeat)))))
-
-    def validate(self) -> None:
-        super().validate()
-        check_choice(self, "observer", ("prescribed_time", "exact"))
-        check_choice(self, "scenario", ("paper", "follower_major", "random"))
-        check_choice(self, "post_T", ("paper", "hold"))
-        for name in ("quantizer", "disturbance", "gravity"):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"{name} must be True or False, got {getattr(self, name)!r}")
-        check_int(self, "action_repeat", 1)
-        check_positive(self, "quantizer_eps", "switching_period", "torque_limit", "prescribed_time",
-                       "h", "r_max", "eta_l0", "eta_u0", "eta_linf", "eta_uinf", "upsilon", "t_f")
-        if not 0.0 < self.quantizer_delta < 1.0:
-            raise ConfigError(f"quantizer_delta must lie in (0, 1), got {self.quantizer_delta!r}")
-        for lo, hi in (("eta_linf", "eta_l0"), ("eta_uinf", "eta_u0")):
-            if getattr(self, lo) > getattr(self, hi):
-                raise ConfigError(f"{lo} must be <= {hi} (the funnel shrinks), got "
-                                  f"{getattr(self, lo)!r} > {getattr(self, hi)!r}")
-        if self.upsilon > math.pi / (2.0 * self.t_f):
-            raise ConfigError(f"upsilon must be <= pi / (2 t_f) = {math.pi / (2 * self.t_f):.4g} "
-                              f"(spec §10.1), got {self.upsilon!r}")
-        for name in ("velocity_weight", "effort_weight", "funnel_penalty"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-                raise ConfigError(f"{name} must be a finite number >= 0, got {value!r}")
-        network = self.network()
-        if self.scenario != "random" and network.n != 4:
-            raise ConfigError(f"scenario {self.scenario!r} has initial angles for 4 followers; "
-                              f"the graphs have {network.n} (use scenario='random')")
-
-    def network(self) -> SwitchingGraph:
-        """The validated switching graph of this config."""
-        graphs = paper_graphs() if self.graphs is None else self.graphs
-        try:
-            if isinstance(graphs, (str, bytes)) or not hasattr(graphs, "__iter__"):
-                raise GraphError(f"expected a sequence of graphs, got {type(graphs).__name__}")
-            if isinstance(graphs, (LeaderGraph, dict)):
-                graphs = [graphs]
-            return SwitchingGraph(list(graphs), self.switching_period)
-        except GraphError as exc:
-            raise ConfigError(f"graphs: {exc}") from exc
-
-
-@dataclasses.dataclass(frozen=True)
-class ManipulatorConsensusParams:
-    """Public parameters: what the paper's controller may know (spec §11, §14).
-
-    ``arm`` is the follower model (the PTH expert uses only ``M(q)``, the PD +
-    computed-torque baseline also ``C`` and ``G``); ``obs_layout`` the observation slices;
-    ``control_dt`` the control period and ``action_repeat`` the periods per env step; the
-    prescribed-time and funnel constants are the env's (an expert may override its own).
-    """
-
-    n_agents: int
-    arm: PlanarArm
-    obs_layout: dict[str, slice]
-    control_dt: float
-    action_repeat: int
-    torque_limit: float
-    prescribed_time: float
-    h: float
-    r_max: float
-    post_T: str
-    eta_l0: float
-    eta_u0: float
-    eta_linf: float
-    eta_uinf: float
-    upsilon: float
-    t_f: float
-    observer: str
-
-
-# ---- the task --------------------------------------------------------------
 class ManipulatorConsensus(Task):
     __doc__ = __doc__
     name = "manipulator_consensus"
@@ -418,23 +319,12 @@ class ManipulatorConsensus(Task):
         e = num_envs
         self.arm = two_link_arm(g=9.81 if config.gravity else 0.0)
         self.agents = [f"arm_{k + 1}" for k in range(n)]
-        self.control_dt = float(config.dt)
-        self.repeat = int(config.action_repeat)
-        self.dt = self.control_dt * self.repeat
-        self.layout = observation_layout(n)
-        self.params = ManipulatorConsensusParams(
-            n_agents=n, arm=self.arm, obs_layout=self.layout, control_dt=self.control_dt,
-            action_repeat=self.repeat, torque_limit=float(config.torque_limit),
-            prescribed_time=float(config.prescribed_time), h=float(config.h),
-            r_max=float(config.r_max), post_T=config.post_T, eta_l0=float(config.eta_l0),
-            eta_u0=float(config.eta_u0), eta_linf=float(config.eta_linf),
-            eta_uinf=float(config.eta_uinf), upsilon=float(config.upsilon), t_f=float(config.t_f),
-            observer=config.observer,
-        )
+        self.params = ManipulatorConsensusParams.of(config, n, self.arm)
         lim = float(config.torque_limit)
         self.act_high = np.array([lim, lim])
         self.act_low = -self.act_high
-        self._obs_bounds(n)
+        self.obs_layout = observation_layout(n)
+        self._bounds(n)
         self.exact = config.observer == "exact"
         self.x = {"q": np.zeros((e, n, 2)), "dq": np.zeros((e, n, 2))}
         if not self.exact:
@@ -444,67 +334,43 @@ class ManipulatorConsensus(Task):
                 self.x[key] = np.zeros((e, 2))
         self.quant = (HysteresisQuantizer((e, n, 2), config.quantizer_delta, config.quantizer_eps,
                                           max_abs=10.0 * lim) if config.quantizer else None)
-        self.steps_done = np.zeros(e, dtype=np.int64)  # control periods since reset
-        self.u = np.zeros((e, n, 2))  # applied (quantized) torque of the last period
-        self.command = np.zeros((e, n, 2))  # the command before quantization
-        self._hold: dict[str, np.ndarray] = {}
+        self.command = np.zeros((e, n, 2))  # the policy's torque u before quantization
+        self.u = np.zeros((e, n, 2))  # the applied torque Q(u) of the last period
+        self.held: PeriodInput | None = None
+        self.sample: Sample | None = None  # the errors at the last sample instant
         self._reward = np.zeros((e, n))
         self._cost = np.zeros((e, n))
-        self._sample: dict[str, np.ndarray] = {}
-        # the observation is assembled slot by slot in one float32 buffer (BatchedSim copies
+        # the observation is written field by field into one float32 buffer (BatchedSim copies
         # it out; the cast rounds as astype would)
-        self._obs = np.zeros((e, n, self.layout["torque"].stop), dtype=np.float32)
-        self._obs_views = {name: self._obs[..., sl] for name, sl in self.layout.items()}
-        # per graph, which neighbour slot values (q_j, q_j') and leader values a follower gets
+        self._obs = np.zeros((e, n, self.obs_layout.width), dtype=np.float32)
+        self._obs_fields = self.obs_layout.bind(self._obs)
+        self._states = NEIGHBOUR_SLOT.zeros(e, n)  # (q_j, q_j') of every follower, by slot
+        # per graph, which neighbour slot values and leader values a follower receives
         net = self.network
-        self._neighbour_masks = np.repeat((net.A > 0).astype(float), 4, axis=-1)  # (K, N, 4N)
-        self._leader_masks = np.repeat((net.b > 0).astype(float)[..., None], 4, axis=-1)
-        self._snap_steps = {name: int(round(t / self.control_dt)) for name, t in
-                            (("T", config.prescribed_time), ("1s", 1.0), ("5s", 5.0))}
-        self._init_accumulators()
+        self._neighbour_masks = np.repeat((net.A > 0).astype(float), NEIGHBOUR_SLOT.width, axis=-1)
+        self._pinned = (net.b > 0).astype(float)[..., None]  # (K, N, 1)
+        self._report_times = (config.prescribed_time, 1.0, 5.0)  # REPORT_LABELS
+        self.stats = episode_statistics(e, n, self.dt, self._report_times)
 
-    def _obs_bounds(self, n: int) -> None:
+    def _bounds(self, n: int) -> None:
         cfg = self.config
-        lim = float(cfg.torque_limit)
         eta_max = max(cfg.eta_l0, cfg.eta_u0)
         deta_max = cfg.upsilon * max(cfg.eta_l0 - cfg.eta_linf, cfg.eta_u0 - cfg.eta_uinf) + 1.0
-        own = [ANGLE_BOUND] * 2 + [VELOCITY_BOUND] * 2
-        high = np.concatenate([
-            own, np.full(n, np.max(self.network.A) + 1.0), [np.max(self.network.b) + 1.0],
-            np.tile(own, n), own, [ESTIMATE_BOUND] * 6, [TIME_BOUND, cfg.r_max],
-            [eta_max, eta_max, 0.0, 0.0], [2 * lim + 1.0] * 2,
-        ])
-        low = -high
-        lay = self.layout
-        low[lay["a_row"]] = 0.0
-        low[lay["b"]] = 0.0
-        low[lay["t"]] = 0.0
-        low[lay["r_bar"]] = 0.0
-        low[lay["funnel"]] = [0.0, 0.0, -deta_max, -deta_max]
+        angle, velocity = (-ANGLE_BOUND, ANGLE_BOUND), (-VELOCITY_BOUND, VELOCITY_BOUND)
+        slot_low, slot_high = NEIGHBOUR_SLOT.bounds(q=angle, dq=velocity)
+        estimate = (-ESTIMATE_BOUND, ESTIMATE_BOUND)
+        torque = 2 * float(cfg.torque_limit) + 1.0
+        low, high = self.obs_layout.bounds(
+            q=angle, dq=velocity, a_row=(0.0, np.max(self.network.A) + 1.0),
+            b=(0.0, np.max(self.network.b) + 1.0), neighbours=(np.tile(slot_low, n), np.tile(slot_high, n)),
+            x0=angle, v0=velocity, x_hat=estimate, v_hat=estimate, a_hat=estimate,
+            t=(0.0, TIME_BOUND), r_bar=(0.0, cfg.r_max), eta_l=(0.0, eta_max), eta_u=(0.0, eta_max),
+            deta_l=(-deta_max, 0.0), deta_u=(-deta_max, 0.0), torque=(-torque, torque))
         self.obs_low, self.obs_high = low.astype(np.float32), high.astype(np.float32)
         state_high = np.concatenate([np.full(2 * n, ANGLE_BOUND), np.full(2 * n, VELOCITY_BOUND),
                                      [ANGLE_BOUND] * 2, [VELOCITY_BOUND] * 2, [TIME_BOUND]])
         self.state_high = state_high.astype(np.float32)
         self.state_low = -self.state_high
-
-    def _init_accumulators(self) -> None:
-        e, n = self.num_envs, self.n_agents
-        z = np.zeros
-        self.acc: dict[str, np.ndarray] = {
-            "n_after_T": z(e), "sum_e2_after_T": z((e, n, 2)),
-            "n_after_1": z(e), "sum_e2_after_1": z((e, n, 2)), "sum_ev2_after_1": z((e, n, 2)),
-            "sum_ex2_after_1": z((e, n, 2)), "max_e_after_1": z((e, n, 2)),
-            "samples": z(e), "violations": z(e), "min_margin": np.full(e, np.inf),
-            "effort": z((e, n)), "effort_after_1": z((e, n)), "peak_torque": z(e),
-            "peak_torque_after_1": z(e), "peak_command": z(e), "clipped": z(e),
-            "periods": z(e), "periods_after_1": z(e), "switches_after_1": z((e, n, 2)),
-            "dead_zone_after_1": z((e, n, 2)), "sum_acc_err2": z(e), "graph_switches": z(e),
-            "blow_up": np.zeros(e, dtype=bool),
-        }
-        self.snaps: dict[str, dict[str, np.ndarray]] = {
-            name: {k: np.full((e, n, 2), np.nan) for k in ("e", "ev", "ex", "obs")}
-            for name in self._snap_steps
-        }
 
     # ---- reset ---------------------------------------------------------------
     def initial_angles(self, rng: np.random.Generator) -> np.ndarray:
@@ -527,165 +393,90 @@ class ManipulatorConsensus(Task):
             self.x["z_x"][env_ids], self.x["z_v"][env_ids], self.x["z_a"][env_ids] = x0, v0, a0
         if self.quant is not None:
             self.quant.reset(env_ids)
-        self.steps_done[env_ids] = 0
         self.u[env_ids] = 0.0
         self.command[env_ids] = 0.0
         self._reward[env_ids] = 0.0
         self._cost[env_ids] = 0.0
-        for name, value in self.acc.items():
-            value[env_ids] = np.inf if name == "min_margin" else 0
-        for snap in self.snaps.values():
-            for value in snap.values():
-                value[env_ids] = np.nan
-        mask = np.zeros(self.num_envs, dtype=bool)
-        mask[env_ids] = True
-        self._measure(mask)
+        self.stats.reset(env_ids)
+        rows = np.zeros(self.num_envs, dtype=bool)
+        rows[env_ids] = True
+        self._measure(rows)
 
-    # ---- dynamics --------------------------------------------------------------
+    # ---- one env step: action, control periods, measurement -----------------------
+    def apply_action(self, action: np.ndarray) -> None:
+        """Hold the policy's torques ``u`` over the env step's ``action_repeat`` periods."""
+        np.copyto(self.command, action)
+        self._reward[:] = 0.0
+        self._cost[:] = 0.0
+
+    def before_period(self) -> None:
+        """Sample and hold at the period's start ``t_k``: ``Q(u)`` (eq. 6), the graph in force
+        and ``r_bar(t_k)`` (eqs. 2-3); the statistics of the input held over the period."""
+        t, command = self.t, self.command
+        with np.errstate(all="ignore"):
+            torque = self.quant(command) if self.quant is not None else command
+            after_1s = t >= 1.0 - TIME_TOLERANCE
+            switched = torque != self.u
+            np.copyto(self.u, torque)
+            effort = reduce_short_axis(np.add, torque**2, -1)
+            self.held = PeriodInput(torque=self.u, effort=effort, r=self.env_ratio(t),
+                                    laplacian=self.network.disagreement_at(t))
+            peak = reduce_short_axis(np.maximum, np.abs(torque), (1, 2))
+            at_bound = np.abs(command) >= self.act_high * (1 - 1e-12)
+            # a switch between the last period and this one
+            switch = (self.network.index_at(t) != self.network.index_at(t - self.dt)) & (t > 0)
+            stats = self.stats
+            stats.update(t, periods=True, control_effort=effort, peak_torque=peak,
+                         peak_command=reduce_short_axis(np.maximum, np.abs(command), (1, 2)),
+                         clipped=reduce_short_axis(np.logical_or, at_bound, (1, 2)),
+                         graph_switches=switch)
+            stats.update(t, rows=after_1s, periods_after_1s=True, control_effort_after_1s=effort,
+                         peak_torque_after_1s=peak, switches_after_1s=switched)
+            if self.quant is not None:
+                stats.update(t, rows=after_1s, dead_zone_after_1s=torque == 0)
+
     def derivative(self, t: np.ndarray, x: State) -> State:
-        """The core's RK4 hook: a no-op (``{}``), because :meth:`apply_action` already
-        integrated the env step period by period (see :meth:`dynamics`)."""
-        return {}
-
-    def dynamics(self, t: np.ndarray, x: State) -> State:
-        """Right-hand side of plant (eq. 1) and estimation layer (eqs. 11-12) over one control
-        period, with ``Q(u)``, the graph ``(A, b)`` and ``r_bar`` held (``self._hold``)."""
-        hold = self.hold
+        """Plant (eq. 1) and estimation layer (eqs. 11-12) with ``Q(u)``, the graph ``(A, b)``
+        and ``r_bar`` held over the period (:attr:`held`)."""
+        held = self.held
         q, dq = x["q"], x["dq"]
-        tau = hold["torque"]
-        trig = cos_sin(0.5 * t)  # eqs. 54-55 share them
-        if self.config.disturbance:
-            tau = tau + disturbance(t, trig)[:, None, :]
-        out = {"q": dq, "dq": self.arm.forward_dynamics(q, dq, tau)}
-        if self.exact:
-            return out
-        laplacian, r = hold["laplacian"], hold["r"][:, None]
-        x0, v0, _ = leader_state(t, trig)
-        g, dc = OBSERVER_GAINS, DIFFERENTIATOR
-        e1 = x["z_x"] - x0  # eq. 12, one shared copy fed by the leader angle
-        out["z_x"] = x["z_v"] - (dc["delta1"] + dc["delta2"] * r) * e1
-        out["z_v"] = x["z_a"] - (dc["delta3"] + dc["delta4"] * r) * e1
-        out["z_a"] = -dc["partial"] * np.sign(e1)
-        r3 = r[..., None]
-        # eq. 11: innovation sum_j a_ij (y_j - y_i) + b_i (y0 - y_i) = -disagreement
-        out["x_hat"] = x["v_hat"] - (g["kx"] + g["rx"] * r3) * laplacian(x["x_hat"], x0)
-        out["v_hat"] = x["a_hat"] - (g["kv"] + g["rv"] * r3) * laplacian(x["v_hat"], v0)
-        out["a_hat"] = -(g["ka"] + g["ra"] * r3) * laplacian(x["a_hat"], x["z_a"])
+        with np.errstate(all="ignore"):
+            trig = cos_sin(0.5 * t)  # eqs. 54-55 share them
+            tau = held.torque + disturbance(t, trig)[:, None, :] if self.config.disturbance else held.torque
+            out = {"q": dq, "dq": self.arm.forward_dynamics(q, dq, tau)}
+            if self.exact:
+                return out
+            laplacian, r = held.laplacian, held.r[:, None]
+            x0, v0, _ = leader_state(t, trig)
+            g, dc = OBSERVER_GAINS, DIFFERENTIATOR
+            e1 = x["z_x"] - x0  # eq. 12, one shared copy fed by the leader angle
+            out["z_x"] = x["z_v"] - (dc.delta1 + dc.delta2 * r) * e1
+            out["z_v"] = x["z_a"] - (dc.delta3 + dc.delta4 * r) * e1
+            out["z_a"] = -dc.partial * np.sign(e1)
+            r3 = r[..., None]
+            # eq. 11: innovation sum_j a_ij (y_j - y_i) + b_i (y0 - y_i) = -disagreement
+            out["x_hat"] = x["v_hat"] - (g.kx + g.rx * r3) * laplacian(x["x_hat"], x0)
+            out["v_hat"] = x["a_hat"] - (g.kv + g.rv * r3) * laplacian(x["v_hat"], v0)
+            out["a_hat"] = -(g.ka + g.ra * r3) * laplacian(x["a_hat"], x["z_a"])
         return out
 
-    @property
-    def hold(self) -> dict[str, np.ndarray]:
-        return self._hold
+    def after_period(self) -> None:
+        """Measure at the period's end; add its reward and cost (spec §19) to the env step's."""
+        with np.errstate(all="ignore"):
+            s = self._measure(None)
+            cfg = self.config
+            outside = reduce_short_axis(np.logical_or, s.outside, -1)
+            self._reward -= (reduce_short_axis(np.add, s.ex ** 2, -1)
+                             + cfg.velocity_weight * reduce_short_axis(np.add, s.ev ** 2, -1)
+                             + cfg.effort_weight * self.held.effort + cfg.funnel_penalty * outside) * self.dt
+            self._cost += outside / cfg.action_repeat
+            # a blown-up episode ends here: its statistics keep their values
+            self.stats.freeze(self.stats["blow_up"])
 
     def env_ratio(self, t: np.ndarray) -> np.ndarray:
         """The env's ``r_bar(t)`` (estimation layer and observation)."""
         cfg = self.config
         return time_scale_ratio(t, cfg.prescribed_time, cfg.h, cfg.r_max, cfg.post_T == "hold")
-
-    def apply_action(self, action: np.ndarray) -> None:
-        """Run the env step's ``action_repeat`` control periods: per period the graph and
-        ``r_bar`` at its start, ``Q(u)`` (eq. 6), ``substeps`` RK4 steps of
-        :meth:`dynamics`, then the metrics at its end."""
-        self._reward[:] = 0.0
-        self._cost[:] = 0.0
-        with np.errstate(all="ignore"):
-            for _ in range(self.repeat):
-                self._control_period(action)
-
-    def _control_period(self, command: np.ndarray) -> None:
-        dt = self.control_dt
-        acc = self.acc
-        t = self.steps_done * dt
-        torque = self.quant(command) if self.quant is not None else command
-        after1 = t >= 1.0 - 1e-9
-        changed = torque != self.u
-        acc["switches_after_1"] += changed & after1[:, None, None]
-        self.u = torque
-        self.command = command
-        self._hold = {"torque": torque, "laplacian": self.network.disagreement_at(t),
-                      "r": self.env_ratio(t)}
-        self.x = integrate(self.dynamics, t, self.x, dt, self.config.substeps)
-        self.steps_done += 1
-        # effort over the period just held
-        sq = reduce_short_axis(np.add, torque**2, -1)
-        acc["effort"] += sq * dt
-        acc["effort_after_1"] += sq * dt * after1[:, None]
-        peak = reduce_short_axis(np.maximum, np.abs(torque), (1, 2))
-        acc["peak_torque"] = np.maximum(acc["peak_torque"], peak)
-        acc["peak_torque_after_1"] = np.maximum(acc["peak_torque_after_1"], np.where(after1, peak, 0))
-        acc["peak_command"] = np.maximum(acc["peak_command"],
-                                         reduce_short_axis(np.maximum, np.abs(command), (1, 2)))
-        at_bound = np.abs(command) >= self.act_high * (1 - 1e-12)
-        acc["clipped"] += reduce_short_axis(np.logical_or, at_bound, (1, 2))
-        acc["periods"] += 1
-        prev = self.network.index_at(t - dt)  # a switch between the last period and this one
-        acc["graph_switches"] += (self.network.index_at(t) != prev) & (t > 0)
-        acc["periods_after_1"] += after1
-        if self.quant is not None:
-            acc["dead_zone_after_1"] += (torque == 0) & after1[:, None, None]
-        self._measure(None)
-        cfg = self.config
-        s = self._sample
-        outside = reduce_short_axis(np.logical_or, s["outside"], -1)
-        self._reward -= (reduce_short_axis(np.add, s["ex"] ** 2, -1)
-                         + cfg.velocity_weight * reduce_short_axis(np.add, s["ev"] ** 2, -1)
-                         + cfg.effort_weight * sq + cfg.funnel_penalty * outside) * dt
-        self._cost += outside / self.repeat
-
-    def _measure(self, mask: np.ndarray | None) -> None:
-        """Errors at the current sample instant; update the accumulators (rows ``mask``,
-        all when None)."""
-        t = self.steps_done * self.control_dt
-        cfg = self.config
-        q, dq = self.x["q"], self.x["dq"]
-        x0, v0, a0 = leader_state(t)
-        graph = self.network.index_at(t)
-        a, b = self.network.A[graph], self.network.b[graph]
-        e = q - x0[:, None]
-        ev = dq - v0[:, None]
-        laplacian = DisagreementOperator.indexed(self.network, graph)
-        ex = laplacian(q, x0)
-        evx = laplacian(dq, v0)
-        eta_l, deta_l = funnel_bound(t, cfg.eta_l0, cfg.eta_linf, cfg.upsilon, cfg.t_f)
-        eta_u, deta_u = funnel_bound(t, cfg.eta_u0, cfg.eta_uinf, cfg.upsilon, cfg.t_f)
-        eta = np.where(ex > 0, eta_u[:, None, None], eta_l[:, None, None])
-        margin = 1.0 - np.abs(ex) / eta
-        outside = ~(margin > 0)  # NaN counts as outside
-        est = self.estimates(t)
-        finite = (reduce_short_axis(np.logical_and, np.isfinite(q), (1, 2))
-                  & reduce_short_axis(np.logical_and, np.isfinite(dq), (1, 2)))
-        too_fast = np.abs(dq) > BLOW_UP_VELOCITY  # NaN compares False; ~finite catches it
-        blown = ~finite | reduce_short_axis(np.logical_or, too_fast, (1, 2))
-        self._sample = {"t": t, "graph": graph, "A": a, "b": b, "x0": x0, "v0": v0, "a0": a0,
-                        "e": e, "ev": ev, "ex": ex, "evx": evx, "margin": margin, "outside": outside,
-                        "funnel": np.stack([eta_l, eta_u, deta_l, deta_u], -1), "est": est}
-        rows = np.ones(self.num_envs, dtype=bool) if mask is None else mask
-        acc = self.acc
-        after_T = rows & (t >= cfg.prescribed_time - 1e-9)
-        after_1 = rows & (t >= 1.0 - 1e-9)
-        e2 = e**2
-        acc["n_after_T"] += after_T
-        acc["sum_e2_after_T"] += e2 * after_T[:, None, None]
-        acc["n_after_1"] += after_1
-        w1 = after_1[:, None, None]
-        acc["sum_e2_after_1"] += e2 * w1
-        acc["sum_ev2_after_1"] += ev**2 * w1
-        acc["sum_ex2_after_1"] += ex**2 * w1
-        acc["max_e_after_1"] = np.where(w1, np.maximum(acc["max_e_after_1"], np.abs(e)),
-                                        acc["max_e_after_1"])
-        acc["samples"] += rows
-        acc["violations"] += rows & reduce_short_axis(np.logical_or, outside, (1, 2))
-        least = reduce_short_axis(np.minimum, margin, (1, 2))
-        acc["min_margin"] = np.where(rows, np.minimum(acc["min_margin"], least), acc["min_margin"])
-        acc_err2 = reduce_short_axis(np.add, (est[2] - a0[:, None]) ** 2, (1, 2)) / np.prod(e.shape[1:])
-        acc["sum_acc_err2"] += np.where(rows, acc_err2, 0.0)
-        acc["blow_up"] |= rows & blown
-        for name, step in self._snap_steps.items():
-            hit = (rows & (self.steps_done == step))[:, None, None]
-            if hit.any():
-                snap = self.snaps[name]
-                for key, value in (("e", e), ("ev", ev), ("ex", ex), ("obs", est[0] - x0[:, None])):
-                    snap[key] = np.where(hit, value, snap[key])
 
     def estimates(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Each follower's leader estimate ``(x_hat, v_hat, a_hat)``, each ``(E, N, 2)``."""
@@ -694,33 +485,86 @@ class ManipulatorConsensus(Task):
             return tuple(np.broadcast_to(v[:, None], shape) for v in leader_state(t))
         return self.x["x_hat"], self.x["v_hat"], self.x["a_hat"]
 
+    def _measure(self, rows: np.ndarray | None) -> Sample:
+        """The errors at the current instant (:attr:`sample`); feed them to the statistics of
+        the envs ``rows`` (all when None)."""
+        t, cfg, net = self.t, self.config, self.network
+        q, dq = self.x["q"], self.x["dq"]
+        x0, v0, a0 = leader_state(t)
+        graph = net.index_at(t)
+        e = q - x0[:, None]
+        ev = dq - v0[:, None]
+        ex = DisagreementOperator.indexed(net, graph)(q, x0)  # eq. 13
+        eta_l, deta_l = funnel_bound(t, cfg.eta_l0, cfg.eta_linf, cfg.upsilon, cfg.t_f)
+        eta_u, deta_u = funnel_bound(t, cfg.eta_u0, cfg.eta_uinf, cfg.upsilon, cfg.t_f)
+        eta = np.where(ex > 0, eta_u[:, None, None], eta_l[:, None, None])
+        margin = 1.0 - np.abs(ex) / eta
+        x_hat, v_hat, a_hat = self.estimates(t)
+        s = Sample(t=t, graph=graph, A=net.A[graph], b=net.b[graph], x0=x0, v0=v0, a0=a0, e=e,
+                   ev=ev, ex=ex, margin=margin, outside=~(margin > 0), eta_l=eta_l, eta_u=eta_u,
+                   deta_l=deta_l, deta_u=deta_u, x_hat=x_hat, v_hat=v_hat, a_hat=a_hat)
+        self.sample = s
+        self._record(s, rows)
+        return s
+
+    def _record(self, s: Sample, rows: np.ndarray | None) -> None:
+        t, stats = s.t, self.stats
+        q, dq = self.x["q"], self.x["dq"]
+        finite = (reduce_short_axis(np.logical_and, np.isfinite(q), (1, 2))
+                  & reduce_short_axis(np.logical_and, np.isfinite(dq), (1, 2)))
+        too_fast = np.abs(dq) > BLOW_UP_VELOCITY  # NaN compares False; ~finite catches it
+        # mean over followers and joints of (a_hat - a0)^2
+        acc_sq = reduce_short_axis(np.add, (s.a_hat - s.a0[:, None]) ** 2, (1, 2)) / s.e[0].size
+        stats.update(t, rows=rows, samples=True,
+                     funnel_violations=reduce_short_axis(np.logical_or, s.outside, (1, 2)),
+                     min_funnel_margin=reduce_short_axis(np.minimum, s.margin, (1, 2)),
+                     observer_acc_error_sq=acc_sq,
+                     blow_up=~finite | reduce_short_axis(np.logical_or, too_fast, (1, 2)))
+        if self._at_report_time(t):
+            stats.update(t, rows=rows, error_at=s.e, velocity_error_at=s.ev, neighbourhood_error_at=s.ex,
+                         observer_error_at=s.x_hat - s.x0[:, None])
+        e2 = s.e**2
+        after_T = t >= self.config.prescribed_time - TIME_TOLERANCE
+        stats.update(t, rows=after_T if rows is None else rows & after_T,
+                     samples_after_T=True, error_sq_after_T=e2)
+        after_1s = t >= 1.0 - TIME_TOLERANCE
+        stats.update(t, rows=after_1s if rows is None else rows & after_1s, samples_after_1s=True,
+                     error_sq_after_1s=e2, velocity_error_sq_after_1s=s.ev**2,
+                     consensus_error_sq_after_1s=s.ex**2, max_error_after_1s=np.abs(s.e))
+
+    def _at_report_time(self, t: np.ndarray) -> bool:
+        """Whether some env is within half a period of a report time, where the ``ValueAt``
+        statistics record (their own ``(E, K)`` test costs more than all the other statistics
+        together at 1024 envs; on the other periods they would not change)."""
+        half = 0.5 * self.dt
+        return any(bool((np.abs(t - report) < half).any()) for report in self._report_times)
+
     # ---- observation, reward, metrics ----------------------------------------
     def observe(self) -> np.ndarray:
-        s = self._sample
-        v = self._obs_views
+        s = self.sample
+        f = self._obs_fields
         q, dq = self.x["q"], self.x["dq"]
-        v["q"][...] = q
-        v["dq"][...] = dq
-        a, b = s["A"], s["b"]
-        v["a_row"][...] = a
-        v["b"][..., 0] = b
+        f.q = q
+        f.dq = dq
+        f.a_row = s.A.reshape(f.a_row.shape)  # one follower: a width-1 field has no last axis
+        f.b = s.b
         # zeros unless a_ij > 0; a product, so a non-finite neighbour state still reaches
         # finite_or_replaced below as a non-finite value (NaN -> 0)
-        graph = s["graph"]
-        np.multiply(np.concatenate([q, dq], -1).reshape(len(q), 1, -1),
-                    self._neighbour_masks[graph], out=v["neighbours"])
-        leader = v["leader"]
-        leader[..., :2] = s["x0"][:, None]
-        leader[..., 2:] = s["v0"][:, None]
-        leader *= self._leader_masks[graph]
-        estimate = v["estimate"]
-        for k, part in enumerate(s["est"]):
-            estimate[..., 2 * k:2 * k + 2] = part
-        t = s["t"]
-        v["t"][...] = t[:, None, None]
-        v["r_bar"][...] = self.env_ratio(t)[:, None, None]
-        v["funnel"][...] = s["funnel"][:, None]
-        v["torque"][...] = self.u
+        states = self._states
+        states.q = q
+        states.dq = dq
+        np.multiply(states.array.reshape(len(q), 1, -1), self._neighbour_masks[s.graph], out=f.neighbours)
+        pinned = self._pinned[s.graph]  # (x0, v0) only if b_i > 0
+        f.x0 = s.x0[:, None]
+        f.x0 *= pinned
+        f.v0 = s.v0[:, None]
+        f.v0 *= pinned
+        f.x_hat, f.v_hat, f.a_hat = s.x_hat, s.v_hat, s.a_hat
+        f.t = s.t[:, None]
+        f.r_bar = self.env_ratio(s.t)[:, None]
+        f.eta_l, f.eta_u = s.eta_l[:, None], s.eta_u[:, None]
+        f.deta_l, f.deta_u = s.deta_l[:, None], s.deta_u[:, None]
+        f.torque = self.u
         return finite_or_replaced(self._obs, nan=0.0, posinf=TIME_BOUND, neginf=-TIME_BOUND)
 
     def reward(self) -> np.ndarray:
@@ -730,89 +574,76 @@ class ManipulatorConsensus(Task):
         return self._cost.copy()
 
     def terminated(self) -> np.ndarray:
-        return np.repeat(self.acc["blow_up"][:, None], self.n_agents, axis=1)
+        return np.repeat(self.stats["blow_up"][:, None], self.n_agents, axis=1)
 
     def metrics(self) -> dict[str, np.ndarray]:
-        s = self._sample
+        s = self.sample
         return {
-            "tracking_error": reduce_short_axis(np.maximum, np.abs(s["e"]), -1),
-            "velocity_error": reduce_short_axis(np.maximum, np.abs(s["ev"]), -1),
-            "consensus_error": reduce_short_axis(np.maximum, np.abs(s["ex"]), -1),
-            "funnel_margin": reduce_short_axis(np.minimum, s["margin"], -1),
+            "tracking_error": reduce_short_axis(np.maximum, np.abs(s.e), -1),
+            "velocity_error": reduce_short_axis(np.maximum, np.abs(s.ev), -1),
+            "consensus_error": reduce_short_axis(np.maximum, np.abs(s.ex), -1),
+            "funnel_margin": reduce_short_axis(np.minimum, s.margin, -1),
             "torque": np.sqrt(reduce_short_axis(np.add, self.u * self.u, -1)),
-            "observer_error": reduce_short_axis(np.maximum, np.abs(s["est"][0] - s["x0"][:, None]), -1),
+            "observer_error": reduce_short_axis(np.maximum, np.abs(s.x_hat - s.x0[:, None]), -1),
         }
 
     def summary(self, env_id: int) -> dict[str, Any]:
-        acc = {k: v[env_id] for k, v in self.acc.items()}
-        i = env_id
-
-        def scalar_max(a: np.ndarray) -> float | None:
-            return None if np.isnan(a).all() else float(np.nanmax(np.abs(a)))
-
-        def table(a: np.ndarray) -> list | None:
-            return None if np.isnan(a).all() else a.tolist()
-
-        def rms(total: np.ndarray, count: float) -> np.ndarray:
-            return np.sqrt(total / count) if count > 0 else np.full(total.shape, np.nan)
-
-        out: dict[str, Any] = {
-            "time": float(self.t[i]),
-            "prescribed_time": self.config.prescribed_time,
-            "r_max": self.config.r_max,
-            "h": self.config.h,
-        }
-        for name, label in (("T", "T"), ("1s", "1s"), ("5s", "5s")):
-            snap = self.snaps[name]
-            out[f"error_at_{label}"] = scalar_max(snap["e"][i])
-            out[f"velocity_error_at_{label}"] = scalar_max(snap["ev"][i])
-            out[f"consensus_error_at_{label}"] = scalar_max(snap["ex"][i])
-            out[f"tracking_error_at_{label}"] = table(snap["e"][i])
-            out[f"velocity_tracking_error_at_{label}"] = table(snap["ev"][i])
-            out[f"neighbourhood_error_at_{label}"] = table(snap["ex"][i])
-        out["observer_error_at_T"] = scalar_max(self.snaps["T"]["obs"][i])
-        rms_T = rms(acc["sum_e2_after_T"], acc["n_after_T"])
-        rms_1 = rms(acc["sum_e2_after_1"], acc["n_after_1"])
-        rms_v1 = rms(acc["sum_ev2_after_1"], acc["n_after_1"])
-        rms_x1 = rms(acc["sum_ex2_after_1"], acc["n_after_1"])
-        has_1 = acc["n_after_1"] > 0
+        cfg, i = self.config, env_id
+        stat = {name: self.stats[name][i] for name in self.stats.names}
+        out: dict[str, Any] = {"time": float(self.t[i]), "prescribed_time": cfg.prescribed_time,
+                               "r_max": cfg.r_max, "h": cfg.h}
+        for k, label in enumerate(REPORT_LABELS):  # the last axis of the ValueAt statistics
+            e, ev, ex = (stat[name][..., k] for name in
+                         ("error_at", "velocity_error_at", "neighbourhood_error_at"))
+            out[f"error_at_{label}"] = _largest(e)
+            out[f"velocity_error_at_{label}"] = _largest(ev)
+            out[f"consensus_error_at_{label}"] = _largest(ex)
+            out[f"tracking_error_at_{label}"] = _table(e)
+            out[f"velocity_tracking_error_at_{label}"] = _table(ev)
+            out[f"neighbourhood_error_at_{label}"] = _table(ex)
+        out["observer_error_at_T"] = _largest(stat["observer_error_at"][..., 0])
+        after_T, after_1s = stat["samples_after_T"], stat["samples_after_1s"]
+        rms_T = _rms(stat["error_sq_after_T"], after_T)
+        rms_1s = _rms(stat["error_sq_after_1s"], after_1s)
+        has_1s = after_1s > 0
+        samples, periods = stat["samples"], stat["periods"]
         out.update({
-            "rms_error_after_T": float(rms_T.max()) if acc["n_after_T"] > 0 else None,
-            "rms_error_after_1s": float(rms_1.max()) if has_1 else None,
-            "rms_error_after_1s_per_channel": rms_1.tolist() if has_1 else None,
-            "max_error_after_1s": float(acc["max_e_after_1"].max()) if has_1 else None,
-            "rms_velocity_error_after_1s": float(rms_v1.max()) if has_1 else None,
-            "consensus_rms_after_1s": float(rms_x1.max()) if has_1 else None,
-            "funnel_violations": int(acc["violations"]),
-            "funnel_violation_fraction": float(acc["violations"] / max(acc["samples"], 1)),
-            "min_funnel_margin": float(acc["min_margin"]),
-            "control_effort": acc["effort"].tolist(),
-            "control_effort_after_1s": acc["effort_after_1"].tolist(),
-            "peak_torque": float(acc["peak_torque"]),
-            "peak_torque_after_1s": float(acc["peak_torque_after_1"]),
-            "peak_command": float(acc["peak_command"]),
-            "clipped_fraction": float(acc["clipped"] / max(acc["periods"], 1)),
+            "rms_error_after_T": float(rms_T.max()) if after_T > 0 else None,
+            "rms_error_after_1s": float(rms_1s.max()) if has_1s else None,
+            "rms_error_after_1s_per_channel": rms_1s.tolist() if has_1s else None,
+            "max_error_after_1s": float(stat["max_error_after_1s"].max()) if has_1s else None,
+            "rms_velocity_error_after_1s":
+                float(_rms(stat["velocity_error_sq_after_1s"], after_1s).max()) if has_1s else None,
+            "consensus_rms_after_1s":
+                float(_rms(stat["consensus_error_sq_after_1s"], after_1s).max()) if has_1s else None,
+            "funnel_violations": int(stat["funnel_violations"]),
+            "funnel_violation_fraction": float(stat["funnel_violations"] / max(samples, 1)),
+            "min_funnel_margin": float(stat["min_funnel_margin"]),
+            "control_effort": stat["control_effort"].tolist(),
+            "control_effort_after_1s": stat["control_effort_after_1s"].tolist(),
+            "peak_torque": float(stat["peak_torque"]),
+            "peak_torque_after_1s": float(stat["peak_torque_after_1s"]),
+            "peak_command": float(stat["peak_command"]),
+            "clipped_fraction": float(stat["clipped"] / max(periods, 1)),
             "quantizer": self.quant is not None,
-            "observer_acc_rms": float(np.sqrt(acc["sum_acc_err2"] / max(acc["samples"], 1))),
-            "graph_switches": int(acc["graph_switches"]),
-            "blow_up": bool(acc["blow_up"]),
+            "observer_acc_rms": float(np.sqrt(stat["observer_acc_error_sq"] / max(samples, 1))),
+            "graph_switches": int(stat["graph_switches"]),
+            "blow_up": bool(stat["blow_up"]),
         })
-        span = acc["periods_after_1"] * self.control_dt
-        if self.quant is not None and span > 0:
-            out["quantizer_switch_rate"] = float(acc["switches_after_1"].mean() / span)
-            out["quantizer_switch_rate_per_channel"] = (acc["switches_after_1"] / span).tolist()
-            out["dead_zone_fraction"] = float(acc["dead_zone_after_1"].mean() / acc["periods_after_1"])
-        else:
-            out["quantizer_switch_rate"] = None
-            out["quantizer_switch_rate_per_channel"] = None
-            out["dead_zone_fraction"] = None
+        span = stat["periods_after_1s"] * self.dt  # seconds of [1, t_end]
+        quantized = self.quant is not None and span > 0
+        switches = stat["switches_after_1s"]
+        out["quantizer_switch_rate"] = float(switches.mean() / span) if quantized else None
+        out["quantizer_switch_rate_per_channel"] = (switches / span).tolist() if quantized else None
+        out["dead_zone_fraction"] = (float(stat["dead_zone_after_1s"].mean() / stat["periods_after_1s"])
+                                     if quantized else None)
         return out
 
     def global_state(self) -> np.ndarray:
-        s = self._sample
+        s = self.sample
         e = self.num_envs
-        state = np.concatenate([self.x["q"].reshape(e, -1), self.x["dq"].reshape(e, -1), s["x0"],
-                                s["v0"], s["t"][:, None]], axis=-1)
+        state = np.concatenate([self.x["q"].reshape(e, -1), self.x["dq"].reshape(e, -1), s.x0,
+                                s.v0, s.t[:, None]], axis=-1)
         return finite_or_replaced(state, nan=0.0, posinf=TIME_BOUND, neginf=-TIME_BOUND)
 
     # ---- drawing ---------------------------------------------------------------
@@ -853,126 +684,27 @@ class ManipulatorConsensus(Task):
         ax.set_xlim(-reach - 0.3, span + reach + 0.3)
         ax.set_ylim(-reach - 0.7, reach + 0.3)
         ax.set_aspect("equal")
-        err = float(np.nan_to_num(np.abs(self._sample["e"][env_id]).max(), nan=np.inf))
+        err = float(np.nan_to_num(np.abs(self.sample.e[env_id]).max(), nan=np.inf))
         k = int(self.network.index_at(self.t[env_id]))
         ax.set_title(f"manipulator consensus  t = {self.t[env_id]:.3f} s  graph {k}  "
                      f"max|q - x0| = {err:.2e} rad", fontsize=8)
 
 
-def draw_paper_figures(out_dir: str, episode_time: float = 30.0, controller: str = "pth",
-                       **config: Any) -> list:
-    """Run the expert (``controller``) on the paper scenario and draw the paper's figures.
+def _largest(values: np.ndarray) -> float | None:
+    """``max |values|`` over followers and joints; None before the report time."""
+    return None if np.isnan(values).all() else float(np.nanmax(np.abs(values)))
 
-    Page 1: joint angles and velocities against the leader (Figs. 3, 5-8 of the paper);
-    page 2: neighbourhood errors ``e_x`` inside the funnel (Figs. 6-7, 15) and the tracking
-    errors ``|q - x0|`` on a log scale; page 3: quantized torques ``Q(u)`` with a zoom
-    (Fig. 11). Returns the PNG paths.
-    """
-    from pathlib import Path
 
-    from baselines import make_expert_core
+def _table(values: np.ndarray) -> list | None:
+    """The signed values ``[follower][joint]``; None before the report time."""
+    return None if np.isnan(values).all() else values.tolist()
 
-    from ..core.parallel import public_info
-    from ..core.sim import BatchedSim
-    from ..plotting import color, figure_page
 
-    cfg = ManipulatorConsensusConfig.from_kwargs(episode_time=episode_time, **config)
-    sim = BatchedSim(ManipulatorConsensus, cfg, num_envs=1)
-    task = sim.task
-    expert = make_expert_core(public_info(task), num_envs=1, controller=controller)
-    obs = sim.reset(seed=0)
-    expert.reset()
-    rec: dict[str, list] = {k: [] for k in ("t", "q", "dq", "x0", "v0", "ex", "funnel", "u")}
+def _rms(total: np.ndarray, count: Any) -> np.ndarray:
+    """``sqrt(total / count)`` per channel (NaN without samples)."""
+    return np.sqrt(total / count) if count > 0 else np.full(total.shape, np.nan)
 
-    def record() -> None:
-        s = task._sample
-        rec["t"].append(float(task.t[0]))
-        rec["q"].append(task.x["q"][0].copy())
-        rec["dq"].append(task.x["dq"][0].copy())
-        rec["x0"].append(s["x0"][0])
-        rec["v0"].append(s["v0"][0])
-        rec["ex"].append(s["ex"][0].copy())
-        rec["funnel"].append(s["funnel"][0])
-        rec["u"].append(task.u[0].copy())
 
-    record()
-    done = False
-    while not done:
-        obs, _, term, trunc = sim.step(expert.act(obs))
-        record()
-        done = bool(term.any() or trunc.any())
-    r = {k: np.array(v) for k, v in rec.items()}
-    t = r["t"]
-    n = task.n_agents
-
-    def joints(values: np.ndarray, ref: np.ndarray | None, k: int, ylabel: str, title: str,
-               t_max: float | None = None):
-        def panel(ax):
-            sel = slice(None) if t_max is None else t <= t_max
-            for i in range(n):
-                ax.plot(t[sel], values[sel, i, k], color=color(i), lw=1, label=f"follower {i + 1}")
-            if ref is not None:
-                ax.plot(t[sel], ref[sel, k], "k--", lw=1, label="leader")
-            ax.set_xlabel("t [s]")
-            ax.set_ylabel(ylabel)
-            ax.set_title(title, fontsize=9)
-            ax.legend(fontsize=6, ncol=3)
-        return panel
-
-    def funnel_panel(k: int, t_max: float):
-        def panel(ax):
-            sel = t <= t_max
-            for i in range(n):
-                ax.plot(t[sel], r["ex"][sel, i, k], color=color(i), lw=1, label=f"e_x,{i + 1}")
-            ax.plot(t[sel], r["funnel"][sel, 1], "k-", lw=1, label="eta_u")
-            ax.plot(t[sel], -r["funnel"][sel, 0], "k-", lw=1, label="-eta_l")
-            ax.axvline(cfg.prescribed_time, color="0.5", ls=":", lw=1)
-            ax.set_xlabel("t [s]")
-            ax.set_ylabel(f"e_x joint {k + 1} [rad]")
-            ax.set_title(f"neighbourhood errors inside the funnel, joint {k + 1}", fontsize=9)
-            ax.legend(fontsize=6, ncol=3)
-        return panel
-
-    def log_error(k: int):
-        def panel(ax):
-            err = np.abs(r["q"][:, :, k] - r["x0"][:, None, k])
-            for i in range(n):
-                ax.semilogy(t[1:], np.maximum(err[1:, i], 1e-9), color=color(i), lw=1,
-                            label=f"follower {i + 1}")
-            ax.axvline(cfg.prescribed_time, color="0.5", ls=":", lw=1)
-            ax.set_xlabel("t [s]")
-            ax.set_ylabel(f"|q_i{k + 1} - x0{k + 1}| [rad]")
-            ax.set_title(f"tracking error, joint {k + 1} (T = {cfg.prescribed_time} s dotted)",
-                         fontsize=9)
-            ax.legend(fontsize=6, ncol=2)
-        return panel
-
-    def torque(k: int, t_lo: float, t_hi: float):
-        def panel(ax):
-            sel = (t >= t_lo) & (t <= t_hi)
-            for i in range(n):
-                ax.step(t[sel], r["u"][sel, i, k], where="pre", color=color(i), lw=0.8,
-                        label=f"follower {i + 1}")
-            ax.set_xlabel("t [s]")
-            ax.set_ylabel(f"Q(u_i{k + 1}) [N m]")
-            ax.set_title(f"quantized torque, joint {k + 1}, t in [{t_lo:g}, {t_hi:g}] s", fontsize=9)
-            ax.legend(fontsize=6, ncol=2)
-        return panel
-
-    out = Path(out_dir)
-    tag = "manipulator_consensus" + ("" if controller == "pth" else f"_{controller}")
-    end = float(t[-1])
-    z0 = min(max(end - 0.5, 0.0), 5.0)
-    pages = [
-        figure_page([joints(r["q"], r["x0"], 0, "q_i1 [rad]", "joint 1 angles"),
-                     joints(r["q"], r["x0"], 1, "q_i2 [rad]", "joint 2 angles"),
-                     joints(r["dq"], r["v0"], 0, "dq_i1 [rad/s]", "joint 1 velocities", min(end, 3.0)),
-                     joints(r["dq"], r["v0"], 1, "dq_i2 [rad/s]", "joint 2 velocities", min(end, 3.0))],
-                    out / f"{tag}_angles_velocities.png"),
-        figure_page([funnel_panel(0, min(end, 3.0)), funnel_panel(1, min(end, 3.0)),
-                     log_error(0), log_error(1)], out / f"{tag}_errors_funnel.png"),
-        figure_page([torque(0, 0.0, end), torque(1, 0.0, end),
-                     torque(0, z0, min(z0 + 0.5, end)), torque(1, z0, min(z0 + 0.5, end))],
-                    out / f"{tag}_quantized_torques.png"),
-    ]
-    return pages
+__all__ = ["GRAPH_A", "GRAPH_B", "NEIGHBOUR_SLOT", "ManipulatorConsensus", "ManipulatorConsensusConfig",
+           "ManipulatorConsensusParams", "PeriodInput", "Sample", "funnel_bound", "leader_state",
+           "observation_layout", "paper_graphs", "time_scale_ratio"]

@@ -15,19 +15,23 @@ Plant (eq. 1, 2)::
 
 Agents ``robot_0 ... robot_{N-1}`` (``robot_k`` is the paper's robot ``k+1``).
 
-Observation of robot ``i`` (float32, 8 values; body-frame measurements only, spec §2, §8):
+Observation of robot ``i`` (float32, 8 values; body-frame measurements only, spec §2, §8),
+by name in ``obs_layout`` (an expert reads ``public.obs_layout.get(obs, "phi_p")``):
 
-=====  ==========================  ================================================
-index  quantity                    meaning
-=====  ==========================  ================================================
-0, 1   ``e_i = p_0^i - [0, r]``    target position in the robot's body frame minus
-                                   ``[0, r]`` (eq. 10); zero on the circle, moving CCW
-2      ``phi_(i++)i``              CCW separation angle to the next-but-one robot
-3      ``phi_(i+)i``               CCW separation angle to the next robot
-4      ``phi_i(i-)``               CCW angle from the previous robot to robot i
-5      ``phi_i(i--)``              CCW angle from the previous-but-one robot
-6, 7   ``(v, omega)`` applied      the physical command applied over the last period
-=====  ==========================  ================================================
+=============  =======  ==========================  ======================================
+field          columns  quantity                    meaning
+=============  =======  ==========================  ======================================
+``e``          0:2      ``e_i = p_0^i - [0, r]``    target position in the robot's body
+                                                    frame minus ``[0, r]`` (eq. 10); zero
+                                                    on the circle, moving CCW
+``phi_pp``     2        ``phi_(i++)i``              CCW separation angle to the
+                                                    next-but-one robot
+``phi_p``      3        ``phi_(i+)i``               CCW separation angle to the next robot
+``phi_m``      4        ``phi_i(i-)``               CCW angle from the previous robot
+``phi_mm``     5        ``phi_i(i--)``              CCW angle from the previous-but-one robot
+``u_applied``  6:8      ``(v, omega)`` applied      the physical command applied over the
+                                                    last step
+=============  =======  ==========================  ======================================
 
 The body-frame target coordinates saturate at 100 m (finite observation bounds).
 Angles are in ``[0, 2 pi)`` (spec §2: the ``[-pi, pi)`` range of the paper's text
@@ -42,7 +46,7 @@ Out-of-range actions are clipped to the bounds.
 Reward of robot ``i`` per step::
 
     -(radius_error_i^2 + spacing_weight * spacing_error_i^2
-      + effort_weight * (v_i^2 + omega_i^2)) * dt
+      + effort_weight * (v_i^2 + omega_i^2)) * step_dt
 
 with ``radius_error_i = | ||p_i - p_0|| - r |`` (m) and
 ``spacing_error_i = |phi_(i+)i - 2 pi / N|`` (rad).
@@ -55,6 +59,9 @@ spec §8 (final errors, settling times, effort, peaks, collisions, switches, orb
 
 Termination: only a non-finite state. Truncation: ``episode_time`` (150 s, the
 paper's horizon) or ``max_cycles`` steps.
+
+The paper's figures (Figs. 2-7) are drawn by the reproduction app,
+``mrenvs.reproduce.draw_paper_figures("target_enclosing", out_dir)``.
 
 Configuration (keywords of ``parallel_env``/``env``/``gymnasium.make``):
 
@@ -76,7 +83,8 @@ key                  default    meaning
 ``omega_max``        10.0       bound of ``|omega|`` (rad/s)
 ``spacing_weight``   1.0        reward weight of the spacing error
 ``effort_weight``    1e-3       reward weight of the control effort
-``dt``               0.05       control period (s), the action is held over it
+``dt``               0.05       control period (s)
+``action_repeat``    1          control periods per env step (the action is held over them)
 ``substeps``         1          RK4 steps per control period. The action is held and the
                                 exosystem is propagated exactly, so one 0.05 s RK4 step of
                                 the unicycle suffices: on the paper scenario the trajectory
@@ -90,7 +98,6 @@ For ``n_agents != 6`` (project choice, spec §5) the disturbance family
 robots start at the paper's poses and robots 7.. start on a circle of radius 5 m
 (polar angle ``2 pi (k - 7) / (N - 6) + 0.3`` rad, heading tangential CCW).
 """
-
 from __future__ import annotations
 
 import dataclasses
@@ -100,15 +107,19 @@ import numpy as np
 from scipy.linalg import expm
 
 from ..core.config import ConfigError, TaskConfig, check_choice, check_int, check_positive
-from ..core.geometry import pairwise_squared_distance_planes
 from ..core.integrator import State
+from ..core.layout import Layout
 from ..core.linalg import reduce_short_axis, small_matvec
-from ..core.metrics import SettlingTime
+from ..core.stats import Count, EpisodeStats, Ever, Integral, Maximum, Minimum, SettlingTime
 from ..core.task import Task
-from ..core.trig import cos_sin
 from ..robots import Unicycle
-
-TWO_PI = 2.0 * np.pi
+from .target_enclosing_geometry import (
+    TWO_PI,
+    EnclosingGeometry,
+    SeparationAngles,
+    enclosing_geometry,
+    separation_angles,
+)
 
 #: Section IV of the paper (spec §5).
 PAPER_POSITIONS = np.array([(-3, 3), (-4, 2), (-4, -4), (4, -4), (3, 3), (0, 4)], dtype=float)
@@ -118,11 +129,20 @@ B_VEC = np.array([1.0, 0.0, 1.0])
 C_VEC = np.array([0.0, 1.0, 1.0])
 P_MAT = np.array([[2.0, -1.0, 0.0], [-1.0, 5.0, 0.0], [0.0, 0.0, 1.0]])
 Z0_BASE = np.array([1 / 6, -1 / 15, 1 / 6])
-_BC = np.stack([B_VEC, C_VEC], axis=1)  # z @ _BC = (rho, varrho)
+_BC = np.stack([B_VEC, C_VEC], axis=1)  # z @ _BC = (rho, varrho), eq. 2
 #: Two robots closer than this (m) count as a close pair in the summary (``close_pairs``).
 CLOSE_DISTANCE = 0.2
 #: Body-frame target coordinates are saturated at this range (m) in the observation.
 OBS_DISTANCE_BOUND = 100.0
+
+#: The observation of one robot (see the module docs): body-frame target error ``e_i``
+#: (eq. 10), the four separation angles, the command applied over the last step.
+OBS_LAYOUT = Layout(("e", 2), ("phi_pp", 1), ("phi_p", 1), ("phi_m", 1), ("phi_mm", 1),
+                    ("u_applied", 2))
+
+#: Episode statistics reported under their own name in the summary.
+SUMMARY_STATS = ("settle_radius_5pct", "settle_radius_1pct", "settle_spacing_1deg",
+                 "control_effort", "min_distance", "neighbour_switches")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -183,62 +203,22 @@ def exosystem_family(n_agents: int) -> np.ndarray:
     return (6 - i)[:, None, None] * S_BASE
 
 
-def _wrap_sum(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``np.mod(a + b, 2 pi)`` for ``a, b`` in ``[0, 2 pi]``, bit for bit (the subtraction is
-    exact there, Sterbenz), without the division ``np.mod`` performs."""
-    s = a + b
-    return np.where(s >= TWO_PI, s - TWO_PI, s)
+def exosystem_period_maps(S: np.ndarray, dt: float, substeps: int) -> np.ndarray:
+    """The maps that give, from ``z`` at the start of a control period, the disturbances at
+    every RK4 stage and ``z`` at its end: ``z @ maps[i]`` per robot, ``(N, 3, 2 K + 3)``.
 
-
-def separation_angles(positions: np.ndarray, target: np.ndarray,
-                      prev_angle: np.ndarray | None = None) -> dict[str, np.ndarray]:
-    """Cyclic-pursuit order and the four separation angles of every robot (spec §2-§4.2).
-
-    ``positions`` ``(E, N, 2)``. Robots are sorted counter-clockwise by polar angle
-    about the target (ties: nearer first); the gaps ``g`` between consecutive robots
-    sum to exactly ``2 pi``. Returns ``phi_pp``, ``phi_p``, ``phi_m``, ``phi_mm``
-    (robot order, ``(E, N)``), the polar ``angle``, ``dist`` to the target, the
-    ``successor`` index of each robot and the sort ``order``.
+    The exosystem (eq. 2) is linear and autonomous, so ``z(t + tau) = expm(S_i tau) z(t)``
+    exactly and ``(rho, varrho)(t + tau) = z(t)^T expm(S_i tau)^T [b c]``. Columns
+    ``2k, 2k + 1`` are stage ``k`` (``tau = k h / 2``, ``k = 0 .. K - 1``, ``K = 2 substeps
+    + 1``, ``h = dt / substeps``), the last three ``expm(S_i dt)^T``.
     """
-    rel = positions - target
-    rx, ry = rel[..., 0], rel[..., 1]
-    dist = np.sqrt(rx * rx + ry * ry)
-    angle = np.arctan2(ry, rx)
-    angle = np.where(angle < 0.0, angle + TWO_PI, angle)  # = np.mod(angle, 2 pi), bit for bit
-    if prev_angle is not None:
-        # the polar angle is undefined on the target itself (Assumption 2): keep the last one
-        angle = np.where(dist < 1e-9, prev_angle, angle)
-    e, n = positions.shape[:2]
-    # counter-clockwise order: by angle, ties by distance, then by index. A stable argsort
-    # of the angle is that order unless two angles are equal; lexsort only then.
-    order = np.argsort(angle, axis=-1, kind="stable")
-    sorted_angle = np.take_along_axis(angle, order, axis=-1)
-    if n > 1 and (sorted_angle[:, 1:] == sorted_angle[:, :-1]).any():
-        order = np.lexsort((dist, angle), axis=-1)
-        sorted_angle = np.take_along_axis(angle, order, axis=-1)
-    # gaps to the next robot counter-clockwise, in sorted order; they sum to 2 pi
-    gaps = np.empty((e, n + 3))
-    gaps[:, 2:n + 1] = sorted_angle[:, 1:] - sorted_angle[:, :-1]
-    gaps[:, n + 1] = sorted_angle[:, 0] + TWO_PI - sorted_angle[:, -1]
-    gaps[:, :2] = gaps[:, n:n + 2]       # wrap: the two gaps before the first robot's
-    gaps[:, n + 2] = gaps[:, 2]          # and the one after the last robot's
-    g0, g1, gm1, gm2 = gaps[:, 2:n + 2], gaps[:, 3:n + 3], gaps[:, 1:n + 1], gaps[:, :n]
-    sorted_values = np.stack([_wrap_sum(g0, g1), g0, gm1, _wrap_sum(gm1, gm2),
-                              np.roll(order, -1, axis=-1)], axis=-1)
-    # back to robot order with one scatter: robot order[j] takes sorted slot j
-    values = np.empty_like(sorted_values)
-    values[np.arange(e)[:, None], order] = sorted_values
-    return {
-        "phi_pp": values[..., 0],
-        "phi_p": values[..., 1],
-        "phi_m": values[..., 2],
-        "phi_mm": values[..., 3],
-        "angle": angle,
-        "dist": dist,
-        "angles": values[..., :4],   # (phi_pp, phi_p, phi_m, phi_mm), the observation's order
-        "successor": values[..., 4].astype(order.dtype),
-        "order": order,
-    }
+    n = S.shape[0]
+    offsets = 0.5 * dt / substeps * np.arange(2 * substeps + 1)
+    flows = np.array([[expm(s_i * tau) for s_i in S] for tau in offsets])  # (K, N, 3, 3)
+    maps = np.swapaxes(flows, -1, -2) @ _BC  # (K, N, 3, 2): z -> (rho, varrho) at k h / 2
+    stage_maps = np.transpose(maps, (1, 2, 0, 3)).reshape(n, 3, -1)  # (N, 3, 2K)
+    transition = np.swapaxes(flows[-1], -1, -2)  # expm(S_i dt)^T, (N, 3, 3)
+    return np.ascontiguousarray(np.concatenate([stage_maps, transition], axis=-1))
 
 
 class TargetEnclosing(Task):
@@ -248,15 +228,16 @@ class TargetEnclosing(Task):
     Config = TargetEnclosingConfig
     default_episode_time = 150.0
     render_fps = 20
+    staged = True  # the disturbances are tabulated on the RK4 half-step grid
 
     def __init__(self, config: TargetEnclosingConfig, num_envs: int) -> None:
         super().__init__(config, num_envs)
-        n = config.n_agents
+        n, e, r = config.n_agents, num_envs, config.radius
         self.robot = Unicycle()
         self.agents = [f"robot_{k}" for k in range(n)]
         self.target = np.zeros(2)
         self.params = TargetEnclosingParams(
-            n_agents=n, radius=config.radius, v0=config.v0, k_v=config.k_v,
+            n_agents=n, radius=r, v0=config.v0, k_v=config.k_v,
             k_omega=config.k_omega, K=np.broadcast_to(config.observer_gain * np.eye(2), (n, 2, 2)),
             S=exosystem_family(n), b=B_VEC.copy(), c=C_VEC.copy(),
             P=np.broadcast_to(P_MAT, (n, 3, 3)),
@@ -264,40 +245,38 @@ class TargetEnclosing(Task):
         self.act_high = np.array([config.v_max, config.omega_max])
         self.act_low = -self.act_high
         b = OBS_DISTANCE_BOUND
-        self.obs_low = np.array([-b, -b - config.radius, 0, 0, 0, 0, *self.act_low], np.float32)
-        self.obs_high = np.array([b, b - config.radius, *[TWO_PI] * 4, *self.act_high], np.float32)
+        self.obs_layout = OBS_LAYOUT
+        low, high = OBS_LAYOUT.bounds(
+            e=((-b, -b - r), (b, b - r)), phi_pp=(0, TWO_PI), phi_p=(0, TWO_PI),
+            phi_m=(0, TWO_PI), phi_mm=(0, TWO_PI), u_applied=(self.act_low, self.act_high))
+        self.obs_low, self.obs_high = low.astype(np.float32), high.astype(np.float32)
         self.state_high = np.tile(np.array([b, b, 1, 1], np.float32), n)
         self.state_low = -self.state_high
-        e = num_envs
         self.x = {"pose": np.zeros((e, n, 3)), "z": np.zeros((e, n, 3))}
         self.u = np.zeros((e, n, 2))
-        # exact exosystem flow over the RK4 stage offsets k * h / 2 (see apply_action)
-        self._half_substep = 0.5 * self.dt / config.substeps
-        offsets = self._half_substep * np.arange(2 * config.substeps + 1)
-        flows = np.array([[expm(s_i * tau) for s_i in self.params.S] for tau in offsets])
-        maps = np.swapaxes(flows, -1, -2) @ _BC  # (K, N, 3, 2): z -> (rho, varrho) at k h / 2
-        stage_maps = np.transpose(maps, (1, 2, 0, 3)).reshape(n, 3, -1)  # (N, 3, 2K)
-        transition = np.swapaxes(flows[-1], -1, -2)  # expm(S_i dt)^T, (N, 3, 3)
-        # both act on z at the start of the step: one product gives the stage inputs and z(t + dt)
-        self._step_maps = np.ascontiguousarray(np.concatenate([stage_maps, transition], axis=-1))
-        self._n_stage = stage_maps.shape[-1]
-        self._angle = np.zeros((e, n))
-        self._geometry: dict[str, np.ndarray] | None = None
-        # episode accumulators
-        r = config.radius
-        self._settle5 = SettlingTime(0.05 * r, (e, n))
-        self._settle1 = SettlingTime(0.01 * r, (e, n))
-        self._settle_deg = SettlingTime(np.deg2rad(1.0), (e,))
-        self._effort = np.zeros(e)
-        self._peak = np.zeros((e, 2))
-        self._min_dist = np.full(e, np.inf)
-        self._close = np.zeros((n, n, e), dtype=bool)  # batch axis last, like the pair planes
-        self._min_phi = np.full(e, np.inf)
-        self._switches = np.zeros(e, dtype=np.int64)
-        self._successor = np.zeros((e, n), dtype=np.int64)
+        self._obs = OBS_LAYOUT.zeros(e, n)  # rewritten by every observe, copied out by the simulator
+        self._period_maps = exosystem_period_maps(self.params.S, self.dt, config.substeps)
+        self._n_stage_columns = 2 * (2 * config.substeps + 1)
+        self._polar_angle = np.zeros((e, n))  # kept for a robot on the target
+        self._successor = np.zeros((e, n), dtype=np.int64)  # at the last step, for switches
+        self._pairs = np.triu_indices(n, 1)  # the robot pairs (i, j), i < j
+        self.stats = EpisodeStats(
+            e, self.step_dt,
+            settle_radius_5pct=SettlingTime(0.05 * r, n),
+            settle_radius_1pct=SettlingTime(0.01 * r, n),
+            settle_spacing_1deg=SettlingTime(np.deg2rad(1.0)),  # of the worst robot
+            control_effort=Integral(),                           # sum_i int (v_i^2 + omega_i^2) dt
+            peak_input=Maximum(2, initial=0.0),                  # max |v|, max |omega|
+            min_distance=Minimum(),
+            close=Ever(len(self._pairs[0])),                     # pairs ever < CLOSE_DISTANCE
+            min_separation_angle=Minimum(),
+            neighbour_switches=Count(),                          # steps the order changed at
+        )
+        self.geo: EnclosingGeometry = enclosing_geometry(self.x["pose"], self.target, r)
 
     # ---- reset ----------------------------------------------------------
     def initial_poses(self, rng: np.random.Generator) -> np.ndarray:
+        """Poses ``(N, 3)`` of one env: the paper's (spec §5) or seeded random ones (§7)."""
         n = self.config.n_agents
         if self.config.scenario == "random":
             return random_poses(rng, n)
@@ -310,138 +289,134 @@ class TargetEnclosing(Task):
             poses[6:, 0], poses[6:, 1], poses[6:, 2] = 5 * np.cos(a), 5 * np.sin(a), a + np.pi / 2
         return poses
 
-    def reset(self, env_ids: np.ndarray, rngs: list[np.random.Generator]) -> None:
+    def initial_exosystem_state(self) -> np.ndarray:
+        """``z_i(0) = sqrt(i) z_0`` (or ``sqrt(2) z_0``, spec §5), ``(N, 3)``; zero without
+        disturbances."""
         n = self.config.n_agents
+        if not self.config.disturbance:
+            return np.zeros((n, 3))
+        scale = np.sqrt(np.arange(1, n + 1)) if self.config.z0_reading == "sqrt_i" \
+            else np.full(n, np.sqrt(2.0))
+        return scale[:, None] * Z0_BASE
+
+    def reset(self, env_ids: np.ndarray, rngs: list[np.random.Generator]) -> None:
         pose = np.stack([self.initial_poses(rng) for rng in rngs])
         self.x["pose"][env_ids] = pose
-        if self.config.disturbance:
-            scale = np.sqrt(np.arange(1, n + 1)) if self.config.z0_reading == "sqrt_i" \
-                else np.full(n, np.sqrt(2.0))
-            self.x["z"][env_ids] = scale[:, None] * Z0_BASE
-        else:
-            self.x["z"][env_ids] = 0.0
+        self.x["z"][env_ids] = self.initial_exosystem_state()
         self.u[env_ids] = 0.0
-        self._angle[env_ids] = np.mod(np.arctan2(pose[..., 1], pose[..., 0]), TWO_PI)
-        for acc in (self._settle5, self._settle1, self._settle_deg):
-            acc.reset(env_ids)
-        self._effort[env_ids] = 0.0
-        self._peak[env_ids] = 0.0
-        self._min_dist[env_ids] = np.inf
-        self._close[:, :, env_ids] = False
-        self._min_phi[env_ids] = np.inf
-        self._switches[env_ids] = 0
+        self._polar_angle[env_ids] = np.mod(np.arctan2(pose[..., 1], pose[..., 0]), TWO_PI)
         self._update_geometry()
-        self._successor[env_ids] = self._geometry["successor"][env_ids]
-        self._accumulate(env_ids)
+        self._successor[env_ids] = self.geo.successor[env_ids]
+        rows = np.zeros(self.num_envs, dtype=bool)
+        rows[env_ids] = True
+        self.stats.reset(env_ids)
+        self.stats.update(self.t, rows=rows, **self._instant_statistics())
 
     # ---- dynamics -------------------------------------------------------
     def disturbance(self, z: np.ndarray) -> np.ndarray:
         """``(rho, varrho) = (b^T z, c^T z)`` (eq. 2), shape ``(E, N, 2)``."""
         return z @ _BC
 
-    def apply_action(self, action: np.ndarray) -> None:
-        """Hold ``action`` and tabulate the effective inputs at every RK4 stage time.
+    def before_period(self) -> None:
+        """Tabulate the effective inputs ``u + (rho, varrho)`` (eq. 1) at every RK4 stage.
 
-        The exosystem (eq. 2) is linear and autonomous, so ``z`` is propagated exactly,
-        ``z(t + tau) = expm(S_i tau) z(t)``; only the unicycle is integrated by RK4.
+        The exosystem (eq. 2) is propagated exactly (:func:`exosystem_period_maps`); only
+        the unicycle is integrated by RK4. One product gives the stage inputs and ``z(t + dt)``.
         """
-        self.u = action
-        mapped = small_matvec(self.x["z"], self._step_maps)  # (E, N, 2K + 3)
-        d = mapped[..., :self._n_stage].reshape(mapped.shape[0], mapped.shape[1], -1, 2)
-        self._stage_inputs = action[:, :, None, :] + d  # (E, N, K, 2); stage k: [:, :, k]
-        self._z_next = mapped[..., self._n_stage:]
+        mapped = small_matvec(self.x["z"], self._period_maps)  # (E, N, 2K + 3)
+        e, n = mapped.shape[:2]
+        d = mapped[..., :self._n_stage_columns].reshape(e, n, -1, 2)
+        self._stage_inputs = self.u[:, :, None, :] + d  # (E, N, K, 2); stage k: [:, :, k]
+        self._z_next = mapped[..., self._n_stage_columns:]
 
-    def derivative(self, t: np.ndarray, x: State) -> State:
-        offset = float(np.ravel(t - self.t)[0])  # the same for every env of the batch
-        k = int(round(offset / self._half_substep))
-        return {"pose": self.robot.derivative(x["pose"], self._stage_inputs[:, :, k])}
+    def derivative(self, t: np.ndarray, x: State, *, stage: int) -> State:
+        """The unicycles (eq. 1) under the input of RK4 stage ``stage`` (the half-step grid
+        index the simulator passes, ``staged = True``)."""
+        return {"pose": self.robot.derivative(x["pose"], self._stage_inputs[:, :, stage])}
+
+    def after_period(self) -> None:
+        self.x["z"] = np.ascontiguousarray(self._z_next)
 
     def post_step(self) -> None:
-        self.x["z"] = np.ascontiguousarray(self._z_next)
-        self._effort += reduce_short_axis(np.add, self.u * self.u, (1, 2)) * self.dt
-        self._peak = np.maximum(self._peak, reduce_short_axis(np.maximum, np.abs(self.u), 1))
         previous = self._successor
         self._update_geometry()
-        self._switches += reduce_short_axis(np.logical_or, self._geometry["successor"] != previous, 1)
-        self._successor = self._geometry["successor"]
-        self._accumulate(slice(None))
+        self._successor = self.geo.successor
+        u = self.u
+        self.stats.update(
+            self.t,
+            control_effort=reduce_short_axis(np.add, u * u, (1, 2)),
+            peak_input=reduce_short_axis(np.maximum, np.abs(u), 1),
+            neighbour_switches=reduce_short_axis(np.logical_or, self.geo.successor != previous, 1),
+            **self._instant_statistics(),
+        )
 
     def _update_geometry(self) -> None:
-        pose = self.x["pose"]
-        geo = separation_angles(pose[..., :2], self.target, self._angle)
-        self._angle = geo["angle"]
-        pair2 = pairwise_squared_distance_planes(pose[..., :2])  # (N, N, E)
-        e, n = pose.shape[:2]
-        geo["pair_squared"] = pair2
-        # sqrt is monotone and correctly rounded: sqrt(min) = min(sqrt), bit for bit
-        geo["nearest"] = np.sqrt(reduce_short_axis(np.minimum, pair2, 1)).T
-        geo["next_distance"] = np.sqrt(pair2[np.arange(n), geo["successor"], np.arange(e)[:, None]])
-        geo["radius_error"] = np.abs(geo["dist"] - self.config.radius)
-        geo["spacing_error"] = np.abs(geo["phi_p"] - TWO_PI / n)
-        geo["cos"], geo["sin"] = cos_sin(pose[..., 2])
-        self._geometry = geo
+        self.geo = enclosing_geometry(self.x["pose"], self.target, self.config.radius,
+                                      self._polar_angle)
+        self._polar_angle = self.geo.angle
 
-    def _accumulate(self, rows: Any) -> None:
-        geo = self._geometry
-        t = self.t[rows]
-        self._settle5.update(geo["radius_error"][rows], t, rows)
-        self._settle1.update(geo["radius_error"][rows], t, rows)
-        self._settle_deg.update(reduce_short_axis(np.maximum, geo["spacing_error"][rows], 1), t, rows)
-        self._min_dist[rows] = np.minimum(self._min_dist[rows],
-                                          reduce_short_axis(np.minimum, geo["nearest"][rows], 1))
-        self._close[:, :, rows] |= geo["pair_squared"][:, :, rows] < CLOSE_DISTANCE**2
-        self._min_phi[rows] = np.minimum(self._min_phi[rows],
-                                         reduce_short_axis(np.minimum, geo["phi_p"][rows], 1))
+    def _instant_statistics(self) -> dict[str, np.ndarray]:
+        """The statistics fed at every instant, the reset included (``(E, ...)``)."""
+        geo = self.geo
+        values = {
+            "settle_radius_5pct": geo.radius_error,
+            "settle_radius_1pct": geo.radius_error,
+            "settle_spacing_1deg": reduce_short_axis(np.maximum, geo.spacing_error, 1),
+            "min_distance": reduce_short_axis(np.minimum, geo.nearest, 1),
+            "min_separation_angle": reduce_short_axis(np.minimum, geo.phi_p, 1),
+        }
+        close = geo.pair_squared[self._pairs] < CLOSE_DISTANCE**2  # (pairs, E)
+        if close.any():  # "ever" changes only then: skip the (masked, transposed) update otherwise
+            values["close"] = close.T
+        return values
 
     # ---- observation, reward, metrics -----------------------------------
     def body_frame_target(self, out: np.ndarray | None = None) -> np.ndarray:
         """``p_0^i = R(theta_i)(p_0 - p_i)`` (eq. 3), shape ``(E, N, 2)``; written into ``out``
-        when given (the observation's first two columns)."""
+        when given."""
         d = self.target - self.x["pose"][..., :2]
-        c, s = self._geometry["cos"], self._geometry["sin"]  # of the current headings
+        c, s = self.geo.cos, self.geo.sin  # of the current headings
         out = np.empty(d.shape) if out is None else out
         out[..., 0] = c * d[..., 0] + s * d[..., 1]
         out[..., 1] = -s * d[..., 0] + c * d[..., 1]
         return out
 
     def observe(self) -> np.ndarray:
-        geo = self._geometry
-        e, n = self.u.shape[:2]
-        obs = np.empty((e, n, 8))  # written in place: no per-block temporaries
-        self.body_frame_target(out=obs[..., :2])
-        obs[..., 1] -= self.config.radius
-        obs[..., 2:6] = geo["angles"]
-        obs[..., 6:] = self.u
-        return obs
+        """The observation (module docs), field by field into one buffer; the buffer is the
+        task's own and is overwritten by the next call (the simulator copies it out)."""
+        geo, obs = self.geo, self._obs
+        self.body_frame_target(out=obs.e)
+        obs.e[..., 1] -= self.config.radius  # e_i = p_0^i - [0, r] (eq. 10)
+        obs.phi_pp, obs.phi_p, obs.phi_m, obs.phi_mm = geo.phi_pp, geo.phi_p, geo.phi_m, geo.phi_mm
+        obs.u_applied = self.u
+        return obs.array
 
     def reward(self) -> np.ndarray:
-        geo = self._geometry
+        geo = self.geo
         cfg = self.config
         effort = self.u[..., 0] ** 2 + self.u[..., 1] ** 2
-        return -(geo["radius_error"] ** 2 + cfg.spacing_weight * geo["spacing_error"] ** 2
-                 + cfg.effort_weight * effort) * self.dt
+        return -(geo.radius_error ** 2 + cfg.spacing_weight * geo.spacing_error ** 2
+                 + cfg.effort_weight * effort) * self.step_dt
 
     def metrics(self) -> dict[str, np.ndarray]:
-        geo = self._geometry
+        geo = self.geo
         return {
-            "radius_error": geo["radius_error"],
-            "spacing_error": geo["spacing_error"],
-            "separation_angle": geo["phi_p"],
-            "next_distance": geo["next_distance"],
-            "min_distance": geo["nearest"],
+            "radius_error": geo.radius_error,
+            "spacing_error": geo.spacing_error,
+            "separation_angle": geo.phi_p,
+            "next_distance": geo.next_distance,
+            "min_distance": geo.nearest,
         }
 
     def summary(self, env_id: int) -> dict[str, Any]:
-        geo = self._geometry
+        geo = self.geo
         cfg = self.config
         rho = self.disturbance(self.x["z"][env_id])[:, 0]
-        orbit = (self.u[env_id, :, 0] + rho) / np.maximum(geo["dist"][env_id], 1e-9)
-
-        def times(acc: SettlingTime) -> list[float | None]:
-            return [None if np.isnan(v) else float(v) for v in np.atleast_1d(acc.value()[env_id])]
-
-        radius_error = geo["radius_error"][env_id]
-        spacing_deg = np.rad2deg(geo["spacing_error"][env_id])
+        orbit = (self.u[env_id, :, 0] + rho) / np.maximum(geo.dist[env_id], 1e-9)
+        stats = self.stats.summary(env_id, SUMMARY_STATS)
+        peak_v, peak_omega = self.stats["peak_input"][env_id].tolist()
+        radius_error = geo.radius_error[env_id]
+        spacing_deg = np.rad2deg(geo.spacing_error[env_id])
         return {
             "time": float(self.t[env_id]),
             "radius_error": radius_error.tolist(),
@@ -449,17 +424,12 @@ class TargetEnclosing(Task):
             "radius_error_mean": float(radius_error.mean()),
             "spacing_error_deg": spacing_deg.tolist(),
             "spacing_error_deg_max": float(spacing_deg.max()),
-            "separation_angle_deg": np.rad2deg(geo["phi_p"][env_id]).tolist(),
-            "settle_radius_5pct": times(self._settle5),
-            "settle_radius_1pct": times(self._settle1),
-            "settle_spacing_1deg": times(self._settle_deg)[0],
-            "control_effort": float(self._effort[env_id]),
-            "peak_v": float(self._peak[env_id, 0]),
-            "peak_omega": float(self._peak[env_id, 1]),
-            "min_distance": float(self._min_dist[env_id]),
-            "close_pairs": int(np.triu(self._close[:, :, env_id], 1).sum()),
-            "min_separation_angle_deg": float(np.rad2deg(self._min_phi[env_id])),
-            "neighbour_switches": int(self._switches[env_id]),
+            "separation_angle_deg": np.rad2deg(geo.phi_p[env_id]).tolist(),
+            **stats,
+            "peak_v": peak_v,
+            "peak_omega": peak_omega,
+            "close_pairs": int(self.stats["close"][env_id].sum()),
+            "min_separation_angle_deg": float(np.rad2deg(self.stats["min_separation_angle"][env_id])),
             "orbit_rate_mean": float(orbit.mean()),
             "orbit_rate_target": cfg.v0 / cfg.radius,
         }
@@ -493,8 +463,7 @@ class TargetEnclosing(Task):
     def draw(self, ax: Any, env_id: int, trail: np.ndarray | None = None) -> None:
         from ..plotting import draw_unicycles
 
-        r = self.config.radius
-        ax.add_patch(_circle(self.target, r))
+        ax.add_patch(target_circle(self.target, self.config.radius))
         ax.plot(*self.target, marker="*", color="k", markersize=14)
         draw_unicycles(ax, self.x["pose"][env_id], trail)
         lim = max(6.0, float(np.abs(self.x["pose"][env_id, :, :2]).max()) + 1.0)
@@ -504,7 +473,8 @@ class TargetEnclosing(Task):
         ax.set_title(f"target enclosing  t = {self.t[env_id]:.1f} s")
 
 
-def _circle(center: np.ndarray, radius: float):
+def target_circle(center: np.ndarray, radius: float) -> Any:
+    """The enclosing circle as a dashed matplotlib patch."""
     from matplotlib.patches import Circle
 
     return Circle(tuple(center), radius, fill=False, linestyle="--", color="0.5")
@@ -528,73 +498,6 @@ def random_poses(rng: np.random.Generator, n: int, half_width: float = 5.0,
     return poses
 
 
-def draw_paper_figures(out_dir: str, **config: Any) -> list:
-    """Run the expert on the paper scenario and draw the paper's figures as PNG.
-
-    Page 1: distances to the target (Fig. 2), to the next robot (Fig. 3),
-    separation angles (Fig. 6), inputs ``v``, ``omega`` (Figs. 4-5).
-    Page 2: positions at ``t = 0, 5, 10, 15, 30, 60, 90, 120, 150`` s (Fig. 7).
-    """
-    from pathlib import Path
-
-    from baselines import make_expert
-
-    from ..plotting import color, draw_unicycles, figure_page
-    from ..recording import rollout
-    from ..target_enclosing_v0 import parallel_env
-
-    env = parallel_env(scenario="paper", **config)
-    ep = rollout(env, make_expert(env), seed=0)
-    t, m = ep.times, ep.metrics
-    r = env.sim.task.config.radius
-    dist = m["radius_error"]  # |d - r|; the figure shows d itself
-    d = np.linalg.norm(ep.positions, axis=-1)
-    n = dist.shape[1]
-
-    def series(values: np.ndarray, ylabel: str, title: str, ref: float | None = None):
-        def panel(ax):
-            for k in range(n):
-                ax.plot(t[: len(values)], values[:, k], color=color(k), lw=1, label=f"robot {k + 1}")
-            if ref is not None:
-                ax.axhline(ref, color="k", ls="--", lw=0.8)
-            ax.set_xlabel("t [s]")
-            ax.set_ylabel(ylabel)
-            ax.set_title(title)
-            ax.legend(fontsize=6, ncol=3)
-        return panel
-
-    out = Path(out_dir)
-    pages = [
-        figure_page(
-            [
-                series(d, "||p_i - p_0|| [m]", "distance to the target (Fig. 2)", r),
-                series(m["next_distance"], "||p_i - p_i+|| [m]", "distance to the next robot (Fig. 3)",
-                       2 * r * np.sin(np.pi / n)),
-                series(np.rad2deg(m["separation_angle"]), "phi_(i+)i [deg]",
-                       "separation angles (Fig. 6)", 360.0 / n),
-                series(ep.actions[..., 0], "v_i [m/s]", "linear velocity input (Fig. 4)"),
-                series(ep.actions[..., 1], "omega_i [rad/s]", "angular velocity input (Fig. 5)"),
-            ],
-            out / "target_enclosing_signals.png",
-        )
-    ]
-    snapshots = [0, 5, 10, 15, 30, 60, 90, 120, 150]
-
-    def snapshot(ts: float):
-        def panel(ax):
-            from matplotlib.patches import Circle
-
-            i = int(np.argmin(np.abs(t - ts)))
-            j = int(np.argmin(np.abs(t - max(0.0, ts - 5.0))))
-            ax.add_patch(Circle((0, 0), r, fill=False, ls="--", color="0.5"))
-            ax.plot(0, 0, "k*", ms=10)
-            draw_unicycles(ax, ep.states["pose"][i], ep.positions[j: i + 1], size=0.35)
-            ax.set_xlim(-5.5, 5.5)
-            ax.set_ylim(-5.5, 5.5)
-            ax.set_aspect("equal")
-            ax.set_title(f"t = {ts:g} s (last 5 s of trail)", fontsize=9)
-        return panel
-
-    pages.append(figure_page([snapshot(ts) for ts in snapshots],
-                             out / "target_enclosing_positions.png", ncols=3, panel_size=(3.4, 3.4)))
-    return pages
+__all__ = ["TWO_PI", "EnclosingGeometry", "SeparationAngles", "TargetEnclosing",
+           "TargetEnclosingConfig", "TargetEnclosingParams", "OBS_LAYOUT", "enclosing_geometry",
+           "exosystem_family", "exosystem_period_maps", "random_poses", "separation_angles"]

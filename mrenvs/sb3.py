@@ -1,5 +1,9 @@
 """stable-baselines3 ``VecEnv`` views over the batched core (no subprocesses, no env copies).
 
+This face needs stable-baselines3 (the ``rl`` extra), which is why it lives outside
+:mod:`mrenvs.core`: nothing in the simulation core imports an RL library.
+:func:`mrenvs.make_vec` builds it.
+
 Modes (what one SB3 row is):
 
 * ``"shared"`` — every (env, agent) pair is a row: parameter sharing,
@@ -17,7 +21,9 @@ starts from the expert's performance.
 When an env finishes, its rows report ``done`` together, carry
 ``terminal_observation`` and the task's ``episode_summary`` in their infos and come
 back already reset (SB3's same-step convention). Seeds: SB3's ``seed(s)`` gives row
-``r`` the seed ``s + r``; env ``e`` is reset with the seed of its first row.
+``r`` the seed ``s + r``; env ``e`` is reset with the seed of its first row. The expert
+of the ego and residual modes is the one registered for the task
+(:mod:`mrenvs.core.policies`).
 """
 
 from __future__ import annotations
@@ -28,10 +34,11 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-import mrenvs
-from mrenvs.core.parallel import public_info
-from mrenvs.core.sim import BatchedSim
-from mrenvs.core.validation import as_action_array
+from .catalog import task_module
+from .core.parallel import public_info
+from .core.policies import make_expert
+from .core.sim import BatchedSim
+from .core.validation import as_action_array
 
 MODES = ("shared", "team", "ego")
 
@@ -75,7 +82,7 @@ class BatchedVecEnv(VecEnv):
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         if not residual_scale > 0:
             raise ValueError(f"residual_scale must be > 0, got {residual_scale!r}")
-        task_cls = mrenvs.task_module(task).Task
+        task_cls = task_module(task).Task
         cfg = task_cls.Config.from_kwargs(**config)
         self.sim = BatchedSim(task_cls, cfg, num_envs=num_envs)
         t = self.sim.task
@@ -95,9 +102,7 @@ class BatchedVecEnv(VecEnv):
         super().__init__(rows, obs_space, act_space)
         self._expert = None
         if residual or mode == "ego":
-            from baselines import make_expert_core
-
-            self._expert = make_expert_core(self.public, None, num_envs)
+            self._expert = make_expert(self.public, None, num_envs)
         self._obs = np.zeros((num_envs, t.n_agents, t.obs_low.shape[0]), np.float32)
         self._actions = np.zeros((num_envs, t.n_agents, self.act_dim))
 

@@ -1,0 +1,38 @@
+"""The task catalogue: every task by name, and the versioned module that implements it.
+
+The versioned modules are imported on demand (``importlib``), so this module, and the
+faces that build a task by name (:mod:`mrenvs.sb3`, the apps), sit above every task
+without importing any of them at import time. :mod:`mrenvs` re-exports these names.
+"""
+
+from __future__ import annotations
+
+import importlib
+from types import ModuleType
+
+from .core.registry import TaskEntry
+
+#: Every task, by name: the versioned module that implements it.
+TASK_MODULES: dict[str, str] = {
+    "target_enclosing": "mrenvs.target_enclosing_v0",
+    "leader_following": "mrenvs.leader_following_v0",
+    "manipulator_consensus": "mrenvs.manipulator_consensus_v0",
+    "delayed_sync": "mrenvs.delayed_sync_v0",
+    "dislodging": "mrenvs.dislodging_v0",
+}
+TASKS: tuple[str, ...] = tuple(TASK_MODULES)
+
+
+def task_module(name: str) -> ModuleType:
+    """The versioned module of a task (``parallel_env``, ``env``, ``raw_env``, ``Task``, ``ENTRY``)."""
+    if name not in TASK_MODULES:
+        raise ValueError(f"unknown task {name!r}; tasks are {list(TASKS)}")
+    return importlib.import_module(TASK_MODULES[name])
+
+
+def task_entry(name: str) -> TaskEntry:
+    """The registry entry of a task: Gymnasium ids, test and benchmark settings."""
+    return task_module(name).ENTRY
+
+
+__all__ = ["TASKS", "TASK_MODULES", "task_entry", "task_module"]

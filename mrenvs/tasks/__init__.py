@@ -1,0 +1,7 @@
+"""The task modules: each paper's dynamics, observations, rewards and statistics over batched arrays.
+
+A task imports the core, the robot models and the network models; the versioned modules
+(``mrenvs/<task>_v0.py``) import the tasks, and nothing here imports them, the experts
+(:mod:`baselines`), the learning code (:mod:`agents`) or the apps (the contracts are in
+``pyproject.toml``, ``[tool.importlinter]``).
+"""

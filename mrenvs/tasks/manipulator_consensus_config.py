@@ -1,0 +1,127 @@
+"""Configuration and public parameters of ``manipulator_consensus`` (keys in the task's docs).
+
+Time is the core's (:class:`mrenvs.core.config.TaskConfig`): ``dt`` is the control period
+(1 ms here), ``action_repeat`` the control periods per env step, ``substeps`` the RK4
+steps per period; the horizon is ``episode_time / (dt action_repeat)`` env steps unless
+``max_cycles`` is given.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+from ..core.config import ConfigError, TaskConfig, check_choice, check_positive
+from ..network.graphs import GraphError, LeaderGraph, SwitchingGraph
+from ..robots import PlanarArm
+from .manipulator_consensus_paper import paper_graphs
+
+
+@dataclasses.dataclass(frozen=True)
+class ManipulatorConsensusConfig(TaskConfig):
+    observer: str = "prescribed_time"
+    quantizer: bool = True
+    quantizer_delta: float = 0.8
+    quantizer_eps: float = 0.1
+    disturbance: bool = True
+    gravity: bool = True
+    graphs: Any = None
+    switching_period: float = 10.0
+    scenario: str = "paper"
+    torque_limit: float = 2000.0
+    prescribed_time: float = 0.5
+    h: float = 3.0
+    r_max: float = 100.0
+    post_T: str = "paper"
+    eta_l0: float = 3.0
+    eta_u0: float = 3.0
+    eta_linf: float = 1.5
+    eta_uinf: float = 1.5
+    upsilon: float = 0.8
+    t_f: float = 1.5
+    velocity_weight: float = 0.1
+    effort_weight: float = 1e-4
+    funnel_penalty: float = 100.0
+    dt: float = 1e-3
+    substeps: int = 1
+    episode_time: float | None = 30.0
+
+    def validate(self) -> None:
+        super().validate()
+        check_choice(self, "observer", ("prescribed_time", "exact"))
+        check_choice(self, "scenario", ("paper", "follower_major", "random"))
+        check_choice(self, "post_T", ("paper", "hold"))
+        for name in ("quantizer", "disturbance", "gravity"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"{name} must be True or False, got {getattr(self, name)!r}")
+        check_positive(self, "quantizer_eps", "switching_period", "torque_limit", "prescribed_time",
+                       "h", "r_max", "eta_l0", "eta_u0", "eta_linf", "eta_uinf", "upsilon", "t_f")
+        if not 0.0 < self.quantizer_delta < 1.0:
+            raise ConfigError(f"quantizer_delta must lie in (0, 1), got {self.quantizer_delta!r}")
+        for lo, hi in (("eta_linf", "eta_l0"), ("eta_uinf", "eta_u0")):
+            if getattr(self, lo) > getattr(self, hi):
+                raise ConfigError(f"{lo} must be <= {hi} (the funnel shrinks), got "
+                                  f"{getattr(self, lo)!r} > {getattr(self, hi)!r}")
+        if self.upsilon > math.pi / (2.0 * self.t_f):
+            raise ConfigError(f"upsilon must be <= pi / (2 t_f) = {math.pi / (2 * self.t_f):.4g} "
+                              f"(spec §10.1), got {self.upsilon!r}")
+        for name in ("velocity_weight", "effort_weight", "funnel_penalty"):
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+                raise ConfigError(f"{name} must be a finite number >= 0, got {value!r}")
+        network = self.network()
+        if self.scenario != "random" and network.n != 4:
+            raise ConfigError(f"scenario {self.scenario!r} has initial angles for 4 followers; "
+                              f"the graphs have {network.n} (use scenario='random')")
+
+    def network(self) -> SwitchingGraph:
+        """The validated switching graph of this config (spec §6)."""
+        graphs = paper_graphs() if self.graphs is None else self.graphs
+        try:
+            if isinstance(graphs, (str, bytes)) or not hasattr(graphs, "__iter__"):
+                raise GraphError(f"expected a sequence of graphs, got {type(graphs).__name__}")
+            if isinstance(graphs, (LeaderGraph, dict)):
+                graphs = [graphs]
+            return SwitchingGraph(list(graphs), self.switching_period)
+        except GraphError as exc:
+            raise ConfigError(f"graphs: {exc}") from exc
+
+
+@dataclasses.dataclass(frozen=True)
+class ManipulatorConsensusParams:
+    """Public parameters: what the paper's controller may know (spec §11, §14).
+
+    ``arm`` is the follower model (the PTH expert uses only ``M(q)``, the PD +
+    computed-torque baseline also ``C`` and ``G``); the prescribed-time and funnel
+    constants are the env's (an expert may override its own). The observation's named
+    columns are ``public.obs_layout``, the control period ``public.dt`` and one env step
+    ``public.step_dt`` (:class:`mrenvs.core.parallel.PublicInfo`).
+    """
+
+    n_agents: int
+    arm: PlanarArm
+    torque_limit: float
+    prescribed_time: float
+    h: float
+    r_max: float
+    post_T: str
+    eta_l0: float
+    eta_u0: float
+    eta_linf: float
+    eta_uinf: float
+    upsilon: float
+    t_f: float
+    observer: str
+
+    @classmethod
+    def of(cls, config: ManipulatorConsensusConfig, n_agents: int, arm: PlanarArm
+           ) -> ManipulatorConsensusParams:
+        """The public parameters of ``config``."""
+        names = ("torque_limit", "prescribed_time", "h", "r_max", "eta_l0", "eta_u0", "eta_linf",
+                 "eta_uinf", "upsilon", "t_f")
+        return cls(n_agents=n_agents, arm=arm, post_T=config.post_T, observer=config.observer,
+                   **{name: float(getattr(config, name)) for name in names})
+
+
+__all__ = ["ManipulatorConsensusConfig", "ManipulatorConsensusParams"]

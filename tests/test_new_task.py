@@ -1,0 +1,236 @@
+"""The walk-through task of docs/CONTRIBUTING_TASKS.md (examples/new_task/): it passes the
+same official checkers as the registered tasks, its batched rows are single envs, its
+expert converges at the closed-loop rate, it plugs into the generic reproduction driver
+once registered, and the code the page quotes is the code in the files.
+"""
+
+from __future__ import annotations
+
+import functools
+import re
+import sys
+import warnings
+from pathlib import Path
+
+import gymnasium
+import numpy as np
+import pytest
+from pettingzoo.test import (
+    api_test,
+    max_cycles_test,
+    parallel_api_test,
+    parallel_seed_test,
+    render_test,
+    state_test,
+)
+from pettingzoo.utils.conversions import parallel_to_aec
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # the example is a package under examples/, not installed
+    sys.path.insert(0, str(ROOT))
+
+from examples.new_task import consensus, consensus_reproduce  # noqa: E402
+from examples.new_task.consensus_expert import ConsensusExpert  # noqa: E402
+from mrenvs.core.gym_env import TeamEnv, TeamVectorEnv  # noqa: E402
+from mrenvs.core.parallel import public_info  # noqa: E402
+from mrenvs.core.sim import BatchedSim  # noqa: E402
+
+CONFIGS = consensus.ENTRY.test_configs
+DOC = ROOT / "docs" / "CONTRIBUTING_TASKS.md"
+
+
+def _id(cfg: dict) -> str:
+    return "-".join(f"{k}={v}" for k, v in cfg.items()) or "default"
+
+
+@pytest.fixture(autouse=True)
+def warnings_are_errors():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        yield
+
+
+# ---- the official checkers, as tests/test_api.py runs them for the registered tasks ------
+@pytest.mark.parametrize("cfg", CONFIGS, ids=_id)
+def test_pettingzoo_checkers(cfg):
+    parallel_api_test(consensus.parallel_env(**cfg), num_cycles=200)
+    parallel_seed_test(functools.partial(consensus.parallel_env, **cfg), num_cycles=50)
+    api_test(consensus.env(**cfg), num_cycles=50)
+    api_test(parallel_to_aec(consensus.parallel_env(**cfg)), num_cycles=50)
+    state_test(consensus.env(**cfg), consensus.parallel_env(**cfg))
+
+
+class _Bound:
+    def __init__(self, cfg: dict) -> None:
+        self.parallel_env = functools.partial(consensus.parallel_env, **cfg)
+        self.env = functools.partial(consensus.env, **cfg)
+
+
+@pytest.mark.parametrize("cfg", CONFIGS, ids=_id)
+def test_max_cycles_and_render(cfg):
+    max_cycles_test(_Bound(cfg))
+    render_test(functools.partial(consensus.env, **cfg))
+
+
+@pytest.fixture
+def gym_id():
+    """The example's Gymnasium id (``ENTRY.gym_ids``), registered for one test as
+    ``import mrenvs`` registers those of the tasks in ``mrenvs.TASKS``."""
+    (gid,) = consensus.ENTRY.gym_ids
+    gymnasium.register(id=gid, entry_point=functools.partial(TeamEnv, consensus.Consensus),
+                       vector_entry_point=functools.partial(TeamVectorEnv, consensus.Consensus),
+                       disable_env_checker=False)
+    yield gid
+    del gymnasium.registry[gid]
+
+
+@pytest.mark.parametrize("cfg", CONFIGS, ids=_id)
+def test_gymnasium_check_env(gym_id, cfg):
+    from gymnasium.utils.env_checker import check_env
+
+    env = gymnasium.make(gym_id, **cfg)
+    check_env(env.unwrapped)
+    env.close()
+
+
+def test_batch_rows_are_bit_identical_to_single_envs(gym_id):
+    """The native vector env (one batch of 3) gives exactly the floats of 3 single envs run by
+    Gymnasium's SyncVectorEnv (seeds ``seed + i``), through two autoresets."""
+    native = gymnasium.make_vec(gym_id, num_envs=3, vectorization_mode="vector_entry_point", max_cycles=12)
+    sync = gymnasium.make_vec(gym_id, num_envs=3, vectorization_mode="sync", max_cycles=12)
+    assert isinstance(native, TeamVectorEnv)
+    o1, _ = native.reset(seed=5)
+    o2, _ = sync.reset(seed=5)
+    np.testing.assert_array_equal(o1, o2)
+    rng = np.random.default_rng(1)
+    for _ in range(30):
+        a = rng.uniform(-1, 1, native.action_space.shape).astype(np.float32)
+        r1, r2 = native.step(a), sync.step(a)
+        for k in range(4):  # observations, rewards, terminations, truncations
+            np.testing.assert_array_equal(r1[k], r2[k])
+    native.close()
+    sync.close()
+
+
+# ---- the expert -------------------------------------------------------------------------
+def _run_expert(steps: int, num_envs: int, seed: int = 0, **cfg):
+    """Disagreement ``(steps + 1, E)``, the team means ``(steps + 1, E, d)``, the largest
+    physical command and the summaries at the end."""
+    sim = BatchedSim(consensus.Consensus, consensus.Consensus.Config.from_kwargs(**cfg), num_envs)
+    obs = sim.reset(seed=seed)
+    expert = ConsensusExpert(public_info(sim.task), num_envs=num_envs)
+    delta, mean, peak = [sim.task.disagreement.copy()], [sim.task.x["position"].mean(1)], 0.0
+    for _ in range(steps):
+        obs, *_ = sim.step(expert.act(obs))
+        delta.append(sim.task.disagreement.copy())
+        mean.append(sim.task.x["position"].mean(1))
+        peak = max(peak, float(np.abs(sim.last_action).max()))
+    return sim, np.array(delta), np.array(mean), peak
+
+
+@pytest.mark.parametrize("cfg", [{"graph": "ring", "n_agents": 5, "dim": 2},
+                                 {"graph": "ring", "n_agents": 8, "dim": 3},
+                                 {"graph": "complete", "n_agents": 4, "dim": 1}], ids=_id)
+def test_unsaturated_expert_converges_at_the_closed_loop_rate(cfg):
+    """Unsaturated, one period of (2) maps the disagreement by ``I - k dt L`` (the input is held,
+    RK4 integrates (1) exactly), whose eigenvalues on it are ``1 - k dt lambda_i``, all in (0, 1)
+    here. So ``(1 - k dt lambda_max)^m <= delta_m / delta_0 <= (1 - k dt lambda_2)^m <=
+    exp(-k lambda_2 t_m)`` (3), the average stays, and the slowest mode sets the late rate."""
+    sim, delta, mean, peak = _run_expert(120, num_envs=6, u_max=50.0, **cfg)
+    task, c = sim.task, sim.task.config
+    assert peak < c.u_max                                   # the protocol was never saturated
+    eig = np.linalg.eigvalsh(np.diag(task.params.adjacency.sum(1)) - task.params.adjacency)
+    slow, fast = 1 - c.gain * c.dt * eig[1], 1 - c.gain * c.dt * eig[-1]
+    assert 0 < fast <= slow < 1
+    m = np.arange(len(delta))[:, None]
+    resolved = delta > 1e-8 * delta[0]    # the observations are float32: relative offsets ~1e-7
+    unresolved = np.flatnonzero(~resolved.all(axis=1))
+    end = min(40, int(unresolved[0]) if unresolved.size else len(delta))  # steps before: all resolved
+    assert end >= 20
+    ratio = delta / delta[0]
+    tol = 1e-6
+    assert np.all((ratio <= slow**m * (1 + tol)) | ~resolved)
+    assert np.all((ratio >= fast**m * (1 - tol)) | ~resolved)
+    assert np.all(slow**m <= np.exp(-c.gain * task.params.lambda_2 * c.dt * m))
+    np.testing.assert_allclose(mean, np.broadcast_to(mean[0], mean.shape), rtol=0, atol=1e-5)
+    late = delta[end - 9:end] / delta[end - 10:end - 1]      # the slowest mode dominates
+    np.testing.assert_allclose(late, slow, rtol=2e-2 if eig[1] < eig[-1] else 1e-5)
+
+
+def test_saturated_expert_settles_and_the_summary_is_the_trajectory():
+    """With the default ``u_max = 1`` the protocol saturates at first, yet settles within the
+    episode; the summary's statistics are those of the recorded disagreement and inputs."""
+    c = consensus.ConsensusConfig()
+    steps = int(round(c.episode_time or consensus.Consensus.default_episode_time) / c.dt)
+    sim, delta, _, peak = _run_expert(steps - 1, num_envs=4, seed=3)
+    assert peak == pytest.approx(c.u_max)                    # saturated
+    summaries = sim.task.summaries(np.arange(4))
+    for e, s in enumerate(summaries):
+        assert s["disagreement_final"] == delta[-1, e] < c.settle_tolerance
+        assert s["disagreement_max"] == delta[:, e].max()
+        settled = np.flatnonzero(delta[:, e] >= c.settle_tolerance)[-1] * c.dt
+        assert s["settling_time"] == pytest.approx(settled, abs=1e-12)
+        assert 0 < s["control_effort"]
+
+
+def test_summary_control_effort_is_the_integral_of_the_inputs():
+    sim = BatchedSim(consensus.Consensus, consensus.ConsensusConfig(), 2)
+    obs = sim.reset(seed=9)
+    expert, effort = ConsensusExpert(public_info(sim.task), num_envs=2), np.zeros(2)
+    for _ in range(30):
+        obs, *_ = sim.step(expert.act(obs))
+        effort += (sim.task.u**2).sum(axis=(1, 2)) * sim.task.step_dt
+    np.testing.assert_allclose([s["control_effort"] for s in sim.task.summaries([0, 1])], effort,
+                               rtol=1e-12)
+
+
+def test_expert_rows_are_single_envs():
+    batch, delta, _, _ = _run_expert(40, num_envs=3, seed=2)
+    for e in range(3):
+        single, alone, _, _ = _run_expert(40, num_envs=1, seed=2 + e)
+        np.testing.assert_array_equal(alone[:, 0], delta[:, e])
+        assert single.task.summary(0) == batch.task.summary(e)
+
+
+# ---- the registry entries the page lists, made in-process ------------------------------
+@pytest.fixture
+def registered(monkeypatch):
+    """What registering the example would do: its name in ``mrenvs.TASK_MODULES`` (and so in
+    ``mrenvs.TASKS``), its expert in ``baselines.EXPERTS`` and the expert registry, its
+    reproduction module as ``mrenvs.reproduce.consensus``."""
+    import baselines
+    import mrenvs
+    from mrenvs.core.policies import register_expert_factory
+
+    modules = sys.modules["mrenvs"].TASK_MODULES
+    monkeypatch.setitem(modules, "consensus", "examples.new_task.consensus")
+    for owner in {mrenvs, sys.modules.get("mrenvs.catalog", mrenvs)}:
+        monkeypatch.setattr(owner, "TASKS", (*mrenvs.TASKS, "consensus"), raising=False)
+    monkeypatch.setitem(baselines.EXPERTS, "consensus", ConsensusExpert)
+    register_expert_factory("consensus", ConsensusExpert)
+    monkeypatch.setitem(sys.modules, "mrenvs.reproduce.consensus", consensus_reproduce)
+    yield
+
+
+def test_generic_reproduction_runs_the_example(registered, tmp_path):
+    import mrenvs
+    from mrenvs.reproduce import draw_paper_figures, run_expert
+
+    assert mrenvs.task_entry("consensus") is consensus.ENTRY
+    run = run_expert("consensus", {"episode_time": 5.0}, num_envs=2, record=True, record_every=5)
+    assert run.trace["position"].shape == (11, 2, 5, 2) and run.trace["t"][-1, 0] == pytest.approx(5.0)
+    assert [s["disagreement_final"] for s in run.summaries] == list(run.trace["disagreement"][-1])
+    (png,) = draw_paper_figures("consensus", tmp_path, episode_time=5.0)
+    assert png.name == "consensus_disagreement.png" and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+# ---- the page quotes the files ----------------------------------------------------------
+def test_the_page_quotes_the_example_verbatim():
+    """Every ```py block of the page (quoted, not run; the ```python blocks run in
+    tests/test_docs.py) follows a line naming its file, and appears in that file as is."""
+    text = DOC.read_text()
+    quotes = re.findall(r"`(examples/new_task/\w+\.py)`[^\n]*\n+```py\n(.*?)^```", text, re.M | re.S)
+    assert len(quotes) >= 4, "the page quotes too little of the example"
+    assert len(quotes) == text.count("```py\n")
+    for path, block in quotes:
+        assert block in (ROOT / path).read_text(), f"the page's quote of {path} is not in the file:\n{block}"
