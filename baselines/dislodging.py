@@ -24,11 +24,12 @@ Per control sample ``t_k`` (spec §5.7), for each channel ``i in {v, w}``:
   actuator at the per-wheel limit (spec §9.1). A held command outside the action box is sent as
   its wheel-clipped equivalent ``(u1c + u2c, u1c - u2c)`` (same applied torques, inside the box).
 
-The expert reads only its observation (``t, e_v, e_w, z, sin/cos theta, v, w, v_d``) and
-``public.params`` (torque limit, channel bound). Options (spec §8.3): ``alpha_dot``
-("backward_difference" | "zero"), ``project_phi4`` (True), ``event_triggered`` (True; False is
-the time-triggered baseline), ``gains`` (1 | 2 | None = the env's example), ``gbar_factor`` (2),
-``adapt_substeps`` (10), ``wheel_clip`` (True). In the two-player mode the ``enemy`` row gets
+The expert reads only its observation, by the names of ``public.obs_layout`` (``t, e_v,
+e_omega, z, sin/cos_theta, v, omega, v_d``), and ``public.params`` (torque limit, channel
+bound). Options (spec §8.3): ``alpha_dot`` ("backward_difference" | "zero"),
+``project_phi4`` (True), ``event_triggered`` (True; False is the time-triggered baseline),
+``gains`` (1 | 2 | None = the env's example), ``gbar_factor`` (2), ``adapt_substeps`` (10),
+``wheel_clip`` (True). In the two-player mode the ``enemy`` row gets
 the example's own generator velocities (a passive enemy).
 
 :class:`EventTriggerWrapper` applies the paper's threshold rule to any policy's command, so a
@@ -45,7 +46,8 @@ import numpy as np
 
 from mrenvs.core.parallel import PublicInfo
 from mrenvs.network.triggers import RelativeThresholdTrigger
-from mrenvs.tasks.dislodging import ENEMY, PURSUER, channel_action, nominal_enemy_velocity
+from mrenvs.tasks.dislodging import ENEMY, PURSUER, channel_action
+from mrenvs.tasks.dislodging_scenario import nominal_enemy_velocity
 
 
 @dataclasses.dataclass(frozen=True)
@@ -111,6 +113,7 @@ class DislodgingExpert:
         if not gbar_factor > 1:
             raise ValueError("gbar_factor must be > 1 (gbar > g / (1 - sigma))")
         self.public = public
+        self.obs_layout = public.obs_layout
         self.example = p.example
         agents = list(public.agents)
         ids = np.arange(len(agents)) if agent_ids is None else np.asarray(agent_ids)
@@ -118,7 +121,7 @@ class DislodgingExpert:
         self.pursuer_index = self.roles.index(PURSUER) if PURSUER in self.roles else None
         self.enemy_index = self.roles.index(ENEMY) if ENEMY in self.roles else None
         self.num_envs = num_envs
-        self.dt = public.dt
+        self.dt = public.step_dt or public.dt  # the expert's sample: one env step
         self.alpha_dot = alpha_dot
         self.project_phi4 = project_phi4
         self.event_triggered = event_triggered
@@ -158,10 +161,10 @@ class DislodgingExpert:
     # ---- the law ------------------------------------------------------------------------
     def control(self, obs: np.ndarray) -> np.ndarray:
         """The continuous law ``Omega (E, 2)`` at this sample; advances ``Phi_hat`` and ``alpha^-``."""
-        t, e_v, e_w = obs[:, 0], obs[:, 1], obs[:, 2]
-        z = obs[:, 3:5]
-        sth, cth = obs[:, 5], obs[:, 6]
-        v, w, v_d = obs[:, 7], obs[:, 8], obs[:, 9]
+        L = self.obs_layout
+        t, e_v, e_w = L.get(obs, "t"), L.get(obs, "e_v"), L.get(obs, "e_omega")
+        z, sth, cth = L.get(obs, "z"), L.get(obs, "sin_theta"), L.get(obs, "cos_theta")
+        v, w, v_d = L.get(obs, "v"), L.get(obs, "omega"), L.get(obs, "v_d")
         G = self.G
         l, rho = transformation(t, G.chi, G.Q)
         l, rho = l[:, None], rho[:, None]
@@ -209,12 +212,13 @@ class DislodgingExpert:
     def pursuer_action(self, obs: np.ndarray) -> np.ndarray:
         """Normalised channel torques of the pursuer from its observations ``(E, 23)``."""
         obs = np.asarray(obs, dtype=np.float64)
-        first = obs[:, 0] <= 0.5 * self.dt
+        t = self.obs_layout.get(obs, "t")
+        first = t <= 0.5 * self.dt
         if first.any():
             self.reset(np.flatnonzero(first))
         with np.errstate(over="ignore", invalid="ignore"):  # divergence shows up as non-finite
             self.omega = self.control(obs)
-        self.held = self.trigger.step(self.omega, obs[:, 0]).copy()
+        self.held = self.trigger.step(self.omega, t).copy()
         return self.send(self.held)
 
     def send(self, channels: np.ndarray) -> np.ndarray:
@@ -223,7 +227,7 @@ class DislodgingExpert:
 
     def enemy_action(self, obs: np.ndarray) -> np.ndarray:
         """The passive enemy: the example's generator velocities, in the shared action units."""
-        v_d, w_d = nominal_enemy_velocity(self.example, obs[:, 0])
+        v_d, w_d = nominal_enemy_velocity(self.example, self.obs_layout.get(obs, "t"))
         a = 2 * (np.stack([v_d, w_d], -1) - self.enemy_low) / (self.enemy_high - self.enemy_low) - 1
         return np.clip(a, -1, 1)
 
@@ -264,7 +268,8 @@ class EventTriggerWrapper:
         self.policy = policy
         self.act_fn: Callable[[np.ndarray], np.ndarray] = getattr(policy, "act", policy)
         self.scale = public.act_high
-        self.dt = public.dt
+        self.dt = public.step_dt or public.dt
+        self.obs_layout = public.obs_layout
         agents = list(public.agents)
         ids = np.arange(len(agents)) if agent_ids is None else np.asarray(agent_ids)
         roles = [agents[k] for k in ids]
@@ -282,7 +287,7 @@ class EventTriggerWrapper:
         out = np.array(self.act_fn(obs), dtype=np.float64, copy=True)
         if self.pursuer is None:
             return out
-        t = obs[:, self.pursuer, 0]
+        t = self.obs_layout.get(obs[:, self.pursuer], "t")
         first = t <= 0.5 * self.dt
         if first.any():
             self.trigger.reset(np.flatnonzero(first))

@@ -3,7 +3,6 @@ from mrenvs.core.registry import TaskEntry
 from mrenvs.tasks.dislodging import (
     Dislodging,
     __doc__,  # noqa: F401  (the env's documentation)
-    draw_paper_figures,
 )
 
 parallel_env, env, raw_env = task_entry_points(Dislodging)
@@ -19,4 +18,4 @@ ENTRY = TaskEntry(
     main_series="band_violation",
 )
 
-__all__ = ["ENTRY", "parallel_env", "env", "raw_env", "Task", "draw_paper_figures"]
+__all__ = ["ENTRY", "parallel_env", "env", "raw_env", "Task"]

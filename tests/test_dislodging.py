@@ -27,18 +27,12 @@ from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
 from mrenvs.core.validation import ActionError
 from mrenvs.network.triggers import ChangeDetector, RelativeThresholdTrigger
+from mrenvs.reproduce import draw_paper_figures
+from mrenvs.reproduce.dislodging import run_expert
 from mrenvs.robots import DynamicUnicycle
 from mrenvs.robots.dynamic_unicycle import WheelRadiusDisturbance
-from mrenvs.tasks.dislodging import (
-    ENEMY,
-    PURSUER,
-    Dislodging,
-    DislodgingConfig,
-    draw_paper_figures,
-    paper_enemy,
-    ppf_bounds,
-    run_expert,
-)
+from mrenvs.tasks.dislodging import ENEMY, OBS_LAYOUT, PURSUER, RECORD_LAYOUT, Dislodging, DislodgingConfig
+from mrenvs.tasks.dislodging_scenario import BAND, paper_enemy, ppf_bounds
 
 # ---- plant ---------------------------------------------------------------------------------
 
@@ -137,6 +131,53 @@ def test_relative_threshold_trigger_eq36():
     assert det.count.tolist() == [[1, 2]]
 
 
+def test_triggers_match_a_plain_per_channel_loop():
+    """The batched logs (channel-major rows, transposed views) against the rule written out
+    env by env and channel by channel, over random commands with resets in between."""
+    rng = np.random.default_rng(4)
+    E, C = 5, 2
+    sigma, g = np.array([0.05, 0.2]), np.array([0.1, 0.3])
+    trig, det = RelativeThresholdTrigger(E, sigma, g), ChangeDetector(E, C)
+    ref = {name: {"held": np.zeros((E, C)), "last": np.full((E, C), np.nan),
+                  "count": np.zeros((E, C), int), "max": np.full((E, C), np.nan),
+                  "min": np.full((E, C), np.nan), "started": np.zeros(E, bool)}
+           for name in ("trigger", "detector")}
+    for k in range(60):
+        t = np.full(E, 0.01 * k)
+        command = np.round(rng.normal(size=(E, C)), 1)  # repeated values: the detector holds some
+        if k % 17 == 16:
+            trig.reset(np.array([1, 3]))
+            det.reset(np.array([1, 3]))
+            for r in ref.values():
+                r["held"][[1, 3]], r["count"][[1, 3]], r["started"][[1, 3]] = 0.0, 0, False
+                r["last"][[1, 3]] = r["max"][[1, 3]] = r["min"][[1, 3]] = np.nan
+        held, fired = trig.step(command, t), det.step(command, t)
+        for name, r in ref.items():
+            for e in range(E):
+                for c in range(C):
+                    u = r["held"][e, c]
+                    fire = (not r["started"][e]) or (
+                        abs(command[e, c] - u) >= sigma[c] * abs(u) + g[c] if name == "trigger"
+                        else command[e, c] != u)
+                    if fire:
+                        gap = t[e] - r["last"][e, c]
+                        if np.isfinite(gap):
+                            r["max"][e, c] = np.fmax(r["max"][e, c], gap)
+                            r["min"][e, c] = np.fmin(r["min"][e, c], gap)
+                        r["last"][e, c], r["held"][e, c] = t[e], command[e, c]
+                        r["count"][e, c] += 1
+            r["started"][:] = True
+        np.testing.assert_array_equal(held, ref["trigger"]["held"])
+        np.testing.assert_array_equal(fired, det.transmitted)
+        for log, r in ((trig, ref["trigger"]), (det, ref["detector"])):
+            np.testing.assert_array_equal(log.held, r["held"])
+            np.testing.assert_array_equal(log.count, r["count"])
+            np.testing.assert_array_equal(log.last_time, r["last"])
+            np.testing.assert_array_equal(log.max_interval, r["max"])
+            np.testing.assert_array_equal(log.min_interval, r["min"])
+    assert 0 < det.count.sum() < 60 * E * C and 0 < trig.count.sum() < det.count.sum()
+
+
 # ---- expert helpers ------------------------------------------------------------------------
 
 
@@ -165,8 +206,7 @@ REFERENCE_TC = {1: [(0.18, 0.63), (0.09, 0.69), (0.10, 0.23)],
 
 @pytest.mark.parametrize("example", [1, 2])
 def test_paper_cases_reference_values(example):
-    res = run_expert({"example": example, "case": ("I", "II", "III")}, num_envs=3)
-    sums = res["summaries"]
+    sums = run_expert({"example": example, "case": ("I", "II", "III")}, num_envs=3).summaries
     band = (-0.05, 0.2, -0.05, 0.1)
     for k, s in enumerate(sums):
         case = ("I", "II", "III")[k]
@@ -227,9 +267,10 @@ def test_random_initial_conditions_no_failure():
     sim = BatchedSim(Dislodging, cfg, num_envs=20)
     obs = sim.reset(seed=123)
     # §8.5 draws lie inside F(0) and the forward half-plane
-    assert np.all(np.abs(obs[:, 0, 3:5]) < 1) and np.all(np.abs(obs[:, 0, 2]) < np.pi / 2)
+    assert np.all(np.abs(OBS_LAYOUT.get(obs[:, 0], "z")) < 1)
+    assert np.all(np.abs(OBS_LAYOUT.get(obs[:, 0], "e_omega")) < np.pi / 2)
     res = run_expert({"case": "random"}, num_envs=20, seed=123)
-    for s in res["summaries"]:
+    for s in res.summaries:
         assert not s["failure"] and s["steps_outside_funnel"] == 0 and s["safety_cost"] == 0
         assert s["convergence_time"] is not None and s["convergence_time"] < 1.5
         assert 0.70 <= s["saving"] <= 0.90
@@ -237,14 +278,14 @@ def test_random_initial_conditions_no_failure():
 
 def test_time_triggered_transmits_every_step():
     # a box wide enough for the raw commands: the env receives every held value as sent
-    s = run_expert({"episode_time": 3.0, "channel_bound": 1e6}, event_triggered=False)["summaries"][0]
+    s = run_expert({"episode_time": 3.0, "channel_bound": 1e6}, event_triggered=False).summaries[0]
     assert s["transmissions_tt"] == 300
     assert s["transmissions_v"] == s["transmissions_w"] == 300
     assert s["expert_transmissions"] == [300, 300]
     assert s["saving"] == 0.0 and s["max_interval_v"] == pytest.approx(0.01)
     # default box (2 U_max): the expert still transmits every sample; the env may see a repeated
     # wheel-clipped value only on samples at the torque limit
-    s = run_expert({"episode_time": 3.0}, event_triggered=False)["summaries"][0]
+    s = run_expert({"episode_time": 3.0}, event_triggered=False).summaries[0]
     assert s["expert_transmissions"] == [300, 300]
     at_limit = round(s["fraction_at_limit"] * 300)
     assert 300 - at_limit <= s["transmissions_v"] <= 300 and 300 - at_limit <= s["transmissions_w"]
@@ -271,10 +312,10 @@ def test_no_torque_limit_paper_gains_diverge():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
             free = run_expert({"example": example, "torque_limit": None, "max_cycles": 100})
-        s = free["summaries"][0]
+        s = free.summaries[0]
         assert s["failure"] and s["failure_time"] <= 0.05, s
         assert s["max_abs_torque"] > 1e4
-        limited = run_expert({"example": example, "max_cycles": 100})["summaries"][0]
+        limited = run_expert({"example": example, "max_cycles": 100}).summaries[0]
         assert not limited["failure"] and limited["max_abs_torque"] <= 1000.0
 
 
@@ -283,13 +324,13 @@ def test_no_torque_limit_paper_gains_diverge():
 
 @pytest.mark.parametrize("enemy", ["line", "fast_circle", "weave"])
 def test_off_paper_enemies_short(enemy):
-    s = run_expert({"enemy": enemy, "episode_time": 8.0})["summaries"][0]
+    s = run_expert({"enemy": enemy, "episode_time": 8.0}).summaries[0]
     assert not s["failure"] and s["safety_cost"] == 0 and s["convergence_time"] is not None
 
 
 def test_wheel_radius_disturbance_runs():
     cfg = {"example": 2, "wheel_radius_disturbance": True, "r_hold": 0.01, "episode_time": 5.0}
-    s = run_expert(cfg)["summaries"][0]
+    s = run_expert(cfg).summaries[0]
     assert not s["failure"] and s["r_hold"] == 0.01
     env = mrenvs.parallel_env("dislodging", **cfg)
     obs, _ = env.reset(seed=0)
@@ -312,7 +353,9 @@ def test_adversarial_enemy_two_player():
         obs, rew, term, trunc, infos = env.step(act)
         assert rew[ENEMY] == pytest.approx(-rew[PURSUER])
         assert "cost" in infos[ENEMY]
-    assert obs[PURSUER][9] == pytest.approx(5.0) and obs[PURSUER][10] == pytest.approx(0.5)
+    layout = env.public.obs_layout
+    assert layout.get(obs[PURSUER], "v_d") == pytest.approx(5.0)
+    assert layout.get(obs[PURSUER], "omega_d") == pytest.approx(0.5)
     ep = infos[PURSUER]["episode"]
     assert set(ep) >= {"failure", "safety_cost", "transmissions_v", "transmissions_w",
                        "transmissions_tt", "saving", "convergence_time"}
@@ -349,7 +392,7 @@ def test_gym_id_and_make_expert():
 
 def test_event_trigger_wrapper_equal_communication():
     cfg = {"episode_time": 10.0}
-    base = run_expert(cfg)["summaries"][0]
+    base = run_expert(cfg).summaries[0]
     sim = BatchedSim(Dislodging, DislodgingConfig.from_kwargs(**cfg), num_envs=1)
     public = public_info(sim.task)
     wrapped = EventTriggerWrapper(TimeTriggeredExpert(public), public)
@@ -376,8 +419,123 @@ def test_render_and_paper_figures(tmp_path):
     env.step({PURSUER: np.zeros(2, np.float32)})
     frame = env.render()
     assert frame.dtype == np.uint8 and frame.shape[2] == 3 and frame.std() > 0
-    paths = draw_paper_figures(tmp_path)
+    paths = draw_paper_figures("dislodging", tmp_path / "figures", episode_time=4.0)
     assert len(paths) == 4 and all(p.suffix == ".png" and p.stat().st_size > 10_000 for p in paths)
+
+
+# ---- named record, textbook references of the fast paths --------------------------------
+
+
+def test_observation_and_record_are_published_by_name():
+    env = mrenvs.parallel_env("dislodging", max_cycles=5)
+    layout = env.public.obs_layout
+    assert layout is OBS_LAYOUT and layout.width == env.observation_space(PURSUER).shape[0] == 23
+    assert set(layout.names) >= {"t", "e_v", "e_omega", "z", "sin_theta", "cos_theta", "v", "omega",
+                                 "v_d", "omega_d", "funnel", "channel_torque", "enemy_offset"}
+    # the record is the observation followed by what only the task reads
+    assert RECORD_LAYOUT.fields[:len(OBS_LAYOUT)] == OBS_LAYOUT.fields
+    obs, _ = env.reset(seed=0)
+    obs, *_ = env.step({PURSUER: np.full(2, 0.3, np.float32)})
+    task = env.sim.task
+    for name in OBS_LAYOUT.names:
+        np.testing.assert_array_equal(layout.get(obs[PURSUER], name),
+                                      task.geom[name][0].astype(np.float32), err_msg=name)
+    low, high = layout.get(task.obs_low, "channel_torque"), layout.get(task.obs_high, "channel_torque")
+    assert low.tolist() == [-2000.0, -2000.0] and high.tolist() == [2000.0, 2000.0]
+
+
+def _textbook_record(robot: np.ndarray, enemy: np.ndarray, t: np.ndarray, rate: float) -> dict:
+    """Eqs. 5-7, 11, 14-15, 28 and the band margins of eqs. 12-13, written as in the paper."""
+    x, y, phi = robot[:, 0], robot[:, 1], robot[:, 2]
+    x_d, y_d, phi_d = enemy[:, 0], enemy[:, 1], enemy[:, 2]
+    x_t = np.cos(phi) * (x_d - x) + np.sin(phi) * (y_d - y)           # eq. 5
+    y_t = -np.sin(phi) * (x_d - x) + np.cos(phi) * (y_d - y)
+    e_v = np.sqrt((x - x_d) ** 2 + (y - y_d) ** 2)                     # eq. 6
+    e_w = np.arctan2(y_t, x_t)                                         # eq. 7
+    theta = e_w + phi - phi_d                                          # eq. 28
+    z_v, z_w = e_v - BAND["Ebar_v"], e_w - BAND["Ebar_w"]              # eq. 11
+    B = np.array([1.0, 1.0, 1.0, 1.0]) - np.array([0.2, 0.05, 0.1, 0.05])
+    B = B[None] * np.exp(-rate * t)[:, None] + np.array([0.2, 0.05, 0.1, 0.05])  # eq. 14
+    funnel = np.minimum.reduce([B[:, 0] - z_v, z_v + B[:, 1], B[:, 2] - z_w, z_w + B[:, 3]])  # eq. 15
+    h_v = np.minimum(BAND["E1v"] - BAND["Ebar_v"] - z_v, z_v - (BAND["E2v"] - BAND["Ebar_v"]))
+    h_w = np.minimum(BAND["E1w"] - BAND["Ebar_w"] - z_w, z_w - (BAND["E2w"] - BAND["Ebar_w"]))
+    return {"e_v": e_v, "e_omega": e_w, "z": np.stack([z_v, z_w], -1), "theta": theta,
+            "sin_theta": np.sin(theta), "cos_theta": np.cos(theta), "sin_phi": np.sin(phi),
+            "cos_phi": np.cos(phi), "enemy_offset": np.stack([x_d - x, y_d - y], -1), "funnel": B,
+            "funnel_margin": funnel, "band_gap": np.stack([h_v, h_w], -1),
+            "band_margin": np.minimum(h_v, h_w)}
+
+
+@pytest.mark.parametrize("config", [{"example": 2, "case": "random"}, {"enemy": "weave"}])
+def test_record_matches_the_textbook_geometry(config):
+    """The record (one row per quantity, ``cos_sin`` from one tangent, in-place writes) equals
+    the plain formulas of the paper to rounding, at every step of a batch."""
+    sim = BatchedSim(Dislodging, DislodgingConfig(**config), num_envs=5)
+    obs = sim.reset(seed=3)
+    expert = DislodgingExpert(public_info(sim.task), num_envs=5)
+    task = sim.task
+    for _ in range(60):
+        ref = _textbook_record(task.x["robot"], task.x["enemy"], task.t, task.ppf_rate)
+        for name, want in ref.items():
+            np.testing.assert_allclose(task.geom[name], want, rtol=1e-12, atol=1e-12, err_msg=name)
+        obs, *_ = sim.step(expert.act(obs))
+
+
+def test_summary_statistics_match_a_plain_recount():
+    """The episode statistics (one EpisodeStats fed every step, the first sample kept by the
+    reset) equal a recount over the recorded samples of each episode."""
+    cfg = DislodgingConfig(case="random", grace_time=0.5)
+    sim = BatchedSim(Dislodging, cfg, num_envs=4)
+    obs = sim.reset(seed=11)
+    task = sim.task
+    expert = DislodgingExpert(public_info(task), num_envs=4)
+    rng = np.random.default_rng(0)
+    samples = []
+
+    def keep() -> None:
+        g = task.geom
+        samples.append({"t": task.t.copy(), "e_v": g.e_v.copy(), "e_w": g.e_omega.copy(),
+                        "z": g.z.copy(), "out": task.outside.T.copy(), "u": task.u.copy(),
+                        "out_funnel": ~(g.funnel_margin > 0)})
+    keep()
+    ends = [None] * 4
+    for k in range(150):
+        act = expert.act(obs)
+        act[3] = rng.uniform(-1, 1, (1, 2))  # env 3 under random torques: it fails and is frozen
+        obs, _, term, _ = sim.step(act)
+        keep()
+        for e in np.flatnonzero(term.any(1)):
+            ends[e] = ends[e] or k + 2  # the samples of its episode: up to its failure
+    assert task.failed[3] and not task.failed[:3].any()
+    for e, s in enumerate(task.summaries(np.arange(4))):
+        rec = samples[:ends[e]]
+        t = np.array([r["t"][e] for r in rec])
+        e_v, e_w = np.array([r["e_v"][e] for r in rec]), np.array([r["e_w"][e] for r in rec])
+        out = np.array([r["out"][e] for r in rec])
+        z = np.array([r["z"][e] for r in rec])
+        u = np.array([r["u"][e] for r in rec[1:]])
+        after = t >= cfg.grace_time - 1e-9
+        assert s["min_e_v"] == round(e_v.min(), 9) and s["max_e_v"] == round(e_v.max(), 9)
+        assert s["max_abs_e_omega"] == round(np.abs(e_w).max(), 9)
+        assert s["steps_outside_band"] == out.any(1).sum()
+        assert s["steps_outside_funnel"] == sum(r["out_funnel"][e] for r in rec)
+        assert s["safety_cost"] == (out.any(1) & after).sum()
+        assert s["transmissions_tt"] == len(u)
+        for k, name in enumerate(("v", "omega")):
+            outside = np.flatnonzero(out[:, k])
+            expected = (0.0 if not len(outside) else None if outside[-1] == len(t) - 1
+                        else round(t[outside[-1]] + cfg.dt, 9))
+            assert s[f"convergence_time_{name}"] == expected
+            if after.any():
+                assert s[f"rms_z_{name}"] == pytest.approx(math.sqrt((z[after, k] ** 2).mean()), rel=1e-12)
+                assert s[f"max_abs_z_{name}"] == np.abs(z[after, k]).max()
+            else:  # failed inside the grace period: no statistics after it
+                assert s[f"rms_z_{name}"] is None and s[f"max_abs_z_{name}"] is None
+        assert s["mean_e_v"] == (pytest.approx(e_v[after].mean(), rel=1e-12) if after.any() else None)
+        assert s["effort"] == pytest.approx(((u**2).sum(1) * cfg.dt).sum(), rel=1e-12)
+        assert s["max_abs_torque"] == np.abs(u).max()
+        assert s["fraction_at_limit"] == pytest.approx((np.abs(u) >= 1000.0 * (1 - 1e-12)).any(1).mean())
+        assert s["failure"] == (e == 3) and s["failure_time"] == (round(t[-1], 9) if e == 3 else None)
 
 
 # ---- bad input ----------------------------------------------------------------------------
@@ -491,11 +649,12 @@ def test_reset_rows_observe_eqs_5_7_and_funnel_at_t0(config):
             e_w = math.atan2(-math.sin(r[2]) * dx + math.cos(r[2]) * dy,
                              math.cos(r[2]) * dx + math.sin(r[2]) * dy)
             theta = e_w + r[2] - d[2]
-            expected = {0: 0.0, 1: math.hypot(dx, dy), 2: e_w, 3: math.hypot(dx, dy) - 1.0,
-                        5: math.sin(theta), 6: math.cos(theta), 7: r[3], 8: r[4],
-                        11: 1.0, 12: 1.0, 13: 1.0, 14: 1.0, 15: 0.0, 16: 0.0, 21: dx, 22: dy}
-            for k, v in expected.items():
-                assert obs[e, k] == pytest.approx(v, abs=2e-6), (e, k)
+            expected = {"t": 0.0, "e_v": math.hypot(dx, dy), "e_omega": e_w,
+                        "z": [math.hypot(dx, dy) - 1.0, e_w], "sin_theta": math.sin(theta),
+                        "cos_theta": math.cos(theta), "v": r[3], "omega": r[4], "funnel": [1.0] * 4,
+                        "channel_torque": [0.0, 0.0], "enemy_offset": [dx, dy]}
+            for name, v in expected.items():
+                assert OBS_LAYOUT.get(obs[e], name) == pytest.approx(v, abs=2e-6), (e, name)
             summary = task.summary(int(e))
             assert summary["time"] == 0.0 and summary["transmissions_tt"] == 0
             checked += 1
@@ -540,9 +699,9 @@ def test_staggered_autoresets_match_single_envs_bit_for_bit():
 @pytest.mark.slow
 def test_off_paper_full_runs_slow():
     for enemy in ("fast_circle", "weave"):
-        s = run_expert({"enemy": enemy})["summaries"][0]
+        s = run_expert({"enemy": enemy}).summaries[0]
         assert not s["failure"] and s["safety_cost"] == 0 and s["convergence_time"] is not None
-    line = run_expert({"enemy": "line"})["summaries"][0]
+    line = run_expert({"enemy": "line"}).summaries[0]
     assert not line["failure"] and line["saving"] > 0.8
 
 
@@ -550,7 +709,7 @@ def test_off_paper_full_runs_slow():
 def test_disturbed_radius_full_runs_slow():
     for r_hold in (0.01, 1.0):
         s = run_expert({"example": 2, "wheel_radius_disturbance": True, "r_hold": r_hold})
-        s = s["summaries"][0]
+        s = s.summaries[0]
         assert not s["failure"] and s["steps_outside_funnel"] == 0 and s["safety_cost"] == 0
         if r_hold == 0.01:
             assert s["saving"] < 0.1                            # spec §9.13: ~0.7 %
@@ -561,6 +720,6 @@ def test_expert_variants_slow():
     for opts in ({"alpha_dot": "zero"}, {"project_phi4": False}):
         for ex in (1, 2):
             s = run_expert({"example": ex, "case": ("I", "II", "III")}, num_envs=3, **opts)
-            assert not any(x["failure"] for x in s["summaries"]), (opts, ex)
-    sums = run_expert({"example": 2, "case": "random"}, num_envs=20, seed=7)["summaries"]
+            assert not any(x["failure"] for x in s.summaries), (opts, ex)
+    sums = run_expert({"example": 2, "case": "random"}, num_envs=20, seed=7).summaries
     assert not any(x["failure"] for x in sums)

@@ -15,12 +15,13 @@ eq. 61 with the wheel clip and the normalisation) is done for you. Grade it with
 
     python -m mrenvs.grade dislodging path/to/this_file.py
 
-Observation of the pursuer (``obs[e, i]``, 23 values; the ones the law uses)::
+Observation of the pursuer (23 values), read by name through ``public.obs_layout``
+(``self.obs_layout.get(obs, "e_v")``); the fields the law uses::
 
-    0 t   1 e_v   2 e_w   3 z_v   4 z_w   5 sin(theta)   6 cos(theta)   7 v   8 w   9 v_d
+    t   e_v   e_omega   z (2: z_v, z_w)   sin_theta   cos_theta   v   omega   v_d
 
-(``e_v, e_w`` distance and bearing to the enemy, ``z = (e_v - 1, e_w)`` the tracking
-errors of eq. 11, ``theta`` the auxiliary angle of eq. 28, ``v, w`` the robot's
+(``e_v, e_omega`` distance and bearing to the enemy, ``z = (e_v - 1, e_w)`` the tracking
+errors of eq. 11, ``theta`` the auxiliary angle of eq. 28, ``v, omega`` the robot's
 velocities, ``v_d`` the enemy's speed; the rest: funnel envelopes, applied torques,
 headings, relative position.) Every channel ``i`` is a column of a ``(E, 2)`` array,
 ``(v, w)``.
@@ -39,7 +40,8 @@ import numpy as np
 
 from baselines.dislodging import GAINS, sig, transformation
 from mrenvs.network.triggers import RelativeThresholdTrigger
-from mrenvs.tasks.dislodging import ENEMY, PURSUER, channel_action, nominal_enemy_velocity
+from mrenvs.tasks.dislodging import ENEMY, PURSUER, channel_action
+from mrenvs.tasks.dislodging_scenario import nominal_enemy_velocity
 
 __all__ = ["Controller", "sig", "transformation"]
 
@@ -53,7 +55,8 @@ class Controller:
         self.pursuer_index = roles.index(PURSUER) if PURSUER in roles else None
         self.enemy_index = roles.index(ENEMY) if ENEMY in roles else None
         self.example = p.example
-        self.dt = public.dt
+        self.obs_layout = public.obs_layout
+        self.dt = public.step_dt or public.dt
         G = self.G = GAINS[p.example]
         a = np.asarray
         self.p_exp = 2 * G.xi - 1
@@ -113,10 +116,10 @@ class Controller:
     # ---- bookkeeping --------------------------------------------------------------------
     def control(self, obs: np.ndarray) -> np.ndarray:
         """``Omega`` ``(E, 2)`` at this sample; advances ``Phi_hat`` and ``alpha^-``."""
-        t, e_v, e_w = obs[:, 0], obs[:, 1], obs[:, 2]
-        z = obs[:, 3:5]
-        sth, cth = obs[:, 5], obs[:, 6]
-        v, w, v_d = obs[:, 7], obs[:, 8], obs[:, 9]
+        L = self.obs_layout
+        t, e_v, e_w = L.get(obs, "t"), L.get(obs, "e_v"), L.get(obs, "e_omega")
+        z, sth, cth = L.get(obs, "z"), L.get(obs, "sin_theta"), L.get(obs, "cos_theta")
+        v, w, v_d = L.get(obs, "v"), L.get(obs, "omega"), L.get(obs, "v_d")
         l, rho = transformation(t, self.G.chi, self.G.Q)             # eq. 16 (R4)
         s1 = l[:, None] * z                                           # eq. 25
         lam = np.where(s1 >= 0, self.lam_up, self.lam_lo)             # eq. 27, active level
@@ -147,12 +150,13 @@ class Controller:
         return channel_action(channels, self.scale, self.torque_limit)
 
     def pursuer_action(self, obs: np.ndarray) -> np.ndarray:
-        first = obs[:, 0] <= 0.5 * self.dt  # a new episode: start afresh
+        t = self.obs_layout.get(obs, "t")
+        first = t <= 0.5 * self.dt  # a new episode: start afresh
         if first.any():
             self.reset(np.flatnonzero(first))
         with np.errstate(over="ignore", invalid="ignore"):
             omega = self.control(obs)
-        held = self.trigger.step(omega, obs[:, 0])  # event trigger (eq. 36): transmit or hold
+        held = self.trigger.step(omega, t)  # event trigger (eq. 36): transmit or hold
         return self.send(held)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
@@ -161,7 +165,8 @@ class Controller:
         if self.pursuer_index is not None:
             out[:, self.pursuer_index] = self.pursuer_action(obs[:, self.pursuer_index])
         if self.enemy_index is not None:  # enemy="agent": a passive enemy on the example's path
-            v_d, w_d = nominal_enemy_velocity(self.example, obs[:, self.enemy_index, 0])
+            t = self.obs_layout.get(obs[:, self.enemy_index], "t")
+            v_d, w_d = nominal_enemy_velocity(self.example, t)
             a = 2 * (np.stack([v_d, w_d], -1) - self.enemy_low) / (self.enemy_high - self.enemy_low) - 1
             out[:, self.enemy_index] = np.clip(a, -1, 1)
         return out

@@ -135,32 +135,34 @@ class Fields:
 
     Width-1 fields are views without the last axis; assigning to an attribute writes
     into the buffer (``f.margin = x`` is ``f.margin[...] = x``), so the views never go
-    stale. ``f.array`` is the whole buffer.
+    stale. ``f.array`` is the whole buffer. The views are plain instance attributes, so
+    reading one costs what reading any attribute costs (the step path reads many).
     """
 
-    __slots__ = ("layout", "array", "_views")
-
     def __init__(self, layout: Layout, array: np.ndarray) -> None:
-        object.__setattr__(self, "layout", layout)
-        object.__setattr__(self, "array", array)
-        object.__setattr__(self, "_views", {n: layout.get(array, n) for n in layout.names})
+        reserved = {"layout", "array"} & set(layout.names)
+        if reserved:
+            raise ValueError(f"layout field names {sorted(reserved)} are reserved by Fields")
+        d = self.__dict__
+        d["layout"] = layout
+        d["array"] = array
+        for name in layout.names:
+            d[name] = layout.get(array, name)
 
-    def __getattr__(self, name: str) -> np.ndarray:
-        try:
-            return self._views[name]
-        except KeyError:
-            raise AttributeError(f"no field {name!r}; fields are {list(self.layout.names)}") from None
+    def __getattr__(self, name: str) -> np.ndarray:  # only called for names that are not fields
+        if name.startswith("__"):
+            raise AttributeError(name)
+        raise AttributeError(f"no field {name!r}; fields are {list(self.layout.names)}")
 
     def __setattr__(self, name: str, value: Any) -> None:
-        if name not in self._views:
+        if name not in self.layout:
             raise AttributeError(f"no field {name!r}; fields are {list(self.layout.names)}")
-        self._views[name][...] = value
+        self.__dict__[name][...] = value
 
     def __getitem__(self, name: str) -> np.ndarray:
-        return self.__getattr__(name)
-
-    def __dir__(self) -> list[str]:
-        return [*self.layout.names, "layout", "array"]
+        if name not in self.layout:
+            raise KeyError(f"no field {name!r}; fields are {list(self.layout.names)}")
+        return self.__dict__[name]
 
     def __deepcopy__(self, memo: dict) -> Fields:
         import copy
