@@ -92,7 +92,8 @@ class BatchedSim:
     def observe(self) -> np.ndarray:
         """The task's observation, saturated into its (finite) bounds, as float32."""
         # float32 rounding is monotone, so clipping after the cast is the same, on half the
-        # bytes; maximum/minimum in place are several times faster than np.clip (same NaNs)
+        # bytes; in-place maximum/minimum saturate like np.clip (NaNs pass through) without
+        # its temporaries
         obs = self.task.observe().astype(np.float32, order="C")
         low, high = self._obs_bounds32
         np.maximum(obs, low, out=obs)
@@ -105,7 +106,7 @@ class BatchedSim:
 
     def to_physical(self, action: np.ndarray) -> np.ndarray:
         """Clip a normalised action to ``[-1, 1]`` and map it onto the physical bounds."""
-        # maximum/minimum: np.clip's Python wrapper costs more than the clipping (same NaNs)
+        # saturate at [-1, 1] in float64 whatever dtype arrives (NaNs pass through, as with np.clip)
         clipped = np.maximum(action, -1.0, dtype=np.float64)  # float64 whatever arrives
         np.minimum(clipped, 1.0, out=clipped)
         clipped *= self._act_half

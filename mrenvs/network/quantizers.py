@@ -63,7 +63,7 @@ class LogBuckets:
     """``np.searchsorted(table, x, side="left")`` (the number of thresholds ``< x``) for a
     sorted table of positive, roughly log-spaced thresholds, by bucketing ``log x``.
 
-    A binary search costs ~30 ns per element here; a ladder's thresholds are geometric,
+    A binary search walks the table for every element; a ladder's thresholds are geometric,
     so ``b(x) = floor(R (log x - log t_0))`` (clipped to the table's range) puts at most
     one threshold in each bucket once ``R`` is fine enough, and the count is
     ``base[b] + (x > inside[b])``: two gathers and a comparison. It is exact, not an
