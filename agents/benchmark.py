@@ -5,7 +5,7 @@
 Each (task, policy) pair runs all its episodes as one batch of the batched
 simulator (row ``i`` is exactly the single env reset with ``seed + i``). The
 episode summaries come from the task's ``summary`` hook, the same code that fills
-``infos[agent]["episode"]`` for every policy. Writes, under ``--out``:
+``infos[agent]["episode_summary"]`` (every face's summary key) for every policy. Writes, under ``--out``:
 ``benchmark.md`` and ``benchmark.csv`` (mean and 95 % bootstrap confidence
 interval per metric), ``<task>_bars.png`` (main metrics per policy),
 ``<task>_timeseries.png`` (the main error over time, first episode of each

@@ -43,10 +43,17 @@ SIX_AGENTS = {"target_enclosing": {"n_agents": 6}, "leader_following": {"n_agent
 
 
 def _make_vec(name: str, num_envs: int):
-    gym_id = next(g for g, face in mrenvs.task_entry(name).gym_ids.items()
-                  if (face if isinstance(face, str) else face[0]) == "team")
+    """The native vector env of the task's team id, on the task's own defaults (the paper's
+    scenario): the ids default to random starts (their registered kwargs), but the figures
+    of docs/PERFORMANCE.md were measured on the paper's, so each such kwarg is set back to
+    the task config's default."""
+    entry = mrenvs.task_entry(name)
+    gym_id, face = next((g, f) for g, f in entry.gym_ids.items()
+                        if (f if isinstance(f, str) else f[0]) == "team")
+    defaults = entry.task.Config()
+    paper = {k: getattr(defaults, k) for k in ({} if isinstance(face, str) else face[1])}
     return gymnasium.make_vec(gym_id, num_envs=num_envs, vectorization_mode="vector_entry_point",
-                              **SIX_AGENTS.get(name, {}))
+                              **{**paper, **SIX_AGENTS.get(name, {})})
 
 
 def rate(step: Callable[[], None], seconds: float, min_steps: int = 3, windows: int = 5) -> float:

@@ -36,6 +36,7 @@ import numpy as np
 
 import mrenvs
 from agents.benchmark import evaluate, tabulate, write_tables
+from mrenvs.recording import pettingzoo_summary
 
 
 class ProportionalEnclosing:
@@ -79,7 +80,7 @@ def pettingzoo_episode(max_cycles: int, seed: int = 0) -> dict:
     while env.agents:
         actions = {agent: law.act(o[None])[0].astype(np.float32) for agent, o in obs.items()}
         obs, rewards, terms, truncs, infos = env.step(actions)
-    return infos[env.possible_agents[0]]["episode"]
+    return pettingzoo_summary(infos)  # at the last step, under "episode_summary"
 
 
 def main(argv: list[str] | None = None) -> list[dict]:

@@ -56,20 +56,21 @@ def _register_gymnasium() -> None:
             if gym_id in gymnasium.registry:
                 continue
             face, kwargs = (face, {}) if isinstance(face, str) else face  # (face, default kwargs)
-            if face == "team":
-                gymnasium.register(
-                    id=gym_id,
-                    entry_point=_bind(gym_env.TeamEnv, task_cls),
-                    vector_entry_point=_bind(gym_env.TeamVectorEnv, task_cls),
-                    disable_env_checker=False,
-                    kwargs=kwargs,
-                )
-            elif face == "ego":
-                gymnasium.register(id=gym_id, entry_point=_bind(gym_env.EgoEnv, task_cls),
-                                   vector_entry_point=_bind(gym_env.EgoVectorEnv, task_cls),
-                                   kwargs=kwargs)
-            else:  # pragma: no cover - a task declared an unknown face
+            if face not in ("team", "ego"):  # pragma: no cover - TaskEntry checks the faces
                 raise ValueError(f"{gym_id}: unknown face {face!r}")
+            single, vector = ((gym_env.TeamEnv, gym_env.TeamVectorEnv) if face == "team"
+                              else (gym_env.EgoEnv, gym_env.EgoVectorEnv))
+            # the env truncates itself at its horizon; the spec's limit is the default one, so
+            # gymnasium.make's TimeLimit never cuts the default episode (see mrenvs.core.gym_env)
+            horizon = task_cls.Config.from_kwargs(**kwargs).horizon_steps(task_cls.default_episode_time)
+            gymnasium.register(
+                id=gym_id,
+                entry_point=_bind(single, task_cls),
+                vector_entry_point=_bind(vector, task_cls),
+                max_episode_steps=horizon,
+                disable_env_checker=False,
+                kwargs=dict(kwargs),
+            )
 
 
 def _bind(face_cls, task_cls):

@@ -1,8 +1,10 @@
 """``delayed_sync_v0``: PettingZoo entry points (module docs: :mod:`mrenvs.tasks.delayed_sync`).
 
-The parallel env adds the privileged signals (joint and EE velocities, the neighbours'
-undelayed messages, the delays, the true parameters) to ``infos[agent]["privileged"]``;
-they are never part of an observation.
+With ``privileged_info=True`` the parallel env adds the privileged signals (joint and EE
+velocities, the neighbours' undelayed messages, the delays, the true parameters) to
+``infos[agent]["privileged"]``; they are never part of an observation. Off by default: they
+are nested arrays in every step's infos, which spec builders (TorchRL) and loggers would take
+for per-step metrics.
 """
 
 from __future__ import annotations
@@ -23,7 +25,8 @@ Task = DelayedSync
 ENTRY = TaskEntry(
     task=DelayedSync,
     test_configs=({}, {"n_agents": 5}, {"n_agents": 2, "init_noise_deg": 15.0, "action_repeat": 10}),
-    gym_ids={"mrenvs/DelayedSync-v0": "team"},
+    # the Gymnasium id draws a seeded random start (init_noise_deg=0: the spec's evaluation one)
+    gym_ids={"mrenvs/DelayedSync-v0": ("team", {"init_noise_deg": 5.0})},
     benchmark_config={"episode_time": 10.0, "init_noise_deg": 5.0, "metric_window": 5.0},
     main_metrics=("rms_tracking_error", "rms_sync_error", "rms_subtask_error", "max_tracking_error"),
     main_series="tracking_error",
@@ -34,6 +37,8 @@ class DelayedSyncParallelEnv(parallel_class(DelayedSync)):  # type: ignore[misc]
     __doc__ = DelayedSync.__doc__
 
     def _add_privileged(self, infos: dict[str, dict[str, Any]]) -> None:
+        if not self.task_config.privileged_info:
+            return
         priv = self.sim.task.privileged()
         for agent in infos:
             k = self._index[agent]

@@ -11,7 +11,8 @@ Task = Dislodging
 ENTRY = TaskEntry(
     task=Dislodging,
     test_configs=({}, {"enemy": "agent"}, {"example": 2, "case": "random"}),
-    gym_ids={"mrenvs/Dislodging-v0": "team"},
+    # the Gymnasium id draws a seeded random start (case="I", "II", "III": the paper's)
+    gym_ids={"mrenvs/Dislodging-v0": ("team", {"case": "random"})},
     benchmark_config={"case": "random"},
     main_metrics=("failure", "safety_cost", "steps_outside_band", "convergence_time",
                   "transmissions_v", "transmissions_omega", "effort"),

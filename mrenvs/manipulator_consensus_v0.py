@@ -17,7 +17,8 @@ ENTRY = TaskEntry(
         {"observer": "exact", "quantizer": False},
         {"scenario": "random", "action_repeat": 10},
     ),
-    gym_ids={"mrenvs/ManipulatorConsensus-v0": "team"},
+    # the Gymnasium id draws a seeded random start (scenario="paper": the paper's)
+    gym_ids={"mrenvs/ManipulatorConsensus-v0": ("team", {"scenario": "random"})},
     benchmark_config={"scenario": "random", "episode_time": 5.0},
     main_metrics=("error_at_T", "error_at_5s", "rms_error_after_T", "funnel_violations"),
     main_series="tracking_error",

@@ -1,7 +1,8 @@
 """Record an episode of a parallel env under any policy (for figures, tests, benchmarks).
 
 Recording reads the simulator for diagnostics only (positions, applied commands);
-policies never see it.
+policies never see it. :func:`pettingzoo_summary` and :func:`vector_summaries` read the
+task's episode summary back out of a face's infos (see :mod:`mrenvs.core.infos`).
 """
 
 from __future__ import annotations
@@ -10,6 +11,51 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
+from .core.infos import SUMMARY_KEY
+
+
+def pettingzoo_summary(infos: dict[str, dict[str, Any]]) -> dict[str, Any] | None:
+    """The episode summary in a PettingZoo step's ``infos`` (``None`` while the episode runs).
+
+    Every agent carries the same summary at the last step; the first agent that has one
+    is read, so the infos of a subset of agents (an AEC ``last()``'s) work as well.
+    """
+    for info in infos.values():
+        if SUMMARY_KEY in info:
+            return info[SUMMARY_KEY]
+    return None
+
+
+def vector_summaries(infos: dict[str, Any]) -> dict[int, dict[str, Any]]:
+    """The summaries of the envs that finished in one step of a Gymnasium vector env.
+
+    Gymnasium's ``VectorEnv._add_info`` (native env and ``SyncVectorEnv`` alike) batches
+    the per-env summary dicts into one dict of per-env arrays, each key with its ``_key``
+    mask, and marks the finished envs in ``infos["_episode_summary"]``. This undoes it:
+    ``{env_index: summary}`` with the per-env values as the single env reported them
+    (NumPy scalars back to Python numbers, nested dicts rebuilt, keys an env lacked left
+    out). Empty when no env finished.
+    """
+    mask = infos.get(f"_{SUMMARY_KEY}")
+    if mask is None:
+        return {}
+    batched = infos[SUMMARY_KEY]
+    return {int(i): _unbatch(batched, int(i)) for i in np.flatnonzero(mask)}
+
+
+def _unbatch(batched: dict[str, Any], i: int) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in batched.items():
+        mask = batched.get(f"_{key}")
+        if mask is None or not mask[i]:
+            continue  # a mask itself (masks have none), or a key env i's summary lacked
+        if isinstance(value, dict):
+            out[key] = _unbatch(value, i)
+        else:
+            item = value[i]
+            out[key] = item.item() if isinstance(item, np.generic) else item
+    return out
 
 
 @dataclass
@@ -65,11 +111,12 @@ def rollout(env: Any, policy: Any, seed: int | None = None, frame_every: int = 0
         policy.reset(seed=seed)
     task = env.sim.task
     agents = list(env.possible_agents)
+    names = list(task.metrics())  # the flat per-step keys of the infos that are metrics
     times, metrics, positions, actions, rewards, frames = [0.0], [], [], [], [], []
     states: dict[str, list[np.ndarray]] = {k: [] for k in task.x} if record_states else {}
 
     def snapshot(info: dict) -> None:
-        metrics.append({k: [info[a]["metrics"][k] for a in agents] for k in info[agents[0]]["metrics"]})
+        metrics.append({k: [info[a][k] for a in agents] for k in names})
         pos = task.positions()
         if pos is not None:
             positions.append(np.array(pos[0]))
@@ -90,8 +137,9 @@ def rollout(env: Any, policy: Any, seed: int | None = None, frame_every: int = 0
         snapshot(infos)
         if frame_every and env.render_mode == "rgb_array" and step % frame_every == 0:
             frames.append(env.render())
-        if "episode" in infos[agents[0]]:
-            summary = infos[agents[0]]["episode"]
+        found = pettingzoo_summary(infos)
+        if found is not None:
+            summary = found
     return Episode(
         times=np.array(times),
         metrics={k: np.array([m[k] for m in metrics]) for k in metrics[0]},

@@ -35,6 +35,7 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from .catalog import task_module
+from .core.infos import SUMMARY_KEY
 from .core.parallel import public_info
 from .core.policies import make_expert
 from .core.sim import BatchedSim
@@ -147,7 +148,7 @@ class BatchedVecEnv(VecEnv):
             for e, summary in zip(ids, self.sim.task.summaries(ids)):
                 truncated = bool(trunc[e].all() and not term[e].any())
                 for r in range(e * per_env, (e + 1) * per_env):
-                    infos[r] = {"terminal_observation": rows[r].copy(), "episode_summary": summary,
+                    infos[r] = {"terminal_observation": rows[r].copy(), SUMMARY_KEY: summary,
                                 "TimeLimit.truncated": truncated}
             obs[ids] = self.sim.reset(env_ids=ids)[ids]
             if self._expert is not None:

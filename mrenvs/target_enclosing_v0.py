@@ -13,7 +13,9 @@ ENTRY = TaskEntry(
     test_configs=tuple(
         {"scenario": s, "n_agents": n} for s in ("paper", "random") for n in (3, 6, 9)
     ),
-    gym_ids={"mrenvs/TargetEnclosing-v0": "team", "mrenvs/TargetEnclosingEgo-v0": "ego"},
+    # the Gymnasium ids draw a seeded random start (scenario="paper": the paper's)
+    gym_ids={"mrenvs/TargetEnclosing-v0": ("team", {"scenario": "random"}),
+             "mrenvs/TargetEnclosingEgo-v0": ("ego", {"scenario": "random"})},
     benchmark_config={"scenario": "random", "n_agents": 6},
     main_metrics=("radius_error_max", "spacing_error_deg_max", "control_effort", "min_distance"),
     main_series="radius_error",

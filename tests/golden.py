@@ -89,17 +89,32 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
+#: info keys that are not per-step metrics: the cost (stored as itself) and the summaries
+NOT_METRICS = ("cost", "episode", "episode_summary", "privileged")
+
+
 def _metric_rows(infos: dict[str, dict[str, Any]], agents: list[str]) -> dict[str, np.ndarray]:
-    """Per-step metrics and cost of every agent, as ``{key: (n_agents,)}``."""
+    """Per-step metrics and cost of every agent, as ``{key: (n_agents,)}``.
+
+    Metrics are stored as ``metrics/<name>`` whether the face reports them flat
+    (``info[name]``) or nested (``info["metrics"][name]``, before the face conventions).
+    """
     rows: dict[str, list[float]] = {}
     for a in agents:
         info = infos.get(a, {})
-        flat = {f"metrics/{k}": v for k, v in info.get("metrics", {}).items()}
+        nested = info.get("metrics", {})
+        flat = {k: v for k, v in info.items() if k not in NOT_METRICS and k != "metrics"}
+        values = {f"metrics/{k}": v for k, v in {**nested, **flat}.items()}
         if "cost" in info:
-            flat["cost"] = info["cost"]
-        for k, v in flat.items():
+            values["cost"] = info["cost"]
+        for k, v in values.items():
             rows.setdefault(k, []).append(float(v))
     return {k: np.asarray(v) for k, v in rows.items()}
+
+
+def _summary(info: dict[str, Any]) -> Any:
+    """The task's episode summary in an info (its key before and after the face conventions)."""
+    return info.get("episode_summary", info.get("episode"))
 
 
 def record_parallel(task: str, kwargs: dict[str, Any], policy: str, seed: int = 7) -> dict[str, Any]:
@@ -134,7 +149,7 @@ def record_parallel(task: str, kwargs: dict[str, Any], policy: str, seed: int = 
         for k, v in _metric_rows(infos, agents).items():
             metrics.setdefault(k, []).append(v)
         if any(term.values()) or any(trunc.values()):
-            summaries.append(_jsonable({a: infos[a].get("episode") for a in agents}))
+            summaries.append(_jsonable({a: _summary(infos[a]) for a in agents}))
             episode += 1
             obs, _ = env.reset(seed=seed + episode)
             if expert is not None:
@@ -176,17 +191,20 @@ def _vector_summaries(infos: Any, done: np.ndarray) -> list[Any]:
     rows = []
     for i in np.flatnonzero(done):
         if isinstance(infos, dict):
-            ep = infos.get("episode")
+            ep = _summary(infos)
             rows.append(None if ep is None else _pick(ep, i))
         else:
-            rows.append(infos[i].get("episode"))
+            rows.append(_summary(infos[i]))
     return rows
 
 
 def _pick(ep: Any, i: int) -> Any:
+    """Env ``i``'s entry of a vector info: a dict of per-env arrays (Gymnasium's layout,
+    masks ``_key`` left out), or an object array of per-env dicts."""
     if isinstance(ep, dict):
-        return {k: _pick(v, i) for k, v in ep.items()}
-    return ep[i]
+        return {k: _pick(v, i) for k, v in ep.items() if not k.startswith("_")}
+    item = ep[i]
+    return item.item() if isinstance(item, np.generic) else item
 
 
 def record_task(task: str) -> dict[str, np.ndarray]:

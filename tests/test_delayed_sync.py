@@ -13,6 +13,7 @@ import pytest
 import mrenvs
 from baselines import make_expert, make_expert_core
 from mrenvs.core.config import ConfigError
+from mrenvs.core.infos import SUMMARY_KEY
 from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
 from mrenvs.core.validation import ActionError
@@ -195,7 +196,7 @@ def test_spec_initial_state_and_parameters():
     np.testing.assert_allclose(x0, [[0.4562, 0.8467], [0.9500, 1.0552], [0.5105, 1.0880]], atol=1e-4)
     e0 = np.linalg.norm(np.stack([ix(a, "e") for a in env.agents]), axis=1)
     np.testing.assert_allclose(e0, [0.2495, 0.2943, 0.2670], atol=1e-4)
-    s0 = [infos[a]["metrics"]["subtask_error"] for a in env.agents]
+    s0 = [infos[a]["subtask_error"] for a in env.agents]
     np.testing.assert_allclose(s0, [-0.349, 0.175, 0.436], atol=1e-3)
     for a in env.agents:  # r_f(0) = 0, e_f(0) = 0, pre-history (e_j(0), 0)
         np.testing.assert_allclose(ix(a, "r_f"), 0.0, atol=1e-6)
@@ -286,7 +287,7 @@ def test_literal_filter_ablation_and_action_repeat():
 
 
 def test_no_velocity_in_observations():
-    env = parallel_env()
+    env = parallel_env(privileged_info=True)  # the true velocities, for this check only
     obs, infos = env.reset(seed=0)
     expert = make_expert(env)
     task = env.sim.task
@@ -322,15 +323,16 @@ def test_expert_reads_only_observations_and_public():
         np.testing.assert_allclose(np.stack([act[a] for a in env.agents]), core.act(batch)[0],
                                    rtol=1e-6, atol=1e-7)
         obs, *_ = env.step(act)
-    genv = gymnasium.make("mrenvs/DelayedSync-v0", max_cycles=300)
+    # the id draws a noisy start by default; init_noise_deg=0 is the paper's q(0)
+    genv = gymnasium.make("mrenvs/DelayedSync-v0", init_noise_deg=0.0, max_cycles=300)
     gobs, _ = genv.reset(seed=0)
     gpol = make_expert(genv, synchronization=False)
     for _ in range(300):
         gobs, rew, term, trunc, info = genv.step(gpol.act(gobs))
         if term or trunc:
             break
-    assert trunc and not term and "episode" in info
-    assert info["metrics"]["tracking_error"].shape == (3,)
+    assert trunc and not term and SUMMARY_KEY in info
+    assert info["tracking_error"].shape == (3,) and "privileged" not in info
     genv.close()
     with pytest.raises(ValueError, match="synchronization"):
         make_expert(env, synchronization=[True, False])
@@ -341,17 +343,19 @@ def test_metrics_and_summary_in_infos():
     obs, infos = env.reset(seed=0)
     keys = {"tracking_error", "sync_error", "ee_distance", "max_pair_distance", "subtask_error",
             "torque_norm", "delay"}
-    assert keys <= set(infos["arm_1"]["metrics"])
+    # flat floats with the same keys every step; privileged state only when asked for
+    assert set(infos["arm_1"]) == keys and all(isinstance(v, float) for v in infos["arm_1"].values())
     pol = make_expert(env)
     while env.agents:
         obs, rew, term, trunc, infos = env.step(pol.act(obs))
-    ep = infos["arm_2"]["episode"]
+        assert set(infos["arm_1"]) - {SUMMARY_KEY} == keys
+    ep = infos["arm_2"][SUMMARY_KEY]
     for k in ("rms_tracking_error", "rms_sync_error", "rms_subtask_error", "t_meet", "t_track",
               "meet_before_track", "max_torque", "rms_torque", "torque_energy", "failed",
               "rms_ee_distance_per_pair", "rms_sync_error_per_edge"):
         assert k in ep
     assert ep["edges"] == ["arm_2->arm_1", "arm_3->arm_2", "arm_1->arm_3"]
-    assert infos["arm_1"]["metrics"]["delay"] == pytest.approx(0.1 + 0.06 * np.sin(0.005))
+    assert infos["arm_1"]["delay"] == pytest.approx(0.1 + 0.06 * np.sin(0.005))
 
 
 def test_bad_input_raises():
@@ -395,7 +399,7 @@ def test_failure_terminates_and_is_flagged():
     env.sim.task.dq[0, 1] = 60.0  # a joint speed above the 50 rad/s limit
     obs, rew, term, trunc, infos = env.step({a: np.zeros(3) for a in env.agents})
     assert all(term.values()) and not env.agents
-    assert infos["arm_1"]["episode"]["failed"] and infos["arm_1"]["episode"]["failure"] == "joint speed"
+    assert infos["arm_1"][SUMMARY_KEY]["failed"] and infos["arm_1"][SUMMARY_KEY]["failure"] == "joint speed"
 
 
 def test_failure_causes_are_named():
@@ -411,7 +415,7 @@ def test_failure_causes_are_named():
             task.q[0, 0] = q
         _, _, term, _, infos = env.step({a: np.zeros(3) for a in env.agents})
         assert all(term.values())
-        assert infos["arm_1"]["episode"]["failed"] and infos["arm_1"]["episode"]["failure"] == cause
+        assert infos["arm_1"][SUMMARY_KEY]["failed"] and infos["arm_1"][SUMMARY_KEY]["failure"] == cause
 
 
 def test_more_arms_and_random_initial_state():
@@ -476,7 +480,7 @@ def test_environment_delivers_delayed_messages():
     """Zero delay: the neighbour's current message (pushed before it is read); a constant
     delay of 7 ms: exactly the message of 7 steps earlier (spec §5.3)."""
     for delay, lag in ((0.0, 0), (0.007, 7)):
-        env = parallel_env(delays=((delay, 0.0, 0.0),) * 3)
+        env = parallel_env(delays=((delay, 0.0, 0.0),) * 3, privileged_info=True)
         obs, infos = env.reset(seed=0)
         pol = make_expert(env)
         layout = env.public.obs_layout

@@ -23,10 +23,12 @@ from baselines.dislodging import (
     transformation,
 )
 from mrenvs.core.config import ConfigError
+from mrenvs.core.infos import SUMMARY_KEY
 from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
 from mrenvs.core.validation import ActionError
 from mrenvs.network.triggers import ChangeDetector, RelativeThresholdTrigger
+from mrenvs.recording import vector_summaries
 from mrenvs.reproduce import draw_paper_figures
 from mrenvs.reproduce.dislodging import run_expert
 from mrenvs.robots import DynamicUnicycle
@@ -337,7 +339,7 @@ def test_wheel_radius_disturbance_runs():
     radii = set()
     for _ in range(5):
         _, _, _, _, infos = env.step({PURSUER: np.zeros(2, np.float32)})
-        radii.add(infos[PURSUER]["metrics"]["wheel_radius"])
+        radii.add(infos[PURSUER]["wheel_radius"])
     assert len(radii) == 5 and all(0.12 <= r <= 0.18 for r in radii)
 
 
@@ -356,7 +358,8 @@ def test_adversarial_enemy_two_player():
     layout = env.public.obs_layout
     assert layout.get(obs[PURSUER], "v_d") == pytest.approx(5.0)
     assert layout.get(obs[PURSUER], "omega_d") == pytest.approx(0.5)
-    ep = infos[PURSUER]["episode"]
+    ep = infos[PURSUER][SUMMARY_KEY]
+    assert infos[ENEMY][SUMMARY_KEY] == ep  # one summary, on every agent
     assert set(ep) >= {"failure", "safety_cost", "transmissions_v", "transmissions_w",
                        "transmissions_tt", "saving", "convergence_time"}
 
@@ -366,7 +369,8 @@ def test_adversarial_enemy_two_player():
 
 def test_gym_id_and_make_expert():
     assert EXPERTS["dislodging"] is DislodgingExpert
-    env = gymnasium.make("mrenvs/Dislodging-v0", max_cycles=200)
+    # the id defaults to random starts; case I is the paper's (Table 2)
+    env = gymnasium.make("mrenvs/Dislodging-v0", case="I", max_cycles=200)
     assert env.observation_space.shape == (23,) and env.action_space.shape == (2,)
     pol = make_expert(env)
     obs, info = env.reset(seed=0)
@@ -374,20 +378,25 @@ def test_gym_id_and_make_expert():
     total_cost = 0.0
     for _ in range(200):
         obs, r, term, trunc, info = env.step(pol.act(obs))
-        total_cost += info["cost"]
+        total_cost += float(info["cost"].sum())
         if term or trunc:
             break
-    assert trunc and not term and info["episode"]["failure"] is False
-    assert set(info["metrics"]) >= {"e_v", "e_omega", "z_v", "z_omega", "funnel_margin",
-                                    "band_margin", "transmit_v", "transmit_omega", "u1", "u2"}
+    assert trunc and not term and info[SUMMARY_KEY]["failure"] is False
+    assert set(info) >= {"e_v", "e_omega", "z_v", "z_omega", "funnel_margin", "band_margin",
+                         "transmit_v", "transmit_omega", "u1", "u2", "cost"}
+    assert info["e_v"].shape == (1,) and info["cost"].shape == (1,)  # one value per agent
     assert total_cost == 0.0                                   # grace period (2 s) not over
-    venv = gymnasium.make_vec("mrenvs/Dislodging-v0", num_envs=2, max_cycles=20)
+    venv = gymnasium.make_vec("mrenvs/Dislodging-v0", num_envs=2, case="I", max_cycles=20)
     vpol = make_expert(venv)
     obs, _ = venv.reset(seed=0)
     vpol.reset()
+    ended = {}
     for _ in range(25):                                         # crosses an autoreset
         obs, r, term, trunc, info = venv.step(vpol.act(obs))
+        assert info["e_v"].shape == (2, 1) and info["_e_v"].all()
+        ended.update(vector_summaries(info))
     assert np.isfinite(obs).all()
+    assert sorted(ended) == [0, 1] and not any(s["failure"] for s in ended.values())
 
 
 def test_event_trigger_wrapper_equal_communication():
@@ -601,7 +610,7 @@ def test_funnel_exit_is_terminal_failure():
     while env.agents:
         _, rew, term, trunc, infos = env.step({PURSUER: np.zeros(2, np.float32)})
         steps += 1
-    ep = infos[PURSUER]["episode"]
+    ep = infos[PURSUER][SUMMARY_KEY]
     assert term[PURSUER] and not trunc[PURSUER]
     assert ep["failure"] and ep["failure_reason"] == "funnel" and steps < 600
     assert rew[PURSUER] < -50                                  # failure penalty
@@ -628,7 +637,7 @@ def test_failed_env_statistics_frozen_until_reset():
                for a, b in zip(sim.task.summaries(np.array([1, 2])), others))
 
 
-@pytest.mark.parametrize("config", [{}, {"example": 2, "case": "random"},
+@pytest.mark.parametrize("config", [{"case": "I"}, {"example": 2, "case": "random"},
                                     {"case": ("I", "random", "III"), "wheel_radius_disturbance": True}])
 def test_reset_rows_observe_eqs_5_7_and_funnel_at_t0(config):
     """Every reset, of the whole batch or of the few envs a vector env restarts after their
@@ -666,10 +675,27 @@ def test_reset_rows_observe_eqs_5_7_and_funnel_at_t0(config):
     venv.close()
 
 
+def assert_same_infos(native: dict, sync: dict) -> None:
+    """Same keys, dtypes, shapes and values (NaN equal to NaN), recursively."""
+    assert sorted(native) == sorted(sync)
+    for key, value in native.items():
+        other = sync[key]
+        if isinstance(value, dict):
+            assert isinstance(other, dict), key
+            assert_same_infos(value, other)
+            continue
+        assert value.dtype == other.dtype and value.shape == other.shape, key
+        if value.dtype == object:
+            assert [repr(v) for v in value] == [repr(v) for v in other], key
+        else:
+            np.testing.assert_array_equal(value, other, err_msg=key)
+
+
 def test_staggered_autoresets_match_single_envs_bit_for_bit():
     """Under random torques the envs of a batch fail at different steps; the native vector
     env restarts those rows and observes the batch once. Row for row it gives exactly the
-    floats of single envs stepped with the same actions (Gymnasium's sync vector env)."""
+    floats of single envs stepped with the same actions (Gymnasium's sync vector env), and
+    the same infos: flat metric arrays with their masks, the finished rows' summaries."""
     # (one case: a tuple of cases is cycled over the envs of one batch, which sync's
     # single-env batches cannot mirror)
     kwargs = {"case": "random", "wheel_radius_disturbance": True}
@@ -686,6 +712,7 @@ def test_staggered_autoresets_match_single_envs_bit_for_bit():
         r1, r2 = native.step(a), sync.step(a)
         for x, y in zip(r1[:4], r2[:4]):
             np.testing.assert_array_equal(x, y)
+        assert_same_infos(r1[4], r2[4])  # the summaries of the failed rows included
         ends.update((int(e), k) for e in np.flatnonzero(r1[2] | r1[3]))
     # several failures, not all at the same step
     assert len(ends) >= 6 and len({k for _, k in ends}) >= 4

@@ -13,10 +13,12 @@ import pytest
 import mrenvs
 from baselines import make_expert, make_expert_core
 from mrenvs import ActionError, ConfigError
+from mrenvs.core.infos import SUMMARY_KEY
 from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
 from mrenvs.leader_following_v0 import parallel_env
 from mrenvs.network.sampling import SamplingClock, ZeroOrderHold
+from mrenvs.recording import vector_summaries
 from mrenvs.reproduce import run_expert
 from mrenvs.tasks.leader_following import (
     OBS_LAYOUT,
@@ -218,7 +220,7 @@ def test_paper_periodic_sampling_reproduces_reference():
     obs, _ = env.reset(seed=0)
     np.testing.assert_allclose(_field(obs["follower_0"], "X"), [1.0, 1.0, 0.0], atol=1e-7)
     infos, observations = _run_parallel(env, make_expert(env))
-    s = infos["follower_0"]["episode"]
+    s = infos["follower_0"][SUMMARY_KEY]
     x10, x50 = s["formation_error_at"]["10"][0], s["formation_error_at"]["50"][0]
     assert abs(x10 - 4.29e-2) < 0.2 * 4.29e-2, x10
     assert x50 < 1e-5, x50
@@ -292,7 +294,7 @@ def test_lmi_gain_option():
                 first_K = policy.core.K[0, 0].copy()
             raw_max = max(raw_max, float(np.abs(policy.core.raw).max()))
             obs, _, _, _, infos = env.step(action)
-    s = infos["follower_0"]["episode"]
+    s = infos["follower_0"][SUMMARY_KEY]
     assert s["formation_error_at"]["50"][0] < 1e-5, s["formation_error_at"]
     assert raw_max <= 0.3 + 1e-6, raw_max
     assert max(s["max_abs_u"][0]) <= 0.3 + 1e-12
@@ -414,7 +416,7 @@ def test_reward_is_minus_the_stage_cost():
     for _ in range(40):
         obs, rew, *_, infos = env.step({"follower_0": np.zeros(2, np.float32)})
         total += rew["follower_0"]
-    s = infos["follower_0"]["episode"]
+    s = infos["follower_0"][SUMMARY_KEY]
     assert total == pytest.approx(-s["cost"][0], rel=1e-9)
     # U = 0: leader and follower drive congruent unit-radius arcs, the world-frame offset
     # (1, 1) is constant, so ||X(t)||^2 = 2 and the first step costs exactly 2 dt
@@ -528,16 +530,22 @@ def test_bad_actions_and_call_order():
 
 # ---- faces, expert through make_expert, pictures ---------------------------------------------
 def test_gymnasium_faces_with_the_expert():
-    team = gymnasium.make("mrenvs/LeaderFollowing-v0", episode_time=50.0)
+    # the Gymnasium ids default to random starts: the paper's X(0) = (1, 1, 0) is asked for
+    team = gymnasium.make("mrenvs/LeaderFollowing-v0", scenario="paper", episode_time=50.0)
     policy = make_expert(team)
-    obs, _ = team.reset(seed=0)
+    obs, info = team.reset(seed=0)
+    keys = set(info)
+    assert {"formation_error", "position_error"} <= keys and SUMMARY_KEY not in keys
+    assert info["formation_error"].shape == (1,)  # one follower: a value per agent
     done = False
     while not done:
         obs, _, term, trunc, info = team.step(policy.act(obs))
         done = term or trunc
-    assert info["episode"]["formation_error_at"]["50"][0] < 1e-5
+        assert set(info) - {SUMMARY_KEY} == keys  # the same flat keys every step
+    assert info[SUMMARY_KEY]["formation_error_at"]["50"][0] < 1e-5
 
-    ego = gymnasium.make("mrenvs/LeaderFollowingEgo-v0", sampling="random", episode_time=100.0)
+    ego = gymnasium.make("mrenvs/LeaderFollowingEgo-v0", scenario="paper", sampling="random",
+                         episode_time=100.0)
     assert ego.unwrapped.sim.task.n_agents == 3                  # the Ego id's default
     assert ego.observation_space.shape == (9,) and ego.action_space.shape == (2,)
     policy = make_expert(ego)
@@ -546,20 +554,24 @@ def test_gymnasium_faces_with_the_expert():
     while not done:
         obs, _, term, trunc, info = ego.step(policy.act(obs))
         done = term or trunc
-    assert max(info["episode"]["formation_error_at"]["100"]) < 1e-3
+    assert max(info[SUMMARY_KEY]["formation_error_at"]["100"]) < 1e-3
 
-    venv = gymnasium.make_vec("mrenvs/LeaderFollowing-v0", num_envs=3, n_agents=2,
+    venv = gymnasium.make_vec("mrenvs/LeaderFollowing-v0", num_envs=3, n_agents=2, scenario="paper",
                               sampling="random", max_cycles=400)
     policy = make_expert(venv)
     obs, _ = venv.reset(seed=0)
     for _ in range(399):
         obs, _, _, _, info = venv.step(policy.act(obs))
-    err = info["metrics"]["formation_error"]
-    assert err.shape == (3, 2) and np.all(err < 0.1)
+    err = info["formation_error"]
+    assert err.shape == (3, 2) and info["_formation_error"].all() and np.all(err < 0.1)
+    obs, _, _, trunc, info = venv.step(policy.act(obs))
+    summaries = vector_summaries(info)
+    assert trunc.all() and sorted(summaries) == [0, 1, 2]
+    assert all(max(s["formation_error"]) < 0.1 for s in summaries.values())
     venv.close()
     # next-step autoreset: finished rows restart (X back to its initial value), others go on
-    venv = gymnasium.make_vec("mrenvs/LeaderFollowing-v0", num_envs=2, sampling="random",
-                              max_cycles=30)
+    venv = gymnasium.make_vec("mrenvs/LeaderFollowing-v0", num_envs=2, scenario="paper",
+                              sampling="random", max_cycles=30)
     policy = make_expert(venv)
     obs, _ = venv.reset(seed=0)
     finished, done = 0, np.zeros(2, dtype=bool)

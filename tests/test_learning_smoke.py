@@ -11,6 +11,8 @@ import numpy as np
 import pytest
 
 import mrenvs  # noqa: F401  (registers the Gymnasium ids)
+from mrenvs.core.infos import SUMMARY_KEY
+from mrenvs.recording import vector_summaries
 
 sb3 = pytest.importorskip("stable_baselines3")
 torch = pytest.importorskip("torch")
@@ -28,6 +30,8 @@ def test_ppo_learns_on_gymnasium_ids(gym_id):
     before = _params(model)
     model.learn(total_timesteps=2048)
     assert model.num_timesteps >= 2048
+    # SB3's Monitor records every finished episode under "episode", beside the task's summary
+    assert len(model.ep_info_buffer) >= 10 and {"r", "l"} <= set(model.ep_info_buffer[0])
     assert not torch.allclose(before, _params(model))
     obs, _ = env.reset(seed=0)
     action, _ = model.predict(obs, deterministic=True)
@@ -60,4 +64,39 @@ def test_shared_vec_env_matches_parallel_env_rows():
         np.testing.assert_array_equal(obs[e * 6:(e + 1) * 6], np.stack(list(pobs.values())))
     for _ in range(5):
         obs, rew, dones, infos = venv.step(np.zeros((12, 2), np.float32))
-    assert dones.all() and "terminal_observation" in infos[0] and "episode_summary" in infos[-1]
+    assert dones.all() and "terminal_observation" in infos[0] and SUMMARY_KEY in infos[-1]
+
+
+def test_gymnasium_episode_statistics_beside_the_summary():
+    """Gymnasium's RecordEpisodeStatistics (single and vector) owns ``info["episode"]``; the
+    task's summary sits beside it under ``episode_summary``, for both vectorization modes."""
+    from gymnasium.wrappers import RecordEpisodeStatistics
+    from gymnasium.wrappers.vector import RecordEpisodeStatistics as VectorRecordEpisodeStatistics
+
+    env = RecordEpisodeStatistics(gymnasium.make("mrenvs/TargetEnclosing-v0", max_cycles=5))
+    env.reset(seed=0)
+    for _ in range(5):
+        *_, term, trunc, info = env.step(env.action_space.sample())
+    assert trunc and info["episode"]["l"] == 5 and info[SUMMARY_KEY]["time"] > 0
+    for mode in ("vector_entry_point", "sync"):
+        venv = VectorRecordEpisodeStatistics(gymnasium.make_vec(
+            "mrenvs/TargetEnclosing-v0", num_envs=2, vectorization_mode=mode, max_cycles=5))
+        venv.reset(seed=0)
+        for _ in range(5):
+            *_, trunc, info = venv.step(venv.action_space.sample())
+        assert trunc.all() and info["_episode"].all() and np.all(info["episode"]["l"] == 5), mode
+        assert sorted(vector_summaries(info)) == [0, 1], mode
+        venv.close()
+
+
+def test_supersuit_vec_env_trains_sb3_ppo_across_episode_ends():
+    """SuperSuit's PettingZoo-to-SB3 conversion takes ``infos[agent]["episode"]`` for SB3's
+    Monitor record; the task's summary must not be there (it was: ``KeyError: 'r'``)."""
+    ss = pytest.importorskip("supersuit")
+    torch.set_num_threads(1)
+    venv = ss.pettingzoo_env_to_vec_env_v1(mrenvs.parallel_env("target_enclosing", max_cycles=32))
+    venv = ss.concat_vec_envs_v1(venv, 1, num_cpus=0, base_class="stable_baselines3")
+    torch.manual_seed(0)  # not PPO(seed=): SuperSuit's ConcatVecEnv has no seed() for SB3 to call
+    model = sb3.PPO("MlpPolicy", venv, n_steps=64, batch_size=128, n_epochs=1, verbose=0)
+    model.learn(total_timesteps=6 * 64 * 2)  # several episode ends of every agent
+    assert model.num_timesteps >= 6 * 64 * 2

@@ -14,6 +14,7 @@ import pytest
 import mrenvs
 from baselines import make_expert, make_expert_core
 from mrenvs import ActionError, ConfigError
+from mrenvs.core.infos import SUMMARY_KEY
 from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
 from mrenvs.network.graphs import (
@@ -359,21 +360,26 @@ def test_make_expert_on_parallel_and_team_faces():
     policy.reset()
     while env.agents:
         obs, rew, term, trunc, infos = env.step(policy.act(obs))
-    summary = infos["arm_1"]["episode"]
+    summary = infos["arm_1"][SUMMARY_KEY]
     assert 1e-3 < summary["error_at_T"] < 1e-2
-    assert set(infos["arm_1"]["metrics"]) >= {"tracking_error", "consensus_error", "funnel_margin"}
-    assert infos["arm_4"]["metrics"]["tracking_error"] == pytest.approx(
+    # flat per-step values: the metrics and the constraint cost, floats, at the top level
+    assert set(infos["arm_1"]) >= {"tracking_error", "consensus_error", "funnel_margin", "cost"}
+    assert all(isinstance(v, float) for k, v in infos["arm_1"].items() if k != SUMMARY_KEY)
+    assert infos["arm_4"]["tracking_error"] == pytest.approx(
         max(abs(x) for x in summary["tracking_error_at_T"][3]), rel=1e-6)
 
-    team = gymnasium.make("mrenvs/ManipulatorConsensus-v0", episode_time=0.2)
+    # the Gymnasium id defaults to a random start; the paper's is one keyword away
+    team = gymnasium.make("mrenvs/ManipulatorConsensus-v0", scenario="paper", episode_time=0.2)
     policy = make_expert(team, controller="pd_ct")
-    obs, _ = team.reset(seed=0)
+    obs, info = team.reset(seed=0)
+    n = team.unwrapped.sim.task.n_agents
+    assert info["tracking_error"].shape == (n,) and info["cost"].shape == (n,)
     policy.reset()
     done = False
     while not done:
         obs, rew, term, trunc, info = team.step(policy.act(obs))
         done = term or trunc
-    assert info["episode"]["funnel_violations"] == 0 and np.isfinite(rew)
+    assert info[SUMMARY_KEY]["funnel_violations"] == 0 and np.isfinite(rew)
 
 
 def test_action_repeat():

@@ -34,6 +34,7 @@ from examples.new_task.consensus_expert import ConsensusExpert  # noqa: E402
 from mrenvs.core.gym_env import TeamEnv, TeamVectorEnv  # noqa: E402
 from mrenvs.core.parallel import public_info  # noqa: E402
 from mrenvs.core.sim import BatchedSim  # noqa: E402
+from mrenvs.recording import vector_summaries  # noqa: E402
 
 CONFIGS = consensus.ENTRY.test_configs
 DOC = ROOT / "docs" / "CONTRIBUTING_TASKS.md"
@@ -93,21 +94,43 @@ def test_gymnasium_check_env(gym_id, cfg):
     env.close()
 
 
+def assert_same_infos(native: dict, sync: dict) -> None:
+    """Same keys, dtypes, shapes and values (NaN equal to NaN), recursively."""
+    assert sorted(native) == sorted(sync)
+    for key, value in native.items():
+        other = sync[key]
+        if isinstance(value, dict):
+            assert isinstance(other, dict), key
+            assert_same_infos(value, other)
+            continue
+        assert value.dtype == other.dtype and value.shape == other.shape, key
+        if value.dtype == object:
+            assert [repr(v) for v in value] == [repr(v) for v in other], key
+        else:
+            np.testing.assert_array_equal(value, other, err_msg=key)
+
+
 def test_batch_rows_are_bit_identical_to_single_envs(gym_id):
     """The native vector env (one batch of 3) gives exactly the floats of 3 single envs run by
-    Gymnasium's SyncVectorEnv (seeds ``seed + i``), through two autoresets."""
+    Gymnasium's SyncVectorEnv (seeds ``seed + i``), through two autoresets, and the same infos:
+    switching ``vectorization_mode`` changes neither a key, a dtype, a shape nor a value."""
     native = gymnasium.make_vec(gym_id, num_envs=3, vectorization_mode="vector_entry_point", max_cycles=12)
     sync = gymnasium.make_vec(gym_id, num_envs=3, vectorization_mode="sync", max_cycles=12)
     assert isinstance(native, TeamVectorEnv)
-    o1, _ = native.reset(seed=5)
-    o2, _ = sync.reset(seed=5)
+    o1, i1 = native.reset(seed=5)
+    o2, i2 = sync.reset(seed=5)
     np.testing.assert_array_equal(o1, o2)
+    assert_same_infos(i1, i2)
     rng = np.random.default_rng(1)
+    summaries = 0
     for _ in range(30):
         a = rng.uniform(-1, 1, native.action_space.shape).astype(np.float32)
         r1, r2 = native.step(a), sync.step(a)
         for k in range(4):  # observations, rewards, terminations, truncations
             np.testing.assert_array_equal(r1[k], r2[k])
+        assert_same_infos(r1[4], r2[4])
+        summaries += len(vector_summaries(r1[4]))
+    assert summaries == 6  # two episode ends of every env, each with its summary
     native.close()
     sync.close()
 

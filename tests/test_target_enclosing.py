@@ -11,7 +11,7 @@ import mrenvs
 from baselines import make_expert
 from mrenvs import ConfigError
 from mrenvs.core.sim import BatchedSim
-from mrenvs.recording import rollout
+from mrenvs.recording import rollout, vector_summaries
 from mrenvs.reproduce import draw_paper_figures, run_expert
 from mrenvs.target_enclosing_v0 import Task, parallel_env
 from mrenvs.tasks.target_enclosing import TWO_PI, separation_angles
@@ -233,7 +233,7 @@ def test_faces_agree_with_parallel_env():
     final = ep.states["pose"][-1]
 
     for gym_id in ("mrenvs/TargetEnclosing-v0", "mrenvs/TargetEnclosingEgo-v0"):
-        env = gymnasium.make(gym_id, max_cycles=steps)
+        env = gymnasium.make(gym_id, scenario="paper", max_cycles=steps)  # the ids default to random
         expert = make_expert(env)
         obs, _ = env.reset(seed=0)
         done = False
@@ -242,7 +242,7 @@ def test_faces_agree_with_parallel_env():
             done = term or trunc
         np.testing.assert_allclose(env.unwrapped.sim.task.x["pose"][0], final, atol=1e-12)
 
-    venv = gymnasium.make_vec("mrenvs/TargetEnclosing-v0", num_envs=3, max_cycles=steps)
+    venv = gymnasium.make_vec("mrenvs/TargetEnclosing-v0", num_envs=3, scenario="paper", max_cycles=steps)
     expert = make_expert(venv)
     obs, _ = venv.reset(seed=0)
     for _ in range(steps):
@@ -269,12 +269,15 @@ def test_vector_rows_match_single_envs():
 
 
 def test_vector_autoreset_next_step():
-    venv = gymnasium.make_vec("mrenvs/TargetEnclosing-v0", num_envs=2, max_cycles=3)
+    venv = gymnasium.make_vec("mrenvs/TargetEnclosing-v0", num_envs=2, scenario="paper", max_cycles=3)
     obs0, _ = venv.reset(seed=0)
     for _ in range(2):
-        venv.step(venv.action_space.sample())
+        _, _, _, _, info = venv.step(venv.action_space.sample())
+        assert "episode_summary" not in info  # the summary comes at the end only
     _, _, term, trunc, info = venv.step(venv.action_space.sample())
-    assert trunc.all() and info["_episode"].all() and info["episode"][0]["time"] == pytest.approx(0.15)
+    assert trunc.all() and info["_episode_summary"].all()
+    assert info["episode_summary"]["time"] == pytest.approx([0.15, 0.15])
+    assert vector_summaries(info)[0]["time"] == pytest.approx(0.15)
     obs, rew, term, trunc, _ = venv.step(venv.action_space.sample())
     np.testing.assert_array_equal(obs, obs0)  # paper scenario: reset obs is the initial obs
     assert not trunc.any() and np.all(rew == 0)

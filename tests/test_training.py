@@ -12,6 +12,7 @@ pytest.importorskip("torch")
 
 from agents import benchmark, train  # noqa: E402
 from agents.vec_env import BatchedVecEnv  # noqa: E402
+from mrenvs.core.infos import SUMMARY_KEY  # noqa: E402
 
 FAST = ["--task", "target_enclosing", "--num-envs", "2", "--eval-every", "1000",
         "--checkpoint-every", "1000", "--eval-episodes", "2", "--env", "max_cycles=200"]
@@ -68,7 +69,7 @@ def test_residual_with_zero_correction_is_the_expert():
         _, _, dones, infos = venv.step(np.zeros((12, 2), np.float32))
         for e in range(2):
             if dones[e * 6] and e not in summaries:
-                summaries[e] = infos[e * 6]["episode_summary"]
+                summaries[e] = infos[e * 6][SUMMARY_KEY]
     for e in range(2):
         assert summaries[e] == expert.summaries[e]
 

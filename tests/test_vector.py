@@ -46,11 +46,13 @@ def test_native_vector_env_matches_sync_vector_env(gym_id):
 @pytest.mark.parametrize("task", mrenvs.TASKS)
 def test_sb3_vec_env_rows_are_single_envs(task):
     pytest.importorskip("stable_baselines3")
-    venv = mrenvs.make_vec(task, num_envs=2, mode="team", max_cycles=5)
+    gym_id, face = next((g, f) for g, f in mrenvs.task_entry(task).gym_ids.items()
+                        if (f if isinstance(f, str) else f[0]) == "team")
+    # the Gymnasium id's defaults (a random start), given to the SB3 face explicitly
+    defaults = {} if isinstance(face, str) else face[1]
+    venv = mrenvs.make_vec(task, num_envs=2, mode="team", max_cycles=5, **defaults)
     venv.seed(4)
     obs = venv.reset()
-    gym_id = next(g for g, f in mrenvs.task_entry(task).gym_ids.items()
-                  if (f if isinstance(f, str) else f[0]) == "team")
     for e in range(2):
         env = gymnasium.make(gym_id, max_cycles=5).unwrapped
         single, _ = env.reset(seed=4 + e)

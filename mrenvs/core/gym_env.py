@@ -15,10 +15,24 @@ batched policy with ``act(obs)`` (and optionally ``reset(env_ids=None)``), or a 
 sees observations ``(num_envs, N-1, obs_dim)`` and returns normalised actions
 ``(num_envs, N-1, act_dim)``; ``gymnasium.make("mrenvs/...Ego-v0", teammates=...)``
 passes it through.
+
+Infos (formats in :mod:`mrenvs.core.infos`): per step the task's metrics and ``cost`` as flat
+numbers (team: ``(n_agents,)`` arrays; ego: the learner's floats), the summary under
+``"episode_summary"`` at the end; the vector faces give exactly what
+``gymnasium.vector.SyncVectorEnv`` makes of those.
+
+Episode length: the env truncates itself at its configured horizon (``max_cycles``, else
+``episode_time``). Every id registers ``max_episode_steps`` = the horizon of its default
+configuration, so ``gymnasium.make`` adds a ``TimeLimit`` that a shorter configuration
+never reaches; a configuration *longer* than that needs ``gymnasium.make(...,
+max_episode_steps=H)`` (or ``-1``), or the ``TimeLimit`` cuts it: the single faces warn on
+the reset that follows such a cut, the vector faces (which receive ``max_episode_steps``
+from ``gymnasium.make_vec``) warn on construction and end their episodes there too.
 """
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import gymnasium as gym
@@ -26,6 +40,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
+from .infos import SUMMARY_KEY, add_vector_infos, batched_info, ego_info, step_values, team_info
 from .linalg import reduce_short_axis
 from .parallel import RENDER_MODES, check_render_mode, public_info
 from .policies import make_teammates
@@ -33,14 +48,6 @@ from .render import FrameRenderer, render_frame
 from .sim import BatchedSim
 from .task import Task
 from .validation import as_action_array
-
-
-def _info_arrays(task: Task, env_id: int) -> dict[str, Any]:
-    info: dict[str, Any] = {"metrics": {k: v[env_id].copy() for k, v in task.metrics().items()}}
-    cost = task.cost()
-    if cost is not None:
-        info["cost"] = float(cost[env_id].sum())
-    return info
 
 
 def ego_spaces(task: Task) -> tuple[spaces.Box, spaces.Box]:
@@ -61,6 +68,9 @@ class _SingleFace(gym.Env):
 
     metadata: dict[str, Any] = {"render_modes": list(RENDER_MODES), "render_fps": 20}
 
+    def _info(self) -> dict[str, Any]:
+        raise NotImplementedError
+
     def __init__(self, task_cls: type[Task], render_mode: str | None = None, **config: Any):
         self.render_mode = check_render_mode(render_mode)
         self.metadata = {"render_modes": list(RENDER_MODES), "render_fps": task_cls.render_fps,
@@ -78,6 +88,7 @@ class _SingleFace(gym.Env):
         return public_info(self.sim.task)
 
     def _reset_sim(self, seed: int | None) -> np.ndarray:
+        self._warn_if_cut()
         super().reset(seed=seed)
         obs = self.sim.reset(seed=seed)
         self._done = False
@@ -86,6 +97,22 @@ class _SingleFace(gym.Env):
             self._renderer.clear()
             self._renderer.record()
         return obs
+
+    def _warn_if_cut(self) -> None:
+        """Warn when a reset follows an episode that ``gymnasium.make``'s ``TimeLimit`` (the id's
+        registered ``max_episode_steps``) cut before the configured horizon: the env cannot see
+        the wrapper, but a running episode reset at exactly that step count is its signature."""
+        if not self._started or self._done or self.spec is None:
+            return
+        registered = gym.registry.get(self.spec.id)
+        limit = registered.max_episode_steps if registered is not None else None
+        steps, horizon = int(self.sim.steps[0]), self.sim.max_cycles
+        if limit is not None and steps == limit < horizon:
+            warnings.warn(
+                f"{self.spec.id}: the episode was cut at {limit} steps by gymnasium's TimeLimit (the "
+                f"id's max_episode_steps) before its configured {horizon} steps and without its "
+                f"{SUMMARY_KEY!r}; pass max_episode_steps={horizon} (or -1) to gymnasium.make",
+                UserWarning, stacklevel=3)
 
     def _check_can_step(self) -> None:
         if not self._started:
@@ -97,7 +124,7 @@ class _SingleFace(gym.Env):
         terminated = bool(term[0].any())
         truncated = bool(trunc[0].all()) and not terminated
         if terminated or truncated:
-            info["episode"] = self.sim.task.summary(0)
+            info[SUMMARY_KEY] = self.sim.task.summary(0)
             self._done = True
         if self._renderer is not None:
             self._renderer.record()
@@ -126,15 +153,18 @@ class TeamEnv(_SingleFace):
         self.action_space = spaces.Box(-1.0, 1.0, shape=(n * act_dim,), dtype=np.float32)
         self._shape = (1, n, act_dim)
 
+    def _info(self) -> dict[str, Any]:
+        return team_info(self.sim.task, 0)
+
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs = self._reset_sim(seed)
-        return obs.reshape(-1), _info_arrays(self.sim.task, 0)
+        return obs.reshape(-1), self._info()
 
     def step(self, action):
         self._check_can_step()
         a = as_action_array(action, self.action_space.shape, "team action")
         obs, rew, term, trunc = self.sim.step(a.reshape(self._shape))
-        info = _info_arrays(self.sim.task, 0)
+        info = self._info()
         terminated, truncated = self._finish(term, trunc, info)
         return obs.reshape(-1), float(rew[0].sum()), terminated, truncated, info
 
@@ -156,12 +186,15 @@ class EgoEnv(_SingleFace):
         self.teammates = teammate_policy(task, 1, teammates)
         self._obs = None
 
+    def _info(self) -> dict[str, Any]:
+        return ego_info(self.sim.task, 0)
+
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs = self._reset_sim(seed)
         if hasattr(self.teammates, "reset"):
             self.teammates.reset()
         self._obs = obs
-        return obs[0, 0], _info_arrays(self.sim.task, 0)
+        return obs[0, 0], self._info()
 
     def step(self, action):
         self._check_can_step()
@@ -170,7 +203,7 @@ class EgoEnv(_SingleFace):
         self._action[0, 1:] = np.asarray(self.teammates.act(self._obs[:, 1:]), dtype=np.float32)
         obs, rew, term, trunc = self.sim.step(self._action)
         self._obs = obs
-        info = _info_arrays(self.sim.task, 0)
+        info = self._info()
         terminated, truncated = self._finish(term, trunc, info)
         return obs[0, 0], float(rew[0, 0]), terminated, truncated, info
 
@@ -178,14 +211,21 @@ class EgoEnv(_SingleFace):
 class TeamVectorEnv(VectorEnv):
     """``num_envs`` teams in one batched simulator (no copies, no subprocesses).
 
-    Infos: ``info["metrics"][name]`` is ``(num_envs, n_agents)``; at an episode's
-    end ``info["episode"]`` holds the summary dict of each finished env (``None``
-    elsewhere) with the mask ``info["_episode"]``. Autoreset follows Gymnasium's
+    Infos are those of ``gymnasium.vector.SyncVectorEnv`` over the single team env, key for
+    key, dtype for dtype (:mod:`mrenvs.core.infos`): ``info[name]`` ``(num_envs, n_agents)``
+    with the mask ``info["_" + name]``; where episodes ended, ``info["episode_summary"]`` (the
+    dict of arrays ``VectorEnv._add_info`` makes) and its mask. Autoreset follows Gymnasium's
     next-step mode: the step after an env finishes resets it and ignores its action.
+    ``max_episode_steps`` (passed by ``gymnasium.make_vec`` from the id's spec) ends episodes
+    there when it is shorter than the configured horizon, as the ``TimeLimit`` of the
+    ``"sync"`` mode would, with a warning.
     """
 
+    #: the per-step infos hold the learner's values only (the ego face)
+    _ego_info = False
+
     def __init__(self, task_cls: type[Task], num_envs: int = 1, render_mode: str | None = None,
-                 **config: Any):
+                 max_episode_steps: int | None = None, **config: Any):
         self.render_mode = check_render_mode(render_mode)
         self.metadata = {"render_modes": list(RENDER_MODES), "render_fps": task_cls.render_fps,
                          "autoreset_mode": AutoresetMode.NEXT_STEP, "task": task_cls.name}
@@ -207,6 +247,14 @@ class TeamVectorEnv(VectorEnv):
         self._started = False
         self._last_obs = None
         self._renderer = FrameRenderer(task) if render_mode is not None else None
+        horizon = self.sim.max_cycles
+        if max_episode_steps is not None and 0 < max_episode_steps < horizon:
+            warnings.warn(
+                f"{task_cls.name}: episodes end at max_episode_steps={max_episode_steps} (gymnasium's "
+                f"time limit, the id's default unless given) before their configured {horizon} steps; "
+                f"pass max_episode_steps={horizon} (or -1) to gymnasium.make_vec to keep them whole",
+                UserWarning, stacklevel=2)
+            self.sim.max_cycles = int(max_episode_steps)
 
     @property
     def public(self):
@@ -265,19 +313,15 @@ class TeamVectorEnv(VectorEnv):
         return self._view(obs), reward, terminated, truncated, infos
 
     def _infos(self, finished: np.ndarray | None) -> dict[str, Any]:
+        """The infos ``SyncVectorEnv`` would build, batched: the per-step values as whole
+        arrays, and the summaries of the envs that finished merged as Gymnasium's
+        ``_add_info`` would (:func:`~mrenvs.core.infos.add_vector_infos`, one key at a time),
+        so a step where none ends has no per-env Python work."""
         task = self.sim.task
-        info: dict[str, Any] = {"metrics": task.metrics()}
-        cost = task.cost()
-        if cost is not None:
-            info["cost"] = reduce_short_axis(np.add, cost, 1)
-            info["_cost"] = np.ones(self.num_envs, dtype=bool)
+        info = batched_info(step_values(task), self._ego_info)
         if finished is not None and len(finished):
-            episode = np.empty(self.num_envs, dtype=object)  # None everywhere
-            for i, summary in zip(finished.tolist(), task.summaries(finished)):
-                episode[i] = summary  # item by item: no array built from the list of dicts
-            mask = np.zeros(self.num_envs, dtype=bool)
-            mask[finished] = True
-            info["episode"], info["_episode"] = episode, mask
+            summaries = [{SUMMARY_KEY: s} for s in task.summaries(finished)]
+            info = add_vector_infos(info, summaries, finished.tolist(), self.num_envs)
         return info
 
     def render(self):
@@ -291,11 +335,14 @@ class TeamVectorEnv(VectorEnv):
 class EgoVectorEnv(TeamVectorEnv):
     """``num_envs`` ego envs in one batch: row ``e`` is the first agent of env ``e``; the
     teammates of every env run one batched policy, ``teammates`` (the task's registered
-    expert by default, see the module docs; ``gymnasium.make_vec`` on the Ego ids)."""
+    expert by default, see the module docs; ``gymnasium.make_vec`` on the Ego ids). Infos hold
+    the learner's values, ``(num_envs,)`` per name, as ``SyncVectorEnv`` over the ego env."""
+
+    _ego_info = True
 
     def __init__(self, task_cls: type[Task], num_envs: int = 1, render_mode: str | None = None,
-                 teammates: Any = "expert", **config: Any):
-        super().__init__(task_cls, num_envs, render_mode, **config)
+                 teammates: Any = "expert", max_episode_steps: int | None = None, **config: Any):
+        super().__init__(task_cls, num_envs, render_mode, max_episode_steps, **config)
         task = self.sim.task
         self.single_observation_space, self.single_action_space = ego_spaces(task)
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, num_envs)

@@ -11,6 +11,7 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
+from .infos import SUMMARY_KEY, agent_infos
 from .layout import Layout
 from .render import FrameRenderer, render_frame
 from .sim import BatchedSim
@@ -61,19 +62,6 @@ def check_render_mode(render_mode: str | None) -> str | None:
     if render_mode is not None and render_mode not in RENDER_MODES:
         raise ValueError(f"render_mode must be one of {RENDER_MODES} or None, got {render_mode!r}")
     return render_mode
-
-
-def per_agent_infos(task: Task, env_id: int, agents: list[str]) -> list[dict[str, Any]]:
-    """Per-step info dicts of one env: metrics (and cost) per agent."""
-    metrics = {k: v[env_id] for k, v in task.metrics().items()}
-    cost = task.cost()
-    infos = []
-    for j, _agent in enumerate(agents):
-        info: dict[str, Any] = {"metrics": {k: float(v[j]) for k, v in metrics.items()}}
-        if cost is not None:
-            info["cost"] = float(cost[env_id, j])
-        infos.append(info)
-    return infos
 
 
 class MultiRobotParallelEnv(ParallelEnv):
@@ -146,8 +134,7 @@ class MultiRobotParallelEnv(ParallelEnv):
             self._renderer.clear()
             self._renderer.record()
         observations = dict(zip(self.agents, obs))
-        infos = dict(zip(self.agents, per_agent_infos(self.sim.task, 0, self.agents)))
-        return observations, infos
+        return observations, agent_infos(self.sim.task, 0, self.agents)
 
     def step(self, actions: dict[str, Any]):
         if self._needs_reset:
@@ -175,11 +162,11 @@ class MultiRobotParallelEnv(ParallelEnv):
         rewards = dict(zip(agents, rew[0].tolist()))
         terminations = dict(zip(agents, term[0].tolist()))
         truncations = dict(zip(agents, trunc[0].tolist()))
-        infos = dict(zip(agents, per_agent_infos(task, 0, agents)))
+        infos = agent_infos(task, 0, agents)
         if term[0].any() or trunc[0].any():
             summary = task.summary(0)
             for agent in agents:
-                infos[agent]["episode"] = summary
+                infos[agent][SUMMARY_KEY] = summary
             self.agents = []
         if self._renderer is not None:
             self._renderer.record()

@@ -130,7 +130,8 @@ class Task(ABC):
 
     @abstractmethod
     def metrics(self) -> dict[str, np.ndarray]:
-        """Per-step metrics, each ``(E, N)``, reported in ``infos[agent]["metrics"]``."""
+        """Per-step metrics, each ``(E, N)``, reported as flat ``infos[agent][name]`` floats by
+        every face (:mod:`mrenvs.core.infos`)."""
 
     def terminated(self) -> np.ndarray:
         """Per-agent terminal failures ``(E, N)``; by default the state turned non-finite."""

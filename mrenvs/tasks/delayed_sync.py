@@ -71,9 +71,9 @@ field              width  quantity               meaning
 Bounds (values saturate there): ``|q| <= 4 pi``, positions 3 m, errors 4 m, ``x_d``
 10 m, ``x_d'`` 50 m/s, ``x_d''`` 500 m/s^2, ``r_f`` 100 m/s, ``e_f`` 10 m.
 
-**Privileged data** (not in observations): ``infos[agent]["privileged"]`` of the
-PettingZoo faces holds ``dq`` (joint velocities), ``dx`` (EE velocity), ``x``,
-``neighbour_e``/``neighbour_r_f`` (the in-neighbour's *undelayed* message),
+**Privileged data** (not in observations): with ``privileged_info=True`` (default False),
+``infos[agent]["privileged"]`` of the PettingZoo faces holds ``dq`` (joint velocities),
+``dx`` (EE velocity), ``x``, ``neighbour_e``/``neighbour_r_f`` (the in-neighbour's *undelayed* message),
 ``neighbour_x``, ``delay`` ``T_ij(t)`` and ``theta`` (true parameters). Batched:
 ``task.privileged()`` (``env.unwrapped.sim.task`` on the Gymnasium faces).
 
@@ -93,13 +93,13 @@ Reward of arm ``i`` per control period, summed over the env step (spec §13)::
     -dt [ (|e_i| / 0.01)^2 + (|e_i - e_j^D| / 0.005)^2 + (s_i / 0.05)^2
                   + effort_weight |tau_i|^2 ],   s_i = q_i3 - q_i2 + 0.5 q_i1
 
-Per-step metrics (``infos[agent]["metrics"]``): ``tracking_error`` ``|e_i|`` (m),
+Per-step metrics (flat: ``infos[agent][name]``, floats): ``tracking_error`` ``|e_i|`` (m),
 ``sync_error`` ``|e_i(t) - e_j(t - T_ij(t))|`` on the edge into arm ``i`` (m),
 ``ee_distance`` ``|x_i - x_j|`` to the in-neighbour (m, privileged physical disagreement),
 ``max_pair_distance`` (largest ``|x_i - x_k|`` over all pairs, m), ``subtask_error``
 ``s_i`` (rad), ``torque_norm`` ``|tau_i|`` (N m), ``delay`` ``T_ij(t)`` (s).
 
-Episode summary (``infos[agent]["episode"]`` at the last step; spec §13), RMS and max over
+Episode summary (``infos[agent]["episode_summary"]`` at the last step; spec §13), RMS and max over
 the last ``metric_window`` seconds (10 s) of the horizon: ``rms_tracking_error`` (worst
 arm) and per arm, ``rms_sync_error`` (worst edge) and per edge, ``rms_subtask_error``
 (worst arm) and per arm, ``rms_ee_distance`` per pair, ``max_*`` counterparts, effort
@@ -133,6 +133,7 @@ key                       default          meaning
 ``init_noise_deg``        0.0              uniform joint noise on ``q(0)`` (deg; draws with
                                            ``sigma_min(J) < 0.1`` m are rejected), 0: the
                                            spec's evaluation configuration
+``privileged_info``       False            add ``infos[agent]["privileged"]`` (PettingZoo)
 ``center``                (0.6, 0.9)       centre of the desired circle (m)
 ``radius``                0.1              its radius (m)
 ``omega``                 1.0              its rate (rad/s, clockwise)
@@ -266,10 +267,14 @@ class DelayedSyncConfig(TaskConfig):
     effort_weight: float = 0.01
     max_joint_speed: float = 50.0
     min_singular_value: float = 0.02
+    # opt-in: the true states in every step's infos are a lot of data and not a policy's input
+    privileged_info: bool = False
 
     def validate(self) -> None:
         super().validate()
         check_int(self, "n_agents", 2)
+        if not isinstance(self.privileged_info, bool):
+            raise ConfigError(f"privileged_info must be True or False, got {self.privileged_info!r}")
         check_choice(self, "ring", ("paper", "reverse"))
         check_choice(self, "filter_reading", ("reconstructed", "literal"))
         check_choice(self, "estimate", ("under", "over", "exact"))

@@ -78,13 +78,14 @@ Termination (failure, spec §8.4): ``z`` leaves the PPF funnel (strict inequalit
 enemy leaves the forward half-plane (``|e_w| >= pi/2``) or the state is non-finite.
 Truncation: ``episode_time`` (60 s Example 1, 50 s Example 2, spec R17) or ``max_cycles``.
 
-Per-step metrics (``infos[agent]["metrics"]``): ``e_v``, ``e_omega``, ``z_v``, ``z_omega``,
+Per-step metrics (flat ``infos[agent][name]`` floats):
+``e_v``, ``e_omega``, ``z_v``, ``z_omega``,
 ``funnel_margin`` / ``band_margin`` (smallest distance of ``z`` to the funnel / band
 bounds, negative outside), ``band_violation`` (``max(0, -band_margin)``), ``outside_band``,
 ``transmit_v``, ``transmit_omega``, ``u1``, ``u2`` (applied wheel torques), ``at_limit``,
 ``wheel_radius`` (privileged: the plant's current radius).
 
-Episode summary (``infos[agent]["episode"]``, spec §8.6): ``failure`` (bool),
+Episode summary (``infos[agent]["episode_summary"]``, spec §8.6): ``failure`` (bool),
 ``failure_time``, ``failure_reason``; ``safety_cost`` (cost sum), ``steps_outside_band``
 (unrestricted, from t = 0), ``time_outside_band``, ``steps_outside_funnel``,
 ``time_outside_funnel``; ``min_e_v``,

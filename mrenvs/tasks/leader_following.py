@@ -66,11 +66,11 @@ Reward of follower ``i`` per step: minus the stage cost of eq. 14 over the step
 
     r_i = -int_t^{t+dt} ( X_i(s)^T X_i(s) + U_i^T U_i ) ds
 
-Per-step metrics (``infos[agent]["metrics"]``, spec §10), from the current (not
+Per-step metrics (flat ``infos[agent][name]`` floats, spec §10), from the current (not
 sampled) state: ``formation_error`` (``||X_i(t)||``), ``position_error`` (m),
 ``heading_error`` (rad), ``min_distance`` (to the nearest other robot, leader
 included, m), ``fresh`` (1 at a sampling instant). At the last step
-``infos[agent]["episode"]`` holds the episode summary: final and time-averaged
+``infos[agent]["episode_summary"]`` holds the episode summary: final and time-averaged
 errors, ``formation_error_at`` 10/50/100 s, settling times (``||X|| <= 0.01`` and
 ``<= 2 %`` of ``||X_i(0)||``), cost ``J`` (eq. 14), control effort, fraction of time
 saturated, max ``|U_j|``, steady-state error (mean ``||X_i||`` over the last 20 s),

@@ -108,12 +108,13 @@ Reward of ``arm_i`` per env step (spec §19), summed over its control periods::
 Cost (Safety-Gymnasium style): fraction of the step's control periods in which
 ``e_x,i`` is outside the funnel.
 
-Per-step metrics (``infos[agent]["metrics"]``): ``tracking_error`` (max over joints of
+Per-step metrics (flat ``infos[agent][name]`` floats):
+``tracking_error`` (max over joints of
 ``|q_i - x0|``, rad), ``velocity_error`` (``|q_i' - v0|``), ``consensus_error``
 (``|e_x,i|``), ``funnel_margin`` (min over joints of ``1 - |e_x|/eta``), ``torque``
 (``|Q(u_i)|``, N m), ``observer_error`` (``|x_hat_i - x0|``).
 
-Episode summary (``infos[agent]["episode"]``, spec §17): ``error_at_T``, ``error_at_1s``,
+Episode summary (``infos[agent]["episode_summary"]``, spec §17): ``error_at_T``, ``error_at_1s``,
 ``error_at_5s`` (max over followers and joints of ``|q - x0|``; ``None`` if the episode
 is shorter) with per-channel signed lists (``tracking_error_at_T`` ... ``[follower][joint]``),
 the same for velocities and ``e_x``; ``rms_error_after_T`` (RMS of ``q - x0`` over

@@ -51,10 +51,11 @@ Reward of robot ``i`` per step::
 with ``radius_error_i = | ||p_i - p_0|| - r |`` (m) and
 ``spacing_error_i = |phi_(i+)i - 2 pi / N|`` (rad).
 
-Per-step metrics (``infos[agent]["metrics"]``): ``radius_error`` (m),
+Per-step metrics (flat ``infos[agent][name]`` floats):
+``radius_error`` (m),
 ``spacing_error`` (rad), ``separation_angle`` (``phi_(i+)i``, rad),
 ``next_distance`` (``||p_i - p_(i+)||``, m), ``min_distance`` (to the nearest other
-robot, m). At the last step ``infos[agent]["episode"]`` holds the episode summary of
+robot, m). At the last step ``infos[agent]["episode_summary"]`` holds the episode summary of
 spec §8 (final errors, settling times, effort, peaks, collisions, switches, orbit rate).
 
 Termination: only a non-finite state. Truncation: ``episode_time`` (150 s, the

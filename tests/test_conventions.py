@@ -1,0 +1,316 @@
+"""The faces follow Gymnasium, PettingZoo and SB3 conventions through episodes that end.
+
+Every task and Gymnasium id, with short episodes (``max_cycles``) so that standard loops
+and wrappers cross several episode ends: SuperSuit + SB3 PPO, Gymnasium's and SB3's
+episode-statistics wrappers (which own the ``"episode"`` key), native vector infos against
+``SyncVectorEnv``'s, ``max_episode_steps``, seeded default starts, flat per-step infos and
+TorchRL's PettingZoo wrapper (skipped without torchrl). Formats: :mod:`mrenvs.core.infos`.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import mrenvs
+from mrenvs.core.infos import SUMMARY_KEY
+
+GYM_IDS = [g for n in mrenvs.TASKS for g in mrenvs.task_entry(n).gym_ids]
+SHORT = 8  # env steps per episode: several episode ends in a few dozen steps
+
+
+def _task_cls(gym_id):
+    return next(mrenvs.task_module(n).Task for n in mrenvs.TASKS if gym_id in mrenvs.task_entry(n).gym_ids)
+
+
+def _default_kwargs(gym_id):
+    face = next(mrenvs.task_entry(n).gym_ids[gym_id] for n in mrenvs.TASKS
+                if gym_id in mrenvs.task_entry(n).gym_ids)
+    return {} if isinstance(face, str) else face[1]
+
+
+# ---- PettingZoo ------------------------------------------------------------------
+@pytest.mark.parametrize("name", mrenvs.TASKS)
+def test_pettingzoo_infos_are_flat_floats_with_fixed_keys(name):
+    env = mrenvs.parallel_env(name, max_cycles=SHORT)
+    _, infos = env.reset(seed=0)
+    keys = {a: set(info) for a, info in infos.items()}
+    task = env.sim.task
+    expected = set(task.metrics()) | ({"cost"} if task.cost() is not None else set())
+    rng = np.random.default_rng(0)
+    for t in range(SHORT):
+        assert all(keys[a] == expected for a in env.possible_agents)
+        for info in infos.values():
+            assert all(type(v) is float for v in info.values())
+        assert not any(SUMMARY_KEY in info for info in infos.values())
+        actions = {a: rng.uniform(-1, 1, env.action_space(a).shape).astype(np.float32) for a in env.agents}
+        _, _, term, trunc, infos = env.step(actions)
+        end = {a: info.pop(SUMMARY_KEY, None) for a, info in infos.items()}
+        if t < SHORT - 1:
+            assert all(s is None for s in end.values())
+    assert all(term[a] or trunc[a] for a in env.possible_agents)
+    assert all(isinstance(s, dict) and s for s in end.values())  # the summary, at the end only
+    assert all(set(info) == expected for info in infos.values())
+
+
+@pytest.mark.parametrize("name", mrenvs.TASKS)
+def test_aec_infos_carry_the_summary_at_the_end(name):
+    env = mrenvs.aec_env(name, max_cycles=3)
+    env.reset(seed=0)
+    seen = []
+    for agent in env.agent_iter():
+        obs, rew, term, trunc, info = env.last()
+        seen.append(SUMMARY_KEY in info)
+        assert SUMMARY_KEY in info or not (term or trunc)
+        assert all(isinstance(v, float) for k, v in info.items() if k != SUMMARY_KEY)
+        env.step(None if term or trunc else env.action_space(agent).sample())
+    assert any(seen)
+
+
+def test_delayed_sync_privileged_info_is_opt_in():
+    _, infos = mrenvs.parallel_env("delayed_sync").reset(seed=0)
+    assert not any("privileged" in info for info in infos.values())
+    _, infos = mrenvs.parallel_env("delayed_sync", privileged_info=True).reset(seed=0)
+    assert infos["arm_1"]["privileged"]["theta"].ndim == 1
+    with pytest.raises(mrenvs.ConfigError, match="privileged_info"):
+        mrenvs.parallel_env("delayed_sync", privileged_info="yes")
+
+
+@pytest.mark.filterwarnings("ignore:The `render_mode` attribute is not defined")  # SuperSuit's
+@pytest.mark.parametrize("name", mrenvs.TASKS)
+def test_supersuit_sb3_ppo_learns_through_episode_ends(name):
+    ss = pytest.importorskip("supersuit")
+    sb3 = pytest.importorskip("stable_baselines3")
+    venv = ss.pettingzoo_env_to_vec_env_v1(mrenvs.parallel_env(name, max_cycles=SHORT))
+    venv = ss.concat_vec_envs_v1(venv, 1, num_cpus=0, base_class="stable_baselines3")
+    # SB3's episode records (info["episode"] = r, l, t): the task's summary is elsewhere
+    venv = sb3.common.vec_env.VecMonitor(venv)
+    # no seed=: SB3 would call ConcatVecEnv.seed, which SuperSuit does not define
+    sb3.common.utils.set_random_seed(0)
+    model = sb3.PPO("MlpPolicy", venv, n_steps=16, batch_size=16, n_epochs=1, device="cpu",
+                    policy_kwargs={"net_arch": [8]})
+    model.learn(total_timesteps=4 * SHORT * venv.num_envs)
+    assert len(model.ep_info_buffer) >= 3  # several episode ends recorded by SB3
+    assert all(ep["l"] == SHORT for ep in model.ep_info_buffer)
+    venv.close()
+
+
+# ---- Gymnasium single env ------------------------------------------------------------
+def _run_to_end(env, seed=0):
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    for _ in range(10 * SHORT):
+        _, _, term, trunc, info = env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
+        if term or trunc:
+            return info
+    raise AssertionError("the episode did not end")
+
+
+@pytest.mark.parametrize("gym_id", GYM_IDS)
+def test_record_episode_statistics_and_monitor_keep_the_summary(gym_id):
+    from gymnasium.wrappers import RecordEpisodeStatistics
+
+    info = _run_to_end(RecordEpisodeStatistics(gymnasium.make(gym_id, max_cycles=SHORT)))
+    assert set(info["episode"]) == {"r", "l", "t"} and info["episode"]["l"] == SHORT
+    assert isinstance(info[SUMMARY_KEY], dict) and info[SUMMARY_KEY]
+    monitor = pytest.importorskip("stable_baselines3.common.monitor")
+    info = _run_to_end(monitor.Monitor(gymnasium.make(gym_id, max_cycles=SHORT)))
+    assert {"r", "l", "t"} <= set(info["episode"]) and info["episode"]["l"] == SHORT
+    assert isinstance(info[SUMMARY_KEY], dict) and info[SUMMARY_KEY]
+
+
+@pytest.mark.parametrize("gym_id", GYM_IDS)
+def test_gymnasium_infos_are_flat_numeric_with_fixed_keys(gym_id):
+    env = gymnasium.make(gym_id, max_cycles=SHORT)
+    ego = "Ego" in gym_id
+    _, info = env.reset(seed=0)
+    keys = set(info)
+    n = len(env.unwrapped.possible_agents)
+    for _ in range(SHORT):
+        for value in info.values():
+            assert type(value) is float if ego else (value.dtype == np.float64 and value.shape == (n,))
+        _, _, term, trunc, info = env.step(env.action_space.sample())
+        summary = info.pop(SUMMARY_KEY, None)
+        assert set(info) == keys and (summary is not None) == (term or trunc)
+    assert summary is not None
+
+
+@pytest.mark.parametrize("gym_id", GYM_IDS)
+def test_max_episode_steps_is_the_default_horizon(gym_id):
+    spec = gymnasium.spec(gym_id)
+    task_cls = _task_cls(gym_id)
+    cfg = task_cls.Config.from_kwargs(**_default_kwargs(gym_id))
+    assert spec.max_episode_steps == cfg.horizon_steps(task_cls.default_episode_time)
+    env = gymnasium.make(gym_id)
+    assert env.unwrapped.sim.max_cycles == spec.max_episode_steps
+    # a shorter configuration ends by itself, with its summary, long before the TimeLimit
+    info = _run_to_end(gymnasium.make(gym_id, max_cycles=SHORT))
+    assert SUMMARY_KEY in info
+
+
+def test_a_longer_episode_than_the_spec_is_not_cut_silently():
+    gym_id = "mrenvs/LeaderFollowing-v0"
+    limit = gymnasium.spec(gym_id).max_episode_steps
+    env = gymnasium.make(gym_id, max_cycles=limit + 5)
+    env.reset(seed=0)
+    zero = np.zeros(env.action_space.shape, np.float32)
+    for _ in range(limit):
+        _, _, term, trunc, info = env.step(zero)
+    assert trunc and SUMMARY_KEY not in info  # gymnasium's TimeLimit cut it
+    with pytest.warns(UserWarning, match=f"max_episode_steps={limit + 5}"):
+        env.reset(seed=0)
+    # the documented remedy keeps the whole episode
+    env = gymnasium.make(gym_id, max_cycles=limit + 5, max_episode_steps=limit + 5)
+    assert env.spec.max_episode_steps == limit + 5
+    # the vector face receives the limit from make_vec and says so
+    with pytest.warns(UserWarning, match="max_episode_steps"):
+        venv = gymnasium.make_vec(gym_id, num_envs=2, max_cycles=limit + 5)
+    assert venv.sim.max_cycles == limit
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        venv = gymnasium.make_vec(gym_id, num_envs=2, max_cycles=limit + 5, max_episode_steps=limit + 5)
+    assert venv.sim.max_cycles == limit + 5
+
+
+@pytest.mark.parametrize("gym_id", GYM_IDS)
+def test_default_reset_draws_a_seeded_start(gym_id):
+    env = gymnasium.make(gym_id)
+    a1, _ = env.reset(seed=1)
+    b1, _ = env.reset(seed=2)
+    a2, _ = env.reset(seed=1)
+    assert not np.array_equal(a1, b1)
+    np.testing.assert_array_equal(a1, a2)
+    state = env.unwrapped.sim.state()[0]
+    env.reset(seed=2)
+    assert not np.array_equal(state, env.unwrapped.sim.state()[0])
+
+
+# ---- Gymnasium vector envs ---------------------------------------------------------
+def _assert_same_info(a, b, where=""):
+    assert list(a) == list(b), where
+    for key in a:
+        x, y = a[key], b[key]
+        if isinstance(x, dict):
+            _assert_same_info(x, y, f"{where}/{key}")
+            continue
+        assert type(x) is type(y) and x.dtype == y.dtype and x.shape == y.shape, f"{where}/{key}"
+        if x.dtype == object:
+            assert all(_same(u, v) for u, v in zip(x, y)), f"{where}/{key}"
+        else:
+            np.testing.assert_array_equal(x, y, err_msg=f"{where}/{key}")
+
+
+def _same(u, v):
+    if isinstance(u, float) and isinstance(v, float):
+        return u == v or (u != u and v != v)
+    if isinstance(u, (list, tuple)):
+        return type(u) is type(v) and len(u) == len(v) and all(_same(p, q) for p, q in zip(u, v))
+    return type(u) is type(v) and bool(np.all(np.asarray(u == v)) or u is v)
+
+
+@pytest.mark.parametrize("gym_id", GYM_IDS)
+def test_native_vector_infos_are_sync_vector_infos(gym_id):
+    # bit for bit: same keys, order, dtypes, shapes and values, summaries included
+    kwargs = {"max_cycles": 5}
+    native = gymnasium.make_vec(gym_id, num_envs=3, vectorization_mode="vector_entry_point", **kwargs)
+    sync = gymnasium.make_vec(gym_id, num_envs=3, vectorization_mode="sync", **kwargs)
+    (_, i1), (_, i2) = native.reset(seed=3), sync.reset(seed=3)
+    _assert_same_info(i1, i2, "reset")
+    rng = np.random.default_rng(0)
+    ends = 0
+    for t in range(13):  # two episode ends and their autoresets
+        a = rng.uniform(-1, 1, native.action_space.shape).astype(np.float32)
+        r1, r2 = native.step(a), sync.step(a)
+        _assert_same_info(r1[4], r2[4], f"step {t}")
+        ends += SUMMARY_KEY in r1[4]
+        if SUMMARY_KEY in r1[4]:
+            np.testing.assert_array_equal(r1[4]["_" + SUMMARY_KEY], r1[2] | r1[3])
+    assert ends >= 2
+    native.close()
+    sync.close()
+
+
+@pytest.mark.parametrize("gym_id", GYM_IDS)
+def test_vector_record_episode_statistics(gym_id):
+    from gymnasium.wrappers.vector import RecordEpisodeStatistics
+
+    venv = RecordEpisodeStatistics(gymnasium.make_vec(gym_id, num_envs=2, max_cycles=SHORT))
+    venv.reset(seed=0)
+    for t in range(1, SHORT + 1):  # a failure (termination) may end an episode early
+        _, _, term, trunc, info = venv.step(venv.action_space.sample())
+        done = term | trunc
+        if done.any():
+            np.testing.assert_array_equal(info["_episode"], done)
+            np.testing.assert_array_equal(info["_" + SUMMARY_KEY], done)
+            np.testing.assert_array_equal(info["episode"]["l"][done], t)
+            assert "r" in info["episode"] and "t" in info["episode"]
+            return
+    raise AssertionError("no episode ended")
+
+
+# ---- TorchRL -----------------------------------------------------------------------
+@pytest.mark.parametrize("name", mrenvs.TASKS)
+def test_torchrl_pettingzoo_wrapper(name):
+    try:
+        from torchrl.envs import PettingZooWrapper
+        from torchrl.envs.utils import check_env_specs
+    except ImportError:
+        pytest.skip("torchrl is not installed (it would replace this environment's torch)")
+    # TorchRL builds its info specs from the reset infos: flat floats with fixed keys
+    env = PettingZooWrapper(mrenvs.parallel_env(name), use_mask=False)
+    check_env_specs(env)
+    env.rollout(5)
+
+
+# ---- the batched merge of finished envs' infos equals Gymnasium's _add_info -------------
+
+_leaf = st.one_of(st.integers(-5, 5), st.floats(-1e3, 1e3), st.booleans(), st.none(),
+                  st.text(max_size=3), st.lists(st.floats(-1, 1), max_size=3))
+# keys a, b hold leaves and c, d dicts in every env (as a task's summaries do)
+_infos = st.fixed_dictionaries({}, optional={
+    "a": _leaf, "b": _leaf,
+    "c": st.dictionaries(st.sampled_from(["x", "y"]), _leaf, max_size=2),
+    "d": st.dictionaries(st.sampled_from(["x", "y"]), _leaf, max_size=2)})
+
+
+class _Merger(gymnasium.vector.VectorEnv):
+    def __init__(self, num_envs: int) -> None:
+        self.num_envs = num_envs
+
+
+def _same_vector_info(a: dict, b: dict) -> None:
+    assert list(a) == list(b)
+    for key in a:
+        if isinstance(a[key], dict):
+            _same_vector_info(a[key], b[key])
+        else:
+            assert a[key].dtype == b[key].dtype and a[key].shape == b[key].shape, key
+            assert [repr(v) for v in a[key].tolist()] == [repr(v) for v in b[key].tolist()], key
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(_infos, min_size=1, max_size=4), st.integers(0, 2))
+def test_add_vector_infos_equals_gymnasiums_add_info(env_infos, offset):
+    from mrenvs.core.infos import add_vector_infos
+
+    num_envs = len(env_infos) + offset + 1
+    ids = [k + offset for k in range(len(env_infos))]
+    merger = _Merger(num_envs)
+    start = {"m": np.ones((num_envs, 2)), "_m": np.ones(num_envs, dtype=bool)}
+    want = {k: v.copy() for k, v in start.items()}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # NumPy's casts of floats into int arrays
+        try:
+            for i, info in zip(ids, env_infos):
+                want = merger._add_info(want, info, i)
+        except (TypeError, ValueError):  # e.g. None into an int column: so must ours fail
+            with pytest.raises((TypeError, ValueError)):
+                add_vector_infos({k: v.copy() for k, v in start.items()}, env_infos, ids, num_envs)
+            return
+        got = add_vector_infos({k: v.copy() for k, v in start.items()}, env_infos, ids, num_envs)
+    _same_vector_info(got, want)
