@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from vector_infos import assert_same_infos
 
 import mrenvs
 from mrenvs.core.infos import SUMMARY_KEY
@@ -283,16 +284,6 @@ class _Merger(gymnasium.vector.VectorEnv):
         self.num_envs = num_envs
 
 
-def _same_vector_info(a: dict, b: dict) -> None:
-    assert list(a) == list(b)
-    for key in a:
-        if isinstance(a[key], dict):
-            _same_vector_info(a[key], b[key])
-        else:
-            assert a[key].dtype == b[key].dtype and a[key].shape == b[key].shape, key
-            assert [repr(v) for v in a[key].tolist()] == [repr(v) for v in b[key].tolist()], key
-
-
 @settings(max_examples=150, deadline=None)
 @given(st.lists(_infos, min_size=1, max_size=4), st.integers(0, 2))
 def test_add_vector_infos_equals_gymnasiums_add_info(env_infos, offset):
@@ -313,4 +304,4 @@ def test_add_vector_infos_equals_gymnasiums_add_info(env_infos, offset):
                 add_vector_infos({k: v.copy() for k, v in start.items()}, env_infos, ids, num_envs)
             return
         got = add_vector_infos({k: v.copy() for k, v in start.items()}, env_infos, ids, num_envs)
-    _same_vector_info(got, want)
+    assert_same_infos(got, want)

@@ -12,6 +12,7 @@ import warnings
 import gymnasium
 import numpy as np
 import pytest
+from vector_infos import assert_same_infos
 
 import mrenvs
 from baselines import EXPERTS, make_expert
@@ -673,22 +674,6 @@ def test_reset_rows_observe_eqs_5_7_and_funnel_at_t0(config):
             obs, *_ = venv.step(rng.uniform(-1, 1, venv.action_space.shape).astype(np.float32))
     assert checked > 12  # the whole batch once, then the restarts of failed envs
     venv.close()
-
-
-def assert_same_infos(native: dict, sync: dict) -> None:
-    """Same keys, dtypes, shapes and values (NaN equal to NaN), recursively."""
-    assert sorted(native) == sorted(sync)
-    for key, value in native.items():
-        other = sync[key]
-        if isinstance(value, dict):
-            assert isinstance(other, dict), key
-            assert_same_infos(value, other)
-            continue
-        assert value.dtype == other.dtype and value.shape == other.shape, key
-        if value.dtype == object:
-            assert [repr(v) for v in value] == [repr(v) for v in other], key
-        else:
-            np.testing.assert_array_equal(value, other, err_msg=key)
 
 
 def test_staggered_autoresets_match_single_envs_bit_for_bit():

@@ -24,6 +24,7 @@ from pettingzoo.test import (
     state_test,
 )
 from pettingzoo.utils.conversions import parallel_to_aec
+from vector_infos import assert_same_infos
 
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # the example is a package under examples/, not installed
@@ -92,22 +93,6 @@ def test_gymnasium_check_env(gym_id, cfg):
     env = gymnasium.make(gym_id, **cfg)
     check_env(env.unwrapped)
     env.close()
-
-
-def assert_same_infos(native: dict, sync: dict) -> None:
-    """Same keys, dtypes, shapes and values (NaN equal to NaN), recursively."""
-    assert sorted(native) == sorted(sync)
-    for key, value in native.items():
-        other = sync[key]
-        if isinstance(value, dict):
-            assert isinstance(other, dict), key
-            assert_same_infos(value, other)
-            continue
-        assert value.dtype == other.dtype and value.shape == other.shape, key
-        if value.dtype == object:
-            assert [repr(v) for v in value] == [repr(v) for v in other], key
-        else:
-            np.testing.assert_array_equal(value, other, err_msg=key)
 
 
 def test_batch_rows_are_bit_identical_to_single_envs(gym_id):
