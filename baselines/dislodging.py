@@ -38,7 +38,6 @@ learned policy can be compared at equal communication.
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable
 from typing import Any
 
@@ -47,52 +46,8 @@ import numpy as np
 from mrenvs.core.parallel import PublicInfo
 from mrenvs.network.triggers import RelativeThresholdTrigger
 from mrenvs.tasks.dislodging import ENEMY, PURSUER, channel_action
+from mrenvs.tasks.dislodging_gains import GAINS, sig, transformation
 from mrenvs.tasks.dislodging_scenario import nominal_enemy_velocity
-
-
-@dataclasses.dataclass(frozen=True)
-class DislodgingGains:
-    """Tables 3 / 6 (spec §6.2); per channel ``(v, w)`` pairs."""
-
-    xi: float
-    k1: tuple[float, float]       # k11i = k21i
-    k2: tuple[float, float]       # k12i = k22i
-    f: tuple[float, float]
-    eta: tuple[float, float]      # eta_i1 = eta_i2
-    kappa: tuple[float, float]    # kappa_i = h_i
-    K_v: tuple[float, ...]
-    K_w: tuple[float, ...]
-    chi: float
-    Q: float
-    lam_up: tuple[float, float]
-    lam_lo: tuple[float, float]
-    vartheta: tuple[float, float]
-    sigma: tuple[float, float]
-    g: tuple[float, float]
-
-
-GAINS = {
-    1: DislodgingGains(xi=74 / 101, k1=(34, 28), k2=(3, 2), f=(2, 4), eta=(2.2, 1.3),
-                       kappa=(0.2, 0.3), K_v=(0.1, 0.1, 0.1, 0.01), K_w=(0.1, 0.1, 0.1, 0.02),
-                       chi=4.0, Q=20.0, lam_up=(4, 2), lam_lo=(1, 1), vartheta=(5, 2.6),
-                       sigma=(0.006, 0.001), g=(0.01, 0.001)),
-    2: DislodgingGains(xi=68 / 101, k1=(60, 42), k2=(4, 3), f=(1.2, 1.4), eta=(0.6, 1.7),
-                       kappa=(0.1, 0.1), K_v=(0.1, 0.1, 0.1, 0.03), K_w=(0.1, 0.1, 0.1, 0.01),
-                       chi=3.0, Q=20.0, lam_up=(4, 2), lam_lo=(1, 1), vartheta=(2, 2),
-                       sigma=(0.005, 0.001), g=(0.015, 0.01)),
-}
-
-
-def sig(s: np.ndarray, p: float) -> np.ndarray:
-    """``sign(s) |s|^p`` (spec §9.2: real odd root, never NaN for s < 0)."""
-    return np.sign(s) * np.abs(s) ** p
-
-
-def transformation(t: np.ndarray, chi: float, Q: float) -> tuple[np.ndarray, np.ndarray]:
-    """``l(t)`` and ``l'/l`` (eq. 16, R4), overflow-free form."""
-    e = np.exp(-chi * np.asarray(t, dtype=float))
-    l = 1.0 / ((1 - 1 / Q) * e + 1 / Q)
-    return l, chi * (1 - l / Q)
 
 
 class DislodgingExpert:

@@ -9,9 +9,9 @@ Two steps:
 1. Run one episode of the task's paper scenario under the expert with
    :func:`mrenvs.recording.rollout`, which records every per-step metric, and draw the
    task's main error signal per agent with matplotlib (``<task>_main_error.png``).
-2. Call the reproduction app, ``mrenvs.reproduce.draw_paper_figures(task, out_dir)``,
+2. Call the reproduction app, ``baselines.reproduce.draw_paper_figures(task, out_dir)``,
    which re-runs the expert on the paper's scenario (keywords override it) and writes the
-   paper's figures as PNG pages (``python -m mrenvs.reproduce TASK OUT_DIR`` from a shell).
+   paper's figures as PNG pages (``python -m baselines.reproduce TASK OUT_DIR`` from a shell).
 
 ``--quick`` shortens the episode (``--episode-time``, default 10 s) and passes the same
 horizon to ``draw_paper_figures``. Prints the episode summary's main metrics and the path
@@ -25,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
+import baselines.reproduce
 import mrenvs
-import mrenvs.reproduce
 from baselines import make_expert
 from mrenvs.recording import rollout
 
@@ -87,7 +87,7 @@ def main(argv: list[str] | None = None) -> list[Path]:
 
     if not args.no_paper_figures:
         horizon = {"episode_time": args.episode_time} if args.quick else {}
-        written += mrenvs.reproduce.draw_paper_figures(args.task, out, **horizon)
+        written += baselines.reproduce.draw_paper_figures(args.task, out, **horizon)
     for path in written:
         print(f"wrote {path} ({Path(path).stat().st_size // 1024} KB)")
     return written

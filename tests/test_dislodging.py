@@ -23,6 +23,8 @@ from baselines.dislodging import (
     sig,
     transformation,
 )
+from baselines.reproduce import draw_paper_figures
+from baselines.reproduce.dislodging import run_expert
 from mrenvs.core.config import ConfigError
 from mrenvs.core.infos import SUMMARY_KEY
 from mrenvs.core.parallel import public_info
@@ -30,8 +32,6 @@ from mrenvs.core.sim import BatchedSim
 from mrenvs.core.validation import ActionError
 from mrenvs.network.triggers import ChangeDetector, RelativeThresholdTrigger
 from mrenvs.recording import vector_summaries
-from mrenvs.reproduce import draw_paper_figures
-from mrenvs.reproduce.dislodging import run_expert
 from mrenvs.robots import DynamicUnicycle
 from mrenvs.robots.dynamic_unicycle import WheelRadiusDisturbance
 from mrenvs.tasks.dislodging import ENEMY, OBS_LAYOUT, PURSUER, RECORD_LAYOUT, Dislodging, DislodgingConfig

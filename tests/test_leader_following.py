@@ -12,6 +12,7 @@ import pytest
 
 import mrenvs
 from baselines import make_expert, make_expert_core
+from baselines.reproduce import run_expert
 from mrenvs import ActionError, ConfigError
 from mrenvs.core.infos import SUMMARY_KEY
 from mrenvs.core.parallel import public_info
@@ -19,7 +20,6 @@ from mrenvs.core.sim import BatchedSim
 from mrenvs.leader_following_v0 import parallel_env
 from mrenvs.network.sampling import SamplingClock, ZeroOrderHold
 from mrenvs.recording import vector_summaries
-from mrenvs.reproduce import run_expert
 from mrenvs.tasks.leader_following import (
     OBS_LAYOUT,
     LeaderFollowing,
@@ -615,7 +615,7 @@ def test_rgb_frames_and_state():
 
 @pytest.mark.slow
 def test_paper_figures(tmp_path):
-    from mrenvs.reproduce import draw_paper_figures
+    from baselines.reproduce import draw_paper_figures
 
     paths = draw_paper_figures("leader_following", tmp_path)
     assert len(paths) == 4

@@ -13,6 +13,7 @@ import pytest
 
 import mrenvs
 from baselines import make_expert, make_expert_core
+from baselines.reproduce import draw_paper_figures, run_expert
 from mrenvs import ActionError, ConfigError
 from mrenvs.core.infos import SUMMARY_KEY
 from mrenvs.core.parallel import public_info
@@ -26,7 +27,6 @@ from mrenvs.network.graphs import (
     reachable_from_leader,
 )
 from mrenvs.network.quantizers import HysteresisQuantizer, hysteresis_ladder
-from mrenvs.reproduce import draw_paper_figures, run_expert
 from mrenvs.robots import PlanarArm, two_link_arm
 from mrenvs.tasks.manipulator_consensus import (
     GRAPH_A,

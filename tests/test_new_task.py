@@ -205,7 +205,7 @@ def test_expert_rows_are_single_envs():
 def registered(monkeypatch):
     """What registering the example would do: its name in ``mrenvs.TASK_MODULES`` (and so in
     ``mrenvs.TASKS``), its expert in ``baselines.EXPERTS`` and the expert registry, its
-    reproduction module as ``mrenvs.reproduce.consensus``."""
+    reproduction module as ``baselines.reproduce.consensus``."""
     import baselines
     import mrenvs
     from mrenvs.core.policies import register_expert_factory
@@ -216,13 +216,13 @@ def registered(monkeypatch):
         monkeypatch.setattr(owner, "TASKS", (*mrenvs.TASKS, "consensus"), raising=False)
     monkeypatch.setitem(baselines.EXPERTS, "consensus", ConsensusExpert)
     register_expert_factory("consensus", ConsensusExpert)
-    monkeypatch.setitem(sys.modules, "mrenvs.reproduce.consensus", consensus_reproduce)
+    monkeypatch.setitem(sys.modules, "baselines.reproduce.consensus", consensus_reproduce)
     yield
 
 
 def test_generic_reproduction_runs_the_example(registered, tmp_path):
     import mrenvs
-    from mrenvs.reproduce import draw_paper_figures, run_expert
+    from baselines.reproduce import draw_paper_figures, run_expert
 
     assert mrenvs.task_entry("consensus") is consensus.ENTRY
     run = run_expert("consensus", {"episode_time": 5.0}, num_envs=2, record=True, record_every=5)

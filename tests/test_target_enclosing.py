@@ -9,10 +9,10 @@ import pytest
 
 import mrenvs
 from baselines import make_expert
+from baselines.reproduce import draw_paper_figures, run_expert
 from mrenvs import ConfigError
 from mrenvs.core.sim import BatchedSim
 from mrenvs.recording import rollout, vector_summaries
-from mrenvs.reproduce import draw_paper_figures, run_expert
 from mrenvs.target_enclosing_v0 import Task, parallel_env
 from mrenvs.tasks.target_enclosing import TWO_PI, separation_angles
 from mrenvs.tasks.target_enclosing_geometry import _wrap_sum
@@ -73,7 +73,7 @@ def test_episode_statistics_match_the_recorded_signals(paper_run):
 
 
 def test_reproduction_app_draws_the_paper_figures(tmp_path):
-    """``mrenvs.reproduce`` draws Figs. 2-7 (a 10 s run here; the paper's is 150 s)."""
+    """``baselines.reproduce`` draws Figs. 2-7 (a 10 s run here; the paper's is 150 s)."""
     paths = draw_paper_figures("target_enclosing", tmp_path, episode_time=10.0)
     assert [p.name for p in paths] == ["target_enclosing_signals.png", "target_enclosing_positions.png"]
     for p in paths:

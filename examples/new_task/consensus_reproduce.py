@@ -1,7 +1,7 @@
-"""What the consensus figure needs, and the figure (a real task: ``mrenvs/reproduce/<task>.py``).
+"""What the consensus figure needs, and the figure (a real task: ``baselines/reproduce/<task>.py``).
 
 ``record`` keeps, per instant, the states and the disagreement; ``draw_paper_figures``
-runs the expert with the generic driver :func:`mrenvs.reproduce.run_expert` and draws the
+runs the expert with the generic driver :func:`baselines.reproduce.run_expert` and draws the
 disagreement against the bound ``exp(-k lambda_2 t) delta(0)`` of (3) and the trajectories.
 """
 
@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from baselines.reproduce import run_expert
 from mrenvs.plotting import color, figure_page
-from mrenvs.reproduce import run_expert
 
 from .consensus import Consensus
 

@@ -28,7 +28,7 @@ headings, relative position.) Every channel ``i`` is a column of a ``(E, 2)`` ar
 
 Public parameters (``public.params``): ``example`` (1 or 2: which gain table, Tables 3 /
 6), ``torque_limit`` (per wheel, N m), ``channel_bound``. The gains are in
-``self.G`` (:class:`baselines.dislodging.DislodgingGains`): ``xi``, ``k1``, ``k2``, ``f``,
+``self.G`` (:class:`mrenvs.tasks.dislodging_gains.DislodgingGains`): ``xi``, ``k1``, ``k2``, ``f``,
 ``eta``, ``kappa`` (= ``h_i``), ``K_v``, ``K_w``, ``chi``, ``Q``, ``lam_up``, ``lam_lo``,
 ``vartheta``, ``sigma``, ``g``; ``self.gbar`` is ``2 g`` (R12), ``self.p_exp`` is
 ``2 xi - 1``; :func:`sig` is ``sign(s) |s|^p`` (R7).
@@ -38,9 +38,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from baselines.dislodging import GAINS, sig, transformation
 from mrenvs.network.triggers import RelativeThresholdTrigger
 from mrenvs.tasks.dislodging import ENEMY, PURSUER, channel_action
+from mrenvs.tasks.dislodging_gains import GAINS, sig, transformation
 from mrenvs.tasks.dislodging_scenario import nominal_enemy_velocity
 
 __all__ = ["Controller", "sig", "transformation"]

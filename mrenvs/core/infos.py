@@ -82,6 +82,7 @@ __all__ = ["COST_KEY", "SUMMARY_KEY", "agent_infos", "batched_info", "ego_info",
 
 
 _SCALARS = (int, float, bool)
+_SEQUENCES = {list, tuple, np.ndarray}  # an object column of these is assigned item by item
 
 
 def add_vector_infos(vector_infos: dict[str, Any], env_infos: list[dict[str, Any]],
@@ -132,6 +133,10 @@ def add_vector_infos(vector_infos: dict[str, Any], env_infos: list[dict[str, Any
             if len(kinds) == 1 and array.dtype != object \
                     and (kind in _SCALARS or issubclass(kind, np.number)):
                 array[rows_of[key]] = np.array(column, dtype=array.dtype)
+            elif array.dtype == object and not kinds & _SEQUENCES:
+                items = np.empty(len(column), dtype=object)  # one assignment, no broadcasting
+                items[:] = column
+                array[rows_of[key]] = items
             else:
                 for i, v in zip(rows_of[key].tolist(), column):
                     array[i] = v
@@ -142,11 +147,16 @@ def add_vector_infos(vector_infos: dict[str, Any], env_infos: list[dict[str, Any
         for k, key in enumerate(keys_of_kind):
             merged[key] = block[k]
     masks = np.zeros((len(merged), num_envs), dtype=np.bool_)
+    if uniform:
+        masks[:, ids_all] = True
     for k, (key, array) in enumerate(merged.items()):
         mask = vector_infos.get(f"_{key}")
         if mask is None:
             mask = masks[k]
-        mask[rows_of[key]] = True
+            if not uniform:
+                mask[rows_of[key]] = True
+        else:
+            mask[rows_of[key]] = True
         vector_infos[key], vector_infos[f"_{key}"] = array, mask
     return vector_infos
 

@@ -135,7 +135,7 @@ key                           default    meaning
 
 ``render_mode`` ("rgb_array" / "human") is accepted by every face. The paper's Figure 3
 panels and the expert runs of its tables come from the reproduction app,
-:mod:`mrenvs.reproduce.dislodging` (``run_expert``, ``draw_paper_figures``).
+:mod:`baselines.reproduce.dislodging` (``run_expert``, ``draw_paper_figures``).
 
 Code: the scenario (the paper's numbers, :class:`DislodgingConfig`, the enemy, the initial
 conditions, the funnel of eq. 14) is :mod:`mrenvs.tasks.dislodging_scenario`; the record is

@@ -145,7 +145,7 @@ on the follower's sampling instants as well (its closed-form arcs need piecewise
 inputs): doing that here gives ``6.8e-7``.
 
 The paper's figures (Figs. 2-4) and the recorder of expert runs are in
-:mod:`mrenvs.reproduce.leader_following`.
+:mod:`baselines.reproduce.leader_following`.
 """
 
 from __future__ import annotations

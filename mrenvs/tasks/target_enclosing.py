@@ -62,7 +62,7 @@ Termination: only a non-finite state. Truncation: ``episode_time`` (150 s, the
 paper's horizon) or ``max_cycles`` steps.
 
 The paper's figures (Figs. 2-7) are drawn by the reproduction app,
-``mrenvs.reproduce.draw_paper_figures("target_enclosing", out_dir)``.
+``baselines.reproduce.draw_paper_figures("target_enclosing", out_dir)``.
 
 Configuration (keywords of ``parallel_env``/``env``/``gymnasium.make``):
 

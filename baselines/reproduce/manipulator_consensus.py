@@ -5,7 +5,7 @@ page 2: neighbourhood errors ``e_x`` inside the funnel (Figs. 6-7, 15) and the t
 errors ``|q - x0|`` on a log scale; page 3: the quantized torques ``Q(u)`` with a zoom
 (Fig. 11)::
 
-    from mrenvs.reproduce import draw_paper_figures
+    from baselines.reproduce import draw_paper_figures
     draw_paper_figures("manipulator_consensus", "out/figures")              # 30 s, PTH
     draw_paper_figures("manipulator_consensus", "out", controller="pd_ct")  # the baseline
 """
@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from ..plotting import color, figure_page
-from ..tasks.manipulator_consensus import ManipulatorConsensus
+from mrenvs.plotting import color, figure_page
+from mrenvs.tasks.manipulator_consensus import ManipulatorConsensus
 
 Panel = Callable[[Any], None]
 

@@ -1,4 +1,4 @@
-"""``python -m mrenvs.reproduce TASK [OUT_DIR]``: the paper's figures of one task (or ``all``)."""
+"""``python -m baselines.reproduce TASK [OUT_DIR]``: the paper's figures of one task (or ``all``)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from . import draw_paper_figures
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(prog="python -m mrenvs.reproduce", description=__doc__)
+    p = argparse.ArgumentParser(prog="python -m baselines.reproduce", description=__doc__)
     p.add_argument("task", choices=[*mrenvs.TASKS, "all"])
     p.add_argument("out_dir", nargs="?", default="out/figures")
     args = p.parse_args(argv)

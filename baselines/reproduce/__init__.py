@@ -8,13 +8,13 @@ two entry points::
     run.summaries[0]["radius_error_max"], run.trace["t"], run.trace["pose"]
     paths = draw_paper_figures("target_enclosing", "out/figures")
 
-and a module ``mrenvs.reproduce.<task>`` with the task's ``record(task, expert)`` (the
+and a module ``baselines.reproduce.<task>`` with the task's ``record(task, expert)`` (the
 per-step arrays its figures and reproduction tests read) and its
 ``draw_paper_figures(out_dir, **config)``; optionally ``summary_extras(task, expert, env_ids)``,
 one dict per env of ``env_ids`` that :func:`run_expert` adds to each summary when its episode
 ends (what the expert itself knows of it, e.g. its own transmission counts). From the shell::
 
-    python -m mrenvs.reproduce target_enclosing out/figures
+    python -m baselines.reproduce target_enclosing out/figures
 """
 
 from __future__ import annotations
@@ -51,12 +51,12 @@ class ExpertRun:
 
 
 def task_reproduction(task: str):
-    """The module ``mrenvs.reproduce.<task>`` (``record``, ``draw_paper_figures``)."""
+    """The module ``baselines.reproduce.<task>`` (``record``, ``draw_paper_figures``)."""
     import mrenvs
 
     if task not in mrenvs.TASKS:
         raise ValueError(f"unknown task {task!r}; tasks are {list(mrenvs.TASKS)}")
-    return importlib.import_module(f"mrenvs.reproduce.{task}")
+    return importlib.import_module(f"baselines.reproduce.{task}")
 
 
 def run_expert(task: str, config: Mapping[str, Any] | None = None, *, num_envs: int = 1,

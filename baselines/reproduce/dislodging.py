@@ -2,12 +2,12 @@
 Nonholonomic Mobile Robots under Asymmetric State Constraints": the expert's runs and Fig. 3.
 
 :func:`run_expert` runs the paper's expert (``baselines.dislodging``) through the generic
-driver (:func:`mrenvs.reproduce.run_expert`); every summary then also holds
+driver (:func:`baselines.reproduce.run_expert`); every summary then also holds
 ``expert_transmissions``, the expert's own transmission count per channel
 (:func:`summary_extras`), which the env's count equals up to the samples at the wheel limit
 (see :mod:`mrenvs.tasks.dislodging`)::
 
-    from mrenvs.reproduce.dislodging import run_expert
+    from baselines.reproduce.dislodging import run_expert
     run = run_expert({"example": 1, "case": ("I", "II", "III")}, num_envs=3)
     run.summaries[0]["saving"], run.summaries[0]["expert_transmissions"]
 
@@ -49,7 +49,7 @@ def summary_extras(task: Dislodging, expert: Any, env_ids: np.ndarray) -> list[d
 
 def run_expert(config: dict[str, Any] | None = None, *, num_envs: int = 1, seed: int = 0,
                record: bool = False, record_every: int = 1, **expert_options: Any) -> ExpertRun:
-    """The expert on ``num_envs`` envs of ``config`` (:func:`mrenvs.reproduce.run_expert`, with
+    """The expert on ``num_envs`` envs of ``config`` (:func:`baselines.reproduce.run_expert`, with
     the expert's options as keywords, e.g. ``event_triggered=False``)."""
     return run_task_expert(Dislodging.name, config, num_envs=num_envs, seed=seed,
                            expert_options=expert_options, record=record, record_every=record_every)

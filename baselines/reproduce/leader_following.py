@@ -5,7 +5,7 @@
 (``U[0] = 0``: nothing held yet), ``fresh`` ``(E, N)`` the
 sampling instants, ``leader`` ``(E, 3)`` and ``pose`` ``(E, N, 3)``::
 
-    from mrenvs.reproduce import run_expert
+    from baselines.reproduce import run_expert
     run = run_expert("leader_following", {"sampling": "random"}, record=True)
     run.trace["X"].shape, run.summaries[0]["formation_error_at"]
 """
@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from ..tasks.leader_following import LeaderFollowingConfig
+from mrenvs.tasks.leader_following import LeaderFollowingConfig
+
 from . import run_expert
 
 #: The paper's scenario of Figs. 2-4 (spec §9.1): one follower, periodic 0.8 s sampling.
@@ -45,7 +46,7 @@ def draw_paper_figures(out_dir: Path, **config: Any) -> list[Path]:
     periodic 0.8 s sampling, 60 s); an ``episode_time`` also shortens the formation runs
     (150 s).
     """
-    from ..plotting import figure_page
+    from mrenvs.plotting import figure_page
 
     out = Path(out_dir)
     cfg = PAPER_SCENARIO | config
@@ -66,7 +67,7 @@ def draw_paper_figures(out_dir: Path, **config: Any) -> list[Path]:
 
 def _paper_panels(trace: dict[str, np.ndarray], u_max: np.ndarray) -> tuple[list, list, list]:
     """The panels of Figs. 2, 3 and 4 from the trace of env 0."""
-    from ..plotting import color, draw_unicycles
+    from mrenvs.plotting import color, draw_unicycles
 
     t, X, fresh = trace["t"][:, 0], trace["X"][:, 0], trace["fresh"][:, 0]
     U = np.concatenate([trace["U"][1:, 0], trace["U"][-1:, 0]])  # U[i]: held over [t_i, t_i+1)
@@ -133,7 +134,7 @@ def _paper_panels(trace: dict[str, np.ndarray], u_max: np.ndarray) -> tuple[list
 
 def _formation_panels(runs: dict[bool, dict[str, np.ndarray]]) -> list:
     """``||X_i||`` with and without feed-forward, and the trajectories with it."""
-    from ..plotting import color, draw_unicycles
+    from mrenvs.plotting import color, draw_unicycles
 
     def formation_norm(ff: bool):
         def panel(ax):
