@@ -266,6 +266,31 @@ def test_torchrl_pettingzoo_wrapper(name):
     env = PettingZooWrapper(mrenvs.parallel_env(name), use_mask=False)
     check_env_specs(env)
     env.rollout(5)
+    # past episode ends: the summary (a key that appears only at the end) stays out of the
+    # infos and on the env, where the rollout's user reads it
+    short = mrenvs.parallel_env(name, max_cycles=3, summary_in_infos=False)
+    wrapped = PettingZooWrapper(short, use_mask=False)
+    rollout = wrapped.rollout(10, break_when_any_done=False)
+    assert rollout.batch_size[0] == 10
+    assert sum(bool(d) for d in rollout["next", "done"].reshape(10, -1).any(-1)) >= 2
+    assert short.last_summary is not None and set(short.last_summary) == set(short.sim.task.summary(0))
+
+
+@pytest.mark.parametrize("name", mrenvs.TASKS)
+def test_summary_in_infos_false_keeps_the_summary_on_the_env(name):
+    env = mrenvs.parallel_env(name, max_cycles=2, summary_in_infos=False)
+    env.reset(seed=0)
+    infos = {}
+    while env.agents:
+        _, _, _, _, infos = env.step({a: env.action_space(a).sample() * 0 for a in env.agents})
+    assert all(SUMMARY_KEY not in info for info in infos.values())
+    twin = mrenvs.parallel_env(name, max_cycles=2)
+    twin.reset(seed=0)
+    while twin.agents:
+        _, _, _, _, twin_infos = twin.step({a: np.zeros(twin.action_space(a).shape) for a in twin.agents})
+    assert env.last_summary.keys() == twin_infos[twin.possible_agents[0]][SUMMARY_KEY].keys()
+    with pytest.raises(TypeError, match="summary_in_infos"):
+        mrenvs.parallel_env(name, summary_in_infos="no")
 
 
 # ---- the batched merge of finished envs' infos equals Gymnasium's _add_info -------------

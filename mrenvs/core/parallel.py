@@ -68,13 +68,25 @@ class MultiRobotParallelEnv(ParallelEnv):
     """PettingZoo parallel env over a :class:`BatchedSim` with one env.
 
     Subclasses set ``task_cls`` and ``metadata`` (see :func:`make_task_module`).
+
+    At the end of an episode the task's summary joins every agent's info under
+    ``"episode_summary"`` and is kept as :attr:`last_summary`. ``summary_in_infos=False``
+    keeps it out of the infos (only :attr:`last_summary` has it), for consumers that build
+    fixed specs from the reset infos and refuse keys that appear later, such as TorchRL's
+    ``PettingZooWrapper`` rolling out past an episode end.
     """
 
     task_cls: type[Task]
     metadata: dict[str, Any] = {"render_modes": list(RENDER_MODES), "is_parallelizable": True}
 
-    def __init__(self, render_mode: str | None = None, **config: Any) -> None:
+    def __init__(self, render_mode: str | None = None, summary_in_infos: bool = True,
+                 **config: Any) -> None:
         self.render_mode = check_render_mode(render_mode)
+        if not isinstance(summary_in_infos, bool):
+            raise TypeError(f"summary_in_infos must be True or False, got {summary_in_infos!r}")
+        self.summary_in_infos = summary_in_infos
+        #: the summary of the last episode that ended (``None`` before the first end)
+        self.last_summary: dict[str, Any] | None = None
         cfg = self.task_cls.Config.from_kwargs(**config)
         self.sim = BatchedSim(self.task_cls, cfg, num_envs=1)
         task = self.sim.task
@@ -164,9 +176,10 @@ class MultiRobotParallelEnv(ParallelEnv):
         truncations = dict(zip(agents, trunc[0].tolist()))
         infos = agent_infos(task, 0, agents)
         if term[0].any() or trunc[0].any():
-            summary = task.summary(0)
-            for agent in agents:
-                infos[agent][SUMMARY_KEY] = summary
+            summary = self.last_summary = task.summary(0)
+            if self.summary_in_infos:
+                for agent in agents:
+                    infos[agent][SUMMARY_KEY] = summary
             self.agents = []
         if self._renderer is not None:
             self._renderer.record()
