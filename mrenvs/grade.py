@@ -1,6 +1,7 @@
 """Autograder for the assignment kit.
 
-    python -m mrenvs.grade TASK path/to/controller.py [--exercise NAME]
+    python -m mrenvs.grade TASK path/to/controller.py [--exercise NAME] [--json OUT]
+    python -m mrenvs.grade TASK path/to/folder/ --csv grades.csv      # a whole class
 
 The student's file defines ``class Controller`` with the experts' interface::
 
@@ -10,21 +11,43 @@ The student's file defines ``class Controller`` with the experts' interface::
 
 Starter files with the structure of each expert and its law removed are in
 ``mrenvs/assignments/`` (``python -m mrenvs.grade --starter TASK`` prints the path).
-Each exercise runs the controller on seeded scenarios the starter and the tutorials
-do not use (seeds from 7919 on) and scores it against documented thresholds: the
-paper's convergence properties and the shipped expert's metrics on the same episodes
-(see :mod:`mrenvs.assignments`). A broken submission (import error, missing class,
-wrong signature, NaN or wrongly shaped outputs, an exception while running) gets a
-clear message and zero marks for the exercise; the grader itself does not crash.
+Each exercise runs the controller on the seeded scenarios it shows (``--list``), on
+hidden ones (:mod:`mrenvs.grading.cases`; ``--cases FILE`` adds the instructor's) and
+scores it against documented thresholds: the paper's convergence properties and the
+shipped expert's metrics on the same episodes (see :mod:`mrenvs.assignments`).
+
+What a submission may import is checked in its source and while it runs
+(:mod:`mrenvs.grading.imports`): numpy, scipy, the standard library and the envs'
+public API; importing the experts, the agents or the task internals gets a message and
+0 points. Its similarity to the expert's source is in the report, flagged above
+:data:`mrenvs.grading.similarity.THRESHOLD`. A broken submission (syntax error, import
+error, missing class, wrong signature, NaN or wrongly shaped outputs, an exception while
+running, an episode over ``--time-limit``) gets a clear message with its own file and
+line and zero marks for the exercise; the grader itself does not crash.
+
+Exit statuses: 0 passed (score >= ``--pass-mark`` %, default 50), 1 ran but below the
+pass mark, 2 could not run (bad command line, file, syntax error, import error or
+refused import, no ``Controller``). ``--json`` writes the result in the schema of
+:mod:`mrenvs.grading.results`. A folder is graded one submission per process (a
+student's code cannot disturb the next one) into ``--csv``; the exit status is then 0
+once the CSV is written.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib.util
+import inspect
+import json
+import os
+import signal
+import subprocess
 import sys
-import traceback
-from dataclasses import dataclass, field
+import threading
+import time
+from collections.abc import Callable
+from contextlib import nullcontext
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -34,180 +57,604 @@ import mrenvs
 from mrenvs.assignments import EXERCISES, Check, Exercise, starter_path
 from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
+from mrenvs.grading import cases as case_files
+from mrenvs.grading.cases import Case, CasesError
+from mrenvs.grading.feedback import describe_exception, describe_syntax_error
+from mrenvs.grading.imports import ImportGuard, ImportPolicy, ImportRefused, static_refusals
+from mrenvs.grading.results import CheckResult, ExerciseResult, SubmissionResult, write_csv, write_json
+from mrenvs.grading.similarity import similarity_to_file
+
+#: the default pass mark, percent of the total
+PASS_MARK = 50.0
 
 
 class SubmissionError(Exception):
     """The submission cannot be run; the message says why, for the student."""
 
 
+class EpisodeTimeout(BaseException):
+    """An episode ran past ``--time-limit`` (a BaseException: ``except Exception`` in the
+    student's code does not swallow it)."""
+
+
 @dataclass
-class ExerciseResult:
-    exercise: str
-    points: float
-    total: float
-    lines: list[str] = field(default_factory=list)
-    error: str | None = None
+class Submission:
+    """A loaded submission: its ``Controller`` class, the files its frames lie in, its guard."""
+
+    controller: Callable[..., Any]
+    files: tuple[str, ...] = ()
+    guard: ImportGuard | None = None
+
+    def running(self):
+        """The context the student's code runs in (the import guard; nothing if trusted)."""
+        return self.guard if self.guard is not None else nullcontext()
+
+    def describe(self, err: BaseException, context: str) -> str:
+        return describe_exception(err, self.files, context)
 
 
-def load_controller(path: str | Path) -> type:
-    path = Path(path)
+# ---- loading ----------------------------------------------------------------------------
+
+def import_policy(task: str) -> ImportPolicy:
+    try:
+        starter = starter_path(task)
+    except FileNotFoundError:
+        starter = None
+    return ImportPolicy.for_task(task, mrenvs.TASKS, starter)
+
+
+def check_source(task: str, path: Path) -> tuple[str, list[dict[str, Any]]]:
+    """Read and statically check ``path``: its source and the refused imports in it.
+
+    Raises :class:`SubmissionError` for a missing file or a syntax error (reported once,
+    with the line and the caret).
+    """
     if not path.is_file():
         raise SubmissionError(f"no such file: {path}")
-    spec = importlib.util.spec_from_file_location(f"submission_{path.stem}", path)
-    module = importlib.util.module_from_spec(spec)
+    source = path.read_text(errors="replace")
     try:
-        spec.loader.exec_module(module)
+        compile(source, str(path), "exec")
+        refusals = static_refusals(source, str(path), import_policy(task))
+    except SyntaxError as err:
+        raise SubmissionError(describe_syntax_error(err)) from None
+    except ValueError as err:  # null bytes: not Python source
+        raise SubmissionError(f"{path.name} is not Python source: {err}") from None
+    return source, [_refusal_json(r) for r in refusals]
+
+
+def _refusal_json(r: Any) -> dict[str, Any]:
+    return {"module": r.module, "how": r.how, "line": r.line, "message": r.message()}
+
+
+def load_controller(path: str | Path, task: str | None = None,
+                    refusals: list[Any] | None = None) -> Submission:
+    """Execute the submission under the import guard of ``task`` and return its ``Controller``.
+
+    The file is loaded under its resolved path, so tracebacks name it the same way
+    whatever path was given. Raises :class:`SubmissionError` if it cannot be loaded;
+    the imports refused while it loaded are appended to ``refusals``.
+    """
+    path = Path(path).resolve()
+    if not path.is_file():
+        raise SubmissionError(f"no such file: {path}")
+    guard = ImportGuard([path], import_policy(task or "")) if task else None
+    name = f"submission_{path.stem}_{abs(hash(str(path))) % 10**8}"
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # dataclasses and pickling look the module up here
+    submission = Submission(None, (str(path),), guard)  # type: ignore[arg-type]
+    try:
+        with submission.running():
+            spec.loader.exec_module(module)
+    except SyntaxError as err:
+        raise SubmissionError(describe_syntax_error(err)) from None
+    except ImportRefused as err:
+        raise SubmissionError(f"importing {path.name}: {err}") from None
     except Exception as err:  # the student's code: report, don't crash
-        raise SubmissionError(f"importing {path.name} failed: {type(err).__name__}: {err}\n"
-                              + _student_traceback(err, path)) from err
+        raise SubmissionError(submission.describe(err, f"importing {path.name}")) from None
+    finally:
+        refused = list(guard.refusals) if guard is not None else []
+        if refusals is not None:
+            refusals.extend(refused)
+    if refused:  # refused while the module ran, the ImportError caught by the submission
+        raise SubmissionError(f"importing {path.name}: {refused[0].message()}")
     ctrl = getattr(module, "Controller", None)
     if ctrl is None or not isinstance(ctrl, type):
         raise SubmissionError(f"{path.name} must define a class named Controller")
-    return ctrl
+    submission.controller = ctrl
+    return submission
 
 
-def _student_traceback(err: BaseException, path: Path) -> str:
-    frames = [f for f in traceback.extract_tb(err.__traceback__) if f.filename == str(path)]
-    return "".join(traceback.format_list(frames[-3:]))
+# ---- running --------------------------------------------------------------------------------
+
+class _Deadline:
+    """``--time-limit``: checked between steps, and a timer signal for a step that never ends."""
+
+    def __init__(self, seconds: float | None) -> None:
+        self.seconds = seconds
+        self.end = None if seconds is None else time.perf_counter() + seconds
+        self._armed = seconds is not None and threading.current_thread() is threading.main_thread() \
+            and hasattr(signal, "setitimer")
+
+    def _fire(self, signum: int, frame: Any) -> None:
+        raise EpisodeTimeout()
+
+    def __enter__(self) -> _Deadline:
+        if self._armed:
+            self._old = signal.signal(signal.SIGALRM, self._fire)
+            signal.setitimer(signal.ITIMER_REAL, self.seconds)
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        if self._armed:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, self._old)
+
+    def check(self) -> None:
+        if self.end is not None and time.perf_counter() > self.end:
+            raise EpisodeTimeout()
 
 
-def run_episodes(task: str, controller_cls: type, config: dict[str, Any], seeds: list[int],
-                 path: Path | None = None) -> list[dict[str, Any]]:
-    """Run the controller on ``seeds`` (one batch); raise :class:`SubmissionError` if it breaks."""
+def _make_sim(task: str, config: dict[str, Any], num_envs: int) -> BatchedSim:
     task_cls = mrenvs.task_module(task).Task
-    sim = BatchedSim(task_cls, task_cls.Config.from_kwargs(**config), num_envs=len(seeds))
+    return BatchedSim(task_cls, task_cls.Config.from_kwargs(**config), num_envs=num_envs)
+
+
+def _controller_loop(sim: BatchedSim, submission: Submission, seeds: list[int],
+                     deadline: _Deadline) -> Callable[[], tuple[np.ndarray, np.ndarray]]:
+    """Build the controller and return ``step()``: one checked env step, ``(term, trunc)``."""
     public = public_info(sim.task)
     shape = (len(seeds), sim.task.n_agents, sim.task.act_high.shape[0])
     try:
-        ctrl = controller_cls(public, agent_ids=None, num_envs=len(seeds))
+        ctrl = submission.controller(public, agent_ids=None, num_envs=len(seeds))
         ctrl.reset()
     except TypeError as err:
         raise SubmissionError(
             "Controller must be constructed as Controller(public, agent_ids=None, num_envs=1) "
-            f"and have reset(env_ids=None): {err}") from err
+            f"and have reset(env_ids=None): {err}\n" + submission.describe(err, "Controller()")) from err
+    except (ImportRefused, EpisodeTimeout):
+        raise
     except Exception as err:
-        raise SubmissionError(f"Controller() raised {type(err).__name__}: {err}\n"
-                              + (_student_traceback(err, path) if path else "")) from err
-    obs = sim.reset(seed=seeds)
+        raise SubmissionError(submission.describe(err, "Controller()")) from err
+    _stop_if_refused(submission)
+    state = {"obs": sim.reset(seed=seeds), "step": 0}
+
+    def step() -> tuple[np.ndarray, np.ndarray]:
+        k = state["step"]
+        deadline.check()
+        try:
+            action = np.asarray(ctrl.act(state["obs"]), dtype=np.float64)
+        except (ImportRefused, EpisodeTimeout):
+            raise
+        except TypeError as err:
+            raise SubmissionError(f"act(obs) must take the observation array: {err}\n"
+                                  + submission.describe(err, "act()")) from err
+        except Exception as err:
+            raise SubmissionError(submission.describe(
+                err, f"act() at step {k} (t = {k * sim.task.step_dt:g} s)")) from err
+        _stop_if_refused(submission)
+        if action.shape != shape:
+            raise SubmissionError(f"act() returned shape {action.shape}, expected {shape} "
+                                  "(num_envs, n_agents, act_dim)")
+        if not np.isfinite(action).all():
+            rows = np.argwhere(~np.isfinite(action))[0]
+            raise SubmissionError(
+                f"act() returned NaN or inf at step {k} (t = {k * sim.task.step_dt:g} s), "
+                f"agent {public.agents[rows[1]]}")
+        obs, _, term, trunc = sim.step(action)
+        state["obs"] = obs
+        state["step"] = k + 1
+        return term, trunc
+
+    return step
+
+
+def _stop_if_refused(submission: Submission) -> None:
+    """A refused import ends the run, even if the submission caught the ImportError."""
+    if submission.guard is not None and submission.guard.refusals:
+        raise SubmissionError("refused while running: " + submission.guard.refusals[0].message())
+
+
+def run_episodes(task: str, submission: Submission | Callable[..., Any], config: dict[str, Any],
+                 seeds: list[int], time_limit: float | None = None) -> list[dict[str, Any]]:
+    """Run the controller on ``seeds`` (one batch); raise :class:`SubmissionError` if it breaks.
+
+    ``time_limit``: wall-clock seconds for the episodes; they run side by side in one
+    batch, so it bounds the batch.
+    """
+    if not isinstance(submission, Submission):
+        submission = Submission(submission)
+    sim = _make_sim(task, config, len(seeds))
     summaries: list[dict[str, Any] | None] = [None] * len(seeds)
-    step = 0
-    with np.errstate(all="ignore"):
-        while any(s is None for s in summaries):
-            try:
-                action = np.asarray(ctrl.act(obs), dtype=np.float64)
-            except TypeError as err:
-                raise SubmissionError(f"act(obs) must take the observation array: {err}") from err
-            except Exception as err:
-                raise SubmissionError(f"act() raised {type(err).__name__} at step {step}: {err}\n"
-                                      + (_student_traceback(err, path) if path else "")) from err
-            if action.shape != shape:
-                raise SubmissionError(f"act() returned shape {action.shape}, expected {shape} "
-                                      "(num_envs, n_agents, act_dim)")
-            if not np.isfinite(action).all():
-                raise SubmissionError(
-                    f"act() returned NaN or inf at step {step} (t = {step * sim.task.dt:g} s)")
-            obs, _, term, trunc = sim.step(action)
-            step += 1
-            for e in np.flatnonzero(term.any(axis=1) | trunc.all(axis=1)):
-                if summaries[e] is None:
-                    summaries[e] = sim.task.summary(int(e))
+    deadline = _Deadline(time_limit)
+    try:
+        with deadline, submission.running(), np.errstate(all="ignore"):
+            step = _controller_loop(sim, submission, seeds, deadline)
+            while any(s is None for s in summaries):
+                term, trunc = step()
+                for e in np.flatnonzero(term.any(axis=1) | trunc.all(axis=1)):
+                    if summaries[e] is None:
+                        summaries[e] = sim.task.summary(int(e))
+    except EpisodeTimeout:
+        raise SubmissionError(f"an episode ran past the time limit of {time_limit:g} s "
+                              f"(at t = {float(sim.task.t[0]):g} s of simulated time)") from None
+    except ImportRefused as err:
+        raise SubmissionError(f"refused while running: {err}") from None
     return summaries
 
 
-def _value(summaries: list[dict[str, Any]], check: Check) -> float:
-    values = []
-    for s in summaries:
-        v = s[check.key]
-        if check.index is not None:
-            v = np.asarray(v, dtype=float)[check.index]
-        v = np.asarray(v, dtype=float)
-        finite = v[~np.isnan(v)]
-        # a missing value (None: e.g. a settling time never reached) fails the check
-        values.append(float(finite.max()) if finite.size == v.size and v.size else np.nan)
-    if np.isnan(values).any():
-        return np.nan
-    return float(np.max(values)) if check.worst == "max" else float(np.min(values))
+_EXPERT_CACHE: dict[str, list[dict[str, Any]]] = {}
 
 
-def grade_exercise(task: str, exercise: Exercise, controller_cls: type,
-                   path: Path | None = None) -> ExerciseResult:
-    total = float(sum(c.points for c in exercise.checks))
-    result = ExerciseResult(exercise.name, 0.0, total)
-    try:
-        summaries = run_episodes(task, controller_cls, exercise.config, exercise.seeds, path)
-    except SubmissionError as err:
-        result.error = str(err)
-        return result
-    expert_summaries = None
-    if any(c.relative_to_expert for c in exercise.checks):
+def expert_summaries(task: str, config: dict[str, Any], seeds: list[int]) -> list[dict[str, Any]]:
+    """The shipped expert's summaries on these episodes (cached in the process)."""
+    key = json.dumps([task, config, list(seeds)], sort_keys=True, default=str)
+    if key not in _EXPERT_CACHE:
         from baselines import EXPERTS
 
-        expert_summaries = run_episodes(task, EXPERTS[task], exercise.config, exercise.seeds)
+        _EXPERT_CACHE[key] = run_episodes(task, EXPERTS[task], config, list(seeds))
+    return _EXPERT_CACHE[key]
+
+
+# ---- scoring --------------------------------------------------------------------------------
+
+def _episode_value(summary: dict[str, Any], check: Check) -> tuple[float, int | None]:
+    """The worst value of ``check`` in one episode and the agent it belongs to (or None)."""
+    v = summary.get(check.key)
+    if v is not None and check.index is not None:
+        v = np.asarray(v, dtype=object)[check.index]
+    arr = np.asarray(v if v is not None else np.nan, dtype=object).reshape(-1)
+    arr = np.array([np.nan if a is None else float(a) for a in arr], dtype=float)
+    if arr.size == 0 or np.isnan(arr).any():
+        # a missing value (None: e.g. a settling time never reached) fails the check
+        return np.nan, int(np.flatnonzero(np.isnan(arr))[0]) if arr.size > 1 else None
+    k = int(np.argmax(arr) if check.worst == "max" else np.argmin(arr))
+    return float(arr[k]), (k if arr.size > 1 else None)
+
+
+def _agent_of(check: Check, k: int | None, agents: list[str], summary: dict[str, Any]) -> str | None:
+    """The agent a check's worst value belongs to: by its index in a per-agent value, or for
+    a scalar ``<name>_max``/``_min`` by the per-agent ``<name>`` list beside it."""
+    if isinstance(check.index, int):
+        return agents[check.index] if check.index < len(agents) else None
+    if k is None:
+        base = check.key.rsplit("_", 1)[0] if check.key.endswith(("_max", "_min")) else None
+        per_agent = summary.get(base) if base else None
+        if isinstance(per_agent, list | tuple) and len(per_agent) == len(agents) and len(agents) > 1:
+            values = np.array([np.nan if v is None else float(v) for v in per_agent])
+            if np.isfinite(values).any():
+                pick = np.nanargmax if check.key.endswith("_max") else np.nanargmin
+                return agents[int(pick(values))]
+        return agents[0] if len(agents) == 1 else None
+    if isinstance(check.index, slice):
+        k = range(len(agents))[check.index][k]
+    return agents[k] if k < len(agents) else None
+
+
+@dataclass
+class _Episode:
+    case: Case
+    seed: int
+    summary: dict[str, Any]
+    agents: list[str]
+
+
+def worst(episodes: list[_Episode], check: Check) -> tuple[float, _Episode, str | None]:
+    """The worst value of ``check`` over ``episodes``, the episode and the agent it came from."""
+    best_bad = None
+    for ep in episodes:
+        value, k = _episode_value(ep.summary, check)
+        agent = _agent_of(check, k, ep.agents, ep.summary)
+        if np.isnan(value):
+            return np.nan, ep, agent
+        if best_bad is None or (value > best_bad[0] if check.worst == "max" else value < best_bad[0]):
+            best_bad = (value, ep, agent)
+    return best_bad
+
+
+def _where(ep: _Episode, agent: str | None) -> dict[str, Any]:
+    failure = ep.summary.get("failure_time")
+    failed = isinstance(failure, int | float) and np.isfinite(failure)
+    t = float(failure) if failed else ep.summary.get("time")
+    return {"case": ep.case.label, "seed": None if ep.case.hidden else ep.seed, "agent": agent,
+            "time": None if t is None else float(t),
+            "when": "failed at" if failed else "at the episode's end,"}
+
+
+def grade_exercise(task: str, exercise: Exercise, submission: Submission | Callable[..., Any],
+                   cases: list[Case] | None = None, time_limit: float | None = None,
+                   plots: Path | None = None, plot_name: str = "submission") -> ExerciseResult:
+    """Run ``exercise``'s cases and score its checks (worst over every episode)."""
+    if not isinstance(submission, Submission):
+        submission = Submission(submission)
+    cases = cases or [Case("shown case", tuple(exercise.seeds), dict(exercise.config))]
+    total = float(sum(c.points for c in exercise.checks))
+    result = ExerciseResult(exercise.name, 0.0, total)
+    start = time.perf_counter()
+    result.episodes = sum(len(c.seeds) for c in cases)
+    episodes: list[_Episode] = []
+    reference: list[_Episode] = []
+    # cases with the same configuration share one batch (a seed more costs almost nothing)
+    groups: dict[str, list[Case]] = {}
+    for case in cases:
+        groups.setdefault(json.dumps(case.config, sort_keys=True, default=str), []).append(case)
+    try:
+        for group in groups.values():
+            config = group[0].config
+            seeds = [s for c in group for s in c.seeds]
+            labels = [c for c in group for _ in c.seeds]
+            summaries = run_episodes(task, submission, config, seeds, time_limit)
+            agents = list(public_info(_make_sim(task, config, 1).task).agents)
+            episodes += [_Episode(c, s, m, agents) for c, s, m in zip(labels, seeds, summaries)]
+            if any(c.relative_to_expert for c in exercise.checks):
+                ref = expert_summaries(task, config, seeds)
+                reference += [_Episode(c, s, m, agents) for c, s, m in zip(labels, seeds, ref)]
+    except SubmissionError as err:
+        result.error = str(err)
+        result.seconds = time.perf_counter() - start
+        return result
+    failed: list[tuple[Check, dict[str, Any], _Episode]] = []
     for check in exercise.checks:
-        value = _value(summaries, check)
-        limit = check.limit
+        value, ep, agent = worst(episodes, check)
+        limit, suffix = check.limit, ""
         if check.relative_to_expert:
-            limit = check.limit * _value(expert_summaries, check) + check.slack
+            ref_value = worst(reference, check)[0]
+            limit = check.limit * ref_value + check.slack
+            suffix = f" (= {check.limit:g} x the expert's {ref_value:.4g}" + (
+                f" + {check.slack:g})" if check.slack else ")")
         ok = bool(np.isfinite(value) and (value <= limit if check.op == "<=" else value >= limit))
         result.points += check.points if ok else 0.0
-        mark = "PASS" if ok else "fail"
-        result.lines.append(f"  [{mark}] {check.description}: {value:.4g} {check.op} {limit:.4g} "
-                            f"({check.points:g} pt)")
+        where = None if ok else _where(ep, agent)
+        result.checks.append(CheckResult(
+            check.description, check.key, check.op, float(limit),
+            None if not np.isfinite(value) else float(value), ok,
+            float(check.points if ok else 0.0), float(check.points), where, suffix))
+        if not ok:
+            failed.append((check, where, ep))
+    if plots is not None and failed:
+        result.plot = str(_plot_failure(task, exercise, submission, failed[0], plots, plot_name,
+                                        time_limit))
+    result.seconds = time.perf_counter() - start
     return result
 
 
-def grade(task: str, path: str | Path, exercise: str | None = None) -> list[ExerciseResult]:
+def _plot_failure(task: str, exercise: Exercise, submission: Submission,
+                  failure: tuple[Check, dict[str, Any], _Episode], out: Path, name: str,
+                  time_limit: float | None = None) -> Path | str:
+    """Replay the worst episode of the first failed check and draw it (see :mod:`mrenvs.grading.plots`)."""
+    from mrenvs.grading import plots
+
+    check, where, ep = failure
+    sim = _make_sim(task, ep.case.config, 1)
+    deadline = _Deadline(time_limit)
+    try:
+        with deadline, submission.running(), np.errstate(all="ignore"):
+            step = _controller_loop(sim, submission, [ep.seed], deadline)
+
+            def ended() -> bool:
+                term, trunc = step()
+                return bool(term.any() or trunc.all())
+
+            trace = plots.record(sim, ended)
+    except (SubmissionError, ImportRefused, EpisodeTimeout) as err:
+        return f"(no picture: the replay broke: {err or 'time limit'})"
+    path = out / f"{name}_{exercise.name}.png"
+    title = f"{task} / {exercise.name}: {ep.case.describe(None if ep.case.hidden else ep.seed)}"
+    return plots.plot_failure(sim.task, trace, check, where, list(ep.agents), path, title)
+
+
+# ---- a submission -----------------------------------------------------------------------------
+
+def grade(task: str, submission: str | Path | Callable[..., Any], exercise: str | None = None, *,
+          cases_file: str | Path | None = None, secret: str | None = None,
+          time_limit: float | None = None, pass_mark: float = PASS_MARK,
+          plots: str | Path | None = None) -> SubmissionResult:
+    """Grade ``submission`` (a file; or, trusted, a controller class or factory) on ``task``'s exercises.
+
+    A file is checked statically and run under the import guard; a class (an
+    instructor's reference, e.g. the shipped expert) is run as it is. Raises
+    :class:`SystemExit` for an unknown task or exercise and :class:`CasesError` for a bad
+    cases file.
+    """
     exercises = EXERCISES.get(task)
     if not exercises:
         raise SystemExit(f"no exercises for task {task!r}; tasks with exercises: {sorted(EXERCISES)}")
     chosen = [e for e in exercises if exercise in (None, e.name)]
     if not chosen:
         raise SystemExit(f"no exercise {exercise!r} for {task}; exercises: {[e.name for e in exercises]}")
+    extra = case_files.load_cases(cases_file, [e.name for e in exercises]) if cases_file else []
+    secret = case_files.secret_from_env(secret)
+    start = time.perf_counter()
+    trusted = callable(submission)
+    label = (f"{submission.__module__}.{submission.__qualname__}" if trusted
+             else str(Path(submission).resolve()))
+    empty = [ExerciseResult(e.name, 0.0, float(sum(c.points for c in e.checks))) for e in chosen]
+    result = SubmissionResult(task, label, empty, pass_mark)
+    if trusted:
+        loaded = Submission(submission)
+    else:
+        path = Path(submission).resolve()
+        guard_refusals: list[Any] = []
+        try:
+            source, result.refusals = check_source(task, path)
+            result.similarity = _similarity(task, source)
+            if result.refusals:
+                result.seconds = time.perf_counter() - start
+                return result
+            loaded = load_controller(path, task, guard_refusals)
+        except SubmissionError as err:
+            result.error = str(err)
+            result.refusals = result.refusals or [_refusal_json(r) for r in guard_refusals]
+            result.seconds = time.perf_counter() - start
+            return result
+    plot_dir = Path(plots) if plots is not None else None
+    name = "reference" if trusted else Path(submission).stem
+    for k, e in enumerate(chosen):
+        cases = case_files.exercise_cases(task, e, secret, extra)
+        result.exercises[k] = grade_exercise(task, e, loaded, cases, time_limit, plot_dir, name)
+        if loaded.guard is not None and loaded.guard.refusals:
+            break  # refused while running: nothing else counts
+    if loaded.guard is not None and loaded.guard.refusals:
+        result.refusals = [_refusal_json(r) for r in loaded.guard.refusals]
+    result.seconds = time.perf_counter() - start
+    return result
+
+
+def _expert_source(task: str) -> Path | None:
     try:
-        ctrl = load_controller(path)
-    except SubmissionError as err:
-        return [ExerciseResult(e.name, 0.0, float(sum(c.points for c in e.checks)), error=str(err))
-                for e in chosen]
-    return [grade_exercise(task, e, ctrl, Path(path)) for e in chosen]
+        from baselines import EXPERTS
+
+        return Path(inspect.getsourcefile(EXPERTS[task]))
+    except (ImportError, KeyError, TypeError):
+        return None
 
 
-def report(task: str, results: list[ExerciseResult]) -> str:
-    lines = []
-    for r in results:
-        lines.append(f"{task} / {r.exercise}: {r.points:g} / {r.total:g}")
-        if r.error:
-            lines.append("  submission error: " + r.error.strip().replace("\n", "\n    "))
-        lines.extend(r.lines)
-    score = sum(r.points for r in results)
-    total = sum(r.total for r in results)
-    lines.append(f"score: {score:g} / {total:g} ({100 * score / total:.0f} %)")
-    return "\n".join(lines)
+def _similarity(task: str, source: str) -> dict[str, Any] | None:
+    reference = _expert_source(task)
+    if reference is None:
+        return None
+    try:
+        starter = starter_path(task)
+    except FileNotFoundError:
+        starter = None
+    sim = similarity_to_file(source, reference, starter)
+    return {"score": sim.score, "threshold": sim.threshold, "flagged": sim.flagged,
+            "reference": sim.reference, "message": sim.message()}
+
+
+def report(task: str, result: SubmissionResult) -> str:
+    """The student's report (kept for callers of the old API: ``result.report()``)."""
+    return result.report()
+
+
+# ---- a class: a folder of submissions ---------------------------------------------------------
+
+def grade_folder(task: str, folder: str | Path, csv_out: str | Path, options: list[str],
+                 timeout: float | None = None) -> list[dict[str, Any]]:
+    """Grade every ``*.py`` in ``folder``, each in its own process, into the CSV ``csv_out``.
+
+    ``options``: command-line options passed on to each run (``--exercise``, ``--cases``,
+    ...). A run that dies or passes ``timeout`` seconds gets a row with status
+    ``could_not_run`` and the reason.
+    """
+    files = sorted(p for p in Path(folder).iterdir() if p.suffix == ".py" and p.is_file())
+    if not files:
+        raise SystemExit(f"no submissions (*.py files) in {folder}")
+    rows = []
+    # the children import this mrenvs, installed or not
+    package_root = str(Path(mrenvs.__file__).resolve().parents[1])
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        p for p in (package_root, os.environ.get("PYTHONPATH")) if p))
+    for path in files:
+        cmd = [sys.executable, "-m", "mrenvs.grade", task, str(path), "--json", "-", "--quiet", *options]
+        try:
+            out = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env)
+            data = json.loads(out.stdout)
+            rows.append(_row_from_json(data))
+        except subprocess.TimeoutExpired:
+            rows.append(_failed_row(path, f"grading took longer than {timeout:g} s"))
+        except (json.JSONDecodeError, ValueError):
+            rows.append(_failed_row(path, f"the grader's run failed (exit {out.returncode}): "
+                                          + (out.stderr.strip().splitlines() or ["no output"])[-1]))
+        print(f"{path.name}: {rows[-1]['status']} {rows[-1]['points']:g} / {rows[-1]['total']:g}")
+    write_csv(rows, csv_out)
+    return rows
+
+
+def _row_from_json(data: dict[str, Any]) -> dict[str, Any]:
+    sim = data.get("similarity") or {}
+    row = {"submission": data["submission"], "status": data["status"], "exit_code": data["exit_code"],
+           "points": data["points"], "total": data["total"], "percent": data["percent"],
+           "similarity": sim.get("score", ""), "flagged": bool(sim.get("flagged")),
+           "refused_imports": "; ".join(f"{r['module']} (line {r['line']})" for r in data["refused_imports"]),
+           "error": (data["error"] or "").strip().splitlines()[0] if data["error"] else "",
+           "seconds": data["seconds"]}
+    for e in data["exercises"]:
+        row[f"points:{e['name']}"] = 0.0 if data["status"] == "could_not_run" else e["points"]
+    return row
+
+
+def _failed_row(path: Path, why: str) -> dict[str, Any]:
+    return {"submission": str(path.resolve()), "status": "could_not_run", "exit_code": 2, "points": 0.0,
+            "total": 0.0, "percent": 0.0, "similarity": "", "flagged": False, "refused_imports": "",
+            "error": why, "seconds": ""}
+
+
+# ---- the command line -------------------------------------------------------------------------
+
+def _list_exercises() -> None:
+    for task, exercises in EXERCISES.items():
+        for e in exercises:
+            print(f"{task} / {e.name}: {e.description}")
+            hidden = " in a hidden scenario" if e.hidden_config else ""
+            print(f"    shown seeds {list(e.seeds)}; {case_files.HIDDEN_SEEDS} hidden seeds{hidden}")
+            for c in e.checks:
+                limit = f"{c.limit:g} x expert + {c.slack:g}" if c.relative_to_expert else f"{c.limit:g}"
+                print(f"    {c.description}: {c.op} {limit} ({c.points:g} pt)")
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m mrenvs.grade", description=__doc__.split("\n\n")[0])
     p.add_argument("task", nargs="?", help="task name")
-    p.add_argument("controller", nargs="?", help="path to the student's controller.py")
+    p.add_argument("controller", nargs="?", help="the student's controller.py, or a folder of them")
     p.add_argument("--exercise", default=None, help="grade one exercise only")
     p.add_argument("--starter", metavar="TASK", help="print the path of TASK's starter file")
     p.add_argument("--list", action="store_true", help="list the exercises and their thresholds")
+    p.add_argument("--json", metavar="OUT", help="write the result as JSON to OUT ('-': stdout)")
+    p.add_argument("--csv", metavar="OUT", help="grade a folder of submissions into the CSV OUT")
+    p.add_argument("--cases", metavar="FILE", help="the instructor's extra cases (TOML or JSON)")
+    p.add_argument("--secret", default=None, help="the secret the hidden seeds are drawn from "
+                   f"(default: ${case_files.SECRET_VARIABLE})")
+    p.add_argument("--time-limit", type=float, default=None, metavar="S",
+                   help="wall-clock seconds per episode (the episodes of a case run as one batch)")
+    p.add_argument("--pass-mark", type=float, default=PASS_MARK, metavar="PERCENT",
+                   help=f"the score that passes, percent (default {PASS_MARK:g})")
+    p.add_argument("--plots", metavar="DIR", help="write a picture of each exercise's failing episode")
+    p.add_argument("--expert", action="store_true",
+                   help="grade the shipped expert (to check the thresholds and --cases)")
+    p.add_argument("--quiet", action="store_true", help="no text report (with --json -)")
     args = p.parse_args(argv)
     if args.starter:
         print(starter_path(args.starter))
         return 0
     if args.list:
-        for task, exercises in EXERCISES.items():
-            for e in exercises:
-                print(f"{task} / {e.name}: {e.description}")
-                for c in e.checks:
-                    limit = f"{c.limit:g} x expert + {c.slack:g}" if c.relative_to_expert else f"{c.limit:g}"
-                    print(f"    {c.description}: {c.op} {limit} ({c.points:g} pt)")
+        _list_exercises()
         return 0
-    if not args.task or not args.controller:
-        p.error("give TASK and the path of the controller file")
-    results = grade(args.task, args.controller, args.exercise)
-    print(report(args.task, results))
-    return 0 if all(r.error is None for r in results) else 1
+    if args.time_limit is not None and not args.time_limit > 0:
+        p.error(f"--time-limit must be > 0 seconds, got {args.time_limit:g}")
+    if not args.task or not (args.controller or args.expert):
+        p.error("give TASK and the path of the controller file (or a folder, with --csv)")
+    if args.task not in EXERCISES:
+        p.error(f"no exercises for task {args.task!r}; tasks with exercises: {sorted(EXERCISES)}")
+    options = [f"--{k.replace('_', '-')}={v}" for k, v in
+               (("exercise", args.exercise), ("cases", args.cases), ("secret", args.secret),
+                ("time_limit", args.time_limit), ("pass_mark", args.pass_mark)) if v is not None]
+    if args.controller and Path(args.controller).is_dir():
+        if not args.csv:
+            p.error(f"{args.controller} is a folder: give --csv OUT to grade every submission in it")
+        grade_folder(args.task, args.controller, args.csv, options)
+        print(f"wrote {args.csv}")
+        return 0
+    if args.csv:
+        p.error("--csv grades a folder: give the folder of submissions")
+    if args.expert:
+        from baselines import EXPERTS
+
+        submission: Any = EXPERTS[args.task]
+    else:
+        submission = args.controller
+    try:
+        result = grade(args.task, submission, args.exercise, cases_file=args.cases, secret=args.secret,
+                       time_limit=args.time_limit, pass_mark=args.pass_mark, plots=args.plots)
+    except CasesError as err:
+        p.error(str(err))
+    except SystemExit as err:
+        p.error(str(err))
+    if not (args.quiet and args.json == "-"):
+        print(result.report(), file=sys.stderr if args.json == "-" else sys.stdout)
+    if args.json:
+        write_json(result, args.json)
+    return result.exit_code
 
 
 if __name__ == "__main__":

@@ -31,11 +31,19 @@ class Check:
 
 @dataclass(frozen=True)
 class Exercise:
+    """An exercise: its configuration, the seeds it shows, its checks.
+
+    The grader adds hidden cases (:mod:`mrenvs.grading.cases`): seeds the student does not
+    see, run with ``config`` updated by ``hidden_config`` (a scenario the student does not
+    see either, where one is given; the shipped expert passes it, a test checks it).
+    """
+
     name: str
     description: str
     config: dict[str, Any]
     seeds: list[int]
     checks: tuple[Check, ...] = field(default_factory=tuple)
+    hidden_config: dict[str, Any] = field(default_factory=dict)
 
 
 HIDDEN = 7919  # first grading seed
@@ -82,8 +90,9 @@ EXERCISES: dict[str, list[Exercise]] = {
         ),
     ],
     # Sampled-data leader following (eq. 6 with the published gain, eq. 33). The paper's
-    # property: X -> 0 under any sampling with h <= h_max = 0.8 s (spec §3.4, §9.2); the
-    # spec's reference ||X(50)|| ~ 2e-6 from X(0) = (1, 1, 0). Measured with the expert on
+    # property: X -> 0 under any sampling with h <= h_max = 0.8 s (docs/tasks/leader_following.md,
+    # "Departures from the paper"); the reference simulation's ||X(50)|| ~ 2e-6 from
+    # X(0) = (1, 1, 0). Measured with the expert on
     # these seeds: ||X(50)|| <= 2.1e-5 (exercises 1, 2), <= 1.8e-3 at 60 s with the
     # time-varying leader (exercise 3); settling (||X|| <= 0.01) <= 25.5 s.
     "leader_following": [
@@ -99,6 +108,7 @@ EXERCISES: dict[str, list[Exercise]] = {
                 Check("cost_mean", "<=", 1.1, 1, "cost J of eq. 14 (x the expert's)",
                       relative_to_expert=True, slack=0.1),
             ),
+            hidden_config={"w_r": 0.15},  # a leader turning more slowly
         ),
         Exercise(
             "2_random_sampling",
@@ -111,10 +121,11 @@ EXERCISES: dict[str, list[Exercise]] = {
                 Check("cost_mean", "<=", 1.1, 1, "cost J of eq. 14 (x the expert's)",
                       relative_to_expert=True, slack=0.1),
             ),
+            hidden_config={"h_max": 0.6},  # sampling intervals up to 0.6 s
         ),
         Exercise(
             "3_formation",
-            "Three followers with formation offsets (spec §9.3) behind a leader with a "
+            "Three followers with formation offsets behind a leader with a "
             "time-varying w_r(t) = 0.2 + 0.03 sin(0.1 t), random sampling, 60 s.",
             {"scenario": "random", "n_agents": 3, "sampling": "random",
              "leader": "time_varying", "episode_time": 60.0},
@@ -126,15 +137,17 @@ EXERCISES: dict[str, list[Exercise]] = {
                 Check("cost_mean", "<=", 1.1, 2, "cost J of eq. 14 (x the expert's)",
                       relative_to_expert=True, slack=0.1),
             ),
+            hidden_config={"n_agents": 2},  # two followers
         ),
     ],
     # Prescribed-time H-infinity consensus (eqs. 13-14, 22-24, 31, 34, 37). The paper's
     # properties: the tracking errors are small at the prescribed time T = 0.5 s (Tables 2
-    # and 4: order 1e-3 rad; spec §16: 4.7e-3 for this discretisation) and e_x never leaves
+    # and 4: order 1e-3 rad; 4.7e-3 for this discretisation,
+    # docs/tasks/manipulator_consensus.md) and e_x never leaves
     # the funnel (eq. 15). Measured with the expert on these seeds: max |q - x0| at T
     # <= 1.9e-3 (exercise 1), 2.5e-3 (2), 2.3e-3 (3); max |q' - v0| at T <= 0.054 (1),
     # 0.14 (2); no funnel violation; max |q - x0| on [1, 2] s with post_T="hold" 1.9e-3
-    # (spec §16: 1.3e-3 at 1 s); the zero policy violates the funnel before 1 s.
+    # (reference: 1.3e-3 at 1 s); the zero policy violates the funnel before 1 s.
     "manipulator_consensus": [
         Exercise(
             "1_exact_observer",
@@ -186,8 +199,8 @@ EXERCISES: dict[str, list[Exercise]] = {
     "dislodging": [
         Exercise(
             "1_example1_random_starts",
-            "Example 1 (enemy on the R = 20 m circle) from random initial conditions (spec "
-            "§8.5), 5 s: stay in the funnel, reach the hard band in fixed time and stay there.",
+            "Example 1 (enemy on the R = 20 m circle) from random initial conditions, 5 s: "
+            "stay in the funnel, reach the hard band in fixed time and stay there.",
             {"example": 1, "case": "random", "episode_time": 5.0},
             [HIDDEN + k for k in range(6)],
             (
@@ -195,6 +208,7 @@ EXERCISES: dict[str, list[Exercise]] = {
                 Check("convergence_time", "<=", 1.5, 3,
                       "time to enter and stay in the hard band [s]"),
             ),
+            hidden_config={"enemy_v_max": 4.0},  # a slower enemy
         ),
         Exercise(
             "2_event_triggered_saving",
@@ -224,12 +238,13 @@ EXERCISES: dict[str, list[Exercise]] = {
         ),
     ],
     # Robust output-feedback synchronization over delayed links (eqs. 7-8, 12-14). The
-    # paper's properties (spec §12): tracking and delayed synchronization errors are UUB
+    # paper's properties (docs/tasks/delayed_sync.md, "What the expert achieves"): tracking
+    # and delayed synchronization errors are UUB
     # (reference RMS over the last 10 s: 1.0-1.3 cm and 2.2-4.4 mm with the wrong model),
     # the end-effectors meet before they track (t_meet 0.86 s < t_track 1.28 s), and the
     # sub-task s = q3 - q2 + 0.5 q1 settles to a band of +-0.07 rad within about 5 s.
     # Episodes are shortened (4-6 s, RMS over the last 2 s) and the policy acts every 10 ms
-    # (action_repeat = 10; spec §11: the same results as 1 ms). Measured with the expert on
+    # (action_repeat = 10: the same results as 1 ms). Measured with the expert on
     # these seeds: RMS tracking <= 2.7e-3 m with the exact model (exercise 1), <= 1.2e-2 m
     # with the published one (2, 3); RMS delayed sync <= 6.2e-3 m; meet before track in every
     # episode (t_track <= 1.75 s); five arms: RMS s <= 0.071 rad on [4, 6] s.
@@ -264,7 +279,7 @@ EXERCISES: dict[str, list[Exercise]] = {
         ),
         Exercise(
             "3_five_arms_subtask",
-            "Five arms in a ring (spec §15), joint angles perturbed by up to 15 deg: the "
+            "Five arms in a ring, joint angles perturbed by up to 15 deg: the "
             "sub-task must settle as well, 6 s.",
             {"n_agents": 5, "init_noise_deg": 15.0, "action_repeat": 10, "episode_time": 6.0,
              "metric_window": 2.0},
