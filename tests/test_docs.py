@@ -105,3 +105,67 @@ def test_task_pages_have_the_required_parts(page: Path):
     results = text.split("## What the expert achieves", 1)[1].split("\n## ", 1)[0]
     assert "```bash" in results, f"{page_id(page)}: no command that measures the numbers"
     assert re.search(r"\(\d+[a-z]?(, \d+)*\)|eqs?\. \d+", text), f"{page_id(page)}: no equation numbers"
+
+
+MAX_GIF_BYTES = 1_500_000
+
+
+def _gen_tables():
+    spec = importlib.util.spec_from_file_location("gen_tables", DOCS / "gen_tables.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize("task", sorted(p.stem for p in (DOCS / "tasks").glob("*.md")))
+def test_task_cards_are_generated_from_the_current_code(task: str):
+    """The card (spaces, observation and action tables, configuration defaults) is what
+    ``python -m docs.gen_tables`` writes from the code now: a changed layout, bound or
+    default fails here until the card is regenerated."""
+    gen = _gen_tables()
+    text = (DOCS / "tasks" / f"{task}.md").read_text()
+    assert gen.render(text, task) == text, f"docs/tasks/{task}.md: stale card, run python -m docs.gen_tables"
+    import mrenvs
+
+    layout = mrenvs.parallel_env(task).public.obs_layout
+    card = text.split(gen.BEGIN, 1)[1].split(gen.END, 1)[0]
+    for name, columns in layout.describe():
+        assert f"| `{name}` | {columns} |" in card, (task, name)
+
+
+@pytest.mark.parametrize("page", sorted((DOCS / "tasks").glob("*.md")), ids=page_id)
+def test_task_pages_open_with_an_animation_of_the_expert(page: Path):
+    text = page.read_text()
+    top = text.split("\n## ", 1)[0]
+    gif = DOCS / "img" / f"{page.stem}_expert.gif"
+    assert f"](../img/{gif.name})" in top, f"{page_id(page)}: no expert GIF above the first section"
+    assert gif.read_bytes()[:6] in (b"GIF87a", b"GIF89a"), gif.name
+    assert gif.stat().st_size < MAX_GIF_BYTES, (gif.name, gif.stat().st_size)
+
+
+@pytest.mark.parametrize("page", sorted((DOCS / "tasks").glob("*.md")), ids=page_id)
+def test_task_pages_cite_the_paper_and_state_the_departures(page: Path):
+    text = page.read_text()
+    assert re.search(r'\*\*Paper:\*\* "[^"]{20,}"', text), f"{page_id(page)}: the paper is not cited by title"
+    for heading in ("## Departures from the paper", "## Version history", "## At a glance"):
+        assert heading in text, (page_id(page), heading)
+    assert re.search(r"## The paper's cases?\n", text), f"{page_id(page)}: no section on the paper's case"
+
+
+def test_the_documentation_site_builds_strictly(tmp_path: Path):
+    """``mkdocs build --strict`` (the docs extra): pages, nav, anchors and the API reference."""
+    pytest.importorskip("mkdocs", reason="needs the docs extra (pip install -e '.[docs]')")
+    pytest.importorskip("mkdocstrings", reason="needs the docs extra (pip install -e '.[docs]')")
+    pytest.importorskip("material", reason="needs the docs extra (pip install -e '.[docs]')")
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, NO_MKDOCS_2_WARNING="1")
+    cmd = [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path / "site")]
+    out = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=env, timeout=600)
+    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
+    assert (tmp_path / "site" / "api" / "core" / "index.html").is_file()
+    for task in sorted(p.stem for p in (DOCS / "tasks").glob("*.md")):
+        html = (tmp_path / "site" / "tasks" / task / "index.html").read_text()
+        assert f"{task}_expert.gif" in html and "Departures from the paper" in html, task
