@@ -38,7 +38,8 @@ def read_benchmark(path: Path) -> dict[tuple[str, str], float]:
 
 def test_every_tutorial_is_tested():
     scripts = sorted(p.name for p in EXAMPLES.glob("[0-9][0-9]_*.py"))
-    assert scripts == ["01_paper_figure.py", "02_custom_controller.py", "03_train_ppo.py"]
+    # 04_torchrl.py needs the marl extra: tests/test_marl.py runs it
+    assert scripts == ["01_paper_figure.py", "02_custom_controller.py", "03_train_ppo.py", "04_torchrl.py"]
 
 
 def test_01_paper_figure(tmp_path: Path):

@@ -85,9 +85,10 @@ def test_baselines_never_imports_agents(graph):
 
 def test_no_rl_library_below_the_faces():
     """The core, robots, network and tasks import no RL library; only ``mrenvs.sb3`` (the
-    SB3 face) and the apps above it may."""
+    SB3 face), ``mrenvs.integrations`` (TorchRL, BenchMARL) and the apps above them may."""
     full = grimp.build_graph(*ROOTS, include_external_packages=True, cache_dir=None)
-    offenders = [f"{m} -> {lib}" for m in simulation_modules(full) if m != "mrenvs.sb3"
+    offenders = [f"{m} -> {lib}" for m in simulation_modules(full)
+                 if m != "mrenvs.sb3" and not _is_in(m, ("mrenvs.integrations",))
                  for lib in RL_LIBRARIES if lib in full.modules
                  and lib in full.find_modules_directly_imported_by(m)]
     assert not offenders, offenders
