@@ -18,9 +18,9 @@ checkpoints ``ppo:PATH`` / ``sac:PATH`` (see :mod:`agents.policies`).
 
 from __future__ import annotations
 
-import argparse
 import csv
 import time
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,6 +30,8 @@ import numpy as np
 import mrenvs
 from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
+
+from .argparsing import Parser, non_negative_int, positive_int, program
 
 
 @dataclass
@@ -41,6 +43,7 @@ class Result:
     times: np.ndarray
     wall_s: float
     frame: np.ndarray | None = None
+    source: str | None = None  # a learned policy's checkpoint (path and step) it loaded
 
 
 class ZeroBatch:
@@ -125,7 +128,8 @@ def evaluate(task: str, policy: str | Any, seeds: list[int], config: dict[str, A
         from mrenvs.core.render import FrameRenderer
 
         frame = FrameRenderer(sim.task).rgb_array()
-    return Result(task, policy, summaries, np.array(series), np.array(times), wall, frame)
+    return Result(task, policy, summaries, np.array(series), np.array(times), wall, frame,
+                  getattr(pol, "source", None))
 
 
 def bootstrap_ci(values: np.ndarray, seed: int = 0) -> tuple[float, float]:
@@ -279,28 +283,64 @@ def run(tasks: list[str], policies: list[str], episodes: int, seed: int, out: Pa
         for pol in policies:
             r = evaluate(task, pol, seeds, render=plots and pol == "expert")
             results.append(r)
-            print(f"  {task:24s} {pol:16s} {episodes} episodes in {r.wall_s:6.1f} s", flush=True)
+            loaded = f" (loaded {r.source})" if r.source else ""
+            print(f"  {task:24s} {pol:16s} {episodes} episodes in {r.wall_s:6.1f} s{loaded}", flush=True)
     text = write_tables(tabulate(results), out)
     if plots:
         write_plots(results, out)
     return results, text
 
 
-def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(description="Evaluate policies on the tasks' own metrics.")
+def check_policy(spec: str, task: str) -> None:
+    """Build ``spec`` for ``task`` once (a checkpoint is read, an expert's options applied), so a
+    bad spec fails before any episode runs; raises ``ValueError`` naming the spec."""
+    task_cls = mrenvs.task_module(task).Task
+    cfg = task_cls.Config.from_kwargs(**mrenvs.task_entry(task).benchmark_config)
+    public = public_info(BatchedSim(task_cls, cfg, num_envs=1).task)
+    try:
+        make_batch_policy(spec, public, 1, seed=0)
+    except (ValueError, TypeError, KeyError, OSError, AssertionError, zipfile.BadZipFile) as exc:
+        raise ValueError(f"--policies {spec} on {task}: {type(exc).__name__}: {exc}") from None
+
+
+def make_parser() -> Parser:
+    """The benchmark's flags, each with its help and default."""
+    p = Parser(prog=program("python -m agents.benchmark"),
+               description="Evaluate policies on the tasks' own metrics.")
     p.add_argument("--tasks", default="all", help="comma-separated task names, or 'all'")
     p.add_argument("--policies", default="expert,zero,random",
-                   help="comma-separated: expert, zero, random, ppo:PATH, sac:PATH")
-    p.add_argument("--episodes", type=int, default=5)
-    p.add_argument("--seed", type=int, default=0, help="episode k uses seed + k")
-    p.add_argument("--out", default="out/benchmark")
-    p.add_argument("--no-plots", action="store_true")
+                   help="comma-separated: expert[:KEY=VALUE...], zero, random, ppo:RUN, sac:RUN "
+                        "(RUN a train.py run folder or one of its .zip checkpoints)")
+    p.add_argument("--episodes", type=positive_int, default=5, help="episodes per (task, policy)")
+    p.add_argument("--seed", type=non_negative_int, default=0, help="episode k uses seed + k")
+    p.add_argument("--out", default="out/benchmark", help="folder for the tables and plots")
+    p.add_argument("--no-plots", action="store_true", help="write the tables only")
+    return p
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Run the benchmark from the command line; a bad task, policy, value or path ends it with
+    one line on stderr and exit status 2 before anything is written."""
+    p = make_parser()
     args = p.parse_args(argv)
     tasks = list(mrenvs.TASKS) if args.tasks == "all" else args.tasks.split(",")
-    for t in tasks:
-        mrenvs.task_module(t)  # clear error for an unknown task before any work
+    unknown = [t for t in tasks if t not in mrenvs.TASKS]
+    if unknown or not tasks:
+        p.error(f"--tasks: unknown task(s) {', '.join(map(repr, unknown)) or repr(args.tasks)}; "
+                f"tasks are {', '.join(mrenvs.TASKS)} (or 'all')")
+    policies = args.policies.split(",")
+    if "" in policies:
+        p.error(f"--policies {args.policies!r}: an empty policy name")
+    for spec in policies:
+        for task in tasks:
+            try:
+                check_policy(spec, task)
+            except ValueError as exc:
+                p.error(str(exc))
     out = Path(args.out)
-    _, text = run(tasks, args.policies.split(","), args.episodes, args.seed, out, not args.no_plots)
+    if out.exists() and not out.is_dir():
+        p.error(f"--out {out}: exists and is not a folder")
+    _, text = run(tasks, policies, args.episodes, args.seed, out, not args.no_plots)
     print()
     print(text)
     print(f"tables and plots in {out}/")

@@ -53,8 +53,11 @@ class ObsNormalizer:
         return checkpoint.with_suffix(".obs_norm.npz")
 
     def save(self, checkpoint: Path) -> None:
-        np.savez(self.path_for(checkpoint), mean=self.mean, var=self.var, clip=self.clip,
-                 epsilon=self.epsilon)
+        """Write the statistics beside ``checkpoint`` (atomically: a kill leaves old or new)."""
+        from .checkpoints import atomic_path
+
+        with atomic_path(self.path_for(checkpoint)) as tmp:
+            np.savez(tmp, mean=self.mean, var=self.var, clip=self.clip, epsilon=self.epsilon)
 
     @classmethod
     def load(cls, checkpoint: Path) -> ObsNormalizer | None:
@@ -73,6 +76,7 @@ class LearnedBatchPolicy:
                  residual_scale: float | None = None, name: str = "learned",
                  trained_act_high: Any = None, obs_norm: ObsNormalizer | None = None) -> None:
         self.model, self.mode, self.name = model, mode, name
+        self.source: str | None = None  # the checkpoint it was loaded from (set by load_batch_policy)
         self.obs_norm = obs_norm
         self.residual_scale = residual_scale
         # a policy trained in a smaller action box keeps commanding the same physical
@@ -127,6 +131,8 @@ def read_run(path: str | Path) -> tuple[dict[str, Any], Path]:
 def load_batch_policy(spec: str, public: Any, num_envs: int) -> LearnedBatchPolicy:
     """``"ppo:runs/X"`` or ``"sac:runs/X"`` -> a batched policy for ``public.task``."""
     algo, _, path = spec.partition(":")
+    if algo not in ALGOS:
+        raise ValueError(f"unknown policy {spec!r}; learned policies are ppo:RUN or sac:RUN")
     cfg, ckpt = read_run(path)
     if cfg["algo"] != algo:
         raise ValueError(f"{path} was trained with {cfg['algo']}, not {algo}")
@@ -135,5 +141,7 @@ def load_batch_policy(spec: str, public: Any, num_envs: int) -> LearnedBatchPoli
     model = algo_class(algo).load(ckpt, device="cpu")
     scale = cfg["residual_scale"] if cfg["residual"] else None
     mode = "shared" if cfg["mode"] == "residual" else cfg["mode"]  # residual rows are shared rows
-    return LearnedBatchPolicy(model, mode, public, num_envs, scale, name=spec,
-                              trained_act_high=cfg.get("act_high"), obs_norm=ObsNormalizer.load(ckpt))
+    policy = LearnedBatchPolicy(model, mode, public, num_envs, scale, name=spec,
+                                trained_act_high=cfg.get("act_high"), obs_norm=ObsNormalizer.load(ckpt))
+    policy.source = f"{ckpt}, step {model.num_timesteps}"
+    return policy

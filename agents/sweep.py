@@ -29,7 +29,6 @@ spread over its nodes.
 
 from __future__ import annotations
 
-import argparse
 import csv
 import itertools
 import traceback
@@ -40,6 +39,8 @@ import numpy as np
 
 import mrenvs
 
+from .argparsing import Parser, program
+
 DEFAULTS: dict[str, Any] = {
     "backend": "sb3", "algo": "ppo", "mode": "shared", "seeds": [0], "timesteps": 20000,
     "num_envs": 4, "env": {}, "grid": {}, "eval_episodes": 4, "eval_seed": 1000,
@@ -48,17 +49,82 @@ DEFAULTS: dict[str, Any] = {
 
 
 def load_sweep(path: str | Path) -> dict[str, Any]:
+    """The sweep file merged over :data:`DEFAULTS`; ``ValueError`` naming the file and the
+    problem for a missing or unparsable file, an unknown key or an unknown task."""
     import yaml
 
-    spec = {**DEFAULTS, **yaml.safe_load(Path(path).read_text())}
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{path}: no such sweep file")
+    try:
+        loaded = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{path}: not valid YAML ({' '.join(str(exc).split())})") from None
+    if not isinstance(loaded, dict):
+        raise ValueError(f"{path}: expected a mapping of sweep keys, got {type(loaded).__name__}")
+    spec = {**DEFAULTS, **loaded}
     unknown = sorted(set(spec) - set(DEFAULTS) - {"tasks", "ray_address", "num_cpus"})
     if unknown:
-        raise ValueError(f"{path}: unknown sweep keys {unknown}")
-    if not spec.get("tasks"):
+        raise ValueError(f"{path}: unknown sweep keys {unknown} (known: {sorted(DEFAULTS) + ['tasks']})")
+    if not spec.get("tasks") or not isinstance(spec["tasks"], list):
         raise ValueError(f"{path}: 'tasks' must list at least one task")
     for task in spec["tasks"]:
-        mrenvs.task_module(task)
+        if task not in mrenvs.TASKS:
+            raise ValueError(f"{path}: tasks: unknown task {task!r}; tasks are {list(mrenvs.TASKS)}")
     return spec
+
+
+def check_sweep(spec: dict[str, Any], path: str | Path = "sweep") -> None:
+    """Refuse, before any trial starts, what would make every trial fail: a bad top-level
+    value, a grid key that is neither a hyperparameter nor ``env.KEY`` of the tasks'
+    configuration, a shared ``env`` the tasks refuse. A grid *value* a trial refuses is
+    that trial's failure (listed as ``failed``), as :func:`run_sweep` documents."""
+    import dataclasses
+    import tomllib
+
+    from .train import HYPERPARAMS, MODES, UsageError, algo_hyperparameters, make_vec_env
+
+    def need(ok: bool, message: str) -> None:
+        if not ok:
+            raise ValueError(f"{path}: {message}")
+
+    def is_int(v: Any) -> bool:
+        return isinstance(v, int) and not isinstance(v, bool)
+
+    need(spec["backend"] in ("sb3", "rllib"), f"backend must be sb3 or rllib, got {spec['backend']!r}")
+    need(spec["algo"] in ("ppo", "sac"), f"algo must be ppo or sac, got {spec['algo']!r}")
+    need(spec["mode"] in MODES, f"mode must be one of {MODES}, got {spec['mode']!r}")
+    for key in ("timesteps", "num_envs", "eval_episodes"):
+        need(is_int(spec[key]) and spec[key] >= 1, f"{key} must be an integer >= 1, got {spec[key]!r}")
+    need(is_int(spec["eval_seed"]) and spec["eval_seed"] >= 0,
+         f"eval_seed must be an integer >= 0, got {spec['eval_seed']!r}")
+    need(isinstance(spec["cpus_per_trial"], (int, float)) and not isinstance(spec["cpus_per_trial"], bool)
+         and spec["cpus_per_trial"] > 0, f"cpus_per_trial must be > 0, got {spec['cpus_per_trial']!r}")
+    seeds = spec["seeds"]
+    need(isinstance(seeds, list) and seeds and all(is_int(s) and s >= 0 for s in seeds),
+         f"seeds must be a list of integers >= 0, got {spec['seeds']!r}")
+    need(isinstance(spec["env"], dict), f"env must be a mapping, got {spec['env']!r}")
+    need(isinstance(spec["grid"], dict), f"grid must be a mapping, got {spec['grid']!r}")
+    if spec["backend"] == "rllib":
+        known = set(tomllib.loads(HYPERPARAMS.read_text())["rllib"])
+    else:
+        known = algo_hyperparameters(spec["algo"])
+    for key, values in spec["grid"].items():
+        need(isinstance(values, list) and values, f"grid: {key} must list at least one value")
+        if key.startswith("env."):
+            for task in spec["tasks"]:
+                fields = {f.name for f in dataclasses.fields(mrenvs.task_module(task).Task.Config)}
+                need(key[4:] in fields, f"grid: {key}: {task} has no configuration key {key[4:]!r}")
+        else:
+            need(key in known, f"grid: {key} is not a hyperparameter of {spec['algo']} "
+                               f"(known: {', '.join(sorted(known))}; task keys are env.KEY)")
+    if spec["backend"] == "sb3":
+        for task in spec["tasks"]:
+            first = {"task": task, "seed": spec["seeds"][0]}
+            try:
+                make_vec_env(trial_config(spec, first))
+            except UsageError as exc:
+                raise ValueError(f"{path}: env: {task}: {str(exc).removeprefix('--env: ')}") from None
 
 
 def trial_grid(spec: dict[str, Any]) -> list[dict[str, Any]]:
@@ -166,12 +232,28 @@ def write_tables(rows: list[dict[str, Any]], out: Path) -> str:
     return text
 
 
+def make_parser() -> Parser:
+    """The sweep's flags, each with its help and default."""
+    p = Parser(prog=program("train.py") + " sweep", description=__doc__.split("\n\n")[0])
+    p.add_argument("--config", required=True, help="sweep YAML file (see sweeps/example.yaml)")
+    p.add_argument("--ray-address", default=None,
+                   help="an existing Ray cluster (HOST:PORT; default: the file's ray_address, else a "
+                        "local Ray instance)")
+    return p
+
+
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(prog="train.py sweep", description=__doc__.split("\n\n")[0])
-    p.add_argument("--config", required=True, help="sweep YAML file")
-    p.add_argument("--ray-address", default=None, help="an existing Ray cluster (HOST:PORT)")
+    """Run a sweep from the command line; a bad file, key or value ends it with one line on
+    stderr and exit status 2 before Ray starts or anything is written."""
+    from .argparsing import fail
+
+    p = make_parser()
     args = p.parse_args(argv)
-    spec = load_sweep(args.config)
+    try:
+        spec = load_sweep(args.config)
+        check_sweep(spec, args.config)
+    except ValueError as exc:
+        fail(str(exc), p.prog)
     rows = run_sweep(spec, args.ray_address)
     print(write_tables(rows, Path(spec["out"]).resolve()))
     failed = [r for r in rows if r["status"] == "failed"]

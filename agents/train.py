@@ -2,7 +2,7 @@
 
     python train.py --task target_enclosing --algo ppo --mode shared --timesteps 200000 \\
         --seed 0 --num-envs 8 --out runs/te_ppo
-    python train.py --resume runs/te_ppo          # continue an interrupted run
+    python train.py --resume runs/te_ppo          # continue an interrupted or killed run
 
 Modes: ``shared`` (one policy for every agent, every (env, agent) pair a row),
 ``team`` (one agent commands the team), ``ego`` (the learner is the first agent, its
@@ -19,19 +19,35 @@ Tune sweep (see :mod:`agents.sweep`; :mod:`agents.cli` dispatches ``train.py``'s
 command line, so this module does not import the sweep, which imports it).
 
 The run folder keeps ``config.json`` (the full configuration and package
-versions), ``checkpoints/step_N.zip`` and ``checkpoints/latest.zip`` (Ctrl-C saves
-one), ``eval.csv`` (the task's metrics on a fixed seed set at every evaluation) and,
-when tensorboard is installed, ``tb/``. Defaults come from
+versions), ``checkpoints/step_N.zip`` (every ``--checkpoint-every`` steps),
+``checkpoints/latest.zip`` (also every ``--checkpoint-seconds`` of wall-clock, so a
+kill loses at most that much), ``eval.csv`` (the task's metrics on a fixed seed set
+at every evaluation) and, when tensorboard is installed, ``tb/``. Defaults come from
 ``agents/hyperparams.toml``.
+
+Faults (see :mod:`agents.checkpoints`): checkpoints are taken only between updates
+and written atomically, each with the environments, normaliser statistics, random
+states and schedule, so ``--resume`` continues exactly where the checkpoint was taken
+(an interrupted run ends with the same parameters as an uninterrupted one with the
+same seed). The first Ctrl-C (or SIGTERM) lets the update in flight finish, saves a
+checkpoint and stops; a second stops at once and discards the update in flight (the
+last checkpoint stays). ``--resume`` skips a damaged newest checkpoint with a warning
+and uses the newest intact one; with none it refuses in one line (exit status 2), as
+for every other bad flag value (:mod:`agents.argparsing`).
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import inspect
 import json
+import math
+import pickle
 import platform
+import signal
 import sys
+import threading
 import time
 import tomllib
 from importlib import metadata
@@ -43,11 +59,30 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 import mrenvs
 
+from .argparsing import Parser, fail, non_negative_float, non_negative_int, positive_int, program
+from .checkpoints import (
+    NoIntactCheckpoint,
+    atomic_copy,
+    atomic_path,
+    newest_intact,
+    remove_stale_temporaries,
+    save_sb3_checkpoint,
+    set_rng_state,
+    training_state,
+)
 from .policies import LearnedBatchPolicy, ObsNormalizer, algo_class
 from .vec_env import BatchedVecEnv
 
 MODES = ("shared", "team", "ego", "residual")
 HYPERPARAMS = Path(__file__).with_name("hyperparams.toml")
+DEFAULT_TIMESTEPS = 200_000
+DEFAULT_CHECKPOINT_SECONDS = 60.0
+# constructor arguments train.py sets itself (--seed, the run folder, the CPU): not --hp keys
+SET_BY_TRAIN = ("self", "policy", "env", "seed", "device", "tensorboard_log", "verbose")
+
+
+class UsageError(ValueError):
+    """A flag value train.py cannot use; the message names the flag and the value."""
 
 
 def package_versions() -> dict[str, str]:
@@ -60,11 +95,59 @@ def package_versions() -> dict[str, str]:
     return out
 
 
+def _key_values(flag: str, items: list[str] | None) -> list[tuple[str, str]]:
+    """``KEY=VALUE`` items of a repeatable flag, refused when the ``=`` or the key is missing."""
+    out = []
+    for kv in items or []:
+        key, sep, value = kv.partition("=")
+        if not sep or not key:
+            raise UsageError(f"{flag} {kv!r}: expected KEY=VALUE")
+        out.append((key, value))
+    return out
+
+
+def _json_value(flag: str, key: str, value: str) -> Any:
+    try:
+        return json.loads(value)
+    except json.JSONDecodeError:
+        raise UsageError(f"{flag} {key}={value}: the value is not JSON (strings need quotes: "
+                         f"{key}='\"{value}\"')") from None
+
+
+def algo_hyperparameters(algo: str) -> set[str]:
+    """The keyword arguments the SB3 algorithm's constructor takes (``--hp`` keys)."""
+    params = inspect.signature(algo_class(algo).__init__).parameters
+    return {k for k, p in params.items() if k not in SET_BY_TRAIN and not k.startswith("_")
+            and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
+
+
+def check_hyperparameter_type(algo: str, key: str, value: Any) -> None:
+    """Refuse an ``--hp`` value of the wrong kind for its default (SB3 checks few and would fail
+    only at the first update, e.g. ``batch_size=1.5`` as a slice index)."""
+    default = inspect.signature(algo_class(algo).__init__).parameters[key].default
+    if isinstance(default, bool):
+        ok, kind = isinstance(value, bool), "true or false"
+    elif isinstance(default, int):
+        ok, kind = isinstance(value, int) and not isinstance(value, bool), "an integer"
+    elif isinstance(default, float):
+        ok, kind = isinstance(value, (int, float)) and not isinstance(value, bool), "a number"
+    else:
+        return
+    if not ok:
+        raise UsageError(f"--hp {key}={json.dumps(value)}: must be {kind} (default {default!r})")
+
+
 def build_config(args: argparse.Namespace) -> dict[str, Any]:
-    """Merge hyperparams.toml (algorithm, residual, task sections) with the flags."""
+    """Merge hyperparams.toml (algorithm, residual, task sections) with the flags.
+
+    Raises :class:`UsageError` for a malformed ``--hp``/``--env`` item or an ``--hp``
+    key the algorithm does not have (the task's configuration keys are checked when
+    the environments are built, :func:`make_vec_env`).
+    """
     hp = tomllib.loads(HYPERPARAMS.read_text())
     task_hp = hp.get(args.task, {})
-    algo_kw = dict(hp["rllib" if args.backend == "rllib" else args.algo])
+    section = "rllib" if args.backend == "rllib" else args.algo
+    algo_kw = dict(hp[section])
     algo_kw.update(task_hp.get(args.algo, {}))
     residual = args.mode == "residual"
     scale = None
@@ -73,20 +156,25 @@ def build_config(args: argparse.Namespace) -> dict[str, Any]:
         if args.algo == "ppo":
             algo_kw["policy_kwargs"]["log_std_init"] = hp["residual"]["log_std_init"]
         scale = task_hp.get("residual_scale", hp["residual"]["residual_scale"])
-    for kv in args.hp or []:
-        key, _, value = kv.partition("=")
-        algo_kw[key] = json.loads(value)
+    known = set(hp["rllib"]) if args.backend == "rllib" else algo_hyperparameters(args.algo)
+    for key, value in _key_values("--hp", args.hp):
+        if key not in known:
+            raise UsageError(f"--hp {key}: not a hyperparameter of {section} "
+                             f"(known: {', '.join(sorted(known))})")
+        algo_kw[key] = _json_value("--hp", key, value)
+        if args.backend == "sb3":
+            check_hyperparameter_type(args.algo, key, algo_kw[key])
     env_cfg = dict(mrenvs.task_entry(args.task).benchmark_config)
     env_cfg.update(task_hp.get("env", {}))
-    for kv in args.env or []:
-        key, _, value = kv.partition("=")
-        env_cfg[key] = json.loads(value) if value[:1] in "0123456789-[{tfn\"" else value
+    for key, value in _key_values("--env", args.env):
+        env_cfg[key] = _json_value("--env", key, value) if value[:1] in "0123456789-[{tfn\"" else value
     return {
         "task": args.task, "algo": args.algo, "mode": args.mode, "residual": residual,
-        "residual_scale": scale, "timesteps": args.timesteps, "seed": args.seed,
+        "residual_scale": scale, "timesteps": args.timesteps or DEFAULT_TIMESTEPS, "seed": args.seed,
         "num_envs": args.num_envs or task_hp.get("num_envs", 8), "env": env_cfg,
         "algo_kwargs": algo_kw, "eval_every": args.eval_every, "eval_episodes": args.eval_episodes,
         "eval_seed": args.eval_seed, "checkpoint_every": args.checkpoint_every,
+        "checkpoint_seconds": args.checkpoint_seconds,
         "bc_episodes": args.bc_episodes, "bc_epochs": args.bc_epochs,
         "normalize_obs": bool(args.normalize_obs or task_hp.get("normalize_obs", False)),
         "command": " ".join(sys.argv), "versions": package_versions(),
@@ -96,9 +184,15 @@ def build_config(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def make_vec_env(cfg: dict[str, Any]) -> BatchedVecEnv:
+    """The training envs; a bad ``--env`` key or value raises :class:`UsageError` naming it."""
+    from mrenvs.core.config import ConfigError
+
     mode = "shared" if cfg["mode"] == "residual" else cfg["mode"]
-    return BatchedVecEnv(cfg["task"], cfg["num_envs"], mode=mode, residual=cfg["residual"],
-                         residual_scale=cfg["residual_scale"] or 0.3, **cfg["env"])
+    try:
+        return BatchedVecEnv(cfg["task"], cfg["num_envs"], mode=mode, residual=cfg["residual"],
+                             residual_scale=cfg["residual_scale"] or 0.3, **cfg["env"])
+    except (ConfigError, TypeError, ValueError) as exc:
+        raise UsageError(f"--env: {exc}") from None
 
 
 def policy_factory(model: Any, cfg: dict[str, Any]):
@@ -171,30 +265,112 @@ def behaviour_cloning(model: Any, venv: BatchedVecEnv, episodes: int, epochs: in
     return float(loss.detach())
 
 
-class TrainingCallback(BaseCallback):
-    """Progress bar, periodic evaluation on the fixed seed set, periodic checkpoints."""
+class StopAtBoundary(Exception):
+    """Raised by the callback at the update boundary after a stop request (checkpoint saved)."""
 
-    def __init__(self, run: Path, cfg: dict[str, Any]) -> None:
+    def __init__(self, path: Path) -> None:
+        super().__init__(str(path))
+        self.path = path
+
+
+class GracefulStop:
+    """SIGINT/SIGTERM handling around ``learn``.
+
+    The first signal only sets :attr:`requested`: the update in flight finishes and the
+    callback saves a checkpoint at the next update boundary, where parameters, update
+    counter, step counter and environments agree. A second signal raises
+    ``KeyboardInterrupt`` at once: the update in flight is discarded and nothing is
+    saved, so the newest checkpoint stays the consistent one. Handlers can only be set
+    in the main thread; elsewhere (a Ray Tune trial) this does nothing.
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self.requested: str | None = None
+        self._previous: dict[int, Any] = {}
+
+    def __enter__(self) -> GracefulStop:
+        if threading.current_thread() is threading.main_thread():
+            for sig in self.SIGNALS:
+                self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        self._previous.clear()
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.requested is not None:
+            raise KeyboardInterrupt
+        self.requested = signal.Signals(signum).name
+        print(f"\n{self.requested}: finishing the update in flight, then saving a checkpoint "
+              "(send it again to stop at once without saving)", file=sys.stderr, flush=True)
+
+
+class TrainingCallback(BaseCallback):
+    """Progress bar, periodic evaluation on the fixed seed set, checkpoints between updates.
+
+    Checkpoints are taken at rollout starts, i.e. right after an update: every
+    ``checkpoint_every`` steps (``step_N.zip`` and ``latest.zip``) and, in between,
+    every ``checkpoint_seconds`` of wall-clock (``latest.zip``). ``schedule`` is a
+    resumed run's saved evaluation and checkpoint schedule.
+    """
+
+    def __init__(self, run: Path, cfg: dict[str, Any], venv: Any = None,
+                 schedule: dict[str, Any] | None = None, stop: GracefulStop | None = None) -> None:
         super().__init__()
-        self.run, self.cfg = run, cfg
+        self.run, self.cfg, self.venv, self.stop = run, cfg, venv, stop
+        self.schedule = schedule
         self.bar = None
         self.next_eval = self.next_ckpt = 0
+        self.start = 0
+        self.last_save = time.monotonic()
 
     def _on_training_start(self) -> None:
         from tqdm import tqdm
 
-        start = self.model.num_timesteps
+        self.start = start = self.model.num_timesteps
         self.bar = tqdm(total=self.cfg["timesteps"], initial=start, unit="step", dynamic_ncols=True,
                         disable=None)
-        self.next_eval = start + self.cfg["eval_every"]
-        self.next_ckpt = start + self.cfg["checkpoint_every"]
+        if self.schedule:
+            self.next_eval, self.next_ckpt = self.schedule["next_eval"], self.schedule["next_ckpt"]
+        else:
+            self.next_eval = start + self.cfg["eval_every"]
+            self.next_ckpt = start + self.cfg["checkpoint_every"]
+        self.last_save = time.monotonic()
+
+    def _on_rollout_start(self) -> None:
+        # an update boundary: the previous update is complete and the next rollout not begun
+        n = self.model.num_timesteps
+        saved = None
+        if n > self.start:
+            if n >= self.next_ckpt:
+                while self.next_ckpt <= n:
+                    self.next_ckpt += self.cfg["checkpoint_every"]
+                saved = self.checkpoint(step=True)
+            elif self.seconds and time.monotonic() - self.last_save >= self.seconds:
+                saved = self.checkpoint(step=False)
+        if self.stop is not None and self.stop.requested:
+            raise StopAtBoundary(saved or self.checkpoint(step=True))
+
+    @property
+    def seconds(self) -> float:
+        return float(self.cfg.get("checkpoint_seconds", DEFAULT_CHECKPOINT_SECONDS) or 0.0)
+
+    def checkpoint(self, step: bool) -> Path:
+        state = None
+        if self.venv is not None:
+            state = training_state(self.model, self.venv,
+                                   {"next_eval": self.next_eval, "next_ckpt": self.next_ckpt})
+        path = save_checkpoint(self.model, self.run, state, step=step)
+        self.last_save = time.monotonic()
+        return path
 
     def _on_step(self) -> bool:
         n = self.model.num_timesteps
         self.bar.update(n - self.bar.n)
-        if n >= self.next_ckpt:
-            save_checkpoint(self.model, self.run)
-            self.next_ckpt += self.cfg["checkpoint_every"]
         if n >= self.next_eval:
             metrics = evaluate_model(self.model, self.cfg, self.run)
             best = keep_best(self.model, self.run, metrics)
@@ -207,7 +383,11 @@ class TrainingCallback(BaseCallback):
         return True
 
     def _on_training_end(self) -> None:
-        self.bar.close()
+        self.close()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
 
 
 def keep_best(model: Any, run: Path, metrics: dict[str, float]) -> bool:
@@ -231,27 +411,44 @@ def keep_best(model: Any, run: Path, metrics: dict[str, float]) -> bool:
     record.parent.mkdir(parents=True, exist_ok=True)
     save_model(model, run / "checkpoints" / "best.zip")
     key = next(iter(metrics))
-    record.write_text(json.dumps({"metric": key, "value": values[0], "metrics": list(metrics),
-                                  "values": values, "timesteps": model.num_timesteps}))
+    with atomic_path(record) as tmp:
+        tmp.write_text(json.dumps({"metric": key, "value": values[0], "metrics": list(metrics),
+                                   "values": values, "timesteps": model.num_timesteps}))
     return True
 
 
-def save_model(model: Any, path: Path) -> None:
-    """The SB3 checkpoint and, behind ``VecNormalize``, its observation statistics."""
-    model.save(path)
+def save_model(model: Any, path: Path, state: dict[str, Any] | None = None) -> None:
+    """The SB3 checkpoint (with the resume ``state``) and, behind ``VecNormalize``, its
+    observation statistics; each file written atomically, the statistics first."""
     norm = obs_normalizer(model)
     if norm is not None:
         norm.save(path)
+    save_sb3_checkpoint(model, path, state)
 
 
-def save_checkpoint(model: Any, run: Path) -> Path:
+def save_checkpoint(model: Any, run: Path, state: dict[str, Any] | None = None, step: bool = True) -> Path:
+    """Save ``checkpoints/step_N.zip`` and ``latest.zip`` (``step=False``: only ``latest.zip``).
+
+    An off-policy model's replay buffer goes first, tagged with its step count, so a
+    resume can tell whether the buffer belongs to the checkpoint it loads.
+    """
     ckpt = run / "checkpoints"
     ckpt.mkdir(parents=True, exist_ok=True)
+    if getattr(model, "replay_buffer", None) is not None:
+        with atomic_path(ckpt / "replay_buffer.pkl") as tmp:
+            tmp.write_bytes(pickle.dumps({"num_timesteps": int(model.num_timesteps),
+                                          "replay_buffer": model.replay_buffer},
+                                         protocol=pickle.HIGHEST_PROTOCOL))
+    latest = ckpt / "latest.zip"
+    if not step:
+        save_model(model, latest, state)
+        return latest
     path = ckpt / f"step_{model.num_timesteps}.zip"
-    save_model(model, path)
-    save_model(model, ckpt / "latest.zip")
-    if hasattr(model, "replay_buffer") and model.replay_buffer is not None:
-        model.save_replay_buffer(ckpt / "replay_buffer.pkl")
+    save_model(model, path, state)
+    norm = ObsNormalizer.path_for(path)
+    if norm.exists():
+        atomic_copy(norm, ObsNormalizer.path_for(latest))
+    atomic_copy(path, latest)
     return path
 
 
@@ -274,82 +471,287 @@ def evaluate_model(model: Any, cfg: dict[str, Any], run: Path | None = None) -> 
     return metrics
 
 
-def train(cfg: dict[str, Any], run: Path, resume: bool = False) -> Any:
-    """Train (or continue) the run described by ``cfg`` in folder ``run``."""
-    import torch
+def rollout_rows(model: Any) -> tuple[int, str] | None:
+    """Timesteps per rollout (training stops only at a rollout's end) and how they arise;
+    None where a rollout is counted in episodes."""
+    if hasattr(model, "n_steps"):  # on-policy: n_steps per row
+        return model.n_steps * model.n_envs, f"n_steps {model.n_steps} x {model.n_envs} rows"
+    freq = getattr(model, "train_freq", None)
+    if freq is not None and getattr(freq.unit, "value", "step") == "step":
+        return freq.frequency * model.n_envs, f"train_freq {freq.frequency} x {model.n_envs} rows"
+    return None
 
-    torch.set_num_threads(1)
+
+def announce_timesteps(model: Any, total: int) -> int | None:
+    """Print (before training) how many timesteps the run will really train; returns it."""
+    start = model.num_timesteps
+    rollout = rollout_rows(model)
+    if rollout is None:
+        print(f"training to at least {total} timesteps (rollouts counted in episodes)", flush=True)
+        return None
+    size, why = rollout
+    actual = start + math.ceil((total - start) / size) * size
+    note = "" if actual == total else f", --timesteps {total} rounded up to whole rollouts of {size} ({why})"
+    since = f" from step {start}" if start else ""
+    print(f"training to {actual} timesteps{since}{note}", flush=True)
+    return actual
+
+
+def build_model(cfg: dict[str, Any], train_env: Any, tb: str | None) -> Any:
+    """A fresh SB3 model; a hyperparameter SB3 refuses raises :class:`UsageError`."""
+    try:
+        return algo_class(cfg["algo"])("MlpPolicy", train_env, seed=cfg["seed"], device="cpu",
+                                       tensorboard_log=tb, verbose=0, **cfg["algo_kwargs"])
+    except (AssertionError, TypeError, ValueError, KeyError) as exc:
+        raise UsageError(f"--hp: {cfg['algo']} refused its hyperparameters ({type(exc).__name__}: "
+                         f"{exc})") from None
+
+
+def _warn(message: str) -> None:
+    print(f"{program('train.py')}: warning: {message}", file=sys.stderr, flush=True)
+
+
+def resume_model(cfg: dict[str, Any], run: Path, tb: str | None) -> tuple[Any, Any, dict | None]:
+    """Load the newest intact checkpoint of ``run``: (model, unwrapped venv, schedule).
+
+    A damaged checkpoint (or one SB3 cannot load) is skipped with a warning; with no
+    intact one :class:`UsageError` is raised. A checkpoint with a resume state brings
+    back the envs mid-episode, the normaliser and the random states, so the run
+    continues exactly; an older one restarts the envs (with a warning).
+    """
+    algo = algo_class(cfg["algo"])
+    folder = run / "checkpoints"
+    if folder.is_dir():
+        remove_stale_temporaries(folder)
+    passed_over: dict[Path, str] = {}  # skipped checkpoint -> why
+    exclude: set[Path] = set()
+    while True:
+        try:
+            choice = newest_intact(folder, exclude)
+        except NoIntactCheckpoint as exc:
+            unloadable = "".join(f"; {p.name} does not load ({r})" for p, r in passed_over.items()
+                                 if p in exclude)
+            raise UsageError(f"--resume {run}: {exc}{unloadable}; nothing to resume (start the run "
+                             "again without --resume)") from None
+        passed_over.update(choice.skipped)
+        state = choice.state
+        try:
+            if state is not None:
+                restored = state["env"] is not None
+                venv = train_env = pickle.loads(state["env"]) if restored else make_vec_env(cfg)
+                if state["vec_normalize"] is not None:
+                    train_env = pickle.loads(state["vec_normalize"])
+                    train_env.set_venv(venv)
+                model = algo.load(choice.path, env=train_env, device="cpu", tensorboard_log=tb,
+                                  force_reset=not restored)
+                set_rng_state(state["rng"])  # after load: building the policy drew from torch's
+            else:
+                venv, train_env = legacy_env(cfg, run, choice.path)
+                model = algo.load(choice.path, env=train_env, device="cpu", tensorboard_log=tb)
+        except Exception as exc:  # noqa: BLE001 - any failure to load makes this checkpoint unusable
+            exclude.add(choice.path)
+            passed_over[choice.path] = f"{type(exc).__name__}: {exc}"
+            continue
+        break
+    for path, reason in passed_over.items():
+        _warn(f"skipped {path} ({reason})")
+    if passed_over or choice.path.name != "latest.zip":
+        _warn(f"resuming from {choice.path} (step {choice.timesteps})")
+    if state is None:
+        _warn(f"{choice.path} has no resume state (written by an older train.py): the environments "
+              "restart and the random state is not restored")
+    elif state["env"] is None:
+        _warn(f"{choice.path} could not store the environments (they do not pickle): they restart")
+    load_replay_buffer(model, folder, choice.timesteps)
+    trim_eval_log(run, choice.timesteps)
+    return model, venv, None if state is None else state["schedule"]
+
+
+def legacy_env(cfg: dict[str, Any], run: Path, path: Path) -> tuple[Any, Any]:
+    """The envs for a checkpoint without a resume state (fresh envs, saved statistics)."""
     venv = train_env = make_vec_env(cfg)
     if cfg.get("normalize_obs"):
         from stable_baselines3.common.vec_env import VecNormalize
 
         train_env = VecNormalize(venv, norm_obs=True, norm_reward=False)
-        norm = ObsNormalizer.load(run / "checkpoints" / "latest.zip") if resume else None
+        norm = ObsNormalizer.load(path)
         if norm is not None:
             train_env.obs_rms.mean, train_env.obs_rms.var = norm.mean.copy(), norm.var.copy()
             train_env.obs_rms.count = 1e6  # a resumed run continues from settled statistics
-    algo = algo_class(cfg["algo"])
-    tb = None
+    return venv, train_env
+
+
+def load_replay_buffer(model: Any, folder: Path, timesteps: int) -> None:
+    """An off-policy model's buffer, if it was saved at the step the checkpoint was."""
+    path = folder / "replay_buffer.pkl"
+    if not hasattr(model, "replay_buffer") or not path.exists():
+        return
+    try:
+        saved = pickle.loads(path.read_bytes())
+    except Exception as exc:  # noqa: BLE001 - a damaged buffer only costs its transitions
+        _warn(f"{path} is unreadable ({type(exc).__name__}): starting with an empty replay buffer")
+        return
+    if not isinstance(saved, dict):  # an older train.py saved the bare buffer
+        model.load_replay_buffer(path)
+        return
+    if saved["num_timesteps"] != timesteps:
+        _warn(f"{path} was saved at step {saved['num_timesteps']}, the checkpoint at {timesteps}: "
+              "starting with an empty replay buffer")
+        return
+    model.replay_buffer = saved["replay_buffer"]
+    model.replay_buffer.device = model.device
+
+
+def trim_eval_log(run: Path, timesteps: int) -> None:
+    """Drop eval.csv rows after the resumed step (they will be evaluated again) and any
+    line a kill cut short."""
+    path = run / "eval.csv"
+    if not path.exists():
+        return
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    if not rows:
+        return
+    width = len(rows[0])
+    kept = [rows[0]] + [r for r in rows[1:] if len(r) == width and _int_or_none(r[0]) is not None
+                        and _int_or_none(r[0]) <= timesteps]
+    if len(kept) != len(rows):
+        with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
+            csv.writer(f).writerows(kept)
+
+
+def _int_or_none(text: str) -> int | None:
+    try:
+        return int(text)
+    except ValueError:
+        return None
+
+
+def tensorboard_dir(run: Path) -> str | None:
     try:
         import tensorboard  # noqa: F401
-
-        tb = str(run / "tb")
     except ImportError:
-        pass
-    cfg["act_high"] = venv.public.act_high.tolist()  # the box the policy was trained in
+        return None
+    return str(run / "tb")
+
+
+def train(cfg: dict[str, Any], run: Path, resume: bool = False) -> Any:
+    """Train (or continue) the run described by ``cfg`` in folder ``run``.
+
+    A new run builds its envs and model first and creates ``run`` only when both
+    accepted the configuration, so a bad value leaves nothing behind.
+    """
+    import torch
+
+    torch.set_num_threads(1)
+    tb = tensorboard_dir(run)
+    schedule = None
     if resume:
-        model = algo.load(run / "checkpoints" / "latest.zip", env=train_env, device="cpu",
-                          tensorboard_log=tb)
-        buf = run / "checkpoints" / "replay_buffer.pkl"
-        if buf.exists() and hasattr(model, "load_replay_buffer"):
-            model.load_replay_buffer(buf)
+        model, venv, schedule = resume_model(cfg, run, tb)
+        if json.loads((run / "config.json").read_text()).get("timesteps") != cfg["timesteps"]:
+            write_config(run, cfg)  # the new total, for the next resume
     else:
+        venv = train_env = make_vec_env(cfg)
+        if cfg.get("normalize_obs"):
+            from stable_baselines3.common.vec_env import VecNormalize
+
+            train_env = VecNormalize(venv, norm_obs=True, norm_reward=False)
+        cfg["act_high"] = venv.public.act_high.tolist()  # the box the policy was trained in
+        model = build_model(cfg, train_env, tb)
         run.mkdir(parents=True, exist_ok=True)
-        (run / "config.json").write_text(json.dumps(cfg, indent=2))
-        model = algo("MlpPolicy", train_env, seed=cfg["seed"], device="cpu", tensorboard_log=tb,
-                     verbose=0, **cfg["algo_kwargs"])
+        write_config(run, cfg)
         if cfg["bc_episodes"] and not cfg["residual"]:
             loss = behaviour_cloning(model, venv, cfg["bc_episodes"], cfg["bc_epochs"], cfg["seed"])
             print(f"behaviour cloning: final MSE {loss:.4g}")
+        # step 0 (after any warm start): a run killed before its first timed checkpoint resumes
+        save_checkpoint(model, run, training_state(model, venv, {
+            "next_eval": cfg["eval_every"], "next_ckpt": cfg["checkpoint_every"]}), step=False)
     remaining = cfg["timesteps"] - model.num_timesteps
-    try:
-        if remaining > 0:
-            model.learn(total_timesteps=remaining, callback=TrainingCallback(run, cfg),
-                        reset_num_timesteps=not resume, tb_log_name="run")
-    except KeyboardInterrupt:
-        path = save_checkpoint(model, run)
-        print(f"\ninterrupted: saved {path}; continue with: python train.py --resume {run}")
+    if remaining <= 0:
+        print(f"nothing to train: the checkpoint is at step {model.num_timesteps} >= --timesteps "
+              f"{cfg['timesteps']}")
         return model
-    save_checkpoint(model, run)
+    announce_timesteps(model, cfg["timesteps"])
+    with GracefulStop() as stop:
+        callback = TrainingCallback(run, cfg, venv, schedule, stop)
+        try:
+            model.learn(total_timesteps=remaining, callback=callback, reset_num_timesteps=not resume,
+                        tb_log_name="run")
+            callback.checkpoint(step=True)
+        except StopAtBoundary as done:
+            callback.close()
+            print(f"\n{stop.requested}: saved {done.path} at step {model.num_timesteps}; "
+                  f"continue with: python train.py --resume {run}", flush=True)
+            return model
+        except KeyboardInterrupt:
+            callback.close()
+            print(f"\nstopped at once: the update in flight is discarded, the newest checkpoint in "
+                  f"{run / 'checkpoints'} is kept; continue with: python train.py --resume {run}",
+                  flush=True)
+            return model
     return model
 
 
-def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="train.py", description=__doc__.split("\n\n")[0])
-    p.add_argument("--task", choices=mrenvs.TASKS)
-    p.add_argument("--algo", choices=("ppo", "sac"), default="ppo")
-    p.add_argument("--mode", choices=MODES, default="shared")
-    p.add_argument("--timesteps", type=int, default=200_000)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--num-envs", type=int, default=None)
-    p.add_argument("--out", default=None, help="run folder (default runs/TASK_ALGO_MODE_sSEED)")
-    p.add_argument("--resume", default=None, help="continue the run in this folder")
-    p.add_argument("--env", action="append", help="task configuration KEY=VALUE (repeatable)")
-    p.add_argument("--hp", action="append", help="algorithm hyperparameter KEY=VALUE (repeatable)")
-    p.add_argument("--eval-every", type=int, default=50_000)
-    p.add_argument("--eval-episodes", type=int, default=4)
-    p.add_argument("--eval-seed", type=int, default=1000)
-    p.add_argument("--checkpoint-every", type=int, default=50_000)
-    p.add_argument("--bc-episodes", type=int, default=0)
-    p.add_argument("--bc-epochs", type=int, default=5)
+def write_config(run: Path, cfg: dict[str, Any]) -> None:
+    with atomic_path(run / "config.json") as tmp:
+        tmp.write_text(json.dumps(cfg, indent=2))
+
+
+def make_parser() -> Parser:
+    """train.py's flags, each with its help and default."""
+    p = Parser(prog=program("train.py"), description=__doc__.split("\n\n")[0])
+    p.add_argument("--task", choices=mrenvs.TASKS, help="the task to train on (required unless --resume)")
+    p.add_argument("--algo", choices=("ppo", "sac"), default="ppo", help="stable-baselines3 algorithm")
+    p.add_argument("--mode", choices=MODES, default="shared",
+                   help="what one SB3 row is: shared (every env-agent pair), team (one env), ego (the "
+                        "first agent; teammates run the expert), residual (shared rows correcting the "
+                        "expert)")
+    p.add_argument("--timesteps", type=positive_int, default=None,
+                   help=f"total timesteps, rounded up to whole rollouts (default: {DEFAULT_TIMESTEPS}; "
+                        "with --resume the run's saved total, or this new one)")
+    p.add_argument("--seed", type=non_negative_int, default=0, help="seed of the model and the envs")
+    p.add_argument("--num-envs", type=positive_int, default=None,
+                   help="batched envs (default: the task's num_envs in agents/hyperparams.toml, else 8)")
+    p.add_argument("--out", default=None, help="run folder (default: runs/TASK_ALGO_MODE_sSEED)")
+    p.add_argument("--resume", default=None, metavar="RUN",
+                   help="continue the run in folder RUN from its newest intact checkpoint "
+                        "(only --timesteps may be given with it; default: start a new run)")
+    p.add_argument("--env", action="append", metavar="KEY=VALUE",
+                   help="task configuration (repeatable; default: the task's benchmark configuration "
+                        "and agents/hyperparams.toml)")
+    p.add_argument("--hp", action="append", metavar="KEY=VALUE",
+                   help="algorithm hyperparameter, the value in JSON (repeatable; default: "
+                        "agents/hyperparams.toml)")
+    p.add_argument("--eval-every", type=positive_int, default=50_000,
+                   help="timesteps between evaluations on the evaluation seeds (eval.csv, best.zip)")
+    p.add_argument("--eval-episodes", type=positive_int, default=4, help="episodes per evaluation")
+    p.add_argument("--eval-seed", type=non_negative_int, default=1000,
+                   help="evaluation episode k uses seed EVAL_SEED + k")
+    p.add_argument("--checkpoint-every", type=positive_int, default=50_000,
+                   help="timesteps between kept checkpoints checkpoints/step_N.zip")
+    p.add_argument("--checkpoint-seconds", type=non_negative_float, default=DEFAULT_CHECKPOINT_SECONDS,
+                   help="wall-clock seconds between checkpoints/latest.zip saves in between (0: off)")
+    p.add_argument("--bc-episodes", type=non_negative_int, default=0,
+                   help="behaviour-cloning warm start from this many expert episodes (0: none)")
+    p.add_argument("--bc-epochs", type=positive_int, default=5, help="behaviour-cloning epochs")
     p.add_argument("--normalize-obs", action="store_true",
-                   help="train behind VecNormalize (observation statistics saved with checkpoints)")
-    p.add_argument("--backend", choices=("sb3", "rllib"), default="sb3")
-    p.add_argument("--ray-address", default=None, help="rllib: an existing Ray cluster (HOST:PORT)")
-    p.add_argument("--ray-num-cpus", type=int, default=None, help="rllib: CPUs of a local Ray instance")
+                   help="train behind VecNormalize (observation statistics saved with checkpoints; "
+                        "default: off unless the task's hyperparams.toml section sets it)")
+    p.add_argument("--backend", choices=("sb3", "rllib"), default="sb3", help="training library")
+    p.add_argument("--ray-address", default=None, help="rllib: an existing Ray cluster (HOST:PORT; "
+                   "default: a local Ray instance)")
+    p.add_argument("--ray-num-cpus", type=positive_int, default=None,
+                   help="rllib: CPUs of a local Ray instance (default: all)")
     p.add_argument("--rllib-policies", choices=("shared", "group"), default="shared",
                    help="rllib: one shared policy, or one per agent group")
-    p.add_argument("--rllib-env-runners", type=int, default=0)
+    p.add_argument("--rllib-env-runners", type=non_negative_int, default=0,
+                   help="rllib: env-runner processes (0: sample in the driver)")
+    return p
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """The flags of ``argv``; a bad flag or combination exits with one line (status 2)."""
+    p = make_parser()
     args = p.parse_args(argv)
     if args.backend == "rllib" and args.algo != "ppo":
         p.error("the rllib backend trains PPO")
@@ -359,6 +761,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         p.error("the rllib backend trains multi-agent policies (--mode shared)")
     if args.resume is None and args.task is None:
         p.error("--task is required (or --resume RUN)")
+    if args.resume is not None:
+        given = sorted("--" + a.dest.replace("_", "-") for a in p._actions
+                       if a.dest not in ("help", "resume", "timesteps")
+                       and getattr(args, a.dest, None) != a.default)
+        if given:
+            p.error(f"--resume continues a run with its saved configuration; {', '.join(given)} "
+                    "cannot be changed (only --timesteps can)")
     return args
 
 
@@ -371,19 +780,41 @@ def run_training(cfg: dict[str, Any], run: Path, resume: bool = False) -> Any:
     return train(cfg, run, resume)
 
 
+def read_run_config(run: Path) -> dict[str, Any]:
+    """A run folder's ``config.json``; :class:`UsageError` when the folder is not a run."""
+    if not run.is_dir():
+        raise UsageError(f"--resume {run}: no such run folder")
+    path = run / "config.json"
+    if not path.is_file():
+        raise UsageError(f"--resume {run}: not a train.py run folder (no config.json)")
+    try:
+        return json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise UsageError(f"--resume {run}: config.json is unreadable ({exc})") from None
+
+
 def main(argv: list[str] | None = None) -> None:
-    """Train (or ``--resume``) one run from the command line (sweeps: :mod:`agents.cli`)."""
+    """Train (or ``--resume``) one run from the command line (sweeps: :mod:`agents.cli`).
+
+    Bad flags, keys, values and paths end the program with one line on stderr and exit
+    status 2, before anything is written.
+    """
     args = parse_args(sys.argv[1:] if argv is None else argv)
-    if args.resume:
-        run = Path(args.resume)
-        cfg = json.loads((run / "config.json").read_text())
-        if args.timesteps != 200_000:  # an explicit new total
-            cfg["timesteps"] = args.timesteps
-        run_training(cfg, run, resume=True)
-    else:
-        cfg = build_config(args)
-        run = Path(args.out or f"runs/{args.task}_{args.algo}_{args.mode}_s{args.seed}")
-        run_training(cfg, run)
+    try:
+        if args.resume:
+            run = Path(args.resume)
+            cfg = read_run_config(run)
+            if args.timesteps is not None:  # a new total (saved once the resume has loaded)
+                cfg["timesteps"] = args.timesteps
+            if cfg.get("backend", "sb3") == "rllib" and not (run / "checkpoints" / "rllib").exists():
+                raise UsageError(f"--resume {run}: no RLlib checkpoint in {run / 'checkpoints'}")
+            run_training(cfg, run, resume=True)
+        else:
+            cfg = build_config(args)
+            run = Path(args.out or f"runs/{args.task}_{args.algo}_{args.mode}_s{args.seed}")
+            run_training(cfg, run)
+    except UsageError as exc:
+        fail(str(exc), program("train.py"))
     print(f"run folder: {run}")
 
 

@@ -31,28 +31,47 @@ def test_short_ppo_run_saves_a_checkpoint_that_loads_and_evaluates(tmp_path):
     assert len(res.summaries) == 2 and np.isfinite(res.summaries[0]["radius_error_max"])
 
 
-def test_interrupted_run_resumes_at_the_saved_step(tmp_path, monkeypatch):
-    run = tmp_path / "interrupted"
-    original = train.TrainingCallback._on_step
-
-    def interrupt(self):
-        if self.model.num_timesteps >= 1500:
-            raise KeyboardInterrupt
-        return original(self)
-
-    monkeypatch.setattr(train.TrainingCallback, "_on_step", interrupt)
-    train.main(FAST + ["--timesteps", "4000", "--out", str(run)])
-    saved = sorted(int(p.stem.split("_")[1]) for p in (run / "checkpoints").glob("step_*.zip"))
-    interrupted_at = saved[-1]
-    assert 1500 <= interrupted_at < 4000
-    monkeypatch.setattr(train.TrainingCallback, "_on_step", original)
+def test_interrupted_run_resumes_at_the_saved_step(tmp_path, monkeypatch, capsys):
+    """Ctrl-C lets the update in flight finish and saves at that update boundary; a second
+    Ctrl-C stops at once and keeps the newest checkpoint (the update in flight discarded)."""
+    import os
+    import signal
 
     from stable_baselines3 import PPO
 
+    run = tmp_path / "interrupted"
+    original = train.TrainingCallback._on_step
+    signals = []
+
+    def interrupt(self):
+        if self.model.num_timesteps >= 1500 and len(signals) < want:
+            signals.append(self.model.num_timesteps)
+            os.kill(os.getpid(), signal.SIGINT)
+        return original(self)
+
+    monkeypatch.setattr(train.TrainingCallback, "_on_step", interrupt)
+    want = 1
+    # 768-row rollouts: several update boundaries before 4000
+    fast = FAST + ["--hp", "n_steps=64", "--hp", "batch_size=256"]
+    train.main(fast + ["--timesteps", "4000", "--out", str(run)])
+    saved = sorted(int(p.stem.split("_")[1]) for p in (run / "checkpoints").glob("step_*.zip"))
+    interrupted_at = saved[-1]
+    assert 1500 <= interrupted_at < 4000 and interrupted_at % 768 == 0   # the boundary after the signal
     assert PPO.load(run / "checkpoints" / "latest.zip").num_timesteps == interrupted_at
-    train.main(["--resume", str(run)])
+    assert "SIGINT: saved" in capsys.readouterr().out
+
+    train.main(["--resume", str(run), "--timesteps", "6000"])  # a new total, kept in config.json
+    assert json.loads((run / "config.json").read_text())["timesteps"] == 6000
     final = PPO.load(run / "checkpoints" / "latest.zip")
-    assert final.num_timesteps >= 4000
+    assert final.num_timesteps == 6144 and "training to 6144 timesteps from step" in capsys.readouterr().out
+
+    second = tmp_path / "twice"
+    signals.clear()
+    want = 2  # the second signal lands in the same rollout: stop at once, save nothing more
+    train.main(fast + ["--timesteps", "4000", "--checkpoint-seconds", "0", "--out", str(second)])
+    assert "stopped at once" in capsys.readouterr().out
+    ckpt = second / "checkpoints"  # no checkpoint was due before the signals: only step 0's is there
+    assert PPO.load(ckpt / "latest.zip").num_timesteps == 0 and not list(ckpt.glob("step_*.zip"))
 
 
 def test_residual_with_zero_correction_is_the_expert():
