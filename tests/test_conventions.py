@@ -330,3 +330,65 @@ def test_add_vector_infos_equals_gymnasiums_add_info(env_infos, offset):
             return
         got = add_vector_infos({k: v.copy() for k, v in start.items()}, env_infos, ids, num_envs)
     assert_same_infos(got, want)
+
+
+# ---- summaries given as columns: per-env dicts and the vector merge from one table --------
+
+def _column(kind: str, n: int):
+    floats = st.floats(-1e3, 1e3) | st.just(float("nan"))
+    if kind == "float":
+        return st.lists(floats, min_size=n, max_size=n).map(lambda v: np.array(v, dtype=np.float64))
+    if kind == "int":
+        return st.lists(st.integers(-5, 5), min_size=n, max_size=n).map(lambda v: np.array(v, dtype=np.int64))
+    if kind == "bool":
+        return st.lists(st.booleans(), min_size=n, max_size=n).map(np.array)
+    if kind == "str":
+        return st.lists(st.sampled_from(["none", "collision"]), min_size=n, max_size=n).map(np.array)
+    return st.one_of(st.none(), st.floats(-1, 1), st.integers(0, 3), st.booleans(), st.text(max_size=2))
+
+
+@st.composite
+def _column_tables(draw):
+    n = draw(st.integers(1, 5))
+    kinds = draw(st.lists(st.sampled_from(["float", "int", "bool", "str", "setting"]), min_size=1,
+                          max_size=7))
+    return n, {f"c{k}_{kind}": draw(_column(kind, n)) for k, kind in enumerate(kinds)}
+
+
+@settings(max_examples=150, deadline=None)
+@given(_column_tables(), st.integers(0, 2))
+def test_summary_columns_merge_equals_add_info_of_their_dicts(table, offset):
+    from mrenvs.core.columns import add_summary_columns, summaries_from_columns
+
+    n, columns = table
+    num_envs = n + offset + 1
+    ids = [k + offset for k in range(n)]
+    summaries = summaries_from_columns(columns, n)
+    assert all(list(s) == list(columns) for s in summaries)
+    for s in summaries:  # Python values, NaN read as None
+        assert all(v is None or type(v) in (float, int, bool, str) for v in s.values())
+        assert not any(isinstance(v, float) and v != v for v in s.values())
+    merger = _Merger(num_envs)
+    want = {"m": np.ones(num_envs)}
+    for i, summary in zip(ids, summaries):
+        want = merger._add_info(want, {SUMMARY_KEY: summary}, i)
+    got = add_summary_columns({"m": np.ones(num_envs)}, SUMMARY_KEY, columns, ids, num_envs)
+    assert_same_infos(got, want)
+
+
+def test_dislodging_vector_summaries_are_its_columns():
+    """The task that gives columns: native vector infos over many ends equal the sync env's."""
+    kwargs = dict(num_envs=6, max_cycles=30)
+    native = gymnasium.make_vec("mrenvs/Dislodging-v0", vectorization_mode="vector_entry_point", **kwargs)
+    sync = gymnasium.make_vec("mrenvs/Dislodging-v0", vectorization_mode="sync", **kwargs)
+    native.reset(seed=3)
+    sync.reset(seed=3)
+    rng = np.random.default_rng(0)
+    ends = 0
+    for _ in range(70):
+        action = rng.uniform(-1, 1, native.action_space.shape).astype(np.float32)
+        *_, terminated, truncated, info_native = native.step(action)
+        *_, _, _, info_sync = sync.step(action)
+        assert_same_infos(info_native, info_sync)
+        ends += int((terminated | truncated).sum())
+    assert ends >= 6

@@ -13,7 +13,8 @@ The formats, face by face (``M`` is every name of ``task.metrics()``, ``N`` the 
   (``cost`` only for a task with a constraint cost); at the end also
   ``infos[agent][SUMMARY_KEY] = summary`` (the same dict for every agent).
 * Gymnasium team face: ``info[M]`` float64 ``(N,)``, ``info["cost"]`` float64 ``(N,)``;
-  ego face: ``info[M]`` and ``info["cost"]`` Python floats of the learner (agent 0).
+  ego face: ``info[M]`` and ``info["cost"]`` Python floats of the learner (the face's
+  ``learner``, agent 0 by default).
   At the end also ``info[SUMMARY_KEY] = summary``.
 * Gymnasium vector faces: exactly what ``gymnasium.vector.SyncVectorEnv`` builds from the
   single-env infos (``VectorEnv._add_info``): ``info[M]`` ``(num_envs, N)`` (ego:
@@ -62,18 +63,22 @@ def team_info(task: Any, env_id: int) -> dict[str, Any]:
     return {name: v[env_id] for name, v in step_values(task).items()}
 
 
-def ego_info(task: Any, env_id: int) -> dict[str, Any]:
-    """Gymnasium ego-face info of env ``env_id``: ``{name: float}`` of the learner (agent 0)."""
-    return {name: float(v[env_id, 0]) for name, v in step_values(task).items()}
+def ego_info(task: Any, env_id: int, learner: int = 0) -> dict[str, Any]:
+    """Gymnasium ego-face info of env ``env_id``: ``{name: float}`` of the learner (agent
+    ``learner``, 0 unless the face says otherwise)."""
+    return {name: float(v[env_id, learner]) for name, v in step_values(task).items()}
 
 
-def batched_info(values: dict[str, np.ndarray], ego: bool) -> dict[str, Any]:
-    """What ``SyncVectorEnv`` builds from every env's :func:`team_info` (or :func:`ego_info`),
-    without building them: ``{name: (E, N) or (E,), "_" + name: all True}``."""
+def batched_info(values: dict[str, np.ndarray], ego: bool, learner: int = 0) -> dict[str, Any]:
+    """What ``SyncVectorEnv`` builds from every env's :func:`team_info` (or :func:`ego_info`
+    of agent ``learner``), without building them: ``{name: (E, N) or (E,), "_" + name: all True}``."""
     info: dict[str, Any] = {}
-    for name, v in values.items():
-        info[name] = v[:, 0].copy() if ego else v
-        info["_" + name] = np.ones(v.shape[0], dtype=np.bool_)
+    if not values:
+        return info
+    masks = np.ones((len(values), next(iter(values.values())).shape[0]), dtype=np.bool_)
+    for name, v, mask in zip(values, values.values(), masks):
+        info[name] = v[:, learner].copy() if ego else v
+        info["_" + name] = mask
     return info
 
 

@@ -31,6 +31,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from .columns import Columns, summaries_from_columns
 from .config import TaskConfig
 from .integrator import State
 from .layout import Layout
@@ -148,13 +149,16 @@ class Task(ABC):
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
-        if cls.summary is Task.summary and cls.summaries is Task.summaries:
-            raise TypeError(f"{cls.__name__} must define summary(env_id) or summaries(env_ids)")
+        if cls.summary is Task.summary and cls.summaries is Task.summaries \
+                and cls.summary_columns is Task.summary_columns:
+            raise TypeError(f"{cls.__name__} must define summary(env_id), summaries(env_ids) "
+                            "or summary_columns(env_ids)")
 
     def summary(self, env_id: int) -> dict[str, Any]:
         """The episode summary of one env (reported at the last step).
 
-        A task defines this or :meth:`summaries` (the other follows); with
+        A task defines this, :meth:`summaries` or :meth:`summary_columns` (the others
+        follow); with
         :class:`~mrenvs.core.stats.EpisodeStats`, ``self.stats.summaries(env_ids)`` plus the
         task's derived entries is usually all of it.
         """
@@ -163,10 +167,23 @@ class Task(ABC):
     def summaries(self, env_ids: np.ndarray) -> list[dict[str, Any]]:
         """The summaries of several envs that finished on the same step.
 
-        A task whose episodes end often (many envs per step) defines this with
-        column-wise array work; the default asks :meth:`summary` once per env.
+        The default converts :meth:`summary_columns` where the task gives them, else asks
+        :meth:`summary` once per env.
         """
+        columns = self.summary_columns(np.asarray(env_ids))
+        if columns is not None:
+            return summaries_from_columns(columns, len(env_ids))
         return [self.summary(int(i)) for i in env_ids]
+
+    def summary_columns(self, env_ids: np.ndarray) -> Columns | None:
+        """The summaries of ``env_ids`` as one table of columns (:mod:`mrenvs.core.columns`),
+        or ``None`` for a task that gives per-env dicts.
+
+        A task whose episodes end at different steps in a large batch defines this: the
+        vector faces then merge the table into their infos a column at a time, and the
+        per-env dicts of the other faces are converted from the same table.
+        """
+        return None
 
     @abstractmethod
     def global_state(self) -> np.ndarray:

@@ -1,0 +1,141 @@
+"""Episode summaries as columns: one table of the envs that finished, two faces of it.
+
+A task whose episodes end at different steps in a large batch (dislodging: failures under
+random actions end ~5 % of the envs every step) gives its summaries as columns,
+:meth:`mrenvs.core.task.Task.summary_columns`: ``name -> value`` where the value is
+
+* a 1-D float array, one entry per env; NaN stands for "never" / "undefined" and becomes
+  ``None`` in the per-env dicts (a summary never holds a NaN, so it survives JSON);
+* a 1-D integer or bool array (Python ``int`` / ``bool`` per env);
+* a 1-D string array (Python ``str`` per env) or object array of Python objects, taken as
+  they are;
+* a scalar (or ``None``): the same value for every env (the episode's settings).
+
+From that one table come the per-env dicts (:func:`summaries_from_columns`, what the
+PettingZoo and single Gymnasium faces report) and the vector info
+(:func:`add_summary_columns`): exactly what ``gymnasium.vector.SyncVectorEnv``'s
+``_add_info`` builds from those dicts, env after env, but built a column at a time, so a
+step where 40 of 1024 envs end costs a few array assignments per name rather than 40 dicts
+merged key by key. tests/test_conventions.py checks the two against each other.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+#: scalar Python types that ``_add_info`` stores in a typed array (anything else: object)
+_SCALARS = (int, float, bool)
+#: the dtype ``_add_info`` gives a column whose first value is a Python scalar of this kind
+_KIND_DTYPE = {"f": np.float64, "i": np.int64, "u": np.int64, "b": np.bool_}
+
+Columns = Mapping[str, Any]
+
+
+def _as_objects(column: Any, n: int) -> np.ndarray:
+    """The ``n`` Python values of one column (NaN -> None for float columns)."""
+    out = np.empty(n, dtype=object)
+    if not isinstance(column, np.ndarray):
+        out.fill(column)  # (fill: a sequence-valued setting is not broadcast into the row)
+        return out
+    if column.shape != (n,):
+        raise ValueError(f"a summary column must have shape ({n},), got {column.shape}")
+    if column.dtype.kind == "f":
+        out[:] = column.astype(np.float64)  # Python floats
+        out[np.isnan(column)] = None
+    elif column.dtype.kind in _KIND_DTYPE:
+        out[:] = column.astype(_KIND_DTYPE[column.dtype.kind])
+    else:
+        out[:] = column
+    return out
+
+
+def summaries_from_columns(columns: Columns, n: int) -> list[dict[str, Any]]:
+    """The per-env summary dicts of a column table of ``n`` envs, keys in column order."""
+    names = list(columns)
+    table = np.empty((len(names), n), dtype=object)
+    for row, column in enumerate(columns.values()):
+        table[row] = _as_objects(column, n)
+    return [dict(zip(names, values)) for values in table.T.tolist()]
+
+
+def _typed_dtype(column: Any) -> type | None:
+    """The dtype of the typed array ``_add_info`` keeps the column in, or ``None`` (an object
+    array): a numeric column whose first value is a number (a later None in a float array
+    reads as NaN, which is what the column holds)."""
+    kind = column.dtype.kind if isinstance(column, np.ndarray) else None
+    if kind not in _KIND_DTYPE or (kind == "f" and column[0] != column[0]):
+        return None
+    return _KIND_DTYPE[kind]
+
+
+def _vector_column(column: Any, ids: np.ndarray, num_envs: int) -> np.ndarray:
+    """The array ``_add_info`` makes of a column that :func:`_typed_dtype` leaves out:
+    a float column starting with None, strings, objects, or a setting."""
+    if not isinstance(column, np.ndarray):  # a setting: one value for every env
+        if type(column) in _SCALARS or isinstance(column, np.number):
+            array = np.zeros(num_envs, dtype=type(column))
+        else:
+            array = np.full(num_envs, fill_value=None, dtype=object)
+        for i in ids.tolist() if isinstance(column, (list, tuple, np.ndarray)) else (ids,):
+            array[i] = column
+        return array
+    values = _as_objects(column, len(ids))
+    first = values[0]
+    if type(first) in _SCALARS or isinstance(first, np.number):
+        array = np.zeros(num_envs, dtype=type(first))
+        for i, v in zip(ids.tolist(), values.tolist()):
+            array[i] = v  # mixed kinds in an object column: as _add_info, item by item
+        return array
+    array = np.full(num_envs, fill_value=None, dtype=object)
+    if column.dtype.kind != "O" or not any(isinstance(v, (list, tuple, np.ndarray)) for v in values):
+        array[ids] = values  # one assignment (sequences would broadcast)
+    else:
+        for i, v in zip(ids.tolist(), values.tolist()):
+            array[i] = v
+    return array
+
+
+def add_summary_columns(vector_infos: dict[str, Any], key: str, columns: Columns,
+                        env_ids: Sequence[int] | np.ndarray, num_envs: int) -> dict[str, Any]:
+    """Add the summaries of ``env_ids`` (a column table in their order) to a vector info
+    under ``key``, as ``_add_info`` would add ``{key: summary}`` env after env to a vector
+    info that does not hold ``key`` yet."""
+    if key in vector_infos:
+        raise ValueError(f"the vector info already holds {key!r}")
+    ids = np.asarray(env_ids, dtype=np.intp)
+    # the numeric columns of one dtype are rows of one block, filled by one assignment; the
+    # float columns whose first value is None form one object block
+    by_dtype: dict[type, list[str]] = {}
+    for name, column in columns.items():
+        kind = column.dtype.kind if isinstance(column, np.ndarray) else ""
+        if kind in _KIND_DTYPE:
+            by_dtype.setdefault(_KIND_DTYPE[kind], []).append(name)
+    rows: dict[str, np.ndarray] = {}
+    for dtype, names in by_dtype.items():
+        values = np.array([columns[name] for name in names], dtype=dtype)
+        block = np.zeros((len(names), num_envs), dtype=dtype)
+        block[:, ids] = values
+        rows.update(zip(names, block))
+        if dtype is np.float64:
+            none_first = np.flatnonzero(np.isnan(values[:, 0]))
+            if len(none_first):
+                items = values[none_first].astype(object)
+                items[np.isnan(values[none_first])] = None
+                objects = np.full((len(none_first), num_envs), fill_value=None, dtype=object)
+                objects[:, ids] = items
+                rows.update(zip([names[k] for k in none_first.tolist()], objects))
+    inner: dict[str, Any] = {}
+    masks = np.zeros((len(columns) + 1, num_envs), dtype=np.bool_)
+    masks[:, ids] = True
+    for k, (name, column) in enumerate(columns.items()):
+        array = rows.get(name)
+        inner[name] = _vector_column(column, ids, num_envs) if array is None else array
+        inner[f"_{name}"] = masks[k]
+    vector_infos[key], vector_infos[f"_{key}"] = inner, masks[-1]
+    return vector_infos
+
+
+__all__ = ["Columns", "add_summary_columns", "summaries_from_columns"]
