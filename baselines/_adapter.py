@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from mrenvs.core.gym_env import EgoEnv, TeamEnv, TeamVectorEnv
+from mrenvs.core.gym_env import EgoEnv, EgoVectorEnv, TeamEnv, TeamVectorEnv
 from mrenvs.core.parallel import MultiRobotParallelEnv
 
 
@@ -33,6 +33,9 @@ class ExpertPolicy:
 
     def __init__(self, env: Any, core_factory: Any) -> None:
         face = _unwrap(env)
+        if hasattr(face, "residual_scale"):  # mrenvs.core.residual: the expert is inside
+            raise TypeError(f"make_expert: {type(face).__name__} is a residual face, whose action "
+                            "corrects the expert's own; its expert policy is the zero action")
         self.face = face
         public = face.public
         n = len(public.agents)
@@ -40,11 +43,12 @@ class ExpertPolicy:
         if isinstance(face, MultiRobotParallelEnv):
             self.kind, ids, num_envs = "parallel", None, 1
         elif isinstance(face, EgoEnv):
-            self.kind, ids, num_envs = "ego", np.arange(1), 1
+            self.kind, ids, num_envs = "ego", np.array([face.learner]), 1
         elif isinstance(face, TeamEnv):
             self.kind, ids, num_envs = "team", None, 1
         else:
-            self.kind, ids, num_envs = "vector", None, face.num_envs
+            ids = np.array([face.learner]) if isinstance(face, EgoVectorEnv) else None
+            self.kind, num_envs = "vector", face.num_envs
         self.agents = list(public.agents)
         self.n = 1 if ids is not None else n
         self.core = core_factory(public, ids, num_envs)

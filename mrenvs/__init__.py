@@ -20,7 +20,18 @@ from .core.config import ConfigError
 from .core.registry import TaskEntry
 from .core.validation import ActionError
 
-__version__ = "0.1.0"
+
+def _package_version() -> str:
+    """The installed distribution's version: ``pyproject.toml`` is its single source."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("mrenvs")
+    except PackageNotFoundError:  # a source tree that was never installed (not even with -e)
+        return "0+unknown"
+
+
+__version__ = _package_version()
 
 
 def parallel_env(name: str, **kwargs: Any):
@@ -49,36 +60,27 @@ def _register_gymnasium() -> None:
     import gymnasium
 
     from .core import gym_env
+    from .core.registry import parse_face
+    from .core.residual import FACE_CLASSES
 
     for name in TASKS:
         task_cls = task_module(name).Task
         for gym_id, face in task_entry(name).gym_ids.items():
             if gym_id in gymnasium.registry:
                 continue
-            face, kwargs = (face, {}) if isinstance(face, str) else face  # (face, default kwargs)
-            if face not in ("team", "ego"):  # pragma: no cover - TaskEntry checks the faces
-                raise ValueError(f"{gym_id}: unknown face {face!r}")
-            single, vector = ((gym_env.TeamEnv, gym_env.TeamVectorEnv) if face == "team"
-                              else (gym_env.EgoEnv, gym_env.EgoVectorEnv))
+            face, kwargs, learner = parse_face(face)  # (face, default kwargs, ego's learner)
+            single, vector = FACE_CLASSES[face]
             # the env truncates itself at its horizon; the spec's limit is the default one, so
             # gymnasium.make's TimeLimit never cuts the default episode (see mrenvs.core.gym_env)
             horizon = task_cls.Config.from_kwargs(**kwargs).horizon_steps(task_cls.default_episode_time)
             gymnasium.register(
                 id=gym_id,
-                entry_point=_bind(single, task_cls),
-                vector_entry_point=_bind(vector, task_cls),
+                entry_point=gym_env.FaceFactory(single, task_cls),
+                vector_entry_point=gym_env.FaceFactory(vector, task_cls),
                 max_episode_steps=horizon,
                 disable_env_checker=False,
-                kwargs=dict(kwargs),
+                kwargs=dict(kwargs) if learner is None else {**kwargs, "learner": learner},
             )
-
-
-def _bind(face_cls, task_cls):
-    def make(**kwargs: Any):
-        return face_cls(task_cls, **kwargs)
-
-    make.__name__ = f"{face_cls.__name__}_{task_cls.name}"
-    return make
 
 
 _register_gymnasium()

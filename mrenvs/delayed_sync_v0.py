@@ -11,8 +11,6 @@ from __future__ import annotations
 
 from typing import Any
 
-from pettingzoo.utils.conversions import parallel_to_aec_wrapper
-
 from mrenvs.core.parallel import make_aec, parallel_class
 from mrenvs.core.registry import TaskEntry
 from mrenvs.tasks.delayed_sync import (
@@ -25,8 +23,13 @@ Task = DelayedSync
 ENTRY = TaskEntry(
     task=DelayedSync,
     test_configs=({}, {"n_agents": 5}, {"n_agents": 2, "init_noise_deg": 15.0, "action_repeat": 10}),
-    # the Gymnasium id draws a seeded random start (init_noise_deg=0: the spec's evaluation one)
-    gym_ids={"mrenvs/DelayedSync-v0": ("team", {"init_noise_deg": 5.0})},
+    # the Gymnasium ids draw a seeded random start (init_noise_deg=0: the evaluation one); Ego:
+    # one arm (learner=, default 0) among expert arms; the residual ids correct the expert's
+    # action (mrenvs.core.residual)
+    gym_ids={"mrenvs/DelayedSync-v0": ("team", {"init_noise_deg": 5.0}),
+             "mrenvs/DelayedSyncEgo-v0": ("ego", {"init_noise_deg": 5.0}),
+             "mrenvs/DelayedSyncResidual-v0": ("residual", {"init_noise_deg": 5.0}),
+             "mrenvs/DelayedSyncEgoResidual-v0": ("ego_residual", {"init_noise_deg": 5.0})},
     benchmark_config={"episode_time": 10.0, "init_noise_deg": 5.0, "metric_window": 5.0},
     main_metrics=("rms_tracking_error", "rms_sync_error", "rms_subtask_error", "max_tracking_error"),
     main_series="tracking_error",
@@ -67,7 +70,7 @@ def env(**kwargs: Any):
 
 def raw_env(**kwargs: Any):
     """The unwrapped AEC delayed_sync_v0 environment (see module docs)."""
-    return parallel_to_aec_wrapper(DelayedSyncParallelEnv(**kwargs))
+    return make_aec(DelayedSyncParallelEnv(**kwargs), ordered=False)
 
 
 __all__ = ["ENTRY", "parallel_env", "env", "raw_env", "Task"]

@@ -35,6 +35,7 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from .catalog import task_module
+from .core.copies import ExactCopy
 from .core.infos import SUMMARY_KEY
 from .core.parallel import public_info
 from .core.policies import make_expert
@@ -74,7 +75,7 @@ def compose_actions(mode: str, learner: np.ndarray, shape: tuple[int, int, int],
     return full
 
 
-class BatchedVecEnv(VecEnv):
+class BatchedVecEnv(ExactCopy, VecEnv):
     """``num_envs`` copies of ``task`` as one SB3 ``VecEnv`` in the given ``mode``."""
 
     def __init__(self, task: str, num_envs: int = 1, mode: str = "shared", residual: bool = False,

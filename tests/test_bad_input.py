@@ -111,3 +111,78 @@ def test_gymnasium_faces_reject_bad_actions(gym_id):
         env.step(bad)
     with pytest.raises(ActionError, match="shape"):
         env.step(np.zeros(env.action_space.shape[0] + 1, np.float32))
+
+
+def _aec_cycle(env, rng):
+    """One action per live agent, in turn; returns the observations seen."""
+    seen = []
+    for _ in range(len(env.agents)):
+        agent = env.agent_selection
+        seen.append(env.observe(agent).copy())
+        env.step(rng.uniform(-1, 1, env.action_space(agent).shape).astype(np.float32))
+    return seen
+
+
+@pytest.mark.parametrize("name", mrenvs.TASKS)
+@pytest.mark.parametrize("bad", [np.nan, np.inf, "shape", None])
+@pytest.mark.parametrize("face", ["env", "raw_env"])
+def test_aec_refuses_a_bad_action_at_its_step_and_stays_usable(name, bad, face):
+    make = getattr(mrenvs.task_module(name), face)  # the ordered AEC env and the unwrapped one
+    env, reference = make(), make()
+    env.reset(seed=0)
+    reference.reset(seed=0)
+    rng, ref_rng = np.random.default_rng(1), np.random.default_rng(1)
+    first = env.agent_selection
+    good = rng.uniform(-1, 1, env.action_space(first).shape).astype(np.float32)
+    env.step(good)
+    reference.step(ref_rng.uniform(-1, 1, env.action_space(first).shape).astype(np.float32))
+    sender = env.agent_selection  # the second agent sends the bad action
+    shape = env.action_space(sender).shape
+    if bad == "shape":
+        action = np.zeros(shape[0] + 1, np.float32)
+    elif bad is None:
+        action = None
+    else:
+        action = np.zeros(shape, np.float32)
+        action[0] = bad
+    with pytest.raises(ActionError, match=f"agent '{sender}'"):
+        env.step(action)
+    assert env.agent_selection == sender  # refused at the step that received it, not kept
+    # a good action then works, and the env goes on exactly as one that never saw the bad one
+    for _ in range(3):
+        np.testing.assert_array_equal(np.concatenate(_aec_cycle(env, rng)),
+                                      np.concatenate(_aec_cycle(reference, ref_rng)))
+
+
+BAD_SEEDS = [1.5, "1", -1, True, np.float64(2.0), [1.0], object()]
+
+
+def _seeded_faces(name):
+    gym_id = next(iter(mrenvs.task_entry(name).gym_ids))
+    yield "parallel", mrenvs.parallel_env(name).reset
+    yield "aec", mrenvs.aec_env(name).reset
+    yield "gym", gymnasium.make(gym_id).reset
+    yield "vector", gymnasium.make_vec(gym_id, num_envs=2, vectorization_mode="vector_entry_point").reset
+
+
+@pytest.mark.parametrize("name", mrenvs.TASKS)
+def test_seeds_are_none_or_non_negative_integers(name):
+    for face, reset in _seeded_faces(name):
+        for seed in BAD_SEEDS:
+            with pytest.raises(TypeError, match="seed") as info:
+                reset(seed=seed)
+            assert "not iterable" not in str(info.value), (face, seed)
+        reset(seed=None)
+        reset(seed=np.int64(3))
+    a, b = mrenvs.parallel_env(name), mrenvs.parallel_env(name)
+    obs_a, _ = a.reset(seed=np.int64(7))
+    obs_b, _ = b.reset(seed=7)
+    for agent in obs_a:
+        np.testing.assert_array_equal(obs_a[agent], obs_b[agent])
+    with pytest.raises(ValueError, match="seed"):  # earlier versions raised ValueError for these
+        a.reset(seed=-3)
+    venv = gymnasium.make_vec(next(iter(mrenvs.task_entry(name).gym_ids)), num_envs=2,
+                              vectorization_mode="vector_entry_point")
+    venv.reset(seed=[1, np.int64(2)])
+    with pytest.raises(TypeError, match=r"seed\[1\]"):
+        venv.reset(seed=[1, 2.5])

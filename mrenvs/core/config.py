@@ -1,4 +1,15 @@
-"""Task configuration: one frozen dataclass per task, validated on construction."""
+"""Task configuration: one frozen dataclass per task, validated on construction.
+
+Validation makes garbage impossible rather than unlikely: a configuration is either refused
+with a :class:`ConfigError` that names the key and the allowed range, or every observation,
+reward and metric it produces is finite. So numeric keys take Python and NumPy numbers alike
+(NumPy scalars are turned into Python numbers before :meth:`TaskConfig.validate`, also inside
+tuples and lists) and refuse bools and strings; every range is physical, with an upper bound
+(:data:`MAX_MAGNITUDE` unless a task says otherwise) so no product of keys overflows; and the
+derived quantities are checked too: the number of env steps of an episode
+(:data:`MAX_EPISODE_STEPS`), the RK4 steps per env step (:data:`MAX_RK4_STEPS_PER_STEP`), and
+in the tasks their buffer sizes and stability limits.
+"""
 
 from __future__ import annotations
 
@@ -6,11 +17,94 @@ import dataclasses
 import math
 from typing import Any, TypeVar
 
+import numpy as np
+
 C = TypeVar("C", bound="TaskConfig")
+
+#: the largest magnitude a physical key may take (gains, speeds, limits, weights): far above
+#: any task's use, far below where products of a few keys overflow to inf
+MAX_MAGNITUDE = 1e6
+#: the shortest control period (s): shorter ones give episodes and history buffers of
+#: billions of samples
+MIN_DT = 1e-5
+#: the longest control period (s)
+MAX_DT = 10.0
+#: the most agents a task may have (robots of one env)
+MAX_AGENTS = 1000
+#: the longest episode, in env steps
+MAX_EPISODE_STEPS = 10**9
+#: the most RK4 steps one env step may take (``action_repeat * substeps``)
+MAX_RK4_STEPS_PER_STEP = 10**5
 
 
 class ConfigError(ValueError):
-    """An invalid configuration value or an unknown configuration key."""
+    """An invalid configuration value or an unknown configuration key (the message names the
+    key and the allowed range)."""
+
+
+def plain(value: Any) -> Any:
+    """NumPy scalars as Python numbers, inside tuples and lists too; anything else as is.
+
+    ``np.int64(6)`` -> ``6``; ``np.float64(x)`` -> ``x``; a narrower float becomes the decimal
+    it prints as (``np.float32(0.05)`` -> ``0.05``, not ``0.05000000074505806``): the number
+    its writer meant, so that grid checks such as ``h_max`` being a multiple of ``dt`` hold.
+    """
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating):
+        return float(value) if value.dtype.itemsize >= 8 else float(str(value))
+    if isinstance(value, tuple):
+        return tuple(plain(v) for v in value)
+    if isinstance(value, list):
+        return [plain(v) for v in value]
+    return value
+
+
+def is_number(value: Any) -> bool:
+    """A finite real number: Python ``int``/``float`` (NumPy scalars after :func:`plain`), not a bool."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an int beyond float range
+        return False
+
+
+def _interval(low: float | None, high: float | None, low_open: bool, high_open: bool) -> str:
+    lo = "-inf" if low is None else f"{low:g}"
+    hi = "inf" if high is None else f"{high:g}"
+    return f"{'(' if low_open or low is None else '['}{lo}, {hi}{')' if high_open or high is None else ']'}"
+
+
+def check_number(cfg: Any, name: str, low: float | None = None, high: float | None = MAX_MAGNITUDE,
+                 *, low_open: bool = False, high_open: bool = False, optional: bool = False,
+                 what: str = "a finite number") -> float | None:
+    """Raise :class:`ConfigError` unless field ``name`` is a finite number in the interval
+    ``low .. high`` (closed unless ``low_open``/``high_open``; ``None``: unbounded); with
+    ``optional``, ``None`` passes too. Returns the value."""
+    value = getattr(cfg, name)
+    if optional and value is None:
+        return None
+    ok = is_number(value)
+    if ok and low is not None:
+        ok = value > low if low_open else value >= low
+    if ok and high is not None:
+        ok = value < high if high_open else value <= high
+    if not ok:
+        extra = " or None" if optional else ""
+        raise ConfigError(f"{name} must be {what} in {_interval(low, high, low_open, high_open)}{extra}, "
+                          f"got {value!r}")
+    return value
+
+
+def check_flag(cfg: Any, *names: str) -> None:
+    """Raise :class:`ConfigError` unless every named field is ``True`` or ``False``."""
+    for name in names:
+        value = getattr(cfg, name)
+        if not isinstance(value, bool):
+            raise ConfigError(f"{name} must be True or False, got {value!r}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -46,19 +140,27 @@ class TaskConfig:
         return cls(**kwargs)
 
     def __post_init__(self) -> None:
+        for field in dataclasses.fields(self):  # NumPy numbers are numbers (see the module docs)
+            value = getattr(self, field.name)
+            converted = plain(value)
+            if converted is not value:
+                object.__setattr__(self, field.name, converted)
         self.validate()
 
     def validate(self) -> None:
-        _positive(self, "dt")
-        check_int(self, "substeps", 1)
-        check_int(self, "action_repeat", 1)
-        if self.episode_time is not None:
-            _positive(self, "episode_time")
-        if self.max_cycles is not None and (
-            not isinstance(self.max_cycles, int) or isinstance(self.max_cycles, bool)
-            or self.max_cycles < 1
-        ):
-            raise ConfigError(f"max_cycles must be an integer >= 1, got {self.max_cycles!r}")
+        check_number(self, "dt", MIN_DT, MAX_DT)
+        check_int(self, "substeps", 1, MAX_RK4_STEPS_PER_STEP)
+        check_int(self, "action_repeat", 1, MAX_RK4_STEPS_PER_STEP)
+        if self.substeps * self.action_repeat > MAX_RK4_STEPS_PER_STEP:
+            raise ConfigError(f"action_repeat * substeps (RK4 steps per env step) must be <= "
+                              f"{MAX_RK4_STEPS_PER_STEP}, got {self.action_repeat} * {self.substeps}")
+        check_number(self, "episode_time", 0.0, MAX_EPISODE_STEPS * MAX_DT, low_open=True, optional=True)
+        check_int(self, "max_cycles", 1, MAX_EPISODE_STEPS, optional=True)
+        if self.max_cycles is None and self.episode_time is not None \
+                and self.episode_time / self.step_dt > MAX_EPISODE_STEPS:
+            raise ConfigError(f"episode_time / (dt * action_repeat) (env steps per episode) must be <= "
+                              f"{MAX_EPISODE_STEPS}, got episode_time = {self.episode_time!r} s over "
+                              f"steps of {self.step_dt!r} s")
 
     def replace(self: C, **changes: Any) -> C:
         return dataclasses.replace(self, **changes)
@@ -76,17 +178,16 @@ class TaskConfig:
         return max(1, int(round((self.episode_time or default_episode_time) / self.step_dt)))
 
 
-def _positive(cfg: Any, name: str) -> None:
-    value = getattr(cfg, name)
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value) \
-            or value <= 0:
-        raise ConfigError(f"{name} must be a finite number > 0, got {value!r}")
-
-
-def check_positive(cfg: Any, *names: str) -> None:
-    """Raise :class:`ConfigError` unless every named field is a finite number > 0."""
+def check_positive(cfg: Any, *names: str, high: float = MAX_MAGNITUDE) -> None:
+    """Raise :class:`ConfigError` unless every named field is a finite number in ``(0, high]``."""
     for name in names:
-        _positive(cfg, name)
+        check_number(cfg, name, 0.0, high, low_open=True)
+
+
+def check_nonnegative(cfg: Any, *names: str, high: float = MAX_MAGNITUDE) -> None:
+    """Raise :class:`ConfigError` unless every named field is a finite number in ``[0, high]``."""
+    for name in names:
+        check_number(cfg, name, 0.0, high)
 
 
 def check_choice(cfg: Any, name: str, choices: tuple) -> None:
@@ -96,8 +197,15 @@ def check_choice(cfg: Any, name: str, choices: tuple) -> None:
         raise ConfigError(f"{name} must be one of {choices}, got {value!r}")
 
 
-def check_int(cfg: Any, name: str, minimum: int) -> None:
-    """Raise :class:`ConfigError` unless the field is an integer >= ``minimum``."""
+def check_int(cfg: Any, name: str, minimum: int, maximum: int | None = None, *,
+              optional: bool = False) -> None:
+    """Raise :class:`ConfigError` unless the field is an integer in ``[minimum, maximum]``
+    (NumPy integers count, bools and floats do not; with ``optional``, ``None`` passes)."""
     value = getattr(cfg, name)
-    if not isinstance(value, int) or isinstance(value, bool) or value < minimum:
-        raise ConfigError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    if optional and value is None:
+        return
+    if not isinstance(value, int) or isinstance(value, bool) or value < minimum \
+            or (maximum is not None and value > maximum):
+        allowed = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum}]"
+        extra = " or None" if optional else ""
+        raise ConfigError(f"{name} must be an integer {allowed}{extra}, got {value!r}")

@@ -5,8 +5,6 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from pettingzoo.utils.conversions import parallel_to_aec_wrapper
-
 from .parallel import MultiRobotParallelEnv, make_aec, parallel_class
 from .task import Task
 
@@ -26,7 +24,7 @@ def task_entry_points(task_cls: type[Task]) -> tuple[Callable[..., Any], ...]:
         return make_aec(cls(**kwargs))
 
     def raw_env(**kwargs: Any):
-        return parallel_to_aec_wrapper(cls(**kwargs))
+        return make_aec(cls(**kwargs), ordered=False)
 
     for fn, what in ((parallel_env, "parallel"), (env, "AEC"), (raw_env, "unwrapped AEC")):
         fn.__doc__ = f"The {what} {task_cls.name}_v{task_cls.version} environment (see module docs)."

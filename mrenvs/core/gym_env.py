@@ -2,8 +2,9 @@
 
 * :class:`TeamEnv` - one agent commands the whole team: stacked observations and
   actions (agents in ``possible_agents`` order), reward = sum of the agents'.
-* :class:`EgoEnv` - the learner commands the first agent; its teammates run a
-  policy over their own observations (the task's expert by default).
+* :class:`EgoEnv` - the learner commands one agent (``learner=``: its index or name, the
+  first by default); its teammates run a policy over their own observations (the task's
+  expert by default).
 * :class:`TeamVectorEnv` - ``gymnasium.make_vec`` natively: ``num_envs`` teams
   stepped as one batch (next-step autoreset, Gymnasium's default).
 * :class:`EgoVectorEnv` - ``num_envs`` ego envs in one batch.
@@ -32,6 +33,7 @@ from ``gymnasium.make_vec``) warn on construction and end their episodes there t
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from typing import Any
 
@@ -40,6 +42,8 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
+from .columns import add_summary_columns
+from .copies import ExactCopy
 from .infos import SUMMARY_KEY, add_vector_infos, batched_info, ego_info, step_values, team_info
 from .linalg import reduce_short_axis
 from .parallel import RENDER_MODES, check_render_mode, public_info
@@ -47,7 +51,7 @@ from .policies import make_teammates
 from .render import FrameRenderer, render_frame
 from .sim import BatchedSim
 from .task import Task
-from .validation import as_action_array
+from .validation import as_action_array, check_seed
 
 
 def ego_spaces(task: Task) -> tuple[spaces.Box, spaces.Box]:
@@ -58,12 +62,47 @@ def ego_spaces(task: Task) -> tuple[spaces.Box, spaces.Box]:
             spaces.Box(-1.0, 1.0, shape=task.act_high.shape, dtype=np.float32))
 
 
-def teammate_policy(task: Task, num_envs: int, teammates: Any = "expert") -> Any:
-    """The batched policy of every agent but the first (the ego faces' teammates)."""
-    return make_teammates(teammates, public_info(task), np.arange(1, task.n_agents), num_envs)
+def learner_index(task: Task, learner: int | str = 0) -> int:
+    """The agent index of an ego face's learner, given as an index or an agent name."""
+    agents = list(task.agents)
+    if isinstance(learner, str):
+        if learner not in agents:
+            raise ValueError(f"learner {learner!r} is not an agent of {task.name}; agents: {agents}")
+        return agents.index(learner)
+    if isinstance(learner, bool) or not isinstance(learner, (int, np.integer)) \
+            or not 0 <= learner < len(agents):
+        raise ValueError(f"learner must be an agent index in [0, {len(agents)}) or one of {agents}, "
+                         f"got {learner!r}")
+    return int(learner)
 
 
-class _SingleFace(gym.Env):
+def teammate_ids(task: Task, learner: int = 0) -> np.ndarray:
+    """The agent indices of an ego face's teammates: every agent but the learner, in order."""
+    return np.delete(np.arange(task.n_agents), learner)
+
+
+def teammate_policy(task: Task, num_envs: int, teammates: Any = "expert", learner: int = 0) -> Any:
+    """The batched policy of every agent but the learner (the ego faces' teammates)."""
+    return make_teammates(teammates, public_info(task), teammate_ids(task, learner), num_envs)
+
+
+@dataclasses.dataclass(frozen=True)
+class FaceFactory:
+    """A Gymnasium entry point: ``FaceFactory(TeamEnv, task_cls)(**kwargs)`` is
+    ``TeamEnv(task_cls, **kwargs)``. A module-level class (not a closure), so that the
+    ``spec`` that ``gymnasium.make`` puts on every env pickles with it."""
+
+    face: type
+    task: type[Task]
+
+    def __call__(self, **kwargs: Any) -> Any:
+        return self.face(self.task, **kwargs)
+
+    def __repr__(self) -> str:
+        return f"{self.face.__name__}_{self.task.name}"
+
+
+class _SingleFace(ExactCopy, gym.Env):
     """Shared plumbing of the single-env Gymnasium faces."""
 
     metadata: dict[str, Any] = {"render_modes": list(RENDER_MODES), "render_fps": 20}
@@ -88,6 +127,7 @@ class _SingleFace(gym.Env):
         return public_info(self.sim.task)
 
     def _reset_sim(self, seed: int | None) -> np.ndarray:
+        seed = check_seed(seed)  # before gymnasium's own seeding, which has its own errors
         self._warn_if_cut()
         super().reset(seed=seed)
         obs = self.sim.reset(seed=seed)
@@ -170,7 +210,8 @@ class TeamEnv(_SingleFace):
 
 
 class EgoEnv(_SingleFace):
-    """The learner is the first agent; the teammates run ``teammates``.
+    """The learner is agent ``learner`` (an index or an agent name; the first by default);
+    the teammates (every other agent, in order) run ``teammates``.
 
     ``teammates`` is ``"expert"`` (the expert registered for the task), a batched policy
     or a factory (see the module docs); it sees the teammates' observations
@@ -178,37 +219,40 @@ class EgoEnv(_SingleFace):
     """
 
     def __init__(self, task_cls: type[Task], render_mode: str | None = None,
-                 teammates: Any = "expert", **config: Any):
+                 teammates: Any = "expert", learner: int | str = 0, **config: Any):
         super().__init__(task_cls, render_mode, **config)
         task = self.sim.task
         self.observation_space, self.action_space = ego_spaces(task)
+        self.learner = learner_index(task, learner)
+        self._mates = teammate_ids(task, self.learner)
         self._action = np.zeros((1, task.n_agents, task.act_high.shape[0]))
-        self.teammates = teammate_policy(task, 1, teammates)
+        self.teammates = teammate_policy(task, 1, teammates, self.learner)
         self._obs = None
 
     def _info(self) -> dict[str, Any]:
-        return ego_info(self.sim.task, 0)
+        return ego_info(self.sim.task, 0, self.learner)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         obs = self._reset_sim(seed)
         if hasattr(self.teammates, "reset"):
             self.teammates.reset()
         self._obs = obs
-        return obs[0, 0], self._info()
+        return obs[0, self.learner], self._info()
 
     def step(self, action):
         self._check_can_step()
-        self._action[0, 0] = as_action_array(action, self.action_space.shape, "ego action")
+        me, mates = self.learner, self._mates
+        self._action[0, me] = as_action_array(action, self.action_space.shape, "ego action")
         # teammates' commands pass through the float32 action space like any policy's
-        self._action[0, 1:] = np.asarray(self.teammates.act(self._obs[:, 1:]), dtype=np.float32)
+        self._action[0, mates] = np.asarray(self.teammates.act(self._obs[:, mates]), dtype=np.float32)
         obs, rew, term, trunc = self.sim.step(self._action)
         self._obs = obs
         info = self._info()
         terminated, truncated = self._finish(term, trunc, info)
-        return obs[0, 0], float(rew[0, 0]), terminated, truncated, info
+        return obs[0, me], float(rew[0, me]), terminated, truncated, info
 
 
-class TeamVectorEnv(VectorEnv):
+class TeamVectorEnv(ExactCopy, VectorEnv):
     """``num_envs`` teams in one batched simulator (no copies, no subprocesses).
 
     Infos are those of ``gymnasium.vector.SyncVectorEnv`` over the single team env, key for
@@ -223,6 +267,8 @@ class TeamVectorEnv(VectorEnv):
 
     #: the per-step infos hold the learner's values only (the ego face)
     _ego_info = False
+    #: the agent whose values the ego face's infos hold
+    learner = 0
 
     def __init__(self, task_cls: type[Task], num_envs: int = 1, render_mode: str | None = None,
                  max_episode_steps: int | None = None, **config: Any):
@@ -318,49 +364,60 @@ class TeamVectorEnv(VectorEnv):
         ``_add_info`` would (:func:`~mrenvs.core.infos.add_vector_infos`, one key at a time),
         so a step where none ends has no per-env Python work."""
         task = self.sim.task
-        info = batched_info(step_values(task), self._ego_info)
+        info = batched_info(step_values(task), self._ego_info, self.learner)
         if finished is not None and len(finished):
-            summaries = [{SUMMARY_KEY: s} for s in task.summaries(finished)]
-            info = add_vector_infos(info, summaries, finished.tolist(), self.num_envs)
+            columns = task.summary_columns(finished)
+            if columns is not None:
+                info = add_summary_columns(info, SUMMARY_KEY, columns, finished, self.num_envs)
+            else:
+                summaries = [{SUMMARY_KEY: s} for s in task.summaries(finished)]
+                info = add_vector_infos(info, summaries, finished.tolist(), self.num_envs)
         return info
 
     def render(self):
         return render_frame(self._renderer, self.render_mode, self.metadata["render_fps"])
 
     def close_extras(self, **kwargs: Any) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
+        # getattr: VectorEnv.__del__ closes an env whose __init__ raised before this was set
+        renderer = getattr(self, "_renderer", None)
+        if renderer is not None:
+            renderer.close()
 
 
 class EgoVectorEnv(TeamVectorEnv):
-    """``num_envs`` ego envs in one batch: row ``e`` is the first agent of env ``e``; the
-    teammates of every env run one batched policy, ``teammates`` (the task's registered
-    expert by default, see the module docs; ``gymnasium.make_vec`` on the Ego ids). Infos hold
-    the learner's values, ``(num_envs,)`` per name, as ``SyncVectorEnv`` over the ego env."""
+    """``num_envs`` ego envs in one batch: row ``e`` is agent ``learner`` (index or name, the
+    first by default) of env ``e``; the teammates of every env run one batched policy,
+    ``teammates`` (the task's registered expert by default, see the module docs;
+    ``gymnasium.make_vec`` on the Ego ids). Infos hold the learner's values, ``(num_envs,)``
+    per name, as ``SyncVectorEnv`` over the ego env."""
 
     _ego_info = True
 
     def __init__(self, task_cls: type[Task], num_envs: int = 1, render_mode: str | None = None,
-                 teammates: Any = "expert", max_episode_steps: int | None = None, **config: Any):
+                 teammates: Any = "expert", max_episode_steps: int | None = None,
+                 learner: int | str = 0, **config: Any):
         super().__init__(task_cls, num_envs, render_mode, max_episode_steps, **config)
         task = self.sim.task
         self.single_observation_space, self.single_action_space = ego_spaces(task)
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, num_envs)
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, num_envs)
-        self.teammates = teammate_policy(task, num_envs, teammates)
+        self.learner = learner_index(task, learner)
+        self._mates = teammate_ids(task, self.learner)
+        self.teammates = teammate_policy(task, num_envs, teammates, self.learner)
         self._last_obs = np.zeros((num_envs, task.n_agents, task.obs_low.shape[0]), np.float32)
 
     def _view(self, obs: np.ndarray) -> np.ndarray:
-        return obs[:, 0]
+        return obs[:, self.learner]
 
     def _command(self, actions: np.ndarray) -> np.ndarray:
         full = np.empty(self._shape)
-        full[:, 0] = actions
-        full[:, 1:] = np.asarray(self.teammates.act(self._last_obs[:, 1:]), dtype=np.float32)
+        full[:, self.learner] = actions
+        full[:, self._mates] = np.asarray(self.teammates.act(self._last_obs[:, self._mates]),
+                                          dtype=np.float32)
         return full
 
     def _reward(self, rew: np.ndarray) -> np.ndarray:
-        return rew[:, 0]
+        return rew[:, self.learner]
 
     def _on_reset(self, obs: np.ndarray, env_ids: np.ndarray | None) -> None:
         if hasattr(self.teammates, "reset"):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any
 
@@ -11,6 +12,8 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
+from .config import MAX_EPISODE_STEPS, ConfigError
+from .copies import ExactCopy
 from .infos import SUMMARY_KEY, agent_infos
 from .layout import Layout
 from .render import FrameRenderer, render_frame
@@ -64,7 +67,7 @@ def check_render_mode(render_mode: str | None) -> str | None:
     return render_mode
 
 
-class MultiRobotParallelEnv(ParallelEnv):
+class MultiRobotParallelEnv(ExactCopy, ParallelEnv):
     """PettingZoo parallel env over a :class:`BatchedSim` with one env.
 
     Subclasses set ``task_cls`` and ``metadata`` (see :func:`make_task_module`).
@@ -133,9 +136,10 @@ class MultiRobotParallelEnv(ParallelEnv):
 
     @max_cycles.setter
     def max_cycles(self, value: int) -> None:
-        if not isinstance(value, int) or value < 1:
-            raise ValueError(f"max_cycles must be an integer >= 1, got {value!r}")
-        self.sim.max_cycles = value
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) \
+                or not 1 <= value <= MAX_EPISODE_STEPS:
+            raise ConfigError(f"max_cycles must be an integer in [1, {MAX_EPISODE_STEPS}], got {value!r}")
+        self.sim.max_cycles = int(value)
 
     # ---- API --------------------------------------------------------------
     def reset(self, seed: int | None = None, options: dict | None = None):
@@ -200,14 +204,38 @@ class MultiRobotParallelEnv(ParallelEnv):
             self._renderer.close()
 
 
+class CheckedAECWrapper(parallel_to_aec_wrapper):
+    """PettingZoo's AEC view of a parallel env that checks each action at the ``step`` that
+    receives it.
+
+    PettingZoo's conversion collects the actions and steps the parallel env at the last agent,
+    so a NaN sent by the first robot would be refused only at the last robot's step, and again
+    at every later step until a reset. Here the acting agent's bad action raises
+    :class:`~mrenvs.core.validation.ActionError` at once and is not kept: the agent is still
+    the one to act, and a good action then works.
+    """
+
+    def step(self, action: Any) -> None:
+        agent = getattr(self, "agent_selection", None)
+        terms, truncs = getattr(self, "terminations", {}), getattr(self, "truncations", {})
+        if agent in terms and not (terms[agent] or truncs[agent]):  # a dead agent's action is None
+            as_action_array(action, self.action_space(agent).shape, f"agent {agent!r}")
+        super().step(action)
+
+
 def make_aec(parallel: ParallelEnv, ordered: bool = True):
-    """The AEC view of a parallel env (PettingZoo's own conversion)."""
-    aec = parallel_to_aec_wrapper(parallel)
+    """The AEC view of a parallel env (PettingZoo's conversion, actions checked at once)."""
+    aec = CheckedAECWrapper(parallel)
     return OrderEnforcingWrapper(aec) if ordered else aec
 
 
+@functools.cache
 def parallel_class(task_cls: type[Task]) -> type[MultiRobotParallelEnv]:
-    """A parallel env class for ``task_cls`` with its PettingZoo metadata."""
+    """The parallel env class of ``task_cls``, with its PettingZoo metadata.
+
+    One class per task (cached), which pickles as the recipe ``parallel_class(task_cls)``
+    (:mod:`mrenvs.core.copies`): it is made here, not found by name in a module.
+    """
     name = f"{task_cls.name}_v{task_cls.version}"
     return type(
         f"{''.join(p.title() for p in task_cls.name.split('_'))}ParallelEnv",
@@ -221,5 +249,6 @@ def parallel_class(task_cls: type[Task]) -> type[MultiRobotParallelEnv]:
                 "is_parallelizable": True,
             },
             "__doc__": task_cls.__doc__,
+            "__rebuild__": (parallel_class, (task_cls,)),
         },
     )

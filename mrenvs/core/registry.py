@@ -15,8 +15,25 @@ from typing import Any
 from .task import Task
 
 #: a Gymnasium id's face: ``"team"`` (one agent acts for the whole team), ``"ego"`` (one
-#: robot learns, its teammates run the registered expert), or ``(face, default_kwargs)``
+#: robot learns, its teammates run the registered expert), their residual forms
+#: ``"residual"`` and ``"ego_residual"`` (the action corrects the expert's,
+#: :mod:`mrenvs.core.residual`), or ``(face, default_kwargs)``; an ego face names a learner
+#: other than the first agent as ``"ego:<agent>"`` (e.g. ``"ego:enemy_0"``)
 GymFace = str | tuple[str, dict[str, Any]]
+
+#: the faces a Gymnasium id can have
+FACES = ("team", "ego", "residual", "ego_residual")
+
+
+def parse_face(face: GymFace) -> tuple[str, dict[str, Any], str | None]:
+    """``(face name, default kwargs, learner agent or None)`` of a :data:`GymFace`."""
+    spec, kwargs = (face, {}) if isinstance(face, str) else face
+    name, _, learner = spec.partition(":")
+    if name not in FACES:
+        raise ValueError(f"unknown face {name!r} (faces: {', '.join(map(repr, FACES))})")
+    if learner and not name.startswith("ego"):
+        raise ValueError(f"face {spec!r}: only an ego face names its learner")
+    return name, dict(kwargs), learner or None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -40,9 +57,10 @@ class TaskEntry:
         if not (isinstance(self.task, type) and issubclass(self.task, Task)):
             raise TypeError(f"TaskEntry.task must be a Task subclass, got {self.task!r}")
         for gym_id, face in self.gym_ids.items():
-            name = face if isinstance(face, str) else face[0]
-            if name not in ("team", "ego"):
-                raise ValueError(f"{gym_id}: unknown face {name!r} (faces: 'team', 'ego')")
+            try:
+                parse_face(face)
+            except ValueError as err:
+                raise ValueError(f"{gym_id}: {err}") from None
         for cfg in (*self.test_configs, self.benchmark_config):
             self.task.Config.from_kwargs(**cfg)  # a typo fails at import, not in a benchmark
 

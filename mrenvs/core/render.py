@@ -42,6 +42,11 @@ class FrameRenderer:
         self._fig = None
         self._window = None
 
+    def __getstate__(self) -> dict[str, Any]:
+        # the figure and window are caches of drawing state, not env state: a copy of the env
+        # (mrenvs.core.copies) draws its own on its first frame
+        return {**self.__dict__, "_fig": None, "_window": None}
+
     def record(self) -> None:
         pos = self.task.positions()
         if pos is not None:

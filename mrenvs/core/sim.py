@@ -14,35 +14,45 @@ from typing import Any
 
 import numpy as np
 
+from .copies import ExactCopy
 from .integrator import integrate
 from .task import Task
+from .validation import SeedError, check_seed
 
 
 def make_rngs(seed: int | Sequence[int | None] | None, num_envs: int) -> list[np.random.Generator]:
     """Per-env generators: env ``i`` of a batch reset with ``seed=s`` gets ``s + i``.
 
     This matches Gymnasium's vector convention, so row ``i`` of a batch behaves as
-    a single env reset with ``seed + i``.
+    a single env reset with ``seed + i``. A seed is ``None`` or a non-negative integer
+    (NumPy integers too), or a sequence of those, one per env; anything else raises
+    :class:`~mrenvs.core.validation.SeedError` (a ``TypeError``) naming ``seed``.
     """
-    if seed is None or isinstance(seed, (int, np.integer)):
-        if seed is None:
-            base = np.random.SeedSequence()
-            return [np.random.default_rng(s) for s in base.spawn(num_envs)]
-        if isinstance(seed, bool) or int(seed) < 0:
-            raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
-        return [np.random.default_rng(int(seed) + i) for i in range(num_envs)]
-    seeds = list(seed)
+    if seed is None:
+        base = np.random.SeedSequence()
+        return [np.random.default_rng(s) for s in base.spawn(num_envs)]
+    if isinstance(seed, (int, np.integer, bool, np.bool_)):
+        base_seed = check_seed(seed)
+        return [np.random.default_rng(base_seed + i) for i in range(num_envs)]
+    if isinstance(seed, (str, bytes, dict)) or not isinstance(seed, (Sequence, np.ndarray)):
+        raise SeedError(f"seed must be None, a non-negative integer or a sequence of {num_envs} of "
+                        f"them, got {seed!r} ({type(seed).__name__})")
+    seeds = [check_seed(s, f"seed[{k}]") for k, s in enumerate(seed)]
     if len(seeds) != num_envs:
-        raise ValueError(f"expected {num_envs} seeds, got {len(seeds)}")
+        raise SeedError(f"expected {num_envs} seeds, got {len(seeds)}")
     return [np.random.default_rng(s) for s in seeds]
 
 
-class BatchedSim:
-    """Owns a task instance, its per-env generators, clocks and step counters."""
+class BatchedSim(ExactCopy):
+    """Owns a task instance, its per-env generators, clocks and step counters.
+
+    ``copy.deepcopy`` and ``pickle`` give an exact, independent twin (:mod:`mrenvs.core.copies`)."""
 
     def __init__(self, task_cls: type[Task], config: Any, num_envs: int = 1) -> None:
-        if not isinstance(num_envs, int) or num_envs < 1:
+        if isinstance(num_envs, (bool, np.bool_)) or not isinstance(num_envs, (int, np.integer)) \
+                or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        num_envs = int(num_envs)
         self.task = task_cls(config, num_envs)
         self._obs_bounds32 = (np.asarray(self.task.obs_low, np.float32),
                               np.asarray(self.task.obs_high, np.float32))

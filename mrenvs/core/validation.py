@@ -13,6 +13,23 @@ class ActionError(ValueError):
     """An action of the wrong shape or dtype, or with NaN/inf entries."""
 
 
+class SeedError(TypeError, ValueError):
+    """A seed that is neither ``None`` nor a non-negative integer (a ``TypeError``, and a
+    ``ValueError`` for callers that caught the negative-seed error of earlier versions)."""
+
+
+def check_seed(seed: Any, what: str = "seed") -> int | None:
+    """``seed`` as a Python int (NumPy integers too), or ``None``; else :class:`SeedError`."""
+    if seed is None:
+        return None
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
+        raise SeedError(f"{what} must be None or a non-negative integer, got {seed!r} "
+                        f"({type(seed).__name__})")
+    if seed < 0:
+        raise SeedError(f"{what} must be None or a non-negative integer, got {seed!r}")
+    return int(seed)
+
+
 def finite_or_replaced(x: np.ndarray, nan: float = 0.0, posinf: float | None = None,
                        neginf: float | None = None) -> np.ndarray:
     """``np.nan_to_num(x, nan, posinf, neginf)``, returning ``x`` itself when it is all finite.
