@@ -1,13 +1,13 @@
-"""The paper's robust output-feedback (OFB) synchronization controller (spec §7-§8).
+"""The paper's robust output-feedback (OFB) synchronization controller (docs/tasks/delayed_sync.md, "The
+paper's controller").
 
-Each arm computes its torque from its own observation only (read by name through
-``public.obs_layout``) - joint angles ``q_i``,
-tracking error ``e_i``, the reference ``x_d, x_d', x_d''``, its filter signals
-``r_fi, e_fi`` (computed by the environment, eqs. 3-5) and the in-neighbour's delayed
-message ``(e_j, r_fj)(t - T_ij(t))`` - plus the public parameters: exact link lengths
-and the published, wrong parameter estimates ``theta_hat`` (spec §9.2: 20 %, 30 %, 15 %
+Each arm computes its torque from its own observation only (read by name through ``public.obs_layout``) -
+joint angles ``q_i``, tracking error ``e_i``, the reference ``x_d, x_d', x_d''``, its filter signals
+``r_fi, e_fi`` (computed by the environment, eqs. 3-5) and the in-neighbour's delayed message
+``(e_j, r_fj)(t - T_ij(t))`` - plus the public parameters: exact link lengths and the published, wrong
+parameter estimates ``theta_hat`` (docs/tasks/delayed_sync.md, "The paper's controller": 20 %, 30 %, 15 %
 under-estimated for robots 1-3). It never uses ``q'``, ``x'`` or ``e'``. Per step (spec
-§8.6)::
+docs/tasks/delayed_sync.md, "The paper's controller")::
 
     J, J+ = J^T (J J^T)^-1, N = I - J+ J, g = -2 s(q) 1, u = r_f + e + x_d'
     z    = J+ u + N g                                                        (8)
@@ -18,9 +18,9 @@ under-estimated for robots 1-3). It never uses ``q'``, ``x'`` or ``e'``. Per ste
     tau_syn = k4 (e - e_j^D) - (k1 + 1) k5 (r_f - r_fj^D)                    (14)
     tau  = Y theta_hat + J^T [ nu (k2 e - (k1 + 1) r_f) + delta tau_syn ]    (13)
 
-with ``J+' = J'^T A^-1 - J^T A^-1 (J' J^T + J J'^T) A^-1`` (``A = J J^T``) and
-``N' = -(J+' J + J+ J')`` along ``z`` (spec §3.3). Equations (12)-(13) are reconstructed
-(spec §8.1-§8.2; the robust term ``nu`` is the spec's chosen form).
+with ``J+' = J'^T A^-1 - J^T A^-1 (J' J^T + J J'^T) A^-1`` (``A = J J^T``) and ``N' = -(J+' J + J+ J')`` along
+``z`` (docs/tasks/delayed_sync.md, "The paper's controller"). Equations (12)-(13) are reconstructed
+(docs/tasks/delayed_sync.md, "The paper's controller"; the robust term ``nu`` is a chosen form).
 
 The regressor is :meth:`mrenvs.robots.PlanarArm.regressor` of the shared arm model (the
 lumped chain is linear in its parameters), its columns reordered to eq. M3's
@@ -31,10 +31,9 @@ Options:
 * ``synchronization`` (default True): ``False`` sets ``delta_ij = 0`` (Fig. 2(a)); a
   sequence gives one value per env of a batch.
 * ``subtask`` (default True): ``False`` sets ``g = 0`` (Fig. 4(a)); per env as above.
-* ``filter_reading`` (default: the environment's, ``public.params.filter_reading``):
-  ``"literal"`` uses the bracket of spec §6.3, ``J+ (x_d'' - alpha r_f + k2 e)``, which is
-  consistent with the literal filter; a mismatch with the environment's filter is an
-  ablation in itself.
+* ``filter_reading`` (default: the environment's, ``public.params.filter_reading``): ``"literal"`` uses the
+  bracket of docs/tasks/delayed_sync.md, "Departures from the paper", ``J+ (x_d'' - alpha r_f + k2 e)``, which
+  is consistent with the literal filter; a mismatch with the environment's filter is an ablation in itself.
 * ``robust`` (default True): ``False`` drops the ``Gamma |Y|^2`` term (``nu = gamma``).
 * gains ``k4, k5, gamma, Gamma`` (Table I: 35, 60, 3, 0.01) and ``theta_hat``
   ``(N, 9)`` (default: the published estimates).
@@ -117,7 +116,8 @@ class DelayedSyncExpert:
         nd = -(jpd @ jac + jp @ jd)                                  # N'
         gdot = (-2.0 * (z @ self.S))[..., None] * np.ones(3) * self.sub
         if self.literal:
-            bracket = xd_ddot - alpha * rf + k2 * e                  # spec §6.3
+            # docs/tasks/delayed_sync.md, "Departures from the paper"
+            bracket = xd_ddot - alpha * rf + k2 * e
         else:
             bracket = xd_ddot - (alpha + 1.0) * rf + (k2 - 1.0) * e - ef
         zeta = _mv(jpd, u) + _mv(nd, g) + _mv(null, gdot) + _mv(jp, bracket)   # eq. 12

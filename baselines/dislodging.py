@@ -1,12 +1,16 @@
-"""The paper's fixed-time adaptive event-triggered controller for the dislodging task (spec §5).
+"""The paper's fixed-time adaptive event-triggered controller for the dislodging task
+(docs/tasks/dislodging.md, "The paper's controller").
 
-Per control sample ``t_k`` (spec §5.7), for each channel ``i in {v, w}``:
+Per control sample ``t_k`` (docs/tasks/dislodging.md, "The paper's controller"), for each channel
+``i in {v, w}``:
 
-* transformation and ABLF (eqs. 16, 25-29, R4, R5): ``l_i = 1/((1 - 1/Q) e^{-chi t} + 1/Q)``,
+* transformation and ABLF (eqs. 16, 25-29; ``l`` and the barrier levels reconstructed):
+  ``l_i = 1/((1 - 1/Q) e^{-chi t} + 1/Q)``,
   ``s_1i = l_i z_i``, barrier level ``lam*`` = ``lam_up`` if ``s_1i >= 0`` else ``lam_lo``,
-  ``D_i = lam*^2 - s_1i^2``, ``Psi_i = k1 s^3/D + k2 sig^{2 xi - 1}(s) D^{1 - xi}`` (R7),
+  ``D_i = lam*^2 - s_1i^2``, ``Psi_i = k1 s^3/D + k2 sig^{2 xi - 1}(s) D^{1 - xi}``
+  (``sig`` the sign-preserving power, reconstructed),
   ``sbar_i = s_1i / D_i``;
-* virtual controls (eqs. 32-33, R8, R9)::
+* virtual controls (eqs. 32-33, reconstructed)::
 
       alpha_v = [f_v/l_v Psi_v + l_v'/l_v z_v + v_d cos theta] / cos e_w
       alpha_w = f_w/l_w Psi_w + l_w'/l_w z_w + v/e_v sin e_w - v_d/e_v sin theta
@@ -15,22 +19,23 @@ Per control sample ``t_k`` (spec §5.7), for each channel ``i in {v, w}``:
   ``s_2i = (v, w) - alpha_i``, ``Gamma_v = [w^2, -v, -w, -alpha_v']``,
   ``Gamma_w = [-w v, -v, -w, -alpha_w']``,
   ``ubar_i = -eta s_2i^3 - eta sig^{2 xi - 1}(s_2i) - Gamma_i^T Phi_i + sbar_i l_i c_i``;
-* control law and event trigger (eq. 36, R3, R12):
+* control law and event trigger (eq. 36; trigger error reconstructed, ``gbar = 2 g`` chosen):
   ``Omega_i = -(1 + sigma_i)[ubar_i tanh(s_2i ubar_i / vartheta_i) + gbar_i tanh(s_2i gbar_i / vartheta_i)]``,
   transmitted when ``|Omega_i - u_i| >= sigma_i |u_i| + g_i`` (first sample always);
-* adaptive laws (eqs. 44-45, R18): ``Phi_i' = K_i (Gamma_i s_2i - kappa_i Phi_i - h_i Phi_i^3)``,
-  explicit Euler sub-steps with frozen ``Gamma, s_2``, projection ``Phi_i4 >= 0`` (§5.5 choice);
-* wheel torques (eq. 61, R10): ``u1 = (u_v + u_w)/2``, ``u2 = (u_v - u_w)/2``, clipped by the
-  actuator at the per-wheel limit (spec §9.1). A held command outside the action box is sent as
-  its wheel-clipped equivalent ``(u1c + u2c, u1c - u2c)`` (same applied torques, inside the box).
+* adaptive laws (eqs. 44-45, the derivative restored):
+  ``Phi_i' = K_i (Gamma_i s_2i - kappa_i Phi_i - h_i Phi_i^3)``, explicit Euler sub-steps with frozen
+  ``Gamma, s_2``, projection ``Phi_i4 >= 0`` (docs/tasks/dislodging.md, "The paper's controller" choice);
+* wheel torques (eq. 61, reconstructed): ``u1 = (u_v + u_w)/2``, ``u2 = (u_v - u_w)/2``, clipped by the
+  actuator at the per-wheel limit (docs/tasks/dislodging.md, "Departures from the paper"). A held command
+  outside the action box is sent as its wheel-clipped equivalent ``(u1c + u2c, u1c - u2c)`` (same applied
+  torques, inside the box).
 
-The expert reads only its observation, by the names of ``public.obs_layout`` (``t, e_v,
-e_omega, z, sin/cos_theta, v, omega, v_d``), and ``public.params`` (torque limit, channel
-bound). Options (spec §8.3): ``alpha_dot`` ("backward_difference" | "zero"),
-``project_phi4`` (True), ``event_triggered`` (True; False is the time-triggered baseline),
-``gains`` (1 | 2 | None = the env's example), ``gbar_factor`` (2), ``adapt_substeps`` (10),
-``wheel_clip`` (True). In the two-player mode the ``enemy`` row gets
-the example's own generator velocities (a passive enemy).
+The expert reads only its observation, by the names of ``public.obs_layout``
+(``t, e_v, e_omega, z, sin/cos_theta, v, omega, v_d``), and ``public.params`` (torque limit, channel bound).
+Options (docs/tasks/dislodging.md, "The paper's controller"): ``alpha_dot`` ("backward_difference" | "zero"),
+``project_phi4`` (True), ``event_triggered`` (True; False is the time-triggered baseline), ``gains`` (1 | 2 |
+None = the env's example), ``gbar_factor`` (2), ``adapt_substeps`` (10), ``wheel_clip`` (True). In the
+two-player mode the ``enemy`` row gets the example's own generator velocities (a passive enemy).
 
 :class:`EventTriggerWrapper` applies the paper's threshold rule to any policy's command, so a
 learned policy can be compared at equal communication.
@@ -105,7 +110,8 @@ class DislodgingExpert:
         self.barrier_clipped = np.zeros((e, 2), dtype=bool)
 
     def reset(self, env_ids: np.ndarray | None = None) -> None:
-        """Zero ``Phi_hat``; forget ``alpha^-`` and the held inputs (spec §5.1)."""
+        """Zero ``Phi_hat``; forget ``alpha^-`` and the held inputs (docs/tasks/dislodging.md, "The paper's
+        controller")."""
         rows = slice(None) if env_ids is None else np.asarray(env_ids)
         self.Phi[rows] = 0.0
         self.alpha_prev[rows] = np.nan
@@ -128,13 +134,16 @@ class DislodgingExpert:
         lam = np.where(q, self.lam_up, self.lam_lo)
         bound = (1 - self.eps) * lam
         self.barrier_clipped = np.abs(s1) > bound
-        s1 = np.clip(s1, -bound, bound)                                     # §9.3
+        # docs/tasks/dislodging.md, "Departures from the paper"
+        s1 = np.clip(s1, -bound, bound)
         D = lam**2 - s1**2
         Psi = self.k1 * s1**3 / D + self.k2 * sig(s1, self.p_exp) * D ** (1 - G.xi)
         sbar = s1 / D                                                       # eq. 29
         cos_ew = np.cos(e_w)
-        ce = np.maximum(cos_ew, self.eps)                                   # §9.4
-        ev = np.maximum(e_v, self.eps)                                      # §9.5
+        # docs/tasks/dislodging.md, "Departures from the paper"
+        ce = np.maximum(cos_ew, self.eps)
+        # docs/tasks/dislodging.md, "Departures from the paper"
+        ev = np.maximum(e_v, self.eps)
         alpha_v = (self.f[0] / l[:, 0] * Psi[:, 0] + rho[:, 0] * z[:, 0] + v_d * cth) / ce  # eq. 32
         alpha_w = (self.f[1] / l[:, 0] * Psi[:, 1] + rho[:, 0] * z[:, 1]
                    + v / ev * np.sin(e_w) - v_d / ev * sth)                 # eq. 33
@@ -177,7 +186,8 @@ class DislodgingExpert:
         return self.send(self.held)
 
     def send(self, channels: np.ndarray) -> np.ndarray:
-        """Held channel torques -> (wheel-clipped) normalised action (spec §9.1, eq. 61)."""
+        """Held channel torques -> (wheel-clipped) normalised action (docs/tasks/dislodging.md, "Departures
+        from the paper", eq. 61)."""
         return channel_action(channels, self.scale, self.torque_limit if self.wheel_clip else None)
 
     def enemy_action(self, obs: np.ndarray) -> np.ndarray:
@@ -207,7 +217,7 @@ class TimeTriggeredExpert(DislodgingExpert):
 
 
 class EventTriggerWrapper:
-    """Apply the paper's threshold rule (eq. 36, R3) to any policy's pursuer command.
+    """Apply the paper's threshold rule (eq. 36, trigger error reconstructed) to any policy's pursuer command.
 
     ``policy`` maps observations ``(E, n, 23)`` to normalised actions ``(E, n, 2)`` (an object
     with ``act`` or a callable). The pursuer's command is converted to channel torques (N·m),

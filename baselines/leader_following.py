@@ -1,4 +1,5 @@
-"""The paper's sampled-data state feedback for leader following (eqs. 6, 9, 33; spec §7, §8).
+"""The paper's sampled-data state feedback for leader following (eqs. 6, 9, 33;
+docs/tasks/leader_following.md, "The paper's controller").
 
 Each follower runs the law on its own observation only, read by name through
 ``public.obs_layout``: the sampled error ``X`` (``X_i(t_k)``, eq. 9, offsets already removed
@@ -7,12 +8,13 @@ the ``fresh`` flag, plus the task's public parameters (published gain, input box
 ``h_max``, polytope half-width). The environment holds the command between samples
 (zero-order hold), so the law is::
 
-    U_k = clip(K X_i(t_k), -u_max, u_max)          (eq. 6 with the sign convention of spec §3.4)
+    U_k = clip(K X_i(t_k), -u_max, u_max)          (eq. 6 with the sign convention of
+                                                   docs/tasks/leader_following.md, "The paper's controller")
 
-``gain="published"`` (default) uses ``K`` of eq. 33. ``gain="lmi"`` re-solves, at every
-sampling instant of every follower, the Kothare-style robust-MPC LMI of spec §8 (a
-suggestion, close to the paper's eqs. 16, 17, 20; the looped-functional blocks of
-eqs. 18-19 are garbled in the paper and not used)::
+``gain="published"`` (default) uses ``K`` of eq. 33. ``gain="lmi"`` re-solves, at every sampling instant of
+every follower, the Kothare-style robust-MPC LMI of docs/tasks/leader_following.md, "The paper's controller"
+(a suggestion, close to the paper's eqs. 16, 17, 20; the looped-functional blocks of eqs. 18-19 are garbled in
+the paper and not used)::
 
     min gamma  s.t.  [[1, x^T], [x, Qb]] >= 0,  Qb >= eps I,
                      [[Z, Y], [Y^T, Qb]] >= 0,  Z_jj <= u_max_j^2,
@@ -47,7 +49,8 @@ def zoh(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]
 
 
 class LMIGain:
-    """The online LMI of spec §8, compiled once; :meth:`solve` returns ``(K, gamma)`` or None.
+    """The online LMI of docs/tasks/leader_following.md, "The paper's controller", compiled once;
+    :meth:`solve` returns ``(K, gamma)`` or None.
 
     ``variant`` is ``"dt"`` (ZOH at ``h``) or ``"ct"``; ``w_offsets`` the vertices of
     ``w_hat - w_r`` (default ``(-w~, 0, +w~)``: the polytope plus its midpoint).
@@ -174,7 +177,8 @@ def _sqrtm(M: np.ndarray) -> np.ndarray:
 class LeaderFollowingExpert:
     """Batched expert: ``act(obs (E, n, 9)) -> normalised actions (E, n, 2)``.
 
-    Options: ``gain`` ``"published"`` (eq. 33) or ``"lmi"`` (spec §8); ``lmi_variant``
+    Options: ``gain`` ``"published"`` (eq. 33) or ``"lmi"`` (docs/tasks/leader_following.md, "The paper's
+    controller"); ``lmi_variant``
     ``"dt"`` (default) or ``"ct"``; ``K`` to override the fixed gain; ``solver``
     (cvxpy solver name). ``raw`` holds the last unclipped commands ``K X`` (physical).
     """

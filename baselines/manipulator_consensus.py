@@ -1,5 +1,6 @@
-"""Experts of ``manipulator_consensus``: the paper's prescribed-time H-infinity controller (PTH)
-and a distributed PD + computed-torque baseline (spec §18.1).
+"""Experts of ``manipulator_consensus``: the paper's prescribed-time H-infinity controller (PTH) and a
+distributed PD + computed-torque baseline. Their equations, and where they depart from the paper, are
+explained in docs/tasks/manipulator_consensus.md ("The paper's controller", "Departures from the paper").
 
 Both are decentralised: follower ``i`` uses only its own observation - own ``q_i, q_i'``, the
 neighbours' ``q_j, q_j'`` delivered under the current graph, its graph row ``(a_i., b_i)``,
@@ -7,35 +8,34 @@ neighbours' ``q_j, q_j'`` delivered under the current graph, its graph row ``(a_
 environment's estimation layer (eqs. 11-12), ``t`` and its funnel bounds - and the public
 arm model (``public.params.arm``).
 
-PTH (spec §9-§11, per follower ``i`` and joint ``k``, elementwise)::
+PTH (per follower ``i`` and joint ``k``, elementwise)::
 
     e_x = sum_j a_ij (q_i - q_j) + b_i (q_i - x0),  e_v likewise            (eqs. 13-14)
     eta, eta' = (eta_u, eta_u') if e_x > 0 else (eta_l, eta_l')              (eqs. 15-21)
-    s = max(eta^2 - e_x^2, floor eta^2),  Lambda = 1 + 1/s                   (BLF, §10.2)
-    beta = -p0 e_x/Lambda - (kappa1 + c1 r) e_x + (eta'/eta) e_x/(s + 1)     (eq. 34, §11.1)
+    s = max(eta^2 - e_x^2, floor eta^2),  Lambda = 1 + 1/s                   (BLF, eqs. 20-21)
+    beta = -p0 e_x/Lambda - (kappa1 + c1 r) e_x + (eta'/eta) e_x/(s + 1)     (eq. 34)
     beta_e = beta - beta_d
     beta_d' = (kappa2 + c2 r) beta_e + theta_hat tanh(theta_hat beta_e / sigma)   (eqs. 22-23)
     theta_hat' = -(kappa3 + c3 r) theta_hat + |beta_e|                       (eq. 24)
-    z = e_v - beta_d                                                         (eq. 31, §11.3)
+    z = e_v - beta_d                                                         (eq. 31)
     u_i = M(q_i) (d_i + b_i)^-1 [ (d_i + b_i) a_hat_i + beta_d' - Lambda e_x
                                   - (1/(2 gamma^2) + partial2^2/2) z - (kappa4 + c4 r) z ]  (eq. 37)
 
-with ``r = r_bar(t)`` the capped time-scale ratio (eqs. 2-3, spec §7):
-``min(h/(T - t), r_max)`` before ``T``; after ``T`` 0 (``post_T="paper"``, eq. 3) or
-``r_max`` (``post_T="hold"``, spec §7 [Chosen]). ``beta_d(0) = beta(0)``,
-``theta_hat(0) = 0``. Gains (spec §14): ``kappa = (10, 3, 3, 10)``, ``c = (2, 2, 2, 2)``,
-``p0 = 1``, ``partial2 = 1``, ``gamma = 1``, ``sigma = 0.1``, BLF floor ``1e-3``.
-Discretisation (spec §13): the law is evaluated once per env step from the sampled
-observation (read by the names of ``public.obs_layout``); ``beta_d`` and ``theta_hat``
-advance by forward Euler over one env step, ``public.step_dt`` (the control period
-``public.dt`` at the default ``action_repeat = 1``). The sampled loop needs
-``max(c) r_max step_dt <= 0.2`` (spec §7); a violating setting raises ``ValueError``
+with ``r = r_bar(t)`` the capped time-scale ratio (eqs. 2-3; the cap is a choice, see "Departures from the
+paper"): ``min(h/(T - t), r_max)`` before ``T``; after ``T`` 0 (``post_T="paper"``, eq. 3) or ``r_max``
+(``post_T="hold"``, chosen). ``beta_d(0) = beta(0)``, ``theta_hat(0) = 0``. Gains ("The paper's case"):
+``kappa = (10, 3, 3, 10)``, ``c = (2, 2, 2, 2)``, ``p0 = 1``, ``partial2 = 1``, ``gamma = 1``,
+``sigma = 0.1``, BLF floor ``1e-3``. Discretisation: the law is evaluated once per env step from the sampled
+observation (read by the names of ``public.obs_layout``); ``beta_d`` and ``theta_hat`` advance by forward
+Euler over one env step, ``public.step_dt`` (the control period ``public.dt`` at the default
+``action_repeat = 1``). The sampled loop needs ``max(c) r_max step_dt <= 0.2``
+(docs/tasks/manipulator_consensus.md, "Departures from the paper"); a violating setting raises ``ValueError``
 unless ``check_sampling=False``.
 
 ``h``, ``r_max`` and ``post_T`` may be given per env (arrays / sequences of length
 ``num_envs``), so several variants run as rows of one batch.
 
-PD + computed torque (spec §18.1)::
+PD + computed torque (docs/tasks/manipulator_consensus.md, "The paper's controller")::
 
     u_i = M(q_i) [ a_hat_i - (Kp e_x + Kd e_v)/(d_i + b_i) ] + C(q_i, q_i') q_i' + G(q_i),
     Kp = 100, Kd = 20
@@ -136,7 +136,7 @@ class PrescribedTimeHInfExpert:
         worst = max(self.c) * float(self.r_max.max()) * self.dt
         if check_sampling and worst > 0.2 + 1e-9:
             raise ValueError(
-                f"sampled PTH loop unstable: max(c) r_max dt = {worst:.3g} > 0.2 (spec §7); lower "
+                f"sampled PTH loop unstable: max(c) r_max dt = {worst:.3g} > 0.2; lower "
                 f"r_max or the env step (step_dt = {self.dt:g} s: control period {public.dt:g} s, "
                 f"action_repeat = {round(self.dt / public.dt)}), or pass check_sampling=False")
         self.scale = public.act_high
@@ -193,7 +193,8 @@ class PrescribedTimeHInfExpert:
 
 
 class PDComputedTorqueExpert:
-    """Distributed PD + computed torque (spec §18.1), stateless."""
+    """Distributed PD + computed torque (docs/tasks/manipulator_consensus.md, "The paper's controller"),
+    stateless."""
 
     def __init__(self, public: PublicInfo, agent_ids: np.ndarray | None = None, num_envs: int = 1,
                  kp: float = 100.0, kd: float = 20.0) -> None:
@@ -225,7 +226,8 @@ class PDComputedTorqueExpert:
 
 def ManipulatorConsensusExpert(public: PublicInfo, agent_ids: np.ndarray | None = None,
                                num_envs: int = 1, controller: str = "pth", **options: Any) -> Any:
-    """The expert selected by ``controller``: ``"pth"`` (the paper's) or ``"pd_ct"`` (§18.1)."""
+    """The expert selected by ``controller``: ``"pth"`` (the paper's) or ``"pd_ct"``
+    (docs/tasks/manipulator_consensus.md, "The paper's controller")."""
     if controller == "pth":
         return PrescribedTimeHInfExpert(public, agent_ids, num_envs, **options)
     if controller == "pd_ct":

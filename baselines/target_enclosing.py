@@ -1,4 +1,5 @@
-"""The paper's disturbance-rejecting cyclic-pursuit controller (eqs. 16-21, spec §4).
+"""The paper's disturbance-rejecting cyclic-pursuit controller (eqs. 16-21, docs/tasks/target_enclosing.md,
+"The paper's controller").
 
 Each robot runs the law on its own observation only (body-frame target error
 ``e_i``, the four separation angles, the command applied over the last step), read by
@@ -9,18 +10,16 @@ Internal states ``e_hat``, ``z_hat``, ``u_hat`` (eq. 15) stay attached to the
 robot id, so neighbour re-sorting is followed automatically: the angles in the
 observation are always those of the current order.
 
-Discretisation: the law is evaluated once per env step with the inputs held; the
-internal states are then advanced over the step (``public.step_dt``) by explicit Euler
-sub-steps of at most ``internal_dt`` (default 5 ms) with the measurements frozen
-(spec §7: a single Euler step needs ``dt <= 0.02 s`` with ``K_i = 20 I``).
-The observer is driven by the command the environment actually applied
-(the observation's ``u_applied``), which matters only when actions were clipped.
+Discretisation: the law is evaluated once per env step with the inputs held; the internal states are then
+advanced over the step (``public.step_dt``) by explicit Euler sub-steps of at most ``internal_dt`` (default 5
+ms) with the measurements frozen (docs/tasks/target_enclosing.md, "What the expert achieves": a single Euler
+step needs ``dt <= 0.02 s`` with ``K_i = 20 I``). The observer is driven by the command the environment
+actually applied (the observation's ``u_applied``), which matters only when actions were clipped.
 
-Options: ``eq20_sign="printed"`` uses the sign of eq. 20 as printed (a guard: the
-closed loop then fails, spec §4.1); ``compensate=False`` is the uncompensated
-law (49) with the project's ``omega`` of spec §4; ``k_omega`` and
-``observer_gain`` override the gains (e.g. the off-paper tuning 2 and 2).
-"""
+Options: ``eq20_sign="printed"`` uses the sign of eq. 20 as printed (a guard: the closed loop then fails,
+docs/tasks/target_enclosing.md, "Departures from the paper"); ``compensate=False`` is the uncompensated law
+(49) with the project's ``omega`` of docs/tasks/target_enclosing.md, "The paper's controller"; ``k_omega`` and
+``observer_gain`` override the gains (e.g. the off-paper tuning 2 and 2). """
 
 from __future__ import annotations
 
@@ -88,7 +87,8 @@ class TargetEnclosingExpert:
         field = self.obs_layout.get
         e_hat_x = self.e_hat[..., 0]
         delta = field(obs, "phi_p") - field(obs, "phi_m")                    # Delta_i
-        if not self.compensate:  # eq. 49 and the project's omega (spec §4)
+        # eq. 49 and the project's omega (docs/tasks/target_enclosing.md, "The paper's controller")
+        if not self.compensate:
             e_x = field(obs, "e")[..., 0]
             v = self.v0 + self.k_v * np.tanh(delta)
             w = v / self.r - self.k_omega * e_x / (self.r * np.sqrt(1 + e_x**2))

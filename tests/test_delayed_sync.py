@@ -1,4 +1,5 @@
-"""delayed_sync: network, filter, expert and the spec's reference numbers (§12.2, §15).
+"""delayed_sync: network, filter, expert and the reference simulation's numbers (docs/tasks/delayed_sync.md,
+"What the expert achieves" and "Departures from the paper").
 
 The 25 s reproduction runs the variants (synchronization on/off, sub-task off, delay
 scale x4) as four envs of one batched simulator (one fixture, about 25 000 steps).
@@ -130,7 +131,8 @@ def test_delay_laws_are_validated():
     check_delay_samples(np.array([0.1, 0.1009]), dt=0.001)
     # through the environment's configuration (DelayError is a ConfigError)
     assert issubclass(DelayError, ConfigError)
-    parallel_env(delay_scale=16.0)  # d_12 = 0.96 < 1: accepted (spec §15 stress test)
+    # d_12 = 0.96 < 1: accepted (docs/tasks/delayed_sync.md, "Departures from the paper" stress test)
+    parallel_env(delay_scale=16.0)
     with pytest.raises(ConfigError, match="rate too large"):
         parallel_env(delay_scale=17.0)  # d_12 = 1.02
     with pytest.raises(ConfigError, match="negative delay"):
@@ -155,12 +157,13 @@ def test_filter_discretization_matches_spec():
     np.testing.assert_allclose(ad, [[0.84785567, -0.00720475], [0.00720475, 0.60649664]], atol=1e-8)
     np.testing.assert_allclose(bd, [0.23282571, -0.01078698], atol=1e-8)
     _, bf_lit, c_lit = filter_matrices(0.5, 2.0, 50.0, 15.0, "literal")
-    assert c_lit == 2.5 and bf_lit[0] == pytest.approx(41.75)  # spec §6.3
+    # docs/tasks/delayed_sync.md, "Departures from the paper"
+    assert c_lit == 2.5 and bf_lit[0] == pytest.approx(41.75)
 
 
 def test_regressor_is_eq_m3():
     """Y(q, v, a) theta = M a + C(q, v) v + F_d v (eq. M3) with the M1 mapping, and the
-    (M1) entries of the spec for robot 1."""
+    (M1) entries for robot 1 (docs/tasks/delayed_sync.md)."""
     arm = make_arm(*TABLE_I_COLUMNS)
     rng = np.random.default_rng(3)
     q, v, a = rng.normal(size=(3, 5, 3, 3))
@@ -217,7 +220,8 @@ def paper_runs():
 
 
 def test_sync_on_reference_numbers(paper_runs):
-    """Spec §12.2, synchronization on: UUB band, delayed sync error, meet before track."""
+    """docs/tasks/delayed_sync.md, "What the expert achieves", synchronization on: UUB band, delayed sync
+    error, meet before track."""
     on = paper_runs[0]
     assert not on["failed"]
     for rms in on["rms_tracking_error_per_arm"]:
@@ -255,14 +259,17 @@ def test_delay_scale_4_stays_bounded(paper_runs):
     assert not big["failed"]
     assert big["max_tracking_error"] < 0.05 and big["max_sync_error"] < 0.05
     assert big["max_joint_speed"] < 5.0
-    assert big["rms_tracking_error"] == pytest.approx(0.010, rel=0.15)  # spec §15
+    # docs/tasks/delayed_sync.md, "Departures from the paper"
+    assert big["rms_tracking_error"] == pytest.approx(0.010, rel=0.15)
     assert big["rms_sync_error"] == pytest.approx(0.0075, rel=0.15)
-    assert not big["meet_before_track"]  # spec §15: lost at c = 4
+    # docs/tasks/delayed_sync.md, "Departures from the paper": lost at c = 4
+    assert not big["meet_before_track"]
 
 
 # ---- shorter checks -----------------------------------------------------------------------
 def test_five_arm_ring_transient():
-    """Spec §15: five arms in a ring meet (1.08 s) before they track (1.74 s)."""
+    """docs/tasks/delayed_sync.md, "Departures from the paper": five arms in a ring meet (1.08 s) before they
+    track (1.74 s)."""
     s = run_variants([{}], episode_time=2.5, n_agents=5).summaries[0]
     assert not s["failed"]
     assert s["t_meet"] == pytest.approx(1.08, abs=0.06)
@@ -271,8 +278,10 @@ def test_five_arm_ring_transient():
 
 
 def test_literal_filter_ablation_and_action_repeat():
-    """Spec §6.3: the literal filter (with its consistent controller) meets at about 1.27 s;
-    spec §11: a 10 ms control period (action_repeat=10) gives the same transient."""
+    """docs/tasks/delayed_sync.md, "Departures from the paper": the literal filter (with its consistent
+    controller) meets at about 1.27 s;
+    docs/tasks/delayed_sync.md, "Departures from the paper": a 10 ms control period (action_repeat=10) gives
+    the same transient."""
     lit = run_variants([{}], episode_time=2.0, filter_reading="literal").summaries[0]
     assert lit["t_meet"] == pytest.approx(1.27, abs=0.06) and not lit["failed"]
     rep = run_variants([{}], episode_time=2.0, action_repeat=10, record_every=1)
@@ -450,8 +459,10 @@ def test_registered():
 # ---- longer checks (pytest -m slow) -----------------------------------------------------------
 @pytest.mark.slow
 def test_robustness_variants_25s():
-    """Spec §12.2 over-estimated model ``(1 + eps) theta``; spec §6.3 literal filter within
-    10 % of the default in steady state; spec §15 stress test (delay x8, x16) bounded."""
+    """docs/tasks/delayed_sync.md, "What the expert achieves" over-estimated model ``(1 + eps) theta``;
+    docs/tasks/delayed_sync.md, "Departures from the paper" literal filter within
+    10 % of the default in steady state; docs/tasks/delayed_sync.md, "Departures from the paper" stress test
+    (delay x8, x16) bounded."""
     over = run_variants([{}], estimate="over").summaries[0]
     for rms in over["rms_tracking_error_per_arm"]:
         assert 0.0085 * 0.9 <= rms <= 0.0104 * 1.1
@@ -468,7 +479,8 @@ def test_robustness_variants_25s():
 
 @pytest.mark.slow
 def test_five_arm_ring_25s():
-    """Spec §15: stable, tracking RMS <= 0.013 m, delayed sync RMS <= 0.0046 m, RMS s_4 ~ 0.097."""
+    """docs/tasks/delayed_sync.md, "Departures from the paper": stable, tracking RMS <= 0.013 m, delayed sync
+    RMS <= 0.0046 m, RMS s_4 ~ 0.097."""
     s = run_variants([{}], n_agents=5).summaries[0]
     assert not s["failed"] and s["meet_before_track"]
     assert s["rms_tracking_error"] <= 0.013 * 1.1
@@ -478,7 +490,8 @@ def test_five_arm_ring_25s():
 
 def test_environment_delivers_delayed_messages():
     """Zero delay: the neighbour's current message (pushed before it is read); a constant
-    delay of 7 ms: exactly the message of 7 steps earlier (spec §5.3)."""
+    delay of 7 ms: exactly the message of 7 steps earlier (docs/tasks/delayed_sync.md, "Departures from the
+    paper")."""
     for delay, lag in ((0.0, 0), (0.007, 7)):
         env = parallel_env(delays=((delay, 0.0, 0.0),) * 3, privileged_info=True)
         obs, infos = env.reset(seed=0)

@@ -1,4 +1,5 @@
-"""The dislodging task (issue 4): plant, trigger, expert reference values (spec §7.2), faces.
+"""The dislodging task (issue 4): plant, trigger, expert reference values (docs/tasks/dislodging.md, "What the
+expert achieves"), faces.
 
 The six paper runs and the 20 random initial conditions are single batched simulations
 (``case`` may be a tuple cycled over the envs of a batch).
@@ -72,7 +73,7 @@ def test_reduced_dynamics_eq3():
     # physical reading: m_v = 1/(m_e r), m_omega = b/(I r); nominal radius override is a no-op
     np.testing.assert_allclose(m.derivative(state, u, radius=np.full((4, 3), 0.15)), d)
     assert m.m_v == pytest.approx(1 / (32 * 0.15))
-    # holding 2 m/s needs about 133 N·m of u_v (spec §1.3)
+    # holding 2 m/s needs about 133 N·m of u_v (docs/tasks/dislodging.md, "The paper's cases")
     hold = m.derivative(np.array([0, 0, 0, 2.0, 0]), np.array([66.6667, 66.6667]))
     assert abs(hold[3]) < 1e-3
     np.testing.assert_allclose(m.saturate(np.array([2000.0, -3000.0])), [1000, -1000])
@@ -189,20 +190,23 @@ def test_signed_power_and_transformation():
     out = sig(s, 47 / 101)
     assert np.isfinite(out).all()
     np.testing.assert_allclose(out, np.sign(s) * np.abs(s) ** (47 / 101))
-    l, rho = transformation(np.array([0.0, 1e4]), chi=4.0, Q=20.0)  # no overflow (§9.7)
+    # no overflow (docs/tasks/dislodging.md, "Departures from the paper")
+    l, rho = transformation(np.array([0.0, 1e4]), chi=4.0, Q=20.0)
     np.testing.assert_allclose(l, [1.0, 20.0])
     np.testing.assert_allclose(rho, [4 * (1 - 1 / 20), 0.0], atol=1e-12)
     B = ppf_bounds(np.array([0.0, 1e3]), 0.25)
     np.testing.assert_allclose(B, [[1, 1, 1, 1], [0.2, 0.05, 0.1, 0.05]])
-    # Ex. 2 junction: C^1 at 5 pi with the reconstructed heading (R14)
+    # Ex. 2 junction: C^1 at 5 pi with the reconstructed heading
     a = paper_enemy(2, np.array([5 * np.pi - 1e-9, 5 * np.pi]))
     np.testing.assert_allclose([a[0][0], a[1][0], a[2][0]], [a[0][1], a[1][1], a[2][1]], atol=1e-6)
     np.testing.assert_allclose([a[0][1], a[1][1], a[2][1]], [0, 24, np.pi], atol=1e-9)
 
 
-# ---- reference values (spec §7.2) ---------------------------------------------------------
+# ---- reference values (docs/tasks/dislodging.md, "What the expert achieves")
+# ---------------------------------------------------------
 
-#: spec §7.2 table: Tc_v, Tc_w per case (reference simulation of the spec)
+#: docs/tasks/dislodging.md, "What the expert achieves" table: Tc_v, Tc_w per case (reference
+#: simulation)
 REFERENCE_TC = {1: [(0.18, 0.63), (0.09, 0.69), (0.10, 0.23)],
                 2: [(1.07, 0.92), (1.07, 0.84), (1.07, 0.16)]}
 
@@ -246,7 +250,7 @@ def test_paper_cases_reference_values(example):
 
 
 def test_default_substeps_are_accurate():
-    """The default 2 RK4 sub-steps per 10 ms sample against the spec's 10 x 1 ms, open loop:
+    """The default 2 RK4 sub-steps per 10 ms sample against 10 x 1 ms, open loop:
     the same held torques (the expert's, recorded at 10 sub-steps) over a whole episode."""
     assert DislodgingConfig().substeps == 2
     cfg = {"example": 2, "case": "III"}
@@ -269,7 +273,7 @@ def test_random_initial_conditions_no_failure():
     cfg = DislodgingConfig(case="random")
     sim = BatchedSim(Dislodging, cfg, num_envs=20)
     obs = sim.reset(seed=123)
-    # §8.5 draws lie inside F(0) and the forward half-plane
+    # docs/tasks/dislodging.md, "Gymnasium defaults" draws lie inside F(0) and the forward half-plane
     assert np.all(np.abs(OBS_LAYOUT.get(obs[:, 0], "z")) < 1)
     assert np.all(np.abs(OBS_LAYOUT.get(obs[:, 0], "e_omega")) < np.pi / 2)
     res = run_expert({"case": "random"}, num_envs=20, seed=123)
@@ -300,7 +304,8 @@ def test_time_triggered_transmits_every_step():
 @pytest.mark.parametrize("example,case,alpha_w,torque", [
     (1, "I", -30.8, 1.9e4), (1, "II", 43.7, 6.0e4), (2, "I", -55.2, 1.5e5)])
 def test_first_sample_matches_spec_9_1(example, case, alpha_w, torque):
-    """Spec §9.1: first virtual control alpha_w(0) and first-sample wheel torque (no limit)."""
+    """docs/tasks/dislodging.md, "Departures from the paper": first virtual control alpha_w(0) and
+    first-sample wheel torque (no limit)."""
     sim = BatchedSim(Dislodging, DislodgingConfig(example=example, case=case, torque_limit=None), 1)
     obs = sim.reset(seed=0)
     expert = DislodgingExpert(public_info(sim.task))
@@ -310,7 +315,8 @@ def test_first_sample_matches_spec_9_1(example, case, alpha_w, torque):
 
 
 def test_no_torque_limit_paper_gains_diverge():
-    """The per-wheel limit (spec §9.1) is what keeps the paper's gains finite."""
+    """The per-wheel limit (docs/tasks/dislodging.md, "Departures from the paper") is what keeps the paper's
+    gains finite."""
     for example in (1, 2):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)
@@ -724,7 +730,8 @@ def test_disturbed_radius_full_runs_slow():
         s = s.summaries[0]
         assert not s["failure"] and s["steps_outside_funnel"] == 0 and s["safety_cost"] == 0
         if r_hold == 0.01:
-            assert s["saving"] < 0.1                            # spec §9.13: ~0.7 %
+            # docs/tasks/dislodging.md, "Departures from the paper": ~0.7 %
+            assert s["saving"] < 0.1
 
 
 @pytest.mark.slow

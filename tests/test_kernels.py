@@ -259,7 +259,8 @@ def test_small_matvec_equals_the_plain_form(lead, k, m):
 
 @pytest.mark.parametrize("shape", [(5,), (1, 5), (3, 5), (257, 5), (4, 3, 5)])
 def test_dynamic_unicycle_derivative_equals_eq3(shape):
-    """The gain-folded rate pair against eq. 3 with (R1), (R2) written out (``np.cos``/``np.sin``):
+    """The gain-folded rate pair against eq. 3 with the reconstructed ``m_w``, ``beta_w`` written out
+    (``np.cos``/``np.sin``):
     equal to the rounding of the terms (rates of ~200 m/s^2 from torques of 1000 N m), and a row
     gives the same bits alone as in the batch."""
     robot = DynamicUnicycle()

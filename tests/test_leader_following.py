@@ -1,5 +1,6 @@
-"""leader_following: sign conventions, the paper's results (spec §3.4, §8, §9.3), the
-sampled-data network, the offsets, the faces and bad input."""
+"""leader_following: sign conventions, the paper's results (docs/tasks/leader_following.md, "The paper's
+controller" and "What the expert achieves"), the sampled-data network, the offsets, the faces and bad
+input."""
 
 from __future__ import annotations
 
@@ -62,9 +63,11 @@ def _run_parallel(env, policy, seed=0):
     return infos, np.array(observations)
 
 
-# ---- linear model and sign conventions (spec §3.4) ------------------------------------
+# ---- linear model and sign conventions (docs/tasks/leader_following.md, "The paper's controller")
+# ------------------------------------
 def test_closed_loop_eigenvalues_match_spec():
-    """eig(A_s + B K) for s = 1, 2 (and the nominal A) as in the table of spec §3.4."""
+    """eig(A_s + B K) for s = 1, 2 (and the nominal A) as in the table of docs/tasks/leader_following.md, "The
+    paper's controller"."""
     p = parallel_env().public.params
     A1, A2 = polytope(p.v_r, p.w_r, p.w_tilde)
     expected = {
@@ -78,12 +81,14 @@ def test_closed_loop_eigenvalues_match_spec():
                                    err_msg=name)
     assert np.linalg.eigvals(A1 + p.B @ p.K).real.max() == pytest.approx(-0.2187, abs=1e-3)
     assert np.linalg.eigvals(A2 + p.B @ p.K).real.max() == pytest.approx(-0.3886, abs=1e-3)
-    # a flipped sign (U = -K X) is unstable: the guard of spec §3.4
+    # a flipped sign (U = -K X) is unstable: the guard of docs/tasks/leader_following.md, "The paper's
+    # controller"
     assert np.linalg.eigvals(A1 - p.B @ p.K).real.max() > 0
 
 
 def test_zoh_spectral_radius_matches_spec():
-    """Spectral radius of Phi + Gamma K at h = 0.8 s: 0.8485 (A_1), 0.7863 (A_2) (spec §3.4)."""
+    """Spectral radius of Phi + Gamma K at h = 0.8 s: 0.8485 (A_1), 0.7863 (A_2)
+    (docs/tasks/leader_following.md, "The paper's controller")."""
     from baselines.leader_following import zoh
 
     p = parallel_env().public.params
@@ -212,7 +217,8 @@ def test_clock_window_mean_is_the_window_mean():
     assert np.all(stats["rms"][[0, 2]] >= np.abs(stats["clock"][[0, 2]]))
 
 
-# ---- the paper's scenario (spec §9.3) ---------------------------------------------------
+# ---- the paper's scenario (docs/tasks/leader_following.md, "What the expert achieves")
+# ---------------------------------------------------
 def test_paper_periodic_sampling_reproduces_reference():
     """One follower, X(0) = (1, 1, 0), published K, +-0.3, periodic 0.8 s, through the
     parallel env and make_expert: ||X(10)|| within 20 % of 4.29e-2, ||X(50)|| < 1e-5."""
@@ -256,7 +262,8 @@ def test_long_period_breaks_the_loop():
 
 
 def test_three_followers_with_and_without_feedforward():
-    """Spec §9.3: consistent offsets + feed-forward converge (||X_i(100)|| < 1e-3); the
+    """docs/tasks/leader_following.md, "What the expert achieves": consistent offsets + feed-forward converge
+    (||X_i(100)|| < 1e-3); the
     paper's law (no feed-forward) leaves the lateral followers at ~0.18."""
     ff = _summaries(n_agents=3, sampling="random", feedforward=True, episode_time=100.0)[0]
     assert max(ff["formation_error_at"]["100"]) < 1e-3, ff["formation_error_at"]
@@ -268,16 +275,18 @@ def test_three_followers_with_and_without_feedforward():
 
 
 def test_time_varying_leader():
-    """w_r(t) = 0.2 + 0.03 sin(0.1 t), random h: ||X(10)|| ~ 3.2e-2 (spec §9.3); the error
+    """w_r(t) = 0.2 + 0.03 sin(0.1 t), random h: ||X(10)|| ~ 3.2e-2 (docs/tasks/leader_following.md, "What the
+    expert achieves"); the error
     stays small but does not vanish: the held w_hat = w_r(t_k) lags the continuously
-    varying w_r(t) (deviation (4) of the task docs; the spec's 6.6e-7 holds the leader too)."""
+    varying w_r(t) (deviation (4) of the task docs; the reference's 6.6e-7 holds the leader too)."""
     s = _summaries(leader="time_varying", sampling="random", episode_time=50.0)[0]
     assert s["formation_error_at"]["10"][0] == pytest.approx(3.2e-2, rel=0.25)
     assert s["formation_error_at"]["50"][0] < 2e-3
 
 
 def test_lmi_gain_option():
-    """Spec §8, DT variant, paper scenario, periodic 0.8 s: ||X(50)|| < 1e-5 and the
+    """docs/tasks/leader_following.md, "The paper's controller", DT variant, paper scenario, periodic 0.8 s:
+    ||X(50)|| < 1e-5 and the
     commands never exceed the input bounds (no clipping needed); solve time reported."""
     pytest.importorskip("cvxpy", reason="the LMI gain needs cvxpy (pip install 'mrenvs[lmi]')")
     env = parallel_env(episode_time=50.0)
@@ -301,7 +310,7 @@ def test_lmi_gain_option():
     stats = policy.core.stats
     assert stats["solves"] == s["samples"][0] and stats["fallbacks"] == 0
     assert 0.0 < policy.core.mean_solve_time < 1.0
-    # the gain at t = 0 of spec §8's table (DT, h = 0.8)
+    # the gain at t = 0 of docs/tasks/leader_following.md, "The paper's controller"'s table (DT, h = 0.8)
     np.testing.assert_allclose(first_K, [[0.1840, 0.0996, -0.0018], [-0.1287, 0.1933, 0.2387]],
                                atol=2e-3)
 
@@ -431,7 +440,8 @@ def test_reward_is_minus_the_stage_cost():
     assert r[0, 0] == pytest.approx(-(0.09 * 0.05 + 0.05 * 0.5 * (2 + err)), rel=1e-3)
 
 
-# ---- offsets (spec §4) ------------------------------------------------------------------
+# ---- offsets (docs/tasks/leader_following.md, "Departures from the paper")
+# ------------------------------------------------------------------
 def test_inconsistent_offset_is_rejected_with_the_consistent_heading():
     with pytest.raises(ConfigError, match=r"consistent heading is l_theta = arcsin\(w_r l_x / v_r\) "
                                           r"= 0\.523599"):
@@ -446,7 +456,7 @@ def test_inconsistent_offset_is_rejected_with_the_consistent_heading():
         parallel_env(offsets=[(2.0, 0.0, 0.0)])      # |w_r l_x / v_r| = 2 > 1
     with pytest.raises(ConfigError, match="one \\(l_x, l_y, l_theta\\) per follower"):
         parallel_env(n_agents=2, offsets=[(0.0, 0.5, 0.0)])
-    # lateral offsets are consistent for any w_r(t); the spec's rounded F3 passes the tolerance
+    # lateral offsets are consistent for any w_r(t); the documented rounded F3 passes the tolerance
     parallel_env(n_agents=2, offsets=[(0.0, 0.5, 0.0), (0.0, -0.5, 0.0)], leader="time_varying")
     parallel_env(offsets=[(0.4794, 0.1224, 0.5)])
 

@@ -1,4 +1,5 @@
-"""manipulator_consensus: spec §16 reference behaviour, guards, network layer, faces, bad input.
+"""manipulator_consensus: docs/tasks/manipulator_consensus.md, "What the expert achieves" reference behaviour,
+guards, network layer, faces, bad input.
 
 The 5 s reference batch (one ``BatchedSim``, four envs sharing the default config: PTH with
 h = 3 in paper and hold mode, PTH with the printed h = 0.3, PD + computed torque) is run once
@@ -70,12 +71,14 @@ def batch5():
     return _run(5.0, experts, 4)
 
 
-# ---- spec §16 at the default discretisation -----------------------------------------
+# ---- docs/tasks/manipulator_consensus.md, "What the expert achieves" at the default discretisation
+# -----------------------------------------
 def test_error_at_prescribed_time(batch5):
     sim, s, finite = batch5
     assert finite and not any(x["blow_up"] for x in s)
     e_T = s[0]["error_at_T"]
-    assert 1e-3 < e_T < 1e-2, e_T  # spec §16 env-style: 4.7e-3 rad
+    # docs/tasks/manipulator_consensus.md, "What the expert achieves" env-style: 4.7e-3 rad
+    assert 1e-3 < e_T < 1e-2, e_T
     assert s[0]["r_max"] == 100.0 and s[0]["prescribed_time"] == 0.5
     assert s[0]["velocity_error_at_T"] < 1.0  # env-style 0.19 rad/s
     assert s[1]["error_at_T"] == pytest.approx(e_T)  # hold differs only after T
@@ -94,19 +97,23 @@ def test_no_funnel_violation(batch5):
     s = batch5[1]
     for row in (0, 1, 3):
         assert s[row]["funnel_violations"] == 0, row
-    assert s[0]["min_funnel_margin"] == pytest.approx(0.29, abs=1e-9)  # at t = 0 (spec §5)
-    assert s[0]["peak_torque"] == pytest.approx(1.47e3, rel=0.05)  # spec §16: 1.47e3 N m at t = 0
+    # at t = 0 (docs/tasks/manipulator_consensus.md, "Departures from the paper")
+    assert s[0]["min_funnel_margin"] == pytest.approx(0.29, abs=1e-9)
+    # docs/tasks/manipulator_consensus.md, "What the expert achieves": 1.47e3 N m at t = 0
+    assert s[0]["peak_torque"] == pytest.approx(1.47e3, rel=0.05)
 
 
 def test_printed_h_is_a_guard(batch5):
-    """The printed h = 0.3 misses the prescribed time by orders of magnitude (spec §7)."""
+    """The printed h = 0.3 misses the prescribed time by orders of magnitude
+    (docs/tasks/manipulator_consensus.md, "Departures from the paper")."""
     s = batch5[1][2]
     assert s["error_at_T"] > 0.5
     assert s["funnel_violations"] > 0
 
 
 def test_post_T_modes(batch5):
-    """Paper mode (r = 0 after T) rebounds; hold mode (r = r_max) stays small (spec §7)."""
+    """Paper mode (r = 0 after T) rebounds; hold mode (r = r_max) stays small
+    (docs/tasks/manipulator_consensus.md, "Departures from the paper")."""
     paper, hold = batch5[1][0], batch5[1][1]
     assert hold["error_at_5s"] < 5e-3  # reference 7.3e-4
     assert paper["error_at_5s"] > 0.05  # reference 0.16
@@ -122,7 +129,8 @@ def test_pd_computed_torque_short(batch5):
 
 def test_observer_layer(batch5):
     s = batch5[1][0]
-    assert s["observer_error_at_T"] < 1e-4  # spec §8.2: 5e-6 rad
+    # docs/tasks/manipulator_consensus.md, "The paper's controller": 5e-6 rad
+    assert s["observer_error_at_T"] < 1e-4
     assert s["observer_acc_rms"] < 0.2
 
 
@@ -137,7 +145,8 @@ def test_observer_exact_and_quantizer_off():
 @pytest.mark.slow
 def test_full_30s_reference():
     """30 s: nothing non-finite, no funnel violation, the switches at 10 s and 20 s are
-    harmless, PD + CT RMS over [1, 30] s below 0.1 rad (spec §16: 0.037)."""
+    harmless, PD + CT RMS over [1, 30] s below 0.1 rad (docs/tasks/manipulator_consensus.md, "What the expert
+    achieves": 0.037)."""
     experts = [(slice(0, 2), {"post_T": ["paper", "hold"]}), (slice(2, 3), {"controller": "pd_ct"})]
     sim, s, finite = _run(30.0, experts, 3)
     assert finite
@@ -167,7 +176,8 @@ def test_funnel_is_c1_and_reaches_its_limit():
     eta0, etainf, ups, tf = 3.0, 1.5, 0.8, 1.5
     eta, deta = funnel_bound(np.array([0.0, tf - 1e-7, tf, 1.7951, 1.8, 50.0]), eta0, etainf, ups, tf)
     assert eta[0] == 3.0 and deta[0] == 0.0
-    assert eta[2] == pytest.approx(1.8541, abs=1e-4)  # spec §10.1
+    # docs/tasks/manipulator_consensus.md, "Departures from the paper"
+    assert eta[2] == pytest.approx(1.8541, abs=1e-4)
     assert eta[1] == pytest.approx(eta[2], abs=1e-6) and deta[1] == pytest.approx(deta[2], abs=1e-5)
     assert eta[4] == eta[5] == 1.5 and deta[5] == 0.0
     assert eta[3] == pytest.approx(1.5, abs=1e-3)  # t_s = 1.7951 s
@@ -244,7 +254,8 @@ def test_env_rejects_graphs_without_spanning_tree():
 
 
 def _literal_quantizer(us, delta, eps):
-    """The ladder algorithm of spec §12, one channel, with explicit while loops."""
+    """The ladder algorithm of docs/tasks/manipulator_consensus.md, "State and dynamics", one channel, with
+    explicit while loops."""
     lam = (1 - delta) / (1 + delta)
 
     def u_n(n):
@@ -395,7 +406,9 @@ def test_action_repeat():
     task = env.sim.task
     assert env.sim.periods[0] == 30 and task.t[0] == 30 * 1e-3 and task.t[0] == pytest.approx(0.03)
     with pytest.raises(ValueError, match="unstable"):
-        make_expert(env)  # the sampled PTH loop needs a 1 ms period (spec §7)
+        # the sampled PTH loop needs a 1 ms period (docs/tasks/manipulator_consensus.md, "Departures from the
+        # paper")
+        make_expert(env)
     assert mrenvs.parallel_env(NAME, action_repeat=10, max_cycles=7).max_cycles == 7
 
 

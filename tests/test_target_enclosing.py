@@ -1,5 +1,5 @@
-"""target_enclosing: the paper's result (spec §9), its guard, the faces, the geometry, the
-exosystem tabulation, the episode statistics and the reproduction app."""
+"""target_enclosing: the paper's result (docs/tasks/target_enclosing.md, "What the expert achieves"), its
+guard, the faces, the geometry, the exosystem tabulation, the episode statistics and the reproduction app."""
 
 from __future__ import annotations
 
@@ -26,7 +26,8 @@ def paper_run():
 
 
 def test_paper_reproduction(paper_run):
-    """Spec §9: robots 1-5 within [0.015, 0.035] m, robot 6 within [0.25, 0.40] m at 150 s;
+    """docs/tasks/target_enclosing.md, "What the expert achieves": robots 1-5 within [0.015, 0.035] m, robot 6
+    within [0.25, 0.40] m at 150 s;
     every separation angle within 1.5 deg of 60 deg, within 1 deg for t >= 145 s; no switch."""
     s, trace = paper_run
     assert s["time"] == pytest.approx(150.0)
@@ -38,7 +39,8 @@ def test_paper_reproduction(paper_run):
     assert np.all(np.abs(sep[trace["t"] >= 145.0] - 60.0) < 1.0)
     assert s["neighbour_switches"] == 0
     assert s["min_distance"] == pytest.approx(np.sqrt(2), abs=1e-9)  # robots 1-2 at t = 0
-    # the invariant sum_i phi_(i+)i = 2 pi at every step (spec §10)
+    # the invariant sum_i phi_(i+)i = 2 pi at every step (docs/tasks/target_enclosing.md, "Departures from the
+    # paper")
     np.testing.assert_allclose(trace["separation_angle"].sum(axis=1), TWO_PI, atol=1e-12)
     # the expert is never clipped on the paper scenario
     assert s["peak_v"] < 6.0 and s["peak_omega"] < 10.0
@@ -81,7 +83,8 @@ def test_reproduction_app_draws_the_paper_figures(tmp_path):
 
 
 def test_printed_sign_of_eq20_fails():
-    """Guard against the typo of eq. 20 (spec §4.1): the printed sign must visibly fail."""
+    """Guard against the typo of eq. 20 (docs/tasks/target_enclosing.md, "Departures from the paper"): the
+    printed sign must visibly fail."""
     env = parallel_env(scenario="paper")
     ep = rollout(env, make_expert(env, eq20_sign="printed"), seed=0, record_states=False)
     assert ep.summary["radius_error_max"] > 0.5
@@ -95,7 +98,8 @@ def test_uncompensated_law_keeps_spacing_error():
 
 
 def test_separation_angles_match_body_frame_formula():
-    """The gap formulation equals each robot's own body-frame computation (spec §2, §4.2)."""
+    """The gap formulation equals each robot's own body-frame computation (docs/tasks/target_enclosing.md,
+    "Observation, action, reward" and "The paper's controller")."""
     rng = np.random.default_rng(3)
     pos = rng.uniform(-5, 5, size=(4, 7, 2))
     theta = rng.uniform(-np.pi, np.pi, size=(4, 7))

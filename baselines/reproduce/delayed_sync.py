@@ -1,9 +1,9 @@
 """Reproducing the delayed_sync paper: its variants in one batch, and Figures 2-4.
 
-The paper compares the controller with and without synchronization (Fig. 2, 3) and with
-and without the sub-task (Fig. 4); spec §15 adds larger delays. :func:`run_variants` runs
-such variants as the envs of one batched simulator (one ``delay_scale`` per env, expert
-options per env) through the generic :func:`baselines.reproduce.run_expert`::
+The paper compares the controller with and without synchronization (Fig. 2, 3) and with and without the
+sub-task (Fig. 4); docs/tasks/delayed_sync.md, "Departures from the paper" adds larger delays.
+:func:`run_variants` runs such variants as the envs of one batched simulator (one ``delay_scale`` per env,
+expert options per env) through the generic :func:`baselines.reproduce.run_expert`::
 
     run = run_variants([{"synchronization": True}, {"synchronization": False}], episode_time=5.0)
     run.summaries[1]["meet_before_track"], run.trace["tracking"].shape  # (T, 2, 3)

@@ -21,10 +21,12 @@ from mrenvs.tasks.leader_following import LeaderFollowingConfig
 
 from . import run_expert
 
-#: The paper's scenario of Figs. 2-4 (spec §9.1): one follower, periodic 0.8 s sampling.
+#: The paper's scenario of Figs. 2-4 (docs/tasks/leader_following.md, "The paper's case"): one follower,
+#: periodic 0.8 s sampling.
 PAPER_SCENARIO: dict[str, Any] = {"scenario": "paper", "n_agents": 1, "sampling": "periodic",
                                   "episode_time": 60.0}
-#: The off-paper formation figure: three followers, random sampling (spec §9.3).
+#: The off-paper formation figure: three followers, random sampling (docs/tasks/leader_following.md, "What
+#: the expert achieves").
 FORMATION_SCENARIO: dict[str, Any] = {"n_agents": 3, "sampling": "random", "episode_time": 150.0}
 ERROR_NAMES = ("x_e - l_x [m]", "y_e - l_y [m]", "theta_e - l_theta [rad]")
 
@@ -41,7 +43,8 @@ def draw_paper_figures(out_dir: Path, **config: Any) -> list[Path]:
     ``leader_following_error.png`` (Fig. 2, error response, with ``||X||`` on a log
     scale), ``leader_following_inputs.png`` (Fig. 3, held inputs with their bounds),
     ``leader_following_positions.png`` (Fig. 4, positions at ``t = 0, 10, 50 s``), and
-    ``leader_following_formation.png`` (off-paper: three followers, spec §9.3, with and
+    ``leader_following_formation.png`` (off-paper: three followers, docs/tasks/leader_following.md, "What the
+    expert achieves", with and
     without feed-forward). ``config`` overrides the paper scenario (one follower,
     periodic 0.8 s sampling, 60 s); an ``episode_time`` also shortens the formation runs
     (150 s).

@@ -1,17 +1,15 @@
 """Assignment: the fixed-time adaptive event-triggered tracking controller (dislodging).
 
-Write the control law of "Fixed-Time Adaptive Event-Triggered Guaranteed Performance
-Tracking Control of Nonholonomic Mobile Robots under Asymmetric State Constraints": the
-asymmetric barrier terms (eq. 29, R7), the virtual controls (eqs. 32-33), the
-intermediate controls (eqs. 59-60), the event-triggered control law (eq. 36) and the
-adaptive laws (eqs. 44-45). The cleaned-up equations are in
-``shared/papers/dislodging.md`` (§5.2-§5.5, pseudocode §5.7, gains §6.2) and the task's
-docstring (``help(mrenvs.tasks.dislodging)``). Everything else (splitting the
-observation, the transformation ``l(t)`` of eq. 16, the active barrier level and the
-numerical guards of spec §9, the backward-difference ``alpha'``, the regressors
-``Gamma``, the Euler sub-steps of the adaptive law with the projection ``Phi_4 >= 0``,
-the trigger rule that decides when a new torque is transmitted, the wheel mapping of
-eq. 61 with the wheel clip and the normalisation) is done for you. Grade it with::
+Write the control law of "Fixed-Time Adaptive Event-Triggered Guaranteed Performance Tracking Control of
+Nonholonomic Mobile Robots under Asymmetric State Constraints": the asymmetric barrier terms (eq. 29), the
+virtual controls (eqs. 32-33), the intermediate controls (eqs. 59-60), the event-triggered control law (eq.
+36) and the adaptive laws (eqs. 44-45). The equations are in docs/tasks/dislodging.md ("The paper's
+controller", "The paper's cases") and the task's docstring (``help(mrenvs.tasks.dislodging)``). Everything
+else (splitting the observation, the transformation ``l(t)`` of eq. 16, the active barrier level and the
+numerical guards of docs/tasks/dislodging.md, "Departures from the paper", the backward-difference ``alpha'``,
+the regressors ``Gamma``, the Euler sub-steps of the adaptive law with the projection ``Phi_4 >= 0``, the
+trigger rule that decides when a new torque is transmitted, the wheel mapping of eq. 61 with the wheel clip
+and the normalisation) is done for you. Grade it with::
 
     python -m mrenvs.grade dislodging path/to/this_file.py
 
@@ -30,8 +28,8 @@ Public parameters (``public.params``): ``example`` (1 or 2: which gain table, Ta
 6), ``torque_limit`` (per wheel, N m), ``channel_bound``. The gains are in
 ``self.G`` (:class:`mrenvs.tasks.dislodging_gains.DislodgingGains`): ``xi``, ``k1``, ``k2``, ``f``,
 ``eta``, ``kappa`` (= ``h_i``), ``K_v``, ``K_w``, ``chi``, ``Q``, ``lam_up``, ``lam_lo``,
-``vartheta``, ``sigma``, ``g``; ``self.gbar`` is ``2 g`` (R12), ``self.p_exp`` is
-``2 xi - 1``; :func:`sig` is ``sign(s) |s|^p`` (R7).
+``vartheta``, ``sigma``, ``g``; ``self.gbar`` is ``2 g`` (a choice), ``self.p_exp`` is
+``2 xi - 1``; :func:`sig` is ``sign(s) |s|^p``.
 """
 
 from __future__ import annotations
@@ -83,35 +81,41 @@ class Controller:
 
     # ---- the law: write these ---------------------------------------------------------
     def barrier_terms(self, s1: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Return ``(Psi, sbar)``, both ``(E, 2)``: the barrier feedback ``Psi_i`` (R7) and
-        ``sbar_i`` (eq. 29), from ``s_1i = l_i z_i`` and the active level ``lam_i*`` (spec §5.2)."""
-        raise NotImplementedError("write D_i, Psi_i (R7) and sbar_i (eq. 29), spec §5.2, here")
+        """Return ``(Psi, sbar)``, both ``(E, 2)``: the barrier feedback ``Psi_i`` and
+        ``sbar_i`` (eq. 29), from ``s_1i = l_i z_i`` and the active level ``lam_i*``
+        (docs/tasks/dislodging.md, "The paper's controller")."""
+        raise NotImplementedError("write D_i, Psi_i and sbar_i (eq. 29) here")
 
     def virtual_control(self, Psi: np.ndarray, l: np.ndarray, rho: np.ndarray, z: np.ndarray,
                         e_v: np.ndarray, e_w: np.ndarray, cos_ew: np.ndarray, sth: np.ndarray,
                         cth: np.ndarray, v: np.ndarray, v_d: np.ndarray) -> np.ndarray:
-        """Return ``alpha = (alpha_v, alpha_w)`` ``(E, 2)``: eqs. 32-33 (spec §5.2).
+        """Return ``alpha = (alpha_v, alpha_w)`` ``(E, 2)``: eqs. 32-33 (docs/tasks/dislodging.md, "The
+        paper's controller").
 
         ``l`` is ``l(t)`` and ``rho`` is ``l'/l`` (``(E,)``); ``e_v`` and ``cos_ew`` are already
-        guarded away from 0 (spec §9.4-§9.5); use ``e_w`` itself in ``sin e_w``.
+        guarded away from 0 (docs/tasks/dislodging.md, "Departures from the paper"); use ``e_w`` itself in
+        ``sin e_w``.
         """
-        raise NotImplementedError("write alpha_v (eq. 32) and alpha_w (eq. 33), spec §5.2, here")
+        raise NotImplementedError("write alpha_v (eq. 32) and alpha_w (eq. 33) here")
 
     def intermediate_control(self, s2: np.ndarray, Gamma: np.ndarray, sbar: np.ndarray,
                              l: np.ndarray, c: np.ndarray) -> np.ndarray:
-        """Return ``ubar`` ``(E, 2)``: eqs. 59-60 (spec §5.3), with ``self.Phi`` ``(E, 2, 4)``.
+        """Return ``ubar`` ``(E, 2)``: eqs. 59-60 (docs/tasks/dislodging.md, "The paper's controller"), with
+        ``self.Phi`` ``(E, 2, 4)``.
 
         ``Gamma`` ``(E, 2, 4)`` are the regressors, ``c = (cos e_w, 1)`` ``(E, 2)``, ``l`` ``(E, 1)``.
         """
-        raise NotImplementedError("write ubar_v, ubar_w (eqs. 59-60, spec §5.3) here")
+        raise NotImplementedError("write ubar_v, ubar_w (eqs. 59-60) here")
 
     def control_law(self, ubar: np.ndarray, s2: np.ndarray) -> np.ndarray:
-        """Return the control law ``Omega`` ``(E, 2)`` of eq. 36 (spec §5.4), channel torques in N m."""
-        raise NotImplementedError("write Omega_i (eq. 36, spec §5.4) here")
+        """Return the control law ``Omega`` ``(E, 2)`` of eq. 36 (docs/tasks/dislodging.md, "The paper's
+        controller"), channel torques in N m."""
+        raise NotImplementedError("write Omega_i (eq. 36) here")
 
     def adaptation_rate(self, Gamma: np.ndarray, s2: np.ndarray, Phi: np.ndarray) -> np.ndarray:
-        """Return ``Phi_hat'`` ``(E, 2, 4)``: the adaptive laws of eqs. 44-45 (spec §5.5)."""
-        raise NotImplementedError("write Phi_hat_i' (eqs. 44-45, spec §5.5) here")
+        """Return ``Phi_hat'`` ``(E, 2, 4)``: the adaptive laws of eqs. 44-45 (docs/tasks/dislodging.md, "The
+        paper's controller")."""
+        raise NotImplementedError("write Phi_hat_i' (eqs. 44-45) here")
 
     # ---- bookkeeping --------------------------------------------------------------------
     def control(self, obs: np.ndarray) -> np.ndarray:
@@ -120,16 +124,18 @@ class Controller:
         t, e_v, e_w = L.get(obs, "t"), L.get(obs, "e_v"), L.get(obs, "e_omega")
         z, sth, cth = L.get(obs, "z"), L.get(obs, "sin_theta"), L.get(obs, "cos_theta")
         v, w, v_d = L.get(obs, "v"), L.get(obs, "omega"), L.get(obs, "v_d")
-        l, rho = transformation(t, self.G.chi, self.G.Q)             # eq. 16 (R4)
+        l, rho = transformation(t, self.G.chi, self.G.Q)             # eq. 16
         s1 = l[:, None] * z                                           # eq. 25
         lam = np.where(s1 >= 0, self.lam_up, self.lam_lo)             # eq. 27, active level
         bound = (1 - self.eps) * lam
-        s1 = np.clip(s1, -bound, bound)                               # guard, spec §9.3
+        # guard, docs/tasks/dislodging.md, "Departures from the paper"
+        s1 = np.clip(s1, -bound, bound)
         Psi, sbar = self.barrier_terms(s1, lam)
         cos_ew = np.cos(e_w)
         alpha = self.virtual_control(Psi, l, rho, z, np.maximum(e_v, self.eps), e_w,
                                      np.maximum(cos_ew, self.eps), sth, cth, v, v_d)
-        alpha_dot = np.nan_to_num((alpha - self.alpha_prev) / self.dt, nan=0.0)  # spec §5.3
+        # docs/tasks/dislodging.md, "The paper's controller"
+        alpha_dot = np.nan_to_num((alpha - self.alpha_prev) / self.dt, nan=0.0)
         self.alpha_prev = alpha
         s2 = np.stack([v, w], axis=-1) - alpha                        # eq. 26
         Gamma = np.stack([np.stack([w**2, -v, -w, -alpha_dot[:, 0]], -1),
@@ -137,16 +143,18 @@ class Controller:
         c = np.stack([cos_ew, np.ones_like(cos_ew)], axis=-1)
         ubar = self.intermediate_control(s2, Gamma, sbar, l[:, None], c)
         Omega = self.control_law(ubar, s2)
-        h = self.dt / self.n_sub  # explicit Euler sub-steps, Gamma and s2 frozen (spec §5.5)
+        # explicit Euler sub-steps, Gamma and s2 frozen (docs/tasks/dislodging.md, "The paper's controller")
+        h = self.dt / self.n_sub
         for _ in range(self.n_sub):
             P = self.Phi + h * self.adaptation_rate(Gamma, s2, self.Phi)
-            P[..., 3] = np.maximum(P[..., 3], 0.0)                    # projection (spec §5.5)
+            # projection (docs/tasks/dislodging.md, "The paper's controller")
+            P[..., 3] = np.maximum(P[..., 3], 0.0)
             self.Phi = P
         return Omega
 
     def send(self, channels: np.ndarray) -> np.ndarray:
         """Held channel torques -> normalised action; out-of-box commands as their wheel-clipped
-        equivalent (eq. 61, spec §9.1)."""
+        equivalent (eq. 61, docs/tasks/dislodging.md, "Departures from the paper")."""
         return channel_action(channels, self.scale, self.torque_limit)
 
     def pursuer_action(self, obs: np.ndarray) -> np.ndarray:

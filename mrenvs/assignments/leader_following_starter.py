@@ -1,12 +1,11 @@
 """Assignment: the sampled-data leader-following law (leader_following).
 
-Write the follower's feedback of "Sampled-Data MPC for Leader-Following of Multi-Mobile
-Robot System": at each of its sampling instants ``t_k`` follower ``i`` computes the
-deviation from the leader's reference from its sampled error ``X_i(t_k)`` and the
-environment holds it until the next sample (zero-order hold). The cleaned-up equations
-are in ``shared/papers/leader_following.md`` (§3, §7) and the task's docstring
-(``help(mrenvs.tasks.leader_following)``). Everything else (reading the observation,
-the normalisation of the actions) is done for you. Grade it with::
+Write the follower's feedback of "Sampled-Data MPC for Leader-Following of Multi-Mobile Robot System": at each
+of its sampling instants ``t_k`` follower ``i`` computes the deviation from the leader's reference from its
+sampled error ``X_i(t_k)`` and the environment holds it until the next sample (zero-order hold). The equations
+are in docs/tasks/leader_following.md ("The paper's controller") and the task's docstring
+(``help(mrenvs.tasks.leader_following)``). Everything else (reading the observation, the normalisation of the
+actions) is done for you. Grade it with::
 
     python -m mrenvs.grade leader_following path/to/this_file.py
 
@@ -30,10 +29,10 @@ Public parameters (``public.params``): ``K`` ``(2, 3)`` (the published gain, eq.
 ``w_tilde``, ``Q``, ``R``, ``v_r``, ``w_r``, ``offsets`` ``(N, 3)``, ``feedforward``.
 
 What to write: :meth:`Controller.deviation`, the saturated state feedback of eq. 6
-(spec §3.4, §7; mind the sign convention of §3.4: ``X`` is leader-minus-follower and
-``B = [[-1, 0], [0, 0], [0, -1]]``). The exercises (``python -m mrenvs.grade --list``)
-run it with periodic sampling, random sampling, and three followers in formation
-behind a turning leader whose ``w_r(t)`` varies.
+(docs/tasks/leader_following.md, "The paper's controller"; mind the sign convention of
+docs/tasks/leader_following.md, "The paper's controller": ``X`` is leader-minus-follower and
+``B = [[-1, 0], [0, 0], [0, -1]]``). The exercises (``python -m mrenvs.grade --list``) run it with periodic
+sampling, random sampling, and three followers in formation behind a turning leader whose ``w_r(t)`` varies.
 """
 
 from __future__ import annotations
@@ -57,10 +56,11 @@ class Controller:
     def deviation(self, X: np.ndarray) -> np.ndarray:
         """Return the physical deviation ``U`` ``(E, n, 2)`` from the sampled error ``X`` ``(E, n, 3)``.
 
-        Eq. 6 with the sign convention of spec §3.4, saturated to the input box
-        ``[-u_max, u_max]`` (spec §7).
+        Eq. 6 with the sign convention of docs/tasks/leader_following.md, "The paper's controller", saturated
+        to the input box
+        ``[-u_max, u_max]`` (docs/tasks/leader_following.md, "The paper's controller").
         """
-        raise NotImplementedError("write eq. 6 (U = K X, spec §3.4) saturated to +-u_max (spec §7) here")
+        raise NotImplementedError("write eq. 6 (U = K X) saturated to +-u_max here")
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float64)

@@ -1,10 +1,10 @@
 """Time-varying communication delays on directed edges, with history buffers, batched.
 
-A directed edge ``j -> i`` carries agent ``j``'s broadcast message ``m_j(t)``; the
-receiver ``i`` sees ``m_j(t - T_ij(t))``, the sender's message as it was ``T_ij(t)``
-seconds ago. Lyapunov-Krasovskii analyses of such links (e.g. the delayed-sync paper,
-``shared/papers/delayed_sync.md`` §5) need ``T_ij(t) >= 0`` and ``T_ij'(t) <= d_ij < 1``:
-with a rate of 1 or more the receiver would see time stand still or run backwards.
+A directed edge ``j -> i`` carries agent ``j``'s broadcast message ``m_j(t)``; the receiver ``i`` sees
+``m_j(t - T_ij(t))``, the sender's message as it was ``T_ij(t)`` seconds ago. Lyapunov-Krasovskii analyses of
+such links (e.g. the delayed-sync paper, docs/tasks/delayed_sync.md, "State and dynamics") need
+``T_ij(t) >= 0`` and ``T_ij'(t) <= d_ij < 1``: with a rate of 1 or more the receiver would see time stand
+still or run backwards.
 
 Pieces:
 
@@ -14,11 +14,10 @@ Pieces:
   :class:`DelayError` otherwise.
 * :func:`check_delay_samples` - the same two conditions for a sampled delay sequence
   (any delay law given on a uniform time grid).
-* :class:`HistoryBuffer` - per env and per source, a ring buffer of the messages
-  pushed at the uniform instants ``t_k = k dt`` (``k = 0, 1, ...``, counted per env so
-  envs may be reset independently). :meth:`HistoryBuffer.read` evaluates
-  ``m_j(t_k - T)`` by linear interpolation between the two neighbouring samples
-  (spec §5.3)::
+* :class:`HistoryBuffer` - per env and per source, a ring buffer of the messages pushed at the uniform
+  instants ``t_k = k dt`` (``k = 0, 1, ...``, counted per env so envs may be reset independently).
+  :meth:`HistoryBuffer.read` evaluates ``m_j(t_k - T)`` by linear interpolation between the two neighbouring
+  samples (docs/tasks/delayed_sync.md, "Departures from the paper")::
 
       tau = k - T / dt,  a = floor(tau),  w = tau - a,
       m = (1 - w) m_j(t_a) + w m_j(t_(a+1))

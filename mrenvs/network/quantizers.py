@@ -1,10 +1,10 @@
 """Input quantizers on actuator channels, batched and stateful.
 
-:class:`HysteresisQuantizer` is the hysteresis (Schmitt-ladder) quantizer of eqs. 5-6 of
-the manipulator-consensus paper (spec ``manipulator_consensus.md`` §12). Parameters
+:class:`HysteresisQuantizer` is the hysteresis (Schmitt-ladder) quantizer of eqs. 5-6 of the
+manipulator-consensus paper (docs/tasks/manipulator_consensus.md, "State and dynamics"). Parameters
 ``0 < Delta < 1`` and the dead zone ``eps > 0``; ``lambda = (1 - Delta)/(1 + Delta)``,
-``u_n = eps Delta^(1 - n)`` (``n = 1, 2, ...``); output set
-``{0, +-u_n, +-u_n (1 + lambda)}``. Eq. 6 switches on the sign of ``u'``::
+``u_n = eps Delta^(1 - n)`` (``n = 1, 2, ...``); output set ``{0, +-u_n, +-u_n (1 + lambda)}``. Eq. 6 switches
+on the sign of ``u'``::
 
     Q = u_n sgn(u)           if u_n/(1+lam) < |u| <= u_n, u' < 0  or  u_n < |u| <= u_n/(1-lam), u' > 0
     Q = u_n(1+lam) sgn(u)    if u_n < |u| <= u_n/(1-lam), u' < 0  or  u_n/(1-lam) < |u| <= u_(n+1), u' > 0

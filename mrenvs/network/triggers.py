@@ -1,14 +1,15 @@
 """Event-triggered transmission of commands over a network, batched over envs and channels.
 
-:class:`RelativeThresholdTrigger` is the relative-plus-absolute threshold rule of the
-dislodging paper (eq. 36, with the measurement error reconstructed as spec R3)::
+:class:`RelativeThresholdTrigger` is the relative-plus-absolute threshold rule of the dislodging paper (eq.
+36, with the measurement error reconstructed as ``Omega(t) - u(t)``: the printed ``Omega(t_k) - u(t)`` is
+identically zero; docs/tasks/dislodging.md, "Departures from the paper")::
 
     Delta_i(t) = Omega_i(t) - u_i(t)                       (u_i: the value held since t_k)
     t_{k+1}   = inf { t > t_k : |Delta_i(t)| >= sigma_i |u_i(t)| + g_i }
 
-checked once per sample in discrete time (spec §9.8): at sample ``t_k`` the freshly computed
-command ``Omega_i(t_k)`` is transmitted (``u_i <- Omega_i(t_k)``) when the rule fires or on the
-first sample after a reset; otherwise the held value stays. ``always=True`` is the
+checked once per sample in discrete time (docs/tasks/dislodging.md, "Departures from the paper"): at sample
+``t_k`` the freshly computed command ``Omega_i(t_k)`` is transmitted (``u_i <- Omega_i(t_k)``) when the rule
+fires or on the first sample after a reset; otherwise the held value stays. ``always=True`` is the
 time-triggered baseline (transmit every sample).
 
 :class:`ChangeDetector` counts transmissions on a link by observing the values that arrive: a
@@ -73,7 +74,8 @@ class _TransmissionLog:
 
 
 class RelativeThresholdTrigger(_TransmissionLog):
-    """The event-triggered mechanism of eq. 36 (spec §5.4, R3), batched.
+    """The event-triggered mechanism of eq. 36 (docs/tasks/dislodging.md, "The paper's controller"),
+    batched.
 
     ``sigma`` and ``g`` are per channel (or per env and channel), ``0 < sigma < 1``,
     ``g > 0``. :meth:`step` returns the held (actuated) values ``(E, C)``.

@@ -2,7 +2,7 @@
 
 The model is written in the lumped inertial parameters of a planar chain, which
 is what the papers give (eq. 53/Table 1 of the manipulator-consensus paper, the
-(M1) mapping of Table I in the delayed-sync spec). With absolute link angles
+(M1) mapping of Table I of the delayed-sync paper; docs/tasks/delayed_sync.md). With absolute link angles
 ``phi_k = q_1 + ... + q_k`` (``phi = S q``, ``S`` lower-triangular ones) the
 kinetic energy is::
 

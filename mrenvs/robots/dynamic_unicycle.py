@@ -1,25 +1,25 @@
-"""Torque-driven differential-drive wheeled robot (reduced dynamics, dislodging spec §1).
+"""Torque-driven differential-drive wheeled robot (reduced dynamics of the dislodging paper).
 
-State ``(x, y, phi, v, omega)``, inputs the wheel torques ``(u1, u2)`` (N·m).
-Reduced model (eq. 3, with the reconstructions R1, R2 of the spec)::
+State ``(x, y, phi, v, omega)``, inputs the wheel torques ``(u1, u2)`` (N·m). Reduced model (eq. 3, with
+``m_w`` and ``beta_w`` reconstructed: docs/tasks/dislodging.md, "Departures from the paper")::
 
     x' = v cos(phi),  y' = v sin(phi),  phi' = omega
     v' = m_v (beta_v + u_v),   omega' = m_w (beta_w + u_w),   u_v = u1 + u2,  u_w = u1 - u2
-    m_v = r / (2 (m1 + m2)),   m_w = r / (2 b (m1 - m2))                            (R1)
+    m_v = r / (2 (m1 + m2)),   m_w = r / (2 b (m1 - m2))                   (reconstructed)
     beta_v = (2 b c omega^2 - (d1 + d2) v - b (d1 - d2) omega) / r
-    beta_w = (-2 c v omega - (d1 - d2) v - b (d1 + d2) omega) / r                   (R2)
+    beta_w = (-2 c v omega - (d1 - d2) v - b (d1 + d2) omega) / r          (reconstructed)
 
 with the lumped coefficients of eqs. 88-89::
 
     m_e = m_b + 2 m_w,   I = m_b a^2 + 2 m_w b^2 + I_b + 2 I_m
     m1 = r^2 (m_e b^2 + I) / (4 b^2) [+ I_w],   m2 = r^2 (m_e b^2 - I) / (4 b^2),   c = r^2 m_b a / (2 b)
 
-Table 1 defaults give ``m_v = 1/4.8``, ``m_w = 1/3.891`` (spec §1.3). ``m1, m2, c`` scale with
-``r^2``, so the wheel-radius disturbance (spec §1.4) is handled by passing a per-row radius to
-:meth:`DynamicUnicycle.derivative`. :class:`WheelRadiusDisturbance` is the piecewise-constant
-random radius of §1.4 (redrawn every ``r_hold`` seconds, seeded, pre-drawn at reset so that the
-step path has no Python loop over envs).
-"""
+Table 1 defaults give ``m_v = 1/4.8``, ``m_w = 1/3.891`` (docs/tasks/dislodging.md, "The paper's cases").
+``m1, m2, c`` scale with ``r^2``, so the wheel-radius disturbance (docs/tasks/dislodging.md, "The paper's
+cases") is handled by passing a per-row radius to :meth:`DynamicUnicycle.derivative`.
+:class:`WheelRadiusDisturbance` is the piecewise-constant random radius of docs/tasks/dislodging.md, "The
+paper's cases" (redrawn every ``r_hold`` seconds, seeded, pre-drawn at reset so that the step path has no
+Python loop over envs). """
 
 from __future__ import annotations
 
@@ -49,11 +49,13 @@ class WheeledRobotParams:
 
 
 class DynamicUnicycle(RobotModel):
-    """Reduced wheel-torque dynamics of a nonholonomic mobile robot (eq. 3, spec §1.2).
+    """Reduced wheel-torque dynamics of a nonholonomic mobile robot (eq. 3, docs/tasks/dislodging.md, "State
+    and dynamics").
 
     ``torque_limit`` (N·m, default 1000, ``None`` = unlimited) is the per-wheel actuator limit
-    applied by :meth:`saturate` (spec §9.1: without it the paper's gains diverge in the first
-    sample). ``include_Iw`` adds ``I_w`` to ``m1`` (spec R16; default: eq. 88 as printed).
+    applied by :meth:`saturate` (docs/tasks/dislodging.md, "Departures from the paper": without it the paper's
+    gains diverge in the first
+    sample). ``include_Iw`` adds ``I_w`` to ``m1`` (a choice; default: eq. 88 as printed).
     """
 
     state_dim = 5
@@ -111,7 +113,7 @@ class DynamicUnicycle(RobotModel):
     @staticmethod
     def wheels_from_channels(u_v: np.ndarray, u_omega: np.ndarray,
                              out: np.ndarray | None = None) -> np.ndarray:
-        """``u1 = (u_v + u_w) / 2``, ``u2 = (u_v - u_w) / 2`` (eq. 61, spec R10), ``(..., 2)``
+        """``u1 = (u_v + u_w) / 2``, ``u2 = (u_v - u_w) / 2`` (eq. 61, reconstructed), ``(..., 2)``
         (written into ``out`` when given)."""
         if out is None:
             out = np.empty(np.broadcast(u_v, u_omega).shape + (2,))
@@ -135,7 +137,8 @@ class DynamicUnicycle(RobotModel):
         """``X'`` of eq. 3 under wheel torques ``inputs`` (used as given, not saturated).
 
         ``radius`` (broadcastable to ``state[..., 0]``) overrides the nominal wheel radius
-        (the disturbance of spec §1.4); ``None`` uses the nominal coefficients. ``drive``
+        (the disturbance of docs/tasks/dislodging.md, "The paper's cases"); ``None`` uses the nominal
+        coefficients. ``drive``
         (from :meth:`drive`, same ``radius``) replaces ``inputs``. The plain form of eq. 3 is
         :meth:`reference_derivative`; this one evaluates ``v'`` and ``omega'`` as one pair of rows
         (half the ufunc calls) with the coefficients folded into gains once per radius.
@@ -161,8 +164,8 @@ class DynamicUnicycle(RobotModel):
 
     def reference_derivative(self, state: np.ndarray, inputs: np.ndarray,
                              radius: np.ndarray | None = None) -> np.ndarray:
-        """The plain form of :meth:`derivative`, eq. 3 with (R1), (R2) as printed in the module
-        docs: ``beta_v``, ``beta_w`` and ``m_v``, ``m_w`` from :meth:`coefficients`, the
+        """The plain form of :meth:`derivative`, eq. 3 with the reconstructed ``m_w``, ``beta_w`` as
+        printed in the module docs: ``beta_v``, ``beta_w`` and ``m_v``, ``m_w`` from :meth:`coefficients`, the
         kinematics from ``np.cos``/``np.sin``. Equal to :meth:`derivative` to rounding (that
         one folds ``m / r`` into per-term gains and evaluates the rate pair as one array)."""
         p = self.params
@@ -171,7 +174,7 @@ class DynamicUnicycle(RobotModel):
         c, m_v, m_w = co["c"], co["m_v"], co["m_omega"]
         phi, v, w = state[..., 2], state[..., 3], state[..., 4]
         u_v, u_w = inputs[..., 0] + inputs[..., 1], inputs[..., 0] - inputs[..., 1]
-        beta_v = (2 * p.b * c * w**2 - (p.d1 + p.d2) * v - p.b * (p.d1 - p.d2) * w) / r   # (R2)
+        beta_v = (2 * p.b * c * w**2 - (p.d1 + p.d2) * v - p.b * (p.d1 - p.d2) * w) / r   # reconstructed
         beta_w = (-2 * c * v * w - (p.d1 - p.d2) * v - p.b * (p.d1 + p.d2) * w) / r
         return np.stack([v * np.cos(phi), v * np.sin(phi), w,
                          m_v * (beta_v + u_v), m_w * (beta_w + u_w)], axis=-1)             # eq. 3
@@ -208,7 +211,8 @@ class DynamicUnicycle(RobotModel):
 
 
 class WheelRadiusDisturbance:
-    """Piecewise-constant random wheel radius ``r(t) ~ U[low, high]`` (spec §1.4).
+    """Piecewise-constant random wheel radius ``r(t) ~ U[low, high]`` (docs/tasks/dislodging.md, "The paper's
+    cases").
 
     Redrawn every ``r_hold`` seconds from a per-env generator; the sequence of an env is drawn
     at its reset (``horizon`` seconds long; beyond it the last value is held), so :meth:`value`

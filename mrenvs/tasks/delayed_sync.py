@@ -1,8 +1,8 @@
 """Output-feedback task-space synchronization of redundant 3-link arms over delayed links.
 
-Paper: "Robust Output Feedback Synchronization of Redundant Manipulators in Task Space
-with Time-varying Delays" (``shared/papers/003_7836d67a2f5d24a8.txt``); cleaned-up and
-reconstructed equations in ``shared/papers/delayed_sync.md`` (the "spec").
+Paper: "Robust Output Feedback Synchronization of Redundant Manipulators in Task Space with Time-varying
+Delays". The environment's documentation, with the equations and every departure from the paper, is
+docs/tasks/delayed_sync.md (the sections named in quotes below are that page's).
 
 ``N`` planar 3R arms (horizontal plane, no gravity, viscous friction) move their
 end-effectors (EE) along the same desired circle ``x_d(t)`` and synchronize them with
@@ -10,48 +10,47 @@ each other; only joint positions are measured. Plant (eq. 1; inertia (M1) and
 Christoffel Coriolis (M2) through the shared :class:`mrenvs.robots.PlanarArm` with
 ``a = theta``, ``b12 = rho1``, ``b13 = rho2``, ``b23 = rho3``)::
 
-    M_i(q) q'' + C_i(q, q') q' + F_di q' = tau_i,   x_i = b_i + FK_i(q_i)  (spec §3)
+    M_i(q) q'' + C_i(q, q') q' + F_di q' = tau_i,   x_i = b_i + FK_i(q_i)  ("Departures from the paper")
     x_d(t) = c + r [cos(w t), -sin(w t)],  c = (0.6, 0.9) m, r = 0.1 m, w = 1 rad/s
 
-The bases ``b_i`` are those of spec §3.1 (the paper's circle is out of reach from a
-common base). Agents ``arm_1 ... arm_N`` (``arm_i`` is the paper's robot ``i``).
+The bases ``b_i`` are those of "State and dynamics" (the paper's circle is out of reach from a common base).
+Agents ``arm_1 ... arm_N`` (``arm_i`` is the paper's robot ``i``).
 
-**The environment owns sensing and network** (spec §5, §6, §14), so every policy gets
-the same signals:
+**The environment owns sensing and network** ("State and dynamics" and "Observation, action, reward"), so
+every policy gets the same signals:
 
-* the model-free linear filter of eqs. 3-5 for every arm, driven by ``e_i = x_d - x_i``
-  only, realised exactly with zero-order hold over the control period (spec §6.2)::
+* the model-free linear filter of eqs. 3-5 for every arm, driven by ``e_i = x_d - x_i`` only, realised exactly
+  with zero-order hold over the control period ("State and dynamics")::
 
       r_f = p - (k1 + 1) e                                                    (3)
       p'  = -(k1 + 1 + alpha) p + ((k1+1)^2 + alpha (k1+1) - (k1+1) + k2) e - e_f  (4)
       e_f' = -k3 e_f + r_f                                                    (5)
 
-  The printed (4) ends in ``-e'`` (not measurable); it is read as ``-e_f`` (spec §6.1,
-  the only reading consistent with (6), (9), (12) and (17)). ``filter_reading="literal"``
-  is the ablation of spec §6.3: ``p' = -(k1+1+alpha) p + ((k1+1)^2 + alpha (k1+1) + alpha
-  + k2) e``, ``r_f = p - (k1 + 2) e`` (the ``-e'`` term absorbed by ``p -> p + e``).
-  Initial state ``r_f(0) = 0``, ``e_f(0) = 0``.
-* the directed ring: arm ``i`` receives from arm ``i+1`` (``2 -> 1, 3 -> 2, ..., 1 -> N``;
-  ``ring="reverse"``: from arm ``i-1``), reconstructed from the index convention of
-  eq. 14 (spec §5.1). Each arm broadcasts ``m_j = (e_j, r_fj)``; the receiver sees
-  ``m_j(t - T_ij(t))`` with the paper's delays (spec §5.2, §15)::
+  The printed (4) ends in ``-e'`` (not measurable); it is read as ``-e_f`` ("State and dynamics", the only
+  reading consistent with (6), (9), (12) and (17)). ``filter_reading="literal"`` is the ablation of
+  "Departures from the paper": ``p' = -(k1+1+alpha) p + ((k1+1)^2 + alpha (k1+1) + alpha + k2) e``,
+  ``r_f = p - (k1 + 2) e`` (the ``-e'`` term absorbed by ``p -> p + e``). Initial state ``r_f(0) = 0``,
+  ``e_f(0) = 0``.
+* the directed ring: arm ``i`` receives from arm ``i+1`` (``2 -> 1, 3 -> 2, ..., 1 -> N``; ``ring="reverse"``:
+  from arm ``i-1``), reconstructed from the index convention of eq. 14 ("State and dynamics"). Each arm
+  broadcasts ``m_j = (e_j, r_fj)``; the receiver sees ``m_j(t - T_ij(t))`` with the paper's delays ("State and
+  dynamics" and "Departures from the paper")::
 
       T_12 = 0.10 + 0.06 sin(t),     T_23 = 0.12 + 0.05 sin(0.5 t),
       T_31 = 0.15 + 0.14 sin(0.3 t)  (N = 3; for N = 5: T_34 takes this law and
       T_45 = 0.10 + 0.06 sin(0.7 t), T_51 = 0.13 + 0.08 sin(0.4 t))
 
-  i.e. edge ``k`` (into arm ``k``) uses law ``k mod 5`` of the list
-  ``[T_12, T_23, T_31, T_45, T_51]``, which gives the paper's ring for ``N = 3`` and the
-  five-arm ring of spec §15 for ``N = 5``. All delays are multiplied by ``delay_scale``.
-  History buffers with linear interpolation and constant pre-history
-  (:class:`mrenvs.network.delays.HistoryBuffer`, spec §5.3): every arm pushes its message
-  for ``t_k`` before anyone reads, so no extrapolation is ever needed. Delay laws with a
-  negative value or a rate ``|T'| >= 1`` are rejected (:class:`~mrenvs.network.delays.DelayError`,
-  a :class:`~mrenvs.core.config.ConfigError`).
+  i.e. edge ``k`` (into arm ``k``) uses law ``k mod 5`` of the list ``[T_12, T_23, T_31, T_45, T_51]``, which
+  gives the paper's ring for ``N = 3`` and the five-arm ring of "Departures from the paper" for ``N = 5``. All
+  delays are multiplied by ``delay_scale``. History buffers with linear interpolation and constant pre-history
+  (:class:`mrenvs.network.delays.HistoryBuffer`, "Departures from the paper"): every arm pushes its message
+  for ``t_k`` before anyone reads, so no extrapolation is ever needed. Delay laws with a negative value or a
+  rate ``|T'| >= 1`` are rejected (:class:`~mrenvs.network.delays.DelayError`, a
+  :class:`~mrenvs.core.config.ConfigError`).
 
-Observation of arm ``i`` (float32, 21 values; **no joint or EE velocity**, spec §14), laid
-out by name in ``OBS_LAYOUT`` (``env.public.obs_layout``; an expert reads
-``obs_layout.get(obs, "r_f")``, never a column index):
+Observation of arm ``i`` (float32, 21 values; **no joint or EE velocity**, "Observation, action, reward"),
+laid out by name in ``OBS_LAYOUT`` (``env.public.obs_layout``; an expert reads ``obs_layout.get(obs, "r_f")``,
+never a column index):
 
 =================  =====  =====================  ==========================================
 field              width  quantity               meaning
@@ -77,10 +76,9 @@ Bounds (values saturate there): ``|q| <= 4 pi``, positions 3 m, errors 4 m, ``x_
 ``neighbour_x``, ``delay`` ``T_ij(t)`` and ``theta`` (true parameters). Batched:
 ``task.privileged()`` (``env.unwrapped.sim.task`` on the Gymnasium faces).
 
-Action of arm ``i``: joint torques ``tau_i`` (3), normalised to ``[-1, 1]`` and mapped
-linearly onto ``[-torque_limit, torque_limit]`` N m (default 25 N m, spec §11: the expert
-peaks at about 11 N m). Out-of-range actions are clipped. The torque is held over the
-env step (zero-order hold).
+Action of arm ``i``: joint torques ``tau_i`` (3), normalised to ``[-1, 1]`` and mapped linearly onto
+``[-torque_limit, torque_limit]`` N m (default 25 N m, "Departures from the paper": the expert peaks at about
+11 N m). Out-of-range actions are clipped. The torque is held over the env step (zero-order hold).
 
 Timing: the control (sensing) period is the core's ``dt`` (1 ms). ``action_repeat = k``
 holds each action for ``k`` control periods (one env step lasts ``k dt``); the plant (RK4,
@@ -88,7 +86,7 @@ holds each action for ``k`` control periods (one env step lasts ``k dt``); the p
 the statistics still run every control period (the simulator's ``before_period`` /
 ``after_period`` hooks).
 
-Reward of arm ``i`` per control period, summed over the env step (spec §13)::
+Reward of arm ``i`` per control period, summed over the env step ("Metrics")::
 
     -dt [ (|e_i| / 0.01)^2 + (|e_i - e_j^D| / 0.005)^2 + (s_i / 0.05)^2
                   + effort_weight |tau_i|^2 ],   s_i = q_i3 - q_i2 + 0.5 q_i1
@@ -99,18 +97,17 @@ Per-step metrics (flat: ``infos[agent][name]``, floats): ``tracking_error`` ``|e
 ``max_pair_distance`` (largest ``|x_i - x_k|`` over all pairs, m), ``subtask_error``
 ``s_i`` (rad), ``torque_norm`` ``|tau_i|`` (N m), ``delay`` ``T_ij(t)`` (s).
 
-Episode summary (``infos[agent]["episode_summary"]`` at the last step; spec §13), RMS and max over
-the last ``metric_window`` seconds (10 s) of the horizon: ``rms_tracking_error`` (worst
-arm) and per arm, ``rms_sync_error`` (worst edge) and per edge, ``rms_subtask_error``
-(worst arm) and per arm, ``rms_ee_distance`` per pair, ``max_*`` counterparts, effort
-(``max_torque`` per joint, ``rms_torque``, ``torque_energy`` = integral of ``|tau_i|^2``),
-event times ``t_meet`` (first time the max pairwise EE distance < 0.05 m), ``t_track``
-(first time the max tracking error < 0.05 m), ``meet_before_track``, and the failure flag.
+Episode summary (``infos[agent]["episode_summary"]`` at the last step; "Metrics"), RMS and max over the last
+``metric_window`` seconds (10 s) of the horizon: ``rms_tracking_error`` (worst arm) and per arm,
+``rms_sync_error`` (worst edge) and per edge, ``rms_subtask_error`` (worst arm) and per arm,
+``rms_ee_distance`` per pair, ``max_*`` counterparts, effort (``max_torque`` per joint, ``rms_torque``,
+``torque_energy`` = integral of ``|tau_i|^2``), event times ``t_meet`` (first time the max pairwise EE
+distance < 0.05 m), ``t_track`` (first time the max tracking error < 0.05 m), ``meet_before_track``, and the
+failure flag.
 
-Termination: failure (spec §11) - a non-finite state, ``|q_i'| > max_joint_speed``
-(50 rad/s) or ``sigma_min(J_i) < min_singular_value`` (0.02 m); the summary flags it.
-(The spec says "truncate and flag"; a failure is a termination here, as in RL usage.)
-Truncation: ``episode_time`` (25 s) or ``max_cycles`` env steps.
+Termination: failure ("Departures from the paper") - a non-finite state, ``|q_i'| > max_joint_speed`` (50
+rad/s) or ``sigma_min(J_i) < min_singular_value`` (0.02 m); the summary flags it. (A failure is a termination,
+flagged in the summary, as in RL usage.) Truncation: ``episode_time`` (25 s) or ``max_cycles`` env steps.
 
 Configuration (keywords of ``parallel_env``/``env``/``gymnasium.make``):
 
@@ -123,7 +120,8 @@ key                       default          meaning
                                            env of a batched simulator (variant sweeps)
 ``delays``                None             ``((T0, A, w), ...)`` per edge, ``T = T0 + A sin(w t)``;
                                            None: the paper's laws (above)
-``filter_reading``        "reconstructed"  or "literal" (spec §6.3 ablation)
+``filter_reading``        "reconstructed"  or "literal" ("Departures from the
+                                           paper" ablation)
 ``estimate``              "under"          published model ``theta_hat = (1 - eps) theta``;
                                            "over": ``(1 + eps) theta``; "exact"
 ``estimate_error``        None             ``eps`` per arm; None: 0.20, 0.30, 0.15 (paper),
@@ -132,7 +130,7 @@ key                       default          meaning
 ``torque_limit``          25.0             action bound (N m)
 ``init_noise_deg``        0.0              uniform joint noise on ``q(0)`` (deg; draws with
                                            ``sigma_min(J) < 0.1`` m are rejected), 0: the
-                                           spec's evaluation configuration
+                                           evaluation configuration
 ``privileged_info``       False            add ``infos[agent]["privileged"]`` (PettingZoo)
 ``center``                (0.6, 0.9)       centre of the desired circle (m)
 ``radius``                0.1              its radius (m)
@@ -157,30 +155,28 @@ parameters are privileged.
 Global state (``state()``, for centralised critics): per arm ``q, q', x, e, r_f, e_f``
 (velocities included: privileged) and ``cos, sin`` of the reference phase.
 
-Deviations from the spec and project choices:
+Departures from the paper and project choices (docs/tasks/delayed_sync.md):
 
-* Control period 1 ms by default (the issue; spec §11 suggests 10 ms, which is
+* Control period 1 ms by default (the issue; "Departures from the paper" suggests 10 ms, which is
   ``action_repeat=10`` here and gives the same transient).
-* A failure terminates the episode (spec §11: "truncate and flag"); it is flagged in the
+* A failure terminates the episode ("Departures from the paper": "truncate and flag"); it is flagged in the
   summary either way.
 * ``delay_scale`` may be a tuple with one scale per env of a batch (variant sweeps in one
   simulator); the per-step metrics are instantaneous, the RMS values, maxima and event
   times are in the episode summary.
-* The literal-filter ablation (spec §6.3) keeps the ``(k1 + 1)`` of the ``nu`` bracket of
-  (13) as the spec prescribes (only ``zeta`` changes). Its steady-state tracking RMS is
-  within 10 % of the default for the worst arm but 12-14 % lower for arms 1 and 3 (the
-  spec says "within 10 %"); its meet time (1.27 s) matches.
+* The literal-filter ablation ("Departures from the paper") keeps the ``(k1 + 1)`` of the ``nu`` bracket of
+  (13) as the literal reading needs (only ``zeta`` changes). Its steady-state tracking RMS is within 10 % of
+  the default for the worst arm but 12-14 % lower for arms 1 and 3 (the spec says "within 10 %"); its meet
+  time (1.27 s) matches.
 
-Initial state (spec §10): at rest, ``q(0) = (20, 90, 60), (20, 70, 70), (10, 50, 70)`` deg.
+Initial state ("State and dynamics"): at rest, ``q(0) = (20, 90, 60), (20, 70, 70), (10, 50, 70)`` deg.
 
-More arms (project choice): arms 4 and 5 are those of spec §15 (Table I data of robots 1
-and 2, ``eps`` 0.25, 0.10, bases (0.60, 1.30), (1.05, 0.95), ``q(0) = (-115, 70, 110)``,
-``(-10, -95, -105)`` deg). ``N = 2`` uses arms 1 and 2. For ``N > 5``, arm ``k`` copies arm
-``r = ((k - 1) mod 5) + 1`` rotated about the circle centre by
-``beta = 2 pi m / ceil(N / 5)``, ``m = (k - 1) // 5`` (base rotated, ``beta`` added to
-``q_1``): the circle maps onto itself, so reach and conditioning are those of arm ``r``
-(the sub-task starts ``beta / 2`` rad further from its optimum; not a paper case).
-"""
+More arms (project choice): arms 4 and 5 are those of "Departures from the paper" (Table I data of robots 1
+and 2, ``eps`` 0.25, 0.10, bases (0.60, 1.30), (1.05, 0.95), ``q(0) = (-115, 70, 110)``, ``(-10, -95, -105)``
+deg). ``N = 2`` uses arms 1 and 2. For ``N > 5``, arm ``k`` copies arm ``r = ((k
+- 1) mod 5) + 1`` rotated about the circle centre by ``beta = 2 pi m / ceil(N / 5)``, ``m = (k - 1) // 5``
+(base rotated, ``beta`` added to ``q_1``): the circle maps onto itself, so reach and conditioning are those of
+arm ``r`` (the sub-task starts ``beta / 2`` rad further from its optimum; not a paper case). """
 from __future__ import annotations
 
 import dataclasses
@@ -189,7 +185,19 @@ from typing import Any
 
 import numpy as np
 
-from ..core.config import ConfigError, TaskConfig, check_choice, check_int, check_positive
+from ..core.config import (
+    MAX_AGENTS,
+    MAX_MAGNITUDE,
+    ConfigError,
+    TaskConfig,
+    check_choice,
+    check_flag,
+    check_int,
+    check_nonnegative,
+    check_number,
+    check_positive,
+    is_number,
+)
 from ..core.integrator import State
 from ..core.layout import Layout
 from ..core.linalg import reduce_short_axis
@@ -197,11 +205,13 @@ from ..core.stats import Count, EpisodeStats, Ever, FirstTime, Maximum, Minimum,
 from ..core.task import Task
 from ..core.trig import cos_sin
 from ..core.validation import finite_or_replaced
-from ..network.delays import HistoryBuffer, SinusoidalDelays
+from ..network.delays import DelayError, HistoryBuffer, SinusoidalDelays
+from ..network.loss import HeldMessages, loss_spec, make_loss
 from .delayed_sync_draw import EndEffectorTrail, draw_arms
 from .delayed_sync_model import (
     DELAY_LAWS,
     M3_PARAMETERS,
+    PLANT_PARAMETERS,
     REGRESSOR_COLUMNS,
     SUBTASK_S,
     TABLE_I,
@@ -209,6 +219,7 @@ from .delayed_sync_model import (
     arm_setup,
     filter_matrices,
     make_arm,
+    plant_model,
     zoh,
 )
 from .delayed_sync_signals import (
@@ -218,14 +229,18 @@ from .delayed_sync_signals import (
     sigma_min,
     subtask_error,
 )
+from .stress_keys import ObservationNoise, check_obs_noise, check_plant_scale
 
-#: Event thresholds of the summary (spec §13): the arms "meet" and "track" below these (m).
+#: Event thresholds of the summary (docs/tasks/delayed_sync.md, "Metrics"): the arms "meet" and "track" below
+#: these (m).
 MEET_DISTANCE = 0.05
 TRACK_DISTANCE = 0.05
-#: Reward normalizers (spec §13, the expert's steady-state levels): tracking, delayed
+#: Reward normalizers (docs/tasks/delayed_sync.md, "Metrics", the expert's steady-state levels): tracking,
+#: delayed
 #: synchronization (m) and sub-task (rad) errors.
 TRACKING_SCALE, SYNC_SCALE, SUBTASK_SCALE = 0.01, 0.005, 0.05
-#: Failure causes (spec §11), in the order of precedence at one instant.
+#: Failure causes (docs/tasks/delayed_sync.md, "Departures from the paper"), in the order of precedence at
+#: one instant.
 FAILURES = ("non-finite state", "joint speed", "singularity")
 
 #: The observation of one arm (module docs), field by field.
@@ -233,10 +248,14 @@ OBS_LAYOUT = Layout(("q", 3), ("x", 2), ("e", 2), ("xd", 2), ("xd_dot", 2), ("xd
                     ("r_f", 2), ("e_f", 2), ("neighbour_e", 2), ("neighbour_r_f", 2))
 OBS_BOUND = {"q": 4 * math.pi, "x": 3.0, "e": 4.0, "xd": 10.0, "xd_dot": 50.0, "xd_ddot": 500.0,
              "r_f": 100.0, "e_f": 10.0, "neighbour_e": 4.0, "neighbour_r_f": 100.0}
-#: The message every arm broadcasts (spec §5): its tracking error and filter output.
+#: The message every arm broadcasts (docs/tasks/delayed_sync.md, "State and dynamics"): its tracking error
+#: and filter output.
 MESSAGE = Layout(("e", 2), ("r_f", 2))
 #: One arm's block of the global state (velocities included: privileged).
 STATE_LAYOUT = Layout(("q", 3), ("dq", 3), ("x", 2), ("e", 2), ("r_f", 2), ("e_f", 2))
+#: the most messages per arm the delay history may hold (its ring of ceil(T_max / dt) + 2)
+MAX_HISTORY_SAMPLES = 100_000
+
 STATE_BOUND = {"q": 4 * math.pi, "dq": 100.0, "x": 3.0, "e": 4.0, "r_f": 100.0, "e_f": 10.0}
 
 __all__ = ["DelayedSync", "DelayedSyncConfig", "DelayedSyncParams", "M3_PARAMETERS", "OBS_LAYOUT",
@@ -269,30 +288,33 @@ class DelayedSyncConfig(TaskConfig):
     min_singular_value: float = 0.02
     # opt-in: the true states in every step's infos are a lot of data and not a policy's input
     privileged_info: bool = False
+    # beyond the paper (mrenvs.stress): plant mismatch, sensor noise, lost ring messages
+    plant_scale: Any = None
+    obs_noise: Any = None
+    message_loss: Any = None
 
     def validate(self) -> None:
         super().validate()
-        check_int(self, "n_agents", 2)
-        if not isinstance(self.privileged_info, bool):
-            raise ConfigError(f"privileged_info must be True or False, got {self.privileged_info!r}")
+        check_int(self, "n_agents", 2, MAX_AGENTS)
+        check_flag(self, "privileged_info")
+        check_plant_scale(self, PLANT_PARAMETERS)
+        check_obs_noise(self)
+        loss_spec(self.message_loss)
         check_choice(self, "ring", ("paper", "reverse"))
         check_choice(self, "filter_reading", ("reconstructed", "literal"))
         check_choice(self, "estimate", ("under", "over", "exact"))
         check_positive(self, "k1", "k2", "k3", "alpha", "torque_limit", "radius", "metric_window",
                        "max_joint_speed", "min_singular_value")
-        for name in ("init_noise_deg", "effort_weight"):
-            v = getattr(self, name)
-            if not _is_number(v) or v < 0:
-                raise ConfigError(f"{name} must be a finite number >= 0, got {v!r}")
-        if not _is_number(self.omega):
-            raise ConfigError(f"omega must be a finite number, got {self.omega!r}")
+        check_nonnegative(self, "init_noise_deg", "effort_weight")
+        check_number(self, "omega", -MAX_MAGNITUDE)
         if not (isinstance(self.center, (tuple, list)) and len(self.center) == 2
-                and all(_is_number(c) for c in self.center)):
-            raise ConfigError(f"center must be a pair of finite numbers, got {self.center!r}")
+                and all(_is_number(c) and abs(c) <= MAX_MAGNITUDE for c in self.center)):
+            raise ConfigError(f"center must be a pair of finite numbers in [-{MAX_MAGNITUDE:g}, "
+                              f"{MAX_MAGNITUDE:g}], got {self.center!r}")
         scales = self.delay_scales()
-        if not scales or not all(_is_number(c) and c >= 0 for c in scales):
-            raise ConfigError(f"delay_scale must be a finite number >= 0 or a non-empty tuple of "
-                              f"them, got {self.delay_scale!r}")
+        if not scales or not all(_is_number(c) and 0 <= c <= MAX_MAGNITUDE for c in scales):
+            raise ConfigError(f"delay_scale must be a finite number in [0, {MAX_MAGNITUDE:g}] or a "
+                              f"non-empty tuple of them, got {self.delay_scale!r}")
         if self.estimate_error is not None:
             eps = self.estimate_error
             if not (isinstance(eps, (tuple, list)) and len(eps) == self.n_agents
@@ -306,7 +328,16 @@ class DelayedSyncConfig(TaskConfig):
                     for d in laws)):
                 raise ConfigError(f"delays must be n_agents = {self.n_agents} triples (T0, A, w), "
                                   f"got {laws!r}")
-        self.delay_laws()  # raises DelayError (a ConfigError) on T < 0 or |T'| >= 1
+        try:
+            laws = self.delay_laws()
+        except DelayError as exc:  # T < 0 or |T'| >= 1 (a ConfigError): say which keys made them
+            raise DelayError(f"delays (T0, A, w) scaled by delay_scale: {exc}") from None
+        # the history ring holds ceil(T_max / dt) + 2 messages per arm (mrenvs.network.delays)
+        samples = laws.max_delay / self.dt
+        if samples > MAX_HISTORY_SAMPLES:
+            raise DelayError(f"delays (T0 + |A|) scaled by delay_scale reach {laws.max_delay:.4g} s, "
+                             f"{samples:.4g} history samples of dt = {self.dt!r} s; at most "
+                             f"{MAX_HISTORY_SAMPLES} (lower delay_scale or raise dt)")
 
     def delay_scales(self) -> tuple[float, ...]:
         c = self.delay_scale
@@ -329,12 +360,13 @@ class DelayedSyncConfig(TaskConfig):
 
 
 def _is_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    return is_number(v)
 
 
 @dataclasses.dataclass(frozen=True)
 class DelayedSyncParams:
-    """Public parameters: what the paper's controller may know (spec §9, §14).
+    """Public parameters: what the paper's controller may know (docs/tasks/delayed_sync.md, "The paper's case"
+    and "Observation, action, reward").
 
     ``theta_hat`` ``(N, 9)`` is the published (wrong) model in the order of eq. M3,
     ``[rho1, rho2, rho3, theta1, theta2, theta3, Jd1, Jd2, Jd3]``; link lengths and
@@ -382,7 +414,12 @@ class DelayedSync(Task):
         self.q0 = setup["q0"]
         eps = setup["eps"] if config.estimate_error is None else np.asarray(config.estimate_error, float)
         factor = {"under": 1 - eps, "over": 1 + eps, "exact": np.ones(n)}[config.estimate]
-        self.arm = make_arm(self.theta, self.lengths, self.bases)
+        self.arm = make_arm(*plant_model(config, self.theta, self.lengths), self.bases)  # the plant
+        # beyond the paper: lost ring messages (edge i: in_neighbour[i] -> arm i; a lost one
+        # leaves the last received) and sensor noise (.stress_keys)
+        loss = make_loss(config.message_loss, e, n)
+        self.received = None if loss is None else HeldMessages(loss, (e, n, MESSAGE.width))
+        self.noise = ObservationNoise(config.obs_noise, OBS_LAYOUT, e, n)
         self.agents = [f"arm_{k + 1}" for k in range(n)]
         shift = 1 if config.ring == "paper" else -1
         self.in_neighbour = (np.arange(n) + shift) % n
@@ -404,7 +441,8 @@ class DelayedSync(Task):
         per = STATE_LAYOUT.bounds(**{k: (-b, b) for k, b in STATE_BOUND.items()})[1]
         self.state_high = np.concatenate([np.tile(per, n), [1.0, 1.0]]).astype(np.float32)
         self.state_low = -self.state_high
-        # network (spec §5) and the filter of eqs. 4-5 discretized over one control period
+        # network (docs/tasks/delayed_sync.md, "State and dynamics") and the filter of eqs. 4-5 discretized
+        # over one control period
         self.delays = config.delay_laws(num_envs)
         self.history = HistoryBuffer(e, n, MESSAGE.width, self.dt, self.delays.max_delay)
         af, bf, self.c_rf = filter_matrices(config.k1, config.k2, config.k3, config.alpha,
@@ -424,7 +462,8 @@ class DelayedSync(Task):
         self._obs = OBS_LAYOUT.zeros(e, n, dtype=np.float32)
 
     def _declare_stats(self) -> EpisodeStats:
-        """The episode statistics of the summary (spec §13), per control period."""
+        """The episode statistics of the summary (docs/tasks/delayed_sync.md, "Metrics"), per control
+        period."""
         n = self.n_agents
         return EpisodeStats(
             self.num_envs, dt=self.dt,
@@ -451,7 +490,8 @@ class DelayedSync(Task):
 
     # ---- reset -------------------------------------------------------------
     def initial_q(self, rng: np.random.Generator) -> np.ndarray:
-        """``q(0)`` (spec §10), with optional uniform noise (reject ``sigma_min(J) < 0.1``)."""
+        """``q(0)`` (docs/tasks/delayed_sync.md, "State and dynamics"), with optional uniform noise (reject
+        ``sigma_min(J) < 0.1``)."""
         noise = self.config.init_noise_deg
         if noise == 0:
             return self.q0.copy()
@@ -476,7 +516,8 @@ class DelayedSync(Task):
         self.history.reset(env_ids, m0.array)
         self.stats.reset(env_ids)
         self._measure()
-        self._receive()
+        self._receive(env_ids, rngs)
+        self.noise.reset(env_ids, rngs)
         rows = np.zeros(self.num_envs, dtype=bool)
         rows[env_ids] = True
         self._update_stats(rows)
@@ -484,7 +525,8 @@ class DelayedSync(Task):
 
     # ---- reference and sensing --------------------------------------------
     def desired(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``x_d, x_d', x_d''`` at times ``t`` ``(E,)``, each ``(E, 2)`` (spec §4)."""
+        """``x_d, x_d', x_d''`` at times ``t`` ``(E,)``, each ``(E, 2)`` (docs/tasks/delayed_sync.md, "The
+        paper's case")."""
         cfg = self.config
         w, r = cfg.omega, cfg.radius
         c, s = cos_sin(w * t)
@@ -495,15 +537,23 @@ class DelayedSync(Task):
         """Measure at ``self.t``: EE position, errors, filter output (eq. 3), Jacobian."""
         self.xd, self.xd_dot, self.xd_ddot = self.desired(self.t)
         self.jac = jac = self.arm.jacobian(self.q)
-        # FK from the Jacobian's first column: x - b = (J[1, 0], -J[0, 0]) (spec §3.2)
+        # FK from the Jacobian's first column: x - b = (J[1, 0], -J[0, 0]) (docs/tasks/delayed_sync.md,
+        # "Departures from the paper")
         self.x_ee = self.bases + np.stack([jac[..., 1, 0], -jac[..., 0, 0]], axis=-1)
         self.e = self.xd[:, None, :] - self.x_ee
         self.rf = self.p - self.c_rf * self.e                                  # eq. 3
 
-    def _receive(self) -> None:
-        """Read the in-neighbours' messages ``(e_j, r_fj)(t - T_ij(t))`` (spec §5.3)."""
+    def _receive(self, env_ids: np.ndarray | None = None, rngs: list | None = None) -> None:
+        """Read the in-neighbours' messages ``(e_j, r_fj)(t - T_ij(t))`` (docs/tasks/delayed_sync.md,
+        "Departures from the paper")."""
         self.delay_now = self.delays(self.t)                                   # (E, N)
-        msg = MESSAGE.bind(self.history.read(self.in_neighbour, self.delay_now))
+        msg = self.history.read(self.in_neighbour, self.delay_now)
+        if self.received is not None and env_ids is not None:  # a reset: every message arrives
+            self.received.reset(env_ids, rngs, msg[env_ids])
+            msg = self.received.value
+        elif self.received is not None:
+            msg = self.received.send(msg, np.ones(self.delay_now.shape, dtype=bool))
+        msg = MESSAGE.bind(msg)
         self.nbr_e, self.nbr_rf = msg.e, msg.r_f
 
     # ---- the simulator's hooks -------------------------------------------------------
@@ -522,7 +572,8 @@ class DelayedSync(Task):
 
     def after_period(self) -> None:
         """At ``t_(k+1)``: the filter's exact step, then measure, push every arm's message,
-        and only then receive (spec §5.3); the reward and the statistics of the instant."""
+        and only then receive (docs/tasks/delayed_sync.md, "Departures from the paper"); the reward and the
+        statistics of the instant."""
         p, ef, e_held = self.p, self.ef, self.e_held
         ad, bd = self.Ad, self.Bd
         self.p = ad[0, 0] * p + ad[0, 1] * ef + bd[0] * e_held                # ZOH of eqs. 4-5
@@ -536,12 +587,14 @@ class DelayedSync(Task):
         self.stats.update(self.t, peak_torque=np.abs(tau), torque_sq=tau_sq, control_periods=True)
         cfg = self.config
         self.step_reward -= cfg.dt * (track_sq / TRACKING_SCALE**2 + sync_sq / SYNC_SCALE**2
-                                      + sub_sq / SUBTASK_SCALE**2 + cfg.effort_weight * tau_sq)  # §13
+                                      # docs/tasks/delayed_sync.md, "Metrics"
+                                      + sub_sq / SUBTASK_SCALE**2 + cfg.effort_weight * tau_sq)
         self.trail.tick(self.x_ee)
 
     def _update_stats(self, rows: np.ndarray | None) -> tuple[np.ndarray, ...]:
         """Feed the statistics of the current instant (the envs ``rows``, None: all) and flag
-        failures (spec §11); returns the squared tracking, sync and sub-task errors."""
+        failures (docs/tasks/delayed_sync.md, "Departures from the paper"); returns the squared tracking, sync
+        and sub-task errors."""
         cfg, t, stats = self.config, self.t, self.stats
         track_sq = planar_norm_sq(self.e)
         sync_sq = planar_norm_sq(self.e - self.nbr_e)
@@ -577,7 +630,10 @@ class DelayedSync(Task):
         obs.xd, obs.xd_dot, obs.xd_ddot = self.xd[:, None], self.xd_dot[:, None], self.xd_ddot[:, None]
         obs.r_f, obs.e_f = self.rf, self.ef
         obs.neighbour_e, obs.neighbour_r_f = self.nbr_e, self.nbr_rf
-        return finite_or_replaced(obs.array, nan=0.0)
+        return self.noise.apply(finite_or_replaced(obs.array, nan=0.0))
+
+    def post_step(self) -> None:
+        self.noise.draw()
 
     def reward(self) -> np.ndarray:
         return self.step_reward.copy()
@@ -586,7 +642,8 @@ class DelayedSync(Task):
         return np.repeat(self.stats["failed"][:, None], self.n_agents, axis=1)
 
     def errors(self) -> dict[str, np.ndarray]:
-        """Current error signals (spec §13): norms ``(E, N)``, pair distances ``(E, N, N)``."""
+        """Current error signals (docs/tasks/delayed_sync.md, "Metrics"): norms ``(E, N)``, pair distances
+        ``(E, N, N)``."""
         d = self.e - self.nbr_e
         return {"track": np.sqrt(planar_norm_sq(self.e)), "sync": np.sqrt(planar_norm_sq(d)),
                 "pair": np.sqrt(ee_pair_sq(self.x_ee)), "s": subtask_error(self.q)}
@@ -604,10 +661,12 @@ class DelayedSync(Task):
             "subtask_error": err["s"],
             "torque_norm": np.sqrt(reduce_short_axis(np.add, self.u * self.u, -1)),
             "delay": self.delay_now.copy(),
+            **({} if self.received is None else {"messages_lost": self.received.loss.lost * 1.0}),
         }
 
     def privileged(self) -> dict[str, np.ndarray]:
-        """What the observation leaves out (spec §14), batched ``(E, N, ...)``."""
+        """What the observation leaves out (docs/tasks/delayed_sync.md, "Observation, action, reward"),
+        batched ``(E, N, ...)``."""
         dq = self.dq
         nbr = self.in_neighbour
         return {

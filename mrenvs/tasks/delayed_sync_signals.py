@@ -1,4 +1,5 @@
-"""The error signals of delayed_sync (spec §4, §11, §13), hand-tuned, with their plain forms.
+"""The error signals of delayed_sync (docs/tasks/delayed_sync.md, "The paper's case", "Departures from the
+paper" and "Metrics"), hand-tuned, with their plain forms.
 
 Every control period the task evaluates these over the whole batch ``(E, N, ...)``.
 NumPy runs a reduction over a short last axis (2 coordinates, 3 joints, N arms) one row
@@ -38,7 +39,8 @@ def ee_pair_sq(x: np.ndarray) -> np.ndarray:
 
 
 def subtask_error(q: np.ndarray) -> np.ndarray:
-    """``s_i = S^T q_i`` (the sub-task of spec §4, ``S = (0.5, -1, 1)``), ``(..., 3) -> (...)``."""
+    """``s_i = S^T q_i`` (the sub-task of docs/tasks/delayed_sync.md, "The paper's case", ``S = (0.5, -1,
+    1)``), ``(..., 3) -> (...)``."""
     return SUBTASK_S[0] * q[..., 0] + SUBTASK_S[1] * q[..., 1] + SUBTASK_S[2] * q[..., 2]
 
 

@@ -1,20 +1,20 @@
 """Dislodging: a torque-driven wheeled robot keeps an enemy inside asymmetric distance/bearing bands.
 
-Paper: "Fixed-Time Adaptive Event-Triggered Guaranteed Performance Tracking Control of
-Nonholonomic Mobile Robots under Asymmetric State Constraints"
-(``shared/papers/004_5ed16ae6574e6cd2.txt``); cleaned-up equations in
-``shared/papers/dislodging.md`` (the "spec"; equation numbers below are the paper's).
+Paper: "Fixed-Time Adaptive Event-Triggered Guaranteed Performance Tracking Control of Nonholonomic Mobile
+Robots under Asymmetric State Constraints". The environment's documentation, with the equations and every
+departure from the paper, is docs/tasks/dislodging.md (the sections named in quotes below are that page's).
+Equation numbers below are the paper's; "reconstructed" marks an equation garbled in the paper's text and
+rebuilt (the table of reconstructions is in that page's "Departures from the paper").
 
 A nonholonomic mobile robot (the ``pursuer``) with wheel-torque dynamics (eq. 3,
-:class:`mrenvs.robots.DynamicUnicycle`, Table 1) must hold a moving enemy at distance
-``e_v in (0.95, 1.2)`` m and bearing ``e_w in (-0.05, 0.1)`` rad (the *hard band*
-``H``, eqs. 12-13) while staying inside the shrinking *prescribed-performance funnel*
-``F(t): -B_2i(t) < z_i < B_1i(t)`` (eqs. 14-15, spec R6), ``z_v = e_v - 1``, ``z_w = e_w``
-(eq. 11). Every paper initial condition starts outside ``H`` (spec §3.1, §4.4): ``F`` is the
-envelope that must never be left (terminal constraint), ``H`` must hold after a grace period
-(per-step cost). Actuation is over a network: the environment counts a transmission on a
-torque channel whenever the submitted value changes (the paper's event-triggered
-mechanism, eq. 36, lives in the expert and in :class:`baselines.dislodging.EventTriggerWrapper`).
+:class:`mrenvs.robots.DynamicUnicycle`, Table 1) must hold a moving enemy at distance ``e_v in (0.95, 1.2)`` m
+and bearing ``e_w in (-0.05, 0.1)`` rad (the *hard band* ``H``, eqs. 12-13) while staying inside the shrinking
+*prescribed-performance funnel* ``F(t): -B_2i(t) < z_i < B_1i(t)`` (eqs. 14-15, orientation reconstructed),
+``z_v = e_v - 1``, ``z_w = e_w`` (eq. 11). Every paper initial condition starts outside ``H`` ("State and
+dynamics"): ``F`` is the envelope that must never be left (terminal constraint), ``H`` must hold after a grace
+period (per-step cost). Actuation is over a network: the environment counts a transmission on a torque channel
+whenever the submitted value changes (the paper's event-triggered mechanism, eq. 36, lives in the expert and
+in :class:`baselines.dislodging.EventTriggerWrapper`).
 
 Agents: ``["pursuer_0"]`` with a scripted enemy (default), or ``["pursuer_0", "enemy_0"]`` with
 ``enemy="agent"``: the enemy is then a second, adversarial agent choosing ``(v_d, w_d)``
@@ -27,9 +27,9 @@ Geometry (eqs. 5-7, 28)::
     x~ = cos(phi)(x_d - x) + sin(phi)(y_d - y),   y~ = -sin(phi)(x_d - x) + cos(phi)(y_d - y)
     e_v = ||(x, y) - (x_d, y_d)||,   e_w = atan2(y~, x~),   theta = e_w + phi - phi_d
 
-Observation (float32, 23 values, the same vector for both agents; it carries everything the
-paper's controller measures, spec §8.2), named by :data:`OBS_LAYOUT` (``env.public.obs_layout``;
-an expert reads ``obs_layout.get(obs, "e_v")``, never a column index):
+Observation (float32, 23 values, the same vector for both agents; it carries everything the paper's controller
+measures, "Observation, action, reward"), named by :data:`OBS_LAYOUT` (``env.public.obs_layout``; an expert
+reads ``obs_layout.get(obs, "e_v")``, never a column index):
 
 ==================  =========  ==========================================================
 field               columns    meaning
@@ -50,33 +50,31 @@ cos_phi_d``
 ``enemy_offset``    21:23      ``(x_d - x, y_d - y)``, the enemy relative to the robot, earth frame (m)
 ==================  =========  ==========================================================
 
-Action of the pursuer: the channel torques ``(u_v, u_w)`` normalised to ``[-1, 1]``, mapped
-onto ``[-U_c, U_c]^2`` with ``U_c = channel_bound`` (default ``2 torque_limit``, spec §8.2;
-``1e7`` N·m without a limit). The actuator applies ``u1 = (u_v + u_w)/2``,
-``u2 = (u_v - u_w)/2`` (eq. 61, spec R10) and clips each wheel to
-``[-torque_limit, torque_limit]`` (spec §9.1: the paper's gains diverge in the first sample
-without it). A command outside the box is clipped channel-wise first; the expert therefore
-sends an out-of-box command as its wheel-clipped equivalent ``(u1c + u2c, u1c - u2c)``, which
-the actuator applies exactly as it would the raw command.
-Action of the enemy (``enemy="agent"``): ``a in [-1, 1]^2`` mapped to
-``v_d = v_min + (a_0 + 1)(v_max - v_min)/2``, ``w_d = a_1 w_max`` (defaults ``[0, 5]`` m/s,
-``0.5`` rad/s). Both agents share one action box (the faces need one ``act_low/high``); the
-task maps the enemy's row from the pursuer's units back to ``[-1, 1]`` and onto its own
-bounds (``params.enemy_act_low/high``).
+Action of the pursuer: the channel torques ``(u_v, u_w)`` normalised to ``[-1, 1]``, mapped onto
+``[-U_c, U_c]^2`` with ``U_c = channel_bound`` (default ``2 torque_limit``, "Observation, action, reward";
+``1e7`` N·m without a limit). The actuator applies ``u1 = (u_v + u_w)/2``, ``u2 = (u_v - u_w)/2`` (eq. 61,
+reconstructed) and clips each wheel to ``[-torque_limit, torque_limit]`` ("Departures from the paper": the
+paper's gains diverge in the first sample without it). A command outside the box is clipped channel-wise
+first; the expert therefore sends an out-of-box command as its wheel-clipped equivalent
+``(u1c + u2c, u1c - u2c)``, which the actuator applies exactly as it would the raw command. Action of the
+enemy (``enemy="agent"``): ``a in [-1, 1]^2`` mapped to ``v_d = v_min + (a_0 + 1)(v_max - v_min)/2``,
+``w_d = a_1 w_max`` (defaults ``[0, 5]`` m/s, ``0.5`` rad/s). Both agents share one action box (the faces need
+one ``act_low/high``); the task maps the enemy's row from the pursuer's units back to ``[-1, 1]`` and onto its
+own bounds (``params.enemy_act_low/high``).
 
-Reward of the pursuer per step (spec §8.6 suggestion, not from the paper)::
+Reward of the pursuer per step ("Metrics" suggestion, not from the paper)::
 
     -[(z_v/0.125)^2 + (z_w/0.075)^2 + effort_weight (u1^2 + u2^2)/U^2] dt
     - comm_weight * (transmissions this step) - failure_penalty * [failure]
 
 (``U`` = ``torque_limit`` or 1000 N·m without a limit). The enemy's reward is its negative.
 
-Cost (``infos[agent]["cost"]``, Safety-Gymnasium style, spec §8.4):
-``1[z(t_k) not in H]`` for ``t_k >= grace_time`` (2 s), else 0.
+Cost (``infos[agent]["cost"]``, Safety-Gymnasium style, "Observation, action, reward"): ``1[z(t_k) not in H]``
+for ``t_k >= grace_time`` (2 s), else 0.
 
-Termination (failure, spec §8.4): ``z`` leaves the PPF funnel (strict inequalities), the
-enemy leaves the forward half-plane (``|e_w| >= pi/2``) or the state is non-finite.
-Truncation: ``episode_time`` (60 s Example 1, 50 s Example 2, spec R17) or ``max_cycles``.
+Termination (failure, "Observation, action, reward"): ``z`` leaves the PPF funnel (strict inequalities), the
+enemy leaves the forward half-plane (``|e_w| >= pi/2``) or the state is non-finite. Truncation:
+``episode_time`` (60 s Example 1, chosen; 50 s Example 2) or ``max_cycles``.
 
 Per-step metrics (flat ``infos[agent][name]`` floats):
 ``e_v``, ``e_omega``, ``z_v``, ``z_omega``,
@@ -85,19 +83,17 @@ bounds, negative outside), ``band_violation`` (``max(0, -band_margin)``), ``outs
 ``transmit_v``, ``transmit_omega``, ``u1``, ``u2`` (applied wheel torques), ``at_limit``,
 ``wheel_radius`` (privileged: the plant's current radius).
 
-Episode summary (``infos[agent]["episode_summary"]``, spec §8.6): ``failure`` (bool),
-``failure_time``, ``failure_reason``; ``safety_cost`` (cost sum), ``steps_outside_band``
-(unrestricted, from t = 0), ``time_outside_band``, ``steps_outside_funnel``,
-``time_outside_funnel``; ``min_e_v``,
-``max_e_v``, ``max_abs_e_omega``; ``convergence_time_v`` / ``_omega`` (enter-and-stay time in
-``H_i``, ``None`` when not in ``H_i`` at the end) and ``convergence_time`` (their max);
-``rms_z_v``, ``rms_z_omega``, ``max_abs_z_v``, ``max_abs_z_omega`` (after the grace period);
-``final_e_v``, ``mean_e_v`` (after the grace period); ``transmissions_v``,
-``transmissions_omega`` (alias ``transmissions_w``), ``transmissions_tt`` (time-triggered
+Episode summary (``infos[agent]["episode_summary"]``, "Metrics"): ``failure`` (bool), ``failure_time``,
+``failure_reason``; ``safety_cost`` (cost sum), ``steps_outside_band`` (unrestricted, from t = 0),
+``time_outside_band``, ``steps_outside_funnel``, ``time_outside_funnel``; ``min_e_v``, ``max_e_v``,
+``max_abs_e_omega``; ``convergence_time_v`` / ``_omega`` (enter-and-stay time in ``H_i``, ``None`` when not in
+``H_i`` at the end) and ``convergence_time`` (their max); ``rms_z_v``, ``rms_z_omega``, ``max_abs_z_v``,
+``max_abs_z_omega`` (after the grace period); ``final_e_v``, ``mean_e_v`` (after the grace period);
+``transmissions_v``, ``transmissions_omega`` (alias ``transmissions_w``), ``transmissions_tt`` (time-triggered
 count per channel = steps), ``saving_v``, ``saving_omega``, ``saving`` (total fraction saved),
-``max_interval_v/_omega``, ``min_interval_v/_omega`` (s); ``effort`` (integral of
-``u1^2 + u2^2``), ``max_abs_torque``, ``torque_variation``, ``fraction_at_limit``; the settings
-``torque_limit``, ``dt``, ``r_hold``.
+``max_interval_v/_omega``, ``min_interval_v/_omega`` (s); ``effort`` (integral of ``u1^2 + u2^2``),
+``max_abs_torque``, ``torque_variation``, ``fraction_at_limit``; the settings ``torque_limit``, ``dt``,
+``r_hold``.
 
 Configuration (keywords of ``parallel_env``/``env``/``gymnasium.make``):
 
@@ -105,22 +101,25 @@ Configuration (keywords of ``parallel_env``/``env``/``gymnasium.make``):
 key                           default    meaning
 ============================  =========  ======================================================
 ``example``                   1          1: circle R = 20 m (eq. 90, Table 2-3); 2: two-section
-                                         path (eqs. 91-92, Tables 5-6, spec R14, switch at 5 pi)
+                                         path (eqs. 91-92, Tables 5-6, heading reconstructed, switch at 5 pi)
 ``case``                      "I"        initial condition "I", "II", "III" (Tables 2, 5) or
-                                         "random" (spec §8.5, seeded); a tuple of these is
+                                         "random" ("Gymnasium defaults", seeded); a
+                                         tuple of these is
                                          cycled over the envs of a batch (env i: case[i % n])
 ``enemy``                     "paper"    "paper" (the example's generator), off-paper "line"
                                          (v_d = 2, w_d = 0), "fast_circle" (4, 0.2), "weave"
                                          (2.5, 0.4 sin 0.5t) from the example's enemy start
-                                         (spec §2.3), or "agent" (second, adversarial agent)
+                                         ("Departures from the paper"), or "agent"
+                                         (second, adversarial agent)
 ``torque_limit``              1000.0     per-wheel limit (N·m, > 0) or ``None`` (no limit; the
-                                         paper-exact gains then diverge, spec §9.1)
+                                         paper-exact gains then diverge, "Departures
+                                         from the paper")
 ``channel_bound``             None       action box half-width (N·m per channel); None:
                                          ``2 torque_limit`` (``1e7`` without a limit)
 ``wheel_radius_disturbance``  False      ``r(t) ~ U[0.12, 0.18]`` redrawn every ``r_hold`` s
 ``r_hold``                    0.01       redraw period of the disturbed radius (s)
-``include_Iw``                False      add ``I_w`` to ``m1`` (spec R16)
-``ppf_rate``                  None       PPF decay ``mu`` (None: 0.25 / 0.33 of Tables 3 / 6, R15)
+``include_Iw``                False      add ``I_w`` to ``m1`` (a choice)
+``ppf_rate``                  None       PPF decay ``mu`` (None: 0.25 / 0.33 of Tables 3 / 6, a choice)
 ``grace_time``                2.0        start of the safety cost (s)
 ``enemy_v_min, enemy_v_max``  0, 5       bounds of the adversarial ``v_d`` (m/s)
 ``enemy_w_max``               0.5        bound of the adversarial ``|w_d|`` (rad/s)
@@ -148,24 +147,21 @@ joins to the extremes and counts. The time base is the simulator's: ``dt`` is th
 period, ``action_repeat`` periods make one env step (the enemy moves every period; the
 transmissions, statistics and reward are per step).
 
-Integration: the spec simulates with 10 RK4 sub-steps of 1 ms. The plant is open-loop
-between samples (torques held), and its fastest mode is slow against 5 ms: under the
-expert's recorded torques, 2 sub-steps stay within 3e-5 m / 1e-5 m/s of 10 sub-steps over
-the whole Example 2 case III episode (1 sub-step: 5.4e-4 m), so the default is 2
-(``tests/test_dislodging.py::test_default_substeps_are_accurate``). The spec's §7.2 bands hold
-at both; the event-trigger counts move by up to ~1 percentage point of saving, the same spread
-the trigger shows under any perturbation of that size.
+Integration: the reference simulation uses 10 RK4 sub-steps of 1 ms. The plant is open-loop between samples
+(torques held), and its fastest mode is slow against 5 ms: under the expert's recorded torques, 2 sub-steps
+stay within 3e-5 m / 1e-5 m/s of 10 sub-steps over the whole Example 2 case III episode (1 sub-step: 5.4e-4
+m), so the default is 2 (``tests/test_dislodging.py::test_default_substeps_are_accurate``). The "What the
+expert achieves" bands hold at both; the event-trigger counts move by up to ~1 percentage point of saving, the
+same spread the trigger shows under any perturbation of that size.
 
-Spec deviations: none in the equations (R1-R20 as the spec states them); agent names
-``pursuer_0``/``enemy_0`` instead of the issue's ``pursuer``/``enemy`` (see above).
-Transmission counting: the environment counts changes of the channel values it receives
-(spec §8.6). With the default box, during the initial torque saturation an out-of-box command
-arrives wheel-clipped, so one expert transmission may arrive unchanged or change both channels:
-the env's count then differs from the expert's own count by at most the number of samples at
-the wheel limit (0-8 of 5000-6000 in the paper cases). With ``channel_bound`` wide enough for
-the raw commands (e.g. ``1e6``) the two counts agree exactly. The per-wheel torque limit is an
-environment addition (spec §9.1), not in the paper.
-"""
+Departures from the paper: the reconstructions and choices of docs/tasks/dislodging.md; agent names
+``pursuer_0``/``enemy_0`` instead of the issue's ``pursuer``/``enemy`` (see above). Transmission counting: the
+environment counts changes of the channel values it receives ("Metrics"). With the default box, during the
+initial torque saturation an out-of-box command arrives wheel-clipped, so one expert transmission may arrive
+unchanged or change both channels: the env's count then differs from the expert's own count by at most the
+number of samples at the wheel limit (0-8 of 5000-6000 in the paper cases). With ``channel_bound`` wide enough
+for the raw commands (e.g. ``1e6``) the two counts agree exactly. The per-wheel torque limit is an environment
+addition ("Departures from the paper"), not in the paper. """
 
 from __future__ import annotations
 
@@ -190,6 +186,7 @@ from ..core.stats import (
 from ..core.task import Task
 from ..core.trig import cos_sin
 from ..core.validation import finite_or_replaced
+from ..network.loss import HeldMessages, make_loss
 from ..network.triggers import ChangeDetector
 from ..robots.dynamic_unicycle import DynamicUnicycle, WheelRadiusDisturbance
 from .dislodging_record import (
@@ -216,10 +213,12 @@ from .dislodging_scenario import (
     nominal_enemy_velocity,
     offpaper_velocity,
     paper_enemy,
+    plant_parameters,
     random_initial_states,
 )
+from .stress_keys import ObservationNoise
 
-_REASON_NAMES = np.array(FAILURE_REASONS, dtype=object)
+_REASON_NAMES = np.array(FAILURE_REASONS, dtype=object)  # None: no failure
 #: Without a torque limit the action box is this wide (N·m per channel).
 UNLIMITED_CHANNEL_BOUND = 1e7
 #: The first sample (t = 0) of an episode, as the statistics that are extremes or counts take
@@ -240,7 +239,8 @@ def channel_action(channels: np.ndarray, scale: float, torque_limit: float | Non
 
     A command outside the action box (``|u| > scale``) would be clipped channel-wise by the
     env; it is sent instead as its wheel-clipped equivalent ``(u1c + u2c, u1c - u2c)``
-    (eq. 61, spec §9.1), which the actuator applies exactly as it would the raw command.
+    (eq. 61, docs/tasks/dislodging.md, "Departures from the paper"), which the actuator applies exactly as it
+    would the raw command.
     In-box rows are sent unchanged (the actuator clips the wheels itself).
     """
     u_v, u_w = channels[:, 0], channels[:, 1]
@@ -271,34 +271,6 @@ class _FirstSample:
                             self.joined[:, ids])
 
 
-def _summary_dicts(settings: dict[str, Any], rounded: dict[str, np.ndarray],
-                   after_grace: dict[str, np.ndarray], grace_unreached: np.ndarray,
-                   plain: dict[str, np.ndarray], counts: dict[str, np.ndarray],
-                   objects: dict[str, np.ndarray]) -> list[dict[str, Any]]:
-    """One summary per env from named columns ``(n,)``, converted to Python objects as one
-    table: ``rounded`` floats to 1e-9 (None where not finite), ``after_grace`` floats (None where
-    ``grace_unreached``), ``plain`` floats, ``counts`` as ints, ``objects`` as they are; every
-    summary starts as a copy of ``settings``."""
-    floats = {**rounded, **after_grace, **plain}
-    values = np.array(list(floats.values()), dtype=float)
-    k, m, f = len(rounded), len(rounded) + len(after_grace), len(floats)
-    np.round(values[:k], 9, out=values[:k])
-    table = np.empty((f + len(counts) + len(objects), values.shape[1]), dtype=object)
-    table[:f] = values
-    table[:k][~np.isfinite(values[:k])] = None
-    table[k:m, grace_unreached] = None
-    table[f:f + len(counts)] = np.array(list(counts.values()), dtype=np.int64)
-    for row, column in enumerate(objects.values(), start=f + len(counts)):
-        table[row] = column
-    names = (*floats, *counts, *objects)
-    out = []
-    for column in table.T.tolist():
-        summary = settings.copy()  # (a copy of a prepared dict is cheaper than a new one)
-        summary.update(zip(names, column))
-        out.append(summary)
-    return out
-
-
 class Dislodging(Task):
     __doc__ = __doc__
     name = "dislodging"
@@ -312,7 +284,8 @@ class Dislodging(Task):
         cfg, e = config, num_envs
         self.example = cfg.example
         self.default_episode_time = EPISODE_TIME[cfg.example]  # instance value, read by BatchedSim
-        self.robot = DynamicUnicycle(torque_limit=cfg.torque_limit, include_Iw=cfg.include_Iw)
+        self.robot = DynamicUnicycle(None if cfg.plant_scale is None else plant_parameters(cfg),
+                                     torque_limit=cfg.torque_limit, include_Iw=cfg.include_Iw)
         self.agents = [PURSUER, ENEMY] if cfg.enemy == "agent" else [PURSUER]
         self.ppf_rate = PPF_RATE[cfg.example] if cfg.ppf_rate is None else float(cfg.ppf_rate)
         self.u_ref = cfg.torque_limit if cfg.torque_limit is not None else 1000.0
@@ -350,6 +323,11 @@ class Dislodging(Task):
         self.disturbance = (WheelRadiusDisturbance(e, horizon + cfg.dt, cfg.r_hold)
                             if cfg.wheel_radius_disturbance else None)
         self.link = ChangeDetector(e, 2)
+        # beyond the paper (.stress_keys): lost transmissions (the actuator keeps the last command
+        # it received) and sensor noise
+        loss = make_loss(cfg.message_loss, e, 2)
+        self.received = None if loss is None else HeldMessages(loss, (e, 2))
+        self.noise = ObservationNoise(cfg.obs_noise, OBS_LAYOUT, e, len(self.agents))
         # one row per recorded quantity, contiguous over the envs; ``geom`` names them
         self._record = np.zeros((RECORD_LAYOUT.width, e))
         self.geom: Fields = bind_rows(RECORD_LAYOUT, self._record)
@@ -358,7 +336,8 @@ class Dislodging(Task):
         self._outside = np.zeros((3, e), dtype=bool)
         self.outside = self._outside[:2]        # rows: z_i outside H_i, i = v, omega
         self.outside_band = self._outside[2]    # z outside H
-        self.at_limit = np.zeros(e, dtype=bool)       # a wheel torque at its limit (spec §9.1)
+        # a wheel torque at its limit (docs/tasks/dislodging.md, "Departures from the paper")
+        self.at_limit = np.zeros(e, dtype=bool)
         self.failed = np.zeros(e, dtype=bool)
         self.failure_code = np.zeros(e, dtype=np.int64)  # index into FAILURE_REASONS
         self.stats = self._episode_statistics()
@@ -367,7 +346,8 @@ class Dislodging(Task):
         self._prepare_starts()
 
     def _episode_statistics(self) -> EpisodeStats:
-        """The statistics of the episode summary (spec §8.6), by name (the first sample of an
+        """The statistics of the episode summary (docs/tasks/dislodging.md, "Metrics"), by name (the first
+        sample of an
         episode, t = 0, joins them in the summary: :data:`FIRST_LAYOUT`)."""
         return EpisodeStats(
             self.num_envs, self.step_dt,
@@ -427,6 +407,9 @@ class Dislodging(Task):
         if self.disturbance is not None:
             self.disturbance.reset(env_ids, rngs)
         self.link.reset(env_ids)
+        if self.received is not None:
+            self.received.reset(env_ids, rngs, 0.0)
+        self.noise.reset(env_ids, rngs)
         self._write_first_sample(env_ids, self._start if len(self._start.code) == 1
                                  else self._start.columns(env_ids))
         if len(drawn):
@@ -471,10 +454,13 @@ class Dislodging(Task):
 
     # ---- network and dynamics ----------------------------------------------
     def apply_action(self, action: np.ndarray) -> None:
-        """Channel torques -> link counter -> wheels (eq. 61, R10) -> per-wheel limit (§9.1)."""
+        """Channel torques -> link counter -> wheels (eq. 61, reconstructed) -> per-wheel limit
+        (docs/tasks/dislodging.md, "Departures from the paper")."""
         channels = action[:, 0, :]
+        fire = self.link.step(channels, self.t)
+        if self.received is not None:  # the transmissions that arrive
+            channels = self.received.send(channels, fire)
         self.u_channels = channels.copy()
-        self.link.step(channels, self.t)
         u = self.robot.wheels_from_channels(channels[:, 0], channels[:, 1], out=self.u)
         self.robot.saturate(u, out=u)
         if self.config.enemy == "agent":
@@ -482,7 +468,8 @@ class Dislodging(Task):
             self.enemy_vel = self.enemy_low + 0.5 * (a + 1.0) * (self.enemy_high - self.enemy_low)
 
     def before_period(self) -> None:
-        """Held over the period: the wheel radius (spec §1.4) and the input terms of eq. 3."""
+        """Held over the period: the wheel radius (docs/tasks/dislodging.md, "The paper's cases") and the
+        input terms of eq. 3."""
         if self.disturbance is not None:
             self.radius = self._radius = self.disturbance.value(self.t)
         self._drive = self.robot.drive(self.u, self._radius)
@@ -514,7 +501,8 @@ class Dislodging(Task):
         self._enemy_heading = (np.cos(phid), np.sin(phid))
 
     def post_step(self) -> None:
-        """The record of the new sample, the failures (spec §8.4) and the statistics."""
+        """The record of the new sample, the failures (docs/tasks/dislodging.md, "Observation, action,
+        reward") and the statistics."""
         x, u = self.x, self.u
         g = self.geom
         write_geometry(g, x["robot"], x["enemy"], self.t, self.enemy_vel, self.u_channels,
@@ -553,6 +541,7 @@ class Dislodging(Task):
         if after.any():  # (none in the first 2 s of every episode)
             self._record_after_grace(after)
         self.stats.freeze(new)  # a failed env keeps its statistics until its reset
+        self.noise.draw()
 
     # ---- record, failure, statistics -----------------------------------------
     def _record_after_grace(self, rows: np.ndarray) -> None:
@@ -567,8 +556,8 @@ class Dislodging(Task):
     def observe(self) -> np.ndarray:
         obs = finite_or_replaced(self.geom.array[:, :OBS_DIM], nan=0.0, posinf=1e30, neginf=-1e30)
         # every agent observes the same row (BatchedSim copies it out)
-        return obs[:, None, :] if self.n_agents == 1 else \
-            np.broadcast_to(obs[:, None, :], (self.num_envs, self.n_agents, OBS_DIM))
+        return self.noise.apply(obs[:, None, :] if self.n_agents == 1 else
+                                np.broadcast_to(obs[:, None, :], (self.num_envs, self.n_agents, OBS_DIM)))
 
     def reward(self) -> np.ndarray:
         cfg, z = self.config, self.geom.z
@@ -582,7 +571,7 @@ class Dislodging(Task):
         return np.stack([r, -r], axis=-1) if self.n_agents == 2 else r[:, None]
 
     def terminated_env(self) -> np.ndarray:
-        """Per-env terminal failure ``(E,)`` (spec §8.4)."""
+        """Per-env terminal failure ``(E,)`` (docs/tasks/dislodging.md, "Observation, action, reward")."""
         return self.failed.copy()
 
     def terminated(self) -> np.ndarray:
@@ -604,6 +593,7 @@ class Dislodging(Task):
             "transmit_v": link.transmitted[:, 0], "transmit_omega": link.transmitted[:, 1],
             "u1": self.u[:, 0], "u2": self.u[:, 1], "at_limit": self.at_limit,
             "wheel_radius": self.radius,
+            **({} if self.received is None else {"messages_lost": self.received.loss.lost.sum(-1)}),
         }
         # one conversion, one nan_to_num and one repeat for all metrics (this runs every step)
         stacked = finite_or_replaced(np.array(list(per_env.values()), dtype=float))[:, :, None]
@@ -612,10 +602,11 @@ class Dislodging(Task):
         return dict(zip(per_env, stacked))
 
     # ---- episode summary --------------------------------------------------------
-    def summaries(self, env_ids: np.ndarray) -> list[dict[str, Any]]:
-        """The episode summaries (spec §8.6) of ``env_ids``, by name: the statistics (joined with
-        the first sample), link counts and the record's last sample, converted block by block
-        (under random actions ~5 % of a large batch ends per step)."""
+    def summary_columns(self, env_ids: np.ndarray) -> dict[str, Any]:
+        """The episode summaries (docs/tasks/dislodging.md, "Metrics") of ``env_ids`` as columns by name
+        (:mod:`mrenvs.core.columns`; NaN reads None): the statistics (joined with the first
+        sample), link counts and the record's last sample. Columns, because under random
+        actions ~5 % of a large batch ends on every step."""
         ids = np.asarray(env_ids, dtype=int)
         st, link, g, first, dt = self.stats, self.link, self.geom, self.first_sample, self.step_dt
         failed = self.failed[ids]
@@ -637,7 +628,7 @@ class Dislodging(Task):
         saving = np.where(samples > 0, 1 - np.array([sent[0], sent[1], 0.5 * (sent[0] + sent[1])])
                           / per_sample, 0.0)
         e_v0 = first.e_v[ids]
-        rounded = {
+        rounded = {  # to 1e-9, None where not finite
             "failure_time": st["failure_time"][ids], "min_e_v": np.fmin(st["min_e_v"][ids], e_v0),
             "max_e_v": np.fmax(st["max_e_v"][ids], e_v0),
             "max_abs_e_omega": np.fmax(st["max_abs_e_omega"][ids], first.abs_e_omega[ids]),
@@ -646,7 +637,7 @@ class Dislodging(Task):
             "final_e_v": g.e_v[ids], "final_e_omega": g.e_omega[ids],
             **{f"max_interval_{i}": longest[k] for k, i in enumerate(CHANNELS)},
             **{f"min_interval_{i}": shortest[k] for k, i in enumerate(CHANNELS)}}
-        after_grace = {
+        after_grace = {  # None where no sample is after the grace period
             **{f"rms_z_{i}": np.sqrt(st[f"sum_sq_z_{i}"][ids] / per_after) for i in CHANNELS},
             **{f"max_abs_z_{i}": st[f"max_abs_z_{i}"][ids] for i in CHANNELS},
             "mean_e_v": st["sum_e_v"][ids] / per_after}
@@ -661,7 +652,14 @@ class Dislodging(Task):
             "transmissions_v": sent[0], "transmissions_omega": sent[1], "transmissions_w": sent[1],
             "transmissions_tt": samples}
         objects = {"failure": failed, "failure_reason": _REASON_NAMES[self.failure_code[ids]]}
-        return _summary_dicts(self._settings, rounded, after_grace, n_after == 0, plain, counts, objects)
+        # each group converted as one block (these run for every env that ends)
+        r = np.round(np.array(list(rounded.values()), dtype=float), 9)
+        r[~np.isfinite(r)] = np.nan
+        a = np.array(list(after_grace.values()), dtype=float)
+        a[:, n_after == 0] = np.nan
+        p = np.array(list(plain.values()), dtype=float)
+        return {**self._settings, **dict(zip(rounded, r)), **dict(zip(after_grace, a)),
+                **dict(zip(plain, p)), **counts, **objects}
 
     def global_state(self) -> np.ndarray:
         r, d = self.x["robot"], self.x["enemy"]

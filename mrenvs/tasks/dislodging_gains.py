@@ -1,5 +1,5 @@
-"""The paper's controller design data for dislodging: the gains of its Tables 3 and 6 and
-two functions its control law is written with.
+"""The paper's controller design data for dislodging: the gains of its Tables 3 and 6 and two functions its
+control law is written with.
 
 They are public parameters, like the exosystem matrices other tasks publish: the expert
 (:mod:`baselines.dislodging`), the assignment starter and any other policy may read them.
@@ -14,7 +14,7 @@ import numpy as np
 
 @dataclasses.dataclass(frozen=True)
 class DislodgingGains:
-    """Tables 3 / 6 (spec §6.2); per channel ``(v, w)`` pairs."""
+    """Tables 3 / 6 (docs/tasks/dislodging.md, "The paper's cases"); per channel ``(v, w)`` pairs."""
 
     xi: float
     k1: tuple[float, float]       # k11i = k21i
@@ -46,12 +46,13 @@ GAINS = {
 
 
 def sig(s: np.ndarray, p: float) -> np.ndarray:
-    """``sign(s) |s|^p`` (spec §9.2: real odd root, never NaN for s < 0)."""
+    """``sign(s) |s|^p`` (docs/tasks/dislodging.md, "Departures from the paper": real odd root, never NaN for
+    s < 0)."""
     return np.sign(s) * np.abs(s) ** p
 
 
 def transformation(t: np.ndarray, chi: float, Q: float) -> tuple[np.ndarray, np.ndarray]:
-    """``l(t)`` and ``l'/l`` (eq. 16, R4), overflow-free form."""
+    """``l(t)`` and ``l'/l`` (eq. 16, reconstructed), overflow-free form."""
     e = np.exp(-chi * np.asarray(t, dtype=float))
     l = 1.0 / ((1 - 1 / Q) * e + 1 / Q)
     return l, chi * (1 - l / Q)

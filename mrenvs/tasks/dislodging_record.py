@@ -1,12 +1,11 @@
 """What the dislodging task measures at every sample, by name: its per-env record.
 
-The record (:data:`RECORD_LAYOUT`, ``Dislodging.geom``) is the observation
-(:data:`OBS_LAYOUT`, the table of :mod:`mrenvs.tasks.dislodging`), then the quantities only
-the task reads. :func:`write_geometry` fills it from the robot and enemy states (eqs. 5-7,
-11, 14-15, 28 and the margins of the hard band, eqs. 12-13); :func:`failure_code` reads the
-terminal failures of spec §8.4 from it. The task keeps the record as one row per quantity,
-contiguous over the envs (:func:`bind_rows`: the layout over the transpose of a
-``(width, E)`` buffer).
+The record (:data:`RECORD_LAYOUT`, ``Dislodging.geom``) is the observation (:data:`OBS_LAYOUT`, the table of
+:mod:`mrenvs.tasks.dislodging`), then the quantities only the task reads. :func:`write_geometry` fills it from
+the robot and enemy states (eqs. 5-7, 11, 14-15, 28 and the margins of the hard band, eqs. 12-13);
+:func:`failure_code` reads the terminal failures of docs/tasks/dislodging.md, "Observation, action, reward"
+from it. The task keeps the record as one row per quantity, contiguous over the envs (:func:`bind_rows`: the
+layout over the transpose of a ``(width, E)`` buffer).
 
 To observe one more value: add its field to :data:`OBS_LAYOUT`, its bounds to
 :func:`observation_bounds` and its line to :func:`write_geometry`; the expert reads it as
@@ -25,7 +24,8 @@ from ..core.trig import cos_sin
 from .dislodging_scenario import BAND, ppf_bounds
 
 HALF_PI = 0.5 * np.pi
-#: ``failure_reason`` of the episode summary by failure code (0: no failure, spec §8.4).
+#: ``failure_reason`` of the episode summary by failure code (0: no failure, docs/tasks/dislodging.md,
+#: "Observation, action, reward").
 FAILURE_REASONS = (None, "funnel", "half_plane", "non_finite")
 #: The observation, by name (the table of the task's docs).
 OBS_LAYOUT = Layout(
@@ -92,7 +92,8 @@ def write_geometry(g: Fields, r: np.ndarray, d: np.ndarray, t: np.ndarray, enemy
 
 
 def failure_code(r: np.ndarray, d: np.ndarray, g: Fields) -> np.ndarray:
-    """Per env of the record ``g``, an index into :data:`FAILURE_REASONS` (spec §8.4): 0
+    """Per env of the record ``g``, an index into :data:`FAILURE_REASONS` (docs/tasks/dislodging.md,
+    "Observation, action, reward"): 0
     admissible, 1 outside the PPF funnel, 2 enemy behind (``|e_w| >= pi/2``), 3 non-finite
     robot ``r`` or enemy ``d`` state."""
     funnel = ~(g.funnel_margin > 0)

@@ -1,23 +1,32 @@
 """The dislodging paper's scenario: its numbers, the configuration keys, the enemy, the starts.
 
-Everything here is what the paper (and the spec, ``shared/papers/dislodging.md``) fixes
-before the simulation starts: the initial conditions of Tables 2 and 5 and the random ones
-of spec §8.5, the hard band of eqs. 8-13 and the PPF funnel of eq. 14 (Tables 3 and 6),
-the enemy's trajectory of Example 1 (eq. 90) and Example 2 (eqs. 91-92, R14) and the
-off-paper generators of spec §2.3; :class:`DislodgingConfig`, the task's keyword
-configuration with its validation, and :class:`DislodgingParams`, what the paper's controller
-may know of them. The task itself (:mod:`mrenvs.tasks.dislodging`) integrates the robot and
-keeps the record; it documents every key.
-"""
+Everything here is what the paper (docs/tasks/dislodging.md (sections named in quotes are that page's), "The
+paper's cases") fixes before the simulation starts: the initial conditions of Tables 2 and 5 and the random
+ones ("Gymnasium defaults"), the hard band of eqs. 8-13 and the PPF funnel of eq. 14 (Tables 3 and 6), the
+enemy's trajectory of Example 1 (eq. 90) and Example 2 (eqs. 91-92, heading reconstructed) and the off-paper
+generators of "Departures from the paper"; :class:`DislodgingConfig`, the task's keyword configuration with
+its validation, and :class:`DislodgingParams`, what the paper's controller may know of them. The task itself
+(:mod:`mrenvs.tasks.dislodging`) integrates the robot and keeps the record; it documents every key. """
 
 from __future__ import annotations
 
 import dataclasses
-import math
+from typing import Any
 
 import numpy as np
 
-from ..core.config import ConfigError, TaskConfig, check_choice, check_positive
+from ..core.config import (
+    ConfigError,
+    TaskConfig,
+    check_choice,
+    check_flag,
+    check_nonnegative,
+    check_number,
+    check_positive,
+)
+from ..network.loss import loss_spec
+from ..robots.dynamic_unicycle import WheeledRobotParams
+from .stress_keys import check_obs_noise, check_plant_scale, plant_factor
 
 CASES = ("I", "II", "III")
 ENEMIES = ("paper", "line", "fast_circle", "weave", "agent")
@@ -28,18 +37,19 @@ INITIAL_STATES = {
     2: {"I": (0.2, -23.1, -np.pi / 3, 2.3, 1.0), "II": (-0.7, -23.8, -np.pi / 6, 3.0, 1.5),
         "III": (-0.4, -24.6, np.pi / 2, 3.5, 2.0)},
 }
-#: Enemy posture at t = 0 (spec §6.1).
+#: Enemy posture at t = 0 (docs/tasks/dislodging.md, "The paper's cases").
 ENEMY_START = {1: (0.0, 0.0, 0.0), 2: (0.0, -24.0, 0.0)}
-#: Example 2 switching time (spec §2.2, R14).
+#: Example 2 switching time (docs/tasks/dislodging.md, "The paper's cases"; the heading after the
+#: switch is reconstructed).
 T_SWITCH = 5 * np.pi
 #: Hard band of eqs. 8-13 (first line of Tables 3 and 6): E1v, E2v, E1w, E2w, E_bar_v, E_bar_w.
 BAND = {"E1v": 1.2, "E2v": 0.95, "E1w": 0.1, "E2w": -0.05, "Ebar_v": 1.0, "Ebar_w": 0.0}
-#: PPF (eq. 14): B_ji(0), B_ji(inf) as (B1v, B2v, B1w, B2w); decay mu (R15).
+#: PPF (eq. 14): B_ji(0), B_ji(inf) as (B1v, B2v, B1w, B2w); decay mu (the tables' value, a choice).
 PPF_B0 = np.array([1.0, 1.0, 1.0, 1.0])
 PPF_BINF = np.array([0.2, 0.05, 0.1, 0.05])
 PPF_RATE = {1: 0.25, 2: 0.33}
 EPISODE_TIME = {1: 60.0, 2: 50.0}
-#: Spec §8.5 ranges of ``(e_v, e_w, phi, v, w)``.
+#: docs/tasks/dislodging.md, "Gymnasium defaults" ranges of ``(e_v, e_w, phi, v, w)``.
 RANDOM_LOW = np.array([0.7, -0.8, -np.pi, 0.0, -1.0])
 RANDOM_HIGH = np.array([1.7, 0.8, np.pi, 3.0, 1.0])
 
@@ -66,6 +76,10 @@ class DislodgingConfig(TaskConfig):
     failure_penalty: float = 100.0
     dt: float = 0.01
     substeps: int = 2
+    # beyond the paper (mrenvs.stress): plant mismatch, sensor noise, lost channel transmissions
+    plant_scale: Any = None
+    obs_noise: Any = None
+    message_loss: Any = None
 
     @property
     def cases(self) -> tuple[str, ...]:
@@ -81,28 +95,32 @@ class DislodgingConfig(TaskConfig):
                 raise ConfigError(f"case must be one of {(*CASES, 'random')} (or a non-empty tuple "
                                   f"of them, cycled over the envs of a batch), got {self.case!r}")
         check_choice(self, "enemy", ENEMIES)
-        if self.torque_limit is not None:
-            try:
-                check_positive(self, "torque_limit")
-            except ConfigError:
-                raise ConfigError(
-                    f"torque_limit must be a finite number > 0 (N·m per wheel) or None for no "
-                    f"limit, got {self.torque_limit!r}") from None
-        for name in ("wheel_radius_disturbance", "include_Iw"):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"{name} must be True or False, got {getattr(self, name)!r}")
+        check_number(self, "torque_limit", 0.0, low_open=True, optional=True,
+                     what="a finite number > 0 (N·m per wheel; None: no limit)")
+        check_flag(self, "wheel_radius_disturbance", "include_Iw")
         check_positive(self, "r_hold", "enemy_v_max", "enemy_w_max")
-        if self.channel_bound is not None:
-            check_positive(self, "channel_bound")
-        if self.ppf_rate is not None:
-            check_positive(self, "ppf_rate")
-        for name in ("grace_time", "enemy_v_min", "effort_weight", "comm_weight", "failure_penalty"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or isinstance(value, bool) \
-                    or not math.isfinite(value) or value < 0:
-                raise ConfigError(f"{name} must be a finite number >= 0, got {value!r}")
+        check_number(self, "channel_bound", 0.0, low_open=True, optional=True)
+        check_number(self, "ppf_rate", 0.0, low_open=True, optional=True)
+        check_nonnegative(self, "grace_time", "enemy_v_min", "effort_weight", "comm_weight",
+                          "failure_penalty")
         if self.enemy_v_min >= self.enemy_v_max:
             raise ConfigError("enemy_v_min must be < enemy_v_max")
+        check_plant_scale(self, PLANT_PARAMETERS)
+        check_obs_noise(self)
+        loss_spec(self.message_loss)
+
+
+#: The plant parameters ``plant_scale`` may scale (Table 1): ``mass`` (body and wheels),
+#: ``inertia`` (every inertia), ``wheel_radius`` (the nominal radius), ``damping`` (d1, d2).
+PLANT_PARAMETERS = ("mass", "inertia", "wheel_radius", "damping")
+
+
+def plant_parameters(config: DislodgingConfig) -> WheeledRobotParams:
+    """Table 1 scaled by ``config.plant_scale`` (the adaptive expert knows none of them)."""
+    p = WheeledRobotParams()
+    m, j, r, d = (plant_factor(config, k) for k in PLANT_PARAMETERS)
+    return dataclasses.replace(p, m_b=p.m_b * m, m_w=p.m_w * m, I_b=p.I_b * j, I_w=p.I_w * j,
+                               I_m=p.I_m * j, r=p.r * r, d1=p.d1 * d, d2=p.d2 * d)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -133,7 +151,8 @@ class DislodgingParams:
 
 # ---- the enemy ---------------------------------------------------------------------------
 def paper_enemy(example: int, t: np.ndarray, heading_trig: bool = False) -> tuple[np.ndarray, ...]:
-    """Closed-form enemy of Example 1 (eq. 90) or 2 (eqs. 91-92, R14): ``x_d, y_d, phi_d, v_d, w_d``.
+    """Closed-form enemy of Example 1 (eq. 90) or 2 (eqs. 91-92, heading reconstructed):
+    ``x_d, y_d, phi_d, v_d, w_d``.
 
     With ``heading_trig`` also ``cos phi_d, sin phi_d`` (equal to ``np.cos(phi_d)``,
     ``np.sin(phi_d)``; Example 1's position already evaluates them).
@@ -153,7 +172,8 @@ def paper_enemy(example: int, t: np.ndarray, heading_trig: bool = False) -> tupl
 
 
 def offpaper_velocity(kind: str, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(v_d, w_d)`` of the off-paper generators of spec §2.3 at times ``t``."""
+    """``(v_d, w_d)`` of the off-paper generators of docs/tasks/dislodging.md, "Departures from the paper" at
+    times ``t``."""
     t = np.asarray(t, dtype=float)
     if kind == "line":
         return np.full_like(t, 2.0), np.zeros_like(t)
@@ -184,7 +204,7 @@ def arc_step(pose: np.ndarray, v: np.ndarray, w: np.ndarray, h: float) -> np.nda
 
 # ---- the envelopes and the starts --------------------------------------------------------
 def ppf_bounds(t: np.ndarray, rate: float, out: np.ndarray | None = None) -> np.ndarray:
-    """``(B1v, B2v, B1w, B2w)(t) = (B(0) - B(inf)) e^{-mu t} + B(inf)`` of eq. 14 (R6),
+    """``(B1v, B2v, B1w, B2w)(t) = (B(0) - B(inf)) e^{-mu t} + B(inf)`` of eq. 14 (orientation reconstructed),
     ``(E, 4)``; written into ``out`` when given."""
     decay = np.exp(-rate * np.asarray(t, dtype=float))
     # bound by bound, each a row over the envs (one long inner loop, not four-element ones)
@@ -194,7 +214,8 @@ def ppf_bounds(t: np.ndarray, rate: float, out: np.ndarray | None = None) -> np.
 
 
 def random_initial_state(rng: np.random.Generator, enemy_pose: np.ndarray) -> np.ndarray:
-    """Spec §8.5: ``e_v ~ U(0.7, 1.7)``, ``e_w ~ U(-0.8, 0.8)``, ``phi ~ U(-pi, pi)``,
+    """docs/tasks/dislodging.md, "Gymnasium defaults": ``e_v ~ U(0.7, 1.7)``, ``e_w ~ U(-0.8, 0.8)``, ``phi ~
+    U(-pi, pi)``,
     ``v ~ U(0, 3)``, ``w ~ U(-1, 1)``; robot at ``p_d - e_v (cos, sin)(phi + e_w)``."""
     return random_initial_states([rng], enemy_pose)[0]
 

@@ -1,8 +1,8 @@
 """Leader-following of unicycles under sampled-data (zero-order-hold) state feedback.
 
-Paper: "Sampled-Data MPC for Leader-Following of Multi-Mobile Robot System"
-(``shared/papers/000_aed8a97ffd160acf.txt``); cleaned-up equations in
-``shared/papers/leader_following.md`` (the "spec").
+Paper: "Sampled-Data MPC for Leader-Following of Multi-Mobile Robot System" The environment's documentation,
+with the equations and every departure from the paper, is docs/tasks/leader_following.md (the sections named
+in quotes below are that page's).
 
 A scripted leader drives the reference ``(v_r, w_r(t))``; each follower ``i`` keeps the
 leader at the pose ``l_i = (l_x, l_y, l_theta)`` seen from its own body frame. The
@@ -14,18 +14,18 @@ Plant (eq. 1), followers and leader::
 
     x' = v cos(theta),  y' = v sin(theta),  theta' = w
 
-Error (eqs. 2, 9; spec §2, §4): the leader's pose in follower ``i``'s frame, minus the
-offset, angle wrapped to ``(-pi, pi]``::
+Error (eqs. 2, 9; "State and dynamics" and "Departures from the paper"): the leader's pose in follower ``i``'s
+frame, minus the offset, angle wrapped to ``(-pi, pi]``::
 
     e_i = R(theta_i)^T (p_r - p_i),  theta_e = theta_r - theta_i
     X_i = (x_e - l_x, y_e - l_y, wrap(theta_e - l_theta))
 
-Command (eqs. 4-8, spec §3.4): ``v_i = v_hat_i + U_1``, ``w_i = w_hat + U_2`` with
-``U = (U_1, U_2)`` the deviation chosen by the agent, held over ``[t_k, t_{k+1})``;
-``w_hat = w_r(t_k)``, ``v_hat_i = v_r`` (paper, ``feedforward=False``) or
-``v_r cos(l_theta) + w_r(t_k) l_y`` (``feedforward=True``, spec §4; identical to the
-paper's for ``l = 0``). With ``B = [[-1, 0], [0, 0], [0, -1]]`` the paper's gain is used
-as ``U = K X`` (no minus sign).
+Command (eqs. 4-8, "The paper's controller"): ``v_i = v_hat_i + U_1``, ``w_i =
+w_hat + U_2`` with ``U = (U_1, U_2)`` the deviation chosen by the agent, held over ``[t_k, t_{k+1})``; ``w_hat
+= w_r(t_k)``, ``v_hat_i = v_r`` (paper, ``feedforward=False``) or ``v_r cos(l_theta) + w_r(t_k) l_y``
+(``feedforward=True``, "Departures from the paper"; identical to the paper's
+for ``l = 0``). With ``B = [[-1, 0], [0, 0], [0, -1]]`` the paper's gain is used as ``U = K X`` (no minus
+sign).
 
 Agents ``follower_0 ... follower_{n-1}`` (``follower_k`` is the paper's follower ``k+1``).
 
@@ -56,29 +56,27 @@ field      width  meaning
 ``age``    1      time since the last sample [s], in ``[0, h_max]``
 =========  =====  ====================================================================
 
-Action of follower ``i``: the deviation ``U`` in ``[-1, 1]^2``, mapped linearly onto the
-input box ``[-u_max, u_max]`` (default ``0.3, 0.3``: the paper's saturation, spec §9.1);
-out-of-range actions are clipped (saturation is the action space). Only the action
-sent at a sampling instant (``fresh = 1``) is used.
+Action of follower ``i``: the deviation ``U`` in ``[-1, 1]^2``, mapped linearly onto the input box
+``[-u_max, u_max]`` (default ``0.3, 0.3``: the paper's saturation, "The paper's case"); out-of-range actions
+are clipped (saturation is the action space). Only the action sent at a sampling instant (``fresh = 1``) is
+used.
 
 Reward of follower ``i`` per step: minus the stage cost of eq. 14 over the step
 (``Q = I_3``, ``R = I_2``), integrated with the plant by RK4 from the continuous error::
 
     r_i = -int_t^{t+dt} ( X_i(s)^T X_i(s) + U_i^T U_i ) ds
 
-Per-step metrics (flat ``infos[agent][name]`` floats, spec §10), from the current (not
-sampled) state: ``formation_error`` (``||X_i(t)||``), ``position_error`` (m),
-``heading_error`` (rad), ``min_distance`` (to the nearest other robot, leader
-included, m), ``fresh`` (1 at a sampling instant). At the last step
-``infos[agent]["episode_summary"]`` holds the episode summary: final and time-averaged
-errors, ``formation_error_at`` 10/50/100 s, settling times (``||X|| <= 0.01`` and
-``<= 2 %`` of ``||X_i(0)||``), cost ``J`` (eq. 14), control effort, fraction of time
-saturated, max ``|U_j|``, steady-state error (mean ``||X_i||`` over the last 20 s),
-minimum distance and collisions (pairs ever closer than ``collision_distance``),
-``samples`` (samples each follower received) and the interval statistics.
+Per-step metrics (flat ``infos[agent][name]`` floats, "Metrics"), from the current (not sampled) state:
+``formation_error`` (``||X_i(t)||``), ``position_error`` (m), ``heading_error`` (rad), ``min_distance`` (to
+the nearest other robot, leader included, m), ``fresh`` (1 at a sampling instant). At the last step
+``infos[agent]["episode_summary"]`` holds the episode summary: final and time-averaged errors,
+``formation_error_at`` 10/50/100 s, settling times (``||X|| <= 0.01`` and ``<= 2 %`` of ``||X_i(0)||``), cost
+``J`` (eq. 14), control effort, fraction of time saturated, max ``|U_j|``, steady-state error (mean
+``||X_i||`` over the last 20 s), minimum distance and collisions (pairs ever closer than
+``collision_distance``), ``samples`` (samples each follower received) and the interval statistics.
 
-Termination: only a non-finite state. Truncation: ``episode_time`` (100 s, spec §6) or
-``max_cycles`` steps.
+Termination: only a non-finite state. Truncation: ``episode_time`` (100 s, "Departures from the paper")
+or ``max_cycles`` steps.
 
 Configuration (keywords of ``parallel_env``/``env``/``gymnasium.make``):
 
@@ -86,19 +84,23 @@ Configuration (keywords of ``parallel_env``/``env``/``gymnasium.make``):
 key                     default       meaning
 ======================  ============  ======================================================
 ``n_agents``            1             number of followers, >= 1 (the paper has one)
-``scenario``            "paper"       "paper": spec §9.1 (leader at the origin, heading 0;
+``scenario``            "paper"       "paper": "The paper's case" (leader at
+                                      the origin, heading 0;
                                       one follower at ``(-1, -1, 0)``, so ``X(0) = (1, 1, 0)``);
-                                      for ``n >= 2`` the spec §9.3 formation starts, further
+                                      for ``n >= 2`` "What the expert
+                                      achieves" formation starts, further
                                       followers 1 m behind their slot. "random": seeded
                                       random leader heading and follower poses around
                                       their slots
 ``offsets``             None          one ``(l_x, l_y, l_theta)`` per follower; None: zero
-                                      for one follower, else the spec §9.3 formation
+                                      for one follower, else "What the expert
+                                      achieves" formation
                                       ``(0, 0.5, 0)``, ``(0, -0.5, 0)``, then followers on the
                                       leader's path 0.5 m apart (lateral ``0.5 k`` to the
                                       right for a time-varying leader)
 ``correct_offsets``     False         replace an inconsistent ``l_theta`` by the consistent
-                                      one instead of raising (spec §4)
+                                      one instead of raising ("Departures from
+                                      the paper")
 ``feedforward``         True          ``v_hat_i = v_r cos(l_theta) + w_r l_y`` (False: the
                                       paper's ``v_hat = v_r``; equal for ``l = 0``)
 ``leader``              "constant"    "constant" ``w_r``, or "time_varying"
@@ -123,26 +125,23 @@ key                     default       meaning
 ``max_cycles``          None          episode length in steps (overrides ``episode_time``)
 ======================  ============  ======================================================
 
-**Offset consistency** (spec §4). ``X = 0`` is an equilibrium of the exact error
-dynamics (eq. 3) only if ``w_r l_x = v_r sin(l_theta)``; e.g. ``l = (0.5, 0, 0)`` behind a
-turning leader cannot be held by any controller. Inconsistent offsets raise a
-:class:`~mrenvs.ConfigError` naming the consistent heading
-``l_theta = arcsin(w_r l_x / v_r)``, or are corrected with ``correct_offsets=True``. For a
-time-varying ``w_r(t)`` the condition must hold at all times: only ``l_x = 0``,
-``l_theta = 0`` (pure lateral offsets) are consistent (:mod:`.leader_following_config`).
+**Offset consistency** ("Departures from the paper"). ``X = 0`` is an equilibrium of the exact error dynamics
+(eq. 3) only if ``w_r l_x = v_r sin(l_theta)``; e.g. ``l = (0.5, 0, 0)`` behind a turning leader cannot be
+held by any controller. Inconsistent offsets raise a :class:`~mrenvs.ConfigError` naming the consistent
+heading ``l_theta = arcsin(w_r l_x / v_r)``, or are corrected with ``correct_offsets=True``. For a
+time-varying ``w_r(t)`` the condition must hold at all times: only ``l_x = 0``, ``l_theta = 0`` (pure lateral
+offsets) are consistent (:mod:`.leader_following_config`).
 
-**Deviations from the spec.** (1) Random intervals are the spec's ``U(0, h_max]`` rounded
-up to the env-step grid (the agent can only act at step boundaries, so a sample inside a
-step could not be answered before the next boundary); with ``dt = 0.05`` that is
-uniform on 16 values. (2) The plant is integrated by RK4 (``substeps`` steps per control
-period) rather than in closed form; ``X = 0`` stays an exact equilibrium of the
-discretised plant. (3) ``feedforward`` defaults to True (the spec's default for
-formations; for the paper's ``l = 0`` it is the paper's law). (4) With
-``leader="time_varying"`` the leader's ``w_r(t)`` varies continuously while each follower
-holds ``w_hat = w_r(t_k)``, so a small residual remains (random h: ``||X(50)|| ~ 4e-4``).
-The spec's reference (``||X(50)|| = 6.6e-7``) holds the leader's ``w_r`` piecewise constant
-on the follower's sampling instants as well (its closed-form arcs need piecewise-constant
-inputs): doing that here gives ``6.8e-7``.
+**Departures** (docs/tasks/leader_following.md). (1) Random intervals are ``U(0, h_max]`` rounded up to the
+env-step grid (the agent can only act at step boundaries, so a sample inside a step could not be answered
+before the next boundary); with ``dt = 0.05`` that is uniform on 16 values. (2) The plant is integrated by RK4
+(``substeps`` steps per control period) rather than in closed form; ``X = 0`` stays an exact equilibrium of
+the discretised plant. (3) ``feedforward`` defaults to True (the default for formations; for the paper's
+``l = 0`` it is the paper's law). (4) With ``leader="time_varying"`` the leader's ``w_r(t)`` varies
+continuously while each follower holds ``w_hat = w_r(t_k)``, so a small residual remains (random h:
+``||X(50)|| ~ 4e-4``). The reference simulation (``||X(50)|| = 6.6e-7``) holds the leader's ``w_r`` piecewise
+constant on the follower's sampling instants as well (its closed-form arcs need piecewise-constant inputs):
+doing that here gives ``6.8e-7``.
 
 The paper's figures (Figs. 2-4) and the recorder of expert runs are in
 :mod:`baselines.reproduce.leader_following`.
@@ -173,6 +172,7 @@ from ..core.stats import (
 )
 from ..core.task import Task
 from ..core.trig import cos_sin
+from ..network.loss import make_loss
 from ..network.sampling import SamplingClock, ZeroOrderHold
 from ..robots import Unicycle
 from .leader_following_config import (  # noqa: F401  (re-exported: the task's public names)
@@ -183,14 +183,17 @@ from .leader_following_config import (  # noqa: F401  (re-exported: the task's p
     default_offsets,
     path_offset,
 )
+from .stress_keys import ObservationNoise, unicycle_input_gain
 
-#: The published gain, eq. 33 (spec §3.3: ``K_13 = -0.0906``).
+#: The published gain, eq. 33 (docs/tasks/leader_following.md, "Departures from the paper": ``K_13 =
+#: -0.0906``).
 K_PAPER = np.array([[0.6775, -0.1771, -0.0906], [-0.0880, 0.3650, 0.7873]])
 #: Input matrix of the LPV model, eq. 5.
 B_MATRIX = np.array([[-1.0, 0.0], [0.0, 0.0], [0.0, -1.0]])
-#: Half-width of the ``w_hat`` polytope (spec §3.1).
+#: Half-width of the ``w_hat`` polytope (docs/tasks/leader_following.md, "The paper's controller").
 W_TILDE = 0.03
-#: Spec §9.3 start poses of three followers (leader at the origin), and the paper's one.
+#: docs/tasks/leader_following.md, "What the expert achieves" start poses of three followers (leader at the
+#: origin), and the paper's one.
 FORMATION_STARTS = ((-0.5, -1.0, 0.0), (-0.5, 1.0, 0.0), (-1.5, 0.0, 0.0))
 PAPER_START = (-1.0, -1.0, 0.0)
 #: Observation saturation of the position error (m) and state bound of positions (m).
@@ -284,13 +287,15 @@ def formation_slots(leader: np.ndarray, offsets: np.ndarray) -> np.ndarray:
 
 
 def steady_speed(offsets: np.ndarray, v_r: float, w_r: float | np.ndarray) -> np.ndarray:
-    """``v_i* = v_r cos(l_theta) + w_r l_y`` (spec §4), the feed-forward ``v_hat_i``."""
+    """``v_i* = v_r cos(l_theta) + w_r l_y`` (docs/tasks/leader_following.md, "Departures from the paper"),
+    the feed-forward ``v_hat_i``."""
     return v_r * np.cos(offsets[..., 2]) + w_r * offsets[..., 1]
 
 
 @dataclasses.dataclass(frozen=True)
 class LeaderFollowingParams:
-    """Public parameters: what the paper's controller may know (spec §3, §6, §9.1).
+    """Public parameters: what the paper's controller may know (docs/tasks/leader_following.md, "The paper's
+    controller", "Departures from the paper" and "The paper's case").
 
     ``K`` is the published gain (eq. 33), ``B`` the input matrix (eq. 5), ``w_tilde``
     the polytope half-width, ``u_max`` the input box, ``h_max`` the (maximum) sampling
@@ -341,6 +346,7 @@ class LeaderFollowing(Task):
         self.x = {"leader": np.zeros((e, 3)), "pose": np.zeros((e, n, 3)), "cost": np.zeros((e, n))}
         self.clock = SamplingClock(e, n, self.step_dt, cfg.h_max, cfg.sampling, cfg.shared_clock)
         self.hold = ZeroOrderHold((e, n, 2))              # U, the held deviation
+        self._stress_setup(cfg, e, n)
         # the observation buffer: X_i(t_k) and (v_r, w_r)(t_k) latched at the samples,
         # the held U, fresh and age written after every step
         self.obs = OBS_LAYOUT.zeros(e, n)
@@ -364,6 +370,14 @@ class LeaderFollowing(Task):
             min_distance=Minimum(),
             collisions=Ever((n + 1, n + 1)),          # pairs ever closer than collision_distance
         )
+
+    def _stress_setup(self, cfg: LeaderFollowingConfig, e: int, n: int) -> None:
+        """The keys beyond the paper (:mod:`.stress_keys`): the plant's input gain (``plant_scale``),
+        the loss on the leader -> follower links (``message_loss``), the sensor noise."""
+        self._input_gain = unicycle_input_gain(cfg)
+        self.loss = make_loss(cfg.message_loss, e, n)  # edge k: leader -> follower k
+        self._since_delivery = np.zeros((e, n), dtype=np.int64)  # steps since a sample arrived
+        self.noise = ObservationNoise(cfg.obs_noise, OBS_LAYOUT, e, n)
 
     def _set_bounds(self, cfg: LeaderFollowingConfig) -> None:
         """``obs_low/high`` and ``state_low/high`` by field (positions, headings, inputs, ages)."""
@@ -410,6 +424,10 @@ class LeaderFollowing(Task):
     def reset(self, env_ids: np.ndarray, rngs: list[np.random.Generator]) -> None:
         env_ids = np.asarray(env_ids, dtype=np.int64)
         self.clock.reset(env_ids, rngs)  # spawns the sampling generators first
+        if self.loss is not None:  # then the channels' (the sample at t = 0 always arrives)
+            self.loss.reset(env_ids, rngs)
+            self._since_delivery[env_ids] = 0
+        self.noise.reset(env_ids, rngs)
         drawn = [self.initial_poses(rng) for rng in rngs]
         self.x["leader"][env_ids] = np.stack([d[0] for d in drawn])
         self.x["pose"][env_ids] = np.stack([d[1] for d in drawn])
@@ -428,7 +446,8 @@ class LeaderFollowing(Task):
 
     # ---- the leader, the network and the dynamics -------------------------
     def w_ref(self, t: np.ndarray) -> np.ndarray:
-        """``w_r(t)`` ``(E,)``: constant, or ``w_r + a sin(f t)`` (spec §5)."""
+        """``w_r(t)`` ``(E,)``: constant, or ``w_r + a sin(f t)`` (docs/tasks/leader_following.md, "Departures
+        from the paper")."""
         cfg = self.config
         t = np.asarray(t, dtype=float)
         if cfg.leader == "time_varying":
@@ -451,7 +470,9 @@ class LeaderFollowing(Task):
         """The observation's network fields: the held ``U``, ``fresh`` and the sample's age."""
         self.obs.U = self.hold.value
         self.obs.fresh = self.clock.fresh
-        self.obs.age = self.clock.age
+        # with message loss, the age of the last sample that arrived (the clock's counts from
+        # the last sampling instant, whether its sample arrived or not)
+        self.obs.age = self.clock.age if self.loss is None else self._since_delivery * self.step_dt
 
     def apply_action(self, action: np.ndarray) -> None:
         """Zero-order hold: the deviation sent at a sampling instant is latched and held."""
@@ -477,13 +498,19 @@ class LeaderFollowing(Task):
         X0, X1, X2 = ex - l[:, 0], ey - l[:, 1], wrap_angle(eth - l[:, 2])
         return {
             "leader": d_lead,
-            "pose": self.robot.derivative(x["pose"], self.u, trig),
+            "pose": self.robot.derivative(x["pose"], self.u if self._input_gain is None
+                                          else self.u * self._input_gain, trig),
             "cost": X0**2 + X1**2 + X2**2 + self._u_cost,   # eq. 14 stage cost (stage_cost)
         }
 
     def post_step(self) -> None:
         self._update_error()
-        self._take_samples(self.clock.advance())
+        fresh = self.clock.advance()
+        if self.loss is not None:  # a lost sample is no sample: X, the operating point and U stay held
+            fresh = self.clock.fresh = self.loss.transmit(fresh)
+            self._since_delivery = np.where(fresh, 0, self._since_delivery + 1)
+        self._take_samples(fresh)
+        self.noise.draw()
         self._observe_network()
         self._update_stats()
 
@@ -520,7 +547,7 @@ class LeaderFollowing(Task):
     # ---- observation, reward, metrics -----------------------------------
     def observe(self) -> np.ndarray:
         """The observation buffer, laid out by :data:`OBS_LAYOUT` (a view: copy it to keep it)."""
-        return self.obs.array
+        return self.noise.apply(self.obs.array)
 
     def reward(self) -> np.ndarray:
         return -self.x["cost"]
@@ -532,6 +559,8 @@ class LeaderFollowing(Task):
             "heading_error": np.abs(self.X[..., 2]),
             "min_distance": self._nearest,
             "fresh": self.clock.fresh.astype(float),
+            **({} if self.loss is None else
+               {"messages_lost": self.loss.lost_by_receiver(np.arange(self.n_agents), self.n_agents)}),
         }
 
     def summary(self, env_id: int) -> dict[str, Any]:

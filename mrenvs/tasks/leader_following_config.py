@@ -1,27 +1,43 @@
-"""leader_following: the configuration and the formation offsets (spec §4, §9.3).
+"""leader_following: the configuration and the formation offsets (docs/tasks/leader_following.md (sections
+named in quotes are that page's), "Departures from the paper" and "What the expert achieves").
 
-An offset ``l_i = (l_x, l_y, l_theta)`` is where follower ``i`` keeps the leader, seen
-from its own body frame. ``X = 0`` is an equilibrium of the exact error dynamics (eq. 3)
-only if ``w_r l_x = v_r sin(l_theta)`` (spec §4); for a time-varying ``w_r(t)`` only
-lateral offsets (``l_x = 0``, ``l_theta = 0``) are. :class:`LeaderFollowingConfig`
-rejects inconsistent offsets, naming the consistent heading, or corrects them
-(``correct_offsets=True``). The config keeps the values it was given; the normalised
-forms are :meth:`LeaderFollowingConfig.resolved_offsets` and
-:attr:`LeaderFollowingConfig.input_box`.
-"""
+An offset ``l_i = (l_x, l_y, l_theta)`` is where follower ``i`` keeps the leader, seen from its own body
+frame. ``X = 0`` is an equilibrium of the exact error dynamics (eq. 3) only if ``w_r l_x = v_r sin(l_theta)``
+("Departures from the paper"); for a time-varying ``w_r(t)`` only lateral offsets (``l_x = 0``,
+``l_theta = 0``) are. :class:`LeaderFollowingConfig` rejects inconsistent offsets, naming the consistent
+heading, or corrects them (``correct_offsets=True``). The config keeps the values it was given; the normalised
+forms are :meth:`LeaderFollowingConfig.resolved_offsets` and :attr:`LeaderFollowingConfig.input_box`. """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any
 
 import numpy as np
 
-from ..core.config import ConfigError, TaskConfig, check_choice, check_int, check_positive
+from ..core.config import (
+    MAX_AGENTS,
+    MAX_MAGNITUDE,
+    ConfigError,
+    TaskConfig,
+    check_choice,
+    check_flag,
+    check_int,
+    check_nonnegative,
+    check_number,
+    check_positive,
+    is_number,
+)
+from ..network.loss import loss_spec
 from ..network.sampling import grid_steps
+from .stress_keys import check_obs_noise, check_plant_scale
 
-#: Spec §9.3 formation: offsets of three followers, as printed (rounded). The defaults use
+#: The plant parameters ``plant_scale`` may scale (the followers are unicycles driven by two
+#: wheels): ``wheel_radius`` (v and w scale with it), ``axle_length`` (w scales with its inverse).
+PLANT_PARAMETERS = ("wheel_radius", "axle_length")
+
+#: docs/tasks/leader_following.md, "What the expert achieves" formation: offsets of three followers, as
+#: printed (rounded). The defaults use
 #: the third one unrounded (:func:`path_offset`).
 FORMATION_OFFSETS = ((0.0, 0.5, 0.0), (0.0, -0.5, 0.0), (0.4794, 0.1224, 0.5))
 #: Tolerance of the consistency check ``|sin(l_theta) - w_r l_x / v_r|``.
@@ -31,7 +47,8 @@ Offset = tuple[float, float, float]
 
 
 def consistent_heading(l_x: float, v_r: float, w_r: float) -> float | None:
-    """``l_theta = arcsin(w_r l_x / v_r)`` (spec §4), or None when ``|w_r l_x / v_r| > 1``."""
+    """``l_theta = arcsin(w_r l_x / v_r)`` (docs/tasks/leader_following.md, "Departures from the paper"), or
+    None when ``|w_r l_x / v_r| > 1``."""
     s = w_r * l_x / v_r
     return None if abs(s) > 1.0 else float(np.arcsin(s))
 
@@ -46,7 +63,8 @@ def path_offset(arc: float, v_r: float, w_r: float) -> Offset:
 
 
 def default_offsets(n: int, v_r: float, w_r: float, time_varying: bool) -> tuple[Offset, ...]:
-    """Default formation: zero for one follower; for ``n >= 2`` the spec §9.3 formation
+    """Default formation: zero for one follower; for ``n >= 2`` docs/tasks/leader_following.md, "What the
+    expert achieves" formation
     ``(0, 0.5, 0)``, ``(0, -0.5, 0)``, then followers on the leader's path 0.5 m apart
     (lateral, ``0.5 k`` to the right, for a time-varying leader)."""
     if n == 1:
@@ -55,7 +73,7 @@ def default_offsets(n: int, v_r: float, w_r: float, time_varying: bool) -> tuple
     for k in range(2, n):
         if time_varying:
             out.append((0.0, 0.5 * k, 0.0))
-        else:  # k = 2: the spec's (0.4794, 0.1224, 0.5), unrounded, for v_r = w_r = 0.2
+        else:  # k = 2: the documented (0.4794, 0.1224, 0.5), unrounded, for v_r = w_r = 0.2
             out.append(path_offset(0.5 * (k - 1), v_r, w_r))
     return tuple(out[:n])
 
@@ -78,20 +96,20 @@ def as_offsets(value: Any) -> tuple[Offset, ...]:
 
 def as_input_box(value: Any) -> tuple[float, float]:
     """``u_max`` as the pair ``(u_1, u_2)`` (one number: both), or :class:`ConfigError`."""
+    given = value
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         value = (value, value)
-    try:
-        box = tuple(float(v) for v in value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"u_max must be two numbers > 0, got {value!r}") from None
-    if len(box) != 2 or not all(math.isfinite(v) and v > 0 for v in box):
-        raise ConfigError(f"u_max must be two finite numbers > 0, got {value!r}")
-    return box[0], box[1]
+    if not (isinstance(value, (tuple, list)) and len(value) == 2
+            and all(is_number(v) and 0 < v <= MAX_MAGNITUDE for v in value)):
+        raise ConfigError(f"u_max must be a number or a pair of finite numbers in (0, {MAX_MAGNITUDE:g}], "
+                          f"got {given!r}")
+    return float(value[0]), float(value[1])
 
 
 def offset_problem(i: int, offset: Offset, v_r: float, w_r: float,
                    time_varying: bool) -> tuple[str, float | None] | None:
-    """Why follower ``i``'s offset is inconsistent (spec §4) and the consistent heading
+    """Why follower ``i``'s offset is inconsistent (docs/tasks/leader_following.md, "Departures from the
+    paper") and the consistent heading
     (None: no heading makes it consistent), or None when it is consistent."""
     lx, ly, lth = offset
     name = f"follower_{i}: l = ({lx:g}, {ly:g}, {lth:g})"
@@ -132,6 +150,10 @@ class LeaderFollowingConfig(TaskConfig):
     u_max: Any = (0.3, 0.3)
     collision_distance: float = 0.2
     substeps: int = 1
+    # beyond the paper (mrenvs.stress): plant mismatch, sensor noise, lost samples
+    plant_scale: Any = None
+    obs_noise: Any = None
+    message_loss: Any = None
 
     @property
     def time_varying(self) -> bool:
@@ -170,26 +192,24 @@ class LeaderFollowingConfig(TaskConfig):
 
     def validate(self) -> None:
         super().validate()
-        check_int(self, "n_agents", 1)
+        check_int(self, "n_agents", 1, MAX_AGENTS)
         check_choice(self, "scenario", ("paper", "random"))
         check_choice(self, "leader", ("constant", "time_varying"))
         check_choice(self, "sampling", ("periodic", "random"))
-        for name in ("correct_offsets", "feedforward", "shared_clock"):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"{name} must be True or False, got {getattr(self, name)!r}")
-        check_positive(self, "v_r", "h_max", "collision_distance")
-        for name in ("w_r", "w_amplitude", "w_frequency"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
-                raise ConfigError(f"{name} must be a finite number, got {value!r}")
-        if self.w_amplitude < 0 or self.w_frequency < 0:
-            raise ConfigError("w_amplitude and w_frequency must be >= 0")
+        check_flag(self, "correct_offsets", "feedforward", "shared_clock")
+        check_positive(self, "v_r", "collision_distance")
+        check_positive(self, "h_max", high=3600.0)
+        check_number(self, "w_r", -MAX_MAGNITUDE)
+        check_nonnegative(self, "w_amplitude", "w_frequency")
         as_input_box(self.u_max)
         try:  # sampling instants lie on the env-step grid
             grid_steps(self.h_max, self.step_dt)
         except ValueError as err:
             raise ConfigError(str(err)) from None
         self._validate_offsets()
+        check_plant_scale(self, PLANT_PARAMETERS)
+        check_obs_noise(self)
+        loss_spec(self.message_loss)
 
     def _validate_offsets(self) -> None:
         offsets = self.given_offsets()
@@ -198,7 +218,7 @@ class LeaderFollowingConfig(TaskConfig):
                               f"n_agents = {self.n_agents}, got {len(offsets)} offsets")
         problems = self.offset_problems()
         if problems and not self.correct_offsets:
-            raise ConfigError("inconsistent formation offsets (spec §4: X = 0 is an equilibrium only "
+            raise ConfigError("inconsistent formation offsets (X = 0 is an equilibrium only "
                               "if w_r l_x = v_r sin(l_theta)): " + "; ".join(p for _, p, _ in problems)
                               + ". Pass correct_offsets=True to use the consistent heading.")
         bad = [p for _, p, h in problems if h is None]

@@ -1,65 +1,63 @@
 """Prescribed-time H-infinity consensus of four two-link arms over a switching directed graph,
 with hysteresis-quantized torques.
 
-Paper: "Observer-Based Adaptive Prescribed-Time H-infinity Coordinated Control for Multiple
-Robot Manipulators With Prescribed Performance and Input Quantization"
-(``shared/papers/001_11b9286e657e4bd8.txt``); cleaned-up equations in
-``shared/papers/manipulator_consensus.md`` (the "spec", section numbers ``§``).
+Paper: "Observer-Based Adaptive Prescribed-Time H-infinity Coordinated Control for Multiple Robot Manipulators
+With Prescribed Performance and Input Quantization" The environment's documentation, with the equations and
+every departure from the paper, is docs/tasks/manipulator_consensus.md (the sections named in quotes below are
+that page's).
 
 Four follower arms ``arm_1 ... arm_4`` (the agents; the paper's followers 1..4) must track
 a leader arm ``x0(t)`` within the prescribed time ``T = 0.5 s`` and stay inside a
 performance funnel, while the directed graph switches every 10 s, a disturbance acts on
 every joint and every torque channel passes a hysteresis quantizer.
 
-Follower plant (eqs. 1, 53, Table 1; :func:`mrenvs.robots.two_link_arm`, C21 with
-``q1'``, spec §2)::
+Follower plant (eqs. 1, 53, Table 1; :func:`mrenvs.robots.two_link_arm`, C21 with ``q1'``, "State and
+dynamics")::
 
     M(q_i) q_i'' + C(q_i, q_i') q_i' + G(q_i) = Q(u_i) + tau_d(t)
 
-Leader (eq. 54, spec §3): ``x0 = [sin(t/2), 2 cos(t/2)]``, ``v0 = x0'``, ``a0 = x0''``
-(a reference generator, not an agent). Disturbance (eq. 55, spec §4), the same on every
-follower: ``tau_d = [1 + 0.5 sin(t/2), 0.5 + 0.5 cos(t/2)]`` N m.
+Leader (eq. 54, "State and dynamics"): ``x0 = [sin(t/2), 2 cos(t/2)]``, ``v0 = x0'``, ``a0 = x0''`` (a
+reference generator, not an agent). Disturbance (eq. 55, "State and dynamics"), the same on every follower:
+``tau_d = [1 + 0.5 sin(t/2), 0.5 + 0.5 cos(t/2)]`` N m.
 
-The environment owns the network (spec §6, §8, §12):
+The environment owns the network ("Departures from the paper", "The paper's controller" and "State and
+dynamics"):
 
-* **graphs** - ``a_ij > 0``: follower ``i`` receives follower ``j``; ``b_i > 0``: follower
-  ``i`` receives the leader. Default: ``G_a`` (chain ``0->1->2->3->4``) on
-  ``[0, 10)`` s mod 20 and ``G_b`` (``0->2, 0->3, 2->1, 1->4, 3->4``) on ``[10, 20)``
-  (the paper's Fig. 4 is missing; spec §6 [Chosen]). ``graphs`` replaces the sequence;
-  every graph must contain a directed spanning tree rooted at the leader
-  (:mod:`mrenvs.network.graphs`), otherwise the config is rejected. The graph in force
-  at the start of a control period is held over it.
-* **estimation layer** (``observer="prescribed_time"``) - the paper's leader
-  differentiator (eq. 12, one shared copy fed by the leader angle, linear exponents,
-  spec §8.1) and distributed cascaded observer (eq. 11, spec §8.2): each follower's
-  estimate ``(x_hat_i, v_hat_i, a_hat_i)`` is driven only by its in-neighbours'
-  estimates under the current graph and, if pinned, by ``x0``, ``v0`` and ``z_a``. Its
-  gains use the capped time-scale ratio ``r_bar`` (below) of the env's ``h``, ``r_max``,
+* **graphs** - ``a_ij > 0``: follower ``i`` receives follower ``j``; ``b_i > 0``: follower ``i`` receives the
+  leader. Default: ``G_a`` (chain ``0->1->2->3->4``) on ``[0, 10)`` s mod 20 and ``G_b``
+  (``0->2, 0->3, 2->1, 1->4, 3->4``) on ``[10, 20)`` (the paper's Fig. 4 is missing; "Departures from the
+  paper" [Chosen]). ``graphs`` replaces the sequence; every graph must contain a directed spanning tree rooted
+  at the leader (:mod:`mrenvs.network.graphs`), otherwise the config is rejected. The graph in force at the
+  start of a control period is held over it.
+* **estimation layer** (``observer="prescribed_time"``) - the paper's leader differentiator (eq. 12, one
+  shared copy fed by the leader angle, linear exponents, "The paper's controller") and distributed cascaded
+  observer (eq. 11, "The paper's controller"): each follower's estimate ``(x_hat_i, v_hat_i, a_hat_i)`` is
+  driven only by its in-neighbours' estimates under the current graph and, if pinned, by ``x0``, ``v0`` and
+  ``z_a``. Its gains use the capped time-scale ratio ``r_bar`` (below) of the env's ``h``, ``r_max``,
   ``post_T``. ``observer="exact"`` gives every follower the true ``(x0, v0, a0)``.
-* **quantizer** - the hysteresis quantizer of eq. 6 (spec §12; ``Delta = 0.8``,
-  ``eps = 0.1 N m``, unbounded ladder) on every torque channel, held over the control
-  period (``quantizer=False``: ``Q(u) = u``).
+* **quantizer** - the hysteresis quantizer of eq. 6 ("State and dynamics"; ``Delta = 0.8``, ``eps = 0.1 N m``,
+  unbounded ladder) on every torque channel, held over the control period (``quantizer=False``: ``Q(u) = u``).
 
-Time-scale ratio (eqs. 2-3, spec §7)::
+Time-scale ratio (eqs. 2-3, "Departures from the paper")::
 
     r_bar(t) = min(h / (T - t), r_max)   t < T,     0 (post_T="paper") or r_max ("hold")   t >= T
 
-evaluated at the start of each control period. The printed ``h = 0.3`` is reconstructed
-as ``h = 3`` (the text requires ``h > 2``; with 0.3 the errors at ``T`` are
-2-3 orders of magnitude above Tables 2 and 4, spec §7).
+evaluated at the start of each control period. The printed ``h = 0.3`` is reconstructed as ``h = 3`` (the text
+requires ``h > 2``; with 0.3 the errors at ``T`` are 2-3 orders of magnitude above Tables 2 and 4, "Departures
+from the paper").
 
-Funnel (eqs. 15-19, reconstructed three-piece C^1 form, spec §10.1), per bound
+Funnel (eqs. 15-19, reconstructed three-piece C^1 form, "Departures from the paper"), per bound
 ``(eta_0, eta_inf)`` with ``D = eta_0 - eta_inf``::
 
     eta = eta_0 - Upsilon D (2 t_f/pi)(1 - cos(pi t/(2 t_f)))   t < t_f
     eta = eta(t_f) - Upsilon D (t - t_f)                         t_f <= t < t_s
     eta = eta_inf                                                t >= t_s
 
-constraining the neighbourhood error (eqs. 13-14, spec §9)
+constraining the neighbourhood error (eqs. 13-14, "The paper's controller")
 ``e_x,i = sum_j a_ij (q_i - q_j) + b_i (q_i - x0)`` to ``-eta_l < e_x < eta_u``.
 
-Initial state (spec §5, joint-major reading of the printed vector): ``q_1 = [0.13, -0.13]``,
-``q_2 = [1.7, -1.7]``, ``q_3 = [0.2, -0.2]``, ``q_4 = [2, -2]`` rad, ``q' = 0``.
+Initial state ("Departures from the paper", joint-major reading of the printed vector):
+``q_1 = [0.13, -0.13]``, ``q_2 = [1.7, -1.7]``, ``q_3 = [0.2, -0.2]``, ``q_4 = [2, -2]`` rad, ``q' = 0``.
 
 Observation of ``arm_i`` (float32, ``9 + 5 N + 14`` values, 43 for ``N = 4``), by the names
 of ``env.public.obs_layout`` (a :class:`~mrenvs.core.layout.Layout`:
@@ -86,10 +84,10 @@ columns (N=4)   name                   meaning
 
 Bounds (saturated): angles 1e3 rad, velocities 1e4 rad/s, estimates 1e4, ``t`` 1e6 s.
 
-Action of ``arm_i``: the joint torques ``u_i`` before quantization, normalised to
-``[-1, 1]`` and mapped onto ``[-torque_limit, torque_limit]`` (default 2e3 N m, above the
-expert's 1.5e3 N m peak at ``t = 0``, spec §19); out-of-range actions are clipped, and
-periods with a command at the bound are counted (``clipped_fraction``).
+Action of ``arm_i``: the joint torques ``u_i`` before quantization, normalised to ``[-1, 1]`` and mapped onto
+``[-torque_limit, torque_limit]`` (default 2e3 N m, above the expert's 1.5e3 N m peak at ``t = 0``,
+"Observation, action, reward"); out-of-range actions are clipped, and periods with a command at the bound are
+counted (``clipped_fraction``).
 
 Time (the core's, :mod:`mrenvs.core.sim`): the control period is ``dt = 1 ms``; with
 ``action_repeat = k`` an env step holds the action over ``k`` control periods. Each
@@ -100,7 +98,7 @@ its start (``Q(u)``, the graph, ``r_bar``), the core integrates
 at its end and adds the period's reward, cost and statistics (per control period, from
 ``t = 0``).
 
-Reward of ``arm_i`` per env step (spec §19), summed over its control periods::
+Reward of ``arm_i`` per env step ("Observation, action, reward"), summed over its control periods::
 
     -( sum_k e_x,ik^2 + velocity_weight sum_k e_v,ik^2 + effort_weight |Q(u_i)|^2
        + funnel_penalty [e_x,i outside the funnel] ) * dt
@@ -114,25 +112,22 @@ Per-step metrics (flat ``infos[agent][name]`` floats):
 (``|e_x,i|``), ``funnel_margin`` (min over joints of ``1 - |e_x|/eta``), ``torque``
 (``|Q(u_i)|``, N m), ``observer_error`` (``|x_hat_i - x0|``).
 
-Episode summary (``infos[agent]["episode_summary"]``, spec §17): ``error_at_T``, ``error_at_1s``,
-``error_at_5s`` (max over followers and joints of ``|q - x0|``; ``None`` if the episode
-is shorter) with per-channel signed lists (``tracking_error_at_T`` ... ``[follower][joint]``),
-the same for velocities and ``e_x``; ``rms_error_after_T`` (RMS of ``q - x0`` over
-``[T, t_end]``, max over channels) and ``rms_error_after_1s``, ``max_error_after_1s``,
-``rms_velocity_error_after_1s``, ``consensus_rms_after_1s``; ``funnel_violations``
-(control periods with some ``e_x`` outside the funnel, samples from ``t = 0``),
-``funnel_violation_fraction``, ``min_funnel_margin``; ``control_effort`` and
-``control_effort_after_1s`` (``int |Q(u_i)|^2 dt`` per follower), ``peak_torque``,
-``peak_torque_after_1s``, ``peak_command`` (``|u|`` before quantization),
-``clipped_fraction``; ``quantizer_switch_rate`` (changes of ``Q`` per channel per second
-over ``[1, t_end]``, mean over channels) and ``dead_zone_fraction``;
-``observer_error_at_T``, ``observer_acc_rms``; ``graph_switches``; ``blow_up``. They are
-computed from one :class:`~mrenvs.core.stats.EpisodeStats` per batch
-(:func:`episode_statistics`, updated every control period), frozen for an env whose
-episode blew up.
+Episode summary (``infos[agent]["episode_summary"]``, "Metrics"): ``error_at_T``, ``error_at_1s``,
+``error_at_5s`` (max over followers and joints of ``|q - x0|``; ``None`` if the episode is shorter) with
+per-channel signed lists (``tracking_error_at_T`` ... ``[follower][joint]``), the same for velocities and
+``e_x``; ``rms_error_after_T`` (RMS of ``q - x0`` over ``[T, t_end]``, max over channels) and
+``rms_error_after_1s``, ``max_error_after_1s``, ``rms_velocity_error_after_1s``, ``consensus_rms_after_1s``;
+``funnel_violations`` (control periods with some ``e_x`` outside the funnel, samples from ``t = 0``),
+``funnel_violation_fraction``, ``min_funnel_margin``; ``control_effort`` and ``control_effort_after_1s``
+(``int |Q(u_i)|^2 dt`` per follower), ``peak_torque``, ``peak_torque_after_1s``, ``peak_command`` (``|u|``
+before quantization), ``clipped_fraction``; ``quantizer_switch_rate`` (changes of ``Q`` per channel per second
+over ``[1, t_end]``, mean over channels) and ``dead_zone_fraction``; ``observer_error_at_T``,
+``observer_acc_rms``; ``graph_switches``; ``blow_up``. They are computed from one
+:class:`~mrenvs.core.stats.EpisodeStats` per batch (:func:`episode_statistics`, updated every control period),
+frozen for an env whose episode blew up.
 
-Termination: a blow-up (non-finite state or ``|q'| > 1e4`` rad/s, spec §17.8).
-Truncation: ``episode_time`` (30 s) or ``max_cycles`` env steps.
+Termination: a blow-up (non-finite state or ``|q'| > 1e4`` rad/s, "Metrics"). Truncation:
+``episode_time`` (30 s) or ``max_cycles`` env steps.
 
 Configuration (keywords of ``parallel_env``/``env``/``gymnasium.make``):
 
@@ -144,16 +139,20 @@ key                     default            meaning
 ``quantizer_delta``     0.8                ``Delta`` of eq. 6 (``0 < Delta < 1``)
 ``quantizer_eps``       0.1                dead zone / smallest level ``eps`` (N m)
 ``disturbance``         True               ``tau_d`` of eq. 55
-``gravity``             True               ``G(q)`` in the plant (False: a diagnostic, spec §7)
+``gravity``             True               ``G(q)`` in the plant (False: a diagnostic,
+                                           "Departures from the paper")
 ``graphs``              None               sequence of graphs ``(A, b)`` or ``{"A":, "b":}``
-                                           (``N x N``, ``N``); None: ``(G_a, G_b)`` of spec §6
+                                           (``N x N``, ``N``); None: ``(G_a, G_b)`` of
+                                           "Departures from the paper"
 ``switching_period``    10.0               seconds each graph is held
-``scenario``            "paper"            "paper": spec §5 (joint-major); "follower_major":
+``scenario``            "paper"            "paper": "Departures from the
+                                           paper" (joint-major); "follower_major":
                                            the other reading (use ``eta_l0 = eta_u0 = 4.5``);
                                            "random": ``x0(0) + U(-0.6, 0.6)`` rad, seeded
 ``torque_limit``        2000.0             action bound (N m)
 ``prescribed_time``     0.5                ``T`` (s), with ``t0 = 0``
-``h``                   3.0                exponent of ``mu`` (printed 0.3, spec §7)
+``h``                   3.0                exponent of ``mu`` (printed 0.3,
+                                           "Departures from the paper")
 ``r_max``               100.0              cap of ``r_bar`` (1/s)
 ``post_T``              "paper"            ``r_bar`` after ``T``: "paper" (0) or "hold" (r_max)
 ``eta_l0, eta_u0``      3.0, 3.0           funnel at ``t = 0`` (lower, upper)
@@ -170,24 +169,23 @@ key                     default            meaning
                                            ``episode_time / (dt action_repeat)``)
 ======================  =================  ===================================================
 
-Observer constants (spec §8, §14 [Chosen]): ``kx = kv = ka = 10``, ``rx = rv = ra = 2``;
-``delta1..4 = 20, 2, 100, 2``, ``partial = 0.5``; states start at ``x_hat = v_hat = a_hat = 0``,
-``z = (x0(0), v0(0), a0(0))``.
+Observer constants ("The paper's controller" and "The paper's case" [Chosen]): ``kx = kv = ka = 10``,
+``rx = rv = ra = 2``; ``delta1..4 = 20, 2, 100, 2``, ``partial = 0.5``; states start at
+``x_hat = v_hat = a_hat = 0``, ``z = (x0(0), v0(0), a0(0))``.
 
-Measured with the PTH expert at the defaults (expert forward Euler at 1 ms, plant and
-estimation layer RK4 at 1 ms: the spec's "env-style" case of §16, reference in brackets):
-``max |q - x0|`` at ``T`` 4.7e-3 rad (4.7e-3), at 1 s 0.98 (0.98), at 5 s 0.18 (0.17);
-RMS over ``[1, 30]`` 0.386 (0.38); peak torque 1.47e3 N m (1.5e3); min funnel margin 0.29
-at ``t = 0`` and no violation; 22 quantizer switches per channel per second (23);
-``max |e|`` on ``[10, 11)`` 0.19 (0.19). Hold mode: 1.4e-3 at 1 s, 9.9e-4 at 5 s, RMS
-9.1e-4 (9.1e-4), 260 switches/s (258). PD + computed torque: 0.52 at ``T`` (0.52),
-RMS 0.036 (0.037). Printed ``h = 0.3``: 2.6 rad at ``T`` with funnel violations.
+Measured with the PTH expert at the defaults (expert forward Euler at 1 ms, plant and estimation layer RK4 at
+1 ms: the reference simulation's "env-style" case of "What the expert
+achieves", reference in brackets): ``max |q - x0|`` at ``T`` 4.7e-3 rad (4.7e-3), at 1 s 0.98 (0.98), at 5 s
+0.18 (0.17); RMS over ``[1, 30]`` 0.386 (0.38); peak torque 1.47e3 N m (1.5e3); min funnel margin 0.29 at ``t
+= 0`` and no violation; 22 quantizer switches per channel per second (23); ``max |e|`` on ``[10, 11)`` 0.19
+(0.19). Hold mode: 1.4e-3 at 1 s, 9.9e-4 at 5 s, RMS 9.1e-4 (9.1e-4), 260 switches/s (258). PD + computed
+torque: 0.52 at ``T`` (0.52), RMS 0.036 (0.037). Printed ``h = 0.3``: 2.6 rad at ``T`` with funnel violations.
 
-Notes and choices beyond the spec:
+Notes and choices beyond the paper (docs/tasks/manipulator_consensus.md):
 
-* The errors at ``T`` double along the chain on joint 2 and for the per-follower maximum
-  (ratios 2.3, 2.3, 2.6); on joint 1 follower 4 is smaller than follower 3, as in the
-  spec's own reference (§16: -7.1e-4, -4.3e-4), unlike Table 2.
+* The errors at ``T`` double along the chain on joint 2 and for the per-follower maximum (ratios 2.3, 2.3,
+  2.6); on joint 1 follower 4 is smaller than follower 3, as in the reference simulation ("What the expert
+  achieves": -7.1e-4, -4.3e-4), unlike Table 2.
 * ``post_T`` of the env governs only the estimation layer's gains (the expert has its own
   ``post_T``); the hold-mode reference numbers are reproduced with the env in "paper" mode.
 * ``graph_switches`` counts changes of the graph between consecutive control periods.
@@ -210,9 +208,10 @@ from ..core.task import Task
 from ..core.trig import cos_sin
 from ..core.validation import finite_or_replaced
 from ..network.graphs import DisagreementOperator
+from ..network.loss import HeldMessages, make_loss
 from ..network.quantizers import HysteresisQuantizer
 from ..robots import two_link_arm
-from .manipulator_consensus_config import ManipulatorConsensusConfig, ManipulatorConsensusParams
+from .manipulator_consensus_config import ManipulatorConsensusConfig, ManipulatorConsensusParams, plant_arm
 from .manipulator_consensus_paper import (
     DIFFERENTIATOR,
     GRAPH_A,
@@ -226,16 +225,18 @@ from .manipulator_consensus_paper import (
     paper_graphs,
     time_scale_ratio,
 )
+from .stress_keys import ObservationNoise
 
 #: saturation bounds of observations and states
 ANGLE_BOUND, VELOCITY_BOUND, ESTIMATE_BOUND, TIME_BOUND = 1e3, 1e4, 1e4, 1e6
-#: a blow-up ends the episode (spec §17.8)
+#: a blow-up ends the episode (docs/tasks/manipulator_consensus.md, "Metrics")
 BLOW_UP_VELOCITY = 1e4
 #: the arms are drawn side by side, this far apart (m)
 DRAW_SPACING = 4.5
 #: "at or after" a report time, robust to the rounding of ``periods * dt``
 TIME_TOLERANCE = 1e-9
-#: the summary's report times (spec §17): the prescribed time T, 1 s and 5 s
+#: the summary's report times (docs/tasks/manipulator_consensus.md, "Metrics"): the prescribed time T, 1 s
+#: and 5 s
 REPORT_LABELS = ("T", "1s", "5s")
 #: what a follower receives in slot ``j`` of its ``neighbours`` field
 NEIGHBOUR_SLOT = Layout(("q", 2), ("dq", 2))
@@ -284,7 +285,8 @@ class Sample:
 
 
 def episode_statistics(num_envs: int, n: int, dt: float, report_times: tuple[float, ...]) -> EpisodeStats:
-    """The statistics behind the episode summary (spec §17), per control period ``dt``."""
+    """The statistics behind the episode summary (docs/tasks/manipulator_consensus.md, "Metrics"), per control
+    period ``dt``."""
     ch = (n, 2)  # per follower and joint
     return EpisodeStats(
         num_envs, dt,
@@ -318,7 +320,8 @@ class ManipulatorConsensus(Task):
         self.network = config.network()
         n = self.network.n
         e = num_envs
-        self.arm = two_link_arm(g=9.81 if config.gravity else 0.0)
+        self.arm = two_link_arm(g=9.81 if config.gravity else 0.0)  # the model the expert knows
+        self.plant = self.arm if config.plant_scale is None else plant_arm(config, self.arm.g)
         self.agents = [f"arm_{k + 1}" for k in range(n)]
         self.params = ManipulatorConsensusParams.of(config, n, self.arm)
         lim = float(config.torque_limit)
@@ -352,6 +355,12 @@ class ManipulatorConsensus(Task):
         self._pinned = (net.b > 0).astype(float)[..., None]  # (K, N, 1)
         self._report_times = (config.prescribed_time, 1.0, 5.0)  # REPORT_LABELS
         self.stats = episode_statistics(e, n, self.dt, self._report_times)
+        # beyond the paper (.stress_keys): lost neighbour messages (edge i * n + j: follower j ->
+        # follower i; a receiver keeps the last states it got) and sensor noise
+        loss = make_loss(config.message_loss, e, n * n)
+        self.received = None if loss is None else HeldMessages(loss, (e, n, NEIGHBOUR_SLOT.width * n),
+                                                               NEIGHBOUR_SLOT.width)
+        self.noise = ObservationNoise(config.obs_noise, self.obs_layout, e, n)
 
     def _bounds(self, n: int) -> None:
         cfg = self.config
@@ -375,7 +384,8 @@ class ManipulatorConsensus(Task):
 
     # ---- reset ---------------------------------------------------------------
     def initial_angles(self, rng: np.random.Generator) -> np.ndarray:
-        """``q(0)`` ``(N, 2)`` of the configured scenario (spec §5)."""
+        """``q(0)`` ``(N, 2)`` of the configured scenario (docs/tasks/manipulator_consensus.md, "Departures
+        from the paper")."""
         scenario = self.config.scenario
         if scenario == "paper":
             return Q0_JOINT_MAJOR.copy()
@@ -402,6 +412,9 @@ class ManipulatorConsensus(Task):
         rows = np.zeros(self.num_envs, dtype=bool)
         rows[env_ids] = True
         self._measure(rows)
+        if self.received is not None:
+            self.received.reset(env_ids, rngs, self._sent_states()[env_ids])
+        self.noise.reset(env_ids, rngs)
 
     # ---- one env step: action, control periods, measurement -----------------------
     def apply_action(self, action: np.ndarray) -> None:
@@ -444,7 +457,7 @@ class ManipulatorConsensus(Task):
         with np.errstate(all="ignore"):
             trig = cos_sin(0.5 * t)  # eqs. 54-55 share them
             tau = held.torque + disturbance(t, trig)[:, None, :] if self.config.disturbance else held.torque
-            out = {"q": dq, "dq": self.arm.forward_dynamics(q, dq, tau)}
+            out = {"q": dq, "dq": self.plant.forward_dynamics(q, dq, tau)}
             if self.exact:
                 return out
             laplacian, r = held.laplacian, held.r[:, None]
@@ -462,7 +475,8 @@ class ManipulatorConsensus(Task):
         return out
 
     def after_period(self) -> None:
-        """Measure at the period's end; add its reward and cost (spec §19) to the env step's."""
+        """Measure at the period's end; add its reward and cost (docs/tasks/manipulator_consensus.md,
+        "Observation, action, reward") to the env step's."""
         with np.errstate(all="ignore"):
             s = self._measure(None)
             cfg = self.config
@@ -554,7 +568,8 @@ class ManipulatorConsensus(Task):
         states = self._states
         states.q = q
         states.dq = dq
-        np.multiply(states.array.reshape(len(q), 1, -1), self._neighbour_masks[s.graph], out=f.neighbours)
+        sent = states.array.reshape(len(q), 1, -1) if self.received is None else self.received.value
+        np.multiply(sent, self._neighbour_masks[s.graph], out=f.neighbours)
         pinned = self._pinned[s.graph]  # (x0, v0) only if b_i > 0
         f.x0 = s.x0[:, None]
         f.x0 *= pinned
@@ -566,7 +581,19 @@ class ManipulatorConsensus(Task):
         f.eta_l, f.eta_u = s.eta_l[:, None], s.eta_u[:, None]
         f.deta_l, f.deta_u = s.deta_l[:, None], s.deta_u[:, None]
         f.torque = self.u
-        return finite_or_replaced(self._obs, nan=0.0, posinf=TIME_BOUND, neginf=-TIME_BOUND)
+        return self.noise.apply(finite_or_replaced(self._obs, nan=0.0, posinf=TIME_BOUND, neginf=-TIME_BOUND))
+
+    def post_step(self) -> None:
+        """Follower ``j``'s ``(q_j, q_j')`` reaches follower ``i`` where ``a_ij > 0`` unless lost
+        (``message_loss``); the sensor noise of the new instant."""
+        if self.received is not None:
+            self.received.send(self._sent_states(), self.network.A[self.sample.graph] > 0)
+        self.noise.draw()
+
+    def _sent_states(self) -> np.ndarray:
+        states = self._states
+        states.q, states.dq = self.x["q"], self.x["dq"]
+        return states.array.reshape(self.num_envs, 1, -1)
 
     def reward(self) -> np.ndarray:
         return finite_or_replaced(self._reward.copy(), nan=-1e6, neginf=-1e6)
@@ -586,6 +613,8 @@ class ManipulatorConsensus(Task):
             "funnel_margin": reduce_short_axis(np.minimum, s.margin, -1),
             "torque": np.sqrt(reduce_short_axis(np.add, self.u * self.u, -1)),
             "observer_error": reduce_short_axis(np.maximum, np.abs(s.x_hat - s.x0[:, None]), -1),
+            **({} if self.received is None else {"messages_lost": self.received.loss.lost.reshape(
+                self.num_envs, self.n_agents, -1).sum(-1) * 1.0}),
         }
 
     def summary(self, env_id: int) -> dict[str, Any]:

@@ -12,10 +12,34 @@ import dataclasses
 import math
 from typing import Any
 
-from ..core.config import ConfigError, TaskConfig, check_choice, check_positive
+from ..core.config import (
+    ConfigError,
+    TaskConfig,
+    check_choice,
+    check_flag,
+    check_nonnegative,
+    check_number,
+    check_positive,
+)
 from ..network.graphs import GraphError, LeaderGraph, SwitchingGraph
+from ..network.loss import loss_spec
 from ..robots import PlanarArm
+from ..robots.arm import two_link_arm
 from .manipulator_consensus_paper import paper_graphs
+from .stress_keys import check_obs_noise, check_plant_scale, plant_factor
+
+#: The plant parameters ``plant_scale`` may scale (eq. 53, Table 1): the link ``mass`` es
+#: ``m1, m2``, the link ``inertia`` s ``J1, J2``, the link ``length`` s ``l1, l2``.
+PLANT_PARAMETERS = ("mass", "inertia", "length")
+
+
+def plant_arm(config: Any, g: float) -> PlanarArm:
+    """The simulated follower arm: :func:`~mrenvs.robots.arm.two_link_arm` with Table 1's
+    values scaled by ``config.plant_scale`` (the expert's model, ``public.params.arm``, keeps
+    them)."""
+    m, j, length = (plant_factor(config, k) for k in PLANT_PARAMETERS)
+    return two_link_arm(m1=0.96 * m, m2=1.15 * m, l1=1.0 * length, l2=0.95 * length, J1=0.21 * j,
+                        J2=0.4 * j, g=g)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -46,51 +70,60 @@ class ManipulatorConsensusConfig(TaskConfig):
     dt: float = 1e-3
     substeps: int = 1
     episode_time: float | None = 30.0
+    # beyond the paper (mrenvs.stress): plant mismatch, sensor noise, lost neighbour messages,
+    # graph sequences without the paper's connectivity
+    plant_scale: Any = None
+    obs_noise: Any = None
+    message_loss: Any = None
+    require_spanning_tree: bool = True
 
     def validate(self) -> None:
         super().validate()
         check_choice(self, "observer", ("prescribed_time", "exact"))
         check_choice(self, "scenario", ("paper", "follower_major", "random"))
         check_choice(self, "post_T", ("paper", "hold"))
-        for name in ("quantizer", "disturbance", "gravity"):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"{name} must be True or False, got {getattr(self, name)!r}")
-        check_positive(self, "quantizer_eps", "switching_period", "torque_limit", "prescribed_time",
+        check_flag(self, "quantizer", "disturbance", "gravity", "require_spanning_tree")
+        check_plant_scale(self, PLANT_PARAMETERS)
+        check_obs_noise(self)
+        loss_spec(self.message_loss)
+        check_positive(self, "switching_period", "torque_limit", "prescribed_time",
                        "h", "r_max", "eta_l0", "eta_u0", "eta_linf", "eta_uinf", "upsilon", "t_f")
-        if not 0.0 < self.quantizer_delta < 1.0:
-            raise ConfigError(f"quantizer_delta must lie in (0, 1), got {self.quantizer_delta!r}")
+        # the quantizer's ladder of levels from eps up to 10 torque_limit (eq. 6): a Delta near 0
+        # or 1, or an eps far below the limit, would tabulate overflowing or millions of levels
+        check_number(self, "quantizer_delta", 0.01, 0.99)
+        check_number(self, "quantizer_eps", 1e-6, self.torque_limit,
+                     what="a finite number (N m, at most torque_limit)")
         for lo, hi in (("eta_linf", "eta_l0"), ("eta_uinf", "eta_u0")):
             if getattr(self, lo) > getattr(self, hi):
                 raise ConfigError(f"{lo} must be <= {hi} (the funnel shrinks), got "
                                   f"{getattr(self, lo)!r} > {getattr(self, hi)!r}")
         if self.upsilon > math.pi / (2.0 * self.t_f):
             raise ConfigError(f"upsilon must be <= pi / (2 t_f) = {math.pi / (2 * self.t_f):.4g} "
-                              f"(spec §10.1), got {self.upsilon!r}")
-        for name in ("velocity_weight", "effort_weight", "funnel_penalty"):
-            value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-                raise ConfigError(f"{name} must be a finite number >= 0, got {value!r}")
+                              f", got {self.upsilon!r}")
+        check_nonnegative(self, "velocity_weight", "effort_weight", "funnel_penalty")
         network = self.network()
         if self.scenario != "random" and network.n != 4:
             raise ConfigError(f"scenario {self.scenario!r} has initial angles for 4 followers; "
                               f"the graphs have {network.n} (use scenario='random')")
 
     def network(self) -> SwitchingGraph:
-        """The validated switching graph of this config (spec §6)."""
+        """The validated switching graph of this config (docs/tasks/manipulator_consensus.md, "Departures from
+        the paper")."""
         graphs = paper_graphs() if self.graphs is None else self.graphs
         try:
             if isinstance(graphs, (str, bytes)) or not hasattr(graphs, "__iter__"):
                 raise GraphError(f"expected a sequence of graphs, got {type(graphs).__name__}")
             if isinstance(graphs, (LeaderGraph, dict)):
                 graphs = [graphs]
-            return SwitchingGraph(list(graphs), self.switching_period)
+            return SwitchingGraph(list(graphs), self.switching_period, self.require_spanning_tree)
         except GraphError as exc:
             raise ConfigError(f"graphs: {exc}") from exc
 
 
 @dataclasses.dataclass(frozen=True)
 class ManipulatorConsensusParams:
-    """Public parameters: what the paper's controller may know (spec §11, §14).
+    """Public parameters: what the paper's controller may know (docs/tasks/manipulator_consensus.md, "The
+    paper's controller" and "The paper's case").
 
     ``arm`` is the follower model (the PTH expert uses only ``M(q)``, the PD +
     computed-torque baseline also ``C`` and ``G``); the prescribed-time and funnel

@@ -1,11 +1,11 @@
-"""The paper's scenario of ``manipulator_consensus``: the signals and constants of the spec.
+"""The paper's scenario of ``manipulator_consensus``: the signals and constants of its scenario.
 
-Leader (eq. 54, spec §3), disturbance (eq. 55, spec §4), the capped time-scale ratio
-(eqs. 2-3, spec §7), the reconstructed performance funnel (eqs. 15-19, spec §10.1), the
-switching graphs (spec §6), the initial angles (spec §5) and the estimation layer's
-constants (spec §8). Everything here is a pure function of time or a constant; the task
-(:mod:`mrenvs.tasks.manipulator_consensus`) and the experts read them.
-"""
+Leader (eq. 54, docs/tasks/manipulator_consensus.md (sections named in quotes are that page's), "State and
+dynamics"), disturbance (eq. 55, "State and dynamics"), the capped time-scale ratio (eqs. 2-3, "Departures
+from the paper"), the reconstructed performance funnel (eqs. 15-19, "Departures from the paper"), the
+switching graphs ("Departures from the paper"), the initial angles ("Departures from the paper") and the
+estimation layer's constants ("The paper's controller"). Everything here is a pure function of time or a
+constant; the task (:mod:`mrenvs.tasks.manipulator_consensus`) and the experts read them. """
 
 from __future__ import annotations
 
@@ -18,22 +18,25 @@ import numpy as np
 from ..core.trig import cos_sin
 from ..network.graphs import LeaderGraph
 
-#: spec §6 [Chosen]: G_a, the chain 0 -> 1 -> 2 -> 3 -> 4.
+#: docs/tasks/manipulator_consensus.md, "Departures from the paper" [Chosen]: G_a, the chain 0 -> 1 -> 2 -> 3
+#: -> 4.
 GRAPH_A = LeaderGraph(np.eye(4, k=-1), np.array([1.0, 0, 0, 0]), name="G_a")
-#: spec §6 [Chosen]: G_b, 0 -> 2, 0 -> 3, 2 -> 1, 1 -> 4, 3 -> 4.
+#: docs/tasks/manipulator_consensus.md, "Departures from the paper" [Chosen]: G_b, 0 -> 2, 0 -> 3, 2 -> 1, 1
+#: -> 4, 3 -> 4.
 GRAPH_B = LeaderGraph(
     np.array([[0, 1, 0, 0], [0, 0, 0, 0], [0, 0, 0, 0], [1, 0, 1, 0]], dtype=float),
     np.array([0.0, 1, 1, 0]), name="G_b",
 )
-#: spec §5 [Chosen]: joint-major reading of x_d1(0).
+#: docs/tasks/manipulator_consensus.md, "Departures from the paper" [Chosen]: joint-major reading of x_d1(0).
 Q0_JOINT_MAJOR = np.array([[0.13, -0.13], [1.7, -1.7], [0.2, -0.2], [2.0, -2.0]])
-#: spec §5, the other reading (off-paper scenario A).
+#: docs/tasks/manipulator_consensus.md, "Departures from the paper", the other reading (off-paper scenario A).
 Q0_FOLLOWER_MAJOR = np.array([[0.13, 1.7], [0.2, 2.0], [-0.13, -1.7], [-0.2, -2.0]])
 
 
 @dataclasses.dataclass(frozen=True)
 class ObserverGains:
-    """Gains of the distributed cascaded observer, eq. 11 (spec §8.2) [Chosen]:
+    """Gains of the distributed cascaded observer, eq. 11 (docs/tasks/manipulator_consensus.md, "The paper's
+    controller") [Chosen]:
     ``(k + r_k r_bar)`` on the position, velocity and acceleration innovations."""
 
     kx: float = 10.0
@@ -46,7 +49,8 @@ class ObserverGains:
 
 @dataclasses.dataclass(frozen=True)
 class DifferentiatorGains:
-    """Constants of the leader differentiator, eq. 12 (spec §8.1) [Chosen]."""
+    """Constants of the leader differentiator, eq. 12 (docs/tasks/manipulator_consensus.md, "The paper's
+    controller") [Chosen]."""
 
     delta1: float = 20.0
     delta2: float = 2.0
@@ -69,7 +73,8 @@ def leader_state(t: np.ndarray, trig: tuple[np.ndarray, np.ndarray] | None = Non
 
 
 def disturbance(t: np.ndarray, trig: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
-    """``tau_d(t)`` of eq. 55, ``(E, 2)`` (the same for every follower, spec §4); ``trig``
+    """``tau_d(t)`` of eq. 55, ``(E, 2)`` (the same for every follower, docs/tasks/manipulator_consensus.md,
+    "State and dynamics"); ``trig``
     as in :func:`leader_state`."""
     c, s = cos_sin(0.5 * np.asarray(t, dtype=float)) if trig is None else trig
     return np.stack([1.0 + 0.5 * s, 0.5 + 0.5 * c], -1)
@@ -77,7 +82,8 @@ def disturbance(t: np.ndarray, trig: tuple[np.ndarray, np.ndarray] | None = None
 
 def time_scale_ratio(t: np.ndarray, T: Any = 0.5, h: Any = 3.0, r_max: Any = 100.0,
                      hold: Any = False) -> np.ndarray:
-    """The capped ratio ``r_bar = mu'/mu`` of eqs. 2-3 (spec §7), batched over ``t``.
+    """The capped ratio ``r_bar = mu'/mu`` of eqs. 2-3 (docs/tasks/manipulator_consensus.md, "Departures from
+    the paper"), batched over ``t``.
 
     ``min(h / (T - t), r_max)`` for ``t < T``; afterwards 0 (eq. 3) or ``r_max`` where
     ``hold``. ``h / (T - t)`` is never evaluated at or after ``T``. ``T``, ``h``,
@@ -95,7 +101,8 @@ def time_scale_ratio(t: np.ndarray, T: Any = 0.5, h: Any = 3.0, r_max: Any = 100
 def funnel_bound(t: np.ndarray, eta0: float, eta_inf: float, upsilon: float, t_f: float
                  ) -> tuple[np.ndarray, np.ndarray]:
     """``eta(t)`` and ``eta'(t)`` of the reconstructed performance function (eqs. 15-19,
-    spec §10.1): a quarter cosine until ``t_f``, a line of slope ``-Upsilon D`` until
+    docs/tasks/manipulator_consensus.md, "Departures from the paper"): a quarter cosine until ``t_f``, a line
+    of slope ``-Upsilon D`` until
     ``t_s``, then ``eta_inf``."""
     t = np.asarray(t, dtype=float)
     d = eta0 - eta_inf
@@ -112,7 +119,7 @@ def funnel_bound(t: np.ndarray, eta0: float, eta_inf: float, upsilon: float, t_f
 
 
 def paper_graphs() -> tuple[LeaderGraph, LeaderGraph]:
-    """``(G_a, G_b)`` of spec §6."""
+    """``(G_a, G_b)`` of docs/tasks/manipulator_consensus.md, "Departures from the paper"."""
     return GRAPH_A, GRAPH_B
 
 

@@ -1,8 +1,8 @@
 """Cooperative target enclosing by unicycles in cyclic pursuit, with input disturbances.
 
-Paper: "Cooperative Target Enclosing Control of Multiple Mobile Robots Subject to
-Input Disturbances" (``shared/papers/002_3cd2b4b31ce6b126.txt``); cleaned-up
-equations in ``shared/papers/target_enclosing.md`` (the "spec").
+Paper: "Cooperative Target Enclosing Control of Multiple Mobile Robots Subject to Input Disturbances". The
+environment's documentation, with the equations and every departure from the paper, is
+docs/tasks/target_enclosing.md (the sections named in quotes below are that page's).
 
 ``N`` unicycles must orbit a stationary target on a circle of radius ``r``,
 counter-clockwise and evenly spaced, while unknown sinusoidal/constant
@@ -15,8 +15,8 @@ Plant (eq. 1, 2)::
 
 Agents ``robot_0 ... robot_{N-1}`` (``robot_k`` is the paper's robot ``k+1``).
 
-Observation of robot ``i`` (float32, 8 values; body-frame measurements only, spec §2, §8),
-by name in ``obs_layout`` (an expert reads ``public.obs_layout.get(obs, "phi_p")``):
+Observation of robot ``i`` (float32, 8 values; body-frame measurements only, "Observation, action, reward" and
+"Metrics"), by name in ``obs_layout`` (an expert reads ``public.obs_layout.get(obs, "phi_p")``):
 
 =============  =======  ==========================  ======================================
 field          columns  quantity                    meaning
@@ -33,15 +33,15 @@ field          columns  quantity                    meaning
                                                     last step
 =============  =======  ==========================  ======================================
 
-The body-frame target coordinates saturate at 100 m (finite observation bounds).
-Angles are in ``[0, 2 pi)`` (spec §2: the ``[-pi, pi)`` range of the paper's text
-breaks the spacing law); neighbours are re-sorted by polar angle about the target at
-every step (ties broken by distance), so neighbours may switch.
+The body-frame target coordinates saturate at 100 m (finite observation bounds). Angles are in ``[0, 2 pi)``
+("Observation, action, reward": the ``[-pi, pi)`` range of the paper's text breaks the spacing law);
+neighbours are re-sorted by polar angle about the target at every step (ties broken by distance), so
+neighbours may switch.
 
-Action of robot ``i``: ``(v, omega)`` normalised to ``[-1, 1]``, mapped linearly
-onto ``v in [-v_max, v_max]``, ``omega in [-omega_max, omega_max]`` (defaults 6 m/s
-and 10 rad/s; the expert peaks at 4.33 and 7.60 on the paper scenario, spec §4.2).
-Out-of-range actions are clipped to the bounds.
+Action of robot ``i``: ``(v, omega)`` normalised to ``[-1, 1]``, mapped linearly onto
+``v in [-v_max, v_max]``, ``omega in [-omega_max, omega_max]`` (defaults 6 m/s and 10 rad/s; the expert peaks
+at 4.33 and 7.60 on the paper scenario, "The paper's controller"). Out-of-range actions are clipped to the
+bounds.
 
 Reward of robot ``i`` per step::
 
@@ -51,12 +51,10 @@ Reward of robot ``i`` per step::
 with ``radius_error_i = | ||p_i - p_0|| - r |`` (m) and
 ``spacing_error_i = |phi_(i+)i - 2 pi / N|`` (rad).
 
-Per-step metrics (flat ``infos[agent][name]`` floats):
-``radius_error`` (m),
-``spacing_error`` (rad), ``separation_angle`` (``phi_(i+)i``, rad),
-``next_distance`` (``||p_i - p_(i+)||``, m), ``min_distance`` (to the nearest other
-robot, m). At the last step ``infos[agent]["episode_summary"]`` holds the episode summary of
-spec §8 (final errors, settling times, effort, peaks, collisions, switches, orbit rate).
+Per-step metrics (flat ``infos[agent][name]`` floats): ``radius_error`` (m), ``spacing_error`` (rad),
+``separation_angle`` (``phi_(i+)i``, rad), ``next_distance`` (``||p_i - p_(i+)||``, m), ``min_distance`` (to
+the nearest other robot, m). At the last step ``infos[agent]["episode_summary"]`` holds the episode summary of
+"Metrics" (final errors, settling times, effort, peaks, collisions, switches, orbit rate).
 
 Termination: only a non-finite state. Truncation: ``episode_time`` (150 s, the
 paper's horizon) or ``max_cycles`` steps.
@@ -71,11 +69,13 @@ key                  default    meaning
 ===================  =========  ==========================================================
 ``n_agents``         6          number of robots, >= 2
 ``scenario``         "paper"    "paper": Section IV exactly (poses, disturbances, gains);
-                                "random": seeded random poses (spec §7: uniform in
+                                "random": seeded random poses ("What the
+                                expert achieves": uniform in
                                 ``[-5, 5]^2``, >= 0.5 m apart and from the target)
 ``disturbance``      True       exosystem disturbances on/off
 ``z0_reading``       "sqrt_i"   exosystem initial state ``sqrt(i)`` (statement) or
-                                ``"sqrt_2"`` (the printed formula), spec §5
+                                ``"sqrt_2"`` (the printed formula), "The
+                                paper's case"
 ``radius``           2.0        enclosing radius ``r`` (m)
 ``v0, k_v``          2, 3       gains of eq. 17
 ``k_omega``          10         gain of eq. 18
@@ -94,11 +94,9 @@ key                  default    meaning
 ``max_cycles``       None       episode length in steps (overrides ``episode_time``)
 ===================  =========  ==========================================================
 
-For ``n_agents != 6`` (project choice, spec §5) the disturbance family
-``S_i = (6 - i) S_base`` is kept; on the paper scenario the first ``min(N, 6)``
-robots start at the paper's poses and robots 7.. start on a circle of radius 5 m
-(polar angle ``2 pi (k - 7) / (N - 6) + 0.3`` rad, heading tangential CCW).
-"""
+For ``n_agents != 6`` (project choice, "The paper's case") the disturbance family ``S_i = (6 - i) S_base`` is
+kept; on the paper scenario the first ``min(N, 6)`` robots start at the paper's poses and robots 7.. start on
+a circle of radius 5 m (polar angle ``2 pi (k - 7) / (N - 6) + 0.3`` rad, heading tangential CCW). """
 from __future__ import annotations
 
 import dataclasses
@@ -107,13 +105,22 @@ from typing import Any
 import numpy as np
 from scipy.linalg import expm
 
-from ..core.config import ConfigError, TaskConfig, check_choice, check_int, check_positive
+from ..core.config import (
+    MAX_AGENTS,
+    TaskConfig,
+    check_choice,
+    check_flag,
+    check_int,
+    check_nonnegative,
+    check_positive,
+)
 from ..core.integrator import State
 from ..core.layout import Layout
 from ..core.linalg import reduce_short_axis, small_matvec
 from ..core.stats import Count, EpisodeStats, Ever, Integral, Maximum, Minimum, SettlingTime
 from ..core.task import Task
 from ..robots import Unicycle
+from .stress_keys import ObservationNoise, check_obs_noise, check_plant_scale, unicycle_input_gain
 from .target_enclosing_geometry import (
     TWO_PI,
     EnclosingGeometry,
@@ -122,7 +129,7 @@ from .target_enclosing_geometry import (
     separation_angles,
 )
 
-#: Section IV of the paper (spec §5).
+#: Section IV of the paper (docs/tasks/target_enclosing.md, "The paper's case").
 PAPER_POSITIONS = np.array([(-3, 3), (-4, 2), (-4, -4), (4, -4), (3, 3), (0, 4)], dtype=float)
 PAPER_HEADINGS = np.array([np.pi / 4, -np.pi / 2, 2 * np.pi / 3, np.pi / 3, -2 * np.pi / 3, np.pi / 2])
 S_BASE = np.array([[0.1, -0.5, 0.0], [0.2, -0.1, 0.0], [0.0, 0.0, 0.0]])
@@ -140,6 +147,11 @@ OBS_DISTANCE_BOUND = 100.0
 #: (eq. 10), the four separation angles, the command applied over the last step.
 OBS_LAYOUT = Layout(("e", 2), ("phi_pp", 1), ("phi_p", 1), ("phi_m", 1), ("phi_mm", 1),
                     ("u_applied", 2))
+
+#: The plant parameters ``plant_scale`` may scale (the robots are kinematic unicycles driven by
+#: two wheels): ``wheel_radius`` (v and omega scale with it), ``axle_length`` (omega scales with
+#: its inverse).
+PLANT_PARAMETERS = ("wheel_radius", "axle_length")
 
 #: Episode statistics reported under their own name in the summary.
 SUMMARY_STATS = ("settle_radius_5pct", "settle_radius_1pct", "settle_spacing_1deg",
@@ -163,24 +175,33 @@ class TargetEnclosingConfig(TaskConfig):
     effort_weight: float = 1e-3
     dt: float = 0.05
     substeps: int = 1
+    # beyond the paper (mrenvs.stress, mrenvs.tasks.stress_keys): plant mismatch, sensor noise,
+    # disturbance amplitude, wider random starts
+    plant_scale: Any = None
+    obs_noise: Any = None
+    disturbance_scale: float = 1.0
+    start_half_width: float = 5.0
 
     def validate(self) -> None:
         super().validate()
-        check_int(self, "n_agents", 2)
+        check_int(self, "n_agents", 2, MAX_AGENTS)
         check_choice(self, "scenario", ("paper", "random"))
         check_choice(self, "z0_reading", ("sqrt_i", "sqrt_2"))
-        if not isinstance(self.disturbance, bool):
-            raise ConfigError(f"disturbance must be True or False, got {self.disturbance!r}")
-        check_positive(self, "radius", "v0", "k_v", "k_omega", "observer_gain", "v_max",
-                       "omega_max")
-        for name in ("spacing_weight", "effort_weight"):
-            if not np.isfinite(getattr(self, name)) or getattr(self, name) < 0:
-                raise ConfigError(f"{name} must be a finite number >= 0")
+        check_flag(self, "disturbance")
+        # the circle lies well inside the observed distances (|e| <= OBS_DISTANCE_BOUND)
+        check_positive(self, "radius", high=OBS_DISTANCE_BOUND / 2)
+        check_positive(self, "v0", "k_v", "k_omega", "observer_gain", "v_max", "omega_max")
+        check_nonnegative(self, "spacing_weight", "effort_weight")
+        check_plant_scale(self, PLANT_PARAMETERS)
+        check_obs_noise(self)
+        check_nonnegative(self, "disturbance_scale", high=100.0)
+        check_positive(self, "start_half_width", high=OBS_DISTANCE_BOUND / 4)
 
 
 @dataclasses.dataclass(frozen=True)
 class TargetEnclosingParams:
-    """Public parameters: what the paper's controller is allowed to know (spec §1, §4).
+    """Public parameters: what the paper's controller is allowed to know (docs/tasks/target_enclosing.md,
+    "State and dynamics" and "The paper's controller").
 
     ``S``, ``P`` are per robot ``(N, m, m)``; ``b``, ``c`` the output vectors of the
     exosystems (the frequencies are known, the amplitudes and phases are not).
@@ -199,7 +220,8 @@ class TargetEnclosingParams:
 
 
 def exosystem_family(n_agents: int) -> np.ndarray:
-    """``S_i = (6 - i) S_base`` for ``i = 1..N`` (spec §5), shape ``(N, 3, 3)``."""
+    """``S_i = (6 - i) S_base`` for ``i = 1..N`` (docs/tasks/target_enclosing.md, "The paper's case"), shape
+    ``(N, 3, 3)``."""
     i = np.arange(1, n_agents + 1)
     return (6 - i)[:, None, None] * S_BASE
 
@@ -274,13 +296,16 @@ class TargetEnclosing(Task):
             neighbour_switches=Count(),                          # steps the order changed at
         )
         self.geo: EnclosingGeometry = enclosing_geometry(self.x["pose"], self.target, r)
+        self.noise = ObservationNoise(config.obs_noise, OBS_LAYOUT, e, n)
+        self._input_gain = unicycle_input_gain(config)  # plant_scale: the wheels' radius, axle
 
     # ---- reset ----------------------------------------------------------
     def initial_poses(self, rng: np.random.Generator) -> np.ndarray:
-        """Poses ``(N, 3)`` of one env: the paper's (spec §5) or seeded random ones (§7)."""
+        """Poses ``(N, 3)`` of one env: the paper's (docs/tasks/target_enclosing.md, "The paper's case") or
+        seeded random ones (docs/tasks/target_enclosing.md, "What the expert achieves")."""
         n = self.config.n_agents
         if self.config.scenario == "random":
-            return random_poses(rng, n)
+            return random_poses(rng, n, self.config.start_half_width)
         poses = np.zeros((n, 3))
         k = min(n, 6)
         poses[:k, :2] = PAPER_POSITIONS[:k]
@@ -291,20 +316,22 @@ class TargetEnclosing(Task):
         return poses
 
     def initial_exosystem_state(self) -> np.ndarray:
-        """``z_i(0) = sqrt(i) z_0`` (or ``sqrt(2) z_0``, spec §5), ``(N, 3)``; zero without
+        """``z_i(0) = sqrt(i) z_0`` (or ``sqrt(2) z_0``, docs/tasks/target_enclosing.md, "The paper's case"),
+        ``(N, 3)``; zero without
         disturbances."""
         n = self.config.n_agents
         if not self.config.disturbance:
             return np.zeros((n, 3))
         scale = np.sqrt(np.arange(1, n + 1)) if self.config.z0_reading == "sqrt_i" \
             else np.full(n, np.sqrt(2.0))
-        return scale[:, None] * Z0_BASE
+        return scale[:, None] * Z0_BASE * self.config.disturbance_scale
 
     def reset(self, env_ids: np.ndarray, rngs: list[np.random.Generator]) -> None:
         pose = np.stack([self.initial_poses(rng) for rng in rngs])
         self.x["pose"][env_ids] = pose
         self.x["z"][env_ids] = self.initial_exosystem_state()
         self.u[env_ids] = 0.0
+        self.noise.reset(env_ids, rngs)
         self._polar_angle[env_ids] = np.mod(np.arctan2(pose[..., 1], pose[..., 0]), TWO_PI)
         self._update_geometry()
         self._successor[env_ids] = self.geo.successor[env_ids]
@@ -327,7 +354,8 @@ class TargetEnclosing(Task):
         mapped = small_matvec(self.x["z"], self._period_maps)  # (E, N, 2K + 3)
         e, n = mapped.shape[:2]
         d = mapped[..., :self._n_stage_columns].reshape(e, n, -1, 2)
-        self._stage_inputs = self.u[:, :, None, :] + d  # (E, N, K, 2); stage k: [:, :, k]
+        u = self.u if self._input_gain is None else self.u * self._input_gain  # plant_scale
+        self._stage_inputs = u[:, :, None, :] + d  # (E, N, K, 2); stage k: [:, :, k]
         self._z_next = mapped[..., self._n_stage_columns:]
 
     def derivative(self, t: np.ndarray, x: State, *, stage: int) -> State:
@@ -350,6 +378,7 @@ class TargetEnclosing(Task):
             neighbour_switches=reduce_short_axis(np.logical_or, self.geo.successor != previous, 1),
             **self._instant_statistics(),
         )
+        self.noise.draw()
 
     def _update_geometry(self) -> None:
         self.geo = enclosing_geometry(self.x["pose"], self.target, self.config.radius,
@@ -390,7 +419,7 @@ class TargetEnclosing(Task):
         obs.e[..., 1] -= self.config.radius  # e_i = p_0^i - [0, r] (eq. 10)
         obs.phi_pp, obs.phi_p, obs.phi_m, obs.phi_mm = geo.phi_pp, geo.phi_p, geo.phi_m, geo.phi_mm
         obs.u_applied = self.u
-        return obs.array
+        return self.noise.apply(obs.array)
 
     def reward(self) -> np.ndarray:
         geo = self.geo
@@ -484,7 +513,8 @@ def target_circle(center: np.ndarray, radius: float) -> Any:
 def random_poses(rng: np.random.Generator, n: int, half_width: float = 5.0,
                  min_separation: float = 0.5) -> np.ndarray:
     """Uniform positions in ``[-w, w]^2``, pairwise and from the origin at least
-    ``min_separation`` apart (Assumption 2), uniform headings (spec §7)."""
+    ``min_separation`` apart (Assumption 2), uniform headings (docs/tasks/target_enclosing.md, "What the
+    expert achieves")."""
     poses = np.zeros((n, 3))
     placed = 0
     while placed < n:

@@ -1,4 +1,5 @@
-"""Cyclic-pursuit geometry of target enclosing (spec §2-§4.2, paper eqs. 3-10).
+"""Cyclic-pursuit geometry of target enclosing (docs/tasks/target_enclosing.md, "Observation, action, reward"
+and "The paper's controller", paper eqs. 3-10).
 
 The robots are ordered counter-clockwise by their polar angle about the target; robot
 ``i``'s neighbours are the two ahead (``i+``, ``i++``) and the two behind (``i-``,
@@ -43,7 +44,8 @@ class SeparationAngles:
 
 def separation_angles(positions: np.ndarray, target: np.ndarray,
                       prev_angle: np.ndarray | None = None) -> SeparationAngles:
-    """Cyclic-pursuit order and the four separation angles of every robot (spec §2-§4.2).
+    """Cyclic-pursuit order and the four separation angles of every robot (docs/tasks/target_enclosing.md,
+    "Observation, action, reward" and "The paper's controller").
 
     ``positions`` ``(E, N, 2)``. Robots are sorted counter-clockwise by polar angle
     about the target (ties: nearer first); the gaps ``g`` between consecutive robots
