@@ -68,7 +68,7 @@ class FrameRenderer:
     def rgb_array(self) -> np.ndarray:
         fig = self._figure()
         fig.clear()
-        ax = fig.add_axes((0.09, 0.06, 0.87, 0.86))
+        ax = fig.add_axes((0.11, 0.09, 0.86, 0.84))  # room for the axis labels (metres)
         trail = np.stack(self.trail, axis=0) if self.trail else None
         self.task.draw(ax, self.env_id, trail)
         fig.canvas.draw()

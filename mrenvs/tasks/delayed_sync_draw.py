@@ -64,7 +64,7 @@ def draw_circle(ax: Any, center: np.ndarray, radius: float) -> None:
 def draw_arms(ax: Any, task: Any, env_id: int) -> None:
     """Env ``env_id`` of a :class:`~mrenvs.tasks.delayed_sync.DelayedSync` task: the circle,
     each arm with its trail, the bases and the desired point."""
-    from ..plotting import color
+    from ..plotting import color, robot_label, set_scene
 
     r = task.config.radius
     draw_circle(ax, task.center, r)
@@ -74,12 +74,11 @@ def draw_arms(ax: Any, task: Any, env_id: int) -> None:
         col = color(k)
         if len(path) > 1:
             ax.plot(path[:, k, 0], path[:, k, 1], color=col, lw=1, alpha=0.7)
-        ax.plot(pts[k, :, 0], pts[k, :, 1], "-o", color=col, lw=3, ms=3)
+        ax.plot(pts[k, :, 0], pts[k, :, 1], "-o", color=col, lw=3, ms=3, label=robot_label(k))
         ax.plot(*task.bases[k], marker="s", color="k", ms=6)
-    ax.plot(*task.xd[env_id], marker="*", color="k", ms=10)
-    lo = np.minimum(task.bases.min(axis=0), task.center - r) - 0.3
-    hi = np.maximum(task.bases.max(axis=0), task.center + r) + 0.3
-    ax.set_xlim(lo[0], hi[0])
-    ax.set_ylim(lo[1], hi[1])
-    ax.set_aspect("equal")
+    ax.plot(*task.xd[env_id], marker="*", color="k", ms=10, ls="none", label="desired point")
+    ax.legend(fontsize=7, loc="upper right")
+    # the scene: the bases, the circle and where the arms are (a stretched arm reaches out of both)
+    scene = [task.bases, task.center + r * np.array([[-1.0, -1.0], [1.0, 1.0]]), pts[:, :, :]]
+    set_scene(ax, np.concatenate([np.reshape(a, (-1, 2)) for a in scene]), margin=0.08, step=0.05)
     ax.set_title(f"delayed sync  t = {task.t[env_id]:.2f} s")

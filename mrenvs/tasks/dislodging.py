@@ -675,7 +675,7 @@ class Dislodging(Task):
     def draw(self, ax: Any, env_id: int, trail: np.ndarray | None = None) -> None:
         from matplotlib.patches import Circle, Wedge
 
-        from ..plotting import draw_unicycles
+        from ..plotting import color, draw_unicycles, robot_label, set_scene
 
         r, d = self.x["robot"][env_id], self.x["enemy"][env_id]
         g = self.geom
@@ -693,12 +693,16 @@ class Dislodging(Task):
                            np.rad2deg(phi + np.pi - B[3]), np.rad2deg(phi + np.pi + B[2]),
                            width=B[0] + B[1], color="tab:blue", alpha=0.12, label="PPF funnel"))
         poses = np.stack([r[:3], d])
-        draw_unicycles(ax, poses, trail, size=0.3, labels=["pursuer", "enemy"])
-        cx, cy = 0.5 * (r[0] + d[0]), 0.5 * (r[1] + d[1])
-        half = 4.0
-        ax.set_xlim(cx - half, cx + half)
-        ax.set_ylim(cy - half, cy + half)
-        ax.set_aspect("equal")
+        draw_unicycles(ax, poses, trail, size=0.18, labels=[f"{robot_label(0)} (pursuer)", "enemy"],
+                       colors=[color(0), "tab:red"])
+        ax.legend(fontsize=7, loc="upper right")
+        # the scene: both bodies, their trails and the outer band circle around the enemy
+        outer = max(BAND["E1v"], BAND["Ebar_v"] + B[0])
+        scene = [poses[:, :2], d[:2] + outer * np.array([[-1.0, -1.0], [1.0, 1.0]])]
+        if trail is not None:
+            scene.append(trail)
+        set_scene(ax, np.concatenate([np.reshape(a, (-1, 2)) for a in scene]), margin=0.5, min_half=2.0,
+                  step=0.5)
         ax.set_title(f"dislodging  t = {self.t[env_id]:.2f} s  e_v = {g.e_v[env_id]:.3f} m  "
                      f"e_w = {g.e_omega[env_id]:.3f} rad", fontsize=8)
 

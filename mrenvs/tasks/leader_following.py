@@ -626,23 +626,21 @@ class LeaderFollowing(Task):
         return np.concatenate([self.x["leader"][:, None, :2], self.x["pose"][..., :2]], axis=1)
 
     def draw(self, ax: Any, env_id: int, trail: np.ndarray | None = None) -> None:
-        from ..plotting import color, draw_unicycles
+        from ..plotting import color, draw_unicycles, robot_label, set_scene
 
         lead = self.x["leader"][env_id]
         pose = self.x["pose"][env_id]
         slots = formation_slots(lead, self.offsets)
         poses = np.vstack([lead[None], pose])
-        labels = ["leader"] + [f"f{k}" for k in range(self.n_agents)]
-        draw_unicycles(ax, poses, trail, size=0.1, labels=labels)
+        labels = ["leader"] + [robot_label(k) for k in range(self.n_agents)]
+        # follower k in color(k), as in every picture; the scripted leader in black
+        colors = ["k"] + [color(k) for k in range(self.n_agents)]
+        draw_unicycles(ax, poses, trail, size=0.1, labels=labels, colors=colors)
         for k in range(self.n_agents):
-            ax.plot(*slots[k, :2], marker="o", mfc="none", ms=9, color=color(k + 1))
+            ax.plot(*slots[k, :2], marker="o", mfc="none", ms=9, color=color(k))
             ax.plot([pose[k, 0], slots[k, 0]], [pose[k, 1], slots[k, 1]], ls=":", lw=0.8,
-                    color=color(k + 1))
+                    color=color(k))
         pts = np.vstack([poses[:, :2], slots[:, :2]])
-        centre = 0.5 * (pts.max(axis=0) + pts.min(axis=0))
-        half = max(1.5, 0.5 * float(np.ptp(pts, axis=0).max()) + 0.5)
-        ax.set_xlim(centre[0] - half, centre[0] + half)
-        ax.set_ylim(centre[1] - half, centre[1] + half)
-        ax.set_aspect("equal")
+        set_scene(ax, pts, margin=0.4, min_half=1.0)
         err = np.linalg.norm(self.X[env_id], axis=-1).max()
         ax.set_title(f"leader following  t = {self.t[env_id]:.1f} s  max ||X|| = {err:.3g}")

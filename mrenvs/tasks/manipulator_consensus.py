@@ -210,6 +210,7 @@ from ..core.validation import finite_or_replaced
 from ..network.graphs import DisagreementOperator
 from ..network.loss import HeldMessages, make_loss
 from ..network.quantizers import HysteresisQuantizer
+from ..plotting import ring_bases
 from ..robots import two_link_arm
 from .manipulator_consensus_config import ManipulatorConsensusConfig, ManipulatorConsensusParams, plant_arm
 from .manipulator_consensus_paper import (
@@ -231,8 +232,6 @@ from .stress_keys import ObservationNoise
 ANGLE_BOUND, VELOCITY_BOUND, ESTIMATE_BOUND, TIME_BOUND = 1e3, 1e4, 1e4, 1e6
 #: a blow-up ends the episode (docs/tasks/manipulator_consensus.md, "Metrics")
 BLOW_UP_VELOCITY = 1e4
-#: the arms are drawn side by side, this far apart (m)
-DRAW_SPACING = 4.5
 #: "at or after" a report time, robust to the rounding of ``periods * dt``
 TIME_TOLERANCE = 1e-9
 #: the summary's report times (docs/tasks/manipulator_consensus.md, "Metrics"): the prescribed time T, 1 s
@@ -678,42 +677,47 @@ class ManipulatorConsensus(Task):
 
     # ---- drawing ---------------------------------------------------------------
     def _arm_points(self, env_id: int) -> np.ndarray:
-        """Joint points of leader (row 0) and followers, side by side: ``(N+1, 3, 2)``."""
+        """Joint points of leader (row 0) and followers at their drawn bases
+        (:func:`mrenvs.plotting.ring_bases`): ``(N+1, 3, 2)``."""
         x0 = leader_state(self.t[env_id:env_id + 1])[0][0]
         q = np.concatenate([x0[None], self.x["q"][env_id]], 0)
         pts = self.arm.joint_positions(np.nan_to_num(q))
-        pts[..., 0] += DRAW_SPACING * np.arange(q.shape[0])[:, None]
-        return pts
+        return pts + self._draw_bases()[:, None, :]
+
+    def _draw_bases(self) -> np.ndarray:
+        return ring_bases(self.n_agents + 1, float(self.arm.lengths.sum()))
 
     def positions(self) -> np.ndarray:
         x0 = leader_state(self.t)[0]
         q = np.concatenate([x0[:, None], self.x["q"]], 1)
         tip = self.arm.forward_kinematics(np.nan_to_num(q))
-        tip[..., 0] += DRAW_SPACING * np.arange(q.shape[1])
-        return tip
+        return tip + self._draw_bases()
 
     def draw(self, ax: Any, env_id: int, trail: np.ndarray | None = None) -> None:
-        from ..plotting import color
+        from ..plotting import color, robot_label, set_scene
 
         pts = self._arm_points(env_id)
+        bases = self._draw_bases()
         leader = pts[0]
         reach = float(self.arm.lengths.sum())
         for k, arm in enumerate(pts):
-            base = DRAW_SPACING * k
-            ghost = leader + np.array([base, 0.0])
-            if k > 0:
+            base = bases[k]
+            if k > 0:  # the leader's pose on the follower's base: where it should be
+                ghost = leader - bases[0] + base
                 ax.plot(ghost[:, 0], ghost[:, 1], color="0.6", ls="--", lw=1.5)
             c = "k" if k == 0 else color(k - 1)
             ax.plot(arm[:, 0], arm[:, 1], "-o", color=c, lw=3, ms=4)
-            ax.plot(base, 0.0, "s", color="0.3", ms=7)
-            label = "leader" if k == 0 else self.agents[k - 1]
-            ax.text(base, -reach - 0.35, label, ha="center", fontsize=7)
+            ax.plot(*base, "s", color="0.3", ms=7)
+            label = "leader" if k == 0 else robot_label(k - 1)
+            ax.text(base[0], base[1] - 0.3, label, ha="center", va="top", fontsize=7,
+                    bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.7})
             if trail is not None and len(trail) > 1:
                 ax.plot(trail[:, k, 0], trail[:, k, 1], color=c, lw=0.8, alpha=0.5)
-        span = DRAW_SPACING * (len(pts) - 1)
-        ax.set_xlim(-reach - 0.3, span + reach + 0.3)
-        ax.set_ylim(-reach - 0.7, reach + 0.3)
-        ax.set_aspect("equal")
+        # the scene: the arms, the leader's ghosts, the trails (at least one reach around the leader)
+        scene = [pts, leader[None] - bases[0] + bases[1:, None, :], bases[:1] + reach, bases[:1] - reach]
+        if trail is not None:
+            scene.append(trail)
+        set_scene(ax, np.concatenate([np.reshape(a, (-1, 2)) for a in scene]), margin=0.6, step=0.5)
         err = float(np.nan_to_num(np.abs(self.sample.e[env_id]).max(), nan=np.inf))
         k = int(self.network.index_at(self.t[env_id]))
         ax.set_title(f"manipulator consensus  t = {self.t[env_id]:.3f} s  graph {k}  "

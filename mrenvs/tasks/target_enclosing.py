@@ -491,15 +491,19 @@ class TargetEnclosing(Task):
         return self.x["pose"][..., :2]
 
     def draw(self, ax: Any, env_id: int, trail: np.ndarray | None = None) -> None:
-        from ..plotting import draw_unicycles
+        from ..plotting import draw_unicycles, robot_label, set_scene
 
-        ax.add_patch(target_circle(self.target, self.config.radius))
+        r = self.config.radius
+        ax.add_patch(target_circle(self.target, r))
         ax.plot(*self.target, marker="*", color="k", markersize=14)
-        draw_unicycles(ax, self.x["pose"][env_id], trail)
-        lim = max(6.0, float(np.abs(self.x["pose"][env_id, :, :2]).max()) + 1.0)
-        ax.set_xlim(-lim, lim)
-        ax.set_ylim(-lim, lim)
-        ax.set_aspect("equal")
+        ax.annotate("target", tuple(self.target), fontsize=7, xytext=(6, -10), textcoords="offset points")
+        pose = self.x["pose"][env_id]
+        draw_unicycles(ax, pose, trail, labels=[robot_label(k) for k in range(len(pose))])
+        # the scene: the circle, the robots and their trails (the target is the circle's centre)
+        scene = [self.target + r * np.array([[-1.0, -1.0], [1.0, 1.0]]), pose[:, :2]]
+        if trail is not None:
+            scene.append(trail)
+        set_scene(ax, np.concatenate([np.reshape(a, (-1, 2)) for a in scene]), margin=0.8, step=0.5)
         ax.set_title(f"target enclosing  t = {self.t[env_id]:.1f} s")
 
 
