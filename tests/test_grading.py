@@ -120,7 +120,13 @@ def test_shipped_expert_gets_full_marks(task):
     assert all(r.episodes > len(e.seeds) for r, e in zip(result.exercises, EXERCISES[task]))
 
 
-@pytest.mark.parametrize("task", sorted(EXERCISES))
+# the arm tasks' trivial-policy runs are the longest of the default run (~45 s together on a
+# quiet 2-core machine): they run with -m slow; the expert's full marks stay in the default run
+_SLOW_TRIVIAL = {"delayed_sync", "manipulator_consensus"}
+
+
+@pytest.mark.parametrize("task", [pytest.param(t, marks=pytest.mark.slow) if t in _SLOW_TRIVIAL else t
+                                  for t in sorted(EXERCISES)])
 @pytest.mark.parametrize("kind", ["zero", "random"])
 def test_trivial_policies_get_low_marks(task, kind, tmp_path):
     body = {
