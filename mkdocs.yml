@@ -25,6 +25,8 @@ nav:
       - dislodging: tasks/dislodging.md
   - The network layer: network.md
   - Results: RESULTS.md
+  - Stress suite: STRESS.md
+  - Teaching with mrenvs: instructors.md
   - Performance: PERFORMANCE.md
   - Writing a task: CONTRIBUTING_TASKS.md
   - API reference:

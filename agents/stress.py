@@ -1,0 +1,422 @@
+"""The stress benchmark: every policy on every stress condition, on the same seeded episodes.
+
+    python -m agents.stress --tasks all --policies expert,zero,random --episodes 8 --out out/stress
+
+For each task, the nominal configuration (the benchmark's, :func:`mrenvs.stress.nominal_config`)
+and every condition of :func:`mrenvs.stress.conditions` at every severity run all the policies
+in one batch of the batched simulator: policy ``k`` drives rows ``k E .. (k + 1) E - 1``, and
+row ``k E + i`` is the single env reset with ``seed + i`` (rows are exact copies of single envs,
+tests/test_vector.py), so every policy meets exactly the same episodes, in every condition.
+An episode is scored by :data:`mrenvs.stress.SCORES` (a summary metric, lower is better, and a
+failure rule; a terminated episode or a non-finite metric fails too).
+
+Writes under ``--out``: ``stress.csv`` (one row per task, policy, condition and severity:
+mean with its 95 % bootstrap interval, failure rate, the fraction of messages lost, the mean
+relative to the policy's nominal mean), ``stress.md`` (a table per task), and per task, under
+``--pictures`` (default ``--out``), ``stress_<task>_heatmap.png`` (policy x condition, log10 of
+the mean over the policy's nominal mean) and ``stress_<task>_degradation.png`` (each policy's
+relative score over each condition's severities). ``--doc FILE`` also replaces the part of FILE
+between the ``<!-- stress-tables -->`` and ``<!-- /stress-tables -->`` lines with the registry's
+conditions, the tables and the pictures (docs/STRESS.md is made so); ``--from-csv`` redraws all
+of it from ``--out/stress.csv`` without running anything. The documentation's run::
+
+    python -m agents.stress --tasks all --policies expert,zero,random --episodes 8 \
+        --out docs/stress --pictures docs/img --doc docs/STRESS.md
+
+Policies are the specs of :mod:`agents.benchmark` (``expert[:KEY=VALUE...]``, ``zero``,
+``random``, ``ppo:RUN``, ``sac:RUN``).
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import mrenvs
+import mrenvs.stress as stress
+from mrenvs.core.parallel import public_info
+from mrenvs.core.sim import BatchedSim
+
+from .argparsing import Parser, non_negative_int, positive_int, program
+from .benchmark import bootstrap_ci, check_policy, make_batch_policy
+
+TABLE_START, TABLE_END = "<!-- stress-tables -->", "<!-- /stress-tables -->"
+
+
+@dataclass
+class Episode:
+    """One scored episode: the score's metric, whether it failed, messages lost and sent."""
+
+    metric: float
+    failed: bool
+    lost: int = 0
+    sent: int = 0
+
+
+def message_loss(task: Any) -> Any:
+    """The task's :class:`~mrenvs.network.loss.MessageLoss`, or ``None`` (no ``message_loss``)."""
+    loss = getattr(task, "loss", None)
+    if loss is None and getattr(task, "received", None) is not None:
+        loss = task.received.loss
+    return loss
+
+
+def score_episode(task_name: str, summary: dict[str, Any], terminated: bool, lost: int = 0,
+                  sent: int = 0) -> Episode:
+    score = stress.SCORES[task_name]
+    value = summary.get(score.metric)
+    metric = float("nan") if value is None else float(value)
+    failed = bool(terminated or not np.isfinite(metric) or score.failure(summary))
+    return Episode(metric, failed, lost, sent)
+
+
+def run_cell(task: str, kwargs: dict[str, Any], policies: list[str], seeds: list[int]
+             ) -> tuple[dict[str, list[Episode]], float]:
+    """Every policy on the episodes ``seeds`` of ``task`` configured by ``kwargs``, in one batch.
+
+    Returns the scored episodes per policy and the wall time (s)."""
+    task_cls = mrenvs.task_module(task).Task
+    cfg = task_cls.Config.from_kwargs(**kwargs)
+    n, k = len(seeds), len(policies)
+    sim = BatchedSim(task_cls, cfg, num_envs=n * k)
+    public = public_info(sim.task)
+    batch = [make_batch_policy(spec, public, n, seed=seeds[0]) for spec in policies]
+    start = time.perf_counter()
+    obs = sim.reset(seed=list(seeds) * k)
+    episodes: list[Episode | None] = [None] * (n * k)
+    with np.errstate(all="ignore"):  # finished envs keep stepping until the batch is done
+        while any(e is None for e in episodes):
+            action = np.concatenate([np.asarray(p.act(obs[j * n:(j + 1) * n]), dtype=np.float64)
+                                     for j, p in enumerate(batch)])
+            obs, _, term, trunc = sim.step(action)
+            done = term.any(axis=1) | trunc.all(axis=1)
+            loss = message_loss(sim.task)
+            for e in np.flatnonzero(done).tolist():
+                if episodes[e] is None:
+                    lost, sent = (0, 0) if loss is None else (int(loss.lost[e].sum()),
+                                                              int(loss.sent[e].sum()))
+                    episodes[e] = score_episode(task, sim.task.summary(e), bool(term[e].any()), lost, sent)
+    wall = time.perf_counter() - start
+    return {spec: episodes[j * n:(j + 1) * n] for j, spec in enumerate(policies)}, wall
+
+
+def summarise(task: str, policy: str, name: str, family: str, severity: Any, label: str,
+              episodes: list[Episode], wall: float) -> dict[str, Any]:
+    """One row of ``stress.csv`` (``normalised`` is filled in by :func:`normalise`)."""
+    values = np.array([e.metric for e in episodes])
+    finite = values[np.isfinite(values)]
+    lo, hi = bootstrap_ci(values)
+    sent = sum(e.sent for e in episodes)
+    return {"task": task, "policy": policy, "condition": name, "family": family,
+            "severity": "" if severity is None else severity, "label": label,
+            "metric": stress.SCORES[task].metric, "mean": float(finite.mean()) if len(finite) else np.nan,
+            "ci_low": lo, "ci_high": hi, "failure_rate": float(np.mean([e.failed for e in episodes])),
+            "lost_fraction": sum(e.lost for e in episodes) / sent if sent else np.nan,
+            "episodes": len(episodes), "normalised": np.nan, "wall_s": round(wall, 2)}
+
+
+def normalise(rows: list[dict[str, Any]]) -> None:
+    """``normalised = mean / (the same policy's nominal mean)`` for every row, in place."""
+    nominal = {(r["task"], r["policy"]): r["mean"] for r in rows if r["condition"] == "nominal"}
+    for r in rows:
+        ref = nominal.get((r["task"], r["policy"]), np.nan)
+        r["normalised"] = r["mean"] / ref if np.isfinite(ref) and ref > 0 else np.nan
+
+
+def run_task(task: str, policies: list[str], seeds: list[int], names: list[str] | None = None,
+             log: Any = print, max_cycles: int | None = None) -> list[dict[str, Any]]:
+    """The rows of ``task``: its nominal configuration, then every condition at every severity
+    (``max_cycles``: every episode that many steps, for quick checks)."""
+    cells: list[tuple[str, str, Any, str, dict[str, Any]]] = [
+        ("nominal", "nominal", None, "nominal", stress.nominal_config(task))]
+    for c in stress.conditions(task):
+        if names is None or c.name in names:
+            cells += [(c.name, c.family, s, c.label(s), stress.config(task, c.name, s)) for s in c.severities]
+    rows = []
+    for name, family, severity, label, kwargs in cells:
+        if max_cycles is not None:
+            kwargs = {**kwargs, "max_cycles": max_cycles}
+        episodes, wall = run_cell(task, kwargs, policies, seeds)
+        rows += [summarise(task, p, name, family, severity, label, episodes[p], wall) for p in policies]
+        log(f"  {task:22s} {label:32s} {wall:6.1f} s")
+    normalise(rows)
+    return rows
+
+
+# ---- tables and pictures --------------------------------------------------------------
+def _cell(r: dict[str, Any]) -> str:
+    if not np.isfinite(r["mean"]):
+        text = "n/a"
+    else:
+        text = f"{r['mean']:.3g}"
+        if np.isfinite(r["ci_low"]) and r["ci_low"] != r["ci_high"]:
+            text += f" [{r['ci_low']:.2g}, {r['ci_high']:.2g}]"
+    if r["failure_rate"] > 0:
+        text += f" **{100 * r['failure_rate']:.0f} % failed**"
+    return text
+
+
+def render_markdown(rows: list[dict[str, Any]]) -> str:
+    """A table per task: one line per condition and severity, one column per policy (mean [95 %
+    CI] of the score's metric, failure rate), and the mean relative to the policy's nominal."""
+    lines = []
+    for task in dict.fromkeys(r["task"] for r in rows):
+        mine = [r for r in rows if r["task"] == task]
+        policies = list(dict.fromkeys(r["policy"] for r in mine))
+        labels = list(dict.fromkeys(r["label"] for r in mine))
+        score = stress.SCORES[task]
+        lines += [f"### {task}", "", f"Score: `{score.metric}`, {score.description}. Cells: mean "
+                  "[95 % CI] over the episodes, the failure rate where any failed, and (x N) the mean "
+                  "relative to the same policy's nominal mean.", "",
+                  "| condition | family | " + " | ".join(policies) + " | lost |",
+                  "|---|---|" + "---|" * (len(policies) + 1)]
+        for label in labels:
+            cells = {r["policy"]: r for r in mine if r["label"] == label}
+            first = cells[policies[0]]
+            out = []
+            for p in policies:
+                r = cells[p]
+                rel = f" (x {r['normalised']:.3g})" \
+                    if np.isfinite(r["normalised"]) and label != "nominal" else ""
+                out.append(_cell(r) + rel)
+            lost = first["lost_fraction"]
+            lost_text = f"{100 * np.nanmean([cells[p]['lost_fraction'] for p in policies]):.0f} %" \
+                if np.isfinite(lost) else ""
+            lines.append(f"| {label} | {first['family']} | " + " | ".join(out) + f" | {lost_text} |")
+        wall = sum(r["wall_s"] for r in mine if r["policy"] == policies[0])
+        lines += ["", f"{len(labels)} configurations x {mine[0]['episodes']} episodes x {len(policies)} "
+                      f"policies in {wall:.0f} s.", ""]
+    return "\n".join(lines)
+
+
+def render_conditions(tasks: list[str]) -> str:
+    """The registry as Markdown: per task, every condition with its family, severities and meaning."""
+    lines = [f"Registry version {stress.VERSION}.", ""]
+    for task in tasks:
+        lines += [f"#### {task}", "", "| condition | family | severities | what it does |",
+                  "|---|---|---|---|"]
+        for c in stress.conditions(task):
+            sev = ", ".join(c.label(s).split("=", 1)[1] for s in c.severities)
+            nominal = "" if c.nominal is None else f" (nominal {c.nominal})"
+            lines.append(f"| `{c.name}` | {c.family} | {sev}{nominal} | {c.description} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def read_rows(path: Path) -> list[dict[str, Any]]:
+    """The rows of a ``stress.csv``, numbers as numbers (severities too, where they are)."""
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    for r in rows:
+        for key in ("mean", "ci_low", "ci_high", "failure_rate", "lost_fraction", "normalised", "wall_s"):
+            r[key] = float(r[key]) if r[key] != "" else np.nan
+        r["episodes"] = int(r["episodes"])
+        c = None if r["condition"] == "nominal" else stress.condition(r["task"], r["condition"])
+        r["severity"] = None if c is None else next(s for s in c.severities if c.label(s) == r["label"])
+    return rows
+
+
+def write_tables(rows: list[dict[str, Any]], out: Path) -> str:
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "stress.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    text = render_markdown(rows)
+    (out / "stress.md").write_text(f"# Stress benchmark (registry version {stress.VERSION})\n\n" + text)
+    return text
+
+
+def write_heatmap(rows: list[dict[str, Any]], task: str, path: Path) -> Path:
+    """Policy x condition: log10 of the mean over the policy's nominal mean; failed fractions marked."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    mine = [r for r in rows if r["task"] == task and r["condition"] != "nominal"]
+    policies = list(dict.fromkeys(r["policy"] for r in mine))
+    labels = list(dict.fromkeys(r["label"] for r in mine))
+    value = np.full((len(policies), len(labels)), np.nan)
+    failed = np.zeros_like(value)
+    for r in mine:
+        i, j = policies.index(r["policy"]), labels.index(r["label"])
+        value[i, j] = np.log10(r["normalised"]) if r["normalised"] > 0 else np.nan
+        failed[i, j] = r["failure_rate"]
+    fig = Figure(figsize=(max(6.0, 0.32 * len(labels) + 2.0), 1.0 + 0.5 * len(policies)), dpi=100)
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    image = ax.imshow(np.clip(value, -2, 2), cmap="RdBu_r", vmin=-2, vmax=2, aspect="auto")
+    for i, j in zip(*np.nonzero(failed > 0)):
+        ax.text(j, i, f"{100 * failed[i, j]:.0f}", ha="center", va="center", fontsize=6)
+    ax.set_xticks(range(len(labels)), labels, rotation=90, fontsize=6)
+    ax.set_yticks(range(len(policies)), policies, fontsize=7)
+    ax.set_title(f"{task}: log10({stress.SCORES[task].metric} / nominal); numbers: % failed", fontsize=8)
+    fig.colorbar(image, ax=ax, fraction=0.02)
+    fig.tight_layout()
+    fig.savefig(path)
+    return path
+
+
+def write_degradation(rows: list[dict[str, Any]], task: str, path: Path) -> Path:
+    """One panel per condition: each policy's mean over its nominal mean, against the severity."""
+    from mrenvs.plotting import color, figure_page
+
+    mine = [r for r in rows if r["task"] == task]
+    policies = list(dict.fromkeys(r["policy"] for r in mine))
+    panels = []
+    for c in stress.conditions(task):
+        cells = [r for r in mine if r["condition"] == c.name]
+        if not cells:
+            continue
+
+        def panel(ax, c=c, cells=cells):
+            numeric = all(isinstance(s, (int, float)) for s in c.severities)
+            xs = list(c.severities) + ([c.nominal] if numeric and c.nominal is not None else [])
+            order = np.argsort(xs) if numeric else np.arange(len(xs))
+            for k, p in enumerate(policies):
+                ys = [next(r["normalised"] for r in cells if r["policy"] == p and r["severity"] == s)
+                      for s in c.severities]
+                if len(xs) > len(ys):
+                    ys.append(1.0)  # the nominal run, by definition
+                pos = np.array(xs, dtype=float)[order] if numeric else order
+                ax.plot(pos, np.array(ys)[order], marker="o", ms=3, lw=1, color=color(k), label=p)
+            if not numeric:
+                ax.set_xticks(range(len(xs)), [str(s) for s in xs], fontsize=7)
+            ax.set_yscale("log")
+            ax.axhline(1.0, color="0.6", lw=0.6, ls=":")
+            ax.set_title(f"{c.name} ({c.family})", fontsize=8)
+            ax.tick_params(labelsize=7)
+        panels.append(panel)
+    if panels:
+        first = panels[0]
+
+        def with_legend(ax, first=first):
+            first(ax)
+            ax.legend(fontsize=6)
+        panels[0] = with_legend
+    return figure_page(panels, path, ncols=min(4, len(panels)), panel_size=(3.0, 2.4))
+
+
+def replace_tables(doc: Path, text: str) -> None:
+    """Put ``text`` between the ``TABLE_START`` and ``TABLE_END`` lines of ``doc``."""
+    content = doc.read_text()
+    if TABLE_START not in content or TABLE_END not in content:
+        raise ValueError(f"{doc} has no {TABLE_START} ... {TABLE_END} block")
+    head, rest = content.split(TABLE_START, 1)
+    _, tail = rest.split(TABLE_END, 1)
+    doc.write_text(f"{head}{TABLE_START}\n\n{text}\n{TABLE_END}{tail}")
+
+
+def picture_paths(task: str, pictures: Path) -> tuple[Path, Path]:
+    """The heatmap and the degradation curves of ``task`` under ``pictures``."""
+    return pictures / f"stress_{task}_heatmap.png", pictures / f"stress_{task}_degradation.png"
+
+
+def write_outputs(rows: list[dict[str, Any]], out: Path, plots: bool = True, doc: Path | None = None,
+                  pictures: Path | None = None) -> str:
+    """The tables, the pictures (under ``pictures``, default ``out``) and (``doc``) the tables
+    block of a Markdown file, with the pictures after each task's table, from ``rows``."""
+    pictures = out if pictures is None else pictures
+    text = write_tables(rows, out)
+    tasks = list(dict.fromkeys(r["task"] for r in rows))
+    if plots:
+        pictures.mkdir(parents=True, exist_ok=True)
+        for task in tasks:
+            heat, curves = picture_paths(task, pictures)
+            write_heatmap(rows, task, heat)
+            write_degradation(rows, task, curves)
+    if doc is not None:
+        block = "## The conditions\n\n" + render_conditions(tasks) + "\n\n## The results\n\n"
+        for task in tasks:  # each task's table, then its pictures, linked from the doc's folder
+            part = render_markdown([r for r in rows if r["task"] == task])
+            if plots:
+                links = [os.path.relpath(p, doc.parent) for p in picture_paths(task, pictures)]
+                part += (f"\n![{task}: policy x condition]({links[0]})\n\n"
+                         f"![{task}: degradation over severity]({links[1]})\n")
+            block += part + "\n"
+        replace_tables(doc, block)
+    return text
+
+
+def run(tasks: list[str], policies: list[str], episodes: int, seed: int, out: Path,
+        plots: bool = True, names: list[str] | None = None, doc: Path | None = None,
+        pictures: Path | None = None, max_cycles: int | None = None) -> tuple[list[dict[str, Any]], str]:
+    seeds = [seed + k for k in range(episodes)]
+    rows = []
+    for task in tasks:
+        start = time.perf_counter()
+        rows += run_task(task, policies, seeds, names, max_cycles=max_cycles)
+        print(f"{task}: {time.perf_counter() - start:.0f} s", flush=True)
+    return rows, write_outputs(rows, out, plots, doc, pictures)
+
+
+def make_parser() -> Parser:
+    p = Parser(prog=program("python -m agents.stress"),
+               description="Run policies on the stress conditions of mrenvs.stress.")
+    p.add_argument("--tasks", default="all", help="comma-separated task names, or 'all'")
+    p.add_argument("--policies", default="expert,zero,random",
+                   help="comma-separated: expert[:KEY=VALUE...], zero, random, ppo:RUN, sac:RUN")
+    p.add_argument("--conditions", default="all", help="comma-separated condition names, or 'all'")
+    p.add_argument("--episodes", type=positive_int, default=8, help="episodes per (condition, policy)")
+    p.add_argument("--max-cycles", type=positive_int, default=None,
+                   help="every episode this many env steps (quick checks; the scores assume the full ones)")
+    p.add_argument("--seed", type=non_negative_int, default=0, help="episode k uses seed + k")
+    p.add_argument("--out", default="out/stress", help="folder for the tables and pictures")
+    p.add_argument("--pictures", default=None, help="folder for the PNGs (default: --out)")
+    p.add_argument("--doc", default=None, help="a Markdown file whose stress-tables block gets the tables")
+    p.add_argument("--no-plots", action="store_true", help="write the tables only")
+    p.add_argument("--from-csv", action="store_true",
+                   help="run nothing: redraw the tables, pictures and --doc block from --out/stress.csv")
+    return p
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Run the stress benchmark; a bad task, policy, condition or path ends it with one line on
+    stderr and exit status 2 before anything runs."""
+    p = make_parser()
+    args = p.parse_args(argv)
+    tasks = list(mrenvs.TASKS) if args.tasks == "all" else args.tasks.split(",")
+    unknown = [t for t in tasks if t not in mrenvs.TASKS]
+    if unknown or not tasks:
+        p.error(f"--tasks: unknown task(s) {', '.join(map(repr, unknown)) or repr(args.tasks)}; "
+                f"tasks are {', '.join(mrenvs.TASKS)} (or 'all')")
+    names = None if args.conditions == "all" else args.conditions.split(",")
+    if names is not None:
+        known = {c.name for t in tasks for c in stress.conditions(t)}
+        bad = [n for n in names if n not in known]
+        if bad:
+            p.error(f"--conditions: unknown condition(s) {bad}; these tasks have {sorted(known)}")
+    policies = args.policies.split(",")
+    if "" in policies:
+        p.error(f"--policies {args.policies!r}: an empty policy name")
+    for spec in policies:
+        for task in tasks:
+            try:
+                check_policy(spec, task)
+            except ValueError as exc:
+                p.error(str(exc))
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        p.error(f"--out {out}: exists and is not a folder")
+    doc = Path(args.doc) if args.doc else None
+    pictures = Path(args.pictures) if args.pictures else None
+    if doc is not None and (not doc.is_file() or TABLE_START not in doc.read_text()):
+        p.error(f"--doc {doc}: not a file with a {TABLE_START} block")
+    start = time.perf_counter()
+    if args.from_csv:
+        if not (out / "stress.csv").is_file():
+            p.error(f"--from-csv: no {out / 'stress.csv'}")
+        write_outputs(read_rows(out / "stress.csv"), out, not args.no_plots, doc, pictures)
+    else:
+        run(tasks, policies, args.episodes, args.seed, out, not args.no_plots, names, doc, pictures,
+            args.max_cycles)
+    print(f"\ntables and pictures in {out}/ ({time.perf_counter() - start:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,304 @@
+"""The stress suite (issue 22): every condition changes what it says, and nothing else.
+
+- plant mismatch (``plant_scale``) changes the simulated trajectory but not ``env.public``;
+- message loss (``message_loss``) at p = 1 delivers nothing and counts every loss, at p = 0
+  reproduces the nominal run bit for bit (and counts what was sent); bursts are bursty;
+- observation noise (``obs_noise``) of 0 is bit for bit nominal, > 0 is seeded-reproducible and
+  touches only the named fields;
+- the registry (:mod:`mrenvs.stress`): every condition at every severity is a configuration the
+  env accepts and differs from the nominal one; the stress CLI writes its tables and pictures.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import mrenvs
+import mrenvs.stress as stress
+from baselines import make_expert
+from mrenvs import ConfigError
+from mrenvs.network.loss import LossSpec, MessageLoss, loss_spec
+
+#: short rollouts: enough steps for the plant to move and the network to send
+STEPS = {"target_enclosing": 40, "leader_following": 60, "manipulator_consensus": 80,
+         "delayed_sync": 80, "dislodging": 60}
+#: the parameter each mismatch test scales
+MAIN_PARAMETER = {"target_enclosing": "wheel_radius", "leader_following": "wheel_radius",
+                  "manipulator_consensus": "mass", "delayed_sync": "mass", "dislodging": "mass"}
+NETWORK_TASKS = ("leader_following", "manipulator_consensus", "delayed_sync", "dislodging")
+#: the observation field the noise tests perturb
+NOISE_FIELD = {"target_enclosing": "e", "leader_following": "X", "manipulator_consensus": "q",
+               "delayed_sync": "q", "dislodging": "v"}
+
+
+def rollout(task: str, seed: int = 3, **kwargs):
+    """The expert on the nominal stress configuration updated with ``kwargs``: the observations
+    of every step, the final state and the env."""
+    cfg = {**stress.nominal_config(task), **kwargs, "max_cycles": STEPS[task]}
+    env = mrenvs.parallel_env(task, **cfg)
+    expert = make_expert(env)
+    obs, _ = env.reset(seed=seed)
+    expert.reset()
+    seen = [np.stack([obs[a] for a in env.possible_agents])]
+    infos = {}
+    while env.agents:
+        obs, _, _, _, infos = env.step(expert.act(obs))
+        if obs:
+            seen.append(np.stack([obs[a] for a in env.possible_agents]))
+    task_obj = env.unwrapped.sim.task
+    state = {k: np.array(v) for k, v in task_obj.x.items()}
+    return np.stack(seen), state, env, infos
+
+
+def same_state(a: dict, b: dict) -> bool:
+    return a.keys() == b.keys() and all(np.array_equal(a[k], b[k], equal_nan=True) for k in a)
+
+
+def public_equal(p, q) -> bool:
+    """Two public-parameter dataclasses hold the same values (arrays and arms compared by value)."""
+    for f in dataclasses.fields(p):
+        x, y = getattr(p, f.name), getattr(q, f.name)
+        if hasattr(x, "__dict__") and not isinstance(x, np.ndarray):  # a robot model
+            x, y = vars(x), vars(y)
+            if x.keys() != y.keys() or not all(np.array_equal(x[k], y[k]) for k in x
+                                               if isinstance(x[k], np.ndarray)):
+                return False
+        elif not np.array_equal(np.asarray(x), np.asarray(y)):
+            return False
+    return True
+
+
+def channel(env):
+    from agents.stress import message_loss
+
+    return message_loss(env.unwrapped.sim.task)
+
+
+# ---- the registry ----------------------------------------------------------------------
+@pytest.mark.parametrize("task", mrenvs.TASKS)
+def test_every_condition_is_a_configuration_the_env_accepts_and_differs_from_nominal(task):
+    Config = mrenvs.task_module(task).Task.Config
+    nominal = Config.from_kwargs(**stress.nominal_config(task))
+    conds = stress.conditions(task)
+    assert len({c.name for c in conds}) == len(conds)
+    assert {c.family for c in conds} >= {"model", "sensor", "actuator"}
+    for c in conds:
+        assert c.description and c.version >= 1
+        for s in c.severities:
+            cfg = Config.from_kwargs(**stress.config(task, c.name, s))
+            assert cfg != nominal, c.label(s)
+        # the nominal severity of a key that exists without the stress suite is the nominal
+        # configuration itself (the new keys' nominal values are checked bit for bit below)
+        if c.nominal is not None and c.family not in ("model", "sensor") and c.name != "message_loss":
+            assert Config.from_kwargs(**stress.config(task, c.name, c.nominal)) == nominal, c.name
+
+
+def test_unknown_tasks_and_conditions_are_refused_by_name():
+    with pytest.raises(ValueError, match="nowhere"):
+        stress.conditions("nowhere")
+    with pytest.raises(ValueError, match="gravity_well"):
+        stress.condition("dislodging", "gravity_well")
+
+
+def test_the_issue_team_sizes_and_harsh_networks_are_there():
+    assert stress.condition("target_enclosing", "team_size").severities == (3, 4, 9, 12)
+    assert set(stress.condition("delayed_sync", "team_size").severities) == {4, 5}
+    assert max(stress.condition("leader_following", "h_max").severities) > 2.4
+    env = stress.make_env("manipulator_consensus", "graph_sequence", "cut_follower", max_cycles=5)
+    for g in env.unwrapped.sim.task.network.graphs:
+        assert not g.reachable()[3]  # follower 4 is cut off in every graph
+
+
+# ---- plant mismatch ----------------------------------------------------------------------
+@pytest.mark.parametrize("task", mrenvs.TASKS)
+def test_a_30_percent_mismatch_changes_the_plant_but_not_public(task):
+    obs0, state0, env0, _ = rollout(task)
+    obs1, state1, env1, _ = rollout(task, plant_scale={MAIN_PARAMETER[task]: 1.3})
+    assert np.array_equal(obs0[0], obs1[0])  # the same start
+    assert not same_state(state0, state1)   # a different plant
+    assert public_equal(env0.public.params, env1.public.params)  # the expert's model is the same
+    _, state2, _, _ = rollout(task, plant_scale={MAIN_PARAMETER[task]: 1.0})
+    assert same_state(state0, state2)  # a factor of 1 is the nominal plant, bit for bit
+
+
+def test_plant_scale_refuses_unknown_parameters_and_bad_factors():
+    with pytest.raises(ConfigError, match="plant_scale.*unknown plant parameter"):
+        mrenvs.parallel_env("dislodging", plant_scale={"colour": 2.0})
+    for bad in (0.0, -1.0, 1e308, "1.3", True):
+        with pytest.raises(ConfigError, match="plant_scale"):
+            mrenvs.parallel_env("delayed_sync", plant_scale={"mass": bad})
+    with pytest.raises(ConfigError, match="plant_scale"):
+        mrenvs.parallel_env("target_enclosing", plant_scale=1.3)
+
+
+# ---- message loss -------------------------------------------------------------------------
+@pytest.mark.parametrize("task", NETWORK_TASKS)
+def test_loss_p0_is_bit_for_bit_nominal_and_counts_the_messages(task):
+    obs0, state0, _, infos0 = rollout(task)
+    obs1, state1, env1, infos1 = rollout(task, message_loss=0.0)
+    assert np.array_equal(obs0, obs1) and same_state(state0, state1)
+    loss = channel(env1)
+    assert loss.sent.sum() > 0 and loss.lost.sum() == 0
+    agent = env1.possible_agents[0]
+    assert "messages_lost" not in infos0[agent] and infos1[agent]["messages_lost"] == 0.0
+
+
+@pytest.mark.parametrize("task", NETWORK_TASKS)
+def test_loss_p1_delivers_nothing_and_counts_every_loss(task):
+    obs, _, env, infos = rollout(task, message_loss=1.0)
+    loss = channel(env)
+    assert loss.sent.sum() > 0 and np.array_equal(loss.lost, loss.sent)
+    lost_in_infos = sum(infos[a]["messages_lost"] for a in infos)
+    task_obj = env.unwrapped.sim.task
+    layout = env.public.obs_layout
+    if task == "leader_following":  # no sample after t = 0: the sampled error stays the first one
+        X = layout.get(obs, "X")
+        assert np.array_equal(X[1:], np.broadcast_to(X[:1], X[1:].shape))
+        assert lost_in_infos == loss.lost.sum()
+    elif task == "manipulator_consensus":  # the neighbours' states stay those of t = 0
+        nbr = layout.get(obs, "neighbours")
+        assert np.array_equal(nbr[-1], nbr[0]) and np.any(nbr[0] != 0)
+        held, now = task_obj.received.value[0], task_obj._sent_states()[0, 0]
+        assert not np.array_equal(held[0], now)  # the arms moved; their messages did not arrive
+        assert lost_in_infos == loss.lost.sum()
+    elif task == "delayed_sync":  # the neighbours' messages stay those of t = 0
+        e_nbr = layout.get(obs, "neighbour_e")
+        assert np.array_equal(e_nbr[-1], e_nbr[0])
+        assert lost_in_infos == loss.lost.sum()
+    else:  # dislodging: the actuator never gets a command
+        assert np.all(task_obj.u_channels == 0.0)
+        assert infos[env.possible_agents[0]]["messages_lost"] == loss.lost.sum()
+
+
+def test_bernoulli_and_burst_losses_have_the_configured_statistics():
+    sending = np.ones((4, 500), dtype=bool)
+    rngs = [np.random.default_rng(s) for s in range(4)]
+
+    def lost_fraction_and_runs(spec: LossSpec, slots: int = 400):
+        loss = MessageLoss(spec, 4, 500)
+        loss.reset(np.arange(4), rngs)
+        history = np.array([~loss.transmit(sending) for _ in range(slots)])  # (T, E, edges) lost
+        changes = np.count_nonzero(np.diff(history.astype(int), axis=0) == 1)  # runs of losses started
+        return loss.lost.sum() / loss.sent.sum(), history.sum() / max(changes, 1)
+
+    frac, _ = lost_fraction_and_runs(LossSpec(p=0.3))
+    assert abs(frac - 0.3) < 0.01
+    frac_b, run_b = lost_fraction_and_runs(LossSpec(p=0.0, burst_start=0.05, burst_end=0.2))
+    assert abs(frac_b - 0.05 / 0.25) < 0.02        # the stationary fraction of slots in a burst
+    assert 4.0 < run_b < 6.0                       # mean burst length 1 / burst_end = 5 slots
+    _, run_p = lost_fraction_and_runs(LossSpec(p=0.2))
+    assert run_p < 1.5                             # independent drops come alone
+
+
+def test_loss_specs_are_validated_by_name():
+    assert loss_spec(None) is None and loss_spec(0.25) == LossSpec(p=0.25)
+    for bad in (1.5, -0.1, "0.1", {"q": 0.1}, {"p": float("nan")}, {"burst_start": 0.1, "burst_end": 0.0}):
+        with pytest.raises(ConfigError, match="message_loss"):
+            mrenvs.parallel_env("leader_following", message_loss=bad)
+
+
+def test_lossy_noisy_batch_rows_are_single_envs():
+    from mrenvs.core.sim import BatchedSim
+
+    kwargs = {**stress.nominal_config("leader_following"), "message_loss": {"p": 0.2, "burst_start": 0.1},
+              "obs_noise": {"X": 0.05}, "max_cycles": 30}
+    task_cls = mrenvs.task_module("leader_following").Task
+    cfg = task_cls.Config.from_kwargs(**kwargs)
+    batch = BatchedSim(task_cls, cfg, num_envs=3)
+    obs_b = [batch.reset(seed=5)]
+    singles = [BatchedSim(task_cls, cfg, num_envs=1) for _ in range(3)]
+    obs_s = [[s.reset(seed=5 + i)] for i, s in enumerate(singles)]
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        a = rng.uniform(-1, 1, (3, 3, 2))
+        obs_b.append(batch.step(a)[0])
+        for i, s in enumerate(singles):
+            obs_s[i].append(s.step(a[i:i + 1])[0])
+    for i in range(3):
+        assert np.array_equal(np.stack(obs_b)[:, i], np.stack(obs_s[i])[:, 0])
+    assert np.array_equal(batch.task.loss.lost, np.concatenate([s.task.loss.lost for s in singles]))
+
+
+# ---- observation noise -------------------------------------------------------------------
+@pytest.mark.parametrize("task", mrenvs.TASKS)
+def test_observation_noise_zero_is_nominal_and_positive_is_seeded(task):
+    field = NOISE_FIELD[task]
+    obs0, state0, env, _ = rollout(task)
+    obs_zero, state_zero, _, _ = rollout(task, obs_noise={field: 0.0})
+    assert np.array_equal(obs0, obs_zero) and same_state(state0, state_zero)
+    noisy = {field: 0.01}
+    obs1, state1, _, _ = rollout(task, obs_noise=noisy)
+    obs2, state2, _, _ = rollout(task, obs_noise=noisy)
+    assert np.array_equal(obs1, obs2) and same_state(state1, state2)  # seeded
+    obs3, _, _, _ = rollout(task, seed=4, obs_noise=noisy)
+    obs4, _, _, _ = rollout(task, seed=4)
+    assert not np.array_equal(obs3[0] - obs4[0], obs1[0] - obs0[0])  # another seed, other noise
+    layout = env.public.obs_layout
+    cols = np.zeros(layout.width, dtype=bool)
+    cols[layout.slice(field)] = True
+    first0, first1 = obs0[0], obs1[0]  # the same start: only the named field differs
+    assert np.array_equal(first0[..., ~cols], first1[..., ~cols])
+    diff = (first1 - first0)[..., cols]
+    assert np.all(diff != 0) and np.abs(diff).max() < 0.01 * 6
+
+
+def test_observation_noise_refuses_unknown_fields_and_bad_deviations():
+    with pytest.raises(ConfigError, match="obs_noise.*unknown observation field 'range'"):
+        mrenvs.parallel_env("target_enclosing", obs_noise={"range": 0.1})
+    for bad in (-0.1, float("inf"), "0.1", ()):
+        with pytest.raises(ConfigError, match="obs_noise"):
+            mrenvs.parallel_env("delayed_sync", obs_noise={"q": bad})
+    with pytest.raises(ConfigError, match="obs_noise"):
+        mrenvs.parallel_env("target_enclosing", obs_noise={"e": (0.1, 0.2, 0.3)})  # e has 2 columns
+
+
+# ---- the other conditions do what they say ----------------------------------------------------
+def test_disturbance_amplitude_and_start_spread_change_the_exosystem_and_the_starts():
+    env = stress.make_env("target_enclosing", "disturbance_amplitude", 5.0, max_cycles=2)
+    env.reset(seed=0)
+    nominal = mrenvs.parallel_env("target_enclosing", **{**stress.nominal_config("target_enclosing"),
+                                                          "max_cycles": 2})
+    nominal.reset(seed=0)
+    z, z0 = env.unwrapped.sim.task.x["z"], nominal.unwrapped.sim.task.x["z"]
+    assert np.allclose(z, 5.0 * z0)
+    wide = stress.make_env("target_enclosing", "start_spread", 20.0, max_cycles=2)
+    wide.reset(seed=0)
+    assert np.abs(wide.unwrapped.sim.task.x["pose"][..., :2]).max() > 5.0
+
+
+# ---- the benchmark -------------------------------------------------------------------------
+def test_the_stress_cli_writes_tables_heatmaps_and_curves(tmp_path):
+    from agents import stress as bench
+
+    doc = tmp_path / "STRESS.md"
+    doc.write_text(f"# x\n\n{bench.TABLE_START}\nSTALE-TABLES\n{bench.TABLE_END}\ntail\n")
+    bench.main(["--tasks", "leader_following", "--conditions", "message_loss", "--episodes", "2",
+                "--max-cycles", "200", "--out", str(tmp_path / "out"), "--doc", str(doc)])
+    rows = list(__import__("csv").DictReader(open(tmp_path / "out" / "stress.csv")))
+    labels = {r["label"] for r in rows}
+    assert labels == {"nominal"} | {f"message_loss={p:g}" for p in (0.1, 0.3, 0.6, 0.9)}
+    assert {r["policy"] for r in rows} == {"expert", "zero", "random"}
+    lost = {r["label"]: float(r["lost_fraction"]) for r in rows if r["policy"] == "expert"}
+    assert 0.75 < lost["message_loss=0.9"] <= 1.0 and lost["message_loss=0.1"] < 0.3
+    for name in ("stress_leader_following_heatmap.png", "stress_leader_following_degradation.png",
+                 "stress.md"):
+        assert (tmp_path / "out" / name).stat().st_size > 0
+    text = doc.read_text()
+    assert "STALE-TABLES" not in text and "| message_loss=0.9 | network |" in text and text.endswith("tail\n")
+    assert "| `loss_bursts` | network |" in text  # the registry's catalogue
+    assert "](out/stress_leader_following_heatmap.png)" in text  # the pictures, linked from the doc
+    (tmp_path / "out" / "stress.md").unlink()
+    bench.main(["--tasks", "leader_following", "--out", str(tmp_path / "out"), "--doc", str(doc),
+                "--from-csv"])
+    assert doc.read_text() == text and (tmp_path / "out" / "stress.md").is_file()  # redrawn, not rerun
+
+
+def test_the_stress_cli_refuses_unknown_conditions(capsys):
+    from agents import stress as bench
+
+    with pytest.raises(SystemExit) as exit_info:
+        bench.main(["--tasks", "dislodging", "--conditions", "gravity_well"])
+    assert exit_info.value.code == 2 and "gravity_well" in capsys.readouterr().err
