@@ -56,17 +56,23 @@ def _make_vec(name: str, num_envs: int):
                               **{**paper, **SIX_AGENTS.get(name, {})})
 
 
+#: the timer of :func:`rate`: wall-clock by default; ``--clock cpu`` counts this process's CPU
+#: time (every workload here runs on one thread), which a machine shared with other jobs
+#: disturbs far less than the wall clock
+CLOCK = time.perf_counter
+
+
 def rate(step: Callable[[], None], seconds: float, min_steps: int = 3, windows: int = 5) -> float:
     """Calls of ``step`` per second: the median of ``windows`` windows of ``seconds / windows``
     (a short stall of the machine spoils one window, not the figure)."""
     step()  # warm-up
     rates = []
     for _ in range(windows):
-        n, start = 0, time.perf_counter()
-        while n < min_steps or time.perf_counter() - start < seconds / windows:
+        n, start = 0, CLOCK()
+        while n < min_steps or CLOCK() - start < seconds / windows:
             step()
             n += 1
-        rates.append(n / (time.perf_counter() - start))
+        rates.append(n / (CLOCK() - start))
     return float(np.median(rates))
 
 
@@ -198,7 +204,11 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--seconds", type=float, default=1.0)
     p.add_argument("--rounds", type=int, default=3, help="interleaved rounds (medians kept)")
     p.add_argument("--tasks", default="all")
+    p.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                   help="wall-clock time, or this process's CPU time (for a shared machine)")
     args = p.parse_args(argv)
+    global CLOCK
+    CLOCK = time.process_time if args.clock == "cpu" else time.perf_counter
     sizes = [int(s) for s in args.sizes.split(",")]
     tasks = list(mrenvs.TASKS) if args.tasks == "all" else args.tasks.split(",")
     med = lambda values: float(np.median(values)) if values else None  # noqa: E731
