@@ -9,11 +9,19 @@ episode summaries come from the task's ``summary`` hook, the same code that fill
 ``benchmark.md`` and ``benchmark.csv`` (mean and 95 % bootstrap confidence
 interval per metric), ``<task>_bars.png`` (main metrics per policy),
 ``<task>_timeseries.png`` (the main error over time, first episode of each
-policy) and ``<task>_expert_frame.png`` (a rendered frame of the expert run).
+policy) and ``<task>_expert_frame.png`` (a rendered frame of the expert run); and, over
+the seeds of each method, ``aggregate.md`` / ``aggregate.csv`` (IQM, mean and probability
+of improvement over the expert with stratified-bootstrap intervals, :mod:`agents.statistics`),
+``episodes.csv`` (every episode's main metrics, exact), ``<task>_profile.png`` (performance
+profiles) and ``<task>_learning.png`` (the zoo's learning curves).
 
 Policies: ``expert`` (the paper's controller, ``baselines.make_expert_core``),
-``zero`` (all-zero normalised actions), ``random`` (uniform, seeded), and learned
-checkpoints ``ppo:PATH`` / ``sac:PATH`` (see :mod:`agents.policies`).
+``zero`` (all-zero normalised actions), ``random`` (uniform, seeded), learned
+checkpoints ``ppo:PATH`` / ``sac:PATH`` / ``recurrent_ppo:PATH`` (see :mod:`agents.policies`)
+and the zoo's ``zoo:TASK/METHOD`` (every seed of a method, :mod:`agents.zoo`) or
+``zoo:TASK/METHOD/seed_K``. ``--from-zoo`` regenerates docs/RESULTS.md's tables and plots
+from the zoo without training (``bash benchmarks/results.sh --from-zoo`` also rewrites
+docs/RESULTS.md).
 """
 
 from __future__ import annotations
@@ -32,6 +40,7 @@ from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
 
 from .argparsing import Parser, non_negative_int, positive_int, program
+from .plots import write_plots  # the pictures (moved there, re-exported)
 
 
 @dataclass
@@ -44,6 +53,7 @@ class Result:
     wall_s: float
     frame: np.ndarray | None = None
     source: str | None = None  # a learned policy's checkpoint (path and step) it loaded
+    seeds: list[int] | None = None  # the episodes' seeds, in summary order
 
 
 class ZeroBatch:
@@ -74,11 +84,16 @@ def make_batch_policy(spec: str, public, num_envs: int, seed: int) -> Any:
 
         options = dict(kv.split("=", 1) for kv in spec.split(":")[1:]) if ":" in spec else {}
         return make_expert_core(public, None, num_envs, **{k: _literal(v) for k, v in options.items()})
+    if spec.startswith("zoo:"):
+        from .zoo import load_zoo_policy
+
+        return load_zoo_policy(spec, public, num_envs)
     if ":" in spec:
         from .policies import load_batch_policy
 
         return load_batch_policy(spec, public, num_envs)
-    raise ValueError(f"unknown policy {spec!r}; use expert, zero, random, ppo:PATH or sac:PATH")
+    raise ValueError(f"unknown policy {spec!r}; use expert, zero, random, ppo:PATH, sac:PATH, "
+                     "recurrent_ppo:PATH or zoo:TASK/METHOD[/seed_K]")
 
 
 def _literal(text: str) -> Any:
@@ -129,7 +144,7 @@ def evaluate(task: str, policy: str | Any, seeds: list[int], config: dict[str, A
 
         frame = FrameRenderer(sim.task).rgb_array()
     return Result(task, policy, summaries, np.array(series), np.array(times), wall, frame,
-                  getattr(pol, "source", None))
+                  getattr(pol, "source", None), list(seeds))
 
 
 def bootstrap_ci(values: np.ndarray, seed: int = 0) -> tuple[float, float]:
@@ -236,59 +251,214 @@ def render_markdown(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-def write_plots(results: list[Result], out: Path) -> list[Path]:
-    from mrenvs.plotting import color, figure_page
-
-    paths = []
-    for task in dict.fromkeys(r.task for r in results):
-        entry = mrenvs.task_entry(task)
-        rs = [r for r in results if r.task == task]
-
-        def bars(key):
-            def panel(ax):
-                means = [np.nanmean(metric_values(r, key)) for r in rs]
-                ax.bar(range(len(rs)), means, color=[color(k) for k in range(len(rs))])
-                ax.set_xticks(range(len(rs)), [r.policy for r in rs], fontsize=7, rotation=20)
-                ax.set_title(key, fontsize=9)
-                ax.set_yscale("symlog", linthresh=1e-3)
-            return panel
-
-        def timeseries(ax):
-            for k, r in enumerate(rs):
-                ax.plot(r.times, r.series, color=color(k), lw=1, label=r.policy)
-            ax.set_yscale("log")
-            ax.set_xlabel("t [s]")
-            ax.set_ylabel(f"max over agents of {entry.main_series}")
-            ax.legend(fontsize=7)
-            ax.set_title(f"{task}: episode 0")
-
-        paths.append(figure_page([bars(k) for k in entry.main_metrics], out / f"{task}_bars.png",
-                                 ncols=min(3, len(entry.main_metrics)), panel_size=(3.6, 3.0)))
-        paths.append(figure_page([timeseries], out / f"{task}_timeseries.png", ncols=1,
-                                 panel_size=(7.0, 4.0)))
-        frame = next((r.frame for r in rs if r.frame is not None), None)
-        if frame is not None:
-            import imageio.v2 as imageio
-
-            imageio.imwrite(out / f"{task}_expert_frame.png", frame)
-            paths.append(out / f"{task}_expert_frame.png")
-    return paths
-
-
 def run(tasks: list[str], policies: list[str], episodes: int, seed: int, out: Path,
         plots: bool = True) -> tuple[list[Result], str]:
+    """Evaluate every policy on every task; write the tables (``benchmark.*``: per policy;
+    ``aggregate.*``: per method, over its seeds), ``episodes.csv`` and the pictures.
+
+    A ``zoo:TASK/METHOD`` spec stands for every seed of that method in the zoo
+    (:func:`agents.zoo.expand`): each seed is evaluated as its own policy and the
+    aggregate table pools them. Learned policies run with one torch thread, so the
+    per-episode values are the same in every run on a machine (``tests/test_zoo.py``).
+    """
+    from .zoo import expand
+
+    _single_thread_torch()
     seeds = [seed + k for k in range(episodes)]
     results = []
     for task in tasks:
-        for pol in policies:
-            r = evaluate(task, pol, seeds, render=plots and pol == "expert")
-            results.append(r)
-            loaded = f" (loaded {r.source})" if r.source else ""
-            print(f"  {task:24s} {pol:16s} {episodes} episodes in {r.wall_s:6.1f} s{loaded}", flush=True)
+        for spec in policies:
+            for pol in expand(spec):
+                r = evaluate(task, pol, seeds, render=plots and pol == "expert")
+                results.append(r)
+                loaded = f" (loaded {r.source})" if r.source else ""
+                print(f"  {task:24s} {pol:16s} {episodes} episodes in {r.wall_s:6.1f} s{loaded}", flush=True)
     text = write_tables(tabulate(results), out)
+    write_episodes(results, out / "episodes.csv")
+    try:
+        import rliable  # noqa: F401  (the aggregates' point estimates are rliable's)
+    except ImportError:
+        print("aggregate.md not written: the IQM and probability-of-improvement tables need rliable "
+              "(pip install rliable)", flush=True)
+    else:
+        write_aggregate(results, out)
     if plots:
-        write_plots(results, out)
+        write_plots(results, out, tabulate(results))  # agents.plots: whiskers from the table's CIs
+        write_robust_plots(results, out)
     return results, text
+
+
+def _single_thread_torch() -> None:
+    try:
+        import torch
+    except ImportError:
+        return
+    torch.set_num_threads(1)
+
+
+def write_episodes(results: list[Result], path: Path) -> Path:
+    """Every episode's main metrics, one row per (policy, episode), the values written
+    exactly (``repr`` of the float: a re-evaluation compares equal, not approximately)."""
+    from .zoo import method_of
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    keys = list(dict.fromkeys(k for r in results for k in mrenvs.task_entry(r.task).main_metrics))
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["task", "policy", "method", "episode_seed", *keys])
+        for r in results:
+            own = mrenvs.task_entry(r.task).main_metrics
+            values = {k: metric_values(r, k) for k in own}
+            for i, s in enumerate(r.seeds or range(len(r.summaries))):
+                w.writerow([r.task, r.policy, method_of(r.policy), s,
+                            *(repr(float(values[k][i])) if k in values else "" for k in keys)])
+    return path
+
+
+def read_episodes(path: Path) -> list[dict[str, Any]]:
+    """The rows of an ``episodes.csv`` (:func:`write_episodes`), metric values as floats."""
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    fixed = ("task", "policy", "method", "episode_seed")
+    for r in rows:
+        r["episode_seed"] = int(r["episode_seed"])
+        for k in list(r):
+            if k not in fixed:
+                r[k] = float(r[k]) if r[k] != "" else None
+    return rows
+
+
+def method_scores(results: list[Result], task: str) -> dict[str, dict[str, np.ndarray]]:
+    """``{method: {metric: (runs, episodes)}}`` for ``task``: a zoo method's seeds are its runs."""
+    from .zoo import method_of
+
+    out: dict[str, dict[str, list[np.ndarray]]] = {}
+    for r in results:
+        if r.task != task:
+            continue
+        per = out.setdefault(method_of(r.policy), {})
+        for k in mrenvs.task_entry(task).main_metrics:
+            per.setdefault(k, []).append(metric_values(r, k))
+    return {m: {k: np.stack(v) for k, v in per.items()} for m, per in out.items()}
+
+
+def write_aggregate(results: list[Result], out: Path) -> str:
+    """``aggregate.csv`` and ``aggregate.md``: per method and metric the IQM and mean with
+    95 % stratified-bootstrap intervals over runs x episodes and the probability of
+    improvement over the expert (:mod:`agents.statistics`)."""
+    from .statistics import aggregate_rows, render_aggregate
+
+    rows, parts = [], []
+    for task in dict.fromkeys(r.task for r in results):
+        task_rows = aggregate_rows(task, method_scores(results, task))
+        rows += task_rows
+        parts.append(f"### {task}\n\n" + render_aggregate(task_rows))
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "aggregate.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    text = "\n".join(parts)
+    (out / "aggregate.md").write_text("# Aggregates over seeds x episodes\n\n" + text)
+    return text
+
+
+def write_robust_plots(results: list[Result], out: Path) -> list[Path]:
+    """Per task ``<task>_profile.png`` (performance profiles of the first main metric: the
+    fraction of runs x episodes better than tau, 95 % bootstrap bands) and, where the zoo
+    holds evaluation curves, ``<task>_learning.png`` (that metric on the evaluation seeds
+    vs environment steps and vs wall-clock, mean and 95 % band over seeds, each seed thin)."""
+    from mrenvs.plotting import policy_color
+
+    from .statistics import lower_is_better, performance_profile
+
+    paths = []
+    for task in dict.fromkeys(r.task for r in results):
+        metric = mrenvs.task_entry(task).main_metrics[0]
+        scores = {m: v[metric] for m, v in method_scores(results, task).items()
+                  if np.all(np.isfinite(v[metric]))}
+        positive = np.concatenate([v.ravel() for v in scores.values()]) if scores else np.array([])
+        positive = positive[positive > 0]
+        if len(positive) == 0:
+            continue
+        taus = np.geomspace(positive.min() * 0.9, positive.max() * 1.1, 200)
+
+        def profile(ax, scores=scores, taus=taus, metric=metric, task=task):
+            for m, v in scores.items():
+                prof, lo, hi = performance_profile(v, taus, metric)
+                ax.plot(taus, prof, color=policy_color(m), lw=1.4, label=f"{m} ({v.shape[0]} runs)")
+                ax.fill_between(taus, lo, hi, color=policy_color(m), alpha=0.2, lw=0)
+            ax.set_xscale("log")
+            side = "below" if lower_is_better(metric) else "above"
+            ax.set_xlabel(f"tau ({metric})")
+            ax.set_ylabel(f"fraction of runs x episodes {side} tau")
+            ax.set_title(f"{task}: performance profiles")
+            ax.legend(fontsize=7)
+
+        from mrenvs.plotting import figure_page
+
+        paths.append(figure_page([profile], out / f"{task}_profile.png", ncols=1, panel_size=(7.0, 4.2)))
+        curves = learning_curves(task, [m for m in scores if m.startswith("zoo:")], metric)
+        if curves:
+            paths.append(plot_learning_curves(task, metric, curves, out / f"{task}_learning.png"))
+    return paths
+
+
+def learning_curves(task: str, methods: list[str], metric: str) -> dict[str, dict[str, np.ndarray]]:
+    """Per zoo method its seeds' evaluation curves: ``steps`` (points,), ``wall`` and
+    ``values`` (seeds, points), cut to the shortest seed's curve."""
+    from .zoo import read_config, seed_folders
+
+    out = {}
+    for method in methods:
+        name = method.split(":", 1)[1].split("/", 1)[1]
+        steps, walls, values = [], [], []
+        for folder in seed_folders(task, name):
+            path = folder / "eval.csv"
+            if not path.exists():
+                continue
+            with open(path, newline="") as f:
+                rows = list(csv.DictReader(f))
+            record = read_config(folder)["zoo"]
+            segments = record.get("segments") or [[record["started_unix"], np.inf]]
+            steps.append([int(r["timesteps"]) for r in rows])
+            # training time only: a resumed run's pause between its segments does not count
+            walls.append([sum(float(np.clip(float(r["unix_time"]) - a, 0.0, b - a)) for a, b in segments)
+                          for r in rows])
+            values.append([float(r[metric]) for r in rows])
+        if not values:
+            continue
+        n = min(len(v) for v in values)
+        out[method] = {"steps": np.array(steps[0][:n]), "wall": np.array([w[:n] for w in walls]),
+                       "values": np.array([v[:n] for v in values])}
+    return out
+
+
+def plot_learning_curves(task: str, metric: str, curves: dict[str, dict[str, np.ndarray]],
+                         path: Path) -> Path:
+    from mrenvs.plotting import figure_page, policy_color
+
+    from .statistics import curve_band
+
+    def panel(x_key: str):
+        def draw(ax):
+            for m, c in curves.items():
+                mean, lo, hi = curve_band(c["values"])
+                x = c["steps"] if x_key == "steps" else c["wall"].mean(axis=0)
+                ax.plot(x, mean, color=policy_color(m), lw=1.4, marker=".",
+                        label=f"{m} ({len(c['values'])} seeds)")
+                ax.fill_between(x, lo, hi, color=policy_color(m), alpha=0.2, lw=0)
+                for k, seed_curve in enumerate(c["values"]):  # each seed thin: the mean hides divergence
+                    xs = c["steps"] if x_key == "steps" else c["wall"][k]
+                    ax.plot(xs, seed_curve, color=policy_color(m), lw=0.6, alpha=0.45)
+            ax.set_yscale("log")
+            ax.set_xlabel("environment steps" if x_key == "steps" else "wall-clock [s] (mean over seeds)")
+            ax.set_ylabel(f"{metric} (evaluation seeds)")
+            ax.set_title(f"{task}: learning curves")
+            ax.legend(fontsize=7)
+        return draw
+
+    return figure_page([panel("steps"), panel("wall")], path, ncols=2, panel_size=(5.5, 4.0))
 
 
 def check_policy(spec: str, task: str) -> None:
@@ -298,9 +468,43 @@ def check_policy(spec: str, task: str) -> None:
     cfg = task_cls.Config.from_kwargs(**mrenvs.task_entry(task).benchmark_config)
     public = public_info(BatchedSim(task_cls, cfg, num_envs=1).task)
     try:
-        make_batch_policy(spec, public, 1, seed=0)
+        from .zoo import expand
+
+        for one in expand(spec):  # every seed of a zoo:TASK/METHOD spec
+            make_batch_policy(one, public, 1, seed=0)
     except (ValueError, TypeError, KeyError, OSError, AssertionError, zipfile.BadZipFile) as exc:
         raise ValueError(f"--policies {spec} on {task}: {type(exc).__name__}: {exc}") from None
+
+
+# experts' variants benchmarked beside the plain expert (docs/RESULTS.md's rows)
+EXTRA_EXPERTS = {"manipulator_consensus": ["expert:post_T=hold", "expert:controller=pd_ct"]}
+DOC_EPISODES = 20  # the episodes of docs/RESULTS.md (seeds 0-19)
+MIN_SEEDS = 5  # a task's rows are regenerated from the zoo once a method there has this many seeds
+
+
+def zoo_tasks() -> list[str]:
+    """The tasks where the zoo holds a method with at least :data:`MIN_SEEDS` seeds."""
+    from .zoo import methods, seed_folders
+
+    return [t for t in mrenvs.TASKS if any(len(seed_folders(t, m)) >= MIN_SEEDS for m in methods(t))]
+
+
+def zoo_policies(task: str) -> list[str]:
+    """docs/RESULTS.md's policies for ``task``: the expert (and its variants), every zoo
+    method of the task (all its seeds), random and zero."""
+    from .zoo import methods
+
+    order = {"ppo_shared": 0, "ppo_residual": 1, "recurrent_ppo_shared": 2}
+    zoo = sorted(methods(task), key=lambda m: (order.get(m, 9), m))
+    return ["expert", *EXTRA_EXPERTS.get(task, []), *(f"zoo:{task}/{m}" for m in zoo), "random", "zero"]
+
+
+def run_from_zoo(tasks: list[str], out_root: Path, plots: bool = True) -> None:
+    """Regenerate ``out_root/<task>/`` (tables, episodes.csv, pictures) from the zoo alone, on
+    docs/RESULTS.md's 20 seeded episodes, without training."""
+    for task in tasks:
+        print(f"{task}: {', '.join(zoo_policies(task))}", flush=True)
+        run([task], zoo_policies(task), DOC_EPISODES, 0, out_root / task, plots)
 
 
 def make_parser() -> Parser:
@@ -309,12 +513,17 @@ def make_parser() -> Parser:
                description="Evaluate policies on the tasks' own metrics.")
     p.add_argument("--tasks", default="all", help="comma-separated task names, or 'all'")
     p.add_argument("--policies", default="expert,zero,random",
-                   help="comma-separated: expert[:KEY=VALUE...], zero, random, ppo:RUN, sac:RUN "
-                        "(RUN a train.py run folder or one of its .zip checkpoints)")
+                   help="comma-separated: expert[:KEY=VALUE...], zero, random, ppo:RUN, sac:RUN, "
+                        "recurrent_ppo:RUN (RUN a train.py run folder or one of its .zip checkpoints), "
+                        "zoo:TASK/METHOD (every seed in zoo/) or zoo:TASK/METHOD/seed_K")
     p.add_argument("--episodes", type=positive_int, default=5, help="episodes per (task, policy)")
     p.add_argument("--seed", type=non_negative_int, default=0, help="episode k uses seed + k")
     p.add_argument("--out", default="out/benchmark", help="folder for the tables and plots")
     p.add_argument("--no-plots", action="store_true", help="write the tables only")
+    p.add_argument("--from-zoo", action="store_true",
+                   help="regenerate docs/RESULTS.md's tables and plots from the trained policies in zoo/ "
+                        f"(every task with a method of >= {MIN_SEEDS} seeds, or --tasks; {DOC_EPISODES} "
+                        "episodes; --out default docs/results; then python -m agents.results_doc)")
     return p
 
 
@@ -323,6 +532,9 @@ def main(argv: list[str] | None = None) -> None:
     one line on stderr and exit status 2 before anything is written."""
     p = make_parser()
     args = p.parse_args(argv)
+    if args.from_zoo:
+        main_from_zoo(p, args)
+        return
     tasks = list(mrenvs.TASKS) if args.tasks == "all" else args.tasks.split(",")
     unknown = [t for t in tasks if t not in mrenvs.TASKS]
     if unknown or not tasks:
@@ -344,6 +556,27 @@ def main(argv: list[str] | None = None) -> None:
     print()
     print(text)
     print(f"tables and plots in {out}/")
+
+
+def main_from_zoo(p: Parser, args: Any) -> None:
+    """``--from-zoo``: the zoo's tasks (or ``--tasks``) with docs/RESULTS.md's policies."""
+    tasks = zoo_tasks() if args.tasks == "all" else args.tasks.split(",")
+    if not tasks:
+        p.error(f"--from-zoo: no task has a zoo method with >= {MIN_SEEDS} seeds")
+    unknown = [t for t in tasks if t not in mrenvs.TASKS]
+    if unknown:
+        p.error(f"--tasks: unknown task(s) {', '.join(map(repr, unknown))}")
+    if args.policies != p.get_default("policies"):
+        p.error("--from-zoo picks the policies itself (docs/RESULTS.md's rows); drop --policies")
+    out = Path("docs/results" if args.out == p.get_default("out") else args.out)
+    for task in tasks:
+        for spec in zoo_policies(task):
+            try:
+                check_policy(spec, task)
+            except ValueError as exc:
+                p.error(str(exc))
+    run_from_zoo(tasks, out, not args.no_plots)
+    print(f"tables and plots in {out}/<task>/; docs/RESULTS.md: python -m agents.results_doc")
 
 
 if __name__ == "__main__":

@@ -19,14 +19,23 @@ import numpy as np
 
 from .vec_env import compose_actions, rows_from_batch
 
-ALGOS = ("ppo", "sac")
+ALGOS = ("ppo", "sac", "recurrent_ppo")
+# the SB3 policy class name each algorithm trains (RecurrentPPO: an LSTM before the MLP heads)
+POLICY_NAMES = {"ppo": "MlpPolicy", "sac": "MlpPolicy", "recurrent_ppo": "MlpLstmPolicy"}
 
 
 def algo_class(name: str):
-    import stable_baselines3 as sb3
-
+    """The stable-baselines3 (or sb3-contrib, for ``recurrent_ppo``) algorithm class."""
     if name not in ALGOS:
         raise ValueError(f"algorithm must be one of {ALGOS}, got {name!r}")
+    if name == "recurrent_ppo":
+        try:
+            from sb3_contrib import RecurrentPPO
+        except ImportError:
+            raise ValueError("recurrent_ppo needs sb3-contrib (pip install sb3-contrib)") from None
+        return RecurrentPPO
+    import stable_baselines3 as sb3
+
     return {"ppo": sb3.PPO, "sac": sb3.SAC}[name]
 
 
@@ -93,16 +102,39 @@ class LearnedBatchPolicy:
 
             self.expert = make_expert_core(public, None, num_envs)
 
+        # a recurrent policy (RecurrentPPO's LSTM) carries a hidden state per row between calls;
+        # None starts every row from zeros, ``_starts`` marks rows whose episode restarts
+        self.recurrent = hasattr(getattr(model, "policy", model), "lstm_actor")
+        self._state: Any = None
+        self._starts: np.ndarray | None = None
+
     def reset(self, env_ids: np.ndarray | None = None) -> None:
         if self.expert is not None:
             self.expert.reset(env_ids)
+        if self.recurrent:
+            if env_ids is None or self._starts is None:
+                self._state, self._starts = None, None
+            else:  # rows of the restarted envs (shared rows: env-major, n_agents per env)
+                per_env = len(self._starts) // self.shape[0]
+                for e in np.atleast_1d(env_ids):
+                    self._starts[int(e) * per_env:(int(e) + 1) * per_env] = True
+
+    def _predict(self, rows: np.ndarray) -> np.ndarray:
+        if not self.recurrent:
+            learner, _ = self.model.predict(rows, deterministic=True)
+            return learner
+        starts = np.zeros(len(rows), bool) if self._starts is None else self._starts
+        learner, self._state = self.model.predict(rows, state=self._state, episode_start=starts,
+                                                  deterministic=True)
+        self._starts = np.zeros(len(rows), bool)
+        return learner
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         expert = None if self.expert is None else np.asarray(self.expert.act(obs), np.float64)
         rows = rows_from_batch(self.mode, obs)
         if self.obs_norm is not None:
             rows = self.obs_norm(rows)
-        learner, _ = self.model.predict(rows, deterministic=True)
+        learner = self._predict(rows)
         action = compose_actions(self.mode, np.asarray(learner, np.float64), self.shape, expert,
                                  self.residual_scale)
         if self.rescale is not None:
@@ -129,10 +161,12 @@ def read_run(path: str | Path) -> tuple[dict[str, Any], Path]:
 
 
 def load_batch_policy(spec: str, public: Any, num_envs: int) -> LearnedBatchPolicy:
-    """``"ppo:runs/X"`` or ``"sac:runs/X"`` -> a batched policy for ``public.task``."""
+    """``"ppo:runs/X"``, ``"sac:runs/X"`` or ``"recurrent_ppo:runs/X"`` -> a batched policy for
+    ``public.task``."""
     algo, _, path = spec.partition(":")
     if algo not in ALGOS:
-        raise ValueError(f"unknown policy {spec!r}; learned policies are ppo:RUN or sac:RUN")
+        raise ValueError(f"unknown policy {spec!r}; learned policies are ppo:RUN, sac:RUN or "
+                         "recurrent_ppo:RUN")
     cfg, ckpt = read_run(path)
     if cfg["algo"] != algo:
         raise ValueError(f"{path} was trained with {cfg['algo']}, not {algo}")

@@ -1,4 +1,4 @@
-"""Train PPO or SAC on an mrenvs task.
+"""Train PPO, SAC or RecurrentPPO (sb3-contrib's LSTM policy) on an mrenvs task.
 
     python train.py --task target_enclosing --algo ppo --mode shared --timesteps 200000 \\
         --seed 0 --num-envs 8 --out runs/te_ppo
@@ -9,7 +9,9 @@ Modes: ``shared`` (one policy for every agent, every (env, agent) pair a row),
 teammates run the expert), ``residual`` (shared rows; action = expert + bounded
 learned correction). ``--bc-episodes K`` warm-starts the policy by behaviour cloning
 from K expert episodes (not for ``residual``, whose zero correction already is the
-expert). ``--normalize-obs`` trains behind SB3's ``VecNormalize`` (running observation
+expert; nor for ``--algo recurrent_ppo``, whose policy has memory). ``--algo recurrent_ppo``
+trains one LSTM policy shared by every row, each row (robot) with its own hidden state,
+reset at its episode's start. ``--normalize-obs`` trains behind SB3's ``VecNormalize`` (running observation
 mean and variance; rewards stay the task's); the statistics are saved beside every
 checkpoint and the loaded policy applies them.
 
@@ -70,7 +72,7 @@ from .checkpoints import (
     set_rng_state,
     training_state,
 )
-from .policies import LearnedBatchPolicy, ObsNormalizer, algo_class
+from .policies import POLICY_NAMES, LearnedBatchPolicy, ObsNormalizer, algo_class
 from .vec_env import BatchedVecEnv
 
 MODES = ("shared", "team", "ego", "residual")
@@ -148,12 +150,16 @@ def build_config(args: argparse.Namespace) -> dict[str, Any]:
     task_hp = hp.get(args.task, {})
     section = "rllib" if args.backend == "rllib" else args.algo
     algo_kw = dict(hp[section])
+    if args.algo == "recurrent_ppo":  # a task's PPO exploration noise applies to it too
+        noise = task_hp.get("ppo", {}).get("policy_kwargs", {}).get("log_std_init")
+        if noise is not None:
+            algo_kw["policy_kwargs"] = {**algo_kw.get("policy_kwargs", {}), "log_std_init": noise}
     algo_kw.update(task_hp.get(args.algo, {}))
     residual = args.mode == "residual"
     scale = None
     if residual:
         algo_kw["policy_kwargs"] = dict(algo_kw.get("policy_kwargs", {}))
-        if args.algo == "ppo":
+        if args.algo in ("ppo", "recurrent_ppo"):
             algo_kw["policy_kwargs"]["log_std_init"] = hp["residual"]["log_std_init"]
         scale = task_hp.get("residual_scale", hp["residual"]["residual_scale"])
     known = set(hp["rllib"]) if args.backend == "rllib" else algo_hyperparameters(args.algo)
@@ -500,7 +506,7 @@ def announce_timesteps(model: Any, total: int) -> int | None:
 def build_model(cfg: dict[str, Any], train_env: Any, tb: str | None) -> Any:
     """A fresh SB3 model; a hyperparameter SB3 refuses raises :class:`UsageError`."""
     try:
-        return algo_class(cfg["algo"])("MlpPolicy", train_env, seed=cfg["seed"], device="cpu",
+        return algo_class(cfg["algo"])(POLICY_NAMES[cfg["algo"]], train_env, seed=cfg["seed"], device="cpu",
                                        tensorboard_log=tb, verbose=0, **cfg["algo_kwargs"])
     except (AssertionError, TypeError, ValueError, KeyError) as exc:
         raise UsageError(f"--hp: {cfg['algo']} refused its hyperparameters ({type(exc).__name__}: "
@@ -701,7 +707,9 @@ def make_parser() -> Parser:
     """train.py's flags, each with its help and default."""
     p = Parser(prog=program("train.py"), description=__doc__.split("\n\n")[0])
     p.add_argument("--task", choices=mrenvs.TASKS, help="the task to train on (required unless --resume)")
-    p.add_argument("--algo", choices=("ppo", "sac"), default="ppo", help="stable-baselines3 algorithm")
+    p.add_argument("--algo", choices=("ppo", "sac", "recurrent_ppo"), default="ppo",
+                   help="stable-baselines3 algorithm (recurrent_ppo: sb3-contrib's RecurrentPPO, an LSTM "
+                        "policy, parameter-shared over the rows like PPO)")
     p.add_argument("--mode", choices=MODES, default="shared",
                    help="what one SB3 row is: shared (every env-agent pair), team (one env), ego (the "
                         "first agent; teammates run the expert), residual (shared rows correcting the "
@@ -753,6 +761,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """The flags of ``argv``; a bad flag or combination exits with one line (status 2)."""
     p = make_parser()
     args = p.parse_args(argv)
+    if args.algo == "recurrent_ppo" and args.bc_episodes:
+        p.error("--bc-episodes clones a memoryless policy (not for --algo recurrent_ppo)")
     if args.backend == "rllib" and args.algo != "ppo":
         p.error("the rllib backend trains PPO")
     if args.backend == "rllib" and args.normalize_obs:

@@ -1,43 +1,71 @@
 #!/usr/bin/env bash
-# Regenerates docs/RESULTS.md's learned rows: trains every learned policy, then runs the
-# benchmark. Usage: bash benchmarks/results.sh [TASK ...]   (default: every task)
-# Each training is capped at 30 minutes of wall-clock (timeout 1800) on the 2-core machine;
-# its wall time is appended to runs/walltime.txt.
+# Regenerates docs/RESULTS.md.
+#   bash benchmarks/results.sh --from-zoo [TASK ...]   tables and plots from the trained policies in zoo/
+#                                                      (no training; minutes), then docs/RESULTS.md
+#   bash benchmarks/results.sh [TASK ...]              train SEEDS seeds of every learned method (two runs
+#                                                      at a time, each capped at 20 minutes of wall-clock,
+#                                                      OMP_NUM_THREADS=1), export each into zoo/, then as
+#                                                      --from-zoo (default: every task)
+# SEEDS (default 5) sets the seeds 0..SEEDS-1; JOBS (default 2) the concurrent trainings.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+from_zoo=0
+if [ "${1:-}" = "--from-zoo" ]; then from_zoo=1; shift; fi
 tasks=("$@")
+if [ $from_zoo = 1 ]; then
+  if [ ${#tasks[@]} -gt 0 ]; then
+    python -m agents.benchmark --from-zoo --tasks "$(IFS=,; echo "${tasks[*]}")"
+  else
+    python -m agents.benchmark --from-zoo
+  fi
+  python -m agents.results_doc
+  exit 0
+fi
 [ ${#tasks[@]} -gt 0 ] || tasks=($(python -c "import mrenvs; print(' '.join(mrenvs.TASKS))"))
+SEEDS=${SEEDS:-5}
+JOBS=${JOBS:-2}
 declare -A STEPS_SHARED=([target_enclosing]=1000000 [leader_following]=1000000
                          [manipulator_consensus]=1500000 [dislodging]=3000000 [delayed_sync]=1500000)
 declare -A STEPS_RESIDUAL=([target_enclosing]=300000 [leader_following]=300000
                            [manipulator_consensus]=500000 [dislodging]=300000 [delayed_sync]=500000)
-# Extra flags of the shared-PPO runs, where the defaults did not learn within the budget:
-# manipulator_consensus trains in a 500 N m box at 10 ms (the policy's actions are rescaled
-# to the same torques in the benchmark's 2000 N m box at 1 ms); delayed_sync trains at a
-# 10 ms control period (evaluated at 1 ms); dislodging trains in a 400 N m channel box (the
-# steady torques are ~130 N m; the default box is 2000) behind VecNormalize (its observation
+# RecurrentPPO (sb3-contrib, an LSTM policy) costs about three times PPO per step on this machine:
+# fewer steps, about the wall-clock of the task's shared-PPO run (target_enclosing: 300k steps in
+# ~6 minutes vs PPO's 1M in ~8; the other tasks' budgets are not tried yet)
+declare -A STEPS_RECURRENT=([target_enclosing]=300000 [leader_following]=300000
+                            [manipulator_consensus]=500000 [dislodging]=1000000 [delayed_sync]=500000)
+# Extra flags of the from-scratch runs (shared PPO and RecurrentPPO), where the defaults did not
+# learn within the budget: manipulator_consensus trains in a 500 N m box at 10 ms (the policy's
+# actions are rescaled to the same torques in the benchmark's 2000 N m box at 1 ms); delayed_sync
+# trains at a 10 ms control period (evaluated at 1 ms); dislodging trains in a 400 N m channel box
+# (the steady torques are ~130 N m; the default box is 2000) behind VecNormalize (its observation
 # mixes seconds, metres and N m).
-declare -A EXTRA_SHARED=([manipulator_consensus]="--env torque_limit=500 --env action_repeat=10 --hp policy_kwargs={\"net_arch\":[64,64],\"log_std_init\":-3.0}"
-                         [delayed_sync]="--env action_repeat=10"
-                         [dislodging]="--env channel_bound=400 --normalize-obs")
-declare -A EXTRA_EXPERTS=([manipulator_consensus]="expert:post_T=hold,expert:controller=pd_ct,")
+declare -A EXTRA_SCRATCH=([manipulator_consensus]="--env torque_limit=500 --env action_repeat=10 --hp policy_kwargs={\"net_arch\":[64,64],\"log_std_init\":-3.0}"
+                          [delayed_sync]="--env action_repeat=10"
+                          [dislodging]="--env channel_bound=400 --normalize-obs")
 mkdir -p runs
+jobs_file=runs/results_jobs.txt
+: > "$jobs_file"
 for task in "${tasks[@]}"; do
-  for mode in shared residual; do
-    extra=""
-    if [ "$mode" = shared ]; then steps=${STEPS_SHARED[$task]}; extra=${EXTRA_SHARED[$task]:-}
-    else steps=${STEPS_RESIDUAL[$task]}; fi
-    run=runs/${task}_ppo_${mode}
-    rm -rf "$run"
-    start=$SECONDS
-    timeout 1800 python train.py --task "$task" --algo ppo --mode "$mode" --timesteps "$steps" \
-      --seed 0 --eval-every $((steps / 10)) --checkpoint-every $((steps / 10)) --out "$run" $extra \
-      || echo "$run: exited with status $? (124: stopped by the 30-minute cap; the last checkpoint is kept)"
-    echo "$run $((SECONDS - start)) s" | tee -a runs/walltime.txt
+  for method in ppo_shared ppo_residual recurrent_ppo_shared; do
+    case $method in
+      ppo_shared) algo=ppo; mode=shared; steps=${STEPS_SHARED[$task]}; extra=${EXTRA_SCRATCH[$task]:-};;
+      ppo_residual) algo=ppo; mode=residual; steps=${STEPS_RESIDUAL[$task]}; extra="";;
+      recurrent_ppo_shared) algo=recurrent_ppo; mode=shared; steps=${STEPS_RECURRENT[$task]}
+                            extra=${EXTRA_SCRATCH[$task]:-};;
+    esac
+    # the recurrent runs take a manipulator policy_kwargs without the LSTM keys: drop that override
+    [ "$algo" = recurrent_ppo ] && extra=${extra//--hp policy_kwargs=*/}
+    for seed in $(seq 0 $((SEEDS - 1))); do
+      run=runs/${task}_${method}_s${seed}
+      echo "rm -rf $run; OMP_NUM_THREADS=1 timeout 1200 python train.py --task $task --algo $algo --mode $mode" \
+           "--timesteps $steps --seed $seed --eval-every $((steps / 10)) --checkpoint-every $((steps / 10))" \
+           "--out $run $extra > $run.log 2>&1 || echo '$run: exit status '\$?' (124: the 20-minute cap;" \
+           "the last checkpoint is kept)'; python -m agents.zoo export $run" >> "$jobs_file"
+    done
   done
 done
-for task in "${tasks[@]}"; do
-  policies="expert,${EXTRA_EXPERTS[$task]:-}ppo:runs/${task}_ppo_shared,ppo:runs/${task}_ppo_residual,random,zero"
-  python -m agents.benchmark --tasks "$task" --policies "$policies" --episodes 20 --out "docs/results/$task"
-done
-python -m agents.results_doc
+# two trainings at a time, each its own shell line of the jobs file
+tr '\n' '\0' < "$jobs_file" | xargs -0 -P "$JOBS" -I{} bash -c {}
+args=()
+for task in "${tasks[@]}"; do args+=("$task"); done
+bash "$0" --from-zoo "${args[@]}"

@@ -100,3 +100,40 @@ def test_supersuit_vec_env_trains_sb3_ppo_across_episode_ends():
     model = sb3.PPO("MlpPolicy", venv, n_steps=64, batch_size=128, n_epochs=1, verbose=0)
     model.learn(total_timesteps=6 * 64 * 2)  # several episode ends of every agent
     assert model.num_timesteps >= 6 * 64 * 2
+
+
+def test_recurrent_ppo_trains_through_train_py_and_keeps_memory(tmp_path):
+    """``train.py --algo recurrent_ppo``: sb3-contrib's LSTM policy, parameter-shared over the
+    batched core's rows, trains a few rollouts, saves a checkpoint the benchmark loads, and
+    the loaded policy's actions depend on the past (its hidden state), not only on the
+    current observation."""
+    pytest.importorskip("sb3_contrib")
+    from agents.benchmark import evaluate
+    from agents.train import main as train_main
+
+    run = tmp_path / "rppo"
+    train_main(["--task", "target_enclosing", "--algo", "recurrent_ppo", "--timesteps", "1000",
+                "--num-envs", "2", "--hp", "n_steps=64", "--hp", "batch_size=128",
+                "--env", "max_cycles=60", "--eval-every", "768", "--eval-episodes", "1",
+                "--checkpoint-every", "768", "--out", str(run)])
+    assert (run / "checkpoints" / "latest.zip").exists()
+    res = evaluate("target_enclosing", f"recurrent_ppo:{run}", [0, 1], config={"max_cycles": 60})
+    assert len(res.summaries) == 2 and np.isfinite(res.summaries[0]["radius_error_max"])
+
+    from agents.policies import load_batch_policy
+    from mrenvs.core.parallel import public_info
+    from mrenvs.core.sim import BatchedSim
+
+    task_cls = mrenvs.task_module("target_enclosing").Task
+    sim = BatchedSim(task_cls, task_cls.Config.from_kwargs(max_cycles=60), num_envs=1)
+    policy = load_batch_policy(f"recurrent_ppo:{run}", public_info(sim.task), 1)
+    assert policy.recurrent
+    obs = sim.reset(seed=[0])
+    first = policy.act(obs)
+    for _ in range(5):
+        policy.act(obs)
+    later = policy.act(obs)          # the same observation after a history: another hidden state
+    policy.reset()
+    again = policy.act(obs)          # reset: back to the zero state
+    np.testing.assert_array_equal(first, again)
+    assert not np.array_equal(first, later)

@@ -1,0 +1,231 @@
+"""The zoo: trained policies kept in the repository, one folder per task, method and seed.
+
+    python -m agents.zoo export runs/target_enclosing_ppo_shared_s3      # a finished run
+    python -m agents.zoo list                                           # what the zoo holds
+    python -m agents.benchmark --tasks target_enclosing --policies expert,zoo:target_enclosing/ppo_shared
+
+Layout (``zoo/`` at the repository root, or ``$MRENVS_ZOO``)::
+
+    zoo/<task>/<method>/seed_<k>/policy.pt            the policy's state_dict (torch.save), no optimizer
+    zoo/<task>/<method>/seed_<k>/policy.obs_norm.npz  VecNormalize statistics (runs with --normalize-obs)
+    zoo/<task>/<method>/seed_<k>/config.json          train.py's configuration, plus the checkpoint step,
+                                                      the training wall-clock and its time segments
+    zoo/<task>/<method>/seed_<k>/eval.csv             the run's evaluation curve (train.py's eval.csv)
+
+``<method>`` is ``<algo>_<mode>`` (``ppo_shared``, ``ppo_residual``, ``recurrent_ppo_shared``).
+The exported weights are those of the run's ``best.zip`` (the best on the evaluation seeds
+1000.., disjoint from the benchmark's), the checkpoint ``ppo:RUN`` loads. A zoo policy is
+rebuilt as the SB3 policy class with the run's ``policy_kwargs`` and the spaces of its
+training environment, then the saved state is loaded, so it acts exactly like the
+checkpoint (``tests/test_zoo.py``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import shutil
+import sys
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parent.parent
+PREFIX = "zoo:"
+SEED_DIR = re.compile(r"^seed_(\d+)$")
+
+
+def zoo_root() -> Path:
+    """The zoo folder: ``$MRENVS_ZOO`` if set, else ``zoo/`` at the repository root."""
+    return Path(os.environ.get("MRENVS_ZOO", ROOT / "zoo"))
+
+
+def method_name(cfg: dict[str, Any]) -> str:
+    """A run's method label, ``<algo>_<mode>``."""
+    return f"{cfg['algo']}_{cfg['mode']}"
+
+
+def seed_folders(task: str, method: str, root: Path | None = None) -> list[Path]:
+    """The seed folders of ``task``/``method``, in seed order (empty when none)."""
+    folder = (root or zoo_root()) / task / method
+    if not folder.is_dir():
+        return []
+    found = [(int(m.group(1)), p) for p in folder.iterdir() if (m := SEED_DIR.match(p.name)) and p.is_dir()]
+    return [p for _, p in sorted(found)]
+
+
+def methods(task: str, root: Path | None = None) -> list[str]:
+    """The methods the zoo holds for ``task`` (sorted)."""
+    folder = (root or zoo_root()) / task
+    return sorted(p.name for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else []
+
+
+def expand(spec: str, root: Path | None = None) -> list[str]:
+    """``zoo:TASK/METHOD`` -> one ``zoo:TASK/METHOD/seed_K`` spec per seed; a seed spec or any
+    other spec is returned as it is. Raises ``ValueError`` for a method the zoo lacks."""
+    if not spec.startswith(PREFIX):
+        return [spec]
+    parts = spec[len(PREFIX):].strip("/").split("/")
+    if len(parts) == 3:
+        return [spec]
+    if len(parts) != 2:
+        raise ValueError(f"{spec!r}: expected zoo:TASK/METHOD or zoo:TASK/METHOD/seed_K")
+    task, method = parts
+    seeds = seed_folders(task, method, root)
+    if not seeds:
+        have = ", ".join(methods(task, root)) or "nothing"
+        raise ValueError(f"{spec!r}: the zoo ({root or zoo_root()}) has no seeds of {task}/{method} "
+                         f"(it has for {task}: {have})")
+    return [f"{PREFIX}{task}/{method}/{p.name}" for p in seeds]
+
+
+def method_of(policy: str) -> str:
+    """The method a policy name belongs to: a zoo seed spec loses its ``/seed_K``."""
+    if policy.startswith(PREFIX) and policy.count("/") == 2:
+        return policy.rsplit("/", 1)[0]
+    return policy
+
+
+def folder_of(spec: str, root: Path | None = None) -> Path:
+    """The seed folder of ``zoo:TASK/METHOD/seed_K``."""
+    parts = spec[len(PREFIX):].strip("/").split("/")
+    if len(parts) != 3 or not SEED_DIR.match(parts[2]):
+        raise ValueError(f"{spec!r}: expected zoo:TASK/METHOD/seed_K")
+    return (root or zoo_root()).joinpath(*parts)
+
+
+def export_run(run: str | Path, root: Path | None = None,
+               segments: list[tuple[float, float]] | None = None) -> Path:
+    """Copy a finished train.py run's selected policy into the zoo; returns the seed folder.
+
+    ``segments`` are the (start, end) Unix times the run trained in (several for a run
+    continued with ``--resume``); default one, from the run folder's ``config.json``
+    (written at the start) to its ``latest.zip`` (written at the end). Their total is the
+    training wall-clock; the learning curves count only time inside them.
+    """
+    import torch
+
+    from .policies import ObsNormalizer, algo_class, read_run
+
+    run = Path(run)
+    cfg, ckpt = read_run(run)
+    model = algo_class(cfg["algo"]).load(ckpt, device="cpu")
+    dest = (root or zoo_root()) / cfg["task"] / method_name(cfg) / f"seed_{cfg['seed']}"
+    if dest.exists():
+        shutil.rmtree(dest)
+    dest.mkdir(parents=True)
+    state = {k: v.detach().clone() for k, v in model.policy.state_dict().items()}
+    torch.save(state, dest / "policy.pt")
+    norm = ObsNormalizer.load(ckpt)
+    if norm is not None:
+        norm.save(dest / "policy.pt")
+    latest = run / "checkpoints" / "latest.zip"
+    if segments is None:
+        end = latest.stat().st_mtime if latest.exists() else float("nan")
+        segments = [((run / "config.json").stat().st_mtime, end)]
+    started = segments[0][0]
+    wall_s = sum(b - a for a, b in segments)
+    best = run / "checkpoints" / "best.json"
+    record = {**cfg, "zoo": {"checkpoint": ckpt.name, "checkpoint_step": int(model.num_timesteps),
+                             "best_on_eval_seeds": json.loads(best.read_text()) if best.exists() else None,
+                             "trained_timesteps": _trained_steps(run), "wall_s": round(float(wall_s), 1),
+                             "started_unix": round(started, 1),
+                             "segments": [[round(a, 1), round(b, 1)] for a, b in segments], "run": run.name}}
+    (dest / "config.json").write_text(json.dumps(record, indent=2))
+    if (run / "eval.csv").exists():
+        shutil.copy(run / "eval.csv", dest / "eval.csv")
+    return dest
+
+
+def _trained_steps(run: Path) -> int | None:
+    """The step count of the run's last checkpoint (``latest.zip``; None without one)."""
+    from .checkpoints import read_state
+
+    latest = run / "checkpoints" / "latest.zip"
+    state = read_state(latest) if latest.exists() else None
+    return None if state is None else int(state["num_timesteps"])
+
+
+def read_config(folder: Path) -> dict[str, Any]:
+    """A seed folder's ``config.json``; ``FileNotFoundError`` naming the folder when absent."""
+    path = folder / "config.json"
+    if not path.exists():
+        raise FileNotFoundError(f"{folder} is not a zoo seed folder (no config.json)")
+    return json.loads(path.read_text())
+
+
+def build_policy(cfg: dict[str, Any], state: dict[str, Any]) -> Any:
+    """The SB3 policy object of a zoo entry, with its saved parameters, in evaluation mode."""
+    from .policies import POLICY_NAMES, algo_class
+    from .vec_env import BatchedVecEnv
+
+    # the training env's spaces (as train.make_vec_env builds it, one env)
+    venv = BatchedVecEnv(cfg["task"], 1, mode="shared" if cfg["mode"] == "residual" else cfg["mode"],
+                         residual=cfg["residual"], residual_scale=cfg["residual_scale"] or 0.3, **cfg["env"])
+    cls = algo_class(cfg["algo"]).policy_aliases[POLICY_NAMES[cfg["algo"]]]
+    kwargs = dict(cfg["algo_kwargs"].get("policy_kwargs", {}))
+    policy = cls(venv.observation_space, venv.action_space, lambda _: 0.0, **kwargs)
+    policy.load_state_dict(state)
+    policy.set_training_mode(False)
+    return policy
+
+
+def load_zoo_policy(spec: str, public: Any, num_envs: int, root: Path | None = None) -> Any:
+    """``zoo:TASK/METHOD/seed_K`` -> a batched policy for ``public.task`` (see
+    :class:`agents.policies.LearnedBatchPolicy`)."""
+    import torch
+
+    from .policies import LearnedBatchPolicy, ObsNormalizer
+
+    folder = folder_of(spec, root)
+    cfg = read_config(folder)
+    if cfg["task"] != public.task:
+        raise ValueError(f"{spec} was trained on {cfg['task']}, not {public.task}")
+    policy = build_policy(cfg, torch.load(folder / "policy.pt", map_location="cpu", weights_only=True))
+    scale = cfg["residual_scale"] if cfg["residual"] else None
+    mode = "shared" if cfg["mode"] == "residual" else cfg["mode"]
+    out = LearnedBatchPolicy(policy, mode, public, num_envs, scale, name=spec,
+                             trained_act_high=cfg.get("act_high"),
+                             obs_norm=ObsNormalizer.load(folder / "policy.pt"))
+    out.source = f"{folder}, step {cfg['zoo']['checkpoint_step']}"
+    return out
+
+
+def size_bytes(root: Path | None = None) -> int:
+    """Total size of the zoo's files."""
+    base = root or zoo_root()
+    return sum(p.stat().st_size for p in base.rglob("*") if p.is_file()) if base.exists() else 0
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``export RUN ...`` (copy finished runs into the zoo) or ``list`` (seeds per method)."""
+    p = argparse.ArgumentParser(prog="python -m agents.zoo", description=__doc__.split("\n\n")[0])
+    sub = p.add_subparsers(dest="command", required=True)
+    ex = sub.add_parser("export", help="copy finished train.py runs into the zoo")
+    ex.add_argument("runs", nargs="+", help="train.py run folders")
+    ex.add_argument("--segments", default=None, metavar="START:END,...",
+                    help="Unix times the run trained in, for a run continued with --resume (default: "
+                         "config.json's to latest.zip's modification time)")
+    sub.add_parser("list", help="seeds per task and method, and the zoo's size")
+    args = p.parse_args(argv)
+    if args.command == "export":
+        for run in args.runs:
+            try:
+                segments = None if args.segments is None else [
+                    tuple(float(x) for x in seg.split(":")) for seg in args.segments.split(",")]
+                print(f"{run} -> {export_run(run, segments=segments)}")
+            except (FileNotFoundError, KeyError, ValueError) as exc:
+                print(f"python -m agents.zoo: error: {run}: {exc}", file=sys.stderr)
+                raise SystemExit(2) from None
+        return
+    import mrenvs
+
+    for task in mrenvs.TASKS:
+        for method in methods(task):
+            print(f"{task}/{method}: {len(seed_folders(task, method))} seeds")
+    print(f"size: {size_bytes() / 1e6:.2f} MB in {zoo_root()}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,178 @@
+"""The zoo of trained policies (agents/zoo.py) and the robust statistics (agents/statistics.py).
+
+The reproduction check re-evaluates a committed zoo policy on two of the benchmark's seeded
+episodes and compares with the per-episode values docs/results/<task>/episodes.csv holds for
+it: equal, not approximately (the policy, the simulator and the episode seeds fix them).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+torch = pytest.importorskip("torch")
+
+import mrenvs  # noqa: E402
+from agents import statistics as st  # noqa: E402
+from agents import zoo  # noqa: E402
+from agents.benchmark import evaluate, metric_values, read_episodes  # noqa: E402
+
+ROOT = zoo.ROOT
+REPRO_TASK, REPRO_METHOD = "target_enclosing", "ppo_shared"
+
+
+def test_zoo_policy_reproduces_the_committed_per_episode_values():
+    torch.set_num_threads(1)  # as the benchmark runs learned policies
+    spec = f"zoo:{REPRO_TASK}/{REPRO_METHOD}/seed_0"
+    rows = [r for r in read_episodes(ROOT / "docs" / "results" / REPRO_TASK / "episodes.csv")
+            if r["policy"] == spec]
+    assert rows, f"docs/results/{REPRO_TASK}/episodes.csv has no rows of {spec}"
+    wanted = {r["episode_seed"]: r for r in rows}
+    res = evaluate(REPRO_TASK, spec, [0, 1])
+    for key in mrenvs.task_entry(REPRO_TASK).main_metrics:
+        got = metric_values(res, key)
+        assert list(got) == [wanted[0][key], wanted[1][key]], key
+
+
+def test_committed_zoo_layout_and_size():
+    """Every seed folder holds weights (no optimizer state), its training config and eval
+    curve; the zoo stays under 20 MB."""
+    folders = [f for t in mrenvs.TASKS for m in zoo.methods(t) for f in zoo.seed_folders(t, m)]
+    assert folders, "the zoo is empty"
+    for folder in folders:
+        assert {"policy.pt", "config.json", "eval.csv"} <= {p.name for p in folder.iterdir()}, folder
+        state = torch.load(folder / "policy.pt", map_location="cpu", weights_only=True)
+        assert all(isinstance(v, torch.Tensor) for v in state.values())
+        assert not any("optim" in k for k in state), folder
+        cfg = zoo.read_config(folder)
+        assert folder.name == f"seed_{cfg['seed']}" and folder.parent.name == zoo.method_name(cfg)
+        assert cfg["zoo"]["wall_s"] > 0 and cfg["zoo"]["checkpoint_step"] > 0
+    assert zoo.size_bytes() < 20e6
+
+
+def test_export_and_load_act_like_the_checkpoint(tmp_path):
+    """A tiny run exported into a scratch zoo acts exactly like its SB3 checkpoint, and
+    ``zoo:TASK/METHOD`` expands to its seeds."""
+    from agents.train import main as train_main
+
+    torch.set_num_threads(1)
+    runs = []
+    for seed in (0, 1):
+        run = tmp_path / "runs" / f"te_s{seed}"
+        train_main(["--task", "target_enclosing", "--timesteps", "512", "--num-envs", "2",
+                    "--seed", str(seed),
+                    "--hp", "n_steps=32", "--hp", "batch_size=64", "--env", "max_cycles=40",
+                    "--eval-every", "384", "--eval-episodes", "1", "--checkpoint-every", "384",
+                    "--out", str(run)])
+        runs.append(run)
+    root = tmp_path / "zoo"
+    for run in runs:
+        dest = zoo.export_run(run, root)
+        assert dest == root / "target_enclosing" / "ppo_shared" / dest.name
+    assert zoo.expand("zoo:target_enclosing/ppo_shared", root) == [
+        "zoo:target_enclosing/ppo_shared/seed_0", "zoo:target_enclosing/ppo_shared/seed_1"]
+    with pytest.raises(ValueError, match="no seeds of target_enclosing/sac_shared"):
+        zoo.expand("zoo:target_enclosing/sac_shared", root)
+
+    from mrenvs.core.parallel import public_info
+    from mrenvs.core.sim import BatchedSim
+
+    task_cls = mrenvs.task_module("target_enclosing").Task
+    sim = BatchedSim(task_cls, task_cls.Config.from_kwargs(max_cycles=40), num_envs=3)
+    public = public_info(sim.task)
+    from agents.policies import load_batch_policy
+
+    from_zoo = zoo.load_zoo_policy("zoo:target_enclosing/ppo_shared/seed_1", public, 3, root)
+    from_run = load_batch_policy(f"ppo:{runs[1]}", public, 3)
+    obs = sim.reset(seed=[0, 1, 2])
+    for _ in range(10):
+        a, b = from_zoo.act(obs), from_run.act(obs)
+        np.testing.assert_array_equal(a, b)
+        obs, *_ = sim.step(a)
+
+
+def test_statistics_match_rliable_and_bound_the_truth():
+    metrics = pytest.importorskip("rliable.metrics", reason="needs rliable (the rl extra)")
+
+    rng = np.random.default_rng(0)
+    x = rng.normal(1.0, 0.3, size=(5, 20))
+    y = rng.normal(2.0, 0.3, size=(1, 20))
+    assert st.iqm(x) == pytest.approx(float(metrics.aggregate_iqm(x)))
+    est = st.iqm_estimate(x)
+    assert est.low <= est.value <= est.high and est.high - est.low < 0.5
+    m = st.mean_estimate(x)
+    assert m.low <= float(x.mean()) <= m.high
+    # lower is better: x beats y on almost every pair; rliable's own value (negated scores)
+    poi = st.probability_of_improvement(x, y, "radius_error_max")
+    assert poi.value == pytest.approx(float(metrics.probability_of_improvement(-x, -y)))
+    assert poi.value > 0.95 and poi.low <= poi.value <= poi.high
+    # the direction follows the metric; a method against itself is a coin flip
+    assert st.probability_of_improvement(x, y, "min_distance").value < 0.05
+    assert st.probability_of_improvement(x, x, "radius_error_max").value == pytest.approx(0.5)
+    with pytest.raises(ValueError, match="same episodes"):
+        st.probability_of_improvement(x, y[:, :10], "radius_error_max")
+    with pytest.raises(ValueError, match="non-finite"):
+        st.iqm(np.array([[1.0, np.nan]]))
+
+
+def test_stratified_resamples_keep_episodes_as_strata():
+    """Each resampled column is one episode's column, its runs drawn from that episode only."""
+    scores = np.arange(12.0).reshape(3, 4)  # runs x episodes; every value names its cell
+    res = st.stratified_resamples(scores, 50, np.random.default_rng(1))
+    assert res.shape == (50, 3, 4)
+    for rep in res:
+        for col in rep.T:
+            episode = int(col[0]) % 4
+            assert all(int(v) % 4 == episode for v in col)
+
+
+def test_performance_profile_is_a_monotone_fraction():
+    scores = np.array([[0.1, 0.2, 0.4], [0.3, 0.5, 0.8]])
+    taus = np.array([0.05, 0.25, 0.45, 1.0])
+    prof, lo, hi = st.performance_profile(scores, taus, "radius_error_max")
+    np.testing.assert_allclose(prof, [0.0, 2 / 6, 4 / 6, 1.0])
+    assert np.all(np.diff(prof) >= 0) and np.all(lo <= prof + 1e-12) and np.all(prof <= hi + 1e-12)
+    above, *_ = st.performance_profile(scores, taus, "min_distance")
+    np.testing.assert_allclose(above, 1.0 - prof)
+
+
+@pytest.mark.parametrize("task", [t for t in mrenvs.TASKS
+                                  if (ROOT / "docs" / "results" / t / "aggregate.csv").exists()])
+def test_committed_aggregates_follow_from_the_committed_episodes(task):
+    """docs/results/<task>/aggregate.csv is exactly what agents.statistics makes of the
+    committed per-episode values (seeded bootstrap), so the zoo regeneration, which
+    reproduces the episodes, reproduces the tables."""
+    pytest.importorskip("rliable")
+    import csv
+
+    rows = read_episodes(ROOT / "docs" / "results" / task / "episodes.csv")
+    metrics = mrenvs.task_entry(task).main_metrics
+    scores: dict[str, dict[str, list[list[float]]]] = {}
+    for policy in dict.fromkeys(r["policy"] for r in rows):
+        mine = [r for r in rows if r["policy"] == policy]
+        per = scores.setdefault(mine[0]["method"], {})
+        for k in metrics:
+            per.setdefault(k, []).append([r[k] for r in mine])
+    got = st.aggregate_rows(task, {m: {k: np.array(v) for k, v in per.items()} for m, per in scores.items()})
+    with open(ROOT / "docs" / "results" / task / "aggregate.csv", newline="") as f:
+        committed = list(csv.DictReader(f))
+    assert len(got) == len(committed)
+    for mine, theirs in zip(got, committed):
+        assert {k: str(v) for k, v in mine.items()} == theirs
+
+
+@pytest.mark.slow
+def test_from_zoo_regeneration_reproduces_the_committed_tables(tmp_path):
+    """``python -m agents.benchmark --from-zoo`` (minutes per task) writes exactly the committed
+    per-episode values and aggregate tables of every zoo task (benchmark.csv also holds the
+    evaluation's wall seconds, which vary)."""
+    from agents.benchmark import main, zoo_tasks
+
+    tasks = zoo_tasks()
+    assert tasks
+    main(["--from-zoo", "--no-plots", "--out", str(tmp_path)])
+    for task in tasks:
+        for name in ("episodes.csv", "aggregate.csv"):
+            committed = ROOT / "docs" / "results" / task / name
+            assert (tmp_path / task / name).read_text() == committed.read_text(), (task, name)
