@@ -40,7 +40,7 @@ from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
 
 from .argparsing import Parser, non_negative_int, positive_int, program
-from .plots import write_plots  # the pictures (moved there, re-exported)
+from .plots import axis_label, better_text, write_plots  # the pictures (moved there, re-exported)
 
 
 @dataclass
@@ -386,13 +386,15 @@ def write_robust_plots(results: list[Result], out: Path) -> list[Path]:
         def profile(ax, scores=scores, taus=taus, metric=metric, task=task):
             for m, v in scores.items():
                 prof, lo, hi = performance_profile(v, taus, metric)
-                ax.plot(taus, prof, color=policy_color(m), lw=1.4, label=f"{m} ({v.shape[0]} runs)")
+                runs = f"{v.shape[0]} run{'s' if v.shape[0] > 1 else ''}"
+                ax.plot(taus, prof, color=policy_color(m), lw=1.4, label=f"{m} ({runs})")
                 ax.fill_between(taus, lo, hi, color=policy_color(m), alpha=0.2, lw=0)
             ax.set_xscale("log")
             side = "below" if lower_is_better(metric) else "above"
-            ax.set_xlabel(f"tau ({metric})")
+            ax.set_xlabel(f"tau: {axis_label(task, metric)}, log scale")
             ax.set_ylabel(f"fraction of runs x episodes {side} tau")
-            ax.set_title(f"{task}: performance profiles")
+            ax.set_title(f"{task}: performance profiles\n{metric}: {better_text(task, metric)}, "
+                         f"so the {'higher' if side == 'below' else 'lower'} curve is better")
             ax.legend(fontsize=7)
 
         from mrenvs.plotting import figure_page
