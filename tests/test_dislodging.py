@@ -249,6 +249,7 @@ def test_paper_cases_reference_values(example):
             assert s["final_e_v"] == pytest.approx(1.13, abs=0.015)
 
 
+@pytest.mark.slow  # ~11 s; the paper cases' reference values run at the default substeps in the default run
 def test_default_substeps_are_accurate():
     """The default 2 RK4 sub-steps per 10 ms sample against 10 x 1 ms, open loop:
     the same held torques (the expert's, recorded at 10 sub-steps) over a whole episode."""

@@ -110,7 +110,13 @@ def _te_solution() -> str:
 
 # ---- scores -------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("task", sorted(EXERCISES))
+# the arm tasks' grading runs (the expert's and the trivial policies') are the longest of the
+# default run (~80 s together on a 2-core machine): they run with -m slow
+_SLOW_TRIVIAL = {"delayed_sync", "manipulator_consensus"}
+
+
+@pytest.mark.parametrize("task", [pytest.param(t, marks=pytest.mark.slow) if t in _SLOW_TRIVIAL else t
+                                  for t in sorted(EXERCISES)])
 def test_shipped_expert_gets_full_marks(task):
     """The expert (trusted: graded as a class) passes every check, hidden seeds included."""
     result = grade.grade(task, _experts()[task])
@@ -118,11 +124,6 @@ def test_shipped_expert_gets_full_marks(task):
     assert result.points == result.total, result.report()
     assert result.status == "passed" and result.exit_code == 0
     assert all(r.episodes > len(e.seeds) for r, e in zip(result.exercises, EXERCISES[task]))
-
-
-# the arm tasks' trivial-policy runs are the longest of the default run (~45 s together on a
-# quiet 2-core machine): they run with -m slow; the expert's full marks stay in the default run
-_SLOW_TRIVIAL = {"delayed_sync", "manipulator_consensus"}
 
 
 @pytest.mark.parametrize("task", [pytest.param(t, marks=pytest.mark.slow) if t in _SLOW_TRIVIAL else t

@@ -93,6 +93,7 @@ def test_residual_with_zero_correction_is_the_expert():
         assert summaries[e] == expert.summaries[e]
 
 
+@pytest.mark.slow  # ~14 s: two trainings; the exact-resume tests of test_train_faults check determinism too
 def test_same_seed_same_benchmark_numbers(tmp_path):
     rows = []
     for k in range(2):
