@@ -185,12 +185,32 @@ def tabulate(results: list[Result]) -> list[dict[str, Any]]:
     return rows
 
 
-def write_tables(rows: list[dict[str, Any]], out: Path) -> str:
-    out.mkdir(parents=True, exist_ok=True)
-    with open(out / "benchmark.csv", "w", newline="") as f:
+def write_csv(rows: list[dict[str, Any]], path: Path) -> None:
+    """``rows`` (dicts with the same keys) as a CSV file, creating its folder."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
+
+
+def checked_policies(p: Parser, text: str, tasks: list[str]) -> list[str]:
+    """The comma-separated policy specs of ``--policies``, each checked against every task
+    (a usage error naming it otherwise)."""
+    policies = text.split(",")
+    if "" in policies:
+        p.error(f"--policies {text!r}: an empty policy name")
+    for spec in policies:
+        for task in tasks:
+            try:
+                check_policy(spec, task)
+            except ValueError as exc:
+                p.error(str(exc))
+    return policies
+
+
+def write_tables(rows: list[dict[str, Any]], out: Path) -> str:
+    write_csv(rows, out / "benchmark.csv")
     text = render_markdown(rows)
     (out / "benchmark.md").write_text(
         "# Benchmark\n\nMean over episodes, 95 % bootstrap CI in brackets.\n\n" + text)
@@ -542,15 +562,7 @@ def main(argv: list[str] | None = None) -> None:
     if unknown or not tasks:
         p.error(f"--tasks: unknown task(s) {', '.join(map(repr, unknown)) or repr(args.tasks)}; "
                 f"tasks are {', '.join(mrenvs.TASKS)} (or 'all')")
-    policies = args.policies.split(",")
-    if "" in policies:
-        p.error(f"--policies {args.policies!r}: an empty policy name")
-    for spec in policies:
-        for task in tasks:
-            try:
-                check_policy(spec, task)
-            except ValueError as exc:
-                p.error(str(exc))
+    policies = checked_policies(p, args.policies, tasks)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         p.error(f"--out {out}: exists and is not a folder")

@@ -44,7 +44,7 @@ from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
 
 from .argparsing import Parser, non_negative_int, positive_int, program
-from .benchmark import bootstrap_ci, check_policy, make_batch_policy
+from .benchmark import bootstrap_ci, checked_policies, make_batch_policy, write_csv
 
 TABLE_START, TABLE_END = "<!-- stress-tables -->", "<!-- /stress-tables -->"
 
@@ -223,11 +223,7 @@ def read_rows(path: Path) -> list[dict[str, Any]]:
 
 
 def write_tables(rows: list[dict[str, Any]], out: Path) -> str:
-    out.mkdir(parents=True, exist_ok=True)
-    with open(out / "stress.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    write_csv(rows, out / "stress.csv")
     text = render_markdown(rows)
     (out / "stress.md").write_text(f"# Stress benchmark (registry version {stress.VERSION})\n\n" + text)
     return text
@@ -391,15 +387,7 @@ def main(argv: list[str] | None = None) -> None:
         bad = [n for n in names if n not in known]
         if bad:
             p.error(f"--conditions: unknown condition(s) {bad}; these tasks have {sorted(known)}")
-    policies = args.policies.split(",")
-    if "" in policies:
-        p.error(f"--policies {args.policies!r}: an empty policy name")
-    for spec in policies:
-        for task in tasks:
-            try:
-                check_policy(spec, task)
-            except ValueError as exc:
-                p.error(str(exc))
+    policies = checked_policies(p, args.policies, tasks)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         p.error(f"--out {out}: exists and is not a folder")
