@@ -501,6 +501,12 @@ def check_policy(spec: str, task: str) -> None:
 # experts' variants benchmarked beside the plain expert (docs/RESULTS.md's rows)
 EXTRA_EXPERTS = {"manipulator_consensus": ["expert:post_T=hold", "expert:controller=pd_ct"]}
 DOC_EPISODES = 20  # the episodes of docs/RESULTS.md (seeds 0-19)
+#: the zoo's methods in docs/RESULTS.md's order, with the label its tables give each (the SB3 runs of
+#: train.py, then BenchMARL's of agents.marl); a method not listed follows, by name
+METHOD_LABELS = {"ppo_shared": "PPO, shared (SB3)", "ppo_residual": "residual PPO (SB3)",
+                 "recurrent_ppo_shared": "RecurrentPPO, shared (sb3-contrib)",
+                 "mappo_shared": "MAPPO (BenchMARL)", "ippo_shared": "IPPO (BenchMARL)",
+                 "masac_shared": "MASAC (BenchMARL)"}
 MIN_SEEDS = 5  # a task's rows are regenerated from the zoo once a method there has this many seeds
 
 
@@ -516,8 +522,8 @@ def zoo_policies(task: str) -> list[str]:
     method of the task (all its seeds), random and zero."""
     from .zoo import methods
 
-    order = {"ppo_shared": 0, "ppo_residual": 1, "recurrent_ppo_shared": 2}
-    zoo = sorted(methods(task), key=lambda m: (order.get(m, 9), m))
+    order = {m: k for k, m in enumerate(METHOD_LABELS)}
+    zoo = sorted(methods(task), key=lambda m: (order.get(m, len(order)), m))
     return ["expert", *EXTRA_EXPERTS.get(task, []), *(f"zoo:{task}/{m}" for m in zoo), "random", "zero"]
 
 

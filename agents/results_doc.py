@@ -21,7 +21,7 @@ from pathlib import Path
 
 import mrenvs
 
-from .benchmark import MIN_SEEDS, read_rows, render_markdown, zoo_tasks
+from .benchmark import METHOD_LABELS, MIN_SEEDS, read_rows, render_markdown, zoo_tasks
 
 HEADER = """# Expert vs learned: results
 
@@ -72,15 +72,31 @@ def zoo_training_lines(task: str) -> list[str]:
         method = spec.split("/", 1)[1]
         cfgs = [read_config(f) for f in seed_folders(task, method)]
         steps = sorted({c["zoo"]["trained_timesteps"] or c["timesteps"] for c in cfgs})
-        cut = [c["seed"] for c in cfgs if (c["zoo"]["trained_timesteps"] or 0) < c["timesteps"]]
-        note = f" (seeds {cut} stopped by the 20-minute cap)" if cut else ""
         seeds = ", ".join(str(c["seed"]) for c in cfgs)
         walls = ", ".join(f"{c['zoo']['wall_s']:.0f}" for c in cfgs)
         kept = ", ".join(f"{c['zoo']['checkpoint_step']:,}" for c in cfgs)
-        lines.append(f"| `{spec}` | {len(cfgs)} ({seeds}) | {' / '.join(f'{n:,}' for n in steps)}{note} | "
-                     f"{walls} | {kept} |")
+        label = f" {METHOD_LABELS[method]}" if method in METHOD_LABELS else ""
+        lines.append(f"| `{spec}`{label} | {len(cfgs)} ({seeds}) | {' / '.join(f'{n:,}' for n in steps)}"
+                     f"{cap_note(cfgs)} | {walls} | {kept} |")
         commands.append(f"- `{spec}` (seed {cfgs[0]['seed']}): `{cfgs[0]['command']}`")
     return lines + [""] + commands
+
+
+def cap_note(cfgs: list[dict]) -> str:
+    """Which seeds the wall-clock cap stopped: a train.py run that ended short of its
+    ``timesteps`` (the 20-minute ``timeout`` of benchmarks/results.sh), an ``agents.marl`` run
+    stopped by its ``--minutes`` (its steps are agent-steps, frames x agents)."""
+    sb3 = [c["seed"] for c in cfgs if c.get("backend") != "benchmarl"
+           and (c["zoo"]["trained_timesteps"] or 0) < c["timesteps"]]
+    marl = [c for c in cfgs if c.get("backend") == "benchmarl" and c["zoo"].get("stopped_by") == "minutes"]
+    notes = [f"seeds {sb3} stopped by the 20-minute cap"] if sb3 else []
+    if marl:
+        minutes = sorted({f"{c['minutes']:g}" for c in marl})
+        notes.append(f"seeds {[c['seed'] for c in marl]} stopped by the {'/'.join(minutes)}-minute budget")
+    frames = sorted({c["zoo"]["trained_frames"] for c in cfgs if c.get("backend") == "benchmarl"})
+    if frames:
+        notes.append(f"{' / '.join(f'{n:,}' for n in frames)} frames")
+    return f" ({'; '.join(notes)})" if notes else ""
 
 
 def aggregate_table(path: Path) -> str:

@@ -12,7 +12,9 @@ Layout (``zoo/`` at the repository root, or ``$MRENVS_ZOO``)::
                                                       the training wall-clock and its time segments
     zoo/<task>/<method>/seed_<k>/eval.csv             the run's evaluation curve (train.py's eval.csv)
 
-``<method>`` is ``<algo>_<mode>`` (``ppo_shared``, ``ppo_residual``, ``recurrent_ppo_shared``).
+``<method>`` is ``<algo>_<mode>`` (``ppo_shared``, ``ppo_residual``, ``recurrent_ppo_shared``; from
+BenchMARL, :mod:`agents.marl`: ``mappo_shared``, ``ippo_shared``, ``masac_shared``, whose
+``policy.pt`` is the actor's weights, rebuilt by :mod:`agents.marl_policy`).
 The exported weights are those of the run's ``best.zip`` (the best on the evaluation seeds
 1000.., disjoint from the benchmark's), the checkpoint ``ppo:RUN`` loads. A zoo policy is
 rebuilt as the SB3 policy class with the run's ``policy_kwargs`` and the spaces of its
@@ -109,6 +111,10 @@ def export_run(run: str | Path, root: Path | None = None,
     from .policies import ObsNormalizer, algo_class, read_run
 
     run = Path(run)
+    if _is_marl_run(run):
+        if segments is not None:
+            raise ValueError("an agents.marl run trains in one segment (it has no --resume): drop --segments")
+        return export_marl_run(run, root)
     cfg, ckpt = read_run(run)
     model = algo_class(cfg["algo"]).load(ckpt, device="cpu")
     dest = (root or zoo_root()) / cfg["task"] / method_name(cfg) / f"seed_{cfg['seed']}"
@@ -132,6 +138,40 @@ def export_run(run: str | Path, root: Path | None = None,
                              "trained_timesteps": _trained_steps(run), "wall_s": round(float(wall_s), 1),
                              "started_unix": round(started, 1),
                              "segments": [[round(a, 1), round(b, 1)] for a, b in segments], "run": run.name}}
+    (dest / "config.json").write_text(json.dumps(record, indent=2))
+    if (run / "eval.csv").exists():
+        shutil.copy(run / "eval.csv", dest / "eval.csv")
+    return dest
+
+
+def _is_marl_run(run: Path) -> bool:
+    """Whether ``run`` is an ``agents.marl`` (BenchMARL) run folder."""
+    path = run / "config.json"
+    return path.is_file() and json.loads(path.read_text()).get("backend") == "benchmarl"
+
+
+def export_marl_run(run: str | Path, root: Path | None = None) -> Path:
+    """Copy a finished ``agents.marl`` run's best actor into the zoo (method ``<algo>_shared``);
+    returns the seed folder. The run trained in one segment, from its start to its end
+    (``checkpoints/latest.json``); its steps are agent-steps (see :mod:`agents.marl`)."""
+    run = Path(run)
+    cfg = json.loads((run / "config.json").read_text())
+    ckpt, done = run / "checkpoints" / "best.pt", run / "checkpoints" / "latest.json"
+    for path, why in ((done, "the run has not finished"), (ckpt, "no evaluation was reached")):
+        if not path.exists():
+            raise FileNotFoundError(f"no {path} ({why})")
+    best, end = json.loads(ckpt.with_suffix(".json").read_text()), json.loads(done.read_text())
+    dest = (root or zoo_root()) / cfg["task"] / method_name(cfg) / f"seed_{cfg['seed']}"
+    if dest.exists():
+        shutil.rmtree(dest)
+    dest.mkdir(parents=True)
+    shutil.copyfile(ckpt, dest / "policy.pt")  # the actor's weights only (agents.marl_policy)
+    segments = [[end["started_unix"], end["ended_unix"]]]
+    record = {**cfg, "zoo": {"checkpoint": ckpt.name, "checkpoint_step": int(best["timesteps"]),
+                             "checkpoint_frames": int(best["frames"]), "best_on_eval_seeds": best,
+                             "trained_timesteps": int(end["timesteps"]), "trained_frames": int(end["frames"]),
+                             "stopped_by": end["stopped_by"], "wall_s": end["wall_s"],
+                             "started_unix": end["started_unix"], "segments": segments, "run": run.name}}
     (dest / "config.json").write_text(json.dumps(record, indent=2))
     if (run / "eval.csv").exists():
         shutil.copy(run / "eval.csv", dest / "eval.csv")
@@ -182,6 +222,12 @@ def load_zoo_policy(spec: str, public: Any, num_envs: int, root: Path | None = N
     cfg = read_config(folder)
     if cfg["task"] != public.task:
         raise ValueError(f"{spec} was trained on {cfg['task']}, not {public.task}")
+    if cfg.get("backend") == "benchmarl":  # a BenchMARL actor, rebuilt in plain torch
+        from .marl_policy import load_policy
+
+        marl = load_policy(folder, cfg, public, num_envs, name=spec)
+        marl.source = f"{folder}, step {cfg['zoo']['checkpoint_step']}"
+        return marl
     policy = build_policy(cfg, torch.load(folder / "policy.pt", map_location="cpu", weights_only=True))
     scale = cfg["residual_scale"] if cfg["residual"] else None
     mode = "shared" if cfg["mode"] == "residual" else cfg["mode"]
@@ -202,8 +248,8 @@ def main(argv: list[str] | None = None) -> None:
     """``export RUN ...`` (copy finished runs into the zoo) or ``list`` (seeds per method)."""
     p = argparse.ArgumentParser(prog="python -m agents.zoo", description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="command", required=True)
-    ex = sub.add_parser("export", help="copy finished train.py runs into the zoo")
-    ex.add_argument("runs", nargs="+", help="train.py run folders")
+    ex = sub.add_parser("export", help="copy finished train.py or agents.marl runs into the zoo")
+    ex.add_argument("runs", nargs="+", help="train.py or python -m agents.marl run folders")
     ex.add_argument("--segments", default=None, metavar="START:END,...",
                     help="Unix times the run trained in, for a run continued with --resume (default: "
                          "config.json's to latest.zip's modification time)")
