@@ -5,7 +5,9 @@
 #   bash benchmarks/results.sh [TASK ...]              train SEEDS seeds of every learned method (two runs
 #                                                      at a time, each capped at 20 minutes of wall-clock,
 #                                                      OMP_NUM_THREADS=1), export each into zoo/, then as
-#                                                      --from-zoo (default: every task)
+#                                                      --from-zoo (default: every task); with the marl
+#                                                      extra also BenchMARL's MAPPO and IPPO (agents.marl,
+#                                                      10 minutes each; MARL=0 skips them)
 # SEEDS (default 5) sets the seeds 0..SEEDS-1; JOBS (default 2) the concurrent trainings.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -25,14 +27,18 @@ fi
 SEEDS=${SEEDS:-5}
 JOBS=${JOBS:-2}
 declare -A STEPS_SHARED=([target_enclosing]=1000000 [leader_following]=1000000
-                         [manipulator_consensus]=1500000 [dislodging]=3000000 [delayed_sync]=1500000)
+                         [manipulator_consensus]=1500000 [dislodging]=3000000 [delayed_sync]=600000)
 declare -A STEPS_RESIDUAL=([target_enclosing]=300000 [leader_following]=300000
-                           [manipulator_consensus]=500000 [dislodging]=300000 [delayed_sync]=500000)
+                           [manipulator_consensus]=500000 [dislodging]=300000 [delayed_sync]=300000)
 # RecurrentPPO (sb3-contrib, an LSTM policy) costs about three times PPO per step on this machine:
 # fewer steps, about the wall-clock of the task's shared-PPO run (target_enclosing: 300k steps in
 # ~6 minutes vs PPO's 1M in ~8; the other tasks' budgets are not tried yet)
+# delayed_sync: one step at its 10 ms training period is 10 RK4 steps of four arms, ~800 steps/s
+# per process here with two trainings at a time, so 1.5M steps (the earlier single-seed run, whose
+# best checkpoint was at 150k) would pass the 20-minute cap: 600k for shared PPO, 300k for the
+# residual (its best was at 50k of 500k), 200k for RecurrentPPO (~3x PPO's cost per step)
 declare -A STEPS_RECURRENT=([target_enclosing]=300000 [leader_following]=300000
-                            [manipulator_consensus]=500000 [dislodging]=1000000 [delayed_sync]=500000)
+                            [manipulator_consensus]=500000 [dislodging]=1000000 [delayed_sync]=200000)
 # Extra flags of the from-scratch runs (shared PPO and RecurrentPPO), where the defaults did not
 # learn within the budget: manipulator_consensus trains in a 500 N m box at 10 ms (the policy's
 # actions are rescaled to the same torques in the benchmark's 2000 N m box at 1 ms); delayed_sync
@@ -64,6 +70,24 @@ for task in "${tasks[@]}"; do
     done
   done
 done
+# The MARL rows (issue 21): BenchMARL's MAPPO and IPPO (parameter sharing) through agents.marl, each
+# run stopped by its 10-minute wall-clock budget (timeout 660: a minute's slack for BenchMARL's
+# setup and the closing evaluation), the same seeds; MARL=0 skips them, as does a missing marl extra.
+if [ "${MARL:-1}" = 1 ] && python -c "import benchmarl, torchrl" 2>/dev/null; then
+  for task in "${tasks[@]}"; do
+    for method in mappo_shared ippo_shared; do
+      algo=${method%_shared}
+      for seed in $(seq 0 $((SEEDS - 1))); do
+        run=runs/${task}_${method}_s${seed}
+        echo "rm -rf $run; OMP_NUM_THREADS=1 timeout 660 python -m agents.marl train --task $task --algo $algo" \
+             "--seed $seed --minutes 10 --out $run > $run.log 2>&1 || echo '$run: exit status '\$?' (124:" \
+             "killed at 11 minutes)'; python -m agents.zoo export $run" >> "$jobs_file"
+      done
+    done
+  done
+elif [ "${MARL:-1}" = 1 ]; then
+  echo "skipping the MARL rows: torchrl and benchmarl do not import (the marl extra, see the README)"
+fi
 # two trainings at a time, each its own shell line of the jobs file
 tr '\n' '\0' < "$jobs_file" | xargs -0 -P "$JOBS" -I{} bash -c {}
 args=()
