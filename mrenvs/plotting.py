@@ -36,8 +36,15 @@ POLICY_COLORS: dict[str, str] = {
     "td3": "#8c564b",            # brown
     "mappo": "#17becf",          # cyan
     "ippo": "#bcbd22",           # olive
+    # the zoo's methods (zoo:TASK/METHOD): each algorithm's colour, the residual PPO its own
+    "ppo_shared": "#2ca02c",
+    "ppo_residual": "#98df8a",   # light green: PPO correcting the expert
+    "recurrent_ppo_shared": "#9467bd",
+    "mappo_shared": "#17becf",
+    "ippo_shared": "#bcbd22",
+    "masac_shared": "#e377c2",   # pink
 }
-SPARE_POLICY_COLORS = ("#e377c2", "#393b79", "#637939", "#8c6d31", "#843c39", "#7b4173")
+SPARE_POLICY_COLORS = ("#393b79", "#637939", "#8c6d31", "#843c39", "#7b4173")
 
 
 def color(k: int) -> str:

@@ -94,6 +94,10 @@ def test_policy_colours_are_fixed():
     assert policy_color("expert") == policy_color("expert:horizon=3") == POLICY_COLORS["expert"]
     assert policy_color("ppo:runs/a") == policy_color("ppo:runs/b/step_1000.zip") == POLICY_COLORS["ppo"]
     assert policy_kind("zoo:target_enclosing/sac/seed_2") == "sac"
+    zoo = [f"zoo:target_enclosing/{m}" for m in ("ppo_shared", "ppo_residual", "recurrent_ppo_shared",
+                                                 "mappo_shared", "ippo_shared", "masac_shared")]
+    assert policy_color(zoo[0]) == POLICY_COLORS["ppo"] and policy_color(zoo[3]) == POLICY_COLORS["mappo"]
+    assert len({policy_color(p) for p in [*zoo, "expert", "zero", "random"]}) == len(zoo) + 3
     assert len({policy_color(p) for p in ("expert", "zero", "random", "ppo:x", "sac:x")}) == 5
     # the bars take the policy's colour whatever the order
     for order in (["expert", "zero", "random"], ["random", "expert", "zero"]):
