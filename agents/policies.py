@@ -6,6 +6,17 @@ on the evaluation seeds; used by default, a ``.zip`` path picks another); ``load
 public, num_envs)`` turns it into ``act(obs (E, N, obs_dim)) -> (E, N, act_dim)``.
 A run trained with ``--normalize-obs`` keeps the observation statistics beside each
 checkpoint (``step_N.obs_norm.npz``); the loaded policy normalises with them.
+
+Inference: an actor-critic policy with a diagonal Gaussian (PPO's and RecurrentPPO's
+``MlpPolicy``/``MlpLstmPolicy``) acts through :func:`actor_mean`, the same modules SB3's
+``predict(deterministic=True)`` calls (features, LSTM, actor MLP, ``action_net``, the clip to
+the action box) without its per-call bookkeeping (training-mode switch over every module, the
+observation checks, the Gaussian built only to read its mean, the LSTM state round trip through
+NumPy): the same actions, bit for bit (tests/test_stress.py), in about half the time. Any other
+policy (SAC's squashed Gaussian, gSDE) goes through ``predict``. Torch's thread count is the
+caller's: the benchmark and the stress suite set one thread, which on a loaded machine matters
+far more than the rest (a 48-row batch: ~13 ms a call with two threads competing with other
+jobs, ~0.3 ms with one).
 """
 
 from __future__ import annotations
@@ -78,6 +89,93 @@ class ObsNormalizer:
             return cls(f["mean"], f["var"], float(f["clip"]), float(f["epsilon"]))
 
 
+def has_actor_mean(policy: Any) -> bool:
+    """Whether ``policy``'s deterministic action is its actor's Gaussian mean, clipped to the
+    action box (what :func:`actor_mean` computes): an SB3 ``ActorCriticPolicy`` (RecurrentPPO's
+    included) with a plain diagonal Gaussian, no squashing, Box observations and actions."""
+    try:
+        from gymnasium import spaces
+        from stable_baselines3.common.distributions import DiagGaussianDistribution
+        from stable_baselines3.common.policies import ActorCriticPolicy
+    except ImportError:
+        return False
+    return (isinstance(policy, ActorCriticPolicy) and type(policy.action_dist) is DiagGaussianDistribution
+            and not policy.squash_output and isinstance(policy.action_space, spaces.Box)
+            and isinstance(policy.observation_space, spaces.Box))
+
+
+def _forward(module: Any, x: Any) -> Any:
+    """``module(x)`` for the modules of SB3's MLP policies, calling what their ``forward`` calls
+    (``F.linear``, ``torch.tanh``, ...) without ``nn.Module.__call__``'s hook machinery, which is
+    most of a small network's time; any other module is called as it is."""
+    import torch as th
+    from stable_baselines3.common.torch_layers import FlattenExtractor
+
+    if isinstance(module, th.nn.Sequential):
+        for m in module:
+            x = _forward(m, x)
+        return x
+    if isinstance(module, th.nn.Linear):
+        return th.nn.functional.linear(x, module.weight, module.bias)
+    if isinstance(module, FlattenExtractor):
+        return _forward(module.flatten, x)
+    if isinstance(module, th.nn.Flatten):
+        return x.flatten(module.start_dim, module.end_dim)
+    direct = {th.nn.Tanh: th.tanh, th.nn.ReLU: th.relu, th.nn.Identity: lambda v: v}.get(type(module))
+    return module(x) if direct is None else direct(x)
+
+
+def _lstm(lstm: Any, features: Any, state: tuple[Any, Any], starts: Any) -> tuple[Any, tuple[Any, Any]]:
+    """RecurrentPPO's ``_process_sequence`` for one step of ``n`` sequences (what a rollout
+    feeds it): ``(1, n, in)`` through ``lstm``, the state of the rows in ``starts`` zeroed first,
+    by the ``torch.lstm`` call ``nn.LSTM.forward`` makes, without its argument checks."""
+    import torch as th
+
+    sequence = features.reshape((len(features), -1, lstm.input_size)).swapaxes(0, 1)
+    if not th.all(starts == 0.0):  # the masked branch of _process_sequence
+        keep = (1.0 - starts).view(1, len(features), 1)
+        state = (keep * state[0], keep * state[1])
+    out, h, c = th.lstm(sequence, state, lstm._flat_weights, lstm.bias, lstm.num_layers, lstm.dropout,
+                        lstm.training, lstm.bidirectional, lstm.batch_first)
+    return th.flatten(out.transpose(0, 1), start_dim=0, end_dim=1), (h, c)
+
+
+def actor_mean(policy: Any, rows: np.ndarray, state: Any = None, starts: np.ndarray | None = None
+               ) -> tuple[np.ndarray, Any]:
+    """SB3's ``policy.predict(rows, state, starts, deterministic=True)`` for a policy where
+    :func:`has_actor_mean` holds: ``(actions (rows, act_dim) float32, state)``.
+
+    The same computation: ``preprocess_obs`` (float32), the features extractor, for a recurrent
+    policy ``_process_sequence`` through ``lstm_actor`` (:func:`_lstm`; ``state`` the LSTM's
+    ``(h, c)``, kept as tensors here, ``None``: zeros; ``starts`` the rows whose episode starts),
+    ``forward_actor``, ``action_net`` (the Gaussian's mean is the deterministic action), the clip
+    to the action box; each module by what its ``forward`` calls (:func:`_forward`).
+    """
+    import torch as th
+    from stable_baselines3.common.preprocessing import preprocess_obs
+    from stable_baselines3.common.torch_layers import MlpExtractor
+
+    if policy.training:  # predict switches every module to eval mode on every call
+        policy.set_training_mode(False)
+    with th.inference_mode():
+        obs = preprocess_obs(th.as_tensor(rows, device=policy.device), policy.observation_space,
+                             normalize_images=policy.normalize_images)
+        features = _forward(policy.pi_features_extractor, obs)
+        if hasattr(policy, "lstm_actor"):
+            lstm = policy.lstm_actor
+            if state is None:
+                zeros = th.zeros((lstm.num_layers, len(rows), lstm.hidden_size), device=policy.device)
+                state = (zeros, zeros)
+            begin = th.zeros(len(rows)) if starts is None else th.as_tensor(starts, dtype=th.float32)
+            features, state = _lstm(lstm, features, state, begin.to(policy.device))
+        mlp = policy.mlp_extractor  # SB3's MlpExtractor.forward_actor is its policy_net
+        plain = type(mlp).forward_actor is MlpExtractor.forward_actor
+        latent = _forward(mlp.policy_net, features) if plain else mlp.forward_actor(features)
+        mean = _forward(policy.action_net, latent)
+    actions = mean.cpu().numpy().reshape((-1, *policy.action_space.shape))
+    return np.clip(actions, policy.action_space.low, policy.action_space.high), state
+
+
 class LearnedBatchPolicy:
     """An SB3 model in one of the training modes, acting on batched observations."""
 
@@ -105,6 +203,7 @@ class LearnedBatchPolicy:
         # a recurrent policy (RecurrentPPO's LSTM) carries a hidden state per row between calls;
         # None starts every row from zeros, ``_starts`` marks rows whose episode restarts
         self.recurrent = hasattr(getattr(model, "policy", model), "lstm_actor")
+        self.fast = has_actor_mean(getattr(model, "policy", model))  # actor_mean, not predict
         self._state: Any = None
         self._starts: np.ndarray | None = None
 
@@ -120,6 +219,12 @@ class LearnedBatchPolicy:
                     self._starts[int(e) * per_env:(int(e) + 1) * per_env] = True
 
     def _predict(self, rows: np.ndarray) -> np.ndarray:
+        if self.fast:  # the live policy (a training run's model changes between calls)
+            learner, state = actor_mean(getattr(self.model, "policy", self.model), rows,
+                                        self._state, self._starts)
+            if self.recurrent:
+                self._state, self._starts = state, np.zeros(len(rows), bool)
+            return learner
         if not self.recurrent:
             learner, _ = self.model.predict(rows, deterministic=True)
             return learner
@@ -129,8 +234,12 @@ class LearnedBatchPolicy:
         self._starts = np.zeros(len(rows), bool)
         return learner
 
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        expert = None if self.expert is None else np.asarray(self.expert.act(obs), np.float64)
+    def act(self, obs: np.ndarray, expert: np.ndarray | None = None) -> np.ndarray:
+        """Actions ``(E, N, act_dim)`` for ``obs`` ``(E, N, obs_dim)``; ``expert``: the expert's
+        actions on ``obs`` where the caller computed them (one expert core for the rows of several
+        residual policies, agents/stress.py), else this policy's own expert acts."""
+        if expert is None and self.expert is not None:
+            expert = np.asarray(self.expert.act(obs), np.float64)
         rows = rows_from_batch(self.mode, obs)
         if self.obs_norm is not None:
             rows = self.obs_norm(rows)

@@ -1,12 +1,17 @@
 """The stress benchmark: every policy on every stress condition, on the same seeded episodes.
 
-    python -m agents.stress --tasks all --policies expert,zero,random --episodes 8 --out out/stress
+    python -m agents.stress --tasks all --policies expert,zoo,zero,random --episodes 8 --out out/stress
 
 For each task, the nominal configuration (the benchmark's, :func:`mrenvs.stress.nominal_config`)
 and every condition of :func:`mrenvs.stress.conditions` at every severity run all the policies
-in one batch of the batched simulator: policy ``k`` drives rows ``k E .. (k + 1) E - 1``, and
-row ``k E + i`` is the single env reset with ``seed + i`` (rows are exact copies of single envs,
-tests/test_vector.py), so every policy meets exactly the same episodes, in every condition.
+in one batch of the batched simulator: each policy (each seed of a zoo method) drives its own
+block of ``E`` rows, row ``i`` of a block being the single env reset with ``seed + i`` (rows
+are exact copies of single envs, tests/test_vector.py), so every policy meets exactly the same
+episodes, in every condition. ``zoo`` is every zoo method of the task, ``zoo:TASK/METHOD``
+every seed of one (:func:`task_policies`); a method's cells pool its seeds' episodes
+(``--spread-seeds``: the seeds share the ``E`` episodes; ``--zoo-seeds K``: the first K seeds).
+Learned policies run with one torch thread and act at the ``action_repeat`` they were trained
+with (:func:`interface_groups`); one expert core serves the expert and every residual policy.
 An episode is scored by :data:`mrenvs.stress.SCORES` (a summary metric, lower is better, and a
 failure rule; a terminated episode or a non-finite metric fails too).
 
@@ -20,11 +25,12 @@ between the ``<!-- stress-tables -->`` and ``<!-- /stress-tables -->`` lines wit
 conditions, the tables and the pictures (docs/STRESS.md is made so); ``--from-csv`` redraws all
 of it from ``--out/stress.csv`` without running anything. The documentation's run::
 
-    python -m agents.stress --tasks all --policies expert,zero,random --episodes 8 \
+    python -m agents.stress --tasks all --policies expert,zoo,zero,random --episodes 8 --zoo-seeds 1 \
         --out docs/stress --pictures docs/img --doc docs/STRESS.md
 
 Policies are the specs of :mod:`agents.benchmark` (``expert[:KEY=VALUE...]``, ``zero``,
-``random``, ``ppo:RUN``, ``sac:RUN``).
+``random``, ``ppo:RUN``, ``sac:RUN``, ``recurrent_ppo:RUN``, ``zoo:TASK/METHOD[/seed_K]``) and
+``zoo``. The episode summaries' ``messages_sent`` / ``messages_lost`` give the fraction lost.
 """
 
 from __future__ import annotations
@@ -40,11 +46,14 @@ import numpy as np
 
 import mrenvs
 import mrenvs.stress as stress
+from baselines import make_expert_core
 from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
 
 from .argparsing import Parser, non_negative_int, positive_int, program
-from .benchmark import bootstrap_ci, checked_policies, make_batch_policy, write_csv
+from .benchmark import _single_thread_torch, bootstrap_ci, check_policy, make_batch_policy, write_csv
+from .zoo import PREFIX, expand
+from .zoo import methods as zoo_methods
 
 TABLE_START, TABLE_END = "<!-- stress-tables -->", "<!-- /stress-tables -->"
 
@@ -59,56 +68,131 @@ class Episode:
     sent: int = 0
 
 
-def message_loss(task: Any) -> Any:
-    """The task's :class:`~mrenvs.network.loss.MessageLoss`, or ``None`` (no ``message_loss``)."""
-    loss = getattr(task, "loss", None)
-    if loss is None and getattr(task, "received", None) is not None:
-        loss = task.received.loss
-    return loss
-
-
-def score_episode(task_name: str, summary: dict[str, Any], terminated: bool, lost: int = 0,
-                  sent: int = 0) -> Episode:
+def score_episode(task_name: str, summary: dict[str, Any], terminated: bool) -> Episode:
+    """An episode's score (:data:`mrenvs.stress.SCORES`) and its message counts (the summary's
+    ``messages_lost`` / ``messages_sent``, :func:`mrenvs.network.loss.message_counts`; 0 without
+    ``message_loss``)."""
     score = stress.SCORES[task_name]
     value = summary.get(score.metric)
     metric = float("nan") if value is None else float(value)
     failed = bool(terminated or not np.isfinite(metric) or score.failure(summary))
-    return Episode(metric, failed, lost, sent)
+    return Episode(metric, failed, int(summary.get("messages_lost", 0)), int(summary.get("messages_sent", 0)))
 
 
-def run_cell(task: str, kwargs: dict[str, Any], policies: list[str], seeds: list[int]
-             ) -> tuple[dict[str, list[Episode]], float]:
-    """Every policy on the episodes ``seeds`` of ``task`` configured by ``kwargs``, in one batch.
+def short_name(policy: str) -> str:
+    """A policy's name in the tables and pictures: a zoo spec loses its task
+    (``zoo:target_enclosing/ppo_shared`` -> ``zoo:ppo_shared``; each table is one task's)."""
+    if policy.startswith(PREFIX) and "/" in policy:
+        return PREFIX + policy[len(PREFIX):].split("/", 1)[1]
+    return policy
 
-    Returns the scored episodes per policy and the wall time (s)."""
+
+def task_policies(specs: list[str], task: str, max_seeds: int | None = None) -> list[tuple[str, list[str]]]:
+    """The rows of ``task`` for the ``--policies`` specs: ``(row name, member specs)``.
+
+    ``zoo`` stands for every zoo method of the task (none for a task without a zoo), a
+    ``zoo:TASK/METHOD`` for every seed of it (:func:`agents.zoo.expand`; ``max_seeds``: its first
+    that many), and both run only on their own task; any other spec is its own single member. A
+    row's members each drive their own block of rows, and the row pools their episodes."""
+    rows: list[tuple[str, list[str]]] = []
+    for spec in specs:
+        if spec == "zoo":
+            rows += [(f"{PREFIX}{task}/{m}", expand(f"{PREFIX}{task}/{m}")[:max_seeds])
+                     for m in zoo_methods(task)]
+        elif spec.startswith(PREFIX):
+            if spec[len(PREFIX):].split("/", 1)[0] == task:
+                rows.append((spec, expand(spec)[:max_seeds]))
+        else:
+            rows.append((spec, [spec]))
+    return rows
+
+
+def member_episodes(n_members: int, seeds: list[int], spread: bool) -> list[list[int]]:
+    """The episode seeds each member of a row drives: all of ``seeds`` each, or with ``spread``
+    episode ``i`` by member ``i mod n_members`` only (the row then has ``len(seeds)`` episodes;
+    a member beyond the episodes drives none)."""
+    if not spread:
+        return [list(seeds) for _ in range(n_members)]
+    return [list(seeds[k::n_members]) for k in range(n_members)]
+
+
+class SeedBlocks:
+    """The members of one row (a zoo method's seeds, or a single policy), member ``k`` acting on
+    its own consecutive block of ``sizes[k]`` envs of the row's rows.
+
+    ``needs_expert``: the row acts on the plain expert's actions (the ``expert`` row itself, or
+    residual members). :func:`run_cell` computes those for every such row of the batch with one
+    expert core, one call a step rather than one per row and seed (the expert is the slowest
+    part of a residual policy's step): the expert acts env by env, so each block gets exactly
+    what its own expert would give (tests/test_stress.py)."""
+
+    def __init__(self, specs: list[str], public: Any, sizes: list[int], seed: int) -> None:
+        from .policies import LearnedBatchPolicy
+
+        self.edges = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+        self.plain_expert = specs == ["expert"]
+        self.members = [] if self.plain_expert else [
+            make_batch_policy(s, public, k, seed=seed) for s, k in zip(specs, sizes)]
+        self.needs_expert = self.plain_expert or all(
+            isinstance(m, LearnedBatchPolicy) and m.expert is not None for m in self.members)
+
+    def act(self, obs: np.ndarray, expert: np.ndarray | None = None) -> np.ndarray:
+        """The row's actions; ``expert``: the plain expert's actions on ``obs`` (``needs_expert``)."""
+        if self.plain_expert:
+            return expert
+        blocks = [slice(a, b) for a, b in zip(self.edges[:-1], self.edges[1:])]
+        if expert is None:
+            return np.concatenate([np.asarray(m.act(obs[b]), dtype=np.float64)
+                                   for b, m in zip(blocks, self.members)])
+        return np.concatenate([m.act(obs[b], expert[b]) for b, m in zip(blocks, self.members)])
+
+
+def run_cell(task: str, kwargs: dict[str, Any], policies: list[tuple[str, list[str]]], seeds: list[int],
+             spread: bool = False) -> tuple[dict[str, list[Episode]], float]:
+    """Every policy row (:func:`task_policies`) on the episodes ``seeds`` of ``task`` configured by
+    ``kwargs``, in one batch: each member of a row on its own block of envs, the episodes
+    :func:`member_episodes` gives it (all of ``seeds``; with ``spread`` a share of them).
+
+    Returns the scored episodes per row (its members' blocks in order) and the wall time (s)."""
     task_cls = mrenvs.task_module(task).Task
     cfg = task_cls.Config.from_kwargs(**kwargs)
-    n, k = len(seeds), len(policies)
-    sim = BatchedSim(task_cls, cfg, num_envs=n * k)
+    plan = [[e for e in member_episodes(len(members), seeds, spread) if e] for _, members in policies]
+    env_seeds = [s for row in plan for block in row for s in block]
+    sim = BatchedSim(task_cls, cfg, num_envs=len(env_seeds))
     public = public_info(sim.task)
-    batch = [make_batch_policy(spec, public, n, seed=seeds[0]) for spec in policies]
+    batch = [SeedBlocks(members[:len(row)], public, [len(b) for b in row], seed=seeds[0])
+             for (_, members), row in zip(policies, plan)]
+    edges = np.concatenate([[0], np.cumsum([sum(map(len, row)) for row in plan])]).astype(int)
+    rows = [slice(edges[j], edges[j + 1]) for j in range(len(batch))]
+    # the envs whose rows act on the plain expert's actions, and the one expert core for them
+    pooled = np.concatenate([np.arange(len(env_seeds))[r] for r, p in zip(rows, batch) if p.needs_expert]
+                            + [np.zeros(0, int)])
+    core = make_expert_core(public, None, len(pooled)) if len(pooled) else None
+    expert = np.zeros((len(env_seeds), len(public.agents), public.act_high.shape[0]))
     start = time.perf_counter()
-    obs = sim.reset(seed=list(seeds) * k)
-    episodes: list[Episode | None] = [None] * (n * k)
+    obs = sim.reset(seed=env_seeds)
+    episodes: list[Episode | None] = [None] * len(env_seeds)
     with np.errstate(all="ignore"):  # finished envs keep stepping until the batch is done
         while any(e is None for e in episodes):
-            action = np.concatenate([np.asarray(p.act(obs[j * n:(j + 1) * n]), dtype=np.float64)
-                                     for j, p in enumerate(batch)])
+            if core is not None:
+                expert[pooled] = np.asarray(core.act(obs[pooled]), dtype=np.float64)
+            action = np.concatenate([p.act(obs[r], expert[r] if p.needs_expert else None)
+                                     for r, p in zip(rows, batch)])
             obs, _, term, trunc = sim.step(action)
             done = term.any(axis=1) | trunc.all(axis=1)
-            loss = message_loss(sim.task)
             for e in np.flatnonzero(done).tolist():
                 if episodes[e] is None:
-                    lost, sent = (0, 0) if loss is None else (int(loss.lost[e].sum()),
-                                                              int(loss.sent[e].sum()))
-                    episodes[e] = score_episode(task, sim.task.summary(e), bool(term[e].any()), lost, sent)
+                    episodes[e] = score_episode(task, sim.task.summary(e), bool(term[e].any()))
     wall = time.perf_counter() - start
-    return {spec: episodes[j * n:(j + 1) * n] for j, spec in enumerate(policies)}, wall
+    return {name: episodes[r] for r, (name, _) in zip(rows, policies)}, wall
 
 
 def summarise(task: str, policy: str, name: str, family: str, severity: Any, label: str,
-              episodes: list[Episode], wall: float) -> dict[str, Any]:
-    """One row of ``stress.csv`` (``normalised`` is filled in by :func:`normalise`)."""
+              episodes: list[Episode], wall: float, seeds: int = 1, distinct: int | None = None
+              ) -> dict[str, Any]:
+    """One row of ``stress.csv`` (``normalised`` is filled in by :func:`normalise`): the
+    statistics pool the ``seeds`` members' ``episodes`` (``episodes`` = seeds x ``distinct``
+    seeded episodes, or ``distinct`` where the seeds share them, ``--spread-seeds``)."""
     values = np.array([e.metric for e in episodes])
     finite = values[np.isfinite(values)]
     lo, hi = bootstrap_ci(values)
@@ -118,7 +202,9 @@ def summarise(task: str, policy: str, name: str, family: str, severity: Any, lab
             "metric": stress.SCORES[task].metric, "mean": float(finite.mean()) if len(finite) else np.nan,
             "ci_low": lo, "ci_high": hi, "failure_rate": float(np.mean([e.failed for e in episodes])),
             "lost_fraction": sum(e.lost for e in episodes) / sent if sent else np.nan,
-            "episodes": len(episodes), "normalised": np.nan, "wall_s": round(wall, 2)}
+            "episodes": len(episodes), "seeds": seeds,
+            "distinct_episodes": len(episodes) if distinct is None else distinct,
+            "normalised": np.nan, "wall_s": round(wall, 2)}
 
 
 def normalise(rows: list[dict[str, Any]]) -> None:
@@ -129,10 +215,44 @@ def normalise(rows: list[dict[str, Any]]) -> None:
         r["normalised"] = r["mean"] / ref if np.isfinite(ref) and ref > 0 else np.nan
 
 
+def trained_action_repeat(spec: str) -> int | None:
+    """The ``action_repeat`` a learned policy was trained with (its training env's, ``None``
+    where it set none or ``spec`` is not learned): a zoo entry's or a ``train.py`` run's."""
+    if spec.startswith(PREFIX):
+        from .zoo import folder_of, read_config
+
+        env = read_config(folder_of(spec))["env"]
+    elif learned(spec):
+        from .policies import read_run
+
+        env = read_run(spec.partition(":")[2])[0]["env"]
+    else:
+        return None
+    return env.get("action_repeat")
+
+
+def interface_groups(rows: list[tuple[str, list[str]]]) -> dict[int | None, list[tuple[str, list[str]]]]:
+    """The rows grouped by the ``action_repeat`` their policies were trained with: a learned
+    policy acts at its training's control rate (delayed_sync's zoo decides every 10 control
+    periods), so each group runs in its own batch with that key added to the cell's
+    configuration (``None``: the cell's own). ``ValueError`` for a row whose seeds differ."""
+    groups: dict[int | None, list[tuple[str, list[str]]]] = {}
+    for name, members in rows:
+        repeats = {trained_action_repeat(m) for m in members}
+        if len(repeats) > 1:
+            raise ValueError(f"{name}: its seeds were trained with different action_repeat {sorted(repeats)}")
+        groups.setdefault(repeats.pop(), []).append((name, members))
+    return groups
+
+
 def run_task(task: str, policies: list[str], seeds: list[int], names: list[str] | None = None,
-             log: Any = print, max_cycles: int | None = None) -> list[dict[str, Any]]:
+             log: Any = print, max_cycles: int | None = None, spread: bool = False,
+             max_seeds: int | None = None) -> list[dict[str, Any]]:
     """The rows of ``task``: its nominal configuration, then every condition at every severity
-    (``max_cycles``: every episode that many steps, for quick checks)."""
+    (``policies``: the ``--policies`` specs, :func:`task_policies` with ``max_seeds``;
+    ``max_cycles``: every episode that many steps, for quick checks; ``spread``:
+    :func:`member_episodes`)."""
+    rows_of = task_policies(policies, task, max_seeds)
     cells: list[tuple[str, str, Any, str, dict[str, Any]]] = [
         ("nominal", "nominal", None, "nominal", stress.nominal_config(task))]
     for c in stress.conditions(task):
@@ -142,8 +262,15 @@ def run_task(task: str, policies: list[str], seeds: list[int], names: list[str] 
     for name, family, severity, label, kwargs in cells:
         if max_cycles is not None:
             kwargs = {**kwargs, "max_cycles": max_cycles}
-        episodes, wall = run_cell(task, kwargs, policies, seeds)
-        rows += [summarise(task, p, name, family, severity, label, episodes[p], wall) for p in policies]
+        episodes, wall = {}, 0.0
+        for repeat, group in interface_groups(rows_of).items():
+            extra = {} if repeat is None or "action_repeat" in kwargs else {"action_repeat": repeat}
+            got, took = run_cell(task, {**kwargs, **extra}, group, seeds, spread)
+            episodes.update(got)
+            wall += took
+        rows += [summarise(task, p, name, family, severity, label, episodes[p], wall,
+                           min(len(members), len(seeds)) if spread else len(members), len(seeds))
+                 for p, members in rows_of]
         log(f"  {task:22s} {label:32s} {wall:6.1f} s")
     normalise(rows)
     return rows
@@ -171,10 +298,25 @@ def render_markdown(rows: list[dict[str, Any]]) -> str:
         policies = list(dict.fromkeys(r["policy"] for r in mine))
         labels = list(dict.fromkeys(r["label"] for r in mine))
         score = stress.SCORES[task]
+        head = {p: next(r for r in mine if r["policy"] == p) for p in policies}
+        seeds = {p: int(head[p].get("seeds", 1)) for p in policies}
+        episodes = int(head[policies[0]].get("distinct_episodes", head[policies[0]]["episodes"]))
+        pooled_text = ""
+        zoo_rows = [p for p in policies if p.startswith(PREFIX)]
+        if zoo_rows:
+            counts = ", ".join(f"`{short_name(p)}` {seeds[p]}" for p in zoo_rows)
+            pooled_text = (f" `zoo:` columns: the zoo's trained policies, the first seeds of each method "
+                           f"in seed order ({counts})")
+            if any(seeds[p] > 1 for p in zoo_rows):
+                spread = any(head[p]["episodes"] < seeds[p] * episodes for p in zoo_rows)
+                pooled_text += (f"; the seeds share the {episodes} episodes (episode i driven by seed i mod "
+                                "seeds)" if spread else f"; every seed on the same {episodes} seeded "
+                                "episodes, a cell pools seeds x episodes")
+            pooled_text += "."
         lines += [f"### {task}", "", f"Score: `{score.metric}`, {score.description}. Cells: mean "
                   "[95 % CI] over the episodes, the failure rate where any failed, and (x N) the mean "
-                  "relative to the same policy's nominal mean.", "",
-                  "| condition | family | " + " | ".join(policies) + " | lost |",
+                  f"relative to the same policy's nominal mean.{pooled_text}", "",
+                  "| condition | family | " + " | ".join(map(short_name, policies)) + " | lost |",
                   "|---|---|" + "---|" * (len(policies) + 1)]
         for label in labels:
             cells = {r["policy"]: r for r in mine if r["label"] == label}
@@ -190,8 +332,10 @@ def render_markdown(rows: list[dict[str, Any]]) -> str:
                 if np.isfinite(lost) else ""
             lines.append(f"| {label} | {first['family']} | " + " | ".join(out) + f" | {lost_text} |")
         wall = sum(r["wall_s"] for r in mine if r["policy"] == policies[0])
-        lines += ["", f"{len(labels)} configurations x {mine[0]['episodes']} episodes x {len(policies)} "
-                      f"policies in {wall:.0f} s.", ""]
+        members = sum(seeds.values())
+        counted = f"{len(policies)} policies" + (
+            f" ({members} with the zoo's seeds)" if members > len(policies) else "")
+        lines += ["", f"{len(labels)} configurations x {episodes} episodes x {counted} in {wall:.0f} s.", ""]
     return "\n".join(lines)
 
 
@@ -216,7 +360,8 @@ def read_rows(path: Path) -> list[dict[str, Any]]:
     for r in rows:
         for key in ("mean", "ci_low", "ci_high", "failure_rate", "lost_fraction", "normalised", "wall_s"):
             r[key] = float(r[key]) if r[key] != "" else np.nan
-        r["episodes"] = int(r["episodes"])
+        r["episodes"], r["seeds"] = int(r["episodes"]), int(r.get("seeds") or 1)
+        r["distinct_episodes"] = int(r.get("distinct_episodes") or r["episodes"])
         c = None if r["condition"] == "nominal" else stress.condition(r["task"], r["condition"])
         r["severity"] = None if c is None else next(s for s in c.severities if c.label(s) == r["label"])
     return rows
@@ -250,7 +395,7 @@ def write_heatmap(rows: list[dict[str, Any]], task: str, path: Path) -> Path:
     for i, j in zip(*np.nonzero(failed > 0)):
         ax.text(j, i, f"{100 * failed[i, j]:.0f}", ha="center", va="center", fontsize=6)
     ax.set_xticks(range(len(labels)), labels, rotation=90, fontsize=6)
-    ax.set_yticks(range(len(policies)), policies, fontsize=7)
+    ax.set_yticks(range(len(policies)), [short_name(p) for p in policies], fontsize=7)
     ax.set_title(f"{task}: log10({stress.SCORES[task].metric} / nominal); numbers: % failed", fontsize=8)
     fig.colorbar(image, ax=ax, fraction=0.02)
     fig.tight_layout()
@@ -280,7 +425,7 @@ def write_degradation(rows: list[dict[str, Any]], task: str, path: Path) -> Path
                 if len(xs) > len(ys):
                     ys.append(1.0)  # the nominal run, by definition
                 pos = np.array(xs, dtype=float)[order] if numeric else order
-                ax.plot(pos, np.array(ys)[order], marker="o", ms=3, lw=1, color=color(k), label=p)
+                ax.plot(pos, np.array(ys)[order], marker="o", ms=3, lw=1, color=color(k), label=short_name(p))
             if not numeric:
                 ax.set_xticks(range(len(xs)), [str(s) for s in xs], fontsize=7)
             ax.set_yscale("log")
@@ -339,14 +484,55 @@ def write_outputs(rows: list[dict[str, Any]], out: Path, plots: bool = True, doc
     return text
 
 
+def learned(spec: str) -> bool:
+    """Whether ``spec`` is a learned policy (a zoo entry or a checkpoint), not expert, zero, random."""
+    return spec == "zoo" or (":" in spec and not spec.startswith("expert"))
+
+
+def checked_stress_policies(p: Parser, text: str, tasks: list[str], max_seeds: int | None = None
+                            ) -> list[str]:
+    """The ``--policies`` specs, every member of every task's rows built once
+    (:func:`agents.benchmark.check_policy`), so a bad spec is a usage error naming it before
+    anything runs; a zoo spec must name a task of ``--tasks``, a row appear once."""
+    specs = text.split(",")
+    if "" in specs:
+        p.error(f"--policies {text!r}: an empty policy name")
+    for spec in specs:
+        if spec.startswith(PREFIX) and spec[len(PREFIX):].split("/", 1)[0] not in tasks:
+            p.error(f"--policies {spec}: its task is not among --tasks ({', '.join(tasks)})")
+    for task in tasks:
+        try:
+            rows = task_policies(specs, task, max_seeds)
+        except ValueError as exc:
+            p.error(f"--policies: {exc}")
+        names = [name for name, _ in rows]
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            p.error(f"--policies: {', '.join(twice)} asked for twice on {task} ('zoo' is every zoo method)")
+        for member in (m for _, members in rows for m in members):
+            try:
+                check_policy(member, task)
+            except ValueError as exc:
+                p.error(str(exc))
+    return specs
+
+
 def run(tasks: list[str], policies: list[str], episodes: int, seed: int, out: Path,
         plots: bool = True, names: list[str] | None = None, doc: Path | None = None,
-        pictures: Path | None = None, max_cycles: int | None = None) -> tuple[list[dict[str, Any]], str]:
+        pictures: Path | None = None, max_cycles: int | None = None, spread: bool = False,
+        max_seeds: int | None = None) -> tuple[list[dict[str, Any]], str]:
+    """Every task's rows (:func:`run_task`), then the tables, pictures and ``doc``. Learned
+    policies run with one torch thread, as in the benchmark: the per-episode values are then the
+    same in every run on a machine, and two threads fighting the machine's other jobs made a
+    call ~40x slower (agents/policies.py)."""
+    if any(learned(s) for s in policies):
+        _single_thread_torch()
     seeds = [seed + k for k in range(episodes)]
     rows = []
     for task in tasks:
         start = time.perf_counter()
-        rows += run_task(task, policies, seeds, names, max_cycles=max_cycles)
+        rows += run_task(task, policies, seeds, names, max_cycles=max_cycles, spread=spread,
+                         max_seeds=max_seeds)
         print(f"{task}: {time.perf_counter() - start:.0f} s", flush=True)
     return rows, write_outputs(rows, out, plots, doc, pictures)
 
@@ -356,11 +542,18 @@ def make_parser() -> Parser:
                description="Run policies on the stress conditions of mrenvs.stress.")
     p.add_argument("--tasks", default="all", help="comma-separated task names, or 'all'")
     p.add_argument("--policies", default="expert,zero,random",
-                   help="comma-separated: expert[:KEY=VALUE...], zero, random, ppo:RUN, sac:RUN")
+                   help="comma-separated: expert[:KEY=VALUE...], zero, random, ppo:RUN, sac:RUN, "
+                        "zoo:TASK/METHOD[/seed_K] (every seed), zoo (every zoo method of each task)")
     p.add_argument("--conditions", default="all", help="comma-separated condition names, or 'all'")
     p.add_argument("--episodes", type=positive_int, default=8, help="episodes per (condition, policy)")
     p.add_argument("--max-cycles", type=positive_int, default=None,
                    help="every episode this many env steps (quick checks; the scores assume the full ones)")
+    p.add_argument("--spread-seeds", action="store_true",
+                   help="a zoo method's seeds share the --episodes episodes (episode i driven by seed "
+                        "i mod seeds) instead of each seed driving all of them")
+    p.add_argument("--zoo-seeds", type=positive_int, default=None, metavar="K",
+                   help="a zoo method's first K seeds only (default: every seed); each seed network "
+                        "costs a forward pass per env step, the episodes hardly anything")
     p.add_argument("--seed", type=non_negative_int, default=0, help="episode k uses seed + k")
     p.add_argument("--out", default="out/stress", help="folder for the tables and pictures")
     p.add_argument("--pictures", default=None, help="folder for the PNGs (default: --out)")
@@ -387,7 +580,7 @@ def main(argv: list[str] | None = None) -> None:
         bad = [n for n in names if n not in known]
         if bad:
             p.error(f"--conditions: unknown condition(s) {bad}; these tasks have {sorted(known)}")
-    policies = checked_policies(p, args.policies, tasks)
+    policies = checked_stress_policies(p, args.policies, tasks, args.zoo_seeds)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         p.error(f"--out {out}: exists and is not a folder")
@@ -402,7 +595,7 @@ def main(argv: list[str] | None = None) -> None:
         write_outputs(read_rows(out / "stress.csv"), out, not args.no_plots, doc, pictures)
     else:
         run(tasks, policies, args.episodes, args.seed, out, not args.no_plots, names, doc, pictures,
-            args.max_cycles)
+            args.max_cycles, args.spread_seeds, args.zoo_seeds)
     print(f"\ntables and pictures in {out}/ ({time.perf_counter() - start:.0f} s)")
 
 

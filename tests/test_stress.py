@@ -72,9 +72,10 @@ def public_equal(p, q) -> bool:
 
 
 def channel(env):
-    from agents.stress import message_loss
-
-    return message_loss(env.unwrapped.sim.task)
+    """The task's :class:`~mrenvs.network.loss.MessageLoss` (``loss``, or under ``received``)."""
+    task = env.unwrapped.sim.task
+    loss = getattr(task, "loss", None)
+    return task.received.loss if loss is None else loss
 
 
 # ---- the registry ----------------------------------------------------------------------
@@ -144,6 +145,12 @@ def test_loss_p0_is_bit_for_bit_nominal_and_counts_the_messages(task):
     assert loss.sent.sum() > 0 and loss.lost.sum() == 0
     agent = env1.possible_agents[0]
     assert "messages_lost" not in infos0[agent] and infos1[agent]["messages_lost"] == 0.0
+    # the summary counts the messages (the nominal one, which the goldens pin, has no such keys)
+    nominal, lossless = infos0[agent]["episode_summary"], infos1[agent]["episode_summary"]
+    assert not {"messages_sent", "messages_lost"} & set(nominal)
+    assert lossless["messages_sent"] == loss.sent.sum() > 0 and lossless["messages_lost"] == 0
+    assert type(lossless["messages_sent"]) is int and type(lossless["messages_lost"]) is int
+    assert {k: v for k, v in lossless.items() if not k.startswith("messages_")}.keys() == nominal.keys()
 
 
 @pytest.mark.parametrize("task", NETWORK_TASKS)
@@ -151,6 +158,9 @@ def test_loss_p1_delivers_nothing_and_counts_every_loss(task):
     obs, _, env, infos = rollout(task, message_loss=1.0)
     loss = channel(env)
     assert loss.sent.sum() > 0 and np.array_equal(loss.lost, loss.sent)
+    # only transmissions count: the reset instant's messages (which always arrive) are not ones
+    summary = infos[env.possible_agents[0]]["episode_summary"]
+    assert summary["messages_lost"] == summary["messages_sent"] == loss.sent.sum() > 0
     lost_in_infos = sum(infos[a]["messages_lost"] for a in infos)
     task_obj = env.unwrapped.sim.task
     layout = env.public.obs_layout
@@ -171,6 +181,28 @@ def test_loss_p1_delivers_nothing_and_counts_every_loss(task):
     else:  # dislodging: the actuator never gets a command
         assert np.all(task_obj.u_channels == 0.0)
         assert infos[env.possible_agents[0]]["messages_lost"] == loss.lost.sum()
+
+
+def test_partial_loss_counts_in_the_summary_columns_and_dicts():
+    """dislodging gives its summaries as columns: the counts are int columns there, ints in the
+    per-env dicts, and equal the channel's own tallies; under p = 0.3 about 30 % are lost."""
+    from mrenvs.core.sim import BatchedSim
+
+    task_cls = mrenvs.task_module("dislodging").Task
+    cfg = task_cls.Config.from_kwargs(**{**stress.nominal_config("dislodging"), "message_loss": 0.3})
+    sim = BatchedSim(task_cls, cfg, num_envs=4)
+    sim.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        sim.step(rng.uniform(-1, 1, (4, 1, 2)))
+    loss = sim.task.received.loss
+    columns = sim.task.summary_columns(np.arange(4))
+    assert columns["messages_sent"].dtype.kind == "i"
+    assert np.array_equal(columns["messages_sent"], loss.sent.sum(-1))
+    dicts = sim.task.summaries(np.arange(4))
+    assert [d["messages_lost"] for d in dicts] == loss.lost.sum(-1).tolist()
+    sent, lost = sum(d["messages_sent"] for d in dicts), sum(d["messages_lost"] for d in dicts)
+    assert sent > 300 and abs(lost / sent - 0.3) < 0.08
 
 
 def test_bernoulli_and_burst_losses_have_the_configured_statistics():
@@ -302,3 +334,179 @@ def test_the_stress_cli_refuses_unknown_conditions(capsys):
     with pytest.raises(SystemExit) as exit_info:
         bench.main(["--tasks", "dislodging", "--conditions", "gravity_well"])
     assert exit_info.value.code == 2 and "gravity_well" in capsys.readouterr().err
+
+
+# ---- learned policies in the suite ----------------------------------------------------------
+def _zoo_task_with(*methods_needed: str) -> str:
+    """A task whose zoo holds every method named (the zoo grows as trainings finish)."""
+    from agents import zoo
+
+    for task in ("leader_following", "target_enclosing", *mrenvs.TASKS):
+        if zoo.methods(task) and set(methods_needed) <= set(zoo.methods(task)):
+            return task
+    pytest.skip(f"no task's zoo holds {methods_needed}")
+
+
+@pytest.mark.parametrize("method", ["ppo_shared", "recurrent_ppo_shared", "ppo_residual"])
+def test_fast_inference_gives_sb3_predicts_actions(method):
+    """agents.policies.actor_mean is SB3's predict(deterministic=True), bit for bit, on a rollout
+    (a recurrent policy's state carried between calls, one env restarted mid-way)."""
+    torch = pytest.importorskip("torch")
+    pytest.importorskip("stable_baselines3")
+    from agents.benchmark import make_batch_policy
+    from agents.zoo import seed_folders
+    from mrenvs.core.parallel import public_info
+    from mrenvs.core.sim import BatchedSim
+
+    torch.set_num_threads(1)
+    task = _zoo_task_with(method)
+    seed = seed_folders(task, method)[-1].name
+    task_cls = mrenvs.task_module(task).Task
+    sim = BatchedSim(task_cls, task_cls.Config.from_kwargs(**stress.nominal_config(task)), num_envs=3)
+    public = public_info(sim.task)
+    fast, slow = (make_batch_policy(f"zoo:{task}/{method}/{seed}", public, 3, 0) for _ in range(2))
+    assert fast.fast
+    slow.fast = False  # SB3's predict
+    obs = sim.reset(seed=[0, 1, 2])
+    for step in range(40):
+        if step == 20:
+            fast.reset(np.array([1]))
+            slow.reset(np.array([1]))
+        a = fast.act(obs)
+        np.testing.assert_array_equal(a, slow.act(obs))
+        obs, *_ = sim.step(a)
+
+
+def test_zoo_specs_expand_per_task():
+    from agents import zoo
+    from agents.stress import short_name, task_policies
+
+    task = _zoo_task_with()
+    rows = dict(task_policies(["expert", "zoo", "random"], task))
+    methods = zoo.methods(task)
+    assert list(rows) == ["expert", *(f"zoo:{task}/{m}" for m in methods), "random"]
+    for m in methods:  # every seed of the method, in seed order
+        assert rows[f"zoo:{task}/{m}"] == zoo.expand(f"zoo:{task}/{m}")
+    # a zoo spec runs on its own task only; a task without a zoo skips the shorthand
+    other = next(t for t in mrenvs.TASKS if t != task)
+    assert [n for n, _ in task_policies([f"zoo:{task}/{methods[0]}", "zero"], other)] == ["zero"]
+    bare = [t for t in mrenvs.TASKS if not zoo.methods(t)]
+    if bare:
+        assert task_policies(["zoo", "zero"], bare[0]) == [("zero", ["zero"])]
+    assert short_name(f"zoo:{task}/{methods[0]}") == f"zoo:{methods[0]}"
+    assert short_name("expert:post_T=hold") == "expert:post_T=hold"
+
+
+def test_member_episodes_all_or_spread():
+    from agents.stress import member_episodes
+
+    assert member_episodes(2, [0, 1, 2], False) == [[0, 1, 2], [0, 1, 2]]
+    assert member_episodes(5, list(range(8)), True) == [[0, 5], [1, 6], [2, 7], [3], [4]]
+    assert member_episodes(3, [7], True) == [[7], [], []]
+
+
+def test_pooled_expert_leaves_every_row_as_it_runs_alone():
+    """One expert core serves the expert row and every residual seed: each row's episodes are
+    exactly those it has when run alone (so adding learned rows changes no expert number)."""
+    pytest.importorskip("stable_baselines3")
+    from agents.stress import run_cell, task_policies
+
+    task = _zoo_task_with("ppo_residual")
+    kwargs = {**stress.nominal_config(task), "max_cycles": 60}
+    seeds = [0, 1]
+    wanted = ("expert", f"zoo:{task}/ppo_residual")
+    rows = [r for r in task_policies(["expert", "zoo"], task) if r[0] in wanted]
+    residual = rows[1][1][:2]
+    together, _ = run_cell(task, kwargs, [rows[0], (rows[1][0], residual)], seeds)
+    alone, _ = run_cell(task, kwargs, [rows[0]], seeds)
+    assert together["expert"] == alone["expert"]
+    for k, spec in enumerate(residual):  # each seed's block, as that seed alone
+        single, _ = run_cell(task, kwargs, [(spec, [spec])], seeds)
+        assert together[rows[1][0]][k * len(seeds):(k + 1) * len(seeds)] == single[spec]
+    spread, _ = run_cell(task, kwargs, [(rows[1][0], residual)], [0, 1, 2], spread=True)
+    first, _ = run_cell(task, kwargs, [(residual[0], residual[:1])], [0, 2])
+    assert [spread[rows[1][0]][i] for i in (0, 1)] == first[residual[0]]  # seed_0 drives episodes 0 and 2
+
+
+def test_the_stress_cli_runs_zoo_rows(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    import csv
+
+    from agents import stress as bench
+    from agents import zoo
+
+    task = _zoo_task_with()
+    cond = stress.conditions(task)[0]
+    out = tmp_path / "out"
+    for spread, episodes, most in ((False, 2, None), (True, 3, None), (False, 2, 1)):
+        bench.main(["--tasks", task, "--conditions", cond.name, "--episodes", str(episodes),
+                    "--max-cycles", "20", "--policies", "expert,zoo,zero", "--out", str(out), "--no-plots"]
+                   + ["--spread-seeds"] * spread + ["--zoo-seeds", str(most)] * (most is not None))
+        rows = list(csv.DictReader(open(out / "stress.csv")))
+        names = list(dict.fromkeys(r["policy"] for r in rows))
+        assert names == ["expert", *(f"zoo:{task}/{m}" for m in zoo.methods(task)), "zero"]
+        for r in rows:
+            learned = r["policy"].startswith("zoo:")
+            n_seeds = len(zoo.seed_folders(task, r["policy"].split("/")[-1])) if learned else 1
+            if spread:
+                n_seeds = min(n_seeds, episodes)
+            if most is not None:
+                n_seeds = min(n_seeds, most)
+            assert int(r["seeds"]) == n_seeds and int(r["distinct_episodes"]) == episodes
+            assert int(r["episodes"]) == (episodes if spread else n_seeds * episodes)
+        assert {r["label"] for r in rows} == {"nominal"} | {cond.label(s) for s in cond.severities}
+        text = (out / "stress.md").read_text()
+        assert all(f"| zoo:{m} |" in text for m in zoo.methods(task))  # the table's columns
+        assert "`zoo:` columns" in text and ("seed i mod seeds" in text) == spread
+
+
+def test_the_stress_cli_refuses_bad_zoo_specs(capsys):
+    from agents import stress as bench
+    from agents import zoo
+
+    task = _zoo_task_with()
+    other = next(t for t in mrenvs.TASKS if t != task)
+    first = zoo.methods(task)[0]
+    bad = [(["--tasks", other, "--policies", f"zoo:{task}/{first}"], "not among --tasks"),
+           (["--tasks", task, "--policies", f"zoo:{task}/no_such_method"], "no_such_method"),
+           (["--tasks", task, "--policies", f"zoo,zoo:{task}/{first}"], "twice")]
+    for argv, message in bad:
+        with pytest.raises(SystemExit) as exit_info:
+            bench.main(argv + ["--conditions", stress.conditions(task)[0].name])
+        assert exit_info.value.code == 2 and message in capsys.readouterr().err
+
+
+def test_learned_rows_act_at_their_training_action_repeat(tmp_path, monkeypatch):
+    """A policy trained with action_repeat = k runs in its own batch with that key (the cell's
+    conditions otherwise unchanged); the other rows keep the cell's configuration."""
+    pytest.importorskip("stable_baselines3")
+    import json
+    import shutil
+
+    from agents import stress as bench
+    from agents import zoo
+
+    task = "leader_following"
+    if "ppo_shared" not in zoo.methods(task):
+        pytest.skip("no leader_following/ppo_shared in the zoo")
+    source = zoo.seed_folders(task, "ppo_shared")[0]
+    dest = tmp_path / "zoo" / task / "ppo_shared" / source.name
+    shutil.copytree(source, dest)
+    cfg = json.loads((dest / "config.json").read_text())
+    cfg["env"]["action_repeat"] = 2
+    (dest / "config.json").write_text(json.dumps(cfg))
+    monkeypatch.setenv("MRENVS_ZOO", str(tmp_path / "zoo"))
+    spec = f"zoo:{task}/ppo_shared/{source.name}"
+    assert bench.trained_action_repeat(spec) == 2 and bench.trained_action_repeat("expert") is None
+    rows = bench.task_policies(["expert", "zoo"], task)
+    assert {k: [n for n, _ in v] for k, v in bench.interface_groups(rows).items()} == {
+        None: ["expert"], 2: [f"zoo:{task}/ppo_shared"]}
+    cond = stress.condition(task, "message_loss")
+    got = bench.run_task(task, ["expert", "zoo"], [0, 1], ["message_loss"], log=lambda _: None, max_cycles=12)
+    kwargs = {**stress.config(task, "message_loss", cond.severities[-1]), "max_cycles": 12}
+    learned, _ = bench.run_cell(task, {**kwargs, "action_repeat": 2}, rows[1:], [0, 1])
+    expert, _ = bench.run_cell(task, kwargs, rows[:1], [0, 1])
+    last = {r["policy"]: r for r in got if r["label"] == cond.label(cond.severities[-1])}
+    for name, episodes in {**learned, **expert}.items():
+        assert last[name]["mean"] == pytest.approx(np.mean([e.metric for e in episodes]), rel=0, abs=0)
+    assert learned[rows[1][0]] != bench.run_cell(task, kwargs, rows[1:], [0, 1])[0][rows[1][0]]

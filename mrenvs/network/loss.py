@@ -11,7 +11,12 @@ is ``burst_start / (burst_start + burst_end)``.
 
 A receiver that loses a message keeps the last one it received (the task decides what that
 means: a held sample, a held neighbour state, a held actuator command). :class:`MessageLoss`
-counts, per edge, the messages sent and lost since the reset.
+counts, per edge, the messages sent and lost since the reset; the episode summary of every task
+with a ``message_loss`` carries their totals over its lossy edges, ``messages_sent`` and
+``messages_lost`` (:func:`message_counts`; without a loss model the keys are absent, so the
+nominal summaries are unchanged). Only transmissions through the channel count: the messages
+of the reset instant, which always arrive (a task's first sample or neighbour state), are not
+transmissions, so at ``p = 1`` ``messages_lost == messages_sent``.
 
 The configuration key (``message_loss`` of the tasks) is ``None`` (no loss model, the
 paper's network), a probability ``p`` (Bernoulli drops), or a mapping with any of the keys
@@ -170,6 +175,20 @@ class HeldMessages:
         np.copyto(self.value, np.broadcast_to(value, self.value.shape),
                   where=arrived.reshape(arrived.shape + (1,) * (self.value.ndim - arrived.ndim)))
         return self.value
+
+
+def message_counts(channel: MessageLoss | HeldMessages | None, env_ids: int | np.ndarray
+                   ) -> dict[str, Any]:
+    """The episode summary's ``messages_sent`` and ``messages_lost`` of ``env_ids`` (totals over
+    the env's lossy edges since its reset): Python ints for one env id, int64 columns (one entry
+    per env, :mod:`mrenvs.core.columns`) for an array of them; ``{}`` without a loss model."""
+    if channel is None:
+        return {}
+    loss = channel.loss if isinstance(channel, HeldMessages) else channel
+    sent, lost = loss.sent[env_ids].sum(axis=-1), loss.lost[env_ids].sum(axis=-1)
+    if np.ndim(sent) == 0:
+        return {"messages_sent": int(sent), "messages_lost": int(lost)}
+    return {"messages_sent": sent, "messages_lost": lost}
 
 
 def make_loss(value: Any, num_envs: int, n_edges: int) -> MessageLoss | None:

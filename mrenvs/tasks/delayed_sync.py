@@ -206,7 +206,7 @@ from ..core.task import Task
 from ..core.trig import cos_sin
 from ..core.validation import finite_or_replaced
 from ..network.delays import DelayError, HistoryBuffer, SinusoidalDelays
-from ..network.loss import HeldMessages, loss_spec, make_loss
+from ..network.loss import HeldMessages, loss_spec, make_loss, message_counts
 from .delayed_sync_draw import EndEffectorTrail, draw_arms
 from .delayed_sync_model import (
     DELAY_LAWS,
@@ -722,6 +722,7 @@ class DelayedSync(Task):
             "min_sigma_j": float(st["sigma_min"][i]),
             "failed": bool(st["failed"][i]),
             "failure": None if np.isnan(failure_time).all() else FAILURES[int(np.nanargmin(failure_time))],
+            **message_counts(self.received, i),  # absent without message_loss (the goldens' keys)
         }
 
     def global_state(self) -> np.ndarray:

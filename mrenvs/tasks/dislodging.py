@@ -186,7 +186,7 @@ from ..core.stats import (
 from ..core.task import Task
 from ..core.trig import cos_sin
 from ..core.validation import finite_or_replaced
-from ..network.loss import HeldMessages, make_loss
+from ..network.loss import HeldMessages, make_loss, message_counts
 from ..network.triggers import ChangeDetector
 from ..robots.dynamic_unicycle import DynamicUnicycle, WheelRadiusDisturbance
 from .dislodging_record import (
@@ -650,7 +650,7 @@ class Dislodging(Task):
         counts = {
             "steps_outside_band": outside["band"], "steps_outside_funnel": outside["funnel"],
             "transmissions_v": sent[0], "transmissions_omega": sent[1], "transmissions_w": sent[1],
-            "transmissions_tt": samples}
+            "transmissions_tt": samples, **message_counts(self.received, ids)}
         objects = {"failure": failed, "failure_reason": _REASON_NAMES[self.failure_code[ids]]}
         # each group converted as one block (these run for every env that ends)
         r = np.round(np.array(list(rounded.values()), dtype=float), 9)

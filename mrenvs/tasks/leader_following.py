@@ -172,7 +172,7 @@ from ..core.stats import (
 )
 from ..core.task import Task
 from ..core.trig import cos_sin
-from ..network.loss import make_loss
+from ..network.loss import make_loss, message_counts
 from ..network.sampling import SamplingClock, ZeroOrderHold
 from ..robots import Unicycle
 from .leader_following_config import (  # noqa: F401  (re-exported: the task's public names)
@@ -602,6 +602,7 @@ class LeaderFollowing(Task):
                 "mean_interval": mean_interval[e].tolist(),
                 "min_interval": (clock.min_interval[e] * self.step_dt).tolist(),
                 "max_interval": (clock.max_interval[e] * self.step_dt).tolist(),
+                **message_counts(self.loss, e),  # absent without message_loss (the goldens' keys)
             })
         return out
 

@@ -208,7 +208,7 @@ from ..core.task import Task
 from ..core.trig import cos_sin
 from ..core.validation import finite_or_replaced
 from ..network.graphs import DisagreementOperator
-from ..network.loss import HeldMessages, make_loss
+from ..network.loss import HeldMessages, make_loss, message_counts
 from ..network.quantizers import HysteresisQuantizer
 from ..plotting import ring_bases
 from ..robots import two_link_arm
@@ -658,6 +658,7 @@ class ManipulatorConsensus(Task):
             "observer_acc_rms": float(np.sqrt(stat["observer_acc_error_sq"] / max(samples, 1))),
             "graph_switches": int(stat["graph_switches"]),
             "blow_up": bool(stat["blow_up"]),
+            **message_counts(self.received, i),  # absent without message_loss (the goldens' keys)
         })
         span = stat["periods_after_1s"] * self.dt  # seconds of [1, t_end]
         quantized = self.quant is not None and span > 0
