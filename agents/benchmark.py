@@ -114,7 +114,14 @@ def evaluate(task: str, policy: str | Any, seeds: list[int], config: dict[str, A
     """
     task_cls = mrenvs.task_module(task).Task
     entry = mrenvs.task_entry(task)
-    cfg = task_cls.Config.from_kwargs(**(config if config is not None else entry.benchmark_config))
+    kwargs = dict(config if config is not None else entry.benchmark_config)
+    if isinstance(policy, str) and "action_repeat" not in kwargs:
+        from .zoo import trained_action_repeat
+
+        repeat = trained_action_repeat(policy)  # a learned policy acts at its training period
+        if repeat is not None:
+            kwargs["action_repeat"] = repeat
+    cfg = task_cls.Config.from_kwargs(**kwargs)
     sim = BatchedSim(task_cls, cfg, num_envs=len(seeds))
     public = public_info(sim.task)
     if isinstance(policy, str):

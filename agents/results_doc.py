@@ -26,7 +26,9 @@ from .benchmark import METHOD_LABELS, MIN_SEEDS, read_rows, render_markdown, zoo
 HEADER = """# Expert vs learned: results
 
 Every policy runs on the same 20 seeded episodes per task (seeds 0-19, the task's
-`benchmark_config`), scored by the task's own episode summary (`agents/benchmark.py`).
+`benchmark_config`), scored by the task's own episode summary (`agents/benchmark.py`). A
+learned policy acts at the control period it was trained at (delayed_sync's from-scratch runs
+train at 10 ms, `action_repeat=10`; the expert acts every 1 ms): same starts, same plant.
 
 Tasks with a zoo (learned methods trained with >= {min_seeds} independent seeds, every seed's
 policy kept under `zoo/<task>/<method>/seed_<k>/`, see `agents/zoo.py`): each learned method is

@@ -52,7 +52,7 @@ from mrenvs.core.sim import BatchedSim
 
 from .argparsing import Parser, non_negative_int, positive_int, program
 from .benchmark import _single_thread_torch, bootstrap_ci, check_policy, make_batch_policy, write_csv
-from .zoo import PREFIX, expand
+from .zoo import PREFIX, expand, trained_action_repeat
 from .zoo import methods as zoo_methods
 
 TABLE_START, TABLE_END = "<!-- stress-tables -->", "<!-- /stress-tables -->"
@@ -213,22 +213,6 @@ def normalise(rows: list[dict[str, Any]]) -> None:
     for r in rows:
         ref = nominal.get((r["task"], r["policy"]), np.nan)
         r["normalised"] = r["mean"] / ref if np.isfinite(ref) and ref > 0 else np.nan
-
-
-def trained_action_repeat(spec: str) -> int | None:
-    """The ``action_repeat`` a learned policy was trained with (its training env's, ``None``
-    where it set none or ``spec`` is not learned): a zoo entry's or a ``train.py`` run's."""
-    if spec.startswith(PREFIX):
-        from .zoo import folder_of, read_config
-
-        env = read_config(folder_of(spec))["env"]
-    elif learned(spec):
-        from .policies import read_run
-
-        env = read_run(spec.partition(":")[2])[0]["env"]
-    else:
-        return None
-    return env.get("action_repeat")
 
 
 def interface_groups(rows: list[tuple[str, list[str]]]) -> dict[int | None, list[tuple[str, list[str]]]]:

@@ -97,6 +97,23 @@ def folder_of(spec: str, root: Path | None = None) -> Path:
     return (root or zoo_root()).joinpath(*parts)
 
 
+def trained_action_repeat(spec: str) -> int | None:
+    """The ``action_repeat`` a learned policy was trained with (its training env's; ``None`` where
+    it set none or ``spec`` is not learned): a ``zoo:TASK/METHOD/seed_K`` entry's or a checkpoint
+    spec's (``ppo:RUN``, ...). The benchmark and the stress suite step a learned policy's episodes
+    at that control period (delayed_sync's and manipulator_consensus's from-scratch runs train at
+    10 ms against the expert's 1 ms), on the same seeded starts."""
+    if spec.startswith(PREFIX):
+        env = read_config(folder_of(spec))["env"]
+    elif ":" in spec and not spec.startswith("expert"):
+        from .policies import read_run
+
+        env = read_run(spec.partition(":")[2])[0]["env"]
+    else:
+        return None
+    return env.get("action_repeat")
+
+
 def export_run(run: str | Path, root: Path | None = None,
                segments: list[tuple[float, float]] | None = None) -> Path:
     """Copy a finished train.py run's selected policy into the zoo; returns the seed folder.

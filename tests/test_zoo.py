@@ -176,3 +176,20 @@ def test_from_zoo_regeneration_reproduces_the_committed_tables(tmp_path):
         for name in ("episodes.csv", "aggregate.csv"):
             committed = ROOT / "docs" / "results" / task / name
             assert (tmp_path / task / name).read_text() == committed.read_text(), (task, name)
+
+
+def test_a_learned_policy_runs_at_the_control_period_it_was_trained_at():
+    """delayed_sync's shared PPO trained at 10 ms (action_repeat 10); the benchmark steps its
+    episodes at 10 ms, the expert's at the benchmark's 1 ms, from the same seeded starts."""
+    from agents.zoo import trained_action_repeat
+
+    spec = "zoo:delayed_sync/ppo_shared/seed_0"
+    if not (zoo.zoo_root() / "delayed_sync" / "ppo_shared" / "seed_0").is_dir():
+        pytest.skip("no delayed_sync shared PPO in the zoo")
+    assert trained_action_repeat(spec) == 10
+    assert trained_action_repeat("zoo:target_enclosing/ppo_shared/seed_0") is None
+    assert trained_action_repeat("expert") is None
+    config = {**mrenvs.task_entry("delayed_sync").benchmark_config, "max_cycles": 5}
+    learned = evaluate("delayed_sync", spec, [0], config=config)
+    expert = evaluate("delayed_sync", "expert", [0], config=config)
+    assert learned.times[1] == pytest.approx(10 * expert.times[1])
