@@ -25,8 +25,8 @@ between the ``<!-- stress-tables -->`` and ``<!-- /stress-tables -->`` lines wit
 conditions, the tables and the pictures (docs/STRESS.md is made so); ``--from-csv`` redraws all
 of it from ``--out/stress.csv`` without running anything. The documentation's run::
 
-    python -m agents.stress --tasks all --policies expert,zoo,zero,random --episodes 8 --zoo-seeds 1 \
-        --out docs/stress --pictures docs/img --doc docs/STRESS.md
+    python -m agents.stress --tasks all --policies expert,variants,zoo,zero,random --episodes 8 \
+        --zoo-seeds 1 --out docs/stress --pictures docs/img --doc docs/STRESS.md
 
 Policies are the specs of :mod:`agents.benchmark` (``expert[:KEY=VALUE...]``, ``zero``,
 ``random``, ``ppo:RUN``, ``sac:RUN``, ``recurrent_ppo:RUN``, ``zoo:TASK/METHOD[/seed_K]``) and
@@ -51,7 +51,14 @@ from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
 
 from .argparsing import Parser, non_negative_int, positive_int, program
-from .benchmark import _single_thread_torch, bootstrap_ci, check_policy, make_batch_policy, write_csv
+from .benchmark import (
+    EXTRA_EXPERTS,
+    _single_thread_torch,
+    bootstrap_ci,
+    check_policy,
+    make_batch_policy,
+    write_csv,
+)
 from .zoo import PREFIX, expand, trained_action_repeat
 from .zoo import methods as zoo_methods
 
@@ -90,13 +97,17 @@ def short_name(policy: str) -> str:
 def task_policies(specs: list[str], task: str, max_seeds: int | None = None) -> list[tuple[str, list[str]]]:
     """The rows of ``task`` for the ``--policies`` specs: ``(row name, member specs)``.
 
-    ``zoo`` stands for every zoo method of the task (none for a task without a zoo), a
+    ``variants`` stands for the expert's variants that docs/RESULTS.md benchmarks beside it
+    (:data:`agents.benchmark.EXTRA_EXPERTS`; none for most tasks), ``zoo`` for every zoo
+    method of the task (none for a task without a zoo), a
     ``zoo:TASK/METHOD`` for every seed of it (:func:`agents.zoo.expand`; ``max_seeds``: its first
     that many), and both run only on their own task; any other spec is its own single member. A
     row's members each drive their own block of rows, and the row pools their episodes."""
     rows: list[tuple[str, list[str]]] = []
     for spec in specs:
-        if spec == "zoo":
+        if spec == "variants":
+            rows += [(v, [v]) for v in EXTRA_EXPERTS.get(task, [])]
+        elif spec == "zoo":
             rows += [(f"{PREFIX}{task}/{m}", expand(f"{PREFIX}{task}/{m}")[:max_seeds])
                      for m in zoo_methods(task)]
         elif spec.startswith(PREFIX):
@@ -527,7 +538,8 @@ def make_parser() -> Parser:
     p.add_argument("--tasks", default="all", help="comma-separated task names, or 'all'")
     p.add_argument("--policies", default="expert,zero,random",
                    help="comma-separated: expert[:KEY=VALUE...], zero, random, ppo:RUN, sac:RUN, "
-                        "zoo:TASK/METHOD[/seed_K] (every seed), zoo (every zoo method of each task)")
+                        "zoo:TASK/METHOD[/seed_K] (every seed), zoo (every zoo method of each task), "
+                        "variants (the expert variants docs/RESULTS.md benchmarks, where a task has any)")
     p.add_argument("--conditions", default="all", help="comma-separated condition names, or 'all'")
     p.add_argument("--episodes", type=positive_int, default=8, help="episodes per (condition, policy)")
     p.add_argument("--max-cycles", type=positive_int, default=None,

@@ -510,3 +510,12 @@ def test_learned_rows_act_at_their_training_action_repeat(tmp_path, monkeypatch)
     for name, episodes in {**learned, **expert}.items():
         assert last[name]["mean"] == pytest.approx(np.mean([e.metric for e in episodes]), rel=0, abs=0)
     assert learned[rows[1][0]] != bench.run_cell(task, kwargs, rows[1:], [0, 1])[0][rows[1][0]]
+
+
+def test_variants_stands_for_the_benchmarks_expert_variants():
+    from agents.benchmark import EXTRA_EXPERTS
+    from agents.stress import task_policies
+
+    rows = task_policies(["expert", "variants", "zero"], "manipulator_consensus")
+    assert [name for name, _ in rows] == ["expert", *EXTRA_EXPERTS["manipulator_consensus"], "zero"]
+    assert [name for name, _ in task_policies(["expert", "variants"], "leader_following")] == ["expert"]
