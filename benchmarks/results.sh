@@ -7,7 +7,7 @@
 #                                                      OMP_NUM_THREADS=1), export each into zoo/, then as
 #                                                      --from-zoo (default: every task); with the marl
 #                                                      extra also BenchMARL's MAPPO and IPPO (agents.marl,
-#                                                      10 minutes each; MARL=0 skips them)
+#                                                      8 minutes each; MARL=0 skips them)
 # SEEDS (default 5) sets the seeds 0..SEEDS-1; JOBS (default 2) the concurrent trainings.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -70,18 +70,18 @@ for task in "${tasks[@]}"; do
     done
   done
 done
-# The MARL rows (issue 21): BenchMARL's MAPPO and IPPO (parameter sharing) through agents.marl, each
-# run stopped by its 10-minute wall-clock budget (timeout 660: a minute's slack for BenchMARL's
-# setup and the closing evaluation), the same seeds; MARL=0 skips them, as does a missing marl extra.
+# The MARL rows: BenchMARL's MAPPO and IPPO (parameter sharing) through agents.marl, each run
+# stopped by an 8-minute wall-clock budget (timeout 600: BenchMARL's setup and the closing
+# evaluation stay inside 10 minutes), the same seeds; MARL=0 skips them, as does a missing marl extra.
 if [ "${MARL:-1}" = 1 ] && python -c "import benchmarl, torchrl" 2>/dev/null; then
   for task in "${tasks[@]}"; do
     for method in mappo_shared ippo_shared; do
       algo=${method%_shared}
       for seed in $(seq 0 $((SEEDS - 1))); do
         run=runs/${task}_${method}_s${seed}
-        echo "rm -rf $run; OMP_NUM_THREADS=1 timeout 660 python -m agents.marl train --task $task --algo $algo" \
-             "--seed $seed --minutes 10 --out $run > $run.log 2>&1 || echo '$run: exit status '\$?' (124:" \
-             "killed at 11 minutes)'; python -m agents.zoo export $run" >> "$jobs_file"
+        echo "rm -rf $run; OMP_NUM_THREADS=1 timeout 600 python -m agents.marl train --task $task --algo $algo" \
+             "--seed $seed --minutes 8 --out $run > $run.log 2>&1 || echo '$run: exit status '\$?' (124:" \
+             "killed at 10 minutes)'; python -m agents.zoo export $run" >> "$jobs_file"
       done
     done
   done
