@@ -395,7 +395,7 @@ def write_robust_plots(results: list[Result], out: Path) -> list[Path]:
     fraction of runs x episodes better than tau, 95 % bootstrap bands) and, where the zoo
     holds evaluation curves, ``<task>_learning.png`` (that metric on the evaluation seeds
     vs environment steps and vs wall-clock, mean and 95 % band over seeds, each seed thin)."""
-    from mrenvs.plotting import policy_color
+    from mrenvs.plotting import policy_color, policy_linestyle
 
     from .statistics import lower_is_better, performance_profile
 
@@ -414,7 +414,8 @@ def write_robust_plots(results: list[Result], out: Path) -> list[Path]:
             for m, v in scores.items():
                 prof, lo, hi = performance_profile(v, taus, metric)
                 runs = f"{v.shape[0]} run{'s' if v.shape[0] > 1 else ''}"
-                ax.plot(taus, prof, color=policy_color(m), lw=1.4, label=f"{m} ({runs})")
+                ax.plot(taus, prof, color=policy_color(m), ls=policy_linestyle(m), lw=1.4,
+                        label=f"{m} ({runs})")
                 ax.fill_between(taus, lo, hi, color=policy_color(m), alpha=0.2, lw=0)
             ax.set_xscale("log")
             side = "below" if lower_is_better(metric) else "above"

@@ -204,7 +204,7 @@ def series_panel(ax: Any, task: str, series: str, results: list[Any], t_max: flo
     with a marker (a cross where the episode ended before the longest); ``t_max`` zooms."""
     from matplotlib.lines import Line2D
 
-    from mrenvs.plotting import policy_color
+    from mrenvs.plotting import policy_color, policy_linestyle
 
     horizon = max(float(r.times[-1]) for r in results)
     ended_early = [float(r.times[-1]) < horizon - 1e-9 for r in results]
@@ -220,7 +220,7 @@ def series_panel(ax: Any, task: str, series: str, results: list[Any], t_max: flo
         t = np.asarray(r.times, dtype=float)
         end = float(t[-1])
         label = r.policy + (f" (ended at t = {end:.3g} s)" if early else "")
-        ax.plot(t, y, color=col, lw=1.2, label=label)
+        ax.plot(t, y, color=col, ls=policy_linestyle(r.policy), lw=1.2, label=label)
         last = np.flatnonzero(np.isfinite(y))
         if len(last) and (t_max is None or t[last[-1]] <= t_max):  # unclipped: on the frame's edge too
             ax.plot(t[last[-1]], y[last[-1]], marker="X" if early else "o", ms=8 if early else 5, color=col,

@@ -75,6 +75,19 @@ def policy_color(spec: str) -> str:
     return SPARE_POLICY_COLORS[zlib.crc32(kind.encode()) % len(SPARE_POLICY_COLORS)]
 
 
+#: line styles of an expert's variants (``expert:KEY=VALUE``), which keep the expert's colour
+VARIANT_LINESTYLES = ("--", ":", "-.", (0, (5, 1, 1, 1)))
+
+
+def policy_linestyle(spec: str) -> Any:
+    """The line style of a policy: solid, or for a variant of the expert (``expert:...``) one of
+    :data:`VARIANT_LINESTYLES` by a stable hash of the spec, so that variants drawn in the
+    expert's colour stay apart."""
+    if policy_kind(spec) == "expert" and ":" in spec:
+        return VARIANT_LINESTYLES[zlib.crc32(spec.encode()) % len(VARIANT_LINESTYLES)]
+    return "-"
+
+
 def set_scene(ax: Any, points: np.ndarray, margin: float = 0.3, min_half: float = 0.5,
               step: float = 0.1) -> None:
     """Crop ``ax`` to a square around ``points`` (``(..., 2)``, metres; non-finite rows ignored)

@@ -190,3 +190,13 @@ def test_frames_are_in_metres_cropped_and_robots_numbered_from_1(task):
     numbers = sorted(int(m) for w in words for m in re.findall(r"robot (\d+)", w))
     assert numbers == list(range(1, len(numbers) + 1)) and numbers, (task, words)
     assert not any(re.search(r"\bagent\b|\barm_\d|\bf\d\b", w) for w in words), words
+
+
+def test_expert_variants_keep_the_colour_and_get_their_own_line_style():
+    from mrenvs.plotting import policy_linestyle
+
+    variants = ["expert:post_T=hold", "expert:controller=pd_ct"]
+    assert policy_linestyle("expert") == policy_linestyle("zoo:target_enclosing/ppo_shared") == "-"
+    assert {policy_color(v) for v in variants} == {POLICY_COLORS["expert"]}
+    styles = [policy_linestyle(v) for v in variants]
+    assert "-" not in styles and styles[0] != styles[1]
