@@ -10,8 +10,9 @@ The value types (:func:`positive_int`, ...) name the accepted range.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
-from typing import NoReturn
+from typing import Any, NoReturn
 
 USAGE_ERROR = 2  # the exit status of a command-line mistake (argparse's and BSD's EX_USAGE convention)
 
@@ -90,3 +91,35 @@ def non_negative_float(text: str) -> float:
     if not (value >= 0 and value != float("inf")):
         raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text}")
     return value
+
+
+class UsageError(ValueError):
+    """A flag value a trainer cannot use; the message names the flag and the value."""
+
+
+def key_values(flag: str, items: list[str] | None) -> list[tuple[str, str]]:
+    """``KEY=VALUE`` items of a repeatable flag, refused when the ``=`` or the key is missing."""
+    out = []
+    for kv in items or []:
+        key, sep, value = kv.partition("=")
+        if not sep or not key:
+            raise UsageError(f"{flag} {kv!r}: expected KEY=VALUE")
+        out.append((key, value))
+    return out
+
+
+def check_value_kind(key: str, default: Any, value: Any) -> None:
+    """Refuse an ``--hp`` value of another kind than its default's (the libraries check few of
+    them and would fail only inside training, e.g. ``batch_size=1.5`` as a slice index)."""
+    if isinstance(default, bool):
+        ok, kind = isinstance(value, bool), "true or false"
+    elif isinstance(default, int):
+        ok, kind = isinstance(value, int) and not isinstance(value, bool), "an integer"
+    elif isinstance(default, float):
+        ok, kind = isinstance(value, (int, float)) and not isinstance(value, bool), "a number"
+    elif isinstance(default, (list, tuple)):
+        ok, kind = isinstance(value, list), "a JSON list"
+    else:
+        return
+    if not ok:
+        raise UsageError(f"--hp {key}={json.dumps(value)}: must be {kind} (default {default!r})")

@@ -72,7 +72,17 @@ import numpy as np
 
 import mrenvs
 
-from .argparsing import Parser, fail, non_negative_float, non_negative_int, positive_int, program
+from .argparsing import (
+    Parser,
+    UsageError,
+    check_value_kind,
+    fail,
+    key_values,
+    non_negative_float,
+    non_negative_int,
+    positive_int,
+    program,
+)
 from .checkpoints import atomic_path
 from .marl_policy import actor_state_dict, model_record, policy_from_state
 
@@ -112,10 +122,6 @@ NOT_SETTABLE = frozenset(FIXED_SETTINGS) | {
 _NO_CAP = 10**12  # BenchMARL's frame limit when only the wall-clock stops a run
 
 
-class UsageError(ValueError):
-    """A flag value the trainer cannot use; the message names the flag and the value."""
-
-
 class _BudgetSpent(KeyboardInterrupt):
     """Ends ``Experiment.run`` between iterations. BenchMARL closes the experiment (collector,
     loggers) on any exception and re-raises it; a ``KeyboardInterrupt`` is the one it reports
@@ -149,12 +155,9 @@ def _algorithm_config_class(algo: str) -> Any:
 
 def _key_values(flag: str, items: list[str] | None) -> list[tuple[str, Any]]:
     """``KEY=VALUE`` items, the value JSON where it parses (numbers, lists, true/false/null), else
-    the string; refused without ``=`` or key."""
+    the string."""
     out = []
-    for kv in items or []:
-        key, sep, value = kv.partition("=")
-        if not sep or not key:
-            raise UsageError(f"{flag} {kv!r}: expected KEY=VALUE")
+    for key, value in key_values(flag, items):
         try:
             out.append((key, json.loads(value)))
         except json.JSONDecodeError:
@@ -174,23 +177,6 @@ def _jsonable(value: Any) -> Any:
     if isinstance(value, (list, tuple)):
         return [_jsonable(v) for v in value]
     return value
-
-
-def _check_type(key: str, default: Any, value: Any) -> None:
-    """Refuse an ``--hp`` value of another kind than the YAML's (BenchMARL checks few of them and
-    would fail only inside the experiment)."""
-    if isinstance(default, bool):
-        ok, kind = isinstance(value, bool), "true or false"
-    elif isinstance(default, int):
-        ok, kind = isinstance(value, int) and not isinstance(value, bool), "an integer"
-    elif isinstance(default, float):
-        ok, kind = isinstance(value, (int, float)) and not isinstance(value, bool), "a number"
-    elif isinstance(default, (list, tuple)):
-        ok, kind = isinstance(value, list), "a JSON list"
-    else:
-        return
-    if not ok:
-        raise UsageError(f"--hp {key}={json.dumps(value)}: must be {kind} (default {default!r})")
 
 
 def build_configs(args: argparse.Namespace) -> tuple[dict[str, Any], Any, Any, Any, Any]:
@@ -227,7 +213,7 @@ def build_configs(args: argparse.Namespace) -> tuple[dict[str, Any], Any, Any, A
             known = sorted(k for c in targets.values() for k in _fields(c) if k not in NOT_SETTABLE)
             raise UsageError(f"--hp {key}: not a setting of {args.algo}, the experiment or the MLP "
                              f"(or fixed by agents.marl); known: {', '.join(known)}")
-        _check_type(key, getattr(targets[owners[0]], key), value)
+        check_value_kind(key, getattr(targets[owners[0]], key), value)
         setattr(targets[owners[0]], key, value)
     frames_per_batch = experiment.collected_frames_per_batch(on_policy)
     cap = args.frames if args.frames is not None else _NO_CAP

@@ -61,7 +61,17 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 import mrenvs
 
-from .argparsing import Parser, fail, non_negative_float, non_negative_int, positive_int, program
+from .argparsing import (
+    Parser,
+    UsageError,
+    check_value_kind,
+    fail,
+    key_values,
+    non_negative_float,
+    non_negative_int,
+    positive_int,
+    program,
+)
 from .checkpoints import (
     NoIntactCheckpoint,
     atomic_copy,
@@ -83,10 +93,6 @@ DEFAULT_CHECKPOINT_SECONDS = 60.0
 SET_BY_TRAIN = ("self", "policy", "env", "seed", "device", "tensorboard_log", "verbose")
 
 
-class UsageError(ValueError):
-    """A flag value train.py cannot use; the message names the flag and the value."""
-
-
 def package_versions() -> dict[str, str]:
     out = {"python": platform.python_version()}
     for pkg in ("mrenvs", "numpy", "scipy", "gymnasium", "pettingzoo", "torch", "stable_baselines3"):
@@ -94,17 +100,6 @@ def package_versions() -> dict[str, str]:
             out[pkg] = metadata.version(pkg.replace("_", "-"))
         except metadata.PackageNotFoundError:
             out[pkg] = "not installed"
-    return out
-
-
-def _key_values(flag: str, items: list[str] | None) -> list[tuple[str, str]]:
-    """``KEY=VALUE`` items of a repeatable flag, refused when the ``=`` or the key is missing."""
-    out = []
-    for kv in items or []:
-        key, sep, value = kv.partition("=")
-        if not sep or not key:
-            raise UsageError(f"{flag} {kv!r}: expected KEY=VALUE")
-        out.append((key, value))
     return out
 
 
@@ -126,17 +121,7 @@ def algo_hyperparameters(algo: str) -> set[str]:
 def check_hyperparameter_type(algo: str, key: str, value: Any) -> None:
     """Refuse an ``--hp`` value of the wrong kind for its default (SB3 checks few and would fail
     only at the first update, e.g. ``batch_size=1.5`` as a slice index)."""
-    default = inspect.signature(algo_class(algo).__init__).parameters[key].default
-    if isinstance(default, bool):
-        ok, kind = isinstance(value, bool), "true or false"
-    elif isinstance(default, int):
-        ok, kind = isinstance(value, int) and not isinstance(value, bool), "an integer"
-    elif isinstance(default, float):
-        ok, kind = isinstance(value, (int, float)) and not isinstance(value, bool), "a number"
-    else:
-        return
-    if not ok:
-        raise UsageError(f"--hp {key}={json.dumps(value)}: must be {kind} (default {default!r})")
+    check_value_kind(key, inspect.signature(algo_class(algo).__init__).parameters[key].default, value)
 
 
 def build_config(args: argparse.Namespace) -> dict[str, Any]:
@@ -163,7 +148,7 @@ def build_config(args: argparse.Namespace) -> dict[str, Any]:
             algo_kw["policy_kwargs"]["log_std_init"] = hp["residual"]["log_std_init"]
         scale = task_hp.get("residual_scale", hp["residual"]["residual_scale"])
     known = set(hp["rllib"]) if args.backend == "rllib" else algo_hyperparameters(args.algo)
-    for key, value in _key_values("--hp", args.hp):
+    for key, value in key_values("--hp", args.hp):
         if key not in known:
             raise UsageError(f"--hp {key}: not a hyperparameter of {section} "
                              f"(known: {', '.join(sorted(known))})")
@@ -172,7 +157,7 @@ def build_config(args: argparse.Namespace) -> dict[str, Any]:
             check_hyperparameter_type(args.algo, key, algo_kw[key])
     env_cfg = dict(mrenvs.task_entry(args.task).benchmark_config)
     env_cfg.update(task_hp.get("env", {}))
-    for key, value in _key_values("--env", args.env):
+    for key, value in key_values("--env", args.env):
         env_cfg[key] = _json_value("--env", key, value) if value[:1] in "0123456789-[{tfn\"" else value
     return {
         "task": args.task, "algo": args.algo, "mode": args.mode, "residual": residual,
