@@ -27,8 +27,9 @@ HEADER = """# Expert vs learned: results
 
 Every policy runs on the same 20 seeded episodes per task (seeds 0-19, the task's
 `benchmark_config`), scored by the task's own episode summary (`agents/benchmark.py`). A
-learned policy acts at the control period it was trained at (delayed_sync's from-scratch runs
-train at 10 ms, `action_repeat=10`; the expert acts every 1 ms): same starts, same plant.
+learned policy acts at the control period it was trained at (the from-scratch runs of
+delayed_sync and manipulator_consensus train at 10 ms, `action_repeat=10`; the expert acts
+every 1 ms): same starts, same plant.
 
 Tasks with a zoo (learned methods trained with >= {min_seeds} independent seeds, every seed's
 policy kept under `zoo/<task>/<method>/seed_<k>/`, see `agents/zoo.py`): each learned method is
@@ -40,12 +41,10 @@ seed pairs per episode, averaged over episodes; 0.5 is a tie). Non-learned polic
 zero, random) are one run. The performance profiles (`<task>_profile.png`: the fraction of
 seed-episode values better than tau) and learning curves (`<task>_learning.png`: the first main
 metric on the evaluation seeds 1000-1003 vs environment steps and vs wall-clock, mean and 95 %
-band over seeds) are in `docs/results/<task>/`. The checkpoint kept per seed is its best on the
+band over seeds; where the first is a 0/1 outcome, dislodging's failure, the second too) are in
+`docs/results/<task>/`. The checkpoint kept per seed is its best on the
 evaluation seeds (disjoint from the benchmark's; the main metrics compared in order).
-
-Tasks without a zoo keep the single-seed (seed 0) rows of the earlier benchmark: mean over
-episodes, 95 % percentile-bootstrap interval; they are not reproducible from the zoo.
-
+{single_seed}
 Regenerate:
 
 ```bash
@@ -56,6 +55,12 @@ bash benchmarks/results.sh              # everything: train every seed, export t
 Machine: {machine}. Training ran two runs at a time (`OMP_NUM_THREADS=1`, torch with one
 thread), on a machine shared with other jobs, so the wall-clock figures are upper bounds of
 what the runs need alone.
+"""
+
+
+SINGLE_SEED = """
+Tasks without a zoo keep the single-seed (seed 0) rows of the earlier benchmark: mean over
+episodes, 95 % percentile-bootstrap interval; they are not reproducible from the zoo.
 """
 
 
@@ -168,8 +173,9 @@ def single_seed_section(task: str, folder: Path) -> str:
 def main() -> None:
     root = Path(__file__).resolve().parent.parent
     machine = f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
-    parts = [HEADER.format(machine=machine, min_seeds=MIN_SEEDS)]
     with_zoo = set(zoo_tasks())
+    single_seed = "" if with_zoo >= set(mrenvs.TASKS) else SINGLE_SEED
+    parts = [HEADER.format(machine=machine, min_seeds=MIN_SEEDS, single_seed=single_seed)]
     for task in mrenvs.TASKS:
         folder = root / "docs" / "results" / task
         if task in with_zoo and (folder / "aggregate.csv").exists():

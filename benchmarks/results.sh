@@ -31,14 +31,15 @@ declare -A STEPS_SHARED=([target_enclosing]=1000000 [leader_following]=1000000
 declare -A STEPS_RESIDUAL=([target_enclosing]=300000 [leader_following]=300000
                            [manipulator_consensus]=500000 [dislodging]=300000 [delayed_sync]=300000)
 # RecurrentPPO (sb3-contrib, an LSTM policy) costs about three times PPO per step on this machine:
-# fewer steps, about the wall-clock of the task's shared-PPO run (target_enclosing: 300k steps in
-# ~6 minutes vs PPO's 1M in ~8; the other tasks' budgets are not tried yet)
+# fewer steps, at most about the wall-clock of the task's shared-PPO run (target_enclosing: 300k
+# steps in ~6 minutes vs PPO's 1M in ~8; manipulator_consensus: 200k in 235-307 s vs PPO's 1.5M in
+# 802-828 s; dislodging: 500k in 316-357 s vs PPO's 3M in 569-611 s; two trainings at a time)
 # delayed_sync: one step at its 10 ms training period is 10 RK4 steps of four arms, ~800 steps/s
 # per process here with two trainings at a time, so 1.5M steps (the earlier single-seed run, whose
 # best checkpoint was at 150k) would pass the 20-minute cap: 600k for shared PPO, 300k for the
 # residual (its best was at 50k of 500k), 200k for RecurrentPPO (~3x PPO's cost per step)
 declare -A STEPS_RECURRENT=([target_enclosing]=300000 [leader_following]=300000
-                            [manipulator_consensus]=500000 [dislodging]=1000000 [delayed_sync]=200000)
+                            [manipulator_consensus]=200000 [dislodging]=500000 [delayed_sync]=200000)
 # Extra flags of the from-scratch runs (shared PPO and RecurrentPPO), where the defaults did not
 # learn within the budget: manipulator_consensus trains in a 500 N m box at 10 ms (the policy's
 # actions are rescaled to the same torques in the benchmark's 2000 N m box at 1 ms); delayed_sync
