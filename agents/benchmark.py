@@ -581,12 +581,27 @@ def zoo_policies(task: str) -> list[str]:
     return ["expert", *EXTRA_EXPERTS.get(task, []), *(f"zoo:{task}/{m}" for m in zoo), "random", "zero"]
 
 
-def run_from_zoo(tasks: list[str], out_root: Path, plots: bool = True) -> None:
+def run_from_zoo(tasks: list[str], out_root: Path, plots: bool = True, jobs: int = 1) -> None:
     """Regenerate ``out_root/<task>/`` (tables, episodes.csv, pictures) from the zoo alone, on
-    docs/RESULTS.md's 20 seeded episodes, without training."""
-    for task in tasks:
-        print(f"{task}: {', '.join(zoo_policies(task))}", flush=True)
-        run([task], zoo_policies(task), DOC_EPISODES, 0, out_root / task, plots)
+    docs/RESULTS.md's 20 seeded episodes, without training; ``jobs`` tasks at a time, each in
+    its own process (a task's results do not depend on the others, so the files are the same)."""
+    if jobs == 1 or len(tasks) == 1:
+        for task in tasks:
+            regenerate_task(task, out_root, plots)
+        return
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    # spawn, not fork: the parent may hold torch's thread pools
+    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        for _ in pool.map(regenerate_task, tasks, [out_root] * len(tasks), [plots] * len(tasks)):
+            pass
+
+
+def regenerate_task(task: str, out_root: Path, plots: bool = True) -> None:
+    """One task of :func:`run_from_zoo`."""
+    print(f"{task}: {', '.join(zoo_policies(task))}", flush=True)
+    run([task], zoo_policies(task), DOC_EPISODES, 0, out_root / task, plots)
 
 
 def make_parser() -> Parser:
@@ -606,6 +621,8 @@ def make_parser() -> Parser:
                    help="regenerate docs/RESULTS.md's tables and plots from the trained policies in zoo/ "
                         f"(every task with a method of >= {MIN_SEEDS} seeds, or --tasks; {DOC_EPISODES} "
                         "episodes; --out default docs/results; then python -m agents.results_doc)")
+    p.add_argument("--jobs", type=positive_int, default=1,
+                   help="with --from-zoo: tasks regenerated at a time, one process each")
     return p
 
 
@@ -617,6 +634,8 @@ def main(argv: list[str] | None = None) -> None:
     if args.from_zoo:
         main_from_zoo(p, args)
         return
+    if args.jobs != 1:
+        p.error("--jobs: only with --from-zoo (a benchmark run is one batch per task and policy)")
     tasks = list(mrenvs.TASKS) if args.tasks == "all" else args.tasks.split(",")
     unknown = [t for t in tasks if t not in mrenvs.TASKS]
     if unknown or not tasks:
@@ -649,7 +668,7 @@ def main_from_zoo(p: Parser, args: Any) -> None:
                 check_policy(spec, task)
             except ValueError as exc:
                 p.error(str(exc))
-    run_from_zoo(tasks, out, not args.no_plots)
+    run_from_zoo(tasks, out, not args.no_plots, args.jobs)
     print(f"tables and plots in {out}/<task>/; docs/RESULTS.md: python -m agents.results_doc")
 
 

@@ -8,24 +8,25 @@
 #                                                      --from-zoo (default: every task); with the marl
 #                                                      extra also BenchMARL's MAPPO and IPPO (agents.marl,
 #                                                      8 minutes each; MARL=0 skips them)
-# SEEDS (default 5) sets the seeds 0..SEEDS-1; JOBS (default 2) the concurrent trainings.
+# SEEDS (default 5) sets the seeds 0..SEEDS-1; JOBS (default 2) the concurrent trainings
+# (and the tasks --from-zoo regenerates at a time).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+JOBS=${JOBS:-2}
 from_zoo=0
 if [ "${1:-}" = "--from-zoo" ]; then from_zoo=1; shift; fi
 tasks=("$@")
 if [ $from_zoo = 1 ]; then
   if [ ${#tasks[@]} -gt 0 ]; then
-    python -m agents.benchmark --from-zoo --tasks "$(IFS=,; echo "${tasks[*]}")"
+    python -m agents.benchmark --from-zoo --jobs "$JOBS" --tasks "$(IFS=,; echo "${tasks[*]}")"
   else
-    python -m agents.benchmark --from-zoo
+    python -m agents.benchmark --from-zoo --jobs "$JOBS"
   fi
   python -m agents.results_doc
   exit 0
 fi
 [ ${#tasks[@]} -gt 0 ] || tasks=($(python -c "import mrenvs; print(' '.join(mrenvs.TASKS))"))
 SEEDS=${SEEDS:-5}
-JOBS=${JOBS:-2}
 declare -A STEPS_SHARED=([target_enclosing]=1000000 [leader_following]=1000000
                          [manipulator_consensus]=1500000 [dislodging]=3000000 [delayed_sync]=600000)
 declare -A STEPS_RESIDUAL=([target_enclosing]=300000 [leader_following]=300000

@@ -48,6 +48,7 @@ CASES: dict[str, tuple[list[str], dict[str, str], list[str]]] = {
     "bench-episodes": (BENCH + ["--episodes", "-2"], {}, ["--episodes", "-2"]),
     "bench-policy": (BENCH + ["--tasks", "target_enclosing", "--policies", "expert,nosuch"], {},
                      ["--policies", "nosuch"]),
+    "bench-jobs": (BENCH + ["--jobs", "2"], {}, ["--jobs", "--from-zoo"]),
     "bench-run-missing": (BENCH + ["--tasks", "target_enclosing", "--policies", "ppo:nowhere"], {},
                           ["ppo:nowhere", "config.json"]),
     "sweep-file": (TRAIN + ["sweep", "--config", "nosuch.yaml"], {}, ["nosuch.yaml", "no such"]),

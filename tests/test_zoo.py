@@ -164,14 +164,15 @@ def test_committed_aggregates_follow_from_the_committed_episodes(task):
 
 @pytest.mark.slow
 def test_from_zoo_regeneration_reproduces_the_committed_tables(tmp_path):
-    """``python -m agents.benchmark --from-zoo`` (minutes per task) writes exactly the committed
-    per-episode values and aggregate tables of every zoo task (benchmark.csv also holds the
-    evaluation's wall seconds, which vary)."""
+    """``python -m agents.benchmark --from-zoo --jobs 2`` (minutes per task, two tasks at a time,
+    each in its own process) writes exactly the committed per-episode values and aggregate
+    tables of every zoo task (benchmark.csv also holds the evaluation's wall seconds, which
+    vary)."""
     from agents.benchmark import main, zoo_tasks
 
     tasks = zoo_tasks()
     assert tasks
-    main(["--from-zoo", "--no-plots", "--out", str(tmp_path)])
+    main(["--from-zoo", "--no-plots", "--jobs", "2", "--out", str(tmp_path)])
     for task in tasks:
         for name in ("episodes.csv", "aggregate.csv"):
             committed = ROOT / "docs" / "results" / task / name
