@@ -78,7 +78,7 @@ def zoo_training_lines(task: str) -> list[str]:
             continue
         method = spec.split("/", 1)[1]
         cfgs = [read_config(f) for f in seed_folders(task, method)]
-        steps = sorted({c["zoo"]["trained_timesteps"] or c["timesteps"] for c in cfgs})
+        steps = per_seed([c["zoo"]["trained_timesteps"] or c["timesteps"] for c in cfgs])
         seeds = ", ".join(str(c["seed"]) for c in cfgs)
         walls = ", ".join(f"{c['zoo']['wall_s']:.0f}" for c in cfgs)
         kept = ", ".join(f"{c['zoo']['checkpoint_step']:,}" for c in cfgs)
@@ -87,6 +87,12 @@ def zoo_training_lines(task: str) -> list[str]:
                      f"{cap_note(cfgs)} | {walls} | {kept} |")
         commands.append(f"- `{spec}` (seed {cfgs[0]['seed']}): `{cfgs[0]['command']}`")
     return lines + [""] + commands
+
+
+def per_seed(values: list[int]) -> list[int]:
+    """One value where every seed has it (SB3's rounded-up budget), else each seed's, in seed
+    order (a wall-clock budget stops each run at its own step)."""
+    return values[:1] if len(set(values)) == 1 else values
 
 
 def cap_note(cfgs: list[dict]) -> str:
@@ -100,7 +106,7 @@ def cap_note(cfgs: list[dict]) -> str:
     if marl:
         minutes = sorted({f"{c['minutes']:g}" for c in marl})
         notes.append(f"seeds {[c['seed'] for c in marl]} stopped by the {'/'.join(minutes)}-minute budget")
-    frames = sorted({c["zoo"]["trained_frames"] for c in cfgs if c.get("backend") == "benchmarl"})
+    frames = per_seed([c["zoo"]["trained_frames"] for c in cfgs if c.get("backend") == "benchmarl"])
     if frames:
         notes.append(f"{' / '.join(f'{n:,}' for n in frames)} frames")
     return f" ({'; '.join(notes)})" if notes else ""
