@@ -40,7 +40,8 @@ from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
 
 from .argparsing import Parser, non_negative_int, positive_int, program
-from .plots import axis_label, better_text, write_plots  # the pictures (moved there, re-exported)
+from .plots import write_plots
+from .robust_plots import write_robust_plots
 
 
 @dataclass
@@ -311,7 +312,8 @@ def run(tasks: list[str], policies: list[str], episodes: int, seed: int, out: Pa
         write_aggregate(results, out)
     if plots:
         write_plots(results, out, tabulate(results))  # agents.plots: whiskers from the table's CIs
-        write_robust_plots(results, out)
+        write_robust_plots({task: method_scores(results, task)
+                            for task in dict.fromkeys(r.task for r in results)}, out)
     return results, text
 
 
@@ -388,153 +390,6 @@ def write_aggregate(results: list[Result], out: Path) -> str:
     text = "\n".join(parts)
     (out / "aggregate.md").write_text("# Aggregates over seeds x episodes\n\n" + text)
     return text
-
-
-def plotted_metrics(task: str, scores: dict[str, dict[str, np.ndarray]]) -> list[str]:
-    """The main metrics the profile and learning-curve pictures show: the first, and the
-    second too where the first is a per-episode outcome (every value 0 or 1, like
-    dislodging's ``failure``), whose profile alone says only how often it happens."""
-    main = mrenvs.task_entry(task).main_metrics
-    first = np.concatenate([v[main[0]].ravel() for v in scores.values()]) if scores else np.array([])
-    outcome = len(first) > 0 and bool(np.all(np.isin(first, (0.0, 1.0))))
-    return list(main[:2]) if outcome and len(main) > 1 else [main[0]]
-
-
-def is_outcome(values: np.ndarray) -> bool:
-    """True where ``values`` are rates of an outcome (all in [0, 1], some 0): linear axes, since
-    a log axis drops the zeros that matter most."""
-    values = values[np.isfinite(values)]
-    return len(values) > 0 and bool(np.all((values >= 0) & (values <= 1)) and np.any(values == 0))
-
-
-def write_robust_plots(results: list[Result], out: Path) -> list[Path]:
-    """Per task ``<task>_profile.png`` (performance profiles of the first main metric, and of the
-    second where the first is a 0/1 outcome (:func:`plotted_metrics`): the fraction of runs x
-    episodes better than tau, 95 % bootstrap bands) and, where the zoo holds evaluation curves,
-    ``<task>_learning.png`` (those metrics on the evaluation seeds vs environment steps and vs
-    wall-clock, mean and 95 % band over seeds, each seed thin)."""
-    from mrenvs.plotting import figure_page
-
-    paths = []
-    for task in dict.fromkeys(r.task for r in results):
-        all_scores = method_scores(results, task)
-        panels, metrics = [], []
-        for metric in plotted_metrics(task, all_scores):
-            scores = {m: v[metric] for m, v in all_scores.items() if np.all(np.isfinite(v[metric]))}
-            panel = profile_panel(task, metric, scores)
-            if panel is not None:
-                panels.append(panel)
-                metrics.append(metric)
-        if not panels:
-            continue
-        paths.append(figure_page(panels, out / f"{task}_profile.png", ncols=1,
-                                 panel_size=(7.0, 4.2)))
-        zoo_methods = [m for m in all_scores if m.startswith("zoo:")]
-        curves = {metric: learning_curves(task, zoo_methods, metric) for metric in metrics}
-        if any(curves.values()):
-            paths.append(plot_learning_curves(task, curves, out / f"{task}_learning.png"))
-    return paths
-
-
-def profile_panel(task: str, metric: str, scores: dict[str, np.ndarray]):
-    """A panel drawing the performance profiles of ``metric`` (``None`` when no value is
-    positive, so there is nothing to draw): log tau, or linear for a 0/1 outcome."""
-    from mrenvs.plotting import policy_color, policy_linestyle
-
-    from .statistics import lower_is_better, performance_profile
-
-    values = np.concatenate([v.ravel() for v in scores.values()]) if scores else np.array([])
-    positive = values[values > 0]
-    if len(positive) == 0:
-        return None
-    linear = is_outcome(values)
-    if linear:
-        taus = np.linspace(0.0, 1.0, 201)
-    else:
-        taus = np.geomspace(positive.min() * 0.9, positive.max() * 1.1, 200)
-
-    def draw(ax):
-        for m, v in scores.items():
-            prof, lo, hi = performance_profile(v, taus, metric)
-            runs = f"{v.shape[0]} run{'s' if v.shape[0] > 1 else ''}"
-            ax.plot(taus, prof, color=policy_color(m), ls=policy_linestyle(m), lw=1.4,
-                    label=f"{m} ({runs})")
-            ax.fill_between(taus, lo, hi, color=policy_color(m), alpha=0.2, lw=0)
-        if not linear:
-            ax.set_xscale("log")
-        side = "below" if lower_is_better(metric) else "above"
-        ax.set_xlabel(f"tau: {axis_label(task, metric)}{'' if linear else ', log scale'}")
-        ax.set_ylabel(f"fraction of runs x episodes {side} tau")
-        ax.set_title(f"{task}: performance profiles\n{metric}: {better_text(task, metric)}, "
-                     f"so the {'higher' if side == 'below' else 'lower'} curve is better")
-        ax.legend(fontsize=7)
-    return draw
-
-
-def learning_curves(task: str, methods: list[str], metric: str) -> dict[str, dict[str, np.ndarray]]:
-    """Per zoo method its seeds' evaluation curves: ``steps`` (points,), ``wall`` and
-    ``values`` (seeds, points), cut to the shortest seed's curve."""
-    from .zoo import read_config, seed_folders
-
-    out = {}
-    for method in methods:
-        name = method.split(":", 1)[1].split("/", 1)[1]
-        steps, walls, values = [], [], []
-        for folder in seed_folders(task, name):
-            path = folder / "eval.csv"
-            if not path.exists():
-                continue
-            with open(path, newline="") as f:
-                rows = list(csv.DictReader(f))
-            record = read_config(folder)["zoo"]
-            segments = record.get("segments") or [[record["started_unix"], np.inf]]
-            steps.append([int(r["timesteps"]) for r in rows])
-            # training time only: a resumed run's pause between its segments does not count
-            walls.append([sum(float(np.clip(float(r["unix_time"]) - a, 0.0, b - a)) for a, b in segments)
-                          for r in rows])
-            values.append([float(r[metric]) for r in rows])
-        if not values:
-            continue
-        n = min(len(v) for v in values)
-        out[method] = {"steps": np.array(steps[0][:n]), "wall": np.array([w[:n] for w in walls]),
-                       "values": np.array([v[:n] for v in values])}
-    return out
-
-
-def plot_learning_curves(task: str, curves: dict[str, dict[str, dict[str, np.ndarray]]],
-                         path: Path) -> Path:
-    """One row per metric of ``curves`` (metric -> :func:`learning_curves`): the metric vs
-    environment steps and vs wall-clock; log scale, or linear for a 0/1 outcome's rate."""
-    from mrenvs.plotting import figure_page, policy_color
-
-    from .statistics import curve_band
-
-    def panel(metric: str, x_key: str):
-        by_method = curves[metric]
-        values = np.concatenate([c["values"].ravel() for c in by_method.values()])
-
-        def draw(ax):
-            for m, c in by_method.items():
-                mean, lo, hi = curve_band(c["values"])
-                x = c["steps"] if x_key == "steps" else c["wall"].mean(axis=0)
-                ax.plot(x, mean, color=policy_color(m), lw=1.4, marker=".",
-                        label=f"{m} ({len(c['values'])} seeds)")
-                ax.fill_between(x, lo, hi, color=policy_color(m), alpha=0.2, lw=0)
-                for k, seed_curve in enumerate(c["values"]):  # each seed thin: the mean hides divergence
-                    xs = c["steps"] if x_key == "steps" else c["wall"][k]
-                    ax.plot(xs, seed_curve, color=policy_color(m), lw=0.6, alpha=0.45)
-            if not is_outcome(values) and np.all(values[np.isfinite(values)] > 0):
-                ax.set_yscale("log")
-            elif np.any(values > 0):
-                ax.set_yscale("symlog", linthresh=1.0)  # zeros stay on the axis
-            ax.set_xlabel("environment steps" if x_key == "steps" else "wall-clock [s] (mean over seeds)")
-            ax.set_ylabel(f"{metric} (evaluation seeds)")
-            ax.set_title(f"{task}: learning curves")
-            ax.legend(fontsize=7)
-        return draw
-
-    panels = [panel(metric, x) for metric in curves if curves[metric] for x in ("steps", "wall")]
-    return figure_page(panels, path, ncols=2, panel_size=(5.5, 4.0))
 
 
 def check_policy(spec: str, task: str) -> None:

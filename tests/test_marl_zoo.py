@@ -143,8 +143,9 @@ def test_zoo_policy_acts_with_the_best_actor_and_the_benchmark_runs_it(trained, 
 
 def test_the_results_doc_and_learning_curves_read_the_record(trained, monkeypatch):
     run, root, _ = trained
-    from agents.benchmark import METHOD_LABELS, learning_curves, zoo_policies
+    from agents.benchmark import METHOD_LABELS, zoo_policies
     from agents.results_doc import zoo_training_lines
+    from agents.robust_plots import learning_curves
 
     monkeypatch.setenv("MRENVS_ZOO", str(root))
     assert f"zoo:{TASK}/mappo_shared" in zoo_policies(TASK)
