@@ -38,6 +38,7 @@ import numpy as np
 import mrenvs
 from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
+from mrenvs.core.validation import ActionError
 
 from .argparsing import Parser, non_negative_int, positive_int, program
 from .plots import write_plots
@@ -137,7 +138,11 @@ def evaluate(task: str, policy: str | Any, seeds: list[int], config: dict[str, A
     series, times = [sim.task.metrics()[main][0].max()], [0.0]
     with np.errstate(all="ignore"):  # finished envs keep stepping until the batch is done
         while any(s is None for s in summaries):
-            obs, _, term, trunc = sim.step(np.asarray(pol.act(obs), dtype=np.float64))
+            try:
+                obs, _, term, trunc = sim.step(np.asarray(pol.act(obs), dtype=np.float64))
+            except ActionError as exc:  # name the policy and the time: a diverged one acts NaN
+                raise ActionError(f"policy {policy!r} on {task} at t = {float(sim.task.t[0]):g} s: "
+                                  f"{exc}") from None
             done = term.any(axis=1) | trunc.all(axis=1)
             for e in np.flatnonzero(done):
                 if summaries[e] is None:

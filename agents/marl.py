@@ -11,7 +11,10 @@ native batched TorchRL env (:mod:`mrenvs.integrations.benchmarl`, the task file'
 configuration: the benchmark's). It stops after ``--minutes`` of wall-clock (default 10, the
 budget of the MARL rows; the last iteration is not started when the longest iteration so far
 and an evaluation would not fit) or ``--frames`` frames, whichever comes first; SIGINT or
-SIGTERM stop it the same way at the next iteration's end. Torch runs with one thread.
+SIGTERM stop it the same way at the next iteration's end. A run whose actor weights turn NaN
+or inf (an update diverged; BenchMARL's MAPPO does this at times, its issue #144) stops at that
+iteration's end: ``stopped_by`` "diverged" and ``diverged_at_frames`` in ``latest.json``, the
+best actor from before kept. Torch runs with one thread.
 
 Evaluation is the project's, not BenchMARL's: every ``--eval-every`` frames (and once at the
 end) the actor is rebuilt as the benchmark's batched policy (:mod:`agents.marl_policy`) and
@@ -288,6 +291,13 @@ def _save_actor(state: dict[str, Any], path: Path, record: dict[str, Any]) -> No
         tmp.write_text(json.dumps(record, indent=2))
 
 
+def actor_is_finite(state: dict[str, Any]) -> bool:
+    """Whether every weight of the actor ``state`` (a state dict of tensors) is finite."""
+    import torch
+
+    return all(bool(torch.isfinite(v).all()) for v in state.values())
+
+
 def _better(values: list[float], best: list[float] | None) -> bool:
     """train.py's rule for best.zip: lower is better, the main metrics compared in order, NaN worst."""
     return np.isfinite(values[0]) and (best is None or values < best)
@@ -306,6 +316,7 @@ class _Control(_Callback):
         self.mark = started
         self.stopped_by: str | None = None
         self.evaluated_at = -1
+        self.diverged_at: int | None = None
 
     def __getstate__(self) -> dict[str, Any]:
         # the experiment and the signal handlers are the process's, not the record's
@@ -344,6 +355,14 @@ class _Control(_Callback):
         cfg = self.cfg
         self.longest_iteration = max(self.longest_iteration, time.time() - self.mark)
         frames = int(self.experiment.total_frames)
+        if not actor_is_finite(actor_state_dict(self.experiment)):
+            # the update made the actor's weights NaN or inf: every later iteration would collect
+            # with NaN actions (which the env refuses) and learn nothing, so the run ends here,
+            # its best checkpoint (from before) kept
+            self.stopped_by, self.diverged_at = "diverged", frames
+            print(f"frames {frames}: the actor's weights are not finite (the update diverged); "
+                  "stopping, the best checkpoint kept", flush=True)
+            raise _BudgetSpent
         if frames >= self.next_eval:
             self.evaluate(frames)
             while self.next_eval <= frames:
@@ -390,7 +409,8 @@ def train(cfg: dict[str, Any], task: Any, algorithm: Any, model: Any, experiment
     frames = int(experiment.total_frames)
     record = {"frames": frames, "timesteps": frames * cfg["n_agents"],
               "iterations": experiment.n_iters_performed,
-              "stopped_by": control.stopped_by or "frames", "started_unix": round(started, 1),
+              "stopped_by": control.stopped_by or "frames", "diverged_at_frames": control.diverged_at,
+              "started_unix": round(started, 1),
               "ended_unix": round(ended, 1), "wall_s": round(ended - started, 1),
               "frames_per_s": round(frames / max(ended - started, 1e-9), 1)}
     _save_actor(actor_state_dict(experiment), run / "checkpoints" / "latest.pt", record)

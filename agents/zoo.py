@@ -174,10 +174,14 @@ def export_marl_run(run: str | Path, root: Path | None = None) -> Path:
     run = Path(run)
     cfg = json.loads((run / "config.json").read_text())
     ckpt, done = run / "checkpoints" / "best.pt", run / "checkpoints" / "latest.json"
-    for path, why in ((done, "the run has not finished"), (ckpt, "no evaluation was reached")):
-        if not path.exists():
-            raise FileNotFoundError(f"no {path} ({why})")
-    best, end = json.loads(ckpt.with_suffix(".json").read_text()), json.loads(done.read_text())
+    if not done.exists():
+        raise FileNotFoundError(f"no {done} (the run has not finished)")
+    end = json.loads(done.read_text())
+    if not ckpt.exists():
+        why = (f"the run diverged at {end['diverged_at_frames']} frames, before its first evaluation"
+               if end.get("stopped_by") == "diverged" else "no evaluation was reached")
+        raise FileNotFoundError(f"no {ckpt} ({why})")
+    best = json.loads(ckpt.with_suffix(".json").read_text())
     dest = (root or zoo_root()) / cfg["task"] / method_name(cfg) / f"seed_{cfg['seed']}"
     if dest.exists():
         shutil.rmtree(dest)
@@ -187,7 +191,8 @@ def export_marl_run(run: str | Path, root: Path | None = None) -> Path:
     record = {**cfg, "zoo": {"checkpoint": ckpt.name, "checkpoint_step": int(best["timesteps"]),
                              "checkpoint_frames": int(best["frames"]), "best_on_eval_seeds": best,
                              "trained_timesteps": int(end["timesteps"]), "trained_frames": int(end["frames"]),
-                             "stopped_by": end["stopped_by"], "wall_s": end["wall_s"],
+                             "stopped_by": end["stopped_by"],
+                             "diverged_at_frames": end.get("diverged_at_frames"), "wall_s": end["wall_s"],
                              "started_unix": end["started_unix"], "segments": segments, "run": run.name}}
     (dest / "config.json").write_text(json.dumps(record, indent=2))
     if (run / "eval.csv").exists():

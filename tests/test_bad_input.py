@@ -186,3 +186,41 @@ def test_seeds_are_none_or_non_negative_integers(name):
     venv.reset(seed=[1, np.int64(2)])
     with pytest.raises(TypeError, match=r"seed\[1\]"):
         venv.reset(seed=[1, 2.5])
+
+
+@pytest.mark.parametrize("name", mrenvs.TASKS)
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_the_batched_core_refuses_a_non_finite_action(name, bad):
+    """The faces check their actions; the batched core (the benchmark's and TorchRL's path) does
+    too, naming the (env, agent) rows: the clip would turn inf into a bound and NaN into the state."""
+    from mrenvs.core.sim import BatchedSim
+
+    cls = mrenvs.task_module(name).Task
+    sim = BatchedSim(cls, cls.Config.from_kwargs(), num_envs=3)
+    sim.reset(seed=0)
+    n_agents, act_dim = sim.task.n_agents, sim.task.act_high.shape[0]
+    action = np.zeros((3, n_agents, act_dim))
+    action[2, n_agents - 1, 0] = bad
+    before = sim.task.x.copy()
+    with pytest.raises(ActionError, match=rf"NaN or inf at \(env, agent\) \[\(2, {n_agents - 1}\)\]"):
+        sim.step(action)
+    np.testing.assert_array_equal(sim.task.x, before)  # nothing was integrated
+    sim.step(np.zeros_like(action))  # and it still steps
+
+
+def test_the_benchmark_names_a_policy_that_acts_nan():
+    """A diverged learned policy (NaN weights) ends its evaluation with an error naming it, not
+    with episodes whose NaN metrics look like results."""
+    from agents.benchmark import evaluate
+
+    class Diverged:
+        name = "diverged"
+
+        def __init__(self, public, num_envs):
+            self.shape = (num_envs, len(public.agents), public.act_high.shape[0])
+
+        def act(self, obs):
+            return np.full(self.shape, np.nan)
+
+    with pytest.raises(ActionError, match=r"policy 'diverged' on target_enclosing at t = 0 s: .*NaN or inf"):
+        evaluate("target_enclosing", Diverged, [0, 1])

@@ -104,6 +104,17 @@ def test_bad_input_raises_naming_the_problem():
         MultiRobotEnv("target_enclosing", group_map=["agents"])
 
 
+def test_a_nan_action_is_refused_naming_its_row():
+    """BenchMARL collects with whatever its actor outputs; a NaN action (a diverged actor) is
+    refused by the env instead of entering the state."""
+    env = MultiRobotEnv("target_enclosing", num_envs=2, n_agents=3, seed=0)
+    td = env.reset()
+    td = env.rand_action(td)
+    td["agents", "action"][1, 0, 0] = float("nan")
+    with pytest.raises(mrenvs.ActionError, match=r"NaN or inf at \(env, agent\) \[\(1, 0\)\]"):
+        env.step(td)
+
+
 def _numpy(td, key):
     return td.get(key).numpy()
 

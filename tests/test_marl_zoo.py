@@ -244,6 +244,22 @@ def test_the_wall_clock_budget_stops_a_run_with_a_closing_evaluation(tmp_path):
     assert zoo.read_config(dest)["zoo"]["stopped_by"] == "minutes"
 
 
+def test_a_diverged_update_stops_the_run(tmp_path):
+    """A learning rate of 1e30 makes the actor's weights NaN within the first iteration: the run
+    stops at that iteration's end (not collecting with NaN actions until its budget), says so in
+    latest.json, and the export names why there is no actor to export."""
+    torch.set_num_threads(1)
+    run = tmp_path / "run"
+    marl.main(["train", "--task", TASK, "--algo", "mappo", "--frames", "2400", "--eval-every", "600",
+               "--out", str(run), "--hp", "lr=1e30", *TINY])
+    end = json.loads((run / "checkpoints" / "latest.json").read_text())
+    assert (end["stopped_by"], end["diverged_at_frames"], end["frames"]) == ("diverged", 600, 600)
+    assert not marl.actor_is_finite(torch.load(run / "checkpoints" / "latest.pt"))
+    assert not (run / "checkpoints" / "best.pt").exists()  # its evaluation was never reached
+    with pytest.raises(FileNotFoundError, match="diverged at 600 frames, before its first evaluation"):
+        zoo.export_run(run, tmp_path / "zoo")
+
+
 def test_every_train_flag_has_help_with_its_default():
     parser = marl.make_parser()
     train = parser._subparsers._group_actions[0].choices["train"]

@@ -17,7 +17,7 @@ import numpy as np
 from .copies import ExactCopy
 from .integrator import integrate
 from .task import Task
-from .validation import SeedError, check_seed
+from .validation import ActionError, SeedError, check_seed
 
 
 def make_rngs(seed: int | Sequence[int | None] | None, num_envs: int) -> list[np.random.Generator]:
@@ -115,8 +115,18 @@ class BatchedSim(ExactCopy):
         return np.clip(task.global_state(), task.state_low, task.state_high).astype(np.float32)
 
     def to_physical(self, action: np.ndarray) -> np.ndarray:
-        """Clip a normalised action to ``[-1, 1]`` and map it onto the physical bounds."""
-        # saturate at [-1, 1] in float64 whatever dtype arrives (NaNs pass through, as with np.clip)
+        """Clip a normalised action to ``[-1, 1]`` and map it onto the physical bounds.
+
+        Raises :class:`~mrenvs.core.validation.ActionError` naming the (env, agent) rows of a
+        NaN or infinite action: the clip would turn an inf into a bound and pass a NaN into the
+        state, and a diverged policy's episodes would then end as numbers that look like results.
+        """
+        if not np.isfinite(action).all():
+            rows = np.argwhere(~np.isfinite(np.asarray(action)).all(axis=-1))
+            raise ActionError(f"BatchedSim.step: action contains NaN or inf at (env, agent) "
+                              f"{[tuple(r) for r in rows[:8].tolist()]}"
+                              + (f" and {len(rows) - 8} more" if len(rows) > 8 else ""))
+        # saturate at [-1, 1] in float64 whatever dtype arrives
         clipped = np.maximum(action, -1.0, dtype=np.float64)  # float64 whatever arrives
         np.minimum(clipped, 1.0, out=clipped)
         clipped *= self._act_half
