@@ -75,6 +75,12 @@ done
 # The MARL rows: BenchMARL's MAPPO and IPPO (parameter sharing) through agents.marl, each run
 # stopped by an 8-minute wall-clock budget (timeout 600: BenchMARL's setup and the closing
 # evaluation stay inside 10 minutes), the same seeds; MARL=0 skips them, as does a missing marl extra.
+# Their per-task flags are the from-scratch SB3 runs' env settings (above; agents.marl has no
+# observation normalisation) and, on manipulator_consensus, an initial action scale of 0.05 (the
+# TanhNormal's biased softplus: SB3's log_std_init -3 there), where BenchMARL's 1.0 swings 500 N m.
+declare -A EXTRA_MARL=([manipulator_consensus]="--env torque_limit=500 --env action_repeat=10 --hp scale_mapping=biased_softplus_0.05"
+                       [delayed_sync]="--env action_repeat=10"
+                       [dislodging]="--env channel_bound=400")
 if [ "${MARL:-1}" = 1 ] && python -c "import benchmarl, torchrl" 2>/dev/null; then
   for task in "${tasks[@]}"; do
     for method in mappo_shared ippo_shared; do
@@ -82,7 +88,7 @@ if [ "${MARL:-1}" = 1 ] && python -c "import benchmarl, torchrl" 2>/dev/null; th
       for seed in $(seq 0 $((SEEDS - 1))); do
         run=runs/${task}_${method}_s${seed}
         echo "rm -rf $run; OMP_NUM_THREADS=1 timeout 600 python -m agents.marl train --task $task --algo $algo" \
-             "--seed $seed --minutes 8 --out $run > $run.log 2>&1 || echo '$run: exit status '\$?' (124:" \
+             "--seed $seed --minutes 8 --out $run ${EXTRA_MARL[$task]:-} > $run.log 2>&1 || echo '$run: exit status '\$?' (124:" \
              "killed at 10 minutes)'; python -m agents.zoo export $run" >> "$jobs_file"
       done
     done
