@@ -168,28 +168,35 @@ def _is_marl_run(run: Path) -> bool:
 
 
 def export_marl_run(run: str | Path, root: Path | None = None) -> Path:
-    """Copy a finished ``agents.marl`` run's best actor into the zoo (method ``<algo>_shared``);
-    returns the seed folder. The run trained in one segment, from its start to its end
-    (``checkpoints/latest.json``); its steps are agent-steps (see :mod:`agents.marl`)."""
+    """Copy a finished ``agents.marl`` run's best actor into the zoo (method ``<algo>_shared``;
+    its last actor where no evaluation had a finite main metric); returns the seed folder. The
+    run trained in one segment, from its start to its end (``checkpoints/latest.json``); its
+    steps are agent-steps (see :mod:`agents.marl`)."""
     run = Path(run)
     cfg = json.loads((run / "config.json").read_text())
     ckpt, done = run / "checkpoints" / "best.pt", run / "checkpoints" / "latest.json"
     if not done.exists():
         raise FileNotFoundError(f"no {done} (the run has not finished)")
     end = json.loads(done.read_text())
-    if not ckpt.exists():
-        why = (f"the run diverged at {end['diverged_at_frames']} frames, before its first evaluation"
-               if end.get("stopped_by") == "diverged" else "no evaluation was reached")
-        raise FileNotFoundError(f"no {ckpt} ({why})")
-    best = json.loads(ckpt.with_suffix(".json").read_text())
+    best = None
+    if ckpt.exists():
+        best = json.loads(ckpt.with_suffix(".json").read_text())
+    elif end.get("stopped_by") == "diverged":
+        raise FileNotFoundError(f"no {ckpt} (the run diverged at {end['diverged_at_frames']} frames, "
+                                "before its first evaluation with finite metrics)")
+    else:
+        # no evaluation had a finite main metric (train.py's rule keeps no best then): the last
+        # actor, as train.py's runs fall back to latest.zip, so that the seed is not dropped
+        ckpt = done.with_suffix(".pt")
     dest = (root or zoo_root()) / cfg["task"] / method_name(cfg) / f"seed_{cfg['seed']}"
     if dest.exists():
         shutil.rmtree(dest)
     dest.mkdir(parents=True)
     shutil.copyfile(ckpt, dest / "policy.pt")  # the actor's weights only (agents.marl_policy)
     segments = [[end["started_unix"], end["ended_unix"]]]
-    record = {**cfg, "zoo": {"checkpoint": ckpt.name, "checkpoint_step": int(best["timesteps"]),
-                             "checkpoint_frames": int(best["frames"]), "best_on_eval_seeds": best,
+    kept = best or end
+    record = {**cfg, "zoo": {"checkpoint": ckpt.name, "checkpoint_step": int(kept["timesteps"]),
+                             "checkpoint_frames": int(kept["frames"]), "best_on_eval_seeds": best,
                              "trained_timesteps": int(end["timesteps"]), "trained_frames": int(end["frames"]),
                              "stopped_by": end["stopped_by"],
                              "diverged_at_frames": end.get("diverged_at_frames"), "wall_s": end["wall_s"],

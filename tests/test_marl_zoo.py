@@ -260,6 +260,23 @@ def test_a_diverged_update_stops_the_run(tmp_path):
         zoo.export_run(run, tmp_path / "zoo")
 
 
+def test_a_run_without_a_finite_evaluation_exports_its_last_actor(trained, tmp_path):
+    """Where every evaluation failed (no finite main metric, so no best.pt), the export keeps the
+    last actor, as train.py's runs fall back to latest.zip: the seed stays in its row."""
+    import shutil
+
+    run = tmp_path / trained[0].name
+    shutil.copytree(trained[0], run)
+    for name in ("best.pt", "best.json"):
+        (run / "checkpoints" / name).unlink()
+    dest = zoo.export_run(run, tmp_path / "zoo")
+    rec = zoo.read_config(dest)["zoo"]
+    end = json.loads((run / "checkpoints" / "latest.json").read_text())
+    assert (rec["checkpoint"], rec["best_on_eval_seeds"]) == ("latest.pt", None)
+    assert (rec["checkpoint_step"], rec["checkpoint_frames"]) == (end["timesteps"], end["frames"])
+    assert (dest / "policy.pt").read_bytes() == (run / "checkpoints" / "latest.pt").read_bytes()
+
+
 def test_every_train_flag_has_help_with_its_default():
     parser = marl.make_parser()
     train = parser._subparsers._group_actions[0].choices["train"]
