@@ -169,3 +169,11 @@ def test_the_documentation_site_builds_strictly(tmp_path: Path):
     for task in sorted(p.stem for p in (DOCS / "tasks").glob("*.md")):
         html = (tmp_path / "site" / "tasks" / task / "index.html").read_text()
         assert f"{task}_expert.gif" in html and "Departures from the paper" in html, task
+
+
+def test_results_page_carries_the_current_reading():
+    """docs/RESULTS.md ends with docs/results/reading.md as agents.results_doc writes it: an edit
+    of the reading without regenerating the page would leave the page's text behind."""
+    results = (ROOT / "docs" / "RESULTS.md").read_text()
+    reading = (ROOT / "docs" / "results" / "reading.md").read_text()
+    assert results.endswith(reading), "docs/RESULTS.md is older than its reading: run agents.results_doc"
