@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from .catalog import TASK_MODULES, TASKS, task_entry, task_module
+from .catalog import TASK_MODULES, TASK_VERSIONS, TASKS, task_entry, task_module, version_entries
 from .core.config import ConfigError
 from .core.registry import TaskEntry
 from .core.validation import ActionError
@@ -63,9 +63,9 @@ def _register_gymnasium() -> None:
     from .core.registry import parse_face
     from .core.residual import FACE_CLASSES
 
-    for name in TASKS:
-        task_cls = task_module(name).Task
-        for gym_id, face in task_entry(name).gym_ids.items():
+    for entry in version_entries():  # every version's ids, the earlier ones too
+        task_cls = entry.task
+        for gym_id, face in entry.gym_ids.items():
             if gym_id in gymnasium.registry:
                 continue
             face, kwargs, learner = parse_face(face)  # (face, default kwargs, ego's learner)
@@ -85,5 +85,5 @@ def _register_gymnasium() -> None:
 
 _register_gymnasium()
 
-__all__ = ["TASKS", "TASK_MODULES", "ActionError", "ConfigError", "TaskEntry", "aec_env",
+__all__ = ["TASKS", "TASK_MODULES", "TASK_VERSIONS", "ActionError", "ConfigError", "TaskEntry", "aec_env",
            "make_vec", "parallel_env", "task_entry", "task_module"]

@@ -12,15 +12,27 @@ from types import ModuleType
 
 from .core.registry import TaskEntry
 
-#: Every task, by name: the versioned module that implements it.
+#: Every task, by name: the versioned module of its current version (what the benchmark,
+#: training and ``mrenvs.parallel_env(name)`` use).
 TASK_MODULES: dict[str, str] = {
     "target_enclosing": "mrenvs.target_enclosing_v0",
     "leader_following": "mrenvs.leader_following_v0",
-    "manipulator_consensus": "mrenvs.manipulator_consensus_v0",
-    "delayed_sync": "mrenvs.delayed_sync_v0",
-    "dislodging": "mrenvs.dislodging_v0",
+    "manipulator_consensus": "mrenvs.manipulator_consensus_v1",
+    "delayed_sync": "mrenvs.delayed_sync_v1",
+    "dislodging": "mrenvs.dislodging_v1",
 }
 TASKS: tuple[str, ...] = tuple(TASK_MODULES)
+
+#: Every version of every task, oldest first: the earlier versions stay importable and
+#: their Gymnasium ids registered, so that results recorded on them can be reproduced.
+TASK_VERSIONS: dict[str, tuple[str, ...]] = {
+    "target_enclosing": ("mrenvs.target_enclosing_v0",),
+    "leader_following": ("mrenvs.leader_following_v0",),
+    # v1: a failure is charged the cost of the steps it leaves (the reward of v0 paid for failing)
+    "manipulator_consensus": ("mrenvs.manipulator_consensus_v0", "mrenvs.manipulator_consensus_v1"),
+    "delayed_sync": ("mrenvs.delayed_sync_v0", "mrenvs.delayed_sync_v1"),
+    "dislodging": ("mrenvs.dislodging_v0", "mrenvs.dislodging_v1"),
+}
 
 
 def task_module(name: str) -> ModuleType:
@@ -35,4 +47,9 @@ def task_entry(name: str) -> TaskEntry:
     return task_module(name).ENTRY
 
 
-__all__ = ["TASKS", "TASK_MODULES", "task_entry", "task_module"]
+def version_entries() -> list[TaskEntry]:
+    """The registry entries of every version of every task (:data:`TASK_VERSIONS`)."""
+    return [importlib.import_module(m).ENTRY for name in TASKS for m in TASK_VERSIONS[name]]
+
+
+__all__ = ["TASKS", "TASK_MODULES", "TASK_VERSIONS", "task_entry", "task_module", "version_entries"]

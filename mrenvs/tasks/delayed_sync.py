@@ -198,6 +198,7 @@ from ..core.config import (
     check_positive,
     is_number,
 )
+from ..core.failure_cost import failure_cost
 from ..core.integrator import State
 from ..core.layout import Layout
 from ..core.linalg import reduce_short_axis
@@ -284,6 +285,9 @@ class DelayedSyncConfig(TaskConfig):
     omega: float = 1.0
     metric_window: float = 10.0
     effort_weight: float = 0.01
+    # 0: the reward of delayed_sync_v0 (a failure ends the episode at no cost); 1: capped at
+    # the per-step bound and charged the failure cost (:meth:`DelayedSync.step_cost_bound`)
+    reward_version: int = 0
     max_joint_speed: float = 50.0
     min_singular_value: float = 0.02
     # opt-in: the true states in every step's infos are a lot of data and not a policy's input
@@ -296,6 +300,7 @@ class DelayedSyncConfig(TaskConfig):
     def validate(self) -> None:
         super().validate()
         check_int(self, "n_agents", 2, MAX_AGENTS)
+        check_int(self, "reward_version", 0, 1)
         check_flag(self, "privileged_info")
         check_plant_scale(self, PLANT_PARAMETERS)
         check_obs_noise(self)
@@ -636,7 +641,32 @@ class DelayedSync(Task):
         self.noise.draw()
 
     def reward(self) -> np.ndarray:
-        return self.step_reward.copy()
+        if self.config.reward_version == 0:
+            return self.step_reward.copy()
+        # v1 (docs/tasks/delayed_sync.md, "Reward"): the step's cost capped at its bound W, the
+        # failing step charged (H - k + 1) W (mrenvs.core.failure_cost)
+        bound = self.step_cost_bound()
+        r = np.maximum(finite_or_replaced(self.step_reward, nan=-bound, neginf=-bound), -bound)
+        cost = failure_cost(self.stats["failed"], self.t, self.step_dt,
+                            self.config.horizon_steps(self.default_episode_time), bound)
+        return r - cost[:, None]
+
+    def step_cost_bound(self) -> float:
+        """``W``, the largest cost of one env step anywhere in the observation's range
+        (``|e_i|, |e_j^D| <= 4`` m, ``|q| <= 4 pi``, so ``|s_i| <= 2.5 * 4 pi``;
+        ``|tau| <= torque_limit`` per joint), summed over the step's control periods::
+
+            W = step_dt [ (4 / 0.01)^2 + (8 / 0.005)^2 + (10 pi / 0.05)^2
+                          + effort_weight 3 torque_limit^2 ]
+
+        Beyond that range (a joint wound past ``4 pi``, a circle out of the arms' reach) the v1
+        cost saturates at ``W``, as the observation does."""
+        cfg = self.config
+        e_max, q_max = OBS_BOUND["e"], OBS_BOUND["q"]
+        s_max = float(np.abs(SUBTASK_S).sum()) * q_max
+        rate = ((e_max / TRACKING_SCALE) ** 2 + (2 * e_max / SYNC_SCALE) ** 2
+                + (s_max / SUBTASK_SCALE) ** 2 + cfg.effort_weight * 3 * cfg.torque_limit ** 2)
+        return self.step_dt * rate
 
     def terminated(self) -> np.ndarray:
         return np.repeat(self.stats["failed"][:, None], self.n_agents, axis=1)

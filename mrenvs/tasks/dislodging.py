@@ -170,6 +170,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.failure_cost import failure_cost
 from ..core.integrator import State
 from ..core.layout import Fields, Layout
 from ..core.linalg import reduce_short_axis, stack_last
@@ -221,6 +222,8 @@ from .stress_keys import ObservationNoise
 _REASON_NAMES = np.array(FAILURE_REASONS, dtype=object)  # None: no failure
 #: Without a torque limit the action box is this wide (N·m per channel).
 UNLIMITED_CHANNEL_BOUND = 1e7
+#: The reward's scales of the funnel errors ``z_v``, ``z_omega`` (module docs, "Reward").
+Z_SCALE_V, Z_SCALE_OMEGA = 0.125, 0.075
 #: The first sample (t = 0) of an episode, as the statistics that are extremes or counts take
 #: it: its reset writes these few values (instead of updating those statistics over the whole
 #: batch) and the summary joins them to the statistics, which are fed from the first step on.
@@ -293,6 +296,7 @@ class Dislodging(Task):
                  else 2.0 * cfg.torque_limit if cfg.torque_limit is not None else UNLIMITED_CHANNEL_BOUND)
         self.act_high = np.array([bound, bound])
         self.act_low = -self.act_high
+        self._step_cost_bound = self.step_cost_bound()
         self.enemy_low = np.array([cfg.enemy_v_min, -cfg.enemy_w_max])
         self.enemy_high = np.array([cfg.enemy_v_max, cfg.enemy_w_max])
         self.params = DislodgingParams(
@@ -561,14 +565,37 @@ class Dislodging(Task):
 
     def reward(self) -> np.ndarray:
         cfg, z = self.config, self.geom.z
-        track = (z[:, 0] / 0.125) ** 2 + (z[:, 1] / 0.075) ** 2
+        track = (z[:, 0] / Z_SCALE_V) ** 2 + (z[:, 1] / Z_SCALE_OMEGA) ** 2
         r = -(track + cfg.effort_weight * (self._u_sq / self.u_ref**2)) * self.step_dt
         if cfg.comm_weight:  # (r - 0 * sent is r)
             r = r - cfg.comm_weight * reduce_short_axis(np.add, self.link.transmitted.astype(float), -1)
-        r = r - cfg.failure_penalty * self.failed
-        r = finite_or_replaced(r, nan=-cfg.failure_penalty, neginf=-1e6)
-        r = np.maximum(r, -1e6)
+        if cfg.reward_version == 0:
+            r = r - cfg.failure_penalty * self.failed
+            r = finite_or_replaced(r, nan=-cfg.failure_penalty, neginf=-1e6)
+            r = np.maximum(r, -1e6)
+        else:  # v1 (docs/tasks/dislodging.md, "Reward"): capped at W, the failing step charged
+            bound = self._step_cost_bound  # (H - k + 1) W besides failure_penalty
+            r = np.maximum(finite_or_replaced(r, nan=-bound, neginf=-bound), -bound)
+            r = r - cfg.failure_penalty * self.failed - failure_cost(
+                self.failed, self.t, self.step_dt, cfg.horizon_steps(self.default_episode_time), bound)
         return np.stack([r, -r], axis=-1) if self.n_agents == 2 else r[:, None]
+
+    def step_cost_bound(self) -> float:
+        """``W``, the largest cost of one env step that does not fail: ``z`` is inside the
+        funnel, whose envelopes start at ``B(0) = 1`` and shrink (eq. 14), so
+        ``|z_v|, |z_omega| < 1``; each wheel's torque is at most ``torque_limit`` (the channel
+        bound without a limit); at most one transmission per channel and step::
+
+            W = step_dt [ (1 / 0.125)^2 + (1 / 0.075)^2 + effort_weight 2 u_max^2 / U^2 ]
+                + 2 comm_weight
+
+        A step whose cost exceeds ``W`` (the failing one) is capped there."""
+        cfg = self.config
+        b_v, b_w = float(PPF_B0[:2].max()), float(PPF_B0[2:].max())
+        u_max = cfg.torque_limit if cfg.torque_limit is not None else float(self.act_high[0])
+        rate = (b_v / Z_SCALE_V) ** 2 + (b_w / Z_SCALE_OMEGA) ** 2 \
+            + cfg.effort_weight * 2 * (u_max / self.u_ref) ** 2
+        return self.step_dt * rate + 2 * cfg.comm_weight
 
     def terminated_env(self) -> np.ndarray:
         """Per-env terminal failure ``(E,)`` (docs/tasks/dislodging.md, "Observation, action, reward")."""

@@ -20,6 +20,7 @@ from ..core.config import (
     TaskConfig,
     check_choice,
     check_flag,
+    check_int,
     check_nonnegative,
     check_number,
     check_positive,
@@ -74,6 +75,9 @@ class DislodgingConfig(TaskConfig):
     effort_weight: float = 0.01
     comm_weight: float = 0.0
     failure_penalty: float = 100.0
+    # 0: the reward of dislodging_v0 (a failure costs failure_penalty once); 1: also charged
+    # the cost of the steps it leaves (:meth:`Dislodging.step_cost_bound`)
+    reward_version: int = 0
     dt: float = 0.01
     substeps: int = 2
     # beyond the paper (mrenvs.stress): plant mismatch, sensor noise, lost channel transmissions
@@ -103,6 +107,7 @@ class DislodgingConfig(TaskConfig):
         check_number(self, "ppf_rate", 0.0, low_open=True, optional=True)
         check_nonnegative(self, "grace_time", "enemy_v_min", "effort_weight", "comm_weight",
                           "failure_penalty")
+        check_int(self, "reward_version", 0, 1)
         if self.enemy_v_min >= self.enemy_v_max:
             raise ConfigError("enemy_v_min must be < enemy_v_max")
         check_plant_scale(self, PLANT_PARAMETERS)

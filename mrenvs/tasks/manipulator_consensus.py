@@ -200,6 +200,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.failure_cost import failure_cost
 from ..core.integrator import State
 from ..core.layout import Layout
 from ..core.linalg import reduce_short_axis
@@ -342,6 +343,7 @@ class ManipulatorConsensus(Task):
         self.held: PeriodInput | None = None
         self.sample: Sample | None = None  # the errors at the last sample instant
         self._reward = np.zeros((e, n))
+        self._step_cost_bound = self.step_cost_bound()
         self._cost = np.zeros((e, n))
         # the observation is written field by field into one float32 buffer (BatchedSim copies
         # it out; the cast rounds as astype would)
@@ -595,7 +597,36 @@ class ManipulatorConsensus(Task):
         return states.array.reshape(self.num_envs, 1, -1)
 
     def reward(self) -> np.ndarray:
-        return finite_or_replaced(self._reward.copy(), nan=-1e6, neginf=-1e6)
+        if self.config.reward_version == 0:
+            return finite_or_replaced(self._reward.copy(), nan=-1e6, neginf=-1e6)
+        # v1 (docs/tasks/manipulator_consensus.md, "Reward"): the step's cost capped at its
+        # bound W, the blow-up step charged (H - k + 1) W (mrenvs.core.failure_cost)
+        bound = self._step_cost_bound
+        r = np.maximum(finite_or_replaced(self._reward, nan=-bound, neginf=-bound), -bound)
+        cost = failure_cost(self.stats["blow_up"], self.t, self.step_dt,
+                            self.config.horizon_steps(self.default_episode_time), bound)
+        return r - cost[:, None]
+
+    def step_cost_bound(self) -> float:
+        """``W``, the largest cost of one env step before a blow-up, summed over its control
+        periods. Per joint channel ``|e_v| = |q' - v_0| <= 2e4`` (a blow-up is ``|q'| > 1e4``)
+        and, for angles in the observation's range (``|q| <= 1e3`` rad),
+        ``|e_x| <= 2e3 d`` with ``d = max_i (sum_j a_ij + b_i)`` over the graphs (eq. 13);
+        ``|Q(u)| <= 10 torque_limit`` per channel (the quantizer's top level; ``torque_limit``
+        without it)::
+
+            W = step_dt [ 2 (2e3 d)^2 + velocity_weight 2 (2e4)^2
+                          + effort_weight 2 U^2 + funnel_penalty ]
+
+        Beyond that range (an angle wound past ``1e3`` rad) the v1 cost saturates at ``W``,
+        as the observation does."""
+        cfg, net = self.config, self.network
+        degree = float((net.A.sum(axis=2) + net.b).max())
+        ex_max, ev_max = 2.0 * ANGLE_BOUND * degree, 2.0 * BLOW_UP_VELOCITY
+        u_max = 10.0 * cfg.torque_limit if cfg.quantizer else cfg.torque_limit
+        rate = (2 * ex_max**2 + cfg.velocity_weight * 2 * ev_max**2
+                + cfg.effort_weight * 2 * u_max**2 + cfg.funnel_penalty)
+        return self.step_dt * rate
 
     def cost(self) -> np.ndarray:
         return self._cost.copy()

@@ -17,6 +17,7 @@ from ..core.config import (
     TaskConfig,
     check_choice,
     check_flag,
+    check_int,
     check_nonnegative,
     check_number,
     check_positive,
@@ -67,6 +68,10 @@ class ManipulatorConsensusConfig(TaskConfig):
     velocity_weight: float = 0.1
     effort_weight: float = 1e-4
     funnel_penalty: float = 100.0
+    # 0: the reward of manipulator_consensus_v0 (a blow-up ends the episode at no cost); 1:
+    # capped at the per-step bound and charged the failure cost
+    # (:meth:`ManipulatorConsensus.step_cost_bound`)
+    reward_version: int = 0
     dt: float = 1e-3
     substeps: int = 1
     episode_time: float | None = 30.0
@@ -101,6 +106,7 @@ class ManipulatorConsensusConfig(TaskConfig):
             raise ConfigError(f"upsilon must be <= pi / (2 t_f) = {math.pi / (2 * self.t_f):.4g} "
                               f", got {self.upsilon!r}")
         check_nonnegative(self, "velocity_weight", "effort_weight", "funnel_penalty")
+        check_int(self, "reward_version", 0, 1)
         network = self.network()
         if self.scenario != "random" and network.n != 4:
             raise ConfigError(f"scenario {self.scenario!r} has initial angles for 4 followers; "
