@@ -19,6 +19,7 @@ cost, and every episode summary (as JSON: summaries hold lists, strings and ``No
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import math
 from pathlib import Path
@@ -119,10 +120,10 @@ def _summary(info: dict[str, Any]) -> Any:
 
 def record_parallel(task: str, kwargs: dict[str, Any], policy: str, seed: int = 7) -> dict[str, Any]:
     """Run one parallel-env case for :data:`STEPS` steps; arrays per step and the summaries."""
-    import mrenvs
     from baselines import make_expert
 
-    env = mrenvs.parallel_env(task, **kwargs)
+    # the recordings are of v0 (its reward included); later versions change only the reward
+    env = importlib.import_module(f"mrenvs.{task}_v0").parallel_env(**kwargs)
     agents = list(env.possible_agents)
     act_rng = np.random.default_rng(seed + 1000)
     expert = make_expert(env) if policy == "expert" else None

@@ -2,7 +2,14 @@
 
 The reproduction check re-evaluates a committed zoo policy on two of the benchmark's seeded
 episodes and compares with the per-episode values docs/results/<task>/episodes.csv holds for
-it: equal, not approximately (the policy, the simulator and the episode seeds fix them).
+it: counts, flags and missing values exactly, float values to a relative ``1e-9``. The policy,
+the simulator and the episode seeds fix them, but not their last bits: NumPy's and torch's
+kernels are dispatched by CPU feature (AVX-512, AVX2/FMA3), and a 1-ulp difference in a
+step carries through a 3000-step episode. Measured on an AVX-512 machine against the
+committed values (written on another CPU): ``radius_error_max`` differs in the 14th digit
+(``< 1e-13`` relative); over the whole episodes.csv of target_enclosing, 53 of 120 rows
+differ, all by ``<= 3e-13`` relative. ``1e-9`` is four orders of magnitude above that and far
+below any difference the tables print (4 significant digits).
 """
 
 from __future__ import annotations
@@ -20,6 +27,8 @@ from agents.benchmark import evaluate, metric_values, read_episodes  # noqa: E40
 
 ROOT = zoo.ROOT
 REPRO_TASK, REPRO_METHOD = "target_enclosing", "ppo_shared"
+#: relative tolerance of re-evaluated float metrics (module docs: why)
+REPRO_RTOL = 1e-9
 
 
 def test_zoo_policy_reproduces_the_committed_per_episode_values():
@@ -31,8 +40,13 @@ def test_zoo_policy_reproduces_the_committed_per_episode_values():
     wanted = {r["episode_seed"]: r for r in rows}
     res = evaluate(REPRO_TASK, spec, [0, 1])
     for key in mrenvs.task_entry(REPRO_TASK).main_metrics:
-        got = metric_values(res, key)
-        assert list(got) == [wanted[0][key], wanted[1][key]], key
+        got = list(metric_values(res, key))
+        want = [wanted[0][key], wanted[1][key]]
+        for g, w in zip(got, want, strict=True):
+            if isinstance(w, float) and isinstance(g, float) and np.isfinite(w):
+                assert g == pytest.approx(w, rel=REPRO_RTOL, abs=0.0), key
+            else:  # counts, flags, missing values: exactly
+                assert (g == w) or (g != g and w != w), key
 
 
 def test_committed_zoo_layout_and_size():
