@@ -13,7 +13,7 @@ steps of every case (5 tasks) on an AVX-512 machine against the recording: the l
 difference is ``1.2e-15`` of a key's magnitude for the arrays and ``3.7e-13`` relative for
 a summary number (plain dispatch); ``0`` with ``NPY_DISABLE_CPU_FEATURES="AVX512_ICL
 AVX512_SPR X86_V4"``; OpenBLAS's core type changes nothing (no step calls BLAS on these
-sizes); with AVX2/FMA3 disabled as well see :data:`MEASURED`. ``RTOL = 1e-9`` leaves three
+sizes); ``0`` with AVX2/FMA3 disabled as well (:data:`MEASURED`). ``RTOL = 1e-9`` leaves three
 orders of magnitude over the largest of these and stays six below the smallest change a
 real regression makes (a moved equation moves these values by ``1e-6`` or more).
 """
@@ -37,6 +37,7 @@ MEASURED = {
     "plain (AVX-512 dispatch)": (1.2e-15, 3.7e-13),
     "NPY_DISABLE_CPU_FEATURES=AVX512_ICL AVX512_SPR X86_V4": (0.0, 0.0),
     "OPENBLAS_CORETYPE unset or Sandybridge": (1.2e-15, 3.7e-13),
+    "NPY_DISABLE_CPU_FEATURES=X86_V3 X86_V4 AVX512_ICL AVX512_SPR (no AVX2/FMA3)": (0.0, 0.0),
 }
 
 
