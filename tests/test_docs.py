@@ -177,3 +177,28 @@ def test_results_page_carries_the_current_reading():
     results = (ROOT / "docs" / "RESULTS.md").read_text()
     reading = (ROOT / "docs" / "results" / "reading.md").read_text()
     assert results.endswith(reading), "docs/RESULTS.md is older than its reading: run agents.results_doc"
+
+
+def test_each_papers_known_record_is_on_its_page_in_the_readme_and_in_citation_cff():
+    """A reader can find each paper: its DOI (where CITATION.cff knows one) is on the task's
+    page and in the README's task table; where none is known, the page says so plainly."""
+    yaml = pytest.importorskip("yaml", reason="reading CITATION.cff needs PyYAML (the docs extra)")
+    import mrenvs
+
+    references = yaml.safe_load((ROOT / "CITATION.cff").read_text())["references"]
+    readme = (ROOT / "README.md").read_text()
+    by_task = {task: [r for r in references if f"mrenvs.{task}_v0" in r["notes"]] for task in mrenvs.TASKS}
+    for task, refs in by_task.items():
+        assert len(refs) == 1, (task, [r["title"] for r in refs])
+        ref = refs[0]
+        page = (DOCS / "tasks" / f"{task}.md").read_text()
+        head = " ".join(page.split("\n## ", 1)[0].split())
+        row = next(line for line in readme.splitlines() if line.startswith(f"| {task} |"))
+        if "doi" in ref:
+            assert f"https://doi.org/{ref['doi']}" in head, (task, "DOI not on the page's head")
+            assert f"https://doi.org/{ref['doi']}" in row, (task, "DOI not in the README's task table")
+        else:
+            assert "Not known" in head and "DOI" in head, (task, "the page does not say the DOI is unknown")
+            assert "not known" in row, (task, "the README does not say what is unknown")
+        for author in ref["authors"]:
+            assert "name" in author or {"family-names", "given-names"} <= author.keys(), (task, author)

@@ -79,7 +79,7 @@ def test_citation_cites_the_project_and_each_task_paper_by_its_title():
     titles = [ref["title"] for ref in citation["references"]]
     assert len(titles) == len(mrenvs.TASKS) == 5
     for ref in citation["references"]:
-        assert ref["type"] == "article" and ref["authors"], ref["title"]
+        assert ref["type"] in ("article", "conference-paper") and ref["authors"], ref["title"]
     for task in mrenvs.TASKS:
         page = " ".join((ROOT / "docs" / "tasks" / f"{task}.md").read_text().split())
         cited = [t for t in titles if " ".join(t.split()).replace("H-infinity", "H∞") in page]
