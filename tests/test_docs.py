@@ -202,3 +202,64 @@ def test_each_papers_known_record_is_on_its_page_in_the_readme_and_in_citation_c
             assert "not known" in row, (task, "the README does not say what is unknown")
         for author in ref["authors"]:
             assert "name" in author or {"family-names", "given-names"} <= author.keys(), (task, author)
+
+
+# Words that belong to the project's development, not to a user: a user has the repository
+# and the package, not its tracker, its task descriptions, its work log or its machines.
+# Each pattern targets the internal meaning only: a journal's "no. 6", BenchMARL's issue
+# "#144", a Gymnasium ``EnvSpec``/``spec.max_episode_steps``, a policy spec string, a
+# "Python session" or a "2-core machine" as a hardware description stay legitimate.
+INTERNAL_WORDS = {
+    "an issue number": re.compile(r"(?<!BenchMARL )\bissues? \d+\b|\(issues? \d|\bthe issue(?:'s)?\b(?! of)"),
+    "the developers' task description (spec)": re.compile(
+        r"\b(?:the|its|this|our) specs? (?:says?|asks?|requires?|quotes?|wants?|gives?)\b"
+        r"|\bpaper or its spec\b|\b(?:paper|task|issue)'s spec\b|\bthe spec[;)]", re.IGNORECASE),
+    "a work session": re.compile(
+        r"\b(?:this|that|the|an?|earlier|previous|last|next) session\b", re.IGNORECASE),
+    "the developers' machine": re.compile(
+        r"\bshared\b[^.\n]{0,20}\bmachine\b|\bthe project's [^.\n]{0,12}machine\b|\bthis machine\b",
+        re.IGNORECASE),
+    "a commit hash as provenance": re.compile(r"\bcommits? \(?[0-9a-f]{7,40}\b|\((?:commit )?[0-9a-f]{7}\)"),
+}
+
+
+def _user_facing_texts() -> list[tuple[str, str]]:
+    import ast
+
+    texts = [(str(p.relative_to(ROOT)), p.read_text())
+             for p in [*sorted(DOCS.rglob("*.md")), ROOT / "README.md", ROOT / "CHANGELOG.md"]]
+    for package in ("mrenvs", "baselines", "agents"):
+        for path in sorted((ROOT / package).rglob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
+                    doc = ast.get_docstring(node, clean=False)
+                    if doc:
+                        texts.append((f"{path.relative_to(ROOT)}:{getattr(node, 'lineno', 1)}", doc))
+    return texts
+
+
+def _internal_words(text: str) -> list[str]:
+    return [f"{what}: {' '.join(text[max(0, m.start() - 40):m.end() + 20].split())!r}"
+            for what, pattern in INTERNAL_WORDS.items() for m in pattern.finditer(text)]
+
+
+@pytest.mark.parametrize(("text", "internal"), [
+    ("measured (issue 16)", True), ("that issue 8 quotes", True), ("the issue's `pursuer`", True),
+    ('the spec says "within 10 %"', True), ("the paper or its spec, why", True),
+    ("on the shared 2-core machine", True), ("The final tree of that session (commit f7a5df3)", True),
+    ("Measured on the project's machine", True),
+    ("*IEEE Trans.*, no. 6", False), ("BenchMARL issue 144", False), ("its issue #144", False),
+    ("`spec.max_episode_steps` is the horizon", False), ("the benchmark's specs (`expert:K=V`)", False),
+    ("paste them into a Python session", False), ("on a 2-core machine", False),
+    ("the Gymnasium specification", False), ("raises ValueError naming the spec.", False),
+])
+def test_the_internal_words_patterns_tell_internal_from_legitimate(text: str, internal: bool):
+    assert bool(_internal_words(text)) == internal, (text, _internal_words(text))
+
+
+def test_user_facing_texts_carry_no_internal_words():
+    """docs/, README.md, CHANGELOG.md and every docstring of mrenvs, baselines and agents (the
+    API reference renders them) say nothing a user cannot follow: no tracker numbers, specs,
+    work sessions, development machines or commit hashes as provenance."""
+    found = [f"{where}: {hit}" for where, text in _user_facing_texts() for hit in _internal_words(text)]
+    assert not found, "internal words in user-facing text:\n" + "\n".join(found)

@@ -157,8 +157,8 @@ Global state (``state()``, for centralised critics): per arm ``q, q', x, e, r_f,
 
 Departures from the paper and project choices (docs/tasks/delayed_sync.md):
 
-* Control period 1 ms by default (the issue; "Departures from the paper" suggests 10 ms, which is
-  ``action_repeat=10`` here and gives the same transient).
+* Control period 1 ms by default (a project choice; "Departures from the paper" suggests 10 ms,
+  which is ``action_repeat=10`` here and gives the same transient).
 * A failure terminates the episode ("Departures from the paper": "truncate and flag"); it is flagged in the
   summary either way.
 * ``delay_scale`` may be a tuple with one scale per env of a batch (variant sweeps in one
@@ -166,8 +166,8 @@ Departures from the paper and project choices (docs/tasks/delayed_sync.md):
   times are in the episode summary.
 * The literal-filter ablation ("Departures from the paper") keeps the ``(k1 + 1)`` of the ``nu`` bracket of
   (13) as the literal reading needs (only ``zeta`` changes). Its steady-state tracking RMS is within 10 % of
-  the default for the worst arm but 12-14 % lower for arms 1 and 3 (the spec says "within 10 %"); its meet
-  time (1.27 s) matches.
+  the default for the worst arm but 12-14 % lower for arms 1 and 3 (so not within 10 % for every arm); its
+  meet time (1.27 s) matches.
 
 Initial state ("State and dynamics"): at rest, ``q(0) = (20, 90, 60), (20, 70, 70), (10, 50, 70)`` deg.
 

@@ -155,7 +155,8 @@ expert achieves" bands hold at both; the event-trigger counts move by up to ~1 p
 same spread the trigger shows under any perturbation of that size.
 
 Departures from the paper: the reconstructions and choices of docs/tasks/dislodging.md; agent names
-``pursuer_0``/``enemy_0`` instead of the issue's ``pursuer``/``enemy`` (see above). Transmission counting: the
+``pursuer_0``/``enemy_0`` (PettingZoo's ``<role>_<index>`` form) rather than bare ``pursuer``/``enemy``
+(see above). Transmission counting: the
 environment counts changes of the channel values it receives ("Metrics"). With the default box, during the
 initial torque saturation an out-of-box command arrives wheel-clipped, so one expert transmission may arrive
 unchanged or change both channels: the env's count then differs from the expert's own count by at most the
