@@ -131,13 +131,18 @@ def draw_unicycles(ax: Any, poses: np.ndarray, trail: np.ndarray | None = None,
 
 
 def write_animation(frames: Sequence[np.ndarray], path: str | Path, fps: int = 20) -> Path:
-    """Write uint8 RGB frames to a GIF (or MP4 when imageio-ffmpeg is installed)."""
+    """Write uint8 RGB frames to a GIF (or MP4 when imageio-ffmpeg is installed), ``fps``
+    frames per second. A GIF stores each frame's delay in hundredths of a second, so an
+    ``fps`` that does not divide 100 is rounded to the nearest 10 ms per frame."""
     import imageio.v2 as imageio
 
+    if fps <= 0:
+        raise ValueError(f"fps must be positive, got {fps}")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.suffix.lower() == ".gif":
-        imageio.mimsave(path, list(frames), duration=1.0 / fps, loop=0)
+        # imageio's pillow plugin reads a GIF's ``duration`` in milliseconds per frame.
+        imageio.mimsave(path, list(frames), duration=1000.0 / fps, loop=0)
     else:
         imageio.mimsave(path, list(frames), fps=fps)
     return path

@@ -19,6 +19,7 @@ import re
 import traceback
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -263,3 +264,39 @@ def test_user_facing_texts_carry_no_internal_words():
     work sessions, development machines or commit hashes as provenance."""
     found = [f"{where}: {hit}" for where, text in _user_facing_texts() for hit in _internal_words(text)]
     assert not found, "internal words in user-facing text:\n" + "\n".join(found)
+
+
+@pytest.mark.parametrize("fps", [5, 10, 20, 25])
+def test_gif_frame_delays_read_back_as_one_over_fps(fps: int, tmp_path: Path):
+    """``write_animation`` writes each GIF frame's delay as 1/fps (the GIF stores it in
+    hundredths of a second; Pillow reads it back in milliseconds)."""
+    pytest.importorskip("imageio", reason="needs the render extra")
+    from PIL import Image
+
+    from mrenvs.plotting import write_animation
+
+    rng = np.random.default_rng(0)
+    frames = [rng.integers(0, 256, (16, 24, 3), dtype=np.uint8) for _ in range(6)]
+    path = write_animation(frames, tmp_path / "a.gif", fps=fps)
+    with Image.open(path) as gif:
+        assert gif.n_frames == len(frames)
+        delays = []
+        for k in range(gif.n_frames):
+            gif.seek(k)
+            delays.append(gif.info["duration"])
+    assert delays == [1000 / fps] * len(frames), (fps, delays)
+    with pytest.raises(ValueError, match="fps"):
+        write_animation(frames, tmp_path / "b.gif", fps=0)
+
+
+@pytest.mark.parametrize("page", sorted((DOCS / "tasks").glob("*.md")), ids=page_id)
+def test_the_docs_gifs_play_at_their_frame_rate(page: Path):
+    """The committed expert GIFs were written at 10 frames per second: every frame shows for
+    100 ms (Pillow merges a repeated frame into one of a multiple of 100 ms)."""
+    from PIL import Image
+
+    with Image.open(DOCS / "img" / f"{page.stem}_expert.gif") as gif:
+        for k in range(gif.n_frames):
+            gif.seek(k)
+            delay = gif.info.get("duration", 0)
+            assert delay > 0 and delay % 100 == 0, (page.stem, k, delay)
