@@ -1,4 +1,6 @@
 # The documentation site: pip install -e ".[docs]" && mkdocs build --strict (CI: .ci/run).
+# A dead link, a missing page or anchor fails the strict build (validation below); code
+# outside docs/ (examples/, tests/) is included into code.md by pymdownx.snippets, not linked.
 site_name: mrenvs
 site_description: Multi-robot control tasks from control-theory papers, with the papers' controllers as experts.
 docs_dir: docs
@@ -29,6 +31,7 @@ nav:
   - Teaching with mrenvs: instructors.md
   - Performance: PERFORMANCE.md
   - Writing a task: CONTRIBUTING_TASKS.md
+  - Example code: code.md
   - API reference:
       - api/index.md
       - Core: api/core.md
@@ -45,13 +48,23 @@ exclude_docs: |
   __pycache__/
 
 validation:
-  # The pages link to repository files outside docs/ (examples/, tests/, the sources):
-  # they resolve in a clone (tests/test_docs.py checks every link), not on the site.
+  # Under strict: true every warning fails the build, so a link to a page or anchor the site
+  # does not have fails it (tests/test_docs.py checks that it does).
+  nav:
+    omitted_files: info
+    not_found: warn
   links:
-    not_found: info
+    not_found: warn
     anchors: warn
-    absolute_links: info
-    unrecognized_links: info
+    absolute_links: warn
+    unrecognized_links: warn
+
+hooks:
+  - docs/mathjax_hook.py
+
+extra_javascript:
+  - javascripts/mathjax-config.js
+  - assets/mathjax/tex-chtml.js
 
 markdown_extensions:
   - tables
@@ -61,6 +74,13 @@ markdown_extensions:
       permalink: true
   - pymdownx.highlight
   - pymdownx.superfences
+  - pymdownx.details
+  - pymdownx.arithmatex:
+      generic: true
+  - pymdownx.snippets:
+      base_path: [.]
+      check_paths: true
+      restrict_base_path: true
 
 plugins:
   - search

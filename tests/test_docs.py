@@ -170,6 +170,54 @@ def test_the_documentation_site_builds_strictly(tmp_path: Path):
     for task in sorted(p.stem for p in (DOCS / "tasks").glob("*.md")):
         html = (tmp_path / "site" / "tasks" / task / "index.html").read_text()
         assert f"{task}_expert.gif" in html and "Departures from the paper" in html, task
+        assert 'class="arithmatex"' in html, f"{task}: no equation for MathJax"
+    # MathJax is served by the site itself, not fetched from a CDN
+    assert (tmp_path / "site" / "assets" / "mathjax" / "tex-chtml.js").is_file()
+    assert any((tmp_path / "site" / "assets" / "mathjax" / "output" / "chtml" / "fonts").rglob("*.woff"))
+    home = (tmp_path / "site" / "index.html").read_text()
+    assert "assets/mathjax/tex-chtml.js" in home and "cdn." not in home.lower()
+    # the example code is included into the site, not linked out of it
+    code = (tmp_path / "site" / "code" / "index.html").read_text()
+    assert "Tutorial 4: collect multi-agent data" in code and "--8&lt;--" not in code and "--8<--" not in code
+
+
+def _site_copy(tmp_path: Path) -> Path:
+    """A copy of docs/ and mkdocs.yml, with the code the site reads linked in (for builds of a
+    changed site)."""
+    import shutil
+
+    copy = tmp_path / "repo"
+    copy.mkdir()
+    shutil.copytree(DOCS, copy / "docs", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copy2(ROOT / "mkdocs.yml", copy / "mkdocs.yml")
+    for name in ("mrenvs", "baselines", "agents", "apps", "examples", "tests", "train.py"):
+        if (ROOT / name).exists():
+            (copy / name).symlink_to(ROOT / name)
+    return copy
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("dead", ["[a page](no_such_page.md)",
+                                  "[an anchor](tasks/dislodging.md#no-such-heading)",
+                                  "[outside the site](../examples/02_custom_controller.py)"])
+def test_the_strict_build_fails_on_a_dead_link(dead: str, tmp_path: Path):
+    """A link to a page, anchor or file the site does not have fails ``mkdocs build --strict``
+    (mkdocs.yml's validation levels), naming the link."""
+    pytest.importorskip("mkdocs", reason="needs the docs extra (pip install -e '.[docs]')")
+    pytest.importorskip("material", reason="needs the docs extra (pip install -e '.[docs]')")
+    import os
+    import subprocess
+    import sys
+
+    copy = _site_copy(tmp_path)
+    index = copy / "docs" / "index.md"
+    index.write_text(index.read_text() + f"\nSee {dead}.\n")
+    env = dict(os.environ, NO_MKDOCS_2_WARNING="1", PYTHONPATH=str(ROOT))
+    cmd = [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path / "site")]
+    out = subprocess.run(cmd, cwd=copy, capture_output=True, text=True, env=env, timeout=600)
+    target = dead.split("(", 1)[1].rstrip(")")
+    assert out.returncode != 0, f"the strict build passed with {dead}"
+    assert target.split("#")[0].split("/")[-1] in out.stdout + out.stderr, out.stderr[-2000:]
 
 
 def test_results_page_carries_the_current_reading():
