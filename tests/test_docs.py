@@ -348,3 +348,63 @@ def test_the_docs_gifs_play_at_their_frame_rate(page: Path):
             gif.seek(k)
             delay = gif.info.get("duration", 0)
             assert delay > 0 and delay % 100 == 0, (page.stem, k, delay)
+
+
+# Run in the page after its load: which images did not load, how many equations MathJax
+# typeset (its CommonHTML output is <mjx-container>), once MathJax's typesetting is done.
+_PROBE = """<script>window.addEventListener("load", function () {
+  var done = function () {
+    var broken = Array.from(document.images)
+      .filter(function (i) { return !i.complete || i.naturalWidth === 0; })
+      .map(function (i) { return i.getAttribute("src"); });
+    document.body.setAttribute("data-probe", JSON.stringify({broken: broken,
+      images: document.images.length, math: document.querySelectorAll("mjx-container").length,
+      title: document.title}));
+  };
+  if (window.MathJax && MathJax.startup && MathJax.startup.promise) {
+    MathJax.startup.promise.then(done);
+  } else { done(); }
+});</script></body>"""
+
+
+@pytest.mark.slow
+def test_the_built_site_renders_in_a_headless_browser(tmp_path: Path):
+    """The home page and a task page of the built site, opened from disk in headless Chromium
+    (Debian's ``chromium``): every image loads, the task page's equations are typeset by the
+    site's own MathJax, and a screenshot of each page is drawn."""
+    import html
+    import json
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    pytest.importorskip("mkdocs", reason="needs the docs extra (pip install -e '.[docs]')")
+    pytest.importorskip("material", reason="needs the docs extra (pip install -e '.[docs]')")
+    browser = shutil.which("chromium") or shutil.which("chromium-browser")
+    if browser is None:
+        pytest.skip("no headless browser: apt-get install chromium to run this check")
+    site = tmp_path / "site"
+    env = dict(os.environ, NO_MKDOCS_2_WARNING="1")
+    build = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(site)],
+                           cwd=ROOT, capture_output=True, text=True, env=env, timeout=600)
+    assert build.returncode == 0, build.stderr[-3000:]
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
+             "--window-size=1200,1600", "--virtual-time-budget=20000"]
+    for page, needs_math in (("index.html", False), ("tasks/target_enclosing/index.html", True)):
+        source = site / page
+        probe = source.with_name("probe.html")
+        probe.write_text(source.read_text().replace("</body>", _PROBE, 1))
+        dom = subprocess.run([browser, *flags, "--dump-dom", probe.as_uri()], capture_output=True,
+                             text=True, timeout=120).stdout
+        found = re.search(r'data-probe="([^"]*)"', dom)
+        assert found, f"{page}: the page did not finish loading in the browser"
+        result = json.loads(html.unescape(found.group(1)))
+        assert result["broken"] == [], f"{page}: images that did not load: {result['broken']}"
+        assert "mrenvs" in result["title"], result
+        if needs_math:
+            assert result["images"] > 0 and result["math"] > 0, f"{page}: {result}"
+        shot = tmp_path / (page.replace("/", "_") + ".png")
+        subprocess.run([browser, *flags, f"--screenshot={shot}", source.as_uri()], capture_output=True,
+                       timeout=120)
+        assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and shot.stat().st_size > 20_000, page
