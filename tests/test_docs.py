@@ -408,3 +408,34 @@ def test_the_built_site_renders_in_a_headless_browser(tmp_path: Path):
         subprocess.run([browser, *flags, f"--screenshot={shot}", source.as_uri()], capture_output=True,
                        timeout=120)
         assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and shot.stat().st_size > 20_000, page
+
+
+@pytest.mark.parametrize("task", sorted(p.stem for p in (DOCS / "tasks").glob("*.md")))
+def test_starter_files_point_at_the_installed_documentation(task: str):
+    """A student has the installed package, not the repository: the starter names
+    ``help(mrenvs.<task>_v0)`` and no repository path."""
+    starter = (ROOT / "mrenvs" / "assignments" / f"{task}_starter.py").read_text()
+    assert f"help(mrenvs.{task}_v0)" in starter, task
+    assert not re.search(r"\b(?:docs|examples|tests)/\w", starter), (task, "a repository path")
+
+
+def test_one_install_story():
+    """README, home page, getting started and the instructors' page install the same way:
+    ``.[rl]`` (after the CPU torch) for the main job, ``.[rl,dev]`` for the tests, the wheel
+    ``python -m build`` writes for a class without a package index, never ``pip install mrenvs``
+    from an index (none serves it)."""
+    import tomllib
+
+    version = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
+    wheel = f"mrenvs-{version}-py3-none-any.whl"
+    pages = {name: (ROOT / name).read_text() for name in
+             ("README.md", "docs/index.md", "docs/getting_started.md", "docs/instructors.md")}
+    for name, text in pages.items():
+        assert not re.search(r"pip install mrenvs\b(?![-\w])", text), (name, "installs from an index")
+        for wheel_named in re.findall(r"mrenvs-[\d.]+-py3-none-any\.whl", text):
+            assert wheel_named == wheel, (name, wheel_named)
+    for name in ("README.md", "docs/index.md", "docs/getting_started.md"):
+        assert 'pip install torch==2.13.0 && pip install -e ".[rl]"' in pages[name], name
+        assert '.[rl,dev]' in pages[name], (name, "no install for the tests")
+    for name in ("README.md", "docs/index.md", "docs/instructors.md"):
+        assert "python -m build" in pages[name] and wheel in pages[name], name

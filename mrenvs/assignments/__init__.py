@@ -90,7 +90,7 @@ EXERCISES: dict[str, list[Exercise]] = {
         ),
     ],
     # Sampled-data leader following (eq. 6 with the published gain, eq. 33). The paper's
-    # property: X -> 0 under any sampling with h <= h_max = 0.8 s (docs/tasks/leader_following.md,
+    # property: X -> 0 under any sampling with h <= h_max = 0.8 s (the leader_following page,
     # "Departures from the paper"); the reference simulation's ||X(50)|| ~ 2e-6 from
     # X(0) = (1, 1, 0). Measured with the expert on
     # these seeds: ||X(50)|| <= 2.1e-5 (exercises 1, 2), <= 1.8e-3 at 60 s with the
@@ -143,7 +143,7 @@ EXERCISES: dict[str, list[Exercise]] = {
     # Prescribed-time H-infinity consensus (eqs. 13-14, 22-24, 31, 34, 37). The paper's
     # properties: the tracking errors are small at the prescribed time T = 0.5 s (Tables 2
     # and 4: order 1e-3 rad; 4.7e-3 for this discretisation,
-    # docs/tasks/manipulator_consensus.md) and e_x never leaves
+    # the manipulator_consensus page) and e_x never leaves
     # the funnel (eq. 15). Measured with the expert on these seeds: max |q - x0| at T
     # <= 1.9e-3 (exercise 1), 2.5e-3 (2), 2.3e-3 (3); max |q' - v0| at T <= 0.054 (1),
     # 0.14 (2); no funnel violation; max |q - x0| on [1, 2] s with post_T="hold" 1.9e-3
@@ -238,7 +238,7 @@ EXERCISES: dict[str, list[Exercise]] = {
         ),
     ],
     # Robust output-feedback synchronization over delayed links (eqs. 7-8, 12-14). The
-    # paper's properties (docs/tasks/delayed_sync.md, "What the expert achieves"): tracking
+    # paper's properties (the delayed_sync page, "What the expert achieves"): tracking
     # and delayed synchronization errors are UUB
     # (reference RMS over the last 10 s: 1.0-1.3 cm and 2.2-4.4 mm with the wrong model),
     # the end-effectors meet before they track (t_meet 0.86 s < t_track 1.28 s), and the

@@ -3,11 +3,11 @@
 Write the controller of "Robust Output Feedback Synchronization of Redundant Manipulators in Task Space with
 Time-varying Delays": the reference joint velocity (eqs. 7-8), the reference acceleration (eq. 12), the
 delayed synchronization term (eq. 14) and the torque (eq. 13 with the robust gain ``nu``). The equations are
-in docs/tasks/delayed_sync.md ("The paper's controller", "The paper's case") and the task's docstring
-(``help(mrenvs.tasks.delayed_sync)``). Everything else (splitting the observation, the kinematics ``J``,
-``J+``, ``N``, ``J'``, ``J+'``, ``N'``, the sub-task gradient, the regressor ``Y`` of eq. M3, the
-normalisation of the torques) is done for you; the linear filter (eqs. 3-5) and the delayed messages are
-computed by the environment. Grade it with::
+on the delayed_sync page of the mrenvs documentation ("The paper's controller", "The paper's case") and
+in the task's docstring (``help(mrenvs.delayed_sync_v0)``). Everything else (splitting the observation,
+the kinematics ``J``, ``J+``, ``N``, ``J'``, ``J+'``, ``N'``, the sub-task gradient, the regressor ``Y`` of
+eq. M3, the normalisation of the torques) is done for you; the linear filter (eqs. 3-5) and the delayed
+messages are computed by the environment. Grade it with::
 
     python -m mrenvs.grade delayed_sync path/to/this_file.py
 
@@ -55,11 +55,11 @@ class Controller:
         pass  # static law: the filter runs in the environment
 
     def subtask_gradient(self, q: np.ndarray) -> np.ndarray:
-        """``g(q) = -2 s(q) 1`` (docs/tasks/delayed_sync.md, "The paper's case"), ``(E, n, 3)``."""
+        """``g(q) = -2 s(q) 1`` (the delayed_sync page, "The paper's case"), ``(E, n, 3)``."""
         return (-2.0 * (q @ self.S))[..., None] * np.ones(3)
 
     def subtask_rate(self, v: np.ndarray) -> np.ndarray:
-        """``(dg/dq) v = -2 (S . v) 1`` (docs/tasks/delayed_sync.md, "The paper's controller", eq. 10), ``(E,
+        """``(dg/dq) v = -2 (S . v) 1`` (the delayed_sync page, "The paper's controller", eq. 10), ``(E,
         n, 3)``."""
         return (-2.0 * (v @ self.S))[..., None] * np.ones(3)
 
@@ -67,7 +67,7 @@ class Controller:
     def reference_velocity(self, jp: np.ndarray, null: np.ndarray, g: np.ndarray, e: np.ndarray,
                            rf: np.ndarray, xd_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Return ``(u, z)``: the task-space signal ``u`` ``(E, n, 2)`` of eq. 7 and the reference
-        joint velocity ``z`` ``(E, n, 3)`` of eq. 8 (docs/tasks/delayed_sync.md, "The paper's controller").
+        joint velocity ``z`` ``(E, n, 3)`` of eq. 8 (the delayed_sync page, "The paper's controller").
         ``jp`` is ``J+``, ``null`` is ``N``."""
         raise NotImplementedError("write u (eq. 7) and z (eq. 8) here")
 
@@ -75,7 +75,7 @@ class Controller:
                                nd: np.ndarray, u: np.ndarray, g: np.ndarray, z: np.ndarray,
                                e: np.ndarray, rf: np.ndarray, ef: np.ndarray,
                                xd_ddot: np.ndarray) -> np.ndarray:
-        """Return ``zeta`` ``(E, n, 3)``, eq. 12 (docs/tasks/delayed_sync.md, "The paper's controller" line
+        """Return ``zeta`` ``(E, n, 3)``, eq. 12 (the delayed_sync page, "The paper's controller" line
         6): ``jpd`` is ``J+'`` and
         ``nd`` is ``N'``, both along ``z``; :meth:`subtask_rate` gives ``(dg/dq) z``."""
         raise NotImplementedError("write zeta (eq. 12) here")
@@ -89,7 +89,7 @@ class Controller:
     def control(self, y: np.ndarray, jt: np.ndarray, e: np.ndarray, rf: np.ndarray,
                 tau_syn: np.ndarray) -> np.ndarray:
         """Return the joint torques ``tau`` ``(E, n, 3)`` of eq. 13 with the robust gain ``nu``
-        (docs/tasks/delayed_sync.md, "The paper's controller"). ``y`` is the regressor ``Y(q, z, zeta)`` ``(E,
+        (the delayed_sync page, "The paper's controller"). ``y`` is the regressor ``Y(q, z, zeta)`` ``(E,
         n, 3, 9)`` (columns in the
         order of ``theta_hat``), ``jt`` is ``J^T`` ``(E, n, 3, 2)``."""
         raise NotImplementedError("write nu and tau (eq. 13) here")
@@ -109,7 +109,7 @@ class Controller:
         u, z = self.reference_velocity(jp, null, g, e, rf, xd_dot)
         jd = self.arm.jacobian_dot(q, z)                              # J'(q, z)
         jdt = np.swapaxes(jd, -1, -2)
-        # J+' (docs/tasks/delayed_sync.md, "The paper's controller")
+        # J+' (the delayed_sync page, "The paper's controller")
         jpd = jdt @ a_inv - jp @ (jd @ jt + jac @ jdt) @ a_inv
         nd = -(jpd @ jac + jp @ jd)                                   # N'
         zeta = self.reference_acceleration(jp, jpd, null, nd, u, g, z, e, rf, ef, xd_ddot)

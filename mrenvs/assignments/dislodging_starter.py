@@ -3,10 +3,11 @@
 Write the control law of "Fixed-Time Adaptive Event-Triggered Guaranteed Performance Tracking Control of
 Nonholonomic Mobile Robots under Asymmetric State Constraints": the asymmetric barrier terms (eq. 29), the
 virtual controls (eqs. 32-33), the intermediate controls (eqs. 59-60), the event-triggered control law (eq.
-36) and the adaptive laws (eqs. 44-45). The equations are in docs/tasks/dislodging.md ("The paper's
-controller", "The paper's cases") and the task's docstring (``help(mrenvs.tasks.dislodging)``). Everything
+36) and the adaptive laws (eqs. 44-45). The equations are on the dislodging page of the mrenvs
+documentation ("The paper's controller", "The paper's cases") and in the task's docstring
+(``help(mrenvs.dislodging_v0)``). Everything
 else (splitting the observation, the transformation ``l(t)`` of eq. 16, the active barrier level and the
-numerical guards of docs/tasks/dislodging.md, "Departures from the paper", the backward-difference ``alpha'``,
+numerical guards of the dislodging page, "Departures from the paper", the backward-difference ``alpha'``,
 the regressors ``Gamma``, the Euler sub-steps of the adaptive law with the projection ``Phi_4 >= 0``, the
 trigger rule that decides when a new torque is transmitted, the wheel mapping of eq. 61 with the wheel clip
 and the normalisation) is done for you. Grade it with::
@@ -83,24 +84,24 @@ class Controller:
     def barrier_terms(self, s1: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Return ``(Psi, sbar)``, both ``(E, 2)``: the barrier feedback ``Psi_i`` and
         ``sbar_i`` (eq. 29), from ``s_1i = l_i z_i`` and the active level ``lam_i*``
-        (docs/tasks/dislodging.md, "The paper's controller")."""
+        (the dislodging page, "The paper's controller")."""
         raise NotImplementedError("write D_i, Psi_i and sbar_i (eq. 29) here")
 
     def virtual_control(self, Psi: np.ndarray, l: np.ndarray, rho: np.ndarray, z: np.ndarray,
                         e_v: np.ndarray, e_w: np.ndarray, cos_ew: np.ndarray, sth: np.ndarray,
                         cth: np.ndarray, v: np.ndarray, v_d: np.ndarray) -> np.ndarray:
-        """Return ``alpha = (alpha_v, alpha_w)`` ``(E, 2)``: eqs. 32-33 (docs/tasks/dislodging.md, "The
+        """Return ``alpha = (alpha_v, alpha_w)`` ``(E, 2)``: eqs. 32-33 (the dislodging page, "The
         paper's controller").
 
         ``l`` is ``l(t)`` and ``rho`` is ``l'/l`` (``(E,)``); ``e_v`` and ``cos_ew`` are already
-        guarded away from 0 (docs/tasks/dislodging.md, "Departures from the paper"); use ``e_w`` itself in
+        guarded away from 0 (the dislodging page, "Departures from the paper"); use ``e_w`` itself in
         ``sin e_w``.
         """
         raise NotImplementedError("write alpha_v (eq. 32) and alpha_w (eq. 33) here")
 
     def intermediate_control(self, s2: np.ndarray, Gamma: np.ndarray, sbar: np.ndarray,
                              l: np.ndarray, c: np.ndarray) -> np.ndarray:
-        """Return ``ubar`` ``(E, 2)``: eqs. 59-60 (docs/tasks/dislodging.md, "The paper's controller"), with
+        """Return ``ubar`` ``(E, 2)``: eqs. 59-60 (the dislodging page, "The paper's controller"), with
         ``self.Phi`` ``(E, 2, 4)``.
 
         ``Gamma`` ``(E, 2, 4)`` are the regressors, ``c = (cos e_w, 1)`` ``(E, 2)``, ``l`` ``(E, 1)``.
@@ -108,12 +109,12 @@ class Controller:
         raise NotImplementedError("write ubar_v, ubar_w (eqs. 59-60) here")
 
     def control_law(self, ubar: np.ndarray, s2: np.ndarray) -> np.ndarray:
-        """Return the control law ``Omega`` ``(E, 2)`` of eq. 36 (docs/tasks/dislodging.md, "The paper's
+        """Return the control law ``Omega`` ``(E, 2)`` of eq. 36 (the dislodging page, "The paper's
         controller"), channel torques in N m."""
         raise NotImplementedError("write Omega_i (eq. 36) here")
 
     def adaptation_rate(self, Gamma: np.ndarray, s2: np.ndarray, Phi: np.ndarray) -> np.ndarray:
-        """Return ``Phi_hat'`` ``(E, 2, 4)``: the adaptive laws of eqs. 44-45 (docs/tasks/dislodging.md, "The
+        """Return ``Phi_hat'`` ``(E, 2, 4)``: the adaptive laws of eqs. 44-45 (the dislodging page, "The
         paper's controller")."""
         raise NotImplementedError("write Phi_hat_i' (eqs. 44-45) here")
 
@@ -128,13 +129,13 @@ class Controller:
         s1 = l[:, None] * z                                           # eq. 25
         lam = np.where(s1 >= 0, self.lam_up, self.lam_lo)             # eq. 27, active level
         bound = (1 - self.eps) * lam
-        # guard, docs/tasks/dislodging.md, "Departures from the paper"
+        # guard, the dislodging page, "Departures from the paper"
         s1 = np.clip(s1, -bound, bound)
         Psi, sbar = self.barrier_terms(s1, lam)
         cos_ew = np.cos(e_w)
         alpha = self.virtual_control(Psi, l, rho, z, np.maximum(e_v, self.eps), e_w,
                                      np.maximum(cos_ew, self.eps), sth, cth, v, v_d)
-        # docs/tasks/dislodging.md, "The paper's controller"
+        # the dislodging page, "The paper's controller"
         alpha_dot = np.nan_to_num((alpha - self.alpha_prev) / self.dt, nan=0.0)
         self.alpha_prev = alpha
         s2 = np.stack([v, w], axis=-1) - alpha                        # eq. 26
@@ -143,18 +144,18 @@ class Controller:
         c = np.stack([cos_ew, np.ones_like(cos_ew)], axis=-1)
         ubar = self.intermediate_control(s2, Gamma, sbar, l[:, None], c)
         Omega = self.control_law(ubar, s2)
-        # explicit Euler sub-steps, Gamma and s2 frozen (docs/tasks/dislodging.md, "The paper's controller")
+        # explicit Euler sub-steps, Gamma and s2 frozen (the dislodging page, "The paper's controller")
         h = self.dt / self.n_sub
         for _ in range(self.n_sub):
             P = self.Phi + h * self.adaptation_rate(Gamma, s2, self.Phi)
-            # projection (docs/tasks/dislodging.md, "The paper's controller")
+            # projection (the dislodging page, "The paper's controller")
             P[..., 3] = np.maximum(P[..., 3], 0.0)
             self.Phi = P
         return Omega
 
     def send(self, channels: np.ndarray) -> np.ndarray:
         """Held channel torques -> normalised action; out-of-box commands as their wheel-clipped
-        equivalent (eq. 61, docs/tasks/dislodging.md, "Departures from the paper")."""
+        equivalent (eq. 61, the dislodging page, "Departures from the paper")."""
         return channel_action(channels, self.scale, self.torque_limit)
 
     def pursuer_action(self, obs: np.ndarray) -> np.ndarray:

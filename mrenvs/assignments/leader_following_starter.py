@@ -3,9 +3,9 @@
 Write the follower's feedback of "Sampled-Data MPC for Leader-Following of Multi-Mobile Robot System": at each
 of its sampling instants ``t_k`` follower ``i`` computes the deviation from the leader's reference from its
 sampled error ``X_i(t_k)`` and the environment holds it until the next sample (zero-order hold). The equations
-are in docs/tasks/leader_following.md ("The paper's controller") and the task's docstring
-(``help(mrenvs.tasks.leader_following)``). Everything else (reading the observation, the normalisation of the
-actions) is done for you. Grade it with::
+are on the leader_following page of the mrenvs documentation ("The paper's controller") and in the task's
+docstring (``help(mrenvs.leader_following_v0)``). Everything else (reading the observation, the normalisation
+of the actions) is done for you. Grade it with::
 
     python -m mrenvs.grade leader_following path/to/this_file.py
 
@@ -29,8 +29,8 @@ Public parameters (``public.params``): ``K`` ``(2, 3)`` (the published gain, eq.
 ``w_tilde``, ``Q``, ``R``, ``v_r``, ``w_r``, ``offsets`` ``(N, 3)``, ``feedforward``.
 
 What to write: :meth:`Controller.deviation`, the saturated state feedback of eq. 6
-(docs/tasks/leader_following.md, "The paper's controller"; mind the sign convention of
-docs/tasks/leader_following.md, "The paper's controller": ``X`` is leader-minus-follower and
+(the leader_following page, "The paper's controller"; mind the sign convention of
+the leader_following page, "The paper's controller": ``X`` is leader-minus-follower and
 ``B = [[-1, 0], [0, 0], [0, -1]]``). The exercises (``python -m mrenvs.grade --list``) run it with periodic
 sampling, random sampling, and three followers in formation behind a turning leader whose ``w_r(t)`` varies.
 """
@@ -56,9 +56,9 @@ class Controller:
     def deviation(self, X: np.ndarray) -> np.ndarray:
         """Return the physical deviation ``U`` ``(E, n, 2)`` from the sampled error ``X`` ``(E, n, 3)``.
 
-        Eq. 6 with the sign convention of docs/tasks/leader_following.md, "The paper's controller", saturated
+        Eq. 6 with the sign convention of the leader_following page, "The paper's controller", saturated
         to the input box
-        ``[-u_max, u_max]`` (docs/tasks/leader_following.md, "The paper's controller").
+        ``[-u_max, u_max]`` (the leader_following page, "The paper's controller").
         """
         raise NotImplementedError("write eq. 6 (U = K X) saturated to +-u_max here")
 

@@ -4,8 +4,8 @@ Write the command-filtered backstepping law of "Observer-Based Adaptive Prescrib
 Control for Multiple Robot Manipulators With Prescribed Performance and Input Quantization": the neighbourhood
 errors (eqs. 13-14), the barrier-Lyapunov virtual control (eq. 34), the prescribed-time adaptive command
 filter (eqs. 22-24) and the actual torque (eqs. 31, 37). The equations are in
-docs/tasks/manipulator_consensus.md ("The paper's controller", "The paper's case") and the task's docstring
-(``help(mrenvs.tasks.manipulator_consensus)``). Everything else (splitting the observation, the time-scale
+the manipulator_consensus page ("The paper's controller", "The paper's case") and the task's docstring
+(``help(mrenvs.manipulator_consensus_v0)``). Everything else (splitting the observation, the time-scale
 ratio ``r_bar(t)``, picking the active funnel bound, the filter's initial value and its forward-Euler update,
 the normalisation of the torques) is done for you. Grade it with::
 
@@ -24,14 +24,14 @@ Public parameters (``public.params``): ``arm`` (the follower model: ``arm.mass_m
 ``(..., 2, 2)``, the only model term the law uses), ``prescribed_time`` ``T``, ``h``, ``r_max``, ``post_T``
 (the time-scale function, eqs. 2-3), the funnel constants and ``torque_limit``; besides, ``public.obs_layout``
 (the observation's named columns), ``public.dt`` (the control period) and ``public.step_dt`` (one env step,
-the period of ``act``). The gains of docs/tasks/manipulator_consensus.md, "The paper's case" are attributes of
+the period of ``act``). The gains of the manipulator_consensus page, "The paper's case" are attributes of
 :class:`Controller`.
 
 What to write (all elementwise per joint; arrays ``(E, n, 2)`` unless said otherwise):
 :meth:`Controller.errors` (eqs. 13-14), :meth:`Controller.virtual_control` (eq. 34 with the BLF of eqs. 20-21
-and its guard, docs/tasks/manipulator_consensus.md, "The paper's controller"), :meth:`Controller.filter_rates`
-(eqs. 22-24, docs/tasks/manipulator_consensus.md, "The paper's controller") and :meth:`Controller.control`
-(eqs. 31 and 37, docs/tasks/manipulator_consensus.md, "The paper's controller"). """
+and its guard, the manipulator_consensus page, "The paper's controller"), :meth:`Controller.filter_rates`
+(eqs. 22-24, the manipulator_consensus page, "The paper's controller") and :meth:`Controller.control`
+(eqs. 31 and 37, the manipulator_consensus page, "The paper's controller"). """
 
 from __future__ import annotations
 
@@ -73,11 +73,11 @@ class Controller:
         self.layout, self.n_total, self.arm = public.obs_layout, p.n_agents, p.arm
         self.T, self.h, self.r_max = float(p.prescribed_time), float(p.h), float(p.r_max)
         self.hold = p.post_T == "hold"
-        # gains (docs/tasks/manipulator_consensus.md, "The paper's case")
+        # gains (the manipulator_consensus page, "The paper's case")
         self.kappa = (10.0, 3.0, 3.0, 10.0)   # kappa1..kappa4
         self.c = (2.0, 2.0, 2.0, 2.0)         # c1..c4
         self.p0, self.partial2, self.gamma, self.sigma = 1.0, 1.0, 1.0, 0.1
-        # BLF guard: s >= floor * eta^2 (docs/tasks/manipulator_consensus.md, "The paper's controller")
+        # BLF guard: s >= floor * eta^2 (the manipulator_consensus page, "The paper's controller")
         self.floor = 1e-3
         self.dt = float(public.step_dt)      # act() runs once per env step
         self.scale = public.act_high          # torque limit (N m)
@@ -91,13 +91,13 @@ class Controller:
         self.theta[rows] = 0.0
 
     def ratio(self, t: np.ndarray) -> np.ndarray:
-        """``r_bar(t)`` of eqs. 2-3 (docs/tasks/manipulator_consensus.md, "Departures from the paper"), ``(E,
+        """``r_bar(t)`` of eqs. 2-3 (the manipulator_consensus page, "Departures from the paper"), ``(E,
         n)``."""
         return time_scale_ratio(t, self.T, self.h, self.r_max, self.hold)
 
     # ---- the law: write these ---------------------------------------------
     def errors(self, o: Observation) -> tuple[np.ndarray, np.ndarray]:
-        """Return ``(e_x, e_v)``, the neighbourhood errors of eqs. 13-14 (docs/tasks/manipulator_consensus.md,
+        """Return ``(e_x, e_v)``, the neighbourhood errors of eqs. 13-14 (the manipulator_consensus page,
         "The paper's controller").
 
         Use ``o.a`` (``a_ij``), ``o.b``, ``o.q``, ``o.dq``, ``o.nq``, ``o.ndq``, ``o.x0``, ``o.v0``.
@@ -110,7 +110,7 @@ class Controller:
 
         ``eta``, ``deta`` are the active funnel bound and its rate (already picked by the
         sign of ``e_x``), ``r`` the time-scale ratio ``(E, n, 1)``. Guard
-        ``s = eta^2 - e_x^2`` from below by ``self.floor * eta^2`` (docs/tasks/manipulator_consensus.md, "The
+        ``s = eta^2 - e_x^2`` from below by ``self.floor * eta^2`` (the manipulator_consensus page, "The
         paper's controller").
         """
         raise NotImplementedError("write Lambda (eqs. 20-21) and beta (eq. 34) here")
@@ -118,7 +118,7 @@ class Controller:
     def filter_rates(self, beta_e: np.ndarray, theta: np.ndarray,
                      r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Return ``(beta_d', theta_hat')`` of the command filter, eqs. 22-24
-        (docs/tasks/manipulator_consensus.md, "The paper's controller").
+        (the manipulator_consensus page, "The paper's controller").
 
         ``beta_e = beta - beta_d``; ``theta`` is ``theta_hat``.
         """
@@ -127,7 +127,7 @@ class Controller:
     def control(self, o: Observation, ex: np.ndarray, ev: np.ndarray, lam: np.ndarray,
                 dbeta_d: np.ndarray, r: np.ndarray) -> np.ndarray:
         """Return the physical torques ``u`` (N m), ``(E, n, 2)``: eqs. 31 and 37
-        (docs/tasks/manipulator_consensus.md, "The paper's controller").
+        (the manipulator_consensus page, "The paper's controller").
 
         Use ``self.beta_d``, ``o.weight`` (``d_i + b_i``), ``o.a_hat`` and
         ``self.arm.mass_matrix(o.q)``.
@@ -149,7 +149,7 @@ class Controller:
         self.fresh[:] = False
         dbeta_d, dtheta = self.filter_rates(beta - self.beta_d, self.theta, r)
         u = self.control(o, ex, ev, lam, dbeta_d, r)
-        # forward Euler over one env step (docs/tasks/manipulator_consensus.md, "The paper's controller")
+        # forward Euler over one env step (the manipulator_consensus page, "The paper's controller")
         keep = o.finite[..., None]
         self.beta_d = np.where(keep, self.beta_d + self.dt * dbeta_d, self.beta_d)
         self.theta = np.where(keep, self.theta + self.dt * dtheta, self.theta)

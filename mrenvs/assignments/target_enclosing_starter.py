@@ -2,7 +2,8 @@
 
 Write the control law (eqs. 16-18) and the observer/estimator updates (eqs. 19-21)
 of "Cooperative Target Enclosing Control of Multiple Mobile Robots Subject to Input
-Disturbances"; the cleaned-up equations are in ``docs/tasks/target_enclosing.md``.
+Disturbances"; the cleaned-up equations are on the
+target_enclosing page of the mrenvs documentation (``help(mrenvs.target_enclosing_v0)`` in Python).
 Everything else (state bookkeeping, the discretisation, the normalisation of the
 actions) is done for you. Grade it with::
 
