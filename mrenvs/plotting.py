@@ -1,9 +1,10 @@
 """Drawing helpers shared by the tasks: robots, trails, episode GIFs and figure pages.
 
-One labelling scheme for every picture: robot ``k`` of a task (its ``k``-th agent, index 0
-in the API) is drawn in :func:`color` ``(k)`` and labelled :func:`robot_label` ``(k)``,
-"robot 1" ... "robot N", the papers' 1-based numbering; the scripted or uncontrolled bodies
-keep their role's name ("leader", "enemy", "target"). Policies have fixed colours
+One naming of robots: agent ``robot_k`` of the API (``pursuer_0`` in dislodging) is drawn in
+:func:`color` ``(k)`` and labelled :func:`robot_label` ``(k)``, "robot k", counting from 0 as
+the API does, in every scene, legend and grader picture (a paper's 1-based "robot k + 1" is
+the same robot); the scripted or uncontrolled bodies keep their role's name ("leader",
+"enemy", "target"). Policies have fixed colours
 (:func:`policy_color`), the same in every figure, task and run. Scenes are drawn in metres
 (:func:`set_scene`: equal aspect, cropped to what is drawn, ``x [m]`` / ``y [m]``).
 
@@ -53,8 +54,8 @@ def color(k: int) -> str:
 
 
 def robot_label(k: int) -> str:
-    """The label of robot ``k`` (0-based agent index) in every picture: ``"robot {k + 1}"``."""
-    return f"robot {k + 1}"
+    """The label of agent ``robot_k`` (0-based, as in the API) in every picture: ``"robot {k}"``."""
+    return f"robot {k}"
 
 
 def policy_kind(spec: str) -> str:

@@ -2,7 +2,8 @@
 
 Every main metric has a unit and a direction; zero and NaN values are labelled, not dropped;
 small values stay visibly non-zero; policy colours are fixed; every written figure labels
-its axes with units; frames are in metres, cropped to the scene, robots labelled 1..N.
+its axes with units; frames are in metres, cropped to the scene, robots labelled as
+the agents ("robot k" is robot_k, from 0).
 Drawn on the Agg canvas from tiny data (no episode is simulated except one reset per task).
 """
 
@@ -168,7 +169,7 @@ def test_every_written_figure_labels_its_axes_with_units(task, tmp_path, monkeyp
 
 
 @pytest.mark.parametrize("task", mrenvs.TASKS)
-def test_frames_are_in_metres_cropped_and_robots_numbered_from_1(task):
+def test_frames_are_in_metres_cropped_and_robots_numbered_as_the_agents(task):
     from mrenvs.core.sim import BatchedSim
 
     task_cls = mrenvs.task_module(task).Task
@@ -188,7 +189,7 @@ def test_frames_are_in_metres_cropped_and_robots_numbered_from_1(task):
     legend = ax.get_legend()
     words = [t.get_text() for t in ax.texts] + ([t.get_text() for t in legend.get_texts()] if legend else [])
     numbers = sorted(int(m) for w in words for m in re.findall(r"robot (\d+)", w))
-    assert numbers == list(range(1, len(numbers) + 1)) and numbers, (task, words)
+    assert numbers == list(range(len(numbers))) and numbers, (task, words)  # robot_k is "robot k"
     assert not any(re.search(r"\bagent\b|\barm_\d|\bf\d\b", w) for w in words), words
 
 

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from mrenvs.plotting import color, draw_unicycles, figure_page
+from mrenvs.plotting import color, draw_unicycles, figure_page, robot_label
 from mrenvs.tasks.target_enclosing import TargetEnclosing, target_circle
 
 from . import run_expert
@@ -46,7 +46,7 @@ def _series(t: np.ndarray, values: np.ndarray, ylabel: str, title: str,
     """A panel of one signal per robot, ``values`` ``(len(t), N)``, with a reference line."""
     def panel(ax: Any) -> None:
         for k in range(values.shape[1]):
-            ax.plot(t, values[:, k], color=color(k), lw=1, label=f"robot {k + 1}")
+            ax.plot(t, values[:, k], color=color(k), lw=1, label=robot_label(k))
         if ref is not None:
             ax.axhline(ref, color="k", ls="--", lw=0.8)
         ax.set_xlabel("t [s]")
