@@ -81,12 +81,38 @@ class ObsNormalizer:
 
     @classmethod
     def load(cls, checkpoint: Path) -> ObsNormalizer | None:
-        """The statistics saved with ``checkpoint``; None for a run without normalisation."""
+        """The statistics saved with ``checkpoint``; None for a run without normalisation.
+
+        The file is read as plain arrays (``allow_pickle=False``: a zoo entry is untrusted input
+        and never executes code); ``ValueError`` naming the file when it does not hold finite
+        ``mean``/``var`` vectors of one length (``var >= 0``) and a positive ``clip`` and
+        ``epsilon``.
+        """
         path = cls.path_for(checkpoint)
         if not path.exists():
             return None
-        with np.load(path) as f:
-            return cls(f["mean"], f["var"], float(f["clip"]), float(f["epsilon"]))
+        try:
+            with np.load(path, allow_pickle=False) as f:
+                fields = {k: np.asarray(f[k]) for k in ("mean", "var", "clip", "epsilon")}
+        except (KeyError, ValueError, OSError, EOFError) as exc:
+            raise ValueError(f"{path}: not observation-normaliser statistics ({exc})") from None
+        mean, var, clip, eps = (fields[k] for k in ("mean", "var", "clip", "epsilon"))
+        for name, value in fields.items():
+            if value.dtype.kind != "f" or not np.all(np.isfinite(value)):
+                raise ValueError(f"{path}: {name} must hold finite floats, got dtype {value.dtype}")
+        if mean.ndim != 1 or var.shape != mean.shape or np.any(var < 0):
+            raise ValueError(f"{path}: mean and var must be vectors of one length, var >= 0 "
+                             f"(shapes {mean.shape}, {var.shape})")
+        if clip.shape != () or eps.shape != () or clip <= 0 or eps <= 0:
+            raise ValueError(f"{path}: clip and epsilon must be numbers > 0")
+        return cls(mean.astype(np.float64), var.astype(np.float64), float(clip), float(eps))
+
+    def check_width(self, width: int, what: str) -> ObsNormalizer:
+        """Itself, or ``ValueError`` when its statistics do not cover ``width`` observation values."""
+        if self.mean.shape != (int(width),):
+            raise ValueError(f"{what}: the observation statistics have {self.mean.shape[0]} values, "
+                             f"the policy reads {width}")
+        return self
 
 
 def has_actor_mean(policy: Any) -> bool:
@@ -184,6 +210,9 @@ class LearnedBatchPolicy:
                  trained_act_high: Any = None, obs_norm: ObsNormalizer | None = None) -> None:
         self.model, self.mode, self.name = model, mode, name
         self.source: str | None = None  # the checkpoint it was loaded from (set by load_batch_policy)
+        space = getattr(getattr(model, "policy", model), "observation_space", None)
+        if obs_norm is not None and space is not None:
+            obs_norm.check_width(int(np.prod(space.shape)), name)
         self.obs_norm = obs_norm
         self.residual_scale = residual_scale
         # a policy trained in a smaller action box keeps commanding the same physical

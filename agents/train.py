@@ -11,9 +11,14 @@ learned correction). ``--bc-episodes K`` warm-starts the policy by behaviour clo
 from K expert episodes (not for ``residual``, whose zero correction already is the
 expert; nor for ``--algo recurrent_ppo``, whose policy has memory). ``--algo recurrent_ppo``
 trains one LSTM policy shared by every row, each row (robot) with its own hidden state,
-reset at its episode's start. ``--normalize-obs`` trains behind SB3's ``VecNormalize`` (running observation
-mean and variance; rewards stay the task's); the statistics are saved beside every
-checkpoint and the loaded policy applies them.
+reset at its episode's start. Runs train behind SB3's ``VecNormalize`` by default
+(``--no-normalize-obs``, ``--no-normalize-reward`` or the task's ``normalize_obs`` /
+``normalize_reward`` in ``agents/hyperparams.toml`` turn it off): the observation's running
+mean and variance, saved beside every checkpoint (``.obs_norm.npz``, no pickle) and applied by
+the loaded policy, and the reward divided by the running standard deviation of the discounted
+return (training only). The training envs are seeded from the run's training stream
+(:func:`mrenvs.core.seeding.training_seed`), so no training episode starts where a benchmark or
+evaluation episode does.
 
 ``--backend rllib`` trains multi-agent PPO with RLlib instead (see
 :mod:`agents.rllib_backend`); ``train.py sweep --config sweeps/NAME.yaml`` runs a Ray
@@ -60,6 +65,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 import mrenvs
+from mrenvs.core.seeding import BEHAVIOUR_CLONING, training_seed
 
 from .argparsing import (
     Parser,
@@ -89,6 +95,11 @@ MODES = ("shared", "team", "ego", "residual")
 HYPERPARAMS = Path(__file__).with_name("hyperparams.toml")
 DEFAULT_TIMESTEPS = 200_000
 DEFAULT_CHECKPOINT_SECONDS = 60.0
+#: SB3 runs normalise observations and rewards (VecNormalize) unless told otherwise: raw
+#: observations mix seconds, metres and velocities up to ~1e4, and returns span orders of
+#: magnitude between tasks (delayed_sync's per-step reward is ~-75 per arm), where SB3's one
+#: combined loss under a 0.5 gradient-norm clip lets the value loss dominate
+DEFAULT_NORMALIZATION = {"normalize_obs": True, "normalize_reward": True}
 # constructor arguments train.py sets itself (--seed, the run folder, the CPU): not --hp keys
 SET_BY_TRAIN = ("self", "policy", "env", "seed", "device", "tensorboard_log", "verbose")
 
@@ -167,11 +178,23 @@ def build_config(args: argparse.Namespace) -> dict[str, Any]:
         "eval_seed": args.eval_seed, "checkpoint_every": args.checkpoint_every,
         "checkpoint_seconds": args.checkpoint_seconds,
         "bc_episodes": args.bc_episodes, "bc_epochs": args.bc_epochs,
-        "normalize_obs": bool(args.normalize_obs or task_hp.get("normalize_obs", False)),
+        # SB3 trains behind VecNormalize unless the flag or the task's section turns it off;
+        # the rllib backend normalises nothing (its runs say so)
+        "normalize_obs": args.backend == "sb3" and _flag(args.normalize_obs, task_hp, "normalize_obs"),
+        "normalize_reward": args.backend == "sb3" and _flag(args.normalize_reward, task_hp,
+                                                            "normalize_reward"),
         "command": " ".join(sys.argv), "versions": package_versions(),
         "backend": args.backend, "ray_address": args.ray_address, "ray_num_cpus": args.ray_num_cpus,
         "rllib_policies": args.rllib_policies, "rllib_env_runners": args.rllib_env_runners,
     }
+
+
+def _flag(value: bool | None, task_hp: dict[str, Any], key: str) -> bool:
+    """A ``--[no-]`` flag's value: as given, else the task section's ``key``, else
+    ``DEFAULT_NORMALIZATION``."""
+    if value is not None:
+        return bool(value)
+    return bool(task_hp.get(key, DEFAULT_NORMALIZATION[key]))
 
 
 def make_vec_env(cfg: dict[str, Any]) -> BatchedVecEnv:
@@ -186,6 +209,24 @@ def make_vec_env(cfg: dict[str, Any]) -> BatchedVecEnv:
         raise UsageError(f"--env: {exc}") from None
 
 
+def normalized_env(venv: BatchedVecEnv, cfg: dict[str, Any]) -> Any:
+    """``venv`` behind SB3's ``VecNormalize`` as ``cfg`` asks (``normalize_obs``: running
+    observation mean and variance, saved with every checkpoint and applied by the loaded
+    policy; ``normalize_reward``: rewards divided by the running standard deviation of the
+    discounted return, at the algorithm's ``gamma``, for training only), else ``venv`` itself.
+
+    The reward is only scaled, never shifted: a constant added to every step would change
+    what ending an episode early is worth.
+    """
+    obs, reward = bool(cfg.get("normalize_obs")), bool(cfg.get("normalize_reward"))
+    if not (obs or reward):
+        return venv
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    return VecNormalize(venv, norm_obs=obs, norm_reward=reward,
+                        gamma=float(cfg["algo_kwargs"].get("gamma", 0.99)))
+
+
 def policy_factory(model: Any, cfg: dict[str, Any]):
     mode = "shared" if cfg["mode"] == "residual" else cfg["mode"]
     norm = obs_normalizer(model)
@@ -198,10 +239,20 @@ def policy_factory(model: Any, cfg: dict[str, Any]):
     return make
 
 
+def seed_training_envs(venv: BatchedVecEnv, seed: int) -> None:
+    """Seed the training envs from the run's training stream (:func:`mrenvs.core.seeding.training_seed`).
+
+    SB3 seeds its env with the model's seed (row ``r``: ``seed + r``), which would start the
+    first training episodes exactly where the benchmark's episodes start (episode ``k``: seed
+    ``k``); the model's own random state (torch, the action noise) keeps ``seed``.
+    """
+    venv.seed(training_seed(seed))
+
+
 def obs_normalizer(model: Any) -> ObsNormalizer | None:
     """A snapshot of the training env's observation statistics (None without ``VecNormalize``)."""
     vn = model.get_vec_normalize_env()
-    return None if vn is None else ObsNormalizer.from_vec_normalize(vn)
+    return None if vn is None or not vn.norm_obs else ObsNormalizer.from_vec_normalize(vn)
 
 
 def behaviour_cloning(model: Any, venv: BatchedVecEnv, episodes: int, epochs: int, seed: int) -> float:
@@ -217,7 +268,8 @@ def behaviour_cloning(model: Any, venv: BatchedVecEnv, episodes: int, epochs: in
     expert = make_expert_core(venv.public, None, venv.n_envs)
     obs_rows, act_rows = [], []
     per_env = venv.n_agents if venv.mode == "shared" else 1
-    venv.seed(seed)
+    # the expert's episodes come from the run's behaviour-cloning stream: no benchmark start
+    venv.seed(training_seed(seed, BEHAVIOUR_CLONING))
     batch_obs = venv.sim.reset(seed=[venv._seeds[e * per_env] for e in range(venv.n_envs)])
     rounds = int(np.ceil(episodes / venv.n_envs))
     for _ in range(rounds):
@@ -230,7 +282,7 @@ def behaviour_cloning(model: Any, venv: BatchedVecEnv, episodes: int, epochs: in
             batch_obs, *_ = venv.sim.step(a)
     x_raw = np.concatenate(obs_rows)
     vn = model.get_vec_normalize_env()
-    if vn is not None:
+    if vn is not None and vn.norm_obs:
         vn.obs_rms.update(x_raw)
         x_raw = vn.normalize_obs(x_raw)
     x = torch.as_tensor(x_raw, dtype=torch.float32)
@@ -560,11 +612,9 @@ def resume_model(cfg: dict[str, Any], run: Path, tb: str | None) -> tuple[Any, A
 
 def legacy_env(cfg: dict[str, Any], run: Path, path: Path) -> tuple[Any, Any]:
     """The envs for a checkpoint without a resume state (fresh envs, saved statistics)."""
-    venv = train_env = make_vec_env(cfg)
-    if cfg.get("normalize_obs"):
-        from stable_baselines3.common.vec_env import VecNormalize
-
-        train_env = VecNormalize(venv, norm_obs=True, norm_reward=False)
+    venv = make_vec_env(cfg)
+    train_env = normalized_env(venv, cfg)
+    if train_env is not venv:
         norm = ObsNormalizer.load(path)
         if norm is not None:
             train_env.obs_rms.mean, train_env.obs_rms.var = norm.mean.copy(), norm.var.copy()
@@ -642,11 +692,8 @@ def train(cfg: dict[str, Any], run: Path, resume: bool = False) -> Any:
         if json.loads((run / "config.json").read_text()).get("timesteps") != cfg["timesteps"]:
             write_config(run, cfg)  # the new total, for the next resume
     else:
-        venv = train_env = make_vec_env(cfg)
-        if cfg.get("normalize_obs"):
-            from stable_baselines3.common.vec_env import VecNormalize
-
-            train_env = VecNormalize(venv, norm_obs=True, norm_reward=False)
+        venv = make_vec_env(cfg)
+        train_env = normalized_env(venv, cfg)
         cfg["act_high"] = venv.public.act_high.tolist()  # the box the policy was trained in
         model = build_model(cfg, train_env, tb)
         run.mkdir(parents=True, exist_ok=True)
@@ -654,6 +701,7 @@ def train(cfg: dict[str, Any], run: Path, resume: bool = False) -> Any:
         if cfg["bc_episodes"] and not cfg["residual"]:
             loss = behaviour_cloning(model, venv, cfg["bc_episodes"], cfg["bc_epochs"], cfg["seed"])
             print(f"behaviour cloning: final MSE {loss:.4g}")
+        seed_training_envs(venv, cfg["seed"])
         # step 0 (after any warm start): a run killed before its first timed checkpoint resumes
         save_checkpoint(model, run, training_state(model, venv, {
             "next_eval": cfg["eval_every"], "next_ckpt": cfg["checkpoint_every"]}), step=False)
@@ -727,9 +775,14 @@ def make_parser() -> Parser:
     p.add_argument("--bc-episodes", type=non_negative_int, default=0,
                    help="behaviour-cloning warm start from this many expert episodes (0: none)")
     p.add_argument("--bc-epochs", type=positive_int, default=5, help="behaviour-cloning epochs")
-    p.add_argument("--normalize-obs", action="store_true",
-                   help="train behind VecNormalize (observation statistics saved with checkpoints; "
-                        "default: off unless the task's hyperparams.toml section sets it)")
+    p.add_argument("--normalize-obs", action=argparse.BooleanOptionalAction, default=None,
+                   help="train behind VecNormalize's observation normalisation (statistics saved with "
+                        "every checkpoint, applied by the loaded policy; default: on unless the task's "
+                        "hyperparams.toml section sets normalize_obs = false)")
+    p.add_argument("--normalize-reward", action=argparse.BooleanOptionalAction, default=None,
+                   help="scale the training rewards by VecNormalize's running return statistics "
+                        "(training only; default: on unless the task's hyperparams.toml section sets "
+                        "normalize_reward = false)")
     p.add_argument("--backend", choices=("sb3", "rllib"), default="sb3", help="training library")
     p.add_argument("--ray-address", default=None, help="rllib: an existing Ray cluster (HOST:PORT; "
                    "default: a local Ray instance)")
@@ -750,8 +803,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         p.error("--bc-episodes clones a memoryless policy (not for --algo recurrent_ppo)")
     if args.backend == "rllib" and args.algo != "ppo":
         p.error("the rllib backend trains PPO")
-    if args.backend == "rllib" and args.normalize_obs:
-        p.error("--normalize-obs wraps the stable-baselines3 VecEnv (use RLlib's own connectors)")
+    if args.backend == "rllib" and (args.normalize_obs or args.normalize_reward):
+        p.error("--normalize-obs and --normalize-reward wrap the stable-baselines3 VecEnv "
+                "(use RLlib's own connectors)")
     if args.backend == "rllib" and args.mode != "shared":
         p.error("the rllib backend trains multi-agent policies (--mode shared)")
     if args.resume is None and args.task is None:
