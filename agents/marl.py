@@ -74,6 +74,7 @@ from typing import Any
 import numpy as np
 
 import mrenvs
+from mrenvs.core.seeding import REWARD_PROBE, training_seed
 
 from .argparsing import (
     Parser,
@@ -87,7 +88,7 @@ from .argparsing import (
     program,
 )
 from .checkpoints import atomic_path
-from .marl_policy import actor_state_dict, model_record, policy_from_state
+from .marl_policy import MarlObsNorm, actor_state_dict, model_record, policy_from_state
 
 try:  # the training needs BenchMARL; without it the module still imports (its CLI then says so)
     from benchmarl.experiment.callback import Callback as _Callback
@@ -123,6 +124,8 @@ NOT_SETTABLE = frozenset(FIXED_SETTINGS) | {
     "evaluation_episodes", "project_name", "wandb_extra_kwargs", "keep_checkpoints_num",
     "exclude_buffer_from_checkpoint", "restore_map_location"}
 _NO_CAP = 10**12  # BenchMARL's frame limit when only the wall-clock stops a run
+#: the reward-scale probe (probe_reward_scale): 200 steps of 16 envs, under a second per task
+PROBE_STEPS, PROBE_ENVS = 200, 16
 
 
 class _BudgetSpent(KeyboardInterrupt):
@@ -218,6 +221,9 @@ def build_configs(args: argparse.Namespace) -> tuple[dict[str, Any], Any, Any, A
                              f"(or fixed by agents.marl); known: {', '.join(known)}")
         check_value_kind(key, getattr(targets[owners[0]], key), value)
         setattr(targets[owners[0]], key, value)
+    task.normalize_observations = bool(args.normalize_obs)
+    if args.normalize_reward:
+        task.reward_scale = probe_reward_scale(args.task, env_cfg, args.seed, float(experiment.gamma))
     frames_per_batch = experiment.collected_frames_per_batch(on_policy)
     cap = args.frames if args.frames is not None else _NO_CAP
     experiment.max_n_frames = -(-cap // frames_per_batch) * frames_per_batch  # whole iterations
@@ -239,6 +245,13 @@ def build_configs(args: argparse.Namespace) -> tuple[dict[str, Any], Any, Any, A
         "experiment": _jsonable({k: v for k, v in _fields(experiment).items() if k != "save_folder"}),
         "eval_every": args.eval_every or DEFAULT_EVAL_EVERY[args.algo], "eval_episodes": EVAL_EPISODES,
         "eval_seed": EVAL_SEED,
+        "env_seed": training_seed(args.seed),
+        "normalization": {
+            "observations": task.normalize_observations, "reward_scale": task.reward_scale,
+            "how": "observations and state: running mean and variance per agent and value "
+                   "(mrenvs.integrations.torchrl.RunningObservationNorm), saved with each actor; rewards: "
+                   "multiplied by reward_scale, 1 / the standard deviation of the discounted return "
+                   f"over {PROBE_STEPS} steps of {PROBE_ENVS} envs under uniform random actions"},
         "command": " ".join(["python -m agents.marl", *sys.argv[1:]]) if args.command_line is None
         else args.command_line, "versions": package_versions(),
     }
@@ -270,21 +283,71 @@ class _Stop:
               file=sys.stderr, flush=True)
 
 
-def evaluate_actor(state: dict[str, Any], cfg: dict[str, Any]) -> dict[str, float]:
-    """The task's main metrics (mean over the evaluation seeds) of the actor ``state``, run by
-    the benchmark's own evaluation as the policy the zoo would load."""
+def probe_reward_scale(task: str, config: dict[str, Any], seed: int, gamma: float,
+                       steps: int | None = None, num_envs: int | None = None) -> float | None:
+    """The factor that brings the task's returns to unit scale: 1 / the standard deviation of the
+    discounted return ``G <- gamma * G + r`` (reset at each episode's end; the statistic SB3's
+    ``VecNormalize`` divides rewards by) over ``steps`` steps of ``num_envs`` envs under uniform
+    random actions, every agent's return counted, the episodes from the run's probe stream
+    (:data:`mrenvs.core.seeding.REWARD_PROBE`). ``None`` where that deviation is 0 or not finite.
+    """
+    import torch
+
+    from mrenvs.integrations.torchrl import AGENTS_GROUP, MultiRobotEnv
+
+    steps, num_envs = steps or PROBE_STEPS, num_envs or PROBE_ENVS
+    probe_seed = training_seed(seed, REWARD_PROBE)
+    env = MultiRobotEnv(task, num_envs=num_envs, seed=probe_seed, **config)
+    gen = torch.Generator().manual_seed(probe_seed)
+    shape = env.full_action_spec[AGENTS_GROUP, "action"].shape
+    td = env.reset()
+    ret = torch.zeros(shape[:-1], dtype=torch.float64)
+    returns = []
+    for _ in range(steps):
+        td[AGENTS_GROUP, "action"] = torch.rand(shape, generator=gen) * 2 - 1
+        td, after = env.step_and_maybe_reset(td)
+        ret = gamma * ret + td["next", AGENTS_GROUP, "reward"][..., 0].double()
+        returns.append(ret.clone())
+        ret[td["next", "done"][:, 0]] = 0.0
+        td = after
+    std = float(torch.stack(returns).std())
+    return 1.0 / std if np.isfinite(std) and std > 0 else None
+
+
+def observation_statistics(experiment: Any) -> MarlObsNorm | None:
+    """The current observation statistics of the experiment's collection env (what the actor's
+    next observations are normalised with); None where it normalises nothing."""
+    from mrenvs.integrations.torchrl import AGENTS_GROUP, observation_norm
+
+    collector = getattr(experiment, "collector", None)
+    env = getattr(collector, "env", None) or getattr(experiment, "rollout_env", None)
+    norm = observation_norm(env)
+    if norm is None:
+        return None
+    loc, scale = norm.loc_scale()[(AGENTS_GROUP, "observation")]
+    return MarlObsNorm(loc, scale)
+
+
+def evaluate_actor(state: dict[str, Any], cfg: dict[str, Any], obs_norm: MarlObsNorm | None = None
+                   ) -> dict[str, float]:
+    """The task's main metrics (mean over the evaluation seeds) of the actor ``state`` behind the
+    observation statistics ``obs_norm``, run by the benchmark's own evaluation as the policy the
+    zoo would load."""
     from .benchmark import evaluate, metric_values
 
     seeds = [cfg["eval_seed"] + k for k in range(cfg["eval_episodes"])]
-    res = evaluate(cfg["task"], lambda public, n: policy_from_state(state, cfg, public, n, "marl"), seeds,
-                   config=cfg["env"])
+    res = evaluate(cfg["task"], lambda public, n: policy_from_state(state, cfg, public, n, "marl", obs_norm),
+                   seeds, config=cfg["env"])
     return {k: float(np.nanmean(metric_values(res, k))) for k in mrenvs.task_entry(cfg["task"]).main_metrics}
 
 
-def _save_actor(state: dict[str, Any], path: Path, record: dict[str, Any]) -> None:
+def _save_actor(state: dict[str, Any], path: Path, record: dict[str, Any],
+                obs_norm: MarlObsNorm | None = None) -> None:
     import torch
 
     path.parent.mkdir(parents=True, exist_ok=True)
+    if obs_norm is not None:  # the statistics first: a kill leaves no actor without its own
+        obs_norm.save(path)
     with atomic_path(path) as tmp:
         torch.save(state, tmp)
     with atomic_path(path.with_suffix(".json")) as tmp:
@@ -317,6 +380,9 @@ class _Control(_Callback):
         self.stopped_by: str | None = None
         self.evaluated_at = -1
         self.diverged_at: int | None = None
+        #: the collection env's observation statistics at the last iteration's end (the
+        #: collector, and its env, are gone once the experiment closes)
+        self.obs_norm: MarlObsNorm | None = None
 
     def __getstate__(self) -> dict[str, Any]:
         # the experiment and the signal handlers are the process's, not the record's
@@ -327,7 +393,8 @@ class _Control(_Callback):
         cfg, run = self.cfg, self.run
         t0 = time.perf_counter()
         state = actor_state_dict(self.experiment)
-        metrics = evaluate_actor(state, cfg)
+        obs_norm = self.obs_norm
+        metrics = evaluate_actor(state, cfg, obs_norm)
         self.last_eval_s = time.perf_counter() - t0
         self.evaluated_at = frames
         steps = frames * cfg["n_agents"]
@@ -344,7 +411,7 @@ class _Control(_Callback):
             self.best = values
             _save_actor(state, run / "checkpoints" / "best.pt",
                         {"metric": next(iter(metrics)), "value": values[0], "metrics": list(metrics),
-                         "values": values, "timesteps": steps, "frames": frames})
+                         "values": values, "timesteps": steps, "frames": frames}, obs_norm)
         print(f"frames {frames} ({time.time() - self.started:.0f} s, evaluated in {self.last_eval_s:.1f} s): "
               + ", ".join(f"{k} {v:.4g}" for k, v in metrics.items()) + (" (best so far)" if best else ""),
               flush=True)
@@ -355,6 +422,9 @@ class _Control(_Callback):
         cfg = self.cfg
         self.longest_iteration = max(self.longest_iteration, time.time() - self.mark)
         frames = int(self.experiment.total_frames)
+        self.obs_norm = observation_statistics(self.experiment)
+        if cfg["normalization"]["observations"] and self.obs_norm is None:
+            raise RuntimeError("the collection env has no observation normaliser, though the run normalises")
         if not actor_is_finite(actor_state_dict(self.experiment)):
             # the update made the actor's weights NaN or inf: every later iteration would collect
             # with NaN actions (which the env refuses) and learn nothing, so the run ends here,
@@ -413,7 +483,7 @@ def train(cfg: dict[str, Any], task: Any, algorithm: Any, model: Any, experiment
               "started_unix": round(started, 1),
               "ended_unix": round(ended, 1), "wall_s": round(ended - started, 1),
               "frames_per_s": round(frames / max(ended - started, 1e-9), 1)}
-    _save_actor(actor_state_dict(experiment), run / "checkpoints" / "latest.pt", record)
+    _save_actor(actor_state_dict(experiment), run / "checkpoints" / "latest.pt", record, control.obs_norm)
     print(f"{frames} frames ({record['timesteps']} agent-steps) in {record['wall_s']:.0f} s, "
           f"{record['frames_per_s']:.0f} frames/s, stopped by {record['stopped_by']}", flush=True)
     return record
@@ -443,6 +513,12 @@ def make_parser() -> Parser:
     t.add_argument("--hp", action="append", metavar="KEY=VALUE",
                    help="a field of the algorithm's, the ExperimentConfig's or the MlpConfig's BenchMARL "
                         "configuration, the value in JSON (repeatable; default: agents.marl's settings)")
+    t.add_argument("--normalize-obs", action=argparse.BooleanOptionalAction, default=True,
+                   help="normalise the observations and the critic's state by running statistics "
+                        "(saved with every actor, applied by the loaded policy; default: on)")
+    t.add_argument("--normalize-reward", action=argparse.BooleanOptionalAction, default=True,
+                   help="scale the rewards to unit return scale, measured on random-action probe "
+                        "episodes before training (default: on)")
     t.set_defaults(command_line=None)
     return p
 

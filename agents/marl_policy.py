@@ -25,6 +25,7 @@ the actions against BenchMARL's own actor, to 1e-6).
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -101,6 +102,59 @@ def build_actor(model: dict[str, Any], in_features: int, out_features: int) -> A
     return torch.nn.Sequential(*layers)
 
 
+@dataclasses.dataclass(frozen=True)
+class MarlObsNorm:
+    """A frozen copy of a run's observation normaliser (TorchRL's running statistics,
+    :class:`mrenvs.integrations.torchrl.RunningObservationNorm`): the actor acts on
+    ``(observation - loc) / scale``, both float32 ``(n_agents, obs_dim)``, computed as the
+    transform computes it (float32, subtract then divide), so the rebuilt actor sees the inputs
+    BenchMARL's actor saw."""
+
+    loc: np.ndarray
+    scale: np.ndarray
+
+    def __call__(self, obs: Any) -> Any:
+        import torch
+
+        return (obs - torch.as_tensor(self.loc)) / torch.as_tensor(self.scale)
+
+    @staticmethod
+    def path_for(checkpoint: Path) -> Path:
+        """Where the statistics of ``checkpoint`` (``best.pt``, ``policy.pt``) are kept."""
+        return Path(checkpoint).with_suffix(".obs_norm.npz")
+
+    def save(self, checkpoint: Path) -> None:
+        """Write the statistics beside ``checkpoint`` (plain arrays, atomically)."""
+        from .checkpoints import atomic_path
+
+        with atomic_path(self.path_for(checkpoint)) as tmp, open(tmp, "wb") as f:
+            np.savez(f, loc=self.loc, scale=self.scale)
+
+    @classmethod
+    def load(cls, checkpoint: Path) -> MarlObsNorm | None:
+        """The statistics saved beside ``checkpoint``; None for a run without normalisation.
+
+        Read as plain arrays (``allow_pickle=False``: a zoo entry is untrusted input);
+        ``ValueError`` naming the file unless ``loc`` and ``scale`` are finite float arrays of
+        one shape ``(n_agents, obs_dim)`` with ``scale > 0``.
+        """
+        path = cls.path_for(checkpoint)
+        if not path.exists():
+            return None
+        try:
+            with np.load(path, allow_pickle=False) as f:
+                loc, scale = np.asarray(f["loc"]), np.asarray(f["scale"])
+        except (KeyError, ValueError, OSError, EOFError) as exc:
+            raise ValueError(f"{path}: not observation-normaliser statistics ({exc})") from None
+        for name, value in (("loc", loc), ("scale", scale)):
+            if value.dtype.kind != "f" or value.ndim != 2 or not np.all(np.isfinite(value)):
+                raise ValueError(f"{path}: {name} must be a finite float array (n_agents, obs_dim), got "
+                                 f"dtype {value.dtype}, shape {value.shape}")
+        if scale.shape != loc.shape or np.any(scale <= 0):
+            raise ValueError(f"{path}: scale must have loc's shape {loc.shape} and be > 0")
+        return cls(loc.astype(np.float32), scale.astype(np.float32))
+
+
 class MarlBatchPolicy:
     """A rebuilt BenchMARL actor acting on batched observations (``act(obs (E, N, obs_dim)) ->
     (E, N, act_dim)`` in [-1, 1]), deterministically as BenchMARL evaluates it (module docs).
@@ -108,10 +162,12 @@ class MarlBatchPolicy:
     ``trained_act_high`` is the physical action bound the actor was trained in: in a task
     configured with another bound the normalised output is rescaled so it commands the same
     physical actions (as :class:`agents.policies.LearnedBatchPolicy` does for SB3 policies).
+    ``obs_norm``: the run's observation statistics, applied before the actor (None: raw
+    observations, a run trained without normalisation).
     """
 
     def __init__(self, net: Any, public: Any, num_envs: int, squash: str = "tanh", name: str = "marl",
-                 trained_act_high: Any = None) -> None:
+                 trained_act_high: Any = None, obs_norm: MarlObsNorm | None = None) -> None:
         if squash not in SQUASHES:
             raise ValueError(f"squash must be one of {SQUASHES}, got {squash!r}")
         self.net, self.squash, self.name = net.eval(), squash, name
@@ -122,6 +178,11 @@ class MarlBatchPolicy:
         if first.shape[1] != public.obs_dim:
             raise ValueError(f"the actor reads {first.shape[1]} observation features, "
                              f"{public.task} has {public.obs_dim}")
+        if obs_norm is not None and obs_norm.loc.shape != (len(public.agents), public.obs_dim):
+            raise ValueError(f"{name}: the observation statistics are for {obs_norm.loc.shape[0]} agents x "
+                             f"{obs_norm.loc.shape[1]} values, {public.task} here has "
+                             f"{len(public.agents)} x {public.obs_dim}")
+        self.obs_norm = obs_norm
         self.rescale = None
         if trained_act_high is not None:
             ratio = np.asarray(trained_act_high, float) / public.act_high
@@ -133,6 +194,8 @@ class MarlBatchPolicy:
 
         # float32, as the TorchRL env delivers its observations to the actor
         x = torch.as_tensor(np.asarray(obs, dtype=np.float32))
+        if self.obs_norm is not None:
+            x = self.obs_norm(x)
         with torch.no_grad():
             loc = self.net(x)[..., :self.act_dim]
             if self.squash == "tanh":  # torchrl's SafeTanhTransform: tanh, clamped off +-1
@@ -143,19 +206,26 @@ class MarlBatchPolicy:
 
 
 def policy_from_state(state: dict[str, Any], cfg: dict[str, Any], public: Any, num_envs: int,
-                      name: str = "marl") -> MarlBatchPolicy:
-    """A :class:`MarlBatchPolicy` from actor weights and an ``agents.marl`` run's ``config.json``."""
+                      name: str = "marl", obs_norm: MarlObsNorm | None = None) -> MarlBatchPolicy:
+    """A :class:`MarlBatchPolicy` from actor weights (and the observation statistics they were
+    trained behind) and an ``agents.marl`` run's ``config.json``."""
     weight = state["0.weight"]
     outputs = state[max(state, key=lambda k: int(k.split(".")[0]))].shape[0]
     net = build_actor(cfg["model"], weight.shape[1], outputs)
     net.load_state_dict(state)
     squash = "tanh" if cfg["algo_kwargs"].get("use_tanh_normal", True) else "none"
-    return MarlBatchPolicy(net, public, num_envs, squash, name, cfg.get("act_high"))
+    return MarlBatchPolicy(net, public, num_envs, squash, name, cfg.get("act_high"), obs_norm)
 
 
 def load_policy(folder: Path, cfg: dict[str, Any], public: Any, num_envs: int, name: str) -> MarlBatchPolicy:
-    """The zoo seed folder's ``policy.pt`` (an ``agents.marl`` run's actor) as a batched policy."""
+    """The zoo seed folder's ``policy.pt`` (an ``agents.marl`` run's actor) as a batched policy,
+    behind the observation statistics of ``policy.obs_norm.npz`` where the run normalised."""
     import torch
 
-    state = torch.load(Path(folder) / "policy.pt", map_location="cpu", weights_only=True)
-    return policy_from_state(state, cfg, public, num_envs, name)
+    path = Path(folder) / "policy.pt"
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    norm = MarlObsNorm.load(path)
+    if norm is None and cfg.get("normalization", {}).get("observations"):
+        missing = MarlObsNorm.path_for(path).name
+        raise ValueError(f"{folder}: the run normalised its observations but {missing} is missing")
+    return policy_from_state(state, cfg, public, num_envs, name, norm)

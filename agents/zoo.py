@@ -7,7 +7,9 @@
 Layout (``zoo/`` at the repository root, or ``$MRENVS_ZOO``)::
 
     zoo/<task>/<method>/seed_<k>/policy.pt            the policy's state_dict (torch.save), no optimizer
-    zoo/<task>/<method>/seed_<k>/policy.obs_norm.npz  VecNormalize statistics (runs with --normalize-obs)
+    zoo/<task>/<method>/seed_<k>/policy.obs_norm.npz  observation statistics (plain arrays, no pickle):
+                                                      SB3 VecNormalize's mean, var, clip, epsilon, or
+                                                      an agents.marl run's loc and scale per agent
     zoo/<task>/<method>/seed_<k>/config.json          train.py's configuration, plus the checkpoint step,
                                                       the training wall-clock and its time segments
     zoo/<task>/<method>/seed_<k>/eval.csv             the run's evaluation curve (train.py's eval.csv)
@@ -193,6 +195,13 @@ def export_marl_run(run: str | Path, root: Path | None = None) -> Path:
         shutil.rmtree(dest)
     dest.mkdir(parents=True)
     shutil.copyfile(ckpt, dest / "policy.pt")  # the actor's weights only (agents.marl_policy)
+    from .marl_policy import MarlObsNorm
+
+    norm = MarlObsNorm.load(ckpt)  # read and checked, not copied blind
+    if norm is not None:
+        norm.save(dest / "policy.pt")
+    elif cfg.get("normalization", {}).get("observations"):
+        raise FileNotFoundError(f"no {MarlObsNorm.path_for(ckpt)} (the run normalised its observations)")
     segments = [[end["started_unix"], end["ended_unix"]]]
     kept = best or end
     record = {**cfg, "zoo": {"checkpoint": ckpt.name, "checkpoint_step": int(kept["timesteps"]),

@@ -38,7 +38,7 @@ except ImportError as exc:  # pragma: no cover - depends on the installed extras
                 f"benchmarl, see the README): {exc}", allow_module_level=True)
 
 from agents import marl, zoo  # noqa: E402
-from agents.marl_policy import actor_state_dict, policy_from_state  # noqa: E402
+from agents.marl_policy import MarlObsNorm, actor_state_dict, policy_from_state  # noqa: E402
 
 TASK = "target_enclosing"
 #: two 600-frame iterations of 6 envs x 100 steps, one pass of two minibatches each
@@ -89,7 +89,7 @@ def test_the_run_folder_has_train_py_files(trained):
 def test_export_into_the_zoo(trained):
     run, root, dest = trained
     assert dest == root / TASK / "mappo_shared" / "seed_3"
-    assert {p.name for p in dest.iterdir()} == {"policy.pt", "config.json", "eval.csv"}
+    assert {p.name for p in dest.iterdir()} == {"policy.pt", "policy.obs_norm.npz", "config.json", "eval.csv"}
     state = torch.load(dest / "policy.pt", map_location="cpu", weights_only=True)
     assert all(isinstance(v, torch.Tensor) for v in state.values())
     assert sorted(state) == ["0.bias", "0.weight", "2.bias", "2.weight", "4.bias", "4.weight"]
@@ -122,7 +122,14 @@ def test_zoo_policy_acts_with_the_best_actor_and_the_benchmark_runs_it(trained, 
     spec = f"zoo:{TASK}/mappo_shared/seed_3"
     loaded = zoo.load_zoo_policy(spec, public, 3)
     cfg = json.loads((run / "config.json").read_text())
-    best = policy_from_state(torch.load(run / "checkpoints" / "best.pt", weights_only=True), cfg, public, 3)
+    saved = MarlObsNorm.load(run / "checkpoints" / "best.pt")
+    best = policy_from_state(torch.load(run / "checkpoints" / "best.pt", weights_only=True), cfg, public, 3,
+                             obs_norm=saved)
+    # the zoo entry carries the statistics the best actor was trained behind, value for value
+    assert cfg["normalization"]["observations"] and loaded.obs_norm is not None
+    np.testing.assert_array_equal(loaded.obs_norm.loc, saved.loc)
+    np.testing.assert_array_equal(loaded.obs_norm.scale, saved.scale)
+    assert loaded.obs_norm.loc.shape == (6, public.obs_dim) and not np.allclose(saved.scale, 1.0)
     obs = sim.reset(seed=[0, 1, 2])
     for _ in range(5):
         a = loaded.act(obs)
@@ -199,6 +206,40 @@ def test_the_rebuilt_actor_acts_as_benchmarls_deterministic_actor(algo, extra, t
         td = env.step(td)["next"]
     if cfg["algo_kwargs"]["use_tanh_normal"]:
         assert np.all(np.abs(mine) < 1)
+
+
+@pytest.mark.parametrize("algo", ["mappo", "masac"])
+def test_the_rebuilt_actor_behind_the_saved_statistics_acts_on_raw_observations_as_benchmarls(algo, tmp_path):
+    """Behind its normaliser, BenchMARL's actor sees ``(observation - loc) / scale``; the rebuilt
+    actor given the raw observations and those statistics, saved to and read back from disk as the
+    zoo keeps them, acts the same (to 1e-6, the rebuilt actor's tolerance), step after step while
+    the statistics move."""
+    from mrenvs.core.parallel import public_info
+    from mrenvs.integrations.torchrl import observation_norm
+
+    torch.set_num_threads(1)
+    cfg, exp = _tiny_experiment(tmp_path, algo)
+    assert cfg["normalization"]["observations"] and cfg["normalization"]["reward_scale"] > 0
+    env, actor = exp.test_env, exp.algorithm.get_policy_for_loss("agents")
+    base = env.base_env
+    public = public_info(base.sim.task)
+    state = actor_state_dict(exp)
+    td = env.reset()
+    for step in range(15):
+        raw = base.sim.observe()  # what the env delivered before the transform
+        loc, scale = observation_norm(env).loc_scale()[("agents", "observation")]
+        MarlObsNorm(loc, scale).save(tmp_path / "policy.pt")
+        stats = MarlObsNorm.load(tmp_path / "policy.pt")
+        seen = td["agents", "observation"].numpy()
+        np.testing.assert_array_equal(stats(torch.as_tensor(raw)).numpy(), seen)
+        with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
+            td = actor(td)
+        mine = policy_from_state(state, cfg, public, base.num_envs, obs_norm=stats).act(raw)
+        np.testing.assert_allclose(mine, td["agents", "action"].numpy(), rtol=0, atol=1e-6)
+        if step == 0:  # without the statistics the actor acts otherwise
+            plain = policy_from_state(state, cfg, public, base.num_envs).act(raw)
+            assert np.abs(plain - mine).max() > 1e-3
+        td = env.step(td)["next"]
 
 
 def test_bad_flags_end_with_one_line_before_anything_is_written(tmp_path, capsys):

@@ -31,8 +31,8 @@ MAX_TRAINING_ROWS = 2**20
 TRAINING_SEED_HIGH = 2**32 - MAX_TRAINING_ROWS
 
 #: streams of one run: the environments it trains on, the expert episodes behaviour cloning
-#: fits to (train.py --bc-episodes)
-ENVS, BEHAVIOUR_CLONING = 0, 1
+#: fits to (train.py --bc-episodes), the probe episodes that size a reward scale (agents.marl)
+ENVS, BEHAVIOUR_CLONING, REWARD_PROBE = 0, 1, 2
 
 
 def training_seed(seed: int, stream: int = ENVS) -> int:
@@ -54,5 +54,5 @@ def is_training_seed(seed: int) -> bool:
     return TRAINING_SEED_LOW <= int(seed) < TRAINING_SEED_HIGH + MAX_TRAINING_ROWS
 
 
-__all__ = ["BEHAVIOUR_CLONING", "ENVS", "MAX_TRAINING_ROWS", "TRAINING_KEY", "TRAINING_SEED_HIGH",
-           "TRAINING_SEED_LOW", "is_training_seed", "training_seed"]
+__all__ = ["BEHAVIOUR_CLONING", "ENVS", "MAX_TRAINING_ROWS", "REWARD_PROBE", "TRAINING_KEY",
+           "TRAINING_SEED_HIGH", "TRAINING_SEED_LOW", "is_training_seed", "training_seed"]

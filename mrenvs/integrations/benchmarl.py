@@ -49,7 +49,8 @@ except ImportError as exc:  # BenchMARL goes in without its dependencies, after 
                       f"pip install --no-deps \"benchmarl>=1.5,<1.6\" (see the README): {exc}") from exc
 
 from ..catalog import TASKS, task_module
-from .torchrl import MultiRobotEnv
+from ..core.seeding import training_seed
+from .torchrl import MultiRobotEnv, normalization_transforms
 
 #: the environment name of the tasks in BenchMARL (``mrenvs/<task>``)
 ENV_NAME = "mrenvs"
@@ -83,11 +84,25 @@ def _native(env: EnvBase) -> MultiRobotEnv:
 
 
 class MrenvsClass(TaskClass):
-    """The BenchMARL task class of an mrenvs task (``name`` is the :class:`MrenvsTask` member's)."""
+    """The BenchMARL task class of an mrenvs task (``name`` is the :class:`MrenvsTask` member's).
+
+    Normalisation (:func:`mrenvs.integrations.torchrl.normalization_transforms`, BenchMARL's
+    ``get_env_transforms``): ``normalize_observations`` (default on) puts a running observation
+    normaliser in front of the actor and critic; ``reward_scale`` (default ``None``: none)
+    multiplies the rewards by a constant. Both are attributes, set before the experiment is
+    built. A trained actor acts on the statistics of its training env's normaliser
+    (``agents.marl`` saves them with it).
+
+    Seeding: an experiment with seed ``s`` builds its envs with the training seed of ``s``
+    (:func:`mrenvs.core.seeding.training_seed`), so no training episode starts where a benchmark
+    or evaluation episode (small seeds) does.
+    """
 
     def __init__(self, name: str, config: dict[str, Any] | None) -> None:
         super().__init__(name, config)
         self.task = name.lower()
+        self.normalize_observations = True
+        self.reward_scale: float | None = None
         # a typo in a task file fails here, naming the key, not deep inside an experiment
         task_module(self.task).Task.Config.from_kwargs(**self.config)
 
@@ -96,7 +111,12 @@ class MrenvsClass(TaskClass):
         if not continuous_actions:
             raise ValueError(f"mrenvs/{self.task} has continuous actions only")
         config = copy.deepcopy(self.config)
-        return lambda: MultiRobotEnv(self.task, num_envs=num_envs, seed=seed, device=device, **config)
+        env_seed = None if seed is None else training_seed(seed)
+        return lambda: MultiRobotEnv(self.task, num_envs=num_envs, seed=env_seed, device=device, **config)
+
+    def get_env_transforms(self, env: EnvBase) -> list[Any]:
+        return normalization_transforms(self.group_map(env), observations=self.normalize_observations,
+                                        reward_scale=self.reward_scale)
 
     def supports_continuous_actions(self) -> bool:
         return True

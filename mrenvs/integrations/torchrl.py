@@ -38,6 +38,12 @@ without a seed each row draws fresh entropy. Partial resets (``"_reset"`` masks,
 autoreset in ``rollout`` and the collectors) restart the masked rows only, continuing their
 generators as the single env's ``reset()`` without a seed does.
 
+Normalisation: :func:`normalized` (or :func:`normalization_transforms`, for BenchMARL's task
+transforms) puts TorchRL's own transforms in front of the learner: a running observation
+normaliser (:class:`RunningObservationNorm`, TorchRL's ``VecNormV2``) and a ``RewardScaling`` by
+a constant factor. A trained policy acts on ``(observation - loc) / scale`` with the statistics
+of :meth:`RunningObservationNorm.loc_scale` at the time its weights were taken.
+
 :func:`make_env` is the other route: TorchRL's own ``PettingZooWrapper`` over the parallel env
 (one env per instance, a Python loop per agent).
 """
@@ -54,7 +60,8 @@ try:
     import torch
     from tensordict import TensorDict, TensorDictBase
     from torchrl.data import Bounded, Categorical, Composite, Unbounded
-    from torchrl.envs import EnvBase
+    from torchrl.envs import EnvBase, TransformedEnv
+    from torchrl.envs.transforms import Compose, RewardScaling, VecNormV2
     from torchrl.envs.utils import MarlGroupMapType, check_marl_grouping
 except ImportError as exc:  # torch is optional for mrenvs
     raise ImportError(f"mrenvs.integrations.torchrl needs torchrl and tensordict, the marl extra "
@@ -262,6 +269,98 @@ class MultiRobotEnv(EnvBase):
                 f"group_map={self.group_map}, device={self.device})")
 
 
+class RunningObservationNorm(VecNormV2):
+    """TorchRL's ``VecNormV2`` over the agents' observations, with SB3 ``VecNormalize``'s
+    memory: every frame weighs the same (``decay=1``), the batch (the envs) pooled into one
+    update per step (``reduce_batch_dims``), so the statistics are per agent and per
+    observation value, ``(n_agents, obs_dim)``.
+
+    ``VecNormV2`` keeps the running mean of ``x`` and of ``x**2`` and takes their difference as
+    the variance; for an observation value that is constant (or nearly) that difference can
+    round below zero in float32, and its square root is NaN. Here it is clamped at zero first,
+    so such a value is centred and divided by ``eps``, as for an exactly constant one.
+    :meth:`loc_scale` is the normalisation ``(x - loc) / scale`` applied at that moment.
+    """
+
+    def __init__(self, in_keys: Sequence[Any], eps: float = 1e-4) -> None:
+        super().__init__(in_keys=list(in_keys), decay=1.0, eps=eps, reduce_batch_dims=True)
+
+    def _get_loc_scale(self, loc_only: bool = False) -> tuple:
+        loc = self._loc  # decay 1: no bias correction
+        if loc_only:
+            return loc, None
+        var = (self._var - loc.pow(2)).apply(lambda v: v.clamp_min(0.0))
+        return loc, var.sqrt().apply(lambda v: v.clamp_min(self.eps))
+
+    def _norm(self, data: TensorDictBase, loc: Any, var: Any, count: Any) -> TensorDictBase:
+        loc, scale = self._get_loc_scale()
+        if self.missing_tolerance:
+            keys = list(data.keys(True, True))
+            loc, scale = loc.select(*keys), scale.select(*keys)
+            if loc.is_empty():
+                return data
+        return (data - loc) / scale
+
+    def loc_scale(self) -> dict[Any, tuple[np.ndarray, np.ndarray]]:
+        """``{observation key: (loc, scale)}`` as float32 arrays ``(n_agents, obs_dim)``; a
+        ``RuntimeError`` before the first reset (no statistics yet)."""
+        if not bool(self.initialized):
+            raise RuntimeError("the observation statistics are empty: the env has not been reset yet")
+        loc, scale = self._get_loc_scale()
+        def array(td: TensorDictBase, key: Any) -> np.ndarray:
+            return td.get(key).detach().cpu().numpy().copy()
+
+        return {key: (array(loc, key), array(scale, key)) for key in self.in_keys}
+
+
+def normalization_transforms(group_map: Mapping[str, Sequence[str]], *, observations: bool = True,
+                             reward_scale: float | None = None) -> list[Any]:
+    """TorchRL transforms that normalise a :class:`MultiRobotEnv`'s learning signals.
+
+    ``observations``: a :class:`RunningObservationNorm` over every group's ``(g, "observation")``
+    and the global ``"state"`` (a centralised critic's input; running mean and variance,
+    updated on every reset and step it sees). ``reward_scale``:
+    a ``RewardScaling`` multiplying every group's ``(g, "reward")`` by that positive factor, with
+    no shift (adding a constant to every step would change what ending an episode early is
+    worth); ``None`` leaves the rewards as they are. ``ValueError`` for a scale that is not a
+    finite number > 0.
+    """
+    out: list[Any] = []
+    if observations:
+        out.append(RunningObservationNorm([*((g, "observation") for g in group_map), "state"]))
+    if reward_scale is not None:
+        if isinstance(reward_scale, bool) or not isinstance(reward_scale, (int, float, np.floating)) \
+                or not np.isfinite(reward_scale) or reward_scale <= 0:
+            raise ValueError(f"reward_scale must be a finite number > 0, got {reward_scale!r}")
+        out.append(RewardScaling(loc=0.0, scale=float(reward_scale),
+                                 in_keys=[(g, "reward") for g in group_map]))
+    return out
+
+
+def normalized(env: MultiRobotEnv, *, observations: bool = True, reward_scale: float | None = None) -> Any:
+    """``env`` as a ``TransformedEnv`` behind :func:`normalization_transforms`::
+
+        >>> env = normalized(MultiRobotEnv("manipulator_consensus", num_envs=16, seed=0), reward_scale=0.01)
+        >>> td = env.rollout(50)   # observations centred and scaled by their running statistics
+        >>> stats = observation_norm(env).loc_scale()   # what a trained policy needs to act
+    """
+    return TransformedEnv(env, Compose(*normalization_transforms(
+        env.group_map, observations=observations, reward_scale=reward_scale)))
+
+
+def observation_norm(env: Any) -> RunningObservationNorm | None:
+    """The :class:`RunningObservationNorm` among ``env``'s transforms (through nested
+    ``TransformedEnv`` wrappers and ``Compose``), or ``None``."""
+    while env is not None:
+        transform = getattr(env, "transform", None)
+        if transform is not None:
+            for module in transform.modules():
+                if isinstance(module, RunningObservationNorm):
+                    return module
+        env = getattr(env, "base_env", None)
+    return None
+
+
 def make_env(name: str, **kwargs: Any):
     """The PettingZoo-wrapper route: TorchRL's ``PettingZooWrapper`` over ``mrenvs.parallel_env``.
 
@@ -276,4 +375,5 @@ def make_env(name: str, **kwargs: Any):
     return PettingZooWrapper(parallel, use_mask=False)
 
 
-__all__ = ["AGENTS_GROUP", "MultiRobotEnv", "agent_kind", "default_group_map", "make_env"]
+__all__ = ["AGENTS_GROUP", "MultiRobotEnv", "RunningObservationNorm", "agent_kind", "default_group_map",
+           "make_env", "normalization_transforms", "normalized", "observation_norm"]
