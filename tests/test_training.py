@@ -217,3 +217,93 @@ def test_tables_state_the_distance_to_the_expert(tmp_path):
     assert "radius_error_max vs expert" in text
     assert f"{mean['zero'] / mean['expert']:.3g}x" in zero_line
     assert benchmark.versus_expert(0.25, 0.0) == "+0.25" and benchmark.versus_expert(np.nan, 1) == "n/a"
+
+
+#: the benchmark's episode seeds (episode k: seed k; docs/RESULTS.md uses 20, here a margin) and
+#: train.py's evaluation seeds (1000 + k)
+BENCHMARK_SEEDS = [*range(100), *range(1000, 1004)]
+
+
+def benchmark_starts(task: str, config: dict, seeds: list[int] = BENCHMARK_SEEDS) -> set[bytes]:
+    """The global state at the start of every benchmark and evaluation episode of ``task``."""
+    import mrenvs
+    from mrenvs.core.sim import BatchedSim
+
+    task_cls = mrenvs.task_module(task).Task
+    sim = BatchedSim(task_cls, task_cls.Config.from_kwargs(**config), num_envs=len(seeds))
+    sim.reset(seed=seeds, observe=False)
+    return {row.tobytes() for row in sim.state()}
+
+
+def training_starts(venv: BatchedVecEnv, episodes: int = 2) -> list[bytes]:
+    """The global state at the start of the first ``episodes`` episodes of every training env
+    (the later ones as the env's own generator continues, as an autoreset draws them)."""
+    venv.reset()
+    starts = [row.tobytes() for row in venv.sim.state()]
+    for _ in range(episodes - 1):
+        venv.sim.reset(observe=False)
+        starts += [row.tobytes() for row in venv.sim.state()]
+    return starts
+
+
+@pytest.mark.parametrize("task", ["target_enclosing", "leader_following", "manipulator_consensus",
+                                  "delayed_sync", "dislodging"])
+def test_no_training_start_is_a_benchmark_start(task):
+    """Training seeds 0-4, every env of train.py's batch (its default size), the first two
+    episodes each, and behaviour cloning's expert episodes: none starts in a state a benchmark or
+    evaluation episode starts in. SB3's own seeding (env e: seed + e x rows per env), which train.py
+    replaces, starts the first episodes exactly on benchmark episodes: the comparison sees it."""
+    from mrenvs.core.seeding import BEHAVIOUR_CLONING, training_seed
+
+    for seed in range(5):
+        cfg = train.build_config(train.parse_args(["--task", task, "--seed", str(seed)]))
+        wanted = benchmark_starts(task, cfg["env"])
+        assert len(wanted) == len(BENCHMARK_SEEDS)  # random starts: one per seed
+        venv = train.make_vec_env(cfg)
+        venv.seed(seed)  # what SB3 does with the model's seed
+        sb3_own = training_starts(venv, episodes=1)
+        assert set(sb3_own) & wanted, "SB3's seeding should replay benchmark starts"
+        train.seed_training_envs(venv, seed)  # what train.py does next
+        mine = training_starts(venv)
+        venv.seed(training_seed(seed, BEHAVIOUR_CLONING))
+        mine += training_starts(venv, episodes=1)
+        assert len(set(mine)) == len(mine) == 3 * cfg["num_envs"]
+        assert not set(mine) & wanted, (task, seed)
+
+
+def test_a_training_run_seeds_its_envs_from_the_training_stream(tmp_path, monkeypatch):
+    """train.py's envs are seeded after SB3 seeded them with the model's seed, before the first
+    rollout; the model's own random state keeps the run's seed."""
+    from mrenvs.core.seeding import TRAINING_SEED_LOW, training_seed
+
+    seen = []
+    real = BatchedVecEnv.reset
+
+    def reset(self):
+        seen.append(list(self._seeds))
+        return real(self)
+
+    monkeypatch.setattr(BatchedVecEnv, "reset", reset)
+    run = tmp_path / "run"
+    model = train.train(train.build_config(train.parse_args(FAST + ["--seed", "3", "--timesteps", "600"])), run)
+    first = seen[0]
+    assert first[0] == training_seed(3) >= TRAINING_SEED_LOW
+    assert first == [training_seed(3) + r for r in range(len(first))]
+    assert model.seed == 3
+    cfg = json.loads((run / "config.json").read_text())
+    assert cfg["normalize_obs"] and cfg["normalize_reward"]
+
+
+def test_the_normalisation_flags_and_task_defaults():
+    args = ["--task", "target_enclosing"]
+    cfg = train.build_config(train.parse_args(args))
+    assert (cfg["normalize_obs"], cfg["normalize_reward"]) == (True, True)
+    cfg = train.build_config(train.parse_args(args + ["--no-normalize-obs", "--no-normalize-reward"]))
+    assert (cfg["normalize_obs"], cfg["normalize_reward"]) == (False, False)
+    venv = train.make_vec_env(cfg)
+    assert train.normalized_env(venv, cfg) is venv
+    cfg = train.build_config(train.parse_args(args + ["--no-normalize-obs"]))
+    wrapped = train.normalized_env(train.make_vec_env(cfg), cfg)
+    assert (wrapped.norm_obs, wrapped.norm_reward, wrapped.gamma) == (False, True, 0.99)
+    with pytest.raises(SystemExit):
+        train.parse_args(args + ["--backend", "rllib", "--normalize-obs"])

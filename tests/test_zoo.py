@@ -208,3 +208,90 @@ def test_a_learned_policy_runs_at_the_control_period_it_was_trained_at():
     learned = evaluate("delayed_sync", spec, [0], config=config)
     expert = evaluate("delayed_sync", "expert", [0], config=config)
     assert learned.times[1] == pytest.approx(10 * expert.times[1])
+
+
+def test_a_normalised_policy_saved_to_the_zoo_and_reloaded_acts_identically(tmp_path, monkeypatch):
+    """A run behind VecNormalize (train.py's default) exports its observation statistics with its
+    weights; the zoo policy holds them value for value and acts as the checkpoint acts on
+    VecNormalize's normalised observations, and the benchmark, the stress suite and the viewer
+    load it with them (all through agents.benchmark.make_batch_policy)."""
+    from stable_baselines3 import PPO
+
+    from agents import stress
+    from agents.benchmark import make_batch_policy
+    from agents.policies import ObsNormalizer, read_run
+    from agents.train import main as train_main
+    from mrenvs.core.parallel import public_info
+    from mrenvs.core.sim import BatchedSim
+    from mrenvs.play import Viewer
+
+    torch.set_num_threads(1)
+    run = tmp_path / "runs" / "te_s2"
+    train_main(["--task", "target_enclosing", "--timesteps", "512", "--num-envs", "2", "--seed", "2",
+                "--hp", "n_steps=32", "--hp", "batch_size=64", "--env", "max_cycles=40",
+                "--eval-every", "384", "--eval-episodes", "1", "--checkpoint-every", "384", "--out", str(run)])
+    root = tmp_path / "zoo"
+    dest = zoo.export_run(run, root)
+    assert (dest / "policy.obs_norm.npz").is_file() and zoo.read_config(dest)["normalize_obs"]
+    _, ckpt = read_run(run)
+    saved = ObsNormalizer.load(ckpt)
+    assert saved is not None and not np.allclose(saved.mean, 0) and not np.allclose(saved.var, 1)
+    monkeypatch.setenv("MRENVS_ZOO", str(root))
+    spec = "zoo:target_enclosing/ppo_shared/seed_2"
+    task_cls = mrenvs.task_module("target_enclosing").Task
+    sim = BatchedSim(task_cls, task_cls.Config.from_kwargs(max_cycles=40), num_envs=3)
+    public = public_info(sim.task)
+    loaded = make_batch_policy(spec, public, 3, seed=0)
+    np.testing.assert_array_equal(loaded.obs_norm.mean, saved.mean)
+    np.testing.assert_array_equal(loaded.obs_norm.var, saved.var)
+    assert (loaded.obs_norm.clip, loaded.obs_norm.epsilon) == (saved.clip, saved.epsilon)
+    model = PPO.load(ckpt, device="cpu")
+    obs = sim.reset(seed=[0, 1, 2])
+    for _ in range(10):
+        rows = obs.reshape(-1, obs.shape[-1])
+        # VecNormalize's own normalisation of the rows, then the checkpoint's deterministic action
+        z = np.clip((rows - saved.mean) / np.sqrt(saved.var + saved.epsilon), -saved.clip, saved.clip)
+        expected, _ = model.predict(z.astype(np.float32), deterministic=True)
+        a = loaded.act(obs)
+        np.testing.assert_array_equal(a.reshape(rows.shape[0], -1), expected.astype(np.float64))
+        obs, *_ = sim.step(a)
+    assert stress.make_batch_policy is make_batch_policy
+    viewer = Viewer("target_enclosing", policy=spec, max_cycles=40)
+    assert viewer.policy.obs_norm is not None
+    np.testing.assert_array_equal(viewer.policy.obs_norm.mean, saved.mean)
+
+
+def test_normaliser_files_are_plain_checked_arrays(tmp_path):
+    """The statistics beside a zoo policy are read without pickle and checked: an object array,
+    a non-finite or negative variance, a missing field or the wrong width is refused, naming the
+    file."""
+    from agents.marl_policy import MarlObsNorm
+    from agents.policies import ObsNormalizer
+
+    ckpt = tmp_path / "policy.pt"
+    path = ObsNormalizer.path_for(ckpt)
+    good = {"mean": np.zeros(3), "var": np.ones(3), "clip": np.float64(10.0), "epsilon": np.float64(1e-8)}
+    np.savez(path, **good)
+    assert ObsNormalizer.load(ckpt).check_width(3, "x") is not None
+    with pytest.raises(ValueError, match="policy reads 4"):
+        ObsNormalizer.load(ckpt).check_width(4, "x")
+    bad = [{**good, "mean": np.array([object(), 1, 2], dtype=object)}, {**good, "var": np.array([1, -1, 1.0])},
+           {**good, "var": np.array([1, np.nan, 1])}, {k: v for k, v in good.items() if k != "clip"},
+           {**good, "var": np.ones(2)}, {**good, "clip": np.float64(0)}]
+    for fields in bad:
+        np.savez(path, **fields)
+        with pytest.raises(ValueError, match="policy.obs_norm.npz"):
+            ObsNormalizer.load(ckpt)
+    path.write_bytes(b"\x80\x04not a zip file")
+    with pytest.raises(ValueError, match="policy.obs_norm.npz"):
+        ObsNormalizer.load(ckpt)
+    np.savez(path, loc=np.zeros((2, 3), np.float32), scale=np.ones((2, 3), np.float32))
+    norm = MarlObsNorm.load(ckpt)
+    assert norm.loc.shape == (2, 3) and norm.scale.dtype == np.float32
+    for fields in [{"loc": np.zeros((2, 3)), "scale": np.zeros((2, 3))},
+                   {"loc": np.zeros((2, 3)), "scale": np.ones(3)},
+                   {"loc": np.array([[object()]], dtype=object), "scale": np.ones((1, 1))},
+                   {"loc": np.zeros((2, 3))}]:
+        np.savez(path, **fields)
+        with pytest.raises(ValueError, match="policy.obs_norm.npz"):
+            MarlObsNorm.load(ckpt)
