@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 import mrenvs
+from mrenvs.core.seeding import training_seed
 
 
 def agent_group(agent: str) -> str:
@@ -84,7 +85,8 @@ def build_config(cfg: dict[str, Any]):
         .training(lr=kw.get("learning_rate", 3e-4), gamma=kw.get("gamma", 0.99),
                   train_batch_size_per_learner=kw.get("train_batch_size", 2000),
                   minibatch_size=kw.get("minibatch_size", 500), num_epochs=kw.get("num_epochs", 5))
-        .debugging(seed=cfg["seed"])
+        # the envs' episodes from the run's training stream, not the benchmark's small seeds
+        .debugging(seed=training_seed(cfg["seed"]))
     )
 
 

@@ -359,3 +359,79 @@ def test_the_hydra_command_line_runs_a_task(tmp_path):
                           env=dict(os.environ, PYTHONPATH=path), capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     assert list(tmp_path.rglob("eval_agents_reward_episode_reward_mean.csv"))
+
+
+# ---- normalisation and seeding of the learning path ---------------------------------------
+
+#: the benchmark's episode seeds (with a margin) and the training-time evaluation seeds
+BENCHMARK_SEEDS = [*range(100), *range(1000, 1004)]
+
+
+def _starts(env: MultiRobotEnv, td=None) -> list[bytes]:
+    return [row.tobytes() for row in env.sim.state()]
+
+
+@pytest.mark.parametrize("name", mrenvs.TASKS)
+def test_no_benchmarl_training_start_is_a_benchmark_start(name):
+    """A BenchMARL experiment with seed 0-4 builds its envs (60 on-policy, agents.marl's batch,
+    which covers the 20 off-policy ones) through the task's ``get_env_fun``: no first or second
+    episode of any of them starts in a state a benchmark or evaluation episode starts in, nor do
+    agents.marl's reward-probe episodes. The unmapped seed (row i: seed + i) would."""
+    from agents import marl
+    from mrenvs.core.seeding import REWARD_PROBE, training_seed
+
+    integration = _benchmarl()
+    task = integration.MrenvsTask[name.upper()].get_from_yaml()
+    bench = MultiRobotEnv(name, num_envs=len(BENCHMARK_SEEDS), **task.config)
+    bench.sim.reset(seed=BENCHMARK_SEEDS, observe=False)
+    wanted = set(_starts(bench))
+    assert len(wanted) == len(BENCHMARK_SEEDS)
+    for seed in range(5):
+        env = task.get_env_fun(num_envs=60, continuous_actions=True, seed=seed, device="cpu")()
+        env.reset()
+        mine = _starts(env)
+        env.sim.reset(observe=False)  # the next episode of every row, its generator continued
+        mine += _starts(env)
+        probe = MultiRobotEnv(name, num_envs=marl.PROBE_ENVS, seed=training_seed(seed, REWARD_PROBE),
+                              **task.config)
+        probe.reset()
+        mine += _starts(probe)
+        assert len(set(mine)) == len(mine) and not set(mine) & wanted, (name, seed)
+        unmapped = MultiRobotEnv(name, num_envs=60, seed=seed, **task.config)
+        unmapped.reset()
+        assert set(_starts(unmapped)) & wanted
+
+
+def test_the_normalised_env_centres_and_scales_every_task():
+    """``normalized``: the running statistics bring every task's observations and state to
+    O(1) (the raw ones reach ~1e3-1e4), with no NaN even for constant values (whose float32
+    variance rounds below zero); the reward scale multiplies, never shifts; bad scales are refused."""
+    from mrenvs.integrations.torchrl import normalized, observation_norm
+
+    def policy(td):  # the same actions in both rollouts
+        shape = td["agents", "observation"].shape[:-1] + (act_dim,)
+        return td.set(("agents", "action"), torch.full(shape, 0.3))
+
+    for name in mrenvs.TASKS:
+        raw_env = MultiRobotEnv(name, num_envs=4, seed=0)
+        act_dim = raw_env.full_action_spec["agents", "action"].shape[-1]
+        raw = raw_env.rollout(25, policy, break_when_any_done=False)
+        env = normalized(MultiRobotEnv(name, num_envs=4, seed=0), reward_scale=0.5)
+        td = env.rollout(25, policy, break_when_any_done=False)
+        obs = td["next", "agents", "observation"]
+        assert torch.isfinite(obs).all() and torch.isfinite(td["next", "state"]).all(), name
+        assert obs[:, -1].abs().max() < 50, name
+        np.testing.assert_allclose(td["next", "agents", "reward"].numpy(),
+                                   0.5 * raw["next", "agents", "reward"].numpy(), rtol=1e-6)
+        loc, scale = observation_norm(env).loc_scale()[("agents", "observation")]
+        assert loc.shape == scale.shape == (raw_env.n_agents, raw_env.sim.task.obs_low.shape[0])
+        assert np.all(scale > 0) and np.all(np.isfinite(loc))
+        # the last step's observation is exactly (raw - loc) / scale with the statistics after it
+        last = raw["next", "agents", "observation"][:, -1]
+        np.testing.assert_array_equal(((last - torch.as_tensor(loc)) / torch.as_tensor(scale)).numpy(),
+                                      obs[:, -1].numpy())
+    from mrenvs.integrations.torchrl import normalization_transforms
+
+    for bad in (0.0, -1.0, float("nan"), True, "1"):
+        with pytest.raises(ValueError, match="reward_scale"):
+            normalization_transforms({"agents": ["a"]}, reward_scale=bad)

@@ -285,7 +285,8 @@ def test_a_training_run_seeds_its_envs_from_the_training_stream(tmp_path, monkey
 
     monkeypatch.setattr(BatchedVecEnv, "reset", reset)
     run = tmp_path / "run"
-    model = train.train(train.build_config(train.parse_args(FAST + ["--seed", "3", "--timesteps", "600"])), run)
+    cfg = train.build_config(train.parse_args(FAST + ["--seed", "3", "--timesteps", "600"]))
+    model = train.train(cfg, run)
     first = seen[0]
     assert first[0] == training_seed(3) >= TRAINING_SEED_LOW
     assert first == [training_seed(3) + r for r in range(len(first))]
@@ -307,3 +308,20 @@ def test_the_normalisation_flags_and_task_defaults():
     assert (wrapped.norm_obs, wrapped.norm_reward, wrapped.gamma) == (False, True, 0.99)
     with pytest.raises(SystemExit):
         train.parse_args(args + ["--backend", "rllib", "--normalize-obs"])
+
+
+def test_every_rl_zoo3_id_trains_behind_vecnormalize():
+    """The rl-zoo3 hyperparameters of every Gymnasium id, the residual ones included, normalise
+    observations and rewards, as train.py does by default."""
+    yaml = pytest.importorskip("yaml")
+    from pathlib import Path
+
+    import mrenvs.rl_zoo3 as conf
+
+    folder = Path(conf.__file__).parent
+    for name in ("ppo.yml", "sac.yml"):
+        entries = yaml.safe_load((folder / name).read_text())
+        ids = [k for k in entries if not k.startswith("_")]
+        assert any("Residual" in k for k in ids)
+        for key in ids:
+            assert entries[key].get("normalize") == "dict(norm_obs=True, norm_reward=True)", (name, key)

@@ -229,7 +229,8 @@ def test_a_normalised_policy_saved_to_the_zoo_and_reloaded_acts_identically(tmp_
     run = tmp_path / "runs" / "te_s2"
     train_main(["--task", "target_enclosing", "--timesteps", "512", "--num-envs", "2", "--seed", "2",
                 "--hp", "n_steps=32", "--hp", "batch_size=64", "--env", "max_cycles=40",
-                "--eval-every", "384", "--eval-episodes", "1", "--checkpoint-every", "384", "--out", str(run)])
+                "--eval-every", "384", "--eval-episodes", "1", "--checkpoint-every", "384",
+                "--out", str(run)])
     root = tmp_path / "zoo"
     dest = zoo.export_run(run, root)
     assert (dest / "policy.obs_norm.npz").is_file() and zoo.read_config(dest)["normalize_obs"]
@@ -275,7 +276,8 @@ def test_normaliser_files_are_plain_checked_arrays(tmp_path):
     assert ObsNormalizer.load(ckpt).check_width(3, "x") is not None
     with pytest.raises(ValueError, match="policy reads 4"):
         ObsNormalizer.load(ckpt).check_width(4, "x")
-    bad = [{**good, "mean": np.array([object(), 1, 2], dtype=object)}, {**good, "var": np.array([1, -1, 1.0])},
+    bad = [{**good, "mean": np.array([object(), 1, 2], dtype=object)},
+           {**good, "var": np.array([1, -1, 1.0])},
            {**good, "var": np.array([1, np.nan, 1])}, {k: v for k, v in good.items() if k != "clip"},
            {**good, "var": np.ones(2)}, {**good, "clip": np.float64(0)}]
     for fields in bad:

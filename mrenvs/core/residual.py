@@ -32,6 +32,14 @@ counts as 0):
 The expert is queried once per step, on the observation it is appended to, and reset with
 its env (the vector forms: the rows that reset), exactly as a loop that runs the expert
 would; infos, episode ends, autoreset and ``max_episode_steps`` are those of the plain faces.
+
+Normalisation: the face's observation is the task's own (seconds, metres, velocities up to
+~1e4, bounded by the task's observation bounds) beside a proposal already in ``[-1, 1]``, and
+its reward is the task's. A learner normalises both as it does for the plain faces: the
+rl-zoo3 hyperparameters of every residual id (``mrenvs.rl_zoo3``) train behind SB3's
+``VecNormalize`` (observations and rewards), as ``train.py``'s residual mode does by default;
+the statistics travel with the trained policy, not with the env, so the face itself stays
+stationary and its zero correction stays the expert bit for bit.
 """
 
 from __future__ import annotations

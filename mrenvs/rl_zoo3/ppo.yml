@@ -13,7 +13,9 @@
 #   expert, so it explores with small noise (log_std_init = -2, train.py's residual mode);
 # * tasks whose normalised torques span large limits explore with smaller noise, as the per-task
 #   overrides of agents/hyperparams.toml (manipulator_consensus -4, delayed_sync -3, dislodging -2);
-# * dislodging's pursuer from scratch learns behind observation normalisation (VecNormalize).
+# * every id (the residual ones included) trains behind VecNormalize, observations and rewards,
+#   as train.py does by default: raw observations mix seconds, metres and velocities up to ~1e4,
+#   and returns span orders of magnitude between tasks (dislodging's pursuer learns only so).
 # n_timesteps is the budget of a real run; -n overrides it.
 
 _ppo: &ppo
@@ -28,6 +30,7 @@ _ppo: &ppo
   gae_lambda: 0.95
   clip_range: 0.2
   ent_coef: 0.0
+  normalize: "dict(norm_obs=True, norm_reward=True)"
   policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-0.5)"
 
 _ppo_residual: &ppo_residual
@@ -44,7 +47,6 @@ _ppo_delayed_sync: &ppo_delayed_sync
 
 _ppo_pursuer: &ppo_pursuer
   <<: *ppo
-  normalize: "dict(norm_obs=True, norm_reward=False)"
   policy_kwargs: "dict(net_arch=[64, 64], log_std_init=-2.0)"
 
 mrenvs/TargetEnclosing-v0: *ppo

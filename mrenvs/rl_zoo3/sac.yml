@@ -6,7 +6,8 @@
 #
 # The values are train.py's SAC defaults (agents/hyperparams.toml): [64, 64] networks, a 200k
 # replay buffer, batches of 256, 2000 warm-up steps, tau 0.01. They are a starting point, not a
-# sweep's result; n_timesteps is the budget of a real run (-n overrides it).
+# sweep's result; n_timesteps is the budget of a real run (-n overrides it). Every id (the residual
+# ones included) trains behind VecNormalize, observations and rewards, as train.py does by default.
 
 _sac: &sac
   policy: MlpPolicy
@@ -19,6 +20,7 @@ _sac: &sac
   tau: 0.01
   train_freq: 1
   gradient_steps: 1
+  normalize: "dict(norm_obs=True, norm_reward=True)"
   policy_kwargs: "dict(net_arch=[64, 64])"
 
 mrenvs/TargetEnclosing-v0: *sac
