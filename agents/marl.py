@@ -16,6 +16,20 @@ or inf (an update diverged; BenchMARL's MAPPO does this at times, its issue #144
 iteration's end: ``stopped_by`` "diverged" and ``diverged_at_frames`` in ``latest.json``, the
 best actor from before kept. Torch runs with one thread.
 
+Normalisation (on by default; ``--no-normalize-obs``, ``--no-normalize-reward``): the task's
+BenchMARL transforms (:func:`mrenvs.integrations.torchrl.normalization_transforms`) normalise the
+agents' observations and the critic's ``state`` by running mean and variance
+(:class:`~mrenvs.integrations.torchrl.RunningObservationNorm`, per agent and value, every frame
+weighing the same as in SB3's ``VecNormalize``), and multiply the rewards by one factor, 1 / the
+standard deviation of the discounted return measured on random-action probe episodes before
+training (:func:`probe_reward_scale`; a factor, never a shift, so ending an episode early is worth
+what it was). The actor's observation statistics at each evaluation are saved beside it
+(``best.obs_norm.npz``, ``latest.obs_norm.npz``: plain arrays) and travel with it into the zoo.
+
+Seeds: the experiment's seed ``s`` seeds torch as BenchMARL does; the envs start from
+:func:`mrenvs.core.seeding.training_seed` of ``s`` (``config.json``'s ``env_seed``), so no
+training episode starts where a benchmark or evaluation episode does.
+
 Evaluation is the project's, not BenchMARL's: every ``--eval-every`` frames (and once at the
 end) the actor is rebuilt as the benchmark's batched policy (:mod:`agents.marl_policy`) and
 run on train.py's evaluation seeds (1000-1003, the training configuration), the task's main
@@ -31,6 +45,7 @@ The run folder::
     config.json              the configuration (task, algorithm and experiment settings, command)
     eval.csv                 the evaluation curve
     checkpoints/best.pt      the best actor's weights (agents.marl_policy's nn.Sequential state dict)
+    checkpoints/best.obs_norm.npz  the observation statistics it acts behind (loc, scale per agent)
     checkpoints/best.json    its step and metrics
     checkpoints/latest.pt    the actor at the end; latest.json: frames, wall-clock, why it stopped
     benchmarl/               BenchMARL's experiment folder (its csv logs of collection and training)

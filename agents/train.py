@@ -249,6 +249,16 @@ def seed_training_envs(venv: BatchedVecEnv, seed: int) -> None:
     venv.seed(training_seed(seed))
 
 
+def resume_state(model: Any, venv: Any, schedule: dict[str, Any]) -> dict[str, Any]:
+    """:func:`agents.checkpoints.training_state` plus ``VecNormalize``'s running discounted
+    returns (one per row), which its pickle leaves out and a reward-normalised run needs to
+    continue exactly (as floats: they round-trip any format)."""
+    state = training_state(model, venv, schedule)
+    vn = model.get_vec_normalize_env()
+    state["vec_normalize_returns"] = None if vn is None else [float(r) for r in vn.returns]
+    return state
+
+
 def obs_normalizer(model: Any) -> ObsNormalizer | None:
     """A snapshot of the training env's observation statistics (None without ``VecNormalize``)."""
     vn = model.get_vec_normalize_env()
@@ -405,7 +415,7 @@ class TrainingCallback(BaseCallback):
     def checkpoint(self, step: bool) -> Path:
         state = None
         if self.venv is not None:
-            state = training_state(self.model, self.venv,
+            state = resume_state(self.model, self.venv,
                                    {"next_eval": self.next_eval, "next_ckpt": self.next_ckpt})
         path = save_checkpoint(self.model, self.run, state, step=step)
         self.last_save = time.monotonic()
@@ -584,7 +594,9 @@ def resume_model(cfg: dict[str, Any], run: Path, tb: str | None) -> tuple[Any, A
                 venv = train_env = pickle.loads(state["env"]) if restored else make_vec_env(cfg)
                 if state["vec_normalize"] is not None:
                     train_env = pickle.loads(state["vec_normalize"])
-                    train_env.set_venv(venv)
+                    train_env.set_venv(venv)  # (which zeroes the running returns)
+                    if state.get("vec_normalize_returns") is not None:
+                        train_env.returns = np.asarray(state["vec_normalize_returns"], dtype=np.float64)
                 model = algo.load(choice.path, env=train_env, device="cpu", tensorboard_log=tb,
                                   force_reset=not restored)
                 set_rng_state(state["rng"])  # after load: building the policy drew from torch's
@@ -703,7 +715,7 @@ def train(cfg: dict[str, Any], run: Path, resume: bool = False) -> Any:
             print(f"behaviour cloning: final MSE {loss:.4g}")
         seed_training_envs(venv, cfg["seed"])
         # step 0 (after any warm start): a run killed before its first timed checkpoint resumes
-        save_checkpoint(model, run, training_state(model, venv, {
+        save_checkpoint(model, run, resume_state(model, venv, {
             "next_eval": cfg["eval_every"], "next_ckpt": cfg["checkpoint_every"]}), step=False)
     remaining = cfg["timesteps"] - model.num_timesteps
     if remaining <= 0:
