@@ -10,6 +10,7 @@ import pytest
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("torch")
 
+import mrenvs  # noqa: E402
 from agents import benchmark, train  # noqa: E402
 from agents.vec_env import BatchedVecEnv  # noqa: E402
 from mrenvs.core.infos import SUMMARY_KEY  # noqa: E402
@@ -246,8 +247,7 @@ def training_starts(venv: BatchedVecEnv, episodes: int = 2) -> list[bytes]:
     return starts
 
 
-@pytest.mark.parametrize("task", ["target_enclosing", "leader_following", "manipulator_consensus",
-                                  "delayed_sync", "dislodging"])
+@pytest.mark.parametrize("task", mrenvs.TASKS)
 def test_no_training_start_is_a_benchmark_start(task):
     """Training seeds 0-4, every env of train.py's batch (its default size), the first two
     episodes each, and behaviour cloning's expert episodes: none starts in a state a benchmark or

@@ -27,6 +27,11 @@ training use; any keyword of ``mrenvs.parallel_env(task)`` may be added (a bad o
 ``[-1, 1]``, the global ``state`` for centralised critics (MAPPO's critic, MASAC's and
 MADDPG's), its horizon as ``max_steps``, and its per-step metrics and constraint cost in
 ``(group, "info")``, which BenchMARL logs as ``collection/<group>/info/<metric>``.
+
+The task's env transforms normalise the observations and the global state by running
+statistics (:func:`mrenvs.integrations.torchrl.normalization_transforms`; ``reward_scale``
+adds a constant factor on the rewards), and an experiment's envs start from the training seed
+of its seed (:func:`mrenvs.core.seeding.training_seed`), apart from the benchmark's episodes.
 """
 
 from __future__ import annotations
