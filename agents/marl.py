@@ -139,7 +139,7 @@ NOT_SETTABLE = frozenset(FIXED_SETTINGS) | {
     "evaluation_episodes", "project_name", "wandb_extra_kwargs", "keep_checkpoints_num",
     "exclude_buffer_from_checkpoint", "restore_map_location"}
 _NO_CAP = 10**12  # BenchMARL's frame limit when only the wall-clock stops a run
-#: the reward-scale probe (probe_reward_scale): 200 steps of 16 envs, under a second per task
+#: the reward-scale probe (probe_reward_scale): 200 steps of 16 envs, 1.6-2.6 s per task measured
 PROBE_STEPS, PROBE_ENVS = 200, 16
 
 
