@@ -56,6 +56,13 @@ class Result:
     frame: np.ndarray | None = None
     source: str | None = None  # a learned policy's checkpoint (path and step) it loaded
     seeds: list[int] | None = None  # the episodes' seeds, in summary order
+    ended_early: list[bool] | None = None  # per episode: terminated before the horizon (None: none did)
+
+    def early(self) -> np.ndarray:
+        """Per episode whether it ended before the horizon (a termination, the task's failure)."""
+        if self.ended_early is None:
+            return np.zeros(len(self.summaries), bool)
+        return np.asarray(self.ended_early, bool)
 
 
 class ZeroBatch:
@@ -134,6 +141,7 @@ def evaluate(task: str, policy: str | Any, seeds: list[int], config: dict[str, A
     start = time.perf_counter()
     obs = sim.reset(seed=list(seeds))
     summaries: list[dict[str, Any] | None] = [None] * len(seeds)
+    ended = [False] * len(seeds)
     main = entry.main_series
     series, times = [sim.task.metrics()[main][0].max()], [0.0]
     with np.errstate(all="ignore"):  # finished envs keep stepping until the batch is done
@@ -147,6 +155,7 @@ def evaluate(task: str, policy: str | Any, seeds: list[int], config: dict[str, A
             for e in np.flatnonzero(done):
                 if summaries[e] is None:
                     summaries[e] = sim.task.summary(int(e))
+                    ended[e] = bool(term[e].any())  # a termination, not the horizon's truncation
             if summaries[0] is None:
                 series.append(sim.task.metrics()[main][0].max())
                 times.append(float(sim.task.t[0]))
@@ -157,19 +166,21 @@ def evaluate(task: str, policy: str | Any, seeds: list[int], config: dict[str, A
 
         frame = FrameRenderer(sim.task).rgb_array()
     return Result(task, policy, summaries, np.array(series), np.array(times), wall, frame,
-                  getattr(pol, "source", None), list(seeds))
+                  getattr(pol, "source", None), list(seeds), ended)
 
 
-def bootstrap_ci(values: np.ndarray, seed: int = 0) -> tuple[float, float]:
-    """95 % percentile bootstrap interval of the mean (``nan`` for fewer than 2 values)."""
+def episode_interval(values: np.ndarray, seed: int = 0) -> tuple[float, float]:
+    """95 % interval of the mean of one policy's episode ``values`` (its finite ones), the
+    episodes its units (:func:`agents.statistics.mean_estimate` of one run); the value itself
+    where fewer than two differ, ``nan`` where none is finite."""
+    from .statistics import mean_estimate
+
+    values = np.asarray(values, float)
     values = values[np.isfinite(values)]
     if len(values) < 2 or np.all(values == values[0]):
         return (float(values[0]), float(values[0])) if len(values) else (np.nan, np.nan)
-    from scipy.stats import bootstrap
-
-    res = bootstrap((values,), np.mean, n_resamples=2000, confidence_level=0.95,
-                    method="percentile", rng=np.random.default_rng(seed))
-    return float(res.confidence_interval.low), float(res.confidence_interval.high)
+    est = mean_estimate(values, seed=seed)
+    return est.low, est.high
 
 
 def metric_values(result: Result, key: str) -> np.ndarray:
@@ -182,18 +193,40 @@ def metric_values(result: Result, key: str) -> np.ndarray:
     return np.array(out)
 
 
+def scored_values(results: list[Result]) -> dict[tuple[str, str], dict[str, np.ndarray]]:
+    """Per (task, policy) its episodes' main metrics scored by each metric's declared rule for
+    an episode that ended early (:func:`mrenvs.core.metrics.failure_aware_scores`), the
+    results of a task being the comparison (its worst value is what "worst" imputes)."""
+    from mrenvs.core.metrics import failure_aware_scores
+
+    out: dict[tuple[str, str], dict[str, np.ndarray]] = {}
+    for task in dict.fromkeys(r.task for r in results):
+        entry = mrenvs.task_entry(task)
+        mine = {k: r for k, r in enumerate(results) if r.task == task}
+        for key in entry.main_metrics:
+            raw = {k: metric_values(r, key) for k, r in mine.items()}
+            scored = failure_aware_scores(entry.metric(key), raw, {k: r.early() for k, r in mine.items()})
+            for k, r in mine.items():
+                out.setdefault((task, r.policy), {})[key] = scored[k]
+    return out
+
+
 def tabulate(results: list[Result]) -> list[dict[str, Any]]:
+    """One row per (task, policy, main metric): the mean over the policy's episodes of the
+    failure-aware values (:func:`scored_values`) and its 95 % interval (the episodes its units),
+    the episodes, the finite ones and those that ended early."""
+    scored = scored_values(results)
     rows = []
     for r in results:
         for key in mrenvs.task_entry(r.task).main_metrics:
-            vals = metric_values(r, key)
+            vals = scored[(r.task, r.policy)][key]
             finite = vals[np.isfinite(vals)]
-            lo, hi = bootstrap_ci(vals)
+            lo, hi = episode_interval(vals)
             rows.append({
                 "task": r.task, "policy": r.policy, "metric": key,
                 "mean": float(finite.mean()) if len(finite) else np.nan,
                 "ci_low": lo, "ci_high": hi, "episodes": len(vals), "finite": len(finite),
-                "wall_s": round(r.wall_s, 2),
+                "ended_early": int(r.early().sum()), "wall_s": round(r.wall_s, 2),
             })
     return rows
 
@@ -226,7 +259,9 @@ def write_tables(rows: list[dict[str, Any]], out: Path) -> str:
     write_csv(rows, out / "benchmark.csv")
     text = render_markdown(rows)
     (out / "benchmark.md").write_text(
-        "# Benchmark\n\nMean over episodes, 95 % bootstrap CI in brackets.\n\n" + text)
+        "# Benchmark\n\nMean over episodes, 95 % bootstrap CI in brackets (the episodes resampled). "
+        "An episode that ended early scores by its metric's declared rule (the worst value of "
+        "the comparison, unless the metric is the failure flag itself).\n\n" + text)
     return text
 
 
@@ -238,6 +273,7 @@ def read_rows(path: Path) -> list[dict[str, Any]]:
         for key in ("mean", "ci_low", "ci_high", "wall_s"):
             r[key] = float(r[key])
         r["episodes"], r["finite"] = int(r["episodes"]), int(r["finite"])
+        r["ended_early"] = int(r.get("ended_early") or 0)
     return rows
 
 
@@ -279,7 +315,10 @@ def render_markdown(rows: list[dict[str, Any]]) -> str:
             if expert:
                 cells.append("—" if pol == expert else
                              versus_expert(row(pol, metrics[0])["mean"], row(expert, metrics[0])["mean"]))
-            lines.append(f"| {pol} | " + " | ".join(cells) + f" | {row(pol, metrics[0])['wall_s']} |")
+            first = row(pol, metrics[0])
+            early = (f" ({first['ended_early']}/{first['episodes']} ended early)"
+                     if first.get("ended_early") else "")
+            lines.append(f"| {pol}{early} | " + " | ".join(cells) + f" | {first['wall_s']} |")
         lines.append("")
     return "\n".join(lines)
 
@@ -317,7 +356,7 @@ def run(tasks: list[str], policies: list[str], episodes: int, seed: int, out: Pa
         write_aggregate(results, out)
     if plots:
         write_plots(results, out, tabulate(results))  # agents.plots: whiskers from the table's CIs
-        write_robust_plots({task: method_scores(results, task)
+        write_robust_plots({task: failure_method_scores(results, task)
                             for task in dict.fromkeys(r.task for r in results)}, out)
     return results, text
 
@@ -339,13 +378,15 @@ def write_episodes(results: list[Result], path: Path) -> Path:
     keys = list(dict.fromkeys(k for r in results for k in mrenvs.task_entry(r.task).main_metrics))
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["task", "policy", "method", "episode_seed", *keys])
+        w.writerow(["task", "policy", "method", "episode_seed", *keys, "ended_early"])
         for r in results:
             own = mrenvs.task_entry(r.task).main_metrics
             values = {k: metric_values(r, k) for k in own}
+            early = r.early()
             for i, s in enumerate(r.seeds or range(len(r.summaries))):
                 w.writerow([r.task, r.policy, method_of(r.policy), s,
-                            *(repr(float(values[k][i])) if k in values else "" for k in keys)])
+                            *(repr(float(values[k][i])) if k in values else "" for k in keys),
+                            int(early[i])])
     return path
 
 
@@ -353,9 +394,13 @@ def read_episodes(path: Path) -> list[dict[str, Any]]:
     """The rows of an ``episodes.csv`` (:func:`write_episodes`), metric values as floats."""
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
-    fixed = ("task", "policy", "method", "episode_seed")
+    fixed = ("task", "policy", "method", "episode_seed", "ended_early")
     for r in rows:
         r["episode_seed"] = int(r["episode_seed"])
+        if "ended_early" not in r:
+            raise ValueError(f"{path}: no ended_early column (written before the failure-aware scoring); "
+                             "regenerate it with python -m agents.benchmark --from-zoo")
+        r["ended_early"] = r["ended_early"] == "1"
         for k in list(r):
             if k not in fixed:
                 r[k] = float(r[k]) if r[k] != "" else None
@@ -363,7 +408,8 @@ def read_episodes(path: Path) -> list[dict[str, Any]]:
 
 
 def method_scores(results: list[Result], task: str) -> dict[str, dict[str, np.ndarray]]:
-    """``{method: {metric: (runs, episodes)}}`` for ``task``: a zoo method's seeds are its runs."""
+    """``{method: {metric: (runs, episodes)}}`` for ``task``, the raw summary values: a zoo
+    method's seeds are its runs."""
     from .zoo import method_of
 
     out: dict[str, dict[str, list[np.ndarray]]] = {}
@@ -376,15 +422,36 @@ def method_scores(results: list[Result], task: str) -> dict[str, dict[str, np.nd
     return {m: {k: np.stack(v) for k, v in per.items()} for m, per in out.items()}
 
 
+def method_ended_early(results: list[Result], task: str) -> dict[str, np.ndarray]:
+    """``{method: (runs, episodes)}`` for ``task``: whether each episode ended early."""
+    from .zoo import method_of
+
+    out: dict[str, list[np.ndarray]] = {}
+    for r in results:
+        if r.task == task:
+            out.setdefault(method_of(r.policy), []).append(r.early())
+    return {m: np.stack(v) for m, v in out.items()}
+
+
+def failure_method_scores(results: list[Result], task: str) -> dict[str, dict[str, np.ndarray]]:
+    """:func:`method_scores` scored by each metric's declared rule for an early-ended episode
+    (:func:`agents.statistics.failure_scored`)."""
+    from .statistics import failure_scored
+
+    return failure_scored(task, method_scores(results, task), method_ended_early(results, task))
+
+
 def write_aggregate(results: list[Result], out: Path) -> str:
-    """``aggregate.csv`` and ``aggregate.md``: per method and metric the IQM and mean with
-    95 % stratified-bootstrap intervals over runs x episodes and the probability of
-    improvement over the expert (:mod:`agents.statistics`)."""
+    """``aggregate.csv`` and ``aggregate.md``: per method and metric the mean and IQM over seeds
+    with 95 % hierarchical-bootstrap intervals (seeds, then episodes within each seed), the
+    probability of improvement over the expert and each seed's values, of the failure-aware
+    scores (:mod:`agents.statistics`)."""
     from .statistics import aggregate_rows, render_aggregate
 
     rows, parts = [], []
     for task in dict.fromkeys(r.task for r in results):
-        task_rows = aggregate_rows(task, method_scores(results, task))
+        task_rows = aggregate_rows(task, failure_method_scores(results, task),
+                                   method_ended_early(results, task))
         rows += task_rows
         parts.append(f"### {task}\n\n" + render_aggregate(task_rows))
     out.mkdir(parents=True, exist_ok=True)
@@ -393,7 +460,8 @@ def write_aggregate(results: list[Result], out: Path) -> str:
         writer.writeheader()
         writer.writerows(rows)
     text = "\n".join(parts)
-    (out / "aggregate.md").write_text("# Aggregates over seeds x episodes\n\n" + text)
+    (out / "aggregate.md").write_text("# Aggregates over training seeds (each seed's episode mean)\n\n"
+                                      + text)
     return text
 
 
@@ -458,6 +526,39 @@ def run_from_zoo(tasks: list[str], out_root: Path, plots: bool = True, jobs: int
             pass
 
 
+def results_from_episodes(folder: Path) -> list[Result]:
+    """The results of one benchmark output ``folder`` read back from its ``episodes.csv`` (the
+    main metrics, exact, and which episodes ended early) and ``benchmark.csv`` (the wall
+    seconds, where it exists): enough to re-score it without running a policy (no time series
+    and no frame)."""
+    rows = read_episodes(folder / "episodes.csv")
+    walls = {}
+    if (folder / "benchmark.csv").exists():
+        walls = {(r["task"], r["policy"]): r["wall_s"] for r in read_rows(folder / "benchmark.csv")}
+    results = []
+    for task, policy in dict.fromkeys((r["task"], r["policy"]) for r in rows):
+        mine = [r for r in rows if r["task"] == task and r["policy"] == policy]
+        keys = mrenvs.task_entry(task).main_metrics
+        results.append(Result(task, policy, [{k: r[k] for k in keys} for r in mine], np.zeros(0),
+                              np.zeros(0), walls.get((task, policy), float("nan")),
+                              seeds=[r["episode_seed"] for r in mine],
+                              ended_early=[r["ended_early"] for r in mine]))
+    return results
+
+
+def rescore(folder: Path, plots: bool = True) -> None:
+    """Rewrite ``folder``'s tables (``benchmark.*``, ``aggregate.*``), bar charts, profiles and
+    learning curves from its ``episodes.csv`` (:func:`results_from_episodes`), with the current
+    statistics and failure rules; the time series and frame pictures are kept."""
+    results = results_from_episodes(folder)
+    write_tables(tabulate(results), folder)
+    write_aggregate(results, folder)
+    if plots:
+        write_plots(results, folder, tabulate(results))
+        write_robust_plots({task: failure_method_scores(results, task)
+                            for task in dict.fromkeys(r.task for r in results)}, folder)
+
+
 def regenerate_task(task: str, out_root: Path, plots: bool = True) -> None:
     """One task of :func:`run_from_zoo`."""
     print(f"{task}: {', '.join(zoo_policies(task))}", flush=True)
@@ -481,6 +582,9 @@ def make_parser() -> Parser:
                    help="regenerate docs/RESULTS.md's tables and plots from the trained policies in zoo/ "
                         f"(every task with a method of >= {MIN_SEEDS} seeds, or --tasks; {DOC_EPISODES} "
                         "episodes; --out default docs/results; then python -m agents.results_doc)")
+    p.add_argument("--rescore", action="store_true",
+                   help="re-score the episodes.csv of every zoo task under --out (default docs/results; or "
+                        "--tasks) with the current statistics and failure rules, running no policy")
     p.add_argument("--jobs", type=positive_int, default=1,
                    help="with --from-zoo: tasks regenerated at a time, one process each")
     return p
@@ -493,6 +597,16 @@ def main(argv: list[str] | None = None) -> None:
     args = p.parse_args(argv)
     if args.from_zoo:
         main_from_zoo(p, args)
+        return
+    if args.rescore:
+        root = Path("docs/results" if args.out == p.get_default("out") else args.out)
+        tasks = zoo_tasks() if args.tasks == "all" else args.tasks.split(",")
+        for task in tasks:
+            if not (root / task / "episodes.csv").exists():
+                p.error(f"--rescore: {root / task / 'episodes.csv'} does not exist")
+        for task in tasks:
+            rescore(root / task, not args.no_plots)
+            print(f"re-scored {root / task}/")
         return
     if args.jobs != 1:
         p.error("--jobs: only with --from-zoo (a benchmark run is one batch per task and policy)")

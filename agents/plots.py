@@ -5,7 +5,9 @@
 - ``<task>_bars.png``: one panel per main metric, the mean over episodes per policy with its
   95 % bootstrap confidence interval (the benchmark table's ``ci_low``/``ci_high``) as
   whiskers; the metric's unit on the y axis and which way is better in the panel's title
-  (:data:`METRICS`). A panel whose values span more than :data:`LOG_SPAN` uses a log axis
+  (the task's declared metrics, ``TaskEntry.metrics``). Episodes that ended early score by
+  their metric's declared rule (:func:`agents.benchmark.scored_values`). A panel whose values
+  span more than :data:`LOG_SPAN` uses a log axis
   (a 1e-4 next to a 3 stays visibly non-zero) and every bar carries its value; a zero is
   written "0" at the foot of the axis (a log axis cannot draw it) and a mean with no finite
   episode "n/a", so no policy silently goes missing;
@@ -22,13 +24,13 @@ Policies keep their colours across tasks and runs (:func:`mrenvs.plotting.policy
 from __future__ import annotations
 
 import textwrap
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 import mrenvs
+from mrenvs.core.metrics import Metric
 
 #: a panel whose positive values span more than this ratio gets a log axis
 LOG_SPAN = 20.0
@@ -36,78 +38,23 @@ LOG_SPAN = 20.0
 ZOOM_FRACTION = 0.1
 
 
-@dataclass(frozen=True)
-class Metric:
-    """How to read one metric: its ``unit`` and whether ``lower`` or ``higher`` is better."""
-
-    unit: str
-    better: str  # "lower" or "higher"
-    what: str = ""
-
-    def __post_init__(self) -> None:
-        if self.better not in ("lower", "higher"):
-            raise ValueError(f"Metric.better must be 'lower' or 'higher', got {self.better!r}")
-
-
-#: Every task's main metrics (episode summary keys) and main series (per-step key), by task.
-#: The units are the task docs' (docs/tasks/*.md, "Metrics"); a mixed norm names its parts.
-METRICS: dict[str, dict[str, Metric]] = {
-    "target_enclosing": {
-        "radius_error_max": Metric("m", "lower", "final | |p_i - p_0| - r |, worst robot"),
-        "spacing_error_deg_max": Metric("deg", "lower", "final spacing-angle error, worst robot"),
-        "control_effort": Metric("m²/s + rad²/s", "lower", "sum over robots of ∫ (v² + ω²) dt"),
-        "min_distance": Metric("m", "higher", "closest approach of two robots"),
-        "radius_error": Metric("m", "lower", "| |p_i - p_0| - r |"),
-    },
-    "leader_following": {
-        "formation_error_max": Metric("‖(m, m, rad)‖", "lower", "final ‖X_i‖, worst follower"),
-        "cost_mean": Metric("m²s + rad²s", "lower", "J_i of eq. 14, ∫ (XᵀX + UᵀU) dt, mean"),
-        "min_distance": Metric("m", "higher", "closest approach of two robots"),
-        "formation_error": Metric("‖(m, m, rad)‖", "lower", "‖X_i‖ = ‖(x_e, y_e, θ_e)‖"),
-    },
-    "manipulator_consensus": {
-        "error_at_T": Metric("rad", "lower", "max |q - x0| at the prescribed time T"),
-        "error_at_5s": Metric("rad", "lower", "max |q - x0| at t = 5 s"),
-        "rms_error_after_T": Metric("rad", "lower", "RMS of q - x0 over [T, t_end], worst channel"),
-        "funnel_violations": Metric("control periods", "lower", "periods with e_x outside the funnel"),
-        "tracking_error": Metric("rad", "lower", "max over joints of |q - x0|"),
-    },
-    "delayed_sync": {
-        "rms_tracking_error": Metric("m", "lower", "RMS |e_i| over the last window, worst arm"),
-        "rms_sync_error": Metric("m", "lower", "RMS |e_i - e_j(t - T_ij)|, worst edge"),
-        "rms_subtask_error": Metric("rad", "lower", "RMS s_i = q3 - q2 + 0.5 q1, worst arm"),
-        "max_tracking_error": Metric("m", "lower", "peak |e_i| over the last window"),
-        "tracking_error": Metric("m", "lower", "end-effector error |e_i|"),
-    },
-    "dislodging": {
-        "failure": Metric("fraction of episodes", "lower", "episodes that left the funnel"),
-        "safety_cost": Metric("steps", "lower", "steps outside the hard band after the grace period"),
-        "steps_outside_band": Metric("steps", "lower", "steps outside the hard band from t = 0"),
-        "convergence_time": Metric("s", "lower", "enter-and-stay time in the band"),
-        "transmissions_v": Metric("transmissions", "lower", "event-triggered sends, channel v"),
-        "transmissions_omega": Metric("transmissions", "lower", "event-triggered sends, channel ω"),
-        "effort": Metric("N²m²·s", "lower", "∫ (u1² + u2²) dt, wheel torques"),
-        "band_violation": Metric("m or rad", "lower", "distance of z outside the band, worst channel"),
-    },
-}
-
-
 def metric_info(task: str, metric: str) -> Metric | None:
-    """The :class:`Metric` of ``metric`` in ``task`` (None for one :data:`METRICS` lacks)."""
-    return METRICS.get(task, {}).get(metric)
+    """The task's declared :class:`~mrenvs.core.metrics.Metric` of ``metric`` (its
+    ``TaskEntry.metrics``), or None where the task does not declare it."""
+    return next((m for m in mrenvs.task_entry(task).metrics if m.key == metric), None)
 
 
 def axis_label(task: str, metric: str) -> str:
     """``"metric [unit]"``, or a label saying the unit is not known."""
     info = metric_info(task, metric)
-    return f"{metric} [{info.unit}]" if info else f"{metric} [unit not in agents.plots.METRICS]"
+    return f"{metric} [{info.unit}]" if info else f"{metric} [unit not declared by the task]"
 
 
 def better_text(task: str, metric: str) -> str:
     """``"↓ lower is better"`` / ``"↑ higher is better"`` (lower where the table lacks the metric,
     the registry's default for main metrics)."""
     info = metric_info(task, metric)
-    better = info.better if info else "lower"
+    better = info.direction if info else "lower"
     return "↓ lower is better" if better == "lower" else "↑ higher is better"
 
 
@@ -276,18 +223,20 @@ def write_plots(results: list[Any], out: Path, rows: list[dict[str, Any]]) -> li
             ncols=min(3, len(entry.main_metrics)), panel_size=(3.8, 3.4),
             title=f"{task}: mean over {episodes} episode{'s' * (episodes != 1)} per policy; "
                   + ("whiskers: 95 % bootstrap CI" if episodes > 1 else "one episode: no CI whiskers")
+                  + "; an episode that ended early scores the comparison's worst value"
                   + "; n/a: no episode has a finite value"))
-        horizon = max(float(r.times[-1]) for r in rs)
-        early = [float(r.times[-1]) for r in rs if float(r.times[-1]) < ZOOM_FRACTION * horizon]
-        panels = [lambda ax: series_panel(ax, task, entry.main_series, rs)]
-        if early:
-            zoom = min(horizon, 2.0 * max(early))
-            panels.append(lambda ax: series_panel(
-                ax, task, entry.main_series, rs, t_max=zoom,
-                title=f"{task}: zoom on t ≤ {zoom:.3g} s, the short episodes  "
-                      f"({better_text(task, entry.main_series)})"))
-        paths.append(figure_page(panels, out / f"{task}_timeseries.png", ncols=1,
-                                 panel_size=(7.5, 4.0)))
+        if all(len(r.times) for r in rs):  # results read back from episodes.csv have no series
+            horizon = max(float(r.times[-1]) for r in rs)
+            early = [float(r.times[-1]) for r in rs if float(r.times[-1]) < ZOOM_FRACTION * horizon]
+            panels = [lambda ax: series_panel(ax, task, entry.main_series, rs)]
+            if early:
+                zoom = min(horizon, 2.0 * max(early))
+                panels.append(lambda ax: series_panel(
+                    ax, task, entry.main_series, rs, t_max=zoom,
+                    title=f"{task}: zoom on t ≤ {zoom:.3g} s, the short episodes  "
+                          f"({better_text(task, entry.main_series)})"))
+            paths.append(figure_page(panels, out / f"{task}_timeseries.png", ncols=1,
+                                     panel_size=(7.5, 4.0)))
         frame = next((r.frame for r in rs if r.frame is not None), None)
         if frame is not None:
             import imageio.v2 as imageio
@@ -297,5 +246,5 @@ def write_plots(results: list[Any], out: Path, rows: list[dict[str, Any]]) -> li
     return paths
 
 
-__all__ = ["LOG_SPAN", "METRICS", "Metric", "axis_label", "bar_panel", "better_text", "metric_info",
+__all__ = ["LOG_SPAN", "axis_label", "bar_panel", "better_text", "metric_info",
            "series_panel", "write_plots"]

@@ -1,7 +1,8 @@
 """The pictures over training seeds: performance profiles and learning curves.
 
-``<task>_profile.png`` shows, per method, the fraction of runs x episodes better than tau
-(95 % bootstrap bands, :func:`agents.statistics.performance_profile`); ``<task>_learning.png``
+``<task>_profile.png`` shows, per method, the fraction of episodes better than tau, averaged
+over the method's seeds, of the failure-aware scores (95 % hierarchical-bootstrap bands,
+:func:`agents.statistics.performance_profile`); ``<task>_learning.png``
 the zoo's evaluation curves vs environment steps and vs wall-clock. Both show the task's first
 main metric, and the second too where the first is a 0/1 outcome (dislodging's ``failure``).
 """
@@ -38,10 +39,12 @@ def is_outcome(values: np.ndarray) -> bool:
 def write_robust_plots(scores: dict[str, dict[str, dict[str, np.ndarray]]], out: Path) -> list[Path]:
     """Per task ``<task>_profile.png`` (performance profiles of the first main metric, and of the
     second where the first is a 0/1 outcome (:func:`plotted_metrics`): the fraction of runs x
-    episodes better than tau, 95 % bootstrap bands) and, where the zoo holds evaluation curves,
+    episodes better than tau averaged over seeds, 95 % hierarchical bands) and, where the zoo
+    holds evaluation curves,
     ``<task>_learning.png`` (those metrics on the evaluation seeds vs environment steps and vs
     wall-clock, mean and 95 % band over seeds, each seed thin). ``scores``: per task
-    ``{method: {metric: (runs, episodes)}}`` (:func:`agents.benchmark.method_scores`)."""
+    ``{method: {metric: (runs, episodes)}}``, failure-aware
+    (:func:`agents.benchmark.failure_method_scores`)."""
     from mrenvs.plotting import figure_page
 
     paths = []
@@ -71,6 +74,8 @@ def profile_panel(task: str, metric: str, scores: dict[str, np.ndarray]):
 
     from .statistics import lower_is_better, performance_profile
 
+    lower = lower_is_better(task, metric)
+
     values = np.concatenate([v.ravel() for v in scores.values()]) if scores else np.array([])
     positive = values[values > 0]
     if len(positive) == 0:
@@ -83,16 +88,16 @@ def profile_panel(task: str, metric: str, scores: dict[str, np.ndarray]):
 
     def draw(ax):
         for m, v in scores.items():
-            prof, lo, hi = performance_profile(v, taus, metric)
+            prof, lo, hi = performance_profile(v, taus, lower)
             runs = f"{v.shape[0]} run{'s' if v.shape[0] > 1 else ''}"
             ax.plot(taus, prof, color=policy_color(m), ls=policy_linestyle(m), lw=1.4,
                     label=f"{m} ({runs})")
             ax.fill_between(taus, lo, hi, color=policy_color(m), alpha=0.2, lw=0)
         if not linear:
             ax.set_xscale("log")
-        side = "below" if lower_is_better(metric) else "above"
+        side = "below" if lower else "above"
         ax.set_xlabel(f"tau: {axis_label(task, metric)}{'' if linear else ', log scale'}")
-        ax.set_ylabel(f"fraction of runs x episodes {side} tau")
+        ax.set_ylabel(f"fraction of episodes {side} tau\n(mean over seeds)")
         ax.set_title(f"{task}: performance profiles\n{metric}: {better_text(task, metric)}, "
                      f"so the {'higher' if side == 'below' else 'lower'} curve is better")
         ax.legend(fontsize=7)

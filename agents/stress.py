@@ -13,7 +13,10 @@ every seed of one (:func:`task_policies`); a method's cells pool its seeds' epis
 Learned policies run with one torch thread and act at the ``action_repeat`` they were trained
 with (:func:`interface_groups`); one expert core serves the expert and every residual policy.
 An episode is scored by :data:`mrenvs.stress.SCORES` (a summary metric, lower is better, and a
-failure rule; a terminated episode or a non-finite metric fails too).
+failure rule; a terminated episode or a non-finite metric fails too); an episode that ended
+early scores the metric by its declared rule (the task's ``TaskEntry.metrics``: the cell's worst
+value, or left out where the metric is reported conditional on success), so that no policy's
+mean improves by failing sooner.
 
 Writes under ``--out``: ``stress.csv`` (one row per task, policy, condition and severity:
 mean with its 95 % bootstrap interval, failure rate, the fraction of messages lost, the mean
@@ -54,8 +57,8 @@ from .argparsing import Parser, non_negative_int, positive_int, program
 from .benchmark import (
     EXTRA_EXPERTS,
     _single_thread_torch,
-    bootstrap_ci,
     check_policy,
+    episode_interval,
     make_batch_policy,
     write_csv,
 )
@@ -73,6 +76,7 @@ class Episode:
     failed: bool
     lost: int = 0
     sent: int = 0
+    ended_early: bool = False  # terminated before the horizon (the task's own failure)
 
 
 def score_episode(task_name: str, summary: dict[str, Any], terminated: bool) -> Episode:
@@ -83,7 +87,20 @@ def score_episode(task_name: str, summary: dict[str, Any], terminated: bool) -> 
     value = summary.get(score.metric)
     metric = float("nan") if value is None else float(value)
     failed = bool(terminated or not np.isfinite(metric) or score.failure(summary))
-    return Episode(metric, failed, int(summary.get("messages_lost", 0)), int(summary.get("messages_sent", 0)))
+    return Episode(metric, failed, int(summary.get("messages_lost", 0)), int(summary.get("messages_sent", 0)),
+                   bool(terminated))
+
+
+def failure_aware(task: str, episodes: dict[str, list[Episode]]) -> dict[str, np.ndarray]:
+    """Each row's score values by the score metric's declared rule for an early-ended episode
+    (:func:`mrenvs.core.metrics.failure_aware_scores`), the rows of one cell (every policy
+    under the same condition and severity) being the comparison."""
+    from mrenvs.core.metrics import failure_aware_scores
+
+    info = mrenvs.task_entry(task).metric(stress.SCORES[task].metric)
+    values = {p: np.array([e.metric for e in eps], float) for p, eps in episodes.items()}
+    return failure_aware_scores(info, values, {p: np.array([e.ended_early for e in eps], bool)
+                                               for p, eps in episodes.items()})
 
 
 def short_name(policy: str) -> str:
@@ -199,14 +216,15 @@ def run_cell(task: str, kwargs: dict[str, Any], policies: list[tuple[str, list[s
 
 
 def summarise(task: str, policy: str, name: str, family: str, severity: Any, label: str,
-              episodes: list[Episode], wall: float, seeds: int = 1, distinct: int | None = None
-              ) -> dict[str, Any]:
+              episodes: list[Episode], wall: float, seeds: int = 1, distinct: int | None = None,
+              values: np.ndarray | None = None) -> dict[str, Any]:
     """One row of ``stress.csv`` (``normalised`` is filled in by :func:`normalise`): the
     statistics pool the ``seeds`` members' ``episodes`` (``episodes`` = seeds x ``distinct``
-    seeded episodes, or ``distinct`` where the seeds share them, ``--spread-seeds``)."""
-    values = np.array([e.metric for e in episodes])
+    seeded episodes, or ``distinct`` where the seeds share them, ``--spread-seeds``);
+    ``values``: their failure-aware scores (:func:`failure_aware`; the raw metric without)."""
+    values = np.array([e.metric for e in episodes]) if values is None else np.asarray(values, float)
     finite = values[np.isfinite(values)]
-    lo, hi = bootstrap_ci(values)
+    lo, hi = episode_interval(values)
     sent = sum(e.sent for e in episodes)
     return {"task": task, "policy": policy, "condition": name, "family": family,
             "severity": "" if severity is None else severity, "label": label,
@@ -263,8 +281,10 @@ def run_task(task: str, policies: list[str], seeds: list[int], names: list[str] 
             got, took = run_cell(task, {**kwargs, **extra}, group, seeds, spread)
             episodes.update(got)
             wall += took
+        scored = failure_aware(task, episodes)
         rows += [summarise(task, p, name, family, severity, label, episodes[p], wall,
-                           min(len(members), len(seeds)) if spread else len(members), len(seeds))
+                           min(len(members), len(seeds)) if spread else len(members), len(seeds),
+                           values=scored[p])
                  for p, members in rows_of]
         log(f"  {task:22s} {label:32s} {wall:6.1f} s")
     normalise(rows)

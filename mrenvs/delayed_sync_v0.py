@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from mrenvs.core.metrics import Metric
 from mrenvs.core.parallel import make_aec, parallel_class
 from mrenvs.core.registry import TaskEntry
 from mrenvs.tasks.delayed_sync import (
@@ -19,6 +20,17 @@ from mrenvs.tasks.delayed_sync import (
 )
 
 Task = DelayedSync
+
+#: the metrics the project compares policies on (mrenvs.core.metrics); a task failure (singular,
+#: too fast, non-finite) ends the episode, which then scores the comparison's worst value (a
+#: failure before the metric window leaves the RMS values undefined: imputed the same way)
+METRICS = (
+    Metric("rms_tracking_error", "RMS |e_i| over the last window, worst arm", "m"),
+    Metric("rms_sync_error", "RMS |e_i - e_j(t - T_ij)|, worst edge", "m"),
+    Metric("rms_subtask_error", "RMS s_i = q3 - q2 + 0.5 q1, worst arm", "rad"),
+    Metric("max_tracking_error", "peak |e_i| over the last window", "m"),
+    Metric("tracking_error", "end-effector error |e_i|", "m"),
+)
 
 ENTRY = TaskEntry(
     task=DelayedSync,
@@ -33,6 +45,7 @@ ENTRY = TaskEntry(
     benchmark_config={"episode_time": 10.0, "init_noise_deg": 5.0, "metric_window": 5.0},
     main_metrics=("rms_tracking_error", "rms_sync_error", "rms_subtask_error", "max_tracking_error"),
     main_series="tracking_error",
+    metrics=METRICS,
 )
 
 
@@ -73,4 +86,4 @@ def raw_env(**kwargs: Any):
     return make_aec(DelayedSyncParallelEnv(**kwargs), ordered=False)
 
 
-__all__ = ["ENTRY", "parallel_env", "env", "raw_env", "Task"]
+__all__ = ["ENTRY", "METRICS", "parallel_env", "env", "raw_env", "Task"]

@@ -1,4 +1,5 @@
 from mrenvs.core.entry import task_entry_points
+from mrenvs.core.metrics import Metric
 from mrenvs.core.registry import TaskEntry
 from mrenvs.tasks.leader_following import (
     LeaderFollowing,
@@ -7,6 +8,14 @@ from mrenvs.tasks.leader_following import (
 
 parallel_env, env, raw_env = task_entry_points(LeaderFollowing)
 Task = LeaderFollowing
+
+#: the metrics the project compares policies on (mrenvs.core.metrics)
+METRICS = (
+    Metric("formation_error_max", "final ‖X_i‖, worst follower", "‖(m, m, rad)‖"),
+    Metric("cost_mean", "J_i of eq. 14, ∫ (XᵀX + UᵀU) dt, mean over followers", "m²s + rad²s"),
+    Metric("min_distance", "closest approach of two robots", "m", direction="higher"),
+    Metric("formation_error", "‖X_i‖ = ‖(x_e, y_e, θ_e)‖", "‖(m, m, rad)‖"),
+)
 
 ENTRY = TaskEntry(
     task=LeaderFollowing,
@@ -24,6 +33,7 @@ ENTRY = TaskEntry(
     benchmark_config={"scenario": "random", "n_agents": 3, "sampling": "random", "episode_time": 50.0},
     main_metrics=("formation_error_max", "cost_mean", "min_distance"),
     main_series="formation_error",
+    metrics=METRICS,
 )
 
-__all__ = ["ENTRY", "parallel_env", "env", "raw_env", "Task"]
+__all__ = ["ENTRY", "METRICS", "parallel_env", "env", "raw_env", "Task"]

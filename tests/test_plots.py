@@ -22,7 +22,7 @@ pytest.importorskip("matplotlib")
 import mrenvs  # noqa: E402
 from agents import plots  # noqa: E402
 from agents.benchmark import Result, tabulate  # noqa: E402
-from agents.statistics import HIGHER_IS_BETTER  # noqa: E402
+from mrenvs.core.metrics import Metric  # noqa: E402
 from mrenvs.plotting import POLICY_COLORS, policy_color, policy_kind  # noqa: E402
 
 
@@ -42,19 +42,23 @@ def cell(policy, mean, lo=None, hi=None, episodes=3, finite=3):
 
 @pytest.mark.parametrize("task", mrenvs.TASKS)
 def test_every_main_metric_has_a_unit_and_a_direction(task):
+    """Every metric the benchmark and the stress suite show is declared beside its task."""
+    import mrenvs.stress as stress
+
     entry = mrenvs.task_entry(task)
-    table = plots.METRICS[task]
-    for key in (*entry.main_metrics, entry.main_series):
-        assert key in table, f"{task}: {key} has no unit in agents.plots.METRICS"
-        assert table[key].unit.strip() and table[key].better in ("lower", "higher")
-        assert plots.axis_label(task, key) == f"{key} [{table[key].unit}]"
-    for key in entry.main_metrics:  # the statistics module's direction agrees
-        assert (table[key].better == "higher") == (key in HIGHER_IS_BETTER), (task, key)
+    for key in (*entry.main_metrics, entry.main_series, stress.SCORES[task].metric):
+        info = plots.metric_info(task, key)
+        assert info is not None, f"{task}: {key} has no Metric in its TaskEntry.metrics"
+        assert info.unit.strip() and info.direction in ("lower", "higher")
+        assert plots.axis_label(task, key) == f"{key} [{info.unit}]"
+        assert entry.metric(key) is info
 
 
-def test_metric_direction_is_checked():
-    with pytest.raises(ValueError, match="better"):
-        plots.Metric("m", "smaller")
+def test_metric_declaration_is_checked():
+    with pytest.raises(ValueError, match="direction"):
+        Metric("x", "x", "m", direction="smaller")
+    with pytest.raises(ValueError, match="binary"):
+        Metric("x", "x", "m", on_failure="outcome")
 
 
 def test_zero_and_nan_are_labelled_and_small_values_stay_visible():

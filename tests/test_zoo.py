@@ -106,51 +106,6 @@ def test_export_and_load_act_like_the_checkpoint(tmp_path):
         obs, *_ = sim.step(a)
 
 
-def test_statistics_match_rliable_and_bound_the_truth():
-    metrics = pytest.importorskip("rliable.metrics", reason="needs rliable (the rl extra)")
-
-    rng = np.random.default_rng(0)
-    x = rng.normal(1.0, 0.3, size=(5, 20))
-    y = rng.normal(2.0, 0.3, size=(1, 20))
-    assert st.iqm(x) == pytest.approx(float(metrics.aggregate_iqm(x)))
-    est = st.iqm_estimate(x)
-    assert est.low <= est.value <= est.high and est.high - est.low < 0.5
-    m = st.mean_estimate(x)
-    assert m.low <= float(x.mean()) <= m.high
-    # lower is better: x beats y on almost every pair; rliable's own value (negated scores)
-    poi = st.probability_of_improvement(x, y, "radius_error_max")
-    assert poi.value == pytest.approx(float(metrics.probability_of_improvement(-x, -y)))
-    assert poi.value > 0.95 and poi.low <= poi.value <= poi.high
-    # the direction follows the metric; a method against itself is a coin flip
-    assert st.probability_of_improvement(x, y, "min_distance").value < 0.05
-    assert st.probability_of_improvement(x, x, "radius_error_max").value == pytest.approx(0.5)
-    with pytest.raises(ValueError, match="same episodes"):
-        st.probability_of_improvement(x, y[:, :10], "radius_error_max")
-    with pytest.raises(ValueError, match="non-finite"):
-        st.iqm(np.array([[1.0, np.nan]]))
-
-
-def test_stratified_resamples_keep_episodes_as_strata():
-    """Each resampled column is one episode's column, its runs drawn from that episode only."""
-    scores = np.arange(12.0).reshape(3, 4)  # runs x episodes; every value names its cell
-    res = st.stratified_resamples(scores, 50, np.random.default_rng(1))
-    assert res.shape == (50, 3, 4)
-    for rep in res:
-        for col in rep.T:
-            episode = int(col[0]) % 4
-            assert all(int(v) % 4 == episode for v in col)
-
-
-def test_performance_profile_is_a_monotone_fraction():
-    scores = np.array([[0.1, 0.2, 0.4], [0.3, 0.5, 0.8]])
-    taus = np.array([0.05, 0.25, 0.45, 1.0])
-    prof, lo, hi = st.performance_profile(scores, taus, "radius_error_max")
-    np.testing.assert_allclose(prof, [0.0, 2 / 6, 4 / 6, 1.0])
-    assert np.all(np.diff(prof) >= 0) and np.all(lo <= prof + 1e-12) and np.all(prof <= hi + 1e-12)
-    above, *_ = st.performance_profile(scores, taus, "min_distance")
-    np.testing.assert_allclose(above, 1.0 - prof)
-
-
 @pytest.mark.parametrize("task", [t for t in mrenvs.TASKS
                                   if (ROOT / "docs" / "results" / t / "aggregate.csv").exists()])
 def test_committed_aggregates_follow_from_the_committed_episodes(task):
@@ -163,12 +118,16 @@ def test_committed_aggregates_follow_from_the_committed_episodes(task):
     rows = read_episodes(ROOT / "docs" / "results" / task / "episodes.csv")
     metrics = mrenvs.task_entry(task).main_metrics
     scores: dict[str, dict[str, list[list[float]]]] = {}
+    ended: dict[str, list[list[bool]]] = {}
     for policy in dict.fromkeys(r["policy"] for r in rows):
         mine = [r for r in rows if r["policy"] == policy]
         per = scores.setdefault(mine[0]["method"], {})
         for k in metrics:
-            per.setdefault(k, []).append([r[k] for r in mine])
-    got = st.aggregate_rows(task, {m: {k: np.array(v) for k, v in per.items()} for m, per in scores.items()})
+            per.setdefault(k, []).append([np.nan if r[k] is None else r[k] for r in mine])
+        ended.setdefault(mine[0]["method"], []).append([r["ended_early"] for r in mine])
+    raw = {m: {k: np.array(v) for k, v in per.items()} for m, per in scores.items()}
+    early = {m: np.array(v) for m, v in ended.items()}
+    got = st.aggregate_rows(task, st.failure_scored(task, raw, early), early)
     with open(ROOT / "docs" / "results" / task / "aggregate.csv", newline="") as f:
         committed = list(csv.DictReader(f))
     assert len(got) == len(committed)

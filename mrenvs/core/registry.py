@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+from .metrics import Metric, metric_table
 from .task import Task
 
 #: a Gymnasium id's face: ``"team"`` (one agent acts for the whole team), ``"ego"`` (one
@@ -42,8 +43,12 @@ class TaskEntry:
 
     ``test_configs``: keyword sets for ``parallel_env`` that the shared checker tests run;
     ``benchmark_config``: the configuration of the benchmark's (and training's) episodes;
-    ``main_metrics``: episode-summary keys the benchmark tabulates (lower is better);
-    ``main_series``: the per-step metric whose max over agents is plotted over time.
+    ``main_metrics``: episode-summary keys the benchmark tabulates;
+    ``main_series``: the per-step metric whose max over agents is plotted over time;
+    ``metrics``: the :class:`~mrenvs.core.metrics.Metric` declaration (label, unit, direction,
+    kind, how an early-ended episode scores) of every main metric, of the main series and of
+    any other key the project compares policies on (the stress suite's score); read them with
+    :meth:`metric`.
     """
 
     task: type[Task]
@@ -52,6 +57,7 @@ class TaskEntry:
     benchmark_config: dict[str, Any] = dataclasses.field(default_factory=dict)
     main_metrics: tuple[str, ...] = ()
     main_series: str = ""
+    metrics: tuple[Metric, ...] = ()
 
     def __post_init__(self) -> None:
         if not (isinstance(self.task, type) and issubclass(self.task, Task)):
@@ -63,6 +69,20 @@ class TaskEntry:
                 raise ValueError(f"{gym_id}: {err}") from None
         for cfg in (*self.test_configs, self.benchmark_config):
             self.task.Config.from_kwargs(**cfg)  # a typo fails at import, not in a benchmark
+        table = metric_table(self.metrics)
+        if self.metrics:  # a declared table covers what the benchmark shows
+            missing = [k for k in (*self.main_metrics, self.main_series) if k and k not in table]
+            if missing:
+                raise ValueError(f"{self.task.name}: no Metric declared for {', '.join(missing)}")
+
+    def metric(self, key: str) -> Metric:
+        """The declared :class:`~mrenvs.core.metrics.Metric` of ``key``; a key the task does not
+        declare gets a lower-is-better continuous metric imputed its worst on an early end, with
+        a unit saying it is not declared."""
+        for m in self.metrics:
+            if m.key == key:
+                return m
+        return Metric(key, key, "unit not declared")
 
     @property
     def name(self) -> str:
