@@ -11,7 +11,8 @@ interval per metric), ``<task>_bars.png`` (main metrics per policy),
 ``<task>_timeseries.png`` (the main error over time, first episode of each
 policy) and ``<task>_expert_frame.png`` (a rendered frame of the expert run); and, over
 the seeds of each method, ``aggregate.md`` / ``aggregate.csv`` (IQM, mean and probability
-of improvement over the expert with stratified-bootstrap intervals, :mod:`agents.statistics`),
+of improvement over the expert with hierarchical-bootstrap intervals over the training seeds,
+:mod:`agents.statistics`; episodes that ended early score by each metric's declared rule),
 ``episodes.csv`` (every episode's main metrics, exact), ``<task>_profile.png`` (performance
 profiles) and ``<task>_learning.png`` (the zoo's learning curves).
 

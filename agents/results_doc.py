@@ -3,9 +3,10 @@
     python -m agents.results_doc
 
 A task the zoo holds (a method with >= 5 training seeds, :func:`agents.benchmark.zoo_tasks`)
-gets its robust tables (``aggregate.csv``: IQM, mean and probability of improvement over
-the expert, stratified-bootstrap intervals over seeds x episodes), the training budget of
-every seed (from ``zoo/<task>/<method>/seed_<k>/config.json``) and its pictures. Any other
+gets its robust tables (``aggregate.csv``: the mean and IQM over seeds and the probability of
+improvement over the expert, hierarchical-bootstrap intervals with the seed as the unit, and
+the per-seed view), the training budget of every seed and the settings that depart from the
+library's defaults (from ``zoo/<task>/<method>/seed_<k>/config.json``) and its pictures. Any other
 task keeps its single-seed table (``benchmark.csv``) and training record
 (``training.md``), marked as not reproducible from the zoo. The hand-written reading is
 ``docs/results/reading.md``.
@@ -33,17 +34,36 @@ every 1 ms): same starts, same plant.
 
 Tasks with a zoo (learned methods trained with >= {min_seeds} independent seeds, every seed's
 policy kept under `zoo/<task>/<method>/seed_<k>/`, see `agents/zoo.py`): each learned method is
-a matrix of training seeds x episodes, aggregated as in "Deep RL at the Edge of the Statistical
-Precipice" (`agents/statistics.py`): the interquartile mean (IQM) and the mean, each with a 95 %
-stratified-bootstrap interval (episodes resampled, and within each episode the seeds), and
-the probability that a seed of the method beats the expert on an episode (Mann-Whitney over
-seed pairs per episode, averaged over episodes; 0.5 is a tie). Non-learned policies (expert,
-zero, random) are one run. The performance profiles (`<task>_profile.png`: the fraction of
-seed-episode values better than tau) and learning curves (`<task>_learning.png`: the first main
+a matrix of training seeds x episodes, and the training seed is the unit of the statistics
+(`agents/statistics.py`). The same seed's policy plays every episode, so its episodes are not
+independent draws: each seed is reduced to its mean over the 20 episodes, and the tables give
+the **mean over seeds** (a collapsed seed counts as one seed of five) and the IQM over seeds.
+The 95 % intervals come from a hierarchical bootstrap that **resamples the seeds, then the
+episodes within each drawn seed**, with the expanded percentile interval that keeps its
+coverage at five seeds. The **probability of improvement** over the expert is, per seed, the
+fraction of episodes on which it beats the expert on the same episode (ties 1/2), averaged over
+seeds, with the same seed-level interval; the per-seed table beside the aggregates lists every
+seed's mean and P. A cell marked ≈ is **not distinguishable** from the expert: its interval
+contains the expert's mean (or 0.5 for P). The expert, zero and random have no training seed
+(the expert and zero are deterministic given the episode): they are a single row, and their
+intervals resample the episodes, the episode being their unit.
+
+**Failure-aware metrics.** Each metric declares, beside its task (`TaskEntry.metrics`,
+`mrenvs/core/metrics.py`), how an episode that ended early (a termination: the task's failure)
+scores. Every error, cost and count here takes the **worst value the comparison holds** for
+that metric on an early end (or where the summary has no value, a statistic over a window never
+reached), so no policy gains on effort, transmissions or band violations by failing sooner;
+dislodging's `failure` flag is the outcome itself. The "ended early" column counts such
+episodes. The tables, bar charts and performance profiles use these scores.
+
+The performance profiles (`<task>_profile.png`: per seed the fraction of its episodes better
+than tau, averaged over seeds) and learning curves (`<task>_learning.png`: the first main
 metric on the evaluation seeds 1000-1003 vs environment steps and vs wall-clock, mean and 95 %
 band over seeds; where the first is a 0/1 outcome, dislodging's failure, the second too) are in
-`docs/results/<task>/`. The checkpoint kept per seed is its best on the
-evaluation seeds (disjoint from the benchmark's; the main metrics compared in order).
+`docs/results/<task>/`. The checkpoint kept per seed is its best on the evaluation seeds
+(disjoint from the benchmark's; the main metrics compared in order). Every learned method's
+settings that depart from its library's defaults (SB3's PPO, sb3-contrib's RecurrentPPO,
+BenchMARL's MAPPO and IPPO, read from the installed packages) are listed under each task.
 {single_seed}
 Regenerate:
 
@@ -89,6 +109,100 @@ def zoo_training_lines(task: str) -> list[str]:
     return lines + [""] + commands
 
 
+#: the BenchMARL experiment settings that shape training (the rest is run plumbing: devices,
+#: loggers, checkpoints, the evaluation agents.marl runs itself)
+MARL_EXPERIMENT_KEYS = ("lr", "gamma", "adam_eps", "clip_grad_norm", "clip_grad_val", "share_policy_params",
+                        "on_policy_collected_frames_per_batch", "on_policy_n_envs_per_worker",
+                        "on_policy_n_minibatch_iters", "on_policy_minibatch_size")
+
+
+def library_defaults(config: dict) -> dict[str, object]:
+    """The library's own defaults of the settings a zoo seed's ``config`` records: SB3's PPO and
+    sb3-contrib's RecurrentPPO (their constructors' and policies' keyword defaults), or
+    BenchMARL's MAPPO / IPPO, experiment and MLP YAML files, read from the installed packages."""
+    import dataclasses
+    import inspect
+
+    if config.get("backend") == "benchmarl":
+        from benchmarl.algorithms import IppoConfig, MappoConfig, MasacConfig
+        from benchmarl.experiment import ExperimentConfig
+        from benchmarl.models.mlp import MlpConfig
+
+        algo = {"mappo": MappoConfig, "ippo": IppoConfig, "masac": MasacConfig}[config["algo"]]
+        experiment = ExperimentConfig.get_from_yaml()
+        out: dict[str, object] = dict(dataclasses.asdict(algo.get_from_yaml()))
+        out.update({k: getattr(experiment, k) for k in MARL_EXPERIMENT_KEYS})
+        out["num_cells"] = list(MlpConfig.get_from_yaml().num_cells)
+        return out
+    if config["algo"] == "recurrent_ppo":
+        from sb3_contrib import RecurrentPPO as algo_class
+        from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy as policy_class
+    else:
+        from stable_baselines3 import PPO as algo_class
+        from stable_baselines3.common.policies import ActorCriticPolicy as policy_class
+    out = {k: v.default for k, v in inspect.signature(algo_class.__init__).parameters.items()
+           if v.default is not inspect.Parameter.empty}
+    policy = {k: v.default for k, v in inspect.signature(policy_class.__init__).parameters.items()
+              if v.default is not inspect.Parameter.empty}
+    policy["net_arch"] = [64, 64]  # SB3's default where net_arch is None (pi and vf alike)
+    out.update({f"policy_kwargs.{k}": v for k, v in policy.items()})
+    out["normalize_obs"] = False  # no VecNormalize unless asked
+    return out
+
+
+def used_settings(config: dict) -> dict[str, object]:
+    """The training settings a zoo seed's ``config`` records, flattened as :func:`library_defaults`
+    names them."""
+    if config.get("backend") == "benchmarl":
+        out: dict[str, object] = dict(config["algo_kwargs"])
+        out.update({k: config["experiment"][k] for k in MARL_EXPERIMENT_KEYS})
+        out["num_cells"] = list(config["model"]["num_cells"])
+        return out
+    out = {k: v for k, v in config["algo_kwargs"].items() if k != "policy_kwargs"}
+    policy = config["algo_kwargs"].get("policy_kwargs") or {}
+    out.update({f"policy_kwargs.{k}": v for k, v in policy.items()})
+    out["normalize_obs"] = bool(config.get("normalize_obs"))
+    return out
+
+
+def hyperparameter_lines(task: str) -> list[str]:
+    """Per zoo method of ``task``: every training setting that departs from the library's default
+    (the library's value beside it), and the training envs' departures from the benchmark's
+    configuration; the same for every seed, or each seed's value."""
+    from .benchmark import zoo_policies
+    from .zoo import read_config, seed_folders
+
+    entry = mrenvs.task_entry(task)
+    benchmark = entry.benchmark_config
+    evaluated = entry.task.Config.from_kwargs(**benchmark)  # the benchmark's, defaults filled in
+    lines = ["| method | setting | used | library default |", "|---|---|---|---|"]
+    for spec in zoo_policies(task):
+        if not spec.startswith("zoo:"):
+            continue
+        method = spec.split("/", 1)[1]
+        cfgs = [read_config(f) for f in seed_folders(task, method)]
+        try:
+            defaults = library_defaults(cfgs[0])
+        except ImportError as exc:
+            lines.append(f"| `{method}` | (library defaults not read: {exc}) | | |")
+            continue
+        used = [used_settings(c) for c in cfgs]
+        label = f"`{method}` ({'BenchMARL' if cfgs[0].get('backend') == 'benchmarl' else 'SB3'})"
+        for key in used[0]:
+            values = [u.get(key) for u in used]
+            if key in defaults and all(v == defaults[key] for v in values):
+                continue
+            shown = f"{values[0]}" if all(v == values[0] for v in values) else " / ".join(map(str, values))
+            lines.append(f"| {label} | `{key}` | {shown} | {defaults.get(key, '—')} |")
+        for key in dict.fromkeys(k for c in cfgs for k in c.get("env", {})):
+            values = [c.get("env", {}).get(key) for c in cfgs]
+            if all(v == getattr(evaluated, key, None) for v in values):
+                continue
+            lines.append(f"| {label} | training env `{key}` | {values[0]} | benchmark's: "
+                         f"{getattr(evaluated, key, '—')} |")
+    return lines
+
+
 def per_seed(values: list[int]) -> list[int]:
     """One value where every seed has it (SB3's rounded-up budget), else each seed's, in seed
     order (a wall-clock budget stops each run at its own step)."""
@@ -113,18 +227,11 @@ def cap_note(cfgs: list[dict]) -> str:
 
 
 def aggregate_table(path: Path) -> str:
-    """The three aggregate tables of one task's ``aggregate.csv``."""
-    from .statistics import render_aggregate
+    """The aggregate tables and the per-seed view of one task's ``aggregate.csv``."""
+    from .statistics import parse_rows, render_aggregate
 
     with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    for r in rows:
-        for key in ("iqm", "iqm_low", "iqm_high", "mean", "mean_low", "mean_high", "poi", "poi_low",
-                    "poi_high"):
-            r[key] = float(r[key])
-        for key in ("runs", "episodes", "finite"):
-            r[key] = int(r[key])
-    return render_aggregate(rows)
+        return render_aggregate(parse_rows(list(csv.DictReader(f))))
 
 
 def zoo_section(task: str, folder: Path, img: Path) -> str:
@@ -146,7 +253,10 @@ def zoo_section(task: str, folder: Path, img: Path) -> str:
     return (f"## {task}\n\nFrom the zoo: `python -m agents.benchmark --from-zoo --tasks {task}`. "
             f"Per-episode values: `docs/results/{task}/episodes.csv`; per seed: "
             f"`docs/results/{task}/benchmark.md`.\n\n{aggregate_table(folder / 'aggregate.csv').strip()}\n\n"
-            + "\n".join(zoo_training_lines(task)) + f"\n\n{older}{pictures}\n")
+            + "\n".join(zoo_training_lines(task))
+            + "\n\nSettings that depart from the library's defaults (the zoo's `config.json`; every other "
+              "setting is the library's):\n\n" + "\n".join(hyperparameter_lines(task))
+            + f"\n\n{older}{pictures}\n")
 
 
 def single_seed_rows(task: str, folder: Path) -> list[dict]:

@@ -8,10 +8,15 @@ and redrew the seeds within each episode, covers it far less often.
 
 from __future__ import annotations
 
+import csv
+from pathlib import Path
+
 import numpy as np
 import pytest
 
+import mrenvs
 from agents import statistics as st
+from agents.benchmark import Result, evaluate, failure_method_scores, metric_values, tabulate
 from mrenvs.core.metrics import Metric, failure_aware_scores
 
 pytest.importorskip("rliable")
@@ -130,9 +135,78 @@ def test_failure_rules():
     scored = failure_aware_scores(cond, {"a": np.array([1.0, 2.0])}, {"a": np.array([True, False])})
     assert np.isnan(scored["a"][0]) and scored["a"][1] == 2.0
     flag = Metric("failure", "failed", "fraction", kind="binary", on_failure="outcome")
-    np.testing.assert_array_equal(failure_aware_scores(flag, {"a": np.array([1.0, 0.0])},
+    np.testing.assert_array_equal(failure_aware_scores(flag, {"a": np.array([0.0, 0.0])},
                                                        {"a": np.array([True, False])})["a"], [1.0, 0.0])
     with pytest.raises(ValueError, match="on_failure"):
         Metric("x", "x", "m", on_failure="hold")
     with pytest.raises(ValueError, match="shape"):
         failure_aware_scores(cost, {"a": np.zeros(2)}, {"a": np.zeros(3, bool)})
+
+
+# ---- no policy wins a metric by failing ------------------------------------------------
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def committed_expert(task: str, seeds: list[int]) -> Result:
+    """The expert's committed episodes of ``task`` (docs/results/<task>/episodes.csv) as a
+    result: the expert runs every benchmark episode to its horizon."""
+    with open(ROOT / "docs" / "results" / task / "episodes.csv", newline="") as f:
+        rows = {int(r["episode_seed"]): r for r in csv.DictReader(f) if r["policy"] == "expert"}
+    keys = mrenvs.task_entry(task).main_metrics
+    summaries = [{k: float(rows[s][k]) for k in keys} for s in seeds]
+    return Result(task, "expert", summaries, np.zeros(0), np.zeros(0), 0.0, seeds=seeds,
+                  ended_early=[False] * len(seeds))
+
+
+def quitter(task: str, seeds: list[int]) -> Result:
+    """A policy that fails at the first step with the best raw value on every metric (no error,
+    no cost, no count accumulated yet; an unbounded margin kept), or none at all."""
+    entry = mrenvs.task_entry(task)
+    best = {k: (0.0 if entry.metric(k).lower_is_better else 1e9) for k in entry.main_metrics}
+    summaries = [{k: (None if i % 3 == 2 else v) for k, v in best.items()} for i in range(len(seeds))]
+    return Result(task, "quitter", summaries, np.zeros(0), np.zeros(0), 0.0, seeds=seeds,
+                  ended_early=[True] * len(seeds))
+
+
+def assert_no_metric_won_by_failing(results: list[Result], expert: str = "expert") -> None:
+    """Neither in the table (mean and P(improvement)), nor in the bar chart (the table's
+    means), nor in the performance profile does a policy whose episodes all ended early beat
+    the expert on any metric."""
+    task = results[0].task
+    entry = mrenvs.task_entry(task)
+    rows = tabulate(results)
+    scores = failure_method_scores(results, task)
+    for r in results:
+        if r.policy == expert or not r.early().all():
+            continue
+        for key in entry.main_metrics:
+            lower = entry.metric(key).lower_is_better
+            mine = next(x for x in rows if x["policy"] == r.policy and x["metric"] == key)["mean"]
+            theirs = next(x for x in rows if x["policy"] == expert and x["metric"] == key)["mean"]
+            assert (mine >= theirs) if lower else (mine <= theirs), (task, r.policy, key, mine, theirs)
+            x, y = scores[r.policy][key], scores[expert][key]
+            assert st.per_seed_improvement(x, y, lower).max() <= 0.5, (task, r.policy, key)
+            taus = np.unique(np.concatenate([x.ravel(), y.ravel()]))
+            taus = np.concatenate([taus - 1e-9, taus + 1e-9])
+            prof_x, *_ = st.performance_profile(x, taus, lower, reps=50)
+            prof_y, *_ = st.performance_profile(y, taus, lower, reps=50)
+            assert np.all(prof_x <= prof_y + 1e-12), (task, r.policy, key)
+
+
+@pytest.mark.parametrize("task", mrenvs.TASKS)
+def test_a_policy_that_fails_at_step_1_beats_the_expert_on_no_metric(task):
+    seeds = list(range(6))
+    assert_no_metric_won_by_failing([committed_expert(task, seeds), quitter(task, seeds)])
+
+
+def test_on_dislodging_zero_and_random_beat_the_expert_on_no_metric():
+    """Zero torque and random torques lose the enemy within a second; they spend less effort,
+    send fewer messages and leave the band for fewer steps than the expert, which plays the
+    whole horizon, and they still win nothing."""
+    seeds = list(range(20))
+    results = [committed_expert("dislodging", seeds), evaluate("dislodging", "zero", seeds),
+               evaluate("dislodging", "random", seeds)]
+    assert all(r.early().all() for r in results[1:])
+    raw_effort = metric_values(results[1], "effort")
+    assert raw_effort.max() < metric_values(results[0], "effort").min()  # the raw values would win
+    assert_no_metric_won_by_failing(results)

@@ -52,6 +52,7 @@ from mrenvs.core.config import TaskConfig, check_choice, check_int, check_positi
 from mrenvs.core.entry import task_entry_points
 from mrenvs.core.integrator import State
 from mrenvs.core.layout import Layout
+from mrenvs.core.metrics import Metric
 from mrenvs.core.linalg import reduce_short_axis
 from mrenvs.core.registry import TaskEntry
 from mrenvs.core.stats import EpisodeStats, Integral, Last, Maximum, SettlingTime
@@ -228,4 +229,9 @@ ENTRY = TaskEntry(
     benchmark_config={"n_agents": 8},
     main_metrics=("disagreement_final", "settling_time", "control_effort"),
     main_series="deviation",
+    # each metric's label, unit, direction, kind and how an episode that ended early scores
+    metrics=(Metric("disagreement_final", "delta at the end", "m"),
+             Metric("settling_time", "first time delta stays within the tolerance", "s"),
+             Metric("control_effort", "int sum_i |u_i|^2 dt", "m²/s"),
+             Metric("deviation", "|x_i - x_bar|", "m")),
 )

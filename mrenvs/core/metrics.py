@@ -17,7 +17,8 @@ episode scores (:data:`ON_FAILURE`):
   converge that never came) is imputed the same way;
 - ``"conditional"``: the metric is reported conditional on success: early-ended episodes
   are left out (``nan``) and the success rate is shown beside it;
-- ``"outcome"``: the metric *is* the failure outcome (a 0/1 failure flag), scored as it is.
+- ``"outcome"``: the metric *is* the failure outcome (a 0/1 failure flag): an early-ended
+  episode scores the failed value, any other its own.
 
 A fourth rule, holding the value reached at the end over the rest of the horizon, is not
 offered: a final-state error frozen where a policy fails early is exactly how failing
@@ -106,8 +107,9 @@ def failure_aware_scores(metric: Metric, values: Mapping[str, np.ndarray],
             raise ValueError(f"failure_aware_scores: {p!r} has values of shape {v.shape} and "
                              f"ended_early of shape {e.shape}")
         early[p] = e
-    if metric.on_failure == "outcome":
-        return {p: v.copy() for p, v in raw.items()}
+    if metric.on_failure == "outcome":  # an early end is the failure the flag records
+        failed = 1.0 if metric.lower_is_better else 0.0
+        return {p: np.where(early[p], failed, v) for p, v in raw.items()}
     if metric.on_failure == "conditional":
         return {p: np.where(early[p], np.nan, v) for p, v in raw.items()}
     worst = metric.worst(np.concatenate([v.ravel() for v in raw.values()])) if raw else float("nan")
