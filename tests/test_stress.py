@@ -519,3 +519,19 @@ def test_variants_stands_for_the_benchmarks_expert_variants():
     rows = task_policies(["expert", "variants", "zero"], "manipulator_consensus")
     assert [name for name, _ in rows] == ["expert", *EXTRA_EXPERTS["manipulator_consensus"], "zero"]
     assert [name for name, _ in task_policies(["expert", "variants"], "leader_following")] == ["expert"]
+
+
+def test_an_episode_that_ended_early_scores_by_its_metrics_rule():
+    """The score of an early-ended episode is the cell's worst (a policy that quits at once does
+    not beat the expert), or left out where the metric is conditional on success."""
+    from agents.stress import Episode, failure_aware, summarise
+
+    cell = {"expert": [Episode(0.3, False), Episode(0.5, False)],
+            "quitter": [Episode(0.0, True, ended_early=True), Episode(float("nan"), True, ended_early=True)]}
+    scored = failure_aware("target_enclosing", cell)
+    assert list(scored["quitter"]) == [0.5, 0.5] and list(scored["expert"]) == [0.3, 0.5]
+    row = summarise("target_enclosing", "quitter", "nominal", "nominal", None, "nominal", cell["quitter"],
+                    0.0, values=scored["quitter"])
+    assert row["mean"] == 0.5 and row["failure_rate"] == 1.0
+    scored = failure_aware("dislodging", {"a": [Episode(0.1, True, ended_early=True), Episode(0.2, False)]})
+    assert np.isnan(scored["a"][0]) and scored["a"][1] == 0.2
