@@ -223,7 +223,7 @@ def write_plots(results: list[Any], out: Path, rows: list[dict[str, Any]]) -> li
             ncols=min(3, len(entry.main_metrics)), panel_size=(3.8, 3.4),
             title=f"{task}: mean over {episodes} episode{'s' * (episodes != 1)} per policy; "
                   + ("whiskers: 95 % bootstrap CI" if episodes > 1 else "one episode: no CI whiskers")
-                  + "; an episode that ended early scores the comparison's worst value"
+                  + "; ended early: the worst value"
                   + "; n/a: no episode has a finite value"))
         if all(len(r.times) for r in rs):  # results read back from episodes.csv have no series
             horizon = max(float(r.times[-1]) for r in rs)

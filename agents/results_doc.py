@@ -69,6 +69,8 @@ Regenerate:
 
 ```bash
 bash benchmarks/results.sh --from-zoo   # tables and plots from zoo/, no training (minutes)
+python -m agents.benchmark --rescore    # the tables and plots again from the committed episodes.csv
+python -m agents.results_doc            # then this page
 bash benchmarks/results.sh              # everything: train every seed, export to zoo/, benchmark
 ```
 
