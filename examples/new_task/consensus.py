@@ -52,8 +52,8 @@ from mrenvs.core.config import TaskConfig, check_choice, check_int, check_positi
 from mrenvs.core.entry import task_entry_points
 from mrenvs.core.integrator import State
 from mrenvs.core.layout import Layout
-from mrenvs.core.metrics import Metric
 from mrenvs.core.linalg import reduce_short_axis
+from mrenvs.core.metrics import Metric
 from mrenvs.core.registry import TaskEntry
 from mrenvs.core.stats import EpisodeStats, Integral, Last, Maximum, SettlingTime
 from mrenvs.core.task import Task
