@@ -27,6 +27,8 @@ from mrenvs.rl_zoo3 import ALGOS, conf_file, load
 
 ROOT = Path(__file__).resolve().parents[1]
 GYM_IDS = [g for n in mrenvs.TASKS for g in mrenvs.task_entry(n).gym_ids]
+# every registered id, the earlier versions' included (they stay registered for reproducibility)
+ALL_IDS = [g for e in mrenvs.catalog.version_entries() for g in e.gym_ids]
 NEEDS_ZOO = pytest.mark.skipif(importlib.util.find_spec("rl_zoo3") is None,
                                reason="rl_zoo3 is not installed (pip install -e \".[zoo]\")")
 
@@ -35,7 +37,7 @@ NEEDS_ZOO = pytest.mark.skipif(importlib.util.find_spec("rl_zoo3") is None,
 def test_every_id_has_hyperparameters(algo):
     pytest.importorskip("yaml")
     table = load(algo)
-    assert set(table) == set(GYM_IDS), set(table) ^ set(GYM_IDS)
+    assert set(table) == set(ALL_IDS), set(table) ^ set(ALL_IDS)
     assert Path(conf_file(algo)).is_file()
     for gym_id, hp in table.items():
         assert hp["policy"] == "MlpPolicy" and hp["n_timesteps"] > 0, gym_id

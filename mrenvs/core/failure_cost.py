@@ -35,4 +35,15 @@ def failure_cost(failed: np.ndarray, t: np.ndarray, step_dt: float, horizon_step
     return np.where(failed, steps_left(t, step_dt, horizon_steps) * step_bound, 0.0)
 
 
-__all__ = ["failure_cost", "steps_left"]
+def capped_with_failure_cost(reward: np.ndarray, failed: np.ndarray, t: np.ndarray, step_dt: float,
+                             horizon_steps: int, step_bound: float) -> np.ndarray:
+    """A version-1 reward: the step's reward ``(E, ...)`` with non-finite values and costs
+    beyond ``W`` capped at ``-W`` (no step inside the bound's range changes), the failing
+    step charged ``P_k`` (module docs)."""
+    r = np.asarray(reward, dtype=float)
+    r = np.maximum(np.nan_to_num(r, nan=-step_bound, neginf=-step_bound), -step_bound)
+    cost = failure_cost(failed, t, step_dt, horizon_steps, step_bound)
+    return r - cost.reshape(cost.shape + (1,) * (r.ndim - 1))
+
+
+__all__ = ["capped_with_failure_cost", "failure_cost", "steps_left"]

@@ -60,18 +60,31 @@ mrenvs/LeaderFollowingResidual-v0: *ppo_residual
 mrenvs/LeaderFollowingEgoResidual-v0: *ppo_residual
 
 mrenvs/ManipulatorConsensus-v0: *ppo_manipulator
+mrenvs/ManipulatorConsensus-v1: *ppo_manipulator
 mrenvs/ManipulatorConsensusEgo-v0: *ppo_manipulator
+mrenvs/ManipulatorConsensusEgo-v1: *ppo_manipulator
 mrenvs/ManipulatorConsensusResidual-v0: *ppo_residual
+mrenvs/ManipulatorConsensusResidual-v1: *ppo_residual
 mrenvs/ManipulatorConsensusEgoResidual-v0: *ppo_residual
+mrenvs/ManipulatorConsensusEgoResidual-v1: *ppo_residual
 
 mrenvs/DelayedSync-v0: *ppo_delayed_sync
+mrenvs/DelayedSync-v1: *ppo_delayed_sync
 mrenvs/DelayedSyncEgo-v0: *ppo_delayed_sync
+mrenvs/DelayedSyncEgo-v1: *ppo_delayed_sync
 mrenvs/DelayedSyncResidual-v0: *ppo_residual
+mrenvs/DelayedSyncResidual-v1: *ppo_residual
 mrenvs/DelayedSyncEgoResidual-v0: *ppo_residual
+mrenvs/DelayedSyncEgoResidual-v1: *ppo_residual
 
 mrenvs/Dislodging-v0: *ppo_pursuer
+mrenvs/Dislodging-v1: *ppo_pursuer
 mrenvs/DislodgingEgo-v0: *ppo_pursuer
+mrenvs/DislodgingEgo-v1: *ppo_pursuer
 # the enemy commands bounded velocities (not torques): the default exploration
 mrenvs/DislodgingEnemyEgo-v0: *ppo
+mrenvs/DislodgingEnemyEgo-v1: *ppo
 mrenvs/DislodgingResidual-v0: *ppo_residual
+mrenvs/DislodgingResidual-v1: *ppo_residual
 mrenvs/DislodgingEnemyEgoResidual-v0: *ppo_residual
+mrenvs/DislodgingEnemyEgoResidual-v1: *ppo_residual

@@ -34,17 +34,30 @@ mrenvs/LeaderFollowingResidual-v0: *sac
 mrenvs/LeaderFollowingEgoResidual-v0: *sac
 
 mrenvs/ManipulatorConsensus-v0: *sac
+mrenvs/ManipulatorConsensus-v1: *sac
 mrenvs/ManipulatorConsensusEgo-v0: *sac
+mrenvs/ManipulatorConsensusEgo-v1: *sac
 mrenvs/ManipulatorConsensusResidual-v0: *sac
+mrenvs/ManipulatorConsensusResidual-v1: *sac
 mrenvs/ManipulatorConsensusEgoResidual-v0: *sac
+mrenvs/ManipulatorConsensusEgoResidual-v1: *sac
 
 mrenvs/DelayedSync-v0: *sac
+mrenvs/DelayedSync-v1: *sac
 mrenvs/DelayedSyncEgo-v0: *sac
+mrenvs/DelayedSyncEgo-v1: *sac
 mrenvs/DelayedSyncResidual-v0: *sac
+mrenvs/DelayedSyncResidual-v1: *sac
 mrenvs/DelayedSyncEgoResidual-v0: *sac
+mrenvs/DelayedSyncEgoResidual-v1: *sac
 
 mrenvs/Dislodging-v0: *sac
+mrenvs/Dislodging-v1: *sac
 mrenvs/DislodgingEgo-v0: *sac
+mrenvs/DislodgingEgo-v1: *sac
 mrenvs/DislodgingEnemyEgo-v0: *sac
+mrenvs/DislodgingEnemyEgo-v1: *sac
 mrenvs/DislodgingResidual-v0: *sac
+mrenvs/DislodgingResidual-v1: *sac
 mrenvs/DislodgingEnemyEgoResidual-v0: *sac
+mrenvs/DislodgingEnemyEgoResidual-v1: *sac

@@ -198,7 +198,7 @@ from ..core.config import (
     check_positive,
     is_number,
 )
-from ..core.failure_cost import failure_cost
+from ..core.failure_cost import capped_with_failure_cost
 from ..core.integrator import State
 from ..core.layout import Layout
 from ..core.linalg import reduce_short_axis
@@ -217,12 +217,14 @@ from .delayed_sync_model import (
     SUBTASK_S,
     TABLE_I,
     TABLE_I_ROW,
+    DelayedSyncParams,
     arm_setup,
     filter_matrices,
     make_arm,
     plant_model,
     zoh,
 )
+from .delayed_sync_reward import period_cost, step_cost_bound
 from .delayed_sync_signals import (
     ee_pair_sq,
     joint_speed_sq,
@@ -236,10 +238,6 @@ from .stress_keys import ObservationNoise, check_obs_noise, check_plant_scale
 #: these (m).
 MEET_DISTANCE = 0.05
 TRACK_DISTANCE = 0.05
-#: Reward normalizers (docs/tasks/delayed_sync.md, "Metrics", the expert's steady-state levels): tracking,
-#: delayed
-#: synchronization (m) and sub-task (rad) errors.
-TRACKING_SCALE, SYNC_SCALE, SUBTASK_SCALE = 0.01, 0.005, 0.05
 #: Failure causes (docs/tasks/delayed_sync.md, "Departures from the paper"), in the order of precedence at
 #: one instant.
 FAILURES = ("non-finite state", "joint speed", "singularity")
@@ -366,39 +364,6 @@ class DelayedSyncConfig(TaskConfig):
 
 def _is_number(v: Any) -> bool:
     return is_number(v)
-
-
-@dataclasses.dataclass(frozen=True)
-class DelayedSyncParams:
-    """Public parameters: what the paper's controller may know (docs/tasks/delayed_sync.md, "The paper's case"
-    and "Observation, action, reward").
-
-    ``theta_hat`` ``(N, 9)`` is the published (wrong) model in the order of eq. M3,
-    ``[rho1, rho2, rho3, theta1, theta2, theta3, Jd1, Jd2, Jd3]``; link lengths and
-    bases are exact. ``in_neighbour[i]`` is the arm whose delayed message arm ``i``
-    receives (observation fields ``neighbour_e``, ``neighbour_r_f``). ``filter_reading``
-    tells which filter the environment computes; ``dt`` is the control period.
-    """
-
-    n_agents: int
-    link_lengths: np.ndarray
-    bases: np.ndarray
-    theta_hat: np.ndarray
-    estimate: str
-    estimate_error: np.ndarray
-    k1: float
-    k2: float
-    k3: float
-    alpha: float
-    subtask_vector: np.ndarray
-    in_neighbour: np.ndarray
-    filter_reading: str
-    torque_limit: float
-    center: np.ndarray
-    radius: float
-    omega: float
-    dt: float
-    action_repeat: int
 
 
 class DelayedSync(Task):
@@ -591,9 +556,7 @@ class DelayedSync(Task):
         tau_sq = reduce_short_axis(np.add, tau * tau, -1)
         self.stats.update(self.t, peak_torque=np.abs(tau), torque_sq=tau_sq, control_periods=True)
         cfg = self.config
-        self.step_reward -= cfg.dt * (track_sq / TRACKING_SCALE**2 + sync_sq / SYNC_SCALE**2
-                                      # docs/tasks/delayed_sync.md, "Metrics"
-                                      + sub_sq / SUBTASK_SCALE**2 + cfg.effort_weight * tau_sq)
+        self.step_reward -= period_cost(cfg.dt, track_sq, sync_sq, sub_sq, cfg.effort_weight, tau_sq)
         self.trail.tick(self.x_ee)
 
     def _update_stats(self, rows: np.ndarray | None) -> tuple[np.ndarray, ...]:
@@ -645,28 +608,16 @@ class DelayedSync(Task):
             return self.step_reward.copy()
         # v1 (docs/tasks/delayed_sync.md, "Reward"): the step's cost capped at its bound W, the
         # failing step charged (H - k + 1) W (mrenvs.core.failure_cost)
-        bound = self.step_cost_bound()
-        r = np.maximum(finite_or_replaced(self.step_reward, nan=-bound, neginf=-bound), -bound)
-        cost = failure_cost(self.stats["failed"], self.t, self.step_dt,
-                            self.config.horizon_steps(self.default_episode_time), bound)
-        return r - cost[:, None]
+        return capped_with_failure_cost(self.step_reward, self.stats["failed"], self.t, self.step_dt,
+                                        self.config.horizon_steps(self.default_episode_time),
+                                        self.step_cost_bound())
 
     def step_cost_bound(self) -> float:
-        """``W``, the largest cost of one env step anywhere in the observation's range
-        (``|e_i|, |e_j^D| <= 4`` m, ``|q| <= 4 pi``, so ``|s_i| <= 2.5 * 4 pi``;
-        ``|tau| <= torque_limit`` per joint), summed over the step's control periods::
-
-            W = step_dt [ (4 / 0.01)^2 + (8 / 0.005)^2 + (10 pi / 0.05)^2
-                          + effort_weight 3 torque_limit^2 ]
-
-        Beyond that range (a joint wound past ``4 pi``, a circle out of the arms' reach) the v1
-        cost saturates at ``W``, as the observation does."""
+        """``W`` of the version-1 reward (:func:`.delayed_sync_reward.step_cost_bound`) in the
+        observation's range."""
         cfg = self.config
-        e_max, q_max = OBS_BOUND["e"], OBS_BOUND["q"]
-        s_max = float(np.abs(SUBTASK_S).sum()) * q_max
-        rate = ((e_max / TRACKING_SCALE) ** 2 + (2 * e_max / SYNC_SCALE) ** 2
-                + (s_max / SUBTASK_SCALE) ** 2 + cfg.effort_weight * 3 * cfg.torque_limit ** 2)
-        return self.step_dt * rate
+        return step_cost_bound(self.step_dt, cfg.effort_weight, cfg.torque_limit,
+                               e_max=OBS_BOUND["e"], q_max=OBS_BOUND["q"])
 
     def terminated(self) -> np.ndarray:
         return np.repeat(self.stats["failed"][:, None], self.n_agents, axis=1)

@@ -6,6 +6,7 @@ the paper's numbers and the configuration; the task (:mod:`mrenvs.tasks.delayed_
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -126,3 +127,36 @@ def zoh(af: np.ndarray, bf: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarra
     ad = expm(af * h)
     bd = np.linalg.solve(af, (ad - np.eye(2)) @ bf)
     return ad, bd
+
+
+@dataclasses.dataclass(frozen=True)
+class DelayedSyncParams:
+    """Public parameters: what the paper's controller may know (docs/tasks/delayed_sync.md, "The paper's case"
+    and "Observation, action, reward").
+
+    ``theta_hat`` ``(N, 9)`` is the published (wrong) model in the order of eq. M3,
+    ``[rho1, rho2, rho3, theta1, theta2, theta3, Jd1, Jd2, Jd3]``; link lengths and
+    bases are exact. ``in_neighbour[i]`` is the arm whose delayed message arm ``i``
+    receives (observation fields ``neighbour_e``, ``neighbour_r_f``). ``filter_reading``
+    tells which filter the environment computes; ``dt`` is the control period.
+    """
+
+    n_agents: int
+    link_lengths: np.ndarray
+    bases: np.ndarray
+    theta_hat: np.ndarray
+    estimate: str
+    estimate_error: np.ndarray
+    k1: float
+    k2: float
+    k3: float
+    alpha: float
+    subtask_vector: np.ndarray
+    in_neighbour: np.ndarray
+    filter_reading: str
+    torque_limit: float
+    center: np.ndarray
+    radius: float
+    omega: float
+    dt: float
+    action_repeat: int

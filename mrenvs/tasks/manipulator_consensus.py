@@ -200,7 +200,7 @@ from typing import Any
 
 import numpy as np
 
-from ..core.failure_cost import failure_cost
+from ..core.failure_cost import capped_with_failure_cost
 from ..core.integrator import State
 from ..core.layout import Layout
 from ..core.linalg import reduce_short_axis
@@ -213,6 +213,7 @@ from ..network.loss import HeldMessages, make_loss, message_counts
 from ..network.quantizers import HysteresisQuantizer
 from ..plotting import ring_bases
 from ..robots import two_link_arm
+from . import manipulator_consensus_reward as reward_terms
 from .manipulator_consensus_config import ManipulatorConsensusConfig, ManipulatorConsensusParams, plant_arm
 from .manipulator_consensus_paper import (
     DIFFERENTIATOR,
@@ -229,10 +230,9 @@ from .manipulator_consensus_paper import (
 )
 from .stress_keys import ObservationNoise
 
-#: saturation bounds of observations and states
-ANGLE_BOUND, VELOCITY_BOUND, ESTIMATE_BOUND, TIME_BOUND = 1e3, 1e4, 1e4, 1e6
-#: a blow-up ends the episode (docs/tasks/manipulator_consensus.md, "Metrics")
-BLOW_UP_VELOCITY = 1e4
+#: saturation bounds of observations and states, and the blow-up speed that ends an episode
+ANGLE_BOUND, VELOCITY_BOUND, ESTIMATE_BOUND, TIME_BOUND = reward_terms.STATE_BOUNDS
+BLOW_UP_VELOCITY = reward_terms.BLOW_UP_VELOCITY
 #: "at or after" a report time, robust to the rounding of ``periods * dt``
 TIME_TOLERANCE = 1e-9
 #: the summary's report times (docs/tasks/manipulator_consensus.md, "Metrics"): the prescribed time T, 1 s
@@ -601,32 +601,14 @@ class ManipulatorConsensus(Task):
             return finite_or_replaced(self._reward.copy(), nan=-1e6, neginf=-1e6)
         # v1 (docs/tasks/manipulator_consensus.md, "Reward"): the step's cost capped at its
         # bound W, the blow-up step charged (H - k + 1) W (mrenvs.core.failure_cost)
-        bound = self._step_cost_bound
-        r = np.maximum(finite_or_replaced(self._reward, nan=-bound, neginf=-bound), -bound)
-        cost = failure_cost(self.stats["blow_up"], self.t, self.step_dt,
-                            self.config.horizon_steps(self.default_episode_time), bound)
-        return r - cost[:, None]
+        return capped_with_failure_cost(self._reward, self.stats["blow_up"], self.t, self.step_dt,
+                                        self.config.horizon_steps(self.default_episode_time),
+                                        self._step_cost_bound)
 
     def step_cost_bound(self) -> float:
-        """``W``, the largest cost of one env step before a blow-up, summed over its control
-        periods. Per joint channel ``|e_v| = |q' - v_0| <= 2e4`` (a blow-up is ``|q'| > 1e4``)
-        and, for angles in the observation's range (``|q| <= 1e3`` rad),
-        ``|e_x| <= 2e3 d`` with ``d = max_i (sum_j a_ij + b_i)`` over the graphs (eq. 13);
-        ``|Q(u)| <= 10 torque_limit`` per channel (the quantizer's top level; ``torque_limit``
-        without it)::
-
-            W = step_dt [ 2 (2e3 d)^2 + velocity_weight 2 (2e4)^2
-                          + effort_weight 2 U^2 + funnel_penalty ]
-
-        Beyond that range (an angle wound past ``1e3`` rad) the v1 cost saturates at ``W``,
-        as the observation does."""
-        cfg, net = self.config, self.network
-        degree = float((net.A.sum(axis=2) + net.b).max())
-        ex_max, ev_max = 2.0 * ANGLE_BOUND * degree, 2.0 * BLOW_UP_VELOCITY
-        u_max = 10.0 * cfg.torque_limit if cfg.quantizer else cfg.torque_limit
-        rate = (2 * ex_max**2 + cfg.velocity_weight * 2 * ev_max**2
-                + cfg.effort_weight * 2 * u_max**2 + cfg.funnel_penalty)
-        return self.step_dt * rate
+        """``W`` of the version-1 reward (:func:`.manipulator_consensus_reward.step_cost_bound`)."""
+        degree = reward_terms.graph_degree(self.network.A, self.network.b)
+        return reward_terms.step_cost_bound(self.config, self.step_dt, degree)
 
     def cost(self) -> np.ndarray:
         return self._cost.copy()
@@ -726,30 +708,9 @@ class ManipulatorConsensus(Task):
         return tip + self._draw_bases()
 
     def draw(self, ax: Any, env_id: int, trail: np.ndarray | None = None) -> None:
-        from ..plotting import color, robot_label, set_scene
+        from .manipulator_consensus_draw import draw_arms
 
-        pts = self._arm_points(env_id)
-        bases = self._draw_bases()
-        leader = pts[0]
-        reach = float(self.arm.lengths.sum())
-        for k, arm in enumerate(pts):
-            base = bases[k]
-            if k > 0:  # the leader's pose on the follower's base: where it should be
-                ghost = leader - bases[0] + base
-                ax.plot(ghost[:, 0], ghost[:, 1], color="0.6", ls="--", lw=1.5)
-            c = "k" if k == 0 else color(k - 1)
-            ax.plot(arm[:, 0], arm[:, 1], "-o", color=c, lw=3, ms=4)
-            ax.plot(*base, "s", color="0.3", ms=7)
-            label = "leader" if k == 0 else robot_label(k - 1)
-            ax.text(base[0], base[1] - 0.3, label, ha="center", va="top", fontsize=7,
-                    bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.7})
-            if trail is not None and len(trail) > 1:
-                ax.plot(trail[:, k, 0], trail[:, k, 1], color=c, lw=0.8, alpha=0.5)
-        # the scene: the arms, the leader's ghosts, the trails (at least one reach around the leader)
-        scene = [pts, leader[None] - bases[0] + bases[1:, None, :], bases[:1] + reach, bases[:1] - reach]
-        if trail is not None:
-            scene.append(trail)
-        set_scene(ax, np.concatenate([np.reshape(a, (-1, 2)) for a in scene]), margin=0.6, step=0.5)
+        draw_arms(ax, self._arm_points(env_id), self._draw_bases(), float(self.arm.lengths.sum()), trail)
         err = float(np.nan_to_num(np.abs(self.sample.e[env_id]).max(), nan=np.inf))
         k = int(self.network.index_at(self.t[env_id]))
         ax.set_title(f"manipulator consensus  t = {self.t[env_id]:.3f} s  graph {k}  "
