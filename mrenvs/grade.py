@@ -36,17 +36,15 @@ once the CSV is written.
 from __future__ import annotations
 
 import argparse
-import importlib.util
+import hashlib
 import inspect
 import json
-import os
+import secrets
 import signal
-import subprocess
 import sys
 import threading
 import time
 from collections.abc import Callable
-from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -59,17 +57,17 @@ from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
 from mrenvs.grading import cases as case_files
 from mrenvs.grading.cases import Case, CasesError
-from mrenvs.grading.feedback import describe_exception, describe_syntax_error
-from mrenvs.grading.imports import ImportGuard, ImportPolicy, ImportRefused, static_refusals
+from mrenvs.grading.feedback import describe_syntax_error
+from mrenvs.grading.imports import ImportPolicy, ImportRefused, static_refusals
+from mrenvs.grading.loading import Submission, SubmissionError, load_submission
 from mrenvs.grading.results import CheckResult, ExerciseResult, SubmissionResult, write_csv, write_json
+from mrenvs.grading.sandbox import SANDBOX_MODES, Limits, RemoteController, Sandbox, SandboxBroken
 from mrenvs.grading.similarity import similarity_to_file
 
 #: the default pass mark, percent of the total
 PASS_MARK = 50.0
-
-
-class SubmissionError(Exception):
-    """The submission cannot be run; the message says why, for the student."""
+#: the default wall-clock limit of an episode (a case's batch), seconds
+TIME_LIMIT = 600.0
 
 
 class EpisodeTimeout(BaseException):
@@ -77,20 +75,12 @@ class EpisodeTimeout(BaseException):
     student's code does not swallow it)."""
 
 
-@dataclass
-class Submission:
-    """A loaded submission: its ``Controller`` class, the files its frames lie in, its guard."""
+class EpisodeOverTime(SubmissionError):
+    """An episode ran past ``--time-limit``: the submission could not run."""
 
-    controller: Callable[..., Any]
-    files: tuple[str, ...] = ()
-    guard: ImportGuard | None = None
 
-    def running(self):
-        """The context the student's code runs in (the import guard; nothing if trusted)."""
-        return self.guard if self.guard is not None else nullcontext()
-
-    def describe(self, err: BaseException, context: str) -> str:
-        return describe_exception(err, self.files, context)
+#: what ends the whole grade of a submission (it could not run), not just one exercise
+FATAL = (SandboxBroken, EpisodeOverTime)
 
 
 # ---- loading ----------------------------------------------------------------------------
@@ -128,41 +118,13 @@ def _refusal_json(r: Any) -> dict[str, Any]:
 
 def load_controller(path: str | Path, task: str | None = None,
                     refusals: list[Any] | None = None) -> Submission:
-    """Execute the submission under the import guard of ``task`` and return its ``Controller``.
+    """Execute the submission *in this process* under the import guard of ``task`` and return
+    its ``Controller`` (what the isolated grade does in the submission's own process).
 
-    The file is loaded under its resolved path, so tracebacks name it the same way
-    whatever path was given. Raises :class:`SubmissionError` if it cannot be loaded;
-    the imports refused while it loaded are appended to ``refusals``.
+    Raises :class:`SubmissionError` if it cannot be loaded; the imports refused while it
+    loaded are appended to ``refusals``.
     """
-    path = Path(path).resolve()
-    if not path.is_file():
-        raise SubmissionError(f"no such file: {path}")
-    guard = ImportGuard([path], import_policy(task or "")) if task else None
-    name = f"submission_{path.stem}_{abs(hash(str(path))) % 10**8}"
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[name] = module  # dataclasses and pickling look the module up here
-    submission = Submission(None, (str(path),), guard)  # type: ignore[arg-type]
-    try:
-        with submission.running():
-            spec.loader.exec_module(module)
-    except SyntaxError as err:
-        raise SubmissionError(describe_syntax_error(err)) from None
-    except ImportRefused as err:
-        raise SubmissionError(f"importing {path.name}: {err}") from None
-    except Exception as err:  # the student's code: report, don't crash
-        raise SubmissionError(submission.describe(err, f"importing {path.name}")) from None
-    finally:
-        refused = list(guard.refusals) if guard is not None else []
-        if refusals is not None:
-            refusals.extend(refused)
-    if refused:  # refused while the module ran, the ImportError caught by the submission
-        raise SubmissionError(f"importing {path.name}: {refused[0].message()}")
-    ctrl = getattr(module, "Controller", None)
-    if ctrl is None or not isinstance(ctrl, type):
-        raise SubmissionError(f"{path.name} must define a class named Controller")
-    submission.controller = ctrl
-    return submission
+    return load_submission(path, import_policy(task) if task else None, refusals)
 
 
 # ---- running --------------------------------------------------------------------------------
@@ -212,7 +174,7 @@ def _controller_loop(sim: BatchedSim, submission: Submission, seeds: list[int],
         raise SubmissionError(
             "Controller must be constructed as Controller(public, agent_ids=None, num_envs=1) "
             f"and have reset(env_ids=None): {err}\n" + submission.describe(err, "Controller()")) from err
-    except (ImportRefused, EpisodeTimeout):
+    except (ImportRefused, EpisodeTimeout, SubmissionError):
         raise
     except Exception as err:
         raise SubmissionError(submission.describe(err, "Controller()")) from err
@@ -222,16 +184,19 @@ def _controller_loop(sim: BatchedSim, submission: Submission, seeds: list[int],
     def step() -> tuple[np.ndarray, np.ndarray]:
         k = state["step"]
         deadline.check()
+        context = f"act() at step {k} (t = {k * sim.task.step_dt:g} s)"
         try:
-            action = np.asarray(ctrl.act(state["obs"]), dtype=np.float64)
-        except (ImportRefused, EpisodeTimeout):
+            if isinstance(ctrl, RemoteController):  # one round trip for the whole batch
+                action = ctrl.act(state["obs"], context)
+            else:
+                action = np.asarray(ctrl.act(state["obs"]), dtype=np.float64)
+        except (ImportRefused, EpisodeTimeout, SubmissionError):
             raise
         except TypeError as err:
             raise SubmissionError(f"act(obs) must take the observation array: {err}\n"
                                   + submission.describe(err, "act()")) from err
         except Exception as err:
-            raise SubmissionError(submission.describe(
-                err, f"act() at step {k} (t = {k * sim.task.step_dt:g} s)")) from err
+            raise SubmissionError(submission.describe(err, context)) from err
         _stop_if_refused(submission)
         if action.shape != shape:
             raise SubmissionError(f"act() returned shape {action.shape}, expected {shape} "
@@ -276,7 +241,7 @@ def run_episodes(task: str, submission: Submission | Callable[..., Any], config:
                     if summaries[e] is None:
                         summaries[e] = sim.task.summary(int(e))
     except EpisodeTimeout:
-        raise SubmissionError(f"an episode ran past the time limit of {time_limit:g} s "
+        raise EpisodeOverTime(f"an episode ran past the time limit of {time_limit:g} s "
                               f"(at t = {float(sim.task.t[0]):g} s of simulated time)") from None
     except ImportRefused as err:
         raise SubmissionError(f"refused while running: {err}") from None
@@ -389,6 +354,8 @@ def grade_exercise(task: str, exercise: Exercise, submission: Submission | Calla
             if any(c.relative_to_expert for c in exercise.checks):
                 ref = expert_summaries(task, config, seeds)
                 reference += [_Episode(c, s, m, agents) for c, s, m in zip(labels, seeds, ref)]
+    except FATAL:
+        raise
     except SubmissionError as err:
         result.error = str(err)
         result.seconds = time.perf_counter() - start
@@ -445,16 +412,35 @@ def _plot_failure(task: str, exercise: Exercise, submission: Submission,
 
 # ---- a submission -----------------------------------------------------------------------------
 
+def resolve_secret(secret: str | None) -> tuple[str, str | None]:
+    """The secret of the hidden seeds and a note for the report when none was set.
+
+    ``--secret`` or ``$MRENVS_GRADE_SECRET``; with neither, the seeds must not be the fixed
+    ones anybody can compute from an empty secret: a random secret is drawn for this run
+    (a regrade draws other hidden seeds) and the report says so.
+    """
+    secret = case_files.secret_from_env(secret)
+    if secret:
+        return secret, None
+    return secrets.token_hex(16), (
+        f"no secret set (${case_files.SECRET_VARIABLE}): the hidden seeds were drawn from a "
+        "random secret for this run, so a regrade draws others")
+
+
 def grade(task: str, submission: str | Path | Callable[..., Any], exercise: str | None = None, *,
           cases_file: str | Path | None = None, secret: str | None = None,
           time_limit: float | None = None, pass_mark: float = PASS_MARK,
-          plots: str | Path | None = None) -> SubmissionResult:
+          plots: str | Path | None = None, limits: Limits | None = None, sandbox: str = "auto",
+          isolate: bool = True, _secret_note: str | None = None) -> SubmissionResult:
     """Grade ``submission`` (a file; or, trusted, a controller class or factory) on ``task``'s exercises.
 
-    A file is checked statically and run under the import guard; a class (an
-    instructor's reference, e.g. the shipped expert) is run as it is. Raises
-    :class:`SystemExit` for an unknown task or exercise and :class:`CasesError` for a bad
-    cases file.
+    A file is checked statically here and run in its own locked-down process
+    (:mod:`mrenvs.grading.sandbox`: ``limits``, ``sandbox`` = "auto", "bwrap" or "none")
+    under the import guard; this process alone scores it. ``isolate=False`` runs the file
+    in this process instead (for measuring what isolation costs: a submission can then
+    reach the checks). A class (an instructor's reference, e.g. the shipped expert) is run
+    as it is. Raises :class:`SystemExit` for an unknown task or exercise and
+    :class:`CasesError` for a bad cases file.
     """
     exercises = EXERCISES.get(task)
     if not exercises:
@@ -463,41 +449,83 @@ def grade(task: str, submission: str | Path | Callable[..., Any], exercise: str 
     if not chosen:
         raise SystemExit(f"no exercise {exercise!r} for {task}; exercises: {[e.name for e in exercises]}")
     extra = case_files.load_cases(cases_file, [e.name for e in exercises]) if cases_file else []
-    secret = case_files.secret_from_env(secret)
+    secret, note = resolve_secret(secret)
+    note = _secret_note or note
     start = time.perf_counter()
     trusted = callable(submission)
     label = (f"{submission.__module__}.{submission.__qualname__}" if trusted
              else str(Path(submission).resolve()))
     empty = [ExerciseResult(e.name, 0.0, float(sum(c.points for c in e.checks))) for e in chosen]
-    result = SubmissionResult(task, label, empty, pass_mark)
+    result = SubmissionResult(task, label, empty, pass_mark, notes=[note] if note else [])
+    result.grader_version = mrenvs.__version__
     if trusted:
-        loaded = Submission(submission)
-    else:
-        path = Path(submission).resolve()
+        result.isolation = "trusted reference, run in the grader's process"
+        _grade_exercises(task, chosen, Submission(submission), result, secret, extra, time_limit, plots,
+                         "reference")
+        result.seconds = time.perf_counter() - start
+        return result
+    path = Path(submission).resolve()
+    if path.is_file():
+        result.submission_sha256 = hashlib.sha256(path.read_bytes()).hexdigest()
+    try:
+        source, result.refusals = check_source(task, path)
+        result.similarity = _similarity(task, source)
+    except SubmissionError as err:
+        result.error = str(err)
+    if result.error or result.refusals:
+        result.seconds = time.perf_counter() - start
+        return result
+    if not isolate:
+        result.isolation = "none: run in the grader's process"
         guard_refusals: list[Any] = []
         try:
-            source, result.refusals = check_source(task, path)
-            result.similarity = _similarity(task, source)
-            if result.refusals:
-                result.seconds = time.perf_counter() - start
-                return result
             loaded = load_controller(path, task, guard_refusals)
         except SubmissionError as err:
             result.error = str(err)
-            result.refusals = result.refusals or [_refusal_json(r) for r in guard_refusals]
-            result.seconds = time.perf_counter() - start
-            return result
-    plot_dir = Path(plots) if plots is not None else None
-    name = "reference" if trusted else Path(submission).stem
-    for k, e in enumerate(chosen):
-        cases = case_files.exercise_cases(task, e, secret, extra)
-        result.exercises[k] = grade_exercise(task, e, loaded, cases, time_limit, plot_dir, name)
-        if loaded.guard is not None and loaded.guard.refusals:
-            break  # refused while running: nothing else counts
-    if loaded.guard is not None and loaded.guard.refusals:
-        result.refusals = [_refusal_json(r) for r in loaded.guard.refusals]
+            result.refusals = [_refusal_json(r) for r in guard_refusals]
+        else:
+            _grade_exercises(task, chosen, loaded, result, secret, extra, time_limit, plots, path.stem)
+            if loaded.guard.refusals:
+                result.refusals = [_refusal_json(r) for r in loaded.guard.refusals]
+        result.seconds = time.perf_counter() - start
+        return result
+    box = Sandbox(path, import_policy(task), limits=limits, mode=sandbox,
+                  hidden=[cases_file] if cases_file else [])
+    result.isolation = box.isolation
+    try:
+        with box:
+            loaded = Submission(box.controller, (str(path),))
+            _grade_exercises(task, chosen, loaded, result, secret, extra, time_limit, plots, path.stem,
+                             box)
+    except SubmissionError as err:  # while loading, or the process broke
+        result.error = str(err)
+    finally:
+        result.output = box.output
+    if box.refusals:
+        result.refusals = [_refusal_json(r) for r in box.refusals]
+        if result.error and result.error.startswith("refused while running"):
+            result.error = None  # the refusal is the report's message
     result.seconds = time.perf_counter() - start
     return result
+
+
+def _grade_exercises(task: str, chosen: list[Exercise], loaded: Submission, result: SubmissionResult,
+                     secret: str, extra: list[Any], time_limit: float | None, plots: str | Path | None,
+                     name: str, box: Sandbox | None = None) -> None:
+    """Grade each exercise into ``result``; stop at a refused import or a fatal error."""
+    plot_dir = Path(plots) if plots is not None else None
+    for k, e in enumerate(chosen):
+        cases = case_files.exercise_cases(task, e, secret, extra)
+        try:
+            result.exercises[k] = grade_exercise(task, e, loaded, cases, time_limit, plot_dir, name)
+        except FATAL as err:
+            result.error = str(err)
+            return
+        if box is not None and box.broken:  # interrupted mid-call: the exercise says why
+            result.error = result.exercises[k].error or box.broken
+            return
+        if (loaded.guard is not None and loaded.guard.refusals) or (box is not None and box.refusals):
+            return  # refused while running: nothing else counts
 
 
 def _expert_source(task: str) -> Path | None:
@@ -529,55 +557,25 @@ def report(task: str, result: SubmissionResult) -> str:
 
 # ---- a class: a folder of submissions ---------------------------------------------------------
 
-def grade_folder(task: str, folder: str | Path, csv_out: str | Path, options: list[str],
-                 timeout: float | None = None) -> list[dict[str, Any]]:
-    """Grade every ``*.py`` in ``folder``, each in its own process, into the CSV ``csv_out``.
-
-    ``options``: command-line options passed on to each run (``--exercise``, ``--cases``,
-    ...). A run that dies or passes ``timeout`` seconds gets a row with status
-    ``could_not_run`` and the reason.
+def grade_folder(task: str, folder: str | Path, csv_out: str | Path, *, quiet: bool = False,
+                 **options: Any) -> list[dict[str, Any]]:
+    """Grade every ``*.py`` in ``folder`` into the CSV ``csv_out``: :func:`grade` for each, so
+    each submission runs in its own locked-down process and the rows are the single-file
+    results. ``options``: :func:`grade`'s keywords. Without a secret one random secret is
+    drawn for the whole class (the same hidden seeds for everyone in this run).
     """
     files = sorted(p for p in Path(folder).iterdir() if p.suffix == ".py" and p.is_file())
     if not files:
         raise SystemExit(f"no submissions (*.py files) in {folder}")
+    secret, note = resolve_secret(options.pop("secret", None))
     rows = []
-    # the children import this mrenvs, installed or not
-    package_root = str(Path(mrenvs.__file__).resolve().parents[1])
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        p for p in (package_root, os.environ.get("PYTHONPATH")) if p))
     for path in files:
-        cmd = [sys.executable, "-m", "mrenvs.grade", task, str(path), "--json", "-", "--quiet", *options]
-        try:
-            out = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env)
-            data = json.loads(out.stdout)
-            rows.append(_row_from_json(data))
-        except subprocess.TimeoutExpired:
-            rows.append(_failed_row(path, f"grading took longer than {timeout:g} s"))
-        except (json.JSONDecodeError, ValueError):
-            rows.append(_failed_row(path, f"the grader's run failed (exit {out.returncode}): "
-                                          + (out.stderr.strip().splitlines() or ["no output"])[-1]))
-        print(f"{path.name}: {rows[-1]['status']} {rows[-1]['points']:g} / {rows[-1]['total']:g}")
+        result = grade(task, path, secret=secret, _secret_note=note, **options)
+        rows.append(result.csv_row())
+        if not quiet:
+            print(f"{path.name}: {result.status} {result.points:g} / {result.total:g}")
     write_csv(rows, csv_out)
     return rows
-
-
-def _row_from_json(data: dict[str, Any]) -> dict[str, Any]:
-    sim = data.get("similarity") or {}
-    row = {"submission": data["submission"], "status": data["status"], "exit_code": data["exit_code"],
-           "points": data["points"], "total": data["total"], "percent": data["percent"],
-           "similarity": sim.get("score", ""), "flagged": bool(sim.get("flagged")),
-           "refused_imports": "; ".join(f"{r['module']} (line {r['line']})" for r in data["refused_imports"]),
-           "error": (data["error"] or "").strip().splitlines()[0] if data["error"] else "",
-           "seconds": data["seconds"]}
-    for e in data["exercises"]:
-        row[f"points:{e['name']}"] = 0.0 if data["status"] == "could_not_run" else e["points"]
-    return row
-
-
-def _failed_row(path: Path, why: str) -> dict[str, Any]:
-    return {"submission": str(path.resolve()), "status": "could_not_run", "exit_code": 2, "points": 0.0,
-            "total": 0.0, "percent": 0.0, "similarity": "", "flagged": False, "refused_imports": "",
-            "error": why, "seconds": ""}
 
 
 # ---- the command line -------------------------------------------------------------------------
@@ -604,9 +602,21 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--csv", metavar="OUT", help="grade a folder of submissions into the CSV OUT")
     p.add_argument("--cases", metavar="FILE", help="the instructor's extra cases (TOML or JSON)")
     p.add_argument("--secret", default=None, help="the secret the hidden seeds are drawn from "
-                   f"(default: ${case_files.SECRET_VARIABLE})")
-    p.add_argument("--time-limit", type=float, default=None, metavar="S",
-                   help="wall-clock seconds per episode (the episodes of a case run as one batch)")
+                   f"(default: ${case_files.SECRET_VARIABLE}, which, unlike a command line, other "
+                   "users' processes cannot read; with neither, a random secret per run)")
+    p.add_argument("--time-limit", type=float, default=TIME_LIMIT, metavar="S",
+                   help="wall-clock seconds per episode (the episodes of a case run as one batch; "
+                   f"default {TIME_LIMIT:g})")
+    p.add_argument("--call-limit", type=float, default=Limits.call, metavar="S",
+                   help="wall-clock seconds per call of the submission: loading it, Controller(), "
+                   f"reset(), act() (default {Limits.call:g})")
+    p.add_argument("--cpu-limit", type=int, default=Limits.cpu, metavar="S",
+                   help=f"CPU seconds of the submission's process (default {Limits.cpu})")
+    p.add_argument("--memory-limit", type=int, default=Limits.memory_mb, metavar="MIB",
+                   help=f"address space of the submission's process, MiB (default {Limits.memory_mb})")
+    p.add_argument("--sandbox", choices=SANDBOX_MODES, default="auto",
+                   help="isolate the submission with bubblewrap where it works (auto), always "
+                   "(bwrap: fail where it does not) or with process limits only (none)")
     p.add_argument("--pass-mark", type=float, default=PASS_MARK, metavar="PERCENT",
                    help=f"the score that passes, percent (default {PASS_MARK:g})")
     p.add_argument("--plots", metavar="DIR", help="write a picture of each exercise's failing episode")
@@ -620,19 +630,24 @@ def main(argv: list[str] | None = None) -> int:
     if args.list:
         _list_exercises()
         return 0
-    if args.time_limit is not None and not args.time_limit > 0:
-        p.error(f"--time-limit must be > 0 seconds, got {args.time_limit:g}")
+    for name in ("time_limit", "call_limit", "cpu_limit", "memory_limit"):
+        if not getattr(args, name) > 0:
+            p.error(f"--{name.replace('_', '-')} must be > 0, got {getattr(args, name):g}")
+    limits = Limits(call=args.call_limit, cpu=args.cpu_limit, memory_mb=args.memory_limit)
     if not args.task or not (args.controller or args.expert):
         p.error("give TASK and the path of the controller file (or a folder, with --csv)")
     if args.task not in EXERCISES:
         p.error(f"no exercises for task {args.task!r}; tasks with exercises: {sorted(EXERCISES)}")
-    options = [f"--{k.replace('_', '-')}={v}" for k, v in
-               (("exercise", args.exercise), ("cases", args.cases), ("secret", args.secret),
-                ("time_limit", args.time_limit), ("pass_mark", args.pass_mark)) if v is not None]
+    options = {"cases_file": args.cases, "time_limit": args.time_limit, "pass_mark": args.pass_mark,
+               "limits": limits, "sandbox": args.sandbox}
     if args.controller and Path(args.controller).is_dir():
         if not args.csv:
             p.error(f"{args.controller} is a folder: give --csv OUT to grade every submission in it")
-        grade_folder(args.task, args.controller, args.csv, options)
+        try:
+            grade_folder(args.task, args.controller, args.csv, exercise=args.exercise, secret=args.secret,
+                         **options)
+        except (CasesError, SystemExit) as err:
+            p.error(str(err))
         print(f"wrote {args.csv}")
         return 0
     if args.csv:
@@ -644,8 +659,8 @@ def main(argv: list[str] | None = None) -> int:
     else:
         submission = args.controller
     try:
-        result = grade(args.task, submission, args.exercise, cases_file=args.cases, secret=args.secret,
-                       time_limit=args.time_limit, pass_mark=args.pass_mark, plots=args.plots)
+        result = grade(args.task, submission, args.exercise, secret=args.secret, plots=args.plots,
+                       **options)
     except CasesError as err:
         p.error(str(err))
     except SystemExit as err:

@@ -1,12 +1,17 @@
 """A graded submission, and its three forms: the student's report, JSON and a CSV row.
 
 The JSON document (``python -m mrenvs.grade TASK FILE --json OUT``; ``-`` for stdout),
-schema ``mrenvs.grade/1``::
+schema ``mrenvs.grade/2``::
 
     {
-      "schema": "mrenvs.grade/1",
+      "schema": "mrenvs.grade/2",
+      "grader_version": "0.1.0",             # the mrenvs that graded it
       "task": "target_enclosing",
       "submission": "/abs/path/controller.py",
+      "submission_sha256": "9f2c..." | null,  # of the file's bytes (null: a trusted class)
+      "isolation": "bubblewrap: ..." | "process limits only (...)" | ...,
+      "notes": ["no secret set ...: the hidden seeds were drawn from a random secret ..."],
+      "output": "what the submission printed (stdout and stderr, the start of it)",
       "status": "passed" | "below_passing" | "could_not_run",
       "exit_code": 0 | 1 | 2,
       "points": 11.0, "total": 16.0, "percent": 68.75, "pass_mark": 50.0,
@@ -35,7 +40,10 @@ schema ``mrenvs.grade/1``::
 ``measured`` is ``null`` when the episode never produced the value (a settling time
 never reached). Exit statuses: 0 passed (``percent >= pass_mark``), 1 ran but below the
 pass mark, 2 could not run (file, syntax error, import error or refused import, no
-``Controller`` class, bad command line). A CSV of a batch has one row per submission:
+``Controller`` class, a process that exited, hung, flooded its output or ran past a time
+or memory limit, bad command line). The document is written by the grader's process after
+the submission's process has ended; nothing the submission prints is part of it but
+``output``. A CSV of a batch has one row per submission:
 :data:`CSV_FIELDS` and then one ``points:<exercise>`` column per exercise.
 """
 
@@ -47,7 +55,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-SCHEMA = "mrenvs.grade/1"
+SCHEMA = "mrenvs.grade/2"
 PASSED, BELOW, COULD_NOT_RUN = "passed", "below_passing", "could_not_run"
 EXIT_CODES = {PASSED: 0, BELOW: 1, COULD_NOT_RUN: 2}
 CSV_FIELDS = ("submission", "status", "exit_code", "points", "total", "percent", "similarity",
@@ -118,6 +126,11 @@ class SubmissionResult:
     refusals: list[dict[str, Any]] = field(default_factory=list)
     similarity: dict[str, Any] | None = None
     seconds: float = 0.0
+    notes: list[str] = field(default_factory=list)
+    output: str = ""
+    grader_version: str = ""
+    submission_sha256: str | None = None
+    isolation: str = ""
 
     @property
     def points(self) -> float:
@@ -146,7 +159,9 @@ class SubmissionResult:
         return EXIT_CODES[self.status]
 
     def to_json(self) -> dict[str, Any]:
-        return {"schema": SCHEMA, "task": self.task, "submission": self.submission,
+        return {"schema": SCHEMA, "grader_version": self.grader_version, "task": self.task,
+                "submission": self.submission, "submission_sha256": self.submission_sha256,
+                "isolation": self.isolation, "notes": list(self.notes), "output": self.output,
                 "status": self.status, "exit_code": self.exit_code, "points": self.points,
                 "total": self.total, "percent": round(self.percent, 2), "pass_mark": self.pass_mark,
                 "seconds": round(self.seconds, 3), "error": self.error,
@@ -156,6 +171,9 @@ class SubmissionResult:
     def report(self) -> str:
         """The text a student reads."""
         lines = []
+        if self.output.strip():
+            lines.append("your code's output (stdout and stderr):")
+            lines.extend("  | " + line for line in self.output.rstrip("\n").splitlines())
         if self.error:
             lines.append(f"{self.task}: the submission could not run:")
             lines.append("  " + self.error.strip().replace("\n", "\n  "))
@@ -172,6 +190,7 @@ class SubmissionResult:
                 lines.extend(r.lines)
                 if r.plot:
                     lines.append(f"  picture of the failing episode: {r.plot}")
+        lines.extend(self.notes)
         lines.append(f"score: {self.points:g} / {self.total:g} ({self.percent:.0f} %, "
                      f"pass mark {self.pass_mark:g} %): {self.status.replace('_', ' ')}")
         return "\n".join(lines)
