@@ -412,19 +412,20 @@ def _plot_failure(task: str, exercise: Exercise, submission: Submission,
 
 # ---- a submission -----------------------------------------------------------------------------
 
-def resolve_secret(secret: str | None) -> tuple[str, str | None]:
-    """The secret of the hidden seeds and a note for the report when none was set.
+def resolve_secret(secret: str | None) -> tuple[str | None, str | None]:
+    """The secret of the hidden seeds (``--secret`` or ``$MRENVS_GRADE_SECRET``) and a note
+    for the report when none was set.
 
-    ``--secret`` or ``$MRENVS_GRADE_SECRET``; with neither, the seeds must not be the fixed
-    ones anybody can compute from an empty secret: a random secret is drawn for this run
-    (a regrade draws other hidden seeds) and the report says so.
+    Without a secret the hidden cases are not run: their seeds would be the fixed ones
+    anybody computes from an empty secret. (A random secret per run is no answer either:
+    the exercises' thresholds are checked with the shipped expert on the seeds of a
+    secret, and a regrade would draw other seeds.)
     """
     secret = case_files.secret_from_env(secret)
     if secret:
         return secret, None
-    return secrets.token_hex(16), (
-        f"no secret set (${case_files.SECRET_VARIABLE}): the hidden seeds were drawn from a "
-        "random secret for this run, so a regrade draws others")
+    return None, (f"no secret set (${case_files.SECRET_VARIABLE} or --secret): the hidden cases were "
+                  "not run, only the shown ones and the instructor's")
 
 
 def grade(task: str, submission: str | Path | Callable[..., Any], exercise: str | None = None, *,
@@ -510,7 +511,7 @@ def grade(task: str, submission: str | Path | Callable[..., Any], exercise: str 
 
 
 def _grade_exercises(task: str, chosen: list[Exercise], loaded: Submission, result: SubmissionResult,
-                     secret: str, extra: list[Any], time_limit: float | None, plots: str | Path | None,
+                     secret: str | None, extra: list[Any], time_limit: float | None, plots: str | Path | None,
                      name: str, box: Sandbox | None = None) -> None:
     """Grade each exercise into ``result``; stop at a refused import or a fatal error."""
     plot_dir = Path(plots) if plots is not None else None
@@ -561,8 +562,7 @@ def grade_folder(task: str, folder: str | Path, csv_out: str | Path, *, quiet: b
                  **options: Any) -> list[dict[str, Any]]:
     """Grade every ``*.py`` in ``folder`` into the CSV ``csv_out``: :func:`grade` for each, so
     each submission runs in its own locked-down process and the rows are the single-file
-    results. ``options``: :func:`grade`'s keywords. Without a secret one random secret is
-    drawn for the whole class (the same hidden seeds for everyone in this run).
+    results. ``options``: :func:`grade`'s keywords (without a secret, no hidden cases).
     """
     files = sorted(p for p in Path(folder).iterdir() if p.suffix == ".py" and p.is_file())
     if not files:
@@ -603,7 +603,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--cases", metavar="FILE", help="the instructor's extra cases (TOML or JSON)")
     p.add_argument("--secret", default=None, help="the secret the hidden seeds are drawn from "
                    f"(default: ${case_files.SECRET_VARIABLE}, which, unlike a command line, other "
-                   "users' processes cannot read; with neither, a random secret per run)")
+                   "users' processes cannot read; with neither, the hidden cases are not run)")
     p.add_argument("--time-limit", type=float, default=TIME_LIMIT, metavar="S",
                    help="wall-clock seconds per episode (the episodes of a case run as one batch; "
                    f"default {TIME_LIMIT:g})")

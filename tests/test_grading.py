@@ -5,6 +5,7 @@ feedback in the student's own file, exit statuses, the JSON schema, a class into
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 import re
 import sys
@@ -12,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+import mrenvs
 from mrenvs import grade
 from mrenvs.assignments import EXERCISES, starter_path
 from mrenvs.grading import cases, imports, results, similarity
@@ -19,6 +21,8 @@ from mrenvs.grading import cases, imports, results, similarity
 ROOT = Path(__file__).resolve().parents[1]
 TE, TE1 = "target_enclosing", "1_no_disturbance"
 LF, LF1 = "leader_following", "1_periodic_sampling"
+#: the secret of the hidden seeds in these tests (without one there are no hidden cases)
+SECRET = "mrenvs-tests"
 
 ZERO = """
 import numpy as np
@@ -119,7 +123,7 @@ _SLOW_TRIVIAL = {"delayed_sync", "manipulator_consensus"}
                                   for t in sorted(EXERCISES)])
 def test_shipped_expert_gets_full_marks(task):
     """The expert (trusted: graded as a class) passes every check, hidden seeds included."""
-    result = grade.grade(task, _experts()[task])
+    result = grade.grade(task, _experts()[task], secret=SECRET)
     assert all(r.error is None for r in result.exercises), result.report()
     assert result.points == result.total, result.report()
     assert result.status == "passed" and result.exit_code == 0
@@ -453,8 +457,9 @@ class Controller:
         return np.zeros(obs.shape[:2] + (self.a,))
 """)
     result = grade.grade(TE, path, TE1, time_limit=0.5)
-    assert result.points == 0 and "time limit of 0.5 s" in result.exercises[0].error
-    assert result.exit_code == 1
+    # a submission that hangs could not run, whichever way it stalls
+    assert result.points == 0 and "time limit of 0.5 s" in result.error
+    assert result.exit_code == 2
 
 
 # ---- machine-readable results --------------------------------------------------------------
@@ -462,9 +467,12 @@ class Controller:
 def _check_schema(data: dict) -> None:
     """The schema documented in :mod:`mrenvs.grading.results`."""
     assert data["schema"] == results.SCHEMA
-    assert set(data) == {"schema", "task", "submission", "status", "exit_code", "points", "total",
+    assert set(data) == {"schema", "grader_version", "task", "submission", "submission_sha256",
+                         "isolation", "notes", "output", "status", "exit_code", "points", "total",
                          "percent", "pass_mark", "seconds", "error", "refused_imports", "similarity",
                          "exercises"}
+    assert data["grader_version"] == mrenvs.__version__
+    assert data["submission_sha256"] is None or re.fullmatch(r"[0-9a-f]{64}", data["submission_sha256"])
     assert data["status"] in ("passed", "below_passing", "could_not_run")
     assert data["exit_code"] == results.EXIT_CODES[data["status"]]
     assert isinstance(data["points"], float) and isinstance(data["seconds"], float)
@@ -487,6 +495,7 @@ def test_json_output_follows_the_documented_schema(tmp_path, capsys):
     _check_schema(data)
     assert code == data["exit_code"] == 1 and data["exercises"][0]["name"] == LF1
     assert data["submission"] == str(path.resolve())
+    assert data["submission_sha256"] == hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def test_exit_statuses(tmp_path):
@@ -521,4 +530,3 @@ def test_batch_grading_of_a_folder_of_three_submissions_into_a_csv(tmp_path, cap
     assert rows["carol"]["exit_code"] == "2" and "baselines" in rows["carol"]["refused_imports"]
     assert set(results.CSV_FIELDS) <= set(rows["alice"])
     assert "wrote" in capsys.readouterr().out
-    assert sys.executable  # each submission ran in its own process (grade_folder)

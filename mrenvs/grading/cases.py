@@ -6,7 +6,9 @@ prints them; the report names them). On top of those the grader draws
 environment variable ``MRENVS_GRADE_SECRET``), run in the exercise's configuration updated
 by its ``hidden_config`` (a scenario the student is not shown, for the exercises that
 have one): reports call them "hidden case" and never print the seeds or the scenario,
-and with a secret of the instructor's the seeds cannot be known in advance.
+and with a secret of the instructor's the seeds cannot be known in advance. Without a
+secret there are no hidden cases (the report says so): the seeds of an empty secret are
+public. The secret stays in the grader's process; the submission's never sees it.
 An instructor adds cases (seeds and scenarios: any configuration keys of the task) from a
 TOML or JSON file (``--cases FILE``)::
 
@@ -63,6 +65,7 @@ class Case:
 
 
 def secret_from_env(secret: str | None) -> str:
+    """``secret``, else ``$MRENVS_GRADE_SECRET``, else ``""`` (no secret)."""
     return secret if secret is not None else os.environ.get(SECRET_VARIABLE, "")
 
 
@@ -73,11 +76,12 @@ def hidden_seeds(task: str, exercise: str, secret: str = "", n: int = HIDDEN_SEE
                  for k in range(n))
 
 
-def exercise_cases(task: str, exercise: Any, secret: str = "",
+def exercise_cases(task: str, exercise: Any, secret: str | None,
                    extra: list[tuple[str, Case]] | None = None) -> list[Case]:
-    """The cases of ``exercise``: the shown seeds, the hidden ones, the instructor's."""
+    """The cases of ``exercise``: the shown seeds, the hidden ones (none without a secret:
+    their seeds would be public), the instructor's."""
     cases = [Case("shown case", tuple(exercise.seeds), dict(exercise.config), hidden=False)]
-    if HIDDEN_SEEDS:
+    if HIDDEN_SEEDS and secret:
         hidden = {**exercise.config, **getattr(exercise, "hidden_config", {})}
         cases.append(Case("hidden case", hidden_seeds(task, exercise.name, secret), hidden, hidden=True))
     for name, case in extra or []:
