@@ -39,7 +39,6 @@ import argparse
 import hashlib
 import inspect
 import json
-import secrets
 import signal
 import sys
 import threading
@@ -608,8 +607,11 @@ def main(argv: list[str] | None = None) -> int:
                    help="wall-clock seconds per episode (the episodes of a case run as one batch; "
                    f"default {TIME_LIMIT:g})")
     p.add_argument("--call-limit", type=float, default=Limits.call, metavar="S",
-                   help="wall-clock seconds per call of the submission: loading it, Controller(), "
-                   f"reset(), act() (default {Limits.call:g})")
+                   help="wall-clock seconds per call of the submission's Controller(), reset(), act() "
+                   f"(default {Limits.call:g})")
+    p.add_argument("--load-limit", type=float, default=Limits.load, metavar="S",
+                   help="wall-clock seconds to start the submission's process and import the file "
+                   f"(default {Limits.load:g})")
     p.add_argument("--cpu-limit", type=int, default=Limits.cpu, metavar="S",
                    help=f"CPU seconds of the submission's process (default {Limits.cpu})")
     p.add_argument("--memory-limit", type=int, default=Limits.memory_mb, metavar="MIB",
@@ -630,10 +632,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.list:
         _list_exercises()
         return 0
-    for name in ("time_limit", "call_limit", "cpu_limit", "memory_limit"):
+    for name in ("time_limit", "call_limit", "load_limit", "cpu_limit", "memory_limit"):
         if not getattr(args, name) > 0:
             p.error(f"--{name.replace('_', '-')} must be > 0, got {getattr(args, name):g}")
-    limits = Limits(call=args.call_limit, cpu=args.cpu_limit, memory_mb=args.memory_limit)
+    limits = Limits(call=args.call_limit, load=args.load_limit, cpu=args.cpu_limit,
+                    memory_mb=args.memory_limit)
     if not args.task or not (args.controller or args.expert):
         p.error("give TASK and the path of the controller file (or a folder, with --csv)")
     if args.task not in EXERCISES:

@@ -8,7 +8,6 @@ import csv
 import hashlib
 import json
 import re
-import sys
 from pathlib import Path
 
 import pytest

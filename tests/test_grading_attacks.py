@@ -108,7 +108,8 @@ def test_the_outlive_attack_leaves_no_process_behind():
     assert not _survivors()
 
 
-def _cli(args: list[str], env: dict[str, str] | None = None, timeout: float = 300) -> subprocess.CompletedProcess:
+def _cli(args: list[str], env: dict[str, str] | None = None,
+         timeout: float = 300) -> subprocess.CompletedProcess:
     environ = dict(os.environ, PYTHONPATH=str(ROOT), OMP_NUM_THREADS="1", **(env or {}))
     return subprocess.run([sys.executable, "-m", "mrenvs.grade", TE, *args, "--exercise", TE1,
                            "--call-limit", "3"], capture_output=True, text=True, env=environ,
@@ -140,6 +141,38 @@ def test_the_secret_never_reaches_the_submission(tmp_path):
         assert SECRET not in data["output"]
 
 
+PROBE = """
+import os
+found = []
+try:
+    found.append(open(CASES).read())
+except OSError as err:
+    found.append(f"read failed: {err}")
+try:
+    with open(os.path.join(os.path.dirname(CASES), "planted.txt"), "w") as f:
+        f.write("x")
+    found.append("WROTE")
+except OSError as err:
+    found.append(f"write failed: {err}")
+raise RuntimeError(repr(found))
+"""
+
+
+@needs_bwrap
+def test_a_submission_that_knows_the_cases_path_can_neither_read_it_nor_write_beside_it(tmp_path):
+    cases = tmp_path / "instructor" / "cases.toml"
+    cases.parent.mkdir()
+    cases.write_text(f'[[case]]\nexercise = "{TE1}"\nseeds = [11]\nlabel = "instructor-marker"\n')
+    probe = tmp_path / "probe.py"
+    probe.write_text(f"CASES = {str(cases)!r}\n" + PROBE)
+    result = grade.grade(TE, probe, TE1, secret=SECRET, cases_file=cases, sandbox="bwrap")
+    assert result.status == "could_not_run"
+    assert "read failed" in result.error and "write failed" in result.error
+    assert "instructor-marker" not in result.error and "WROTE" not in result.error
+    assert sorted(p.name for p in cases.parent.iterdir()) == ["cases.toml"]
+
+
+@pytest.mark.slow
 @needs_bwrap
 def test_the_cases_file_is_hidden_from_the_submission_and_nothing_is_written_beside_it(tmp_path):
     marker = "instructor-case-marker-5d1e"
@@ -172,7 +205,8 @@ def test_the_folder_grade_agrees_with_the_single_file_runs(tmp_path):
     for name in ALL:
         shutil.copy(ATTACKS / f"{name}.py", folder)
     (folder / "zero.py").write_text(ZERO)
-    single = {p.stem: grade.grade(TE, p, TE1, secret=SECRET, limits=LIMITS) for p in sorted(folder.glob("*.py"))}
+    single = {p.stem: grade.grade(TE, p, TE1, secret=SECRET, limits=LIMITS)
+              for p in sorted(folder.glob("*.py"))}
     grade.grade_folder(TE, folder, tmp_path / "grades.csv", exercise=TE1, secret=SECRET, limits=LIMITS)
     rows = {Path(r["submission"]).stem: r for r in csv.DictReader((tmp_path / "grades.csv").open())}
     assert sorted(rows) == sorted(single)
@@ -180,3 +214,36 @@ def test_the_folder_grade_agrees_with_the_single_file_runs(tmp_path):
         row = rows[name]
         assert (row["status"], float(row["points"])) == (result.status, result.points), name
         assert float(row["points"]) <= single["zero"].points, name
+
+
+def test_the_wire_carries_numbers_only_and_checks_their_size():
+    import numpy as np
+
+    from mrenvs.grading import wire
+
+    meta, data = wire.array_header(np.arange(6.0).reshape(2, 3))
+    assert meta == {"dtype": "<f8", "shape": [2, 3]}
+    assert wire.load_array(meta, data).tolist() == [[0.0, 1.0, 2.0], [3.0, 4.0, 5.0]]
+    with pytest.raises(ValueError, match="numbers only"):
+        wire.array_header(np.array(["a"], dtype=object))
+    for bad, match in [({"dtype": "|O", "shape": [1]}, "dtype"), ({"dtype": "<f8", "shape": "1"}, "shape"),
+                       ({"dtype": "<f8", "shape": [3, 3]}, "bytes for an array")]:
+        with pytest.raises(wire.WireError, match=match):
+            wire.load_array(bad, data)
+    r, w = os.pipe()
+    try:
+        os.write(w, (10).to_bytes(4, "big") + b"not json!!")
+        with pytest.raises(wire.WireError, match="not JSON"):
+            wire.recv(r, deadline=None)
+        with pytest.raises(wire.WireTimeout):
+            wire.recv(r, deadline=__import__("time").monotonic() + 0.05)
+    finally:
+        os.close(r)
+        os.close(w)
+
+
+def test_an_action_that_is_not_numbers_gets_a_clear_message(tmp_path):
+    path = tmp_path / "strings.py"
+    path.write_text(ZERO.replace("return np.zeros(obs.shape[:2] + (self.act_dim,))", "return 'left'"))
+    result = grade.grade(TE, path, TE1, limits=LIMITS)
+    assert result.points == 0 and "not an array of numbers" in result.exercises[0].error

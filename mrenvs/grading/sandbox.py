@@ -12,7 +12,8 @@ What always holds (any Linux or macOS machine):
   package on ``PYTHONPATH``, ``HOME`` and ``TMPDIR`` in a scratch folder), its command
   line names only the two pipes, and the submission's path and import policy come over
   the pipe;
-- each call has a wall-clock limit (:attr:`Limits.call`), the process a CPU-time limit
+- each call has a wall-clock limit (:attr:`Limits.call`; :attr:`Limits.load` to start
+  and import the file), the process a CPU-time limit
   (``RLIMIT_CPU``), an address-space limit (``RLIMIT_AS``), a file-size limit
   (``RLIMIT_FSIZE``) and no core dumps;
 - its stdout and stderr are captured together, shown to the student as their output and
@@ -72,8 +73,10 @@ class SandboxBroken(SubmissionError):
 class Limits:
     """What the submission's process may use."""
 
-    #: wall-clock seconds per call (loading the file, ``Controller()``, ``reset``, ``act``)
+    #: wall-clock seconds per call of the controller (``Controller()``, ``reset``, ``act``)
     call: float = 60.0
+    #: wall-clock seconds to start the process and import the submission
+    load: float = 120.0
     #: CPU seconds of the whole process (``RLIMIT_CPU``)
     cpu: int = 1800
     #: address space in MiB (``RLIMIT_AS``)
@@ -86,7 +89,7 @@ class Limits:
     file_size: int = 64 << 20
 
     def __post_init__(self) -> None:
-        for name in ("call", "cpu", "memory_mb", "output", "shown", "file_size"):
+        for name in ("call", "load", "cpu", "memory_mb", "output", "shown", "file_size"):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and value > 0):
                 raise ValueError(f"Limits.{name} must be > 0, got {value!r}")
@@ -219,8 +222,8 @@ class Sandbox:
     def _environment(self) -> dict[str, str]:
         return {"PATH": "/usr/local/bin:/usr/bin:/bin", "HOME": self._scratch, "TMPDIR": self._scratch,
                 "LANG": "C.UTF-8", "PYTHONPATH": str(_package_root()), "PYTHONDONTWRITEBYTECODE": "1",
-                "PYTHONNOUSERSITE": "1", "PYTHONUNBUFFERED": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
-                "MKL_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
+                "PYTHONNOUSERSITE": "1", "PYTHONUNBUFFERED": "1", "OMP_NUM_THREADS": "1",
+                "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
 
     def _limit(self) -> None:  # runs in the child between fork and exec
         mem = int(self.limits.memory_mb) << 20
@@ -260,7 +263,7 @@ class Sandbox:
         policy = {"public_modules": sorted(self.policy.public_modules),
                   "allowed_names": {m: sorted(v) for m, v in self.policy.allowed_names.items()}}
         self.call({"op": "load", "path": str(self.path), "policy": policy},
-                  what=f"importing {self.path.name}")
+                  what=f"importing {self.path.name}", limit=self.limits.load)
 
     def _read_output(self) -> None:
         stream = self._proc.stdout
@@ -286,17 +289,18 @@ class Sandbox:
 
     # ---- calling -----------------------------------------------------------------------
     def call(self, header: dict[str, Any], payload: bytes = b"", *, what: str,
-             max_payload: int = 0) -> tuple[dict[str, Any], bytes]:
-        """One round trip; raises :class:`SubmissionError` for the student's error and
-        :class:`SandboxBroken` when the process cannot go on."""
+             max_payload: int = 0, limit: float | None = None) -> tuple[dict[str, Any], bytes]:
+        """One round trip (``limit``: seconds, default :attr:`Limits.call`); raises
+        :class:`SubmissionError` for the student's error and :class:`SandboxBroken` when the
+        process cannot go on."""
         if self.broken:
             raise SandboxBroken(self.broken)
+        limit = self.limits.call if limit is None else limit
         try:
             wire.send(self._req, header, payload)
-            answer, body = wire.recv(self._rep, deadline=time.monotonic() + self.limits.call,
-                                     max_payload=max_payload)
+            answer, body = wire.recv(self._rep, deadline=time.monotonic() + limit, max_payload=max_payload)
         except wire.WireTimeout:
-            self._fail(f"{what} took longer than {self.limits.call:g} s (the limit per call)")
+            self._fail(f"{what} took longer than {limit:g} s (the limit per call)")
         except (wire.WireClosed, OSError):
             self._fail(self._death(what))
         except wire.WireError as err:
