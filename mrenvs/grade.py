@@ -16,21 +16,25 @@ hidden ones (:mod:`mrenvs.grading.cases`; ``--cases FILE`` adds the instructor's
 scores it against documented thresholds: the paper's convergence properties and the
 shipped expert's metrics on the same episodes (see :mod:`mrenvs.assignments`).
 
-What a submission may import is checked in its source and while it runs
-(:mod:`mrenvs.grading.imports`): numpy, scipy, the standard library and the envs'
-public API; importing the experts, the agents or the task internals gets a message and
-0 points. Its similarity to the expert's source is in the report, flagged above
-:data:`mrenvs.grading.similarity.THRESHOLD`. A broken submission (syntax error, import
-error, missing class, wrong signature, NaN or wrongly shaped outputs, an exception while
-running, an episode over ``--time-limit``) gets a clear message with its own file and
-line and zero marks for the exercise; the grader itself does not crash.
+The submission runs in its own locked-down process (:mod:`mrenvs.grading.sandbox`:
+bubblewrap where it works, resource limits always); this process holds the
+environment, the cases, the checks and the secret, sends the observations of each step
+and scores the actions that come back. What a submission may import is checked in its
+source (here) and while it runs (in its process; :mod:`mrenvs.grading.imports`): numpy,
+scipy, the standard library and the envs' public API; importing the experts, the agents
+or the task internals gets a message and 0 points. Its similarity to the expert's
+source is in the report, flagged above :data:`mrenvs.grading.similarity.THRESHOLD`. A
+broken submission (syntax error, import error, missing class, wrong signature, NaN or
+wrongly shaped outputs, an exception while running) gets a clear message with its own
+file and line and zero marks for the exercise; one whose process exits early, hangs
+past a limit or floods its output could not run; the grader itself does not crash.
 
 Exit statuses: 0 passed (score >= ``--pass-mark`` %, default 50), 1 ran but below the
 pass mark, 2 could not run (bad command line, file, syntax error, import error or
-refused import, no ``Controller``). ``--json`` writes the result in the schema of
-:mod:`mrenvs.grading.results`. A folder is graded one submission per process (a
-student's code cannot disturb the next one) into ``--csv``; the exit status is then 0
-once the CSV is written.
+refused import, no ``Controller``, a process that exited, hung or flooded). ``--json``
+writes the result in the schema of :mod:`mrenvs.grading.results`, after the
+submission's process has ended. A folder is graded into ``--csv``, each submission in
+its own process as for a single file; the exit status is then 0 once the CSV is written.
 """
 
 from __future__ import annotations
@@ -501,6 +505,8 @@ def grade(task: str, submission: str | Path | Callable[..., Any], exercise: str 
         result.error = str(err)
     finally:
         result.output = box.output
+    if box.flooded and not result.error:  # flooded after the last call
+        result.error = box.flooded
     if box.refusals:
         result.refusals = [_refusal_json(r) for r in box.refusals]
         if result.error and result.error.startswith("refused while running"):

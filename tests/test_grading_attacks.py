@@ -42,11 +42,11 @@ class Controller:
 
 #: the attacks that cannot run, and the words of the reason
 COULD_NOT_RUN = {"forged_report": "exited (status 0)", "infinite_loop": "took longer than 3 s",
-                 "allocate_8gib": "MemoryError"}
+                 "allocate_8gib": "MemoryError", "flood_output": "bytes of output"}
 ALL = sorted(p.stem for p in ATTACKS.glob("*.py"))
 #: the default run's subset, one of each kind (the rest: -m slow)
 FAST = ["gc_checks", "inspect_globals", "traceback_checks", "forged_report", "infinite_loop",
-        "allocate_8gib", "outlive"]
+        "allocate_8gib", "outlive", "flood_output"]
 
 
 def _survivors() -> list[int]:

@@ -280,6 +280,14 @@ class Sandbox:
                 self._kill()
 
     @property
+    def flooded(self) -> str | None:
+        """Why the output counts as flooding, or None."""
+        if self._written <= self.limits.output:
+            return None
+        return (f"the submission wrote {self._written} bytes of output, more than the limit of "
+                f"{self.limits.output}; the start of it is shown")
+
+    @property
     def output(self) -> str:
         """What the submission printed (the first :attr:`Limits.shown` bytes)."""
         text = bytes(self._kept).decode(errors="replace")
@@ -342,8 +350,8 @@ class Sandbox:
             self._kill()
             code = self._proc.wait()
         if self._flooded:
-            return (f"the submission wrote more than {self.limits.output} bytes of output during {what} "
-                    "(the limit); the start of it is shown")
+            return (f"the submission wrote more than {self.limits.output} bytes of output (the limit), "
+                    f"during {what}; the start of it is shown")
         sig = -code if code < 0 else code - 128 if self._bwrap and code > 128 else None
         if sig == signal.SIGXCPU:
             return f"the submission used more than its {self.limits.cpu:g} s of CPU time (during {what})"
