@@ -304,6 +304,13 @@ def test_the_starters_helpers_are_allowed_and_the_guard_is_removed_after_grading
 
 # ---- plagiarism --------------------------------------------------------------------------------
 
+@pytest.mark.slow
+def test_the_starter_completed_with_the_law_gets_full_marks_in_its_own_process(tmp_path):
+    result = grade.grade(TE, _write(tmp_path, "controller.py", _te_solution()), secret=SECRET)
+    assert result.points == result.total == 16.0, result.report()
+    assert result.output == "" and result.submission_sha256
+
+
 def test_the_pasted_expert_is_flagged_and_an_independent_solution_is_not(tmp_path, capsys):
     expert = (ROOT / "baselines" / "target_enclosing.py").read_text()
     pasted = _write(tmp_path, "pasted.py", expert + "\nController = TargetEnclosingExpert\n")

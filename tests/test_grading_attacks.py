@@ -235,6 +235,10 @@ def test_the_wire_carries_numbers_only_and_checks_their_size():
         os.write(w, (10).to_bytes(4, "big") + b"not json!!")
         with pytest.raises(wire.WireError, match="not JSON"):
             wire.recv(r, deadline=None)
+        nested = b"[" * 50_000  # fits a pipe's buffer
+        os.write(w, len(nested).to_bytes(4, "big") + nested)
+        with pytest.raises(wire.WireError, match="not JSON"):
+            wire.recv(r, deadline=None)
         with pytest.raises(wire.WireTimeout):
             wire.recv(r, deadline=__import__("time").monotonic() + 0.05)
     finally:

@@ -78,7 +78,7 @@ def recv(fd: int, *, deadline: float | None = None,
         raise WireError(f"a message header of {length} bytes (at most {MAX_HEADER})")
     try:
         header = json.loads(_read_exact(fd, length, deadline))
-    except (UnicodeDecodeError, json.JSONDecodeError) as err:
+    except (ValueError, RecursionError) as err:  # not UTF-8, not JSON, nested too deep
         raise WireError(f"a message header that is not JSON: {err}") from None
     if not isinstance(header, dict):
         raise WireError(f"a message header that is not a JSON object: {type(header).__name__}")
