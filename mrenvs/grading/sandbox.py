@@ -206,6 +206,8 @@ class Sandbox:
         args = [self._bwrap, *_BWRAP_BASE, "--bind", self._scratch, self._scratch]
         keep = [_package_root(), Path(sys.prefix).resolve(), Path(sys.base_prefix).resolve(),
                 Path(sys.executable).resolve(), Path(self._scratch)]
+        for path in sorted({k for k in keep[:4] if _inside(k, Path("/tmp"))}):
+            args += ["--ro-bind", str(path), str(path)]  # a Python or package under /tmp (a venv)
         folder = self.path.parent
         if not _inside(folder, Path("/tmp")) and not any(_inside(k, folder) for k in keep):
             args += ["--tmpfs", str(folder)]  # the class's other submissions, a cases file beside them
