@@ -93,7 +93,8 @@ def import_policy(task: str) -> ImportPolicy:
         starter = starter_path(task)
     except FileNotFoundError:
         starter = None
-    return ImportPolicy.for_task(task, mrenvs.TASKS, starter)
+    versioned = [m for modules in mrenvs.TASK_VERSIONS.values() for m in modules]
+    return ImportPolicy.for_task(task, mrenvs.TASKS, starter, versioned)
 
 
 def check_source(task: str, path: Path) -> tuple[str, list[dict[str, Any]]]:

@@ -1,7 +1,7 @@
 """What a submission may import, checked twice: in its source and while it runs.
 
 A submission may use the standard library, numpy, scipy and the environments' public
-API: the package :mod:`mrenvs` itself, the versioned env modules ``mrenvs.<task>_v0``,
+API: the package :mod:`mrenvs` itself, the versioned env modules ``mrenvs.<task>_v<N>``,
 :mod:`mrenvs.catalog`, :mod:`mrenvs.recording`, :mod:`mrenvs.plotting`, and the helpers
 its task's starter file imports (e.g. ``from mrenvs.tasks.delayed_sync import make_arm``:
 those names, from that module, and nothing else of it). Everything else of the project is
@@ -82,9 +82,11 @@ class ImportPolicy:
     allowed_names: Mapping[str, frozenset[str]] = field(default_factory=dict)
 
     @classmethod
-    def for_task(cls, task: str, tasks: Iterable[str], starter: Path | None = None) -> ImportPolicy:
-        """The policy of ``task``: the public modules and what ``starter`` imports."""
-        public = set(PUBLIC_MODULES) | {f"mrenvs.{t}_v0" for t in tasks}
+    def for_task(cls, task: str, tasks: Iterable[str], starter: Path | None = None,
+                 versioned: Iterable[str] = ()) -> ImportPolicy:
+        """The policy of ``task``: the public modules (``versioned``: every env module, such
+        as ``mrenvs.delayed_sync_v1``) and what ``starter`` imports."""
+        public = set(PUBLIC_MODULES) | {f"mrenvs.{t}_v0" for t in tasks} | set(versioned)
         names: dict[str, set[str]] = {}
         if starter is not None and starter.is_file():
             for node in ast.walk(ast.parse(starter.read_text(), str(starter))):
