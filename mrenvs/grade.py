@@ -506,6 +506,7 @@ def grade(task: str, submission: str | Path | Callable[..., Any], exercise: str 
         result.error = str(err)
     finally:
         result.output = box.output
+        result.isolation = box.isolation  # with what starting it found out (the user it runs as)
     if box.flooded and not result.error:  # flooded after the last call
         result.error = box.flooded
     if box.refusals:
