@@ -1,7 +1,7 @@
 """What a submission may import, checked twice: in its source and while it runs.
 
 A submission may use the standard library, numpy, scipy and the environments' public
-API: the package :mod:`mrenvs` itself, the versioned env modules ``mrenvs.<task>_v0``,
+API: the package :mod:`mrenvs` itself, the versioned env modules ``mrenvs.<task>_v<N>``,
 :mod:`mrenvs.catalog`, :mod:`mrenvs.recording`, :mod:`mrenvs.plotting`, and the helpers
 its task's starter file imports (e.g. ``from mrenvs.tasks.delayed_sync import make_arm``:
 those names, from that module, and nothing else of it). Everything else of the project is
@@ -22,9 +22,10 @@ one of the submission's files): the environment imports its own internals freely
 
 This is a check an instructor can rely on against ordinary cheating and honest
 mistakes, not a security sandbox: Python code that sets out to escape it (reading the
-expert's file and executing it, say) can. The similarity check
-(:mod:`mrenvs.grading.similarity`) and the flagged lines in the report are the second
-line; high-stakes grading belongs in a container.
+expert's file and executing it, say) can. It runs in the submission's own process
+(:mod:`mrenvs.grading.sandbox`, which under bubblewrap also hides the experts' files);
+the similarity check (:mod:`mrenvs.grading.similarity`) and the flagged lines in the
+report are the second line.
 """
 
 from __future__ import annotations
@@ -81,9 +82,11 @@ class ImportPolicy:
     allowed_names: Mapping[str, frozenset[str]] = field(default_factory=dict)
 
     @classmethod
-    def for_task(cls, task: str, tasks: Iterable[str], starter: Path | None = None) -> ImportPolicy:
-        """The policy of ``task``: the public modules and what ``starter`` imports."""
-        public = set(PUBLIC_MODULES) | {f"mrenvs.{t}_v0" for t in tasks}
+    def for_task(cls, task: str, tasks: Iterable[str], starter: Path | None = None,
+                 versioned: Iterable[str] = ()) -> ImportPolicy:
+        """The policy of ``task``: the public modules (``versioned``: every env module, such
+        as ``mrenvs.delayed_sync_v1``) and what ``starter`` imports."""
+        public = set(PUBLIC_MODULES) | {f"mrenvs.{t}_v0" for t in tasks} | set(versioned)
         names: dict[str, set[str]] = {}
         if starter is not None and starter.is_file():
             for node in ast.walk(ast.parse(starter.read_text(), str(starter))):
