@@ -1,13 +1,18 @@
 """Checkpoints that survive a kill: atomic writes, a resumable training state, intact-or-next.
 
-A checkpoint is stable-baselines3's own zip (``PPO.load`` / ``SAC.load`` read it
-unchanged) with one extra member, ``mrenvs_resume.pkl``: everything else a resumed
-run needs to continue the same schedule as an uninterrupted one — the training
-environments mid-episode (the batched simulator pickles exactly), the
-``VecNormalize`` statistics, the Python, NumPy and torch random states and the
-callback's evaluation and checkpoint schedule. SB3 ignores members that are not
-``.pth`` files, and keeping the state inside the one zip means the model and its
-state can never come from two different moments.
+A checkpoint is stable-baselines3's own zip (read back by :mod:`agents.sb3_load`, which
+never unpickles its entries) with two extra members, ``mrenvs_resume.json`` and
+``mrenvs_resume.npz``: everything else a resumed run needs to continue the same schedule
+as an uninterrupted one — the training environments mid-episode and the ``VecNormalize``
+statistics (their state as JSON and arrays, :mod:`agents.env_state`), the Python, NumPy
+and torch random states, the last observations and the callback's evaluation and
+checkpoint schedule. Nothing in a run folder is a pickle: a run folder is input, and
+loading one runs no code from it. SB3 ignores members that are not ``.pth`` files, and
+keeping the state inside the one zip means the model and its state can never come from
+two different moments.
+
+Checkpoints of older versions carry the state as a pickle (``mrenvs_resume.pkl``); it is
+read only when the caller trusts the run (``trust_pickles``), else ignored.
 
 Every file is written to a temporary name in the same folder and renamed onto its
 final name (``os.replace`` is atomic on POSIX and Windows), so a run killed at any
@@ -19,6 +24,8 @@ CRC checks, and says which ones it skipped and why.
 from __future__ import annotations
 
 import contextlib
+import io
+import json
 import os
 import pickle
 import random
@@ -31,8 +38,13 @@ from typing import Any
 
 import numpy as np
 
-RESUME_MEMBER = "mrenvs_resume.pkl"
-STATE_FORMAT = 1
+from .env_state import StateMismatch, capture
+
+RESUME_MEMBER = "mrenvs_resume.json"
+RESUME_ARRAYS = "mrenvs_resume.npz"
+LEGACY_MEMBER = "mrenvs_resume.pkl"  # older versions: a pickle, read only for a trusted run
+STATE_FORMAT = 2
+LAST = ("_last_obs", "_last_episode_starts", "_last_original_obs")  # SB3's rollout position
 TMP_MARK = ".tmp"
 
 
@@ -72,42 +84,57 @@ def rng_state() -> dict[str, Any]:
     """The global random states SB3 draws from (action noise, minibatch order, buffer samples)."""
     import torch
 
-    return {"python": random.getstate(), "numpy": np.random.get_state(), "torch": torch.get_rng_state()}
+    return {"python": random.getstate(), "numpy": np.random.get_state(),
+            "torch": torch.get_rng_state().numpy()}
 
 
 def set_rng_state(state: dict[str, Any]) -> None:
     import torch
 
-    random.setstate(state["python"])
-    np.random.set_state(state["numpy"])
-    torch.set_rng_state(state["torch"])
+    version, internal, gauss = state["python"]
+    random.setstate((version, tuple(internal), gauss))
+    np.random.set_state(tuple(state["numpy"]))
+    torch.set_rng_state(torch.from_numpy(np.array(state["torch"], dtype=np.uint8)))
 
 
 def training_state(model: Any, venv: Any, schedule: dict[str, Any]) -> dict[str, Any]:
     """What a checkpoint needs beside SB3's zip to continue exactly (see the module docstring).
 
-    ``venv`` is the unwrapped training env (``None`` in the state if it cannot be pickled);
-    a ``VecNormalize`` wrapper pickles without its venv (SB3's own ``__getstate__``) and
-    is re-attached on load.
+    The result is JSON plus the arrays it names (under ``"arrays"``). ``venv`` is the
+    unwrapped training env (``None`` in the state where its state cannot be captured); a
+    ``VecNormalize`` wrapper is captured without its venv and restored onto a fresh one.
     """
+    arrays: dict[str, np.ndarray] = {}
+
+    def part(obj: Any, prefix: str, exclude: frozenset[str] = frozenset()) -> Any:
+        tree, found = capture(obj, exclude, prefix=prefix)
+        arrays.update(found)
+        return tree
+
     vn = model.get_vec_normalize_env()
     try:
-        env = pickle.dumps(venv)
-    except (pickle.PicklingError, TypeError, AttributeError):
-        env = None  # an env that cannot be pickled restarts on resume (the resume says so)
+        env = part(venv, "env")
+    except StateMismatch:
+        env = None  # an env whose state cannot be captured restarts on resume (the resume says so)
     return {"format": STATE_FORMAT, "num_timesteps": int(model.num_timesteps),
             "n_updates": int(getattr(model, "_n_updates", 0)), "env": env,
-            "vec_normalize": None if vn is None else pickle.dumps(vn), "rng": rng_state(),
-            "schedule": dict(schedule)}
+            "vec_normalize": None if vn is None else part(vn, "vn", frozenset({"venv"})),
+            "rng": part(rng_state(), "rng"), "last": part({k: getattr(model, k, None) for k in LAST}, "last"),
+            "schedule": dict(schedule), "arrays": arrays}
 
 
 def save_sb3_checkpoint(model: Any, path: Path, state: dict[str, Any] | None) -> None:
-    """SB3's zip of ``model`` at ``path``, with ``state`` as :data:`RESUME_MEMBER` when given."""
+    """SB3's zip of ``model`` at ``path``, with ``state`` as :data:`RESUME_MEMBER` (JSON) and
+    :data:`RESUME_ARRAYS` (``.npz``) when given."""
     with atomic_path(path) as tmp:
         model.save(tmp)
         if state is not None:
+            meta = {k: v for k, v in state.items() if k != "arrays"}
+            buf = io.BytesIO()
+            np.savez(buf, **state["arrays"])
             with zipfile.ZipFile(tmp, "a", compression=zipfile.ZIP_DEFLATED) as zf:
-                zf.writestr(RESUME_MEMBER, pickle.dumps(state))
+                zf.writestr(RESUME_MEMBER, json.dumps(meta))
+                zf.writestr(RESUME_ARRAYS, buf.getvalue())
 
 
 def defect(path: Path) -> str | None:
@@ -125,21 +152,40 @@ def defect(path: Path) -> str | None:
     return f"missing {', '.join(sorted(missing))}" if missing else None
 
 
-def read_state(path: Path) -> dict[str, Any] | None:
-    """The resume state inside checkpoint ``path`` (None for a checkpoint written without one)."""
+class UntrustedState(ValueError):
+    """A checkpoint's resume state is a pickle (an older version) and the run is not trusted."""
+
+
+def read_state(path: Path, trust_pickles: bool = False) -> dict[str, Any] | None:
+    """The resume state inside checkpoint ``path`` (None for a checkpoint written without one).
+
+    The state is JSON with its arrays (``np.load`` without pickles) under ``"arrays"``. An
+    older checkpoint's pickled state is unpickled only with ``trust_pickles``; otherwise
+    :class:`UntrustedState` is raised. Raises ``ValueError`` for a malformed state.
+    """
     with zipfile.ZipFile(path) as zf:
-        if RESUME_MEMBER not in zf.namelist():
-            return None
-        return pickle.loads(zf.read(RESUME_MEMBER))
+        names = zf.namelist()
+        if RESUME_MEMBER in names:
+            meta = json.loads(zf.read(RESUME_MEMBER))
+            if not isinstance(meta, dict) or meta.get("format") != STATE_FORMAT:
+                found = meta.get("format") if isinstance(meta, dict) else "?"
+                raise ValueError(f"resume state of format {found}, this version reads {STATE_FORMAT}")
+            with np.load(io.BytesIO(zf.read(RESUME_ARRAYS)), allow_pickle=False) as f:
+                meta["arrays"] = {k: f[k] for k in f.files}
+            int(meta["num_timesteps"])
+            return meta
+        if LEGACY_MEMBER in names:
+            if not trust_pickles:
+                raise UntrustedState(f"{path.name} holds its resume state as a pickle (written by an "
+                                     "older version)")
+            return pickle.loads(zf.read(LEGACY_MEMBER))
+        return None
 
 
-def saved_timesteps(path: Path) -> int:
+def saved_timesteps(path: Path, state: dict[str, Any] | None = None) -> int:
     """The step count a checkpoint was saved at (from its resume state, else SB3's data)."""
-    state = read_state(path)
     if state is not None:
         return int(state["num_timesteps"])
-    import json
-
     with zipfile.ZipFile(path) as zf:
         return int(json.loads(zf.read("data")).get("num_timesteps", 0))
 
@@ -164,15 +210,19 @@ class Choice:
 
     path: Path
     timesteps: int
-    state: dict[str, Any] | None
+    state: dict[str, Any] | str | None  # LEGACY_UNTRUSTED: a pickled state left unread
     skipped: list[tuple[Path, str]]
+
+
+LEGACY_UNTRUSTED = "pickled"  # Choice.state of an older checkpoint whose pickled state was not read
 
 
 class NoIntactCheckpoint(Exception):
     """A run folder has no checkpoint to resume from (the message says what was found)."""
 
 
-def newest_intact(folder: Path, exclude: set[Path] | frozenset[Path] = frozenset()) -> Choice:
+def newest_intact(folder: Path, exclude: set[Path] | frozenset[Path] = frozenset(),
+                  trust_pickles: bool = False) -> Choice:
     """The intact checkpoint with the most timesteps in ``folder`` (not one in ``exclude``:
     those a caller found it could not load after all).
 
@@ -186,10 +236,14 @@ def newest_intact(folder: Path, exclude: set[Path] | frozenset[Path] = frozenset
         reason = defect(path)
         if reason is None:
             try:
-                state = read_state(path)
-                found.append((saved_timesteps(path), path, state))
+                try:
+                    state = read_state(path, trust_pickles)
+                except UntrustedState:
+                    state = LEGACY_UNTRUSTED
+                found.append((saved_timesteps(path, state if isinstance(state, dict) else None), path, state))
                 continue
-            except (pickle.UnpicklingError, EOFError, ValueError, KeyError, AttributeError) as exc:
+            except (pickle.UnpicklingError, EOFError, ValueError, KeyError, AttributeError, TypeError,
+                    OSError, zipfile.BadZipFile) as exc:
                 reason = f"unreadable resume state ({type(exc).__name__}: {exc})"
         skipped.append((path, reason))
     if not found:

@@ -281,7 +281,9 @@ def load_batch_policy(spec: str, public: Any, num_envs: int) -> LearnedBatchPoli
         raise ValueError(f"{path} was trained with {cfg['algo']}, not {algo}")
     if cfg["task"] != public.task:
         raise ValueError(f"{path} was trained on {cfg['task']}, not {public.task}")
-    model = algo_class(algo).load(ckpt, device="cpu")
+    from .sb3_load import load_sb3
+
+    model = load_sb3(algo_class(algo), POLICY_NAMES[algo], ckpt, cfg, device="cpu")
     scale = cfg["residual_scale"] if cfg["residual"] else None
     mode = "shared" if cfg["mode"] == "residual" else cfg["mode"]  # residual rows are shared rows
     policy = LearnedBatchPolicy(model, mode, public, num_envs, scale, name=spec,

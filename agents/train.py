@@ -35,7 +35,11 @@ same seed). The first Ctrl-C (or SIGTERM) lets the update in flight finish, save
 checkpoint and stops; a second stops at once and discards the update in flight (the
 last checkpoint stays). ``--resume`` skips a damaged newest checkpoint with a warning
 and uses the newest intact one; with none it refuses in one line (exit status 2), as
-for every other bad flag value (:mod:`agents.argparsing`).
+for every other bad flag value (:mod:`agents.argparsing`). A run folder holds no pickle
+(JSON, ``.npz`` and SB3's zip, read without unpickling its entries), so resuming or
+loading a run someone else wrote runs no code from it; ``--trust-pickles`` also reads
+the pickled resume state and replay buffer of a run written by an older version. An
+off-policy run's replay buffer is saved only with ``--save-replay-buffer``.
 """
 
 from __future__ import annotations
@@ -73,6 +77,8 @@ from .argparsing import (
     program,
 )
 from .checkpoints import (
+    LEGACY_UNTRUSTED,
+    STATE_FORMAT,
     NoIntactCheckpoint,
     atomic_copy,
     atomic_path,
@@ -82,13 +88,16 @@ from .checkpoints import (
     set_rng_state,
     training_state,
 )
+from .env_state import StateMismatch, capture, restore
 from .policies import POLICY_NAMES, LearnedBatchPolicy, ObsNormalizer, algo_class
+from .sb3_load import TRUST_HINT, UnsafeCheckpoint, load_sb3
 from .vec_env import BatchedVecEnv
 
 MODES = ("shared", "team", "ego", "residual")
 HYPERPARAMS = Path(__file__).with_name("hyperparams.toml")
 DEFAULT_TIMESTEPS = 200_000
 DEFAULT_CHECKPOINT_SECONDS = 60.0
+REPLAY_BUFFER = "replay_buffer.npz"
 # constructor arguments train.py sets itself (--seed, the run folder, the CPU): not --hp keys
 SET_BY_TRAIN = ("self", "policy", "env", "seed", "device", "tensorboard_log", "verbose")
 
@@ -168,6 +177,7 @@ def build_config(args: argparse.Namespace) -> dict[str, Any]:
         "checkpoint_seconds": args.checkpoint_seconds,
         "bc_episodes": args.bc_episodes, "bc_epochs": args.bc_epochs,
         "normalize_obs": bool(args.normalize_obs or task_hp.get("normalize_obs", False)),
+        "save_replay_buffer": bool(args.save_replay_buffer),
         "command": " ".join(sys.argv), "versions": package_versions(),
         "backend": args.backend, "ray_address": args.ray_address, "ray_num_cpus": args.ray_num_cpus,
         "rllib_policies": args.rllib_policies, "rllib_env_runners": args.rllib_env_runners,
@@ -355,7 +365,8 @@ class TrainingCallback(BaseCallback):
         if self.venv is not None:
             state = training_state(self.model, self.venv,
                                    {"next_eval": self.next_eval, "next_ckpt": self.next_ckpt})
-        path = save_checkpoint(self.model, self.run, state, step=step)
+        path = save_checkpoint(self.model, self.run, state, step=step,
+                               replay_buffer=bool(self.cfg.get("save_replay_buffer")))
         self.last_save = time.monotonic()
         return path
 
@@ -417,19 +428,21 @@ def save_model(model: Any, path: Path, state: dict[str, Any] | None = None) -> N
     save_sb3_checkpoint(model, path, state)
 
 
-def save_checkpoint(model: Any, run: Path, state: dict[str, Any] | None = None, step: bool = True) -> Path:
+def save_checkpoint(model: Any, run: Path, state: dict[str, Any] | None = None, step: bool = True,
+                    replay_buffer: bool = False) -> Path:
     """Save ``checkpoints/step_N.zip`` and ``latest.zip`` (``step=False``: only ``latest.zip``).
 
-    An off-policy model's replay buffer goes first, tagged with its step count, so a
-    resume can tell whether the buffer belongs to the checkpoint it loads.
+    With ``replay_buffer`` (``--save-replay-buffer``) an off-policy model's buffer goes first,
+    as arrays tagged with its step count, so a resume can tell whether the buffer belongs to
+    the checkpoint it loads.
     """
     ckpt = run / "checkpoints"
     ckpt.mkdir(parents=True, exist_ok=True)
-    if getattr(model, "replay_buffer", None) is not None:
-        with atomic_path(ckpt / "replay_buffer.pkl") as tmp:
-            tmp.write_bytes(pickle.dumps({"num_timesteps": int(model.num_timesteps),
-                                          "replay_buffer": model.replay_buffer},
-                                         protocol=pickle.HIGHEST_PROTOCOL))
+    if replay_buffer and getattr(model, "replay_buffer", None) is not None:
+        tree, arrays = capture(model.replay_buffer, prefix="rb")
+        with atomic_path(ckpt / REPLAY_BUFFER) as tmp:
+            np.savez(tmp, state=np.array(json.dumps({"num_timesteps": int(model.num_timesteps),
+                                                     "replay_buffer": tree})), **arrays)
     latest = ckpt / "latest.zip"
     if not step:
         save_model(model, latest, state)
@@ -502,13 +515,15 @@ def _warn(message: str) -> None:
     print(f"{program('train.py')}: warning: {message}", file=sys.stderr, flush=True)
 
 
-def resume_model(cfg: dict[str, Any], run: Path, tb: str | None) -> tuple[Any, Any, dict | None]:
+def resume_model(cfg: dict[str, Any], run: Path, tb: str | None,
+                 trust_pickles: bool = False) -> tuple[Any, Any, dict | None]:
     """Load the newest intact checkpoint of ``run``: (model, unwrapped venv, schedule).
 
-    A damaged checkpoint (or one SB3 cannot load) is skipped with a warning; with no
-    intact one :class:`UsageError` is raised. A checkpoint with a resume state brings
-    back the envs mid-episode, the normaliser and the random states, so the run
-    continues exactly; an older one restarts the envs (with a warning).
+    A damaged checkpoint (or one that cannot be loaded safely) is skipped with a warning;
+    with no intact one :class:`UsageError` is raised. A checkpoint with a resume state
+    brings back the envs mid-episode, the normaliser and the random states, so the run
+    continues exactly; an older one restarts the envs (with a warning). Nothing in the run
+    folder is unpickled unless ``trust_pickles`` (``--trust-pickles``, for older runs).
     """
     algo = algo_class(cfg["algo"])
     folder = run / "checkpoints"
@@ -518,7 +533,7 @@ def resume_model(cfg: dict[str, Any], run: Path, tb: str | None) -> tuple[Any, A
     exclude: set[Path] = set()
     while True:
         try:
-            choice = newest_intact(folder, exclude)
+            choice = newest_intact(folder, exclude, trust_pickles)
         except NoIntactCheckpoint as exc:
             unloadable = "".join(f"; {p.name} does not load ({r})" for p, r in passed_over.items()
                                  if p in exclude)
@@ -526,19 +541,34 @@ def resume_model(cfg: dict[str, Any], run: Path, tb: str | None) -> tuple[Any, A
                              "again without --resume)") from None
         passed_over.update(choice.skipped)
         state = choice.state
+        restored = False
         try:
-            if state is not None:
+            def load(env: Any, **kw: Any) -> Any:
+                return load_sb3(algo, POLICY_NAMES[cfg["algo"]], choice.path, cfg, env=env,
+                                trust_pickles=trust_pickles, device="cpu", tensorboard_log=tb, **kw)
+
+            if isinstance(state, dict) and state.get("format") == STATE_FORMAT:
+                venv, train_env, restored = restored_env(cfg, state)
+                model = load(train_env, force_reset=not restored)
+                if restored:
+                    for key, value in (restore(None, state["last"], state["arrays"]) or {}).items():
+                        setattr(model, key, value)
+                set_rng_state(restore(None, state["rng"], state["arrays"]))
+            elif isinstance(state, dict):  # an older version's pickled state (trusted run)
                 restored = state["env"] is not None
                 venv = train_env = pickle.loads(state["env"]) if restored else make_vec_env(cfg)
                 if state["vec_normalize"] is not None:
                     train_env = pickle.loads(state["vec_normalize"])
                     train_env.set_venv(venv)
-                model = algo.load(choice.path, env=train_env, device="cpu", tensorboard_log=tb,
-                                  force_reset=not restored)
+                model = load(train_env, force_reset=not restored)
                 set_rng_state(state["rng"])  # after load: building the policy drew from torch's
             else:
                 venv, train_env = legacy_env(cfg, run, choice.path)
-                model = algo.load(choice.path, env=train_env, device="cpu", tensorboard_log=tb)
+                model = load(train_env)
+        except UnsafeCheckpoint as exc:
+            exclude.add(choice.path)
+            passed_over[choice.path] = f"{exc}; {TRUST_HINT}"
+            continue
         except Exception as exc:  # noqa: BLE001 - any failure to load makes this checkpoint unusable
             exclude.add(choice.path)
             passed_over[choice.path] = f"{type(exc).__name__}: {exc}"
@@ -548,14 +578,39 @@ def resume_model(cfg: dict[str, Any], run: Path, tb: str | None) -> tuple[Any, A
         _warn(f"skipped {path} ({reason})")
     if passed_over or choice.path.name != "latest.zip":
         _warn(f"resuming from {choice.path} (step {choice.timesteps})")
-    if state is None:
+    if state == LEGACY_UNTRUSTED:
+        _warn(f"{choice.path} holds its resume state as a pickle (written by an older train.py), which "
+              "is not loaded: the environments restart and the random state is not restored "
+              f"({TRUST_HINT})")
+    elif state is None:
         _warn(f"{choice.path} has no resume state (written by an older train.py): the environments "
               "restart and the random state is not restored")
-    elif state["env"] is None:
-        _warn(f"{choice.path} could not store the environments (they do not pickle): they restart")
-    load_replay_buffer(model, folder, choice.timesteps)
+    elif not restored:
+        _warn(f"{choice.path} could not store the environments: they restart")
+    load_replay_buffer(model, folder, choice.timesteps, cfg, trust_pickles)
     trim_eval_log(run, choice.timesteps)
-    return model, venv, None if state is None else state["schedule"]
+    return model, venv, state["schedule"] if isinstance(state, dict) else None
+
+
+def restored_env(cfg: dict[str, Any], state: dict[str, Any]) -> tuple[Any, Any, bool]:
+    """Fresh training envs from ``cfg`` with a checkpoint's saved state written into them:
+    (venv, the env the model trains on, whether the envs continue mid-episode)."""
+    venv = make_vec_env(cfg)
+    restored = False
+    if state["env"] is not None:
+        try:
+            restore(venv, state["env"], state["arrays"])
+            restored = True
+        except StateMismatch as exc:
+            _warn(f"the saved environments do not fit this version ({exc}): they restart")
+            venv = make_vec_env(cfg)
+    train_env = venv
+    if state["vec_normalize"] is not None:
+        from stable_baselines3.common.vec_env import VecNormalize
+
+        train_env = VecNormalize(venv, norm_obs=True, norm_reward=False)
+        restore(train_env, state["vec_normalize"], state["arrays"])
+    return venv, train_env, restored
 
 
 def legacy_env(cfg: dict[str, Any], run: Path, path: Path) -> tuple[Any, Any]:
@@ -572,21 +627,43 @@ def legacy_env(cfg: dict[str, Any], run: Path, path: Path) -> tuple[Any, Any]:
     return venv, train_env
 
 
-def load_replay_buffer(model: Any, folder: Path, timesteps: int) -> None:
-    """An off-policy model's buffer, if it was saved at the step the checkpoint was."""
-    path = folder / "replay_buffer.pkl"
-    if not hasattr(model, "replay_buffer") or not path.exists():
+def load_replay_buffer(model: Any, folder: Path, timesteps: int, cfg: dict[str, Any],
+                       trust_pickles: bool = False) -> None:
+    """An off-policy model's buffer, if the run saves it (``--save-replay-buffer``) and it was
+    saved at the step the checkpoint was. An older version's pickled buffer
+    (``replay_buffer.pkl``) is read only with ``trust_pickles``."""
+    if not hasattr(model, "replay_buffer"):
+        return
+    path, legacy = folder / REPLAY_BUFFER, folder / "replay_buffer.pkl"
+    if cfg.get("save_replay_buffer") and path.exists():
+        try:
+            with np.load(path, allow_pickle=False) as f:
+                meta = json.loads(str(f["state"]))
+                arrays = {k: f[k] for k in f.files if k != "state"}
+            if meta["num_timesteps"] != timesteps:
+                _warn(f"{path} was saved at step {meta['num_timesteps']}, the checkpoint at {timesteps}: "
+                      "starting with an empty replay buffer")
+                return
+            restore(model.replay_buffer, meta["replay_buffer"], arrays)
+        except (OSError, ValueError, KeyError, TypeError) as exc:  # a damaged buffer costs its transitions
+            _warn(f"{path} is unreadable ({type(exc).__name__}: {exc}): starting with an empty replay buffer")
+        return
+    if not legacy.exists():
+        return
+    if not trust_pickles:
+        _warn(f"{legacy} is a pickle (written by an older train.py) and is not loaded: starting with "
+              f"an empty replay buffer ({TRUST_HINT})")
         return
     try:
-        saved = pickle.loads(path.read_bytes())
+        saved = pickle.loads(legacy.read_bytes())
     except Exception as exc:  # noqa: BLE001 - a damaged buffer only costs its transitions
-        _warn(f"{path} is unreadable ({type(exc).__name__}): starting with an empty replay buffer")
+        _warn(f"{legacy} is unreadable ({type(exc).__name__}): starting with an empty replay buffer")
         return
     if not isinstance(saved, dict):  # an older train.py saved the bare buffer
-        model.load_replay_buffer(path)
+        model.load_replay_buffer(legacy)
         return
     if saved["num_timesteps"] != timesteps:
-        _warn(f"{path} was saved at step {saved['num_timesteps']}, the checkpoint at {timesteps}: "
+        _warn(f"{legacy} was saved at step {saved['num_timesteps']}, the checkpoint at {timesteps}: "
               "starting with an empty replay buffer")
         return
     model.replay_buffer = saved["replay_buffer"]
@@ -626,7 +703,7 @@ def tensorboard_dir(run: Path) -> str | None:
     return str(run / "tb")
 
 
-def train(cfg: dict[str, Any], run: Path, resume: bool = False) -> Any:
+def train(cfg: dict[str, Any], run: Path, resume: bool = False, trust_pickles: bool = False) -> Any:
     """Train (or continue) the run described by ``cfg`` in folder ``run``.
 
     A new run builds its envs and model first and creates ``run`` only when both
@@ -638,7 +715,7 @@ def train(cfg: dict[str, Any], run: Path, resume: bool = False) -> Any:
     tb = tensorboard_dir(run)
     schedule = None
     if resume:
-        model, venv, schedule = resume_model(cfg, run, tb)
+        model, venv, schedule = resume_model(cfg, run, tb, trust_pickles)
         if json.loads((run / "config.json").read_text()).get("timesteps") != cfg["timesteps"]:
             write_config(run, cfg)  # the new total, for the next resume
     else:
@@ -656,7 +733,8 @@ def train(cfg: dict[str, Any], run: Path, resume: bool = False) -> Any:
             print(f"behaviour cloning: final MSE {loss:.4g}")
         # step 0 (after any warm start): a run killed before its first timed checkpoint resumes
         save_checkpoint(model, run, training_state(model, venv, {
-            "next_eval": cfg["eval_every"], "next_ckpt": cfg["checkpoint_every"]}), step=False)
+            "next_eval": cfg["eval_every"], "next_ckpt": cfg["checkpoint_every"]}), step=False,
+            replay_buffer=bool(cfg.get("save_replay_buffer")))
     remaining = cfg["timesteps"] - model.num_timesteps
     if remaining <= 0:
         print(f"nothing to train: the checkpoint is at step {model.num_timesteps} >= --timesteps "
@@ -730,6 +808,13 @@ def make_parser() -> Parser:
     p.add_argument("--normalize-obs", action="store_true",
                    help="train behind VecNormalize (observation statistics saved with checkpoints; "
                         "default: off unless the task's hyperparams.toml section sets it)")
+    p.add_argument("--save-replay-buffer", action="store_true",
+                   help="sac: save the replay buffer with every checkpoint (as arrays), so that --resume "
+                        "continues with it (default: off; a resumed run refills an empty buffer)")
+    p.add_argument("--trust-pickles", action="store_true",
+                   help="with --resume: also load the pickles of a run written by an older train.py "
+                        "(its resume state and replay buffer; loading a pickle can run code: use only "
+                        "for runs you trust)")
     p.add_argument("--backend", choices=("sb3", "rllib"), default="sb3", help="training library")
     p.add_argument("--ray-address", default=None, help="rllib: an existing Ray cluster (HOST:PORT; "
                    "default: a local Ray instance)")
@@ -754,11 +839,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         p.error("--normalize-obs wraps the stable-baselines3 VecEnv (use RLlib's own connectors)")
     if args.backend == "rllib" and args.mode != "shared":
         p.error("the rllib backend trains multi-agent policies (--mode shared)")
+    if args.trust_pickles and args.resume is None:
+        p.error("--trust-pickles loads an older run's pickles: it goes with --resume RUN")
     if args.resume is None and args.task is None:
         p.error("--task is required (or --resume RUN)")
     if args.resume is not None:
         given = sorted("--" + a.dest.replace("_", "-") for a in p._actions
-                       if a.dest not in ("help", "resume", "timesteps")
+                       if a.dest not in ("help", "resume", "timesteps", "trust_pickles")
                        and getattr(args, a.dest, None) != a.default)
         if given:
             p.error(f"--resume continues a run with its saved configuration; {', '.join(given)} "
@@ -766,13 +853,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return args
 
 
-def run_training(cfg: dict[str, Any], run: Path, resume: bool = False) -> Any:
+def run_training(cfg: dict[str, Any], run: Path, resume: bool = False, trust_pickles: bool = False) -> Any:
     """Dispatch to the configured backend (stable-baselines3 or RLlib)."""
     if cfg.get("backend", "sb3") == "rllib":
         from .rllib_backend import train_rllib
 
         return train_rllib(cfg, run, resume)
-    return train(cfg, run, resume)
+    return train(cfg, run, resume, trust_pickles)
 
 
 def read_run_config(run: Path) -> dict[str, Any]:
@@ -803,7 +890,7 @@ def main(argv: list[str] | None = None) -> None:
                 cfg["timesteps"] = args.timesteps
             if cfg.get("backend", "sb3") == "rllib" and not (run / "checkpoints" / "rllib").exists():
                 raise UsageError(f"--resume {run}: no RLlib checkpoint in {run / 'checkpoints'}")
-            run_training(cfg, run, resume=True)
+            run_training(cfg, run, resume=True, trust_pickles=args.trust_pickles)
         else:
             cfg = build_config(args)
             run = Path(args.out or f"runs/{args.task}_{args.algo}_{args.mode}_s{args.seed}")

@@ -36,6 +36,33 @@ from typing import Any
 ROOT = Path(__file__).resolve().parent.parent
 PREFIX = "zoo:"
 SEED_DIR = re.compile(r"^seed_(\d+)$")
+NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")  # one path segment: no '..', '/', '\\' or drive
+
+
+def spec_parts(spec: str) -> list[str]:
+    """The ``TASK/METHOD[/seed_K]`` segments of a zoo spec, each a plain name inside the zoo.
+
+    Raises ``ValueError`` for an absolute path, ``..``, an empty segment or any other
+    segment that is not a plain file name, so a spec never resolves outside the zoo.
+    """
+    body = spec[len(PREFIX):] if spec.startswith(PREFIX) else spec
+    if body.startswith(("/", "\\")) or (len(body) > 1 and body[1] == ":"):
+        raise ValueError(f"{spec!r}: a zoo spec names TASK/METHOD[/seed_K] inside the zoo, not an "
+                         "absolute path")
+    parts = body.rstrip("/").split("/")
+    bad = [p for p in parts if not NAME.match(p) or set(p) <= {"."}]
+    if bad:
+        raise ValueError(f"{spec!r}: {bad[0]!r} is not a name inside the zoo (zoo specs are "
+                         "zoo:TASK/METHOD[/seed_K]; '..', empty and absolute segments are refused)")
+    return parts
+
+
+def _inside(root: Path, *parts: str) -> Path:
+    """``root/parts`` after checking that it stays inside ``root`` (symbolic links included)."""
+    path = root.joinpath(*parts)
+    if not path.resolve().is_relative_to(root.resolve()):
+        raise ValueError(f"{'/'.join(parts)!r} resolves outside the zoo ({root})")
+    return path
 
 
 def zoo_root() -> Path:
@@ -50,7 +77,7 @@ def method_name(cfg: dict[str, Any]) -> str:
 
 def seed_folders(task: str, method: str, root: Path | None = None) -> list[Path]:
     """The seed folders of ``task``/``method``, in seed order (empty when none)."""
-    folder = (root or zoo_root()) / task / method
+    folder = _inside(root or zoo_root(), task, method)
     if not folder.is_dir():
         return []
     found = [(int(m.group(1)), p) for p in folder.iterdir() if (m := SEED_DIR.match(p.name)) and p.is_dir()]
@@ -59,7 +86,7 @@ def seed_folders(task: str, method: str, root: Path | None = None) -> list[Path]
 
 def methods(task: str, root: Path | None = None) -> list[str]:
     """The methods the zoo holds for ``task`` (sorted)."""
-    folder = (root or zoo_root()) / task
+    folder = _inside(root or zoo_root(), task)
     return sorted(p.name for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else []
 
 
@@ -68,7 +95,7 @@ def expand(spec: str, root: Path | None = None) -> list[str]:
     other spec is returned as it is. Raises ``ValueError`` for a method the zoo lacks."""
     if not spec.startswith(PREFIX):
         return [spec]
-    parts = spec[len(PREFIX):].strip("/").split("/")
+    parts = spec_parts(spec)
     if len(parts) == 3:
         return [spec]
     if len(parts) != 2:
@@ -91,10 +118,21 @@ def method_of(policy: str) -> str:
 
 def folder_of(spec: str, root: Path | None = None) -> Path:
     """The seed folder of ``zoo:TASK/METHOD/seed_K``."""
-    parts = spec[len(PREFIX):].strip("/").split("/")
+    parts = spec_parts(spec)
     if len(parts) != 3 or not SEED_DIR.match(parts[2]):
         raise ValueError(f"{spec!r}: expected zoo:TASK/METHOD/seed_K")
-    return (root or zoo_root()).joinpath(*parts)
+    return _inside(root or zoo_root(), *parts)
+
+
+def seed_destination(cfg: dict[str, Any], root: Path | None = None) -> Path:
+    """The zoo folder a run's policy is exported to (its task, method and seed are checked to
+    be plain names, so a run's config cannot point the export, which replaces the folder,
+    outside the zoo)."""
+    seed = cfg.get("seed")
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise ValueError(f"the run's seed {seed!r} is not a non-negative integer")
+    parts = spec_parts(f"{cfg['task']}/{method_name(cfg)}/seed_{seed}")
+    return _inside(root or zoo_root(), *parts)
 
 
 def trained_action_repeat(spec: str) -> int | None:
@@ -125,7 +163,8 @@ def export_run(run: str | Path, root: Path | None = None,
     """
     import torch
 
-    from .policies import ObsNormalizer, algo_class, read_run
+    from .policies import POLICY_NAMES, ObsNormalizer, algo_class, read_run
+    from .sb3_load import load_sb3
 
     run = Path(run)
     if _is_marl_run(run):
@@ -133,8 +172,8 @@ def export_run(run: str | Path, root: Path | None = None,
             raise ValueError("an agents.marl run trains in one segment (it has no --resume): drop --segments")
         return export_marl_run(run, root)
     cfg, ckpt = read_run(run)
-    model = algo_class(cfg["algo"]).load(ckpt, device="cpu")
-    dest = (root or zoo_root()) / cfg["task"] / method_name(cfg) / f"seed_{cfg['seed']}"
+    model = load_sb3(algo_class(cfg["algo"]), POLICY_NAMES[cfg["algo"]], ckpt, cfg, device="cpu")
+    dest = seed_destination(cfg, root)
     if dest.exists():
         shutil.rmtree(dest)
     dest.mkdir(parents=True)
@@ -188,7 +227,7 @@ def export_marl_run(run: str | Path, root: Path | None = None) -> Path:
         # no evaluation had a finite main metric (train.py's rule keeps no best then): the last
         # actor, as train.py's runs fall back to latest.zip, so that the seed is not dropped
         ckpt = done.with_suffix(".pt")
-    dest = (root or zoo_root()) / cfg["task"] / method_name(cfg) / f"seed_{cfg['seed']}"
+    dest = seed_destination(cfg, root)
     if dest.exists():
         shutil.rmtree(dest)
     dest.mkdir(parents=True)
@@ -209,10 +248,15 @@ def export_marl_run(run: str | Path, root: Path | None = None) -> Path:
 
 def _trained_steps(run: Path) -> int | None:
     """The step count of the run's last checkpoint (``latest.zip``; None without one)."""
-    from .checkpoints import read_state
+    from .checkpoints import UntrustedState, read_state, saved_timesteps
 
     latest = run / "checkpoints" / "latest.zip"
-    state = read_state(latest) if latest.exists() else None
+    if not latest.exists():
+        return None
+    try:
+        state = read_state(latest)
+    except UntrustedState:  # an older run's pickled state is not read: SB3's count instead
+        return saved_timesteps(latest)
     return None if state is None else int(state["num_timesteps"])
 
 

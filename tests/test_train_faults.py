@@ -35,7 +35,7 @@ TINY = tiny()
 SAC_TINY = ["--task", "target_enclosing", "--algo", "sac", "--mode", "team", "--num-envs", "1",
             "--hp", "learning_starts=40", "--hp", "buffer_size=1000", "--hp", "batch_size=32",
             "--hp", 'policy_kwargs={"net_arch": [16, 16]}', "--env", "max_cycles=50",
-            "--eval-every", "1000000", "--checkpoint-every", "1000000", "--seed", "3"]
+            "--eval-every", "1000000", "--checkpoint-every", "1000000", "--seed", "3", "--save-replay-buffer"]
 
 
 def _params(path: Path, algo: str = "ppo") -> dict[str, torch.Tensor]:
