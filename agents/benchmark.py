@@ -27,6 +27,7 @@ docs/RESULTS.md).
 from __future__ import annotations
 
 import csv
+import pickle
 import time
 import zipfile
 from dataclasses import dataclass
@@ -408,7 +409,8 @@ def check_policy(spec: str, task: str) -> None:
 
         for one in expand(spec):  # every seed of a zoo:TASK/METHOD spec
             make_batch_policy(one, public, 1, seed=0)
-    except (ValueError, TypeError, KeyError, OSError, AssertionError, zipfile.BadZipFile) as exc:
+    except (ValueError, TypeError, KeyError, OSError, AssertionError, zipfile.BadZipFile,
+            pickle.UnpicklingError) as exc:  # a tensor file that is not plain weights, among others
         raise ValueError(f"--policies {spec} on {task}: {type(exc).__name__}: {exc}") from None
 
 

@@ -871,7 +871,7 @@ def read_run_config(run: Path) -> dict[str, Any]:
         raise UsageError(f"--resume {run}: not a train.py run folder (no config.json)")
     try:
         return json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
+    except (OSError, ValueError) as exc:  # not UTF-8 or not JSON
         raise UsageError(f"--resume {run}: config.json is unreadable ({exc})") from None
 
 

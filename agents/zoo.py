@@ -27,9 +27,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import pickle
 import re
 import shutil
 import sys
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -334,7 +336,8 @@ def main(argv: list[str] | None = None) -> None:
                 segments = None if args.segments is None else [
                     tuple(float(x) for x in seg.split(":")) for seg in args.segments.split(",")]
                 print(f"{run} -> {export_run(run, segments=segments)}")
-            except (FileNotFoundError, KeyError, ValueError) as exc:
+            except (FileNotFoundError, KeyError, ValueError, zipfile.BadZipFile,
+                    pickle.UnpicklingError) as exc:
                 print(f"python -m agents.zoo: error: {run}: {exc}", file=sys.stderr)
                 raise SystemExit(2) from None
         return
