@@ -107,6 +107,7 @@ from scipy.linalg import expm
 
 from ..core.config import (
     MAX_AGENTS,
+    ConfigError,
     TaskConfig,
     check_choice,
     check_flag,
@@ -132,6 +133,12 @@ from .target_enclosing_geometry import (
 #: Section IV of the paper (docs/tasks/target_enclosing.md, "The paper's case").
 PAPER_POSITIONS = np.array([(-3, 3), (-4, 2), (-4, -4), (4, -4), (3, 3), (0, 4)], dtype=float)
 PAPER_HEADINGS = np.array([np.pi / 4, -np.pi / 2, 2 * np.pi / 3, np.pi / 3, -2 * np.pi / 3, np.pi / 2])
+MIN_SEPARATION = 0.5  # m, between random starts and from the target (Assumption 2)
+# the densest random start accepted: disks of diameter MIN_SEPARATION covering at most this
+# fraction of the start square (random sequential addition jams near 55 %; at 15 % more than
+# 40 % of the square is still free for the last robot, so rejection sampling stays fast)
+MAX_PACKING_DENSITY = 0.15
+MAX_DRAWS_PER_ROBOT = 1000
 S_BASE = np.array([[0.1, -0.5, 0.0], [0.2, -0.1, 0.0], [0.0, 0.0, 0.0]])
 B_VEC = np.array([1.0, 0.0, 1.0])
 C_VEC = np.array([0.0, 1.0, 1.0])
@@ -196,6 +203,15 @@ class TargetEnclosingConfig(TaskConfig):
         check_obs_noise(self)
         check_nonnegative(self, "disturbance_scale", high=100.0)
         check_positive(self, "start_half_width", high=OBS_DISTANCE_BOUND / 4)
+        if self.scenario == "random":
+            density = packing_density(self.n_agents, self.start_half_width)
+            if density > MAX_PACKING_DENSITY:
+                most = max_random_agents(self.start_half_width)
+                raise ConfigError(
+                    f"n_agents={self.n_agents} with start_half_width={self.start_half_width}: random starts "
+                    f"{MIN_SEPARATION} m apart would fill {density:.0%} of the square (at most "
+                    f"{MAX_PACKING_DENSITY:.0%}, where seeded draws stay fast); this width fits at most "
+                    f"{most} robots (or widen start_half_width, or scenario='paper')")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -514,14 +530,38 @@ def target_circle(center: np.ndarray, radius: float) -> Any:
     return Circle(tuple(center), radius, fill=False, linestyle="--", color="0.5")
 
 
+def packing_density(n: int, half_width: float, min_separation: float = MIN_SEPARATION) -> float:
+    """The area fraction that ``n`` robots and the target, as disks of diameter ``min_separation``,
+    cover of the square ``[-w - s/2, w + s/2]^2`` their centres lie in."""
+    return (n + 1) * np.pi * (min_separation / 2) ** 2 / (2 * half_width + min_separation) ** 2
+
+
+def max_random_agents(half_width: float, min_separation: float = MIN_SEPARATION) -> int:
+    """The most robots :func:`random_poses` accepts in ``[-w, w]^2`` (:data:`MAX_PACKING_DENSITY`)."""
+    disk = np.pi * (min_separation / 2) ** 2
+    return max(int(MAX_PACKING_DENSITY * (2 * half_width + min_separation) ** 2 / disk) - 1, 0)
+
+
 def random_poses(rng: np.random.Generator, n: int, half_width: float = 5.0,
-                 min_separation: float = 0.5) -> np.ndarray:
+                 min_separation: float = MIN_SEPARATION) -> np.ndarray:
     """Uniform positions in ``[-w, w]^2``, pairwise and from the origin at least
     ``min_separation`` apart (Assumption 2), uniform headings (docs/tasks/target_enclosing.md, "What the
-    expert achieves")."""
+    expert achieves").
+
+    Rejection sampling with a bound on its draws: at the packing density the configuration
+    allows (:data:`MAX_PACKING_DENSITY`) a draw is accepted with probability above one half, so
+    :data:`MAX_DRAWS_PER_ROBOT` per robot is never reached in practice; a denser request (only
+    possible by calling this directly) raises ``ValueError`` instead of running forever.
+    """
     poses = np.zeros((n, 3))
     placed = 0
+    budget = MAX_DRAWS_PER_ROBOT * max(n, 1)
     while placed < n:
+        budget -= 1
+        if budget < 0:
+            raise ValueError(f"random_poses: could not place {n} robots {min_separation} m apart in "
+                             f"[-{half_width}, {half_width}]^2 within {MAX_DRAWS_PER_ROBOT * n} draws "
+                             f"(packing density {packing_density(n, half_width, min_separation):.0%})")
         p = rng.uniform(-half_width, half_width, size=2)
         if np.hypot(*p) < min_separation:
             continue
