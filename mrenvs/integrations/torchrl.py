@@ -63,11 +63,13 @@ except ImportError as exc:  # torch is optional for mrenvs
 from ..catalog import task_module
 from ..core.infos import step_values
 from ..core.sim import BatchedSim
+from ..core.validation import ActionError, as_action_array
 
 #: the group of the robots every task has (BenchMARL's and VMAS's default group name)
 AGENTS_GROUP = "agents"
 
 _CPU = torch.device("cpu")
+FLOAT32_MAX = float(np.finfo(np.float32).max)
 _KIND = re.compile(r"^(.*?)(?:_\d+)?$")
 
 
@@ -156,6 +158,7 @@ class MultiRobotEnv(EnvBase):
         self.sim.reset(seed=0, observe=False)
         self.metric_names: tuple[str, ...] = tuple(step_values(sim_task))
         self._pending_seed: tuple[bool, int | None] = (True, None)
+        self._has_reset = False  # the probe reset above is not the user's: step() needs reset() first
         self._make_specs()
         if seed is not None:
             self.set_seed(seed)
@@ -214,13 +217,39 @@ class MultiRobotEnv(EnvBase):
                 env_ids = np.flatnonzero(mask)
         if env_ids is None or len(env_ids):  # an all-False mask restarts nothing
             self.sim.reset(seed=self._seeds_for(env_ids), env_ids=env_ids, observe=False)
+        self._has_reset = True
         none = torch.zeros((self.num_envs, 1), dtype=torch.bool)
         return self._output(None, none, none.clone(), none.clone())
 
+    def _group_action(self, tensordict: TensorDictBase, group: str, n: int) -> np.ndarray:
+        """Group ``group``'s action, checked as every face checks one: the exact shape
+        ``(num_envs, n, act_dim)`` (no broadcasting), a real number dtype (booleans refused),
+        finite and within float32 before it is cast (:class:`ActionError` otherwise)."""
+        key = (group, "action")
+        value = tensordict.get(key, None)
+        where = f"action {key}"
+        if value is None:
+            given = sorted(k for k in tensordict.keys(include_nested=True, leaves_only=True)
+                           if isinstance(k, tuple) and k[-1] == "action")
+            raise ActionError(f"{where} is missing: the env's action keys are "
+                              f"{[(g, 'action') for g in self.group_map]}, the tensordict has "
+                              f"{given or 'none'}")
+        if not isinstance(value, torch.Tensor):
+            raise ActionError(f"{where} must be a tensor, got {type(value).__name__}")
+        if value.dtype == torch.bool or value.is_complex():
+            raise ActionError(f"{where}: action dtype must be a real number type, got {value.dtype}")
+        arr = as_action_array(value.detach().cpu().numpy(), (self.num_envs, n, self._act_dim), where)
+        if np.abs(arr).max(initial=0.0) > FLOAT32_MAX:
+            raise ActionError(f"{where}: entries beyond float32's range (|a| <= {FLOAT32_MAX:.3g}), "
+                              f"largest {np.abs(arr).max():.3g}")
+        return arr
+
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        if not self._has_reset:
+            raise RuntimeError("step() called before reset()")
         action = self._action
         for group, rows in self._rows.items():
-            action[:, rows] = tensordict.get((group, "action")).detach().cpu().numpy()
+            action[:, rows] = self._group_action(tensordict, group, len(self.group_map[group]))
         reward, term, trunc = self.sim.advance(action)
         terminated = term.any(axis=1)
         truncated = trunc.all(axis=1) & ~terminated
