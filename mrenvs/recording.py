@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from .core.infos import SUMMARY_KEY
+from .core.infos import SUMMARY_KEY, nan_as_none
 
 
 def pettingzoo_summary(infos: dict[str, dict[str, Any]]) -> dict[str, Any] | None:
@@ -35,12 +35,13 @@ def vector_summaries(infos: dict[str, Any]) -> dict[int, dict[str, Any]]:
     mask, and marks the finished envs in ``infos["_episode_summary"]``. This undoes it:
     ``{env_index: summary}`` with the per-env values as the single env reported them
     (NumPy scalars back to Python numbers, nested dicts rebuilt, keys an env lacked left
-    out). Empty when no env finished.
+    out, a ``None`` that Gymnasium's merge turned into NaN back to ``None``). Empty when no
+    env finished.
     """
     mask = infos.get(f"_{SUMMARY_KEY}")
     if mask is None:
         return {}
-    batched = infos[SUMMARY_KEY]
+    batched = nan_as_none(dict(infos[SUMMARY_KEY]))  # SyncVectorEnv's NaN for a None
     return {int(i): _unbatch(batched, int(i)) for i in np.flatnonzero(mask)}
 
 

@@ -193,6 +193,10 @@ def test_default_reset_draws_a_seeded_start(gym_id):
 
 # ---- Gymnasium vector envs ---------------------------------------------------------
 def _assert_same_info(a, b, where=""):
+    from mrenvs.core.infos import SUMMARY_KEY, nan_as_none
+
+    if "/" not in where and isinstance(b.get(SUMMARY_KEY), dict):  # the sync merge's NaN for a None
+        b = {**b, SUMMARY_KEY: nan_as_none(dict(b[SUMMARY_KEY]))}
     assert list(a) == list(b), where
     for key in a:
         x, y = a[key], b[key]

@@ -19,7 +19,10 @@ import pytest
 from vector_infos import assert_same_infos
 
 import mrenvs
-from mrenvs.core.infos import SUMMARY_KEY
+from mrenvs.core.infos import (
+    SUMMARY_KEY,
+    nan_as_none,  # the native face keeps a None that _add_info makes NaN
+)
 from mrenvs.core.registry import parse_face
 from mrenvs.core.residual import DEFAULT_RESIDUAL_SCALE
 
@@ -160,7 +163,7 @@ def test_residual_zero_correction_is_the_expert(face):
     # what SyncVectorEnv makes of the two expert runs' summaries (seeds 5 and 6)
     merged = _Merger(2)._add_info({}, {SUMMARY_KEY: want}, 0)
     merged = _Merger(2)._add_info(merged, {SUMMARY_KEY: _parallel_expert_run(name, config, 6)[1]}, 1)
-    assert_same_infos(info[SUMMARY_KEY], merged[SUMMARY_KEY])
+    assert_same_infos(info[SUMMARY_KEY], nan_as_none(merged[SUMMARY_KEY]))
 
 
 class _Merger(gymnasium.vector.VectorEnv):
@@ -197,7 +200,7 @@ def test_ego_learner_playing_the_expert_is_the_team_expert(face):
     merged = _Merger(2)._add_info({}, {SUMMARY_KEY: want}, 0)
     merged = _Merger(2)._add_info(merged, {SUMMARY_KEY: _parallel_expert_run(
         name, {**kwargs, "max_cycles": SHORT}, seed=7)[1]}, 1)
-    assert_same_infos(info[SUMMARY_KEY], merged[SUMMARY_KEY])
+    assert_same_infos(info[SUMMARY_KEY], nan_as_none(merged[SUMMARY_KEY]))
 
 
 def test_residual_scale_bounds_the_correction():

@@ -7,7 +7,14 @@ import numpy as np
 
 
 def assert_same_infos(native: dict, sync: dict) -> None:
-    """Same keys in the same order, dtypes, shapes and values (NaN equal to NaN), recursively."""
+    """Same keys in the same order, dtypes, shapes and values (NaN equal to NaN), recursively.
+
+    A summary's ``None`` that Gymnasium's merge turned into NaN is read back as ``None`` on
+    the sync side (the native vector env keeps it as ``None``)."""
+    from mrenvs.core.infos import SUMMARY_KEY, nan_as_none
+
+    if isinstance(sync.get(SUMMARY_KEY), dict):
+        sync = {**sync, SUMMARY_KEY: nan_as_none(dict(sync[SUMMARY_KEY]))}
     assert list(native) == list(sync)
     for key, value in native.items():
         other = sync[key]

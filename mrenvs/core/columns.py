@@ -120,7 +120,7 @@ def add_summary_columns(vector_infos: dict[str, Any], key: str, columns: Columns
         block[:, ids] = values
         rows.update(zip(names, block))
         if dtype is np.float64:
-            none_first = np.flatnonzero(np.isnan(values[:, 0]))
+            none_first = np.flatnonzero(np.isnan(values).any(axis=1))  # a None anywhere stays None
             if len(none_first):
                 items = values[none_first].astype(object)
                 items[np.isnan(values[none_first])] = None

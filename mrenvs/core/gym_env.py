@@ -44,7 +44,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 
 from .columns import add_summary_columns
 from .copies import ExactCopy
-from .infos import SUMMARY_KEY, add_vector_infos, batched_info, ego_info, step_values, team_info
+from .infos import SUMMARY_KEY, add_vector_infos, batched_info, ego_info, nan_as_none, step_values, team_info
 from .linalg import reduce_short_axis
 from .parallel import RENDER_MODES, check_render_mode, public_info
 from .policies import make_teammates
@@ -372,6 +372,7 @@ class TeamVectorEnv(ExactCopy, VectorEnv):
             else:
                 summaries = [{SUMMARY_KEY: s} for s in task.summaries(finished)]
                 info = add_vector_infos(info, summaries, finished.tolist(), self.num_envs)
+            nan_as_none(info[SUMMARY_KEY])  # a None stays None beside another env's number
         return info
 
     def render(self):

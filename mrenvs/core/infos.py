@@ -173,3 +173,30 @@ def _new_column(value: Any, num_envs: int) -> np.ndarray:
         return np.zeros((num_envs, *value.shape), dtype=value.dtype)
     return np.full(num_envs, fill_value=None, dtype=object)
 
+
+
+def nan_as_none(batched: dict[str, Any]) -> dict[str, Any]:
+    """A batched episode summary with every ``None`` kept as ``None``: each float array
+    holding NaN where its mask is set becomes an object array (``None`` there and where the
+    mask is unset, the other envs' numbers as Python floats), recursively, in place.
+
+    Summaries never hold NaN (a value that is not defined is ``None``), but Gymnasium's
+    ``_add_info`` writes a ``None`` into the float array an earlier env's number created,
+    where it becomes NaN; this undoes that, so an env's ``None`` is ``None`` whichever env
+    finished first.
+    """
+    for key, value in list(batched.items()):
+        if isinstance(value, dict):
+            nan_as_none(value)
+            continue
+        mask = batched.get(f"_{key}")
+        if key.startswith("_") or mask is None or not isinstance(value, np.ndarray) \
+                or value.dtype.kind != "f" or value.ndim != 1:
+            continue
+        undefined = np.isnan(value) & mask
+        if undefined.any():
+            kept = np.full(value.shape, None, dtype=object)
+            defined = mask & ~undefined
+            kept[defined] = value[defined].tolist()
+            batched[key] = kept
+    return batched
