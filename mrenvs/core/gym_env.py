@@ -51,7 +51,7 @@ from .policies import make_teammates
 from .render import FrameRenderer, render_frame
 from .sim import BatchedSim
 from .task import Task
-from .validation import as_action_array, check_seed
+from .validation import as_action_array, check_options, check_seed, check_started
 
 
 def ego_spaces(task: Task) -> tuple[spaces.Box, spaces.Box]:
@@ -173,6 +173,8 @@ class _SingleFace(ExactCopy, gym.Env):
         return terminated, truncated
 
     def render(self):
+        if self.render_mode is not None:
+            check_started(self._started, "render()")
         return render_frame(self._renderer, self.render_mode, self.metadata["render_fps"])
 
     def close(self) -> None:
@@ -197,6 +199,7 @@ class TeamEnv(_SingleFace):
         return team_info(self.sim.task, 0)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        check_options(options)
         obs = self._reset_sim(seed)
         return obs.reshape(-1), self._info()
 
@@ -233,6 +236,7 @@ class EgoEnv(_SingleFace):
         return ego_info(self.sim.task, 0, self.learner)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        check_options(options)
         obs = self._reset_sim(seed)
         if hasattr(self.teammates, "reset"):
             self.teammates.reset()
@@ -320,6 +324,7 @@ class TeamVectorEnv(ExactCopy, VectorEnv):
         pass
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
+        check_options(options)
         obs = self.sim.reset(seed=seed)
         self._autoreset[:] = False
         self._started = True
@@ -376,6 +381,8 @@ class TeamVectorEnv(ExactCopy, VectorEnv):
         return info
 
     def render(self):
+        if self.render_mode is not None:
+            check_started(self._started, "render()")
         return render_frame(self._renderer, self.render_mode, self.metadata["render_fps"])
 
     def close_extras(self, **kwargs: Any) -> None:

@@ -19,7 +19,7 @@ from .layout import Layout
 from .render import FrameRenderer, render_frame
 from .sim import BatchedSim
 from .task import Task
-from .validation import ActionError, as_action_array
+from .validation import ActionError, as_action_array, check_options, check_seed, check_started
 
 RENDER_MODES = ("human", "rgb_array")
 
@@ -143,7 +143,8 @@ class MultiRobotParallelEnv(ExactCopy, ParallelEnv):
 
     # ---- API --------------------------------------------------------------
     def reset(self, seed: int | None = None, options: dict | None = None):
-        obs = self.sim.reset(seed=seed)[0]
+        check_options(options, strict=False)  # PettingZoo's API test resets with an arbitrary key
+        obs = self.sim.reset(seed=check_seed(seed))[0]
         self.agents = list(self.possible_agents)
         self._needs_reset = False
         if self._renderer is not None:
@@ -197,6 +198,8 @@ class MultiRobotParallelEnv(ExactCopy, ParallelEnv):
         return self.sim.state()[0]
 
     def render(self) -> np.ndarray | None:
+        if self.render_mode is not None:
+            check_started(not self._needs_reset, "render()")
         return render_frame(self._renderer, self.render_mode, self.metadata.get("render_fps", 20))
 
     def close(self) -> None:
@@ -220,6 +223,9 @@ class CheckedAECWrapper(parallel_to_aec_wrapper):
         terms, truncs = getattr(self, "terminations", {}), getattr(self, "truncations", {})
         if agent in terms and not (terms[agent] or truncs[agent]):  # a dead agent's action is None
             as_action_array(action, self.action_space(agent).shape, f"agent {agent!r}")
+        elif agent in terms and action is not None:
+            raise ActionError(f"agent {agent!r} is done (terminated or truncated): its only valid "
+                              f"action is None (got {type(action).__name__}); step(None) removes it")
         super().step(action)
 
 

@@ -34,7 +34,8 @@ def make_rngs(seed: int | Sequence[int | None] | None, num_envs: int) -> list[np
     if isinstance(seed, (int, np.integer, bool, np.bool_)):
         base_seed = check_seed(seed)
         return [np.random.default_rng(base_seed + i) for i in range(num_envs)]
-    if isinstance(seed, (str, bytes, dict)) or not isinstance(seed, (Sequence, np.ndarray)):
+    if isinstance(seed, (str, bytes, dict)) or not isinstance(seed, (Sequence, np.ndarray)) \
+            or np.ndim(seed) != 1:  # a 0-d array is not a sequence of seeds
         raise SeedError(f"seed must be None, a non-negative integer or a sequence of {num_envs} of "
                         f"them, got {seed!r} ({type(seed).__name__})")
     seeds = [check_seed(s, f"seed[{k}]") for k, s in enumerate(seed)]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import numpy as np
@@ -61,3 +62,36 @@ def as_action_array(action: Any, shape: tuple[int, ...], where: str) -> np.ndarr
     if not np.isfinite(arr).all():
         raise ActionError(f"{where}: action contains NaN or inf: {arr!r}")
     return arr
+
+
+#: the ``options`` keys a face's ``reset`` understands (none yet: every key is refused, so a
+#: misspelt or unsupported option cannot be silently ignored)
+RESET_OPTIONS: tuple[str, ...] = ()
+
+
+def check_options(options: Any, accepted: tuple[str, ...] = RESET_OPTIONS, strict: bool = True) -> dict:
+    """``reset``'s ``options`` as a dict (``{}`` for None); ``ValueError`` for an unknown key,
+    naming the accepted ones, ``TypeError`` for a non-mapping.
+
+    ``strict=False`` (the PettingZoo faces) warns instead of raising for unknown keys:
+    PettingZoo's own API tests reset with an arbitrary key and require it to be accepted.
+    """
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
+    unknown = sorted(str(k) for k in options if k not in accepted)
+    if unknown:
+        names = list(accepted) if accepted else "none"
+        message = f"unknown reset option(s) {unknown}; accepted options: {names}"
+        if strict:
+            raise ValueError(message)
+        warnings.warn(f"{message} (ignored)", UserWarning, stacklevel=3)
+    return options
+
+
+def check_started(started: bool, call: str) -> None:
+    """``RuntimeError`` naming ``call`` when the env has not been reset yet."""
+    if not started:
+        raise RuntimeError(f"{call} called before reset()")
+
