@@ -7,6 +7,8 @@ from typing import Any
 
 import numpy as np
 
+from .config import ConfigError
+
 _FAST_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
 
 
@@ -95,3 +97,15 @@ def check_started(started: bool, call: str) -> None:
     if not started:
         raise RuntimeError(f"{call} called before reset()")
 
+
+
+def check_step_size(cfg: Any, dt_max: float, h_max: float, reason: str) -> None:
+    """Refuse a control period ``dt`` above ``dt_max`` or an RK4 step ``dt / substeps`` above
+    ``h_max`` (seconds) with a :class:`~mrenvs.core.config.ConfigError` that names the keys,
+    the limit and ``reason`` (why the task's dynamics need it; on the task's page)."""
+    if cfg.dt > dt_max:
+        raise ConfigError(f"dt must be <= {dt_max} s, got {cfg.dt!r}: {reason}")
+    h = cfg.dt / cfg.substeps
+    if h > h_max:
+        raise ConfigError(f"dt / substeps (the RK4 step) must be <= {h_max} s, got {cfg.dt!r} / "
+                          f"{cfg.substeps} = {h:.6g} s (raise substeps): {reason}")

@@ -205,7 +205,7 @@ from ..core.linalg import reduce_short_axis
 from ..core.stats import Count, EpisodeStats, Ever, FirstTime, Maximum, Minimum, Sum
 from ..core.task import Task
 from ..core.trig import cos_sin
-from ..core.validation import finite_or_replaced
+from ..core.validation import check_step_size, finite_or_replaced
 from ..network.delays import DelayError, HistoryBuffer, SinusoidalDelays
 from ..network.loss import HeldMessages, loss_spec, make_loss, message_counts
 from .delayed_sync_draw import EndEffectorTrail, draw_arms
@@ -262,6 +262,12 @@ STATE_BOUND = {"q": 4 * math.pi, "dq": 100.0, "x": 3.0, "e": 4.0, "r_f": 100.0, 
 __all__ = ["DelayedSync", "DelayedSyncConfig", "DelayedSyncParams", "M3_PARAMETERS", "OBS_LAYOUT",
            "REGRESSOR_COLUMNS", "TABLE_I", "TABLE_I_ROW", "arm_setup", "filter_matrices", "make_arm", "zoh"]
 
+#: the longest control period and RK4 step (s) the dynamics stay stable at (the task's page, "Settings")
+MAX_DT_STABLE = 0.005
+MAX_RK4_STEP = 0.005
+STEP_SIZE_REASON = ("the control is held over dt and beyond 5 ms the rewards under random commands "
+                    "grow without bound (10 ms: 18x the default's, 0.1 s: 1e6, 1 s: 1e22)")
+
 
 @dataclasses.dataclass(frozen=True)
 class DelayedSyncConfig(TaskConfig):
@@ -302,6 +308,7 @@ class DelayedSyncConfig(TaskConfig):
         check_int(self, "n_agents", 2, MAX_AGENTS)
         check_int(self, "reward_version", 0, 1)
         check_flag(self, "privileged_info")
+        check_step_size(self, MAX_DT_STABLE, MAX_RK4_STEP, STEP_SIZE_REASON)
         check_plant_scale(self, PLANT_PARAMETERS)
         check_obs_noise(self)
         loss_spec(self.message_loss)

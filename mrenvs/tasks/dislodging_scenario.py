@@ -25,6 +25,7 @@ from ..core.config import (
     check_number,
     check_positive,
 )
+from ..core.validation import check_step_size
 from ..network.loss import loss_spec
 from ..robots.dynamic_unicycle import WheeledRobotParams
 from .stress_keys import check_obs_noise, check_plant_scale, plant_factor
@@ -53,6 +54,12 @@ EPISODE_TIME = {1: 60.0, 2: 50.0}
 #: docs/tasks/dislodging.md, "Gymnasium defaults" ranges of ``(e_v, e_w, phi, v, w)``.
 RANDOM_LOW = np.array([0.7, -0.8, -np.pi, 0.0, -1.0])
 RANDOM_HIGH = np.array([1.7, 0.8, np.pi, 3.0, 1.0])
+
+#: the longest control period and RK4 step (s) the dynamics stay stable at (the task's page, "Settings")
+MAX_DT_STABLE = 0.05
+MAX_RK4_STEP = 0.05
+STEP_SIZE_REASON = ("beyond 50 ms the rewards under random commands leave their default range (0.25 "
+                    "s: 1e6, 0.5 s: 1e17) and at 10 s the episode summaries hold NaN")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -94,6 +101,7 @@ class DislodgingConfig(TaskConfig):
         super().validate()
         if self.example not in (1, 2) or isinstance(self.example, bool):
             raise ConfigError(f"example must be 1 or 2, got {self.example!r}")
+        check_step_size(self, MAX_DT_STABLE, MAX_RK4_STEP, STEP_SIZE_REASON)
         for case in self.cases:
             if not isinstance(case, str) or case not in (*CASES, "random"):
                 raise ConfigError(f"case must be one of {(*CASES, 'random')} (or a non-empty tuple "

@@ -22,6 +22,7 @@ from ..core.config import (
     check_number,
     check_positive,
 )
+from ..core.validation import check_step_size
 from ..network.graphs import GraphError, LeaderGraph, SwitchingGraph
 from ..network.loss import loss_spec
 from ..robots import PlanarArm
@@ -32,6 +33,13 @@ from .stress_keys import check_obs_noise, check_plant_scale, plant_factor
 #: The plant parameters ``plant_scale`` may scale (eq. 53, Table 1): the link ``mass`` es
 #: ``m1, m2``, the link ``inertia`` s ``J1, J2``, the link ``length`` s ``l1, l2``.
 PLANT_PARAMETERS = ("mass", "inertia", "length")
+
+#: the longest control period and RK4 step (s) the dynamics stay stable at (the task's page, "Settings")
+MAX_DT_STABLE = 0.002
+MAX_RK4_STEP = 0.002
+STEP_SIZE_REASON = ("the control is held over dt and the sampled loop diverges beyond 2 ms: with "
+                    "random commands the rewards reach 150x the default's at 5 ms whatever the "
+                    "substeps, 1e6 at 10 ms, 1e35 at 20 ms")
 
 
 def plant_arm(config: Any, g: float) -> PlanarArm:
@@ -85,6 +93,7 @@ class ManipulatorConsensusConfig(TaskConfig):
     def validate(self) -> None:
         super().validate()
         check_choice(self, "observer", ("prescribed_time", "exact"))
+        check_step_size(self, MAX_DT_STABLE, MAX_RK4_STEP, STEP_SIZE_REASON)
         check_choice(self, "scenario", ("paper", "follower_major", "random"))
         check_choice(self, "post_T", ("paper", "hold"))
         check_flag(self, "quantizer", "disturbance", "gravity", "require_spanning_tree")

@@ -120,6 +120,7 @@ from ..core.layout import Layout
 from ..core.linalg import reduce_short_axis, small_matvec
 from ..core.stats import Count, EpisodeStats, Ever, Integral, Maximum, Minimum, SettlingTime
 from ..core.task import Task
+from ..core.validation import check_step_size
 from ..robots import Unicycle
 from .stress_keys import ObservationNoise, check_obs_noise, check_plant_scale, unicycle_input_gain
 from .target_enclosing_geometry import (
@@ -164,6 +165,12 @@ PLANT_PARAMETERS = ("wheel_radius", "axle_length")
 SUMMARY_STATS = ("settle_radius_5pct", "settle_radius_1pct", "settle_spacing_1deg",
                  "control_effort", "min_distance", "neighbour_switches")
 
+#: the longest control period and RK4 step (s) the dynamics stay stable at (the task's page, "Settings")
+MAX_DT_STABLE = 0.25
+MAX_RK4_STEP = 0.25
+STEP_SIZE_REASON = ("measured with random commands: beyond a 0.25 s step the rewards leave their "
+                    "default range by two orders (0.5 s: 150x the default step's, 5 s: 1e5)")
+
 
 @dataclasses.dataclass(frozen=True)
 class TargetEnclosingConfig(TaskConfig):
@@ -193,6 +200,7 @@ class TargetEnclosingConfig(TaskConfig):
         super().validate()
         check_int(self, "n_agents", 2, MAX_AGENTS)
         check_choice(self, "scenario", ("paper", "random"))
+        check_step_size(self, MAX_DT_STABLE, MAX_RK4_STEP, STEP_SIZE_REASON)
         check_choice(self, "z0_reading", ("sqrt_i", "sqrt_2"))
         check_flag(self, "disturbance")
         # the circle lies well inside the observed distances (|e| <= OBS_DISTANCE_BOUND)
