@@ -1,0 +1,196 @@
+"""Nothing hangs, the step sizes that blow up are refused, the TorchRL env is strict, and
+the faces' corner cases (a None in a vector summary, render or a bad seed before reset, a
+dead agent's action, unknown reset options) behave as documented."""
+
+from __future__ import annotations
+
+import time
+
+import gymnasium
+import numpy as np
+import pytest
+
+import mrenvs
+from mrenvs import ActionError, ConfigError
+from mrenvs.core.infos import SUMMARY_KEY, nan_as_none
+from mrenvs.recording import vector_summaries
+
+# ---- bounded sampling: settings whose random starts can never be drawn are refused at once ----
+
+HANGS = [dict(n_agents=300), dict(start_half_width=0.3), dict(n_agents=1000),
+         dict(n_agents=84, start_half_width=5.0)]
+
+
+@pytest.mark.parametrize("kwargs", HANGS, ids=str)
+def test_infeasible_random_starts_are_refused_within_a_second(kwargs):
+    start = time.monotonic()
+    with pytest.raises(ConfigError, match="15%") as err:
+        gymnasium.make("mrenvs/TargetEnclosing-v0", **kwargs).reset(seed=0)
+    assert time.monotonic() - start < 1.0
+    assert "n_agents" in str(err.value) and "start_half_width" in str(err.value)
+
+
+def test_the_densest_accepted_random_start_is_drawn_quickly():
+    from mrenvs.tasks.target_enclosing import max_random_agents, random_poses
+
+    n = max_random_agents(5.0)
+    start = time.monotonic()
+    env = mrenvs.parallel_env("target_enclosing", n_agents=n, scenario="random")
+    env.reset(seed=0)
+    assert time.monotonic() - start < 1.0
+    poses = random_poses(np.random.default_rng(1), n, 5.0)
+    gaps = np.hypot(*(poses[:, None, :2] - poses[None, :, :2]).transpose(2, 0, 1))
+    assert gaps[~np.eye(n, dtype=bool)].min() >= 0.5 and np.hypot(*poses[:, :2].T).min() >= 0.5
+    with pytest.raises(ValueError, match="draws"):  # a direct call past the limit stops, too
+        random_poses(np.random.default_rng(0), 400, 1.0)
+
+
+# ---- step sizes outside the stable range are refused, naming the key and the limit --------
+
+GARBAGE = [("manipulator_consensus", dict(dt=0.05)), ("dislodging", dict(case="random", dt=10)),
+           ("delayed_sync", dict(dt=0.5)), ("dislodging", dict(dt=0.5)),
+           ("manipulator_consensus", dict(quantizer_eps=1e-6, torque_limit=0.1, dt=0.2)),
+           ("target_enclosing", dict(dt=1.0)), ("delayed_sync", dict(dt=0.01))]
+
+
+@pytest.mark.parametrize("task, kwargs", GARBAGE, ids=str)
+def test_unstable_step_sizes_are_refused(task, kwargs):
+    with pytest.raises(ConfigError, match=r"dt must be <= [0-9.]+ s"):
+        mrenvs.parallel_env(task, **kwargs)
+
+
+@pytest.mark.parametrize("task", ["target_enclosing", "manipulator_consensus", "delayed_sync", "dislodging"])
+def test_the_longest_accepted_step_stays_finite_and_bounded(task):
+    """At the largest accepted dt (one substep where the RK4 limit allows it), 50 random steps
+    keep every reward, observation and info finite, and the rewards within 1e4."""
+    module = mrenvs.task_module(task)
+    config_module = __import__(module.Task.Config.__module__, fromlist=["MAX_DT_STABLE"])
+    dt, h = config_module.MAX_DT_STABLE, config_module.MAX_RK4_STEP
+    substeps = int(np.ceil(dt / h - 1e-9))
+    with pytest.raises(ConfigError, match="dt"):
+        mrenvs.parallel_env(task, dt=dt * 1.01, substeps=substeps)
+    env = mrenvs.parallel_env(task, dt=dt, substeps=substeps, max_cycles=50)
+    rng = np.random.default_rng(0)
+    obs, infos = env.reset(seed=0)
+    for _ in range(50):
+        actions = {a: rng.uniform(-1, 1, env.action_space(a).shape) for a in env.agents}
+        obs, rewards, _, _, infos = env.step(actions)
+        values = [*rewards.values()]
+        assert np.isfinite(values).all() and np.abs(values).max() < 1e4
+        assert all(np.isfinite(o).all() for o in obs.values())
+        for info in infos.values():
+            assert all(np.isfinite(v) for v in info.values() if isinstance(v, float))
+        if not env.agents:
+            obs, infos = env.reset()
+
+
+# ---- the TorchRL env is as strict as the other faces ----------------------------------------
+
+def _torchrl_env():
+    pytest.importorskip("torchrl")
+    from mrenvs.integrations.torchrl import MultiRobotEnv
+
+    return MultiRobotEnv("target_enclosing", num_envs=2, seed=0)
+
+
+@pytest.mark.marl
+def test_torchrl_refuses_broadcast_shapes_booleans_missing_keys_and_overflow():
+    import torch
+    from tensordict import TensorDict
+
+    env = _torchrl_env()
+    e, n, a = env.num_envs, env.n_agents, env._act_dim
+    with pytest.raises(RuntimeError, match="before reset"):
+        env.step(TensorDict({("agents", "action"): torch.zeros(e, n, a)}, batch_size=[e]))
+    env.reset()
+
+    def step(value, key=("agents", "action")):
+        env.step(TensorDict({} if value is None else {key: value}, batch_size=[e]))
+
+    for bad, match in [(torch.zeros(e, 1, a), r"shape must be \(2, 6, 2\), got \(2, 1, 2\)"),
+                       (torch.zeros(e, n, 1), r"got \(2, 6, 1\)"),
+                       (torch.ones(e, n, a, dtype=torch.bool), "real number type, got torch.bool"),
+                       (torch.full((e, n, a), 1e40, dtype=torch.float64), "float32's range"),
+                       (torch.full((e, n, a), float("nan")), "NaN or inf"),
+                       (None, r"is missing: the env's action keys are \[\('agents', 'action'\)\]")]:
+        with pytest.raises(ActionError, match=match):
+            step(bad)
+    with pytest.raises(ActionError, match="robots"):
+        step(torch.zeros(e, n, a), key=("robots", "action"))
+    step(torch.zeros(e, n, a, dtype=torch.float64))  # an in-range float64 is fine
+
+
+# ---- the faces ---------------------------------------------------------------------------
+
+def test_vector_summaries_keep_none_as_none():
+    mask = np.array([True, True, False])
+    batched = {"m": np.array([0.5, np.nan, 0.0]), "_m": mask, "s": {"x": np.array([np.nan, 1.0, 0.0]),
+                                                                "_x": mask}, "_s": mask}
+    infos = {SUMMARY_KEY: batched, f"_{SUMMARY_KEY}": mask}
+    got = vector_summaries(infos)  # as SyncVectorEnv's merge gives it: the None became NaN
+    assert got == {0: {"m": 0.5, "s": {"x": None}}, 1: {"m": None, "s": {"x": 1.0}}}
+    kept = nan_as_none(dict(batched))
+    assert kept["m"].dtype == object and kept["m"].tolist() == [0.5, None, None]
+
+
+def test_the_native_vector_env_keeps_a_none_beside_a_number():
+    """dislodging's convergence times are None for an episode that never converged."""
+    venv = gymnasium.make_vec("mrenvs/Dislodging-v0", num_envs=6, max_cycles=30,
+                              vectorization_mode="vector_entry_point")
+    venv.reset(seed=3)
+    rng = np.random.default_rng(0)
+    seen_none = False
+    for _ in range(70):
+        *_, info = venv.step(rng.uniform(-1, 1, venv.action_space.shape).astype(np.float32))
+        if SUMMARY_KEY in info:
+            for key, value in info[SUMMARY_KEY].items():
+                if isinstance(value, np.ndarray) and value.dtype.kind == "f":
+                    assert not np.isnan(value[info[SUMMARY_KEY][f"_{key}"]]).any(), key
+            for summary in vector_summaries(info).values():
+                seen_none |= any(v is None for v in summary.values())
+    assert seen_none
+
+
+@pytest.mark.parametrize("task", mrenvs.TASKS)
+def test_render_and_seeds_and_options_before_and_at_reset(task):
+    env = mrenvs.parallel_env(task, render_mode="rgb_array")
+    with pytest.raises(RuntimeError, match=r"render\(\) called before reset\(\)"):
+        env.render()
+    with pytest.raises(TypeError, match="seed must be None or a non-negative integer"):
+        env.reset(seed=np.array(3))
+    env.reset(seed=np.int32(3))
+    with pytest.warns(UserWarning, match=r"unknown reset option\(s\) \['bogus'\]"):
+        env.reset(seed=1, options={"bogus": 1})
+
+
+@pytest.mark.parametrize("gym_id", ["mrenvs/TargetEnclosing-v0", "mrenvs/ManipulatorConsensus-v0",
+                                    "mrenvs/DelayedSync-v0"])
+def test_gymnasium_faces_refuse_unknown_options_and_render_before_reset(gym_id):
+    env = gymnasium.make(gym_id, render_mode="rgb_array").unwrapped
+    with pytest.raises(RuntimeError, match="before reset"):
+        env.render()
+    with pytest.raises(ValueError, match=r"unknown reset option\(s\) \['bogus'\]; accepted options: none"):
+        env.reset(options={"bogus": 1})
+    env.reset(seed=np.uint16(2), options={})
+    venv = gymnasium.make_vec(gym_id, num_envs=2, vectorization_mode="vector_entry_point",
+                              render_mode="rgb_array")
+    with pytest.raises(RuntimeError, match="before reset"):
+        venv.render()
+    with pytest.raises(ValueError, match="unknown reset option"):
+        venv.reset(options={"bogus": 1})
+    with pytest.raises(TypeError, match="seed"):
+        venv.reset(seed=np.array(3))
+    venv.reset(seed=[np.int64(1), None])
+
+
+def test_aec_dead_agent_step_is_a_clear_error():
+    env = mrenvs.aec_env("target_enclosing", max_cycles=1)
+    env.reset(seed=0)
+    for agent in env.agent_iter():
+        _, _, term, trunc, _ = env.last()
+        if term or trunc:
+            with pytest.raises(ActionError, match="only valid action is None"):
+                env.step(np.zeros(env.action_space(agent).shape))
+            env.step(None)
+        else:
+            env.step(np.zeros(env.action_space(agent).shape))
