@@ -17,6 +17,13 @@ random face at a random step. Each probe is counted as
 
 Garbage and unclear should both be 0. ``tests/test_config_fuzz.py`` runs the same probes,
 driven by hypothesis, over every task's keys.
+
+``--extremes K`` adds the allowed-range probes: every numeric key of every task at the
+largest and the smallest value its validation accepts (found by bisection on the
+configuration alone), then ``K`` joint settings of two or three such extremes per task.
+Each runs ``--extreme-steps`` random steps; it is **garbage** when a number is non-finite or
+a reward, per-step metric or summary number exceeds :data:`BLOW_UP` in magnitude, and a
+**hang** when building, resetting or stepping takes longer than ``--hang-seconds``.
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import signal
 import time
 import warnings
 from collections import Counter
@@ -36,7 +44,10 @@ import mrenvs
 from mrenvs import ActionError, ConfigError
 from mrenvs.core.infos import SUMMARY_KEY
 
-OUTCOMES = ("finite", "refused", "garbage", "unclear")
+OUTCOMES = ("finite", "refused", "garbage", "unclear", "hang")
+#: the magnitude past which an emitted number counts as a blow-up (every task's rewards and
+#: metrics stay orders of magnitude below it at its accepted settings)
+BLOW_UP = 1e9
 
 #: keys left out of config probes: they pick graphs or offsets by structure, not by number
 #: (their validation has its own tests), or only add data to the infos
@@ -100,24 +111,24 @@ def hostile_value(default: Any, rng: np.random.Generator) -> Any:
     return hostile_number(default, rng)
 
 
-def _finite(value: Any, nan_is_none: bool = False) -> bool:
-    """Whether every number in ``value`` (arrays, dicts, lists; None allowed) is finite;
-    ``nan_is_none``: NaN counts as None (a vector face's batched summaries, where Gymnasium's
-    ``_add_info`` writes an env's None into a float array as NaN)."""
+def _finite(value: Any, nan_is_none: bool = False, bound: float = math.inf) -> bool:
+    """Whether every number in ``value`` (arrays, dicts, lists; None allowed) is finite and at
+    most ``bound`` in magnitude; ``nan_is_none``: NaN counts as None (a vector face's batched
+    summaries as Gymnasium's ``_add_info`` builds them)."""
     if value is None or isinstance(value, (str, bool, np.bool_)):
         return True
     if isinstance(value, dict):
-        return all(_finite(v, nan_is_none) for v in value.values())
+        return all(_finite(v, nan_is_none, bound) for v in value.values())
     if isinstance(value, (list, tuple)):
-        return all(_finite(v, nan_is_none) for v in value)
+        return all(_finite(v, nan_is_none, bound) for v in value)
     arr = np.asarray(value)
     if arr.dtype == object:
-        return all(_finite(v, nan_is_none) for v in arr.ravel())
+        return all(_finite(v, nan_is_none, bound) for v in arr.ravel())
     if not np.issubdtype(arr.dtype, np.number):
         return True
     if nan_is_none and np.issubdtype(arr.dtype, np.floating):
-        return not np.isinf(arr).any()
-    return bool(np.isfinite(arr).all())
+        arr = arr[~np.isnan(arr)]
+    return bool(np.isfinite(arr).all() and (np.abs(arr) <= bound).all())
 
 
 def _finite_vector_info(info: dict[str, Any]) -> bool:
@@ -128,17 +139,18 @@ def names_key(exc: BaseException, keys: list[str]) -> bool:
     return any(k in str(exc) for k in keys)
 
 
-def _run_parallel(env: Any, rng: np.random.Generator, steps: int, seed: int) -> bool:
+def _run_parallel(env: Any, rng: np.random.Generator, steps: int, seed: int,
+                  bound: float = math.inf) -> bool:
     obs, infos = env.reset(seed=seed)
-    ok = _finite(obs) and _finite(infos)
+    ok = _finite(obs) and _finite(infos, bound=bound)
     for _ in range(steps):
         if not env.agents:
             obs, infos = env.reset()
-            ok &= _finite(obs) and _finite(infos)
+            ok &= _finite(obs) and _finite(infos, bound=bound)
             continue
         actions = {a: rng.uniform(-1, 1, env.action_space(a).shape).astype(np.float32) for a in env.agents}
         obs, rew, _, _, infos = env.step(actions)
-        ok &= _finite(obs) and _finite(rew) and _finite(infos)
+        ok &= _finite(obs) and _finite(rew, bound=bound) and _finite(infos, bound=bound)
     return ok
 
 
@@ -152,7 +164,7 @@ def _run_vector(env: Any, rng: np.random.Generator, steps: int, seed: int) -> bo
 
 
 def probe_config(name: str, changes: dict[str, Any], face: str = "parallel", steps: int = 100,
-                 seed: int = 0) -> tuple[str, str]:
+                 seed: int = 0, bound: float = math.inf) -> tuple[str, str]:
     """``(outcome, detail)`` of building task ``name`` with ``changes`` on ``face``
     (``"parallel"`` or ``"vector"``) and running ``steps`` random steps."""
     keys = list(changes)
@@ -167,14 +179,16 @@ def probe_config(name: str, changes: dict[str, Any], face: str = "parallel", ste
                 ok = _run_vector(env, rng, steps, seed)
             else:
                 env = mrenvs.parallel_env(name, **changes)
-                ok = _run_parallel(env, rng, steps, seed)
+                ok = _run_parallel(env, rng, steps, seed, bound)
     except (ConfigError, TypeError) as exc:
         if names_key(exc, keys):
             return "refused", f"{type(exc).__name__}: {exc}"
         return "unclear", f"{type(exc).__name__} not naming {keys}: {exc}"
+    except Hang:
+        raise
     except Exception as exc:  # noqa: BLE001 - counting what escapes is the point
         return "unclear", f"{type(exc).__name__}: {exc}"
-    return ("finite", "") if ok else ("garbage", f"non-finite output with {changes!r}")
+    return ("finite", "") if ok else ("garbage", f"non-finite or |x| > {bound:g} output with {changes!r}")
 
 
 BAD_ACTIONS = ("nan", "inf", "-inf", "shape", "dtype_str", "dtype_bool", "none", "complex")
@@ -274,6 +288,96 @@ def config_probe_cases(n: int, rng: np.random.Generator) -> list[tuple[str, dict
     return cases
 
 
+class Hang(Exception):
+    """A probe ran past its time limit."""
+
+
+def with_time_limit(seconds: float, probe: Any) -> tuple[str, str]:
+    """``probe()``, or ``("hang", ...)`` when it runs longer than ``seconds`` (SIGALRM, POSIX)."""
+    def alarm(signum: int, frame: Any) -> None:
+        raise Hang
+
+    old = signal.signal(signal.SIGALRM, alarm)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        return probe()
+    except Hang:
+        return "hang", f"still running after {seconds:g} s"
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+
+
+def _accepted(name: str, key: str, value: Any) -> bool:
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            mrenvs.task_module(name).Task.Config.from_kwargs(**{key: value})
+        return True
+    except (ConfigError, TypeError, ValueError):
+        return False
+
+
+def accepted_extremes(name: str, key: str, default: Any) -> list[Any]:
+    """The largest and smallest values of numeric ``key`` that task ``name``'s validation accepts
+    (bisection from the default, in log space for floats), without duplicates."""
+    if isinstance(default, bool) or not isinstance(default, (int, float)):
+        return []
+    is_int = isinstance(default, int)
+
+    def edge(sign: float) -> Any:
+        """The accepted value farthest from the default towards ``sign`` (+1 up, -1 down)."""
+        far = sign * (10**12 if is_int else 1e308)
+        if _accepted(name, key, far):
+            return far
+        if is_int:
+            lo, hi = int(default), int(far)  # lo accepted, hi refused
+            while abs(hi - lo) > 1:
+                mid = (lo + hi) // 2
+                lo, hi = (mid, hi) if _accepted(name, key, mid) else (lo, mid)
+            return lo
+        # floats: towards +inf in log space above the default; downwards first to 0 then negative
+        if sign > 0:
+            lo, hi = math.log10(max(default, 1e-300)), 308.0
+            for _ in range(60):
+                mid = (lo + hi) / 2
+                lo, hi = (mid, hi) if _accepted(name, key, 10.0 ** mid) else (lo, mid)
+            rounded = float(f"{10.0 ** lo:.6g}")  # a readable number where it is accepted too
+            return rounded if _accepted(name, key, rounded) else 10.0 ** lo
+        if _accepted(name, key, 0.0):
+            return 0.0
+        lo, hi = math.log10(max(default, 1e-300)), -300.0  # lo accepted; go down towards 1e-300
+        for _ in range(60):
+            mid = (lo + hi) / 2
+            lo, hi = (mid, hi) if _accepted(name, key, 10.0 ** mid) else (lo, mid)
+        return 10.0 ** lo
+
+    if not _accepted(name, key, default):
+        return []
+    out: list[Any] = []
+    for sign in (1, -1):
+        value = edge(sign)
+        if value != default and value not in out:
+            out.append(value)
+    return out
+
+
+def extreme_probe_cases(joint: int, rng: np.random.Generator) -> list[tuple[str, dict[str, Any]]]:
+    """Every (task, key, accepted extreme) alone, then ``joint`` random pairs and triples of
+    extremes per task (one key each)."""
+    cases: list[tuple[str, dict[str, Any]]] = []
+    for name in mrenvs.TASKS:
+        extremes = {k: accepted_extremes(name, k, v) for k, v in config_keys(name).items()}
+        extremes = {k: v for k, v in extremes.items() if v}
+        cases += [(name, {k: x}) for k, xs in extremes.items() for x in xs]
+        keys = list(extremes)
+        for _ in range(joint):
+            chosen = rng.choice(keys, size=min(len(keys), int(rng.choice([2, 3]))), replace=False)
+            cases.append((name, {str(k): extremes[str(k)][rng.integers(len(extremes[str(k)]))]
+                                 for k in chosen}))
+    return cases
+
+
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--configs", type=int, default=2000)
@@ -281,13 +385,28 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--steps", type=int, default=100)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--show", type=int, default=10, help="print this many garbage/unclear probes")
+    p.add_argument("--extremes", type=int, default=0, metavar="K",
+                   help="also probe every key at its accepted extremes, and K joint settings per task")
+    p.add_argument("--extreme-steps", type=int, default=50, help="random steps per extreme probe")
+    p.add_argument("--hang-seconds", type=float, default=20.0, help="a probe running longer is a hang")
+    p.add_argument("--only-extremes", action="store_true", help="skip the random config and action probes")
     args = p.parse_args(argv)
     rng = np.random.default_rng(args.seed)
     start = time.perf_counter()
     shown = 0
-    for what, count in (("config", args.configs), ("action", args.actions)):
+    runs = [] if args.only_extremes else [("config", args.configs), ("action", args.actions)]
+    if args.extremes or args.only_extremes:
+        runs.append(("extreme", args.extremes))
+    for what, count in runs:
         counts: Counter[str] = Counter()
-        if what == "config":
+        if what == "extreme":
+            def extreme(c: tuple[str, dict[str, Any]], k: int) -> tuple[str, str]:
+                outcome, detail = with_time_limit(args.hang_seconds, lambda: probe_config(
+                    c[0], c[1], steps=args.extreme_steps, seed=k, bound=BLOW_UP))
+                return outcome, (f"{detail} ({c[0]}, {c[1]!r})" if outcome == "hang" else detail)
+
+            probes = [(lambda c=c, k=k: extreme(c, k)) for k, c in enumerate(extreme_probe_cases(count, rng))]
+        elif what == "config":
             probes = [(lambda c=c, k=k: probe_config(*c, steps=args.steps, seed=k))
                       for k, c in enumerate(config_probe_cases(count, rng))]
         else:
@@ -300,12 +419,12 @@ def main(argv: list[str] | None = None) -> None:
         for probe in probes:
             outcome, detail = probe()
             counts[outcome] += 1
-            if outcome in ("garbage", "unclear") and shown < args.show:
+            if outcome in ("garbage", "unclear", "hang") and shown < args.show:
                 shown += 1
                 print(f"  {what} {outcome}: {detail[:300]}")
         print(f"{what} probes: tried {sum(counts.values())} / accepted and finite {counts['finite']} / "
               f"refused clearly {counts['refused']} / garbage {counts['garbage']} / "
-              f"unclear {counts['unclear']}")
+              f"unclear {counts['unclear']}" + (f" / hang {counts['hang']}" if what == "extreme" else ""))
     print(f"({time.perf_counter() - start:.0f} s)")
 
 
