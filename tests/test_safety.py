@@ -64,8 +64,12 @@ def test_the_longest_accepted_step_stays_finite_and_bounded(task):
     """At the largest accepted dt (one substep where the RK4 limit allows it), 50 random steps
     keep every reward, observation and info finite, and the rewards within 1e4."""
     module = mrenvs.task_module(task)
-    config_module = __import__(module.Task.Config.__module__, fromlist=["MAX_DT_STABLE"])
-    dt, h = config_module.MAX_DT_STABLE, config_module.MAX_RK4_STEP
+    import sys
+
+    # the module that sets the limits: the config class's or a base class's (a versioned task's)
+    limits = next(sys.modules[c.__module__] for c in module.Task.Config.__mro__
+                  if hasattr(sys.modules[c.__module__], "MAX_DT_STABLE"))
+    dt, h = limits.MAX_DT_STABLE, limits.MAX_RK4_STEP
     substeps = int(np.ceil(dt / h - 1e-9))
     with pytest.raises(ConfigError, match="dt"):
         mrenvs.parallel_env(task, dt=dt * 1.01, substeps=substeps)
