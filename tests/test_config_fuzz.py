@@ -100,7 +100,7 @@ def test_numpy_numbers_are_numbers_and_bools_and_strings_are_not(name):
         for bad in (True, False, str(default)):
             with pytest.raises(ConfigError, match=re.escape(key)):
                 Config.from_kwargs(**{key: bad})
-    assert Config.from_kwargs(dt=np.float32(0.05)).dt == 0.05  # the number that was written
+    assert Config.from_kwargs(dt=np.float32(0.002)).dt == 0.002  # the number written (2 ms: every task)
 
 
 @pytest.mark.parametrize("name", mrenvs.TASKS)
