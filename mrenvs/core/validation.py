@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import numpy as np
+
+from .config import ConfigError
 
 _FAST_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
 
@@ -61,3 +64,48 @@ def as_action_array(action: Any, shape: tuple[int, ...], where: str) -> np.ndarr
     if not np.isfinite(arr).all():
         raise ActionError(f"{where}: action contains NaN or inf: {arr!r}")
     return arr
+
+
+#: the ``options`` keys a face's ``reset`` understands (none yet: every key is refused, so a
+#: misspelt or unsupported option cannot be silently ignored)
+RESET_OPTIONS: tuple[str, ...] = ()
+
+
+def check_options(options: Any, accepted: tuple[str, ...] = RESET_OPTIONS, strict: bool = True) -> dict:
+    """``reset``'s ``options`` as a dict (``{}`` for None); ``ValueError`` for an unknown key,
+    naming the accepted ones, ``TypeError`` for a non-mapping.
+
+    ``strict=False`` (the PettingZoo faces) warns instead of raising for unknown keys:
+    PettingZoo's own API tests reset with an arbitrary key and require it to be accepted.
+    """
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
+    unknown = sorted(str(k) for k in options if k not in accepted)
+    if unknown:
+        names = list(accepted) if accepted else "none"
+        message = f"unknown reset option(s) {unknown}; accepted options: {names}"
+        if strict:
+            raise ValueError(message)
+        warnings.warn(f"{message} (ignored)", UserWarning, stacklevel=3)
+    return options
+
+
+def check_started(started: bool, call: str) -> None:
+    """``RuntimeError`` naming ``call`` when the env has not been reset yet."""
+    if not started:
+        raise RuntimeError(f"{call} called before reset()")
+
+
+
+def check_step_size(cfg: Any, dt_max: float, h_max: float, reason: str) -> None:
+    """Refuse a control period ``dt`` above ``dt_max`` or an RK4 step ``dt / substeps`` above
+    ``h_max`` (seconds) with a :class:`~mrenvs.core.config.ConfigError` that names the keys,
+    the limit and ``reason`` (why the task's dynamics need it; on the task's page)."""
+    if cfg.dt > dt_max:
+        raise ConfigError(f"dt must be <= {dt_max} s, got {cfg.dt!r}: {reason}")
+    h = cfg.dt / cfg.substeps
+    if h > h_max:
+        raise ConfigError(f"dt / substeps (the RK4 step) must be <= {h_max} s, got {cfg.dt!r} / "
+                          f"{cfg.substeps} = {h:.6g} s (raise substeps): {reason}")
