@@ -34,14 +34,15 @@ METRICS = (
 
 ENTRY = TaskEntry(
     task=DelayedSync,
-    test_configs=({}, {"n_agents": 5}, {"n_agents": 2, "init_noise_deg": 15.0, "action_repeat": 10}),
-    # the Gymnasium ids draw a seeded random start (init_noise_deg=0: the evaluation one); Ego:
-    # one arm (learner=, default 0) among expert arms; the residual ids correct the expert's
-    # action (mrenvs.core.residual)
-    gym_ids={"mrenvs/DelayedSync-v0": ("team", {"init_noise_deg": 5.0}),
-             "mrenvs/DelayedSyncEgo-v0": ("ego", {"init_noise_deg": 5.0}),
-             "mrenvs/DelayedSyncResidual-v0": ("residual", {"init_noise_deg": 5.0}),
-             "mrenvs/DelayedSyncEgoResidual-v0": ("ego_residual", {"init_noise_deg": 5.0})},
+    test_configs=({"init_noise_deg": 0.0}, {"n_agents": 5},
+                  {"n_agents": 2, "init_noise_deg": 15.0, "action_repeat": 10}),
+    # every face draws a seeded random start by default (init_noise_deg=0: the paper's
+    # evaluation start); Ego: one arm (learner=, default 0) among expert arms; the residual
+    # ids correct the expert's action (mrenvs.core.residual)
+    gym_ids={"mrenvs/DelayedSync-v0": "team",
+             "mrenvs/DelayedSyncEgo-v0": "ego",
+             "mrenvs/DelayedSyncResidual-v0": "residual",
+             "mrenvs/DelayedSyncEgoResidual-v0": "ego_residual"},
     benchmark_config={"episode_time": 10.0, "init_noise_deg": 5.0, "metric_window": 5.0},
     main_metrics=("rms_tracking_error", "rms_sync_error", "rms_subtask_error", "max_tracking_error"),
     main_series="tracking_error",

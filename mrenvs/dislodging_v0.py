@@ -29,18 +29,17 @@ METRICS = (
 
 ENTRY = TaskEntry(
     task=Dislodging,
-    test_configs=({}, {"enemy": "agent"}, {"example": 2, "case": "random"}),
-    # the Gymnasium ids draw a seeded random start (case="I", "II", "III": the paper's).
+    test_configs=({"case": "I"}, {"case": "I", "enemy": "agent"}, {"example": 2, "case": "random"}),
+    # every face draws a seeded random start by default (case="I", "II", "III": the paper's).
     # Dislodging-v0: the pursuer against the scripted enemy; the two sides of the adversarial
     # game (enemy="agent"): DislodgingEgo-v0, the pursuer against the expert-driven enemy (the
     # example's generator velocities), DislodgingEnemyEgo-v0, the enemy against the expert
     # pursuer; the residual ids correct the expert's action (mrenvs.core.residual)
-    gym_ids={"mrenvs/Dislodging-v0": ("team", {"case": "random"}),
-             "mrenvs/DislodgingEgo-v0": ("ego", {"case": "random", "enemy": "agent"}),
-             "mrenvs/DislodgingEnemyEgo-v0": ("ego:enemy_0", {"case": "random", "enemy": "agent"}),
-             "mrenvs/DislodgingResidual-v0": ("residual", {"case": "random"}),
-             "mrenvs/DislodgingEnemyEgoResidual-v0": ("ego_residual:enemy_0",
-                                                      {"case": "random", "enemy": "agent"})},
+    gym_ids={"mrenvs/Dislodging-v0": "team",
+             "mrenvs/DislodgingEgo-v0": ("ego", {"enemy": "agent"}),
+             "mrenvs/DislodgingEnemyEgo-v0": ("ego:enemy_0", {"enemy": "agent"}),
+             "mrenvs/DislodgingResidual-v0": "residual",
+             "mrenvs/DislodgingEnemyEgoResidual-v0": ("ego_residual:enemy_0", {"enemy": "agent"})},
     benchmark_config={"case": "random"},
     main_metrics=("failure", "safety_cost", "steps_outside_band", "convergence_time",
                   "transmissions_v", "transmissions_omega", "effort"),

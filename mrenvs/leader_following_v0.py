@@ -20,16 +20,15 @@ METRICS = (
 ENTRY = TaskEntry(
     task=LeaderFollowing,
     test_configs=tuple(
-        {"n_agents": n, "sampling": s} for n in (1, 3) for s in ("periodic", "random")
+        {"scenario": "paper", "n_agents": n, "sampling": s} for n in (1, 3) for s in ("periodic", "random")
     ) + ({"n_agents": 3, "sampling": "random", "scenario": "random", "leader": "time_varying"},),
-    # the Gymnasium ids draw a seeded random start (scenario="paper": the paper's); the ego
-    # ids need teammates (three followers); the residual ids correct the expert's action
+    # every face draws a seeded random start by default (scenario="paper": the paper's); the
+    # ego ids need teammates (three followers); the residual ids correct the expert's action
     # (mrenvs.core.residual)
-    gym_ids={"mrenvs/LeaderFollowing-v0": ("team", {"scenario": "random"}),
-             "mrenvs/LeaderFollowingEgo-v0": ("ego", {"n_agents": 3, "scenario": "random"}),
-             "mrenvs/LeaderFollowingResidual-v0": ("residual", {"scenario": "random"}),
-             "mrenvs/LeaderFollowingEgoResidual-v0": ("ego_residual", {"n_agents": 3,
-                                                                       "scenario": "random"})},
+    gym_ids={"mrenvs/LeaderFollowing-v0": "team",
+             "mrenvs/LeaderFollowingEgo-v0": ("ego", {"n_agents": 3}),
+             "mrenvs/LeaderFollowingResidual-v0": "residual",
+             "mrenvs/LeaderFollowingEgoResidual-v0": ("ego_residual", {"n_agents": 3})},
     benchmark_config={"scenario": "random", "n_agents": 3, "sampling": "random", "episode_time": 50.0},
     main_metrics=("formation_error_max", "cost_mean", "min_distance"),
     main_series="formation_error",

@@ -23,19 +23,19 @@ METRICS = (
 ENTRY = TaskEntry(
     task=ManipulatorConsensus,
     test_configs=(
-        {},
-        {"observer": "exact"},
-        {"quantizer": False},
-        {"observer": "exact", "quantizer": False},
+        {"scenario": "paper"},
+        {"scenario": "paper", "observer": "exact"},
+        {"scenario": "paper", "quantizer": False},
+        {"scenario": "paper", "observer": "exact", "quantizer": False},
         {"scenario": "random", "action_repeat": 10},
     ),
-    # the Gymnasium ids draw a seeded random start (scenario="paper": the paper's); Ego: one
-    # arm (learner=, default 0) among expert arms; the residual ids correct the expert's
+    # every face draws a seeded random start by default (scenario="paper": the paper's); Ego:
+    # one arm (learner=, default 0) among expert arms; the residual ids correct the expert's
     # action (mrenvs.core.residual)
-    gym_ids={"mrenvs/ManipulatorConsensus-v0": ("team", {"scenario": "random"}),
-             "mrenvs/ManipulatorConsensusEgo-v0": ("ego", {"scenario": "random"}),
-             "mrenvs/ManipulatorConsensusResidual-v0": ("residual", {"scenario": "random"}),
-             "mrenvs/ManipulatorConsensusEgoResidual-v0": ("ego_residual", {"scenario": "random"})},
+    gym_ids={"mrenvs/ManipulatorConsensus-v0": "team",
+             "mrenvs/ManipulatorConsensusEgo-v0": "ego",
+             "mrenvs/ManipulatorConsensusResidual-v0": "residual",
+             "mrenvs/ManipulatorConsensusEgoResidual-v0": "ego_residual"},
     benchmark_config={"scenario": "random", "episode_time": 5.0},
     main_metrics=("error_at_T", "error_at_5s", "rms_error_after_T", "funnel_violations"),
     main_series="tracking_error",

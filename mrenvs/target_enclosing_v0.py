@@ -24,12 +24,12 @@ ENTRY = TaskEntry(
     test_configs=tuple(
         {"scenario": s, "n_agents": n} for s in ("paper", "random") for n in (3, 6, 9)
     ),
-    # the Gymnasium ids draw a seeded random start (scenario="paper": the paper's); the
+    # every face draws a seeded random start by default (scenario="paper": the paper's); the
     # residual ids correct the expert's action (mrenvs.core.residual)
-    gym_ids={"mrenvs/TargetEnclosing-v0": ("team", {"scenario": "random"}),
-             "mrenvs/TargetEnclosingEgo-v0": ("ego", {"scenario": "random"}),
-             "mrenvs/TargetEnclosingResidual-v0": ("residual", {"scenario": "random"}),
-             "mrenvs/TargetEnclosingEgoResidual-v0": ("ego_residual", {"scenario": "random"})},
+    gym_ids={"mrenvs/TargetEnclosing-v0": "team",
+             "mrenvs/TargetEnclosingEgo-v0": "ego",
+             "mrenvs/TargetEnclosingResidual-v0": "residual",
+             "mrenvs/TargetEnclosingEgoResidual-v0": "ego_residual"},
     benchmark_config={"scenario": "random", "n_agents": 6},
     main_metrics=("radius_error_max", "spacing_error_deg_max", "control_effort", "min_distance"),
     main_series="radius_error",

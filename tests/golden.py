@@ -8,6 +8,9 @@ why in the commit:
     python -m tests.golden --write            # every task
     python -m tests.golden --write dislodging # one task
 
+Every face draws a random start by default; the cases that mean the paper's start say so
+(``scenario="paper"``, dislodging ``case="I"``, delayed_sync ``init_noise_deg=0``).
+
 Each case runs one PettingZoo parallel env (several episodes: ``max_cycles`` is shorter
 than the 600 steps, so resets and end-of-episode summaries are covered) under random or
 expert actions; one case per task runs the native Gymnasium vector env (3 envs, random
@@ -33,33 +36,33 @@ DATA = Path(__file__).parent / "data"
 #: task -> (case name, env kwargs, policy), policy in {"expert", "random"}
 CASES: dict[str, tuple[tuple[str, dict[str, Any], str], ...]] = {
     "target_enclosing": (
-        ("paper_expert", {"max_cycles": 250}, "expert"),
+        ("paper_expert", {"scenario": "paper", "max_cycles": 250}, "expert"),
         ("random_expert", {"scenario": "random", "n_agents": 5, "max_cycles": 250}, "expert"),
         ("random_random", {"scenario": "random", "max_cycles": 250}, "random"),
     ),
     "leader_following": (
-        ("paper_expert", {"max_cycles": 250}, "expert"),
+        ("paper_expert", {"scenario": "paper", "max_cycles": 250}, "expert"),
         ("random_expert", {"scenario": "random", "n_agents": 3, "sampling": "random",
                            "max_cycles": 250}, "expert"),
         ("random_random", {"scenario": "random", "n_agents": 3, "sampling": "random",
                            "max_cycles": 250}, "random"),
     ),
     "manipulator_consensus": (
-        ("paper_expert", {"max_cycles": 250}, "expert"),
+        ("paper_expert", {"scenario": "paper", "max_cycles": 250}, "expert"),
         ("random_expert", {"scenario": "random", "max_cycles": 250}, "expert"),
         ("random_random", {"scenario": "random", "max_cycles": 250}, "random"),
     ),
     "delayed_sync": (
-        ("paper_expert", {"max_cycles": 250}, "expert"),
+        ("paper_expert", {"init_noise_deg": 0.0, "max_cycles": 250}, "expert"),
         ("noisy_expert", {"n_agents": 2, "init_noise_deg": 15.0, "action_repeat": 10,
                           "max_cycles": 250}, "expert"),
         ("noisy_random", {"init_noise_deg": 5.0, "max_cycles": 250}, "random"),
     ),
     "dislodging": (
-        ("paper_expert", {"max_cycles": 250}, "expert"),
+        ("paper_expert", {"case": "I", "max_cycles": 250}, "expert"),
         ("random_expert", {"example": 2, "case": "random", "max_cycles": 250}, "expert"),
         ("random_random", {"case": "random", "max_cycles": 250}, "random"),
-        ("agent_enemy_random", {"enemy": "agent", "max_cycles": 250}, "random"),
+        ("agent_enemy_random", {"case": "I", "enemy": "agent", "max_cycles": 250}, "random"),
     ),
 }
 

@@ -19,7 +19,7 @@ from mrenvs.core.infos import SUMMARY_KEY
 from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
 from mrenvs.core.validation import ActionError
-from mrenvs.delayed_sync_v0 import parallel_env
+from mrenvs import delayed_sync_v0
 from mrenvs.network.delays import DelayError, HistoryBuffer, SinusoidalDelays, check_delay_samples
 from mrenvs.tasks import delayed_sync_signals as signals
 from mrenvs.tasks.delayed_sync import (
@@ -34,6 +34,15 @@ from mrenvs.tasks.delayed_sync import (
     make_arm,
     zoh,
 )
+
+#: every face draws a random start by default; the tests here mean the paper's start (init_noise_deg=0)
+#: unless they name another, so they say so through these
+PAPER = {"init_noise_deg": 0.0}
+
+
+def parallel_env(**config):
+    return delayed_sync_v0.parallel_env(**{**PAPER, **config})
+
 
 #: Table I split into the eq. M3 parameters (N, 9) and the link lengths (N, 3)
 TABLE_I_COLUMNS = (TABLE_I_ROW.get(TABLE_I, "parameters"), TABLE_I_ROW.get(TABLE_I, "link_lengths"))
@@ -142,7 +151,7 @@ def test_delay_laws_are_validated():
     with pytest.raises(ConfigError, match="delay_scale"):
         parallel_env(delay_scale=-1.0)
     with pytest.raises(ConfigError, match="num_envs"):
-        BatchedSim(DelayedSync, DelayedSyncConfig(delay_scale=(1.0, 4.0)), num_envs=3)
+        BatchedSim(DelayedSync, DelayedSyncConfig(init_noise_deg=0.0, delay_scale=(1.0, 4.0)), num_envs=3)
 
 
 # ---- model, filter, regressor ------------------------------------------------------------
@@ -398,7 +407,7 @@ def test_bad_input_raises():
         with pytest.raises(ConfigError):
             parallel_env(**cfg)
     with pytest.raises(ValueError, match="filter_reading"):
-        make_expert_core(public_info(BatchedSim(DelayedSync, DelayedSyncConfig()).task),
+        make_expert_core(public_info(BatchedSim(DelayedSync, DelayedSyncConfig(**PAPER)).task),
                          filter_reading="printed")
 
 

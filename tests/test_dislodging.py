@@ -25,7 +25,7 @@ from baselines.dislodging import (
     transformation,
 )
 from baselines.reproduce import draw_paper_figures
-from baselines.reproduce.dislodging import run_expert
+from baselines.reproduce.dislodging import run_expert as _run_expert
 from mrenvs.core.config import ConfigError
 from mrenvs.core.infos import SUMMARY_KEY
 from mrenvs.core.parallel import public_info
@@ -37,6 +37,19 @@ from mrenvs.robots import DynamicUnicycle
 from mrenvs.robots.dynamic_unicycle import WheelRadiusDisturbance
 from mrenvs.tasks.dislodging import ENEMY, OBS_LAYOUT, PURSUER, RECORD_LAYOUT, Dislodging, DislodgingConfig
 from mrenvs.tasks.dislodging_scenario import BAND, paper_enemy, ppf_bounds
+
+#: every face draws a random start by default; the tests here mean the paper's case I (Example 1)
+#: unless they name another, so they say so through these
+PAPER = {"case": "I"}
+
+
+def paper_env(name, **config):
+    return mrenvs.parallel_env(name, **{**PAPER, **config})
+
+
+def run_expert(config=None, **kwargs):
+    return _run_expert({**PAPER, **(config or {})}, **kwargs)
+
 
 # ---- plant ---------------------------------------------------------------------------------
 
@@ -297,7 +310,7 @@ def test_time_triggered_transmits_every_step():
     assert s["expert_transmissions"] == [300, 300]
     at_limit = round(s["fraction_at_limit"] * 300)
     assert 300 - at_limit <= s["transmissions_v"] <= 300 and 300 - at_limit <= s["transmissions_w"]
-    env = mrenvs.parallel_env("dislodging", max_cycles=50)
+    env = paper_env("dislodging", max_cycles=50)
     assert isinstance(TimeTriggeredExpert(env.public), DislodgingExpert)
     assert TimeTriggeredExpert(env.public).trigger.always
 
@@ -342,7 +355,7 @@ def test_wheel_radius_disturbance_runs():
     cfg = {"example": 2, "wheel_radius_disturbance": True, "r_hold": 0.01, "episode_time": 5.0}
     s = run_expert(cfg).summaries[0]
     assert not s["failure"] and s["r_hold"] == 0.01
-    env = mrenvs.parallel_env("dislodging", **cfg)
+    env = paper_env("dislodging", **cfg)
     obs, _ = env.reset(seed=0)
     radii = set()
     for _ in range(5):
@@ -352,7 +365,7 @@ def test_wheel_radius_disturbance_runs():
 
 
 def test_adversarial_enemy_two_player():
-    env = mrenvs.parallel_env("dislodging", enemy="agent", max_cycles=300)
+    env = paper_env("dislodging", enemy="agent", max_cycles=300)
     assert env.possible_agents == [PURSUER, ENEMY]
     pol = make_expert(env)
     obs, _ = env.reset(seed=0)
@@ -410,7 +423,7 @@ def test_gym_id_and_make_expert():
 def test_event_trigger_wrapper_equal_communication():
     cfg = {"episode_time": 10.0}
     base = run_expert(cfg).summaries[0]
-    sim = BatchedSim(Dislodging, DislodgingConfig.from_kwargs(**cfg), num_envs=1)
+    sim = BatchedSim(Dislodging, DislodgingConfig.from_kwargs(**PAPER, **cfg), num_envs=1)
     public = public_info(sim.task)
     wrapped = EventTriggerWrapper(TimeTriggeredExpert(public), public)
     obs = sim.reset(seed=0)
@@ -431,7 +444,7 @@ def test_event_trigger_wrapper_equal_communication():
 
 
 def test_render_and_paper_figures(tmp_path):
-    env = mrenvs.parallel_env("dislodging", render_mode="rgb_array", max_cycles=5)
+    env = paper_env("dislodging", render_mode="rgb_array", max_cycles=5)
     env.reset(seed=0)
     env.step({PURSUER: np.zeros(2, np.float32)})
     frame = env.render()
@@ -444,7 +457,7 @@ def test_render_and_paper_figures(tmp_path):
 
 
 def test_observation_and_record_are_published_by_name():
-    env = mrenvs.parallel_env("dislodging", max_cycles=5)
+    env = paper_env("dislodging", max_cycles=5)
     layout = env.public.obs_layout
     assert layout is OBS_LAYOUT and layout.width == env.observation_space(PURSUER).shape[0] == 23
     assert set(layout.names) >= {"t", "e_v", "e_omega", "z", "sin_theta", "cos_theta", "v", "omega",
@@ -567,7 +580,7 @@ def test_summary_statistics_match_a_plain_recount():
 ])
 def test_invalid_config_rejected(bad):
     with pytest.raises(ConfigError):
-        mrenvs.parallel_env("dislodging", **bad)
+        paper_env("dislodging", **bad)
     with pytest.raises(ConfigError):
         gymnasium.make("mrenvs/Dislodging-v0", **bad)
 
@@ -580,7 +593,7 @@ def test_torque_limit_and_case_messages():
 
 
 def test_bad_actions_and_call_order():
-    env = mrenvs.parallel_env("dislodging", max_cycles=3)
+    env = paper_env("dislodging", max_cycles=3)
     with pytest.raises(RuntimeError, match="before reset"):
         env.step({PURSUER: np.zeros(2)})
     env.reset(seed=0)
@@ -612,7 +625,7 @@ def test_bad_actions_and_call_order():
 
 def test_funnel_exit_is_terminal_failure():
     """No torque: the enemy drives away, z_v leaves F(t): failure, episode over."""
-    env = mrenvs.parallel_env("dislodging")
+    env = paper_env("dislodging")
     env.reset(seed=0)
     steps = 0
     while env.agents:
@@ -627,7 +640,7 @@ def test_funnel_exit_is_terminal_failure():
 def test_failed_env_statistics_frozen_until_reset():
     """A batch steps on past one env's failure: that env's episode statistics stay as they
     were at the failure, the other envs' keep accumulating."""
-    sim = BatchedSim(Dislodging, DislodgingConfig(), num_envs=3)
+    sim = BatchedSim(Dislodging, DislodgingConfig(**PAPER), num_envs=3)
     sim.reset(seed=0)
     push = np.zeros((3, 1, 2))
     push[0] = -1.0  # full reverse torque: env 0 leaves its funnel quickly

@@ -13,12 +13,12 @@ import pytest
 
 import mrenvs
 from baselines import make_expert, make_expert_core
-from baselines.reproduce import run_expert
+from baselines.reproduce import run_expert as _run_expert
 from mrenvs import ActionError, ConfigError
 from mrenvs.core.infos import SUMMARY_KEY
 from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
-from mrenvs.leader_following_v0 import parallel_env
+from mrenvs import leader_following_v0
 from mrenvs.network.sampling import SamplingClock, ZeroOrderHold
 from mrenvs.recording import vector_summaries
 from mrenvs.tasks.leader_following import (
@@ -40,6 +40,19 @@ from mrenvs.tasks.leader_following import (
 def _field(obs, name):
     """Field ``name`` of observations (any leading shape), by the task's layout."""
     return OBS_LAYOUT.get(np.asarray(obs), name)
+
+
+#: every face draws a random start by default; the tests here mean the paper's scenario
+#: unless they name another, so they say so through these
+PAPER = {"scenario": "paper"}
+
+
+def parallel_env(**config):
+    return leader_following_v0.parallel_env(**{**PAPER, **config})
+
+
+def run_expert(task, config=None, **kwargs):
+    return _run_expert(task, {**PAPER, **(config or {})}, **kwargs)
 
 
 def _summaries(num_envs=1, seed=0, **config):
@@ -135,7 +148,7 @@ def test_fast_paths_match_their_textbook_forms():
 def test_observation_and_state_are_written_by_name():
     """Every observation field holds what the docs say: X_i(t_k) and (v_r, w_r)(t_k) from the
     last sample, the held U, fresh and age; the global state's leader and follower columns."""
-    sim = BatchedSim(LeaderFollowing, LeaderFollowingConfig(n_agents=3, sampling="random",
+    sim = BatchedSim(LeaderFollowing, LeaderFollowingConfig(n_agents=3, sampling="random", scenario="paper",
                                                             leader="time_varying"), 2)
     sim.reset(seed=5)
     task = sim.task
@@ -429,7 +442,7 @@ def test_reward_is_minus_the_stage_cost():
     assert total == pytest.approx(-s["cost"][0], rel=1e-9)
     # U = 0: leader and follower drive congruent unit-radius arcs, the world-frame offset
     # (1, 1) is constant, so ||X(t)||^2 = 2 and the first step costs exactly 2 dt
-    sim = BatchedSim(LeaderFollowing, LeaderFollowingConfig(dt=0.05, substeps=2), 1)
+    sim = BatchedSim(LeaderFollowing, LeaderFollowingConfig(scenario="paper", dt=0.05, substeps=2), 1)
     sim.reset(seed=0)
     _, r, *_ = sim.step(np.zeros((1, 1, 2)))
     assert r[0, 0] == pytest.approx(-2 * 0.05, rel=1e-9)
@@ -635,4 +648,4 @@ def test_paper_figures(tmp_path):
 
 def test_registered():
     assert "leader_following" in mrenvs.TASKS
-    assert {"n_agents": 3, "sampling": "random"} in mrenvs.task_entry("leader_following").test_configs
+    assert {"scenario": "paper", "n_agents": 3, "sampling": "random"} in mrenvs.task_entry("leader_following").test_configs

@@ -41,11 +41,18 @@ from mrenvs.tasks.manipulator_consensus import (
 )
 
 NAME = "manipulator_consensus"
+#: every face draws a random start by default; the tests here mean the paper's scenario
+#: unless they name another, so they say so through these
+PAPER = {"scenario": "paper"}
+
+
+def paper_env(name, **config):
+    return mrenvs.parallel_env(name, **{**PAPER, **config})
 
 
 def _run(t_end: float, experts: list[tuple[slice, dict]], num_envs: int, **config):
     """Run ``num_envs`` envs of one config; ``experts``: (rows, expert options) pairs."""
-    cfg = ManipulatorConsensusConfig.from_kwargs(episode_time=t_end, **config)
+    cfg = ManipulatorConsensusConfig.from_kwargs(episode_time=t_end, **{**PAPER, **config})
     sim = BatchedSim(ManipulatorConsensus, cfg, num_envs)
     public = public_info(sim.task)
     policies = [(rows, make_expert_core(public, num_envs=len(range(num_envs)[rows]), **opts))
@@ -237,17 +244,17 @@ def test_graph_validation():
 def test_env_rejects_graphs_without_spanning_tree():
     bad = (np.array([[0, 0, 0, 0], [1, 0, 0, 0], [0, 0, 0, 1], [0, 0, 1, 0]]), [1, 0, 0, 0])
     with pytest.raises(ConfigError, match="no directed spanning tree rooted at the leader"):
-        mrenvs.parallel_env(NAME, graphs=[(GRAPH_A.adjacency, GRAPH_A.pinning), bad])
+        paper_env(NAME, graphs=[(GRAPH_A.adjacency, GRAPH_A.pinning), bad])
     with pytest.raises(ConfigError, match="graphs"):
-        mrenvs.parallel_env(NAME, graphs=[(np.zeros((3, 3)), np.ones(3))])  # 3 followers, paper q(0)
+        paper_env(NAME, graphs=[(np.zeros((3, 3)), np.ones(3))])  # 3 followers, paper q(0)
     with pytest.raises(ConfigError, match="graphs"):
-        mrenvs.parallel_env(NAME, graphs=5)
+        paper_env(NAME, graphs=5)
     with pytest.raises(ConfigError, match="graphs"):
-        mrenvs.parallel_env(NAME, graphs=[{"A": np.eye(4, k=-1)}])
+        paper_env(NAME, graphs=[{"A": np.eye(4, k=-1)}])
     # a user sequence (fixed chain, dict form) and a 3-follower random scenario work
-    env = mrenvs.parallel_env(NAME, graphs=[{"A": np.eye(4, k=-1), "b": [1, 0, 0, 0]}])
+    env = paper_env(NAME, graphs=[{"A": np.eye(4, k=-1), "b": [1, 0, 0, 0]}])
     env.reset(seed=0)
-    env3 = mrenvs.parallel_env(NAME, scenario="random", graphs=[(np.eye(3, k=-1), [1, 0, 0])])
+    env3 = paper_env(NAME, scenario="random", graphs=[(np.eye(3, k=-1), [1, 0, 0])])
     obs, _ = env3.reset(seed=1)
     assert env3.possible_agents == ["arm_1", "arm_2", "arm_3"]
     assert obs["arm_1"].shape == (9 + 5 * 3 + 14,)
@@ -312,7 +319,7 @@ def test_hysteresis_quantizer_matches_the_ladder():
 
 # ---- observations, decentralisation, faces ------------------------------------------------
 def test_observation_is_local_under_the_current_graph():
-    env = mrenvs.parallel_env(NAME, switching_period=0.05)
+    env = paper_env(NAME, switching_period=0.05)
     layout = env.public.obs_layout
     assert layout.names == ("q", "dq", "a_row", "b", "neighbours", "x0", "v0", "x_hat", "v_hat",
                             "a_hat", "t", "r_bar", "eta_l", "eta_u", "deta_l", "deta_u", "torque")
@@ -347,7 +354,7 @@ def test_observation_is_local_under_the_current_graph():
 
 
 def test_expert_is_decentralised():
-    env = mrenvs.parallel_env(NAME)
+    env = paper_env(NAME)
     obs, _ = env.reset(seed=0)
     pub = env.public
     stacked = np.stack([obs[a] for a in env.possible_agents])[None].astype(np.float64)
@@ -365,7 +372,7 @@ def test_expert_is_decentralised():
 
 def test_make_expert_on_parallel_and_team_faces():
     assert NAME in mrenvs.TASKS and "mrenvs/ManipulatorConsensus-v0" in gymnasium.registry
-    env = mrenvs.parallel_env(NAME, episode_time=0.5)
+    env = paper_env(NAME, episode_time=0.5)
     policy = make_expert(env)
     obs, _ = env.reset(seed=0)
     policy.reset()
@@ -397,7 +404,7 @@ def test_action_repeat():
     """The core owns time: ``dt`` is the 1 ms control period, one env step holds the action over
     ``action_repeat`` periods, the horizon is ``episode_time / step_dt`` and ``t`` is
     ``periods * dt``, the old ``steps_done * control_dt`` float for float."""
-    env = mrenvs.parallel_env(NAME, action_repeat=10)
+    env = paper_env(NAME, action_repeat=10)
     assert env.public.dt == 1e-3 and env.public.step_dt == pytest.approx(0.01)
     assert env.max_cycles == 3000 and env.sim.task.config.max_cycles is None
     env.reset(seed=0)
@@ -409,7 +416,7 @@ def test_action_repeat():
         # the sampled PTH loop needs a 1 ms period (docs/tasks/manipulator_consensus.md, "Departures from the
         # paper")
         make_expert(env)
-    assert mrenvs.parallel_env(NAME, action_repeat=10, max_cycles=7).max_cycles == 7
+    assert paper_env(NAME, action_repeat=10, max_cycles=7).max_cycles == 7
 
 
 def test_action_repeat_sums_the_periods():
@@ -437,7 +444,7 @@ def test_action_repeat_sums_the_periods():
 
 
 def test_quantized_torque_is_applied_and_observed():
-    env = mrenvs.parallel_env(NAME)
+    env = paper_env(NAME)
     env.reset(seed=0)
     layout = env.public.obs_layout
     action = {a: np.array([0.0123, -0.4], np.float32) for a in env.agents}
@@ -449,7 +456,7 @@ def test_quantized_torque_is_applied_and_observed():
     assert not np.allclose(q, u)
     assert np.isin(np.abs(q).astype(np.float64).round(4),
                    hysteresis_ladder(0.8, 0.1)[0].round(4)).all()
-    env = mrenvs.parallel_env(NAME, quantizer=False)
+    env = paper_env(NAME, quantizer=False)
     env.reset(seed=0)
     obs, *_ = env.step(action)
     np.testing.assert_allclose(layout.get(obs["arm_1"], "torque"), u, rtol=1e-6)
@@ -457,7 +464,7 @@ def test_quantized_torque_is_applied_and_observed():
 
 # ---- bad input ------------------------------------------------------------------------
 def test_bad_input():
-    env = mrenvs.parallel_env(NAME, max_cycles=2)
+    env = paper_env(NAME, max_cycles=2)
     zero = {a: np.zeros(2, np.float32) for a in env.possible_agents}
     with pytest.raises(RuntimeError, match="before reset"):
         env.step(zero)
@@ -482,16 +489,16 @@ def test_bad_input():
                               ("switching_period", -1.0, "period"), ("funnel_penalty", -1.0, "penalty"),
                               ("no_such_key", 1, "unknown configuration key")):
         with pytest.raises(ConfigError, match=match):
-            mrenvs.parallel_env(NAME, **{key: value})
+            paper_env(NAME, **{key: value})
     with pytest.raises(ValueError, match="controller"):
-        make_expert(mrenvs.parallel_env(NAME), controller="lqr")
+        make_expert(paper_env(NAME), controller="lqr")
     with pytest.raises(ValueError, match="post_T"):
-        make_expert(mrenvs.parallel_env(NAME), post_T="sometimes")
+        make_expert(paper_env(NAME), post_T="sometimes")
 
 
 # ---- pictures, arm fast paths -------------------------------------------------------------
 def test_rgb_frame_and_paper_figures(tmp_path):
-    env = mrenvs.parallel_env(NAME, render_mode="rgb_array")
+    env = paper_env(NAME, render_mode="rgb_array")
     env.reset(seed=0)
     env.step({a: np.zeros(2, np.float32) for a in env.agents})
     frame = env.render()
@@ -504,7 +511,7 @@ def test_rgb_frame_and_paper_figures(tmp_path):
 def test_expert_run_records_what_the_figures_read():
     """The reproduction app's run: the recorder's arrays every step from t = 0, consistent with
     the summary (the tracking error at T, the funnel and the quantized torques)."""
-    run = run_expert(NAME, {"episode_time": 0.5}, num_envs=1, record=True)
+    run = run_expert(NAME, {**PAPER, "episode_time": 0.5}, num_envs=1, record=True)
     trace, summary = run.trace, run.summaries[0]
     assert set(trace) == {"t", "q", "dq", "x0", "v0", "ex", "eta_l", "eta_u", "torque"}
     assert trace["t"].shape == (501, 1) and trace["q"].shape == (501, 1, 4, 2)

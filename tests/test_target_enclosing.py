@@ -13,9 +13,18 @@ from baselines.reproduce import draw_paper_figures, run_expert
 from mrenvs import ConfigError
 from mrenvs.core.sim import BatchedSim
 from mrenvs.recording import rollout, vector_summaries
-from mrenvs.target_enclosing_v0 import Task, parallel_env
+from mrenvs import target_enclosing_v0
+from mrenvs.target_enclosing_v0 import Task
 from mrenvs.tasks.target_enclosing import TWO_PI, separation_angles
 from mrenvs.tasks.target_enclosing_geometry import _wrap_sum
+
+#: every face draws a random start by default; the tests here mean the paper's scenario
+#: unless they name another, so they say so through these
+PAPER = {"scenario": "paper"}
+
+
+def parallel_env(**config):
+    return target_enclosing_v0.parallel_env(**{**PAPER, **config})
 
 
 @pytest.fixture(scope="module")

@@ -42,9 +42,10 @@ def run_variants(variants: Sequence[dict[str, Any]], episode_time: float = 25.0,
     Each variant is a dict of expert options (``synchronization`` and ``subtask`` per env;
     any other option, e.g. ``robust``, is taken from the first variant that names it) and
     may hold ``delay_scale`` (then every env gets one, default 1). ``config`` goes to the
-    task. The trace (every ``record_every`` env steps) holds :func:`record`'s arrays.
+    task over the paper's start (``init_noise_deg=0`` unless ``config`` says otherwise). The
+    trace (every ``record_every`` env steps) holds :func:`record`'s arrays.
     """
-    config = dict(config, episode_time=episode_time)
+    config = {"init_noise_deg": 0.0, **config, "episode_time": episode_time}
     if any("delay_scale" in v for v in variants):
         config["delay_scale"] = tuple(float(v.get("delay_scale", 1.0)) for v in variants)
     options: dict[str, Any] = {}

@@ -128,9 +128,9 @@ key                       default          meaning
                                            0.25, 0.10 (arms 4, 5), cycled
 ``k1, k2, k3, alpha``     0.5, 2, 50, 15   filter gains (Table I)
 ``torque_limit``          25.0             action bound (N m)
-``init_noise_deg``        0.0              uniform joint noise on ``q(0)`` (deg; draws with
-                                           ``sigma_min(J) < 0.1`` m are rejected), 0: the
-                                           evaluation configuration
+``init_noise_deg``        5.0              uniform joint noise on ``q(0)`` (deg; draws with
+                                           ``sigma_min(J) < 0.1`` m are rejected), seeded;
+                                           0: the paper's (evaluation) start
 ``privileged_info``       False            add ``infos[agent]["privileged"]`` (PettingZoo)
 ``center``                (0.6, 0.9)       centre of the desired circle (m)
 ``radius``                0.1              its radius (m)
@@ -283,7 +283,7 @@ class DelayedSyncConfig(TaskConfig):
     k3: float = 50.0
     alpha: float = 15.0
     torque_limit: float = 25.0
-    init_noise_deg: float = 0.0
+    init_noise_deg: float = 5.0
     center: tuple[float, float] = (0.6, 0.9)
     radius: float = 0.1
     omega: float = 1.0

@@ -102,7 +102,7 @@ key                           default    meaning
 ============================  =========  ======================================================
 ``example``                   1          1: circle R = 20 m (eq. 90, Table 2-3); 2: two-section
                                          path (eqs. 91-92, Tables 5-6, heading reconstructed, switch at 5 pi)
-``case``                      "I"        initial condition "I", "II", "III" (Tables 2, 5) or
+``case``                      "random"   initial condition "I", "II", "III" (Tables 2, 5) or
                                          "random" ("Gymnasium defaults", seeded); a
                                          tuple of these is
                                          cycled over the envs of a batch (env i: case[i % n])

@@ -67,7 +67,7 @@ class DislodgingConfig(TaskConfig):
     """The keys of the configuration table in :mod:`mrenvs.tasks.dislodging`."""
 
     example: int = 1
-    case: str | tuple[str, ...] = "I"
+    case: str | tuple[str, ...] = "random"
     enemy: str = "paper"
     torque_limit: float | None = 1000.0
     channel_bound: float | None = None

@@ -84,7 +84,7 @@ Configuration (keywords of ``parallel_env``/``env``/``gymnasium.make``):
 key                     default       meaning
 ======================  ============  ======================================================
 ``n_agents``            1             number of followers, >= 1 (the paper has one)
-``scenario``            "paper"       "paper": "The paper's case" (leader at
+``scenario``            "random"      "paper": "The paper's case" (leader at
                                       the origin, heading 0;
                                       one follower at ``(-1, -1, 0)``, so ``X(0) = (1, 1, 0)``);
                                       for ``n >= 2`` "What the expert

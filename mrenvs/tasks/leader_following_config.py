@@ -135,7 +135,7 @@ class LeaderFollowingConfig(TaskConfig):
     """The keys of the task (see the table in :mod:`mrenvs.tasks.leader_following`)."""
 
     n_agents: int = 1
-    scenario: str = "paper"
+    scenario: str = "random"
     offsets: Any = None
     correct_offsets: bool = False
     feedforward: bool = True

@@ -145,7 +145,7 @@ key                     default            meaning
                                            (``N x N``, ``N``); None: ``(G_a, G_b)`` of
                                            "Departures from the paper"
 ``switching_period``    10.0               seconds each graph is held
-``scenario``            "paper"            "paper": "Departures from the
+``scenario``            "random"           "paper": "Departures from the
                                            paper" (joint-major); "follower_major":
                                            the other reading (use ``eta_l0 = eta_u0 = 4.5``);
                                            "random": ``x0(0) + U(-0.6, 0.6)`` rad, seeded

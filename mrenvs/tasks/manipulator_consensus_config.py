@@ -61,7 +61,7 @@ class ManipulatorConsensusConfig(TaskConfig):
     gravity: bool = True
     graphs: Any = None
     switching_period: float = 10.0
-    scenario: str = "paper"
+    scenario: str = "random"
     torque_limit: float = 2000.0
     prescribed_time: float = 0.5
     h: float = 3.0

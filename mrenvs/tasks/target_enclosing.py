@@ -68,7 +68,7 @@ Configuration (keywords of ``parallel_env``/``env``/``gymnasium.make``):
 key                  default    meaning
 ===================  =========  ==========================================================
 ``n_agents``         6          number of robots, >= 2
-``scenario``         "paper"    "paper": Section IV exactly (poses, disturbances, gains);
+``scenario``         "random"   "paper": Section IV exactly (poses, disturbances, gains);
                                 "random": seeded random poses ("What the
                                 expert achieves": uniform in
                                 ``[-5, 5]^2``, >= 0.5 m apart and from the target)
@@ -175,7 +175,7 @@ STEP_SIZE_REASON = ("measured with random commands: beyond a 0.25 s step the rew
 @dataclasses.dataclass(frozen=True)
 class TargetEnclosingConfig(TaskConfig):
     n_agents: int = 6
-    scenario: str = "paper"
+    scenario: str = "random"
     disturbance: bool = True
     z0_reading: str = "sqrt_i"
     radius: float = 2.0
