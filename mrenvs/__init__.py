@@ -70,14 +70,13 @@ def _register_gymnasium() -> None:
                 continue
             face, kwargs, learner = parse_face(face)  # (face, default kwargs, ego's learner)
             single, vector = FACE_CLASSES[face]
-            # the env truncates itself at its horizon; the spec's limit is the default one, so
-            # gymnasium.make's TimeLimit never cuts the default episode (see mrenvs.core.gym_env)
-            horizon = task_cls.Config.from_kwargs(**kwargs).horizon_steps(task_cls.default_episode_time)
+            # no limit registered: the single faces come inside a TimeLimit at their configured
+            # horizon, so the spec's limit follows max_cycles / episode_time (mrenvs.core.gym_env)
             gymnasium.register(
                 id=gym_id,
                 entry_point=gym_env.FaceFactory(single, task_cls),
                 vector_entry_point=gym_env.FaceFactory(vector, task_cls),
-                max_episode_steps=horizon,
+                max_episode_steps=None,
                 disable_env_checker=False,
                 kwargs=dict(kwargs) if learner is None else {**kwargs, "learner": learner},
             )

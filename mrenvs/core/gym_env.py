@@ -6,7 +6,7 @@
   first by default); its teammates run a policy over their own observations (the task's
   expert by default).
 * :class:`TeamVectorEnv` - ``gymnasium.make_vec`` natively: ``num_envs`` teams
-  stepped as one batch (next-step autoreset, Gymnasium's default).
+  stepped as one batch (Gymnasium's autoreset modes, next-step by default).
 * :class:`EgoVectorEnv` - ``num_envs`` ego envs in one batch.
 
 The ego faces take ``teammates=``: ``"expert"`` (default: the expert registered for the
@@ -22,19 +22,29 @@ numbers (team: ``(n_agents,)`` arrays; ego: the learner's floats), the summary u
 ``"episode_summary"`` at the end; the vector faces give exactly what
 ``gymnasium.vector.SyncVectorEnv`` makes of those.
 
-Episode length: the env truncates itself at its configured horizon (``max_cycles``, else
-``episode_time``). Every id registers ``max_episode_steps`` = the horizon of its default
-configuration, so ``gymnasium.make`` adds a ``TimeLimit`` that a shorter configuration
-never reaches; a configuration *longer* than that needs ``gymnasium.make(...,
-max_episode_steps=H)`` (or ``-1``), or the ``TimeLimit`` cuts it: the single faces warn on
-the reset that follows such a cut, the vector faces (which receive ``max_episode_steps``
-from ``gymnasium.make_vec``) warn on construction and end their episodes there too.
+Episode length: one horizon, the task's settings (``max_cycles``, else ``episode_time``). The
+env truncates itself there, with its summary; ``gymnasium.make`` returns it inside a
+``TimeLimit`` at that same step (the ids register no limit of their own), so
+``env.spec.max_episode_steps`` is the configured horizon: ``gymnasium.make(id, max_cycles=5000)``
+has a limit of 5000 and its summary at step 5000, in the single faces, in a
+``SyncVectorEnv`` of them and in the native vector faces alike. An explicit
+``max_episode_steps`` shorter than the horizon is Gymnasium's ``TimeLimit`` on top: it cuts
+the episode there, truncated and without the summary, in every face (the native vector faces
+do what ``SyncVectorEnv`` does, and warn); set the horizon with ``max_cycles`` instead.
+
+Vector autoreset (:mod:`mrenvs.core.vector`): ``autoreset_mode=`` ``AutoresetMode.NEXT_STEP``
+(the default), ``SAME_STEP`` (the finished rows' last observation and info under
+``final_obs`` and ``final_info``) or ``DISABLED`` (``reset(options={"reset_mask": mask})``
+restarts the finished rows), or their values (``"SameStep"``, ...), with Gymnasium's
+semantics, as ``gymnasium.make_vec(id, n, autoreset_mode=...)`` (``vector_kwargs`` is for
+``vectorization_mode="sync"``, whose ``SyncVectorEnv`` takes it); ``metadata["autoreset_mode"]``
+says which. The residual vector faces restart rows only
+inside a step (next-step), since their batched expert proposes once per step.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import warnings
 from typing import Any
 
 import gymnasium as gym
@@ -46,12 +56,20 @@ from .columns import add_summary_columns
 from .copies import ExactCopy
 from .infos import SUMMARY_KEY, add_vector_infos, batched_info, ego_info, nan_as_none, step_values, team_info
 from .linalg import reduce_short_axis
-from .parallel import RENDER_MODES, check_render_mode, public_info
+from .parallel import public_info
 from .policies import make_teammates
-from .render import FrameRenderer, render_frame
+from .render import FrameRenderer, check_render_mode, render_frame, render_modes
 from .sim import BatchedSim
 from .task import Task
 from .validation import as_action_array, check_options, check_seed, check_started
+from .vector import (
+    VECTOR_RESET_OPTIONS,
+    check_autoreset_mode,
+    masked_seeds,
+    only_rows,
+    reset_mask,
+    time_limit,
+)
 
 
 def ego_spaces(task: Task) -> tuple[spaces.Box, spaces.Box]:
@@ -96,7 +114,13 @@ class FaceFactory:
     task: type[Task]
 
     def __call__(self, **kwargs: Any) -> Any:
-        return self.face(self.task, **kwargs)
+        env = self.face(self.task, **kwargs)
+        if isinstance(env, gym.Env):
+            # the id registers no limit of its own: this one is the configured horizon, so the
+            # spec's max_episode_steps follows max_cycles / episode_time (the env truncates itself
+            # at the same step, with its summary)
+            return gym.wrappers.TimeLimit(env, env.sim.max_cycles)
+        return env
 
     def __repr__(self) -> str:
         return f"{self.face.__name__}_{self.task.name}"
@@ -105,14 +129,14 @@ class FaceFactory:
 class _SingleFace(ExactCopy, gym.Env):
     """Shared plumbing of the single-env Gymnasium faces."""
 
-    metadata: dict[str, Any] = {"render_modes": list(RENDER_MODES), "render_fps": 20}
+    metadata: dict[str, Any] = {"render_modes": render_modes(), "render_fps": 20}
 
     def _info(self) -> dict[str, Any]:
         raise NotImplementedError
 
     def __init__(self, task_cls: type[Task], render_mode: str | None = None, **config: Any):
         self.render_mode = check_render_mode(render_mode)
-        self.metadata = {"render_modes": list(RENDER_MODES), "render_fps": task_cls.render_fps,
+        self.metadata = {"render_modes": render_modes(), "render_fps": task_cls.render_fps,
                          "task": task_cls.name}
         cfg = task_cls.Config.from_kwargs(**config)
         self.sim = BatchedSim(task_cls, cfg, num_envs=1)
@@ -128,7 +152,6 @@ class _SingleFace(ExactCopy, gym.Env):
 
     def _reset_sim(self, seed: int | None) -> np.ndarray:
         seed = check_seed(seed)  # before gymnasium's own seeding, which has its own errors
-        self._warn_if_cut()
         super().reset(seed=seed)
         obs = self.sim.reset(seed=seed)
         self._done = False
@@ -137,22 +160,6 @@ class _SingleFace(ExactCopy, gym.Env):
             self._renderer.clear()
             self._renderer.record()
         return obs
-
-    def _warn_if_cut(self) -> None:
-        """Warn when a reset follows an episode that ``gymnasium.make``'s ``TimeLimit`` (the id's
-        registered ``max_episode_steps``) cut before the configured horizon: the env cannot see
-        the wrapper, but a running episode reset at exactly that step count is its signature."""
-        if not self._started or self._done or self.spec is None:
-            return
-        registered = gym.registry.get(self.spec.id)
-        limit = registered.max_episode_steps if registered is not None else None
-        steps, horizon = int(self.sim.steps[0]), self.sim.max_cycles
-        if limit is not None and steps == limit < horizon:
-            warnings.warn(
-                f"{self.spec.id}: the episode was cut at {limit} steps by gymnasium's TimeLimit (the "
-                f"id's max_episode_steps) before its configured {horizon} steps and without its "
-                f"{SUMMARY_KEY!r}; pass max_episode_steps={horizon} (or -1) to gymnasium.make",
-                UserWarning, stacklevel=3)
 
     def _check_can_step(self) -> None:
         if not self._started:
@@ -262,11 +269,10 @@ class TeamVectorEnv(ExactCopy, VectorEnv):
     Infos are those of ``gymnasium.vector.SyncVectorEnv`` over the single team env, key for
     key, dtype for dtype (:mod:`mrenvs.core.infos`): ``info[name]`` ``(num_envs, n_agents)``
     with the mask ``info["_" + name]``; where episodes ended, ``info["episode_summary"]`` (the
-    dict of arrays ``VectorEnv._add_info`` makes) and its mask. Autoreset follows Gymnasium's
-    next-step mode: the step after an env finishes resets it and ignores its action.
-    ``max_episode_steps`` (passed by ``gymnasium.make_vec`` from the id's spec) ends episodes
-    there when it is shorter than the configured horizon, as the ``TimeLimit`` of the
-    ``"sync"`` mode would, with a warning.
+    dict of arrays ``VectorEnv._add_info`` makes) and its mask. Autoreset is Gymnasium's, in
+    the mode ``autoreset_mode`` (see the module docs); ``reset(options={"reset_mask": mask})``
+    restarts the masked envs only. ``max_episode_steps`` shorter than the configured horizon
+    cuts the episodes there, as the ``TimeLimit`` of the ``"sync"`` mode would, with a warning.
     """
 
     #: the per-step infos hold the learner's values only (the ego face)
@@ -274,11 +280,17 @@ class TeamVectorEnv(ExactCopy, VectorEnv):
     #: the agent whose values the ego face's infos hold
     learner = 0
 
+    #: whether rows may restart outside a next-step autoreset (same-step and disabled modes,
+    #: ``reset_mask``): a face whose observation holds a batched expert's proposal may not
+    _partial_resets = True
+
     def __init__(self, task_cls: type[Task], num_envs: int = 1, render_mode: str | None = None,
-                 max_episode_steps: int | None = None, **config: Any):
+                 max_episode_steps: int | None = None, *,
+                 autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP, **config: Any):
         self.render_mode = check_render_mode(render_mode)
-        self.metadata = {"render_modes": list(RENDER_MODES), "render_fps": task_cls.render_fps,
-                         "autoreset_mode": AutoresetMode.NEXT_STEP, "task": task_cls.name}
+        self.autoreset_mode = check_autoreset_mode(autoreset_mode, self._partial_resets, type(self).__name__)
+        self.metadata = {"render_modes": render_modes(), "render_fps": task_cls.render_fps,
+                         "autoreset_mode": self.autoreset_mode, "task": task_cls.name}
         cfg = task_cls.Config.from_kwargs(**config)
         self.sim = BatchedSim(task_cls, cfg, num_envs=num_envs)
         self.task_config = cfg
@@ -297,14 +309,8 @@ class TeamVectorEnv(ExactCopy, VectorEnv):
         self._started = False
         self._last_obs = None
         self._renderer = FrameRenderer(task) if render_mode is not None else None
-        horizon = self.sim.max_cycles
-        if max_episode_steps is not None and 0 < max_episode_steps < horizon:
-            warnings.warn(
-                f"{task_cls.name}: episodes end at max_episode_steps={max_episode_steps} (gymnasium's "
-                f"time limit, the id's default unless given) before their configured {horizon} steps; "
-                f"pass max_episode_steps={horizon} (or -1) to gymnasium.make_vec to keep them whole",
-                UserWarning, stacklevel=2)
-            self.sim.max_cycles = int(max_episode_steps)
+        #: gymnasium's ``TimeLimit`` over the episodes, where ``max_episode_steps`` cuts them short
+        self._time_limit = time_limit(max_episode_steps, self.sim.max_cycles, task_cls.name)
 
     @property
     def public(self):
@@ -324,43 +330,102 @@ class TeamVectorEnv(ExactCopy, VectorEnv):
         pass
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
-        check_options(options)
-        obs = self.sim.reset(seed=seed)
-        self._autoreset[:] = False
-        self._started = True
-        self._on_reset(obs, None)
-        if self._renderer is not None:
+        """Reset every env, or with ``options={"reset_mask": mask}`` (a bool array
+        ``(num_envs,)``) only the masked ones, as ``SyncVectorEnv`` does: the other rows keep
+        their observation and episode, and the infos hold the reset rows only."""
+        check_options(options, VECTOR_RESET_OPTIONS)
+        mask = reset_mask(options, self.num_envs)
+        if mask is None:
+            obs = self.sim.reset(seed=seed)
+            self._autoreset[:] = False
+            self._started = True
+            self._on_reset(obs, None)
+            if self._renderer is not None:
+                self._renderer.clear()
+                self._renderer.record()
+            return self._view(obs), self._infos(None)
+        if not self._started:
+            raise RuntimeError("reset(options={'reset_mask': ...}) before the first full reset()")
+        if not self._partial_resets:
+            raise ValueError(f"{type(self).__name__} resets every env or none: its expert proposes once "
+                             f"per step for the whole batch (reset_mask needs vectorization_mode='sync')")
+        ids = np.flatnonzero(mask)
+        self.sim.reset(seed=masked_seeds(seed, ids, self.num_envs), env_ids=ids, observe=False)
+        self._autoreset[ids] = False
+        obs = self.sim.observe()
+        self._on_reset(obs, ids)
+        if self._renderer is not None and 0 in ids:
             self._renderer.clear()
             self._renderer.record()
-        return self._view(obs), self._infos(None)
+        # SyncVectorEnv keeps the other rows' last observation (the batch is observed again
+        # here, and an unreset row's observation is what its last step returned)
+        return self._view(obs), only_rows(self._infos(None), ids, self.num_envs)
 
     def step(self, actions):
         if not self._started:
             raise RuntimeError("step() called before reset()")
+        again = self._autoreset
+        if self.autoreset_mode == AutoresetMode.DISABLED and again.any():
+            raise RuntimeError(
+                f"step() on env(s) {np.flatnonzero(again).tolist()} whose episode ended, with "
+                f"autoreset_mode=DISABLED: reset them first with reset(options={{'reset_mask': mask}})")
         a = as_action_array(actions, self.action_space.shape, "vector action")
         rew, term, trunc = self.sim.advance(self._command(a))
         reward = self._reward(rew)
         terminated = reduce_short_axis(np.logical_or, term, 1)
         truncated = reduce_short_axis(np.logical_and, trunc, 1) & ~terminated
+        ended = terminated | truncated  # by the env itself: these rows have their summary
+        if self._time_limit is not None:  # gymnasium's TimeLimit: truncated, no summary
+            truncated |= self.sim.steps >= self._time_limit
         done = terminated | truncated
-        again = self._autoreset
         ids = np.flatnonzero(again) if again.any() else None
         if ids is not None:
-            # the rows stepped after their episode ended start again; the batch is then
-            # observed once (the stepped rows' values are the same either way)
+            # next-step mode: the rows stepped after their episode ended start again; the
+            # batch is then observed once (the stepped rows' values are the same either way)
             self.sim.reset(env_ids=ids, observe=False)
             reward[ids] = 0.0
             terminated[ids] = False
             truncated[ids] = False
             done[ids] = False
+            ended[ids] = False
         obs = self.sim.observe()
         if ids is not None:
             self._on_reset(obs, ids)
-        infos = self._infos(np.flatnonzero(done))
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
+            return self._same_step_reset(obs, reward, terminated, truncated, done, ended)
+        infos = self._infos(np.flatnonzero(ended))
         self._autoreset = done
         self._last_obs = obs
         if self._renderer is not None:
             self._renderer.record()
+        return self._view(obs), reward, terminated, truncated, infos
+
+    def _same_step_reset(self, obs, reward, terminated, truncated, done, ended):
+        """Same-step autoreset, as ``SyncVectorEnv`` does it: the finished rows' last
+        observation and info go under ``final_obs`` / ``final_info`` (masked to those rows),
+        the rows restart at once, and the observation and per-step infos they return are
+        those of the new episode."""
+        ids = np.flatnonzero(done)
+        final_view = self._view(obs)
+        final_info = only_rows(self._infos(np.flatnonzero(ended)), ids, self.num_envs)
+        final_obs = np.full(self.num_envs, None, dtype=object)
+        for i in ids.tolist():
+            final_obs[i] = final_view[i].copy()
+        if self._renderer is not None:
+            self._renderer.record()
+        self.sim.reset(env_ids=ids, observe=False)
+        obs = self.sim.observe()
+        self._on_reset(obs, ids)
+        if self._renderer is not None and 0 in ids:
+            self._renderer.clear()
+            self._renderer.record()
+        step_info = self._infos(None)
+        finals = {"final_obs": final_obs, "_final_obs": done.copy(),
+                  "final_info": final_info, "_final_info": done.copy()}
+        # key order of SyncVectorEnv's merge: env 0's keys come first
+        infos = {**finals, **step_info} if done[0] else {**step_info, **finals}
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._last_obs = obs
         return self._view(obs), reward, terminated, truncated, infos
 
     def _infos(self, finished: np.ndarray | None) -> dict[str, Any]:

@@ -16,12 +16,10 @@ from .config import MAX_EPISODE_STEPS, ConfigError
 from .copies import ExactCopy
 from .infos import SUMMARY_KEY, agent_infos
 from .layout import Layout
-from .render import FrameRenderer, render_frame
+from .render import FrameRenderer, check_render_mode, render_frame, render_modes
 from .sim import BatchedSim
 from .task import Task
 from .validation import ActionError, as_action_array, check_options, check_seed, check_started
-
-RENDER_MODES = ("human", "rgb_array")
 
 
 @dataclass(frozen=True)
@@ -61,12 +59,6 @@ def public_info(task: Task) -> PublicInfo:
     )
 
 
-def check_render_mode(render_mode: str | None) -> str | None:
-    if render_mode is not None and render_mode not in RENDER_MODES:
-        raise ValueError(f"render_mode must be one of {RENDER_MODES} or None, got {render_mode!r}")
-    return render_mode
-
-
 class MultiRobotParallelEnv(ExactCopy, ParallelEnv):
     """PettingZoo parallel env over a :class:`BatchedSim` with one env.
 
@@ -80,7 +72,7 @@ class MultiRobotParallelEnv(ExactCopy, ParallelEnv):
     """
 
     task_cls: type[Task]
-    metadata: dict[str, Any] = {"render_modes": list(RENDER_MODES), "is_parallelizable": True}
+    metadata: dict[str, Any] = {"render_modes": render_modes(), "is_parallelizable": True}
 
     def __init__(self, render_mode: str | None = None, summary_in_infos: bool = True,
                  **config: Any) -> None:
@@ -107,6 +99,9 @@ class MultiRobotParallelEnv(ExactCopy, ParallelEnv):
             a: spaces.Box(-1.0, 1.0, shape=(act_dim,), dtype=np.float32)
             for a in self.possible_agents
         }
+        #: PettingZoo's dicts of every agent's spaces (the same objects as the space methods')
+        self.observation_spaces = dict(self._obs_spaces)
+        self.action_spaces = dict(self._act_spaces)
         self.state_space = spaces.Box(task.state_low, task.state_high, dtype=np.float32)
         self._act_shape = (act_dim,)
         self._needs_reset = True
@@ -250,7 +245,7 @@ def parallel_class(task_cls: type[Task]) -> type[MultiRobotParallelEnv]:
             "task_cls": task_cls,
             "metadata": {
                 "name": name,
-                "render_modes": list(RENDER_MODES),
+                "render_modes": render_modes(),
                 "render_fps": task_cls.render_fps,
                 "is_parallelizable": True,
             },

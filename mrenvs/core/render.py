@@ -1,17 +1,55 @@
 """Frames for ``rgb_array``/``human`` rendering, drawn by each task's ``draw`` hook.
 
 matplotlib is imported lazily (it is only needed when something is drawn) and
-always through the non-interactive Agg canvas, so rendering works headless.
+always through the non-interactive Agg canvas, so rendering works headless. It comes with
+the ``render`` extra: without it the faces declare no render modes (``metadata["render_modes"]``
+is empty, so Gymnasium's and PettingZoo's checkers skip their render checks) and a
+``render_mode`` is refused at construction, naming the extra.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import sys
 from collections import deque
 from typing import Any
 
 import numpy as np
+
+#: the render modes of every face, where matplotlib is installed
+RENDER_MODES = ("human", "rgb_array")
+#: how to get them
+RENDER_EXTRA = 'pip install "mrenvs[render]"'
+
+
+def can_render() -> bool:
+    """Whether matplotlib (the ``render`` extra) can be imported; nothing is imported here."""
+    try:
+        return importlib.util.find_spec("matplotlib") is not None
+    except (ImportError, ValueError):  # a broken install, or a finder that refuses it
+        return False
+
+
+def render_modes() -> list[str]:
+    """The render modes that work here: both with the ``render`` extra, none without it."""
+    return list(RENDER_MODES) if can_render() else []
+
+
+def check_render_mode(render_mode: str | None) -> str | None:
+    """``render_mode`` if it is None or a mode that works here; raises otherwise, at a face's
+    construction (not at its first frame), naming the ``render`` extra where it is missing."""
+    if render_mode is None:
+        return None
+    if render_mode not in RENDER_MODES:
+        raise ValueError(f"render_mode must be one of {RENDER_MODES} or None, got {render_mode!r}")
+    try:  # the modules a frame needs: a missing or broken matplotlib fails here, not mid-episode
+        from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: F401
+        from matplotlib.figure import Figure  # noqa: F401
+    except ImportError as exc:
+        raise ImportError(f"render_mode={render_mode!r} needs matplotlib, which the core install "
+                          f"leaves out: {RENDER_EXTRA} ({exc})") from exc
+    return render_mode
 
 
 def _has_display() -> bool:

@@ -173,6 +173,9 @@ class ResidualTeamVectorEnv(TeamVectorEnv):
     """``num_envs`` residual team envs in one batch: row ``e`` is :class:`ResidualTeamEnv`'s
     observation and action of env ``e``; one batched expert proposes for every env."""
 
+    # the expert proposes once per step for the whole batch: rows restart only in a step
+    _partial_resets = False
+
     def __init__(self, task_cls: type[Task], num_envs: int = 1, render_mode: str | None = None,
                  max_episode_steps: int | None = None,
                  residual_scale: float = DEFAULT_RESIDUAL_SCALE, **config: Any):
@@ -201,6 +204,9 @@ class ResidualTeamVectorEnv(TeamVectorEnv):
 class ResidualEgoVectorEnv(EgoVectorEnv):
     """``num_envs`` residual ego envs in one batch: row ``e`` is :class:`ResidualEgoEnv`'s
     observation and action of env ``e``."""
+
+    # the expert proposes once per step for the whole batch: rows restart only in a step
+    _partial_resets = False
 
     def __init__(self, task_cls: type[Task], num_envs: int = 1, render_mode: str | None = None,
                  teammates: Any = "expert", max_episode_steps: int | None = None,
