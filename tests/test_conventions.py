@@ -142,40 +142,82 @@ def test_gymnasium_infos_are_flat_numeric_with_fixed_keys(gym_id):
 
 
 @pytest.mark.parametrize("gym_id", GYM_IDS)
-def test_max_episode_steps_is_the_default_horizon(gym_id):
-    spec = gymnasium.spec(gym_id)
+def test_max_episode_steps_follows_the_configured_horizon(gym_id):
+    assert gymnasium.spec(gym_id).max_episode_steps is None  # no limit of the id's own
     task_cls = _task_cls(gym_id)
     cfg = task_cls.Config.from_kwargs(**_default_kwargs(gym_id))
-    assert spec.max_episode_steps == cfg.horizon_steps(task_cls.default_episode_time)
     env = gymnasium.make(gym_id)
-    assert env.unwrapped.sim.max_cycles == spec.max_episode_steps
-    # a shorter configuration ends by itself, with its summary, long before the TimeLimit
-    info = _run_to_end(gymnasium.make(gym_id, max_cycles=SHORT))
+    assert env.spec.max_episode_steps == cfg.horizon_steps(task_cls.default_episode_time)
+    assert env.unwrapped.sim.max_cycles == env.spec.max_episode_steps
+    short = gymnasium.make(gym_id, max_cycles=SHORT)
+    assert short.spec.max_episode_steps == SHORT
+    info = _run_to_end(short)  # ends by itself, with its summary, at the limit's step
     assert SUMMARY_KEY in info
 
 
-def test_a_longer_episode_than_the_spec_is_not_cut_silently():
-    gym_id = "mrenvs/LeaderFollowing-v0"
-    limit = gymnasium.spec(gym_id).max_episode_steps
-    env = gymnasium.make(gym_id, max_cycles=limit + 5)
+def _steps_to_end(env, num_envs=None):
+    """Steps until the first episode end (every row of a vector env), and that end's info."""
     env.reset(seed=0)
     zero = np.zeros(env.action_space.shape, np.float32)
-    for _ in range(limit):
+    steps = 0
+    while True:
         _, _, term, trunc, info = env.step(zero)
-    assert trunc and SUMMARY_KEY not in info  # gymnasium's TimeLimit cut it
-    with pytest.warns(UserWarning, match=f"max_episode_steps={limit + 5}"):
-        env.reset(seed=0)
-    # the documented remedy keeps the whole episode
-    env = gymnasium.make(gym_id, max_cycles=limit + 5, max_episode_steps=limit + 5)
-    assert env.spec.max_episode_steps == limit + 5
-    # the vector face receives the limit from make_vec and says so
-    with pytest.warns(UserWarning, match="max_episode_steps"):
-        venv = gymnasium.make_vec(gym_id, num_envs=2, max_cycles=limit + 5)
-    assert venv.sim.max_cycles == limit
+        steps += 1
+        if np.all(np.logical_or(term, trunc)):
+            return steps, info
+
+
+def test_a_longer_horizon_through_the_settings_ends_with_its_summary_in_every_face():
+    """``max_cycles`` (or ``episode_time``) beyond the default horizon: the single env, a
+    ``SyncVectorEnv`` of them and the native vector env all end at the configured step, with
+    the summary there (nothing cuts the episode at the default horizon)."""
+    gym_id = "mrenvs/LeaderFollowing-v0"
+    default = gymnasium.make(gym_id).spec.max_episode_steps
+    longer = default + 5
+    env = gymnasium.make(gym_id, max_cycles=longer)
+    assert env.spec.max_episode_steps == longer
+    steps, info = _steps_to_end(env)
+    assert steps == longer and SUMMARY_KEY in info
+    task_cls = _task_cls(gym_id)
+    episode_time = (longer + 0.2) * task_cls.Config().step_dt  # the horizon through episode_time
+    steps, info = _steps_to_end(gymnasium.make(gym_id, episode_time=episode_time))
+    assert steps == longer and SUMMARY_KEY in info
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        venv = gymnasium.make_vec(gym_id, num_envs=2, max_cycles=limit + 5, max_episode_steps=limit + 5)
-    assert venv.sim.max_cycles == limit + 5
+        for mode in ("sync", "vector_entry_point"):
+            venv = gymnasium.make_vec(gym_id, num_envs=2, vectorization_mode=mode, max_cycles=longer)
+            steps, info = _steps_to_end(venv)
+            assert steps == longer, mode
+            assert info["_" + SUMMARY_KEY].all(), mode
+
+
+@pytest.mark.parametrize("max_episode_steps", [4, 6, 9, -1])
+def test_an_explicit_max_episode_steps_is_gymnasiums_time_limit_in_every_face(max_episode_steps):
+    """``max_episode_steps`` given to ``gymnasium.make_vec`` is Gymnasium's ``TimeLimit`` over the
+    configured horizon (6 steps): shorter, it truncates there without the summary in the sync
+    and the native vector env alike, transition for transition (the native env warns); at
+    least the horizon, or -1, the episode ends at its horizon with its summary."""
+    gym_id = "mrenvs/TargetEnclosing-v0"  # no early terminations: every end is a horizon's
+    kwargs = {"max_cycles": 6, "max_episode_steps": max_episode_steps}
+    sync = gymnasium.make_vec(gym_id, num_envs=3, vectorization_mode="sync", **kwargs)
+    cuts = 0 < max_episode_steps < 6
+    with pytest.warns(UserWarning, match="max_episode_steps") if cuts else warnings.catch_warnings():
+        if not cuts:
+            warnings.simplefilter("error")
+        native = gymnasium.make_vec(gym_id, num_envs=3, vectorization_mode="vector_entry_point", **kwargs)
+    o1, i1 = native.reset(seed=3)
+    o2, i2 = sync.reset(seed=3)
+    np.testing.assert_array_equal(o1, o2)
+    rng = np.random.default_rng(0)
+    summaries = 0
+    for _ in range(20):
+        a = rng.uniform(-1, 1, native.action_space.shape).astype(np.float32)
+        r1, r2 = native.step(a), sync.step(a)
+        for x, y in zip(r1[:4], r2[:4]):
+            np.testing.assert_array_equal(x, y)
+        assert_same_infos(r1[4], r2[4])
+        summaries += int(r1[4].get("_" + SUMMARY_KEY, np.zeros(3, bool)).sum())
+    assert (summaries == 0) == cuts
 
 
 @pytest.mark.parametrize("gym_id", GYM_IDS)

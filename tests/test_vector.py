@@ -4,7 +4,8 @@ For every Gymnasium id, ``gymnasium.make_vec`` (native, ``vector_entry_point``) 
 ``gymnasium.make_vec(..., vectorization_mode="sync")`` (Gymnasium's reference
 implementation over copies of the single env) must agree, row for row, on spaces,
 observations, rewards, terminations, truncations and next-step autoreset, from the
-same seeds and actions. Together with the SB3 vec env they are the batched faces.
+same seeds and actions, in each of Gymnasium's autoreset modes and through partial resets
+(``reset_mask``). Together with the SB3 vec env they are the batched faces.
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ from __future__ import annotations
 import gymnasium
 import numpy as np
 import pytest
+from gymnasium.vector import AutoresetMode
+from vector_infos import assert_same_infos
 
 import mrenvs
 
@@ -81,3 +84,109 @@ def test_batch_rows_are_bit_identical_to_single_envs(gym_id):
         np.testing.assert_array_equal(r1[1], r2[1])
     native.close()
     sync.close()
+
+
+def _face(gym_id):
+    face = next(mrenvs.task_entry(n).gym_ids[gym_id] for n in mrenvs.TASKS
+                if gym_id in mrenvs.task_entry(n).gym_ids)
+    return (face if isinstance(face, str) else face[0]).partition(":")[0]
+
+
+#: the ids whose native vector env restarts rows outside a step (every face but the residual)
+PARTIAL_IDS = [g for g in GYM_IDS if "residual" not in _face(g)]
+
+
+def _pair(gym_id, mode, num_envs=3, **kwargs):
+    native = gymnasium.make_vec(gym_id, num_envs=num_envs, vectorization_mode="vector_entry_point",
+                                autoreset_mode=mode, **kwargs)
+    sync = gymnasium.make_vec(gym_id, num_envs=num_envs, vectorization_mode="sync",
+                              vector_kwargs={"autoreset_mode": mode}, **kwargs)
+    return native, sync
+
+
+def _same_step(r1, r2):
+    np.testing.assert_array_equal(r1[0], r2[0])   # observations
+    np.testing.assert_array_equal(r1[1], r2[1])   # rewards
+    np.testing.assert_array_equal(r1[2], r2[2])   # terminations
+    np.testing.assert_array_equal(r1[3], r2[3])   # truncations
+    assert_same_infos(r1[4], r2[4])               # infos, final_obs / final_info included
+
+
+@pytest.mark.parametrize("mode", list(AutoresetMode), ids=lambda m: m.value)
+@pytest.mark.parametrize("gym_id", PARTIAL_IDS)
+def test_autoreset_modes_match_sync_vector_env(gym_id, mode):
+    """Transition for transition, infos included, in each autoreset mode: staggered episode
+    ends (the horizons of 5 steps, and dislodging's early failures under random actions);
+    with autoreset disabled the finished rows are restarted by ``reset_mask``, as a client of
+    that mode does."""
+    native, sync = _pair(gym_id, mode, max_cycles=5)
+    assert native.metadata["autoreset_mode"] == sync.metadata["autoreset_mode"] == mode
+    o1, i1 = native.reset(seed=7)
+    o2, i2 = sync.reset(seed=7)
+    np.testing.assert_array_equal(o1, o2)
+    assert_same_infos(i1, i2)
+    rng = np.random.default_rng(2)
+    ends = 0
+    for step in range(17):
+        a = rng.uniform(-1, 1, native.action_space.shape).astype(np.float32)
+        r1, r2 = native.step(a), sync.step(a)
+        _same_step(r1, r2)
+        done = r1[2] | r1[3]
+        ends += int(done.sum())
+        if mode == AutoresetMode.SAME_STEP and done.any():
+            assert r1[4]["_final_obs"].tolist() == done.tolist()
+        if mode == AutoresetMode.DISABLED and done.any():
+            with pytest.raises(RuntimeError, match="reset_mask"):
+                native.step(a)
+            seed = None if step % 2 else 100 + step  # seeded and unseeded partial resets
+            o1, i1 = native.reset(seed=seed, options={"reset_mask": done.copy()})
+            o2, i2 = sync.reset(seed=seed, options={"reset_mask": done.copy()})
+            np.testing.assert_array_equal(o1, o2)
+            assert_same_infos(i1, i2)
+    assert ends >= 6
+    native.close()
+    sync.close()
+
+
+@pytest.mark.parametrize("gym_id", PARTIAL_IDS)
+def test_reset_mask_restarts_only_the_masked_envs(gym_id):
+    """``reset(options={"reset_mask": mask})`` mid-episode, next-step mode: the masked rows
+    start again (from the seed's rows, or their own generators), the others keep their episode
+    and observation, the infos hold the masked rows only, as ``SyncVectorEnv``'s."""
+    native, sync = _pair(gym_id, AutoresetMode.NEXT_STEP, num_envs=4, max_cycles=9)
+    native.reset(seed=1)
+    sync.reset(seed=1)
+    rng = np.random.default_rng(3)
+    for step, (mask, seed) in enumerate([([True, False, True, False], 50), ([False, True, False, False], None),
+                                         ([True, True, True, True], None)]):
+        for _ in range(3):
+            a = rng.uniform(-1, 1, native.action_space.shape).astype(np.float32)
+            _same_step(native.step(a), sync.step(a))
+        mask = np.array(mask)
+        o1, i1 = native.reset(seed=seed, options={"reset_mask": mask})
+        o2, i2 = sync.reset(seed=seed, options={"reset_mask": mask.copy()})
+        np.testing.assert_array_equal(o1, o2)
+        assert_same_infos(i1, i2)
+    for _ in range(12):  # on through the episode ends of the rows reset at different steps
+        a = rng.uniform(-1, 1, native.action_space.shape).astype(np.float32)
+        _same_step(native.step(a), sync.step(a))
+
+
+def test_bad_autoreset_modes_and_masks_are_refused():
+    gym_id = "mrenvs/TargetEnclosing-v0"
+    with pytest.raises(ValueError, match="autoreset_mode must be"):
+        gymnasium.make_vec(gym_id, num_envs=2, autoreset_mode="sometimes")
+    for mode in ("SameStep", "disabled"):  # the residual faces restart rows inside a step only
+        with pytest.raises(ValueError, match="NEXT_STEP only"):
+            gymnasium.make_vec("mrenvs/TargetEnclosingResidual-v0", num_envs=2, autoreset_mode=mode)
+    venv = gymnasium.make_vec(gym_id, num_envs=2, autoreset_mode="same_step", max_cycles=3)
+    assert venv.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    venv.reset(seed=0)
+    for bad, err in [([True, False], TypeError), (np.array([1, 0]), TypeError),
+                     (np.array([True]), ValueError), (np.array([False, False]), ValueError)]:
+        with pytest.raises(err, match="reset_mask"):
+            venv.reset(options={"reset_mask": bad})
+    residual = gymnasium.make_vec("mrenvs/TargetEnclosingResidual-v0", num_envs=2)
+    residual.reset(seed=0)
+    with pytest.raises(ValueError, match="reset_mask"):
+        residual.reset(options={"reset_mask": np.array([True, False])})

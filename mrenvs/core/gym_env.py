@@ -309,8 +309,10 @@ class TeamVectorEnv(ExactCopy, VectorEnv):
         self._started = False
         self._last_obs = None
         self._renderer = FrameRenderer(task) if render_mode is not None else None
-        #: gymnasium's ``TimeLimit`` over the episodes, where ``max_episode_steps`` cuts them short
-        self._time_limit = time_limit(max_episode_steps, self.sim.max_cycles, task_cls.name)
+        #: the step of gymnasium's ``TimeLimit`` over each single env of a ``SyncVectorEnv``: the
+        #: horizon, or a shorter ``max_episode_steps``
+        self._time_limit = time_limit(max_episode_steps, self.sim.max_cycles, task_cls.name) \
+            or self.sim.max_cycles
 
     @property
     def public(self):
@@ -375,8 +377,9 @@ class TeamVectorEnv(ExactCopy, VectorEnv):
         terminated = reduce_short_axis(np.logical_or, term, 1)
         truncated = reduce_short_axis(np.logical_and, trunc, 1) & ~terminated
         ended = terminated | truncated  # by the env itself: these rows have their summary
-        if self._time_limit is not None:  # gymnasium's TimeLimit: truncated, no summary
-            truncated |= self.sim.steps >= self._time_limit
+        # gymnasium's TimeLimit: truncated at its step, also where the episode terminated there
+        # (a cut before the horizon has no summary)
+        truncated |= self.sim.steps >= self._time_limit
         done = terminated | truncated
         ids = np.flatnonzero(again) if again.any() else None
         if ids is not None:
