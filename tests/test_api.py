@@ -116,3 +116,84 @@ def test_make_vec_is_native(gym_id):
     obs, rew, term, trunc, info = venv.step(venv.action_space.sample())
     assert rew.shape == (3,) and venv.observation_space.contains(obs)
     venv.close()
+
+
+#: run in a fresh interpreter where matplotlib cannot be imported (the core install, without
+#: the ``render`` extra): a meta-path finder refuses it before any other finder is asked
+_CORE_INSTALL = '''
+import sys
+class _NoMatplotlib:
+    def find_spec(self, name, path=None, target=None):
+        if name == "matplotlib" or name.startswith("matplotlib."):
+            raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+        return None
+sys.meta_path.insert(0, _NoMatplotlib())
+'''
+
+
+def _run_on_the_core_install(body: str) -> str:
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", _CORE_INSTALL + body], capture_output=True,
+                         text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return out.stdout
+
+
+def test_checkers_pass_on_the_core_install_without_matplotlib():
+    """Without matplotlib the faces declare no render modes, so Gymnasium's default
+    ``check_env`` (render check included) passes on every id; asking for a render mode (as
+    PettingZoo's ``render_test`` does, "human" first) fails at construction, naming the extra."""
+    out = _run_on_the_core_install('''
+import warnings
+import gymnasium
+from gymnasium.utils.env_checker import check_env
+from pettingzoo.test import render_test
+import mrenvs
+ids = [g for n in mrenvs.TASKS for g in mrenvs.task_entry(n).gym_ids]
+for gym_id in ids:
+    env = gymnasium.make(gym_id)
+    assert env.metadata["render_modes"] == [], env.metadata
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+    assert gymnasium.make_vec(gym_id, num_envs=2).metadata["render_modes"] == []
+for name in mrenvs.TASKS:
+    assert mrenvs.parallel_env(name).metadata["render_modes"] == []
+    try:  # PettingZoo's render_test always asks for "human" first: told what to install
+        render_test(lambda render_mode=None, name=name: mrenvs.aec_env(name, render_mode=render_mode))
+    except ImportError as err:
+        assert 'pip install "mrenvs[render]"' in str(err), err
+    else:
+        raise AssertionError("render_test rendered without matplotlib")
+faces = [lambda: mrenvs.parallel_env("dislodging", render_mode="rgb_array"),
+         lambda: gymnasium.make("mrenvs/Dislodging-v0", render_mode="rgb_array"),
+         lambda: gymnasium.make_vec("mrenvs/Dislodging-v0", num_envs=2, render_mode="rgb_array"),
+         lambda: mrenvs.aec_env("target_enclosing", render_mode="human")]
+for make in faces:
+    try:
+        make()
+    except ImportError as err:
+        assert 'pip install "mrenvs[render]"' in str(err), err
+    else:
+        raise AssertionError("a render mode without matplotlib was accepted")
+assert "matplotlib" not in sys.modules
+print(len(ids), "ids")
+''')
+    assert out.split() == [str(len(GYM_IDS)), "ids"]
+
+
+@pytest.mark.parametrize("gym_id", GYM_IDS)
+def test_check_env_renders_with_the_render_extra(gym_id):
+    pytest.importorskip("matplotlib")
+    from gymnasium.utils.env_checker import check_env
+
+    env = gymnasium.make(gym_id)
+    assert env.metadata["render_modes"] == ["human", "rgb_array"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)  # renders every declared mode, through env.spec.make
+    frame = gymnasium.make(gym_id, render_mode="rgb_array")
+    frame.reset(seed=0)
+    assert frame.render().ndim == 3

@@ -438,3 +438,115 @@ def test_dislodging_vector_summaries_are_its_columns():
         assert_same_infos(info_native, info_sync)
         ends += int((terminated | truncated).sum())
     assert ends >= 6
+
+
+# ---- random starts in every face, the paper's one keyword away --------------------
+#: the keyword that selects each task's paper start (every face draws a random one by default)
+PAPER_START = {"target_enclosing": {"scenario": "paper"}, "leader_following": {"scenario": "paper"},
+               "manipulator_consensus": {"scenario": "paper"}, "delayed_sync": {"init_noise_deg": 0.0},
+               "dislodging": {"case": "I"}}
+
+
+def _parallel_start(name, seed, **config):
+    obs, _ = mrenvs.parallel_env(name, **config).reset(seed=seed)
+    return np.stack(list(obs.values()))
+
+
+def _aec_start(name, seed, **config):
+    env = mrenvs.aec_env(name, **config)
+    env.reset(seed=seed)
+    return np.stack([env.observe(a) for a in env.possible_agents])
+
+
+def _sb3_start(name, seed, **config):
+    pytest.importorskip("stable_baselines3")
+    venv = mrenvs.make_vec(name, num_envs=2, mode="shared", **config)
+    venv.seed(seed)
+    return venv.reset()
+
+
+def _shared_policy_start(name, seed, **config):
+    pytest.importorskip("stable_baselines3")
+    from agents.vec_env import SharedPolicyVecEnv
+
+    venv = SharedPolicyVecEnv(name, num_envs=2, **config)
+    venv.seed(seed)
+    return venv.reset()
+
+
+def _native_vector_start(name, seed, **config):
+    gym_id = next(iter(mrenvs.task_entry(name).gym_ids))
+    obs, _ = gymnasium.make_vec(gym_id, num_envs=2, vectorization_mode="vector_entry_point",
+                                **config).reset(seed=seed)
+    return obs
+
+
+def _gymnasium_start(name, seed, **config):
+    gym_id = next(iter(mrenvs.task_entry(name).gym_ids))
+    return gymnasium.make(gym_id, **config).reset(seed=seed)[0]
+
+
+def _torchrl_start(name, seed, **config):
+    pytest.importorskip("torchrl")
+    from mrenvs.integrations.torchrl import MultiRobotEnv
+
+    td = MultiRobotEnv(name, num_envs=2, seed=seed, **config).reset()
+    keys = [k for k in td.keys(True, True) if isinstance(k, tuple) and k[-1] == "observation"]
+    return np.concatenate([td[k].numpy().reshape(2, -1) for k in sorted(keys)], axis=1)
+
+
+FACES = {"parallel": _parallel_start, "aec": _aec_start, "sb3": _sb3_start,
+         "shared_policy": _shared_policy_start, "native_vector": _native_vector_start,
+         "gymnasium": _gymnasium_start, "torchrl": _torchrl_start}
+
+
+@pytest.mark.parametrize("face", FACES)
+@pytest.mark.parametrize("name", mrenvs.TASKS)
+def test_every_face_draws_its_start_from_the_seed(name, face):
+    start = FACES[face]
+    a, b, again = start(name, 0), start(name, 1), start(name, 0)
+    assert not np.array_equal(a, b), f"{face}: seeds 0 and 1 start {name} alike"
+    np.testing.assert_array_equal(a, again)
+    paper = PAPER_START[name]  # the paper's start: the same whatever the seed
+    np.testing.assert_array_equal(start(name, 0, **paper), start(name, 1, **paper))
+
+
+def test_the_batch_rows_of_the_readme_sb3_snippet_differ():
+    """``SharedPolicyVecEnv("target_enclosing", num_envs=16)`` trains on 16 different episodes."""
+    pytest.importorskip("stable_baselines3")
+    from agents.vec_env import SharedPolicyVecEnv
+
+    venv = SharedPolicyVecEnv("target_enclosing", num_envs=16, max_cycles=60)
+    venv.seed(0)
+    obs = venv.reset().reshape(16, -1, venv.observation_space.shape[0])
+    for _ in range(50):
+        obs, *_ = venv.step(np.zeros((venv.num_envs, *venv.action_space.shape), np.float32))
+    rows = obs.reshape(16, -1)
+    assert len({r.tobytes() for r in rows}) == 16
+
+
+@pytest.mark.parametrize("name", mrenvs.TASKS)
+def test_pettingzoo_spaces_dicts_equal_the_space_methods(name):
+    for env in (mrenvs.parallel_env(name), mrenvs.aec_env(name).unwrapped):
+        assert list(env.observation_spaces) == list(env.action_spaces) == env.possible_agents
+        for agent in env.possible_agents:
+            assert env.observation_spaces[agent] == env.observation_space(agent)
+            assert env.action_spaces[agent] == env.action_space(agent)
+
+
+def test_module_prefixed_ids_work_in_a_fresh_interpreter():
+    """Command-line clients (CleanRL's ``--env-id``) pass ``mrenvs:mrenvs/<Id>``: Gymnasium
+    imports ``mrenvs`` (registering the ids) before it looks the id up."""
+    import subprocess
+    import sys
+
+    code = ("import sys, gymnasium\n"
+            "assert 'mrenvs' not in sys.modules\n"
+            "env = gymnasium.make('mrenvs:mrenvs/TargetEnclosing-v0')\n"
+            "ego = gymnasium.make('mrenvs:mrenvs/TargetEnclosingEgo-v0')\n"
+            "obs, _ = ego.reset(seed=0)\n"
+            "assert ego.observation_space.contains(obs)\n"
+            "print(env.spec.id, env.spec.max_episode_steps)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["mrenvs/TargetEnclosing-v0", "3000"]

@@ -97,9 +97,8 @@ def test_checkers_spec_and_seeded_starts(gym_id):
         check_env(gymnasium.make(gym_id).unwrapped)
         sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
         sb3_checker.check_env(gymnasium.make(gym_id).unwrapped, warn=True)
-    spec = gymnasium.spec(gym_id)
-    env = gymnasium.make(gym_id)
-    assert spec.max_episode_steps and env.unwrapped.sim.max_cycles == spec.max_episode_steps
+    env = gymnasium.make(gym_id)  # the spec's limit is the configured horizon
+    assert env.spec.max_episode_steps and env.unwrapped.sim.max_cycles == env.spec.max_episode_steps
     a, _ = env.reset(seed=1)
     b, _ = env.reset(seed=2)
     again, _ = env.reset(seed=1)

@@ -14,11 +14,10 @@ import pytest
 import mrenvs
 from baselines import make_expert, make_expert_core
 from baselines.reproduce import run_expert as _run_expert
-from mrenvs import ActionError, ConfigError
+from mrenvs import ActionError, ConfigError, leader_following_v0
 from mrenvs.core.infos import SUMMARY_KEY
 from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
-from mrenvs import leader_following_v0
 from mrenvs.network.sampling import SamplingClock, ZeroOrderHold
 from mrenvs.recording import vector_summaries
 from mrenvs.tasks.leader_following import (
@@ -648,4 +647,5 @@ def test_paper_figures(tmp_path):
 
 def test_registered():
     assert "leader_following" in mrenvs.TASKS
-    assert {"scenario": "paper", "n_agents": 3, "sampling": "random"} in mrenvs.task_entry("leader_following").test_configs
+    configs = mrenvs.task_entry("leader_following").test_configs
+    assert {"scenario": "paper", "n_agents": 3, "sampling": "random"} in configs

@@ -10,10 +10,9 @@ import pytest
 import mrenvs
 from baselines import make_expert
 from baselines.reproduce import draw_paper_figures, run_expert
-from mrenvs import ConfigError
+from mrenvs import ConfigError, target_enclosing_v0
 from mrenvs.core.sim import BatchedSim
 from mrenvs.recording import rollout, vector_summaries
-from mrenvs import target_enclosing_v0
 from mrenvs.target_enclosing_v0 import Task
 from mrenvs.tasks.target_enclosing import TWO_PI, separation_angles
 from mrenvs.tasks.target_enclosing_geometry import _wrap_sum

@@ -157,8 +157,8 @@ def test_reset_mask_restarts_only_the_masked_envs(gym_id):
     native.reset(seed=1)
     sync.reset(seed=1)
     rng = np.random.default_rng(3)
-    for step, (mask, seed) in enumerate([([True, False, True, False], 50), ([False, True, False, False], None),
-                                         ([True, True, True, True], None)]):
+    plan = [([True, False, True, False], 50), ([False, True, False, False], None), ([True] * 4, None)]
+    for mask, seed in plan:
         for _ in range(3):
             a = rng.uniform(-1, 1, native.action_space.shape).astype(np.float32)
             _same_step(native.step(a), sync.step(a))
