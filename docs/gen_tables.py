@@ -56,6 +56,16 @@ def _gym_id(gym_id: str, face: str | tuple[str, dict]) -> str:
     return f"`{gym_id}` ({face}{', ' + changed if changed else ''})"
 
 
+#: the keyword that gives each task's paper start (every face draws a random one by default)
+PAPER_KEYWORDS = {"target_enclosing": '`scenario="paper"`', "leader_following": '`scenario="paper"`',
+                  "manipulator_consensus": '`scenario="paper"`', "delayed_sync": "`init_noise_deg=0`",
+                  "dislodging": '`case="I"` (or `"II"`, `"III"`)'}
+
+
+def _paper_keyword(task: str) -> str:
+    return PAPER_KEYWORDS.get(task, "see the page")
+
+
 def card(task: str) -> str:
     """The generated card of ``task`` (Markdown, without the markers)."""
     env = mrenvs.parallel_env(task)
@@ -66,6 +76,7 @@ def card(task: str) -> str:
     act_low, act_high = np.asarray(sim_task.act_low), np.asarray(sim_task.act_high)
     agents = env.possible_agents
     cfg_cls = type(env.task_config)
+    first_id = next(iter(entry.gym_ids))
     lines = [
         "| | |",
         "|---|---|",
@@ -78,6 +89,10 @@ def card(task: str) -> str:
         f"| horizon | {env.max_cycles} steps ({_num(env.max_cycles * sim_task.step_dt)} s) |",
         "| Gymnasium ids (face, defaults they change) | "
         + "; ".join(_gym_id(i, f) for i, f in entry.gym_ids.items()) + " |",
+        f"| from a command line (CleanRL's `--env-id`, ...) | `mrenvs:{first_id}`: Gymnasium imports "
+        "`mrenvs` first, which registers the ids |",
+        "| start | a seeded random draw in every face (`reset(seed=s)`); the paper's: "
+        f"{_paper_keyword(task)} |",
         "| benchmark's main metrics | " + ", ".join(f"`{m}`" for m in entry.main_metrics) + " |",
         "",
         "**Observation** (the task's `obs_layout`: read a field with "
