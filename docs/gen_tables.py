@@ -66,6 +66,25 @@ def _paper_keyword(task: str) -> str:
     return PAPER_KEYWORDS.get(task, "see the page")
 
 
+#: env steps per env in one of BenchMARL's default collection batches (6000 frames over 10 envs,
+#: on- and off-policy alike)
+BENCHMARL_BATCH_STEPS = 600
+#: the horizon the task pages give for runs at BenchMARL's default batches
+BENCHMARL_MAX_CYCLES = 500
+
+
+def _benchmarl_row(task: str, entry: mrenvs.TaskEntry) -> str:
+    """BenchMARL's task file keeps the benchmark's horizon; the override for its default batches."""
+    task_cls = entry.task
+    cfg = task_cls.Config.from_kwargs(**entry.benchmark_config)
+    horizon = cfg.horizon_steps(task_cls.default_episode_time)
+    covered = _num(BENCHMARL_MAX_CYCLES * cfg.step_dt)
+    return (f"| BenchMARL (`task=mrenvs/{task}`) | the task file's episodes (the benchmark's) last {horizon} "
+            f"steps, longer than one of BenchMARL's default batches ({BENCHMARL_BATCH_STEPS} steps per env), "
+            f"whose returns are then `nan`: add `+task.max_cycles={BENCHMARL_MAX_CYCLES}` ({covered} s; "
+            f"`+task.action_repeat=k` covers k times as long) |")
+
+
 def card(task: str) -> str:
     """The generated card of ``task`` (Markdown, without the markers)."""
     env = mrenvs.parallel_env(task)
@@ -94,6 +113,7 @@ def card(task: str) -> str:
         "| start | a seeded random draw in every face (`reset(seed=s)`); the paper's: "
         f"{_paper_keyword(task)} |",
         "| benchmark's main metrics | " + ", ".join(f"`{m}`" for m in entry.main_metrics) + " |",
+        _benchmarl_row(task, entry),
         "",
         "**Observation** (the task's `obs_layout`: read a field with "
         "`env.public.obs_layout.get(obs, name)`, never by column):",

@@ -435,3 +435,47 @@ def test_the_normalised_env_centres_and_scales_every_task():
     for bad in (0.0, -1.0, float("nan"), True, "1"):
         with pytest.raises(ValueError, match="reward_scale"):
             normalization_transforms({"agents": ["a"]}, reward_scale=bad)
+
+
+def test_the_pages_benchmarl_override_fits_its_default_batches():
+    """The task pages' BenchMARL row: BenchMARL's default batch collects ``BENCHMARL_BATCH_STEPS``
+    steps per env (on- and off-policy), and the horizon the pages give ends inside it."""
+    _benchmarl()
+    from benchmarl.experiment import ExperimentConfig
+
+    from docs.gen_tables import BENCHMARL_BATCH_STEPS, BENCHMARL_MAX_CYCLES
+
+    cfg = ExperimentConfig.get_from_yaml()
+    for on_policy in (True, False):
+        assert cfg.collected_frames_per_batch(on_policy) // cfg.n_envs_per_worker(on_policy) \
+            == BENCHMARL_BATCH_STEPS
+    assert BENCHMARL_MAX_CYCLES <= BENCHMARL_BATCH_STEPS
+
+
+@pytest.mark.slow  # one MAPPO iteration at BenchMARL's default batch of 6000 frames
+@pytest.mark.parametrize("name", ["target_enclosing", "dislodging"])
+def test_a_default_batch_run_with_the_pages_horizon_has_finite_returns(name, tmp_path):
+    """At BenchMARL's default batch (6000 frames over 10 envs) with the pages' horizon
+    (``+task.max_cycles``), every env ends episodes inside the batch: the collection's mean
+    return (BenchMARL's progress line, ``mean return = nan`` with the task file's 3000-step
+    episodes) is finite."""
+    integration = _benchmarl()
+    from benchmarl.algorithms import MappoConfig
+    from benchmarl.experiment import Experiment, ExperimentConfig
+    from benchmarl.models.mlp import MlpConfig
+
+    from docs.gen_tables import BENCHMARL_MAX_CYCLES
+
+    cfg = ExperimentConfig.get_from_yaml()  # the default batch: 6000 frames, 10 envs
+    cfg.max_n_iters, cfg.max_n_frames = 1, None
+    cfg.on_policy_n_minibatch_iters = 1  # the training's length is not what is tested
+    cfg.evaluation, cfg.render, cfg.loggers, cfg.checkpoint_interval = False, False, [], 0
+    cfg.create_json, cfg.save_folder = False, str(tmp_path)
+    task = integration.MrenvsTask[name.upper()].get_from_yaml()
+    task.config.update(max_cycles=BENCHMARL_MAX_CYCLES)
+    mlp = MlpConfig.get_from_yaml()
+    experiment = Experiment(task=task, algorithm_config=MappoConfig.get_from_yaml(), model_config=mlp,
+                            critic_model_config=mlp, seed=0, config=cfg)
+    experiment.run()
+    assert experiment.total_frames == 6000
+    assert np.isfinite(float(experiment.mean_return))

@@ -23,7 +23,10 @@ The task files (``conf/task/mrenvs/<task>.yaml``, package data) hold the keyword
 the task's configuration: by default its benchmark configuration
 (``mrenvs.task_entry(task).benchmark_config``), the episodes the project's benchmark and
 training use; any keyword of ``mrenvs.parallel_env(task)`` may be added (a bad one raises
-:class:`mrenvs.ConfigError` when the task is built). The task has continuous actions in
+:class:`mrenvs.ConfigError` when the task is built). Those episodes last thousands of steps,
+longer than one of BenchMARL's default collection batches (600 steps per env), whose mean
+return is then ``nan``: runs at those batches add ``+task.max_cycles=500`` (the task pages'
+cards). The task has continuous actions in
 ``[-1, 1]``, the global ``state`` for centralised critics (MAPPO's critic, MASAC's and
 MADDPG's), its horizon as ``max_steps``, and its per-step metrics and constraint cost in
 ``(group, "info")``, which BenchMARL logs as ``collection/<group>/info/<metric>``.
