@@ -550,3 +550,21 @@ def test_module_prefixed_ids_work_in_a_fresh_interpreter():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["mrenvs/TargetEnclosing-v0", "3000"]
+
+
+@pytest.mark.parametrize("name", mrenvs.TASKS)
+def test_skrl_multi_agent_pettingzoo_wrapper(name):
+    """skrl's multi-agent wrapper reads the ``observation_spaces`` / ``action_spaces`` dicts
+    (and ``state_space``); it constructs, resets and steps every task."""
+    pytest.importorskip("skrl")
+    torch = pytest.importorskip("torch")
+    from skrl.envs.wrappers.torch import wrap_env
+
+    env = wrap_env(mrenvs.parallel_env(name, max_cycles=3), wrapper="pettingzoo")
+    assert env.possible_agents == mrenvs.parallel_env(name).possible_agents
+    obs, _ = env.reset()
+    for _ in range(3):
+        actions = {a: torch.zeros((1, *env.action_spaces[a].shape)) for a in env.possible_agents}
+        obs, rewards, terms, truncs, _ = env.step(actions)
+    assert set(obs) == set(env.possible_agents)
+    assert all(bool(truncs[a].all()) for a in env.possible_agents)
