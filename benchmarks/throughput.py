@@ -42,18 +42,20 @@ from mrenvs.robots import Unicycle
 SIX_AGENTS = {"target_enclosing": {"n_agents": 6}, "leader_following": {"n_agents": 6}}
 
 
+#: the keyword of each task's paper start: every face draws a random one by default, but the
+#: figures of docs/PERFORMANCE.md were measured on the paper's
+PAPER_START = {"target_enclosing": {"scenario": "paper"}, "leader_following": {"scenario": "paper"},
+               "manipulator_consensus": {"scenario": "paper"}, "delayed_sync": {"init_noise_deg": 0.0},
+               "dislodging": {"case": "I"}}
+
+
 def _make_vec(name: str, num_envs: int):
-    """The native vector env of the task's team id, on the task's own defaults (the paper's
-    scenario): the ids default to random starts (their registered kwargs), but the figures
-    of docs/PERFORMANCE.md were measured on the paper's, so each such kwarg is set back to
-    the task config's default."""
+    """The native vector env of the task's team id, on the paper's scenario (see
+    :data:`PAPER_START`)."""
     entry = mrenvs.task_entry(name)
-    gym_id, face = next((g, f) for g, f in entry.gym_ids.items()
-                        if (f if isinstance(f, str) else f[0]) == "team")
-    defaults = entry.task.Config()
-    paper = {k: getattr(defaults, k) for k in ({} if isinstance(face, str) else face[1])}
+    gym_id = next(g for g, f in entry.gym_ids.items() if (f if isinstance(f, str) else f[0]) == "team")
     return gymnasium.make_vec(gym_id, num_envs=num_envs, vectorization_mode="vector_entry_point",
-                              **{**paper, **SIX_AGENTS.get(name, {})})
+                              **{**PAPER_START.get(name, {}), **SIX_AGENTS.get(name, {})})
 
 
 #: the timer of :func:`rate`: wall-clock by default; ``--clock cpu`` counts this process's CPU

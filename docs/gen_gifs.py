@@ -40,8 +40,8 @@ GIF_PX = 360
 SETTINGS: dict[str, dict] = {
     "target_enclosing": {"config": {"scenario": "paper", "episode_time": 60.0}, "frames": 60},
     "leader_following": {"config": {"scenario": "paper", "n_agents": 3}, "frames": 60},
-    "manipulator_consensus": {"config": {"episode_time": 3.0}, "frames": 50},
-    "delayed_sync": {"config": {"episode_time": 8.0}, "frames": 50},
+    "manipulator_consensus": {"config": {"scenario": "paper", "episode_time": 3.0}, "frames": 50},
+    "delayed_sync": {"config": {"init_noise_deg": 0.0, "episode_time": 8.0}, "frames": 50},
     "dislodging": {"config": {"example": 1, "case": "I", "episode_time": 20.0}, "frames": 60,
                    "overview": True},
 }

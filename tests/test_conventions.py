@@ -540,13 +540,36 @@ def test_module_prefixed_ids_work_in_a_fresh_interpreter():
     import subprocess
     import sys
 
-    code = ("import sys, gymnasium\n"
-            "assert 'mrenvs' not in sys.modules\n"
-            "env = gymnasium.make('mrenvs:mrenvs/TargetEnclosing-v0')\n"
-            "ego = gymnasium.make('mrenvs:mrenvs/TargetEnclosingEgo-v0')\n"
-            "obs, _ = ego.reset(seed=0)\n"
-            "assert ego.observation_space.contains(obs)\n"
-            "print(env.spec.id, env.spec.max_episode_steps)\n")
+    # CleanRL's ppo_continuous_action.py (Gymnasium 1.x): its make_env's wrappers over
+    # gym.make(args.env_id), in a same-step SyncVectorEnv
+    code = """
+import sys
+import gymnasium as gym
+import numpy as np
+assert "mrenvs" not in sys.modules
+env = gym.make("mrenvs:mrenvs/TargetEnclosing-v0")
+
+def make_env(env_id, gamma=0.99):
+    def thunk():
+        env = gym.make(env_id)
+        env = gym.wrappers.FlattenObservation(env)
+        env = gym.wrappers.RecordEpisodeStatistics(env)
+        env = gym.wrappers.ClipAction(env)
+        env = gym.wrappers.NormalizeObservation(env)
+        env = gym.wrappers.TransformObservation(env, lambda obs: np.clip(obs, -10, 10), env.observation_space)
+        env = gym.wrappers.NormalizeReward(env, gamma=gamma)
+        env = gym.wrappers.TransformReward(env, lambda reward: np.clip(reward, -10, 10))
+        return env
+    return thunk
+
+envs = gym.vector.SyncVectorEnv([make_env("mrenvs:mrenvs/TargetEnclosingEgo-v0") for _ in range(2)],
+                                autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+obs, _ = envs.reset(seed=1)
+for _ in range(5):
+    obs, reward, terminations, truncations, infos = envs.step(envs.action_space.sample())
+assert np.isfinite(obs).all() and np.isfinite(reward).all()
+print(env.spec.id, env.spec.max_episode_steps)
+"""
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["mrenvs/TargetEnclosing-v0", "3000"]
