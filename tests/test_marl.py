@@ -81,10 +81,10 @@ def test_groups_follow_the_agent_kinds():
     # a group map of one's own: each robot in its own group, in any order
     env = MultiRobotEnv("target_enclosing", num_envs=2, n_agents=3, seed=1,
                         group_map={"odd": ["robot_1"], "even": ["robot_2", "robot_0"]})
-    check_env_specs(env)
     whole = MultiRobotEnv("target_enclosing", num_envs=2, n_agents=3, seed=1)
-    a, b = env.reset(), whole.reset()
+    a, b = env.reset(), whole.reset()  # the same seeded (random) start
     assert torch.equal(a["even", "observation"], b["agents", "observation"][:, [2, 0]])
+    check_env_specs(env)
 
 
 def test_bad_input_raises_naming_the_problem():
