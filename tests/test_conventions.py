@@ -87,7 +87,9 @@ def test_delayed_sync_privileged_info_is_opt_in():
 def test_supersuit_sb3_ppo_learns_through_episode_ends(name):
     ss = pytest.importorskip("supersuit")
     sb3 = pytest.importorskip("stable_baselines3")
-    venv = ss.pettingzoo_env_to_vec_env_v1(mrenvs.parallel_env(name, max_cycles=SHORT))
+    # SuperSuit resets unseeded: the paper's start, so that no random draw ends an episode
+    # early (dislodging's may) and every episode lasts SHORT steps
+    venv = ss.pettingzoo_env_to_vec_env_v1(mrenvs.parallel_env(name, max_cycles=SHORT, **PAPER_START[name]))
     venv = ss.concat_vec_envs_v1(venv, 1, num_cpus=0, base_class="stable_baselines3")
     # SB3's episode records (info["episode"] = r, l, t): the task's summary is elsewhere
     venv = sb3.common.vec_env.VecMonitor(venv)
