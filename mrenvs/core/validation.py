@@ -62,6 +62,11 @@ def as_action_array(action: Any, shape: tuple[int, ...], where: str) -> np.ndarr
         raise ActionError(f"{where}: action shape must be {shape}, got {arr.shape}")
     arr = arr.astype(np.float64, copy=False)
     if not np.isfinite(arr).all():
+        if arr.ndim == 3:  # a batch (num_envs, n_agents, act_dim): name the rows, as the core does
+            rows = np.argwhere(~np.isfinite(arr).all(axis=-1))
+            raise ActionError(f"{where}: action contains NaN or inf at (env, agent) "
+                              f"{[tuple(r) for r in rows[:8].tolist()]}"
+                              + (f" and {len(rows) - 8} more" if len(rows) > 8 else ""))
         raise ActionError(f"{where}: action contains NaN or inf: {arr!r}")
     return arr
 
