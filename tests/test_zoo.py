@@ -136,11 +136,29 @@ def test_committed_aggregates_follow_from_the_committed_episodes(task):
 
 
 @pytest.mark.slow
+def _csv_rows(path) -> list[dict[str, str]]:
+    import csv
+
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def _same_cell(got: str, want: str) -> bool:
+    """Equal text, or floats within :data:`REPRO_RTOL` (module docs: why not bit for bit)."""
+    if got == want:
+        return True
+    try:
+        g, w = float(got), float(want)
+    except ValueError:
+        return False
+    return bool(np.isfinite(w)) and g == pytest.approx(w, rel=REPRO_RTOL, abs=0.0)
+
+
 def test_from_zoo_regeneration_reproduces_the_committed_tables(tmp_path):
     """``python -m agents.benchmark --from-zoo --jobs 2`` (minutes per task, two tasks at a time,
-    each in its own process) writes exactly the committed per-episode values and aggregate
-    tables of every zoo task (benchmark.csv also holds the evaluation's wall seconds, which
-    vary)."""
+    each in its own process) writes the committed per-episode values and aggregate tables of
+    every zoo task: the same rows and columns, text and counts exactly, floats to
+    :data:`REPRO_RTOL` (benchmark.csv also holds the evaluation's wall seconds, which vary)."""
     from agents.benchmark import main, zoo_tasks
 
     tasks = zoo_tasks()
@@ -148,8 +166,13 @@ def test_from_zoo_regeneration_reproduces_the_committed_tables(tmp_path):
     main(["--from-zoo", "--no-plots", "--jobs", "2", "--out", str(tmp_path)])
     for task in tasks:
         for name in ("episodes.csv", "aggregate.csv"):
-            committed = ROOT / "docs" / "results" / task / name
-            assert (tmp_path / task / name).read_text() == committed.read_text(), (task, name)
+            got = _csv_rows(tmp_path / task / name)
+            want = _csv_rows(ROOT / "docs" / "results" / task / name)
+            assert len(got) == len(want), (task, name)
+            for i, (g, w) in enumerate(zip(got, want, strict=True)):
+                assert g.keys() == w.keys(), (task, name)
+                bad = [k for k in w if not _same_cell(g[k], w[k])]
+                assert not bad, (task, name, i, {k: (g[k], w[k]) for k in bad})
 
 
 def test_a_learned_policy_runs_at_the_control_period_it_was_trained_at():
