@@ -135,7 +135,6 @@ def test_committed_aggregates_follow_from_the_committed_episodes(task):
         assert {k: str(v) for k, v in mine.items()} == theirs
 
 
-@pytest.mark.slow
 def _csv_rows(path) -> list[dict[str, str]]:
     import csv
 
@@ -154,6 +153,7 @@ def _same_cell(got: str, want: str) -> bool:
     return bool(np.isfinite(w)) and g == pytest.approx(w, rel=REPRO_RTOL, abs=0.0)
 
 
+@pytest.mark.slow
 def test_from_zoo_regeneration_reproduces_the_committed_tables(tmp_path):
     """``python -m agents.benchmark --from-zoo --jobs 2`` (minutes per task, two tasks at a time,
     each in its own process) writes the committed per-episode values and aggregate tables of
