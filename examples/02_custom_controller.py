@@ -5,12 +5,15 @@
 
 The task is target_enclosing (docs/tasks/target_enclosing.md): six unicycles must
 circle a target at radius r = 2 m, counter-clockwise and evenly spaced, under unknown
-input disturbances. Each robot observes (body frame, no absolute pose)::
+input disturbances. Each robot observes (body frame, no absolute pose) the fields of the
+task's published layout ``env.public.obs_layout``::
 
-    [e_x, e_y, phi_pp, phi_p, phi_m, phi_mm, v_applied, omega_applied]
+    e (2 columns), phi_pp, phi_p, phi_m, phi_mm, u_applied (2 columns)
 
-with ``(e_x, e_y + r)`` the target's position in the robot's frame and ``phi_p`` /
-``phi_m`` the counter-clockwise angles to the next robot / from the previous one.
+with ``e + (0, r)`` the target's position in the robot's frame and ``phi_p`` /
+``phi_m`` the counter-clockwise angles to the next robot / from the previous one. The
+controller reads each field by name (``layout.get(obs, "phi_p")``), never by column, so it
+keeps working if a later version of the task adds or reorders fields.
 
 Our controller is a plain proportional law (no disturbance observer, unlike the paper):
 
@@ -55,18 +58,21 @@ class ProportionalEnclosing:
         self.v0 = public.params.v0
         self.k_r, self.k_b, self.k_s = k_r, k_b, k_s
         self.act_high = public.act_high  # physical bounds of (v, omega)
+        self.layout = public.obs_layout  # the task's named observation fields
 
     def reset(self, env_ids=None) -> None:  # no internal state
         pass
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=float)
-        px, py = obs[..., 0], obs[..., 1] + self.r  # target in the body frame
+        e = self.layout.get(obs, "e")  # (..., 2): the target's offset from the circle point
+        px, py = e[..., 0], e[..., 1] + self.r  # target in the body frame
         d = np.maximum(np.hypot(px, py), 1e-6)
         bearing = np.arctan2(py, px)
         bearing_ref = np.pi / 2 - np.arctan(self.k_r * (d - self.r))
         err = np.angle(np.exp(1j * (bearing - bearing_ref)))  # wrap to (-pi, pi]
-        v = np.clip(self.v0 + self.k_s * (obs[..., 3] - obs[..., 4]), 0.2, self.act_high[0])
+        gap_ahead, gap_behind = self.layout.get(obs, "phi_p"), self.layout.get(obs, "phi_m")
+        v = np.clip(self.v0 + self.k_s * (gap_ahead - gap_behind), 0.2, self.act_high[0])
         omega = v / np.maximum(d, 0.5) + self.k_b * err
         action = np.stack([v, omega], axis=-1) / self.act_high  # physical -> [-1, 1]
         return np.clip(action, -1.0, 1.0)

@@ -1,8 +1,8 @@
 """Tutorial 4: collect multi-agent data with TorchRL from mrenvs' native batched env.
 
     pip install -e ".[marl]"                      # torchrl, tensordict (keeps the CPU torch)
-    python examples/04_torchrl.py                 # 64 envs of target_enclosing, 4 batches
-    python examples/04_torchrl.py --quick         # 8 envs, short episodes: the mechanics only
+    python examples/04_torchrl.py                 # 64 envs of target_enclosing, one 150 s episode each
+    python examples/04_torchrl.py --quick         # 8 envs, 50-step episodes: the mechanics only
 
 No glue: :class:`mrenvs.integrations.torchrl.MultiRobotEnv` is a TorchRL ``EnvBase`` of
 ``batch_size=[num_envs]``, so TorchRL's own modules and collector take it as it is:
@@ -17,6 +17,9 @@ No glue: :class:`mrenvs.integrations.torchrl.MultiRobotEnv` is a TorchRL ``EnvBa
    steps the whole batch at once and resets the envs whose episode ended; the episode
    summaries (the paper's metrics at the end of an episode) are on the env,
    ``env.last_summaries``, not in the tensordict.
+4. The summary: the script collects batches until every env has ended an episode (at
+   least ``--batches`` of them), then prints the episode summaries' metrics, the same
+   ones ``agents.benchmark`` reports, averaged over the envs.
 """
 
 from __future__ import annotations
@@ -32,13 +35,14 @@ from torchrl.modules import MultiAgentMLP
 from mrenvs.integrations.torchrl import MultiRobotEnv
 
 
-def main(argv: list[str] | None = None) -> None:
+def main(argv: list[str] | None = None) -> list[dict]:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--num-envs", type=int, default=64)
-    p.add_argument("--steps", type=int, default=200, help="env steps per collected batch")
-    p.add_argument("--batches", type=int, default=4)
+    p.add_argument("--steps", type=int, default=500, help="env steps per collected batch")
+    p.add_argument("--batches", type=int, default=1,
+                   help="batches at least; collection goes on until every env has ended an episode")
     p.add_argument("--max-cycles", type=int, default=None, help="episode length (default: the task's)")
-    p.add_argument("--quick", action="store_true", help="8 envs, 50-step episodes, 2 batches of 60 steps")
+    p.add_argument("--quick", action="store_true", help="8 envs, 50-step episodes, batches of 60 steps")
     args = p.parse_args(argv)
     if args.quick:
         args.num_envs, args.steps, args.batches, args.max_cycles = 8, 60, 2, 50
@@ -59,23 +63,26 @@ def main(argv: list[str] | None = None) -> None:
     policy = TensorDictModule(actor, in_keys=[("agents", "observation")], out_keys=[("agents", "action")])
 
     frames = args.steps * args.num_envs
-    collector = Collector(env, policy, frames_per_batch=frames,
-                                  total_frames=frames * args.batches)
+    collector = Collector(env, policy, frames_per_batch=frames, total_frames=-1)  # until we stop
+    ended_total = 0
     for k, batch in enumerate(collector):
         radius = batch["next", "agents", "info", "radius_error"]     # (num_envs, steps, n_agents, 1)
         ended = int(batch["next", "done"].sum())
+        ended_total += ended
         print(f"batch {k}: collected {batch.numel()} frames, mean |radius error| "
               f"{radius.abs().mean().item():.3f} m, {ended} episodes ended, "
               f"mean reward {batch['next', 'agents', 'reward'].mean().item():.4f}")
+        if k + 1 >= args.batches and all(s is not None for s in env.last_summaries):
+            break
     collector.shutdown()
 
-    finished = [s for s in env.last_summaries if s is not None]
-    if finished:
-        radius_error = np.array([s["radius_error"] for s in finished], dtype=float)
-        print(f"{len(finished)} envs finished an episode; final radius_error per robot, mean over envs: "
-              f"{np.round(radius_error.mean(axis=0), 3).tolist()} m")
-    else:
-        print("no episode ended yet (episodes are longer than the collection); radius_error comes at the end")
+    summaries = list(env.last_summaries)  # each env's last finished episode
+    print(f"\n{ended_total} episodes ended; the last one of each of the {len(summaries)} envs, "
+          "mean over the envs (the untrained actor: far from the expert):")
+    for name in ("radius_error_max", "spacing_error_deg_max", "control_effort", "min_distance"):
+        values = np.array([s[name] for s in summaries], dtype=float)
+        print(f"  {name}: {values.mean():.4g} (min {values.min():.4g}, max {values.max():.4g})")
+    return summaries
 
 
 if __name__ == "__main__":
