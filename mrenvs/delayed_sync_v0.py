@@ -32,6 +32,52 @@ METRICS = (
     Metric("tracking_error", "end-effector error |e_i|", "m"),
 )
 
+#: the observation's fields for the docs' card: ``{field: (unit, meaning)}`` (module docs)
+OBSERVATION = {
+    "q": ("rad", "joint angles (q_1 absolute, q_2, q_3 relative)"),
+    "x": ("m", "end-effector position, world frame"),
+    "e": ("m", "tracking error e_i = x_d - x_i"),
+    "xd": ("m", "desired position x_d(t)"),
+    "xd_dot": ("m/s", "desired velocity x_d'(t) (of the reference, not the arm)"),
+    "xd_ddot": ("m/s²", "desired acceleration x_d''(t)"),
+    "r_f": ("m", "own filter output r_fi (eq. 3), the surrogate velocity error"),
+    "e_f": ("m", "own filter state e_fi (eq. 5)"),
+    "neighbour_e": ("m", "delayed tracking error e_j(t - T_ij(t)) of the in-neighbour j"),
+    "neighbour_r_f": ("m", "delayed filter output r_fj(t - T_ij(t)) of the in-neighbour j"),
+}
+#: the action's columns: ``(name, unit, meaning)``
+ACTION = (
+    ("tau_1", "N m", "joint 1 torque (bound torque_limit)"),
+    ("tau_2", "N m", "joint 2 torque (bound torque_limit)"),
+    ("tau_3", "N m", "joint 3 torque (bound torque_limit)"),
+)
+#: the configuration keys beyond the time keys every task has: ``{key: description}``
+CONFIGURATION = {
+    "dt": "control (sensing) period (s)",
+    "n_agents": "number of arms on the ring (3: the paper's)",
+    "ring": '"paper": arm i receives from arm i+1; "reverse": from arm i-1',
+    "delay_scale": "factor c on every delay, T_ij -> c T_ij (a tuple: one per env of a batch)",
+    "delays": "per-edge delay laws (T0, A, w): T = T0 + A sin(w t); None: the paper's",
+    "filter_reading": '"reconstructed" reading of eq. 4, or "literal" (the ablation)',
+    "estimate": 'published model parameters: "under" (1 - eps) theta, "over" (1 + eps) theta, "exact"',
+    "estimate_error": "eps per arm; None: 0.20, 0.30, 0.15 (the paper's), 0.25, 0.10, cycled",
+    "k1": "filter gain k_1 (eqs. 3-4)",
+    "k2": "filter gain k_2 (eq. 4)",
+    "k3": "filter gain k_3 (eq. 5)",
+    "alpha": "filter gain alpha (eq. 4)",
+    "torque_limit": "bound of the torque action (N m)",
+    "init_noise_deg": "uniform joint noise on q(0) (deg), seeded; 0: the paper's start",
+    "center": "centre of the desired circle (m)",
+    "radius": "radius of the desired circle (m)",
+    "omega": "rate along the desired circle (rad/s, clockwise)",
+    "metric_window": "RMS window at the end of the horizon (s)",
+    "effort_weight": "weight of the squared torques in the reward",
+    "reward_version": "0: v0's reward; 1: capped per-step cost plus the failure cost (see Reward)",
+    "max_joint_speed": "joint speed beyond which the episode ends as a failure (rad/s)",
+    "min_singular_value": "Jacobian singular value below which the arm fails as singular (m)",
+    "privileged_info": "add the true states to every step's infos, under ``infos[agent][\"privileged\"]``",
+}
+
 ENTRY = TaskEntry(
     task=DelayedSync,
     test_configs=({"init_noise_deg": 0.0}, {"n_agents": 5},

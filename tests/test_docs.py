@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import importlib.util
 import re
+import textwrap
 import traceback
 from pathlib import Path
 
@@ -25,7 +26,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 PAGES = sorted(DOCS.rglob("*.md"))
-FENCE = re.compile(r"^```(\w*)[^\n]*\n(.*?)^```[ \t]*$", re.MULTILINE | re.DOTALL)
+# a fenced block, also inside an indented collapsible note (``??? note``): same indent at both ends
+FENCE = re.compile(r"^([ \t]*)```(\w*)[^\n]*\n(.*?)^\1```[ \t]*$", re.MULTILINE | re.DOTALL)
 LINK = re.compile(r"\]\(([^)\s]+)\)")
 MAX_PNG_BYTES = 300 * 1024
 
@@ -33,8 +35,8 @@ MAX_PNG_BYTES = 300 * 1024
 def blocks(page: Path, lang: str) -> list[tuple[int, str]]:
     """``(line number, code)`` of every fenced block of language ``lang`` on ``page``."""
     text = page.read_text()
-    return [(text.count("\n", 0, m.start()) + 1, m.group(2))
-            for m in FENCE.finditer(text) if m.group(1) == lang]
+    return [(text.count("\n", 0, m.start()) + 1, textwrap.dedent(m.group(3)))
+            for m in FENCE.finditer(text) if m.group(2) == lang]
 
 
 def page_id(page: Path) -> str:
@@ -99,7 +101,7 @@ def test_png_pictures_are_small():
 def test_task_pages_have_the_required_parts(page: Path):
     """Each task page: the sections of the brief, a picture of its own, a measuring command."""
     text = page.read_text()
-    for heading in ("## The problem", "## State and dynamics", "## Observation, action, reward",
+    for heading in ("## Summary", "## State and dynamics", "## Observation, action, reward",
                     "## Metrics", "## The paper's controller (the expert)", "## What the expert achieves"):
         assert heading in text, (page_id(page), heading)
     assert re.search(rf"\]\(\.\./img/{page.stem}_[\w.-]+\.png\)", text), page_id(page)
@@ -134,6 +136,85 @@ def test_task_cards_are_generated_from_the_current_code(task: str):
         assert f"| `{name}` | {columns} |" in card, (task, name)
 
 
+def _table(card: str, header: str) -> list[list[str]]:
+    """The body rows of the card's table whose header row starts with ``header``, as cells."""
+    lines = card.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith(header))
+    rows = []
+    for line in lines[start + 2:]:
+        if not line.startswith("|"):
+            break
+        rows.append([c.strip() for c in re.split(r"(?<!\\)\|", line.strip())[1:-1]])
+    return rows
+
+
+@pytest.mark.parametrize("task", sorted(p.stem for p in (DOCS / "tasks").glob("*.md")))
+def test_task_cards_give_units_and_meanings_for_every_field(task: str):
+    """Every action column, observation field and configuration key has a unit or a description
+    on the card, in Gymnasium's order: description, animation, spaces table, then the action,
+    observation, configuration and metrics tables."""
+    import dataclasses
+
+    import mrenvs
+
+    gen = _gen_tables()
+    text = (DOCS / "tasks" / f"{task}.md").read_text()
+    card = text.split(gen.BEGIN, 1)[1].split(gen.END, 1)[0]
+    env = mrenvs.parallel_env(task)
+    order = [card.index(marker) for marker in ("**", f"../img/{task}_expert.gif", "| action space |",
+                                               "| observation space |", "| import |", "**Action**",
+                                               "**Observation**", "**Configuration**", "**Metrics**")]
+    assert order == sorted(order), task
+    actions = _table(card, "| column | name | unit |")
+    assert len(actions) == env.sim.task.act_low.shape[-1]
+    observations = _table(card, "| field | columns | unit |")
+    assert [row[0] for row in observations] == [f"`{n}`" for n in env.public.obs_layout.names]
+    for row in actions + observations:  # unit and meaning cells
+        assert row[2] and row[5], (task, row)
+    config = _table(card, "| key | default | type | description |")
+    assert [row[0] for row in config] == [f"`{f.name}`" for f in dataclasses.fields(type(env.task_config))]
+    assert all(len(row[3]) > 5 for row in config), (task, [row for row in config if len(row[3]) <= 5])
+    metrics = _table(card, "| metric |")
+    assert [row[0] for row in metrics] == [f"`{m.key}`" for m in mrenvs.task_entry(task).metrics]
+
+
+@pytest.mark.parametrize("table", ["OBSERVATION", "CONFIGURATION", "ACTION"])
+def test_a_field_without_a_declaration_fails_the_card(table: str, monkeypatch: pytest.MonkeyPatch):
+    """The generator (and so ``--check``) refuses a card with an undocumented field."""
+    gen = _gen_tables()
+    module = gen.declarations("target_enclosing", 0)
+    declared = getattr(module, table)
+    if table == "ACTION":
+        monkeypatch.setattr(module, table, declared[:-1])
+    else:
+        first = next(iter(declared))
+        monkeypatch.setattr(module, table, {k: v for k, v in declared.items() if k != first})
+    with pytest.raises(gen.MissingDeclaration):
+        gen.card("target_enclosing")
+
+
+@pytest.mark.parametrize("page", sorted((DOCS / "tasks").glob("*.md")), ids=page_id)
+def test_task_pages_lead_with_the_card_and_a_summary(page: Path):
+    """The card comes right under the title, then the summary; reward, starting state and
+    termination have their own sections; the derivations are collapsible notes."""
+    gen = _gen_tables()
+    text = page.read_text()
+    title, rest = text.split("\n", 1)
+    assert title.startswith("# ") and rest.lstrip().startswith(gen.BEGIN), page_id(page)
+    after_card = rest.split(gen.END, 1)[1]
+    headings = re.findall(r"(?m)^## (.*)$", after_card)
+    assert headings[0] == "Summary", (page_id(page), headings[:3])
+    summary = after_card.split("## Summary", 1)[1].split("\n## ", 1)[0]
+    words = len(re.sub(r"\[[^\]]*\]\([^)]*\)|!\[[^\]]*\]\([^)]*\)", " ", summary).split())
+    assert words < 450, (page_id(page), words)  # about half a page
+    for heading in ("Reward", "Starting state", "Termination and truncation"):
+        assert heading in headings, (page_id(page), heading)
+    derivations = ("State and dynamics", "The paper's controller (the expert)", "Departures from the paper")
+    for derivation in derivations:
+        section = after_card.split(f"## {derivation}\n", 1)[1].lstrip()
+        assert section.startswith('??? note "'), (page_id(page), derivation)
+
+
 @pytest.mark.parametrize("page", sorted((DOCS / "tasks").glob("*.md")), ids=page_id)
 def test_task_pages_open_with_an_animation_of_the_expert(page: Path):
     text = page.read_text()
@@ -148,7 +229,7 @@ def test_task_pages_open_with_an_animation_of_the_expert(page: Path):
 def test_task_pages_cite_the_paper_and_state_the_departures(page: Path):
     text = page.read_text()
     assert re.search(r'\*\*Paper:\*\* "[^"]{20,}"', text), f"{page_id(page)}: the paper is not cited by title"
-    for heading in ("## Departures from the paper", "## Version history", "## At a glance"):
+    for heading in ("## Departures from the paper", "## Version history", "## Summary"):
         assert heading in text, (page_id(page), heading)
     assert re.search(r"## The paper's cases?\n", text), f"{page_id(page)}: no section on the paper's case"
 

@@ -15,6 +15,9 @@ message loss is :mod:`mrenvs.network.loss`):
   ``observe`` stays a pure read) from a generator spawned from each env's seeded generator:
   seeded-reproducible, independent of the env's own draws, and row ``i`` of a batch gets the
   noise of the single env seeded ``seed + i``. A std of 0 draws nothing: bit for bit nominal.
+- ``message_loss``: ``None`` (the paper's network), a drop probability ``p`` or a mapping of
+  Gilbert-Elliott burst parameters: messages lost on the task's network edges
+  (:mod:`mrenvs.network.loss`).
 """
 
 from __future__ import annotations
