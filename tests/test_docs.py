@@ -322,7 +322,8 @@ def test_each_papers_known_record_is_on_its_page_in_the_readme_and_in_citation_c
         assert len(refs) == 1, (task, [r["title"] for r in refs])
         ref = refs[0]
         page = (DOCS / "tasks" / f"{task}.md").read_text()
-        head = " ".join(page.split("\n## ", 1)[0].split())
+        # the citation leads the summary, the first section under the card
+        head = " ".join(page.split("\n## Summary\n", 1)[1].split("\n## ", 1)[0].split())
         row = next(line for line in readme.splitlines() if line.startswith(f"| {task} |"))
         if "doi" in ref:
             assert f"https://doi.org/{ref['doi']}" in head, (task, "DOI not on the page's head")
