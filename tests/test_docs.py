@@ -209,6 +209,8 @@ def test_task_pages_lead_with_the_card_and_a_summary(page: Path):
     assert words < 450, (page_id(page), words)  # about half a page
     for heading in ("Reward", "Starting state", "Termination and truncation"):
         assert heading in headings, (page_id(page), heading)
+    ending = after_card.split("## Termination and truncation\n", 1)[1].split("\n## ", 1)[0]
+    assert "**Termination:**" in ending and "**Truncation:**" in ending, page_id(page)
     derivations = ("State and dynamics", "The paper's controller (the expert)", "Departures from the paper")
     for derivation in derivations:
         section = after_card.split(f"## {derivation}\n", 1)[1].lstrip()
