@@ -33,8 +33,13 @@ MAX_DT = 10.0
 MAX_AGENTS = 1000
 #: the longest episode, in env steps
 MAX_EPISODE_STEPS = 10**9
-#: the most RK4 steps one env step may take (``action_repeat * substeps``)
-MAX_RK4_STEPS_PER_STEP = 10**5
+#: the most RK4 steps one env step may take (``action_repeat * substeps``): the work of one
+#: env step, bounded so that no accepted setting takes minutes for a few dozen steps (every
+#: task's defaults and paper settings use at most 10)
+MAX_RK4_STEPS_PER_STEP = 50
+#: the most robot-RK4 steps one env step may take (``n_agents * action_repeat * substeps``)
+#: in the tasks whose team size is a key (:func:`check_step_work`)
+MAX_ROBOT_RK4_STEPS_PER_STEP = 5000
 
 
 class ConfigError(ValueError):
@@ -153,7 +158,8 @@ class TaskConfig:
         check_int(self, "action_repeat", 1, MAX_RK4_STEPS_PER_STEP)
         if self.substeps * self.action_repeat > MAX_RK4_STEPS_PER_STEP:
             raise ConfigError(f"action_repeat * substeps (RK4 steps per env step) must be <= "
-                              f"{MAX_RK4_STEPS_PER_STEP}, got {self.action_repeat} * {self.substeps}")
+                              f"{MAX_RK4_STEPS_PER_STEP}, got {self.action_repeat} * {self.substeps} "
+                              f"(the work of one env step is bounded; a longer env step needs a longer dt)")
         check_number(self, "episode_time", 0.0, MAX_EPISODE_STEPS * MAX_DT, low_open=True, optional=True)
         check_int(self, "max_cycles", 1, MAX_EPISODE_STEPS, optional=True)
         if self.max_cycles is None and self.episode_time is not None \
@@ -176,6 +182,16 @@ class TaskConfig:
         if self.max_cycles is not None:
             return int(self.max_cycles)
         return max(1, int(round((self.episode_time or default_episode_time) / self.step_dt)))
+
+
+def check_step_work(cfg: Any, n_agents: int) -> None:
+    """Raise :class:`ConfigError` when ``n_agents * action_repeat * substeps`` (robot-RK4 steps
+    per env step) exceeds :data:`MAX_ROBOT_RK4_STEPS_PER_STEP`, naming the keys and the limit."""
+    work = n_agents * cfg.action_repeat * cfg.substeps
+    if work > MAX_ROBOT_RK4_STEPS_PER_STEP:
+        raise ConfigError(f"n_agents * action_repeat * substeps (robot-RK4 steps per env step) must be <= "
+                          f"{MAX_ROBOT_RK4_STEPS_PER_STEP}, got {n_agents} * {cfg.action_repeat} * "
+                          f"{cfg.substeps} = {work}")
 
 
 def check_positive(cfg: Any, *names: str, high: float = MAX_MAGNITUDE) -> None:

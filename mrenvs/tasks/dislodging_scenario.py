@@ -60,6 +60,11 @@ MAX_DT_STABLE = 0.05
 MAX_RK4_STEP = 0.05
 STEP_SIZE_REASON = ("beyond 50 ms the rewards under random commands leave their default range (0.25 "
                     "s: 1e6, 0.5 s: 1e17) and at 10 s the episode summaries hold NaN")
+#: the accepted ranges of the wheel torque limit (N m) and the weight of a transmission (the
+#: task's page, "Envelope and limits"): ten times the default limit, and a weight that keeps
+#: every reward within the documented bound
+MAX_TORQUE_LIMIT = 1e4
+MAX_COMM_WEIGHT = 100.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -107,14 +112,14 @@ class DislodgingConfig(TaskConfig):
                 raise ConfigError(f"case must be one of {(*CASES, 'random')} (or a non-empty tuple "
                                   f"of them, cycled over the envs of a batch), got {self.case!r}")
         check_choice(self, "enemy", ENEMIES)
-        check_number(self, "torque_limit", 0.0, low_open=True, optional=True,
+        check_number(self, "torque_limit", 0.0, MAX_TORQUE_LIMIT, low_open=True, optional=True,
                      what="a finite number > 0 (N·m per wheel; None: no limit)")
         check_flag(self, "wheel_radius_disturbance", "include_Iw")
         check_positive(self, "r_hold", "enemy_v_max", "enemy_w_max")
         check_number(self, "channel_bound", 0.0, low_open=True, optional=True)
         check_number(self, "ppf_rate", 0.0, low_open=True, optional=True)
-        check_nonnegative(self, "grace_time", "enemy_v_min", "effort_weight", "comm_weight",
-                          "failure_penalty")
+        check_nonnegative(self, "grace_time", "enemy_v_min", "effort_weight", "failure_penalty")
+        check_nonnegative(self, "comm_weight", high=MAX_COMM_WEIGHT)
         check_int(self, "reward_version", 0, 1)
         if self.enemy_v_min >= self.enemy_v_max:
             raise ConfigError("enemy_v_min must be < enemy_v_max")

@@ -153,6 +153,7 @@ import dataclasses
 from typing import Any
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from ..core.geometry import pairwise_squared_distance_planes
 from ..core.integrator import State
@@ -415,6 +416,11 @@ class LeaderFollowing(Task):
         for _ in range(1000):
             poses[:, :2] = slots[:, :2] + rng.uniform(-1.5, 1.5, size=(n, 2))
             pts = np.vstack([leader[None, :2], poses[:, :2]])
+            if n > 64:  # a k-d tree's nearest neighbours: the full distance matrix of a large
+                # team, a thousand times over, takes minutes (same test, same draws)
+                if cKDTree(pts).query(pts, k=2)[0][:, 1].min() >= 0.3:
+                    break
+                continue
             d = np.hypot(*(pts[:, None] - pts[None]).transpose(2, 0, 1))
             if np.min(d + 1e9 * np.eye(n + 1)) >= 0.3:
                 break

@@ -26,6 +26,7 @@ from ..core.config import (
     check_nonnegative,
     check_number,
     check_positive,
+    check_step_work,
     is_number,
 )
 from ..network.loss import loss_spec
@@ -130,6 +131,10 @@ def offset_problem(i: int, offset: Offset, v_r: float, w_r: float,
             f"the consistent heading is l_theta = arcsin(w_r l_x / v_r) = {heading:.6f}"), heading
 
 
+#: the fastest accepted reference speed ``v_r`` (m/s; the task's page, "Envelope and limits"):
+#: the errors, and the rewards built from them, grow with it (1e6 m/s gives rewards past 1e9)
+MAX_LEADER_SPEED = 100.0
+
 @dataclasses.dataclass(frozen=True)
 class LeaderFollowingConfig(TaskConfig):
     """The keys of the task (see the table in :mod:`mrenvs.tasks.leader_following`)."""
@@ -193,11 +198,13 @@ class LeaderFollowingConfig(TaskConfig):
     def validate(self) -> None:
         super().validate()
         check_int(self, "n_agents", 1, MAX_AGENTS)
+        check_step_work(self, self.n_agents)
         check_choice(self, "scenario", ("paper", "random"))
         check_choice(self, "leader", ("constant", "time_varying"))
         check_choice(self, "sampling", ("periodic", "random"))
         check_flag(self, "correct_offsets", "feedforward", "shared_clock")
-        check_positive(self, "v_r", "collision_distance")
+        check_positive(self, "v_r", high=MAX_LEADER_SPEED)
+        check_positive(self, "collision_distance")
         check_positive(self, "h_max", high=3600.0)
         check_number(self, "w_r", -MAX_MAGNITUDE)
         check_nonnegative(self, "w_amplitude", "w_frequency")

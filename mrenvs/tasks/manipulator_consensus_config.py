@@ -40,6 +40,11 @@ MAX_RK4_STEP = 0.002
 STEP_SIZE_REASON = ("the control is held over dt and the sampled loop diverges beyond 2 ms: with "
                     "random commands the rewards reach 150x the default's at 5 ms whatever the "
                     "substeps, 1e6 at 10 ms, 1e35 at 20 ms")
+#: the accepted ranges of the torque limit (N m) and the effort weight (the task's page,
+#: "Envelope and limits"): five times the default limit, and a weight that keeps the effort
+#: term of every reward within the documented bound at every accepted limit
+MAX_TORQUE_LIMIT = 1e4
+MAX_EFFORT_WEIGHT = 1.0
 
 
 def plant_arm(config: Any, g: float) -> PlanarArm:
@@ -100,7 +105,8 @@ class ManipulatorConsensusConfig(TaskConfig):
         check_plant_scale(self, PLANT_PARAMETERS)
         check_obs_noise(self)
         loss_spec(self.message_loss)
-        check_positive(self, "switching_period", "torque_limit", "prescribed_time",
+        check_positive(self, "torque_limit", high=MAX_TORQUE_LIMIT)
+        check_positive(self, "switching_period", "prescribed_time",
                        "h", "r_max", "eta_l0", "eta_u0", "eta_linf", "eta_uinf", "upsilon", "t_f")
         # the quantizer's ladder of levels from eps up to 10 torque_limit (eq. 6): a Delta near 0
         # or 1, or an eps far below the limit, would tabulate overflowing or millions of levels
@@ -114,7 +120,8 @@ class ManipulatorConsensusConfig(TaskConfig):
         if self.upsilon > math.pi / (2.0 * self.t_f):
             raise ConfigError(f"upsilon must be <= pi / (2 t_f) = {math.pi / (2 * self.t_f):.4g} "
                               f", got {self.upsilon!r}")
-        check_nonnegative(self, "velocity_weight", "effort_weight", "funnel_penalty")
+        check_nonnegative(self, "velocity_weight", "funnel_penalty")
+        check_nonnegative(self, "effort_weight", high=MAX_EFFORT_WEIGHT)
         check_int(self, "reward_version", 0, 1)
         network = self.network()
         if self.scenario != "random" and network.n != 4:

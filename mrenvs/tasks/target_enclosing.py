@@ -114,6 +114,7 @@ from ..core.config import (
     check_int,
     check_nonnegative,
     check_positive,
+    check_step_work,
 )
 from ..core.integrator import State
 from ..core.layout import Layout
@@ -170,6 +171,12 @@ MAX_DT_STABLE = 0.25
 MAX_RK4_STEP = 0.25
 STEP_SIZE_REASON = ("measured with random commands: beyond a 0.25 s step the rewards leave their "
                     "default range by two orders (0.5 s: 150x the default step's, 5 s: 1e5)")
+#: the accepted ranges of the speed limits and reward weights (the task's page, "Envelope and
+#: limits"): a unicycle robot's speeds, far above the defaults (6 m/s, 10 rad/s), and weights
+#: that keep every reward within REWARD_BOUND at every accepted setting
+MAX_V = 100.0
+MAX_OMEGA = 100.0
+MAX_WEIGHT = 1000.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -199,14 +206,17 @@ class TargetEnclosingConfig(TaskConfig):
     def validate(self) -> None:
         super().validate()
         check_int(self, "n_agents", 2, MAX_AGENTS)
+        check_step_work(self, self.n_agents)
         check_choice(self, "scenario", ("paper", "random"))
         check_step_size(self, MAX_DT_STABLE, MAX_RK4_STEP, STEP_SIZE_REASON)
         check_choice(self, "z0_reading", ("sqrt_i", "sqrt_2"))
         check_flag(self, "disturbance")
         # the circle lies well inside the observed distances (|e| <= OBS_DISTANCE_BOUND)
         check_positive(self, "radius", high=OBS_DISTANCE_BOUND / 2)
-        check_positive(self, "v0", "k_v", "k_omega", "observer_gain", "v_max", "omega_max")
-        check_nonnegative(self, "spacing_weight", "effort_weight")
+        check_positive(self, "v0", "k_v", "k_omega", "observer_gain")
+        check_positive(self, "v_max", high=MAX_V)
+        check_positive(self, "omega_max", high=MAX_OMEGA)
+        check_nonnegative(self, "spacing_weight", "effort_weight", high=MAX_WEIGHT)
         check_plant_scale(self, PLANT_PARAMETERS)
         check_obs_noise(self)
         check_nonnegative(self, "disturbance_scale", high=100.0)
