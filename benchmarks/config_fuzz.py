@@ -362,11 +362,12 @@ def accepted_extremes(name: str, key: str, default: Any) -> list[Any]:
     return out
 
 
-def extreme_probe_cases(joint: int, rng: np.random.Generator) -> list[tuple[str, dict[str, Any]]]:
+def extreme_probe_cases(joint: int, rng: np.random.Generator,
+                        tasks: tuple[str, ...] | None = None) -> list[tuple[str, dict[str, Any]]]:
     """Every (task, key, accepted extreme) alone, then ``joint`` random pairs and triples of
-    extremes per task (one key each)."""
+    extremes per task (one key each); ``tasks``: these tasks only (default: every task)."""
     cases: list[tuple[str, dict[str, Any]]] = []
-    for name in mrenvs.TASKS:
+    for name in tasks or mrenvs.TASKS:
         extremes = {k: accepted_extremes(name, k, v) for k, v in config_keys(name).items()}
         extremes = {k: v for k, v in extremes.items() if v}
         cases += [(name, {k: x}) for k, xs in extremes.items() for x in xs]

@@ -88,6 +88,80 @@ def test_the_longest_accepted_step_stays_finite_and_bounded(task):
             obs, infos = env.reset()
 
 
+# ---- every accepted extreme stays finite and bounded, and takes seconds ----------------------
+
+#: the tasks whose extremes run in the default test run (the others are marked slow)
+FAST_EXTREMES = ("target_enclosing", "dislodging")
+
+
+def _extremes_stay_bounded(task: str) -> None:
+    """Every key of ``task`` alone at its largest and smallest accepted value, and four joint
+    settings of two or three such extremes (the fuzz's ``--extremes 4``): 50 random steps keep
+    every reward, observation, metric and summary number finite and within the documented bound
+    (``BLOW_UP``, the task's page, "Envelope and limits"), and no probe runs past 30 s."""
+    from benchmarks.config_fuzz import BLOW_UP, extreme_probe_cases, probe_config, with_time_limit
+
+    cases = extreme_probe_cases(4, np.random.default_rng(0), tasks=(task,))
+    assert len(cases) > 10
+    bad = []
+    for k, (name, changes) in enumerate(cases):
+        outcome, detail = with_time_limit(30.0, lambda: probe_config(name, changes, steps=50, seed=k,
+                                                                     bound=BLOW_UP))
+        if outcome not in ("finite", "refused"):  # refused: a joint setting that clashes, by name
+            bad.append((changes, outcome, detail[:200]))
+    assert not bad, bad
+
+
+@pytest.mark.parametrize("task", FAST_EXTREMES)
+def test_every_accepted_extreme_stays_finite_and_bounded(task):
+    _extremes_stay_bounded(task)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("task", sorted(set(mrenvs.TASKS) - set(FAST_EXTREMES)))
+def test_every_accepted_extreme_stays_finite_and_bounded_slow(task):
+    _extremes_stay_bounded(task)
+
+
+@pytest.mark.parametrize("task", mrenvs.TASKS)
+def test_the_work_of_one_env_step_is_bounded(task):
+    from mrenvs.core.config import MAX_RK4_STEPS_PER_STEP
+
+    with pytest.raises(ConfigError,
+                       match=r"action_repeat \* substeps \(RK4 steps per env step\) must be <= 50"):
+        mrenvs.parallel_env(task, action_repeat=MAX_RK4_STEPS_PER_STEP // 5 + 1, substeps=5)
+    with pytest.raises(ConfigError, match=r"substeps must be an integer in \[1, 50\]"):
+        mrenvs.parallel_env(task, substeps=51)
+    mrenvs.parallel_env(task, action_repeat=2, substeps=MAX_RK4_STEPS_PER_STEP // 2).reset(seed=0)
+
+
+@pytest.mark.parametrize("task", ["target_enclosing", "leader_following"])
+def test_the_work_of_a_large_team_is_bounded(task):
+    with pytest.raises(ConfigError, match=r"n_agents \* action_repeat \* substeps .* <= 5000"):
+        mrenvs.parallel_env(task, scenario="paper" if task == "target_enclosing" else "random",
+                            n_agents=500, action_repeat=11)
+
+
+def test_a_thousand_followers_start_within_seconds():
+    start = time.monotonic()
+    mrenvs.parallel_env("leader_following", n_agents=1000, scenario="random").reset(seed=0)
+    assert time.monotonic() - start < 10.0
+
+
+GAINS = [("target_enclosing", "v_max", 100.0), ("target_enclosing", "omega_max", 100.0),
+         ("target_enclosing", "effort_weight", 1000.0), ("target_enclosing", "spacing_weight", 1000.0),
+         ("leader_following", "v_r", 100.0), ("manipulator_consensus", "torque_limit", 1e4),
+         ("manipulator_consensus", "effort_weight", 1.0), ("dislodging", "torque_limit", 1e4),
+         ("dislodging", "comm_weight", 100.0)]
+
+
+@pytest.mark.parametrize("task, key, limit", GAINS, ids=str)
+def test_gains_limits_and_weights_past_their_range_are_refused(task, key, limit):
+    with pytest.raises(ConfigError, match=rf"{key} must be .*{limit:g}\]"):
+        mrenvs.parallel_env(task, **{key: limit * 1.01})
+    mrenvs.parallel_env(task, **{key: limit})
+
+
 # ---- the TorchRL env is as strict as the other faces ----------------------------------------
 
 def _torchrl_env():

@@ -184,14 +184,17 @@ class TaskConfig:
         return max(1, int(round((self.episode_time or default_episode_time) / self.step_dt)))
 
 
-def check_step_work(cfg: Any, n_agents: int) -> None:
-    """Raise :class:`ConfigError` when ``n_agents * action_repeat * substeps`` (robot-RK4 steps
-    per env step) exceeds :data:`MAX_ROBOT_RK4_STEPS_PER_STEP`, naming the keys and the limit."""
-    work = n_agents * cfg.action_repeat * cfg.substeps
-    if work > MAX_ROBOT_RK4_STEPS_PER_STEP:
-        raise ConfigError(f"n_agents * action_repeat * substeps (robot-RK4 steps per env step) must be <= "
-                          f"{MAX_ROBOT_RK4_STEPS_PER_STEP}, got {n_agents} * {cfg.action_repeat} * "
-                          f"{cfg.substeps} = {work}")
+def check_step_work(cfg: Any, n_agents: int, limit: int = MAX_ROBOT_RK4_STEPS_PER_STEP,
+                    exponent: int = 1) -> None:
+    """Raise :class:`ConfigError` when ``n_agents ** exponent * action_repeat * substeps`` (the
+    work of one env step: robot-RK4 steps, or robot-pair-RK4 steps for ``exponent=2`` where each
+    robot works on every other one's messages) exceeds ``limit``, naming the keys and the limit."""
+    work = n_agents ** exponent * cfg.action_repeat * cfg.substeps
+    if work > limit:
+        team = "n_agents" if exponent == 1 else f"n_agents**{exponent}"
+        raise ConfigError(f"{team} * action_repeat * substeps (the work of one env step) must be <= "
+                          f"{limit}, got {n_agents}{'' if exponent == 1 else f'**{exponent}'} * "
+                          f"{cfg.action_repeat} * {cfg.substeps} = {work}")
 
 
 def check_positive(cfg: Any, *names: str, high: float = MAX_MAGNITUDE) -> None:

@@ -196,6 +196,7 @@ from ..core.config import (
     check_nonnegative,
     check_number,
     check_positive,
+    check_step_work,
     is_number,
 )
 from ..core.failure_cost import capped_with_failure_cost
@@ -265,6 +266,14 @@ MAX_DT_STABLE = 0.005
 MAX_RK4_STEP = 0.005
 STEP_SIZE_REASON = ("the control is held over dt and beyond 5 ms the rewards under random commands "
                     "grow without bound (10 ms: 18x the default's, 0.1 s: 1e6, 1 s: 1e22)")
+#: the most work of one env step, ``n_agents**2 * action_repeat * substeps`` (the task's page,
+#: "Envelope and limits"): every arm's delay history is read for each of its neighbours, so a
+#: step's cost grows with the square of the team (100 arms: 0.15 s per step, 300: 1.8 s)
+MAX_STEP_WORK = 10_000
+#: the accepted ranges of the torque limit (N m; the paper's controller peaks near 11) and of
+#: the effort weight: they keep every reward within the documented bound
+MAX_TORQUE_LIMIT = 1000.0
+MAX_EFFORT_WEIGHT = 1.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -304,6 +313,7 @@ class DelayedSyncConfig(TaskConfig):
     def validate(self) -> None:
         super().validate()
         check_int(self, "n_agents", 2, MAX_AGENTS)
+        check_step_work(self, self.n_agents, MAX_STEP_WORK, exponent=2)
         check_int(self, "reward_version", 0, 1)
         check_flag(self, "privileged_info")
         check_step_size(self, MAX_DT_STABLE, MAX_RK4_STEP, STEP_SIZE_REASON)
@@ -313,9 +323,11 @@ class DelayedSyncConfig(TaskConfig):
         check_choice(self, "ring", ("paper", "reverse"))
         check_choice(self, "filter_reading", ("reconstructed", "literal"))
         check_choice(self, "estimate", ("under", "over", "exact"))
-        check_positive(self, "k1", "k2", "k3", "alpha", "torque_limit", "radius", "metric_window",
+        check_positive(self, "k1", "k2", "k3", "alpha", "radius", "metric_window",
                        "max_joint_speed", "min_singular_value")
-        check_nonnegative(self, "init_noise_deg", "effort_weight")
+        check_positive(self, "torque_limit", high=MAX_TORQUE_LIMIT)
+        check_nonnegative(self, "init_noise_deg")
+        check_nonnegative(self, "effort_weight", high=MAX_EFFORT_WEIGHT)
         check_number(self, "omega", -MAX_MAGNITUDE)
         if not (isinstance(self.center, (tuple, list)) and len(self.center) == 2
                 and all(_is_number(c) and abs(c) <= MAX_MAGNITUDE for c in self.center)):
