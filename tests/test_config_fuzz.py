@@ -112,7 +112,7 @@ def test_refusals_name_the_key_and_the_allowed_range(name):
     with pytest.raises(ConfigError, match="env steps per episode"):
         mrenvs.parallel_env(name, episode_time=1e9, dt=1e-5)
     with pytest.raises(ConfigError, match="RK4 steps per env step"):
-        mrenvs.parallel_env(name, action_repeat=1000, substeps=1000)
+        mrenvs.parallel_env(name, action_repeat=10, substeps=10)
     for key in _numeric_keys(name):
         if key in COSTLY or key in ("dt", "episode_time"):
             continue
