@@ -289,6 +289,15 @@ def versus_expert(mean: float, expert: float) -> str:
     return f"{mean / expert:.3g}x"
 
 
+def _header(task: str, metric: str) -> str:
+    """A table column: the metric's key, its declared unit and which way is better."""
+    try:
+        m = mrenvs.task_entry(task).metric(metric)
+    except ValueError:  # not a registered task (a table of someone's own rows)
+        return metric
+    return f"{metric} [{m.unit}] {'↓' if m.lower_is_better else '↑'}"
+
+
 def render_markdown(rows: list[dict[str, Any]]) -> str:
     """One table per task: mean [95 % CI] per main metric, the first main metric relative
     to the expert's (a ratio, or a difference where the expert's is 0), wall seconds."""
@@ -301,8 +310,8 @@ def render_markdown(rows: list[dict[str, Any]]) -> str:
             return next(x for x in rows if x["task"] == task and x["policy"] == pol and x["metric"] == metric)
         expert = "expert" if "expert" in policies else None
         lines += [f"### {task}", "",
-                  "| policy | " + " | ".join(metrics) + (f" | {metrics[0]} vs expert" if expert else "")
-                  + " | wall s |",
+                  "| policy | " + " | ".join(_header(task, m) for m in metrics)
+                  + (f" | {metrics[0]} vs expert" if expert else "") + " | wall [s] |",
                   "|---|" + "---|" * (len(metrics) + 1 + bool(expert))]
         for pol in policies:
             cells = []

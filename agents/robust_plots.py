@@ -63,7 +63,8 @@ def write_robust_plots(scores: dict[str, dict[str, dict[str, np.ndarray]]], out:
         zoo_methods = [m for m in all_scores if m.startswith("zoo:")]
         curves = {metric: learning_curves(task, zoo_methods, metric) for metric in metrics}
         if any(curves.values()):
-            paths.append(plot_learning_curves(task, curves, out / f"{task}_learning.png"))
+            refs = {metric: reference_levels(all_scores, metric) for metric in metrics}
+            paths.append(plot_learning_curves(task, curves, out / f"{task}_learning.png", refs))
     return paths
 
 
@@ -134,10 +135,24 @@ def learning_curves(task: str, methods: list[str], metric: str) -> dict[str, dic
     return out
 
 
+#: the fixed policies drawn as reference levels on the learning curves
+REFERENCE_POLICIES = ("expert", "zero")
+
+
+def reference_levels(scores: dict[str, dict[str, np.ndarray]], metric: str) -> dict[str, float]:
+    """The benchmark's mean (failure-aware) score of each :data:`REFERENCE_POLICIES` row that
+    ``scores`` holds for ``metric``: the levels a learning curve is read against."""
+    return {m: float(np.mean(scores[m][metric])) for m in REFERENCE_POLICIES
+            if m in scores and metric in scores[m] and np.all(np.isfinite(scores[m][metric]))}
+
+
 def plot_learning_curves(task: str, curves: dict[str, dict[str, dict[str, np.ndarray]]],
-                         path: Path) -> Path:
+                         path: Path, references: dict[str, dict[str, float]] | None = None) -> Path:
     """One row per metric of ``curves`` (metric -> :func:`learning_curves`): the metric vs
-    environment steps and vs wall-clock; log scale, or linear for a 0/1 outcome's rate."""
+    environment steps and vs wall-clock; log scale, or linear for a 0/1 outcome's rate.
+    ``references`` (metric -> :func:`reference_levels`) are drawn as dashed horizontal lines:
+    the expert's and the zero policy's mean over the benchmark's episodes (not the evaluation
+    seeds the curves are measured on)."""
     from mrenvs.plotting import figure_page, policy_color
 
     from .statistics import curve_band
@@ -156,6 +171,9 @@ def plot_learning_curves(task: str, curves: dict[str, dict[str, dict[str, np.nda
                 for k, seed_curve in enumerate(c["values"]):  # each seed thin: the mean hides divergence
                     xs = c["steps"] if x_key == "steps" else c["wall"][k]
                     ax.plot(xs, seed_curve, color=policy_color(m), lw=0.6, alpha=0.45)
+            for ref, level in (references or {}).get(metric, {}).items():
+                ax.axhline(level, color=policy_color(ref), ls="--", lw=1.0,
+                           label=f"{ref} (benchmark mean)")
             if not is_outcome(values) and np.all(values[np.isfinite(values)] > 0):
                 ax.set_yscale("log")
             elif np.any(values > 0):

@@ -205,3 +205,30 @@ def test_expert_variants_keep_the_colour_and_get_their_own_line_style():
     assert {policy_color(v) for v in variants} == {POLICY_COLORS["expert"]}
     styles = [policy_linestyle(v) for v in variants]
     assert "-" not in styles and styles[0] != styles[1]
+
+
+def test_learning_curves_carry_the_expert_and_zero_levels(tmp_path, monkeypatch):
+    """The learning curves are read against the fixed policies: the expert's and the zero
+    policy's benchmark means are dashed horizontal lines on every panel of their metric."""
+    import matplotlib.axes
+
+    from agents import robust_plots
+
+    scores = {"expert": {"m": np.array([[1.0, 3.0]])}, "zero": {"m": np.array([[10.0, 30.0]])},
+              "random": {"m": np.array([[5.0, 5.0]])}, "broken": {"m": np.array([[np.nan, 1.0]])}}
+    assert robust_plots.reference_levels(scores, "m") == {"expert": 2.0, "zero": 20.0}
+    drawn = []
+    real = matplotlib.axes.Axes.axhline
+
+    def spy(self, y=0, *args, **kwargs):
+        drawn.append((y, kwargs.get("label")))
+        return real(self, y, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.axes.Axes, "axhline", spy)
+    curve = {"steps": np.array([0, 10, 20]), "wall": np.ones((2, 3)),
+             "values": np.array([[30.0, 8.0, 3.0], [25.0, 9.0, 4.0]])}
+    path = robust_plots.plot_learning_curves("target_enclosing", {"m": {"zoo:t/ppo_shared": curve}},
+                                             tmp_path / "learning.png", {"m": {"expert": 2.0, "zero": 20.0}})
+    assert path.is_file()
+    # two panels (vs steps and vs wall-clock), each with both levels
+    assert sorted(drawn) == [(2.0, "expert (benchmark mean)")] * 2 + [(20.0, "zero (benchmark mean)")] * 2
