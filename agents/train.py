@@ -1,7 +1,7 @@
 """Train PPO, SAC or RecurrentPPO (sb3-contrib's LSTM policy) on an mrenvs task.
 
-    python train.py --task target_enclosing --algo ppo --mode shared --timesteps 200000 \\
-        --seed 0 --num-envs 8 --out runs/te_ppo
+    python train.py --task target_enclosing --algo ppo --mode shared --timesteps 2000000 \\
+        --seed 0 --out runs/te_ppo
     python train.py --resume runs/te_ppo          # continue an interrupted or killed run
 
 Modes: ``shared`` (one policy for every agent, every (env, agent) pair a row),
@@ -30,7 +30,10 @@ versions), ``checkpoints/step_N.zip`` (every ``--checkpoint-every`` steps),
 ``checkpoints/latest.zip`` (also every ``--checkpoint-seconds`` of wall-clock, so a
 kill loses at most that much), ``eval.csv`` (the task's metrics on a fixed seed set
 at every evaluation) and, when tensorboard is installed, ``tb/``. Defaults come from
-``agents/hyperparams.toml``.
+``agents/hyperparams.toml``: 256 batched envs, PPO rollouts of 64 steps per row and minibatches
+of 4096 rows, so the fixed per-step Python cost is paid for thousands of rows. Every run ends by
+printing its end-to-end rate (agent-steps per second of wall-clock, its evaluations and
+checkpoints included; :func:`report_rate`).
 
 Faults (see :mod:`agents.checkpoints`): checkpoints are taken only between updates
 and written atomically, each with the environments, normaliser statistics, random
@@ -101,8 +104,13 @@ from .vec_env import BatchedVecEnv
 
 MODES = ("shared", "team", "ego", "residual")
 HYPERPARAMS = Path(__file__).with_name("hyperparams.toml")
-DEFAULT_TIMESTEPS = 200_000
+DEFAULT_TIMESTEPS = 1_000_000
 DEFAULT_CHECKPOINT_SECONDS = 60.0
+#: timesteps between evaluations and between kept checkpoints: a few rollouts of the batched
+#: default (256 envs x 64 steps x agents: 0.1-0.2M rows), so evaluating and saving stay a few
+#: per cent of a run (the timed latest.zip saves every DEFAULT_CHECKPOINT_SECONDS in between)
+DEFAULT_EVAL_EVERY = 1_000_000
+DEFAULT_CHECKPOINT_EVERY = 2_000_000
 #: SB3 runs normalise observations and rewards (VecNormalize) unless told otherwise: raw
 #: observations mix seconds, metres and velocities up to ~1e4, and returns span orders of
 #: magnitude between tasks (delayed_sync's per-step reward is ~-75 per arm), where SB3's one
@@ -182,7 +190,7 @@ def build_config(args: argparse.Namespace) -> dict[str, Any]:
     return {
         "task": args.task, "algo": args.algo, "mode": args.mode, "residual": residual,
         "residual_scale": scale, "timesteps": args.timesteps or DEFAULT_TIMESTEPS, "seed": args.seed,
-        "num_envs": args.num_envs or task_hp.get("num_envs", 8), "env": env_cfg,
+        "num_envs": args.num_envs or task_hp.get("num_envs", hp["batch"]["num_envs"]), "env": env_cfg,
         "algo_kwargs": algo_kw, "eval_every": args.eval_every, "eval_episodes": args.eval_episodes,
         "eval_seed": args.eval_seed, "checkpoint_every": args.checkpoint_every,
         "checkpoint_seconds": args.checkpoint_seconds,
@@ -380,6 +388,7 @@ class TrainingCallback(BaseCallback):
         self.next_eval = self.next_ckpt = 0
         self.start = 0
         self.last_save = time.monotonic()
+        self.eval_s = self.save_s = 0.0  # wall-clock spent evaluating and saving checkpoints
 
     def _on_training_start(self) -> None:
         from tqdm import tqdm
@@ -417,15 +426,18 @@ class TrainingCallback(BaseCallback):
         if self.venv is not None:
             state = training_state(self.model, self.venv,
                                    {"next_eval": self.next_eval, "next_ckpt": self.next_ckpt})
+        began = time.perf_counter()
         path = save_checkpoint(self.model, self.run, state, step=step,
                                replay_buffer=bool(self.cfg.get("save_replay_buffer")))
         self.last_save = time.monotonic()
+        self.save_s += time.perf_counter() - began
         return path
 
     def _on_step(self) -> bool:
         n = self.model.num_timesteps
         self.bar.update(n - self.bar.n)
         if n >= self.next_eval:
+            began = time.perf_counter()
             metrics = evaluate_model(self.model, self.cfg, self.run)
             best = keep_best(self.model, self.run, metrics)
             self.bar.set_postfix({k: f"{v:.3g}" for k, v in list(metrics.items())[:3]})
@@ -434,6 +446,7 @@ class TrainingCallback(BaseCallback):
             for k, v in metrics.items():
                 self.logger.record(f"eval/{k}", v)
             self.next_eval += self.cfg["eval_every"]
+            self.eval_s += time.perf_counter() - began
         return True
 
     def _on_training_end(self) -> None:
@@ -764,6 +777,7 @@ def train(cfg: dict[str, Any], run: Path, resume: bool = False, trust_pickles: b
     import torch
 
     torch.set_num_threads(1)
+    started = time.perf_counter()
     tb = tensorboard_dir(run)
     schedule = None
     if resume:
@@ -791,6 +805,7 @@ def train(cfg: dict[str, Any], run: Path, resume: bool = False, trust_pickles: b
               f"{cfg['timesteps']}")
         return model
     announce_timesteps(model, cfg["timesteps"])
+    first = model.num_timesteps
     with GracefulStop() as stop:
         callback = TrainingCallback(run, cfg, venv, schedule, stop)
         try:
@@ -799,6 +814,7 @@ def train(cfg: dict[str, Any], run: Path, resume: bool = False, trust_pickles: b
             callback.checkpoint(step=True)
         except StopAtBoundary as done:
             callback.close()
+            report_rate(model, venv, first, started, callback)
             print(f"\n{stop.requested}: saved {done.path} at step {model.num_timesteps}; "
                   f"continue with: python train.py --resume {run}", flush=True)
             return model
@@ -808,7 +824,29 @@ def train(cfg: dict[str, Any], run: Path, resume: bool = False, trust_pickles: b
                   f"{run / 'checkpoints'} is kept; continue with: python train.py --resume {run}",
                   flush=True)
             return model
+    report_rate(model, venv, first, started, callback)
     return model
+
+
+def agent_steps(venv: BatchedVecEnv, timesteps: int) -> int:
+    """Agent-steps in ``timesteps`` SB3 timesteps: a row is one agent's step, except in ``team``
+    mode, where a row is one env's step of all its agents."""
+    return timesteps * (venv.n_agents if venv.mode == "team" else 1)
+
+
+def report_rate(model: Any, venv: BatchedVecEnv, first: int, started: float,
+                callback: TrainingCallback | None = None) -> float:
+    """Print (and return) the run's end-to-end rate: the agent-steps trained in this call per
+    second of its wall-clock (building or loading, the step-0 checkpoint, evaluations and
+    checkpoints included), with the time the evaluations and checkpoints took."""
+    wall = time.perf_counter() - started
+    steps = agent_steps(venv, model.num_timesteps - first)
+    rate = steps / max(wall, 1e-9)
+    extra = "" if callback is None else (f"; evaluations {callback.eval_s:.1f} s, "
+                                         f"checkpoints {callback.save_s:.1f} s")
+    print(f"trained {steps} agent-steps in {wall:.1f} s: {rate:.4g} agent-steps/s end-to-end{extra}",
+          flush=True)
+    return rate
 
 
 def write_config(run: Path, cfg: dict[str, Any]) -> None:
@@ -832,7 +870,8 @@ def make_parser() -> Parser:
                         "with --resume the run's saved total, or this new one)")
     p.add_argument("--seed", type=non_negative_int, default=0, help="seed of the model and the envs")
     p.add_argument("--num-envs", type=positive_int, default=None,
-                   help="batched envs (default: the task's num_envs in agents/hyperparams.toml, else 8)")
+                   help="batched envs (default: the task's num_envs in agents/hyperparams.toml, else "
+                        "its [batch] num_envs, 256)")
     p.add_argument("--out", default=None, help="run folder (default: runs/TASK_ALGO_MODE_sSEED)")
     p.add_argument("--resume", default=None, metavar="RUN",
                    help="continue the run in folder RUN from its newest intact checkpoint "
@@ -843,12 +882,12 @@ def make_parser() -> Parser:
     p.add_argument("--hp", action="append", metavar="KEY=VALUE",
                    help="algorithm hyperparameter, the value in JSON (repeatable; default: "
                         "agents/hyperparams.toml)")
-    p.add_argument("--eval-every", type=positive_int, default=50_000,
+    p.add_argument("--eval-every", type=positive_int, default=DEFAULT_EVAL_EVERY,
                    help="timesteps between evaluations on the evaluation seeds (eval.csv, best.zip)")
     p.add_argument("--eval-episodes", type=positive_int, default=4, help="episodes per evaluation")
     p.add_argument("--eval-seed", type=non_negative_int, default=1000,
                    help="evaluation episode k uses seed EVAL_SEED + k")
-    p.add_argument("--checkpoint-every", type=positive_int, default=50_000,
+    p.add_argument("--checkpoint-every", type=positive_int, default=DEFAULT_CHECKPOINT_EVERY,
                    help="timesteps between kept checkpoints checkpoints/step_N.zip")
     p.add_argument("--checkpoint-seconds", type=non_negative_float, default=DEFAULT_CHECKPOINT_SECONDS,
                    help="wall-clock seconds between checkpoints/latest.zip saves in between (0: off)")
