@@ -53,16 +53,17 @@ The run folder::
 Settings for the 10-minute CPU budget (BenchMARL's defaults are tuned for GPUs and hours;
 measured on the 2-core reference machine, target_enclosing, one torch thread):
 
-* on-policy (MAPPO, IPPO): ``on_policy_n_minibatch_iters`` (passes over each batch) 45 -> 10 and
-  ``on_policy_minibatch_size`` 400 -> 1000: BenchMARL's 45 passes of 15 minibatches make 675
-  optimizer steps per 6000-frame batch, 34 s of training per 1.2 s of collection (163 frames/s),
-  where 10 passes of 6 minibatches take ~2-3 s (~1,900 frames/s over a 3-minute run, its
-  evaluations included, two other trainings sharing the 2 cores); 10 passes are within the 5-15 of
-  the MAPPO paper (Yu et al. 2022, "The Surprising Effectiveness of PPO in Cooperative
-  Multi-Agent Games", NeurIPS);
-* ``on_policy_n_envs_per_worker`` 10 -> 60 (and off-policy 10 -> 20): the batched env collects
-  6,954 frames/s at 60 envs against 1,963 at 10, and 6000 frames are then 100 steps of 60
-  episodes rather than 600 steps of 10;
+* on-policy (MAPPO, IPPO): BenchMARL's own batch settings at train.py's batch (256 envs, 64
+  steps each): ``on_policy_n_envs_per_worker`` 10 -> 256 and ``on_policy_collected_frames_per_batch``
+  6000 -> 16,384, so each step's fixed cost (TorchRL's collector, the tensordict bookkeeping) is
+  paid for 256 envs (the batched env collected 6,954 frames/s at 60 envs against 1,963 at 10);
+  ``on_policy_n_minibatch_iters`` (passes over each batch) 45 -> 10 and ``on_policy_minibatch_size``
+  400 -> 2048 frames: BenchMARL's 45 passes of 15 minibatches made 675 optimizer steps per
+  6000-frame batch, 34 s of training per 1.2 s of collection (163 frames/s); 10 passes of 8
+  minibatches keep the optimizer's share small, and 10 passes are within the 5-15 of the MAPPO
+  paper (Yu et al. 2022, "The Surprising Effectiveness of PPO in Cooperative Multi-Agent
+  Games", NeurIPS); ``python -m benchmarks.training_throughput`` measures the rate;
+* off-policy ``off_policy_n_envs_per_worker`` 10 -> 20;
 * ``lr`` 5e-5 -> 3e-4, train.py's PPO and SAC rate (chosen, not compared with 5e-5: a 10-minute
   run has only ~190 iterations of 60 optimizer steps);
 * MLP ``num_cells`` [256, 256] -> [64, 64] (actor and critic), the size of the SB3 rows' networks:
@@ -115,12 +116,12 @@ ON_POLICY = ("mappo", "ippo")
 #: train.py's evaluation seeds and episodes (its --eval-seed and --eval-episodes defaults)
 EVAL_SEED, EVAL_EPISODES = 1000, 4
 DEFAULT_MINUTES = 10.0
-#: frames between evaluations: ~15 in 10 minutes at the measured rates (MAPPO ~1,900 frames/s on
-#: target_enclosing, ten 6000-frame iterations; MASAC ~250 frames/s, fifteen 1000-frame iterations)
-DEFAULT_EVAL_EVERY = {"mappo": 60_000, "ippo": 60_000, "masac": 15_000}
+#: frames between evaluations: ten 16,384-frame on-policy iterations; MASAC (~250 frames/s):
+#: fifteen 1000-frame iterations, ~15 in 10 minutes
+DEFAULT_EVAL_EVERY = {"mappo": 163_840, "ippo": 163_840, "masac": 15_000}
 #: BenchMARL ExperimentConfig overrides for the 10-minute CPU budget (module docs: why)
-ON_POLICY_SETTINGS = {"on_policy_collected_frames_per_batch": 6000, "on_policy_n_envs_per_worker": 60,
-                      "on_policy_n_minibatch_iters": 10, "on_policy_minibatch_size": 1000, "lr": 3e-4}
+ON_POLICY_SETTINGS = {"on_policy_collected_frames_per_batch": 16_384, "on_policy_n_envs_per_worker": 256,
+                      "on_policy_n_minibatch_iters": 10, "on_policy_minibatch_size": 2048, "lr": 3e-4}
 OFF_POLICY_SETTINGS = {"off_policy_collected_frames_per_batch": 1000, "off_policy_n_envs_per_worker": 20,
                        "off_policy_n_optimizer_steps": 100, "off_policy_train_batch_size": 256,
                        "off_policy_memory_size": 300_000, "lr": 3e-4}
@@ -500,7 +501,8 @@ def train(cfg: dict[str, Any], task: Any, algorithm: Any, model: Any, experiment
               "frames_per_s": round(frames / max(ended - started, 1e-9), 1)}
     _save_actor(actor_state_dict(experiment), run / "checkpoints" / "latest.pt", record, control.obs_norm)
     print(f"{frames} frames ({record['timesteps']} agent-steps) in {record['wall_s']:.0f} s, "
-          f"{record['frames_per_s']:.0f} frames/s, stopped by {record['stopped_by']}", flush=True)
+          f"{record['frames_per_s']:.0f} frames/s ({record['frames_per_s'] * cfg['n_agents']:.4g} "
+          f"agent-steps/s end-to-end), stopped by {record['stopped_by']}", flush=True)
     return record
 
 
