@@ -192,3 +192,49 @@ def test_checkpoint_of_an_older_train_py_resumes_with_a_warning(tmp_path, capsys
     assert "has no resume state" in out.err and f"from step {ROLLOUT}" in out.out
     assert read_state(latest)["num_timesteps"] == 2 * ROLLOUT
     assert any(not torch.equal(before[k], v) for k, v in _params(latest).items())  # it trained on
+
+
+def _evaluations(run: Path) -> list[list[str]]:
+    """eval.csv's rows without the wall-clock column: (timesteps, metrics...)."""
+    import csv
+
+    with open(run / "eval.csv", newline="") as f:
+        return [row[:1] + row[2:] for row in csv.reader(f)]
+
+
+def test_a_run_at_the_batch_defaults_resumed_from_a_checkpoint_evaluates_the_same(tmp_path, monkeypatch,
+                                                                                 capsys):
+    """train.py's batch defaults (hyperparams.toml's n_steps and batch_size, VecNormalize on
+    observations and rewards, the default network) at a small env count: interrupted after the
+    first update and resumed, the run's evaluations and final parameters equal an uninterrupted
+    run's. 16 envs of six robots make a 6144-row rollout: one full 4096-row minibatch and a
+    truncated one per epoch."""
+    import tomllib
+
+    torch.set_num_threads(1)
+    defaults = tomllib.loads(train.HYPERPARAMS.read_text())["ppo"]
+    rollout = defaults["n_steps"] * 16 * 6
+    assert rollout > defaults["batch_size"]  # a full default minibatch in every epoch
+    flags = ["--task", "target_enclosing", "--num-envs", "16", "--env", "max_cycles=100", "--seed", "5",
+             "--eval-every", str(rollout), "--eval-episodes", "2", "--timesteps", str(3 * rollout)]
+    straight, broken = tmp_path / "straight", tmp_path / "broken"
+    train.main(flags + ["--out", str(straight)])
+    with monkeypatch.context() as m:
+        _sigint_at(m, rollout + 100)
+        train.main(flags + ["--out", str(broken)])
+    assert "SIGINT: saved" in capsys.readouterr().out
+    cfg = train.read_run_config(broken)
+    assert {k: cfg["algo_kwargs"][k] for k in ("n_steps", "batch_size")} == \
+        {k: defaults[k] for k in ("n_steps", "batch_size")}
+    assert cfg["normalize_obs"] and cfg["normalize_reward"]
+    latest = broken / "checkpoints" / "latest.zip"
+    assert read_state(latest)["num_timesteps"] == 2 * rollout
+    train.main(["--resume", str(broken)])
+    out = capsys.readouterr().out
+    assert f"from step {2 * rollout}" in out and "agent-steps/s end-to-end" in out
+    want, got = _evaluations(straight), _evaluations(broken)
+    assert [int(r[0]) for r in want[1:]] == [rollout, 2 * rollout, 3 * rollout]
+    assert got == want
+    ref, res = _params(straight / "checkpoints" / "latest.zip"), _params(latest)
+    for key in ref:
+        assert torch.equal(ref[key], res[key]), key

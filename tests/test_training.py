@@ -325,3 +325,54 @@ def test_every_rl_zoo3_id_trains_behind_vecnormalize():
         assert any("Residual" in k for k in ids)
         for key in ids:
             assert entries[key].get("normalize") == "dict(norm_obs=True, norm_reward=True)", (name, key)
+
+
+def test_a_short_run_exported_to_the_zoo_reproduces_its_evaluation_exactly(tmp_path, monkeypatch):
+    """``python -m agents.zoo export`` of a short run (train.py's batch defaults and
+    normalisation, a few envs): the zoo entry, reloaded by the benchmark, gives on the evaluation
+    seeds exactly the metrics the run recorded for the checkpoint it exported."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    run, root = tmp_path / "te_s4", tmp_path / "zoo"
+    train.main(["--task", "target_enclosing", "--num-envs", "4", "--env", "max_cycles=80", "--seed", "4",
+                "--timesteps", str(2 * 64 * 4 * 6), "--eval-every", str(64 * 4 * 6), "--eval-episodes", "3",
+                "--out", str(run)])
+    env = {**os.environ, "MRENVS_ZOO": str(root),
+           "PYTHONPATH": os.pathsep.join([str(Path(__file__).resolve().parents[1]),
+                                          os.environ.get("PYTHONPATH", "")])}
+    res = subprocess.run([sys.executable, "-m", "agents.zoo", "export", str(run)], capture_output=True,
+                         text=True, env=env, timeout=120)
+    assert res.returncode == 0, res.stderr
+    best = json.loads((run / "checkpoints" / "best.json").read_text())
+    record = json.loads((root / "target_enclosing" / "ppo_shared" / "seed_4" / "config.json").read_text())
+    assert record["zoo"]["checkpoint"] == "best.zip"
+    assert record["zoo"]["checkpoint_step"] == best["timesteps"]
+    cfg = train.read_run_config(run)
+    monkeypatch.setenv("MRENVS_ZOO", str(root))
+    seeds = [cfg["eval_seed"] + k for k in range(cfg["eval_episodes"])]
+    result = benchmark.evaluate("target_enclosing", "zoo:target_enclosing/ppo_shared/seed_4", seeds,
+                                config=cfg["env"])
+    again = [float(np.nanmean(benchmark.metric_values(result, k))) for k in best["metrics"]]
+    assert again == best["values"]
+
+
+@pytest.mark.slow
+@pytest.mark.marl
+def test_the_training_throughput_benchmark_runs_tiny(capsys):
+    """``python -m benchmarks.training_throughput --tiny``: every task's three rates (train.py end
+    to end, SB3's bare learn, MAPPO), each over at least the agent-steps asked for."""
+    pytest.importorskip("benchmarl")
+    from benchmarks import training_throughput
+
+    rows = training_throughput.main(["--tiny"])
+    assert [r["task"] for r in rows] == list(mrenvs.TASKS)
+    for r in rows:
+        assert r["agent_steps"] >= 256 and r["mappo_agent_steps"] >= 128
+        for key in ("train_py", "bare_learn", "mappo"):
+            assert np.isfinite(r[key]) and r[key] > 0, (r["task"], key)
+    out = capsys.readouterr().out
+    assert "| task | agent-steps | train.py (agent-steps/s) | bare learn |" in out
+    assert all(f"| {task} |" in out for task in mrenvs.TASKS)
