@@ -9,8 +9,8 @@ The YAML file (see ``sweeps/example.yaml``)::
     mode: shared
     tasks: [target_enclosing]
     seeds: [0, 1]
-    timesteps: 20000
-    num_envs: 4
+    timesteps: 1000000       # default: 1M, ten rollouts of the batched default
+    num_envs: 256             # default: train.py's batched default
     env: {max_cycles: 300}    # task configuration shared by every trial
     grid:                     # every combination is a trial
       learning_rate: [3.0e-4, 1.0e-3]
@@ -42,8 +42,8 @@ import mrenvs
 from .argparsing import Parser, program
 
 DEFAULTS: dict[str, Any] = {
-    "backend": "sb3", "algo": "ppo", "mode": "shared", "seeds": [0], "timesteps": 20000,
-    "num_envs": 4, "env": {}, "grid": {}, "eval_episodes": 4, "eval_seed": 1000,
+    "backend": "sb3", "algo": "ppo", "mode": "shared", "seeds": [0], "timesteps": 1_000_000,
+    "num_envs": 256, "env": {}, "grid": {}, "eval_episodes": 4, "eval_seed": 1000,
     "cpus_per_trial": 1, "out": "runs/sweep",
 }
 
