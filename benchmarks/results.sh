@@ -47,6 +47,12 @@ declare -A STEPS_RECURRENT=([target_enclosing]=300000 [leader_following]=300000
 # trains at a 10 ms control period (evaluated at 1 ms); dislodging trains in a 400 N m channel box
 # (the steady torques are ~130 N m; the default box is 2000) behind VecNormalize (its observation
 # mixes seconds, metres and N m).
+# The committed rows were trained at the earlier batch (8 envs, rollouts of 256 steps, minibatches
+# of 1024 rows; MAPPO/IPPO 6000 frames from 60 envs in minibatches of 1000, evaluated every 60,000
+# frames): pinned here so this script reproduces them; train.py's and agents.marl's defaults are now
+# the batched ones (python -m benchmarks.training_throughput measures them)
+EARLIER_BATCH="--num-envs 8 --hp n_steps=256 --hp batch_size=1024"
+EARLIER_MARL_BATCH="--hp on_policy_collected_frames_per_batch=6000 --hp on_policy_n_envs_per_worker=60 --hp on_policy_minibatch_size=1000 --eval-every 60000"
 declare -A EXTRA_SCRATCH=([manipulator_consensus]="--env torque_limit=500 --env action_repeat=10 --hp policy_kwargs={\"net_arch\":[64,64],\"log_std_init\":-3.0}"
                           [delayed_sync]="--env action_repeat=10"
                           [dislodging]="--env channel_bound=400 --normalize-obs")
@@ -67,7 +73,7 @@ for task in "${tasks[@]}"; do
       run=runs/${task}_${method}_s${seed}
       echo "rm -rf $run; OMP_NUM_THREADS=1 timeout 1200 python train.py --task $task --algo $algo --mode $mode" \
            "--timesteps $steps --seed $seed --eval-every $((steps / 10)) --checkpoint-every $((steps / 10))" \
-           "--out $run $extra > $run.log 2>&1 || echo '$run: exit status '\$?' (124: the 20-minute cap;" \
+           "--out $run $EARLIER_BATCH $extra > $run.log 2>&1 || echo '$run: exit status '\$?' (124: the 20-minute cap;" \
            "the last checkpoint is kept)'; python -m agents.zoo export $run" >> "$jobs_file"
     done
   done
@@ -88,7 +94,7 @@ if [ "${MARL:-1}" = 1 ] && python -c "import benchmarl, torchrl" 2>/dev/null; th
       for seed in $(seq 0 $((SEEDS - 1))); do
         run=runs/${task}_${method}_s${seed}
         echo "rm -rf $run; OMP_NUM_THREADS=1 timeout 600 python -m agents.marl train --task $task --algo $algo" \
-             "--seed $seed --minutes 8 --out $run ${EXTRA_MARL[$task]:-} > $run.log 2>&1 || echo '$run: exit status '\$?' (124:" \
+             "--seed $seed --minutes 8 --out $run $EARLIER_MARL_BATCH ${EXTRA_MARL[$task]:-} > $run.log 2>&1 || echo '$run: exit status '\$?' (124:" \
              "killed at 10 minutes)'; python -m agents.zoo export $run" >> "$jobs_file"
       done
     done
