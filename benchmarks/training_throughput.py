@@ -7,18 +7,21 @@ For each task, three rates in agent-steps per second of wall-clock, torch on one
 
 * ``train.py``: shared PPO at train.py's defaults (``agents/hyperparams.toml``: 256 envs,
   n_steps 64, minibatches of 4096 rows), the whole :func:`agents.train.train` call timed: building
-  the envs and the model, the step-0 checkpoint, two evaluations on the evaluation seeds and two
-  kept checkpoints per run (``--eval-every`` and ``--checkpoint-every`` half the run, more often
-  than the defaults) and the timed ``latest.zip`` saves;
+  the envs and the model, the step-0 checkpoint, the evaluations on the evaluation seeds and the
+  kept checkpoints at train.py's intervals (a run shorter than one interval evaluates and keeps
+  a checkpoint once, at its end) and the timed ``latest.zip`` saves; the seconds its evaluations
+  and checkpoints took are printed beside it;
 * ``bare learn``: SB3's ``PPO.learn`` alone on the same envs, normaliser and hyperparameters,
   timed from the call to its return (no callback, no evaluation, no checkpoint);
 * ``MAPPO``: ``python -m agents.marl train --algo mappo`` at its defaults, the whole run timed
   (the reward-scale probe, BenchMARL's set-up, its evaluations; frames x agents = agent-steps).
 
-The last columns are train.py's share of the bare rate and the seconds one 10M-agent-step seed
-would take at train.py's rate. Each task trains in the configuration of its from-scratch rows
-(``benchmarks/results.sh``): delayed_sync and manipulator_consensus at a 10 ms control period
-(``action_repeat=10``), manipulator_consensus in a 500 N m box, dislodging in a 400 N m channel box.
+A tiny PPO model is trained once before the first task, so that no task's timing includes the
+one-time imports. The last columns are train.py's share of the bare rate and the seconds one
+10M-agent-step seed would take at train.py's rate. Each task trains in the configuration of its
+from-scratch rows (``benchmarks/results.sh``): delayed_sync and manipulator_consensus at a 10 ms
+control period (``action_repeat=10``), manipulator_consensus in a 500 N m box, dislodging in a
+400 N m channel box.
 
 ``--tiny`` (a few envs, short rollouts and episodes, a few hundred agent-steps) checks that every
 path runs; its rates mean nothing.
@@ -29,6 +32,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import re
 import tempfile
 import time
 from pathlib import Path
@@ -41,6 +45,7 @@ TRAINING_ENV = {"manipulator_consensus": ["torque_limit=500", "action_repeat=10"
                 "delayed_sync": ["action_repeat=10"], "dislodging": ["channel_bound=400"]}
 TINY_PPO = ["--num-envs", "2", "--hp", "n_steps=16", "--hp", "batch_size=64", "--hp", "n_epochs=1",
             "--eval-episodes", "1", "--env", "max_cycles=20"]
+_TINY_ARGS = argparse.Namespace(tiny=True, num_envs=None)
 TINY_MARL = ["--hp", "on_policy_collected_frames_per_batch=64", "--hp", "on_policy_n_envs_per_worker=4",
              "--hp", "on_policy_minibatch_size=32", "--hp", "on_policy_n_minibatch_iters=1",
              "--env", "max_cycles=20"]
@@ -48,9 +53,11 @@ TINY_MARL = ["--hp", "on_policy_collected_frames_per_batch=64", "--hp", "on_poli
 
 def train_flags(task: str, timesteps: int, args: argparse.Namespace) -> list[str]:
     """train.py's flags for one measured run of shared PPO on ``task``."""
+    from agents import train
+
     flags = ["--task", task, "--algo", "ppo", "--mode", "shared", "--timesteps", str(timesteps),
-             "--seed", "0", "--eval-every", str(max(timesteps // 2, 1)),
-             "--checkpoint-every", str(max(timesteps // 2, 1))]
+             "--seed", "0", "--eval-every", str(min(train.DEFAULT_EVAL_EVERY, timesteps)),
+             "--checkpoint-every", str(min(train.DEFAULT_CHECKPOINT_EVERY, timesteps))]
     for item in TRAINING_ENV.get(task, []):
         flags += ["--env", item]
     if args.tiny:
@@ -60,16 +67,30 @@ def train_flags(task: str, timesteps: int, args: argparse.Namespace) -> list[str
     return flags
 
 
-def end_to_end_rate(task: str, args: argparse.Namespace, folder: Path) -> tuple[float, int]:
-    """train.py's whole run: (agent-steps/s, agent-steps)."""
+def end_to_end_rate(task: str, args: argparse.Namespace, folder: Path) -> tuple[float, int, str]:
+    """train.py's whole run: (agent-steps/s, agent-steps, the seconds its evaluations and
+    checkpoints took, from its log)."""
     from agents import train
 
     cfg = train.build_config(train.parse_args(train_flags(task, args.timesteps, args)))
+    log = io.StringIO()
     began = time.perf_counter()
-    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+    with contextlib.redirect_stdout(log), contextlib.redirect_stderr(io.StringIO()):
         model = train.train(cfg, folder / f"{task}_ppo")
     wall = time.perf_counter() - began
-    return model.num_timesteps / wall, model.num_timesteps
+    found = re.search(r"evaluations ([\d.]+) s, checkpoints ([\d.]+) s", log.getvalue())
+    spent = f"{found[1]} + {found[2]} s" if found else "?"
+    return model.num_timesteps / wall, model.num_timesteps, spent
+
+
+def warm_up() -> None:
+    """Build and train one tiny PPO model, so that the first task's timings do not include the
+    one-time imports (torch's optimizer pulls in torch._dynamo: seconds)."""
+    from agents import train
+
+    cfg = train.build_config(train.parse_args(train_flags("target_enclosing", 32, _TINY_ARGS)))
+    model = train.build_model(cfg, train.make_vec_env(cfg), None)
+    model.learn(total_timesteps=32)
 
 
 def bare_learn_rate(task: str, args: argparse.Namespace) -> tuple[float, int]:
@@ -113,22 +134,23 @@ def measure(task: str, args: argparse.Namespace) -> dict[str, Any]:
     """The three rates of one task (MAPPO None with ``--no-marl``)."""
     with tempfile.TemporaryDirectory(prefix="training_throughput_") as tmp:
         folder = Path(tmp)
-        e2e, steps = end_to_end_rate(task, args, folder)
+        e2e, steps, spent = end_to_end_rate(task, args, folder)
         bare, _ = bare_learn_rate(task, args)
         mappo = None if args.no_marl else mappo_rate(task, args, folder)
-    return {"task": task, "train_py": e2e, "bare_learn": bare, "agent_steps": steps,
+    return {"task": task, "train_py": e2e, "bare_learn": bare, "agent_steps": steps, "eval_ckpt_s": spent,
             "mappo": None if mappo is None else mappo[0],
             "mappo_agent_steps": None if mappo is None else mappo[1]}
 
 
 def table(rows: list[dict[str, Any]]) -> str:
     """The rates as a Markdown table."""
-    head = ("| task | agent-steps | train.py (agent-steps/s) | bare learn | train.py / bare | "
-            "10M agent-steps at train.py's rate | MAPPO (agent-steps/s) |")
-    lines = [head, "|" + "---|" * 7]
+    head = ("| task | agent-steps | train.py (agent-steps/s) | its evaluations + checkpoints | bare learn | "
+            "train.py / bare | 10M agent-steps at train.py's rate | MAPPO (agent-steps/s) |")
+    lines = [head, "|" + "---|" * 8]
     for r in rows:
         mappo = "not run" if r["mappo"] is None else f"{r['mappo']:.3g} ({r['mappo_agent_steps']:,})"
-        lines.append(f"| {r['task']} | {r['agent_steps']:,} | {r['train_py']:.3g} | {r['bare_learn']:.3g} | "
+        lines.append(f"| {r['task']} | {r['agent_steps']:,} | {r['train_py']:.3g} | {r['eval_ckpt_s']} | "
+                     f"{r['bare_learn']:.3g} | "
                      f"{r['train_py'] / r['bare_learn']:.0%} | {1e7 / r['train_py']:.0f} s | {mappo} |")
     return "\n".join(lines)
 
@@ -152,6 +174,7 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
         p.error(f"--tasks: unknown {', '.join(unknown)} (known: {', '.join(mrenvs.TASKS)})")
     if args.tiny:
         args.timesteps, args.marl_frames = 256, 128
+    warm_up()
     rows = []
     for task in tasks:
         rows.append(measure(task, args))
