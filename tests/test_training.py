@@ -374,5 +374,6 @@ def test_the_training_throughput_benchmark_runs_tiny(capsys):
         for key in ("train_py", "bare_learn", "mappo"):
             assert np.isfinite(r[key]) and r[key] > 0, (r["task"], key)
     out = capsys.readouterr().out
-    assert "| task | agent-steps | train.py (agent-steps/s) | bare learn |" in out
+    assert ("| task | agent-steps | train.py (agent-steps/s) | its evaluations + checkpoints | "
+            "bare learn |") in out
     assert all(f"| {task} |" in out for task in mrenvs.TASKS)
