@@ -330,23 +330,23 @@ class DelayedSyncConfig(TaskConfig):
         check_nonnegative(self, "effort_weight", high=MAX_EFFORT_WEIGHT)
         check_number(self, "omega", -MAX_MAGNITUDE)
         if not (isinstance(self.center, (tuple, list)) and len(self.center) == 2
-                and all(_is_number(c) and abs(c) <= MAX_MAGNITUDE for c in self.center)):
+                and all(is_number(c) and abs(c) <= MAX_MAGNITUDE for c in self.center)):
             raise ConfigError(f"center must be a pair of finite numbers in [-{MAX_MAGNITUDE:g}, "
                               f"{MAX_MAGNITUDE:g}], got {self.center!r}")
         scales = self.delay_scales()
-        if not scales or not all(_is_number(c) and 0 <= c <= MAX_MAGNITUDE for c in scales):
+        if not scales or not all(is_number(c) and 0 <= c <= MAX_MAGNITUDE for c in scales):
             raise ConfigError(f"delay_scale must be a finite number in [0, {MAX_MAGNITUDE:g}] or a "
                               f"non-empty tuple of them, got {self.delay_scale!r}")
         if self.estimate_error is not None:
             eps = self.estimate_error
             if not (isinstance(eps, (tuple, list)) and len(eps) == self.n_agents
-                    and all(_is_number(v) and 0 <= v < 1 for v in eps)):
+                    and all(is_number(v) and 0 <= v < 1 for v in eps)):
                 raise ConfigError(f"estimate_error must be a tuple of n_agents = {self.n_agents} "
                                   f"numbers in [0, 1), got {eps!r}")
         if self.delays is not None:
             laws = self.delays
             if not (isinstance(laws, (tuple, list)) and len(laws) == self.n_agents and all(
-                    isinstance(d, (tuple, list)) and len(d) == 3 and all(_is_number(v) for v in d)
+                    isinstance(d, (tuple, list)) and len(d) == 3 and all(is_number(v) for v in d)
                     for d in laws)):
                 raise ConfigError(f"delays must be n_agents = {self.n_agents} triples (T0, A, w), "
                                   f"got {laws!r}")
@@ -379,10 +379,6 @@ class DelayedSyncConfig(TaskConfig):
                 scale = np.full(num_envs, scale[0])
         offset, amplitude, frequency = laws.T
         return SinusoidalDelays(offset, amplitude, frequency, scale=scale)
-
-
-def _is_number(v: Any) -> bool:
-    return is_number(v)
 
 
 class DelayedSync(Task):
