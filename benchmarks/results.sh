@@ -12,6 +12,11 @@
 # (and the tasks --from-zoo regenerates at a time).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# The tables are written without NumPy's AVX-512 kernels: their transcendental functions round
+# differently from the AVX2 and SSE ones, and the event-triggered and failure-terminated tasks
+# amplify a last-bit difference into a different episode, so tables written with them would not
+# reproduce on a CPU without AVX-512 (tests/test_zoo.py regenerates them the same way).
+export NPY_DISABLE_CPU_FEATURES="${NPY_DISABLE_CPU_FEATURES-AVX512_ICL AVX512_SPR X86_V4}"
 JOBS=${JOBS:-2}
 from_zoo=0
 if [ "${1:-}" = "--from-zoo" ]; then from_zoo=1; shift; fi

@@ -142,37 +142,67 @@ def _csv_rows(path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
-def _same_cell(got: str, want: str) -> bool:
-    """Equal text, or floats within :data:`REPRO_RTOL` (module docs: why not bit for bit)."""
+#: relative tolerance of a whole regenerated table: its learned policies act through float32
+#: networks and its long episodes carry a last-bit difference through thousands of steps
+#: (measured under the tables' kernels, :data:`TABLE_KERNELS`: none; on another machine the
+#: summation order of a BLAS call can still move a value by a few ulps). Far below the 4
+#: significant digits the tables print.
+REGEN_RTOL = 1e-6
+#: the NumPy kernels the committed tables are written with (benchmarks/results.sh): NumPy's
+#: AVX-512 transcendental kernels round differently from its AVX2 and SSE ones, and the
+#: event-triggered and failure-terminated tasks amplify that. Measured on an AVX-512 machine
+#: with them enabled: dislodging's per-episode values moved by up to 4e-2 relative (even the
+#: expert's, 7e-3: an event fires a step earlier), manipulator_consensus MAPPO's by 1e-2;
+#: with them disabled, the regenerated tables equal the committed ones.
+TABLE_KERNELS = {"NPY_DISABLE_CPU_FEATURES": "AVX512_ICL AVX512_SPR X86_V4"}
+
+
+def _same_value(got: str, want: str) -> bool:
     if got == want:
         return True
     try:
         g, w = float(got), float(want)
     except ValueError:
         return False
-    return bool(np.isfinite(w)) and g == pytest.approx(w, rel=REPRO_RTOL, abs=0.0)
+    return bool(np.isfinite(w)) and g == pytest.approx(w, rel=REGEN_RTOL, abs=0.0)
+
+
+def _same_cell(got: str, want: str) -> bool:
+    """Equal text, or floats (one, or a ``;``-separated list) within :data:`REGEN_RTOL`."""
+    g, w = got.split(";"), want.split(";")
+    return len(g) == len(w) and all(_same_value(a, b) for a, b in zip(g, w, strict=True))
 
 
 @pytest.mark.slow
-def test_from_zoo_regeneration_reproduces_the_committed_tables(tmp_path):
+def test_from_zoo_regeneration_reproduces_the_committed_tables(tmp_path, monkeypatch):
     """``python -m agents.benchmark --from-zoo --jobs 2`` (minutes per task, two tasks at a time,
-    each in its own process) writes the committed per-episode values and aggregate tables of
-    every zoo task: the same rows and columns, text and counts exactly, floats to
-    :data:`REPRO_RTOL` (benchmark.csv also holds the evaluation's wall seconds, which vary)."""
+    each in its own spawned process, under :data:`TABLE_KERNELS`) writes the committed
+    per-episode values and aggregate tables of every zoo task: the same rows and columns, text
+    and counts exactly, floats to :data:`REGEN_RTOL` (benchmark.csv also holds the evaluation's
+    wall seconds, which vary). Every task is compared before the test fails."""
     from agents.benchmark import main, zoo_tasks
 
+    for key, value in TABLE_KERNELS.items():
+        monkeypatch.setenv(key, value)  # read by NumPy in each spawned task process
     tasks = zoo_tasks()
     assert tasks
     main(["--from-zoo", "--no-plots", "--jobs", "2", "--out", str(tmp_path)])
+    differences = []
     for task in tasks:
         for name in ("episodes.csv", "aggregate.csv"):
             got = _csv_rows(tmp_path / task / name)
             want = _csv_rows(ROOT / "docs" / "results" / task / name)
-            assert len(got) == len(want), (task, name)
+            if len(got) != len(want):
+                differences.append((task, name, "rows", len(got), len(want)))
+                continue
             for i, (g, w) in enumerate(zip(got, want, strict=True)):
-                assert g.keys() == w.keys(), (task, name)
-                bad = [k for k in w if not _same_cell(g[k], w[k])]
-                assert not bad, (task, name, i, {k: (g[k], w[k]) for k in bad})
+                if g.keys() != w.keys():
+                    differences.append((task, name, "columns", list(g), list(w)))
+                    break
+                bad = {k: (g[k], w[k]) for k in w if not _same_cell(g[k], w[k])}
+                if bad:
+                    differences.append((task, name, i, w.get("policy", w.get("method")), bad))
+    assert not differences, differences
 
 
 def test_a_learned_policy_runs_at_the_control_period_it_was_trained_at():
