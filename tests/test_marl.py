@@ -65,9 +65,16 @@ def _benchmarl():
 def test_check_env_specs(name, config):
     env = MultiRobotEnv(name, num_envs=3, seed=0, max_cycles=4, **config)
     check_env_specs(env)
+    torch.manual_seed(0)  # the rollout's random actions come from torch's global generator
     rollout = env.rollout(10, break_when_any_done=False)  # crosses two autoresets
     assert rollout.batch_size == torch.Size([3, 10])
-    assert rollout["next", "done"][:, 3].all() and rollout["next", "done"][:, 7].all()
+    done = rollout["next", "done"].squeeze(-1)
+    truncated = rollout["next", "truncated"].squeeze(-1)
+    # a random action may end an episode early (dislodging fails fast); none outlasts the horizon
+    for row in range(3):
+        ends = [-1, *done[row].nonzero().flatten().tolist(), 10]
+        assert max(b - a for a, b in zip(ends, ends[1:])) <= 4
+        assert all(bool(done[row, t]) for t in range(10) if truncated[row, t])
     for t in range(10):  # inside the bounds, with the spec's keys, dtypes and shapes
         assert env.full_observation_spec.is_in(rollout[:, t]["next"].select(*env.observation_keys))
 
