@@ -66,6 +66,8 @@ def load_spec(path: str | Path) -> dict[str, Any]:
     if not isinstance(loaded, dict):
         raise ValueError(f"{path}: expected a mapping, got {type(loaded).__name__}")
     spec = {**DEFAULTS, **loaded}
+    # the trials run in folders of Tune's choosing: a relative out is the caller's
+    spec["out"] = str(Path(spec["out"]).resolve())
     unknown = sorted(set(spec) - set(DEFAULTS) - {"task"})
     if unknown:
         raise ValueError(f"{path}: unknown keys {unknown} (known: {sorted(DEFAULTS) + ['task']})")
@@ -153,7 +155,7 @@ def episode_record(result: Any) -> dict[str, Any]:
             "ended_early": result.early().tolist()}
 
 
-def run_trial(config: dict[str, Any]) -> dict[str, Any]:
+def run_trial(config: dict[str, Any]) -> None:
     """Tune's function trainable: train at the reduced budget, evaluate on the evaluation seeds."""
     from ray import tune
 
@@ -173,7 +175,6 @@ def run_trial(config: dict[str, Any]) -> dict[str, Any]:
               **episode_record(result)}
     (run / "tuning_trial.json").write_text(json.dumps(record))
     tune.report({"episodes": json.dumps(record), "wall_s": wall})
-    return record
 
 
 def references(spec: dict[str, Any]) -> dict[str, dict[str, Any]]:
@@ -221,11 +222,16 @@ def run_search(spec: dict[str, Any]) -> Path:
 
 
 def load_trials(out: Path) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
-    """The finished trials' records (by trial folder name) and the failed ones."""
+    """The finished trials' records, read from what each reported to Tune (its ``result.json``
+    under ``out/tune``), and the failed ones."""
     done = []
-    for path in sorted((out / "trials").glob("*/tuning_trial.json")):
-        record = json.loads(path.read_text())
-        record["trial"] = path.parent.name
+    for path in sorted((out / "tune" / "search").glob("*/result.json")):
+        reports = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+        reports = [r for r in reports if "episodes" in r]
+        if not reports:
+            continue
+        record = json.loads(reports[-1]["episodes"])
+        record["trial"] = path.parent.name.split("_")[3]  # run_trial_<experiment>_<index>_...
         done.append(record)
     failed_path = out / "failed.json"
     failed = json.loads(failed_path.read_text()) if failed_path.exists() else []
@@ -345,7 +351,8 @@ def write_table(spec: dict[str, Any]) -> str:
     rows = []
     for rank, tid in enumerate(order, 1):
         t = by_id[tid]
-        rows.append([rank, tid, *(t["params"][n] for n in names), *(scores[tid][m] for m in entry.main_metrics),
+        rows.append([rank, tid, *(t["params"][n] for n in names),
+                     *(scores[tid][m] for m in entry.main_metrics),
                      f"{sum(t['ended_early'])}/{len(t['ended_early'])}", round(t["wall_s"])])
     for ref in ("expert", "zero"):
         r = refs[ref]
@@ -360,7 +367,8 @@ def write_table(spec: dict[str, Any]) -> str:
         w.writerows(rows)
     units = {m: entry.metric(m) for m in entry.main_metrics}
     head = [*header[:2 + len(names)],
-            *(f"{m} ({units[m].unit}, {'↓' if units[m].lower_is_better else '↑'})" for m in entry.main_metrics),
+            *(f"{m} ({units[m].unit}, {'↓' if units[m].lower_is_better else '↑'})"
+              for m in entry.main_metrics),
             *header[-2:]]
     lines = [f"# Tuning: {task}, {spec['algo']} ({spec['mode']})", "",
              f"{len(trials)} trials of Tune's random search (seed {spec['search_seed']}), "

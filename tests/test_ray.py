@@ -86,3 +86,32 @@ def test_sweep_rows_and_failed_trial(ray_local, tmp_path):
     status = {r["env.dt"]: r for r in rows}
     assert status[0.05]["status"] == "ok"
     assert status[-1.0]["status"] == "failed" and "dt must be" in status[-1.0]["error"]
+
+
+def test_tuning_search_writes_its_table_and_resumes(ray_local, tmp_path):
+    import tomllib
+
+    import yaml
+
+    from agents import tuning
+
+    path = tmp_path / "tune.yaml"
+    path.write_text(yaml.safe_dump({
+        "task": "target_enclosing", "timesteps": 512, "num_envs": 1, "num_samples": 3,
+        "env": {"max_cycles": 64}, "eval_episodes": 2, "num_cpus": 2, "out": str(tmp_path / "out"),
+        "space": {"learning_rate": {"loguniform": [1e-4, 1e-3]}, "net_width": {"choice": [16, 32]}},
+    }))
+    spec = tuning.load_spec(path)
+    tuning.run_search(spec)
+    text = tuning.write_table(spec)
+    trials, failed = tuning.load_trials(tmp_path / "out")
+    assert len(trials) == 3 and not failed
+    assert all(len(t["metrics"]["radius_error_max"]) == 2 for t in trials)
+    assert text.count("| expert |") == 1 and text.count("| zero |") == 1
+    assert [line.split(" | ")[0] for line in text.splitlines() if line[:3] in ("| 1", "| 2", "| 3")] \
+        == ["| 1", "| 2", "| 3"]
+    chosen = text.split("```toml\n")[1].split("```")[0]
+    assert tomllib.loads(chosen)["target_enclosing"]["ppo"]["policy_kwargs"]["net_arch"][0] in (16, 32)
+    # run again: the finished search is restored, not rerun
+    tuning.run_search(spec)
+    assert len(tuning.load_trials(tmp_path / "out")[0]) == 3
