@@ -185,6 +185,8 @@ def build_config(args: argparse.Namespace) -> dict[str, Any]:
             check_hyperparameter_type(args.algo, key, algo_kw[key])
     env_cfg = dict(mrenvs.task_entry(args.task).benchmark_config)
     env_cfg.update(task_hp.get("env", {}))
+    if not residual:  # a from-scratch policy may train in a smaller box or at a longer period
+        env_cfg.update(task_hp.get("scratch_env", {}))
     for key, value in key_values("--env", args.env):
         env_cfg[key] = _json_value("--env", key, value) if value[:1] in "0123456789-[{tfn\"" else value
     return {

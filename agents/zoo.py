@@ -128,14 +128,14 @@ def folder_of(spec: str, root: Path | None = None) -> Path:
     return _inside(root or zoo_root(), *parts)
 
 
-def seed_destination(cfg: dict[str, Any], root: Path | None = None) -> Path:
+def seed_destination(cfg: dict[str, Any], root: Path | None = None, suffix: str = "") -> Path:
     """The zoo folder a run's policy is exported to (its task, method and seed are checked to
     be plain names, so a run's config cannot point the export, which replaces the folder,
     outside the zoo)."""
     seed = cfg.get("seed")
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
         raise ValueError(f"the run's seed {seed!r} is not a non-negative integer")
-    parts = spec_parts(f"{cfg['task']}/{method_name(cfg)}/seed_{seed}")
+    parts = spec_parts(f"{cfg['task']}/{method_name(cfg)}{suffix}/seed_{seed}")
     return _inside(root or zoo_root(), *parts)
 
 
@@ -157,8 +157,12 @@ def trained_action_repeat(spec: str) -> int | None:
 
 
 def export_run(run: str | Path, root: Path | None = None,
-               segments: list[tuple[float, float]] | None = None) -> Path:
+               segments: list[tuple[float, float]] | None = None, final: bool = False) -> Path:
     """Copy a finished train.py run's selected policy into the zoo; returns the seed folder.
+
+    The selected policy is the run's best checkpoint on the evaluation seeds; with ``final``
+    its last one (``latest.zip``), under the method ``<algo>_<mode>_final``, so that tables
+    can give both.
 
     ``segments`` are the (start, end) Unix times the run trained in (several for a run
     continued with ``--resume``); default one, from the run folder's ``config.json``
@@ -172,12 +176,17 @@ def export_run(run: str | Path, root: Path | None = None,
 
     run = Path(run)
     if _is_marl_run(run):
-        if segments is not None:
-            raise ValueError("an agents.marl run trains in one segment (it has no --resume): drop --segments")
+        if segments is not None or final:
+            raise ValueError("an agents.marl run trains in one segment (it has no --resume) and keeps "
+                             "its best actor: drop --segments and --final")
         return export_marl_run(run, root)
     cfg, ckpt = read_run(run)
+    if final:
+        ckpt = run / "checkpoints" / "latest.zip"
+        if not ckpt.exists():
+            raise FileNotFoundError(f"no checkpoint at {ckpt}")
     model = load_sb3(algo_class(cfg["algo"]), POLICY_NAMES[cfg["algo"]], ckpt, cfg, device="cpu")
-    dest = seed_destination(cfg, root)
+    dest = seed_destination(cfg, root, suffix="_final" if final else "")
     if dest.exists():
         shutil.rmtree(dest)
     dest.mkdir(parents=True)
@@ -337,6 +346,9 @@ def main(argv: list[str] | None = None) -> None:
     ex.add_argument("--segments", default=None, metavar="START:END,...",
                     help="Unix times the run trained in, for a run continued with --resume (default: "
                          "config.json's to latest.zip's modification time)")
+    ex.add_argument("--final", action="store_true",
+                    help="export the run's last checkpoint (method <algo>_<mode>_final) instead of its "
+                         "best on the evaluation seeds")
     sub.add_parser("list", help="seeds per task and method, and the zoo's size")
     args = p.parse_args(argv)
     if args.command == "export":
@@ -344,7 +356,7 @@ def main(argv: list[str] | None = None) -> None:
             try:
                 segments = None if args.segments is None else [
                     tuple(float(x) for x in seg.split(":")) for seg in args.segments.split(",")]
-                print(f"{run} -> {export_run(run, segments=segments)}")
+                print(f"{run} -> {export_run(run, segments=segments, final=args.final)}")
             except (FileNotFoundError, KeyError, ValueError, zipfile.BadZipFile,
                     pickle.UnpicklingError) as exc:
                 print(f"python -m agents.zoo: error: {run}: {exc}", file=sys.stderr)

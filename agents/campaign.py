@@ -1,0 +1,227 @@
+"""The benchmark's long training runs, resumable across days: plan, run, extend, export.
+
+    python -m agents.campaign headline --dry-run                 # the jobs and their state
+    python -m agents.campaign headline --jobs 2                  # run what is left, two at a time
+    python -m agents.campaign headline --tasks dislodging --seeds 0,1
+
+The ``headline`` plan is every task's parameter-shared PPO and residual PPO, seeds 0-4, at
+10M agent-steps each, with ``train.py``'s defaults (the tuned ``agents/hyperparams.toml``,
+observation and reward normalisation, the batched envs). Each job is one ``train.py`` run
+under ``runs/campaign/``, started with ``OMP_NUM_THREADS=1`` and logged beside it; a run
+that was cut short (the machine stopped, a session ended) is continued with
+``train.py --resume`` from its newest checkpoint.
+
+When a run reaches its budget, its evaluation curve is checked: where the last 20 % of the
+training still improved the first main metric by more than 5 % (:func:`still_improving`), the
+run is continued to twice the budget, up to 50M, and its state says so. A finished run is
+exported to the zoo twice: its best checkpoint on the evaluation seeds as ``<algo>_<mode>``
+and its last as ``<algo>_<mode>_final``.
+
+The plan's state (``runs/campaign/<plan>.json``) records per job its status, the wall-clock
+segments it trained in and the CPU-seconds of its processes (from ``os.wait4``), which the
+results page adds up.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import mrenvs
+
+ROOT = Path(__file__).resolve().parent.parent
+OUT = ROOT / "runs" / "campaign"
+HEADLINE_STEPS = 10_000_000
+MAX_STEPS = 50_000_000
+#: the last fraction of training whose gain decides an extension, and the gain that does
+LAST_FRACTION, GAIN = 0.2, 0.05
+
+
+@dataclass(frozen=True)
+class Job:
+    task: str
+    algo: str
+    mode: str
+    seed: int
+    budget: int
+    extra: tuple[str, ...] = ()  # further train.py flags of a new run
+
+    @property
+    def name(self) -> str:
+        return f"{self.task}_{self.algo}_{self.mode}_s{self.seed}"
+
+
+def headline_jobs(tasks: list[str], seeds: list[int], budget: int = HEADLINE_STEPS) -> list[Job]:
+    return [Job(t, "ppo", mode, s, budget) for t in tasks for mode in ("shared", "residual") for s in seeds]
+
+
+PLANS = {"headline": headline_jobs}
+
+
+def still_improving(eval_csv: Path, task: str, total: int) -> bool:
+    """Whether the last :data:`LAST_FRACTION` of the run improved the first main metric by more
+    than :data:`GAIN` (relative to the best value before it), on the evaluation curve."""
+    if not eval_csv.exists():
+        return False
+    entry = mrenvs.task_entry(task)
+    key = entry.main_metrics[0]
+    lower = entry.metric(key).lower_is_better
+    with open(eval_csv) as f:
+        rows = [(int(r["timesteps"]), float(r[key])) for r in csv.DictReader(f)
+                if r.get(key) not in ("", None)]
+    cut = (1 - LAST_FRACTION) * total
+    before = [v for t, v in rows if t <= cut and v == v]
+    after = [v for t, v in rows if t > cut and v == v]
+    if not before or not after:
+        return False
+    best_before = min(before) if lower else max(before)
+    best_after = min(after) if lower else max(after)
+    gain = (best_before - best_after) if lower else (best_after - best_before)
+    return gain > GAIN * max(abs(best_before), 1e-12)
+
+
+def load_state(out: Path, plan: str) -> dict[str, Any]:
+    path = out / f"{plan}.json"
+    return json.loads(path.read_text()) if path.exists() else {}
+
+
+def save_state(out: Path, plan: str, state: dict[str, Any]) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = out / f"{plan}.json.tmp"
+    tmp.write_text(json.dumps(state, indent=1, sort_keys=True))
+    tmp.replace(out / f"{plan}.json")
+
+
+def train_command(job: Job, run: Path, total: int) -> list[str]:
+    if (run / "checkpoints" / "latest.zip").exists() or any((run / "checkpoints").glob("*.zip")):
+        return [sys.executable, str(ROOT / "train.py"), "--resume", str(run), "--timesteps", str(total)]
+    return [sys.executable, str(ROOT / "train.py"), "--task", job.task, "--algo", job.algo,
+            "--mode", job.mode, "--timesteps", str(total), "--seed", str(job.seed),
+            "--eval-every", str(job.budget // 10), "--checkpoint-every", str(job.budget // 5),
+            "--out", str(run), *job.extra]
+
+
+def run_process(cmd: list[str], log: Path) -> tuple[int, float, float]:
+    """Run ``cmd`` with one OpenMP thread, stdout and stderr appended to ``log``; its exit
+    status, wall-clock and CPU-seconds (user + system of the process)."""
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    started = time.time()
+    with open(log, "a") as f:
+        f.write(f"\n$ {' '.join(cmd)}\n")
+        f.flush()
+        proc = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, env=env, cwd=ROOT)
+        _, status, usage = os.wait4(proc.pid, 0)
+        proc.returncode = os.waitstatus_to_exitcode(status)
+    return proc.returncode, started, usage.ru_utime + usage.ru_stime
+
+
+class Campaign:
+    """One plan's jobs and their state (one lock: the worker threads share the state file)."""
+
+    def __init__(self, plan: str, jobs: list[Job], out: Path = OUT) -> None:
+        self.plan, self.jobs, self.out = plan, jobs, Path(out)
+        self.state = load_state(self.out, plan)
+        self.lock = threading.Lock()
+
+    def record(self, job: Job) -> dict[str, Any]:
+        return self.state.setdefault(job.name, {"status": "pending", "segments": [], "cpu_s": 0.0,
+                                                "total": job.budget, "extended": False})
+
+    def update(self, job: Job, **changes: Any) -> None:
+        with self.lock:
+            self.record(job).update(changes)
+            save_state(self.out, self.plan, self.state)
+
+    def run_job(self, job: Job) -> None:
+        run, log = self.out / job.name, self.out / f"{job.name}.log"
+        self.out.mkdir(parents=True, exist_ok=True)
+        while True:
+            rec = dict(self.record(job))
+            if rec["status"] in ("exported", "failed"):
+                return
+            total = rec["total"]
+            code, started, cpu = run_process(train_command(job, run, total), log)
+            segments = rec["segments"] + [[round(started, 1), round(time.time(), 1)]]
+            self.update(job, segments=segments, cpu_s=round(rec["cpu_s"] + cpu, 1))
+            if code != 0:
+                self.update(job, status="failed", error=f"train.py exited with {code}; see {log.name}")
+                return
+            if total < MAX_STEPS and still_improving(run / "eval.csv", job.task, total):
+                self.update(job, total=min(2 * total, MAX_STEPS), extended=True)
+                continue
+            break
+        spans = ",".join(f"{a}:{b}" for a, b in self.record(job)["segments"])
+        for extra in ([], ["--final"]):
+            code, _, _ = run_process([sys.executable, "-m", "agents.zoo", "export", str(run),
+                                      "--segments", spans, *extra], log)
+            if code != 0:
+                self.update(job, status="failed", error=f"zoo export exited with {code}; see {log.name}")
+                return
+        self.update(job, status="exported")
+
+    def run(self, jobs: int) -> None:
+        queue = [j for j in self.jobs if self.record(j)["status"] not in ("exported", "failed")]
+        lock = threading.Lock()
+
+        def worker() -> None:
+            while True:
+                with lock:
+                    if not queue:
+                        return
+                    job = queue.pop(0)
+                self.run_job(job)
+
+        threads = [threading.Thread(target=worker) for _ in range(jobs)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(prog="python -m agents.campaign", description=__doc__.split("\n\n")[0])
+    p.add_argument("plan", choices=sorted(PLANS))
+    p.add_argument("--tasks", default=",".join(mrenvs.TASKS), help="comma-separated tasks (default: all)")
+    p.add_argument("--seeds", default="0,1,2,3,4", help="comma-separated seeds (default: 0-4)")
+    p.add_argument("--jobs", type=int, default=2, help="trainings at a time (default: 2)")
+    p.add_argument("--budget", type=int, default=HEADLINE_STEPS,
+                   help=f"agent-steps per run before any extension (default: {HEADLINE_STEPS:,})")
+    p.add_argument("--out", default=str(OUT), help="folder of the runs, their logs and the plan's state")
+    p.add_argument("--dry-run", action="store_true", help="list the jobs and their state; run nothing")
+    p.add_argument("--retry-failed", action="store_true", help="run failed jobs again")
+    args = p.parse_args(argv)
+    tasks = [t for t in args.tasks.split(",") if t]
+    for t in tasks:
+        if t not in mrenvs.TASKS:
+            p.error(f"--tasks: unknown task {t!r}; tasks are {list(mrenvs.TASKS)}")
+    try:
+        seeds = [int(s) for s in args.seeds.split(",") if s]
+    except ValueError:
+        p.error(f"--seeds: expected comma-separated integers, got {args.seeds!r}")
+    if args.jobs < 1 or args.budget < 1:
+        p.error("--jobs and --budget must be >= 1")
+    campaign = Campaign(args.plan, PLANS[args.plan](tasks, seeds, args.budget), Path(args.out))
+    if args.retry_failed:
+        for job in campaign.jobs:
+            if campaign.record(job)["status"] == "failed":
+                campaign.update(job, status="pending")
+    if args.dry_run:
+        for job in campaign.jobs:
+            rec = campaign.record(job)
+            print(f"{job.name}: {rec['status']}, {rec['total']:,} agent-steps"
+                  f"{' (extended)' if rec['extended'] else ''}, {rec['cpu_s']:.0f} CPU-s")
+        return
+    campaign.run(args.jobs)
+
+
+if __name__ == "__main__":
+    main()
