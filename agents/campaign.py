@@ -161,8 +161,9 @@ class Campaign:
             break
         spans = ",".join(f"{a}:{b}" for a, b in self.record(job)["segments"])
         for extra in ([], ["--final"]):
+            cpu = str(self.record(job)["cpu_s"])
             code, _, _ = run_process([sys.executable, "-m", "agents.zoo", "export", str(run),
-                                      "--segments", spans, *extra], log)
+                                      "--segments", spans, "--cpu-seconds", cpu, *extra], log)
             if code != 0:
                 self.update(job, status="failed", error=f"zoo export exited with {code}; see {log.name}")
                 return

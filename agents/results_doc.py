@@ -92,8 +92,8 @@ def zoo_training_lines(task: str) -> list[str]:
     from .benchmark import zoo_policies
     from .zoo import read_config, seed_folders
 
-    lines = ["| method | seeds | steps per seed | wall-clock per seed [s] | kept checkpoint's step per seed "
-             "|", "|---|---|---|---|---|"]
+    lines = ["| method | seeds | steps per seed | wall-clock per seed [s] | CPU per seed [s] "
+             "| kept checkpoint's step per seed |", "|---|---|---|---|---|---|"]
     commands = []
     for spec in zoo_policies(task):
         if not spec.startswith("zoo:"):
@@ -103,10 +103,11 @@ def zoo_training_lines(task: str) -> list[str]:
         steps = per_seed([c["zoo"]["trained_timesteps"] or c["timesteps"] for c in cfgs])
         seeds = ", ".join(str(c["seed"]) for c in cfgs)
         walls = ", ".join(f"{c['zoo']['wall_s']:.0f}" for c in cfgs)
+        cpus = ", ".join("–" if c["zoo"].get("cpu_s") is None else f"{c['zoo']['cpu_s']:.0f}" for c in cfgs)
         kept = ", ".join(f"{c['zoo']['checkpoint_step']:,}" for c in cfgs)
         label = f" {METHOD_LABELS[method]}" if method in METHOD_LABELS else ""
         lines.append(f"| `{spec}`{label} | {len(cfgs)} ({seeds}) | {' / '.join(f'{n:,}' for n in steps)}"
-                     f"{cap_note(cfgs)} | {walls} | {kept} |")
+                     f"{cap_note(cfgs)} | {walls} | {cpus} | {kept} |")
         commands.append(f"- `{spec}` (seed {cfgs[0]['seed']}): `{cfgs[0]['command']}`")
     return lines + [""] + commands
 
@@ -205,6 +206,28 @@ def hyperparameter_lines(task: str) -> list[str]:
     return lines
 
 
+def compute_hours() -> tuple[float, float, int]:
+    """The zoo's training compute: CPU-hours where a seed recorded its CPU-seconds, wall-clock
+    hours of the seeds that did not (a one-thread run uses at most one CPU-second a second, so
+    these bound their CPU time), and the number of seeds."""
+    from .zoo import methods, read_config, seed_folders
+
+    cpu = wall = 0.0
+    count = 0
+    for task in mrenvs.TASKS:
+        for method in methods(task):
+            for folder in seed_folders(task, method):
+                record = read_config(folder)["zoo"]
+                if method.endswith("_final"):  # the same run as its best checkpoint's row
+                    continue
+                count += 1
+                if record.get("cpu_s") is not None:
+                    cpu += record["cpu_s"]
+                else:
+                    wall += record.get("wall_s") or 0.0
+    return cpu / 3600, wall / 3600, count
+
+
 def per_seed(values: list[int]) -> list[int]:
     """One value where every seed has it (SB3's rounded-up budget), else each seed's, in seed
     order (a wall-clock budget stops each run at its own step)."""
@@ -294,6 +317,12 @@ def main() -> None:
     with_zoo = set(zoo_tasks())
     single_seed = "" if with_zoo >= set(mrenvs.TASKS) else SINGLE_SEED
     parts = [HEADER.format(machine=machine, min_seeds=MIN_SEEDS, single_seed=single_seed)]
+    cpu_h, wall_h, seeds = compute_hours()
+    parts.append(f"**Compute.** The zoo's {seeds} trained seeds took {cpu_h + wall_h:.1f} CPU-hours: "
+                 f"{cpu_h:.1f} measured as the CPU-seconds of their processes, {wall_h:.1f} counted as "
+                 "wall-clock for the seeds trained before CPU time was recorded (a one-thread run uses "
+                 "at most one CPU-second a second). Each task's table gives every seed's steps, "
+                 "wall-clock and CPU time.\n")
     for task in mrenvs.TASKS:
         folder = root / "docs" / "results" / task
         if task in with_zoo and (folder / "aggregate.csv").exists():

@@ -157,12 +157,13 @@ def trained_action_repeat(spec: str) -> int | None:
 
 
 def export_run(run: str | Path, root: Path | None = None,
-               segments: list[tuple[float, float]] | None = None, final: bool = False) -> Path:
+               segments: list[tuple[float, float]] | None = None, final: bool = False,
+               cpu_s: float | None = None) -> Path:
     """Copy a finished train.py run's selected policy into the zoo; returns the seed folder.
 
     The selected policy is the run's best checkpoint on the evaluation seeds; with ``final``
     its last one (``latest.zip``), under the method ``<algo>_<mode>_final``, so that tables
-    can give both.
+    can give both. ``cpu_s``: the CPU-seconds the run's processes used (recorded as given).
 
     ``segments`` are the (start, end) Unix times the run trained in (several for a run
     continued with ``--resume``); default one, from the run folder's ``config.json``
@@ -206,6 +207,7 @@ def export_run(run: str | Path, root: Path | None = None,
                              "best_on_eval_seeds": json.loads(best.read_text()) if best.exists() else None,
                              "trained_timesteps": _trained_steps(run), "wall_s": round(float(wall_s), 1),
                              "started_unix": round(started, 1),
+                             "cpu_s": None if cpu_s is None else round(float(cpu_s), 1),
                              "segments": [[round(a, 1), round(b, 1)] for a, b in segments], "run": run.name}}
     (dest / "config.json").write_text(json.dumps(record, indent=2))
     if (run / "eval.csv").exists():
@@ -346,6 +348,8 @@ def main(argv: list[str] | None = None) -> None:
     ex.add_argument("--segments", default=None, metavar="START:END,...",
                     help="Unix times the run trained in, for a run continued with --resume (default: "
                          "config.json's to latest.zip's modification time)")
+    ex.add_argument("--cpu-seconds", type=float, default=None, metavar="S",
+                    help="CPU-seconds the run's training processes used, recorded with it")
     ex.add_argument("--final", action="store_true",
                     help="export the run's last checkpoint (method <algo>_<mode>_final) instead of its "
                          "best on the evaluation seeds")
@@ -356,7 +360,8 @@ def main(argv: list[str] | None = None) -> None:
             try:
                 segments = None if args.segments is None else [
                     tuple(float(x) for x in seg.split(":")) for seg in args.segments.split(",")]
-                print(f"{run} -> {export_run(run, segments=segments, final=args.final)}")
+                dest = export_run(run, segments=segments, final=args.final, cpu_s=args.cpu_seconds)
+                print(f"{run} -> {dest}")
             except (FileNotFoundError, KeyError, ValueError, zipfile.BadZipFile,
                     pickle.UnpicklingError) as exc:
                 print(f"python -m agents.zoo: error: {run}: {exc}", file=sys.stderr)

@@ -44,7 +44,7 @@ def test_a_job_trains_exports_best_and_final_and_is_not_rerun(tmp_path, monkeypa
     assert state["status"] == "exported" and state["cpu_s"] > 0 and len(state["segments"]) >= 1
     for method in ("ppo_shared", "ppo_shared_final"):
         record = json.loads((zoo / "target_enclosing" / method / "seed_0" / "config.json").read_text())
-        assert record["zoo"]["trained_timesteps"] >= 3072
+        assert record["zoo"]["trained_timesteps"] >= 3072 and record["zoo"]["cpu_s"] == state["cpu_s"]
     final = json.loads((zoo / "target_enclosing" / "ppo_shared_final" / "seed_0" / "config.json").read_text())
     assert final["zoo"]["checkpoint"] == "latest.zip"
     # a second call finds the job exported and runs nothing
