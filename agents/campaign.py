@@ -8,7 +8,7 @@ The ``headline`` plan is every task's parameter-shared PPO and residual PPO, see
 10M agent-steps each, with ``train.py``'s defaults (the tuned ``agents/hyperparams.toml``,
 observation and reward normalisation, the batched envs). Each job is one ``train.py`` run
 under ``runs/campaign/``, started with ``OMP_NUM_THREADS=1`` and logged beside it; a run
-that was cut short (the machine stopped, a session ended) is continued with
+that was cut short (the machine stopped, the process was killed) is continued with
 ``train.py --resume`` from its newest checkpoint.
 
 When a run reaches its budget, its evaluation curve is checked: where the last 20 % of the
