@@ -383,7 +383,23 @@ def write_table(spec: dict[str, Any]) -> str:
               "## Chosen", "", "```toml", chosen_section(spec, by_id[order[0]]["params"]), "```", ""]
     text = "\n".join(lines)
     (out / "tuning.md").write_text(text)
+    (out / "trials.json").write_text(json.dumps({"trials": trials, "failed": failed, "references": refs},
+                                                default=str))
     return text
+
+
+def publish(spec: dict[str, Any], docs: Path) -> list[Path]:
+    """Copy the search's table, its CSV and its trial records to ``docs/<task>.{md,csv,json}``
+    (the table's title one level down, for the page that gathers the tasks)."""
+    out = Path(spec["out"])
+    docs.mkdir(parents=True, exist_ok=True)
+    task = spec["task"]
+    text = (out / "tuning.md").read_text().replace("# Tuning: ", "## ", 1).replace("\n## ", "\n### ")
+    written = [docs / f"{task}.md", docs / f"{task}.csv", docs / f"{task}.json"]
+    written[0].write_text(text)
+    written[1].write_text((out / "tuning.csv").read_text())
+    written[2].write_text((out / "trials.json").read_text())
+    return written
 
 
 def make_parser() -> Parser:
@@ -391,6 +407,9 @@ def make_parser() -> Parser:
     p.add_argument("--config", required=True, help="tuning YAML file (see sweeps/tune_*.yaml)")
     p.add_argument("--table-only", action="store_true",
                    help="write the table from the finished trials without running any")
+    p.add_argument("--publish", default=None, metavar="DIR",
+                   help="also copy the table, its CSV and the trial records to DIR/<task>.* (the docs "
+                        "keep them in docs/results/tuning)")
     return p
 
 
@@ -407,6 +426,9 @@ def main(argv: list[str] | None = None) -> None:
     if not args.table_only:
         run_search(spec)
     print(write_table(spec))
+    if args.publish:
+        for path in publish(spec, Path(args.publish)):
+            print(f"wrote {path}")
 
 
 if __name__ == "__main__":

@@ -115,3 +115,7 @@ def test_tuning_search_writes_its_table_and_resumes(ray_local, tmp_path):
     # run again: the finished search is restored, not rerun
     tuning.run_search(spec)
     assert len(tuning.load_trials(tmp_path / "out")[0]) == 3
+    md, table, records = tuning.publish(spec, tmp_path / "docs")
+    assert md.read_text().startswith("## target_enclosing, ppo (shared)")
+    assert "\n### How much each setting mattered" in md.read_text()
+    assert len(json.loads(records.read_text())["trials"]) == 3 and table.read_text().startswith("rank,")
