@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 import mrenvs
+from mrenvs.core.episodes import run_episodes
 from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
 from mrenvs.core.validation import ActionError
@@ -140,35 +141,24 @@ def evaluate(task: str, policy: str | Any, seeds: list[int], config: dict[str, A
     else:
         pol = policy(public, len(seeds))
         policy = name or getattr(pol, "name", "policy")
-    start = time.perf_counter()
-    obs = sim.reset(seed=list(seeds))
-    summaries: list[dict[str, Any] | None] = [None] * len(seeds)
-    ended = [False] * len(seeds)
     main = entry.main_series
-    series, times = [sim.task.metrics()[main][0].max()], [0.0]
-    with np.errstate(all="ignore"):  # finished envs keep stepping until the batch is done
-        while any(s is None for s in summaries):
-            try:
-                obs, _, term, trunc = sim.step(np.asarray(pol.act(obs), dtype=np.float64))
-            except ActionError as exc:  # name the policy and the time: a diverged one acts NaN
-                raise ActionError(f"policy {policy!r} on {task} at t = {float(sim.task.t[0]):g} s: "
-                                  f"{exc}") from None
-            done = term.any(axis=1) | trunc.all(axis=1)
-            for e in np.flatnonzero(done):
-                if summaries[e] is None:
-                    summaries[e] = sim.task.summary(int(e))
-                    ended[e] = bool(term[e].any())  # a termination, not the horizon's truncation
-            if summaries[0] is None:
-                series.append(sim.task.metrics()[main][0].max())
-                times.append(float(sim.task.t[0]))
+    start = time.perf_counter()
+    try:
+        # the main error of every env (its worst agent) at every step
+        batch = run_episodes(sim, pol, list(seeds), record=lambda t: {main: t.metrics()[main].max(axis=1)})
+    except ActionError as exc:  # name the policy and the time: a diverged one acts NaN
+        raise ActionError(f"policy {policy!r} on {task} at t = {float(sim.task.t[0]):g} s: "
+                          f"{exc}") from None
     wall = time.perf_counter() - start
+    first = int(batch.lengths[0])  # episode 0's series: its start and every step before its last
+    series, times = batch.trace[main][:first, 0], batch.trace["t"][:first, 0]
     frame = None
     if render:
         from mrenvs.core.render import FrameRenderer
 
         frame = FrameRenderer(sim.task).rgb_array()
-    return Result(task, policy, summaries, np.array(series), np.array(times), wall, frame,
-                  getattr(pol, "source", None), list(seeds), ended)
+    return Result(task, policy, batch.summaries, series, times, wall, frame,
+                  getattr(pol, "source", None), list(seeds), batch.ended_early.tolist())
 
 
 def episode_interval(values: np.ndarray, seed: int = 0) -> tuple[float, float]:

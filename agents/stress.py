@@ -50,6 +50,7 @@ import numpy as np
 import mrenvs
 import mrenvs.stress as stress
 from baselines import make_expert_core
+from mrenvs.core.episodes import run_episodes
 from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
 
@@ -197,21 +198,17 @@ def run_cell(task: str, kwargs: dict[str, Any], policies: list[tuple[str, list[s
                             + [np.zeros(0, int)])
     core = make_expert_core(public, None, len(pooled)) if len(pooled) else None
     expert = np.zeros((len(env_seeds), len(public.agents), public.act_high.shape[0]))
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        if core is not None:
+            expert[pooled] = np.asarray(core.act(obs[pooled]), dtype=np.float64)
+        return np.concatenate([p.act(obs[r], expert[r] if p.needs_expert else None)
+                               for r, p in zip(rows, batch)])
+
     start = time.perf_counter()
-    obs = sim.reset(seed=env_seeds)
-    episodes: list[Episode | None] = [None] * len(env_seeds)
-    with np.errstate(all="ignore"):  # finished envs keep stepping until the batch is done
-        while any(e is None for e in episodes):
-            if core is not None:
-                expert[pooled] = np.asarray(core.act(obs[pooled]), dtype=np.float64)
-            action = np.concatenate([p.act(obs[r], expert[r] if p.needs_expert else None)
-                                     for r, p in zip(rows, batch)])
-            obs, _, term, trunc = sim.step(action)
-            done = term.any(axis=1) | trunc.all(axis=1)
-            for e in np.flatnonzero(done).tolist():
-                if episodes[e] is None:
-                    episodes[e] = score_episode(task, sim.task.summary(e), bool(term[e].any()))
+    ran = run_episodes(sim, act, env_seeds)
     wall = time.perf_counter() - start
+    episodes = [score_episode(task, s, bool(early)) for s, early in zip(ran.summaries, ran.ended_early)]
     return {name: episodes[r] for r, (name, _) in zip(rows, policies)}, wall
 
 

@@ -81,7 +81,7 @@ class DislodgingExpert:
         self.pursuer_index = self.roles.index(PURSUER) if PURSUER in self.roles else None
         self.enemy_index = self.roles.index(ENEMY) if ENEMY in self.roles else None
         self.num_envs = num_envs
-        self.dt = public.step_dt or public.dt  # the expert's sample: one env step
+        self.dt = public.step_dt  # the expert's sample: one env step
         self.alpha_dot = alpha_dot
         self.project_phi4 = project_phi4
         self.event_triggered = event_triggered
@@ -233,7 +233,7 @@ class EventTriggerWrapper:
         self.policy = policy
         self.act_fn: Callable[[np.ndarray], np.ndarray] = getattr(policy, "act", policy)
         self.scale = public.act_high
-        self.dt = public.step_dt or public.dt
+        self.dt = public.step_dt
         self.obs_layout = public.obs_layout
         agents = list(public.agents)
         ids = np.arange(len(agents)) if agent_ids is None else np.asarray(agent_ids)

@@ -62,9 +62,8 @@ class TargetEnclosingExpert:
         self.Pinv_c = p_inv @ self.c
         self.sign20 = 1.0 if eq20_sign == "reconstructed" else -1.0
         self.compensate = compensate
-        step_dt = public.dt if public.step_dt is None else public.step_dt  # between observations
-        self.n_sub = max(1, math.ceil(step_dt / internal_dt - 1e-9))
-        self.h = step_dt / self.n_sub
+        self.n_sub = max(1, math.ceil(public.step_dt / internal_dt - 1e-9))
+        self.h = public.step_dt / self.n_sub  # the Euler step: a share of the step between observations
         self.scale = public.act_high
         n, m = len(ids), self.S.shape[-1]
         self.e_hat = np.zeros((num_envs, n, 2))

@@ -89,7 +89,7 @@ def _benchmarl_row(task: str, entry: mrenvs.TaskEntry) -> str:
     """BenchMARL's task file keeps the benchmark's horizon; the override for its default batches."""
     task_cls = entry.task
     cfg = task_cls.Config.from_kwargs(**entry.benchmark_config)
-    horizon = cfg.horizon_steps(task_cls.default_episode_time)
+    horizon = task_cls.horizon_steps_for(cfg)
     covered = _num(BENCHMARL_MAX_CYCLES * cfg.step_dt)
     return (f"| BenchMARL (`task=mrenvs/{task}`) | the task file's episodes (the benchmark's) last {horizon} "
             f"steps, longer than one of BenchMARL's default batches ({BENCHMARL_BATCH_STEPS} steps per env), "

@@ -56,6 +56,7 @@ import numpy as np
 
 import mrenvs
 from mrenvs.assignments import EXERCISES, Check, Exercise, starter_path
+from mrenvs.core.episodes import run_episodes as run_batch
 from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
 from mrenvs.grading import cases as case_files
@@ -166,9 +167,10 @@ def _make_sim(task: str, config: dict[str, Any], num_envs: int) -> BatchedSim:
     return BatchedSim(task_cls, task_cls.Config.from_kwargs(**config), num_envs=num_envs)
 
 
-def _controller_loop(sim: BatchedSim, submission: Submission, seeds: list[int],
-                     deadline: _Deadline) -> Callable[[], tuple[np.ndarray, np.ndarray]]:
-    """Build the controller and return ``step()``: one checked env step, ``(term, trunc)``."""
+def _checked_controller(sim: BatchedSim, submission: Submission, seeds: list[int],
+                        deadline: _Deadline) -> Callable[[np.ndarray], np.ndarray]:
+    """Build the controller and return ``act(obs)``: its action for one env step, checked
+    (the deadline, refused imports, the shape, NaN or inf), for :func:`mrenvs.core.episodes.run_episodes`."""
     public = public_info(sim.task)
     shape = (len(seeds), sim.task.n_agents, sim.task.act_high.shape[0])
     try:
@@ -183,17 +185,17 @@ def _controller_loop(sim: BatchedSim, submission: Submission, seeds: list[int],
     except Exception as err:
         raise SubmissionError(submission.describe(err, "Controller()")) from err
     _stop_if_refused(submission)
-    state = {"obs": sim.reset(seed=seeds), "step": 0}
+    state = {"step": 0}
 
-    def step() -> tuple[np.ndarray, np.ndarray]:
+    def act(obs: np.ndarray) -> np.ndarray:
         k = state["step"]
         deadline.check()
         context = f"act() at step {k} (t = {k * sim.task.step_dt:g} s)"
         try:
             if isinstance(ctrl, RemoteController):  # one round trip for the whole batch
-                action = ctrl.act(state["obs"], context)
+                action = ctrl.act(obs, context)
             else:
-                action = np.asarray(ctrl.act(state["obs"]), dtype=np.float64)
+                action = np.asarray(ctrl.act(obs), dtype=np.float64)
         except (ImportRefused, EpisodeTimeout, SubmissionError):
             raise
         except TypeError as err:
@@ -210,12 +212,10 @@ def _controller_loop(sim: BatchedSim, submission: Submission, seeds: list[int],
             raise SubmissionError(
                 f"act() returned NaN or inf at step {k} (t = {k * sim.task.step_dt:g} s), "
                 f"agent {public.agents[rows[1]]}")
-        obs, _, term, trunc = sim.step(action)
-        state["obs"] = obs
         state["step"] = k + 1
-        return term, trunc
+        return action
 
-    return step
+    return act
 
 
 def _stop_if_refused(submission: Submission) -> None:
@@ -234,16 +234,11 @@ def run_episodes(task: str, submission: Submission | Callable[..., Any], config:
     if not isinstance(submission, Submission):
         submission = Submission(submission)
     sim = _make_sim(task, config, len(seeds))
-    summaries: list[dict[str, Any] | None] = [None] * len(seeds)
     deadline = _Deadline(time_limit)
     try:
         with deadline, submission.running(), np.errstate(all="ignore"):
-            step = _controller_loop(sim, submission, seeds, deadline)
-            while any(s is None for s in summaries):
-                term, trunc = step()
-                for e in np.flatnonzero(term.any(axis=1) | trunc.all(axis=1)):
-                    if summaries[e] is None:
-                        summaries[e] = sim.task.summary(int(e))
+            act = _checked_controller(sim, submission, seeds, deadline)
+            summaries = run_batch(sim, act, seeds).summaries
     except EpisodeTimeout:
         raise EpisodeOverTime(f"an episode ran past the time limit of {time_limit:g} s "
                               f"(at t = {float(sim.task.t[0]):g} s of simulated time)") from None
@@ -400,13 +395,8 @@ def _plot_failure(task: str, exercise: Exercise, submission: Submission,
     deadline = _Deadline(time_limit)
     try:
         with deadline, submission.running(), np.errstate(all="ignore"):
-            step = _controller_loop(sim, submission, [ep.seed], deadline)
-
-            def ended() -> bool:
-                term, trunc = step()
-                return bool(term.any() or trunc.all())
-
-            trace = plots.record(sim, ended)
+            act = _checked_controller(sim, submission, [ep.seed], deadline)
+            trace = plots.trace_of(run_batch(sim, act, [ep.seed], record=plots.snapshot).trace)
     except (SubmissionError, ImportRefused, EpisodeTimeout) as err:
         return f"(no picture: the replay broke: {err or 'time limit'})"
     path = out / f"{name}_{exercise.name}.png"

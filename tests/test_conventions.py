@@ -149,7 +149,7 @@ def test_max_episode_steps_follows_the_configured_horizon(gym_id):
     task_cls = _task_cls(gym_id)
     cfg = task_cls.Config.from_kwargs(**_default_kwargs(gym_id))
     env = gymnasium.make(gym_id)
-    assert env.spec.max_episode_steps == cfg.horizon_steps(task_cls.default_episode_time)
+    assert env.spec.max_episode_steps == task_cls.horizon_steps_for(cfg)
     assert env.unwrapped.sim.max_cycles == env.spec.max_episode_steps
     short = gymnasium.make(gym_id, max_cycles=SHORT)
     assert short.spec.max_episode_steps == SHORT

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from baselines import make_expert_core
+from mrenvs.core.episodes import run_episodes
 from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
 
@@ -75,40 +76,20 @@ def run_expert(task: str, config: Mapping[str, Any] | None = None, *, num_envs: 
     task_cls = mrenvs.task_module(task).Task
     cfg = task_cls.Config.from_kwargs(**dict(config or {}))
     sim = BatchedSim(task_cls, cfg, num_envs=num_envs)
-    obs = sim.reset(seed=seed)
     expert = make_expert_core(public_info(sim.task), num_envs=num_envs, **dict(expert_options or {}))
     expert.reset()
     reproduction = task_reproduction(task)
     recorder: Recorder | None = reproduction.record if record else None
     extras = getattr(reproduction, "summary_extras", None)
-    rows: list[Mapping[str, Any]] = []
 
-    def keep() -> None:
-        if recorder is not None:
-            row = {"t": sim.task.t.copy()}
-            row.update({k: np.array(v, copy=True) for k, v in recorder(sim.task, expert).items()})
-            rows.append(row)
+    def add_extras(ids: np.ndarray, ended: list[dict[str, Any]]) -> None:
+        for summary, extra in zip(ended, extras(sim.task, expert, ids)):
+            summary.update(extra)
 
-    keep()
-    done = np.zeros(num_envs, dtype=bool)
-    summaries: list[dict[str, Any] | None] = [None] * num_envs
-    step = 0
-    while not done.all():
-        obs, _, term, trunc = sim.step(expert.act(obs))
-        step += 1
-        end = (term.any(axis=1) | trunc.any(axis=1)) & ~done
-        if end.any():
-            ids = np.flatnonzero(end)
-            for i, s in zip(ids, sim.task.summaries(ids)):
-                summaries[int(i)] = s
-            if extras is not None:
-                for i, extra in zip(ids, extras(sim.task, expert, ids)):
-                    summaries[int(i)].update(extra)
-            done |= end
-        if step % record_every == 0 or done.all():
-            keep()
-    trace = {k: np.stack([r[k] for r in rows]) for k in rows[0]} if rows else {}
-    return ExpertRun(summaries=summaries, trace=trace, sim=sim, expert=expert)  # type: ignore[arg-type]
+    batch = run_episodes(sim, expert, seed, record_every=record_every,
+                         record=None if recorder is None else (lambda task: recorder(task, expert)),
+                         on_end=None if extras is None else add_extras)
+    return ExpertRun(summaries=batch.summaries, trace=batch.trace, sim=sim, expert=expert)
 
 
 def draw_paper_figures(task: str, out_dir: str | Path, **config: Any) -> list[Path]:

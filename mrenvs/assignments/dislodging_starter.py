@@ -55,7 +55,7 @@ class Controller:
         self.enemy_index = roles.index(ENEMY) if ENEMY in roles else None
         self.example = p.example
         self.obs_layout = public.obs_layout
-        self.dt = public.step_dt or public.dt
+        self.dt = public.step_dt
         G = self.G = GAINS[p.example]
         a = np.asarray
         self.p_exp = 2 * G.xi - 1

@@ -35,7 +35,7 @@ class Controller:
         self.K, self.S = p.K[ids], p.S[ids]
         self.b, self.c = p.b, p.c
         self.P_inv = np.linalg.inv(p.P[ids])
-        step_dt = public.step_dt or public.dt  # the time between two observations
+        step_dt = public.step_dt  # the time between two observations
         self.n_sub = max(1, math.ceil(step_dt / internal_dt - 1e-9))
         self.h = step_dt / self.n_sub
         self.scale = public.act_high  # physical bounds of (v, omega)

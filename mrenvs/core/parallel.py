@@ -30,19 +30,23 @@ class PublicInfo:
     matrices, reference trajectories); ``act_low``/``act_high`` are the physical
     bounds onto which the normalised ``[-1, 1]`` actions are mapped; ``obs_layout``
     names the observation's columns (:class:`mrenvs.core.layout.Layout`): a policy
-    reads ``obs_layout.get(obs, "bearing")``, never a raw column index. ``dt`` is the
-    control period and ``step_dt`` one env step (``dt * action_repeat``).
+    reads ``obs_layout.get(obs, "bearing")``, never a raw column index.
+
+    Time reaches a policy here and only here: ``step_dt`` is one env step
+    (``dt * action_repeat``), the time between two observations and so the sample period of
+    a policy's discrete law (every expert's); ``dt`` is the control period the simulator holds
+    an action over inside a step. A task's ``params`` carry neither.
     """
 
     task: str
     agents: tuple[str, ...]
     dt: float
+    step_dt: float
     act_low: np.ndarray
     act_high: np.ndarray
     obs_dim: int
     params: Any
     obs_layout: Layout | None = None
-    step_dt: float | None = None
 
 
 def public_info(task: Task) -> PublicInfo:
@@ -50,12 +54,12 @@ def public_info(task: Task) -> PublicInfo:
         task=task.name,
         agents=tuple(task.agents),
         dt=task.dt,
+        step_dt=task.step_dt,
         act_low=task.act_low.copy(),
         act_high=task.act_high.copy(),
         obs_dim=int(task.obs_low.shape[0]),
         params=task.params,
-        obs_layout=getattr(task, "obs_layout", None),
-        step_dt=task.step_dt,
+        obs_layout=task.obs_layout,
     )
 
 
@@ -127,14 +131,25 @@ class MultiRobotParallelEnv(ExactCopy, ParallelEnv):
 
     @property
     def max_cycles(self) -> int:
+        """The horizon in env steps (the task's ``horizon_steps``)."""
         return self.sim.max_cycles
 
     @max_cycles.setter
     def max_cycles(self, value: int) -> None:
+        """A new horizon goes through the configuration (``max_cycles``), as at construction, so
+        that the task's windows, buffers and failure cost follow it: the simulator is rebuilt and
+        the env must be reset before the next step."""
         if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) \
                 or not 1 <= value <= MAX_EPISODE_STEPS:
             raise ConfigError(f"max_cycles must be an integer in [1, {MAX_EPISODE_STEPS}], got {value!r}")
-        self.sim.max_cycles = int(value)
+        cfg = self.task_config.replace(max_cycles=int(value))
+        self.sim = BatchedSim(self.task_cls, cfg, num_envs=1)
+        self.task_config = cfg
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = FrameRenderer(self.sim.task)
+        self.agents = []
+        self._needs_reset = True
 
     # ---- API --------------------------------------------------------------
     def reset(self, seed: int | None = None, options: dict | None = None):

@@ -63,14 +63,15 @@ class BatchedSim(ExactCopy):
         self.steps = np.zeros(num_envs, dtype=np.int64)
         self.periods = np.zeros(num_envs, dtype=np.int64)  # control periods done
         self.action_repeat = int(config.action_repeat)
-        self.max_cycles = self._horizon(config)
         task = self.task
         self._act_mid = 0.5 * (task.act_high + task.act_low)
         self._act_half = 0.5 * (task.act_high - task.act_low)
         self.last_action = np.zeros((num_envs, task.n_agents, task.act_high.shape[0]))
 
-    def _horizon(self, config: Any) -> int:
-        return config.horizon_steps(self.task.default_episode_time)
+    @property
+    def max_cycles(self) -> int:
+        """The horizon in env steps: the task's ``horizon_steps`` (:meth:`Task.horizon_steps_for`)."""
+        return self.task.horizon_steps
 
     # ------------------------------------------------------------------
     def reset(

@@ -22,11 +22,21 @@ Time belongs to the simulator: ``self.dt`` is the control period (``config.dt``)
 every env, which the simulator sets; a task never redefines them or runs its own
 integrator loop. A task whose input is tabulated on the RK4 half-step grid sets
 ``staged = True`` and receives ``stage=k`` in :meth:`Task.derivative`.
+
+The horizon is defined here too, once: ``self.horizon_steps`` (env steps,
+:meth:`Task.horizon_steps_for`) and ``self.horizon`` (seconds). The simulator truncates at
+it, the faces and the Gymnasium registration report it, and a task's windows, buffers and
+failure cost read it; a task whose default episode length depends on its configuration
+overrides :meth:`Task.default_episode_time_for`.
+
+The contract is checked when a task is built: a class that lacks one of the class
+attributes of :data:`REQUIRED_CLASS_ATTRIBUTES`, or whose ``__init__`` leaves out one of
+:data:`REQUIRED_ATTRIBUTES`, raises :class:`TaskContractError` naming what is missing.
 """
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
+from abc import ABCMeta, abstractmethod
 from typing import Any, ClassVar
 
 import numpy as np
@@ -36,8 +46,37 @@ from .config import TaskConfig
 from .integrator import State
 from .layout import Layout
 
+#: the class attributes every task sets (:class:`Task`'s docstring says what each is)
+REQUIRED_CLASS_ATTRIBUTES = ("name", "Config", "default_episode_time")
+#: the instance attributes every task's ``__init__`` sets
+REQUIRED_ATTRIBUTES = ("agents", "obs_low", "obs_high", "act_low", "act_high", "state_low",
+                       "state_high", "params", "obs_layout", "x")
 
-class Task(ABC):
+
+class TaskContractError(TypeError):
+    """A task class or instance lacks an attribute the :class:`Task` contract requires (the
+    message names each one)."""
+
+
+class _TaskMeta(ABCMeta):
+    """Checks the contract once a task is built: the class attributes, then what ``__init__``
+    set (a subclass's ``__init__`` sets its attributes after ``Task.__init__`` ran, so only the
+    finished instance can be checked)."""
+
+    def __call__(cls, *args: Any, **kwargs: Any) -> Any:
+        missing = [a for a in REQUIRED_CLASS_ATTRIBUTES if not hasattr(cls, a)]
+        if missing:
+            raise TaskContractError(f"task class {cls.__qualname__} must set the class attribute(s) "
+                                    f"{', '.join(missing)}")
+        task = super().__call__(*args, **kwargs)
+        missing = [a for a in REQUIRED_ATTRIBUTES if not hasattr(task, a)]
+        if missing:
+            raise TaskContractError(f"task {cls.__qualname__}: __init__ must set {', '.join(missing)} "
+                                    f"(the attributes every task sets, see mrenvs.core.task.Task)")
+        return task
+
+
+class Task(metaclass=_TaskMeta):
     """Base class of a batched multi-robot task.
 
     Class attributes a task sets: ``name`` (e.g. ``"target_enclosing"``),
@@ -83,7 +122,27 @@ class Task(ABC):
         self.num_envs = num_envs
         self.dt = float(config.dt)  # the control period
         self.step_dt = float(config.dt) * int(config.action_repeat)  # one env step
+        #: the episode length in env steps, the one the simulator truncates at
+        self.horizon_steps = self.horizon_steps_for(config)
         self.t = np.zeros(num_envs)
+
+    @classmethod
+    def default_episode_time_for(cls, config: TaskConfig) -> float:
+        """The episode length (s) where ``config.episode_time`` is None: by default the class's
+        ``default_episode_time``; a task whose default depends on its configuration overrides this."""
+        return cls.default_episode_time
+
+    @classmethod
+    def horizon_steps_for(cls, config: TaskConfig) -> int:
+        """The horizon of ``config`` in env steps: ``max_cycles``, else ``episode_time`` (or
+        :meth:`default_episode_time_for`) over ``step_dt``, rounded, at least 1 (the same
+        number an instance's ``horizon_steps`` holds, without building the task)."""
+        return config.horizon_steps(cls.default_episode_time_for(config))
+
+    @property
+    def horizon(self) -> float:
+        """The episode length in seconds, ``horizon_steps * step_dt``."""
+        return self.horizon_steps * self.step_dt
 
     @property
     def n_agents(self) -> int:
@@ -151,8 +210,8 @@ class Task(ABC):
         super().__init_subclass__(**kwargs)
         if cls.summary is Task.summary and cls.summaries is Task.summaries \
                 and cls.summary_columns is Task.summary_columns:
-            raise TypeError(f"{cls.__name__} must define summary(env_id), summaries(env_ids) "
-                            "or summary_columns(env_ids)")
+            raise TaskContractError(f"{cls.__name__} must define summary(env_id), summaries(env_ids) "
+                                    "or summary_columns(env_ids)")
 
     def summary(self, env_id: int) -> dict[str, Any]:
         """The episode summary of one env (reported at the last step).

@@ -32,27 +32,25 @@ def metric_for(check_key: str, names: list[str]) -> str:
     return max(matches, key=len) if matches else names[0]
 
 
-def record(sim: Any, step: Any) -> Trace:
-    """Run ``step()`` (one env step, returns True when the episode ended) to the end, recording."""
-    task = sim.task
-    times, positions = [float(task.t[0])], []
-    metrics: dict[str, list[np.ndarray]] = {}
+_METRIC = "metric:"  # the prefix of a per-step metric's name in the recorded rows
 
-    def snapshot() -> None:
-        for k, v in task.metrics().items():
-            metrics.setdefault(k, []).append(np.array(v[0], dtype=float).reshape(-1))
-        pos = task.positions()
-        if pos is not None:
-            positions.append(np.array(pos[0]))
 
-    snapshot()
-    while not step():
-        times.append(float(task.t[0]))
-        snapshot()
-    times.append(float(task.t[0]))
-    snapshot()
-    return Trace(np.array(times), {k: np.array(v) for k, v in metrics.items()},
-                 np.array(positions) if positions else None)
+def snapshot(task: Any) -> dict[str, np.ndarray]:
+    """What the replay records at each step (a recorder of :func:`mrenvs.core.episodes.run_episodes`):
+    every per-step metric and the robots' positions, for every env."""
+    row = {_METRIC + k: np.asarray(v, dtype=float) for k, v in task.metrics().items()}
+    pos = task.positions()
+    if pos is not None:
+        row["positions"] = np.asarray(pos)
+    return row
+
+
+def trace_of(rows: dict[str, np.ndarray]) -> Trace:
+    """The :class:`Trace` of env 0 from the recorded rows (:func:`snapshot` at every step)."""
+    times = rows["t"][:, 0]
+    metrics = {k[len(_METRIC):]: v[:, 0].reshape(len(times), -1) for k, v in rows.items()
+               if k.startswith(_METRIC)}
+    return Trace(times, metrics, rows["positions"][:, 0] if "positions" in rows else None)
 
 
 def plot_failure(task: Any, trace: Trace, check: Any, where: dict[str, Any], agents: list[str],

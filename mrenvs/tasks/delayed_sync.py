@@ -149,7 +149,7 @@ key                       default          meaning
 Public parameters (``env.public.params``, :class:`DelayedSyncParams`): link lengths,
 bases, the published (wrong) parameter estimates ``theta_hat`` in the order
 ``[rho1, rho2, rho3, theta1, theta2, theta3, Jd1, Jd2, Jd3]`` (eq. M3), the filter gains,
-the sub-task vector, the in-neighbour of every arm, the control period. The true
+the sub-task vector, the in-neighbour of every arm (the time steps: ``env.public``). The true
 parameters are privileged.
 
 Global state (``state()``, for centralised critics): per arm ``q, q', x, e, r_f, e_f``
@@ -415,8 +415,7 @@ class DelayedSync(Task):
             estimate_error=np.asarray(eps, dtype=float), k1=config.k1, k2=config.k2, k3=config.k3,
             alpha=config.alpha, subtask_vector=SUBTASK_S.copy(), in_neighbour=self.in_neighbour.copy(),
             filter_reading=config.filter_reading, torque_limit=config.torque_limit,
-            center=self.center.copy(), radius=config.radius, omega=config.omega, dt=self.dt,
-            action_repeat=config.action_repeat,
+            center=self.center.copy(), radius=config.radius, omega=config.omega,
         )
         self.act_high = np.full(3, float(config.torque_limit))
         self.act_low = -self.act_high
@@ -439,7 +438,6 @@ class DelayedSync(Task):
         self.ef = np.zeros((e, n, 2))
         self.u = np.zeros((e, n, 3))
         self.step_reward = np.zeros((e, n))
-        self.horizon = config.horizon_steps(self.default_episode_time) * self.step_dt
         self.window_start = max(0.0, self.horizon - config.metric_window) - 1e-9
         self.stats = self._declare_stats()
         self.trail = EndEffectorTrail(e, n, self.dt, self.horizon)
@@ -624,8 +622,7 @@ class DelayedSync(Task):
         # v1 (docs/tasks/delayed_sync.md, "Reward"): the step's cost capped at its bound W, the
         # failing step charged (H - k + 1) W (mrenvs.core.failure_cost)
         return capped_with_failure_cost(self.step_reward, self.stats["failed"], self.t, self.step_dt,
-                                        self.config.horizon_steps(self.default_episode_time),
-                                        self.step_cost_bound())
+                                        self.horizon_steps, self.step_cost_bound())
 
     def step_cost_bound(self) -> float:
         """``W`` of the version-1 reward (:func:`.delayed_sync_reward.step_cost_bound`) in the

@@ -138,7 +138,8 @@ class DelayedSyncParams:
     ``[rho1, rho2, rho3, theta1, theta2, theta3, Jd1, Jd2, Jd3]``; link lengths and
     bases are exact. ``in_neighbour[i]`` is the arm whose delayed message arm ``i``
     receives (observation fields ``neighbour_e``, ``neighbour_r_f``). ``filter_reading``
-    tells which filter the environment computes; ``dt`` is the control period.
+    tells which filter the environment computes. The time steps are ``public.dt`` and
+    ``public.step_dt`` (:class:`mrenvs.core.parallel.PublicInfo`).
     """
 
     n_agents: int
@@ -158,5 +159,3 @@ class DelayedSyncParams:
     center: np.ndarray
     radius: float
     omega: float
-    dt: float
-    action_repeat: int

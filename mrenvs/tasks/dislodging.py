@@ -283,11 +283,14 @@ class Dislodging(Task):
     default_episode_time = 60.0
     render_fps = 20
 
+    @classmethod
+    def default_episode_time_for(cls, config: DislodgingConfig) -> float:
+        return EPISODE_TIME[config.example]  # 60 s Example 1, 50 s Example 2
+
     def __init__(self, config: DislodgingConfig, num_envs: int) -> None:
         super().__init__(config, num_envs)
         cfg, e = config, num_envs
         self.example = cfg.example
-        self.default_episode_time = EPISODE_TIME[cfg.example]  # instance value, read by BatchedSim
         self.robot = DynamicUnicycle(None if cfg.plant_scale is None else plant_parameters(cfg),
                                      torque_limit=cfg.torque_limit, include_Iw=cfg.include_Iw)
         self.agents = [PURSUER, ENEMY] if cfg.enemy == "agent" else [PURSUER]
@@ -304,7 +307,7 @@ class Dislodging(Task):
             example=cfg.example, E1v=BAND["E1v"], E2v=BAND["E2v"], E1w=BAND["E1w"], E2w=BAND["E2w"],
             Ebar_v=BAND["Ebar_v"], Ebar_w=BAND["Ebar_w"], ppf_b0=PPF_B0.copy(),
             ppf_binf=PPF_BINF.copy(), ppf_rate=self.ppf_rate, torque_limit=cfg.torque_limit,
-            channel_bound=bound, dt=cfg.dt, grace_time=cfg.grace_time, enemy=cfg.enemy,
+            channel_bound=bound, grace_time=cfg.grace_time, enemy=cfg.enemy,
             enemy_act_low=self.enemy_low.copy(), enemy_act_high=self.enemy_high.copy(),
         )
         self.obs_layout = OBS_LAYOUT
@@ -324,8 +327,7 @@ class Dislodging(Task):
         self.radius = np.full(e, self.robot.params.r)
         self._radius, self._drive = None, self.robot.drive(self.u)  # set by before_period
         self._enemy_heading = cos_sin(self.x["enemy"][:, 2])        # set by after_period
-        horizon = cfg.horizon_steps(self.default_episode_time) * self.step_dt  # the episode (s)
-        self.disturbance = (WheelRadiusDisturbance(e, horizon + cfg.dt, cfg.r_hold)
+        self.disturbance = (WheelRadiusDisturbance(e, self.horizon + cfg.dt, cfg.r_hold)
                             if cfg.wheel_radius_disturbance else None)
         self.link = ChangeDetector(e, 2)
         # beyond the paper (.stress_keys): lost transmissions (the actuator keeps the last command
@@ -578,7 +580,7 @@ class Dislodging(Task):
             bound = self._step_cost_bound  # (H - k + 1) W besides failure_penalty
             r = np.maximum(finite_or_replaced(r, nan=-bound, neginf=-bound), -bound)
             r = r - cfg.failure_penalty * self.failed - failure_cost(
-                self.failed, self.t, self.step_dt, cfg.horizon_steps(self.default_episode_time), bound)
+                self.failed, self.t, self.step_dt, self.horizon_steps, bound)
         return np.stack([r, -r], axis=-1) if self.n_agents == 2 else r[:, None]
 
     def step_cost_bound(self) -> float:

@@ -160,7 +160,6 @@ class DislodgingParams:
     ppf_rate: float
     torque_limit: float | None
     channel_bound: float
-    dt: float
     grace_time: float
     enemy: str
     enemy_act_low: np.ndarray   # (v_d, w_d) bounds of the adversarial enemy

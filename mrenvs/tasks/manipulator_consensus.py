@@ -602,8 +602,7 @@ class ManipulatorConsensus(Task):
         # v1 (docs/tasks/manipulator_consensus.md, "Reward"): the step's cost capped at its
         # bound W, the blow-up step charged (H - k + 1) W (mrenvs.core.failure_cost)
         return capped_with_failure_cost(self._reward, self.stats["blow_up"], self.t, self.step_dt,
-                                        self.config.horizon_steps(self.default_episode_time),
-                                        self._step_cost_bound)
+                                        self.horizon_steps, self._step_cost_bound)
 
     def step_cost_bound(self) -> float:
         """``W`` of the version-1 reward (:func:`.manipulator_consensus_reward.step_cost_bound`)."""
