@@ -125,6 +125,18 @@ class TaskConfig:
     - ``episode_time``: the episode length in seconds (``None``: the task's default);
     - ``max_cycles``: PettingZoo's episode length in env steps, which overrides
       ``episode_time``.
+
+    Sensing and the network are configured here too (:mod:`mrenvs.core.channels`; ``None``,
+    every default, is the paper's sensing and network, bit for bit):
+
+    - ``obs_channel``: ``None`` or a mapping ``{effect: setting}`` of what sensing does to the
+      observation, by the task's observation fields: ``noise`` (Gaussian, ``{field: std}``),
+      ``bias`` (``{field: offset}``), ``quantize`` (``{field: step}``), ``dropout`` (a reading
+      lost with probability ``p``, the last one held), ``delay`` (env steps) and
+      ``delay_jitter`` (a random delay of 0 to that many env steps, drawn at every step).
+    - ``message_channel``: ``None`` or a mapping ``{effect: setting}`` of what the network does
+      to the messages the task exchanges: ``loss`` (as ``message_loss``) and ``delay`` (slots);
+      a receiver keeps the last message that arrived.
     """
 
     dt: float = 0.05
@@ -132,6 +144,12 @@ class TaskConfig:
     substeps: int = 5
     episode_time: float | None = None
     max_cycles: int | None = None
+    # beyond the paper (mrenvs.core.channels; the short keys are documented in
+    # mrenvs.tasks.stress_keys): what sensing and the network do, off by default
+    obs_noise: Any = None
+    message_loss: Any = None
+    obs_channel: Any = None
+    message_channel: Any = None
 
     @classmethod
     def from_kwargs(cls: type[C], **kwargs: Any) -> C:
@@ -160,6 +178,10 @@ class TaskConfig:
             raise ConfigError(f"action_repeat * substeps (RK4 steps per env step) must be <= "
                               f"{MAX_RK4_STEPS_PER_STEP}, got {self.action_repeat} * {self.substeps} "
                               f"(the work of one env step is bounded; a longer env step needs a longer dt)")
+        from .channels import channel_settings  # (the channels read this module's checks)
+
+        channel_settings(self, "observation")
+        channel_settings(self, "message")
         check_number(self, "episode_time", 0.0, MAX_EPISODE_STEPS * MAX_DT, low_open=True, optional=True)
         check_int(self, "max_cycles", 1, MAX_EPISODE_STEPS, optional=True)
         if self.max_cycles is None and self.episode_time is not None \

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from .channels import ObservationChannel, refuse_undeclared_messages
 from .copies import ExactCopy
 from .integrator import integrate
 from .task import Task
@@ -55,6 +56,11 @@ class BatchedSim(ExactCopy):
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         num_envs = int(num_envs)
         self.task = task_cls(config, num_envs)
+        # the channels (mrenvs.core.channels): sensing on the task's observation fields, and the
+        # messages the task declared (a configured message effect needs declared messages)
+        self.obs_channel = ObservationChannel(config, self.task.obs_layout, num_envs, self.task.n_agents)
+        if self.task.messages is None:
+            refuse_undeclared_messages(config, task_cls.name)
         self._obs_bounds32 = (np.asarray(self.task.obs_low, np.float32),
                               np.asarray(self.task.obs_high, np.float32))
         self.config = config
@@ -97,7 +103,9 @@ class BatchedSim(ExactCopy):
         self.last_action[env_ids] = 0.0
         self.task.t[env_ids] = 0.0
         rngs = self.rngs
-        self.task.reset(env_ids, [rngs[i] for i in env_ids.tolist()])
+        rows = [rngs[i] for i in env_ids.tolist()]
+        self.task.reset(env_ids, rows)
+        self.obs_channel.reset(env_ids, rows, self.task.observe)
         return self.observe() if observe else None
 
     def observe(self) -> np.ndarray:
@@ -105,7 +113,7 @@ class BatchedSim(ExactCopy):
         # float32 rounding is monotone, so clipping after the cast is the same, on half the
         # bytes; in-place maximum/minimum saturate like np.clip (NaNs pass through) without
         # its temporaries
-        obs = self.task.observe().astype(np.float32, order="C")
+        obs = self.obs_channel.apply(self.task.observe()).astype(np.float32, order="C")
         low, high = self._obs_bounds32
         np.maximum(obs, low, out=obs)
         return np.minimum(obs, high, out=obs)
@@ -163,6 +171,7 @@ class BatchedSim(ExactCopy):
             task.after_period()
         self.steps += 1
         task.post_step()
+        self.obs_channel.step(task.observe)
         reward = task.reward()
         terminated = task.terminated()
         truncated = np.repeat((self.steps >= self.max_cycles)[:, None], task.n_agents, axis=1)

@@ -17,6 +17,12 @@ the step path loops over envs or agents in Python. The simulator
 
 and, on demand, ``summary(env_id)``, ``global_state()`` and ``draw(ax, env_id)``.
 
+Sensing and communication belong to the simulator too (:mod:`mrenvs.core.channels`): the
+observation channel works on ``obs_layout`` after :meth:`Task.observe`, with no task code; a
+task that exchanges messages declares them once (:meth:`Task.message_channel`: its edges, the
+width of a message, the agent each edge reaches) and sends and reads through the channel it
+gets; the counts of lost messages join its metrics and summaries by themselves.
+
 Time belongs to the simulator: ``self.dt`` is the control period (``config.dt``),
 ``self.step_dt`` one env step (``dt * config.action_repeat``) and ``self.t`` the time of
 every env, which the simulator sets; a task never redefines them or runs its own
@@ -26,11 +32,13 @@ integrator loop. A task whose input is tabulated on the RK4 half-step grid sets
 
 from __future__ import annotations
 
+import functools
 from abc import ABC, abstractmethod
 from typing import Any, ClassVar
 
 import numpy as np
 
+from .channels import MessageChannel
 from .columns import Columns, summaries_from_columns
 from .config import TaskConfig
 from .integrator import State
@@ -77,6 +85,8 @@ class Task(ABC):
 
     #: ``derivative`` takes ``stage=k``, the RK4 half-step grid index (see integrator)
     staged: ClassVar[bool] = False
+    #: the message channel a task declares (:meth:`message_channel`); ``None``: no messages
+    messages: MessageChannel | None = None
 
     def __init__(self, config: TaskConfig, num_envs: int) -> None:
         self.config = config
@@ -88,6 +98,35 @@ class Task(ABC):
     @property
     def n_agents(self) -> int:
         return len(self.agents)
+
+    def message_channel(self, edges: tuple[int, ...], width: int | None = None,
+                        receivers: np.ndarray | None = None, values: bool = True) -> MessageChannel:
+        """Declare the task's messages and get their channel (also kept as ``self.messages``).
+
+        ``edges``: the shape of the edge mask (``(N,)``: one edge per receiver; ``(N, N)``:
+        receiver ``i``, sender ``j``); ``width``: the columns of one message (``None``: a
+        number); ``receivers``: the agent each edge of the flattened mask reaches (``None``:
+        every agent reads the env's total); ``values=False``: the channel carries arrival
+        instants only (the task holds what arrives). The task resets it with the messages of the
+        reset instant (:meth:`MessageChannel.reset`), sends at its transmission slots
+        (:meth:`MessageChannel.send`) and reads what arrived (:meth:`MessageChannel.receive`);
+        the configuration (``message_loss``, ``message_channel``) decides the rest.
+        """
+        self.messages = MessageChannel(self.config, self.num_envs, edges, width,
+                                       len(self.agents), receivers, values)
+        return self.messages
+
+    def _message_metrics(self, out: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        channel = self.messages
+        if channel is not None and channel.counts:
+            out["messages_lost"] = channel.lost_by_agent()
+        return out
+
+    def _message_summary(self, out: Any, env_ids: Any) -> Any:
+        channel = self.messages
+        if channel is not None and channel.counts and out is not None:
+            out.update(channel.summary_counts(env_ids))
+        return out
 
     # ---- hooks ---------------------------------------------------------------
     @abstractmethod
@@ -153,6 +192,7 @@ class Task(ABC):
                 and cls.summary_columns is Task.summary_columns:
             raise TypeError(f"{cls.__name__} must define summary(env_id), summaries(env_ids) "
                             "or summary_columns(env_ids)")
+        _report_messages(cls)
 
     def summary(self, env_id: int) -> dict[str, Any]:
         """The episode summary of one env (reported at the last step).
@@ -207,3 +247,37 @@ class Task(ABC):
     def positions(self) -> np.ndarray | None:
         """Planar positions ``(E, K, 2)`` recorded as trails for drawing, or ``None``."""
         return None
+
+
+def _report_messages(cls: type[Task]) -> None:
+    """Make the message channel's counts part of what ``cls``'s own ``metrics``, ``summary``,
+    ``summaries`` and ``summary_columns`` return (``messages_lost`` per step; ``messages_sent``
+    and ``messages_lost`` per episode), so that no task reports them by hand. Nothing changes
+    where the channel drops nothing: the paper's metrics and summaries keep their keys."""
+    own = cls.__dict__
+
+    def wrap(name: str, add: Any) -> None:
+        inner = own[name]
+        if getattr(inner, "_reports_messages", False):
+            return
+
+        @functools.wraps(inner)
+        def reported(self: Task, *args: Any) -> Any:
+            return add(self, inner(self, *args), *args)
+
+        reported._reports_messages = True  # type: ignore[attr-defined]
+        setattr(cls, name, reported)
+
+    if "metrics" in own:
+        wrap("metrics", lambda self, out: self._message_metrics(out))
+    if "summary" in own:
+        wrap("summary", lambda self, out, env_id: self._message_summary(out, env_id))
+    if "summary_columns" in own:
+        wrap("summary_columns", lambda self, out, env_ids: self._message_summary(out, np.asarray(env_ids)))
+    if "summaries" in own:
+        def each(self: Task, out: list[dict[str, Any]], env_ids: Any) -> list[dict[str, Any]]:
+            for summary, e in zip(out, np.asarray(env_ids).tolist()):
+                self._message_summary(summary, e)
+            return out
+
+        wrap("summaries", each)

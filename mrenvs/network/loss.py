@@ -9,11 +9,12 @@ enters a burst with probability ``burst_start`` and leaves it with ``burst_end``
 The mean burst lasts ``1 / burst_end`` slots and the stationary fraction of slots in a burst
 is ``burst_start / (burst_start + burst_end)``.
 
-A receiver that loses a message keeps the last one it received (the task decides what that
-means: a held sample, a held neighbour state, a held actuator command). :class:`MessageLoss`
-counts, per edge, the messages sent and lost since the reset; the episode summary of every task
-with a ``message_loss`` carries their totals over its lossy edges, ``messages_sent`` and
-``messages_lost`` (:func:`message_counts`; without a loss model the keys are absent, so the
+A receiver that loses a message keeps the last one it received (a held sample, a held
+neighbour state, a held actuator command): the simulator's message channel does the holding
+(:mod:`mrenvs.core.channels`, the effect :mod:`mrenvs.network.effects.message_loss`).
+:class:`MessageLoss` counts, per edge, the messages sent and lost since the reset; the episode
+summary of every task with a ``message_loss`` carries their totals over its lossy edges,
+``messages_sent`` and ``messages_lost`` (without a loss model the keys are absent, so the
 nominal summaries are unchanged). Only transmissions through the channel count: the messages
 of the reset instant, which always arrive (a task's first sample or neighbour state), are not
 transmissions, so at ``p = 1`` ``messages_lost == messages_sent``.
@@ -144,54 +145,3 @@ class MessageLoss:
         out = np.zeros((self.shape[0], n_agents))
         np.add.at(out, (slice(None), np.asarray(receiver)), self.lost)
         return out
-
-
-class HeldMessages:
-    """What the receivers last got over lossy edges: ``value`` ``(E, *edges, width)``, where a lost
-    message leaves the last one received.
-
-    ``edges`` is the shape of the edge mask (``(N,)`` for one edge per receiver, ``(N, N)`` for
-    receiver ``i``, sender ``j``); the messages are the last axis of ``value`` split in
-    ``width``-wide slots, one per sender along the last edge axis (``width`` columns per edge).
-    """
-
-    def __init__(self, loss: MessageLoss, shape: tuple[int, ...], width: int = 1) -> None:
-        self.loss = loss
-        self.value = np.zeros(shape)
-        self.width = int(width)
-
-    def reset(self, env_ids: np.ndarray, rngs: Sequence[np.random.Generator], value: np.ndarray) -> None:
-        """Restart the channels of ``env_ids``: every message of the instant arrives."""
-        self.loss.reset(env_ids, rngs)
-        self.value[env_ids] = value
-
-    def send(self, value: np.ndarray, sending: np.ndarray) -> np.ndarray:
-        """One slot: the edges in ``sending`` ``(E, *edges)`` send ``value`` (broadcast to the
-        held shape); returns the held values after the arrivals."""
-        sending = np.asarray(sending, dtype=bool)
-        arrived = self.loss.transmit(sending.reshape(len(sending), -1)).reshape(sending.shape)
-        if self.width > 1:
-            arrived = np.repeat(arrived, self.width, axis=-1)
-        np.copyto(self.value, np.broadcast_to(value, self.value.shape),
-                  where=arrived.reshape(arrived.shape + (1,) * (self.value.ndim - arrived.ndim)))
-        return self.value
-
-
-def message_counts(channel: MessageLoss | HeldMessages | None, env_ids: int | np.ndarray
-                   ) -> dict[str, Any]:
-    """The episode summary's ``messages_sent`` and ``messages_lost`` of ``env_ids`` (totals over
-    the env's lossy edges since its reset): Python ints for one env id, int64 columns (one entry
-    per env, :mod:`mrenvs.core.columns`) for an array of them; ``{}`` without a loss model."""
-    if channel is None:
-        return {}
-    loss = channel.loss if isinstance(channel, HeldMessages) else channel
-    sent, lost = loss.sent[env_ids].sum(axis=-1), loss.lost[env_ids].sum(axis=-1)
-    if np.ndim(sent) == 0:
-        return {"messages_sent": int(sent), "messages_lost": int(lost)}
-    return {"messages_sent": sent, "messages_lost": lost}
-
-
-def make_loss(value: Any, num_envs: int, n_edges: int) -> MessageLoss | None:
-    """The loss model of a ``message_loss`` configuration value, or ``None`` without one."""
-    spec = loss_spec(value)
-    return None if spec is None else MessageLoss(spec, num_envs, n_edges)

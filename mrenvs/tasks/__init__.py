@@ -5,3 +5,5 @@ A task imports the core, the robot models and the network models; the versioned 
 (:mod:`baselines`), the learning code (:mod:`agents`) or the apps (the contracts are in
 ``pyproject.toml``, ``[tool.importlinter]``).
 """
+
+from ..network import effects as _effects  # noqa: F401  (the channels' effects, known to every task)

@@ -208,7 +208,6 @@ from ..core.task import Task
 from ..core.trig import cos_sin
 from ..core.validation import check_step_size, finite_or_replaced
 from ..network.delays import DelayError, HistoryBuffer, SinusoidalDelays
-from ..network.loss import HeldMessages, loss_spec, make_loss, message_counts
 from .delayed_sync_draw import EndEffectorTrail, draw_arms
 from .delayed_sync_model import (
     DELAY_LAWS,
@@ -233,7 +232,7 @@ from .delayed_sync_signals import (
     sigma_min,
     subtask_error,
 )
-from .stress_keys import ObservationNoise, check_obs_noise, check_plant_scale
+from .stress_keys import check_plant_scale
 
 #: Event thresholds of the summary (docs/tasks/delayed_sync.md, "Metrics"): the arms "meet" and "track" below
 #: these (m).
@@ -305,10 +304,9 @@ class DelayedSyncConfig(TaskConfig):
     min_singular_value: float = 0.02
     # opt-in: the true states in every step's infos are a lot of data and not a policy's input
     privileged_info: bool = False
-    # beyond the paper (mrenvs.stress): plant mismatch, sensor noise, lost ring messages
+    # beyond the paper (mrenvs.stress): plant mismatch (sensor noise and lost ring messages:
+    # the simulator's channels)
     plant_scale: Any = None
-    obs_noise: Any = None
-    message_loss: Any = None
 
     def validate(self) -> None:
         super().validate()
@@ -318,8 +316,6 @@ class DelayedSyncConfig(TaskConfig):
         check_flag(self, "privileged_info")
         check_step_size(self, MAX_DT_STABLE, MAX_RK4_STEP, STEP_SIZE_REASON)
         check_plant_scale(self, PLANT_PARAMETERS)
-        check_obs_noise(self)
-        loss_spec(self.message_loss)
         check_choice(self, "ring", ("paper", "reverse"))
         check_choice(self, "filter_reading", ("reconstructed", "literal"))
         check_choice(self, "estimate", ("under", "over", "exact"))
@@ -400,12 +396,9 @@ class DelayedSync(Task):
         eps = setup["eps"] if config.estimate_error is None else np.asarray(config.estimate_error, float)
         factor = {"under": 1 - eps, "over": 1 + eps, "exact": np.ones(n)}[config.estimate]
         self.arm = make_arm(*plant_model(config, self.theta, self.lengths), self.bases)  # the plant
-        # beyond the paper: lost ring messages (edge i: in_neighbour[i] -> arm i; a lost one
-        # leaves the last received) and sensor noise (.stress_keys)
-        loss = make_loss(config.message_loss, e, n)
-        self.received = None if loss is None else HeldMessages(loss, (e, n, MESSAGE.width))
-        self.noise = ObservationNoise(config.obs_noise, OBS_LAYOUT, e, n)
         self.agents = [f"arm_{k + 1}" for k in range(n)]
+        # the ring's messages (edge i: in_neighbour[i] -> arm i), through the simulator's channel
+        self.message_channel((n,), MESSAGE.width, receivers=np.arange(n))
         shift = 1 if config.ring == "paper" else -1
         self.in_neighbour = (np.arange(n) + shift) % n
         self.center = np.asarray(config.center, dtype=float)
@@ -502,7 +495,6 @@ class DelayedSync(Task):
         self.stats.reset(env_ids)
         self._measure()
         self._receive(env_ids, rngs)
-        self.noise.reset(env_ids, rngs)
         rows = np.zeros(self.num_envs, dtype=bool)
         rows[env_ids] = True
         self._update_stats(rows)
@@ -533,11 +525,11 @@ class DelayedSync(Task):
         "Departures from the paper")."""
         self.delay_now = self.delays(self.t)                                   # (E, N)
         msg = self.history.read(self.in_neighbour, self.delay_now)
-        if self.received is not None and env_ids is not None:  # a reset: every message arrives
-            self.received.reset(env_ids, rngs, msg[env_ids])
-            msg = self.received.value
-        elif self.received is not None:
-            msg = self.received.send(msg, np.ones(self.delay_now.shape, dtype=bool))
+        if env_ids is not None:  # a reset: every message of the instant arrives
+            self.messages.reset(env_ids, rngs, msg[env_ids])
+            msg = self.messages.receive(msg)
+        else:
+            msg = self.messages.send(msg)
         msg = MESSAGE.bind(msg)
         self.nbr_e, self.nbr_rf = msg.e, msg.r_f
 
@@ -613,10 +605,7 @@ class DelayedSync(Task):
         obs.xd, obs.xd_dot, obs.xd_ddot = self.xd[:, None], self.xd_dot[:, None], self.xd_ddot[:, None]
         obs.r_f, obs.e_f = self.rf, self.ef
         obs.neighbour_e, obs.neighbour_r_f = self.nbr_e, self.nbr_rf
-        return self.noise.apply(finite_or_replaced(obs.array, nan=0.0))
-
-    def post_step(self) -> None:
-        self.noise.draw()
+        return finite_or_replaced(obs.array, nan=0.0)
 
     def reward(self) -> np.ndarray:
         if self.config.reward_version == 0:
@@ -657,7 +646,6 @@ class DelayedSync(Task):
             "subtask_error": err["s"],
             "torque_norm": np.sqrt(reduce_short_axis(np.add, self.u * self.u, -1)),
             "delay": self.delay_now.copy(),
-            **({} if self.received is None else {"messages_lost": self.received.loss.lost * 1.0}),
         }
 
     def privileged(self) -> dict[str, np.ndarray]:
@@ -718,7 +706,6 @@ class DelayedSync(Task):
             "min_sigma_j": float(st["sigma_min"][i]),
             "failed": bool(st["failed"][i]),
             "failure": None if np.isnan(failure_time).all() else FAILURES[int(np.nanargmin(failure_time))],
-            **message_counts(self.received, i),  # absent without message_loss (the goldens' keys)
         }
 
     def global_state(self) -> np.ndarray:

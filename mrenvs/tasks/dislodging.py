@@ -188,7 +188,6 @@ from ..core.stats import (
 from ..core.task import Task
 from ..core.trig import cos_sin
 from ..core.validation import finite_or_replaced
-from ..network.loss import HeldMessages, make_loss, message_counts
 from ..network.triggers import ChangeDetector
 from ..robots.dynamic_unicycle import DynamicUnicycle, WheelRadiusDisturbance
 from .dislodging_record import (
@@ -218,7 +217,6 @@ from .dislodging_scenario import (
     plant_parameters,
     random_initial_states,
 )
-from .stress_keys import ObservationNoise
 
 _REASON_NAMES = np.array(FAILURE_REASONS, dtype=object)  # None: no failure
 #: Without a torque limit the action box is this wide (N·m per channel).
@@ -328,11 +326,9 @@ class Dislodging(Task):
         self.disturbance = (WheelRadiusDisturbance(e, horizon + cfg.dt, cfg.r_hold)
                             if cfg.wheel_radius_disturbance else None)
         self.link = ChangeDetector(e, 2)
-        # beyond the paper (.stress_keys): lost transmissions (the actuator keeps the last command
-        # it received) and sensor noise
-        loss = make_loss(cfg.message_loss, e, 2)
-        self.received = None if loss is None else HeldMessages(loss, (e, 2))
-        self.noise = ObservationNoise(cfg.obs_noise, OBS_LAYOUT, e, len(self.agents))
+        # the event-triggered channels (u_v, u_w) as messages of the simulator's channel (the
+        # actuator keeps the last command it received; every agent reads the env's counts)
+        self.message_channel((2,))
         # one row per recorded quantity, contiguous over the envs; ``geom`` names them
         self._record = np.zeros((RECORD_LAYOUT.width, e))
         self.geom: Fields = bind_rows(RECORD_LAYOUT, self._record)
@@ -412,9 +408,7 @@ class Dislodging(Task):
         if self.disturbance is not None:
             self.disturbance.reset(env_ids, rngs)
         self.link.reset(env_ids)
-        if self.received is not None:
-            self.received.reset(env_ids, rngs, 0.0)
-        self.noise.reset(env_ids, rngs)
+        self.messages.reset(env_ids, rngs, 0.0)
         self._write_first_sample(env_ids, self._start if len(self._start.code) == 1
                                  else self._start.columns(env_ids))
         if len(drawn):
@@ -463,8 +457,7 @@ class Dislodging(Task):
         (docs/tasks/dislodging.md, "Departures from the paper")."""
         channels = action[:, 0, :]
         fire = self.link.step(channels, self.t)
-        if self.received is not None:  # the transmissions that arrive
-            channels = self.received.send(channels, fire)
+        channels = self.messages.send(channels, fire)  # the transmissions that arrive
         self.u_channels = channels.copy()
         u = self.robot.wheels_from_channels(channels[:, 0], channels[:, 1], out=self.u)
         self.robot.saturate(u, out=u)
@@ -546,7 +539,6 @@ class Dislodging(Task):
         if after.any():  # (none in the first 2 s of every episode)
             self._record_after_grace(after)
         self.stats.freeze(new)  # a failed env keeps its statistics until its reset
-        self.noise.draw()
 
     # ---- record, failure, statistics -----------------------------------------
     def _record_after_grace(self, rows: np.ndarray) -> None:
@@ -561,8 +553,8 @@ class Dislodging(Task):
     def observe(self) -> np.ndarray:
         obs = finite_or_replaced(self.geom.array[:, :OBS_DIM], nan=0.0, posinf=1e30, neginf=-1e30)
         # every agent observes the same row (BatchedSim copies it out)
-        return self.noise.apply(obs[:, None, :] if self.n_agents == 1 else
-                                np.broadcast_to(obs[:, None, :], (self.num_envs, self.n_agents, OBS_DIM)))
+        return obs[:, None, :] if self.n_agents == 1 else \
+            np.broadcast_to(obs[:, None, :], (self.num_envs, self.n_agents, OBS_DIM))
 
     def reward(self) -> np.ndarray:
         cfg, z = self.config, self.geom.z
@@ -621,7 +613,6 @@ class Dislodging(Task):
             "transmit_v": link.transmitted[:, 0], "transmit_omega": link.transmitted[:, 1],
             "u1": self.u[:, 0], "u2": self.u[:, 1], "at_limit": self.at_limit,
             "wheel_radius": self.radius,
-            **({} if self.received is None else {"messages_lost": self.received.loss.lost.sum(-1)}),
         }
         # one conversion, one nan_to_num and one repeat for all metrics (this runs every step)
         stacked = finite_or_replaced(np.array(list(per_env.values()), dtype=float))[:, :, None]
@@ -678,7 +669,7 @@ class Dislodging(Task):
         counts = {
             "steps_outside_band": outside["band"], "steps_outside_funnel": outside["funnel"],
             "transmissions_v": sent[0], "transmissions_omega": sent[1], "transmissions_w": sent[1],
-            "transmissions_tt": samples, **message_counts(self.received, ids)}
+            "transmissions_tt": samples}
         objects = {"failure": failed, "failure_reason": _REASON_NAMES[self.failure_code[ids]]}
         # each group converted as one block (these run for every env that ends)
         r = np.round(np.array(list(rounded.values()), dtype=float), 9)

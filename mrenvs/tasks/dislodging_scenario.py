@@ -26,9 +26,8 @@ from ..core.config import (
     check_positive,
 )
 from ..core.validation import check_step_size
-from ..network.loss import loss_spec
 from ..robots.dynamic_unicycle import WheeledRobotParams
-from .stress_keys import check_obs_noise, check_plant_scale, plant_factor
+from .stress_keys import check_plant_scale, plant_factor
 
 CASES = ("I", "II", "III")
 ENEMIES = ("paper", "line", "fast_circle", "weave", "agent")
@@ -92,10 +91,9 @@ class DislodgingConfig(TaskConfig):
     reward_version: int = 0
     dt: float = 0.01
     substeps: int = 2
-    # beyond the paper (mrenvs.stress): plant mismatch, sensor noise, lost channel transmissions
+    # beyond the paper (mrenvs.stress): plant mismatch (sensor noise and lost transmissions: the
+    # simulator's channels, keys of every task)
     plant_scale: Any = None
-    obs_noise: Any = None
-    message_loss: Any = None
 
     @property
     def cases(self) -> tuple[str, ...]:
@@ -124,8 +122,6 @@ class DislodgingConfig(TaskConfig):
         if self.enemy_v_min >= self.enemy_v_max:
             raise ConfigError("enemy_v_min must be < enemy_v_max")
         check_plant_scale(self, PLANT_PARAMETERS)
-        check_obs_noise(self)
-        loss_spec(self.message_loss)
 
 
 #: The plant parameters ``plant_scale`` may scale (Table 1): ``mass`` (body and wheels),

@@ -173,7 +173,6 @@ from ..core.stats import (
 )
 from ..core.task import Task
 from ..core.trig import cos_sin
-from ..network.loss import make_loss, message_counts
 from ..network.sampling import SamplingClock, ZeroOrderHold
 from ..robots import Unicycle
 from .leader_following_config import (  # noqa: F401  (re-exported: the task's public names)
@@ -184,7 +183,7 @@ from .leader_following_config import (  # noqa: F401  (re-exported: the task's p
     default_offsets,
     path_offset,
 )
-from .stress_keys import ObservationNoise, unicycle_input_gain
+from .stress_keys import unicycle_input_gain
 
 #: The published gain, eq. 33 (docs/tasks/leader_following.md, "Departures from the paper": ``K_13 =
 #: -0.0906``).
@@ -373,12 +372,12 @@ class LeaderFollowing(Task):
         )
 
     def _stress_setup(self, cfg: LeaderFollowingConfig, e: int, n: int) -> None:
-        """The keys beyond the paper (:mod:`.stress_keys`): the plant's input gain (``plant_scale``),
-        the loss on the leader -> follower links (``message_loss``), the sensor noise."""
+        """Beyond the paper: the plant's input gain (``plant_scale``, :mod:`.stress_keys`) and the
+        leader -> follower samples as messages of the simulator's channel (edge k: follower k;
+        the channel decides which arrive, the task holds what they carry)."""
         self._input_gain = unicycle_input_gain(cfg)
-        self.loss = make_loss(cfg.message_loss, e, n)  # edge k: leader -> follower k
+        self.message_channel((n,), receivers=np.arange(n), values=False)
         self._since_delivery = np.zeros((e, n), dtype=np.int64)  # steps since a sample arrived
-        self.noise = ObservationNoise(cfg.obs_noise, OBS_LAYOUT, e, n)
 
     def _set_bounds(self, cfg: LeaderFollowingConfig) -> None:
         """``obs_low/high`` and ``state_low/high`` by field (positions, headings, inputs, ages)."""
@@ -430,10 +429,8 @@ class LeaderFollowing(Task):
     def reset(self, env_ids: np.ndarray, rngs: list[np.random.Generator]) -> None:
         env_ids = np.asarray(env_ids, dtype=np.int64)
         self.clock.reset(env_ids, rngs)  # spawns the sampling generators first
-        if self.loss is not None:  # then the channels' (the sample at t = 0 always arrives)
-            self.loss.reset(env_ids, rngs)
-            self._since_delivery[env_ids] = 0
-        self.noise.reset(env_ids, rngs)
+        self.messages.reset(env_ids, rngs)  # then the channel's (the sample at t = 0 always arrives)
+        self._since_delivery[env_ids] = 0
         drawn = [self.initial_poses(rng) for rng in rngs]
         self.x["leader"][env_ids] = np.stack([d[0] for d in drawn])
         self.x["pose"][env_ids] = np.stack([d[1] for d in drawn])
@@ -478,7 +475,7 @@ class LeaderFollowing(Task):
         self.obs.fresh = self.clock.fresh
         # with message loss, the age of the last sample that arrived (the clock's counts from
         # the last sampling instant, whether its sample arrived or not)
-        self.obs.age = self.clock.age if self.loss is None else self._since_delivery * self.step_dt
+        self.obs.age = self._since_delivery * self.step_dt if self.messages.active else self.clock.age
 
     def apply_action(self, action: np.ndarray) -> None:
         """Zero-order hold: the deviation sent at a sampling instant is latched and held."""
@@ -512,11 +509,10 @@ class LeaderFollowing(Task):
     def post_step(self) -> None:
         self._update_error()
         fresh = self.clock.advance()
-        if self.loss is not None:  # a lost sample is no sample: X, the operating point and U stay held
-            fresh = self.clock.fresh = self.loss.transmit(fresh)
+        if self.messages.active:  # a lost sample is no sample: X, the operating point and U stay held
+            fresh = self.clock.fresh = self.messages.deliver(fresh)
             self._since_delivery = np.where(fresh, 0, self._since_delivery + 1)
         self._take_samples(fresh)
-        self.noise.draw()
         self._observe_network()
         self._update_stats()
 
@@ -553,7 +549,7 @@ class LeaderFollowing(Task):
     # ---- observation, reward, metrics -----------------------------------
     def observe(self) -> np.ndarray:
         """The observation buffer, laid out by :data:`OBS_LAYOUT` (a view: copy it to keep it)."""
-        return self.noise.apply(self.obs.array)
+        return self.obs.array
 
     def reward(self) -> np.ndarray:
         return -self.x["cost"]
@@ -565,8 +561,6 @@ class LeaderFollowing(Task):
             "heading_error": np.abs(self.X[..., 2]),
             "min_distance": self._nearest,
             "fresh": self.clock.fresh.astype(float),
-            **({} if self.loss is None else
-               {"messages_lost": self.loss.lost_by_receiver(np.arange(self.n_agents), self.n_agents)}),
         }
 
     def summary(self, env_id: int) -> dict[str, Any]:
@@ -608,7 +602,6 @@ class LeaderFollowing(Task):
                 "mean_interval": mean_interval[e].tolist(),
                 "min_interval": (clock.min_interval[e] * self.step_dt).tolist(),
                 "max_interval": (clock.max_interval[e] * self.step_dt).tolist(),
-                **message_counts(self.loss, e),  # absent without message_loss (the goldens' keys)
             })
         return out
 

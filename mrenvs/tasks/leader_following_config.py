@@ -29,9 +29,8 @@ from ..core.config import (
     check_step_work,
     is_number,
 )
-from ..network.loss import loss_spec
 from ..network.sampling import grid_steps
-from .stress_keys import check_obs_noise, check_plant_scale
+from .stress_keys import check_plant_scale
 
 #: The plant parameters ``plant_scale`` may scale (the followers are unicycles driven by two
 #: wheels): ``wheel_radius`` (v and w scale with it), ``axle_length`` (w scales with its inverse).
@@ -155,10 +154,9 @@ class LeaderFollowingConfig(TaskConfig):
     u_max: Any = (0.3, 0.3)
     collision_distance: float = 0.2
     substeps: int = 1
-    # beyond the paper (mrenvs.stress): plant mismatch, sensor noise, lost samples
+    # beyond the paper (mrenvs.stress): plant mismatch (sensor noise and lost samples: the
+    # simulator's channels, keys of every task)
     plant_scale: Any = None
-    obs_noise: Any = None
-    message_loss: Any = None
 
     @property
     def time_varying(self) -> bool:
@@ -215,8 +213,6 @@ class LeaderFollowingConfig(TaskConfig):
             raise ConfigError(str(err)) from None
         self._validate_offsets()
         check_plant_scale(self, PLANT_PARAMETERS)
-        check_obs_noise(self)
-        loss_spec(self.message_loss)
 
     def _validate_offsets(self) -> None:
         offsets = self.given_offsets()

@@ -209,7 +209,6 @@ from ..core.task import Task
 from ..core.trig import cos_sin
 from ..core.validation import finite_or_replaced
 from ..network.graphs import DisagreementOperator
-from ..network.loss import HeldMessages, make_loss, message_counts
 from ..network.quantizers import HysteresisQuantizer
 from ..plotting import ring_bases
 from ..robots import two_link_arm
@@ -228,7 +227,6 @@ from .manipulator_consensus_paper import (
     paper_graphs,
     time_scale_ratio,
 )
-from .stress_keys import ObservationNoise
 
 #: saturation bounds of observations and states, and the blow-up speed that ends an episode
 ANGLE_BOUND, VELOCITY_BOUND, ESTIMATE_BOUND, TIME_BOUND = reward_terms.STATE_BOUNDS
@@ -356,12 +354,9 @@ class ManipulatorConsensus(Task):
         self._pinned = (net.b > 0).astype(float)[..., None]  # (K, N, 1)
         self._report_times = (config.prescribed_time, 1.0, 5.0)  # REPORT_LABELS
         self.stats = episode_statistics(e, n, self.dt, self._report_times)
-        # beyond the paper (.stress_keys): lost neighbour messages (edge i * n + j: follower j ->
-        # follower i; a receiver keeps the last states it got) and sensor noise
-        loss = make_loss(config.message_loss, e, n * n)
-        self.received = None if loss is None else HeldMessages(loss, (e, n, NEIGHBOUR_SLOT.width * n),
-                                                               NEIGHBOUR_SLOT.width)
-        self.noise = ObservationNoise(config.obs_noise, self.obs_layout, e, n)
+        # the neighbours' states as messages of the simulator's channel (edge (i, j): follower j
+        # -> follower i, its (q_j, q_j'); a receiver keeps the last states it got)
+        self.message_channel((n, n), NEIGHBOUR_SLOT.width, receivers=np.repeat(np.arange(n), n))
 
     def _bounds(self, n: int) -> None:
         cfg = self.config
@@ -413,9 +408,7 @@ class ManipulatorConsensus(Task):
         rows = np.zeros(self.num_envs, dtype=bool)
         rows[env_ids] = True
         self._measure(rows)
-        if self.received is not None:
-            self.received.reset(env_ids, rngs, self._sent_states()[env_ids])
-        self.noise.reset(env_ids, rngs)
+        self.messages.reset(env_ids, rngs, self._sent_states()[env_ids])
 
     # ---- one env step: action, control periods, measurement -----------------------
     def apply_action(self, action: np.ndarray) -> None:
@@ -569,8 +562,8 @@ class ManipulatorConsensus(Task):
         states = self._states
         states.q = q
         states.dq = dq
-        sent = states.array.reshape(len(q), 1, -1) if self.received is None else self.received.value
-        np.multiply(sent, self._neighbour_masks[s.graph], out=f.neighbours)
+        held = self.messages.receive(states.array[:, None])  # (E, 1 or N, N, slot)
+        np.multiply(held.reshape(len(q), held.shape[1], -1), self._neighbour_masks[s.graph], out=f.neighbours)
         pinned = self._pinned[s.graph]  # (x0, v0) only if b_i > 0
         f.x0 = s.x0[:, None]
         f.x0 *= pinned
@@ -582,19 +575,18 @@ class ManipulatorConsensus(Task):
         f.eta_l, f.eta_u = s.eta_l[:, None], s.eta_u[:, None]
         f.deta_l, f.deta_u = s.deta_l[:, None], s.deta_u[:, None]
         f.torque = self.u
-        return self.noise.apply(finite_or_replaced(self._obs, nan=0.0, posinf=TIME_BOUND, neginf=-TIME_BOUND))
+        return finite_or_replaced(self._obs, nan=0.0, posinf=TIME_BOUND, neginf=-TIME_BOUND)
 
     def post_step(self) -> None:
-        """Follower ``j``'s ``(q_j, q_j')`` reaches follower ``i`` where ``a_ij > 0`` unless lost
-        (``message_loss``); the sensor noise of the new instant."""
-        if self.received is not None:
-            self.received.send(self._sent_states(), self.network.A[self.sample.graph] > 0)
-        self.noise.draw()
+        """Follower ``j``'s ``(q_j, q_j')`` reaches follower ``i`` where ``a_ij > 0`` (the channel
+        decides whether and when)."""
+        if self.messages.active:
+            self.messages.send(self._sent_states(), self.network.A[self.sample.graph] > 0)
 
     def _sent_states(self) -> np.ndarray:
         states = self._states
         states.q, states.dq = self.x["q"], self.x["dq"]
-        return states.array.reshape(self.num_envs, 1, -1)
+        return states.array[:, None]  # (E, 1, N, slot): every receiver, each sender's slot
 
     def reward(self) -> np.ndarray:
         if self.config.reward_version == 0:
@@ -625,8 +617,6 @@ class ManipulatorConsensus(Task):
             "funnel_margin": reduce_short_axis(np.minimum, s.margin, -1),
             "torque": np.sqrt(reduce_short_axis(np.add, self.u * self.u, -1)),
             "observer_error": reduce_short_axis(np.maximum, np.abs(s.x_hat - s.x0[:, None]), -1),
-            **({} if self.received is None else {"messages_lost": self.received.loss.lost.reshape(
-                self.num_envs, self.n_agents, -1).sum(-1) * 1.0}),
         }
 
     def summary(self, env_id: int) -> dict[str, Any]:
@@ -671,7 +661,6 @@ class ManipulatorConsensus(Task):
             "observer_acc_rms": float(np.sqrt(stat["observer_acc_error_sq"] / max(samples, 1))),
             "graph_switches": int(stat["graph_switches"]),
             "blow_up": bool(stat["blow_up"]),
-            **message_counts(self.received, i),  # absent without message_loss (the goldens' keys)
         })
         span = stat["periods_after_1s"] * self.dt  # seconds of [1, t_end]
         quantized = self.quant is not None and span > 0

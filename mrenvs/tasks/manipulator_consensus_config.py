@@ -24,11 +24,10 @@ from ..core.config import (
 )
 from ..core.validation import check_step_size
 from ..network.graphs import GraphError, LeaderGraph, SwitchingGraph
-from ..network.loss import loss_spec
 from ..robots import PlanarArm
 from ..robots.arm import two_link_arm
 from .manipulator_consensus_paper import paper_graphs
-from .stress_keys import check_obs_noise, check_plant_scale, plant_factor
+from .stress_keys import check_plant_scale, plant_factor
 
 #: The plant parameters ``plant_scale`` may scale (eq. 53, Table 1): the link ``mass`` es
 #: ``m1, m2``, the link ``inertia`` s ``J1, J2``, the link ``length`` s ``l1, l2``.
@@ -88,11 +87,10 @@ class ManipulatorConsensusConfig(TaskConfig):
     dt: float = 1e-3
     substeps: int = 1
     episode_time: float | None = 30.0
-    # beyond the paper (mrenvs.stress): plant mismatch, sensor noise, lost neighbour messages,
-    # graph sequences without the paper's connectivity
+    # beyond the paper (mrenvs.stress): plant mismatch, graph sequences without the paper's
+    # connectivity (sensor noise and lost neighbour messages: the simulator's channels, keys of
+    # every task)
     plant_scale: Any = None
-    obs_noise: Any = None
-    message_loss: Any = None
     require_spanning_tree: bool = True
 
     def validate(self) -> None:
@@ -103,8 +101,6 @@ class ManipulatorConsensusConfig(TaskConfig):
         check_choice(self, "post_T", ("paper", "hold"))
         check_flag(self, "quantizer", "disturbance", "gravity", "require_spanning_tree")
         check_plant_scale(self, PLANT_PARAMETERS)
-        check_obs_noise(self)
-        loss_spec(self.message_loss)
         check_positive(self, "torque_limit", high=MAX_TORQUE_LIMIT)
         check_positive(self, "switching_period", "prescribed_time",
                        "h", "r_max", "eta_l0", "eta_u0", "eta_linf", "eta_uinf", "upsilon", "t_f")

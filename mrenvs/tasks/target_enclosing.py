@@ -123,7 +123,7 @@ from ..core.stats import Count, EpisodeStats, Ever, Integral, Maximum, Minimum, 
 from ..core.task import Task
 from ..core.validation import check_step_size
 from ..robots import Unicycle
-from .stress_keys import ObservationNoise, check_obs_noise, check_plant_scale, unicycle_input_gain
+from .stress_keys import check_plant_scale, unicycle_input_gain
 from .target_enclosing_geometry import (
     TWO_PI,
     EnclosingGeometry,
@@ -196,10 +196,9 @@ class TargetEnclosingConfig(TaskConfig):
     effort_weight: float = 1e-3
     dt: float = 0.05
     substeps: int = 1
-    # beyond the paper (mrenvs.stress, mrenvs.tasks.stress_keys): plant mismatch, sensor noise,
-    # disturbance amplitude, wider random starts
+    # beyond the paper (mrenvs.stress, mrenvs.tasks.stress_keys): plant mismatch, disturbance
+    # amplitude, wider random starts (sensor noise: the simulator's observation channel)
     plant_scale: Any = None
-    obs_noise: Any = None
     disturbance_scale: float = 1.0
     start_half_width: float = 5.0
 
@@ -218,7 +217,6 @@ class TargetEnclosingConfig(TaskConfig):
         check_positive(self, "omega_max", high=MAX_OMEGA)
         check_nonnegative(self, "spacing_weight", "effort_weight", high=MAX_WEIGHT)
         check_plant_scale(self, PLANT_PARAMETERS)
-        check_obs_noise(self)
         check_nonnegative(self, "disturbance_scale", high=100.0)
         check_positive(self, "start_half_width", high=OBS_DISTANCE_BOUND / 4)
         if self.scenario == "random":
@@ -330,7 +328,6 @@ class TargetEnclosing(Task):
             neighbour_switches=Count(),                          # steps the order changed at
         )
         self.geo: EnclosingGeometry = enclosing_geometry(self.x["pose"], self.target, r)
-        self.noise = ObservationNoise(config.obs_noise, OBS_LAYOUT, e, n)
         self._input_gain = unicycle_input_gain(config)  # plant_scale: the wheels' radius, axle
 
     # ---- reset ----------------------------------------------------------
@@ -365,7 +362,6 @@ class TargetEnclosing(Task):
         self.x["pose"][env_ids] = pose
         self.x["z"][env_ids] = self.initial_exosystem_state()
         self.u[env_ids] = 0.0
-        self.noise.reset(env_ids, rngs)
         self._polar_angle[env_ids] = np.mod(np.arctan2(pose[..., 1], pose[..., 0]), TWO_PI)
         self._update_geometry()
         self._successor[env_ids] = self.geo.successor[env_ids]
@@ -412,7 +408,6 @@ class TargetEnclosing(Task):
             neighbour_switches=reduce_short_axis(np.logical_or, self.geo.successor != previous, 1),
             **self._instant_statistics(),
         )
-        self.noise.draw()
 
     def _update_geometry(self) -> None:
         self.geo = enclosing_geometry(self.x["pose"], self.target, self.config.radius,
@@ -453,7 +448,7 @@ class TargetEnclosing(Task):
         obs.e[..., 1] -= self.config.radius  # e_i = p_0^i - [0, r] (eq. 10)
         obs.phi_pp, obs.phi_p, obs.phi_m, obs.phi_mm = geo.phi_pp, geo.phi_p, geo.phi_m, geo.phi_mm
         obs.u_applied = self.u
-        return self.noise.apply(obs.array)
+        return obs.array
 
     def reward(self) -> np.ndarray:
         geo = self.geo
