@@ -72,10 +72,8 @@ def public_equal(p, q) -> bool:
 
 
 def channel(env):
-    """The task's :class:`~mrenvs.network.loss.MessageLoss` (``loss``, or under ``received``)."""
-    task = env.unwrapped.sim.task
-    loss = getattr(task, "loss", None)
-    return task.received.loss if loss is None else loss
+    """The task's message channel (:class:`~mrenvs.core.channels.MessageChannel`: ``sent``, ``lost``)."""
+    return env.unwrapped.sim.task.messages
 
 
 # ---- the registry ----------------------------------------------------------------------
@@ -171,7 +169,7 @@ def test_loss_p1_delivers_nothing_and_counts_every_loss(task):
     elif task == "manipulator_consensus":  # the neighbours' states stay those of t = 0
         nbr = layout.get(obs, "neighbours")
         assert np.array_equal(nbr[-1], nbr[0]) and np.any(nbr[0] != 0)
-        held, now = task_obj.received.value[0], task_obj._sent_states()[0, 0]
+        held, now = task_obj.messages.value[0], task_obj._sent_states()[0, 0]
         assert not np.array_equal(held[0], now)  # the arms moved; their messages did not arrive
         assert lost_in_infos == loss.lost.sum()
     elif task == "delayed_sync":  # the neighbours' messages stay those of t = 0
@@ -195,7 +193,7 @@ def test_partial_loss_counts_in_the_summary_columns_and_dicts():
     rng = np.random.default_rng(0)
     for _ in range(200):
         sim.step(rng.uniform(-1, 1, (4, 1, 2)))
-    loss = sim.task.received.loss
+    loss = sim.task.messages
     columns = sim.task.summary_columns(np.arange(4))
     assert columns["messages_sent"].dtype.kind == "i"
     assert np.array_equal(columns["messages_sent"], loss.sent.sum(-1))
@@ -251,7 +249,7 @@ def test_lossy_noisy_batch_rows_are_single_envs():
             obs_s[i].append(s.step(a[i:i + 1])[0])
     for i in range(3):
         assert np.array_equal(np.stack(obs_b)[:, i], np.stack(obs_s[i])[:, 0])
-    assert np.array_equal(batch.task.loss.lost, np.concatenate([s.task.loss.lost for s in singles]))
+    assert np.array_equal(batch.task.messages.lost, np.concatenate([s.task.messages.lost for s in singles]))
 
 
 # ---- observation noise -------------------------------------------------------------------

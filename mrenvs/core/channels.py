@@ -39,7 +39,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .config import ConfigError, plain
+from .config import SHARED_CHECKS, ConfigError, plain
 from .layout import Layout
 
 #: effect classes by channel ("observation", "message") and key, filled as effect modules load
@@ -198,6 +198,16 @@ def channel_settings(config: Any, channel: str) -> dict[str, Any]:
         if setting is not None:
             settings[name] = (label, setting)
     return settings
+
+
+def check_channels(config: Any) -> None:
+    """Raise :class:`ConfigError` naming the key unless both channels' settings of ``config``
+    parse (the layout-dependent checks follow when the simulator builds the channels)."""
+    channel_settings(config, "observation")
+    channel_settings(config, "message")
+
+
+SHARED_CHECKS.append(check_channels)
 
 
 class ObservationChannel:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from typing import Any, TypeVar
 
 import numpy as np
@@ -40,6 +41,11 @@ MAX_RK4_STEPS_PER_STEP = 50
 #: the most robot-RK4 steps one env step may take (``n_agents * action_repeat * substeps``)
 #: in the tasks whose team size is a key (:func:`check_step_work`)
 MAX_ROBOT_RK4_STEPS_PER_STEP = 5000
+
+
+#: checks of the keys every task shares that live beside what they configure (the channels'
+#: settings, :mod:`mrenvs.core.channels`, which registers its check here on import)
+SHARED_CHECKS: list[Callable[[Any], None]] = []
 
 
 class ConfigError(ValueError):
@@ -178,10 +184,8 @@ class TaskConfig:
             raise ConfigError(f"action_repeat * substeps (RK4 steps per env step) must be <= "
                               f"{MAX_RK4_STEPS_PER_STEP}, got {self.action_repeat} * {self.substeps} "
                               f"(the work of one env step is bounded; a longer env step needs a longer dt)")
-        from .channels import channel_settings  # (the channels read this module's checks)
-
-        channel_settings(self, "observation")
-        channel_settings(self, "message")
+        for check in SHARED_CHECKS:
+            check(self)
         check_number(self, "episode_time", 0.0, MAX_EPISODE_STEPS * MAX_DT, low_open=True, optional=True)
         check_int(self, "max_cycles", 1, MAX_EPISODE_STEPS, optional=True)
         if self.max_cycles is None and self.episode_time is not None \

@@ -29,10 +29,10 @@ class Quantize(ObservationEffect):
         super().__init__(setting, layout, num_envs, n_agents, name)
         step = self.columns(setting, "step")
         self.cols = step > 0
-        self.step = step[self.cols]
+        self.quantum = step[self.cols]
         self.active = bool(self.cols.any())
 
     def output(self, x: np.ndarray) -> np.ndarray:
         out = np.array(x, dtype=float)
-        out[..., self.cols] = np.round(out[..., self.cols] / self.step) * self.step
+        out[..., self.cols] = np.round(out[..., self.cols] / self.quantum) * self.quantum
         return out
