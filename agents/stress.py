@@ -81,8 +81,8 @@ class Episode:
 
 def score_episode(task_name: str, summary: dict[str, Any], terminated: bool) -> Episode:
     """An episode's score (:data:`mrenvs.stress.SCORES`) and its message counts (the summary's
-    ``messages_lost`` / ``messages_sent``, :func:`mrenvs.network.loss.message_counts`; 0 without
-    ``message_loss``)."""
+    ``messages_lost`` / ``messages_sent``, which the simulator's message channel adds,
+    :mod:`mrenvs.core.channels`; 0 without ``message_loss``)."""
     score = stress.SCORES[task_name]
     value = summary.get(score.metric)
     metric = float("nan") if value is None else float(value)

@@ -58,7 +58,8 @@ class BatchedSim(ExactCopy):
         self.task = task_cls(config, num_envs)
         # the channels (mrenvs.core.channels): sensing on the task's observation fields, and the
         # messages the task declared (a configured message effect needs declared messages)
-        self.obs_channel = ObservationChannel(config, self.task.obs_layout, num_envs, self.task.n_agents)
+        self.obs_channel = ObservationChannel(config, getattr(self.task, "obs_layout", None), num_envs,
+                                              self.task.n_agents)
         if self.task.messages is None:
             refuse_undeclared_messages(config, task_cls.name)
         self._obs_bounds32 = (np.asarray(self.task.obs_low, np.float32),
