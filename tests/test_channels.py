@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import copy
 import json
 from pathlib import Path
 
@@ -115,6 +116,19 @@ def test_the_new_effect_is_one_module_and_no_task_names_it():
     for path in (root / "tasks").rglob("*.py"):
         text = path.read_text()
         assert "delay_jitter" not in text, path.name
+
+
+@pytest.mark.parametrize("task", MESSAGE_TASKS)
+def test_a_copy_mid_episode_continues_the_channels_exactly(task):
+    """A deep copy carries the channels' generators, histories and held messages."""
+    _, _, sim = open_loop(task, seed=1, steps=10, obs_channel={"delay_jitter": 2, "dropout": 0.3},
+                          message_loss={"p": 0.2, "burst_start": 0.1})
+    twin = copy.deepcopy(sim)
+    rng = np.random.default_rng(9)
+    for _ in range(10):
+        a = rng.uniform(-1, 1, sim.last_action.shape)
+        assert np.array_equal(sim.step(a)[0], twin.step(a)[0], equal_nan=True)
+    assert np.array_equal(sim.task.messages.lost, twin.task.messages.lost)
 
 
 # ---- the other observation effects do what they say -----------------------------------------

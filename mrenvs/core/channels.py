@@ -76,8 +76,6 @@ class Effect:
         :class:`ConfigError` naming ``name`` (the configuration key and entry) otherwise."""
         raise NotImplementedError
 
-    #: whether the effect draws random numbers (then it spawns a generator per env at reset)
-    random: ClassVar[bool] = False
     #: an effect whose setting changes nothing (every std 0) sets this False: it is left out
     active: bool = True
 

@@ -26,7 +26,6 @@ class DelayJitter(ObservationEffect):
     key = "delay_jitter"
     order = 60
     needs_input = True
-    random = True
 
     @classmethod
     def parse(cls, value: Any, name: str) -> int | None:

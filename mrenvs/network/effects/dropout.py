@@ -23,7 +23,6 @@ class Dropout(ObservationEffect):
     key = "dropout"
     order = 40
     needs_input = True
-    random = True
 
     @classmethod
     def parse(cls, value: Any, name: str) -> float | None:

@@ -22,7 +22,6 @@ class Loss(MessageEffect):
     key = "loss"
     order = 10
     drops = True
-    random = True
 
     @classmethod
     def parse(cls, value: Any, name: str) -> LossSpec | None:

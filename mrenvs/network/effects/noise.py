@@ -21,7 +21,6 @@ from ._settings import per_field
 class Noise(ObservationEffect):
     key = "noise"
     order = 20
-    random = True
 
     @classmethod
     def parse(cls, value: Any, name: str) -> dict[str, Any]:
