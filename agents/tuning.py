@@ -375,7 +375,8 @@ def write_table(spec: dict[str, Any]) -> str:
              f"{spec['timesteps']:,} agent-steps each, training seed {spec['seed']}, scored on "
              f"{spec['eval_episodes']} evaluation episodes (seeds {spec['eval_seed']} onwards) with "
              f"each metric's failure rule; the first metric ranks, the others break ties. "
-             f"{len(failed)} failed.", "",
+             f"{len(failed)} failed. `wall s` is a trial's training time on the machine it ran on, "
+             "beside other jobs (for scale, not a rate).", "",
              "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for row in rows:
         lines.append("| " + " | ".join(_fmt(c) for c in row) + " |")
