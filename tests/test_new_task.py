@@ -237,10 +237,15 @@ def test_generic_reproduction_runs_the_example(registered, tmp_path):
 # ---- the page quotes the files ----------------------------------------------------------
 def test_the_page_quotes_the_example_verbatim():
     """Every ```py block of the page (quoted, not run; the ```python blocks run in
-    tests/test_docs.py) follows a line naming its file, and appears in that file as is."""
+    tests/test_docs.py) follows a line naming its file, and appears in that file as is (a
+    line ``...`` of its own separates excerpts, each in the file as is)."""
     text = DOC.read_text()
-    quotes = re.findall(r"`(examples/new_task/\w+\.py)`[^\n]*\n+```py\n(.*?)^```", text, re.M | re.S)
-    assert len(quotes) >= 4, "the page quotes too little of the example"
+    quotes = re.findall(r"`((?:examples/new_task|mrenvs/tasks)/\w+\.py)`[^\n]*\n+```py\n(.*?)^```", text,
+                        re.M | re.S)
+    assert sum(path.startswith("examples/") for path, _ in quotes) >= 4, \
+        "the page quotes too little of the example"
     assert len(quotes) == text.count("```py\n")
     for path, block in quotes:
-        assert block in (ROOT / path).read_text(), f"the page's quote of {path} is not in the file:\n{block}"
+        for excerpt in re.split(r"^\.\.\.\n", block, flags=re.M):
+            assert excerpt in (ROOT / path).read_text(), \
+                f"the page's quote of {path} is not in the file:\n{excerpt}"
