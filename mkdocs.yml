@@ -27,6 +27,7 @@ nav:
       - dislodging: tasks/dislodging.md
   - The network layer: network.md
   - Results: RESULTS.md
+  - Tuning: TUNING.md
   - Stress suite: STRESS.md
   - Teaching with mrenvs: instructors.md
   - Performance: PERFORMANCE.md

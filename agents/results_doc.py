@@ -311,6 +311,41 @@ def single_seed_section(task: str, folder: Path) -> str:
             f"(its runs were not kept).\n\n{body.strip()}\n\n{training}\n\nPlots: `docs/results/{task}/`.\n")
 
 
+TUNING_HEADER = """# Tuning
+
+The headline method of every task, parameter-shared PPO, was tuned with a small random search
+on Ray Tune before the headline rows were trained: 16 trials per task, each trained at 2M
+agent-steps (a fifth of the headline budget) from training seed 0 and scored on 8 evaluation
+episodes (seeds 1000 onwards, disjoint from the benchmark's 0-19). The search covers the
+learning rate (log-uniform on [1e-4, 1e-3]), the entropy coefficient (0, 1e-3, 1e-2), the
+discount gamma as an effective horizon `1 / (1 - gamma)` of 1, 3 and 10 s of the task's
+control period, GAE's lambda (0.9, 0.95, 0.98), the width of the two hidden layers (64, 128,
+256) and VecNormalize's observation and reward normalisation (both on or both off). Trials are
+ranked as the benchmark compares policies: each main metric scored with its failure rule, the
+expert's and the zero policy's episodes on the same seeds in the comparison, the first metric
+deciding and the others breaking ties. The best trial's settings are the task's section of
+`agents/hyperparams.toml`, which `train.py` uses by default; the residual runs take the same
+settings except their exploration noise.
+
+One training seed per trial: a ranking at this budget is noisy, and the sentences under each
+table say how much each setting moved the first metric across the trials. Rerun a search:
+
+```bash
+python -m agents.tuning --config sweeps/tune_target_enclosing.yaml --publish docs/results/tuning
+```
+"""
+
+
+def tuning_page(root: Path) -> str:
+    """docs/TUNING.md: the searches' tables that docs/results/tuning holds, per task."""
+    parts = [TUNING_HEADER]
+    for task in mrenvs.TASKS:
+        table = root / "docs" / "results" / "tuning" / f"{task}.md"
+        parts.append(table.read_text().strip() + "\n" if table.exists() else
+                     f"## {task}\n\nNot tuned yet: its rows use the untuned defaults.\n")
+    return "\n".join(parts)
+
+
 def main() -> None:
     root = Path(__file__).resolve().parent.parent
     machine = f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
@@ -335,7 +370,8 @@ def main() -> None:
     if reading.exists():
         parts.append(reading.read_text())
     (root / "docs" / "RESULTS.md").write_text("\n".join(parts))
-    print(f"wrote {root / 'docs' / 'RESULTS.md'}")
+    (root / "docs" / "TUNING.md").write_text(tuning_page(root))
+    print(f"wrote {root / 'docs' / 'RESULTS.md'} and {root / 'docs' / 'TUNING.md'}")
 
 
 if __name__ == "__main__":
