@@ -77,7 +77,7 @@ def test_delayed_sync_privileged_info_is_opt_in():
     _, infos = mrenvs.parallel_env("delayed_sync").reset(seed=0)
     assert not any("privileged" in info for info in infos.values())
     _, infos = mrenvs.parallel_env("delayed_sync", privileged_info=True).reset(seed=0)
-    assert infos["arm_1"]["privileged"]["theta"].ndim == 1
+    assert infos["arm_0"]["privileged"]["theta"].ndim == 1
     with pytest.raises(mrenvs.ConfigError, match="privileged_info"):
         mrenvs.parallel_env("delayed_sync", privileged_info="yes")
 

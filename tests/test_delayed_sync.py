@@ -213,8 +213,8 @@ def test_spec_initial_state_and_parameters():
     for a in env.agents:  # r_f(0) = 0, e_f(0) = 0, pre-history (e_j(0), 0)
         np.testing.assert_allclose(ix(a, "r_f"), 0.0, atol=1e-6)
         np.testing.assert_allclose(ix(a, "e_f"), 0.0)
-    np.testing.assert_allclose(ix("arm_1", "neighbour_e"), ix("arm_2", "e"))
-    np.testing.assert_allclose(ix("arm_3", "neighbour_e"), ix("arm_1", "e"))
+    np.testing.assert_allclose(ix("arm_0", "neighbour_e"), ix("arm_1", "e"))
+    np.testing.assert_allclose(ix("arm_2", "neighbour_e"), ix("arm_0", "e"))
     assert list(p.in_neighbour) == [1, 2, 0]
     assert list(parallel_env(ring="reverse").public.params.in_neighbour) == [2, 0, 1]
 
@@ -325,7 +325,7 @@ def test_no_velocity_in_observations():
     before = task.observe().copy()
     task.dq[...] = np.random.default_rng(0).normal(size=task.dq.shape) * 5
     np.testing.assert_array_equal(task.observe(), before)
-    assert set(infos["arm_1"]["privileged"]) >= {"dq", "dx", "neighbour_e", "neighbour_r_f",
+    assert set(infos["arm_0"]["privileged"]) >= {"dq", "dx", "neighbour_e", "neighbour_r_f",
                                                   "delay", "theta"}
 
 
@@ -362,18 +362,18 @@ def test_metrics_and_summary_in_infos():
     keys = {"tracking_error", "sync_error", "ee_distance", "max_pair_distance", "subtask_error",
             "torque_norm", "delay"}
     # flat floats with the same keys every step; privileged state only when asked for
-    assert set(infos["arm_1"]) == keys and all(isinstance(v, float) for v in infos["arm_1"].values())
+    assert set(infos["arm_0"]) == keys and all(isinstance(v, float) for v in infos["arm_0"].values())
     pol = make_expert(env)
     while env.agents:
         obs, rew, term, trunc, infos = env.step(pol.act(obs))
-        assert set(infos["arm_1"]) - {SUMMARY_KEY} == keys
-    ep = infos["arm_2"][SUMMARY_KEY]
+        assert set(infos["arm_0"]) - {SUMMARY_KEY} == keys
+    ep = infos["arm_1"][SUMMARY_KEY]
     for k in ("rms_tracking_error", "rms_sync_error", "rms_subtask_error", "t_meet", "t_track",
               "meet_before_track", "max_torque", "rms_torque", "torque_energy", "failed",
               "rms_ee_distance_per_pair", "rms_sync_error_per_edge"):
         assert k in ep
-    assert ep["edges"] == ["arm_2->arm_1", "arm_3->arm_2", "arm_1->arm_3"]
-    assert infos["arm_1"]["delay"] == pytest.approx(0.1 + 0.06 * np.sin(0.005))
+    assert ep["edges"] == ["arm_1->arm_0", "arm_2->arm_1", "arm_0->arm_2"]
+    assert infos["arm_0"]["delay"] == pytest.approx(0.1 + 0.06 * np.sin(0.005))
 
 
 def test_bad_input_raises():
@@ -383,15 +383,15 @@ def test_bad_input_raises():
     env.reset(seed=0)
     good = {a: np.zeros(3, np.float32) for a in env.agents}
     with pytest.raises(ActionError, match="NaN"):
-        env.step(good | {"arm_1": np.array([np.nan, 0, 0])})
+        env.step(good | {"arm_0": np.array([np.nan, 0, 0])})
     with pytest.raises(ActionError, match="NaN or inf"):
-        env.step(good | {"arm_2": np.array([0, np.inf, 0])})
+        env.step(good | {"arm_1": np.array([0, np.inf, 0])})
     with pytest.raises(ActionError, match="shape"):
-        env.step(good | {"arm_3": np.zeros(4)})
+        env.step(good | {"arm_2": np.zeros(4)})
     with pytest.raises(KeyError, match="unknown agent"):
-        env.step(good | {"arm_9": np.zeros(3)})
+        env.step(good | {"arm_8": np.zeros(3)})
     with pytest.raises(KeyError, match="unknown agent"):
-        env.action_space("arm_0")
+        env.action_space("arm_-1")
     short = parallel_env(max_cycles=2)
     short.reset(seed=0)
     short.step(good)
@@ -417,7 +417,7 @@ def test_failure_terminates_and_is_flagged():
     env.sim.task.dq[0, 1] = 60.0  # a joint speed above the 50 rad/s limit
     obs, rew, term, trunc, infos = env.step({a: np.zeros(3) for a in env.agents})
     assert all(term.values()) and not env.agents
-    assert infos["arm_1"][SUMMARY_KEY]["failed"] and infos["arm_1"][SUMMARY_KEY]["failure"] == "joint speed"
+    assert infos["arm_0"][SUMMARY_KEY]["failed"] and infos["arm_0"][SUMMARY_KEY]["failure"] == "joint speed"
 
 
 def test_failure_causes_are_named():
@@ -433,7 +433,7 @@ def test_failure_causes_are_named():
             task.q[0, 0] = q
         _, _, term, _, infos = env.step({a: np.zeros(3) for a in env.agents})
         assert all(term.values())
-        assert infos["arm_1"][SUMMARY_KEY]["failed"] and infos["arm_1"][SUMMARY_KEY]["failure"] == cause
+        assert infos["arm_0"][SUMMARY_KEY]["failed"] and infos["arm_0"][SUMMARY_KEY]["failure"] == cause
 
 
 def test_more_arms_and_random_initial_state():
@@ -443,8 +443,8 @@ def test_more_arms_and_random_initial_state():
     a, _ = env.reset(seed=3)
     b, _ = env.reset(seed=3)
     c, _ = env.reset(seed=4)
-    np.testing.assert_array_equal(a["arm_1"], b["arm_1"])
-    assert not np.allclose(a["arm_1"][:3], c["arm_1"][:3])
+    np.testing.assert_array_equal(a["arm_0"], b["arm_0"])
+    assert not np.allclose(a["arm_0"][:3], c["arm_0"][:3])
 
 
 def test_frames_and_paper_figures(tmp_path):
@@ -509,9 +509,9 @@ def test_environment_delivers_delayed_messages():
         sent, got = [], []
         for _ in range(40):
             obs, _, _, _, infos = env.step(pol.act(obs))
-            priv = infos["arm_1"]["privileged"]
+            priv = infos["arm_0"]["privileged"]
             sent.append(np.concatenate([priv["neighbour_e"], priv["neighbour_r_f"]]))
-            got.append(np.concatenate([layout.get(obs["arm_1"], "neighbour_e"),
-                                       layout.get(obs["arm_1"], "neighbour_r_f")]))
+            got.append(np.concatenate([layout.get(obs["arm_0"], "neighbour_e"),
+                                       layout.get(obs["arm_0"], "neighbour_r_f")]))
         sent, got = np.array(sent), np.array(got)
         np.testing.assert_allclose(got[lag:], sent[: len(sent) - lag], atol=1e-6)

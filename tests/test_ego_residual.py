@@ -235,7 +235,7 @@ def test_learner_keyword_picks_the_agent():
         return _Hold(len(agent_ids))
 
     by_index = gymnasium.make("mrenvs/ManipulatorConsensusEgo-v0", learner=2, teammates=teammates)
-    by_name = gymnasium.make("mrenvs/ManipulatorConsensusEgo-v0", learner="arm_3").unwrapped
+    by_name = gymnasium.make("mrenvs/ManipulatorConsensusEgo-v0", learner="arm_2").unwrapped
     assert by_index.unwrapped.learner == by_name.learner == 2 and calls == [(0, 1, 3)]
     o1, _ = by_index.reset(seed=0)
     o2, _ = by_name.reset(seed=0)
@@ -245,12 +245,12 @@ def test_learner_keyword_picks_the_agent():
     by_index.step(np.full(2, 0.5, np.float32))
     np.testing.assert_array_equal(by_index.unwrapped._action[0, 2], 0.5)
     np.testing.assert_array_equal(by_index.unwrapped._action[0, [0, 1, 3]], 0.0)
-    venv = gymnasium.make_vec("mrenvs/ManipulatorConsensusEgo-v0", num_envs=2, learner="arm_3",
+    venv = gymnasium.make_vec("mrenvs/ManipulatorConsensusEgo-v0", num_envs=2, learner="arm_2",
                               teammates=teammates)
     assert venv.learner == 2 and calls[-1] == (0, 1, 3)
     obs, _ = venv.reset(seed=0)
     np.testing.assert_array_equal(obs, venv.sim.observe()[:, 2])
-    for bad in (4, -1, 1.0, True, "arm_9"):
+    for bad in (4, -1, 1.0, True, "arm_8"):
         with pytest.raises(ValueError, match="learner"):
             gymnasium.make("mrenvs/ManipulatorConsensusEgo-v0", learner=bad)
         with pytest.raises(ValueError, match="learner"):

@@ -213,7 +213,7 @@ def test_setting_max_cycles_goes_through_the_configuration():
     env.reset(seed=0)
     for _ in range(50):
         _, _, term, trunc, infos = env.step({a: np.zeros(3, np.float32) for a in env.possible_agents})
-    assert all(trunc.values()) and infos["arm_1"]["episode_summary"]["window"][1] == pytest.approx(
+    assert all(trunc.values()) and infos["arm_0"]["episode_summary"]["window"][1] == pytest.approx(
         50 * env.sim.task.step_dt)
 
 

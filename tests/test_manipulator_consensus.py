@@ -256,8 +256,8 @@ def test_env_rejects_graphs_without_spanning_tree():
     env.reset(seed=0)
     env3 = paper_env(NAME, scenario="random", graphs=[(np.eye(3, k=-1), [1, 0, 0])])
     obs, _ = env3.reset(seed=1)
-    assert env3.possible_agents == ["arm_1", "arm_2", "arm_3"]
-    assert obs["arm_1"].shape == (9 + 5 * 3 + 14,)
+    assert env3.possible_agents == ["arm_0", "arm_1", "arm_2"]
+    assert obs["arm_0"].shape == (9 + 5 * 3 + 14,)
 
 
 def _literal_quantizer(us, delta, eps):
@@ -378,12 +378,12 @@ def test_make_expert_on_parallel_and_team_faces():
     policy.reset()
     while env.agents:
         obs, rew, term, trunc, infos = env.step(policy.act(obs))
-    summary = infos["arm_1"][SUMMARY_KEY]
+    summary = infos["arm_0"][SUMMARY_KEY]
     assert 1e-3 < summary["error_at_T"] < 1e-2
     # flat per-step values: the metrics and the constraint cost, floats, at the top level
-    assert set(infos["arm_1"]) >= {"tracking_error", "consensus_error", "funnel_margin", "cost"}
-    assert all(isinstance(v, float) for k, v in infos["arm_1"].items() if k != SUMMARY_KEY)
-    assert infos["arm_4"]["tracking_error"] == pytest.approx(
+    assert set(infos["arm_0"]) >= {"tracking_error", "consensus_error", "funnel_margin", "cost"}
+    assert all(isinstance(v, float) for k, v in infos["arm_0"].items() if k != SUMMARY_KEY)
+    assert infos["arm_3"]["tracking_error"] == pytest.approx(
         max(abs(x) for x in summary["tracking_error_at_T"][3]), rel=1e-6)
 
     # the Gymnasium id defaults to a random start; the paper's is one keyword away
@@ -450,7 +450,7 @@ def test_quantized_torque_is_applied_and_observed():
     action = {a: np.array([0.0123, -0.4], np.float32) for a in env.agents}
     obs, *_ = env.step(action)
     u = np.array([0.0123, -0.4]) * 2000.0
-    q = layout.get(obs["arm_1"], "torque")
+    q = layout.get(obs["arm_0"], "torque")
     lam = 1 / 9
     assert np.all(np.abs(q - u) <= lam * np.abs(u) + (1 - lam) * 0.1 + 1e-3)
     assert not np.allclose(q, u)
@@ -459,7 +459,7 @@ def test_quantized_torque_is_applied_and_observed():
     env = paper_env(NAME, quantizer=False)
     env.reset(seed=0)
     obs, *_ = env.step(action)
-    np.testing.assert_allclose(layout.get(obs["arm_1"], "torque"), u, rtol=1e-6)
+    np.testing.assert_allclose(layout.get(obs["arm_0"], "torque"), u, rtol=1e-6)
 
 
 # ---- bad input ------------------------------------------------------------------------
@@ -471,11 +471,11 @@ def test_bad_input():
     env.reset(seed=0)
     for bad in (np.nan, np.inf):
         with pytest.raises(ActionError, match="NaN or inf"):
-            env.step({**zero, "arm_2": np.array([bad, 0.0], np.float32)})
+            env.step({**zero, "arm_1": np.array([bad, 0.0], np.float32)})
     with pytest.raises(ActionError, match="shape"):
-        env.step({**zero, "arm_1": np.zeros(3, np.float32)})
-    with pytest.raises(KeyError, match="unknown agent 'arm_9'"):
-        env.step({**zero, "arm_9": np.zeros(2, np.float32)})
+        env.step({**zero, "arm_0": np.zeros(3, np.float32)})
+    with pytest.raises(KeyError, match="unknown agent 'arm_8'"):
+        env.step({**zero, "arm_8": np.zeros(2, np.float32)})
     env.step(zero)
     env.step(zero)
     with pytest.raises(RuntimeError, match="after every agent is done"):

@@ -84,7 +84,7 @@ def test_groups_follow_the_agent_kinds():
         "agents": ["robot_0", "robot_1", "robot_2"]}
     adversarial = MultiRobotEnv("dislodging", enemy="agent")
     assert adversarial.group_map == {"agents": ["pursuer_0"], "enemy": ["enemy_0"]}
-    assert default_group_map(["arm_1", "arm_2", "base"]) == {"agents": ["arm_1", "arm_2"], "base": ["base"]}
+    assert default_group_map(["arm_0", "arm_1", "base"]) == {"agents": ["arm_0", "arm_1"], "base": ["base"]}
     # a group map of one's own: each robot in its own group, in any order
     env = MultiRobotEnv("target_enclosing", num_envs=2, n_agents=3, seed=1,
                         group_map={"odd": ["robot_1"], "even": ["robot_2", "robot_0"]})

@@ -97,9 +97,8 @@ class _Panels:
     def __init__(self, run: ExpertRun) -> None:
         self.trace, self.task = run.trace, run.sim.task
         self.t = self.trace["t"][:, 0]
-        from mrenvs.plotting import robot_label
 
-        self.names = [robot_label(k) for k in range(self.task.n_agents)]
+        self.names = [f"arm {k}" for k in range(self.task.n_agents)]
 
     def paths(self, env: int, title: str):
         from mrenvs.plotting import color

@@ -80,7 +80,7 @@ def _paper_panels(trace: dict[str, np.ndarray], u_max: np.ndarray) -> tuple[list
     def error_panel(j: int):
         def panel(ax):
             for k in range(n):
-                ax.plot(t, X[:, k, j], color=color(k + 1), lw=1.2, label=f"follower {k + 1}")
+                ax.plot(t, X[:, k, j], color=color(k), lw=1.2, label=f"follower {k}")
             ax.axhline(0.0, color="k", lw=0.5)
             ax.set_xlabel("t [s]")
             ax.set_ylabel(ERROR_NAMES[j])
@@ -89,7 +89,7 @@ def _paper_panels(trace: dict[str, np.ndarray], u_max: np.ndarray) -> tuple[list
 
     def norm_panel(ax):
         for k in range(n):
-            ax.semilogy(t, np.maximum(np.linalg.norm(X[:, k], axis=-1), 1e-16), color=color(k + 1), lw=1.2)
+            ax.semilogy(t, np.maximum(np.linalg.norm(X[:, k], axis=-1), 1e-16), color=color(k), lw=1.2)
         ax.set_xlabel("t [s]")
         ax.set_ylabel("||X|| ")
         ax.set_title("||X_1(t)|| (log scale)", fontsize=9)
@@ -97,7 +97,7 @@ def _paper_panels(trace: dict[str, np.ndarray], u_max: np.ndarray) -> tuple[list
     def input_panel(j: int):
         def panel(ax):
             for k in range(n):
-                ax.step(t, U[:, k, j], where="post", color=color(k + 1), lw=1.2)
+                ax.step(t, U[:, k, j], where="post", color=color(k), lw=1.2)
             for s in (-1, 1):
                 ax.axhline(s * u_max[j], color="r", ls="--", lw=0.8)
             ax.set_xlabel("t [s]")
@@ -144,7 +144,7 @@ def _formation_panels(runs: dict[bool, dict[str, np.ndarray]]) -> list:
             r = runs[ff]
             for k in range(r["X"].shape[2]):
                 ax.semilogy(r["t"][:, 0], np.maximum(np.linalg.norm(r["X"][:, 0, k], axis=-1), 1e-16),
-                            color=color(k + 1), lw=1.2, label=f"follower {k + 1}")
+                            color=color(k), lw=1.2, label=f"follower {k}")
             ax.set_xlabel("t [s]")
             ax.set_ylabel("||X_i||")
             ax.set_title(f"three followers, random h, feedforward={ff}", fontsize=9)

@@ -71,7 +71,7 @@ def _joints(r: dict[str, np.ndarray], key: str, leader: str, k: int, ylabel: str
         sel = slice(None) if t_max is None else t <= t_max
         values = r[key]
         for i in range(values.shape[1]):
-            ax.plot(t[sel], values[sel, i, k], color=color(i), lw=1, label=f"follower {i + 1}")
+            ax.plot(t[sel], values[sel, i, k], color=color(i), lw=1, label=f"arm {i}")
         ax.plot(t[sel], r[leader][sel, k], "k--", lw=1, label="leader")
         ax.set_xlabel("t [s]")
         ax.set_ylabel(ylabel)
@@ -87,7 +87,7 @@ def _funnel(r: dict[str, np.ndarray], k: int, t_max: float, T: float) -> Panel:
     def panel(ax: Any) -> None:
         sel = t <= t_max
         for i in range(r["ex"].shape[1]):
-            ax.plot(t[sel], r["ex"][sel, i, k], color=color(i), lw=1, label=f"e_x,{i + 1}")
+            ax.plot(t[sel], r["ex"][sel, i, k], color=color(i), lw=1, label=f"e_x, arm {i}")
         ax.plot(t[sel], r["eta_u"][sel], "k-", lw=1, label="eta_u")
         ax.plot(t[sel], -r["eta_l"][sel], "k-", lw=1, label="-eta_l")
         ax.axvline(T, color="0.5", ls=":", lw=1)
@@ -106,7 +106,7 @@ def _log_error(r: dict[str, np.ndarray], k: int, T: float) -> Panel:
         err = np.abs(r["q"][:, :, k] - r["x0"][:, None, k])
         for i in range(err.shape[1]):
             ax.semilogy(t[1:], np.maximum(err[1:, i], 1e-9), color=color(i), lw=1,
-                        label=f"follower {i + 1}")
+                        label=f"arm {i}")
         ax.axvline(T, color="0.5", ls=":", lw=1)
         ax.set_xlabel("t [s]")
         ax.set_ylabel(f"|q_i{k + 1} - x0{k + 1}| [rad]")
@@ -123,7 +123,7 @@ def _torque(r: dict[str, np.ndarray], k: int, t_lo: float, t_hi: float) -> Panel
         sel = (t >= t_lo) & (t <= t_hi)
         for i in range(r["torque"].shape[1]):
             ax.step(t[sel], r["torque"][sel, i, k], where="pre", color=color(i), lw=0.8,
-                    label=f"follower {i + 1}")
+                    label=f"arm {i}")
         ax.set_xlabel("t [s]")
         ax.set_ylabel(f"Q(u_i{k + 1}) [N m]")
         ax.set_title(f"quantized torque, joint {k + 1}, t in [{t_lo:g}, {t_hi:g}] s", fontsize=9)

@@ -14,7 +14,8 @@ Christoffel Coriolis (M2) through the shared :class:`mrenvs.robots.PlanarArm` wi
     x_d(t) = c + r [cos(w t), -sin(w t)],  c = (0.6, 0.9) m, r = 0.1 m, w = 1 rad/s
 
 The bases ``b_i`` are those of "State and dynamics" (the paper's circle is out of reach from a common base).
-Agents ``arm_1 ... arm_N`` (``arm_i`` is the paper's robot ``i``).
+Agents ``arm_0 ... arm_{N-1}``, counted from 0 as every task's agents are (``arm_k`` is the
+paper's robot ``k + 1``).
 
 **The environment owns sensing and network** ("State and dynamics" and "Observation, action, reward"), so
 every policy gets the same signals:
@@ -396,7 +397,7 @@ class DelayedSync(Task):
         eps = setup["eps"] if config.estimate_error is None else np.asarray(config.estimate_error, float)
         factor = {"under": 1 - eps, "over": 1 + eps, "exact": np.ones(n)}[config.estimate]
         self.arm = make_arm(*plant_model(config, self.theta, self.lengths), self.bases)  # the plant
-        self.agents = [f"arm_{k + 1}" for k in range(n)]
+        self.agents = [f"arm_{k}" for k in range(n)]
         # the ring's messages (edge i: in_neighbour[i] -> arm i), through the simulator's channel
         self.message_channel((n,), MESSAGE.width, receivers=np.arange(n))
         shift = 1 if config.ring == "paper" else -1

@@ -6,7 +6,7 @@ With Prescribed Performance and Input Quantization" The environment's documentat
 every departure from the paper, is docs/tasks/manipulator_consensus.md (the sections named in quotes below are
 that page's).
 
-Four follower arms ``arm_1 ... arm_4`` (the agents; the paper's followers 1..4) must track
+Four follower arms ``arm_0 ... arm_3`` (the agents, counted from 0; the paper's followers 1..4) must track
 a leader arm ``x0(t)`` within the prescribed time ``T = 0.5 s`` and stay inside a
 performance funnel, while the directed graph switches every 10 s, a disturbance acts on
 every joint and every torque channel passes a hysteresis quantizer.
@@ -320,7 +320,7 @@ class ManipulatorConsensus(Task):
         e = num_envs
         self.arm = two_link_arm(g=9.81 if config.gravity else 0.0)  # the model the expert knows
         self.plant = self.arm if config.plant_scale is None else plant_arm(config, self.arm.g)
-        self.agents = [f"arm_{k + 1}" for k in range(n)]
+        self.agents = [f"arm_{k}" for k in range(n)]
         self.params = ManipulatorConsensusParams.of(config, n, self.arm)
         lim = float(config.torque_limit)
         self.act_high = np.array([lim, lim])
