@@ -216,7 +216,8 @@ def test_a_run_at_the_batch_defaults_resumed_from_a_checkpoint_evaluates_the_sam
     rollout = defaults["n_steps"] * 16 * 6
     assert rollout > defaults["batch_size"]  # a full default minibatch in every epoch
     flags = ["--task", "target_enclosing", "--num-envs", "16", "--env", "max_cycles=100", "--seed", "5",
-             "--eval-every", str(rollout), "--eval-episodes", "2", "--timesteps", str(3 * rollout)]
+             "--eval-every", str(rollout), "--eval-episodes", "2", "--timesteps", str(3 * rollout),
+             "--normalize-obs", "--normalize-reward"]  # the default (tuned off here)
     straight, broken = tmp_path / "straight", tmp_path / "broken"
     train.main(flags + ["--out", str(straight)])
     with monkeypatch.context() as m:

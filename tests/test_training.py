@@ -285,7 +285,8 @@ def test_a_training_run_seeds_its_envs_from_the_training_stream(tmp_path, monkey
 
     monkeypatch.setattr(BatchedVecEnv, "reset", reset)
     run = tmp_path / "run"
-    cfg = train.build_config(train.parse_args(FAST + ["--seed", "3", "--timesteps", "600"]))
+    cfg = train.build_config(train.parse_args(FAST + ["--seed", "3", "--timesteps", "600", "--normalize-obs",
+                                                      "--normalize-reward"]))
     model = train.train(cfg, run)
     first = seen[0]
     assert first[0] == training_seed(3) >= TRAINING_SEED_LOW
@@ -296,16 +297,26 @@ def test_a_training_run_seeds_its_envs_from_the_training_stream(tmp_path, monkey
 
 
 def test_the_normalisation_flags_and_task_defaults():
+    import tomllib
+
+    hp = tomllib.loads(train.HYPERPARAMS.read_text())
+    for task in ("leader_following", "target_enclosing"):  # on by default; the task's section may say off
+        cfg = train.build_config(train.parse_args(["--task", task]))
+        section = hp.get(task, {})
+        assert (cfg["normalize_obs"], cfg["normalize_reward"]) == (
+            section.get("normalize_obs", True), section.get("normalize_reward", True))
+    assert hp["target_enclosing"]["normalize_obs"] is False  # its tuned setting
     args = ["--task", "target_enclosing"]
-    cfg = train.build_config(train.parse_args(args))
+    cfg = train.build_config(train.parse_args(args + ["--normalize-obs", "--normalize-reward"]))
     assert (cfg["normalize_obs"], cfg["normalize_reward"]) == (True, True)
     cfg = train.build_config(train.parse_args(args + ["--no-normalize-obs", "--no-normalize-reward"]))
     assert (cfg["normalize_obs"], cfg["normalize_reward"]) == (False, False)
     venv = train.make_vec_env(cfg)
     assert train.normalized_env(venv, cfg) is venv
-    cfg = train.build_config(train.parse_args(args + ["--no-normalize-obs"]))
+    cfg = train.build_config(train.parse_args(args + ["--no-normalize-obs", "--normalize-reward"]))
     wrapped = train.normalized_env(train.make_vec_env(cfg), cfg)
-    assert (wrapped.norm_obs, wrapped.norm_reward, wrapped.gamma) == (False, True, 0.99)
+    assert (wrapped.norm_obs, wrapped.norm_reward, wrapped.gamma) == \
+        (False, True, cfg["algo_kwargs"]["gamma"])
     with pytest.raises(SystemExit):
         train.parse_args(args + ["--backend", "rllib", "--normalize-obs"])
 

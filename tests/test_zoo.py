@@ -223,7 +223,8 @@ def test_a_learned_policy_runs_at_the_control_period_it_was_trained_at():
 
 
 def test_a_normalised_policy_saved_to_the_zoo_and_reloaded_acts_identically(tmp_path, monkeypatch):
-    """A run behind VecNormalize (train.py's default) exports its observation statistics with its
+    """A run behind VecNormalize (train.py's default where the task's tuned section does not turn
+    it off) exports its observation statistics with its
     weights; the zoo policy holds them value for value and acts as the checkpoint acts on
     VecNormalize's normalised observations, and the benchmark, the stress suite and the viewer
     load it with them (all through agents.benchmark.make_batch_policy)."""
@@ -242,7 +243,7 @@ def test_a_normalised_policy_saved_to_the_zoo_and_reloaded_acts_identically(tmp_
     train_main(["--task", "target_enclosing", "--timesteps", "512", "--num-envs", "2", "--seed", "2",
                 "--hp", "n_steps=32", "--hp", "batch_size=64", "--env", "max_cycles=40",
                 "--eval-every", "384", "--eval-episodes", "1", "--checkpoint-every", "384",
-                "--out", str(run)])
+                "--normalize-obs", "--normalize-reward", "--out", str(run)])
     root = tmp_path / "zoo"
     dest = zoo.export_run(run, root)
     assert (dest / "policy.obs_norm.npz").is_file() and zoo.read_config(dest)["normalize_obs"]
