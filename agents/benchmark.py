@@ -39,9 +39,9 @@ import numpy as np
 
 import mrenvs
 from mrenvs.core.episodes import run_episodes
-from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
 from mrenvs.core.validation import ActionError
+from mrenvs.faces.parallel import public_info
 
 from .argparsing import Parser, non_negative_int, positive_int, program
 from .plots import write_plots
@@ -154,7 +154,7 @@ def evaluate(task: str, policy: str | Any, seeds: list[int], config: dict[str, A
     series, times = batch.trace[main][:first, 0], batch.trace["t"][:first, 0]
     frame = None
     if render:
-        from mrenvs.core.render import FrameRenderer
+        from mrenvs.faces.render import FrameRenderer
 
         frame = FrameRenderer(sim.task).rgb_array()
     return Result(task, policy, batch.summaries, series, times, wall, frame,

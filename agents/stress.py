@@ -51,8 +51,8 @@ import mrenvs
 import mrenvs.stress as stress
 from baselines import make_expert_core
 from mrenvs.core.episodes import run_episodes
-from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
+from mrenvs.faces.parallel import public_info
 
 from .argparsing import Parser, non_negative_int, positive_int, program
 from .benchmark import (

@@ -5,7 +5,7 @@ PettingZoo parallel env or any Gymnasium face; it reads only observations and th
 task's public parameters (``env.public``).
 
 The simulation package never imports this one: importing it registers every expert with
-:func:`mrenvs.core.policies.register_expert_factory`, and the entry points of the group
+:func:`mrenvs.faces.policies.register_expert_factory`, and the entry points of the group
 ``mrenvs.experts`` (``pyproject.toml``) name the same classes, so the ego faces find their
 teammates' expert either way.
 """
@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from mrenvs.core.parallel import PublicInfo
-from mrenvs.core.policies import register_expert_factory
+from mrenvs.faces.parallel import PublicInfo
+from mrenvs.faces.policies import register_expert_factory
 
 from ._adapter import ExpertPolicy
 from .delayed_sync import DelayedSyncExpert

@@ -10,8 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from mrenvs.core.gym_env import EgoEnv, EgoVectorEnv, TeamEnv, TeamVectorEnv
-from mrenvs.core.parallel import MultiRobotParallelEnv
+from mrenvs.faces.gym_env import EgoEnv, EgoVectorEnv, TeamEnv, TeamVectorEnv
+from mrenvs.faces.parallel import MultiRobotParallelEnv
 
 
 def _unwrap(env: Any) -> Any:
@@ -33,7 +33,7 @@ class ExpertPolicy:
 
     def __init__(self, env: Any, core_factory: Any) -> None:
         face = _unwrap(env)
-        if hasattr(face, "residual_scale"):  # mrenvs.core.residual: the expert is inside
+        if hasattr(face, "residual_scale"):  # mrenvs.faces.residual: the expert is inside
             raise TypeError(f"make_expert: {type(face).__name__} is a residual face, whose action "
                             "corrects the expert's own; its expert policy is the zero action")
         self.face = face

@@ -45,7 +45,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from mrenvs.core.parallel import PublicInfo
+from mrenvs.faces.parallel import PublicInfo
 from mrenvs.tasks.delayed_sync import REGRESSOR_COLUMNS, make_arm
 
 

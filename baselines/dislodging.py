@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from mrenvs.core.parallel import PublicInfo
+from mrenvs.faces.parallel import PublicInfo
 from mrenvs.network.triggers import RelativeThresholdTrigger
 from mrenvs.tasks.dislodging import ENEMY, PURSUER, channel_action
 from mrenvs.tasks.dislodging_gains import GAINS, sig, transformation

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 from scipy.linalg import expm
 
-from mrenvs.core.parallel import PublicInfo
+from mrenvs.faces.parallel import PublicInfo
 
 
 def zoh(A: np.ndarray, B: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:

@@ -52,7 +52,7 @@ from typing import Any
 import numpy as np
 
 from mrenvs.core.layout import Layout
-from mrenvs.core.parallel import PublicInfo
+from mrenvs.faces.parallel import PublicInfo
 from mrenvs.tasks.manipulator_consensus import NEIGHBOUR_SLOT, time_scale_ratio
 
 CONTROLLERS = ("pth", "pd_ct")

@@ -28,7 +28,7 @@ import math
 import numpy as np
 
 from mrenvs.core.linalg import small_matvec
-from mrenvs.core.parallel import PublicInfo
+from mrenvs.faces.parallel import PublicInfo
 
 
 class TargetEnclosingExpert:

@@ -42,7 +42,7 @@ import numpy as np
 
 import mrenvs
 from mrenvs import ActionError, ConfigError
-from mrenvs.core.infos import SUMMARY_KEY
+from mrenvs.faces.infos import SUMMARY_KEY
 
 OUTCOMES = ("finite", "refused", "garbage", "unclear", "hang")
 #: the magnitude past which an emitted number counts as a blow-up (every task's rewards and

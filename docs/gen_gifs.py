@@ -1,6 +1,6 @@
 """Draw the animated GIF at the top of each task page: the expert on the paper's scenario.
 
-Each GIF is the environment's own ``rgb_array`` rendering (:mod:`mrenvs.core.render`) of
+Each GIF is the environment's own ``rgb_array`` rendering (:mod:`mrenvs.faces.render`) of
 one seeded expert episode, recorded with :func:`mrenvs.recording.rollout` and written by
 :func:`mrenvs.plotting.write_animation`, every ``frame_every``-th step, so the file stays
 small enough to commit (under 1.5 MB; tests/test_docs.py checks the size), at 10 frames per

@@ -3,7 +3,7 @@
 Each task is a PettingZoo parallel environment (``mrenvs.<task>_v0.parallel_env``)
 with an AEC view (``env``), Gymnasium faces registered under ``mrenvs/...`` and the
 paper's controller as an expert in :mod:`baselines`. The simulation never imports
-:mod:`baselines` (the ego faces find the expert through :mod:`mrenvs.core.policies`);
+:mod:`baselines` (the ego faces find the expert through :mod:`mrenvs.faces.policies`);
 the apps :mod:`mrenvs.grade`, :mod:`mrenvs.play` and :mod:`baselines.reproduce` sit on top
 of both (the import contracts are in ``pyproject.toml``).
 
@@ -59,9 +59,9 @@ def make_vec(name: str, num_envs: int, mode: str = "shared", **kwargs: Any):
 def _register_gymnasium() -> None:
     import gymnasium
 
-    from .core import gym_env
     from .core.registry import parse_face
-    from .core.residual import FACE_CLASSES
+    from .faces import gym_env
+    from .faces.residual import FACE_CLASSES
 
     for entry in version_entries():  # every version's ids, the earlier ones too
         task_cls = entry.task
@@ -71,7 +71,7 @@ def _register_gymnasium() -> None:
             face, kwargs, learner = parse_face(face)  # (face, default kwargs, ego's learner)
             single, vector = FACE_CLASSES[face]
             # no limit registered: the single faces come inside a TimeLimit at their configured
-            # horizon, so the spec's limit follows max_cycles / episode_time (mrenvs.core.gym_env)
+            # horizon, so the spec's limit follows max_cycles / episode_time (mrenvs.faces.gym_env)
             gymnasium.register(
                 id=gym_id,
                 entry_point=gym_env.FaceFactory(single, task_cls),

@@ -12,8 +12,8 @@ from __future__ import annotations
 from typing import Any
 
 from mrenvs.core.metrics import Metric
-from mrenvs.core.parallel import make_aec, parallel_class
 from mrenvs.core.registry import TaskEntry
+from mrenvs.faces.parallel import make_aec, parallel_class
 from mrenvs.tasks.delayed_sync import (
     DelayedSync,
     __doc__,  # noqa: F401  (the env's documentation)
@@ -84,7 +84,7 @@ ENTRY = TaskEntry(
                   {"n_agents": 2, "init_noise_deg": 15.0, "action_repeat": 10}),
     # every face draws a seeded random start by default (init_noise_deg=0: the paper's
     # evaluation start); Ego: one arm (learner=, default 0) among expert arms; the residual
-    # ids correct the expert's action (mrenvs.core.residual)
+    # ids correct the expert's action (mrenvs.faces.residual)
     gym_ids={"mrenvs/DelayedSync-v0": "team",
              "mrenvs/DelayedSyncEgo-v0": "ego",
              "mrenvs/DelayedSyncResidual-v0": "residual",

@@ -17,9 +17,9 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from mrenvs.core.parallel import make_aec
 from mrenvs.delayed_sync_v0 import ENTRY as ENTRY_V0
 from mrenvs.delayed_sync_v0 import DelayedSyncParallelEnv as _ParallelEnvV0
+from mrenvs.faces.parallel import make_aec
 from mrenvs.tasks.delayed_sync import DelayedSync, DelayedSyncConfig
 
 

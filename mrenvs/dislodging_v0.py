@@ -1,6 +1,6 @@
-from mrenvs.core.entry import task_entry_points
 from mrenvs.core.metrics import Metric
 from mrenvs.core.registry import TaskEntry
+from mrenvs.faces.entry import task_entry_points
 from mrenvs.tasks.dislodging import (
     Dislodging,
     __doc__,  # noqa: F401  (the env's documentation)
@@ -83,7 +83,7 @@ ENTRY = TaskEntry(
     # Dislodging-v0: the pursuer against the scripted enemy; the two sides of the adversarial
     # game (enemy="agent"): DislodgingEgo-v0, the pursuer against the expert-driven enemy (the
     # example's generator velocities), DislodgingEnemyEgo-v0, the enemy against the expert
-    # pursuer; the residual ids correct the expert's action (mrenvs.core.residual)
+    # pursuer; the residual ids correct the expert's action (mrenvs.faces.residual)
     gym_ids={"mrenvs/Dislodging-v0": "team",
              "mrenvs/DislodgingEgo-v0": ("ego", {"enemy": "agent"}),
              "mrenvs/DislodgingEnemyEgo-v0": ("ego:enemy_0", {"enemy": "agent"}),

@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import dataclasses
 
-from mrenvs.core.entry import task_entry_points
 from mrenvs.dislodging_v0 import ENTRY as ENTRY_V0
+from mrenvs.faces.entry import task_entry_points
 from mrenvs.tasks.dislodging import Dislodging
 from mrenvs.tasks.dislodging_scenario import DislodgingConfig
 

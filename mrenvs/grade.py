@@ -57,8 +57,8 @@ import numpy as np
 import mrenvs
 from mrenvs.assignments import EXERCISES, Check, Exercise, starter_path
 from mrenvs.core.episodes import run_episodes as run_batch
-from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
+from mrenvs.faces.parallel import public_info
 from mrenvs.grading import cases as case_files
 from mrenvs.grading.cases import Case, CasesError
 from mrenvs.grading.feedback import describe_syntax_error

@@ -1,6 +1,6 @@
-from mrenvs.core.entry import task_entry_points
 from mrenvs.core.metrics import Metric
 from mrenvs.core.registry import TaskEntry
+from mrenvs.faces.entry import task_entry_points
 from mrenvs.tasks.leader_following import (
     LeaderFollowing,
     __doc__,  # noqa: F401  (the env's documentation)
@@ -58,7 +58,7 @@ ENTRY = TaskEntry(
     ) + ({"n_agents": 3, "sampling": "random", "scenario": "random", "leader": "time_varying"},),
     # every face draws a seeded random start by default (scenario="paper": the paper's); the
     # ego ids need teammates (three followers); the residual ids correct the expert's action
-    # (mrenvs.core.residual)
+    # (mrenvs.faces.residual)
     gym_ids={"mrenvs/LeaderFollowing-v0": "team",
              "mrenvs/LeaderFollowingEgo-v0": ("ego", {"n_agents": 3}),
              "mrenvs/LeaderFollowingResidual-v0": "residual",

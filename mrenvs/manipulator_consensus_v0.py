@@ -1,6 +1,6 @@
-from mrenvs.core.entry import task_entry_points
 from mrenvs.core.metrics import Metric
 from mrenvs.core.registry import TaskEntry
+from mrenvs.faces.entry import task_entry_points
 from mrenvs.tasks.manipulator_consensus import (
     ManipulatorConsensus,
     __doc__,  # noqa: F401  (the env's documentation)
@@ -85,7 +85,7 @@ ENTRY = TaskEntry(
     ),
     # every face draws a seeded random start by default (scenario="paper": the paper's); Ego:
     # one arm (learner=, default 0) among expert arms; the residual ids correct the expert's
-    # action (mrenvs.core.residual)
+    # action (mrenvs.faces.residual)
     gym_ids={"mrenvs/ManipulatorConsensus-v0": "team",
              "mrenvs/ManipulatorConsensusEgo-v0": "ego",
              "mrenvs/ManipulatorConsensusResidual-v0": "residual",

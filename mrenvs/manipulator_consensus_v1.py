@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from mrenvs.core.entry import task_entry_points
+from mrenvs.faces.entry import task_entry_points
 from mrenvs.manipulator_consensus_v0 import ENTRY as ENTRY_V0
 from mrenvs.tasks.manipulator_consensus import ManipulatorConsensus
 from mrenvs.tasks.manipulator_consensus_config import ManipulatorConsensusConfig

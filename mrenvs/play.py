@@ -33,9 +33,9 @@ from typing import Any
 import numpy as np
 
 import mrenvs
-from mrenvs.core.parallel import public_info
-from mrenvs.core.render import FrameRenderer, _has_display
 from mrenvs.core.sim import BatchedSim
+from mrenvs.faces.parallel import public_info
+from mrenvs.faces.render import FrameRenderer, _has_display
 
 POLICY_KEYS = {"1": "expert", "2": "zero", "3": "random"}
 PERTURB_KEYS = {"p": "push", "d": "disturbance", "c": "cut_link"}

@@ -2,7 +2,7 @@
 
 Recording reads the simulator for diagnostics only (positions, applied commands);
 policies never see it. :func:`pettingzoo_summary` and :func:`vector_summaries` read the
-task's episode summary back out of a face's infos (see :mod:`mrenvs.core.infos`).
+task's episode summary back out of a face's infos (see :mod:`mrenvs.faces.infos`).
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from .core.infos import SUMMARY_KEY, nan_as_none
+from .faces.infos import SUMMARY_KEY, nan_as_none
 
 
 def pettingzoo_summary(infos: dict[str, dict[str, Any]]) -> dict[str, Any] | None:

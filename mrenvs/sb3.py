@@ -23,7 +23,7 @@ When an env finishes, its rows report ``done`` together, carry
 back already reset (SB3's same-step convention). Seeds: SB3's ``seed(s)`` gives row
 ``r`` the seed ``s + r``; env ``e`` is reset with the seed of its first row. The expert
 of the ego and residual modes is the one registered for the task
-(:mod:`mrenvs.core.policies`).
+(:mod:`mrenvs.faces.policies`).
 """
 
 from __future__ import annotations
@@ -36,11 +36,11 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from .catalog import task_module
 from .core.copies import ExactCopy
-from .core.infos import SUMMARY_KEY
-from .core.parallel import public_info
-from .core.policies import make_expert
 from .core.sim import BatchedSim
 from .core.validation import as_action_array
+from .faces.infos import SUMMARY_KEY
+from .faces.parallel import public_info
+from .faces.policies import make_expert
 
 MODES = ("shared", "team", "ego")
 

@@ -1,6 +1,6 @@
-from mrenvs.core.entry import task_entry_points
 from mrenvs.core.metrics import Metric
 from mrenvs.core.registry import TaskEntry
+from mrenvs.faces.entry import task_entry_points
 from mrenvs.tasks.target_enclosing import (
     TargetEnclosing,
     __doc__,  # noqa: F401  (the env's documentation)
@@ -58,7 +58,7 @@ ENTRY = TaskEntry(
         {"scenario": s, "n_agents": n} for s in ("paper", "random") for n in (3, 6, 9)
     ),
     # every face draws a seeded random start by default (scenario="paper": the paper's); the
-    # residual ids correct the expert's action (mrenvs.core.residual)
+    # residual ids correct the expert's action (mrenvs.faces.residual)
     gym_ids={"mrenvs/TargetEnclosing-v0": "team",
              "mrenvs/TargetEnclosingEgo-v0": "ego",
              "mrenvs/TargetEnclosingResidual-v0": "residual",

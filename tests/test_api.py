@@ -107,7 +107,7 @@ def test_sb3_check_env(gym_id):
 
 @pytest.mark.parametrize("gym_id", [g for g in GYM_IDS if gymnasium.spec(g).vector_entry_point])
 def test_make_vec_is_native(gym_id):
-    from mrenvs.core.gym_env import TeamVectorEnv
+    from mrenvs.faces.gym_env import TeamVectorEnv
 
     venv = gymnasium.make_vec(gym_id, num_envs=3)
     assert isinstance(venv, TeamVectorEnv)

@@ -4,7 +4,7 @@ Every task and Gymnasium id, with short episodes (``max_cycles``) so that standa
 and wrappers cross several episode ends: SuperSuit + SB3 PPO, Gymnasium's and SB3's
 episode-statistics wrappers (which own the ``"episode"`` key), native vector infos against
 ``SyncVectorEnv``'s, ``max_episode_steps``, seeded default starts, flat per-step infos and
-TorchRL's PettingZoo wrapper (skipped without torchrl). Formats: :mod:`mrenvs.core.infos`.
+TorchRL's PettingZoo wrapper (skipped without torchrl). Formats: :mod:`mrenvs.faces.infos`.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 from vector_infos import assert_same_infos
 
 import mrenvs
-from mrenvs.core.infos import SUMMARY_KEY
+from mrenvs.faces.infos import SUMMARY_KEY
 
 GYM_IDS = [g for n in mrenvs.TASKS for g in mrenvs.task_entry(n).gym_ids]
 SHORT = 8  # env steps per episode: several episode ends in a few dozen steps
@@ -237,7 +237,7 @@ def test_default_reset_draws_a_seeded_start(gym_id):
 
 # ---- Gymnasium vector envs ---------------------------------------------------------
 def _assert_same_info(a, b, where=""):
-    from mrenvs.core.infos import SUMMARY_KEY, nan_as_none
+    from mrenvs.faces.infos import SUMMARY_KEY, nan_as_none
 
     if "/" not in where and isinstance(b.get(SUMMARY_KEY), dict):  # the sync merge's NaN for a None
         b = {**b, SUMMARY_KEY: nan_as_none(dict(b[SUMMARY_KEY]))}
@@ -360,7 +360,7 @@ class _Merger(gymnasium.vector.VectorEnv):
 @settings(max_examples=150, deadline=None)
 @given(st.lists(_infos, min_size=1, max_size=4), st.integers(0, 2))
 def test_add_vector_infos_equals_gymnasiums_add_info(env_infos, offset):
-    from mrenvs.core.infos import add_vector_infos
+    from mrenvs.faces.infos import add_vector_infos
 
     num_envs = len(env_infos) + offset + 1
     ids = [k + offset for k in range(len(env_infos))]

@@ -16,10 +16,10 @@ from baselines import make_expert, make_expert_core
 from baselines.reproduce.delayed_sync import draw_paper_figures, run_variants
 from mrenvs import delayed_sync_v0
 from mrenvs.core.config import ConfigError
-from mrenvs.core.infos import SUMMARY_KEY
-from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
 from mrenvs.core.validation import ActionError
+from mrenvs.faces.infos import SUMMARY_KEY
+from mrenvs.faces.parallel import public_info
 from mrenvs.network.delays import DelayError, HistoryBuffer, SinusoidalDelays, check_delay_samples
 from mrenvs.tasks import delayed_sync_signals as signals
 from mrenvs.tasks.delayed_sync import (

@@ -27,10 +27,10 @@ from baselines.dislodging import (
 from baselines.reproduce import draw_paper_figures
 from baselines.reproduce.dislodging import run_expert as _run_expert
 from mrenvs.core.config import ConfigError
-from mrenvs.core.infos import SUMMARY_KEY
-from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
 from mrenvs.core.validation import ActionError
+from mrenvs.faces.infos import SUMMARY_KEY
+from mrenvs.faces.parallel import public_info
 from mrenvs.network.triggers import ChangeDetector, RelativeThresholdTrigger
 from mrenvs.recording import vector_summaries
 from mrenvs.robots import DynamicUnicycle

@@ -1,5 +1,5 @@
 """The single-agent variants (issue 24): ego ids for every task with teammates or an opponent,
-residual ids for every task (:mod:`mrenvs.core.residual`), single and native vector.
+residual ids for every task (:mod:`mrenvs.faces.residual`), single and native vector.
 
 Every ego and residual id passes Gymnasium's and SB3's checkers, its native vector rows are
 the single envs' bit for bit (infos included), its spec has ``max_episode_steps`` and two
@@ -19,12 +19,12 @@ import pytest
 from vector_infos import assert_same_infos
 
 import mrenvs
-from mrenvs.core.infos import (
+from mrenvs.core.registry import parse_face
+from mrenvs.faces.infos import (
     SUMMARY_KEY,
     nan_as_none,  # the native face keeps a None that _add_info makes NaN
 )
-from mrenvs.core.registry import parse_face
-from mrenvs.core.residual import DEFAULT_RESIDUAL_SCALE
+from mrenvs.faces.residual import DEFAULT_RESIDUAL_SCALE
 
 SHORT = 40  # env steps of the comparison episodes
 

@@ -20,9 +20,9 @@ from agents.benchmark import evaluate
 from baselines import make_expert_core
 from mrenvs.core.config import TaskConfig
 from mrenvs.core.episodes import run_episodes
-from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
 from mrenvs.core.task import Task, TaskContractError
+from mrenvs.faces.parallel import public_info
 
 ROOT = Path(__file__).resolve().parents[1]
 #: short episodes of every task (a random start where the task has one)

@@ -5,7 +5,7 @@ faces < apps, the contracts of ``[tool.importlinter]`` in ``pyproject.toml``); o
 apps (``mrenvs.grade``, ``mrenvs.play``; the papers' reproduction is ``baselines.reproduce``)
 may import the experts (:mod:`baselines`) or the learning code (:mod:`agents`), and
 ``baselines`` never imports ``agents``. The ego faces get their teammates' expert from
-:mod:`mrenvs.core.policies` (the in-process registry :mod:`baselines` fills on import, or
+:mod:`mrenvs.faces.policies` (the in-process registry :mod:`baselines` fills on import, or
 the ``mrenvs.experts`` entry points), or from the caller's ``teammates=``.
 """
 
@@ -22,8 +22,8 @@ import numpy as np
 import pytest
 
 import mrenvs
-from mrenvs.core import policies
-from mrenvs.core.gym_env import EgoEnv, EgoVectorEnv
+from mrenvs.faces import policies
+from mrenvs.faces.gym_env import EgoEnv, EgoVectorEnv
 
 grimp = pytest.importorskip("grimp")
 

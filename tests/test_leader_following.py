@@ -15,9 +15,9 @@ import mrenvs
 from baselines import make_expert, make_expert_core
 from baselines.reproduce import run_expert as _run_expert
 from mrenvs import ActionError, ConfigError, leader_following_v0
-from mrenvs.core.infos import SUMMARY_KEY
-from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
+from mrenvs.faces.infos import SUMMARY_KEY
+from mrenvs.faces.parallel import public_info
 from mrenvs.network.sampling import SamplingClock, ZeroOrderHold
 from mrenvs.recording import vector_summaries
 from mrenvs.tasks.leader_following import (

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import mrenvs  # noqa: F401  (registers the Gymnasium ids)
-from mrenvs.core.infos import SUMMARY_KEY
+from mrenvs.faces.infos import SUMMARY_KEY
 from mrenvs.recording import vector_summaries
 
 sb3 = pytest.importorskip("stable_baselines3")
@@ -121,8 +121,8 @@ def test_recurrent_ppo_trains_through_train_py_and_keeps_memory(tmp_path):
     assert len(res.summaries) == 2 and np.isfinite(res.summaries[0]["radius_error_max"])
 
     from agents.policies import load_batch_policy
-    from mrenvs.core.parallel import public_info
     from mrenvs.core.sim import BatchedSim
+    from mrenvs.faces.parallel import public_info
 
     task_cls = mrenvs.task_module("target_enclosing").Task
     sim = BatchedSim(task_cls, task_cls.Config.from_kwargs(max_cycles=60), num_envs=1)

@@ -16,9 +16,9 @@ import mrenvs
 from baselines import make_expert, make_expert_core
 from baselines.reproduce import draw_paper_figures, run_expert
 from mrenvs import ActionError, ConfigError
-from mrenvs.core.infos import SUMMARY_KEY
-from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
+from mrenvs.faces.infos import SUMMARY_KEY
+from mrenvs.faces.parallel import public_info
 from mrenvs.network.graphs import (
     GraphError,
     LeaderGraph,

@@ -112,8 +112,8 @@ def test_zoo_policy_acts_with_the_best_actor_and_the_benchmark_runs_it(trained, 
     run, root, _ = trained
     from agents.benchmark import main as benchmark_main
     from agents.benchmark import read_rows
-    from mrenvs.core.parallel import public_info
     from mrenvs.core.sim import BatchedSim
+    from mrenvs.faces.parallel import public_info
 
     monkeypatch.setenv("MRENVS_ZOO", str(root))
     task_cls = mrenvs.task_module(TASK).Task
@@ -191,7 +191,7 @@ def test_the_rebuilt_actor_acts_as_benchmarls_deterministic_actor(algo, extra, t
     cfg, exp = _tiny_experiment(tmp_path, algo, extra)
     env = exp.test_env
     actor = exp.algorithm.get_policy_for_loss("agents")
-    from mrenvs.core.parallel import public_info
+    from mrenvs.faces.parallel import public_info
 
     base = env.base_env
     rebuilt = policy_from_state(actor_state_dict(exp), cfg, public_info(base.sim.task), base.num_envs)
@@ -214,7 +214,7 @@ def test_the_rebuilt_actor_behind_the_saved_statistics_acts_on_raw_observations_
     actor given the raw observations and those statistics, saved to and read back from disk as the
     zoo keeps them, acts the same (to 1e-6, the rebuilt actor's tolerance), step after step while
     the statistics move."""
-    from mrenvs.core.parallel import public_info
+    from mrenvs.faces.parallel import public_info
     from mrenvs.integrations.torchrl import observation_norm
 
     torch.set_num_threads(1)

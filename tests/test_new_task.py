@@ -32,9 +32,9 @@ if str(ROOT) not in sys.path:  # the example is a package under examples/, not i
 
 from examples.new_task import consensus, consensus_reproduce  # noqa: E402
 from examples.new_task.consensus_expert import ConsensusExpert  # noqa: E402
-from mrenvs.core.gym_env import TeamEnv, TeamVectorEnv  # noqa: E402
-from mrenvs.core.parallel import public_info  # noqa: E402
 from mrenvs.core.sim import BatchedSim  # noqa: E402
+from mrenvs.faces.gym_env import TeamEnv, TeamVectorEnv  # noqa: E402
+from mrenvs.faces.parallel import public_info  # noqa: E402
 from mrenvs.recording import vector_summaries  # noqa: E402
 
 CONFIGS = consensus.ENTRY.test_configs
@@ -210,7 +210,7 @@ def registered(monkeypatch):
     reproduction module as ``baselines.reproduce.consensus``."""
     import baselines
     import mrenvs
-    from mrenvs.core.policies import register_expert_factory
+    from mrenvs.faces.policies import register_expert_factory
 
     modules = sys.modules["mrenvs"].TASK_MODULES
     monkeypatch.setitem(modules, "consensus", "examples.new_task.consensus")

@@ -12,7 +12,7 @@ import pytest
 
 import mrenvs
 from mrenvs import ActionError, ConfigError
-from mrenvs.core.infos import SUMMARY_KEY, nan_as_none
+from mrenvs.faces.infos import SUMMARY_KEY, nan_as_none
 from mrenvs.recording import vector_summaries
 
 # ---- bounded sampling: settings whose random starts can never be drawn are refused at once ----

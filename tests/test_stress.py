@@ -353,8 +353,8 @@ def test_fast_inference_gives_sb3_predicts_actions(method):
     pytest.importorskip("stable_baselines3")
     from agents.benchmark import make_batch_policy
     from agents.zoo import seed_folders
-    from mrenvs.core.parallel import public_info
     from mrenvs.core.sim import BatchedSim
+    from mrenvs.faces.parallel import public_info
 
     torch.set_num_threads(1)
     task = _zoo_task_with(method)

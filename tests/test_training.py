@@ -13,7 +13,7 @@ pytest.importorskip("torch")
 import mrenvs  # noqa: E402
 from agents import benchmark, train  # noqa: E402
 from agents.vec_env import BatchedVecEnv  # noqa: E402
-from mrenvs.core.infos import SUMMARY_KEY  # noqa: E402
+from mrenvs.faces.infos import SUMMARY_KEY  # noqa: E402
 
 FAST = ["--task", "target_enclosing", "--num-envs", "2", "--eval-every", "1000",
         "--checkpoint-every", "1000", "--eval-episodes", "2", "--env", "max_cycles=200"]
@@ -167,7 +167,7 @@ def test_normalized_run_saves_statistics_the_loaded_policy_applies(tmp_path):
     from stable_baselines3 import PPO
 
     from agents.policies import ObsNormalizer, load_batch_policy
-    from mrenvs.core.parallel import public_info
+    from mrenvs.faces.parallel import public_info
 
     run = tmp_path / "norm"
     train.main(FAST + ["--timesteps", "1200", "--normalize-obs", "--out", str(run)])

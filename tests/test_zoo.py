@@ -89,8 +89,8 @@ def test_export_and_load_act_like_the_checkpoint(tmp_path):
     with pytest.raises(ValueError, match="no seeds of target_enclosing/sac_shared"):
         zoo.expand("zoo:target_enclosing/sac_shared", root)
 
-    from mrenvs.core.parallel import public_info
     from mrenvs.core.sim import BatchedSim
+    from mrenvs.faces.parallel import public_info
 
     task_cls = mrenvs.task_module("target_enclosing").Task
     sim = BatchedSim(task_cls, task_cls.Config.from_kwargs(max_cycles=40), num_envs=3)
@@ -234,8 +234,8 @@ def test_a_normalised_policy_saved_to_the_zoo_and_reloaded_acts_identically(tmp_
     from agents.benchmark import make_batch_policy
     from agents.policies import ObsNormalizer, read_run
     from agents.train import main as train_main
-    from mrenvs.core.parallel import public_info
     from mrenvs.core.sim import BatchedSim
+    from mrenvs.faces.parallel import public_info
     from mrenvs.play import Viewer
 
     torch.set_num_threads(1)

@@ -11,7 +11,7 @@ def assert_same_infos(native: dict, sync: dict) -> None:
 
     A summary's ``None`` that Gymnasium's merge turned into NaN is read back as ``None`` on
     the sync side (the native vector env keeps it as ``None``)."""
-    from mrenvs.core.infos import SUMMARY_KEY, nan_as_none
+    from mrenvs.faces.infos import SUMMARY_KEY, nan_as_none
 
     if isinstance(sync.get(SUMMARY_KEY), dict):
         sync = {**sync, SUMMARY_KEY: nan_as_none(dict(sync[SUMMARY_KEY]))}

@@ -29,8 +29,8 @@ import numpy as np
 
 from baselines import make_expert_core
 from mrenvs.core.episodes import run_episodes
-from mrenvs.core.parallel import public_info
 from mrenvs.core.sim import BatchedSim
+from mrenvs.faces.parallel import public_info
 
 Recorder = Callable[[Any, Any], Mapping[str, Any]]
 

@@ -49,7 +49,6 @@ from typing import Any
 import numpy as np
 
 from mrenvs.core.config import TaskConfig, check_choice, check_int, check_positive
-from mrenvs.core.entry import task_entry_points
 from mrenvs.core.integrator import State
 from mrenvs.core.layout import Layout
 from mrenvs.core.linalg import reduce_short_axis
@@ -57,6 +56,7 @@ from mrenvs.core.metrics import Metric
 from mrenvs.core.registry import TaskEntry
 from mrenvs.core.stats import EpisodeStats, Integral, Last, Maximum, SettlingTime
 from mrenvs.core.task import Task
+from mrenvs.faces.entry import task_entry_points
 
 #: States are saturated at this magnitude in observations and the global state (m).
 BOUND = 100.0

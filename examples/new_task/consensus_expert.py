@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mrenvs.core.parallel import PublicInfo
+from mrenvs.faces.parallel import PublicInfo
 
 
 class ConsensusExpert:

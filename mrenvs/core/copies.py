@@ -15,7 +15,7 @@ same aliasing as the original and continues bit for bit. Because the env reduces
 ``bytes`` object, ``copy.deepcopy``, ``copy.copy``, ``pickle`` and ``cloudpickle`` all go
 through the same path, and a copy never shares anything with the original.
 
-Classes made at run time (a task's parallel env class, :func:`mrenvs.core.parallel.parallel_class`)
+Classes made at run time (a task's parallel env class, :func:`mrenvs.faces.parallel.parallel_class`)
 set ``__rebuild__ = (factory, args)`` in their class dict; the pickler stores that recipe
 instead of looking the class up by name, and the (cached) factory returns the same class.
 """

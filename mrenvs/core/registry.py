@@ -18,7 +18,7 @@ from .task import Task
 #: a Gymnasium id's face: ``"team"`` (one agent acts for the whole team), ``"ego"`` (one
 #: robot learns, its teammates run the registered expert), their residual forms
 #: ``"residual"`` and ``"ego_residual"`` (the action corrects the expert's,
-#: :mod:`mrenvs.core.residual`), or ``(face, default_kwargs)``; an ego face names a learner
+#: :mod:`mrenvs.faces.residual`), or ``(face, default_kwargs)``; an ego face names a learner
 #: other than the first agent as ``"ego:<agent>"`` (e.g. ``"ego:enemy_0"``)
 GymFace = str | tuple[str, dict[str, Any]]
 

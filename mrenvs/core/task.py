@@ -230,7 +230,7 @@ class Task(metaclass=_TaskMeta):
     @abstractmethod
     def metrics(self) -> dict[str, np.ndarray]:
         """Per-step metrics, each ``(E, N)``, reported as flat ``infos[agent][name]`` floats by
-        every face (:mod:`mrenvs.core.infos`)."""
+        every face (:mod:`mrenvs.faces.infos`)."""
 
     def terminated(self) -> np.ndarray:
         """Per-agent terminal failures ``(E, N)``; by default the state turned non-finite."""

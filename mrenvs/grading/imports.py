@@ -15,7 +15,7 @@ entry points where the experts are declared, and string constants naming a refus
 module. :class:`ImportGuard` is active while the submission's code runs: it wraps
 ``builtins.__import__`` and ``importlib.import_module``, hands the submission guarded
 views of ``sys`` (whose ``modules`` hides the refused modules), ``importlib`` and
-``mrenvs``, and makes the expert registry (:func:`mrenvs.core.policies.expert_factory`,
+``mrenvs``, and makes the expert registry (:func:`mrenvs.faces.policies.expert_factory`,
 what the ego faces use for their teammates) refuse while the submission is on the stack.
 Only imports *made by the submission's code* are refused (the frame that imports is
 one of the submission's files): the environment imports its own internals freely.
@@ -352,7 +352,7 @@ class ImportGuard:
         return old
 
     def __enter__(self) -> ImportGuard:
-        from mrenvs.core import policies  # the registry the ego faces ask for experts
+        from mrenvs.faces import policies  # the registry the ego faces ask for experts
 
         if not _LOCK.acquire(blocking=False):
             raise RuntimeError("another ImportGuard is active: grade one submission at a time per process")

@@ -5,7 +5,7 @@ A message is a 4-byte big-endian length, a JSON header of that length (an object
 and arrays as raw bytes described in the header (``{"dtype": "<f8", "shape": [...]}``,
 numbers only, the size checked against the bytes): nothing the submission sends is ever
 unpickled or executed by the grader. The grader sends the
-submission's process its :class:`~mrenvs.core.parallel.PublicInfo` pickled (the grader
+submission's process its :class:`~mrenvs.faces.parallel.PublicInfo` pickled (the grader
 trusts its own data; the reverse direction never carries a pickle).
 
 Every read has a deadline and a size cap: a message that is late, too large, not JSON

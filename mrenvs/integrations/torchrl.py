@@ -21,7 +21,7 @@ is one kind, in the group ``"agents"``; the dislodging task's adversarial enemy,
   bounds as in every other face (out-of-range actions saturate);
 * ``(g, "reward")`` float32 ``(n_g, 1)``, each agent's own reward;
 * ``(g, "info", name)`` float32 ``(n_g, 1)`` for every per-step metric of the task and its
-  constraint ``cost`` (:func:`mrenvs.core.infos.step_values`): fixed keys from reset on;
+  constraint ``cost`` (:func:`mrenvs.faces.infos.step_values`): fixed keys from reset on;
 * ``"state"`` float32 ``(state_dim,)``, the task's global state for centralised critics;
 * ``"done"``, ``"terminated"`` (a failure: the state turned non-finite) and ``"truncated"``
   (the horizon, ``max_cycles`` or ``episode_time``), bool ``(1,)``, for the whole env, as
@@ -68,9 +68,9 @@ except ImportError as exc:  # torch is optional for mrenvs
                       f"(pip install \"mrenvs[marl]\", see the README): {exc}") from exc
 
 from ..catalog import task_module
-from ..core.infos import step_values
 from ..core.sim import BatchedSim
 from ..core.validation import ActionError, as_action_array
+from ..faces.infos import step_values
 
 #: the group of the robots every task has (BenchMARL's and VMAS's default group name)
 AGENTS_GROUP = "agents"

@@ -139,7 +139,7 @@ class DelayedSyncParams:
     bases are exact. ``in_neighbour[i]`` is the arm whose delayed message arm ``i``
     receives (observation fields ``neighbour_e``, ``neighbour_r_f``). ``filter_reading``
     tells which filter the environment computes. The time steps are ``public.dt`` and
-    ``public.step_dt`` (:class:`mrenvs.core.parallel.PublicInfo`).
+    ``public.step_dt`` (:class:`mrenvs.faces.parallel.PublicInfo`).
     """
 
     n_agents: int

@@ -147,7 +147,7 @@ class ManipulatorConsensusParams:
     computed-torque baseline also ``C`` and ``G``); the prescribed-time and funnel
     constants are the env's (an expert may override its own). The observation's named
     columns are ``public.obs_layout``, the control period ``public.dt`` and one env step
-    ``public.step_dt`` (:class:`mrenvs.core.parallel.PublicInfo`).
+    ``public.step_dt`` (:class:`mrenvs.faces.parallel.PublicInfo`).
     """
 
     n_agents: int

@@ -10,14 +10,14 @@
 * :class:`EgoVectorEnv` - ``num_envs`` ego envs in one batch.
 
 The ego faces take ``teammates=``: ``"expert"`` (default: the expert registered for the
-task, see :mod:`mrenvs.core.policies`; the core never imports the expert package), a
+task, see :mod:`mrenvs.faces.policies`; the core never imports the expert package), a
 batched policy with ``act(obs)`` (and optionally ``reset(env_ids=None)``), or a factory
 ``teammates(public, agent_ids=..., num_envs=...)`` returning one. The teammates' policy
 sees observations ``(num_envs, N-1, obs_dim)`` and returns normalised actions
 ``(num_envs, N-1, act_dim)``; ``gymnasium.make("mrenvs/...Ego-v0", teammates=...)``
 passes it through.
 
-Infos (formats in :mod:`mrenvs.core.infos`): per step the task's metrics and ``cost`` as flat
+Infos (formats in :mod:`mrenvs.faces.infos`): per step the task's metrics and ``cost`` as flat
 numbers (team: ``(n_agents,)`` arrays; ego: the learner's floats), the summary under
 ``"episode_summary"`` at the end; the vector faces give exactly what
 ``gymnasium.vector.SyncVectorEnv`` makes of those.
@@ -32,7 +32,7 @@ has a limit of 5000 and its summary at step 5000, in the single faces, in a
 the episode there, truncated and without the summary, in every face (the native vector faces
 do what ``SyncVectorEnv`` does, and warn); set the horizon with ``max_cycles`` instead.
 
-Vector autoreset (:mod:`mrenvs.core.vector`): ``autoreset_mode=`` ``AutoresetMode.NEXT_STEP``
+Vector autoreset (:mod:`mrenvs.faces.vector`): ``autoreset_mode=`` ``AutoresetMode.NEXT_STEP``
 (the default), ``SAME_STEP`` (the finished rows' last observation and info under
 ``final_obs`` and ``final_info``) or ``DISABLED`` (``reset(options={"reset_mask": mask})``
 restarts the finished rows), or their values (``"SameStep"``, ...), with Gymnasium's
@@ -52,16 +52,16 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
-from .columns import add_summary_columns
-from .copies import ExactCopy
+from ..core.columns import add_summary_columns
+from ..core.copies import ExactCopy
+from ..core.linalg import reduce_short_axis
+from ..core.sim import BatchedSim
+from ..core.task import Task
+from ..core.validation import as_action_array, check_options, check_seed, check_started
 from .infos import SUMMARY_KEY, add_vector_infos, batched_info, ego_info, nan_as_none, step_values, team_info
-from .linalg import reduce_short_axis
 from .parallel import public_info
 from .policies import make_teammates
 from .render import FrameRenderer, check_render_mode, render_frame, render_modes
-from .sim import BatchedSim
-from .task import Task
-from .validation import as_action_array, check_options, check_seed, check_started
 from .vector import (
     VECTOR_RESET_OPTIONS,
     check_autoreset_mode,
@@ -267,7 +267,7 @@ class TeamVectorEnv(ExactCopy, VectorEnv):
     """``num_envs`` teams in one batched simulator (no copies, no subprocesses).
 
     Infos are those of ``gymnasium.vector.SyncVectorEnv`` over the single team env, key for
-    key, dtype for dtype (:mod:`mrenvs.core.infos`): ``info[name]`` ``(num_envs, n_agents)``
+    key, dtype for dtype (:mod:`mrenvs.faces.infos`): ``info[name]`` ``(num_envs, n_agents)``
     with the mask ``info["_" + name]``; where episodes ended, ``info["episode_summary"]`` (the
     dict of arrays ``VectorEnv._add_info`` makes) and its mask. Autoreset is Gymnasium's, in
     the mode ``autoreset_mode`` (see the module docs); ``reset(options={"reset_mask": mask})``
@@ -434,7 +434,7 @@ class TeamVectorEnv(ExactCopy, VectorEnv):
     def _infos(self, finished: np.ndarray | None) -> dict[str, Any]:
         """The infos ``SyncVectorEnv`` would build, batched: the per-step values as whole
         arrays, and the summaries of the envs that finished merged as Gymnasium's
-        ``_add_info`` would (:func:`~mrenvs.core.infos.add_vector_infos`, one key at a time),
+        ``_add_info`` would (:func:`~mrenvs.faces.infos.add_vector_infos`, one key at a time),
         so a step where none ends has no per-env Python work."""
         task = self.sim.task
         info = batched_info(step_values(task), self._ego_info, self.learner)

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
-from .config import MAX_EPISODE_STEPS, ConfigError
+from ..core.config import MAX_EPISODE_STEPS, ConfigError
 
 #: the ``options`` keys the native vector faces' ``reset`` understands
 VECTOR_RESET_OPTIONS: tuple[str, ...] = ("reset_mask",)

@@ -5,8 +5,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from ..core.task import Task
 from .parallel import MultiRobotParallelEnv, make_aec, parallel_class
-from .task import Task
 
 
 def task_entry_points(task_cls: type[Task]) -> tuple[Callable[..., Any], ...]:

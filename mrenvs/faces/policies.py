@@ -16,7 +16,7 @@ ego and residual modes) asks for it by task name. Two ways to make an expert kno
   expert code).
 
 An expert factory is called as ``factory(public, agent_ids=None, num_envs=1, **options)``
-(``public``: :class:`mrenvs.core.parallel.PublicInfo`; ``agent_ids``: the agents it
+(``public``: :class:`mrenvs.faces.parallel.PublicInfo`; ``agent_ids``: the agents it
 commands, ``None`` for all) and returns a batched policy with ``reset(env_ids=None)``
 and ``act(obs)``: observations ``(num_envs, n, obs_dim)`` to normalised actions
 ``(num_envs, n, act_dim)``; every expert class of :mod:`baselines` is one.
@@ -69,7 +69,7 @@ def expert_factory(task: str) -> ExpertFactory:
         return factory
     raise NoExpertError(
         f"no expert for task {task!r}: register one with "
-        f"mrenvs.core.policies.register_expert_factory({task!r}, factory), declare an "
+        f"mrenvs.faces.policies.register_expert_factory({task!r}, factory), declare an "
         f"entry point {task} in the group {ENTRY_POINT_GROUP!r} (installed with the "
         "expert package, e.g. pip install -e .), or pass your own teammates= policy")
 

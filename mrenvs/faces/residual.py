@@ -1,7 +1,7 @@
 """Residual Gymnasium faces: the learner's action corrects the task's expert.
 
 Residual learning keeps what the expert guarantees and learns only a bounded correction.
-Every step, the expert registered for the task (:mod:`mrenvs.core.policies`; batched, one
+Every step, the expert registered for the task (:mod:`mrenvs.faces.policies`; batched, one
 instance per face) reads the agents' observations and proposes its normalised action
 ``a_expert``; the face applies::
 
@@ -26,7 +26,7 @@ counts as 0):
 * ego form (:class:`ResidualEgoEnv`, :class:`ResidualEgoVectorEnv`): the learner's
   observation then its own ``a_expert``, ``obs_dim + act_dim`` values; the action is the
   learner's correction; the teammates run ``teammates`` (the expert by default) as in
-  :class:`~mrenvs.core.gym_env.EgoEnv`, whose ``learner=`` keyword (index or agent name)
+  :class:`~mrenvs.faces.gym_env.EgoEnv`, whose ``learner=`` keyword (index or agent name)
   picks the agent.
 
 The expert is queried once per step, on the observation it is appended to, and reset with
@@ -51,11 +51,11 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector.utils import batch_space
 
+from ..core.task import Task
+from ..core.validation import as_action_array
 from .gym_env import EgoEnv, EgoVectorEnv, TeamEnv, TeamVectorEnv
 from .parallel import public_info
 from .policies import make_expert
-from .task import Task
-from .validation import as_action_array
 
 #: the default bound of the correction, in normalised action units (as train.py's residual
 #: mode: ``residual_scale`` in agents/hyperparams.toml)

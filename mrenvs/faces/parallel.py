@@ -12,14 +12,14 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
-from .config import MAX_EPISODE_STEPS, ConfigError
-from .copies import ExactCopy
+from ..core.config import MAX_EPISODE_STEPS, ConfigError
+from ..core.copies import ExactCopy
+from ..core.layout import Layout
+from ..core.sim import BatchedSim
+from ..core.task import Task
+from ..core.validation import ActionError, as_action_array, check_options, check_seed, check_started
 from .infos import SUMMARY_KEY, agent_infos
-from .layout import Layout
 from .render import FrameRenderer, check_render_mode, render_frame, render_modes
-from .sim import BatchedSim
-from .task import Task
-from .validation import ActionError, as_action_array, check_options, check_seed, check_started
 
 
 @dataclass(frozen=True)
