@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 from mrenvs import grade
-from mrenvs.grading.sandbox import SANDBOX_MODES
+from mrenvs.apps.grading.sandbox import SANDBOX_MODES
 
 ROOT = Path(__file__).resolve().parents[1]
 

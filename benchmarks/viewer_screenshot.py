@@ -1,4 +1,4 @@
-"""Screenshot of the live viewer (``python -m mrenvs.play``) for the docs: docs/img/viewer.png.
+"""Screenshot of the live viewer (``python -m mrenvs.apps.play``) for the docs: docs/img/viewer.png.
 
     python benchmarks/viewer_screenshot.py [--task target_enclosing] [--seconds 6] [--out PNG]
 

@@ -4,7 +4,7 @@ Each task is a PettingZoo parallel environment (``mrenvs.<task>_v0.parallel_env`
 with an AEC view (``env``), Gymnasium faces registered under ``mrenvs/...`` and the
 paper's controller as an expert in :mod:`baselines`. The simulation never imports
 :mod:`baselines` (the ego faces find the expert through :mod:`mrenvs.faces.policies`);
-the apps :mod:`mrenvs.grade`, :mod:`mrenvs.play` and :mod:`baselines.reproduce` sit on top
+the apps :mod:`mrenvs.apps.grade`, :mod:`mrenvs.apps.play` and :mod:`baselines.reproduce` sit on top
 of both (the import contracts are in ``pyproject.toml``).
 
 >>> import mrenvs

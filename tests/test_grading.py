@@ -14,8 +14,8 @@ import pytest
 
 import mrenvs
 from mrenvs import grade
-from mrenvs.assignments import EXERCISES, starter_path
-from mrenvs.grading import cases, imports, results, similarity
+from mrenvs.apps.assignments import EXERCISES, starter_path
+from mrenvs.apps.grading import cases, imports, results, similarity
 
 ROOT = Path(__file__).resolve().parents[1]
 TE, TE1 = "target_enclosing", "1_no_disturbance"
@@ -471,7 +471,7 @@ class Controller:
 # ---- machine-readable results --------------------------------------------------------------
 
 def _check_schema(data: dict) -> None:
-    """The schema documented in :mod:`mrenvs.grading.results`."""
+    """The schema documented in :mod:`mrenvs.apps.grading.results`."""
     assert data["schema"] == results.SCHEMA
     assert set(data) == {"schema", "grader_version", "task", "submission", "submission_sha256",
                          "isolation", "notes", "output", "status", "exit_code", "points", "total",

@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from mrenvs import grade
-from mrenvs.grading import sandbox
+from mrenvs.apps.grading import sandbox
 
 ROOT = Path(__file__).resolve().parents[1]
 ATTACKS = ROOT / "tests" / "data" / "attacks"
@@ -111,7 +111,7 @@ def test_the_outlive_attack_leaves_no_process_behind():
 def _cli(args: list[str], env: dict[str, str] | None = None,
          timeout: float = 300) -> subprocess.CompletedProcess:
     environ = dict(os.environ, PYTHONPATH=str(ROOT), OMP_NUM_THREADS="1", **(env or {}))
-    return subprocess.run([sys.executable, "-m", "mrenvs.grade", TE, *args, "--exercise", TE1,
+    return subprocess.run([sys.executable, "-m", "mrenvs.apps.grade", TE, *args, "--exercise", TE1,
                            "--call-limit", "3"], capture_output=True, text=True, env=environ,
                           timeout=timeout)
 
@@ -219,7 +219,7 @@ def test_the_folder_grade_agrees_with_the_single_file_runs(tmp_path):
 def test_the_wire_carries_numbers_only_and_checks_their_size():
     import numpy as np
 
-    from mrenvs.grading import wire
+    from mrenvs.apps.grading import wire
 
     meta, data = wire.array_header(np.arange(6.0).reshape(2, 3))
     assert meta == {"dtype": "<f8", "shape": [2, 3]}

@@ -2,7 +2,7 @@
 
 ``mrenvs`` is layered (core < robots | network | plotting < tasks < versioned modules <
 faces < apps, the contracts of ``[tool.importlinter]`` in ``pyproject.toml``); only the
-apps (``mrenvs.grade``, ``mrenvs.play``; the papers' reproduction is ``baselines.reproduce``)
+apps (``mrenvs.apps.grade``, ``mrenvs.apps.play``; the papers' reproduction is ``baselines.reproduce``)
 may import the experts (:mod:`baselines`) or the learning code (:mod:`agents`), and
 ``baselines`` never imports ``agents``. The ego faces get their teammates' expert from
 :mod:`mrenvs.faces.policies` (the in-process registry :mod:`baselines` fills on import, or
@@ -29,7 +29,7 @@ grimp = pytest.importorskip("grimp")
 
 ROOT = Path(__file__).resolve().parents[1]
 ROOTS = ("mrenvs", "baselines", "agents")
-APPS = ("mrenvs.grade", "mrenvs.play")
+APPS = ("mrenvs.apps.grade", "mrenvs.apps.play")
 RL_LIBRARIES = ("stable_baselines3", "torch", "ray", "supersuit", "tqdm")
 
 

@@ -57,7 +57,7 @@ def test_wheel_carries_data_scripts_license_and_one_version(wheel: Path):
     names = set(zipfile.ZipFile(wheel).namelist())
     assert "agents/hyperparams.toml" in names
     for task in TASKS:
-        assert f"mrenvs/assignments/{task}_starter.py" in names, task
+        assert f"mrenvs/apps/assignments/{task}_starter.py" in names, task
         assert f"mrenvs/{task}_v0.py" in names and f"baselines/{task}.py" in names, task
     yamls = {p.relative_to(ROOT).as_posix() for p in (ROOT / "mrenvs").rglob("*.yaml")}
     assert yamls <= names, yamls - names

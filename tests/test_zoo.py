@@ -234,9 +234,9 @@ def test_a_normalised_policy_saved_to_the_zoo_and_reloaded_acts_identically(tmp_
     from agents.benchmark import make_batch_policy
     from agents.policies import ObsNormalizer, read_run
     from agents.train import main as train_main
+    from mrenvs.apps.play import Viewer
     from mrenvs.core.sim import BatchedSim
     from mrenvs.faces.parallel import public_info
-    from mrenvs.play import Viewer
 
     torch.set_num_threads(1)
     run = tmp_path / "runs" / "te_s2"

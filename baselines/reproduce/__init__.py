@@ -1,7 +1,7 @@
 """Reproducing the papers: run a task's expert, record what the figures need, draw them.
 
-This is an application layer on top of :mod:`baselines` (like :mod:`mrenvs.grade` and
-:mod:`mrenvs.play`): the simulation packages never import it. Every task has the same
+This is an application layer on top of :mod:`baselines` (like :mod:`mrenvs.apps.grade` and
+:mod:`mrenvs.apps.play`): the simulation packages never import it. Every task has the same
 two entry points::
 
     run = run_expert("target_enclosing", {"scenario": "paper"}, num_envs=1, record=True)

@@ -9,7 +9,7 @@ the kinematics ``J``, ``J+``, ``N``, ``J'``, ``J+'``, ``N'``, the sub-task gradi
 eq. M3, the normalisation of the torques) is done for you; the linear filter (eqs. 3-5) and the delayed
 messages are computed by the environment. Grade it with::
 
-    python -m mrenvs.grade delayed_sync path/to/this_file.py
+    python -m mrenvs.apps.grade delayed_sync path/to/this_file.py
 
 Observation of arm ``i`` (row ``obs[e, i]``, 21 values; no velocities), read by name through
 ``public.obs_layout`` (``public.obs_layout.get(obs, "r_f")``; :meth:`Controller.torques` does it)::

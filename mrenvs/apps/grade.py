@@ -1,7 +1,7 @@
 """Autograder for the assignment kit.
 
-    python -m mrenvs.grade TASK path/to/controller.py [--exercise NAME] [--json OUT]
-    python -m mrenvs.grade TASK path/to/folder/ --csv grades.csv      # a whole class
+    python -m mrenvs.apps.grade TASK path/to/controller.py [--exercise NAME] [--json OUT]
+    python -m mrenvs.apps.grade TASK path/to/folder/ --csv grades.csv      # a whole class
 
 The student's file defines ``class Controller`` with the experts' interface::
 
@@ -10,20 +10,20 @@ The student's file defines ``class Controller`` with the experts' interface::
     act(obs)   # obs (num_envs, n, obs_dim) -> normalised actions (num_envs, n, act_dim)
 
 Starter files with the structure of each expert and its law removed are in
-``mrenvs/assignments/`` (``python -m mrenvs.grade --starter TASK`` prints the path).
+``mrenvs/apps/assignments/`` (``python -m mrenvs.apps.grade --starter TASK`` prints the path).
 Each exercise runs the controller on the seeded scenarios it shows (``--list``), on
-hidden ones (:mod:`mrenvs.grading.cases`; ``--cases FILE`` adds the instructor's) and
+hidden ones (:mod:`mrenvs.apps.grading.cases`; ``--cases FILE`` adds the instructor's) and
 scores it against documented thresholds: the paper's convergence properties and the
-shipped expert's metrics on the same episodes (see :mod:`mrenvs.assignments`).
+shipped expert's metrics on the same episodes (see :mod:`mrenvs.apps.assignments`).
 
-The submission runs in its own locked-down process (:mod:`mrenvs.grading.sandbox`:
+The submission runs in its own locked-down process (:mod:`mrenvs.apps.grading.sandbox`:
 bubblewrap where it works, resource limits always); this process holds the
 environment, the cases, the checks and the secret, sends the observations of each step
 and scores the actions that come back. What a submission may import is checked in its
-source (here) and while it runs (in its process; :mod:`mrenvs.grading.imports`): numpy,
+source (here) and while it runs (in its process; :mod:`mrenvs.apps.grading.imports`): numpy,
 scipy, the standard library and the envs' public API; importing the experts, the agents
 or the task internals gets a message and 0 points. Its similarity to the expert's
-source is in the report, flagged above :data:`mrenvs.grading.similarity.THRESHOLD`. A
+source is in the report, flagged above :data:`mrenvs.apps.grading.similarity.THRESHOLD`. A
 broken submission (syntax error, import error, missing class, wrong signature, NaN or
 wrongly shaped outputs, an exception while running) gets a clear message with its own
 file and line and zero marks for the exercise; one whose process exits early, hangs
@@ -32,7 +32,7 @@ past a limit or floods its output could not run; the grader itself does not cras
 Exit statuses: 0 passed (score >= ``--pass-mark`` %, default 50), 1 ran but below the
 pass mark, 2 could not run (bad command line, file, syntax error, import error or
 refused import, no ``Controller``, a process that exited, hung or flooded). ``--json``
-writes the result in the schema of :mod:`mrenvs.grading.results`, after the
+writes the result in the schema of :mod:`mrenvs.apps.grading.results`, after the
 submission's process has ended. A folder is graded into ``--csv``, each submission in
 its own process as for a single file; the exit status is then 0 once the CSV is written.
 """
@@ -55,18 +55,18 @@ from typing import Any
 import numpy as np
 
 import mrenvs
-from mrenvs.assignments import EXERCISES, Check, Exercise, starter_path
+from mrenvs.apps.assignments import EXERCISES, Check, Exercise, starter_path
+from mrenvs.apps.grading import cases as case_files
+from mrenvs.apps.grading.cases import Case, CasesError
+from mrenvs.apps.grading.feedback import describe_syntax_error
+from mrenvs.apps.grading.imports import ImportPolicy, ImportRefused, static_refusals
+from mrenvs.apps.grading.loading import Submission, SubmissionError, load_submission
+from mrenvs.apps.grading.results import CheckResult, ExerciseResult, SubmissionResult, write_csv, write_json
+from mrenvs.apps.grading.sandbox import SANDBOX_MODES, Limits, RemoteController, Sandbox, SandboxBroken
+from mrenvs.apps.grading.similarity import similarity_to_file
 from mrenvs.core.episodes import run_episodes as run_batch
 from mrenvs.core.sim import BatchedSim
 from mrenvs.faces.parallel import public_info
-from mrenvs.grading import cases as case_files
-from mrenvs.grading.cases import Case, CasesError
-from mrenvs.grading.feedback import describe_syntax_error
-from mrenvs.grading.imports import ImportPolicy, ImportRefused, static_refusals
-from mrenvs.grading.loading import Submission, SubmissionError, load_submission
-from mrenvs.grading.results import CheckResult, ExerciseResult, SubmissionResult, write_csv, write_json
-from mrenvs.grading.sandbox import SANDBOX_MODES, Limits, RemoteController, Sandbox, SandboxBroken
-from mrenvs.grading.similarity import similarity_to_file
 
 #: the default pass mark, percent of the total
 PASS_MARK = 50.0
@@ -387,8 +387,9 @@ def grade_exercise(task: str, exercise: Exercise, submission: Submission | Calla
 def _plot_failure(task: str, exercise: Exercise, submission: Submission,
                   failure: tuple[Check, dict[str, Any], _Episode], out: Path, name: str,
                   time_limit: float | None = None) -> Path | str:
-    """Replay the worst episode of the first failed check and draw it (see :mod:`mrenvs.grading.plots`)."""
-    from mrenvs.grading import plots
+    """Replay the worst episode of the first failed check and draw it
+    (see :mod:`mrenvs.apps.grading.plots`)."""
+    from mrenvs.apps.grading import plots
 
     check, where, ep = failure
     sim = _make_sim(task, ep.case.config, 1)
@@ -430,7 +431,7 @@ def grade(task: str, submission: str | Path | Callable[..., Any], exercise: str 
     """Grade ``submission`` (a file; or, trusted, a controller class or factory) on ``task``'s exercises.
 
     A file is checked statically here and run in its own locked-down process
-    (:mod:`mrenvs.grading.sandbox`: ``limits``, ``sandbox`` = "auto", "bwrap" or "none")
+    (:mod:`mrenvs.apps.grading.sandbox`: ``limits``, ``sandbox`` = "auto", "bwrap" or "none")
     under the import guard; this process alone scores it. ``isolate=False`` runs the file
     in this process instead (for measuring what isolation costs: a submission can then
     reach the checks). A class (an instructor's reference, e.g. the shipped expert) is run
@@ -589,7 +590,7 @@ def _list_exercises() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m mrenvs.grade", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m mrenvs.apps.grade", description=__doc__.split("\n\n")[0])
     p.add_argument("task", nargs="?", help="task name")
     p.add_argument("controller", nargs="?", help="the student's controller.py, or a folder of them")
     p.add_argument("--exercise", default=None, help="grade one exercise only")

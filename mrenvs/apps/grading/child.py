@@ -1,13 +1,13 @@
 """The submission's process: it holds the student's ``Controller`` and nothing of the grading.
 
-Started by :class:`mrenvs.grading.sandbox.Sandbox` as ``python -m mrenvs.grading.child
+Started by :class:`mrenvs.apps.grading.sandbox.Sandbox` as ``python -m mrenvs.apps.grading.child
 REQUESTS REPLIES`` (two pipe file descriptors). It loads the submission under the import
 guard and then answers the grader's requests, one per call of the controller: ``new``
 (build ``Controller(public, agent_ids=None, num_envs=N)``), ``reset`` and ``act`` (an
 observation array in, an action array out). The grader keeps the environment, the cases,
 the checks and the secret; this process never sees them. A failure of the student's code
 is answered with the message the student reads (their own frames, see
-:mod:`mrenvs.grading.feedback`); the refused imports go back with every answer.
+:mod:`mrenvs.apps.grading.feedback`); the refused imports go back with every answer.
 """
 
 from __future__ import annotations
@@ -18,9 +18,9 @@ from typing import Any
 
 import numpy as np
 
-from mrenvs.grading import wire
-from mrenvs.grading.imports import ImportPolicy, ImportRefused
-from mrenvs.grading.loading import Submission, SubmissionError, load_submission
+from mrenvs.apps.grading import wire
+from mrenvs.apps.grading.imports import ImportPolicy, ImportRefused
+from mrenvs.apps.grading.loading import Submission, SubmissionError, load_submission
 
 
 def _policy(data: dict[str, Any]) -> ImportPolicy:
@@ -41,7 +41,7 @@ class _Session:
         self.ctrl: Any = None
 
     def new(self, header: dict[str, Any], payload: bytes) -> np.ndarray | None:
-        public = pickle.loads(payload)  # the grader's own data (see mrenvs.grading.wire)
+        public = pickle.loads(payload)  # the grader's own data (see mrenvs.apps.grading.wire)
         try:
             self.ctrl = self.submission.controller(public, agent_ids=None, num_envs=int(header["num_envs"]))
         except TypeError as err:

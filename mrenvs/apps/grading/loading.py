@@ -14,8 +14,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from mrenvs.grading.feedback import describe_exception, describe_syntax_error
-from mrenvs.grading.imports import ImportGuard, ImportPolicy, ImportRefused
+from mrenvs.apps.grading.feedback import describe_exception, describe_syntax_error
+from mrenvs.apps.grading.imports import ImportGuard, ImportPolicy, ImportRefused
 
 
 class SubmissionError(Exception):

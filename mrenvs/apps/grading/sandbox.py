@@ -1,9 +1,9 @@
 """The submission's own process, locked down; the grader talks to it over two pipes.
 
-:class:`Sandbox` starts ``python -m mrenvs.grading.child`` (:mod:`mrenvs.grading.child`)
+:class:`Sandbox` starts ``python -m mrenvs.apps.grading.child`` (:mod:`mrenvs.apps.grading.child`)
 for one submission and hands the grader :meth:`Sandbox.controller`, a stand-in for the
 student's ``Controller`` class whose every call is one round trip (one ``act`` per env
-step for the whole batch; :mod:`mrenvs.grading.wire`). The grader's process keeps the
+step for the whole batch; :mod:`mrenvs.apps.grading.wire`). The grader's process keeps the
 environment, the cases, the checks, the report and the secret of the hidden seeds.
 
 What always holds (any Linux or macOS machine):
@@ -55,9 +55,9 @@ from typing import Any
 
 import numpy as np
 
-from mrenvs.grading import wire
-from mrenvs.grading.imports import ImportPolicy, Refusal
-from mrenvs.grading.loading import SubmissionError
+from mrenvs.apps.grading import wire
+from mrenvs.apps.grading.imports import ImportPolicy, Refusal
+from mrenvs.apps.grading.loading import SubmissionError
 
 #: how the child is isolated: "auto" (bubblewrap where it works), "bwrap" (required), "none"
 SANDBOX_MODES = ("auto", "bwrap", "none")
@@ -200,7 +200,7 @@ class Sandbox:
         self.close()
 
     def _command(self, req: int, rep: int) -> list[str]:
-        child = [sys.executable, "-m", "mrenvs.grading.child", str(req), str(rep)]
+        child = [sys.executable, "-m", "mrenvs.apps.grading.child", str(req), str(rep)]
         if not self._bwrap:
             return child
         args = [self._bwrap, *_BWRAP_BASE, "--bind", self._scratch, self._scratch]

@@ -9,7 +9,7 @@ the manipulator_consensus page ("The paper's controller", "The paper's case") an
 ratio ``r_bar(t)``, picking the active funnel bound, the filter's initial value and its forward-Euler update,
 the normalisation of the torques) is done for you. Grade it with::
 
-    python -m mrenvs.grade manipulator_consensus path/to/this_file.py
+    python -m mrenvs.apps.grade manipulator_consensus path/to/this_file.py
 
 Observation of arm ``i`` (row ``obs[e, i]``; split for you into the fields of
 :class:`Observation` by the names of ``public.obs_layout``): own ``q, dq`` (2 + 2),

@@ -1,6 +1,6 @@
 """The episodes an exercise is graded on: shown cases, hidden cases, the instructor's cases.
 
-Every exercise of :mod:`mrenvs.assignments` lists the seeds a student may see (``--list``
+Every exercise of :mod:`mrenvs.apps.assignments` lists the seeds a student may see (``--list``
 prints them; the report names them). On top of those the grader draws
 :data:`HIDDEN_SEEDS` *hidden* seeds per exercise from ``secret`` (``--secret TEXT`` or the
 environment variable ``MRENVS_GRADE_SECRET``), run in the exercise's configuration updated
@@ -22,7 +22,7 @@ TOML or JSON file (``--cases FILE``)::
 
 (JSON: ``{"case": [{"exercise": ..., "seeds": [...], "config": {...}}]}``.) A check's
 value is the worst over every episode of every case of its exercise. Check a new case
-with the shipped expert first: ``python -m mrenvs.grade TASK --expert --cases FILE``.
+with the shipped expert first: ``python -m mrenvs.apps.grade TASK --expert --cases FILE``.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Interactive viewer: watch a task live, switch policies, perturb the system.
 
-    python -m mrenvs.play TASK [--policy expert|zero|random|ppo:RUN] [--config KEY=VALUE ...]
+    python -m mrenvs.apps.play TASK [--policy expert|zero|random|ppo:RUN] [--config KEY=VALUE ...]
                                [--speed 1.0]
 
 Keys (listed in the window too): ``1`` expert, ``2`` zero, ``3`` random, ``4`` the
@@ -309,7 +309,7 @@ def parse_keys(text: str) -> dict[int, str]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(prog="python -m mrenvs.play", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m mrenvs.apps.play", description=__doc__.split("\n\n")[0])
     p.add_argument("task", choices=mrenvs.TASKS)
     p.add_argument("--policy", default="expert")
     p.add_argument("--checkpoint", default=None, help="a learned policy for key 4 (ppo:RUN)")

@@ -7,7 +7,7 @@ target_enclosing page of the mrenvs documentation (``help(mrenvs.target_enclosin
 Everything else (state bookkeeping, the discretisation, the normalisation of the
 actions) is done for you. Grade it with::
 
-    python -m mrenvs.grade target_enclosing path/to/this_file.py
+    python -m mrenvs.apps.grade target_enclosing path/to/this_file.py
 
 Observation of robot i (row ``obs[e, i]``), read by name through ``public.obs_layout``
 (``self.obs.get(obs, "phi_p")`` is ``phi_(i+)i`` of every robot, shape ``(E, n)``):

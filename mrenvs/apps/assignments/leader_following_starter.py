@@ -7,7 +7,7 @@ are on the leader_following page of the mrenvs documentation ("The paper's contr
 docstring (``help(mrenvs.leader_following_v0)``). Everything else (reading the observation, the normalisation
 of the actions) is done for you. Grade it with::
 
-    python -m mrenvs.grade leader_following path/to/this_file.py
+    python -m mrenvs.apps.grade leader_following path/to/this_file.py
 
 Observation of follower ``i`` (row ``obs[e, i]``, 9 values), read by name through
 ``public.obs_layout`` (``public.obs_layout.get(obs, "X")``)::
@@ -31,8 +31,9 @@ Public parameters (``public.params``): ``K`` ``(2, 3)`` (the published gain, eq.
 What to write: :meth:`Controller.deviation`, the saturated state feedback of eq. 6
 (the leader_following page, "The paper's controller"; mind the sign convention of
 the leader_following page, "The paper's controller": ``X`` is leader-minus-follower and
-``B = [[-1, 0], [0, 0], [0, -1]]``). The exercises (``python -m mrenvs.grade --list``) run it with periodic
-sampling, random sampling, and three followers in formation behind a turning leader whose ``w_r(t)`` varies.
+``B = [[-1, 0], [0, 0], [0, -1]]``). The exercises (``python -m mrenvs.apps.grade --list``) run it
+with periodic sampling, random sampling, and three followers in formation behind a turning
+leader whose ``w_r(t)`` varies.
 """
 
 from __future__ import annotations

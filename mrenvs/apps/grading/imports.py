@@ -23,8 +23,8 @@ one of the submission's files): the environment imports its own internals freely
 This is a check an instructor can rely on against ordinary cheating and honest
 mistakes, not a security sandbox: Python code that sets out to escape it (reading the
 expert's file and executing it, say) can. It runs in the submission's own process
-(:mod:`mrenvs.grading.sandbox`, which under bubblewrap also hides the experts' files);
-the similarity check (:mod:`mrenvs.grading.similarity`) and the flagged lines in the
+(:mod:`mrenvs.apps.grading.sandbox`, which under bubblewrap also hides the experts' files);
+the similarity check (:mod:`mrenvs.apps.grading.similarity`) and the flagged lines in the
 report are the second line.
 """
 

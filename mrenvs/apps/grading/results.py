@@ -1,6 +1,6 @@
 """A graded submission, and its three forms: the student's report, JSON and a CSV row.
 
-The JSON document (``python -m mrenvs.grade TASK FILE --json OUT``; ``-`` for stdout),
+The JSON document (``python -m mrenvs.apps.grade TASK FILE --json OUT``; ``-`` for stdout),
 schema ``mrenvs.grade/2``::
 
     {

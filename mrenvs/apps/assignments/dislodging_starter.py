@@ -12,7 +12,7 @@ the regressors ``Gamma``, the Euler sub-steps of the adaptive law with the proje
 trigger rule that decides when a new torque is transmitted, the wheel mapping of eq. 61 with the wheel clip
 and the normalisation) is done for you. Grade it with::
 
-    python -m mrenvs.grade dislodging path/to/this_file.py
+    python -m mrenvs.apps.grade dislodging path/to/this_file.py
 
 Observation of the pursuer (23 values), read by name through ``public.obs_layout``
 (``self.obs_layout.get(obs, "e_v")``); the fields the law uses::

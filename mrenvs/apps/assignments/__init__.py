@@ -1,7 +1,7 @@
 """The assignment kit: starter files and graded exercises, in increasing difficulty.
 
 Every exercise runs the student's ``Controller`` (the experts' interface, see
-:mod:`mrenvs.grade`) on seeded episodes that the starters and tutorials do not use
+:mod:`mrenvs.apps.grade`) on seeded episodes that the starters and tutorials do not use
 (seeds from 7919 on) and checks documented thresholds: the paper's convergence
 properties, and where marked, the shipped expert's own metrics on the same episodes
 (``limit x expert + slack``). The shipped experts get full marks (a test checks it).
@@ -33,7 +33,7 @@ class Check:
 class Exercise:
     """An exercise: its configuration, the seeds it shows, its checks.
 
-    The grader adds hidden cases (:mod:`mrenvs.grading.cases`): seeds the student does not
+    The grader adds hidden cases (:mod:`mrenvs.apps.grading.cases`): seeds the student does not
     see, run with ``config`` updated by ``hidden_config`` (a scenario the student does not
     see either, where one is given; the shipped expert passes it, a test checks it).
     """
