@@ -20,7 +20,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from mrenvs import grade
+from mrenvs.apps import grade
 from mrenvs.apps.grading.sandbox import SANDBOX_MODES
 
 ROOT = Path(__file__).resolve().parents[1]

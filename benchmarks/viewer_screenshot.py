@@ -39,7 +39,7 @@ def main(argv: list[str] | None = None) -> int:
                    "--task", args.task, "--seconds", str(args.seconds), "--out", args.out]
             return subprocess.run(cmd, cwd=ROOT).returncode
 
-    from mrenvs import play
+    from mrenvs.apps import play
 
     viewer = play.Viewer(args.task, policy="expert")
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)

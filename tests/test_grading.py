@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 import mrenvs
-from mrenvs import grade
+from mrenvs.apps import grade
 from mrenvs.apps.assignments import EXERCISES, starter_path
 from mrenvs.apps.grading import cases, imports, results, similarity
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from mrenvs import grade
+from mrenvs.apps import grade
 from mrenvs.apps.grading import sandbox
 
 ROOT = Path(__file__).resolve().parents[1]

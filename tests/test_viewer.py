@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import mrenvs
-from mrenvs import play
+from mrenvs.apps import play
 
 
 def test_viewer_headless_target_enclosing(tmp_path):

@@ -6,8 +6,8 @@ API: the package :mod:`mrenvs` itself, the versioned env modules ``mrenvs.<task>
 its task's starter file imports (e.g. ``from mrenvs.tasks.delayed_sync import make_arm``:
 those names, from that module, and nothing else of it). Everything else of the project is
 refused: the shipped experts (:mod:`baselines`), the learning code (:mod:`agents`), the
-task internals (:mod:`mrenvs.tasks`, :mod:`mrenvs.core`, :mod:`mrenvs.robots`,
-:mod:`mrenvs.network`) and the grader itself.
+task internals (:mod:`mrenvs.tasks`, :mod:`mrenvs.core`, :mod:`mrenvs.faces`,
+:mod:`mrenvs.robots`, :mod:`mrenvs.network`) and the grader itself (:mod:`mrenvs.apps`).
 
 :func:`static_refusals` walks the source's syntax tree: ``import x``, ``from x import
 y``, ``importlib.import_module("x")``, ``__import__("x")``, ``sys.modules[...]``, the
