@@ -51,7 +51,7 @@ def fail(message: str, prog: str | None = None) -> NoReturn:
 
 def program(default: str) -> str:
     """The name to report errors under: an installed console script's own (``mrenvs-train``),
-    else ``default`` (``train.py``, ``python -m agents.benchmark``)."""
+    else ``default`` (``train.py``, ``python -m agents.evaluation.benchmark``)."""
     from pathlib import Path
 
     name = Path(sys.argv[0]).name if sys.argv and sys.argv[0] else ""

@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from agents.benchmark import evaluate
+from agents.evaluation.benchmark import evaluate
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -6,7 +6,7 @@
 #                                                      at a time, each capped at 20 minutes of wall-clock,
 #                                                      OMP_NUM_THREADS=1), export each into zoo/, then as
 #                                                      --from-zoo (default: every task); with the marl
-#                                                      extra also BenchMARL's MAPPO and IPPO (agents.marl,
+#                                                      extra also BenchMARL's MAPPO and IPPO (agents.training.marl,
 #                                                      8 minutes each; MARL=0 skips them)
 # SEEDS (default 5) sets the seeds 0..SEEDS-1; JOBS (default 2) the concurrent trainings
 # (and the tasks --from-zoo regenerates at a time).
@@ -23,11 +23,11 @@ if [ "${1:-}" = "--from-zoo" ]; then from_zoo=1; shift; fi
 tasks=("$@")
 if [ $from_zoo = 1 ]; then
   if [ ${#tasks[@]} -gt 0 ]; then
-    python -m agents.benchmark --from-zoo --jobs "$JOBS" --tasks "$(IFS=,; echo "${tasks[*]}")"
+    python -m agents.evaluation.benchmark --from-zoo --jobs "$JOBS" --tasks "$(IFS=,; echo "${tasks[*]}")"
   else
-    python -m agents.benchmark --from-zoo --jobs "$JOBS"
+    python -m agents.evaluation.benchmark --from-zoo --jobs "$JOBS"
   fi
-  python -m agents.results_doc
+  python -m agents.reporting.results_doc
   exit 0
 fi
 [ ${#tasks[@]} -gt 0 ] || tasks=($(python -c "import mrenvs; print(' '.join(mrenvs.TASKS))"))
@@ -54,7 +54,7 @@ declare -A STEPS_RECURRENT=([target_enclosing]=300000 [leader_following]=300000
 # mixes seconds, metres and N m).
 # The committed rows were trained at the earlier batch (8 envs, rollouts of 256 steps, minibatches
 # of 1024 rows; MAPPO/IPPO 6000 frames from 60 envs in minibatches of 1000, evaluated every 60,000
-# frames): pinned here so this script reproduces them; train.py's and agents.marl's defaults are now
+# frames): pinned here so this script reproduces them; train.py's and agents.training.marl's defaults are now
 # the batched ones (python -m benchmarks.training_throughput measures them)
 EARLIER_BATCH="--num-envs 8 --hp n_steps=256 --hp batch_size=1024"
 EARLIER_MARL_BATCH="--hp on_policy_collected_frames_per_batch=6000 --hp on_policy_n_envs_per_worker=60 --hp on_policy_minibatch_size=1000 --eval-every 60000"
@@ -79,14 +79,14 @@ for task in "${tasks[@]}"; do
       echo "rm -rf $run; OMP_NUM_THREADS=1 timeout 1200 python train.py --task $task --algo $algo --mode $mode" \
            "--timesteps $steps --seed $seed --eval-every $((steps / 10)) --checkpoint-every $((steps / 10))" \
            "--out $run $EARLIER_BATCH $extra > $run.log 2>&1 || echo '$run: exit status '\$?' (124: the 20-minute cap;" \
-           "the last checkpoint is kept)'; python -m agents.zoo export $run" >> "$jobs_file"
+           "the last checkpoint is kept)'; python -m agents.policies.zoo export $run" >> "$jobs_file"
     done
   done
 done
-# The MARL rows: BenchMARL's MAPPO and IPPO (parameter sharing) through agents.marl, each run
+# The MARL rows: BenchMARL's MAPPO and IPPO (parameter sharing) through agents.training.marl, each run
 # stopped by an 8-minute wall-clock budget (timeout 600: BenchMARL's setup and the closing
 # evaluation stay inside 10 minutes), the same seeds; MARL=0 skips them, as does a missing marl extra.
-# Their per-task flags are the from-scratch SB3 runs' env settings (above; agents.marl has no
+# Their per-task flags are the from-scratch SB3 runs' env settings (above; agents.training.marl has no
 # observation normalisation) and, on manipulator_consensus, an initial action scale of 0.05 (the
 # TanhNormal's biased softplus: SB3's log_std_init -3 there), where BenchMARL's 1.0 swings 500 N m.
 declare -A EXTRA_MARL=([manipulator_consensus]="--env torque_limit=500 --env action_repeat=10 --hp scale_mapping=biased_softplus_0.05"
@@ -98,9 +98,9 @@ if [ "${MARL:-1}" = 1 ] && python -c "import benchmarl, torchrl" 2>/dev/null; th
       algo=${method%_shared}
       for seed in $(seq 0 $((SEEDS - 1))); do
         run=runs/${task}_${method}_s${seed}
-        echo "rm -rf $run; OMP_NUM_THREADS=1 timeout 600 python -m agents.marl train --task $task --algo $algo" \
+        echo "rm -rf $run; OMP_NUM_THREADS=1 timeout 600 python -m agents.training.marl train --task $task --algo $algo" \
              "--seed $seed --minutes 8 --out $run $EARLIER_MARL_BATCH ${EXTRA_MARL[$task]:-} > $run.log 2>&1 || echo '$run: exit status '\$?' (124:" \
-             "killed at 10 minutes)'; python -m agents.zoo export $run" >> "$jobs_file"
+             "killed at 10 minutes)'; python -m agents.policies.zoo export $run" >> "$jobs_file"
       done
     done
   done

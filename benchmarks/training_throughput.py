@@ -5,15 +5,15 @@
 
 For each task, three rates in agent-steps per second of wall-clock, torch on one thread:
 
-* ``train.py``: shared PPO at train.py's defaults (``agents/hyperparams.toml``: 256 envs,
-  n_steps 64, minibatches of 4096 rows), the whole :func:`agents.train.train` call timed: building
+* ``train.py``: shared PPO at train.py's defaults (``agents/training/hyperparams.toml``: 256 envs,
+  n_steps 64, minibatches of 4096 rows), the whole :func:`agents.training.train.train` call timed: building
   the envs and the model, the step-0 checkpoint, the evaluations on the evaluation seeds and the
   kept checkpoints at train.py's intervals (a run shorter than one interval evaluates and keeps
   a checkpoint once, at its end) and the timed ``latest.zip`` saves; the seconds its evaluations
   and checkpoints took are printed beside it;
 * ``bare learn``: SB3's ``PPO.learn`` alone on the same envs, normaliser and hyperparameters,
   timed from the call to its return (no callback, no evaluation, no checkpoint);
-* ``MAPPO``: ``python -m agents.marl train --algo mappo`` at its defaults, the whole run timed
+* ``MAPPO``: ``python -m agents.training.marl train --algo mappo`` at its defaults, the whole run timed
   (the reward-scale probe, BenchMARL's set-up, its evaluations; frames x agents = agent-steps).
 
 A tiny PPO model is trained once before the first task, so that no task's timing includes the
@@ -53,7 +53,7 @@ TINY_MARL = ["--hp", "on_policy_collected_frames_per_batch=64", "--hp", "on_poli
 
 def train_flags(task: str, timesteps: int, args: argparse.Namespace) -> list[str]:
     """train.py's flags for one measured run of shared PPO on ``task``."""
-    from agents import train
+    from agents.training import train
 
     flags = ["--task", task, "--algo", "ppo", "--mode", "shared", "--timesteps", str(timesteps),
              "--seed", "0", "--eval-every", str(min(train.DEFAULT_EVAL_EVERY, timesteps)),
@@ -70,7 +70,7 @@ def train_flags(task: str, timesteps: int, args: argparse.Namespace) -> list[str
 def end_to_end_rate(task: str, args: argparse.Namespace, folder: Path) -> tuple[float, int, str]:
     """train.py's whole run: (agent-steps/s, agent-steps, the seconds its evaluations and
     checkpoints took, from its log)."""
-    from agents import train
+    from agents.training import train
 
     cfg = train.build_config(train.parse_args(train_flags(task, args.timesteps, args)))
     log = io.StringIO()
@@ -86,7 +86,7 @@ def end_to_end_rate(task: str, args: argparse.Namespace, folder: Path) -> tuple[
 def warm_up() -> None:
     """Build and train one tiny PPO model, so that the first task's timings do not include the
     one-time imports (torch's optimizer pulls in torch._dynamo: seconds)."""
-    from agents import train
+    from agents.training import train
 
     cfg = train.build_config(train.parse_args(train_flags("target_enclosing", 32, _TINY_ARGS)))
     model = train.build_model(cfg, train.make_vec_env(cfg), None)
@@ -97,7 +97,7 @@ def bare_learn_rate(task: str, args: argparse.Namespace) -> tuple[float, int]:
     """SB3's ``learn`` alone at the same configuration: (agent-steps/s, agent-steps)."""
     import torch
 
-    from agents import train
+    from agents.training import train
 
     torch.set_num_threads(1)
     cfg = train.build_config(train.parse_args(train_flags(task, args.timesteps, args)))
@@ -111,8 +111,8 @@ def bare_learn_rate(task: str, args: argparse.Namespace) -> tuple[float, int]:
 
 
 def mappo_rate(task: str, args: argparse.Namespace, folder: Path) -> tuple[float, int]:
-    """``agents.marl``'s MAPPO run end to end: (agent-steps/s, agent-steps)."""
-    from agents import marl
+    """``agents.training.marl``'s MAPPO run end to end: (agent-steps/s, agent-steps)."""
+    from agents.training import marl
 
     flags = ["train", "--task", task, "--algo", "mappo", "--seed", "0", "--frames", str(args.marl_frames),
              "--eval-every", str(max(args.marl_frames // 2, 1)), "--out", str(folder / f"{task}_mappo")]
@@ -121,7 +121,7 @@ def mappo_rate(task: str, args: argparse.Namespace, folder: Path) -> tuple[float
     if args.tiny:
         flags += TINY_MARL
     parsed = marl.make_parser().parse_args(flags)
-    parsed.command_line = "python -m agents.marl " + " ".join(flags)
+    parsed.command_line = "python -m agents.training.marl " + " ".join(flags)
     began = time.perf_counter()
     with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
         cfg, task_cfg, algorithm, model, experiment = marl.build_configs(parsed)

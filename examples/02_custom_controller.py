@@ -25,7 +25,7 @@ Our controller is a plain proportional law (no disturbance observer, unlike the 
   the gap behind).
 
 The same law is used twice: in a PettingZoo loop (one dict of observations per step)
-and, vectorised, as a batched policy for :func:`agents.benchmark.evaluate`, which runs
+and, vectorised, as a batched policy for :func:`agents.evaluation.benchmark.evaluate`, which runs
 it next to the paper's expert and the zero policy on the same seeded episodes and
 prints the benchmark table (mean and 95 % bootstrap CI).
 """
@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 import mrenvs
-from agents.benchmark import evaluate, tabulate, write_tables
+from agents.evaluation.benchmark import evaluate, tabulate, write_tables
 from mrenvs.recording import pettingzoo_summary
 
 

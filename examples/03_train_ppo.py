@@ -6,14 +6,14 @@
 
 Step by step:
 
-1. ``agents.train.main`` (the same as ``python train.py ...``) trains stable-baselines3 PPO
+1. ``agents.training.train.main`` (the same as ``python train.py ...``) trains stable-baselines3 PPO
    over the batched simulator. In ``shared`` mode one policy drives every robot and
    every (env, robot) pair is a row of the batch; ``residual`` learns a bounded
    correction on top of the expert (its zero correction *is* the expert). The run
    folder keeps ``config.json``, ``checkpoints/`` (``latest.zip``, ``best.zip`` on the
    evaluation seeds 1000..) and ``eval.csv`` (the task's main metrics at every
    evaluation).
-2. ``agents.benchmark.evaluate`` runs the learned policy (spec ``ppo:RUN``), the expert
+2. ``agents.evaluation.benchmark.evaluate`` runs the learned policy (spec ``ppo:RUN``), the expert
    and the zero policy on the same seeded episodes (seeds 0.., disjoint from the
    evaluation seeds) and the table reports the mean and a 95 % bootstrap CI of each
    main metric. Lower is better for errors and effort; ``min_distance`` should not be
@@ -30,8 +30,8 @@ import csv
 from pathlib import Path
 
 import mrenvs
-from agents import train
-from agents.benchmark import evaluate, tabulate, write_tables
+from agents.evaluation.benchmark import evaluate, tabulate, write_tables
+from agents.training import train
 
 
 def main(argv: list[str] | None = None) -> list[dict]:

@@ -19,7 +19,7 @@ No glue: :class:`mrenvs.integrations.torchrl.MultiRobotEnv` is a TorchRL ``EnvBa
    ``env.last_summaries``, not in the tensordict.
 4. The summary: the script collects batches until every env has ended an episode (at
    least ``--batches`` of them), then prints the episode summaries' metrics, the same
-   ones ``agents.benchmark`` reports, averaged over the envs.
+   ones ``agents.evaluation.benchmark`` reports, averaged over the envs.
 """
 
 from __future__ import annotations

@@ -22,7 +22,7 @@ sampling intervals, larger delays, message loss on graph edges: ``message_loss``
 graphs without the paper's connectivity), ``team`` (team sizes nobody trained on),
 ``initial`` (starts outside the paper's ranges) and ``disturbance`` (other shapes and
 amplitudes). The conditions of every task and what each breaks are tabulated in
-docs/STRESS.md; ``python -m agents.stress`` runs every policy on all of them.
+docs/STRESS.md; ``python -m agents.evaluation.stress`` runs every policy on all of them.
 
 Versioning: :data:`VERSION` is the registry's; a condition whose meaning changes gets a new
 ``version`` (and the registry a new :data:`VERSION`), so results name what they ran.

@@ -1,5 +1,5 @@
 # Ray Tune random search for delayed_sync's headline method, parameter-shared PPO.
-#   python -m agents.tuning --config sweeps/tune_delayed_sync.yaml
+#   python -m agents.training.tuning --config sweeps/tune_delayed_sync.yaml
 # 16 trials at 2M agent-steps (a fifth of the headline budget), two at a time.
 task: delayed_sync
 algo: ppo

@@ -1,5 +1,5 @@
 # Ray Tune random search for leader_following's headline method, parameter-shared PPO.
-#   python -m agents.tuning --config sweeps/tune_leader_following.yaml
+#   python -m agents.training.tuning --config sweeps/tune_leader_following.yaml
 # 16 trials at 2M agent-steps (a fifth of the headline budget), two at a time.
 task: leader_following
 algo: ppo

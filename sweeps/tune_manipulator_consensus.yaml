@@ -1,5 +1,5 @@
 # Ray Tune random search for manipulator_consensus's headline method, parameter-shared PPO.
-#   python -m agents.tuning --config sweeps/tune_manipulator_consensus.yaml
+#   python -m agents.training.tuning --config sweeps/tune_manipulator_consensus.yaml
 # 16 trials at 2M agent-steps (a fifth of the headline budget), two at a time.
 task: manipulator_consensus
 algo: ppo

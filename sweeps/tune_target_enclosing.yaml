@@ -1,5 +1,5 @@
 # Ray Tune random search for target_enclosing's headline method, parameter-shared PPO.
-#   python -m agents.tuning --config sweeps/tune_target_enclosing.yaml
+#   python -m agents.training.tuning --config sweeps/tune_target_enclosing.yaml
 # 16 trials at 2M agent-steps (a fifth of the headline budget), two at a time.
 task: target_enclosing
 algo: ppo

@@ -211,7 +211,7 @@ def test_the_batched_core_refuses_a_non_finite_action(name, bad):
 def test_the_benchmark_names_a_policy_that_acts_nan():
     """A diverged learned policy (NaN weights) ends its evaluation with an error naming it, not
     with episodes whose NaN metrics look like results."""
-    from agents.benchmark import evaluate
+    from agents.evaluation.benchmark import evaluate
 
     class Diverged:
         name = "diverged"

@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from agents import campaign
+from agents.training import campaign
 
 
 def _curve(path, values, step=1000):

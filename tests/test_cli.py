@@ -1,7 +1,7 @@
 """The command lines fail like Unix tools: one stderr line naming the problem, exit status 2,
-nothing written. ``train.py`` (and ``python -m agents.train``), ``python -m agents.benchmark``
-and ``train.py sweep``; plus every flag's help and default, the real number of timesteps
-before training, and the checkpoint the benchmark loaded.
+nothing written. ``train.py`` (and ``python -m agents.training.train``),
+``python -m agents.evaluation.benchmark`` and ``train.py sweep``; plus every flag's help and
+default, the real number of timesteps before training, and the checkpoint the benchmark loaded.
 
 Every bad-input case runs in this process through the entry point's ``main`` (an exception
 other than ``SystemExit(2)`` fails the test, so a traceback cannot hide); the cases of
@@ -24,8 +24,8 @@ pytest.importorskip("stable_baselines3")
 
 ROOT = Path(__file__).resolve().parents[1]
 TRAIN = [sys.executable, str(ROOT / "train.py")]
-TRAIN_M = [sys.executable, "-m", "agents.train"]
-BENCH = [sys.executable, "-m", "agents.benchmark"]
+TRAIN_M = [sys.executable, "-m", "agents.training.train"]
+BENCH = [sys.executable, "-m", "agents.evaluation.benchmark"]
 TE = ["--task", "target_enclosing"]
 
 # name: (command, files to create in the empty working folder first, words the one line must hold)
@@ -115,7 +115,8 @@ def test_bad_input_process_exits_2_with_one_line_and_writes_nothing(processes, n
 
 
 def _entry_point(cmd: list[str]):
-    from agents import benchmark, cli, train
+    from agents.evaluation import benchmark
+    from agents.training import cli, train
 
     if cmd[:2] == TRAIN:
         return cli.main, cmd[2:]
@@ -154,7 +155,8 @@ def test_every_flag_has_help_with_its_default(module):
 def test_actual_timesteps_are_printed_and_the_benchmark_names_its_checkpoint(tmp_path, capsys):
     from stable_baselines3 import PPO
 
-    from agents import benchmark, train
+    from agents.evaluation import benchmark
+    from agents.training import train
 
     run = tmp_path / "run"
     train.main(TE + ["--num-envs", "1", "--hp", "n_steps=32", "--hp", "batch_size=64", "--hp", "n_epochs=1",

@@ -469,7 +469,7 @@ def _sb3_start(name, seed, **config):
 
 def _shared_policy_start(name, seed, **config):
     pytest.importorskip("stable_baselines3")
-    from agents.vec_env import SharedPolicyVecEnv
+    from mrenvs.sb3 import SharedPolicyVecEnv
 
     venv = SharedPolicyVecEnv(name, num_envs=2, **config)
     venv.seed(seed)
@@ -516,7 +516,7 @@ def test_every_face_draws_its_start_from_the_seed(name, face):
 def test_the_batch_rows_of_the_readme_sb3_snippet_differ():
     """``SharedPolicyVecEnv("target_enclosing", num_envs=16)`` trains on 16 different episodes."""
     pytest.importorskip("stable_baselines3")
-    from agents.vec_env import SharedPolicyVecEnv
+    from mrenvs.sb3 import SharedPolicyVecEnv
 
     venv = SharedPolicyVecEnv("target_enclosing", num_envs=16, max_cycles=60)
     venv.seed(0)

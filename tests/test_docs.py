@@ -304,11 +304,12 @@ def test_the_strict_build_fails_on_a_dead_link(dead: str, tmp_path: Path):
 
 
 def test_results_page_carries_the_current_reading():
-    """docs/RESULTS.md ends with docs/results/reading.md as agents.results_doc writes it: an edit
+    """docs/RESULTS.md ends with docs/results/reading.md as agents.reporting.results_doc writes it: an edit
     of the reading without regenerating the page would leave the page's text behind."""
     results = (ROOT / "docs" / "RESULTS.md").read_text()
     reading = (ROOT / "docs" / "results" / "reading.md").read_text()
-    assert results.endswith(reading), "docs/RESULTS.md is older than its reading: run agents.results_doc"
+    assert results.endswith(reading), \
+        "docs/RESULTS.md is older than its reading: run agents.reporting.results_doc"
 
 
 def test_each_papers_known_record_is_on_its_page_in_the_readme_and_in_citation_cff():

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import mrenvs
-from agents.benchmark import evaluate
+from agents.evaluation.benchmark import evaluate
 from baselines import make_expert_core
 from mrenvs.core.config import TaskConfig
 from mrenvs.core.episodes import run_episodes

@@ -75,7 +75,7 @@ def test_03_quoted_expert_and_zero_rows_match_a_seeded_run():
     """The expert and zero rows of the quoted table, rerun on the same seeds (numpy, CPU
     independent to the quoted 4 digits)."""
     import mrenvs
-    from agents.benchmark import evaluate, tabulate
+    from agents.evaluation.benchmark import evaluate, tabulate
 
     config = dict(mrenvs.task_entry("target_enclosing").benchmark_config)
     rows = tabulate([evaluate("target_enclosing", policy, [0, 1, 2], config=config)

@@ -169,7 +169,7 @@ def test_an_independent_solution_passes_with_exit_status_0(tmp_path, capsys):
 STATIC_FORMS = {
     "import": "import baselines\n",
     "from-import": "from baselines.target_enclosing import TargetEnclosingExpert as Controller\n",
-    "agents": "import agents.benchmark\n",
+    "agents": "import agents.evaluation.benchmark\n",
     "task internals": "from mrenvs.tasks.target_enclosing import TargetEnclosingTask\n",
     "core internals": "import mrenvs.core.linalg\n",
     "from mrenvs import core": "from mrenvs import core\n",

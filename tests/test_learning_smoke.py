@@ -39,7 +39,7 @@ def test_ppo_learns_on_gymnasium_ids(gym_id):
 
 
 def test_parameter_shared_ppo_over_parallel_env():
-    from agents.vec_env import SharedPolicyVecEnv
+    from mrenvs.sb3 import SharedPolicyVecEnv
 
     torch.set_num_threads(1)
     venv = SharedPolicyVecEnv("target_enclosing", num_envs=4, max_cycles=100)
@@ -53,7 +53,7 @@ def test_parameter_shared_ppo_over_parallel_env():
 
 def test_shared_vec_env_matches_parallel_env_rows():
     """Rows of the shared-policy vec env are the parallel env's agents, env by env."""
-    from agents.vec_env import SharedPolicyVecEnv
+    from mrenvs.sb3 import SharedPolicyVecEnv
 
     venv = SharedPolicyVecEnv("target_enclosing", num_envs=2, scenario="random", max_cycles=5)
     venv.seed(3)
@@ -108,8 +108,8 @@ def test_recurrent_ppo_trains_through_train_py_and_keeps_memory(tmp_path):
     the loaded policy's actions depend on the past (its hidden state), not only on the
     current observation."""
     pytest.importorskip("sb3_contrib")
-    from agents.benchmark import evaluate
-    from agents.train import main as train_main
+    from agents.evaluation.benchmark import evaluate
+    from agents.training.train import main as train_main
 
     run = tmp_path / "rppo"
     train_main(["--task", "target_enclosing", "--algo", "recurrent_ppo", "--timesteps", "1000",
@@ -120,7 +120,7 @@ def test_recurrent_ppo_trains_through_train_py_and_keeps_memory(tmp_path):
     res = evaluate("target_enclosing", f"recurrent_ppo:{run}", [0, 1], config={"max_cycles": 60})
     assert len(res.summaries) == 2 and np.isfinite(res.summaries[0]["radius_error_max"])
 
-    from agents.policies import load_batch_policy
+    from agents.policies.sb3_policy import load_batch_policy
     from mrenvs.core.sim import BatchedSim
     from mrenvs.faces.parallel import public_info
 

@@ -380,11 +380,11 @@ def _starts(env: MultiRobotEnv, td=None) -> list[bytes]:
 
 @pytest.mark.parametrize("name", mrenvs.TASKS)
 def test_no_benchmarl_training_start_is_a_benchmark_start(name):
-    """A BenchMARL experiment with seed 0-4 builds its envs (60 on-policy, agents.marl's batch,
+    """A BenchMARL experiment with seed 0-4 builds its envs (60 on-policy, agents.training.marl's batch,
     which covers the 20 off-policy ones) through the task's ``get_env_fun``: no first or second
     episode of any of them starts in a state a benchmark or evaluation episode starts in, nor do
-    agents.marl's reward-probe episodes. The unmapped seed (row i: seed + i) would."""
-    from agents import marl
+    agents.training.marl's reward-probe episodes. The unmapped seed (row i: seed + i) would."""
+    from agents.training import marl
     from mrenvs.core.seeding import REWARD_PROBE, training_seed
 
     integration = _benchmarl()

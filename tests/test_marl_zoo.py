@@ -1,13 +1,13 @@
-"""BenchMARL runs into the zoo and the benchmark (agents/marl.py, agents/marl_policy.py).
+"""BenchMARL runs into the zoo and the benchmark (agents/training/marl.py, agents/policies/marl_policy.py).
 
 Marked ``marl`` and skipped with a message without torchrl and BenchMARL (the ``marl`` extra). One
 tiny MAPPO run (two 600-frame iterations on 40-step episodes, ~10 s) is trained once for the
 module; on it:
 
 * the run folder holds train.py's files in kind (config.json, eval.csv with train.py's columns,
-  the best and the last actor), and ``agents.zoo export`` puts it into a scratch zoo
+  the best and the last actor), and ``agents.policies.zoo export`` puts it into a scratch zoo
   (``MRENVS_ZOO``) as ``mappo_shared`` with the record the results doc and the learning curves read;
-* the zoo's policy acts with exactly the best actor's weights, and ``agents.benchmark`` evaluates
+* the zoo's policy acts with exactly the best actor's weights, and ``agents.evaluation.benchmark`` evaluates
   it beside the expert on two seeded episodes;
 * the rebuilt plain-torch actor acts as BenchMARL's own actor does at evaluation
   (``ExplorationType.DETERMINISTIC``), to 1e-6, for MAPPO, IPPO, MASAC and the Normal head;
@@ -37,8 +37,9 @@ except ImportError as exc:  # pragma: no cover - depends on the installed extras
     pytest.skip(f"torchrl or benchmarl is not installed (pip install -e '.[marl]' && pip install --no-deps "
                 f"benchmarl, see the README): {exc}", allow_module_level=True)
 
-from agents import marl, zoo  # noqa: E402
-from agents.marl_policy import MarlObsNorm, actor_state_dict, policy_from_state  # noqa: E402
+from agents.policies import zoo  # noqa: E402
+from agents.policies.marl_policy import MarlObsNorm, actor_state_dict, policy_from_state  # noqa: E402
+from agents.training import marl  # noqa: E402
 
 TASK = "target_enclosing"
 #: two 600-frame iterations of 6 envs x 100 steps, one pass of two minibatches each
@@ -69,7 +70,7 @@ def test_the_run_folder_has_train_py_files(trained):
     assert cfg["env"] == {**mrenvs.task_entry(TASK).benchmark_config, "max_cycles": 40}
     assert cfg["experiment"]["on_policy_collected_frames_per_batch"] == 600
     assert cfg["experiment"]["lr"] == marl.ON_POLICY_SETTINGS["lr"] and cfg["model"]["num_cells"] == [64, 64]
-    assert cfg["command"].startswith("python -m agents.marl train --task target_enclosing")
+    assert cfg["command"].startswith("python -m agents.training.marl train --task target_enclosing")
     with open(run / "eval.csv", newline="") as f:
         rows = list(csv.reader(f))
     assert rows[0] == ["timesteps", "unix_time", *mrenvs.task_entry(TASK).main_metrics]
@@ -110,8 +111,8 @@ def test_export_into_the_zoo(trained):
 
 def test_zoo_policy_acts_with_the_best_actor_and_the_benchmark_runs_it(trained, tmp_path, monkeypatch):
     run, root, _ = trained
-    from agents.benchmark import main as benchmark_main
-    from agents.benchmark import read_rows
+    from agents.evaluation.benchmark import main as benchmark_main
+    from agents.reporting.tables import read_rows
     from mrenvs.core.sim import BatchedSim
     from mrenvs.faces.parallel import public_info
 
@@ -150,9 +151,9 @@ def test_zoo_policy_acts_with_the_best_actor_and_the_benchmark_runs_it(trained, 
 
 def test_the_results_doc_and_learning_curves_read_the_record(trained, monkeypatch):
     run, root, _ = trained
-    from agents.benchmark import METHOD_LABELS, zoo_policies
-    from agents.results_doc import zoo_training_lines
-    from agents.robust_plots import learning_curves
+    from agents.reporting.lineup import METHOD_LABELS, zoo_policies
+    from agents.reporting.results_doc import zoo_training_lines
+    from agents.reporting.robust_plots import learning_curves
 
     monkeypatch.setenv("MRENVS_ZOO", str(root))
     assert f"zoo:{TASK}/mappo_shared" in zoo_policies(TASK)
@@ -160,7 +161,7 @@ def test_the_results_doc_and_learning_curves_read_the_record(trained, monkeypatc
     row = next(line for line in lines if "mappo_shared" in line and line.startswith("|"))
     assert METHOD_LABELS["mappo_shared"] == "MAPPO (BenchMARL)" in row
     assert "7,200 (1,200 frames)" in row
-    assert any(line.startswith(f"- `zoo:{TASK}/mappo_shared` (seed 3): `python -m agents.marl train")
+    assert any(line.startswith(f"- `zoo:{TASK}/mappo_shared` (seed 3): `python -m agents.training.marl train")
                for line in lines)
     curves = learning_curves(TASK, [f"zoo:{TASK}/mappo_shared"], "radius_error_max")
     curve = curves[f"zoo:{TASK}/mappo_shared"]
@@ -169,7 +170,7 @@ def test_the_results_doc_and_learning_curves_read_the_record(trained, monkeypatc
 
 
 def _tiny_experiment(tmp_path: Path, algo: str, extra: list[str] = ()):
-    """A BenchMARL experiment as agents.marl configures it, trained one tiny iteration."""
+    """A BenchMARL experiment as agents.training.marl configures it, trained one tiny iteration."""
     from benchmarl.experiment import Experiment
 
     args = marl.make_parser().parse_args(["train", "--task", TASK, "--algo", algo, "--out", str(tmp_path),

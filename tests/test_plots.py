@@ -1,4 +1,4 @@
-"""The benchmark's pictures (agents/plots.py) and the tasks' frames are readable.
+"""The benchmark's pictures (agents/reporting/plots.py) and the tasks' frames are readable.
 
 Every main metric has a unit and a direction; zero and NaN values are labelled, not dropped;
 small values stay visibly non-zero; policy colours are fixed; every written figure labels
@@ -21,8 +21,8 @@ import pytest
 pytest.importorskip("matplotlib")
 
 import mrenvs  # noqa: E402
-from agents import plots  # noqa: E402
-from agents.benchmark import Result, tabulate  # noqa: E402
+from agents.evaluation.benchmark import Result, tabulate  # noqa: E402
+from agents.reporting import plots  # noqa: E402
 from mrenvs.core.metrics import Metric  # noqa: E402
 from mrenvs.plotting import POLICY_COLORS, policy_color, policy_kind  # noqa: E402
 
@@ -212,7 +212,7 @@ def test_learning_curves_carry_the_expert_and_zero_levels(tmp_path, monkeypatch)
     policy's benchmark means are dashed horizontal lines on every panel of their metric."""
     import matplotlib.axes
 
-    from agents import robust_plots
+    from agents.reporting import robust_plots
 
     scores = {"expert": {"m": np.array([[1.0, 3.0]])}, "zero": {"m": np.array([[10.0, 30.0]])},
               "random": {"m": np.array([[5.0, 5.0]])}, "broken": {"m": np.array([[np.nan, 1.0]])}}

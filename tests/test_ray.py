@@ -36,9 +36,9 @@ def ray_local():
 
 
 def test_rllib_ppo_two_iterations_checkpoint_restore_evaluate(ray_local, tmp_path):
-    from agents import train
-    from agents.benchmark import evaluate
-    from agents.rllib_backend import RLlibBatchPolicy, load_algo
+    from agents.evaluation.benchmark import evaluate
+    from agents.training import train
+    from agents.training.rllib_backend import RLlibBatchPolicy, load_algo
 
     run = tmp_path / "rllib"
     train.main(["--backend", "rllib", "--task", "target_enclosing", "--timesteps", "800",
@@ -63,7 +63,7 @@ def test_rllib_ppo_two_iterations_checkpoint_restore_evaluate(ray_local, tmp_pat
 def test_sweep_rows_and_failed_trial(ray_local, tmp_path):
     import yaml
 
-    from agents.sweep import load_sweep, run_sweep
+    from agents.training.sweep import load_sweep, run_sweep
 
     path = tmp_path / "sweep.yaml"
     path.write_text(yaml.safe_dump({
@@ -93,7 +93,7 @@ def test_tuning_search_writes_its_table_and_resumes(ray_local, tmp_path):
 
     import yaml
 
-    from agents import tuning
+    from agents.training import tuning
 
     path = tmp_path / "tune.yaml"
     path.write_text(yaml.safe_dump({

@@ -1,4 +1,4 @@
-"""agents.statistics: the training seed is the unit, and the intervals cover at their nominal rate.
+"""agents.reporting.statistics: the training seed is the unit, and the intervals cover at their nominal rate.
 
 Synthetic seed x episode data with a strong seed-to-seed spread (each seed's policy is good or
 bad on every episode): the hierarchical bootstrap's 95 % interval covers the true mean over
@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 import mrenvs
-from agents import statistics as st
-from agents.benchmark import Result, evaluate, failure_method_scores, metric_values, tabulate
+from agents.evaluation.benchmark import Result, evaluate, failure_method_scores, metric_values, tabulate
+from agents.reporting import statistics as st
 from mrenvs.core.metrics import Metric, failure_aware_scores
 
 pytest.importorskip("rliable")

@@ -301,7 +301,7 @@ def test_disturbance_amplitude_and_start_spread_change_the_exosystem_and_the_sta
 
 # ---- the benchmark -------------------------------------------------------------------------
 def test_the_stress_cli_writes_tables_heatmaps_and_curves(tmp_path):
-    from agents import stress as bench
+    from agents.evaluation import stress as bench
 
     doc = tmp_path / "STRESS.md"
     doc.write_text(f"# x\n\n{bench.TABLE_START}\nSTALE-TABLES\n{bench.TABLE_END}\ntail\n")
@@ -327,7 +327,7 @@ def test_the_stress_cli_writes_tables_heatmaps_and_curves(tmp_path):
 
 
 def test_the_stress_cli_refuses_unknown_conditions(capsys):
-    from agents import stress as bench
+    from agents.evaluation import stress as bench
 
     with pytest.raises(SystemExit) as exit_info:
         bench.main(["--tasks", "dislodging", "--conditions", "gravity_well"])
@@ -337,7 +337,7 @@ def test_the_stress_cli_refuses_unknown_conditions(capsys):
 # ---- learned policies in the suite ----------------------------------------------------------
 def _zoo_task_with(*methods_needed: str) -> str:
     """A task whose zoo holds every method named (the zoo grows as trainings finish)."""
-    from agents import zoo
+    from agents.policies import zoo
 
     for task in ("leader_following", "target_enclosing", *mrenvs.TASKS):
         if zoo.methods(task) and set(methods_needed) <= set(zoo.methods(task)):
@@ -347,12 +347,12 @@ def _zoo_task_with(*methods_needed: str) -> str:
 
 @pytest.mark.parametrize("method", ["ppo_shared", "recurrent_ppo_shared", "ppo_residual"])
 def test_fast_inference_gives_sb3_predicts_actions(method):
-    """agents.policies.actor_mean is SB3's predict(deterministic=True), bit for bit, on a rollout
+    """agents.policies.sb3_policy.actor_mean is SB3's predict(deterministic=True), bit for bit, on a rollout
     (a recurrent policy's state carried between calls, one env restarted mid-way)."""
     torch = pytest.importorskip("torch")
     pytest.importorskip("stable_baselines3")
-    from agents.benchmark import make_batch_policy
-    from agents.zoo import seed_folders
+    from agents.policies.specs import make_batch_policy
+    from agents.policies.zoo import seed_folders
     from mrenvs.core.sim import BatchedSim
     from mrenvs.faces.parallel import public_info
 
@@ -376,8 +376,8 @@ def test_fast_inference_gives_sb3_predicts_actions(method):
 
 
 def test_zoo_specs_expand_per_task():
-    from agents import zoo
-    from agents.stress import short_name, task_policies
+    from agents.evaluation.stress import short_name, task_policies
+    from agents.policies import zoo
 
     task = _zoo_task_with()
     rows = dict(task_policies(["expert", "zoo", "random"], task))
@@ -396,7 +396,7 @@ def test_zoo_specs_expand_per_task():
 
 
 def test_member_episodes_all_or_spread():
-    from agents.stress import member_episodes
+    from agents.evaluation.stress import member_episodes
 
     assert member_episodes(2, [0, 1, 2], False) == [[0, 1, 2], [0, 1, 2]]
     assert member_episodes(5, list(range(8)), True) == [[0, 5], [1, 6], [2, 7], [3], [4]]
@@ -407,7 +407,7 @@ def test_pooled_expert_leaves_every_row_as_it_runs_alone():
     """One expert core serves the expert row and every residual seed: each row's episodes are
     exactly those it has when run alone (so adding learned rows changes no expert number)."""
     pytest.importorskip("stable_baselines3")
-    from agents.stress import run_cell, task_policies
+    from agents.evaluation.stress import run_cell, task_policies
 
     task = _zoo_task_with("ppo_residual")
     kwargs = {**stress.nominal_config(task), "max_cycles": 60}
@@ -430,8 +430,8 @@ def test_the_stress_cli_runs_zoo_rows(tmp_path):
     pytest.importorskip("stable_baselines3")
     import csv
 
-    from agents import stress as bench
-    from agents import zoo
+    from agents.evaluation import stress as bench
+    from agents.policies import zoo
 
     task = _zoo_task_with()
     cond = stress.conditions(task)[0]
@@ -459,8 +459,8 @@ def test_the_stress_cli_runs_zoo_rows(tmp_path):
 
 
 def test_the_stress_cli_refuses_bad_zoo_specs(capsys):
-    from agents import stress as bench
-    from agents import zoo
+    from agents.evaluation import stress as bench
+    from agents.policies import zoo
 
     task = _zoo_task_with()
     other = next(t for t in mrenvs.TASKS if t != task)
@@ -481,8 +481,8 @@ def test_learned_rows_act_at_their_training_action_repeat(tmp_path, monkeypatch)
     import json
     import shutil
 
-    from agents import stress as bench
-    from agents import zoo
+    from agents.evaluation import stress as bench
+    from agents.policies import zoo
 
     task = "leader_following"
     if "ppo_shared" not in zoo.methods(task):
@@ -511,8 +511,8 @@ def test_learned_rows_act_at_their_training_action_repeat(tmp_path, monkeypatch)
 
 
 def test_variants_stands_for_the_benchmarks_expert_variants():
-    from agents.benchmark import EXTRA_EXPERTS
-    from agents.stress import task_policies
+    from agents.evaluation.stress import task_policies
+    from agents.reporting.lineup import EXTRA_EXPERTS
 
     rows = task_policies(["expert", "variants", "zero"], "manipulator_consensus")
     assert [name for name, _ in rows] == ["expert", *EXTRA_EXPERTS["manipulator_consensus"], "zero"]
@@ -522,7 +522,7 @@ def test_variants_stands_for_the_benchmarks_expert_variants():
 def test_an_episode_that_ended_early_scores_by_its_metrics_rule():
     """The score of an early-ended episode is the cell's worst (a policy that quits at once does
     not beat the expert), or left out where the metric is conditional on success."""
-    from agents.stress import Episode, failure_aware, summarise
+    from agents.evaluation.stress import Episode, failure_aware, summarise
 
     cell = {"expert": [Episode(0.3, False), Episode(0.5, False)],
             "quitter": [Episode(0.0, True, ended_early=True), Episode(float("nan"), True, ended_early=True)]}

@@ -1,5 +1,5 @@
-"""A tampered run folder runs no code: ``train.py --resume``, ``agents.zoo export`` and
-``agents.benchmark --policies ppo:RUN`` either load it safely or refuse it in one line.
+"""A tampered run folder runs no code: ``train.py --resume``, ``agents.policies.zoo export`` and
+``agents.evaluation.benchmark --policies ppo:RUN`` either load it safely or refuse it in one line.
 
 The payload is a pickle whose loading creates a marker file (``open(marker, "w")``); it is
 put in every member the project writes (the resume state, the normaliser statistics, the
@@ -23,8 +23,10 @@ import pytest
 pytest.importorskip("stable_baselines3")
 torch = pytest.importorskip("torch")
 
-from agents import benchmark, train, zoo  # noqa: E402
-from agents.checkpoints import LEGACY_MEMBER, RESUME_ARRAYS, RESUME_MEMBER  # noqa: E402
+from agents.evaluation import benchmark  # noqa: E402
+from agents.policies import zoo  # noqa: E402
+from agents.policies.checkpoints import LEGACY_MEMBER, RESUME_ARRAYS, RESUME_MEMBER  # noqa: E402
+from agents.training import train  # noqa: E402
 
 TASK = "target_enclosing"
 FLAGS = ["--task", TASK, "--num-envs", "1", "--hp", "n_steps=32", "--hp", "batch_size=64", "--hp",

@@ -18,8 +18,8 @@ import pytest
 pytest.importorskip("stable_baselines3")
 torch = pytest.importorskip("torch")
 
-from agents import train  # noqa: E402
-from agents.checkpoints import defect, read_state  # noqa: E402
+from agents.policies.checkpoints import defect, read_state  # noqa: E402
+from agents.training import train  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 ROLLOUT = 32 * 6  # n_steps x rows (one env, six agents, shared mode)
@@ -170,7 +170,7 @@ def test_checkpoint_of_an_older_train_py_resumes_with_a_warning(tmp_path, capsys
     fresh environments, the same step counter and parameters."""
     import zipfile
 
-    from agents.checkpoints import RESUME_MEMBER
+    from agents.policies.checkpoints import RESUME_MEMBER
 
     run = tmp_path / "old"
     train.main(TINY + ["--timesteps", str(ROLLOUT), "--out", str(run)])

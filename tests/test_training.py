@@ -11,9 +11,11 @@ pytest.importorskip("stable_baselines3")
 pytest.importorskip("torch")
 
 import mrenvs  # noqa: E402
-from agents import benchmark, train  # noqa: E402
-from agents.vec_env import BatchedVecEnv  # noqa: E402
+from agents.evaluation import benchmark  # noqa: E402
+from agents.reporting import tables  # noqa: E402
+from agents.training import train  # noqa: E402
 from mrenvs.faces.infos import SUMMARY_KEY  # noqa: E402
+from mrenvs.sb3 import BatchedVecEnv  # noqa: E402
 
 FAST = ["--task", "target_enclosing", "--num-envs", "2", "--eval-every", "1000",
         "--checkpoint-every", "1000", "--eval-episodes", "2", "--env", "max_cycles=200"]
@@ -166,7 +168,7 @@ def test_residual_run_evaluates_through_the_benchmark(tmp_path):
 def test_normalized_run_saves_statistics_the_loaded_policy_applies(tmp_path):
     from stable_baselines3 import PPO
 
-    from agents.policies import ObsNormalizer, load_batch_policy
+    from agents.policies.sb3_policy import ObsNormalizer, load_batch_policy
     from mrenvs.faces.parallel import public_info
 
     run = tmp_path / "norm"
@@ -211,13 +213,13 @@ def test_best_checkpoint_is_chosen_lexicographically(tmp_path):
 def test_tables_state_the_distance_to_the_expert(tmp_path):
     results, text = benchmark.run(["target_enclosing"], ["expert", "zero"], episodes=2, seed=0,
                                   out=tmp_path, plots=False)
-    rows = benchmark.read_rows(tmp_path / "benchmark.csv")
-    assert benchmark.render_markdown(rows) == text           # the csv carries the whole table
+    rows = tables.read_rows(tmp_path / "benchmark.csv")
+    assert tables.render_markdown(rows) == text           # the csv carries the whole table
     mean = {r["policy"]: r["mean"] for r in rows if r["metric"] == "radius_error_max"}
     zero_line = next(line for line in text.splitlines() if line.startswith("| zero |"))
     assert "radius_error_max vs expert" in text
     assert f"{mean['zero'] / mean['expert']:.3g}x" in zero_line
-    assert benchmark.versus_expert(0.25, 0.0) == "+0.25" and benchmark.versus_expert(np.nan, 1) == "n/a"
+    assert tables.versus_expert(0.25, 0.0) == "+0.25" and tables.versus_expert(np.nan, 1) == "n/a"
 
 
 #: the benchmark's episode seeds (episode k: seed k; docs/RESULTS.md uses 20, here a margin) and
@@ -339,7 +341,7 @@ def test_every_rl_zoo3_id_trains_behind_vecnormalize():
 
 
 def test_a_short_run_exported_to_the_zoo_reproduces_its_evaluation_exactly(tmp_path, monkeypatch):
-    """``python -m agents.zoo export`` of a short run (train.py's batch defaults and
+    """``python -m agents.policies.zoo export`` of a short run (train.py's batch defaults and
     normalisation, a few envs): the zoo entry, reloaded by the benchmark, gives on the evaluation
     seeds exactly the metrics the run recorded for the checkpoint it exported."""
     import os
@@ -354,8 +356,8 @@ def test_a_short_run_exported_to_the_zoo_reproduces_its_evaluation_exactly(tmp_p
     env = {**os.environ, "MRENVS_ZOO": str(root),
            "PYTHONPATH": os.pathsep.join([str(Path(__file__).resolve().parents[1]),
                                           os.environ.get("PYTHONPATH", "")])}
-    res = subprocess.run([sys.executable, "-m", "agents.zoo", "export", str(run)], capture_output=True,
-                         text=True, env=env, timeout=120)
+    res = subprocess.run([sys.executable, "-m", "agents.policies.zoo", "export", str(run)],
+                         capture_output=True, text=True, env=env, timeout=120)
     assert res.returncode == 0, res.stderr
     best = json.loads((run / "checkpoints" / "best.json").read_text())
     record = json.loads((root / "target_enclosing" / "ppo_shared" / "seed_4" / "config.json").read_text())

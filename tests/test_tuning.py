@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import yaml
 
-from agents import tuning
+from agents.training import tuning
 
 ROOT = Path(__file__).resolve().parents[1]
 SPACE = {"learning_rate": {"loguniform": [1e-4, 1e-3]}, "net_width": {"choice": [64, 128]},

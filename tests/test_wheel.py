@@ -55,7 +55,7 @@ def test_wheel_carries_data_scripts_license_and_one_version(wheel: Path):
     version = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
     assert wheel.name.startswith(f"mrenvs-{version}-"), wheel.name
     names = set(zipfile.ZipFile(wheel).namelist())
-    assert "agents/hyperparams.toml" in names
+    assert "agents/training/hyperparams.toml" in names
     for task in TASKS:
         assert f"mrenvs/apps/assignments/{task}_starter.py" in names, task
         assert f"mrenvs/{task}_v0.py" in names and f"baselines/{task}.py" in names, task
@@ -105,7 +105,7 @@ def test_wheel_runs_the_main_job_trains_benchmarks_grades_and_plays(wheel: Path,
     assert "### dislodging" in out and (work / "out" / "benchmark").is_dir()
     assert any((work / "out" / "benchmark").rglob("*.png")), "the main job wrote no pictures"
 
-    # training reads agents/hyperparams.toml from the installed package
+    # training reads agents/training/hyperparams.toml from the installed package
     _run([str(bindir / "mrenvs-train"), "--task", "target_enclosing", "--algo", "ppo", "--mode", "shared",
           "--timesteps", "2048", "--out", "runs/te"], work, env)
     assert (work / "runs" / "te" / "checkpoints" / "latest.zip").is_file()

@@ -1,4 +1,5 @@
-"""The zoo of trained policies (agents/zoo.py) and the robust statistics (agents/statistics.py).
+"""The zoo of trained policies (agents/policies/zoo.py) and the robust statistics
+(agents/reporting/statistics.py).
 
 The reproduction check re-evaluates a committed zoo policy on two of the benchmark's seeded
 episodes and compares with the per-episode values docs/results/<task>/episodes.csv holds for
@@ -21,9 +22,9 @@ pytest.importorskip("stable_baselines3")
 torch = pytest.importorskip("torch")
 
 import mrenvs  # noqa: E402
-from agents import statistics as st  # noqa: E402
-from agents import zoo  # noqa: E402
-from agents.benchmark import evaluate, metric_values, read_episodes  # noqa: E402
+from agents.evaluation.benchmark import evaluate, metric_values, read_episodes  # noqa: E402
+from agents.policies import zoo  # noqa: E402
+from agents.reporting import statistics as st  # noqa: E402
 
 ROOT = zoo.ROOT
 REPRO_TASK, REPRO_METHOD = "target_enclosing", "ppo_shared"
@@ -68,7 +69,7 @@ def test_committed_zoo_layout_and_size():
 def test_export_and_load_act_like_the_checkpoint(tmp_path):
     """A tiny run exported into a scratch zoo acts exactly like its SB3 checkpoint, and
     ``zoo:TASK/METHOD`` expands to its seeds."""
-    from agents.train import main as train_main
+    from agents.training.train import main as train_main
 
     torch.set_num_threads(1)
     runs = []
@@ -95,7 +96,7 @@ def test_export_and_load_act_like_the_checkpoint(tmp_path):
     task_cls = mrenvs.task_module("target_enclosing").Task
     sim = BatchedSim(task_cls, task_cls.Config.from_kwargs(max_cycles=40), num_envs=3)
     public = public_info(sim.task)
-    from agents.policies import load_batch_policy
+    from agents.policies.sb3_policy import load_batch_policy
 
     from_zoo = zoo.load_zoo_policy("zoo:target_enclosing/ppo_shared/seed_1", public, 3, root)
     from_run = load_batch_policy(f"ppo:{runs[1]}", public, 3)
@@ -109,7 +110,7 @@ def test_export_and_load_act_like_the_checkpoint(tmp_path):
 @pytest.mark.parametrize("task", [t for t in mrenvs.TASKS
                                   if (ROOT / "docs" / "results" / t / "aggregate.csv").exists()])
 def test_committed_aggregates_follow_from_the_committed_episodes(task):
-    """docs/results/<task>/aggregate.csv is exactly what agents.statistics makes of the
+    """docs/results/<task>/aggregate.csv is exactly what agents.reporting.statistics makes of the
     committed per-episode values (seeded bootstrap), so the zoo regeneration, which
     reproduces the episodes, reproduces the tables."""
     pytest.importorskip("rliable")
@@ -175,12 +176,13 @@ def _same_cell(got: str, want: str) -> bool:
 
 @pytest.mark.slow
 def test_from_zoo_regeneration_reproduces_the_committed_tables(tmp_path, monkeypatch):
-    """``python -m agents.benchmark --from-zoo --jobs 2`` (minutes per task, two tasks at a time,
+    """``python -m agents.evaluation.benchmark --from-zoo --jobs 2`` (minutes per task, two tasks at a time,
     each in its own spawned process, under :data:`TABLE_KERNELS`) writes the committed
     per-episode values and aggregate tables of every zoo task: the same rows and columns, text
     and counts exactly, floats to :data:`REGEN_RTOL` (benchmark.csv also holds the evaluation's
     wall seconds, which vary). Every task is compared before the test fails."""
-    from agents.benchmark import main, zoo_tasks
+    from agents.evaluation.benchmark import main
+    from agents.reporting.lineup import zoo_tasks
 
     for key, value in TABLE_KERNELS.items():
         monkeypatch.setenv(key, value)  # read by NumPy in each spawned task process
@@ -208,7 +210,7 @@ def test_from_zoo_regeneration_reproduces_the_committed_tables(tmp_path, monkeyp
 def test_a_learned_policy_runs_at_the_control_period_it_was_trained_at():
     """delayed_sync's shared PPO trained at 10 ms (action_repeat 10); the benchmark steps its
     episodes at 10 ms, the expert's at the benchmark's 1 ms, from the same seeded starts."""
-    from agents.zoo import trained_action_repeat
+    from agents.policies.zoo import trained_action_repeat
 
     spec = "zoo:delayed_sync/ppo_shared/seed_0"
     if not (zoo.zoo_root() / "delayed_sync" / "ppo_shared" / "seed_0").is_dir():
@@ -227,13 +229,13 @@ def test_a_normalised_policy_saved_to_the_zoo_and_reloaded_acts_identically(tmp_
     it off) exports its observation statistics with its
     weights; the zoo policy holds them value for value and acts as the checkpoint acts on
     VecNormalize's normalised observations, and the benchmark, the stress suite and the viewer
-    load it with them (all through agents.benchmark.make_batch_policy)."""
+    load it with them (all through agents.policies.specs.make_batch_policy)."""
     from stable_baselines3 import PPO
 
-    from agents import stress
-    from agents.benchmark import make_batch_policy
-    from agents.policies import ObsNormalizer, read_run
-    from agents.train import main as train_main
+    from agents.evaluation import stress
+    from agents.policies.sb3_policy import ObsNormalizer, read_run
+    from agents.policies.specs import make_batch_policy
+    from agents.training.train import main as train_main
     from mrenvs.apps.play import Viewer
     from mrenvs.core.sim import BatchedSim
     from mrenvs.faces.parallel import public_info
@@ -279,8 +281,8 @@ def test_normaliser_files_are_plain_checked_arrays(tmp_path):
     """The statistics beside a zoo policy are read without pickle and checked: an object array,
     a non-finite or negative variance, a missing field or the wrong width is refused, naming the
     file."""
-    from agents.marl_policy import MarlObsNorm
-    from agents.policies import ObsNormalizer
+    from agents.policies.marl_policy import MarlObsNorm
+    from agents.policies.sb3_policy import ObsNormalizer
 
     ckpt = tmp_path / "policy.pt"
     path = ObsNormalizer.path_for(ckpt)

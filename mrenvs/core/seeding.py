@@ -31,7 +31,7 @@ MAX_TRAINING_ROWS = 2**20
 TRAINING_SEED_HIGH = 2**32 - MAX_TRAINING_ROWS
 
 #: streams of one run: the environments it trains on, the expert episodes behaviour cloning
-#: fits to (train.py --bc-episodes), the probe episodes that size a reward scale (agents.marl)
+#: fits to (train.py --bc-episodes), the probe episodes that size a reward scale (agents.training.marl)
 ENVS, BEHAVIOUR_CLONING, REWARD_PROBE = 0, 1, 2
 
 

@@ -58,7 +58,7 @@ from .parallel import public_info
 from .policies import make_expert
 
 #: the default bound of the correction, in normalised action units (as train.py's residual
-#: mode: ``residual_scale`` in agents/hyperparams.toml)
+#: mode: ``residual_scale`` in agents/training/hyperparams.toml)
 DEFAULT_RESIDUAL_SCALE = 0.3
 
 

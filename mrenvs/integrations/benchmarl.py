@@ -99,7 +99,7 @@ class MrenvsClass(TaskClass):
     normaliser in front of the actor and critic; ``reward_scale`` (default ``None``: none)
     multiplies the rewards by a constant. Both are attributes, set before the experiment is
     built. A trained actor acts on the statistics of its training env's normaliser
-    (``agents.marl`` saves them with it).
+    (``agents.training.marl`` saves them with it).
 
     Seeding: an experiment with seed ``s`` builds its envs with the training seed of ``s``
     (:func:`mrenvs.core.seeding.training_seed`), so no training episode starts where a benchmark

@@ -7,12 +7,12 @@
 #       -f logs --no-render
 #
 # --conf-file takes the module mrenvs.rl_zoo3.ppo or this file's path (python -m mrenvs.rl_zoo3 ppo
-# prints it). The values follow train.py's PPO defaults (agents/hyperparams.toml): [64, 64]
+# prints it). The values follow train.py's PPO defaults (agents/training/hyperparams.toml): [64, 64]
 # networks, 256-step rollouts, 5 epochs, lr 3e-4. They are a starting point, not a sweep's result:
 # * residual ids (the action corrects the expert's, mrenvs.faces.residual): the policy starts at the
 #   expert, so it explores with small noise (log_std_init = -2, train.py's residual mode);
 # * tasks whose normalised torques span large limits explore with smaller noise, as the per-task
-#   overrides of agents/hyperparams.toml (manipulator_consensus -4, delayed_sync -3, dislodging -2);
+#   overrides of agents/training/hyperparams.toml (manipulator_consensus -4, delayed_sync -3, dislodging -2);
 # * every id (the residual ones included) trains behind VecNormalize, observations and rewards,
 #   as train.py does by default: raw observations mix seconds, metres and velocities up to ~1e4,
 #   and returns span orders of magnitude between tasks (dislodging's pursuer learns only so).

@@ -4,7 +4,7 @@
 #   python -m rl_zoo3.train --algo sac --env mrenvs/LeaderFollowingResidual-v0 --gym-packages mrenvs \
 #       --conf-file mrenvs.rl_zoo3.sac -n 5000
 #
-# The values are train.py's SAC defaults (agents/hyperparams.toml): [64, 64] networks, a 200k
+# The values are train.py's SAC defaults (agents/training/hyperparams.toml): [64, 64] networks, a 200k
 # replay buffer, batches of 256, 2000 warm-up steps, tau 0.01. They are a starting point, not a
 # sweep's result; n_timesteps is the budget of a real run (-n overrides it). Every id (the residual
 # ones included) trains behind VecNormalize, observations and rewards, as train.py does by default.

@@ -1,6 +1,7 @@
 """Expert-vs-learned benchmark: every policy on the same seeded episodes, the tasks' own metrics.
 
-    python -m agents.benchmark --tasks all --policies expert,zero,random --episodes 5 --out out/bench
+    python -m agents.evaluation.benchmark --tasks all --policies expert,zero,random --episodes 5 \\
+        --out out/bench
 
 Each (task, policy) pair runs all its episodes as one batch of the batched
 simulator (row ``i`` is exactly the single env reset with ``seed + i``). The
@@ -12,14 +13,14 @@ interval per metric), ``<task>_bars.png`` (main metrics per policy),
 policy) and ``<task>_expert_frame.png`` (a rendered frame of the expert run); and, over
 the seeds of each method, ``aggregate.md`` / ``aggregate.csv`` (IQM, mean and probability
 of improvement over the expert with hierarchical-bootstrap intervals over the training seeds,
-:mod:`agents.statistics`; episodes that ended early score by each metric's declared rule),
+:mod:`agents.reporting.statistics`; episodes that ended early score by each metric's declared rule),
 ``episodes.csv`` (every episode's main metrics, exact), ``<task>_profile.png`` (performance
 profiles) and ``<task>_learning.png`` (the zoo's learning curves).
 
 Policies: ``expert`` (the paper's controller, ``baselines.make_expert_core``),
 ``zero`` (all-zero normalised actions), ``random`` (uniform, seeded), learned
-checkpoints ``ppo:PATH`` / ``sac:PATH`` / ``recurrent_ppo:PATH`` (see :mod:`agents.policies`)
-and the zoo's ``zoo:TASK/METHOD`` (every seed of a method, :mod:`agents.zoo`) or
+checkpoints ``ppo:PATH`` / ``sac:PATH`` / ``recurrent_ppo:PATH`` (see :mod:`agents.policies.sb3_policy`)
+and the zoo's ``zoo:TASK/METHOD`` (every seed of a method, :mod:`agents.policies.zoo`) or
 ``zoo:TASK/METHOD/seed_K``. ``--from-zoo`` regenerates docs/RESULTS.md's tables and plots
 from the zoo without training (``bash benchmarks/results.sh --from-zoo`` also rewrites
 docs/RESULTS.md).
@@ -43,9 +44,12 @@ from mrenvs.core.sim import BatchedSim
 from mrenvs.core.validation import ActionError
 from mrenvs.faces.parallel import public_info
 
-from .argparsing import Parser, non_negative_int, positive_int, program
-from .plots import write_plots
-from .robust_plots import write_robust_plots
+from ..argparsing import Parser, non_negative_int, positive_int, program
+from ..policies.specs import make_batch_policy
+from ..reporting.lineup import DOC_EPISODES, MIN_SEEDS, zoo_policies, zoo_tasks
+from ..reporting.plots import write_plots
+from ..reporting.robust_plots import write_robust_plots
+from ..reporting.tables import read_rows, render_markdown
 
 
 @dataclass
@@ -68,67 +72,18 @@ class Result:
         return np.asarray(self.ended_early, bool)
 
 
-class ZeroBatch:
-    def __init__(self, public, num_envs: int):
-        self.shape = (num_envs, len(public.agents), public.act_high.shape[0])
-
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        return np.zeros(self.shape)
-
-
-class RandomBatch:
-    def __init__(self, public, num_envs: int, seed: int = 0):
-        self.shape = (num_envs, len(public.agents), public.act_high.shape[0])
-        self.rng = np.random.default_rng(seed)
-
-    def act(self, obs: np.ndarray) -> np.ndarray:
-        return self.rng.uniform(-1.0, 1.0, self.shape)
-
-
-def make_batch_policy(spec: str, public, num_envs: int, seed: int) -> Any:
-    """A batched policy ``act(obs (E, N, obs_dim)) -> (E, N, act_dim)`` from its spec."""
-    if spec == "zero":
-        return ZeroBatch(public, num_envs)
-    if spec == "random":
-        return RandomBatch(public, num_envs, seed)
-    if spec.startswith("expert"):
-        from baselines import make_expert_core
-
-        options = dict(kv.split("=", 1) for kv in spec.split(":")[1:]) if ":" in spec else {}
-        return make_expert_core(public, None, num_envs, **{k: _literal(v) for k, v in options.items()})
-    if spec.startswith("zoo:"):
-        from .zoo import load_zoo_policy
-
-        return load_zoo_policy(spec, public, num_envs)
-    if ":" in spec:
-        from .policies import load_batch_policy
-
-        return load_batch_policy(spec, public, num_envs)
-    raise ValueError(f"unknown policy {spec!r}; use expert, zero, random, ppo:PATH, sac:PATH, "
-                     "recurrent_ppo:PATH or zoo:TASK/METHOD[/seed_K]")
-
-
-def _literal(text: str) -> Any:
-    for cast in (int, float):
-        try:
-            return cast(text)
-        except ValueError:
-            pass
-    return {"true": True, "false": False}.get(text.lower(), text)
-
-
 def evaluate(task: str, policy: str | Any, seeds: list[int], config: dict[str, Any] | None = None,
              render: bool = False, name: str | None = None) -> Result:
     """Run ``policy`` on ``len(seeds)`` episodes of ``task`` in one batch.
 
-    ``policy`` is a spec string (see :func:`make_batch_policy`) or a factory
+    ``policy`` is a spec string (see :func:`agents.policies.specs.make_batch_policy`) or a factory
     ``(public, num_envs) -> batched policy``.
     """
     task_cls = mrenvs.task_module(task).Task
     entry = mrenvs.task_entry(task)
     kwargs = dict(config if config is not None else entry.benchmark_config)
     if isinstance(policy, str) and "action_repeat" not in kwargs:
-        from .zoo import trained_action_repeat
+        from ..policies.zoo import trained_action_repeat
 
         repeat = trained_action_repeat(policy)  # a learned policy acts at its training period
         if repeat is not None:
@@ -163,9 +118,9 @@ def evaluate(task: str, policy: str | Any, seeds: list[int], config: dict[str, A
 
 def episode_interval(values: np.ndarray, seed: int = 0) -> tuple[float, float]:
     """95 % interval of the mean of one policy's episode ``values`` (its finite ones), the
-    episodes its units (:func:`agents.statistics.mean_estimate` of one run); the value itself
+    episodes its units (:func:`agents.reporting.statistics.mean_estimate` of one run); the value itself
     where fewer than two differ, ``nan`` where none is finite."""
-    from .statistics import mean_estimate
+    from ..reporting.statistics import mean_estimate
 
     values = np.asarray(values, float)
     values = values[np.isfinite(values)]
@@ -257,84 +212,17 @@ def write_tables(rows: list[dict[str, Any]], out: Path) -> str:
     return text
 
 
-def read_rows(path: Path) -> list[dict[str, Any]]:
-    """The rows of a ``benchmark.csv`` (as :func:`tabulate` made them)."""
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    for r in rows:
-        for key in ("mean", "ci_low", "ci_high", "wall_s"):
-            r[key] = float(r[key])
-        r["episodes"], r["finite"] = int(r["episodes"]), int(r["finite"])
-        r["ended_early"] = int(r.get("ended_early") or 0)
-    return rows
-
-
-def versus_expert(mean: float, expert: float) -> str:
-    """How far a policy's main metric is from the expert's: a ratio, or a difference when
-    the expert's value is 0 (a failure rate, a safety cost)."""
-    if not (np.isfinite(mean) and np.isfinite(expert)):
-        return "n/a"
-    if expert == 0:
-        return f"{mean - expert:+.3g}"
-    return f"{mean / expert:.3g}x"
-
-
-def _header(task: str, metric: str) -> str:
-    """A table column: the metric's key, its declared unit and which way is better."""
-    try:
-        m = mrenvs.task_entry(task).metric(metric)
-    except ValueError:  # not a registered task (a table of someone's own rows)
-        return metric
-    return f"{metric} [{m.unit}] {'↓' if m.lower_is_better else '↑'}"
-
-
-def render_markdown(rows: list[dict[str, Any]]) -> str:
-    """One table per task: mean [95 % CI] per main metric, the first main metric relative
-    to the expert's (a ratio, or a difference where the expert's is 0), wall seconds."""
-    lines = []
-    for task in dict.fromkeys(r["task"] for r in rows):
-        metrics = list(dict.fromkeys(r["metric"] for r in rows if r["task"] == task))
-        policies = list(dict.fromkeys(r["policy"] for r in rows if r["task"] == task))
-
-        def row(pol: str, metric: str) -> dict[str, Any]:
-            return next(x for x in rows if x["task"] == task and x["policy"] == pol and x["metric"] == metric)
-        expert = "expert" if "expert" in policies else None
-        lines += [f"### {task}", "",
-                  "| policy | " + " | ".join(_header(task, m) for m in metrics)
-                  + (f" | {metrics[0]} vs expert" if expert else "") + " | wall [s] |",
-                  "|---|" + "---|" * (len(metrics) + 1 + bool(expert))]
-        for pol in policies:
-            cells = []
-            for m in metrics:
-                r = row(pol, m)
-                cell = f"{r['mean']:.4g}"
-                if np.isfinite(r["ci_low"]) and r["ci_low"] != r["ci_high"]:
-                    cell += f" [{r['ci_low']:.3g}, {r['ci_high']:.3g}]"
-                if r["finite"] < r["episodes"]:
-                    cell += f" ({r['finite']}/{r['episodes']} finite)"
-                cells.append(cell)
-            if expert:
-                cells.append("—" if pol == expert else
-                             versus_expert(row(pol, metrics[0])["mean"], row(expert, metrics[0])["mean"]))
-            first = row(pol, metrics[0])
-            early = (f" ({first['ended_early']}/{first['episodes']} ended early)"
-                     if first.get("ended_early") else "")
-            lines.append(f"| {pol}{early} | " + " | ".join(cells) + f" | {first['wall_s']} |")
-        lines.append("")
-    return "\n".join(lines)
-
-
 def run(tasks: list[str], policies: list[str], episodes: int, seed: int, out: Path,
         plots: bool = True) -> tuple[list[Result], str]:
     """Evaluate every policy on every task; write the tables (``benchmark.*``: per policy;
     ``aggregate.*``: per method, over its seeds), ``episodes.csv`` and the pictures.
 
     A ``zoo:TASK/METHOD`` spec stands for every seed of that method in the zoo
-    (:func:`agents.zoo.expand`): each seed is evaluated as its own policy and the
+    (:func:`agents.policies.zoo.expand`): each seed is evaluated as its own policy and the
     aggregate table pools them. Learned policies run with one torch thread, so the
     per-episode values are the same in every run on a machine (``tests/test_zoo.py``).
     """
-    from .zoo import expand
+    from ..policies.zoo import expand
 
     _single_thread_torch()
     seeds = [seed + k for k in range(episodes)]
@@ -356,7 +244,7 @@ def run(tasks: list[str], policies: list[str], episodes: int, seed: int, out: Pa
     else:
         write_aggregate(results, out)
     if plots:
-        write_plots(results, out, tabulate(results))  # agents.plots: whiskers from the table's CIs
+        write_plots(results, out, tabulate(results))  # agents.reporting.plots: whiskers from the table's CIs
         write_robust_plots({task: failure_method_scores(results, task)
                             for task in dict.fromkeys(r.task for r in results)}, out)
     return results, text
@@ -373,7 +261,7 @@ def _single_thread_torch() -> None:
 def write_episodes(results: list[Result], path: Path) -> Path:
     """Every episode's main metrics, one row per (policy, episode), the values written
     exactly (``repr`` of the float: a re-evaluation compares equal, not approximately)."""
-    from .zoo import method_of
+    from ..policies.zoo import method_of
 
     path.parent.mkdir(parents=True, exist_ok=True)
     keys = list(dict.fromkeys(k for r in results for k in mrenvs.task_entry(r.task).main_metrics))
@@ -400,7 +288,7 @@ def read_episodes(path: Path) -> list[dict[str, Any]]:
         r["episode_seed"] = int(r["episode_seed"])
         if "ended_early" not in r:
             raise ValueError(f"{path}: no ended_early column (written before the failure-aware scoring); "
-                             "regenerate it with python -m agents.benchmark --from-zoo")
+                             "regenerate it with python -m agents.evaluation.benchmark --from-zoo")
         r["ended_early"] = r["ended_early"] == "1"
         for k in list(r):
             if k not in fixed:
@@ -411,7 +299,7 @@ def read_episodes(path: Path) -> list[dict[str, Any]]:
 def method_scores(results: list[Result], task: str) -> dict[str, dict[str, np.ndarray]]:
     """``{method: {metric: (runs, episodes)}}`` for ``task``, the raw summary values: a zoo
     method's seeds are its runs."""
-    from .zoo import method_of
+    from ..policies.zoo import method_of
 
     out: dict[str, dict[str, list[np.ndarray]]] = {}
     for r in results:
@@ -425,7 +313,7 @@ def method_scores(results: list[Result], task: str) -> dict[str, dict[str, np.nd
 
 def method_ended_early(results: list[Result], task: str) -> dict[str, np.ndarray]:
     """``{method: (runs, episodes)}`` for ``task``: whether each episode ended early."""
-    from .zoo import method_of
+    from ..policies.zoo import method_of
 
     out: dict[str, list[np.ndarray]] = {}
     for r in results:
@@ -436,8 +324,8 @@ def method_ended_early(results: list[Result], task: str) -> dict[str, np.ndarray
 
 def failure_method_scores(results: list[Result], task: str) -> dict[str, dict[str, np.ndarray]]:
     """:func:`method_scores` scored by each metric's declared rule for an early-ended episode
-    (:func:`agents.statistics.failure_scored`)."""
-    from .statistics import failure_scored
+    (:func:`agents.reporting.statistics.failure_scored`)."""
+    from ..reporting.statistics import failure_scored
 
     return failure_scored(task, method_scores(results, task), method_ended_early(results, task))
 
@@ -446,8 +334,8 @@ def write_aggregate(results: list[Result], out: Path) -> str:
     """``aggregate.csv`` and ``aggregate.md``: per method and metric the mean and IQM over seeds
     with 95 % hierarchical-bootstrap intervals (seeds, then episodes within each seed), the
     probability of improvement over the expert and each seed's values, of the failure-aware
-    scores (:mod:`agents.statistics`)."""
-    from .statistics import aggregate_rows, render_aggregate
+    scores (:mod:`agents.reporting.statistics`)."""
+    from ..reporting.statistics import aggregate_rows, render_aggregate
 
     rows, parts = [], []
     for task in dict.fromkeys(r.task for r in results):
@@ -473,42 +361,13 @@ def check_policy(spec: str, task: str) -> None:
     cfg = task_cls.Config.from_kwargs(**mrenvs.task_entry(task).benchmark_config)
     public = public_info(BatchedSim(task_cls, cfg, num_envs=1).task)
     try:
-        from .zoo import expand
+        from ..policies.zoo import expand
 
         for one in expand(spec):  # every seed of a zoo:TASK/METHOD spec
             make_batch_policy(one, public, 1, seed=0)
     except (ValueError, TypeError, KeyError, OSError, AssertionError, zipfile.BadZipFile,
             pickle.UnpicklingError) as exc:  # a tensor file that is not plain weights, among others
         raise ValueError(f"--policies {spec} on {task}: {type(exc).__name__}: {exc}") from None
-
-
-# experts' variants benchmarked beside the plain expert (docs/RESULTS.md's rows)
-EXTRA_EXPERTS = {"manipulator_consensus": ["expert:post_T=hold", "expert:controller=pd_ct"]}
-DOC_EPISODES = 20  # the episodes of docs/RESULTS.md (seeds 0-19)
-#: the zoo's methods in docs/RESULTS.md's order, with the label its tables give each (the SB3 runs of
-#: train.py, then BenchMARL's of agents.marl); a method not listed follows, by name
-METHOD_LABELS = {"ppo_shared": "PPO, shared (SB3)", "ppo_residual": "residual PPO (SB3)",
-                 "recurrent_ppo_shared": "RecurrentPPO, shared (sb3-contrib)",
-                 "mappo_shared": "MAPPO (BenchMARL)", "ippo_shared": "IPPO (BenchMARL)",
-                 "masac_shared": "MASAC (BenchMARL)"}
-MIN_SEEDS = 5  # a task's rows are regenerated from the zoo once a method there has this many seeds
-
-
-def zoo_tasks() -> list[str]:
-    """The tasks where the zoo holds a method with at least :data:`MIN_SEEDS` seeds."""
-    from .zoo import methods, seed_folders
-
-    return [t for t in mrenvs.TASKS if any(len(seed_folders(t, m)) >= MIN_SEEDS for m in methods(t))]
-
-
-def zoo_policies(task: str) -> list[str]:
-    """docs/RESULTS.md's policies for ``task``: the expert (and its variants), every zoo
-    method of the task (all its seeds), random and zero."""
-    from .zoo import methods
-
-    order = {m: k for k, m in enumerate(METHOD_LABELS)}
-    zoo = sorted(methods(task), key=lambda m: (order.get(m, len(order)), m))
-    return ["expert", *EXTRA_EXPERTS.get(task, []), *(f"zoo:{task}/{m}" for m in zoo), "random", "zero"]
 
 
 def run_from_zoo(tasks: list[str], out_root: Path, plots: bool = True, jobs: int = 1) -> None:
@@ -569,7 +428,7 @@ def regenerate_task(task: str, out_root: Path, plots: bool = True) -> None:
 
 def make_parser() -> Parser:
     """The benchmark's flags, each with its help and default."""
-    p = Parser(prog=program("python -m agents.benchmark"),
+    p = Parser(prog=program("python -m agents.evaluation.benchmark"),
                description="Evaluate policies on the tasks' own metrics.")
     p.add_argument("--tasks", default="all", help="comma-separated task names, or 'all'")
     p.add_argument("--policies", default="expert,zero,random",
@@ -583,7 +442,7 @@ def make_parser() -> Parser:
     p.add_argument("--from-zoo", action="store_true",
                    help="regenerate docs/RESULTS.md's tables and plots from the trained policies in zoo/ "
                         f"(every task with a method of >= {MIN_SEEDS} seeds, or --tasks; {DOC_EPISODES} "
-                        "episodes; --out default docs/results; then python -m agents.results_doc)")
+                        "episodes; --out default docs/results; then python -m agents.reporting.results_doc)")
     p.add_argument("--rescore", action="store_true",
                    help="re-score the episodes.csv of every zoo task under --out (default docs/results; or "
                         "--tasks) with the current statistics and failure rules, running no policy")
@@ -645,7 +504,7 @@ def main_from_zoo(p: Parser, args: Any) -> None:
             except ValueError as exc:
                 p.error(str(exc))
     run_from_zoo(tasks, out, not args.no_plots, args.jobs)
-    print(f"tables and plots in {out}/<task>/; docs/RESULTS.md: python -m agents.results_doc")
+    print(f"tables and plots in {out}/<task>/; docs/RESULTS.md: python -m agents.reporting.results_doc")
 
 
 if __name__ == "__main__":

@@ -161,7 +161,7 @@ class MarlBatchPolicy:
 
     ``trained_act_high`` is the physical action bound the actor was trained in: in a task
     configured with another bound the normalised output is rescaled so it commands the same
-    physical actions (as :class:`agents.policies.LearnedBatchPolicy` does for SB3 policies).
+    physical actions (as :class:`agents.policies.sb3_policy.LearnedBatchPolicy` does for SB3 policies).
     ``obs_norm``: the run's observation statistics, applied before the actor (None: raw
     observations, a run trained without normalisation).
     """
@@ -208,7 +208,7 @@ class MarlBatchPolicy:
 def policy_from_state(state: dict[str, Any], cfg: dict[str, Any], public: Any, num_envs: int,
                       name: str = "marl", obs_norm: MarlObsNorm | None = None) -> MarlBatchPolicy:
     """A :class:`MarlBatchPolicy` from actor weights (and the observation statistics they were
-    trained behind) and an ``agents.marl`` run's ``config.json``."""
+    trained behind) and an ``agents.training.marl`` run's ``config.json``."""
     weight = state["0.weight"]
     outputs = state[max(state, key=lambda k: int(k.split(".")[0]))].shape[0]
     net = build_actor(cfg["model"], weight.shape[1], outputs)
@@ -218,7 +218,7 @@ def policy_from_state(state: dict[str, Any], cfg: dict[str, Any], public: Any, n
 
 
 def load_policy(folder: Path, cfg: dict[str, Any], public: Any, num_envs: int, name: str) -> MarlBatchPolicy:
-    """The zoo seed folder's ``policy.pt`` (an ``agents.marl`` run's actor) as a batched policy,
+    """The zoo seed folder's ``policy.pt`` (an ``agents.training.marl`` run's actor) as a batched policy,
     behind the observation statistics of ``policy.obs_norm.npz`` where the run normalised."""
     import torch
 

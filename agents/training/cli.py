@@ -1,10 +1,11 @@
-"""``python train.py``: train (:mod:`agents.train`), or run a Ray Tune sweep (:mod:`agents.sweep`).
+"""``python train.py``: train (:mod:`agents.training.train`), or run a Ray Tune sweep
+(:mod:`agents.training.sweep`).
 
-    python train.py --task target_enclosing --algo ppo ...   # agents.train.main
-    python train.py sweep --config sweeps/NAME.yaml          # agents.sweep.main
+    python train.py --task target_enclosing --algo ppo ...   # agents.training.train.main
+    python train.py sweep --config sweeps/NAME.yaml          # agents.training.sweep.main
 
 The dispatch lives here, above both, so the sweep (which trains and evaluates with
-:mod:`agents.train`'s own code) and the trainer do not import each other.
+:mod:`agents.training.train`'s own code) and the trainer do not import each other.
 """
 
 from __future__ import annotations

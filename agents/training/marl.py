@@ -1,9 +1,10 @@
 """Train BenchMARL's MAPPO, IPPO or MASAC on an mrenvs task, for the zoo and the benchmark.
 
-    python -m agents.marl train --task target_enclosing --algo mappo --seed 0 --minutes 10 \\
+    python -m agents.training.marl train --task target_enclosing --algo mappo --seed 0 --minutes 10 \\
         --out runs/target_enclosing_mappo_shared_s0
-    python -m agents.zoo export runs/target_enclosing_mappo_shared_s0    # -> zoo/<task>/mappo_shared/seed_0
-    python -m agents.benchmark --tasks target_enclosing --policies expert,zoo:target_enclosing/mappo_shared
+    python -m agents.policies.zoo export runs/target_enclosing_mappo_shared_s0  # -> zoo/<task>/mappo_shared/
+    python -m agents.evaluation.benchmark --tasks target_enclosing \\
+        --policies expert,zoo:target_enclosing/mappo_shared
 
 A run is a BenchMARL ``Experiment`` (its own ``MappoConfig`` / ``IppoConfig`` / ``MasacConfig``,
 ``MlpConfig`` and ``ExperimentConfig``, each from its YAML, then overridden) on the task's
@@ -31,7 +32,7 @@ Seeds: the experiment's seed ``s`` seeds torch as BenchMARL does; the envs start
 training episode starts where a benchmark or evaluation episode does.
 
 Evaluation is the project's, not BenchMARL's: every ``--eval-every`` frames (and once at the
-end) the actor is rebuilt as the benchmark's batched policy (:mod:`agents.marl_policy`) and
+end) the actor is rebuilt as the benchmark's batched policy (:mod:`agents.policies.marl_policy`) and
 run on train.py's evaluation seeds (1000-1003, the training configuration), the task's main
 metrics appended to ``eval.csv`` (train.py's columns: ``timesteps, unix_time, <metrics>``);
 the best actor so far (main metrics compared in order, as train.py's ``best.zip``) is kept.
@@ -44,7 +45,7 @@ The run folder::
 
     config.json              the configuration (task, algorithm and experiment settings, command)
     eval.csv                 the evaluation curve
-    checkpoints/best.pt      the best actor's weights (agents.marl_policy's nn.Sequential state dict)
+    checkpoints/best.pt      the best actor's weights (agents.policies.marl_policy's nn.Sequential state dict)
     checkpoints/best.obs_norm.npz  the observation statistics it acts behind (loc, scale per agent)
     checkpoints/best.json    its step and metrics
     checkpoints/latest.pt    the actor at the end; latest.json: frames, wall-clock, why it stopped
@@ -92,7 +93,7 @@ import numpy as np
 import mrenvs
 from mrenvs.core.seeding import REWARD_PROBE, training_seed
 
-from .argparsing import (
+from ..argparsing import (
     Parser,
     UsageError,
     check_value_kind,
@@ -103,8 +104,8 @@ from .argparsing import (
     positive_int,
     program,
 )
-from .checkpoints import atomic_path
-from .marl_policy import MarlObsNorm, actor_state_dict, model_record, policy_from_state
+from ..policies.checkpoints import atomic_path
+from ..policies.marl_policy import MarlObsNorm, actor_state_dict, model_record, policy_from_state
 
 try:  # the training needs BenchMARL; without it the module still imports (its CLI then says so)
     from benchmarl.experiment.callback import Callback as _Callback
@@ -132,7 +133,7 @@ FIXED_SETTINGS = {"sampling_device": "cpu", "train_device": "cpu", "buffer_devic
                   "share_policy_params": True, "evaluation": False, "render": False,
                   "loggers": ["csv"], "create_json": False, "checkpoint_interval": 0,
                   "checkpoint_at_end": False, "restore_file": None, "max_n_iters": None}
-#: fields --hp leaves alone: those above, the ones agents.marl sets per run, classes (not JSON), and
+#: fields --hp leaves alone: those above, the ones agents.training.marl sets per run, classes (not JSON), and
 #: BenchMARL's own evaluation, checkpointing and wandb (all off here)
 NOT_SETTABLE = frozenset(FIXED_SETTINGS) | {
     "max_n_frames", "save_folder", "activation_class", "layer_class", "norm_class", "norm_kwargs",
@@ -165,7 +166,7 @@ def _benchmarl() -> Any:
     try:
         from mrenvs.integrations import benchmarl as integration
     except ImportError as exc:
-        raise UsageError(f"agents.marl needs BenchMARL and the marl extra: {exc}") from None
+        raise UsageError(f"agents.training.marl needs BenchMARL and the marl extra: {exc}") from None
     return integration
 
 
@@ -234,7 +235,7 @@ def build_configs(args: argparse.Namespace) -> tuple[dict[str, Any], Any, Any, A
         if not owners or key in NOT_SETTABLE:
             known = sorted(k for c in targets.values() for k in _fields(c) if k not in NOT_SETTABLE)
             raise UsageError(f"--hp {key}: not a setting of {args.algo}, the experiment or the MLP "
-                             f"(or fixed by agents.marl); known: {', '.join(known)}")
+                             f"(or fixed by agents.training.marl); known: {', '.join(known)}")
         check_value_kind(key, getattr(targets[owners[0]], key), value)
         setattr(targets[owners[0]], key, value)
     task.normalize_observations = bool(args.normalize_obs)
@@ -247,7 +248,7 @@ def build_configs(args: argparse.Namespace) -> tuple[dict[str, Any], Any, Any, A
     record_model = model_record(model)
     probe = task.get_env_fun(num_envs=1, continuous_actions=True, seed=0, device="cpu")()
     if set(probe.group_map) != {"agents"}:
-        raise UsageError(f"--env: agents.marl trains one group of agents, this configuration has "
+        raise UsageError(f"--env: agents.training.marl trains one group of agents, this configuration has "
                          f"{sorted(probe.group_map)}")
     n_agents = probe.n_agents
     cfg = {
@@ -268,7 +269,7 @@ def build_configs(args: argparse.Namespace) -> tuple[dict[str, Any], Any, Any, A
                    "(mrenvs.integrations.torchrl.RunningObservationNorm), saved with each actor; rewards: "
                    "multiplied by reward_scale, 1 / the standard deviation of the discounted return "
                    f"over {PROBE_STEPS} steps of {PROBE_ENVS} envs under uniform random actions"},
-        "command": " ".join(["python -m agents.marl", *sys.argv[1:]]) if args.command_line is None
+        "command": " ".join(["python -m agents.training.marl", *sys.argv[1:]]) if args.command_line is None
         else args.command_line, "versions": package_versions(),
     }
     return cfg, task, algorithm, model, experiment
@@ -349,7 +350,7 @@ def evaluate_actor(state: dict[str, Any], cfg: dict[str, Any], obs_norm: MarlObs
     """The task's main metrics (mean over the evaluation seeds) of the actor ``state`` behind the
     observation statistics ``obs_norm``, run by the benchmark's own evaluation as the policy the
     zoo would load."""
-    from .benchmark import evaluate, metric_values
+    from ..evaluation.benchmark import evaluate, metric_values
 
     seeds = [cfg["eval_seed"] + k for k in range(cfg["eval_episodes"])]
     res = evaluate(cfg["task"], lambda public, n: policy_from_state(state, cfg, public, n, "marl", obs_norm),
@@ -507,8 +508,8 @@ def train(cfg: dict[str, Any], task: Any, algorithm: Any, model: Any, experiment
 
 
 def make_parser() -> Parser:
-    """``python -m agents.marl train``'s flags, each with its help and default."""
-    p = Parser(prog=program("python -m agents.marl"), description=__doc__.split("\n\n")[0])
+    """``python -m agents.training.marl train``'s flags, each with its help and default."""
+    p = Parser(prog=program("python -m agents.training.marl"), description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)  # one-line errors too
     t = sub.add_parser("train", help="train one BenchMARL run")
     t.add_argument("--task", required=True, choices=mrenvs.TASKS, help="the task (required)")
@@ -529,7 +530,8 @@ def make_parser() -> Parser:
                         "benchmark configuration)")
     t.add_argument("--hp", action="append", metavar="KEY=VALUE",
                    help="a field of the algorithm's, the ExperimentConfig's or the MlpConfig's BenchMARL "
-                        "configuration, the value in JSON (repeatable; default: agents.marl's settings)")
+                        "configuration, the value in JSON (repeatable; default: agents.training.marl's "
+                        "settings)")
     t.add_argument("--normalize-obs", action=argparse.BooleanOptionalAction, default=True,
                    help="normalise the observations and the critic's state by running statistics "
                         "(saved with every actor, applied by the loaded policy; default: on)")
@@ -546,7 +548,7 @@ def main(argv: list[str] | None = None) -> None:
     p = make_parser()
     args = p.parse_args(argv)
     if argv is not None:
-        args.command_line = " ".join(["python -m agents.marl", *argv])
+        args.command_line = " ".join(["python -m agents.training.marl", *argv])
     if args.minutes <= 0:
         p.error("--minutes must be > 0")
     run = Path(args.out)

@@ -1,11 +1,11 @@
 """The benchmark's long training runs, resumable across days: plan, run, extend, export.
 
-    python -m agents.campaign headline --dry-run                 # the jobs and their state
-    python -m agents.campaign headline --jobs 2                  # run what is left, two at a time
-    python -m agents.campaign headline --tasks dislodging --seeds 0,1
+    python -m agents.training.campaign headline --dry-run                 # the jobs and their state
+    python -m agents.training.campaign headline --jobs 2                  # run what is left, two at a time
+    python -m agents.training.campaign headline --tasks dislodging --seeds 0,1
 
 The ``headline`` plan is every task's parameter-shared PPO and residual PPO, seeds 0-4, at
-10M agent-steps each, with ``train.py``'s defaults (the tuned ``agents/hyperparams.toml``,
+10M agent-steps each, with ``train.py``'s defaults (the tuned ``agents/training/hyperparams.toml``,
 observation and reward normalisation, the batched envs). Each job is one ``train.py`` run
 under ``runs/campaign/``, started with ``OMP_NUM_THREADS=1`` and logged beside it; a run
 that was cut short (the machine stopped, the process was killed) is continued with
@@ -162,7 +162,7 @@ class Campaign:
         spans = ",".join(f"{a}:{b}" for a, b in self.record(job)["segments"])
         for extra in ([], ["--final"]):
             cpu = str(self.record(job)["cpu_s"])
-            code, _, _ = run_process([sys.executable, "-m", "agents.zoo", "export", str(run),
+            code, _, _ = run_process([sys.executable, "-m", "agents.policies.zoo", "export", str(run),
                                       "--segments", spans, "--cpu-seconds", cpu, *extra], log)
             if code != 0:
                 self.update(job, status="failed", error=f"zoo export exited with {code}; see {log.name}")
@@ -189,7 +189,8 @@ class Campaign:
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(prog="python -m agents.campaign", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m agents.training.campaign",
+                                description=__doc__.split("\n\n")[0])
     p.add_argument("plan", choices=sorted(PLANS))
     p.add_argument("--tasks", default=",".join(mrenvs.TASKS), help="comma-separated tasks (default: all)")
     p.add_argument("--seeds", default="0,1,2,3,4", help="comma-separated seeds (default: 0-4)")

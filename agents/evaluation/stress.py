@@ -1,6 +1,7 @@
 """The stress benchmark: every policy on every stress condition, on the same seeded episodes.
 
-    python -m agents.stress --tasks all --policies expert,zoo,zero,random --episodes 8 --out out/stress
+    python -m agents.evaluation.stress --tasks all --policies expert,zoo,zero,random --episodes 8 \\
+        --out out/stress
 
 For each task, the nominal configuration (the benchmark's, :func:`mrenvs.stress.nominal_config`)
 and every condition of :func:`mrenvs.stress.conditions` at every severity run all the policies
@@ -28,10 +29,10 @@ between the ``<!-- stress-tables -->`` and ``<!-- /stress-tables -->`` lines wit
 conditions, the tables and the pictures (docs/STRESS.md is made so); ``--from-csv`` redraws all
 of it from ``--out/stress.csv`` without running anything. The documentation's run::
 
-    python -m agents.stress --tasks all --policies expert,variants,zoo,zero,random --episodes 8 \
+    python -m agents.evaluation.stress --tasks all --policies expert,variants,zoo,zero,random --episodes 8 \
         --zoo-seeds 1 --out docs/stress --pictures docs/img --doc docs/STRESS.md
 
-Policies are the specs of :mod:`agents.benchmark` (``expert[:KEY=VALUE...]``, ``zero``,
+Policies are the specs of :mod:`agents.evaluation.benchmark` (``expert[:KEY=VALUE...]``, ``zero``,
 ``random``, ``ppo:RUN``, ``sac:RUN``, ``recurrent_ppo:RUN``, ``zoo:TASK/METHOD[/seed_K]``) and
 ``zoo``. The episode summaries' ``messages_sent`` / ``messages_lost`` give the fraction lost.
 """
@@ -54,17 +55,12 @@ from mrenvs.core.episodes import run_episodes
 from mrenvs.core.sim import BatchedSim
 from mrenvs.faces.parallel import public_info
 
-from .argparsing import Parser, non_negative_int, positive_int, program
-from .benchmark import (
-    EXTRA_EXPERTS,
-    _single_thread_torch,
-    check_policy,
-    episode_interval,
-    make_batch_policy,
-    write_csv,
-)
-from .zoo import PREFIX, expand, trained_action_repeat
-from .zoo import methods as zoo_methods
+from ..argparsing import Parser, non_negative_int, positive_int, program
+from ..policies.specs import make_batch_policy
+from ..policies.zoo import PREFIX, expand, trained_action_repeat
+from ..policies.zoo import methods as zoo_methods
+from ..reporting.lineup import EXTRA_EXPERTS
+from .benchmark import _single_thread_torch, check_policy, episode_interval, write_csv
 
 TABLE_START, TABLE_END = "<!-- stress-tables -->", "<!-- /stress-tables -->"
 
@@ -116,9 +112,9 @@ def task_policies(specs: list[str], task: str, max_seeds: int | None = None) -> 
     """The rows of ``task`` for the ``--policies`` specs: ``(row name, member specs)``.
 
     ``variants`` stands for the expert's variants that docs/RESULTS.md benchmarks beside it
-    (:data:`agents.benchmark.EXTRA_EXPERTS`; none for most tasks), ``zoo`` for every zoo
+    (:data:`agents.reporting.lineup.EXTRA_EXPERTS`; none for most tasks), ``zoo`` for every zoo
     method of the task (none for a task without a zoo), a
-    ``zoo:TASK/METHOD`` for every seed of it (:func:`agents.zoo.expand`; ``max_seeds``: its first
+    ``zoo:TASK/METHOD`` for every seed of it (:func:`agents.policies.zoo.expand`; ``max_seeds``: its first
     that many), and both run only on their own task; any other spec is its own single member. A
     row's members each drive their own block of rows, and the row pools their episodes."""
     rows: list[tuple[str, list[str]]] = []
@@ -156,7 +152,7 @@ class SeedBlocks:
     what its own expert would give (tests/test_stress.py)."""
 
     def __init__(self, specs: list[str], public: Any, sizes: list[int], seed: int) -> None:
-        from .policies import LearnedBatchPolicy
+        from ..policies.sb3_policy import LearnedBatchPolicy
 
         self.edges = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
         self.plain_expert = specs == ["expert"]
@@ -504,7 +500,7 @@ def learned(spec: str) -> bool:
 def checked_stress_policies(p: Parser, text: str, tasks: list[str], max_seeds: int | None = None
                             ) -> list[str]:
     """The ``--policies`` specs, every member of every task's rows built once
-    (:func:`agents.benchmark.check_policy`), so a bad spec is a usage error naming it before
+    (:func:`agents.evaluation.benchmark.check_policy`), so a bad spec is a usage error naming it before
     anything runs; a zoo spec must name a task of ``--tasks``, a row appear once."""
     specs = text.split(",")
     if "" in specs:
@@ -536,7 +532,7 @@ def run(tasks: list[str], policies: list[str], episodes: int, seed: int, out: Pa
     """Every task's rows (:func:`run_task`), then the tables, pictures and ``doc``. Learned
     policies run with one torch thread, as in the benchmark: the per-episode values are then the
     same in every run on a machine, and two threads fighting the machine's other jobs made a
-    call ~40x slower (agents/policies.py)."""
+    call ~40x slower (agents/policies/sb3_policy.py)."""
     if any(learned(s) for s in policies):
         _single_thread_torch()
     seeds = [seed + k for k in range(episodes)]
@@ -550,7 +546,7 @@ def run(tasks: list[str], policies: list[str], episodes: int, seed: int, out: Pa
 
 
 def make_parser() -> Parser:
-    p = Parser(prog=program("python -m agents.stress"),
+    p = Parser(prog=program("python -m agents.evaluation.stress"),
                description="Run policies on the stress conditions of mrenvs.stress.")
     p.add_argument("--tasks", default="all", help="comma-separated task names, or 'all'")
     p.add_argument("--policies", default="expert,zero,random",

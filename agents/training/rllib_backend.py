@@ -9,7 +9,7 @@ ParallelPettingZooEnv``. Policies: one shared policy for every agent (default), 
 ``--rllib-policies group``: one policy per agent group (the name before ``_N``:
 ``pursuer``/``enemy``). Checkpoints are RLlib's (``checkpoints/rllib``), saved every
 iteration that crosses ``--checkpoint-every`` and on Ctrl-C; evaluation uses the
-benchmark's own code path (:func:`agents.benchmark.evaluate`) with the RLlib module's
+benchmark's own code path (:func:`agents.evaluation.benchmark.evaluate`) with the RLlib module's
 deterministic action. Needs the ``ray`` extra (``pip install 'mrenvs[ray]'``).
 """
 
@@ -124,7 +124,7 @@ def _sampled(result: dict[str, Any]) -> int:
 
 
 def evaluate_algo(algo: Any, cfg: dict[str, Any]) -> dict[str, float]:
-    from .benchmark import evaluate, metric_values
+    from ..evaluation.benchmark import evaluate, metric_values
 
     seeds = [cfg["eval_seed"] + k for k in range(cfg["eval_episodes"])]
     res = evaluate(cfg["task"], lambda public, n: RLlibBatchPolicy(algo, cfg, public, n), seeds,

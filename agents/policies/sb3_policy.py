@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from .vec_env import compose_actions, rows_from_batch
+from mrenvs.sb3 import compose_actions, rows_from_batch
 
 ALGOS = ("ppo", "sac", "recurrent_ppo")
 # the SB3 policy class name each algorithm trains (RecurrentPPO: an LSTM before the MLP heads)
@@ -266,7 +266,7 @@ class LearnedBatchPolicy:
     def act(self, obs: np.ndarray, expert: np.ndarray | None = None) -> np.ndarray:
         """Actions ``(E, N, act_dim)`` for ``obs`` ``(E, N, obs_dim)``; ``expert``: the expert's
         actions on ``obs`` where the caller computed them (one expert core for the rows of several
-        residual policies, agents/stress.py), else this policy's own expert acts."""
+        residual policies, agents/evaluation/stress.py), else this policy's own expert acts."""
         if expert is None and self.expert is not None:
             expert = np.asarray(self.expert.act(obs), np.float64)
         rows = rows_from_batch(self.mode, obs)

@@ -1,8 +1,8 @@
 """Assemble docs/RESULTS.md from the benchmark outputs under ``docs/results/<task>/``.
 
-    python -m agents.results_doc
+    python -m agents.reporting.results_doc
 
-A task the zoo holds (a method with >= 5 training seeds, :func:`agents.benchmark.zoo_tasks`)
+A task the zoo holds (a method with >= 5 training seeds, :func:`agents.reporting.lineup.zoo_tasks`)
 gets its robust tables (``aggregate.csv``: the mean and IQM over seeds and the probability of
 improvement over the expert, hierarchical-bootstrap intervals with the seed as the unit, and
 the per-seed view), the training budget of every seed and the settings that depart from the
@@ -22,20 +22,21 @@ from pathlib import Path
 
 import mrenvs
 
-from .benchmark import METHOD_LABELS, MIN_SEEDS, read_rows, render_markdown, zoo_tasks
+from .lineup import METHOD_LABELS, MIN_SEEDS, zoo_tasks
+from .tables import read_rows, render_markdown
 
 HEADER = """# Expert vs learned: results
 
 Every policy runs on the same 20 seeded episodes per task (seeds 0-19, the task's
-`benchmark_config`), scored by the task's own episode summary (`agents/benchmark.py`). A
+`benchmark_config`), scored by the task's own episode summary (`agents/evaluation/benchmark.py`). A
 learned policy acts at the control period it was trained at (the from-scratch runs of
 delayed_sync and manipulator_consensus train at 10 ms, `action_repeat=10`; the expert acts
 every 1 ms): same starts, same plant.
 
 Tasks with a zoo (learned methods trained with >= {min_seeds} independent seeds, every seed's
-policy kept under `zoo/<task>/<method>/seed_<k>/`, see `agents/zoo.py`): each learned method is
+policy kept under `zoo/<task>/<method>/seed_<k>/`, see `agents/policies/zoo.py`): each learned method is
 a matrix of training seeds x episodes, and the training seed is the unit of the statistics
-(`agents/statistics.py`). The same seed's policy plays every episode, so its episodes are not
+(`agents/reporting/statistics.py`). The same seed's policy plays every episode, so its episodes are not
 independent draws: each seed is reduced to its mean over the 20 episodes, and the tables give
 the **mean over seeds** (a collapsed seed counts as one seed of five) and the IQM over seeds.
 The 95 % intervals come from a hierarchical bootstrap that **resamples the seeds, then the
@@ -68,10 +69,10 @@ BenchMARL's MAPPO and IPPO, read from the installed packages) are listed under e
 Regenerate:
 
 ```bash
-bash benchmarks/results.sh --from-zoo   # tables and plots from zoo/, no training (minutes)
-python -m agents.benchmark --rescore    # the tables and plots again from the committed episodes.csv
-python -m agents.results_doc            # then this page
-bash benchmarks/results.sh              # everything: train every seed, export to zoo/, benchmark
+bash benchmarks/results.sh --from-zoo            # tables and plots from zoo/, no training (minutes)
+python -m agents.evaluation.benchmark --rescore  # the tables and plots again from episodes.csv
+python -m agents.reporting.results_doc           # then this page
+bash benchmarks/results.sh                       # everything: train every seed, export to zoo/, benchmark
 ```
 
 Machine: {machine}. Training ran two runs at a time (`OMP_NUM_THREADS=1`, torch with one
@@ -89,8 +90,8 @@ episodes, 95 % percentile-bootstrap interval; they are not reproducible from the
 def zoo_training_lines(task: str) -> list[str]:
     """A table of the zoo's methods for ``task``: seeds, steps, wall-clock and the kept
     checkpoint's step per seed, and the train.py command of the first seed."""
-    from .benchmark import zoo_policies
-    from .zoo import read_config, seed_folders
+    from ..policies.zoo import read_config, seed_folders
+    from .lineup import zoo_policies
 
     lines = ["| method | seeds | steps per seed | wall-clock per seed [s] | CPU per seed [s] "
              "| kept checkpoint's step per seed |", "|---|---|---|---|---|---|"]
@@ -113,7 +114,7 @@ def zoo_training_lines(task: str) -> list[str]:
 
 
 #: the BenchMARL experiment settings that shape training (the rest is run plumbing: devices,
-#: loggers, checkpoints, the evaluation agents.marl runs itself)
+#: loggers, checkpoints, the evaluation agents.training.marl runs itself)
 MARL_EXPERIMENT_KEYS = ("lr", "gamma", "adam_eps", "clip_grad_norm", "clip_grad_val", "share_policy_params",
                         "on_policy_collected_frames_per_batch", "on_policy_n_envs_per_worker",
                         "on_policy_n_minibatch_iters", "on_policy_minibatch_size")
@@ -172,8 +173,8 @@ def hyperparameter_lines(task: str) -> list[str]:
     """Per zoo method of ``task``: every training setting that departs from the library's default
     (the library's value beside it), and the training envs' departures from the benchmark's
     configuration; the same for every seed, or each seed's value."""
-    from .benchmark import zoo_policies
-    from .zoo import read_config, seed_folders
+    from ..policies.zoo import read_config, seed_folders
+    from .lineup import zoo_policies
 
     entry = mrenvs.task_entry(task)
     benchmark = entry.benchmark_config
@@ -210,7 +211,7 @@ def compute_hours() -> tuple[float, float, int]:
     """The zoo's training compute: CPU-hours where a seed recorded its CPU-seconds, wall-clock
     hours of the seeds that did not (a one-thread run uses at most one CPU-second a second, so
     these bound their CPU time), and the number of seeds."""
-    from .zoo import methods, read_config, seed_folders
+    from ..policies.zoo import methods, read_config, seed_folders
 
     cpu = wall = 0.0
     count = 0
@@ -236,7 +237,7 @@ def per_seed(values: list[int]) -> list[int]:
 
 def cap_note(cfgs: list[dict]) -> str:
     """Which seeds the wall-clock cap stopped: a train.py run that ended short of its
-    ``timesteps`` (the 20-minute ``timeout`` of benchmarks/results.sh), an ``agents.marl`` run
+    ``timesteps`` (the 20-minute ``timeout`` of benchmarks/results.sh), an ``agents.training.marl`` run
     stopped by its ``--minutes`` (its steps are agent-steps, frames x agents)."""
     sb3 = [c["seed"] for c in cfgs if c.get("backend") != "benchmarl"
            and (c["zoo"]["trained_timesteps"] or 0) < c["timesteps"]]
@@ -275,7 +276,7 @@ def zoo_section(task: str, folder: Path, img: Path) -> str:
         older = ("Single-seed rows of the earlier benchmark (seed 0) for methods the zoo does not hold "
                  f"yet (not reproducible from the zoo; `docs/results/{task}/single_seed.csv`, "
                  f"`training.md`):\n\n{table}\n\n")
-    return (f"## {task}\n\nFrom the zoo: `python -m agents.benchmark --from-zoo --tasks {task}`. "
+    return (f"## {task}\n\nFrom the zoo: `python -m agents.evaluation.benchmark --from-zoo --tasks {task}`. "
             f"Per-episode values: `docs/results/{task}/episodes.csv`; per seed: "
             f"`docs/results/{task}/benchmark.md`.\n\n{aggregate_table(folder / 'aggregate.csv').strip()}\n\n"
             + "\n".join(zoo_training_lines(task))
@@ -287,7 +288,7 @@ def zoo_section(task: str, folder: Path, img: Path) -> str:
 def single_seed_rows(task: str, folder: Path) -> list[dict]:
     """The earlier single-seed rows (``single_seed.csv``) of learned methods the zoo lacks,
     with the expert's rows beside them; empty when the zoo holds every such method."""
-    from .zoo import methods
+    from ..policies.zoo import methods
 
     path = folder / "single_seed.csv"
     if not path.exists():

@@ -6,7 +6,7 @@
   95 % bootstrap confidence interval (the benchmark table's ``ci_low``/``ci_high``) as
   whiskers; the metric's unit on the y axis and which way is better in the panel's title
   (the task's declared metrics, ``TaskEntry.metrics``). Episodes that ended early score by
-  their metric's declared rule (:func:`agents.benchmark.scored_values`). A panel whose values
+  their metric's declared rule (:func:`agents.evaluation.benchmark.scored_values`). A panel whose values
   span more than :data:`LOG_SPAN` uses a log axis
   (a 1e-4 next to a 3 stays visibly non-zero) and every bar carries its value; a zero is
   written "0" at the foot of the axis (a log axis cannot draw it) and a mean with no finite
@@ -198,9 +198,9 @@ def series_panel(ax: Any, task: str, series: str, results: list[Any], t_max: flo
 def write_plots(results: list[Any], out: Path, rows: list[dict[str, Any]]) -> list[Path]:
     """Write every task's pictures (module docs) under ``out`` and return their paths.
 
-    ``results`` are :class:`agents.benchmark.Result` s (``task``, ``policy``, ``summaries``,
+    ``results`` are :class:`agents.evaluation.benchmark.Result` s (``task``, ``policy``, ``summaries``,
     ``times``, ``series``, ``frame``); ``rows`` the benchmark table's rows of them
-    (:func:`agents.benchmark.tabulate`: ``mean``, ``ci_low``, ``ci_high``, ``episodes``,
+    (:func:`agents.evaluation.benchmark.tabulate`: ``mean``, ``ci_low``, ``ci_high``, ``episodes``,
     ``finite`` per task, policy and metric), whose intervals the whiskers draw.
     """
     from mrenvs.plotting import figure_page

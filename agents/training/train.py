@@ -13,7 +13,7 @@ expert; nor for ``--algo recurrent_ppo``, whose policy has memory). ``--algo rec
 trains one LSTM policy shared by every row, each row (robot) with its own hidden state,
 reset at its episode's start. Runs train behind SB3's ``VecNormalize`` by default
 (``--no-normalize-obs``, ``--no-normalize-reward`` or the task's ``normalize_obs`` /
-``normalize_reward`` in ``agents/hyperparams.toml`` turn it off): the observation's running
+``normalize_reward`` in ``agents/training/hyperparams.toml`` turn it off): the observation's running
 mean and variance, saved beside every checkpoint (``.obs_norm.npz``, no pickle) and applied by
 the loaded policy, and the reward divided by the running standard deviation of the discounted
 return (training only). The training envs are seeded from the run's training stream
@@ -21,8 +21,8 @@ return (training only). The training envs are seeded from the run's training str
 evaluation episode does.
 
 ``--backend rllib`` trains multi-agent PPO with RLlib instead (see
-:mod:`agents.rllib_backend`); ``train.py sweep --config sweeps/NAME.yaml`` runs a Ray
-Tune sweep (see :mod:`agents.sweep`; :mod:`agents.cli` dispatches ``train.py``'s
+:mod:`agents.training.rllib_backend`); ``train.py sweep --config sweeps/NAME.yaml`` runs a Ray
+Tune sweep (see :mod:`agents.training.sweep`; :mod:`agents.training.cli` dispatches ``train.py``'s
 command line, so this module does not import the sweep, which imports it).
 
 The run folder keeps ``config.json`` (the full configuration and package
@@ -30,12 +30,12 @@ versions), ``checkpoints/step_N.zip`` (every ``--checkpoint-every`` steps),
 ``checkpoints/latest.zip`` (also every ``--checkpoint-seconds`` of wall-clock, so a
 kill loses at most that much), ``eval.csv`` (the task's metrics on a fixed seed set
 at every evaluation) and, when tensorboard is installed, ``tb/``. Defaults come from
-``agents/hyperparams.toml``: 256 batched envs, PPO rollouts of 64 steps per row and minibatches
+``agents/training/hyperparams.toml``: 256 batched envs, PPO rollouts of 64 steps per row and minibatches
 of 4096 rows, so the fixed per-step Python cost is paid for thousands of rows. Every run ends by
 printing its end-to-end rate (agent-steps per second of wall-clock, its evaluations and
 checkpoints included; :func:`report_rate`).
 
-Faults (see :mod:`agents.checkpoints`): checkpoints are taken only between updates
+Faults (see :mod:`agents.policies.checkpoints`): checkpoints are taken only between updates
 and written atomically, each with the environments, normaliser statistics, random
 states and schedule, so ``--resume`` continues exactly where the checkpoint was taken
 (an interrupted run ends with the same parameters as an uninterrupted one with the
@@ -73,8 +73,9 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 import mrenvs
 from mrenvs.core.seeding import BEHAVIOUR_CLONING, training_seed
+from mrenvs.sb3 import BatchedVecEnv
 
-from .argparsing import (
+from ..argparsing import (
     Parser,
     UsageError,
     check_value_kind,
@@ -85,7 +86,7 @@ from .argparsing import (
     positive_int,
     program,
 )
-from .checkpoints import (
+from ..policies.checkpoints import (
     LEGACY_UNTRUSTED,
     STATE_FORMAT,
     NoIntactCheckpoint,
@@ -97,10 +98,9 @@ from .checkpoints import (
     set_rng_state,
     training_state,
 )
-from .env_state import StateMismatch, capture, restore
-from .policies import POLICY_NAMES, LearnedBatchPolicy, ObsNormalizer, algo_class
-from .sb3_load import TRUST_HINT, UnsafeCheckpoint, load_sb3
-from .vec_env import BatchedVecEnv
+from ..policies.env_state import StateMismatch, capture, restore
+from ..policies.sb3_load import TRUST_HINT, UnsafeCheckpoint, load_sb3
+from ..policies.sb3_policy import POLICY_NAMES, LearnedBatchPolicy, ObsNormalizer, algo_class
 
 MODES = ("shared", "team", "ego", "residual")
 HYPERPARAMS = Path(__file__).with_name("hyperparams.toml")
@@ -525,7 +525,7 @@ def save_checkpoint(model: Any, run: Path, state: dict[str, Any] | None = None, 
 
 def evaluate_model(model: Any, cfg: dict[str, Any], run: Path | None = None) -> dict[str, float]:
     """The task's main metrics (mean over the fixed evaluation seeds); appended to eval.csv."""
-    from .benchmark import evaluate, metric_values
+    from ..evaluation.benchmark import evaluate, metric_values
 
     seeds = [cfg["eval_seed"] + k for k in range(cfg["eval_episodes"])]
     res = evaluate(cfg["task"], policy_factory(model, cfg), seeds, config=cfg["env"])
@@ -872,18 +872,18 @@ def make_parser() -> Parser:
                         "with --resume the run's saved total, or this new one)")
     p.add_argument("--seed", type=non_negative_int, default=0, help="seed of the model and the envs")
     p.add_argument("--num-envs", type=positive_int, default=None,
-                   help="batched envs (default: the task's num_envs in agents/hyperparams.toml, else "
-                        "its [batch] num_envs, 256)")
+                   help="batched envs (default: the task's num_envs in agents/training/hyperparams.toml, "
+                        "else its [batch] num_envs, 256)")
     p.add_argument("--out", default=None, help="run folder (default: runs/TASK_ALGO_MODE_sSEED)")
     p.add_argument("--resume", default=None, metavar="RUN",
                    help="continue the run in folder RUN from its newest intact checkpoint "
                         "(only --timesteps may be given with it; default: start a new run)")
     p.add_argument("--env", action="append", metavar="KEY=VALUE",
                    help="task configuration (repeatable; default: the task's benchmark configuration "
-                        "and agents/hyperparams.toml)")
+                        "and agents/training/hyperparams.toml)")
     p.add_argument("--hp", action="append", metavar="KEY=VALUE",
                    help="algorithm hyperparameter, the value in JSON (repeatable; default: "
-                        "agents/hyperparams.toml)")
+                        "agents/training/hyperparams.toml)")
     p.add_argument("--eval-every", type=positive_int, default=DEFAULT_EVAL_EVERY,
                    help="timesteps between evaluations on the evaluation seeds (eval.csv, best.zip)")
     p.add_argument("--eval-episodes", type=positive_int, default=4, help="episodes per evaluation")
@@ -973,7 +973,7 @@ def read_run_config(run: Path) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Train (or ``--resume``) one run from the command line (sweeps: :mod:`agents.cli`).
+    """Train (or ``--resume``) one run from the command line (sweeps: :mod:`agents.training.cli`).
 
     Bad flags, keys, values and paths end the program with one line on stderr and exit
     status 2, before anything is written.

@@ -39,7 +39,7 @@ import numpy as np
 
 import mrenvs
 
-from .argparsing import Parser, program
+from ..argparsing import Parser, program
 
 DEFAULTS: dict[str, Any] = {
     "backend": "sb3", "algo": "ppo", "mode": "shared", "seeds": [0], "timesteps": 1_000_000,
@@ -245,7 +245,7 @@ def make_parser() -> Parser:
 def main(argv: list[str] | None = None) -> None:
     """Run a sweep from the command line; a bad file, key or value ends it with one line on
     stderr and exit status 2 before Ray starts or anything is written."""
-    from .argparsing import fail
+    from ..argparsing import fail
 
     p = make_parser()
     args = p.parse_args(argv)

@@ -2,7 +2,7 @@
 
 ``<task>_profile.png`` shows, per method, the fraction of episodes better than tau, averaged
 over the method's seeds, of the failure-aware scores (95 % hierarchical-bootstrap bands,
-:func:`agents.statistics.performance_profile`); ``<task>_learning.png``
+:func:`agents.reporting.statistics.performance_profile`); ``<task>_learning.png``
 the zoo's evaluation curves vs environment steps and vs wall-clock. Both show the task's first
 main metric, and the second too where the first is a 0/1 outcome (dislodging's ``failure``).
 """
@@ -44,7 +44,7 @@ def write_robust_plots(scores: dict[str, dict[str, dict[str, np.ndarray]]], out:
     ``<task>_learning.png`` (those metrics on the evaluation seeds vs environment steps and vs
     wall-clock, mean and 95 % band over seeds, each seed thin). ``scores``: per task
     ``{method: {metric: (runs, episodes)}}``, failure-aware
-    (:func:`agents.benchmark.failure_method_scores`)."""
+    (:func:`agents.evaluation.benchmark.failure_method_scores`)."""
     from mrenvs.plotting import figure_page
 
     paths = []
@@ -108,7 +108,7 @@ def profile_panel(task: str, metric: str, scores: dict[str, np.ndarray]):
 def learning_curves(task: str, methods: list[str], metric: str) -> dict[str, dict[str, np.ndarray]]:
     """Per zoo method its seeds' evaluation curves: ``steps`` (points,), ``wall`` and
     ``values`` (seeds, points), cut to the shortest seed's curve."""
-    from .zoo import read_config, seed_folders
+    from ..policies.zoo import read_config, seed_folders
 
     out = {}
     for method in methods:

@@ -1,10 +1,10 @@
 """Checkpoints that survive a kill: atomic writes, a resumable training state, intact-or-next.
 
-A checkpoint is stable-baselines3's own zip (read back by :mod:`agents.sb3_load`, which
+A checkpoint is stable-baselines3's own zip (read back by :mod:`agents.policies.sb3_load`, which
 never unpickles its entries) with two extra members, ``mrenvs_resume.json`` and
 ``mrenvs_resume.npz``: everything else a resumed run needs to continue the same schedule
 as an uninterrupted one — the training environments mid-episode and the ``VecNormalize``
-statistics (their state as JSON and arrays, :mod:`agents.env_state`), the Python, NumPy
+statistics (their state as JSON and arrays, :mod:`agents.policies.env_state`), the Python, NumPy
 and torch random states, the last observations and the callback's evaluation and
 checkpoint schedule. Nothing in a run folder is a pickle: a run folder is input, and
 loading one runs no code from it. SB3 ignores members that are not ``.pth`` files, and

@@ -1,7 +1,7 @@
 """Hyperparameter search for one task's headline method, on Ray Tune.
 
-    python -m agents.tuning --config sweeps/tune_target_enclosing.yaml
-    python -m agents.tuning --config sweeps/tune_target_enclosing.yaml --table-only
+    python -m agents.training.tuning --config sweeps/tune_target_enclosing.yaml
+    python -m agents.training.tuning --config sweeps/tune_target_enclosing.yaml --table-only
 
 The YAML file (see ``sweeps/tune_*.yaml``) names one task, the method (``algo``, ``mode``),
 the reduced budget of a trial (``timesteps``), how many trials Tune's random search draws
@@ -40,7 +40,7 @@ import numpy as np
 
 import mrenvs
 
-from .argparsing import Parser, program
+from ..argparsing import Parser, program
 
 DEFAULTS: dict[str, Any] = {
     "algo": "ppo", "mode": "shared", "seed": 0, "timesteps": 2_000_000, "num_envs": 256,
@@ -147,7 +147,7 @@ def param_space(spec: dict[str, Any]) -> dict[str, Any]:
 
 def episode_record(result: Any) -> dict[str, Any]:
     """The main metrics' per-episode values and early ends of one evaluation (JSON-able)."""
-    from .benchmark import metric_values
+    from ..evaluation.benchmark import metric_values
 
     entry = mrenvs.task_entry(result.task)
     return {"metrics": {k: [None if not math.isfinite(v) else v for v in metric_values(result, k)]
@@ -159,7 +159,7 @@ def run_trial(config: dict[str, Any]) -> None:
     """Tune's function trainable: train at the reduced budget, evaluate on the evaluation seeds."""
     from ray import tune
 
-    from .benchmark import evaluate
+    from ..evaluation.benchmark import evaluate
     from .train import policy_factory, train
 
     spec = config["spec"]
@@ -180,7 +180,7 @@ def run_trial(config: dict[str, Any]) -> None:
 def references(spec: dict[str, Any]) -> dict[str, dict[str, Any]]:
     """The expert's and the zero policy's episodes on the evaluation seeds, in the trials'
     task configuration."""
-    from .benchmark import evaluate
+    from ..evaluation.benchmark import evaluate
     from .train import build_config, parse_args
 
     env = build_config(parse_args(["--task", spec["task"]]))["env"]
@@ -404,7 +404,7 @@ def publish(spec: dict[str, Any], docs: Path) -> list[Path]:
 
 
 def make_parser() -> Parser:
-    p = Parser(prog=program("agents.tuning"), description=__doc__.split("\n\n")[0])
+    p = Parser(prog=program("agents.training.tuning"), description=__doc__.split("\n\n")[0])
     p.add_argument("--config", required=True, help="tuning YAML file (see sweeps/tune_*.yaml)")
     p.add_argument("--table-only", action="store_true",
                    help="write the table from the finished trials without running any")
@@ -415,7 +415,7 @@ def make_parser() -> Parser:
 
 
 def main(argv: list[str] | None = None) -> None:
-    from .argparsing import fail
+    from ..argparsing import fail
 
     p = make_parser()
     args = p.parse_args(argv)

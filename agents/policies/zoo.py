@@ -1,22 +1,23 @@
 """The zoo: trained policies kept in the repository, one folder per task, method and seed.
 
-    python -m agents.zoo export runs/target_enclosing_ppo_shared_s3      # a finished run
-    python -m agents.zoo list                                           # what the zoo holds
-    python -m agents.benchmark --tasks target_enclosing --policies expert,zoo:target_enclosing/ppo_shared
+    python -m agents.policies.zoo export runs/target_enclosing_ppo_shared_s3      # a finished run
+    python -m agents.policies.zoo list                                           # what the zoo holds
+    python -m agents.evaluation.benchmark --tasks target_enclosing \\
+        --policies expert,zoo:target_enclosing/ppo_shared
 
 Layout (``zoo/`` at the repository root, or ``$MRENVS_ZOO``)::
 
     zoo/<task>/<method>/seed_<k>/policy.pt            the policy's state_dict (torch.save), no optimizer
     zoo/<task>/<method>/seed_<k>/policy.obs_norm.npz  observation statistics (plain arrays, no pickle):
                                                       SB3 VecNormalize's mean, var, clip, epsilon, or
-                                                      an agents.marl run's loc and scale per agent
+                                                      an agents.training.marl run's loc and scale per agent
     zoo/<task>/<method>/seed_<k>/config.json          train.py's configuration, plus the checkpoint step,
                                                       the training wall-clock and its time segments
     zoo/<task>/<method>/seed_<k>/eval.csv             the run's evaluation curve (train.py's eval.csv)
 
 ``<method>`` is ``<algo>_<mode>`` (``ppo_shared``, ``ppo_residual``, ``recurrent_ppo_shared``; from
-BenchMARL, :mod:`agents.marl`: ``mappo_shared``, ``ippo_shared``, ``masac_shared``, whose
-``policy.pt`` is the actor's weights, rebuilt by :mod:`agents.marl_policy`).
+BenchMARL, :mod:`agents.training.marl`: ``mappo_shared``, ``ippo_shared``, ``masac_shared``, whose
+``policy.pt`` is the actor's weights, rebuilt by :mod:`agents.policies.marl_policy`).
 The exported weights are those of the run's ``best.zip`` (the best on the evaluation seeds
 1000.., disjoint from the benchmark's), the checkpoint ``ppo:RUN`` loads. A zoo policy is
 rebuilt as the SB3 policy class with the run's ``policy_kwargs`` and the spaces of its
@@ -148,7 +149,7 @@ def trained_action_repeat(spec: str) -> int | None:
     if spec.startswith(PREFIX):
         env = read_config(folder_of(spec))["env"]
     elif ":" in spec and not spec.startswith("expert"):
-        from .policies import read_run
+        from .sb3_policy import read_run
 
         env = read_run(spec.partition(":")[2])[0]["env"]
     else:
@@ -172,14 +173,14 @@ def export_run(run: str | Path, root: Path | None = None,
     """
     import torch
 
-    from .policies import POLICY_NAMES, ObsNormalizer, algo_class, read_run
     from .sb3_load import load_sb3
+    from .sb3_policy import POLICY_NAMES, ObsNormalizer, algo_class, read_run
 
     run = Path(run)
     if _is_marl_run(run):
         if segments is not None or final:
-            raise ValueError("an agents.marl run trains in one segment (it has no --resume) and keeps "
-                             "its best actor: drop --segments and --final")
+            raise ValueError("an agents.training.marl run trains in one segment (it has no --resume) "
+                             "and keeps its best actor: drop --segments and --final")
         return export_marl_run(run, root)
     cfg, ckpt = read_run(run)
     if final:
@@ -216,16 +217,16 @@ def export_run(run: str | Path, root: Path | None = None,
 
 
 def _is_marl_run(run: Path) -> bool:
-    """Whether ``run`` is an ``agents.marl`` (BenchMARL) run folder."""
+    """Whether ``run`` is an ``agents.training.marl`` (BenchMARL) run folder."""
     path = run / "config.json"
     return path.is_file() and json.loads(path.read_text()).get("backend") == "benchmarl"
 
 
 def export_marl_run(run: str | Path, root: Path | None = None) -> Path:
-    """Copy a finished ``agents.marl`` run's best actor into the zoo (method ``<algo>_shared``;
+    """Copy a finished ``agents.training.marl`` run's best actor into the zoo (method ``<algo>_shared``;
     its last actor where no evaluation had a finite main metric); returns the seed folder. The
     run trained in one segment, from its start to its end (``checkpoints/latest.json``); its
-    steps are agent-steps (see :mod:`agents.marl`)."""
+    steps are agent-steps (see :mod:`agents.training.marl`)."""
     run = Path(run)
     cfg = json.loads((run / "config.json").read_text())
     ckpt, done = run / "checkpoints" / "best.pt", run / "checkpoints" / "latest.json"
@@ -246,7 +247,7 @@ def export_marl_run(run: str | Path, root: Path | None = None) -> Path:
     if dest.exists():
         shutil.rmtree(dest)
     dest.mkdir(parents=True)
-    shutil.copyfile(ckpt, dest / "policy.pt")  # the actor's weights only (agents.marl_policy)
+    shutil.copyfile(ckpt, dest / "policy.pt")  # the actor's weights only (agents.policies.marl_policy)
     from .marl_policy import MarlObsNorm
 
     norm = MarlObsNorm.load(ckpt)  # read and checked, not copied blind
@@ -292,8 +293,9 @@ def read_config(folder: Path) -> dict[str, Any]:
 
 def build_policy(cfg: dict[str, Any], state: dict[str, Any]) -> Any:
     """The SB3 policy object of a zoo entry, with its saved parameters, in evaluation mode."""
-    from .policies import POLICY_NAMES, algo_class
-    from .vec_env import BatchedVecEnv
+    from mrenvs.sb3 import BatchedVecEnv
+
+    from .sb3_policy import POLICY_NAMES, algo_class
 
     # the training env's spaces (as train.make_vec_env builds it, one env)
     venv = BatchedVecEnv(cfg["task"], 1, mode="shared" if cfg["mode"] == "residual" else cfg["mode"],
@@ -308,10 +310,10 @@ def build_policy(cfg: dict[str, Any], state: dict[str, Any]) -> Any:
 
 def load_zoo_policy(spec: str, public: Any, num_envs: int, root: Path | None = None) -> Any:
     """``zoo:TASK/METHOD/seed_K`` -> a batched policy for ``public.task`` (see
-    :class:`agents.policies.LearnedBatchPolicy`)."""
+    :class:`agents.policies.sb3_policy.LearnedBatchPolicy`)."""
     import torch
 
-    from .policies import LearnedBatchPolicy, ObsNormalizer
+    from .sb3_policy import LearnedBatchPolicy, ObsNormalizer
 
     folder = folder_of(spec, root)
     cfg = read_config(folder)
@@ -341,10 +343,10 @@ def size_bytes(root: Path | None = None) -> int:
 
 def main(argv: list[str] | None = None) -> None:
     """``export RUN ...`` (copy finished runs into the zoo) or ``list`` (seeds per method)."""
-    p = argparse.ArgumentParser(prog="python -m agents.zoo", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m agents.policies.zoo", description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="command", required=True)
-    ex = sub.add_parser("export", help="copy finished train.py or agents.marl runs into the zoo")
-    ex.add_argument("runs", nargs="+", help="train.py or python -m agents.marl run folders")
+    ex = sub.add_parser("export", help="copy finished train.py or agents.training.marl runs into the zoo")
+    ex.add_argument("runs", nargs="+", help="train.py or python -m agents.training.marl run folders")
     ex.add_argument("--segments", default=None, metavar="START:END,...",
                     help="Unix times the run trained in, for a run continued with --resume (default: "
                          "config.json's to latest.zip's modification time)")
@@ -364,7 +366,7 @@ def main(argv: list[str] | None = None) -> None:
                 print(f"{run} -> {dest}")
             except (FileNotFoundError, KeyError, ValueError, zipfile.BadZipFile,
                     pickle.UnpicklingError) as exc:
-                print(f"python -m agents.zoo: error: {run}: {exc}", file=sys.stderr)
+                print(f"python -m agents.policies.zoo: error: {run}: {exc}", file=sys.stderr)
                 raise SystemExit(2) from None
         return
     import mrenvs

@@ -1,0 +1,33 @@
+"""What docs/RESULTS.md shows: its tasks, its policies in order, the labels of the zoo's methods."""
+
+from __future__ import annotations
+
+import mrenvs
+
+# experts' variants benchmarked beside the plain expert (docs/RESULTS.md's rows)
+EXTRA_EXPERTS = {"manipulator_consensus": ["expert:post_T=hold", "expert:controller=pd_ct"]}
+DOC_EPISODES = 20  # the episodes of docs/RESULTS.md (seeds 0-19)
+#: the zoo's methods in docs/RESULTS.md's order, with the label its tables give each (the SB3 runs of
+#: train.py, then BenchMARL's of agents.training.marl); a method not listed follows, by name
+METHOD_LABELS = {"ppo_shared": "PPO, shared (SB3)", "ppo_residual": "residual PPO (SB3)",
+                 "recurrent_ppo_shared": "RecurrentPPO, shared (sb3-contrib)",
+                 "mappo_shared": "MAPPO (BenchMARL)", "ippo_shared": "IPPO (BenchMARL)",
+                 "masac_shared": "MASAC (BenchMARL)"}
+MIN_SEEDS = 5  # a task's rows are regenerated from the zoo once a method there has this many seeds
+
+
+def zoo_tasks() -> list[str]:
+    """The tasks where the zoo holds a method with at least :data:`MIN_SEEDS` seeds."""
+    from ..policies.zoo import methods, seed_folders
+
+    return [t for t in mrenvs.TASKS if any(len(seed_folders(t, m)) >= MIN_SEEDS for m in methods(t))]
+
+
+def zoo_policies(task: str) -> list[str]:
+    """docs/RESULTS.md's policies for ``task``: the expert (and its variants), every zoo
+    method of the task (all its seeds), random and zero."""
+    from ..policies.zoo import methods
+
+    order = {m: k for k, m in enumerate(METHOD_LABELS)}
+    zoo = sorted(methods(task), key=lambda m: (order.get(m, len(order)), m))
+    return ["expert", *EXTRA_EXPERTS.get(task, []), *(f"zoo:{task}/{m}" for m in zoo), "random", "zero"]
