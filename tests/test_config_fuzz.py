@@ -4,7 +4,7 @@ Property-based, with hypothesis, over every task's configuration keys: an accept
 runs 100 random steps with finite observations, rewards, metrics and summaries; a refused one
 raises :class:`~mrenvs.ConfigError` naming the key and its allowed range. Over actions: a finite
 action of any magnitude steps (it saturates at the bounds) with finite outputs, a non-finite one
-raises :class:`~mrenvs.ActionError`. The probes are those of ``benchmarks/config_fuzz.py``, which
+raises :class:`~mrenvs.ActionError`. The probes are those of ``tests/config_fuzz.py``, which
 runs thousands of them.
 """
 
@@ -17,11 +17,11 @@ import sys
 
 import numpy as np
 import pytest
+from config_fuzz import config_keys, probe_config
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import mrenvs
-from benchmarks.config_fuzz import config_keys, probe_config
 from mrenvs import ActionError, ConfigError
 
 FUZZ = settings(max_examples=12, deadline=None, derandomize=True,

@@ -99,7 +99,7 @@ def _extremes_stay_bounded(task: str) -> None:
     settings of two or three such extremes (the fuzz's ``--extremes 4``): 50 random steps keep
     every reward, observation, metric and summary number finite and within the documented bound
     (``BLOW_UP``, the task's page, "Envelope and limits"), and no probe runs past 30 s."""
-    from benchmarks.config_fuzz import BLOW_UP, extreme_probe_cases, probe_config, with_time_limit
+    from config_fuzz import BLOW_UP, extreme_probe_cases, probe_config, with_time_limit
 
     cases = extreme_probe_cases(4, np.random.default_rng(0), tasks=(task,))
     assert len(cases) > 10

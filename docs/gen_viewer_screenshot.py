@@ -1,6 +1,6 @@
 """Screenshot of the live viewer (``python -m mrenvs.apps.play``) for the docs: docs/img/viewer.png.
 
-    python benchmarks/viewer_screenshot.py [--task target_enclosing] [--seconds 6] [--out PNG]
+    python docs/gen_viewer_screenshot.py [--task target_enclosing] [--seconds 6] [--out PNG]
 
 Without a display it starts itself again under a virtual one (``xvfb-run``, from the
 ``xvfb`` package) and opens the real window (TkAgg): the viewer runs in real time for

@@ -1,6 +1,6 @@
 """Configuration and action fuzzing: can any input produce garbage or an unclear error?
 
-    python -m benchmarks.config_fuzz [--configs 2000] [--actions 1000] [--seed 0] [--steps 100]
+    python tests/config_fuzz.py [--configs 2000] [--actions 1000] [--seed 0] [--steps 100]
 
 Config probes change one to three keys of a task's configuration to a hostile value (NumPy
 numbers, bools, numeric strings, 0, negatives, NaN, inf, 1e308, 1e-300, wrong shapes) and
