@@ -1,12 +1,14 @@
 """The layers: who may import whom, no import cycles, and how the faces find the experts.
 
-``mrenvs`` is layered (core < robots | network | plotting < tasks < versioned modules <
-faces < apps, the contracts of ``[tool.importlinter]`` in ``pyproject.toml``); only the
-apps (``mrenvs.apps.grade``, ``mrenvs.apps.play``; the papers' reproduction is ``baselines.reproduce``)
-may import the experts (:mod:`baselines`) or the learning code (:mod:`agents`), and
-``baselines`` never imports ``agents``. The ego faces get their teammates' expert from
-:mod:`mrenvs.faces.policies` (the in-process registry :mod:`baselines` fills on import, or
-the ``mrenvs.experts`` entry points), or from the caller's ``teammates=``.
+``mrenvs`` is layered (core < robots | network | plotting < tasks < faces < versioned
+modules < the tools that build a task by name < apps, the contracts of
+``[tool.importlinter]`` in ``pyproject.toml``); only the apps (:mod:`mrenvs.apps`: the
+grader and the viewer; the papers' reproduction is ``baselines.reproduce``) may import the
+experts (:mod:`baselines`) or the learning code (:mod:`agents`, and of it only the policy
+loaders :mod:`agents.policies`), and ``baselines`` never imports ``agents``. The ego faces
+get their teammates' expert from :mod:`mrenvs.faces.policies` (the in-process registry
+:mod:`baselines` fills on import, or the ``mrenvs.experts`` entry points), or from the
+caller's ``teammates=``.
 """
 
 from __future__ import annotations
@@ -29,7 +31,9 @@ grimp = pytest.importorskip("grimp")
 
 ROOT = Path(__file__).resolve().parents[1]
 ROOTS = ("mrenvs", "baselines", "agents")
-APPS = ("mrenvs.apps.grade", "mrenvs.apps.play")
+APPS = ("mrenvs.apps",)
+#: what of agents the apps may use: the policy loaders, nothing that evaluates, reports or trains
+AGENTS_ABOVE_THE_LIBRARY = ("agents.evaluation", "agents.reporting", "agents.training")
 RL_LIBRARIES = ("stable_baselines3", "torch", "ray", "supersuit", "tqdm")
 
 
@@ -74,9 +78,32 @@ def test_the_simulation_never_imports_experts_or_learning_code(graph):
     offenders = []
     for module in simulation_modules(graph):
         for target in ("baselines", "agents"):
-            chains = graph.find_shortest_chains(importer=module, imported=target, as_packages=False)
+            chains = graph.find_shortest_chains(importer=module, imported=target, as_packages=True)
             offenders += [" -> ".join(chain) for chain in sorted(chains)[:1]]
     assert not offenders, "\n".join(offenders)
+
+
+def test_the_library_never_imports_evaluation_reporting_or_training(graph):
+    """No module of mrenvs (the apps included) or baselines reaches the benchmark, the
+    stress suite, the reports or the trainers: the viewer's learned policies come from
+    :mod:`agents.policies`, its reference policies from :mod:`baselines.reference`."""
+    offenders = []
+    for module in sorted(m for m in graph.modules if _is_in(m, ("mrenvs", "baselines"))):
+        for target in AGENTS_ABOVE_THE_LIBRARY:
+            chains = graph.find_shortest_chains(importer=module, imported=target, as_packages=True)
+            offenders += [" -> ".join(chain) for chain in sorted(chains)[:1]]
+    assert not offenders, "\n".join(offenders)
+
+
+def test_agents_subpackages_are_layered(graph):
+    """policies and argparsing < reporting < evaluation < training: no subpackage of agents
+    imports one above it."""
+    order = ["agents.policies", "agents.reporting", "agents.evaluation", "agents.training"]
+    upward = [f"{low} -> {high}" for k, low in enumerate(order) for high in order[k + 1:]
+              if graph.chain_exists(importer=low, imported=high, as_packages=True)]
+    upward += [f"agents.argparsing -> {high}" for high in order
+               if graph.chain_exists(importer="agents.argparsing", imported=high, as_packages=True)]
+    assert not upward, upward
 
 
 def test_baselines_never_imports_agents(graph):
