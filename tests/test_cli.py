@@ -138,7 +138,7 @@ def test_bad_input_fails_in_one_line_with_status_2_and_writes_nothing(tmp_path, 
     assert _listing(cwd) == before, f"left behind: {sorted(_listing(cwd) - before)}"
 
 
-@pytest.mark.parametrize("module", ["train", "benchmark", "sweep"])
+@pytest.mark.parametrize("module", ["training.train", "evaluation.benchmark", "training.sweep"])
 def test_every_flag_has_help_with_its_default(module):
     import importlib
 

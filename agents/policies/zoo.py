@@ -38,7 +38,7 @@ import zipfile
 from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 PREFIX = "zoo:"
 SEED_DIR = re.compile(r"^seed_(\d+)$")
 NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")  # one path segment: no '..', '/', '\\' or drive

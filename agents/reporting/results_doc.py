@@ -348,7 +348,7 @@ def tuning_page(root: Path) -> str:
 
 
 def main() -> None:
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     machine = f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
     with_zoo = set(zoo_tasks())
     single_seed = "" if with_zoo >= set(mrenvs.TASKS) else SINGLE_SEED

@@ -38,7 +38,7 @@ from typing import Any
 
 import mrenvs
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "runs" / "campaign"
 HEADLINE_STEPS = 10_000_000
 MAX_STEPS = 50_000_000
