@@ -325,14 +325,14 @@ control period, GAE's lambda (0.9, 0.95, 0.98), the width of the two hidden laye
 ranked as the benchmark compares policies: each main metric scored with its failure rule, the
 expert's and the zero policy's episodes on the same seeds in the comparison, the first metric
 deciding and the others breaking ties. The best trial's settings are the task's section of
-`agents/hyperparams.toml`, which `train.py` uses by default; the residual runs take the same
+`agents/training/hyperparams.toml`, which `train.py` uses by default; the residual runs take the same
 settings except their exploration noise.
 
 One training seed per trial: a ranking at this budget is noisy, and the sentences under each
 table say how much each setting moved the first metric across the trials. Rerun a search:
 
 ```bash
-python -m agents.tuning --config sweeps/tune_target_enclosing.yaml --publish docs/results/tuning
+python -m agents.training.tuning --config sweeps/tune_target_enclosing.yaml --publish docs/results/tuning
 ```
 """
 
