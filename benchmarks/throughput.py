@@ -1,6 +1,7 @@
 """Batched throughput of every task, next to MPE2, VMAS and a bare NumPy floor, in one process.
 
     python -m benchmarks.throughput [--sizes 1,64,1024,8192] [--seconds 1.0] [--rounds 3] [--tasks all]
+                                    [--start paper|random|both]
 
 For each task and ``num_envs``: env-steps/s and agent-steps/s of the native vector
 env (``gymnasium.make_vec``) with uniform random actions and with the batched expert
@@ -19,6 +20,15 @@ The machine's speed drifts by 10-30 % within minutes, so every figure is the med
 ``--rounds`` interleaved rounds (VMAS, then each task and its floor, then again), and
 each rate is the median of five timing windows; a ratio is the median of the per-round
 ratios, each measured a few seconds apart.
+
+``--start`` picks the starts: ``paper`` (the paper's scenario of every task, the figures
+docs/PERFORMANCE.md compares over time), ``random`` (what a user gets from
+``gymnasium.make_vec("mrenvs/<Task>-v0", num_envs=...)``: the default random starts, every
+env autoreset when its episode ends, the flat vector infos; rows marked ``(random)``) or
+``both``. The autoresets are part of the timed steps in both.
+
+JaxMARL's MPE ``simple_spread`` (N = 6, continuous, ``jit(vmap(step))`` inside ``lax.scan``
+on the CPU) is a second reference where ``jax`` and ``jaxmarl`` are installed.
 
 MPE2 and VMAS are in the ``bench`` extra (``pip install mpe2 vmas``); a missing one
 is reported and skipped.
@@ -49,13 +59,18 @@ PAPER_START = {"target_enclosing": {"scenario": "paper"}, "leader_following": {"
                "dislodging": {"case": "I"}}
 
 
-def _make_vec(name: str, num_envs: int):
+#: the starts ``--start`` can time: the paper's scenario, or the default random starts
+STARTS = ("paper", "random")
+
+
+def _make_vec(name: str, num_envs: int, start: str = "paper"):
     """The native vector env of the task's team id, on the paper's scenario (see
-    :data:`PAPER_START`)."""
+    :data:`PAPER_START`) or, with ``start="random"``, on the defaults a user gets."""
     entry = mrenvs.task_entry(name)
     gym_id = next(g for g, f in entry.gym_ids.items() if (f if isinstance(f, str) else f[0]) == "team")
+    paper = PAPER_START.get(name, {}) if start == "paper" else {}
     return gymnasium.make_vec(gym_id, num_envs=num_envs, vectorization_mode="vector_entry_point",
-                              **{**PAPER_START.get(name, {}), **SIX_AGENTS.get(name, {})})
+                              **{**paper, **SIX_AGENTS.get(name, {})})
 
 
 #: the timer of :func:`rate`: wall-clock by default; ``--clock cpu`` counts this process's CPU
@@ -78,8 +93,10 @@ def rate(step: Callable[[], None], seconds: float, min_steps: int = 3, windows: 
     return float(np.median(rates))
 
 
-def task_rates(name: str, num_envs: int, seconds: float, expert: bool) -> tuple[float, int]:
-    venv = _make_vec(name, num_envs)
+def task_rates(name: str, num_envs: int, seconds: float, expert: bool,
+               start: str = "paper") -> tuple[float, int]:
+    """Env-steps/s of one env of the batch (multiply by ``num_envs``) and the team size."""
+    venv = _make_vec(name, num_envs, start)
     obs, _ = venv.reset(seed=0)
     n_agents = venv.sim.task.n_agents
     rng = np.random.default_rng(0)
@@ -200,12 +217,61 @@ def vmas_rate(num_envs: int, seconds: float) -> float | None:
     return rate(step, seconds) * num_envs
 
 
-def main(argv: list[str] | None = None) -> None:
+def jaxmarl_rate(num_envs: int, seconds: float) -> float | None:
+    """Env-steps/s of JaxMARL's MPE ``simple_spread`` (N = 6, continuous actions) on the CPU:
+    ``jit(vmap(step))`` over ``num_envs`` envs inside a ``lax.scan`` of 25 steps (its own
+    autoreset), random actions; None where ``jax`` or ``jaxmarl`` is missing."""
+    try:
+        import jax
+        import jaxmarl
+    except ImportError:
+        return None
+    jax.config.update("jax_platform_name", "cpu")
+    env = jaxmarl.make("MPE_simple_spread_v3", num_agents=6, num_landmarks=6, action_type="Continuous")
+    horizon = 25
+    keys = jax.random.split(jax.random.PRNGKey(0), num_envs)
+    _, states = jax.vmap(env.reset)(keys)
+    shape = {a: env.action_space(a).shape for a in env.agents}
+
+    def one(carry, key):
+        state, k = carry
+        acts = {a: jax.random.uniform(jax.random.fold_in(key, j), (num_envs, *shape[a]))
+                for j, a in enumerate(env.agents)}
+        step_keys = jax.random.split(k, num_envs)
+        _, state, _, _, _ = jax.vmap(env.step)(step_keys, state, acts)
+        return (state, jax.random.fold_in(k, 1)), None
+
+    @jax.jit
+    def scan(state, key):
+        (state, _), _ = jax.lax.scan(one, (state, key), jax.random.split(key, horizon))
+        return state
+
+    box = {"s": states, "k": jax.random.PRNGKey(1)}
+
+    def step() -> None:
+        box["k"] = jax.random.fold_in(box["k"], 0)
+        box["s"] = scan(box["s"], box["k"])
+        jax.block_until_ready(box["s"])
+    return rate(step, seconds) * horizon * num_envs
+
+
+def _median(values: list[float]) -> float | None:
+    return float(np.median(values)) if values else None
+
+
+def main(argv: list[str] | None = None) -> dict:
+    """Prints the table; returns the medians, ``{(name, start, size): {...}}`` (``name`` also
+    ``"vmas"``, ``"jaxmarl"``, ``"mpe2"`` with start None)."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--sizes", default="1,64,1024,8192")
     p.add_argument("--seconds", type=float, default=1.0)
     p.add_argument("--rounds", type=int, default=3, help="interleaved rounds (medians kept)")
     p.add_argument("--tasks", default="all")
+    p.add_argument("--start", choices=(*STARTS, "both"), default="both",
+                   help="the paper's starts, the default random starts with autoresets (what "
+                        "gymnasium.make_vec gives a user), or both")
+    p.add_argument("--no-floor", action="store_true", help="skip the NumPy floors")
+    p.add_argument("--no-memory", action="store_true", help="skip the peak-memory lines")
     p.add_argument("--clock", choices=("wall", "cpu"), default="wall",
                    help="wall-clock time, or this process's CPU time (for a shared machine)")
     args = p.parse_args(argv)
@@ -213,26 +279,39 @@ def main(argv: list[str] | None = None) -> None:
     CLOCK = time.process_time if args.clock == "cpu" else time.perf_counter
     sizes = [int(s) for s in args.sizes.split(",")]
     tasks = list(mrenvs.TASKS) if args.tasks == "all" else args.tasks.split(",")
-    med = lambda values: float(np.median(values)) if values else None  # noqa: E731
+    starts = STARTS if args.start == "both" else (args.start,)
+    rows = [(name, start) for name in tasks for start in starts]
+    result: dict = {}
     print(f"{'env':32s} {'num_envs':>8s} {'env-steps/s':>12s} {'agent-steps/s':>14s} "
-          f"{'w/ expert':>10s} {'vs VMAS':>8s} {'vs floor':>9s}")
+          f"{'w/ expert':>10s} {'vs VMAS':>8s} {'vs floor':>9s} {'expert/env':>10s} {'vs JaxMARL':>10s}")
     for size in sizes:
         mpe = mpe2_rate(size, args.seconds)
         vm_rounds: list[float] = []
-        runs = {name: {"env": [], "vmas": [], "floor": [], "floor_ratio": [], "plain": [],
-                       "plain_ratio": []} for name in tasks}
+        jx_rounds: list[float] = []
+        runs = {row: {"env": [], "expert": [], "expert_ratio": [], "vmas": [], "jaxmarl": [],
+                      "floor": [], "floor_ratio": [], "plain": [], "plain_ratio": []} for row in rows}
         agents = {}
         for _ in range(args.rounds):
             vm = vmas_rate(size, args.seconds)
             if vm is not None:
                 vm_rounds.append(vm)
-            for name in tasks:
-                env_rate, agents[name] = task_rates(name, size, args.seconds, expert=False)
-                floor = floor_rate(name, size, args.seconds)
-                run = runs[name]
+            jx = jaxmarl_rate(size, args.seconds)
+            if jx is not None:
+                jx_rounds.append(jx)
+            for name, start in rows:
+                env_rate, agents[name] = task_rates(name, size, args.seconds, False, start)
+                exp_rate, _ = task_rates(name, size, args.seconds, True, start)
+                run = runs[name, start]
                 run["env"].append(env_rate)
+                run["expert"].append(exp_rate)
+                run["expert_ratio"].append(exp_rate / env_rate)
                 if vm is not None:
                     run["vmas"].append(env_rate * size * agents[name] / (6 * vm))
+                if jx is not None:
+                    run["jaxmarl"].append(env_rate * size * agents[name] / (6 * jx))
+                if args.no_floor or start != starts[0]:
+                    continue
+                floor = floor_rate(name, size, args.seconds)
                 if floor:
                     run["floor"].append(floor)
                     run["floor_ratio"].append(floor / env_rate)
@@ -242,25 +321,39 @@ def main(argv: list[str] | None = None) -> None:
                     run["plain_ratio"].append(plain / env_rate)
         if mpe is not None:
             print(f"{'mpe2 simple_spread_v3 (N=6)':32s} {size:8d} {mpe:12.3g} {6 * mpe:14.3g}")
-        vm = med(vm_rounds)
+            result["mpe2", None, size] = {"env": mpe}
+        vm = _median(vm_rounds)
         if vm is not None:
             print(f"{'vmas simple_spread (6, cpu)':32s} {size:8d} {vm:12.3g} {6 * vm:14.3g}")
+            result["vmas", None, size] = {"env": vm}
+        jx = _median(jx_rounds)
+        if jx is not None:
+            print(f"{'jaxmarl mpe simple_spread (6)':32s} {size:8d} {jx:12.3g} {6 * jx:14.3g}")
+            result["jaxmarl", None, size] = {"env": jx}
+        for name, start in rows:
+            run, n_agents = runs[name, start], agents[name]
+            med = {key: _median(values) for key, values in run.items()}
+            result[name, start, size] = med
+            env_rate = med["env"]
+            cell = lambda key, fmt: f"{med[key]:{fmt}}" if med[key] is not None else "-"  # noqa: E731
+            label = name if start == "paper" else f"{name} (random)"
+            print(f"{label:32s} {size:8d} {env_rate * size:12.3g} {env_rate * size * n_agents:14.3g} "
+                  f"{med['expert'] * size:10.3g} {cell('vmas', '.2f'):>8s} "
+                  f"{cell('floor_ratio', '.2f') + ('x' if med['floor_ratio'] else ''):>9s} "
+                  f"{cell('expert_ratio', '.2f'):>10s} {cell('jaxmarl', '.2f'):>10s}", flush=True)
+            if med["floor"]:
+                print(f"{'  numpy RK4 floor, ' + name:32s} {size:8d} {med['floor'] * size:12.3g}")
+            if med["plain"]:
+                print(f"{'  plain NumPy unicycle RK4':32s} {size:8d} {med['plain'] * size:12.3g}"
+                      f"{'':35s} {med['plain_ratio']:8.2f}x")
+    for missing, install in (("mpe2", "mpe2"), ("vmas", "vmas"), ("jaxmarl", "jax jaxmarl")):
+        if not any(key[0] == missing for key in result):
+            print(f"{missing}: not installed, skipped (pip install {install})")
+    if not args.no_memory:
+        big = max(sizes)
         for name in tasks:
-            run, n_agents = runs[name], agents[name]
-            env_rate = med(run["env"])
-            exp_rate, _ = task_rates(name, size, args.seconds, expert=True)
-            vs_vmas = f"{med(run['vmas']):8.2f}" if run["vmas"] else f"{'-':>8s}"
-            vs_floor = f"{med(run['floor_ratio']):8.2f}x" if run["floor"] else f"{'-':>9s}"
-            print(f"{name:32s} {size:8d} {env_rate * size:12.3g} {env_rate * size * n_agents:14.3g} "
-                  f"{exp_rate * size:10.3g} {vs_vmas} {vs_floor}", flush=True)
-            if run["floor"]:
-                print(f"{'  numpy RK4 floor, ' + name:32s} {size:8d} {med(run['floor']) * size:12.3g}")
-            if run["plain"]:
-                print(f"{'  plain NumPy unicycle RK4':32s} {size:8d} {med(run['plain']) * size:12.3g}"
-                      f"{'':35s} {med(run['plain_ratio']):8.2f}x")
-    big = max(sizes)
-    for name in tasks:
-        print(f"peak memory {name} at {big} envs: {task_peak_memory(name, big):.1f} MiB")
+            print(f"peak memory {name} at {big} envs: {task_peak_memory(name, big):.1f} MiB")
+    return result
 
 
 if __name__ == "__main__":
