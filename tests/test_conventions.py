@@ -422,6 +422,13 @@ def test_summary_columns_merge_equals_add_info_of_their_dicts(table, offset):
         want = merger._add_info(want, {SUMMARY_KEY: summary}, i)
     got = add_summary_columns({"m": np.ones(num_envs)}, SUMMARY_KEY, columns, ids, num_envs)
     assert_same_infos(got, want)
+    # the vector faces skip nan_as_none on the merged columns: it must have nothing to change
+    from mrenvs.core.infos import nan_as_none
+
+    inner = got[SUMMARY_KEY]
+    after = nan_as_none(dict(inner))
+    assert list(after) == list(inner)
+    assert all(after[k] is inner[k] for k in inner)
 
 
 def test_dislodging_vector_summaries_are_its_columns():

@@ -27,3 +27,19 @@ def test_dislodging_random_starts_equal_the_per_env_reference(n, example):
     assert fast.shape == (n, 5)
     np.testing.assert_array_equal(fast, ref)
     np.testing.assert_array_equal([r.random() for r in fast_rngs], [r.random() for r in ref_rngs])
+
+
+def test_merged_summary_columns_need_no_nan_pass():
+    """The vector faces skip ``nan_as_none`` after ``add_summary_columns``: the merge already
+    keeps every ``None`` (a float column's NaN, an undefined setting) as ``None``."""
+    from mrenvs.core.columns import add_summary_columns
+    from mrenvs.core.infos import nan_as_none
+
+    columns = {"a": np.array([1.0, np.nan]), "b": np.array([2.0, 3.0]), "limit": float("nan"),
+               "dt": 0.01, "n": np.array([1, 2])}
+    got = add_summary_columns({}, "s", columns, [3, 1], 5)["s"]
+    assert got["a"].dtype == object and got["a"][1] is None and got["a"][3] == 1.0
+    assert got["limit"].dtype == object and all(v is None for v in got["limit"])
+    assert got["b"].dtype == np.float64 and got["b"][1] == 3.0
+    after = nan_as_none(dict(got))
+    assert all(after[k] is got[k] for k in got)

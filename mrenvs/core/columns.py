@@ -75,6 +75,9 @@ def _vector_column(column: Any, ids: np.ndarray, num_envs: int) -> np.ndarray:
     """The array ``_add_info`` makes of a column that :func:`_typed_dtype` leaves out:
     a float column starting with None, strings, objects, or a setting."""
     if not isinstance(column, np.ndarray):  # a setting: one value for every env
+        if isinstance(column, (float, np.floating)) and column != column:
+            # an undefined (NaN) setting reads None, as nan_as_none would make it
+            return np.full(num_envs, fill_value=None, dtype=object)
         if type(column) in _SCALARS or isinstance(column, np.number):
             array = np.zeros(num_envs, dtype=type(column))
         else:
@@ -102,7 +105,8 @@ def add_summary_columns(vector_infos: dict[str, Any], key: str, columns: Columns
                         env_ids: Sequence[int] | np.ndarray, num_envs: int) -> dict[str, Any]:
     """Add the summaries of ``env_ids`` (a column table in their order) to a vector info
     under ``key``, as ``_add_info`` would add ``{key: summary}`` env after env to a vector
-    info that does not hold ``key`` yet."""
+    info that does not hold ``key`` yet, every ``None`` kept as ``None``: the result is what
+    :func:`~mrenvs.core.infos.nan_as_none` makes of ``_add_info``'s, so it needs no pass of it."""
     if key in vector_infos:
         raise ValueError(f"the vector info already holds {key!r}")
     ids = np.asarray(env_ids, dtype=np.intp)

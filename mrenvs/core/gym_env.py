@@ -445,7 +445,7 @@ class TeamVectorEnv(ExactCopy, VectorEnv):
             else:
                 summaries = [{SUMMARY_KEY: s} for s in task.summaries(finished)]
                 info = add_vector_infos(info, summaries, finished.tolist(), self.num_envs)
-            nan_as_none(info[SUMMARY_KEY])  # a None stays None beside another env's number
+                nan_as_none(info[SUMMARY_KEY])  # a None stays None beside another env's number
         return info
 
     def render(self):
