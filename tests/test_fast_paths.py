@@ -43,3 +43,51 @@ def test_merged_summary_columns_need_no_nan_pass():
     assert got["b"].dtype == np.float64 and got["b"][1] == 3.0
     after = nan_as_none(dict(got))
     assert all(after[k] is got[k] for k in got)
+
+
+def _random_arm(rng, n, agents, gravity):
+    """One arm per agent (``agents`` rows of parameters), or one shared by all (``None``)."""
+    from mrenvs.robots.arm import PlanarArm
+
+    lead = () if agents is None else (agents,)
+    a = rng.uniform(1.0, 2.0, lead + (n,))
+    b = rng.uniform(-0.3, 0.3, lead + (n, n))
+    return PlanarArm(inertia=a, coupling=b, link_lengths=np.ones(lead + (n,)),
+                     gravity=rng.uniform(0.1, 1.0, lead + (n,)) if gravity else None,
+                     friction=rng.uniform(0.0, 0.5, lead + (n,)))
+
+
+@pytest.mark.parametrize("agents", [3, None])
+@pytest.mark.parametrize("gravity", [False, True])
+@pytest.mark.parametrize("n", [2, 3, 4])
+def test_arm_parameter_planes_equal_the_reference_for_every_batch_shape(n, gravity, agents):
+    """The arm dynamics on parameter planes (kept per batch shape) equal the LAPACK
+    reference on every batch shape, in any order of shapes (the kept planes never go stale),
+    and a row equals the same state alone."""
+    from mrenvs.robots.arm import reference_forward_dynamics
+
+    rng = np.random.default_rng(n)
+    arm = _random_arm(rng, n, agents, gravity)
+    for envs in (5, 1, 7, 5, 2, 9, 3, 5):
+        q, dq, tau = (rng.uniform(-2, 2, (envs, 3, n)) for _ in range(3))
+        got = arm.forward_dynamics(q, dq, tau)
+        np.testing.assert_allclose(got, reference_forward_dynamics(arm, q, dq, tau), rtol=1e-9, atol=1e-9)
+        np.testing.assert_array_equal(got[1:2] if envs > 1 else got, arm.forward_dynamics(
+            q[1:2] if envs > 1 else q, dq[1:2] if envs > 1 else dq, tau[1:2] if envs > 1 else tau))
+    if agents is None:  # one arm, no batch: the shape of its state
+        single = arm.forward_dynamics(q[0, 0], dq[0, 0], tau[0, 0])
+        assert single.shape == (n,)
+        np.testing.assert_array_equal(single, arm.forward_dynamics(q, dq, tau)[0, 0])
+
+
+def test_arm_parameter_planes_follow_replaced_parameters():
+    """Parameters replaced on the model (a new array) are read, not the kept planes."""
+    from mrenvs.robots.arm import reference_forward_dynamics
+
+    rng = np.random.default_rng(0)
+    arm = _random_arm(rng, 3, 2, False)
+    q, dq, tau = (rng.uniform(-2, 2, (4, 2, 3)) for _ in range(3))
+    arm.forward_dynamics(q, dq, tau)
+    arm.fd = arm.fd * 2.0
+    np.testing.assert_allclose(arm.forward_dynamics(q, dq, tau), reference_forward_dynamics(arm, q, dq, tau),
+                               rtol=1e-9, atol=1e-9)

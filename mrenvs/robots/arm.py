@@ -177,7 +177,9 @@ class PlanarArm(RobotModel):
         (without stacking and re-slicing); the four trigonometric values from two
         :func:`~mrenvs.core.trig.cos_sin` calls and ``cos(q1 + q2)`` by addition."""
         q1, q2, dq1, dq2 = q[..., 0], q[..., 1], dq[..., 0], dq[..., 1]
-        a1, a2, b12 = self.a[..., 0], self.a[..., 1], self.b[..., 0, 1]
+        # the parameters as contiguous planes of the batch (see _forward_dynamics_planes)
+        a, b, c, fd = self._parameter_planes(q, dq, tau)
+        a1, a2, b12 = a[0], a[1], b[0][1]
         cos2, sin2 = cos_sin(q2)
         bc = b12 * cos2
         m12 = a2 + bc
@@ -186,12 +188,12 @@ class PlanarArm(RobotModel):
         r1 = tau[..., 0] + h * dq2 * (2 * dq1 + dq2)
         r2 = tau[..., 1] - h * dq1**2
         if self._friction:
-            r1 = r1 - self.fd[..., 0] * dq1
-            r2 = r2 - self.fd[..., 1] * dq2
+            r1 = r1 - fd[0] * dq1
+            r2 = r2 - fd[1] * dq2
         if self._gravity:
             cos1, sin1 = cos_sin(q1)
-            g2 = self.g * self.c[..., 1] * (cos1 * cos2 - sin1 * sin2)
-            r1 = r1 - (self.g * self.c[..., 0] * cos1 + g2)
+            g2 = self.g * c[1] * (cos1 * cos2 - sin1 * sin2)
+            r1 = r1 - (self.g * c[0] * cos1 + g2)
             r2 = r2 - g2
         det = m11 * a2 - m12 * m12
         out = np.empty(np.broadcast_shapes(r1.shape, det.shape) + (2,))
@@ -212,7 +214,11 @@ class PlanarArm(RobotModel):
         off it, and ``q''`` is the difference of the ``phi''``. ``M_phi`` is symmetric
         positive definite (a kinetic energy); a Cholesky solve written entry by entry.
         """
-        n, a, b, c, fd, g = self.n, self.a, self.b, self.c, self.fd, self.g
+        n, g = self.n, self.g
+        # the parameters as contiguous planes of the batch shape: one of shape (N,) read
+        # against (E, N) makes NumPy loop over the short last axis row by row (several
+        # times slower); the same elementwise operations on planes round identically
+        a, b, c, fd = self._parameter_planes(q, dq, tau)
         dph2, dph = [], dq[..., 0]
         for k in range(n):
             if k:
@@ -222,22 +228,22 @@ class PlanarArm(RobotModel):
         x = [[None] * n for _ in range(n)]
         cor = [0.0] * n
         for k in range(n):
-            x[k][k] = a[..., k]
+            x[k][k] = a[k]
             for l in range(k + 1, n):
                 cos, sin = rel[k][l]
-                bkl = b[..., k, l]
+                bkl = b[k][l]
                 x[l][k] = bkl * cos
                 bs = bkl * sin
                 cor[k] = cor[k] - bs * dph2[l]          # b_kl sin(phi_k - phi_l) phi_l'^2
                 cor[l] = cor[l] + bs * dph2[k]
-        force = [tau[..., j] - fd[..., j] * dq[..., j] if self._friction else tau[..., j]
+        force = [tau[..., j] - fd[j] * dq[..., j] if self._friction else tau[..., j]
                  for j in range(n)]
         rhs = [None] * n
         for k in range(n):
             r = force[k] - force[k + 1] if k + 1 < n else force[k]
             r = r - cor[k]
             if self._gravity:
-                r = r - g * c[..., k] * absolute[k][0]
+                r = r - g * c[k] * absolute[k][0]
             rhs[k] = r
         # Cholesky M_phi = L L^T (lower triangle), then two substitutions
         low = [[None] * n for _ in range(n)]
@@ -265,6 +271,33 @@ class PlanarArm(RobotModel):
         for k in range(1, n):
             np.subtract(ddphi[k], ddphi[k - 1], out=out[..., k])
         return out
+
+    def _parameter_planes(self, q: np.ndarray, dq: np.ndarray,
+                          tau: np.ndarray) -> tuple[list, list, list, list]:
+        """``a[k]``, ``b[k][l]`` (``k < l``), ``c[k]``, ``fd[k]`` as contiguous planes of the
+        batch shape of ``q, dq, tau`` and the parameters where they differ along the batch
+        (one arm per agent), scalars where not; broadcast once per batch shape and kept (for
+        a few shapes: a task and its expert may evaluate the model on different batches)."""
+        params = (self.a, self.b, self.c, self.fd)
+        batch = np.broadcast_shapes(q.shape[:-1], dq.shape[:-1], tau.shape[:-1], self.a.shape[:-1],
+                                    self.b.shape[:-2], self.c.shape[:-1], self.fd.shape[:-1])
+        cache = self.__dict__.setdefault("_planes_cache", {})
+        hit = cache.get(batch)
+        if hit is not None and all(x is y for x, y in zip(hit[0], params)):
+            return hit[1]
+        n = self.n
+
+        def plane(v: np.ndarray) -> np.ndarray:
+            # a parameter shared by the whole batch stays a scalar (the fast broadcast)
+            return v if v.ndim == 0 else np.array(np.broadcast_to(v, batch), order="C")
+
+        planes = ([plane(self.a[..., k]) for k in range(n)],
+                  [[plane(self.b[..., k, l]) if l > k else None for l in range(n)] for k in range(n)],
+                  [plane(self.c[..., k]) for k in range(n)], [plane(self.fd[..., k]) for k in range(n)])
+        if len(cache) >= 4:
+            cache.clear()
+        cache[batch] = (params, planes)
+        return planes
 
     def _relative_trig(self, q: np.ndarray) -> tuple[list[dict], list | None]:
         """``(rel, absolute)``: ``rel[k][l]`` is ``(cos, sin)`` of ``phi_l - phi_k =
