@@ -91,3 +91,30 @@ def test_arm_parameter_planes_follow_replaced_parameters():
     arm.fd = arm.fd * 2.0
     np.testing.assert_allclose(arm.forward_dynamics(q, dq, tau), reference_forward_dynamics(arm, q, dq, tau),
                                rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("lead", [(600,), (200, 3), (1024,)])
+@pytest.mark.parametrize("k, m", [(1, 1), (2, 2), (2, 3), (3, 2), (6, 6)])
+def test_small_matvec_batch_innermost_equals_the_term_by_term_form(lead, k, m):
+    """A large batch (batch innermost) gives the bits of the term-by-term form, row for row
+    the bits of that row alone, and the plain matmul to rounding; non-finite values travel
+    as there."""
+    from mrenvs.core.linalg import BATCH_INNERMOST_ROWS, reference_small_matvec, small_matvec
+
+    rng = np.random.default_rng(k * 10 + m)
+    n = 6
+    v = rng.normal(size=lead + (n, k))
+    v.flat[::97] = np.nan
+    v.flat[5::131] = np.inf
+    maps = rng.normal(size=(n, k, m))
+    assert v.size // k >= BATCH_INNERMOST_ROWS
+    got = small_matvec(v, maps)
+    terms = v[..., 0, None] * maps[:, 0]
+    for i in range(1, k):
+        terms = terms + v[..., i, None] * maps[:, i]
+    np.testing.assert_array_equal(got, terms)
+    row = (0,) * len(lead)
+    np.testing.assert_array_equal(got[row], small_matvec(v[row][None], maps)[0])
+    finite = np.isfinite(v).all(axis=(-2, -1))
+    np.testing.assert_allclose(got[finite], reference_small_matvec(v, maps)[finite], rtol=1e-12, atol=1e-12)
+    assert got.shape == lead + (n, m) and got.flags.c_contiguous

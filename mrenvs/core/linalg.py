@@ -13,12 +13,41 @@ def small_matvec(v: np.ndarray, maps: np.ndarray) -> np.ndarray:
     ``matmul`` (:func:`reference_small_matvec`) that NumPy runs matrix by matrix, and the
     terms are summed in index order, so every row's result is independent of the batch size
     (a BLAS product may round differently for different shapes): row ``i`` of a batch
-    stays bit-identical to a single env.
+    stays bit-identical to a single env. A large batch is first moved to the innermost axis
+    (:data:`BATCH_INNERMOST_ROWS`): the same products and sums, the same bits.
     """
+    n, k = v.shape[-2:]
+    m = maps.shape[-1]
+    rows = v.size // k
+    if (rows >= BATCH_INNERMOST_ROWS and k <= 6 and m <= 6 and v.ndim >= 3
+            and maps.shape[:2] == (n, k)):
+        return _small_matvec_batch_innermost(v, maps)
     out = v[..., 0, None] * maps[:, 0]
-    for i in range(1, v.shape[-1]):
+    for i in range(1, k):
         out = out + v[..., i, None] * maps[:, i]
     return out
+
+
+#: From this many rows (batch x ``N``) :func:`small_matvec` moves the batch to the innermost
+#: axis first: ``v[..., i, None] * maps[:, i]`` has an innermost axis of length ``m`` (2 or
+#: 3), which NumPy loops over a few elements at a time (measured 1.6-2.2x slower at 1024 x 6
+#: rows, k = m = 2 or 3; the two transposes cost more than that below ~100 rows).
+BATCH_INNERMOST_ROWS = 512
+
+
+def _small_matvec_batch_innermost(v: np.ndarray, maps: np.ndarray) -> np.ndarray:
+    """:func:`small_matvec` with the batch as the innermost axis: the same products, summed
+    in the same index order, so the same bits."""
+    n, k = v.shape[-2:]
+    m = maps.shape[-1]
+    planes = np.ascontiguousarray(v.reshape(-1, n * k).T).reshape(n, k, -1)  # (N, k, B)
+    coefficients = maps[..., None]                                            # (N, k, m, 1)
+    out = np.empty((m, n, planes.shape[-1]), dtype=np.result_type(v, maps))
+    for j in range(m):
+        acc = np.multiply(planes[:, 0], coefficients[:, 0, j], out=out[j])
+        for i in range(1, k):
+            acc += planes[:, i] * coefficients[:, i, j]
+    return np.ascontiguousarray(out.transpose(2, 1, 0)).reshape(v.shape[:-2] + (n, m))
 
 
 #: Up to this many rows (outputs) NumPy's own reduction is cheaper than the elementwise loop.
