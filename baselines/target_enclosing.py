@@ -113,6 +113,7 @@ class TargetEnclosingExpert:
         omega = applied[..., 1]
         e_x, e_y = e[..., 0], e[..., 1]
         keep = np.isfinite(obs).all(axis=-1)  # rows reset since the last call carry NaN
+        every_row = bool(keep.all())
         for _ in range(self.n_sub):
             eh, zh, uh = self.e_hat, self.z_hat, self.u_hat
             varrho_hat = zh @ self.c
@@ -126,6 +127,9 @@ class TargetEnclosingExpert:
                   - self.Pinv_brc * (self.sign20 * (2 * e_x - eh[..., 0]))[..., None]
                   - self.Pinv_c * cross[..., None])                           # eq. 20
             dz_u = small_matvec(uh, self.S_T) + du                            # eq. 21
+            if every_row:  # the usual step: no row reset since the last call
+                self.e_hat, self.z_hat, self.u_hat = eh + self.h * de, zh + self.h * dz, uh + self.h * dz_u
+                continue
             self.e_hat = np.where(keep[..., None], eh + self.h * de, eh)
             self.z_hat = np.where(keep[..., None], zh + self.h * dz, zh)
             self.u_hat = np.where(keep[..., None], uh + self.h * dz_u, uh)
