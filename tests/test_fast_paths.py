@@ -118,3 +118,23 @@ def test_small_matvec_batch_innermost_equals_the_term_by_term_form(lead, k, m):
     finite = np.isfinite(v).all(axis=(-2, -1))
     np.testing.assert_allclose(got[finite], reference_small_matvec(v, maps)[finite], rtol=1e-12, atol=1e-12)
     assert got.shape == lead + (n, m) and got.flags.c_contiguous
+
+
+def test_the_throughput_benchmark_times_the_user_path(capsys):
+    """``benchmarks.throughput --start both``: a row per start for each task, the random one
+    built as ``gymnasium.make_vec`` builds it (default random starts), with the expert's share;
+    a reference that is not installed is reported as skipped."""
+    from benchmarks import throughput
+
+    random_env = throughput._make_vec("dislodging", 2, "random")
+    assert random_env.sim.task.config.case == "random"
+    assert throughput._make_vec("dislodging", 2, "paper").sim.task.config.case == "I"
+    result = throughput.main(["--sizes", "3", "--seconds", "0.005", "--rounds", "1", "--tasks", "dislodging",
+                              "--no-memory", "--no-floor"])
+    out = capsys.readouterr().out
+    for start in ("paper", "random"):
+        row = result["dislodging", start, 3]
+        assert row["env"] > 0 and row["expert"] > 0 and row["expert_ratio"] > 0
+    assert "dislodging (random)" in out
+    for name in ("mpe2", "vmas", "jaxmarl"):
+        assert any(k[0] == name for k in result) or f"{name}: not installed, skipped" in out
