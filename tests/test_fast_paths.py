@@ -138,3 +138,25 @@ def test_the_throughput_benchmark_times_the_user_path(capsys):
     assert "dislodging (random)" in out
     for name in ("mpe2", "vmas", "jaxmarl"):
         assert any(k[0] == name for k in result) or f"{name}: not installed, skipped" in out
+
+
+@pytest.mark.parametrize("lead", [(), (4,), (64, 3)])
+@pytest.mark.parametrize("n", [2, 3, 4])
+def test_arm_regressor_equals_the_plain_form_bit_for_bit(n, lead):
+    """The column-by-column regressor gives the plain form's bits (NaN and inf included) and
+    stays linear in the parameters: ``Y @ parameters() = inverse_dynamics``."""
+    from mrenvs.robots.arm import reference_regressor
+
+    rng = np.random.default_rng(n)
+    arm = _random_arm(rng, n, None, True)
+    q, dq, ddq = (rng.uniform(-3, 3, lead + (n,)) for _ in range(3))
+    if lead:
+        q.flat[::7] = np.nan
+        dq.flat[3::11] = np.inf
+    got, want = arm.regressor(q, dq, ddq), reference_regressor(arm, q, dq, ddq)
+    assert got.shape == want.shape and got.dtype == want.dtype
+    np.testing.assert_array_equal(got, want)
+    assert np.array_equal(np.signbit(got), np.signbit(want))
+    q, dq, ddq = (np.nan_to_num(v, nan=0.5, posinf=1.5) for v in (q, dq, ddq))
+    np.testing.assert_allclose(arm.regressor(q, dq, ddq) @ arm.parameters(), arm.inverse_dynamics(q, dq, ddq),
+                               rtol=1e-9, atol=1e-9)

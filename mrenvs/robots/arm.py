@@ -341,19 +341,39 @@ class PlanarArm(RobotModel):
     def regressor(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """``Y(q, q', q'')`` with ``Y @ parameters() = inverse_dynamics(q, q', q'')``,
         shape ``(..., n, p)``, ``p = 2n + n(n-1)/2 + n`` (order of :meth:`parameters`;
-        the model is linear in them)."""
+        the model is linear in them).
+
+        Column by column on planes of the batch: the same products as the plain form
+        (:func:`reference_regressor`, which multiplies by the rows of ``S`` with short
+        broadcast axes) in the same order, so the same bits; each entry of ``S`` and of the
+        identity is a scalar factor of a whole plane, and the cosines and sines are taken of
+        the same arrays as there."""
+        n = self.n
         k, l = self.parameter_pairs()
-        st = self.S  # row k: d phi_k / dq
+        st = self.S.tolist()  # Python floats: exact 0.0 and 1.0, products as NumPy's
+        eye = np.eye(n).tolist()
         phi, dphi, ddphi = self._phi(q), self._phi(dq), self._phi(ddq)
-        col_a = st * ddphi[..., :, None]                                   # (..., n, n): [k, j]
         rel = phi[..., l] - phi[..., k]
-        cos, sin = np.cos(rel)[..., None], np.sin(rel)[..., None]
-        col_b = cos * (st[k] * ddphi[..., l, None] + st[l] * ddphi[..., k, None]) \
-            + sin * (st[l] * dphi[..., k, None] ** 2 - st[k] * dphi[..., l, None] ** 2)
-        col_f = dq[..., :, None] * np.eye(self.n)
-        col_c = self.g * np.cos(phi)[..., :, None] * st
-        cols = np.concatenate([col_a, col_b, col_f, col_c], axis=-2)       # (..., p, n)
-        return np.swapaxes(cols, -1, -2)
+        cos, sin = np.cos(rel), np.sin(rel)
+        cos_phi = self.g * np.cos(phi)
+        dphi_sq = dphi ** 2
+        pairs = len(k)
+        p = 2 * n + pairs + n
+        out = np.empty(np.broadcast_shapes(phi.shape, dphi.shape, ddphi.shape)[:-1] + (n, p),
+                       dtype=np.result_type(phi, dphi, ddphi, cos))
+        for j in range(n):
+            row = out[..., j, :]
+            for a in range(n):                      # col_a[k, j] = S[k, j] ddphi_k
+                np.multiply(st[a][j], ddphi[..., a], out=row[..., a])
+            for c, (kc, lc) in enumerate(zip(k.tolist(), l.tolist())):
+                acc = st[kc][j] * ddphi[..., lc] + st[lc][j] * ddphi[..., kc]
+                np.multiply(cos[..., c], acc, out=row[..., n + c])
+                row[..., n + c] += sin[..., c] * (st[lc][j] * dphi_sq[..., kc] - st[kc][j] * dphi_sq[..., lc])
+            for f in range(n):                      # col_f[i, j] = dq_i eye[i, j]
+                np.multiply(dq[..., f], eye[f][j], out=row[..., n + pairs + f])
+            for m in range(n):                      # col_c[k, j] = (g cos phi_k) S[k, j]
+                np.multiply(cos_phi[..., m], st[m][j], out=row[..., 2 * n + pairs + m])
+        return out
 
     # ---- kinematics ----------------------------------------------------------
     def joint_positions(self, q: np.ndarray) -> np.ndarray:
@@ -536,3 +556,20 @@ def two_link_arm(m1: float = 0.96, m2: float = 1.15, l1: float = 1.0, l2: float 
         gravity=np.array([0.5 * m1 + m2, 0.5 * m2 * l2]),
         g=g,
     )
+
+
+def reference_regressor(arm: PlanarArm, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+    """The plain form of :meth:`PlanarArm.regressor`: its columns as products with the rows of
+    ``S`` and the identity, concatenated."""
+    k, l = arm.parameter_pairs()
+    st = arm.S  # row k: d phi_k / dq
+    phi, dphi, ddphi = arm._phi(q), arm._phi(dq), arm._phi(ddq)
+    col_a = st * ddphi[..., :, None]                                   # (..., n, n): [k, j]
+    rel = phi[..., l] - phi[..., k]
+    cos, sin = np.cos(rel)[..., None], np.sin(rel)[..., None]
+    col_b = cos * (st[k] * ddphi[..., l, None] + st[l] * ddphi[..., k, None]) \
+        + sin * (st[l] * dphi[..., k, None] ** 2 - st[k] * dphi[..., l, None] ** 2)
+    col_f = dq[..., :, None] * np.eye(arm.n)
+    col_c = arm.g * np.cos(phi)[..., :, None] * st
+    cols = np.concatenate([col_a, col_b, col_f, col_c], axis=-2)       # (..., p, n)
+    return np.swapaxes(cols, -1, -2)
