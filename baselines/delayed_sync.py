@@ -103,17 +103,17 @@ class DelayedSyncExpert:
 
         jac = self.arm.jacobian(q)                                   # (E, n, 2, 3)
         jt = np.swapaxes(jac, -1, -2)
-        a_inv = _inv2(jac @ jt)
-        jp = jt @ a_inv                                              # J+
-        null = np.eye(3) - jp @ jac                                  # N
+        a_inv = _inv2(_mm(jac, jt))
+        jp = _mm(jt, a_inv)                                          # J+
+        null = np.eye(3) - _mm(jp, jac)                              # N
         s = q @ self.S
         g = (-2.0 * s)[..., None] * np.ones(3) * self.sub            # g(q), 0 without sub-task
         u = rf + e + xd_dot
         z = _mv(jp, u) + _mv(null, g)                                # eq. 8
         jd = self.arm.jacobian_dot(q, z)                             # J'(q, z)
         jdt = np.swapaxes(jd, -1, -2)
-        jpd = jdt @ a_inv - jp @ (jd @ jt + jac @ jdt) @ a_inv       # J+'
-        nd = -(jpd @ jac + jp @ jd)                                  # N'
+        jpd = _mm(jdt, a_inv) - _mm(_mm(jp, _mm(jd, jt) + _mm(jac, jdt)), a_inv)   # J+'
+        nd = -(_mm(jpd, jac) + _mm(jp, jd))                          # N'
         gdot = (-2.0 * (z @ self.S))[..., None] * np.ones(3) * self.sub
         if self.literal:
             # docs/tasks/delayed_sync.md, "Departures from the paper"
@@ -134,7 +134,37 @@ class DelayedSyncExpert:
         return self.torques(obs) / self.scale
 
 
+def _mm(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a @ b`` for stacks of small matrices ``(..., r, k) @ (..., k, c)``, entry by entry on
+    planes of the batch: NumPy's ``matmul`` runs a stack one small matrix at a time (about 4x
+    slower at 1024 x 3 arms). The sums run in index order, so a row never depends on the
+    batch; they agree with ``matmul`` (:func:`_mm_reference`) to rounding."""
+    r, k = a.shape[-2:]
+    c = b.shape[-1]
+    out = np.empty(np.broadcast_shapes(a.shape[:-2], b.shape[:-2]) + (r, c),
+                   dtype=np.result_type(a, b))
+    for i in range(r):
+        for j in range(c):
+            acc = a[..., i, 0] * b[..., 0, j]
+            for m in range(1, k):
+                acc = acc + a[..., i, m] * b[..., m, j]
+            out[..., i, j] = acc
+    return out
+
+
 def _mv(mat: np.ndarray, vec: np.ndarray) -> np.ndarray:
+    """``mat @ vec`` for stacks ``(..., r, k) @ (..., k)``, as :func:`_mm` (plain form:
+    :func:`_mv_reference`)."""
+    return _mm(mat, vec[..., None])[..., 0]
+
+
+def _mm_reference(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The plain form of :func:`_mm`."""
+    return a @ b
+
+
+def _mv_reference(mat: np.ndarray, vec: np.ndarray) -> np.ndarray:
+    """The plain form of :func:`_mv`."""
     return (mat @ vec[..., None])[..., 0]
 
 

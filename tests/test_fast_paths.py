@@ -160,3 +160,33 @@ def test_arm_regressor_equals_the_plain_form_bit_for_bit(n, lead):
     q, dq, ddq = (np.nan_to_num(v, nan=0.5, posinf=1.5) for v in (q, dq, ddq))
     np.testing.assert_allclose(arm.regressor(q, dq, ddq) @ arm.parameters(), arm.inverse_dynamics(q, dq, ddq),
                                rtol=1e-9, atol=1e-9)
+
+
+def test_delayed_sync_expert_small_products_agree_with_matmul(monkeypatch):
+    """The expert's entry-by-entry matrix products equal ``matmul`` to rounding, on the
+    products themselves and on the torques of a batch of observations met in an episode;
+    a row of the batch equals the same observation alone, bit for bit."""
+    import gymnasium
+
+    import baselines.delayed_sync as expert_module
+    from baselines import make_expert
+
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=(50, 3, 2, 3)), rng.normal(size=(50, 3, 3, 2))
+    np.testing.assert_allclose(expert_module._mm(a, b), a @ b, rtol=1e-13, atol=1e-13)
+    w = rng.normal(size=(50, 3, 2))
+    np.testing.assert_allclose(expert_module._mv(b, w), (b @ w[..., None])[..., 0], rtol=1e-13, atol=1e-13)
+    venv = gymnasium.make_vec("mrenvs/DelayedSync-v1", num_envs=16, vectorization_mode="vector_entry_point")
+    obs, _ = venv.reset(seed=1)
+    policy = make_expert(venv)
+    for _ in range(5):
+        obs, *_ = venv.step(policy.act(obs))
+    core = policy.core  # the batched expert: (E, n, obs) -> (E, n, 3)
+    team_obs = np.asarray(obs, dtype=np.float64).reshape(16, -1, core.obs_layout.width)
+    fast = core.torques(team_obs)
+    # one observation against the batch's per-env settings: row 3 is that row of the batch
+    np.testing.assert_array_equal(fast[3], core.torques(team_obs[3:4])[3])
+    monkeypatch.setattr(expert_module, "_mm", expert_module._mm_reference)
+    monkeypatch.setattr(expert_module, "_mv", expert_module._mv_reference)
+    plain = core.torques(team_obs)
+    np.testing.assert_allclose(fast, plain, rtol=1e-10, atol=1e-10 * np.abs(plain).max())
