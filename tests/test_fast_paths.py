@@ -36,8 +36,9 @@ def test_merged_summary_columns_need_no_nan_pass():
     from mrenvs.core.infos import nan_as_none
 
     columns = {"a": np.array([1.0, np.nan]), "b": np.array([2.0, 3.0]), "limit": float("nan"),
-               "dt": 0.01, "n": np.array([1, 2])}
+               "dt": 0.01, "n": np.array([1, 2]), "mixed": np.array([0.5, None], dtype=object)}
     got = add_summary_columns({}, "s", columns, [3, 1], 5)["s"]
+    assert got["mixed"].dtype == object and got["mixed"][3] == 0.5 and got["mixed"][1] is None
     assert got["a"].dtype == object and got["a"][1] is None and got["a"][3] == 1.0
     assert got["limit"].dtype == object and all(v is None for v in got["limit"])
     assert got["b"].dtype == np.float64 and got["b"][1] == 3.0

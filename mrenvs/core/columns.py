@@ -91,6 +91,13 @@ def _vector_column(column: Any, ids: np.ndarray, num_envs: int) -> np.ndarray:
         array = np.zeros(num_envs, dtype=type(first))
         for i, v in zip(ids.tolist(), values.tolist()):
             array[i] = v  # mixed kinds in an object column: as _add_info, item by item
+        if array.dtype.kind == "f":
+            undefined = np.isnan(array[ids])
+            if undefined.any():  # a later None (NaN here) stays None, as nan_as_none makes it
+                kept = np.full(num_envs, fill_value=None, dtype=object)
+                defined = ids[~undefined]
+                kept[defined] = array[defined].tolist()
+                return kept
         return array
     array = np.full(num_envs, fill_value=None, dtype=object)
     if column.dtype.kind != "O" or not any(isinstance(v, (list, tuple, np.ndarray)) for v in values):
