@@ -1,0 +1,193 @@
+"""Each fast path of the user path (``gymnasium.make_vec`` with random starts and autoresets)
+against the plain reference it stands beside."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mrenvs.tasks.dislodging_scenario import (
+    ENEMY_START,
+    random_initial_states,
+    random_initial_states_reference,
+)
+
+
+@pytest.mark.parametrize("n", [1, 3, 40])
+@pytest.mark.parametrize("example", [1, 2])
+def test_dislodging_random_starts_equal_the_per_env_reference(n, example):
+    """Batched start draws are seed for seed, bit for bit, the per-env ``uniform`` draws, and
+    leave every generator at the same point of its stream."""
+    seeds = np.random.default_rng(n).integers(0, 2**31, n)
+    fast_rngs = [np.random.default_rng(int(s)) for s in seeds]
+    ref_rngs = [np.random.default_rng(int(s)) for s in seeds]
+    enemy = np.array(ENEMY_START[example])
+    fast = random_initial_states(fast_rngs, enemy)
+    ref = random_initial_states_reference(ref_rngs, enemy)
+    assert fast.shape == (n, 5)
+    np.testing.assert_array_equal(fast, ref)
+    np.testing.assert_array_equal([r.random() for r in fast_rngs], [r.random() for r in ref_rngs])
+
+
+def test_merged_summary_columns_need_no_nan_pass():
+    """The vector faces skip ``nan_as_none`` after ``add_summary_columns``: the merge already
+    keeps every ``None`` (a float column's NaN, an undefined setting) as ``None``."""
+    from mrenvs.core.columns import add_summary_columns
+    from mrenvs.core.infos import nan_as_none
+
+    columns = {"a": np.array([1.0, np.nan]), "b": np.array([2.0, 3.0]), "limit": float("nan"),
+               "dt": 0.01, "n": np.array([1, 2]), "mixed": np.array([0.5, None], dtype=object)}
+    got = add_summary_columns({}, "s", columns, [3, 1], 5)["s"]
+    assert got["mixed"].dtype == object and got["mixed"][3] == 0.5 and got["mixed"][1] is None
+    assert got["a"].dtype == object and got["a"][1] is None and got["a"][3] == 1.0
+    assert got["limit"].dtype == object and all(v is None for v in got["limit"])
+    assert got["b"].dtype == np.float64 and got["b"][1] == 3.0
+    after = nan_as_none(dict(got))
+    assert all(after[k] is got[k] for k in got)
+
+
+def _random_arm(rng, n, agents, gravity):
+    """One arm per agent (``agents`` rows of parameters), or one shared by all (``None``)."""
+    from mrenvs.robots.arm import PlanarArm
+
+    lead = () if agents is None else (agents,)
+    a = rng.uniform(1.0, 2.0, lead + (n,))
+    b = rng.uniform(-0.3, 0.3, lead + (n, n))
+    return PlanarArm(inertia=a, coupling=b, link_lengths=np.ones(lead + (n,)),
+                     gravity=rng.uniform(0.1, 1.0, lead + (n,)) if gravity else None,
+                     friction=rng.uniform(0.0, 0.5, lead + (n,)))
+
+
+@pytest.mark.parametrize("agents", [3, None])
+@pytest.mark.parametrize("gravity", [False, True])
+@pytest.mark.parametrize("n", [2, 3, 4])
+def test_arm_parameter_planes_equal_the_reference_for_every_batch_shape(n, gravity, agents):
+    """The arm dynamics on parameter planes (kept per batch shape) equal the LAPACK
+    reference on every batch shape, in any order of shapes (the kept planes never go stale),
+    and a row equals the same state alone."""
+    from mrenvs.robots.arm import reference_forward_dynamics
+
+    rng = np.random.default_rng(n)
+    arm = _random_arm(rng, n, agents, gravity)
+    for envs in (5, 1, 7, 5, 2, 9, 3, 5):
+        q, dq, tau = (rng.uniform(-2, 2, (envs, 3, n)) for _ in range(3))
+        got = arm.forward_dynamics(q, dq, tau)
+        np.testing.assert_allclose(got, reference_forward_dynamics(arm, q, dq, tau), rtol=1e-9, atol=1e-9)
+        np.testing.assert_array_equal(got[1:2] if envs > 1 else got, arm.forward_dynamics(
+            q[1:2] if envs > 1 else q, dq[1:2] if envs > 1 else dq, tau[1:2] if envs > 1 else tau))
+    if agents is None:  # one arm, no batch: the shape of its state
+        single = arm.forward_dynamics(q[0, 0], dq[0, 0], tau[0, 0])
+        assert single.shape == (n,)
+        np.testing.assert_array_equal(single, arm.forward_dynamics(q, dq, tau)[0, 0])
+
+
+def test_arm_parameter_planes_follow_replaced_parameters():
+    """Parameters replaced on the model (a new array) are read, not the kept planes."""
+    from mrenvs.robots.arm import reference_forward_dynamics
+
+    rng = np.random.default_rng(0)
+    arm = _random_arm(rng, 3, 2, False)
+    q, dq, tau = (rng.uniform(-2, 2, (4, 2, 3)) for _ in range(3))
+    arm.forward_dynamics(q, dq, tau)
+    arm.fd = arm.fd * 2.0
+    np.testing.assert_allclose(arm.forward_dynamics(q, dq, tau), reference_forward_dynamics(arm, q, dq, tau),
+                               rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("lead", [(600,), (200, 3), (1024,)])
+@pytest.mark.parametrize("k, m", [(1, 1), (2, 2), (2, 3), (3, 2), (6, 6)])
+def test_small_matvec_batch_innermost_equals_the_term_by_term_form(lead, k, m):
+    """A large batch (batch innermost) gives the bits of the term-by-term form, row for row
+    the bits of that row alone, and the plain matmul to rounding; non-finite values travel
+    as there."""
+    from mrenvs.core.linalg import BATCH_INNERMOST_ROWS, reference_small_matvec, small_matvec
+
+    rng = np.random.default_rng(k * 10 + m)
+    n = 6
+    v = rng.normal(size=lead + (n, k))
+    v.flat[::97] = np.nan
+    v.flat[5::131] = np.inf
+    maps = rng.normal(size=(n, k, m))
+    assert v.size // k >= BATCH_INNERMOST_ROWS
+    got = small_matvec(v, maps)
+    terms = v[..., 0, None] * maps[:, 0]
+    for i in range(1, k):
+        terms = terms + v[..., i, None] * maps[:, i]
+    np.testing.assert_array_equal(got, terms)
+    row = (0,) * len(lead)
+    np.testing.assert_array_equal(got[row], small_matvec(v[row][None], maps)[0])
+    finite = np.isfinite(v).all(axis=(-2, -1))
+    np.testing.assert_allclose(got[finite], reference_small_matvec(v, maps)[finite], rtol=1e-12, atol=1e-12)
+    assert got.shape == lead + (n, m) and got.flags.c_contiguous
+
+
+def test_the_throughput_benchmark_times_the_user_path(capsys):
+    """``benchmarks.throughput --start both``: a row per start for each task, the random one
+    built as ``gymnasium.make_vec`` builds it (default random starts), with the expert's share;
+    a reference that is not installed is reported as skipped."""
+    from benchmarks import throughput
+
+    random_env = throughput._make_vec("dislodging", 2, "random")
+    assert random_env.sim.task.config.case == "random"
+    assert throughput._make_vec("dislodging", 2, "paper").sim.task.config.case == "I"
+    result = throughput.main(["--sizes", "3", "--seconds", "0.005", "--rounds", "1", "--tasks", "dislodging",
+                              "--no-memory", "--no-floor"])
+    out = capsys.readouterr().out
+    for start in ("paper", "random"):
+        row = result["dislodging", start, 3]
+        assert row["env"] > 0 and row["expert"] > 0 and row["expert_ratio"] > 0
+    assert "dislodging (random)" in out
+    for name in ("mpe2", "vmas", "jaxmarl"):
+        assert any(k[0] == name for k in result) or f"{name}: not installed, skipped" in out
+
+
+@pytest.mark.parametrize("lead", [(), (4,), (64, 3)])
+@pytest.mark.parametrize("n", [2, 3, 4])
+def test_arm_regressor_equals_the_plain_form_bit_for_bit(n, lead):
+    """The column-by-column regressor gives the plain form's bits (NaN and inf included) and
+    stays linear in the parameters: ``Y @ parameters() = inverse_dynamics``."""
+    from mrenvs.robots.arm import reference_regressor
+
+    rng = np.random.default_rng(n)
+    arm = _random_arm(rng, n, None, True)
+    q, dq, ddq = (rng.uniform(-3, 3, lead + (n,)) for _ in range(3))
+    if lead:
+        q.flat[::7] = np.nan
+        dq.flat[3::11] = np.inf
+    got, want = arm.regressor(q, dq, ddq), reference_regressor(arm, q, dq, ddq)
+    assert got.shape == want.shape and got.dtype == want.dtype
+    np.testing.assert_array_equal(got, want)
+    assert np.array_equal(np.signbit(got), np.signbit(want))
+    q, dq, ddq = (np.nan_to_num(v, nan=0.5, posinf=1.5) for v in (q, dq, ddq))
+    np.testing.assert_allclose(arm.regressor(q, dq, ddq) @ arm.parameters(), arm.inverse_dynamics(q, dq, ddq),
+                               rtol=1e-9, atol=1e-9)
+
+
+def test_delayed_sync_expert_small_products_agree_with_matmul(monkeypatch):
+    """The expert's entry-by-entry matrix products equal ``matmul`` to rounding, on the
+    products themselves and on the torques of a batch of observations met in an episode;
+    a row of the batch equals the same observation alone, bit for bit."""
+    import gymnasium
+
+    import baselines.delayed_sync as expert_module
+    from baselines import make_expert
+
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=(50, 3, 2, 3)), rng.normal(size=(50, 3, 3, 2))
+    np.testing.assert_allclose(expert_module._mm(a, b), a @ b, rtol=1e-13, atol=1e-13)
+    w = rng.normal(size=(50, 3, 2))
+    np.testing.assert_allclose(expert_module._mv(b, w), (b @ w[..., None])[..., 0], rtol=1e-13, atol=1e-13)
+    venv = gymnasium.make_vec("mrenvs/DelayedSync-v1", num_envs=16, vectorization_mode="vector_entry_point")
+    obs, _ = venv.reset(seed=1)
+    policy = make_expert(venv)
+    for _ in range(5):
+        obs, *_ = venv.step(policy.act(obs))
+    core = policy.core  # the batched expert: (E, n, obs) -> (E, n, 3)
+    team_obs = np.asarray(obs, dtype=np.float64).reshape(16, -1, core.obs_layout.width)
+    fast = core.torques(team_obs)
+    # one observation against the batch's per-env settings: row 3 is that row of the batch
+    np.testing.assert_array_equal(fast[3], core.torques(team_obs[3:4])[3])
+    monkeypatch.setattr(expert_module, "_mm", expert_module._mm_reference)
+    monkeypatch.setattr(expert_module, "_mv", expert_module._mv_reference)
+    plain = core.torques(team_obs)
+    np.testing.assert_allclose(fast, plain, rtol=1e-10, atol=1e-10 * np.abs(plain).max())
