@@ -423,7 +423,7 @@ def test_summary_columns_merge_equals_add_info_of_their_dicts(table, offset):
     got = add_summary_columns({"m": np.ones(num_envs)}, SUMMARY_KEY, columns, ids, num_envs)
     assert_same_infos(got, want)
     # the vector faces skip nan_as_none on the merged columns: it must have nothing to change
-    from mrenvs.core.infos import nan_as_none
+    from mrenvs.faces.infos import nan_as_none
 
     inner = got[SUMMARY_KEY]
     after = nan_as_none(dict(inner))

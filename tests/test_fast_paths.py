@@ -33,7 +33,7 @@ def test_merged_summary_columns_need_no_nan_pass():
     """The vector faces skip ``nan_as_none`` after ``add_summary_columns``: the merge already
     keeps every ``None`` (a float column's NaN, an undefined setting) as ``None``."""
     from mrenvs.core.columns import add_summary_columns
-    from mrenvs.core.infos import nan_as_none
+    from mrenvs.faces.infos import nan_as_none
 
     columns = {"a": np.array([1.0, np.nan]), "b": np.array([2.0, 3.0]), "limit": float("nan"),
                "dt": 0.01, "n": np.array([1, 2]), "mixed": np.array([0.5, None], dtype=object)}

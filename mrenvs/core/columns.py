@@ -113,7 +113,7 @@ def add_summary_columns(vector_infos: dict[str, Any], key: str, columns: Columns
     """Add the summaries of ``env_ids`` (a column table in their order) to a vector info
     under ``key``, as ``_add_info`` would add ``{key: summary}`` env after env to a vector
     info that does not hold ``key`` yet, every ``None`` kept as ``None``: the result is what
-    :func:`~mrenvs.core.infos.nan_as_none` makes of ``_add_info``'s, so it needs no pass of it."""
+    :func:`~mrenvs.faces.infos.nan_as_none` makes of ``_add_info``'s, so it needs no pass of it."""
     if key in vector_infos:
         raise ValueError(f"the vector info already holds {key!r}")
     ids = np.asarray(env_ids, dtype=np.intp)
