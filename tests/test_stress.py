@@ -62,7 +62,10 @@ def public_equal(p, q) -> bool:
     for f in dataclasses.fields(p):
         x, y = getattr(p, f.name), getattr(q, f.name)
         if hasattr(x, "__dict__") and not isinstance(x, np.ndarray):  # a robot model
-            x, y = vars(x), vars(y)
+            # its public attributes (a private cache, e.g. the arm's parameter planes per batch
+            # shape, depends on what was computed with it, not on the model)
+            x = {k: v for k, v in vars(x).items() if not k.startswith("_")}
+            y = {k: v for k, v in vars(y).items() if not k.startswith("_")}
             if x.keys() != y.keys() or not all(np.array_equal(x[k], y[k]) for k in x
                                                if isinstance(x[k], np.ndarray)):
                 return False
