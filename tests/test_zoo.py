@@ -61,7 +61,10 @@ def test_committed_zoo_layout_and_size():
         assert all(isinstance(v, torch.Tensor) for v in state.values())
         assert not any("optim" in k for k in state), folder
         cfg = zoo.read_config(folder)
-        assert folder.name == f"seed_{cfg['seed']}" and folder.parent.name == zoo.method_name(cfg)
+        # a run's last checkpoint (zoo export --final) sits under <algo>_<mode>_final
+        final = ("_final" if cfg["zoo"]["checkpoint"] == "latest.zip"
+                 and folder.parent.name.endswith("_final") else "")
+        assert folder.name == f"seed_{cfg['seed']}" and folder.parent.name == zoo.method_name(cfg) + final
         assert cfg["zoo"]["wall_s"] > 0 and cfg["zoo"]["checkpoint_step"] > 0
     assert zoo.size_bytes() < 20e6
 
