@@ -71,7 +71,7 @@ def _register_gymnasium() -> None:
             face, kwargs, learner = parse_face(face)  # (face, default kwargs, ego's learner)
             single, vector = FACE_CLASSES[face]
             # no limit registered: the single faces come inside a TimeLimit at their configured
-            # horizon, so the spec's limit follows max_cycles / episode_time (mrenvs.faces.gym_env)
+            # horizon, so the EnvSpec's limit follows max_cycles / episode_time (mrenvs.faces.gym_env)
             gymnasium.register(
                 id=gym_id,
                 entry_point=gym_env.FaceFactory(single, task_cls),

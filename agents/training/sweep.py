@@ -48,21 +48,27 @@ DEFAULTS: dict[str, Any] = {
 }
 
 
-def load_sweep(path: str | Path) -> dict[str, Any]:
-    """The sweep file merged over :data:`DEFAULTS`; ``ValueError`` naming the file and the
-    problem for a missing or unparsable file, an unknown key or an unknown task."""
+def read_mapping(path: Path, kind: str) -> dict[str, Any]:
+    """The YAML mapping in ``path`` (a ``kind`` file: sweep, tuning); ``ValueError`` naming the
+    file for a missing file, invalid YAML or anything but a mapping."""
     import yaml
 
-    path = Path(path)
     if not path.is_file():
-        raise ValueError(f"{path}: no such sweep file")
+        raise ValueError(f"{path}: no such {kind} file")
     try:
         loaded = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
         raise ValueError(f"{path}: not valid YAML ({' '.join(str(exc).split())})") from None
     if not isinstance(loaded, dict):
-        raise ValueError(f"{path}: expected a mapping of sweep keys, got {type(loaded).__name__}")
-    spec = {**DEFAULTS, **loaded}
+        raise ValueError(f"{path}: expected a mapping of {kind} keys, got {type(loaded).__name__}")
+    return loaded
+
+
+def load_sweep(path: str | Path) -> dict[str, Any]:
+    """The sweep file merged over :data:`DEFAULTS`; ``ValueError`` naming the file and the
+    problem for a missing or unparsable file, an unknown key or an unknown task."""
+    path = Path(path)
+    spec = {**DEFAULTS, **read_mapping(path, "sweep")}
     unknown = sorted(set(spec) - set(DEFAULTS) - {"tasks", "ray_address", "num_cpus"})
     if unknown:
         raise ValueError(f"{path}: unknown sweep keys {unknown} (known: {sorted(DEFAULTS) + ['tasks']})")

@@ -54,18 +54,10 @@ SHORTHANDS = ("net_width", "normalize")
 def load_spec(path: str | Path) -> dict[str, Any]:
     """The tuning file merged over :data:`DEFAULTS`; ``ValueError`` naming the file and the
     problem for a missing or unparsable file, an unknown key, task or distribution."""
-    import yaml
+    from .sweep import read_mapping
 
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"{path}: no such tuning file")
-    try:
-        loaded = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ValueError(f"{path}: not valid YAML ({' '.join(str(exc).split())})") from None
-    if not isinstance(loaded, dict):
-        raise ValueError(f"{path}: expected a mapping, got {type(loaded).__name__}")
-    spec = {**DEFAULTS, **loaded}
+    spec = {**DEFAULTS, **read_mapping(path, "tuning")}
     # the trials run in folders of Tune's choosing: a relative out is the caller's
     spec["out"] = str(Path(spec["out"]).resolve())
     unknown = sorted(set(spec) - set(DEFAULTS) - {"task"})
