@@ -88,6 +88,10 @@ def test_export_and_load_act_like_the_checkpoint(tmp_path):
     for run in runs:
         dest = zoo.export_run(run, root)
         assert dest == root / "target_enclosing" / "ppo_shared" / dest.name
+        # the record is the command a user retypes, with no folder of this machine in it
+        command = zoo.read_config(dest)["command"]
+        assert command.startswith("python train.py --task target_enclosing ")
+        assert str(tmp_path) not in command and command.endswith(f"--out runs/{run.name}")
     assert zoo.expand("zoo:target_enclosing/ppo_shared", root) == [
         "zoo:target_enclosing/ppo_shared/seed_0", "zoo:target_enclosing/ppo_shared/seed_1"]
     with pytest.raises(ValueError, match="no seeds of target_enclosing/sac_shared"):
@@ -108,6 +112,17 @@ def test_export_and_load_act_like_the_checkpoint(tmp_path):
         a, b = from_zoo.act(obs), from_run.act(obs)
         np.testing.assert_array_equal(a, b)
         obs, *_ = sim.step(a)
+
+
+def test_portable_command_drops_the_training_machines_folders():
+    """An absolute program path and absolute run paths become the checkout-relative form;
+    a relative command and its other words are left as they are."""
+    cmd = ("/srv/x/train.py --task dislodging --env start=random --out /srv/x/runs/c/dl_s0 "
+           "--resume /srv/x/runs/c/dl_s0")
+    assert zoo.portable_command(cmd) == ("python train.py --task dislodging --env start=random "
+                                         "--out runs/dl_s0 --resume runs/dl_s0")
+    same = "train.py --task leader_following --out runs/lf_s0"
+    assert zoo.portable_command(same) == same
 
 
 @pytest.mark.parametrize("task", [t for t in mrenvs.TASKS

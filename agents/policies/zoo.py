@@ -157,6 +157,26 @@ def trained_action_repeat(spec: str) -> int | None:
     return env.get("action_repeat")
 
 
+#: the flags whose value is a path on the training machine
+PATH_FLAGS = ("--out", "--resume", "--config")
+
+
+def portable_command(command: str) -> str:
+    """``command`` as a user retypes it in a checkout: an absolute path to the program as
+    ``python train.py`` (or the program's name), and an absolute path after
+    ``--out``/``--resume``/``--config`` as ``runs/<its last part>``, so that a zoo record
+    names no folder of the machine that trained it. Words are split at spaces, as the
+    record joined them; nothing else changes."""
+    words = command.split(" ")
+    if words and Path(words[0]).is_absolute():
+        name = Path(words[0]).name
+        words[:1] = ["python", "train.py"] if name == "train.py" else [name]
+    for i, word in enumerate(words[:-1]):
+        if word in PATH_FLAGS and Path(words[i + 1]).is_absolute():
+            words[i + 1] = f"runs/{Path(words[i + 1]).name}"
+    return " ".join(words)
+
+
 def export_run(run: str | Path, root: Path | None = None,
                segments: list[tuple[float, float]] | None = None, final: bool = False,
                cpu_s: float | None = None) -> Path:
@@ -204,6 +224,8 @@ def export_run(run: str | Path, root: Path | None = None,
     started = segments[0][0]
     wall_s = sum(b - a for a, b in segments)
     best = run / "checkpoints" / "best.json"
+    if isinstance(cfg.get("command"), str):
+        cfg = {**cfg, "command": portable_command(cfg["command"])}
     record = {**cfg, "zoo": {"checkpoint": ckpt.name, "checkpoint_step": int(model.num_timesteps),
                              "best_on_eval_seeds": json.loads(best.read_text()) if best.exists() else None,
                              "trained_timesteps": _trained_steps(run), "wall_s": round(float(wall_s), 1),
@@ -257,6 +279,8 @@ def export_marl_run(run: str | Path, root: Path | None = None) -> Path:
         raise FileNotFoundError(f"no {MarlObsNorm.path_for(ckpt)} (the run normalised its observations)")
     segments = [[end["started_unix"], end["ended_unix"]]]
     kept = best or end
+    if isinstance(cfg.get("command"), str):
+        cfg = {**cfg, "command": portable_command(cfg["command"])}
     record = {**cfg, "zoo": {"checkpoint": ckpt.name, "checkpoint_step": int(kept["timesteps"]),
                              "checkpoint_frames": int(kept["frames"]), "best_on_eval_seeds": best,
                              "trained_timesteps": int(end["timesteps"]), "trained_frames": int(end["frames"]),

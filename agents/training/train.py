@@ -59,6 +59,7 @@ import json
 import math
 import pickle
 import platform
+import shlex
 import signal
 import sys
 import threading
@@ -203,7 +204,7 @@ def build_config(args: argparse.Namespace) -> dict[str, Any]:
         "normalize_reward": args.backend == "sb3" and _flag(args.normalize_reward, task_hp,
                                                             "normalize_reward"),
         "save_replay_buffer": bool(args.save_replay_buffer),
-        "command": " ".join(sys.argv), "versions": package_versions(),
+        "command": args.command_line, "versions": package_versions(),
         "backend": args.backend, "ray_address": args.ray_address, "ray_num_cpus": args.ray_num_cpus,
         "rllib_policies": args.rllib_policies, "rllib_env_runners": args.rllib_env_runners,
     }
@@ -927,6 +928,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """The flags of ``argv``; a bad flag or combination exits with one line (status 2)."""
     p = make_parser()
     args = p.parse_args(argv)
+    # the command as a user retypes it in the checkout: a run folder names no path of the
+    # machine that trained it
+    args.command_line = shlex.join(["python", "train.py", *(sys.argv[1:] if argv is None else argv)])
     if args.algo == "recurrent_ppo" and args.bc_episodes:
         p.error("--bc-episodes clones a memoryless policy (not for --algo recurrent_ppo)")
     if args.backend == "rllib" and args.algo != "ppo":
