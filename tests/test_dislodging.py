@@ -756,3 +756,50 @@ def test_expert_variants_slow():
             assert not any(x["failure"] for x in s.summaries), (opts, ex)
     sums = run_expert({"example": 2, "case": "random"}, num_envs=20, seed=7).summaries
     assert not any(x["failure"] for x in sums)
+
+
+def test_a_step_past_the_physical_envelope_ends_the_episode_with_bounded_numbers():
+    """Without a torque limit the channels span +-1e7 N m, and a random action throws the
+    robot past any physical state within one step. That step is not taken: the episode fails
+    with reason "envelope", the state stays the last one inside, every error, margin and
+    observation stays finite and small, and what scales with the commanded torque stays
+    within its stated bound (|u| <= U_c, effort <= 2 U_c^2 t)."""
+    import mrenvs
+    from mrenvs.tasks.dislodging import ROBOT_ENVELOPE, UNLIMITED_CHANNEL_BOUND
+
+    env = mrenvs.parallel_env("dislodging", torque_limit=None)
+    for seed in range(5):
+        obs, _ = env.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)  # no overflow anywhere on the way
+            obs, rew, term, trunc, infos = env.step(
+                {a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.agents})
+        info = infos["pursuer_0"]
+        summary = info["episode_summary"]
+        assert term["pursuer_0"] and summary["failure"] and summary["failure_reason"] == "envelope"
+        assert np.abs(env.sim.task.x["robot"]).max() <= ROBOT_ENVELOPE
+        assert np.isfinite(obs["pursuer_0"]).all() and np.isfinite(rew["pursuer_0"])
+        for key in ("e_v", "e_omega", "z_v", "z_omega", "funnel_margin", "band_margin"):
+            assert abs(info[key]) < 10, (key, info[key])
+        for key in ("min_e_v", "max_e_v", "max_abs_e_omega", "final_e_v", "final_e_omega"):
+            assert abs(summary[key]) < 10, (key, summary[key])
+        assert max(abs(info["u1"]), abs(info["u2"]), summary["max_abs_torque"]) <= UNLIMITED_CHANNEL_BOUND
+        assert summary["effort"] <= 2 * UNLIMITED_CHANNEL_BOUND**2 * summary["time"]
+
+
+def test_the_envelope_check_restores_exactly_the_rows_that_left():
+    """mrenvs.core.envelope: a row with a NaN, an infinity or a value past the bound gets the
+    previous state of every changed field back; the other rows and an unchanged field are left
+    as they are."""
+    from mrenvs.core.envelope import keep_inside
+
+    previous = {"robot": np.arange(12.0).reshape(4, 3), "enemy": np.zeros((4, 2))}
+    new = {"robot": previous["robot"] + 0.5, "enemy": previous["enemy"]}
+    new["robot"][1, 0], new["robot"][2, 2], new["robot"][3, 1] = np.nan, -np.inf, 11.0
+    before = new["robot"].copy()
+    out = keep_inside(previous, new, {"robot": 10.0}, 4)
+    np.testing.assert_array_equal(out, [False, True, True, True])
+    np.testing.assert_array_equal(new["robot"][0], before[0])
+    np.testing.assert_array_equal(new["robot"][1:], previous["robot"][1:])
+    assert new["enemy"] is previous["enemy"]

@@ -16,6 +16,7 @@ import numpy as np
 
 from .channels import ObservationChannel, refuse_undeclared_messages
 from .copies import ExactCopy
+from .envelope import keep_inside
 from .integrator import integrate
 from .task import Task
 from .validation import ActionError, SeedError, check_seed
@@ -104,6 +105,7 @@ class BatchedSim(ExactCopy):
         self.periods[env_ids] = 0
         self.last_action[env_ids] = 0.0
         self.task.t[env_ids] = 0.0
+        self.task.left_envelope[env_ids] = False
         rngs = self.rngs
         rows = [rngs[i] for i in env_ids.tolist()]
         self.task.reset(env_ids, rows)
@@ -165,9 +167,13 @@ class BatchedSim(ExactCopy):
         self.last_action = physical
         task.apply_action(physical)
         substeps, staged = self.config.substeps, task.staged
+        envelope = task.state_envelope
         for _ in range(self.action_repeat):
             task.before_period()
-            task.x = integrate(task.derivative, task.t, task.x, task.dt, substeps, staged)
+            previous = task.x
+            task.x = integrate(task.derivative, task.t, previous, task.dt, substeps, staged)
+            if envelope:
+                task.left_envelope |= keep_inside(previous, task.x, envelope, self.num_envs)
             self.periods += 1
             task.t = self.periods * task.dt  # no drift from repeated addition
             task.after_period()

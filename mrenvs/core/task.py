@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import functools
 from abc import ABCMeta, abstractmethod
+from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import numpy as np
@@ -126,6 +127,10 @@ class Task(metaclass=_TaskMeta):
     staged: ClassVar[bool] = False
     #: the message channel a task declares (:meth:`message_channel`); ``None``: no messages
     messages: MessageChannel | None = None
+    #: ``{state field: largest physical magnitude}``: a control period whose result is
+    #: non-finite or beyond it is not taken, and ``left_envelope`` is set
+    #: (:mod:`mrenvs.core.envelope`); empty: no check
+    state_envelope: ClassVar[Mapping[str, float]] = {}
 
     def __init__(self, config: TaskConfig, num_envs: int) -> None:
         self.config = config
@@ -135,6 +140,9 @@ class Task(metaclass=_TaskMeta):
         #: the episode length in env steps, the one the simulator truncates at
         self.horizon_steps = self.horizon_steps_for(config)
         self.t = np.zeros(num_envs)
+        #: ``(E,)``: the envs whose state would have left ``state_envelope`` this episode
+        #: (set by the simulator, cleared at their reset)
+        self.left_envelope = np.zeros(num_envs, dtype=bool)
 
     @classmethod
     def default_episode_time_for(cls, config: TaskConfig) -> float:
@@ -233,8 +241,9 @@ class Task(metaclass=_TaskMeta):
         every face (:mod:`mrenvs.faces.infos`)."""
 
     def terminated(self) -> np.ndarray:
-        """Per-agent terminal failures ``(E, N)``; by default the state turned non-finite."""
-        finite = np.ones(self.num_envs, dtype=bool)
+        """Per-agent terminal failures ``(E, N)``; by default the state turned non-finite or
+        would have left ``state_envelope``."""
+        finite = ~self.left_envelope
         for value in self.x.values():
             ok = np.isfinite(value)
             if not ok.all():  # the common case needs no per-env reduction

@@ -84,7 +84,9 @@ bounds, negative outside), ``band_violation`` (``max(0, -band_margin)``), ``outs
 ``wheel_radius`` (privileged: the plant's current radius).
 
 Episode summary (``infos[agent]["episode_summary"]``, "Metrics"): ``failure`` (bool), ``failure_time``,
-``failure_reason``; ``safety_cost`` (cost sum), ``steps_outside_band`` (unrestricted, from t = 0),
+``failure_reason`` (``"funnel"``, ``"half_plane"``, ``"non_finite"``, or ``"envelope"``: a step would have
+taken the robot past ``ROBOT_ENVELOPE``, and was not taken); ``safety_cost`` (cost sum),
+``steps_outside_band`` (unrestricted, from t = 0),
 ``time_outside_band``, ``steps_outside_funnel``, ``time_outside_funnel``; ``min_e_v``, ``max_e_v``,
 ``max_abs_e_omega``; ``convergence_time_v`` / ``_omega`` (enter-and-stay time in ``H_i``, ``None`` when not in
 ``H_i`` at the end) and ``convergence_time`` (their max); ``rms_z_v``, ``rms_z_omega``, ``max_abs_z_v``,
@@ -191,6 +193,7 @@ from ..core.validation import finite_or_replaced
 from ..network.triggers import ChangeDetector
 from ..robots.dynamic_unicycle import DynamicUnicycle, WheelRadiusDisturbance
 from .dislodging_record import (
+    ENVELOPE_FAILURE,
     FAILURE_REASONS,
     OBS_DIM,
     OBS_LAYOUT,
@@ -221,6 +224,9 @@ from .dislodging_scenario import (
 _REASON_NAMES = np.array(FAILURE_REASONS, dtype=object)  # None: no failure
 #: Without a torque limit the action box is this wide (N·m per channel).
 UNLIMITED_CHANNEL_BOUND = 1e7
+#: The largest magnitude of each robot state (x, y in m, phi in rad, v in m/s, omega in
+#: rad/s): far past any state inside the funnel; only a blow-up within one step reaches it.
+ROBOT_ENVELOPE = 1e6
 #: The reward's scales of the funnel errors ``z_v``, ``z_omega`` (module docs, "Reward").
 Z_SCALE_V, Z_SCALE_OMEGA = 0.125, 0.075
 #: The first sample (t = 0) of an episode, as the statistics that are extremes or counts take
@@ -280,6 +286,9 @@ class Dislodging(Task):
     Config = DislodgingConfig
     default_episode_time = 60.0
     render_fps = 20
+    #: the robot's physical envelope (m, rad, m/s, rad/s): a step that would take the state
+    #: past it is not taken, and the episode fails ("envelope"; mrenvs.core.envelope)
+    state_envelope = {"robot": ROBOT_ENVELOPE}
 
     @classmethod
     def default_episode_time_for(cls, config: DislodgingConfig) -> float:
@@ -510,6 +519,8 @@ class Dislodging(Task):
         np.logical_not(g.band_gap.T > 0, out=self.outside)
         np.logical_or(self.outside[0], self.outside[1], out=self.outside_band)
         code = failure_code(x["robot"], x["enemy"], g)
+        if self.left_envelope.any():  # the step was not taken: the state is the last inside
+            code[self.left_envelope & (code == 0)] = ENVELOPE_FAILURE
         new = ~self.failed & (code > 0)
         np.copyto(self.failure_code, code, where=new)
         self.failed |= new

@@ -26,7 +26,9 @@ from .dislodging_scenario import BAND, ppf_bounds
 HALF_PI = 0.5 * np.pi
 #: ``failure_reason`` of the episode summary by failure code (0: no failure, docs/tasks/dislodging.md,
 #: "Observation, action, reward").
-FAILURE_REASONS = (None, "funnel", "half_plane", "non_finite")
+FAILURE_REASONS = (None, "funnel", "half_plane", "non_finite", "envelope")
+#: the code of a step whose result would have left the robot's physical envelope
+ENVELOPE_FAILURE = FAILURE_REASONS.index("envelope")
 #: The observation, by name (the table of the task's docs).
 OBS_LAYOUT = Layout(
     ("t", 1), ("e_v", 1), ("e_omega", 1), ("z", 2), ("sin_theta", 1), ("cos_theta", 1),
