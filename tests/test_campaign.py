@@ -52,3 +52,21 @@ def test_a_job_trains_exports_best_and_final_and_is_not_rerun(tmp_path, monkeypa
     campaign.main(["headline", "--tasks", "target_enclosing", "--seeds", "0", "--jobs", "1",
                    "--budget", "3072", "--out", str(tmp_path / "runs")])
     assert (tmp_path / "runs" / f"{job.name}.log").read_text() == before
+
+
+def test_the_matched_plan_puts_every_method_at_one_budget_never_extended():
+    jobs = campaign.matched_jobs(["dislodging"], [0, 1], 2_000_000)
+    assert {(j.algo, j.mode) for j in jobs} == set(campaign.MATCHED_METHODS)
+    assert len(jobs) == 2 * len(campaign.MATCHED_METHODS)
+    assert all(j.budget == 2_000_000 and not j.extend and j.label == "_2M" for j in jobs)
+    assert {j.name for j in jobs} >= {"dislodging_ppo_shared_2M_s0", "dislodging_mappo_shared_2M_s1"}
+    assert [campaign.budget_label(b) for b in (2_000_000, 500_000, 7200)] == ["_2M", "_500k", "_7200"]
+
+
+def test_a_marl_job_trains_through_agents_training_marl_by_agent_steps(tmp_path):
+    job = campaign.Job("target_enclosing", "mappo", "shared", 3, 2_000_000, extend=False, label="_2M")
+    cmd = campaign.train_command(job, tmp_path / job.name, job.budget)
+    assert cmd[1:4] == ["-m", "agents.training.marl", "train"] and "--resume" not in cmd
+    assert cmd[cmd.index("--agent-steps") + 1] == "2000000" and cmd[cmd.index("--seed") + 1] == "3"
+    sb3 = campaign.train_command(campaign.Job("target_enclosing", "sac", "shared", 0, 10), tmp_path / "x", 10)
+    assert sb3[1].endswith("train.py") and sb3[sb3.index("--algo") + 1] == "sac"

@@ -328,3 +328,23 @@ def test_every_train_flag_has_help_with_its_default():
             continue
         text = formatter._get_help_string(action)
         assert action.help and ("default" in text or "required" in text), (action.option_strings, text)
+
+
+def test_a_matched_campaign_job_trains_its_agent_steps_and_exports_under_its_label(tmp_path, monkeypatch):
+    """The matched plan's MARL job: ``--agent-steps`` sets the frames (agent-steps over the
+    task's six robots), and the export carries the budget's label and the CPU-seconds."""
+    from agents.training import campaign
+
+    torch.set_num_threads(1)
+    root = tmp_path / "zoo"
+    monkeypatch.setenv("MRENVS_ZOO", str(root))
+    job = campaign.Job(TASK, "mappo", "shared", 0, 7200, ("--eval-every", "600", *TINY), extend=False,
+                       label=campaign.budget_label(7200))
+    monkeypatch.setitem(campaign.PLANS, "matched", lambda tasks, seeds, budget: [job])
+    campaign.main(["matched", "--tasks", TASK, "--seeds", "0", "--jobs", "1", "--budget", "7200",
+                   "--out", str(tmp_path / "runs")])
+    state = json.loads((tmp_path / "runs" / "matched.json").read_text())[job.name]
+    assert state["status"] == "exported", state
+    record = json.loads((root / TASK / "mappo_shared_7200" / "seed_0" / "config.json").read_text())
+    assert record["timesteps"] == 7200 and record["zoo"]["trained_timesteps"] == 7200
+    assert record["zoo"]["cpu_s"] == state["cpu_s"] > 0

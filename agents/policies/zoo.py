@@ -177,14 +177,24 @@ def portable_command(command: str) -> str:
     return " ".join(words)
 
 
+def check_label(label: str) -> str:
+    """``label`` (appended to a method's name, e.g. ``_2M`` for a matched-budget row) if it
+    keeps the method one plain name; ``ValueError`` otherwise."""
+    if label and not NAME.match(f"m{label}"):
+        raise ValueError(f"label {label!r}: letters, digits, '_', '.' and '-' only")
+    return label
+
+
 def export_run(run: str | Path, root: Path | None = None,
                segments: list[tuple[float, float]] | None = None, final: bool = False,
-               cpu_s: float | None = None) -> Path:
+               cpu_s: float | None = None, label: str = "") -> Path:
     """Copy a finished train.py run's selected policy into the zoo; returns the seed folder.
 
     The selected policy is the run's best checkpoint on the evaluation seeds; with ``final``
     its last one (``latest.zip``), under the method ``<algo>_<mode>_final``, so that tables
     can give both. ``cpu_s``: the CPU-seconds the run's processes used (recorded as given).
+    ``label`` is appended to the method's name (``<algo>_<mode><label>[_final]``): the rows
+    of one comparison at one budget keep their own names beside the others.
 
     ``segments`` are the (start, end) Unix times the run trained in (several for a run
     continued with ``--resume``); default one, from the run folder's ``config.json``
@@ -201,14 +211,14 @@ def export_run(run: str | Path, root: Path | None = None,
         if segments is not None or final:
             raise ValueError("an agents.training.marl run trains in one segment (it has no --resume) "
                              "and keeps its best actor: drop --segments and --final")
-        return export_marl_run(run, root)
+        return export_marl_run(run, root, cpu_s=cpu_s, label=label)
     cfg, ckpt = read_run(run)
     if final:
         ckpt = run / "checkpoints" / "latest.zip"
         if not ckpt.exists():
             raise FileNotFoundError(f"no checkpoint at {ckpt}")
     model = load_sb3(algo_class(cfg["algo"]), POLICY_NAMES[cfg["algo"]], ckpt, cfg, device="cpu")
-    dest = seed_destination(cfg, root, suffix="_final" if final else "")
+    dest = seed_destination(cfg, root, suffix=check_label(label) + ("_final" if final else ""))
     if dest.exists():
         shutil.rmtree(dest)
     dest.mkdir(parents=True)
@@ -244,7 +254,8 @@ def _is_marl_run(run: Path) -> bool:
     return path.is_file() and json.loads(path.read_text()).get("backend") == "benchmarl"
 
 
-def export_marl_run(run: str | Path, root: Path | None = None) -> Path:
+def export_marl_run(run: str | Path, root: Path | None = None, cpu_s: float | None = None,
+                    label: str = "") -> Path:
     """Copy a finished ``agents.training.marl`` run's best actor into the zoo (method ``<algo>_shared``;
     its last actor where no evaluation had a finite main metric); returns the seed folder. The
     run trained in one segment, from its start to its end (``checkpoints/latest.json``); its
@@ -265,7 +276,7 @@ def export_marl_run(run: str | Path, root: Path | None = None) -> Path:
         # no evaluation had a finite main metric (train.py's rule keeps no best then): the last
         # actor, as train.py's runs fall back to latest.zip, so that the seed is not dropped
         ckpt = done.with_suffix(".pt")
-    dest = seed_destination(cfg, root)
+    dest = seed_destination(cfg, root, suffix=check_label(label))
     if dest.exists():
         shutil.rmtree(dest)
     dest.mkdir(parents=True)
@@ -286,7 +297,8 @@ def export_marl_run(run: str | Path, root: Path | None = None) -> Path:
                              "trained_timesteps": int(end["timesteps"]), "trained_frames": int(end["frames"]),
                              "stopped_by": end["stopped_by"],
                              "diverged_at_frames": end.get("diverged_at_frames"), "wall_s": end["wall_s"],
-                             "started_unix": end["started_unix"], "segments": segments, "run": run.name}}
+                             "started_unix": end["started_unix"], "segments": segments,
+                             "cpu_s": None if cpu_s is None else round(float(cpu_s), 1), "run": run.name}}
     (dest / "config.json").write_text(json.dumps(record, indent=2))
     if (run / "eval.csv").exists():
         shutil.copy(run / "eval.csv", dest / "eval.csv")
@@ -379,6 +391,8 @@ def main(argv: list[str] | None = None) -> None:
     ex.add_argument("--final", action="store_true",
                     help="export the run's last checkpoint (method <algo>_<mode>_final) instead of its "
                          "best on the evaluation seeds")
+    ex.add_argument("--label", default="", metavar="SUFFIX",
+                    help="appended to the method's name, e.g. _2M for the rows of a matched budget")
     sub.add_parser("list", help="seeds per task and method, and the zoo's size")
     args = p.parse_args(argv)
     if args.command == "export":
@@ -386,7 +400,8 @@ def main(argv: list[str] | None = None) -> None:
             try:
                 segments = None if args.segments is None else [
                     tuple(float(x) for x in seg.split(":")) for seg in args.segments.split(",")]
-                dest = export_run(run, segments=segments, final=args.final, cpu_s=args.cpu_seconds)
+                dest = export_run(run, segments=segments, final=args.final, cpu_s=args.cpu_seconds,
+                                  label=args.label)
                 print(f"{run} -> {dest}")
             except (FileNotFoundError, KeyError, ValueError, zipfile.BadZipFile,
                     pickle.UnpicklingError) as exc:

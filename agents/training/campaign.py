@@ -3,6 +3,7 @@
     python -m agents.training.campaign headline --dry-run                 # the jobs and their state
     python -m agents.training.campaign headline --jobs 2                  # run what is left, two at a time
     python -m agents.training.campaign headline --tasks dislodging --seeds 0,1
+    python -m agents.training.campaign matched --budget 2000000       # every method at one budget
 
 The ``headline`` plan is every task's parameter-shared PPO and residual PPO, seeds 0-4, at
 10M agent-steps each, with ``train.py``'s defaults (the tuned ``agents/training/hyperparams.toml``,
@@ -17,6 +18,14 @@ run is continued to twice the budget, up to 50M, and its state says so. A finish
 exported to the zoo twice: its best checkpoint on the evaluation seeds as ``<algo>_<mode>``
 and its last as ``<algo>_<mode>_final``.
 
+The ``matched`` plan trains every other method at one agent-step budget (``--budget``,
+default 2M), 5 seeds each, with the headline's tuned shared PPO at the same budget beside
+them: parameter-shared PPO, RecurrentPPO and SAC through ``train.py``, MAPPO and IPPO
+through ``python -m agents.training.marl`` (its frame budget is the agent-steps over the
+task's agents). Its runs are never extended, since they compare at one budget, and export
+as ``<algo>_<mode>_<budget>`` (e.g. ``ppo_shared_2M``, ``mappo_shared_2M``). A MARL run has
+no ``--resume``: one cut short starts again.
+
 The plan's state (``runs/campaign/<plan>.json``) records per job its status, the wall-clock
 segments it trained in and the CPU-seconds of its processes (from ``os.wait4``), which the
 results page adds up.
@@ -28,6 +37,7 @@ import argparse
 import csv
 import json
 import os
+import shutil
 import subprocess
 import sys
 import threading
@@ -41,7 +51,15 @@ import mrenvs
 ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "runs" / "campaign"
 HEADLINE_STEPS = 10_000_000
+MATCHED_STEPS = 2_000_000
 MAX_STEPS = 50_000_000
+#: the algorithms trained through python -m agents.training.marl (BenchMARL)
+MARL_ALGOS = ("mappo", "ippo", "masac")
+#: a MARL run's wall-clock cap (minutes): far beyond its budget, so the budget ends it
+MARL_MINUTES = 24 * 60
+#: the matched plan's methods, (algo, mode)
+MATCHED_METHODS = (("ppo", "shared"), ("recurrent_ppo", "shared"), ("sac", "shared"),
+                   ("mappo", "shared"), ("ippo", "shared"))
 #: the last fraction of training whose gain decides an extension, and the gain that does
 LAST_FRACTION, GAIN = 0.2, 0.05
 
@@ -54,17 +72,39 @@ class Job:
     seed: int
     budget: int
     extra: tuple[str, ...] = ()  # further train.py flags of a new run
+    extend: bool = True  # continued while still improving (still_improving)
+    label: str = ""  # appended to the zoo method's name
 
     @property
     def name(self) -> str:
-        return f"{self.task}_{self.algo}_{self.mode}_s{self.seed}"
+        return f"{self.task}_{self.algo}_{self.mode}{self.label}_s{self.seed}"
+
+    @property
+    def marl(self) -> bool:
+        """Whether the job trains through ``python -m agents.training.marl``."""
+        return self.algo in MARL_ALGOS
 
 
 def headline_jobs(tasks: list[str], seeds: list[int], budget: int = HEADLINE_STEPS) -> list[Job]:
     return [Job(t, "ppo", mode, s, budget) for t in tasks for mode in ("shared", "residual") for s in seeds]
 
 
-PLANS = {"headline": headline_jobs}
+def budget_label(budget: int) -> str:
+    """``_2M`` for 2,000,000 agent-steps, ``_500k`` for 500,000, else the number."""
+    for unit, name in ((1_000_000, "M"), (1_000, "k")):
+        if budget % unit == 0:
+            return f"_{budget // unit}{name}"
+    return f"_{budget}"
+
+
+def matched_jobs(tasks: list[str], seeds: list[int], budget: int = MATCHED_STEPS) -> list[Job]:
+    return [Job(t, algo, mode, s, budget, extend=False, label=budget_label(budget))
+            for t in tasks for algo, mode in MATCHED_METHODS for s in seeds]
+
+
+PLANS = {"headline": headline_jobs, "matched": matched_jobs}
+#: each plan's budget where --budget is not given
+DEFAULT_BUDGETS = {"headline": HEADLINE_STEPS, "matched": MATCHED_STEPS}
 
 
 def still_improving(eval_csv: Path, task: str, total: int) -> bool:
@@ -102,6 +142,10 @@ def save_state(out: Path, plan: str, state: dict[str, Any]) -> None:
 
 
 def train_command(job: Job, run: Path, total: int) -> list[str]:
+    if job.marl:  # no --resume: run_job clears a run that was cut short
+        return [sys.executable, "-m", "agents.training.marl", "train", "--task", job.task, "--algo",
+                job.algo, "--seed", str(job.seed), "--agent-steps", str(total),
+                "--minutes", str(MARL_MINUTES), "--out", str(run), *job.extra]
     if (run / "checkpoints" / "latest.zip").exists() or any((run / "checkpoints").glob("*.zip")):
         return [sys.executable, str(ROOT / "train.py"), "--resume", str(run), "--timesteps", str(total)]
     return [sys.executable, str(ROOT / "train.py"), "--task", job.task, "--algo", job.algo,
@@ -149,21 +193,27 @@ class Campaign:
             if rec["status"] in ("exported", "failed"):
                 return
             total = rec["total"]
+            if job.marl and run.exists():  # a MARL run cut short starts again (it has no --resume)
+                shutil.rmtree(run)
             code, started, cpu = run_process(train_command(job, run, total), log)
             segments = rec["segments"] + [[round(started, 1), round(time.time(), 1)]]
             self.update(job, segments=segments, cpu_s=round(rec["cpu_s"] + cpu, 1))
             if code != 0:
                 self.update(job, status="failed", error=f"train.py exited with {code}; see {log.name}")
                 return
-            if total < MAX_STEPS and still_improving(run / "eval.csv", job.task, total):
+            if job.extend and total < MAX_STEPS and still_improving(run / "eval.csv", job.task, total):
                 self.update(job, total=min(2 * total, MAX_STEPS), extended=True)
                 continue
             break
         spans = ",".join(f"{a}:{b}" for a, b in self.record(job)["segments"])
-        for extra in ([], ["--final"]):
-            cpu = str(self.record(job)["cpu_s"])
+        cpu = str(self.record(job)["cpu_s"])
+        label = ["--label", job.label] if job.label else []
+        # a MARL run trained in one segment and keeps its best actor only
+        sb3 = ["--segments", spans, "--cpu-seconds", cpu]
+        exports = [["--cpu-seconds", cpu]] if job.marl else [sb3, [*sb3, "--final"]]
+        for extra in exports:
             code, _, _ = run_process([sys.executable, "-m", "agents.policies.zoo", "export", str(run),
-                                      "--segments", spans, "--cpu-seconds", cpu, *extra], log)
+                                      *extra, *label], log)
             if code != 0:
                 self.update(job, status="failed", error=f"zoo export exited with {code}; see {log.name}")
                 return
@@ -195,8 +245,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--tasks", default=",".join(mrenvs.TASKS), help="comma-separated tasks (default: all)")
     p.add_argument("--seeds", default="0,1,2,3,4", help="comma-separated seeds (default: 0-4)")
     p.add_argument("--jobs", type=int, default=2, help="trainings at a time (default: 2)")
-    p.add_argument("--budget", type=int, default=HEADLINE_STEPS,
-                   help=f"agent-steps per run before any extension (default: {HEADLINE_STEPS:,})")
+    p.add_argument("--budget", type=int, default=None,
+                   help=f"agent-steps per run before any extension (default: headline {HEADLINE_STEPS:,}, "
+                        f"matched {MATCHED_STEPS:,})")
     p.add_argument("--out", default=str(OUT), help="folder of the runs, their logs and the plan's state")
     p.add_argument("--dry-run", action="store_true", help="list the jobs and their state; run nothing")
     p.add_argument("--retry-failed", action="store_true", help="run failed jobs again")
@@ -209,9 +260,10 @@ def main(argv: list[str] | None = None) -> None:
         seeds = [int(s) for s in args.seeds.split(",") if s]
     except ValueError:
         p.error(f"--seeds: expected comma-separated integers, got {args.seeds!r}")
-    if args.jobs < 1 or args.budget < 1:
+    budget = DEFAULT_BUDGETS[args.plan] if args.budget is None else args.budget
+    if args.jobs < 1 or budget < 1:
         p.error("--jobs and --budget must be >= 1")
-    campaign = Campaign(args.plan, PLANS[args.plan](tasks, seeds, args.budget), Path(args.out))
+    campaign = Campaign(args.plan, PLANS[args.plan](tasks, seeds, budget), Path(args.out))
     if args.retry_failed:
         for job in campaign.jobs:
             if campaign.record(job)["status"] == "failed":

@@ -242,19 +242,22 @@ def build_configs(args: argparse.Namespace) -> tuple[dict[str, Any], Any, Any, A
     if args.normalize_reward:
         task.reward_scale = probe_reward_scale(args.task, env_cfg, args.seed, float(experiment.gamma))
     frames_per_batch = experiment.collected_frames_per_batch(on_policy)
-    cap = args.frames if args.frames is not None else _NO_CAP
-    experiment.max_n_frames = -(-cap // frames_per_batch) * frames_per_batch  # whole iterations
-    experiment.evaluation_episodes = EVAL_EPISODES  # BenchMARL's idle test env: keep it small
-    record_model = model_record(model)
     probe = task.get_env_fun(num_envs=1, continuous_actions=True, seed=0, device="cpu")()
     if set(probe.group_map) != {"agents"}:
         raise UsageError(f"--env: agents.training.marl trains one group of agents, this configuration has "
                          f"{sorted(probe.group_map)}")
     n_agents = probe.n_agents
+    frames = args.frames
+    if getattr(args, "agent_steps", None) is not None:  # each frame is n_agents agent-steps
+        frames = -(-args.agent_steps // n_agents)
+    cap = frames if frames is not None else _NO_CAP
+    experiment.max_n_frames = -(-cap // frames_per_batch) * frames_per_batch  # whole iterations
+    experiment.evaluation_episodes = EVAL_EPISODES  # BenchMARL's idle test env: keep it small
+    record_model = model_record(model)
     cfg = {
         "task": args.task, "algo": args.algo, "mode": "shared", "residual": False, "residual_scale": None,
-        "backend": "benchmarl", "seed": args.seed, "minutes": args.minutes, "frames": args.frames,
-        "timesteps": None if args.frames is None else experiment.max_n_frames * n_agents,
+        "backend": "benchmarl", "seed": args.seed, "minutes": args.minutes, "frames": frames,
+        "timesteps": None if frames is None else experiment.max_n_frames * n_agents,
         "timesteps_unit": "agent-steps (frames x n_agents, as train.py's shared rows)",
         "n_agents": n_agents, "num_envs": experiment.n_envs_per_worker(on_policy),
         "frames_per_batch": frames_per_batch, "env": env_cfg, "act_high": probe.sim.task.act_high.tolist(),
@@ -521,6 +524,9 @@ def make_parser() -> Parser:
     t.add_argument("--frames", type=positive_int, default=None,
                    help="frame budget (env steps of the batch; rounded up to whole iterations; "
                         "default: none, the wall-clock stops the run)")
+    t.add_argument("--agent-steps", type=positive_int, default=None,
+                   help="budget in agent-steps, as train.py's --timesteps counts them: frames x the "
+                        "task's agents (instead of --frames)")
     t.add_argument("--eval-every", type=positive_int, default=None,
                    help="frames between evaluations on the evaluation seeds 1000-1003 (eval.csv, best.pt; "
                         f"default: {', '.join(f'{a} {n:,}' for a, n in DEFAULT_EVAL_EVERY.items())})")
@@ -551,6 +557,8 @@ def main(argv: list[str] | None = None) -> None:
         args.command_line = " ".join(["python -m agents.training.marl", *argv])
     if args.minutes <= 0:
         p.error("--minutes must be > 0")
+    if args.frames is not None and args.agent_steps is not None:
+        p.error("--frames and --agent-steps set the same budget: give one")
     run = Path(args.out)
     if run.exists() and (run / "config.json").exists():
         p.error(f"--out {run}: holds a run already (remove it first)")
