@@ -86,7 +86,7 @@ def test_the_simulation_never_imports_experts_or_learning_code(graph):
 def test_the_library_never_imports_evaluation_reporting_or_training(graph):
     """No module of mrenvs (the apps included) or baselines reaches the benchmark, the
     stress suite, the reports or the trainers: the viewer's learned policies come from
-    :mod:`agents.policies`, its reference policies from :mod:`baselines.reference`."""
+    :mod:`agents.policies`, its reference policies from :mod:`mrenvs.faces.policies`."""
     offenders = []
     for module in sorted(m for m in graph.modules if _is_in(m, ("mrenvs", "baselines"))):
         for target in AGENTS_ABOVE_THE_LIBRARY:

@@ -127,3 +127,35 @@ def test_the_command_line_writes_frames_and_the_windows_picture_headless(tmp_pat
                "--out", str(tmp_path / "run.gif"), "--screenshot", str(png)])
     assert png.read_bytes()[:4] == b"\x89PNG" and (tmp_path / "run.gif").is_file()
     assert "paused (n: one step)" in capsys.readouterr().out
+
+
+def test_policies_by_spec_come_from_the_library_and_the_installed_loader(monkeypatch):
+    """make_policy builds the reference policies itself (the expert through the expert
+    registry, with options) and hands a learned spec to the loader of the entry-point group
+    mrenvs.policy_specs (agents' own); without a loader a learned spec is refused by name."""
+    from importlib import metadata
+
+    import numpy as np
+
+    from baselines import EXPERTS
+    from mrenvs.core.sim import BatchedSim
+    from mrenvs.faces import policies
+    from mrenvs.faces.parallel import public_info
+
+    task_cls = mrenvs.task_module("target_enclosing").Task
+    sim = BatchedSim(task_cls, task_cls.Config.from_kwargs(), num_envs=2)
+    public = public_info(sim.task)
+    obs = sim.reset(seed=0)
+    assert isinstance(policies.make_policy("expert", public, 2), EXPERTS["target_enclosing"])
+    assert not policies.make_policy("zero", public, 2).act(obs).any()
+    a, b = (policies.make_policy("random", public, 2, seed=3).act(obs) for _ in range(2))
+    np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError, match="expert:KEY=VALUE"):
+        policies.make_policy("expert:oops", public, 2)
+    [loader] = metadata.entry_points(group=policies.POLICY_SPEC_GROUP)
+    assert loader.value == "agents.policies.specs:make_batch_policy"
+    zoo_policy = policies.make_policy("zoo:target_enclosing/ppo_shared/seed_0", public, 2)
+    assert zoo_policy.act(obs).shape == (2, 6, 2)
+    monkeypatch.setattr(policies.metadata, "entry_points", lambda group: [])
+    with pytest.raises(ValueError, match="no loader of learned policies is installed"):
+        policies.make_policy("ppo:runs/x", public, 2)

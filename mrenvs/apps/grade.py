@@ -67,6 +67,7 @@ from mrenvs.apps.grading.similarity import similarity_to_file
 from mrenvs.core.episodes import run_episodes as run_batch
 from mrenvs.core.sim import BatchedSim
 from mrenvs.faces.parallel import public_info
+from mrenvs.faces.policies import NoExpertError, expert_factory
 
 #: the default pass mark, percent of the total
 PASS_MARK = 50.0
@@ -254,9 +255,7 @@ def expert_summaries(task: str, config: dict[str, Any], seeds: list[int]) -> lis
     """The shipped expert's summaries on these episodes (cached in the process)."""
     key = json.dumps([task, config, list(seeds)], sort_keys=True, default=str)
     if key not in _EXPERT_CACHE:
-        from baselines import EXPERTS
-
-        _EXPERT_CACHE[key] = run_episodes(task, EXPERTS[task], config, list(seeds))
+        _EXPERT_CACHE[key] = run_episodes(task, expert_factory(task), config, list(seeds))
     return _EXPERT_CACHE[key]
 
 
@@ -529,10 +528,8 @@ def _grade_exercises(task: str, chosen: list[Exercise], loaded: Submission, resu
 
 def _expert_source(task: str) -> Path | None:
     try:
-        from baselines import EXPERTS
-
-        return Path(inspect.getsourcefile(EXPERTS[task]))
-    except (ImportError, KeyError, TypeError):
+        return Path(inspect.getsourcefile(expert_factory(task)))
+    except (ImportError, NoExpertError, TypeError):
         return None
 
 
@@ -655,9 +652,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.csv:
         p.error("--csv grades a folder: give the folder of submissions")
     if args.expert:
-        from baselines import EXPERTS
-
-        submission: Any = EXPERTS[args.task]
+        submission: Any = expert_factory(args.task)
     else:
         submission = args.controller
     try:

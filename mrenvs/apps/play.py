@@ -33,9 +33,9 @@ from typing import Any
 import numpy as np
 
 import mrenvs
-from baselines.reference import is_reference, reference_policy
 from mrenvs.core.sim import BatchedSim
 from mrenvs.faces.parallel import public_info
+from mrenvs.faces.policies import make_policy
 from mrenvs.faces.render import FrameRenderer, _has_display
 
 POLICY_KEYS = {"1": "expert", "2": "zero", "3": "random"}
@@ -97,12 +97,9 @@ class Viewer:
             self.policy.reset()
 
     def set_policy(self, spec: str) -> None:
-        if is_reference(spec):  # the expert, zero, random: the library's own
-            self.policy = reference_policy(spec, self.public, 1, seed=self.seed)
-        else:  # a learned policy (a checkpoint, a zoo entry): the learning code's loaders
-            from agents.policies.specs import make_batch_policy
-
-            self.policy = make_batch_policy(spec, self.public, 1, seed=self.seed)
+        # the expert, zero, random are the library's own; a learned policy (a checkpoint, a zoo
+        # entry) comes from the installed loader of learned specs
+        self.policy = make_policy(spec, self.public, 1, seed=self.seed)
         self.policy_name = spec
         self.messages.append(f"policy: {spec}")
 

@@ -20,6 +20,14 @@ An expert factory is called as ``factory(public, agent_ids=None, num_envs=1, **o
 commands, ``None`` for all) and returns a batched policy with ``reset(env_ids=None)``
 and ``act(obs)``: observations ``(num_envs, n, obs_dim)`` to normalised actions
 ``(num_envs, n, act_dim)``; every expert class of :mod:`baselines` is one.
+
+Policies by spec, as the benchmark, the stress suite and the viewer name them
+(:func:`make_policy`): the reference policies are the library's own (``expert[:KEY=VALUE...]``,
+the registered expert with options, e.g. ``expert:post_T=hold``; ``zero``, all-zero normalised
+actions; ``random``, uniform ones in ``[-1, 1]``, seeded), and any other spec (a checkpoint
+``ppo:RUN``, a zoo entry ``zoo:TASK/METHOD/seed_K``) goes to the loader an installed package
+declares in the entry-point group ``mrenvs.policy_specs`` (the learning code's,
+``agents.policies.specs:make_batch_policy``).
 """
 
 from __future__ import annotations
@@ -32,6 +40,10 @@ import numpy as np
 
 #: the entry-point group an installed expert package declares its factories in
 ENTRY_POINT_GROUP = "mrenvs.experts"
+#: the entry-point group of the loaders of learned policies' specs
+POLICY_SPEC_GROUP = "mrenvs.policy_specs"
+#: the specs (or spec prefixes, for the expert's options) of the reference policies
+REFERENCE_POLICIES = ("expert", "zero", "random")
 
 ExpertFactory = Callable[..., Any]
 
@@ -100,3 +112,71 @@ def make_teammates(teammates: Any, public: Any, agent_ids: np.ndarray, num_envs:
 
 __all__ = ["ENTRY_POINT_GROUP", "ExpertFactory", "NoExpertError", "expert_factory", "make_expert",
            "make_teammates", "register_expert_factory", "registered_tasks"]
+
+
+class ZeroBatch:
+    """All-zero normalised actions: the plant left to itself."""
+
+    def __init__(self, public: Any, num_envs: int) -> None:
+        self.shape = (num_envs, len(public.agents), public.act_high.shape[0])
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return np.zeros(self.shape)
+
+
+class RandomBatch:
+    """Uniform normalised actions in ``[-1, 1]`` from a seeded generator."""
+
+    def __init__(self, public: Any, num_envs: int, seed: int = 0) -> None:
+        self.shape = (num_envs, len(public.agents), public.act_high.shape[0])
+        self.rng = np.random.default_rng(seed)
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return self.rng.uniform(-1.0, 1.0, self.shape)
+
+
+def is_reference(spec: str) -> bool:
+    """Whether ``spec`` names a reference policy (``expert[:options]``, ``zero``, ``random``)."""
+    return spec in REFERENCE_POLICIES or spec.startswith("expert:")
+
+
+def reference_policy(spec: str, public: Any, num_envs: int, seed: int = 0) -> Any:
+    """The batched reference policy ``spec`` for ``num_envs`` envs of ``public.task``;
+    ``seed`` seeds ``random``. Raises ``ValueError`` naming a spec that is not one."""
+    if spec == "zero":
+        return ZeroBatch(public, num_envs)
+    if spec == "random":
+        return RandomBatch(public, num_envs, seed)
+    if spec == "expert" or spec.startswith("expert:"):
+        options = {}
+        for item in spec.split(":")[1:]:
+            key, eq, value = item.partition("=")
+            if not eq or not key:
+                raise ValueError(f"{spec!r}: expert options are expert:KEY=VALUE[:KEY=VALUE...]")
+            options[key] = _literal(value)
+        return make_expert(public, None, num_envs, **options)
+    raise ValueError(f"{spec!r} is not a reference policy ({', '.join(REFERENCE_POLICIES)})")
+
+
+def make_policy(spec: str, public: Any, num_envs: int = 1, seed: int = 0) -> Any:
+    """The batched policy ``spec`` (see the module docs): a reference policy, else what the
+    installed loader of the group ``mrenvs.policy_specs`` makes of it; ``ValueError`` when no
+    loader is installed."""
+    if is_reference(spec):
+        return reference_policy(spec, public, num_envs, seed)
+    loaders = sorted(metadata.entry_points(group=POLICY_SPEC_GROUP), key=lambda ep: ep.name)
+    if not loaders:
+        raise ValueError(f"policy {spec!r}: not a reference policy ({', '.join(REFERENCE_POLICIES)}), "
+                         f"and no loader of learned policies is installed (entry-point group "
+                         f"{POLICY_SPEC_GROUP!r}; pip install -e . declares agents' own)")
+    return loaders[0].load()(spec, public, num_envs, seed)
+
+
+def _literal(text: str) -> Any:
+    """An option's value: an int, a float, a boolean, else the text."""
+    for cast in (int, float):
+        try:
+            return cast(text)
+        except ValueError:
+            pass
+    return {"true": True, "false": False}.get(text.lower(), text)
