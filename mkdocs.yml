@@ -26,9 +26,21 @@ nav:
       - delayed_sync: tasks/delayed_sync.md
       - dislodging: tasks/dislodging.md
   - The network layer: network.md
-  - Results: RESULTS.md
+  - Results:
+      - Expert vs learned: RESULTS.md
+      - target_enclosing: results/target_enclosing.md
+      - leader_following: results/leader_following.md
+      - manipulator_consensus: results/manipulator_consensus.md
+      - delayed_sync: results/delayed_sync.md
+      - dislodging: results/dislodging.md
   - Tuning: TUNING.md
-  - Stress suite: STRESS.md
+  - Stress suite:
+      - Where each expert breaks: STRESS.md
+      - target_enclosing: stress/target_enclosing.md
+      - leader_following: stress/leader_following.md
+      - manipulator_consensus: stress/manipulator_consensus.md
+      - delayed_sync: stress/delayed_sync.md
+      - dislodging: stress/dislodging.md
   - Teaching with mrenvs: instructors.md
   - Performance: PERFORMANCE.md
   - Writing a task: CONTRIBUTING_TASKS.md

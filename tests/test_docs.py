@@ -303,13 +303,57 @@ def test_the_strict_build_fails_on_a_dead_link(dead: str, tmp_path: Path):
     assert target.split("#")[0].split("/")[-1] in out.stdout + out.stderr, out.stderr[-2000:]
 
 
-def test_results_page_carries_the_current_reading():
-    """docs/RESULTS.md ends with docs/results/reading.md as agents.reporting.results_doc writes it: an edit
-    of the reading without regenerating the page would leave the page's text behind."""
-    results = (ROOT / "docs" / "RESULTS.md").read_text()
-    reading = (ROOT / "docs" / "results" / "reading.md").read_text()
-    assert results.endswith(reading), \
-        "docs/RESULTS.md is older than its reading: run agents.reporting.results_doc"
+def test_results_pages_carry_the_current_reading():
+    """docs/RESULTS.md and its task pages hold docs/results/reading.md as
+    agents.reporting.results_doc splits it (a task's paragraphs on its page, the rest on the
+    main page): an edit of the reading without regenerating the pages would leave them behind."""
+    import mrenvs
+    from agents.reporting.results_doc import split_reading
+
+    general, per_task = split_reading((DOCS / "results" / "reading.md").read_text(), mrenvs.TASKS)
+    results = (DOCS / "RESULTS.md").read_text()
+    stale = "is older than its reading: run agents.reporting.results_doc"
+    assert general and general in results, f"docs/RESULTS.md {stale}"
+    for task, text in per_task.items():
+        page = (DOCS / "results" / f"{task}.md").read_text()
+        assert text in page, f"docs/results/{task}.md {stale}"
+
+
+@pytest.mark.parametrize("page", ["RESULTS.md", "STRESS.md"])
+def test_results_and_stress_pages_lead_with_the_answer(page: str):
+    """The page's first section is the answer (generated from the tables, with their
+    intervals), each task's long tables live on a page of their own that the answer links, and
+    what stays on the page is short enough to read top to bottom."""
+    import mrenvs
+
+    text = (DOCS / page).read_text()
+    headings = re.findall(r"^## (.+)$", text, re.MULTILINE)
+    assert headings[0] == "The answer", headings
+    answer = text.split("## The answer", 1)[1].split("\n## ", 1)[0]
+    folder = "results" if page == "RESULTS.md" else "stress"
+    for task in mrenvs.TASKS:
+        assert f"]({folder}/{task}.md)" in answer, (page, task)
+        assert (DOCS / folder / f"{task}.md").is_file()
+    assert re.search(r"\[[-\d.e]+, [-\d.e]+\]", answer), f"{page}: no interval in the answer"
+    # the words a reader meets outside the collapsed blocks (??? notes) and the code
+    shown = "\n".join(line for line in text.splitlines() if not line.startswith("    "))
+    assert len(shown.split()) < 4000, (page, len(shown.split()))
+
+
+@pytest.mark.parametrize("page", sorted((DOCS / "tasks").glob("*.md")), ids=page_id)
+def test_task_page_equations_are_math_with_their_numbers(page: Path):
+    """No equation stays plain text in a code block: a numbered equation is a display
+    equation (``$$ ... $$``, typeset by MathJax through pymdownx.arithmatex) whose number is
+    its ``\\tag``."""
+    text = page.read_text()
+    for line, code in blocks(page, "text") + blocks(page, ""):
+        assert not re.search(r"^\s*\(\d+[a-z]?(,\s*\d+)*\)", code, re.MULTILINE), \
+            f"{page_id(page)}:{line}: a numbered equation in a code block"
+    display = re.findall(r"^[ \t]*\$\$\n(.*?)^[ \t]*\$\$", text, re.MULTILINE | re.DOTALL)
+    tags = [t for d in display for t in re.findall(r"\\tag\{([^}]*)\}", d)]
+    assert len(display) >= 2 and tags, f"{page_id(page)}: no numbered display equation"
+    assert all(re.match(r"^[\dA-Z][\w.]*(\s*[,–-]\s*[\dA-Z][\w.]*)*$", t) for t in tags), tags
+    assert len(tags) == len(set(tags)), f"{page_id(page)}: an equation number twice: {tags}"
 
 
 def test_each_papers_known_record_is_on_its_page_in_the_readme_and_in_citation_cff():
@@ -444,6 +488,7 @@ _PROBE = """<script>window.addEventListener("load", function () {
       .map(function (i) { return i.getAttribute("src"); });
     document.body.setAttribute("data-probe", JSON.stringify({broken: broken,
       images: document.images.length, math: document.querySelectorAll("mjx-container").length,
+      errors: document.querySelectorAll("mjx-merror").length,
       title: document.title}));
   };
   if (window.MathJax && MathJax.startup && MathJax.startup.promise) {
@@ -454,9 +499,9 @@ _PROBE = """<script>window.addEventListener("load", function () {
 
 @pytest.mark.slow
 def test_the_built_site_renders_in_a_headless_browser(tmp_path: Path):
-    """The home page and a task page of the built site, opened from disk in headless Chromium
-    (Debian's ``chromium``): every image loads, the task page's equations are typeset by the
-    site's own MathJax, and a screenshot of each page is drawn."""
+    """The home page and every task page of the built site, opened from disk in headless
+    Chromium (Debian's ``chromium``): every image loads, the task pages' equations are typeset
+    by the site's own MathJax without a TeX error, and a screenshot of each page is drawn."""
     import html
     import json
     import os
@@ -476,7 +521,10 @@ def test_the_built_site_renders_in_a_headless_browser(tmp_path: Path):
     assert build.returncode == 0, build.stderr[-3000:]
     flags = ["--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
              "--window-size=1200,1600", "--virtual-time-budget=20000"]
-    for page, needs_math in (("index.html", False), ("tasks/target_enclosing/index.html", True)):
+    import mrenvs
+
+    pages = [("index.html", False)] + [(f"tasks/{task}/index.html", True) for task in mrenvs.TASKS]
+    for page, needs_math in pages:
         source = site / page
         probe = source.with_name("probe.html")
         probe.write_text(source.read_text().replace("</body>", _PROBE, 1))
@@ -489,6 +537,7 @@ def test_the_built_site_renders_in_a_headless_browser(tmp_path: Path):
         assert "mrenvs" in result["title"], result
         if needs_math:
             assert result["images"] > 0 and result["math"] > 0, f"{page}: {result}"
+        assert result["errors"] == 0, f"{page}: {result['errors']} equations MathJax could not typeset"
         shot = tmp_path / (page.replace("/", "_") + ".png")
         subprocess.run([browser, *flags, f"--screenshot={shot}", source.as_uri()], capture_output=True,
                        timeout=120)

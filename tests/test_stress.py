@@ -320,13 +320,19 @@ def test_the_stress_cli_writes_tables_heatmaps_and_curves(tmp_path):
                  "stress.md"):
         assert (tmp_path / "out" / name).stat().st_size > 0
     text = doc.read_text()
-    assert "STALE-TABLES" not in text and "| message_loss=0.9 | network |" in text and text.endswith("tail\n")
-    assert "| `loss_bursts` | network |" in text  # the registry's catalogue
-    assert "](out/stress_leader_following_heatmap.png)" in text  # the pictures, linked from the doc
+    assert "STALE-TABLES" not in text and text.endswith("tail\n")
+    assert text.index("## The answer") < text.index("### leader_following")  # the answer first
+    assert "**leader_following**: the expert fails" in text and "](out/leader_following.md)" in text
+    page = (tmp_path / "out" / "leader_following.md").read_text()
+    assert "| message_loss=0.9 | network |" in page  # every cell, on the task's page
+    assert "| `loss_bursts` | network |" in page  # the registry's catalogue
+    assert "](stress_leader_following_heatmap.png)" in page  # the pictures, linked from the page
+    assert "earlier run" not in page  # rows of the current suite
     (tmp_path / "out" / "stress.md").unlink()
     bench.main(["--tasks", "leader_following", "--out", str(tmp_path / "out"), "--doc", str(doc),
                 "--from-csv"])
     assert doc.read_text() == text and (tmp_path / "out" / "stress.md").is_file()  # redrawn, not rerun
+    assert (tmp_path / "out" / "leader_following.md").read_text() == page
 
 
 def test_the_stress_cli_refuses_unknown_conditions(capsys):
@@ -536,3 +542,42 @@ def test_an_episode_that_ended_early_scores_by_its_metrics_rule():
     assert row["mean"] == 0.5 and row["failure_rate"] == 1.0
     scored = failure_aware("dislodging", {"a": [Episode(0.1, True, ended_early=True), Episode(0.2, False)]})
     assert np.isnan(scored["a"][0]) and scored["a"][1] == 0.2
+
+
+def test_a_row_of_several_seeds_has_seed_level_statistics():
+    """A zoo row's mean is the mean over its seeds and its interval the hierarchical
+    seed-then-episode bootstrap's (agents.reporting.statistics.mean_estimate): with two seeds
+    that disagree, wider than the interval that takes the pooled episodes as the units; a row
+    of one seed keeps its episodes as the unit."""
+    from agents.evaluation.stress import Episode, summarise
+    from agents.reporting.statistics import mean_estimate
+
+    values = np.array([0.10, 0.11, 0.12, 0.13, 0.50, 0.52, 0.54, 0.56])  # seed 0, then seed 1
+    episodes = [Episode(float(v), False) for v in values]
+    two = summarise("leader_following", "zoo:x", "nominal", "nominal", None, "nominal", episodes, 0.0,
+                    seeds=2, distinct=4)
+    est = mean_estimate(values.reshape(2, 4))
+    assert (two["mean"], two["ci_low"], two["ci_high"]) == (est.value, est.low, est.high)
+    assert [float(v) for v in two["seed_means"].split(";")] == pytest.approx([0.115, 0.53])
+    pooled = summarise("leader_following", "zoo:x", "nominal", "nominal", None, "nominal", episodes, 0.0)
+    assert pooled["seed_means"] == "" and pooled["mean"] == pytest.approx(two["mean"])
+    assert two["ci_high"] - two["ci_low"] > pooled["ci_high"] - pooled["ci_low"]
+
+
+def test_the_stress_answer_compares_each_cell_with_the_experts_mean():
+    """A cell is better than the expert's where its interval lies wholly below the expert's
+    mean, worse wholly above, ≈ around it; a policy breaks where half its episodes fail."""
+    from agents.reporting.stress_summary import breaking_points, counts, verdict
+
+    def row(policy, label, mean, lo, hi, failed=0.0):
+        return {"task": "t", "policy": policy, "condition": "nominal" if label == "nominal" else "c",
+                "label": label, "mean": mean, "ci_low": lo, "ci_high": hi, "failure_rate": failed, "seeds": 1}
+
+    rows = [row("expert", "nominal", 1.0, 0.9, 1.1), row("expert", "c=1", 2.0, 1.5, 2.5, 0.5),
+            row("expert", "c=2", 3.0, 2.0, 4.0), row("zoo:a", "nominal", 1.0, 0.5, 1.5),
+            row("zoo:a", "c=1", 1.0, 0.5, 1.9), row("zoo:a", "c=2", 3.5, 3.1, 3.9, 0.25)]
+    assert verdict(rows[4], rows[1]) == "better" and verdict(rows[5], rows[2]) == "worse"
+    assert verdict(row("zoo:a", "c=2", 3.5, 2.9, 3.9), rows[2]) == "same"
+    assert verdict(row("zoo:a", "c=2", float("nan"), float("nan"), float("nan")), rows[2]) == "n/a"
+    assert counts(rows, "zoo:a") == {"better": 1, "same": 0, "worse": 1, "n/a": 0}
+    assert breaking_points(rows, "expert") == ["c=1"] and breaking_points(rows, "zoo:a") == []

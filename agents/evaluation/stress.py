@@ -60,6 +60,7 @@ from ..policies.specs import make_batch_policy
 from ..policies.zoo import PREFIX, expand, trained_action_repeat
 from ..policies.zoo import methods as zoo_methods
 from ..reporting.lineup import EXTRA_EXPERTS
+from ..reporting.stress_summary import answer_lines, short_name, task_summary
 from .benchmark import _single_thread_torch, check_policy, episode_interval, write_csv
 
 TABLE_START, TABLE_END = "<!-- stress-tables -->", "<!-- /stress-tables -->"
@@ -98,14 +99,6 @@ def failure_aware(task: str, episodes: dict[str, list[Episode]]) -> dict[str, np
     values = {p: np.array([e.metric for e in eps], float) for p, eps in episodes.items()}
     return failure_aware_scores(info, values, {p: np.array([e.ended_early for e in eps], bool)
                                                for p, eps in episodes.items()})
-
-
-def short_name(policy: str) -> str:
-    """A policy's name in the tables and pictures: a zoo spec loses its task
-    (``zoo:target_enclosing/ppo_shared`` -> ``zoo:ppo_shared``; each table is one task's)."""
-    if policy.startswith(PREFIX) and "/" in policy:
-        return PREFIX + policy[len(PREFIX):].split("/", 1)[1]
-    return policy
 
 
 def task_policies(specs: list[str], task: str, max_seeds: int | None = None) -> list[tuple[str, list[str]]]:
@@ -208,24 +201,51 @@ def run_cell(task: str, kwargs: dict[str, Any], policies: list[tuple[str, list[s
     return {name: episodes[r] for r, (name, _) in zip(rows, policies)}, wall
 
 
+def seed_matrix(values: np.ndarray, seeds: int) -> np.ndarray:
+    """A row's episode ``values`` as (seeds, episodes), member ``k``'s block being row ``k``
+    (:func:`run_cell` puts the members' blocks in order); one row where the members drove
+    unequal shares of the episodes (``--spread-seeds`` with episodes not a multiple of the
+    seeds), the episodes then being the unit."""
+    values = np.asarray(values, float)
+    if seeds > 1 and len(values) % seeds == 0:
+        return values.reshape(seeds, -1)
+    return values[None, :]
+
+
 def summarise(task: str, policy: str, name: str, family: str, severity: Any, label: str,
               episodes: list[Episode], wall: float, seeds: int = 1, distinct: int | None = None,
               values: np.ndarray | None = None) -> dict[str, Any]:
     """One row of ``stress.csv`` (``normalised`` is filled in by :func:`normalise`): the
-    statistics pool the ``seeds`` members' ``episodes`` (``episodes`` = seeds x ``distinct``
-    seeded episodes, or ``distinct`` where the seeds share them, ``--spread-seeds``);
-    ``values``: their failure-aware scores (:func:`failure_aware`; the raw metric without)."""
+    ``seeds`` members' ``episodes`` (``episodes`` = seeds x ``distinct`` seeded episodes, or
+    ``distinct`` where the seeds share them, ``--spread-seeds``); ``values``: their
+    failure-aware scores (:func:`failure_aware`; the raw metric without).
+
+    ``mean`` is the mean over seeds of each seed's episode mean and its interval the
+    hierarchical seed-then-episode bootstrap's (:func:`agents.reporting.statistics.mean_estimate`:
+    the training seed is the unit; a policy without seeds, or one seed, has its episodes as
+    the unit); ``seed_means`` lists each seed's mean. A metric reported conditional on success
+    averages the episodes that ran to the horizon (``nan`` where none did)."""
+    from ..reporting.statistics import mean_estimate, per_seed
+
     values = np.array([e.metric for e in episodes]) if values is None else np.asarray(values, float)
-    finite = values[np.isfinite(values)]
-    lo, hi = episode_interval(values)
+    matrix = seed_matrix(values, seeds)
+    if not np.any(np.isfinite(values)):
+        mean, lo, hi = np.nan, np.nan, np.nan
+    elif matrix.shape[0] == 1:
+        mean, (lo, hi) = float(np.nanmean(values)), episode_interval(values)
+    else:
+        est = mean_estimate(matrix)
+        mean, lo, hi = est.value, est.low, est.high
     sent = sum(e.sent for e in episodes)
     return {"task": task, "policy": policy, "condition": name, "family": family,
             "severity": "" if severity is None else severity, "label": label,
-            "metric": stress.SCORES[task].metric, "mean": float(finite.mean()) if len(finite) else np.nan,
+            "metric": stress.SCORES[task].metric, "mean": mean,
             "ci_low": lo, "ci_high": hi, "failure_rate": float(np.mean([e.failed for e in episodes])),
+            "ended_early": float(np.mean([e.ended_early for e in episodes])),
             "lost_fraction": sum(e.lost for e in episodes) / sent if sent else np.nan,
             "episodes": len(episodes), "seeds": seeds,
             "distinct_episodes": len(episodes) if distinct is None else distinct,
+            "seed_means": ";".join(f"{v:.6g}" for v in per_seed(matrix)) if matrix.shape[0] > 1 else "",
             "normalised": np.nan, "wall_s": round(wall, 2)}
 
 
@@ -366,8 +386,10 @@ def read_rows(path: Path) -> list[dict[str, Any]]:
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
     for r in rows:
-        for key in ("mean", "ci_low", "ci_high", "failure_rate", "lost_fraction", "normalised", "wall_s"):
-            r[key] = float(r[key]) if r[key] != "" else np.nan
+        for key in ("mean", "ci_low", "ci_high", "failure_rate", "ended_early", "lost_fraction", "normalised",
+                    "wall_s"):
+            r[key] = float(r[key]) if r.get(key, "") != "" else np.nan
+        r["seed_means"] = r.get("seed_means") or ""
         r["episodes"], r["seeds"] = int(r["episodes"]), int(r.get("seeds") or 1)
         r["distinct_episodes"] = int(r.get("distinct_episodes") or r["episodes"])
         c = None if r["condition"] == "nominal" else stress.condition(r["task"], r["condition"])
@@ -466,10 +488,47 @@ def picture_paths(task: str, pictures: Path) -> tuple[Path, Path]:
     return pictures / f"stress_{task}_heatmap.png", pictures / f"stress_{task}_degradation.png"
 
 
+def provenance(rows: list[dict[str, Any]]) -> str:
+    """A line for a task's rows written by a run before the failure-aware rule and the
+    seed-level statistics (their ``stress.csv`` rows have no ``ended_early`` column); empty
+    for rows of the current suite."""
+    old = [r for r in rows if not np.isfinite(float(r.get("ended_early", np.nan)))]
+    if not old:
+        return ""
+    return ("These rows come from an earlier run of the suite, made before an episode that ended early "
+            "was scored by its metric's rule and before the seed-level statistics: their means count "
+            "an early-ended episode's own value, and their intervals resample the pooled episodes. "
+            "Running the suite again on this task replaces them.\n\n")
+
+
+def task_page(rows: list[dict[str, Any]], task: str, page: Path, pictures: Path, plots: bool,
+              doc: Path | None) -> str:
+    """The page of one task (``page``): its summary, its conditions, every cell's table and its
+    pictures (linked from the page's folder)."""
+    mine = [r for r in rows if r["task"] == task]
+    text = f"# Stress suite: {task}\n\n"
+    if doc is not None:
+        text += f"[The stress suite]({os.path.relpath(doc, page.parent)})\n\n"
+    text += provenance(mine)
+    text += "## Summary\n\n" + answer_lines(mine, task) + "\n\n"
+    text += "\n".join(task_summary(mine, task)) + "\n\n"
+    body = render_markdown(mine).replace(f"### {task}\n", "## Every cell\n", 1)
+    text += body + "\n"
+    if plots:
+        links = [os.path.relpath(p, page.parent) for p in picture_paths(task, pictures)]
+        text += (f"\n## Pictures\n\n![{task}: policy x condition]({links[0]})\n\n"
+                 f"![{task}: degradation over severity]({links[1]})\n")
+    conditions = render_conditions([task]).replace(f"#### {task}\n", "", 1)
+    text += "\n## The conditions\n\n" + conditions
+    return text
+
+
 def write_outputs(rows: list[dict[str, Any]], out: Path, plots: bool = True, doc: Path | None = None,
                   pictures: Path | None = None) -> str:
-    """The tables, the pictures (under ``pictures``, default ``out``) and (``doc``) the tables
-    block of a Markdown file, with the pictures after each task's table, from ``rows``."""
+    """The tables, the pictures (under ``pictures``, default ``out``) and, with ``doc``, a page
+    per task (``out/<task>.md``: its summary, every cell, its pictures and its conditions) and
+    the summary block of a Markdown file (between ``TABLE_START`` and ``TABLE_END``: per task
+    where each policy breaks and how it compares with the expert, with a link to its page)."""
     pictures = out if pictures is None else pictures
     text = write_tables(rows, out)
     tasks = list(dict.fromkeys(r["task"] for r in rows))
@@ -480,15 +539,23 @@ def write_outputs(rows: list[dict[str, Any]], out: Path, plots: bool = True, doc
             write_heatmap(rows, task, heat)
             write_degradation(rows, task, curves)
     if doc is not None:
-        block = "## The conditions\n\n" + render_conditions(tasks) + "\n\n## The results\n\n"
-        for task in tasks:  # each task's table, then its pictures, linked from the doc's folder
-            part = render_markdown([r for r in rows if r["task"] == task])
-            if plots:
-                links = [os.path.relpath(p, doc.parent) for p in picture_paths(task, pictures)]
-                part += (f"\n![{task}: policy x condition]({links[0]})\n\n"
-                         f"![{task}: degradation over severity]({links[1]})\n")
-            block += part + "\n"
-        replace_tables(doc, block)
+        block = ["## The answer", ""]
+        for task in tasks:
+            mine = [r for r in rows if r["task"] == task]
+            page = out / f"{task}.md"
+            page.write_text(task_page(rows, task, page, pictures, plots, doc))
+            link = os.path.relpath(page, doc.parent)
+            old = " (an earlier run, before the failure-aware rule)" if provenance(mine) else ""
+            block += [answer_lines(mine, task) + f" Every cell, the pictures and the conditions: "
+                      f"[{task}]({link}){old}.", ""]
+        block += ["Per task and policy: the nominal score, the stressed configurations where the policy "
+                  "fails half its episodes or more, and in how many it is better than the expert (its 95 % "
+                  "interval wholly below the expert's mean), not distinguishable (≈) or worse.", ""]
+        for task in tasks:
+            mine = [r for r in rows if r["task"] == task]
+            block += [f"### {task}", "", f"Score: `{stress.SCORES[task].metric}`, "
+                      f"{stress.SCORES[task].description}.", "", *task_summary(mine, task), ""]
+        replace_tables(doc, "\n".join(block))
     return text
 
 

@@ -1,15 +1,21 @@
-"""Assemble docs/RESULTS.md from the benchmark outputs under ``docs/results/<task>/``.
+"""Assemble docs/RESULTS.md and its per-task pages from the benchmark outputs under
+``docs/results/<task>/``.
 
     python -m agents.reporting.results_doc
 
-A task the zoo holds (a method with >= 5 training seeds, :func:`agents.reporting.lineup.zoo_tasks`)
-gets its robust tables (``aggregate.csv``: the mean and IQM over seeds and the probability of
-improvement over the expert, hierarchical-bootstrap intervals with the seed as the unit, and
-the per-seed view), the training budget of every seed and the settings that depart from the
-library's defaults (from ``zoo/<task>/<method>/seed_<k>/config.json``) and its pictures. Any other
-task keeps its single-seed table (``benchmark.csv``) and training record
-(``training.md``), marked as not reproducible from the zoo. The hand-written reading is
-``docs/results/reading.md``.
+docs/RESULTS.md leads with the answer (:mod:`agents.reporting.answer`: where a learned method's
+seed-level interval lies on the better side of the expert's mean, and where not), then the
+general paragraphs of the hand-written reading (``docs/results/reading.md``), links to the
+task pages and, collapsed, how the numbers are made. Each ``docs/results/<task>.md`` holds the
+task's paragraphs of the reading, every learned method against the expert on every main
+metric, and, for a task the zoo holds (a method with >= 5 training seeds,
+:func:`agents.reporting.lineup.zoo_tasks`), its robust tables (``aggregate.csv``: the mean and
+IQM over seeds and the probability of improvement over the expert, hierarchical-bootstrap
+intervals with the seed as the unit, and the per-seed view; all but the mean collapsed), the
+training budget of every seed and the settings that depart from the library's defaults (from
+``zoo/<task>/<method>/seed_<k>/config.json``) and its pictures. Any other task keeps its
+single-seed table (``benchmark.csv``) and training record (``training.md``), marked as not
+reproducible from the zoo.
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ import csv
 import os
 import platform
 import shutil
+from collections.abc import Iterable
 from pathlib import Path
 
 import mrenvs
@@ -25,65 +32,83 @@ import mrenvs
 from .lineup import METHOD_LABELS, MIN_SEEDS, zoo_tasks
 from .tables import read_rows, render_markdown
 
-HEADER = """# Expert vs learned: results
+INTRO = """# Expert vs learned: results
 
 Every policy runs on the same 20 seeded episodes per task (seeds 0-19, the task's
-`benchmark_config`), scored by the task's own episode summary (`agents/evaluation/benchmark.py`). A
-learned policy acts at the control period it was trained at (the from-scratch runs of
-delayed_sync and manipulator_consensus train at 10 ms, `action_repeat=10`; the expert acts
-every 1 ms): same starts, same plant.
+`benchmark_config`), scored by the task's own episode summary, with every episode that ended
+early scored as the worst value of its comparison. Each learned method is trained with
+{min_seeds} independent seeds; its mean is over seeds, and its 95 % interval comes from a
+bootstrap that resamples the seeds, then the episodes within each seed (how the numbers are
+made: the note at the end of this page).
+"""
 
-Tasks with a zoo (learned methods trained with >= {min_seeds} independent seeds, every seed's
-policy kept under `zoo/<task>/<method>/seed_<k>/`, see `agents/policies/zoo.py`): each learned method is
-a matrix of training seeds x episodes, and the training seed is the unit of the statistics
-(`agents/reporting/statistics.py`). The same seed's policy plays every episode, so its episodes are not
-independent draws: each seed is reduced to its mean over the 20 episodes, and the tables give
-the **mean over seeds** (a collapsed seed counts as one seed of five) and the IQM over seeds.
-The 95 % intervals come from a hierarchical bootstrap that **resamples the seeds, then the
-episodes within each drawn seed**, with the expanded percentile interval that keeps its
-coverage at five seeds. The **probability of improvement** over the expert is, per seed, the
-fraction of episodes on which it beats the expert on the same episode (ties 1/2), averaged over
-seeds, with the same seed-level interval; the per-seed table beside the aggregates lists every
-seed's mean and P. A cell marked ≈ is **not distinguishable** from the expert: its interval
-contains the expert's mean (or 0.5 for P). The expert, zero and random have no training seed
-(the expert and zero are deterministic given the episode): they are a single row, and their
-intervals resample the episodes, the episode being their unit.
+ANSWER = """## The answer
 
-**Failure-aware metrics.** Each metric declares, beside its task (`TaskEntry.metrics`,
-`mrenvs/core/metrics.py`), how an episode that ended early (a termination: the task's failure)
-scores. Every error, cost and count here takes the **worst value the comparison holds** for
-that metric on an early end (or where the summary has no value, a statistic over a window never
-reached), so no policy gains on effort, transmissions or band violations by failing sooner;
-dislodging's `failure` flag is the outcome itself. The "ended early" column counts such
-episodes. The tables, bar charts and performance profiles use these scores.
+A learned method is **better** than the expert on a metric where the 95 % interval of its
+mean over seeds lies wholly on the better side of the expert's mean, **worse** where it lies
+wholly on the other side, and not distinguishable (≈) where it contains it. Where learned
+beats the expert:
+"""
 
-The performance profiles (`<task>_profile.png`: per seed the fraction of its episodes better
-than tau, averaged over seeds) and learning curves (`<task>_learning.png`: the first main
-metric on the evaluation seeds 1000-1003 vs environment steps and vs wall-clock, mean and 95 %
-band over seeds; where the first is a 0/1 outcome, dislodging's failure, the second too) are in
-`docs/results/<task>/`. The checkpoint kept per seed is its best on the evaluation seeds
-(disjoint from the benchmark's; the main metrics compared in order). Every learned method's
-settings that depart from its library's defaults (SB3's PPO, sb3-contrib's RecurrentPPO,
-BenchMARL's MAPPO and IPPO, read from the installed packages) are listed under each task.
+METHOD = """??? note "How the numbers are made: seeds, intervals, failure-aware scores"
+
+    A learned policy acts at the control period it was trained at (the from-scratch runs of
+    delayed_sync and manipulator_consensus train at 10 ms, `action_repeat=10`; the expert acts
+    every 1 ms): same starts, same plant (`agents/evaluation/benchmark.py`).
+
+    Tasks with a zoo (learned methods trained with >= {min_seeds} independent seeds, every seed's
+    policy kept under `zoo/<task>/<method>/seed_<k>/`, see `agents/policies/zoo.py`): each learned
+    method is a matrix of training seeds x episodes, and the training seed is the unit of the
+    statistics (`agents/reporting/statistics.py`). The same seed's policy plays every episode, so
+    its episodes are not independent draws: each seed is reduced to its mean over the 20
+    episodes, and the tables give the **mean over seeds** (a collapsed seed counts as one seed of
+    five) and the IQM over seeds. The 95 % intervals come from a hierarchical bootstrap that
+    **resamples the seeds, then the episodes within each drawn seed**, with the expanded
+    percentile interval that keeps its coverage at five seeds. The **probability of
+    improvement** over the expert is, per seed, the fraction of episodes on which it beats the
+    expert on the same episode (ties 1/2), averaged over seeds, with the same seed-level
+    interval; the per-seed table of each task lists every seed's mean and P. A cell marked ≈ is
+    **not distinguishable** from the expert: its interval contains the expert's mean (or 0.5
+    for P). The expert, zero and random have no training seed (the expert and zero are
+    deterministic given the episode): they are a single row, and their intervals resample the
+    episodes, the episode being their unit.
+
+    **Failure-aware metrics.** Each metric declares, beside its task (`TaskEntry.metrics`,
+    `mrenvs/core/metrics.py`), how an episode that ended early (a termination: the task's
+    failure) scores. Every error, cost and count here takes the **worst value the comparison
+    holds** for that metric on an early end (or where the summary has no value, a statistic
+    over a window never reached), so no policy gains on effort, transmissions or band
+    violations by failing sooner; dislodging's `failure` flag is the outcome itself. The "ended
+    early" column counts such episodes. The tables, bar charts and performance profiles use
+    these scores.
+
+    The performance profiles (per seed the fraction of its episodes better than tau, averaged
+    over seeds) and learning curves (the first main metric on the evaluation seeds 1000-1003
+    vs environment steps and vs wall-clock, mean and 95 % band over seeds; where the first is a
+    0/1 outcome, dislodging's failure, the second too) are on each task's page. The checkpoint
+    kept per seed is its best on the evaluation seeds (disjoint from the benchmark's; the main
+    metrics compared in order). Every learned method's settings that depart from its library's
+    defaults (SB3's PPO, sb3-contrib's RecurrentPPO, BenchMARL's MAPPO and IPPO, read from the
+    installed packages) are listed on each task's page.
 {single_seed}
-Regenerate:
+    Machine: {machine}. Training ran two runs at a time (`OMP_NUM_THREADS=1`, torch with one
+    thread), on a machine shared with other jobs, so the wall-clock figures are upper bounds of
+    what the runs need alone.
+
+## Regenerate
 
 ```bash
 bash benchmarks/results.sh --from-zoo            # tables and plots from zoo/, no training (minutes)
 python -m agents.evaluation.benchmark --rescore  # the tables and plots again from episodes.csv
-python -m agents.reporting.results_doc           # then this page
+python -m agents.reporting.results_doc           # then this page and its per-task pages
 bash benchmarks/results.sh                       # everything: train every seed, export to zoo/, benchmark
 ```
-
-Machine: {machine}. Training ran two runs at a time (`OMP_NUM_THREADS=1`, torch with one
-thread), on a machine shared with other jobs, so the wall-clock figures are upper bounds of
-what the runs need alone.
 """
 
 
 SINGLE_SEED = """
-Tasks without a zoo keep the single-seed (seed 0) rows of the earlier benchmark: mean over
-episodes, 95 % percentile-bootstrap interval; they are not reproducible from the zoo.
+    Tasks without a zoo keep the single-seed (seed 0) rows of the earlier benchmark: mean over
+    episodes, 95 % percentile-bootstrap interval; they are not reproducible from the zoo.
 """
 
 
@@ -260,7 +285,39 @@ def aggregate_table(path: Path) -> str:
         return render_aggregate(parse_rows(list(csv.DictReader(f))))
 
 
+def read_aggregate(path: Path) -> list[dict[str, object]]:
+    """One task's ``aggregate.csv``, numbers as numbers."""
+    from .statistics import parse_rows
+
+    with open(path, newline="") as f:
+        return parse_rows(list(csv.DictReader(f)))
+
+
+def collapsed(title: str, body: str, kind: str = "info") -> str:
+    """``body`` in a collapsible block (mkdocs-material's ``???``, pymdownx.details)."""
+    inner = "\n".join(("    " + line) if line.strip() else "" for line in body.strip().splitlines())
+    return f'??? {kind} "{title}"\n\n{inner}\n'
+
+
+#: the titles :func:`agents.reporting.statistics.render_aggregate` opens its tables with
+AGGREGATE_TITLES = ("Mean over seeds", "IQM over seeds", "Probability of improvement", "Per seed")
+
+
+def split_aggregate(text: str) -> list[tuple[str, str]]:
+    """The ``(title, table)`` parts of :func:`aggregate_table`'s text, in order."""
+    parts: list[tuple[str, str]] = []
+    for block in text.strip().split("\n\n"):
+        first = block.splitlines()[0]
+        if first.startswith(AGGREGATE_TITLES):
+            parts.append((first.rstrip(":"), ""))
+        elif parts:
+            title, body = parts[-1]
+            parts[-1] = (title, f"{body}\n\n{block}".strip())
+    return parts
+
+
 def zoo_section(task: str, folder: Path, img: Path) -> str:
+    """The tables, training record, settings and pictures of ``task``'s page (the zoo's rows)."""
     # the pictures the page shows are copied to docs/img/ (where the docs keep committed pictures)
     pictures = []
     for kind in ("profile", "learning"):
@@ -268,21 +325,25 @@ def zoo_section(task: str, folder: Path, img: Path) -> str:
         if source.exists():
             shown = img / f"results_{task}_{kind}.png"
             shutil.copyfile(source, shown)
-            pictures.append(f"![{task} {kind}](img/{shown.name})")
-    pictures = "\n\n".join(pictures)
+            pictures.append(f"![{task} {kind}](../img/{shown.name})")
     older, rows = "", single_seed_rows(task, folder)
     if rows:
         table = render_markdown(rows).replace(f"### {task}\n", "").strip()
-        older = ("Single-seed rows of the earlier benchmark (seed 0) for methods the zoo does not hold "
-                 f"yet (not reproducible from the zoo; `docs/results/{task}/single_seed.csv`, "
-                 f"`training.md`):\n\n{table}\n\n")
-    return (f"## {task}\n\nFrom the zoo: `python -m agents.evaluation.benchmark --from-zoo --tasks {task}`. "
+        older = collapsed("Single-seed rows of the earlier benchmark, for methods the zoo does not hold yet",
+                          f"Seed 0, not reproducible from the zoo (`docs/results/{task}/single_seed.csv`, "
+                          f"`training.md`):\n\n{table}") + "\n"
+    parts = split_aggregate(aggregate_table(folder / "aggregate.csv"))
+    shown, hidden = parts[0], parts[1:]
+    blocks = "\n".join(collapsed(title, body) for title, body in hidden)
+    return (f"## Tables\n\nFrom the zoo: `python -m agents.evaluation.benchmark --from-zoo --tasks {task}`. "
             f"Per-episode values: `docs/results/{task}/episodes.csv`; per seed: "
-            f"`docs/results/{task}/benchmark.md`.\n\n{aggregate_table(folder / 'aggregate.csv').strip()}\n\n"
-            + "\n".join(zoo_training_lines(task))
-            + "\n\nSettings that depart from the library's defaults (the zoo's `config.json`; every other "
-              "setting is the library's):\n\n" + "\n".join(hyperparameter_lines(task))
-            + f"\n\n{older}{pictures}\n")
+            f"`docs/results/{task}/benchmark.md`.\n\n{shown[0]}:\n\n{shown[1]}\n\n{blocks}\n"
+            + collapsed("Training: seeds, steps, wall-clock and CPU time, commands",
+                        "\n".join(zoo_training_lines(task))) + "\n"
+            + collapsed("Settings that depart from the library's defaults",
+                        "From the zoo's `config.json`; every other setting is the library's.\n\n"
+                        + "\n".join(hyperparameter_lines(task))) + "\n"
+            + older + ("## Pictures\n\n" + "\n\n".join(pictures) + "\n" if pictures else ""))
 
 
 def single_seed_rows(task: str, folder: Path) -> list[dict]:
@@ -308,8 +369,82 @@ def single_seed_section(task: str, folder: Path) -> str:
     body = body.replace(f"### {task}\n", "")
     record = folder / "training.md"
     training = record.read_text().strip() if record.exists() else ""
-    return (f"## {task}\n\nSingle training seed (seed 0) per learned row; not reproducible from the zoo "
+    return (f"## Tables\n\nSingle training seed (seed 0) per learned row; not reproducible from the zoo "
             f"(its runs were not kept).\n\n{body.strip()}\n\n{training}\n\nPlots: `docs/results/{task}/`.\n")
+
+
+def split_reading(text: str, tasks: Iterable[str]) -> tuple[str, dict[str, str]]:
+    """docs/results/reading.md split into its general paragraphs (the main page's) and, per
+    task, the paragraphs that open with the task's name in bold (``**task**``; its page's)."""
+    tasks = list(tasks)
+    general, per_task = [], {t: [] for t in tasks}
+    body = text.strip()
+    if body.startswith("## "):  # the file's own heading; the pages give theirs
+        body = body.split("\n", 1)[1] if "\n" in body else ""
+    for para in body.strip().split("\n\n"):
+        owner = next((t for t in tasks if para.lstrip().startswith(f"**{t}**")), None)
+        (per_task[owner] if owner else general).append(para.strip())
+    return "\n\n".join(general), {t: "\n\n".join(p) for t, p in per_task.items()}
+
+
+def task_page(task: str, reading: str, comps: list, body: str) -> str:
+    """docs/results/<task>.md: the task's reading, its learned methods against the expert, then
+    the tables (the long ones collapsed), the training record, the settings and the pictures."""
+    from .answer import task_verdict_table
+
+    verdicts = task_verdict_table(comps)
+    against = ("## Against the expert\n\nMean over seeds [95 % CI] of every main metric, and whether "
+               "the interval lies on the better side of the expert's mean (**better**), contains it "
+               "(≈) or lies on the other side (worse).\n\n" + "\n".join(verdicts) + "\n\n"
+               ) if verdicts else ""
+    return (f"# Results: {task}\n\n[All results](../RESULTS.md) · the task: [{task}](../tasks/{task}.md)\n\n"
+            + (f"{reading}\n\n" if reading else "") + against + body)
+
+
+def pages(root: Path) -> dict[Path, str]:
+    """Every page this module writes (docs/RESULTS.md, docs/results/<task>.md, docs/TUNING.md),
+    by path, from the benchmark outputs under docs/results/ and the zoo's records."""
+    from .answer import comparisons, summary_table, wins_lines
+
+    machine = f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
+    with_zoo = set(zoo_tasks())
+    single_seed = "" if with_zoo >= set(mrenvs.TASKS) else SINGLE_SEED
+    reading_path = root / "docs" / "results" / "reading.md"
+    general, per_task = split_reading(reading_path.read_text() if reading_path.exists() else "", mrenvs.TASKS)
+    out: dict[Path, str] = {}
+    found = {}
+    links = []
+    for task in mrenvs.TASKS:
+        folder = root / "docs" / "results" / task
+        comps = []
+        if task in with_zoo and (folder / "aggregate.csv").exists():
+            comps = comparisons(task, read_aggregate(folder / "aggregate.csv"))
+            body = zoo_section(task, folder, root / "docs" / "img")
+        elif (folder / "benchmark.csv").exists():
+            body = single_seed_section(task, folder)
+        else:
+            body = "Not run yet.\n"
+        found[task] = comps
+        out[root / "docs" / "results" / f"{task}.md"] = task_page(task, per_task[task], comps, body)
+        links.append(f"- [{task}](results/{task}.md)")
+    cpu_h, wall_h, seeds = compute_hours()
+    compute = (f"**Compute.** The zoo's {seeds} trained seeds took {cpu_h + wall_h:.1f} CPU-hours: "
+               f"{cpu_h:.1f} measured as the CPU-seconds of their processes, {wall_h:.1f} counted as "
+               "wall-clock for the seeds trained before CPU time was recorded (a one-thread run uses "
+               "at most one CPU-second a second). Each task's page gives every seed's steps, "
+               "wall-clock and CPU time.\n")
+    main = [INTRO.format(min_seeds=MIN_SEEDS), ANSWER, "\n".join(wins_lines(found)), "",
+            "Per task, the first main metric and the count of (learned method, main metric) pairs "
+            "on each side (each task's page has every metric):", "", "\n".join(summary_table(found)), ""]
+    if general:
+        main += ["### Reading", "", general, ""]
+    main += ["## Per task", "", "Each task's page: its reading, every learned method against the expert on "
+             "every main metric, the aggregate and per-seed tables, the training record, the settings "
+             "and the pictures.", "", "\n".join(links), "", compute,
+             METHOD.format(machine=machine, min_seeds=MIN_SEEDS, single_seed=single_seed)]
+    out[root / "docs" / "RESULTS.md"] = "\n".join(main)
+    out[root / "docs" / "TUNING.md"] = tuning_page(root)
+    return out
 
 
 TUNING_HEADER = """# Tuning
@@ -349,30 +484,9 @@ def tuning_page(root: Path) -> str:
 
 def main() -> None:
     root = Path(__file__).resolve().parents[2]
-    machine = f"{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
-    with_zoo = set(zoo_tasks())
-    single_seed = "" if with_zoo >= set(mrenvs.TASKS) else SINGLE_SEED
-    parts = [HEADER.format(machine=machine, min_seeds=MIN_SEEDS, single_seed=single_seed)]
-    cpu_h, wall_h, seeds = compute_hours()
-    parts.append(f"**Compute.** The zoo's {seeds} trained seeds took {cpu_h + wall_h:.1f} CPU-hours: "
-                 f"{cpu_h:.1f} measured as the CPU-seconds of their processes, {wall_h:.1f} counted as "
-                 "wall-clock for the seeds trained before CPU time was recorded (a one-thread run uses "
-                 "at most one CPU-second a second). Each task's table gives every seed's steps, "
-                 "wall-clock and CPU time.\n")
-    for task in mrenvs.TASKS:
-        folder = root / "docs" / "results" / task
-        if task in with_zoo and (folder / "aggregate.csv").exists():
-            parts.append(zoo_section(task, folder, root / "docs" / "img"))
-        elif (folder / "benchmark.csv").exists():
-            parts.append(single_seed_section(task, folder))
-        else:
-            parts.append(f"## {task}\n\nNot run yet.\n")
-    reading = root / "docs" / "results" / "reading.md"
-    if reading.exists():
-        parts.append(reading.read_text())
-    (root / "docs" / "RESULTS.md").write_text("\n".join(parts))
-    (root / "docs" / "TUNING.md").write_text(tuning_page(root))
-    print(f"wrote {root / 'docs' / 'RESULTS.md'} and {root / 'docs' / 'TUNING.md'}")
+    for path, text in pages(root).items():
+        path.write_text(text)
+        print(f"wrote {path.relative_to(root)}")
 
 
 if __name__ == "__main__":
