@@ -581,3 +581,15 @@ def test_the_stress_answer_compares_each_cell_with_the_experts_mean():
     assert verdict(row("zoo:a", "c=2", float("nan"), float("nan"), float("nan")), rows[2]) == "n/a"
     assert counts(rows, "zoo:a") == {"better": 1, "same": 0, "worse": 1, "n/a": 0}
     assert breaking_points(rows, "expert") == ["c=1"] and breaking_points(rows, "zoo:a") == []
+
+
+def test_merge_keeps_the_tasks_not_rerun_in_registry_order():
+    from agents.evaluation.stress import merged
+
+    old = [{"task": t, "policy": "expert", "v": "old"}
+           for t in ("dislodging", "leader_following", "target_enclosing")]
+    new = [{"task": "leader_following", "policy": p, "v": "new"} for p in ("expert", "zero")]
+    rows = merged(old, new)
+    assert [(r["task"], r["v"]) for r in rows] == [("target_enclosing", "old"), ("leader_following", "new"),
+                                                   ("leader_following", "new"), ("dislodging", "old")]
+    assert [r["policy"] for r in rows if r["task"] == "leader_following"] == ["expert", "zero"]

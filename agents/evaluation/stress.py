@@ -20,17 +20,24 @@ value, or left out where the metric is reported conditional on success), so that
 mean improves by failing sooner.
 
 Writes under ``--out``: ``stress.csv`` (one row per task, policy, condition and severity:
-mean with its 95 % bootstrap interval, failure rate, the fraction of messages lost, the mean
+the mean over seeds of each seed's episode mean with its 95 % interval (the hierarchical
+seed-then-episode bootstrap; the episodes are the unit of a policy without seeds), each seed's
+mean, the failure rate, the fraction that ended early, the fraction of messages lost, the mean
 relative to the policy's nominal mean), ``stress.md`` (a table per task), and per task, under
 ``--pictures`` (default ``--out``), ``stress_<task>_heatmap.png`` (policy x condition, log10 of
 the mean over the policy's nominal mean) and ``stress_<task>_degradation.png`` (each policy's
-relative score over each condition's severities). ``--doc FILE`` also replaces the part of FILE
-between the ``<!-- stress-tables -->`` and ``<!-- /stress-tables -->`` lines with the registry's
-conditions, the tables and the pictures (docs/STRESS.md is made so); ``--from-csv`` redraws all
-of it from ``--out/stress.csv`` without running anything. The documentation's run::
+relative score over each condition's severities, with its interval). ``--doc FILE`` also
+writes a page per task, ``--out/<task>.md`` (its summary, every cell, its pictures and its
+conditions), and replaces the part of FILE between the ``<!-- stress-tables -->`` and
+``<!-- /stress-tables -->`` lines with the answer: per task where each policy breaks and how it
+compares with the expert (:mod:`agents.reporting.stress_summary`), linking the task pages
+(docs/STRESS.md is made so); ``--from-csv`` redraws all of it from ``--out/stress.csv`` without
+running anything, ``--merge`` reruns the tasks of ``--tasks`` and keeps the other tasks' rows.
+The documentation's run::
 
-    python -m agents.evaluation.stress --tasks all --policies expert,variants,zoo,zero,random --episodes 8 \
-        --zoo-seeds 1 --out docs/stress --pictures docs/img --doc docs/STRESS.md
+    NPY_DISABLE_CPU_FEATURES="AVX512_ICL AVX512_SPR X86_V4" OMP_NUM_THREADS=1 \\
+        python -m agents.evaluation.stress --tasks all --policies expert,variants,zoo,zero,random \\
+        --episodes 8 --out docs/stress --pictures docs/img --doc docs/STRESS.md
 
 Policies are the specs of :mod:`agents.evaluation.benchmark` (``expert[:KEY=VALUE...]``, ``zero``,
 ``random``, ``ppo:RUN``, ``sac:RUN``, ``recurrent_ppo:RUN``, ``zoo:TASK/METHOD[/seed_K]``) and
@@ -434,7 +441,9 @@ def write_heatmap(rows: list[dict[str, Any]], task: str, path: Path) -> Path:
 
 
 def write_degradation(rows: list[dict[str, Any]], task: str, path: Path) -> Path:
-    """One panel per condition: each policy's mean over its nominal mean, against the severity."""
+    """One panel per condition: each policy's mean over its nominal mean, against the severity,
+    with the 95 % interval of the mean (seed-level where the row has several seeds) as a
+    whisker in the same ratio."""
     from mrenvs.plotting import color, figure_page
 
     mine = [r for r in rows if r["task"] == task]
@@ -450,12 +459,23 @@ def write_degradation(rows: list[dict[str, Any]], task: str, path: Path) -> Path
             xs = list(c.severities) + ([c.nominal] if numeric and c.nominal is not None else [])
             order = np.argsort(xs) if numeric else np.arange(len(xs))
             for k, p in enumerate(policies):
-                ys = [next(r["normalised"] for r in cells if r["policy"] == p and r["severity"] == s)
-                      for s in c.severities]
+                got = [next(r for r in cells if r["policy"] == p and r["severity"] == s)
+                       for s in c.severities]
+                ys = [r["normalised"] for r in got]
+                # the 95 % interval of the mean (seed-level where the row has seeds), in the same ratio
+                scale = [r["normalised"] / r["mean"] if r["mean"] else np.nan for r in got]
+                lo = [r["ci_low"] * f for r, f in zip(got, scale)]
+                hi = [r["ci_high"] * f for r, f in zip(got, scale)]
                 if len(xs) > len(ys):
                     ys.append(1.0)  # the nominal run, by definition
+                    lo.append(1.0)
+                    hi.append(1.0)
                 pos = np.array(xs, dtype=float)[order] if numeric else order
-                ax.plot(pos, np.array(ys)[order], marker="o", ms=3, lw=1, color=color(k), label=short_name(p))
+                y, ylo, yhi = (np.array(v, dtype=float)[order] for v in (ys, lo, hi))
+                ax.plot(pos, y, marker="o", ms=3, lw=1, color=color(k), label=short_name(p))
+                ok = np.isfinite(ylo) & np.isfinite(yhi) & (ylo > 0)
+                ax.vlines(np.asarray(pos, dtype=float)[ok], ylo[ok], yhi[ok], color=color(k), lw=0.6,
+                          alpha=0.6)
             if not numeric:
                 ax.set_xticks(range(len(xs)), [str(s) for s in xs], fontsize=7)
             ax.set_yscale("log")
@@ -595,8 +615,10 @@ def checked_stress_policies(p: Parser, text: str, tasks: list[str], max_seeds: i
 def run(tasks: list[str], policies: list[str], episodes: int, seed: int, out: Path,
         plots: bool = True, names: list[str] | None = None, doc: Path | None = None,
         pictures: Path | None = None, max_cycles: int | None = None, spread: bool = False,
-        max_seeds: int | None = None) -> tuple[list[dict[str, Any]], str]:
-    """Every task's rows (:func:`run_task`), then the tables, pictures and ``doc``. Learned
+        max_seeds: int | None = None, keep: list[dict[str, Any]] | None = None
+        ) -> tuple[list[dict[str, Any]], str]:
+    """Every task's rows (:func:`run_task`), then the tables, pictures and ``doc`` (with the
+    rows of ``keep`` whose task is not run: :func:`merged`). Learned
     policies run with one torch thread, as in the benchmark: the per-episode values are then the
     same in every run on a machine, and two threads fighting the machine's other jobs made a
     call ~40x slower (agents/policies/sb3_policy.py)."""
@@ -609,7 +631,17 @@ def run(tasks: list[str], policies: list[str], episodes: int, seed: int, out: Pa
         rows += run_task(task, policies, seeds, names, max_cycles=max_cycles, spread=spread,
                          max_seeds=max_seeds)
         print(f"{task}: {time.perf_counter() - start:.0f} s", flush=True)
+    rows = merged(keep or [], rows)
     return rows, write_outputs(rows, out, plots, doc, pictures)
+
+
+def merged(old: list[dict[str, Any]], new: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """``new``'s rows with ``old``'s rows of every task ``new`` does not hold, the tasks in the
+    registry's order (``--merge``: one task rerun, the others kept)."""
+    ran = {r["task"] for r in new}
+    rows = [r for r in old if r["task"] not in ran] + list(new)
+    order = {t: k for k, t in enumerate(mrenvs.TASKS)}
+    return sorted(rows, key=lambda r: order.get(r["task"], len(order)))  # stable within a task
 
 
 def make_parser() -> Parser:
@@ -635,6 +667,9 @@ def make_parser() -> Parser:
     p.add_argument("--pictures", default=None, help="folder for the PNGs (default: --out)")
     p.add_argument("--doc", default=None, help="a Markdown file whose stress-tables block gets the tables")
     p.add_argument("--no-plots", action="store_true", help="write the tables only")
+    p.add_argument("--merge", action="store_true",
+                   help="keep the rows of the tasks not run from --out/stress.csv (rerun some tasks, "
+                        "redraw every table, picture and --doc from all of them)")
     p.add_argument("--from-csv", action="store_true",
                    help="run nothing: redraw the tables, pictures and --doc block from --out/stress.csv")
     return p
@@ -670,8 +705,9 @@ def main(argv: list[str] | None = None) -> None:
             p.error(f"--from-csv: no {out / 'stress.csv'}")
         write_outputs(read_rows(out / "stress.csv"), out, not args.no_plots, doc, pictures)
     else:
+        keep = read_rows(out / "stress.csv") if args.merge and (out / "stress.csv").is_file() else None
         run(tasks, policies, args.episodes, args.seed, out, not args.no_plots, names, doc, pictures,
-            args.max_cycles, args.spread_seeds, args.zoo_seeds)
+            args.max_cycles, args.spread_seeds, args.zoo_seeds, keep)
     print(f"\ntables and pictures in {out}/ ({time.perf_counter() - start:.0f} s)")
 
 

@@ -108,8 +108,8 @@ def task_summary(rows: Sequence[dict[str, Any]], task: str) -> list[str]:
 
 
 def answer_lines(rows: Sequence[dict[str, Any]], task: str) -> str:
-    """One sentence per task: where the expert breaks, and the learned policy most often better
-    than it under stress."""
+    """One sentence per task: where the expert breaks, and how the learned policy that fares best
+    against it (the most stressed cells better than the expert's less those worse) compares."""
     mine = [r for r in rows if r["task"] == task]
     n_cells = len({r["label"] for r in mine if r["condition"] != "nominal"})
     broken = breaking_points(mine, REFERENCE)
@@ -120,9 +120,9 @@ def answer_lines(rows: Sequence[dict[str, Any]], task: str) -> str:
     if not learned:
         return text + "No learned policy ran."
     scored = {p: counts(mine, p) for p in learned}
-    best = max(learned, key=lambda p: (scored[p]["better"], -scored[p]["worse"]))
+    best = max(learned, key=lambda p: (scored[p]["better"] - scored[p]["worse"], scored[p]["better"]))
     c = scored[best]
     seeds = next(int(r["seeds"]) for r in mine if r["policy"] == best)
-    return text + (f"The learned policy most often better than it, `{short_name(best)}` ({seeds} "
+    return text + (f"The learned policy that fares best against it, `{short_name(best)}` ({seeds} "
                    f"seed{'s' if seeds > 1 else ''}), is better in {c['better']}, not distinguishable in "
                    f"{c['same']} and worse in {c['worse']} of them.")
