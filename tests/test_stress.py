@@ -570,7 +570,8 @@ def test_the_stress_answer_compares_each_cell_with_the_experts_mean():
     from agents.reporting.stress_summary import breaking_points, counts, verdict
 
     def row(policy, label, mean, lo, hi, failed=0.0):
-        return {"task": "t", "policy": policy, "condition": "nominal" if label == "nominal" else "c",
+        return {"task": "leader_following", "policy": policy,
+                "condition": "nominal" if label == "nominal" else "c",
                 "label": label, "mean": mean, "ci_low": lo, "ci_high": hi, "failure_rate": failed, "seeds": 1}
 
     rows = [row("expert", "nominal", 1.0, 0.9, 1.1), row("expert", "c=1", 2.0, 1.5, 2.5, 0.5),
@@ -581,6 +582,12 @@ def test_the_stress_answer_compares_each_cell_with_the_experts_mean():
     assert verdict(row("zoo:a", "c=2", float("nan"), float("nan"), float("nan")), rows[2]) == "n/a"
     assert counts(rows, "zoo:a") == {"better": 1, "same": 0, "worse": 1, "n/a": 0}
     assert breaking_points(rows, "expert") == ["c=1"] and breaking_points(rows, "zoo:a") == []
+    # a score conditional on success: failing more often than the expert is worse, whatever the score
+    assert verdict(row("zoo:a", "c=2", 1.0, 0.9, 1.1, 0.5), rows[2], on_success=True) == "worse"
+    assert verdict(row("zoo:a", "c=2", 1.0, 0.9, 1.1, 0.0), rows[2], on_success=True) == "better"
+    nan = float("nan")
+    assert verdict(row("zoo:a", "c=2", 9.0, 8.0, 9.5, 0.5), row("expert", "c=2", nan, nan, nan, 1.0),
+                   on_success=True) == "better"
 
 
 def test_merge_keeps_the_tasks_not_rerun_in_registry_order():

@@ -5,7 +5,8 @@ by cell (a condition at a severity), whether a policy's score is better than the
 95 % interval (:func:`agents.evaluation.stress.summarise`: the hierarchical seed-then-episode
 bootstrap where a row has several training seeds, the episodes otherwise) lies wholly below the
 expert's mean (every stress score is lower-is-better), wholly above it (worse), or contains it
-(not distinguishable, ≈).
+(not distinguishable, ≈). Where the score is reported conditional on success (dislodging's
+``rms_z_v``), a cell that fails more often than the expert's is worse whatever its score.
 """
 
 from __future__ import annotations
@@ -31,9 +32,28 @@ def short_name(policy: str) -> str:
     return policy
 
 
-def verdict(row: dict[str, Any], expert: dict[str, Any]) -> Verdict:
-    """How ``row``'s score compares with the expert's mean in the same cell (lower is better)."""
+def conditional(task: str) -> bool:
+    """Whether ``task``'s stress score is reported conditional on success (its early-ended
+    episodes left out of the mean), so that a cell's failures must be compared besides it."""
+    import mrenvs
+    import mrenvs.stress as stress
+
+    return mrenvs.task_entry(task).metric(stress.SCORES[task].metric).on_failure == "conditional"
+
+
+def verdict(row: dict[str, Any], expert: dict[str, Any], on_success: bool = False) -> Verdict:
+    """How ``row``'s score compares with the expert's mean in the same cell (lower is better).
+
+    ``on_success``: the score is conditional on success (:func:`conditional`); then a cell
+    with a larger failure rate than the expert's is worse, one that succeeds where the expert
+    failed every episode better, and otherwise one is better only where it fails no more often
+    than the expert."""
     ref, lo, hi = float(expert["mean"]), float(row["ci_low"]), float(row["ci_high"])
+    more_failures = float(row["failure_rate"]) > float(expert["failure_rate"])
+    if on_success and more_failures:
+        return "worse"
+    if on_success and not np.isfinite(ref) and np.isfinite(float(row["mean"])):
+        return "better"  # the expert failed every episode, the policy not
     if not (np.isfinite(ref) and np.isfinite(lo) and np.isfinite(hi)):
         return "n/a"
     if hi < ref:
@@ -76,7 +96,7 @@ def counts(rows: Sequence[dict[str, Any]], policy: str) -> dict[str, int]:
     out = {"better": 0, "same": 0, "worse": 0, "n/a": 0}
     for r in rows:
         if r["policy"] == policy and r["condition"] != "nominal" and r["label"] in expert:
-            out[verdict(r, expert[r["label"]])] += 1
+            out[verdict(r, expert[r["label"]], conditional(str(r["task"])))] += 1
     return out
 
 
