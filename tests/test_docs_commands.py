@@ -8,7 +8,8 @@ folder that links ``train.py``, ``sweeps`` and ``examples`` from the repository,
 prints no traceback; the grader may exit 1 on an unfinished starter, which is its
 documented behaviour, as long as it prints its report. The one block of RESULTS.md
 retrains every learned row (about two hours on the reference machine): it is listed
-in ``BY_HAND`` and skipped with that reason.
+in ``BY_HAND`` and skipped with that reason, and so is STRESS.md's, which reruns the whole
+stress suite.
 """
 
 from __future__ import annotations
@@ -24,7 +25,8 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 BLOCK = re.compile(r"```(?:bash|sh)\n(.*?)```", re.S)
 #: Pages whose blocks are run by hand, with the reason.
-BY_HAND = {"RESULTS.md": "retrains every learned row (about two hours): run it by hand"}
+BY_HAND = {"RESULTS.md": "retrains every learned row (about two hours): run it by hand",
+           "STRESS.md": "reruns the whole stress suite over every training seed (hours): run it by hand"}
 
 
 def _blocks():
