@@ -41,7 +41,7 @@ def write_robust_plots(scores: dict[str, dict[str, dict[str, np.ndarray]]], out:
     second where the first is a 0/1 outcome (:func:`plotted_metrics`): the fraction of runs x
     episodes better than tau averaged over seeds, 95 % hierarchical bands) and, where the zoo
     holds evaluation curves,
-    ``<task>_learning.png`` (those metrics on the evaluation seeds vs environment steps and vs
+    ``<task>_learning.png`` (those metrics on the evaluation seeds vs agent-steps and vs
     wall-clock, mean and 95 % band over seeds, each seed thin). ``scores``: per task
     ``{method: {metric: (runs, episodes)}}``, failure-aware
     (:func:`agents.evaluation.benchmark.failure_method_scores`)."""
@@ -61,6 +61,9 @@ def write_robust_plots(scores: dict[str, dict[str, dict[str, np.ndarray]]], out:
         paths.append(figure_page(panels, out / f"{task}_profile.png", ncols=1,
                                  panel_size=(7.0, 4.2)))
         zoo_methods = [m for m in all_scores if m.startswith("zoo:")]
+        # a method's last checkpoint comes from the same runs as its best: one curve each
+        zoo_methods = [m for m in zoo_methods
+                       if not (m.endswith("_final") and m.removesuffix("_final") in zoo_methods)]
         curves = {metric: learning_curves(task, zoo_methods, metric) for metric in metrics}
         if any(curves.values()):
             refs = {metric: reference_levels(all_scores, metric) for metric in metrics}
@@ -149,7 +152,8 @@ def reference_levels(scores: dict[str, dict[str, np.ndarray]], metric: str) -> d
 def plot_learning_curves(task: str, curves: dict[str, dict[str, dict[str, np.ndarray]]],
                          path: Path, references: dict[str, dict[str, float]] | None = None) -> Path:
     """One row per metric of ``curves`` (metric -> :func:`learning_curves`): the metric vs
-    environment steps and vs wall-clock; log scale, or linear for a 0/1 outcome's rate.
+    agent-steps (the sample-efficiency picture: every method of the task on one log axis) and
+    vs wall-clock; log scale, or linear for a 0/1 outcome's rate.
     ``references`` (metric -> :func:`reference_levels`) are drawn as dashed horizontal lines:
     the expert's and the zero policy's mean over the benchmark's episodes (not the evaluation
     seeds the curves are measured on)."""
@@ -178,7 +182,10 @@ def plot_learning_curves(task: str, curves: dict[str, dict[str, dict[str, np.nda
                 ax.set_yscale("log")
             elif np.any(values > 0):
                 ax.set_yscale("symlog", linthresh=1.0)  # zeros stay on the axis
-            ax.set_xlabel("environment steps" if x_key == "steps" else "wall-clock [s] (mean over seeds)")
+            if x_key == "steps":  # every method on one axis: budgets from 1e5 to 5e7 side by side
+                ax.set_xscale("log")
+            ax.set_xlabel("agent-steps (log scale)" if x_key == "steps"
+                          else "wall-clock [s] (mean over seeds)")
             ax.set_ylabel(f"{metric} (evaluation seeds)")
             ax.set_title(f"{task}: learning curves")
             ax.legend(fontsize=7)
