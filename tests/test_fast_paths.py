@@ -191,3 +191,55 @@ def test_delayed_sync_expert_small_products_agree_with_matmul(monkeypatch):
     monkeypatch.setattr(expert_module, "_mv", expert_module._mv_reference)
     plain = core.torques(team_obs)
     np.testing.assert_allclose(fast, plain, rtol=1e-10, atol=1e-10 * np.abs(plain).max())
+
+
+# ---- the kernel backend switch (mrenvs.robots.kernels) ----
+def test_kernel_backend_defaults_to_numpy_and_names_bad_choices(monkeypatch):
+    from mrenvs.robots import kernels
+    from mrenvs.robots.arm import two_link_arm
+
+    monkeypatch.delenv(kernels.ENV_VAR, raising=False)
+    assert kernels.kernel_backend() == "numpy" and two_link_arm().backend == "numpy"
+    monkeypatch.setenv(kernels.ENV_VAR, "cuda")
+    with pytest.raises(ValueError, match="MRENVS_KERNELS='cuda'.*one of"):
+        kernels.kernel_backend()
+    with pytest.raises(ValueError, match="backend='fortran'"):
+        kernels.kernel_backend("fortran")
+    monkeypatch.setattr(kernels, "numba_available", lambda: False)
+    monkeypatch.setenv(kernels.ENV_VAR, "numba")
+    with pytest.raises(ImportError, match=r"needs numba: pip install 'mrenvs\[numba\]'"):
+        two_link_arm()
+
+
+def test_importing_and_stepping_numpy_arms_never_imports_numba():
+    """numba (and its compile time) is paid only by a numba arm: a fresh interpreter that builds
+    and steps an arm task on the default backend has not imported it."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import sys, gymnasium, numpy as np, mrenvs\n"
+            "env = gymnasium.make_vec('mrenvs/DelayedSync-v1', num_envs=2, vectorization_mode='vector_entry_point')\n"
+            "env.reset(seed=0); env.step(np.zeros(env.action_space.shape, np.float32))\n"
+            "assert env.unwrapped.sim.task.arm.backend == 'numpy'\n"
+            "print('numba' in sys.modules)\n")
+    env = {k: v for k, v in os.environ.items() if k != "MRENVS_KERNELS"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines()[-1] == "False"
+
+
+def test_numba_backend_is_picked_by_the_environment_variable(monkeypatch):
+    from mrenvs.robots import kernels
+    from mrenvs.robots.arm import two_link_arm
+
+    if not kernels.numba_available():
+        pytest.skip("numba is not installed (pip install 'mrenvs[numba]')")
+    monkeypatch.setenv(kernels.ENV_VAR, "NumBa")
+    arm = two_link_arm()
+    assert arm.backend == "numba"
+    q, dq, tau = np.full((4, 2), 0.3), np.full((4, 2), -0.2), np.ones((4, 2))
+    monkeypatch.delenv(kernels.ENV_VAR)
+    plain = two_link_arm()
+    assert plain.backend == "numpy"
+    np.testing.assert_array_equal(arm.forward_dynamics(q, dq, tau), plain.forward_dynamics(q, dq, tau))

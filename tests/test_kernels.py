@@ -299,3 +299,72 @@ def test_wheel_drive_terms_held_over_a_period(radius):
     radius = None if radius is None else np.full(9, radius)
     np.testing.assert_array_equal(robot.derivative(state, None, radius, robot.drive(torque, radius)),
                                   robot.derivative(state, torque, radius))
+
+
+# ---- the numba backend of the arm (mrenvs.robots.kernels): the same bits as the NumPy path ----
+def _numba_or_skip():
+    from mrenvs.robots.kernels import numba_available
+
+    if not numba_available():
+        pytest.skip("numba is not installed (pip install 'mrenvs[numba]'): the compiled arm "
+                    "kernels are not tested")
+
+
+def _random_arm(n: int, gravity: bool, friction: bool, agents: int | None, backend: str) -> PlanarArm:
+    """A random n-link arm; with ``agents``, one set of parameters per agent ``(agents, n)``."""
+    rng = np.random.default_rng(100 * n + 10 * gravity + friction)
+    lead = () if agents is None else (agents,)
+    return PlanarArm(inertia=rng.uniform(0.7, 2.0, lead + (n,)),
+                     coupling=np.triu(rng.uniform(0.1, 0.4, lead + (n, n)), 1),
+                     link_lengths=rng.uniform(0.5, 1.0, n),
+                     gravity=rng.uniform(0.2, 1.0, lead + (n,)) if gravity else None,
+                     friction=rng.uniform(0.1, 0.3, lead + (n,)) if friction else None,
+                     backend=backend)
+
+
+@pytest.mark.parametrize("n", [2, 3, 4, 6])
+@pytest.mark.parametrize("gravity", [True, False])
+@pytest.mark.parametrize("friction", [True, False])
+@pytest.mark.parametrize("agents", [None, 3])
+def test_numba_forward_dynamics_is_the_numpy_kernel_bit_for_bit(n, gravity, friction, agents):
+    _numba_or_skip()
+    plain, compiled = (_random_arm(n, gravity, friction, agents, b) for b in ("numpy", "numba"))
+    assert (plain.backend, compiled.backend) == ("numpy", "numba")
+    for lead in [(), (3,), (1, 3), (257, 3), (70, 3)]:  # 257 x 3 rows: blocks and a partial one
+        if agents is not None and lead[-1:] != (3,):
+            continue
+        state = RNG.uniform(-np.pi, np.pi, lead + (2 * n,))
+        state[..., n:] *= 2.0
+        tau = RNG.uniform(-5, 5, lead + (n,))
+        np.testing.assert_array_equal(compiled.derivative(state, tau), plain.derivative(state, tau))
+        q, dq = state[..., :n], state[..., n:]
+        # torques shared by the batch (broadcast) and a strided output view
+        out = np.full(lead + (2 * n,), np.nan)
+        compiled.forward_dynamics(q, dq, tau[..., :1, :] if lead else tau, out=out[..., n:])
+        np.testing.assert_array_equal(out[..., n:], plain.forward_dynamics(q, dq, tau[..., :1, :] if lead else tau))
+        assert np.isnan(out[..., :n]).all()  # nothing written outside the view
+
+
+@pytest.mark.parametrize("n", [2, 3])
+def test_numba_rows_do_not_depend_on_the_batch(n):
+    _numba_or_skip()
+    arm = _random_arm(n, True, True, None, "numba")
+    state, tau = RNG.uniform(-3, 3, (129, 2, 2 * n)), RNG.uniform(-5, 5, (129, 2, n))
+    batch = arm.derivative(state, tau)
+    for row in (0, 63, 64, 128):
+        np.testing.assert_array_equal(arm.derivative(state[row:row + 1], tau[row:row + 1])[0], batch[row])
+
+
+def test_numba_forward_dynamics_keeps_ieee_results():
+    """A NaN state gives NaN and a singular inertia inf/NaN, as on the NumPy path (no exception)."""
+    _numba_or_skip()
+    for n in (2, 3):
+        plain, compiled = (_random_arm(n, True, True, None, b) for b in ("numpy", "numba"))
+        state, tau = RNG.uniform(-1, 1, (4, 2 * n)), RNG.uniform(-1, 1, (4, n))
+        state[1, 0] = np.nan
+        with np.errstate(all="ignore"):
+            np.testing.assert_array_equal(compiled.derivative(state, tau), plain.derivative(state, tau))
+        singular = PlanarArm(np.zeros(n), np.zeros((n, n)), np.ones(n), backend="numba")
+        with np.errstate(all="ignore"):
+            result = singular.forward_dynamics(state[:, :n], state[:, n:], tau)
+        assert not np.isfinite(result).any()

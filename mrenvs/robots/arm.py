@@ -28,6 +28,7 @@ import numpy as np
 
 from ..core.trig import cos_sin
 from .base import RobotModel
+from .kernels import kernel_backend, numba_arm
 
 
 class PlanarArm(RobotModel):
@@ -42,6 +43,7 @@ class PlanarArm(RobotModel):
         friction: np.ndarray | None = None,
         g: float = 9.81,
         base: np.ndarray | None = None,
+        backend: str | None = None,
     ) -> None:
         a = np.asarray(inertia, dtype=float)
         n = a.shape[-1]
@@ -65,6 +67,9 @@ class PlanarArm(RobotModel):
         # terms the plane-wise dynamics can leave out (a horizontal arm, no friction)
         self._gravity = bool(np.any(self.c != 0))
         self._friction = bool(np.any(self.fd != 0))
+        #: the kernels of :meth:`forward_dynamics`: ``"numpy"`` or ``"numba"``
+        #: (:func:`mrenvs.robots.kernels.kernel_backend`: the argument, else ``$MRENVS_KERNELS``)
+        self.backend = kernel_backend(backend)
 
     # ---- dynamics ----------------------------------------------------------
     def _phi(self, q: np.ndarray) -> np.ndarray:
@@ -158,7 +163,10 @@ class PlanarArm(RobotModel):
         """``q'' = M(q)^-1 (tau - C(q, q') q' - F_d q' - G(q))``, shape ``(..., n)``; the
         fast path of :meth:`derivative` (closed-form inverse for ``n = 2``). ``out``: an
         array of that shape to write into (e.g. the acceleration half of a state derivative).
-        Textbook form: :func:`reference_forward_dynamics` (a LAPACK solve of ``M``)."""
+        Textbook form: :func:`reference_forward_dynamics` (a LAPACK solve of ``M``); with
+        ``backend="numba"`` the compiled form of the same operations (:mod:`.kernels`)."""
+        if self.backend == "numba" and self.n >= 2:
+            return self._forward_dynamics_compiled(q, dq, tau, out)
         if self.n > 2:
             return self._forward_dynamics_planes(q, dq, tau, out)
         if self.n == 2:
@@ -271,6 +279,52 @@ class PlanarArm(RobotModel):
         for k in range(1, n):
             np.subtract(ddphi[k], ddphi[k - 1], out=out[..., k])
         return out
+
+    def _forward_dynamics_compiled(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray,
+                                   out: np.ndarray | None = None) -> np.ndarray:
+        """:meth:`forward_dynamics` by the numba kernels of :mod:`._numba_arm`, on the batch
+        flattened to rows (the parameters broadcast to the rows once per batch shape)."""
+        n = self.n
+        batch = np.broadcast_shapes(q.shape[:-1], dq.shape[:-1], tau.shape[:-1], self.a.shape[:-1],
+                                    self.b.shape[:-2], self.c.shape[:-1], self.fd.shape[:-1])
+        a, b, c, fd = self._parameter_rows(batch)
+
+        def rows(v: np.ndarray) -> np.ndarray:
+            # C-contiguous float rows (a view of a contiguous batch, else one copy): one
+            # array type, so each kernel compiles once
+            v = np.asarray(v, dtype=float)
+            if v.shape[:-1] != batch:
+                v = np.broadcast_to(v, batch + (n,))
+            return np.ascontiguousarray(v.reshape(-1, n))
+
+        # the tangents of the half angles by NumPy's own (vectorised) tan, of the same angles
+        # as the NumPy path: the joint angles, or the absolute ones with gravity
+        half = 0.5 * (self._phi(q) if self._gravity and n > 2 else q)
+        np.tan(half, out=half)
+        result = np.empty(batch + (n,))
+        kernels = numba_arm()
+        kernel = kernels.forward_dynamics_two_link if n == 2 else kernels.forward_dynamics_chain
+        kernel(rows(half), rows(dq), rows(tau), a, b, c, fd, self.g, self._gravity, self._friction,
+               result.reshape(-1, n))
+        if out is None:
+            return result
+        out[...] = result
+        return out
+
+    def _parameter_rows(self, batch: tuple[int, ...]) -> tuple[np.ndarray, ...]:
+        """``a, b, c, fd`` broadcast to the rows of ``batch``, ``(B, n)`` and ``(B, n, n)``,
+        contiguous; kept for a few batch shapes (like :meth:`_parameter_planes`)."""
+        params = (self.a, self.b, self.c, self.fd)
+        cache = self.__dict__.setdefault("_rows_cache", {})
+        hit = cache.get(batch)
+        if hit is not None and all(x is y for x, y in zip(hit[0], params)):
+            return hit[1]
+        rows = tuple(np.ascontiguousarray(np.broadcast_to(v, batch + v.shape[-k:])).reshape(
+            (-1,) + v.shape[-k:]) for v, k in ((self.a, 1), (self.b, 2), (self.c, 1), (self.fd, 1)))
+        if len(cache) >= 4:
+            cache.clear()
+        cache[batch] = (params, rows)
+        return rows
 
     def _parameter_planes(self, q: np.ndarray, dq: np.ndarray,
                           tau: np.ndarray) -> tuple[list, list, list, list]:

@@ -1,0 +1,180 @@
+"""numba kernels of the planar arm's forward dynamics (see :mod:`mrenvs.robots.kernels`).
+
+Each kernel is the element-by-element form of a NumPy method of
+:class:`mrenvs.robots.PlanarArm`, with the same operations in the same order (so the same
+rounding, up to the C library's ``tan``): :func:`forward_dynamics_two_link` of
+``_forward_dynamics_two_link`` (eq. 53 and the 2 x 2 inverse), :func:`forward_dynamics_chain`
+of ``_forward_dynamics_planes`` (the Cholesky solve in absolute link angles). Inputs are
+flattened to ``(B, n)`` rows; the parameters are given per row, ``(B, n)`` and ``(B, n, n)``.
+
+Importing this module imports numba; the kernels compile on their first call (or load
+from numba's on-disk cache).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+#: rows per block of :func:`forward_dynamics_chain` (its scratch arrays: a few KiB)
+BLOCK = 64
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _cos_sin(t: float) -> tuple[float, float]:
+    """:func:`mrenvs.core.trig.cos_sin` from ``t = tan(x / 2)`` (the half-angle identities)."""
+    t2 = t * t
+    scale = 1.0 / (1.0 + t2)
+    return (1.0 - t2) * scale, (t * 2.0) * scale
+
+
+@numba.njit(cache=True, error_model="numpy")  # IEEE results (inf, NaN) like NumPy
+def forward_dynamics_two_link(half_tan: np.ndarray, dq: np.ndarray, tau: np.ndarray, a: np.ndarray,
+                              b: np.ndarray, c: np.ndarray, fd: np.ndarray, g: float,
+                              gravity: bool, friction: bool, out: np.ndarray) -> None:
+    """``q''`` of two links (eq. 53) into ``out`` ``(B, 2)``."""
+    for i in range(dq.shape[0]):
+        dq1, dq2 = dq[i, 0], dq[i, 1]
+        a1, a2, b12 = a[i, 0], a[i, 1], b[i, 0, 1]
+        cos2, sin2 = _cos_sin(half_tan[i, 1])
+        bc = b12 * cos2
+        m12 = a2 + bc
+        m11 = a1 + m12 + bc
+        h = b12 * sin2
+        r1 = tau[i, 0] + h * dq2 * (2 * dq1 + dq2)
+        r2 = tau[i, 1] - h * dq1 ** 2
+        if friction:
+            r1 = r1 - fd[i, 0] * dq1
+            r2 = r2 - fd[i, 1] * dq2
+        if gravity:
+            cos1, sin1 = _cos_sin(half_tan[i, 0])
+            g2 = g * c[i, 1] * (cos1 * cos2 - sin1 * sin2)
+            r1 = r1 - (g * c[i, 0] * cos1 + g2)
+            r2 = r2 - g2
+        det = m11 * a2 - m12 * m12
+        out[i, 0] = (a2 * r1 - m12 * r2) / det
+        out[i, 1] = (m11 * r2 - m12 * r1) / det
+
+
+@numba.njit(cache=True, error_model="numpy")  # IEEE results (inf, NaN) like NumPy
+def forward_dynamics_chain(half_tan: np.ndarray, dq: np.ndarray, tau: np.ndarray, a: np.ndarray,
+                           b: np.ndarray, c: np.ndarray, fd: np.ndarray, g: float,
+                           gravity: bool, friction: bool, out: np.ndarray) -> None:
+    """``q''`` of ``n`` links into ``out`` ``(B, n)``: ``M_phi phi'' = S^-T (tau - F_d q') - c
+    - G_phi`` by Cholesky, then ``q''`` as differences of ``phi''``.
+
+    In blocks of :data:`BLOCK` rows, each step of the solve over the whole block (the
+    innermost loop runs over rows: the divisions and square roots vectorise, where one row
+    at a time waits on each in turn)."""
+    n = dq.shape[1]
+    rows = dq.shape[0]
+    dph2 = np.empty((n, BLOCK))
+    cos_rel = np.empty((n, n, BLOCK))
+    sin_rel = np.empty((n, n, BLOCK))
+    cos_abs = np.empty((n, BLOCK))
+    x = np.empty((n, n, BLOCK))
+    cor = np.empty((n, BLOCK))
+    force = np.empty((n, BLOCK))
+    rhs = np.empty((n, BLOCK))
+    low = np.empty((n, n, BLOCK))
+    y = np.empty((n, BLOCK))
+    ddphi = np.empty((n, BLOCK))
+    dph = np.empty(BLOCK)
+    acc = np.empty(BLOCK)
+    for start in range(0, rows, BLOCK):
+        m = min(BLOCK, rows - start)
+        for r in range(m):
+            dph[r] = dq[start + r, 0]
+        for k in range(n):
+            if k:
+                for r in range(m):
+                    dph[r] = dph[r] + dq[start + r, k]
+            for r in range(m):
+                dph2[k, r] = dph[r] * dph[r]
+        if gravity:
+            for k in range(n):
+                for r in range(m):
+                    cos_abs[k, r], y[k, r] = _cos_sin(half_tan[start + r, k])  # y: sin until the solve
+            for k in range(n):
+                for l in range(k + 1, n):
+                    for r in range(m):
+                        ck, sk, cl, sl = cos_abs[k, r], y[k, r], cos_abs[l, r], y[l, r]
+                        cos_rel[k, l, r] = cl * ck + sl * sk
+                        sin_rel[k, l, r] = sl * ck - cl * sk
+        else:
+            for k in range(n - 1):
+                for r in range(m):
+                    cos_rel[k, k + 1, r], sin_rel[k, k + 1, r] = _cos_sin(half_tan[start + r, k + 1])
+            for k in range(n - 1):
+                for l in range(k + 2, n):
+                    for r in range(m):
+                        cs, sn = cos_rel[k, l - 1, r], sin_rel[k, l - 1, r]
+                        cj, sj = cos_rel[l - 1, l, r], sin_rel[l - 1, l, r]
+                        cos_rel[k, l, r] = cs * cj - sn * sj
+                        sin_rel[k, l, r] = sn * cj + cs * sj
+        for k in range(n):
+            for r in range(m):
+                cor[k, r] = 0.0
+        for k in range(n):
+            for r in range(m):
+                x[k, k, r] = a[start + r, k]
+            for l in range(k + 1, n):
+                for r in range(m):
+                    bkl = b[start + r, k, l]
+                    x[l, k, r] = bkl * cos_rel[k, l, r]
+                    bs = bkl * sin_rel[k, l, r]
+                    cor[k, r] = cor[k, r] - bs * dph2[l, r]  # b_kl sin(phi_k - phi_l) phi_l'^2
+                    cor[l, r] = cor[l, r] + bs * dph2[k, r]
+        for j in range(n):
+            if friction:
+                for r in range(m):
+                    force[j, r] = tau[start + r, j] - fd[start + r, j] * dq[start + r, j]
+            else:
+                for r in range(m):
+                    force[j, r] = tau[start + r, j]
+        for k in range(n):
+            if k + 1 < n:
+                for r in range(m):
+                    rhs[k, r] = (force[k, r] - force[k + 1, r]) - cor[k, r]
+            else:
+                for r in range(m):
+                    rhs[k, r] = force[k, r] - cor[k, r]
+            if gravity:
+                for r in range(m):
+                    rhs[k, r] = rhs[k, r] - g * c[start + r, k] * cos_abs[k, r]
+        # Cholesky M_phi = L L^T (lower triangle), then two substitutions; every sum in the
+        # order of the NumPy form, one term at a time over the block
+        for i in range(n):
+            for j in range(i + 1):
+                for r in range(m):
+                    acc[r] = x[i, j, r]
+                for k in range(j):
+                    for r in range(m):
+                        acc[r] = acc[r] - low[i, k, r] * low[j, k, r]
+                if i == j:
+                    for r in range(m):
+                        low[i, j, r] = np.sqrt(acc[r])
+                else:
+                    for r in range(m):
+                        low[i, j, r] = acc[r] / low[j, j, r]
+        for i in range(n):
+            for r in range(m):
+                acc[r] = rhs[i, r]
+            for k in range(i):
+                for r in range(m):
+                    acc[r] = acc[r] - low[i, k, r] * y[k, r]
+            for r in range(m):
+                y[i, r] = acc[r] / low[i, i, r]
+        for i in range(n - 1, -1, -1):
+            for r in range(m):
+                acc[r] = y[i, r]
+            for k in range(i + 1, n):
+                for r in range(m):
+                    acc[r] = acc[r] - low[k, i, r] * ddphi[k, r]
+            for r in range(m):
+                ddphi[i, r] = acc[r] / low[i, i, r]
+        for r in range(m):
+            out[start + r, 0] = ddphi[0, r]
+        for k in range(1, n):
+            for r in range(m):
+                out[start + r, k] = ddphi[k, r] - ddphi[k - 1, r]
