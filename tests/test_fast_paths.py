@@ -219,7 +219,8 @@ def test_importing_and_stepping_numpy_arms_never_imports_numba():
     import sys
 
     code = ("import sys, gymnasium, numpy as np, mrenvs\n"
-            "env = gymnasium.make_vec('mrenvs/DelayedSync-v1', num_envs=2, vectorization_mode='vector_entry_point')\n"
+            "env = gymnasium.make_vec('mrenvs/DelayedSync-v1', num_envs=2,\n"
+            "                         vectorization_mode='vector_entry_point')\n"
             "env.reset(seed=0); env.step(np.zeros(env.action_space.shape, np.float32))\n"
             "assert env.unwrapped.sim.task.arm.backend == 'numpy'\n"
             "print('numba' in sys.modules)\n")

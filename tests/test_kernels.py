@@ -339,9 +339,10 @@ def test_numba_forward_dynamics_is_the_numpy_kernel_bit_for_bit(n, gravity, fric
         np.testing.assert_array_equal(compiled.derivative(state, tau), plain.derivative(state, tau))
         q, dq = state[..., :n], state[..., n:]
         # torques shared by the batch (broadcast) and a strided output view
+        shared = tau[..., :1, :] if lead else tau
         out = np.full(lead + (2 * n,), np.nan)
-        compiled.forward_dynamics(q, dq, tau[..., :1, :] if lead else tau, out=out[..., n:])
-        np.testing.assert_array_equal(out[..., n:], plain.forward_dynamics(q, dq, tau[..., :1, :] if lead else tau))
+        compiled.forward_dynamics(q, dq, shared, out=out[..., n:])
+        np.testing.assert_array_equal(out[..., n:], plain.forward_dynamics(q, dq, shared))
         assert np.isnan(out[..., :n]).all()  # nothing written outside the view
 
 
