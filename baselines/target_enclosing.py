@@ -24,11 +24,56 @@ docs/tasks/target_enclosing.md, "Departures from the paper"); ``compensate=False
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from mrenvs.core.linalg import small_matvec
 from mrenvs.faces.parallel import PublicInfo
+
+
+@dataclass(frozen=True)
+class _GainPlanes:
+    """The expert's gains entry by entry (see :meth:`TargetEnclosingExpert._gain_planes`)."""
+
+    c: list
+    K: list
+    S: list
+    Pinv_b_r: list
+    Pinv_brc: list
+    Pinv_c: list
+
+
+def _scaled(coefficient, plane: np.ndarray):
+    """``coefficient * plane``; None (a zero term) for a zero coefficient."""
+    return None if coefficient is None else coefficient * plane
+
+
+def _neg(a):
+    """``-a`` where None is an exact zero term."""
+    return None if a is None else -a
+
+
+def _add(a, b):
+    """``a + b`` where None is an exact zero term."""
+    return b if a is None else a if b is None else a + b
+
+
+def _sub(a, b):
+    """``a - b`` where None is an exact zero term."""
+    if b is None:
+        return a
+    return -b if a is None else a - b
+
+
+def _dot(planes: list, coefficients: list) -> np.ndarray:
+    """``sum_j planes[j] * coefficients[j]`` in index order, without the zero terms (an
+    all-zero sum is a zero plane)."""
+    acc = None
+    for p, k in zip(planes, coefficients):
+        if k is not None:
+            acc = p * k if acc is None else acc + p * k
+    return np.zeros_like(planes[0]) if acc is None else acc  # a fresh array: callers update it
 
 
 class TargetEnclosingExpert:
@@ -102,7 +147,89 @@ class TargetEnclosingExpert:
         return np.stack([v, w], axis=-1)
 
     def _advance(self, obs: np.ndarray, applied: np.ndarray) -> None:
-        """Integrate eqs. 19-21 over one step with frozen measurements ``obs``."""
+        """Integrate eqs. 19-21 over one step with frozen measurements ``obs``.
+
+        On scalar planes ``(E, n)`` of the batch: each component of ``e_hat``, ``z_hat``,
+        ``u_hat`` and each entry of the gains is a whole plane (or one float where every
+        robot has the same), so every operation runs over the batch at once, and a product
+        with a gain that is zero for every robot is left out (exact for finite values). The
+        same equations as :meth:`reference_advance`, equal to it to rounding (the dot
+        products there are ``matmul``)."""
+        field = self.obs_layout.get
+        e = field(obs, "e")
+        phi_pp, phi_p = field(obs, "phi_pp"), field(obs, "phi_p")
+        phi_m, phi_mm = field(obs, "phi_m"), field(obs, "phi_mm")
+        delta = phi_p - phi_m
+        spacing = 2 * np.tanh(delta) - np.tanh(phi_pp - 2 * phi_p) - np.tanh(2 * phi_m - phi_mm)
+        g = self._gain_planes(obs.shape[:-1])
+        m = self.S.shape[-1]
+        omega = np.ascontiguousarray(applied[..., 1])
+        e_x, e_y = np.ascontiguousarray(e[..., 0]), np.ascontiguousarray(e[..., 1])
+        du = [_neg(_scaled(g.Pinv_b_r[i], spacing)) for i in range(m)]  # eq. 21 input
+        keep = np.isfinite(obs).all(axis=-1)  # rows reset since the last call carry NaN
+        eh = [np.ascontiguousarray(self.e_hat[..., i]) for i in range(2)]
+        # z_hat and u_hat share S (eqs. 20-21): component j of both in one (2, E, n) array
+        w = [np.stack([self.z_hat[..., j], self.u_hat[..., j]]) for j in range(m)]
+        h, k_omega, sign = self.h, self.k_omega, self.sign20
+        for _ in range(self.n_sub):
+            varrho_hat = _dot([wj[0] for wj in w], g.c)
+            s = np.sqrt(1.0 + eh[0] ** 2)
+            turn = omega + varrho_hat
+            err = (e_x - eh[0], e_y - eh[1])
+            innov = [_dot(err, g.K[i]) for i in range(2)]
+            de0 = turn * eh[1] + innov[0]
+            de0 += k_omega * err[0] / s                                       # eq. 19
+            de1 = turn * -eh[0] + innov[1]
+            cross = (eh[0] - e_x) * e_y - (eh[1] - e_y) * e_x                 # (e_hat - e)^T A e
+            drive = sign * (2 * e_x - eh[0])
+            dw = [_dot(w, g.S[i]) for i in range(m)]                          # S z_hat, S u_hat
+            for i in range(m):
+                if g.Pinv_brc[i] is not None:
+                    dw[i][0] -= g.Pinv_brc[i] * drive                         # eq. 20
+                if g.Pinv_c[i] is not None:
+                    dw[i][0] -= g.Pinv_c[i] * cross
+                if du[i] is not None:
+                    dw[i][1] += du[i]                                         # eq. 21
+            eh = [eh[0] + h * de0, eh[1] + h * de1]
+            w = [w[i] + h * dw[i] for i in range(m)]
+        zh, uh = [wj[0] for wj in w], [wj[1] for wj in w]
+        every_row = bool(keep.all())
+        for target, planes in ((self.e_hat, eh), (self.z_hat, zh), (self.u_hat, uh)):
+            new = np.stack(planes, axis=-1)
+            if every_row:
+                target[...] = new
+            else:
+                target[...] = np.where(keep[..., None], new, target)
+
+    def _gain_planes(self, shape: tuple[int, ...]) -> _GainPlanes:
+        """The gains as planes of the batch ``shape`` ``(E, n)``: per entry a float where every
+        robot has the same, None where that is zero, else an ``(E, n)`` array; kept per shape."""
+        cached = self.__dict__.get("_planes")
+        if cached is not None and cached[0] == shape:
+            return cached[1]
+
+        def plane(values: np.ndarray) -> float | np.ndarray | None:
+            values = np.asarray(values, dtype=float)
+            if np.all(values == values.flat[0]):
+                return None if values.flat[0] == 0.0 else float(values.flat[0])
+            return np.ascontiguousarray(np.broadcast_to(values, shape))
+
+        m = self.S.shape[-1]
+        c = np.broadcast_to(self.c, (self.S.shape[0], m))
+        planes = _GainPlanes(
+            c=[plane(c[:, j]) for j in range(m)],
+            K=[[plane(self.K[:, i, j]) for j in range(2)] for i in range(2)],
+            S=[[plane(self.S[:, i, j]) for j in range(m)] for i in range(m)],
+            Pinv_b_r=[plane(self.Pinv_b[:, i] / self.r) for i in range(m)],
+            Pinv_brc=[plane(self.Pinv_brc[:, i]) for i in range(m)],
+            Pinv_c=[plane(self.Pinv_c[:, i]) for i in range(m)])
+        self.__dict__["_planes"] = (shape, planes)
+        return planes
+
+    def reference_advance(self, obs: np.ndarray, applied: np.ndarray) -> None:
+        """Integrate eqs. 19-21 over one step with frozen measurements ``obs``: the plain form
+        of :meth:`_advance` (batched matrix products; tests/test_fast_paths.py checks that
+        they agree to rounding)."""
         field = self.obs_layout.get
         e = field(obs, "e")
         phi_pp, phi_p = field(obs, "phi_pp"), field(obs, "phi_p")

@@ -244,3 +244,53 @@ def test_numba_backend_is_picked_by_the_environment_variable(monkeypatch):
     plain = two_link_arm()
     assert plain.backend == "numpy"
     np.testing.assert_array_equal(arm.forward_dynamics(q, dq, tau), plain.forward_dynamics(q, dq, tau))
+
+
+@pytest.mark.parametrize("per_robot_gains", [False, True])
+def test_target_enclosing_expert_planes_equal_the_reference_advance(per_robot_gains):
+    """The expert's observer update on planes (:meth:`_advance`) equals its plain form
+    (:meth:`reference_advance`, batched matrix products) to rounding, with rows just reset
+    (NaN observations: their states stay) and with gains that differ between robots."""
+    import copy
+
+    import gymnasium
+
+    from baselines import make_expert
+
+    venv = gymnasium.make_vec("mrenvs/TargetEnclosing-v0", num_envs=33,
+                              vectorization_mode="vector_entry_point")
+    obs, _ = venv.reset(seed=2)
+    policy = make_expert(venv)
+    for _ in range(4):
+        obs, *_ = venv.step(policy.act(obs))
+    core = policy.core
+    if per_robot_gains:  # an array plane for every entry (and no entry zero for every robot)
+        rng = np.random.default_rng(3)
+        n = core.S.shape[0]
+        core.S = core.S + rng.uniform(0.1, 0.2, core.S.shape)
+        core.S_T = np.ascontiguousarray(np.swapaxes(core.S, 1, 2))
+        core.K = core.K + rng.uniform(0.1, 0.2, (n, 2, 2))
+        core.K_T = np.ascontiguousarray(np.swapaxes(core.K, 1, 2))
+        core.Pinv_c = core.Pinv_c + rng.uniform(0.1, 0.2, core.Pinv_c.shape)
+        core.__dict__.pop("_planes", None)
+    team = np.asarray(obs, dtype=np.float64).reshape(33, -1, core.obs_layout.width)
+    team[[4, 20]] = np.nan  # rows reset since the last call
+    applied = core.obs_layout.get(team, "u_applied")
+    fast, plain = copy.deepcopy(core), copy.deepcopy(core)
+    for _ in range(3):
+        fast._advance(team, applied)
+        plain.reference_advance(team, applied)
+    for name in ("e_hat", "z_hat", "u_hat"):
+        got, want = getattr(fast, name), getattr(plain, name)
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+        np.testing.assert_array_equal(got[[4, 20]], getattr(core, name)[[4, 20]])
+    # a row of the batch is the same observation alone, bit for bit
+    single = copy.deepcopy(core)
+    for name in ("e_hat", "z_hat", "u_hat"):
+        setattr(single, name, getattr(core, name)[7:8].copy())
+    single.__dict__.pop("_planes", None)
+    single._advance(team[7:8], applied[7:8])
+    once = copy.deepcopy(core)
+    once._advance(team, applied)
+    for name in ("e_hat", "z_hat", "u_hat"):
+        np.testing.assert_array_equal(getattr(single, name)[0], getattr(once, name)[7])
