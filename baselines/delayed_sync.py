@@ -94,7 +94,76 @@ class DelayedSyncExpert:
         """The controller is static (the filter runs in the environment): nothing to reset."""
 
     def torques(self, obs: np.ndarray) -> np.ndarray:
-        """Physical joint torques ``(E, n, 3)`` of eq. 13."""
+        """Physical joint torques ``(E, n, 3)`` of eq. 13.
+
+        The matrices are nested lists of contiguous planes ``(E, n)`` of the batch (one per
+        entry), so that each product is a few operations over the whole batch, and ``J+``,
+        ``N``, ``J+'`` and ``N'`` are applied to vectors as products with ``J``, ``J'`` and
+        ``A^-1`` instead of being formed (a third of the operations). The same equations as
+        :meth:`reference_torques` (the plain form on stacks of matrices), equal to it to
+        rounding (tests/test_fast_paths.py); elementwise only, so a row never depends on the
+        batch."""
+        obs = np.asarray(obs, dtype=np.float64)
+        f = self.obs_layout.bind(obs)                                # the observation, by name
+        q, e, xd_dot, xd_ddot = f.q, f.e, f.xd_dot, f.xd_ddot
+        rf, ef, e_nb, rf_nb = f.r_f, f.e_f, f.neighbour_e, f.neighbour_r_f
+        k1, k2, alpha = self.k1, self.k2, self.alpha
+
+        jac = _planes(self.arm.jacobian(q))                          # J, 2 x 3
+        jt = _transpose(jac)
+        a = _pmm(jac, jt)                                            # A = J J^T
+        det = a[0][0] * a[1][1] - a[0][1] * a[1][0]
+        a_inv = [[a[1][1] / det, -a[0][1] / det], [-a[1][0] / det, a[0][0] / det]]
+
+        def pinv(v: list) -> list:                                   # J+ v = J^T (A^-1 v)
+            return _pmv(jt, _pmv(a_inv, v))
+
+        # the task-space signals as planes: every elementwise step below reads contiguous memory
+        e, rf, ef, xd_dot, xd_ddot = (_columns(v) for v in (e, rf, ef, xd_dot, xd_ddot))
+        e_nb, rf_nb = _columns(e_nb), _columns(rf_nb)
+        u = [rf[k] + e[k] + xd_dot[k] for k in range(2)]
+        sub = self.sub[..., 0]
+        g = [(-2.0 * (q @ self.S)) * 1.0 * sub] * 3                  # g(q), 0 without sub-task
+        jg = _pmv(jac, g)
+        z = _add(pinv(u), _sub(g, pinv(jg)))                         # eq. 8: J+ u + N g
+        z_arr = np.stack(z, axis=-1)
+        jd = _planes(self.arm.jacobian_dot(q, z_arr))                # J'(q, z)
+        jdt = _transpose(jd)
+        gdot = [(-2.0 * (z_arr @ self.S)) * 1.0 * sub] * 3
+        if self.literal:
+            # docs/tasks/delayed_sync.md, "Departures from the paper"
+            bracket = [xd_ddot[k] - alpha * rf[k] + k2 * e[k] for k in range(2)]
+        else:
+            bracket = [xd_ddot[k] - (alpha + 1.0) * rf[k] + (k2 - 1.0) * e[k] - ef[k] for k in range(2)]
+        # eq. 12 with N' = -(J+' J + J+ J') and N = I - J+ J as products with vectors:
+        # zeta = J+' (u - J g) + J+ (bracket - J' g - J g') + g', where
+        # J+' v = J'^T A^-1 v - J+ (J' J^T + J J'^T) A^-1 v
+        w = _pmv(a_inv, _sub(u, jg))
+        jdt_w = _pmv(jdt, w)
+        jpd_v = _sub(jdt_w, pinv(_add(_pmv(jd, _pmv(jt, w)), _pmv(jac, jdt_w))))
+        rest = _sub(_sub(bracket, _pmv(jd, g)), _pmv(jac, gdot))
+        zeta = _add(_add(jpd_v, pinv(rest)), gdot)
+        y = self.arm.regressor(q, z_arr, np.stack(zeta, axis=-1))[..., REGRESSOR_COLUMNS]  # eq. M3
+        nu = self.gamma + self.Gamma * (y**2).sum(axis=(-1, -2))     # robust gain
+        sync = self.sync[..., 0]
+        force = []
+        for k in range(2):
+            tau_syn = self.k4 * (e[k] - e_nb[k]) - (k1 + 1.0) * self.k5 * (rf[k] - rf_nb[k])  # eq. 14
+            force.append(nu * (k2 * e[k] - (k1 + 1.0) * rf[k]) + sync * tau_syn)
+        ff = _pmv(_planes(y), self._theta_planes(y.shape[:-2]))    # Y theta_hat
+        return np.stack(_add(ff, _pmv(jt, force)), axis=-1)          # eq. 13
+
+    def _theta_planes(self, shape: tuple[int, ...]) -> list[np.ndarray]:
+        """``theta_hat`` as nine planes of the batch ``shape``, kept per shape."""
+        cached = self.__dict__.get("_theta")
+        if cached is None or cached[0] != shape:
+            cached = (shape, _columns(np.broadcast_to(self.theta_hat, shape + (9,))))
+            self.__dict__["_theta"] = cached
+        return cached[1]
+
+    def reference_torques(self, obs: np.ndarray) -> np.ndarray:
+        """The plain form of :meth:`torques`: the same equations on stacks of small matrices
+        (:func:`_mm`, :func:`_mv`)."""
         obs = np.asarray(obs, dtype=np.float64)
         f = self.obs_layout.bind(obs)                                # the observation, by name
         q, e, xd_dot, xd_ddot = f.q, f.e, f.xd_dot, f.xd_ddot
@@ -156,6 +225,50 @@ def _mv(mat: np.ndarray, vec: np.ndarray) -> np.ndarray:
     """``mat @ vec`` for stacks ``(..., r, k) @ (..., k)``, as :func:`_mm` (plain form:
     :func:`_mv_reference`)."""
     return _mm(mat, vec[..., None])[..., 0]
+
+
+def _planes(m: np.ndarray) -> list[list[np.ndarray]]:
+    """A stack of matrices ``(..., r, c)`` as the nested list of its entries, each a
+    contiguous plane ``(...)`` (one copy: the products then read contiguous memory)."""
+    planes = np.ascontiguousarray(np.moveaxis(m, (-2, -1), (0, 1)))
+    return [[planes[i, j] for j in range(m.shape[-1])] for i in range(m.shape[-2])]
+
+
+def _columns(v: np.ndarray) -> list[np.ndarray]:
+    """A stack of vectors ``(..., k)`` as its ``k`` contiguous planes."""
+    planes = np.ascontiguousarray(np.moveaxis(v, -1, 0))
+    return [planes[i] for i in range(v.shape[-1])]
+
+
+def _transpose(m: list[list[np.ndarray]]) -> list[list[np.ndarray]]:
+    return [list(col) for col in zip(*m)]
+
+
+def _pmm(a: list, b: list) -> list[list[np.ndarray]]:
+    """:func:`_mm` of matrices given as planes: the same products, summed in index order."""
+    out = []
+    for row in a:
+        out_row = []
+        for j in range(len(b[0])):
+            acc = row[0] * b[0][j]
+            for m in range(1, len(b)):
+                acc = acc + row[m] * b[m][j]
+            out_row.append(acc)
+        out.append(out_row)
+    return out
+
+
+def _pmv(a: list, v: list) -> list[np.ndarray]:
+    """:func:`_mv` of a matrix and a vector given as planes."""
+    return [col[0] for col in _pmm(a, [[x] for x in v])]
+
+
+def _add(a: list, b: list) -> list:
+    return [x + y for x, y in zip(a, b)]
+
+
+def _sub(a: list, b: list) -> list:
+    return [x - y for x, y in zip(a, b)]
 
 
 def _mm_reference(a: np.ndarray, b: np.ndarray) -> np.ndarray:

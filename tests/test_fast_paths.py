@@ -165,8 +165,9 @@ def test_arm_regressor_equals_the_plain_form_bit_for_bit(n, lead):
 
 def test_delayed_sync_expert_small_products_agree_with_matmul(monkeypatch):
     """The expert's entry-by-entry matrix products equal ``matmul`` to rounding, on the
-    products themselves and on the torques of a batch of observations met in an episode;
-    a row of the batch equals the same observation alone, bit for bit."""
+    products themselves; its torques on planes (``torques``) equal the plain form
+    (``reference_torques``) to rounding on a batch of observations met in an episode, with
+    each option; a row of the batch equals the same observation alone, bit for bit."""
     import gymnasium
 
     import baselines.delayed_sync as expert_module
@@ -187,10 +188,17 @@ def test_delayed_sync_expert_small_products_agree_with_matmul(monkeypatch):
     fast = core.torques(team_obs)
     # one observation against the batch's per-env settings: row 3 is that row of the batch
     np.testing.assert_array_equal(fast[3], core.torques(team_obs[3:4])[3])
+    # the planes form against the plain one (matrices formed), itself with its products by matmul
+    stacked = core.reference_torques(team_obs)
+    np.testing.assert_allclose(fast, stacked, rtol=1e-10, atol=1e-12 * np.abs(stacked).max())
     monkeypatch.setattr(expert_module, "_mm", expert_module._mm_reference)
     monkeypatch.setattr(expert_module, "_mv", expert_module._mv_reference)
-    plain = core.torques(team_obs)
-    np.testing.assert_allclose(fast, plain, rtol=1e-10, atol=1e-10 * np.abs(plain).max())
+    plain = core.reference_torques(team_obs)
+    np.testing.assert_allclose(fast, plain, rtol=1e-10, atol=1e-12 * np.abs(plain).max())
+    for options in ({"subtask": False}, {"synchronization": False}, {"filter_reading": "literal"}):
+        other = type(core)(policy.face.public, num_envs=16, **options)
+        want = other.reference_torques(team_obs)
+        np.testing.assert_allclose(other.torques(team_obs), want, rtol=1e-10, atol=1e-12 * np.abs(want).max())
 
 
 # ---- the kernel backend switch (mrenvs.robots.kernels) ----
