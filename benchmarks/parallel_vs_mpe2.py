@@ -45,13 +45,17 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds (median kept)")
     parser.add_argument("--tasks", default="all")
     args = parser.parse_args()
-    from mpe2 import simple_spread_v3
+    from benchmarks.throughput import mpe2_simple_spread
+
+    simple_spread = mpe2_simple_spread()
+    if simple_spread is None:
+        raise SystemExit("mpe2 is not installed: pip install 'mrenvs[bench]'")
 
     def mpe():
-        return simple_spread_v3.parallel_env(N=6, continuous_actions=True, max_cycles=25)
+        return simple_spread.parallel_env(N=6, continuous_actions=True, max_cycles=25)
 
     tasks = mrenvs.TASKS if args.tasks == "all" else tuple(args.tasks.split(","))
-    makers = {"mpe2 simple_spread_v3 (N=6)": mpe}
+    makers = {"mpe2 simple_spread (N=6)": mpe}
     for name in tasks:
         kwargs = {"n_agents": 6} if name == "target_enclosing" else {}
         makers[name] = lambda name=name, kwargs=kwargs: mrenvs.parallel_env(name, **kwargs)
@@ -59,7 +63,7 @@ def main() -> None:
     for _ in range(args.rounds):
         for key, make in makers.items():
             results[key].append(steps_per_second(make, args.seconds))
-    base = float(np.median(results["mpe2 simple_spread_v3 (N=6)"]))
+    base = float(np.median(results["mpe2 simple_spread (N=6)"]))
     print(f"{'env':36s} {'env-steps/s':>12s} {'ratio vs MPE2':>14s}")
     for key, vals in results.items():
         rate = float(np.median(vals))

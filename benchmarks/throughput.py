@@ -30,13 +30,15 @@ env autoreset when its episode ends, the flat vector infos; rows marked ``(rando
 JaxMARL's MPE ``simple_spread`` (N = 6, continuous, ``jit(vmap(step))`` inside ``lax.scan``
 on the CPU) is a second reference where ``jax`` and ``jaxmarl`` are installed.
 
-MPE2 and VMAS are in the ``bench`` extra (``pip install mpe2 vmas``); a missing one
-is reported and skipped.
+MPE2, VMAS, jax and JaxMARL are in the ``bench`` extra (``pip install "mrenvs[bench]"``); a
+missing one is reported and skipped. The kernel backend of the arm tasks is that of
+``MRENVS_KERNELS`` (:mod:`mrenvs.robots.kernels`), or ``--kernels``; it is printed first.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 import tracemalloc
 from collections.abc import Callable
@@ -47,6 +49,7 @@ import numpy as np
 import mrenvs
 from mrenvs.core.integrator import integrate
 from mrenvs.robots import Unicycle
+from mrenvs.robots.kernels import BACKENDS, ENV_VAR, kernel_backend
 
 #: Tasks whose team size is configurable run with 6 agents, like the MPE2/VMAS references.
 SIX_AGENTS = {"target_enclosing": {"n_agents": 6}, "leader_following": {"n_agents": 6}}
@@ -174,12 +177,28 @@ def plain_floor_rate(name: str, num_envs: int, seconds: float) -> float | None:
     return rate(step, seconds)
 
 
-def mpe2_rate(num_envs: int, seconds: float) -> float | None:
+def mpe2_simple_spread():
+    """MPE2's ``simple_spread`` module: ``simple_spread_v3``, or ``simple_spread_v4`` where the
+    installed mpe2 (1.2) ships that instead; None where mpe2 is not installed."""
     try:
-        from mpe2 import simple_spread_v3
+        import mpe2
     except ImportError:
         return None
-    envs = [simple_spread_v3.parallel_env(N=6, continuous_actions=True, max_cycles=25)
+    import importlib
+
+    for version in ("simple_spread_v3", "simple_spread_v4"):
+        try:
+            return importlib.import_module(f"mpe2.{version}")
+        except ImportError:
+            continue
+    raise ImportError(f"mpe2 {getattr(mpe2, '__version__', '?')} has neither simple_spread_v3 nor v4")
+
+
+def mpe2_rate(num_envs: int, seconds: float) -> float | None:
+    simple_spread = mpe2_simple_spread()
+    if simple_spread is None:
+        return None
+    envs = [simple_spread.parallel_env(N=6, continuous_actions=True, max_cycles=25)
             for _ in range(min(num_envs, 64))]
     rng = np.random.default_rng(0)
     for e in envs:
@@ -272,9 +291,14 @@ def main(argv: list[str] | None = None) -> dict:
                         "gymnasium.make_vec gives a user), or both")
     p.add_argument("--no-floor", action="store_true", help="skip the NumPy floors")
     p.add_argument("--no-memory", action="store_true", help="skip the peak-memory lines")
+    p.add_argument("--kernels", choices=BACKENDS, default=None,
+                   help="the arm kernels (sets MRENVS_KERNELS; default: its value, else numpy)")
     p.add_argument("--clock", choices=("wall", "cpu"), default="wall",
                    help="wall-clock time, or this process's CPU time (for a shared machine)")
     args = p.parse_args(argv)
+    if args.kernels is not None:
+        os.environ[ENV_VAR] = args.kernels
+    print(f"arm kernel backend: {kernel_backend()} ({ENV_VAR})")
     global CLOCK
     CLOCK = time.process_time if args.clock == "cpu" else time.perf_counter
     sizes = [int(s) for s in args.sizes.split(",")]
@@ -320,7 +344,7 @@ def main(argv: list[str] | None = None) -> dict:
                     run["plain"].append(plain)
                     run["plain_ratio"].append(plain / env_rate)
         if mpe is not None:
-            print(f"{'mpe2 simple_spread_v3 (N=6)':32s} {size:8d} {mpe:12.3g} {6 * mpe:14.3g}")
+            print(f"{'mpe2 simple_spread (N=6)':32s} {size:8d} {mpe:12.3g} {6 * mpe:14.3g}")
             result["mpe2", None, size] = {"env": mpe}
         vm = _median(vm_rounds)
         if vm is not None:

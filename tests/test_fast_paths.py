@@ -121,12 +121,13 @@ def test_small_matvec_batch_innermost_equals_the_term_by_term_form(lead, k, m):
     assert got.shape == lead + (n, m) and got.flags.c_contiguous
 
 
-def test_the_throughput_benchmark_times_the_user_path(capsys):
+def test_the_throughput_benchmark_times_the_user_path(capsys, monkeypatch):
     """``benchmarks.throughput --start both``: a row per start for each task, the random one
     built as ``gymnasium.make_vec`` builds it (default random starts), with the expert's share;
     a reference that is not installed is reported as skipped."""
     from benchmarks import throughput
 
+    monkeypatch.delenv("MRENVS_KERNELS", raising=False)
     random_env = throughput._make_vec("dislodging", 2, "random")
     assert random_env.sim.task.config.case == "random"
     assert throughput._make_vec("dislodging", 2, "paper").sim.task.config.case == "I"
@@ -136,9 +137,22 @@ def test_the_throughput_benchmark_times_the_user_path(capsys):
     for start in ("paper", "random"):
         row = result["dislodging", start, 3]
         assert row["env"] > 0 and row["expert"] > 0 and row["expert_ratio"] > 0
-    assert "dislodging (random)" in out
+    assert "dislodging (random)" in out and "arm kernel backend: numpy" in out
     for name in ("mpe2", "vmas", "jaxmarl"):
         assert any(k[0] == name for k in result) or f"{name}: not installed, skipped" in out
+
+
+def test_the_throughput_benchmark_runs_the_numba_kernels_when_asked(capsys, monkeypatch):
+    from benchmarks import throughput
+    from mrenvs.robots.kernels import numba_available
+
+    if not numba_available():
+        pytest.skip("numba is not installed (pip install 'mrenvs[numba]')")
+    monkeypatch.setenv("MRENVS_KERNELS", "numpy")  # restored afterwards; --kernels overrides it
+    throughput.main(["--sizes", "2", "--seconds", "0.005", "--rounds", "1", "--tasks", "delayed_sync",
+                     "--start", "random", "--no-memory", "--no-floor", "--kernels", "numba"])
+    assert "arm kernel backend: numba" in capsys.readouterr().out
+    assert throughput._make_vec("delayed_sync", 2, "random").sim.task.arm.backend == "numba"
 
 
 @pytest.mark.parametrize("lead", [(), (4,), (64, 3)])
