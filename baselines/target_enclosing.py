@@ -36,10 +36,11 @@ from mrenvs.faces.parallel import PublicInfo
 class _GainPlanes:
     """The expert's gains entry by entry (see :meth:`TargetEnclosingExpert._gain_planes`)."""
 
+    u_power: list
+    u_input: list
     c: list
     K: list
     S: list
-    Pinv_b_r: list
     Pinv_brc: list
     Pinv_c: list
 
@@ -49,21 +50,9 @@ def _scaled(coefficient, plane: np.ndarray):
     return None if coefficient is None else coefficient * plane
 
 
-def _neg(a):
-    """``-a`` where None is an exact zero term."""
-    return None if a is None else -a
-
-
 def _add(a, b):
     """``a + b`` where None is an exact zero term."""
     return b if a is None else a if b is None else a + b
-
-
-def _sub(a, b):
-    """``a - b`` where None is an exact zero term."""
-    if b is None:
-        return a
-    return -b if a is None else a - b
 
 
 def _dot(planes: list, coefficients: list) -> np.ndarray:
@@ -152,9 +141,10 @@ class TargetEnclosingExpert:
         On scalar planes ``(E, n)`` of the batch: each component of ``e_hat``, ``z_hat``,
         ``u_hat`` and each entry of the gains is a whole plane (or one float where every
         robot has the same), so every operation runs over the batch at once, and a product
-        with a gain that is zero for every robot is left out (exact for finite values). The
-        same equations as :meth:`reference_advance`, equal to it to rounding (the dot
-        products there are ``matmul``)."""
+        with a gain that is zero for every robot is left out (exact for finite values).
+        ``u_hat`` (eq. 21), linear and driven by the held spacing term alone, takes its
+        ``n_sub`` Euler steps in one product with the step matrix's power. The same
+        equations and sub-steps as :meth:`reference_advance`, equal to it to rounding."""
         field = self.obs_layout.get
         e = field(obs, "e")
         phi_pp, phi_p = field(obs, "phi_pp"), field(obs, "phi_p")
@@ -165,14 +155,12 @@ class TargetEnclosingExpert:
         m = self.S.shape[-1]
         omega = np.ascontiguousarray(applied[..., 1])
         e_x, e_y = np.ascontiguousarray(e[..., 0]), np.ascontiguousarray(e[..., 1])
-        du = [_neg(_scaled(g.Pinv_b_r[i], spacing)) for i in range(m)]  # eq. 21 input
         keep = np.isfinite(obs).all(axis=-1)  # rows reset since the last call carry NaN
         eh = [np.ascontiguousarray(self.e_hat[..., i]) for i in range(2)]
-        # z_hat and u_hat share S (eqs. 20-21): component j of both in one (2, E, n) array
-        w = [np.stack([self.z_hat[..., j], self.u_hat[..., j]]) for j in range(m)]
+        zh = [np.ascontiguousarray(self.z_hat[..., j]) for j in range(m)]
         h, k_omega, sign = self.h, self.k_omega, self.sign20
         for _ in range(self.n_sub):
-            varrho_hat = _dot([wj[0] for wj in w], g.c)
+            varrho_hat = _dot(zh, g.c)
             s = np.sqrt(1.0 + eh[0] ** 2)
             turn = omega + varrho_hat
             err = (e_x - eh[0], e_y - eh[1])
@@ -182,17 +170,23 @@ class TargetEnclosingExpert:
             de1 = turn * -eh[0] + innov[1]
             cross = (eh[0] - e_x) * e_y - (eh[1] - e_y) * e_x                 # (e_hat - e)^T A e
             drive = sign * (2 * e_x - eh[0])
-            dw = [_dot(w, g.S[i]) for i in range(m)]                          # S z_hat, S u_hat
+            dz = [_dot(zh, g.S[i]) for i in range(m)]
             for i in range(m):
                 if g.Pinv_brc[i] is not None:
-                    dw[i][0] -= g.Pinv_brc[i] * drive                         # eq. 20
+                    dz[i] -= g.Pinv_brc[i] * drive                            # eq. 20
                 if g.Pinv_c[i] is not None:
-                    dw[i][0] -= g.Pinv_c[i] * cross
-                if du[i] is not None:
-                    dw[i][1] += du[i]                                         # eq. 21
-            eh = [eh[0] + h * de0, eh[1] + h * de1]
-            w = [w[i] + h * dw[i] for i in range(m)]
-        zh, uh = [wj[0] for wj in w], [wj[1] for wj in w]
+                    dz[i] -= g.Pinv_c[i] * cross
+                dz[i] *= h
+                dz[i] += zh[i]
+            de0 *= h
+            de0 += eh[0]
+            de1 *= h
+            de1 += eh[1]
+            eh, zh = [de0, de1], dz
+        # eq. 21 does not see e_hat or z_hat and its input is held: its n_sub Euler steps
+        # u <- (I + h S) u + h du in closed form, u_N = Phi^N u_0 + h sum_k Phi^k du
+        uh_0 = [self.u_hat[..., j] for j in range(m)]
+        uh = [_add(_dot(uh_0, g.u_power[i]), _scaled(g.u_input[i], spacing)) for i in range(m)]
         every_row = bool(keep.all())
         for target, planes in ((self.e_hat, eh), (self.z_hat, zh), (self.u_hat, uh)):
             new = np.stack(planes, axis=-1)
@@ -216,11 +210,19 @@ class TargetEnclosingExpert:
 
         m = self.S.shape[-1]
         c = np.broadcast_to(self.c, (self.S.shape[0], m))
+        # the held-input Euler steps of eq. 21 (see _advance): Phi = I + h S per robot
+        step = np.eye(m) + self.h * self.S
+        power, total = np.broadcast_to(np.eye(m), step.shape).copy(), np.zeros_like(step)
+        for _ in range(self.n_sub):
+            total += power
+            power = step @ power
+        u_input = -(self.h * total @ self.Pinv_b[..., None])[..., 0] / self.r  # du = -(P^-1 b / r) spacing
         planes = _GainPlanes(
+            u_power=[[plane(power[:, i, j]) for j in range(m)] for i in range(m)],
+            u_input=[plane(u_input[:, i]) for i in range(m)],
             c=[plane(c[:, j]) for j in range(m)],
             K=[[plane(self.K[:, i, j]) for j in range(2)] for i in range(2)],
             S=[[plane(self.S[:, i, j]) for j in range(m)] for i in range(m)],
-            Pinv_b_r=[plane(self.Pinv_b[:, i] / self.r) for i in range(m)],
             Pinv_brc=[plane(self.Pinv_brc[:, i]) for i in range(m)],
             Pinv_c=[plane(self.Pinv_c[:, i]) for i in range(m)])
         self.__dict__["_planes"] = (shape, planes)
