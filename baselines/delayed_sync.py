@@ -143,14 +143,25 @@ class DelayedSyncExpert:
         jpd_v = _sub(jdt_w, pinv(_add(_pmv(jd, _pmv(jt, w)), _pmv(jac, jdt_w))))
         rest = _sub(_sub(bracket, _pmv(jd, g)), _pmv(jac, gdot))
         zeta = _add(_add(jpd_v, pinv(rest)), gdot)
-        y = self.arm.regressor(q, z_arr, np.stack(zeta, axis=-1))[..., REGRESSOR_COLUMNS]  # eq. M3
-        nu = self.gamma + self.Gamma * (y**2).sum(axis=(-1, -2))     # robust gain
+        # Y (eq. M3) entry by entry, without its entries that are zero by structure: Y theta_hat
+        # and |Y|_F^2 as sums over the rest, in the order of M3's columns
+        y = self.arm.regressor_planes(q, z_arr, np.stack(zeta, axis=-1))
+        theta = self._theta_planes(q.shape[:-1])
+        ff, y_sq = [], None
+        for row in y:
+            acc = None
+            for entry, weight in zip((row[col] for col in REGRESSOR_COLUMNS.tolist()), theta):
+                if entry is None:
+                    continue
+                acc = entry * weight if acc is None else acc + entry * weight
+                y_sq = entry * entry if y_sq is None else y_sq + entry * entry
+            ff.append(acc)
+        nu = self.gamma + self.Gamma * y_sq                          # robust gain
         sync = self.sync[..., 0]
         force = []
         for k in range(2):
             tau_syn = self.k4 * (e[k] - e_nb[k]) - (k1 + 1.0) * self.k5 * (rf[k] - rf_nb[k])  # eq. 14
             force.append(nu * (k2 * e[k] - (k1 + 1.0) * rf[k]) + sync * tau_syn)
-        ff = _pmv(_planes(y), self._theta_planes(y.shape[:-2]))    # Y theta_hat
         return np.stack(_add(ff, _pmv(jt, force)), axis=-1)          # eq. 13
 
     def _theta_planes(self, shape: tuple[int, ...]) -> list[np.ndarray]:

@@ -177,6 +177,29 @@ def test_arm_regressor_equals_the_plain_form_bit_for_bit(n, lead):
                                rtol=1e-9, atol=1e-9)
 
 
+@pytest.mark.parametrize("n", [2, 3, 4])
+@pytest.mark.parametrize("lead", [(), (5, 3)])
+def test_arm_regressor_planes_are_the_regressor_entry_by_entry(n, lead):
+    """``regressor_planes``: every entry the regressor's bits, contiguous; an entry left out
+    (None) is zero in the regressor for finite inputs."""
+    rng = np.random.default_rng(10 + n)
+    arm = _random_arm(rng, n, None, True)
+    q, dq, ddq = (rng.uniform(-3, 3, lead + (n,)) for _ in range(3))
+    full = arm.regressor(q, dq, ddq)
+    planes = arm.regressor_planes(q, dq, ddq)
+    assert len(planes) == n and all(len(row) == full.shape[-1] for row in planes)
+    left_out = 0
+    for j, row in enumerate(planes):
+        for c, entry in enumerate(row):
+            if entry is None:
+                left_out += 1
+                assert not full[..., j, c].any()
+            else:
+                assert entry.shape == lead and entry.flags.c_contiguous
+                np.testing.assert_array_equal(entry, full[..., j, c])
+    assert left_out >= n * (n - 1)  # S's upper triangle and the identity's off-diagonal at least
+
+
 def test_delayed_sync_expert_small_products_agree_with_matmul(monkeypatch):
     """The expert's entry-by-entry matrix products equal ``matmul`` to rounding, on the
     products themselves; its torques on planes (``torques``) equal the plain form

@@ -429,6 +429,38 @@ class PlanarArm(RobotModel):
                 np.multiply(cos_phi[..., m], st[m][j], out=row[..., 2 * n + pairs + m])
         return out
 
+    def regressor_planes(self, q: np.ndarray, dq: np.ndarray,
+                         ddq: np.ndarray) -> list[list[np.ndarray | None]]:
+        """:meth:`regressor` as ``n`` rows of ``p`` contiguous planes of the batch, ``None`` for
+        an entry that is zero by the structure of ``S`` and the identity (for every finite
+        input): each entry the same products as :meth:`regressor`'s, so the same bits, without
+        the strided writes of one ``(..., n, p)`` array or the products with zero."""
+        n = self.n
+        k, l = self.parameter_pairs()
+        st = self.S.tolist()
+        phi, dphi, ddphi = self._phi(q), self._phi(dq), self._phi(ddq)
+        rel = phi[..., l] - phi[..., k]
+        cos, sin = np.cos(rel), np.sin(rel)
+        cos_phi = self.g * np.cos(phi)
+        dphi_sq = dphi ** 2
+        pairs = list(zip(k.tolist(), l.tolist()))
+        rows = []
+        for j in range(n):
+            row: list[np.ndarray | None] = [st[a][j] * ddphi[..., a] if st[a][j] else None for a in range(n)]
+            for c, (kc, lc) in enumerate(pairs):
+                sk, sl = st[kc][j], st[lc][j]
+                if not (sk or sl):
+                    row.append(None)
+                    continue
+                acc = sk * ddphi[..., lc] + sl * ddphi[..., kc]
+                entry = cos[..., c] * acc
+                entry += sin[..., c] * (sl * dphi_sq[..., kc] - sk * dphi_sq[..., lc])
+                row.append(entry)
+            row += [dq[..., f] * 1.0 if f == j else None for f in range(n)]
+            row += [cos_phi[..., m] * st[m][j] if st[m][j] else None for m in range(n)]
+            rows.append(row)
+        return rows
+
     # ---- kinematics ----------------------------------------------------------
     def joint_positions(self, q: np.ndarray) -> np.ndarray:
         """Base, every joint and the end-effector, shape ``(..., n + 1, 2)``."""
