@@ -24,11 +24,45 @@ docs/tasks/target_enclosing.md, "Departures from the paper"); ``compensate=False
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from mrenvs.core.linalg import small_matvec
 from mrenvs.faces.parallel import PublicInfo
+
+
+@dataclass(frozen=True)
+class _GainPlanes:
+    """The expert's gains entry by entry (see :meth:`TargetEnclosingExpert._gain_planes`)."""
+
+    u_power: list
+    u_input: list
+    c: list
+    K: list
+    S: list
+    Pinv_brc: list
+    Pinv_c: list
+
+
+def _scaled(coefficient, plane: np.ndarray):
+    """``coefficient * plane``; None (a zero term) for a zero coefficient."""
+    return None if coefficient is None else coefficient * plane
+
+
+def _add(a, b):
+    """``a + b`` where None is an exact zero term."""
+    return b if a is None else a if b is None else a + b
+
+
+def _dot(planes: list, coefficients: list) -> np.ndarray:
+    """``sum_j planes[j] * coefficients[j]`` in index order, without the zero terms (an
+    all-zero sum is a zero plane)."""
+    acc = None
+    for p, k in zip(planes, coefficients):
+        if k is not None:
+            acc = p * k if acc is None else acc + p * k
+    return np.zeros_like(planes[0]) if acc is None else acc  # a fresh array: callers update it
 
 
 class TargetEnclosingExpert:
@@ -102,7 +136,102 @@ class TargetEnclosingExpert:
         return np.stack([v, w], axis=-1)
 
     def _advance(self, obs: np.ndarray, applied: np.ndarray) -> None:
-        """Integrate eqs. 19-21 over one step with frozen measurements ``obs``."""
+        """Integrate eqs. 19-21 over one step with frozen measurements ``obs``.
+
+        On scalar planes ``(E, n)`` of the batch: each component of ``e_hat``, ``z_hat``,
+        ``u_hat`` and each entry of the gains is a whole plane (or one float where every
+        robot has the same), so every operation runs over the batch at once, and a product
+        with a gain that is zero for every robot is left out (exact for finite values).
+        ``u_hat`` (eq. 21), linear and driven by the held spacing term alone, takes its
+        ``n_sub`` Euler steps in one product with the step matrix's power. The same
+        equations and sub-steps as :meth:`reference_advance`, equal to it to rounding."""
+        field = self.obs_layout.get
+        e = field(obs, "e")
+        phi_pp, phi_p = field(obs, "phi_pp"), field(obs, "phi_p")
+        phi_m, phi_mm = field(obs, "phi_m"), field(obs, "phi_mm")
+        delta = phi_p - phi_m
+        spacing = 2 * np.tanh(delta) - np.tanh(phi_pp - 2 * phi_p) - np.tanh(2 * phi_m - phi_mm)
+        g = self._gain_planes(obs.shape[:-1])
+        m = self.S.shape[-1]
+        omega = np.ascontiguousarray(applied[..., 1])
+        e_x, e_y = np.ascontiguousarray(e[..., 0]), np.ascontiguousarray(e[..., 1])
+        keep = np.isfinite(obs).all(axis=-1)  # rows reset since the last call carry NaN
+        eh = [np.ascontiguousarray(self.e_hat[..., i]) for i in range(2)]
+        zh = [np.ascontiguousarray(self.z_hat[..., j]) for j in range(m)]
+        h, k_omega, sign = self.h, self.k_omega, self.sign20
+        for _ in range(self.n_sub):
+            varrho_hat = _dot(zh, g.c)
+            s = np.sqrt(1.0 + eh[0] ** 2)
+            turn = omega + varrho_hat
+            err = (e_x - eh[0], e_y - eh[1])
+            innov = [_dot(err, g.K[i]) for i in range(2)]
+            de0 = turn * eh[1] + innov[0]
+            de0 += k_omega * err[0] / s                                       # eq. 19
+            de1 = turn * -eh[0] + innov[1]
+            cross = (eh[0] - e_x) * e_y - (eh[1] - e_y) * e_x                 # (e_hat - e)^T A e
+            drive = sign * (2 * e_x - eh[0])
+            dz = [_dot(zh, g.S[i]) for i in range(m)]
+            for i in range(m):
+                if g.Pinv_brc[i] is not None:
+                    dz[i] -= g.Pinv_brc[i] * drive                            # eq. 20
+                if g.Pinv_c[i] is not None:
+                    dz[i] -= g.Pinv_c[i] * cross
+                dz[i] *= h
+                dz[i] += zh[i]
+            de0 *= h
+            de0 += eh[0]
+            de1 *= h
+            de1 += eh[1]
+            eh, zh = [de0, de1], dz
+        # eq. 21 does not see e_hat or z_hat and its input is held: its n_sub Euler steps
+        # u <- (I + h S) u + h du in closed form, u_N = Phi^N u_0 + h sum_k Phi^k du
+        uh_0 = [self.u_hat[..., j] for j in range(m)]
+        uh = [_add(_dot(uh_0, g.u_power[i]), _scaled(g.u_input[i], spacing)) for i in range(m)]
+        every_row = bool(keep.all())
+        for target, planes in ((self.e_hat, eh), (self.z_hat, zh), (self.u_hat, uh)):
+            new = np.stack(planes, axis=-1)
+            if every_row:
+                target[...] = new
+            else:
+                target[...] = np.where(keep[..., None], new, target)
+
+    def _gain_planes(self, shape: tuple[int, ...]) -> _GainPlanes:
+        """The gains as planes of the batch ``shape`` ``(E, n)``: per entry a float where every
+        robot has the same, None where that is zero, else an ``(E, n)`` array; kept per shape."""
+        cached = self.__dict__.get("_planes")
+        if cached is not None and cached[0] == shape:
+            return cached[1]
+
+        def plane(values: np.ndarray) -> float | np.ndarray | None:
+            values = np.asarray(values, dtype=float)
+            if np.all(values == values.flat[0]):
+                return None if values.flat[0] == 0.0 else float(values.flat[0])
+            return np.ascontiguousarray(np.broadcast_to(values, shape))
+
+        m = self.S.shape[-1]
+        c = np.broadcast_to(self.c, (self.S.shape[0], m))
+        # the held-input Euler steps of eq. 21 (see _advance): Phi = I + h S per robot
+        step = np.eye(m) + self.h * self.S
+        power, total = np.broadcast_to(np.eye(m), step.shape).copy(), np.zeros_like(step)
+        for _ in range(self.n_sub):
+            total += power
+            power = step @ power
+        u_input = -(self.h * total @ self.Pinv_b[..., None])[..., 0] / self.r  # du = -(P^-1 b / r) spacing
+        planes = _GainPlanes(
+            u_power=[[plane(power[:, i, j]) for j in range(m)] for i in range(m)],
+            u_input=[plane(u_input[:, i]) for i in range(m)],
+            c=[plane(c[:, j]) for j in range(m)],
+            K=[[plane(self.K[:, i, j]) for j in range(2)] for i in range(2)],
+            S=[[plane(self.S[:, i, j]) for j in range(m)] for i in range(m)],
+            Pinv_brc=[plane(self.Pinv_brc[:, i]) for i in range(m)],
+            Pinv_c=[plane(self.Pinv_c[:, i]) for i in range(m)])
+        self.__dict__["_planes"] = (shape, planes)
+        return planes
+
+    def reference_advance(self, obs: np.ndarray, applied: np.ndarray) -> None:
+        """Integrate eqs. 19-21 over one step with frozen measurements ``obs``: the plain form
+        of :meth:`_advance` (batched matrix products; tests/test_fast_paths.py checks that
+        they agree to rounding)."""
         field = self.obs_layout.get
         e = field(obs, "e")
         phi_pp, phi_p = field(obs, "phi_pp"), field(obs, "phi_p")

@@ -121,12 +121,13 @@ def test_small_matvec_batch_innermost_equals_the_term_by_term_form(lead, k, m):
     assert got.shape == lead + (n, m) and got.flags.c_contiguous
 
 
-def test_the_throughput_benchmark_times_the_user_path(capsys):
+def test_the_throughput_benchmark_times_the_user_path(capsys, monkeypatch):
     """``benchmarks.throughput --start both``: a row per start for each task, the random one
     built as ``gymnasium.make_vec`` builds it (default random starts), with the expert's share;
     a reference that is not installed is reported as skipped."""
     from benchmarks import throughput
 
+    monkeypatch.delenv("MRENVS_KERNELS", raising=False)
     random_env = throughput._make_vec("dislodging", 2, "random")
     assert random_env.sim.task.config.case == "random"
     assert throughput._make_vec("dislodging", 2, "paper").sim.task.config.case == "I"
@@ -136,9 +137,22 @@ def test_the_throughput_benchmark_times_the_user_path(capsys):
     for start in ("paper", "random"):
         row = result["dislodging", start, 3]
         assert row["env"] > 0 and row["expert"] > 0 and row["expert_ratio"] > 0
-    assert "dislodging (random)" in out
+    assert "dislodging (random)" in out and "arm kernel backend: numpy" in out
     for name in ("mpe2", "vmas", "jaxmarl"):
         assert any(k[0] == name for k in result) or f"{name}: not installed, skipped" in out
+
+
+def test_the_throughput_benchmark_runs_the_numba_kernels_when_asked(capsys, monkeypatch):
+    from benchmarks import throughput
+    from mrenvs.robots.kernels import numba_available
+
+    if not numba_available():
+        pytest.skip("numba is not installed (pip install 'mrenvs[numba]')")
+    monkeypatch.setenv("MRENVS_KERNELS", "numpy")  # restored afterwards; --kernels overrides it
+    throughput.main(["--sizes", "2", "--seconds", "0.005", "--rounds", "1", "--tasks", "delayed_sync",
+                     "--start", "random", "--no-memory", "--no-floor", "--kernels", "numba"])
+    assert "arm kernel backend: numba" in capsys.readouterr().out
+    assert throughput._make_vec("delayed_sync", 2, "random").sim.task.arm.backend == "numba"
 
 
 @pytest.mark.parametrize("lead", [(), (4,), (64, 3)])
@@ -163,10 +177,34 @@ def test_arm_regressor_equals_the_plain_form_bit_for_bit(n, lead):
                                rtol=1e-9, atol=1e-9)
 
 
+@pytest.mark.parametrize("n", [2, 3, 4])
+@pytest.mark.parametrize("lead", [(), (5, 3)])
+def test_arm_regressor_planes_are_the_regressor_entry_by_entry(n, lead):
+    """``regressor_planes``: every entry the regressor's bits, contiguous; an entry left out
+    (None) is zero in the regressor for finite inputs."""
+    rng = np.random.default_rng(10 + n)
+    arm = _random_arm(rng, n, None, True)
+    q, dq, ddq = (rng.uniform(-3, 3, lead + (n,)) for _ in range(3))
+    full = arm.regressor(q, dq, ddq)
+    planes = arm.regressor_planes(q, dq, ddq)
+    assert len(planes) == n and all(len(row) == full.shape[-1] for row in planes)
+    left_out = 0
+    for j, row in enumerate(planes):
+        for c, entry in enumerate(row):
+            if entry is None:
+                left_out += 1
+                assert not full[..., j, c].any()
+            else:
+                assert entry.shape == lead and entry.flags.c_contiguous
+                np.testing.assert_array_equal(entry, full[..., j, c])
+    assert left_out >= n * (n - 1)  # S's upper triangle and the identity's off-diagonal at least
+
+
 def test_delayed_sync_expert_small_products_agree_with_matmul(monkeypatch):
     """The expert's entry-by-entry matrix products equal ``matmul`` to rounding, on the
-    products themselves and on the torques of a batch of observations met in an episode;
-    a row of the batch equals the same observation alone, bit for bit."""
+    products themselves; its torques on planes (``torques``) equal the plain form
+    (``reference_torques``) to rounding on a batch of observations met in an episode, with
+    each option; a row of the batch equals the same observation alone, bit for bit."""
     import gymnasium
 
     import baselines.delayed_sync as expert_module
@@ -187,7 +225,117 @@ def test_delayed_sync_expert_small_products_agree_with_matmul(monkeypatch):
     fast = core.torques(team_obs)
     # one observation against the batch's per-env settings: row 3 is that row of the batch
     np.testing.assert_array_equal(fast[3], core.torques(team_obs[3:4])[3])
+    # the planes form against the plain one (matrices formed), itself with its products by matmul
+    stacked = core.reference_torques(team_obs)
+    np.testing.assert_allclose(fast, stacked, rtol=1e-10, atol=1e-12 * np.abs(stacked).max())
     monkeypatch.setattr(expert_module, "_mm", expert_module._mm_reference)
     monkeypatch.setattr(expert_module, "_mv", expert_module._mv_reference)
-    plain = core.torques(team_obs)
-    np.testing.assert_allclose(fast, plain, rtol=1e-10, atol=1e-10 * np.abs(plain).max())
+    plain = core.reference_torques(team_obs)
+    np.testing.assert_allclose(fast, plain, rtol=1e-10, atol=1e-12 * np.abs(plain).max())
+    for options in ({"subtask": False}, {"synchronization": False}, {"filter_reading": "literal"}):
+        other = type(core)(policy.face.public, num_envs=16, **options)
+        want = other.reference_torques(team_obs)
+        np.testing.assert_allclose(other.torques(team_obs), want, rtol=1e-10, atol=1e-12 * np.abs(want).max())
+
+
+# ---- the kernel backend switch (mrenvs.robots.kernels) ----
+def test_kernel_backend_defaults_to_numpy_and_names_bad_choices(monkeypatch):
+    from mrenvs.robots import kernels
+    from mrenvs.robots.arm import two_link_arm
+
+    monkeypatch.delenv(kernels.ENV_VAR, raising=False)
+    assert kernels.kernel_backend() == "numpy" and two_link_arm().backend == "numpy"
+    monkeypatch.setenv(kernels.ENV_VAR, "cuda")
+    with pytest.raises(ValueError, match="MRENVS_KERNELS='cuda'.*one of"):
+        kernels.kernel_backend()
+    with pytest.raises(ValueError, match="backend='fortran'"):
+        kernels.kernel_backend("fortran")
+    monkeypatch.setattr(kernels, "numba_available", lambda: False)
+    monkeypatch.setenv(kernels.ENV_VAR, "numba")
+    with pytest.raises(ImportError, match=r"needs numba: pip install 'mrenvs\[numba\]'"):
+        two_link_arm()
+
+
+def test_importing_and_stepping_numpy_arms_never_imports_numba():
+    """numba (and its compile time) is paid only by a numba arm: a fresh interpreter that builds
+    and steps an arm task on the default backend has not imported it."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import sys, gymnasium, numpy as np, mrenvs\n"
+            "env = gymnasium.make_vec('mrenvs/DelayedSync-v1', num_envs=2,\n"
+            "                         vectorization_mode='vector_entry_point')\n"
+            "env.reset(seed=0); env.step(np.zeros(env.action_space.shape, np.float32))\n"
+            "assert env.unwrapped.sim.task.arm.backend == 'numpy'\n"
+            "print('numba' in sys.modules)\n")
+    env = {k: v for k, v in os.environ.items() if k != "MRENVS_KERNELS"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines()[-1] == "False"
+
+
+def test_numba_backend_is_picked_by_the_environment_variable(monkeypatch):
+    from mrenvs.robots import kernels
+    from mrenvs.robots.arm import two_link_arm
+
+    if not kernels.numba_available():
+        pytest.skip("numba is not installed (pip install 'mrenvs[numba]')")
+    monkeypatch.setenv(kernels.ENV_VAR, "NumBa")
+    arm = two_link_arm()
+    assert arm.backend == "numba"
+    q, dq, tau = np.full((4, 2), 0.3), np.full((4, 2), -0.2), np.ones((4, 2))
+    monkeypatch.delenv(kernels.ENV_VAR)
+    plain = two_link_arm()
+    assert plain.backend == "numpy"
+    np.testing.assert_array_equal(arm.forward_dynamics(q, dq, tau), plain.forward_dynamics(q, dq, tau))
+
+
+@pytest.mark.parametrize("per_robot_gains", [False, True])
+def test_target_enclosing_expert_planes_equal_the_reference_advance(per_robot_gains):
+    """The expert's observer update on planes (:meth:`_advance`) equals its plain form
+    (:meth:`reference_advance`, batched matrix products) to rounding, with rows just reset
+    (NaN observations: their states stay) and with gains that differ between robots."""
+    import copy
+
+    import gymnasium
+
+    from baselines import make_expert
+
+    venv = gymnasium.make_vec("mrenvs/TargetEnclosing-v0", num_envs=33,
+                              vectorization_mode="vector_entry_point")
+    obs, _ = venv.reset(seed=2)
+    policy = make_expert(venv)
+    for _ in range(4):
+        obs, *_ = venv.step(policy.act(obs))
+    core = policy.core
+    if per_robot_gains:  # an array plane for every entry (and no entry zero for every robot)
+        rng = np.random.default_rng(3)
+        n = core.S.shape[0]
+        core.S = core.S + rng.uniform(0.1, 0.2, core.S.shape)
+        core.S_T = np.ascontiguousarray(np.swapaxes(core.S, 1, 2))
+        core.K = core.K + rng.uniform(0.1, 0.2, (n, 2, 2))
+        core.K_T = np.ascontiguousarray(np.swapaxes(core.K, 1, 2))
+        core.Pinv_c = core.Pinv_c + rng.uniform(0.1, 0.2, core.Pinv_c.shape)
+        core.__dict__.pop("_planes", None)
+    team = np.asarray(obs, dtype=np.float64).reshape(33, -1, core.obs_layout.width)
+    team[[4, 20]] = np.nan  # rows reset since the last call
+    applied = core.obs_layout.get(team, "u_applied")
+    fast, plain = copy.deepcopy(core), copy.deepcopy(core)
+    for _ in range(3):
+        fast._advance(team, applied)
+        plain.reference_advance(team, applied)
+    for name in ("e_hat", "z_hat", "u_hat"):
+        got, want = getattr(fast, name), getattr(plain, name)
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+        np.testing.assert_array_equal(got[[4, 20]], getattr(core, name)[[4, 20]])
+    # a row of the batch is the same observation alone, bit for bit
+    single = copy.deepcopy(core)
+    for name in ("e_hat", "z_hat", "u_hat"):
+        setattr(single, name, getattr(core, name)[7:8].copy())
+    single.__dict__.pop("_planes", None)
+    single._advance(team[7:8], applied[7:8])
+    once = copy.deepcopy(core)
+    once._advance(team, applied)
+    for name in ("e_hat", "z_hat", "u_hat"):
+        np.testing.assert_array_equal(getattr(single, name)[0], getattr(once, name)[7])
