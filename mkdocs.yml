@@ -19,6 +19,7 @@ theme:
 nav:
   - Home: index.md
   - Getting started: getting_started.md
+  # a task page not listed here joins these (docs/task_pages_hook.py)
   - Environments:
       - target_enclosing: tasks/target_enclosing.md
       - leader_following: tasks/leader_following.md
@@ -74,6 +75,7 @@ validation:
 
 hooks:
   - docs/mathjax_hook.py
+  - docs/task_pages_hook.py
 
 extra_javascript:
   - javascripts/mathjax-config.js

@@ -91,6 +91,10 @@ def _benchmarl_row(task: str, entry: mrenvs.TaskEntry) -> str:
     cfg = task_cls.Config.from_kwargs(**entry.benchmark_config)
     horizon = task_cls.horizon_steps_for(cfg)
     covered = _num(BENCHMARL_MAX_CYCLES * cfg.step_dt)
+    if horizon <= BENCHMARL_BATCH_STEPS:
+        return (f"| BenchMARL (`task=mrenvs/{task}`) | the task file's episodes (the benchmark's) last "
+                f"{horizon} steps, within one of BenchMARL's default batches ({BENCHMARL_BATCH_STEPS} steps "
+                "per env) |")
     return (f"| BenchMARL (`task=mrenvs/{task}`) | the task file's episodes (the benchmark's) last {horizon} "
             f"steps, longer than one of BenchMARL's default batches ({BENCHMARL_BATCH_STEPS} steps per env), "
             f"whose returns are then `nan`: add `+task.max_cycles={BENCHMARL_MAX_CYCLES}` ({covered} s; "
@@ -167,6 +171,15 @@ ANIMATIONS = {
 }
 
 
+def _animation(task: str) -> list[str]:
+    """The expert's animation (``docs/img/<task>_expert.gif``, ``python -m docs.gen_gifs``) and a
+    blank line; nothing for a task that has none yet, described by :data:`ANIMATIONS` or, for a
+    task not listed there, as its expert's run."""
+    if task not in ANIMATIONS and not (PAGES.parent / "img" / f"{task}_expert.gif").is_file():
+        return []
+    return [f"![{ANIMATIONS.get(task, f'The {task} expert')}](../img/{task}_expert.gif)", ""]
+
+
 def card(task: str) -> str:
     """The generated card of ``task`` (Markdown, without the markers)."""
     env = mrenvs.parallel_env(task)
@@ -187,8 +200,7 @@ def card(task: str) -> str:
     lines = [
         f"**{summary}.**",
         "",
-        f"![{ANIMATIONS[task]}](../img/{task}_expert.gif)",
-        "",
+        *_animation(task),
         "| property | value |",
         "|---|---|",
         f"| action space | `Box(-1.0, 1.0, ({act_low.shape[-1]},), float32)` per agent, mapped linearly onto "
@@ -282,6 +294,9 @@ def main(argv: list[str] | None = None) -> int:
     stale = []
     for task in mrenvs.TASKS:
         page = PAGES / f"{task}.md"
+        if not page.is_file():
+            raise SystemExit(f"task {task!r} has no page {page}: every task needs docs/tasks/{task}.md "
+                             "with the card markers (docs/CONTRIBUTING_TASKS.md)")
         text = page.read_text()
         new = render(text, task)
         if new != text:

@@ -13,8 +13,10 @@ of both (the import contracts are in ``pyproject.toml``).
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
+from . import catalog
 from .catalog import TASK_MODULES, TASK_VERSIONS, TASKS, task_entry, task_module, version_entries
 from .core.config import ConfigError
 from .core.registry import TaskEntry
@@ -84,5 +86,30 @@ def _register_gymnasium() -> None:
 
 _register_gymnasium()
 
-__all__ = ["TASKS", "TASK_MODULES", "TASK_VERSIONS", "ActionError", "ConfigError", "TaskEntry", "aec_env",
-           "make_vec", "parallel_env", "task_entry", "task_module"]
+
+def add_task_folder(folder: str | Path) -> tuple[str, ...]:
+    """Make the tasks of a folder laid out like this package tasks of this process.
+
+    ``folder`` holds versioned modules ``<task>_v<N>.py`` and, in ``folder/tasks/``, their task
+    modules, exactly the files a task has in the package (``mrenvs/<task>_v<N>.py``,
+    ``mrenvs/tasks/<task>.py``), importable then as ``mrenvs.<task>_v<N>`` and
+    ``mrenvs.tasks.<task>``. The catalogue is derived again (:data:`TASKS` and the rest, in
+    this module and in :mod:`mrenvs.catalog`) and the new Gymnasium ids are registered. A task
+    inside the package needs none of this: it is found when ``mrenvs`` is imported. Returns the
+    tasks; raises ``FileNotFoundError`` for a folder that is not there.
+    """
+    global TASKS
+    from . import tasks as task_package
+
+    folder = Path(folder).resolve()
+    if not folder.is_dir():
+        raise FileNotFoundError(f"add_task_folder: no folder {folder}")
+    for package, path in ((__path__, folder), (task_package.__path__, folder / "tasks")):
+        if path.is_dir() and str(path) not in package:
+            package.append(str(path))
+    TASKS = catalog.refresh()
+    _register_gymnasium()
+    return TASKS
+
+__all__ = ["TASKS", "TASK_MODULES", "TASK_VERSIONS", "ActionError", "ConfigError", "TaskEntry",
+           "add_task_folder", "aec_env", "make_vec", "parallel_env", "task_entry", "task_module"]

@@ -24,6 +24,11 @@ graphs without the paper's connectivity), ``team`` (team sizes nobody trained on
 amplitudes). The conditions of every task and what each breaks are tabulated in
 docs/STRESS.md; ``python -m agents.evaluation.stress`` runs every policy on all of them.
 
+A task that lists no conditions here gets :func:`derived_conditions`, from what it declares
+(its ``obs_layout``, its messages, ``plant_scale`` and ``PLANT_PARAMETERS``, ``n_agents``), and
+is scored by its first main metric (:func:`score`); units and directions always come from the
+task's :class:`~mrenvs.core.metrics.Metric` declarations.
+
 Versioning: :data:`VERSION` is the registry's; a condition whose meaning changes gets a new
 ``version`` (and the registry a new :data:`VERSION`), so results name what they ran.
 """
@@ -31,12 +36,16 @@ Versioning: :data:`VERSION` is the registry's; a condition whose meaning changes
 from __future__ import annotations
 
 import dataclasses
+import sys
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-from .catalog import TASKS, task_entry, task_module
+from . import catalog
+from .catalog import task_entry, task_module
+from .core.config import ConfigError
+from .core.metrics import Metric
 
 #: the registry's version (bumped whenever a condition's meaning changes)
 VERSION = 1
@@ -263,39 +272,81 @@ def _dislodging() -> list[Condition]:
 
 @dataclasses.dataclass(frozen=True)
 class Score:
-    """How the stress benchmark scores an episode of a task: its ``metric`` (an episode-summary key,
-    lower is better) and when the episode counts as failed (``failure(summary)``, besides a
-    terminated episode or a non-finite metric), both described in ``description``."""
+    """How the stress benchmark scores an episode of ``task``: by its episode-summary ``metric``,
+    whose label, unit and direction are the task's :class:`~mrenvs.core.metrics.Metric`
+    declaration (``mrenvs.task_entry(task).metric(metric)``; nothing here repeats them), and
+    when the episode counts as failed besides a terminated episode or a non-finite metric:
+    worse than ``bound`` (in the metric's unit and direction) or any of the summary's ``flags``
+    set. ``why`` says what the bound or the flags mean in the task's terms."""
 
+    task: str
     metric: str
-    failure: Callable[[dict[str, Any]], bool]
-    description: str
+    bound: float | None = None
+    flags: tuple[str, ...] = ()
+    why: str = ""
+
+    @property
+    def declaration(self) -> Metric:
+        """The task's declaration of :attr:`metric` (label, unit, direction)."""
+        return task_entry(self.task).metric(self.metric)
+
+    def failure(self, summary: dict[str, Any]) -> bool:
+        """Whether a summary counts as failed by the flags or the bound (a missing value is not)."""
+        if any(summary.get(flag) for flag in self.flags):
+            return True
+        value = summary.get(self.metric)
+        if self.bound is None or value is None:
+            return False
+        good = value <= self.bound if self.declaration.lower_is_better else value >= self.bound
+        return not good
+
+    @property
+    def description(self) -> str:
+        """The score in words, from the metric's declaration: what it measures, its unit, which
+        way is better, and when an episode failed."""
+        m = self.declaration
+        reasons = []
+        if self.bound is not None:
+            worse = "above" if m.lower_is_better else "below"
+            reasons.append(f"`{self.metric}` {worse} {self.bound:g} {m.unit}")
+        if self.flags:
+            reasons.append(" or ".join(f"`{flag}`" for flag in self.flags) + " set in the summary")
+        failed = " or ".join(reasons) if reasons else "terminated early or non-finite only"
+        return (f"{m.label} ({m.unit}, {m.direction} is better); failed: {failed}"
+                + (f" ({self.why})" if self.why else ""))
 
 
-def _above(key: str, bound: float) -> Callable[[dict[str, Any]], bool]:
-    return lambda s: s.get(key) is not None and not s[key] <= bound
-
-
-#: the score of every task (docs/STRESS.md, "Scores")
+#: the score of each task that states one (docs/STRESS.md, "Scores"); any other task is scored
+#: by :func:`score`'s default
 SCORES: dict[str, Score] = {
-    "target_enclosing": Score("radius_error_max", _above("radius_error_max", 1.0),
-                              "largest radius error at the end (m); failed: above 1 m (half the "
-                              "circle's radius)"),
-    "leader_following": Score("formation_error_max", _above("formation_error_max", 0.1),
-                              "largest ||X_i|| at the end; failed: above 0.1 (the expert's transients "
-                              "from the random starts graze a neighbour, so collisions are not failures)"),
-    "manipulator_consensus": Score("error_at_T",
-                                   lambda s: bool(s.get("blow_up")) or bool(s.get("funnel_violations")),
-                                   "largest tracking error at the prescribed time T = 0.5 s (rad); failed: "
-                                   "the funnel violated or the state blown up"),
-    "delayed_sync": Score("rms_tracking_error",
-                          lambda s: bool(s.get("failed")) or _above("rms_tracking_error", 0.1)(s),
-                          "RMS task-space tracking error over the metric window (m); failed: a task failure "
-                          "(singular, too fast, non-finite) or above 0.1 m, the circle's radius"),
-    "dislodging": Score("rms_z_v", lambda s: bool(s.get("failure")),
-                        "RMS of the distance-channel error z_v after the grace period (m); failed: the "
-                        "task's failure (the enemy lost from the hard band)"),
+    "target_enclosing": Score("target_enclosing", "radius_error_max", bound=1.0,
+                              why="half the circle's radius"),
+    "leader_following": Score("leader_following", "formation_error_max", bound=0.1,
+                              why="the expert's transients from the random starts graze a neighbour, so "
+                                  "collisions are not failures"),
+    "manipulator_consensus": Score("manipulator_consensus", "error_at_T",
+                                   flags=("funnel_violations", "blow_up"),
+                                   why="the funnel violated or the state blown up"),
+    "delayed_sync": Score("delayed_sync", "rms_tracking_error", bound=0.1, flags=("failed",),
+                          why="a task failure: singular, too fast, non-finite; the bound is the circle's "
+                              "radius"),
+    "dislodging": Score("dislodging", "rms_z_v", flags=("failure",),
+                        why="the task's failure: the enemy lost from the hard band"),
 }
+
+
+def score(task: str) -> Score:
+    """The stress score of ``task``: its entry in :data:`SCORES`, else its first main metric
+    (``TaskEntry.main_metrics[0]``) with no failure but a terminated episode or a non-finite value."""
+    _check_known(task)
+    if task in SCORES:
+        return SCORES[task]
+    entry = task_entry(task)
+    if not entry.main_metrics:
+        raise ValueError(f"task {task!r} has no main metrics (TaskEntry.main_metrics) to score the stress "
+                         "suite by")
+    return Score(task, entry.main_metrics[0])
+
 
 #: the stress suite's episodes where they differ from the benchmark's: the metrics above are
 #: settled well before the benchmark's horizon, and the 1 ms tasks dominate the run time
@@ -312,17 +363,78 @@ _BUILDERS: dict[str, Callable[[], list[Condition]]] = {
 }
 
 
-def _check_task(task: str) -> None:
-    if task not in TASKS:
-        raise ValueError(f"unknown task {task!r}; tasks are {', '.join(TASKS)}")
-    if task not in _BUILDERS:
-        raise ValueError(f"task {task!r} has no stress conditions yet")
+def _check_known(task: str) -> None:
+    if task not in catalog.TASKS:
+        raise ValueError(f"unknown task {task!r}; tasks are {', '.join(catalog.TASKS)}")
+
+
+#: the severities of the derived sensing conditions (unitless: a probability, env steps)
+DROPOUT = (0.1, 0.3, 0.6)
+DELAY_STEPS = (1, 3, 10)
+JITTER_STEPS = (2, 5, 10)
+
+
+def _obs_channel(effect: str, cast: Callable[[Any], Any]) -> Callable[[Any], dict[str, Any]]:
+    return lambda v: {"obs_channel": {effect: cast(v)}}
+
+
+def _plant_parameters(task_cls: type) -> tuple[str, ...]:
+    """The ``PLANT_PARAMETERS`` a task declares beside its task class or its configuration."""
+    for cls in (task_cls, task_cls.Config):
+        declared = getattr(sys.modules.get(cls.__module__), "PLANT_PARAMETERS", None)
+        if declared:
+            return tuple(declared)
+    return ()
+
+
+def derived_conditions(task: str) -> list[Condition]:
+    """The conditions of a task that lists none of its own, from what it declares.
+
+    Every task: lost sensor readings (``obs_channel["dropout"]``, probability), a constant
+    sensing delay (``"delay"``, env steps) and a random one (``"delay_jitter"``, up to that many
+    env steps), on every field of its ``obs_layout``. A task whose configuration has
+    ``plant_scale`` and which declares ``PLANT_PARAMETERS``: each parameter's mismatch. A task
+    that declares messages (:meth:`~mrenvs.core.task.Task.message_channel`): message loss and
+    loss bursts. A configuration with ``n_agents``: half and twice the benchmark's team (the
+    sizes its configuration accepts).
+    """
+    entry = task_entry(task)
+    task_cls, nominal = entry.task, entry.benchmark_config
+    fields = {f.name for f in dataclasses.fields(task_cls.Config)}
+    out = [
+        Condition("obs_dropout", task, "sensor", "every observation lost with probability p (the agent "
+                  "keeps the last one that arrived)", DROPOUT, _obs_channel("dropout", float), "", 0.0),
+        Condition("obs_delay", task, "sensor", "every observation that many env steps old",
+                  DELAY_STEPS, _obs_channel("delay", int), " steps", 0),
+        Condition("obs_delay_jitter", task, "sensor", "every observation a random 0 to that many env steps "
+                  "old, drawn at every step", JITTER_STEPS, _obs_channel("delay_jitter", int), " steps", 0),
+    ]
+    if "plant_scale" in fields:
+        out += [_mismatch(task, p, p.replace("_", " ")) for p in _plant_parameters(task_cls)]
+    probe = task_cls(task_cls.Config.from_kwargs(**nominal), 1)
+    if probe.messages is not None:
+        out += _loss(task, "the edges the task declares")
+    if "n_agents" in fields:
+        n = int(nominal.get("n_agents", task_cls.Config().n_agents))
+        sizes = []
+        for size in dict.fromkeys((n // 2, 2 * n)):
+            try:
+                task_cls.Config.from_kwargs(**{**nominal, "n_agents": size})
+            except ConfigError:
+                continue
+            if size != n:
+                sizes.append(size)
+        if sizes:
+            out.append(Condition("team_size", task, "team", f"number of agents (the benchmark has {n})",
+                                 tuple(sizes), _key("n_agents", int), "", n))
+    return out
 
 
 def conditions(task: str) -> list[Condition]:
-    """The stress conditions of ``task``, in table order (by family)."""
-    _check_task(task)
-    out = _BUILDERS[task]()
+    """The stress conditions of ``task``, in table order (by family): its own list where
+    :data:`_BUILDERS` has one, else :func:`derived_conditions`."""
+    _check_known(task)
+    out = _BUILDERS[task]() if task in _BUILDERS else derived_conditions(task)
     return sorted(out, key=lambda c: FAMILIES.index(c.family))
 
 
@@ -342,7 +454,7 @@ def config(task: str, name: str, severity: Any) -> dict[str, Any]:
 
 def nominal_config(task: str) -> dict[str, Any]:
     """The env keywords of the unstressed runs: the benchmark configuration and :data:`EPISODES`."""
-    _check_task(task)
+    _check_known(task)
     return {**task_entry(task).benchmark_config, **EPISODES.get(task, {})}
 
 
@@ -353,4 +465,5 @@ def make_env(task: str, name: str, severity: Any, **kwargs: Any) -> Any:
 
 
 __all__ = ["EPISODES", "FAMILIES", "MISMATCH", "MISMATCH_SECONDARY", "SCORES", "VERSION", "Condition",
-           "Score", "condition", "conditions", "config", "make_env", "nominal_config"]
+           "Score", "condition", "conditions", "config", "derived_conditions", "make_env", "nominal_config",
+           "score"]

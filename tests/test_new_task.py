@@ -2,12 +2,21 @@
 same official checkers as the registered tasks, its batched rows are single envs, its
 expert converges at the closed-loop rate, it plugs into the generic reproduction driver
 once registered, and the code the page quotes is the code in the files.
+
+Registered by its three files alone (its task module, its versioned module, its docs page,
+copied into a copy of the package), it is one of ``mrenvs.TASKS`` with its Gymnasium id, passes
+the official checkers, and appears in the benchmark, the stress suite, the docs card, rl-zoo3's
+hyperparameters and the import contracts, with no other file edited.
 """
 
 from __future__ import annotations
 
 import functools
+import json
+import os
 import re
+import shutil
+import subprocess
 import sys
 import warnings
 from pathlib import Path
@@ -30,14 +39,15 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # the example is a package under examples/, not installed
     sys.path.insert(0, str(ROOT))
 
-from examples.new_task import consensus, consensus_reproduce  # noqa: E402
+import examples.new_task as new_task  # noqa: E402
+from examples.new_task import consensus, consensus_reproduce, consensus_v0  # noqa: E402
 from examples.new_task.consensus_expert import ConsensusExpert  # noqa: E402
 from mrenvs.core.sim import BatchedSim  # noqa: E402
-from mrenvs.faces.gym_env import TeamEnv, TeamVectorEnv  # noqa: E402
+from mrenvs.faces.gym_env import TeamVectorEnv  # noqa: E402
 from mrenvs.faces.parallel import public_info  # noqa: E402
 from mrenvs.recording import vector_summaries  # noqa: E402
 
-CONFIGS = consensus.ENTRY.test_configs
+CONFIGS = consensus_v0.ENTRY.test_configs
 DOC = ROOT / "docs" / "CONTRIBUTING_TASKS.md"
 
 
@@ -57,35 +67,55 @@ def warnings_are_errors():
 # ---- the official checkers, as tests/test_api.py runs them for the registered tasks ------
 @pytest.mark.parametrize("cfg", CONFIGS, ids=_id)
 def test_pettingzoo_checkers(cfg):
-    parallel_api_test(consensus.parallel_env(**cfg), num_cycles=200)
-    parallel_seed_test(functools.partial(consensus.parallel_env, **cfg), num_cycles=50)
-    api_test(consensus.env(**cfg), num_cycles=50)
-    api_test(parallel_to_aec(consensus.parallel_env(**cfg)), num_cycles=50)
-    state_test(consensus.env(**cfg), consensus.parallel_env(**cfg))
+    parallel_api_test(consensus_v0.parallel_env(**cfg), num_cycles=200)
+    parallel_seed_test(functools.partial(consensus_v0.parallel_env, **cfg), num_cycles=50)
+    api_test(consensus_v0.env(**cfg), num_cycles=50)
+    api_test(parallel_to_aec(consensus_v0.parallel_env(**cfg)), num_cycles=50)
+    state_test(consensus_v0.env(**cfg), consensus_v0.parallel_env(**cfg))
 
 
 class _Bound:
     def __init__(self, cfg: dict) -> None:
-        self.parallel_env = functools.partial(consensus.parallel_env, **cfg)
-        self.env = functools.partial(consensus.env, **cfg)
+        self.parallel_env = functools.partial(consensus_v0.parallel_env, **cfg)
+        self.env = functools.partial(consensus_v0.env, **cfg)
 
 
 @pytest.mark.parametrize("cfg", CONFIGS, ids=_id)
 def test_max_cycles_and_render(cfg):
     max_cycles_test(_Bound(cfg))
-    render_test(functools.partial(consensus.env, **cfg))
+    render_test(functools.partial(consensus_v0.env, **cfg))
 
 
 @pytest.fixture
-def gym_id():
-    """The example's Gymnasium id (``ENTRY.gym_ids``), registered for one test as
-    ``import mrenvs`` registers those of the tasks in ``mrenvs.TASKS``."""
-    (gid,) = consensus.ENTRY.gym_ids
-    gymnasium.register(id=gid, entry_point=functools.partial(TeamEnv, consensus.Consensus),
-                       vector_entry_point=functools.partial(TeamVectorEnv, consensus.Consensus),
-                       disable_env_checker=False)
+def registered():
+    """The example made one of ``mrenvs.TASKS`` for one test (``examples.new_task.register``,
+    :func:`mrenvs.add_task_folder`: the catalogue derived again, its Gymnasium id registered as
+    ``import mrenvs`` registers a packaged task's), its figure module as
+    ``baselines.reproduce.consensus``; afterwards everything as it was."""
+    import mrenvs
+    import mrenvs.tasks
+
+    saved = list(mrenvs.__path__), list(mrenvs.tasks.__path__), mrenvs.TASKS
+    ids = set(gymnasium.registry)
+    sys.modules["baselines.reproduce.consensus"] = consensus_reproduce
+    try:
+        assert new_task.register() == (*saved[2], "consensus")
+        yield
+    finally:
+        mrenvs.__path__[:], mrenvs.tasks.__path__[:] = saved[0], saved[1]
+        mrenvs.TASKS = mrenvs.catalog.refresh()
+        assert mrenvs.TASKS == saved[2]
+        for gid in set(gymnasium.registry) - ids:
+            del gymnasium.registry[gid]
+        del sys.modules["baselines.reproduce.consensus"]
+
+
+@pytest.fixture
+def gym_id(registered):
+    """The example's Gymnasium id (``ENTRY.gym_ids``), registered with the task."""
+    (gid,) = consensus_v0.ENTRY.gym_ids
+    assert gymnasium.registry[gid].kwargs == {}
     yield gid
-    del gymnasium.registry[gid]
 
 
 @pytest.mark.parametrize("cfg", CONFIGS, ids=_id)
@@ -202,36 +232,134 @@ def test_expert_rows_are_single_envs():
         assert single.task.summary(0) == batch.task.summary(e)
 
 
-# ---- the registry entries the page lists, made in-process ------------------------------
-@pytest.fixture
-def registered(monkeypatch):
-    """What registering the example would do: its name in ``mrenvs.TASK_MODULES`` (and so in
-    ``mrenvs.TASKS``), its expert in ``baselines.EXPERTS`` and the expert registry, its
-    reproduction module as ``baselines.reproduce.consensus``."""
-    import baselines
-    import mrenvs
-    from mrenvs.faces.policies import register_expert_factory
-
-    modules = sys.modules["mrenvs"].TASK_MODULES
-    monkeypatch.setitem(modules, "consensus", "examples.new_task.consensus")
-    for owner in {mrenvs, sys.modules.get("mrenvs.catalog", mrenvs)}:
-        monkeypatch.setattr(owner, "TASKS", (*mrenvs.TASKS, "consensus"), raising=False)
-    monkeypatch.setitem(baselines.EXPERTS, "consensus", ConsensusExpert)
-    register_expert_factory("consensus", ConsensusExpert)
-    monkeypatch.setitem(sys.modules, "baselines.reproduce.consensus", consensus_reproduce)
-    yield
-
-
+# ---- registered in-process: the catalogue, the expert it names, the reproduction ----------
 def test_generic_reproduction_runs_the_example(registered, tmp_path):
     import mrenvs
     from baselines.reproduce import draw_paper_figures, run_expert
 
-    assert mrenvs.task_entry("consensus") is consensus.ENTRY
+    assert mrenvs.task_entry("consensus") is consensus_v0.ENTRY
     run = run_expert("consensus", {"episode_time": 5.0}, num_envs=2, record=True, record_every=5)
     assert run.trace["position"].shape == (11, 2, 5, 2) and run.trace["t"][-1, 0] == pytest.approx(5.0)
     assert [s["disagreement_final"] for s in run.summaries] == list(run.trace["disagreement"][-1])
     (png,) = draw_paper_figures("consensus", tmp_path, episode_time=5.0)
     assert png.name == "consensus_disagreement.png" and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_registered_example_passes_the_checkers_and_finds_its_expert_by_name(registered):
+    """Through the catalogue as any task: the PettingZoo checkers on ``mrenvs.parallel_env``, and
+    the expert that ``ENTRY.expert`` names (no ``baselines`` edit) drives it."""
+    import baselines
+    import mrenvs
+
+    for cfg in CONFIGS:
+        parallel_api_test(mrenvs.parallel_env("consensus", **cfg), num_cycles=50)
+        api_test(mrenvs.aec_env("consensus", **cfg), num_cycles=20)
+    assert "consensus" not in baselines.EXPERTS
+    env = mrenvs.parallel_env("consensus", u_max=50.0)
+    expert = baselines.make_expert(env)
+    obs, _ = env.reset(seed=0)
+    start = env.sim.task.disagreement[0]
+    for _ in range(30):
+        obs, *_ = env.step(expert.act(obs))
+    assert isinstance(expert.core, ConsensusExpert) and env.sim.task.disagreement[0] < 0.1 * start
+
+
+#: the tasks of the package; the example joins after them
+PACKAGED = ("target_enclosing", "leader_following", "manipulator_consensus", "delayed_sync", "dislodging")
+
+
+@pytest.fixture(scope="module")
+def in_package(tmp_path_factory):
+    """A copy of the package plus the example's three files and nothing else, and the report of
+    tests/new_task_in_package.py run on it (checkers, benchmark, stress suite, docs card,
+    training, rl-zoo3), with the copy's benchmark and stress tables."""
+    root = tmp_path_factory.mktemp("sixth")
+    shutil.copytree(ROOT / "mrenvs", root / "mrenvs", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(ROOT / "docs" / "tasks", root / "docs" / "tasks")
+    for path, source in new_task.FILES.items():
+        assert not (root / path).exists(), path
+        shutil.copy(source, root / path)
+    env = dict(os.environ, OMP_NUM_THREADS="1", MPLBACKEND="Agg",
+               PYTHONPATH=os.pathsep.join([str(root), str(ROOT)]))
+    out = root / "out"
+    run = subprocess.run([sys.executable, str(ROOT / "tests" / "new_task_in_package.py"), str(out)], cwd=root,
+                         env=env, capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stdout[-4000:] + run.stderr[-4000:]
+    return root, json.loads((out / "report.json").read_text())
+
+
+def _csv(path: Path) -> list[dict]:
+    import csv
+
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def test_three_files_make_a_task_with_its_id_that_passes_the_checkers(in_package):
+    root, report = in_package
+    assert Path(report["mrenvs"]).is_relative_to(root)           # the copy, not this checkout
+    assert report["tasks"] == [*PACKAGED, "consensus"]             # after the packaged tasks
+    assert report["module"] == "mrenvs.consensus_v0"
+    assert report["gym_ids"] == ["mrenvs/Consensus-v0"]
+    assert report["checkers"] == "passed"
+
+
+def test_three_files_make_a_task_in_the_benchmark(in_package):
+    root, _ = in_package
+    rows = _csv(root / "out" / "benchmark" / "benchmark.csv")
+    policies = ("expert", "zero", "random")
+    assert {(r["task"], r["policy"]) for r in rows} == {("consensus", p) for p in policies}
+    assert {r["metric"] for r in rows} >= set(consensus_v0.ENTRY.main_metrics)
+    final = {r["policy"]: float(r["mean"]) for r in rows if r["metric"] == "disagreement_final"}
+    assert final["expert"] < 0.1 * final["zero"]                   # the named expert agrees
+
+
+def test_three_files_make_a_task_in_the_stress_suite(in_package):
+    root, report = in_package
+    # derived: sensing on its obs_layout, the team size; no message loss (it declares no messages)
+    assert report["conditions"] == ["obs_dropout", "obs_delay", "obs_delay_jitter", "team_size"]
+    assert report["score"].startswith("delta at the end (m, lower is better)")
+    rows = _csv(root / "out" / "stress" / "stress.csv")
+    assert {r["condition"] for r in rows} == {"nominal", *report["conditions"]}
+    assert {r["policy"] for r in rows} == {"expert", "zero"} and {r["task"] for r in rows} == {"consensus"}
+
+
+def test_three_files_make_a_task_in_the_docs_and_the_training_defaults(in_package):
+    root, report = in_package
+    assert report["gen_tables"] == 0 and report["gen_tables_check"] == 0
+    page = (root / "docs" / "tasks" / "consensus.md").read_text()
+    card = page.split("<!-- end of the generated card -->")[0]
+    for text in ("`mrenvs/Consensus-v0` (team)", "| `neighbour_offsets` | 2:6 | m |",
+                 "| `settling_time` | first time delta stays within the tolerance | s | lower |",
+                 "| `graph` | `'ring'` | `str` |"):
+        assert text in card, text
+    assert report["nav"] == [{"consensus": "tasks/consensus.md"}]
+    # a task without a hyperparams.toml section trains on the defaults and its benchmark episodes
+    assert report["training"] == {"env": {"n_agents": 8}, "num_envs": 256, "learning_rate": 3e-4}
+    assert [report["rl_zoo3"][algo]["policy"] for algo in ("ppo", "sac")] == ["MlpPolicy"] * 2
+
+
+def test_three_files_need_no_edit_of_the_import_contracts(in_package, tmp_path):
+    """``lint-imports`` on the copy with this checkout's pyproject.toml: the versioned module takes
+    its layer by the contracts' patterns; one that imported an expert would break them."""
+    pytest.importorskip("importlinter")
+    root, _ = in_package
+    shutil.copy(ROOT / "pyproject.toml", root / "pyproject.toml")
+    shutil.copytree(ROOT / "tests", root / "tests", ignore=shutil.ignore_patterns("__pycache__", "*.py[co]"),
+                    dirs_exist_ok=True)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(root), str(ROOT)]))
+    code = "import sys; from importlinter.cli import lint_imports_command as c; sys.exit(c())"
+    lint = [sys.executable, "-c", code, "--no-cache"]
+    kept = subprocess.run(lint, cwd=root, env=env, capture_output=True, text=True, timeout=300)
+    assert kept.returncode == 0, kept.stdout[-4000:]
+    versioned = root / "mrenvs" / "consensus_v0.py"
+    text = versioned.read_text()
+    try:
+        versioned.write_text(text + "\nimport baselines  # noqa: E402,F401\n")
+        broken = subprocess.run(lint, cwd=root, env=env, capture_output=True, text=True, timeout=300)
+    finally:
+        versioned.write_text(text)
+    assert broken.returncode != 0 and "mrenvs.consensus_v0 is not allowed to import" in broken.stdout
 
 
 # ---- the page quotes the files ----------------------------------------------------------
@@ -240,7 +368,7 @@ def test_the_page_quotes_the_example_verbatim():
     tests/test_docs.py) follows a line naming its file, and appears in that file as is (a
     line ``...`` of its own separates excerpts, each in the file as is)."""
     text = DOC.read_text()
-    quotes = re.findall(r"`((?:examples/new_task|mrenvs/tasks)/\w+\.py)`[^\n]*\n+```py\n(.*?)^```", text,
+    quotes = re.findall(r"`((?:examples/new_task|mrenvs/tasks)/[\w/]+\.py)`[^\n]*\n+```py\n(.*?)^```", text,
                         re.M | re.S)
     assert sum(path.startswith("examples/") for path, _ in quotes) >= 4, \
         "the page quotes too little of the example"

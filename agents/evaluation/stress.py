@@ -13,11 +13,11 @@ every seed of one (:func:`task_policies`); a method's cells pool its seeds' epis
 (``--spread-seeds``: the seeds share the ``E`` episodes; ``--zoo-seeds K``: the first K seeds).
 Learned policies run with one torch thread and act at the ``action_repeat`` they were trained
 with (:func:`interface_groups`); one expert core serves the expert and every residual policy.
-An episode is scored by :data:`mrenvs.stress.SCORES` (a summary metric, lower is better, and a
-failure rule; a terminated episode or a non-finite metric fails too); an episode that ended
-early scores the metric by its declared rule (the task's ``TaskEntry.metrics``: the cell's worst
-value, or left out where the metric is reported conditional on success), so that no policy's
-mean improves by failing sooner.
+An episode is scored by :func:`mrenvs.stress.score` (a summary metric, its unit and direction the
+task's ``Metric`` declaration, and a failure rule; a terminated episode or a non-finite metric
+fails too); an episode that ended early scores the metric by its declared rule (the task's
+``TaskEntry.metrics``: the cell's worst value, or left out where the metric is reported
+conditional on success), so that no policy's mean improves by failing sooner.
 
 Writes under ``--out``: ``stress.csv`` (one row per task, policy, condition and severity:
 the mean over seeds of each seed's episode mean with its 95 % interval (the hierarchical
@@ -85,10 +85,10 @@ class Episode:
 
 
 def score_episode(task_name: str, summary: dict[str, Any], terminated: bool) -> Episode:
-    """An episode's score (:data:`mrenvs.stress.SCORES`) and its message counts (the summary's
+    """An episode's score (:func:`mrenvs.stress.score`) and its message counts (the summary's
     ``messages_lost`` / ``messages_sent``, which the simulator's message channel adds,
     :mod:`mrenvs.core.channels`; 0 without ``message_loss``)."""
-    score = stress.SCORES[task_name]
+    score = stress.score(task_name)
     value = summary.get(score.metric)
     metric = float("nan") if value is None else float(value)
     failed = bool(terminated or not np.isfinite(metric) or score.failure(summary))
@@ -102,7 +102,7 @@ def failure_aware(task: str, episodes: dict[str, list[Episode]]) -> dict[str, np
     under the same condition and severity) being the comparison."""
     from mrenvs.core.metrics import failure_aware_scores
 
-    info = mrenvs.task_entry(task).metric(stress.SCORES[task].metric)
+    info = mrenvs.task_entry(task).metric(stress.score(task).metric)
     values = {p: np.array([e.metric for e in eps], float) for p, eps in episodes.items()}
     return failure_aware_scores(info, values, {p: np.array([e.ended_early for e in eps], bool)
                                                for p, eps in episodes.items()})
@@ -246,7 +246,7 @@ def summarise(task: str, policy: str, name: str, family: str, severity: Any, lab
     sent = sum(e.sent for e in episodes)
     return {"task": task, "policy": policy, "condition": name, "family": family,
             "severity": "" if severity is None else severity, "label": label,
-            "metric": stress.SCORES[task].metric, "mean": mean,
+            "metric": stress.score(task).metric, "mean": mean,
             "ci_low": lo, "ci_high": hi, "failure_rate": float(np.mean([e.failed for e in episodes])),
             "ended_early": float(np.mean([e.ended_early for e in episodes])),
             "lost_fraction": sum(e.lost for e in episodes) / sent if sent else np.nan,
@@ -332,7 +332,7 @@ def render_markdown(rows: list[dict[str, Any]]) -> str:
         mine = [r for r in rows if r["task"] == task]
         policies = list(dict.fromkeys(r["policy"] for r in mine))
         labels = list(dict.fromkeys(r["label"] for r in mine))
-        score = stress.SCORES[task]
+        score = stress.score(task)
         head = {p: next(r for r in mine if r["policy"] == p) for p in policies}
         seeds = {p: int(head[p].get("seeds", 1)) for p in policies}
         episodes = int(head[policies[0]].get("distinct_episodes", head[policies[0]]["episodes"]))
@@ -433,7 +433,7 @@ def write_heatmap(rows: list[dict[str, Any]], task: str, path: Path) -> Path:
         ax.text(j, i, f"{100 * failed[i, j]:.0f}", ha="center", va="center", fontsize=6)
     ax.set_xticks(range(len(labels)), labels, rotation=90, fontsize=6)
     ax.set_yticks(range(len(policies)), [short_name(p) for p in policies], fontsize=7)
-    ax.set_title(f"{task}: log10({stress.SCORES[task].metric} / nominal); numbers: % failed", fontsize=8)
+    ax.set_title(f"{task}: log10({stress.score(task).metric} / nominal); numbers: % failed", fontsize=8)
     fig.colorbar(image, ax=ax, fraction=0.02)
     fig.tight_layout()
     fig.savefig(path)

@@ -1,6 +1,7 @@
-"""The consensus protocol (2) of examples/new_task/consensus.py as an expert.
+"""The consensus protocol (2) of examples/new_task/mrenvs/tasks/consensus.py as an expert.
 
-In a real task this is ``baselines/<task>.py``, registered in ``baselines.EXPERTS``. An
+In a real task this is ``baselines/<task>.py``, registered in ``baselines.EXPERTS`` or named by
+the versioned module's entry (``TaskEntry(expert="baselines.<task>:<Class>")``, as here). An
 expert is a batched array policy: it reads the observation by the names of
 ``public.obs_layout`` and the public parameters, nothing else.
 """

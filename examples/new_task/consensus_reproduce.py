@@ -11,11 +11,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from mrenvs.tasks.consensus import Consensus  # imported by the package (examples/new_task/__init__.py)
 
 from baselines.reproduce import run_expert
 from mrenvs.plotting import color, figure_page
-
-from .consensus import Consensus
 
 
 def record(task: Consensus, expert: Any) -> dict[str, np.ndarray]:

@@ -10,6 +10,7 @@ run, the benchmark's episodes and the metrics it tabulates) lives in one
 from __future__ import annotations
 
 import dataclasses
+import re
 from typing import Any
 
 from .metrics import Metric, metric_table
@@ -21,6 +22,9 @@ from .task import Task
 #: :mod:`mrenvs.faces.residual`), or ``(face, default_kwargs)``; an ego face names a learner
 #: other than the first agent as ``"ego:<agent>"`` (e.g. ``"ego:enemy_0"``)
 GymFace = str | tuple[str, dict[str, Any]]
+
+#: ``TaskEntry.expert``: ``"package.module:attribute"``
+EXPERT_PATH = re.compile(r"^[A-Za-z_]\w*(\.[A-Za-z_]\w*)*:[A-Za-z_]\w*$")
 
 #: the faces a Gymnasium id can have
 FACES = ("team", "ego", "residual", "ego_residual")
@@ -48,7 +52,10 @@ class TaskEntry:
     ``metrics``: the :class:`~mrenvs.core.metrics.Metric` declaration (label, unit, direction,
     kind, how an early-ended episode scores) of every main metric, of the main series and of
     any other key the project compares policies on (the stress suite's score); read them with
-    :meth:`metric`.
+    :meth:`metric`;
+    ``expert``: where the task's expert is, ``"package.module:Class"`` (``None``: the task has
+    none, or :mod:`baselines` registers it by name). A string, never an import: the simulation
+    layers stay below the experts, and :mod:`baselines` resolves it when the expert is asked for.
     """
 
     task: type[Task]
@@ -58,8 +65,11 @@ class TaskEntry:
     main_metrics: tuple[str, ...] = ()
     main_series: str = ""
     metrics: tuple[Metric, ...] = ()
+    expert: str | None = None
 
     def __post_init__(self) -> None:
+        if self.expert is not None and not EXPERT_PATH.match(str(self.expert)):
+            raise ValueError(f"TaskEntry.expert must be 'package.module:Class', got {self.expert!r}")
         if not (isinstance(self.task, type) and issubclass(self.task, Task)):
             raise TypeError(f"TaskEntry.task must be a Task subclass, got {self.task!r}")
         for gym_id, face in self.gym_ids.items():

@@ -22,9 +22,10 @@ command line, BenchMARL's Hydra entry point with this package's task files on it
 The task files (``conf/task/mrenvs/<task>.yaml``, package data) hold the keyword arguments of
 the task's configuration: by default its benchmark configuration
 (``mrenvs.task_entry(task).benchmark_config``), the episodes the project's benchmark and
-training use; any keyword of ``mrenvs.parallel_env(task)`` may be added (a bad one raises
-:class:`mrenvs.ConfigError` when the task is built). Those episodes last thousands of steps,
-longer than one of BenchMARL's default collection batches (600 steps per env), whose mean
+training use, which is also what a task without a file here gets (:func:`default_task_config`,
+in Python and on the command line alike); any keyword of ``mrenvs.parallel_env(task)`` may be
+added (a bad one raises :class:`mrenvs.ConfigError` when the task is built). Those episodes last
+thousands of steps, longer than one of BenchMARL's default collection batches (600 steps per env), whose mean
 return is then ``nan``: runs at those batches add ``+task.max_cycles=500`` (the task pages'
 cards). The task has continuous actions in
 ``[-1, 1]``, the global ``state`` for centralised critics (MAPPO's critic, MASAC's and
@@ -169,22 +170,32 @@ class MrenvsClass(TaskClass):
         return ENV_NAME
 
 
-class MrenvsTask(Task):
-    """The mrenvs tasks in BenchMARL: one member per task of ``mrenvs.TASKS``."""
-
-    TARGET_ENCLOSING = None
-    LEADER_FOLLOWING = None
-    MANIPULATOR_CONSENSUS = None
-    DELAYED_SYNC = None
-    DISLODGING = None
+class _MrenvsTasks(Task):
+    """The methods of :class:`MrenvsTask`, whose members are made from the catalogue."""
 
     @staticmethod
     def associated_class() -> type[MrenvsClass]:
         return MrenvsClass
 
     def get_from_yaml(self, path: str | None = None) -> MrenvsClass:
-        """The task with the configuration of its task file (this package's, unless ``path``)."""
-        return self.get_task(config=read_task_yaml(task_yaml(self.name.lower()) if path is None else path))
+        """The task with the configuration of its task file (this package's, unless ``path``); a task
+        without a file here runs its benchmark configuration (:func:`default_task_config`)."""
+        name = self.name.lower()
+        if path is None and not task_yaml(name).is_file():
+            return self.get_task(config=default_task_config(name))
+        return self.get_task(config=read_task_yaml(task_yaml(name) if path is None else path))
+
+
+#: The mrenvs tasks in BenchMARL: one member per task of ``mrenvs.TASKS``, in its order
+#: (``MrenvsTask.TARGET_ENCLOSING``, ...), made from the catalogue, so a new task is one too.
+MrenvsTask = _MrenvsTasks("MrenvsTask", [(name.upper(), None) for name in TASKS], module=__name__,
+                          qualname="MrenvsTask")
+
+
+def default_task_config(task: str) -> dict[str, Any]:
+    """The configuration of a task without a task file here: its benchmark configuration
+    (``mrenvs.task_entry(task).benchmark_config``), what a shipped task file holds by default."""
+    return dict(task_module(task).ENTRY.benchmark_config)
 
 
 def register() -> None:
@@ -207,8 +218,13 @@ def main() -> None:
     path) as the primary configuration."""
     import hydra
     from benchmarl.hydra_config import load_experiment_from_hydra
+    from hydra.core.config_store import ConfigStore
     from hydra.core.hydra_config import HydraConfig
     from omegaconf import DictConfig
+
+    for name in TASKS:  # a task without a task file: its default, selected the same way
+        if not task_yaml(name).is_file():
+            ConfigStore.instance().store(group=f"task/{ENV_NAME}", name=name, node=default_task_config(name))
 
     @hydra.main(version_base=None, config_path=str(CONF_DIR), config_name="config")
     def run(cfg: DictConfig) -> None:
@@ -218,7 +234,8 @@ def main() -> None:
     run()
 
 
-__all__ = ["CONF_DIR", "ENV_NAME", "MrenvsClass", "MrenvsTask", "read_task_yaml", "register", "task_yaml"]
+__all__ = ["CONF_DIR", "ENV_NAME", "MrenvsClass", "MrenvsTask", "default_task_config", "read_task_yaml",
+           "register", "task_yaml"]
 
 if __name__ == "__main__":
     main()

@@ -1,8 +1,8 @@
 """First-order consensus of single integrators over a fixed undirected graph.
 
-The walk-through task of docs/CONTRIBUTING_TASKS.md: the smallest complete mrenvs task.
-A real task splits this file in two, the task (``mrenvs/tasks/<task>.py``, everything
-down to the class) and its versioned module (``mrenvs/<task>_v0.py``, the last lines).
+The walk-through task of docs/CONTRIBUTING_TASKS.md: the smallest complete mrenvs task. This
+file is its task module, ``mrenvs/tasks/consensus.py`` in the package; its versioned module is
+``../consensus_v0.py`` (``mrenvs/consensus_v0.py``).
 
 ``N`` agents ``agent_0 ... agent_{N-1}`` move in ``R^d`` as single integrators (1)::
 
@@ -52,11 +52,8 @@ from mrenvs.core.config import TaskConfig, check_choice, check_int, check_positi
 from mrenvs.core.integrator import State
 from mrenvs.core.layout import Layout
 from mrenvs.core.linalg import reduce_short_axis
-from mrenvs.core.metrics import Metric
-from mrenvs.core.registry import TaskEntry
 from mrenvs.core.stats import EpisodeStats, Integral, Last, Maximum, SettlingTime
 from mrenvs.core.task import Task
-from mrenvs.faces.entry import task_entry_points
 
 #: States are saturated at this magnitude in observations and the global state (m).
 BOUND = 100.0
@@ -216,22 +213,3 @@ class Consensus(Task):
         delta = self.disagreement
         self.stats.update(self.t, rows=rows, disagreement_final=delta, disagreement_max=delta,
                           settling_time=delta, **values)
-
-
-# ---- the versioned module: in a real task, mrenvs/consensus_v0.py ---------------------
-parallel_env, env, raw_env = task_entry_points(Consensus)
-Task = Consensus
-
-ENTRY = TaskEntry(
-    task=Consensus,
-    test_configs=({}, {"graph": "complete", "n_agents": 4, "dim": 1}),
-    gym_ids={"mrenvs/Consensus-v0": "team"},  # registered only for tasks in mrenvs.TASK_MODULES
-    benchmark_config={"n_agents": 8},
-    main_metrics=("disagreement_final", "settling_time", "control_effort"),
-    main_series="deviation",
-    # each metric's label, unit, direction, kind and how an episode that ended early scores
-    metrics=(Metric("disagreement_final", "delta at the end", "m"),
-             Metric("settling_time", "first time delta stays within the tolerance", "s"),
-             Metric("control_effort", "int sum_i |u_i|^2 dt", "m²/s"),
-             Metric("deviation", "|x_i - x_bar|", "m")),
-)

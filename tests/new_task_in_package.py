@@ -1,0 +1,78 @@
+"""Run by tests/test_new_task.py in a copy of the package to which only the walk-through task's
+three files were added (``mrenvs/tasks/consensus.py``, ``mrenvs/consensus_v0.py``,
+``docs/tasks/consensus.md``): everything a task gets from them, run as a user would, one
+process. ``python tests/new_task_in_package.py OUT`` with the copy first on ``PYTHONPATH`` and
+the copy's folder as the working directory; writes ``OUT/report.json``.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import sys
+import warnings
+from pathlib import Path
+
+TASK = "consensus"
+
+
+def main(out: Path) -> None:
+    warnings.filterwarnings("ignore", message="unknown reset option", category=UserWarning)
+    import gymnasium
+    from gymnasium.utils.env_checker import check_env
+    from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
+
+    import mrenvs
+
+    report = {"mrenvs": mrenvs.__file__, "tasks": list(mrenvs.TASKS), "module": mrenvs.TASK_MODULES[TASK],
+              "gym_ids": [g for g in gymnasium.registry if g.startswith("mrenvs/Consensus")]}
+    # the official checkers, through the catalogue and the registered id
+    for cfg in mrenvs.task_entry(TASK).test_configs:
+        parallel_api_test(mrenvs.parallel_env(TASK, **cfg), num_cycles=100)
+        parallel_seed_test(functools.partial(mrenvs.parallel_env, TASK, **cfg), num_cycles=30)
+        api_test(mrenvs.aec_env(TASK, **cfg), num_cycles=30)
+    env = gymnasium.make("mrenvs/Consensus-v0")
+    check_env(env.unwrapped)
+    env.close()
+    report["checkers"] = "passed"
+
+    # the benchmark (the expert the versioned module names, and the reference policies)
+    from agents.evaluation import benchmark
+
+    benchmark.main(["--tasks", TASK, "--policies", "expert,zero,random", "--episodes", "2",
+                    "--out", str(out / "benchmark"), "--no-plots"])
+    # the stress suite: the conditions derived from the task's declarations
+    import mrenvs.stress as stress
+    from agents.evaluation import stress as stress_cli
+
+    report["conditions"] = [c.name for c in stress.conditions(TASK)]
+    report["score"] = stress.score(TASK).description
+    stress_cli.main(["--tasks", TASK, "--policies", "expert,zero", "--episodes", "1", "--max-cycles", "40",
+                     "--out", str(out / "stress"), "--no-plots"])
+
+    # the docs: the card generated into the page (the generator run on the copy's pages)
+    import docs.gen_tables as gen
+
+    gen.PAGES = Path("docs/tasks").resolve()
+    report["gen_tables"] = gen.main([])
+    report["gen_tables_check"] = gen.main(["--check"])
+    sys.path.insert(0, str(Path(gen.__file__).parent))
+    import task_pages_hook
+
+    nav = task_pages_hook.with_every_task_page([{"Environments": []}], ["tasks/consensus.md"])
+    report["nav"] = nav[0]["Environments"]
+
+    # training, rl-zoo3 and BenchMARL defaults
+    from agents.training.train import build_config, parse_args
+
+    config = build_config(parse_args(["--task", TASK, "--algo", "ppo", "--out", str(out / "run")]))
+    report["training"] = {"env": config["env"], "num_envs": config["num_envs"],
+                          "learning_rate": config["algo_kwargs"]["learning_rate"]}
+    from mrenvs.rl_zoo3 import load
+
+    report["rl_zoo3"] = {algo: load(algo).get("mrenvs/Consensus-v0") for algo in ("ppo", "sac")}
+    (out / "report.json").write_text(json.dumps(report, default=str))
+
+
+if __name__ == "__main__":
+    main(Path(sys.argv[1]))
