@@ -379,8 +379,9 @@ def _obs_channel(effect: str, cast: Callable[[Any], Any]) -> Callable[[Any], dic
 
 
 def _plant_parameters(task_cls: type) -> tuple[str, ...]:
-    """The ``PLANT_PARAMETERS`` a task declares beside its task class or its configuration."""
-    for cls in (task_cls, task_cls.Config):
+    """The ``PLANT_PARAMETERS`` a task declares beside its task class or its configuration (or
+    beside a class they derive from: a later version's subclasses live in its versioned module)."""
+    for cls in (*task_cls.__mro__, *task_cls.Config.__mro__):
         declared = getattr(sys.modules.get(cls.__module__), "PLANT_PARAMETERS", None)
         if declared:
             return tuple(declared)

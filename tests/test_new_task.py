@@ -264,6 +264,33 @@ def test_the_registered_example_passes_the_checkers_and_finds_its_expert_by_name
     assert isinstance(expert.core, ConsensusExpert) and env.sim.task.disagreement[0] < 0.1 * start
 
 
+def test_the_catalogue_is_derived_from_the_versioned_modules(tmp_path):
+    """Every ``<task>_v<N>`` module is a version, the highest the current one; the first tasks
+    keep their order, others follow by name; nothing else is a task."""
+    import mrenvs
+    from mrenvs.catalog import FIRST_TASKS, discover
+
+    assert mrenvs.TASKS == PACKAGED == FIRST_TASKS
+    assert mrenvs.TASK_MODULES["delayed_sync"] == "mrenvs.delayed_sync_v1"
+    assert mrenvs.TASK_VERSIONS["dislodging"] == ("mrenvs.dislodging_v0", "mrenvs.dislodging_v1")
+    for name in ("zeta_v0", "alpha_v0", "alpha_v10", "alpha_v2", "dislodging_v0", "catalog", "Bad_v1",
+                 "x_v", "stress"):
+        (tmp_path / f"{name}.py").write_text("")
+    (tmp_path / "pkg_v0").mkdir()
+    (tmp_path / "pkg_v0" / "__init__.py").write_text("")
+    found = discover([str(tmp_path)])
+    assert list(found) == ["dislodging", "alpha", "zeta"]
+    assert found["alpha"] == ("mrenvs.alpha_v0", "mrenvs.alpha_v2", "mrenvs.alpha_v10")
+
+
+def test_an_entry_names_its_expert_as_module_and_class():
+    import dataclasses
+
+    with pytest.raises(ValueError, match="TaskEntry.expert must be 'package.module:Class'"):
+        dataclasses.replace(consensus_v0.ENTRY, expert="examples.new_task.consensus_expert.ConsensusExpert")
+    assert consensus_v0.ENTRY.expert == "examples.new_task.consensus_expert:ConsensusExpert"
+
+
 #: the tasks of the package; the example joins after them
 PACKAGED = ("target_enclosing", "leader_following", "manipulator_consensus", "delayed_sync", "dislodging")
 

@@ -600,3 +600,34 @@ def test_merge_keeps_the_tasks_not_rerun_in_registry_order():
     assert [(r["task"], r["v"]) for r in rows] == [("target_enclosing", "old"), ("leader_following", "new"),
                                                    ("leader_following", "new"), ("dislodging", "old")]
     assert [r["policy"] for r in rows if r["task"] == "leader_following"] == ["expert", "zero"]
+
+
+# ---- conditions and scores from the tasks' declarations -------------------------------------
+@pytest.mark.parametrize("task", mrenvs.TASKS)
+def test_derived_conditions_follow_the_declarations_and_are_configurations(task):
+    """What a task without a list of its own would get: sensing on its obs_layout for every task,
+    message loss exactly where it declares messages, its plant parameters, its team size."""
+    Config = mrenvs.task_module(task).Task.Config
+    nominal = Config.from_kwargs(**stress.nominal_config(task))
+    derived = {c.name: c for c in stress.derived_conditions(task)}
+    assert {"obs_dropout", "obs_delay", "obs_delay_jitter"} <= set(derived)
+    assert ("message_loss" in derived) == ("loss_bursts" in derived) == (task in NETWORK_TASKS)
+    assert MAIN_PARAMETER[task] in derived
+    for c in derived.values():
+        for s in c.severities:
+            assert Config.from_kwargs(**{**stress.nominal_config(task), **c.config(s)}) != nominal, c.label(s)
+
+
+@pytest.mark.parametrize("task", mrenvs.TASKS)
+def test_scores_take_unit_and_direction_from_the_metric_declaration(task):
+    """A score states no unit or direction of its own: its description is made from the task's
+    Metric declaration, and its failure bound reads the declared direction."""
+    score = stress.score(task)
+    metric = mrenvs.task_entry(task).metric(score.metric)
+    assert metric.unit != "unit not declared"
+    assert score.description.startswith(f"{metric.label} ({metric.unit}, {metric.direction} is better)")
+    assert not {f.name for f in dataclasses.fields(score)} & {"unit", "direction", "lower_is_better"}
+    assert "lower" not in score.why and "higher" not in score.why and f"({metric.unit})" not in score.why
+    if score.bound is not None:
+        assert score.failure({score.metric: 2 * score.bound}) and not score.failure({score.metric: 0.0})
+    assert score.failure({flag: True for flag in score.flags}) == bool(score.flags)

@@ -38,24 +38,20 @@ LOG_SPAN = 20.0
 ZOOM_FRACTION = 0.1
 
 
-def metric_info(task: str, metric: str) -> Metric | None:
+def metric_info(task: str, metric: str) -> Metric:
     """The task's declared :class:`~mrenvs.core.metrics.Metric` of ``metric`` (its
-    ``TaskEntry.metrics``), or None where the task does not declare it."""
-    return next((m for m in mrenvs.task_entry(task).metrics if m.key == metric), None)
+    ``TaskEntry.metrics``; an undeclared key gets the registry's default, whose unit says so)."""
+    return mrenvs.task_entry(task).metric(metric)
 
 
 def axis_label(task: str, metric: str) -> str:
-    """``"metric [unit]"``, or a label saying the unit is not known."""
-    info = metric_info(task, metric)
-    return f"{metric} [{info.unit}]" if info else f"{metric} [unit not declared by the task]"
+    """``"metric [unit]"``, the unit the task declares."""
+    return f"{metric} [{metric_info(task, metric).unit}]"
 
 
 def better_text(task: str, metric: str) -> str:
-    """``"↓ lower is better"`` / ``"↑ higher is better"`` (lower where the table lacks the metric,
-    the registry's default for main metrics)."""
-    info = metric_info(task, metric)
-    better = info.direction if info else "lower"
-    return "↓ lower is better" if better == "lower" else "↑ higher is better"
+    """``"↓ lower is better"`` / ``"↑ higher is better"``, the direction the task declares."""
+    return "↓ lower is better" if metric_info(task, metric).lower_is_better else "↑ higher is better"
 
 
 def _fmt(value: float) -> str:
