@@ -2,7 +2,8 @@
 three files were added (``mrenvs/tasks/consensus.py``, ``mrenvs/consensus_v0.py``,
 ``docs/tasks/consensus.md``): everything a task gets from them, run as a user would, one
 process. ``python tests/new_task_in_package.py OUT`` with the copy first on ``PYTHONPATH`` and
-the copy's folder as the working directory; writes ``OUT/report.json``.
+the copy's folder as the working directory; writes ``OUT/report.json``. With a second argument
+``benchmarl``, the BenchMARL task instead (the task has no task file there), ``OUT/benchmarl.json``.
 """
 
 from __future__ import annotations
@@ -74,5 +75,31 @@ def main(out: Path) -> None:
     (out / "report.json").write_text(json.dumps(report, default=str))
 
 
+def benchmarl(out: Path) -> None:
+    """The task in BenchMARL, by Python and by Hydra's composition (the command line's), without a
+    task file: its benchmark configuration, overridable like a built-in task's."""
+    import warnings
+
+    from benchmarl.environments import task_config_registry
+    from benchmarl.hydra_config import load_task_config_from_hydra
+    from hydra import compose, initialize_config_dir
+
+    import mrenvs.integrations.benchmarl as integration
+
+    report = {"file": integration.task_yaml(TASK).is_file(),
+              "python": task_config_registry[f"mrenvs/{TASK}"].get_from_yaml().config}
+    with initialize_config_dir(version_base=None, config_dir=str(integration.CONF_DIR)):
+        overrides = ["algorithm=mappo", f"task=mrenvs/{TASK}", "task.n_agents=5"]
+        cfg = compose(config_name="config", overrides=overrides)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        task = load_task_config_from_hydra(cfg.task, f"mrenvs/{TASK}")
+    env = task.get_env_fun(num_envs=2, continuous_actions=True, seed=0, device="cpu")()
+    report.update(hydra=task.config, batch=list(env.batch_size), max_steps=task.max_steps(env))
+    (out / "benchmarl.json").write_text(json.dumps(report))
+
+
 if __name__ == "__main__":
-    main(Path(sys.argv[1]))
+    out_dir = Path(sys.argv[1])
+    out_dir.mkdir(parents=True, exist_ok=True)
+    benchmarl(out_dir) if sys.argv[2:] == ["benchmarl"] else main(out_dir)

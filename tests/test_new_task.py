@@ -366,6 +366,24 @@ def test_three_files_make_a_task_in_the_docs_and_the_training_defaults(in_packag
     assert [report["rl_zoo3"][algo]["policy"] for algo in ("ppo", "sac")] == ["MlpPolicy"] * 2
 
 
+@pytest.mark.marl
+@pytest.mark.slow
+def test_three_files_make_a_benchmarl_task_without_a_task_file(in_package):
+    """BenchMARL's ``mrenvs/consensus``: the benchmark configuration, from Python and from Hydra
+    (the command line's composition, an override applied), on the native batched env."""
+    pytest.importorskip("benchmarl", reason="needs the marl extra and BenchMARL")
+    root, _ = in_package
+    env = dict(os.environ, OMP_NUM_THREADS="1", PYTHONPATH=os.pathsep.join([str(root), str(ROOT)]))
+    out = root / "out"
+    script = ROOT / "tests" / "new_task_in_package.py"
+    run = subprocess.run([sys.executable, str(script), str(out), "benchmarl"], cwd=root, env=env,
+                         capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stdout[-4000:] + run.stderr[-4000:]
+    report = json.loads((out / "benchmarl.json").read_text())
+    assert report == {"file": False, "python": {"n_agents": 8}, "hydra": {"n_agents": 5}, "batch": [2],
+                      "max_steps": 200}
+
+
 def test_three_files_need_no_edit_of_the_import_contracts(in_package, tmp_path):
     """``lint-imports`` on the copy with this checkout's pyproject.toml: the versioned module takes
     its layer by the contracts' patterns; one that imported an expert would break them."""

@@ -207,6 +207,11 @@ def register() -> None:
         benchmarl_environments.append(MrenvsTask)
     for member in MrenvsTask:
         task_config_registry[f"{ENV_NAME}/{member.name.lower()}"] = member
+    from hydra.core.config_store import ConfigStore
+
+    for name in TASKS:  # a task without a task file: its default, selected on the command line alike
+        if not task_yaml(name).is_file():
+            ConfigStore.instance().store(group=f"task/{ENV_NAME}", name=name, node=default_task_config(name))
 
 
 register()
@@ -218,13 +223,8 @@ def main() -> None:
     path) as the primary configuration."""
     import hydra
     from benchmarl.hydra_config import load_experiment_from_hydra
-    from hydra.core.config_store import ConfigStore
     from hydra.core.hydra_config import HydraConfig
     from omegaconf import DictConfig
-
-    for name in TASKS:  # a task without a task file: its default, selected the same way
-        if not task_yaml(name).is_file():
-            ConfigStore.instance().store(group=f"task/{ENV_NAME}", name=name, node=default_task_config(name))
 
     @hydra.main(version_base=None, config_path=str(CONF_DIR), config_name="config")
     def run(cfg: DictConfig) -> None:
