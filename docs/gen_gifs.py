@@ -45,6 +45,13 @@ SETTINGS: dict[str, dict] = {
     "dislodging": {"config": {"example": 1, "case": "I", "episode_time": 20.0}, "frames": 60,
                    "overview": True},
 }
+#: the setting of a task not listed above: its default configuration, the whole horizon
+DEFAULT_SETTING: dict = {"config": {}, "frames": 50}
+
+
+def setting(task: str) -> dict:
+    """How the GIF of ``task`` is drawn (:data:`SETTINGS`, else :data:`DEFAULT_SETTING`)."""
+    return SETTINGS.get(task, DEFAULT_SETTING)
 #: Frames per second of every GIF.
 GIF_FPS = 10
 #: A pixel is background when all its channels are at least this (the figures are white).
@@ -79,9 +86,9 @@ def _record(task: str, seed: int, limits: tuple | None = None) -> tuple[list[np.
     """The expert's frames on ``task``, and the union of the axes limits its frames drew.
     With ``limits`` ``((x0, x1), (y0, y1))`` every frame is drawn with those limits instead
     of the task's own camera, and with the trails from the episode's start."""
-    setting = SETTINGS[task]
-    env = mrenvs.parallel_env(task, render_mode="rgb_array", **setting["config"])
-    every = max(1, env.max_cycles // setting["frames"])
+    drawn = setting(task)
+    env = mrenvs.parallel_env(task, render_mode="rgb_array", **drawn["config"])
+    every = max(1, env.max_cycles // drawn["frames"])
     task_obj = env._renderer.task
     if limits is not None:
         env._renderer.trail = deque(maxlen=None)
@@ -117,11 +124,11 @@ def _square(limits: tuple) -> tuple:
 def draw(task: str, out_dir: Path = IMG, seed: int = 0) -> Path:
     """Record the expert on ``task`` and write ``<out_dir>/<task>_expert.gif``."""
     frames, union = _record(task, seed)
-    if SETTINGS[task].get("overview"):
+    if setting(task).get("overview"):
         overview, _ = _record(task, seed, limits=_square(union))
         frames = [np.concatenate([a, b], axis=1)
                   for a, b in zip(crop_margins(overview), crop_margins(frames), strict=True)]
-    frames = [_shrink(f, GIF_PX * (2 if SETTINGS[task].get("overview") else 1)) for f in crop_margins(frames)]
+    frames = [_shrink(f, GIF_PX * (2 if setting(task).get("overview") else 1)) for f in crop_margins(frames)]
     path = write_animation(frames, out_dir / f"{task}_expert.gif", fps=GIF_FPS)
     size = path.stat().st_size
     if size > MAX_GIF_BYTES:

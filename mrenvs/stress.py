@@ -356,7 +356,8 @@ EPISODES: dict[str, dict[str, Any]] = {
     "dislodging": {"episode_time": 30.0},
 }
 
-_BUILDERS: dict[str, Callable[[], list[Condition]]] = {
+#: the tasks that list their own conditions (any other gets :func:`derived_conditions`)
+OWN_CONDITIONS: dict[str, Callable[[], list[Condition]]] = {
     "target_enclosing": _target_enclosing, "leader_following": _leader_following,
     "manipulator_consensus": _manipulator_consensus, "delayed_sync": _delayed_sync,
     "dislodging": _dislodging,
@@ -433,9 +434,9 @@ def derived_conditions(task: str) -> list[Condition]:
 
 def conditions(task: str) -> list[Condition]:
     """The stress conditions of ``task``, in table order (by family): its own list where
-    :data:`_BUILDERS` has one, else :func:`derived_conditions`."""
+    :data:`OWN_CONDITIONS` has one, else :func:`derived_conditions`."""
     _check_known(task)
-    out = _BUILDERS[task]() if task in _BUILDERS else derived_conditions(task)
+    out = OWN_CONDITIONS[task]() if task in OWN_CONDITIONS else derived_conditions(task)
     return sorted(out, key=lambda c: FAMILIES.index(c.family))
 
 
@@ -465,6 +466,6 @@ def make_env(task: str, name: str, severity: Any, **kwargs: Any) -> Any:
     return task_module(task).parallel_env(**{**config(task, name, severity), **kwargs})
 
 
-__all__ = ["EPISODES", "FAMILIES", "MISMATCH", "MISMATCH_SECONDARY", "SCORES", "VERSION", "Condition",
-           "Score", "condition", "conditions", "config", "derived_conditions", "make_env", "nominal_config",
-           "score"]
+__all__ = ["EPISODES", "FAMILIES", "MISMATCH", "MISMATCH_SECONDARY", "OWN_CONDITIONS", "SCORES", "VERSION",
+           "Condition", "Score", "condition", "conditions", "config", "derived_conditions", "make_env",
+           "nominal_config", "score"]

@@ -227,6 +227,12 @@ def record_task(task: str) -> dict[str, np.ndarray]:
 
 
 def load(task: str) -> dict[str, np.ndarray]:
+    """The committed trajectories of ``task``; a task without a case here (a new one, whose numbers
+    are not settled yet) skips the test that asks."""
+    if task not in CASES:
+        import pytest
+
+        pytest.skip(f"{task} has no golden case yet (tests/golden.py CASES)")
     with np.load(DATA / f"golden_{task}.npz") as f:
         return {k: f[k] for k in f.files}
 

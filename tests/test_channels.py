@@ -31,9 +31,15 @@ from mrenvs.core.sim import BatchedSim
 STEPS = 30
 #: the tasks that exchange messages (target enclosing's robots only measure)
 MESSAGE_TASKS = ("leader_following", "manipulator_consensus", "delayed_sync", "dislodging")
-#: an observation field of every task, for the per-field effects
-FIELD = {"target_enclosing": "e", "leader_following": "X", "manipulator_consensus": "q",
-         "delayed_sync": "q", "dislodging": "v"}
+#: an observation field of each task, for the per-field effects (another task: its first field)
+FIELDS = {"target_enclosing": "e", "leader_following": "X", "manipulator_consensus": "q",
+          "delayed_sync": "q", "dislodging": "v"}
+
+
+def field(task: str) -> str:
+    if task in FIELDS:
+        return FIELDS[task]
+    return mrenvs.parallel_env(task).public.obs_layout.names[0]
 
 
 def open_loop(task: str, seed: int = 0, num_envs: int = 2, steps: int = STEPS, **kwargs):
@@ -95,7 +101,7 @@ def test_delay_jitter_is_seeded(task):
 
 @pytest.mark.parametrize("task", mrenvs.TASKS)
 def test_a_batch_row_under_jitter_and_noise_is_the_single_env_of_its_seed(task):
-    channel = {"delay_jitter": 2, "noise": {FIELD[task]: 0.01}}
+    channel = {"delay_jitter": 2, "noise": {field(task): 0.01}}
     batch, _, _ = open_loop(task, seed=7, num_envs=3, steps=12, obs_channel=channel)
     for i in range(3):
         cls = mrenvs.task_module(task).Task
@@ -216,9 +222,11 @@ OFF = {"obs_noise": None, "message_loss": None, "message_channel": {"delay": 0},
 
 @pytest.mark.parametrize("task", mrenvs.TASKS)
 def test_channels_off_reproduce_the_golden_trajectories(task):
+    if task not in golden.CASES:
+        pytest.skip(f"{task} has no golden trajectory yet (tests/golden.py)")
     name, kwargs, policy = golden.CASES[task][0]
-    off = {**OFF, "obs_channel": {**OFF["obs_channel"], "noise": {FIELD[task]: 0.0},
-                                  "bias": {FIELD[task]: 0.0}}}
+    off = {**OFF, "obs_channel": {**OFF["obs_channel"], "noise": {field(task): 0.0},
+                                  "bias": {field(task): 0.0}}}
     expected = golden.load(task)
     got = golden.record_parallel(task, {**kwargs, **off}, policy)
     for key, value in got["arrays"].items():

@@ -89,7 +89,8 @@ def test_supersuit_sb3_ppo_learns_through_episode_ends(name):
     sb3 = pytest.importorskip("stable_baselines3")
     # SuperSuit resets unseeded: the paper's start, so that no random draw ends an episode
     # early (dislodging's may) and every episode lasts SHORT steps
-    venv = ss.pettingzoo_env_to_vec_env_v1(mrenvs.parallel_env(name, max_cycles=SHORT, **PAPER_START[name]))
+    env = mrenvs.parallel_env(name, max_cycles=SHORT, **PAPER_START.get(name, {}))
+    venv = ss.pettingzoo_env_to_vec_env_v1(env)
     venv = ss.concat_vec_envs_v1(venv, 1, num_cpus=0, base_class="stable_baselines3")
     # SB3's episode records (info["episode"] = r, l, t): the task's summary is elsewhere
     venv = sb3.common.vec_env.VecMonitor(venv)
@@ -516,8 +517,9 @@ def test_every_face_draws_its_start_from_the_seed(name, face):
     a, b, again = start(name, 0), start(name, 1), start(name, 0)
     assert not np.array_equal(a, b), f"{face}: seeds 0 and 1 start {name} alike"
     np.testing.assert_array_equal(a, again)
-    paper = PAPER_START[name]  # the paper's start: the same whatever the seed
-    np.testing.assert_array_equal(start(name, 0, **paper), start(name, 1, **paper))
+    if name in PAPER_START:  # the paper's start (a task that has one): the same whatever the seed
+        paper = PAPER_START[name]
+        np.testing.assert_array_equal(start(name, 0, **paper), start(name, 1, **paper))
 
 
 def test_the_batch_rows_of_the_readme_sb3_snippet_differ():

@@ -548,7 +548,10 @@ def test_the_built_site_renders_in_a_headless_browser(tmp_path: Path):
 def test_starter_files_point_at_the_installed_documentation(task: str):
     """A student has the installed package, not the repository: the starter names
     ``help(mrenvs.<task>_v0)`` and no repository path."""
-    starter = (ROOT / "mrenvs" / "apps" / "assignments" / f"{task}_starter.py").read_text()
+    path = ROOT / "mrenvs" / "apps" / "assignments" / f"{task}_starter.py"
+    if not path.is_file():
+        pytest.skip(f"{task} has no exercises (mrenvs/apps/assignments/)")
+    starter = path.read_text()
     assert f"help(mrenvs.{task}_v0)" in starter, task
     assert not re.search(r"\b(?:docs|examples|tests)/\w", starter), (task, "a repository path")
 

@@ -31,12 +31,15 @@ SHORT = {"target_enclosing": {"scenario": "random", "n_agents": 4, "episode_time
          "manipulator_consensus": {"scenario": "random", "episode_time": 0.3},
          "delayed_sync": {"episode_time": 0.5, "init_noise_deg": 5.0, "metric_window": 0.2},
          "dislodging": {"case": "random", "episode_time": 5.0}}
+#: the short episodes of a task not listed above
+DEFAULT_SHORT = {"max_cycles": 40}
 SEEDS = [3, 4, 5]
 
 
 def _sim(task: str, num_envs: int, **config) -> BatchedSim:
     task_cls = mrenvs.task_module(task).Task
-    return BatchedSim(task_cls, task_cls.Config.from_kwargs(**{**SHORT[task], **config}), num_envs)
+    cfg = task_cls.Config.from_kwargs(**{**SHORT.get(task, DEFAULT_SHORT), **config})
+    return BatchedSim(task_cls, cfg, num_envs)
 
 
 def _reference(sim: BatchedSim, policy, seeds):
@@ -106,7 +109,7 @@ def test_benchmark_evaluate_is_the_runner(task):
     """The benchmark's ``evaluate`` (the expert, 3 seeds) reports the reference loop's
     summaries and early ends, and episode 0's main error at its start and every step before
     its last."""
-    result = evaluate(task, "expert", SEEDS, config=SHORT[task])
+    result = evaluate(task, "expert", SEEDS, config=SHORT.get(task, DEFAULT_SHORT))
     sim = _sim(task, len(SEEDS))
     want = _reference(sim, make_expert_core(public_info(sim.task), None, len(SEEDS)), SEEDS)
     _same(result.summaries, want[0])

@@ -151,14 +151,21 @@ print("ok")
 
 
 def test_every_task_declares_its_expert_as_an_entry_point():
+    """Every expert of ``baselines.EXPERTS`` is an entry point too; a task whose registry entry
+    names its expert (``TaskEntry.expert``) is found by name once ``baselines`` is imported."""
+    import baselines
     from baselines import EXPERTS
 
     eps = {ep.name: ep for ep in metadata.entry_points(group=policies.ENTRY_POINT_GROUP)}
-    assert set(mrenvs.TASKS) <= set(eps), "run `pip install -e .` after editing the entry points"
-    for task in mrenvs.TASKS:
+    assert set(EXPERTS) <= set(eps), "run `pip install -e .` after editing the entry points"
+    for task in EXPERTS:
         assert eps[task].load() is EXPERTS[task], task
         assert policies.expert_factory(task) is EXPERTS[task], task
-    assert set(mrenvs.TASKS) <= set(policies.registered_tasks())
+    for task in mrenvs.TASKS:
+        if task not in EXPERTS and mrenvs.task_entry(task).expert is not None:
+            assert baselines.declared_expert(task) is not None, task
+            assert task in policies.registered_tasks(), task
+    assert set(EXPERTS) <= set(policies.registered_tasks())
 
 
 def test_a_task_without_an_expert_raises_naming_the_task():

@@ -47,7 +47,7 @@ def test_every_main_metric_has_a_unit_and_a_direction(task):
     import mrenvs.stress as stress
 
     entry = mrenvs.task_entry(task)
-    for key in (*entry.main_metrics, entry.main_series, stress.SCORES[task].metric):
+    for key in (*entry.main_metrics, entry.main_series, stress.score(task).metric):
         info = plots.metric_info(task, key)
         assert info is not None, f"{task}: {key} has no Metric in its TaskEntry.metrics"
         assert info.unit.strip() and info.direction in ("lower", "higher")

@@ -150,6 +150,8 @@ ROOT = Path(__file__).resolve().parent.parent
 def committed_expert(task: str, seeds: list[int]) -> Result:
     """The expert's committed episodes of ``task`` (docs/results/<task>/episodes.csv) as a
     result: the expert runs every benchmark episode to its horizon."""
+    if not (ROOT / "docs" / "results" / task / "episodes.csv").is_file():
+        pytest.skip(f"{task} has no committed benchmark episodes (docs/results/{task}/)")
     with open(ROOT / "docs" / "results" / task / "episodes.csv", newline="") as f:
         rows = {int(r["episode_seed"]): r for r in csv.DictReader(f) if r["policy"] == "expert"}
     keys = mrenvs.task_entry(task).main_metrics

@@ -37,7 +37,7 @@ NOISE_FIELD = {"target_enclosing": "e", "leader_following": "X", "manipulator_co
 def rollout(task: str, seed: int = 3, **kwargs):
     """The expert on the nominal stress configuration updated with ``kwargs``: the observations
     of every step, the final state and the env."""
-    cfg = {**stress.nominal_config(task), **kwargs, "max_cycles": STEPS[task]}
+    cfg = {**stress.nominal_config(task), **kwargs, "max_cycles": STEPS.get(task, 40)}
     env = mrenvs.parallel_env(task, **cfg)
     expert = make_expert(env)
     obs, _ = env.reset(seed=seed)
@@ -86,7 +86,10 @@ def test_every_condition_is_a_configuration_the_env_accepts_and_differs_from_nom
     nominal = Config.from_kwargs(**stress.nominal_config(task))
     conds = stress.conditions(task)
     assert len({c.name for c in conds}) == len(conds)
-    assert {c.family for c in conds} >= {"model", "sensor", "actuator"}
+    # a task's own list breaks the model, the sensors and the actuators; a derived one (a task
+    # without a list) at least the sensors
+    assert {c.family for c in conds} >= ({"model", "sensor", "actuator"} if task in stress.OWN_CONDITIONS
+                                         else {"sensor"})
     for c in conds:
         assert c.description and c.version >= 1
         for s in c.severities:
@@ -117,6 +120,8 @@ def test_the_issue_team_sizes_and_harsh_networks_are_there():
 # ---- plant mismatch ----------------------------------------------------------------------
 @pytest.mark.parametrize("task", mrenvs.TASKS)
 def test_a_30_percent_mismatch_changes_the_plant_but_not_public(task):
+    if task not in MAIN_PARAMETER:
+        pytest.skip(f"{task} names no plant parameter to scale")
     obs0, state0, env0, _ = rollout(task)
     obs1, state1, env1, _ = rollout(task, plant_scale={MAIN_PARAMETER[task]: 1.3})
     assert np.array_equal(obs0[0], obs1[0])  # the same start
@@ -258,7 +263,7 @@ def test_lossy_noisy_batch_rows_are_single_envs():
 # ---- observation noise -------------------------------------------------------------------
 @pytest.mark.parametrize("task", mrenvs.TASKS)
 def test_observation_noise_zero_is_nominal_and_positive_is_seeded(task):
-    field = NOISE_FIELD[task]
+    field = NOISE_FIELD.get(task) or mrenvs.parallel_env(task).public.obs_layout.names[0]
     obs0, state0, env, _ = rollout(task)
     obs_zero, state_zero, _, _ = rollout(task, obs_noise={field: 0.0})
     assert np.array_equal(obs0, obs_zero) and same_state(state0, state_zero)
@@ -612,7 +617,7 @@ def test_derived_conditions_follow_the_declarations_and_are_configurations(task)
     derived = {c.name: c for c in stress.derived_conditions(task)}
     assert {"obs_dropout", "obs_delay", "obs_delay_jitter"} <= set(derived)
     assert ("message_loss" in derived) == ("loss_bursts" in derived) == (task in NETWORK_TASKS)
-    assert MAIN_PARAMETER[task] in derived
+    assert task not in MAIN_PARAMETER or MAIN_PARAMETER[task] in derived
     for c in derived.values():
         for s in c.severities:
             assert Config.from_kwargs(**{**stress.nominal_config(task), **c.config(s)}) != nominal, c.label(s)

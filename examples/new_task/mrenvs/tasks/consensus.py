@@ -185,17 +185,23 @@ class Consensus(Task):
         return self.x["position"].reshape(self.num_envs, -1)
 
     def draw(self, ax: Any, env_id: int, trail: np.ndarray | None = None) -> None:
-        """The agents (first two coordinates), the graph's edges and the average ``+``; no
-        trails (``positions()`` is left at the base class's None)."""
+        """The agents (first two coordinates, numbered), the graph's edges and the average ``+``,
+        in a square frame around the team; no trails (``positions()`` is left at the base
+        class's None)."""
         p = self.x["position"][env_id]
         p = p[:, :2] if p.shape[1] >= 2 else np.c_[p, np.zeros(len(p))]
         for i, j in zip(*np.nonzero(np.triu(self.params.adjacency))):
             ax.plot(p[[i, j], 0], p[[i, j], 1], color="0.7", lw=1, zorder=1)
         ax.scatter(p[:, 0], p[:, 1], s=40, zorder=2)
-        ax.plot(*p.mean(axis=0), "k+", ms=10)
-        lim = 1.2 * self.config.spread
-        ax.set_xlim(-lim, lim)
-        ax.set_ylim(-lim, lim)
+        for i, (x, y) in enumerate(p):
+            ax.annotate(f"robot {i}", (x, y), xytext=(3, 3), textcoords="offset points", fontsize=7)
+        centre = p.mean(axis=0)
+        ax.plot(*centre, "k+", ms=10)
+        half = 1.2 * float(np.abs(p - centre).max()) + 1e-3  # the team, whatever its spread
+        ax.set_xlim(centre[0] - half, centre[0] + half)
+        ax.set_ylim(centre[1] - half, centre[1] + half)
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
         ax.set_aspect("equal")
         ax.set_title(f"t = {self.t[env_id]:.1f} s, disagreement {self.disagreement[env_id]:.3f} m")
 
