@@ -10,21 +10,20 @@ The simulation package never imports this one: importing it registers every expe
 teammates' expert either way.
 
 A task need not be listed here: its versioned module may name its expert in its registry
-entry (``TaskEntry(expert="package.module:Class")``), which :func:`declared_expert` imports
-when the expert is first asked for; importing this package registers those too. A task with
-neither has no expert: the reference policies ``zero`` and ``random`` still run on it.
+entry (``TaskEntry(expert="package.module:Class")``), which the expert registry
+(:func:`mrenvs.faces.policies.expert_factory`) imports when the expert is first asked for. A
+task with neither has no expert: the reference policies ``zero`` and ``random`` still run on it.
 """
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from mrenvs.faces.parallel import PublicInfo
-from mrenvs.faces.policies import register_expert_factory
+from mrenvs.faces.policies import NoExpertError, expert_factory, register_expert_factory
 
 from ._adapter import ExpertPolicy
 from .delayed_sync import DelayedSyncExpert
@@ -45,51 +44,17 @@ for _task, _expert in EXPERTS.items():
     register_expert_factory(_task, _expert)
 
 
-def declared_expert(task: str) -> Callable[..., Any] | None:
-    """The expert class that ``task``'s registry entry names (``TaskEntry.expert``,
-    ``"package.module:Class"``), imported now; ``None`` for an unknown task or one that names none."""
-    import mrenvs
-
-    if task not in mrenvs.TASKS or mrenvs.task_entry(task).expert is None:
-        return None
-    module, _, name = mrenvs.task_entry(task).expert.partition(":")
-    try:
-        return getattr(importlib.import_module(module), name)
-    except (ImportError, AttributeError) as exc:
-        raise ImportError(f"the expert of task {task!r}, {mrenvs.task_entry(task).expert!r} "
-                          f"(its TaskEntry.expert), cannot be loaded: {exc}") from exc
-
-
-class _DeclaredExpert:
-    """The factory of a task's declared expert, imported at its first call (module docs)."""
-
-    def __init__(self, task: str) -> None:
-        self.task = task
-
-    def __call__(self, public: PublicInfo, agent_ids: np.ndarray | None = None, num_envs: int = 1,
-                 **options: Any) -> Any:
-        return declared_expert(self.task)(public, agent_ids=agent_ids, num_envs=num_envs, **options)
-
-
-def _register_declared() -> None:
-    import mrenvs
-
-    for task in mrenvs.TASKS:
-        if task not in EXPERTS and mrenvs.task_entry(task).expert is not None:
-            register_expert_factory(task, _DeclaredExpert(task))
-
-
-_register_declared()
-
-
 def make_expert_core(public: PublicInfo, agent_ids: np.ndarray | None = None, num_envs: int = 1,
                      **options: Any) -> Any:
     """The batched array expert of ``public.task`` for the agents ``agent_ids``."""
-    cls = EXPERTS.get(public.task) or declared_expert(public.task)
+    cls = EXPERTS.get(public.task)
     if cls is None:
-        raise ValueError(f"no expert for task {public.task!r} (experts: {sorted(EXPERTS)}, and the "
-                         "tasks whose TaskEntry names one); the reference policies zero and random "
-                         "run on every task")
+        try:
+            cls = expert_factory(public.task)  # an expert the task's registry entry names
+        except NoExpertError:
+            raise ValueError(f"no expert for task {public.task!r} (experts: {sorted(EXPERTS)}, and the "
+                             "tasks whose TaskEntry names one); the reference policies zero and random "
+                             "run on every task") from None
     return cls(public, agent_ids=agent_ids, num_envs=num_envs, **options)
 
 
@@ -102,4 +67,4 @@ def make_expert(env: Any, **options: Any) -> ExpertPolicy:
     return ExpertPolicy(env, factory)
 
 
-__all__ = ["EXPERTS", "ExpertPolicy", "declared_expert", "make_expert", "make_expert_core"]
+__all__ = ["EXPERTS", "ExpertPolicy", "make_expert", "make_expert_core"]

@@ -59,13 +59,17 @@ def make_vec(name: str, num_envs: int, mode: str = "shared", **kwargs: Any):
 
 
 def _register_gymnasium() -> None:
+    """Register every version's Gymnasium ids, and the experts the entries name."""
     import gymnasium
 
     from .core.registry import parse_face
     from .faces import gym_env
+    from .faces.policies import declare_expert
     from .faces.residual import FACE_CLASSES
 
     for entry in version_entries():  # every version's ids, the earlier ones too
+        if entry.expert is not None:  # named, not imported (mrenvs.faces.policies)
+            declare_expert(entry.name, entry.expert)
         task_cls = entry.task
         for gym_id, face in entry.gym_ids.items():
             if gym_id in gymnasium.registry:

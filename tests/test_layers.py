@@ -152,8 +152,7 @@ print("ok")
 
 def test_every_task_declares_its_expert_as_an_entry_point():
     """Every expert of ``baselines.EXPERTS`` is an entry point too; a task whose registry entry
-    names its expert (``TaskEntry.expert``) is found by name once ``baselines`` is imported."""
-    import baselines
+    names its expert (``TaskEntry.expert``) is found by that name."""
     from baselines import EXPERTS
 
     eps = {ep.name: ep for ep in metadata.entry_points(group=policies.ENTRY_POINT_GROUP)}
@@ -163,8 +162,8 @@ def test_every_task_declares_its_expert_as_an_entry_point():
         assert policies.expert_factory(task) is EXPERTS[task], task
     for task in mrenvs.TASKS:
         if task not in EXPERTS and mrenvs.task_entry(task).expert is not None:
-            assert baselines.declared_expert(task) is not None, task
             assert task in policies.registered_tasks(), task
+            assert policies.expert_factory(task) is not None, task
     assert set(EXPERTS) <= set(policies.registered_tasks())
 
 

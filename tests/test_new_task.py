@@ -94,8 +94,10 @@ def registered():
     ``baselines.reproduce.consensus``; afterwards everything as it was."""
     import mrenvs
     import mrenvs.tasks
+    from mrenvs.faces import policies
 
     saved = list(mrenvs.__path__), list(mrenvs.tasks.__path__), mrenvs.TASKS
+    experts = dict(policies._FACTORIES), dict(policies._DECLARED)
     ids = set(gymnasium.registry)
     sys.modules["baselines.reproduce.consensus"] = consensus_reproduce
     try:
@@ -108,6 +110,9 @@ def registered():
         for gid in set(gymnasium.registry) - ids:
             del gymnasium.registry[gid]
         del sys.modules["baselines.reproduce.consensus"]
+        for registry, before in zip((policies._FACTORIES, policies._DECLARED), experts):
+            registry.clear()
+            registry.update(before)
 
 
 @pytest.fixture

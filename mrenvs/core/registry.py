@@ -55,7 +55,8 @@ class TaskEntry:
     :meth:`metric`;
     ``expert``: where the task's expert is, ``"package.module:Class"`` (``None``: the task has
     none, or :mod:`baselines` registers it by name). A string, never an import: the simulation
-    layers stay below the experts, and :mod:`baselines` resolves it when the expert is asked for.
+    layers stay below the experts; ``import mrenvs`` hands it to the expert registry
+    (:func:`mrenvs.faces.policies.declare_expert`), which imports it when the expert is asked for.
     """
 
     task: type[Task]

@@ -6,6 +6,9 @@ ego and residual modes) asks for it by task name. Two ways to make an expert kno
 
 * in-process: ``register_expert_factory("target_enclosing", factory)`` (:mod:`baselines`
   registers its experts this way when it is imported);
+* declared: a task's registry entry names it, ``TaskEntry(expert="package.module:Class")``
+  (``import mrenvs`` passes every entry's name to :func:`declare_expert`), imported the first
+  time the task's expert is asked for;
 * installed: an entry point in the group ``mrenvs.experts`` named after the task, e.g. in
   ``pyproject.toml``::
 
@@ -32,6 +35,7 @@ declares in the entry-point group ``mrenvs.policy_specs`` (the learning code's,
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable
 from importlib import metadata
 from typing import Any
@@ -48,6 +52,8 @@ REFERENCE_POLICIES = ("expert", "zero", "random")
 ExpertFactory = Callable[..., Any]
 
 _FACTORIES: dict[str, ExpertFactory] = {}
+#: experts named by ``"package.module:attribute"``, imported when first asked for
+_DECLARED: dict[str, str] = {}
 
 
 class NoExpertError(LookupError):
@@ -61,19 +67,40 @@ def register_expert_factory(task: str, factory: ExpertFactory) -> None:
     _FACTORIES[task] = factory
 
 
+def declare_expert(task: str, path: str) -> None:
+    """Name the expert of ``task`` as ``"package.module:attribute"``: nothing is imported until
+    the task's expert is asked for (:func:`expert_factory`); a registered factory comes first."""
+    module, sep, attribute = path.partition(":")
+    if not (module and sep and attribute):
+        raise ValueError(f"the expert of {task!r} must be named 'package.module:attribute', got {path!r}")
+    _DECLARED[task] = path
+
+
 def registered_tasks() -> list[str]:
-    """Tasks with an expert factory: registered in-process or declared as entry points."""
-    names = set(_FACTORIES) | {ep.name for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
-    return sorted(names)
+    """Tasks with an expert factory: registered or declared in-process, or installed as entry
+    points."""
+    installed = {ep.name for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
+    return sorted(set(_FACTORIES) | set(_DECLARED) | installed)
 
 
 def expert_factory(task: str) -> ExpertFactory:
-    """The expert factory of ``task``: the in-process registry first, then the entry points.
+    """The expert factory of ``task``: the in-process registry first, then the declared name,
+    then the entry points.
 
-    Raises :class:`NoExpertError` naming the task if neither has one.
+    Raises :class:`NoExpertError` naming the task if none has one, ``ImportError`` naming the
+    task if its declared expert cannot be imported.
     """
     factory = _FACTORIES.get(task)
     if factory is not None:
+        return factory
+    if task in _DECLARED:
+        module, _, attribute = _DECLARED[task].partition(":")
+        try:
+            factory = getattr(importlib.import_module(module), attribute)
+        except (ImportError, AttributeError) as exc:
+            raise ImportError(f"the expert of task {task!r}, {_DECLARED[task]!r} (its TaskEntry.expert), "
+                              f"cannot be loaded: {exc}") from exc
+        register_expert_factory(task, factory)
         return factory
     for ep in metadata.entry_points(group=ENTRY_POINT_GROUP, name=task):
         factory = ep.load()  # importing the package may register it (and its siblings) too
@@ -81,7 +108,8 @@ def expert_factory(task: str) -> ExpertFactory:
         return factory
     raise NoExpertError(
         f"no expert for task {task!r}: register one with "
-        f"mrenvs.faces.policies.register_expert_factory({task!r}, factory), declare an "
+        f"mrenvs.faces.policies.register_expert_factory({task!r}, factory), name it in the "
+        "task's registry entry (TaskEntry(expert='package.module:Class')), declare an "
         f"entry point {task} in the group {ENTRY_POINT_GROUP!r} (installed with the "
         "expert package, e.g. pip install -e .), or pass your own teammates= policy")
 
@@ -110,8 +138,8 @@ def make_teammates(teammates: Any, public: Any, agent_ids: np.ndarray, num_envs:
     raise TypeError(f"teammates must be 'expert', a policy with act() or a factory, got {teammates!r}")
 
 
-__all__ = ["ENTRY_POINT_GROUP", "ExpertFactory", "NoExpertError", "expert_factory", "make_expert",
-           "make_teammates", "register_expert_factory", "registered_tasks"]
+__all__ = ["ENTRY_POINT_GROUP", "ExpertFactory", "NoExpertError", "declare_expert", "expert_factory",
+           "make_expert", "make_teammates", "register_expert_factory", "registered_tasks"]
 
 
 class ZeroBatch:

@@ -26,7 +26,7 @@ ENTRY = TaskEntry(
              Metric("settling_time", "first time delta stays within the tolerance", "s"),
              Metric("control_effort", "int sum_i |u_i|^2 dt", "m²/s"),
              Metric("deviation", "|x_i - x_bar|", "m")),
-    # optional: the expert, by name (never imported here; baselines resolves it)
+    # optional: the expert, by name (not imported here: the expert registry imports it when asked)
     expert="examples.new_task.consensus_expert:ConsensusExpert",
 )
 
