@@ -32,9 +32,10 @@ def main(out: Path) -> None:
         parallel_api_test(mrenvs.parallel_env(TASK, **cfg), num_cycles=100)
         parallel_seed_test(functools.partial(mrenvs.parallel_env, TASK, **cfg), num_cycles=30)
         api_test(mrenvs.aec_env(TASK, **cfg), num_cycles=30)
-    env = gymnasium.make("mrenvs/Consensus-v0")
-    check_env(env.unwrapped)
-    env.close()
+    for gym_id in mrenvs.task_entry(TASK).gym_ids:  # team, ego, residual, ego residual
+        env = gymnasium.make(gym_id)
+        check_env(env.unwrapped)
+        env.close()
     report["checkers"] = "passed"
 
     # the benchmark (the expert the versioned module names, and the reference policies)

@@ -75,8 +75,15 @@ def _same_summary(a: dict, b: dict) -> bool:
 
 
 def test_every_task_has_ego_and_residual_ids():
+    """Every task with an expert has residual ids (the action corrects the expert's), and ego ids
+    where it has teammates; a task without an expert has neither residual face."""
+    from mrenvs.faces.policies import registered_tasks
+
     kinds = {name: {kind for _, n, kind, _ in FACES if n == name} for name in mrenvs.TASKS}
     for name, have in kinds.items():
+        if name not in registered_tasks():
+            assert not have & {"residual", "ego_residual"}, name
+            continue
         assert "residual" in have, name
         if max(mrenvs.parallel_env(name, **kw).max_num_agents
                for gid, n, _, kw in FACES if n == name) >= 2:

@@ -250,9 +250,10 @@ def test_every_task_is_a_benchmarl_task_with_its_benchmark_configuration():
     for name in mrenvs.TASKS:
         member = task_config_registry[f"mrenvs/{name}"]
         assert member is integration.MrenvsTask[name.upper()]
-        task = member.get_from_yaml()  # the shipped task file
-        assert integration.task_yaml(name).is_file()
+        task = member.get_from_yaml()  # the shipped task file, or (none shipped) its default
         assert task.config == dict(mrenvs.task_entry(name).benchmark_config), name
+        if integration.task_yaml(name).is_file():
+            assert integration.read_task_yaml(integration.task_yaml(name)) == task.config, name
         assert task.supports_continuous_actions() and not task.supports_discrete_actions()
 
 

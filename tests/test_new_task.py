@@ -117,9 +117,9 @@ def registered():
 
 @pytest.fixture
 def gym_id(registered):
-    """The example's Gymnasium id (``ENTRY.gym_ids``), registered with the task."""
-    (gid,) = consensus_v0.ENTRY.gym_ids
-    assert gymnasium.registry[gid].kwargs == {}
+    """The example's team id (the first of ``ENTRY.gym_ids``), registered with the task."""
+    gid = next(iter(consensus_v0.ENTRY.gym_ids))
+    assert gid == "mrenvs/Consensus-v0" and gymnasium.registry[gid].kwargs == {}
     yield gid
 
 
@@ -332,7 +332,7 @@ def test_three_files_make_a_task_with_its_id_that_passes_the_checkers(in_package
     assert Path(report["mrenvs"]).is_relative_to(root)           # the copy, not this checkout
     assert report["tasks"] == [*PACKAGED, "consensus"]             # after the packaged tasks
     assert report["module"] == "mrenvs.consensus_v0"
-    assert report["gym_ids"] == ["mrenvs/Consensus-v0"]
+    assert sorted(report["gym_ids"]) == sorted(consensus_v0.ENTRY.gym_ids)
     assert report["checkers"] == "passed"
 
 

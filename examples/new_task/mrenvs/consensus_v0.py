@@ -17,7 +17,8 @@ Task = Consensus
 ENTRY = TaskEntry(
     task=Consensus,
     test_configs=({}, {"graph": "complete", "n_agents": 4, "dim": 1}),
-    gym_ids={"mrenvs/Consensus-v0": "team"},
+    gym_ids={"mrenvs/Consensus-v0": "team", "mrenvs/ConsensusEgo-v0": "ego",
+             "mrenvs/ConsensusResidual-v0": "residual", "mrenvs/ConsensusEgoResidual-v0": "ego_residual"},
     benchmark_config={"n_agents": 8},
     main_metrics=("disagreement_final", "settling_time", "control_effort"),
     main_series="deviation",
