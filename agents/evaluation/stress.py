@@ -573,8 +573,8 @@ def write_outputs(rows: list[dict[str, Any]], out: Path, plots: bool = True, doc
                   "interval wholly below the expert's mean), not distinguishable (≈) or worse.", ""]
         for task in tasks:
             mine = [r for r in rows if r["task"] == task]
-            block += [f"### {task}", "", f"Score: `{stress.SCORES[task].metric}`, "
-                      f"{stress.SCORES[task].description}.", "", *task_summary(mine, task), ""]
+            block += [f"### {task}", "", f"Score: `{stress.score(task).metric}`, "
+                      f"{stress.score(task).description}.", "", *task_summary(mine, task), ""]
         replace_tables(doc, "\n".join(block))
     return text
 

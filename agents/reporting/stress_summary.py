@@ -38,7 +38,7 @@ def conditional(task: str) -> bool:
     import mrenvs
     import mrenvs.stress as stress
 
-    return mrenvs.task_entry(task).metric(stress.SCORES[task].metric).on_failure == "conditional"
+    return mrenvs.task_entry(task).metric(stress.score(task).metric).on_failure == "conditional"
 
 
 def verdict(row: dict[str, Any], expert: dict[str, Any], on_success: bool = False) -> Verdict:
