@@ -58,9 +58,11 @@ def numba_available() -> bool:
 
 def numba_arm() -> ModuleType:
     """The compiled arm kernels (imports numba; compiles, or loads from the cache, on first call)."""
-    from . import _numba_arm
+    from importlib import import_module
 
-    return _numba_arm
+    # by name, not `from . import`: the module is a leaf (numba and NumPy only), and the
+    # package's __init__ (which imports the arm, which imports this module) is not its parent here
+    return import_module(f"{__package__}._numba_arm")
 
 
 __all__ = ["BACKENDS", "ENV_VAR", "kernel_backend", "numba_arm", "numba_available"]
