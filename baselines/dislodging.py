@@ -103,11 +103,31 @@ class DislodgingExpert:
         self.enemy_low, self.enemy_high = p.enemy_act_low, p.enemy_act_high
         e = num_envs
         self.trigger = RelativeThresholdTrigger(e, self.sigma, self.g, always=not event_triggered)
-        self.Phi = np.zeros((e, 2, 4))
-        self.alpha_prev = np.full((e, 2), np.nan)
+        # Phi_hat and alpha^- as planes, one contiguous row of the batch per channel (and
+        # entry): the law runs on whole rows (:meth:`control`); ``Phi``, ``alpha_prev`` are
+        # their (E, 2, 4) / (E, 2) views
+        self._Phi = np.zeros((2, 4, e))
+        self._alpha_prev = np.full((2, e), np.nan)
+        # the constants of the law as columns over those planes
+        col = self._columns = {name: np.asarray(value, float)[:, None] for name, value in (
+            ("k1", self.k1), ("k2", self.k2), ("f", self.f), ("eta", self.eta), ("lam_up", self.lam_up),
+            ("lam_lo", self.lam_lo), ("vartheta", self.vartheta), ("gbar", self.gbar),
+            ("neg_sigma1", -(1 + self.sigma)))}
+        col["kappa"] = self.kappa[:, None, None]
+        col["hK"] = (self.dt / self.n_sub * self.K)[:, :, None]  # = h K of eqs. 44-45
+        L = self.obs_layout
+        self._obs_rows = {name: L.slice(name) for name in ("t", "e_v", "e_omega", "z", "sin_theta",
+                                                           "cos_theta", "v", "omega", "v_d")}
         self.held = np.zeros((e, 2))
         self.omega = np.zeros((e, 2))
-        self.barrier_clipped = np.zeros((e, 2), dtype=bool)
+        self._barrier_clipped = np.zeros((2, e), dtype=bool)
+
+    Phi = property(lambda self: self._Phi.transpose(2, 0, 1),
+                   lambda self, value: self._Phi.__setitem__(..., np.moveaxis(value, 0, -1)),
+                   doc="The adaptive estimates ``Phi_hat_i`` ``(E, 2, 4)`` (a view of the planes).")
+    alpha_prev = property(lambda self: self._alpha_prev.T,
+                          lambda self, value: self._alpha_prev.__setitem__(..., np.transpose(value)),
+                          doc="The virtual controls of the previous sample ``(E, 2)`` (NaN: none).")
 
     def reset(self, env_ids: np.ndarray | None = None) -> None:
         """Zero ``Phi_hat``; forget ``alpha^-`` and the held inputs (docs/tasks/dislodging.md, "The paper's
@@ -121,7 +141,81 @@ class DislodgingExpert:
 
     # ---- the law ------------------------------------------------------------------------
     def control(self, obs: np.ndarray) -> np.ndarray:
-        """The continuous law ``Omega (E, 2)`` at this sample; advances ``Phi_hat`` and ``alpha^-``."""
+        """The continuous law ``Omega (E, 2)`` at this sample; advances ``Phi_hat`` and ``alpha^-``.
+
+        :meth:`reference_control`'s arithmetic, operation for operation, on planes: one
+        contiguous row of the batch per channel (and ``Phi`` entry), the gains as columns. Two
+        kinds of operations differ: cubes are products (``x * x * x``; NumPy's ``x**3`` calls
+        ``pow``, ~50x slower for a negative ``x``) and ``Gamma^T Phi`` is summed left to right.
+        The results agree with the reference to ~1e-15 relative (tests/test_fast_paths.py)."""
+        c, rows = self._columns, self._obs_rows
+        o = obs.T  # (23, E): a field's rows
+        t, e_v, e_w = o[rows["t"]][0], o[rows["e_v"]][0], o[rows["e_omega"]][0]
+        z, sth, cth = o[rows["z"]], o[rows["sin_theta"]][0], o[rows["cos_theta"]][0]
+        v, w, v_d = o[rows["v"]][0], o[rows["omega"]][0], o[rows["v_d"]][0]
+        G = self.G
+        l, rho = transformation(t, G.chi, G.Q)
+        s1 = l * z                                                          # eq. 25, (2, E)
+        lam = np.where(s1 >= 0, c["lam_up"], c["lam_lo"])                   # eq. 27
+        bound = (1 - self.eps) * lam
+        self._barrier_clipped = np.abs(s1) > bound
+        s1 = np.clip(s1, -bound, bound)  # docs/tasks/dislodging.md, "Departures from the paper"
+        D = lam**2 - s1**2
+        Psi = c["k1"] * (s1 * s1 * s1) / D + c["k2"] * sig(s1, self.p_exp) * D ** (1 - G.xi)
+        sbar = s1 / D                                                       # eq. 29
+        cos_ew = np.cos(e_w)
+        ce = np.maximum(cos_ew, self.eps)  # docs/tasks/dislodging.md, "Departures from the paper"
+        ev = np.maximum(e_v, self.eps)     # docs/tasks/dislodging.md, "Departures from the paper"
+        f_l = c["f"] / l                                                    # (2, E)
+        alpha = np.empty((2, len(t)))
+        np.divide(f_l[0] * Psi[0] + rho * z[0] + v_d * cth, ce, out=alpha[0])        # eq. 32
+        alpha[1] = f_l[1] * Psi[1] + rho * z[1] + v / ev * np.sin(e_w) - v_d / ev * sth  # eq. 33
+        if self.alpha_dot == "zero":
+            alpha_dot = np.zeros_like(alpha)
+        else:
+            alpha_dot = np.nan_to_num((alpha - self._alpha_prev) / self.dt, nan=0.0)
+        self._alpha_prev = alpha
+        s2 = np.stack([v, w]) - alpha                                        # eq. 26
+        Gamma = np.empty((2, 4, len(t)))                                     # (2, 4, E)
+        Gamma[0, 0] = w**2
+        Gamma[1, 0] = -w * v
+        Gamma[:, 1], Gamma[:, 2] = -v, -w
+        np.negative(alpha_dot, out=Gamma[:, 3])
+        Phi = self._Phi
+        gp = Gamma * Phi
+        gamma_phi = ((gp[:, 0] + gp[:, 1]) + gp[:, 2]) + gp[:, 3]
+        lc = sbar * l
+        lc[0] *= cos_ew
+        ubar = (-c["eta"] * (s2 * s2 * s2) - c["eta"] * sig(s2, self.p_exp) - gamma_phi + lc)  # eqs. 59-60
+        vt, gbar = c["vartheta"], c["gbar"]
+        Omega = c["neg_sigma1"] * (ubar * np.tanh(s2 * ubar / vt) + gbar * np.tanh(s2 * gbar / vt))  # eq. 36
+        # adaptive laws (44-45), Euler sub-steps with frozen Gamma, s2, in place:
+        # P <- P + h K (drive - kappa P - kappa P^3)
+        drive = Gamma * s2[:, None]
+        kap, hK = c["kappa"], c["hK"]
+        a, b = np.empty_like(Phi), np.empty_like(Phi)
+        for _ in range(self.n_sub):
+            np.multiply(kap, Phi, out=a)
+            np.subtract(drive, a, out=a)
+            np.multiply(Phi, Phi, out=b)
+            b *= Phi
+            b *= kap
+            a -= b
+            a *= hK
+            Phi += a
+            if self.project_phi4:
+                np.maximum(Phi[:, 3], 0.0, out=Phi[:, 3])
+        return Omega.T
+
+    barrier_clipped = property(lambda self: self._barrier_clipped.T,
+                               lambda self, value: setattr(self, "_barrier_clipped", np.transpose(value)),
+                               doc="Where ``s_1i`` was clipped inside the barrier at the last sample "
+                                   "``(E, 2)``.")
+
+    def reference_control(self, obs: np.ndarray) -> np.ndarray:
+        """:meth:`control` written plainly over ``(E, 2)`` and ``(E, 2, 4)`` arrays: the
+        reference the fast path is tested against (tests/test_fast_paths.py)."""
+        Phi = np.ascontiguousarray(self.Phi)  # (the layout these lines were written for)
         L = self.obs_layout
         t, e_v, e_w = L.get(obs, "t"), L.get(obs, "e_v"), L.get(obs, "e_omega")
         z, sth, cth = L.get(obs, "z"), L.get(obs, "sin_theta"), L.get(obs, "cos_theta")
@@ -158,7 +252,7 @@ class DislodgingExpert:
                           np.stack([-w * v, -v, -w, -alpha_dot[:, 1]], -1)], axis=1)  # (E, 2, 4)
         c = np.stack([cos_ew, np.ones_like(cos_ew)], axis=-1)
         ubar = (-self.eta * s2**3 - self.eta * sig(s2, self.p_exp)
-                - np.einsum("eij,eij->ei", Gamma, self.Phi) + sbar * l * c)  # eqs. 59-60
+                - np.einsum("eij,eij->ei", Gamma, Phi) + sbar * l * c)  # eqs. 59-60
         Omega = -(1 + self.sigma) * (ubar * np.tanh(s2 * ubar / self.vartheta)
                                      + self.gbar * np.tanh(s2 * self.gbar / self.vartheta))  # eq. 36
         # adaptive laws (44-45), Euler sub-steps with frozen Gamma, s2
@@ -166,11 +260,12 @@ class DislodgingExpert:
         drive = Gamma * s2[..., None]
         kap = self.kappa[None, :, None]
         for _ in range(self.n_sub):
-            P = self.Phi
+            P = Phi
             P = P + h * self.K * (drive - kap * P - kap * P**3)
             if self.project_phi4:
                 P[..., 3] = np.maximum(P[..., 3], 0.0)
-            self.Phi = P
+            Phi = P
+        self.Phi = Phi
         return Omega
 
     def pursuer_action(self, obs: np.ndarray) -> np.ndarray:
@@ -241,6 +336,13 @@ class EventTriggerWrapper:
         self.pursuer = roles.index(PURSUER) if PURSUER in roles else None
         self.trigger = RelativeThresholdTrigger(num_envs, G.sigma if sigma is None else sigma,
                                                 G.g if g is None else g, channels=2)
+
+    Phi = property(lambda self: self._Phi.transpose(2, 0, 1),
+                   lambda self, value: self._Phi.__setitem__(..., np.moveaxis(value, 0, -1)),
+                   doc="The adaptive estimates ``Phi_hat_i`` ``(E, 2, 4)`` (a view of the planes).")
+    alpha_prev = property(lambda self: self._alpha_prev.T,
+                          lambda self, value: self._alpha_prev.__setitem__(..., np.transpose(value)),
+                          doc="The virtual controls of the previous sample ``(E, 2)`` (NaN: none).")
 
     def reset(self, env_ids: np.ndarray | None = None) -> None:
         self.trigger.reset(None if env_ids is None else np.asarray(env_ids))

@@ -339,3 +339,57 @@ def test_target_enclosing_expert_planes_equal_the_reference_advance(per_robot_ga
     once._advance(team, applied)
     for name in ("e_hat", "z_hat", "u_hat"):
         np.testing.assert_array_equal(getattr(single, name)[0], getattr(once, name)[7])
+
+
+def _rel_to_scale(x, y):
+    """Largest ``|x - y|`` of each env's row relative to the row's largest ``|y|`` (at least 1);
+    the non-finite entries must match."""
+    x, y = np.asarray(x, float).reshape(len(x), -1), np.asarray(y, float).reshape(len(y), -1)
+    np.testing.assert_array_equal(np.isfinite(x), np.isfinite(y))
+    x, y = np.where(np.isfinite(y), x, 0.0), np.where(np.isfinite(y), y, 0.0)
+    scale = np.maximum(np.abs(y).max(axis=1, keepdims=True), 1.0)
+    return float((np.abs(x - y) / scale).max(initial=0.0))
+
+
+@pytest.mark.parametrize("kw", [{"case": "random", "example": 1}, {"case": "random", "example": 2},
+                                {"case": "I"}, {"case": "random", "example": 2, "torque_limit": None}])
+def test_dislodging_expert_law_on_planes_agrees_with_the_reference(kw):
+    """The expert's law on planes (``control``) against the plain ``(E, 2)`` form
+    (``reference_control``), over 120 samples of 48 random-start envs under the expert (resets
+    and barrier clips included). From the same state, each sample's ``Omega``, ``Phi_hat`` and
+    ``alpha^-`` agree to 1e-14 of their scale (each env's largest value, at least 1; cubes are
+    products there, ``pow`` here: ~1 ulp) and the barrier clips are the same. Run side by side
+    for the whole rollout, the two experts transmit at the same samples and their actions stay
+    within 1e-12 (measured: 8e-15 and 1e-15)."""
+    import gymnasium
+
+    import mrenvs  # noqa: F401  (registers the ids)
+    from baselines import make_expert
+    from baselines.dislodging import DislodgingExpert
+
+    e = 48
+    venv = gymnasium.make_vec("mrenvs/Dislodging-v0", num_envs=e, vectorization_mode="vector_entry_point",
+                              **kw)
+    obs, _ = venv.reset(seed=5)
+    fast = make_expert(venv).core
+    twin = DislodgingExpert(fast.public, num_envs=e)          # the reference, run alongside
+    twin.control = twin.reference_control
+    probe = DislodgingExpert(fast.public, num_envs=e)         # the reference from fast's state
+    step_worst = loop_worst = 0.0
+    for _ in range(120):
+        o = np.asarray(obs, np.float64).reshape(e, 1, -1)
+        probe.Phi, probe.alpha_prev = fast.Phi.copy(), fast.alpha_prev.copy()
+        t = o[:, 0, 0]
+        first = t <= 0.5 * fast.dt
+        probe.Phi[first], probe.alpha_prev[first] = 0.0, np.nan
+        with np.errstate(over="ignore", invalid="ignore"):
+            expected = probe.reference_control(o[:, 0])
+        action = fast.act(o)
+        step_worst = max(step_worst, _rel_to_scale(fast.omega, expected), _rel_to_scale(fast.Phi, probe.Phi),
+                         _rel_to_scale(fast.alpha_prev, probe.alpha_prev))
+        np.testing.assert_array_equal(fast.barrier_clipped, probe.barrier_clipped)
+        loop_worst = max(loop_worst, _rel_to_scale(action, twin.act(o)))
+        np.testing.assert_array_equal(fast.trigger.count, twin.trigger.count)
+        obs, *_ = venv.step(action.reshape(e, -1).astype(np.float32))
+    assert step_worst <= 1e-14, step_worst
+    assert loop_worst <= 1e-12, loop_worst
