@@ -803,3 +803,22 @@ def test_the_envelope_check_restores_exactly_the_rows_that_left():
     np.testing.assert_array_equal(new["robot"][0], before[0])
     np.testing.assert_array_equal(new["robot"][1:], previous["robot"][1:])
     assert new["enemy"] is previous["enemy"]
+
+
+@pytest.mark.parametrize("bad", [None, np.nan, np.inf, -np.inf, 10.0 + 1e-12, -10.0 - 1e-12, 10.0, -10.0])
+@pytest.mark.parametrize("order", ["C", "F"])
+def test_the_envelope_check_is_the_per_value_rule(bad, order):
+    """mrenvs.core.envelope.outside_envelope (a whole-batch test first, the per-env reduction
+    only when it fails) flags exactly the envs with a value that is non-finite or past the bound,
+    ``~(|value| <= bound)``, whatever the layout; a value at the bound is inside."""
+    from mrenvs.core.envelope import outside_envelope
+
+    rng = np.random.default_rng(0)
+    for row, col in [(0, 0), (3, 4), (6, 2)]:
+        value = np.asarray(rng.uniform(-9.9, 9.9, (7, 5)), order=order)
+        if bad is not None:
+            value[row, col] = bad
+        expected = ~(np.abs(value) <= 10.0).all(axis=1)
+        got = outside_envelope({"robot": value}, {"robot": 10.0}, 7)
+        np.testing.assert_array_equal(got, expected)
+        assert got.any() == (bad is not None and not abs(bad) <= 10.0)
