@@ -337,13 +337,6 @@ class EventTriggerWrapper:
         self.trigger = RelativeThresholdTrigger(num_envs, G.sigma if sigma is None else sigma,
                                                 G.g if g is None else g, channels=2)
 
-    Phi = property(lambda self: self._Phi.transpose(2, 0, 1),
-                   lambda self, value: self._Phi.__setitem__(..., np.moveaxis(value, 0, -1)),
-                   doc="The adaptive estimates ``Phi_hat_i`` ``(E, 2, 4)`` (a view of the planes).")
-    alpha_prev = property(lambda self: self._alpha_prev.T,
-                          lambda self, value: self._alpha_prev.__setitem__(..., np.transpose(value)),
-                          doc="The virtual controls of the previous sample ``(E, 2)`` (NaN: none).")
-
     def reset(self, env_ids: np.ndarray | None = None) -> None:
         self.trigger.reset(None if env_ids is None else np.asarray(env_ids))
         if hasattr(self.policy, "reset"):

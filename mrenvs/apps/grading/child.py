@@ -45,21 +45,21 @@ class _Session:
         try:
             self.ctrl = self.submission.controller(public, agent_ids=None, num_envs=int(header["num_envs"]))
         except TypeError as err:
-            raise SubmissionError(
-                "Controller must be constructed as Controller(public, agent_ids=None, num_envs=1) "
-                f"and have reset(env_ids=None): {err}\n"
-                + self.submission.describe(err, "Controller()")) from None
+            raise self._contract_error(err) from None
         return None
+
+    def _contract_error(self, err: TypeError) -> SubmissionError:
+        """What a controller that is not built or reset as the contract says is told."""
+        return SubmissionError(
+            "Controller must be constructed as Controller(public, agent_ids=None, num_envs=1) "
+            f"and have reset(env_ids=None): {err}\n" + self.submission.describe(err, "Controller()"))
 
     def reset(self, header: dict[str, Any], payload: bytes) -> np.ndarray | None:
         env_ids = header.get("env_ids")
         try:
             self.ctrl.reset() if env_ids is None else self.ctrl.reset(env_ids=np.asarray(env_ids))
         except TypeError as err:
-            raise SubmissionError(
-                "Controller must be constructed as Controller(public, agent_ids=None, num_envs=1) "
-                f"and have reset(env_ids=None): {err}\n"
-                + self.submission.describe(err, "Controller()")) from None
+            raise self._contract_error(err) from None
         return None
 
     def act(self, header: dict[str, Any], payload: bytes) -> np.ndarray | None:
