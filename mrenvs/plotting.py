@@ -60,7 +60,7 @@ def robot_label(k: int) -> str:
 
 def policy_kind(spec: str) -> str:
     """The kind of a benchmark policy spec: ``expert[:opts]`` -> ``expert``, ``ppo:RUN`` ->
-    ``ppo``, ``zoo:TASK/METHOD[/seed_K]`` -> ``METHOD``, ``zero``, ``random``, or the spec."""
+    ``ppo``, ``zoo:TASK/METHOD[/seed_K]`` -> ``METHOD``, ``zero``, ``random``, or the policy spec as given."""
     head, _, rest = spec.partition(":")
     if head == "zoo" and rest:
         parts = rest.split("/")
