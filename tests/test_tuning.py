@@ -103,3 +103,13 @@ def test_the_sensitivity_sentences_and_the_chosen_section(tmp_path):
     assert section["ppo"]["policy_kwargs"]["net_arch"] == [64, 64]
     assert section["ppo"]["learning_rate"] == pytest.approx(trials[0]["params"]["learning_rate"], rel=1e-3)
     assert section["normalize_obs"] is False and section["normalize_reward"] is False
+
+
+def test_references_run_at_the_tasks_own_control_period():
+    """manipulator_consensus trains from scratch at ten control periods per action, where its
+    expert's sampled loop is refused as unstable: the references run at the task's own period."""
+    from agents.training.tuning import references
+
+    refs = references({"task": "manipulator_consensus", "env": {"max_cycles": 20},
+                       "eval_seed": 1000, "eval_episodes": 1})
+    assert set(refs) == {"expert", "zero"}

@@ -171,12 +171,15 @@ def run_trial(config: dict[str, Any]) -> None:
 
 def references(spec: dict[str, Any]) -> dict[str, dict[str, Any]]:
     """The expert's and the zero policy's episodes on the evaluation seeds, in the trials'
-    task configuration."""
+    task configuration at the task's own control period: a trial may train at a longer one
+    (``action_repeat`` of a from-scratch ``scratch_env``), at which an expert's sampled loop
+    can be unstable, as the benchmark runs each policy at its own period."""
     from ..evaluation.benchmark import evaluate
     from .train import build_config, parse_args
 
     env = build_config(parse_args(["--task", spec["task"]]))["env"]
     env.update(spec["env"])
+    env.pop("action_repeat", None)
     seeds = [spec["eval_seed"] + k for k in range(spec["eval_episodes"])]
     return {name: episode_record(evaluate(spec["task"], name, seeds, config=env))
             for name in ("expert", "zero")}
