@@ -209,7 +209,8 @@ def run_search(spec: dict[str, Any]) -> Path:
     failed = []
     for result in grid:
         if result.error is not None:
-            params = {k: v for k, v in result.config.items() if k != "spec"}
+            # a trial whose worker died before it started reports no config
+            params = {k: v for k, v in (result.config or {}).items() if k != "spec"}
             err = "".join(traceback.format_exception_only(type(result.error), result.error)).strip()
             failed.append({"params": params, "error": err[-300:]})
     (out / "failed.json").write_text(json.dumps(failed, default=str))
