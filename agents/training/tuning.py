@@ -185,8 +185,11 @@ def references(spec: dict[str, Any]) -> dict[str, dict[str, Any]]:
             for name in ("expert", "zero")}
 
 
-def run_search(spec: dict[str, Any]) -> Path:
-    """Run (or resume) the search; the table is written by :func:`write_table`."""
+def run_search(spec: dict[str, Any], retry_failed: bool = False) -> Path:
+    """Run (or resume) the search; the table is written by :func:`write_table`.
+
+    On a resume, ``retry_failed`` trains again from scratch the trials that failed (say, a worker
+    killed from outside); otherwise they stay failed and are listed as such in the table."""
     import ray
     from ray import tune
     from ray.tune.search.basic_variant import BasicVariantGenerator
@@ -197,7 +200,8 @@ def run_search(spec: dict[str, Any]) -> Path:
         ray.init(num_cpus=spec["num_cpus"], include_dashboard=False, log_to_driver=False)
     trainable = tune.with_resources(run_trial, {"cpu": spec["cpus_per_trial"]})
     if tune.Tuner.can_restore(storage / "search"):  # a search cut short goes on where it stopped
-        tuner = tune.Tuner.restore(str(storage / "search"), trainable, resume_errored=False)
+        tuner = tune.Tuner.restore(str(storage / "search"), trainable, resume_errored=False,
+                                   restart_errored=retry_failed)
     else:
         tuner = tune.Tuner(
             trainable, param_space={"spec": spec, **param_space(spec)},
@@ -407,6 +411,8 @@ def make_parser() -> Parser:
     p.add_argument("--publish", default=None, metavar="DIR",
                    help="also copy the table, its CSV and the trial records to DIR/<task>.* (the docs "
                         "keep them in docs/results/tuning)")
+    p.add_argument("--retry-failed", action="store_true",
+                   help="when resuming a search, train its failed trials again from scratch")
     return p
 
 
@@ -421,7 +427,7 @@ def main(argv: list[str] | None = None) -> None:
     except ValueError as exc:
         fail(str(exc), p.prog)
     if not args.table_only:
-        run_search(spec)
+        run_search(spec, retry_failed=args.retry_failed)
     print(write_table(spec))
     if args.publish:
         for path in publish(spec, Path(args.publish)):
