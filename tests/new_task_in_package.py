@@ -11,14 +11,12 @@ from __future__ import annotations
 import functools
 import json
 import sys
-import warnings
 from pathlib import Path
 
 TASK = "consensus"
 
 
 def main(out: Path) -> None:
-    warnings.filterwarnings("ignore", message="unknown reset option", category=UserWarning)
     import gymnasium
     from gymnasium.utils.env_checker import check_env
     from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test

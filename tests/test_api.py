@@ -41,8 +41,6 @@ def _id(case):
 def warnings_are_errors():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        # PettingZoo's checkers reset with an arbitrary option; the PettingZoo faces warn about it
-        warnings.filterwarnings("ignore", message="unknown reset option", category=UserWarning)
         yield
 
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import warnings
 from typing import Any
 
 import numpy as np
@@ -75,26 +74,26 @@ def as_action_array(action: Any, shape: tuple[int, ...], where: str) -> np.ndarr
 #: misspelt or unsupported option cannot be silently ignored)
 RESET_OPTIONS: tuple[str, ...] = ()
 
+#: the one key PettingZoo's own API tests (``parallel_api_test``, ``api_test``) reset with,
+#: to check that ``reset`` takes ``options``; the PettingZoo faces accept and ignore it so those
+#: tests pass, and refuse every other unknown key
+PETTINGZOO_PROBE_OPTIONS: tuple[str, ...] = ("options",)
 
-def check_options(options: Any, accepted: tuple[str, ...] = RESET_OPTIONS, strict: bool = True) -> dict:
+
+def check_options(options: Any, accepted: tuple[str, ...] = RESET_OPTIONS,
+                  ignored: tuple[str, ...] = ()) -> dict:
     """``reset``'s ``options`` as a dict (``{}`` for None); ``ValueError`` for an unknown key,
-    naming the accepted ones, ``TypeError`` for a non-mapping.
-
-    ``strict=False`` (the PettingZoo faces) warns instead of raising for unknown keys:
-    PettingZoo's own API tests reset with an arbitrary key and require it to be accepted.
-    """
+    naming the accepted ones, ``TypeError`` for a non-mapping. Keys in ``ignored`` are accepted
+    and dropped (see :data:`PETTINGZOO_PROBE_OPTIONS`)."""
     if options is None:
         return {}
     if not isinstance(options, dict):
         raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
-    unknown = sorted(str(k) for k in options if k not in accepted)
+    unknown = sorted(str(k) for k in options if k not in accepted and k not in ignored)
     if unknown:
         names = list(accepted) if accepted else "none"
-        message = f"unknown reset option(s) {unknown}; accepted options: {names}"
-        if strict:
-            raise ValueError(message)
-        warnings.warn(f"{message} (ignored)", UserWarning, stacklevel=3)
-    return options
+        raise ValueError(f"unknown reset option(s) {unknown}; accepted options: {names}")
+    return {k: v for k, v in options.items() if k not in ignored}
 
 
 def check_started(started: bool, call: str) -> None:

@@ -17,7 +17,14 @@ from ..core.copies import ExactCopy
 from ..core.layout import Layout
 from ..core.sim import BatchedSim
 from ..core.task import Task
-from ..core.validation import ActionError, as_action_array, check_options, check_seed, check_started
+from ..core.validation import (
+    PETTINGZOO_PROBE_OPTIONS,
+    ActionError,
+    as_action_array,
+    check_options,
+    check_seed,
+    check_started,
+)
 from .infos import SUMMARY_KEY, agent_infos
 from .render import FrameRenderer, check_render_mode, render_frame, render_modes
 
@@ -153,7 +160,10 @@ class MultiRobotParallelEnv(ExactCopy, ParallelEnv):
 
     # ---- API --------------------------------------------------------------
     def reset(self, seed: int | None = None, options: dict | None = None):
-        check_options(options, strict=False)  # PettingZoo's API test resets with an arbitrary key
+        """Start an episode. ``seed``: None or a non-negative integer (numpy integers too).
+        ``options``: no key is accepted (``ValueError`` naming the key) except ``"options"``,
+        PettingZoo's API-test probe, which is ignored."""
+        check_options(options, ignored=PETTINGZOO_PROBE_OPTIONS)
         obs = self.sim.reset(seed=check_seed(seed))[0]
         self.agents = list(self.possible_agents)
         self._needs_reset = False

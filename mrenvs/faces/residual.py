@@ -52,7 +52,7 @@ from gymnasium import spaces
 from gymnasium.vector.utils import batch_space
 
 from ..core.task import Task
-from ..core.validation import as_action_array
+from ..core.validation import as_action_array, check_options
 from .gym_env import EgoEnv, EgoVectorEnv, TeamEnv, TeamVectorEnv
 from .parallel import public_info
 from .policies import make_expert
@@ -119,6 +119,7 @@ class ResidualTeamEnv(TeamEnv):
         return _observation(obs, self._proposal)[0]
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        check_options(options)
         obs = self._reset_sim(seed)
         self.expert.reset()
         return self._observe(obs), self._info()
