@@ -113,3 +113,13 @@ def test_references_run_at_the_tasks_own_control_period():
     refs = references({"task": "manipulator_consensus", "env": {"max_cycles": 20},
                        "eval_seed": 1000, "eval_episodes": 1})
     assert set(refs) == {"expert", "zero"}
+
+
+def test_a_restarted_trial_keeps_its_index_in_the_table():
+    assert tuning.trial_index("run_trial_bdf03_00010_10_ent_coef=0.0010,net_width=256_2026-12-25_07-32-50") \
+        == "00010"
+    # Tune names a trial restarted on a resume with a new id and without the padded index
+    assert tuning.trial_index("run_trial_3efda489_10_ent_coef=0.0010,net_width=256_2026-12-25_08-13-49") \
+        == "00010"
+    with pytest.raises(ValueError, match="not a Tune trial folder"):
+        tuning.trial_index("driver_artifacts")

@@ -31,6 +31,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 import time
 import traceback
 from pathlib import Path
@@ -221,6 +222,19 @@ def run_search(spec: dict[str, Any], retry_failed: bool = False) -> Path:
     return out
 
 
+#: a trial folder's name: ``run_trial_<experiment>_<5-digit index>_<index>_<params>...``, or, for a
+#: trial restarted on a resume (``--retry-failed``), ``run_trial_<new id>_<index>_<params>...``
+TRIAL_FOLDER = re.compile(r"run_trial_[0-9a-f]+(?:_\d{5})?_(\d+)_")
+
+
+def trial_index(folder: str) -> str:
+    """The trial's index in its search, five digits, from its folder's name."""
+    match = TRIAL_FOLDER.match(folder)
+    if match is None:
+        raise ValueError(f"not a Tune trial folder: {folder!r}")
+    return f"{int(match.group(1)):05d}"
+
+
 def load_trials(out: Path) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """The finished trials' records, read from what each reported to Tune (its ``result.json``
     under ``out/tune``), and the failed ones."""
@@ -231,7 +245,7 @@ def load_trials(out: Path) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
         if not reports:
             continue
         record = json.loads(reports[-1]["episodes"])
-        record["trial"] = path.parent.name.split("_")[3]  # run_trial_<experiment>_<index>_...
+        record["trial"] = trial_index(path.parent.name)
         done.append(record)
     failed_path = out / "failed.json"
     failed = json.loads(failed_path.read_text()) if failed_path.exists() else []
