@@ -32,6 +32,20 @@ _SCALARS = (int, float, bool)
 _KIND_DTYPE = {"f": np.float64, "i": np.int64, "u": np.int64, "b": np.bool_}
 
 Columns = Mapping[str, Any]
+#: the value types an object column assigns item by item (one assignment would broadcast them)
+_SEQUENCE_TYPES = (list, tuple, np.ndarray)
+
+
+def _holds_sequences(values: np.ndarray) -> bool:
+    """Whether an object array holds a list, tuple or array (subclasses too): checked once
+    per distinct type, not once per value."""
+    return any(issubclass(kind, _SEQUENCE_TYPES) for kind in set(map(type, values.tolist())))
+
+
+def _nones(shape: int | tuple[int, ...]) -> np.ndarray:
+    """An object array of ``None``: what ``np.full(shape, None, dtype=object)`` gives (an
+    object array is created holding ``None``), without filling it a second time."""
+    return np.empty(shape, dtype=object)
 
 
 def _as_objects(column: Any, n: int) -> np.ndarray:
@@ -77,11 +91,11 @@ def _vector_column(column: Any, ids: np.ndarray, num_envs: int) -> np.ndarray:
     if not isinstance(column, np.ndarray):  # a setting: one value for every env
         if isinstance(column, (float, np.floating)) and column != column:
             # an undefined (NaN) setting reads None, as nan_as_none would make it
-            return np.full(num_envs, fill_value=None, dtype=object)
+            return _nones(num_envs)
         if type(column) in _SCALARS or isinstance(column, np.number):
             array = np.zeros(num_envs, dtype=type(column))
         else:
-            array = np.full(num_envs, fill_value=None, dtype=object)
+            array = _nones(num_envs)
         for i in ids.tolist() if isinstance(column, (list, tuple, np.ndarray)) else (ids,):
             array[i] = column
         return array
@@ -94,13 +108,13 @@ def _vector_column(column: Any, ids: np.ndarray, num_envs: int) -> np.ndarray:
         if array.dtype.kind == "f":
             undefined = np.isnan(array[ids])
             if undefined.any():  # a later None (NaN here) stays None, as nan_as_none makes it
-                kept = np.full(num_envs, fill_value=None, dtype=object)
+                kept = _nones(num_envs)
                 defined = ids[~undefined]
                 kept[defined] = array[defined].tolist()
                 return kept
         return array
-    array = np.full(num_envs, fill_value=None, dtype=object)
-    if column.dtype.kind != "O" or not any(isinstance(v, (list, tuple, np.ndarray)) for v in values):
+    array = _nones(num_envs)
+    if column.dtype.kind != "O" or not _holds_sequences(values):
         array[ids] = values  # one assignment (sequences would broadcast)
     else:
         for i, v in zip(ids.tolist(), values.tolist()):
@@ -135,17 +149,18 @@ def add_summary_columns(vector_infos: dict[str, Any], key: str, columns: Columns
             if len(none_first):
                 items = values[none_first].astype(object)
                 items[np.isnan(values[none_first])] = None
-                objects = np.full((len(none_first), num_envs), fill_value=None, dtype=object)
+                objects = _nones((len(none_first), num_envs))
                 objects[:, ids] = items
                 rows.update(zip([names[k] for k in none_first.tolist()], objects))
     inner: dict[str, Any] = {}
     masks = np.zeros((len(columns) + 1, num_envs), dtype=np.bool_)
     masks[:, ids] = True
-    for k, (name, column) in enumerate(columns.items()):
+    mask_rows = list(masks)  # one view per key, as _add_info gives every key its own mask
+    for name, column, mask in zip(columns, columns.values(), mask_rows):
         array = rows.get(name)
         inner[name] = _vector_column(column, ids, num_envs) if array is None else array
-        inner[f"_{name}"] = masks[k]
-    vector_infos[key], vector_infos[f"_{key}"] = inner, masks[-1]
+        inner["_" + name] = mask
+    vector_infos[key], vector_infos[f"_{key}"] = inner, mask_rows[-1]
     return vector_infos
 
 

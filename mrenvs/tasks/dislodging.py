@@ -405,9 +405,13 @@ class Dislodging(Task):
     def reset(self, env_ids: np.ndarray, rngs: list[np.random.Generator]) -> None:
         x = self.x
         x["enemy"][env_ids] = self._enemy_start
-        x["robot"][env_ids] = self._fixed_start[env_ids]
-        # a drawn start takes the first numbers of its env's generator (then the radius sequence)
-        drawn = np.flatnonzero(self._drawn_start[env_ids]) if self._any_drawn else ()
+        # a drawn start takes the first numbers of its env's generator (then the radius sequence);
+        # the fixed starts are written to the other rows only (every row, when none is drawn)
+        drawn_mask = self._drawn_start[env_ids] if self._any_drawn else None
+        drawn = np.flatnonzero(drawn_mask) if drawn_mask is not None else ()
+        fixed = env_ids if drawn_mask is None else env_ids[~drawn_mask]
+        if len(fixed):
+            x["robot"][fixed] = self._fixed_start[fixed]
         if len(drawn):
             x["robot"][env_ids[drawn]] = random_initial_states([rngs[k] for k in drawn], self._enemy_start)
         self.enemy_vel[env_ids] = self._enemy_vel0
@@ -420,8 +424,9 @@ class Dislodging(Task):
             self.disturbance.reset(env_ids, rngs)
         self.link.reset(env_ids)
         self.messages.reset(env_ids, rngs, 0.0)
-        self._write_first_sample(env_ids, self._start if len(self._start.code) == 1
-                                 else self._start.columns(env_ids))
+        if len(fixed):
+            self._write_first_sample(fixed, self._start if len(self._start.code) == 1
+                                     else self._start.columns(fixed))
         if len(drawn):
             rows = env_ids[drawn]
             self._write_first_sample(rows, self._first_sample(x["robot"][rows]))
@@ -686,9 +691,9 @@ class Dislodging(Task):
         objects = {"failure": failed, "failure_reason": _REASON_NAMES[self.failure_code[ids]]}
         # each group converted as one block (these run for every env that ends)
         r = np.round(np.array(list(rounded.values()), dtype=float), 9)
-        r[~np.isfinite(r)] = np.nan
+        np.copyto(r, np.nan, where=~np.isfinite(r))
         a = np.array(list(after_grace.values()), dtype=float)
-        a[:, n_after == 0] = np.nan
+        np.copyto(a, np.nan, where=n_after == 0)  # (a mask over the envs, broadcast over the rows)
         p = np.array(list(plain.values()), dtype=float)
         return {**self._settings, **dict(zip(rounded, r)), **dict(zip(after_grace, a)),
                 **dict(zip(plain, p)), **counts, **objects}
