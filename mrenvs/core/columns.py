@@ -21,6 +21,7 @@ merged key by key. tests/test_conventions.py checks the two against each other.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -122,6 +123,13 @@ def _vector_column(column: Any, ids: np.ndarray, num_envs: int) -> np.ndarray:
     return array
 
 
+@functools.lru_cache(maxsize=64)
+def _info_keys(names: tuple[str, ...]) -> tuple[str, ...]:
+    """``(name, "_" + name)`` for every column name, in order: a task's summaries have the same
+    names on every step, so this is built once."""
+    return tuple(k for name in names for k in (name, "_" + name))
+
+
 def add_summary_columns(vector_infos: dict[str, Any], key: str, columns: Columns,
                         env_ids: Sequence[int] | np.ndarray, num_envs: int) -> dict[str, Any]:
     """Add the summaries of ``env_ids`` (a column table in their order) to a vector info
@@ -152,14 +160,13 @@ def add_summary_columns(vector_infos: dict[str, Any], key: str, columns: Columns
                 objects = _nones((len(none_first), num_envs))
                 objects[:, ids] = items
                 rows.update(zip([names[k] for k in none_first.tolist()], objects))
-    inner: dict[str, Any] = {}
     masks = np.zeros((len(columns) + 1, num_envs), dtype=np.bool_)
     masks[:, ids] = True
     mask_rows = list(masks)  # one view per key, as _add_info gives every key its own mask
-    for name, column, mask in zip(columns, columns.values(), mask_rows):
-        array = rows.get(name)
-        inner[name] = _vector_column(column, ids, num_envs) if array is None else array
-        inner["_" + name] = mask
+    arrays = [rows[name] if name in rows else _vector_column(column, ids, num_envs)
+              for name, column in columns.items()]
+    # name, "_" + name, ... in column order (the order _add_info adds them), built in one go
+    inner = dict(zip(_info_keys(tuple(columns)), [v for pair in zip(arrays, mask_rows) for v in pair]))
     vector_infos[key], vector_infos[f"_{key}"] = inner, mask_rows[-1]
     return vector_infos
 

@@ -155,7 +155,8 @@ class Fields:
         raise AttributeError(f"no field {name!r}; fields are {list(self.layout.names)}")
 
     def __setattr__(self, name: str, value: Any) -> None:
-        if name not in self.layout:
+        # the field views live in the instance dict beside "layout" and "array" (never fields)
+        if name == "layout" or name == "array" or name not in self.__dict__:
             raise AttributeError(f"no field {name!r}; fields are {list(self.layout.names)}")
         self.__dict__[name][...] = value
 
