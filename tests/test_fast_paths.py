@@ -393,3 +393,85 @@ def test_dislodging_expert_law_on_planes_agrees_with_the_reference(kw):
         obs, *_ = venv.step(action.reshape(e, -1).astype(np.float32))
     assert step_worst <= 1e-14, step_worst
     assert loop_worst <= 1e-12, loop_worst
+
+
+# ---- the autoreset of the finished rows and the summary merge (dislodging at 1024 envs) ------
+
+def _dislodging_row_state(task, i):
+    """Everything a reset writes for env ``i``: the states, the record, the first sample, the
+    failure flags and the statistics."""
+    return {"robot": task.x["robot"][i].copy(), "enemy": task.x["enemy"][i].copy(),
+            "record": task._record[:, i].copy(), "first": task._first[:, i].copy(),
+            "outside": task._outside[:, i].copy(), "code": int(task.failure_code[i]),
+            "failed": bool(task.failed[i]),
+            **{f"stat_{k}": np.asarray(task.stats[k][i]).copy() for k in task.stats.names}}
+
+
+def test_dislodging_reset_of_mixed_starts_equals_each_env_alone():
+    """The reset writes the fixed start only to the rows that do not draw one: on a batch
+    cycling drawn and fixed starts, a full reset and then a reset of some rows (the autoreset's
+    path) leave every row, bit for bit, as the same env alone (its own case, seed ``s + i``)."""
+    from mrenvs.core.sim import BatchedSim
+    from mrenvs.tasks.dislodging import Dislodging
+
+    cases = ("random", "I", "random", "II")
+    cfg = Dislodging.Config.from_kwargs(case=cases)
+    batch = BatchedSim(Dislodging, cfg, num_envs=8)
+    batch.reset(seed=11)
+    rows = np.array([0, 1, 5, 6])
+    batch.step(np.full((8, 1, 2), 0.3))
+    batch.reset(seed=[40 + int(i) for i in rows], env_ids=rows)
+    for i in range(8):
+        alone = BatchedSim(Dislodging, Dislodging.Config.from_kwargs(case=cases[i % 4]), num_envs=1)
+        alone.reset(seed=40 + i if i in rows else 11 + i)
+        if i not in rows:
+            alone.step(np.full((1, 1, 2), 0.3))
+        want, got = _dislodging_row_state(alone.task, 0), _dislodging_row_state(batch.task, i)
+        for key in want:
+            np.testing.assert_array_equal(got[key], want[key], err_msg=f"env {i}: {key}")
+
+
+def test_summary_merge_of_sequence_objects_equals_add_info():
+    """An object column holding a namedtuple, a list and None, a string column with None and an
+    undefined float: each env's value is kept whole (a sequence is not broadcast over the
+    rows), as Gymnasium's merge of the per-env dicts keeps it."""
+    import collections
+
+    import gymnasium
+
+    from mrenvs.core.columns import add_summary_columns, summaries_from_columns
+    from mrenvs.faces.infos import nan_as_none
+
+    pair = collections.namedtuple("pair", "a b")
+    objects = np.empty(3, dtype=object)
+    objects[:] = [pair(1, 2), [3, 4], None]
+    columns = {"x": np.array([1.0, np.nan, 2.0]), "o": objects,
+               "s": np.array(["funnel", None, "envelope"], dtype=object), "dt": 0.01}
+
+    class Merger(gymnasium.vector.VectorEnv):
+        num_envs = 6
+
+    want: dict = {}
+    for i, summary in zip([4, 0, 2], summaries_from_columns(columns, 3)):
+        want = Merger()._add_info(want, {"s": summary}, i)
+    nan_as_none(want["s"])  # the merge's contract: _add_info's, every None kept as None
+    got = add_summary_columns({}, "s", columns, [4, 0, 2], 6)
+    assert list(got) == list(want) and list(got["s"]) == list(want["s"])
+    for key, value in want["s"].items():
+        assert got["s"][key].dtype == value.dtype, key
+        assert got["s"][key].tolist() == value.tolist(), key
+    assert got["s"]["o"][4] == pair(1, 2) and got["s"]["o"][0] == [3, 4]  # not broadcast
+
+
+def test_fields_refuse_what_is_not_a_field_and_write_into_the_buffer():
+    """``Fields`` attribute writes go into the buffer; ``layout``, ``array`` and unknown names
+    are refused with the fields named."""
+    from mrenvs.core.layout import Layout
+
+    fields = Layout(("a", 1), ("b", 2)).zeros(3)
+    fields.a = 2.0
+    fields.b = np.arange(6.0).reshape(3, 2)
+    np.testing.assert_array_equal(fields.array, [[2, 0, 1], [2, 2, 3], [2, 4, 5]])
+    for name in ("layout", "array", "c"):
+        with pytest.raises(AttributeError, match="fields are"):
+            setattr(fields, name, 1.0)
