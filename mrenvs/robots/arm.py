@@ -24,11 +24,127 @@ State ``(q_1..q_n, q_1'..q_n')``, input joint torques ``(tau_1..tau_n)``.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 
 from ..core.trig import cos_sin
 from .base import RobotModel
 from .kernels import kernel_backend, numba_arm
+
+#: Up to this many two-link arms in a batch :meth:`PlanarArm.forward_dynamics` runs arm by
+#: arm on Python floats (a single env's handful of arms): there every NumPy call over the batch
+#: costs a microsecond or more of fixed overhead for a few elements.
+SCALAR_ROWS = 16
+
+
+def _two_link_accelerations(a1: Any, a2: Any, b12: Any, c1: Any, c2: Any, fd1: Any, fd2: Any, g: float,
+                            gravity: bool, friction: bool, dq1: Any, dq2: Any, tau1: Any, tau2: Any,
+                            cos1: Any, sin1: Any, cos2: Any, sin2: Any) -> tuple[Any, Any]:
+    """``(q1'', q2'')`` of the two-link arm (eq. 53): ``M`` in closed form, ``C q'`` as
+    ``[-h q2' (2 q1' + q2'), h q1'^2]`` with ``h = b12 sin q2``, ``G`` with ``cos(q1 + q2)``
+    by addition, and the 2 x 2 inverse. Every argument a plane of the batch or a Python
+    float (one arm): the same operations in the same order, so the same bits."""
+    bc = b12 * cos2
+    m12 = a2 + bc
+    m11 = a1 + m12 + bc
+    h = b12 * sin2
+    r1 = tau1 + h * dq2 * (2 * dq1 + dq2)
+    r2 = tau2 - h * (dq1 * dq1)
+    if friction:
+        r1 = r1 - fd1 * dq1
+        r2 = r2 - fd2 * dq2
+    if gravity:
+        g2 = g * c2 * (cos1 * cos2 - sin1 * sin2)
+        r1 = r1 - (g * c1 * cos1 + g2)
+        r2 = r2 - g2
+    det = m11 * a2 - m12 * m12
+    return (a2 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
+
+
+def _link_trig(n: int, gravity: bool, pairs: list) -> tuple[list[dict], list | None]:
+    """``(rel, absolute)`` from the ``(cos, sin)`` pairs of :meth:`PlanarArm._angle_trig`:
+    ``rel[k][l]`` is ``(cos, sin)`` of ``phi_l - phi_k = q_(k+1) + ... + q_l`` for
+    ``k < l``, ``absolute[k]`` that of ``phi_k`` with gravity (else None), by the
+    addition theorems. Planes or Python floats alike."""
+    rel: list[dict] = [{} for _ in range(n)]
+    if gravity:
+        for k in range(n):
+            ck, sk = pairs[k]
+            for l in range(k + 1, n):
+                cl, sl = pairs[l]
+                rel[k][l] = (cl * ck + sl * sk, sl * ck - cl * sk)
+        return rel, pairs
+    for k in range(n - 1):
+        cos, sin = pairs[k + 1]
+        rel[k][k + 1] = (cos, sin)
+        for l in range(k + 2, n):
+            cj, sj = pairs[l]
+            cos, sin = cos * cj - sin * sj, sin * cj + cos * sj
+            rel[k][l] = (cos, sin)
+    return rel, None
+
+
+def _chain_accelerations(n: int, a: list, b: list, c: list, fd: list, g: float, gravity: bool,
+                         friction: bool, dq: list, tau: list, rel: list[dict], absolute: list | None,
+                         sqrt: Callable[[Any], Any]) -> list:
+    """The absolute accelerations ``phi''`` of an ``n``-link chain, each a plane of the
+    batch or a Python float (one arm; ``sqrt`` is ``np.sqrt`` or ``math.sqrt``).
+
+    With ``M = S^T M_phi S``, and the velocity products and gravity ``S^T (c + G_phi)``
+    (:meth:`PlanarArm.coriolis_vector`), ``M q'' = tau - F_d q' - S^T (c + G_phi)`` reads
+    ``M_phi phi'' = S^-T (tau - F_d q') - c - G_phi``: ``S^-T`` is a difference of
+    neighbours, ``M_phi`` has the constant diagonal ``a`` and ``b_kl cos(phi_l - phi_k)``
+    off it, and ``q''`` is the difference of the ``phi''``. ``M_phi`` is symmetric
+    positive definite (a kinetic energy); a Cholesky solve written entry by entry.
+    """
+    dph2, dph = [], dq[0]
+    for k in range(n):
+        if k:
+            dph = dph + dq[k]
+        dph2.append(dph * dph)
+    x = [[None] * n for _ in range(n)]
+    cor = [0.0] * n
+    for k in range(n):
+        x[k][k] = a[k]
+        for l in range(k + 1, n):
+            cos, sin = rel[k][l]
+            bkl = b[k][l]
+            x[l][k] = bkl * cos
+            bs = bkl * sin
+            cor[k] = cor[k] - bs * dph2[l]          # b_kl sin(phi_k - phi_l) phi_l'^2
+            cor[l] = cor[l] + bs * dph2[k]
+    force = [tau[j] - fd[j] * dq[j] if friction else tau[j] for j in range(n)]
+    rhs = [None] * n
+    for k in range(n):
+        r = force[k] - force[k + 1] if k + 1 < n else force[k]
+        r = r - cor[k]
+        if gravity:
+            r = r - g * c[k] * absolute[k][0]
+        rhs[k] = r
+    # Cholesky M_phi = L L^T (lower triangle), then two substitutions
+    low = [[None] * n for _ in range(n)]
+    for i in range(n):
+        for j in range(i + 1):
+            acc = x[i][j]
+            for k in range(j):
+                acc = acc - low[i][k] * low[j][k]
+            low[i][j] = sqrt(acc) if i == j else acc / low[j][j]
+    y = [None] * n
+    for i in range(n):
+        acc = rhs[i]
+        for k in range(i):
+            acc = acc - low[i][k] * y[k]
+        y[i] = acc / low[i][i]
+    ddphi = [None] * n
+    for i in range(n - 1, -1, -1):
+        acc = y[i]
+        for k in range(i + 1, n):
+            acc = acc - low[k][i] * ddphi[k]
+        ddphi[i] = acc / low[i][i]
+    return ddphi
 
 
 class PlanarArm(RobotModel):
@@ -164,9 +280,13 @@ class PlanarArm(RobotModel):
         fast path of :meth:`derivative` (closed-form inverse for ``n = 2``). ``out``: an
         array of that shape to write into (e.g. the acceleration half of a state derivative).
         Textbook form: :func:`reference_forward_dynamics` (a LAPACK solve of ``M``); with
-        ``backend="numba"`` the compiled form of the same operations (:mod:`.kernels`)."""
+        ``backend="numba"`` the compiled form of the same operations (:mod:`.kernels`). A
+        batch of at most :data:`SCALAR_ROWS` two-link arms runs the same operations arm by
+        arm on Python floats (:meth:`_forward_dynamics_rows`, the same bits)."""
         if self.backend == "numba" and self.n >= 2:
             return self._forward_dynamics_compiled(q, dq, tau, out)
+        if self.n == 2 and self._batch_rows(q, dq, tau) <= SCALAR_ROWS:
+            return self._forward_dynamics_rows(q, dq, tau, out)
         if self.n > 2:
             return self._forward_dynamics_planes(q, dq, tau, out)
         if self.n == 2:
@@ -179,106 +299,107 @@ class PlanarArm(RobotModel):
         out[...] = result
         return out
 
+    def _batch_shape(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> tuple[int, ...]:
+        """The batch shape of ``q, dq, tau`` and the parameters (kept per input shapes)."""
+        key = (q.shape, dq.shape, tau.shape, self.a.shape, self.b.shape, self.c.shape, self.fd.shape)
+        cache = self.__dict__.setdefault("_batch_cache", {})
+        batch = cache.get(key)
+        if batch is None:
+            batch = np.broadcast_shapes(q.shape[:-1], dq.shape[:-1], tau.shape[:-1], self.a.shape[:-1],
+                                        self.b.shape[:-2], self.c.shape[:-1], self.fd.shape[:-1])
+            if len(cache) >= 8:
+                cache.clear()
+            cache[key] = batch
+        return batch
+
+    def _batch_rows(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> int:
+        return math.prod(self._batch_shape(q, dq, tau))
+
     def _forward_dynamics_two_link(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """The closed forms of :meth:`mass_matrix`, :meth:`coriolis_vector` and
         :meth:`gravity_torque` for two links (eq. 53) and the 2 x 2 inverse, on scalar planes
-        (without stacking and re-slicing); the four trigonometric values from two
-        :func:`~mrenvs.core.trig.cos_sin` calls and ``cos(q1 + q2)`` by addition."""
-        q1, q2, dq1, dq2 = q[..., 0], q[..., 1], dq[..., 0], dq[..., 1]
+        (without stacking and re-slicing; :func:`_two_link_accelerations`); the four
+        trigonometric values from two :func:`~mrenvs.core.trig.cos_sin` calls and
+        ``cos(q1 + q2)`` by addition."""
         # the parameters as contiguous planes of the batch (see _forward_dynamics_planes)
         a, b, c, fd = self._parameter_planes(q, dq, tau)
-        a1, a2, b12 = a[0], a[1], b[0][1]
-        cos2, sin2 = cos_sin(q2)
-        bc = b12 * cos2
-        m12 = a2 + bc
-        m11 = a1 + m12 + bc
-        h = b12 * sin2
-        r1 = tau[..., 0] + h * dq2 * (2 * dq1 + dq2)
-        r2 = tau[..., 1] - h * dq1**2
-        if self._friction:
-            r1 = r1 - fd[0] * dq1
-            r2 = r2 - fd[1] * dq2
-        if self._gravity:
-            cos1, sin1 = cos_sin(q1)
-            g2 = self.g * c[1] * (cos1 * cos2 - sin1 * sin2)
-            r1 = r1 - (self.g * c[0] * cos1 + g2)
-            r2 = r2 - g2
-        det = m11 * a2 - m12 * m12
-        out = np.empty(np.broadcast_shapes(r1.shape, det.shape) + (2,))
-        np.divide(a2 * r1 - m12 * r2, det, out=out[..., 0])
-        np.divide(m11 * r2 - m12 * r1, det, out=out[..., 1])
+        cos2, sin2 = cos_sin(q[..., 1])
+        cos1, sin1 = cos_sin(q[..., 0]) if self._gravity else (None, None)
+        dd1, dd2 = _two_link_accelerations(
+            a[0], a[1], b[0][1], c[0], c[1], fd[0], fd[1], self.g, self._gravity, self._friction,
+            dq[..., 0], dq[..., 1], tau[..., 0], tau[..., 1], cos1, sin1, cos2, sin2)
+        out = np.empty(np.broadcast_shapes(dd1.shape, dd2.shape) + (2,))
+        out[..., 0] = dd1
+        out[..., 1] = dd2
         return out
 
     def _forward_dynamics_planes(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray,
                                  out: np.ndarray | None = None) -> np.ndarray:
         """:meth:`forward_dynamics` on scalar planes ``(...,)`` of the batch, solved in
         absolute link angles ``phi = S q`` (``n`` is small; batched LAPACK ``solve`` and
-        ``(n, n)`` matmuls run matrix by matrix in NumPy, this runs batch-wide).
-
-        With ``M = S^T M_phi S``, and the velocity products and gravity ``S^T (c + G_phi)``
-        (:meth:`coriolis_vector`), ``M q'' = tau - F_d q' - S^T (c + G_phi)`` reads
-        ``M_phi phi'' = S^-T (tau - F_d q') - c - G_phi``: ``S^-T`` is a difference of
-        neighbours, ``M_phi`` has the constant diagonal ``a`` and ``b_kl cos(phi_l - phi_k)``
-        off it, and ``q''`` is the difference of the ``phi''``. ``M_phi`` is symmetric
-        positive definite (a kinetic energy); a Cholesky solve written entry by entry.
-        """
-        n, g = self.n, self.g
+        ``(n, n)`` matmuls run matrix by matrix in NumPy, this runs batch-wide;
+        :func:`_chain_accelerations`)."""
+        n = self.n
         # the parameters as contiguous planes of the batch shape: one of shape (N,) read
         # against (E, N) makes NumPy loop over the short last axis row by row (several
         # times slower); the same elementwise operations on planes round identically
         a, b, c, fd = self._parameter_planes(q, dq, tau)
-        dph2, dph = [], dq[..., 0]
-        for k in range(n):
-            if k:
-                dph = dph + dq[..., k]
-            dph2.append(dph * dph)
-        rel, absolute = self._relative_trig(q)  # rel[k][l]: (cos, sin) of phi_l - phi_k, k < l
-        x = [[None] * n for _ in range(n)]
-        cor = [0.0] * n
-        for k in range(n):
-            x[k][k] = a[k]
-            for l in range(k + 1, n):
-                cos, sin = rel[k][l]
-                bkl = b[k][l]
-                x[l][k] = bkl * cos
-                bs = bkl * sin
-                cor[k] = cor[k] - bs * dph2[l]          # b_kl sin(phi_k - phi_l) phi_l'^2
-                cor[l] = cor[l] + bs * dph2[k]
-        force = [tau[..., j] - fd[j] * dq[..., j] if self._friction else tau[..., j]
-                 for j in range(n)]
-        rhs = [None] * n
-        for k in range(n):
-            r = force[k] - force[k + 1] if k + 1 < n else force[k]
-            r = r - cor[k]
-            if self._gravity:
-                r = r - g * c[k] * absolute[k][0]
-            rhs[k] = r
-        # Cholesky M_phi = L L^T (lower triangle), then two substitutions
-        low = [[None] * n for _ in range(n)]
-        for i in range(n):
-            for j in range(i + 1):
-                acc = x[i][j]
-                for k in range(j):
-                    acc = acc - low[i][k] * low[j][k]
-                low[i][j] = np.sqrt(acc) if i == j else acc / low[j][j]
-        y = [None] * n
-        for i in range(n):
-            acc = rhs[i]
-            for k in range(i):
-                acc = acc - low[i][k] * y[k]
-            y[i] = acc / low[i][i]
-        ddphi = [None] * n
-        for i in range(n - 1, -1, -1):
-            acc = y[i]
-            for k in range(i + 1, n):
-                acc = acc - low[k][i] * ddphi[k]
-            ddphi[i] = acc / low[i][i]
+        rel, absolute = _link_trig(n, self._gravity, self._angle_trig(q))
+        ddphi = _chain_accelerations(n, a, b, c, fd, self.g, self._gravity, self._friction,
+                                     [dq[..., k] for k in range(n)], [tau[..., k] for k in range(n)],
+                                     rel, absolute, np.sqrt)
         if out is None:
             out = np.empty(np.broadcast_shapes(*(v.shape for v in ddphi)) + (n,))
         out[..., 0] = ddphi[0]
         for k in range(1, n):
             np.subtract(ddphi[k], ddphi[k - 1], out=out[..., k])
         return out
+
+    def _forward_dynamics_rows(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray,
+                               out: np.ndarray | None = None) -> np.ndarray:
+        """:meth:`forward_dynamics` of two links for a small batch: the cosines and sines by
+        the same :func:`~mrenvs.core.trig.cos_sin` calls as on planes, then
+        :func:`_two_link_accelerations` arm by arm on Python floats. IEEE arithmetic rounds
+        a Python float's ``+ - * /`` exactly as NumPy's elementwise loops, so every row has
+        the bits of the plane path (tests/test_fast_paths.py); an arm costs some thirty
+        float operations instead of as many NumPy calls over the whole (tiny) batch. (The
+        ``n``-link Cholesky solve, some hundred operations an arm, measured no faster this
+        way for three arms and stays on planes.)"""
+        batch = self._batch_shape(q, dq, tau)
+        a, b, c, fd = self._parameter_scalars(batch)
+
+        def floats(v: np.ndarray) -> list[float]:
+            return (v if v.shape == batch else np.broadcast_to(v, batch)).ravel().tolist()
+
+        cos2, sin2 = (floats(v) for v in cos_sin(q[..., 1]))
+        if self._gravity:
+            cos1, sin1 = (floats(v) for v in cos_sin(q[..., 0]))
+        else:
+            cos1 = sin1 = [None] * len(cos2)
+        g, gravity, friction = self.g, self._gravity, self._friction
+        result = [_two_link_accelerations(a1, a2, b12, c1, c2, fd1, fd2, g, gravity, friction,
+                                          dq1, dq2, tau1, tau2, *trig)
+                  for a1, a2, b12, c1, c2, fd1, fd2, dq1, dq2, tau1, tau2, *trig in zip(
+                      a[0], a[1], b[0][1], c[0], c[1], fd[0], fd[1], floats(dq[..., 0]), floats(dq[..., 1]),
+                      floats(tau[..., 0]), floats(tau[..., 1]), cos1, sin1, cos2, sin2)]
+        array = np.array(result, dtype=float).reshape(batch + (2,))
+        if out is None:
+            return array
+        out[...] = array
+        return out
+
+    def _angle_trig(self, q: np.ndarray) -> list:
+        """``(cos, sin)`` of the angles the dynamics need, one :func:`~mrenvs.core.trig.cos_sin`
+        each: of the absolute angles ``phi_k`` with gravity, else of the joint angles
+        ``q_2..q_n`` (None in place of ``q_1``, and of ``q_1`` for two links without
+        gravity); :func:`_link_trig` combines them."""
+        n = self.n
+        if n == 2:
+            return [cos_sin(q[..., 0]) if self._gravity else None, cos_sin(q[..., 1])]
+        if self._gravity:
+            phi = self._phi(q)
+            return [cos_sin(phi[..., k]) for k in range(n)]
+        return [None] + [cos_sin(q[..., k]) for k in range(1, n)]
 
     def _forward_dynamics_compiled(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray,
                                    out: np.ndarray | None = None) -> np.ndarray:
@@ -333,8 +454,7 @@ class PlanarArm(RobotModel):
         (one arm per agent), scalars where not; broadcast once per batch shape and kept (for
         a few shapes: a task and its expert may evaluate the model on different batches)."""
         params = (self.a, self.b, self.c, self.fd)
-        batch = np.broadcast_shapes(q.shape[:-1], dq.shape[:-1], tau.shape[:-1], self.a.shape[:-1],
-                                    self.b.shape[:-2], self.c.shape[:-1], self.fd.shape[:-1])
+        batch = self._batch_shape(q, dq, tau)
         cache = self.__dict__.setdefault("_planes_cache", {})
         hit = cache.get(batch)
         if hit is not None and all(x is y for x, y in zip(hit[0], params)):
@@ -354,30 +474,29 @@ class PlanarArm(RobotModel):
         return planes
 
     def _relative_trig(self, q: np.ndarray) -> tuple[list[dict], list | None]:
-        """``(rel, absolute)``: ``rel[k][l]`` is ``(cos, sin)`` of ``phi_l - phi_k =
-        q_(k+1) + ... + q_l`` for ``k < l``; ``absolute[k]`` that of ``phi_k`` when gravity
-        needs them (else None). One :func:`~mrenvs.core.trig.cos_sin` per angle, the rest
-        by the addition theorems."""
+        """``(rel, absolute)`` of :func:`_link_trig` for the angles of ``q``."""
+        return _link_trig(self.n, self._gravity, self._angle_trig(q))
+
+    def _parameter_scalars(self, batch: tuple[int, ...]) -> tuple[list, list, list, list]:
+        """``a[k]``, ``b[k][l]`` (``k < l``), ``c[k]``, ``fd[k]`` as lists of Python floats,
+        one per row of ``batch`` (kept for a few shapes, like :meth:`_parameter_planes`)."""
+        params = (self.a, self.b, self.c, self.fd)
+        cache = self.__dict__.setdefault("_scalars_cache", {})
+        hit = cache.get(batch)
+        if hit is not None and all(x is y for x, y in zip(hit[0], params)):
+            return hit[1]
         n = self.n
-        rel: list[dict] = [{} for _ in range(n)]
-        if self._gravity:
-            phi = self._phi(q)
-            absolute = [cos_sin(phi[..., k]) for k in range(n)]
-            for k in range(n):
-                ck, sk = absolute[k]
-                for l in range(k + 1, n):
-                    cl, sl = absolute[l]
-                    rel[k][l] = (cl * ck + sl * sk, sl * ck - cl * sk)
-            return rel, absolute
-        joint = [None] + [cos_sin(q[..., k]) for k in range(1, n)]
-        for k in range(n - 1):
-            cos, sin = joint[k + 1]
-            rel[k][k + 1] = (cos, sin)
-            for l in range(k + 2, n):
-                cj, sj = joint[l]
-                cos, sin = cos * cj - sin * sj, sin * cj + cos * sj
-                rel[k][l] = (cos, sin)
-        return rel, None
+
+        def floats(v: np.ndarray) -> list[float]:
+            return np.broadcast_to(v, batch).ravel().tolist()
+
+        scalars = ([floats(self.a[..., k]) for k in range(n)],
+                   [[floats(self.b[..., k, l]) if l > k else None for l in range(n)] for k in range(n)],
+                   [floats(self.c[..., k]) for k in range(n)], [floats(self.fd[..., k]) for k in range(n)])
+        if len(cache) >= 4:
+            cache.clear()
+        cache[batch] = (params, scalars)
+        return scalars
 
     # ---- linear parameterization (same values as inverse_dynamics) ------------------
     def parameter_pairs(self) -> tuple[np.ndarray, np.ndarray]:
