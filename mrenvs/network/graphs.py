@@ -169,6 +169,7 @@ class SwitchingGraph:
         self.b = np.stack([g.pinning for g in self.graphs])  # (K, N)
         self.degree = self.A.sum(axis=2)  # (K, N)
         self._slots: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, list]] = {}
+        self._side_by_side: dict[tuple[int, int], np.ndarray] = {}
 
     def __len__(self) -> int:
         return len(self.graphs)
@@ -209,6 +210,15 @@ class SwitchingGraph:
                 factors.append(np.kron(w, eye))
             self._slots[(k, d)] = (diagonal, pinning, factors)
         return self._slots[(k, d)]
+
+    def side_by_side(self, k: int, d: int) -> np.ndarray:
+        """The diagonal factor and the neighbour factors of :meth:`neighbour_slots`, as the
+        column blocks of one ``(N d, (1 + S) N d)`` matrix (kept)."""
+        key = (k, d)
+        if key not in self._side_by_side:
+            diagonal, _, factors = self.neighbour_slots(k, d)
+            self._side_by_side[key] = np.ascontiguousarray(np.concatenate([diagonal, *factors], axis=1))
+        return self._side_by_side[key]
 
 
 # ---- batched helpers --------------------------------------------------------
@@ -267,7 +277,8 @@ class DisagreementOperator:
         return out
 
     def _by_edges(self, x: np.ndarray, x0: np.ndarray) -> np.ndarray:
-        x0 = np.broadcast_to(x0, (x.shape[0], x.shape[-1]))
+        if x0.shape != (x.shape[0], x.shape[-1]):
+            x0 = np.broadcast_to(x0, (x.shape[0], x.shape[-1]))
         if len(self._groups) == 1:
             return self._graph(self._groups[0][0], x, x0)
         out = np.empty(x.shape, dtype=np.result_type(x, x0))
@@ -277,12 +288,15 @@ class DisagreementOperator:
 
     def _graph(self, k: int, x: np.ndarray, x0: np.ndarray) -> np.ndarray:
         e, n, d = x.shape
-        diagonal, pinning, factors = self._network.neighbour_slots(k, d)
-        flat = x.reshape(e, n * d)
-        out = flat @ diagonal
+        width = n * d
+        _, pinning, factors = self._network.neighbour_slots(k, d)
+        # (d_i + b_i) x_i and every a_ij x_j from one product with the factors side by side
+        # (each column still one exact multiplication), subtracted in the order above
+        terms = x.reshape(e, width) @ self._network.side_by_side(k, d)
+        out = terms[:, :width]
         out -= x0 @ pinning
-        for w in factors:
-            out -= flat @ w
+        for s in range(1, len(factors) + 1):
+            out -= terms[:, s * width:(s + 1) * width]
         return out.reshape(e, n, d)
 
 

@@ -59,6 +59,11 @@ def hysteresis_ladder(delta: float, eps: float, max_abs: float = 1e9
     return levels, up, down
 
 
+#: Up to this many values :class:`LogBuckets` runs the binary search it replaces (which it
+#: equals exactly): a few values cost less there than the bucketing's ten NumPy calls.
+DIRECT_SEARCH = 64
+
+
 class LogBuckets:
     """``np.searchsorted(table, x, side="left")`` (the number of thresholds ``< x``) for a
     sorted table of positive, roughly log-spaced thresholds, by bucketing ``log x``.
@@ -112,6 +117,8 @@ class LogBuckets:
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """Number of thresholds strictly below each ``x >= 0`` (same shape, int64)."""
         x = np.asarray(x, dtype=float)
+        if x.size <= DIRECT_SEARCH:  # a single env: one call instead of ten
+            return np.searchsorted(self.table, x, side="left")
         raw = self._raw_bucket(x)
         if np.isnan(raw).any():  # NaN (or a negative x): the reference search
             return np.searchsorted(self.table, x, side="left")

@@ -353,6 +353,7 @@ class ManipulatorConsensus(Task):
         self._neighbour_masks = np.repeat((net.A > 0).astype(float), NEIGHBOUR_SLOT.width, axis=-1)
         self._pinned = (net.b > 0).astype(float)[..., None]  # (K, N, 1)
         self._report_times = (config.prescribed_time, 1.0, 5.0)  # REPORT_LABELS
+        self._report_array = np.array(self._report_times)
         self.stats = episode_statistics(e, n, self.dt, self._report_times)
         # the neighbours' states as messages of the simulator's channel (edge (i, j): follower j
         # -> follower i, its (q_j, q_j'); a receiver keeps the last states it got)
@@ -427,12 +428,13 @@ class ManipulatorConsensus(Task):
             switched = torque != self.u
             np.copyto(self.u, torque)
             effort = reduce_short_axis(np.add, torque**2, -1)
+            graph = self.network.index_at(t)
             self.held = PeriodInput(torque=self.u, effort=effort, r=self.env_ratio(t),
-                                    laplacian=self.network.disagreement_at(t))
+                                    laplacian=DisagreementOperator.indexed(self.network, graph))
             peak = reduce_short_axis(np.maximum, np.abs(torque), (1, 2))
             at_bound = np.abs(command) >= self.act_high * (1 - 1e-12)
             # a switch between the last period and this one
-            switch = (self.network.index_at(t) != self.network.index_at(t - self.dt)) & (t > 0)
+            switch = (graph != self.network.index_at(t - self.dt)) & (t > 0)
             stats = self.stats
             stats.update(t, periods=True, control_effort=effort, peak_torque=peak,
                          peak_command=reduce_short_axis(np.maximum, np.abs(command), (1, 2)),
@@ -545,8 +547,7 @@ class ManipulatorConsensus(Task):
         """Whether some env is within half a period of a report time, where the ``ValueAt``
         statistics record (their own ``(E, K)`` test costs more than all the other statistics
         together at 1024 envs; on the other periods they would not change)."""
-        half = 0.5 * self.dt
-        return any(bool((np.abs(t - report) < half).any()) for report in self._report_times)
+        return bool((np.abs(t[:, None] - self._report_array) < 0.5 * self.dt).any())
 
     # ---- observation, reward, metrics ----------------------------------------
     def observe(self) -> np.ndarray:

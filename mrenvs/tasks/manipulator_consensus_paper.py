@@ -68,8 +68,16 @@ def leader_state(t: np.ndarray, trig: tuple[np.ndarray, np.ndarray] | None = Non
     """``x0, v0, a0`` of eq. 54 at times ``t (E,)``, each ``(E, 2)``; ``trig`` is
     ``(cos, sin)`` of ``t/2`` when the caller has it."""
     c, s = cos_sin(0.5 * np.asarray(t, dtype=float)) if trig is None else trig
-    return (np.stack([s, 2.0 * c], -1), np.stack([0.5 * c, -s], -1),
-            np.stack([-0.25 * s, -0.5 * c], -1))
+    return (_pair(s, 2.0 * c), _pair(0.5 * c, -s), _pair(-0.25 * s, -0.5 * c))
+
+
+def _pair(first: np.ndarray, second: np.ndarray) -> np.ndarray:
+    """``np.stack([first, second], -1)`` for two arrays of one shape, written into one
+    buffer (the same values; ``np.stack`` costs several calls a pair on a single env)."""
+    out = np.empty(first.shape + (2,))
+    out[..., 0] = first
+    out[..., 1] = second
+    return out
 
 
 def disturbance(t: np.ndarray, trig: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
@@ -77,7 +85,7 @@ def disturbance(t: np.ndarray, trig: tuple[np.ndarray, np.ndarray] | None = None
     "State and dynamics"); ``trig``
     as in :func:`leader_state`."""
     c, s = cos_sin(0.5 * np.asarray(t, dtype=float)) if trig is None else trig
-    return np.stack([1.0 + 0.5 * s, 0.5 + 0.5 * c], -1)
+    return _pair(1.0 + 0.5 * s, 0.5 + 0.5 * c)
 
 
 def time_scale_ratio(t: np.ndarray, T: Any = 0.5, h: Any = 3.0, r_max: Any = 100.0,
