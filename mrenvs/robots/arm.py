@@ -358,7 +358,8 @@ class PlanarArm(RobotModel):
     def _forward_dynamics_rows(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray,
                                out: np.ndarray | None = None) -> np.ndarray:
         """:meth:`forward_dynamics` of two links for a small batch: the cosines and sines by
-        the same :func:`~mrenvs.core.trig.cos_sin` calls as on planes, then
+        one :func:`~mrenvs.core.trig.cos_sin` of ``q`` (elementwise, so each the value of the
+        plane path), then
         :func:`_two_link_accelerations` arm by arm on Python floats. IEEE arithmetic rounds
         a Python float's ``+ - * /`` exactly as NumPy's elementwise loops, so every row has
         the bits of the plane path (tests/test_fast_paths.py); an arm costs some thirty
@@ -367,21 +368,20 @@ class PlanarArm(RobotModel):
         way for three arms and stays on planes.)"""
         batch = self._batch_shape(q, dq, tau)
         a, b, c, fd = self._parameter_scalars(batch)
+        shape = batch + (2,)
 
         def floats(v: np.ndarray) -> list[float]:
-            return (v if v.shape == batch else np.broadcast_to(v, batch)).ravel().tolist()
+            return (v if v.shape == shape else np.broadcast_to(v, shape)).ravel().tolist()
 
-        cos2, sin2 = (floats(v) for v in cos_sin(q[..., 1]))
-        if self._gravity:
-            cos1, sin1 = (floats(v) for v in cos_sin(q[..., 0]))
-        else:
-            cos1 = sin1 = [None] * len(cos2)
+        # cos_sin is elementwise: of both joint angles at once, each value as on its plane
+        cos, sin = (floats(v) for v in cos_sin(q))
+        dq_, tau_ = floats(dq), floats(tau)
         g, gravity, friction = self.g, self._gravity, self._friction
         result = [_two_link_accelerations(a1, a2, b12, c1, c2, fd1, fd2, g, gravity, friction,
-                                          dq1, dq2, tau1, tau2, *trig)
-                  for a1, a2, b12, c1, c2, fd1, fd2, dq1, dq2, tau1, tau2, *trig in zip(
-                      a[0], a[1], b[0][1], c[0], c[1], fd[0], fd[1], floats(dq[..., 0]), floats(dq[..., 1]),
-                      floats(tau[..., 0]), floats(tau[..., 1]), cos1, sin1, cos2, sin2)]
+                                          dq1, dq2, tau1, tau2, cos1, sin1, cos2, sin2)
+                  for a1, a2, b12, c1, c2, fd1, fd2, dq1, dq2, tau1, tau2, cos1, sin1, cos2, sin2 in zip(
+                      a[0], a[1], b[0][1], c[0], c[1], fd[0], fd[1], dq_[0::2], dq_[1::2], tau_[0::2],
+                      tau_[1::2], cos[0::2], sin[0::2], cos[1::2], sin[1::2])]
         array = np.array(result, dtype=float).reshape(batch + (2,))
         if out is None:
             return array

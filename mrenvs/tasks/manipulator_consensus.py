@@ -255,6 +255,27 @@ class PeriodInput:
     effort: np.ndarray  # |Q(u)|^2, (E, N)
     laplacian: DisagreementOperator  # the graph (A, b) in force at t_k
     r: np.ndarray  # r_bar(t_k) of the env (eqs. 2-3), (E,)
+    gains: EstimationGains  # the estimation layer's gains at r_bar(t_k)
+
+
+@dataclasses.dataclass(slots=True)
+class EstimationGains:
+    """The gains of the estimation layer at a held ``r_bar`` (fixed over a period, so formed
+    once for its RK4 stages)."""
+
+    z_x: np.ndarray  # delta1 + delta2 r_bar (eq. 12), (E, 1)
+    z_v: np.ndarray  # delta3 + delta4 r_bar (eq. 12), (E, 1)
+    x_hat: np.ndarray  # kx + rx r_bar (eq. 11), (E, 1, 1)
+    v_hat: np.ndarray  # kv + rv r_bar
+    a_hat: np.ndarray  # ka + ra r_bar
+
+    @classmethod
+    def at(cls, r_bar: np.ndarray) -> EstimationGains:
+        g, dc = OBSERVER_GAINS, DIFFERENTIATOR
+        r = r_bar[:, None]
+        r3 = r[..., None]
+        return cls(z_x=dc.delta1 + dc.delta2 * r, z_v=dc.delta3 + dc.delta4 * r, x_hat=g.kx + g.rx * r3,
+                   v_hat=g.kv + g.rv * r3, a_hat=g.ka + g.ra * r3)
 
 
 @dataclasses.dataclass(slots=True)
@@ -429,8 +450,10 @@ class ManipulatorConsensus(Task):
             np.copyto(self.u, torque)
             effort = reduce_short_axis(np.add, torque**2, -1)
             graph = self.network.index_at(t)
-            self.held = PeriodInput(torque=self.u, effort=effort, r=self.env_ratio(t),
-                                    laplacian=DisagreementOperator.indexed(self.network, graph))
+            r = self.env_ratio(t)
+            self.held = PeriodInput(torque=self.u, effort=effort, r=r,
+                                    laplacian=DisagreementOperator.indexed(self.network, graph),
+                                    gains=EstimationGains.at(r))
             peak = reduce_short_axis(np.maximum, np.abs(torque), (1, 2))
             at_bound = np.abs(command) >= self.act_high * (1 - 1e-12)
             # a switch between the last period and this one
@@ -456,18 +479,16 @@ class ManipulatorConsensus(Task):
             out = {"q": dq, "dq": self.plant.forward_dynamics(q, dq, tau)}
             if self.exact:
                 return out
-            laplacian, r = held.laplacian, held.r[:, None]
+            laplacian, gain = held.laplacian, held.gains  # (k + r_k r_bar): EstimationGains
             x0, v0, _ = leader_state(t, trig)
-            g, dc = OBSERVER_GAINS, DIFFERENTIATOR
             e1 = x["z_x"] - x0  # eq. 12, one shared copy fed by the leader angle
-            out["z_x"] = x["z_v"] - (dc.delta1 + dc.delta2 * r) * e1
-            out["z_v"] = x["z_a"] - (dc.delta3 + dc.delta4 * r) * e1
-            out["z_a"] = -dc.partial * np.sign(e1)
-            r3 = r[..., None]
+            out["z_x"] = x["z_v"] - gain.z_x * e1
+            out["z_v"] = x["z_a"] - gain.z_v * e1
+            out["z_a"] = -DIFFERENTIATOR.partial * np.sign(e1)
             # eq. 11: innovation sum_j a_ij (y_j - y_i) + b_i (y0 - y_i) = -disagreement
-            out["x_hat"] = x["v_hat"] - (g.kx + g.rx * r3) * laplacian(x["x_hat"], x0)
-            out["v_hat"] = x["a_hat"] - (g.kv + g.rv * r3) * laplacian(x["v_hat"], v0)
-            out["a_hat"] = -(g.ka + g.ra * r3) * laplacian(x["a_hat"], x["z_a"])
+            out["x_hat"] = x["v_hat"] - gain.x_hat * laplacian(x["x_hat"], x0)
+            out["v_hat"] = x["a_hat"] - gain.v_hat * laplacian(x["v_hat"], v0)
+            out["a_hat"] = -gain.a_hat * laplacian(x["a_hat"], x["z_a"])
         return out
 
     def after_period(self) -> None:
@@ -507,7 +528,9 @@ class ManipulatorConsensus(Task):
         ev = dq - v0[:, None]
         ex = DisagreementOperator.indexed(net, graph)(q, x0)  # eq. 13
         eta_l, deta_l = funnel_bound(t, cfg.eta_l0, cfg.eta_linf, cfg.upsilon, cfg.t_f)
-        eta_u, deta_u = funnel_bound(t, cfg.eta_u0, cfg.eta_uinf, cfg.upsilon, cfg.t_f)
+        # the upper bound is the lower one when their parameters are (as by default)
+        eta_u, deta_u = ((eta_l, deta_l) if (cfg.eta_u0, cfg.eta_uinf) == (cfg.eta_l0, cfg.eta_linf)
+                         else funnel_bound(t, cfg.eta_u0, cfg.eta_uinf, cfg.upsilon, cfg.t_f))
         eta = np.where(ex > 0, eta_u[:, None, None], eta_l[:, None, None])
         margin = 1.0 - np.abs(ex) / eta
         x_hat, v_hat, a_hat = self.estimates(t)
