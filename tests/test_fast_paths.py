@@ -94,6 +94,107 @@ def test_arm_parameter_planes_follow_replaced_parameters():
                                rtol=1e-9, atol=1e-9)
 
 
+def _plane_dynamics(arm, q, dq, tau):
+    """The plane path of :meth:`PlanarArm.forward_dynamics`, whatever the batch size."""
+    if arm.n == 2:
+        return arm._forward_dynamics_two_link(q, dq, tau)
+    return arm._forward_dynamics_planes(q, dq, tau)
+
+
+@pytest.mark.parametrize("agents", [4, None])
+@pytest.mark.parametrize("gravity", [False, True])
+@pytest.mark.parametrize("n", [2, 3, 4])
+def test_arm_small_batch_on_floats_equals_the_plane_path_bit_for_bit(n, gravity, agents):
+    """A batch of a few arms runs arm by arm on Python floats: bit for bit the plane path
+    (and so the LAPACK reference to rounding), non-finite states included, on every small
+    batch shape and broadcast input."""
+    from mrenvs.robots.arm import SCALAR_ROWS, reference_forward_dynamics
+
+    rng = np.random.default_rng(10 * n + gravity)
+    arm = _random_arm(rng, n, agents, gravity)
+    for envs in (1, 2, 4, 1):
+        q, dq, tau = (rng.uniform(-3, 3, (envs, 4, n)) for _ in range(3))
+        assert envs * 4 <= SCALAR_ROWS
+        want = _plane_dynamics(arm, q, dq, tau)
+        got = arm.forward_dynamics(q, dq, tau)
+        np.testing.assert_array_equal(got, want)
+        np.testing.assert_allclose(got, reference_forward_dynamics(arm, q, dq, tau), rtol=1e-9, atol=1e-9)
+        out = np.full_like(want, np.nan)
+        assert arm.forward_dynamics(q, dq, tau, out=out) is out
+        np.testing.assert_array_equal(out, want)
+        # a torque broadcast over the batch, and non-finite states
+        shared = tau[:1, :1]
+        np.testing.assert_array_equal(arm.forward_dynamics(q, dq, shared), _plane_dynamics(arm, q, dq, shared))
+        q[0, 0, 0], dq[0, 1, n - 1], tau[0, 2, 0] = np.nan, np.inf, -np.inf
+        with np.errstate(all="ignore"):
+            np.testing.assert_array_equal(arm.forward_dynamics(q, dq, tau), _plane_dynamics(arm, q, dq, tau))
+
+
+def test_arm_small_batch_of_a_degenerate_arm_takes_the_plane_path():
+    """A zero pivot (an arm without inertia) raises nothing on floats: the batch takes the
+    plane path, with IEEE's inf and NaN."""
+    from mrenvs.robots.arm import PlanarArm
+
+    for n in (2, 3):
+        arm = PlanarArm(inertia=np.zeros(n), coupling=np.zeros((n, n)), link_lengths=np.ones(n))
+        q, dq, tau = (np.random.default_rng(n).uniform(-1, 1, (1, 2, n)) for _ in range(3))
+        with np.errstate(all="ignore"):
+            got, want = arm.forward_dynamics(q, dq, tau), _plane_dynamics(arm, q, dq, tau)
+        assert not np.isfinite(got).any()
+        np.testing.assert_array_equal(got, want)
+
+
+def test_manipulator_consensus_signals_equal_their_stacked_form():
+    """The leader state and the disturbance (eqs. 54-55) written into one buffer equal the
+    ``np.stack`` of their columns, for a batch and for one time."""
+    from mrenvs.core.trig import cos_sin
+    from mrenvs.tasks.manipulator_consensus_paper import disturbance, leader_state
+
+    for t in (np.linspace(0.0, 40.0, 7), np.array([0.25]), np.asarray(3.0)):
+        c, s = cos_sin(0.5 * np.asarray(t, dtype=float))
+        want = (np.stack([s, 2.0 * c], -1), np.stack([0.5 * c, -s], -1), np.stack([-0.25 * s, -0.5 * c], -1))
+        for got, ref in zip(leader_state(t), want):
+            np.testing.assert_array_equal(got, ref)
+        np.testing.assert_array_equal(disturbance(t), np.stack([1.0 + 0.5 * s, 0.5 + 0.5 * c], -1))
+
+
+@pytest.mark.parametrize("envs", [1, 3, 64])
+def test_indexed_disagreement_in_one_product_equals_the_column_form(envs):
+    """The indexed graph operator (its factors side by side in one product) equals the
+    per-graph column form bit for bit, per env and graph, and the plain equation to
+    rounding."""
+    from mrenvs.network.graphs import DisagreementOperator, SwitchingGraph, reference_disagreement
+    from mrenvs.tasks.manipulator_consensus_paper import GRAPH_A, GRAPH_B
+
+    net = SwitchingGraph([GRAPH_A, GRAPH_B])
+    rng = np.random.default_rng(envs)
+    x, x0 = rng.normal(size=(envs, 4, 2)), rng.normal(size=(envs, 2))
+    for index in (np.zeros(envs, dtype=int), np.ones(envs, dtype=int), np.arange(envs) % 2):
+        got = DisagreementOperator.indexed(net, index)(x, x0)
+        for e in range(envs):
+            k = index[e]
+            column_form = DisagreementOperator(net.A[k], net.b[k])(x[e:e + 1], x0[e:e + 1])[0]
+            np.testing.assert_array_equal(got[e], column_form)
+        np.testing.assert_allclose(got, reference_disagreement(net.A[index], net.b[index], x, x0), atol=1e-12)
+    # a leader signal shared by the batch is broadcast
+    np.testing.assert_array_equal(DisagreementOperator.indexed(net, np.zeros(envs, dtype=int))(x, x0[:1]),
+                                  DisagreementOperator.indexed(net, np.zeros(envs, dtype=int))(
+                                      x, np.repeat(x0[:1], envs, 0)))
+
+
+def test_log_buckets_on_a_few_values_are_the_binary_search():
+    """A few values (a single env's channels) take the binary search the buckets equal."""
+    from mrenvs.network.quantizers import DIRECT_SEARCH, HysteresisQuantizer, LogBuckets
+
+    table = HysteresisQuantizer((1,), 0.8, 0.1).up
+    search = LogBuckets(table)
+    rng = np.random.default_rng(0)
+    for size in (1, 8, DIRECT_SEARCH, DIRECT_SEARCH + 1, 4096):
+        x = np.exp(rng.uniform(-6, 12, size))
+        x[0] = table[size % len(table)]
+        np.testing.assert_array_equal(search(x), np.searchsorted(table, x, side="left"))
+
+
 @pytest.mark.parametrize("lead", [(600,), (200, 3), (1024,)])
 @pytest.mark.parametrize("k, m", [(1, 1), (2, 2), (2, 3), (3, 2), (6, 6)])
 def test_small_matvec_batch_innermost_equals_the_term_by_term_form(lead, k, m):

@@ -34,8 +34,8 @@ from ..core.trig import cos_sin
 from .base import RobotModel
 from .kernels import kernel_backend, numba_arm
 
-#: Up to this many two-link arms in a batch :meth:`PlanarArm.forward_dynamics` runs arm by
-#: arm on Python floats (a single env's handful of arms): there every NumPy call over the batch
+#: Up to this many arms in a batch :meth:`PlanarArm.forward_dynamics` runs arm by arm on
+#: Python floats (a single env's handful of arms): there every NumPy call over the batch
 #: costs a microsecond or more of fixed overhead for a few elements.
 SCALAR_ROWS = 16
 
@@ -281,12 +281,15 @@ class PlanarArm(RobotModel):
         array of that shape to write into (e.g. the acceleration half of a state derivative).
         Textbook form: :func:`reference_forward_dynamics` (a LAPACK solve of ``M``); with
         ``backend="numba"`` the compiled form of the same operations (:mod:`.kernels`). A
-        batch of at most :data:`SCALAR_ROWS` two-link arms runs the same operations arm by
-        arm on Python floats (:meth:`_forward_dynamics_rows`, the same bits)."""
+        batch of at most :data:`SCALAR_ROWS` arms runs the same operations arm by arm on
+        Python floats (:meth:`_forward_dynamics_rows`, the same bits)."""
         if self.backend == "numba" and self.n >= 2:
             return self._forward_dynamics_compiled(q, dq, tau, out)
-        if self.n == 2 and self._batch_rows(q, dq, tau) <= SCALAR_ROWS:
-            return self._forward_dynamics_rows(q, dq, tau, out)
+        if self.n >= 2 and self._batch_rows(q, dq, tau) <= SCALAR_ROWS:
+            try:
+                return self._forward_dynamics_rows(q, dq, tau, out)
+            except (ZeroDivisionError, ValueError):
+                pass  # a zero pivot or a negative root (a degenerate arm): IEEE's inf/NaN on planes
         if self.n > 2:
             return self._forward_dynamics_planes(q, dq, tau, out)
         if self.n == 2:
@@ -357,32 +360,42 @@ class PlanarArm(RobotModel):
 
     def _forward_dynamics_rows(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray,
                                out: np.ndarray | None = None) -> np.ndarray:
-        """:meth:`forward_dynamics` of two links for a small batch: the cosines and sines by
-        one :func:`~mrenvs.core.trig.cos_sin` of ``q`` (elementwise, so each the value of the
-        plane path), then
-        :func:`_two_link_accelerations` arm by arm on Python floats. IEEE arithmetic rounds
-        a Python float's ``+ - * /`` exactly as NumPy's elementwise loops, so every row has
-        the bits of the plane path (tests/test_fast_paths.py); an arm costs some thirty
-        float operations instead of as many NumPy calls over the whole (tiny) batch. (The
-        ``n``-link Cholesky solve, some hundred operations an arm, measured no faster this
-        way for three arms and stays on planes.)"""
+        """:meth:`forward_dynamics` for a small batch: the cosines and sines by one
+        :func:`~mrenvs.core.trig.cos_sin` of the angles the plane path takes them of (the
+        joint angles, or with gravity and more than two links the absolute ones; elementwise,
+        so each the value of the plane path), then :func:`_two_link_accelerations` or
+        :func:`_link_trig` and :func:`_chain_accelerations` arm by arm on Python floats.
+        IEEE arithmetic rounds a Python float's ``+ - * /`` and ``math.sqrt`` exactly as
+        NumPy's elementwise loops, so every row has the bits of the plane path
+        (tests/test_fast_paths.py); an arm costs some thirty (two links) or a hundred (three)
+        float operations instead of as many NumPy calls over the whole (tiny) batch."""
+        n = self.n
         batch = self._batch_shape(q, dq, tau)
-        a, b, c, fd = self._parameter_scalars(batch)
-        shape = batch + (2,)
+        columns, rows = self._parameter_scalars(batch)
+        shape = batch + (n,)
 
         def floats(v: np.ndarray) -> list[float]:
             return (v if v.shape == shape else np.broadcast_to(v, shape)).ravel().tolist()
 
-        # cos_sin is elementwise: of both joint angles at once, each value as on its plane
-        cos, sin = (floats(v) for v in cos_sin(q))
+        cos, sin = (floats(v) for v in cos_sin(self._phi(q) if self._gravity and n > 2 else q))
         dq_, tau_ = floats(dq), floats(tau)
         g, gravity, friction = self.g, self._gravity, self._friction
-        result = [_two_link_accelerations(a1, a2, b12, c1, c2, fd1, fd2, g, gravity, friction,
-                                          dq1, dq2, tau1, tau2, cos1, sin1, cos2, sin2)
-                  for a1, a2, b12, c1, c2, fd1, fd2, dq1, dq2, tau1, tau2, cos1, sin1, cos2, sin2 in zip(
-                      a[0], a[1], b[0][1], c[0], c[1], fd[0], fd[1], dq_[0::2], dq_[1::2], tau_[0::2],
-                      tau_[1::2], cos[0::2], sin[0::2], cos[1::2], sin[1::2])]
-        array = np.array(result, dtype=float).reshape(batch + (2,))
+        if n == 2:
+            a, b, c, fd = columns
+            result = [_two_link_accelerations(a1, a2, b12, c1, c2, fd1, fd2, g, gravity, friction,
+                                              dq1, dq2, tau1, tau2, cos1, sin1, cos2, sin2)
+                      for a1, a2, b12, c1, c2, fd1, fd2, dq1, dq2, tau1, tau2, cos1, sin1, cos2, sin2 in zip(
+                          a[0], a[1], b[0][1], c[0], c[1], fd[0], fd[1], dq_[0::2], dq_[1::2], tau_[0::2],
+                          tau_[1::2], cos[0::2], sin[0::2], cos[1::2], sin[1::2])]
+        else:
+            result = []
+            for r, (a, b, c, fd) in enumerate(rows):
+                lo, hi = r * n, (r + 1) * n
+                rel, absolute = _link_trig(n, gravity, list(zip(cos[lo:hi], sin[lo:hi])))
+                ddphi = _chain_accelerations(n, a, b, c, fd, g, gravity, friction, dq_[lo:hi], tau_[lo:hi],
+                                             rel, absolute, math.sqrt)
+                result.append([ddphi[0]] + [ddphi[k] - ddphi[k - 1] for k in range(1, n)])
+        array = np.array(result, dtype=float).reshape(shape)
         if out is None:
             return array
         out[...] = array
@@ -477,9 +490,10 @@ class PlanarArm(RobotModel):
         """``(rel, absolute)`` of :func:`_link_trig` for the angles of ``q``."""
         return _link_trig(self.n, self._gravity, self._angle_trig(q))
 
-    def _parameter_scalars(self, batch: tuple[int, ...]) -> tuple[list, list, list, list]:
-        """``a[k]``, ``b[k][l]`` (``k < l``), ``c[k]``, ``fd[k]`` as lists of Python floats,
-        one per row of ``batch`` (kept for a few shapes, like :meth:`_parameter_planes`)."""
+    def _parameter_scalars(self, batch: tuple[int, ...]) -> tuple[tuple, list]:
+        """``(columns, rows)``: ``a[k]``, ``b[k][l]`` (``k < l``), ``c[k]``, ``fd[k]`` as lists
+        of Python floats, one per row of ``batch``, and the same per row (kept for a few
+        shapes, like :meth:`_parameter_planes`)."""
         params = (self.a, self.b, self.c, self.fd)
         cache = self.__dict__.setdefault("_scalars_cache", {})
         hit = cache.get(batch)
@@ -490,9 +504,14 @@ class PlanarArm(RobotModel):
         def floats(v: np.ndarray) -> list[float]:
             return np.broadcast_to(v, batch).ravel().tolist()
 
-        scalars = ([floats(self.a[..., k]) for k in range(n)],
-                   [[floats(self.b[..., k, l]) if l > k else None for l in range(n)] for k in range(n)],
-                   [floats(self.c[..., k]) for k in range(n)], [floats(self.fd[..., k]) for k in range(n)])
+        a = [floats(self.a[..., k]) for k in range(n)]
+        b = [[floats(self.b[..., k, l]) if l > k else None for l in range(n)] for k in range(n)]
+        c = [floats(self.c[..., k]) for k in range(n)]
+        fd = [floats(self.fd[..., k]) for k in range(n)]
+        # the same, arm by arm: (a[k], b[k][l], c[k], fd[k]) of each row
+        rows = [([v[r] for v in a], [[None if v is None else v[r] for v in row] for row in b],
+                 [v[r] for v in c], [v[r] for v in fd]) for r in range(math.prod(batch))]
+        scalars = ((a, b, c, fd), rows)
         if len(cache) >= 4:
             cache.clear()
         cache[batch] = (params, scalars)
