@@ -124,7 +124,8 @@ def test_arm_small_batch_on_floats_equals_the_plane_path_bit_for_bit(n, gravity,
         np.testing.assert_array_equal(out, want)
         # a torque broadcast over the batch, and non-finite states
         shared = tau[:1, :1]
-        np.testing.assert_array_equal(arm.forward_dynamics(q, dq, shared), _plane_dynamics(arm, q, dq, shared))
+        np.testing.assert_array_equal(arm.forward_dynamics(q, dq, shared),
+                                      _plane_dynamics(arm, q, dq, shared))
         q[0, 0, 0], dq[0, 1, n - 1], tau[0, 2, 0] = np.nan, np.inf, -np.inf
         with np.errstate(all="ignore"):
             np.testing.assert_array_equal(arm.forward_dynamics(q, dq, tau), _plane_dynamics(arm, q, dq, tau))
@@ -176,6 +177,12 @@ def test_indexed_disagreement_in_one_product_equals_the_column_form(envs):
             column_form = DisagreementOperator(net.A[k], net.b[k])(x[e:e + 1], x0[e:e + 1])[0]
             np.testing.assert_array_equal(got[e], column_form)
         np.testing.assert_allclose(got, reference_disagreement(net.A[index], net.b[index], x, x0), atol=1e-12)
+        # several signals under one operator: each the result it has alone
+        op = DisagreementOperator.indexed(net, index)
+        y, y0 = rng.normal(size=(envs, 4, 2)), rng.normal(size=(envs, 2))
+        alone = (op(x, x0), op(y, y0), op(y, x0[:1]))
+        for one, want in zip(op.apply_each((x, x0), (y, y0), (y, x0[:1])), alone):
+            np.testing.assert_array_equal(one, want)
     # a leader signal shared by the batch is broadcast
     np.testing.assert_array_equal(DisagreementOperator.indexed(net, np.zeros(envs, dtype=int))(x, x0[:1]),
                                   DisagreementOperator.indexed(net, np.zeros(envs, dtype=int))(

@@ -276,6 +276,21 @@ class DisagreementOperator:
             out -= column * x[..., j, None, :]
         return out
 
+    def apply_each(self, *pairs: tuple[np.ndarray, np.ndarray]) -> list[np.ndarray]:
+        """``[self(x, x0) for x, x0 in pairs]``. Where one graph is in force in every env
+        and the signals share a shape, the indexed operator applies it to all of them in
+        one product (every entry of it one exact multiplication, so each result is the one
+        it has alone)."""
+        shape = pairs[0][0].shape
+        if (self._network is None or len(self._groups) != 1 or len(pairs) < 2
+                or any(x.shape != shape for x, _ in pairs)):
+            return [self(x, x0) for x, x0 in pairs]
+        e, d = shape[0], shape[-1]
+        x = np.concatenate([x for x, _ in pairs])
+        x0 = np.concatenate([x0 if x0.shape == (e, d) else np.broadcast_to(x0, (e, d)) for _, x0 in pairs])
+        out = self._graph(self._groups[0][0], x, x0)
+        return [out[i * e:(i + 1) * e] for i in range(len(pairs))]
+
     def _by_edges(self, x: np.ndarray, x0: np.ndarray) -> np.ndarray:
         if x0.shape != (x.shape[0], x.shape[-1]):
             x0 = np.broadcast_to(x0, (x.shape[0], x.shape[-1]))

@@ -251,7 +251,9 @@ class PlanarArm(RobotModel):
     def derivative(self, state: np.ndarray, inputs: np.ndarray) -> np.ndarray:
         n = self.n
         q, dq = state[..., :n], state[..., n:]
-        out = np.empty(np.broadcast_shapes(state.shape, inputs.shape[:-1] + (2 * n,)))
+        shape = state.shape if inputs.shape == state.shape[:-1] + (n,) else np.broadcast_shapes(
+            state.shape, inputs.shape[:-1] + (2 * n,))
+        out = np.empty(shape)
         out[..., :n] = dq
         self.forward_dynamics(q, dq, inputs, out=out[..., n:])
         return out

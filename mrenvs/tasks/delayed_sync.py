@@ -506,8 +506,8 @@ class DelayedSync(Task):
         cfg = self.config
         w, r = cfg.omega, cfg.radius
         c, s = cos_sin(w * t)
-        xd = self.center + r * np.stack([c, -s], -1)
-        return xd, r * w * np.stack([-s, -c], -1), r * w * w * np.stack([-c, s], -1)
+        xd = self.center + r * _columns(c, -s)
+        return xd, r * w * _columns(-s, -c), r * w * w * _columns(-c, s)
 
     def _measure(self) -> None:
         """Measure at ``self.t``: EE position, errors, filter output (eq. 3), Jacobian."""
@@ -515,7 +515,7 @@ class DelayedSync(Task):
         self.jac = jac = self.arm.jacobian(self.q)
         # FK from the Jacobian's first column: x - b = (J[1, 0], -J[0, 0]) (docs/tasks/delayed_sync.md,
         # "Departures from the paper")
-        self.x_ee = self.bases + np.stack([jac[..., 1, 0], -jac[..., 0, 0]], axis=-1)
+        self.x_ee = self.bases + _columns(jac[..., 1, 0], -jac[..., 0, 0])
         self.e = self.xd[:, None, :] - self.x_ee
         self.rf = self.p - self.c_rf * self.e                                  # eq. 3
 
@@ -722,3 +722,12 @@ class DelayedSync(Task):
 
 def _opt(v: float) -> float | None:
     return None if np.isnan(v) else float(v)
+
+
+def _columns(first: np.ndarray, second: np.ndarray) -> np.ndarray:
+    """``np.stack([first, second], -1)`` for two arrays of one shape, written into one
+    buffer (the same values, fewer calls on a single env)."""
+    out = np.empty(first.shape + (2,), dtype=np.result_type(first, second))
+    out[..., 0] = first
+    out[..., 1] = second
+    return out

@@ -486,9 +486,11 @@ class ManipulatorConsensus(Task):
             out["z_v"] = x["z_a"] - gain.z_v * e1
             out["z_a"] = -DIFFERENTIATOR.partial * np.sign(e1)
             # eq. 11: innovation sum_j a_ij (y_j - y_i) + b_i (y0 - y_i) = -disagreement
-            out["x_hat"] = x["v_hat"] - gain.x_hat * laplacian(x["x_hat"], x0)
-            out["v_hat"] = x["a_hat"] - gain.v_hat * laplacian(x["v_hat"], v0)
-            out["a_hat"] = -gain.a_hat * laplacian(x["a_hat"], x["z_a"])
+            ex_hat, ev_hat, ea_hat = laplacian.apply_each((x["x_hat"], x0), (x["v_hat"], v0),
+                                                          (x["a_hat"], x["z_a"]))
+            out["x_hat"] = x["v_hat"] - gain.x_hat * ex_hat
+            out["v_hat"] = x["a_hat"] - gain.v_hat * ev_hat
+            out["a_hat"] = -gain.a_hat * ea_hat
         return out
 
     def after_period(self) -> None:
