@@ -212,3 +212,12 @@ def test_on_dislodging_zero_and_random_beat_the_expert_on_no_metric():
     raw_effort = metric_values(results[1], "effort")
     assert raw_effort.max() < metric_values(results[0], "effort").min()  # the raw values would win
     assert_no_metric_won_by_failing(results)
+
+
+def test_the_answer_names_a_last_checkpoint_and_a_matched_budget_by_the_methods_label():
+    from agents.reporting.answer import _label
+
+    assert _label("zoo:target_enclosing/ppo_residual") == "residual PPO (SB3)"
+    assert _label("zoo:target_enclosing/ppo_residual_final") == "residual PPO (SB3), last checkpoint"
+    assert _label("sac_shared_2M") == "SAC, shared (SB3), 2M agent-steps"
+    assert _label("mappo_shared_500k_final") == "MAPPO (BenchMARL), 500k agent-steps, last checkpoint"

@@ -9,6 +9,7 @@ the better side of the expert's mean, *worse* where it lies entirely on the othe
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Literal
@@ -99,9 +100,19 @@ def comparisons(task: str, rows: Iterable[dict[str, object]]) -> list[Comparison
     return out
 
 
+#: a zoo method's name: ``<algo>_<mode>``, then a matched budget's label (``_2M``), then
+#: ``_final`` for the last checkpoint
+METHOD_NAME = re.compile(r"(?P<base>.+?)(?:_(?P<budget>\d+[kM]?))?(?P<final>_final)?")
+
+
 def _label(method: str) -> str:
-    name = method_name(method)
-    return METHOD_LABELS.get(name, name.replace("_final", " (last checkpoint)").replace("_", " "))
+    """A method's label in the answer: its name in :data:`METHOD_LABELS`, with the budget of
+    a matched-budget export and ", last checkpoint" for a ``_final`` one."""
+    parts = METHOD_NAME.fullmatch(method_name(method))
+    label = METHOD_LABELS.get(parts["base"], parts["base"].replace("_", " "))
+    if parts["budget"]:
+        label += f", {parts['budget']} agent-steps"
+    return f"{label}, last checkpoint" if parts["final"] else label
 
 
 def _unit(task: str, key: str) -> str:

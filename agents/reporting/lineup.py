@@ -12,7 +12,7 @@ DOC_EPISODES = 20  # the episodes of docs/RESULTS.md (seeds 0-19)
 METHOD_LABELS = {"ppo_shared": "PPO, shared (SB3)", "ppo_residual": "residual PPO (SB3)",
                  "recurrent_ppo_shared": "RecurrentPPO, shared (sb3-contrib)",
                  "mappo_shared": "MAPPO (BenchMARL)", "ippo_shared": "IPPO (BenchMARL)",
-                 "masac_shared": "MASAC (BenchMARL)"}
+                 "masac_shared": "MASAC (BenchMARL)", "sac_shared": "SAC, shared (SB3)"}
 MIN_SEEDS = 5  # a task's rows are regenerated from the zoo once a method there has this many seeds
 
 
