@@ -69,13 +69,27 @@ def test_state(case):
     state_test(mrenvs.aec_env(name, **cfg), mrenvs.parallel_env(name, **cfg))
 
 
+def _seeded(make, **cfg):
+    """``make(**cfg)`` with its reset and its action spaces seeded: PettingZoo's max-cycles test
+    resets unseeded, samples random actions and requires every episode to last ``max_cycles``
+    steps, while a failure-terminated task (dislodging's random starts) may end earlier on about
+    one draw in a hundred."""
+    def build(**kwargs):
+        env = make(**cfg, **kwargs)
+        env.reset = functools.partial(env.reset, seed=0)
+        for k, agent in enumerate(env.possible_agents):
+            env.action_space(agent).seed(k)
+        return env
+    return build
+
+
 class _Bound:
-    """A module-like view with ``parallel_env``/``env`` bound to one configuration."""
+    """A module-like view with ``parallel_env``/``env`` bound to one configuration (seeded)."""
 
     def __init__(self, name, cfg):
         mod = mrenvs.task_module(name)
-        self.parallel_env = functools.partial(mod.parallel_env, **cfg)
-        self.env = functools.partial(mod.env, **cfg)
+        self.parallel_env = _seeded(mod.parallel_env, **cfg)
+        self.env = _seeded(mod.env, **cfg)
 
 
 @pytest.mark.parametrize("case", CASES, ids=_id)
