@@ -221,3 +221,44 @@ def test_the_answer_names_a_last_checkpoint_and_a_matched_budget_by_the_methods_
     assert _label("zoo:target_enclosing/ppo_residual_final") == "residual PPO (SB3), last checkpoint"
     assert _label("sac_shared_2M") == "SAC, shared (SB3), 2M agent-steps"
     assert _label("mappo_shared_500k_final") == "MAPPO (BenchMARL), 500k agent-steps, last checkpoint"
+
+
+def _scripted(task: str, policy: str, seeds: list[int], value: float, early: bool) -> Result:
+    """A policy whose every episode has ``value`` on every main metric, ended early or not."""
+    keys = mrenvs.task_entry(task).main_metrics
+    return Result(task, policy, [{k: value for k in keys} for _ in seeds], np.zeros(0), np.zeros(0), 0.0,
+                  seeds=seeds, ended_early=[early] * len(seeds))
+
+
+def test_a_matched_budget_is_its_own_comparison(tmp_path):
+    """A method trained at a matched budget (``..._2M``) is scored and aggregated beside the
+    references only: its failures, scored at the worst value of *its* comparison, move no
+    headline row, and its rows go to matched.csv (with their budget), not aggregate.csv."""
+    from agents.evaluation.benchmark import scored_values, write_aggregate
+    from agents.reporting.lineup import comparison_groups, matched_budget
+    from agents.reporting.results_doc import matched_budgets
+
+    assert matched_budget("zoo:t/sac_shared_2M_final") == "2M"
+    assert matched_budget("zoo:t/ppo_residual") == matched_budget("expert:post_T=hold") == ""
+    assert comparison_groups(["expert", "zoo:t/ppo_shared", "zoo:t/sac_shared_2M", "zero"]) == {
+        "": ["expert", "zoo:t/ppo_shared", "zero"], "2M": ["expert", "zoo:t/sac_shared_2M", "zero"]}
+
+    task, seeds = "target_enclosing", list(range(4))
+    headline = [_scripted(task, "expert", seeds, 1.0, False), _scripted(task, "zero", seeds, 2.0, False)]
+    headline += [_scripted(task, f"zoo:{task}/ppo_shared/seed_{k}", seeds, 0.5, k == 0) for k in range(2)]
+    # a matched-budget method that fails everywhere, and whose (huge) values would set the worst value
+    matched = [_scripted(task, f"zoo:{task}/sac_shared_2M/seed_{k}", seeds, 1e6, True) for k in range(2)]
+    alone = scored_values(headline)
+    both = scored_values(headline + matched)
+    for r in headline:
+        for k, v in alone[(task, r.policy)].items():
+            np.testing.assert_array_equal(both[(task, r.policy)][k], v)
+    write_aggregate(headline, tmp_path / "alone")
+    write_aggregate(headline + matched, tmp_path / "both")
+    assert (tmp_path / "alone" / "aggregate.csv").read_text() == (tmp_path / "both" / "aggregate.csv").read_text()
+    assert not (tmp_path / "alone" / "matched.csv").exists()
+    groups = matched_budgets(tmp_path / "both")
+    assert list(groups) == ["2M"]
+    assert {str(r["method"]) for r in groups["2M"]} == {"expert", "zero", f"zoo:{task}/sac_shared_2M"}
+    sac = [r for r in groups["2M"] if r["method"] == f"zoo:{task}/sac_shared_2M"]
+    assert all(r["ended_early"] == 8 and r["runs"] == 2 for r in sac)

@@ -128,7 +128,8 @@ def test_portable_command_drops_the_training_machines_folders():
 @pytest.mark.parametrize("task", [t for t in mrenvs.TASKS
                                   if (ROOT / "docs" / "results" / t / "aggregate.csv").exists()])
 def test_committed_aggregates_follow_from_the_committed_episodes(task):
-    """docs/results/<task>/aggregate.csv is exactly what agents.reporting.statistics makes of the
+    """docs/results/<task>/aggregate.csv (and matched.csv, the rows at a matched budget, each
+    budget its own comparison) is exactly what agents.reporting.statistics makes of the
     committed per-episode values (seeded bootstrap), so the zoo regeneration, which
     reproduces the episodes, reproduces the tables."""
     pytest.importorskip("rliable")
@@ -146,12 +147,15 @@ def test_committed_aggregates_follow_from_the_committed_episodes(task):
         ended.setdefault(mine[0]["method"], []).append([r["ended_early"] for r in mine])
     raw = {m: {k: np.array(v) for k, v in per.items()} for m, per in scores.items()}
     early = {m: np.array(v) for m, v in ended.items()}
-    got = st.aggregate_rows(task, st.failure_scored(task, raw, early), early)
-    with open(ROOT / "docs" / "results" / task / "aggregate.csv", newline="") as f:
-        committed = list(csv.DictReader(f))
-    assert len(got) == len(committed)
-    for mine, theirs in zip(got, committed):
-        assert {k: str(v) for k, v in mine.items()} == theirs
+    folder = ROOT / "docs" / "results" / task
+    for budget, scores in st.failure_scored_by_comparison(task, raw, early).items():
+        got = st.aggregate_rows(task, scores, {m: early[m] for m in scores})
+        name = "aggregate.csv" if budget == "" else "matched.csv"
+        with open(folder / name, newline="") as f:
+            committed = [r for r in csv.DictReader(f) if r.pop("budget", "") == budget]
+        assert len(got) == len(committed), (budget, name)
+        for mine, theirs in zip(got, committed):
+            assert {k: str(v) for k, v in mine.items()} == theirs
 
 
 def _csv_rows(path) -> list[dict[str, str]]:
@@ -209,7 +213,9 @@ def test_from_zoo_regeneration_reproduces_the_committed_tables(tmp_path, monkeyp
     main(["--from-zoo", "--no-plots", "--jobs", "2", "--out", str(tmp_path)])
     differences = []
     for task in tasks:
-        for name in ("episodes.csv", "aggregate.csv"):
+        names = ["episodes.csv", "aggregate.csv"]
+        names += ["matched.csv"] if (ROOT / "docs" / "results" / task / "matched.csv").exists() else []
+        for name in names:
             got = _csv_rows(tmp_path / task / name)
             want = _csv_rows(ROOT / "docs" / "results" / task / name)
             if len(got) != len(want):

@@ -142,19 +142,27 @@ def metric_values(result: Result, key: str) -> np.ndarray:
 
 def scored_values(results: list[Result]) -> dict[tuple[str, str], dict[str, np.ndarray]]:
     """Per (task, policy) its episodes' main metrics scored by each metric's declared rule for
-    an episode that ended early (:func:`mrenvs.core.metrics.failure_aware_scores`), the
-    results of a task being the comparison (its worst value is what "worst" imputes)."""
+    an episode that ended early (:func:`mrenvs.core.metrics.failure_aware_scores`), within
+    its comparison (:func:`agents.reporting.lineup.comparison_groups`: the task's headline
+    rows, or the rows of one matched budget, each with the references; the comparison's worst
+    value is what "worst" imputes). A reference policy is scored in the headline's."""
     from mrenvs.core.metrics import failure_aware_scores
+
+    from ..policies.zoo import method_of
+    from ..reporting.lineup import comparison_groups
 
     out: dict[tuple[str, str], dict[str, np.ndarray]] = {}
     for task in dict.fromkeys(r.task for r in results):
         entry = mrenvs.task_entry(task)
         mine = {k: r for k, r in enumerate(results) if r.task == task}
-        for key in entry.main_metrics:
-            raw = {k: metric_values(r, key) for k, r in mine.items()}
-            scored = failure_aware_scores(entry.metric(key), raw, {k: r.early() for k, r in mine.items()})
-            for k, r in mine.items():
-                out.setdefault((task, r.policy), {})[key] = scored[k]
+        for members in comparison_groups(method_of(r.policy) for r in mine.values()).values():
+            group = {k: r for k, r in mine.items() if method_of(r.policy) in members}
+            for key in entry.main_metrics:
+                raw = {k: metric_values(r, key) for k, r in group.items()}
+                early = {k: r.early() for k, r in group.items()}
+                scored = failure_aware_scores(entry.metric(key), raw, early)
+                for k, r in group.items():
+                    out.setdefault((task, r.policy), {}).setdefault(key, scored[k])
     return out
 
 
@@ -323,31 +331,45 @@ def method_ended_early(results: list[Result], task: str) -> dict[str, np.ndarray
 
 
 def failure_method_scores(results: list[Result], task: str) -> dict[str, dict[str, np.ndarray]]:
-    """:func:`method_scores` scored by each metric's declared rule for an early-ended episode
-    (:func:`agents.reporting.statistics.failure_scored`)."""
-    from ..reporting.statistics import failure_scored
+    """:func:`method_scores` scored by each metric's declared rule for an early-ended episode,
+    each method within its comparison (:func:`agents.reporting.statistics.failure_scored_by_comparison`)."""
+    from ..reporting.statistics import failure_scored_by_comparison, merged_scores
 
-    return failure_scored(task, method_scores(results, task), method_ended_early(results, task))
+    return merged_scores(failure_scored_by_comparison(task, method_scores(results, task),
+                                                      method_ended_early(results, task)))
 
 
 def write_aggregate(results: list[Result], out: Path) -> str:
-    """``aggregate.csv`` and ``aggregate.md``: per method and metric the mean and IQM over seeds
+    """``aggregate.csv`` (the headline rows), ``matched.csv`` (the rows at a matched budget, each
+    budget its own comparison; only where the zoo holds such rows) and ``aggregate.md``: per
+    method and metric the mean and IQM over seeds
     with 95 % hierarchical-bootstrap intervals (seeds, then episodes within each seed), the
     probability of improvement over the expert and each seed's values, of the failure-aware
     scores (:mod:`agents.reporting.statistics`)."""
-    from ..reporting.statistics import aggregate_rows, render_aggregate
+    from ..reporting.lineup import HEADLINE
+    from ..reporting.statistics import aggregate_rows, failure_scored_by_comparison, render_aggregate
 
-    rows, parts = [], []
+    rows, matched, parts = [], [], []
     for task in dict.fromkeys(r.task for r in results):
-        task_rows = aggregate_rows(task, failure_method_scores(results, task),
-                                   method_ended_early(results, task))
-        rows += task_rows
-        parts.append(f"### {task}\n\n" + render_aggregate(task_rows))
+        early = method_ended_early(results, task)
+        for budget, scores in failure_scored_by_comparison(task, method_scores(results, task), early).items():
+            task_rows = aggregate_rows(task, scores, {m: early[m] for m in scores})
+            if budget == HEADLINE:
+                rows += task_rows
+                parts.append(f"### {task}\n\n" + render_aggregate(task_rows))
+            else:
+                matched += [{"budget": budget, **r} for r in task_rows]
+                parts.append(f"### {task}, at a matched budget of {budget} agent-steps\n\n"
+                             + render_aggregate(task_rows))
     out.mkdir(parents=True, exist_ok=True)
-    with open(out / "aggregate.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    for name, table in (("aggregate.csv", rows), ("matched.csv", matched)):
+        if not table:
+            (out / name).unlink(missing_ok=True)
+            continue
+        with open(out / name, "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(table[0]))
+            writer.writeheader()
+            writer.writerows(table)
     text = "\n".join(parts)
     (out / "aggregate.md").write_text("# Aggregates over training seeds (each seed's episode mean)\n\n"
                                       + text)

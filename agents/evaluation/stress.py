@@ -66,7 +66,7 @@ from ..argparsing import Parser, non_negative_int, positive_int, program
 from ..policies.specs import make_batch_policy
 from ..policies.zoo import PREFIX, expand, trained_action_repeat
 from ..policies.zoo import methods as zoo_methods
-from ..reporting.lineup import EXTRA_EXPERTS
+from ..reporting.lineup import EXTRA_EXPERTS, HEADLINE, matched_budget
 from ..reporting.stress_summary import answer_lines, short_name, task_summary
 from .benchmark import _single_thread_torch, check_policy, episode_interval, write_csv
 
@@ -113,7 +113,8 @@ def task_policies(specs: list[str], task: str, max_seeds: int | None = None) -> 
 
     ``variants`` stands for the expert's variants that docs/RESULTS.md benchmarks beside it
     (:data:`agents.reporting.lineup.EXTRA_EXPERTS`; none for most tasks), ``zoo`` for every zoo
-    method of the task (none for a task without a zoo), a
+    method of the task at the headline budget (none for a task without a zoo; the methods of the
+    matched-budget table are named one by one), a
     ``zoo:TASK/METHOD`` for every seed of it (:func:`agents.policies.zoo.expand`; ``max_seeds``: its first
     that many), and both run only on their own task; any other spec is its own single member. A
     row's members each drive their own block of rows, and the row pools their episodes."""
@@ -123,7 +124,7 @@ def task_policies(specs: list[str], task: str, max_seeds: int | None = None) -> 
             rows += [(v, [v]) for v in EXTRA_EXPERTS.get(task, [])]
         elif spec == "zoo":
             rows += [(f"{PREFIX}{task}/{m}", expand(f"{PREFIX}{task}/{m}")[:max_seeds])
-                     for m in zoo_methods(task)]
+                     for m in zoo_methods(task) if matched_budget(f"{PREFIX}{task}/{m}") == HEADLINE]
         elif spec.startswith(PREFIX):
             if spec[len(PREFIX):].split("/", 1)[0] == task:
                 rows.append((spec, expand(spec)[:max_seeds]))

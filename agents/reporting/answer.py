@@ -9,7 +9,6 @@ the better side of the expert's mean, *worse* where it lies entirely on the othe
 
 from __future__ import annotations
 
-import re
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Literal
@@ -18,7 +17,7 @@ import numpy as np
 
 import mrenvs
 
-from .lineup import METHOD_LABELS
+from .lineup import METHOD_LABELS, METHOD_NAME
 from .statistics import NOT_DISTINGUISHABLE, Estimate, metric_of
 
 REFERENCE = "expert"
@@ -98,11 +97,6 @@ def comparisons(task: str, rows: Iterable[dict[str, object]]) -> list[Comparison
             out.append(Comparison(task, method, key, mean, expert, _estimate(row, "poi"),
                                   verdict(task, key, mean, expert)))
     return out
-
-
-#: a zoo method's name: ``<algo>_<mode>``, then a matched budget's label (``_2M``), then
-#: ``_final`` for the last checkpoint
-METHOD_NAME = re.compile(r"(?P<base>.+?)(?:_(?P<budget>\d+[kM]?))?(?P<final>_final)?")
 
 
 def _label(method: str) -> str:

@@ -338,12 +338,49 @@ def zoo_section(task: str, folder: Path, img: Path) -> str:
     return (f"## Tables\n\nFrom the zoo: `python -m agents.evaluation.benchmark --from-zoo --tasks {task}`. "
             f"Per-episode values: `docs/results/{task}/episodes.csv`; per seed: "
             f"`docs/results/{task}/benchmark.md`.\n\n{shown[0]}:\n\n{shown[1]}\n\n{blocks}\n"
+            + matched_section(task, folder)
             + collapsed("Training: seeds, steps, wall-clock and CPU time, commands",
                         "\n".join(zoo_training_lines(task))) + "\n"
             + collapsed("Settings that depart from the library's defaults",
                         "From the zoo's `config.json`; every other setting is the library's.\n\n"
                         + "\n".join(hyperparameter_lines(task))) + "\n"
             + older + ("## Pictures\n\n" + "\n\n".join(pictures) + "\n" if pictures else ""))
+
+
+MATCHED_INTRO = """Every learned method trained for the same number of agent-steps, {budget} per seed
+({seeds} seeds each), tuned shared PPO among them: what each method makes of the same
+compute. These rows are their own comparison (an episode that ended early takes the worst value
+among these rows and the references), so they never move the headline rows above. Mean over
+seeds [95 % CI] of every main metric, and whether the interval lies on the better side of the
+expert's mean (**better**), contains it (≈) or lies on the other side (worse):"""
+
+
+def matched_budgets(folder: Path) -> dict[str, list[dict[str, object]]]:
+    """A task's rows at a matched budget (``matched.csv``: each row's comparison in its
+    ``budget`` column), by budget label (``"2M"``)."""
+    path = folder / "matched.csv"
+    out: dict[str, list[dict[str, object]]] = {}
+    for row in read_aggregate(path) if path.exists() else []:
+        out.setdefault(str(row.pop("budget")), []).append(row)
+    return out
+
+
+def matched_section(task: str, folder: Path) -> str:
+    """The task page's table of every method at a matched budget (empty where none was trained)."""
+    from .answer import comparisons, task_verdict_table
+    from .statistics import render_aggregate
+
+    text = ""
+    for budget, rows in matched_budgets(folder).items():
+        learned = [r for r in rows if str(r["method"]).startswith("zoo:")]
+        seeds = sorted({int(r["runs"]) for r in learned})  # type: ignore[call-overload]
+        verdicts = task_verdict_table(comparisons(task, rows))
+        full = split_aggregate(render_aggregate(rows))
+        text += (f"## Every method at {budget} agent-steps\n\n"
+                 + MATCHED_INTRO.format(budget=budget, seeds="/".join(map(str, seeds))) + "\n\n"
+                 + "\n".join(verdicts) + "\n\n"
+                 + "\n".join(collapsed(f"At {budget}: {title}", body) for title, body in full) + "\n")
+    return text
 
 
 def single_seed_rows(task: str, folder: Path) -> list[dict]:
@@ -436,6 +473,12 @@ def pages(root: Path) -> dict[Path, str]:
     main = [INTRO.format(min_seeds=MIN_SEEDS), ANSWER, "\n".join(wins_lines(found)), "",
             "Per task, the first main metric and the count of (learned method, main metric) pairs "
             "on each side (each task's page has every metric):", "", "\n".join(summary_table(found)), ""]
+    matched = matched_summary(root)
+    if matched:
+        main += ["## Every method at a matched budget", "",
+                 "Every learned method trained for the same agent-steps per seed, tuned shared PPO "
+                 "among them, on the task's first main metric (each task's page has every metric; "
+                 "**better**, ≈ and worse as above):", "", *matched, ""]
     if general:
         main += ["### Reading", "", general, ""]
     main += ["## Per task", "", "Each task's page: its reading, every learned method against the expert on "
@@ -445,6 +488,29 @@ def pages(root: Path) -> dict[Path, str]:
     out[root / "docs" / "RESULTS.md"] = "\n".join(main)
     out[root / "docs" / "TUNING.md"] = tuning_page(root)
     return out
+
+
+def matched_summary(root: Path) -> list[str]:
+    """RESULTS.md's table of the matched budgets: per task and method, the first main metric's
+    mean over seeds [95 % CI] and its verdict against the expert."""
+    from .answer import _label, cell, comparisons
+    from .statistics import metric_of
+
+    word = {"better": "**better**", "same": "≈", "worse": "worse", "n/a": "n/a"}
+    lines = ["| task | budget per seed | first main metric | expert | method: mean over seeds [95 % CI] |",
+             "|---|---|---|---|---|"]
+    for task in mrenvs.TASKS:
+        for budget, rows in matched_budgets(root / "docs" / "results" / task).items():
+            comps = comparisons(task, rows)
+            if not comps:
+                continue
+            first = comps[0].metric
+            info = metric_of(task, first)
+            cells = "; ".join(f"{_label(c.method).split(', ' + budget)[0]}: {word[c.verdict]} {cell(c.mean)}"
+                              for c in comps if c.metric == first)
+            lines.append(f"| [{task}](results/{task}.md) | {budget} | `{first}` ({info.unit}, "
+                         f"{info.direction} is better) | {cell(comps[0].expert)} | {cells} |")
+    return lines if len(lines) > 2 else []
 
 
 TUNING_HEADER = """# Tuning

@@ -274,6 +274,30 @@ def failure_scored(task: str, raw: Mapping[str, Mapping[str, np.ndarray]],
     return out
 
 
+Scores = dict[str, dict[str, np.ndarray]]
+
+
+def failure_scored_by_comparison(task: str, raw: Mapping[str, Mapping[str, np.ndarray]],
+                                 ended_early: Mapping[str, np.ndarray]) -> dict[str, Scores]:
+    """:func:`failure_scored` per comparison of ``task``'s methods
+    (:func:`agents.reporting.lineup.comparison_groups`: the headline rows, then one per matched
+    budget, each with the references), keyed by the comparison's budget label."""
+    from .lineup import comparison_groups
+
+    return {budget: failure_scored(task, {m: raw[m] for m in members}, {m: ended_early[m] for m in members})
+            for budget, members in comparison_groups(raw).items()}
+
+
+def merged_scores(by_comparison: Mapping[str, Scores]) -> Scores:
+    """Every method's scores from :func:`failure_scored_by_comparison` in one mapping: each
+    learned method from its own comparison, the references from the headline's (the first)."""
+    out: dict[str, dict[str, np.ndarray]] = {}
+    for scores in by_comparison.values():
+        for method, per in scores.items():
+            out.setdefault(method, dict(per))
+    return out
+
+
 def _joined(values: np.ndarray) -> str:
     return ";".join(repr(float(v)) for v in values)
 
