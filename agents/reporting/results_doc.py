@@ -147,7 +147,7 @@ MARL_EXPERIMENT_KEYS = ("lr", "gamma", "adam_eps", "clip_grad_norm", "clip_grad_
 
 def library_defaults(config: dict) -> dict[str, object]:
     """The library's own defaults of the settings a zoo seed's ``config`` records: SB3's PPO and
-    sb3-contrib's RecurrentPPO (their constructors' and policies' keyword defaults), or
+    SAC and sb3-contrib's RecurrentPPO (their constructors' and policies' keyword defaults), or
     BenchMARL's MAPPO / IPPO, experiment and MLP YAML files, read from the installed packages."""
     import dataclasses
     import inspect
@@ -166,6 +166,9 @@ def library_defaults(config: dict) -> dict[str, object]:
     if config["algo"] == "recurrent_ppo":
         from sb3_contrib import RecurrentPPO as algo_class
         from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy as policy_class
+    elif config["algo"] == "sac":
+        from stable_baselines3 import SAC as algo_class
+        from stable_baselines3.sac.policies import SACPolicy as policy_class
     else:
         from stable_baselines3 import PPO as algo_class
         from stable_baselines3.common.policies import ActorCriticPolicy as policy_class
@@ -173,7 +176,8 @@ def library_defaults(config: dict) -> dict[str, object]:
            if v.default is not inspect.Parameter.empty}
     policy = {k: v.default for k, v in inspect.signature(policy_class.__init__).parameters.items()
               if v.default is not inspect.Parameter.empty}
-    policy["net_arch"] = [64, 64]  # SB3's default where net_arch is None (pi and vf alike)
+    # SB3's default where net_arch is None: [64, 64] for PPO's actor and critic, [256, 256] for SAC's
+    policy["net_arch"] = [256, 256] if config["algo"] == "sac" else [64, 64]
     out.update({f"policy_kwargs.{k}": v for k, v in policy.items()})
     out["normalize_obs"] = False  # no VecNormalize unless asked
     return out
