@@ -372,10 +372,21 @@ def matched_budgets(folder: Path) -> dict[str, list[dict[str, object]]]:
 def matched_section(task: str, folder: Path) -> str:
     """The task page's table of every method at a matched budget (empty where none was trained)."""
     from .answer import comparisons, task_verdict_table
+    from .lineup import METHOD_NAME
     from .statistics import render_aggregate
+
+    order = {m: k for k, m in enumerate(METHOD_LABELS)}
+
+    def rank(row: dict[str, object]) -> tuple[int, bool]:  # the references first, then the headline's order
+        name = str(row["method"])
+        if not name.startswith("zoo:"):
+            return (-1, False)
+        parts = METHOD_NAME.fullmatch(name.rsplit("/", 1)[-1])
+        return (order.get(parts["base"], len(order)), bool(parts["final"]))
 
     text = ""
     for budget, rows in matched_budgets(folder).items():
+        rows = sorted(rows, key=rank)  # stable: a method's metrics keep their order
         learned = [r for r in rows if str(r["method"]).startswith("zoo:")]
         seeds = sorted({int(r["runs"]) for r in learned})  # type: ignore[call-overload]
         verdicts = task_verdict_table(comparisons(task, rows))
