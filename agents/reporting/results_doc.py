@@ -362,18 +362,7 @@ expert's mean (**better**), contains it (≈) or lies on the other side (worse):
 def matched_budgets(folder: Path) -> dict[str, list[dict[str, object]]]:
     """A task's rows at a matched budget (``matched.csv``: each row's comparison in its
     ``budget`` column), by budget label (``"2M"``)."""
-    path = folder / "matched.csv"
-    out: dict[str, list[dict[str, object]]] = {}
-    for row in read_aggregate(path) if path.exists() else []:
-        out.setdefault(str(row.pop("budget")), []).append(row)
-    return out
-
-
-def matched_section(task: str, folder: Path) -> str:
-    """The task page's table of every method at a matched budget (empty where none was trained)."""
-    from .answer import comparisons, task_verdict_table
     from .lineup import METHOD_NAME
-    from .statistics import render_aggregate
 
     order = {m: k for k, m in enumerate(METHOD_LABELS)}
 
@@ -384,9 +373,21 @@ def matched_section(task: str, folder: Path) -> str:
         parts = METHOD_NAME.fullmatch(name.rsplit("/", 1)[-1])
         return (order.get(parts["base"], len(order)), bool(parts["final"]))
 
+    path = folder / "matched.csv"
+    out: dict[str, list[dict[str, object]]] = {}
+    for row in read_aggregate(path) if path.exists() else []:
+        out.setdefault(str(row.pop("budget")), []).append(row)
+    # stable: a method's metrics keep their order
+    return {budget: sorted(rows, key=rank) for budget, rows in out.items()}
+
+
+def matched_section(task: str, folder: Path) -> str:
+    """The task page's table of every method at a matched budget (empty where none was trained)."""
+    from .answer import comparisons, task_verdict_table
+    from .statistics import render_aggregate
+
     text = ""
     for budget, rows in matched_budgets(folder).items():
-        rows = sorted(rows, key=rank)  # stable: a method's metrics keep their order
         learned = [r for r in rows if str(r["method"]).startswith("zoo:")]
         seeds = sorted({int(r["runs"]) for r in learned})  # type: ignore[call-overload]
         verdicts = task_verdict_table(comparisons(task, rows))
