@@ -255,7 +255,8 @@ def test_a_matched_budget_is_its_own_comparison(tmp_path):
             np.testing.assert_array_equal(both[(task, r.policy)][k], v)
     write_aggregate(headline, tmp_path / "alone")
     write_aggregate(headline + matched, tmp_path / "both")
-    assert (tmp_path / "alone" / "aggregate.csv").read_text() == (tmp_path / "both" / "aggregate.csv").read_text()
+    alone_table, both_table = ((tmp_path / d / "aggregate.csv").read_text() for d in ("alone", "both"))
+    assert alone_table == both_table
     assert not (tmp_path / "alone" / "matched.csv").exists()
     groups = matched_budgets(tmp_path / "both")
     assert list(groups) == ["2M"]
