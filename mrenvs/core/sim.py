@@ -17,7 +17,6 @@ import numpy as np
 from .channels import ObservationChannel, refuse_undeclared_messages
 from .copies import ExactCopy
 from .envelope import keep_inside
-from .integrator import integrate
 from .task import Task
 from .validation import ActionError, SeedError, check_seed
 
@@ -171,7 +170,7 @@ class BatchedSim(ExactCopy):
         for _ in range(self.action_repeat):
             task.before_period()
             previous = task.x
-            task.x = integrate(task.derivative, task.t, previous, task.dt, substeps, staged)
+            task.x = task.integrate_period(previous, substeps, staged)
             if envelope:
                 task.left_envelope |= keep_inside(previous, task.x, envelope, self.num_envs)
             self.periods += 1

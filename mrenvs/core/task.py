@@ -52,7 +52,7 @@ import numpy as np
 from .channels import MessageChannel
 from .columns import Columns, summaries_from_columns
 from .config import TaskConfig
-from .integrator import State
+from .integrator import State, integrate
 from .layout import Layout
 
 #: the class attributes every task sets (:class:`Task`'s docstring says what each is)
@@ -215,6 +215,12 @@ class Task(metaclass=_TaskMeta):
     @abstractmethod
     def derivative(self, t: np.ndarray, x: State) -> State:
         """Right-hand side of the closed plant, used by RK4 with the period's input held."""
+
+    def integrate_period(self, x: State, substeps: int, staged: bool) -> State:
+        """The state at the end of the control period that starts at ``self.t`` in state ``x``:
+        ``substeps`` RK4 steps of :meth:`derivative` (:func:`~mrenvs.core.integrator.integrate`).
+        A task may supply a compiled form of the same steps."""
+        return integrate(self.derivative, self.t, x, self.dt, substeps, staged)
 
     def after_period(self) -> None:
         """End one control period (``self.t`` already advanced): per-period buffers,

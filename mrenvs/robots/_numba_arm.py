@@ -178,3 +178,73 @@ def forward_dynamics_chain(half_tan: np.ndarray, dq: np.ndarray, tau: np.ndarray
         for k in range(1, n):
             for r in range(m):
                 out[start + r, k] = ddphi[k, r] - ddphi[k - 1, r]
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def two_link_accelerations(a1: float, a2: float, b12: float, c1: float, c2: float, fd1: float, fd2: float,
+                           g: float, gravity: bool, friction: bool, dq1: float, dq2: float, tau1: float,
+                           tau2: float, half_tan1: float, half_tan2: float) -> tuple[float, float]:
+    """``(q1'', q2'')`` of one two-link arm (eq. 53), the operations of
+    :func:`forward_dynamics_two_link` for one row (for kernels that fuse more around it)."""
+    cos2, sin2 = _cos_sin(half_tan2)
+    bc = b12 * cos2
+    m12 = a2 + bc
+    m11 = a1 + m12 + bc
+    h = b12 * sin2
+    r1 = tau1 + h * dq2 * (2 * dq1 + dq2)
+    r2 = tau2 - h * (dq1 * dq1)
+    if friction:
+        r1 = r1 - fd1 * dq1
+        r2 = r2 - fd2 * dq2
+    if gravity:
+        cos1, sin1 = _cos_sin(half_tan1)
+        g2 = g * c2 * (cos1 * cos2 - sin1 * sin2)
+        r1 = r1 - (g * c1 * cos1 + g2)
+        r2 = r2 - g2
+    det = m11 * a2 - m12 * m12
+    return (a2 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def rk4_combine(stage: int, coef: float, h6: float, x: np.ndarray, k: np.ndarray, ks: np.ndarray,
+                out: np.ndarray, r: int) -> None:
+    """Row ``r`` of one RK4 stage of :func:`mrenvs.core.integrator.rk4_step`, with the same
+    operations in the same order: ``k`` the slope of stage ``stage`` (0..3), ``ks (3, B, W)``
+    the slopes kept for the last stage; ``out`` the next stage's state ``x + coef k``
+    (stages 0-2, ``coef`` = h/2, h/2, h) or the step's result
+    ``((((2 k2 + k1) + 2 k3) + k4) (h/6)) + x`` (stage 3, ``h6 = h/6``)."""
+    w = x.shape[1]
+    if stage < 3:
+        for j in range(w):
+            ks[stage, r, j] = k[j]
+            out[r, j] = x[r, j] + coef * k[j]
+    else:
+        for j in range(w):
+            acc = 2.0 * ks[1, r, j]
+            acc = acc + ks[0, r, j]
+            acc = acc + 2.0 * ks[2, r, j]
+            acc = acc + k[j]
+            out[r, j] = acc * h6 + x[r, j]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def rk4_stage_arm(stage: int, coef: float, h6: float, x: np.ndarray, xs: np.ndarray, half_tan: np.ndarray,
+                  tau: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray, fd: np.ndarray, g: float,
+                  gravity: bool, friction: bool, ks: np.ndarray, out: np.ndarray) -> None:
+    """One RK4 stage of the arm rows ``x (B, 2n)`` (``[q, q']``) under the held torque
+    ``tau (B, n)``: the slope ``(q', q'')`` at the stage state ``xs`` (``half_tan``: the
+    tangents of its half angles, by NumPy) by :func:`forward_dynamics_two_link` or
+    :func:`forward_dynamics_chain`, then :func:`rk4_combine` into ``out``."""
+    rows, n = tau.shape
+    acc = np.empty((rows, n))
+    dq = np.ascontiguousarray(xs[:, n:])
+    if n == 2:
+        forward_dynamics_two_link(half_tan, dq, tau, a, b, c, fd, g, gravity, friction, acc)
+    else:
+        forward_dynamics_chain(half_tan, dq, tau, a, b, c, fd, g, gravity, friction, acc)
+    k = np.empty(2 * n)
+    for r in range(rows):
+        for j in range(n):
+            k[j] = xs[r, n + j]
+            k[n + j] = acc[r, j]
+        rk4_combine(stage, coef, h6, x, k, ks, out, r)

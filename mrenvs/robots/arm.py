@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.integrator import integrate
 from ..core.trig import cos_sin
 from .base import RobotModel
 from .kernels import kernel_backend, numba_arm
@@ -446,6 +447,47 @@ class PlanarArm(RobotModel):
             return result
         out[...] = result
         return out
+
+    def integrate_held(self, state: np.ndarray, tau: np.ndarray, dt: float, substeps: int = 1) -> np.ndarray:
+        """The state ``(..., 2n)`` after ``dt`` under the torque ``tau (..., n)`` held over it:
+        ``substeps`` classical RK4 steps of :meth:`derivative`
+        (:func:`~mrenvs.core.integrator.integrate`). With ``backend="numba"``, each RK4 stage
+        is one compiled call (:func:`._numba_arm.rk4_stage_arm`: the slope and the stage's
+        combination, the same operations in the same order) after NumPy's ``tan`` of its half
+        angles, so the result has the bits of the NumPy form."""
+        if self.backend != "numba" or self.n < 2:
+            return integrate(lambda t, x: {"s": self.derivative(x["s"], tau)}, 0.0, {"s": state}, dt,
+                             substeps)["s"]
+        n = self.n
+        batch = np.broadcast_shapes(state.shape[:-1], tau.shape[:-1], self.a.shape[:-1], self.b.shape[:-2],
+                                    self.c.shape[:-1], self.fd.shape[:-1])
+        a, b, c, fd = self._parameter_rows(batch)
+        x = np.ascontiguousarray(np.broadcast_to(np.asarray(state, dtype=float), batch + (2 * n,))
+                                 ).reshape(-1, 2 * n)
+        torque = np.ascontiguousarray(np.broadcast_to(np.asarray(tau, dtype=float), batch + (n,))
+                                      ).reshape(-1, n)
+        kernel = numba_arm().rk4_stage_arm
+        h = dt / substeps
+        coefs = (0.5 * h, 0.5 * h, h, 0.0)
+        slopes = np.empty((3,) + x.shape)
+        for _ in range(substeps):
+            xs = x
+            for stage in range(4):
+                # the tangents of the half angles the NumPy path takes (PlanarArm._angle_trig)
+                q = xs[:, :n]
+                half = 0.5 * (self._phi(q) if self._gravity and n > 2 else q)
+                np.tan(half, out=half)
+                out = np.empty_like(x)
+                kernel(stage, coefs[stage], h / 6.0, x, xs, half, torque, a, b, c, fd, self.g, self._gravity,
+                       self._friction, slopes, out)
+                xs = out
+            x = xs
+        return x.reshape(batch + (2 * n,))
+
+    def parameter_rows(self, batch: tuple[int, ...]) -> tuple[np.ndarray, ...]:
+        """``a, b, c, fd`` broadcast to the rows of ``batch``, ``(B, n)`` and ``(B, n, n)``
+        (for compiled kernels; kept for a few batch shapes)."""
+        return self._parameter_rows(batch)
 
     def _parameter_rows(self, batch: tuple[int, ...]) -> tuple[np.ndarray, ...]:
         """``a, b, c, fd`` broadcast to the rows of ``batch``, ``(B, n)`` and ``(B, n, n)``,

@@ -546,6 +546,14 @@ class DelayedSync(Task):
         """The arms under the held torque, ``M q'' + C q' + F_d q' = tau`` (eq. 1)."""
         return {"s": self.arm.derivative(x["s"], self.u)}
 
+    def integrate_period(self, x: State, substeps: int, staged: bool) -> State:
+        """RK4 of :meth:`derivative` over the period; with the numba kernels
+        (:mod:`mrenvs.robots.kernels`) one compiled call per RK4 stage
+        (:meth:`~mrenvs.robots.arm.PlanarArm.integrate_held`, the same bits)."""
+        if self.arm.backend != "numba":
+            return super().integrate_period(x, substeps, staged)
+        return {"s": self.arm.integrate_held(x["s"], self.u, self.dt, substeps)}
+
     def after_period(self) -> None:
         """At ``t_(k+1)``: the filter's exact step, then measure, push every arm's message,
         and only then receive (docs/tasks/delayed_sync.md, "Departures from the paper"); the reward and the

@@ -254,6 +254,7 @@ class PeriodInput:
     torque: np.ndarray  # Q(u) (eq. 6), (E, N, 2)
     effort: np.ndarray  # |Q(u)|^2, (E, N)
     laplacian: DisagreementOperator  # the graph (A, b) in force at t_k
+    graph: np.ndarray  # its index in the network's sequence, (E,)
     r: np.ndarray  # r_bar(t_k) of the env (eqs. 2-3), (E,)
     gains: EstimationGains  # the estimation layer's gains at r_bar(t_k)
 
@@ -452,7 +453,7 @@ class ManipulatorConsensus(Task):
             graph = self.network.index_at(t)
             r = self.env_ratio(t)
             self.held = PeriodInput(torque=self.u, effort=effort, r=r,
-                                    laplacian=DisagreementOperator.indexed(self.network, graph),
+                                    laplacian=DisagreementOperator.indexed(self.network, graph), graph=graph,
                                     gains=EstimationGains.at(r))
             peak = reduce_short_axis(np.maximum, np.abs(torque), (1, 2))
             at_bound = np.abs(command) >= self.act_high * (1 - 1e-12)
@@ -492,6 +493,16 @@ class ManipulatorConsensus(Task):
             out["v_hat"] = x["a_hat"] - gain.v_hat * ev_hat
             out["a_hat"] = -gain.a_hat * ea_hat
         return out
+
+    def integrate_period(self, x: State, substeps: int, staged: bool) -> State:
+        """RK4 of :meth:`derivative` over the period; with the numba kernels
+        (:mod:`mrenvs.robots.kernels`) one compiled call per RK4 stage
+        (:mod:`.manipulator_consensus_kernels`, the same bits for finite states)."""
+        if self.plant.backend != "numba":
+            return super().integrate_period(x, substeps, staged)
+        from .manipulator_consensus_kernels import integrate_period  # imports numba
+
+        return integrate_period(self, x, substeps)
 
     def after_period(self) -> None:
         """Measure at the period's end; add its reward and cost (docs/tasks/manipulator_consensus.md,

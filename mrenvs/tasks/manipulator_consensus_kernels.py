@@ -1,0 +1,173 @@
+"""The compiled control period of manipulator consensus (numba; ``MRENVS_KERNELS=numba``).
+
+:meth:`ManipulatorConsensus.derivative <mrenvs.tasks.manipulator_consensus.ManipulatorConsensus.derivative>`
+is the readable reference: the follower plant (eq. 1 with the disturbance of eq. 55), the
+leader differentiator (eq. 12) and the cascaded observer (eq. 11) over the graph held in each
+env, evaluated by :func:`mrenvs.core.integrator.rk4_step` at four stages per RK4 step, some
+sixty NumPy calls each. :func:`integrate_period` does the same RK4 steps with one compiled
+call per stage (:func:`period_stage`) over the batch packed into one ``(E, W)`` array:
+
+* the time functions (leader, disturbance) come from NumPy's
+  :func:`~mrenvs.core.trig.cos_sin` at the stage times, and the tangents of the half joint
+  angles from NumPy's ``tan`` before each stage (the only transcendental functions of the
+  step, so no C library's rounding differs from the reference's);
+* every slope is the reference's operations in its order: the two-link accelerations of
+  :func:`mrenvs.robots._numba_arm.two_link_accelerations`; the disagreement of eq. 11 as
+  ``(d_i + b_i) y_i - b_i y0`` minus ``a_ij y_j`` for the in-neighbours ``j`` in ascending
+  order (:class:`~mrenvs.network.graphs.DisagreementOperator`, whose products are exact);
+* the stage combinations are :func:`~mrenvs.robots._numba_arm.rk4_combine`.
+
+So a finite trajectory has the reference's bits (tests/test_kernels_arm_period.py); the
+sign of a zero may differ, and where an observer state is already non-finite the
+reference's matrix product can spread a NaN to followers the graph does not connect (the
+episode has blown up by then in every case the task reports).
+
+Importing this module imports numba.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numba
+import numpy as np
+
+from ..core.integrator import State
+from ..core.trig import cos_sin
+from ..robots._numba_arm import rk4_combine, two_link_accelerations
+
+#: the state keys in the packed order, with the estimation layer and without (``observer="exact"``)
+KEYS = ("q", "dq", "x_hat", "v_hat", "a_hat", "z_x", "z_v", "z_a")
+EXACT_KEYS = ("q", "dq")
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _sign(v: float) -> float:
+    """``np.sign`` of a float (NaN stays NaN)."""
+    if v > 0.0:
+        return 1.0
+    if v < 0.0:
+        return -1.0
+    if v == 0.0:
+        return 0.0
+    return v
+
+
+@numba.njit(cache=True, error_model="numpy")  # IEEE results (inf, NaN) like NumPy
+def period_stage(stage: int, coef: float, h6: float, x: np.ndarray, xs: np.ndarray, half_tan: np.ndarray,
+                 cos_t: np.ndarray, sin_t: np.ndarray, torque: np.ndarray, disturbed: bool, exact: bool,
+                 graph: np.ndarray, adjacency: np.ndarray, pinning: np.ndarray, diagonal: np.ndarray,
+                 gains: np.ndarray, partial: float, a: np.ndarray, b: np.ndarray, c: np.ndarray,
+                 fd: np.ndarray, g: float, gravity: bool, friction: bool, ks: np.ndarray,
+                 out: np.ndarray) -> None:
+    """One RK4 stage: the slope of every env at the stage state ``xs (E, W)`` and its
+    combination into ``out`` (:func:`rk4_combine`). ``half_tan (E, 2N)``: ``tan(q/2)`` of
+    ``xs``; ``cos_t, sin_t (E,)``: of ``t/2`` at the stage time; ``torque (E, N, 2)``: the
+    held ``Q(u)``; ``graph (E,)`` indexes ``adjacency (K, N, N)``, ``pinning (K, N)`` and
+    ``diagonal = d + b (K, N)``; ``gains (5, E)``: the estimation gains ``z_x, z_v, x_hat,
+    v_hat, a_hat`` at the held ``r_bar``; ``a, b, c, fd``: the plant's parameter rows
+    ``(E N, ...)``."""
+    envs, n = torque.shape[0], torque.shape[1]
+    w = x.shape[1]
+    k = np.empty(w)
+    dq0 = 2 * n
+    xh, vh, ah = 4 * n, 6 * n, 8 * n
+    zx, zv, za = 10 * n, 10 * n + 2, 10 * n + 4
+    x0 = np.empty(2)
+    v0 = np.empty(2)
+    for e in range(envs):
+        ct, st = cos_t[e], sin_t[e]
+        # plant, eq. 1 with tau_d of eq. 55
+        for i in range(n):
+            r = e * n + i
+            dq1, dq2 = xs[e, dq0 + 2 * i], xs[e, dq0 + 2 * i + 1]
+            tau1, tau2 = torque[e, i, 0], torque[e, i, 1]
+            if disturbed:
+                tau1 = tau1 + (1.0 + 0.5 * st)
+                tau2 = tau2 + (0.5 + 0.5 * ct)
+            dd1, dd2 = two_link_accelerations(a[r, 0], a[r, 1], b[r, 0, 1], c[r, 0], c[r, 1], fd[r, 0],
+                                              fd[r, 1], g, gravity, friction, dq1, dq2, tau1, tau2,
+                                              half_tan[e, 2 * i], half_tan[e, 2 * i + 1])
+            k[2 * i] = dq1
+            k[2 * i + 1] = dq2
+            k[dq0 + 2 * i] = dd1
+            k[dq0 + 2 * i + 1] = dd2
+        if not exact:
+            x0[0], x0[1] = st, 2.0 * ct  # eq. 54
+            v0[0], v0[1] = 0.5 * ct, -st
+            gzx, gzv, gxh, gvh, gah = gains[0, e], gains[1, e], gains[2, e], gains[3, e], gains[4, e]
+            for d in range(2):  # eq. 12
+                e1 = xs[e, zx + d] - x0[d]
+                k[zx + d] = xs[e, zv + d] - gzx * e1
+                k[zv + d] = xs[e, za + d] - gzv * e1
+                k[za + d] = -partial * _sign(e1)
+            kg = graph[e]
+            for i in range(n):  # eq. 11
+                dg, bi = diagonal[kg, i], pinning[kg, i]
+                for d in range(2):
+                    ex = dg * xs[e, xh + 2 * i + d] - bi * x0[d]
+                    ev = dg * xs[e, vh + 2 * i + d] - bi * v0[d]
+                    ea = dg * xs[e, ah + 2 * i + d] - bi * xs[e, za + d]
+                    for j in range(n):
+                        aij = adjacency[kg, i, j]
+                        if aij > 0.0:
+                            ex = ex - aij * xs[e, xh + 2 * j + d]
+                            ev = ev - aij * xs[e, vh + 2 * j + d]
+                            ea = ea - aij * xs[e, ah + 2 * j + d]
+                    k[xh + 2 * i + d] = xs[e, vh + 2 * i + d] - gxh * ex
+                    k[vh + 2 * i + d] = xs[e, ah + 2 * i + d] - gvh * ev
+                    k[ah + 2 * i + d] = -gah * ea
+        rk4_combine(stage, coef, h6, x, k, ks, out, e)
+
+
+def integrate_period(task: Any, x: State, substeps: int) -> State:
+    """The state after one control period of ``task`` (a
+    :class:`~mrenvs.tasks.manipulator_consensus.ManipulatorConsensus` whose period input is
+    held in ``task.held``) from ``x`` at ``task.t``: ``substeps`` RK4 steps, each stage by
+    :func:`period_stage`. Returns a new state dict (views of one packed array)."""
+    from .manipulator_consensus_paper import DIFFERENTIATOR
+
+    keys = EXACT_KEYS if task.exact else KEYS
+    envs, n = task.num_envs, task.n_agents
+    packed = np.concatenate([x[key].reshape(envs, -1) for key in keys], axis=1)
+    held, net, plant = task.held, task.network, task.plant
+    gains = held.gains
+    gain_rows = np.stack([gains.z_x.reshape(envs), gains.z_v.reshape(envs), gains.x_hat.reshape(envs),
+                          gains.v_hat.reshape(envs), gains.a_hat.reshape(envs)])
+    a, b, c, fd = plant.parameter_rows((envs, n))
+    graph = np.ascontiguousarray(held.graph, dtype=np.int64)
+    constants = task.__dict__.get("_compiled_graph")
+    if constants is None:
+        constants = (np.ascontiguousarray(net.A, dtype=float), np.ascontiguousarray(net.b, dtype=float),
+                     np.ascontiguousarray(net.degree + net.b, dtype=float))
+        task._compiled_graph = constants
+    adjacency, pinning, diagonal = constants
+    torque = np.ascontiguousarray(held.torque, dtype=float)
+    h = task.dt / substeps
+    coefs = (0.5 * h, 0.5 * h, h, 0.0)
+    times = (0, 1, 1, 2)  # the stage's instant: t_j, t_j + h/2 (twice), t_j + h
+    slopes = np.empty((3,) + packed.shape)
+    for j in range(substeps):
+        tj = task.t + j * h
+        cos_t, sin_t = cos_sin(0.5 * np.stack([tj, tj + 0.5 * h, tj + h]))
+        xs = packed
+        for stage in range(4):
+            half = 0.5 * xs[:, :2 * n]
+            np.tan(half, out=half)
+            out = np.empty_like(packed)
+            period_stage(stage, coefs[stage], h / 6.0, packed, xs, half, cos_t[times[stage]],
+                         sin_t[times[stage]], torque, bool(task.config.disturbance), bool(task.exact), graph,
+                         adjacency, pinning, diagonal, gain_rows, DIFFERENTIATOR.partial, a, b, c, fd,
+                         plant.g, plant._gravity, plant._friction, slopes, out)
+            xs = out
+        packed = xs
+    state, start = {}, 0
+    for key in keys:
+        shape = x[key].shape
+        width = int(np.prod(shape[1:]))
+        state[key] = packed[:, start:start + width].reshape(shape)
+        start += width
+    return state
+
+
+__all__ = ["EXACT_KEYS", "KEYS", "integrate_period", "period_stage"]
