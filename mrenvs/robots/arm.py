@@ -459,13 +459,16 @@ class PlanarArm(RobotModel):
             return integrate(lambda t, x: {"s": self.derivative(x["s"], tau)}, 0.0, {"s": state}, dt,
                              substeps)["s"]
         n = self.n
-        batch = np.broadcast_shapes(state.shape[:-1], tau.shape[:-1], self.a.shape[:-1], self.b.shape[:-2],
-                                    self.c.shape[:-1], self.fd.shape[:-1])
+        batch = self._batch_shape(state[..., :n], state[..., n:], tau)
         a, b, c, fd = self._parameter_rows(batch)
-        x = np.ascontiguousarray(np.broadcast_to(np.asarray(state, dtype=float), batch + (2 * n,))
-                                 ).reshape(-1, 2 * n)
-        torque = np.ascontiguousarray(np.broadcast_to(np.asarray(tau, dtype=float), batch + (n,))
-                                      ).reshape(-1, n)
+
+        def rows(v: np.ndarray, width: int) -> np.ndarray:
+            # C-contiguous float rows (the usual case: the batch itself, no copy)
+            if v.shape != batch + (width,):
+                v = np.broadcast_to(v, batch + (width,))
+            return np.ascontiguousarray(v, dtype=float).reshape(-1, width)
+
+        x, torque = rows(state, 2 * n), rows(tau, n)
         kernel = numba_arm().rk4_stage_arm
         h = dt / substeps
         coefs = (0.5 * h, 0.5 * h, h, 0.0)

@@ -57,15 +57,16 @@ def _sign(v: float) -> float:
 def period_stage(stage: int, coef: float, h6: float, x: np.ndarray, xs: np.ndarray, half_tan: np.ndarray,
                  cos_t: np.ndarray, sin_t: np.ndarray, torque: np.ndarray, disturbed: bool, exact: bool,
                  graph: np.ndarray, adjacency: np.ndarray, pinning: np.ndarray, diagonal: np.ndarray,
-                 gains: np.ndarray, partial: float, a: np.ndarray, b: np.ndarray, c: np.ndarray,
-                 fd: np.ndarray, g: float, gravity: bool, friction: bool, ks: np.ndarray,
+                 r_bar: np.ndarray, gains: np.ndarray, partial: float, a: np.ndarray, b: np.ndarray,
+                 c: np.ndarray, fd: np.ndarray, g: float, gravity: bool, friction: bool, ks: np.ndarray,
                  out: np.ndarray) -> None:
     """One RK4 stage: the slope of every env at the stage state ``xs (E, W)`` and its
     combination into ``out`` (:func:`rk4_combine`). ``half_tan (E, 2N)``: ``tan(q/2)`` of
     ``xs``; ``cos_t, sin_t (E,)``: of ``t/2`` at the stage time; ``torque (E, N, 2)``: the
     held ``Q(u)``; ``graph (E,)`` indexes ``adjacency (K, N, N)``, ``pinning (K, N)`` and
-    ``diagonal = d + b (K, N)``; ``gains (5, E)``: the estimation gains ``z_x, z_v, x_hat,
-    v_hat, a_hat`` at the held ``r_bar``; ``a, b, c, fd``: the plant's parameter rows
+    ``diagonal = d + b (K, N)``; ``r_bar (E,)``: the held ratio, and ``gains``: ``delta1..4``
+    of eq. 12 and ``kx, rx, kv, rv, ka, ra`` of eq. 11 (the gains ``k + r_k r_bar`` of
+    :class:`~mrenvs.tasks.manipulator_consensus.EstimationGains`); ``a, b, c, fd``: the plant's parameter rows
     ``(E N, ...)``."""
     envs, n = torque.shape[0], torque.shape[1]
     w = x.shape[1]
@@ -95,7 +96,9 @@ def period_stage(stage: int, coef: float, h6: float, x: np.ndarray, xs: np.ndarr
         if not exact:
             x0[0], x0[1] = st, 2.0 * ct  # eq. 54
             v0[0], v0[1] = 0.5 * ct, -st
-            gzx, gzv, gxh, gvh, gah = gains[0, e], gains[1, e], gains[2, e], gains[3, e], gains[4, e]
+            r = r_bar[e]  # the operations of EstimationGains.at
+            gzx, gzv = gains[0] + gains[1] * r, gains[2] + gains[3] * r
+            gxh, gvh, gah = gains[4] + gains[5] * r, gains[6] + gains[7] * r, gains[8] + gains[9] * r
             for d in range(2):  # eq. 12
                 e1 = xs[e, zx + d] - x0[d]
                 k[zx + d] = xs[e, zv + d] - gzx * e1
@@ -125,28 +128,21 @@ def integrate_period(task: Any, x: State, substeps: int) -> State:
     :class:`~mrenvs.tasks.manipulator_consensus.ManipulatorConsensus` whose period input is
     held in ``task.held``) from ``x`` at ``task.t``: ``substeps`` RK4 steps, each stage by
     :func:`period_stage`. Returns a new state dict (views of one packed array)."""
-    from .manipulator_consensus_paper import DIFFERENTIATOR
-
     keys = EXACT_KEYS if task.exact else KEYS
     envs, n = task.num_envs, task.n_agents
-    packed = np.concatenate([x[key].reshape(envs, -1) for key in keys], axis=1)
-    held, net, plant = task.held, task.network, task.plant
-    gains = held.gains
-    gain_rows = np.stack([gains.z_x.reshape(envs), gains.z_v.reshape(envs), gains.x_hat.reshape(envs),
-                          gains.v_hat.reshape(envs), gains.a_hat.reshape(envs)])
-    a, b, c, fd = plant.parameter_rows((envs, n))
-    graph = np.ascontiguousarray(held.graph, dtype=np.int64)
-    constants = task.__dict__.get("_compiled_graph")
+    constants = task.__dict__.get("_compiled_period")
     if constants is None:
-        constants = (np.ascontiguousarray(net.A, dtype=float), np.ascontiguousarray(net.b, dtype=float),
-                     np.ascontiguousarray(net.degree + net.b, dtype=float))
-        task._compiled_graph = constants
-    adjacency, pinning, diagonal = constants
-    torque = np.ascontiguousarray(held.torque, dtype=float)
+        constants = _constants(task, keys)
+        task._compiled_period = constants
+    adjacency, pinning, diagonal, gains, partial, fields, flags = constants
+    rows = task.plant.parameter_rows((envs, n))  # kept by the arm while its parameters are
+    packed = np.concatenate([x[key].reshape(envs, -1) for key in keys], axis=1)
+    held = task.held
     h = task.dt / substeps
     coefs = (0.5 * h, 0.5 * h, h, 0.0)
     times = (0, 1, 1, 2)  # the stage's instant: t_j, t_j + h/2 (twice), t_j + h
     slopes = np.empty((3,) + packed.shape)
+    torque, graph, r_bar = held.torque, held.graph, held.r
     for j in range(substeps):
         tj = task.t + j * h
         cos_t, sin_t = cos_sin(0.5 * np.stack([tj, tj + 0.5 * h, tj + h]))
@@ -156,18 +152,32 @@ def integrate_period(task: Any, x: State, substeps: int) -> State:
             np.tan(half, out=half)
             out = np.empty_like(packed)
             period_stage(stage, coefs[stage], h / 6.0, packed, xs, half, cos_t[times[stage]],
-                         sin_t[times[stage]], torque, bool(task.config.disturbance), bool(task.exact), graph,
-                         adjacency, pinning, diagonal, gain_rows, DIFFERENTIATOR.partial, a, b, c, fd,
-                         plant.g, plant._gravity, plant._friction, slopes, out)
+                         sin_t[times[stage]], torque, flags[0], flags[1], graph, adjacency, pinning, diagonal,
+                         r_bar, gains, partial, *rows, *flags[2:], slopes, out)
             xs = out
         packed = xs
-    state, start = {}, 0
+    return {key: packed[:, lo:hi].reshape(shape) for key, lo, hi, shape in fields}
+
+
+def _constants(task: Any, keys: tuple[str, ...]) -> tuple:
+    """What :func:`integrate_period` passes unchanged every period: the graph tables, the
+    estimation constants, the plant's flags and the packed layout."""
+    from .manipulator_consensus_paper import DIFFERENTIATOR, OBSERVER_GAINS
+
+    net, plant = task.network, task.plant
+    dc, og = DIFFERENTIATOR, OBSERVER_GAINS
+    gains = np.array([dc.delta1, dc.delta2, dc.delta3, dc.delta4, og.kx, og.rx, og.kv, og.rv, og.ka, og.ra])
+    fields, start = [], 0
     for key in keys:
-        shape = x[key].shape
+        shape = task.x[key].shape
         width = int(np.prod(shape[1:]))
-        state[key] = packed[:, start:start + width].reshape(shape)
+        fields.append((key, start, start + width, shape))
         start += width
-    return state
+    flags = (bool(task.config.disturbance), bool(task.exact), float(plant.g), bool(plant._gravity),
+             bool(plant._friction))
+    return (np.ascontiguousarray(net.A, dtype=float), np.ascontiguousarray(net.b, dtype=float),
+            np.ascontiguousarray(net.degree + net.b, dtype=float), gains, float(dc.partial), tuple(fields),
+            flags)
 
 
 __all__ = ["EXACT_KEYS", "KEYS", "integrate_period", "period_stage"]
