@@ -67,9 +67,10 @@ def period_stage(stage: int, coef: float, h6: float, x: np.ndarray, xs: np.ndarr
     ``diagonal = d + b (K, N)``; ``r_bar (E,)``: the held ratio, and ``gains``: ``delta1..4``
     of eq. 12 and ``kx, rx, kv, rv, ka, ra`` of eq. 11 (the gains ``k + r_k r_bar`` of
     :class:`~mrenvs.tasks.manipulator_consensus.EstimationGains`); ``a, b, c, fd``: the plant's parameter rows
-    ``(E N, ...)``."""
+    ``(E N, ...)``, or one row shared by every arm."""
     envs, n = torque.shape[0], torque.shape[1]
     w = x.shape[1]
+    shared = 1 if a.shape[0] == 1 else 0  # one set of plant parameters for every arm
     k = np.empty(w)
     dq0 = 2 * n
     xh, vh, ah = 4 * n, 6 * n, 8 * n
@@ -80,7 +81,7 @@ def period_stage(stage: int, coef: float, h6: float, x: np.ndarray, xs: np.ndarr
         ct, st = cos_t[e], sin_t[e]
         # plant, eq. 1 with tau_d of eq. 55
         for i in range(n):
-            r = e * n + i
+            r = e * n + i if shared == 0 else 0
             dq1, dq2 = xs[e, dq0 + 2 * i], xs[e, dq0 + 2 * i + 1]
             tau1, tau2 = torque[e, i, 0], torque[e, i, 1]
             if disturbed:
@@ -135,13 +136,26 @@ def integrate_period(task: Any, x: State, substeps: int) -> State:
         constants = _constants(task, keys)
         task._compiled_period = constants
     adjacency, pinning, diagonal, gains, partial, fields, flags = constants
-    rows = task.plant.parameter_rows((envs, n))  # kept by the arm while its parameters are
-    packed = np.concatenate([x[key].reshape(envs, -1) for key in keys], axis=1)
+    plant = task.plant
+    # one row when every arm shares the parameters (the usual case), else one per arm
+    rows = plant.parameter_rows(() if plant.a.ndim == 1 and plant.c.ndim == 1 and plant.fd.ndim == 1
+                                and plant.b.ndim == 2 else (envs, n))
+    if rows[0].shape[0] not in (1, envs * n):
+        rows = plant.parameter_rows((envs, n))
+    # scratch kept between periods (fresh buffers of this size cost page faults every
+    # period): the packed start, two stage states, the slopes; the result is a new array
+    width = fields[-1][2]
+    scratch = task.__dict__.get("_compiled_scratch")
+    if scratch is None or scratch[0].shape != (envs, width):
+        scratch = (np.empty((envs, width)), np.empty((envs, width)), np.empty((envs, width)),
+                   np.empty((3, envs, width)))
+        task._compiled_scratch = scratch
+    start, stage_a, stage_b, slopes = scratch
+    packed = np.concatenate([x[key].reshape(envs, -1) for key in keys], axis=1, out=start)
     held = task.held
     h = task.dt / substeps
     coefs = (0.5 * h, 0.5 * h, h, 0.0)
     times = (0, 1, 1, 2)  # the stage's instant: t_j, t_j + h/2 (twice), t_j + h
-    slopes = np.empty((3,) + packed.shape)
     torque, graph, r_bar = held.torque, held.graph, held.r
     for j in range(substeps):
         tj = task.t + j * h
@@ -150,7 +164,12 @@ def integrate_period(task: Any, x: State, substeps: int) -> State:
         for stage in range(4):
             half = 0.5 * xs[:, :2 * n]
             np.tan(half, out=half)
-            out = np.empty_like(packed)
+            # stages 0-2 alternate between the scratch states; the last writes the step's result
+            # (a new array for the period's, else in place: each entry of x is read just before)
+            if stage < 3:
+                out = stage_a if stage % 2 == 0 else stage_b
+            else:
+                out = np.empty_like(packed) if j == substeps - 1 else packed
             period_stage(stage, coefs[stage], h / 6.0, packed, xs, half, cos_t[times[stage]],
                          sin_t[times[stage]], torque, flags[0], flags[1], graph, adjacency, pinning, diagonal,
                          r_bar, gains, partial, *rows, *flags[2:], slopes, out)
