@@ -152,12 +152,59 @@ def test_manipulator_consensus_period_with_envs_on_different_graphs(monkeypatch)
     for substeps in (1, 2):
         task.t = rng.choice([0.0, 0.2, 0.499, 0.5, 0.7, 1.3, 2.0, 7.1], task.num_envs)
         x = {key: rng.normal(0, 2, value.shape) for key, value in task.x.items()}
+        # non-finite states: the reference's disagreements are NaN for the whole env
+        x["x_hat"][1, 0, 1], x["z_a"][2, 0] = np.nan, np.inf
+        x["q"][3, 2, 0], x["a_hat"][4, 3, 1] = np.nan, -np.inf
         task.command[:] = rng.uniform(-2000, 2000, task.command.shape)
         task.before_period()
         assert len(np.unique(task.held.graph)) > 1
-        reference = integrate(task.derivative, task.t, x, task.dt, substeps)
-        compiled = task.integrate_period(x, substeps, False)
+        with np.errstate(all="ignore"):
+            reference = integrate(task.derivative, task.t, x, task.dt, substeps)
+            compiled = task.integrate_period(x, substeps, False)
         assert compiled.keys() == reference.keys()
         for key in reference:
             np.testing.assert_array_equal(compiled[key], reference[key], err_msg=key)
     env.close()
+
+
+def _task(monkeypatch, backend: str, num_envs: int, **kwargs):
+    monkeypatch.setenv(ENV_VAR, backend)
+    env = gym.make_vec("mrenvs/ManipulatorConsensus-v0", num_envs=num_envs, **kwargs)
+    env.reset(seed=1)
+    return env, env.unwrapped.sim.task
+
+
+@pytest.mark.parametrize("observer", ["prescribed_time", "exact"])
+def test_manipulator_consensus_sample_with_non_finite_and_fast_states(monkeypatch, observer):
+    """The sample instant (errors, funnel margins, blow-up flags and every reduction the
+    statistics and the reward take), compiled against NumPy on states with NaN, inf and
+    velocities beyond the blow-up speed, envs on different graphs and funnel pieces."""
+    (env_a, plain), (env_b, compiled) = (_task(monkeypatch, b, 40, observer=observer, switching_period=0.5)
+                                         for b in ("numpy", "numba"))
+    assert (plain.compiled, compiled.compiled) == (False, True)
+    rng = np.random.default_rng(8)
+    t = rng.choice([0.0, 0.3, 0.5, 1.0, 1.7, 2.2, 5.0, 12.0], plain.num_envs)
+    x = {key: rng.normal(0, 3, value.shape) for key, value in plain.x.items()}
+    x["q"][1, 2, 0], x["dq"][2, 0, 1], x["q"][3, 1, 1] = np.nan, np.inf, -np.inf
+    x["dq"][4, 3, 0] = 2e4  # beyond the blow-up speed
+    x["q"][5] = 0.0  # on the funnel's edge or at zero error
+    for task in (plain, compiled):
+        task.t = t.copy()
+        task.x = {key: value.copy() for key, value in x.items()}
+    with np.errstate(all="ignore"):
+        s_plain, s_compiled = plain._measure(None), compiled._measure(None)
+    for name in ("e", "ev", "ex", "margin", "outside", "x_hat", "a_hat", "eta_l", "deta_u", "A", "b"):
+        np.testing.assert_array_equal(getattr(s_compiled, name), getattr(s_plain, name), err_msg=name)
+    r_plain, r_compiled = plain._reduced, compiled._reduced
+    for name in ("funnel_violations", "min_funnel_margin", "observer_acc_error_sq", "blow_up", "e_sq",
+                 "ev_sq", "ex_sq", "abs_e"):
+        np.testing.assert_array_equal(getattr(r_compiled, name), getattr(r_plain, name), err_msg=name)
+    assert r_plain.blow_up[[1, 2, 3, 4]].all() and not r_plain.blow_up[5]
+    with np.errstate(all="ignore"):
+        np.testing.assert_array_equal(r_compiled.outside_any, np.logical_or.reduce(s_plain.outside, -1))
+        np.testing.assert_array_equal(r_compiled.ex_sq_sum, s_plain.ex[..., 0] ** 2 + s_plain.ex[..., 1] ** 2)
+        np.testing.assert_array_equal(r_compiled.ev_sq_sum, s_plain.ev[..., 0] ** 2 + s_plain.ev[..., 1] ** 2)
+    for name in plain.stats.names:
+        np.testing.assert_array_equal(compiled.stats[name], plain.stats[name], err_msg=name)
+    env_a.close()
+    env_b.close()

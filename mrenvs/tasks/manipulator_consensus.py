@@ -304,6 +304,26 @@ class Sample:
     a_hat: np.ndarray
 
 
+@dataclasses.dataclass(slots=True)
+class SampleReductions:
+    """What the statistics and the reward take of a :class:`Sample` (per env ``(E,)``, per
+    follower ``(E, N)`` or per channel ``(E, N, 2)``): :meth:`ManipulatorConsensus._reductions`
+    in NumPy, or the compiled sample kernel (:mod:`.manipulator_consensus_kernels`), which
+    also gives the per-follower sums of the reward (None: the reward forms them)."""
+
+    funnel_violations: np.ndarray  # some e_x outside the funnel, (E,)
+    min_funnel_margin: np.ndarray  # (E,)
+    observer_acc_error_sq: np.ndarray  # mean over followers and joints of (a_hat - a0)^2, (E,)
+    blow_up: np.ndarray  # non-finite state or |q'| beyond the blow-up speed, (E,)
+    e_sq: np.ndarray  # (q - x0)^2, (E, N, 2)
+    ev_sq: np.ndarray  # (q' - v0)^2
+    ex_sq: np.ndarray  # e_x^2
+    abs_e: np.ndarray  # |q - x0|
+    outside_any: np.ndarray | None = None  # per follower, (E, N)
+    ex_sq_sum: np.ndarray | None = None  # sum over joints of e_x^2, (E, N)
+    ev_sq_sum: np.ndarray | None = None  # sum over joints of e_v^2, (E, N)
+
+
 def episode_statistics(num_envs: int, n: int, dt: float, report_times: tuple[float, ...]) -> EpisodeStats:
     """The statistics behind the episode summary (docs/tasks/manipulator_consensus.md, "Metrics"), per control
     period ``dt``."""
@@ -362,6 +382,10 @@ class ManipulatorConsensus(Task):
         self.u = np.zeros((e, n, 2))  # the applied torque Q(u) of the last period
         self.held: PeriodInput | None = None
         self.sample: Sample | None = None  # the errors at the last sample instant
+        self._reduced: SampleReductions | None = None  # what the statistics took of it
+        #: the numba kernels (MRENVS_KERNELS=numba, :mod:`.manipulator_consensus_kernels`): the
+        #: RK4 period and the sample instant compiled, the same values
+        self.compiled = self.plant.backend == "numba"
         self._reward = np.zeros((e, n))
         self._step_cost_bound = self.step_cost_bound()
         self._cost = np.zeros((e, n))
@@ -498,7 +522,7 @@ class ManipulatorConsensus(Task):
         """RK4 of :meth:`derivative` over the period; with the numba kernels
         (:mod:`mrenvs.robots.kernels`) one compiled call per RK4 stage
         (:mod:`.manipulator_consensus_kernels`, the same bits for finite states)."""
-        if self.plant.backend != "numba":
+        if not self.compiled:
             return super().integrate_period(x, substeps, staged)
         from .manipulator_consensus_kernels import integrate_period  # imports numba
 
@@ -509,10 +533,14 @@ class ManipulatorConsensus(Task):
         "Observation, action, reward") to the env step's."""
         with np.errstate(all="ignore"):
             s = self._measure(None)
-            cfg = self.config
-            outside = reduce_short_axis(np.logical_or, s.outside, -1)
-            self._reward -= (reduce_short_axis(np.add, s.ex ** 2, -1)
-                             + cfg.velocity_weight * reduce_short_axis(np.add, s.ev ** 2, -1)
+            cfg, reduced = self.config, self._reduced
+            if reduced.outside_any is None:
+                outside = reduce_short_axis(np.logical_or, s.outside, -1)
+                ex_sq = reduce_short_axis(np.add, s.ex ** 2, -1)
+                ev_sq = reduce_short_axis(np.add, s.ev ** 2, -1)
+            else:  # the compiled sample kernel's, the same sums
+                outside, ex_sq, ev_sq = reduced.outside_any, reduced.ex_sq_sum, reduced.ev_sq_sum
+            self._reward -= (ex_sq + cfg.velocity_weight * ev_sq
                              + cfg.effort_weight * self.held.effort + cfg.funnel_penalty * outside) * self.dt
             self._cost += outside / cfg.action_repeat
             # a blown-up episode ends here: its statistics keep their values
@@ -533,6 +561,13 @@ class ManipulatorConsensus(Task):
     def _measure(self, rows: np.ndarray | None) -> Sample:
         """The errors at the current instant (:attr:`sample`); feed them to the statistics of
         the envs ``rows`` (all when None)."""
+        if self.compiled:
+            from .manipulator_consensus_kernels import measure  # imports numba
+
+            s, self._reduced = measure(self)
+            self.sample = s
+            self._record(s, rows, self._reduced)
+            return s
         t, cfg, net = self.t, self.config, self.network
         q, dq = self.x["q"], self.x["dq"]
         x0, v0, a0 = leader_state(t)
@@ -551,33 +586,39 @@ class ManipulatorConsensus(Task):
                    ev=ev, ex=ex, margin=margin, outside=~(margin > 0), eta_l=eta_l, eta_u=eta_u,
                    deta_l=deta_l, deta_u=deta_u, x_hat=x_hat, v_hat=v_hat, a_hat=a_hat)
         self.sample = s
-        self._record(s, rows)
+        self._reduced = self._reductions(s)
+        self._record(s, rows, self._reduced)
         return s
 
-    def _record(self, s: Sample, rows: np.ndarray | None) -> None:
-        t, stats = s.t, self.stats
+    def _reductions(self, s: Sample) -> SampleReductions:
+        """What the statistics take of the sample ``s`` (the NumPy form)."""
         q, dq = self.x["q"], self.x["dq"]
         finite = (reduce_short_axis(np.logical_and, np.isfinite(q), (1, 2))
                   & reduce_short_axis(np.logical_and, np.isfinite(dq), (1, 2)))
         too_fast = np.abs(dq) > BLOW_UP_VELOCITY  # NaN compares False; ~finite catches it
         # mean over followers and joints of (a_hat - a0)^2
         acc_sq = reduce_short_axis(np.add, (s.a_hat - s.a0[:, None]) ** 2, (1, 2)) / s.e[0].size
-        stats.update(t, rows=rows, samples=True,
-                     funnel_violations=reduce_short_axis(np.logical_or, s.outside, (1, 2)),
-                     min_funnel_margin=reduce_short_axis(np.minimum, s.margin, (1, 2)),
-                     observer_acc_error_sq=acc_sq,
-                     blow_up=~finite | reduce_short_axis(np.logical_or, too_fast, (1, 2)))
+        return SampleReductions(
+            funnel_violations=reduce_short_axis(np.logical_or, s.outside, (1, 2)),
+            min_funnel_margin=reduce_short_axis(np.minimum, s.margin, (1, 2)), observer_acc_error_sq=acc_sq,
+            blow_up=~finite | reduce_short_axis(np.logical_or, too_fast, (1, 2)), e_sq=s.e**2, ev_sq=s.ev**2,
+            ex_sq=s.ex**2, abs_e=np.abs(s.e))
+
+    def _record(self, s: Sample, rows: np.ndarray | None, r: SampleReductions) -> None:
+        t, stats = s.t, self.stats
+        stats.update(t, rows=rows, samples=True, funnel_violations=r.funnel_violations,
+                     min_funnel_margin=r.min_funnel_margin, observer_acc_error_sq=r.observer_acc_error_sq,
+                     blow_up=r.blow_up)
         if self._at_report_time(t):
             stats.update(t, rows=rows, error_at=s.e, velocity_error_at=s.ev, neighbourhood_error_at=s.ex,
                          observer_error_at=s.x_hat - s.x0[:, None])
-        e2 = s.e**2
         after_T = t >= self.config.prescribed_time - TIME_TOLERANCE
         stats.update(t, rows=after_T if rows is None else rows & after_T,
-                     samples_after_T=True, error_sq_after_T=e2)
+                     samples_after_T=True, error_sq_after_T=r.e_sq)
         after_1s = t >= 1.0 - TIME_TOLERANCE
         stats.update(t, rows=after_1s if rows is None else rows & after_1s, samples_after_1s=True,
-                     error_sq_after_1s=e2, velocity_error_sq_after_1s=s.ev**2,
-                     consensus_error_sq_after_1s=s.ex**2, max_error_after_1s=np.abs(s.e))
+                     error_sq_after_1s=r.e_sq, velocity_error_sq_after_1s=r.ev_sq,
+                     consensus_error_sq_after_1s=r.ex_sq, max_error_after_1s=r.abs_e)
 
     def _at_report_time(self, t: np.ndarray) -> bool:
         """Whether some env is within half a period of a report time, where the ``ValueAt``
@@ -758,5 +799,5 @@ def _rms(total: np.ndarray, count: Any) -> np.ndarray:
 
 
 __all__ = ["GRAPH_A", "GRAPH_B", "NEIGHBOUR_SLOT", "ManipulatorConsensus", "ManipulatorConsensusConfig",
-           "ManipulatorConsensusParams", "PeriodInput", "Sample", "funnel_bound", "leader_state",
-           "observation_layout", "paper_graphs", "time_scale_ratio"]
+           "ManipulatorConsensusParams", "PeriodInput", "Sample", "SampleReductions", "funnel_bound",
+           "leader_state", "observation_layout", "paper_graphs", "time_scale_ratio"]

@@ -17,10 +17,10 @@ call per stage (:func:`period_stage`) over the batch packed into one ``(E, W)`` 
   order (:class:`~mrenvs.network.graphs.DisagreementOperator`, whose products are exact);
 * the stage combinations are :func:`~mrenvs.robots._numba_arm.rk4_combine`.
 
-So a finite trajectory has the reference's bits (tests/test_kernels_arm_period.py); the
-sign of a zero may differ, and where an observer state is already non-finite the
-reference's matrix product can spread a NaN to followers the graph does not connect (the
-episode has blown up by then in every case the task reports).
+So a trajectory has the reference's bits (tests/test_kernels_arm_period.py), up to the
+sign of a zero. Where a state is not finite, the reference's disagreements (one BLAS
+product of an env's whole row) are NaN for every follower of that env, and so are the
+kernels' (:func:`_finite`); a BLAS that skipped zero factors would not spread the NaN.
 
 Importing this module imports numba.
 """
@@ -51,6 +51,18 @@ def _sign(v: float) -> float:
     if v == 0.0:
         return 0.0
     return v
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _finite(row: np.ndarray, lo: int, hi: int) -> bool:
+    """Whether ``row[lo:hi]`` is all finite. The reference forms every disagreement of an env
+    as one BLAS product of its whole row with factors that are zero off a few entries, so a
+    single non-finite entry makes all of that env's disagreements NaN (``0 * inf`` and
+    ``0 * NaN`` are NaN); the kernels reproduce that."""
+    for j in range(lo, hi):
+        if not np.isfinite(row[j]):
+            return False
+    return True
 
 
 @numba.njit(cache=True, error_model="numpy")  # IEEE results (inf, NaN) like NumPy
@@ -106,6 +118,11 @@ def period_stage(stage: int, coef: float, h6: float, x: np.ndarray, xs: np.ndarr
                 k[zv + d] = xs[e, za + d] - gzv * e1
                 k[za + d] = -partial * _sign(e1)
             kg = graph[e]
+            row = xs[e]
+            # where an estimate (or z_a, the acceleration's leader input) is not finite, all of
+            # the env's disagreements of that signal are NaN, as in the reference (_finite)
+            fx, fv = _finite(row, xh, vh), _finite(row, vh, ah)
+            fa = _finite(row, ah, zx) and _finite(row, za, za + 2)
             for i in range(n):  # eq. 11
                 dg, bi = diagonal[kg, i], pinning[kg, i]
                 for d in range(2):
@@ -118,6 +135,12 @@ def period_stage(stage: int, coef: float, h6: float, x: np.ndarray, xs: np.ndarr
                             ex = ex - aij * xs[e, xh + 2 * j + d]
                             ev = ev - aij * xs[e, vh + 2 * j + d]
                             ea = ea - aij * xs[e, ah + 2 * j + d]
+                    if not fx:
+                        ex = np.nan
+                    if not fv:
+                        ev = np.nan
+                    if not fa:
+                        ea = np.nan
                     k[xh + 2 * i + d] = xs[e, vh + 2 * i + d] - gxh * ex
                     k[vh + 2 * i + d] = xs[e, ah + 2 * i + d] - gvh * ev
                     k[ah + 2 * i + d] = -gah * ea
@@ -178,6 +201,103 @@ def integrate_period(task: Any, x: State, substeps: int) -> State:
     return {key: packed[:, lo:hi].reshape(shape) for key, lo, hi, shape in fields}
 
 
+@numba.njit(cache=True, error_model="numpy")  # IEEE results (inf, NaN) like NumPy
+def sample_kernel(q: np.ndarray, dq: np.ndarray, x0: np.ndarray, v0: np.ndarray, a0: np.ndarray,
+                  a_hat: np.ndarray, graph: np.ndarray, adjacency: np.ndarray, pinning: np.ndarray,
+                  diagonal: np.ndarray, eta_l: np.ndarray, eta_u: np.ndarray, blow_up_velocity: float,
+                  e: np.ndarray, ev: np.ndarray, ex: np.ndarray, margin: np.ndarray, outside: np.ndarray,
+                  e_sq: np.ndarray, ev_sq: np.ndarray, ex_sq: np.ndarray, abs_e: np.ndarray,
+                  violations: np.ndarray, min_margin: np.ndarray, acc_sq: np.ndarray, blow_up: np.ndarray,
+                  outside_any: np.ndarray, ex_sq_sum: np.ndarray, ev_sq_sum: np.ndarray) -> None:
+    """The errors of a sample instant (``ManipulatorConsensus._measure``) and their reductions
+    (``ManipulatorConsensus._reductions`` and the reward's sums), every value by the NumPy
+    form's operations: ``e = q - x0``, ``e_v = q' - v0``, ``e_x`` of eq. 13 (the
+    disagreement as in :func:`period_stage`), ``margin = 1 - |e_x| / eta`` (``eta_u`` where
+    ``e_x > 0``), sums in index order (:func:`mrenvs.core.linalg.reduce_short_axis`) and
+    minima that keep a NaN."""
+    envs, n = q.shape[0], q.shape[1]
+    size = float(2 * n)
+    for env in range(envs):
+        kg = graph[env]
+        spread = not _finite(q[env].ravel(), 0, 2 * n)  # every e_x NaN, as in the reference (_finite)
+        finite, fast, violated = True, False, False
+        low, acc = 0.0, 0.0
+        for i in range(n):
+            dg, bi = diagonal[kg, i], pinning[kg, i]
+            out_i = False
+            for d in range(2):
+                qq, vv = q[env, i, d], dq[env, i, d]
+                ee = qq - x0[env, d]
+                evv = vv - v0[env, d]
+                exx = dg * qq - bi * x0[env, d]
+                for j in range(n):
+                    aij = adjacency[kg, i, j]
+                    if aij > 0.0:
+                        exx = exx - aij * q[env, j, d]
+                if spread:
+                    exx = np.nan
+                eta = eta_u[env] if exx > 0 else eta_l[env]
+                m = 1.0 - np.abs(exx) / eta
+                off = not m > 0
+                e[env, i, d], ev[env, i, d], ex[env, i, d] = ee, evv, exx
+                margin[env, i, d], outside[env, i, d] = m, off
+                e_sq[env, i, d], ev_sq[env, i, d], ex_sq[env, i, d] = ee * ee, evv * evv, exx * exx
+                abs_e[env, i, d] = np.abs(ee)
+                finite = finite and np.isfinite(qq) and np.isfinite(vv)
+                fast = fast or np.abs(vv) > blow_up_velocity
+                violated = violated or off
+                out_i = out_i or off
+                da = a_hat[env, i, d] - a0[env, d]
+                first = i == 0 and d == 0
+                acc = da * da if first else acc + da * da
+                if first or low != low:
+                    low = m if first else low
+                elif m != m or m < low:
+                    low = m
+            outside_any[env, i] = out_i
+            ex_sq_sum[env, i] = ex_sq[env, i, 0] + ex_sq[env, i, 1]
+            ev_sq_sum[env, i] = ev_sq[env, i, 0] + ev_sq[env, i, 1]
+        violations[env], min_margin[env], acc_sq[env] = violated, low, acc / size
+        blow_up[env] = not finite or fast
+
+
+def measure(task: Any) -> tuple[Any, Any]:
+    """``(Sample, SampleReductions)`` of ``task`` at ``task.t``
+    (:meth:`~mrenvs.tasks.manipulator_consensus.ManipulatorConsensus._measure`'s values): the
+    leader, the graph index and the funnel by NumPy, the rest by :func:`sample_kernel`."""
+    from .manipulator_consensus import BLOW_UP_VELOCITY, Sample, SampleReductions
+    from .manipulator_consensus_paper import funnel_bound, leader_state
+
+    t, cfg, net = task.t, task.config, task.network
+    q, dq = task.x["q"], task.x["dq"]
+    x0, v0, a0 = leader_state(t)
+    graph = net.index_at(t)
+    eta_l, deta_l = funnel_bound(t, cfg.eta_l0, cfg.eta_linf, cfg.upsilon, cfg.t_f)
+    eta_u, deta_u = ((eta_l, deta_l) if (cfg.eta_u0, cfg.eta_uinf) == (cfg.eta_l0, cfg.eta_linf)
+                     else funnel_bound(t, cfg.eta_u0, cfg.eta_uinf, cfg.upsilon, cfg.t_f))
+    x_hat, v_hat, a_hat = task.estimates(t)
+    envs, n = task.num_envs, task.n_agents
+    constants = task.__dict__.get("_compiled_period") or _constants(task, EXACT_KEYS if task.exact else KEYS)
+    task._compiled_period = constants
+    adjacency, pinning, diagonal = constants[:3]
+    channel = (envs, n, 2)
+    e, ev, ex, margin = (np.empty(channel) for _ in range(4))
+    outside = np.empty(channel, dtype=bool)
+    r = SampleReductions(funnel_violations=np.empty(envs, dtype=bool), min_funnel_margin=np.empty(envs),
+                         observer_acc_error_sq=np.empty(envs), blow_up=np.empty(envs, dtype=bool),
+                         e_sq=np.empty(channel), ev_sq=np.empty(channel), ex_sq=np.empty(channel),
+                         abs_e=np.empty(channel), outside_any=np.empty((envs, n), dtype=bool),
+                         ex_sq_sum=np.empty((envs, n)), ev_sq_sum=np.empty((envs, n)))
+    sample_kernel(np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(dq, dtype=float), x0, v0, a0,
+                  np.ascontiguousarray(a_hat, dtype=float), graph, adjacency, pinning, diagonal, eta_l, eta_u,
+                  float(BLOW_UP_VELOCITY), e, ev, ex, margin, outside, r.e_sq, r.ev_sq, r.ex_sq, r.abs_e,
+                  r.funnel_violations, r.min_funnel_margin, r.observer_acc_error_sq, r.blow_up, r.outside_any,
+                  r.ex_sq_sum, r.ev_sq_sum)
+    s = Sample(t=t, graph=graph, A=net.A[graph], b=net.b[graph], x0=x0, v0=v0, a0=a0, e=e, ev=ev, ex=ex,
+               margin=margin, outside=outside, eta_l=eta_l, eta_u=eta_u, deta_l=deta_l, deta_u=deta_u,
+               x_hat=x_hat, v_hat=v_hat, a_hat=a_hat)
+    return s, r
+
 def _constants(task: Any, keys: tuple[str, ...]) -> tuple:
     """What :func:`integrate_period` passes unchanged every period: the graph tables, the
     estimation constants, the plant's flags and the packed layout."""
@@ -199,4 +319,4 @@ def _constants(task: Any, keys: tuple[str, ...]) -> tuple:
             flags)
 
 
-__all__ = ["EXACT_KEYS", "KEYS", "integrate_period", "period_stage"]
+__all__ = ["EXACT_KEYS", "KEYS", "integrate_period", "measure", "period_stage", "sample_kernel"]
