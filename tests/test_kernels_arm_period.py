@@ -100,7 +100,10 @@ CASES = [
                                         "substeps": 2, "action_repeat": 2}),
     ("mrenvs/ManipulatorConsensus-v0", {"max_cycles": 10, "quantizer": False, "gravity": False,
                                         "post_T": "hold", "action_repeat": 3, "switching_period": 0.004}),
+    ("mrenvs/ManipulatorConsensus-v0", {"max_cycles": 11, "message_loss": 0.3,
+                                        "message_channel": {"delay": 2}}),
     ("mrenvs/DelayedSync-v0", {"max_cycles": 12}),
+    ("mrenvs/DelayedSync-v0", {"max_cycles": 10, "message_loss": 0.3}),
     ("mrenvs/DelayedSync-v0", {"max_cycles": 7, "substeps": 2, "action_repeat": 3}),
 ]
 

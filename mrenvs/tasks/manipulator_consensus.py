@@ -628,6 +628,10 @@ class ManipulatorConsensus(Task):
 
     # ---- observation, reward, metrics ----------------------------------------
     def observe(self) -> np.ndarray:
+        if self.compiled:
+            from .manipulator_consensus_kernels import observe  # imports numba
+
+            return finite_or_replaced(observe(self), nan=0.0, posinf=TIME_BOUND, neginf=-TIME_BOUND)
         s = self.sample
         f = self._obs_fields
         q, dq = self.x["q"], self.x["dq"]

@@ -298,6 +298,82 @@ def measure(task: Any) -> tuple[Any, Any]:
                x_hat=x_hat, v_hat=v_hat, a_hat=a_hat)
     return s, r
 
+#: the observation's fields in the order :func:`observe_kernel` takes their first columns
+OBS_FIELDS = ("q", "dq", "a_row", "b", "neighbours", "x0", "v0", "x_hat", "v_hat", "a_hat", "t", "r_bar",
+              "eta_l", "eta_u", "deta_l", "deta_u", "torque")
+
+
+@numba.njit(cache=True, error_model="numpy")
+def observe_kernel(q: np.ndarray, dq: np.ndarray, adjacency: np.ndarray, pinning: np.ndarray,
+                   graph: np.ndarray, held: np.ndarray, masks: np.ndarray, pinned: np.ndarray, x0: np.ndarray,
+                   v0: np.ndarray, x_hat: np.ndarray, v_hat: np.ndarray, a_hat: np.ndarray, t: np.ndarray,
+                   r_bar: np.ndarray, eta_l: np.ndarray, eta_u: np.ndarray, deta_l: np.ndarray,
+                   deta_u: np.ndarray, torque: np.ndarray, cols: np.ndarray, obs: np.ndarray) -> None:
+    """``ManipulatorConsensus.observe`` before its saturation, written into the float32
+    ``obs (E, N, W)``: each field cast as NumPy's assignment casts (round to nearest), the
+    neighbours' slots the float64 product of the held states and the graph's mask, and the
+    leader's ``(x0, v0)`` cast first and then multiplied by the pinning mask (the reference's
+    in-place product on the float32 field). ``held (E, 1 or N, N slot)``; ``cols``: the first
+    column of each of :data:`OBS_FIELDS`."""
+    envs, n = q.shape[0], q.shape[1]
+    width = masks.shape[2]
+    shared = held.shape[1] == 1  # one copy of the states for every receiver
+    cq, cdq, ca, cb, cn, cx0, cv0, cxh, cvh, cah = cols[0], cols[1], cols[2], cols[3], cols[4], cols[5], \
+        cols[6], cols[7], cols[8], cols[9]
+    ct, cr, cel, ceu, cdl, cdu, ctau = cols[10], cols[11], cols[12], cols[13], cols[14], cols[15], cols[16]
+    for e in range(envs):
+        kg = graph[e]
+        tt, rr = np.float32(t[e]), np.float32(r_bar[e])
+        el, eu = np.float32(eta_l[e]), np.float32(eta_u[e])
+        dl, du = np.float32(deta_l[e]), np.float32(deta_u[e])
+        for i in range(n):
+            row = 0 if shared else i
+            p = pinned[kg, i]
+            for d in range(2):
+                obs[e, i, cq + d] = np.float32(q[e, i, d])
+                obs[e, i, cdq + d] = np.float32(dq[e, i, d])
+                obs[e, i, cx0 + d] = np.float32(np.float64(np.float32(x0[e, d])) * p)
+                obs[e, i, cv0 + d] = np.float32(np.float64(np.float32(v0[e, d])) * p)
+                obs[e, i, cxh + d] = np.float32(x_hat[e, i, d])
+                obs[e, i, cvh + d] = np.float32(v_hat[e, i, d])
+                obs[e, i, cah + d] = np.float32(a_hat[e, i, d])
+                obs[e, i, ctau + d] = np.float32(torque[e, i, d])
+            for j in range(n):
+                obs[e, i, ca + j] = np.float32(adjacency[kg, i, j])
+            obs[e, i, cb] = np.float32(pinning[kg, i])
+            for c in range(width):
+                obs[e, i, cn + c] = np.float32(held[e, row, c] * masks[kg, i, c])
+            obs[e, i, ct], obs[e, i, cr] = tt, rr
+            obs[e, i, cel], obs[e, i, ceu], obs[e, i, cdl], obs[e, i, cdu] = el, eu, dl, du
+
+
+def observe(task: Any) -> np.ndarray:
+    """``task``'s observation buffer filled by :func:`observe_kernel` (before the saturation
+    of :meth:`~mrenvs.tasks.manipulator_consensus.ManipulatorConsensus.observe`)."""
+    s = task.sample
+    q, dq = task.x["q"], task.x["dq"]
+    states = task._states
+    states.q = q
+    states.dq = dq
+    held = task.messages.receive(states.array[:, None])  # (E, 1 or N, N, slot)
+    envs = len(q)
+    cols = task.__dict__.get("_compiled_obs_cols")
+    if cols is None:
+        cols = np.array([task.obs_layout.slice(name).start for name in OBS_FIELDS], dtype=np.int64)
+        task._compiled_obs_cols = cols
+        task._compiled_pinned = np.ascontiguousarray(task._pinned[..., 0])
+    adjacency, pinning = task._compiled_period[:2] if "_compiled_period" in task.__dict__ else (
+        np.ascontiguousarray(task.network.A, dtype=float), np.ascontiguousarray(task.network.b, dtype=float))
+
+    def rows(v: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(v, dtype=float)
+
+    observe_kernel(rows(q), rows(dq), adjacency, pinning, s.graph,
+                   rows(held.reshape(envs, held.shape[1], -1)), task._neighbour_masks, task._compiled_pinned,
+                   s.x0, s.v0, rows(s.x_hat), rows(s.v_hat), rows(s.a_hat), rows(s.t), task.env_ratio(s.t),
+                   s.eta_l, s.eta_u, s.deta_l, s.deta_u, task.u, cols, task._obs)
+    return task._obs
+
 def _constants(task: Any, keys: tuple[str, ...]) -> tuple:
     """What :func:`integrate_period` passes unchanged every period: the graph tables, the
     estimation constants, the plant's flags and the packed layout."""
@@ -319,4 +395,5 @@ def _constants(task: Any, keys: tuple[str, ...]) -> tuple:
             flags)
 
 
-__all__ = ["EXACT_KEYS", "KEYS", "integrate_period", "measure", "period_stage", "sample_kernel"]
+__all__ = ["EXACT_KEYS", "KEYS", "OBS_FIELDS", "integrate_period", "measure", "observe", "observe_kernel",
+           "period_stage", "sample_kernel"]
