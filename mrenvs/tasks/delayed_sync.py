@@ -428,6 +428,9 @@ class DelayedSync(Task):
         self.Ad, self.Bd = zoh(af, bf, self.dt)
         # the plant state x = {"s": [q, q']} (RK4 by the simulator), the filter state (p, e_f)
         self.x: State = {"s": np.zeros((e, n, self.arm.state_dim))}
+        #: the numba kernels (MRENVS_KERNELS=numba): the RK4 period, the measurement and the
+        #: error signals compiled (:mod:`.delayed_sync_kernels`), the same values
+        self.compiled = self.arm.backend == "numba"
         self.p = np.zeros((e, n, 2))
         self.ef = np.zeros((e, n, 2))
         self.u = np.zeros((e, n, 3))
@@ -511,6 +514,10 @@ class DelayedSync(Task):
 
     def _measure(self) -> None:
         """Measure at ``self.t``: EE position, errors, filter output (eq. 3), Jacobian."""
+        if self.compiled:
+            from .delayed_sync_kernels import measure  # imports numba
+
+            return measure(self)
         self.xd, self.xd_dot, self.xd_ddot = self.desired(self.t)
         self.jac = jac = self.arm.jacobian(self.q)
         # FK from the Jacobian's first column: x - b = (J[1, 0], -J[0, 0]) (docs/tasks/delayed_sync.md,
@@ -550,7 +557,7 @@ class DelayedSync(Task):
         """RK4 of :meth:`derivative` over the period; with the numba kernels
         (:mod:`mrenvs.robots.kernels`) one compiled call per RK4 stage
         (:meth:`~mrenvs.robots.arm.PlanarArm.integrate_held`, the same bits)."""
-        if self.arm.backend != "numba":
+        if not self.compiled:
             return super().integrate_period(x, substeps, staged)
         return {"s": self.arm.integrate_held(x["s"], self.u, self.dt, substeps)}
 
@@ -578,19 +585,13 @@ class DelayedSync(Task):
         failures (docs/tasks/delayed_sync.md, "Departures from the paper"); returns the squared tracking, sync
         and sub-task errors."""
         cfg, t, stats = self.config, self.t, self.stats
-        track_sq = planar_norm_sq(self.e)
-        sync_sq = planar_norm_sq(self.e - self.nbr_e)
-        sub = subtask_error(self.q)
-        sub_sq = sub * sub
-        pair_sq = ee_pair_sq(self.x_ee)
+        track_sq, sync_sq, sub_sq, pair_sq, speed_sq, smin = self._signals()
         in_window = t > self.window_start
         if rows is not None:
             in_window &= rows
         stats.update(t, rows=in_window, tracking_sq=track_sq, sync_sq=sync_sq, subtask_sq=sub_sq,
                      ee_distance_sq=pair_sq, peak_tracking_sq=track_sq, peak_sync_sq=sync_sq,
                      peak_subtask_sq=sub_sq, window_samples=True)
-        speed_sq = reduce_short_axis(np.maximum, joint_speed_sq(self.dq), 1)
-        smin = reduce_short_axis(np.minimum, sigma_min(self.jac), 1)
         stats.update(t, rows=rows,
                      t_meet=reduce_short_axis(np.maximum, pair_sq, (1, 2)) < MEET_DISTANCE**2,
                      t_track=reduce_short_axis(np.maximum, track_sq, 1) < TRACK_DISTANCE**2,
@@ -604,6 +605,19 @@ class DelayedSync(Task):
             causes = np.stack([non_finite, too_fast, singular & ~too_fast & ~non_finite], axis=-1)
             stats.update(t, rows=rows, failed=bad, failure_time=causes)
         return track_sq, sync_sq, sub_sq
+
+    def _signals(self) -> tuple[np.ndarray, ...]:
+        """The error signals of the instant: per arm the squared tracking, sync and sub-task
+        errors ``(E, N)``, the squared end-effector distances ``(E, N, N)``, per env the
+        largest squared joint speed and the smallest ``sigma_min(J)`` over the arms."""
+        if self.compiled:
+            from .delayed_sync_kernels import signals  # imports numba
+
+            return signals(self)
+        sub = subtask_error(self.q)
+        return (planar_norm_sq(self.e), planar_norm_sq(self.e - self.nbr_e), sub * sub, ee_pair_sq(self.x_ee),
+                reduce_short_axis(np.maximum, joint_speed_sq(self.dq), 1),
+                reduce_short_axis(np.minimum, sigma_min(self.jac), 1))
 
     # ---- observation, reward, metrics ------------------------------------------
     def observe(self) -> np.ndarray:
