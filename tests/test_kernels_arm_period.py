@@ -209,5 +209,51 @@ def test_manipulator_consensus_sample_with_non_finite_and_fast_states(monkeypatc
         np.testing.assert_array_equal(r_compiled.ev_sq_sum, s_plain.ev[..., 0] ** 2 + s_plain.ev[..., 1] ** 2)
     for name in plain.stats.names:
         np.testing.assert_array_equal(compiled.stats[name], plain.stats[name], err_msg=name)
+    with np.errstate(all="ignore"):
+        m_plain, m_compiled = plain.metrics(), compiled.metrics()
+    assert list(m_compiled) == list(m_plain)
+    for name in m_plain:
+        np.testing.assert_array_equal(m_compiled[name], m_plain[name], err_msg=name)
+    env_a.close()
+    env_b.close()
+
+
+def test_delayed_sync_measurement_and_signals_with_non_finite_and_singular_states(monkeypatch):
+    """The measurement (Jacobian, end-effectors, errors, filter output) and the error signals
+    of the statistics, compiled against NumPy, on random states with NaN, inf, a stretched
+    (singular) arm and a joint speed beyond the limit; the failure statistics included."""
+    tasks = []
+    for backend in ("numpy", "numba"):
+        monkeypatch.setenv(ENV_VAR, backend)
+        env = gym.make_vec("mrenvs/DelayedSync-v0", num_envs=9)
+        env.reset(seed=2)
+        tasks.append((env, env.unwrapped.sim.task))
+    (env_a, plain), (env_b, compiled) = tasks
+    assert (plain.compiled, compiled.compiled) == (False, True)
+    rng = np.random.default_rng(4)
+    s = rng.normal(0, 2, plain.x["s"].shape)
+    s[1, 0, 0], s[2, 1, 4], s[3, 2, 1] = np.nan, np.inf, -np.inf
+    s[4, 0, :3] = 0.0  # stretched: sigma_min(J) = 0
+    s[5, 1, 3] = 1e4  # beyond the joint-speed limit
+    p, ef = rng.normal(size=plain.p.shape), rng.normal(size=plain.ef.shape)
+    with np.errstate(all="ignore"):
+        for task in (plain, compiled):
+            task.x = {"s": s.copy()}
+            task.p, task.ef = p.copy(), ef.copy()
+            task.t = task.t + 0.37
+            task._measure()
+            task._receive()
+            task._update_stats(None)
+    for name in ("jac", "x_ee", "e", "rf", "xd", "nbr_e"):
+        np.testing.assert_array_equal(getattr(compiled, name), getattr(plain, name), err_msg=name)
+    for a, b in zip(compiled._signals(), plain._signals()):
+        np.testing.assert_array_equal(a, b)
+    for name in plain.stats.names:
+        np.testing.assert_array_equal(compiled.stats[name], plain.stats[name], err_msg=name)
+    assert plain.stats["failed"][[2, 4, 5]].all()  # inf speed, singular, too fast
+    with np.errstate(all="ignore"):
+        m_plain, m_compiled = plain.metrics(), compiled.metrics()
+    for name in m_plain:
+        np.testing.assert_array_equal(m_compiled[name], m_plain[name], err_msg=name)
     env_a.close()
     env_b.close()

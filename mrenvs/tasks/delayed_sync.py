@@ -613,7 +613,10 @@ class DelayedSync(Task):
         if self.compiled:
             from .delayed_sync_kernels import signals  # imports numba
 
-            return signals(self)
+            out = signals(self)
+            # kept for errors() while the signals they come from are the current ones
+            self._signals_of = (self.e, self.nbr_e, self.x_ee, out)
+            return out
         sub = subtask_error(self.q)
         return (planar_norm_sq(self.e), planar_norm_sq(self.e - self.nbr_e), sub * sub, ee_pair_sq(self.x_ee),
                 reduce_short_axis(np.maximum, joint_speed_sq(self.dq), 1),
@@ -649,6 +652,11 @@ class DelayedSync(Task):
     def errors(self) -> dict[str, np.ndarray]:
         """Current error signals (docs/tasks/delayed_sync.md, "Metrics"): norms ``(E, N)``, pair distances
         ``(E, N, N)``."""
+        kept = self.__dict__.get("_signals_of")
+        if kept is not None and kept[0] is self.e and kept[1] is self.nbr_e and kept[2] is self.x_ee:
+            track_sq, sync_sq, _, pair_sq = kept[3][:4]  # the compiled signals of this instant
+            return {"track": np.sqrt(track_sq), "sync": np.sqrt(sync_sq), "pair": np.sqrt(pair_sq),
+                    "s": subtask_error(self.q)}
         d = self.e - self.nbr_e
         return {"track": np.sqrt(planar_norm_sq(self.e)), "sync": np.sqrt(planar_norm_sq(d)),
                 "pair": np.sqrt(ee_pair_sq(self.x_ee)), "s": subtask_error(self.q)}

@@ -322,6 +322,7 @@ class SampleReductions:
     outside_any: np.ndarray | None = None  # per follower, (E, N)
     ex_sq_sum: np.ndarray | None = None  # sum over joints of e_x^2, (E, N)
     ev_sq_sum: np.ndarray | None = None  # sum over joints of e_v^2, (E, N)
+    metrics: dict[str, np.ndarray] | None = None  # the sample's per-step metrics, (E, N) each
 
 
 def episode_statistics(num_envs: int, n: int, dt: float, report_times: tuple[float, ...]) -> EpisodeStats:
@@ -691,6 +692,12 @@ class ManipulatorConsensus(Task):
 
     def metrics(self) -> dict[str, np.ndarray]:
         s = self.sample
+        if self._reduced is not None and self._reduced.metrics is not None:  # the compiled sample's
+            m = {name: v.copy() for name, v in self._reduced.metrics.items()}
+            torque = np.sqrt(reduce_short_axis(np.add, self.u * self.u, -1))
+            return {"tracking_error": m["tracking_error"], "velocity_error": m["velocity_error"],
+                    "consensus_error": m["consensus_error"], "funnel_margin": m["funnel_margin"],
+                    "torque": torque, "observer_error": m["observer_error"]}
         return {
             "tracking_error": reduce_short_axis(np.maximum, np.abs(s.e), -1),
             "velocity_error": reduce_short_axis(np.maximum, np.abs(s.ev), -1),

@@ -65,6 +65,26 @@ def _finite(row: np.ndarray, lo: int, hi: int) -> bool:
     return True
 
 
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _max(a: float, b: float) -> float:
+    """``np.maximum`` of two floats (a NaN wins)."""
+    if a != a:
+        return a
+    if b != b:
+        return b
+    return a if a >= b else b
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _min(a: float, b: float) -> float:
+    """``np.minimum`` of two floats (a NaN wins)."""
+    if a != a:
+        return a
+    if b != b:
+        return b
+    return a if a <= b else b
+
+
 @numba.njit(cache=True, error_model="numpy")  # IEEE results (inf, NaN) like NumPy
 def period_stage(stage: int, coef: float, h6: float, x: np.ndarray, xs: np.ndarray, half_tan: np.ndarray,
                  cos_t: np.ndarray, sin_t: np.ndarray, torque: np.ndarray, disturbed: bool, exact: bool,
@@ -208,13 +228,16 @@ def sample_kernel(q: np.ndarray, dq: np.ndarray, x0: np.ndarray, v0: np.ndarray,
                   e: np.ndarray, ev: np.ndarray, ex: np.ndarray, margin: np.ndarray, outside: np.ndarray,
                   e_sq: np.ndarray, ev_sq: np.ndarray, ex_sq: np.ndarray, abs_e: np.ndarray,
                   violations: np.ndarray, min_margin: np.ndarray, acc_sq: np.ndarray, blow_up: np.ndarray,
-                  outside_any: np.ndarray, ex_sq_sum: np.ndarray, ev_sq_sum: np.ndarray) -> None:
+                  outside_any: np.ndarray, ex_sq_sum: np.ndarray, ev_sq_sum: np.ndarray,
+                  x_hat: np.ndarray, follower: np.ndarray) -> None:
     """The errors of a sample instant (``ManipulatorConsensus._measure``) and their reductions
     (``ManipulatorConsensus._reductions`` and the reward's sums), every value by the NumPy
     form's operations: ``e = q - x0``, ``e_v = q' - v0``, ``e_x`` of eq. 13 (the
     disagreement as in :func:`period_stage`), ``margin = 1 - |e_x| / eta`` (``eta_u`` where
     ``e_x > 0``), sums in index order (:func:`mrenvs.core.linalg.reduce_short_axis`) and
-    minima that keep a NaN."""
+    minima that keep a NaN. ``follower (5, E, N)``: the per-step metrics of the sample
+    (``ManipulatorConsensus.metrics``): the largest ``|e|``, ``|e_v|``, ``|e_x|`` and
+    ``|x_hat - x0|`` over the joints and the smallest margin."""
     envs, n = q.shape[0], q.shape[1]
     size = float(2 * n)
     for env in range(envs):
@@ -255,6 +278,12 @@ def sample_kernel(q: np.ndarray, dq: np.ndarray, x0: np.ndarray, v0: np.ndarray,
                 elif m != m or m < low:
                     low = m
             outside_any[env, i] = out_i
+            follower[0, env, i] = _max(abs_e[env, i, 0], abs_e[env, i, 1])
+            follower[1, env, i] = _max(np.abs(ev[env, i, 0]), np.abs(ev[env, i, 1]))
+            follower[2, env, i] = _max(np.abs(ex[env, i, 0]), np.abs(ex[env, i, 1]))
+            follower[3, env, i] = _min(margin[env, i, 0], margin[env, i, 1])
+            follower[4, env, i] = _max(np.abs(x_hat[env, i, 0] - x0[env, 0]),
+                                       np.abs(x_hat[env, i, 1] - x0[env, 1]))
             ex_sq_sum[env, i] = ex_sq[env, i, 0] + ex_sq[env, i, 1]
             ev_sq_sum[env, i] = ev_sq[env, i, 0] + ev_sq[env, i, 1]
         violations[env], min_margin[env], acc_sq[env] = violated, low, acc / size
@@ -288,11 +317,14 @@ def measure(task: Any) -> tuple[Any, Any]:
                          e_sq=np.empty(channel), ev_sq=np.empty(channel), ex_sq=np.empty(channel),
                          abs_e=np.empty(channel), outside_any=np.empty((envs, n), dtype=bool),
                          ex_sq_sum=np.empty((envs, n)), ev_sq_sum=np.empty((envs, n)))
+    follower = np.empty((5, envs, n))
+    r.metrics = {name: follower[k] for k, name in enumerate(
+        ("tracking_error", "velocity_error", "consensus_error", "funnel_margin", "observer_error"))}
     sample_kernel(np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(dq, dtype=float), x0, v0, a0,
                   np.ascontiguousarray(a_hat, dtype=float), graph, adjacency, pinning, diagonal, eta_l, eta_u,
                   float(BLOW_UP_VELOCITY), e, ev, ex, margin, outside, r.e_sq, r.ev_sq, r.ex_sq, r.abs_e,
                   r.funnel_violations, r.min_funnel_margin, r.observer_acc_error_sq, r.blow_up, r.outside_any,
-                  r.ex_sq_sum, r.ev_sq_sum)
+                  r.ex_sq_sum, r.ev_sq_sum, np.ascontiguousarray(x_hat, dtype=float), follower)
     s = Sample(t=t, graph=graph, A=net.A[graph], b=net.b[graph], x0=x0, v0=v0, a0=a0, e=e, ev=ev, ex=ex,
                margin=margin, outside=outside, eta_l=eta_l, eta_u=eta_u, deta_l=deta_l, deta_u=deta_u,
                x_hat=x_hat, v_hat=v_hat, a_hat=a_hat)
