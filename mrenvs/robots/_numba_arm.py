@@ -230,14 +230,17 @@ def rk4_combine(stage: int, coef: float, h6: float, x: np.ndarray, k: np.ndarray
 @numba.njit(cache=True, error_model="numpy")
 def rk4_stage_arm(stage: int, coef: float, h6: float, x: np.ndarray, xs: np.ndarray, half_tan: np.ndarray,
                   tau: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray, fd: np.ndarray, g: float,
-                  gravity: bool, friction: bool, ks: np.ndarray, out: np.ndarray) -> None:
+                  gravity: bool, friction: bool, ks: np.ndarray, out: np.ndarray, dq: np.ndarray,
+                  acc: np.ndarray) -> None:
     """One RK4 stage of the arm rows ``x (B, 2n)`` (``[q, q']``) under the held torque
     ``tau (B, n)``: the slope ``(q', q'')`` at the stage state ``xs`` (``half_tan``: the
     tangents of its half angles, by NumPy) by :func:`forward_dynamics_two_link` or
-    :func:`forward_dynamics_chain`, then :func:`rk4_combine` into ``out``."""
+    :func:`forward_dynamics_chain`, then :func:`rk4_combine` into ``out``. ``dq``, ``acc``:
+    ``(B, n)`` scratch for the stage's velocities and accelerations."""
     rows, n = tau.shape
-    acc = np.empty((rows, n))
-    dq = np.ascontiguousarray(xs[:, n:])
+    for r in range(rows):
+        for j in range(n):
+            dq[r, j] = xs[r, n + j]
     if n == 2:
         forward_dynamics_two_link(half_tan, dq, tau, a, b, c, fd, g, gravity, friction, acc)
     else:

@@ -473,16 +473,28 @@ class PlanarArm(RobotModel):
         h = dt / substeps
         coefs = (0.5 * h, 0.5 * h, h, 0.0)
         slopes = np.empty((3,) + x.shape)
-        for _ in range(substeps):
+        velocity, acceleration = np.empty(torque.shape), np.empty(torque.shape)  # the kernel's scratch
+        stage_a, stage_b = np.empty_like(x), np.empty_like(x)
+        carry = None  # the state between substeps (never the caller's array)
+        for j in range(substeps):
             xs = x
             for stage in range(4):
                 # the tangents of the half angles the NumPy path takes (PlanarArm._angle_trig)
                 q = xs[:, :n]
                 half = 0.5 * (self._phi(q) if self._gravity and n > 2 else q)
                 np.tan(half, out=half)
-                out = np.empty_like(x)
+                # stages 0-2 alternate between two scratch states; the last writes the step's
+                # result: a new array for the period's, else the carried state (in place: each
+                # entry is read just before it is written)
+                if stage < 3:
+                    out = stage_a if stage % 2 == 0 else stage_b
+                elif j == substeps - 1:
+                    out = np.empty_like(x)
+                else:
+                    carry = np.empty_like(x) if carry is None else carry
+                    out = carry
                 kernel(stage, coefs[stage], h / 6.0, x, xs, half, torque, a, b, c, fd, self.g, self._gravity,
-                       self._friction, slopes, out)
+                       self._friction, slopes, out, velocity, acceleration)
                 xs = out
             x = xs
         return x.reshape(batch + (2 * n,))
