@@ -228,7 +228,7 @@ from .delayed_sync_model import (
 from .delayed_sync_reward import period_cost, step_cost_bound
 from .delayed_sync_signals import (
     ee_pair_sq,
-    joint_speed_sq,
+    instant_signals,
     planar_norm_sq,
     sigma_min,
     subtask_error,
@@ -613,14 +613,8 @@ class DelayedSync(Task):
         if self.compiled:
             from .delayed_sync_kernels import signals  # imports numba
 
-            out = signals(self)
-            # kept for errors() while the signals they come from are the current ones
-            self._signals_of = (self.e, self.nbr_e, self.x_ee, out)
-            return out
-        sub = subtask_error(self.q)
-        return (planar_norm_sq(self.e), planar_norm_sq(self.e - self.nbr_e), sub * sub, ee_pair_sq(self.x_ee),
-                reduce_short_axis(np.maximum, joint_speed_sq(self.dq), 1),
-                reduce_short_axis(np.minimum, sigma_min(self.jac), 1))
+            return signals(self)
+        return instant_signals(self.e, self.nbr_e, self.q, self.dq, self.x_ee, self.jac)
 
     # ---- observation, reward, metrics ------------------------------------------
     def observe(self) -> np.ndarray:
@@ -652,11 +646,10 @@ class DelayedSync(Task):
     def errors(self) -> dict[str, np.ndarray]:
         """Current error signals (docs/tasks/delayed_sync.md, "Metrics"): norms ``(E, N)``, pair distances
         ``(E, N, N)``."""
-        kept = self.__dict__.get("_signals_of")
-        if kept is not None and kept[0] is self.e and kept[1] is self.nbr_e and kept[2] is self.x_ee:
-            track_sq, sync_sq, _, pair_sq = kept[3][:4]  # the compiled signals of this instant
-            return {"track": np.sqrt(track_sq), "sync": np.sqrt(sync_sq), "pair": np.sqrt(pair_sq),
-                    "s": subtask_error(self.q)}
+        if self.compiled:
+            from .delayed_sync_kernels import errors  # the signals of the instant, kept
+
+            return errors(self)
         d = self.e - self.nbr_e
         return {"track": np.sqrt(planar_norm_sq(self.e)), "sync": np.sqrt(planar_norm_sq(d)),
                 "pair": np.sqrt(ee_pair_sq(self.x_ee)), "s": subtask_error(self.q)}

@@ -148,7 +148,24 @@ def signals(task: Any) -> tuple[np.ndarray, ...]:
            np.empty((envs, agents, agents)), np.empty(envs), np.empty(envs))
     signals_kernel(task.e, np.ascontiguousarray(task.nbr_e, dtype=float),
                    np.ascontiguousarray(task.x["s"], dtype=float), task.jac, task.x_ee, SUBTASK_S, *out)
+    # kept for errors() while the signals they come from are the current ones
+    task._signals_of = (task.e, task.nbr_e, task.x_ee, out)
     return out
 
 
-__all__ = ["measure", "measure_kernel", "signals", "signals_kernel"]
+def errors(task: Any) -> dict[str, np.ndarray]:
+    """``task.errors()`` from the signals :func:`signals` kept, when they are those of the
+    current errors and end-effectors (else by the NumPy form)."""
+    from .delayed_sync_signals import ee_pair_sq, planar_norm_sq, subtask_error
+
+    kept = task.__dict__.get("_signals_of")
+    if kept is not None and kept[0] is task.e and kept[1] is task.nbr_e and kept[2] is task.x_ee:
+        track_sq, sync_sq, _, pair_sq = kept[3][:4]
+    else:
+        track_sq, sync_sq = planar_norm_sq(task.e), planar_norm_sq(task.e - task.nbr_e)
+        pair_sq = ee_pair_sq(task.x_ee)
+    return {"track": np.sqrt(track_sq), "sync": np.sqrt(sync_sq), "pair": np.sqrt(pair_sq),
+            "s": subtask_error(task.q)}
+
+
+__all__ = ["errors", "measure", "measure_kernel", "signals", "signals_kernel"]

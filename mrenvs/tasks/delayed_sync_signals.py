@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..core.linalg import reduce_short_axis
 from .delayed_sync_model import SUBTASK_S
 
 
@@ -67,6 +68,17 @@ def sigma_min(jac: np.ndarray) -> np.ndarray:
     disc = np.maximum(tr * tr - 4 * det, 0.0)
     lam = np.maximum(0.5 * (tr - np.sqrt(disc)), 0.0)
     return np.sqrt(lam, out=lam)
+
+
+def instant_signals(e: np.ndarray, nbr_e: np.ndarray, q: np.ndarray, dq: np.ndarray, x_ee: np.ndarray,
+                    jac: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The error signals of one instant: per arm the squared tracking, sync and sub-task
+    errors ``(E, N)``, the squared end-effector distances ``(E, N, N)``, per env the largest
+    squared joint speed and the smallest ``sigma_min(J)`` over the arms."""
+    sub = subtask_error(q)
+    return (planar_norm_sq(e), planar_norm_sq(e - nbr_e), sub * sub, ee_pair_sq(x_ee),
+            reduce_short_axis(np.maximum, joint_speed_sq(dq), 1),
+            reduce_short_axis(np.minimum, sigma_min(jac), 1))
 
 
 # ---- the plain forms ---------------------------------------------------------------------

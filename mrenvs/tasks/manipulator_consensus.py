@@ -195,7 +195,6 @@ Notes and choices beyond the paper (docs/tasks/manipulator_consensus.md):
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 import numpy as np
@@ -218,7 +217,6 @@ from .manipulator_consensus_paper import (
     DIFFERENTIATOR,
     GRAPH_A,
     GRAPH_B,
-    OBSERVER_GAINS,
     Q0_FOLLOWER_MAJOR,
     Q0_JOINT_MAJOR,
     disturbance,
@@ -227,6 +225,7 @@ from .manipulator_consensus_paper import (
     paper_graphs,
     time_scale_ratio,
 )
+from .manipulator_consensus_sample import EstimationGains, PeriodInput, Sample, SampleReductions
 
 #: saturation bounds of observations and states, and the blow-up speed that ends an episode
 ANGLE_BOUND, VELOCITY_BOUND, ESTIMATE_BOUND, TIME_BOUND = reward_terms.STATE_BOUNDS
@@ -245,84 +244,6 @@ def observation_layout(n: int) -> Layout:
     return Layout(("q", 2), ("dq", 2), ("a_row", n), ("b", 1), ("neighbours", NEIGHBOUR_SLOT.width * n),
                   ("x0", 2), ("v0", 2), ("x_hat", 2), ("v_hat", 2), ("a_hat", 2), ("t", 1),
                   ("r_bar", 1), ("eta_l", 1), ("eta_u", 1), ("deta_l", 1), ("deta_u", 1), ("torque", 2))
-
-
-@dataclasses.dataclass(slots=True)
-class PeriodInput:
-    """What is held over one control period (sampled at its start ``t_k``)."""
-
-    torque: np.ndarray  # Q(u) (eq. 6), (E, N, 2)
-    effort: np.ndarray  # |Q(u)|^2, (E, N)
-    laplacian: DisagreementOperator  # the graph (A, b) in force at t_k
-    graph: np.ndarray  # its index in the network's sequence, (E,)
-    r: np.ndarray  # r_bar(t_k) of the env (eqs. 2-3), (E,)
-    gains: EstimationGains  # the estimation layer's gains at r_bar(t_k)
-
-
-@dataclasses.dataclass(slots=True)
-class EstimationGains:
-    """The gains of the estimation layer at a held ``r_bar`` (fixed over a period, so formed
-    once for its RK4 stages)."""
-
-    z_x: np.ndarray  # delta1 + delta2 r_bar (eq. 12), (E, 1)
-    z_v: np.ndarray  # delta3 + delta4 r_bar (eq. 12), (E, 1)
-    x_hat: np.ndarray  # kx + rx r_bar (eq. 11), (E, 1, 1)
-    v_hat: np.ndarray  # kv + rv r_bar
-    a_hat: np.ndarray  # ka + ra r_bar
-
-    @classmethod
-    def at(cls, r_bar: np.ndarray) -> EstimationGains:
-        g, dc = OBSERVER_GAINS, DIFFERENTIATOR
-        r = r_bar[:, None]
-        r3 = r[..., None]
-        return cls(z_x=dc.delta1 + dc.delta2 * r, z_v=dc.delta3 + dc.delta4 * r, x_hat=g.kx + g.rx * r3,
-                   v_hat=g.kv + g.rv * r3, a_hat=g.ka + g.ra * r3)
-
-
-@dataclasses.dataclass(slots=True)
-class Sample:
-    """The errors at one sample instant (a control period's end, or a reset), per env."""
-
-    t: np.ndarray  # (E,)
-    graph: np.ndarray  # index of the graph in force, (E,)
-    A: np.ndarray  # (E, N, N)
-    b: np.ndarray  # (E, N)
-    x0: np.ndarray  # leader, eq. 54, (E, 2) each
-    v0: np.ndarray
-    a0: np.ndarray
-    e: np.ndarray  # q - x0, (E, N, 2)
-    ev: np.ndarray  # q' - v0
-    ex: np.ndarray  # neighbourhood error, eq. 13
-    margin: np.ndarray  # 1 - |e_x| / eta, eta the active bound
-    outside: np.ndarray  # e_x outside the funnel (NaN counts as outside)
-    eta_l: np.ndarray  # funnel bounds and rates, eqs. 15-19, (E,) each
-    eta_u: np.ndarray
-    deta_l: np.ndarray
-    deta_u: np.ndarray
-    x_hat: np.ndarray  # each follower's leader estimate, eqs. 11-12, (E, N, 2) each
-    v_hat: np.ndarray
-    a_hat: np.ndarray
-
-
-@dataclasses.dataclass(slots=True)
-class SampleReductions:
-    """What the statistics and the reward take of a :class:`Sample` (per env ``(E,)``, per
-    follower ``(E, N)`` or per channel ``(E, N, 2)``): :meth:`ManipulatorConsensus._reductions`
-    in NumPy, or the compiled sample kernel (:mod:`.manipulator_consensus_kernels`), which
-    also gives the per-follower sums of the reward (None: the reward forms them)."""
-
-    funnel_violations: np.ndarray  # some e_x outside the funnel, (E,)
-    min_funnel_margin: np.ndarray  # (E,)
-    observer_acc_error_sq: np.ndarray  # mean over followers and joints of (a_hat - a0)^2, (E,)
-    blow_up: np.ndarray  # non-finite state or |q'| beyond the blow-up speed, (E,)
-    e_sq: np.ndarray  # (q - x0)^2, (E, N, 2)
-    ev_sq: np.ndarray  # (q' - v0)^2
-    ex_sq: np.ndarray  # e_x^2
-    abs_e: np.ndarray  # |q - x0|
-    outside_any: np.ndarray | None = None  # per follower, (E, N)
-    ex_sq_sum: np.ndarray | None = None  # sum over joints of e_x^2, (E, N)
-    ev_sq_sum: np.ndarray | None = None  # sum over joints of e_v^2, (E, N)
-    metrics: dict[str, np.ndarray] | None = None  # the sample's per-step metrics, (E, N) each
 
 
 def episode_statistics(num_envs: int, n: int, dt: float, report_times: tuple[float, ...]) -> EpisodeStats:

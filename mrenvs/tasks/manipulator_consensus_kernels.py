@@ -294,8 +294,9 @@ def measure(task: Any) -> tuple[Any, Any]:
     """``(Sample, SampleReductions)`` of ``task`` at ``task.t``
     (:meth:`~mrenvs.tasks.manipulator_consensus.ManipulatorConsensus._measure`'s values): the
     leader, the graph index and the funnel by NumPy, the rest by :func:`sample_kernel`."""
-    from .manipulator_consensus import BLOW_UP_VELOCITY, Sample, SampleReductions
     from .manipulator_consensus_paper import funnel_bound, leader_state
+    from .manipulator_consensus_reward import BLOW_UP_VELOCITY
+    from .manipulator_consensus_sample import Sample, SampleReductions
 
     t, cfg, net = task.t, task.config, task.network
     q, dq = task.x["q"], task.x["dq"]
