@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.integrator import integrate
 from ..core.trig import cos_sin
 from .base import RobotModel
 from .kernels import kernel_backend, numba_arm
@@ -446,6 +447,62 @@ class PlanarArm(RobotModel):
             return result
         out[...] = result
         return out
+
+    def integrate_held(self, state: np.ndarray, tau: np.ndarray, dt: float, substeps: int = 1) -> np.ndarray:
+        """The state ``(..., 2n)`` after ``dt`` under the torque ``tau (..., n)`` held over it:
+        ``substeps`` classical RK4 steps of :meth:`derivative`
+        (:func:`~mrenvs.core.integrator.integrate`). With ``backend="numba"``, each RK4 stage
+        is one compiled call (:func:`._numba_arm.rk4_stage_arm`: the slope and the stage's
+        combination, the same operations in the same order) after NumPy's ``tan`` of its half
+        angles, so the result has the bits of the NumPy form."""
+        if self.backend != "numba" or self.n < 2:
+            return integrate(lambda t, x: {"s": self.derivative(x["s"], tau)}, 0.0, {"s": state}, dt,
+                             substeps)["s"]
+        n = self.n
+        batch = self._batch_shape(state[..., :n], state[..., n:], tau)
+        a, b, c, fd = self._parameter_rows(batch)
+
+        def rows(v: np.ndarray, width: int) -> np.ndarray:
+            # C-contiguous float rows (the usual case: the batch itself, no copy)
+            if v.shape != batch + (width,):
+                v = np.broadcast_to(v, batch + (width,))
+            return np.ascontiguousarray(v, dtype=float).reshape(-1, width)
+
+        x, torque = rows(state, 2 * n), rows(tau, n)
+        kernel = numba_arm().rk4_stage_arm
+        h = dt / substeps
+        coefs = (0.5 * h, 0.5 * h, h, 0.0)
+        slopes = np.empty((3,) + x.shape)
+        velocity, acceleration = np.empty(torque.shape), np.empty(torque.shape)  # the kernel's scratch
+        stage_a, stage_b = np.empty_like(x), np.empty_like(x)
+        carry = None  # the state between substeps (never the caller's array)
+        for j in range(substeps):
+            xs = x
+            for stage in range(4):
+                # the tangents of the half angles the NumPy path takes (PlanarArm._angle_trig)
+                q = xs[:, :n]
+                half = 0.5 * (self._phi(q) if self._gravity and n > 2 else q)
+                np.tan(half, out=half)
+                # stages 0-2 alternate between two scratch states; the last writes the step's
+                # result: a new array for the period's, else the carried state (in place: each
+                # entry is read just before it is written)
+                if stage < 3:
+                    out = stage_a if stage % 2 == 0 else stage_b
+                elif j == substeps - 1:
+                    out = np.empty_like(x)
+                else:
+                    carry = np.empty_like(x) if carry is None else carry
+                    out = carry
+                kernel(stage, coefs[stage], h / 6.0, x, xs, half, torque, a, b, c, fd, self.g, self._gravity,
+                       self._friction, slopes, out, velocity, acceleration)
+                xs = out
+            x = xs
+        return x.reshape(batch + (2 * n,))
+
+    def parameter_rows(self, batch: tuple[int, ...]) -> tuple[np.ndarray, ...]:
+        """``a, b, c, fd`` broadcast to the rows of ``batch``, ``(B, n)`` and ``(B, n, n)``
+        (for compiled kernels; kept for a few batch shapes)."""
+        return self._parameter_rows(batch)
 
     def _parameter_rows(self, batch: tuple[int, ...]) -> tuple[np.ndarray, ...]:
         """``a, b, c, fd`` broadcast to the rows of ``batch``, ``(B, n)`` and ``(B, n, n)``,

@@ -195,7 +195,6 @@ Notes and choices beyond the paper (docs/tasks/manipulator_consensus.md):
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 import numpy as np
@@ -218,7 +217,6 @@ from .manipulator_consensus_paper import (
     DIFFERENTIATOR,
     GRAPH_A,
     GRAPH_B,
-    OBSERVER_GAINS,
     Q0_FOLLOWER_MAJOR,
     Q0_JOINT_MAJOR,
     disturbance,
@@ -227,6 +225,7 @@ from .manipulator_consensus_paper import (
     paper_graphs,
     time_scale_ratio,
 )
+from .manipulator_consensus_sample import EstimationGains, PeriodInput, Sample, SampleReductions
 
 #: saturation bounds of observations and states, and the blow-up speed that ends an episode
 ANGLE_BOUND, VELOCITY_BOUND, ESTIMATE_BOUND, TIME_BOUND = reward_terms.STATE_BOUNDS
@@ -245,62 +244,6 @@ def observation_layout(n: int) -> Layout:
     return Layout(("q", 2), ("dq", 2), ("a_row", n), ("b", 1), ("neighbours", NEIGHBOUR_SLOT.width * n),
                   ("x0", 2), ("v0", 2), ("x_hat", 2), ("v_hat", 2), ("a_hat", 2), ("t", 1),
                   ("r_bar", 1), ("eta_l", 1), ("eta_u", 1), ("deta_l", 1), ("deta_u", 1), ("torque", 2))
-
-
-@dataclasses.dataclass(slots=True)
-class PeriodInput:
-    """What is held over one control period (sampled at its start ``t_k``)."""
-
-    torque: np.ndarray  # Q(u) (eq. 6), (E, N, 2)
-    effort: np.ndarray  # |Q(u)|^2, (E, N)
-    laplacian: DisagreementOperator  # the graph (A, b) in force at t_k
-    r: np.ndarray  # r_bar(t_k) of the env (eqs. 2-3), (E,)
-    gains: EstimationGains  # the estimation layer's gains at r_bar(t_k)
-
-
-@dataclasses.dataclass(slots=True)
-class EstimationGains:
-    """The gains of the estimation layer at a held ``r_bar`` (fixed over a period, so formed
-    once for its RK4 stages)."""
-
-    z_x: np.ndarray  # delta1 + delta2 r_bar (eq. 12), (E, 1)
-    z_v: np.ndarray  # delta3 + delta4 r_bar (eq. 12), (E, 1)
-    x_hat: np.ndarray  # kx + rx r_bar (eq. 11), (E, 1, 1)
-    v_hat: np.ndarray  # kv + rv r_bar
-    a_hat: np.ndarray  # ka + ra r_bar
-
-    @classmethod
-    def at(cls, r_bar: np.ndarray) -> EstimationGains:
-        g, dc = OBSERVER_GAINS, DIFFERENTIATOR
-        r = r_bar[:, None]
-        r3 = r[..., None]
-        return cls(z_x=dc.delta1 + dc.delta2 * r, z_v=dc.delta3 + dc.delta4 * r, x_hat=g.kx + g.rx * r3,
-                   v_hat=g.kv + g.rv * r3, a_hat=g.ka + g.ra * r3)
-
-
-@dataclasses.dataclass(slots=True)
-class Sample:
-    """The errors at one sample instant (a control period's end, or a reset), per env."""
-
-    t: np.ndarray  # (E,)
-    graph: np.ndarray  # index of the graph in force, (E,)
-    A: np.ndarray  # (E, N, N)
-    b: np.ndarray  # (E, N)
-    x0: np.ndarray  # leader, eq. 54, (E, 2) each
-    v0: np.ndarray
-    a0: np.ndarray
-    e: np.ndarray  # q - x0, (E, N, 2)
-    ev: np.ndarray  # q' - v0
-    ex: np.ndarray  # neighbourhood error, eq. 13
-    margin: np.ndarray  # 1 - |e_x| / eta, eta the active bound
-    outside: np.ndarray  # e_x outside the funnel (NaN counts as outside)
-    eta_l: np.ndarray  # funnel bounds and rates, eqs. 15-19, (E,) each
-    eta_u: np.ndarray
-    deta_l: np.ndarray
-    deta_u: np.ndarray
-    x_hat: np.ndarray  # each follower's leader estimate, eqs. 11-12, (E, N, 2) each
-    v_hat: np.ndarray
-    a_hat: np.ndarray
 
 
 def episode_statistics(num_envs: int, n: int, dt: float, report_times: tuple[float, ...]) -> EpisodeStats:
@@ -361,6 +304,10 @@ class ManipulatorConsensus(Task):
         self.u = np.zeros((e, n, 2))  # the applied torque Q(u) of the last period
         self.held: PeriodInput | None = None
         self.sample: Sample | None = None  # the errors at the last sample instant
+        self._reduced: SampleReductions | None = None  # what the statistics took of it
+        #: the numba kernels (MRENVS_KERNELS=numba, :mod:`.manipulator_consensus_kernels`): the
+        #: RK4 period and the sample instant compiled, the same values
+        self.compiled = self.plant.backend == "numba"
         self._reward = np.zeros((e, n))
         self._step_cost_bound = self.step_cost_bound()
         self._cost = np.zeros((e, n))
@@ -452,7 +399,7 @@ class ManipulatorConsensus(Task):
             graph = self.network.index_at(t)
             r = self.env_ratio(t)
             self.held = PeriodInput(torque=self.u, effort=effort, r=r,
-                                    laplacian=DisagreementOperator.indexed(self.network, graph),
+                                    laplacian=DisagreementOperator.indexed(self.network, graph), graph=graph,
                                     gains=EstimationGains.at(r))
             peak = reduce_short_axis(np.maximum, np.abs(torque), (1, 2))
             at_bound = np.abs(command) >= self.act_high * (1 - 1e-12)
@@ -493,15 +440,29 @@ class ManipulatorConsensus(Task):
             out["a_hat"] = -gain.a_hat * ea_hat
         return out
 
+    def integrate_period(self, x: State, substeps: int, staged: bool) -> State:
+        """RK4 of :meth:`derivative` over the period; with the numba kernels
+        (:mod:`mrenvs.robots.kernels`) one compiled call per RK4 stage
+        (:mod:`.manipulator_consensus_kernels`, the same bits for finite states)."""
+        if not self.compiled:
+            return super().integrate_period(x, substeps, staged)
+        from .manipulator_consensus_kernels import integrate_period  # imports numba
+
+        return integrate_period(self, x, substeps)
+
     def after_period(self) -> None:
         """Measure at the period's end; add its reward and cost (docs/tasks/manipulator_consensus.md,
         "Observation, action, reward") to the env step's."""
         with np.errstate(all="ignore"):
             s = self._measure(None)
-            cfg = self.config
-            outside = reduce_short_axis(np.logical_or, s.outside, -1)
-            self._reward -= (reduce_short_axis(np.add, s.ex ** 2, -1)
-                             + cfg.velocity_weight * reduce_short_axis(np.add, s.ev ** 2, -1)
+            cfg, reduced = self.config, self._reduced
+            if reduced.outside_any is None:
+                outside = reduce_short_axis(np.logical_or, s.outside, -1)
+                ex_sq = reduce_short_axis(np.add, s.ex ** 2, -1)
+                ev_sq = reduce_short_axis(np.add, s.ev ** 2, -1)
+            else:  # the compiled sample kernel's, the same sums
+                outside, ex_sq, ev_sq = reduced.outside_any, reduced.ex_sq_sum, reduced.ev_sq_sum
+            self._reward -= (ex_sq + cfg.velocity_weight * ev_sq
                              + cfg.effort_weight * self.held.effort + cfg.funnel_penalty * outside) * self.dt
             self._cost += outside / cfg.action_repeat
             # a blown-up episode ends here: its statistics keep their values
@@ -522,6 +483,13 @@ class ManipulatorConsensus(Task):
     def _measure(self, rows: np.ndarray | None) -> Sample:
         """The errors at the current instant (:attr:`sample`); feed them to the statistics of
         the envs ``rows`` (all when None)."""
+        if self.compiled:
+            from .manipulator_consensus_kernels import measure  # imports numba
+
+            s, self._reduced = measure(self)
+            self.sample = s
+            self._record(s, rows, self._reduced)
+            return s
         t, cfg, net = self.t, self.config, self.network
         q, dq = self.x["q"], self.x["dq"]
         x0, v0, a0 = leader_state(t)
@@ -540,33 +508,39 @@ class ManipulatorConsensus(Task):
                    ev=ev, ex=ex, margin=margin, outside=~(margin > 0), eta_l=eta_l, eta_u=eta_u,
                    deta_l=deta_l, deta_u=deta_u, x_hat=x_hat, v_hat=v_hat, a_hat=a_hat)
         self.sample = s
-        self._record(s, rows)
+        self._reduced = self._reductions(s)
+        self._record(s, rows, self._reduced)
         return s
 
-    def _record(self, s: Sample, rows: np.ndarray | None) -> None:
-        t, stats = s.t, self.stats
+    def _reductions(self, s: Sample) -> SampleReductions:
+        """What the statistics take of the sample ``s`` (the NumPy form)."""
         q, dq = self.x["q"], self.x["dq"]
         finite = (reduce_short_axis(np.logical_and, np.isfinite(q), (1, 2))
                   & reduce_short_axis(np.logical_and, np.isfinite(dq), (1, 2)))
         too_fast = np.abs(dq) > BLOW_UP_VELOCITY  # NaN compares False; ~finite catches it
         # mean over followers and joints of (a_hat - a0)^2
         acc_sq = reduce_short_axis(np.add, (s.a_hat - s.a0[:, None]) ** 2, (1, 2)) / s.e[0].size
-        stats.update(t, rows=rows, samples=True,
-                     funnel_violations=reduce_short_axis(np.logical_or, s.outside, (1, 2)),
-                     min_funnel_margin=reduce_short_axis(np.minimum, s.margin, (1, 2)),
-                     observer_acc_error_sq=acc_sq,
-                     blow_up=~finite | reduce_short_axis(np.logical_or, too_fast, (1, 2)))
+        return SampleReductions(
+            funnel_violations=reduce_short_axis(np.logical_or, s.outside, (1, 2)),
+            min_funnel_margin=reduce_short_axis(np.minimum, s.margin, (1, 2)), observer_acc_error_sq=acc_sq,
+            blow_up=~finite | reduce_short_axis(np.logical_or, too_fast, (1, 2)), e_sq=s.e**2, ev_sq=s.ev**2,
+            ex_sq=s.ex**2, abs_e=np.abs(s.e))
+
+    def _record(self, s: Sample, rows: np.ndarray | None, r: SampleReductions) -> None:
+        t, stats = s.t, self.stats
+        stats.update(t, rows=rows, samples=True, funnel_violations=r.funnel_violations,
+                     min_funnel_margin=r.min_funnel_margin, observer_acc_error_sq=r.observer_acc_error_sq,
+                     blow_up=r.blow_up)
         if self._at_report_time(t):
             stats.update(t, rows=rows, error_at=s.e, velocity_error_at=s.ev, neighbourhood_error_at=s.ex,
                          observer_error_at=s.x_hat - s.x0[:, None])
-        e2 = s.e**2
         after_T = t >= self.config.prescribed_time - TIME_TOLERANCE
         stats.update(t, rows=after_T if rows is None else rows & after_T,
-                     samples_after_T=True, error_sq_after_T=e2)
+                     samples_after_T=True, error_sq_after_T=r.e_sq)
         after_1s = t >= 1.0 - TIME_TOLERANCE
         stats.update(t, rows=after_1s if rows is None else rows & after_1s, samples_after_1s=True,
-                     error_sq_after_1s=e2, velocity_error_sq_after_1s=s.ev**2,
-                     consensus_error_sq_after_1s=s.ex**2, max_error_after_1s=np.abs(s.e))
+                     error_sq_after_1s=r.e_sq, velocity_error_sq_after_1s=r.ev_sq,
+                     consensus_error_sq_after_1s=r.ex_sq, max_error_after_1s=r.abs_e)
 
     def _at_report_time(self, t: np.ndarray) -> bool:
         """Whether some env is within half a period of a report time, where the ``ValueAt``
@@ -576,6 +550,10 @@ class ManipulatorConsensus(Task):
 
     # ---- observation, reward, metrics ----------------------------------------
     def observe(self) -> np.ndarray:
+        if self.compiled:
+            from .manipulator_consensus_kernels import observe  # imports numba
+
+            return finite_or_replaced(observe(self), nan=0.0, posinf=TIME_BOUND, neginf=-TIME_BOUND)
         s = self.sample
         f = self._obs_fields
         q, dq = self.x["q"], self.x["dq"]
@@ -635,6 +613,12 @@ class ManipulatorConsensus(Task):
 
     def metrics(self) -> dict[str, np.ndarray]:
         s = self.sample
+        if self._reduced is not None and self._reduced.metrics is not None:  # the compiled sample's
+            m = {name: v.copy() for name, v in self._reduced.metrics.items()}
+            torque = np.sqrt(reduce_short_axis(np.add, self.u * self.u, -1))
+            return {"tracking_error": m["tracking_error"], "velocity_error": m["velocity_error"],
+                    "consensus_error": m["consensus_error"], "funnel_margin": m["funnel_margin"],
+                    "torque": torque, "observer_error": m["observer_error"]}
         return {
             "tracking_error": reduce_short_axis(np.maximum, np.abs(s.e), -1),
             "velocity_error": reduce_short_axis(np.maximum, np.abs(s.ev), -1),
@@ -747,5 +731,5 @@ def _rms(total: np.ndarray, count: Any) -> np.ndarray:
 
 
 __all__ = ["GRAPH_A", "GRAPH_B", "NEIGHBOUR_SLOT", "ManipulatorConsensus", "ManipulatorConsensusConfig",
-           "ManipulatorConsensusParams", "PeriodInput", "Sample", "funnel_bound", "leader_state",
-           "observation_layout", "paper_graphs", "time_scale_ratio"]
+           "ManipulatorConsensusParams", "PeriodInput", "Sample", "SampleReductions", "funnel_bound",
+           "leader_state", "observation_layout", "paper_graphs", "time_scale_ratio"]
