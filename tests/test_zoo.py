@@ -25,6 +25,7 @@ import mrenvs  # noqa: E402
 from agents.evaluation.benchmark import evaluate, metric_values, read_episodes  # noqa: E402
 from agents.policies import zoo  # noqa: E402
 from agents.reporting import statistics as st  # noqa: E402
+from agents.reporting.lineup import METHOD_NAME  # noqa: E402
 
 ROOT = zoo.ROOT
 REPRO_TASK, REPRO_METHOD = "target_enclosing", "ppo_shared"
@@ -61,10 +62,18 @@ def test_committed_zoo_layout_and_size():
         assert all(isinstance(v, torch.Tensor) for v in state.values())
         assert not any("optim" in k for k in state), folder
         cfg = zoo.read_config(folder)
-        # a run's last checkpoint (zoo export --final) sits under <algo>_<mode>_final
+        # a run's last checkpoint (zoo export --final) sits under <algo>_<mode>_final, a run of the
+        # matched-budget plan under <algo>_<mode>_<budget>[_final], trained for that budget
         final = ("_final" if cfg["zoo"]["checkpoint"] == "latest.zip"
                  and folder.parent.name.endswith("_final") else "")
-        assert folder.name == f"seed_{cfg['seed']}" and folder.parent.name == zoo.method_name(cfg) + final
+        parts = METHOD_NAME.fullmatch(folder.parent.name)
+        budget = f"_{parts['budget']}" if parts["budget"] else ""
+        assert folder.name == f"seed_{cfg['seed']}"
+        assert folder.parent.name == zoo.method_name(cfg) + budget + final, folder
+        if budget:
+            steps = float(parts["budget"].replace("M", "e6").replace("k", "e3"))
+            trained = cfg["zoo"]["trained_timesteps"]
+            assert steps <= trained < 1.1 * steps, (folder, trained)  # rounded up to whole rollouts
         assert cfg["zoo"]["wall_s"] > 0 and cfg["zoo"]["checkpoint_step"] > 0
     assert zoo.size_bytes() < 20e6
 

@@ -493,8 +493,8 @@ def pages(root: Path) -> dict[Path, str]:
     if matched:
         main += ["## Every method at a matched budget", "",
                  "Every learned method trained for the same agent-steps per seed, tuned shared PPO "
-                 "among them, on the task's first main metric (each task's page has every metric; "
-                 "**better**, ≈ and worse as above):", "", *matched, ""]
+                 "among them, on the task's first main metric (each task's page has every metric and "
+                 "the last checkpoints; **better**, ≈ and worse as above):", "", *matched, ""]
     if general:
         main += ["### Reading", "", general, ""]
     main += ["## Per task", "", "Each task's page: its reading, every learned method against the expert on "
@@ -507,13 +507,14 @@ def pages(root: Path) -> dict[Path, str]:
 
 
 def matched_summary(root: Path) -> list[str]:
-    """RESULTS.md's table of the matched budgets: per task and method, the first main metric's
-    mean over seeds [95 % CI] and its verdict against the expert."""
+    """RESULTS.md's table of the matched budgets: per task and method (its best checkpoints; the
+    task's page also has the last), the first main metric's mean over seeds [95 % CI] and its
+    verdict against the expert."""
     from .answer import _label, cell, comparisons
     from .statistics import metric_of
 
     word = {"better": "**better**", "same": "≈", "worse": "worse", "n/a": "n/a"}
-    lines = ["| task | budget per seed | first main metric | expert | method: mean over seeds [95 % CI] |",
+    lines = ["| task | budget per seed | first main metric | method | mean over seeds [95 % CI] |",
              "|---|---|---|---|---|"]
     for task in mrenvs.TASKS:
         for budget, rows in matched_budgets(root / "docs" / "results" / task).items():
@@ -522,10 +523,14 @@ def matched_summary(root: Path) -> list[str]:
                 continue
             first = comps[0].metric
             info = metric_of(task, first)
-            cells = "; ".join(f"{_label(c.method).split(', ' + budget)[0]}: {word[c.verdict]} {cell(c.mean)}"
-                              for c in comps if c.metric == first)
-            lines.append(f"| [{task}](results/{task}.md) | {budget} | `{first}` ({info.unit}, "
-                         f"{info.direction} is better) | {cell(comps[0].expert)} | {cells} |")
+            head = (f"| [{task}](results/{task}.md) | {budget} | `{first}` ({info.unit}, "
+                    f"{info.direction} is better) |")
+            lines.append(f"{head} expert | {cell(comps[0].expert)} |")
+            blank = "| | | |"
+            for c in comps:
+                if c.metric == first and not c.method.endswith("_final"):
+                    label = _label(c.method).replace(f", {budget} agent-steps", "")
+                    lines.append(f"{blank} {label} | {word[c.verdict]} {cell(c.mean)} |")
     return lines if len(lines) > 2 else []
 
 
