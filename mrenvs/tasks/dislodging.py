@@ -192,7 +192,10 @@ from ..core.trig import cos_sin
 from ..core.validation import finite_or_replaced
 from ..network.triggers import ChangeDetector
 from ..robots.dynamic_unicycle import DynamicUnicycle, WheelRadiusDisturbance
+from ..robots.kernels import kernel_backend
 from .dislodging_record import (
+    BAND_HIGH,
+    BAND_LOW,
     ENVELOPE_FAILURE,
     FAILURE_REASONS,
     OBS_DIM,
@@ -240,6 +243,32 @@ PURSUER = "pursuer_0"
 ENEMY = "enemy_0"
 #: The two channels ``i`` of the paper (distance ``v``, bearing ``omega``), as summary suffixes.
 CHANNELS = ("v", "omega")
+#: The statistics the compiled sample kernel updates, floats then counts, in its order
+#: (:func:`mrenvs.tasks._numba_dislodging.sample_record`).
+COMPILED_STATS = (("min_e_v", "max_e_v", "max_abs_e_omega", "failure_time", "in_band_since_v",
+                   "in_band_since_omega", "effort", "max_abs_torque", "torque_variation",
+                   "samples_at_limit", "safety_cost", "sum_e_v", "sum_sq_z_v", "sum_sq_z_omega",
+                   "max_abs_z_v", "max_abs_z_omega"),
+                  ("steps_outside_band", "steps_outside_funnel", "samples_after_grace"))
+#: The record's rows the compiled kernels write, in their order (``sample_record``'s docs).
+COMPILED_ROWS = ("enemy_offset", "enemy_offset+1", "cos_phi", "sin_phi", "e_v", "e_omega", "theta",
+                 "cos_theta", "sin_theta", "z", "z+1", "funnel", "funnel_margin", "band_gap",
+                 "band_margin", "v", "omega", "v_d", "omega_d", "channel_torque", "cos_phi_d",
+                 "sin_phi_d", "t")
+
+
+_KERNELS: list[Any] = []
+
+
+def _compiled_kernels() -> Any:
+    """The numba kernels of the step (:mod:`mrenvs.tasks._numba_dislodging`; imports numba on
+    the first call). Not kept on the task: a task pickles, a module does not."""
+    if not _KERNELS:
+        from importlib import import_module
+
+        # by name: the module is a leaf (numba and NumPy only)
+        _KERNELS.append(import_module(f"{__package__}._numba_dislodging"))
+    return _KERNELS[0]
 
 
 def channel_action(channels: np.ndarray, scale: float, torque_limit: float | None) -> np.ndarray:
@@ -356,6 +385,59 @@ class Dislodging(Task):
         self._settings = {"torque_limit": self.robot.torque_limit, "dt": self.dt,  # of every summary
                           "r_hold": cfg.r_hold if self.disturbance is not None else None}
         self._prepare_starts()
+        #: the kernels of the step: ``"numpy"`` (the reference below) or ``"numba"``
+        #: (:mod:`mrenvs.robots.kernels`; the same bits, tests/test_kernels_dislodging.py).
+        #: The compiled step does not cover the disturbed wheel radius (NumPy there).
+        self.backend = kernel_backend()
+        #: whether the step runs the compiled kernels
+        self._compiled = self.backend == "numba" and self.disturbance is None
+        if self._compiled:
+            self._prepare_compiled()
+
+    def _prepare_compiled(self) -> None:
+        """Buffers and tables of the compiled step: the time grid of the periods ``k dt``
+        (the enemy of the paper's paths and the funnel's decay, tabulated by NumPy so that
+        the compiled step reads the same floats), the RK4 stage buffers, the gains."""
+        cfg, e = self.config, self.num_envs
+        _compiled_kernels()
+        periods = int(np.ceil(self.horizon / self.dt)) + 2
+        t = np.arange(periods) * self.dt  # the simulator's clock: periods * dt
+        self._decay_table = np.ascontiguousarray(np.stack([t, np.exp(-self.ppf_rate * t)], axis=-1))
+        self._enemy_table = None
+        if cfg.enemy == "paper":
+            self._enemy_table = np.ascontiguousarray(np.stack(
+                [t, *paper_enemy(cfg.example, t, heading_trig=True)], axis=-1))
+        g = self.robot._gains  # the rate pair of DynamicUnicycle.derivative (_pair_gains)
+        self._stage_gains = np.array([g[0], -g[4], -g[1], -g[5], g[2], g[6]])
+        self._xs, self._acc, self._start_state = (np.empty((5, e)) for _ in range(3))
+        self._half, self._tan = np.empty(e), np.empty(e)
+        self._xt, self._yt, self._decay = np.empty(e), np.empty(e), np.empty(e)
+        self._heading = np.empty((2, e))
+        self._new = np.zeros(e, dtype=bool)
+        self._rows = np.array([RECORD_LAYOUT.slice(name.split("+")[0]).start + ("+" in name)
+                               for name in COMPILED_ROWS], dtype=np.int64)
+        self._ppf = np.stack([PPF_B0 - PPF_BINF, PPF_BINF])
+        self._band = np.concatenate([BAND_LOW, BAND_HIGH])
+
+    def compiled_period(self) -> bool:
+        """The period by the numba kernels (``backend="numba"``): the RK4 stages of eq. 3
+        with the torques held, NumPy's ``tan`` of the half headings between them, and the
+        envelope kept (:func:`mrenvs.core.envelope.keep_inside`)."""
+        if not self._compiled:
+            return False
+        k = _compiled_kernels()
+        robot = self.x["robot"].T  # (5, E), C-contiguous (the state is column-major)
+        substeps = self.config.substeps
+        h = self.dt / substeps
+        np.copyto(self._start_state, robot)
+        half, tan, left = self._half, self._tan, self.left_envelope
+        for j in range(substeps):
+            np.multiply(robot[2], 0.5, out=half)
+            for stage in range(4):
+                np.tan(half, out=tan)
+                k.rk4_stage(stage, h, robot, self._xs, self._acc, self._start_state, tan, half,
+                            self._stage_gains, self._drive, j == substeps - 1, ROBOT_ENVELOPE, left)
+        return True
 
     def _episode_statistics(self) -> EpisodeStats:
         """The statistics of the episode summary (docs/tasks/dislodging.md, "Metrics"), by name (the first
@@ -497,6 +579,11 @@ class Dislodging(Task):
         """The enemy at the end of the period (eq. 4): in closed form on the paper's paths
         (eqs. 90-92), else an exact arc under the velocity held over the period."""
         cfg = self.config
+        if self._compiled and self._enemy_table is not None and _compiled_kernels().enemy_from_table(
+                self.t, self.dt, self._enemy_table, self.x["enemy"], self.enemy_vel, self._heading,
+                cfg.example == 2):
+            self._enemy_heading = (self._heading[0], self._heading[1])
+            return
         if cfg.enemy == "paper":
             xd, yd, phid, vd, wd, cos_d, sin_d = paper_enemy(cfg.example, self.t, heading_trig=True)
             self.x["enemy"] = stack_last([xd, yd, phid])
@@ -517,6 +604,9 @@ class Dislodging(Task):
     def post_step(self) -> None:
         """The record of the new sample, the failures (docs/tasks/dislodging.md, "Observation, action,
         reward") and the statistics."""
+        if self._compiled:
+            self._compiled_post_step()
+            return
         x, u = self.x, self.u
         g = self.geom
         write_geometry(g, x["robot"], x["enemy"], self.t, self.enemy_vel, self.u_channels,
@@ -557,6 +647,31 @@ class Dislodging(Task):
         if after.any():  # (none in the first 2 s of every episode)
             self._record_after_grace(after)
         self.stats.freeze(new)  # a failed env keeps its statistics until its reset
+
+    def _compiled_post_step(self) -> None:
+        """:meth:`post_step` by the numba kernels: the same record, failures and statistics,
+        with NumPy's ``tan`` and ``arctan2`` between the kernels (the same bits)."""
+        k, g, x, st = _compiled_kernels(), self.geom, self.x, self.stats
+        robot, enemy = self.x["robot"].T, x["enemy"]
+        np.multiply(robot[2], 0.5, out=self._half)
+        np.tan(self._half, out=self._tan)
+        k.geometry_offsets(robot, enemy, self._tan, self._record, self._rows, self._xt, self._yt)
+        e_w = np.arctan2(self._yt, self._xt, out=g.e_omega)                 # eq. 7
+        theta = np.subtract(e_w + robot[2], enemy[:, 2], out=g.theta)      # eq. 28
+        np.multiply(theta, 0.5, out=self._half)
+        np.tan(self._half, out=self._tan)
+        if not k.decay_from_table(self.t, self.dt, self._decay_table, self._decay):
+            np.exp(-self.ppf_rate * self.t, out=self._decay)
+        lim = self.robot.torque_limit
+        cos_d, sin_d = self._enemy_heading
+        stats = st.stats
+        k.sample_record(
+            self.t, robot, enemy, self.enemy_vel, self.u_channels, cos_d, sin_d, self._tan,
+            self._decay, self._ppf, self._band, self._record, self._rows, self._outside,
+            self.left_envelope, self.failed, self.failure_code, self._new, self.u, self._u_prev,
+            self._u_sq, lim * (1 - 1e-12) if lim is not None else 0.0, self.at_limit, self.step_dt,
+            self.config.grace_time - 1e-9, st.active, tuple(stats[n].state for n in COMPILED_STATS[0]),
+            tuple(stats[n].state for n in COMPILED_STATS[1]))
 
     # ---- record, failure, statistics -----------------------------------------
     def _record_after_grace(self, rows: np.ndarray) -> None:

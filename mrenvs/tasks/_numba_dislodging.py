@@ -1,0 +1,300 @@
+"""numba kernels of the dislodging step (see :mod:`mrenvs.robots.kernels`).
+
+Each kernel is the element-by-element form of NumPy code of the task, with the same
+floating-point operations in the same order, so the same bits:
+
+* :func:`rk4_stage`: one stage of RK4 (:func:`mrenvs.core.integrator.rk4_step`) of the
+  wheeled robot, eq. 3 as :meth:`mrenvs.robots.DynamicUnicycle.derivative` evaluates it
+  (the gains folded per term, the heading from the half-angle tangent of
+  :func:`mrenvs.core.trig.cos_sin`), the stage's slope summed into the RK4 combination,
+  the next stage's state formed; the last stage keeps the period's result inside the
+  robot's envelope (:func:`mrenvs.core.envelope.keep_inside`);
+* :func:`enemy_from_table`: the paper's enemy (eqs. 90-92) at the end of a period, read
+  from a table of :func:`mrenvs.tasks.dislodging_scenario.paper_enemy` over the periods;
+* :func:`geometry_offsets`, :func:`sample_record`: the record of a sample
+  (:func:`mrenvs.tasks.dislodging_record.write_geometry`), its failures
+  (:func:`~mrenvs.tasks.dislodging_record.failure_code`) and the episode statistics of
+  :meth:`mrenvs.tasks.dislodging.Dislodging.post_step`.
+
+The transcendental functions whose NumPy form is vectorised (``tan``, ``arctan2``,
+``exp``) stay NumPy's: the caller evaluates them between the kernels (``tan`` of the half
+angles, ``arctan2`` of the bearing) or tabulates them over the periods (the funnel's
+decay, the enemy's path), so that no result depends on the C library. ``hypot`` is the C
+library's on both paths.
+
+Importing this module imports numba; the kernels compile on their first call (or load
+from numba's on-disk cache).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+HALF_PI = 0.5 * np.pi
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _cos_sin(t: float) -> tuple[float, float]:
+    """:func:`mrenvs.core.trig.cos_sin` from ``t = tan(x / 2)``."""
+    t2 = t * t
+    scale = 1.0 / (1.0 + t2)
+    return (1.0 - t2) * scale, (t * 2.0) * scale
+
+
+@numba.njit(cache=True, inline="always")
+def _maximum(a: float, b: float) -> float:
+    """``np.maximum``: NaN propagates."""
+    if a != a:
+        return a
+    if b != b:
+        return b
+    return a if a >= b else b
+
+
+@numba.njit(cache=True, inline="always")
+def _minimum(a: float, b: float) -> float:
+    """``np.minimum``: NaN propagates."""
+    if a != a:
+        return a
+    if b != b:
+        return b
+    return a if a <= b else b
+
+
+@numba.njit(cache=True, inline="always")
+def _fmax(a: float, b: float) -> float:
+    """``np.fmax``: NaN skipped."""
+    if b != b:
+        return a
+    if a != a:
+        return b
+    return a if a >= b else b
+
+
+@numba.njit(cache=True, inline="always")
+def _fmin(a: float, b: float) -> float:
+    """``np.fmin``: NaN skipped."""
+    if b != b:
+        return a
+    if a != a:
+        return b
+    return a if a <= b else b
+
+
+@numba.njit(cache=True, error_model="numpy")  # IEEE results (inf, NaN) like NumPy
+def rk4_stage(stage: int, h: float, x: np.ndarray, xs: np.ndarray, acc: np.ndarray, start: np.ndarray,
+              tan_half: np.ndarray, half: np.ndarray, gains: np.ndarray, drive: np.ndarray,
+              last: bool, bound: float, left: np.ndarray) -> None:
+    """Stage ``stage`` (0-3) of one RK4 step of size ``h`` of the robots ``x`` ``(5, E)``.
+
+    The stage's state is ``x`` (stage 0) or ``xs``, ``tan_half`` the tangent of half its
+    heading; ``start`` is the period's first state (written by the caller). The slope ``k``
+    (eq. 3) goes into ``acc`` (``k1``, then ``+ 2 k2``, ``+ 2 k3``, ``+ k4``, the order of
+    :func:`~mrenvs.core.integrator.rk4_step`); stages 0-2 write the next stage's state into
+    ``xs`` and half its heading into ``half``; stage 3 writes ``x + h/6 acc`` into ``x``
+    and, with ``last`` (the period's last step), restores from ``start`` the envs that
+    left the envelope ``bound`` and flags them in ``left``.
+
+    ``gains`` are ``(a_v, a_w, b_v, b_w, c_v, c_w)`` of the rate pair
+    (``DynamicUnicycle._pair_gains``), ``drive`` ``(2, E)`` the held input terms."""
+    a0, a1, b0, b1, c0, c1 = gains[0], gains[1], gains[2], gains[3], gains[4], gains[5]
+    src = x if stage == 0 else xs
+    step = 0.5 * h if stage < 2 else h
+    sixth = h / 6.0
+    n = x.shape[1]
+    for i in range(n):
+        v, w = src[3, i], src[4, i]
+        cos, sin = _cos_sin(tan_half[i])
+        k = (v * cos, v * sin, w,
+             ((a0 * w + b0) * w - c0 * v) + drive[0, i],   # eq. 3, v'
+             ((a1 * w + b1) * v - c1 * w) + drive[1, i])   # eq. 3, omega'
+        if stage == 0:
+            for j in range(5):
+                acc[j, i] = k[j]
+        elif stage < 3:
+            for j in range(5):
+                acc[j, i] += 2.0 * k[j]
+        else:
+            for j in range(5):
+                acc[j, i] += k[j]
+        if stage < 3:
+            for j in range(5):
+                xs[j, i] = x[j, i] + step * k[j]
+            half[i] = 0.5 * xs[2, i]
+        else:
+            inside = True
+            for j in range(5):
+                value = acc[j, i] * sixth + x[j, i]
+                x[j, i] = value
+                if not abs(value) <= bound:  # NaN too
+                    inside = False
+            if last and not inside:
+                for j in range(5):
+                    x[j, i] = start[j, i]
+                left[i] = True
+
+
+@numba.njit(cache=True)
+def enemy_from_table(t: np.ndarray, dt: float, table: np.ndarray, enemy: np.ndarray,
+                     velocity: np.ndarray, heading: np.ndarray, moving: bool) -> bool:
+    """The paper's enemy at times ``t`` from ``table`` ``(K, 8)`` (columns ``t, x_d, y_d,
+    phi_d, v_d, w_d, cos phi_d, sin phi_d`` at ``t = k dt``): ``enemy`` ``(E, 3)``,
+    ``velocity`` ``(E, 2)`` (when ``moving``: the command changes, Example 2) and
+    ``heading`` ``(2, E)``. False (nothing written past the first miss) when a time is not
+    on the table's grid."""
+    rows = table.shape[0]
+    for i in range(t.shape[0]):
+        k = int(np.rint(t[i] / dt))
+        if k < 0 or k >= rows or table[k, 0] != t[i]:
+            return False
+        enemy[i, 0], enemy[i, 1], enemy[i, 2] = table[k, 1], table[k, 2], table[k, 3]
+        if moving:
+            velocity[i, 0], velocity[i, 1] = table[k, 4], table[k, 5]
+        heading[0, i], heading[1, i] = table[k, 6], table[k, 7]
+    return True
+
+
+@numba.njit(cache=True)
+def decay_from_table(t: np.ndarray, dt: float, table: np.ndarray, decay: np.ndarray) -> bool:
+    """The funnel's decay ``e^{-mu t}`` (eq. 14) at times ``t`` from ``table`` ``(K, 2)``
+    (columns ``t, e^{-mu t}`` at ``t = k dt``) into ``decay``; False when a time is not on
+    the table's grid."""
+    rows = table.shape[0]
+    for i in range(t.shape[0]):
+        k = int(np.rint(t[i] / dt))
+        if k < 0 or k >= rows or table[k, 0] != t[i]:
+            return False
+        decay[i] = table[k, 1]
+    return True
+
+
+@numba.njit(cache=True, error_model="numpy")
+def geometry_offsets(robot: np.ndarray, enemy: np.ndarray, tan_half: np.ndarray, record: np.ndarray,
+                     cols: np.ndarray, xt: np.ndarray, yt: np.ndarray) -> None:
+    """Eqs. 5-6 into ``record`` (rows ``cols``, see :func:`sample_record`): the offset
+    ``(x_d - x, y_d - y)``, ``cos phi``, ``sin phi``, ``e_v``; ``x~``, ``y~`` into ``xt``,
+    ``yt`` (for NumPy's ``arctan2``). ``robot`` ``(5, E)``."""
+    for i in range(robot.shape[1]):
+        dx = enemy[i, 0] - robot[0, i]
+        dy = enemy[i, 1] - robot[1, i]
+        c, s = _cos_sin(tan_half[i])
+        record[cols[0], i], record[cols[1], i] = dx, dy
+        record[cols[2], i], record[cols[3], i] = c, s
+        xt[i] = c * dx + s * dy                                  # eq. 5
+        yt[i] = c * dy - s * dx
+        record[cols[4], i] = math.hypot(dx, dy)                  # eq. 6
+
+
+@numba.njit(cache=True, error_model="numpy")
+def sample_record(t: np.ndarray, robot: np.ndarray, enemy: np.ndarray, velocity: np.ndarray,
+                  channels: np.ndarray, cos_d: np.ndarray, sin_d: np.ndarray, theta_tan: np.ndarray, decay: np.ndarray,
+                  ppf: np.ndarray, band: np.ndarray, record: np.ndarray, cols: np.ndarray,
+                  outside: np.ndarray, left: np.ndarray, failed: np.ndarray, code: np.ndarray,
+                  new: np.ndarray, u: np.ndarray, u_prev: np.ndarray, u_sq: np.ndarray,
+                  limit: float, at_limit: np.ndarray, step_dt: float, grace: float,
+                  active: np.ndarray, stat: tuple, counts: tuple) -> None:
+    """The rest of the record of the sample at ``t`` (eqs. 11, 14-15, 28, the band margins),
+    its failure code, and the episode statistics (``Dislodging.post_step``).
+
+    ``record`` rows by ``cols``: ``offset_x, offset_y, cos_phi, sin_phi, e_v, e_omega,
+    theta, cos_theta, sin_theta, z_v, z_omega, funnel (4), funnel_margin, band_gap (2),
+    band_margin, v, omega, v_d, omega_d, channel (2), cos_phi_d, sin_phi_d, t``; ``e_omega``
+    (NumPy's ``arctan2``) and the half-angle tangent of ``theta`` (``theta_tan``) come from
+    the caller. ``ppf`` is
+    ``(B0 - Binf, Binf)`` ``(2, 4)``, ``band`` ``(low_v, low_w, high_v, high_w)``,
+    ``decay`` ``e^{-mu t}`` per env. ``stat`` (floats) and ``counts`` (integers) are the
+    states of the statistics, in the order of ``COMPILED_STATS`` of the task; only the rows
+    ``active`` are updated, and a new failure freezes its row (``EpisodeStats.freeze``).
+    ``limit`` is the wheel torque counted as at the limit (``<= 0``: no limit), ``grace``
+    the first time after the grace period."""
+    t_next_add = step_dt
+    for i in range(t.shape[0]):
+        ti = t[i]
+        # ---- record (write_geometry) ----
+        e_v = record[cols[4], i]
+        e_w = record[cols[5], i]
+        c_t, s_t = _cos_sin(theta_tan[i])
+        record[cols[7], i], record[cols[8], i] = c_t, s_t
+        z_v = e_v - 1.0                                            # eq. 11 (E_bar_v = 1)
+        z_w = e_w - 0.0                                            # (E_bar_w = 0)
+        record[cols[9], i], record[cols[10], i] = z_v, z_w
+        b = (ppf[0, 0] * decay[i] + ppf[1, 0], ppf[0, 1] * decay[i] + ppf[1, 1],
+             ppf[0, 2] * decay[i] + ppf[1, 2], ppf[0, 3] * decay[i] + ppf[1, 3])     # eq. 14
+        for j in range(4):
+            record[cols[11] + j, i] = b[j]
+        funnel = _minimum(_minimum(b[0] - z_v, z_v + b[1]), _minimum(b[2] - z_w, z_w + b[3]))
+        record[cols[12], i] = funnel                              # > 0 inside F (eq. 15)
+        h_v = _minimum(band[2] - z_v, z_v - band[0])
+        h_w = _minimum(band[3] - z_w, z_w - band[1])
+        record[cols[13], i], record[cols[13] + 1, i] = h_v, h_w
+        record[cols[14], i] = _minimum(h_v, h_w)                  # > 0 inside H
+        record[cols[15], i], record[cols[16], i] = robot[3, i], robot[4, i]
+        record[cols[17], i], record[cols[18], i] = velocity[i, 0], velocity[i, 1]
+        record[cols[19], i], record[cols[19] + 1, i] = channels[i, 0], channels[i, 1]
+        record[cols[20], i], record[cols[21], i] = cos_d[i], sin_d[i]
+        record[cols[22], i] = ti
+        # ---- band, failure (failure_code) ----
+        out_v = not h_v > 0
+        out_w = not h_w > 0
+        out_band = out_v or out_w
+        outside[0, i], outside[1, i], outside[2, i] = out_v, out_w, out_band
+        out_funnel = not funnel > 0
+        c = 1 if out_funnel else (2 if not abs(e_w) < HALF_PI else 0)
+        finite = True
+        for j in range(5):
+            if not math.isfinite(robot[j, i]):
+                finite = False
+        for j in range(3):
+            if not math.isfinite(enemy[i, j]):
+                finite = False
+        if not finite:
+            c = 3
+        if left[i] and c == 0:
+            c = 4
+        fresh = (not failed[i]) and c > 0
+        new[i] = fresh
+        if fresh:
+            code[i] = c
+            failed[i] = True
+        # ---- torques ----
+        u1, u2 = u[i, 0], u[i, 1]
+        sq = u1 ** 2 + u2 ** 2
+        u_sq[i] = sq
+        change = abs(u1 - u_prev[i, 0]) + abs(u2 - u_prev[i, 1])
+        u_prev[i, 0], u_prev[i, 1] = u1, u2
+        a1, a2 = abs(u1), abs(u2)
+        lim = False
+        if limit > 0:
+            lim = a1 >= limit or a2 >= limit
+            at_limit[i] = lim
+        # ---- statistics (EpisodeStats.update, rows active) ----
+        if not active[i]:
+            continue
+        if fresh:  # updated at its failing sample, then frozen
+            active[i] = False
+        t_next = ti + t_next_add
+        counts[0][i] += 1 if out_band else 0                                   # steps_outside_band
+        counts[1][i] += 1 if out_funnel else 0                                 # steps_outside_funnel
+        stat[0][i] = _fmin(stat[0][i], e_v)                       # min_e_v
+        stat[1][i] = _fmax(stat[1][i], e_v)                       # max_e_v
+        stat[2][i] = _fmax(stat[2][i], abs(e_w))                  # max_abs_e_omega
+        if fresh and stat[3][i] != stat[3][i]:                    # failure_time
+            stat[3][i] = ti
+        stat[4][i] = _maximum(stat[4][i], t_next if out_v else 0.0)  # in_band_since_v
+        stat[5][i] = _maximum(stat[5][i], t_next if out_w else 0.0)  # in_band_since_omega
+        stat[6][i] = stat[6][i] + sq * step_dt                    # effort
+        stat[7][i] = _maximum(stat[7][i], _maximum(a1, a2))       # max_abs_torque
+        stat[8][i] = stat[8][i] + _fmax(change, 0.0)              # torque_variation
+        if limit > 0:
+            stat[9][i] = stat[9][i] + (1.0 if lim else 0.0)       # samples_at_limit
+        if ti >= grace:  # after the grace period
+            stat[10][i] = stat[10][i] + (1.0 if out_band else 0.0)  # safety_cost
+            counts[2][i] += 1                                      # samples_after_grace
+            stat[11][i] = stat[11][i] + e_v                        # sum_e_v
+            stat[12][i] = stat[12][i] + z_v ** 2                   # sum_sq_z_v
+            stat[13][i] = stat[13][i] + z_w ** 2                   # sum_sq_z_omega
+            stat[14][i] = _fmax(stat[14][i], abs(z_v))             # max_abs_z_v
+            stat[15][i] = _fmax(stat[15][i], abs(z_w))             # max_abs_z_omega

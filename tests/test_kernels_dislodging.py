@@ -1,0 +1,153 @@
+"""The compiled dislodging step (``MRENVS_KERNELS=numba``) against the NumPy reference.
+
+:mod:`mrenvs.tasks._numba_dislodging` claims the same bits as the NumPy step: the same
+floating-point operations in the same order, NumPy's own ``tan``/``arctan2``/``exp``
+between or ahead of the kernels. Each test runs the two backends side by side on the same
+seeds and actions, through the vector env a user makes (random starts, autoresets, the
+flat vector infos with their episode summaries) and through the PettingZoo face, and
+compares everything exactly: observations, rewards, terminations, truncations, every
+info key and the raw state. Random actions end most episodes by a failure within a few
+hundred steps, so the runs cover failures of every kind and many autoresets.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("numba")
+
+import gymnasium  # noqa: E402
+
+import mrenvs  # noqa: E402,F401
+from mrenvs.robots.kernels import ENV_VAR  # noqa: E402
+
+
+def _make(monkeypatch, backend: str, num_envs: int, **config):
+    monkeypatch.setenv(ENV_VAR, backend)
+    env = gymnasium.make_vec("mrenvs/Dislodging-v0", num_envs=num_envs,
+                             vectorization_mode="vector_entry_point", **config)
+    monkeypatch.delenv(ENV_VAR)
+    return env
+
+
+def _task(env):
+    return env.unwrapped.sim.task if hasattr(env.unwrapped, "sim") else env.sim.task
+
+
+def _assert_same(a, b, where: str) -> None:
+    """Exact equality of nested infos (arrays bit for bit, NaN equal to NaN)."""
+    if isinstance(a, (tuple, list)):
+        assert type(a) is type(b) and len(a) == len(b), where
+        for k, (x, y) in enumerate(zip(a, b)):
+            _assert_same(x, y, f"{where}[{k}]")
+    elif isinstance(a, dict):
+        assert a.keys() == b.keys(), where
+        for key in a:
+            _assert_same(a[key], b[key], f"{where}[{key!r}]")
+    elif isinstance(a, np.ndarray) and a.dtype != object:
+        np.testing.assert_array_equal(a, b, err_msg=where, strict=True)
+    elif isinstance(a, np.ndarray):
+        assert a.shape == b.shape, where
+        for k, (x, y) in enumerate(zip(a.tolist(), b.tolist())):
+            _assert_same(x, y, f"{where}[{k}]")
+    elif isinstance(a, float) and np.isnan(a):
+        assert isinstance(b, float) and np.isnan(b), where
+    else:
+        assert a == b and type(a) is type(b), (where, a, b)
+
+
+CONFIGS = [
+    pytest.param({}, id="default"),
+    pytest.param({"example": 2}, id="example2"),
+    pytest.param({"case": ("I", "random", "III"), "grace_time": 0.0}, id="mixed-starts-no-grace"),
+    pytest.param({"enemy": "weave", "torque_limit": None}, id="weave-unlimited"),
+    pytest.param({"enemy": "agent", "substeps": 3}, id="agent-enemy"),
+    pytest.param({"max_cycles": 40, "action_repeat": 2}, id="repeat-truncated"),
+]
+
+
+@pytest.mark.parametrize("config", CONFIGS)
+def test_vector_env_numba_equals_numpy(monkeypatch, config):
+    """Random starts, random actions, autoresets: every output of every step the same bits."""
+    n, steps = 64, 300
+    envs = [_make(monkeypatch, backend, n, **config) for backend in ("numpy", "numba")]
+    assert [_task(e).backend for e in envs] == ["numpy", "numba"]
+    assert _task(envs[1])._compiled
+    rng = np.random.default_rng(3)
+    outs = [e.reset(seed=11) for e in envs]
+    _assert_same(outs[0], outs[1], "reset")
+    ended = 0
+    for step in range(steps):
+        action = rng.uniform(-1, 1, envs[0].action_space.shape)
+        outs = [e.step(action) for e in envs]
+        for k, name in enumerate(("obs", "reward", "terminated", "truncated", "infos")):
+            _assert_same(outs[0][k], outs[1][k], f"step {step} {name}")
+        ended += int(np.sum(outs[0][2] | outs[0][3]))
+    tasks = [_task(e) for e in envs]
+    for name in ("robot", "enemy"):
+        np.testing.assert_array_equal(tasks[0].x[name], tasks[1].x[name], strict=True)
+    for name in tasks[0].stats.names:
+        np.testing.assert_array_equal(tasks[0].stats[name], tasks[1].stats[name], strict=True)
+    assert ended > n  # many episodes ended (and were summarised) on the way
+    for e in envs:
+        e.close()
+
+
+def test_failure_reasons_are_covered(monkeypatch):
+    """Failures of both reachable kinds (the funnel, and the envelope of a blow-up without a
+    torque limit), summarised alike by the two backends. (The half plane lies outside the
+    funnel, ``B_omega <= 1 < pi/2``, and a non-finite state leaves the envelope first.)"""
+    envs = [_make(monkeypatch, backend, 128, torque_limit=None)
+            for backend in ("numpy", "numba")]
+    rng = np.random.default_rng(5)
+    for e in envs:
+        e.reset(seed=2)
+    reasons: set = set()
+    for step in range(100):
+        action = rng.uniform(-1, 1, envs[0].action_space.shape)
+        with np.errstate(over="ignore", invalid="ignore"):  # the blow-ups the envelope stops
+            outs = [e.step(action) for e in envs]
+        _assert_same(outs[0], outs[1], f"step {step}")
+        summary = outs[0][4].get("episode_summary")
+        if summary is not None:
+            reasons |= {r for r in summary["failure_reason"].tolist() if r is not None}
+    assert reasons == {"funnel", "envelope"}, reasons
+
+
+def test_rows_do_not_depend_on_the_batch(monkeypatch):
+    """A row of a compiled batch is the same env alone (the same seed, the same actions)."""
+    batch = _make(monkeypatch, "numba", 5)
+    single = _make(monkeypatch, "numba", 1)
+    batch.reset(seed=[4, 9, 13, 21, 30])
+    single.reset(seed=13)
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        action = rng.uniform(-1, 1, batch.action_space.shape)
+        obs_b = batch.step(action)[0]
+        obs_s = single.step(action[2:3])[0]
+        np.testing.assert_array_equal(obs_b[2:3], obs_s)
+
+
+def test_disturbed_radius_stays_on_numpy(monkeypatch):
+    """The disturbed wheel radius (per-env gains) is not compiled: the step says so."""
+    env = _make(monkeypatch, "numba", 4, wheel_radius_disturbance=True)
+    task = _task(env)
+    assert task.backend == "numba" and not task._compiled
+    env.reset(seed=0)
+    env.step(np.zeros(env.action_space.shape))
+
+
+def test_copies_continue_bit_for_bit(monkeypatch):
+    """A deep copy of a compiled env continues exactly like the original."""
+    import copy
+
+    env = _make(monkeypatch, "numba", 8)
+    env.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        env.step(rng.uniform(-1, 1, env.action_space.shape))
+    twin = copy.deepcopy(env)
+    for _ in range(30):
+        action = rng.uniform(-1, 1, env.action_space.shape)
+        _assert_same(env.step(action)[:4], twin.step(action)[:4], "copy")
