@@ -3,7 +3,7 @@
 Each kernel is the element-by-element form of NumPy code of the task, with the same
 floating-point operations in the same order, so the same bits:
 
-* :func:`rk4_stage`: one stage of RK4 (:func:`mrenvs.core.integrator.rk4_step`) of the
+* :func:`period_start`, :func:`rk4_stage`: one stage of RK4 (:func:`mrenvs.core.integrator.rk4_step`) of the
   wheeled robot, eq. 3 as :meth:`mrenvs.robots.DynamicUnicycle.derivative` evaluates it
   (the gains folded per term, the heading from the half-angle tangent of
   :func:`mrenvs.core.trig.cos_sin`), the stage's slope summed into the RK4 combination,
@@ -84,57 +84,82 @@ def _fmin(a: float, b: float) -> float:
     return a if a <= b else b
 
 
+@numba.njit(cache=True)
+def period_start(robot: np.ndarray, xc: np.ndarray, half: np.ndarray) -> None:
+    """The robots ``robot`` ``(5, E)`` into ``xc`` ``(E, 5)`` (one row per env: the stages
+    then read and write a few contiguous streams, not one row per state component), half
+    their headings into ``half``."""
+    for i in range(robot.shape[1]):
+        for j in range(5):
+            xc[i, j] = robot[j, i]
+        half[i] = 0.5 * robot[2, i]
+
+
 @numba.njit(cache=True, error_model="numpy")  # IEEE results (inf, NaN) like NumPy
-def rk4_stage(stage: int, h: float, x: np.ndarray, xs: np.ndarray, acc: np.ndarray, start: np.ndarray,
-              tan_half: np.ndarray, half: np.ndarray, gains: np.ndarray, drive: np.ndarray,
-              last: bool, bound: float, left: np.ndarray) -> None:
-    """Stage ``stage`` (0-3) of one RK4 step of size ``h`` of the robots ``x`` ``(5, E)``.
+def rk4_stage(stage: int, h: float, xc: np.ndarray, xs: np.ndarray, acc: np.ndarray,
+              tan_half: np.ndarray, half: np.ndarray, gains: np.ndarray, u: np.ndarray,
+              robot: np.ndarray, last: bool, bound: float, left: np.ndarray) -> None:
+    """Stage ``stage`` (0-3) of one RK4 step of size ``h`` of the robots ``xc`` ``(E, 5)``.
 
-    The stage's state is ``x`` (stage 0) or ``xs``, ``tan_half`` the tangent of half its
-    heading; ``start`` is the period's first state (written by the caller). The slope ``k``
-    (eq. 3) goes into ``acc`` (``k1``, then ``+ 2 k2``, ``+ 2 k3``, ``+ k4``, the order of
-    :func:`~mrenvs.core.integrator.rk4_step`); stages 0-2 write the next stage's state into
-    ``xs`` and half its heading into ``half``; stage 3 writes ``x + h/6 acc`` into ``x``
-    and, with ``last`` (the period's last step), restores from ``start`` the envs that
-    left the envelope ``bound`` and flags them in ``left``.
+    The stage's state is ``xc`` (stage 0) or ``xs``, ``tan_half`` the tangent of half its
+    heading. The slope ``k`` (eq. 3) goes into ``acc`` (``k1``, then ``+ 2 k2``,
+    ``+ 2 k3``, ``+ k4``, the order of :func:`~mrenvs.core.integrator.rk4_step`); stages
+    0-2 write the next stage's state into ``xs`` and half its heading into ``half``; stage
+    3 writes ``xc + h/6 acc`` into ``xc`` and half its heading into ``half``. With ``last``
+    (the period's last step) it writes ``xc`` into ``robot`` ``(5, E)`` where every
+    component is within the envelope ``bound``, and flags the other envs in ``left`` (their
+    ``robot`` stays the period's start, :func:`mrenvs.core.envelope.keep_inside`).
 
-    ``gains`` are ``(a_v, a_w, b_v, b_w, c_v, c_w)`` of the rate pair
-    (``DynamicUnicycle._pair_gains``), ``drive`` ``(2, E)`` the held input terms."""
+    ``gains``: ``(a_v, a_w, b_v, b_w, c_v, c_w)`` of the rate pair
+    (``DynamicUnicycle._pair_gains``), then ``m_v``, ``m_w`` of the input terms
+    (``DynamicUnicycle.drive``); ``u`` ``(E, 2)``: the wheel torques held."""
     a0, a1, b0, b1, c0, c1 = gains[0], gains[1], gains[2], gains[3], gains[4], gains[5]
-    src = x if stage == 0 else xs
+    m_v, m_w = gains[6], gains[7]
+    src = xc if stage == 0 else xs
     step = 0.5 * h if stage < 2 else h
     sixth = h / 6.0
-    n = x.shape[1]
-    for i in range(n):
-        v, w = src[3, i], src[4, i]
+    for i in range(xc.shape[0]):
+        v, w = src[i, 3], src[i, 4]
         cos, sin = _cos_sin(tan_half[i])
-        k = (v * cos, v * sin, w,
-             ((a0 * w + b0) * w - c0 * v) + drive[0, i],   # eq. 3, v'
-             ((a1 * w + b1) * v - c1 * w) + drive[1, i])   # eq. 3, omega'
+        u1, u2 = u[i, 0], u[i, 1]
+        k0, k1, k2 = v * cos, v * sin, w
+        k3 = ((a0 * w + b0) * w - c0 * v) + m_v * (u1 + u2)   # eq. 3, v'
+        k4 = ((a1 * w + b1) * v - c1 * w) + m_w * (u1 - u2)   # eq. 3, omega'
         if stage == 0:
-            for j in range(5):
-                acc[j, i] = k[j]
+            acc[i, 0], acc[i, 1], acc[i, 2], acc[i, 3], acc[i, 4] = k0, k1, k2, k3, k4
         elif stage < 3:
-            for j in range(5):
-                acc[j, i] += 2.0 * k[j]
+            acc[i, 0] += 2.0 * k0
+            acc[i, 1] += 2.0 * k1
+            acc[i, 2] += 2.0 * k2
+            acc[i, 3] += 2.0 * k3
+            acc[i, 4] += 2.0 * k4
         else:
-            for j in range(5):
-                acc[j, i] += k[j]
+            acc[i, 0] += k0
+            acc[i, 1] += k1
+            acc[i, 2] += k2
+            acc[i, 3] += k3
+            acc[i, 4] += k4
         if stage < 3:
-            for j in range(5):
-                xs[j, i] = x[j, i] + step * k[j]
-            half[i] = 0.5 * xs[2, i]
+            xs[i, 0] = xc[i, 0] + step * k0
+            xs[i, 1] = xc[i, 1] + step * k1
+            xs[i, 2] = xc[i, 2] + step * k2
+            xs[i, 3] = xc[i, 3] + step * k3
+            xs[i, 4] = xc[i, 4] + step * k4
+            half[i] = 0.5 * xs[i, 2]
         else:
             inside = True
             for j in range(5):
-                value = acc[j, i] * sixth + x[j, i]
-                x[j, i] = value
+                value = acc[i, j] * sixth + xc[i, j]
+                xc[i, j] = value
                 if not abs(value) <= bound:  # NaN too
                     inside = False
-            if last and not inside:
-                for j in range(5):
-                    x[j, i] = start[j, i]
-                left[i] = True
+            half[i] = 0.5 * xc[i, 2]
+            if last:
+                if inside:
+                    for j in range(5):
+                        robot[j, i] = xc[i, j]
+                else:
+                    left[i] = True
 
 
 @numba.njit(cache=True)
@@ -195,7 +220,7 @@ def sample_record(t: np.ndarray, robot: np.ndarray, enemy: np.ndarray, velocity:
                   outside: np.ndarray, left: np.ndarray, failed: np.ndarray, code: np.ndarray,
                   new: np.ndarray, u: np.ndarray, u_prev: np.ndarray, u_sq: np.ndarray,
                   limit: float, at_limit: np.ndarray, step_dt: float, grace: float,
-                  active: np.ndarray, stat: tuple, counts: tuple) -> None:
+                  active: np.ndarray, stat: np.ndarray, counts: np.ndarray) -> None:
     """The rest of the record of the sample at ``t`` (eqs. 11, 14-15, 28, the band margins),
     its failure code, and the episode statistics (``Dislodging.post_step``).
 
@@ -205,8 +230,8 @@ def sample_record(t: np.ndarray, robot: np.ndarray, enemy: np.ndarray, velocity:
     (NumPy's ``arctan2``) and the half-angle tangent of ``theta`` (``theta_tan``) come from
     the caller. ``ppf`` is
     ``(B0 - Binf, Binf)`` ``(2, 4)``, ``band`` ``(low_v, low_w, high_v, high_w)``,
-    ``decay`` ``e^{-mu t}`` per env. ``stat`` (floats) and ``counts`` (integers) are the
-    states of the statistics, in the order of ``COMPILED_STATS`` of the task; only the rows
+    ``decay`` ``e^{-mu t}`` per env. The rows of ``stat`` (floats) and ``counts``
+    (integers) are the states of the statistics, in the order of ``COMPILED_STATS`` of the task; only the rows
     ``active`` are updated, and a new failure freezes its row (``EpisodeStats.freeze``).
     ``limit`` is the wheel torque counted as at the limit (``<= 0``: no limit), ``grace``
     the first time after the grace period."""
@@ -276,25 +301,102 @@ def sample_record(t: np.ndarray, robot: np.ndarray, enemy: np.ndarray, velocity:
         if fresh:  # updated at its failing sample, then frozen
             active[i] = False
         t_next = ti + t_next_add
-        counts[0][i] += 1 if out_band else 0                                   # steps_outside_band
-        counts[1][i] += 1 if out_funnel else 0                                 # steps_outside_funnel
-        stat[0][i] = _fmin(stat[0][i], e_v)                       # min_e_v
-        stat[1][i] = _fmax(stat[1][i], e_v)                       # max_e_v
-        stat[2][i] = _fmax(stat[2][i], abs(e_w))                  # max_abs_e_omega
-        if fresh and stat[3][i] != stat[3][i]:                    # failure_time
-            stat[3][i] = ti
-        stat[4][i] = _maximum(stat[4][i], t_next if out_v else 0.0)  # in_band_since_v
-        stat[5][i] = _maximum(stat[5][i], t_next if out_w else 0.0)  # in_band_since_omega
-        stat[6][i] = stat[6][i] + sq * step_dt                    # effort
-        stat[7][i] = _maximum(stat[7][i], _maximum(a1, a2))       # max_abs_torque
-        stat[8][i] = stat[8][i] + _fmax(change, 0.0)              # torque_variation
+        counts[0, i] += 1 if out_band else 0                                   # steps_outside_band
+        counts[1, i] += 1 if out_funnel else 0                                 # steps_outside_funnel
+        stat[0, i] = _fmin(stat[0, i], e_v)                       # min_e_v
+        stat[1, i] = _fmax(stat[1, i], e_v)                       # max_e_v
+        stat[2, i] = _fmax(stat[2, i], abs(e_w))                  # max_abs_e_omega
+        if fresh and stat[3, i] != stat[3, i]:                    # failure_time
+            stat[3, i] = ti
+        stat[4, i] = _maximum(stat[4, i], t_next if out_v else 0.0)  # in_band_since_v
+        stat[5, i] = _maximum(stat[5, i], t_next if out_w else 0.0)  # in_band_since_omega
+        stat[6, i] = stat[6, i] + sq * step_dt                    # effort
+        stat[7, i] = _maximum(stat[7, i], _maximum(a1, a2))       # max_abs_torque
+        stat[8, i] = stat[8, i] + _fmax(change, 0.0)              # torque_variation
         if limit > 0:
-            stat[9][i] = stat[9][i] + (1.0 if lim else 0.0)       # samples_at_limit
+            stat[9, i] = stat[9, i] + (1.0 if lim else 0.0)       # samples_at_limit
         if ti >= grace:  # after the grace period
-            stat[10][i] = stat[10][i] + (1.0 if out_band else 0.0)  # safety_cost
-            counts[2][i] += 1                                      # samples_after_grace
-            stat[11][i] = stat[11][i] + e_v                        # sum_e_v
-            stat[12][i] = stat[12][i] + z_v ** 2                   # sum_sq_z_v
-            stat[13][i] = stat[13][i] + z_w ** 2                   # sum_sq_z_omega
-            stat[14][i] = _fmax(stat[14][i], abs(z_v))             # max_abs_z_v
-            stat[15][i] = _fmax(stat[15][i], abs(z_w))             # max_abs_z_omega
+            stat[10, i] = stat[10, i] + (1.0 if out_band else 0.0)  # safety_cost
+            counts[2, i] += 1                                      # samples_after_grace
+            stat[11, i] = stat[11, i] + e_v                        # sum_e_v
+            stat[12, i] = stat[12, i] + z_v ** 2                   # sum_sq_z_v
+            stat[13, i] = stat[13, i] + z_w ** 2                   # sum_sq_z_omega
+            stat[14, i] = _fmax(stat[14, i], abs(z_v))             # max_abs_z_v
+            stat[15, i] = _fmax(stat[15, i], abs(z_w))             # max_abs_z_omega
+
+
+@numba.njit(cache=True, error_model="numpy")
+def first_offsets(ids: np.ndarray, robot: np.ndarray, enemy: np.ndarray, tan_half: np.ndarray,
+                  record: np.ndarray, cols: np.ndarray, xt: np.ndarray, yt: np.ndarray) -> None:
+    """:func:`geometry_offsets` of the first sample of the envs ``ids``: robots ``robot``
+    ``(n, 5)``, the enemy at its start ``enemy`` ``(3,)``."""
+    for m in range(ids.shape[0]):
+        i = ids[m]
+        dx = enemy[0] - robot[m, 0]
+        dy = enemy[1] - robot[m, 1]
+        c, s = _cos_sin(tan_half[m])
+        record[cols[0], i], record[cols[1], i] = dx, dy
+        record[cols[2], i], record[cols[3], i] = c, s
+        xt[m] = c * dx + s * dy                                  # eq. 5
+        yt[m] = c * dy - s * dx
+        record[cols[4], i] = math.hypot(dx, dy)                  # eq. 6
+
+
+@numba.njit(cache=True, error_model="numpy")
+def first_record(ids: np.ndarray, robot: np.ndarray, enemy: np.ndarray, e_omega: np.ndarray,
+                 theta: np.ndarray, theta_tan: np.ndarray, velocity: np.ndarray, cos_d: float,
+                 sin_d: float, decay: float, ppf: np.ndarray, band: np.ndarray, record: np.ndarray,
+                 cols: np.ndarray, outside: np.ndarray, code: np.ndarray, failed: np.ndarray,
+                 first: np.ndarray, step_dt: float) -> None:
+    """The rest of the first sample (t = 0, nothing received) of the envs ``ids``
+    (``Dislodging._first_sample``): the record as :func:`sample_record` writes it, the band
+    flags, the failure code (no envelope yet) and the values the summary joins to the
+    statistics, ``first`` rows in the order of ``FIRST_LAYOUT``."""
+    for m in range(ids.shape[0]):
+        i = ids[m]
+        e_v = record[cols[4], i]
+        e_w = e_omega[m]
+        record[cols[5], i], record[cols[6], i] = e_w, theta[m]
+        c_t, s_t = _cos_sin(theta_tan[m])
+        record[cols[7], i], record[cols[8], i] = c_t, s_t
+        z_v = e_v - 1.0                                            # eq. 11
+        z_w = e_w - 0.0
+        record[cols[9], i], record[cols[10], i] = z_v, z_w
+        b = (ppf[0, 0] * decay + ppf[1, 0], ppf[0, 1] * decay + ppf[1, 1],
+             ppf[0, 2] * decay + ppf[1, 2], ppf[0, 3] * decay + ppf[1, 3])     # eq. 14
+        for j in range(4):
+            record[cols[11] + j, i] = b[j]
+        funnel = _minimum(_minimum(b[0] - z_v, z_v + b[1]), _minimum(b[2] - z_w, z_w + b[3]))
+        record[cols[12], i] = funnel
+        h_v = _minimum(band[2] - z_v, z_v - band[0])
+        h_w = _minimum(band[3] - z_w, z_w - band[1])
+        record[cols[13], i], record[cols[13] + 1, i] = h_v, h_w
+        record[cols[14], i] = _minimum(h_v, h_w)
+        record[cols[15], i], record[cols[16], i] = robot[m, 3], robot[m, 4]
+        record[cols[17], i], record[cols[18], i] = velocity[0], velocity[1]
+        record[cols[19], i], record[cols[19] + 1, i] = 0.0, 0.0
+        record[cols[20], i], record[cols[21], i] = cos_d, sin_d
+        record[cols[22], i] = 0.0
+        out_v = not h_v > 0
+        out_w = not h_w > 0
+        out_band = out_v or out_w
+        outside[0, i], outside[1, i], outside[2, i] = out_v, out_w, out_band
+        out_funnel = not funnel > 0
+        c = 1 if out_funnel else (2 if not abs(e_w) < HALF_PI else 0)
+        finite = True
+        for j in range(5):
+            if not math.isfinite(robot[m, j]):
+                finite = False
+        for j in range(3):
+            if not math.isfinite(enemy[j]):
+                finite = False
+        if not finite:
+            c = 3
+        code[i] = c
+        failed[i] = c > 0
+        first[0, i] = e_v
+        first[1, i] = abs(e_w)
+        first[2, i] = 1.0 if out_band else 0.0
+        first[3, i] = 1.0 if out_funnel else 0.0
+        first[4, i] = step_dt if out_v else 0.0
+        first[5, i] = step_dt if out_w else 0.0

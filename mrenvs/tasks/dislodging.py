@@ -260,6 +260,14 @@ COMPILED_ROWS = ("enemy_offset", "enemy_offset+1", "cos_phi", "sin_phi", "e_v", 
 _KERNELS: list[Any] = []
 
 
+def _padded_rows(rows: int, n: int, dtype: Any = np.float64) -> np.ndarray:
+    """A ``(rows, n)`` view of a zeroed buffer whose rows lie a cache line more than ``n``
+    elements apart: a compiled loop over the envs that touches many rows at once then
+    spreads them over the cache's sets (at ``n = 1024`` float64 rows 8 KiB apart would
+    all fall into the same few)."""
+    return np.zeros((rows, n + 64 // np.dtype(dtype).itemsize), dtype=dtype)[:, :n]
+
+
 def _compiled_kernels() -> Any:
     """The numba kernels of the step (:mod:`mrenvs.tasks._numba_dislodging`; imports numba on
     the first call). Not kept on the task: a task pickles, a module does not."""
@@ -370,7 +378,13 @@ class Dislodging(Task):
         # actuator keeps the last command it received; every agent reads the env's counts)
         self.message_channel((2,))
         # one row per recorded quantity, contiguous over the envs; ``geom`` names them
-        self._record = np.zeros((RECORD_LAYOUT.width, e))
+        #: the kernels of the step: ``"numpy"`` (the reference below) or ``"numba"``
+        #: (:mod:`mrenvs.robots.kernels`: the same bits, tests/test_kernels_dislodging.py)
+        self.backend = kernel_backend()
+        #: whether the step runs the compiled kernels (not with the disturbed wheel radius)
+        self._compiled = self.backend == "numba" and self.disturbance is None
+        self._record = (_padded_rows(RECORD_LAYOUT.width, e) if self._compiled
+                        else np.zeros((RECORD_LAYOUT.width, e)))
         self.geom: Fields = bind_rows(RECORD_LAYOUT, self._record)
         self._first = np.zeros((FIRST_LAYOUT.width, e))
         self.first_sample: Fields = bind_rows(FIRST_LAYOUT, self._first)
@@ -385,12 +399,6 @@ class Dislodging(Task):
         self._settings = {"torque_limit": self.robot.torque_limit, "dt": self.dt,  # of every summary
                           "r_hold": cfg.r_hold if self.disturbance is not None else None}
         self._prepare_starts()
-        #: the kernels of the step: ``"numpy"`` (the reference below) or ``"numba"``
-        #: (:mod:`mrenvs.robots.kernels`; the same bits, tests/test_kernels_dislodging.py).
-        #: The compiled step does not cover the disturbed wheel radius (NumPy there).
-        self.backend = kernel_backend()
-        #: whether the step runs the compiled kernels
-        self._compiled = self.backend == "numba" and self.disturbance is None
         if self._compiled:
             self._prepare_compiled()
 
@@ -407,9 +415,10 @@ class Dislodging(Task):
         if cfg.enemy == "paper":
             self._enemy_table = np.ascontiguousarray(np.stack(
                 [t, *paper_enemy(cfg.example, t, heading_trig=True)], axis=-1))
-        g = self.robot._gains  # the rate pair of DynamicUnicycle.derivative (_pair_gains)
-        self._stage_gains = np.array([g[0], -g[4], -g[1], -g[5], g[2], g[6]])
-        self._xs, self._acc, self._start_state = (np.empty((5, e)) for _ in range(3))
+        # the rate pair of DynamicUnicycle.derivative (_pair_gains), the input gains (drive)
+        g = self.robot._gains
+        self._stage_gains = np.array([g[0], -g[4], -g[1], -g[5], g[2], g[6], g[3], g[7]])
+        self._xc, self._xs, self._acc = (np.empty((e, 5)) for _ in range(3))
         self._half, self._tan = np.empty(e), np.empty(e)
         self._xt, self._yt, self._decay = np.empty(e), np.empty(e), np.empty(e)
         self._heading = np.empty((2, e))
@@ -418,6 +427,15 @@ class Dislodging(Task):
                                for name in COMPILED_ROWS], dtype=np.int64)
         self._ppf = np.stack([PPF_B0 - PPF_BINF, PPF_BINF])
         self._band = np.concatenate([BAND_LOW, BAND_HIGH])
+        # the statistics the kernel updates as rows of two buffers (their states become views)
+        stats = self.stats.stats
+        self._stat_rows = []
+        for names, dtype in zip(COMPILED_STATS, (np.float64, np.int64)):
+            rows = _padded_rows(len(names), e, dtype)
+            for k, name in enumerate(names):
+                rows[k] = stats[name].state
+                stats[name].state = rows[k]
+            self._stat_rows.append(rows)
 
     def compiled_period(self) -> bool:
         """The period by the numba kernels (``backend="numba"``): the RK4 stages of eq. 3
@@ -428,15 +446,14 @@ class Dislodging(Task):
         k = _compiled_kernels()
         robot = self.x["robot"].T  # (5, E), C-contiguous (the state is column-major)
         substeps = self.config.substeps
-        h = self.dt / substeps
-        np.copyto(self._start_state, robot)
-        half, tan, left = self._half, self._tan, self.left_envelope
+        h = self.dt / substeps  # (mrenvs.core.integrator.integrate)
+        xc, xs, acc, half, tan = self._xc, self._xs, self._acc, self._half, self._tan
+        k.period_start(robot, xc, half)
         for j in range(substeps):
-            np.multiply(robot[2], 0.5, out=half)
             for stage in range(4):
                 np.tan(half, out=tan)
-                k.rk4_stage(stage, h, robot, self._xs, self._acc, self._start_state, tan, half,
-                            self._stage_gains, self._drive, j == substeps - 1, ROBOT_ENVELOPE, left)
+                k.rk4_stage(stage, h, xc, xs, acc, tan, half, self._stage_gains, self.u, robot,
+                            j == substeps - 1, ROBOT_ENVELOPE, self.left_envelope)
         return True
 
     def _episode_statistics(self) -> EpisodeStats:
@@ -511,7 +528,10 @@ class Dislodging(Task):
                                      else self._start.columns(fixed))
         if len(drawn):
             rows = env_ids[drawn]
-            self._write_first_sample(rows, self._first_sample(x["robot"][rows]))
+            if self._compiled:
+                self._compiled_first_sample(rows)
+            else:
+                self._write_first_sample(rows, self._first_sample(x["robot"][rows]))
         self.at_limit[env_ids] = False
         # the statistics of the first sample: in ``first_sample``, but for the time of a failure (an
         # env may start outside its funnel) and the statistics after a grace period of 0
@@ -542,6 +562,22 @@ class Dislodging(Task):
         return _FirstSample(first.array.T, outside, code, code > 0,
                             np.array([joined[name] for name in FIRST_LAYOUT.names], dtype=float))
 
+    def _compiled_first_sample(self, rows: np.ndarray) -> None:
+        """:meth:`_first_sample` of the envs ``rows`` and its writing, by the numba kernels
+        (NumPy's ``tan`` and ``arctan2`` between them: the same bits)."""
+        k = _compiled_kernels()
+        robot = self.x["robot"][rows]
+        n, enemy = len(rows), self._enemy_start
+        xt, yt = np.empty(n), np.empty(n)
+        k.first_offsets(rows, robot, enemy, np.tan(0.5 * robot[:, 2]), self._record, self._rows, xt, yt)
+        e_w = np.arctan2(yt, xt)                                              # eq. 7
+        theta = (e_w + robot[:, 2]) - enemy[2]                                # eq. 28
+        phi_d = enemy[2]
+        k.first_record(rows, robot, enemy, e_w, theta, np.tan(0.5 * theta), self._enemy_vel0,
+                       float(np.cos(phi_d)), float(np.sin(phi_d)), float(self._decay_table[0, 1]),
+                       self._ppf, self._band, self._record, self._rows, self._outside,
+                       self.failure_code, self.failed, self._first, self.step_dt)
+
     def _write_first_sample(self, rows: np.ndarray, first: _FirstSample) -> None:
         self._record[:, rows] = first.record
         self._outside[:, rows] = first.outside
@@ -568,7 +604,8 @@ class Dislodging(Task):
         input terms of eq. 3."""
         if self.disturbance is not None:
             self.radius = self._radius = self.disturbance.value(self.t)
-        self._drive = self.robot.drive(self.u, self._radius)
+        if not self._compiled:  # (the compiled period forms them itself)
+            self._drive = self.robot.drive(self.u, self._radius)
         if self.config.enemy not in ("paper", "agent"):  # the off-paper enemy's velocity mid-period
             self._period_start = self.t.copy()
 
@@ -664,14 +701,12 @@ class Dislodging(Task):
             np.exp(-self.ppf_rate * self.t, out=self._decay)
         lim = self.robot.torque_limit
         cos_d, sin_d = self._enemy_heading
-        stats = st.stats
         k.sample_record(
             self.t, robot, enemy, self.enemy_vel, self.u_channels, cos_d, sin_d, self._tan,
             self._decay, self._ppf, self._band, self._record, self._rows, self._outside,
             self.left_envelope, self.failed, self.failure_code, self._new, self.u, self._u_prev,
             self._u_sq, lim * (1 - 1e-12) if lim is not None else 0.0, self.at_limit, self.step_dt,
-            self.config.grace_time - 1e-9, st.active, tuple(stats[n].state for n in COMPILED_STATS[0]),
-            tuple(stats[n].state for n in COMPILED_STATS[1]))
+            self.config.grace_time - 1e-9, st.active, *self._stat_rows)
 
     # ---- record, failure, statistics -----------------------------------------
     def _record_after_grace(self, rows: np.ndarray) -> None:
