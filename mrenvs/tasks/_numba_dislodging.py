@@ -202,20 +202,23 @@ def geometry_offsets(robot: np.ndarray, enemy: np.ndarray, tan_half: np.ndarray,
     """Eqs. 5-6 into ``record`` (rows ``cols``, see :func:`sample_record`): the offset
     ``(x_d - x, y_d - y)``, ``cos phi``, ``sin phi``, ``e_v``; ``x~``, ``y~`` into ``xt``,
     ``yt`` (for NumPy's ``arctan2``). ``robot`` ``(5, E)``."""
+    # the row indices, gains and bounds as locals: loaded once, not after every store
+    row_0, row_1, row_2, row_3, row_4 = cols[0], cols[1], cols[2], cols[3], cols[4]
     for i in range(robot.shape[1]):
         dx = enemy[i, 0] - robot[0, i]
         dy = enemy[i, 1] - robot[1, i]
         c, s = _cos_sin(tan_half[i])
-        record[cols[0], i], record[cols[1], i] = dx, dy
-        record[cols[2], i], record[cols[3], i] = c, s
+        record[row_0, i], record[row_1, i] = dx, dy
+        record[row_2, i], record[row_3, i] = c, s
         xt[i] = c * dx + s * dy                                  # eq. 5
         yt[i] = c * dy - s * dx
-        record[cols[4], i] = math.hypot(dx, dy)                  # eq. 6
+        record[row_4, i] = math.hypot(dx, dy)                  # eq. 6
 
 
 @numba.njit(cache=True, error_model="numpy")
 def sample_record(t: np.ndarray, robot: np.ndarray, enemy: np.ndarray, velocity: np.ndarray,
-                  channels: np.ndarray, cos_d: np.ndarray, sin_d: np.ndarray, theta_tan: np.ndarray, decay: np.ndarray,
+                  channels: np.ndarray, cos_d: np.ndarray, sin_d: np.ndarray, theta_tan: np.ndarray,
+                  decay: np.ndarray,
                   ppf: np.ndarray, band: np.ndarray, record: np.ndarray, cols: np.ndarray,
                   outside: np.ndarray, left: np.ndarray, failed: np.ndarray, code: np.ndarray,
                   new: np.ndarray, u: np.ndarray, u_prev: np.ndarray, u_sq: np.ndarray,
@@ -231,36 +234,44 @@ def sample_record(t: np.ndarray, robot: np.ndarray, enemy: np.ndarray, velocity:
     the caller. ``ppf`` is
     ``(B0 - Binf, Binf)`` ``(2, 4)``, ``band`` ``(low_v, low_w, high_v, high_w)``,
     ``decay`` ``e^{-mu t}`` per env. The rows of ``stat`` (floats) and ``counts``
-    (integers) are the states of the statistics, in the order of ``COMPILED_STATS`` of the task; only the rows
-    ``active`` are updated, and a new failure freezes its row (``EpisodeStats.freeze``).
+    (integers) are the states of the statistics, in the order of ``COMPILED_STATS`` of the
+    task; only the rows ``active`` are updated, and a new failure freezes its row (``EpisodeStats.freeze``).
     ``limit`` is the wheel torque counted as at the limit (``<= 0``: no limit), ``grace``
     the first time after the grace period."""
+    # the row indices, gains and bounds as locals: loaded once, not after every store
+    row_4, row_5, row_7, row_8, row_9 = cols[4], cols[5], cols[7], cols[8], cols[9]
+    row_10, row_11, row_12, row_13, row_14 = cols[10], cols[11], cols[12], cols[13], cols[14]
+    row_15, row_16, row_17, row_18, row_19 = cols[15], cols[16], cols[17], cols[18], cols[19]
+    row_20, row_21, row_22 = cols[20], cols[21], cols[22]
+    ppf_00, ppf_01, ppf_02, ppf_03, ppf_10 = ppf[0, 0], ppf[0, 1], ppf[0, 2], ppf[0, 3], ppf[1, 0]
+    ppf_11, ppf_12, ppf_13 = ppf[1, 1], ppf[1, 2], ppf[1, 3]
+    band_0, band_1, band_2, band_3 = band[0], band[1], band[2], band[3]
     t_next_add = step_dt
     for i in range(t.shape[0]):
         ti = t[i]
         # ---- record (write_geometry) ----
-        e_v = record[cols[4], i]
-        e_w = record[cols[5], i]
+        e_v = record[row_4, i]
+        e_w = record[row_5, i]
         c_t, s_t = _cos_sin(theta_tan[i])
-        record[cols[7], i], record[cols[8], i] = c_t, s_t
+        record[row_7, i], record[row_8, i] = c_t, s_t
         z_v = e_v - 1.0                                            # eq. 11 (E_bar_v = 1)
         z_w = e_w - 0.0                                            # (E_bar_w = 0)
-        record[cols[9], i], record[cols[10], i] = z_v, z_w
-        b = (ppf[0, 0] * decay[i] + ppf[1, 0], ppf[0, 1] * decay[i] + ppf[1, 1],
-             ppf[0, 2] * decay[i] + ppf[1, 2], ppf[0, 3] * decay[i] + ppf[1, 3])     # eq. 14
+        record[row_9, i], record[row_10, i] = z_v, z_w
+        b = (ppf_00 * decay[i] + ppf_10, ppf_01 * decay[i] + ppf_11,
+             ppf_02 * decay[i] + ppf_12, ppf_03 * decay[i] + ppf_13)     # eq. 14
         for j in range(4):
-            record[cols[11] + j, i] = b[j]
+            record[row_11 + j, i] = b[j]
         funnel = _minimum(_minimum(b[0] - z_v, z_v + b[1]), _minimum(b[2] - z_w, z_w + b[3]))
-        record[cols[12], i] = funnel                              # > 0 inside F (eq. 15)
-        h_v = _minimum(band[2] - z_v, z_v - band[0])
-        h_w = _minimum(band[3] - z_w, z_w - band[1])
-        record[cols[13], i], record[cols[13] + 1, i] = h_v, h_w
-        record[cols[14], i] = _minimum(h_v, h_w)                  # > 0 inside H
-        record[cols[15], i], record[cols[16], i] = robot[3, i], robot[4, i]
-        record[cols[17], i], record[cols[18], i] = velocity[i, 0], velocity[i, 1]
-        record[cols[19], i], record[cols[19] + 1, i] = channels[i, 0], channels[i, 1]
-        record[cols[20], i], record[cols[21], i] = cos_d[i], sin_d[i]
-        record[cols[22], i] = ti
+        record[row_12, i] = funnel                              # > 0 inside F (eq. 15)
+        h_v = _minimum(band_2 - z_v, z_v - band_0)
+        h_w = _minimum(band_3 - z_w, z_w - band_1)
+        record[row_13, i], record[row_13 + 1, i] = h_v, h_w
+        record[row_14, i] = _minimum(h_v, h_w)                  # > 0 inside H
+        record[row_15, i], record[row_16, i] = robot[3, i], robot[4, i]
+        record[row_17, i], record[row_18, i] = velocity[i, 0], velocity[i, 1]
+        record[row_19, i], record[row_19 + 1, i] = channels[i, 0], channels[i, 1]
+        record[row_20, i], record[row_21, i] = cos_d[i], sin_d[i]
+        record[row_22, i] = ti
         # ---- band, failure (failure_code) ----
         out_v = not h_v > 0
         out_w = not h_w > 0
@@ -330,16 +341,18 @@ def first_offsets(ids: np.ndarray, robot: np.ndarray, enemy: np.ndarray, tan_hal
                   record: np.ndarray, cols: np.ndarray, xt: np.ndarray, yt: np.ndarray) -> None:
     """:func:`geometry_offsets` of the first sample of the envs ``ids``: robots ``robot``
     ``(n, 5)``, the enemy at its start ``enemy`` ``(3,)``."""
+    # the row indices, gains and bounds as locals: loaded once, not after every store
+    row_0, row_1, row_2, row_3, row_4 = cols[0], cols[1], cols[2], cols[3], cols[4]
     for m in range(ids.shape[0]):
         i = ids[m]
         dx = enemy[0] - robot[m, 0]
         dy = enemy[1] - robot[m, 1]
         c, s = _cos_sin(tan_half[m])
-        record[cols[0], i], record[cols[1], i] = dx, dy
-        record[cols[2], i], record[cols[3], i] = c, s
+        record[row_0, i], record[row_1, i] = dx, dy
+        record[row_2, i], record[row_3, i] = c, s
         xt[m] = c * dx + s * dy                                  # eq. 5
         yt[m] = c * dy - s * dx
-        record[cols[4], i] = math.hypot(dx, dy)                  # eq. 6
+        record[row_4, i] = math.hypot(dx, dy)                  # eq. 6
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -352,31 +365,39 @@ def first_record(ids: np.ndarray, robot: np.ndarray, enemy: np.ndarray, e_omega:
     (``Dislodging._first_sample``): the record as :func:`sample_record` writes it, the band
     flags, the failure code (no envelope yet) and the values the summary joins to the
     statistics, ``first`` rows in the order of ``FIRST_LAYOUT``."""
+    # the row indices, gains and bounds as locals: loaded once, not after every store
+    row_4, row_5, row_6, row_7, row_8 = cols[4], cols[5], cols[6], cols[7], cols[8]
+    row_9, row_10, row_11, row_12, row_13 = cols[9], cols[10], cols[11], cols[12], cols[13]
+    row_14, row_15, row_16, row_17, row_18 = cols[14], cols[15], cols[16], cols[17], cols[18]
+    row_19, row_20, row_21, row_22 = cols[19], cols[20], cols[21], cols[22]
+    ppf_00, ppf_01, ppf_02, ppf_03, ppf_10 = ppf[0, 0], ppf[0, 1], ppf[0, 2], ppf[0, 3], ppf[1, 0]
+    ppf_11, ppf_12, ppf_13 = ppf[1, 1], ppf[1, 2], ppf[1, 3]
+    band_0, band_1, band_2, band_3 = band[0], band[1], band[2], band[3]
     for m in range(ids.shape[0]):
         i = ids[m]
-        e_v = record[cols[4], i]
+        e_v = record[row_4, i]
         e_w = e_omega[m]
-        record[cols[5], i], record[cols[6], i] = e_w, theta[m]
+        record[row_5, i], record[row_6, i] = e_w, theta[m]
         c_t, s_t = _cos_sin(theta_tan[m])
-        record[cols[7], i], record[cols[8], i] = c_t, s_t
+        record[row_7, i], record[row_8, i] = c_t, s_t
         z_v = e_v - 1.0                                            # eq. 11
         z_w = e_w - 0.0
-        record[cols[9], i], record[cols[10], i] = z_v, z_w
-        b = (ppf[0, 0] * decay + ppf[1, 0], ppf[0, 1] * decay + ppf[1, 1],
-             ppf[0, 2] * decay + ppf[1, 2], ppf[0, 3] * decay + ppf[1, 3])     # eq. 14
+        record[row_9, i], record[row_10, i] = z_v, z_w
+        b = (ppf_00 * decay + ppf_10, ppf_01 * decay + ppf_11,
+             ppf_02 * decay + ppf_12, ppf_03 * decay + ppf_13)     # eq. 14
         for j in range(4):
-            record[cols[11] + j, i] = b[j]
+            record[row_11 + j, i] = b[j]
         funnel = _minimum(_minimum(b[0] - z_v, z_v + b[1]), _minimum(b[2] - z_w, z_w + b[3]))
-        record[cols[12], i] = funnel
-        h_v = _minimum(band[2] - z_v, z_v - band[0])
-        h_w = _minimum(band[3] - z_w, z_w - band[1])
-        record[cols[13], i], record[cols[13] + 1, i] = h_v, h_w
-        record[cols[14], i] = _minimum(h_v, h_w)
-        record[cols[15], i], record[cols[16], i] = robot[m, 3], robot[m, 4]
-        record[cols[17], i], record[cols[18], i] = velocity[0], velocity[1]
-        record[cols[19], i], record[cols[19] + 1, i] = 0.0, 0.0
-        record[cols[20], i], record[cols[21], i] = cos_d, sin_d
-        record[cols[22], i] = 0.0
+        record[row_12, i] = funnel
+        h_v = _minimum(band_2 - z_v, z_v - band_0)
+        h_w = _minimum(band_3 - z_w, z_w - band_1)
+        record[row_13, i], record[row_13 + 1, i] = h_v, h_w
+        record[row_14, i] = _minimum(h_v, h_w)
+        record[row_15, i], record[row_16, i] = robot[m, 3], robot[m, 4]
+        record[row_17, i], record[row_18, i] = velocity[0], velocity[1]
+        record[row_19, i], record[row_19 + 1, i] = 0.0, 0.0
+        record[row_20, i], record[row_21, i] = cos_d, sin_d
+        record[row_22, i] = 0.0
         out_v = not h_v > 0
         out_w = not h_w > 0
         out_band = out_v or out_w
