@@ -421,3 +421,66 @@ def first_record(ids: np.ndarray, robot: np.ndarray, enemy: np.ndarray, e_omega:
         first[3, i] = 1.0 if out_funnel else 0.0
         first[4, i] = step_dt if out_v else 0.0
         first[5, i] = step_dt if out_w else 0.0
+
+
+@numba.njit(cache=True, inline="always")
+def _rounded(x: float) -> float:
+    """``np.round(x, 9)`` (NumPy: ``rint(x * 10^9) / 10^9``), NaN where not finite."""
+    r = np.rint(x * 1e9) / 1e9
+    return r if math.isfinite(r) else np.nan
+
+
+@numba.njit(cache=True, error_model="numpy")
+def summary_block(ids: np.ndarray, t: np.ndarray, dt: float, failed: np.ndarray, stat: np.ndarray,
+                  counts: np.ndarray, first: np.ndarray, e_v: np.ndarray, e_omega: np.ndarray,
+                  sent: np.ndarray, longest: np.ndarray, shortest: np.ndarray, floats: np.ndarray,
+                  ints: np.ndarray) -> None:
+    """The numeric columns of the episode summaries of the envs ``ids``
+    (``Dislodging.summary_columns``): ``floats`` rows in the order of ``SUMMARY_FLOATS``,
+    ``ints`` of ``SUMMARY_INTS`` (the task's), from the statistics (``stat``, ``counts``:
+    rows of ``COMPILED_STATS``), the first sample (``first``: rows of ``FIRST_LAYOUT``), the
+    last sample (``e_v``, ``e_omega``) and the link's counts and intervals (``(2, E)``)."""
+    for m in range(ids.shape[0]):
+        i = ids[m]
+        end = stat[3, i] if failed[i] else t[i]  # the time of the last sample
+        samples = np.int64(np.rint(end / dt))    # the steps (time-triggered transmissions)
+        per_sample = max(samples, 1)
+        n_after = counts[2, i]
+        per_after = max(n_after, 1)
+        out_band = counts[0, i] + np.int64(first[2, i])
+        out_funnel = counts[1, i] + np.int64(first[3, i])
+        sent_v, sent_w = sent[0, i], sent[1, i]
+        end_next = end + dt
+        # enter-and-stay time of H_i: 0 if never outside it, NaN (None) if outside at the end
+        since_v = _maximum(stat[4, i], first[4, i])
+        since_w = _maximum(stat[5, i], first[5, i])
+        tc_v = np.nan if since_v == end_next else since_v
+        tc_w = np.nan if since_w == end_next else since_w
+        rounded = (stat[3, i], _fmin(stat[0, i], first[0, i]), _fmax(stat[1, i], first[0, i]),
+                   _fmax(stat[2, i], first[1, i]), tc_v, tc_w, _maximum(tc_v, tc_w), e_v[i], e_omega[i],
+                   longest[0, i], longest[1, i], shortest[0, i], shortest[1, i])
+        for r in range(13):
+            floats[r, m] = _rounded(rounded[r])
+        if n_after == 0:  # no sample after the grace period: None
+            for r in range(13, 18):
+                floats[r, m] = np.nan
+        else:
+            floats[13, m] = math.sqrt(stat[12, i] / per_after)   # rms_z_v
+            floats[14, m] = math.sqrt(stat[13, i] / per_after)   # rms_z_omega
+            floats[15, m] = stat[14, i]                          # max_abs_z_v
+            floats[16, m] = stat[15, i]                          # max_abs_z_omega
+            floats[17, m] = stat[11, i] / per_after              # mean_e_v
+        floats[18, m] = t[i]
+        floats[19, m], floats[20, m] = stat[10, i], stat[6, i]   # safety_cost, effort
+        floats[21, m], floats[22, m] = stat[7, i], stat[8, i]    # max_abs_torque, torque_variation
+        floats[23, m] = out_band * dt
+        floats[24, m] = out_funnel * dt
+        if samples > 0:  # the fraction of the time-triggered count saved
+            floats[25, m] = 1 - np.float64(sent_v) / per_sample
+            floats[26, m] = 1 - np.float64(sent_w) / per_sample
+            floats[27, m] = 1 - 0.5 * (sent_v + sent_w) / per_sample
+            floats[28, m] = stat[9, i] / per_sample
+        else:
+            floats[25, m] = floats[26, m] = floats[27, m] = floats[28, m] = 0.0
+        ints[0, m], ints[1, m], ints[2, m] = out_band, out_funnel, sent_v
+        ints[3, m], ints[4, m] = sent_w, samples

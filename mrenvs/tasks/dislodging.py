@@ -250,6 +250,18 @@ COMPILED_STATS = (("min_e_v", "max_e_v", "max_abs_e_omega", "failure_time", "in_
                    "samples_at_limit", "safety_cost", "sum_e_v", "sum_sq_z_v", "sum_sq_z_omega",
                    "max_abs_z_v", "max_abs_z_omega"),
                   ("steps_outside_band", "steps_outside_funnel", "samples_after_grace"))
+#: The numeric summary columns the compiled summary writes, in its order
+#: (:func:`mrenvs.tasks._numba_dislodging.summary_block`; the first 13 rounded to 1e-9,
+#: the next 5 after the grace period).
+SUMMARY_FLOATS = ("failure_time", "min_e_v", "max_e_v", "max_abs_e_omega", "convergence_time_v",
+                  "convergence_time_omega", "convergence_time", "final_e_v", "final_e_omega",
+                  "max_interval_v", "max_interval_omega", "min_interval_v", "min_interval_omega",
+                  "rms_z_v", "rms_z_omega", "max_abs_z_v", "max_abs_z_omega", "mean_e_v",
+                  "time", "safety_cost", "effort", "max_abs_torque", "torque_variation",
+                  "time_outside_band", "time_outside_funnel", "saving_v", "saving_omega", "saving",
+                  "fraction_at_limit")
+SUMMARY_INTS = ("steps_outside_band", "steps_outside_funnel", "transmissions_v", "transmissions_omega",
+                "transmissions_tt")
 #: The record's rows the compiled kernels write, in their order (``sample_record``'s docs).
 COMPILED_ROWS = ("enemy_offset", "enemy_offset+1", "cos_phi", "sin_phi", "e_v", "e_omega", "theta",
                  "cos_theta", "sin_theta", "z", "z+1", "funnel", "funnel_margin", "band_gap",
@@ -795,6 +807,8 @@ class Dislodging(Task):
         sample), link counts and the record's last sample. Columns, because under random
         actions ~5 % of a large batch ends on every step."""
         ids = np.asarray(env_ids, dtype=int)
+        if self._compiled:
+            return self._compiled_summary_columns(ids)
         st, link, g, first, dt = self.stats, self.link, self.geom, self.first_sample, self.step_dt
         failed = self.failed[ids]
         end = np.where(failed, st["failure_time"][ids], self.t[ids])  # the time of the last sample
@@ -847,6 +861,21 @@ class Dislodging(Task):
         p = np.array(list(plain.values()), dtype=float)
         return {**self._settings, **dict(zip(rounded, r)), **dict(zip(after_grace, a)),
                 **dict(zip(plain, p)), **counts, **objects}
+
+    def _compiled_summary_columns(self, ids: np.ndarray) -> dict[str, Any]:
+        """:meth:`summary_columns` by the numba kernel ``summary_block``: the same columns,
+        the same bits, in the same order."""
+        n, link, g = len(ids), self.link, self.geom
+        floats = np.empty((len(SUMMARY_FLOATS), n))
+        ints = np.empty((len(SUMMARY_INTS), n), dtype=np.int64)
+        _compiled_kernels().summary_block(
+            ids, self.t, self.step_dt, self.failed, *self._stat_rows, self._first, g.e_v, g.e_omega,
+            link.count.T, link.max_interval.T, link.min_interval.T, floats, ints)
+        counts = dict(zip(SUMMARY_INTS, ints))
+        counts["transmissions_w"] = counts["transmissions_omega"]  # (the alias, in its place)
+        counts["transmissions_tt"] = counts.pop("transmissions_tt")
+        return {**self._settings, **dict(zip(SUMMARY_FLOATS, floats)), **counts,
+                "failure": self.failed[ids], "failure_reason": _REASON_NAMES[self.failure_code[ids]]}
 
     def global_state(self) -> np.ndarray:
         r, d = self.x["robot"], self.x["enemy"]
