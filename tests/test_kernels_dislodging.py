@@ -42,7 +42,7 @@ def _assert_same(a, b, where: str) -> None:
         for k, (x, y) in enumerate(zip(a, b)):
             _assert_same(x, y, f"{where}[{k}]")
     elif isinstance(a, dict):
-        assert a.keys() == b.keys(), where
+        assert list(a) == list(b), where  # the same keys in the same order
         for key in a:
             _assert_same(a[key], b[key], f"{where}[{key!r}]")
     elif isinstance(a, np.ndarray) and a.dtype != object:
@@ -64,6 +64,8 @@ CONFIGS = [
     pytest.param({"enemy": "weave", "torque_limit": None}, id="weave-unlimited"),
     pytest.param({"enemy": "agent", "substeps": 3}, id="agent-enemy"),
     pytest.param({"max_cycles": 40, "action_repeat": 2}, id="repeat-truncated"),
+    pytest.param({"comm_weight": 0.5, "effort_weight": 0.1}, id="comm-weight"),
+    pytest.param({"comm_weight": 0.5, "reward_version": 1}, id="reward-v1"),
 ]
 
 

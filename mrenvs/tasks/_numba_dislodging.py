@@ -484,3 +484,56 @@ def summary_block(ids: np.ndarray, t: np.ndarray, dt: float, failed: np.ndarray,
             floats[25, m] = floats[26, m] = floats[27, m] = floats[28, m] = 0.0
         ints[0, m], ints[1, m], ints[2, m] = out_band, out_funnel, sent_v
         ints[3, m], ints[4, m] = sent_w, samples
+
+
+@numba.njit(cache=True, inline="always")
+def _finite(x: float, nan: float, posinf: float, neginf: float) -> float:
+    """``np.nan_to_num`` of one value."""
+    if x != x:
+        return nan
+    if x == np.inf:
+        return posinf
+    if x == -np.inf:
+        return neginf
+    return x
+
+
+@numba.njit(cache=True, error_model="numpy")
+def reward_v0(z_v: np.ndarray, z_omega: np.ndarray, u_sq: np.ndarray, failed: np.ndarray,
+              transmitted: np.ndarray, scale_v: float, scale_omega: float, effort_weight: float,
+              u_ref_sq: float, step_dt: float, comm_weight: float, failure_penalty: float,
+              out: np.ndarray) -> None:
+    """The pursuer's reward of version 0 (``Dislodging.reward``) into ``out``: the tracking
+    and effort cost over the step, the transmissions (``comm_weight > 0``), the failure
+    penalty; NaN reads ``-failure_penalty``, the reward is bounded below by ``-1e6``."""
+    for i in range(z_v.shape[0]):
+        track = (z_v[i] / scale_v) ** 2 + (z_omega[i] / scale_omega) ** 2
+        r = -(track + effort_weight * (u_sq[i] / u_ref_sq)) * step_dt
+        if comm_weight != 0.0:
+            sent = (1.0 if transmitted[i, 0] else 0.0) + (1.0 if transmitted[i, 1] else 0.0)
+            r = r - comm_weight * sent
+        r = r - failure_penalty * (1.0 if failed[i] else 0.0)
+        r = _finite(r, -failure_penalty, np.finfo(np.float64).max, -1e6)
+        out[i] = _maximum(r, -1e6)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def metrics_block(record: np.ndarray, cols: np.ndarray, outside_band: np.ndarray,
+                  transmitted: np.ndarray, u: np.ndarray, at_limit: np.ndarray, radius: np.ndarray,
+                  out: np.ndarray) -> None:
+    """The per-step metrics (``Dislodging.metrics``) as the rows of ``out`` ``(14, E)``:
+    ``e_v, e_omega, z_v, z_omega, funnel_margin, band_margin, band_violation, outside_band,
+    transmit_v, transmit_omega, u1, u2, at_limit, wheel_radius``, non-finite values as
+    ``np.nan_to_num`` makes them."""
+    big = np.finfo(np.float64).max
+    row_4, row_5, row_9, row_10, row_12 = cols[4], cols[5], cols[9], cols[10], cols[12]
+    row_14 = cols[14]
+    for i in range(out.shape[1]):
+        band_margin = record[row_14, i]
+        values = (record[row_4, i], record[row_5, i], record[row_9, i], record[row_10, i],
+                  record[row_12, i], band_margin, _maximum(-band_margin, 0.0),
+                  1.0 if outside_band[i] else 0.0, 1.0 if transmitted[i, 0] else 0.0,
+                  1.0 if transmitted[i, 1] else 0.0, u[i, 0], u[i, 1], 1.0 if at_limit[i] else 0.0,
+                  radius[i])
+        for r in range(14):
+            out[r, i] = _finite(values[r], 0.0, big, -big)

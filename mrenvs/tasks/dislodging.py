@@ -250,6 +250,10 @@ COMPILED_STATS = (("min_e_v", "max_e_v", "max_abs_e_omega", "failure_time", "in_
                    "samples_at_limit", "safety_cost", "sum_e_v", "sum_sq_z_v", "sum_sq_z_omega",
                    "max_abs_z_v", "max_abs_z_omega"),
                   ("steps_outside_band", "steps_outside_funnel", "samples_after_grace"))
+#: The per-step metrics, in the order of :meth:`Dislodging.metrics` (and of the compiled
+#: ``metrics_block``).
+METRICS = ("e_v", "e_omega", "z_v", "z_omega", "funnel_margin", "band_margin", "band_violation",
+           "outside_band", "transmit_v", "transmit_omega", "u1", "u2", "at_limit", "wheel_radius")
 #: The numeric summary columns the compiled summary writes, in its order
 #: (:func:`mrenvs.tasks._numba_dislodging.summary_block`; the first 13 rounded to 1e-9,
 #: the next 5 after the grace period).
@@ -738,6 +742,13 @@ class Dislodging(Task):
 
     def reward(self) -> np.ndarray:
         cfg, z = self.config, self.geom.z
+        if self._compiled and cfg.reward_version == 0:
+            r = np.empty(self.num_envs)
+            _compiled_kernels().reward_v0(
+                self.geom.z[:, 0], self.geom.z[:, 1], self._u_sq, self.failed, self.link.transmitted,
+                Z_SCALE_V, Z_SCALE_OMEGA, cfg.effort_weight, self.u_ref**2, self.step_dt,
+                float(cfg.comm_weight), cfg.failure_penalty, r)
+            return np.stack([r, -r], axis=-1) if self.n_agents == 2 else r[:, None]
         track = (z[:, 0] / Z_SCALE_V) ** 2 + (z[:, 1] / Z_SCALE_OMEGA) ** 2
         r = -(track + cfg.effort_weight * (self._u_sq / self.u_ref**2)) * self.step_dt
         if cfg.comm_weight:  # (r - 0 * sent is r)
@@ -783,6 +794,15 @@ class Dislodging(Task):
         return np.repeat(c[:, None], self.n_agents, axis=1)
 
     def metrics(self) -> dict[str, np.ndarray]:
+        if self._compiled:
+            stacked = np.empty((len(METRICS), self.num_envs))
+            _compiled_kernels().metrics_block(self._record, self._rows, self.outside_band,
+                                              self.link.transmitted, self.u, self.at_limit,
+                                              self.radius, stacked)
+            stacked = stacked[:, :, None]
+            if self.n_agents > 1:
+                stacked = np.repeat(stacked, self.n_agents, axis=2)
+            return dict(zip(METRICS, stacked))
         g, link = self.geom, self.link
         z, band_margin = g.z, g.band_margin
         per_env = {  # flags as booleans: the float conversion below makes them 0.0 / 1.0
