@@ -215,38 +215,90 @@ def geometry_offsets(robot: np.ndarray, enemy: np.ndarray, tan_half: np.ndarray,
         record[row_4, i] = math.hypot(dx, dy)                  # eq. 6
 
 
+@numba.njit(cache=True, inline="always")
+def _envelopes(record: np.ndarray, i: int, row_funnel: int, row_margin: int, row_gap: int, row_band: int,
+               z_v: float, z_w: float, decay: float, ppf_0: tuple, ppf_1: tuple, band_low: tuple,
+               band_high: tuple) -> tuple[float, float, float]:
+    """The funnel ``B(t) = (B(0) - B(inf)) decay + B(inf)`` (eq. 14, rows ``(B1v, B2v,
+    B1w, B2w)``), the margin of ``z`` to it (eq. 15) and its distances to the band ``H``
+    (eqs. 12-13), written into env ``i`` of the record; returns ``(funnel margin, h_v, h_w)``."""
+    b = (ppf_0[0] * decay + ppf_1[0], ppf_0[1] * decay + ppf_1[1],
+         ppf_0[2] * decay + ppf_1[2], ppf_0[3] * decay + ppf_1[3])
+    for j in range(4):
+        record[row_funnel + j, i] = b[j]
+    funnel = _minimum(_minimum(b[0] - z_v, z_v + b[1]), _minimum(b[2] - z_w, z_w + b[3]))
+    record[row_margin, i] = funnel                               # > 0 inside F
+    h_v = _minimum(band_high[0] - z_v, z_v - band_low[0])
+    h_w = _minimum(band_high[1] - z_w, z_w - band_low[1])
+    record[row_gap, i], record[row_gap + 1, i] = h_v, h_w
+    record[row_band, i] = _minimum(h_v, h_w)                     # > 0 inside H
+    return funnel, h_v, h_w
+
+
+@numba.njit(cache=True, inline="always")
+def _failure_code(out_funnel: bool, e_omega: float, finite: bool) -> int:
+    """``dislodging_record.failure_code`` of one env: 1 outside the funnel, 2 enemy behind
+    (``|e_omega| >= pi/2``), 3 a non-finite state (overrides), else 0."""
+    if not finite:
+        return 3
+    return 1 if out_funnel else (2 if not abs(e_omega) < HALF_PI else 0)
+
+
+@numba.njit(cache=True, inline="always")
+def _update_statistics(stat: np.ndarray, counts: np.ndarray, i: int, t: float, t_next: float,
+                       after_grace: bool, fresh: bool, out_v: bool, out_w: bool, out_funnel: bool,
+                       e_v: float, e_w: float, z_v: float, z_w: float, effort: float, torque: float,
+                       change: float, limited: bool, at_limit: bool) -> None:
+    """The statistics of env ``i`` at its sample ``t`` (``Dislodging.post_step`` and
+    ``_record_after_grace``): ``stat`` and ``counts`` rows in the order of ``COMPILED_STATS``."""
+    out_band = out_v or out_w
+    counts[0, i] += 1 if out_band else 0                         # steps_outside_band
+    counts[1, i] += 1 if out_funnel else 0                       # steps_outside_funnel
+    stat[0, i] = _fmin(stat[0, i], e_v)                          # min_e_v
+    stat[1, i] = _fmax(stat[1, i], e_v)                          # max_e_v
+    stat[2, i] = _fmax(stat[2, i], abs(e_w))                     # max_abs_e_omega
+    if fresh and stat[3, i] != stat[3, i]:                       # failure_time
+        stat[3, i] = t
+    stat[4, i] = _maximum(stat[4, i], t_next if out_v else 0.0)  # in_band_since_v
+    stat[5, i] = _maximum(stat[5, i], t_next if out_w else 0.0)  # in_band_since_omega
+    stat[6, i] = stat[6, i] + effort                             # effort (Integral: u^2 dt)
+    stat[7, i] = _maximum(stat[7, i], torque)                    # max_abs_torque
+    stat[8, i] = stat[8, i] + _fmax(change, 0.0)                 # torque_variation
+    if limited:
+        stat[9, i] = stat[9, i] + (1.0 if at_limit else 0.0)     # samples_at_limit
+    if after_grace:
+        stat[10, i] = stat[10, i] + (1.0 if out_band else 0.0)   # safety_cost
+        counts[2, i] += 1                                        # samples_after_grace
+        stat[11, i] = stat[11, i] + e_v                          # sum_e_v
+        stat[12, i] = stat[12, i] + z_v ** 2                     # sum_sq_z_v
+        stat[13, i] = stat[13, i] + z_w ** 2                     # sum_sq_z_omega
+        stat[14, i] = _fmax(stat[14, i], abs(z_v))               # max_abs_z_v
+        stat[15, i] = _fmax(stat[15, i], abs(z_w))               # max_abs_z_omega
+
+
 @numba.njit(cache=True, error_model="numpy")
 def sample_record(t: np.ndarray, robot: np.ndarray, enemy: np.ndarray, velocity: np.ndarray,
                   channels: np.ndarray, cos_d: np.ndarray, sin_d: np.ndarray, theta_tan: np.ndarray,
-                  decay: np.ndarray,
-                  ppf: np.ndarray, band: np.ndarray, record: np.ndarray, cols: np.ndarray,
+                  decay: np.ndarray, ppf: np.ndarray, band: np.ndarray, record: np.ndarray, cols: np.ndarray,
                   outside: np.ndarray, left: np.ndarray, failed: np.ndarray, code: np.ndarray,
                   new: np.ndarray, u: np.ndarray, u_prev: np.ndarray, u_sq: np.ndarray,
                   limit: float, at_limit: np.ndarray, step_dt: float, grace: float,
                   active: np.ndarray, stat: np.ndarray, counts: np.ndarray) -> None:
-    """The rest of the record of the sample at ``t`` (eqs. 11, 14-15, 28, the band margins),
-    its failure code, and the episode statistics (``Dislodging.post_step``).
-
-    ``record`` rows by ``cols``: ``offset_x, offset_y, cos_phi, sin_phi, e_v, e_omega,
-    theta, cos_theta, sin_theta, z_v, z_omega, funnel (4), funnel_margin, band_gap (2),
-    band_margin, v, omega, v_d, omega_d, channel (2), cos_phi_d, sin_phi_d, t``; ``e_omega``
-    (NumPy's ``arctan2``) and the half-angle tangent of ``theta`` (``theta_tan``) come from
-    the caller. ``ppf`` is
-    ``(B0 - Binf, Binf)`` ``(2, 4)``, ``band`` ``(low_v, low_w, high_v, high_w)``,
-    ``decay`` ``e^{-mu t}`` per env. The rows of ``stat`` (floats) and ``counts``
-    (integers) are the states of the statistics, in the order of ``COMPILED_STATS`` of the
-    task; only the rows ``active`` are updated, and a new failure freezes its row (``EpisodeStats.freeze``).
-    ``limit`` is the wheel torque counted as at the limit (``<= 0``: no limit), ``grace``
-    the first time after the grace period."""
+    """The rest of the record of the sample at ``t`` (eqs. 11, 14-15, 28, the band margins), its
+    failure code and the episode statistics (``Dislodging.post_step``). ``record`` rows by
+    ``cols`` (``COMPILED_ROWS``); ``e_omega`` (NumPy's ``arctan2``) and the half-angle tangent
+    of ``theta`` come from the caller; ``ppf`` is ``(B0 - Binf, Binf)``, ``band`` ``(low_v,
+    low_w, high_v, high_w)``, ``decay`` ``e^{-mu t}``. ``stat``, ``counts``: the statistics'
+    states (``COMPILED_STATS``), updated in the rows ``active`` (a new failure freezes its
+    row, ``EpisodeStats.freeze``). ``limit``: the torque counted as at the limit (``<= 0``:
+    none); ``grace``: the first time after the grace period."""
     # the row indices, gains and bounds as locals: loaded once, not after every store
     row_4, row_5, row_7, row_8, row_9 = cols[4], cols[5], cols[7], cols[8], cols[9]
     row_10, row_11, row_12, row_13, row_14 = cols[10], cols[11], cols[12], cols[13], cols[14]
     row_15, row_16, row_17, row_18, row_19 = cols[15], cols[16], cols[17], cols[18], cols[19]
     row_20, row_21, row_22 = cols[20], cols[21], cols[22]
-    ppf_00, ppf_01, ppf_02, ppf_03, ppf_10 = ppf[0, 0], ppf[0, 1], ppf[0, 2], ppf[0, 3], ppf[1, 0]
-    ppf_11, ppf_12, ppf_13 = ppf[1, 1], ppf[1, 2], ppf[1, 3]
-    band_0, band_1, band_2, band_3 = band[0], band[1], band[2], band[3]
-    t_next_add = step_dt
+    ppf_0, ppf_1 = (ppf[0, 0], ppf[0, 1], ppf[0, 2], ppf[0, 3]), (ppf[1, 0], ppf[1, 1], ppf[1, 2], ppf[1, 3])
+    band_low, band_high = (band[0], band[1]), (band[2], band[3])
     for i in range(t.shape[0]):
         ti = t[i]
         # ---- record (write_geometry) ----
@@ -257,16 +309,8 @@ def sample_record(t: np.ndarray, robot: np.ndarray, enemy: np.ndarray, velocity:
         z_v = e_v - 1.0                                            # eq. 11 (E_bar_v = 1)
         z_w = e_w - 0.0                                            # (E_bar_w = 0)
         record[row_9, i], record[row_10, i] = z_v, z_w
-        b = (ppf_00 * decay[i] + ppf_10, ppf_01 * decay[i] + ppf_11,
-             ppf_02 * decay[i] + ppf_12, ppf_03 * decay[i] + ppf_13)     # eq. 14
-        for j in range(4):
-            record[row_11 + j, i] = b[j]
-        funnel = _minimum(_minimum(b[0] - z_v, z_v + b[1]), _minimum(b[2] - z_w, z_w + b[3]))
-        record[row_12, i] = funnel                              # > 0 inside F (eq. 15)
-        h_v = _minimum(band_2 - z_v, z_v - band_0)
-        h_w = _minimum(band_3 - z_w, z_w - band_1)
-        record[row_13, i], record[row_13 + 1, i] = h_v, h_w
-        record[row_14, i] = _minimum(h_v, h_w)                  # > 0 inside H
+        funnel, h_v, h_w = _envelopes(record, i, row_11, row_12, row_13, row_14, z_v, z_w, decay[i], ppf_0,
+                                      ppf_1, band_low, band_high)
         record[row_15, i], record[row_16, i] = robot[3, i], robot[4, i]
         record[row_17, i], record[row_18, i] = velocity[i, 0], velocity[i, 1]
         record[row_19, i], record[row_19 + 1, i] = channels[i, 0], channels[i, 1]
@@ -278,16 +322,12 @@ def sample_record(t: np.ndarray, robot: np.ndarray, enemy: np.ndarray, velocity:
         out_band = out_v or out_w
         outside[0, i], outside[1, i], outside[2, i] = out_v, out_w, out_band
         out_funnel = not funnel > 0
-        c = 1 if out_funnel else (2 if not abs(e_w) < HALF_PI else 0)
         finite = True
         for j in range(5):
-            if not math.isfinite(robot[j, i]):
-                finite = False
+            finite = finite and math.isfinite(robot[j, i])
         for j in range(3):
-            if not math.isfinite(enemy[i, j]):
-                finite = False
-        if not finite:
-            c = 3
+            finite = finite and math.isfinite(enemy[i, j])
+        c = _failure_code(out_funnel, e_w, finite)
         if left[i] and c == 0:
             c = 4
         fresh = (not failed[i]) and c > 0
@@ -311,30 +351,9 @@ def sample_record(t: np.ndarray, robot: np.ndarray, enemy: np.ndarray, velocity:
             continue
         if fresh:  # updated at its failing sample, then frozen
             active[i] = False
-        t_next = ti + t_next_add
-        counts[0, i] += 1 if out_band else 0                                   # steps_outside_band
-        counts[1, i] += 1 if out_funnel else 0                                 # steps_outside_funnel
-        stat[0, i] = _fmin(stat[0, i], e_v)                       # min_e_v
-        stat[1, i] = _fmax(stat[1, i], e_v)                       # max_e_v
-        stat[2, i] = _fmax(stat[2, i], abs(e_w))                  # max_abs_e_omega
-        if fresh and stat[3, i] != stat[3, i]:                    # failure_time
-            stat[3, i] = ti
-        stat[4, i] = _maximum(stat[4, i], t_next if out_v else 0.0)  # in_band_since_v
-        stat[5, i] = _maximum(stat[5, i], t_next if out_w else 0.0)  # in_band_since_omega
-        stat[6, i] = stat[6, i] + sq * step_dt                    # effort
-        stat[7, i] = _maximum(stat[7, i], _maximum(a1, a2))       # max_abs_torque
-        stat[8, i] = stat[8, i] + _fmax(change, 0.0)              # torque_variation
-        if limit > 0:
-            stat[9, i] = stat[9, i] + (1.0 if lim else 0.0)       # samples_at_limit
-        if ti >= grace:  # after the grace period
-            stat[10, i] = stat[10, i] + (1.0 if out_band else 0.0)  # safety_cost
-            counts[2, i] += 1                                      # samples_after_grace
-            stat[11, i] = stat[11, i] + e_v                        # sum_e_v
-            stat[12, i] = stat[12, i] + z_v ** 2                   # sum_sq_z_v
-            stat[13, i] = stat[13, i] + z_w ** 2                   # sum_sq_z_omega
-            stat[14, i] = _fmax(stat[14, i], abs(z_v))             # max_abs_z_v
-            stat[15, i] = _fmax(stat[15, i], abs(z_w))             # max_abs_z_omega
-
+        _update_statistics(stat, counts, i, ti, ti + step_dt, ti >= grace, fresh, out_v, out_w,
+                           out_funnel, e_v, e_w, z_v, z_w, sq * step_dt, _maximum(a1, a2), change,
+                           limit > 0, lim)
 
 @numba.njit(cache=True, error_model="numpy")
 def first_offsets(ids: np.ndarray, robot: np.ndarray, enemy: np.ndarray, tan_half: np.ndarray,
@@ -370,9 +389,8 @@ def first_record(ids: np.ndarray, robot: np.ndarray, enemy: np.ndarray, e_omega:
     row_9, row_10, row_11, row_12, row_13 = cols[9], cols[10], cols[11], cols[12], cols[13]
     row_14, row_15, row_16, row_17, row_18 = cols[14], cols[15], cols[16], cols[17], cols[18]
     row_19, row_20, row_21, row_22 = cols[19], cols[20], cols[21], cols[22]
-    ppf_00, ppf_01, ppf_02, ppf_03, ppf_10 = ppf[0, 0], ppf[0, 1], ppf[0, 2], ppf[0, 3], ppf[1, 0]
-    ppf_11, ppf_12, ppf_13 = ppf[1, 1], ppf[1, 2], ppf[1, 3]
-    band_0, band_1, band_2, band_3 = band[0], band[1], band[2], band[3]
+    ppf_0, ppf_1 = (ppf[0, 0], ppf[0, 1], ppf[0, 2], ppf[0, 3]), (ppf[1, 0], ppf[1, 1], ppf[1, 2], ppf[1, 3])
+    band_low, band_high = (band[0], band[1]), (band[2], band[3])
     for m in range(ids.shape[0]):
         i = ids[m]
         e_v = record[row_4, i]
@@ -383,16 +401,8 @@ def first_record(ids: np.ndarray, robot: np.ndarray, enemy: np.ndarray, e_omega:
         z_v = e_v - 1.0                                            # eq. 11
         z_w = e_w - 0.0
         record[row_9, i], record[row_10, i] = z_v, z_w
-        b = (ppf_00 * decay + ppf_10, ppf_01 * decay + ppf_11,
-             ppf_02 * decay + ppf_12, ppf_03 * decay + ppf_13)     # eq. 14
-        for j in range(4):
-            record[row_11 + j, i] = b[j]
-        funnel = _minimum(_minimum(b[0] - z_v, z_v + b[1]), _minimum(b[2] - z_w, z_w + b[3]))
-        record[row_12, i] = funnel
-        h_v = _minimum(band_2 - z_v, z_v - band_0)
-        h_w = _minimum(band_3 - z_w, z_w - band_1)
-        record[row_13, i], record[row_13 + 1, i] = h_v, h_w
-        record[row_14, i] = _minimum(h_v, h_w)
+        funnel, h_v, h_w = _envelopes(record, i, row_11, row_12, row_13, row_14, z_v, z_w, decay, ppf_0,
+                                      ppf_1, band_low, band_high)
         record[row_15, i], record[row_16, i] = robot[m, 3], robot[m, 4]
         record[row_17, i], record[row_18, i] = velocity[0], velocity[1]
         record[row_19, i], record[row_19 + 1, i] = 0.0, 0.0
@@ -403,16 +413,12 @@ def first_record(ids: np.ndarray, robot: np.ndarray, enemy: np.ndarray, e_omega:
         out_band = out_v or out_w
         outside[0, i], outside[1, i], outside[2, i] = out_v, out_w, out_band
         out_funnel = not funnel > 0
-        c = 1 if out_funnel else (2 if not abs(e_w) < HALF_PI else 0)
         finite = True
         for j in range(5):
-            if not math.isfinite(robot[m, j]):
-                finite = False
+            finite = finite and math.isfinite(robot[m, j])
         for j in range(3):
-            if not math.isfinite(enemy[j]):
-                finite = False
-        if not finite:
-            c = 3
+            finite = finite and math.isfinite(enemy[j])
+        c = _failure_code(out_funnel, e_w, finite)
         code[i] = c
         failed[i] = c > 0
         first[0, i] = e_v

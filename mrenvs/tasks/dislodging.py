@@ -168,7 +168,6 @@ addition ("Departures from the paper"), not in the paper. """
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 import numpy as np
@@ -193,14 +192,14 @@ from ..core.validation import finite_or_replaced
 from ..network.triggers import ChangeDetector
 from ..robots.dynamic_unicycle import DynamicUnicycle, WheelRadiusDisturbance
 from ..robots.kernels import kernel_backend
+from .dislodging_action import channel_action as channel_action  # (re-exported: the experts' helper)
+from .dislodging_compiled import REASON_NAMES, CompiledStep, padded_rows
 from .dislodging_record import (
-    BAND_HIGH,
-    BAND_LOW,
     ENVELOPE_FAILURE,
-    FAILURE_REASONS,
     OBS_DIM,
     OBS_LAYOUT,
     RECORD_LAYOUT,
+    FirstSample,
     bind_rows,
     failure_code,
     observation_bounds,
@@ -224,7 +223,6 @@ from .dislodging_scenario import (
     random_initial_states,
 )
 
-_REASON_NAMES = np.array(FAILURE_REASONS, dtype=object)  # None: no failure
 #: Without a torque limit the action box is this wide (N·m per channel).
 UNLIMITED_CHANNEL_BOUND = 1e7
 #: The largest magnitude of each robot state (x, y in m, phi in rad, v in m/s, omega in
@@ -243,94 +241,6 @@ PURSUER = "pursuer_0"
 ENEMY = "enemy_0"
 #: The two channels ``i`` of the paper (distance ``v``, bearing ``omega``), as summary suffixes.
 CHANNELS = ("v", "omega")
-#: The statistics the compiled sample kernel updates, floats then counts, in its order
-#: (:func:`mrenvs.tasks._numba_dislodging.sample_record`).
-COMPILED_STATS = (("min_e_v", "max_e_v", "max_abs_e_omega", "failure_time", "in_band_since_v",
-                   "in_band_since_omega", "effort", "max_abs_torque", "torque_variation",
-                   "samples_at_limit", "safety_cost", "sum_e_v", "sum_sq_z_v", "sum_sq_z_omega",
-                   "max_abs_z_v", "max_abs_z_omega"),
-                  ("steps_outside_band", "steps_outside_funnel", "samples_after_grace"))
-#: The per-step metrics, in the order of :meth:`Dislodging.metrics` (and of the compiled
-#: ``metrics_block``).
-METRICS = ("e_v", "e_omega", "z_v", "z_omega", "funnel_margin", "band_margin", "band_violation",
-           "outside_band", "transmit_v", "transmit_omega", "u1", "u2", "at_limit", "wheel_radius")
-#: The numeric summary columns the compiled summary writes, in its order
-#: (:func:`mrenvs.tasks._numba_dislodging.summary_block`; the first 13 rounded to 1e-9,
-#: the next 5 after the grace period).
-SUMMARY_FLOATS = ("failure_time", "min_e_v", "max_e_v", "max_abs_e_omega", "convergence_time_v",
-                  "convergence_time_omega", "convergence_time", "final_e_v", "final_e_omega",
-                  "max_interval_v", "max_interval_omega", "min_interval_v", "min_interval_omega",
-                  "rms_z_v", "rms_z_omega", "max_abs_z_v", "max_abs_z_omega", "mean_e_v",
-                  "time", "safety_cost", "effort", "max_abs_torque", "torque_variation",
-                  "time_outside_band", "time_outside_funnel", "saving_v", "saving_omega", "saving",
-                  "fraction_at_limit")
-SUMMARY_INTS = ("steps_outside_band", "steps_outside_funnel", "transmissions_v", "transmissions_omega",
-                "transmissions_tt")
-#: The record's rows the compiled kernels write, in their order (``sample_record``'s docs).
-COMPILED_ROWS = ("enemy_offset", "enemy_offset+1", "cos_phi", "sin_phi", "e_v", "e_omega", "theta",
-                 "cos_theta", "sin_theta", "z", "z+1", "funnel", "funnel_margin", "band_gap",
-                 "band_margin", "v", "omega", "v_d", "omega_d", "channel_torque", "cos_phi_d",
-                 "sin_phi_d", "t")
-
-
-_KERNELS: list[Any] = []
-
-
-def _padded_rows(rows: int, n: int, dtype: Any = np.float64) -> np.ndarray:
-    """A ``(rows, n)`` view of a zeroed buffer whose rows lie a cache line more than ``n``
-    elements apart: a compiled loop over the envs that touches many rows at once then
-    spreads them over the cache's sets (at ``n = 1024`` float64 rows 8 KiB apart would
-    all fall into the same few)."""
-    return np.zeros((rows, n + 64 // np.dtype(dtype).itemsize), dtype=dtype)[:, :n]
-
-
-def _compiled_kernels() -> Any:
-    """The numba kernels of the step (:mod:`mrenvs.tasks._numba_dislodging`; imports numba on
-    the first call). Not kept on the task: a task pickles, a module does not."""
-    if not _KERNELS:
-        from importlib import import_module
-
-        # by name: the module is a leaf (numba and NumPy only)
-        _KERNELS.append(import_module(f"{__package__}._numba_dislodging"))
-    return _KERNELS[0]
-
-
-def channel_action(channels: np.ndarray, scale: float, torque_limit: float | None) -> np.ndarray:
-    """Channel torques ``(E, 2)`` -> the normalised pursuer action, ``(u_v, u_w) / scale``.
-
-    A command outside the action box (``|u| > scale``) would be clipped channel-wise by the
-    env; it is sent instead as its wheel-clipped equivalent ``(u1c + u2c, u1c - u2c)``
-    (eq. 61, docs/tasks/dislodging.md, "Departures from the paper"), which the actuator applies exactly as it
-    would the raw command.
-    In-box rows are sent unchanged (the actuator clips the wheels itself).
-    """
-    u_v, u_w = channels[:, 0], channels[:, 1]
-    outside = reduce_short_axis(np.logical_or, np.abs(channels) > scale, -1)
-    if torque_limit is not None and outside.any():
-        w1, w2 = 0.5 * (u_v + u_w), 0.5 * (u_v - u_w)
-        u1, u2 = np.clip(w1, -torque_limit, torque_limit), np.clip(w2, -torque_limit, torque_limit)
-        sat = outside & ((u1 != w1) | (u2 != w2))
-        u_v, u_w = np.where(sat, u1 + u2, u_v), np.where(sat, u1 - u2, u_w)
-    return np.stack([u_v, u_w], axis=-1) / scale
-
-
-@dataclasses.dataclass
-class _FirstSample:
-    """What a reset writes for ``n`` starts: the record ``(width, n)`` at t = 0, ``outside``
-    ``(3, n)`` (``z_v``, ``z_omega``, ``z`` outside ``H_v``, ``H_omega``, ``H``), the failure
-    ``code`` and ``failed`` ``(n,)``, and what the summary joins to the statistics
-    (:data:`FIRST_LAYOUT`, ``(width, n)``)."""
-
-    record: np.ndarray
-    outside: np.ndarray
-    code: np.ndarray
-    failed: np.ndarray
-    joined: np.ndarray
-
-    def columns(self, ids: Any) -> _FirstSample:
-        return _FirstSample(self.record[:, ids], self.outside[:, ids], self.code[ids], self.failed[ids],
-                            self.joined[:, ids])
-
 
 class Dislodging(Task):
     __doc__ = __doc__
@@ -397,10 +307,8 @@ class Dislodging(Task):
         #: the kernels of the step: ``"numpy"`` (the reference below) or ``"numba"``
         #: (:mod:`mrenvs.robots.kernels`: the same bits, tests/test_kernels_dislodging.py)
         self.backend = kernel_backend()
-        #: whether the step runs the compiled kernels (not with the disturbed wheel radius)
-        self._compiled = self.backend == "numba" and self.disturbance is None
-        self._record = (_padded_rows(RECORD_LAYOUT.width, e) if self._compiled
-                        else np.zeros((RECORD_LAYOUT.width, e)))
+        # (rows a cache line more than a batch apart: the compiled step writes many at once)
+        self._record = padded_rows(RECORD_LAYOUT.width, e)
         self.geom: Fields = bind_rows(RECORD_LAYOUT, self._record)
         self._first = np.zeros((FIRST_LAYOUT.width, e))
         self.first_sample: Fields = bind_rows(FIRST_LAYOUT, self._first)
@@ -410,67 +318,19 @@ class Dislodging(Task):
         # a wheel torque at its limit (docs/tasks/dislodging.md, "Departures from the paper")
         self.at_limit = np.zeros(e, dtype=bool)
         self.failed = np.zeros(e, dtype=bool)
-        self.failure_code = np.zeros(e, dtype=np.int64)  # index into FAILURE_REASONS
+        self.failure_code = np.zeros(e, dtype=np.int64)  # index into dislodging_record.FAILURE_REASONS
         self.stats = self._episode_statistics()
         self._settings = {"torque_limit": self.robot.torque_limit, "dt": self.dt,  # of every summary
                           "r_hold": cfg.r_hold if self.disturbance is not None else None}
         self._prepare_starts()
-        if self._compiled:
-            self._prepare_compiled()
-
-    def _prepare_compiled(self) -> None:
-        """Buffers and tables of the compiled step: the time grid of the periods ``k dt``
-        (the enemy of the paper's paths and the funnel's decay, tabulated by NumPy so that
-        the compiled step reads the same floats), the RK4 stage buffers, the gains."""
-        cfg, e = self.config, self.num_envs
-        _compiled_kernels()
-        periods = int(np.ceil(self.horizon / self.dt)) + 2
-        t = np.arange(periods) * self.dt  # the simulator's clock: periods * dt
-        self._decay_table = np.ascontiguousarray(np.stack([t, np.exp(-self.ppf_rate * t)], axis=-1))
-        self._enemy_table = None
-        if cfg.enemy == "paper":
-            self._enemy_table = np.ascontiguousarray(np.stack(
-                [t, *paper_enemy(cfg.example, t, heading_trig=True)], axis=-1))
-        # the rate pair of DynamicUnicycle.derivative (_pair_gains), the input gains (drive)
-        g = self.robot._gains
-        self._stage_gains = np.array([g[0], -g[4], -g[1], -g[5], g[2], g[6], g[3], g[7]])
-        self._xc, self._xs, self._acc = (np.empty((e, 5)) for _ in range(3))
-        self._half, self._tan = np.empty(e), np.empty(e)
-        self._xt, self._yt, self._decay = np.empty(e), np.empty(e), np.empty(e)
-        self._heading = np.empty((2, e))
-        self._new = np.zeros(e, dtype=bool)
-        self._rows = np.array([RECORD_LAYOUT.slice(name.split("+")[0]).start + ("+" in name)
-                               for name in COMPILED_ROWS], dtype=np.int64)
-        self._ppf = np.stack([PPF_B0 - PPF_BINF, PPF_BINF])
-        self._band = np.concatenate([BAND_LOW, BAND_HIGH])
-        # the statistics the kernel updates as rows of two buffers (their states become views)
-        stats = self.stats.stats
-        self._stat_rows = []
-        for names, dtype in zip(COMPILED_STATS, (np.float64, np.int64)):
-            rows = _padded_rows(len(names), e, dtype)
-            for k, name in enumerate(names):
-                rows[k] = stats[name].state
-                stats[name].state = rows[k]
-            self._stat_rows.append(rows)
+        #: the compiled step (:mod:`mrenvs.tasks.dislodging_compiled`), or None: NumPy
+        # (not the disturbed wheel radius: per-env gains)
+        self._compiled = CompiledStep(self) if self.backend == "numba" and self.disturbance is None else None
 
     def compiled_period(self) -> bool:
-        """The period by the numba kernels (``backend="numba"``): the RK4 stages of eq. 3
-        with the torques held, NumPy's ``tan`` of the half headings between them, and the
-        envelope kept (:func:`mrenvs.core.envelope.keep_inside`)."""
-        if not self._compiled:
-            return False
-        k = _compiled_kernels()
-        robot = self.x["robot"].T  # (5, E), C-contiguous (the state is column-major)
-        substeps = self.config.substeps
-        h = self.dt / substeps  # (mrenvs.core.integrator.integrate)
-        xc, xs, acc, half, tan = self._xc, self._xs, self._acc, self._half, self._tan
-        k.period_start(robot, xc, half)
-        for j in range(substeps):
-            for stage in range(4):
-                np.tan(half, out=tan)
-                k.rk4_stage(stage, h, xc, xs, acc, tan, half, self._stage_gains, self.u, robot,
-                            j == substeps - 1, ROBOT_ENVELOPE, self.left_envelope)
-        return True
+        """The period by the numba kernels (``backend="numba"``,
+        :meth:`CompiledStep.period <mrenvs.tasks.dislodging_compiled.CompiledStep.period>`)."""
+        return self._compiled is not None and self._compiled.period(self)
 
     def _episode_statistics(self) -> EpisodeStats:
         """The statistics of the episode summary (docs/tasks/dislodging.md, "Metrics"), by name (the first
@@ -544,8 +404,8 @@ class Dislodging(Task):
                                      else self._start.columns(fixed))
         if len(drawn):
             rows = env_ids[drawn]
-            if self._compiled:
-                self._compiled_first_sample(rows)
+            if self._compiled is not None:
+                self._compiled.first_sample(self, rows)
             else:
                 self._write_first_sample(rows, self._first_sample(x["robot"][rows]))
         self.at_limit[env_ids] = False
@@ -560,7 +420,7 @@ class Dislodging(Task):
                 self._record_after_grace(rows)
         self.stats.freeze(self.failed)
 
-    def _first_sample(self, robot: np.ndarray) -> _FirstSample:
+    def _first_sample(self, robot: np.ndarray) -> FirstSample:
         """The first sample (t = 0) of robots starting at ``robot`` ``(n, 5)``: the enemy at its
         start, nothing received yet."""
         n, (enemy, enemy_vel, zeros) = len(robot), self._at_start
@@ -575,26 +435,10 @@ class Dislodging(Task):
                   "outside_funnel": ~(first.funnel_margin > 0), "in_band_since_v": since[0],
                   "in_band_since_omega": since[1]}
         code = failure_code(robot, enemy[:n], first)
-        return _FirstSample(first.array.T, outside, code, code > 0,
+        return FirstSample(first.array.T, outside, code, code > 0,
                             np.array([joined[name] for name in FIRST_LAYOUT.names], dtype=float))
 
-    def _compiled_first_sample(self, rows: np.ndarray) -> None:
-        """:meth:`_first_sample` of the envs ``rows`` and its writing, by the numba kernels
-        (NumPy's ``tan`` and ``arctan2`` between them: the same bits)."""
-        k = _compiled_kernels()
-        robot = self.x["robot"][rows]
-        n, enemy = len(rows), self._enemy_start
-        xt, yt = np.empty(n), np.empty(n)
-        k.first_offsets(rows, robot, enemy, np.tan(0.5 * robot[:, 2]), self._record, self._rows, xt, yt)
-        e_w = np.arctan2(yt, xt)                                              # eq. 7
-        theta = (e_w + robot[:, 2]) - enemy[2]                                # eq. 28
-        phi_d = enemy[2]
-        k.first_record(rows, robot, enemy, e_w, theta, np.tan(0.5 * theta), self._enemy_vel0,
-                       float(np.cos(phi_d)), float(np.sin(phi_d)), float(self._decay_table[0, 1]),
-                       self._ppf, self._band, self._record, self._rows, self._outside,
-                       self.failure_code, self.failed, self._first, self.step_dt)
-
-    def _write_first_sample(self, rows: np.ndarray, first: _FirstSample) -> None:
+    def _write_first_sample(self, rows: np.ndarray, first: FirstSample) -> None:
         self._record[:, rows] = first.record
         self._outside[:, rows] = first.outside
         self.failure_code[rows] = first.code
@@ -620,8 +464,7 @@ class Dislodging(Task):
         input terms of eq. 3."""
         if self.disturbance is not None:
             self.radius = self._radius = self.disturbance.value(self.t)
-        if not self._compiled:  # (the compiled period forms them itself)
-            self._drive = self.robot.drive(self.u, self._radius)
+        self._drive = self.robot.drive(self.u, self._radius)
         if self.config.enemy not in ("paper", "agent"):  # the off-paper enemy's velocity mid-period
             self._period_start = self.t.copy()
 
@@ -632,10 +475,7 @@ class Dislodging(Task):
         """The enemy at the end of the period (eq. 4): in closed form on the paper's paths
         (eqs. 90-92), else an exact arc under the velocity held over the period."""
         cfg = self.config
-        if self._compiled and self._enemy_table is not None and _compiled_kernels().enemy_from_table(
-                self.t, self.dt, self._enemy_table, self.x["enemy"], self.enemy_vel, self._heading,
-                cfg.example == 2):
-            self._enemy_heading = (self._heading[0], self._heading[1])
+        if self._compiled is not None and self._compiled.paper_enemy(self):
             return
         if cfg.enemy == "paper":
             xd, yd, phid, vd, wd, cos_d, sin_d = paper_enemy(cfg.example, self.t, heading_trig=True)
@@ -657,9 +497,8 @@ class Dislodging(Task):
     def post_step(self) -> None:
         """The record of the new sample, the failures (docs/tasks/dislodging.md, "Observation, action,
         reward") and the statistics."""
-        if self._compiled:
-            self._compiled_post_step()
-            return
+        if self._compiled is not None:
+            return self._compiled.post_step(self)
         x, u = self.x, self.u
         g = self.geom
         write_geometry(g, x["robot"], x["enemy"], self.t, self.enemy_vel, self.u_channels,
@@ -701,29 +540,6 @@ class Dislodging(Task):
             self._record_after_grace(after)
         self.stats.freeze(new)  # a failed env keeps its statistics until its reset
 
-    def _compiled_post_step(self) -> None:
-        """:meth:`post_step` by the numba kernels: the same record, failures and statistics,
-        with NumPy's ``tan`` and ``arctan2`` between the kernels (the same bits)."""
-        k, g, x, st = _compiled_kernels(), self.geom, self.x, self.stats
-        robot, enemy = self.x["robot"].T, x["enemy"]
-        np.multiply(robot[2], 0.5, out=self._half)
-        np.tan(self._half, out=self._tan)
-        k.geometry_offsets(robot, enemy, self._tan, self._record, self._rows, self._xt, self._yt)
-        e_w = np.arctan2(self._yt, self._xt, out=g.e_omega)                 # eq. 7
-        theta = np.subtract(e_w + robot[2], enemy[:, 2], out=g.theta)      # eq. 28
-        np.multiply(theta, 0.5, out=self._half)
-        np.tan(self._half, out=self._tan)
-        if not k.decay_from_table(self.t, self.dt, self._decay_table, self._decay):
-            np.exp(-self.ppf_rate * self.t, out=self._decay)
-        lim = self.robot.torque_limit
-        cos_d, sin_d = self._enemy_heading
-        k.sample_record(
-            self.t, robot, enemy, self.enemy_vel, self.u_channels, cos_d, sin_d, self._tan,
-            self._decay, self._ppf, self._band, self._record, self._rows, self._outside,
-            self.left_envelope, self.failed, self.failure_code, self._new, self.u, self._u_prev,
-            self._u_sq, lim * (1 - 1e-12) if lim is not None else 0.0, self.at_limit, self.step_dt,
-            self.config.grace_time - 1e-9, st.active, *self._stat_rows)
-
     # ---- record, failure, statistics -----------------------------------------
     def _record_after_grace(self, rows: np.ndarray) -> None:
         """Add the sample at ``self.t`` to the statistics after the grace period (envs ``rows``)."""
@@ -742,13 +558,8 @@ class Dislodging(Task):
 
     def reward(self) -> np.ndarray:
         cfg, z = self.config, self.geom.z
-        if self._compiled and cfg.reward_version == 0:
-            r = np.empty(self.num_envs)
-            _compiled_kernels().reward_v0(
-                self.geom.z[:, 0], self.geom.z[:, 1], self._u_sq, self.failed, self.link.transmitted,
-                Z_SCALE_V, Z_SCALE_OMEGA, cfg.effort_weight, self.u_ref**2, self.step_dt,
-                float(cfg.comm_weight), cfg.failure_penalty, r)
-            return np.stack([r, -r], axis=-1) if self.n_agents == 2 else r[:, None]
+        if self._compiled is not None and cfg.reward_version == 0:
+            return self._compiled.reward(self, (Z_SCALE_V, Z_SCALE_OMEGA))
         track = (z[:, 0] / Z_SCALE_V) ** 2 + (z[:, 1] / Z_SCALE_OMEGA) ** 2
         r = -(track + cfg.effort_weight * (self._u_sq / self.u_ref**2)) * self.step_dt
         if cfg.comm_weight:  # (r - 0 * sent is r)
@@ -794,15 +605,8 @@ class Dislodging(Task):
         return np.repeat(c[:, None], self.n_agents, axis=1)
 
     def metrics(self) -> dict[str, np.ndarray]:
-        if self._compiled:
-            stacked = np.empty((len(METRICS), self.num_envs))
-            _compiled_kernels().metrics_block(self._record, self._rows, self.outside_band,
-                                              self.link.transmitted, self.u, self.at_limit,
-                                              self.radius, stacked)
-            stacked = stacked[:, :, None]
-            if self.n_agents > 1:
-                stacked = np.repeat(stacked, self.n_agents, axis=2)
-            return dict(zip(METRICS, stacked))
+        if self._compiled is not None:
+            return self._compiled.metrics(self)
         g, link = self.geom, self.link
         z, band_margin = g.z, g.band_margin
         per_env = {  # flags as booleans: the float conversion below makes them 0.0 / 1.0
@@ -827,8 +631,8 @@ class Dislodging(Task):
         sample), link counts and the record's last sample. Columns, because under random
         actions ~5 % of a large batch ends on every step."""
         ids = np.asarray(env_ids, dtype=int)
-        if self._compiled:
-            return self._compiled_summary_columns(ids)
+        if self._compiled is not None:
+            return self._compiled.summary_columns(self, ids)
         st, link, g, first, dt = self.stats, self.link, self.geom, self.first_sample, self.step_dt
         failed = self.failed[ids]
         end = np.where(failed, st["failure_time"][ids], self.t[ids])  # the time of the last sample
@@ -872,7 +676,7 @@ class Dislodging(Task):
             "steps_outside_band": outside["band"], "steps_outside_funnel": outside["funnel"],
             "transmissions_v": sent[0], "transmissions_omega": sent[1], "transmissions_w": sent[1],
             "transmissions_tt": samples}
-        objects = {"failure": failed, "failure_reason": _REASON_NAMES[self.failure_code[ids]]}
+        objects = {"failure": failed, "failure_reason": REASON_NAMES[self.failure_code[ids]]}
         # each group converted as one block (these run for every env that ends)
         r = np.round(np.array(list(rounded.values()), dtype=float), 9)
         np.copyto(r, np.nan, where=~np.isfinite(r))
@@ -881,21 +685,6 @@ class Dislodging(Task):
         p = np.array(list(plain.values()), dtype=float)
         return {**self._settings, **dict(zip(rounded, r)), **dict(zip(after_grace, a)),
                 **dict(zip(plain, p)), **counts, **objects}
-
-    def _compiled_summary_columns(self, ids: np.ndarray) -> dict[str, Any]:
-        """:meth:`summary_columns` by the numba kernel ``summary_block``: the same columns,
-        the same bits, in the same order."""
-        n, link, g = len(ids), self.link, self.geom
-        floats = np.empty((len(SUMMARY_FLOATS), n))
-        ints = np.empty((len(SUMMARY_INTS), n), dtype=np.int64)
-        _compiled_kernels().summary_block(
-            ids, self.t, self.step_dt, self.failed, *self._stat_rows, self._first, g.e_v, g.e_omega,
-            link.count.T, link.max_interval.T, link.min_interval.T, floats, ints)
-        counts = dict(zip(SUMMARY_INTS, ints))
-        counts["transmissions_w"] = counts["transmissions_omega"]  # (the alias, in its place)
-        counts["transmissions_tt"] = counts.pop("transmissions_tt")
-        return {**self._settings, **dict(zip(SUMMARY_FLOATS, floats)), **counts,
-                "failure": self.failed[ids], "failure_reason": _REASON_NAMES[self.failure_code[ids]]}
 
     def global_state(self) -> np.ndarray:
         r, d = self.x["robot"], self.x["enemy"]

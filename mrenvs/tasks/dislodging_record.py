@@ -14,6 +14,7 @@ To observe one more value: add its field to :data:`OBS_LAYOUT`, its bounds to
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
@@ -43,6 +44,24 @@ RECORD_LAYOUT = Layout(*OBS_LAYOUT.fields, ("theta", 1), ("band_gap", 2), ("funn
 #: The hard band H in z coordinates (eqs. 12-13): lower and upper bounds per channel (v, omega).
 BAND_LOW = np.array([BAND["E2v"] - BAND["Ebar_v"], BAND["E2w"] - BAND["Ebar_w"]])
 BAND_HIGH = np.array([BAND["E1v"] - BAND["Ebar_v"], BAND["E1w"] - BAND["Ebar_w"]])
+
+
+@dataclasses.dataclass
+class FirstSample:
+    """What a reset writes for ``n`` starts: the record ``(width, n)`` at t = 0, ``outside``
+    ``(3, n)`` (``z_v``, ``z_omega``, ``z`` outside ``H_v``, ``H_omega``, ``H``), the failure
+    ``code`` and ``failed`` ``(n,)``, and what the summary joins to the statistics
+    (:data:`FIRST_LAYOUT`, ``(width, n)``)."""
+
+    record: np.ndarray
+    outside: np.ndarray
+    code: np.ndarray
+    failed: np.ndarray
+    joined: np.ndarray
+
+    def columns(self, ids: Any) -> FirstSample:
+        return FirstSample(self.record[:, ids], self.outside[:, ids], self.code[ids], self.failed[ids],
+                            self.joined[:, ids])
 
 
 def bind_rows(layout: Layout, buffer: np.ndarray) -> Fields:

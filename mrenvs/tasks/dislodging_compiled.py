@@ -1,0 +1,218 @@
+"""The dislodging step by compiled kernels (``MRENVS_KERNELS=numba``), beside the NumPy reference.
+
+:class:`CompiledStep` holds what the numba kernels of :mod:`mrenvs.tasks._numba_dislodging`
+need besides the task's own arrays (stage buffers, gains, tables over the periods) and runs
+the parts of :class:`~mrenvs.tasks.dislodging.Dislodging`'s step that cost most as NumPy
+calls at vector-env batch sizes: the control period (RK4 of eq. 3 with the envelope kept),
+the enemy on the paper's paths, the record of a sample with its failures and episode
+statistics, the first sample at a reset, the reward (version 0), the metrics and the
+episode-summary columns. The task's NumPy methods are the reference; each of these does the
+same floating-point operations in the same order, with NumPy's own ``tan``, ``arctan2`` and
+``exp`` (the vectorised transcendental functions) evaluated between the kernels or
+tabulated ahead, so the results are the same bits (tests/test_kernels_dislodging.py).
+
+Not compiled (the task keeps the NumPy step): the disturbed wheel radius (per-env gains).
+The record (on both paths) and the statistics the compiled step updates lie in rows a cache
+line more than a batch apart (:func:`padded_rows`).
+"""
+
+from __future__ import annotations
+
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+
+from .dislodging_record import BAND_HIGH, BAND_LOW, FAILURE_REASONS, RECORD_LAYOUT
+from .dislodging_scenario import PPF_B0, PPF_BINF, paper_enemy
+
+#: The statistics the compiled sample kernel updates, floats then counts, in its order
+#: (:func:`mrenvs.tasks._numba_dislodging.sample_record`).
+COMPILED_STATS = (("min_e_v", "max_e_v", "max_abs_e_omega", "failure_time", "in_band_since_v",
+                   "in_band_since_omega", "effort", "max_abs_torque", "torque_variation",
+                   "samples_at_limit", "safety_cost", "sum_e_v", "sum_sq_z_v", "sum_sq_z_omega",
+                   "max_abs_z_v", "max_abs_z_omega"),
+                  ("steps_outside_band", "steps_outside_funnel", "samples_after_grace"))
+#: The per-step metrics, in the order of ``Dislodging.metrics`` (and of ``metrics_block``).
+METRICS = ("e_v", "e_omega", "z_v", "z_omega", "funnel_margin", "band_margin", "band_violation",
+           "outside_band", "transmit_v", "transmit_omega", "u1", "u2", "at_limit", "wheel_radius")
+#: The numeric summary columns of ``summary_block``, in its order (the first 13 rounded to
+#: 1e-9, the next 5 after the grace period).
+SUMMARY_FLOATS = ("failure_time", "min_e_v", "max_e_v", "max_abs_e_omega", "convergence_time_v",
+                  "convergence_time_omega", "convergence_time", "final_e_v", "final_e_omega",
+                  "max_interval_v", "max_interval_omega", "min_interval_v", "min_interval_omega",
+                  "rms_z_v", "rms_z_omega", "max_abs_z_v", "max_abs_z_omega", "mean_e_v",
+                  "time", "safety_cost", "effort", "max_abs_torque", "torque_variation",
+                  "time_outside_band", "time_outside_funnel", "saving_v", "saving_omega", "saving",
+                  "fraction_at_limit")
+SUMMARY_INTS = ("steps_outside_band", "steps_outside_funnel", "transmissions_v", "transmissions_omega",
+                "transmissions_tt")
+#: The record's rows the kernels write, in their order (``sample_record``'s docs): a field,
+#: or ``field+1`` for its second column.
+COMPILED_ROWS = ("enemy_offset", "enemy_offset+1", "cos_phi", "sin_phi", "e_v", "e_omega", "theta",
+                 "cos_theta", "sin_theta", "z", "z+1", "funnel", "funnel_margin", "band_gap",
+                 "band_margin", "v", "omega", "v_d", "omega_d", "channel_torque", "cos_phi_d",
+                 "sin_phi_d", "t")
+#: ``failure_reason`` of the episode summary by failure code, as an object array (None: no failure)
+REASON_NAMES = np.array(FAILURE_REASONS, dtype=object)
+_KERNELS: list[ModuleType] = []
+
+
+def kernels() -> ModuleType:
+    """The numba kernels (:mod:`mrenvs.tasks._numba_dislodging`; imports numba, and compiles
+    or loads them from numba's cache, on the first call). Looked up on every use, not kept on
+    the task: a task pickles, a module does not."""
+    if not _KERNELS:
+        from importlib import import_module
+
+        # by name: the module is a leaf (numba and NumPy only)
+        _KERNELS.append(import_module(f"{__package__}._numba_dislodging"))
+    return _KERNELS[0]
+
+
+def padded_rows(rows: int, n: int, dtype: Any = np.float64) -> np.ndarray:
+    """A ``(rows, n)`` view of a zeroed buffer whose rows lie a cache line more than ``n``
+    elements apart: a compiled loop over the envs that touches many rows at once then
+    spreads them over the cache's sets (at ``n = 1024``, float64 rows 8 KiB apart fall into
+    the same few, and such a loop runs several times slower)."""
+    return np.zeros((rows, n + 64 // np.dtype(dtype).itemsize), dtype=dtype)[:, :n]
+
+
+class CompiledStep:
+    """The compiled parts of the step of one :class:`~mrenvs.tasks.dislodging.Dislodging`
+    (built by the task when its backend is ``"numba"``; every method takes the task)."""
+
+    def __init__(self, task: Any) -> None:
+        cfg, e = task.config, task.num_envs
+        kernels()
+        # the time grid of the periods k dt: the enemy of the paper's paths and the funnel's
+        # decay, tabulated by NumPy so that the kernels read the same floats
+        t = np.arange(int(np.ceil(task.horizon / task.dt)) + 2) * task.dt  # the simulator's periods * dt
+        self.decay_table = np.ascontiguousarray(np.stack([t, np.exp(-task.ppf_rate * t)], axis=-1))
+        self.enemy_table = None
+        if cfg.enemy == "paper":
+            path = paper_enemy(cfg.example, t, heading_trig=True)
+            self.enemy_table = np.ascontiguousarray(np.stack([t, *path], axis=-1))
+        # the rate pair of DynamicUnicycle.derivative (_pair_gains), the input gains (drive)
+        g = task.robot._gains
+        self.stage_gains = np.array([g[0], -g[4], -g[1], -g[5], g[2], g[6], g[3], g[7]])
+        self.xc, self.xs, self.acc = (np.empty((e, 5)) for _ in range(3))
+        self.half, self.tan = np.empty(e), np.empty(e)
+        self.xt, self.yt, self.decay = np.empty(e), np.empty(e), np.empty(e)
+        self.heading = np.empty((2, e))
+        self.new = np.zeros(e, dtype=bool)
+        self.rows = np.array([RECORD_LAYOUT.slice(name.split("+")[0]).start + ("+" in name)
+                              for name in COMPILED_ROWS], dtype=np.int64)
+        self.ppf = np.stack([PPF_B0 - PPF_BINF, PPF_BINF])
+        self.band = np.concatenate([BAND_LOW, BAND_HIGH])
+        self.envelope = float(task.state_envelope["robot"])
+        # the statistics the kernel updates as rows of two buffers (their states become views)
+        stats = task.stats.stats
+        self.stat_rows = []
+        for names, dtype in zip(COMPILED_STATS, (np.float64, np.int64)):
+            rows = padded_rows(len(names), e, dtype)
+            for k, name in enumerate(names):
+                rows[k] = stats[name].state
+                stats[name].state = rows[k]
+            self.stat_rows.append(rows)
+
+    def period(self, task: Any) -> bool:
+        """One control period: the RK4 stages of eq. 3 with the torques held, NumPy's ``tan``
+        of the half headings between them, the envelope kept
+        (:func:`mrenvs.core.envelope.keep_inside`); True (done)."""
+        k = kernels()
+        robot = task.x["robot"].T  # (5, E), C-contiguous (the state is column-major)
+        substeps = task.config.substeps
+        h = task.dt / substeps  # (mrenvs.core.integrator.integrate)
+        xc, xs, acc, half, tan = self.xc, self.xs, self.acc, self.half, self.tan
+        k.period_start(robot, xc, half)
+        for j in range(substeps):
+            for stage in range(4):
+                np.tan(half, out=tan)
+                k.rk4_stage(stage, h, xc, xs, acc, tan, half, self.stage_gains, task.u, robot,
+                            j == substeps - 1, self.envelope, task.left_envelope)
+        return True
+
+    def paper_enemy(self, task: Any) -> bool:
+        """The enemy on the paper's path at the end of the period, from the table; False
+        (the task computes it) off the paper's paths or off the table's grid."""
+        if self.enemy_table is None or not kernels().enemy_from_table(
+                task.t, task.dt, self.enemy_table, task.x["enemy"], task.enemy_vel, self.heading,
+                task.config.example == 2):
+            return False
+        task._enemy_heading = (self.heading[0], self.heading[1])
+        return True
+
+    def post_step(self, task: Any) -> None:
+        """``Dislodging.post_step``: the record of the sample, its failures and statistics."""
+        k, g, x = kernels(), task.geom, task.x
+        robot, enemy, half, tan = x["robot"].T, x["enemy"], self.half, self.tan
+        np.multiply(robot[2], 0.5, out=half)
+        np.tan(half, out=tan)
+        k.geometry_offsets(robot, enemy, tan, task._record, self.rows, self.xt, self.yt)
+        e_w = np.arctan2(self.yt, self.xt, out=g.e_omega)                  # eq. 7
+        theta = np.subtract(e_w + robot[2], enemy[:, 2], out=g.theta)      # eq. 28
+        np.multiply(theta, 0.5, out=half)
+        np.tan(half, out=tan)
+        if not k.decay_from_table(task.t, task.dt, self.decay_table, self.decay):
+            np.exp(-task.ppf_rate * task.t, out=self.decay)
+        lim = task.robot.torque_limit
+        cos_d, sin_d = task._enemy_heading
+        k.sample_record(
+            task.t, robot, enemy, task.enemy_vel, task.u_channels, cos_d, sin_d, tan, self.decay,
+            self.ppf, self.band, task._record, self.rows, task._outside, task.left_envelope,
+            task.failed, task.failure_code, self.new, task.u, task._u_prev, task._u_sq,
+            lim * (1 - 1e-12) if lim is not None else 0.0, task.at_limit, task.step_dt,
+            task.config.grace_time - 1e-9, task.stats.active, *self.stat_rows)
+
+    def first_sample(self, task: Any, rows: np.ndarray) -> None:
+        """``Dislodging._first_sample`` of the envs ``rows`` and its writing."""
+        k = kernels()
+        robot = task.x["robot"][rows]
+        n, enemy = len(rows), task._enemy_start
+        xt, yt = np.empty(n), np.empty(n)
+        k.first_offsets(rows, robot, enemy, np.tan(0.5 * robot[:, 2]), task._record, self.rows, xt, yt)
+        e_w = np.arctan2(yt, xt)                                              # eq. 7
+        theta = (e_w + robot[:, 2]) - enemy[2]                                # eq. 28
+        phi_d = enemy[2]
+        k.first_record(rows, robot, enemy, e_w, theta, np.tan(0.5 * theta), task._enemy_vel0,
+                       float(np.cos(phi_d)), float(np.sin(phi_d)), float(self.decay_table[0, 1]),
+                       self.ppf, self.band, task._record, self.rows, task._outside,
+                       task.failure_code, task.failed, task._first, task.step_dt)
+
+    def reward(self, task: Any, z_scales: tuple[float, float]) -> np.ndarray:
+        """The reward of version 0 ``(E, N)`` (``Dislodging.reward``; the enemy's is minus the
+        pursuer's)."""
+        cfg, z = task.config, task.geom.z
+        r = np.empty(task.num_envs)
+        kernels().reward_v0(z[:, 0], z[:, 1], task._u_sq, task.failed, task.link.transmitted, *z_scales,
+                            cfg.effort_weight, task.u_ref**2, task.step_dt, float(cfg.comm_weight),
+                            cfg.failure_penalty, r)
+        return np.stack([r, -r], axis=-1) if task.n_agents == 2 else r[:, None]
+
+    def metrics(self, task: Any) -> dict[str, np.ndarray]:
+        """``Dislodging.metrics``: ``name -> (E, N)``."""
+        stacked = np.empty((len(METRICS), task.num_envs))
+        kernels().metrics_block(task._record, self.rows, task.outside_band, task.link.transmitted,
+                                task.u, task.at_limit, task.radius, stacked)
+        stacked = stacked[:, :, None]
+        if task.n_agents > 1:
+            stacked = np.repeat(stacked, task.n_agents, axis=2)
+        return dict(zip(METRICS, stacked))
+
+    def summary_columns(self, task: Any, ids: np.ndarray) -> dict[str, Any]:
+        """``Dislodging.summary_columns``: the same columns in the same order."""
+        n, link, g = len(ids), task.link, task.geom
+        floats = np.empty((len(SUMMARY_FLOATS), n))
+        ints = np.empty((len(SUMMARY_INTS), n), dtype=np.int64)
+        kernels().summary_block(ids, task.t, task.step_dt, task.failed, *self.stat_rows, task._first,
+                                g.e_v, g.e_omega, link.count.T, link.max_interval.T, link.min_interval.T,
+                                floats, ints)
+        counts = dict(zip(SUMMARY_INTS, ints))
+        counts["transmissions_w"] = counts["transmissions_omega"]  # (the alias, in its place)
+        counts["transmissions_tt"] = counts.pop("transmissions_tt")
+        return {**task._settings, **dict(zip(SUMMARY_FLOATS, floats)), **counts,
+                "failure": task.failed[ids], "failure_reason": REASON_NAMES[task.failure_code[ids]]}
+
+
+__all__ = ["COMPILED_STATS", "METRICS", "REASON_NAMES", "CompiledStep", "kernels", "padded_rows"]
