@@ -21,6 +21,11 @@ ones, element by element, and take the tangents of the half angles from NumPy's 
 (tests/test_kernels.py), and a row never depends on the batch, as on the NumPy path.
 Nothing is compiled, and numba is not imported, until a numba arm is first evaluated; the
 compiled code is cached on disk (numba's ``cache=True``).
+
+The dislodging task reads the same variable when it is built (``task.backend``): with
+``numba`` its step runs the kernels of :mod:`mrenvs.tasks.dislodging_compiled` (the RK4 of
+the wheeled robot, the record, the failures, the statistics and the summaries), the same
+bits as its NumPy step (tests/test_kernels_dislodging.py).
 """
 
 from __future__ import annotations
