@@ -153,3 +153,27 @@ def test_copies_continue_bit_for_bit(monkeypatch):
     for _ in range(30):
         action = rng.uniform(-1, 1, env.action_space.shape)
         _assert_same(env.step(action)[:4], twin.step(action)[:4], "copy")
+
+
+def test_parallel_env_numba_equals_numpy(monkeypatch):
+    """The PettingZoo face (one env, the per-env summary dicts) gives the same bits too."""
+    from mrenvs import dislodging_v0
+
+    envs = []
+    for backend in ("numpy", "numba"):
+        monkeypatch.setenv(ENV_VAR, backend)
+        envs.append(dislodging_v0.parallel_env(enemy="agent"))
+    monkeypatch.delenv(ENV_VAR)
+    rng = np.random.default_rng(8)
+    summaries = 0
+    for episode in range(3):
+        outs = [e.reset(seed=episode) for e in envs]
+        _assert_same(outs[0], outs[1], f"reset {episode}")
+        for step in range(400):
+            action = {a: rng.uniform(-1, 1, 2).astype(np.float32) for a in envs[0].agents}
+            outs = [e.step(action) for e in envs]
+            _assert_same(outs[0], outs[1], f"episode {episode} step {step}")
+            if not envs[0].agents:
+                summaries += "episode_summary" in outs[0][4]["pursuer_0"]
+                break
+    assert summaries == 3

@@ -543,3 +543,34 @@ def metrics_block(record: np.ndarray, cols: np.ndarray, outside_band: np.ndarray
                   radius[i])
         for r in range(14):
             out[r, i] = _finite(values[r], 0.0, big, -big)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def received_torques(command: np.ndarray, t: np.ndarray, held: np.ndarray, last_time: np.ndarray,
+                     longest: np.ndarray, shortest: np.ndarray, count: np.ndarray, started: np.ndarray,
+                     transmitted: np.ndarray, channels: np.ndarray, u: np.ndarray, limit: float) -> None:
+    """``Dislodging.apply_action`` on an ideal channel: the link log of
+    :class:`mrenvs.network.triggers.ChangeDetector` (a channel transmits when its value
+    changes; rows ``(2, E)``), the received torques ``channels`` ``(E, 2)`` and the wheel
+    torques ``u`` (eq. 61, clipped to ``limit``; ``<= 0``: no limit)."""
+    for i in range(command.shape[0]):
+        for c in range(2):
+            value = command[i, c]
+            fire = (not started[i]) or value != held[c, i]
+            transmitted[c, i] = fire
+            if fire:
+                interval = t[i] - last_time[c, i]
+                if math.isfinite(interval):
+                    longest[c, i] = _fmax(longest[c, i], interval)
+                    shortest[c, i] = _fmin(shortest[c, i], interval)
+                last_time[c, i] = t[i]
+                held[c, i] = value
+                count[c, i] += 1
+            channels[i, c] = value
+        started[i] = True
+        u1 = (command[i, 0] + command[i, 1]) * 0.5
+        u2 = (command[i, 0] - command[i, 1]) * 0.5
+        if limit > 0:
+            u1 = _minimum(_maximum(u1, -limit), limit)
+            u2 = _minimum(_maximum(u2, -limit), limit)
+        u[i, 0], u[i, 1] = u1, u2

@@ -449,6 +449,8 @@ class Dislodging(Task):
     def apply_action(self, action: np.ndarray) -> None:
         """Channel torques -> link counter -> wheels (eq. 61, reconstructed) -> per-wheel limit
         (docs/tasks/dislodging.md, "Departures from the paper")."""
+        if self._compiled is not None and self._compiled.apply_action(self, action):
+            return
         channels = action[:, 0, :]
         fire = self.link.step(channels, self.t)
         channels = self.messages.send(channels, fire)  # the transmissions that arrive

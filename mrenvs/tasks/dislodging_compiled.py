@@ -116,6 +116,19 @@ class CompiledStep:
                 stats[name].state = rows[k]
             self.stat_rows.append(rows)
 
+    def apply_action(self, task: Any, action: np.ndarray) -> bool:
+        """``Dislodging.apply_action`` of the pursuer's torques when the message channel is
+        ideal (False: the task's NumPy path, which also takes the enemy's action)."""
+        if task.messages.active or task.config.enemy == "agent":
+            return False
+        link, lim = task.link, task.robot.torque_limit
+        task.u_channels = np.empty((task.num_envs, 2))  # (a new array every step, as NumPy's copy)
+        kernels().received_torques(action[:, 0, :], task.t, link.held.T, link.last_time.T,
+                                   link.max_interval.T, link.min_interval.T, link.count.T, link.started,
+                                   link.transmitted.T, task.u_channels, task.u,
+                                   lim if lim is not None else 0.0)
+        return True
+
     def period(self, task: Any) -> bool:
         """One control period: the RK4 stages of eq. 3 with the torques held, NumPy's ``tan``
         of the half headings between them, the envelope kept
