@@ -205,7 +205,8 @@ class CompiledStep:
 
     def metrics(self, task: Any) -> dict[str, np.ndarray]:
         """``Dislodging.metrics``: ``name -> (E, N)``."""
-        stacked = np.empty((len(METRICS), task.num_envs))
+        e = task.num_envs  # (rows a cache line more than a batch apart, as padded_rows)
+        stacked = np.empty((len(METRICS), e + 8))[:, :e]
         kernels().metrics_block(task._record, self.rows, task.outside_band, task.link.transmitted,
                                 task.u, task.at_limit, task.radius, stacked)
         stacked = stacked[:, :, None]
