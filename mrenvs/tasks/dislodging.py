@@ -327,10 +327,13 @@ class Dislodging(Task):
         # (not the disturbed wheel radius: per-env gains)
         self._compiled = CompiledStep(self) if self.backend == "numba" and self.disturbance is None else None
 
-    def compiled_period(self) -> bool:
-        """The period by the numba kernels (``backend="numba"``,
-        :meth:`CompiledStep.period <mrenvs.tasks.dislodging_compiled.CompiledStep.period>`)."""
-        return self._compiled is not None and self._compiled.period(self)
+    def integrate_period(self, x: State, substeps: int, staged: bool) -> State:
+        """The period by RK4 of :meth:`derivative`, or in place by the numba kernels
+        (``backend="numba"``, :meth:`CompiledStep.period
+        <mrenvs.tasks.dislodging_compiled.CompiledStep.period>`, the envelope kept)."""
+        if self._compiled is None:
+            return super().integrate_period(x, substeps, staged)
+        return self._compiled.period(self, x, substeps)
 
     def _episode_statistics(self) -> EpisodeStats:
         """The statistics of the episode summary (docs/tasks/dislodging.md, "Metrics"), by name (the first
@@ -700,36 +703,8 @@ class Dislodging(Task):
         return np.stack([self.x["robot"][:, :2], self.x["enemy"][:, :2]], axis=1)
 
     def draw(self, ax: Any, env_id: int, trail: np.ndarray | None = None) -> None:
-        from matplotlib.patches import Circle, Wedge
+        from .dislodging_draw import draw_scene
 
-        from ..plotting import color, draw_unicycles, robot_label, set_scene
-
-        r, d = self.x["robot"][env_id], self.x["enemy"][env_id]
-        g = self.geom
-        phi = float(r[2])
-        # admissible robot positions relative to the enemy: distance in (E2v, E1v), bearing in
-        # (E2w, E1w) seen from the robot, i.e. the robot lies at angle phi + e_w + pi from the enemy
-        a0 = np.rad2deg(phi + np.pi + BAND["E2w"])
-        a1 = np.rad2deg(phi + np.pi + BAND["E1w"])
-        ax.add_patch(Circle((d[0], d[1]), BAND["E1v"], fill=False, ls="--", color="0.6", lw=0.8))
-        ax.add_patch(Circle((d[0], d[1]), BAND["E2v"], fill=False, ls="--", color="0.6", lw=0.8))
-        ax.add_patch(Wedge((d[0], d[1]), BAND["E1v"], a0, a1, width=BAND["E1v"] - BAND["E2v"],
-                           color="tab:green", alpha=0.45, label="hard band"))
-        B = g.funnel[env_id]
-        ax.add_patch(Wedge((d[0], d[1]), BAND["Ebar_v"] + B[0],
-                           np.rad2deg(phi + np.pi - B[3]), np.rad2deg(phi + np.pi + B[2]),
-                           width=B[0] + B[1], color="tab:blue", alpha=0.12, label="PPF funnel"))
-        poses = np.stack([r[:3], d])
-        draw_unicycles(ax, poses, trail, size=0.18, labels=[f"{robot_label(0)} (pursuer)", "enemy"],
-                       colors=[color(0), "tab:red"])
-        ax.legend(fontsize=7, loc="upper right")
-        # the scene: both bodies, their trails and the outer band circle around the enemy
-        outer = max(BAND["E1v"], BAND["Ebar_v"] + B[0])
-        scene = [poses[:, :2], d[:2] + outer * np.array([[-1.0, -1.0], [1.0, 1.0]])]
-        if trail is not None:
-            scene.append(trail)
-        set_scene(ax, np.concatenate([np.reshape(a, (-1, 2)) for a in scene]), margin=0.5, min_half=2.0,
-                  step=0.5)
-        ax.set_title(f"dislodging  t = {self.t[env_id]:.2f} s  e_v = {g.e_v[env_id]:.3f} m  "
-                     f"e_w = {g.e_omega[env_id]:.3f} rad", fontsize=8)
-
+        g, x = self.geom, self.x
+        draw_scene(ax, x["robot"][env_id], x["enemy"][env_id], g.funnel[env_id], float(self.t[env_id]),
+                   float(g.e_v[env_id]), float(g.e_omega[env_id]), trail)

@@ -129,13 +129,13 @@ class CompiledStep:
                                    lim if lim is not None else 0.0)
         return True
 
-    def period(self, task: Any) -> bool:
-        """One control period: the RK4 stages of eq. 3 with the torques held, NumPy's ``tan``
-        of the half headings between them, the envelope kept
-        (:func:`mrenvs.core.envelope.keep_inside`); True (done)."""
+    def period(self, task: Any, x: dict[str, np.ndarray], substeps: int) -> dict[str, np.ndarray]:
+        """One control period of the state ``x`` (the task's), in place: ``substeps`` RK4
+        steps of eq. 3 with the torques held, NumPy's ``tan`` of the half headings between
+        the stages, the envelope kept as :func:`mrenvs.core.envelope.keep_inside` keeps it
+        (so the simulator's check after the period finds every env inside); returns ``x``."""
         k = kernels()
-        robot = task.x["robot"].T  # (5, E), C-contiguous (the state is column-major)
-        substeps = task.config.substeps
+        robot = x["robot"].T  # (5, E), C-contiguous (the state is column-major)
         h = task.dt / substeps  # (mrenvs.core.integrator.integrate)
         xc, xs, acc, half, tan = self.xc, self.xs, self.acc, self.half, self.tan
         k.period_start(robot, xc, half)
@@ -144,7 +144,7 @@ class CompiledStep:
                 np.tan(half, out=tan)
                 k.rk4_stage(stage, h, xc, xs, acc, tan, half, self.stage_gains, task.u, robot,
                             j == substeps - 1, self.envelope, task.left_envelope)
-        return True
+        return x
 
     def paper_enemy(self, task: Any) -> bool:
         """The enemy on the paper's path at the end of the period, from the table; False
