@@ -168,7 +168,6 @@ addition ("Departures from the paper"), not in the paper. """
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 import numpy as np
@@ -192,12 +191,15 @@ from ..core.trig import cos_sin
 from ..core.validation import finite_or_replaced
 from ..network.triggers import ChangeDetector
 from ..robots.dynamic_unicycle import DynamicUnicycle, WheelRadiusDisturbance
+from ..robots.kernels import kernel_backend
+from .dislodging_action import channel_action as channel_action  # (re-exported: the experts' helper)
+from .dislodging_compiled import REASON_NAMES, CompiledStep, padded_rows
 from .dislodging_record import (
     ENVELOPE_FAILURE,
-    FAILURE_REASONS,
     OBS_DIM,
     OBS_LAYOUT,
     RECORD_LAYOUT,
+    FirstSample,
     bind_rows,
     failure_code,
     observation_bounds,
@@ -221,7 +223,6 @@ from .dislodging_scenario import (
     random_initial_states,
 )
 
-_REASON_NAMES = np.array(FAILURE_REASONS, dtype=object)  # None: no failure
 #: Without a torque limit the action box is this wide (N·m per channel).
 UNLIMITED_CHANNEL_BOUND = 1e7
 #: The largest magnitude of each robot state (x, y in m, phi in rad, v in m/s, omega in
@@ -240,44 +241,6 @@ PURSUER = "pursuer_0"
 ENEMY = "enemy_0"
 #: The two channels ``i`` of the paper (distance ``v``, bearing ``omega``), as summary suffixes.
 CHANNELS = ("v", "omega")
-
-
-def channel_action(channels: np.ndarray, scale: float, torque_limit: float | None) -> np.ndarray:
-    """Channel torques ``(E, 2)`` -> the normalised pursuer action, ``(u_v, u_w) / scale``.
-
-    A command outside the action box (``|u| > scale``) would be clipped channel-wise by the
-    env; it is sent instead as its wheel-clipped equivalent ``(u1c + u2c, u1c - u2c)``
-    (eq. 61, docs/tasks/dislodging.md, "Departures from the paper"), which the actuator applies exactly as it
-    would the raw command.
-    In-box rows are sent unchanged (the actuator clips the wheels itself).
-    """
-    u_v, u_w = channels[:, 0], channels[:, 1]
-    outside = reduce_short_axis(np.logical_or, np.abs(channels) > scale, -1)
-    if torque_limit is not None and outside.any():
-        w1, w2 = 0.5 * (u_v + u_w), 0.5 * (u_v - u_w)
-        u1, u2 = np.clip(w1, -torque_limit, torque_limit), np.clip(w2, -torque_limit, torque_limit)
-        sat = outside & ((u1 != w1) | (u2 != w2))
-        u_v, u_w = np.where(sat, u1 + u2, u_v), np.where(sat, u1 - u2, u_w)
-    return np.stack([u_v, u_w], axis=-1) / scale
-
-
-@dataclasses.dataclass
-class _FirstSample:
-    """What a reset writes for ``n`` starts: the record ``(width, n)`` at t = 0, ``outside``
-    ``(3, n)`` (``z_v``, ``z_omega``, ``z`` outside ``H_v``, ``H_omega``, ``H``), the failure
-    ``code`` and ``failed`` ``(n,)``, and what the summary joins to the statistics
-    (:data:`FIRST_LAYOUT`, ``(width, n)``)."""
-
-    record: np.ndarray
-    outside: np.ndarray
-    code: np.ndarray
-    failed: np.ndarray
-    joined: np.ndarray
-
-    def columns(self, ids: Any) -> _FirstSample:
-        return _FirstSample(self.record[:, ids], self.outside[:, ids], self.code[ids], self.failed[ids],
-                            self.joined[:, ids])
-
 
 class Dislodging(Task):
     __doc__ = __doc__
@@ -341,7 +304,11 @@ class Dislodging(Task):
         # actuator keeps the last command it received; every agent reads the env's counts)
         self.message_channel((2,))
         # one row per recorded quantity, contiguous over the envs; ``geom`` names them
-        self._record = np.zeros((RECORD_LAYOUT.width, e))
+        #: the kernels of the step: ``"numpy"`` (the reference below) or ``"numba"``
+        #: (:mod:`mrenvs.robots.kernels`: the same bits, tests/test_kernels_dislodging.py)
+        self.backend = kernel_backend()
+        # (rows a cache line more than a batch apart: the compiled step writes many at once)
+        self._record = padded_rows(RECORD_LAYOUT.width, e)
         self.geom: Fields = bind_rows(RECORD_LAYOUT, self._record)
         self._first = np.zeros((FIRST_LAYOUT.width, e))
         self.first_sample: Fields = bind_rows(FIRST_LAYOUT, self._first)
@@ -351,11 +318,22 @@ class Dislodging(Task):
         # a wheel torque at its limit (docs/tasks/dislodging.md, "Departures from the paper")
         self.at_limit = np.zeros(e, dtype=bool)
         self.failed = np.zeros(e, dtype=bool)
-        self.failure_code = np.zeros(e, dtype=np.int64)  # index into FAILURE_REASONS
+        self.failure_code = np.zeros(e, dtype=np.int64)  # index into dislodging_record.FAILURE_REASONS
         self.stats = self._episode_statistics()
         self._settings = {"torque_limit": self.robot.torque_limit, "dt": self.dt,  # of every summary
                           "r_hold": cfg.r_hold if self.disturbance is not None else None}
         self._prepare_starts()
+        #: the compiled step (:mod:`mrenvs.tasks.dislodging_compiled`), or None: NumPy
+        # (not the disturbed wheel radius: per-env gains)
+        self._compiled = CompiledStep(self) if self.backend == "numba" and self.disturbance is None else None
+
+    def integrate_period(self, x: State, substeps: int, staged: bool) -> State:
+        """The period by RK4 of :meth:`derivative`, or in place by the numba kernels
+        (``backend="numba"``, :meth:`CompiledStep.period
+        <mrenvs.tasks.dislodging_compiled.CompiledStep.period>`, the envelope kept)."""
+        if self._compiled is None:
+            return super().integrate_period(x, substeps, staged)
+        return self._compiled.period(self, x, substeps)
 
     def _episode_statistics(self) -> EpisodeStats:
         """The statistics of the episode summary (docs/tasks/dislodging.md, "Metrics"), by name (the first
@@ -429,7 +407,10 @@ class Dislodging(Task):
                                      else self._start.columns(fixed))
         if len(drawn):
             rows = env_ids[drawn]
-            self._write_first_sample(rows, self._first_sample(x["robot"][rows]))
+            if self._compiled is not None:
+                self._compiled.first_sample(self, rows)
+            else:
+                self._write_first_sample(rows, self._first_sample(x["robot"][rows]))
         self.at_limit[env_ids] = False
         # the statistics of the first sample: in ``first_sample``, but for the time of a failure (an
         # env may start outside its funnel) and the statistics after a grace period of 0
@@ -442,7 +423,7 @@ class Dislodging(Task):
                 self._record_after_grace(rows)
         self.stats.freeze(self.failed)
 
-    def _first_sample(self, robot: np.ndarray) -> _FirstSample:
+    def _first_sample(self, robot: np.ndarray) -> FirstSample:
         """The first sample (t = 0) of robots starting at ``robot`` ``(n, 5)``: the enemy at its
         start, nothing received yet."""
         n, (enemy, enemy_vel, zeros) = len(robot), self._at_start
@@ -457,10 +438,10 @@ class Dislodging(Task):
                   "outside_funnel": ~(first.funnel_margin > 0), "in_band_since_v": since[0],
                   "in_band_since_omega": since[1]}
         code = failure_code(robot, enemy[:n], first)
-        return _FirstSample(first.array.T, outside, code, code > 0,
+        return FirstSample(first.array.T, outside, code, code > 0,
                             np.array([joined[name] for name in FIRST_LAYOUT.names], dtype=float))
 
-    def _write_first_sample(self, rows: np.ndarray, first: _FirstSample) -> None:
+    def _write_first_sample(self, rows: np.ndarray, first: FirstSample) -> None:
         self._record[:, rows] = first.record
         self._outside[:, rows] = first.outside
         self.failure_code[rows] = first.code
@@ -471,6 +452,8 @@ class Dislodging(Task):
     def apply_action(self, action: np.ndarray) -> None:
         """Channel torques -> link counter -> wheels (eq. 61, reconstructed) -> per-wheel limit
         (docs/tasks/dislodging.md, "Departures from the paper")."""
+        if self._compiled is not None and self._compiled.apply_action(self, action):
+            return
         channels = action[:, 0, :]
         fire = self.link.step(channels, self.t)
         channels = self.messages.send(channels, fire)  # the transmissions that arrive
@@ -497,6 +480,8 @@ class Dislodging(Task):
         """The enemy at the end of the period (eq. 4): in closed form on the paper's paths
         (eqs. 90-92), else an exact arc under the velocity held over the period."""
         cfg = self.config
+        if self._compiled is not None and self._compiled.paper_enemy(self):
+            return
         if cfg.enemy == "paper":
             xd, yd, phid, vd, wd, cos_d, sin_d = paper_enemy(cfg.example, self.t, heading_trig=True)
             self.x["enemy"] = stack_last([xd, yd, phid])
@@ -517,6 +502,8 @@ class Dislodging(Task):
     def post_step(self) -> None:
         """The record of the new sample, the failures (docs/tasks/dislodging.md, "Observation, action,
         reward") and the statistics."""
+        if self._compiled is not None:
+            return self._compiled.post_step(self)
         x, u = self.x, self.u
         g = self.geom
         write_geometry(g, x["robot"], x["enemy"], self.t, self.enemy_vel, self.u_channels,
@@ -576,6 +563,8 @@ class Dislodging(Task):
 
     def reward(self) -> np.ndarray:
         cfg, z = self.config, self.geom.z
+        if self._compiled is not None and cfg.reward_version == 0:
+            return self._compiled.reward(self, (Z_SCALE_V, Z_SCALE_OMEGA))
         track = (z[:, 0] / Z_SCALE_V) ** 2 + (z[:, 1] / Z_SCALE_OMEGA) ** 2
         r = -(track + cfg.effort_weight * (self._u_sq / self.u_ref**2)) * self.step_dt
         if cfg.comm_weight:  # (r - 0 * sent is r)
@@ -621,6 +610,8 @@ class Dislodging(Task):
         return np.repeat(c[:, None], self.n_agents, axis=1)
 
     def metrics(self) -> dict[str, np.ndarray]:
+        if self._compiled is not None:
+            return self._compiled.metrics(self)
         g, link = self.geom, self.link
         z, band_margin = g.z, g.band_margin
         per_env = {  # flags as booleans: the float conversion below makes them 0.0 / 1.0
@@ -645,6 +636,8 @@ class Dislodging(Task):
         sample), link counts and the record's last sample. Columns, because under random
         actions ~5 % of a large batch ends on every step."""
         ids = np.asarray(env_ids, dtype=int)
+        if self._compiled is not None:
+            return self._compiled.summary_columns(self, ids)
         st, link, g, first, dt = self.stats, self.link, self.geom, self.first_sample, self.step_dt
         failed = self.failed[ids]
         end = np.where(failed, st["failure_time"][ids], self.t[ids])  # the time of the last sample
@@ -688,7 +681,7 @@ class Dislodging(Task):
             "steps_outside_band": outside["band"], "steps_outside_funnel": outside["funnel"],
             "transmissions_v": sent[0], "transmissions_omega": sent[1], "transmissions_w": sent[1],
             "transmissions_tt": samples}
-        objects = {"failure": failed, "failure_reason": _REASON_NAMES[self.failure_code[ids]]}
+        objects = {"failure": failed, "failure_reason": REASON_NAMES[self.failure_code[ids]]}
         # each group converted as one block (these run for every env that ends)
         r = np.round(np.array(list(rounded.values()), dtype=float), 9)
         np.copyto(r, np.nan, where=~np.isfinite(r))
@@ -710,36 +703,8 @@ class Dislodging(Task):
         return np.stack([self.x["robot"][:, :2], self.x["enemy"][:, :2]], axis=1)
 
     def draw(self, ax: Any, env_id: int, trail: np.ndarray | None = None) -> None:
-        from matplotlib.patches import Circle, Wedge
+        from .dislodging_draw import draw_scene
 
-        from ..plotting import color, draw_unicycles, robot_label, set_scene
-
-        r, d = self.x["robot"][env_id], self.x["enemy"][env_id]
-        g = self.geom
-        phi = float(r[2])
-        # admissible robot positions relative to the enemy: distance in (E2v, E1v), bearing in
-        # (E2w, E1w) seen from the robot, i.e. the robot lies at angle phi + e_w + pi from the enemy
-        a0 = np.rad2deg(phi + np.pi + BAND["E2w"])
-        a1 = np.rad2deg(phi + np.pi + BAND["E1w"])
-        ax.add_patch(Circle((d[0], d[1]), BAND["E1v"], fill=False, ls="--", color="0.6", lw=0.8))
-        ax.add_patch(Circle((d[0], d[1]), BAND["E2v"], fill=False, ls="--", color="0.6", lw=0.8))
-        ax.add_patch(Wedge((d[0], d[1]), BAND["E1v"], a0, a1, width=BAND["E1v"] - BAND["E2v"],
-                           color="tab:green", alpha=0.45, label="hard band"))
-        B = g.funnel[env_id]
-        ax.add_patch(Wedge((d[0], d[1]), BAND["Ebar_v"] + B[0],
-                           np.rad2deg(phi + np.pi - B[3]), np.rad2deg(phi + np.pi + B[2]),
-                           width=B[0] + B[1], color="tab:blue", alpha=0.12, label="PPF funnel"))
-        poses = np.stack([r[:3], d])
-        draw_unicycles(ax, poses, trail, size=0.18, labels=[f"{robot_label(0)} (pursuer)", "enemy"],
-                       colors=[color(0), "tab:red"])
-        ax.legend(fontsize=7, loc="upper right")
-        # the scene: both bodies, their trails and the outer band circle around the enemy
-        outer = max(BAND["E1v"], BAND["Ebar_v"] + B[0])
-        scene = [poses[:, :2], d[:2] + outer * np.array([[-1.0, -1.0], [1.0, 1.0]])]
-        if trail is not None:
-            scene.append(trail)
-        set_scene(ax, np.concatenate([np.reshape(a, (-1, 2)) for a in scene]), margin=0.5, min_half=2.0,
-                  step=0.5)
-        ax.set_title(f"dislodging  t = {self.t[env_id]:.2f} s  e_v = {g.e_v[env_id]:.3f} m  "
-                     f"e_w = {g.e_omega[env_id]:.3f} rad", fontsize=8)
-
+        g, x = self.geom, self.x
+        draw_scene(ax, x["robot"][env_id], x["enemy"][env_id], g.funnel[env_id], float(self.t[env_id]),
+                   float(g.e_v[env_id]), float(g.e_omega[env_id]), trail)

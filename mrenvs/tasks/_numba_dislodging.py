@@ -1,0 +1,576 @@
+"""numba kernels of the dislodging step (see :mod:`mrenvs.robots.kernels`).
+
+Each kernel is the element-by-element form of NumPy code of the task, with the same
+floating-point operations in the same order, so the same bits:
+
+* :func:`period_start`, :func:`rk4_stage`: one stage of RK4 (:func:`mrenvs.core.integrator.rk4_step`) of the
+  wheeled robot, eq. 3 as :meth:`mrenvs.robots.DynamicUnicycle.derivative` evaluates it
+  (the gains folded per term, the heading from the half-angle tangent of
+  :func:`mrenvs.core.trig.cos_sin`), the stage's slope summed into the RK4 combination,
+  the next stage's state formed; the last stage keeps the period's result inside the
+  robot's envelope (:func:`mrenvs.core.envelope.keep_inside`);
+* :func:`enemy_from_table`: the paper's enemy (eqs. 90-92) at the end of a period, read
+  from a table of :func:`mrenvs.tasks.dislodging_scenario.paper_enemy` over the periods;
+* :func:`geometry_offsets`, :func:`sample_record`: the record of a sample
+  (:func:`mrenvs.tasks.dislodging_record.write_geometry`), its failures
+  (:func:`~mrenvs.tasks.dislodging_record.failure_code`) and the episode statistics of
+  :meth:`mrenvs.tasks.dislodging.Dislodging.post_step`.
+
+The transcendental functions whose NumPy form is vectorised (``tan``, ``arctan2``,
+``exp``) stay NumPy's: the caller evaluates them between the kernels (``tan`` of the half
+angles, ``arctan2`` of the bearing) or tabulates them over the periods (the funnel's
+decay, the enemy's path), so that no result depends on the C library. ``hypot`` is the C
+library's on both paths.
+
+Importing this module imports numba; the kernels compile on their first call (or load
+from numba's on-disk cache).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+HALF_PI = 0.5 * np.pi
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _cos_sin(t: float) -> tuple[float, float]:
+    """:func:`mrenvs.core.trig.cos_sin` from ``t = tan(x / 2)``."""
+    t2 = t * t
+    scale = 1.0 / (1.0 + t2)
+    return (1.0 - t2) * scale, (t * 2.0) * scale
+
+
+@numba.njit(cache=True, inline="always")
+def _maximum(a: float, b: float) -> float:
+    """``np.maximum``: NaN propagates."""
+    if a != a:
+        return a
+    if b != b:
+        return b
+    return a if a >= b else b
+
+
+@numba.njit(cache=True, inline="always")
+def _minimum(a: float, b: float) -> float:
+    """``np.minimum``: NaN propagates."""
+    if a != a:
+        return a
+    if b != b:
+        return b
+    return a if a <= b else b
+
+
+@numba.njit(cache=True, inline="always")
+def _fmax(a: float, b: float) -> float:
+    """``np.fmax``: NaN skipped."""
+    if b != b:
+        return a
+    if a != a:
+        return b
+    return a if a >= b else b
+
+
+@numba.njit(cache=True, inline="always")
+def _fmin(a: float, b: float) -> float:
+    """``np.fmin``: NaN skipped."""
+    if b != b:
+        return a
+    if a != a:
+        return b
+    return a if a <= b else b
+
+
+@numba.njit(cache=True)
+def period_start(robot: np.ndarray, xc: np.ndarray, half: np.ndarray) -> None:
+    """The robots ``robot`` ``(5, E)`` into ``xc`` ``(E, 5)`` (one row per env: the stages
+    then read and write a few contiguous streams, not one row per state component), half
+    their headings into ``half``."""
+    for i in range(robot.shape[1]):
+        for j in range(5):
+            xc[i, j] = robot[j, i]
+        half[i] = 0.5 * robot[2, i]
+
+
+@numba.njit(cache=True, error_model="numpy")  # IEEE results (inf, NaN) like NumPy
+def rk4_stage(stage: int, h: float, xc: np.ndarray, xs: np.ndarray, acc: np.ndarray,
+              tan_half: np.ndarray, half: np.ndarray, gains: np.ndarray, u: np.ndarray,
+              robot: np.ndarray, last: bool, bound: float, left: np.ndarray) -> None:
+    """Stage ``stage`` (0-3) of one RK4 step of size ``h`` of the robots ``xc`` ``(E, 5)``.
+
+    The stage's state is ``xc`` (stage 0) or ``xs``, ``tan_half`` the tangent of half its
+    heading. The slope ``k`` (eq. 3) goes into ``acc`` (``k1``, then ``+ 2 k2``,
+    ``+ 2 k3``, ``+ k4``, the order of :func:`~mrenvs.core.integrator.rk4_step`); stages
+    0-2 write the next stage's state into ``xs`` and half its heading into ``half``; stage
+    3 writes ``xc + h/6 acc`` into ``xc`` and half its heading into ``half``. With ``last``
+    (the period's last step) it writes ``xc`` into ``robot`` ``(5, E)`` where every
+    component is within the envelope ``bound``, and flags the other envs in ``left`` (their
+    ``robot`` stays the period's start, :func:`mrenvs.core.envelope.keep_inside`).
+
+    ``gains``: ``(a_v, a_w, b_v, b_w, c_v, c_w)`` of the rate pair
+    (``DynamicUnicycle._pair_gains``), then ``m_v``, ``m_w`` of the input terms
+    (``DynamicUnicycle.drive``); ``u`` ``(E, 2)``: the wheel torques held."""
+    a0, a1, b0, b1, c0, c1 = gains[0], gains[1], gains[2], gains[3], gains[4], gains[5]
+    m_v, m_w = gains[6], gains[7]
+    src = xc if stage == 0 else xs
+    step = 0.5 * h if stage < 2 else h
+    sixth = h / 6.0
+    for i in range(xc.shape[0]):
+        v, w = src[i, 3], src[i, 4]
+        cos, sin = _cos_sin(tan_half[i])
+        u1, u2 = u[i, 0], u[i, 1]
+        k0, k1, k2 = v * cos, v * sin, w
+        k3 = ((a0 * w + b0) * w - c0 * v) + m_v * (u1 + u2)   # eq. 3, v'
+        k4 = ((a1 * w + b1) * v - c1 * w) + m_w * (u1 - u2)   # eq. 3, omega'
+        if stage == 0:
+            acc[i, 0], acc[i, 1], acc[i, 2], acc[i, 3], acc[i, 4] = k0, k1, k2, k3, k4
+        elif stage < 3:
+            acc[i, 0] += 2.0 * k0
+            acc[i, 1] += 2.0 * k1
+            acc[i, 2] += 2.0 * k2
+            acc[i, 3] += 2.0 * k3
+            acc[i, 4] += 2.0 * k4
+        else:
+            acc[i, 0] += k0
+            acc[i, 1] += k1
+            acc[i, 2] += k2
+            acc[i, 3] += k3
+            acc[i, 4] += k4
+        if stage < 3:
+            xs[i, 0] = xc[i, 0] + step * k0
+            xs[i, 1] = xc[i, 1] + step * k1
+            xs[i, 2] = xc[i, 2] + step * k2
+            xs[i, 3] = xc[i, 3] + step * k3
+            xs[i, 4] = xc[i, 4] + step * k4
+            half[i] = 0.5 * xs[i, 2]
+        else:
+            inside = True
+            for j in range(5):
+                value = acc[i, j] * sixth + xc[i, j]
+                xc[i, j] = value
+                if not abs(value) <= bound:  # NaN too
+                    inside = False
+            half[i] = 0.5 * xc[i, 2]
+            if last:
+                if inside:
+                    for j in range(5):
+                        robot[j, i] = xc[i, j]
+                else:
+                    left[i] = True
+
+
+@numba.njit(cache=True)
+def enemy_from_table(t: np.ndarray, dt: float, table: np.ndarray, enemy: np.ndarray,
+                     velocity: np.ndarray, heading: np.ndarray, moving: bool) -> bool:
+    """The paper's enemy at times ``t`` from ``table`` ``(K, 8)`` (columns ``t, x_d, y_d,
+    phi_d, v_d, w_d, cos phi_d, sin phi_d`` at ``t = k dt``): ``enemy`` ``(E, 3)``,
+    ``velocity`` ``(E, 2)`` (when ``moving``: the command changes, Example 2) and
+    ``heading`` ``(2, E)``. False (nothing written past the first miss) when a time is not
+    on the table's grid."""
+    rows = table.shape[0]
+    for i in range(t.shape[0]):
+        k = int(np.rint(t[i] / dt))
+        if k < 0 or k >= rows or table[k, 0] != t[i]:
+            return False
+        enemy[i, 0], enemy[i, 1], enemy[i, 2] = table[k, 1], table[k, 2], table[k, 3]
+        if moving:
+            velocity[i, 0], velocity[i, 1] = table[k, 4], table[k, 5]
+        heading[0, i], heading[1, i] = table[k, 6], table[k, 7]
+    return True
+
+
+@numba.njit(cache=True)
+def decay_from_table(t: np.ndarray, dt: float, table: np.ndarray, decay: np.ndarray) -> bool:
+    """The funnel's decay ``e^{-mu t}`` (eq. 14) at times ``t`` from ``table`` ``(K, 2)``
+    (columns ``t, e^{-mu t}`` at ``t = k dt``) into ``decay``; False when a time is not on
+    the table's grid."""
+    rows = table.shape[0]
+    for i in range(t.shape[0]):
+        k = int(np.rint(t[i] / dt))
+        if k < 0 or k >= rows or table[k, 0] != t[i]:
+            return False
+        decay[i] = table[k, 1]
+    return True
+
+
+@numba.njit(cache=True, error_model="numpy")
+def geometry_offsets(robot: np.ndarray, enemy: np.ndarray, tan_half: np.ndarray, record: np.ndarray,
+                     cols: np.ndarray, xt: np.ndarray, yt: np.ndarray) -> None:
+    """Eqs. 5-6 into ``record`` (rows ``cols``, see :func:`sample_record`): the offset
+    ``(x_d - x, y_d - y)``, ``cos phi``, ``sin phi``, ``e_v``; ``x~``, ``y~`` into ``xt``,
+    ``yt`` (for NumPy's ``arctan2``). ``robot`` ``(5, E)``."""
+    # the row indices, gains and bounds as locals: loaded once, not after every store
+    row_0, row_1, row_2, row_3, row_4 = cols[0], cols[1], cols[2], cols[3], cols[4]
+    for i in range(robot.shape[1]):
+        dx = enemy[i, 0] - robot[0, i]
+        dy = enemy[i, 1] - robot[1, i]
+        c, s = _cos_sin(tan_half[i])
+        record[row_0, i], record[row_1, i] = dx, dy
+        record[row_2, i], record[row_3, i] = c, s
+        xt[i] = c * dx + s * dy                                  # eq. 5
+        yt[i] = c * dy - s * dx
+        record[row_4, i] = math.hypot(dx, dy)                  # eq. 6
+
+
+@numba.njit(cache=True, inline="always")
+def _envelopes(record: np.ndarray, i: int, row_funnel: int, row_margin: int, row_gap: int, row_band: int,
+               z_v: float, z_w: float, decay: float, ppf_0: tuple, ppf_1: tuple, band_low: tuple,
+               band_high: tuple) -> tuple[float, float, float]:
+    """The funnel ``B(t) = (B(0) - B(inf)) decay + B(inf)`` (eq. 14, rows ``(B1v, B2v,
+    B1w, B2w)``), the margin of ``z`` to it (eq. 15) and its distances to the band ``H``
+    (eqs. 12-13), written into env ``i`` of the record; returns ``(funnel margin, h_v, h_w)``."""
+    b = (ppf_0[0] * decay + ppf_1[0], ppf_0[1] * decay + ppf_1[1],
+         ppf_0[2] * decay + ppf_1[2], ppf_0[3] * decay + ppf_1[3])
+    for j in range(4):
+        record[row_funnel + j, i] = b[j]
+    funnel = _minimum(_minimum(b[0] - z_v, z_v + b[1]), _minimum(b[2] - z_w, z_w + b[3]))
+    record[row_margin, i] = funnel                               # > 0 inside F
+    h_v = _minimum(band_high[0] - z_v, z_v - band_low[0])
+    h_w = _minimum(band_high[1] - z_w, z_w - band_low[1])
+    record[row_gap, i], record[row_gap + 1, i] = h_v, h_w
+    record[row_band, i] = _minimum(h_v, h_w)                     # > 0 inside H
+    return funnel, h_v, h_w
+
+
+@numba.njit(cache=True, inline="always")
+def _failure_code(out_funnel: bool, e_omega: float, finite: bool) -> int:
+    """``dislodging_record.failure_code`` of one env: 1 outside the funnel, 2 enemy behind
+    (``|e_omega| >= pi/2``), 3 a non-finite state (overrides), else 0."""
+    if not finite:
+        return 3
+    return 1 if out_funnel else (2 if not abs(e_omega) < HALF_PI else 0)
+
+
+@numba.njit(cache=True, inline="always")
+def _update_statistics(stat: np.ndarray, counts: np.ndarray, i: int, t: float, t_next: float,
+                       after_grace: bool, fresh: bool, out_v: bool, out_w: bool, out_funnel: bool,
+                       e_v: float, e_w: float, z_v: float, z_w: float, effort: float, torque: float,
+                       change: float, limited: bool, at_limit: bool) -> None:
+    """The statistics of env ``i`` at its sample ``t`` (``Dislodging.post_step`` and
+    ``_record_after_grace``): ``stat`` and ``counts`` rows in the order of ``COMPILED_STATS``."""
+    out_band = out_v or out_w
+    counts[0, i] += 1 if out_band else 0                         # steps_outside_band
+    counts[1, i] += 1 if out_funnel else 0                       # steps_outside_funnel
+    stat[0, i] = _fmin(stat[0, i], e_v)                          # min_e_v
+    stat[1, i] = _fmax(stat[1, i], e_v)                          # max_e_v
+    stat[2, i] = _fmax(stat[2, i], abs(e_w))                     # max_abs_e_omega
+    if fresh and stat[3, i] != stat[3, i]:                       # failure_time
+        stat[3, i] = t
+    stat[4, i] = _maximum(stat[4, i], t_next if out_v else 0.0)  # in_band_since_v
+    stat[5, i] = _maximum(stat[5, i], t_next if out_w else 0.0)  # in_band_since_omega
+    stat[6, i] = stat[6, i] + effort                             # effort (Integral: u^2 dt)
+    stat[7, i] = _maximum(stat[7, i], torque)                    # max_abs_torque
+    stat[8, i] = stat[8, i] + _fmax(change, 0.0)                 # torque_variation
+    if limited:
+        stat[9, i] = stat[9, i] + (1.0 if at_limit else 0.0)     # samples_at_limit
+    if after_grace:
+        stat[10, i] = stat[10, i] + (1.0 if out_band else 0.0)   # safety_cost
+        counts[2, i] += 1                                        # samples_after_grace
+        stat[11, i] = stat[11, i] + e_v                          # sum_e_v
+        stat[12, i] = stat[12, i] + z_v ** 2                     # sum_sq_z_v
+        stat[13, i] = stat[13, i] + z_w ** 2                     # sum_sq_z_omega
+        stat[14, i] = _fmax(stat[14, i], abs(z_v))               # max_abs_z_v
+        stat[15, i] = _fmax(stat[15, i], abs(z_w))               # max_abs_z_omega
+
+
+@numba.njit(cache=True, error_model="numpy")
+def sample_record(t: np.ndarray, robot: np.ndarray, enemy: np.ndarray, velocity: np.ndarray,
+                  channels: np.ndarray, cos_d: np.ndarray, sin_d: np.ndarray, theta_tan: np.ndarray,
+                  decay: np.ndarray, ppf: np.ndarray, band: np.ndarray, record: np.ndarray, cols: np.ndarray,
+                  outside: np.ndarray, left: np.ndarray, failed: np.ndarray, code: np.ndarray,
+                  new: np.ndarray, u: np.ndarray, u_prev: np.ndarray, u_sq: np.ndarray,
+                  limit: float, at_limit: np.ndarray, step_dt: float, grace: float,
+                  active: np.ndarray, stat: np.ndarray, counts: np.ndarray) -> None:
+    """The rest of the record of the sample at ``t`` (eqs. 11, 14-15, 28, the band margins), its
+    failure code and the episode statistics (``Dislodging.post_step``). ``record`` rows by
+    ``cols`` (``COMPILED_ROWS``); ``e_omega`` (NumPy's ``arctan2``) and the half-angle tangent
+    of ``theta`` come from the caller; ``ppf`` is ``(B0 - Binf, Binf)``, ``band`` ``(low_v,
+    low_w, high_v, high_w)``, ``decay`` ``e^{-mu t}``. ``stat``, ``counts``: the statistics'
+    states (``COMPILED_STATS``), updated in the rows ``active`` (a new failure freezes its
+    row, ``EpisodeStats.freeze``). ``limit``: the torque counted as at the limit (``<= 0``:
+    none); ``grace``: the first time after the grace period."""
+    # the row indices, gains and bounds as locals: loaded once, not after every store
+    row_4, row_5, row_7, row_8, row_9 = cols[4], cols[5], cols[7], cols[8], cols[9]
+    row_10, row_11, row_12, row_13, row_14 = cols[10], cols[11], cols[12], cols[13], cols[14]
+    row_15, row_16, row_17, row_18, row_19 = cols[15], cols[16], cols[17], cols[18], cols[19]
+    row_20, row_21, row_22 = cols[20], cols[21], cols[22]
+    ppf_0, ppf_1 = (ppf[0, 0], ppf[0, 1], ppf[0, 2], ppf[0, 3]), (ppf[1, 0], ppf[1, 1], ppf[1, 2], ppf[1, 3])
+    band_low, band_high = (band[0], band[1]), (band[2], band[3])
+    for i in range(t.shape[0]):
+        ti = t[i]
+        # ---- record (write_geometry) ----
+        e_v = record[row_4, i]
+        e_w = record[row_5, i]
+        c_t, s_t = _cos_sin(theta_tan[i])
+        record[row_7, i], record[row_8, i] = c_t, s_t
+        z_v = e_v - 1.0                                            # eq. 11 (E_bar_v = 1)
+        z_w = e_w - 0.0                                            # (E_bar_w = 0)
+        record[row_9, i], record[row_10, i] = z_v, z_w
+        funnel, h_v, h_w = _envelopes(record, i, row_11, row_12, row_13, row_14, z_v, z_w, decay[i], ppf_0,
+                                      ppf_1, band_low, band_high)
+        record[row_15, i], record[row_16, i] = robot[3, i], robot[4, i]
+        record[row_17, i], record[row_18, i] = velocity[i, 0], velocity[i, 1]
+        record[row_19, i], record[row_19 + 1, i] = channels[i, 0], channels[i, 1]
+        record[row_20, i], record[row_21, i] = cos_d[i], sin_d[i]
+        record[row_22, i] = ti
+        # ---- band, failure (failure_code) ----
+        out_v = not h_v > 0
+        out_w = not h_w > 0
+        out_band = out_v or out_w
+        outside[0, i], outside[1, i], outside[2, i] = out_v, out_w, out_band
+        out_funnel = not funnel > 0
+        finite = True
+        for j in range(5):
+            finite = finite and math.isfinite(robot[j, i])
+        for j in range(3):
+            finite = finite and math.isfinite(enemy[i, j])
+        c = _failure_code(out_funnel, e_w, finite)
+        if left[i] and c == 0:
+            c = 4
+        fresh = (not failed[i]) and c > 0
+        new[i] = fresh
+        if fresh:
+            code[i] = c
+            failed[i] = True
+        # ---- torques ----
+        u1, u2 = u[i, 0], u[i, 1]
+        sq = u1 ** 2 + u2 ** 2
+        u_sq[i] = sq
+        change = abs(u1 - u_prev[i, 0]) + abs(u2 - u_prev[i, 1])
+        u_prev[i, 0], u_prev[i, 1] = u1, u2
+        a1, a2 = abs(u1), abs(u2)
+        lim = False
+        if limit > 0:
+            lim = a1 >= limit or a2 >= limit
+            at_limit[i] = lim
+        # ---- statistics (EpisodeStats.update, rows active) ----
+        if not active[i]:
+            continue
+        if fresh:  # updated at its failing sample, then frozen
+            active[i] = False
+        _update_statistics(stat, counts, i, ti, ti + step_dt, ti >= grace, fresh, out_v, out_w,
+                           out_funnel, e_v, e_w, z_v, z_w, sq * step_dt, _maximum(a1, a2), change,
+                           limit > 0, lim)
+
+@numba.njit(cache=True, error_model="numpy")
+def first_offsets(ids: np.ndarray, robot: np.ndarray, enemy: np.ndarray, tan_half: np.ndarray,
+                  record: np.ndarray, cols: np.ndarray, xt: np.ndarray, yt: np.ndarray) -> None:
+    """:func:`geometry_offsets` of the first sample of the envs ``ids``: robots ``robot``
+    ``(n, 5)``, the enemy at its start ``enemy`` ``(3,)``."""
+    # the row indices, gains and bounds as locals: loaded once, not after every store
+    row_0, row_1, row_2, row_3, row_4 = cols[0], cols[1], cols[2], cols[3], cols[4]
+    for m in range(ids.shape[0]):
+        i = ids[m]
+        dx = enemy[0] - robot[m, 0]
+        dy = enemy[1] - robot[m, 1]
+        c, s = _cos_sin(tan_half[m])
+        record[row_0, i], record[row_1, i] = dx, dy
+        record[row_2, i], record[row_3, i] = c, s
+        xt[m] = c * dx + s * dy                                  # eq. 5
+        yt[m] = c * dy - s * dx
+        record[row_4, i] = math.hypot(dx, dy)                  # eq. 6
+
+
+@numba.njit(cache=True, error_model="numpy")
+def first_record(ids: np.ndarray, robot: np.ndarray, enemy: np.ndarray, e_omega: np.ndarray,
+                 theta: np.ndarray, theta_tan: np.ndarray, velocity: np.ndarray, cos_d: float,
+                 sin_d: float, decay: float, ppf: np.ndarray, band: np.ndarray, record: np.ndarray,
+                 cols: np.ndarray, outside: np.ndarray, code: np.ndarray, failed: np.ndarray,
+                 first: np.ndarray, step_dt: float) -> None:
+    """The rest of the first sample (t = 0, nothing received) of the envs ``ids``
+    (``Dislodging._first_sample``): the record as :func:`sample_record` writes it, the band
+    flags, the failure code (no envelope yet) and the values the summary joins to the
+    statistics, ``first`` rows in the order of ``FIRST_LAYOUT``."""
+    # the row indices, gains and bounds as locals: loaded once, not after every store
+    row_4, row_5, row_6, row_7, row_8 = cols[4], cols[5], cols[6], cols[7], cols[8]
+    row_9, row_10, row_11, row_12, row_13 = cols[9], cols[10], cols[11], cols[12], cols[13]
+    row_14, row_15, row_16, row_17, row_18 = cols[14], cols[15], cols[16], cols[17], cols[18]
+    row_19, row_20, row_21, row_22 = cols[19], cols[20], cols[21], cols[22]
+    ppf_0, ppf_1 = (ppf[0, 0], ppf[0, 1], ppf[0, 2], ppf[0, 3]), (ppf[1, 0], ppf[1, 1], ppf[1, 2], ppf[1, 3])
+    band_low, band_high = (band[0], band[1]), (band[2], band[3])
+    for m in range(ids.shape[0]):
+        i = ids[m]
+        e_v = record[row_4, i]
+        e_w = e_omega[m]
+        record[row_5, i], record[row_6, i] = e_w, theta[m]
+        c_t, s_t = _cos_sin(theta_tan[m])
+        record[row_7, i], record[row_8, i] = c_t, s_t
+        z_v = e_v - 1.0                                            # eq. 11
+        z_w = e_w - 0.0
+        record[row_9, i], record[row_10, i] = z_v, z_w
+        funnel, h_v, h_w = _envelopes(record, i, row_11, row_12, row_13, row_14, z_v, z_w, decay, ppf_0,
+                                      ppf_1, band_low, band_high)
+        record[row_15, i], record[row_16, i] = robot[m, 3], robot[m, 4]
+        record[row_17, i], record[row_18, i] = velocity[0], velocity[1]
+        record[row_19, i], record[row_19 + 1, i] = 0.0, 0.0
+        record[row_20, i], record[row_21, i] = cos_d, sin_d
+        record[row_22, i] = 0.0
+        out_v = not h_v > 0
+        out_w = not h_w > 0
+        out_band = out_v or out_w
+        outside[0, i], outside[1, i], outside[2, i] = out_v, out_w, out_band
+        out_funnel = not funnel > 0
+        finite = True
+        for j in range(5):
+            finite = finite and math.isfinite(robot[m, j])
+        for j in range(3):
+            finite = finite and math.isfinite(enemy[j])
+        c = _failure_code(out_funnel, e_w, finite)
+        code[i] = c
+        failed[i] = c > 0
+        first[0, i] = e_v
+        first[1, i] = abs(e_w)
+        first[2, i] = 1.0 if out_band else 0.0
+        first[3, i] = 1.0 if out_funnel else 0.0
+        first[4, i] = step_dt if out_v else 0.0
+        first[5, i] = step_dt if out_w else 0.0
+
+
+@numba.njit(cache=True, inline="always")
+def _rounded(x: float) -> float:
+    """``np.round(x, 9)`` (NumPy: ``rint(x * 10^9) / 10^9``), NaN where not finite."""
+    r = np.rint(x * 1e9) / 1e9
+    return r if math.isfinite(r) else np.nan
+
+
+@numba.njit(cache=True, error_model="numpy")
+def summary_block(ids: np.ndarray, t: np.ndarray, dt: float, failed: np.ndarray, stat: np.ndarray,
+                  counts: np.ndarray, first: np.ndarray, e_v: np.ndarray, e_omega: np.ndarray,
+                  sent: np.ndarray, longest: np.ndarray, shortest: np.ndarray, floats: np.ndarray,
+                  ints: np.ndarray) -> None:
+    """The numeric columns of the episode summaries of the envs ``ids``
+    (``Dislodging.summary_columns``): ``floats`` rows in the order of ``SUMMARY_FLOATS``,
+    ``ints`` of ``SUMMARY_INTS`` (the task's), from the statistics (``stat``, ``counts``:
+    rows of ``COMPILED_STATS``), the first sample (``first``: rows of ``FIRST_LAYOUT``), the
+    last sample (``e_v``, ``e_omega``) and the link's counts and intervals (``(2, E)``)."""
+    for m in range(ids.shape[0]):
+        i = ids[m]
+        end = stat[3, i] if failed[i] else t[i]  # the time of the last sample
+        samples = np.int64(np.rint(end / dt))    # the steps (time-triggered transmissions)
+        per_sample = max(samples, 1)
+        n_after = counts[2, i]
+        per_after = max(n_after, 1)
+        out_band = counts[0, i] + np.int64(first[2, i])
+        out_funnel = counts[1, i] + np.int64(first[3, i])
+        sent_v, sent_w = sent[0, i], sent[1, i]
+        end_next = end + dt
+        # enter-and-stay time of H_i: 0 if never outside it, NaN (None) if outside at the end
+        since_v = _maximum(stat[4, i], first[4, i])
+        since_w = _maximum(stat[5, i], first[5, i])
+        tc_v = np.nan if since_v == end_next else since_v
+        tc_w = np.nan if since_w == end_next else since_w
+        rounded = (stat[3, i], _fmin(stat[0, i], first[0, i]), _fmax(stat[1, i], first[0, i]),
+                   _fmax(stat[2, i], first[1, i]), tc_v, tc_w, _maximum(tc_v, tc_w), e_v[i], e_omega[i],
+                   longest[0, i], longest[1, i], shortest[0, i], shortest[1, i])
+        for r in range(13):
+            floats[r, m] = _rounded(rounded[r])
+        if n_after == 0:  # no sample after the grace period: None
+            for r in range(13, 18):
+                floats[r, m] = np.nan
+        else:
+            floats[13, m] = math.sqrt(stat[12, i] / per_after)   # rms_z_v
+            floats[14, m] = math.sqrt(stat[13, i] / per_after)   # rms_z_omega
+            floats[15, m] = stat[14, i]                          # max_abs_z_v
+            floats[16, m] = stat[15, i]                          # max_abs_z_omega
+            floats[17, m] = stat[11, i] / per_after              # mean_e_v
+        floats[18, m] = t[i]
+        floats[19, m], floats[20, m] = stat[10, i], stat[6, i]   # safety_cost, effort
+        floats[21, m], floats[22, m] = stat[7, i], stat[8, i]    # max_abs_torque, torque_variation
+        floats[23, m] = out_band * dt
+        floats[24, m] = out_funnel * dt
+        if samples > 0:  # the fraction of the time-triggered count saved
+            floats[25, m] = 1 - np.float64(sent_v) / per_sample
+            floats[26, m] = 1 - np.float64(sent_w) / per_sample
+            floats[27, m] = 1 - 0.5 * (sent_v + sent_w) / per_sample
+            floats[28, m] = stat[9, i] / per_sample
+        else:
+            floats[25, m] = floats[26, m] = floats[27, m] = floats[28, m] = 0.0
+        ints[0, m], ints[1, m], ints[2, m] = out_band, out_funnel, sent_v
+        ints[3, m], ints[4, m] = sent_w, samples
+
+
+@numba.njit(cache=True, inline="always")
+def _finite(x: float, nan: float, posinf: float, neginf: float) -> float:
+    """``np.nan_to_num`` of one value."""
+    if x != x:
+        return nan
+    if x == np.inf:
+        return posinf
+    if x == -np.inf:
+        return neginf
+    return x
+
+
+@numba.njit(cache=True, error_model="numpy")
+def reward_v0(z_v: np.ndarray, z_omega: np.ndarray, u_sq: np.ndarray, failed: np.ndarray,
+              transmitted: np.ndarray, scale_v: float, scale_omega: float, effort_weight: float,
+              u_ref_sq: float, step_dt: float, comm_weight: float, failure_penalty: float,
+              out: np.ndarray) -> None:
+    """The pursuer's reward of version 0 (``Dislodging.reward``) into ``out``: the tracking
+    and effort cost over the step, the transmissions (``comm_weight > 0``), the failure
+    penalty; NaN reads ``-failure_penalty``, the reward is bounded below by ``-1e6``."""
+    for i in range(z_v.shape[0]):
+        track = (z_v[i] / scale_v) ** 2 + (z_omega[i] / scale_omega) ** 2
+        r = -(track + effort_weight * (u_sq[i] / u_ref_sq)) * step_dt
+        if comm_weight != 0.0:
+            sent = (1.0 if transmitted[i, 0] else 0.0) + (1.0 if transmitted[i, 1] else 0.0)
+            r = r - comm_weight * sent
+        r = r - failure_penalty * (1.0 if failed[i] else 0.0)
+        r = _finite(r, -failure_penalty, np.finfo(np.float64).max, -1e6)
+        out[i] = _maximum(r, -1e6)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def metrics_block(record: np.ndarray, cols: np.ndarray, outside_band: np.ndarray,
+                  transmitted: np.ndarray, u: np.ndarray, at_limit: np.ndarray, radius: np.ndarray,
+                  out: np.ndarray) -> None:
+    """The per-step metrics (``Dislodging.metrics``) as the rows of ``out`` ``(14, E)``:
+    ``e_v, e_omega, z_v, z_omega, funnel_margin, band_margin, band_violation, outside_band,
+    transmit_v, transmit_omega, u1, u2, at_limit, wheel_radius``, non-finite values as
+    ``np.nan_to_num`` makes them."""
+    big = np.finfo(np.float64).max
+    row_4, row_5, row_9, row_10, row_12 = cols[4], cols[5], cols[9], cols[10], cols[12]
+    row_14 = cols[14]
+    for i in range(out.shape[1]):
+        band_margin = record[row_14, i]
+        values = (record[row_4, i], record[row_5, i], record[row_9, i], record[row_10, i],
+                  record[row_12, i], band_margin, _maximum(-band_margin, 0.0),
+                  1.0 if outside_band[i] else 0.0, 1.0 if transmitted[i, 0] else 0.0,
+                  1.0 if transmitted[i, 1] else 0.0, u[i, 0], u[i, 1], 1.0 if at_limit[i] else 0.0,
+                  radius[i])
+        for r in range(14):
+            out[r, i] = _finite(values[r], 0.0, big, -big)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def received_torques(command: np.ndarray, t: np.ndarray, held: np.ndarray, last_time: np.ndarray,
+                     longest: np.ndarray, shortest: np.ndarray, count: np.ndarray, started: np.ndarray,
+                     transmitted: np.ndarray, channels: np.ndarray, u: np.ndarray, limit: float) -> None:
+    """``Dislodging.apply_action`` on an ideal channel: the link log of
+    :class:`mrenvs.network.triggers.ChangeDetector` (a channel transmits when its value
+    changes; rows ``(2, E)``), the received torques ``channels`` ``(E, 2)`` and the wheel
+    torques ``u`` (eq. 61, clipped to ``limit``; ``<= 0``: no limit)."""
+    for i in range(command.shape[0]):
+        for c in range(2):
+            value = command[i, c]
+            fire = (not started[i]) or value != held[c, i]
+            transmitted[c, i] = fire
+            if fire:
+                interval = t[i] - last_time[c, i]
+                if math.isfinite(interval):
+                    longest[c, i] = _fmax(longest[c, i], interval)
+                    shortest[c, i] = _fmin(shortest[c, i], interval)
+                last_time[c, i] = t[i]
+                held[c, i] = value
+                count[c, i] += 1
+            channels[i, c] = value
+        started[i] = True
+        u1 = (command[i, 0] + command[i, 1]) * 0.5
+        u2 = (command[i, 0] - command[i, 1]) * 0.5
+        if limit > 0:
+            u1 = _minimum(_maximum(u1, -limit), limit)
+            u2 = _minimum(_maximum(u2, -limit), limit)
+        u[i, 0], u[i, 1] = u1, u2
