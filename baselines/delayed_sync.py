@@ -46,6 +46,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from mrenvs.faces.parallel import PublicInfo
+from mrenvs.robots.kernels import kernel_backend
 from mrenvs.tasks.delayed_sync import REGRESSOR_COLUMNS, make_arm
 
 
@@ -89,6 +90,8 @@ class DelayedSyncExpert:
         self.S = p.subtask_vector
         self.obs_layout = public.obs_layout
         self.scale = public.act_high
+        #: ``"numba"``: :meth:`act` runs the compiled form (:mod:`baselines.delayed_sync_kernels`)
+        self.backend = kernel_backend()
 
     def reset(self, env_ids: np.ndarray | None = None) -> None:
         """The controller is static (the filter runs in the environment): nothing to reset."""
@@ -210,7 +213,13 @@ class DelayedSyncExpert:
         return ff + _mv(jt, force)                                   # eq. 13
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        """Normalised actions for observations ``(E, n, 21)``."""
+        """Normalised actions for observations ``(E, n, 21)``: :meth:`torques` over the bound,
+        or, under the numba kernel backend (:mod:`mrenvs.robots.kernels`), the same equations
+        compiled (:func:`baselines.delayed_sync_kernels.actions`, equal to rounding)."""
+        if self.backend == "numba":
+            from .delayed_sync_kernels import actions  # imports numba
+
+            return actions(self, obs)
         return self.torques(obs) / self.scale
 
 
