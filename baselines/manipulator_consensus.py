@@ -53,6 +53,7 @@ import numpy as np
 
 from mrenvs.core.layout import Layout
 from mrenvs.faces.parallel import PublicInfo
+from mrenvs.robots.kernels import kernel_backend
 from mrenvs.tasks.manipulator_consensus import NEIGHBOUR_SLOT, time_scale_ratio
 
 CONTROLLERS = ("pth", "pd_ct")
@@ -143,6 +144,8 @@ class PrescribedTimeHInfExpert:
         self.beta_d = np.zeros((num_envs, n, 2))
         self.theta = np.zeros((num_envs, n, 2))
         self.fresh = np.ones(num_envs, dtype=bool)
+        #: ``"numba"``: :meth:`act` runs the compiled law (:mod:`baselines.manipulator_consensus_kernels`)
+        self.backend = kernel_backend()
 
     def reset(self, env_ids: np.ndarray | None = None) -> None:
         """Restart the command filter: ``beta_d(0) = beta(0)`` at the next call, ``theta_hat = 0``."""
@@ -187,7 +190,15 @@ class PrescribedTimeHInfExpert:
         return np.where(keep, u, 0.0)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        """Normalised actions for observations ``(E, n, obs_dim)``."""
+        """Normalised actions for observations ``(E, n, obs_dim)``: :meth:`torque` over the
+        bound, or, under the numba kernel backend (:mod:`mrenvs.robots.kernels`) and for a
+        two-link arm shared by the followers, the same law compiled
+        (:func:`baselines.manipulator_consensus_kernels.actions`, equal to rounding)."""
+        if self.backend == "numba":
+            from . import manipulator_consensus_kernels as kernels  # imports numba
+
+            if kernels.compiles(self):
+                return kernels.actions(self, obs)
         with np.errstate(all="ignore"):
             return self.torque(obs) / self.scale
 

@@ -71,3 +71,71 @@ def test_delayed_sync_compiled_expert_keeps_non_finite_inputs_non_finite(monkeyp
     obs[1, 0, 0] = np.nan  # a NaN joint angle: that arm's torques are NaN, the others finite
     got = compiled.act(obs)
     assert np.isnan(got[1, 0]).all() and np.isfinite(np.delete(got.reshape(-1, 3), 3, axis=0)).all()
+
+
+# ---- manipulator consensus: the held input (quantizer and its statistics' reductions) ----
+def _held_input_reference(quant, command, applied, bound):
+    """The NumPy form of ``ManipulatorConsensus.before_period``'s held-input values."""
+    from mrenvs.core.linalg import reduce_short_axis
+
+    torque = quant(command) if quant is not None else command
+    at_bound = np.abs(command) >= bound * (1 - 1e-12)
+    return (torque, torque != applied, reduce_short_axis(np.add, torque**2, -1),
+            reduce_short_axis(np.maximum, np.abs(torque), (1, 2)),
+            reduce_short_axis(np.maximum, np.abs(command), (1, 2)),
+            reduce_short_axis(np.logical_or, at_bound, (1, 2)))
+
+
+def _awkward_commands(rng, envs: int, n: int, ladder: np.ndarray, bound: float) -> np.ndarray:
+    """Commands on and next to the ladder's thresholds and levels, zeros of both signs,
+    the bound, NaN and inf, beside uniform ones."""
+    special = np.concatenate([ladder, np.nextafter(ladder, 0), np.nextafter(ladder, np.inf),
+                              [0.0, -0.0, bound, bound * (1 - 1e-12), 1e300, np.inf, np.nan, 5e-324]])
+    u = rng.uniform(-1.2 * bound, 1.2 * bound, (envs, n, 2))
+    pick = rng.random(u.shape) < 0.4
+    u[pick] = rng.choice(special, pick.sum()) * rng.choice([-1.0, 1.0], pick.sum())
+    return u
+
+
+@pytest.mark.parametrize("delta, eps", [(0.8, 0.1), (0.3, 0.01), (0.97, 1.0)])
+@pytest.mark.parametrize("envs", [1, 70])
+def test_manipulator_consensus_held_input_is_the_numpy_one_bit_for_bit(delta, eps, envs):
+    from mrenvs.network.quantizers import HysteresisQuantizer
+    from mrenvs.tasks.manipulator_consensus_held import held_input
+
+    class Task:  # what held_input reads of the task
+        pass
+
+    rng = np.random.default_rng(int(delta * 100) + envs)
+    n, bound = 4, 20.0
+    plain, compiled = (HysteresisQuantizer((envs, n, 2), delta, eps) for _ in range(2))
+    ladder = np.concatenate([plain.levels, plain.up, plain.down])
+    task = Task()
+    task.act_high, task.quant = np.array([bound, bound]), compiled
+    applied = np.zeros((envs, n, 2))
+    for step in range(60):
+        # slow drifts (the ladder's hysteresis) and jumps, with the awkward values among them
+        task.command = (_awkward_commands(rng, envs, n, ladder, bound) if step % 3 else
+                        np.clip(task.command + rng.normal(0, 0.5, task.command.shape), -bound, bound)
+                        if step else rng.uniform(-bound, bound, (envs, n, 2)))
+        task.command = np.where(np.isnan(task.command), 0.0, task.command) if step % 7 == 0 else task.command
+        task.u = applied
+        with np.errstate(all="ignore"):
+            want = _held_input_reference(plain, task.command, applied, task.act_high)
+            got = held_input(task)
+        for g, w in zip(got, want):
+            assert g.dtype == w.dtype and g.shape == w.shape
+            np.testing.assert_array_equal(g, w)
+            assert np.array_equal(np.signbit(g), np.signbit(w)) if g.dtype == float else True
+        for name in ("m", "s", "output", "switches"):
+            np.testing.assert_array_equal(getattr(compiled, name), getattr(plain, name))
+        applied = want[0].copy()
+        if step == 30:  # a reset of some rows, as an autoreset does
+            rows = rng.random(envs) < 0.5
+            plain.reset(rows)
+            compiled.reset(rows)
+    # without a quantizer: the command itself
+    task.quant, task.u = None, applied
+    want = _held_input_reference(None, task.command, applied, task.act_high)
+    for g, w in zip(held_input(task), want):
+        np.testing.assert_array_equal(g, w)

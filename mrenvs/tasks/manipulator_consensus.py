@@ -391,25 +391,30 @@ class ManipulatorConsensus(Task):
         and ``r_bar(t_k)`` (eqs. 2-3); the statistics of the input held over the period."""
         t, command = self.t, self.command
         with np.errstate(all="ignore"):
-            torque = self.quant(command) if self.quant is not None else command
+            if self.compiled:  # the same values in one compiled pass (.manipulator_consensus_held)
+                from .manipulator_consensus_held import held_input
+
+                torque, switched, effort, peak, peak_command, clipped = held_input(self)
+            else:
+                torque = self.quant(command) if self.quant is not None else command
+                switched = torque != self.u
+                effort = reduce_short_axis(np.add, torque**2, -1)
+                peak = reduce_short_axis(np.maximum, np.abs(torque), (1, 2))
+                peak_command = reduce_short_axis(np.maximum, np.abs(command), (1, 2))
+                at_bound = np.abs(command) >= self.act_high * (1 - 1e-12)
+                clipped = reduce_short_axis(np.logical_or, at_bound, (1, 2))
             after_1s = t >= 1.0 - TIME_TOLERANCE
-            switched = torque != self.u
             np.copyto(self.u, torque)
-            effort = reduce_short_axis(np.add, torque**2, -1)
             graph = self.network.index_at(t)
             r = self.env_ratio(t)
             self.held = PeriodInput(torque=self.u, effort=effort, r=r,
                                     laplacian=DisagreementOperator.indexed(self.network, graph), graph=graph,
                                     gains=EstimationGains.at(r))
-            peak = reduce_short_axis(np.maximum, np.abs(torque), (1, 2))
-            at_bound = np.abs(command) >= self.act_high * (1 - 1e-12)
             # a switch between the last period and this one
             switch = (graph != self.network.index_at(t - self.dt)) & (t > 0)
             stats = self.stats
-            stats.update(t, periods=True, control_effort=effort, peak_torque=peak,
-                         peak_command=reduce_short_axis(np.maximum, np.abs(command), (1, 2)),
-                         clipped=reduce_short_axis(np.logical_or, at_bound, (1, 2)),
-                         graph_switches=switch)
+            stats.update(t, periods=True, control_effort=effort, peak_torque=peak, peak_command=peak_command,
+                         clipped=clipped, graph_switches=switch)
             stats.update(t, rows=after_1s, periods_after_1s=True, control_effort_after_1s=effort,
                          peak_torque_after_1s=peak, switches_after_1s=switched)
             if self.quant is not None:

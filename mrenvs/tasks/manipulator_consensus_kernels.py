@@ -43,14 +43,10 @@ EXACT_KEYS = ("q", "dq")
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
 def _sign(v: float) -> float:
-    """``np.sign`` of a float (NaN stays NaN)."""
-    if v > 0.0:
-        return 1.0
-    if v < 0.0:
-        return -1.0
-    if v == 0.0:
-        return 0.0
-    return v
+    """``np.sign`` of a float (NaN stays NaN); selects, not branches (the sign of a state
+    error is no better than a coin toss for a branch predictor)."""
+    s = (1.0 if v > 0.0 else 0.0) - (1.0 if v < 0.0 else 0.0)
+    return v if v != v else s
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
@@ -67,22 +63,18 @@ def _finite(row: np.ndarray, lo: int, hi: int) -> bool:
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
 def _max(a: float, b: float) -> float:
-    """``np.maximum`` of two floats (a NaN wins)."""
-    if a != a:
-        return a
-    if b != b:
-        return b
-    return a if a >= b else b
+    """``np.maximum`` of two floats (a NaN wins), by selects."""
+    r = a if a >= b else b
+    r = b if b != b else r
+    return a if a != a else r
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
 def _min(a: float, b: float) -> float:
-    """``np.minimum`` of two floats (a NaN wins)."""
-    if a != a:
-        return a
-    if b != b:
-        return b
-    return a if a <= b else b
+    """``np.minimum`` of two floats (a NaN wins), by selects."""
+    r = a if a <= b else b
+    r = b if b != b else r
+    return a if a != a else r
 
 
 @numba.njit(cache=True, error_model="numpy")  # IEEE results (inf, NaN) like NumPy
@@ -266,17 +258,16 @@ def sample_kernel(q: np.ndarray, dq: np.ndarray, x0: np.ndarray, v0: np.ndarray,
                 margin[env, i, d], outside[env, i, d] = m, off
                 e_sq[env, i, d], ev_sq[env, i, d], ex_sq[env, i, d] = ee * ee, evv * evv, exx * exx
                 abs_e[env, i, d] = np.abs(ee)
-                finite = finite and np.isfinite(qq) and np.isfinite(vv)
-                fast = fast or np.abs(vv) > blow_up_velocity
-                violated = violated or off
-                out_i = out_i or off
+                # bitwise, not short-circuit: selects instead of data-dependent branches
+                finite = finite & np.isfinite(qq) & np.isfinite(vv)
+                fast = fast | (np.abs(vv) > blow_up_velocity)
+                violated = violated | off
+                out_i = out_i | off
                 da = a_hat[env, i, d] - a0[env, d]
-                first = i == 0 and d == 0
+                first = (i == 0) & (d == 0)
                 acc = da * da if first else acc + da * da
-                if first or low != low:
-                    low = m if first else low
-                elif m != m or m < low:
-                    low = m
+                # np.minimum's reduction: the first value, then a NaN wins
+                low = m if first | ((low == low) & ((m != m) | (m < low))) else low
             outside_any[env, i] = out_i
             follower[0, env, i] = _max(abs_e[env, i, 0], abs_e[env, i, 1])
             follower[1, env, i] = _max(np.abs(ev[env, i, 0]), np.abs(ev[env, i, 1]))
