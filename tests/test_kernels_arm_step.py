@@ -139,3 +139,45 @@ def test_manipulator_consensus_held_input_is_the_numpy_one_bit_for_bit(delta, ep
     want = _held_input_reference(None, task.command, applied, task.act_high)
     for g, w in zip(held_input(task), want):
         np.testing.assert_array_equal(g, w)
+
+
+# ---- manipulator consensus: the PTH expert ----
+@pytest.mark.parametrize("options", [{}, {"post_T": "hold"}, {"h": [2.0, 3.0, 4.0, 3.0] * 4,
+                                                              "r_max": [50.0, 100.0] * 8}])
+def test_manipulator_consensus_compiled_expert_equals_the_numpy_law(monkeypatch, options):
+    """The compiled PTH law against :meth:`PrescribedTimeHInfExpert.torque` on an
+    expert-driven episode with autoresets (the filter restarted on the reset rows), the
+    filter states compared after every step; a NaN observation row gets a zero torque and
+    keeps its filter, as in the NumPy form."""
+    import copy
+
+    from baselines import make_expert
+
+    monkeypatch.setenv(ENV_VAR, "numba")
+    envs = 16
+    venv = gym.make_vec("mrenvs/ManipulatorConsensus-v0", num_envs=envs, vectorization_mode="vector_entry_point",
+                        max_episode_steps=30)
+    obs, _ = venv.reset(seed=2)
+    policy = make_expert(venv, **options)
+    core = policy.core
+    assert core.backend == "numba"
+    reset = np.zeros(envs, dtype=bool)
+    for step in range(70):
+        team = np.asarray(obs).reshape(envs, -1, core.layout.width)
+        if step == 40:
+            team = team.copy()
+            team[3, 1, 0] = np.nan
+        if reset.any():
+            core.reset(np.flatnonzero(reset))
+        plain = copy.deepcopy(core)
+        with np.errstate(all="ignore"):
+            want = plain.torque(team) / plain.scale
+        got = core.act(team)
+        np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-12 * np.abs(want).max())
+        np.testing.assert_allclose(core.beta_d, plain.beta_d, rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(core.theta, plain.theta, rtol=1e-10, atol=1e-12)
+        np.testing.assert_array_equal(core.fresh, plain.fresh)
+        if step == 40:
+            assert (got[3, 1] == 0).all()
+        obs, _, term, trunc, _ = venv.step(got.reshape(envs, -1).astype(np.float32))
+        reset = term | trunc

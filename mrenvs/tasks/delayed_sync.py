@@ -209,6 +209,7 @@ from ..core.task import Task
 from ..core.trig import cos_sin
 from ..core.validation import check_step_size, finite_or_replaced
 from ..network.delays import DelayError, HistoryBuffer, SinusoidalDelays
+from .delayed_sync_compiled import kernel
 from .delayed_sync_draw import EndEffectorTrail, draw_arms
 from .delayed_sync_model import (
     DELAY_LAWS,
@@ -515,9 +516,7 @@ class DelayedSync(Task):
     def _measure(self) -> None:
         """Measure at ``self.t``: EE position, errors, filter output (eq. 3), Jacobian."""
         if self.compiled:
-            from .delayed_sync_kernels import measure  # imports numba
-
-            return measure(self)
+            return kernel("measure")(self)
         self.xd, self.xd_dot, self.xd_ddot = self.desired(self.t)
         self.jac = jac = self.arm.jacobian(self.q)
         # FK from the Jacobian's first column: x - b = (J[1, 0], -J[0, 0]) (docs/tasks/delayed_sync.md,
@@ -530,7 +529,8 @@ class DelayedSync(Task):
         """Read the in-neighbours' messages ``(e_j, r_fj)(t - T_ij(t))`` (docs/tasks/delayed_sync.md,
         "Departures from the paper")."""
         self.delay_now = self.delays(self.t)                                   # (E, N)
-        msg = self.history.read(self.in_neighbour, self.delay_now)
+        msg = (kernel("read_history")(self.history, self.in_neighbour, self.delay_now) if self.compiled
+               else self.history.read(self.in_neighbour, self.delay_now))
         if env_ids is not None:  # a reset: every message of the instant arrives
             self.messages.reset(env_ids, rngs, msg[env_ids])
             msg = self.messages.receive(msg)
@@ -611,13 +611,13 @@ class DelayedSync(Task):
         errors ``(E, N)``, the squared end-effector distances ``(E, N, N)``, per env the
         largest squared joint speed and the smallest ``sigma_min(J)`` over the arms."""
         if self.compiled:
-            from .delayed_sync_kernels import signals  # imports numba
-
-            return signals(self)
+            return kernel("signals")(self)
         return instant_signals(self.e, self.nbr_e, self.q, self.dq, self.x_ee, self.jac)
 
     # ---- observation, reward, metrics ------------------------------------------
     def observe(self) -> np.ndarray:
+        if self.compiled:  # the same float32 values (.delayed_sync_kernels.observe)
+            return finite_or_replaced(kernel("observe")(self), nan=0.0)
         obs = self._obs
         obs.q, obs.x, obs.e = self.q, self.x_ee, self.e
         obs.xd, obs.xd_dot, obs.xd_ddot = self.xd[:, None], self.xd_dot[:, None], self.xd_ddot[:, None]
@@ -646,15 +646,13 @@ class DelayedSync(Task):
     def errors(self) -> dict[str, np.ndarray]:
         """Current error signals (docs/tasks/delayed_sync.md, "Metrics"): norms ``(E, N)``, pair distances
         ``(E, N, N)``."""
-        if self.compiled:
-            from .delayed_sync_kernels import errors  # the signals of the instant, kept
-
-            return errors(self)
         d = self.e - self.nbr_e
         return {"track": np.sqrt(planar_norm_sq(self.e)), "sync": np.sqrt(planar_norm_sq(d)),
                 "pair": np.sqrt(ee_pair_sq(self.x_ee)), "s": subtask_error(self.q)}
 
     def metrics(self) -> dict[str, np.ndarray]:
+        if self.compiled:  # from the signals of the instant, kept (the same values)
+            return kernel("metrics")(self)
         err = self.errors()
         pair = err["pair"]
         nbr = self.in_neighbour

@@ -7,8 +7,11 @@ NumPy calls over ``(E, N, ...)`` planes. :func:`measure_kernel` and :func:`signa
 do the same operations in the same order, element by element (the ``cos``/``sin`` of the
 absolute link angles from NumPy's ``tan``, :func:`mrenvs.core.trig.cos_sin`'s identities;
 sums in index order; maxima and minima that keep a NaN), so the values are the NumPy
-form's bits (tests/test_kernels_arm_period.py). The delay buffers and the statistics stay
-in NumPy.
+form's bits (tests/test_kernels_arm_period.py). :func:`read_history` reads the delayed
+messages (:meth:`mrenvs.network.delays.HistoryBuffer.read`'s interpolation, edge by edge)
+and :func:`observe` fills the observation (each field cast to float32 as NumPy's assignment
+casts), both the NumPy values bit for bit (tests/test_kernels_arm_step.py). The delays
+themselves (a sine), the reference signal and the statistics stay in NumPy.
 
 Importing this module imports numba.
 """
@@ -148,15 +151,46 @@ def signals(task: Any) -> tuple[np.ndarray, ...]:
            np.empty((envs, agents, agents)), np.empty(envs), np.empty(envs))
     signals_kernel(task.e, np.ascontiguousarray(task.nbr_e, dtype=float),
                    np.ascontiguousarray(task.x["s"], dtype=float), task.jac, task.x_ee, SUBTASK_S, *out)
-    # kept for errors() while the signals they come from are the current ones
+    # kept for metrics() while the signals they come from are the current ones
     task._signals_of = (task.e, task.nbr_e, task.x_ee, out)
     return out
 
 
-def errors(task: Any) -> dict[str, np.ndarray]:
-    """``task.errors()`` from the signals :func:`signals` kept, when they are those of the
-    current errors and end-effectors (else by the NumPy form)."""
-    from .delayed_sync_signals import ee_pair_sq, planar_norm_sq, subtask_error
+@numba.njit(cache=True, error_model="numpy")
+def metrics_kernel(track_sq: np.ndarray, sync_sq: np.ndarray, pair_sq: np.ndarray, q: np.ndarray,
+                   subtask: np.ndarray, u: np.ndarray, nbr: np.ndarray, out: np.ndarray) -> None:
+    """``DelayedSync.metrics``'s per-arm values into ``out (6, E, N)``: the tracking, sync
+    and in-neighbour distances (square roots of the signals), the largest pair distance of
+    the env (a NaN wins, as ``np.maximum``), ``S^T q`` and ``|tau|``, by the reference's
+    operations in its order."""
+    envs, agents = track_sq.shape
+    for env in range(envs):
+        widest = 0.0  # sqrt is monotone and correctly rounded: the root of the largest square
+        for i in range(agents):
+            for j in range(agents):
+                widest = pair_sq[env, i, j] if (i == 0) & (j == 0) else _max(widest, pair_sq[env, i, j])
+        widest = np.sqrt(widest)
+        for i in range(agents):
+            out[0, env, i] = np.sqrt(track_sq[env, i])
+            out[1, env, i] = np.sqrt(sync_sq[env, i])
+            out[2, env, i] = np.sqrt(pair_sq[env, i, nbr[i]])
+            out[3, env, i] = widest
+            out[4, env, i] = subtask[0] * q[env, i, 0] + subtask[1] * q[env, i, 1] + subtask[2] * q[env, i, 2]
+            torque = u[env, i, 0] * u[env, i, 0] + u[env, i, 1] * u[env, i, 1]
+            for k in range(2, u.shape[2]):
+                torque = torque + u[env, i, k] * u[env, i, k]
+            out[5, env, i] = np.sqrt(torque)
+
+
+#: the metrics of :func:`metrics_kernel`, in the order of its ``out``
+METRICS = ("tracking_error", "sync_error", "ee_distance", "max_pair_distance", "subtask_error", "torque_norm")
+
+
+def metrics(task: Any) -> dict[str, np.ndarray]:
+    """``task.metrics()`` by :func:`metrics_kernel`, from the signals :func:`signals` kept
+    when they are those of the current errors and end-effectors (else their NumPy forms)."""
+    from .delayed_sync_model import SUBTASK_S
+    from .delayed_sync_signals import ee_pair_sq, planar_norm_sq
 
     kept = task.__dict__.get("_signals_of")
     if kept is not None and kept[0] is task.e and kept[1] is task.nbr_e and kept[2] is task.x_ee:
@@ -164,8 +198,94 @@ def errors(task: Any) -> dict[str, np.ndarray]:
     else:
         track_sq, sync_sq = planar_norm_sq(task.e), planar_norm_sq(task.e - task.nbr_e)
         pair_sq = ee_pair_sq(task.x_ee)
-    return {"track": np.sqrt(track_sq), "sync": np.sqrt(sync_sq), "pair": np.sqrt(pair_sq),
-            "s": subtask_error(task.q)}
+    out = np.empty((len(METRICS),) + track_sq.shape)
+    metrics_kernel(track_sq, sync_sq, pair_sq, task.q, SUBTASK_S, task.u, np.asarray(task.in_neighbour), out)
+    return {**dict(zip(METRICS, out)), "delay": task.delay_now.copy()}
 
 
-__all__ = ["errors", "measure", "measure_kernel", "signals", "signals_kernel"]
+@numba.njit(cache=True, error_model="numpy")
+def read_kernel(rows: np.ndarray, step: np.ndarray, sources: np.ndarray, delay: np.ndarray, dt: float,
+                capacity: int, n_sources: int, out: np.ndarray) -> bool:
+    """``HistoryBuffer.read`` into ``out (E, K, dim)``: for each edge ``m(t_k - T)``, linear
+    interpolation between the slots ``a = floor(k - T/dt)`` and ``min(a + 1, k)`` (the
+    first slot before the history starts), by the reference's operations. ``rows``: the
+    buffer's flat ``(slot, env, source)`` rows. False (nothing read) when a delay is
+    negative, not finite or beyond the buffer: the reference then names the problem."""
+    envs, edges, dim = out.shape
+    block = envs * n_sources
+    for e in range(envs):
+        for k in range(edges):
+            lag = delay[e, k] / dt
+            if not lag >= 0 or lag > capacity - 2 + 1e-9:
+                return False
+    for e in range(envs):
+        for k in range(edges):
+            tau = step[e] - delay[e, k] / dt
+            a = np.floor(tau)
+            w = tau - a
+            before = a < 0
+            slot = 0 if before else np.int64(a)
+            w = 0.0 if before else w
+            nxt = min(slot + 1, step[e])
+            lo = (slot % capacity) * block + e * n_sources + sources[k]
+            hi = (nxt % capacity) * block + e * n_sources + sources[k]
+            for d in range(dim):
+                out[e, k, d] = rows[lo, d] + w * (rows[hi, d] - rows[lo, d])
+    return True
+
+
+def read_history(history: Any, sources: np.ndarray, delay: np.ndarray) -> np.ndarray:
+    """``history.read(sources, delay)`` (a :class:`~mrenvs.network.delays.HistoryBuffer`) by
+    :func:`read_kernel`; the reference's error where a delay is out of range."""
+    envs = history.step.shape[0]
+    out = np.empty((envs, len(sources), history.data.shape[-1]))
+    delay = np.ascontiguousarray(delay, dtype=float)
+    if not read_kernel(history._rows, history.step, np.asarray(sources, dtype=np.int64), delay, history.dt,
+                       history.capacity, history.data.shape[2], out):
+        return history.read(sources, delay)  # raises DelayError
+    return out
+
+
+@numba.njit(cache=True, error_model="numpy")
+def observe_kernel(q: np.ndarray, x_ee: np.ndarray, e: np.ndarray, xd: np.ndarray, xd_dot: np.ndarray,
+                   xd_ddot: np.ndarray, rf: np.ndarray, ef: np.ndarray, nbr_e: np.ndarray, nbr_rf: np.ndarray,
+                   cols: np.ndarray, obs: np.ndarray) -> None:
+    """``DelayedSync.observe``'s fields written into the float32 ``obs (E, N, W)`` (``cols``:
+    the first column of each of :data:`OBS_FIELDS`), the reference signal ``(E, 2)`` shared
+    by the arms of an env."""
+    envs, agents, n = q.shape
+    for env in range(envs):
+        for i in range(agents):
+            for k in range(n):
+                obs[env, i, cols[0] + k] = np.float32(q[env, i, k])
+            for d in range(2):
+                obs[env, i, cols[1] + d] = np.float32(x_ee[env, i, d])
+                obs[env, i, cols[2] + d] = np.float32(e[env, i, d])
+                obs[env, i, cols[3] + d] = np.float32(xd[env, d])
+                obs[env, i, cols[4] + d] = np.float32(xd_dot[env, d])
+                obs[env, i, cols[5] + d] = np.float32(xd_ddot[env, d])
+                obs[env, i, cols[6] + d] = np.float32(rf[env, i, d])
+                obs[env, i, cols[7] + d] = np.float32(ef[env, i, d])
+                obs[env, i, cols[8] + d] = np.float32(nbr_e[env, i, d])
+                obs[env, i, cols[9] + d] = np.float32(nbr_rf[env, i, d])
+
+
+#: the observation's fields in the order of :func:`observe_kernel`'s ``cols``
+OBS_FIELDS = ("q", "x", "e", "xd", "xd_dot", "xd_ddot", "r_f", "e_f", "neighbour_e", "neighbour_r_f")
+
+
+def observe(task: Any) -> np.ndarray:
+    """``task``'s observation buffer filled by :func:`observe_kernel` (before
+    ``DelayedSync.observe``'s replacement of non-finite values)."""
+    buffer = task._obs.array
+    cols = task.__dict__.get("_compiled_obs_cols")
+    if cols is None:
+        cols = np.array([task.obs_layout.slice(name).start for name in OBS_FIELDS], dtype=np.int64)
+        task._compiled_obs_cols = cols
+    observe_kernel(task.q, task.x_ee, task.e, task.xd, task.xd_dot, task.xd_ddot, task.rf, task.ef, task.nbr_e,
+                   task.nbr_rf, cols, buffer)
+    return buffer
+
+
+__all__ = ["METRICS", "OBS_FIELDS", "measure", "measure_kernel", "observe", "observe_kernel", "read_history",
+           "metrics", "metrics_kernel", "read_kernel", "signals", "signals_kernel"]
