@@ -181,3 +181,45 @@ def test_manipulator_consensus_compiled_expert_equals_the_numpy_law(monkeypatch,
             assert (got[3, 1] == 0).all()
         obs, _, term, trunc, _ = venv.step(got.reshape(envs, -1).astype(np.float32))
         reset = term | trunc
+
+
+# ---- delayed_sync: the delayed messages ----
+def _history(rng, envs: int, lockstep: bool):
+    from mrenvs.network.delays import HistoryBuffer
+
+    history = HistoryBuffer(envs, 3, 4, dt=0.01, max_delay=0.1)
+    history.reset(np.arange(envs), rng.normal(size=(envs, 3, 4)))
+    for _ in range(int(rng.integers(0, 25))):
+        history.push(rng.normal(size=(envs, 3, 4)))
+    if not lockstep:  # some rows restarted later: their histories are shorter
+        rows = np.flatnonzero(rng.random(envs) < 0.5)
+        history.reset(rows, rng.normal(size=(len(rows), 3, 4)))
+        for _ in range(3):
+            history.push(rng.normal(size=(envs, 3, 4)))
+    return history
+
+
+@pytest.mark.parametrize("lockstep", [True, False])
+def test_delayed_sync_history_read_is_the_numpy_one_bit_for_bit(lockstep):
+    from mrenvs.tasks.delayed_sync_kernels import read_history
+
+    rng = np.random.default_rng(4 + lockstep)
+    for envs in (1, 37):
+        history = _history(rng, envs, lockstep)
+        sources = np.array([2, 0, 1, 1])
+        for delay in (rng.uniform(0, 0.1, (envs, 4)), np.full((envs, 4), 0.1), np.zeros((envs, 4)),
+                      np.round(rng.uniform(0, 0.1, (envs, 4)), 2)):  # on the grid: weights 0
+            np.testing.assert_array_equal(read_history(history, sources, delay), history.read(sources, delay))
+
+
+@pytest.mark.parametrize("bad, message", [(-0.01, "negative or non-finite"), (np.nan, "negative or non-finite"),
+                                          (0.5, "exceeds the history buffer")])
+def test_delayed_sync_history_read_names_a_delay_out_of_range(bad, message):
+    from mrenvs.network.delays import DelayError
+    from mrenvs.tasks.delayed_sync_kernels import read_history
+
+    history = _history(np.random.default_rng(0), 5, True)
+    delay = np.full((5, 2), 0.05)
+    delay[3, 1] = bad
+    with pytest.raises(DelayError, match=message):
+        read_history(history, np.array([0, 1]), delay)

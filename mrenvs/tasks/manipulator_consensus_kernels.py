@@ -186,7 +186,11 @@ def integrate_period(task: Any, x: State, substeps: int) -> State:
                    np.empty((3, envs, width)))
         task._compiled_scratch = scratch
     start, stage_a, stage_b, slopes = scratch
-    packed = np.concatenate([x[key].reshape(envs, -1) for key in keys], axis=1, out=start)
+    last = task.__dict__.get("_compiled_result")
+    if last is not None and all(x[key] is view for key, view in zip(keys, last[1])):
+        packed = last[0]  # x is the last period's result (views of one array): read it, never write it
+    else:
+        packed = np.concatenate([x[key].reshape(envs, -1) for key in keys], axis=1, out=start)
     held = task.held
     h = task.dt / substeps
     coefs = (0.5 * h, 0.5 * h, h, 0.0)
@@ -200,17 +204,22 @@ def integrate_period(task: Any, x: State, substeps: int) -> State:
             half = 0.5 * xs[:, :2 * n]
             np.tan(half, out=half)
             # stages 0-2 alternate between the scratch states; the last writes the step's result
-            # (a new array for the period's, else in place: each entry of x is read just before)
+            # (a new array for the period's, else the packed start, in place where the step
+            # started there: each entry of x is read just before it is written)
             if stage < 3:
                 out = stage_a if stage % 2 == 0 else stage_b
             else:
-                out = np.empty_like(packed) if j == substeps - 1 else packed
+                out = np.empty_like(packed) if j == substeps - 1 else start
             period_stage(stage, coefs[stage], h / 6.0, packed, xs, half, cos_t[times[stage]],
                          sin_t[times[stage]], torque, flags[0], flags[1], graph, adjacency, pinning, diagonal,
                          r_bar, gains, partial, *rows, *flags[2:], slopes, out)
             xs = out
         packed = xs
-    return {key: packed[:, lo:hi].reshape(shape) for key, lo, hi, shape in fields}
+    result = {key: packed[:, lo:hi].reshape(shape) for key, lo, hi, shape in fields}
+    views = tuple(result[key] for key in keys)
+    # borrowed next period only while every entry is a view of it (in-place writes, a reset's, reach it)
+    task._compiled_result = (packed, views) if all(v.base is packed for v in views) else None
+    return result
 
 
 @numba.njit(cache=True, error_model="numpy")  # IEEE results (inf, NaN) like NumPy
