@@ -114,12 +114,13 @@ class BatchedSim(ExactCopy):
     def observe(self) -> np.ndarray:
         """The task's observation, saturated into its (finite) bounds, as float32."""
         # float32 rounding is monotone, so clipping after the cast is the same, on half the
-        # bytes; in-place maximum/minimum saturate like np.clip (NaNs pass through) without
-        # its temporaries
-        obs = self.obs_channel.apply(self.task.observe()).astype(np.float32, order="C")
+        # bytes; maximum/minimum saturate like np.clip (NaNs pass through), the first writing
+        # the returned copy itself, without np.clip's temporaries
+        obs = self.obs_channel.apply(self.task.observe())
         low, high = self._obs_bounds32
-        np.maximum(obs, low, out=obs)
-        return np.minimum(obs, high, out=obs)
+        out = np.empty(obs.shape, dtype=np.float32)
+        np.maximum(obs.astype(np.float32, copy=False), low, out=out)
+        return np.minimum(out, high, out=out)
 
     def state(self) -> np.ndarray:
         """The task's global state, saturated into its bounds, as float32."""

@@ -136,7 +136,7 @@ def measure(task: Any) -> None:
     lengths, bases, c_rf = constants
     jac, x_ee = np.empty((envs, agents, 2, n)), np.empty((envs, agents, 2))
     e, rf = np.empty((envs, agents, 2)), np.empty((envs, agents, 2))
-    measure_kernel(half, lengths, bases, task.xd, np.ascontiguousarray(task.p, dtype=float), c_rf, jac, x_ee,
+    measure_kernel(half, lengths, bases, task.xd, np.asarray(task.p, dtype=float), c_rf, jac, x_ee,
                    e, rf)
     task.jac, task.x_ee, task.e, task.rf = jac, x_ee, e, rf
 
@@ -149,8 +149,8 @@ def signals(task: Any) -> tuple[np.ndarray, ...]:
     envs, agents = task.e.shape[:2]
     out = (np.empty((envs, agents)), np.empty((envs, agents)), np.empty((envs, agents)),
            np.empty((envs, agents, agents)), np.empty(envs), np.empty(envs))
-    signals_kernel(task.e, np.ascontiguousarray(task.nbr_e, dtype=float),
-                   np.ascontiguousarray(task.x["s"], dtype=float), task.jac, task.x_ee, SUBTASK_S, *out)
+    signals_kernel(task.e, np.asarray(task.nbr_e, dtype=float),
+                   np.asarray(task.x["s"], dtype=float), task.jac, task.x_ee, SUBTASK_S, *out)
     # kept for metrics() while the signals they come from are the current ones
     task._signals_of = (task.e, task.nbr_e, task.x_ee, out)
     return out

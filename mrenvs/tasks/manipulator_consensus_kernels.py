@@ -80,15 +80,16 @@ def _min(a: float, b: float) -> float:
 @numba.njit(cache=True, error_model="numpy")  # IEEE results (inf, NaN) like NumPy
 def period_stage(stage: int, coef: float, h6: float, x: np.ndarray, xs: np.ndarray, half_tan: np.ndarray,
                  cos_t: np.ndarray, sin_t: np.ndarray, torque: np.ndarray, disturbed: bool, exact: bool,
-                 graph: np.ndarray, adjacency: np.ndarray, pinning: np.ndarray, diagonal: np.ndarray,
-                 r_bar: np.ndarray, gains: np.ndarray, partial: float, a: np.ndarray, b: np.ndarray,
+                 graph: np.ndarray, adjacency: np.ndarray, neighbours: np.ndarray, counts: np.ndarray,
+                 pinning: np.ndarray, diagonal: np.ndarray, r_bar: np.ndarray, gains: np.ndarray, partial: float, a: np.ndarray, b: np.ndarray,
                  c: np.ndarray, fd: np.ndarray, g: float, gravity: bool, friction: bool, ks: np.ndarray,
                  out: np.ndarray) -> None:
     """One RK4 stage: the slope of every env at the stage state ``xs (E, W)`` and its
     combination into ``out`` (:func:`rk4_combine`). ``half_tan (E, 2N)``: ``tan(q/2)`` of
     ``xs``; ``cos_t, sin_t (E,)``: of ``t/2`` at the stage time; ``torque (E, N, 2)``: the
-    held ``Q(u)``; ``graph (E,)`` indexes ``adjacency (K, N, N)``, ``pinning (K, N)`` and
-    ``diagonal = d + b (K, N)``; ``r_bar (E,)``: the held ratio, and ``gains``: ``delta1..4``
+    held ``Q(u)``; ``graph (E,)`` indexes ``adjacency (K, N, N)``, ``pinning (K, N)``,
+    ``diagonal = d + b (K, N)`` and each follower's in-neighbours, ascending, ``neighbours
+    (K, N, N)`` (the first ``counts (K, N)`` of each row); ``r_bar (E,)``: the held ratio, and ``gains``: ``delta1..4``
     of eq. 12 and ``kx, rx, kv, rv, ka, ra`` of eq. 11 (the gains ``k + r_k r_bar`` of
     :class:`~mrenvs.tasks.manipulator_consensus.EstimationGains`); ``a, b, c, fd``: the plant's parameter rows
     ``(E N, ...)``, or one row shared by every arm."""
@@ -141,12 +142,12 @@ def period_stage(stage: int, coef: float, h6: float, x: np.ndarray, xs: np.ndarr
                     ex = dg * xs[e, xh + 2 * i + d] - bi * x0[d]
                     ev = dg * xs[e, vh + 2 * i + d] - bi * v0[d]
                     ea = dg * xs[e, ah + 2 * i + d] - bi * xs[e, za + d]
-                    for j in range(n):
+                    for m in range(counts[kg, i]):  # the j with a_ij > 0, ascending
+                        j = neighbours[kg, i, m]
                         aij = adjacency[kg, i, j]
-                        if aij > 0.0:
-                            ex = ex - aij * xs[e, xh + 2 * j + d]
-                            ev = ev - aij * xs[e, vh + 2 * j + d]
-                            ea = ea - aij * xs[e, ah + 2 * j + d]
+                        ex = ex - aij * xs[e, xh + 2 * j + d]
+                        ev = ev - aij * xs[e, vh + 2 * j + d]
+                        ea = ea - aij * xs[e, ah + 2 * j + d]
                     if not fx:
                         ex = np.nan
                     if not fv:
@@ -170,7 +171,7 @@ def integrate_period(task: Any, x: State, substeps: int) -> State:
     if constants is None:
         constants = _constants(task, keys)
         task._compiled_period = constants
-    adjacency, pinning, diagonal, gains, partial, fields, flags = constants
+    adjacency, pinning, diagonal, gains, partial, fields, flags, neighbours, counts = constants
     plant = task.plant
     # one row when every arm shares the parameters (the usual case), else one per arm
     rows = plant.parameter_rows(() if plant.a.ndim == 1 and plant.c.ndim == 1 and plant.fd.ndim == 1
@@ -211,7 +212,8 @@ def integrate_period(task: Any, x: State, substeps: int) -> State:
             else:
                 out = np.empty_like(packed) if j == substeps - 1 else start
             period_stage(stage, coefs[stage], h / 6.0, packed, xs, half, cos_t[times[stage]],
-                         sin_t[times[stage]], torque, flags[0], flags[1], graph, adjacency, pinning, diagonal,
+                         sin_t[times[stage]], torque, flags[0], flags[1], graph, adjacency, neighbours, counts,
+                         pinning, diagonal,
                          r_bar, gains, partial, *rows, *flags[2:], slopes, out)
             xs = out
         packed = xs
@@ -224,8 +226,8 @@ def integrate_period(task: Any, x: State, substeps: int) -> State:
 
 @numba.njit(cache=True, error_model="numpy")  # IEEE results (inf, NaN) like NumPy
 def sample_kernel(q: np.ndarray, dq: np.ndarray, x0: np.ndarray, v0: np.ndarray, a0: np.ndarray,
-                  a_hat: np.ndarray, graph: np.ndarray, adjacency: np.ndarray, pinning: np.ndarray,
-                  diagonal: np.ndarray, eta_l: np.ndarray, eta_u: np.ndarray, blow_up_velocity: float,
+                  a_hat: np.ndarray, graph: np.ndarray, adjacency: np.ndarray, neighbours: np.ndarray,
+                  counts: np.ndarray, pinning: np.ndarray, diagonal: np.ndarray, eta_l: np.ndarray, eta_u: np.ndarray, blow_up_velocity: float,
                   e: np.ndarray, ev: np.ndarray, ex: np.ndarray, margin: np.ndarray, outside: np.ndarray,
                   e_sq: np.ndarray, ev_sq: np.ndarray, ex_sq: np.ndarray, abs_e: np.ndarray,
                   violations: np.ndarray, min_margin: np.ndarray, acc_sq: np.ndarray, blow_up: np.ndarray,
@@ -254,10 +256,9 @@ def sample_kernel(q: np.ndarray, dq: np.ndarray, x0: np.ndarray, v0: np.ndarray,
                 ee = qq - x0[env, d]
                 evv = vv - v0[env, d]
                 exx = dg * qq - bi * x0[env, d]
-                for j in range(n):
-                    aij = adjacency[kg, i, j]
-                    if aij > 0.0:
-                        exx = exx - aij * q[env, j, d]
+                for m in range(counts[kg, i]):  # the j with a_ij > 0, ascending
+                    j = neighbours[kg, i, m]
+                    exx = exx - adjacency[kg, i, j] * q[env, j, d]
                 if spread:
                     exx = np.nan
                 eta = eta_u[env] if exx > 0 else eta_l[env]
@@ -310,6 +311,7 @@ def measure(task: Any) -> tuple[Any, Any]:
     constants = task.__dict__.get("_compiled_period") or _constants(task, EXACT_KEYS if task.exact else KEYS)
     task._compiled_period = constants
     adjacency, pinning, diagonal = constants[:3]
+    neighbours, counts = constants[7:9]
     channel = (envs, n, 2)
     e, ev, ex, margin = (np.empty(channel) for _ in range(4))
     outside = np.empty(channel, dtype=bool)
@@ -321,11 +323,13 @@ def measure(task: Any) -> tuple[Any, Any]:
     follower = np.empty((5, envs, n))
     r.metrics = {name: follower[k] for k, name in enumerate(
         ("tracking_error", "velocity_error", "consensus_error", "funnel_margin", "observer_error"))}
-    sample_kernel(np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(dq, dtype=float), x0, v0, a0,
-                  np.ascontiguousarray(a_hat, dtype=float), graph, adjacency, pinning, diagonal, eta_l, eta_u,
+    # the states as they are (views of the packed period result): the kernels take strides
+    sample_kernel(np.asarray(q, dtype=float), np.asarray(dq, dtype=float), x0, v0, a0,
+                  np.asarray(a_hat, dtype=float), graph, adjacency, neighbours, counts, pinning,
+                  diagonal, eta_l, eta_u,
                   float(BLOW_UP_VELOCITY), e, ev, ex, margin, outside, r.e_sq, r.ev_sq, r.ex_sq, r.abs_e,
                   r.funnel_violations, r.min_funnel_margin, r.observer_acc_error_sq, r.blow_up, r.outside_any,
-                  r.ex_sq_sum, r.ev_sq_sum, np.ascontiguousarray(x_hat, dtype=float), follower)
+                  r.ex_sq_sum, r.ev_sq_sum, np.asarray(x_hat, dtype=float), follower)
     s = Sample(t=t, graph=graph, A=net.A[graph], b=net.b[graph], x0=x0, v0=v0, a0=a0, e=e, ev=ev, ex=ex,
                margin=margin, outside=outside, eta_l=eta_l, eta_u=eta_u, deta_l=deta_l, deta_u=deta_u,
                x_hat=x_hat, v_hat=v_hat, a_hat=a_hat)
@@ -398,8 +402,8 @@ def observe(task: Any) -> np.ndarray:
     adjacency, pinning = task._compiled_period[:2] if "_compiled_period" in task.__dict__ else (
         np.ascontiguousarray(task.network.A, dtype=float), np.ascontiguousarray(task.network.b, dtype=float))
 
-    def rows(v: np.ndarray) -> np.ndarray:
-        return np.ascontiguousarray(v, dtype=float)
+    def rows(v: np.ndarray) -> np.ndarray:  # float64, strides kept (no copy of a view)
+        return np.asarray(v, dtype=float)
 
     observe_kernel(rows(q), rows(dq), adjacency, pinning, s.graph,
                    rows(held.reshape(envs, held.shape[1], -1)), task._neighbour_masks, task._compiled_pinned,
@@ -423,9 +427,14 @@ def _constants(task: Any, keys: tuple[str, ...]) -> tuple:
         start += width
     flags = (bool(task.config.disturbance), bool(task.exact), float(plant.g), bool(plant._gravity),
              bool(plant._friction))
-    return (np.ascontiguousarray(net.A, dtype=float), np.ascontiguousarray(net.b, dtype=float),
+    # each graph's in-neighbours (a_ij > 0) in ascending order: the kernels' sums skip the
+    # zero weights without a branch on each entry (envs on different graphs defeat its prediction)
+    adjacency = np.ascontiguousarray(net.A, dtype=float)
+    counts = (adjacency > 0).sum(-1).astype(np.int64)
+    neighbours = np.argsort(~(adjacency > 0), axis=-1, kind="stable").astype(np.int64)
+    return (adjacency, np.ascontiguousarray(net.b, dtype=float),
             np.ascontiguousarray(net.degree + net.b, dtype=float), gains, float(dc.partial), tuple(fields),
-            flags)
+            flags, neighbours, counts)
 
 
 __all__ = ["EXACT_KEYS", "KEYS", "OBS_FIELDS", "integrate_period", "measure", "observe", "observe_kernel",
