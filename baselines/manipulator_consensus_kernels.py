@@ -36,7 +36,8 @@ def torques_kernel(obs: np.ndarray, cols: np.ndarray, slot: int, n_total: int, h
     ``gains = (k1..k4, c1..c4, p0, sigma, floor, hinf, dt)``; ``arm = (a1, a2, b12)``;
     ``scale (2,)``: the torque bound."""
     envs, n, width = obs.shape
-    cq, cdq, ca, cb, cn, cx0, cv0, cah = cols[0], cols[1], cols[2], cols[3], cols[4], cols[5], cols[6], cols[7]
+    cq, cdq, ca, cb, cn, cx0, cv0 = cols[0], cols[1], cols[2], cols[3], cols[4], cols[5], cols[6]
+    cah = cols[7]
     ct, cel, ceu, cdl, cdu = cols[8], cols[9], cols[10], cols[11], cols[12]
     k1, k2, k3, k4, c1, c2, c3, c4 = (gains[0], gains[1], gains[2], gains[3], gains[4], gains[5], gains[6],
                                       gains[7])
@@ -96,7 +97,8 @@ def torques_kernel(obs: np.ndarray, cols: np.ndarray, slot: int, n_total: int, h
 
 
 #: the observation fields :func:`torques_kernel` reads, in the order of its ``cols``
-FIELDS = ("q", "dq", "a_row", "b", "neighbours", "x0", "v0", "a_hat", "t", "eta_l", "eta_u", "deta_l", "deta_u")
+FIELDS = ("q", "dq", "a_row", "b", "neighbours", "x0", "v0", "a_hat", "t", "eta_l", "eta_u", "deta_l",
+          "deta_u")
 
 
 def compiles(expert: Any) -> bool:
@@ -114,7 +116,8 @@ def actions(expert: Any, obs: np.ndarray) -> np.ndarray:
         from mrenvs.tasks.manipulator_consensus import NEIGHBOUR_SLOT
 
         layout, arm = expert.layout, expert.arm
-        gains = np.array([*expert.kappa, *expert.c, expert.p0, expert.sigma, expert.floor, expert.hinf, expert.dt])
+        gains = np.array([*expert.kappa, *expert.c, expert.p0, expert.sigma, expert.floor, expert.hinf,
+                          expert.dt])
         constants = (np.array([layout.slice(name).start for name in FIELDS], dtype=np.int64),
                      int(NEIGHBOUR_SLOT.width), gains,
                      np.array([arm.a[0], arm.a[1], arm.b[0, 1]], dtype=float),

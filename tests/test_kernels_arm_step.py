@@ -155,8 +155,8 @@ def test_manipulator_consensus_compiled_expert_equals_the_numpy_law(monkeypatch,
 
     monkeypatch.setenv(ENV_VAR, "numba")
     envs = 16
-    venv = gym.make_vec("mrenvs/ManipulatorConsensus-v0", num_envs=envs, vectorization_mode="vector_entry_point",
-                        max_episode_steps=30)
+    venv = gym.make_vec("mrenvs/ManipulatorConsensus-v0", num_envs=envs,
+                        vectorization_mode="vector_entry_point", max_episode_steps=30)
     obs, _ = venv.reset(seed=2)
     policy = make_expert(venv, **options)
     core = policy.core
@@ -212,7 +212,8 @@ def test_delayed_sync_history_read_is_the_numpy_one_bit_for_bit(lockstep):
             np.testing.assert_array_equal(read_history(history, sources, delay), history.read(sources, delay))
 
 
-@pytest.mark.parametrize("bad, message", [(-0.01, "negative or non-finite"), (np.nan, "negative or non-finite"),
+@pytest.mark.parametrize("bad, message", [(-0.01, "negative or non-finite"),
+                                          (np.nan, "negative or non-finite"),
                                           (0.5, "exceeds the history buffer")])
 def test_delayed_sync_history_read_names_a_delay_out_of_range(bad, message):
     from mrenvs.network.delays import DelayError

@@ -282,8 +282,8 @@ def observe(task: Any) -> np.ndarray:
     if cols is None:
         cols = np.array([task.obs_layout.slice(name).start for name in OBS_FIELDS], dtype=np.int64)
         task._compiled_obs_cols = cols
-    observe_kernel(task.q, task.x_ee, task.e, task.xd, task.xd_dot, task.xd_ddot, task.rf, task.ef, task.nbr_e,
-                   task.nbr_rf, cols, buffer)
+    observe_kernel(task.q, task.x_ee, task.e, task.xd, task.xd_dot, task.xd_ddot, task.rf, task.ef,
+                   task.nbr_e, task.nbr_rf, cols, buffer)
     return buffer
 
 

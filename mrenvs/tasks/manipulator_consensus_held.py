@@ -51,9 +51,9 @@ def _sign(x: float) -> float:
 
 
 @numba.njit(cache=True, error_model="numpy")
-def held_input_kernel(command: np.ndarray, command_bits: np.ndarray, quantize: bool, m_old: np.ndarray, s_old: np.ndarray,
-                      out_old: np.ndarray, switches: np.ndarray, levels: np.ndarray, up: np.ndarray,
-                      down: np.ndarray, shift: int, keys: np.ndarray, up_base: np.ndarray,
+def held_input_kernel(command: np.ndarray, command_bits: np.ndarray, quantize: bool, m_old: np.ndarray,
+                      s_old: np.ndarray, out_old: np.ndarray, switches: np.ndarray, levels: np.ndarray,
+                      up: np.ndarray, down: np.ndarray, shift: int, keys: np.ndarray, up_base: np.ndarray,
                       down_base: np.ndarray, bound: np.ndarray, applied: np.ndarray, m_new: np.ndarray,
                       s_new: np.ndarray, torque: np.ndarray, switched: np.ndarray, effort: np.ndarray,
                       peak: np.ndarray, peak_command: np.ndarray, clipped: np.ndarray) -> None:
@@ -111,13 +111,14 @@ def held_input(task: Any) -> tuple[np.ndarray, ...]:
         dummy = np.zeros((1, 1, 1))
         none = np.zeros(1, dtype=np.int64)
         held_input_kernel(command, command.view(np.int64), False, dummy.astype(np.int64), dummy, dummy,
-                          dummy.astype(np.int64), np.zeros(1), np.ones(1), np.ones(1), 0, np.zeros(2, np.int64),
-                          none, none, bound, task.u, dummy.astype(np.int64), dummy,
+                          dummy.astype(np.int64), np.zeros(1), np.ones(1), np.ones(1), 0,
+                          np.zeros(2, np.int64), none, none, bound, task.u, dummy.astype(np.int64), dummy,
                           torque, switched, effort, peak, peak_command, clipped)
     else:
         m, s = np.empty_like(quant.m), np.empty_like(quant.s)
-        held_input_kernel(command, command.view(np.int64), True, quant.m, quant.s, quant.output, quant.switches,
-                          quant.levels, *_buckets(quant), bound, task.u, m, s, torque, switched, effort, peak, peak_command, clipped)
+        held_input_kernel(command, command.view(np.int64), True, quant.m, quant.s, quant.output,
+                          quant.switches, quant.levels, *_buckets(quant), bound, task.u, m, s, torque,
+                          switched, effort, peak, peak_command, clipped)
         quant.m, quant.s, quant.output = m, s, torque
     return torque, switched, effort, peak, peak_command, clipped
 
@@ -141,7 +142,8 @@ def _buckets(quant: Any) -> tuple[np.ndarray, np.ndarray, int, np.ndarray, np.nd
                 break
             shift += 1
         # one bucket below the table and one above it: clipped keys land there
-        bases = [np.searchsorted(k, np.arange(k[0] - 1, k[-1] + 2), side="left").astype(np.int64) for k in keys]
+        bases = [np.searchsorted(k, np.arange(k[0] - 1, k[-1] + 2), side="left").astype(np.int64)
+                 for k in keys]
         padded = [np.append(t, np.inf) for t in tables]
         buckets = (*padded, shift, np.array([keys[0][0] - 1, keys[1][0] - 1], dtype=np.int64), *bases)
         quant.__dict__["_compiled_buckets"] = buckets

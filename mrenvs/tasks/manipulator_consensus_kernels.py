@@ -81,18 +81,18 @@ def _min(a: float, b: float) -> float:
 def period_stage(stage: int, coef: float, h6: float, x: np.ndarray, xs: np.ndarray, half_tan: np.ndarray,
                  cos_t: np.ndarray, sin_t: np.ndarray, torque: np.ndarray, disturbed: bool, exact: bool,
                  graph: np.ndarray, adjacency: np.ndarray, neighbours: np.ndarray, counts: np.ndarray,
-                 pinning: np.ndarray, diagonal: np.ndarray, r_bar: np.ndarray, gains: np.ndarray, partial: float, a: np.ndarray, b: np.ndarray,
-                 c: np.ndarray, fd: np.ndarray, g: float, gravity: bool, friction: bool, ks: np.ndarray,
-                 out: np.ndarray) -> None:
+                 pinning: np.ndarray, diagonal: np.ndarray, r_bar: np.ndarray, gains: np.ndarray,
+                 partial: float, a: np.ndarray, b: np.ndarray, c: np.ndarray, fd: np.ndarray, g: float,
+                 gravity: bool, friction: bool, ks: np.ndarray, out: np.ndarray) -> None:
     """One RK4 stage: the slope of every env at the stage state ``xs (E, W)`` and its
     combination into ``out`` (:func:`rk4_combine`). ``half_tan (E, 2N)``: ``tan(q/2)`` of
     ``xs``; ``cos_t, sin_t (E,)``: of ``t/2`` at the stage time; ``torque (E, N, 2)``: the
     held ``Q(u)``; ``graph (E,)`` indexes ``adjacency (K, N, N)``, ``pinning (K, N)``,
     ``diagonal = d + b (K, N)`` and each follower's in-neighbours, ascending, ``neighbours
-    (K, N, N)`` (the first ``counts (K, N)`` of each row); ``r_bar (E,)``: the held ratio, and ``gains``: ``delta1..4``
-    of eq. 12 and ``kx, rx, kv, rv, ka, ra`` of eq. 11 (the gains ``k + r_k r_bar`` of
-    :class:`~mrenvs.tasks.manipulator_consensus.EstimationGains`); ``a, b, c, fd``: the plant's parameter rows
-    ``(E N, ...)``, or one row shared by every arm."""
+    (K, N, N)`` (the first ``counts (K, N)`` of each row); ``r_bar (E,)``: the held ratio, and
+    ``gains``: ``delta1..4`` of eq. 12 and ``kx, rx, kv, rv, ka, ra`` of eq. 11 (the gains
+    ``k + r_k r_bar`` of :class:`~mrenvs.tasks.manipulator_consensus.EstimationGains`);
+    ``a, b, c, fd``: the plant's parameter rows ``(E N, ...)``, or one row shared by every arm."""
     envs, n = torque.shape[0], torque.shape[1]
     w = x.shape[1]
     shared = 1 if a.shape[0] == 1 else 0  # one set of plant parameters for every arm
@@ -212,8 +212,8 @@ def integrate_period(task: Any, x: State, substeps: int) -> State:
             else:
                 out = np.empty_like(packed) if j == substeps - 1 else start
             period_stage(stage, coefs[stage], h / 6.0, packed, xs, half, cos_t[times[stage]],
-                         sin_t[times[stage]], torque, flags[0], flags[1], graph, adjacency, neighbours, counts,
-                         pinning, diagonal,
+                         sin_t[times[stage]], torque, flags[0], flags[1], graph, adjacency, neighbours,
+                         counts, pinning, diagonal,
                          r_bar, gains, partial, *rows, *flags[2:], slopes, out)
             xs = out
         packed = xs
@@ -227,7 +227,8 @@ def integrate_period(task: Any, x: State, substeps: int) -> State:
 @numba.njit(cache=True, error_model="numpy")  # IEEE results (inf, NaN) like NumPy
 def sample_kernel(q: np.ndarray, dq: np.ndarray, x0: np.ndarray, v0: np.ndarray, a0: np.ndarray,
                   a_hat: np.ndarray, graph: np.ndarray, adjacency: np.ndarray, neighbours: np.ndarray,
-                  counts: np.ndarray, pinning: np.ndarray, diagonal: np.ndarray, eta_l: np.ndarray, eta_u: np.ndarray, blow_up_velocity: float,
+                  counts: np.ndarray, pinning: np.ndarray, diagonal: np.ndarray, eta_l: np.ndarray,
+                  eta_u: np.ndarray, blow_up_velocity: float,
                   e: np.ndarray, ev: np.ndarray, ex: np.ndarray, margin: np.ndarray, outside: np.ndarray,
                   e_sq: np.ndarray, ev_sq: np.ndarray, ex_sq: np.ndarray, abs_e: np.ndarray,
                   violations: np.ndarray, min_margin: np.ndarray, acc_sq: np.ndarray, blow_up: np.ndarray,
