@@ -149,17 +149,21 @@ def add_summary_columns(vector_infos: dict[str, Any], key: str, columns: Columns
     rows: dict[str, np.ndarray] = {}
     for dtype, names in by_dtype.items():
         values = np.array([columns[name] for name in names], dtype=dtype)
+        if dtype is np.float64:
+            undefined = np.isnan(values)
+            with_none = undefined.any(axis=1)  # a None anywhere stays None: an object row
+            if with_none.any():
+                none_rows = np.flatnonzero(with_none)
+                items = values[none_rows].astype(object)
+                items[undefined[none_rows]] = None
+                objects = _nones((len(none_rows), num_envs))
+                objects[:, ids] = items
+                rows.update(zip([names[k] for k in none_rows.tolist()], objects))
+                typed = np.flatnonzero(~with_none)  # (only these fill the typed block)
+                names, values = [names[k] for k in typed.tolist()], values[typed]
         block = np.zeros((len(names), num_envs), dtype=dtype)
         block[:, ids] = values
         rows.update(zip(names, block))
-        if dtype is np.float64:
-            none_first = np.flatnonzero(np.isnan(values).any(axis=1))  # a None anywhere stays None
-            if len(none_first):
-                items = values[none_first].astype(object)
-                items[np.isnan(values[none_first])] = None
-                objects = _nones((len(none_first), num_envs))
-                objects[:, ids] = items
-                rows.update(zip([names[k] for k in none_first.tolist()], objects))
     masks = np.zeros((len(columns) + 1, num_envs), dtype=np.bool_)
     masks[:, ids] = True
     mask_rows = list(masks)  # one view per key, as _add_info gives every key its own mask

@@ -113,11 +113,15 @@ class BatchedSim(ExactCopy):
 
     def observe(self) -> np.ndarray:
         """The task's observation, saturated into its (finite) bounds, as float32."""
+        low, high = self._obs_bounds32
+        if not self.obs_channel.active:  # (a task's compiled step may form it in one pass)
+            obs = self.task.saturated_observation(low, high)
+            if obs is not None:
+                return obs
         # float32 rounding is monotone, so clipping after the cast is the same, on half the
         # bytes; maximum/minimum saturate like np.clip (NaNs pass through), the first writing
         # the returned copy itself, without np.clip's temporaries
         obs = self.obs_channel.apply(self.task.observe())
-        low, high = self._obs_bounds32
         out = np.empty(obs.shape, dtype=np.float32)
         np.maximum(obs.astype(np.float32, copy=False), low, out=out)
         return np.minimum(out, high, out=out)

@@ -131,6 +131,9 @@ class Task(metaclass=_TaskMeta):
     #: non-finite or beyond it is not taken, and ``left_envelope`` is set
     #: (:mod:`mrenvs.core.envelope`); empty: no check
     state_envelope: ClassVar[Mapping[str, float]] = {}
+    #: :meth:`metrics` returns new float64 arrays on every call (none of the task's buffers),
+    #: so the faces keep them in the infos without a copy
+    fresh_metrics: ClassVar[bool] = False
 
     def __init__(self, config: TaskConfig, num_envs: int) -> None:
         self.config = config
@@ -236,6 +239,14 @@ class Task(metaclass=_TaskMeta):
         Reads the state and changes nothing: the simulator may call it after
         :meth:`reward` and after resetting some rows (a vector env's autoreset), once.
         """
+
+    def saturated_observation(self, low: np.ndarray, high: np.ndarray) -> np.ndarray | None:
+        """:meth:`observe` as float32, saturated into ``[low, high]`` (float32, per
+        observation entry), C-contiguous: what the simulator makes of it when no observation
+        channel is configured (:meth:`BatchedSim.observe <mrenvs.core.sim.BatchedSim.observe>`),
+        the same bits, in one pass; ``None`` (the default): the simulator forms it. A hook for
+        a compiled step."""
+        return None
 
     @abstractmethod
     def reward(self) -> np.ndarray:

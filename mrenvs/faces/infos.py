@@ -41,8 +41,11 @@ def step_values(task: Any) -> dict[str, np.ndarray]:
     """The per-step values of every env and agent, ``name -> (E, N)`` float64: the task's
     metrics, then ``cost`` when the task has one. One dict for every face, so the keys and
     their order are the same everywhere."""
-    # copies: the infos outlive the step, the task's buffers do not
-    values = {name: np.array(v, dtype=np.float64) for name, v in task.metrics().items()}
+    # copies: the infos outlive the step, the task's buffers do not (a task whose metrics are
+    # new arrays on every call says so)
+    metrics = task.metrics()
+    values = dict(metrics) if getattr(task, "fresh_metrics", False) else \
+        {name: np.array(v, dtype=np.float64) for name, v in metrics.items()}
     if COST_KEY in values or SUMMARY_KEY in values:
         # a metric would silently shadow the cost or the summary in every face
         raise ValueError(f"{task.name}: metric names may not be {COST_KEY!r} or {SUMMARY_KEY!r}")

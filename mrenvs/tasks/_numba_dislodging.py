@@ -574,3 +574,21 @@ def received_torques(command: np.ndarray, t: np.ndarray, held: np.ndarray, last_
             u1 = _minimum(_maximum(u1, -limit), limit)
             u2 = _minimum(_maximum(u2, -limit), limit)
         u[i, 0], u[i, 1] = u1, u2
+
+
+@numba.njit(cache=True, error_model="numpy")
+def saturated_observation(record: np.ndarray, low: np.ndarray, high: np.ndarray, out: np.ndarray) -> None:
+    """The observation (the record's first ``out.shape[1]`` rows, ``Dislodging.observe``: NaN
+    as 0, infinities as ``+-1e30``) into ``out`` ``(E, obs_dim)`` float32, saturated as
+    ``BatchedSim.observe`` does it: cast to float32 (round to nearest), then ``np.maximum``
+    with ``low`` and ``np.minimum`` with ``high``. Row by row of the record (contiguous
+    reads)."""
+    for j in range(out.shape[1]):
+        lo, hi = low[j], high[j]
+        for i in range(out.shape[0]):
+            x = record[j, i]
+            if not math.isfinite(x):
+                x = _finite(x, 0.0, 1e30, -1e30)
+            v = np.float32(x)
+            v = lo if v < lo else v     # (no NaN is left)
+            out[i, j] = hi if v > hi else v

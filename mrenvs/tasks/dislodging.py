@@ -252,6 +252,7 @@ class Dislodging(Task):
     #: the robot's physical envelope (m, rad, m/s, rad/s): a step that would take the state
     #: past it is not taken, and the episode fails ("envelope"; mrenvs.core.envelope)
     state_envelope = {"robot": ROBOT_ENVELOPE}
+    fresh_metrics = True  # (both backends stack the metrics into a new block)
 
     @classmethod
     def default_episode_time_for(cls, config: DislodgingConfig) -> float:
@@ -560,6 +561,10 @@ class Dislodging(Task):
         # every agent observes the same row (BatchedSim copies it out)
         return obs[:, None, :] if self.n_agents == 1 else \
             np.broadcast_to(obs[:, None, :], (self.num_envs, self.n_agents, OBS_DIM))
+
+    def saturated_observation(self, low: np.ndarray, high: np.ndarray) -> np.ndarray | None:
+        # the compiled step forms it in one pass (Task.saturated_observation)
+        return None if self._compiled is None else self._compiled.saturated_observation(self, low, high)
 
     def reward(self) -> np.ndarray:
         cfg, z = self.config, self.geom.z

@@ -203,6 +203,17 @@ class CompiledStep:
                             cfg.failure_penalty, r)
         return np.stack([r, -r], axis=-1) if task.n_agents == 2 else r[:, None]
 
+    def saturated_observation(self, task: Any, low: np.ndarray, high: np.ndarray) -> np.ndarray | None:
+        """``BatchedSim.observe`` of ``Dislodging.observe`` without an observation channel:
+        float32 ``(E, N, obs_dim)`` saturated into ``[low, high]`` (None: bounds per agent)."""
+        if low.ndim != 1 or high.ndim != 1:
+            return None
+        out = np.empty((task.num_envs, task.n_agents, low.shape[0]), dtype=np.float32)
+        kernels().saturated_observation(task._record, low, high, out[:, 0])
+        if task.n_agents > 1:  # every agent observes the same row
+            out[:, 1:] = out[:, :1]
+        return out
+
     def metrics(self, task: Any) -> dict[str, np.ndarray]:
         """``Dislodging.metrics``: ``name -> (E, N)``."""
         e = task.num_envs  # (rows a cache line more than a batch apart, as padded_rows)

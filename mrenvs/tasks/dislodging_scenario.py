@@ -242,8 +242,12 @@ def random_initial_states(rngs: list[np.random.Generator], enemy_pose: np.ndarra
     the ranges is one batched operation. ``Generator.uniform(low, high)`` computes
     ``low + (high - low) * u`` from the same unit draws, so the result equals
     :func:`random_initial_states_reference` bit for bit, at about a seventh of the cost
-    (its broadcasting machinery runs once per call, not once per env)."""
-    unit = np.array([rng.random(5) for rng in rngs]).reshape(-1, 5)
+    (its broadcasting machinery runs once per call, not once per env). Each generator fills
+    its row of one buffer (``random(out=row)``: the same fill as ``random(5)``, without an
+    array per env)."""
+    unit = np.empty((len(rngs), 5))
+    for rng, row in zip(rngs, unit):
+        rng.random(out=row)
     draw = RANDOM_LOW + (RANDOM_HIGH - RANDOM_LOW) * unit
     return _robot_behind_enemy(draw, enemy_pose)
 
