@@ -178,3 +178,54 @@ def test_parallel_env_numba_equals_numpy(monkeypatch):
                 summaries += "episode_summary" in outs[0][4]["pursuer_0"]
                 break
     assert summaries == 3
+
+
+def test_unit_draws_are_the_generators_own():
+    """The compiled start draws (the PCG64 bit generators' ctypes interface) are each
+    generator's ``random(5)``, and leave every generator where ``random(5)`` leaves it; other
+    bit generators take the plain path, with the same draws."""
+    from mrenvs.tasks.dislodging_compiled import CompiledStep
+
+    for bit_generator in (np.random.PCG64, np.random.Philox):
+        drawn = [np.random.Generator(bit_generator(s)) for s in range(37)]
+        plain = [np.random.Generator(bit_generator(s)) for s in range(37)]
+        for _ in range(3):  # the generators advance from draw to draw
+            np.testing.assert_array_equal(CompiledStep.unit_draws(drawn, 5),
+                                          np.array([g.random(5) for g in plain]), strict=True)
+        assert [g.random() for g in drawn] == [g.random() for g in plain]
+    assert CompiledStep.unit_draws([], 5).shape == (0, 5)
+
+
+@pytest.mark.parametrize("config", [{}, {"enemy": "agent"}], ids=["pursuer", "two-agents"])
+def test_saturated_observation_is_the_simulators(monkeypatch, config):
+    """The observation the compiled step forms in one pass (``Task.saturated_observation``)
+    is what ``BatchedSim.observe`` makes of the task's ``observe``, also where the record holds
+    NaN, infinities and values beyond float32 or beyond the bounds."""
+    env = _make(monkeypatch, "numba", 16, **config)
+    env.reset(seed=1)
+    sim, task = env.sim, _task(env)
+    for _ in range(5):
+        env.step(np.random.default_rng(0).uniform(-1, 1, env.action_space.shape))
+    obs_rows = task._record[:task.obs_low.shape[-1]]
+    obs_rows[0, :4] = [np.nan, np.inf, -np.inf, 1e300]
+    obs_rows[1, :3] = [-1e300, 1e3, -1e3]
+    obs_rows[2, 5] = np.float32(np.pi) + 1e-9
+    low, high = sim._obs_bounds32
+    fast = task.saturated_observation(low, high)
+    assert fast.dtype == np.float32 and fast.flags.c_contiguous
+    reference = np.minimum(np.maximum(task.observe().astype(np.float32), low), high)
+    np.testing.assert_array_equal(fast, reference, strict=True)
+    np.testing.assert_array_equal(sim.observe(), reference, strict=True)
+
+
+def test_step_infos_are_not_overwritten(monkeypatch):
+    """The per-step metrics reach the infos without a copy (``fresh_metrics``): the infos of
+    one step keep their values after the next."""
+    env = _make(monkeypatch, "numba", 8)
+    env.reset(seed=0)
+    rng = np.random.default_rng(2)
+    first = env.step(rng.uniform(-1, 1, env.action_space.shape))[4]
+    kept = {k: v.copy() for k, v in first.items() if isinstance(v, np.ndarray)}
+    env.step(rng.uniform(-1, 1, env.action_space.shape))
+    for key, value in kept.items():
+        np.testing.assert_array_equal(first[key], value, err_msg=key)

@@ -29,6 +29,7 @@ from numba's on-disk cache).
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numba
 import numpy as np
@@ -592,3 +593,13 @@ def saturated_observation(record: np.ndarray, low: np.ndarray, high: np.ndarray,
             v = np.float32(x)
             v = lo if v < lo else v     # (no NaN is left)
             out[i, j] = hi if v > hi else v
+
+
+@numba.njit(cache=True)
+def unit_draws(next_double: Any, states: np.ndarray, out: np.ndarray) -> None:
+    """Row ``k`` of ``out`` from the bit generator whose state lies at ``states[k]``:
+    ``next_double`` (its ``ctypes.next_double``, NumPy's documented numba interface) once per
+    entry, in order, which is the fill of ``Generator.random(out=row)``."""
+    for k in range(states.shape[0]):
+        for j in range(out.shape[1]):
+            out[k, j] = next_double(states[k])

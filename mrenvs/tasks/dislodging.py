@@ -392,7 +392,9 @@ class Dislodging(Task):
         if len(fixed):
             x["robot"][fixed] = self._fixed_start[fixed]
         if len(drawn):
-            x["robot"][env_ids[drawn]] = random_initial_states([rngs[k] for k in drawn], self._enemy_start)
+            x["robot"][env_ids[drawn]] = random_initial_states(
+                [rngs[k] for k in drawn], self._enemy_start,
+                None if self._compiled is None else self._compiled.unit_draws)
         self.enemy_vel[env_ids] = self._enemy_vel0
         self.u_channels[env_ids] = 0.0
         self.u[env_ids] = 0.0
@@ -415,7 +417,10 @@ class Dislodging(Task):
         self.at_limit[env_ids] = False
         # the statistics of the first sample: in ``first_sample``, but for the time of a failure (an
         # env may start outside its funnel) and the statistics after a grace period of 0
-        self.stats.reset(env_ids)
+        if self._compiled is not None:
+            self._compiled.reset_stats(self, env_ids)
+        else:
+            self.stats.reset(env_ids)
         if self.failed[env_ids].any() or self.config.grace_time <= 1e-9:
             rows = np.zeros(self.num_envs, dtype=bool)
             rows[env_ids] = True

@@ -22,7 +22,9 @@ from types import ModuleType
 from typing import Any
 
 import numpy as np
+from numpy.random import PCG64
 
+from ..core.stats import Statistic
 from .dislodging_record import BAND_HIGH, BAND_LOW, FAILURE_REASONS, RECORD_LAYOUT
 from .dislodging_scenario import PPF_B0, PPF_BINF, paper_enemy
 
@@ -115,6 +117,35 @@ class CompiledStep:
                 rows[k] = stats[name].state
                 stats[name].state = rows[k]
             self.stat_rows.append(rows)
+        # their start values, when these are all the statistics and each restarts at one
+        # value (EpisodeStats.reset as one assignment per buffer); None: they reset themselves
+        plain = set(stats) == {n for names in COMPILED_STATS for n in names} and all(
+            type(stat).reset is Statistic.reset and np.ndim(stat.start()) == 0 for stat in stats.values())
+        self.stat_starts = [np.array([[stats[n].start()] for n in names], dtype=rows.dtype)
+                            for names, rows in zip(COMPILED_STATS, self.stat_rows)] if plain else None
+
+    def reset_stats(self, task: Any, env_ids: np.ndarray) -> None:
+        """``EpisodeStats.reset`` of the rows ``env_ids``: every statistic at its start, unfrozen."""
+        if self.stat_starts is None:
+            return task.stats.reset(env_ids)
+        for rows, start in zip(self.stat_rows, self.stat_starts):
+            rows[:, env_ids] = start
+        task.stats.active[env_ids] = True
+
+    @staticmethod
+    def unit_draws(rngs: list[np.random.Generator], width: int) -> np.ndarray:
+        """``rng.random(width)`` of every generator, as rows ``(len(rngs), width)``: one kernel
+        call through the bit generators' ctypes interface when they are all PCG64 (NumPy's
+        default; the same draws, tests/test_kernels_dislodging.py), else one call each."""
+        out = np.empty((len(rngs), width))
+        bits = [rng.bit_generator for rng in rngs]
+        if bits and all(type(b) is PCG64 for b in bits):
+            states = np.array([b.ctypes.state_address for b in bits], dtype=np.uintp)
+            kernels().unit_draws(bits[0].ctypes.next_double, states, out)
+        else:
+            for rng, row in zip(rngs, out):
+                rng.random(out=row)
+        return out
 
     def apply_action(self, task: Any, action: np.ndarray) -> bool:
         """``Dislodging.apply_action`` of the pursuer's torques when the message channel is
