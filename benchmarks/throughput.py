@@ -31,8 +31,9 @@ JaxMARL's MPE ``simple_spread`` (N = 6, continuous, ``jit(vmap(step))`` inside `
 on the CPU) is a second reference where ``jax`` and ``jaxmarl`` are installed.
 
 MPE2, VMAS, jax and JaxMARL are in the ``bench`` extra (``pip install "mrenvs[bench]"``); a
-missing one is reported and skipped. The kernel backend of the arm tasks is that of
-``MRENVS_KERNELS`` (:mod:`mrenvs.robots.kernels`), or ``--kernels``; it is printed first.
+missing one is reported and skipped. The kernel backend (the compiled steps of the arm tasks
+and of dislodging) is that of ``MRENVS_KERNELS`` (:mod:`mrenvs.robots.kernels`), or
+``--kernels``; it is printed first.
 """
 
 from __future__ import annotations
@@ -292,7 +293,8 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--no-floor", action="store_true", help="skip the NumPy floors")
     p.add_argument("--no-memory", action="store_true", help="skip the peak-memory lines")
     p.add_argument("--kernels", choices=BACKENDS, default=None,
-                   help="the arm kernels (sets MRENVS_KERNELS; default: its value, else numpy)")
+                   help="the kernel backend: numba compiles the steps of the arm tasks and of "
+                        "dislodging (sets MRENVS_KERNELS; default: its value, else numpy)")
     p.add_argument("--clock", choices=("wall", "cpu"), default="wall",
                    help="wall-clock time, or this process's CPU time (for a shared machine)")
     args = p.parse_args(argv)

@@ -180,20 +180,32 @@ def test_parallel_env_numba_equals_numpy(monkeypatch):
     assert summaries == 3
 
 
-def test_unit_draws_are_the_generators_own():
-    """The compiled start draws (the PCG64 bit generators' ctypes interface) are each
-    generator's ``random(5)``, and leave every generator where ``random(5)`` leaves it; other
-    bit generators take the plain path, with the same draws."""
-    from mrenvs.tasks.dislodging_compiled import CompiledStep
+def test_drawn_starts_are_the_references(monkeypatch):
+    """The compiled random starts (the PCG64 bit generators' ctypes interface) are
+    ``random_initial_states``' (each generator's ``random(5)``, mapped), written to the
+    rows asked for, and leave every generator where the reference leaves it; other bit
+    generators are left to the reference (nothing drawn)."""
+    from mrenvs.tasks.dislodging_scenario import random_initial_states
 
-    for bit_generator in (np.random.PCG64, np.random.Philox):
-        drawn = [np.random.Generator(bit_generator(s)) for s in range(37)]
-        plain = [np.random.Generator(bit_generator(s)) for s in range(37)]
-        for _ in range(3):  # the generators advance from draw to draw
-            np.testing.assert_array_equal(CompiledStep.unit_draws(drawn, 5),
-                                          np.array([g.random(5) for g in plain]), strict=True)
+    env = _make(monkeypatch, "numba", 64)
+    task = _task(env)
+    rows = np.arange(3, 64, 2)
+    for round_ in range(3):  # the generators advance from draw to draw
+        drawn = [np.random.default_rng(s) for s in range(len(rows))]
+        plain = [np.random.default_rng(s) for s in range(len(rows))]
+        for _ in range(round_):
+            for g in drawn + plain:
+                g.random(5)
+        before = task.x["robot"].copy()
+        assert task._compiled.drawn_starts(task, rows, drawn)
+        expected = before.copy()
+        expected[rows] = random_initial_states(plain, task._enemy_start)
+        np.testing.assert_array_equal(task.x["robot"], expected, strict=True)
         assert [g.random() for g in drawn] == [g.random() for g in plain]
-    assert CompiledStep.unit_draws([], 5).shape == (0, 5)
+    others = [np.random.Generator(np.random.Philox(s)) for s in range(len(rows))]
+    assert not task._compiled.drawn_starts(task, rows, others)
+    assert [g.random() for g in others] == [np.random.Generator(np.random.Philox(s)).random()
+                                           for s in range(len(rows))]
 
 
 @pytest.mark.parametrize("config", [{}, {"enemy": "agent"}], ids=["pursuer", "two-agents"])

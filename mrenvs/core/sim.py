@@ -73,6 +73,11 @@ class BatchedSim(ExactCopy):
         task = self.task
         self._act_mid = 0.5 * (task.act_high + task.act_low)
         self._act_half = 0.5 * (task.act_high - task.act_low)
+        # the same over a batch's action (E, N, A): the affine map is then one loop over the
+        # batch, not one of A entries per (env, agent)
+        batch = (num_envs, task.n_agents, task.act_high.shape[-1])
+        self._act_batch = (np.broadcast_to(self._act_half, batch).copy(),
+                           np.broadcast_to(self._act_mid, batch).copy())
         self.last_action = np.zeros((num_envs, task.n_agents, task.act_high.shape[0]))
 
     @property
@@ -146,8 +151,10 @@ class BatchedSim(ExactCopy):
         # saturate at [-1, 1] in float64 whatever dtype arrives
         clipped = np.maximum(action, -1.0, dtype=np.float64)  # float64 whatever arrives
         np.minimum(clipped, 1.0, out=clipped)
-        clipped *= self._act_half
-        clipped += self._act_mid
+        half, mid = self._act_batch if clipped.shape == self._act_batch[0].shape \
+            else (self._act_half, self._act_mid)
+        clipped *= half
+        clipped += mid
         return clipped
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, ...]:

@@ -29,10 +29,14 @@ from numba's on-disk cache).
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numba
 import numpy as np
+
+from ._numba_dislodging_starts import _finite, drawn_starts, robots_behind_enemy, saturated_observation
+
+# (the kernels of the reset and of the observation, re-exported: :func:`kernels` loads this module)
+__all__ = ["drawn_starts", "robots_behind_enemy", "saturated_observation"]
 
 HALF_PI = 0.5 * np.pi
 
@@ -493,18 +497,6 @@ def summary_block(ids: np.ndarray, t: np.ndarray, dt: float, failed: np.ndarray,
         ints[3, m], ints[4, m] = sent_w, samples
 
 
-@numba.njit(cache=True, inline="always")
-def _finite(x: float, nan: float, posinf: float, neginf: float) -> float:
-    """``np.nan_to_num`` of one value."""
-    if x != x:
-        return nan
-    if x == np.inf:
-        return posinf
-    if x == -np.inf:
-        return neginf
-    return x
-
-
 @numba.njit(cache=True, error_model="numpy")
 def reward_v0(z_v: np.ndarray, z_omega: np.ndarray, u_sq: np.ndarray, failed: np.ndarray,
               transmitted: np.ndarray, scale_v: float, scale_omega: float, effort_weight: float,
@@ -576,30 +568,3 @@ def received_torques(command: np.ndarray, t: np.ndarray, held: np.ndarray, last_
             u2 = _minimum(_maximum(u2, -limit), limit)
         u[i, 0], u[i, 1] = u1, u2
 
-
-@numba.njit(cache=True, error_model="numpy")
-def saturated_observation(record: np.ndarray, low: np.ndarray, high: np.ndarray, out: np.ndarray) -> None:
-    """The observation (the record's first ``out.shape[1]`` rows, ``Dislodging.observe``: NaN
-    as 0, infinities as ``+-1e30``) into ``out`` ``(E, obs_dim)`` float32, saturated as
-    ``BatchedSim.observe`` does it: cast to float32 (round to nearest), then ``np.maximum``
-    with ``low`` and ``np.minimum`` with ``high``. Row by row of the record (contiguous
-    reads)."""
-    for j in range(out.shape[1]):
-        lo, hi = low[j], high[j]
-        for i in range(out.shape[0]):
-            x = record[j, i]
-            if not math.isfinite(x):
-                x = _finite(x, 0.0, 1e30, -1e30)
-            v = np.float32(x)
-            v = lo if v < lo else v     # (no NaN is left)
-            out[i, j] = hi if v > hi else v
-
-
-@numba.njit(cache=True)
-def unit_draws(next_double: Any, states: np.ndarray, out: np.ndarray) -> None:
-    """Row ``k`` of ``out`` from the bit generator whose state lies at ``states[k]``:
-    ``next_double`` (its ``ctypes.next_double``, NumPy's documented numba interface) once per
-    entry, in order, which is the fill of ``Generator.random(out=row)``."""
-    for k in range(states.shape[0]):
-        for j in range(out.shape[1]):
-            out[k, j] = next_double(states[k])

@@ -392,9 +392,9 @@ class Dislodging(Task):
         if len(fixed):
             x["robot"][fixed] = self._fixed_start[fixed]
         if len(drawn):
-            x["robot"][env_ids[drawn]] = random_initial_states(
-                [rngs[k] for k in drawn], self._enemy_start,
-                None if self._compiled is None else self._compiled.unit_draws)
+            rows, drawn_rngs = env_ids[drawn], [rngs[k] for k in drawn]
+            if self._compiled is None or not self._compiled.drawn_starts(self, rows, drawn_rngs):
+                x["robot"][rows] = random_initial_states(drawn_rngs, self._enemy_start)
         self.enemy_vel[env_ids] = self._enemy_vel0
         self.u_channels[env_ids] = 0.0
         self.u[env_ids] = 0.0

@@ -26,7 +26,7 @@ from numpy.random import PCG64
 
 from ..core.stats import Statistic
 from .dislodging_record import BAND_HIGH, BAND_LOW, FAILURE_REASONS, RECORD_LAYOUT
-from .dislodging_scenario import PPF_B0, PPF_BINF, paper_enemy
+from .dislodging_scenario import PPF_B0, PPF_BINF, RANDOM_HIGH, RANDOM_LOW, paper_enemy
 
 #: The statistics the compiled sample kernel updates, floats then counts, in its order
 #: (:func:`mrenvs.tasks._numba_dislodging.sample_record`).
@@ -57,6 +57,8 @@ COMPILED_ROWS = ("enemy_offset", "enemy_offset+1", "cos_phi", "sin_phi", "e_v", 
                  "sin_phi_d", "t")
 #: ``failure_reason`` of the episode summary by failure code, as an object array (None: no failure)
 REASON_NAMES = np.array(FAILURE_REASONS, dtype=object)
+#: the widths of the random starts' ranges (``random_initial_states``' map of the unit draws)
+RANDOM_SPAN = RANDOM_HIGH - RANDOM_LOW
 _KERNELS: list[ModuleType] = []
 
 
@@ -132,20 +134,21 @@ class CompiledStep:
             rows[:, env_ids] = start
         task.stats.active[env_ids] = True
 
-    @staticmethod
-    def unit_draws(rngs: list[np.random.Generator], width: int) -> np.ndarray:
-        """``rng.random(width)`` of every generator, as rows ``(len(rngs), width)``: one kernel
-        call through the bit generators' ctypes interface when they are all PCG64 (NumPy's
-        default; the same draws, tests/test_kernels_dislodging.py), else one call each."""
-        out = np.empty((len(rngs), width))
+    def drawn_starts(self, task: Any, rows: np.ndarray, rngs: list[np.random.Generator]) -> bool:
+        """``random_initial_states`` of the generators ``rngs`` into the robots ``rows``:
+        the draws through the PCG64 bit generators' ctypes interface, one kernel call for
+        every env (the same draws, tests/test_kernels_dislodging.py); False (nothing drawn)
+        unless every generator is a PCG64, NumPy's default."""
         bits = [rng.bit_generator for rng in rngs]
-        if bits and all(type(b) is PCG64 for b in bits):
-            states = np.array([b.ctypes.state_address for b in bits], dtype=np.uintp)
-            kernels().unit_draws(bits[0].ctypes.next_double, states, out)
-        else:
-            for rng, row in zip(rngs, out):
-                rng.random(out=row)
-        return out
+        if not all(type(b) is PCG64 for b in bits):
+            return False
+        k, draw = kernels(), np.empty((len(rows), 5))
+        states = np.array([b.ctypes.state_address for b in bits], dtype=np.uintp)
+        k.drawn_starts(bits[0].ctypes.next_double, states, RANDOM_LOW, RANDOM_SPAN, draw)
+        heading = draw[:, 2] + draw[:, 1]  # phi + e_w
+        k.robots_behind_enemy(rows, draw, np.cos(heading), np.sin(heading), task._enemy_start,
+                              task.x["robot"])
+        return True
 
     def apply_action(self, task: Any, action: np.ndarray) -> bool:
         """``Dislodging.apply_action`` of the pursuer's torques when the message channel is

@@ -11,7 +11,6 @@ its validation, and :class:`DislodgingParams`, what the paper's controller may k
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -234,9 +233,7 @@ def random_initial_state(rng: np.random.Generator, enemy_pose: np.ndarray) -> np
     return random_initial_states([rng], enemy_pose)[0]
 
 
-def random_initial_states(rngs: list[np.random.Generator], enemy_pose: np.ndarray,
-                          unit_draws: Callable[[list[np.random.Generator], int], np.ndarray] | None = None
-                          ) -> np.ndarray:
+def random_initial_states(rngs: list[np.random.Generator], enemy_pose: np.ndarray) -> np.ndarray:
     """:func:`random_initial_state` for several envs, one generator each, ``(len(rngs), 5)``:
     one draw of the five numbers per generator (the same stream as five scalar draws), the
     geometry for all envs at once.
@@ -247,13 +244,10 @@ def random_initial_states(rngs: list[np.random.Generator], enemy_pose: np.ndarra
     :func:`random_initial_states_reference` bit for bit, at about a seventh of the cost
     (its broadcasting machinery runs once per call, not once per env). Each generator fills
     its row of one buffer (``random(out=row)``: the same fill as ``random(5)``, without an
-    array per env). ``unit_draws(rngs, 5)``, when given, makes those rows (a compiled form)."""
-    if unit_draws is not None:
-        unit = unit_draws(rngs, 5)
-    else:
-        unit = np.empty((len(rngs), 5))
-        for rng, row in zip(rngs, unit):
-            rng.random(out=row)
+    array per env)."""
+    unit = np.empty((len(rngs), 5))
+    for rng, row in zip(rngs, unit):
+        rng.random(out=row)
     draw = RANDOM_LOW + (RANDOM_HIGH - RANDOM_LOW) * unit
     return _robot_behind_enemy(draw, enemy_pose)
 

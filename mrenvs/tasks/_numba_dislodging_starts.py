@@ -1,0 +1,73 @@
+"""numba kernels of dislodging's reset and observation (see :mod:`mrenvs.tasks._numba_dislodging`).
+
+* :func:`drawn_starts`, :func:`robots_behind_enemy`: the random starts of
+  :func:`mrenvs.tasks.dislodging_scenario.random_initial_states`, the unit draws taken
+  through the PCG64 bit generators' ctypes interface (NumPy's documented way to draw from a
+  ``Generator``'s stream in numba; the fill of ``Generator.random``), the heading's ``cos``
+  and ``sin`` NumPy's, between the two kernels;
+* :func:`saturated_observation`: the observation as ``BatchedSim.observe`` saturates it.
+
+The same floating-point operations in the same order as the NumPy reference, so the same bits.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True, inline="always")
+def _finite(x: float, nan: float, posinf: float, neginf: float) -> float:
+    """``np.nan_to_num`` of one value."""
+    if x != x:
+        return nan
+    if x == np.inf:
+        return posinf
+    if x == -np.inf:
+        return neginf
+    return x
+
+
+@numba.njit(cache=True)
+def drawn_starts(next_double: Any, states: np.ndarray, low: np.ndarray, span: np.ndarray,
+                 out: np.ndarray) -> None:
+    """Row ``k`` of ``out``: ``low + span * u`` of the unit draws ``u`` of the bit generator
+    whose state lies at ``states[k]`` (``next_double``, its ``ctypes.next_double``, once per
+    entry in order: ``Generator.random(out=row)``; ``Generator.uniform``'s map)."""
+    for k in range(states.shape[0]):
+        for j in range(out.shape[1]):
+            out[k, j] = low[j] + span[j] * next_double(states[k])
+
+
+@numba.njit(cache=True)
+def robots_behind_enemy(rows: np.ndarray, draw: np.ndarray, cos: np.ndarray, sin: np.ndarray,
+                        enemy: np.ndarray, robot: np.ndarray) -> None:
+    """The robots ``robot[rows]`` ``(x, y, phi, v, w)`` from the draws ``(e_v, e_w, phi, v, w)``
+    and ``cos``, ``sin`` of ``phi + e_w``: ``p_d - e_v (cos, sin)``
+    (``dislodging_scenario._robot_behind_enemy``)."""
+    for k in range(rows.shape[0]):
+        i, e_v = rows[k], draw[k, 0]
+        robot[i, 0] = enemy[0] - e_v * cos[k]
+        robot[i, 1] = enemy[1] - e_v * sin[k]
+        robot[i, 2], robot[i, 3], robot[i, 4] = draw[k, 2], draw[k, 3], draw[k, 4]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def saturated_observation(record: np.ndarray, low: np.ndarray, high: np.ndarray, out: np.ndarray) -> None:
+    """The observation (the record's first ``out.shape[1]`` rows, ``Dislodging.observe``: NaN
+    as 0, infinities as ``+-1e30``) into ``out`` ``(E, obs_dim)`` float32, saturated as
+    ``BatchedSim.observe`` does it: cast to float32 (round to nearest), then ``np.maximum``
+    with ``low`` and ``np.minimum`` with ``high``. Row by row of the record (contiguous
+    reads)."""
+    for j in range(out.shape[1]):
+        lo, hi = low[j], high[j]
+        for i in range(out.shape[0]):
+            x = record[j, i]
+            if not math.isfinite(x):
+                x = _finite(x, 0.0, 1e30, -1e30)
+            v = np.float32(x)
+            v = lo if v < lo else v     # (no NaN is left)
+            out[i, j] = hi if v > hi else v
