@@ -241,3 +241,28 @@ def test_step_infos_are_not_overwritten(monkeypatch):
     env.step(rng.uniform(-1, 1, env.action_space.shape))
     for key, value in kept.items():
         np.testing.assert_array_equal(first[key], value, err_msg=key)
+
+
+def test_summary_blocks_merge_as_the_columns(monkeypatch):
+    """The compiled summary's numeric blocks (``ColumnBlocks``) merge into the vector info
+    exactly as the same columns as a plain table, also with a column added after them (the
+    message channel's counts are)."""
+    from mrenvs.core.columns import ColumnBlocks, add_summary_columns
+
+    env = _make(monkeypatch, "numba", 64)
+    env.reset(seed=4)
+    rng = np.random.default_rng(4)
+    task, checked = _task(env), 0
+    for _ in range(120):
+        env.step(rng.uniform(-1, 1, env.action_space.shape))
+        ids = np.flatnonzero(task.failed)
+        if not len(ids):
+            continue
+        table = task.summary_columns(ids)
+        assert isinstance(table, ColumnBlocks)
+        for extra in ({}, {"messages_lost": np.arange(len(ids))}):
+            blocks = ColumnBlocks({**table, **extra}, table.blocks)
+            _assert_same(add_summary_columns({}, "s", blocks, ids, 64),
+                         add_summary_columns({}, "s", dict(blocks), ids, 64), "summary")
+        checked += 1
+    assert checked > 50

@@ -130,6 +130,32 @@ def _info_keys(names: tuple[str, ...]) -> tuple[str, ...]:
     return tuple(k for name in names for k in (name, "_" + name))
 
 
+class ColumnBlocks(dict):
+    """A column table (``name -> column``, :data:`Columns`) that also holds its numeric
+    columns as blocks, so that :func:`add_summary_columns` takes them as they are rather than
+    grouping and stacking the columns: ``blocks`` is ``[(dtype, names, values)]``, one entry
+    per dtype of ``_KIND_DTYPE`` (float64, int64, bool) in the order of the columns, ``values``
+    ``(len(names), n)`` of that dtype, its rows the columns ``names`` (the same values)."""
+
+    def __init__(self, columns: Columns, blocks: list[tuple[type, Sequence[str], np.ndarray]]) -> None:
+        super().__init__(columns)
+        self.blocks = blocks
+
+
+def _numeric_blocks(columns: Columns) -> list[tuple[type, Sequence[str], np.ndarray]]:
+    """The numeric columns as ``(dtype, names, values)`` blocks (:class:`ColumnBlocks`)."""
+    blocks = getattr(columns, "blocks", None)
+    if blocks is not None:
+        return blocks
+    by_dtype: dict[type, list[str]] = {}
+    for name, column in columns.items():
+        kind = column.dtype.kind if isinstance(column, np.ndarray) else ""
+        if kind in _KIND_DTYPE:
+            by_dtype.setdefault(_KIND_DTYPE[kind], []).append(name)
+    return [(dtype, names, np.array([columns[name] for name in names], dtype=dtype))
+            for dtype, names in by_dtype.items()]
+
+
 def add_summary_columns(vector_infos: dict[str, Any], key: str, columns: Columns,
                         env_ids: Sequence[int] | np.ndarray, num_envs: int) -> dict[str, Any]:
     """Add the summaries of ``env_ids`` (a column table in their order) to a vector info
@@ -141,14 +167,8 @@ def add_summary_columns(vector_infos: dict[str, Any], key: str, columns: Columns
     ids = np.asarray(env_ids, dtype=np.intp)
     # the numeric columns of one dtype are rows of one block, filled by one assignment; the
     # float columns whose first value is None form one object block
-    by_dtype: dict[type, list[str]] = {}
-    for name, column in columns.items():
-        kind = column.dtype.kind if isinstance(column, np.ndarray) else ""
-        if kind in _KIND_DTYPE:
-            by_dtype.setdefault(_KIND_DTYPE[kind], []).append(name)
     rows: dict[str, np.ndarray] = {}
-    for dtype, names in by_dtype.items():
-        values = np.array([columns[name] for name in names], dtype=dtype)
+    for dtype, names, values in _numeric_blocks(columns):
         if dtype is np.float64:
             undefined = np.isnan(values)
             with_none = undefined.any(axis=1)  # a None anywhere stays None: an object row
@@ -175,4 +195,4 @@ def add_summary_columns(vector_infos: dict[str, Any], key: str, columns: Columns
     return vector_infos
 
 
-__all__ = ["Columns", "add_summary_columns", "summaries_from_columns"]
+__all__ = ["ColumnBlocks", "Columns", "add_summary_columns", "summaries_from_columns"]

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 from numpy.random import PCG64
 
+from ..core.columns import ColumnBlocks
 from ..core.stats import Statistic
 from .dislodging_record import BAND_HIGH, BAND_LOW, FAILURE_REASONS, RECORD_LAYOUT
 from .dislodging_scenario import PPF_B0, PPF_BINF, RANDOM_HIGH, RANDOM_LOW, paper_enemy
@@ -49,6 +50,10 @@ SUMMARY_FLOATS = ("failure_time", "min_e_v", "max_e_v", "max_abs_e_omega", "conv
                   "fraction_at_limit")
 SUMMARY_INTS = ("steps_outside_band", "steps_outside_funnel", "transmissions_v", "transmissions_omega",
                 "transmissions_tt")
+#: The count columns of the summary, in its order: ``SUMMARY_INTS`` by ``_COUNT_ROWS``
+SUMMARY_COUNTS = ("steps_outside_band", "steps_outside_funnel", "transmissions_v", "transmissions_omega",
+                  "transmissions_w", "transmissions_tt")
+_COUNT_ROWS = [0, 1, 2, 3, 3, 4]
 #: The record's rows the kernels write, in their order (``sample_record``'s docs): a field,
 #: or ``field+1`` for its second column.
 COMPILED_ROWS = ("enemy_offset", "enemy_offset+1", "cos_phi", "sin_phi", "e_v", "e_omega", "theta",
@@ -267,11 +272,13 @@ class CompiledStep:
         kernels().summary_block(ids, task.t, task.step_dt, task.failed, *self.stat_rows, task._first,
                                 g.e_v, g.e_omega, link.count.T, link.max_interval.T, link.min_interval.T,
                                 floats, ints)
-        counts = dict(zip(SUMMARY_INTS, ints))
-        counts["transmissions_w"] = counts["transmissions_omega"]  # (the alias, in its place)
-        counts["transmissions_tt"] = counts.pop("transmissions_tt")
-        return {**task._settings, **dict(zip(SUMMARY_FLOATS, floats)), **counts,
-                "failure": task.failed[ids], "failure_reason": REASON_NAMES[task.failure_code[ids]]}
+        ints = ints[_COUNT_ROWS]  # (transmissions_w, the alias of transmissions_omega, in its place)
+        failed = task.failed[ids][None]
+        columns = {**task._settings, **dict(zip(SUMMARY_FLOATS, floats)), **dict(zip(SUMMARY_COUNTS, ints)),
+                   "failure": failed[0], "failure_reason": REASON_NAMES[task.failure_code[ids]]}
+        # the numeric blocks as they are (add_summary_columns needs not stack them again)
+        return ColumnBlocks(columns, [(np.float64, SUMMARY_FLOATS, floats), (np.int64, SUMMARY_COUNTS, ints),
+                                      (np.bool_, ("failure",), failed)])
 
 
 __all__ = ["COMPILED_STATS", "METRICS", "REASON_NAMES", "CompiledStep", "kernels", "padded_rows"]
