@@ -23,6 +23,10 @@ def outside_envelope(x: State, envelope: Mapping[str, float], num_envs: int) -> 
     out = np.zeros(num_envs, dtype=bool)
     for name, bound in envelope.items():
         value = x[name]
+        # the usual period (every value inside): two reductions, no temporaries (NaN
+        # propagates through min and max, so it takes the path below)
+        if value.size and -bound <= value.min() and value.max() <= bound:
+            continue
         # NaN compares False, so "not within" catches it with the infinities
         inside = np.abs(value) <= bound
         if not inside.all():  # the common case needs no per-env reduction
