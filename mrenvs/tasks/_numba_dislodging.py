@@ -33,10 +33,16 @@ import math
 import numba
 import numpy as np
 
-from ._numba_dislodging_starts import _finite, drawn_starts, robots_behind_enemy, saturated_observation
+from ._numba_dislodging_starts import (
+    _finite,
+    drawn_starts,
+    restart_rows,
+    robots_behind_enemy,
+    saturated_observation,
+)
 
 # (the kernels of the reset and of the observation, re-exported: :func:`kernels` loads this module)
-__all__ = ["drawn_starts", "robots_behind_enemy", "saturated_observation"]
+__all__ = ["drawn_starts", "restart_rows", "robots_behind_enemy", "saturated_observation"]
 
 HALF_PI = 0.5 * np.pi
 

@@ -55,6 +55,27 @@ def robots_behind_enemy(rows: np.ndarray, draw: np.ndarray, cos: np.ndarray, sin
         robot[i, 2], robot[i, 3], robot[i, 4] = draw[k, 2], draw[k, 3], draw[k, 4]
 
 
+@numba.njit(cache=True)
+def restart_rows(env_ids: np.ndarray, enemy_start: np.ndarray, enemy_vel0: np.ndarray, radius0: float,
+                 enemy: np.ndarray, enemy_vel: np.ndarray, channels: np.ndarray, u: np.ndarray,
+                 u_sq: np.ndarray, u_prev: np.ndarray, radius: np.ndarray, at_limit: np.ndarray) -> None:
+    """``Dislodging._restart`` of the rows ``env_ids`` but the statistics: the enemy at its start
+    with its first command, nothing received or applied, no torques before (NaN), the nominal
+    wheel radius, no torque at the limit."""
+    for k in range(env_ids.shape[0]):
+        i = env_ids[k]
+        for j in range(3):
+            enemy[i, j] = enemy_start[j]
+        for j in range(2):
+            enemy_vel[i, j] = enemy_vel0[j]
+            channels[i, j] = 0.0
+            u[i, j] = 0.0
+            u_prev[i, j] = np.nan
+        u_sq[i] = 0.0
+        radius[i] = radius0
+        at_limit[i] = False
+
+
 @numba.njit(cache=True, error_model="numpy")
 def saturated_observation(record: np.ndarray, low: np.ndarray, high: np.ndarray, out: np.ndarray) -> None:
     """The observation (the record's first ``out.shape[1]`` rows, ``Dislodging.observe``: NaN

@@ -383,7 +383,10 @@ class Dislodging(Task):
     # ---- reset ------------------------------------------------------------
     def reset(self, env_ids: np.ndarray, rngs: list[np.random.Generator]) -> None:
         x = self.x
-        x["enemy"][env_ids] = self._enemy_start
+        if self._compiled is not None:  # (the assignments below but the starts, in one kernel call)
+            self._compiled.restart(self, env_ids)
+        else:
+            self._restart(env_ids)
         # a drawn start takes the first numbers of its env's generator (then the radius sequence);
         # the fixed starts are written to the other rows only (every row, when none is drawn)
         drawn_mask = self._drawn_start[env_ids] if self._any_drawn else None
@@ -395,12 +398,6 @@ class Dislodging(Task):
             rows, drawn_rngs = env_ids[drawn], [rngs[k] for k in drawn]
             if self._compiled is None or not self._compiled.drawn_starts(self, rows, drawn_rngs):
                 x["robot"][rows] = random_initial_states(drawn_rngs, self._enemy_start)
-        self.enemy_vel[env_ids] = self._enemy_vel0
-        self.u_channels[env_ids] = 0.0
-        self.u[env_ids] = 0.0
-        self._u_sq[env_ids] = 0.0
-        self._u_prev[env_ids] = np.nan
-        self.radius[env_ids] = self.robot.params.r
         if self.disturbance is not None:
             self.disturbance.reset(env_ids, rngs)
         self.link.reset(env_ids)
@@ -414,13 +411,8 @@ class Dislodging(Task):
                 self._compiled.first_sample(self, rows)
             else:
                 self._write_first_sample(rows, self._first_sample(x["robot"][rows]))
-        self.at_limit[env_ids] = False
         # the statistics of the first sample: in ``first_sample``, but for the time of a failure (an
         # env may start outside its funnel) and the statistics after a grace period of 0
-        if self._compiled is not None:
-            self._compiled.reset_stats(self, env_ids)
-        else:
-            self.stats.reset(env_ids)
         if self.failed[env_ids].any() or self.config.grace_time <= 1e-9:
             rows = np.zeros(self.num_envs, dtype=bool)
             rows[env_ids] = True
@@ -428,6 +420,19 @@ class Dislodging(Task):
             if self.config.grace_time <= 1e-9:
                 self._record_after_grace(rows)
         self.stats.freeze(self.failed)
+
+    def _restart(self, env_ids: np.ndarray) -> None:
+        """The rows ``env_ids`` of the enemy, its command, the torques, the wheel radius and the
+        episode statistics at their start."""
+        self.x["enemy"][env_ids] = self._enemy_start
+        self.enemy_vel[env_ids] = self._enemy_vel0
+        self.u_channels[env_ids] = 0.0
+        self.u[env_ids] = 0.0
+        self._u_sq[env_ids] = 0.0
+        self._u_prev[env_ids] = np.nan
+        self.radius[env_ids] = self.robot.params.r
+        self.at_limit[env_ids] = False
+        self.stats.reset(env_ids)
 
     def _first_sample(self, robot: np.ndarray) -> FirstSample:
         """The first sample (t = 0) of robots starting at ``robot`` ``(n, 5)``: the enemy at its

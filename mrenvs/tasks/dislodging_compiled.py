@@ -131,8 +131,12 @@ class CompiledStep:
         self.stat_starts = [np.array([[stats[n].start()] for n in names], dtype=rows.dtype)
                             for names, rows in zip(COMPILED_STATS, self.stat_rows)] if plain else None
 
-    def reset_stats(self, task: Any, env_ids: np.ndarray) -> None:
-        """``EpisodeStats.reset`` of the rows ``env_ids``: every statistic at its start, unfrozen."""
+    def restart(self, task: Any, env_ids: np.ndarray) -> None:
+        """``Dislodging._restart`` of the rows ``env_ids``: one kernel call, and the statistics
+        as one assignment per buffer (``EpisodeStats.reset``: at their start, unfrozen)."""
+        kernels().restart_rows(env_ids, task._enemy_start, task._enemy_vel0, task.robot.params.r,
+                               task.x["enemy"], task.enemy_vel, task.u_channels, task.u, task._u_sq,
+                               task._u_prev, task.radius, task.at_limit)
         if self.stat_starts is None:
             return task.stats.reset(env_ids)
         for rows, start in zip(self.stat_rows, self.stat_starts):
