@@ -16,16 +16,12 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from ..core._numba_float import cos_sin_half
+
 #: rows per block of :func:`forward_dynamics_chain` (its scratch arrays: a few KiB)
 BLOCK = 64
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy")
-def _cos_sin(t: float) -> tuple[float, float]:
-    """:func:`mrenvs.core.trig.cos_sin` from ``t = tan(x / 2)`` (the half-angle identities)."""
-    t2 = t * t
-    scale = 1.0 / (1.0 + t2)
-    return (1.0 - t2) * scale, (t * 2.0) * scale
 
 
 @numba.njit(cache=True, error_model="numpy")  # IEEE results (inf, NaN) like NumPy
@@ -36,7 +32,7 @@ def forward_dynamics_two_link(half_tan: np.ndarray, dq: np.ndarray, tau: np.ndar
     for i in range(dq.shape[0]):
         dq1, dq2 = dq[i, 0], dq[i, 1]
         a1, a2, b12 = a[i, 0], a[i, 1], b[i, 0, 1]
-        cos2, sin2 = _cos_sin(half_tan[i, 1])
+        cos2, sin2 = cos_sin_half(half_tan[i, 1])
         bc = b12 * cos2
         m12 = a2 + bc
         m11 = a1 + m12 + bc
@@ -47,7 +43,7 @@ def forward_dynamics_two_link(half_tan: np.ndarray, dq: np.ndarray, tau: np.ndar
             r1 = r1 - fd[i, 0] * dq1
             r2 = r2 - fd[i, 1] * dq2
         if gravity:
-            cos1, sin1 = _cos_sin(half_tan[i, 0])
+            cos1, sin1 = cos_sin_half(half_tan[i, 0])
             g2 = g * c[i, 1] * (cos1 * cos2 - sin1 * sin2)
             r1 = r1 - (g * c[i, 0] * cos1 + g2)
             r2 = r2 - g2
@@ -94,7 +90,7 @@ def forward_dynamics_chain(half_tan: np.ndarray, dq: np.ndarray, tau: np.ndarray
         if gravity:
             for k in range(n):
                 for r in range(m):
-                    cos_abs[k, r], y[k, r] = _cos_sin(half_tan[start + r, k])  # y: sin until the solve
+                    cos_abs[k, r], y[k, r] = cos_sin_half(half_tan[start + r, k])  # y: sin until the solve
             for k in range(n):
                 for l in range(k + 1, n):
                     for r in range(m):
@@ -104,7 +100,7 @@ def forward_dynamics_chain(half_tan: np.ndarray, dq: np.ndarray, tau: np.ndarray
         else:
             for k in range(n - 1):
                 for r in range(m):
-                    cos_rel[k, k + 1, r], sin_rel[k, k + 1, r] = _cos_sin(half_tan[start + r, k + 1])
+                    cos_rel[k, k + 1, r], sin_rel[k, k + 1, r] = cos_sin_half(half_tan[start + r, k + 1])
             for k in range(n - 1):
                 for l in range(k + 2, n):
                     for r in range(m):
@@ -186,7 +182,7 @@ def two_link_accelerations(a1: float, a2: float, b12: float, c1: float, c2: floa
                            tau2: float, half_tan1: float, half_tan2: float) -> tuple[float, float]:
     """``(q1'', q2'')`` of one two-link arm (eq. 53), the operations of
     :func:`forward_dynamics_two_link` for one row (for kernels that fuse more around it)."""
-    cos2, sin2 = _cos_sin(half_tan2)
+    cos2, sin2 = cos_sin_half(half_tan2)
     bc = b12 * cos2
     m12 = a2 + bc
     m11 = a1 + m12 + bc
@@ -197,7 +193,7 @@ def two_link_accelerations(a1: float, a2: float, b12: float, c1: float, c2: floa
         r1 = r1 - fd1 * dq1
         r2 = r2 - fd2 * dq2
     if gravity:
-        cos1, sin1 = _cos_sin(half_tan1)
+        cos1, sin1 = cos_sin_half(half_tan1)
         g2 = g * c2 * (cos1 * cos2 - sin1 * sin2)
         r1 = r1 - (g * c1 * cos1 + g2)
         r2 = r2 - g2

@@ -33,6 +33,7 @@ import math
 import numba
 import numpy as np
 
+from ..core._numba_float import cos_sin_half, fmax, fmin, maximum, minimum
 from ._numba_dislodging_starts import (
     _finite,
     drawn_starts,
@@ -47,52 +48,14 @@ __all__ = ["drawn_starts", "restart_rows", "robots_behind_enemy", "saturated_obs
 HALF_PI = 0.5 * np.pi
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy")
-def _cos_sin(t: float) -> tuple[float, float]:
-    """:func:`mrenvs.core.trig.cos_sin` from ``t = tan(x / 2)``."""
-    t2 = t * t
-    scale = 1.0 / (1.0 + t2)
-    return (1.0 - t2) * scale, (t * 2.0) * scale
 
 
-@numba.njit(cache=True, inline="always")
-def _maximum(a: float, b: float) -> float:
-    """``np.maximum``: NaN propagates."""
-    if a != a:
-        return a
-    if b != b:
-        return b
-    return a if a >= b else b
 
 
-@numba.njit(cache=True, inline="always")
-def _minimum(a: float, b: float) -> float:
-    """``np.minimum``: NaN propagates."""
-    if a != a:
-        return a
-    if b != b:
-        return b
-    return a if a <= b else b
 
 
-@numba.njit(cache=True, inline="always")
-def _fmax(a: float, b: float) -> float:
-    """``np.fmax``: NaN skipped."""
-    if b != b:
-        return a
-    if a != a:
-        return b
-    return a if a >= b else b
 
 
-@numba.njit(cache=True, inline="always")
-def _fmin(a: float, b: float) -> float:
-    """``np.fmin``: NaN skipped."""
-    if b != b:
-        return a
-    if a != a:
-        return b
-    return a if a <= b else b
 
 
 @numba.njit(cache=True)
@@ -131,7 +94,7 @@ def rk4_stage(stage: int, h: float, xc: np.ndarray, xs: np.ndarray, acc: np.ndar
     sixth = h / 6.0
     for i in range(xc.shape[0]):
         v, w = src[i, 3], src[i, 4]
-        cos, sin = _cos_sin(tan_half[i])
+        cos, sin = cos_sin_half(tan_half[i])
         u1, u2 = u[i, 0], u[i, 1]
         k0, k1, k2 = v * cos, v * sin, w
         k3 = ((a0 * w + b0) * w - c0 * v) + m_v * (u1 + u2)   # eq. 3, v'
@@ -218,7 +181,7 @@ def geometry_offsets(robot: np.ndarray, enemy: np.ndarray, tan_half: np.ndarray,
     for i in range(robot.shape[1]):
         dx = enemy[i, 0] - robot[0, i]
         dy = enemy[i, 1] - robot[1, i]
-        c, s = _cos_sin(tan_half[i])
+        c, s = cos_sin_half(tan_half[i])
         record[row_0, i], record[row_1, i] = dx, dy
         record[row_2, i], record[row_3, i] = c, s
         xt[i] = c * dx + s * dy                                  # eq. 5
@@ -237,12 +200,12 @@ def _envelopes(record: np.ndarray, i: int, row_funnel: int, row_margin: int, row
          ppf_0[2] * decay + ppf_1[2], ppf_0[3] * decay + ppf_1[3])
     for j in range(4):
         record[row_funnel + j, i] = b[j]
-    funnel = _minimum(_minimum(b[0] - z_v, z_v + b[1]), _minimum(b[2] - z_w, z_w + b[3]))
+    funnel = minimum(minimum(b[0] - z_v, z_v + b[1]), minimum(b[2] - z_w, z_w + b[3]))
     record[row_margin, i] = funnel                               # > 0 inside F
-    h_v = _minimum(band_high[0] - z_v, z_v - band_low[0])
-    h_w = _minimum(band_high[1] - z_w, z_w - band_low[1])
+    h_v = minimum(band_high[0] - z_v, z_v - band_low[0])
+    h_w = minimum(band_high[1] - z_w, z_w - band_low[1])
     record[row_gap, i], record[row_gap + 1, i] = h_v, h_w
-    record[row_band, i] = _minimum(h_v, h_w)                     # > 0 inside H
+    record[row_band, i] = minimum(h_v, h_w)                     # > 0 inside H
     return funnel, h_v, h_w
 
 
@@ -265,16 +228,16 @@ def _update_statistics(stat: np.ndarray, counts: np.ndarray, i: int, t: float, t
     out_band = out_v or out_w
     counts[0, i] += 1 if out_band else 0                         # steps_outside_band
     counts[1, i] += 1 if out_funnel else 0                       # steps_outside_funnel
-    stat[0, i] = _fmin(stat[0, i], e_v)                          # min_e_v
-    stat[1, i] = _fmax(stat[1, i], e_v)                          # max_e_v
-    stat[2, i] = _fmax(stat[2, i], abs(e_w))                     # max_abs_e_omega
+    stat[0, i] = fmin(stat[0, i], e_v)                          # min_e_v
+    stat[1, i] = fmax(stat[1, i], e_v)                          # max_e_v
+    stat[2, i] = fmax(stat[2, i], abs(e_w))                     # max_abs_e_omega
     if fresh and stat[3, i] != stat[3, i]:                       # failure_time
         stat[3, i] = t
-    stat[4, i] = _maximum(stat[4, i], t_next if out_v else 0.0)  # in_band_since_v
-    stat[5, i] = _maximum(stat[5, i], t_next if out_w else 0.0)  # in_band_since_omega
+    stat[4, i] = maximum(stat[4, i], t_next if out_v else 0.0)  # in_band_since_v
+    stat[5, i] = maximum(stat[5, i], t_next if out_w else 0.0)  # in_band_since_omega
     stat[6, i] = stat[6, i] + effort                             # effort (Integral: u^2 dt)
-    stat[7, i] = _maximum(stat[7, i], torque)                    # max_abs_torque
-    stat[8, i] = stat[8, i] + _fmax(change, 0.0)                 # torque_variation
+    stat[7, i] = maximum(stat[7, i], torque)                    # max_abs_torque
+    stat[8, i] = stat[8, i] + fmax(change, 0.0)                 # torque_variation
     if limited:
         stat[9, i] = stat[9, i] + (1.0 if at_limit else 0.0)     # samples_at_limit
     if after_grace:
@@ -283,8 +246,8 @@ def _update_statistics(stat: np.ndarray, counts: np.ndarray, i: int, t: float, t
         stat[11, i] = stat[11, i] + e_v                          # sum_e_v
         stat[12, i] = stat[12, i] + z_v ** 2                     # sum_sq_z_v
         stat[13, i] = stat[13, i] + z_w ** 2                     # sum_sq_z_omega
-        stat[14, i] = _fmax(stat[14, i], abs(z_v))               # max_abs_z_v
-        stat[15, i] = _fmax(stat[15, i], abs(z_w))               # max_abs_z_omega
+        stat[14, i] = fmax(stat[14, i], abs(z_v))               # max_abs_z_v
+        stat[15, i] = fmax(stat[15, i], abs(z_w))               # max_abs_z_omega
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -315,7 +278,7 @@ def sample_record(t: np.ndarray, robot: np.ndarray, enemy: np.ndarray, velocity:
         # ---- record (write_geometry) ----
         e_v = record[row_4, i]
         e_w = record[row_5, i]
-        c_t, s_t = _cos_sin(theta_tan[i])
+        c_t, s_t = cos_sin_half(theta_tan[i])
         record[row_7, i], record[row_8, i] = c_t, s_t
         z_v = e_v - 1.0                                            # eq. 11 (E_bar_v = 1)
         z_w = e_w - 0.0                                            # (E_bar_w = 0)
@@ -363,7 +326,7 @@ def sample_record(t: np.ndarray, robot: np.ndarray, enemy: np.ndarray, velocity:
         if fresh:  # updated at its failing sample, then frozen
             active[i] = False
         _update_statistics(stat, counts, i, ti, ti + step_dt, ti >= grace, fresh, out_v, out_w,
-                           out_funnel, e_v, e_w, z_v, z_w, sq * step_dt, _maximum(a1, a2), change,
+                           out_funnel, e_v, e_w, z_v, z_w, sq * step_dt, maximum(a1, a2), change,
                            limit > 0, lim)
 
 @numba.njit(cache=True, error_model="numpy")
@@ -377,7 +340,7 @@ def first_offsets(ids: np.ndarray, robot: np.ndarray, enemy: np.ndarray, tan_hal
         i = ids[m]
         dx = enemy[0] - robot[m, 0]
         dy = enemy[1] - robot[m, 1]
-        c, s = _cos_sin(tan_half[m])
+        c, s = cos_sin_half(tan_half[m])
         record[row_0, i], record[row_1, i] = dx, dy
         record[row_2, i], record[row_3, i] = c, s
         xt[m] = c * dx + s * dy                                  # eq. 5
@@ -407,7 +370,7 @@ def first_record(ids: np.ndarray, robot: np.ndarray, enemy: np.ndarray, e_omega:
         e_v = record[row_4, i]
         e_w = e_omega[m]
         record[row_5, i], record[row_6, i] = e_w, theta[m]
-        c_t, s_t = _cos_sin(theta_tan[m])
+        c_t, s_t = cos_sin_half(theta_tan[m])
         record[row_7, i], record[row_8, i] = c_t, s_t
         z_v = e_v - 1.0                                            # eq. 11
         z_w = e_w - 0.0
@@ -469,12 +432,12 @@ def summary_block(ids: np.ndarray, t: np.ndarray, dt: float, failed: np.ndarray,
         sent_v, sent_w = sent[0, i], sent[1, i]
         end_next = end + dt
         # enter-and-stay time of H_i: 0 if never outside it, NaN (None) if outside at the end
-        since_v = _maximum(stat[4, i], first[4, i])
-        since_w = _maximum(stat[5, i], first[5, i])
+        since_v = maximum(stat[4, i], first[4, i])
+        since_w = maximum(stat[5, i], first[5, i])
         tc_v = np.nan if since_v == end_next else since_v
         tc_w = np.nan if since_w == end_next else since_w
-        rounded = (stat[3, i], _fmin(stat[0, i], first[0, i]), _fmax(stat[1, i], first[0, i]),
-                   _fmax(stat[2, i], first[1, i]), tc_v, tc_w, _maximum(tc_v, tc_w), e_v[i], e_omega[i],
+        rounded = (stat[3, i], fmin(stat[0, i], first[0, i]), fmax(stat[1, i], first[0, i]),
+                   fmax(stat[2, i], first[1, i]), tc_v, tc_w, maximum(tc_v, tc_w), e_v[i], e_omega[i],
                    longest[0, i], longest[1, i], shortest[0, i], shortest[1, i])
         for r in range(13):
             floats[r, m] = _rounded(rounded[r])
@@ -519,7 +482,7 @@ def reward_v0(z_v: np.ndarray, z_omega: np.ndarray, u_sq: np.ndarray, failed: np
             r = r - comm_weight * sent
         r = r - failure_penalty * (1.0 if failed[i] else 0.0)
         r = _finite(r, -failure_penalty, np.finfo(np.float64).max, -1e6)
-        out[i] = _maximum(r, -1e6)
+        out[i] = maximum(r, -1e6)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -536,7 +499,7 @@ def metrics_block(record: np.ndarray, cols: np.ndarray, outside_band: np.ndarray
     for i in range(out.shape[1]):
         band_margin = record[row_14, i]
         values = (record[row_4, i], record[row_5, i], record[row_9, i], record[row_10, i],
-                  record[row_12, i], band_margin, _maximum(-band_margin, 0.0),
+                  record[row_12, i], band_margin, maximum(-band_margin, 0.0),
                   1.0 if outside_band[i] else 0.0, 1.0 if transmitted[i, 0] else 0.0,
                   1.0 if transmitted[i, 1] else 0.0, u[i, 0], u[i, 1], 1.0 if at_limit[i] else 0.0,
                   radius[i])
@@ -560,8 +523,8 @@ def received_torques(command: np.ndarray, t: np.ndarray, held: np.ndarray, last_
             if fire:
                 interval = t[i] - last_time[c, i]
                 if math.isfinite(interval):
-                    longest[c, i] = _fmax(longest[c, i], interval)
-                    shortest[c, i] = _fmin(shortest[c, i], interval)
+                    longest[c, i] = fmax(longest[c, i], interval)
+                    shortest[c, i] = fmin(shortest[c, i], interval)
                 last_time[c, i] = t[i]
                 held[c, i] = value
                 count[c, i] += 1
@@ -570,7 +533,7 @@ def received_torques(command: np.ndarray, t: np.ndarray, held: np.ndarray, last_
         u1 = (command[i, 0] + command[i, 1]) * 0.5
         u2 = (command[i, 0] - command[i, 1]) * 0.5
         if limit > 0:
-            u1 = _minimum(_maximum(u1, -limit), limit)
-            u2 = _minimum(_maximum(u2, -limit), limit)
+            u1 = minimum(maximum(u1, -limit), limit)
+            u2 = minimum(maximum(u2, -limit), limit)
         u[i, 0], u[i, 1] = u1, u2
 

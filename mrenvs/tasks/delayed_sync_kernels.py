@@ -23,27 +23,7 @@ from typing import Any
 import numba
 import numpy as np
 
-from ..robots._numba_arm import _cos_sin
-
-
-@numba.njit(cache=True, inline="always", error_model="numpy")
-def _max(a: float, b: float) -> float:
-    """``np.maximum`` of two floats (a NaN wins)."""
-    if a != a:
-        return a
-    if b != b:
-        return b
-    return a if a >= b else b
-
-
-@numba.njit(cache=True, inline="always", error_model="numpy")
-def _min(a: float, b: float) -> float:
-    """``np.minimum`` of two floats (a NaN wins)."""
-    if a != a:
-        return a
-    if b != b:
-        return b
-    return a if a <= b else b
+from ..core._numba_float import cos_sin_half, maximum, minimum
 
 
 @numba.njit(cache=True, error_model="numpy")  # IEEE results (inf, NaN) like NumPy
@@ -58,7 +38,7 @@ def measure_kernel(half_tan: np.ndarray, lengths: np.ndarray, bases: np.ndarray,
     for env in range(envs):
         for i in range(agents):
             for k in range(n):
-                cos, sin = _cos_sin(half_tan[env, i, k])
+                cos, sin = cos_sin_half(half_tan[env, i, k])
                 jac[env, i, 0, k] = sin * -lengths[i, k]
                 jac[env, i, 1, k] = cos * lengths[i, k]
             for k in range(n - 2, -1, -1):  # suffix sums, last link first
@@ -111,11 +91,11 @@ def signals_kernel(e: np.ndarray, nbr_e: np.ndarray, s: np.ndarray, jac: np.ndar
                 a01 = a01 + x * y
             tr = a00 + a11
             det = a00 * a11 - a01 * a01
-            disc = _max(tr * tr - 4.0 * det, 0.0)
-            lam = _max(0.5 * (tr - np.sqrt(disc)), 0.0)
+            disc = maximum(tr * tr - 4.0 * det, 0.0)
+            lam = maximum(0.5 * (tr - np.sqrt(disc)), 0.0)
             sigma = np.sqrt(lam)
-            fastest = speed if i == 0 else _max(fastest, speed)
-            weakest = sigma if i == 0 else _min(weakest, sigma)
+            fastest = speed if i == 0 else maximum(fastest, speed)
+            weakest = sigma if i == 0 else minimum(weakest, sigma)
         speed_sq[env], smin[env] = fastest, weakest
 
 
@@ -168,7 +148,7 @@ def metrics_kernel(track_sq: np.ndarray, sync_sq: np.ndarray, pair_sq: np.ndarra
         widest = 0.0  # sqrt is monotone and correctly rounded: the root of the largest square
         for i in range(agents):
             for j in range(agents):
-                widest = pair_sq[env, i, j] if (i == 0) & (j == 0) else _max(widest, pair_sq[env, i, j])
+                widest = pair_sq[env, i, j] if (i == 0) & (j == 0) else maximum(widest, pair_sq[env, i, j])
         widest = np.sqrt(widest)
         for i in range(agents):
             out[0, env, i] = np.sqrt(track_sq[env, i])

@@ -32,6 +32,7 @@ from typing import Any
 import numba
 import numpy as np
 
+from ..core._numba_float import maximum, minimum
 from ..core.integrator import State
 from ..core.trig import cos_sin
 from ..robots._numba_arm import rk4_combine, two_link_accelerations
@@ -61,20 +62,8 @@ def _finite(row: np.ndarray, lo: int, hi: int) -> bool:
     return True
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy")
-def _max(a: float, b: float) -> float:
-    """``np.maximum`` of two floats (a NaN wins), by selects."""
-    r = a if a >= b else b
-    r = b if b != b else r
-    return a if a != a else r
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy")
-def _min(a: float, b: float) -> float:
-    """``np.minimum`` of two floats (a NaN wins), by selects."""
-    r = a if a <= b else b
-    r = b if b != b else r
-    return a if a != a else r
 
 
 @numba.njit(cache=True, error_model="numpy")  # IEEE results (inf, NaN) like NumPy
@@ -280,11 +269,11 @@ def sample_kernel(q: np.ndarray, dq: np.ndarray, x0: np.ndarray, v0: np.ndarray,
                 # np.minimum's reduction: the first value, then a NaN wins
                 low = m if first | ((low == low) & ((m != m) | (m < low))) else low
             outside_any[env, i] = out_i
-            follower[0, env, i] = _max(abs_e[env, i, 0], abs_e[env, i, 1])
-            follower[1, env, i] = _max(np.abs(ev[env, i, 0]), np.abs(ev[env, i, 1]))
-            follower[2, env, i] = _max(np.abs(ex[env, i, 0]), np.abs(ex[env, i, 1]))
-            follower[3, env, i] = _min(margin[env, i, 0], margin[env, i, 1])
-            follower[4, env, i] = _max(np.abs(x_hat[env, i, 0] - x0[env, 0]),
+            follower[0, env, i] = maximum(abs_e[env, i, 0], abs_e[env, i, 1])
+            follower[1, env, i] = maximum(np.abs(ev[env, i, 0]), np.abs(ev[env, i, 1]))
+            follower[2, env, i] = maximum(np.abs(ex[env, i, 0]), np.abs(ex[env, i, 1]))
+            follower[3, env, i] = minimum(margin[env, i, 0], margin[env, i, 1])
+            follower[4, env, i] = maximum(np.abs(x_hat[env, i, 0] - x0[env, 0]),
                                        np.abs(x_hat[env, i, 1] - x0[env, 1]))
             ex_sq_sum[env, i] = ex_sq[env, i, 0] + ex_sq[env, i, 1]
             ev_sq_sum[env, i] = ev_sq[env, i, 0] + ev_sq[env, i, 1]
