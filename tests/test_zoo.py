@@ -15,6 +15,8 @@ below any difference the tables print (4 significant digits).
 
 from __future__ import annotations
 
+import shutil
+
 import numpy as np
 import pytest
 
@@ -52,8 +54,8 @@ def test_zoo_policy_reproduces_the_committed_per_episode_values():
 
 
 def test_committed_zoo_layout_and_size():
-    """Every seed folder holds weights (no optimizer state), its training config and eval
-    curve; the zoo stays under 20 MB."""
+    """Every seed folder holds the actor's weights (no critic, no optimizer state), its
+    training config and eval curve; the zoo stays under 50 MB."""
     folders = [f for t in mrenvs.TASKS for m in zoo.methods(t) for f in zoo.seed_folders(t, m)]
     assert folders, "the zoo is empty"
     for folder in folders:
@@ -61,6 +63,7 @@ def test_committed_zoo_layout_and_size():
         state = torch.load(folder / "policy.pt", map_location="cpu", weights_only=True)
         assert all(isinstance(v, torch.Tensor) for v in state.values())
         assert not any("optim" in k for k in state), folder
+        assert not any(k.startswith(zoo.CRITIC_PREFIXES) for k in state), folder
         cfg = zoo.read_config(folder)
         # a run's last checkpoint (zoo export --final) sits under <algo>_<mode>_final, a run of the
         # matched-budget plan under <algo>_<mode>_<budget>[_final], trained for that budget
@@ -75,7 +78,7 @@ def test_committed_zoo_layout_and_size():
             trained = cfg["zoo"]["trained_timesteps"]
             assert steps <= trained < 1.1 * steps, (folder, trained)  # rounded up to whole rollouts
         assert cfg["zoo"]["wall_s"] > 0 and cfg["zoo"]["checkpoint_step"] > 0
-    assert zoo.size_bytes() < 20e6
+    assert zoo.size_bytes() < 50e6
 
 
 def test_export_and_load_act_like_the_checkpoint(tmp_path):
@@ -97,6 +100,8 @@ def test_export_and_load_act_like_the_checkpoint(tmp_path):
     for run in runs:
         dest = zoo.export_run(run, root)
         assert dest == root / "target_enclosing" / "ppo_shared" / dest.name
+        saved = torch.load(dest / "policy.pt", map_location="cpu", weights_only=True)
+        assert saved and not any(k.startswith(zoo.CRITIC_PREFIXES) for k in saved)  # the actor only
         # the record is the command a user retypes, with no folder of this machine in it
         command = zoo.read_config(dest)["command"]
         assert command.startswith("python train.py --task target_enclosing ")
@@ -123,6 +128,37 @@ def test_export_and_load_act_like_the_checkpoint(tmp_path):
         obs, *_ = sim.step(a)
 
 
+def test_weights_that_lack_an_actor_parameter_or_hold_a_foreign_key_are_refused(tmp_path):
+    """The value function's weights may be absent from an entry (acting never reads them); an
+    actor parameter may not, and a key the policy does not have is not silently dropped."""
+    folder = zoo.folder_of(f"zoo:{REPRO_TASK}/{REPRO_METHOD}/seed_0")
+    cfg = zoo.read_config(folder)
+    state = torch.load(folder / "policy.pt", map_location="cpu", weights_only=True)
+    zoo.build_policy(cfg, state)  # the committed (actor-only) weights load
+    actor_key = next(k for k in state if k.startswith("action_net."))
+    with pytest.raises(ValueError, match=f"missing \\['{actor_key}'\\]"):
+        zoo.build_policy(cfg, {k: v for k, v in state.items() if k != actor_key})
+    with pytest.raises(ValueError, match="unexpected \\['extra.weight'\\]"):
+        zoo.build_policy(cfg, {**state, "extra.weight": torch.zeros(1)})
+
+
+def test_slim_drops_the_critic_and_keeps_what_the_policy_does(tmp_path):
+    """``zoo slim`` rewrites an entry that still holds its value function to the actor's
+    weights, tensor for tensor, and the rebuilt policy acts as before."""
+    source = zoo.folder_of(f"zoo:{REPRO_TASK}/{REPRO_METHOD}/seed_0")
+    cfg = zoo.read_config(source)
+    full = zoo.build_policy(cfg, torch.load(source / "policy.pt", map_location="cpu", weights_only=True))
+    entry = tmp_path / "zoo" / REPRO_TASK / REPRO_METHOD / "seed_0"
+    shutil.copytree(source, entry)
+    torch.save(full.state_dict(), entry / "policy.pt")  # with the (freshly built) critic
+    assert zoo.slim(tmp_path / "zoo") == 1 and zoo.slim(tmp_path / "zoo") == 0
+    kept = torch.load(entry / "policy.pt", map_location="cpu", weights_only=True)
+    assert kept.keys() == zoo.actor_state(full.state_dict()).keys()
+    obs = np.random.default_rng(0).normal(size=(16,) + full.observation_space.shape).astype(np.float32)
+    np.testing.assert_array_equal(zoo.build_policy(cfg, kept).predict(obs, deterministic=True)[0],
+                                  full.predict(obs, deterministic=True)[0])
+
+
 def test_portable_command_drops_the_training_machines_folders():
     """An absolute program path and absolute run paths become the checkout-relative form;
     a relative command and its other words are left as they are."""
@@ -132,6 +168,27 @@ def test_portable_command_drops_the_training_machines_folders():
                                          "--out runs/dl_s0 --resume runs/dl_s0")
     same = "train.py --task leader_following --out runs/lf_s0"
     assert zoo.portable_command(same) == same
+    # an older record names a program by the module it had then: the command names today's
+    old = "python -m agents.marl train --task dislodging --algo mappo --seed 0 --out /srv/x/runs/m"
+    assert zoo.portable_command(old) == ("python -m agents.training.marl train --task dislodging "
+                                         "--algo mappo --seed 0 --out runs/m")
+
+
+def test_every_command_the_results_pages_give_names_a_program_that_exists():
+    """The training commands on docs/results/<task>.md run in a checkout: each ``python -m``
+    module is importable and each script is there."""
+    import importlib.util
+    import re
+
+    commands = [c for page in (ROOT / "docs" / "results").glob("*.md")
+                for c in re.findall(r"`((?:python|train\.py)[^`]*)`", page.read_text())]
+    assert commands
+    for command in commands:
+        words = command.split()
+        if words[:2] == ["python", "-m"]:
+            assert importlib.util.find_spec(words[2]) is not None, command
+        elif words[0] == "python":
+            assert (ROOT / words[1]).exists(), command
 
 
 @pytest.mark.parametrize("task", [t for t in mrenvs.TASKS

@@ -7,7 +7,8 @@
 
 Layout (``zoo/`` at the repository root, or ``$MRENVS_ZOO``)::
 
-    zoo/<task>/<method>/seed_<k>/policy.pt            the policy's state_dict (torch.save), no optimizer
+    zoo/<task>/<method>/seed_<k>/policy.pt            the actor's part of the policy's state_dict
+                                                      (torch.save): no critic, no optimizer
     zoo/<task>/<method>/seed_<k>/policy.obs_norm.npz  observation statistics (plain arrays, no pickle):
                                                       SB3 VecNormalize's mean, var, clip, epsilon, or
                                                       an agents.training.marl run's loc and scale per agent
@@ -22,7 +23,10 @@ The exported weights are those of the run's ``best.zip`` (the best on the evalua
 1000.., disjoint from the benchmark's), the checkpoint ``ppo:RUN`` loads. A zoo policy is
 rebuilt as the SB3 policy class with the run's ``policy_kwargs`` and the spaces of its
 training environment, then the saved state is loaded, so it acts exactly like the
-checkpoint (``tests/test_zoo.py``).
+checkpoint (``tests/test_zoo.py``). Acting needs only the actor, so the value function's
+weights (:data:`CRITIC_PREFIXES`) are not kept: they are about half of a PPO policy and two
+thirds of a SAC one. ``python -m agents.policies.zoo slim`` drops them from entries that
+still hold them.
 """
 
 from __future__ import annotations
@@ -42,6 +46,15 @@ ROOT = Path(__file__).resolve().parents[2]
 PREFIX = "zoo:"
 SEED_DIR = re.compile(r"^seed_(\d+)$")
 NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")  # one path segment: no '..', '/', '\\' or drive
+#: the state_dict keys of the value function in SB3's policies, which acting never reads:
+#: PPO's and RecurrentPPO's value network (and RecurrentPPO's critic LSTM or linear layer),
+#: SAC's and TD3's critics and their targets
+CRITIC_PREFIXES = ("mlp_extractor.value_net.", "value_net.", "critic.", "critic_target.", "lstm_critic.")
+
+
+def actor_state(state: dict[str, Any]) -> dict[str, Any]:
+    """``state`` without the value function's entries (:data:`CRITIC_PREFIXES`)."""
+    return {k: v for k, v in state.items() if not k.startswith(CRITIC_PREFIXES)}
 
 
 def spec_parts(spec: str) -> list[str]:
@@ -159,18 +172,25 @@ def trained_action_repeat(spec: str) -> int | None:
 
 #: the flags whose value is a path on the training machine
 PATH_FLAGS = ("--out", "--resume", "--config")
+#: programs that have moved since older entries recorded their commands: the name a record
+#: holds -> the module that runs it now
+MOVED_MODULES = {"agents.marl": "agents.training.marl", "agents.zoo": "agents.policies.zoo",
+                 "agents.benchmark": "agents.evaluation.benchmark"}
 
 
 def portable_command(command: str) -> str:
     """``command`` as a user retypes it in a checkout: an absolute path to the program as
     ``python train.py`` (or the program's name), and an absolute path after
     ``--out``/``--resume``/``--config`` as ``runs/<its last part>``, so that a zoo record
-    names no folder of the machine that trained it. Words are split at spaces, as the
-    record joined them; nothing else changes."""
+    names no folder of the machine that trained it, and a module that has moved since the
+    record was made (:data:`MOVED_MODULES`, after ``python -m``) by its current name. Words
+    are split at spaces, as the record joined them; nothing else changes."""
     words = command.split(" ")
     if words and Path(words[0]).is_absolute():
         name = Path(words[0]).name
         words[:1] = ["python", "train.py"] if name == "train.py" else [name]
+    if len(words) > 2 and words[1] == "-m":
+        words[2] = MOVED_MODULES.get(words[2], words[2])
     for i, word in enumerate(words[:-1]):
         if word in PATH_FLAGS and Path(words[i + 1]).is_absolute():
             words[i + 1] = f"runs/{Path(words[i + 1]).name}"
@@ -222,7 +242,7 @@ def export_run(run: str | Path, root: Path | None = None,
     if dest.exists():
         shutil.rmtree(dest)
     dest.mkdir(parents=True)
-    state = {k: v.detach().clone() for k, v in model.policy.state_dict().items()}
+    state = actor_state({k: v.detach().clone() for k, v in model.policy.state_dict().items()})
     torch.save(state, dest / "policy.pt")
     norm = ObsNormalizer.load(ckpt)
     if norm is not None:
@@ -328,7 +348,11 @@ def read_config(folder: Path) -> dict[str, Any]:
 
 
 def build_policy(cfg: dict[str, Any], state: dict[str, Any]) -> Any:
-    """The SB3 policy object of a zoo entry, with its saved parameters, in evaluation mode."""
+    """The SB3 policy object of a zoo entry, with its saved parameters, in evaluation mode.
+
+    ``state`` holds every actor parameter of the policy; the value function's (which acting
+    never reads) may be absent and are then left at their initial values. ``ValueError``
+    names the keys when an actor parameter is missing or a key is not the policy's."""
     from mrenvs.sb3 import BatchedVecEnv
 
     from .sb3_policy import POLICY_NAMES, algo_class
@@ -339,7 +363,11 @@ def build_policy(cfg: dict[str, Any], state: dict[str, Any]) -> Any:
     cls = algo_class(cfg["algo"]).policy_aliases[POLICY_NAMES[cfg["algo"]]]
     kwargs = dict(cfg["algo_kwargs"].get("policy_kwargs", {}))
     policy = cls(venv.observation_space, venv.action_space, lambda _: 0.0, **kwargs)
-    policy.load_state_dict(state)
+    result = policy.load_state_dict(state, strict=False)
+    missing = [k for k in result.missing_keys if not k.startswith(CRITIC_PREFIXES)]
+    if missing or result.unexpected_keys:
+        raise ValueError(f"the saved weights do not fit the {cfg['algo']} policy of this entry: "
+                         f"missing {missing}, unexpected {list(result.unexpected_keys)}")
     policy.set_training_mode(False)
     return policy
 
@@ -371,6 +399,28 @@ def load_zoo_policy(spec: str, public: Any, num_envs: int, root: Path | None = N
     return out
 
 
+def slim(root: Path | None = None) -> int:
+    """Rewrite every SB3 entry's ``policy.pt`` under ``root`` without the value function's
+    weights (:func:`actor_state`); returns how many changed. The actor's tensors are kept as
+    they are, so the entries act exactly as before. BenchMARL entries (an actor already) are
+    left alone."""
+    import torch
+
+    from .checkpoints import atomic_path
+
+    changed = 0
+    for path in sorted((root or zoo_root()).rglob("policy.pt")):
+        if read_config(path.parent).get("backend") == "benchmarl":
+            continue
+        state = torch.load(path, map_location="cpu", weights_only=True)
+        kept = actor_state(state)
+        if len(kept) < len(state):
+            with atomic_path(path) as tmp:
+                torch.save(kept, tmp)
+            changed += 1
+    return changed
+
+
 def size_bytes(root: Path | None = None) -> int:
     """Total size of the zoo's files."""
     base = root or zoo_root()
@@ -394,6 +444,8 @@ def main(argv: list[str] | None = None) -> None:
     ex.add_argument("--label", default="", metavar="SUFFIX",
                     help="appended to the method's name, e.g. _2M for the rows of a matched budget")
     sub.add_parser("list", help="seeds per task and method, and the zoo's size")
+    sl = sub.add_parser("slim", help="drop the value function's weights from entries that still hold them")
+    sl.add_argument("root", nargs="?", default=None, help="the zoo folder (default: the zoo)")
     args = p.parse_args(argv)
     if args.command == "export":
         for run in args.runs:
@@ -407,6 +459,12 @@ def main(argv: list[str] | None = None) -> None:
                     pickle.UnpicklingError) as exc:
                 print(f"python -m agents.policies.zoo: error: {run}: {exc}", file=sys.stderr)
                 raise SystemExit(2) from None
+        return
+    if args.command == "slim":
+        root = Path(args.root) if args.root else zoo_root()
+        before = size_bytes(root)
+        changed = slim(root)
+        print(f"{changed} policies slimmed: {before / 1e6:.2f} -> {size_bytes(root) / 1e6:.2f} MB in {root}")
         return
     import mrenvs
 

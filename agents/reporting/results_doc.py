@@ -115,7 +115,7 @@ SINGLE_SEED = """
 def zoo_training_lines(task: str) -> list[str]:
     """A table of the zoo's methods for ``task``: seeds, steps, wall-clock and the kept
     checkpoint's step per seed, and the train.py command of the first seed."""
-    from ..policies.zoo import read_config, seed_folders
+    from ..policies.zoo import portable_command, read_config, seed_folders
     from .lineup import zoo_policies
 
     lines = ["| method | seeds | steps per seed | wall-clock per seed [s] | CPU per seed [s] "
@@ -134,7 +134,7 @@ def zoo_training_lines(task: str) -> list[str]:
         label = f" {METHOD_LABELS[method]}" if method in METHOD_LABELS else ""
         lines.append(f"| `{spec}`{label} | {len(cfgs)} ({seeds}) | {' / '.join(f'{n:,}' for n in steps)}"
                      f"{cap_note(cfgs)} | {walls} | {cpus} | {kept} |")
-        commands.append(f"- `{spec}` (seed {cfgs[0]['seed']}): `{cfgs[0]['command']}`")
+        commands.append(f"- `{spec}` (seed {cfgs[0]['seed']}): `{portable_command(cfgs[0]['command'])}`")
     return lines + [""] + commands
 
 
