@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 
 import pytest
 
@@ -70,3 +71,45 @@ def test_a_marl_job_trains_through_agents_training_marl_by_agent_steps(tmp_path)
     assert cmd[cmd.index("--agent-steps") + 1] == "2000000" and cmd[cmd.index("--seed") + 1] == "3"
     sb3 = campaign.train_command(campaign.Job("target_enclosing", "sac", "shared", 0, 10), tmp_path / "x", 10)
     assert sb3[1].endswith("train.py") and sb3[sb3.index("--algo") + 1] == "sac"
+
+
+def test_a_running_process_reports_its_cpu_and_the_state_keeps_it(tmp_path, monkeypatch):
+    """While a job's process runs, its CPU-seconds so far reach the state, so a campaign that
+    is killed outright keeps its accounting up to the last refresh."""
+    monkeypatch.setattr(campaign, "POLL_S", 0.2)
+    seen = []
+    burn = [sys.executable, "-c", "import time\nt = time.process_time()\nwhile time.process_time() - t < 1.5: pass"]
+    code, started, cpu = campaign.run_process(burn, tmp_path / "log", lambda now, c: seen.append((now, c)))
+    assert code == 0 and seen, "no refresh while the process ran"
+    assert all(started <= now for now, _ in seen)
+    assert 0 < seen[-1][1] <= cpu and cpu >= 1.4  # the refreshes count up to what wait4 reports
+
+
+def test_a_killed_campaigns_unfinished_segment_is_added_on_the_next_start(tmp_path):
+    job = campaign.Job("target_enclosing", "ppo", "shared", 0, 3072)
+    plan = campaign.Campaign("headline", [job], tmp_path)
+    plan.update(job, segments=[[100.0, 200.0]], cpu_s=90.0, running=[300.0, 450.0, 140.0])
+    again = campaign.Campaign("headline", [job], tmp_path)  # as a restarted campaign reads it
+    again.fold_running(job)
+    rec = json.loads((tmp_path / "headline.json").read_text())[job.name]
+    assert rec["segments"] == [[100.0, 200.0], [300.0, 450.0]] and rec["cpu_s"] == 230.0
+    assert rec["running"] is None and rec["status"] == "pending"
+
+
+def test_a_run_that_stopped_short_of_its_budget_stays_pending_and_is_not_exported(tmp_path, monkeypatch):
+    """A SIGTERM makes train.py save a checkpoint and exit cleanly; the campaign keeps the
+    segment and continues the run on its next start instead of exporting it."""
+    job = campaign.Job("target_enclosing", "ppo", "shared", 0, 3072)
+    calls = []
+
+    def fake_run(cmd, log, progress=None):
+        calls.append(cmd)
+        return 0, 1000.0, 12.5
+
+    monkeypatch.setattr(campaign, "run_process", fake_run)
+    monkeypatch.setattr(campaign, "trained_steps", lambda run: 1024)
+    plan = campaign.Campaign("headline", [job], tmp_path)
+    plan.run_job(job)
+    rec = json.loads((tmp_path / "headline.json").read_text())[job.name]
+    assert rec["status"] == "pending" and rec["cpu_s"] == 12.5 and len(rec["segments"]) == 1
+    assert len(calls) == 1 and not any("agents.policies.zoo" in c for c in calls[0])

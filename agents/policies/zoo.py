@@ -258,7 +258,7 @@ def export_run(run: str | Path, root: Path | None = None,
         cfg = {**cfg, "command": portable_command(cfg["command"])}
     record = {**cfg, "zoo": {"checkpoint": ckpt.name, "checkpoint_step": int(model.num_timesteps),
                              "best_on_eval_seeds": json.loads(best.read_text()) if best.exists() else None,
-                             "trained_timesteps": _trained_steps(run), "wall_s": round(float(wall_s), 1),
+                             "trained_timesteps": trained_steps(run), "wall_s": round(float(wall_s), 1),
                              "started_unix": round(started, 1),
                              "cpu_s": None if cpu_s is None else round(float(cpu_s), 1),
                              "segments": [[round(a, 1), round(b, 1)] for a, b in segments], "run": run.name}}
@@ -325,7 +325,7 @@ def export_marl_run(run: str | Path, root: Path | None = None, cpu_s: float | No
     return dest
 
 
-def _trained_steps(run: Path) -> int | None:
+def trained_steps(run: Path) -> int | None:
     """The step count of the run's last checkpoint (``latest.zip``; None without one)."""
     from .checkpoints import UntrustedState, read_state, saved_timesteps
 

@@ -28,7 +28,12 @@ no ``--resume``: one cut short starts again.
 
 The plan's state (``runs/campaign/<plan>.json``) records per job its status, the wall-clock
 segments it trained in and the CPU-seconds of its processes (from ``os.wait4``), which the
-results page adds up.
+results page adds up. While a process runs, the state also holds its segment so far and
+its CPU-seconds so far (``running``, refreshed every :data:`POLL_S` seconds from
+``/proc``), so a campaign that is killed outright loses at most that long of its
+accounting: the next start adds the unfinished segment to the job's. A ``train.py`` run
+that stopped short of its budget (a SIGTERM saves a checkpoint and exits cleanly) stays
+pending and is continued on the next start, not exported.
 """
 
 from __future__ import annotations
@@ -42,17 +47,22 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import mrenvs
 
+from ..policies.zoo import trained_steps
+
 ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "runs" / "campaign"
 HEADLINE_STEPS = 10_000_000
 MATCHED_STEPS = 2_000_000
 MAX_STEPS = 50_000_000
+#: seconds between the refreshes of a running process's segment and CPU in the state
+POLL_S = 30.0
 #: the algorithms trained through python -m agents.training.marl (BenchMARL)
 MARL_ALGOS = ("mappo", "ippo", "masac")
 #: a MARL run's wall-clock cap (minutes): far beyond its budget, so the budget ends it
@@ -154,16 +164,40 @@ def train_command(job: Job, run: Path, total: int) -> list[str]:
             "--out", str(run), *job.extra]
 
 
-def run_process(cmd: list[str], log: Path) -> tuple[int, float, float]:
+def process_cpu_seconds(pid: int) -> float | None:
+    """User + system CPU-seconds of the running process ``pid`` and of its children it has
+    waited for (``/proc/<pid>/stat``); None where that is not readable (not Linux, gone)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    # after the command's name: state is field 3, utime..cstime fields 14-17 (proc(5))
+    return sum(int(v) for v in fields[11:15]) / os.sysconf("SC_CLK_TCK")
+
+
+def run_process(cmd: list[str], log: Path,
+                progress: Callable[[float, float], None] | None = None) -> tuple[int, float, float]:
     """Run ``cmd`` with one OpenMP thread, stdout and stderr appended to ``log``; its exit
-    status, wall-clock and CPU-seconds (user + system of the process)."""
+    status, start time and CPU-seconds (user + system of the process and its children).
+    ``progress(now, cpu_so_far)`` is called every :data:`POLL_S` seconds while it runs."""
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     started = time.time()
     with open(log, "a") as f:
         f.write(f"\n$ {' '.join(cmd)}\n")
         f.flush()
         proc = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, env=env, cwd=ROOT)
-        _, status, usage = os.wait4(proc.pid, 0)
+        wait, last = 0.05, started
+        while True:
+            pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+            if pid:
+                break
+            if progress is not None and time.time() - last >= POLL_S:
+                last = time.time()
+                cpu = process_cpu_seconds(proc.pid)
+                if cpu is not None:
+                    progress(last, cpu)
+            time.sleep(wait)
+            wait = min(2 * wait, 1.0)  # short runs end promptly, long ones are polled calmly
         proc.returncode = os.waitstatus_to_exitcode(status)
     return proc.returncode, started, usage.ru_utime + usage.ru_stime
 
@@ -185,9 +219,19 @@ class Campaign:
             self.record(job).update(changes)
             save_state(self.out, self.plan, self.state)
 
+    def fold_running(self, job: Job) -> None:
+        """Add the segment and CPU of a process the campaign lost track of (it was killed
+        while the process ran) to the job's, as far as the last refresh saw them."""
+        running = self.record(job).get("running")
+        if running:
+            rec = self.record(job)
+            self.update(job, segments=rec["segments"] + [running[:2]],
+                        cpu_s=round(rec["cpu_s"] + running[2], 1), running=None)
+
     def run_job(self, job: Job) -> None:
         run, log = self.out / job.name, self.out / f"{job.name}.log"
         self.out.mkdir(parents=True, exist_ok=True)
+        self.fold_running(job)
         while True:
             rec = dict(self.record(job))
             if rec["status"] in ("exported", "failed"):
@@ -195,12 +239,19 @@ class Campaign:
             total = rec["total"]
             if job.marl and run.exists():  # a MARL run cut short starts again (it has no --resume)
                 shutil.rmtree(run)
-            code, started, cpu = run_process(train_command(job, run, total), log)
+            started = round(time.time(), 1)
+
+            def progress(now: float, cpu: float, started: float = started) -> None:
+                self.update(job, running=[started, round(now, 1), round(cpu, 1)])
+
+            code, started, cpu = run_process(train_command(job, run, total), log, progress)
             segments = rec["segments"] + [[round(started, 1), round(time.time(), 1)]]
-            self.update(job, segments=segments, cpu_s=round(rec["cpu_s"] + cpu, 1))
+            self.update(job, segments=segments, cpu_s=round(rec["cpu_s"] + cpu, 1), running=None)
             if code != 0:
                 self.update(job, status="failed", error=f"train.py exited with {code}; see {log.name}")
                 return
+            if not job.marl and (trained_steps(run) or 0) < total:
+                return  # stopped short (a SIGTERM): pending, continued by the next start
             if job.extend and total < MAX_STEPS and still_improving(run / "eval.csv", job.task, total):
                 self.update(job, total=min(2 * total, MAX_STEPS), extended=True)
                 continue
