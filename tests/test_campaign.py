@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
 
 import pytest
@@ -78,7 +79,8 @@ def test_a_running_process_reports_its_cpu_and_the_state_keeps_it(tmp_path, monk
     is killed outright keeps its accounting up to the last refresh."""
     monkeypatch.setattr(campaign, "POLL_S", 0.2)
     seen = []
-    burn = [sys.executable, "-c", "import time\nt = time.process_time()\nwhile time.process_time() - t < 1.5: pass"]
+    burn = [sys.executable, "-c",
+            "import time\nt = time.process_time()\nwhile time.process_time() - t < 1.5: pass"]
     code, started, cpu = campaign.run_process(burn, tmp_path / "log", lambda now, c: seen.append((now, c)))
     assert code == 0 and seen, "no refresh while the process ran"
     assert all(started <= now for now, _ in seen)
@@ -102,7 +104,7 @@ def test_a_run_that_stopped_short_of_its_budget_stays_pending_and_is_not_exporte
     job = campaign.Job("target_enclosing", "ppo", "shared", 0, 3072)
     calls = []
 
-    def fake_run(cmd, log, progress=None):
+    def fake_run(cmd, log, progress=None, children=None):
         calls.append(cmd)
         return 0, 1000.0, 12.5
 
@@ -113,3 +115,27 @@ def test_a_run_that_stopped_short_of_its_budget_stays_pending_and_is_not_exporte
     rec = json.loads((tmp_path / "headline.json").read_text())[job.name]
     assert rec["status"] == "pending" and rec["cpu_s"] == 12.5 and len(rec["segments"]) == 1
     assert len(calls) == 1 and not any("agents.policies.zoo" in c for c in calls[0])
+
+
+def test_sigterm_stops_the_campaign_cleanly_keeping_the_accounting(tmp_path, monkeypatch):
+    """SIGTERM to the campaign reaches its running training, records that process's segment
+    and CPU, leaves the job pending and starts no other job."""
+    import signal
+    import threading
+    import time
+
+    jobs = [campaign.Job("target_enclosing", "ppo", "shared", s, 3072) for s in (0, 1)]
+    sleeper = [sys.executable, "-c", "import time\nt = time.process_time()\nwhile True:\n"
+               "    if time.process_time() - t < 0.3: pass\n    else: time.sleep(0.05)"]
+    monkeypatch.setattr(campaign, "train_command", lambda job, run, total: sleeper)
+    plan = campaign.Campaign("headline", jobs, tmp_path)
+    timer = threading.Timer(1.5, os.kill, (os.getpid(), signal.SIGTERM))
+    timer.start()
+    t = time.time()
+    plan.run(1)
+    assert time.time() - t < 10
+    state = json.loads((tmp_path / "headline.json").read_text())
+    first = state[jobs[0].name]
+    assert first["status"] == "pending" and len(first["segments"]) == 1 and first["cpu_s"] > 0.2
+    assert jobs[1].name not in state or not state[jobs[1].name]["segments"]
+    assert signal.getsignal(signal.SIGTERM) is not plan.stop  # the handler is given back

@@ -33,7 +33,9 @@ its CPU-seconds so far (``running``, refreshed every :data:`POLL_S` seconds from
 ``/proc``), so a campaign that is killed outright loses at most that long of its
 accounting: the next start adds the unfinished segment to the job's. A ``train.py`` run
 that stopped short of its budget (a SIGTERM saves a checkpoint and exits cleanly) stays
-pending and is continued on the next start, not exported.
+pending and is continued on the next start, not exported. SIGTERM or Ctrl-C stops the
+campaign cleanly: it passes the signal on to its trainings, which save a checkpoint, keeps
+their accounting and leaves their jobs pending.
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ import csv
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import threading
@@ -61,6 +64,8 @@ OUT = ROOT / "runs" / "campaign"
 HEADLINE_STEPS = 10_000_000
 MATCHED_STEPS = 2_000_000
 MAX_STEPS = 50_000_000
+#: the signals that stop a campaign cleanly (Campaign.stop)
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT)
 #: seconds between the refreshes of a running process's segment and CPU in the state
 POLL_S = 30.0
 #: the algorithms trained through python -m agents.training.marl (BenchMARL)
@@ -175,17 +180,20 @@ def process_cpu_seconds(pid: int) -> float | None:
     return sum(int(v) for v in fields[11:15]) / os.sysconf("SC_CLK_TCK")
 
 
-def run_process(cmd: list[str], log: Path,
-                progress: Callable[[float, float], None] | None = None) -> tuple[int, float, float]:
+def run_process(cmd: list[str], log: Path, progress: Callable[[float, float], None] | None = None,
+                children: set[int] | None = None) -> tuple[int, float, float]:
     """Run ``cmd`` with one OpenMP thread, stdout and stderr appended to ``log``; its exit
     status, start time and CPU-seconds (user + system of the process and its children).
-    ``progress(now, cpu_so_far)`` is called every :data:`POLL_S` seconds while it runs."""
+    ``progress(now, cpu_so_far)`` is called every :data:`POLL_S` seconds while it runs; the
+    process's id is in ``children`` while it runs (for :meth:`Campaign.stop`)."""
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     started = time.time()
     with open(log, "a") as f:
         f.write(f"\n$ {' '.join(cmd)}\n")
         f.flush()
         proc = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, env=env, cwd=ROOT)
+        if children is not None:
+            children.add(proc.pid)
         wait, last = 0.05, started
         while True:
             pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
@@ -199,6 +207,8 @@ def run_process(cmd: list[str], log: Path,
             time.sleep(wait)
             wait = min(2 * wait, 1.0)  # short runs end promptly, long ones are polled calmly
         proc.returncode = os.waitstatus_to_exitcode(status)
+        if children is not None:
+            children.discard(proc.pid)
     return proc.returncode, started, usage.ru_utime + usage.ru_stime
 
 
@@ -209,6 +219,19 @@ class Campaign:
         self.plan, self.jobs, self.out = plan, jobs, Path(out)
         self.state = load_state(self.out, plan)
         self.lock = threading.Lock()
+        self.stopping = threading.Event()
+        self.children: set[int] = set()  # the training processes running now
+
+    def stop(self, signum: int = signal.SIGTERM, frame: Any = None) -> None:
+        """Stop on SIGTERM or SIGINT: start nothing new, pass the signal on to the running
+        trainings (``train.py`` saves a checkpoint and exits) and keep their accounting; the
+        jobs stay pending, for the next start to continue."""
+        self.stopping.set()
+        for pid in list(self.children):
+            try:
+                os.kill(pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
 
     def record(self, job: Job) -> dict[str, Any]:
         return self.state.setdefault(job.name, {"status": "pending", "segments": [], "cpu_s": 0.0,
@@ -234,7 +257,7 @@ class Campaign:
         self.fold_running(job)
         while True:
             rec = dict(self.record(job))
-            if rec["status"] in ("exported", "failed"):
+            if rec["status"] in ("exported", "failed") or self.stopping.is_set():
                 return
             total = rec["total"]
             if job.marl and run.exists():  # a MARL run cut short starts again (it has no --resume)
@@ -244,9 +267,11 @@ class Campaign:
             def progress(now: float, cpu: float, started: float = started) -> None:
                 self.update(job, running=[started, round(now, 1), round(cpu, 1)])
 
-            code, started, cpu = run_process(train_command(job, run, total), log, progress)
+            code, started, cpu = run_process(train_command(job, run, total), log, progress, self.children)
             segments = rec["segments"] + [[round(started, 1), round(time.time(), 1)]]
             self.update(job, segments=segments, cpu_s=round(rec["cpu_s"] + cpu, 1), running=None)
+            if self.stopping.is_set():
+                return  # stopped by stop(): pending, whatever the process's exit status
             if code != 0:
                 self.update(job, status="failed", error=f"train.py exited with {code}; see {log.name}")
                 return
@@ -277,16 +302,22 @@ class Campaign:
         def worker() -> None:
             while True:
                 with lock:
-                    if not queue:
+                    if not queue or self.stopping.is_set():
                         return
                     job = queue.pop(0)
                 self.run_job(job)
 
-        threads = [threading.Thread(target=worker) for _ in range(jobs)]
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join()
+        main_thread = threading.current_thread() is threading.main_thread()
+        previous = {sig: signal.signal(sig, self.stop) for sig in STOP_SIGNALS} if main_thread else {}
+        try:
+            threads = [threading.Thread(target=worker) for _ in range(jobs)]
+            for t in threads:
+                t.start()
+            for t in threads:
+                t.join()
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
 
 
 def main(argv: list[str] | None = None) -> None:
