@@ -247,3 +247,122 @@ def rk4_stage_arm(stage: int, coef: float, h6: float, x: np.ndarray, xs: np.ndar
             k[j] = xs[r, n + j]
             k[n + j] = acc[r, j]
         rk4_combine(stage, coef, h6, x, k, ks, out, r)
+
+
+
+#: rows per block of :func:`rk4_stage_three_link`
+THREE_LINK_BLOCK = 32
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def three_link_accelerations(half_tan1: float, half_tan2: float, dq0: float, dq1: float, dq2: float,
+                             a0: float, a1: float, a2: float, b01: float, b02: float, b12: float,
+                             f0: float, f1: float, f2: float) -> tuple[float, float, float]:
+    """``q''`` of one three-link arm without gravity under the joint forces ``f = tau - F_d q'``:
+    :func:`forward_dynamics_chain`'s operations for ``n = 3`` in their order, each quantity
+    a scalar (``half_tan1, half_tan2``: ``tan(q_2 / 2), tan(q_3 / 2)``)."""
+    c01, s01 = cos_sin_half(half_tan1)
+    c12, s12 = cos_sin_half(half_tan2)
+    c02 = c01 * c12 - s01 * s12
+    s02 = s01 * c12 + c01 * s12
+    dph = dq0
+    w0 = dph * dph
+    dph = dph + dq1
+    w1 = dph * dph
+    dph = dph + dq2
+    w2 = dph * dph
+    # Coriolis terms b_kl sin(phi_k - phi_l) phi_l'^2, in the chain's order (k, l) = (0, 1), (0, 2), (1, 2)
+    x10 = b01 * c01
+    bs = b01 * s01
+    cor0 = 0.0 - bs * w1
+    cor1 = 0.0 + bs * w0
+    x20 = b02 * c02
+    bs = b02 * s02
+    cor0 = cor0 - bs * w2
+    cor2 = 0.0 + bs * w0
+    x21 = b12 * c12
+    bs = b12 * s12
+    cor1 = cor1 - bs * w2
+    cor2 = cor2 + bs * w1
+    rhs0 = (f0 - f1) - cor0
+    rhs1 = (f1 - f2) - cor1
+    rhs2 = f2 - cor2
+    # Cholesky M_phi = L L^T and the two substitutions
+    l00 = np.sqrt(a0)
+    l10 = x10 / l00
+    l11 = np.sqrt(a1 - l10 * l10)
+    l20 = x20 / l00
+    l21 = (x21 - l20 * l10) / l11
+    l22 = np.sqrt((a2 - l20 * l20) - l21 * l21)
+    y0 = rhs0 / l00
+    y1 = (rhs1 - l10 * y0) / l11
+    y2 = ((rhs2 - l20 * y0) - l21 * y1) / l22
+    p2 = y2 / l22
+    p1 = (y1 - l21 * p2) / l11
+    p0 = ((y0 - l10 * p1) - l20 * p2) / l00
+    return p0, p1 - p0, p2 - p1
+
+
+@numba.njit(cache=True, error_model="numpy")
+def rk4_stage_three_link(stage: int, coef: float, h6: float, x: np.ndarray, xs: np.ndarray,
+                         half_tan: np.ndarray, tau: np.ndarray, a: np.ndarray, b: np.ndarray,
+                         fd: np.ndarray, friction: bool, ks: np.ndarray, out: np.ndarray,
+                         half_next: np.ndarray) -> None:
+    """:func:`rk4_stage_arm` of three links without gravity: the slope at the stage state
+    ``xs (B, 6)`` (``half_tan (B, 2)``: ``tan`` of its half angles ``q_2 / 2, q_3 / 2``, by
+    NumPy) by :func:`three_link_accelerations`, then :func:`rk4_combine`'s operations into
+    ``out``; ``ks (3, 6, B)`` keeps the slopes for the last stage. Also writes ``half_next``,
+    the half angles of ``out`` whose ``tan`` the next stage takes.
+
+    In blocks of :data:`THREE_LINK_BLOCK` rows gathered into one local array, so that the
+    arithmetic runs over a block in one loop that the compiler vectorises (the square roots
+    and divisions of a row depend on each other: one row at a time waits on each in turn)."""
+    rows = tau.shape[0]
+    blk = THREE_LINK_BLOCK
+    # per row: x (6), half_tan (2), q' (3), forces (3), a (3), b_01, b_02, b_12, kept slopes (3 x 6)
+    v = np.empty((38, blk))
+    o = np.empty((12, blk))  # per row: out (6), the stage's slope (6)
+    last = stage == 3
+    for start in range(0, rows, blk):
+        m = min(blk, rows - start)
+        for r in range(m):
+            g = start + r
+            for j in range(6):
+                v[j, r] = x[g, j]
+            v[6, r], v[7, r] = half_tan[g, 0], half_tan[g, 1]
+            for j in range(3):
+                dq = xs[g, 3 + j]
+                v[8 + j, r] = dq
+                v[11 + j, r] = tau[g, j] - fd[g, j] * dq if friction else tau[g, j]
+                v[14 + j, r] = a[g, j]
+            v[17, r], v[18, r], v[19, r] = b[g, 0, 1], b[g, 0, 2], b[g, 1, 2]
+            if last:
+                for s in range(3):
+                    for j in range(6):
+                        v[20 + 6 * s + j, r] = ks[s, j, g]
+        for r in range(m):
+            o[9, r], o[10, r], o[11, r] = three_link_accelerations(
+                v[6, r], v[7, r], v[8, r], v[9, r], v[10, r], v[14, r], v[15, r], v[16, r], v[17, r],
+                v[18, r], v[19, r], v[11, r], v[12, r], v[13, r])
+            o[6, r], o[7, r], o[8, r] = v[8, r], v[9, r], v[10, r]
+        if last:  # ((((2 k2 + k1) + 2 k3) + k4) (h/6)) + x
+            for j in range(6):
+                for r in range(m):
+                    acc = 2.0 * v[26 + j, r]
+                    acc = acc + v[20 + j, r]
+                    acc = acc + 2.0 * v[32 + j, r]
+                    acc = acc + o[6 + j, r]
+                    o[j, r] = acc * h6 + v[j, r]
+        else:  # x + coef k
+            for j in range(6):
+                for r in range(m):
+                    o[j, r] = v[j, r] + coef * o[6 + j, r]
+        for r in range(m):
+            g = start + r
+            for j in range(6):
+                out[g, j] = o[j, r]
+            if not last:
+                for j in range(6):
+                    ks[stage, j, g] = o[6 + j, r]
+            half_next[g, 0] = 0.5 * o[1, r]
+            half_next[g, 1] = 0.5 * o[2, r]

@@ -469,6 +469,8 @@ class PlanarArm(RobotModel):
             return np.ascontiguousarray(v, dtype=float).reshape(-1, width)
 
         x, torque = rows(state, 2 * n), rows(tau, n)
+        if n == 3 and not self._gravity:
+            return self._integrate_three_link(x, torque, dt, substeps, a, b, fd).reshape(batch + (2 * n,))
         kernel = numba_arm().rk4_stage_arm
         h = dt / substeps
         coefs = (0.5 * h, 0.5 * h, h, 0.0)
@@ -498,6 +500,30 @@ class PlanarArm(RobotModel):
                 xs = out
             x = xs
         return x.reshape(batch + (2 * n,))
+
+    def _integrate_three_link(self, x: np.ndarray, torque: np.ndarray, dt: float, substeps: int,
+                              a: np.ndarray, b: np.ndarray, fd: np.ndarray) -> np.ndarray:
+        """:meth:`integrate_held` of three links without gravity on the rows ``x (B, 6)``: each
+        RK4 stage one call of :func:`._numba_arm.rk4_stage_three_link`, which also writes
+        the half joint angles of its result; NumPy's ``tan`` of them in place between the
+        calls (the same operations as the general stages, so the same bits)."""
+        kernel = numba_arm().rk4_stage_three_link
+        h = dt / substeps
+        coefs = (0.5 * h, 0.5 * h, h, 0.0)
+        slopes = np.empty((3, 6, x.shape[0]))
+        stage_a, stage_b = np.empty_like(x), np.empty_like(x)
+        half = np.multiply(x[:, 1:3], 0.5)  # q_2 / 2, q_3 / 2 (PlanarArm._angle_trig)
+        result = np.empty_like(x)  # every substep's result (in place: each row is read before it is written)
+        xs = x
+        for _ in range(substeps):
+            for stage in range(4):
+                np.tan(half, out=half)
+                out = (stage_a, stage_b, stage_a, result)[stage]
+                kernel(stage, coefs[stage], h / 6.0, x, xs, half, torque, a, b, fd, self._friction, slopes,
+                       out, half)
+                xs = out
+            x = result
+        return result
 
     def parameter_rows(self, batch: tuple[int, ...]) -> tuple[np.ndarray, ...]:
         """``a, b, c, fd`` broadcast to the rows of ``batch``, ``(B, n)`` and ``(B, n, n)``
