@@ -564,7 +564,10 @@ class DelayedSync(Task):
     def after_period(self) -> None:
         """At ``t_(k+1)``: the filter's exact step, then measure, push every arm's message,
         and only then receive (docs/tasks/delayed_sync.md, "Departures from the paper"); the reward and the
-        statistics of the instant."""
+        statistics of the instant (with the numba kernels and an ideal ring, one compiled call:
+        :func:`.delayed_sync_kernels.period`, the same values)."""
+        if self.compiled and kernel("period")(self):
+            return
         p, ef, e_held = self.p, self.ef, self.e_held
         ad, bd = self.Ad, self.Bd
         self.p = ad[0, 0] * p + ad[0, 1] * ef + bd[0] * e_held                # ZOH of eqs. 4-5

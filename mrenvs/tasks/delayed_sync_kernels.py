@@ -267,5 +267,282 @@ def observe(task: Any) -> np.ndarray:
     return buffer
 
 
-__all__ = ["METRICS", "OBS_FIELDS", "measure", "measure_kernel", "observe", "observe_kernel", "read_history",
+@numba.njit(cache=True, error_model="numpy")
+def half_link_angles(s: np.ndarray, half: np.ndarray) -> None:
+    """``0.5 phi`` of the plant state ``s (E, N, 2n)`` into ``half (E, N, n)``: the absolute
+    angles ``phi_k = q_1 + ... + q_k`` of :meth:`~mrenvs.robots.arm.PlanarArm._phi`, added in
+    its order."""
+    envs, agents, n = half.shape
+    for env in range(envs):
+        for i in range(agents):
+            phi = s[env, i, 0]
+            half[env, i, 0] = 0.5 * phi
+            for k in range(1, n):
+                phi = s[env, i, k] + phi
+                half[env, i, k] = 0.5 * phi
+
+
+@numba.njit(cache=True, error_model="numpy")
+def period_kernel(t: np.ndarray, dt: float, times: np.ndarray, reference: np.ndarray,
+                  delay_table: np.ndarray, scale: np.ndarray, s: np.ndarray, half_tan: np.ndarray,
+                  lengths: np.ndarray, bases: np.ndarray, c_rf: float, p: np.ndarray, ef: np.ndarray,
+                  e_held: np.ndarray, ad: np.ndarray, bd: np.ndarray, rows: np.ndarray, step: np.ndarray,
+                  sources: np.ndarray, history_dt: float, capacity: int,
+                  u: np.ndarray, subtask: np.ndarray, window_start: float, active: np.ndarray,
+                  limits: tuple, cost: tuple, out: tuple, reward: np.ndarray, stats: tuple,
+                  trail: tuple) -> bool:
+    """``DelayedSync.after_period`` of every env, by the reference's operations in its order:
+    the filter's exact step (eqs. 4-5), the measurement (:func:`measure_kernel`'s), the
+    history push and the delayed read (:func:`read_kernel`'s), the error signals
+    (:func:`signals_kernel`'s), the statistics of the instant and of the torque, the period's
+    cost and the trail's sample.
+
+    ``times, reference (P, 6), delay_table (P, K)``: the periods ``k dt`` and, by NumPy at
+    those times, ``x_d, x_d', x_d''`` and the undelayed delay laws (``scale`` per env
+    multiplies them, as :class:`~mrenvs.network.delays.SinusoidalDelays`). ``half_tan``:
+    ``tan`` of the half absolute link angles of ``s`` (by NumPy). ``limits``: the squared
+    joint-speed limit, the smallest singular value, the squared meet and track distances;
+    ``cost``: the period and the reward's scales and effort weight. ``out``, ``stats`` and
+    ``trail``: the arrays written (in :func:`period`'s order); ``reward``: the step's, the
+    period's cost taken off. Returns
+    False, having written nothing, when an env's time is off the table or a delay is out of
+    the history's range (the reference then computes the period, or names the problem)."""
+    envs, agents, n = half_tan.shape
+    speed_limit_sq, min_sigma, meet_sq, track_sq_limit = limits
+    period, track_scale, sync_scale, subtask_scale, effort_weight = cost
+    xd, xd_dot, xd_ddot, delay_now, p_new, ef_new, jac, x_ee, e, rf, msg, sig_track, sig_sync, sig_sub, \
+        sig_pair, sig_speed, sig_smin = out
+    tracking, syncing, subtasks, ee_distance, peak_tracking, peak_sync, peak_subtask, window_samples, \
+        t_meet, t_track, peak_torque, torque_sq, control_periods, peak_speed, sigma_min, failed, \
+        failure_time = stats
+    ticks, count, points, every = trail
+    block = envs * agents
+    # first every check, so that a refusal leaves everything as it was
+    for env in range(envs):
+        at = np.floor(t[env] / dt + 0.5)
+        if not (at >= 0 and at < times.shape[0]):
+            return False
+        k = np.int64(at)
+        if times[k] != t[env]:
+            return False
+        for i in range(agents):
+            delay = scale[env] * delay_table[k, i]
+            delay_now[env, i] = delay
+            lag = delay / history_dt
+            if not lag >= 0 or lag > capacity - 2 + 1e-9:
+                return False
+    for env in range(envs):
+        k = np.int64(np.floor(t[env] / dt + 0.5))
+        for d in range(2):
+            xd[env, d] = reference[k, d]
+            xd_dot[env, d] = reference[k, 2 + d]
+            xd_ddot[env, d] = reference[k, 4 + d]
+        now = step[env] + 1
+        step[env] = now
+        slot = now % capacity
+        for i in range(agents):
+            for d in range(2):  # ZOH of eqs. 4-5
+                p0, ef0, held = p[env, i, d], ef[env, i, d], e_held[env, i, d]
+                p_new[env, i, d] = ad[0, 0] * p0 + ad[0, 1] * ef0 + bd[0] * held
+                ef_new[env, i, d] = ad[1, 0] * p0 + ad[1, 1] * ef0 + bd[1] * held
+            for k2 in range(n):
+                cos, sin = cos_sin_half(half_tan[env, i, k2])
+                jac[env, i, 0, k2] = sin * -lengths[i, k2]
+                jac[env, i, 1, k2] = cos * lengths[i, k2]
+            for k2 in range(n - 2, -1, -1):  # suffix sums, last link first
+                jac[env, i, 0, k2] = jac[env, i, 0, k2] + jac[env, i, 0, k2 + 1]
+                jac[env, i, 1, k2] = jac[env, i, 1, k2] + jac[env, i, 1, k2 + 1]
+            x_ee[env, i, 0] = bases[i, 0] + jac[env, i, 1, 0]
+            x_ee[env, i, 1] = bases[i, 1] + -jac[env, i, 0, 0]
+            row = slot * block + env * agents + i
+            for d in range(2):
+                e[env, i, d] = xd[env, d] - x_ee[env, i, d]
+                rf[env, i, d] = p_new[env, i, d] - c_rf * e[env, i, d]                 # eq. 3
+                rows[row, d] = e[env, i, d]  # the message (e, r_f)
+                rows[row, 2 + d] = rf[env, i, d]
+        for i in range(agents):  # every message of the instant is in before any is read
+            tau = now - delay_now[env, i] / history_dt
+            a = np.floor(tau)
+            w = tau - a
+            before = a < 0
+            first = 0 if before else np.int64(a)
+            w = 0.0 if before else w
+            nxt = min(first + 1, now)
+            lo = (first % capacity) * block + env * agents + sources[i]
+            hi = (nxt % capacity) * block + env * agents + sources[i]
+            for d in range(4):
+                msg[env, i, d] = rows[lo, d] + w * (rows[hi, d] - rows[lo, d])
+        # the error signals (signals_kernel)
+        fastest, weakest = 0.0, 0.0
+        for i in range(agents):
+            e0, e1 = e[env, i, 0], e[env, i, 1]
+            sig_track[env, i] = e0 * e0 + e1 * e1
+            d0, d1 = e0 - msg[env, i, 0], e1 - msg[env, i, 1]
+            sig_sync[env, i] = d0 * d0 + d1 * d1
+            sub = subtask[0] * s[env, i, 0] + subtask[1] * s[env, i, 1] + subtask[2] * s[env, i, 2]
+            sig_sub[env, i] = sub * sub
+            sig_pair[env, i, i] = 0.0
+            for j in range(i + 1, agents):
+                dx = x_ee[env, i, 0] - x_ee[env, j, 0]
+                dy = x_ee[env, i, 1] - x_ee[env, j, 1]
+                d2 = dx * dx + dy * dy
+                sig_pair[env, i, j] = d2
+                sig_pair[env, j, i] = d2
+            v = s[env, i, n]
+            speed = v * v
+            for k2 in range(1, n):
+                v = s[env, i, n + k2]
+                speed = speed + v * v
+            x, y = jac[env, i, 0, 0], jac[env, i, 1, 0]
+            a00, a11, a01 = x * x, y * y, x * y
+            for k2 in range(1, n):
+                x, y = jac[env, i, 0, k2], jac[env, i, 1, k2]
+                a00 = a00 + x * x
+                a11 = a11 + y * y
+                a01 = a01 + x * y
+            tr = a00 + a11
+            det = a00 * a11 - a01 * a01
+            disc = maximum(tr * tr - 4.0 * det, 0.0)
+            lam = maximum(0.5 * (tr - np.sqrt(disc)), 0.0)
+            sigma = np.sqrt(lam)
+            fastest = speed if i == 0 else maximum(fastest, speed)
+            weakest = sigma if i == 0 else minimum(weakest, sigma)
+        sig_speed[env], sig_smin[env] = fastest, weakest
+        # the statistics (DelayedSync._update_stats, then the torque's), frozen rows left alone
+        now_t = t[env]
+        if active[env]:
+            if now_t > window_start:
+                for i in range(agents):
+                    tracking[env, i] = tracking[env, i] + sig_track[env, i]
+                    syncing[env, i] = syncing[env, i] + sig_sync[env, i]
+                    subtasks[env, i] = subtasks[env, i] + sig_sub[env, i]
+                    for j in range(agents):
+                        ee_distance[env, i, j] = ee_distance[env, i, j] + sig_pair[env, i, j]
+                    peak_tracking[env, i] = maximum(peak_tracking[env, i], sig_track[env, i])
+                    peak_sync[env, i] = maximum(peak_sync[env, i], sig_sync[env, i])
+                    peak_subtask[env, i] = maximum(peak_subtask[env, i], sig_sub[env, i])
+                window_samples[env] += 1
+            widest = sig_pair[env, 0, 0]
+            for i in range(agents):
+                for j in range(agents):
+                    widest = maximum(widest, sig_pair[env, i, j])
+            if widest < meet_sq and np.isnan(t_meet[env]):
+                t_meet[env] = now_t
+            farthest = sig_track[env, 0]
+            for i in range(1, agents):
+                farthest = maximum(farthest, sig_track[env, i])
+            if farthest < track_sq_limit and np.isnan(t_track[env]):
+                t_track[env] = now_t
+            peak_speed[env] = maximum(peak_speed[env], fastest)
+            sigma_min[env] = minimum(sigma_min[env], weakest)
+            non_finite = not np.isfinite(fastest)
+            too_fast = fastest > speed_limit_sq
+            singular = weakest < min_sigma
+            if non_finite or too_fast or singular:
+                failed[env] = True
+                causes = (non_finite, too_fast and not non_finite,
+                          singular and not too_fast and not non_finite)
+                for c in range(3):
+                    if causes[c] and np.isnan(failure_time[env, c]):
+                        failure_time[env, c] = now_t
+        for i in range(agents):
+            tau_sq = u[env, i, 0] * u[env, i, 0] + u[env, i, 1] * u[env, i, 1]
+            for j in range(2, u.shape[2]):
+                tau_sq = tau_sq + u[env, i, j] * u[env, i, j]
+            if active[env]:
+                for j in range(u.shape[2]):
+                    peak_torque[env, i, j] = maximum(peak_torque[env, i, j], np.abs(u[env, i, j]))
+                torque_sq[env, i] = torque_sq[env, i] + tau_sq
+            cost_i = (sig_track[env, i] / track_scale + sig_sync[env, i] / sync_scale
+                      + sig_sub[env, i] / subtask_scale + effort_weight * tau_sq)
+            reward[env, i] = reward[env, i] - period * cost_i
+        if active[env]:
+            control_periods[env] += 1
+        # the trail (EndEffectorTrail.tick)
+        ticks[env] += 1
+        if ticks[env] % every == 0:
+            at = min(count[env], points.shape[1] - 1)
+            for i in range(agents):
+                for d in range(2):
+                    points[env, at, i, d] = np.float32(x_ee[env, i, d])
+            count[env] += 1
+    return True
+
+
+#: the statistics :func:`period_kernel` updates, in its order (``DelayedSync._declare_stats``)
+PERIOD_STATS = ("tracking_sq", "sync_sq", "subtask_sq", "ee_distance_sq", "peak_tracking_sq", "peak_sync_sq",
+                "peak_subtask_sq", "window_samples", "t_meet", "t_track", "peak_torque", "torque_sq",
+                "control_periods", "peak_joint_speed_sq", "sigma_min", "failed", "failure_time")
+
+
+class PeriodTables:
+    """What :func:`period_kernel` reads besides the task's arrays: the reference signal and
+    the undelayed delay laws on the grid of the periods ``k dt`` of the horizon (by NumPy,
+    the task's own functions), and the constants of the measurement."""
+
+    def __init__(self, task: Any) -> None:
+        from ..network.delays import SinusoidalDelays
+        from .delayed_sync import MEET_DISTANCE, TRACK_DISTANCE
+
+        times = np.arange(int(np.ceil(task.horizon / task.dt)) + 2) * task.dt  # the simulator's periods * dt
+        self.times = times
+        self.reference = np.ascontiguousarray(np.concatenate(task.desired(times), axis=-1))
+        laws = task.delays
+        unscaled = SinusoidalDelays(laws.offset, laws.amplitude, laws.frequency, laws.phase, scale=1.0)
+        self.delay_table = np.ascontiguousarray(unscaled(times))
+        self.scale = np.ascontiguousarray(np.broadcast_to(laws.scale, (task.num_envs,)), dtype=float)
+        agents, n = task.n_agents, task.arm.n
+        self.lengths = np.ascontiguousarray(np.broadcast_to(task.arm.lengths, (agents, n)), dtype=float)
+        self.bases = np.ascontiguousarray(np.broadcast_to(task.bases, (agents, 2)), dtype=float)
+        self.sources = np.asarray(task.in_neighbour, dtype=np.int64)
+        self.half = np.empty((task.num_envs, agents, n))
+        cfg = task.config
+        self.limits = (float(cfg.max_joint_speed**2), float(cfg.min_singular_value),
+                       float(MEET_DISTANCE**2), float(TRACK_DISTANCE**2))
+
+
+def period(task: Any) -> bool:
+    """``task.after_period()`` by :func:`period_kernel` (the tangents of the half link angles
+    by NumPy before it) when the ring's messages arrive as sent; False (nothing done: the
+    task's NumPy form runs) otherwise, or when the kernel refuses the instant."""
+    if task.messages.active:
+        return False
+    from .delayed_sync_model import SUBTASK_S
+    from .delayed_sync_reward import SUBTASK_SCALE, SYNC_SCALE, TRACKING_SCALE
+
+    tables = task.__dict__.get("_compiled_period")
+    if tables is None or tables.half.shape[0] != task.num_envs:
+        tables = task._compiled_period = PeriodTables(task)
+    s, half = task.x["s"], tables.half
+    half_link_angles(s, half)
+    np.tan(half, out=half)
+    envs, agents, n = half.shape
+    out = (np.empty((envs, 2)), np.empty((envs, 2)), np.empty((envs, 2)), np.empty((envs, agents)),
+           np.empty((envs, agents, 2)), np.empty((envs, agents, 2)), np.empty((envs, agents, 2, n)),
+           np.empty((envs, agents, 2)), np.empty((envs, agents, 2)), np.empty((envs, agents, 2)),
+           np.empty((envs, agents, 4)), np.empty((envs, agents)), np.empty((envs, agents)),
+           np.empty((envs, agents)), np.empty((envs, agents, agents)), np.empty(envs), np.empty(envs))
+    stats = task.stats.stats
+    trail = task.trail
+    history = task.history
+    cfg = task.config
+    cost = (float(cfg.dt), TRACKING_SCALE**2, SYNC_SCALE**2, SUBTASK_SCALE**2, float(cfg.effort_weight))
+    if not period_kernel(task.t, task.dt, tables.times, tables.reference, tables.delay_table, tables.scale, s,
+                         half, tables.lengths, tables.bases, float(task.c_rf), task.p, task.ef, task.e_held,
+                         task.Ad, task.Bd, history._rows, history.step, tables.sources, history.dt,
+                         history.capacity, task.u, SUBTASK_S, task.window_start, task.stats.active,
+                         tables.limits, cost, out, task.step_reward,
+                         tuple(stats[name].state for name in PERIOD_STATS),
+                         (trail.ticks, trail.count, trail.points, trail.every)):
+        return False
+    (task.xd, task.xd_dot, task.xd_ddot, task.delay_now, task.p, task.ef, task.jac, task.x_ee, task.e,
+     task.rf, msg) = out[:11]
+    task.nbr_e, task.nbr_rf = msg[..., :2], msg[..., 2:]  # MESSAGE's fields
+    # kept for metrics() while the signals they come from are the current ones
+    task._signals_of = (task.e, task.nbr_e, task.x_ee, out[11:])
+    return True
+
+
+__all__ = ["METRICS", "PERIOD_STATS", "PeriodTables", "half_link_angles", "period", "period_kernel",
+           "OBS_FIELDS", "measure", "measure_kernel", "observe", "observe_kernel", "read_history",
            "metrics", "metrics_kernel", "read_kernel", "signals", "signals_kernel"]
