@@ -214,11 +214,13 @@ from .delayed_sync_draw import EndEffectorTrail, draw_arms
 from .delayed_sync_model import (
     DELAY_LAWS,
     M3_PARAMETERS,
+    MEET_DISTANCE,
     PLANT_PARAMETERS,
     REGRESSOR_COLUMNS,
     SUBTASK_S,
     TABLE_I,
     TABLE_I_ROW,
+    TRACK_DISTANCE,
     DelayedSyncParams,
     arm_setup,
     filter_matrices,
@@ -228,6 +230,7 @@ from .delayed_sync_model import (
 )
 from .delayed_sync_reward import period_cost, step_cost_bound
 from .delayed_sync_signals import (
+    columns,
     ee_pair_sq,
     instant_signals,
     planar_norm_sq,
@@ -236,10 +239,6 @@ from .delayed_sync_signals import (
 )
 from .stress_keys import check_plant_scale
 
-#: Event thresholds of the summary (docs/tasks/delayed_sync.md, "Metrics"): the arms "meet" and "track" below
-#: these (m).
-MEET_DISTANCE = 0.05
-TRACK_DISTANCE = 0.05
 #: Failure causes (docs/tasks/delayed_sync.md, "Departures from the paper"), in the order of precedence at
 #: one instant.
 FAILURES = ("non-finite state", "joint speed", "singularity")
@@ -386,6 +385,7 @@ class DelayedSync(Task):
     Config = DelayedSyncConfig
     default_episode_time = 25.0
     render_fps = 25
+    fresh_metrics = True  # metrics() makes new arrays on every call
 
     def __init__(self, config: DelayedSyncConfig, num_envs: int) -> None:
         super().__init__(config, num_envs)
@@ -510,8 +510,8 @@ class DelayedSync(Task):
         cfg = self.config
         w, r = cfg.omega, cfg.radius
         c, s = cos_sin(w * t)
-        xd = self.center + r * _columns(c, -s)
-        return xd, r * w * _columns(-s, -c), r * w * w * _columns(-c, s)
+        xd = self.center + r * columns(c, -s)
+        return xd, r * w * columns(-s, -c), r * w * w * columns(-c, s)
 
     def _measure(self) -> None:
         """Measure at ``self.t``: EE position, errors, filter output (eq. 3), Jacobian."""
@@ -521,7 +521,7 @@ class DelayedSync(Task):
         self.jac = jac = self.arm.jacobian(self.q)
         # FK from the Jacobian's first column: x - b = (J[1, 0], -J[0, 0]) (docs/tasks/delayed_sync.md,
         # "Departures from the paper")
-        self.x_ee = self.bases + _columns(jac[..., 1, 0], -jac[..., 0, 0])
+        self.x_ee = self.bases + columns(jac[..., 1, 0], -jac[..., 0, 0])
         self.e = self.xd[:, None, :] - self.x_ee
         self.rf = self.p - self.c_rf * self.e                                  # eq. 3
 
@@ -628,9 +628,14 @@ class DelayedSync(Task):
         obs.neighbour_e, obs.neighbour_r_f = self.nbr_e, self.nbr_rf
         return finite_or_replaced(obs.array, nan=0.0)
 
+    def saturated_observation(self, low: np.ndarray, high: np.ndarray) -> np.ndarray | None:
+        return kernel("saturated_observation")(self, low, high) if self.compiled else None
+
     def reward(self) -> np.ndarray:
         if self.config.reward_version == 0:
             return self.step_reward.copy()
+        if self.compiled:  # the same values (.delayed_sync_period.reward_v1)
+            return kernel("reward_v1")(self)
         # v1 (docs/tasks/delayed_sync.md, "Reward"): the step's cost capped at its bound W, the
         # failing step charged (H - k + 1) W (mrenvs.core.failure_cost)
         return capped_with_failure_cost(self.step_reward, self.stats["failed"], self.t, self.step_dt,
@@ -701,8 +706,7 @@ class DelayedSync(Task):
 
         track, sync, sub = rms("tracking_sq"), rms("sync_sq"), rms("subtask_sq")
         periods = max(st["control_periods"][i], 1)
-        t_meet, t_track = st["t_meet"][i], st["t_track"][i]
-        failure_time = st["failure_time"][i]
+        t_meet, t_track, failure_time = st["t_meet"][i], st["t_track"][i], st["failure_time"][i]
         return {
             "time": float(self.t[i]),
             "window": [float(max(0.0, self.window_start)), float(self.horizon)],
@@ -721,12 +725,10 @@ class DelayedSync(Task):
             "max_torque": st["peak_torque"][i].tolist(),
             "rms_torque": np.sqrt(st["torque_sq"][i] / periods).tolist(),
             "torque_energy": (st["torque_sq"][i] * self.dt).tolist(),
-            "t_meet": _opt(t_meet),
-            "t_track": _opt(t_track),
+            "t_meet": _opt(t_meet), "t_track": _opt(t_track),
             "meet_before_track": bool(not np.isnan(t_meet) and (np.isnan(t_track) or t_meet < t_track)),
             "max_joint_speed": float(np.sqrt(st["peak_joint_speed_sq"][i])),
-            "min_sigma_j": float(st["sigma_min"][i]),
-            "failed": bool(st["failed"][i]),
+            "min_sigma_j": float(st["sigma_min"][i]), "failed": bool(st["failed"][i]),
             "failure": None if np.isnan(failure_time).all() else FAILURES[int(np.nanargmin(failure_time))],
         }
 
@@ -746,12 +748,3 @@ class DelayedSync(Task):
 
 def _opt(v: float) -> float | None:
     return None if np.isnan(v) else float(v)
-
-
-def _columns(first: np.ndarray, second: np.ndarray) -> np.ndarray:
-    """``np.stack([first, second], -1)`` for two arrays of one shape, written into one
-    buffer (the same values, fewer calls on a single env)."""
-    out = np.empty(first.shape + (2,), dtype=np.result_type(first, second))
-    out[..., 0] = first
-    out[..., 1] = second
-    return out

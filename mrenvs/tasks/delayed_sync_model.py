@@ -42,6 +42,10 @@ ESTIMATE_ERROR = np.array([0.20, 0.30, 0.15, 0.25, 0.10])
 #: "Departures from the paper").
 DELAY_LAWS = np.array([(0.10, 0.06, 1.0), (0.12, 0.05, 0.5), (0.15, 0.14, 0.3),
                        (0.10, 0.06, 0.7), (0.13, 0.08, 0.4)])
+#: Event thresholds of the summary (docs/tasks/delayed_sync.md, "Metrics"): the arms "meet" and "track" below
+#: these (m).
+MEET_DISTANCE = 0.05
+TRACK_DISTANCE = 0.05
 #: Sub-task ``g(q) = -2 s(q) 1``, ``s = S^T q`` (docs/tasks/delayed_sync.md, "The paper's case").
 SUBTASK_S = np.array([0.5, -1.0, 1.0])
 #: Columns of :meth:`PlanarArm.regressor` (order ``[a, b12, b13, b23, fd, c]``) that give

@@ -17,6 +17,15 @@ from ..core.linalg import reduce_short_axis
 from .delayed_sync_model import SUBTASK_S
 
 
+def columns(first: np.ndarray, second: np.ndarray) -> np.ndarray:
+    """``np.stack([first, second], -1)`` for two arrays of one shape, written into one
+    buffer (the same values, fewer calls on a single env)."""
+    out = np.empty(first.shape + (2,), dtype=np.result_type(first, second))
+    out[..., 0] = first
+    out[..., 1] = second
+    return out
+
+
 def planar_norm_sq(v: np.ndarray) -> np.ndarray:
     """``|v|^2`` of planar vectors ``(..., 2)``."""
     return v[..., 0] * v[..., 0] + v[..., 1] * v[..., 1]
