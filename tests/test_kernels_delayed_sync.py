@@ -186,22 +186,31 @@ def test_a_lossy_ring_takes_the_numpy_period(monkeypatch, fused_calls):
 SPECIAL = np.array([0.0, -0.0, 1.0, -3.5, 1e30, -1e30, np.inf, -np.inf, np.nan, 5e-324, 3.4e38, 1e39])
 
 
-def test_the_saturated_observation_is_the_simulators():
-    """:func:`saturated_kernel` against ``finite_or_replaced`` then ``BatchedSim.observe``'s
-    cast and clip, on every special value in every column."""
+def test_the_saturated_observation_is_the_simulators(monkeypatch):
+    """``DelayedSync.saturated_observation`` against ``finite_or_replaced`` then
+    ``BatchedSim.observe``'s cast and clip, every special value in every field."""
     from mrenvs.core.validation import finite_or_replaced
-    from mrenvs.tasks.delayed_sync_period import saturated_kernel
 
+    monkeypatch.setenv(ENV_VAR, "numba")
+    env = gym.make_vec("mrenvs/DelayedSync-v1", num_envs=40)
+    env.reset(seed=0)
+    task, sim = env.unwrapped.sim.task, env.unwrapped.sim
     rng = np.random.default_rng(0)
-    with np.errstate(over="ignore"):  # 1e39 is beyond float32: inf
-        obs = rng.choice(SPECIAL, size=(40, 3, 21)).astype(np.float32)
-    high = rng.uniform(0.5, 50, 21).astype(np.float32)
-    low = -high
-    reference = np.minimum(np.maximum(finite_or_replaced(obs.copy(), nan=0.0), low), high)
-    out = np.empty_like(obs)
-    saturated_kernel(obs, low, high, out)
-    np.testing.assert_array_equal(out, reference)
-    assert out.dtype == np.float32
+    for name in ("x_ee", "e", "rf", "ef", "xd", "xd_dot", "xd_ddot"):
+        setattr(task, name, rng.choice(SPECIAL, size=getattr(task, name).shape))
+    task.x["s"][...] = rng.choice(SPECIAL, size=task.x["s"].shape)
+    msg = rng.choice(SPECIAL, size=task.nbr_e.shape[:2] + (4,))
+    task.nbr_e, task.nbr_rf = msg[..., :2], msg[..., 2:]
+    low, high = sim._obs_bounds32
+    with np.errstate(all="ignore"):
+        task.observe()  # the buffer filled, then the reference of it
+        reference = np.minimum(np.maximum(finite_or_replaced(task._obs.array.copy(), nan=0.0), low), high)
+        got = task.saturated_observation(low, high)
+        np.testing.assert_array_equal(got, reference)
+        np.testing.assert_array_equal(sim.observe(), reference)
+    assert got.dtype == np.float32 and np.isfinite(got).all() and (got == 0).any() and (got == high).any()
+    assert task.saturated_observation(np.tile(low, (task.n_agents, 1)), high) is None
+    env.close()
 
 
 def test_the_v1_reward_is_capped_with_failure_cost():

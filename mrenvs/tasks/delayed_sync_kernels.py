@@ -226,45 +226,66 @@ def read_history(history: Any, sources: np.ndarray, delay: np.ndarray) -> np.nda
     return out
 
 
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _put(obs: np.ndarray, env: int, i: int, col: int, value: float, low: np.ndarray, high: np.ndarray,
+         saturate: bool) -> None:
+    """``obs[env, i, col]`` the float32 ``value`` (the cast of NumPy's assignment); with
+    ``saturate`` NaN as 0 and the result clipped into ``[low, high]`` of its column, what
+    ``BatchedSim.observe`` makes of ``finite_or_replaced``'s observation (``+-inf`` then
+    saturate at the bounds either way)."""
+    v = np.float32(value)
+    if saturate:
+        v = np.float32(0.0) if np.isnan(v) else v
+        v = minimum(maximum(v, low[col]), high[col])
+    obs[env, i, col] = v
+
+
 @numba.njit(cache=True, error_model="numpy")
 def observe_kernel(q: np.ndarray, x_ee: np.ndarray, e: np.ndarray, xd: np.ndarray, xd_dot: np.ndarray,
                    xd_ddot: np.ndarray, rf: np.ndarray, ef: np.ndarray, nbr_e: np.ndarray, nbr_rf: np.ndarray,
-                   cols: np.ndarray, obs: np.ndarray) -> None:
+                   cols: np.ndarray, obs: np.ndarray, low: np.ndarray, high: np.ndarray,
+                   saturate: bool) -> None:
     """``DelayedSync.observe``'s fields written into the float32 ``obs (E, N, W)`` (``cols``:
     the first column of each of :data:`OBS_FIELDS`), the reference signal ``(E, 2)`` shared
-    by the arms of an env."""
+    by the arms of an env; with ``saturate``, each value saturated into ``[low, high]``
+    (:func:`_put`; else ``low`` and ``high`` are not read)."""
     envs, agents, n = q.shape
     for env in range(envs):
         for i in range(agents):
             for k in range(n):
-                obs[env, i, cols[0] + k] = np.float32(q[env, i, k])
+                _put(obs, env, i, cols[0] + k, q[env, i, k], low, high, saturate)
             for d in range(2):
-                obs[env, i, cols[1] + d] = np.float32(x_ee[env, i, d])
-                obs[env, i, cols[2] + d] = np.float32(e[env, i, d])
-                obs[env, i, cols[3] + d] = np.float32(xd[env, d])
-                obs[env, i, cols[4] + d] = np.float32(xd_dot[env, d])
-                obs[env, i, cols[5] + d] = np.float32(xd_ddot[env, d])
-                obs[env, i, cols[6] + d] = np.float32(rf[env, i, d])
-                obs[env, i, cols[7] + d] = np.float32(ef[env, i, d])
-                obs[env, i, cols[8] + d] = np.float32(nbr_e[env, i, d])
-                obs[env, i, cols[9] + d] = np.float32(nbr_rf[env, i, d])
+                _put(obs, env, i, cols[1] + d, x_ee[env, i, d], low, high, saturate)
+                _put(obs, env, i, cols[2] + d, e[env, i, d], low, high, saturate)
+                _put(obs, env, i, cols[3] + d, xd[env, d], low, high, saturate)
+                _put(obs, env, i, cols[4] + d, xd_dot[env, d], low, high, saturate)
+                _put(obs, env, i, cols[5] + d, xd_ddot[env, d], low, high, saturate)
+                _put(obs, env, i, cols[6] + d, rf[env, i, d], low, high, saturate)
+                _put(obs, env, i, cols[7] + d, ef[env, i, d], low, high, saturate)
+                _put(obs, env, i, cols[8] + d, nbr_e[env, i, d], low, high, saturate)
+                _put(obs, env, i, cols[9] + d, nbr_rf[env, i, d], low, high, saturate)
 
 
 #: the observation's fields in the order of :func:`observe_kernel`'s ``cols``
 OBS_FIELDS = ("q", "x", "e", "xd", "xd_dot", "xd_ddot", "r_f", "e_f", "neighbour_e", "neighbour_r_f")
 
 
-def observe(task: Any) -> np.ndarray:
+def observe(task: Any, out: np.ndarray | None = None, low: np.ndarray | None = None,
+            high: np.ndarray | None = None) -> np.ndarray:
     """``task``'s observation buffer filled by :func:`observe_kernel` (before
-    ``DelayedSync.observe``'s replacement of non-finite values)."""
-    buffer = task._obs.array
+    ``DelayedSync.observe``'s replacement of non-finite values); with ``out``, ``low`` and
+    ``high``, ``out`` filled with the observation saturated into the bounds ``(W,)``."""
     cols = task.__dict__.get("_compiled_obs_cols")
     if cols is None:
         cols = np.array([task.obs_layout.slice(name).start for name in OBS_FIELDS], dtype=np.int64)
         task._compiled_obs_cols = cols
+    saturate = out is not None
+    if not saturate:
+        out = task._obs.array
+        low = high = np.zeros(0, dtype=np.float32)
     observe_kernel(task.q, task.x_ee, task.e, task.xd, task.xd_dot, task.xd_ddot, task.rf, task.ef,
-                   task.nbr_e, task.nbr_rf, cols, buffer)
-    return buffer
+                   task.nbr_e, task.nbr_rf, cols, out, low, high, saturate)
+    return out
 
 
 __all__ = ["METRICS", "OBS_FIELDS", "measure", "measure_kernel", "metrics", "metrics_kernel", "observe",

@@ -371,32 +371,15 @@ def period(task: Any) -> bool:
     return True
 
 
-@numba.njit(cache=True, error_model="numpy")
-def saturated_kernel(obs: np.ndarray, low: np.ndarray, high: np.ndarray, out: np.ndarray) -> None:
-    """``out`` the float32 ``obs`` with NaN as 0 and ``+-inf`` as float32's extremes
-    (:func:`~mrenvs.core.validation.finite_or_replaced`), then ``np.maximum(., low)`` and
-    ``np.minimum(., high)`` (``BatchedSim.observe``): each value clipped into its bounds."""
-    envs, agents, width = obs.shape
-    for env in range(envs):
-        for i in range(agents):
-            for j in range(width):
-                v = obs[env, i, j]
-                v = np.float32(0.0) if np.isnan(v) else v
-                out[env, i, j] = minimum(maximum(v, low[j]), high[j])
-
-
 def saturated_observation(task: Any, low: np.ndarray, high: np.ndarray) -> np.ndarray | None:
     """``BatchedSim.observe`` of ``task.observe()`` without an observation channel, float32
-    ``(E, N, width)`` (:func:`~.delayed_sync_kernels.observe_kernel`, then
-    :func:`saturated_kernel`); None for bounds that differ between agents."""
+    ``(E, N, width)`` in one pass (:func:`~.delayed_sync_kernels.observe_kernel` saturating);
+    None for bounds that differ between agents."""
     from .delayed_sync_kernels import observe
 
     if low.ndim != 1 or high.ndim != 1:
         return None
-    obs = observe(task)
-    out = np.empty(obs.shape, dtype=np.float32)
-    saturated_kernel(obs, low, high, out)
-    return out
+    return observe(task, np.empty(task._obs.array.shape, dtype=np.float32), low, high)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -425,4 +408,4 @@ def reward_v1(task: Any) -> np.ndarray:
 
 
 __all__ = ["FLOAT64_MAX", "PERIOD_STATS", "PeriodTables", "half_link_angles", "period", "period_kernel",
-           "reward_v1", "reward_v1_kernel", "saturated_kernel", "saturated_observation"]
+           "reward_v1", "reward_v1_kernel", "saturated_observation"]
