@@ -226,20 +226,6 @@ def read_history(history: Any, sources: np.ndarray, delay: np.ndarray) -> np.nda
     return out
 
 
-@numba.njit(cache=True, inline="always", error_model="numpy")
-def _put(obs: np.ndarray, env: int, i: int, col: int, value: float, low: np.ndarray, high: np.ndarray,
-         saturate: bool) -> None:
-    """``obs[env, i, col]`` the float32 ``value`` (the cast of NumPy's assignment); with
-    ``saturate`` NaN as 0 and the result clipped into ``[low, high]`` of its column, what
-    ``BatchedSim.observe`` makes of ``finite_or_replaced``'s observation (``+-inf`` then
-    saturate at the bounds either way)."""
-    v = np.float32(value)
-    if saturate:
-        v = np.float32(0.0) if np.isnan(v) else v
-        v = minimum(maximum(v, low[col]), high[col])
-    obs[env, i, col] = v
-
-
 @numba.njit(cache=True, error_model="numpy")
 def observe_kernel(q: np.ndarray, x_ee: np.ndarray, e: np.ndarray, xd: np.ndarray, xd_dot: np.ndarray,
                    xd_ddot: np.ndarray, rf: np.ndarray, ef: np.ndarray, nbr_e: np.ndarray, nbr_rf: np.ndarray,
@@ -247,23 +233,34 @@ def observe_kernel(q: np.ndarray, x_ee: np.ndarray, e: np.ndarray, xd: np.ndarra
                    saturate: bool) -> None:
     """``DelayedSync.observe``'s fields written into the float32 ``obs (E, N, W)`` (``cols``:
     the first column of each of :data:`OBS_FIELDS`), the reference signal ``(E, 2)`` shared
-    by the arms of an env; with ``saturate``, each value saturated into ``[low, high]``
-    (:func:`_put`; else ``low`` and ``high`` are not read)."""
+    by the arms of an env; each value cast to float32 as NumPy's assignment casts. With
+    ``saturate``, NaN as 0 and each value clipped into ``[low, high]`` of its column: what
+    ``BatchedSim.observe`` makes of ``finite_or_replaced``'s observation (``+-inf`` saturate
+    at the bounds either way); else ``low`` and ``high`` are not read."""
     envs, agents, n = q.shape
+    row = np.empty(obs.shape[2])
     for env in range(envs):
         for i in range(agents):
             for k in range(n):
-                _put(obs, env, i, cols[0] + k, q[env, i, k], low, high, saturate)
+                row[cols[0] + k] = q[env, i, k]
             for d in range(2):
-                _put(obs, env, i, cols[1] + d, x_ee[env, i, d], low, high, saturate)
-                _put(obs, env, i, cols[2] + d, e[env, i, d], low, high, saturate)
-                _put(obs, env, i, cols[3] + d, xd[env, d], low, high, saturate)
-                _put(obs, env, i, cols[4] + d, xd_dot[env, d], low, high, saturate)
-                _put(obs, env, i, cols[5] + d, xd_ddot[env, d], low, high, saturate)
-                _put(obs, env, i, cols[6] + d, rf[env, i, d], low, high, saturate)
-                _put(obs, env, i, cols[7] + d, ef[env, i, d], low, high, saturate)
-                _put(obs, env, i, cols[8] + d, nbr_e[env, i, d], low, high, saturate)
-                _put(obs, env, i, cols[9] + d, nbr_rf[env, i, d], low, high, saturate)
+                row[cols[1] + d] = x_ee[env, i, d]
+                row[cols[2] + d] = e[env, i, d]
+                row[cols[3] + d] = xd[env, d]
+                row[cols[4] + d] = xd_dot[env, d]
+                row[cols[5] + d] = xd_ddot[env, d]
+                row[cols[6] + d] = rf[env, i, d]
+                row[cols[7] + d] = ef[env, i, d]
+                row[cols[8] + d] = nbr_e[env, i, d]
+                row[cols[9] + d] = nbr_rf[env, i, d]
+            if saturate:
+                for j in range(row.shape[0]):
+                    v = np.float32(row[j])
+                    v = np.float32(0.0) if np.isnan(v) else v
+                    obs[env, i, j] = minimum(maximum(v, low[j]), high[j])
+            else:
+                for j in range(row.shape[0]):
+                    obs[env, i, j] = np.float32(row[j])
 
 
 #: the observation's fields in the order of :func:`observe_kernel`'s ``cols``
