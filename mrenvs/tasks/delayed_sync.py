@@ -429,8 +429,9 @@ class DelayedSync(Task):
         self.Ad, self.Bd = zoh(af, bf, self.dt)
         # the plant state x = {"s": [q, q']} (RK4 by the simulator), the filter state (p, e_f)
         self.x: State = {"s": np.zeros((e, n, self.arm.state_dim))}
-        #: the numba kernels (MRENVS_KERNELS=numba): the RK4 period, the measurement and the
-        #: error signals compiled (:mod:`.delayed_sync_kernels`), the same values
+        #: the numba kernels (MRENVS_KERNELS=numba): the RK4 period, the end of the period,
+        #: the observation and the reward compiled (:mod:`.delayed_sync_kernels`,
+        #: :mod:`.delayed_sync_period`), the same values
         self.compiled = self.arm.backend == "numba"
         self.p = np.zeros((e, n, 2))
         self.ef = np.zeros((e, n, 2))

@@ -10,8 +10,10 @@ sums in index order; maxima and minima that keep a NaN), so the values are the N
 form's bits (tests/test_kernels_arm_period.py). :func:`read_history` reads the delayed
 messages (:meth:`mrenvs.network.delays.HistoryBuffer.read`'s interpolation, edge by edge)
 and :func:`observe` fills the observation (each field cast to float32 as NumPy's assignment
-casts), both the NumPy values bit for bit (tests/test_kernels_arm_step.py). The delays
-themselves (a sine), the reference signal and the statistics stay in NumPy.
+casts, or saturated as the simulator saturates it), both the NumPy values bit for bit
+(tests/test_kernels_arm_step.py, tests/test_kernels_delayed_sync.py). These serve the reset
+and the periods :mod:`.delayed_sync_period` leaves to the NumPy form (a lossy ring); with an
+ideal ring, the whole end of a period is :func:`.delayed_sync_period.period`.
 
 Importing this module imports numba.
 """
