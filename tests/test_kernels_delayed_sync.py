@@ -227,3 +227,31 @@ def test_the_v1_reward_is_capped_with_failure_cost():
         out = np.empty_like(reward)
         reward_v1_kernel(reward, failed, t, 0.01, 25, bound, out)
         np.testing.assert_array_equal(out, reference)
+
+
+@pytest.mark.parametrize("lead", [(), (3,), (4, 3), (4, 1), (1, 3)])
+@pytest.mark.parametrize("friction", [True, False])
+@pytest.mark.parametrize("substeps", [1, 2])
+def test_three_link_rk4_with_parameters_shared_per_arm_and_per_row(lead, friction, substeps):
+    """``integrate_held`` of three links without gravity (the vectorised stages, each row
+    reading its parameters from a table of the arms) against the NumPy RK4, bit for bit,
+    for parameters shared by every row, one per agent, one per env and agent, and ones
+    that broadcast along an axis of the batch."""
+    from mrenvs.core.integrator import integrate
+    from mrenvs.robots.arm import PlanarArm
+
+    rng = np.random.default_rng(len(lead) + 7 * friction)
+    arms = [PlanarArm(inertia=rng.uniform(0.7, 2.0, lead + (3,)),
+                      coupling=np.triu(rng.uniform(0.1, 0.4, lead + (3, 3)), 1),
+                      link_lengths=rng.uniform(0.5, 1.0, 3),
+                      friction=rng.uniform(0.1, 0.3, lead + (3,)) if friction else None, backend=backend)
+            for backend in ("numpy", "numba")]
+    for arm in arms:  # the same parameters (those drawn for the first)
+        arm.a, arm.b, arm.fd = arms[0].a, arms[0].b, arms[0].fd
+    plain, compiled = arms
+    for batch in [(4, 3), (70, 4, 3)]:
+        state = rng.uniform(-np.pi, np.pi, batch + (6,))
+        tau = rng.uniform(-5, 5, batch + (3,))
+        reference = integrate(lambda t, x: {"s": plain.derivative(x["s"], tau)}, 0.0, {"s": state}, 0.01,
+                              substeps)["s"]
+        np.testing.assert_array_equal(compiled.integrate_held(state, tau, 0.01, substeps), reference)

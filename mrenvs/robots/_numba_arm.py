@@ -305,19 +305,19 @@ def three_link_accelerations(half_tan1: float, half_tan2: float, dq0: float, dq1
 
 @numba.njit(cache=True, error_model="numpy")
 def rk4_stage_three_link(stage: int, coef: float, h6: float, x: np.ndarray, xs: np.ndarray,
-                         half_tan: np.ndarray, tau: np.ndarray, a: np.ndarray, b: np.ndarray,
-                         fd: np.ndarray, friction: bool, ks: np.ndarray, out: np.ndarray,
-                         half_next: np.ndarray) -> None:
+                         half_tan: np.ndarray, tau: np.ndarray, params: np.ndarray, friction: bool,
+                         ks: np.ndarray, out: np.ndarray, half_next: np.ndarray) -> None:
     """:func:`rk4_stage_arm` of three links without gravity: the slope at the stage state
     ``xs (B, 6)`` (``half_tan (B, 2)``: ``tan`` of its half angles ``q_2 / 2, q_3 / 2``, by
     NumPy) by :func:`three_link_accelerations`, then :func:`rk4_combine`'s operations into
     ``out``; ``ks (3, 6, B)`` keeps the slopes for the last stage. Also writes ``half_next``,
-    the half angles of ``out`` whose ``tan`` the next stage takes.
+    the half angles of ``out`` whose ``tan`` the next stage takes. ``params (P, 9)``:
+    ``a_1..3, b_12, b_13, b_23, fd_1..3``, row ``r`` of the batch reading row ``r mod P``.
 
     In blocks of :data:`THREE_LINK_BLOCK` rows gathered into one local array, so that the
     arithmetic runs over a block in one loop that the compiler vectorises (the square roots
     and divisions of a row depend on each other: one row at a time waits on each in turn)."""
-    rows = tau.shape[0]
+    rows, period = tau.shape[0], params.shape[0]
     blk = THREE_LINK_BLOCK
     # per row: x (6), half_tan (2), q' (3), forces (3), a (3), b_01, b_02, b_12, kept slopes (3 x 6)
     v = np.empty((38, blk))
@@ -330,12 +330,13 @@ def rk4_stage_three_link(stage: int, coef: float, h6: float, x: np.ndarray, xs: 
             for j in range(6):
                 v[j, r] = x[g, j]
             v[6, r], v[7, r] = half_tan[g, 0], half_tan[g, 1]
+            pr = g % period
             for j in range(3):
                 dq = xs[g, 3 + j]
                 v[8 + j, r] = dq
-                v[11 + j, r] = tau[g, j] - fd[g, j] * dq if friction else tau[g, j]
-                v[14 + j, r] = a[g, j]
-            v[17, r], v[18, r], v[19, r] = b[g, 0, 1], b[g, 0, 2], b[g, 1, 2]
+                v[11 + j, r] = tau[g, j] - params[pr, 6 + j] * dq if friction else tau[g, j]
+                v[14 + j, r] = params[pr, j]
+                v[17 + j, r] = params[pr, 3 + j]
             if last:
                 for s in range(3):
                     for j in range(6):

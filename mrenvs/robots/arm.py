@@ -470,7 +470,7 @@ class PlanarArm(RobotModel):
 
         x, torque = rows(state, 2 * n), rows(tau, n)
         if n == 3 and not self._gravity:
-            return self._integrate_three_link(x, torque, dt, substeps, a, b, fd).reshape(batch + (2 * n,))
+            return self._integrate_three_link(x, torque, dt, substeps, batch).reshape(batch + (2 * n,))
         kernel = numba_arm().rk4_stage_arm
         h = dt / substeps
         coefs = (0.5 * h, 0.5 * h, h, 0.0)
@@ -502,12 +502,13 @@ class PlanarArm(RobotModel):
         return x.reshape(batch + (2 * n,))
 
     def _integrate_three_link(self, x: np.ndarray, torque: np.ndarray, dt: float, substeps: int,
-                              a: np.ndarray, b: np.ndarray, fd: np.ndarray) -> np.ndarray:
-        """:meth:`integrate_held` of three links without gravity on the rows ``x (B, 6)``: each
-        RK4 stage one call of :func:`._numba_arm.rk4_stage_three_link`, which also writes
-        the half joint angles of its result; NumPy's ``tan`` of them in place between the
-        calls (the same operations as the general stages, so the same bits)."""
+                              batch: tuple[int, ...]) -> np.ndarray:
+        """:meth:`integrate_held` of three links without gravity on the rows ``x (B, 6)`` of
+        ``batch``: each RK4 stage one call of :func:`._numba_arm.rk4_stage_three_link`, which
+        also writes the half joint angles of its result; NumPy's ``tan`` of them in place
+        between the calls (the same operations as the general stages, so the same bits)."""
         kernel = numba_arm().rk4_stage_three_link
+        params = self._three_link_parameters(batch)
         h = dt / substeps
         coefs = (0.5 * h, 0.5 * h, h, 0.0)
         slopes = np.empty((3, 6, x.shape[0]))
@@ -519,11 +520,30 @@ class PlanarArm(RobotModel):
             for stage in range(4):
                 np.tan(half, out=half)
                 out = (stage_a, stage_b, stage_a, result)[stage]
-                kernel(stage, coefs[stage], h / 6.0, x, xs, half, torque, a, b, fd, self._friction, slopes,
-                       out, half)
+                kernel(stage, coefs[stage], h / 6.0, x, xs, half, torque, params, self._friction, slopes, out,
+                       half)
                 xs = out
             x = result
         return result
+
+    def _three_link_parameters(self, batch: tuple[int, ...]) -> np.ndarray:
+        """``a_1..3, b_12, b_13, b_23, fd_1..3`` per parameter row ``(P, 9)``, row ``r`` of the
+        batch's rows reading row ``r mod P``: ``P`` the arms of the parameters' own batch
+        shape when ``batch`` ends with it (one arm per agent, the same for every env: a few
+        rows read from cache, not ``B``), else every row of ``batch`` (kept, like
+        :meth:`_parameter_rows`)."""
+        params = (self.a, self.b, self.fd)
+        hit = self.__dict__.get("_three_link_cache")
+        if hit is not None and hit[0] == batch and all(x is y for x, y in zip(hit[1], params)):
+            return hit[2]
+        own = np.broadcast_shapes(self.a.shape[:-1], self.b.shape[:-2], self.fd.shape[:-1])
+        lead = own if batch[len(batch) - len(own):] == own else batch
+        b = np.broadcast_to(self.b, lead + (3, 3))
+        table = np.concatenate([np.broadcast_to(self.a, lead + (3,)), b[..., 0, 1:], b[..., 1, 2:],
+                                np.broadcast_to(self.fd, lead + (3,))], axis=-1)
+        table = np.ascontiguousarray(table.reshape(-1, 9), dtype=float)
+        self._three_link_cache = (batch, params, table)
+        return table
 
     def parameter_rows(self, batch: tuple[int, ...]) -> tuple[np.ndarray, ...]:
         """``a, b, c, fd`` broadcast to the rows of ``batch``, ``(B, n)`` and ``(B, n, n)``
