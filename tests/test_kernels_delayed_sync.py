@@ -79,6 +79,8 @@ def _run(monkeypatch, backend: str, kwargs: dict, steps: int) -> list:
     {"max_cycles": 11, "delay_scale": (1.0, 0.5, 2.0, 0.0, 1.5, 3.0)},
     {"max_cycles": 8, "action_repeat": 3, "substeps": 2, "n_agents": 4, "ring": "reverse"},
     {"max_cycles": 9, "filter_reading": "literal", "metric_window": 0.004, "torque_limit": 400.0},
+    {"max_cycles": 10, "n_agents": 2, "estimate": "exact", "effort_weight": 0.5},
+    {"max_cycles": 7, "n_agents": 7, "init_noise_deg": 0.0, "plant_scale": {"length": 1.1}},
 ])
 def test_v1_trajectories_are_the_numpy_ones(monkeypatch, fused_calls, kwargs):
     """Observations, v1 rewards, terminations, truncations and infos (the summaries of the
