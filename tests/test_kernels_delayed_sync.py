@@ -81,6 +81,8 @@ def _run(monkeypatch, backend: str, kwargs: dict, steps: int) -> list:
     {"max_cycles": 9, "filter_reading": "literal", "metric_window": 0.004, "torque_limit": 400.0},
     {"max_cycles": 10, "n_agents": 2, "estimate": "exact", "effort_weight": 0.5},
     {"max_cycles": 7, "n_agents": 7, "init_noise_deg": 0.0, "plant_scale": {"length": 1.1}},
+    # a history ring of a few slots, wrapped around many times
+    {"max_cycles": 24, "dt": 0.005, "delay_scale": (0.05, 0.02, 0.1, 0.05, 0.0, 0.08)},
 ])
 def test_v1_trajectories_are_the_numpy_ones(monkeypatch, fused_calls, kwargs):
     """Observations, v1 rewards, terminations, truncations and infos (the summaries of the

@@ -323,6 +323,7 @@ def rk4_stage_three_link(stage: int, coef: float, h6: float, x: np.ndarray, xs: 
     v = np.empty((38, blk))
     o = np.empty((12, blk))  # per row: out (6), the stage's slope (6)
     last = stage == 3
+    pr = 0  # the parameter row of row g, g mod P (counted: an integer division costs more than a row)
     for start in range(0, rows, blk):
         m = min(blk, rows - start)
         for r in range(m):
@@ -330,13 +331,13 @@ def rk4_stage_three_link(stage: int, coef: float, h6: float, x: np.ndarray, xs: 
             for j in range(6):
                 v[j, r] = x[g, j]
             v[6, r], v[7, r] = half_tan[g, 0], half_tan[g, 1]
-            pr = g % period
             for j in range(3):
                 dq = xs[g, 3 + j]
                 v[8 + j, r] = dq
                 v[11 + j, r] = tau[g, j] - params[pr, 6 + j] * dq if friction else tau[g, j]
                 v[14 + j, r] = params[pr, j]
                 v[17 + j, r] = params[pr, 3 + j]
+            pr = pr + 1 if pr + 1 < period else 0
             if last:
                 for s in range(3):
                     for j in range(6):
