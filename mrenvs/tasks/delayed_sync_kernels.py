@@ -10,8 +10,10 @@ sums in index order; maxima and minima that keep a NaN), so the values are the N
 form's bits (tests/test_kernels_arm_period.py). :func:`read_history` reads the delayed
 messages (:meth:`mrenvs.network.delays.HistoryBuffer.read`'s interpolation, edge by edge)
 and :func:`observe` fills the observation (each field cast to float32 as NumPy's assignment
-casts), both the NumPy values bit for bit (tests/test_kernels_arm_step.py). The delays
-themselves (a sine), the reference signal and the statistics stay in NumPy.
+casts, or saturated as the simulator saturates it), both the NumPy values bit for bit
+(tests/test_kernels_arm_step.py, tests/test_kernels_delayed_sync.py). These serve the reset
+and the periods :mod:`.delayed_sync_period` leaves to the NumPy form (a lossy ring); with an
+ideal ring, the whole end of a period is :func:`.delayed_sync_period.period`.
 
 Importing this module imports numba.
 """
@@ -229,43 +231,61 @@ def read_history(history: Any, sources: np.ndarray, delay: np.ndarray) -> np.nda
 @numba.njit(cache=True, error_model="numpy")
 def observe_kernel(q: np.ndarray, x_ee: np.ndarray, e: np.ndarray, xd: np.ndarray, xd_dot: np.ndarray,
                    xd_ddot: np.ndarray, rf: np.ndarray, ef: np.ndarray, nbr_e: np.ndarray, nbr_rf: np.ndarray,
-                   cols: np.ndarray, obs: np.ndarray) -> None:
+                   cols: np.ndarray, obs: np.ndarray, low: np.ndarray, high: np.ndarray,
+                   saturate: bool) -> None:
     """``DelayedSync.observe``'s fields written into the float32 ``obs (E, N, W)`` (``cols``:
     the first column of each of :data:`OBS_FIELDS`), the reference signal ``(E, 2)`` shared
-    by the arms of an env."""
+    by the arms of an env; each value cast to float32 as NumPy's assignment casts. With
+    ``saturate``, NaN as 0 and each value clipped into ``[low, high]`` of its column: what
+    ``BatchedSim.observe`` makes of ``finite_or_replaced``'s observation (``+-inf`` saturate
+    at the bounds either way); else ``low`` and ``high`` are not read."""
     envs, agents, n = q.shape
+    row = np.empty(obs.shape[2])
     for env in range(envs):
         for i in range(agents):
             for k in range(n):
-                obs[env, i, cols[0] + k] = np.float32(q[env, i, k])
+                row[cols[0] + k] = q[env, i, k]
             for d in range(2):
-                obs[env, i, cols[1] + d] = np.float32(x_ee[env, i, d])
-                obs[env, i, cols[2] + d] = np.float32(e[env, i, d])
-                obs[env, i, cols[3] + d] = np.float32(xd[env, d])
-                obs[env, i, cols[4] + d] = np.float32(xd_dot[env, d])
-                obs[env, i, cols[5] + d] = np.float32(xd_ddot[env, d])
-                obs[env, i, cols[6] + d] = np.float32(rf[env, i, d])
-                obs[env, i, cols[7] + d] = np.float32(ef[env, i, d])
-                obs[env, i, cols[8] + d] = np.float32(nbr_e[env, i, d])
-                obs[env, i, cols[9] + d] = np.float32(nbr_rf[env, i, d])
+                row[cols[1] + d] = x_ee[env, i, d]
+                row[cols[2] + d] = e[env, i, d]
+                row[cols[3] + d] = xd[env, d]
+                row[cols[4] + d] = xd_dot[env, d]
+                row[cols[5] + d] = xd_ddot[env, d]
+                row[cols[6] + d] = rf[env, i, d]
+                row[cols[7] + d] = ef[env, i, d]
+                row[cols[8] + d] = nbr_e[env, i, d]
+                row[cols[9] + d] = nbr_rf[env, i, d]
+            if saturate:
+                for j in range(row.shape[0]):
+                    v = np.float32(row[j])
+                    v = np.float32(0.0) if np.isnan(v) else v
+                    obs[env, i, j] = minimum(maximum(v, low[j]), high[j])
+            else:
+                for j in range(row.shape[0]):
+                    obs[env, i, j] = np.float32(row[j])
 
 
 #: the observation's fields in the order of :func:`observe_kernel`'s ``cols``
 OBS_FIELDS = ("q", "x", "e", "xd", "xd_dot", "xd_ddot", "r_f", "e_f", "neighbour_e", "neighbour_r_f")
 
 
-def observe(task: Any) -> np.ndarray:
+def observe(task: Any, out: np.ndarray | None = None, low: np.ndarray | None = None,
+            high: np.ndarray | None = None) -> np.ndarray:
     """``task``'s observation buffer filled by :func:`observe_kernel` (before
-    ``DelayedSync.observe``'s replacement of non-finite values)."""
-    buffer = task._obs.array
+    ``DelayedSync.observe``'s replacement of non-finite values); with ``out``, ``low`` and
+    ``high``, ``out`` filled with the observation saturated into the bounds ``(W,)``."""
     cols = task.__dict__.get("_compiled_obs_cols")
     if cols is None:
         cols = np.array([task.obs_layout.slice(name).start for name in OBS_FIELDS], dtype=np.int64)
         task._compiled_obs_cols = cols
+    saturate = out is not None
+    if not saturate:
+        out = task._obs.array
+        low = high = np.zeros(0, dtype=np.float32)
     observe_kernel(task.q, task.x_ee, task.e, task.xd, task.xd_dot, task.xd_ddot, task.rf, task.ef,
-                   task.nbr_e, task.nbr_rf, cols, buffer)
-    return buffer
+                   task.nbr_e, task.nbr_rf, cols, out, low, high, saturate)
+    return out
 
 
-__all__ = ["METRICS", "OBS_FIELDS", "measure", "measure_kernel", "observe", "observe_kernel", "read_history",
-           "metrics", "metrics_kernel", "read_kernel", "signals", "signals_kernel"]
+__all__ = ["METRICS", "OBS_FIELDS", "measure", "measure_kernel", "metrics", "metrics_kernel", "observe",
+           "observe_kernel", "read_history", "read_kernel", "signals", "signals_kernel"]
