@@ -66,6 +66,7 @@ CONFIGS = [
     pytest.param({"max_cycles": 40, "action_repeat": 2}, id="repeat-truncated"),
     pytest.param({"comm_weight": 0.5, "effort_weight": 0.1}, id="comm-weight"),
     pytest.param({"comm_weight": 0.5, "reward_version": 1}, id="reward-v1"),
+    pytest.param({"reward_version": 1, "torque_limit": None, "max_cycles": 150}, id="reward-v1-unlimited"),
     pytest.param({"message_loss": 0.3, "obs_noise": {"e_v": 0.01}}, id="lossy-channels"),
 ]
 

@@ -131,11 +131,14 @@ def _info_keys(names: tuple[str, ...]) -> tuple[str, ...]:
 
 
 class ColumnBlocks(dict):
-    """A column table (``name -> column``, :data:`Columns`) that also holds its numeric
-    columns as blocks, so that :func:`add_summary_columns` takes them as they are rather than
-    grouping and stacking the columns: ``blocks`` is ``[(dtype, names, values)]``, one entry
-    per dtype of ``_KIND_DTYPE`` (float64, int64, bool) in the order of the columns, ``values``
-    ``(len(names), n)`` of that dtype, its rows the columns ``names`` (the same values)."""
+    """A column table (``name -> column``, :data:`Columns`) that also holds its columns as
+    blocks, so that :func:`add_summary_columns` takes them as they are rather than grouping
+    and stacking the columns: ``blocks`` is ``[(dtype, names, values)]``, ``values``
+    ``(len(names), n)`` of that dtype, its rows the columns ``names`` (the same values).
+    Numeric blocks have a dtype of ``_KIND_DTYPE`` (float64, int64, bool), one entry each,
+    in the order of the columns; an ``object`` block holds rows of Python objects that are
+    neither numbers nor sequences (strings, ``None``), each row taken as it is. A column in
+    no block (a setting, say) is merged on its own."""
 
     def __init__(self, columns: Columns, blocks: list[tuple[type, Sequence[str], np.ndarray]]) -> None:
         super().__init__(columns)
@@ -166,14 +169,19 @@ def add_summary_columns(vector_infos: dict[str, Any], key: str, columns: Columns
         raise ValueError(f"the vector info already holds {key!r}")
     ids = np.asarray(env_ids, dtype=np.intp)
     # the numeric columns of one dtype are rows of one block, filled by one assignment; the
-    # float columns whose first value is None form one object block
+    # float columns holding a None form one object block
     rows: dict[str, np.ndarray] = {}
     for dtype, names, values in _numeric_blocks(columns):
+        if dtype is object:  # (strings and None: taken as they are)
+            block = _nones((len(names), num_envs))
+            block[:, ids] = values
+            rows.update(zip(names, block))
+            continue
         if dtype is np.float64:
             undefined = np.isnan(values)
             with_none = undefined.any(axis=1)  # a None anywhere stays None: an object row
-            if with_none.any():
-                none_rows = np.flatnonzero(with_none)
+            none_rows = np.flatnonzero(with_none)
+            if len(none_rows):
                 items = values[none_rows].astype(object)
                 items[undefined[none_rows]] = None
                 objects = _nones((len(none_rows), num_envs))
@@ -186,12 +194,15 @@ def add_summary_columns(vector_infos: dict[str, Any], key: str, columns: Columns
         rows.update(zip(names, block))
     masks = np.zeros((len(columns) + 1, num_envs), dtype=np.bool_)
     masks[:, ids] = True
-    mask_rows = list(masks)  # one view per key, as _add_info gives every key its own mask
-    arrays = [rows[name] if name in rows else _vector_column(column, ids, num_envs)
-              for name, column in columns.items()]
-    # name, "_" + name, ... in column order (the order _add_info adds them), built in one go
-    inner = dict(zip(_info_keys(tuple(columns)), [v for pair in zip(arrays, mask_rows) for v in pair]))
-    vector_infos[key], vector_infos[f"_{key}"] = inner, mask_rows[-1]
+    # name, "_" + name, ... in column order (the order _add_info adds them), each key its own
+    # mask (one view per key, as _add_info gives every key its own)
+    mask_rows = list(masks)
+    mask_key = mask_rows.pop()
+    pairs: list[Any] = [None] * (2 * len(mask_rows))
+    pairs[1::2] = mask_rows
+    pairs[0::2] = [rows[name] if name in rows else _vector_column(column, ids, num_envs)
+                   for name, column in columns.items()]
+    vector_infos[key], vector_infos[f"_{key}"] = dict(zip(_info_keys(tuple(columns)), pairs)), mask_key
     return vector_infos
 
 

@@ -417,7 +417,7 @@ def summary_block(ids: np.ndarray, t: np.ndarray, dt: float, failed: np.ndarray,
                   ints: np.ndarray) -> None:
     """The numeric columns of the episode summaries of the envs ``ids``
     (``Dislodging.summary_columns``): ``floats`` rows in the order of ``SUMMARY_FLOATS``,
-    ``ints`` of ``SUMMARY_INTS`` (the task's), from the statistics (``stat``, ``counts``:
+    ``ints`` of ``SUMMARY_COUNTS`` (the task's), from the statistics (``stat``, ``counts``:
     rows of ``COMPILED_STATS``), the first sample (``first``: rows of ``FIRST_LAYOUT``), the
     last sample (``e_v``, ``e_omega``) and the link's counts and intervals (``(2, E)``)."""
     for m in range(ids.shape[0]):
@@ -463,26 +463,40 @@ def summary_block(ids: np.ndarray, t: np.ndarray, dt: float, failed: np.ndarray,
         else:
             floats[25, m] = floats[26, m] = floats[27, m] = floats[28, m] = 0.0
         ints[0, m], ints[1, m], ints[2, m] = out_band, out_funnel, sent_v
-        ints[3, m], ints[4, m] = sent_w, samples
+        ints[3, m], ints[4, m], ints[5, m] = sent_w, sent_w, samples
 
 
 @numba.njit(cache=True, error_model="numpy")
-def reward_v0(z_v: np.ndarray, z_omega: np.ndarray, u_sq: np.ndarray, failed: np.ndarray,
-              transmitted: np.ndarray, scale_v: float, scale_omega: float, effort_weight: float,
-              u_ref_sq: float, step_dt: float, comm_weight: float, failure_penalty: float,
-              out: np.ndarray) -> None:
-    """The pursuer's reward of version 0 (``Dislodging.reward``) into ``out``: the tracking
-    and effort cost over the step, the transmissions (``comm_weight > 0``), the failure
-    penalty; NaN reads ``-failure_penalty``, the reward is bounded below by ``-1e6``."""
+def reward(z_v: np.ndarray, z_omega: np.ndarray, u_sq: np.ndarray, failed: np.ndarray,
+           transmitted: np.ndarray, t: np.ndarray, scale_v: float, scale_omega: float,
+           effort_weight: float, u_ref_sq: float, step_dt: float, comm_weight: float,
+           failure_penalty: float, version: int, bound: float, horizon_steps: float,
+           out: np.ndarray) -> None:
+    """The pursuer's reward (``Dislodging.reward``) into ``out``: the tracking and effort
+    cost over the step, the transmissions (``comm_weight > 0``), then by ``version``
+
+    * 0: the failure penalty; NaN reads ``-failure_penalty``, the reward is bounded below by
+      ``-1e6``;
+    * 1: NaN and ``-inf`` read ``-bound`` (``W``, ``Dislodging.step_cost_bound``), the cost is
+      capped at ``W``, the failing step ``k`` charged ``failure_penalty`` and
+      ``max(H - k + 1, 1) W`` (:func:`mrenvs.core.failure_cost.failure_cost`, ``H``
+      ``horizon_steps``, ``k`` from ``t``)."""
+    big = np.finfo(np.float64).max
     for i in range(z_v.shape[0]):
         track = (z_v[i] / scale_v) ** 2 + (z_omega[i] / scale_omega) ** 2
         r = -(track + effort_weight * (u_sq[i] / u_ref_sq)) * step_dt
         if comm_weight != 0.0:
             sent = (1.0 if transmitted[i, 0] else 0.0) + (1.0 if transmitted[i, 1] else 0.0)
             r = r - comm_weight * sent
-        r = r - failure_penalty * (1.0 if failed[i] else 0.0)
-        r = _finite(r, -failure_penalty, np.finfo(np.float64).max, -1e6)
-        out[i] = maximum(r, -1e6)
+        lost = 1.0 if failed[i] else 0.0
+        if version == 0:
+            r = r - failure_penalty * lost
+            r = _finite(r, -failure_penalty, big, -1e6)
+            out[i] = maximum(r, -1e6)
+        else:
+            r = maximum(_finite(r, -bound, big, -bound), -bound)
+            cost = maximum((horizon_steps - np.rint(t[i] / step_dt)) + 1.0, 1.0) * bound if failed[i] else 0.0
+            out[i] = (r - failure_penalty * lost) - cost
 
 
 @numba.njit(cache=True, error_model="numpy")

@@ -578,7 +578,7 @@ class Dislodging(Task):
 
     def reward(self) -> np.ndarray:
         cfg, z = self.config, self.geom.z
-        if self._compiled is not None and cfg.reward_version == 0:
+        if self._compiled is not None:
             return self._compiled.reward(self, (Z_SCALE_V, Z_SCALE_OMEGA))
         track = (z[:, 0] / Z_SCALE_V) ** 2 + (z[:, 1] / Z_SCALE_OMEGA) ** 2
         r = -(track + cfg.effort_weight * (self._u_sq / self.u_ref**2)) * self.step_dt

@@ -48,12 +48,10 @@ SUMMARY_FLOATS = ("failure_time", "min_e_v", "max_e_v", "max_abs_e_omega", "conv
                   "time", "safety_cost", "effort", "max_abs_torque", "torque_variation",
                   "time_outside_band", "time_outside_funnel", "saving_v", "saving_omega", "saving",
                   "fraction_at_limit")
-SUMMARY_INTS = ("steps_outside_band", "steps_outside_funnel", "transmissions_v", "transmissions_omega",
-                "transmissions_tt")
-#: The count columns of the summary, in its order: ``SUMMARY_INTS`` by ``_COUNT_ROWS``
+#: The count columns of the summary, in its order (``transmissions_w``, the alias of
+#: ``transmissions_omega``, in its place).
 SUMMARY_COUNTS = ("steps_outside_band", "steps_outside_funnel", "transmissions_v", "transmissions_omega",
                   "transmissions_w", "transmissions_tt")
-_COUNT_ROWS = [0, 1, 2, 3, 3, 4]
 #: The record's rows the kernels write, in their order (``sample_record``'s docs): a field,
 #: or ``field+1`` for its second column.
 COMPILED_ROWS = ("enemy_offset", "enemy_offset+1", "cos_phi", "sin_phi", "e_v", "e_omega", "theta",
@@ -130,6 +128,7 @@ class CompiledStep:
             type(stat).reset is Statistic.reset and np.ndim(stat.start()) == 0 for stat in stats.values())
         self.stat_starts = [np.array([[stats[n].start()] for n in names], dtype=rows.dtype)
                             for names, rows in zip(COMPILED_STATS, self.stat_rows)] if plain else None
+        self.summary_layout(task)
 
     def restart(self, task: Any, env_ids: np.ndarray) -> None:
         """``Dislodging._restart`` of the rows ``env_ids``: one kernel call, and the statistics
@@ -237,13 +236,13 @@ class CompiledStep:
                        task.failure_code, task.failed, task._first, task.step_dt)
 
     def reward(self, task: Any, z_scales: tuple[float, float]) -> np.ndarray:
-        """The reward of version 0 ``(E, N)`` (``Dislodging.reward``; the enemy's is minus the
-        pursuer's)."""
-        cfg, z = task.config, task.geom.z
-        r = np.empty(task.num_envs)
-        kernels().reward_v0(z[:, 0], z[:, 1], task._u_sq, task.failed, task.link.transmitted, *z_scales,
-                            cfg.effort_weight, task.u_ref**2, task.step_dt, float(cfg.comm_weight),
-                            cfg.failure_penalty, r)
+        """The reward ``(E, N)`` of either version (``Dislodging.reward``; the enemy's is
+        minus the pursuer's)."""
+        cfg, z, r = task.config, task.geom.z, np.empty(task.num_envs)
+        kernels().reward(z[:, 0], z[:, 1], task._u_sq, task.failed, task.link.transmitted, task.t, *z_scales,
+                         cfg.effort_weight, task.u_ref**2, task.step_dt, float(cfg.comm_weight),
+                         float(cfg.failure_penalty), cfg.reward_version, task._step_cost_bound,
+                         float(task.horizon_steps), r)
         return np.stack([r, -r], axis=-1) if task.n_agents == 2 else r[:, None]
 
     def saturated_observation(self, task: Any, low: np.ndarray, high: np.ndarray) -> np.ndarray | None:
@@ -268,21 +267,42 @@ class CompiledStep:
             stacked = np.repeat(stacked, task.n_agents, axis=2)
         return dict(zip(METRICS, stacked))
 
+    def summary_layout(self, task: Any) -> None:
+        """The blocks of :meth:`summary_columns`: the settings that are floats join the float
+        block (a row of the same value), ``None`` ones the object block (with the failure
+        reasons), any other stays a column of its own; ``summary_order`` places every block
+        row (and setting) in the columns' order."""
+        settings = task._settings
+        self.float_settings = tuple(k for k, v in settings.items() if type(v) is float)
+        self.none_settings = tuple(k for k, v in settings.items() if v is None)
+        self.setting_values = np.array([[settings[k]] for k in self.float_settings], dtype=np.float64)
+        names = (*self.float_settings, *SUMMARY_FLOATS, *SUMMARY_COUNTS, "failure", *self.none_settings,
+                 "failure_reason")
+        place = {name: k for k, name in enumerate(names)}
+        self.summary_names = (*settings, *SUMMARY_FLOATS, *SUMMARY_COUNTS, "failure", "failure_reason")
+        self.summary_order = [place.get(name, name) for name in self.summary_names]
+        self.float_names = (*self.float_settings, *SUMMARY_FLOATS)
+        self.object_names = (*self.none_settings, "failure_reason")
+
     def summary_columns(self, task: Any, ids: np.ndarray) -> dict[str, Any]:
-        """``Dislodging.summary_columns``: the same columns in the same order."""
-        n, link, g = len(ids), task.link, task.geom
-        floats = np.empty((len(SUMMARY_FLOATS), n))
-        ints = np.empty((len(SUMMARY_INTS), n), dtype=np.int64)
+        """``Dislodging.summary_columns``: the same columns in the same order, as blocks
+        (:class:`~mrenvs.core.columns.ColumnBlocks`: floats, counts, failures, objects)."""
+        n, link, g, settings = len(ids), task.link, task.geom, len(self.float_settings)
+        floats = np.empty((len(self.float_names), n))
+        floats[:settings] = self.setting_values
+        ints = np.empty((len(SUMMARY_COUNTS), n), dtype=np.int64)
         kernels().summary_block(ids, task.t, task.step_dt, task.failed, *self.stat_rows, task._first,
                                 g.e_v, g.e_omega, link.count.T, link.max_interval.T, link.min_interval.T,
-                                floats, ints)
-        ints = ints[_COUNT_ROWS]  # (transmissions_w, the alias of transmissions_omega, in its place)
+                                floats[settings:], ints)
         failed = task.failed[ids][None]
-        columns = {**task._settings, **dict(zip(SUMMARY_FLOATS, floats)), **dict(zip(SUMMARY_COUNTS, ints)),
-                   "failure": failed[0], "failure_reason": REASON_NAMES[task.failure_code[ids]]}
-        # the numeric blocks as they are (add_summary_columns needs not stack them again)
-        return ColumnBlocks(columns, [(np.float64, SUMMARY_FLOATS, floats), (np.int64, SUMMARY_COUNTS, ints),
-                                      (np.bool_, ("failure",), failed)])
+        objects = np.empty((len(self.object_names), n), dtype=object)  # (None)
+        objects[-1] = REASON_NAMES[task.failure_code[ids]]
+        rows = [*floats, *ints, failed[0], *objects]
+        values = task._settings
+        columns = dict(zip(self.summary_names, [rows[k] if type(k) is int else values[k]
+                                                for k in self.summary_order]))
+        return ColumnBlocks(columns, [(np.float64, self.float_names, floats), (np.int64, SUMMARY_COUNTS, ints),
+                                      (np.bool_, ("failure",), failed), (object, self.object_names, objects)])
 
 
 __all__ = ["COMPILED_STATS", "METRICS", "REASON_NAMES", "CompiledStep", "kernels", "padded_rows"]
