@@ -267,3 +267,25 @@ def test_summary_blocks_merge_as_the_columns(monkeypatch):
                          add_summary_columns({}, "s", dict(blocks), ids, 64), "summary")
         checked += 1
     assert checked > 50
+
+
+def test_drawn_starts_follow_the_generators(monkeypatch):
+    """The compiled starts keep each env's bit-generator state address: a reset with a new
+    seed (new generators) draws from those, and a copy draws from its own generators, never
+    from the original's."""
+    import copy
+
+    envs = [_make(monkeypatch, backend, 16) for backend in ("numpy", "numba")]
+    rng = np.random.default_rng(6)
+    for seed in (1, 2):
+        _assert_same(*(e.reset(seed=seed) for e in envs), f"reset {seed}")
+        for step in range(60):
+            action = rng.uniform(-1, 1, envs[0].action_space.shape)
+            _assert_same(*(e.step(action) for e in envs), f"seed {seed} step {step}")
+    original = envs[1]
+    states = [g.bit_generator.state for g in original.sim.rngs]
+    twin = copy.deepcopy(original)
+    for _ in range(60):  # autoresets of the twin draw starts
+        twin.step(rng.uniform(-1, 1, twin.action_space.shape))
+    assert [g.bit_generator.state for g in original.sim.rngs] == states
+    assert [g.bit_generator.state for g in twin.sim.rngs] != states

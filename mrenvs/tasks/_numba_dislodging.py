@@ -332,14 +332,14 @@ def sample_record(t: np.ndarray, robot: np.ndarray, enemy: np.ndarray, velocity:
 @numba.njit(cache=True, error_model="numpy")
 def first_offsets(ids: np.ndarray, robot: np.ndarray, enemy: np.ndarray, tan_half: np.ndarray,
                   record: np.ndarray, cols: np.ndarray, xt: np.ndarray, yt: np.ndarray) -> None:
-    """:func:`geometry_offsets` of the first sample of the envs ``ids``: robots ``robot``
-    ``(n, 5)``, the enemy at its start ``enemy`` ``(3,)``."""
+    """:func:`geometry_offsets` of the first sample of the envs ``ids``: the robots ``robot``
+    ``(E, 5)``, the enemy at its start ``enemy`` ``(3,)``."""
     # the row indices, gains and bounds as locals: loaded once, not after every store
     row_0, row_1, row_2, row_3, row_4 = cols[0], cols[1], cols[2], cols[3], cols[4]
     for m in range(ids.shape[0]):
         i = ids[m]
-        dx = enemy[0] - robot[m, 0]
-        dy = enemy[1] - robot[m, 1]
+        dx = enemy[0] - robot[i, 0]
+        dy = enemy[1] - robot[i, 1]
         c, s = cos_sin_half(tan_half[m])
         record[row_0, i], record[row_1, i] = dx, dy
         record[row_2, i], record[row_3, i] = c, s
@@ -349,13 +349,23 @@ def first_offsets(ids: np.ndarray, robot: np.ndarray, enemy: np.ndarray, tan_hal
 
 
 @numba.njit(cache=True, error_model="numpy")
+def first_theta(ids: np.ndarray, robot: np.ndarray, e_omega: np.ndarray, phi_d: float, theta: np.ndarray,
+                half: np.ndarray) -> None:
+    """``theta = e_omega + phi - phi_d`` (eq. 28) of the first sample of the envs ``ids``
+    (robots ``robot`` ``(E, 5)``) and half of it."""
+    for m in range(ids.shape[0]):
+        theta[m] = (e_omega[m] + robot[ids[m], 2]) - phi_d
+        half[m] = 0.5 * theta[m]
+
+
+@numba.njit(cache=True, error_model="numpy")
 def first_record(ids: np.ndarray, robot: np.ndarray, enemy: np.ndarray, e_omega: np.ndarray,
                  theta: np.ndarray, theta_tan: np.ndarray, velocity: np.ndarray, cos_d: float,
                  sin_d: float, decay: float, ppf: np.ndarray, band: np.ndarray, record: np.ndarray,
                  cols: np.ndarray, outside: np.ndarray, code: np.ndarray, failed: np.ndarray,
                  first: np.ndarray, step_dt: float) -> None:
-    """The rest of the first sample (t = 0, nothing received) of the envs ``ids``
-    (``Dislodging._first_sample``): the record as :func:`sample_record` writes it, the band
+    """The rest of the first sample (t = 0, nothing received) of the envs ``ids`` (robots
+    ``robot`` ``(E, 5)``, ``Dislodging._first_sample``): the record as :func:`sample_record` writes it, the band
     flags, the failure code (no envelope yet) and the values the summary joins to the
     statistics, ``first`` rows in the order of ``FIRST_LAYOUT``."""
     # the row indices, gains and bounds as locals: loaded once, not after every store
@@ -377,7 +387,7 @@ def first_record(ids: np.ndarray, robot: np.ndarray, enemy: np.ndarray, e_omega:
         record[row_9, i], record[row_10, i] = z_v, z_w
         funnel, h_v, h_w = _envelopes(record, i, row_11, row_12, row_13, row_14, z_v, z_w, decay, ppf_0,
                                       ppf_1, band_low, band_high)
-        record[row_15, i], record[row_16, i] = robot[m, 3], robot[m, 4]
+        record[row_15, i], record[row_16, i] = robot[i, 3], robot[i, 4]
         record[row_17, i], record[row_18, i] = velocity[0], velocity[1]
         record[row_19, i], record[row_19 + 1, i] = 0.0, 0.0
         record[row_20, i], record[row_21, i] = cos_d, sin_d
@@ -389,7 +399,7 @@ def first_record(ids: np.ndarray, robot: np.ndarray, enemy: np.ndarray, e_omega:
         out_funnel = not funnel > 0
         finite = True
         for j in range(5):
-            finite = finite and math.isfinite(robot[m, j])
+            finite = finite and math.isfinite(robot[i, j])
         for j in range(3):
             finite = finite and math.isfinite(enemy[j])
         c = _failure_code(out_funnel, e_w, finite)

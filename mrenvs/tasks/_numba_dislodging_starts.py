@@ -1,5 +1,6 @@
 """numba kernels of dislodging's reset and observation (see :mod:`mrenvs.tasks._numba_dislodging`).
 
+* :func:`restart_rows`: the rows of the envs that restart, but their robots;
 * :func:`drawn_starts`, :func:`robots_behind_enemy`: the random starts of
   :func:`mrenvs.tasks.dislodging_scenario.random_initial_states`, the unit draws taken
   through the PCG64 bit generators' ctypes interface (NumPy's documented way to draw from a
@@ -32,14 +33,17 @@ def _finite(x: float, nan: float, posinf: float, neginf: float) -> float:
 
 
 @numba.njit(cache=True)
-def drawn_starts(next_double: Any, states: np.ndarray, low: np.ndarray, span: np.ndarray,
-                 out: np.ndarray) -> None:
+def drawn_starts(next_double: Any, rows: np.ndarray, states: np.ndarray, low: np.ndarray, span: np.ndarray,
+                 out: np.ndarray, heading: np.ndarray) -> None:
     """Row ``k`` of ``out``: ``low + span * u`` of the unit draws ``u`` of the bit generator
-    whose state lies at ``states[k]`` (``next_double``, its ``ctypes.next_double``, once per
-    entry in order: ``Generator.random(out=row)``; ``Generator.uniform``'s map)."""
-    for k in range(states.shape[0]):
+    of env ``rows[k]``, whose state lies at ``states[rows[k]]`` (``next_double``, its
+    ``ctypes.next_double``, once per entry in order: ``Generator.random(out=row)``;
+    ``Generator.uniform``'s map); ``heading[k]``: the draws' ``phi + e_w``."""
+    for k in range(rows.shape[0]):
+        state = states[rows[k]]
         for j in range(out.shape[1]):
-            out[k, j] = low[j] + span[j] * next_double(states[k])
+            out[k, j] = low[j] + span[j] * next_double(state)
+        heading[k] = out[k, 2] + out[k, 1]
 
 
 @numba.njit(cache=True)
@@ -58,10 +62,17 @@ def robots_behind_enemy(rows: np.ndarray, draw: np.ndarray, cos: np.ndarray, sin
 @numba.njit(cache=True)
 def restart_rows(env_ids: np.ndarray, enemy_start: np.ndarray, enemy_vel0: np.ndarray, radius0: float,
                  enemy: np.ndarray, enemy_vel: np.ndarray, channels: np.ndarray, u: np.ndarray,
-                 u_sq: np.ndarray, u_prev: np.ndarray, radius: np.ndarray, at_limit: np.ndarray) -> None:
-    """``Dislodging._restart`` of the rows ``env_ids`` but the statistics: the enemy at its start
-    with its first command, nothing received or applied, no torques before (NaN), the nominal
-    wheel radius, no torque at the limit."""
+                 u_sq: np.ndarray, u_prev: np.ndarray, radius: np.ndarray, at_limit: np.ndarray,
+                 held: np.ndarray, last_time: np.ndarray, longest: np.ndarray, shortest: np.ndarray,
+                 sent: np.ndarray, started: np.ndarray, transmitted: np.ndarray,
+                 stat: np.ndarray, stat_start: np.ndarray, counts: np.ndarray, count_start: np.ndarray,
+                 active: np.ndarray) -> None:
+    """``Dislodging._restart`` of the rows ``env_ids``: the enemy at its start with its first
+    command, nothing received or applied, no torques before (NaN), the nominal wheel radius,
+    no torque at the limit; the link forgets them (``ChangeDetector.reset``: the rows
+    ``(C, E)`` of the held value at 0, of the last transmission time and the longest and
+    shortest interval at NaN, no transmission); the statistics ``stat``, ``counts`` at their
+    starts (``EpisodeStats.reset``; no rows: they reset themselves), unfrozen."""
     for k in range(env_ids.shape[0]):
         i = env_ids[k]
         for j in range(3):
@@ -74,6 +85,17 @@ def restart_rows(env_ids: np.ndarray, enemy_start: np.ndarray, enemy_vel0: np.nd
         u_sq[i] = 0.0
         radius[i] = radius0
         at_limit[i] = False
+        for c in range(held.shape[0]):
+            held[c, i] = 0.0
+            last_time[c, i] = longest[c, i] = shortest[c, i] = np.nan
+            sent[c, i] = 0
+            transmitted[c, i] = False
+        started[i] = False
+        for r in range(stat_start.shape[0]):
+            stat[r, i] = stat_start[r]
+        for r in range(count_start.shape[0]):
+            counts[r, i] = count_start[r]
+        active[i] = True
 
 
 @numba.njit(cache=True, error_model="numpy")

@@ -383,6 +383,8 @@ class Dislodging(Task):
     # ---- reset ------------------------------------------------------------
     def reset(self, env_ids: np.ndarray, rngs: list[np.random.Generator]) -> None:
         x = self.x
+        if self._compiled is not None and self._compiled.reset(self, env_ids, rngs):
+            return self._first_statistics(env_ids)  # (every start drawn, in a few kernel calls)
         if self._compiled is not None:  # (the assignments below but the starts, in one kernel call)
             self._compiled.restart(self, env_ids)
         else:
@@ -400,7 +402,8 @@ class Dislodging(Task):
                 x["robot"][rows] = random_initial_states(drawn_rngs, self._enemy_start)
         if self.disturbance is not None:
             self.disturbance.reset(env_ids, rngs)
-        self.link.reset(env_ids)
+        if self._compiled is None:  # (the compiled restart resets the link's rows too)
+            self.link.reset(env_ids)
         self.messages.reset(env_ids, rngs, 0.0)
         if len(fixed):
             self._write_first_sample(fixed, self._start if len(self._start.code) == 1
@@ -411,6 +414,10 @@ class Dislodging(Task):
                 self._compiled.first_sample(self, rows)
             else:
                 self._write_first_sample(rows, self._first_sample(x["robot"][rows]))
+        self._first_statistics(env_ids)
+
+    def _first_statistics(self, env_ids: np.ndarray) -> None:
+        """The end of a reset of the rows ``env_ids``, their first samples written."""
         # the statistics of the first sample: in ``first_sample``, but for the time of a failure (an
         # env may start outside its funnel) and the statistics after a grace period of 0
         if self.failed[env_ids].any() or self.config.grace_time <= 1e-9:

@@ -129,33 +129,68 @@ class CompiledStep:
         self.stat_starts = [np.array([[stats[n].start()] for n in names], dtype=rows.dtype)
                             for names, rows in zip(COMPILED_STATS, self.stat_rows)] if plain else None
         self.summary_layout(task)
+        # the link's rows (C, E) that it updates in place, for the task's life (not its
+        # ``transmitted``: ChangeDetector.step replaces that array)
+        link = task.link
+        self.link_rows = (link.held.T, link.last_time.T, link.max_interval.T, link.min_interval.T,
+                          link.count.T, link.started)
+        self.restart_starts = ([start.ravel() for start in self.stat_starts] if self.stat_starts is not None
+                               else [np.zeros(0), np.zeros(0, dtype=np.int64)])  # (none: they reset themselves)
+        phi_d = task._enemy_start[2]  # the enemy's heading at t = 0 (eq. 28, the first sample)
+        self.heading0 = (float(np.cos(phi_d)), float(np.sin(phi_d)))
+        self.all_drawn = bool(task._drawn_start.all())
+        # the state address of each env's PCG64 bit generator, by the generator it belongs to
+        # (a generator lives as long as its env keeps it: drawn_starts looks it up once)
+        self.bit_owner: list[Any] = [None] * e
+        self.bit_state = np.zeros(e, dtype=np.uintp)
+        self.next_double: Any = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        # the addresses and the ctypes function are this process's: a copy looks them up again
+        state = dict(self.__dict__, bit_owner=[None] * len(self.bit_owner), next_double=None)
+        return state
+
+    def reset(self, task: Any, env_ids: np.ndarray, rngs: list[np.random.Generator]) -> bool:
+        """``Dislodging.reset`` of the rows ``env_ids`` up to the statistics of the first
+        sample, when every start is drawn from a PCG64 generator (False, nothing done: the
+        task's own path, which uses the pieces below)."""
+        if not self.all_drawn or not self.drawn_starts(task, env_ids, rngs):
+            return False
+        self.restart(task, env_ids)
+        task.messages.reset(env_ids, rngs, 0.0)
+        self.first_sample(task, env_ids)
+        return True
 
     def restart(self, task: Any, env_ids: np.ndarray) -> None:
-        """``Dislodging._restart`` of the rows ``env_ids``: one kernel call, and the statistics
-        as one assignment per buffer (``EpisodeStats.reset``: at their start, unfrozen)."""
+        """``Dislodging._restart`` of the rows ``env_ids`` and the link's reset, in one kernel
+        call with the statistics (``EpisodeStats.reset``: at their start, unfrozen)."""
         kernels().restart_rows(env_ids, task._enemy_start, task._enemy_vel0, task.robot.params.r,
                                task.x["enemy"], task.enemy_vel, task.u_channels, task.u, task._u_sq,
-                               task._u_prev, task.radius, task.at_limit)
+                               task._u_prev, task.radius, task.at_limit, *self.link_rows,
+                               task.link.transmitted.T,
+                               self.stat_rows[0], self.restart_starts[0], self.stat_rows[1],
+                               self.restart_starts[1], task.stats.active)
         if self.stat_starts is None:
-            return task.stats.reset(env_ids)
-        for rows, start in zip(self.stat_rows, self.stat_starts):
-            rows[:, env_ids] = start
-        task.stats.active[env_ids] = True
+            task.stats.reset(env_ids)
 
     def drawn_starts(self, task: Any, rows: np.ndarray, rngs: list[np.random.Generator]) -> bool:
         """``random_initial_states`` of the generators ``rngs`` into the robots ``rows``:
         the draws through the PCG64 bit generators' ctypes interface, one kernel call for
         every env (the same draws, tests/test_kernels_dislodging.py); False (nothing drawn)
         unless every generator is a PCG64, NumPy's default."""
-        bits = [rng.bit_generator for rng in rngs]
-        if not all(type(b) is PCG64 for b in bits):
-            return False
-        k, draw = kernels(), np.empty((len(rows), 5))
-        states = np.array([b.ctypes.state_address for b in bits], dtype=np.uintp)
-        k.drawn_starts(bits[0].ctypes.next_double, states, RANDOM_LOW, RANDOM_SPAN, draw)
-        heading = draw[:, 2] + draw[:, 1]  # phi + e_w
-        k.robots_behind_enemy(rows, draw, np.cos(heading), np.sin(heading), task._enemy_start,
-                              task.x["robot"])
+        owner, state = self.bit_owner, self.bit_state
+        for i, rng in zip(rows.tolist(), rngs):
+            if owner[i] is not rng:
+                bits = rng.bit_generator
+                if type(bits) is not PCG64:
+                    return False
+                state[i], owner[i] = bits.ctypes.state_address, rng
+                self.next_double = bits.ctypes.next_double  # (PCG64's, one for all)
+        k, n = kernels(), len(rows)
+        draw, (heading, cos, sin) = np.empty((n, 5)), np.empty((3, n))
+        k.drawn_starts(self.next_double, rows, state, RANDOM_LOW, RANDOM_SPAN, draw, heading)
+        k.robots_behind_enemy(rows, draw, np.cos(heading, out=cos), np.sin(heading, out=sin),
+                              task._enemy_start, task.x["robot"])
         return True
 
     def apply_action(self, task: Any, action: np.ndarray) -> bool:
@@ -163,11 +198,10 @@ class CompiledStep:
         ideal (False: the task's NumPy path, which also takes the enemy's action)."""
         if task.messages.active or task.config.enemy == "agent":
             return False
-        link, lim = task.link, task.robot.torque_limit
+        lim = task.robot.torque_limit
         task.u_channels = np.empty((task.num_envs, 2))  # (a new array every step, as NumPy's copy)
-        kernels().received_torques(action[:, 0, :], task.t, link.held.T, link.last_time.T,
-                                   link.max_interval.T, link.min_interval.T, link.count.T, link.started,
-                                   link.transmitted.T, task.u_channels, task.u,
+        kernels().received_torques(action[:, 0, :], task.t, *self.link_rows,
+                                   task.link.transmitted.T, task.u_channels, task.u,
                                    lim if lim is not None else 0.0)
         return True
 
@@ -222,18 +256,15 @@ class CompiledStep:
 
     def first_sample(self, task: Any, rows: np.ndarray) -> None:
         """``Dislodging._first_sample`` of the envs ``rows`` and its writing."""
-        k = kernels()
-        robot = task.x["robot"][rows]
-        n, enemy = len(rows), task._enemy_start
-        xt, yt = np.empty(n), np.empty(n)
-        k.first_offsets(rows, robot, enemy, np.tan(0.5 * robot[:, 2]), task._record, self.rows, xt, yt)
-        e_w = np.arctan2(yt, xt)                                              # eq. 7
-        theta = (e_w + robot[:, 2]) - enemy[2]                                # eq. 28
-        phi_d = enemy[2]
-        k.first_record(rows, robot, enemy, e_w, theta, np.tan(0.5 * theta), task._enemy_vel0,
-                       float(np.cos(phi_d)), float(np.sin(phi_d)), float(self.decay_table[0, 1]),
-                       self.ppf, self.band, task._record, self.rows, task._outside,
-                       task.failure_code, task.failed, task._first, task.step_dt)
+        k, robot, enemy, n = kernels(), task.x["robot"], task._enemy_start, len(rows)
+        xt, yt, e_w, theta, half = np.empty((5, n))
+        np.multiply(robot[rows, 2], 0.5, out=half)
+        k.first_offsets(rows, robot, enemy, np.tan(half, out=half), task._record, self.rows, xt, yt)
+        np.arctan2(yt, xt, out=e_w)                                           # eq. 7
+        k.first_theta(rows, robot, e_w, enemy[2], theta, half)                # eq. 28
+        k.first_record(rows, robot, enemy, e_w, theta, np.tan(half, out=half), task._enemy_vel0,
+                       *self.heading0, float(self.decay_table[0, 1]), self.ppf, self.band, task._record,
+                       self.rows, task._outside, task.failure_code, task.failed, task._first, task.step_dt)
 
     def reward(self, task: Any, z_scales: tuple[float, float]) -> np.ndarray:
         """The reward ``(E, N)`` of either version (``Dislodging.reward``; the enemy's is
