@@ -36,6 +36,7 @@ import numpy as np
 from ..core._numba_float import cos_sin_half, fmax, fmin, maximum, minimum
 from ._numba_dislodging_starts import (
     _finite,
+    cost_block,
     drawn_starts,
     restart_rows,
     robots_behind_enemy,
@@ -43,7 +44,7 @@ from ._numba_dislodging_starts import (
 )
 
 # (the kernels of the reset and of the observation, re-exported: :func:`kernels` loads this module)
-__all__ = ["drawn_starts", "restart_rows", "robots_behind_enemy", "saturated_observation"]
+__all__ = ["cost_block", "drawn_starts", "restart_rows", "robots_behind_enemy", "saturated_observation"]
 
 HALF_PI = 0.5 * np.pi
 
@@ -156,18 +157,24 @@ def enemy_from_table(t: np.ndarray, dt: float, table: np.ndarray, enemy: np.ndar
     return True
 
 
-@numba.njit(cache=True)
-def decay_from_table(t: np.ndarray, dt: float, table: np.ndarray, decay: np.ndarray) -> bool:
-    """The funnel's decay ``e^{-mu t}`` (eq. 14) at times ``t`` from ``table`` ``(K, 2)``
-    (columns ``t, e^{-mu t}`` at ``t = k dt``) into ``decay``; False when a time is not on
+@numba.njit(cache=True, error_model="numpy")
+def theta_and_decay(t: np.ndarray, dt: float, table: np.ndarray, e_omega: np.ndarray, robot: np.ndarray,
+                    enemy: np.ndarray, theta: np.ndarray, half: np.ndarray, decay: np.ndarray) -> bool:
+    """``theta = e_omega + phi - phi_d`` (eq. 28) of the robots ``robot`` ``(5, E)`` and the
+    enemies ``enemy`` ``(E, 3)``, half of it into ``half``, and the funnel's decay
+    ``e^{-mu t}`` (eq. 14) at times ``t`` from ``table`` ``(K, 2)`` (columns ``t, e^{-mu t}``
+    at ``t = k dt``) into ``decay``; False (``decay`` not all written) when a time is not on
     the table's grid."""
-    rows = table.shape[0]
+    rows, on_grid = table.shape[0], True
     for i in range(t.shape[0]):
+        theta[i] = (e_omega[i] + robot[2, i]) - enemy[i, 2]
+        half[i] = theta[i] * 0.5
         k = int(np.rint(t[i] / dt))
         if k < 0 or k >= rows or table[k, 0] != t[i]:
-            return False
-        decay[i] = table[k, 1]
-    return True
+            on_grid = False
+        else:
+            decay[i] = table[k, 1]
+    return on_grid
 
 
 @numba.njit(cache=True, error_model="numpy")

@@ -6,7 +6,8 @@
   through the PCG64 bit generators' ctypes interface (NumPy's documented way to draw from a
   ``Generator``'s stream in numba; the fill of ``Generator.random``), the heading's ``cos``
   and ``sin`` NumPy's, between the two kernels;
-* :func:`saturated_observation`: the observation as ``BatchedSim.observe`` saturates it.
+* :func:`saturated_observation`: the observation as ``BatchedSim.observe`` saturates it;
+* :func:`cost_block`: the safety cost.
 
 The same floating-point operations in the same order as the NumPy reference, so the same bits.
 """
@@ -114,3 +115,14 @@ def saturated_observation(record: np.ndarray, low: np.ndarray, high: np.ndarray,
             v = np.float32(x)
             v = lo if v < lo else v     # (no NaN is left)
             out[i, j] = hi if v > hi else v
+
+
+@numba.njit(cache=True)
+def cost_block(t: np.ndarray, grace: float, outside_band: np.ndarray, out: np.ndarray) -> None:
+    """The safety cost ``(E, N)`` (``Dislodging.cost``): 1 where ``z`` is outside ``H`` at
+    ``t >= grace``, for every agent."""
+    for i in range(out.shape[0]):
+        c = 1.0 if outside_band[i] and t[i] >= grace else 0.0
+        for a in range(out.shape[1]):
+            out[i, a] = c
+

@@ -487,7 +487,8 @@ class Dislodging(Task):
         input terms of eq. 3."""
         if self.disturbance is not None:
             self.radius = self._radius = self.disturbance.value(self.t)
-        self._drive = self.robot.drive(self.u, self._radius)
+        if self._compiled is None:  # (the compiled period takes the torques as they are)
+            self._drive = self.robot.drive(self.u, self._radius)
         if self.config.enemy not in ("paper", "agent"):  # the off-paper enemy's velocity mid-period
             self._period_start = self.t.copy()
 
@@ -627,6 +628,8 @@ class Dislodging(Task):
         return np.repeat(self.failed[:, None], self.n_agents, axis=1)
 
     def cost(self) -> np.ndarray:
+        if self._compiled is not None:
+            return self._compiled.cost(self)
         after = self.t >= self.config.grace_time - 1e-9
         c = (self.outside_band & after).astype(float)
         return np.repeat(c[:, None], self.n_agents, axis=1)

@@ -113,6 +113,10 @@ class CompiledStep:
         self.ppf = np.stack([PPF_B0 - PPF_BINF, PPF_BINF])
         self.band = np.concatenate([BAND_LOW, BAND_HIGH])
         self.envelope = float(task.state_envelope["robot"])
+        # a torque counted at the limit (0: no limit), the first time after the grace period
+        lim = task.robot.torque_limit
+        self.at_limit_from = lim * (1 - 1e-12) if lim is not None else 0.0
+        self.after_grace_from = cfg.grace_time - 1e-9
         # the statistics the kernel updates as rows of two buffers (their states become views)
         stats = task.stats.stats
         self.stat_rows = []
@@ -240,19 +244,17 @@ class CompiledStep:
         np.tan(half, out=tan)
         k.geometry_offsets(robot, enemy, tan, task._record, self.rows, self.xt, self.yt)
         e_w = np.arctan2(self.yt, self.xt, out=g.e_omega)                  # eq. 7
-        theta = np.subtract(e_w + robot[2], enemy[:, 2], out=g.theta)      # eq. 28
-        np.multiply(theta, 0.5, out=half)
-        np.tan(half, out=tan)
-        if not k.decay_from_table(task.t, task.dt, self.decay_table, self.decay):
+        if not k.theta_and_decay(task.t, task.dt, self.decay_table, e_w, robot, enemy, g.theta, half,
+                                 self.decay):                               # eq. 28, eq. 14
             np.exp(-task.ppf_rate * task.t, out=self.decay)
-        lim = task.robot.torque_limit
+        np.tan(half, out=tan)
         cos_d, sin_d = task._enemy_heading
         k.sample_record(
             task.t, robot, enemy, task.enemy_vel, task.u_channels, cos_d, sin_d, tan, self.decay,
             self.ppf, self.band, task._record, self.rows, task._outside, task.left_envelope,
             task.failed, task.failure_code, self.new, task.u, task._u_prev, task._u_sq,
-            lim * (1 - 1e-12) if lim is not None else 0.0, task.at_limit, task.step_dt,
-            task.config.grace_time - 1e-9, task.stats.active, *self.stat_rows)
+            self.at_limit_from, task.at_limit, task.step_dt, self.after_grace_from, task.stats.active,
+            *self.stat_rows)
 
     def first_sample(self, task: Any, rows: np.ndarray) -> None:
         """``Dislodging._first_sample`` of the envs ``rows`` and its writing."""
@@ -285,6 +287,12 @@ class CompiledStep:
         kernels().saturated_observation(task._record, low, high, out[:, 0])
         if task.n_agents > 1:  # every agent observes the same row
             out[:, 1:] = out[:, :1]
+        return out
+
+    def cost(self, task: Any) -> np.ndarray:
+        """``Dislodging.cost``: ``(E, N)``."""
+        out = np.empty((task.num_envs, task.n_agents))
+        kernels().cost_block(task.t, self.after_grace_from, task.outside_band, out)
         return out
 
     def metrics(self, task: Any) -> dict[str, np.ndarray]:
