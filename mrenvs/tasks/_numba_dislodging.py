@@ -226,35 +226,56 @@ def _failure_code(out_funnel: bool, e_omega: float, finite: bool) -> int:
 
 
 @numba.njit(cache=True, inline="always")
-def _update_statistics(stat: np.ndarray, counts: np.ndarray, i: int, t: float, t_next: float,
-                       after_grace: bool, fresh: bool, out_v: bool, out_w: bool, out_funnel: bool,
-                       e_v: float, e_w: float, z_v: float, z_w: float, effort: float, torque: float,
-                       change: float, limited: bool, at_limit: bool) -> None:
-    """The statistics of env ``i`` at its sample ``t`` (``Dislodging.post_step`` and
-    ``_record_after_grace``): ``stat`` and ``counts`` rows in the order of ``COMPILED_STATS``."""
-    out_band = out_v or out_w
-    counts[0, i] += 1 if out_band else 0                         # steps_outside_band
-    counts[1, i] += 1 if out_funnel else 0                       # steps_outside_funnel
-    stat[0, i] = fmin(stat[0, i], e_v)                          # min_e_v
-    stat[1, i] = fmax(stat[1, i], e_v)                          # max_e_v
-    stat[2, i] = fmax(stat[2, i], abs(e_w))                     # max_abs_e_omega
-    if fresh and stat[3, i] != stat[3, i]:                       # failure_time
-        stat[3, i] = t
-    stat[4, i] = maximum(stat[4, i], t_next if out_v else 0.0)  # in_band_since_v
-    stat[5, i] = maximum(stat[5, i], t_next if out_w else 0.0)  # in_band_since_omega
-    stat[6, i] = stat[6, i] + effort                             # effort (Integral: u^2 dt)
-    stat[7, i] = maximum(stat[7, i], torque)                    # max_abs_torque
-    stat[8, i] = stat[8, i] + fmax(change, 0.0)                 # torque_variation
+def _update_statistics(stat: np.ndarray, counts: np.ndarray, t: np.ndarray, step_dt: float, grace: float,
+                       active: np.ndarray, new: np.ndarray, outside: np.ndarray, record: np.ndarray,
+                       rows: tuple, u_sq: np.ndarray, torque: np.ndarray, change: np.ndarray,
+                       limited: bool, at_limit: np.ndarray) -> None:
+    """The statistics of the envs ``active`` at their samples ``t`` (``Dislodging.post_step``
+    and ``_record_after_grace``): ``stat`` and ``counts`` rows in the order of
+    ``COMPILED_STATS``, from the record's rows ``rows`` (``e_v, e_omega, z_v, z_omega,
+    funnel_margin``), the band flags ``outside`` and the torques' ``u_sq``, largest
+    magnitude ``torque`` and ``change``; a new failure (``new``) is counted, then frozen
+    (``EpisodeStats.freeze``). One statistic at a time over the batch (loops without
+    branches, which the compiler vectorises); each env's operations are the reference's."""
+    row_e_v, row_e_w, row_z_v, row_z_w, row_funnel = rows
+    n = t.shape[0]
+    for i in range(n):  # steps_outside_band, steps_outside_funnel
+        on = active[i]
+        counts[0, i] += 1 if on and outside[2, i] else 0
+        counts[1, i] += 1 if on and not record[row_funnel, i] > 0 else 0
+    for i in range(n):  # min_e_v, max_e_v, max_abs_e_omega
+        on, e_v = active[i], record[row_e_v, i]
+        stat[0, i] = fmin(stat[0, i], e_v) if on else stat[0, i]
+        stat[1, i] = fmax(stat[1, i], e_v) if on else stat[1, i]
+        stat[2, i] = fmax(stat[2, i], abs(record[row_e_w, i])) if on else stat[2, i]
+    for i in range(n):  # failure_time
+        if active[i] and new[i] and stat[3, i] != stat[3, i]:
+            stat[3, i] = t[i]
+    for c in range(2):  # in_band_since_v, in_band_since_omega
+        for i in range(n):
+            since = t[i] + step_dt if outside[c, i] else 0.0
+            stat[4 + c, i] = maximum(stat[4 + c, i], since) if active[i] else stat[4 + c, i]
+    for i in range(n):  # effort (Integral: u^2 dt), max_abs_torque, torque_variation
+        on = active[i]
+        stat[6, i] = stat[6, i] + u_sq[i] * step_dt if on else stat[6, i]
+        stat[7, i] = maximum(stat[7, i], torque[i]) if on else stat[7, i]
+        stat[8, i] = stat[8, i] + fmax(change[i], 0.0) if on else stat[8, i]
     if limited:
-        stat[9, i] = stat[9, i] + (1.0 if at_limit else 0.0)     # samples_at_limit
-    if after_grace:
-        stat[10, i] = stat[10, i] + (1.0 if out_band else 0.0)   # safety_cost
-        counts[2, i] += 1                                        # samples_after_grace
-        stat[11, i] = stat[11, i] + e_v                          # sum_e_v
-        stat[12, i] = stat[12, i] + z_v ** 2                     # sum_sq_z_v
-        stat[13, i] = stat[13, i] + z_w ** 2                     # sum_sq_z_omega
-        stat[14, i] = fmax(stat[14, i], abs(z_v))               # max_abs_z_v
-        stat[15, i] = fmax(stat[15, i], abs(z_w))               # max_abs_z_omega
+        for i in range(n):  # samples_at_limit
+            stat[9, i] = stat[9, i] + (1.0 if at_limit[i] else 0.0) if active[i] else stat[9, i]
+    for i in range(n):  # after the grace period: safety_cost, samples_after_grace, sum_e_v
+        on = active[i] and t[i] >= grace
+        stat[10, i] = stat[10, i] + (1.0 if outside[2, i] else 0.0) if on else stat[10, i]
+        counts[2, i] += 1 if on else 0
+        stat[11, i] = stat[11, i] + record[row_e_v, i] if on else stat[11, i]
+    for c in range(2):  # sum_sq_z_v, sum_sq_z_omega, max_abs_z_v, max_abs_z_omega
+        row = row_z_v if c == 0 else row_z_w
+        for i in range(n):
+            on, z = active[i] and t[i] >= grace, record[row, i]
+            stat[12 + c, i] = stat[12 + c, i] + z ** 2 if on else stat[12 + c, i]
+            stat[14 + c, i] = fmax(stat[14 + c, i], abs(z)) if on else stat[14 + c, i]
+    for i in range(n):  # a new failure freezes its row
+        active[i] = active[i] and not new[i]
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -264,7 +285,7 @@ def sample_record(t: np.ndarray, robot: np.ndarray, enemy: np.ndarray, velocity:
                   outside: np.ndarray, left: np.ndarray, failed: np.ndarray, code: np.ndarray,
                   new: np.ndarray, u: np.ndarray, u_prev: np.ndarray, u_sq: np.ndarray,
                   limit: float, at_limit: np.ndarray, step_dt: float, grace: float,
-                  active: np.ndarray, stat: np.ndarray, counts: np.ndarray) -> None:
+                  active: np.ndarray, stat: np.ndarray, counts: np.ndarray, scratch: np.ndarray) -> None:
     """The rest of the record of the sample at ``t`` (eqs. 11, 14-15, 28, the band margins), its
     failure code and the episode statistics (``Dislodging.post_step``). ``record`` rows by
     ``cols`` (``COMPILED_ROWS``); ``e_omega`` (NumPy's ``arctan2``) and the half-angle tangent
@@ -272,7 +293,7 @@ def sample_record(t: np.ndarray, robot: np.ndarray, enemy: np.ndarray, velocity:
     low_w, high_v, high_w)``, ``decay`` ``e^{-mu t}``. ``stat``, ``counts``: the statistics'
     states (``COMPILED_STATS``), updated in the rows ``active`` (a new failure freezes its
     row, ``EpisodeStats.freeze``). ``limit``: the torque counted as at the limit (``<= 0``:
-    none); ``grace``: the first time after the grace period."""
+    none); ``grace``: the first time after the grace period; ``scratch``: ``(2, E)``."""
     # the row indices, gains and bounds as locals: loaded once, not after every store
     row_4, row_5, row_7, row_8, row_9 = cols[4], cols[5], cols[7], cols[8], cols[9]
     row_10, row_11, row_12, row_13, row_14 = cols[10], cols[11], cols[12], cols[13], cols[14]
@@ -323,18 +344,13 @@ def sample_record(t: np.ndarray, robot: np.ndarray, enemy: np.ndarray, velocity:
         change = abs(u1 - u_prev[i, 0]) + abs(u2 - u_prev[i, 1])
         u_prev[i, 0], u_prev[i, 1] = u1, u2
         a1, a2 = abs(u1), abs(u2)
-        lim = False
         if limit > 0:
-            lim = a1 >= limit or a2 >= limit
-            at_limit[i] = lim
-        # ---- statistics (EpisodeStats.update, rows active) ----
-        if not active[i]:
-            continue
-        if fresh:  # updated at its failing sample, then frozen
-            active[i] = False
-        _update_statistics(stat, counts, i, ti, ti + step_dt, ti >= grace, fresh, out_v, out_w,
-                           out_funnel, e_v, e_w, z_v, z_w, sq * step_dt, maximum(a1, a2), change,
-                           limit > 0, lim)
+            at_limit[i] = a1 >= limit or a2 >= limit
+        scratch[0, i], scratch[1, i] = maximum(a1, a2), change
+    _update_statistics(stat, counts, t, step_dt, grace, active, new, outside, record,
+                       (row_4, row_5, row_9, row_10, row_12), u_sq, scratch[0], scratch[1], limit > 0,
+                       at_limit)
+
 
 @numba.njit(cache=True, error_model="numpy")
 def first_offsets(ids: np.ndarray, robot: np.ndarray, enemy: np.ndarray, tan_half: np.ndarray,

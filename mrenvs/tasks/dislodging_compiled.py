@@ -126,6 +126,9 @@ class CompiledStep:
                 rows[k] = stats[name].state
                 stats[name].state = rows[k]
             self.stat_rows.append(rows)
+        # the same as whole (C-contiguous) buffers, for the kernels' loops over the batch
+        self.stat_buffers = [rows.base for rows in self.stat_rows]
+        self.scratch = np.empty((2, e))
         # their start values, when these are all the statistics and each restarts at one
         # value (EpisodeStats.reset as one assignment per buffer); None: they reset themselves
         plain = set(stats) == {n for names in COMPILED_STATS for n in names} and all(
@@ -254,7 +257,7 @@ class CompiledStep:
             self.ppf, self.band, task._record, self.rows, task._outside, task.left_envelope,
             task.failed, task.failure_code, self.new, task.u, task._u_prev, task._u_sq,
             self.at_limit_from, task.at_limit, task.step_dt, self.after_grace_from, task.stats.active,
-            *self.stat_rows)
+            *self.stat_buffers, self.scratch)
 
     def first_sample(self, task: Any, rows: np.ndarray) -> None:
         """``Dislodging._first_sample`` of the envs ``rows`` and its writing."""
