@@ -171,26 +171,27 @@ def add_summary_columns(vector_infos: dict[str, Any], key: str, columns: Columns
     # the numeric columns of one dtype are rows of one block, filled by one assignment; the
     # float columns holding a None form one object block
     rows: dict[str, np.ndarray] = {}
+    held: list[tuple[Sequence[str], np.ndarray]] = []  # the object rows, after the typed ones
     for dtype, names, values in _numeric_blocks(columns):
         if dtype is object:  # (strings and None: taken as they are)
             block = _nones((len(names), num_envs))
             block[:, ids] = values
-            rows.update(zip(names, block))
+            held.append((names, block))
             continue
         if dtype is np.float64:
             undefined = np.isnan(values)
-            with_none = undefined.any(axis=1)  # a None anywhere stays None: an object row
-            none_rows = np.flatnonzero(with_none)
+            # a None anywhere stays None: an object row (in place of its typed row)
+            none_rows = np.flatnonzero(undefined.any(axis=1))
             if len(none_rows):
                 items = values[none_rows].astype(object)
                 items[undefined[none_rows]] = None
                 objects = _nones((len(none_rows), num_envs))
                 objects[:, ids] = items
-                rows.update(zip([names[k] for k in none_rows.tolist()], objects))
-                typed = np.flatnonzero(~with_none)  # (only these fill the typed block)
-                names, values = [names[k] for k in typed.tolist()], values[typed]
+                held.append(([names[k] for k in none_rows.tolist()], objects))
         block = np.zeros((len(names), num_envs), dtype=dtype)
         block[:, ids] = values
+        rows.update(zip(names, block))
+    for names, block in held:
         rows.update(zip(names, block))
     masks = np.zeros((len(columns) + 1, num_envs), dtype=np.bool_)
     masks[:, ids] = True

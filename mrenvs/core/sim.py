@@ -183,7 +183,9 @@ class BatchedSim(ExactCopy):
             task.before_period()
             previous = task.x
             task.x = task.integrate_period(previous, substeps, staged)
-            if envelope:
+            # (a period integrated in place, the same state back, keeps the envelope itself:
+            # no last state inside is left to restore here)
+            if envelope and task.x is not previous:
                 task.left_envelope |= keep_inside(previous, task.x, envelope, self.num_envs)
             self.periods += 1
             task.t = self.periods * task.dt  # no drift from repeated addition
