@@ -64,6 +64,7 @@ CONFIGS = [
     pytest.param({"enemy": "weave", "torque_limit": None}, id="weave-unlimited"),
     pytest.param({"enemy": "agent", "substeps": 3}, id="agent-enemy"),
     pytest.param({"max_cycles": 40, "action_repeat": 2}, id="repeat-truncated"),
+    pytest.param({"torque_limit": 500}, id="integer-torque-limit"),  # (a setting of its own kind)
     pytest.param({"comm_weight": 0.5, "effort_weight": 0.1}, id="comm-weight"),
     pytest.param({"comm_weight": 0.5, "reward_version": 1}, id="reward-v1"),
     pytest.param({"reward_version": 1, "torque_limit": None, "max_cycles": 150}, id="reward-v1-unlimited"),

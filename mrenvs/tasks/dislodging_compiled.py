@@ -312,19 +312,17 @@ class CompiledStep:
     def summary_layout(self, task: Any) -> None:
         """The blocks of :meth:`summary_columns`: the settings that are floats join the float
         block (a row of the same value), ``None`` ones the object block (with the failure
-        reasons), any other stays a column of its own; ``summary_order`` places every block
-        row (and setting) in the columns' order."""
+        reasons), any other stays a column of its own; ``setting_rows`` says where each
+        setting's column is, in their order (the summary's first columns)."""
         settings = task._settings
         self.float_settings = tuple(k for k, v in settings.items() if type(v) is float)
-        self.none_settings = tuple(k for k, v in settings.items() if v is None)
+        none_settings = tuple(k for k, v in settings.items() if v is None)
         self.setting_values = np.array([[settings[k]] for k in self.float_settings], dtype=np.float64)
-        names = (*self.float_settings, *SUMMARY_FLOATS, *SUMMARY_COUNTS, "failure", *self.none_settings,
-                 "failure_reason")
-        place = {name: k for k, name in enumerate(names)}
-        self.summary_names = (*settings, *SUMMARY_FLOATS, *SUMMARY_COUNTS, "failure", "failure_reason")
-        self.summary_order = [place.get(name, name) for name in self.summary_names]
+        self.setting_rows = [("float", self.float_settings.index(k)) if k in self.float_settings
+                             else ("object", none_settings.index(k)) if k in none_settings else ("own", k)
+                             for k in settings]
         self.float_names = (*self.float_settings, *SUMMARY_FLOATS)
-        self.object_names = (*self.none_settings, "failure_reason")
+        self.object_names = (*none_settings, "failure_reason")
 
     def summary_columns(self, task: Any, ids: np.ndarray) -> dict[str, Any]:
         """``Dislodging.summary_columns``: the same columns in the same order, as blocks
@@ -339,10 +337,11 @@ class CompiledStep:
         failed = task.failed[ids][None]
         objects = np.empty((len(self.object_names), n), dtype=object)  # (None)
         objects[-1] = REASON_NAMES[task.failure_code[ids]]
-        rows = [*floats, *ints, failed[0], *objects]
-        values = task._settings
-        columns = dict(zip(self.summary_names, [rows[k] if type(k) is int else values[k]
-                                                for k in self.summary_order]))
+        blocks = {"float": floats, "object": objects, "own": task._settings}
+        columns = {name: blocks[block][row] for name, (block, row) in zip(task._settings, self.setting_rows)}
+        columns.update(zip(SUMMARY_FLOATS, floats[settings:]))
+        columns.update(zip(SUMMARY_COUNTS, ints))
+        columns["failure"], columns["failure_reason"] = failed[0], objects[-1]
         return ColumnBlocks(columns, [(np.float64, self.float_names, floats), (np.int64, SUMMARY_COUNTS, ints),
                                       (np.bool_, ("failure",), failed), (object, self.object_names, objects)])
 
