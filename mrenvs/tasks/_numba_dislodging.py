@@ -59,82 +59,106 @@ HALF_PI = 0.5 * np.pi
 
 
 
+#: the rows of the period's stage buffer (:func:`period_start`, :func:`rk4_stage`): the state
+#: at the step's start ``x`` (5 rows), the stage's state ``xs`` (5), the RK4 combination of
+#: the slopes (5), half the stage's heading, its tangent, the cosine and sine from it and the
+#: wheel torques held (2)
+STAGE_X, STAGE_XS, STAGE_ACC, STAGE_HALF, STAGE_TAN, STAGE_COS, STAGE_SIN, STAGE_U = 0, 5, 10, 15, 16, 17, 18, 19
+STAGE_ROWS = 21
+
+
 @numba.njit(cache=True)
-def period_start(robot: np.ndarray, xc: np.ndarray, half: np.ndarray) -> None:
-    """The robots ``robot`` ``(5, E)`` into ``xc`` ``(E, 5)`` (one row per env: the stages
-    then read and write a few contiguous streams, not one row per state component), half
-    their headings into ``half``."""
-    for i in range(robot.shape[1]):
-        for j in range(5):
-            xc[i, j] = robot[j, i]
-        half[i] = 0.5 * robot[2, i]
+def period_start(robot: np.ndarray, u: np.ndarray, buf: np.ndarray) -> None:
+    """The robots ``robot`` ``(5, E)`` into the stage buffer ``buf`` (rows ``STAGE_*``, one
+    contiguous row per component: the stages then run as loops the compiler vectorises),
+    half their headings and the wheel torques ``u`` ``(E, 2)`` held over the period."""
+    n = robot.shape[1]
+    for j in range(5):
+        for i in range(n):
+            buf[STAGE_X + j, i] = robot[j, i]
+    for i in range(n):
+        buf[STAGE_HALF, i] = 0.5 * robot[2, i]
+    for c in range(2):
+        for i in range(n):
+            buf[STAGE_U + c, i] = u[i, c]
+
+
+@numba.njit(cache=True, inline="always")
+def _slope(stage: int, acc: np.ndarray, i: int, k: float) -> float:
+    """The RK4 combination of the slopes after stage ``stage``'s ``k`` (``k1``, then
+    ``+ 2 k2``, ``+ 2 k3``, ``+ k4``, :func:`~mrenvs.core.integrator.rk4_step`'s order),
+    written to ``acc[i]`` and returned."""
+    if stage == 0:
+        a = k
+    elif stage < 3:
+        a = acc[i] + 2.0 * k
+    else:
+        a = acc[i] + k
+    acc[i] = a
+    return a
+
+
+@numba.njit(cache=True, inline="always")
+def _component(stage: int, h: float, buf: np.ndarray, j: int, i: int, k: float) -> None:
+    """Stage ``stage``'s slope ``k`` of component ``j`` of env ``i``: into the RK4 combination,
+    then the next stage's state (stages 0-2) or the step's result (stage 3, into ``x``)."""
+    a = _slope(stage, buf[STAGE_ACC + j], i, k)
+    if stage < 3:
+        buf[STAGE_XS + j, i] = buf[STAGE_X + j, i] + (0.5 * h if stage < 2 else h) * k
+    else:
+        buf[STAGE_X + j, i] = a * (h / 6.0) + buf[STAGE_X + j, i]
 
 
 @numba.njit(cache=True, error_model="numpy")  # IEEE results (inf, NaN) like NumPy
-def rk4_stage(stage: int, h: float, xc: np.ndarray, xs: np.ndarray, acc: np.ndarray,
-              tan_half: np.ndarray, half: np.ndarray, gains: np.ndarray, u: np.ndarray,
-              robot: np.ndarray, last: bool, bound: float, left: np.ndarray) -> None:
-    """Stage ``stage`` (0-3) of one RK4 step of size ``h`` of the robots ``xc`` ``(E, 5)``.
+def rk4_stage(stage: int, h: float, buf: np.ndarray, gains: np.ndarray, robot: np.ndarray, last: bool,
+              bound: float, left: np.ndarray) -> None:
+    """Stage ``stage`` (0-3) of one RK4 step of size ``h`` of the robots in the stage buffer
+    ``buf`` (rows ``STAGE_*``, :func:`period_start`; ``STAGE_TAN`` the tangent of half the
+    stage's heading).
 
-    The stage's state is ``xc`` (stage 0) or ``xs``, ``tan_half`` the tangent of half its
-    heading. The slope ``k`` (eq. 3) goes into ``acc`` (``k1``, then ``+ 2 k2``,
-    ``+ 2 k3``, ``+ k4``, the order of :func:`~mrenvs.core.integrator.rk4_step`); stages
-    0-2 write the next stage's state into ``xs`` and half its heading into ``half``; stage
-    3 writes ``xc + h/6 acc`` into ``xc`` and half its heading into ``half``. With ``last``
-    (the period's last step) it writes ``xc`` into ``robot`` ``(5, E)`` where every
+    The stage's state is ``x`` (stage 0) or ``xs``. The slope ``k`` (eq. 3) goes into the
+    combination (:func:`_slope`); stages 0-2 write the next stage's state into ``xs``, stage 3
+    ``x + h/6 acc`` into ``x``, and half the new heading into ``STAGE_HALF``. With ``last``
+    (the period's last step) stage 3 writes ``x`` into ``robot`` ``(5, E)`` where every
     component is within the envelope ``bound``, and flags the other envs in ``left`` (their
     ``robot`` stays the period's start, :func:`mrenvs.core.envelope.keep_inside`).
 
     ``gains``: ``(a_v, a_w, b_v, b_w, c_v, c_w)`` of the rate pair
     (``DynamicUnicycle._pair_gains``), then ``m_v``, ``m_w`` of the input terms
-    (``DynamicUnicycle.drive``); ``u`` ``(E, 2)``: the wheel torques held."""
+    (``DynamicUnicycle.drive``). One component at a time over the batch."""
     a0, a1, b0, b1, c0, c1 = gains[0], gains[1], gains[2], gains[3], gains[4], gains[5]
     m_v, m_w = gains[6], gains[7]
-    src = xc if stage == 0 else xs
-    step = 0.5 * h if stage < 2 else h
-    sixth = h / 6.0
-    for i in range(xc.shape[0]):
-        v, w = src[i, 3], src[i, 4]
-        cos, sin = cos_sin_half(tan_half[i])
-        u1, u2 = u[i, 0], u[i, 1]
-        k0, k1, k2 = v * cos, v * sin, w
+    n = robot.shape[1]
+    src = STAGE_X if stage == 0 else STAGE_XS
+    for i in range(n):
+        cos, sin = cos_sin_half(buf[STAGE_TAN, i])
+        buf[STAGE_COS, i], buf[STAGE_SIN, i] = cos, sin
+    for i in range(n):
+        _component(stage, h, buf, 0, i, buf[src + 3, i] * buf[STAGE_COS, i])    # x' = v cos(phi)
+    for i in range(n):
+        _component(stage, h, buf, 1, i, buf[src + 3, i] * buf[STAGE_SIN, i])    # y' = v sin(phi)
+    for i in range(n):
+        _component(stage, h, buf, 2, i, buf[src + 4, i])                        # phi' = omega
+    for i in range(n):  # (one loop: each reads the stage's v and omega, which stages 1-2 replace)
+        v, w, u1, u2 = buf[src + 3, i], buf[src + 4, i], buf[STAGE_U, i], buf[STAGE_U + 1, i]
         k3 = ((a0 * w + b0) * w - c0 * v) + m_v * (u1 + u2)   # eq. 3, v'
         k4 = ((a1 * w + b1) * v - c1 * w) + m_w * (u1 - u2)   # eq. 3, omega'
-        if stage == 0:
-            acc[i, 0], acc[i, 1], acc[i, 2], acc[i, 3], acc[i, 4] = k0, k1, k2, k3, k4
-        elif stage < 3:
-            acc[i, 0] += 2.0 * k0
-            acc[i, 1] += 2.0 * k1
-            acc[i, 2] += 2.0 * k2
-            acc[i, 3] += 2.0 * k3
-            acc[i, 4] += 2.0 * k4
-        else:
-            acc[i, 0] += k0
-            acc[i, 1] += k1
-            acc[i, 2] += k2
-            acc[i, 3] += k3
-            acc[i, 4] += k4
-        if stage < 3:
-            xs[i, 0] = xc[i, 0] + step * k0
-            xs[i, 1] = xc[i, 1] + step * k1
-            xs[i, 2] = xc[i, 2] + step * k2
-            xs[i, 3] = xc[i, 3] + step * k3
-            xs[i, 4] = xc[i, 4] + step * k4
-            half[i] = 0.5 * xs[i, 2]
-        else:
+        _component(stage, h, buf, 3, i, k3)
+        _component(stage, h, buf, 4, i, k4)
+    row = STAGE_XS + 2 if stage < 3 else STAGE_X + 2
+    for i in range(n):
+        buf[STAGE_HALF, i] = 0.5 * buf[row, i]
+    if stage == 3 and last:
+        for i in range(n):
             inside = True
             for j in range(5):
-                value = acc[i, j] * sixth + xc[i, j]
-                xc[i, j] = value
-                if not abs(value) <= bound:  # NaN too
+                if not abs(buf[STAGE_X + j, i]) <= bound:  # NaN too
                     inside = False
-            half[i] = 0.5 * xc[i, 2]
-            if last:
-                if inside:
-                    for j in range(5):
-                        robot[j, i] = xc[i, j]
-                else:
-                    left[i] = True
+            if inside:
+                for j in range(5):
+                    robot[j, i] = buf[STAGE_X + j, i]
+            else:
+                left[i] = True
 
 
 @numba.njit(cache=True)

@@ -103,7 +103,10 @@ class CompiledStep:
         # the rate pair of DynamicUnicycle.derivative (_pair_gains), the input gains (drive)
         g = task.robot._gains
         self.stage_gains = np.array([g[0], -g[4], -g[1], -g[5], g[2], g[6], g[3], g[7]])
-        self.xc, self.xs, self.acc = (np.empty((e, 5)) for _ in range(3))
+        # the period's stage buffer (the kernels' rows STAGE_*, a cache line more than a batch apart)
+        k = kernels()
+        self.stage = np.zeros((k.STAGE_ROWS, e + 8))
+        self.stage_half, self.stage_tan = self.stage[k.STAGE_HALF, :e], self.stage[k.STAGE_TAN, :e]
         self.half, self.tan = np.empty(e), np.empty(e)
         self.xt, self.yt, self.decay = np.empty(e), np.empty(e), np.empty(e)
         self.heading = np.empty((2, e))
@@ -220,13 +223,13 @@ class CompiledStep:
         k = kernels()
         robot = x["robot"].T  # (5, E), C-contiguous (the state is column-major)
         h = task.dt / substeps  # (mrenvs.core.integrator.integrate)
-        xc, xs, acc, half, tan = self.xc, self.xs, self.acc, self.half, self.tan
-        k.period_start(robot, xc, half)
+        buf, half, tan = self.stage, self.stage_half, self.stage_tan
+        k.period_start(robot, task.u, buf)
         for j in range(substeps):
             for stage in range(4):
                 np.tan(half, out=tan)
-                k.rk4_stage(stage, h, xc, xs, acc, tan, half, self.stage_gains, task.u, robot,
-                            j == substeps - 1, self.envelope, task.left_envelope)
+                k.rk4_stage(stage, h, buf, self.stage_gains, robot, j == substeps - 1, self.envelope,
+                            task.left_envelope)
         return x
 
     def paper_enemy(self, task: Any) -> bool:
