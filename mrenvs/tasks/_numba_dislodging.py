@@ -22,6 +22,10 @@ angles, ``arctan2`` of the bearing) or tabulates them over the periods (the funn
 decay, the enemy's path), so that no result depends on the C library. ``hypot`` is the C
 library's on both paths.
 
+The loops that run over the whole batch take one quantity at a time along contiguous rows
+(the period's stage buffer, :data:`STAGE_ROWS`; the episode statistics), branch-free, so
+that the compiler vectorises them; each env's operations stay the reference's.
+
 Importing this module imports numba; the kernels compile on their first call (or load
 from numba's on-disk cache).
 """
@@ -63,7 +67,8 @@ HALF_PI = 0.5 * np.pi
 #: at the step's start ``x`` (5 rows), the stage's state ``xs`` (5), the RK4 combination of
 #: the slopes (5), half the stage's heading, its tangent, the cosine and sine from it and the
 #: wheel torques held (2)
-STAGE_X, STAGE_XS, STAGE_ACC, STAGE_HALF, STAGE_TAN, STAGE_COS, STAGE_SIN, STAGE_U = 0, 5, 10, 15, 16, 17, 18, 19
+STAGE_X, STAGE_XS, STAGE_ACC = 0, 5, 10
+STAGE_HALF, STAGE_TAN, STAGE_COS, STAGE_SIN, STAGE_U = 15, 16, 17, 18, 19
 STAGE_ROWS = 21
 
 
@@ -412,9 +417,9 @@ def first_record(ids: np.ndarray, robot: np.ndarray, enemy: np.ndarray, e_omega:
                  cols: np.ndarray, outside: np.ndarray, code: np.ndarray, failed: np.ndarray,
                  first: np.ndarray, step_dt: float) -> None:
     """The rest of the first sample (t = 0, nothing received) of the envs ``ids`` (robots
-    ``robot`` ``(E, 5)``, ``Dislodging._first_sample``): the record as :func:`sample_record` writes it, the band
-    flags, the failure code (no envelope yet) and the values the summary joins to the
-    statistics, ``first`` rows in the order of ``FIRST_LAYOUT``."""
+    ``robot`` ``(E, 5)``, ``Dislodging._first_sample``): the record as :func:`sample_record`
+    writes it, the band flags, the failure code (no envelope yet) and the values the summary
+    joins to the statistics, ``first`` rows in the order of ``FIRST_LAYOUT``."""
     # the row indices, gains and bounds as locals: loaded once, not after every store
     row_4, row_5, row_6, row_7, row_8 = cols[4], cols[5], cols[6], cols[7], cols[8]
     row_9, row_10, row_11, row_12, row_13 = cols[9], cols[10], cols[11], cols[12], cols[13]

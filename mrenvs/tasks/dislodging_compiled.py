@@ -144,8 +144,9 @@ class CompiledStep:
         link = task.link
         self.link_rows = (link.held.T, link.last_time.T, link.max_interval.T, link.min_interval.T,
                           link.count.T, link.started)
+        # (no rows: the statistics reset themselves)
         self.restart_starts = ([start.ravel() for start in self.stat_starts] if self.stat_starts is not None
-                               else [np.zeros(0), np.zeros(0, dtype=np.int64)])  # (none: they reset themselves)
+                               else [np.zeros(0), np.zeros(0, dtype=np.int64)])
         phi_d = task._enemy_start[2]  # the enemy's heading at t = 0 (eq. 28, the first sample)
         self.heading0 = (float(np.cos(phi_d)), float(np.sin(phi_d)))
         self.all_drawn = bool(task._drawn_start.all())
@@ -345,8 +346,9 @@ class CompiledStep:
         columns.update(zip(SUMMARY_FLOATS, floats[settings:]))
         columns.update(zip(SUMMARY_COUNTS, ints))
         columns["failure"], columns["failure_reason"] = failed[0], objects[-1]
-        return ColumnBlocks(columns, [(np.float64, self.float_names, floats), (np.int64, SUMMARY_COUNTS, ints),
-                                      (np.bool_, ("failure",), failed), (object, self.object_names, objects)])
+        return ColumnBlocks(columns, [(np.float64, self.float_names, floats),
+                                      (np.int64, SUMMARY_COUNTS, ints), (np.bool_, ("failure",), failed),
+                                      (object, self.object_names, objects)])
 
 
 __all__ = ["COMPILED_STATS", "METRICS", "REASON_NAMES", "CompiledStep", "kernels", "padded_rows"]
