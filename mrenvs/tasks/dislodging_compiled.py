@@ -132,6 +132,8 @@ class CompiledStep:
         # the same as whole (C-contiguous) buffers, for the kernels' loops over the batch
         self.stat_buffers = [rows.base for rows in self.stat_rows]
         self.scratch = np.empty((2, e))
+        self.record_buffer = task._record.base  # (the record's whole C-contiguous buffer)
+        assert self.record_buffer.flags.c_contiguous and self.record_buffer[:, :e].base is task._record.base
         # their start values, when these are all the statistics and each restarts at one
         # value (EpisodeStats.reset as one assignment per buffer); None: they reset themselves
         plain = set(stats) == {n for names in COMPILED_STATS for n in names} and all(
@@ -258,7 +260,7 @@ class CompiledStep:
         cos_d, sin_d = task._enemy_heading
         k.sample_record(
             task.t, robot, enemy, task.enemy_vel, task.u_channels, cos_d, sin_d, tan, self.decay,
-            self.ppf, self.band, task._record, self.rows, task._outside, task.left_envelope,
+            self.ppf, self.band, self.record_buffer, self.rows, task._outside, task.left_envelope,
             task.failed, task.failure_code, self.new, task.u, task._u_prev, task._u_sq,
             self.at_limit_from, task.at_limit, task.step_dt, self.after_grace_from, task.stats.active,
             *self.stat_buffers, self.scratch)
