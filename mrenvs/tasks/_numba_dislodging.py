@@ -328,22 +328,30 @@ def reward(z_v: np.ndarray, z_omega: np.ndarray, u_sq: np.ndarray, failed: np.nd
 def metrics_block(record: np.ndarray, cols: np.ndarray, outside_band: np.ndarray,
                   transmitted: np.ndarray, u: np.ndarray, at_limit: np.ndarray, radius: np.ndarray,
                   out: np.ndarray) -> None:
-    """The per-step metrics (``Dislodging.metrics``) as the rows of ``out`` ``(14, E)``:
-    ``e_v, e_omega, z_v, z_omega, funnel_margin, band_margin, band_violation, outside_band,
-    transmit_v, transmit_omega, u1, u2, at_limit, wheel_radius``, non-finite values as
-    ``np.nan_to_num`` makes them."""
+    """The per-step metrics (``Dislodging.metrics``) of the ``E`` envs (``radius`` ``(E,)``)
+    as the rows of ``out`` (``(14, >= E)``): ``e_v, e_omega, z_v, z_omega, funnel_margin,
+    band_margin, band_violation, outside_band, transmit_v, transmit_omega, u1, u2, at_limit,
+    wheel_radius``, non-finite values as ``np.nan_to_num`` makes them. A row at a time (loops
+    the compiler vectorises, over C-contiguous buffers)."""
     big = np.finfo(np.float64).max
-    row_4, row_5, row_9, row_10, row_12 = cols[4], cols[5], cols[9], cols[10], cols[12]
-    row_14 = cols[14]
-    for i in range(out.shape[1]):
-        band_margin = record[row_14, i]
-        values = (record[row_4, i], record[row_5, i], record[row_9, i], record[row_10, i],
-                  record[row_12, i], band_margin, maximum(-band_margin, 0.0),
-                  1.0 if outside_band[i] else 0.0, 1.0 if transmitted[i, 0] else 0.0,
-                  1.0 if transmitted[i, 1] else 0.0, u[i, 0], u[i, 1], 1.0 if at_limit[i] else 0.0,
-                  radius[i])
-        for r in range(14):
-            out[r, i] = _finite(values[r], 0.0, big, -big)
+    n = radius.shape[0]
+    for r, row in enumerate((cols[4], cols[5], cols[9], cols[10], cols[12], cols[14])):
+        for i in range(n):
+            out[r, i] = _finite(record[row, i], 0.0, big, -big)
+    row = cols[14]
+    for i in range(n):
+        out[6, i] = _finite(maximum(-record[row, i], 0.0), 0.0, big, -big)
+    for i in range(n):
+        out[7, i] = 1.0 if outside_band[i] else 0.0
+    for i in range(n):
+        out[12, i] = 1.0 if at_limit[i] else 0.0
+    for c in range(2):
+        for i in range(n):
+            out[8 + c, i] = 1.0 if transmitted[i, c] else 0.0
+        for i in range(n):
+            out[10 + c, i] = _finite(u[i, c], 0.0, big, -big)
+    for i in range(n):
+        out[13, i] = _finite(radius[i], 0.0, big, -big)
 
 
 @numba.njit(cache=True, error_model="numpy")

@@ -307,10 +307,10 @@ class CompiledStep:
     def metrics(self, task: Any) -> dict[str, np.ndarray]:
         """``Dislodging.metrics``: ``name -> (E, N)``."""
         e = task.num_envs  # (rows a cache line more than a batch apart, as padded_rows)
-        stacked = np.empty((len(METRICS), e + 8))[:, :e]
-        kernels().metrics_block(task._record, self.rows, task.outside_band, task.link.transmitted,
-                                task.u, task.at_limit, task.radius, stacked)
-        stacked = stacked[:, :, None]
+        block = np.empty((len(METRICS), e + 8))
+        kernels().metrics_block(self.record_buffer, self.rows, task.outside_band, task.link.transmitted,
+                                task.u, task.at_limit, task.radius, block)
+        stacked = block[:, :e, None]
         if task.n_agents > 1:
             stacked = np.repeat(stacked, task.n_agents, axis=2)
         return dict(zip(METRICS, stacked))
