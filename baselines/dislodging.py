@@ -50,6 +50,7 @@ import numpy as np
 
 from mrenvs.faces.parallel import PublicInfo
 from mrenvs.network.triggers import RelativeThresholdTrigger
+from mrenvs.robots.kernels import kernel_backend
 from mrenvs.tasks.dislodging import ENEMY, PURSUER, channel_action
 from mrenvs.tasks.dislodging_gains import GAINS, sig, transformation
 from mrenvs.tasks.dislodging_scenario import nominal_enemy_velocity
@@ -121,6 +122,9 @@ class DislodgingExpert:
         self.held = np.zeros((e, 2))
         self.omega = np.zeros((e, 2))
         self._barrier_clipped = np.zeros((2, e), dtype=bool)
+        #: ``"numba"``: :meth:`pursuer_action` runs the compiled law
+        #: (:mod:`baselines.dislodging_kernels`, equal to :meth:`control` to rounding)
+        self.backend = kernel_backend()
 
     Phi = property(lambda self: self._Phi.transpose(2, 0, 1),
                    lambda self, value: self._Phi.__setitem__(..., np.moveaxis(value, 0, -1)),
@@ -275,8 +279,13 @@ class DislodgingExpert:
         first = t <= 0.5 * self.dt
         if first.any():
             self.reset(np.flatnonzero(first))
-        with np.errstate(over="ignore", invalid="ignore"):  # divergence shows up as non-finite
-            self.omega = self.control(obs)
+        if self.backend == "numba":
+            from . import dislodging_kernels  # imports numba
+
+            self.omega = dislodging_kernels.control(self, obs)
+        else:
+            with np.errstate(over="ignore", invalid="ignore"):  # divergence shows up as non-finite
+                self.omega = self.control(obs)
         self.held = self.trigger.step(self.omega, t).copy()
         return self.send(self.held)
 

@@ -290,3 +290,43 @@ def test_drawn_starts_follow_the_generators(monkeypatch):
         twin.step(rng.uniform(-1, 1, twin.action_space.shape))
     assert [g.bit_generator.state for g in original.sim.rngs] == states
     assert [g.bit_generator.state for g in twin.sim.rngs] != states
+
+
+# ---- the expert: the paper's law compiled ----
+@pytest.mark.parametrize("options", [{}, {"alpha_dot": "zero", "project_phi4": False, "adapt_substeps": 3},
+                                     {"gains": 2, "event_triggered": False}])
+def test_compiled_expert_law_equals_the_numpy_law(monkeypatch, options):
+    """The compiled law (:mod:`baselines.dislodging_kernels`) against
+    :meth:`DislodgingExpert.control` on an expert-driven episode with random starts and
+    autoresets: ``Omega``, the adaptive estimates, the previous virtual controls and the
+    barrier flags bit for bit after every sample, the actions too; a row of NaN and a row
+    of infinities in the observation travel as in NumPy."""
+    import copy
+
+    from baselines import make_expert
+
+    monkeypatch.setenv(ENV_VAR, "numba")
+    envs = 24
+    venv = gymnasium.make_vec("mrenvs/Dislodging-v1", num_envs=envs, vectorization_mode="vector_entry_point",
+                              max_cycles=60)
+    obs, _ = venv.reset(seed=5)
+    policy = make_expert(venv, **options)
+    core = policy.core if hasattr(policy, "core") else policy
+    assert core.backend == "numba"
+    for step in range(150):
+        team = np.asarray(obs, dtype=np.float64).reshape(envs, -1, core.obs_layout.width)
+        if step == 90:
+            team = team.copy()
+            team[4] = np.nan
+            team[7] = np.inf
+        plain = copy.deepcopy(core)
+        plain.backend = "numpy"
+        want = plain.act(team)
+        got = core.act(team)
+        np.testing.assert_array_equal(got, want, strict=True)
+        np.testing.assert_array_equal(core.omega, plain.omega, strict=True)
+        np.testing.assert_array_equal(core._Phi, plain._Phi, strict=True)
+        np.testing.assert_array_equal(core._alpha_prev, plain._alpha_prev, strict=True)
+        np.testing.assert_array_equal(core.barrier_clipped, plain.barrier_clipped, strict=True)
+        # (a NaN row's command is NaN: the env is given zero there, to go on)
+        obs, *_ = venv.step(np.nan_to_num(got, nan=0.0).reshape(venv.action_space.shape).astype(np.float32))
