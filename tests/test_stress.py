@@ -349,6 +349,17 @@ def test_the_stress_cli_refuses_unknown_conditions(capsys):
 
 
 # ---- learned policies in the suite ----------------------------------------------------------
+def _headline_methods(task: str) -> list[str]:
+    """The zoo methods of ``task`` that ``--policies zoo`` stands for: those at the headline
+    budget (a matched-budget method, ``<algo>_<mode>_<budget>``, is named one by one)."""
+    from agents.policies import zoo
+    from agents.reporting.lineup import HEADLINE, matched_budget
+
+    methods = [m for m in zoo.methods(task) if matched_budget(f"zoo:{task}/{m}") == HEADLINE]
+    assert methods, f"{task}'s zoo has no method at the headline budget"
+    return methods
+
+
 def _zoo_task_with(*methods_needed: str) -> str:
     """A task whose zoo holds every method named (the zoo grows as trainings finish)."""
     from agents.policies import zoo
@@ -395,7 +406,7 @@ def test_zoo_specs_expand_per_task():
 
     task = _zoo_task_with()
     rows = dict(task_policies(["expert", "zoo", "random"], task))
-    methods = zoo.methods(task)
+    methods = _headline_methods(task)
     assert list(rows) == ["expert", *(f"zoo:{task}/{m}" for m in methods), "random"]
     for m in methods:  # every seed of the method, in seed order
         assert rows[f"zoo:{task}/{m}"] == zoo.expand(f"zoo:{task}/{m}")
@@ -456,7 +467,7 @@ def test_the_stress_cli_runs_zoo_rows(tmp_path):
                    + ["--spread-seeds"] * spread + ["--zoo-seeds", str(most)] * (most is not None))
         rows = list(csv.DictReader(open(out / "stress.csv")))
         names = list(dict.fromkeys(r["policy"] for r in rows))
-        assert names == ["expert", *(f"zoo:{task}/{m}" for m in zoo.methods(task)), "zero"]
+        assert names == ["expert", *(f"zoo:{task}/{m}" for m in _headline_methods(task)), "zero"]
         for r in rows:
             learned = r["policy"].startswith("zoo:")
             n_seeds = len(zoo.seed_folders(task, r["policy"].split("/")[-1])) if learned else 1
@@ -468,7 +479,7 @@ def test_the_stress_cli_runs_zoo_rows(tmp_path):
             assert int(r["episodes"]) == (episodes if spread else n_seeds * episodes)
         assert {r["label"] for r in rows} == {"nominal"} | {cond.label(s) for s in cond.severities}
         text = (out / "stress.md").read_text()
-        assert all(f"| zoo:{m} |" in text for m in zoo.methods(task))  # the table's columns
+        assert all(f"| zoo:{m} |" in text for m in _headline_methods(task))  # the table's columns
         assert "`zoo:` columns" in text and ("seed i mod seeds" in text) == spread
 
 
