@@ -280,9 +280,9 @@ class DislodgingExpert:
         if first.any():
             self.reset(np.flatnonzero(first))
         if self.backend == "numba":
-            from . import dislodging_kernels  # imports numba
+            from .dislodging_kernels import control  # imports numba
 
-            self.omega = dislodging_kernels.control(self, obs)
+            self.omega = control(self, obs)
         else:
             with np.errstate(over="ignore", invalid="ignore"):  # divergence shows up as non-finite
                 self.omega = self.control(obs)

@@ -195,10 +195,10 @@ class PrescribedTimeHInfExpert:
         two-link arm shared by the followers, the same law compiled
         (:func:`baselines.manipulator_consensus_kernels.actions`, equal to rounding)."""
         if self.backend == "numba":
-            from . import manipulator_consensus_kernels as kernels  # imports numba
+            from .manipulator_consensus_kernels import actions, compiles  # imports numba
 
-            if kernels.compiles(self):
-                return kernels.actions(self, obs)
+            if compiles(self):
+                return actions(self, obs)
         with np.errstate(all="ignore"):
             return self.torque(obs) / self.scale
 

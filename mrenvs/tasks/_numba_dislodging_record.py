@@ -126,6 +126,33 @@ def _update_statistics(stat: np.ndarray, counts: np.ndarray, t: np.ndarray, step
         active[i] = active[i] and not new[i]
 
 
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _band_flags(h_v: float, h_w: float, outside: np.ndarray, i: int) -> tuple[bool, bool, bool]:
+    """Env ``i`` outside the band of ``v``, of ``w``, of either (into ``outside (3, E)``)."""
+    out_v = not h_v > 0
+    out_w = not h_w > 0
+    out_band = out_v or out_w
+    outside[0, i], outside[1, i], outside[2, i] = out_v, out_w, out_band
+    return out_v, out_w, out_band
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _torques(u: np.ndarray, u_prev: np.ndarray, u_sq: np.ndarray, at_limit: np.ndarray, limit: float,
+             scratch: np.ndarray, i: int) -> None:
+    """Env ``i``'s wheel torques: ``|u|^2``, the change since the last sample (then kept),
+    whether a wheel is at its limit (``limit > 0``), the larger magnitude and the change
+    into ``scratch[:, i]`` for the statistics."""
+    u1, u2 = u[i, 0], u[i, 1]
+    sq = u1 ** 2 + u2 ** 2
+    u_sq[i] = sq
+    change = abs(u1 - u_prev[i, 0]) + abs(u2 - u_prev[i, 1])
+    u_prev[i, 0], u_prev[i, 1] = u1, u2
+    a1, a2 = abs(u1), abs(u2)
+    if limit > 0:
+        at_limit[i] = a1 >= limit or a2 >= limit
+    scratch[0, i], scratch[1, i] = maximum(a1, a2), change
+
+
 @numba.njit(cache=True, error_model="numpy")
 def sample_record(t: np.ndarray, robot: np.ndarray, enemy: np.ndarray, velocity: np.ndarray,
                   channels: np.ndarray, cos_d: np.ndarray, sin_d: np.ndarray, theta_tan: np.ndarray,
@@ -179,10 +206,7 @@ def sample_record(t: np.ndarray, robot: np.ndarray, enemy: np.ndarray, velocity:
         e_w = record[row_5, i]
         h_v, h_w, funnel = record[row_13, i], record[row_13 + 1, i], record[row_12, i]
         # ---- band, failure (failure_code) ----
-        out_v = not h_v > 0
-        out_w = not h_w > 0
-        out_band = out_v or out_w
-        outside[0, i], outside[1, i], outside[2, i] = out_v, out_w, out_band
+        out_v, out_w, out_band = _band_flags(h_v, h_w, outside, i)
         out_funnel = not funnel > 0
         finite = True
         for j in range(5):
@@ -197,16 +221,7 @@ def sample_record(t: np.ndarray, robot: np.ndarray, enemy: np.ndarray, velocity:
         if fresh:
             code[i] = c
             failed[i] = True
-        # ---- torques ----
-        u1, u2 = u[i, 0], u[i, 1]
-        sq = u1 ** 2 + u2 ** 2
-        u_sq[i] = sq
-        change = abs(u1 - u_prev[i, 0]) + abs(u2 - u_prev[i, 1])
-        u_prev[i, 0], u_prev[i, 1] = u1, u2
-        a1, a2 = abs(u1), abs(u2)
-        if limit > 0:
-            at_limit[i] = a1 >= limit or a2 >= limit
-        scratch[0, i], scratch[1, i] = maximum(a1, a2), change
+        _torques(u, u_prev, u_sq, at_limit, limit, scratch, i)
     _update_statistics(stat, counts, t, step_dt, grace, active, new, outside, record,
                        (row_4, row_5, row_9, row_10, row_12), u_sq, scratch[0], scratch[1], limit > 0,
                        at_limit)
@@ -275,10 +290,7 @@ def first_record(ids: np.ndarray, robot: np.ndarray, enemy: np.ndarray, e_omega:
         record[row_19, i], record[row_19 + 1, i] = 0.0, 0.0
         record[row_20, i], record[row_21, i] = cos_d, sin_d
         record[row_22, i] = 0.0
-        out_v = not h_v > 0
-        out_w = not h_w > 0
-        out_band = out_v or out_w
-        outside[0, i], outside[1, i], outside[2, i] = out_v, out_w, out_band
+        out_v, out_w, out_band = _band_flags(h_v, h_w, outside, i)
         out_funnel = not funnel > 0
         finite = True
         for j in range(5):

@@ -53,6 +53,50 @@ def measure_kernel(half_tan: np.ndarray, lengths: np.ndarray, bases: np.ndarray,
                 rf[env, i, d] = p[env, i, d] - c_rf * e[env, i, d]
 
 
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def env_signals(env: int, e: np.ndarray, nbr_e: np.ndarray, s: np.ndarray, jac: np.ndarray,
+                x_ee: np.ndarray, subtask: np.ndarray, track_sq: np.ndarray, sync_sq: np.ndarray,
+                sub_sq: np.ndarray, pair_sq: np.ndarray, speed_sq: np.ndarray, smin: np.ndarray) -> None:
+    """Env ``env``'s row of :func:`signals_kernel` (also the compiled period's,
+    :mod:`.delayed_sync_period`)."""
+    agents, n = e.shape[1], jac.shape[3]
+    fastest, weakest = 0.0, 0.0
+    for i in range(agents):
+        e0, e1 = e[env, i, 0], e[env, i, 1]
+        track_sq[env, i] = e0 * e0 + e1 * e1
+        d0, d1 = e0 - nbr_e[env, i, 0], e1 - nbr_e[env, i, 1]
+        sync_sq[env, i] = d0 * d0 + d1 * d1
+        sub = subtask[0] * s[env, i, 0] + subtask[1] * s[env, i, 1] + subtask[2] * s[env, i, 2]
+        sub_sq[env, i] = sub * sub
+        pair_sq[env, i, i] = 0.0
+        for j in range(i + 1, agents):
+            dx = x_ee[env, i, 0] - x_ee[env, j, 0]
+            dy = x_ee[env, i, 1] - x_ee[env, j, 1]
+            d2 = dx * dx + dy * dy
+            pair_sq[env, i, j] = d2
+            pair_sq[env, j, i] = d2
+        v = s[env, i, n]
+        speed = v * v
+        for k in range(1, n):
+            v = s[env, i, n + k]
+            speed = speed + v * v
+        x, y = jac[env, i, 0, 0], jac[env, i, 1, 0]
+        a00, a11, a01 = x * x, y * y, x * y
+        for k in range(1, n):
+            x, y = jac[env, i, 0, k], jac[env, i, 1, k]
+            a00 = a00 + x * x
+            a11 = a11 + y * y
+            a01 = a01 + x * y
+        tr = a00 + a11
+        det = a00 * a11 - a01 * a01
+        disc = maximum(tr * tr - 4.0 * det, 0.0)
+        lam = maximum(0.5 * (tr - np.sqrt(disc)), 0.0)
+        sigma = np.sqrt(lam)
+        fastest = speed if i == 0 else maximum(fastest, speed)
+        weakest = sigma if i == 0 else minimum(weakest, sigma)
+    speed_sq[env], smin[env] = fastest, weakest
+
+
 @numba.njit(cache=True, error_model="numpy")  # IEEE results (inf, NaN) like NumPy
 def signals_kernel(e: np.ndarray, nbr_e: np.ndarray, s: np.ndarray, jac: np.ndarray, x_ee: np.ndarray,
                    subtask: np.ndarray, track_sq: np.ndarray, sync_sq: np.ndarray, sub_sq: np.ndarray,
@@ -61,44 +105,8 @@ def signals_kernel(e: np.ndarray, nbr_e: np.ndarray, s: np.ndarray, jac: np.ndar
     ``|e - e_j|^2``, ``(S^T q)^2`` (``s (E, N, 2n)`` the plant state ``[q, q']``); the pair
     distances ``(E, N, N)``; per env the largest ``|q'|^2`` and the smallest ``sigma_min(J)``
     over the arms (:func:`~mrenvs.tasks.delayed_sync_signals.sigma_min`'s closed form)."""
-    envs, agents = e.shape[0], e.shape[1]
-    n = jac.shape[3]
-    for env in range(envs):
-        fastest, weakest = 0.0, 0.0
-        for i in range(agents):
-            e0, e1 = e[env, i, 0], e[env, i, 1]
-            track_sq[env, i] = e0 * e0 + e1 * e1
-            d0, d1 = e0 - nbr_e[env, i, 0], e1 - nbr_e[env, i, 1]
-            sync_sq[env, i] = d0 * d0 + d1 * d1
-            sub = subtask[0] * s[env, i, 0] + subtask[1] * s[env, i, 1] + subtask[2] * s[env, i, 2]
-            sub_sq[env, i] = sub * sub
-            pair_sq[env, i, i] = 0.0
-            for j in range(i + 1, agents):
-                dx = x_ee[env, i, 0] - x_ee[env, j, 0]
-                dy = x_ee[env, i, 1] - x_ee[env, j, 1]
-                d2 = dx * dx + dy * dy
-                pair_sq[env, i, j] = d2
-                pair_sq[env, j, i] = d2
-            v = s[env, i, n]
-            speed = v * v
-            for k in range(1, n):
-                v = s[env, i, n + k]
-                speed = speed + v * v
-            x, y = jac[env, i, 0, 0], jac[env, i, 1, 0]
-            a00, a11, a01 = x * x, y * y, x * y
-            for k in range(1, n):
-                x, y = jac[env, i, 0, k], jac[env, i, 1, k]
-                a00 = a00 + x * x
-                a11 = a11 + y * y
-                a01 = a01 + x * y
-            tr = a00 + a11
-            det = a00 * a11 - a01 * a01
-            disc = maximum(tr * tr - 4.0 * det, 0.0)
-            lam = maximum(0.5 * (tr - np.sqrt(disc)), 0.0)
-            sigma = np.sqrt(lam)
-            fastest = speed if i == 0 else maximum(fastest, speed)
-            weakest = sigma if i == 0 else minimum(weakest, sigma)
-        speed_sq[env], smin[env] = fastest, weakest
+    for env in range(e.shape[0]):
+        env_signals(env, e, nbr_e, s, jac, x_ee, subtask, track_sq, sync_sq, sub_sq, pair_sq, speed_sq, smin)
 
 
 def measure(task: Any) -> None:

@@ -31,6 +31,7 @@ import numba
 import numpy as np
 
 from ..core._numba_float import cos_sin_half, maximum, minimum
+from .delayed_sync_kernels import env_signals
 
 #: the statistics :func:`period_kernel` updates, in its order (``DelayedSync._declare_stats``)
 PERIOD_STATS = ("tracking_sq", "sync_sq", "subtask_sq", "ee_distance_sq", "peak_tracking_sq", "peak_sync_sq",
@@ -107,45 +108,9 @@ def _read(env: int, now: int, delay_now: np.ndarray, history_dt: float, capacity
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
 def _signals(env: int, s: np.ndarray, subtask: np.ndarray, out: tuple) -> None:
-    """Env ``env``'s error signals (:func:`~.delayed_sync_kernels.signals_kernel`'s operations)."""
-    jac, x_ee, e, msg = out[6], out[7], out[8], out[10]
-    track, sync, sub_sq, pair, speed_sq, smin = out[11], out[12], out[13], out[14], out[15], out[16]
-    agents, n = e.shape[1], jac.shape[3]
-    fastest, weakest = 0.0, 0.0
-    for i in range(agents):
-        e0, e1 = e[env, i, 0], e[env, i, 1]
-        track[env, i] = e0 * e0 + e1 * e1
-        d0, d1 = e0 - msg[env, i, 0], e1 - msg[env, i, 1]
-        sync[env, i] = d0 * d0 + d1 * d1
-        sub = subtask[0] * s[env, i, 0] + subtask[1] * s[env, i, 1] + subtask[2] * s[env, i, 2]
-        sub_sq[env, i] = sub * sub
-        pair[env, i, i] = 0.0
-        for j in range(i + 1, agents):
-            dx = x_ee[env, i, 0] - x_ee[env, j, 0]
-            dy = x_ee[env, i, 1] - x_ee[env, j, 1]
-            d2 = dx * dx + dy * dy
-            pair[env, i, j] = d2
-            pair[env, j, i] = d2
-        v = s[env, i, n]
-        speed = v * v
-        for k in range(1, n):
-            v = s[env, i, n + k]
-            speed = speed + v * v
-        x, y = jac[env, i, 0, 0], jac[env, i, 1, 0]
-        a00, a11, a01 = x * x, y * y, x * y
-        for k in range(1, n):
-            x, y = jac[env, i, 0, k], jac[env, i, 1, k]
-            a00 = a00 + x * x
-            a11 = a11 + y * y
-            a01 = a01 + x * y
-        tr = a00 + a11
-        det = a00 * a11 - a01 * a01
-        disc = maximum(tr * tr - 4.0 * det, 0.0)
-        lam = maximum(0.5 * (tr - np.sqrt(disc)), 0.0)
-        sigma = np.sqrt(lam)
-        fastest = speed if i == 0 else maximum(fastest, speed)
-        weakest = sigma if i == 0 else minimum(weakest, sigma)
-    speed_sq[env], smin[env] = fastest, weakest
+    """Env ``env``'s error signals (:func:`~.delayed_sync_kernels.env_signals`)."""
+    env_signals(env, out[8], out[10], s, out[6], out[7], subtask, out[11], out[12], out[13], out[14],
+                out[15], out[16])
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
